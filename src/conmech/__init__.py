@@ -1,0 +1,84 @@
+"""conmech — modeling, simulation and control of constrained mechanical systems.
+
+The geometric framework of Liu & Li (2002): free-velocity and constraint-force subspaces,
+the projections ``P_w`` and ``P_T``, the projected Euler–Lagrange equations and their
+Riemannian reading, and hybrid position/force control.
+"""
+
+from .dynamics.chart import Chart, LinearlyTransformedChart, SymbolicChart
+from .dynamics.constrained import (
+    ConstrainedDynamics,
+    ForceCoordinates,
+    ProjectedResiduals,
+    constrained_dynamics,
+    constraint_force_coordinates,
+    projected_residuals,
+)
+from .dynamics.symbolic import SymbolicSystem
+from .dynamics.system import ConstrainedSystem, LinearlyTransformedSystem, SystemTerms, system_dynamics
+from .errors import (
+    ChartDomainError,
+    ConmechError,
+    NonFiniteError,
+    NotSPDError,
+    RankDeficiencyWarning,
+    RankDeficientError,
+    ShapeError,
+    SimulationError,
+    StabilizationError,
+)
+from .geometry.connection import (
+    ReducedDynamics,
+    chart_second_fundamental_form,
+    christoffel_symbols,
+    induced_covariant_derivative,
+    induced_metric,
+    reduced_dynamics,
+)
+from .geometry.curvature import ConnectionSplit, levi_civita_split, second_fundamental_form
+from .geometry.projections import Projections, projections
+from .simulation import ForceSensor, Measurement, SimulationResult, simulate
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "__version__",
+    "projections",
+    "Projections",
+    "constrained_dynamics",
+    "ConstrainedDynamics",
+    "constraint_force_coordinates",
+    "ForceCoordinates",
+    "projected_residuals",
+    "ProjectedResiduals",
+    "second_fundamental_form",
+    "levi_civita_split",
+    "ConnectionSplit",
+    "ConstrainedSystem",
+    "SystemTerms",
+    "LinearlyTransformedSystem",
+    "system_dynamics",
+    "SymbolicSystem",
+    "Chart",
+    "SymbolicChart",
+    "LinearlyTransformedChart",
+    "induced_metric",
+    "christoffel_symbols",
+    "induced_covariant_derivative",
+    "chart_second_fundamental_form",
+    "reduced_dynamics",
+    "ReducedDynamics",
+    "simulate",
+    "SimulationResult",
+    "ForceSensor",
+    "Measurement",
+    "ConmechError",
+    "ShapeError",
+    "NonFiniteError",
+    "NotSPDError",
+    "RankDeficientError",
+    "RankDeficiencyWarning",
+    "ChartDomainError",
+    "StabilizationError",
+    "SimulationError",
+]

@@ -1,0 +1,237 @@
+"""The unified hybrid position/force controller for holonomic systems (eqs. 18–20).
+
+With a chart ``q = psi(phi)`` (``J = dpsi/dphi``), ``e = phi - phi_d``::
+
+    tau = M J (phidd_d - K_v edot - K_p e) + C1 + N + A^T (-lam_d + K_I int(lam - lam_d) dt)
+    C1  = M Jdot phidot + C(q, v)
+
+split into the part in ``T*Q`` and the part in ``T*Q⊥`` (``P_w M J = M J``)::
+
+    tau_position = M J (phidd_d - K_v edot - K_p e) + P_w (C1 + N)       (P_w-part)
+    tau_force    = (I - P_w)(C1 + N) + A^T (-lam_d + K_I int(lam - lam_d)) ((I - P_w)-part)
+
+``(I - P_w) C1 = M S(v, v)`` is the curvature feed-forward. ``lam`` is the *measured*
+multiplier ``(A A^T)^{-1} A f`` of the sensed constraint force f. The closed loop
+(eq. 22) is ``edd + K_v edot + K_p e = 0`` and ``(lam - lam_d) + K_I int(lam - lam_d) = 0``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..dynamics.chart import Chart
+from ..dynamics.system import ConstrainedSystem
+from ..errors import ShapeError
+from ..simulation.sensors import Measurement
+from . import _fast
+from .reference import Reference, as_reference
+
+__all__ = ["ControlStep", "HybridPositionForceController", "as_gain", "wrap_error"]
+
+
+def as_gain(K, dim: int, name: str) -> np.ndarray:
+    """A gain matrix (dim, dim) from a scalar, a vector (diagonal) or a matrix."""
+    K = np.asarray(K, float)
+    if K.ndim == 0:
+        K = K * np.eye(dim)
+    elif K.ndim == 1:
+        if K.shape[0] != dim:
+            raise ShapeError(f"{name} diagonal must have {dim} entries, got {K.shape[0]}")
+        K = np.diag(K)
+    if K.shape != (dim, dim):
+        raise ShapeError(f"{name} must be a scalar, ({dim},) or ({dim}, {dim}); got {K.shape}")
+    if not np.all(np.isfinite(K)):
+        raise ValueError(f"{name} must be finite, got {K}")
+    return K
+
+
+def wrap_error(e: np.ndarray, period) -> np.ndarray:
+    """Wrap chart-coordinate errors of periodic coordinates into ``[-period/2, period/2)``."""
+    if period is None:
+        return e
+    out = e.copy()
+    for i, p in enumerate(period):
+        if p:
+            out[i] = (e[i] + 0.5 * p) % p - 0.5 * p
+    return out
+
+
+@dataclass(frozen=True)
+class ControlStep:
+    """One evaluation of a hybrid controller.
+
+    Attributes
+    ----------
+    tau : ndarray (n,)
+        The command, ``tau_position + tau_force``.
+    tau_position : ndarray (n,)
+        The ``P_w`` part (position servo + dynamics compensation in ``T*Q``).
+    tau_force : ndarray (n,)
+        The ``(I - P_w)`` part (curvature feed-forward + force servo, in ``range A^T``).
+    e, edot : ndarray (m,)
+        Position (or velocity) error and its rate.
+    lam_meas, lam_d : ndarray (k,)
+        Measured and desired multipliers.
+    integral : ndarray (k,)
+        ``int (lam - lam_d) dt`` after this step.
+    Pw : ndarray (n, n)
+        The force projection used.
+    """
+
+    tau: np.ndarray
+    tau_position: np.ndarray
+    tau_force: np.ndarray
+    e: np.ndarray
+    edot: np.ndarray
+    lam_meas: np.ndarray
+    lam_d: np.ndarray
+    integral: np.ndarray
+    Pw: np.ndarray
+    phi: np.ndarray
+    phi_d: np.ndarray
+
+
+class _ForceReference:
+    """``lam_d(t)`` given either directly or as a desired constraint force ``f_d(t)``."""
+
+    def __init__(self, k: int, n: int, lam_d=None, f_d=None):
+        if (lam_d is None) == (f_d is None):
+            raise ValueError("give exactly one of lam_d= (multipliers) or f_d= (a desired constraint force)")
+        self.k, self.n = k, n
+        src = lam_d if lam_d is not None else f_d
+        self.kind = "lam" if lam_d is not None else "force"
+        dim = k if self.kind == "lam" else n
+        self._call = src if callable(src) else (lambda t, c=np.atleast_1d(np.asarray(src, float)): c)
+        val = np.atleast_1d(np.asarray(self._call(0.0), float))
+        if val.shape != (dim,):
+            raise ShapeError(f"{'lam_d' if self.kind == 'lam' else 'f_d'}(t) must have shape ({dim},), got {val.shape}")
+
+    def __call__(self, t: float, A: np.ndarray) -> np.ndarray:
+        val = np.atleast_1d(np.asarray(self._call(t), float))
+        if self.kind == "lam":
+            return val
+        return _fast.force_coordinates(A, val)
+
+
+class HybridPositionForceController:
+    """Unified hybrid position/force controller (eqs. 18–20) for a holonomic system.
+
+    Parameters
+    ----------
+    model : ConstrainedSystem
+        The controller's model (may differ from the plant).
+    chart : Chart
+        Local coordinates of Q with an inverse map ``phi(q)``.
+    Kp, Kv : scalar, (m,) or (m, m)
+        Position and velocity gains.
+    KI : scalar, (k,) or (k, k)
+        Force-integral gain.
+    reference : Reference or callable or array
+        ``phi_d(t)`` with its derivatives (see :mod:`conmech.control.reference`).
+    lam_d : callable or array (k,), optional
+        Desired multipliers ``lam_d(t)``.
+    f_d : callable or array (n,), optional
+        Desired constraint force, converted by ``lam_d = (A A^T)^{-1} A f_d``.
+    ideal_force_sensor : bool
+        Use the plant's internal multipliers when the measurement carries them (an
+        ideal sensor); by default the sensed force is always projected.
+
+    Notes
+    -----
+    Call it as ``tau = controller(t, q, v, measurement)``; :meth:`step` returns the full
+    :class:`ControlStep`. The force integral is the controller's state
+    (:meth:`reset`); it integrates the measured error by the rectangle rule over the
+    sample interval.
+    """
+
+    def __init__(
+        self,
+        model: ConstrainedSystem,
+        chart: Chart,
+        Kp,
+        Kv,
+        KI,
+        reference,
+        *,
+        lam_d=None,
+        f_d=None,
+        ideal_force_sensor: bool = False,
+    ):
+        if not model.is_holonomic:
+            raise ValueError(f"{type(self).__name__} needs a holonomic system; this one is "
+                             f"{model.constraint_kind} — use the velocity/force controller")
+        if chart.n != model.n or chart.m != model.n - model.k:
+            raise ShapeError(f"chart dimensions (n={chart.n}, m={chart.m}) do not match the system "
+                             f"(n={model.n}, m={model.n - model.k})")
+        self.model, self.chart = model, chart
+        m, k = chart.m, model.k
+        self.Kp = as_gain(Kp, m, "Kp")
+        self.Kv = as_gain(Kv, m, "Kv")
+        self.KI = as_gain(KI, k, "KI")
+        self.reference: Reference = as_reference(reference, m, "reference")
+        self.force_reference = _ForceReference(k, model.n, lam_d, f_d)
+        self.ideal_force_sensor = ideal_force_sensor
+        self.period = getattr(chart, "period", None)
+        self.reset()
+
+    def reset(self) -> None:
+        """Zero the force integral and forget the last sample time."""
+        self.integral = np.zeros(self.model.k)
+        self._t_last: float | None = None
+        self.last: ControlStep | None = None
+
+    def step(self, t: float, q, v, measurement: Measurement) -> ControlStep:
+        """Evaluate the control law at a sample (see the class notes)."""
+        q = np.asarray(q, float)
+        v = np.asarray(v, float)
+        chart, model = self.chart, self.model
+        cs = chart.evaluate(q, v)
+        phi = cs.phi
+        ref = self.reference(t)
+        e = wrap_error(phi - ref.pos, self.period)
+        edot = cs.phidot - ref.vel
+        tm = model.terms(q, v)
+        J = cs.J
+        a = ref.acc - self.Kv @ edot - self.Kp @ e
+        C1 = tm.M @ cs.jdot_phidot + tm.C
+        if self.ideal_force_sensor and measurement.lam_plant is not None:
+            lam_meas = measurement.lam_plant
+        else:
+            lam_meas = _fast.force_coordinates(tm.A, measurement.force)
+        lam_d = self.force_reference(t, tm.A)
+        dt = 0.0 if self._t_last is None else t - self._t_last
+        self._t_last = t
+        self.integral = self.integral + (lam_meas - lam_d) * dt
+        mu = -lam_d + self.KI @ self.integral
+        Pw = _fast.force_projection(tm.M, tm.A)
+        h1 = C1 + tm.N
+        Pw_h1 = Pw @ h1
+        tau_position = tm.M @ (J @ a) + Pw_h1
+        tau_force = (h1 - Pw_h1) + tm.A.T @ mu
+        step = ControlStep(tau=tau_position + tau_force, tau_position=tau_position, tau_force=tau_force,
+                           e=e, edot=edot, lam_meas=lam_meas, lam_d=lam_d, integral=self.integral,
+                           Pw=Pw, phi=phi, phi_d=ref.pos)
+        self.last = step
+        return step
+
+    def __call__(self, t, q, v, measurement):
+        return self.step(t, q, v, measurement).tau
+
+    def signals(self) -> dict[str, np.ndarray]:
+        """Signals logged by the simulator after each step."""
+        s = self.last
+        return {"phi": s.phi, "phi_d": s.phi_d, "e": s.e, "edot": s.edot, "lam_meas": s.lam_meas,
+                "lam_d": s.lam_d, "lam_int": s.integral, "tau_pos": s.tau_position, "tau_force": s.tau_force}
+
+    def describe(self) -> dict[str, Any]:
+        """Gains and settings (for metrics)."""
+        return {"type": "geometric hybrid position/force (Liu & Li eqs. 18-20)",
+                "Kp": self.Kp.tolist(), "Kv": self.Kv.tolist(), "KI": self.KI.tolist(),
+                "force_reference": self.force_reference.kind}
+
+
+ControllerFn = Callable[[float, np.ndarray, np.ndarray, Measurement], np.ndarray]

@@ -1,0 +1,156 @@
+"""Reference trajectories: position/velocity/acceleration as functions of time.
+
+Every reference is a callable ``ref(t) -> ReferenceSample`` with ``pos``, ``vel`` and
+``acc`` arrays of the reference's dimension.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from ..errors import ShapeError
+
+__all__ = [
+    "ReferenceSample",
+    "Reference",
+    "ConstantReference",
+    "FunctionReference",
+    "MinimumJerkReference",
+    "SplineReference",
+    "as_reference",
+]
+
+
+@dataclass(frozen=True)
+class ReferenceSample:
+    """Reference value and its first two time derivatives at one time (each (d,))."""
+
+    pos: np.ndarray
+    vel: np.ndarray
+    acc: np.ndarray
+
+
+class Reference:
+    """Base class; subclasses implement ``__call__(t) -> ReferenceSample``."""
+
+    dim: int
+
+    def __call__(self, t: float) -> ReferenceSample:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+class ConstantReference(Reference):
+    """A constant set-point (zero velocity and acceleration)."""
+
+    def __init__(self, value):
+        self.value = np.atleast_1d(np.asarray(value, float))
+        self.dim = self.value.shape[0]
+        self._zero = np.zeros(self.dim)
+
+    def __call__(self, t):
+        return ReferenceSample(self.value, self._zero, self._zero)
+
+
+class FunctionReference(Reference):
+    """A reference from callables ``pos(t)``, ``vel(t)``, ``acc(t)``.
+
+    The derivatives must be supplied analytically (``check_derivatives`` compares them
+    with central differences at a few times and raises if they disagree).
+    """
+
+    def __init__(self, pos: Callable, vel: Callable, acc: Callable, *, check_derivatives: bool = True,
+                 check_times=(0.0, 0.37, 1.3)):
+        self.pos, self.vel, self.acc = pos, vel, acc
+        self.dim = np.atleast_1d(pos(0.0)).shape[0]
+        if check_derivatives:
+            h = 1e-5
+            for t in check_times:
+                for f, df, name in ((pos, vel, "vel"), (vel, acc, "acc")):
+                    fd = (np.atleast_1d(f(t + h)) - np.atleast_1d(f(t - h))) / (2 * h)
+                    d = np.atleast_1d(df(t))
+                    if not np.allclose(fd, d, rtol=1e-5, atol=1e-6 * (1 + np.max(np.abs(d)))):
+                        raise ValueError(f"reference {name}(t) disagrees with the finite difference of its "
+                                         f"integral at t={t}: {d} vs {fd}")
+
+    def __call__(self, t):
+        return ReferenceSample(np.atleast_1d(np.asarray(self.pos(t), float)),
+                               np.atleast_1d(np.asarray(self.vel(t), float)),
+                               np.atleast_1d(np.asarray(self.acc(t), float)))
+
+
+def _waypoints(times, points):
+    t = np.asarray(times, float)
+    p = np.asarray(points, float)
+    if p.ndim == 1:
+        p = p[:, None]
+    if t.ndim != 1 or t.shape[0] != p.shape[0] or t.shape[0] < 2:
+        raise ShapeError(f"need matching times (N,) and waypoints (N, d) with N >= 2; got {t.shape} and {p.shape}")
+    if np.any(np.diff(t) <= 0):
+        raise ValueError(f"times must be strictly increasing, got {t}")
+    return t, p
+
+
+class MinimumJerkReference(Reference):
+    """Rest-to-rest minimum-jerk segments between waypoints (quintic, zero vel/acc at knots).
+
+    ``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5`` on each segment; constant before the first
+    and after the last waypoint.
+    """
+
+    def __init__(self, times, waypoints):
+        self.t, self.p = _waypoints(times, waypoints)
+        self.dim = self.p.shape[1]
+
+    def __call__(self, t):
+        i = int(np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.t) - 2))
+        t0, t1 = self.t[i], self.t[i + 1]
+        T = t1 - t0
+        s = np.clip((t - t0) / T, 0.0, 1.0)
+        inside = 0.0 < (t - t0) / T < 1.0
+        d = self.p[i + 1] - self.p[i]
+        pos = self.p[i] + d * (10 * s**3 - 15 * s**4 + 6 * s**5)
+        vel = d * (30 * s**2 - 60 * s**3 + 30 * s**4) / T if inside else np.zeros(self.dim)
+        acc = d * (60 * s - 180 * s**2 + 120 * s**3) / T**2 if inside else np.zeros(self.dim)
+        return ReferenceSample(pos, vel, acc)
+
+
+class SplineReference(Reference):
+    """A C^2 cubic spline through waypoints (``scipy.interpolate.CubicSpline``).
+
+    Parameters
+    ----------
+    bc_type : str
+        "clamped" (zero end velocities, default), "natural", "not-a-knot" or "periodic".
+    """
+
+    def __init__(self, times, waypoints, bc_type: str = "clamped"):
+        t, p = _waypoints(times, waypoints)
+        self.dim = p.shape[1]
+        self._s = CubicSpline(t, p, bc_type=bc_type, axis=0)
+        self._d1 = self._s.derivative(1)
+        self._d2 = self._s.derivative(2)
+
+    def __call__(self, t):
+        return ReferenceSample(self._s(t), self._d1(t), self._d2(t))
+
+
+def as_reference(x, dim: int, name: str) -> Reference:
+    """A :class:`Reference` from a Reference, a callable returning a ReferenceSample, or a constant."""
+    if isinstance(x, Reference):
+        ref = x
+    elif callable(x):
+        class _Wrapped(Reference):
+            def __call__(self, t, _f=x):
+                return _f(t)
+
+        ref = _Wrapped()
+        ref.dim = dim
+    else:
+        ref = ConstantReference(x)
+    if ref.dim != dim:
+        raise ShapeError(f"{name} has dimension {ref.dim}; expected {dim}")
+    return ref

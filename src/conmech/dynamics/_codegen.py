@@ -1,0 +1,75 @@
+"""Code generation helpers: SymPy expressions to numpy functions with CSE."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import sympy as sp
+
+
+class Vec:
+    """Marks a column Matrix to be returned as a 1-D array."""
+
+    def __init__(self, m):
+        self.m = sp.Matrix(m)
+
+
+def lambdify(args: Sequence, exprs, name: str = "f"):
+    """Compile ``exprs`` (a Matrix, a :class:`Vec`, an expression or a list of them) to a
+    numpy function of the argument groups ``args`` with common-subexpression elimination.
+
+    The returned function returns float arrays of the expressions' shapes (a ``Vec`` as
+    a 1-D array; constants are broadcast to full arrays).
+    """
+    single = not isinstance(exprs, (list, tuple))
+    items = [exprs] if single else list(exprs)
+    shapes = []
+    flat = []
+    vec = []
+    for e in items:
+        vec.append(isinstance(e, Vec))
+        if isinstance(e, Vec):
+            e = e.m
+        if isinstance(e, sp.MatrixBase):
+            shapes.append(e.shape)
+            flat.extend(list(e))
+        else:
+            shapes.append(())
+            flat.append(sp.sympify(e))
+    f = sp.lambdify(args, flat, modules="numpy", cse=True, docstring_limit=0)
+    sizes = [int(np.prod(s)) for s in shapes]
+
+    # Column vectors (n, 1) are returned as 1-D arrays of length n.
+    out_shapes = [(s[0] * s[1],) if v else s for s, v in zip(shapes, vec)]
+
+    def compiled(*a):
+        vals = np.array(f(*a), dtype=float)
+        outs = []
+        i = 0
+        for sz, sh in zip(sizes, out_shapes):
+            outs.append(vals[i:i + sz].reshape(sh))
+            i += sz
+        return outs[0] if single else outs
+
+    compiled.__name__ = name
+    return compiled
+
+
+def as_symbol_list(x, name: str) -> list[sp.Symbol]:
+    xs = list(x) if not isinstance(x, sp.Symbol) else [x]
+    for s in xs:
+        if not isinstance(s, sp.Symbol):
+            raise TypeError(f"{name} must be SymPy symbols, got {s!r} ({type(s).__name__})")
+    return xs
+
+
+def as_column(exprs, name: str) -> sp.Matrix:
+    if exprs is None:
+        return sp.zeros(0, 1)
+    if isinstance(exprs, sp.MatrixBase):
+        m = sp.Matrix(exprs)
+        return m.reshape(len(m), 1) if m.shape[1] != 1 else m
+    if isinstance(exprs, sp.Expr):
+        return sp.Matrix([exprs])
+    return sp.Matrix(list(exprs))

@@ -1,0 +1,298 @@
+"""Charts: local coordinates ``phi`` of the constraint manifold Q (SPEC §4.1).
+
+A chart is a map ``q = psi(phi)`` from an open domain of R^m into Q with Jacobian
+``J = dpsi/dphi`` (n, m) and ``Jdot phidot``; where it exists, the inverse ``phi(q)``.
+Evaluating a chart outside its declared domain raises :class:`ChartDomainError`.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import sympy as sp
+
+from ..errors import ChartDomainError, ShapeError
+from ..linalg import as_matrix, as_vector
+from ._codegen import Vec, as_column, as_symbol_list, lambdify
+
+__all__ = ["Chart", "ChartState", "SymbolicChart", "LinearlyTransformedChart"]
+
+
+@dataclass(frozen=True)
+class ChartState:
+    """Chart quantities at a state ``(q, v)`` of Q.
+
+    Attributes
+    ----------
+    phi : ndarray (m,)
+        ``phi(q)``.
+    phidot : ndarray (m,)
+        ``(dphi/dq) v``.
+    J : ndarray (n, m)
+        ``dpsi/dphi`` at ``phi``.
+    jdot_phidot : ndarray (n,)
+        ``Jdot phidot``.
+    """
+
+    phi: np.ndarray
+    phidot: np.ndarray
+    J: np.ndarray
+    jdot_phidot: np.ndarray
+
+
+class Chart(ABC):
+    """Local coordinates of Q.
+
+    Attributes
+    ----------
+    n : int
+        Ambient dimension (length of q).
+    m : int
+        Chart dimension (length of phi).
+    """
+
+    n: int
+    m: int
+    coordinate_names: tuple[str, ...]
+    #: Per-coordinate period (e.g. 2 pi for an angle) or None; controllers wrap errors by it.
+    period: tuple[float | None, ...] | None = None
+
+    @abstractmethod
+    def psi(self, phi) -> np.ndarray:
+        """``q = psi(phi)``, shape (n,)."""
+
+    @abstractmethod
+    def jacobian(self, phi) -> np.ndarray:
+        """``J = dpsi/dphi``, shape (n, m)."""
+
+    @abstractmethod
+    def jdot_phidot(self, phi, phidot) -> np.ndarray:
+        """``Jdot phidot = sum_k dJ/dphi_k phidot_k phidot``, shape (n,)."""
+
+    def inverse(self, q) -> np.ndarray:
+        """``phi(q)`` for q in Q, shape (m,)."""
+        raise NotImplementedError(f"{type(self).__name__} has no inverse map")
+
+    def inverse_velocity(self, q, v) -> np.ndarray:
+        """``phidot = (dphi/dq) v`` for v tangent to Q, shape (m,)."""
+        raise NotImplementedError(f"{type(self).__name__} has no inverse map")
+
+    def in_domain(self, phi) -> bool:
+        """Whether ``phi`` lies in the declared domain."""
+        return True
+
+    def evaluate(self, q, v) -> ChartState:
+        """``phi``, ``phidot``, ``J`` and ``Jdot phidot`` at a state (one call for controllers)."""
+        phi = self.inverse(q)
+        phidot = self.inverse_velocity(q, v)
+        return ChartState(phi, phidot, self.jacobian(phi), self.jdot_phidot(phi, phidot))
+
+    def check_domain(self, phi) -> None:
+        """Raise :class:`ChartDomainError` when ``phi`` is outside the domain."""
+
+
+class SymbolicChart(Chart):
+    """A chart given by SymPy expressions, compiled to numpy.
+
+    Parameters
+    ----------
+    phi : sequence of Symbol
+        Chart coordinates (m).
+    psi : sequence of Expr
+        ``q = psi(phi)`` (n expressions in phi and parameters).
+    domain : sequence of Relational, optional
+        Strict inequalities in phi (and parameters) that define the open domain, e.g.
+        ``[phi[0] > -1, phi[0] < 1]``.
+    q : sequence of Symbol, optional
+        Ambient coordinate symbols; needed for ``inverse``.
+    inverse : sequence of Expr, optional
+        ``phi(q)`` as expressions in q (m expressions).
+    inverse_domain : sequence of Relational, optional
+        Inequalities in q on which ``inverse`` is valid (e.g. ``y > 0``).
+    params : mapping Symbol -> float, optional
+        Numeric values of parameters appearing in the expressions.
+    period : sequence of float or None, optional
+        Period of each coordinate (``2*pi`` for an angle, ``None`` otherwise).
+    name : str
+        A label used in error messages.
+
+    Attributes
+    ----------
+    J_sym : sympy.Matrix
+        The symbolic Jacobian ``dpsi/dphi``.
+    """
+
+    def __init__(
+        self,
+        phi: Sequence[sp.Symbol],
+        psi: Sequence[sp.Expr],
+        *,
+        domain: Sequence[sp.Basic] = (),
+        q: Sequence[sp.Symbol] | None = None,
+        inverse: Sequence[sp.Expr] | None = None,
+        inverse_domain: Sequence[sp.Basic] = (),
+        params: Mapping[sp.Symbol, float] | None = None,
+        period: Sequence[float | None] | None = None,
+        name: str = "chart",
+    ):
+        self.phi_sym = as_symbol_list(phi, "phi")
+        self.psi_sym = as_column(psi, "psi")
+        self.m = len(self.phi_sym)
+        self.n = self.psi_sym.shape[0]
+        self.name = name
+        self.coordinate_names = tuple(str(s) for s in self.phi_sym)
+        if period is not None and len(period) != self.m:
+            raise ShapeError(f"period must have {self.m} entries (None for non-periodic), got {len(period)}")
+        self.period = tuple(period) if period is not None else None
+        params = dict(params or {})
+        self.param_sym = sorted(params, key=str)
+        self._p = np.array([float(params[s]) for s in self.param_sym])
+        pd = [sp.Symbol(f"_{s}_dot") for s in self.phi_sym]
+        self.J_sym = self.psi_sym.jacobian(self.phi_sym)
+        Jdot = sp.Matrix(self.n, self.m, lambda i, j: sum(
+            sp.diff(self.J_sym[i, j], self.phi_sym[l]) * pd[l] for l in range(self.m)))
+        self.Jdot_phidot_sym = Jdot * sp.Matrix(pd)
+        args = (self.phi_sym, self.param_sym)
+        self._psi = lambdify(args, Vec(self.psi_sym), "psi")
+        self._J = lambdify(args, self.J_sym, "J")
+        self._jd = lambdify((self.phi_sym, pd, self.param_sym), Vec(self.Jdot_phidot_sym), "jdot_phidot")
+        self.domain_sym = list(domain)
+        self._dom = _margins((self.phi_sym, self.param_sym), self.domain_sym, "domain")
+        self.q_sym = as_symbol_list(q, "q") if q is not None else None
+        self.inverse_sym = as_column(inverse, "inverse") if inverse is not None else None
+        if self.inverse_sym is not None:
+            if self.q_sym is None:
+                raise ValueError("inverse given without the q symbols it is written in; pass q=")
+            if self.inverse_sym.shape[0] != self.m:
+                raise ShapeError(f"inverse must have {self.m} expressions, got {self.inverse_sym.shape[0]}")
+            qd = [sp.Symbol(f"_{s}_dot") for s in self.q_sym]
+            dphi = self.inverse_sym.jacobian(self.q_sym)
+            self._inv = lambdify((self.q_sym, self.param_sym), Vec(self.inverse_sym), "inverse")
+            self._invv = lambdify((self.q_sym, qd, self.param_sym), Vec(dphi * sp.Matrix(qd)), "inverse_velocity")
+            self.inverse_domain_sym = list(inverse_domain)
+            self._idom = _margins((self.q_sym, self.param_sym), self.inverse_domain_sym, "inverse_domain")
+            self._eval = lambdify((self.q_sym, qd, self.param_sym), [
+                Vec(self.inverse_sym), Vec(dphi * sp.Matrix(qd))], "inverse_and_velocity")
+
+    def _phi(self, phi):
+        phi = np.asarray(phi, dtype=float)
+        if phi.shape != (self.m,):
+            raise ShapeError(f"phi has the wrong shape: expected ({self.m},), got {phi.shape}")
+        return phi
+
+    def in_domain(self, phi) -> bool:
+        phi = self._phi(phi)
+        return self._dom is None or bool(np.all(self._dom(phi, self._p) > 0))
+
+    def check_domain(self, phi) -> np.ndarray:
+        """Raise :class:`ChartDomainError` outside the domain; return ``phi`` as an array."""
+        phi = self._phi(phi)
+        if self._dom is not None and not np.all(self._dom(phi, self._p) > 0):
+            as_vector(phi, "phi", self.m)  # NonFiniteError for NaN/inf
+            g = self._dom(phi, self._p)
+            bad = [str(r) for r, gi in zip(self.domain_sym, g) if not gi > 0]
+            raise ChartDomainError(
+                f"{self.name}: phi = {np.array2string(phi, precision=6)} is outside the chart's "
+                f"domain (violates {', '.join(bad)}); switch to a chart that covers this region of Q"
+            )
+        if self._dom is None and not np.all(np.isfinite(phi)):
+            as_vector(phi, "phi", self.m)
+        return phi
+
+    def psi(self, phi):
+        return self._psi(self.check_domain(phi), self._p)
+
+    def jacobian(self, phi):
+        return self._J(self.check_domain(phi), self._p)
+
+    def jdot_phidot(self, phi, phidot):
+        phi = self.check_domain(phi)
+        phidot = as_vector(phidot, "phidot", self.m)
+        return self._jd(phi, phidot, self._p)
+
+    def _check_q(self, q):
+        if self.inverse_sym is None:
+            raise NotImplementedError(f"{self.name} was built without an inverse map")
+        q = as_vector(q, "q", self.n)
+        if self._idom is not None:
+            g = self._idom(q, self._p)
+            if not np.all(g > 0):
+                bad = [str(r) for r, gi in zip(self.inverse_domain_sym, g) if not gi > 0]
+                raise ChartDomainError(
+                    f"{self.name}: q = {np.array2string(q, precision=6)} is outside the domain of the "
+                    f"inverse map (violates {', '.join(bad)}); switch to a chart that covers this region of Q"
+                )
+        return q
+
+    def evaluate(self, q, v) -> ChartState:
+        q = self._check_q(q)
+        v = as_vector(v, "v", self.n)
+        phi, phidot = self._eval(q, v, self._p)
+        phi = self.check_domain(phi)
+        return ChartState(phi, phidot, self._J(phi, self._p), self._jd(phi, phidot, self._p))
+
+    def inverse(self, q):
+        q = self._check_q(q)
+        phi = self._inv(q, self._p)
+        self.check_domain(phi)
+        return phi
+
+    def inverse_velocity(self, q, v):
+        q = self._check_q(q)
+        return self._invv(q, as_vector(v, "v", self.n), self._p)
+
+
+def _margins(args, relations, name):
+    """Compile strict/non-strict inequalities to one function returning margins that are
+    positive inside (``a < b`` -> ``b - a``; ``a <= b`` -> ``b - a + tiny``)."""
+    if not relations:
+        return None
+    exprs = []
+    for r in relations:
+        if not isinstance(r, sp.core.relational.Relational) or isinstance(r, (sp.Eq, sp.Ne)):
+            raise TypeError(f"{name} entries must be inequalities (<, >, <=, >=), got {r!r}")
+        gap = r.gts - r.lts  # greater side minus lesser side
+        if isinstance(r, (sp.GreaterThan, sp.LessThan)):  # non-strict: the boundary is inside
+            gap = gap + sp.Float(1e-300)
+        exprs.append(gap)
+    return lambdify(args, Vec(sp.Matrix(exprs)), name)
+
+
+class LinearlyTransformedChart(Chart):
+    """A chart of the system in coordinates ``q' = T q``: ``psi' = T psi``, ``J' = T J``."""
+
+    def __init__(self, base: Chart, T):
+        T = as_matrix(T, "T", base.n, base.n)
+        self.base, self.T = base, T
+        self.Tinv = np.linalg.solve(T, np.eye(base.n))
+        self.n, self.m = base.n, base.m
+        self.coordinate_names = base.coordinate_names
+        self.period = base.period
+
+    def psi(self, phi):
+        return self.T @ self.base.psi(phi)
+
+    def jacobian(self, phi):
+        return self.T @ self.base.jacobian(phi)
+
+    def jdot_phidot(self, phi, phidot):
+        return self.T @ self.base.jdot_phidot(phi, phidot)
+
+    def inverse(self, q):
+        return self.base.inverse(self.Tinv @ np.asarray(q, float))
+
+    def inverse_velocity(self, q, v):
+        return self.base.inverse_velocity(self.Tinv @ np.asarray(q, float), self.Tinv @ np.asarray(v, float))
+
+    def evaluate(self, q, v):
+        st = self.base.evaluate(self.Tinv @ np.asarray(q, float), self.Tinv @ np.asarray(v, float))
+        return ChartState(st.phi, st.phidot, self.T @ st.J, self.T @ st.jdot_phidot)
+
+    def in_domain(self, phi):
+        return self.base.in_domain(phi)
+
+    def check_domain(self, phi):
+        self.base.check_domain(phi)

@@ -1,0 +1,256 @@
+"""Constrained forward dynamics and the projected equations (Section II.B, SPEC §3).
+
+Euler–Lagrange with multipliers (eq. 3) ``M qdd + C + N = tau + A^T lam`` and the
+differentiated constraint ``A qdd + b = 0`` give (eq. 4)::
+
+    lam = Lambda (-b + A M^{-1} (C + N - tau)),    qdd = M^{-1} (tau - C - N + A^T lam)
+
+with ``Lambda = (A M^{-1} A^T)^{-1}``. Here ``h = C + N``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..errors import ShapeError
+from ..geometry.projections import projections
+from ..linalg import (
+    ConstraintSolver,
+    OnDependent,
+    as_matrix,
+    as_vector,
+    cho_solve,
+    cholesky_spd,
+    constraint_rank,
+)
+
+__all__ = [
+    "ConstrainedDynamics",
+    "constrained_dynamics",
+    "ForceCoordinates",
+    "constraint_force_coordinates",
+    "ProjectedResiduals",
+    "projected_residuals",
+]
+
+
+def _mv(A, x):
+    return np.einsum("...ij,...j->...i", A, x)
+
+
+def _mtv(A, x):
+    return np.einsum("...ji,...j->...i", A, x)
+
+
+@dataclass(frozen=True)
+class ConstrainedDynamics:
+    """Result of :func:`constrained_dynamics`.
+
+    Attributes
+    ----------
+    qdd : ndarray (..., n)
+        Accelerations.
+    lam : ndarray (..., k)
+        Lagrange multipliers (minimum-norm when rows of ``A`` are dependent).
+    constraint_force : ndarray (..., n)
+        ``f_c = A^T lam``.
+    rank : int
+        Row rank of ``A``.
+    """
+
+    qdd: np.ndarray
+    lam: np.ndarray
+    constraint_force: np.ndarray
+    rank: int
+
+
+def constrained_dynamics(
+    M,
+    h,
+    A,
+    b,
+    tau,
+    *,
+    on_dependent: OnDependent = "raise",
+    rank_tol: float | None = None,
+) -> ConstrainedDynamics:
+    """Constrained forward dynamics (eq. 4) by Cholesky solves.
+
+    Parameters
+    ----------
+    M : array_like (..., n, n)
+        Mass matrix, SPD.
+    h : array_like (..., n)
+        ``h = C + N``, Coriolis/centrifugal plus gravity.
+    A : array_like (..., k, n)
+        Constraint matrix.
+    b : array_like (..., k)
+        Constraint bias ``b = Adot qdot`` so that ``A qdd + b = 0``.
+    tau : array_like (..., n)
+        Applied generalized force.
+    on_dependent : {"raise", "min_norm"}
+        Dependent rows: raise, or warn and return the minimum-norm ``lam`` (the
+        constraint force ``A^T lam`` and ``qdd`` are then still unique).
+
+    Returns
+    -------
+    ConstrainedDynamics
+
+    Raises
+    ------
+    ShapeError, NonFiniteError, NotSPDError, RankDeficientError
+
+    Notes
+    -----
+    One Cholesky factorization ``M = L L^T``, one triangular solve with ``k + 1``
+    right-hand sides, one Cholesky of ``G = A M^{-1} A^T = Y^T Y`` (``Y = L^{-1} A^T``).
+    """
+    M = as_matrix(M, "M")
+    n = M.shape[-1]
+    if M.shape[-2] != n:
+        raise ShapeError(f"M must be square: expected (..., n, n), got {M.shape}")
+    A = as_matrix(A, "A", cols=n)
+    k = A.shape[-2]
+    h = as_vector(h, "h", n)
+    b = as_vector(b, "b", k)
+    tau = as_vector(tau, "tau", n)
+    L = cholesky_spd(M)
+    rhs = tau - h
+    batch = np.broadcast_shapes(M.shape[:-2], A.shape[:-2], h.shape[:-1], b.shape[:-1], tau.shape[:-1])
+    rhs = np.broadcast_to(rhs, batch + (n,))
+    L = np.broadcast_to(L, batch + (n, n))
+    qdd_free = cho_solve(L, rhs[..., None])[..., 0]
+    if k == 0:
+        return ConstrainedDynamics(qdd_free, np.zeros(batch + (0,)), np.zeros(batch + (n,)), 0)
+    A = np.broadcast_to(A, batch + (k, n))
+    r = constraint_rank(A, on_dependent=on_dependent, rank_tol=rank_tol)
+    solver = ConstraintSolver.build(L, A, r)
+    Z = solver.WinvAT
+    lam = solver.solve(-b - _mtv(Z, rhs))
+    qdd = qdd_free + _mv(Z, lam)
+    return ConstrainedDynamics(qdd=qdd, lam=lam, constraint_force=_mtv(A, lam), rank=r)
+
+
+@dataclass(frozen=True)
+class ForceCoordinates:
+    """Result of :func:`constraint_force_coordinates`.
+
+    Attributes
+    ----------
+    lam : ndarray (..., k)
+        ``lam = (A A^T)^{-1} A f`` — the least-squares coordinates of ``f`` in ``range A^T``.
+    force : ndarray (..., n)
+        ``A^T lam``, the part of ``f`` in ``range A^T``.
+    residual : ndarray (..., n)
+        ``f - A^T lam``, the part of ``f`` outside ``range A^T`` (Euclidean-orthogonal to it).
+    """
+
+    lam: np.ndarray
+    force: np.ndarray
+    residual: np.ndarray
+
+
+def constraint_force_coordinates(
+    A, f, *, on_dependent: OnDependent = "raise", rank_tol: float | None = None
+) -> ForceCoordinates:
+    """Multipliers of a sensed constraint force, ``lam = (A A^T)^{-1} A f`` (SPEC §4.1).
+
+    Parameters
+    ----------
+    A : array_like (..., k, n)
+        Constraint matrix.
+    f : array_like (..., n)
+        A sensed or desired generalized force.
+
+    Returns
+    -------
+    ForceCoordinates
+
+    Notes
+    -----
+    Solved by a QR factorization of ``A^T`` (no normal equations); with dependent rows
+    and ``on_dependent="min_norm"`` the minimum-norm least-squares solution (SVD).
+    """
+    A = as_matrix(A, "A")
+    k, n = A.shape[-2:]
+    f = as_vector(f, "f", n)
+    batch = np.broadcast_shapes(A.shape[:-2], f.shape[:-1])
+    A = np.broadcast_to(A, batch + (k, n))
+    f = np.broadcast_to(f, batch + (n,))
+    if k == 0:
+        return ForceCoordinates(np.zeros(batch + (0,)), np.zeros(batch + (n,)), f.copy())
+    r = constraint_rank(A, on_dependent=on_dependent, rank_tol=rank_tol)
+    AT = np.swapaxes(A, -1, -2)
+    if r == k:
+        Q, R = np.linalg.qr(AT)
+        lam = sla.solve_triangular(R, _mtv(Q, f)[..., None], lower=False, check_finite=False)[..., 0]
+    else:
+        U, s, Vh = np.linalg.svd(AT, full_matrices=False)
+        s_inv = np.zeros_like(s)
+        s_inv[..., :r] = 1.0 / s[..., :r]
+        lam = _mtv(Vh, s_inv * _mtv(U, f))
+    force = _mtv(A, lam)
+    return ForceCoordinates(lam=lam, force=force, residual=f - force)
+
+
+@dataclass(frozen=True)
+class ProjectedResiduals:
+    """Residuals of the two projected equations (eqs. 6 and 8).
+
+    Attributes
+    ----------
+    tangential : ndarray (..., n)
+        ``P_w (M qdd + C + N - tau)`` (eq. 6).
+    normal : ndarray (..., n)
+        ``M (I - P_T)(qdd + M^{-1} C) - (I - P_w)(tau - N) - A^T lam`` (eq. 8).
+    constraint : ndarray (..., k)
+        ``A qdd + b`` when ``b`` is given, else empty.
+    """
+
+    tangential: np.ndarray
+    normal: np.ndarray
+    constraint: np.ndarray
+
+
+def projected_residuals(
+    M, C, N, A, tau, qdd, lam, b=None, *, on_dependent: OnDependent = "raise"
+) -> ProjectedResiduals:
+    """Residuals of the tangential (eq. 6) and normal (eq. 8) projected dynamics.
+
+    Both vanish exactly for the solution of :func:`constrained_dynamics`; they are the
+    check a user runs on a trajectory or on another library's output.
+
+    Parameters
+    ----------
+    M : (..., n, n), C, N, tau, qdd : (..., n), A : (..., k, n), lam : (..., k),
+    b : (..., k), optional
+
+    Returns
+    -------
+    ProjectedResiduals
+
+    Notes
+    -----
+    ``M (I - P_T) M^{-1} C = (I - P_w) C`` is used, so no ``M^{-1}`` is formed.
+    """
+    P = projections(M, A, on_dependent=on_dependent)
+    M = np.asarray(M, float)
+    n = M.shape[-1]
+    k = P.Lam.shape[-1]
+    C = as_vector(C, "C", n)
+    N = as_vector(N, "N", n)
+    tau = as_vector(tau, "tau", n)
+    qdd = as_vector(qdd, "qdd", n)
+    lam = as_vector(lam, "lam", k)
+    A = np.asarray(A, float)
+    tangential = _mv(P.Pw, _mv(M, qdd) + C + N - tau)
+    Mqdd = _mv(M, qdd)
+    normal = (Mqdd - _mv(M, _mv(P.PT, qdd))) + (C - _mv(P.Pw, C)) - ((tau - N) - _mv(P.Pw, tau - N)) - _mtv(A, lam)
+    if b is None:
+        con = np.zeros(np.shape(lam)[:-1] + (0,))
+    else:
+        con = _mv(A, qdd) + as_vector(b, "b", k)
+    return ProjectedResiduals(tangential=tangential, normal=normal, constraint=con)

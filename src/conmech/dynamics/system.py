@@ -1,0 +1,220 @@
+"""The ``ConstrainedSystem`` interface (SPEC §1 names) and generic wrappers.
+
+A system is an immutable model: its methods are functions of the state ``(q, v)`` and
+hold no state of their own. Derived quantities (projections, multipliers, curvature)
+are computed by the functions of :mod:`conmech.geometry` and :mod:`conmech.dynamics`
+from these named parts, never stored beside them.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from ..errors import ShapeError
+from ..linalg import as_matrix, as_vector
+
+__all__ = ["SystemTerms", "ConstrainedSystem", "LinearlyTransformedSystem", "system_dynamics"]
+
+
+@dataclass(frozen=True)
+class SystemTerms:
+    """All model terms at one state.
+
+    Attributes
+    ----------
+    M : ndarray (n, n)
+        Mass matrix.
+    C : ndarray (n,)
+        Coriolis/centrifugal vector ``C(q, v)``.
+    N : ndarray (n,)
+        Gravity/potential force ``dV/dq``.
+    A : ndarray (k, n)
+        Constraint matrix.
+    b : ndarray (k,)
+        Constraint bias ``Adot v``.
+    """
+
+    M: np.ndarray
+    C: np.ndarray
+    N: np.ndarray
+    A: np.ndarray
+    b: np.ndarray
+
+
+class ConstrainedSystem(ABC):
+    """A mechanical system ``M qdd + C + N = tau + A^T lam`` with ``A(q) v = 0`` (eq. 3).
+
+    Subclasses implement the model terms; the first :attr:`n_holonomic` rows of ``A`` are
+    holonomic (``A_h = dH/dq``), the rest nonholonomic.
+
+    Attributes
+    ----------
+    n : int
+        Number of coordinates ``q``.
+    k : int
+        Number of constraint rows.
+    n_holonomic : int
+        Number of leading rows of ``A`` that come from ``H(q) = c``.
+    """
+
+    n: int
+    k: int
+    n_holonomic: int
+    coordinate_names: tuple[str, ...]
+
+    # -- interface -----------------------------------------------------------------
+    @abstractmethod
+    def mass_matrix(self, q) -> np.ndarray:
+        """Mass matrix ``M(q)``, shape (n, n)."""
+
+    @abstractmethod
+    def coriolis(self, q, v) -> np.ndarray:
+        """Coriolis/centrifugal vector ``C(q, v)`` (already multiplied by v), shape (n,)."""
+
+    @abstractmethod
+    def gravity(self, q) -> np.ndarray:
+        """Gravity/potential force ``N(q) = dV/dq``, shape (n,)."""
+
+    @abstractmethod
+    def constraint_jacobian(self, q) -> np.ndarray:
+        """Constraint matrix ``A(q)``, shape (k, n)."""
+
+    @abstractmethod
+    def constraint_bias(self, q, v) -> np.ndarray:
+        """Constraint bias ``b = Adot v`` so that ``A qdd + b = 0``, shape (k,)."""
+
+    def constraint_residual(self, q) -> np.ndarray:
+        """Holonomic residual ``H(q) - c``, shape (n_holonomic,).
+
+        Raises
+        ------
+        TypeError
+            If the system has no holonomic rows.
+        """
+        raise TypeError(f"{type(self).__name__} has no holonomic constraint rows")
+
+    def potential_energy(self, q) -> float:
+        """Potential energy ``V(q)`` (optional; used for energy monitoring)."""
+        raise NotImplementedError(f"{type(self).__name__} does not define a potential energy")
+
+    # -- derived conveniences -------------------------------------------------------
+    @property
+    def m(self) -> int:
+        """Dimension of the free-velocity space, ``n - k``."""
+        return self.n - self.k
+
+    @property
+    def is_holonomic(self) -> bool:
+        """True when every constraint row is holonomic."""
+        return self.n_holonomic == self.k
+
+    @property
+    def constraint_kind(self) -> Literal["holonomic", "nonholonomic", "mixed", "none"]:
+        """"holonomic", "nonholonomic", "mixed" or "none" (no constraints)."""
+        if self.k == 0:
+            return "none"
+        if self.n_holonomic == self.k:
+            return "holonomic"
+        if self.n_holonomic == 0:
+            return "nonholonomic"
+        return "mixed"
+
+    def terms(self, q, v) -> SystemTerms:
+        """All terms at ``(q, v)``; subclasses may fuse the evaluation."""
+        return SystemTerms(
+            self.mass_matrix(q), self.coriolis(q, v), self.gravity(q),
+            self.constraint_jacobian(q), self.constraint_bias(q, v),
+        )
+
+    def kinetic_energy(self, q, v) -> float:
+        """``K = 1/2 v^T M(q) v``."""
+        v = np.asarray(v, float)
+        return 0.5 * float(v @ self.mass_matrix(q) @ v)
+
+    def energy(self, q, v) -> float:
+        """Total energy ``K + V``."""
+        return self.kinetic_energy(q, v) + self.potential_energy(q)
+
+    def check_state(self, q, v=None) -> tuple[np.ndarray, np.ndarray | None]:
+        """Validate a single state's shapes and finiteness; return float arrays."""
+        q = as_vector(q, "q", self.n)
+        if q.ndim != 1:
+            raise ShapeError(f"q must have shape ({self.n},), got {q.shape}")
+        if v is not None:
+            v = as_vector(v, "v", self.n)
+            if v.ndim != 1:
+                raise ShapeError(f"v must have shape ({self.n},), got {v.shape}")
+        return q, v
+
+
+def system_dynamics(system: ConstrainedSystem, q, v, tau, **kwargs):
+    """Constrained forward dynamics of ``system`` at ``(q, v)`` under ``tau`` (eq. 4).
+
+    Returns
+    -------
+    ConstrainedDynamics
+    """
+    from .constrained import constrained_dynamics
+
+    q, v = system.check_state(q, v)
+    t = system.terms(q, v)
+    return constrained_dynamics(t.M, t.C + t.N, t.A, t.b, tau, **kwargs)
+
+
+class LinearlyTransformedSystem(ConstrainedSystem):
+    """The same system in coordinates ``q' = T q`` (T constant, invertible).
+
+    ``M' = T^{-T} M T^{-1}``, ``C' = T^{-T} C``, ``N' = T^{-T} N``, ``A' = A T^{-1}``,
+    ``b' = b``, ``tau' = T^{-T} tau``; the multipliers are unchanged. Used to show which
+    controllers are coordinate invariant (SPEC §4.4).
+    """
+
+    def __init__(self, base: ConstrainedSystem, T):
+        T = as_matrix(T, "T", base.n, base.n)
+        if T.ndim != 2:
+            raise ShapeError(f"T must have shape ({base.n}, {base.n}), got {T.shape}")
+        s = np.linalg.svd(T, compute_uv=False)
+        if s[-1] <= 1e-12 * s[0]:
+            raise ValueError(f"T must be invertible; its singular values are {s}")
+        self.base = base
+        self.T = T
+        self.Tinv = np.linalg.solve(T, np.eye(base.n))  # constant, formed once
+        self.n, self.k, self.n_holonomic = base.n, base.k, base.n_holonomic
+        self.coordinate_names = tuple(f"{c}'" for c in base.coordinate_names)
+
+    def to_base(self, qp):
+        return self.Tinv @ np.asarray(qp, float)
+
+    def from_base(self, q):
+        return self.T @ np.asarray(q, float)
+
+    def mass_matrix(self, q):
+        M = self.base.mass_matrix(self.to_base(q))
+        return self.Tinv.T @ M @ self.Tinv
+
+    def coriolis(self, q, v):
+        return self.Tinv.T @ self.base.coriolis(self.to_base(q), self.to_base(v))
+
+    def gravity(self, q):
+        return self.Tinv.T @ self.base.gravity(self.to_base(q))
+
+    def constraint_jacobian(self, q):
+        return self.base.constraint_jacobian(self.to_base(q)) @ self.Tinv
+
+    def constraint_bias(self, q, v):
+        return self.base.constraint_bias(self.to_base(q), self.to_base(v))
+
+    def constraint_residual(self, q):
+        return self.base.constraint_residual(self.to_base(q))
+
+    def potential_energy(self, q):
+        return self.base.potential_energy(self.to_base(q))
+
+    def terms(self, q, v):
+        t = self.base.terms(self.to_base(q), self.to_base(v))
+        Ti = self.Tinv
+        return SystemTerms(Ti.T @ t.M @ Ti, Ti.T @ t.C, Ti.T @ t.N, t.A @ Ti, t.b)

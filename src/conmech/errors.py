@@ -1,0 +1,102 @@
+"""Exception and warning classes of conmech.
+
+Every error raised at the public boundary subclasses a builtin (``ValueError`` or
+``RuntimeError``), so ``except ValueError`` keeps working for callers who do not know
+conmech's classes; the message names the argument, the offending value and a remedy.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "ConmechError",
+    "ShapeError",
+    "NonFiniteError",
+    "NotSPDError",
+    "RankDeficientError",
+    "ChartDomainError",
+    "StabilizationError",
+    "SimulationError",
+    "RankDeficiencyWarning",
+]
+
+
+class ConmechError(Exception):
+    """Base class of all conmech errors."""
+
+
+class ShapeError(ConmechError, ValueError):
+    """An array argument has the wrong shape (the message says expected vs got)."""
+
+
+class NonFiniteError(ConmechError, ValueError):
+    """An array argument holds NaN or inf."""
+
+
+class NotSPDError(ConmechError, ValueError):
+    """A matrix that must be symmetric positive definite is not.
+
+    Attributes
+    ----------
+    name : str
+        The argument's name, e.g. ``"M"``.
+    min_eigenvalue : float
+        The smallest eigenvalue of its symmetric part.
+    asymmetry : float
+        ``max |M - M^T|`` relative to ``max |M|``.
+    """
+
+    def __init__(self, message: str, *, name: str, min_eigenvalue: float, asymmetry: float):
+        super().__init__(message)
+        self.name = name
+        self.min_eigenvalue = min_eigenvalue
+        self.asymmetry = asymmetry
+
+
+class RankDeficientError(ConmechError, ValueError):
+    """The constraint rows are linearly dependent.
+
+    Attributes
+    ----------
+    rank : int
+        Numerical rank of ``A``.
+    k : int
+        Number of rows of ``A``.
+    dependent_rows : tuple of int
+        Rows that a column-pivoted QR of ``A^T`` found to depend on the others.
+    """
+
+    def __init__(self, message: str, *, rank: int, k: int, dependent_rows: tuple[int, ...]):
+        super().__init__(message)
+        self.rank = rank
+        self.k = k
+        self.dependent_rows = dependent_rows
+
+
+class ChartDomainError(ConmechError, ValueError):
+    """A chart was evaluated outside its declared domain."""
+
+
+class StabilizationError(ConmechError, ValueError):
+    """Constraint-stabilization settings that cannot work (e.g. Baumgarte gains that the
+    integrator step makes unstable)."""
+
+
+class SimulationError(ConmechError, RuntimeError):
+    """A simulation produced a non-finite state or could not continue.
+
+    Attributes
+    ----------
+    time : float
+        Simulated time at which it happened.
+    coordinate : str
+        The offending signal and index, e.g. ``"v[1]"``.
+    """
+
+    def __init__(self, message: str, *, time: float, coordinate: str):
+        super().__init__(message)
+        self.time = time
+        self.coordinate = coordinate
+
+
+class RankDeficiencyWarning(UserWarning):
+    """Dependent constraint rows were handled by the minimum-norm multipliers."""

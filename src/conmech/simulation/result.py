@@ -1,0 +1,164 @@
+"""Simulation results: a frozen dataclass of arrays, with CSV/NPZ export and metrics."""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["SimulationResult"]
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Logged signals at every control sample ``t_k`` (after the control update).
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+        Sample times.
+    q, v : ndarray (N, n)
+        Plant state.
+    tau : ndarray (N, n)
+        Applied torque, held over ``[t_k, t_k + T)``.
+    lam : ndarray (N, k)
+        Plant multipliers at ``(t_k, q_k, v_k, tau_k)``.
+    force_measured : ndarray (N, n)
+        The sensor output the controller used at ``t_k``.
+    constraint_violation : ndarray (N,)
+        ``max |H(q_k) - c|`` (zeros for a system without holonomic rows).
+    velocity_violation : ndarray (N,)
+        ``max |A(q_k) v_k|``.
+    energy : ndarray (N,) or None
+        Total energy when the plant defines a potential.
+    signals : dict of str -> ndarray (N, ...)
+        Controller signals (e.g. ``phi``, ``phi_d``, ``e``, ``lam_d``).
+    info : dict
+        Run settings and timings (control period, integrator, stabilization, wall time,
+        steps, controller description).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    tau: np.ndarray
+    lam: np.ndarray
+    force_measured: np.ndarray
+    constraint_violation: np.ndarray
+    velocity_violation: np.ndarray
+    energy: np.ndarray | None
+    signals: dict[str, np.ndarray] = field(default_factory=dict)
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        N = self.t.shape[0]
+        for name in ("q", "v", "tau", "lam", "force_measured", "constraint_violation", "velocity_violation"):
+            arr = getattr(self, name)
+            if arr.shape[0] != N:
+                raise ValueError(f"{name} has {arr.shape[0]} samples, t has {N}")
+        for name, arr in self.signals.items():
+            if arr.shape[0] != N:
+                raise ValueError(f"signal {name!r} has {arr.shape[0]} samples, t has {N}")
+
+    # -- export ------------------------------------------------------------------
+    def columns(self) -> dict[str, np.ndarray]:
+        """Every logged signal as named 1-D columns (the CSV layout).
+
+        Names: ``t``; ``q0..``, ``v0..``, ``tau0..``, ``lam0..``, ``f_meas0..``;
+        ``h_viol``, ``v_viol``; ``energy`` if present; each controller signal ``s`` as
+        ``s0, s1, ...`` (or ``s`` for a scalar signal).
+        """
+        cols: dict[str, np.ndarray] = {"t": self.t}
+
+        def add(name, arr):
+            arr = np.asarray(arr)
+            if arr.ndim == 1:
+                cols[name] = arr
+            else:
+                flat = arr.reshape(arr.shape[0], -1)
+                for i in range(flat.shape[1]):
+                    cols[f"{name}{i}"] = flat[:, i]
+
+        add("q", self.q)
+        add("v", self.v)
+        add("tau", self.tau)
+        add("lam", self.lam)
+        add("f_meas", self.force_measured)
+        cols["h_viol"] = self.constraint_violation
+        cols["v_viol"] = self.velocity_violation
+        if self.energy is not None:
+            cols["energy"] = self.energy
+        for name, arr in self.signals.items():
+            add(name, arr)
+        return cols
+
+    def to_csv(self, path) -> Path:
+        """Write :meth:`columns` to ``path`` (header row, full double precision)."""
+        path = Path(path)
+        cols = self.columns()
+        data = np.column_stack(list(cols.values()))
+        with path.open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(list(cols))
+            for row in data:
+                w.writerow([repr(float(x)) for x in row])
+        return path
+
+    def to_npz(self, path) -> Path:
+        """Write all arrays (and the signals, prefixed ``signal_``) to a compressed NPZ."""
+        path = Path(path)
+        arrays = {k: getattr(self, k) for k in ("t", "q", "v", "tau", "lam", "force_measured",
+                                                 "constraint_violation", "velocity_violation")}
+        if self.energy is not None:
+            arrays["energy"] = self.energy
+        arrays.update({f"signal_{k}": v for k, v in self.signals.items()})
+        np.savez_compressed(path, **arrays)
+        return path
+
+    # -- summary -----------------------------------------------------------------
+    def metrics(self) -> dict[str, Any]:
+        """Summary figures (JSON-serializable).
+
+        Always: simulated time, steps, wall time, control period, integrator, max/final
+        constraint and velocity violation. For a passive run (no controller) with energy: its
+        relative drift ``max|E - E0| / max(|E0|, max K)``. With the
+        controller signals ``e`` (position/velocity error) and ``lam_d``: final and RMS
+        over the last half of ``|e|`` and of ``|lam - lam_d|``.
+        """
+        N = self.t.shape[0]
+        half = slice(N // 2, None)
+        out: dict[str, Any] = {
+            "simulated_time": float(self.t[-1] - self.t[0]),
+            "samples": int(N),
+            "constraint_violation_max": float(np.max(self.constraint_violation)),
+            "constraint_violation_final": float(self.constraint_violation[-1]),
+            "velocity_violation_max": float(np.max(self.velocity_violation)),
+            "velocity_violation_final": float(self.velocity_violation[-1]),
+        }
+        for key in ("control_period", "integrator", "stabilization", "wall_time", "steps", "substeps"):
+            if key in self.info:
+                out[key] = self.info[key]
+        if "wall_time" in self.info and self.info["wall_time"] > 0:
+            out["real_time_factor"] = out["simulated_time"] / self.info["wall_time"]
+        if self.energy is not None and self.info.get("passive", False):
+            E0 = self.energy[0]
+            K = np.asarray(self.info.get("kinetic_energy_max", 0.0))
+            scale = max(abs(E0), float(K), np.finfo(float).tiny)
+            out["energy_initial"] = float(E0)
+            out["energy_drift_relative"] = float(np.max(np.abs(self.energy - E0)) / scale)
+        if "e" in self.signals:
+            en = np.linalg.norm(self.signals["e"].reshape(N, -1), axis=1)
+            out["position_error_final"] = float(en[-1])
+            out["position_error_rms_last_half"] = float(np.sqrt(np.mean(en[half] ** 2)))
+            out["position_error_max"] = float(np.max(en))
+        if "lam_d" in self.signals and self.lam.shape[1]:
+            fe = np.linalg.norm(self.lam - self.signals["lam_d"].reshape(N, -1), axis=1)
+            out["force_error_final"] = float(fe[-1])
+            out["force_error_rms_last_half"] = float(np.sqrt(np.mean(fe[half] ** 2)))
+            out["force_error_max"] = float(np.max(fe))
+        if "controller" in self.info:
+            out["controller"] = self.info["controller"]
+        return out

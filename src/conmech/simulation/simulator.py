@@ -1,0 +1,306 @@
+"""Closed-loop simulation of a ``ConstrainedSystem`` with a sampled controller.
+
+The controller ``tau = controller(t, q, v, measurement)`` is called at the control period
+``T`` (zero-order hold, like the paper's 1 kHz loop); between samples the plant
+``M qdd + C + N = tau + A^T lam``, ``A qdd + b = 0`` is integrated by fixed-step RK4
+(``substeps`` per period) or an adaptive SciPy method, with the chosen constraint
+stabilization. The sensor sees the plant's constraint force ``A^T lam`` at ``t_k`` under
+the torque held from the previous period (so a force loop is causal).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.linalg import lapack
+
+from ..dynamics.constrained import constrained_dynamics
+from ..dynamics.system import ConstrainedSystem
+from ..errors import ShapeError, SimulationError
+from ..linalg import OnDependent, cholesky_spd, constraint_rank
+from .result import SimulationResult
+from .sensors import ForceSensor
+from .stabilization import Stabilization, make_stabilization
+
+__all__ = ["simulate", "INTEGRATORS", "plant_dynamics"]
+
+#: Integrators by name: fixed-step RK4 and SciPy's adaptive methods.
+INTEGRATORS = {"rk4": "rk4", "rk45": "RK45", "dop853": "DOP853", "radau": "Radau"}
+
+_SCREEN = 1e-7  # Cholesky-diagonal ratio of A M^-1 A^T below which the rank is checked by SVD
+
+
+def plant_dynamics(M, h, A, b, tau, on_dependent: OnDependent = "raise"):
+    """Unbatched constrained dynamics for the integration hot path (eq. 4).
+
+    Same mathematics as :func:`conmech.constrained_dynamics` on LAPACK directly
+    (``potrf``/``trtrs``/``potrs``) to avoid per-call overhead. The inputs are the
+    system's own outputs, so only factorization failures are checked here: a failed
+    Cholesky of M defers to the validating routine for its error, and when the Cholesky
+    of ``A M^-1 A^T`` is poorly conditioned the rank is decided by SVD.
+
+    Parameters
+    ----------
+    tau : ndarray (n,) or (n, p)
+        One torque, or ``p`` torques as columns (the factorizations are shared).
+
+    Returns
+    -------
+    qdd : ndarray (n,) or (n, p)
+    lam : ndarray (k,) or (k, p)
+    """
+    L = fast_cholesky(M)
+    rhs = (tau.T - h).T
+    k = A.shape[0]
+    if k == 0:
+        x, _ = lapack.dpotrs(L, rhs, lower=1)
+        return x, np.zeros((0,) + tau.shape[1:])
+    Y, _ = lapack.dtrtrs(L, np.column_stack((A.T, rhs)), lower=1)
+    YA = Y[:, :k]
+    yf = Y[:, k:] if tau.ndim == 2 else Y[:, k]
+    G = YA.T @ YA
+    Lg, info = lapack.dpotrf(G, lower=1, clean=1)
+    d = np.abs(np.diagonal(Lg)) if info == 0 else np.zeros(1)
+    if info != 0 or d.min() < _SCREEN * d.max():
+        if info != 0 or constraint_rank(A, on_dependent=on_dependent) < k:
+            if tau.ndim == 2:
+                outs = [constrained_dynamics(M, h, A, b, tc, on_dependent=on_dependent) for tc in tau.T]
+                return np.stack([o.qdd for o in outs], 1), np.stack([o.lam for o in outs], 1)
+            r = constrained_dynamics(M, h, A, b, tau, on_dependent=on_dependent)
+            return r.qdd, r.lam
+    lam, _ = lapack.dpotrs(Lg, (-(YA.T @ yf).T - b).T, lower=1)
+    qdd, _ = lapack.dtrtrs(L, yf + YA @ lam, lower=1, trans=1)
+    return qdd, lam
+
+
+def fast_cholesky(M: np.ndarray) -> np.ndarray:
+    """Lower Cholesky factor by LAPACK ``potrf``; on failure defer to
+    :func:`conmech.linalg.cholesky_spd` for the descriptive :class:`NotSPDError`."""
+    L, info = lapack.dpotrf(M, lower=1, clean=1)
+    if info != 0:
+        cholesky_spd(M)  # raises NotSPDError naming the smallest eigenvalue
+        raise np.linalg.LinAlgError(f"Cholesky of M failed (info={info})")  # pragma: no cover
+    return L
+
+
+def _where_nonfinite(t, q, v):
+    for name, arr in (("q", q), ("v", v)):
+        bad = np.flatnonzero(~np.isfinite(arr))
+        if bad.size:
+            i = int(bad[0])
+            return SimulationError(
+                f"non-finite state at t = {t:.6g} s: {name}[{i}] = {arr[i]!r}; the controller or model "
+                f"diverged (lower the gains or the control period, or check the model)",
+                time=t, coordinate=f"{name}[{i}]",
+            )
+    return None
+
+
+def simulate(
+    plant: ConstrainedSystem,
+    controller: Callable[..., Any] | None,
+    q0,
+    v0,
+    duration: float,
+    *,
+    control_period: float = 1e-3,
+    integrator: str = "rk4",
+    substeps: int = 1,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    stabilization: str | Stabilization = "projection",
+    sensor: ForceSensor | None = None,
+    on_dependent: OnDependent = "raise",
+    t0: float = 0.0,
+    progress: bool = False,
+    description: str = "simulating",
+) -> SimulationResult:
+    """Simulate ``plant`` in closed loop with ``controller``.
+
+    Parameters
+    ----------
+    plant : ConstrainedSystem
+        The system integrated (may differ from the controller's model: mismatch).
+    controller : callable or None
+        ``tau = controller(t, q, v, measurement)`` with ``q, v`` of shape (n,) and a
+        :class:`~conmech.simulation.sensors.Measurement`; returns ``tau`` (n,). Optional
+        methods: ``reset()`` (called at the start), ``signals()`` (dict of arrays logged
+        each sample), ``describe()`` (dict stored in ``info['controller']``). ``None``
+        applies zero torque.
+    q0, v0 : array_like (n,)
+        Initial state.
+    duration : float
+        Simulated time [s]; ``round(duration / control_period)`` periods are run.
+    control_period : float
+        Sampling period T of the zero-order-hold loop [s] (default 1 ms).
+    integrator : {"rk4", "rk45", "dop853", "radau"}
+        Fixed-step RK4 with ``substeps`` steps per period, or a SciPy adaptive method
+        restarted at each sample (``rtol``, ``atol``).
+    stabilization : {"projection", "baumgarte", "none"} or Stabilization
+    sensor : ForceSensor, optional
+        Measurement model of the constraint force; ideal when omitted.
+    on_dependent : {"raise", "min_norm"}
+        Treatment of dependent constraint rows of the plant.
+    progress : bool
+        Show a progress bar when the run takes longer than about a second.
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    SimulationError
+        If the state becomes non-finite (names the time and the coordinate).
+    StabilizationError
+        If the stabilization cannot work with this step.
+    """
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"unknown integrator {integrator!r}; choose one of {sorted(INTEGRATORS)}")
+    if not (control_period > 0 and np.isfinite(control_period)):
+        raise ValueError(f"control_period must be a positive number of seconds, got {control_period}")
+    if not (duration >= 0 and np.isfinite(duration)):
+        raise ValueError(f"duration must be a non-negative number of seconds, got {duration}")
+    if int(substeps) != substeps or substeps < 1:
+        raise ValueError(f"substeps must be a positive integer, got {substeps}")
+    n, k = plant.n, plant.k
+    q, v = plant.check_state(q0, v0)
+    q, v = q.copy(), v.copy()
+    stab = make_stabilization(stabilization)
+    h = control_period / substeps
+    stab.check(h, integrator)
+    sensor = sensor or ForceSensor()
+    sense = sensor.start(n, control_period)
+    steps = int(round(duration / control_period))
+    if hasattr(controller, "reset"):
+        controller.reset()
+    try:
+        plant.potential_energy(q)
+        has_energy = True
+    except NotImplementedError:
+        has_energy = False
+
+    def deriv(q_, v_, tau_):
+        tm = plant.terms(q_, v_)
+        qdd, lam = plant_dynamics(tm.M, tm.C + tm.N, tm.A, stab.bias(plant, q_, v_, tm.A, tm.b), tau_, on_dependent)
+        return qdd, lam, tm
+
+    def sample(q_, v_, tau_prev_):
+        """Terms at a sample and the multipliers under the held torque (for the sensor)."""
+        tm = plant.terms(q_, v_)
+        bias = stab.bias(plant, q_, v_, tm.A, tm.b)
+        _, lam_ = plant_dynamics(tm.M, tm.C + tm.N, tm.A, bias, tau_prev_, on_dependent)
+        return tm, bias, lam_
+
+    T = np.empty(steps + 1)
+    Q = np.empty((steps + 1, n))
+    V = np.empty((steps + 1, n))
+    TAU = np.empty((steps + 1, n))
+    LAM = np.empty((steps + 1, k))
+    FM = np.empty((steps + 1, n))
+    HV = np.zeros(steps + 1)
+    VV = np.empty(steps + 1)
+    EN = np.empty(steps + 1) if has_energy else None
+    sig_lists: dict[str, list] = {}
+    tau_prev = np.zeros(n)
+    kin_max = 0.0
+    bar = None
+    if progress:
+        try:
+            from tqdm import tqdm
+
+            bar = tqdm(total=steps, desc=description, delay=1.0, unit="step", leave=False)
+        except ImportError:  # pragma: no cover - tqdm is a declared dependency
+            bar = None
+    wall0 = time.perf_counter()
+    ivp_method = INTEGRATORS[integrator]
+    for i in range(steps + 1):
+        t = t0 + i * control_period
+        tm, bias, lam_prev = sample(q, v, tau_prev)
+        meas = sense(t, tm.A.T @ lam_prev, lam_prev)
+        if controller is None:
+            tau = tau_prev
+        else:
+            tau = np.asarray(controller(t, q, v, meas), dtype=float)
+            if tau.shape != (n,):
+                raise ShapeError(f"controller returned tau of shape {tau.shape}; expected ({n},)")
+            if not np.all(np.isfinite(tau)):
+                j = int(np.flatnonzero(~np.isfinite(tau))[0])
+                raise SimulationError(f"controller returned non-finite tau[{j}] = {tau[j]!r} at t = {t:.6g} s",
+                                      time=t, coordinate=f"tau[{j}]")
+        qdd, lam = plant_dynamics(tm.M, tm.C + tm.N, tm.A, bias, tau, on_dependent)
+        T[i], Q[i], V[i], TAU[i], LAM[i], FM[i] = t, q, v, tau, lam, meas.force
+        if plant.n_holonomic:
+            HV[i] = np.max(np.abs(plant.constraint_residual(q)))
+        VV[i] = np.max(np.abs(tm.A @ v)) if k else 0.0
+        if has_energy:
+            kin = 0.5 * float(v @ tm.M @ v)
+            kin_max = max(kin_max, kin)
+            EN[i] = kin + plant.potential_energy(q)
+        if hasattr(controller, "signals"):
+            for name, val in controller.signals().items():
+                sig_lists.setdefault(name, []).append(np.array(val, dtype=float))
+        tau_prev = tau
+        if i == steps:
+            break
+        if integrator == "rk4":
+            for s in range(substeps):
+                if s:
+                    qdd, _, _ = deriv(q, v, tau)
+                k1q, k1v = v, qdd
+                k2q = v + 0.5 * h * k1v
+                k2v = deriv(q + 0.5 * h * k1q, k2q, tau)[0]
+                k3q = v + 0.5 * h * k2v
+                k3v = deriv(q + 0.5 * h * k2q, k3q, tau)[0]
+                k4q = v + h * k3v
+                k4v = deriv(q + h * k3q, k4q, tau)[0]
+                q = q + (h / 6.0) * (k1q + 2 * k2q + 2 * k3q + k4q)
+                v = v + (h / 6.0) * (k1v + 2 * k2v + 2 * k3v + k4v)
+                err = _where_nonfinite(t + (s + 1) * h, q, v)
+                if err:
+                    raise err
+                q, v = stab.correct(plant, q, v)
+        else:
+            def fun(_t, x, tau=tau):
+                qq, vv = x[:n], x[n:]
+                if not np.all(np.isfinite(x)):
+                    return np.full(2 * n, np.nan)
+                return np.concatenate((vv, deriv(qq, vv, tau)[0]))
+
+            sol = solve_ivp(fun, (t, t + control_period), np.concatenate((q, v)), method=ivp_method,
+                            rtol=rtol, atol=atol)
+            x = sol.y[:, -1]
+            q, v = x[:n].copy(), x[n:].copy()
+            err = _where_nonfinite(t + control_period, q, v)
+            if err:
+                raise err
+            if not sol.success:
+                raise SimulationError(f"{ivp_method} failed at t = {t:.6g} s: {sol.message}",
+                                      time=t, coordinate="x")
+            q, v = stab.correct(plant, q, v)
+        if bar is not None:
+            bar.update(1)
+    wall = time.perf_counter() - wall0
+    if bar is not None:
+        bar.close()
+    info: dict[str, Any] = {
+        "control_period": control_period,
+        "integrator": integrator,
+        "substeps": substeps,
+        "stabilization": stab.name,
+        "wall_time": wall,
+        "steps": steps,
+        "kinetic_energy_max": kin_max,
+        "passive": controller is None,
+        "sensor": {"noise_std": np.asarray(sensor.noise_std).tolist(), "bias": np.asarray(sensor.bias).tolist(),
+                   "cutoff_hz": sensor.cutoff_hz, "delay_steps": sensor.delay_steps, "seed": sensor.seed},
+    }
+    if hasattr(controller, "describe"):
+        info["controller"] = controller.describe()
+    signals = {name: np.stack(vals) for name, vals in sig_lists.items()}
+    return SimulationResult(t=T, q=Q, v=V, tau=TAU, lam=LAM, force_measured=FM, constraint_violation=HV,
+                            velocity_violation=VV, energy=EN, signals=signals, info=info)
