@@ -44,7 +44,7 @@ def _check_finite(x: np.ndarray, name: str) -> None:
     if not np.all(np.isfinite(x)):
         idx = np.argwhere(~np.isfinite(x))[0]
         raise NonFiniteError(
-            f"{name} contains a non-finite value {x[tuple(idx)]!r} at index {tuple(int(i) for i in idx)}; "
+            f"{name} contains a non-finite value {float(x[tuple(idx)])!r} at index {tuple(int(i) for i in idx)}; "
             f"check the state or model that produced it"
         )
 
@@ -181,7 +181,7 @@ def constraint_rank(
         flat = A.reshape(-1, k, n)
         bad = int(np.argmin(np.asarray(ranks).reshape(-1)))
         rows = dependent_rows(flat[bad], r)
-        where = "" if A.ndim == 2 else f" (batch entry {np.unravel_index(bad, A.shape[:-2])})"
+        where = "" if A.ndim == 2 else f" (batch entry {tuple(int(i) for i in np.unravel_index(bad, A.shape[:-2]))})"
         msg = (
             f"{name} has dependent rows{where}: rank {r} < k = {k}; rows {list(rows)} depend on "
             f"the others (singular values {np.array2string(np.linalg.svd(flat[bad], compute_uv=False), precision=3)}). "

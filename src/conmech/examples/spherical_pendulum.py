@@ -1,7 +1,7 @@
 """Example 1 — the spherical pendulum, passive (tau = 0), with projection stabilization.
 
 Settings (ours): m = 1 kg, r = 1 m, g = 9.81 m/s^2, released at mu0 = -60 deg (below the
-equator), nu0 = 0 with a horizontal speed of 1.5 m/s; control period 1 ms, RK4.
+equator), nu0 = 0 with a horizontal speed of 0.8 m/s; control period 1 ms, RK4.
 Metrics add the paper's check at the final state: eq. 12 (projection route) vs eq. 14
 (Christoffel symbols of the induced metric) for the induced acceleration, and eq. 13.
 """
@@ -18,7 +18,7 @@ from .plotting import figure, save, semilog_violation
 from .registry import ExampleOutput, register
 
 M_, R_, G_ = 1.0, 1.0, 9.81
-MU0, NU0, SPEED0 = np.deg2rad(-60.0), 0.0, 1.5
+MU0, NU0, SPEED0 = np.deg2rad(-60.0), 0.0, 0.8
 
 
 def initial_state(r: float = R_):

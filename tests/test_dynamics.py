@@ -1,0 +1,175 @@
+"""Constrained forward dynamics (eq. 4), force coordinates, projected residuals (eqs. 6, 8)."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import conmech as cm
+from conmech.control import _fast
+from conmech.simulation.simulator import plant_dynamics
+from conftest import random_full_rank, random_spd
+
+dims = st.tuples(st.integers(1, 9), st.integers(0, 6)).filter(lambda nk: nk[1] < nk[0])
+
+
+def _problem(rng, n, k, batch=()):
+    M = random_spd(rng, n, batch)
+    A = random_full_rank(rng, k, n, batch)
+    h = rng.normal(size=batch + (n,))
+    b = rng.normal(size=batch + (k,))
+    tau = rng.normal(size=batch + (n,))
+    return M, h, A, b, tau
+
+
+@settings(max_examples=60, deadline=None)
+@given(dims, st.integers(0, 2**31 - 1), st.sampled_from([(), (4,), (2, 3)]))
+def test_equations_of_motion_residuals(nk, seed, batch):
+    n, k = nk
+    rng = np.random.default_rng(seed)
+    M, h, A, b, tau = _problem(rng, n, k, batch)
+    r = cm.constrained_dynamics(M, h, A, b, tau)
+    assert r.qdd.shape == batch + (n,) and r.lam.shape == batch + (k,)
+    mv = lambda X, x: np.einsum("...ij,...j->...i", X, x)  # noqa: E731
+    scale = 1 + np.abs(mv(M, r.qdd)).max() + np.abs(h).max() + np.abs(tau).max()
+    eom = mv(M, r.qdd) + h - tau - np.einsum("...ji,...j->...i", A, r.lam)
+    assert np.abs(eom).max() <= 1e-12 * scale
+    con = mv(A, r.qdd) + b
+    assert np.max(np.abs(con), initial=0) <= 1e-12 * (1 + np.max(np.abs(A), initial=0) * np.abs(r.qdd).max() + np.max(np.abs(b), initial=0))
+    assert np.allclose(r.constraint_force, np.einsum("...ji,...j->...i", A, r.lam))
+
+
+def test_batched_equals_loop(rng):
+    M, h, A, b, tau = _problem(rng, 6, 3, (5,))
+    r = cm.constrained_dynamics(M, h, A, b, tau)
+    for i in range(5):
+        ri = cm.constrained_dynamics(M[i], h[i], A[i], b[i], tau[i])
+        assert np.allclose(ri.qdd, r.qdd[i], rtol=1e-13, atol=1e-13)
+        assert np.allclose(ri.lam, r.lam[i], rtol=1e-13, atol=1e-13)
+
+
+def test_broadcast_shared_mass_matrix(rng):
+    M, h, A, b, tau = _problem(rng, 4, 2)
+    taus = rng.normal(size=(7, 4))
+    r = cm.constrained_dynamics(M, h, A, b, taus)
+    assert r.qdd.shape == (7, 4)
+    assert np.allclose(r.qdd[3], cm.constrained_dynamics(M, h, A, b, taus[3]).qdd)
+
+
+def test_cartesian_pendulum_closed_form_lambda():
+    # planar pendulum in Cartesian coordinates: M = m I, N = (0, m g), H = (x^2 + y^2 - l^2)/2
+    m, g, l = 2.0, 9.81, 1.5
+    for ang, speed in [(0.3, 0.0), (-1.1, 2.0), (2.5, -0.7)]:
+        q = l * np.array([np.sin(ang), -np.cos(ang)])
+        v = speed * np.array([np.cos(ang), np.sin(ang)])
+        A = q[None, :]
+        b = np.array([v @ v])
+        r = cm.constrained_dynamics(m * np.eye(2), np.array([0, m * g]), A, b, np.zeros(2))
+        lam = (m / l**2) * (-(v @ v) + g * q[1])  # tension along -q: A^T lam = lam q
+        assert r.lam[0] == pytest.approx(lam, rel=1e-13)
+        # rod tension (positive when pulling towards the pivot) = m v^2 / l + m g cos(ang)
+        assert -r.lam[0] * l == pytest.approx(m * speed**2 / l + m * g * np.cos(ang), rel=1e-12)
+
+
+def test_duplicated_row_raises_or_gives_min_norm(rng):
+    M, h, A, b, tau = _problem(rng, 5, 2)
+    A3 = np.vstack([A, A[1]])
+    b3 = np.append(b, b[1])
+    with pytest.raises(cm.RankDeficientError, match=r"rank 2 < k = 3"):
+        cm.constrained_dynamics(M, h, A3, b3, tau)
+    with pytest.warns(cm.RankDeficiencyWarning):
+        r3 = cm.constrained_dynamics(M, h, A3, b3, tau, on_dependent="min_norm")
+    r = cm.constrained_dynamics(M, h, A, b, tau)
+    assert np.allclose(r3.qdd, r.qdd, atol=1e-12)
+    assert np.allclose(r3.constraint_force, r.constraint_force, atol=1e-12)
+    # the duplicated row shares the multiplier equally (minimum norm)
+    assert np.allclose(r3.lam, [r.lam[0], r.lam[1] / 2, r.lam[1] / 2], atol=1e-12)
+    assert r3.rank == 2
+
+
+def test_bad_inputs(rng):
+    M, h, A, b, tau = _problem(rng, 3, 1)
+    with pytest.raises(cm.ShapeError, match=r"h has the wrong shape: expected \(\.\.\., 3\), got \(4,\)"):
+        cm.constrained_dynamics(M, np.ones(4), A, b, tau)
+    with pytest.raises(cm.ShapeError, match=r"b has the wrong shape"):
+        cm.constrained_dynamics(M, h, A, np.ones(2), tau)
+    with pytest.raises(cm.NonFiniteError, match="tau"):
+        cm.constrained_dynamics(M, h, A, b, np.array([0, np.inf, 0]))
+    with pytest.raises(cm.NotSPDError, match="M is not positive definite"):
+        cm.constrained_dynamics(-M, h, A, b, tau)
+
+
+def test_force_coordinates_and_residual(rng):
+    A = random_full_rank(rng, 2, 5)
+    lam = np.array([0.7, -1.3])
+    w = rng.normal(size=5)
+    w -= A.T @ np.linalg.lstsq(A.T, w, rcond=None)[0]  # Euclidean-orthogonal to range A^T
+    fc = cm.constraint_force_coordinates(A, A.T @ lam + w)
+    assert np.allclose(fc.lam, lam, atol=1e-12)
+    assert np.allclose(fc.residual, w, atol=1e-12)
+    assert np.allclose(fc.force, A.T @ lam, atol=1e-12)
+    # batched, and equal to (A A^T)^{-1} A f
+    Ab = random_full_rank(rng, 3, 6, (4,))
+    f = rng.normal(size=(4, 6))
+    fcb = cm.constraint_force_coordinates(Ab, f)
+    ref = np.stack([np.linalg.solve(Ab[i] @ Ab[i].T, Ab[i] @ f[i]) for i in range(4)])
+    assert np.allclose(fcb.lam, ref, rtol=1e-11)
+    assert np.allclose(_fast.force_coordinates(Ab[0], f[0]), ref[0], rtol=1e-11)
+    with pytest.warns(cm.RankDeficiencyWarning):
+        fd = cm.constraint_force_coordinates(np.vstack([A, A[0]]), A.T @ lam, on_dependent="min_norm")
+    assert np.allclose(np.vstack([A, A[0]]).T @ fd.lam, A.T @ lam, atol=1e-12)
+
+
+def test_projected_residuals_vanish_at_solution_and_not_elsewhere(rng):
+    n, k = 6, 2
+    M, _, A, b, tau = _problem(rng, n, k)
+    C, N = rng.normal(size=n), rng.normal(size=n)
+    r = cm.constrained_dynamics(M, C + N, A, b, tau)
+    res = cm.projected_residuals(M, C, N, A, tau, r.qdd, r.lam, b)
+    assert np.abs(res.tangential).max() < 1e-12 * 10
+    assert np.abs(res.normal).max() < 1e-12 * 10
+    assert np.abs(res.constraint).max() < 1e-12 * 10
+    bad = cm.projected_residuals(M, C, N, A, tau, r.qdd + 1e-3 * rng.normal(size=n), r.lam, b)
+    assert np.abs(bad.tangential).max() > 1e-6 and np.abs(bad.normal).max() > 1e-6
+    # eq. 5: M qdd + A^T Lambda b + P_w C + P_w N = P_w tau
+    P = cm.projections(M, A)
+    eq5 = M @ r.qdd + A.T @ P.Lam @ b + P.Pw @ (C + N) - P.Pw @ tau
+    assert np.abs(eq5).max() < 1e-11
+
+
+def test_second_fundamental_form_equals_normal_part(rng):
+    n, k = 5, 2
+    M, _, A, b, _ = _problem(rng, n, k)
+    C = rng.normal(size=n)
+    v = cm.projections(M, A).tangent @ rng.normal(size=n - k)
+    S = cm.second_fundamental_form(M, C, A, b, v)
+    r = cm.constrained_dynamics(M, C, A, b, rng.normal(size=n))  # any tau: S does not depend on it
+    split = cm.levi_civita_split(M, C, A, r.qdd)
+    assert np.allclose(S, split.curvature, atol=1e-12)
+    assert np.allclose(split.induced + split.curvature, split.nabla)
+    with pytest.raises(ValueError, match="not tangent"):
+        cm.second_fundamental_form(M, C, A, b, v + A[0])
+
+
+def test_fast_kernels_agree_with_public(rng):
+    for n, k in [(2, 1), (6, 1), (6, 3), (7, 6), (12, 0)]:
+        M, h, A, b, tau = _problem(rng, n, k)
+        qdd, lam = plant_dynamics(M, h, A, b, tau)
+        r = cm.constrained_dynamics(M, h, A, b, tau)
+        assert np.allclose(qdd, r.qdd, rtol=1e-12, atol=1e-12) and np.allclose(lam, r.lam, rtol=1e-12, atol=1e-12)
+        taus = np.column_stack([tau, -tau])
+        q2, l2 = plant_dynamics(M, h, A, b, taus)
+        assert np.allclose(q2[:, 0], qdd) and np.allclose(l2[:, 1], cm.constrained_dynamics(M, h, A, b, -tau).lam)
+        if k:
+            assert np.allclose(_fast.force_projection(M, A), cm.projections(M, A).Pw, atol=1e-12)
+
+
+def test_fast_kernel_reports_dependent_rows(rng):
+    M, h, A, b, tau = _problem(rng, 4, 2)
+    A3, b3 = np.vstack([A, A[0]]), np.append(b, b[0])
+    with pytest.raises(cm.RankDeficientError):
+        plant_dynamics(M, h, A3, b3, tau)
+    with pytest.raises(cm.RankDeficientError):
+        _fast.force_projection(M, A3)
+    with pytest.raises(cm.NotSPDError):
+        plant_dynamics(-M, h, A, b, tau)

@@ -1,0 +1,152 @@
+"""Simulator: stabilization, integrators, sensor model, determinism, errors, export."""
+
+import csv
+
+import numpy as np
+import pytest
+
+import conmech as cm
+from conmech.examples.spherical_pendulum import initial_state
+from conmech.models import spherical_pendulum
+from conmech.simulation import Baumgarte, ForceSensor, Projection
+
+
+@pytest.fixture(scope="module")
+def pendulum():
+    return spherical_pendulum(1.0, 1.0, 9.81)
+
+
+@pytest.fixture(scope="module")
+def long_runs(pendulum):
+    q0, v0 = initial_state()
+    return {st: cm.simulate(pendulum, None, q0, v0, 100.0, control_period=1e-3, stabilization=st)
+            for st in ("projection", "none")}
+
+
+def test_projection_keeps_constraint_and_energy_over_100s(long_runs):
+    r = long_runs["projection"]
+    m = r.metrics()
+    # guards: the pendulum really moved and the energy is far from zero
+    assert np.ptp(r.q[:, 2]) > 0.05 and np.ptp(r.q[:, 1]) > 0.5
+    assert abs(m["energy_initial"]) > 1.0
+    assert r.t[-1] == pytest.approx(100.0) and r.t.shape == (100001,)
+    assert m["constraint_violation_max"] <= 1e-12
+    assert m["velocity_violation_max"] <= 1e-12
+    assert m["energy_drift_relative"] <= 1e-9
+
+
+def test_without_stabilization_the_drift_is_real(long_runs):
+    r_none, r_proj = long_runs["none"], long_runs["projection"]
+    drift = r_none.metrics()["constraint_violation_max"]
+    assert drift > 1e-10
+    assert drift > 100 * r_proj.metrics()["constraint_violation_max"]
+    # the drift grows with time
+    assert r_none.constraint_violation[-1] > 10 * r_none.constraint_violation[10000]
+
+
+def test_baumgarte_gains_checked_against_step(pendulum):
+    q0, v0 = initial_state()
+    with pytest.raises(cm.StabilizationError, match=r"unstable with RK4 at step h=0.001"):
+        cm.simulate(pendulum, None, q0, v0, 0.1, stabilization=Baumgarte(alpha=5000.0, beta=5000.0))
+    r = cm.simulate(pendulum, None, q0 * (1 + 1e-6), v0, 5.0, stabilization=Baumgarte(alpha=20.0, beta=20.0))
+    # the initial violation 1e-6 decays
+    assert r.constraint_violation[0] > 5e-7 and r.constraint_violation[-1] < 1e-10
+
+
+def test_projection_fixes_initial_violation_and_reports_non_convergence(pendulum):
+    q0, v0 = initial_state()
+    r = cm.simulate(pendulum, None, q0 * 1.01, v0, 0.01)
+    assert r.constraint_violation[-1] < 1e-13
+    with pytest.raises(cm.StabilizationError, match="did not converge"):
+        Projection(max_iter=1).correct(pendulum, q0 * 3.0, v0)
+
+
+def test_adaptive_integrator_agrees_with_rk4(pendulum):
+    q0, v0 = initial_state()
+    a = cm.simulate(pendulum, None, q0, v0, 1.0, integrator="dop853")
+    b = cm.simulate(pendulum, None, q0, v0, 1.0, integrator="rk4", substeps=2)
+    assert np.max(np.abs(a.q - b.q)) < 1e-9
+    with pytest.raises(ValueError, match="unknown integrator"):
+        cm.simulate(pendulum, None, q0, v0, 1.0, integrator="euler")
+
+
+class _PD:
+    """A simple controller with signals, for simulator tests."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def reset(self):
+        self.calls = 0
+
+    def __call__(self, t, q, v, meas):
+        self.calls += 1
+        self.last_force = meas.force
+        return np.array([0.5 * np.sin(3 * t), 0.0, 0.0]) - 0.1 * v
+
+    def signals(self):
+        return {"f": self.last_force, "calls": np.array(self.calls)}
+
+
+def test_determinism_bitwise(pendulum):
+    q0, v0 = initial_state()
+    sensor = ForceSensor(noise_std=0.1, bias=0.01, cutoff_hz=50.0, delay_steps=2, seed=3)
+    runs = [cm.simulate(pendulum, _PD(), q0, v0, 0.5, sensor=sensor) for _ in range(2)]
+    for name in ("q", "v", "tau", "lam", "force_measured"):
+        assert np.array_equal(getattr(runs[0], name), getattr(runs[1], name))
+    assert np.array_equal(runs[0].signals["f"], runs[1].signals["f"])
+    other = cm.simulate(pendulum, _PD(), q0, v0, 0.5, sensor=ForceSensor(noise_std=0.1, bias=0.01, cutoff_hz=50.0,
+                                                                          delay_steps=2, seed=4))
+    assert not np.array_equal(other.force_measured, runs[0].force_measured)
+
+
+def test_sensor_model_bias_delay_and_filter(pendulum):
+    q0, v0 = initial_state()
+    ideal = cm.simulate(pendulum, _PD(), q0, v0, 0.2)
+    true_f = np.einsum("ij,ik->ik", ideal.lam, ideal.q)  # A^T lam with A = q^T
+    # the ideal sensor sees the force under the previous torque; compare bias and delay to it
+    biased = cm.simulate(pendulum, _PD(), q0, v0, 0.2, sensor=ForceSensor(bias=0.25))
+    assert np.allclose(biased.force_measured - ideal.force_measured, 0.25, atol=1e-12)
+    delayed = cm.simulate(pendulum, _PD(), q0, v0, 0.2, sensor=ForceSensor(delay_steps=3))
+    assert np.allclose(delayed.force_measured[3:], ideal.force_measured[:-3], atol=1e-12)
+    filt = cm.simulate(pendulum, _PD(), q0, v0, 0.2, sensor=ForceSensor(cutoff_hz=5.0))
+    alpha = 1 - np.exp(-2 * np.pi * 5.0 * 1e-3)
+    y = ideal.force_measured[0].copy()
+    for k in range(1, ideal.t.shape[0]):
+        y = y + alpha * (ideal.force_measured[k] - y)
+        assert np.allclose(filt.force_measured[k], y, atol=1e-12)
+    assert np.max(np.abs(filt.force_measured - ideal.force_measured)) > 1e-3
+    assert np.max(np.abs(ideal.force_measured[1:] - true_f[:-1])) < 0.5  # one-period-old torque
+    with pytest.raises(ValueError, match="noise_std"):
+        ForceSensor(noise_std=-1)
+
+
+def test_non_finite_state_names_time_and_coordinate(pendulum):
+    q0, v0 = initial_state()
+    with pytest.raises(cm.SimulationError, match=r"controller returned non-finite tau\[1\]") as ei:
+        cm.simulate(pendulum, lambda t, q, v, m: np.array([0.0, np.nan if t > 0.0025 else 0.0, 0.0]), q0, v0, 0.01)
+    assert ei.value.coordinate == "tau[1]" and ei.value.time == pytest.approx(0.003)
+    with pytest.raises(cm.SimulationError, match=r"non-finite state at t = .* [qv]\[\d\]") as ei:
+        cm.simulate(pendulum, lambda t, q, v, m: np.array([1e305, 0.0, 0.0]), q0, v0, 0.01,
+                    stabilization="none")
+    with pytest.raises(cm.ShapeError, match=r"controller returned tau of shape \(2,\)"):
+        cm.simulate(pendulum, lambda t, q, v, m: np.zeros(2), q0, v0, 0.01)
+    with pytest.raises(cm.ShapeError):
+        cm.simulate(pendulum, None, q0[:2], v0, 0.01)
+
+
+def test_export_csv_npz_and_metrics(pendulum, tmp_path):
+    q0, v0 = initial_state()
+    r = cm.simulate(pendulum, _PD(), q0, v0, 0.05)
+    path = r.to_csv(tmp_path / "ts.csv")
+    with path.open() as fh:
+        rows = list(csv.reader(fh))
+    header = rows[0]
+    assert header[:4] == ["t", "q0", "q1", "q2"] and "lam0" in header and "f0" in header and "h_viol" in header
+    data = np.array(rows[1:], dtype=float)
+    assert data.shape == (51, len(header))
+    assert np.array_equal(data[:, header.index("q1")], r.q[:, 1])  # full precision round trip
+    z = np.load(r.to_npz(tmp_path / "ts.npz"))
+    assert np.array_equal(z["lam"], r.lam) and "signal_f" in z
+    m = r.metrics()
+    assert m["steps"] == 50 and m["control_period"] == 1e-3 and "energy_drift_relative" not in m
