@@ -1,0 +1,57 @@
+"""Every registered example, as a family (dm_control style): runs, files, determinism, drift."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import conmech
+from conmech.cli import main
+from conmech.examples import get, names, run_example
+
+SHORT = 0.3
+
+
+@pytest.mark.parametrize("name", names())
+def test_example_runs_writes_files_and_is_deterministic(name, tmp_path):
+    out = run_example(name, out=tmp_path, duration=SHORT, plot=True)
+    assert (tmp_path / "metrics.json").exists() and (tmp_path / "timeseries.csv").exists()
+    assert list(tmp_path.glob("*.png")), "no figure written"
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["example"] == name
+    again = run_example(name, duration=SHORT)
+    for label, res in out.results.items():
+        assert np.array_equal(res.q, again.results[label].q)
+        assert np.array_equal(res.lam, again.results[label].lam)
+        assert res.constraint_violation.max() < 1e-12
+        assert res.t[-1] == pytest.approx(SHORT)
+
+
+def test_registry_lists_the_paper_examples():
+    assert {"spherical-pendulum", "ellipse", "ellipse-loop", "ellipse-mismatch", "ellipse-compare"} <= set(names())
+    with pytest.raises(KeyError, match="unknown example 'nope'"):
+        get("nope")
+
+
+def test_ellipse_csv_has_the_documented_columns(tmp_path):
+    run_example("ellipse", out=tmp_path, duration=0.05, plot=False)
+    header = (tmp_path / "timeseries.csv").read_text().splitlines()[0].split(",")
+    for col in ("t", "q0", "q1", "v0", "v1", "phi0", "phi_d0", "e0", "edot0", "lam0", "lam_d0", "lam_meas0",
+                "tau0", "tau_pos0", "tau_force0", "h_viol"):
+        assert col in header, col
+
+
+def test_cli_list_run_version_and_errors(tmp_path, capsys):
+    assert main(["list"]) == 0
+    listed = capsys.readouterr().out
+    assert "ellipse" in listed and "spherical-pendulum" in listed
+    assert main(["run", "spherical-pendulum", "--out", str(tmp_path), "--duration", "0.05", "--no-plot"]) == 0
+    assert (tmp_path / "metrics.json").exists() and not list(tmp_path.glob("*.png"))
+    assert main(["run", "nope"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("conmech: error:") and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert main(["run", "ellipse", "--duration", "-1", "--out", str(tmp_path)]) == 1
+    proc = subprocess.run([sys.executable, "-m", "conmech.cli", "--version"], capture_output=True, text=True)
+    assert proc.returncode == 0 and conmech.__version__ in proc.stdout
