@@ -6,9 +6,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import conmech as cm
+from conftest import random_full_rank, random_spd
 from conmech.control import _fast
 from conmech.simulation.simulator import plant_dynamics
-from conftest import random_full_rank, random_spd
 
 dims = st.tuples(st.integers(1, 9), st.integers(0, 6)).filter(lambda nk: nk[1] < nk[0])
 
@@ -35,7 +35,8 @@ def test_equations_of_motion_residuals(nk, seed, batch):
     eom = mv(M, r.qdd) + h - tau - np.einsum("...ji,...j->...i", A, r.lam)
     assert np.abs(eom).max() <= 1e-12 * scale
     con = mv(A, r.qdd) + b
-    assert np.max(np.abs(con), initial=0) <= 1e-12 * (1 + np.max(np.abs(A), initial=0) * np.abs(r.qdd).max() + np.max(np.abs(b), initial=0))
+    sa, sb = np.max(np.abs(A), initial=0), np.max(np.abs(b), initial=0)
+    assert np.max(np.abs(con), initial=0) <= 1e-12 * (1 + sa * np.abs(r.qdd).max() + sb)
     assert np.allclose(r.constraint_force, np.einsum("...ji,...j->...i", A, r.lam))
 
 

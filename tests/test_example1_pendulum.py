@@ -27,7 +27,9 @@ def test_projections_closed_form(model, rng):
         q = chart.psi(phi)
         x, y, z = q
         P = cm.projections(sys_.mass_matrix(q), sys_.constraint_jacobian(q))
-        Pw = np.array([[y**2 + z**2, -x * y, -x * z], [-x * y, x**2 + z**2, -y * z], [-x * z, -y * z, x**2 + y**2]]) / R_**2
+        Pw = np.array([[y**2 + z**2, -x * y, -x * z],
+                       [-x * y, x**2 + z**2, -y * z],
+                       [-x * z, -y * z, x**2 + y**2]]) / R_**2
         assert np.allclose(P.Pw, Pw, atol=1e-14)
         assert np.allclose(np.eye(3) - P.Pw, np.outer(q, q) / R_**2, atol=1e-14)
         assert np.allclose(P.PT, P.Pw.T, atol=1e-15) and np.allclose(P.PT, P.Pw, atol=1e-15)

@@ -26,32 +26,32 @@ def _check_identities(P, M, A, W=None):
     eye = np.eye(n)
     s = max(1.0, np.linalg.norm(P.Pw, axis=(-2, -1)).max(), np.linalg.norm(P.PT, axis=(-2, -1)).max())
     sw = np.linalg.norm(W, axis=(-2, -1)).max()
-    assert mx((P.Pw @ P.Pw - P.Pw)) <= TOL * s**2
-    assert mx((P.PT @ P.PT - P.PT)) <= TOL * s**2
-    assert mx((P.Pw @ W - W @ P.PT)) <= TOL * s * sw
+    assert mx(P.Pw @ P.Pw - P.Pw) <= TOL * s**2
+    assert mx(P.PT @ P.PT - P.PT) <= TOL * s**2
+    assert mx(P.Pw @ W - W @ P.PT) <= TOL * s * sw
     AT = np.swapaxes(A, -1, -2)
     sa = max(1.0, mx(A))
-    assert mx((P.Pw @ AT)) <= TOL * s * sa
-    assert mx((A @ P.PT)) <= TOL * s * sa
-    assert mx((P.PT - np.swapaxes(P.Pw, -1, -2))) <= TOL * s
+    assert mx(P.Pw @ AT) <= TOL * s * sa
+    assert mx(A @ P.PT) <= TOL * s * sa
+    assert mx(P.PT - np.swapaxes(P.Pw, -1, -2)) <= TOL * s
     # (I - Pw) f = f for f in range A^T; P_T v = v for v in ker A
     if k:
         lam = np.random.default_rng(1).normal(size=A.shape[:-2] + (k, 1))
         f = AT @ lam
-        assert mx(((eye - P.Pw) @ f - f)) <= TOL * s * max(1, mx(f))
+        assert mx((eye - P.Pw) @ f - f) <= TOL * s * max(1, mx(f))
     V = P.tangent
-    assert mx((P.PT @ V - V)) <= TOL * s
-    assert mx((A @ V)) <= TOL * sa * n
+    assert mx(P.PT @ V - V) <= TOL * s
+    assert mx(A @ V) <= TOL * sa * n
     # M-orthogonality (P_T x)^T W (I - P_T) y = 0
     rng = np.random.default_rng(2)
     x = rng.normal(size=M.shape[:-1] + (1,))
     y = rng.normal(size=M.shape[:-1] + (1,))
     val = np.swapaxes(P.PT @ x, -1, -2) @ W @ ((eye - P.PT) @ y)
-    assert mx((val)) <= TOL * s**2 * sw * (1 + mx(x) * mx(y)) * n
+    assert mx(val) <= TOL * s**2 * sw * (1 + mx(x) * mx(y)) * n
     # bases: T*Q = W TQ annihilates TQ⊥; dimensions
     assert P.tangent.shape[-1] == n - k and P.tangent_perp.shape[-1] == k
     if k:
-        assert mx((np.swapaxes(P.cotangent, -1, -2) @ P.tangent_perp)) <= TOL * sw * n
+        assert mx(np.swapaxes(P.cotangent, -1, -2) @ P.tangent_perp) <= TOL * sw * n
 
 
 @settings(max_examples=60, deadline=None)
@@ -75,7 +75,7 @@ def test_lemma_identities_batched_and_equal_to_loop(nk, B, seed):
     _check_identities(P, M, A)
     for i in range(B):
         Pi = cm.projections(M[i], A[i])
-        assert mx((Pi.Pw - P.Pw[i])) <= 1e-13 * max(1, np.abs(Pi.Pw).max())
+        assert mx(Pi.Pw - P.Pw[i]) <= 1e-13 * max(1, np.abs(Pi.Pw).max())
 
 
 @settings(max_examples=30, deadline=None)
@@ -89,7 +89,7 @@ def test_other_metric_remark3(nk, seed):
     _check_identities(P, M, A, W)
     if k and n > k:
         # a different metric gives a different P_T in general (the test can fail)
-        assert mx((P.PT - cm.projections(M, A).PT)) > 1e-8
+        assert mx(P.PT - cm.projections(M, A).PT) > 1e-8
 
 
 def test_closed_form_against_explicit_inverse(rng):
@@ -160,8 +160,8 @@ def test_dependent_rows_min_norm_gives_exact_projection(rng):
     with pytest.warns(cm.RankDeficiencyWarning, match="minimum-norm"):
         P = cm.projections(M, A, on_dependent="min_norm")
     ref = cm.projections(M, A2)
-    assert mx((P.Pw - ref.Pw)) < 1e-12
-    assert mx((P.PT - ref.PT)) < 1e-12
+    assert mx(P.Pw - ref.Pw) < 1e-12
+    assert mx(P.PT - ref.PT) < 1e-12
     assert P.rank == 2 and P.tangent.shape == (4, 2)
 
 

@@ -15,6 +15,7 @@ from typing import Literal
 
 import numpy as np
 import scipy.linalg as sla
+from scipy.linalg import lapack
 
 from .errors import (
     NonFiniteError,
@@ -112,11 +113,16 @@ def cholesky_spd(M: np.ndarray, name: str = "M") -> np.ndarray:
             min_eigenvalue=lam_min,
             asymmetry=asym,
         )
-    try:
-        L = np.linalg.cholesky(M)
-    except np.linalg.LinAlgError:
-        L = None
-    if L is None or not np.all(np.diagonal(L, axis1=-2, axis2=-1) > 0):
+    if M.ndim == 2:
+        L, info = lapack.dpotrf(M, lower=1, clean=1)
+        if info:
+            L = None
+    else:
+        try:
+            L = np.linalg.cholesky(M)
+        except np.linalg.LinAlgError:
+            L = None
+    if L is None:
         lam_min = float(np.min(np.linalg.eigvalsh(M)))
         raise NotSPDError(
             f"{name} is not positive definite: its smallest eigenvalue is {lam_min:.6g}; "
@@ -129,9 +135,35 @@ def cholesky_spd(M: np.ndarray, name: str = "M") -> np.ndarray:
     return L
 
 
+def tri_solve(L: np.ndarray, B: np.ndarray, trans: bool = False) -> np.ndarray:
+    """Solve ``L X = B`` (or ``L^T X = B``) for lower-triangular ``L`` (batched)."""
+    if L.ndim == 2:
+        X, info = lapack.dtrtrs(L, B, lower=1, trans=1 if trans else 0)
+        return X
+    return np.linalg.solve(np.swapaxes(L, -1, -2) if trans else L, B)
+
+
 def cho_solve(L: np.ndarray, B: np.ndarray) -> np.ndarray:
     """Solve ``(L L^T) X = B`` for a (batch of) lower Cholesky factors ``L``."""
-    return sla.cho_solve((L, True), B, check_finite=False)
+    if L.ndim == 2 and B.ndim <= 2:
+        X, _ = lapack.dpotrs(L, B, lower=1)
+        return X
+    batch = np.broadcast_shapes(L.shape[:-2], B.shape[:-2])
+    L = np.broadcast_to(L, batch + L.shape[-2:])
+    B = np.broadcast_to(B, batch + B.shape[-2:])
+    return tri_solve(L, tri_solve(L, B), trans=True)
+
+
+def screen_threshold(k: int, n: int) -> float:
+    """Certification bound for full row rank from a Cholesky factor of ``Y^T Y``.
+
+    For ``G = Y^T Y`` with Cholesky diagonal ``d`` (the diagonal of the R factor of Y),
+    ``prod d = prod sigma`` and ``d_max >= sigma_max / sqrt(k)``, so
+    ``d_min / d_max <= sqrt(k) (sigma_min / sigma_max)^(1/k)``. A ratio above
+    ``sqrt(k) tol^(1/k)`` with ``tol = 100 max(k, n) eps`` therefore proves that Y has
+    numerical full column rank; below it, the rank is decided by an SVD.
+    """
+    return float(np.sqrt(k) * (100.0 * max(k, n) * np.finfo(float).eps) ** (1.0 / k))
 
 
 def dependent_rows(A: np.ndarray, rank: int) -> tuple[int, ...]:
@@ -202,7 +234,10 @@ class ConstraintSolver:
 
     Built from ``L`` (Cholesky factor of the metric ``W``) and ``A``; applies
     ``Lambda = G^{-1}`` by a Cholesky solve when ``A`` has full row rank and by the
-    SVD pseudo-inverse (minimum-norm solution) when it does not.
+    SVD pseudo-inverse (minimum-norm solution) when it does not. Full rank is certified
+    from the Cholesky diagonal of ``G`` (see :func:`screen_threshold`); where it cannot
+    be certified, or when ``rank_tol`` is given, the rank is decided by an SVD of ``A``
+    (:func:`constraint_rank`), which raises or warns on dependent rows.
 
     Attributes
     ----------
@@ -220,31 +255,52 @@ class ConstraintSolver:
     _factor: tuple
 
     @classmethod
-    def build(cls, L: np.ndarray, A: np.ndarray, rank: int) -> "ConstraintSolver":
+    def build(cls, L: np.ndarray, A: np.ndarray, on_dependent: OnDependent = "raise",
+              rank_tol: float | None = None) -> ConstraintSolver:
         k, n = A.shape[-2:]
-        batch = np.broadcast_shapes(L.shape[:-2], A.shape[:-2])
-        L = np.broadcast_to(L, batch + (n, n))
-        AT = np.swapaxes(np.broadcast_to(A, batch + (k, n)), -1, -2)
-        Y = sla.solve_triangular(L, AT, lower=True, check_finite=False)
-        # W^{-1} A^T = L^{-T} Y
-        WinvAT = sla.solve_triangular(L, Y, lower=True, trans="T", check_finite=False)
-        if rank == k:
-            G = np.swapaxes(Y, -1, -2) @ Y
-            Lg = np.linalg.cholesky(G)
+        if L.shape[:-2] != A.shape[:-2]:
+            batch = np.broadcast_shapes(L.shape[:-2], A.shape[:-2])
+            L = np.broadcast_to(L, batch + (n, n))
+            A = np.broadcast_to(A, batch + (k, n))
+        AT = np.swapaxes(A, -1, -2)
+        Y = tri_solve(L, AT)
+        WinvAT = tri_solve(L, Y, trans=True)  # W^{-1} A^T = L^{-T} L^{-1} A^T
+        G = np.swapaxes(Y, -1, -2) @ Y
+        Lg = None
+        if L.ndim == 2:
+            Lg, info = lapack.dpotrf(G, lower=1, clean=1)
+            if info:
+                Lg = None
+        else:
+            try:
+                Lg = np.linalg.cholesky(G)
+            except np.linalg.LinAlgError:
+                Lg = None
+        certified = False
+        if Lg is not None and rank_tol is None:
+            d = np.abs(np.diagonal(Lg, axis1=-2, axis2=-1))
+            certified = bool(np.all(d.min(-1) > screen_threshold(k, n) * d.max(-1)))
+        rank = k if certified else constraint_rank(A, on_dependent=on_dependent, rank_tol=rank_tol)
+        if rank == k and Lg is not None:
             factor = ("chol", Lg)
+        elif rank == k:  # full rank by SVD but G's Cholesky failed (extreme conditioning)
+            factor = ("solve", G)
         else:
             # Y = U S V^T (n x k); G = V S^2 V^T; pinv(G) = V_r S_r^{-2} V_r^T
-            _, s, Vt = np.linalg.svd(Y, full_matrices=False)
+            _, sv, Vt = np.linalg.svd(Y, full_matrices=False)
             V = np.swapaxes(Vt, -1, -2)[..., :rank]
-            factor = ("pinv", V, s[..., :rank])
+            factor = ("pinv", V, sv[..., :rank])
         return cls(L=L, WinvAT=WinvAT, rank=rank, _factor=factor)
 
     def solve(self, r: np.ndarray) -> np.ndarray:
         """Apply ``Lambda = G^{-1}`` to ``r`` of shape (..., k) or (..., k, p)."""
         vec = r.ndim == self.WinvAT.ndim - 1
         R = r[..., None] if vec else r
-        if self._factor[0] == "chol":
+        kind = self._factor[0]
+        if kind == "chol":
             out = cho_solve(self._factor[1], R)
+        elif kind == "solve":
+            out = np.linalg.solve(self._factor[1], R)
         else:
             _, V, s = self._factor
             out = V @ ((np.swapaxes(V, -1, -2) @ R) / (s**2)[..., None])

@@ -9,9 +9,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import lapack
 
-from ..linalg import cholesky_spd, constraint_rank
-
-_SCREEN = 1e-7
+from ..linalg import cholesky_spd, constraint_rank, screen_threshold
 
 
 def force_projection(M: np.ndarray, A: np.ndarray) -> np.ndarray:
@@ -24,7 +22,7 @@ def force_projection(M: np.ndarray, A: np.ndarray) -> np.ndarray:
     G = A @ Z
     Lg, info = lapack.dpotrf(G, lower=1, clean=1)
     d = np.abs(np.diagonal(Lg))
-    if info or d.min() < _SCREEN * d.max():
+    if info or d.min() <= screen_threshold(*A.shape) * d.max():
         constraint_rank(A)  # raises RankDeficientError naming the rows
     X, _ = lapack.dpotrs(Lg, Z.T, lower=1)  # Lambda A M^-1 (k, n)
     return np.eye(n) - A.T @ X
@@ -35,7 +33,7 @@ def force_coordinates(A: np.ndarray, f: np.ndarray) -> np.ndarray:
     G = A @ A.T
     Lg, info = lapack.dpotrf(G, lower=1, clean=1)
     d = np.abs(np.diagonal(Lg))
-    if info or d.min() < _SCREEN * d.max():
+    if info or d.min() <= screen_threshold(*A.shape) * d.max():
         constraint_rank(A)
     lam, _ = lapack.dpotrs(Lg, A @ f, lower=1)
     return lam

@@ -90,8 +90,9 @@ class Chart(ABC):
         phidot = self.inverse_velocity(q, v)
         return ChartState(phi, phidot, self.jacobian(phi), self.jdot_phidot(phi, phidot))
 
-    def check_domain(self, phi) -> None:
-        """Raise :class:`ChartDomainError` when ``phi`` is outside the domain."""
+    def check_domain(self, phi) -> np.ndarray:
+        """Raise :class:`ChartDomainError` when ``phi`` is outside the domain; return it."""
+        return np.asarray(phi, dtype=float)
 
 
 class SymbolicChart(Chart):

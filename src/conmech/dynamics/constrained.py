@@ -120,14 +120,15 @@ def constrained_dynamics(
     L = cholesky_spd(M)
     rhs = tau - h
     batch = np.broadcast_shapes(M.shape[:-2], A.shape[:-2], h.shape[:-1], b.shape[:-1], tau.shape[:-1])
-    rhs = np.broadcast_to(rhs, batch + (n,))
-    L = np.broadcast_to(L, batch + (n, n))
+    if batch:
+        rhs = np.broadcast_to(rhs, batch + (n,))
+        L = np.broadcast_to(L, batch + (n, n))
+        A = np.broadcast_to(A, batch + (k, n))
     qdd_free = cho_solve(L, rhs[..., None])[..., 0]
     if k == 0:
         return ConstrainedDynamics(qdd_free, np.zeros(batch + (0,)), np.zeros(batch + (n,)), 0)
-    A = np.broadcast_to(A, batch + (k, n))
-    r = constraint_rank(A, on_dependent=on_dependent, rank_tol=rank_tol)
-    solver = ConstraintSolver.build(L, A, r)
+    solver = ConstraintSolver.build(L, A, on_dependent, rank_tol)
+    r = solver.rank
     Z = solver.WinvAT
     lam = solver.solve(-b - _mtv(Z, rhs))
     qdd = qdd_free + _mv(Z, lam)

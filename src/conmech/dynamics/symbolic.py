@@ -146,7 +146,7 @@ class SymbolicSystem(ConstrainedSystem):
         """Current numeric parameter values by name."""
         return dict(zip(self._param_names, self._p.tolist()))
 
-    def with_parameters(self, **values: float) -> "SymbolicSystem":
+    def with_parameters(self, **values: float) -> SymbolicSystem:
         """A copy with some parameters changed (compiled functions are shared).
 
         Useful for model mismatch: the controller's model and the plant differ only in

@@ -249,7 +249,8 @@ def run_compare(duration: float = 10.0, progress: bool = False) -> ExampleOutput
     rows = comparison_table(runs)
     print(f"{'controller':18s} {'coords':9s} {'pos err RMS':>12s} {'force err RMS':>14s}")
     for r in rows:
-        print(f"{r['controller']:18s} {r['coordinates']:9s} {r['position_error_rms']:12.4e} {r['force_error_rms']:14.4e}")
+        print(f"{r['controller']:18s} {r['coordinates']:9s} {r['position_error_rms']:12.4e} "
+              f"{r['force_error_rms']:14.4e}")
     metrics = {"table": rows, "transforms": {k: v.tolist() for k, v in TRANSFORMS.items()},
                "settings": settings(baseline_gains="joint-space Kp, Kv as above; KI = 1")}
     for ctrl in ("geometric", "raibert_craig", "computed_torque"):

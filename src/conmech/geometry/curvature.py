@@ -23,7 +23,6 @@ from ..linalg import (
     as_vector,
     cho_solve,
     cholesky_spd,
-    constraint_rank,
 )
 
 __all__ = ["second_fundamental_form", "levi_civita_split", "ConnectionSplit"]
@@ -86,8 +85,7 @@ def second_fundamental_form(
     L = cholesky_spd(M)
     if k == 0:
         return np.zeros(np.broadcast_shapes(M.shape[:-1], C.shape))
-    r = constraint_rank(A, on_dependent=on_dependent, rank_tol=rank_tol)
-    solver = ConstraintSolver.build(L, A, r)
+    solver = ConstraintSolver.build(L, A, on_dependent, rank_tol)
     Z = solver.WinvAT
     rhs = np.einsum("...nk,...n->...k", Z, C) - b
     return np.einsum("...nk,...k->...n", Z, solver.solve(rhs))
@@ -135,8 +133,7 @@ def levi_civita_split(
     nabla = qdd + cho_solve(L, C[..., None])[..., 0]
     if k == 0:
         return ConnectionSplit(nabla, nabla.copy(), np.zeros_like(nabla))
-    r = constraint_rank(A, on_dependent=on_dependent, rank_tol=rank_tol)
-    solver = ConstraintSolver.build(L, A, r)
+    solver = ConstraintSolver.build(L, A, on_dependent, rank_tol)
     normal = np.einsum(
         "...nk,...k->...n", solver.WinvAT, solver.solve(np.einsum("...kn,...n->...k", A, nabla))
     )

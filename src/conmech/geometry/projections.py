@@ -16,18 +16,18 @@ and with ``Lambda = (A W^{-1} A^T)^{-1}``::
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from ..errors import ShapeError
 from ..linalg import (
     ConstraintSolver,
-    cho_solve,
     OnDependent,
     as_matrix,
+    cho_solve,
     cholesky_spd,
-    constraint_rank,
 )
 
 __all__ = ["Projections", "projections"]
@@ -46,31 +46,56 @@ class Projections:
     Lam : ndarray (..., k, k)
         Constraint-space inertia ``Lambda = (A W^{-1} A^T)^{-1}`` (pseudo-inverse when the
         rows of ``A`` are dependent).
+    rank : int
+        Row rank of ``A`` (r).
     tangent : ndarray (..., n, m)
-        Orthonormal basis of ``T_qQ = ker A`` (m = n - rank).
+        Orthonormal basis of ``T_qQ = ker A`` (m = n - r); computed on first access
+        (an SVD of ``A``), like the other bases.
     tangent_perp : ndarray (..., n, r)
         Basis of ``T_qQ⊥ = W^{-1} range A^T``.
     cotangent : ndarray (..., n, m)
         Basis of ``T*_qQ = W ker A``.
     cotangent_perp : ndarray (..., n, r)
         Orthonormal basis of ``T*_qQ⊥ = range A^T``.
-    rank : int
-        Row rank of ``A`` (r).
     """
 
     Pw: np.ndarray
     PT: np.ndarray
     Lam: np.ndarray
-    tangent: np.ndarray
-    tangent_perp: np.ndarray
-    cotangent: np.ndarray
-    cotangent_perp: np.ndarray
     rank: int
+    _A: np.ndarray = field(repr=False)
+    _W: np.ndarray = field(repr=False)
+    _L: np.ndarray = field(repr=False)
+
+    @cached_property
+    def _svd_basis(self):
+        n = self._W.shape[-1]
+        if self._A.shape[-2] == 0:
+            return np.zeros(self._W.shape[:-2] + (n, 0)), np.broadcast_to(np.eye(n), self._W.shape).copy()
+        _, _, Vh = np.linalg.svd(self._A, full_matrices=True)
+        V = np.swapaxes(Vh, -1, -2)
+        return V[..., : self.rank], V[..., self.rank:]
+
+    @cached_property
+    def tangent(self) -> np.ndarray:
+        return self._svd_basis[1]
+
+    @cached_property
+    def cotangent_perp(self) -> np.ndarray:
+        return self._svd_basis[0]
+
+    @cached_property
+    def tangent_perp(self) -> np.ndarray:
+        return cho_solve(self._L, self.cotangent_perp)
+
+    @cached_property
+    def cotangent(self) -> np.ndarray:
+        return self._W @ self.tangent
 
     @property
     def m(self) -> int:
         """Dimension of the free-velocity space ``ker A``."""
-        return self.tangent.shape[-1]
+        return self._W.shape[-1] - self.rank
 
 
 def projections(
@@ -116,34 +141,18 @@ def projections(
     L = cholesky_spd(W, name)
     k = A.shape[-2]
     batch = np.broadcast_shapes(W.shape[:-2], A.shape[:-2])
-    W = np.broadcast_to(W, batch + (n, n))
-    L = np.broadcast_to(L, batch + (n, n))
-    A = np.broadcast_to(A, batch + (k, n))
-    r = constraint_rank(A, on_dependent=on_dependent, rank_tol=rank_tol)
+    if batch:
+        W = np.broadcast_to(W, batch + (n, n))
+        L = np.broadcast_to(L, batch + (n, n))
+        A = np.broadcast_to(A, batch + (k, n))
     eye = np.broadcast_to(np.eye(n), batch + (n, n))
     if k == 0:
-        empty = np.zeros(batch + (n, 0))
-        return Projections(eye.copy(), eye.copy(), np.zeros(batch + (0, 0)), eye.copy(), empty,
-                           W.copy(), empty, 0)
-    solver = ConstraintSolver.build(L, A, r)
+        return Projections(eye.copy(), eye.copy(), np.zeros(batch + (0, 0)), 0, A, W, L)
+    solver = ConstraintSolver.build(L, A, on_dependent, rank_tol)
+    r = solver.rank
     Z = solver.WinvAT  # W^{-1} A^T, (..., n, k)
     AT = np.swapaxes(A, -1, -2)
     Pw = eye - AT @ solver.solve(np.swapaxes(Z, -1, -2))
     PT = eye - Z @ solver.solve(A)
     Lam = solver.solve(np.broadcast_to(np.eye(k), batch + (k, k)))
-    _, _, Vh = np.linalg.svd(A, full_matrices=True)
-    V = np.swapaxes(Vh, -1, -2)
-    row_space = V[..., :r]
-    null_space = V[..., r:]
-    tangent_perp = cho_solve(L, row_space)
-    cotangent = W @ null_space
-    return Projections(
-        Pw=Pw,
-        PT=PT,
-        Lam=Lam,
-        tangent=null_space,
-        tangent_perp=tangent_perp,
-        cotangent=cotangent,
-        cotangent_perp=row_space,
-        rank=r,
-    )
+    return Projections(Pw=Pw, PT=PT, Lam=Lam, rank=r, _A=A, _W=W, _L=L)

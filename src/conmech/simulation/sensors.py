@@ -79,7 +79,7 @@ class ForceSensor:
         return (not np.any(np.asarray(self.noise_std)) and not np.any(np.asarray(self.bias))
                 and self.cutoff_hz is None and self.delay_steps == 0)
 
-    def start(self, n: int, period: float) -> "_SensorRun":
+    def start(self, n: int, period: float) -> _SensorRun:
         """A fresh sensor state for one run."""
         return _SensorRun(self, n, period)
 

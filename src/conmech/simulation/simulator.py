@@ -21,7 +21,7 @@ from scipy.linalg import lapack
 from ..dynamics.constrained import constrained_dynamics
 from ..dynamics.system import ConstrainedSystem
 from ..errors import ShapeError, SimulationError
-from ..linalg import OnDependent, cholesky_spd, constraint_rank
+from ..linalg import OnDependent, cholesky_spd, screen_threshold
 from .result import SimulationResult
 from .sensors import ForceSensor
 from .stabilization import Stabilization, make_stabilization
@@ -30,8 +30,6 @@ __all__ = ["simulate", "INTEGRATORS", "plant_dynamics"]
 
 #: Integrators by name: fixed-step RK4 and SciPy's adaptive methods.
 INTEGRATORS = {"rk4": "rk4", "rk45": "RK45", "dop853": "DOP853", "radau": "Radau"}
-
-_SCREEN = 1e-7  # Cholesky-diagonal ratio of A M^-1 A^T below which the rank is checked by SVD
 
 
 def plant_dynamics(M, h, A, b, tau, on_dependent: OnDependent = "raise"):
@@ -55,23 +53,20 @@ def plant_dynamics(M, h, A, b, tau, on_dependent: OnDependent = "raise"):
     """
     L = fast_cholesky(M)
     rhs = (tau.T - h).T
-    k = A.shape[0]
+    k, n = A.shape
     if k == 0:
         x, _ = lapack.dpotrs(L, rhs, lower=1)
         return x, np.zeros((0,) + tau.shape[1:])
     Y, _ = lapack.dtrtrs(L, np.column_stack((A.T, rhs)), lower=1)
     YA = Y[:, :k]
     yf = Y[:, k:] if tau.ndim == 2 else Y[:, k]
-    G = YA.T @ YA
-    Lg, info = lapack.dpotrf(G, lower=1, clean=1)
-    d = np.abs(np.diagonal(Lg)) if info == 0 else np.zeros(1)
-    if info != 0 or d.min() < _SCREEN * d.max():
-        if info != 0 or constraint_rank(A, on_dependent=on_dependent) < k:
-            if tau.ndim == 2:
-                outs = [constrained_dynamics(M, h, A, b, tc, on_dependent=on_dependent) for tc in tau.T]
-                return np.stack([o.qdd for o in outs], 1), np.stack([o.lam for o in outs], 1)
-            r = constrained_dynamics(M, h, A, b, tau, on_dependent=on_dependent)
-            return r.qdd, r.lam
+    Lg, info = lapack.dpotrf(YA.T @ YA, lower=1, clean=1)
+    if info == 0:
+        d = np.abs(np.diagonal(Lg))
+        info = int(d.min() <= screen_threshold(k, n) * d.max())
+    if info != 0:  # not certified full rank: the validating routine decides (SVD) and solves
+        r = constrained_dynamics(M, h, A, b, tau.T, on_dependent=on_dependent)
+        return r.qdd.T, r.lam.T
     lam, _ = lapack.dpotrs(Lg, (-(YA.T @ yf).T - b).T, lower=1)
     qdd, _ = lapack.dtrtrs(L, yf + YA @ lam, lower=1, trans=1)
     return qdd, lam

@@ -68,7 +68,8 @@ class Baumgarte(Stabilization):
 
     def __post_init__(self):
         if self.alpha < 0 or self.beta < 0 or not np.isfinite(self.alpha + self.beta):
-            raise StabilizationError(f"Baumgarte gains must be finite and >= 0, got alpha={self.alpha}, beta={self.beta}")
+            raise StabilizationError(
+                f"Baumgarte gains must be finite and >= 0, got alpha={self.alpha}, beta={self.beta}")
 
     def check(self, step: float, integrator: str) -> None:
         s = np.roots([1.0, 2 * self.alpha, self.beta**2])
