@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Literal
 
 import numpy as np
@@ -154,6 +155,7 @@ def cho_solve(L: np.ndarray, B: np.ndarray) -> np.ndarray:
     return tri_solve(L, tri_solve(L, B), trans=True)
 
 
+@lru_cache(maxsize=256)
 def screen_threshold(k: int, n: int) -> float:
     """Certification bound for full row rank from a Cholesky factor of ``Y^T Y``.
 
