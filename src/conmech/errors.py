@@ -17,6 +17,8 @@ __all__ = [
     "StabilizationError",
     "SimulationError",
     "RankDeficiencyWarning",
+    "ActuatorSingularityError",
+    "ActuatorSingularityWarning",
 ]
 
 
@@ -100,3 +102,12 @@ class SimulationError(ConmechError, RuntimeError):
 
 class RankDeficiencyWarning(UserWarning):
     """Dependent constraint rows were handled by the minimum-norm multipliers."""
+
+
+class ActuatorSingularityError(ConmechError, ValueError):
+    """The actuated columns of ``P_w`` no longer span ``T*Q`` (image P_a != T*Q): the
+    desired generalized force cannot be produced by the actuators."""
+
+
+class ActuatorSingularityWarning(UserWarning):
+    """The actuation is close to singular (small ``sigma_m(P_a) / sigma_1(P_a)``)."""

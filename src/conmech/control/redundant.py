@@ -1,0 +1,195 @@
+"""Minimal-norm torques for redundantly actuated closed chains (eqs. 36–38, SPEC §4.3).
+
+Passive joints carry no torque, so only position control is possible. With the chart
+``q = psi(phi)`` the desired generalized force in ``T*Q`` is (eq. 38)::
+
+    tau_tilde = P_w M J (phidd_d - K_v edot - K_p e) + P_w (C1 + N)
+
+and the actuated torques ``tau_a`` must satisfy ``P_a tau_a = tau_tilde`` where ``P_a`` are
+the columns of ``P_w`` at the actuated joints. A solution exists while ``image P_a = T*Q``
+(no actuator singularity: ``rank P_a = m``); among all solutions the minimal 2-norm one is
+``tau_min = tau_1 + gamma tau_0`` (paper; ``tau_0`` spans ``ker P_a``,
+``gamma = -tau_0^T tau_1 / tau_0^T tau_0``), equal to the pseudo-inverse solution. The
+closed loop is ``P_w M J (edd + K_v edot + K_p e) = 0``, i.e. ``edd + K_v edot + K_p e = 0``.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..dynamics.chart import Chart
+from ..dynamics.system import ConstrainedSystem
+from ..errors import ActuatorSingularityError, ActuatorSingularityWarning, ShapeError
+from . import _fast
+from .hybrid import as_gain, wrap_error
+from .reference import as_reference
+
+__all__ = ["MinimalNormSolution", "minimal_norm_torque", "MinimalNormTorqueController"]
+
+
+@dataclass(frozen=True)
+class MinimalNormSolution:
+    """Result of :func:`minimal_norm_torque`.
+
+    Attributes
+    ----------
+    tau_a : ndarray (n_a,)
+        Actuated torques.
+    residual : float
+        ``|P_a tau_a - tau_tilde|``.
+    sigma_ratio : float
+        ``sigma_m(P_a) / sigma_1(P_a)`` — distance from an actuator singularity.
+    null_space : ndarray (n_a, n_a - m)
+        Orthonormal basis of ``ker P_a`` (the torques that do nothing).
+    """
+
+    tau_a: np.ndarray
+    residual: float
+    sigma_ratio: float
+    null_space: np.ndarray
+
+
+def minimal_norm_torque(
+    Pa: np.ndarray,
+    tau_tilde: np.ndarray,
+    m: int,
+    *,
+    method: Literal["pinv", "paper"] = "pinv",
+    singular_tol: float = 1e-9,
+    on_singular: Literal["raise", "lstsq"] = "raise",
+) -> MinimalNormSolution:
+    """Minimal 2-norm ``tau_a`` with ``P_a tau_a = tau_tilde``.
+
+    Parameters
+    ----------
+    Pa : ndarray (n, n_a)
+        Columns of ``P_w`` at the actuated joints.
+    tau_tilde : ndarray (n,)
+        Desired generalized force, in ``T*Q``.
+    m : int
+        ``dim T*Q`` (= ``n - rank A``).
+    method : {"pinv", "paper"}
+        Pseudo-inverse by SVD, or the paper's ``tau_1 + gamma tau_0`` (a particular
+        solution on ``m`` independent actuators, then the component along ``ker P_a``
+        removed); both give the same torque.
+    singular_tol : float
+        ``sigma_m / sigma_1`` below which the actuation is singular.
+    on_singular : {"raise", "lstsq"}
+        Raise :class:`ActuatorSingularityError`, or warn and return the least-squares
+        (minimal-norm) torque, which then does not reach ``tau_tilde`` (see ``residual``).
+    """
+    n, na = Pa.shape
+    if na < m:
+        raise ActuatorSingularityError(f"{na} actuators cannot span T*Q of dimension {m}")
+    U, s, Vt = np.linalg.svd(Pa, full_matrices=True)
+    ratio = float(s[m - 1] / s[0]) if m else 1.0
+    singular = ratio < singular_tol
+    if singular:
+        msg = (f"actuator singularity: sigma_m(P_a)/sigma_1(P_a) = {ratio:.3e} < {singular_tol:g}; the actuated "
+               f"columns of P_w no longer span T*Q (dim {m}), so the desired force is not reachable")
+        if on_singular == "raise":
+            raise ActuatorSingularityError(msg + "; move away from this configuration or pass on_singular='lstsq'")
+        warnings.warn(msg + "; using the least-squares torque", ActuatorSingularityWarning, stacklevel=2)
+    r = int(np.sum(s > singular_tol * s[0])) if singular else m
+    N = Vt[r:].T  # ker P_a (n_a, n_a - r)
+    if method == "pinv" or singular:
+        tau_a = Vt[:r].T @ ((U[:, :r].T @ tau_tilde) / s[:r])
+    elif method == "paper":
+        # tau_1: solve on r independent actuator columns (pivoted QR), zero on the others
+        _, _, piv = sla.qr(Pa, mode="economic", pivoting=True)
+        cols = np.sort(piv[:r])
+        tau1 = np.zeros(na)
+        tau1[cols] = np.linalg.lstsq(Pa[:, cols], tau_tilde, rcond=None)[0]
+        if N.shape[1] == 1:
+            tau0 = N[:, 0]
+            gamma = -(tau0 @ tau1) / (tau0 @ tau0)
+            tau_a = tau1 + gamma * tau0
+        else:
+            tau_a = tau1 - N @ (N.T @ tau1)
+    else:
+        raise ValueError(f"method must be 'pinv' or 'paper', got {method!r}")
+    residual = float(np.linalg.norm(Pa @ tau_a - tau_tilde))
+    return MinimalNormSolution(tau_a=tau_a, residual=residual, sigma_ratio=ratio, null_space=N)
+
+
+class MinimalNormTorqueController:
+    """Position control of a redundantly actuated closed chain by minimal-norm torques.
+
+    Parameters
+    ----------
+    model : ConstrainedSystem
+        Holonomic closed-chain model; ``model.actuated`` (bool mask) unless ``actuated``
+        is given.
+    chart : Chart
+        e.g. :func:`conmech.models.closed_chain.endpoint_chart`.
+    Kp, Kv : scalar, (m,) or (m, m)
+    reference : ``phi_d(t)``
+    actuated : array of bool (n,), optional
+    method : {"pinv", "paper"}
+    warn_ratio : float
+        Warn (once per crossing) when ``sigma_m(P_a)/sigma_1(P_a)`` falls below this —
+        the actuator singularity is reported before it bites.
+    singular_tol, on_singular : see :func:`minimal_norm_torque`.
+    """
+
+    def __init__(self, model: ConstrainedSystem, chart: Chart, Kp, Kv, reference, *, actuated=None,
+                 method: Literal["pinv", "paper"] = "pinv", warn_ratio: float = 1e-2, singular_tol: float = 1e-9,
+                 on_singular: Literal["raise", "lstsq"] = "raise"):
+        if not model.is_holonomic:
+            raise ValueError("MinimalNormTorqueController needs a holonomic (closed-chain) system")
+        self.model, self.chart = model, chart
+        act = np.asarray(actuated if actuated is not None else model.actuated, dtype=bool)
+        if act.shape != (model.n,):
+            raise ShapeError(f"actuated must be a boolean mask of shape ({model.n},), got {act.shape}")
+        self.actuated = act
+        self.m = chart.m
+        self.Kp, self.Kv = as_gain(Kp, self.m, "Kp"), as_gain(Kv, self.m, "Kv")
+        self.reference = as_reference(reference, self.m, "reference")
+        self.method, self.warn_ratio, self.singular_tol, self.on_singular = method, warn_ratio, singular_tol, on_singular
+        self.period = getattr(chart, "period", None)
+        self.reset()
+
+    def reset(self):
+        self.last: dict[str, Any] = {}
+        self._warned = False
+        self.min_sigma_ratio = np.inf
+
+    def __call__(self, t, q, v, measurement=None):
+        q, v = np.asarray(q, float), np.asarray(v, float)
+        cs = self.chart.evaluate(q, v)
+        ref = self.reference(t)
+        e = wrap_error(cs.phi - ref.pos, self.period)
+        edot = cs.phidot - ref.vel
+        tm = self.model.terms(q, v)
+        Pw = _fast.force_projection(tm.M, tm.A)
+        a = ref.acc - self.Kv @ edot - self.Kp @ e
+        tau_tilde = tm.M @ (cs.J @ a) + Pw @ (tm.M @ cs.jdot_phidot + tm.C + tm.N)
+        sol = minimal_norm_torque(Pw[:, self.actuated], tau_tilde, self.m, method=self.method,
+                                  singular_tol=self.singular_tol, on_singular=self.on_singular)
+        self.min_sigma_ratio = min(self.min_sigma_ratio, sol.sigma_ratio)
+        if sol.sigma_ratio < self.warn_ratio and not self._warned:
+            warnings.warn(f"approaching an actuator singularity at t = {t:.4g} s: sigma_m(P_a)/sigma_1(P_a) = "
+                          f"{sol.sigma_ratio:.3e}", ActuatorSingularityWarning, stacklevel=2)
+            self._warned = True
+        elif sol.sigma_ratio >= self.warn_ratio:
+            self._warned = False
+        tau = np.zeros(self.model.n)
+        tau[self.actuated] = sol.tau_a
+        self.last = {"phi": cs.phi, "phi_d": ref.pos, "e": e, "edot": edot, "tau_a": sol.tau_a,
+                     "tau_tilde": tau_tilde, "tau_norm": np.linalg.norm(sol.tau_a),
+                     "sigma_ratio": sol.sigma_ratio, "residual": sol.residual, "q_d": self.chart.psi(ref.pos)}
+        self._solution = sol
+        self._Pw = Pw
+        return tau
+
+    def signals(self):
+        return self.last
+
+    def describe(self):
+        return {"type": "minimal-norm torque position control (Liu & Li eqs. 36-38)", "Kp": self.Kp.tolist(),
+                "Kv": self.Kv.tolist(), "actuated": self.actuated.tolist(), "method": self.method}
