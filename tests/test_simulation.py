@@ -4,6 +4,7 @@ import csv
 
 import numpy as np
 import pytest
+import sympy as sp
 
 import conmech as cm
 from conmech.examples.spherical_pendulum import initial_state
@@ -126,9 +127,15 @@ def test_non_finite_state_names_time_and_coordinate(pendulum):
     with pytest.raises(cm.SimulationError, match=r"controller returned non-finite tau\[1\]") as ei:
         cm.simulate(pendulum, lambda t, q, v, m: np.array([0.0, np.nan if t > 0.0025 else 0.0, 0.0]), q0, v0, 0.01)
     assert ei.value.coordinate == "tau[1]" and ei.value.time == pytest.approx(0.003)
-    with pytest.raises(cm.SimulationError, match=r"non-finite state at t = .* [qv]\[\d\]") as ei:
+    with pytest.raises(cm.SimulationError, match=r"non-finite (state|model term) .*t = ") as ei:
         cm.simulate(pendulum, lambda t, q, v, m: np.array([1e305, 0.0, 0.0]), q0, v0, 0.01,
                     stabilization="none")
+    assert ei.value.coordinate  # names the diverged signal, e.g. "b[0]" or "v[0]"
+    x, xd = sp.symbols("x x_dot")
+    light = cm.SymbolicSystem([x], [xd], kinetic=1e-10 * xd**2 / 2)  # unconstrained, tiny mass
+    with pytest.raises(cm.SimulationError, match=r"non-finite state at t = 0.001 s: [qv]\[0\] = inf") as ei:
+        cm.simulate(light, lambda t, q, v, m: np.array([1e300]), [0.0], [0.0], 0.01)
+    assert ei.value.coordinate in ("q[0]", "v[0]") and ei.value.time == pytest.approx(1e-3)
     with pytest.raises(cm.ShapeError, match=r"controller returned tau of shape \(2,\)"):
         cm.simulate(pendulum, lambda t, q, v, m: np.zeros(2), q0, v0, 0.01)
     with pytest.raises(cm.ShapeError):

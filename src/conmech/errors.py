@@ -31,7 +31,20 @@ class ShapeError(ConmechError, ValueError):
 
 
 class NonFiniteError(ConmechError, ValueError):
-    """An array argument holds NaN or inf."""
+    """An array argument holds NaN or inf.
+
+    Attributes
+    ----------
+    name : str
+        The argument's name.
+    index : tuple of int
+        Index of the first non-finite entry.
+    """
+
+    def __init__(self, message: str, *, name: str = "", index: tuple[int, ...] = ()):
+        super().__init__(message)
+        self.name = name
+        self.index = index
 
 
 class NotSPDError(ConmechError, ValueError):

@@ -45,9 +45,10 @@ _SYM_RTOL = 1e-10
 def _check_finite(x: np.ndarray, name: str) -> None:
     if not np.all(np.isfinite(x)):
         idx = np.argwhere(~np.isfinite(x))[0]
+        index = tuple(int(i) for i in idx)
         raise NonFiniteError(
-            f"{name} contains a non-finite value {float(x[tuple(idx)])!r} at index {tuple(int(i) for i in idx)}; "
-            f"check the state or model that produced it"
+            f"{name} contains a non-finite value {float(x[tuple(idx)])!r} at index {index}; "
+            f"check the state or model that produced it", name=name, index=index,
         )
 
 

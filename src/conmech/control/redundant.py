@@ -150,7 +150,8 @@ class MinimalNormTorqueController:
         self.m = chart.m
         self.Kp, self.Kv = as_gain(Kp, self.m, "Kp"), as_gain(Kv, self.m, "Kv")
         self.reference = as_reference(reference, self.m, "reference")
-        self.method, self.warn_ratio, self.singular_tol, self.on_singular = method, warn_ratio, singular_tol, on_singular
+        self.method, self.warn_ratio = method, warn_ratio
+        self.singular_tol, self.on_singular = singular_tol, on_singular
         self.period = getattr(chart, "period", None)
         self.reset()
 

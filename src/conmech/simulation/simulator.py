@@ -20,7 +20,7 @@ from scipy.linalg import lapack
 
 from ..dynamics.constrained import constrained_dynamics
 from ..dynamics.system import ConstrainedSystem
-from ..errors import ShapeError, SimulationError
+from ..errors import NonFiniteError, ShapeError, SimulationError
 from ..linalg import OnDependent, cholesky_spd, screen_threshold
 from .result import SimulationResult
 from .sensors import ForceSensor
@@ -88,7 +88,7 @@ def _where_nonfinite(t, q, v):
         if bad.size:
             i = int(bad[0])
             return SimulationError(
-                f"non-finite state at t = {t:.6g} s: {name}[{i}] = {arr[i]!r}; the controller or model "
+                f"non-finite state at t = {t:.6g} s: {name}[{i}] = {float(arr[i])!r}; the controller or model "
                 f"diverged (lower the gains or the control period, or check the model)",
                 time=t, coordinate=f"{name}[{i}]",
             )
@@ -191,6 +191,43 @@ def simulate(
         _, lam_ = plant_dynamics(tm.M, tm.C + tm.N, tm.A, bias, tau_prev_, on_dependent)
         return tm, bias, lam_
 
+    def advance(t, q, v, qdd, tau):
+        """Integrate one control period under the held torque; returns the new (q, v)."""
+        if integrator == "rk4":
+            for s in range(substeps):
+                if s:
+                    qdd, _, _ = deriv(q, v, tau)
+                k1q, k1v = v, qdd
+                k2q = v + 0.5 * h * k1v
+                k2v = deriv(q + 0.5 * h * k1q, k2q, tau)[0]
+                k3q = v + 0.5 * h * k2v
+                k3v = deriv(q + 0.5 * h * k2q, k3q, tau)[0]
+                k4q = v + h * k3v
+                k4v = deriv(q + h * k3q, k4q, tau)[0]
+                q = q + (h / 6.0) * (k1q + 2 * k2q + 2 * k3q + k4q)
+                v = v + (h / 6.0) * (k1v + 2 * k2v + 2 * k3v + k4v)
+                err = _where_nonfinite(t + (s + 1) * h, q, v)
+                if err:
+                    raise err
+                q, v = stab.correct(plant, q, v)
+            return q, v
+
+        def fun(_t, x):
+            if not np.all(np.isfinite(x)):
+                return np.full(2 * n, np.nan)
+            return np.concatenate((x[n:], deriv(x[:n], x[n:], tau)[0]))
+
+        sol = solve_ivp(fun, (t, t + control_period), np.concatenate((q, v)), method=ivp_method,
+                        rtol=rtol, atol=atol)
+        x = sol.y[:, -1]
+        q, v = x[:n].copy(), x[n:].copy()
+        err = _where_nonfinite(t + control_period, q, v)
+        if err:
+            raise err
+        if not sol.success:
+            raise SimulationError(f"{ivp_method} failed at t = {t:.6g} s: {sol.message}", time=t, coordinate="x")
+        return stab.correct(plant, q, v)
+
     T = np.empty(steps + 1)
     Q = np.empty((steps + 1, n))
     V = np.empty((steps + 1, n))
@@ -242,41 +279,14 @@ def simulate(
         tau_prev = tau
         if i == steps:
             break
-        if integrator == "rk4":
-            for s in range(substeps):
-                if s:
-                    qdd, _, _ = deriv(q, v, tau)
-                k1q, k1v = v, qdd
-                k2q = v + 0.5 * h * k1v
-                k2v = deriv(q + 0.5 * h * k1q, k2q, tau)[0]
-                k3q = v + 0.5 * h * k2v
-                k3v = deriv(q + 0.5 * h * k2q, k3q, tau)[0]
-                k4q = v + h * k3v
-                k4v = deriv(q + h * k3q, k4q, tau)[0]
-                q = q + (h / 6.0) * (k1q + 2 * k2q + 2 * k3q + k4q)
-                v = v + (h / 6.0) * (k1v + 2 * k2v + 2 * k3v + k4v)
-                err = _where_nonfinite(t + (s + 1) * h, q, v)
-                if err:
-                    raise err
-                q, v = stab.correct(plant, q, v)
-        else:
-            def fun(_t, x, tau=tau):
-                qq, vv = x[:n], x[n:]
-                if not np.all(np.isfinite(x)):
-                    return np.full(2 * n, np.nan)
-                return np.concatenate((vv, deriv(qq, vv, tau)[0]))
-
-            sol = solve_ivp(fun, (t, t + control_period), np.concatenate((q, v)), method=ivp_method,
-                            rtol=rtol, atol=atol)
-            x = sol.y[:, -1]
-            q, v = x[:n].copy(), x[n:].copy()
-            err = _where_nonfinite(t + control_period, q, v)
-            if err:
-                raise err
-            if not sol.success:
-                raise SimulationError(f"{ivp_method} failed at t = {t:.6g} s: {sol.message}",
-                                      time=t, coordinate="x")
-            q, v = stab.correct(plant, q, v)
+        try:
+            with np.errstate(over="ignore", invalid="ignore"):
+                q, v = advance(t, q, v, qdd, tau)
+        except NonFiniteError as exc:  # a model term overflowed inside a stage: the state diverged
+            coord = f"{exc.name}[{', '.join(map(str, exc.index))}]"
+            raise SimulationError(f"non-finite model term during the step from t = {t:.6g} s: {exc}; the state "
+                                  f"diverged (lower the gains or the control period, or check the model)",
+                                  time=t, coordinate=coord) from None
         if bar is not None:
             bar.update(1)
     wall = time.perf_counter() - wall0

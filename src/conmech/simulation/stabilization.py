@@ -22,6 +22,7 @@ from scipy.linalg import lapack
 
 from ..dynamics.system import ConstrainedSystem
 from ..errors import StabilizationError
+from ..linalg import screen_threshold
 
 __all__ = ["Stabilization", "NoStabilization", "Baumgarte", "Projection", "make_stabilization"]
 
@@ -127,14 +128,25 @@ class Projection(Stabilization):
                     )
                 Ah = system.constraint_jacobian(q)[:nh]
                 Z = lapack.dpotrs(L, Ah.T, lower=1)[0]
-                G = Ah @ Z
-                q = q - Z @ np.linalg.solve(G, r)
+                q = q - Z @ _solve_psd(Ah @ Z, r)
             if it:
                 L = fast_cholesky(system.mass_matrix(q))
         A = system.constraint_jacobian(q)
         Z = lapack.dpotrs(L, A.T, lower=1)[0]
-        v = v - Z @ np.linalg.solve(A @ Z, A @ v)
+        v = v - Z @ _solve_psd(A @ Z, A @ v)
         return q, v
+
+
+def _solve_psd(G, r):
+    """Solve ``G x = r`` for ``G = A M^-1 A^T``: Cholesky when certified full rank, else the
+    minimum-norm least-squares solution (dependent rows; the correction ``M^-1 A^T x`` is
+    the same for every solution)."""
+    Lg, info = lapack.dpotrf(G, lower=1, clean=1)
+    if info == 0:
+        d = np.abs(np.diagonal(Lg))
+        if d.min() > screen_threshold(G.shape[0], G.shape[0]) * d.max():
+            return lapack.dpotrs(Lg, r, lower=1)[0]
+    return np.linalg.lstsq(G, r, rcond=None)[0]
 
 
 _REGISTRY = {"none": NoStabilization, "baumgarte": Baumgarte, "projection": Projection}
