@@ -91,7 +91,7 @@ class SymbolicSystem(ConstrainedSystem):
             M = sp.Matrix(mass_matrix)
             if M.shape != (n, n):
                 raise ShapeError(f"mass_matrix must be ({n}, {n}), got {M.shape}")
-        self.M_sym = sp.simplify(M) if M.free_symbols & set(self.v_sym) else M
+        self.M_sym = M
         if self.M_sym.free_symbols & set(self.v_sym):
             raise ValueError("the mass matrix depends on the velocities: kinetic must be quadratic in v")
         Mdot = sp.zeros(n, n)

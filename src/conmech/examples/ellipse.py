@@ -94,12 +94,13 @@ def hybrid_scenario(*, KI_: float = KI, plant_scale: float = 1.0, T=None, x_star
     return EllipseScenario(plant, model, ch, ctrl, q0, v0)
 
 
-def _fig5(res, out, name, reference_label="x_d", chart_label="x"):
+def _fig5(res, out, name, reference_label="x_d", chart_label="x", periodic=False):
     files = []
     t = res.t
     fig, ax = figure(1, 2, figsize=(11, 3.6))
-    ax[0, 0].plot(t, res.signals["phi"][:, 0], label=chart_label)
-    ax[0, 0].plot(t, res.signals["phi_d"][:, 0], "--", label=reference_label)
+    wrap = (lambda a: (a + np.pi) % (2 * np.pi) - np.pi) if periodic else (lambda a: a)
+    ax[0, 0].plot(t, wrap(res.signals["phi"][:, 0]), label=chart_label)
+    ax[0, 0].plot(t, wrap(res.signals["phi_d"][:, 0]), "--", label=reference_label)
     ax[0, 0].set_xlabel("t [s]")
     ax[0, 0].set_title("position response")
     ax[0, 0].legend()
@@ -162,7 +163,7 @@ def run_loop(duration: float = 15.0, progress: bool = False) -> ExampleOutput:
     metrics["settings"] = settings(chart="angle s", s_d="pi/3 - 0.3 + (2 pi/5) t")
 
     def plot(out):
-        files = _fig5(res, out, "ellipse_loop", "s_d (wrapped)", "s")
+        files = _fig5(res, out, "ellipse_loop", "s_d (wrapped)", "s", periodic=True)
         fig, ax = figure(1, 1, figsize=(5, 3.5))
         x, y = res.q[:, 0] + X0, res.q[:, 1] + Y0
         ax[0, 0].plot(x, y, lw=0.8)
@@ -171,7 +172,6 @@ def run_loop(duration: float = 15.0, progress: bool = False) -> ExampleOutput:
         files.append(save(fig, out / "ellipse_loop_path.png"))
         return files
 
-    # log phi_d wrapped for the plot only; metrics use the raw signals
     return ExampleOutput({"main": res}, metrics, plot)
 
 
