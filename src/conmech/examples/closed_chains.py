@@ -19,13 +19,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..control import _fast
 from ..control.analysis import linear_error_response
 from ..control.redundant import MinimalNormTorqueController, minimal_norm_torque
 from ..control.reference import FunctionReference
-from ..linalg import cho_solve
 from ..models.closed_chain import ClosedChainMechanism, PlanarChain, endpoint_chart
 from ..simulation import simulate
-from ..simulation.simulator import fast_cholesky
 from .plotting import figure, save, semilog_violation
 from .registry import ExampleOutput, register
 
@@ -54,10 +53,7 @@ def torque_comparison(mech, res, columns):
     """Along a logged run: the min-norm torque norm vs the unique solution on ``columns``."""
     out = np.empty((res.t.shape[0], 2))
     for i, (q, tt) in enumerate(zip(res.q, res.signals["tau_tilde"])):
-        M = mech.mass_matrix(q)
-        A = mech.constraint_jacobian(q)
-        Z = cho_solve(fast_cholesky(M), A.T)
-        Pw = np.eye(mech.n) - A.T @ np.linalg.solve(A @ Z, Z.T)
+        Pw = _fast.force_projection(mech.mass_matrix(q), mech.constraint_jacobian(q))
         two = minimal_norm_torque(Pw[:, columns], tt, mech.n - mech.k)
         full = res.signals["tau_a"][i]
         out[i] = np.linalg.norm(full), np.linalg.norm(two.tau_a)
