@@ -1,7 +1,8 @@
 """Control laws: the unified hybrid controllers, references and comparison baselines."""
 
 from .baselines import ComputedTorqueController, RaibertCraigController
-from .hybrid import ControlStep, HybridPositionForceController, as_gain, wrap_error
+from .hybrid import ControlStep, ForceIntegrator, HybridPositionForceController, as_gain, wrap_error
+from .redundant import MinimalNormTorqueController, minimal_norm_torque
 from .reference import (
     ConstantReference,
     FunctionReference,
@@ -10,9 +11,14 @@ from .reference import (
     ReferenceSample,
     SplineReference,
 )
+from .velocity_force import HybridVelocityForceController
 
 __all__ = [
     "HybridPositionForceController",
+    "HybridVelocityForceController",
+    "MinimalNormTorqueController",
+    "minimal_norm_torque",
+    "ForceIntegrator",
     "ControlStep",
     "ComputedTorqueController",
     "RaibertCraigController",

@@ -24,7 +24,7 @@ import numpy as np
 from ..dynamics.chart import Chart
 from ..dynamics.system import ConstrainedSystem
 from . import _fast
-from .hybrid import _ForceReference, as_gain, wrap_error
+from .hybrid import ForceIntegrator, _ForceReference, as_gain, wrap_error
 from .reference import as_reference
 
 __all__ = ["ComputedTorqueController", "RaibertCraigController"]
@@ -106,11 +106,11 @@ class RaibertCraigController(_JointTracking):
         if self.force_reference is None:
             raise ValueError("RaibertCraigController needs a force reference (lam_d= or f_d=)")
         self.KI = as_gain(KI, model.k, "KI")
+        self.force_loop = ForceIntegrator(self.KI)
         self.reset()
 
     def reset(self):
-        self.integral = np.zeros(self.model.k)
-        self._t_last = None
+        self.force_loop.reset()
         self._sig = {}
 
     def __call__(self, t, q, v, measurement):
@@ -121,11 +121,9 @@ class RaibertCraigController(_JointTracking):
         qdd_cmd = ad - self.Kv @ (v - vd) - self.Kp @ (q - qd)
         lam_meas = _fast.force_coordinates(A, measurement.force)
         lam_d = self.force_reference(t, A)
-        dt = 0.0 if self._t_last is None else t - self._t_last
-        self._t_last = t
-        self.integral = self.integral + (lam_meas - lam_d) * dt
-        tau = S @ (tm.M @ qdd_cmd) + tm.C + tm.N + A.T @ (-lam_d + self.KI @ self.integral)
-        self._log(t, q, v, ref, tm, measurement, {"lam_int": self.integral})
+        mu = self.force_loop.update(t, lam_meas, lam_d)
+        tau = S @ (tm.M @ qdd_cmd) + tm.C + tm.N + A.T @ mu
+        self._log(t, q, v, ref, tm, measurement, {"lam_int": self.force_loop.integral})
         return tau
 
     def describe(self) -> dict[str, Any]:

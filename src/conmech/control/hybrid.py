@@ -117,6 +117,41 @@ class _ForceReference:
         return _fast.force_coordinates(A, val)
 
 
+class ForceIntegrator:
+    """The force-integral state ``int (lam - lam_d) dt`` (rectangle rule over sample intervals)
+    and the force command ``mu = -lam_d + K_I int (lam - lam_d) dt``."""
+
+    def __init__(self, KI: np.ndarray):
+        self.KI = KI
+        self.reset()
+
+    def reset(self) -> None:
+        self.integral = np.zeros(self.KI.shape[0])
+        self._t_last: float | None = None
+
+    def update(self, t: float, lam_meas: np.ndarray, lam_d: np.ndarray) -> np.ndarray:
+        dt = 0.0 if self._t_last is None else t - self._t_last
+        self._t_last = t
+        self.integral = self.integral + (lam_meas - lam_d) * dt
+        return -lam_d + self.KI @ self.integral
+
+
+def measured_lambda(measurement: Measurement, A: np.ndarray, ideal: bool) -> np.ndarray:
+    """``lam = (A A^T)^{-1} A f`` of the sensed force, or the plant's own multipliers when an
+    ideal sensor was asked for and the measurement carries them."""
+    if ideal and measurement.lam_plant is not None:
+        return measurement.lam_plant
+    return _fast.force_coordinates(A, measurement.force)
+
+
+def split_torque(M: np.ndarray, A: np.ndarray, MJa: np.ndarray, h1: np.ndarray, mu: np.ndarray):
+    """The two parts of the unified law: ``tau_P = M J a + P_w h1`` (in T*Q) and
+    ``tau_F = (I - P_w) h1 + A^T mu`` (in range A^T); returns ``(tau_P, tau_F, P_w)``."""
+    Pw = _fast.force_projection(M, A)
+    Pw_h1 = Pw @ h1
+    return MJa + Pw_h1, (h1 - Pw_h1) + A.T @ mu, Pw
+
+
 class HybridPositionForceController:
     """Unified hybrid position/force controller (eqs. 18–20) for a holonomic system.
 
@@ -172,6 +207,7 @@ class HybridPositionForceController:
         self.Kp = as_gain(Kp, m, "Kp")
         self.Kv = as_gain(Kv, m, "Kv")
         self.KI = as_gain(KI, k, "KI")
+        self.force_loop = ForceIntegrator(self.KI)
         self.reference: Reference = as_reference(reference, m, "reference")
         self.force_reference = _ForceReference(k, model.n, lam_d, f_d)
         self.ideal_force_sensor = ideal_force_sensor
@@ -180,9 +216,13 @@ class HybridPositionForceController:
 
     def reset(self) -> None:
         """Zero the force integral and forget the last sample time."""
-        self.integral = np.zeros(self.model.k)
-        self._t_last: float | None = None
+        self.force_loop.reset()
         self.last: ControlStep | None = None
+
+    @property
+    def integral(self) -> np.ndarray:
+        """The force integral ``int (lam - lam_d) dt``."""
+        return self.force_loop.integral
 
     def step(self, t: float, q, v, measurement: Measurement) -> ControlStep:
         """Evaluate the control law at a sample (see the class notes)."""
@@ -198,20 +238,10 @@ class HybridPositionForceController:
         J = cs.J
         a = ref.acc - self.Kv @ edot - self.Kp @ e
         C1 = tm.M @ cs.jdot_phidot + tm.C
-        if self.ideal_force_sensor and measurement.lam_plant is not None:
-            lam_meas = measurement.lam_plant
-        else:
-            lam_meas = _fast.force_coordinates(tm.A, measurement.force)
+        lam_meas = measured_lambda(measurement, tm.A, self.ideal_force_sensor)
         lam_d = self.force_reference(t, tm.A)
-        dt = 0.0 if self._t_last is None else t - self._t_last
-        self._t_last = t
-        self.integral = self.integral + (lam_meas - lam_d) * dt
-        mu = -lam_d + self.KI @ self.integral
-        Pw = _fast.force_projection(tm.M, tm.A)
-        h1 = C1 + tm.N
-        Pw_h1 = Pw @ h1
-        tau_position = tm.M @ (J @ a) + Pw_h1
-        tau_force = (h1 - Pw_h1) + tm.A.T @ mu
+        mu = self.force_loop.update(t, lam_meas, lam_d)
+        tau_position, tau_force, Pw = split_torque(tm.M, tm.A, tm.M @ (J @ a), C1 + tm.N, mu)
         step = ControlStep(tau=tau_position + tau_force, tau_position=tau_position, tau_force=tau_force,
                            e=e, edot=edot, lam_meas=lam_meas, lam_d=lam_d, integral=self.integral,
                            Pw=Pw, phi=phi, phi_d=ref.pos)

@@ -126,6 +126,13 @@ class SymbolicSystem(ConstrainedSystem):
         self._terms = lambdify(qva, [self.M_sym, Vec(self.C_sym), Vec(self.N_sym), self.A_sym, Vec(self.b_sym)],
                                "terms")
 
+    def _constraint_jacobian_derivative(self):
+        if not hasattr(self, "_dA"):
+            dA = [self.A_sym.diff(s) for s in self.q_sym]  # each (k, n): [i, j] for l
+            flat = sp.Matrix([[dA[l][i, j] for l in range(self.n)] for i in range(self.k) for j in range(self.n)])
+            self._dA = lambdify((self.q_sym, self.param_sym), flat, "dA")
+        return lambda q: self._dA(q, self._p).reshape(self.k, self.n, self.n)
+
     def _check_quadratic(self, K, M):
         vv = sp.Matrix(self.v_sym)
         rest = K - sp.Rational(1, 2) * (vv.T * M * vv)[0, 0]

@@ -123,6 +123,29 @@ class ConstrainedSystem(ABC):
             return "nonholonomic"
         return "mixed"
 
+    def classify_constraints(self, points=None, *, samples: int = 5, seed: int = 0, tol: float | None = None):
+        """Frobenius test of ``ker A(q)`` (holonomic iff involutive), see
+        :func:`conmech.geometry.frobenius.frobenius_test`.
+
+        Parameters
+        ----------
+        points : array_like (p, n), optional
+            Test configurations; by default ``samples`` standard-normal random points.
+
+        Returns
+        -------
+        FrobeniusResult
+        """
+        from ..geometry.frobenius import frobenius_test
+
+        if points is None:
+            points = np.random.default_rng(seed).normal(size=(samples, self.n))
+        return frobenius_test(self.constraint_jacobian, points, self._constraint_jacobian_derivative(), tol=tol)
+
+    def _constraint_jacobian_derivative(self):
+        """Exact ``q -> dA/dq`` (k, n, n) where the model has one; None for finite differences."""
+        return None
+
     def terms(self, q, v) -> SystemTerms:
         """All terms at ``(q, v)``; subclasses may fuse the evaluation."""
         return SystemTerms(

@@ -154,6 +154,11 @@ class SimulationResult:
             out["position_error_final"] = float(en[-1])
             out["position_error_rms_last_half"] = float(np.sqrt(np.mean(en[half] ** 2)))
             out["position_error_max"] = float(np.max(en))
+        if "e_u" in self.signals:
+            eu = np.linalg.norm(self.signals["e_u"].reshape(N, -1), axis=1)
+            out["velocity_error_final"] = float(eu[-1])
+            out["velocity_error_rms_last_half"] = float(np.sqrt(np.mean(eu[half] ** 2)))
+            out["velocity_error_max"] = float(np.max(eu))
         if "lam_d" in self.signals and self.lam.shape[1]:
             fe = np.linalg.norm(self.lam - self.signals["lam_d"].reshape(N, -1), axis=1)
             out["force_error_final"] = float(fe[-1])
