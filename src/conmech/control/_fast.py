@@ -12,9 +12,31 @@ from scipy.linalg import lapack
 from ..linalg import cholesky_spd, constraint_rank, screen_threshold
 
 
+def _kernels():
+    global _K
+    if _K is None:
+        from .. import _jit
+
+        if _jit.enabled():
+            from .._jit import kernels
+
+            _K = kernels
+        else:
+            _K = False
+    return _K
+
+
+_K = None
+
+
 def force_projection(M: np.ndarray, A: np.ndarray) -> np.ndarray:
     """``P_w = I - A^T (A M^-1 A^T)^-1 A M^-1`` for one (M, A), shape (n, n)."""
     n = M.shape[0]
+    K = _kernels()
+    if K:
+        Pw = np.empty((n, n))
+        if K.force_projection(M, A, Pw, screen_threshold(*A.shape)) == 0:
+            return Pw
     L, info = lapack.dpotrf(M, lower=1, clean=1)
     if info:
         cholesky_spd(M)
@@ -30,6 +52,11 @@ def force_projection(M: np.ndarray, A: np.ndarray) -> np.ndarray:
 
 def force_coordinates(A: np.ndarray, f: np.ndarray) -> np.ndarray:
     """``lam = (A A^T)^-1 A f`` for one A (k, n) of full row rank."""
+    K = _kernels()
+    if K:
+        lam = np.empty(A.shape[0])
+        if K.force_coordinates(A, f, lam, screen_threshold(*A.shape)) == 0:
+            return lam
     G = A @ A.T
     Lg, info = lapack.dpotrf(G, lower=1, clean=1)
     d = np.abs(np.diagonal(Lg))

@@ -18,14 +18,14 @@ multiplier ``(A A^T)^{-1} A f`` of the sensed constraint force f. The closed loo
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from ..dynamics.chart import Chart
 from ..dynamics.system import ConstrainedSystem
 from ..errors import ShapeError
+from ..linalg import screen_threshold
 from ..simulation.sensors import Measurement
 from . import _fast
 from .reference import Reference, as_reference
@@ -60,9 +60,9 @@ def wrap_error(e: np.ndarray, period) -> np.ndarray:
     return out
 
 
-@dataclass(frozen=True)
-class ControlStep:
-    """One evaluation of a hybrid controller.
+class ControlStep(NamedTuple):
+    """One evaluation of a hybrid controller (immutable; a NamedTuple because it is created
+    at every control sample).
 
     Attributes
     ----------
@@ -130,10 +130,10 @@ class ForceIntegrator:
         self._t_last: float | None = None
 
     def update(self, t: float, lam_meas: np.ndarray, lam_d: np.ndarray) -> np.ndarray:
-        dt = 0.0 if self._t_last is None else t - self._t_last
+        if self._t_last is not None:
+            self.integral = self.integral + (lam_meas - lam_d) * (t - self._t_last)
         self._t_last = t
-        self.integral = self.integral + (lam_meas - lam_d) * dt
-        return -lam_d + self.KI @ self.integral
+        return self.KI @ self.integral - lam_d
 
 
 def measured_lambda(measurement: Measurement, A: np.ndarray, ideal: bool) -> np.ndarray:
@@ -144,12 +144,20 @@ def measured_lambda(measurement: Measurement, A: np.ndarray, ideal: bool) -> np.
     return _fast.force_coordinates(A, measurement.force)
 
 
-def split_torque(M: np.ndarray, A: np.ndarray, MJa: np.ndarray, h1: np.ndarray, mu: np.ndarray):
-    """The two parts of the unified law: ``tau_P = M J a + P_w h1`` (in T*Q) and
-    ``tau_F = (I - P_w) h1 + A^T mu`` (in range A^T); returns ``(tau_P, tau_F, P_w)``."""
+def split_torque(M, C, N, A, J, jd, a, mu):
+    """The two parts of the unified law with ``h1 = M jd + C + N``: ``tau_P = M J a + P_w h1``
+    (in T*Q) and ``tau_F = (I - P_w) h1 + A^T mu`` (in range A^T); returns
+    ``(tau_P, tau_F, P_w)``. Compiled when numba is available, numpy otherwise."""
+    K = _fast._kernels()
+    if K:
+        n = M.shape[0]
+        tp, tf, Pw = np.empty(n), np.empty(n), np.empty((n, n))
+        if K.hybrid_law(M, C, N, A, J, jd, a, mu, tp, tf, Pw, screen_threshold(*A.shape)) == 0:
+            return tp, tf, Pw
     Pw = _fast.force_projection(M, A)
+    h1 = M @ jd + C + N
     Pw_h1 = Pw @ h1
-    return MJa + Pw_h1, (h1 - Pw_h1) + A.T @ mu, Pw
+    return M @ (J @ a) + Pw_h1, (h1 - Pw_h1) + A.T @ mu, Pw
 
 
 class HybridPositionForceController:
@@ -237,11 +245,10 @@ class HybridPositionForceController:
         tm = model.terms(q, v)
         J = cs.J
         a = ref.acc - self.Kv @ edot - self.Kp @ e
-        C1 = tm.M @ cs.jdot_phidot + tm.C
         lam_meas = measured_lambda(measurement, tm.A, self.ideal_force_sensor)
         lam_d = self.force_reference(t, tm.A)
         mu = self.force_loop.update(t, lam_meas, lam_d)
-        tau_position, tau_force, Pw = split_torque(tm.M, tm.A, tm.M @ (J @ a), C1 + tm.N, mu)
+        tau_position, tau_force, Pw = split_torque(tm.M, tm.C, tm.N, tm.A, J, cs.jdot_phidot, a, mu)
         step = ControlStep(tau=tau_position + tau_force, tau_position=tau_position, tau_force=tau_force,
                            e=e, edot=edot, lam_meas=lam_meas, lam_d=lam_d, integral=self.integral,
                            Pw=Pw, phi=phi, phi_d=ref.pos)

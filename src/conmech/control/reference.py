@@ -7,7 +7,7 @@ Every reference is a callable ``ref(t) -> ReferenceSample`` with ``pos``, ``vel`
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -25,8 +25,7 @@ __all__ = [
 ]
 
 
-@dataclass(frozen=True)
-class ReferenceSample:
+class ReferenceSample(NamedTuple):
     """Reference value and its first two time derivatives at one time (each (d,))."""
 
     pos: np.ndarray
@@ -77,9 +76,9 @@ class FunctionReference(Reference):
                                          f"integral at t={t}: {d} vs {fd}")
 
     def __call__(self, t):
-        return ReferenceSample(np.atleast_1d(np.asarray(self.pos(t), float)),
-                               np.atleast_1d(np.asarray(self.vel(t), float)),
-                               np.atleast_1d(np.asarray(self.acc(t), float)))
+        return ReferenceSample(np.asarray(self.pos(t), float).reshape(self.dim),
+                               np.asarray(self.vel(t), float).reshape(self.dim),
+                               np.asarray(self.acc(t), float).reshape(self.dim))
 
 
 def _waypoints(times, points):

@@ -70,8 +70,7 @@ class HybridVelocityForceController:
         lam_meas = measured_lambda(measurement, tm.A, self.ideal_force_sensor)
         lam_d = self.force_reference(t, tm.A)
         mu = self.force_loop.update(t, lam_meas, lam_d)
-        h1 = tm.M @ self.basis.jdot_u(q, u) + tm.C + tm.N
-        tau_v, tau_f, Pw = split_torque(tm.M, tm.A, tm.M @ (J @ a), h1, mu)
+        tau_v, tau_f, Pw = split_torque(tm.M, tm.C, tm.N, tm.A, J, self.basis.jdot_u(q, u), a, mu)
         self.last = ControlStep(tau=tau_v + tau_f, tau_position=tau_v, tau_force=tau_f, e=e, edot=np.zeros(0),
                                 lam_meas=lam_meas, lam_d=lam_d, integral=self.force_loop.integral, Pw=Pw,
                                 phi=u, phi_d=ref.pos)

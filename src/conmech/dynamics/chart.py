@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import sympy as sp
@@ -21,9 +21,8 @@ from ._codegen import Vec, as_column, as_symbol_list, lambdify
 __all__ = ["Chart", "ChartState", "SymbolicChart", "LinearlyTransformedChart"]
 
 
-@dataclass(frozen=True)
-class ChartState:
-    """Chart quantities at a state ``(q, v)`` of Q.
+class ChartState(NamedTuple):
+    """Chart quantities at a state ``(q, v)`` of Q (immutable).
 
     Attributes
     ----------
@@ -177,6 +176,7 @@ class SymbolicChart(Chart):
             self._idom = _margins((self.q_sym, self.param_sym), self.inverse_domain_sym, "inverse_domain")
             self._eval = lambdify((self.q_sym, qd, self.param_sym), [
                 Vec(self.inverse_sym), Vec(dphi * sp.Matrix(qd))], "inverse_and_velocity")
+            self._qd_sym, self._pd_sym, self._dphi_sym = qd, pd, dphi
 
     def _phi(self, phi):
         phi = np.asarray(phi, dtype=float)
@@ -229,11 +229,51 @@ class SymbolicChart(Chart):
         return q
 
     def evaluate(self, q, v) -> ChartState:
+        jit = self._jit()
+        if jit is not None:
+            q = np.asarray(q, dtype=float)
+            v = np.asarray(v, dtype=float)
+            if q.shape == (self.n,) and v.shape == (self.n,):
+                phi, phidot = np.empty(self.m), np.empty(self.m)
+                J, jd, g = np.empty((self.n, self.m)), np.empty(self.n), np.empty(jit[1])
+                jit[0](q, v, self._p, phi, phidot, J, jd, g)
+                if g.min() > 0.0 and (jit[2] or np.isfinite(phi).all()):
+                    return ChartState(phi, phidot, J, jd)
+            # outside a domain, non-finite or mis-shaped: the reference path raises the right error
+        return self.evaluate_reference(q, v)
+
+    def evaluate_reference(self, q, v) -> ChartState:
+        """:meth:`evaluate` by the numpy (lambdify) path, with full validation."""
         q = self._check_q(q)
         v = as_vector(v, "v", self.n)
         phi, phidot = self._eval(q, v, self._p)
         phi = self.check_domain(phi)
         return ChartState(phi, phidot, self._J(phi, self._p), self._jd(phi, phidot, self._p))
+
+    def _jit(self):
+        """A compiled (numba) evaluate: phi, phidot, J, Jdot phidot and every domain margin
+        as functions of (q, v); None without numba or an inverse map."""
+        if "_jit_state" not in self.__dict__:
+            from .. import _jit
+
+            state = None
+            if _jit.enabled() and self.inverse_sym is not None:
+                from .._jit.codegen import compile_filler
+
+                to_q = dict(zip(self.phi_sym, list(self.inverse_sym)))
+                phidot_q = self._dphi_sym * sp.Matrix(self._qd_sym)
+                to_q.update(dict(zip(self._pd_sym, list(phidot_q))))
+                margins = [e.xreplace(to_q) for e in _margin_exprs(self.domain_sym, "domain")]
+                margins += _margin_exprs(self.inverse_domain_sym, "inverse_domain")
+                has_margins = bool(margins)  # NaN in phi propagates into the margins
+                margins = margins or [sp.Integer(1)]
+                outs = [("phi", self.inverse_sym), ("phidot", phidot_q), ("J", self.J_sym.xreplace(to_q)),
+                        ("jd", self.Jdot_phidot_sym.xreplace(to_q)), ("g", sp.Matrix(margins))]
+                fill = compile_filler("chart_evaluate", [("q", self.q_sym), ("v", self._qd_sym),
+                                                         ("p", self.param_sym)], outs)
+                state = (fill, len(margins), has_margins)
+            self.__dict__["_jit_state"] = state
+        return self.__dict__["_jit_state"]
 
     def inverse(self, q):
         q = self._check_q(q)
@@ -251,6 +291,10 @@ def _margins(args, relations, name):
     positive inside (``a < b`` -> ``b - a``; ``a <= b`` -> ``b - a + tiny``)."""
     if not relations:
         return None
+    return lambdify(args, Vec(sp.Matrix(_margin_exprs(relations, name))), name)
+
+
+def _margin_exprs(relations, name):
     exprs = []
     for r in relations:
         if not isinstance(r, sp.core.relational.Relational) or isinstance(r, (sp.Eq, sp.Ne)):
@@ -259,7 +303,7 @@ def _margins(args, relations, name):
         if isinstance(r, (sp.GreaterThan, sp.LessThan)):  # non-strict: the boundary is inside
             gap = gap + sp.Float(1e-300)
         exprs.append(gap)
-    return lambdify(args, Vec(sp.Matrix(exprs)), name)
+    return exprs
 
 
 class LinearlyTransformedChart(Chart):

@@ -126,6 +126,32 @@ class SymbolicSystem(ConstrainedSystem):
         self._terms = lambdify(qva, [self.M_sym, Vec(self.C_sym), Vec(self.N_sym), self.A_sym, Vec(self.b_sym)],
                                "terms")
 
+    # -- compiled kernels ------------------------------------------------------------
+    def _jit(self):
+        """Compiled (numba) model functions, built on first use; None when unavailable."""
+        if "_jit_state" not in self.__dict__:
+            from .. import _jit
+
+            state = None
+            if _jit.enabled():
+                from .._jit.codegen import compile_filler, compile_plant, filler_source
+
+                g = [("q", self.q_sym), ("v", self.v_sym), ("p", self.param_sym)]
+                terms = filler_source("terms", g, [("M", self.M_sym), ("C", self.C_sym), ("N", self.N_sym),
+                                                   ("A", self.A_sym), ("b", self.b_sym)])
+                hfun = filler_source("hfun", [g[0], g[2]], [("H", self.H_sym if self.n_holonomic else
+                                                             sp.zeros(1, 1))])
+                mod = compile_plant(terms, hfun, self.n, self.k, self.n_holonomic)
+                vfun = compile_filler("vfun", [g[0], g[2]], [], scalar_return=self.V_sym)
+                state = {"terms": mod.terms, "hfun": mod.hfun, "vfun": vfun, "sample": mod.sample,
+                         "advance": mod.advance}
+            self.__dict__["_jit_state"] = state
+        return self.__dict__["_jit_state"]
+
+    def compiled_kernels(self):
+        """The compiled model and plant kernels (dict), or None without numba."""
+        return self._jit()
+
     def _constraint_jacobian_derivative(self):
         if not hasattr(self, "_dA"):
             dA = [self.A_sym.diff(s) for s in self.q_sym]  # each (k, n): [i, j] for l
@@ -192,8 +218,23 @@ class SymbolicSystem(ConstrainedSystem):
         return self._H(q, self._p).reshape(self.n_holonomic)
 
     def potential_energy(self, q):
+        jit = self._jit()
+        if jit is not None:
+            return float(jit["vfun"](np.asarray(q, dtype=float), self._p))
         return float(self._V(q, self._p))
 
     def terms(self, q, v):
+        jit = self._jit()
+        if jit is not None:
+            n, k = self.n, self.k
+            M, C, N, A, b = np.empty((n, n)), np.empty(n), np.empty(n), np.empty((k, n)), np.empty(k)
+            jit["terms"](np.asarray(q, dtype=float), np.asarray(v, dtype=float), self._p, M, C, N, A, b)
+            return SystemTerms(M, C, N, A, b)
+        M, C, N, A, b = self._terms(q, v, self._p)
+        return SystemTerms(M, C, N, A.reshape(self.k, self.n), b.reshape(self.k))
+
+    def terms_reference(self, q, v):
+        """The model terms from the numpy (lambdify) code path — the reference for the
+        compiled one."""
         M, C, N, A, b = self._terms(q, v, self._p)
         return SystemTerms(M, C, N, A.reshape(self.k, self.n), b.reshape(self.k))

@@ -9,8 +9,7 @@ from these named parts, never stored beside them.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 
@@ -20,9 +19,8 @@ from ..linalg import as_matrix, as_vector
 __all__ = ["SystemTerms", "ConstrainedSystem", "LinearlyTransformedSystem", "system_dynamics"]
 
 
-@dataclass(frozen=True)
-class SystemTerms:
-    """All model terms at one state.
+class SystemTerms(NamedTuple):
+    """All model terms at one state (immutable).
 
     Attributes
     ----------

@@ -11,15 +11,15 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 __all__ = ["ForceSensor", "Measurement"]
 
 
-@dataclass(frozen=True)
-class Measurement:
-    """What the controller sees at a control sample.
+class Measurement(NamedTuple):
+    """What the controller sees at a control sample (immutable).
 
     Attributes
     ----------
@@ -94,9 +94,10 @@ class _SensorRun:
         self.state = None
         self.buffer: deque = deque(maxlen=cfg.delay_steps + 1)
         self.noisy = bool(np.any(self.noise))
+        self.biased = bool(np.any(self.bias))
 
     def __call__(self, t: float, f: np.ndarray, lam: np.ndarray) -> Measurement:
-        y = f + self.bias
+        y = f + self.bias if self.biased else f
         if self.noisy:
             y = y + self.noise * self.rng.standard_normal(f.shape[0])
         if self.alpha is not None:

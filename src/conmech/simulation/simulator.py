@@ -24,7 +24,7 @@ from ..errors import NonFiniteError, ShapeError, SimulationError
 from ..linalg import OnDependent, cholesky_spd, screen_threshold
 from .result import SimulationResult
 from .sensors import ForceSensor
-from .stabilization import Stabilization, make_stabilization
+from .stabilization import Baumgarte, NoStabilization, Projection, Stabilization, make_stabilization
 
 __all__ = ["simulate", "INTEGRATORS", "plant_dynamics"]
 
@@ -82,6 +82,26 @@ def fast_cholesky(M: np.ndarray) -> np.ndarray:
     return L
 
 
+def _compiled_plant(plant, integrator, stab, on_dependent):
+    """The plant's compiled kernels with the stabilization settings, or None."""
+    if integrator != "rk4" or on_dependent != "raise" or not hasattr(plant, "compiled_kernels"):
+        return None
+    if type(stab) is NoStabilization:
+        mode, alpha, beta, tol, maxit = 0, 0.0, 0.0, 0.0, 0
+    elif type(stab) is Baumgarte:
+        mode, alpha, beta, tol, maxit = 1, float(stab.alpha), float(stab.beta), 0.0, 0
+    elif type(stab) is Projection:
+        mode, alpha, beta, tol, maxit = 2, 0.0, 0.0, float(stab.tol), int(stab.max_iter)
+    else:
+        return None
+    kern = plant.compiled_kernels()
+    if kern is None:
+        return None
+    from .._jit.kernels import dynamics
+
+    return dict(kern, dynamics=dynamics, mode=mode, alpha=alpha, beta=beta, tol=tol, maxit=maxit)
+
+
 def _where_nonfinite(t, q, v):
     for name, arr in (("q", q), ("v", v)):
         bad = np.flatnonzero(~np.isfinite(arr))
@@ -113,6 +133,7 @@ def simulate(
     t0: float = 0.0,
     progress: bool = False,
     description: str = "simulating",
+    compiled: bool = True,
 ) -> SimulationResult:
     """Simulate ``plant`` in closed loop with ``controller``.
 
@@ -142,6 +163,11 @@ def simulate(
         Treatment of dependent constraint rows of the plant.
     progress : bool
         Show a progress bar when the run takes longer than about a second.
+    compiled : bool
+        Use the plant's compiled (numba) RK4 kernels when it has them (a
+        :class:`~conmech.SymbolicSystem` with numba installed), the integrator is "rk4",
+        the stabilization one of the built-in three and ``on_dependent="raise"``. The
+        numpy/LAPACK path is the reference and takes over on any failure.
 
     Returns
     -------
@@ -237,7 +263,8 @@ def simulate(
     HV = np.zeros(steps + 1)
     VV = np.empty(steps + 1)
     EN = np.empty(steps + 1) if has_energy else None
-    sig_lists: dict[str, list] = {}
+    sig_arrays: dict[str, np.ndarray] = {}
+    has_signals = hasattr(controller, "signals")
     tau_prev = np.zeros(n)
     kin_max = 0.0
     bar = None
@@ -248,37 +275,68 @@ def simulate(
             bar = tqdm(total=steps, desc=description, delay=1.0, unit="step", leave=False)
         except ImportError:  # pragma: no cover - tqdm is a declared dependency
             bar = None
+    kern = _compiled_plant(plant, integrator, stab, on_dependent) if compiled else None
+    if kern is not None:
+        ksample, kadvance, kdyn, jp = kern["sample"], kern["advance"], kern["dynamics"], plant._p
+        mode, alpha, beta, tol, maxit = kern["mode"], kern["alpha"], kern["beta"], kern["tol"], kern["maxit"]
+        screen = screen_threshold(k, n) if k else 0.0
+        bM, bC, bN, bA, bb = np.empty((n, n)), np.empty(n), np.empty(n), np.empty((k, n)), np.empty(k)
+        bH, bh = np.empty(max(plant.n_holonomic, 1)), np.empty(n)
+        bqdd, blam, blamp = np.empty(n), np.empty(k), np.empty(k)
+        qn, vn = np.empty(n), np.empty(n)
+    nh = plant.n_holonomic
     wall0 = time.perf_counter()
     ivp_method = INTEGRATORS[integrator]
     for i in range(steps + 1):
         t = t0 + i * control_period
-        tm, bias, lam_prev = sample(q, v, tau_prev)
-        meas = sense(t, tm.A.T @ lam_prev, lam_prev)
+        if kern is not None and ksample(q, v, jp, tau_prev, mode, alpha, beta, screen, bM, bC, bN, bA, bb, bH, bh,
+                                        bqdd, blamp) != 0:
+            kern = None  # the reference path takes over (and raises the descriptive error)
+        if kern is not None:
+            M, A, hvec, bias, lam_prev = bM, bA, bh, bb, blamp
+        else:
+            tm, bias, lam_prev = sample(q, v, tau_prev)
+            M, A, hvec = tm.M, tm.A, tm.C + tm.N
+        meas = sense(t, A.T @ lam_prev, lam_prev)
         if controller is None:
             tau = tau_prev
         else:
             tau = np.asarray(controller(t, q, v, meas), dtype=float)
             if tau.shape != (n,):
                 raise ShapeError(f"controller returned tau of shape {tau.shape}; expected ({n},)")
-            if not np.all(np.isfinite(tau)):
+            if not np.isfinite(tau).all():
                 j = int(np.flatnonzero(~np.isfinite(tau))[0])
                 raise SimulationError(f"controller returned non-finite tau[{j}] = {tau[j]!r} at t = {t:.6g} s",
                                       time=t, coordinate=f"tau[{j}]")
-        qdd, lam = plant_dynamics(tm.M, tm.C + tm.N, tm.A, bias, tau, on_dependent)
+        if kern is not None and kdyn(M, hvec, A, bias, tau, bqdd, blam, screen) == 0:
+            qdd, lam = bqdd, blam
+        else:
+            qdd, lam = plant_dynamics(M, hvec, A, bias, tau, on_dependent)
         T[i], Q[i], V[i], TAU[i], LAM[i], FM[i] = t, q, v, tau, lam, meas.force
-        if plant.n_holonomic:
-            HV[i] = np.max(np.abs(plant.constraint_residual(q)))
-        VV[i] = np.max(np.abs(tm.A @ v)) if k else 0.0
+        if nh:
+            HV[i] = abs(bH[:nh]).max() if kern is not None else abs(plant.constraint_residual(q)).max()
+        VV[i] = abs(A @ v).max() if k else 0.0
         if has_energy:
-            kin = 0.5 * float(v @ tm.M @ v)
+            kin = 0.5 * float(v @ M @ v)
             kin_max = max(kin_max, kin)
             EN[i] = kin + plant.potential_energy(q)
-        if hasattr(controller, "signals"):
+        if has_signals:
             for name, val in controller.signals().items():
-                sig_lists.setdefault(name, []).append(np.array(val, dtype=float))
+                if i == 0:
+                    first = np.asarray(val, dtype=float)
+                    sig_arrays[name] = np.empty((steps + 1,) + first.shape)
+                sig_arrays[name][i] = val
         tau_prev = tau
         if i == steps:
             break
+        if kern is not None:
+            if kadvance(q, v, jp, tau, qdd, h, substeps, mode, alpha, beta, tol, maxit, screen, qn, vn) == 0:
+                q, v = qn.copy(), vn.copy()
+                if bar is not None:
+                    bar.update(1)
+                continue
+            kern = None
+        qdd = np.array(qdd)
         try:
             with np.errstate(over="ignore", invalid="ignore"):
                 q, v = advance(t, q, v, qdd, tau)
@@ -306,6 +364,6 @@ def simulate(
     }
     if hasattr(controller, "describe"):
         info["controller"] = controller.describe()
-    signals = {name: np.stack(vals) for name, vals in sig_lists.items()}
+    signals = sig_arrays
     return SimulationResult(t=T, q=Q, v=V, tau=TAU, lam=LAM, force_measured=FM, constraint_violation=HV,
                             velocity_violation=VV, energy=EN, signals=signals, info=info)

@@ -1,0 +1,184 @@
+"""numba kernels: small dense Cholesky solves, constrained dynamics, projections, and a
+per-model RK4 plant step (same mathematics as the numpy/LAPACK reference paths).
+
+Status codes: 0 ok, 1 M not positive definite, 2 full row rank not certified,
+3 position projection did not converge, 4 non-finite state.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+OK, NOT_SPD, NOT_CERTIFIED, NO_CONVERGENCE, NON_FINITE = 0, 1, 2, 3, 4
+
+
+@numba.njit(cache=True)
+def chol(M, L):
+    """Lower Cholesky factor of M into L; False if M is not positive definite."""
+    n = M.shape[0]
+    for j in range(n):
+        s = M[j, j]
+        for p in range(j):
+            s -= L[j, p] * L[j, p]
+        if not s > 0.0:
+            return False
+        d = math.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, n):
+            s = M[i, j]
+            for p in range(j):
+                s -= L[i, p] * L[j, p]
+            L[i, j] = s / d
+        for i in range(j):
+            L[i, j] = 0.0
+    return True
+
+
+@numba.njit(cache=True)
+def fwd(L, B):
+    """In place: B <- L^{-1} B (B is n x r)."""
+    n, r = B.shape
+    for c in range(r):
+        for i in range(n):
+            s = B[i, c]
+            for p in range(i):
+                s -= L[i, p] * B[p, c]
+            B[i, c] = s / L[i, i]
+
+
+@numba.njit(cache=True)
+def bwd(L, B):
+    """In place: B <- L^{-T} B."""
+    n, r = B.shape
+    for c in range(r):
+        for i in range(n - 1, -1, -1):
+            s = B[i, c]
+            for p in range(i + 1, n):
+                s -= L[p, i] * B[p, c]
+            B[i, c] = s / L[i, i]
+
+
+@numba.njit(cache=True)
+def certified(Lg, screen):
+    k = Lg.shape[0]
+    dmin, dmax = np.inf, 0.0
+    for i in range(k):
+        d = abs(Lg[i, i])
+        dmin = min(dmin, d)
+        dmax = max(dmax, d)
+    return dmin > screen * dmax
+
+
+@numba.njit(cache=True)
+def dynamics(M, h, A, b, tau, qdd, lam, screen):
+    """Eq. 4 by Cholesky: fills qdd (n,) and lam (k,); returns a status code."""
+    n = M.shape[0]
+    k = A.shape[0]
+    L = np.empty((n, n))
+    if not chol(M, L):
+        return NOT_SPD
+    Y = np.empty((n, k + 1))
+    for i in range(n):
+        for j in range(k):
+            Y[i, j] = A[j, i]
+        Y[i, k] = tau[i] - h[i]
+    fwd(L, Y)
+    if k:
+        G = np.empty((k, k))
+        g = np.empty((k, 1))
+        for i in range(k):
+            s = 0.0
+            for r in range(n):
+                s -= Y[r, i] * Y[r, k]
+            g[i, 0] = s - b[i]
+            for j in range(i + 1):
+                s = 0.0
+                for r in range(n):
+                    s += Y[r, i] * Y[r, j]
+                G[i, j] = s
+                G[j, i] = s
+        Lg = np.empty((k, k))
+        if not chol(G, Lg) or not certified(Lg, screen):
+            return NOT_CERTIFIED
+        fwd(Lg, g)
+        bwd(Lg, g)
+        for i in range(k):
+            lam[i] = g[i, 0]
+    x = np.empty((n, 1))
+    for i in range(n):
+        s = Y[i, k]
+        for j in range(k):
+            s += Y[i, j] * lam[j]
+        x[i, 0] = s
+    bwd(L, x)
+    for i in range(n):
+        qdd[i] = x[i, 0]
+    return OK
+
+
+@numba.njit(cache=True)
+def force_projection(M, A, Pw, screen):
+    """P_w = I - A^T (A M^-1 A^T)^-1 A M^-1 into Pw; returns a status code."""
+    n = M.shape[0]
+    k = A.shape[0]
+    L = np.empty((n, n))
+    if not chol(M, L):
+        return NOT_SPD
+    Z = np.empty((n, k))
+    for i in range(n):
+        for j in range(k):
+            Z[i, j] = A[j, i]
+    fwd(L, Z)
+    bwd(L, Z)  # Z = M^-1 A^T
+    G = A @ Z
+    Lg = np.empty((k, k))
+    if not chol(G, Lg) or not certified(Lg, screen):
+        return NOT_CERTIFIED
+    X = Z.T.copy()
+    fwd(Lg, X)
+    bwd(Lg, X)  # X = Lambda A M^-1
+    for i in range(n):
+        for j in range(n):
+            s = 1.0 if i == j else 0.0
+            for r in range(k):
+                s -= A[r, i] * X[r, j]
+            Pw[i, j] = s
+    return OK
+
+
+@numba.njit(cache=True)
+def force_coordinates(A, f, lam, screen):
+    """lam = (A A^T)^-1 A f; returns a status code."""
+    k = A.shape[0]
+    G = A @ A.T
+    Lg = np.empty((k, k))
+    if not chol(G, Lg) or not certified(Lg, screen):
+        return NOT_CERTIFIED
+    g = (A @ f).reshape(k, 1)
+    fwd(Lg, g)
+    bwd(Lg, g)
+    for i in range(k):
+        lam[i] = g[i, 0]
+    return OK
+
+
+@numba.njit(cache=True)
+def hybrid_law(M, C, N, A, J, jd, a, mu, tau_pos, tau_force, Pw, screen):
+    """The unified law's two parts: ``tau_P = M J a + P_w h1``, ``tau_F = (I - P_w) h1 + A^T mu``
+    with ``h1 = M jd + C + N`` (``jd`` = Jdot phidot or Jdot u); returns a status code."""
+    n = M.shape[0]
+    st = force_projection(M, A, Pw, screen)
+    if st != OK:
+        return st
+    Ja = J @ a
+    h1 = M @ jd + C + N
+    Pwh = Pw @ h1
+    MJa = M @ Ja
+    ATmu = A.T @ mu
+    for i in range(n):
+        tau_pos[i] = MJa[i] + Pwh[i]
+        tau_force[i] = h1[i] - Pwh[i] + ATmu[i]
+    return OK

@@ -1,0 +1,175 @@
+"""Template of the per-model plant kernels (RK4 with stabilization).
+
+Not imported as a module: :func:`conmech._jit.codegen.compile_plant` appends this text to a
+generated module that first defines the model functions ``terms(q, v, p, M, C, N, A, b)``
+and ``hfun(q, p, H)`` and the sizes ``n, k, nh``, so numba compiles (and caches on disk)
+one specialised kernel set per model. Stabilization mode: 0 none, 1 Baumgarte
+(alpha, beta), 2 projection (Gauss–Newton in the metric M to ``tol``, then ``v <- P_T v``).
+"""
+
+import math
+
+import numba
+import numpy as np
+
+from conmech._jit.kernels import (
+    NO_CONVERGENCE,
+    NON_FINITE,
+    NOT_CERTIFIED,
+    NOT_SPD,
+    OK,
+    bwd,
+    certified,
+    chol,
+    dynamics,
+    fwd,
+)
+
+
+@numba.njit(cache=True)
+def accel(q, v, p, tau, mode, alpha, beta, screen, M, C, N, A, b, H, h, qdd, lam):
+    terms(q, v, p, M, C, N, A, b)
+    for i in range(n):
+        h[i] = C[i] + N[i]
+    if mode == 1:
+        for i in range(k):
+            s = 0.0
+            for j in range(n):
+                s += A[i, j] * v[j]
+            b[i] += 2.0 * alpha * s
+        if nh:
+            hfun(q, p, H)
+            for i in range(nh):
+                b[i] += beta * beta * H[i]
+    return dynamics(M, h, A, b, tau, qdd, lam, screen)
+
+@numba.njit(cache=True)
+def sample(q, v, p, tau_prev, mode, alpha, beta, screen, M, C, N, A, b, H, h, qdd_prev, lam_prev):
+    """Terms at (q, v) (b with the stabilization bias, h = C + N, H = residual) and the
+    dynamics under the held torque tau_prev."""
+    st = accel(q, v, p, tau_prev, mode, alpha, beta, screen, M, C, N, A, b, H, h, qdd_prev, lam_prev)
+    if nh:
+        hfun(q, p, H)
+    return st
+
+@numba.njit(cache=True)
+def project(q, v, p, tol, maxit, screen, M, C, N, A, b, H):
+    L = np.empty((n, n))
+    if nh:
+        it = 0
+        while True:
+            hfun(q, p, H)
+            r = 0.0
+            for i in range(nh):
+                r = max(r, abs(H[i]))
+            if r <= tol:
+                break
+            if it == maxit:
+                return NO_CONVERGENCE
+            terms(q, v, p, M, C, N, A, b)
+            if not chol(M, L):
+                return NOT_SPD
+            Z = np.empty((n, nh))
+            for i in range(n):
+                for j in range(nh):
+                    Z[i, j] = A[j, i]
+            fwd(L, Z)
+            bwd(L, Z)
+            G = A[:nh] @ Z
+            Lg = np.empty((nh, nh))
+            if not chol(G, Lg) or not certified(Lg, screen):
+                return NOT_CERTIFIED
+            x = H[:nh].copy().reshape(nh, 1)
+            fwd(Lg, x)
+            bwd(Lg, x)
+            for i in range(n):
+                s = 0.0
+                for j in range(nh):
+                    s += Z[i, j] * x[j, 0]
+                q[i] -= s
+            it += 1
+    terms(q, v, p, M, C, N, A, b)
+    if not chol(M, L):
+        return NOT_SPD
+    if k:
+        Z = np.empty((n, k))
+        for i in range(n):
+            for j in range(k):
+                Z[i, j] = A[j, i]
+        fwd(L, Z)
+        bwd(L, Z)
+        G = A @ Z
+        Lg = np.empty((k, k))
+        if not chol(G, Lg) or not certified(Lg, screen):
+            return NOT_CERTIFIED
+        x = (A @ v).reshape(k, 1)
+        fwd(Lg, x)
+        bwd(Lg, x)
+        for i in range(n):
+            s = 0.0
+            for j in range(k):
+                s += Z[i, j] * x[j, 0]
+            v[i] -= s
+    return OK
+
+@numba.njit(cache=True)
+def advance(q, v, p, tau, qdd0, hstep, substeps, mode, alpha, beta, tol, maxit, screen, qout, vout):
+    """Integrate one control period (``substeps`` RK4 steps of ``hstep``) into qout, vout."""
+    M = np.empty((n, n))
+    C = np.empty(n)
+    N = np.empty(n)
+    A = np.empty((k, n))
+    b = np.empty(k)
+    H = np.empty(max(nh, 1))
+    hh = np.empty(n)
+    lam = np.empty(k)
+    k1 = qdd0.copy()
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    qc = q.copy()
+    vc = v.copy()
+    qs = np.empty(n)
+    vs = np.empty(n)
+    for s in range(substeps):
+        if s:
+            st = accel(qc, vc, p, tau, mode, alpha, beta, screen, M, C, N, A, b, H, hh, k1, lam)
+            if st != OK:
+                return st
+        for i in range(n):
+            qs[i] = qc[i] + 0.5 * hstep * vc[i]
+            vs[i] = vc[i] + 0.5 * hstep * k1[i]
+        k2q = vs.copy()
+        st = accel(qs, vs, p, tau, mode, alpha, beta, screen, M, C, N, A, b, H, hh, k2, lam)
+        if st != OK:
+            return st
+        for i in range(n):
+            qs[i] = qc[i] + 0.5 * hstep * k2q[i]
+            vs[i] = vc[i] + 0.5 * hstep * k2[i]
+        k3q = vs.copy()
+        st = accel(qs, vs, p, tau, mode, alpha, beta, screen, M, C, N, A, b, H, hh, k3, lam)
+        if st != OK:
+            return st
+        for i in range(n):
+            qs[i] = qc[i] + hstep * k3q[i]
+            vs[i] = vc[i] + hstep * k3[i]
+        k4q = vs.copy()
+        st = accel(qs, vs, p, tau, mode, alpha, beta, screen, M, C, N, A, b, H, hh, k4, lam)
+        if st != OK:
+            return st
+        for i in range(n):
+            qc[i] = qc[i] + (hstep / 6.0) * (vc[i] + 2.0 * k2q[i] + 2.0 * k3q[i] + k4q[i])
+            vc[i] = vc[i] + (hstep / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        for i in range(n):
+            if not (math.isfinite(qc[i]) and math.isfinite(vc[i])):
+                qout[:] = qc
+                vout[:] = vc
+                return NON_FINITE
+        if mode == 2:
+            st = project(qc, vc, p, tol, maxit, screen, M, C, N, A, b, H)
+            if st != OK:
+                return st
+    qout[:] = qc
+    vout[:] = vc
+    return OK
+
