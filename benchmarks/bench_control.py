@@ -1,30 +1,31 @@
 """Per-step cost of the hybrid controller and the real-time factor of `conmech run ellipse`.
 
 Run: ``python benchmarks/bench_control.py``. The run is 10 s simulated at a 1 ms control
-period (RK4, projection stabilization), timed in-process (model build excluded and
-reported separately).
+period (RK4, projection stabilization), timed in-process after a warm-up run (so numba
+compilation is excluded; it is cached on disk anyway). The script re-runs itself with
+``CONMECH_JIT=0`` to time the numpy/LAPACK reference path in the same way.
 """
 
 from __future__ import annotations
 
 import os
 import platform
+import subprocess
 import sys
-import time
 
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
 from _timing import median_time
+
+from conmech import _jit
 from conmech.examples import ellipse as ex
 from conmech.examples import run_example
 from conmech.simulation import Measurement
 from conmech.simulation.simulator import plant_dynamics
 
 
-def main():
-    print(f"# machine: {platform.machine()} cpus={os.cpu_count()} python {platform.python_version()} "
-          f"numpy {np.__version__}")
+def measure(label):
     sc = ex.hybrid_scenario()
     q = sc.q0
     v = sc.chart.jacobian(sc.chart.inverse(q)) @ np.array([0.2])
@@ -34,17 +35,24 @@ def main():
     tm = sc.plant.terms(q, v)
     t_terms = median_time(lambda: sc.plant.terms(q, v))
     t_dyn = median_time(lambda: plant_dynamics(tm.M, tm.C + tm.N, tm.A, tm.b, np.zeros(2)))
-    print(f"hybrid controller step (ellipse)        {t_ctrl * 1e6:8.2f} us")
-    print(f"plant terms (M, C, N, A, b)             {t_terms * 1e6:8.2f} us")
-    print(f"plant constrained dynamics (LAPACK)     {t_dyn * 1e6:8.2f} us")
-    walls = []
-    for _ in range(3):
-        t0 = time.perf_counter()
-        out = run_example("ellipse", duration=10.0)
-        walls.append((time.perf_counter() - t0, out.metrics["wall_time"]))
-    total, sim = min(walls, key=lambda w: w[1])
-    print(f"conmech run ellipse, 10 s at 1 ms: simulate {sim:.3f} s (real-time factor {10.0 / sim:.1f}x); "
-          f"with model build {total:.3f} s ({10.0 / total:.1f}x)")
+    run_example("ellipse", duration=0.5)  # warm-up (compilation, caches)
+    sims = sorted(run_example("ellipse", duration=10.0).metrics["wall_time"] for _ in range(3))
+    print(f"[{label}] hybrid controller step (ellipse)     {t_ctrl * 1e6:8.2f} us")
+    print(f"[{label}] plant terms (M, C, N, A, b)          {t_terms * 1e6:8.2f} us")
+    print(f"[{label}] LAPACK constrained dynamics          {t_dyn * 1e6:8.2f} us")
+    print(f"[{label}] conmech run ellipse, 10 s at 1 ms: simulate {sims[1]:.3f} s median of 3 "
+          f"(real-time factor {10.0 / sims[1]:.1f}x; best {10.0 / sims[0]:.1f}x)")
+
+
+def main():
+    if os.environ.get("CONMECH_BENCH_CHILD"):
+        measure("numpy reference" if os.environ.get("CONMECH_JIT") == "0" else "compiled")
+        return
+    print(f"# machine: {platform.machine()} cpus={os.cpu_count()} python {platform.python_version()} "
+          f"numpy {np.__version__} numba available: {_jit.enabled()}")
+    for jit in ("1", "0"):
+        env = dict(os.environ, CONMECH_BENCH_CHILD="1", CONMECH_JIT=jit)
+        subprocess.run([sys.executable, __file__], env=env, check=True)
 
 
 if __name__ == "__main__":
