@@ -17,7 +17,6 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
 from _timing import median_time
-
 from conmech import _jit
 from conmech.examples import ellipse as ex
 from conmech.examples import run_example

@@ -99,6 +99,26 @@ class ConstrainedSystem(ABC):
         """Potential energy ``V(q)`` (optional; used for energy monitoring)."""
         raise NotImplementedError(f"{type(self).__name__} does not define a potential energy")
 
+    # -- configuration manifold (vector space by default) ----------------------------
+    @property
+    def nq(self) -> int:
+        """Size of the configuration array q (``n`` unless q lives on a Lie group, e.g. 7 for
+        a rigid body's position + unit quaternion)."""
+        return self.n
+
+    def configuration_rate(self, q, v) -> np.ndarray:
+        """``qdot = G(q) v`` (default: ``v``)."""
+        return v
+
+    def normalize(self, q) -> np.ndarray:
+        """Project a configuration array back onto the manifold (e.g. renormalize a
+        quaternion); default: unchanged."""
+        return q
+
+    def retract(self, q, dv) -> np.ndarray:
+        """``q (+) dv``: move by a velocity-space increment (default ``q + dv``)."""
+        return q + dv
+
     # -- derived conveniences -------------------------------------------------------
     @property
     def m(self) -> int:
@@ -162,9 +182,9 @@ class ConstrainedSystem(ABC):
 
     def check_state(self, q, v=None) -> tuple[np.ndarray, np.ndarray | None]:
         """Validate a single state's shapes and finiteness; return float arrays."""
-        q = as_vector(q, "q", self.n)
+        q = as_vector(q, "q", self.nq)
         if q.ndim != 1:
-            raise ShapeError(f"q must have shape ({self.n},), got {q.shape}")
+            raise ShapeError(f"q must have shape ({self.nq},), got {q.shape}")
         if v is not None:
             v = as_vector(v, "v", self.n)
             if v.ndim != 1:

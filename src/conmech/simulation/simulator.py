@@ -188,7 +188,7 @@ def simulate(
         raise ValueError(f"duration must be a non-negative number of seconds, got {duration}")
     if int(substeps) != substeps or substeps < 1:
         raise ValueError(f"substeps must be a positive integer, got {substeps}")
-    n, k = plant.n, plant.k
+    n, k, nq = plant.n, plant.k, plant.nq
     q, v = plant.check_state(q0, v0)
     q, v = q.copy(), v.copy()
     stab = make_stabilization(stabilization)
@@ -223,14 +223,15 @@ def simulate(
             for s in range(substeps):
                 if s:
                     qdd, _, _ = deriv(q, v, tau)
-                k1q, k1v = v, qdd
-                k2q = v + 0.5 * h * k1v
-                k2v = deriv(q + 0.5 * h * k1q, k2q, tau)[0]
-                k3q = v + 0.5 * h * k2v
-                k3v = deriv(q + 0.5 * h * k2q, k3q, tau)[0]
-                k4q = v + h * k3v
-                k4v = deriv(q + h * k3q, k4q, tau)[0]
-                q = q + (h / 6.0) * (k1q + 2 * k2q + 2 * k3q + k4q)
+                rate = plant.configuration_rate
+                k1q, k1v = rate(q, v), qdd
+                q2, v2 = q + 0.5 * h * k1q, v + 0.5 * h * k1v
+                k2q, k2v = rate(q2, v2), deriv(q2, v2, tau)[0]
+                q3, v3 = q + 0.5 * h * k2q, v + 0.5 * h * k2v
+                k3q, k3v = rate(q3, v3), deriv(q3, v3, tau)[0]
+                q4, v4 = q + h * k3q, v + h * k3v
+                k4q, k4v = rate(q4, v4), deriv(q4, v4, tau)[0]
+                q = plant.normalize(q + (h / 6.0) * (k1q + 2 * k2q + 2 * k3q + k4q))
                 v = v + (h / 6.0) * (k1v + 2 * k2v + 2 * k3v + k4v)
                 err = _where_nonfinite(t + (s + 1) * h, q, v)
                 if err:
@@ -240,13 +241,14 @@ def simulate(
 
         def fun(_t, x):
             if not np.all(np.isfinite(x)):
-                return np.full(2 * n, np.nan)
-            return np.concatenate((x[n:], deriv(x[:n], x[n:], tau)[0]))
+                return np.full(nq + n, np.nan)
+            qq, vv = x[:nq], x[nq:]
+            return np.concatenate((plant.configuration_rate(qq, vv), deriv(qq, vv, tau)[0]))
 
         sol = solve_ivp(fun, (t, t + control_period), np.concatenate((q, v)), method=ivp_method,
                         rtol=rtol, atol=atol)
         x = sol.y[:, -1]
-        q, v = x[:n].copy(), x[n:].copy()
+        q, v = plant.normalize(x[:nq].copy()), x[nq:].copy()
         err = _where_nonfinite(t + control_period, q, v)
         if err:
             raise err
@@ -255,7 +257,7 @@ def simulate(
         return stab.correct(plant, q, v)
 
     T = np.empty(steps + 1)
-    Q = np.empty((steps + 1, n))
+    Q = np.empty((steps + 1, nq))
     V = np.empty((steps + 1, n))
     TAU = np.empty((steps + 1, n))
     LAM = np.empty((steps + 1, k))

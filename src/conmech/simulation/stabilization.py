@@ -128,7 +128,7 @@ class Projection(Stabilization):
                     )
                 Ah = system.constraint_jacobian(q)[:nh]
                 Z = lapack.dpotrs(L, Ah.T, lower=1)[0]
-                q = q - Z @ _solve_psd(Ah @ Z, r)
+                q = system.retract(q, -(Z @ _solve_psd(Ah @ Z, r)))
             if it:
                 L = fast_cholesky(system.mass_matrix(q))
         A = system.constraint_jacobian(q)

@@ -1,0 +1,1 @@
+"""Contact geometry and kinematics: surfaces, Montana's equations, contact constraints."""

@@ -1,0 +1,113 @@
+"""SE(3) utilities: hat maps, exponentials, adjoints, unit quaternions.
+
+Conventions: a twist is ``V = (v, omega)`` (linear part first), a wrench ``F = (f, tau)``;
+body velocity ``V^b`` satisfies ``gdot = g V^b^``. Quaternions are ``(w, x, y, z)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "hat",
+    "so3_exp",
+    "ad",
+    "ad_star",
+    "adjoint",
+    "quat_to_rot",
+    "rot_to_quat",
+    "quat_mul",
+    "quat_exp_update",
+]
+
+
+def hat(w) -> np.ndarray:
+    """``hat(w) x = w x x``, shape (3, 3)."""
+    w = np.asarray(w, float)
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def so3_exp(w) -> np.ndarray:
+    """Rodrigues' formula ``exp(hat(w))``."""
+    w = np.asarray(w, float)
+    th = float(np.linalg.norm(w))
+    W = hat(w)
+    if th < 1e-8:
+        return np.eye(3) + W + 0.5 * W @ W
+    return np.eye(3) + np.sin(th) / th * W + (1 - np.cos(th)) / th**2 * W @ W
+
+
+def ad(V) -> np.ndarray:
+    """``ad_V`` (6, 6) for ``V = (v, omega)``: ``[[hat(w), hat(v)], [0, hat(w)]]``."""
+    v, w = np.asarray(V[:3], float), np.asarray(V[3:], float)
+    out = np.zeros((6, 6))
+    out[:3, :3] = hat(w)
+    out[:3, 3:] = hat(v)
+    out[3:, 3:] = hat(w)
+    return out
+
+
+def ad_star(V, P) -> np.ndarray:
+    """``ad*_V P = ad_V^T P`` for a momentum/wrench ``P = (p, l)``: ``(-w x p, -v x p - w x l)``."""
+    v, w = np.asarray(V[:3], float), np.asarray(V[3:], float)
+    p, l = np.asarray(P[:3], float), np.asarray(P[3:], float)
+    return np.concatenate((-np.cross(w, p), -np.cross(v, p) - np.cross(w, l)))
+
+
+def adjoint(R, p) -> np.ndarray:
+    """``Ad_g`` (6, 6) of ``g = (R, p)`` acting on twists ``(v, omega)``."""
+    out = np.zeros((6, 6))
+    out[:3, :3] = R
+    out[:3, 3:] = hat(p) @ R
+    out[3:, 3:] = R
+    return out
+
+
+def quat_to_rot(qt) -> np.ndarray:
+    """Rotation matrix of a unit quaternion ``(w, x, y, z)``."""
+    w, x, y, z = qt
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def rot_to_quat(R) -> np.ndarray:
+    """Unit quaternion ``(w, x, y, z)`` with ``w >= 0`` of a rotation matrix (Shepperd)."""
+    R = np.asarray(R, float)
+    tr = np.trace(R)
+    if tr > 0:
+        s = 2.0 * np.sqrt(1.0 + tr)
+        q = np.array([0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s])
+    else:
+        i = int(np.argmax(np.diag(R)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * np.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
+        q = np.empty(4)
+        q[0] = (R[k, j] - R[j, k]) / s
+        q[1 + i] = 0.25 * s
+        q[1 + j] = (R[j, i] + R[i, j]) / s
+        q[1 + k] = (R[k, i] + R[i, k]) / s
+    q /= np.linalg.norm(q)
+    return q if q[0] >= 0 else -q
+
+
+def quat_mul(a, b) -> np.ndarray:
+    """Hamilton product ``a * b``."""
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+def quat_exp_update(qt, w, dt) -> np.ndarray:
+    """``q * exp(w dt / 2)`` (body-frame rotation increment), renormalized."""
+    th = float(np.linalg.norm(w)) * dt
+    if th < 1e-12:
+        dq = np.array([1.0, *(0.5 * dt * np.asarray(w, float))])
+    else:
+        axis = np.asarray(w, float) / np.linalg.norm(w)
+        dq = np.concatenate(([np.cos(th / 2)], np.sin(th / 2) * axis))
+    out = quat_mul(qt, dq)
+    return out / np.linalg.norm(out)
