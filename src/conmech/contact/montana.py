@@ -1,0 +1,116 @@
+"""Montana's contact kinematics and its inversions (SPEC §5; Montana 1988; Murray, Li &
+Sastry 1994, ch. 5).
+
+Contact coordinates ``eta = (alpha_o, alpha_f, psi)`` (object point, finger point, contact
+angle). With ``R_psi = [[cos psi, -sin psi], [-sin psi, -cos psi]]``,
+``Kt_o = R_psi K_o R_psi`` and the twist ``(v_x, v_y, v_z, w_x, w_y, w_z)`` of the finger's
+material frame coinciding with the finger contact frame L_f, relative to the object, in
+L_f's axes::
+
+    alpha_f' = M_f^-1 (K_f + Kt_o)^-1 ([-w_y, w_x] - Kt_o [v_x, v_y])
+    alpha_o' = M_o^-1 R_psi (K_f + Kt_o)^-1 ([-w_y, w_x] + K_f [v_x, v_y])
+    psi'     = w_z + T_f M_f alpha_f' + T_o M_o alpha_o',       v_z = 0
+
+Sliding inverse (eq. 26, with the sign SPEC §5 derives), rolling inverse (eq. 32).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .surfaces import ParametricSurface
+
+__all__ = ["ContactPair", "R_psi", "contact_frame_rotation"]
+
+R0 = np.array([[0.0, -1.0], [1.0, 0.0]])
+
+
+def R_psi(psi: float) -> np.ndarray:
+    c, s = np.cos(psi), np.sin(psi)
+    return np.array([[c, -s], [-s, -c]])
+
+
+def contact_frame_rotation(psi: float) -> np.ndarray:
+    """Orientation of L_f relative to L_o: ``[[c, -s, 0], [-s, -c, 0], [0, 0, -1]]`` (normals opposite)."""
+    c, s = np.cos(psi), np.sin(psi)
+    return np.array([[c, -s, 0.0], [-s, -c, 0.0], [0.0, 0.0, -1.0]])
+
+
+def _split(eta):
+    eta = np.asarray(eta, float)
+    if eta.shape != (5,):
+        raise ValueError(f"eta = (alpha_o, alpha_f, psi) must have shape (5,), got {eta.shape}")
+    return eta[:2], eta[2:4], float(eta[4])
+
+
+@dataclass(frozen=True)
+class ContactPair:
+    """An object surface and a finger surface in contact."""
+
+    obj: ParametricSurface
+    finger: ParametricSurface
+
+    def _forms(self, eta):
+        ao, af, psi = _split(eta)
+        return (self.obj.metric(ao), self.obj.curvature(ao), self.obj.torsion(ao),
+                self.finger.metric(af), self.finger.curvature(af), self.finger.torsion(af), R_psi(psi))
+
+    def rates(self, eta, twist) -> np.ndarray:
+        """Montana's equations: ``eta'`` from the contact-frame twist (its v_z must be 0)."""
+        Mo, Ko, To, Mf, Kf, Tf, Rp = self._forms(eta)
+        tw = np.asarray(twist, float)
+        vxy, w = tw[:2], tw[3:]
+        Kto = Rp @ Ko @ Rp
+        Kinv_rhs_f = np.linalg.solve(Kf + Kto, np.array([-w[1], w[0]]) - Kto @ vxy)
+        af_dot = np.linalg.solve(Mf, Kinv_rhs_f)
+        ao_dot = np.linalg.solve(Mo, Rp @ np.linalg.solve(Kf + Kto, np.array([-w[1], w[0]]) + Kf @ vxy))
+        psi_dot = w[2] + (Tf @ Mf @ af_dot)[0] + (To @ Mo @ ao_dot)[0]
+        return np.concatenate((ao_dot, af_dot, [psi_dot]))
+
+    def sliding_twist(self, eta, eta_dot) -> np.ndarray:
+        """Eq. 26 inverted: the contact-frame twist (with ``v_z = 0``) that produces ``eta_dot``::
+
+            [v_x, v_y] = R_psi M_o ao' - M_f af'
+            [w_x, w_y] = -R0 (R_psi K_o M_o ao' + K_f M_f af')
+            w_z        = psi' - T_f M_f af' - T_o M_o ao'
+        """
+        Mo, Ko, To, Mf, Kf, Tf, Rp = self._forms(eta)
+        ed = np.asarray(eta_dot, float)
+        ao_d, af_d, psi_d = ed[:2], ed[2:4], ed[4]
+        vxy = Rp @ Mo @ ao_d - Mf @ af_d
+        wxy = -R0 @ (Rp @ Ko @ Mo @ ao_d + Kf @ Mf @ af_d)
+        wz = psi_d - (Tf @ Mf @ af_d)[0] - (To @ Mo @ ao_d)[0]
+        return np.array([vxy[0], vxy[1], 0.0, wxy[0], wxy[1], wz])
+
+    def sliding_map(self, eta) -> np.ndarray:
+        """The linear map ``eta' -> twist`` of :meth:`sliding_twist`, shape (6, 5)."""
+        return np.column_stack([self.sliding_twist(eta, e) for e in np.eye(5)])
+
+    def rolling_twist(self, eta, af_dot) -> np.ndarray:
+        """Eq. 32: rolling without slipping or spinning (``v = 0``, ``w_z = 0``)::
+
+            [w_x, w_y] = -R0 (K_f + Kt_o) M_f af'
+        """
+        Mo, Ko, To, Mf, Kf, Tf, Rp = self._forms(eta)
+        wxy = -R0 @ ((Kf + Rp @ Ko @ Rp) @ Mf @ np.asarray(af_dot, float))
+        return np.array([0.0, 0.0, 0.0, wxy[0], wxy[1], 0.0])
+
+    def finger_pose(self, eta) -> tuple[np.ndarray, np.ndarray]:
+        """Pose ``(R, p)`` of the finger's body frame relative to the object's frame:
+        ``g_OF = g_O,Lo(alpha_o) (R(psi), 0) g_F,Lf(alpha_f)^-1``."""
+        ao, af, psi = _split(eta)
+        Ro, po = self.obj.frame(ao), self.obj.point(ao)
+        Rf, pf = self.finger.frame(af), self.finger.point(af)
+        Rc = Ro @ contact_frame_rotation(psi)
+        R = Rc @ Rf.T
+        return R, po - R @ pf
+
+    def contact_to_body(self, eta) -> np.ndarray:
+        """``Ad_{g_F,Lf}`` (6, 6): a twist of the material frame at L_f (in L_f axes) to the
+        finger's body twist (at F's origin, in F's axes)."""
+        from ..geometry.se3 import adjoint
+
+        _, af, _ = _split(eta)
+        return adjoint(self.finger.frame(af), self.finger.point(af))
