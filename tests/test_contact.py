@@ -82,7 +82,7 @@ def _integrate(pair, eta0, rates_fn, twist_fn, T=2.0):
     R0, p0 = pair.finger_pose(eta0)
 
     def f(t, x):
-        p, qt, eta = x[:3], x[3:7] / np.linalg.norm(x[3:7]), x[7:]
+        qt, eta = x[3:7] / np.linalg.norm(x[3:7]), x[7:]
         eta_dot = rates_fn(t, eta)
         V = pair.contact_to_body(eta) @ twist_fn(eta, eta_dot)
         R = quat_to_rot(qt)
