@@ -30,7 +30,8 @@ def test_example_runs_writes_files_and_is_deterministic(name, tmp_path):
 
 
 def test_registry_lists_the_paper_examples():
-    assert {"spherical-pendulum", "ellipse", "ellipse-loop", "ellipse-mismatch", "ellipse-compare"} <= set(names())
+    assert {"spherical-pendulum", "ellipse", "ellipse-loop", "ellipse-mismatch", "ellipse-compare",
+            "parallel-planar", "five-bar", "sphere-sliding", "sphere-rolling"} <= set(names())
     with pytest.raises(KeyError, match="unknown example 'nope'"):
         get("nope")
 

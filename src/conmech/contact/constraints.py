@@ -15,7 +15,7 @@ import numpy as np
 
 from ..dynamics.rigid_body import BodyConstraint, pose
 
-__all__ = ["FlatFingerOnSphere"]
+__all__ = ["FlatFingerOnSphere", "FingerRollingOnSphere", "soft_finger_cone_margin"]
 
 _EZ = np.array([0.0, 0.0, 1.0])
 
@@ -53,3 +53,68 @@ class FlatFingerOnSphere(BodyConstraint):
         """The contact point on the fingertip plane, in body coordinates ``(u, v, 0)``."""
         d = self._d(q)
         return np.array([d[0], d[1], 0.0])
+
+
+class FingerRollingOnSphere(BodyConstraint):
+    """Rolling without slipping or spinning of the flat fingertip on the sphere (the three
+    nonholonomic rows; use it after :class:`FlatFingerOnSphere`, which gives v_z = 0).
+
+    With the contact point ``p_f = (d_x, d_y, 0)`` on the fingertip (``d = R^T (c - p)``) the
+    material point at the contact has velocity ``v + omega x p_f``; rolling requires its x
+    and y components and the spin ``omega_z`` to vanish::
+
+        A = [[1, 0, 0, 0, 0, -d_y], [0, 1, 0, 0, 0, d_x], [0, 0, 0, 0, 0, 1]]
+        b = Adot V = (-omega_z ddot_y, omega_z ddot_x, 0),   ddot = -omega x d - v
+
+    The multipliers are the tangential contact forces (along the finger's x, y) and the
+    torsional moment about the normal (soft-finger contact).
+    """
+
+    size = 3
+    holonomic = False
+
+    def __init__(self, center, radius: float):
+        self.center = np.asarray(center, float)
+        self.radius = float(radius)
+
+    def _d(self, q):
+        R, p = pose(q)
+        return R.T @ (self.center - p)
+
+    def rows(self, q):
+        d = self._d(q)
+        return np.array([[1.0, 0, 0, 0, 0, -d[1]], [0, 1.0, 0, 0, 0, d[0]], [0, 0, 0, 0, 0, 1.0]])
+
+    def bias(self, q, V):
+        d = self._d(q)
+        v, w = V[:3], V[3:]
+        ddot = -np.cross(w, d) - v
+        return np.array([-w[2] * ddot[1], w[2] * ddot[0], 0.0])
+
+
+def soft_finger_cone_margin(lam, mu: float, gamma: float) -> np.ndarray:
+    """Margin of a soft-finger contact force inside the (elliptic) friction cone.
+
+    Parameters
+    ----------
+    lam : array_like (..., 4)
+        ``(f_n, f_x, f_y, m_z)``: normal force (>= 0 pushes the finger off the object),
+        tangential force components, torsional moment.
+    mu : float
+        Coulomb friction coefficient.
+    gamma : float
+        Torsional friction coefficient [m].
+
+    Returns
+    -------
+    ndarray (...,)
+        ``f_n - sqrt((f_x^2 + f_y^2) / mu^2 + m_z^2 / gamma^2)``; negative outside the cone
+        (slipping or spinning would start), and ``f_n < 0`` means the contact would separate.
+    """
+    lam = np.asarray(lam, float)
+    if lam.shape[-1] != 4:
+        raise ValueError(f"lam must be (..., 4) = (f_n, f_x, f_y, m_z), got {lam.shape}")
+    if not (mu > 0 and gamma > 0):
+        raise ValueError(f"mu and gamma must be positive, got {mu}, {gamma}")
+    fn, fx, fy, mz = np.moveaxis(lam, -1, 0)
+    return fn - np.sqrt((fx**2 + fy**2) / mu**2 + mz**2 / gamma**2)

@@ -134,6 +134,33 @@ class RigidBody(ConstrainedSystem):
             return super().constraint_residual(q)
         return np.concatenate([c.residual(q) for c in self.constraints if c.holonomic])
 
+    def classify_constraints(self, points=None, *, samples: int = 5, seed: int = 0, tol: float | None = None):
+        """Frobenius test on the configuration manifold: the rows are carried to the
+        coordinates ``q = (p, quat)`` by ``V = (R^T pdot, 2 Xi(quat)^T quatdot)`` and the
+        (holonomic) unit-norm row ``quat^T quatdot`` is added, then
+        :func:`conmech.geometry.frobenius.frobenius_test` runs with finite differences.
+        ``points`` are configurations (normalized here); by default random poses.
+        """
+        from ..geometry.frobenius import frobenius_test
+
+        rng = np.random.default_rng(seed)
+        if points is None:
+            points = [np.concatenate((0.05 * rng.normal(size=3), rng.normal(size=4))) for _ in range(samples)]
+        pts = np.array([self.normalize(np.asarray(p, float)) for p in points])
+
+        def A_q(q):
+            qt = q[3:7]
+            R = quat_to_rot(qt / np.linalg.norm(qt))
+            w, x, y, z = qt
+            Xi = np.array([[-x, -y, -z], [w, -z, y], [z, w, -x], [-y, x, w]])  # quatdot = Xi omega / 2
+            G = np.zeros((6, 7))
+            G[:3, :3] = R.T
+            G[3:, 3:] = 2.0 * Xi.T
+            rows = self.constraint_jacobian(q) @ G if self.k else np.zeros((0, 7))
+            return np.vstack((rows, np.concatenate((np.zeros(3), qt))[None, :]))
+
+        return frobenius_test(A_q, pts, tol=tol)
+
     def potential_energy(self, q):
         return self.mass * self.g * float(q[2])
 

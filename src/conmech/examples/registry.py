@@ -85,7 +85,7 @@ def get(name: str) -> Example:
 
 def _load():
     # importing the modules registers their examples
-    from . import closed_chains, ellipse, spherical_pendulum  # noqa: F401
+    from . import closed_chains, ellipse, sphere, spherical_pendulum  # noqa: F401
 
 
 def _jsonable(x):

@@ -1,0 +1,141 @@
+"""Contact coordinates as a chart of the configuration space of a body in contact.
+
+:class:`FingerOnSphereChart` — a rigid body with a flat fingertip (plane z = 0 of its body
+frame) on a fixed sphere: ``eta = (u_o, v_o, u_f, v_f, psi)`` (sphere point, finger point,
+contact angle). Sliding (one constraint, SPEC §5, Example 3): eta is a chart of the
+5-dimensional Q and ``V = J(eta) eta'`` with ``J = Ad_{g_F,Lf} S(eta)`` (S the sliding
+inverse, eq. 26). ``J`` and ``Jdot eta' = sum_l dJ/deta_l eta'_l eta'`` are derived
+symbolically. ``phi(q)`` recomputes eta from the pose; ``eta'`` comes from Montana's
+equations.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import sympy as sp
+
+from ..dynamics._codegen import Vec, lambdify
+from ..dynamics.chart import Chart, ChartState
+from ..dynamics.rigid_body import RigidBody, pose
+from ..errors import ChartDomainError, ShapeError
+from .montana import ContactPair
+from .surfaces import plane, sphere, u_, v_
+
+__all__ = ["FingerOnSphereChart"]
+
+
+def _hat(p):
+    return sp.Matrix([[0, -p[2], p[1]], [p[2], 0, -p[0]], [-p[1], p[0], 0]])
+
+
+class FingerOnSphereChart(Chart):
+    """Contact coordinates of a flat fingertip sliding on a sphere.
+
+    Parameters
+    ----------
+    radius : float
+        Sphere radius rho [m].
+    center : array_like (3,)
+        Sphere centre in the world [m] (the sphere's frame is parallel to the world's).
+    finger_radius : float
+        Radius of the fingertip disc: the chart's domain is ``|alpha_f| < finger_radius``.
+    latitude_margin : float
+        Domain ``|u_o| < pi/2 - margin`` (the sphere coordinates are singular at the poles).
+    """
+
+    def __init__(self, radius: float, center=(0.0, 0.0, 0.0), *, finger_radius: float = 0.05,
+                 latitude_margin: float = 0.05):
+        self.rho = float(radius)
+        self.center = np.asarray(center, float)
+        self.finger_radius = float(finger_radius)
+        self.latitude_margin = float(latitude_margin)
+        self.pair = ContactPair(sphere(self.rho), plane())
+        self.n, self.m = 6, 5
+        self.coordinate_names = ("u_o", "v_o", "u_f", "v_f", "psi")
+        self.period = (None, 2 * np.pi, None, None, 2 * np.pi)
+        eta = sp.symbols("u_o v_o u_f v_f psi", real=True)
+        etad = sp.symbols("u_o_dot v_o_dot u_f_dot v_f_dot psi_dot", real=True)
+        uo, vo, uf, vf, psi = eta
+        sph = self.pair.obj
+        Mo = sph.M_sym.xreplace({u_: uo, v_: vo})
+        Ko = sph.K_sym.xreplace({u_: uo, v_: vo})
+        To = sph.T_sym.xreplace({u_: uo, v_: vo})
+        Rp = sp.Matrix([[sp.cos(psi), -sp.sin(psi)], [-sp.sin(psi), -sp.cos(psi)]])
+        R0 = sp.Matrix([[0, -1], [1, 0]])
+        cols = []
+        for e in [sp.eye(5)[:, i] for i in range(5)]:
+            ao, af, pd = e[0:2, 0], e[2:4, 0], e[4, 0]
+            vxy = Rp * Mo * ao - af
+            wxy = -R0 * (Rp * Ko * Mo * ao)
+            wz = pd - (To * Mo * ao)[0, 0]
+            cols.append(sp.Matrix([vxy[0], vxy[1], 0, wxy[0], wxy[1], wz]))
+        S = sp.Matrix.hstack(*cols)
+        pf = sp.Matrix([uf, vf, 0])
+        Ad = sp.zeros(6, 6)
+        Ad[:3, :3] = sp.eye(3)
+        Ad[:3, 3:] = _hat(pf)
+        Ad[3:, 3:] = sp.eye(3)
+        self.J_sym = sp.simplify(Ad * S)
+        jd = sp.zeros(6, 5)
+        for l in range(5):
+            jd += self.J_sym.diff(eta[l]) * etad[l]
+        self.Jdot_sym = jd * sp.Matrix(etad)
+        self._J = lambdify([list(eta)], self.J_sym, "J")
+        self._jd = lambdify([list(eta), list(etad)], Vec(self.Jdot_sym), "Jdot_eta")
+
+    # -- domain -------------------------------------------------------------------
+    def in_domain(self, eta) -> bool:
+        eta = np.asarray(eta, float)
+        return bool(abs(eta[0]) < np.pi / 2 - self.latitude_margin and np.hypot(eta[2], eta[3]) < self.finger_radius)
+
+    def check_domain(self, eta):
+        eta = np.asarray(eta, dtype=float)
+        if eta.shape != (5,):
+            raise ShapeError(f"eta must have shape (5,), got {eta.shape}")
+        if not np.all(np.isfinite(eta)):
+            raise ChartDomainError(f"eta = {eta} is not finite")
+        if abs(eta[0]) >= np.pi / 2 - self.latitude_margin:
+            raise ChartDomainError(f"contact latitude u_o = {eta[0]:.4f} is at a pole of the sphere coordinates "
+                                   f"(|u_o| must stay below pi/2 - {self.latitude_margin}); rotate the sphere frame")
+        if np.hypot(eta[2], eta[3]) >= self.finger_radius:
+            raise ChartDomainError(f"the contact point alpha_f = {eta[2:4]} left the fingertip disc "
+                                   f"(radius {self.finger_radius} m)")
+        return eta
+
+    # -- maps ---------------------------------------------------------------------
+    def psi(self, eta) -> np.ndarray:
+        """The body configuration ``q = (p, quat)`` in the world for contact coordinates eta."""
+        eta = self.check_domain(eta)
+        R, p = self.pair.finger_pose(eta)
+        return RigidBody.configuration(R, self.center + p)
+
+    def jacobian(self, eta) -> np.ndarray:
+        return self._J(self.check_domain(eta))
+
+    def jdot_phidot(self, eta, eta_dot) -> np.ndarray:
+        return self._jd(self.check_domain(eta), np.asarray(eta_dot, float))
+
+    def inverse(self, q) -> np.ndarray:
+        """eta recomputed from the pose (the contact is assumed: distance checked to 1e-6 rho)."""
+        R, p = pose(q)
+        p = p - self.center
+        d = -R.T @ p  # sphere centre in finger coordinates
+        if abs(d[2] - self.rho) > 1e-6 * self.rho:
+            raise ChartDomainError(f"the fingertip is not on the sphere (distance {d[2]:.6g} vs rho {self.rho})")
+        af = d[:2]
+        nrm = (p + R @ np.array([af[0], af[1], 0.0])) / self.rho
+        ao = np.array([np.arcsin(np.clip(nrm[2], -1.0, 1.0)), np.arctan2(-nrm[1], nrm[0])])
+        Rc = self.pair.obj.frame(ao).T @ R
+        eta = np.array([ao[0], ao[1], af[0], af[1], np.arctan2(-Rc[0, 1], Rc[0, 0])])
+        return self.check_domain(eta)
+
+    def inverse_velocity(self, q, V) -> np.ndarray:
+        eta = self.inverse(q)
+        tw = np.linalg.solve(self.pair.contact_to_body(eta), np.asarray(V, float))
+        return self.pair.rates(eta, tw)
+
+    def evaluate(self, q, v) -> ChartState:
+        eta = self.inverse(q)
+        tw = np.linalg.solve(self.pair.contact_to_body(eta), np.asarray(v, float))
+        eta_dot = self.pair.rates(eta, tw)
+        return ChartState(eta, eta_dot, self._J(eta), self._jd(eta, eta_dot))
