@@ -90,7 +90,7 @@ def test_rolling_velocity_error_dynamics_and_friction_cone():
         body, basis, chart, ctrl, q0, v0 = ex.rolling_scenario()
         r = cm.simulate(body, ctrl, q0, v0, 1.5, control_period=T)
         eu = r.signals["e_u"]
-        assert np.abs(eu[0]).max() > 5e-3
+        assert np.abs(eu[0]).max() > 4e-3
         devs[T] = float(np.max(np.abs(eu - first_order_error_response(ex.KP_ROLL, eu[0], r.t))))
         assert r.metrics()["constraint_violation_max"] < 1e-12 and r.metrics()["velocity_violation_max"] < 1e-12
         assert np.abs(r.lam - r.signals["lam_d"]).max() < 2e-4

@@ -14,6 +14,8 @@ eta with J from the sliding inverse of Montana's equations (eq. 26).
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from ..contact.charts import FingerOnSphereChart
@@ -158,7 +160,7 @@ def rolling_scenario():
     chart = FingerOnSphereChart(RHO, c)
     ctrl = HybridVelocityForceController(body, basis, KP_ROLL, KI_ROLL, rolling_reference(), lam_d=rolling_lam_d)
     q0 = chart.psi(np.array([LATITUDE, 0.0, 0.0, 0.0, 0.0]))
-    u0 = np.array([0.01, -0.01])  # initial velocity error (ours)
+    u0 = rolling_reference()(0.0).pos + np.array([0.005, -0.005])  # initial velocity error (ours)
     return body, basis, chart, ctrl, q0, basis.jacobian(q0) @ u0
 
 
@@ -173,7 +175,13 @@ def run_rolling(duration: float = 8.0, progress: bool = False) -> ExampleOutput:
     eu = res.signals["e_u"]
     dev = float(np.max(np.abs(eu - first_order_error_response(KP_ROLL, eu[0], res.t))))
     eta = np.array([chart.inverse(q) for q in res.q])
+    w = 2 * np.pi / PATH_T
+    af_d = eta[0, 2:4] + PATH_R * np.column_stack((np.cos(w * res.t) - 1, np.sin(w * res.t)))
     margin = soft_finger_cone_margin(res.lam, MU, GAMMA)
+    # the contact coordinates (recomputed from the pose), the desired fingertip path and the
+    # cone margin go into the CSV beside the controller's signals
+    res = replace(res, signals=dict(res.signals, eta=eta, alpha_f_d=af_d, alpha_f_err=eta[:, 2:4] - af_d,
+                                    cone_margin=margin))
     outside = res.t[margin < 0]
     metrics = res.metrics()
     metrics.update({
@@ -183,7 +191,7 @@ def run_rolling(duration: float = 8.0, progress: bool = False) -> ExampleOutput:
         "friction_cone_time_outside": float(outside.size * (res.t[1] - res.t[0])) if outside.size else 0.0,
         "settings": {"paper": {"mass": MASS, "inertia": INERTIA, "rho": RHO, "KI": KI_ROLL},
                      "ours": {"Kp": KP_ROLL, "mu": MU, "gamma": GAMMA, "path": "alpha_f circle r=0.02 m, 4 s",
-                              "lambda_d": "(2, 0.4 sin t, 0, 0)", "u0_error": [0.01, -0.01],
+                              "lambda_d": "(2, 0.4 sin t, 0, 0)", "u0_error": [0.005, -0.005],
                               "latitude_deg": 30.0}},
     })
 
@@ -201,7 +209,9 @@ def run_rolling(duration: float = 8.0, progress: bool = False) -> ExampleOutput:
             a.set_xlabel("t [s]")
         files.append(save(fig, out / "sphere_rolling_fig12_coordinates.png"))
         fig, ax = figure(1, 2, figsize=(11, 4))
-        ax[0, 0].plot(eta[:, 2] * 1e3, eta[:, 3] * 1e3)
+        ax[0, 0].plot(eta[:, 2] * 1e3, eta[:, 3] * 1e3, label="alpha_f")
+        ax[0, 0].plot(af_d[:, 0] * 1e3, af_d[:, 1] * 1e3, "--", label="alpha_f,d")
+        ax[0, 0].legend()
         ax[0, 0].set_aspect("equal")
         ax[0, 0].set_title("contact path on the fingertip [mm]")
         for i, nm in enumerate(("f_n", "f_x", "f_y", "m_z")):
