@@ -1,0 +1,1 @@
+"""Backends that build ``ConstrainedSystem`` objects from other libraries' models."""

@@ -1,0 +1,222 @@
+"""Pinocchio backend: a ``ConstrainedSystem`` from a URDF model with end-effector constraints.
+
+M, C and N come from Pinocchio (``computeAllTerms``: ``data.M``, ``data.nle = C + N``;
+``computeGeneralizedGravity``); nothing is re-derived. Constraints act on frames:
+
+- :class:`PointFixed` (3-D): the frame origin does not move. ``A = J_local[:3]`` (the
+  origin's velocity in the frame's axes) and ``b`` = the *classical* acceleration of the
+  origin at zero joint acceleration (``getFrameClassicalAcceleration``), as Pinocchio's
+  ``CONTACT_3D``; equal to ``Adot v`` on the constraint manifold.
+- :class:`FrameWelded` (6-D): the frame does not move. ``A = J_local`` and ``b`` = the
+  *spatial* acceleration (``getFrameAcceleration``) = ``Jdot v`` exactly (``CONTACT_6D``).
+- :class:`PointOnSphere` (1-D, holonomic): the origin stays on a sphere,
+  ``H = |p - c| - rho``, ``A = n^T J_lwa[:3]``,
+  ``b = n^T a_classical + |pdot_t|^2 / |p - c|`` (``n`` the outward normal, ``pdot_t`` the
+  tangential velocity).
+
+Mixing the spatial acceleration into a point constraint gives O(1) errors (the term
+``omega x v``); the tests compare both against finite differences.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ..dynamics.system import ConstrainedSystem, SystemTerms
+from ..errors import ShapeError
+
+try:  # pragma: no cover - exercised when the extra is installed
+    import pinocchio as pin
+except ImportError:  # pragma: no cover
+    pin = None
+
+__all__ = ["example_robot_data_dir", "load_example_robot", "PinocchioSystem", "PointFixed", "FrameWelded",
+           "PointOnSphere"]
+
+_ROBOTS = {"ur5": "ur_description/urdf/ur5_robot.urdf", "panda": "panda_description/urdf/panda.urdf"}
+
+
+def _require():
+    if pin is None:
+        raise ImportError("the Pinocchio backend needs the 'pinocchio' extra: pip install 'conmech[pinocchio]'")
+
+
+def example_robot_data_dir() -> Path:
+    """The ``robots`` folder that the ``example-robot-data`` package installs (located from the
+    package's own file list, never a fixed path)."""
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError as exc:
+        raise ImportError("example-robot-data is not installed: pip install 'conmech[pinocchio]'") from exc
+    for f in dist.files or ():
+        s = str(f)
+        if s.endswith("robots/ur_description/urdf/ur5_robot.urdf"):
+            return Path(dist.locate_file(s)).parents[2]
+    raise FileNotFoundError("example-robot-data is installed but its robots folder was not found")
+
+
+def load_example_robot(name: str):
+    """A Pinocchio model of an example-robot-data arm: "ur5" (frame ``tool0``) or "panda"
+    (7-DOF: the two finger joints locked with ``buildReducedModel``; frame ``panda_hand_tcp``)."""
+    _require()
+    if name not in _ROBOTS:
+        raise KeyError(f"unknown robot {name!r}; known: {sorted(_ROBOTS)} (or pass a URDF path to PinocchioSystem)")
+    model = pin.buildModelFromUrdf(str(example_robot_data_dir() / _ROBOTS[name]))
+    if name == "panda":
+        lock = [model.getJointId(j) for j in ("panda_finger_joint1", "panda_finger_joint2")]
+        model = pin.buildReducedModel(model, lock, pin.neutral(model))
+    return model
+
+
+class _FrameConstraint:
+    size = 0
+    holonomic = True
+
+    def __init__(self, frame: str):
+        self.frame = frame
+
+    def bind(self, model):
+        if not model.existFrame(self.frame):
+            raise KeyError(f"frame {self.frame!r} is not in the model")
+        self.fid = model.getFrameId(self.frame)
+
+
+class PointFixed(_FrameConstraint):
+    """The origin of ``frame`` stays at ``target`` (world) — 3 rows."""
+
+    size = 3
+
+    def __init__(self, frame: str, target):
+        super().__init__(frame)
+        self.target = np.asarray(target, float)
+
+    def rows_bias(self, model, data, v):
+        J = pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL)[:3]
+        a = pin.getFrameClassicalAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL).linear
+        return J, np.array(a)
+
+    def residual(self, model, data):
+        return data.oMf[self.fid].translation - self.target
+
+
+class FrameWelded(_FrameConstraint):
+    """``frame`` keeps the placement ``target`` (a ``pin.SE3``) — 6 rows (log of the error)."""
+
+    size = 6
+
+    def __init__(self, frame: str, target):
+        super().__init__(frame)
+        self.target = target
+
+    def rows_bias(self, model, data, v):
+        J = pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL)
+        a = pin.getFrameAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL).vector
+        return J, np.array(a)
+
+    def residual(self, model, data):
+        return pin.log6(self.target.actInv(data.oMf[self.fid])).vector
+
+
+class PointOnSphere(_FrameConstraint):
+    """The origin of ``frame`` stays on the sphere (centre, radius) — 1 holonomic row."""
+
+    size = 1
+
+    def __init__(self, frame: str, center, radius: float):
+        super().__init__(frame)
+        self.center = np.asarray(center, float)
+        self.radius = float(radius)
+
+    def rows_bias(self, model, data, v):
+        p = data.oMf[self.fid].translation
+        r = p - self.center
+        dist = np.linalg.norm(r)
+        nrm = r / dist
+        J = pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
+        a = pin.getFrameClassicalAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear
+        pdot = J @ v
+        pt = pdot - nrm * (nrm @ pdot)
+        return (nrm @ J)[None, :], np.array([nrm @ np.array(a) + pt @ pt / dist])
+
+    def residual(self, model, data):
+        return np.array([np.linalg.norm(data.oMf[self.fid].translation - self.center) - self.radius])
+
+
+class PinocchioSystem(ConstrainedSystem):
+    """A Pinocchio model (revolute/prismatic joints, nq = nv) with frame constraints.
+
+    Parameters
+    ----------
+    model : pinocchio.Model or str or Path
+        A model, or a URDF path (``buildModelFromUrdf``), or an example-robot-data name.
+    constraints : sequence of PointFixed, FrameWelded, PointOnSphere
+        Holonomic rows (all of these are); evaluated in order.
+    """
+
+    def __init__(self, model, constraints: Sequence[_FrameConstraint] = ()):
+        _require()
+        if isinstance(model, (str, Path)):
+            model = load_example_robot(model) if str(model) in _ROBOTS else pin.buildModelFromUrdf(str(model))
+        if model.nq != model.nv:
+            raise ValueError(f"only nq == nv models are supported (got nq={model.nq}, nv={model.nv})")
+        self.model = model
+        self.data = model.createData()
+        self.constraints = tuple(constraints)
+        for c in self.constraints:
+            c.bind(model)
+        self.n = model.nv
+        self.k = sum(c.size for c in self.constraints)
+        self.n_holonomic = self.k
+        self.coordinate_names = tuple(model.names[1:])
+        self._q = None
+
+    def _update(self, q, v):
+        q = np.asarray(q, float)
+        v = np.asarray(v, float)
+        if q.shape != (self.n,) or v.shape != (self.n,):
+            raise ShapeError(f"q and v must have shape ({self.n},), got {q.shape} and {v.shape}")
+        pin.computeAllTerms(self.model, self.data, q, v)
+        pin.updateFramePlacements(self.model, self.data)
+        return q, v
+
+    def terms(self, q, v) -> SystemTerms:
+        q, v = self._update(q, v)
+        d = self.data
+        M = np.array(d.M)
+        h = np.array(d.nle)
+        N = np.array(pin.computeGeneralizedGravity(self.model, d, q))
+        if self.constraints:
+            rb = [c.rows_bias(self.model, d, v) for c in self.constraints]
+            A = np.vstack([r[0] for r in rb])
+            b = np.concatenate([r[1] for r in rb])
+        else:
+            A, b = np.zeros((0, self.n)), np.zeros(0)
+        return SystemTerms(M, h - N, N, A, b)
+
+    def mass_matrix(self, q):
+        return self.terms(q, np.zeros(self.n)).M
+
+    def coriolis(self, q, v):
+        return self.terms(q, v).C
+
+    def gravity(self, q):
+        return self.terms(q, np.zeros(self.n)).N
+
+    def constraint_jacobian(self, q):
+        return self.terms(q, np.zeros(self.n)).A
+
+    def constraint_bias(self, q, v):
+        return self.terms(q, v).b
+
+    def constraint_residual(self, q):
+        if not self.constraints:
+            return super().constraint_residual(q)
+        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, float))
+        return np.concatenate([c.residual(self.model, self.data) for c in self.constraints])
+
+    def potential_energy(self, q):
+        return float(pin.computePotentialEnergy(self.model, self.data, np.asarray(q, float)))

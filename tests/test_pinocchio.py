@@ -1,0 +1,132 @@
+"""Pinocchio backend: agreement with pinocchio.constraintDynamics / KKT forwardDynamics and
+finite-difference checks of the constraint biases (classical vs spatial acceleration)."""
+
+import numpy as np
+import pytest
+
+pin = pytest.importorskip("pinocchio")
+
+import conmech as cm  # noqa: E402
+from conmech.backends.pinocchio import (  # noqa: E402
+    FrameWelded,
+    PinocchioSystem,
+    PointFixed,
+    PointOnSphere,
+    example_robot_data_dir,
+    load_example_robot,
+)
+
+FRAMES = {"ur5": "tool0", "panda": "panda_hand_tcp"}
+
+
+def test_example_robot_data_is_found_from_the_install():
+    d = example_robot_data_dir()
+    assert (d / "ur_description/urdf/ur5_robot.urdf").exists()
+    assert load_example_robot("panda").nv == 7 and load_example_robot("ur5").nv == 6
+
+
+def _pin_constraint_dynamics(model, frame, ctype, q, v, tau):
+    data = model.createData()
+    f = model.frames[model.getFrameId(frame)]
+    cmod = pin.RigidConstraintModel(ctype, model, f.parentJoint, f.placement, pin.ReferenceFrame.LOCAL)
+    cms = [cmod]
+    cds = [c.createData() for c in cms]
+    pin.initConstraintDynamics(model, data, cms, cds)
+    a = pin.constraintDynamics(model, data, q, v, tau, cms, cds, pin.ProximalSettings(1e-12, 0.0, 1))
+    return np.array(a), np.array(data.lambda_c)
+
+
+@pytest.mark.parametrize("robot", ["ur5", "panda"])
+@pytest.mark.parametrize("kind", ["3d", "6d"])
+def test_agreement_with_constraint_dynamics(robot, kind):
+    model = load_example_robot(robot)
+    frame = FRAMES[robot]
+    con = PointFixed(frame, np.zeros(3)) if kind == "3d" else FrameWelded(frame, pin.SE3.Identity())
+    sys_ = PinocchioSystem(model, [con])
+    ctype = pin.ContactType.CONTACT_3D if kind == "3d" else pin.ContactType.CONTACT_6D
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for _ in range(5):
+        q = pin.randomConfiguration(model)
+        v, tau = rng.normal(size=model.nv), rng.normal(size=model.nv) * 5
+        a_ref, lam_ref = _pin_constraint_dynamics(model, frame, ctype, q, v, tau)
+        dyn = cm.system_dynamics(sys_, q, v, tau)
+        worst = max(worst, np.abs(dyn.qdd - a_ref).max() / np.abs(a_ref).max(),
+                    np.abs(dyn.lam - lam_ref).max() / np.abs(lam_ref).max())
+    assert worst <= 1e-9
+
+
+def test_one_dimensional_constraint_agrees_with_kkt_forward_dynamics():
+    model = load_example_robot("ur5")
+    rng = np.random.default_rng(1)
+    q = pin.randomConfiguration(model)
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    p = data.oMf[model.getFrameId("tool0")].translation.copy()
+    sys_ = PinocchioSystem(model, [PointOnSphere("tool0", p - np.array([0.0, 0.0, 0.125]), 0.125)])
+    v, tau = rng.normal(size=6), rng.normal(size=6)
+    t = sys_.terms(q, v)
+    dyn = cm.constrained_dynamics(t.M, t.C + t.N, t.A, t.b, tau)
+    pin.computeAllTerms(model, data, q, v)
+    a = np.array(pin.forwardDynamics(model, data, tau, t.A, t.b, 1e-14))
+    assert np.abs(dyn.qdd - a).max() <= 1e-9 * np.abs(a).max()
+    assert abs(sys_.constraint_residual(q)[0]) < 1e-15
+
+
+def _frame_pose(model, data, q, fid):
+    pin.framesForwardKinematics(model, data, q)
+    return data.oMf[fid].copy()
+
+
+def test_point_bias_is_the_classical_acceleration_not_the_spatial_one():
+    model = load_example_robot("ur5")
+    data = model.createData()
+    fid = model.getFrameId("tool0")
+    rng = np.random.default_rng(2)
+    q = pin.randomConfiguration(model)
+    v, qdd = rng.normal(size=6), rng.normal(size=6)
+    h = 1e-4
+    P = [_frame_pose(model, data, pin.integrate(model, q, s * h * v + 0.5 * (s * h) ** 2 * qdd), fid).translation
+         for s in (-1, 0, 1)]
+    pdd_fd = (P[2] - 2 * P[1] + P[0]) / h**2  # world acceleration of the tool point
+    sys_ = PinocchioSystem(model, [PointFixed("tool0", np.zeros(3))])
+    t = sys_.terms(q, v)
+    R = _frame_pose(model, data, q, fid).rotation
+    pdd = R @ (t.A @ qdd + t.b)  # classical: exact
+    assert np.allclose(pdd, pdd_fd, atol=1e-5 * (1 + np.abs(pdd).max()))
+    pin.computeAllTerms(model, data, q, v)
+    pin.updateFramePlacements(model, data)
+    spatial = np.array(pin.getFrameAcceleration(model, data, fid, pin.ReferenceFrame.LOCAL).linear)
+    wrong = R @ (t.A @ qdd + spatial)
+    assert np.abs(wrong - pdd_fd).max() > 1e-2 * np.abs(pdd_fd).max()  # O(1): omega x v is missing
+
+
+def test_weld_bias_is_jdot_v_by_differences():
+    model = load_example_robot("panda")
+    data = model.createData()
+    fid = model.getFrameId("panda_hand_tcp")
+    rng = np.random.default_rng(3)
+    q = pin.randomConfiguration(model)
+    v = rng.normal(size=7)
+    sys_ = PinocchioSystem(model, [FrameWelded("panda_hand_tcp", pin.SE3.Identity())])
+    h = 1e-6
+
+    def J(qq):
+        pin.computeJointJacobians(model, data, qq)
+        pin.updateFramePlacements(model, data)
+        return np.array(pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL))
+
+    fd = (J(pin.integrate(model, q, h * v)) - J(pin.integrate(model, q, -h * v))) @ v / (2 * h)
+    assert np.allclose(sys_.terms(q, v).b, fd, atol=1e-6 * (1 + np.abs(fd).max()))
+
+
+def test_sphere_bias_by_differences():
+    model = load_example_robot("ur5")
+    rng = np.random.default_rng(4)
+    q = pin.randomConfiguration(model)
+    sys_ = PinocchioSystem(model, [PointOnSphere("tool0", np.array([0.3, 0.1, 0.2]), 0.125)])
+    P = cm.projections(sys_.mass_matrix(q), sys_.constraint_jacobian(q))
+    v = P.tangent @ rng.normal(size=5)
+    h = 1e-5
+    Hs = [sys_.constraint_residual(q + s * h * v)[0] for s in (-1, 0, 1)]
+    assert sys_.terms(q, v).b[0] == pytest.approx((Hs[2] - 2 * Hs[1] + Hs[0]) / h**2, rel=1e-4, abs=1e-6)
