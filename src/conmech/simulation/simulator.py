@@ -51,9 +51,17 @@ def plant_dynamics(M, h, A, b, tau, on_dependent: OnDependent = "raise"):
     qdd : ndarray (n,) or (n, p)
     lam : ndarray (k,) or (k, p)
     """
+    k, n = A.shape
+    if tau.ndim == 1 and k:
+        from ..control._fast import _kernels
+
+        K = _kernels()
+        if K:  # compiled kernel (same mathematics); failures fall through to the LAPACK path
+            qdd, lam = np.empty(n), np.empty(k)
+            if K.dynamics(M, h, A, b, tau, qdd, lam, screen_threshold(k, n)) == 0:
+                return qdd, lam
     L = fast_cholesky(M)
     rhs = (tau.T - h).T
-    k, n = A.shape
     if k == 0:
         x, _ = lapack.dpotrs(L, rhs, lower=1)
         return x, np.zeros((0,) + tau.shape[1:])

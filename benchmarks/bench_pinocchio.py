@@ -1,0 +1,60 @@
+"""conmech's constrained forward dynamics on Pinocchio models vs pinocchio.constraintDynamics,
+in one process (issue 6 targets: <= 1.5x for UR5 with a 3-D end-effector constraint).
+
+Run: ``python benchmarks/bench_pinocchio.py`` (needs the 'pinocchio' extra).
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import sys
+
+import numpy as np
+import pinocchio as pin
+
+sys.path.insert(0, os.path.dirname(__file__))
+import conmech as cm
+from _timing import median_time
+from conmech.backends.pinocchio import FrameWelded, PinocchioSystem, PointFixed, load_example_robot
+from conmech.simulation.simulator import plant_dynamics
+
+FRAMES = {"ur5": "tool0", "panda": "panda_hand_tcp"}
+
+
+def main():
+    print(f"# machine: {platform.machine()} cpus={os.cpu_count()} python {platform.python_version()} "
+          f"pinocchio {pin.__version__}")
+    print(f"{'case':24s} {'conmech':>10s} {'(terms)':>9s} {'pinocchio':>10s} {'ratio':>6s}")
+    for robot in ("ur5", "panda"):
+        model = load_example_robot(robot)
+        frame = FRAMES[robot]
+        for kind in ("3d", "6d"):
+            con = PointFixed(frame, np.zeros(3)) if kind == "3d" else FrameWelded(frame, pin.SE3.Identity())
+            sys_ = PinocchioSystem(model, [con])
+            data = model.createData()
+            f = model.frames[model.getFrameId(frame)]
+            ct = pin.ContactType.CONTACT_3D if kind == "3d" else pin.ContactType.CONTACT_6D
+            cms = [pin.RigidConstraintModel(ct, model, f.parentJoint, f.placement, pin.ReferenceFrame.LOCAL)]
+            cds = [c.createData() for c in cms]
+            pin.initConstraintDynamics(model, data, cms, cds)
+            settings = pin.ProximalSettings(1e-12, 0.0, 1)
+            rng = np.random.default_rng(0)
+            q = pin.randomConfiguration(model)
+            v, tau = rng.normal(size=model.nv), rng.normal(size=model.nv)
+
+            def ours():
+                t = sys_.terms(q, v)
+                return plant_dynamics(t.M, t.C + t.N, t.A, t.b, tau)
+
+            t_ours = median_time(ours)
+            t_terms = median_time(lambda: sys_.terms(q, v))
+            t_pin = median_time(lambda: pin.constraintDynamics(model, data, q, v, tau, cms, cds, settings))
+            a, _ = ours()
+            assert np.allclose(a, cm.system_dynamics(sys_, q, v, tau).qdd)
+            print(f"{robot + ' ' + kind:24s} {t_ours * 1e6:8.2f}us {t_terms * 1e6:7.2f}us {t_pin * 1e6:8.2f}us "
+                  f"{t_ours / t_pin:6.2f}")
+
+
+if __name__ == "__main__":
+    main()
