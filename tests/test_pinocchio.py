@@ -130,3 +130,60 @@ def test_sphere_bias_by_differences():
     h = 1e-5
     Hs = [sys_.constraint_residual(q + s * h * v)[0] for s in (-1, 0, 1)]
     assert sys_.terms(q, v).b[0] == pytest.approx((Hs[2] - 2 * Hs[1] + Hs[0]) / h**2, rel=1e-4, abs=1e-6)
+
+
+def test_flat_tool_on_sphere_rows_and_bias_by_differences():
+    from conmech.examples import ur5_sphere as ex
+
+    arm, chart, ctrl, q0, _ = ex.ur5_scenario()
+    assert abs(arm.constraint_residual(q0)[0]) < 1e-12
+    P = cm.projections(arm.mass_matrix(q0), arm.constraint_jacobian(q0))
+    rng = np.random.default_rng(5)
+    v = P.tangent @ rng.normal(size=5)
+    h = 1e-5
+    Hs = [arm.constraint_residual(q0 + s * h * v)[0] for s in (-1, 0, 1)]
+    assert abs((Hs[2] - Hs[0]) / (2 * h)) < 1e-8  # tangent
+    assert arm.terms(q0, v).b[0] == pytest.approx((Hs[2] - 2 * Hs[1] + Hs[0]) / h**2, rel=1e-4, abs=1e-6)
+
+
+def test_arm_contact_chart(rng):
+    from conmech.examples import ur5_sphere as ex
+
+    arm, chart, ctrl, q0, _ = ex.ur5_scenario()
+    st = chart.evaluate(q0, np.zeros(6))
+    assert np.allclose(st.phi, ex.ur5_reference()(0.0).pos + ex.OFFSET, atol=1e-10)
+    eta_dot = rng.normal(size=5) * 0.1
+    v = st.J @ eta_dot
+    assert np.abs(arm.constraint_jacobian(q0) @ st.J).max() < 1e-12  # J spans ker A
+    st2 = chart.evaluate(q0, v)
+    assert np.allclose(st2.phidot, eta_dot, atol=1e-12)
+    # Jdot eta' by differences along q(t) = q0 + t v (v = J eta')
+    h = 1e-6
+    # Jdot eta' = d/dt J(q(t)) eta' along qdot = v = J eta' (first order: q0 + t v)
+    Jp = chart.evaluate(q0 + h * v, np.zeros(6)).J
+    Jm = chart.evaluate(q0 - h * v, np.zeros(6)).J
+    fd = (Jp - Jm) / (2 * h) @ eta_dot
+    assert np.allclose(st2.jdot_phidot, fd, atol=1e-6 * (1 + np.abs(fd).max()))
+    assert np.abs(fd).max() > 1e-4
+    assert 1 < chart.last_condition < 100
+    q_sing = q0.copy()
+    q_sing[2] = 0.0  # elbow stretched: a UR5 singularity
+    with pytest.raises(cm.ChartDomainError, match="arm singularity: cond"):
+        chart.evaluate(q_sing, np.zeros(6))
+    chart.cond_max = 2.0  # the check is the one that fires, at any threshold
+    with pytest.raises(cm.ChartDomainError, match="arm singularity"):
+        chart.evaluate(q0, np.zeros(6))
+
+
+def test_ur5_sphere_closed_loop():
+    from conmech.control.analysis import linear_error_response
+    from conmech.examples import ur5_sphere as ex
+
+    arm, chart, ctrl, q0, v0 = ex.ur5_scenario()
+    r = cm.simulate(arm, ctrl, q0, v0, 1.0)
+    e, ed = r.signals["e"], r.signals["edot"]
+    e_an, _ = linear_error_response(ex.KP, ex.KV, e[0], ed[0], r.t)
+    assert np.abs(e[0]).max() > 0.02
+    assert np.max(np.abs(e - e_an)) < 1e-3  # zero-order hold at 1 ms only
+    assert r.metrics()["constraint_violation_max"] < 1e-12
+    assert np.abs(r.lam - r.signals["lam_d"]).max() < 1e-3

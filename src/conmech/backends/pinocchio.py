@@ -220,3 +220,55 @@ class PinocchioSystem(ConstrainedSystem):
 
     def potential_energy(self, q):
         return float(pin.computePotentialEnergy(self.model, self.data, np.asarray(q, float)))
+
+
+class FlatToolOnSphere(_FrameConstraint):
+    """The flat fingertip of ``frame`` (its plane z = 0, normal +z towards the object) stays
+    tangent to a sphere — the Example-3 contact on an arm. One holonomic row,
+    ``A = A_body J_local`` and ``b = A_body a_spatial + b_body(V)`` with the body rows of
+    :class:`conmech.contact.constraints.FlatFingerOnSphere` and ``V = J_local v``."""
+
+    size = 1
+
+    def __init__(self, frame: str, center, radius: float):
+        super().__init__(frame)
+        from ..contact.constraints import FlatFingerOnSphere
+
+        self.body = FlatFingerOnSphere(center, radius)
+
+    def _pose(self, data):
+        from ..dynamics.rigid_body import RigidBody
+
+        M = data.oMf[self.fid]
+        return RigidBody.configuration(M.rotation, M.translation)
+
+    def rows_bias(self, model, data, v):
+        J = np.array(pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL))
+        a = np.array(pin.getFrameAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL).vector)
+        q7 = self._pose(data)
+        Ab = self.body.rows(q7)
+        return Ab @ J, Ab @ a + self.body.bias(q7, J @ v)
+
+    def residual(self, model, data):
+        return self.body.residual(self._pose(data))
+
+
+def solve_frame_pose(model, frame: str, target, q_seed, *, tol: float = 1e-12, max_iter: int = 100,
+                     damping: float = 1e-10):
+    """Damped Gauss–Newton on ``log6(oMf^-1 target)`` from ``q_seed`` (used to put an arm on
+    the constraint manifold at a start pose; not a general IK solver)."""
+    _require()
+    data = model.createData()
+    fid = model.getFrameId(frame)
+    q = np.array(q_seed, float)
+    for _ in range(max_iter):
+        pin.framesForwardKinematics(model, data, q)
+        err = pin.log6(data.oMf[fid].actInv(target)).vector
+        if np.linalg.norm(err) < tol:
+            return q
+        pin.computeJointJacobians(model, data, q)
+        J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL)
+        dq = J.T @ np.linalg.solve(J @ J.T + damping * np.eye(6), err)
+        q = pin.integrate(model, q, dq)
+    raise RuntimeError(f"pose not reached in {max_iter} iterations (error {np.linalg.norm(err):.3e}); "
+                       f"choose a seed closer to the target")

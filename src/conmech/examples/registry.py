@@ -87,6 +87,12 @@ def _load():
     # importing the modules registers their examples
     from . import closed_chains, ellipse, sphere, spherical_pendulum  # noqa: F401
 
+    try:  # needs the 'pinocchio' extra
+        import pinocchio  # noqa: F401
+    except ImportError:
+        return
+    from . import ur5_sphere  # noqa: F401
+
 
 def _jsonable(x):
     if isinstance(x, dict):

@@ -1,0 +1,108 @@
+"""Example 3 on a real arm — the UR5 of example-robot-data sliding its flat tool on a sphere.
+
+Full arm dynamics from Pinocchio; the constraint is the flat tool plane (frame ``tool0``,
+z = 0) tangent to a sphere of radius 125 mm; the controller is the unified hybrid law
+(eq. 20) on the arm's joint space with the contact coordinates eta as the chart
+(``dq/deta = J_a^-1 J_eta``, no inverse kinematics). Paper's gains (K_v = 10, K_p = 5,
+K_I = 0.02). Ours (stated in metrics.json): sphere centre (0.6125, 0.1, 0.192) m in the base
+frame; the contact oscillates along the circle of latitude 60 deg,
+``v_o(t) = pi + 0.5 sin(2 pi t / 8)``, tool centre at the contact (alpha_f = 0),
+psi = pi/2; lambda_d = 2 N; initial error (0.03, -0.03) rad, (3, -3) mm, 0.05 rad; gravity on.
+Needs the 'pinocchio' extra.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..control.analysis import linear_error_response
+from ..control.hybrid import HybridPositionForceController
+from ..control.reference import FunctionReference
+from ..simulation import simulate
+from .plotting import figure, save, semilog_violation
+from .registry import ExampleOutput, register
+
+CENTER, RHO = np.array([0.6125, 0.1, 0.192]), 0.125
+KV, KP, KI, LAM_D = 10.0, 5.0, 0.02, 2.0
+LAT, PSI, AMP, PERIOD = np.deg2rad(60.0), np.pi / 2, 0.5, 8.0
+Q_SEED = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.0])
+OFFSET = np.array([0.03, -0.03, 0.003, -0.003, 0.05])
+
+
+def ur5_reference() -> FunctionReference:
+    w = 2 * np.pi / PERIOD
+    return FunctionReference(lambda t: np.array([LAT, np.pi + AMP * np.sin(w * t), 0.0, 0.0, PSI]),
+                             lambda t: np.array([0.0, AMP * w * np.cos(w * t), 0.0, 0.0, 0.0]),
+                             lambda t: np.array([0.0, -AMP * w * w * np.sin(w * t), 0.0, 0.0, 0.0]))
+
+
+def ur5_scenario():
+    from ..backends.arm_chart import ArmContactChart
+    from ..backends.pinocchio import FlatToolOnSphere, PinocchioSystem, load_example_robot
+    from ..contact.charts import FingerOnSphereChart
+
+    model = load_example_robot("ur5")
+    arm = PinocchioSystem(model, [FlatToolOnSphere("tool0", CENTER, RHO)])
+    chart = ArmContactChart(model, "tool0", FingerOnSphereChart(RHO, center=CENTER))
+    chart._seed = Q_SEED
+    ref = ur5_reference()
+    q0 = chart.psi(ref(0.0).pos + OFFSET)
+    ctrl = HybridPositionForceController(arm, chart, KP, KV, KI, ref, lam_d=[LAM_D])
+    return arm, chart, ctrl, q0, np.zeros(6)
+
+
+@register("ur5-sphere", "Example 3 on the UR5 (Pinocchio dynamics): flat tool sliding on a sphere, joint torques",
+          default_duration=10.0, reference="Liu & Li 2002, Example 3 carried onto a UR5")
+def run_ur5(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
+    arm, chart, ctrl, q0, v0 = ur5_scenario()
+    conds = []
+
+    def controller(t, q, v, meas):
+        tau = ctrl(t, q, v, meas)
+        conds.append(chart.last_condition)
+        return tau
+
+    controller.signals = ctrl.signals
+    controller.describe = ctrl.describe
+    res = simulate(arm, controller, q0, v0, duration, progress=progress, description="ur5-sphere")
+    e, ed = res.signals["e"], res.signals["edot"]
+    e_an, _ = linear_error_response(KP, KV, e[0], ed[0], res.t)
+    metrics = res.metrics()
+    metrics["eq22_max_deviation"] = float(np.max(np.abs(e - e_an)))
+    metrics["arm_jacobian_condition_max"] = float(np.max(conds))
+    metrics["joint_torque_max_abs"] = np.abs(res.tau).max(axis=0).tolist()
+    metrics["settings"] = {"paper": {"Kv": KV, "Kp": KP, "KI": KI, "rho": RHO},
+                           "ours": {"robot": "UR5 (example-robot-data), frame tool0", "center": CENTER.tolist(),
+                                    "latitude_deg": 60.0, "v_o": "pi + 0.5 sin(2 pi t / 8)", "psi": PSI,
+                                    "lambda_d": LAM_D, "offset": OFFSET.tolist()}}
+
+    def plot(out):
+        files = []
+        t = res.t
+        fig, ax = figure(1, 3, figsize=(16, 3.8))
+        wrap = lambda a: (a + np.pi) % (2 * np.pi) - np.pi  # noqa: E731
+        for i, nm in enumerate(chart.coordinate_names):
+            w = wrap if chart.period[i] else (lambda a: a)
+            ax[0, 0].plot(t, w(res.signals["phi"][:, i]), label=nm)
+            ax[0, 0].plot(t, w(res.signals["phi_d"][:, i]), "k:", lw=0.8)
+            ax[0, 1].plot(t, e[:, i], label=nm)
+        ax[0, 0].set_title("eta (dotted: eta_d)")
+        ax[0, 1].set_title("tracking error")
+        ax[0, 2].plot(t, res.lam[:, 0], label="lambda")
+        ax[0, 2].plot(t, res.signals["lam_d"][:, 0], "--", label="lambda_d")
+        ax[0, 2].set_title("normal force [N]")
+        for a in ax[0]:
+            a.legend(fontsize=7)
+            a.set_xlabel("t [s]")
+        files.append(save(fig, out / "ur5_sphere_response.png"))
+        fig, ax = figure(1, 2, figsize=(12, 3.6))
+        for j in range(6):
+            ax[0, 0].plot(t, res.tau[:, j], label=f"tau{j + 1}")
+        ax[0, 0].set_title("joint torques (eq. 20 on the joint space) [N m]")
+        ax[0, 0].legend(fontsize=7, ncol=3)
+        semilog_violation(ax[0, 1], t, res.constraint_violation, "|H(q)|")
+        ax[0, 1].legend()
+        files.append(save(fig, out / "ur5_sphere_torques.png"))
+        return files
+
+    return ExampleOutput({"main": res}, metrics, plot)
