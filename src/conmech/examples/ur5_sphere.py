@@ -51,6 +51,28 @@ def ur5_scenario():
     return arm, chart, ctrl, q0, np.zeros(6)
 
 
+def eq30_torques(chart, res) -> np.ndarray:
+    """The paper's route (eq. 30) along a logged run: the end-effector law of Example 3
+    (the 0.91 kg end-effector model with the same gains and references) gives a wrench F at
+    the tool, mapped by ``tau = J_a^T F``. It ignores the arm's own dynamics, which is what
+    the comparison with the joint-space law (eq. 20) shows."""
+    from ..contact.constraints import FlatFingerOnSphere
+    from ..dynamics.rigid_body import RigidBody
+    from ..simulation import Measurement
+    from .sphere import INERTIA, MASS
+
+    ee = RigidBody(MASS, INERTIA, gravity=9.81, constraints=[FlatFingerOnSphere(CENTER, RHO)])
+    law = HybridPositionForceController(ee, chart.contact, KP, KV, KI, ur5_reference(), lam_d=[LAM_D])
+    out = np.empty_like(res.tau)
+    for i, (t, q, v) in enumerate(zip(res.t, res.q, res.v)):
+        q7, J, _ = chart._kinematics(q, v)
+        V = J @ v
+        f = ee.constraint_jacobian(q7).T @ res.lam[i]  # the sensed contact wrench on the tool
+        F = law(t, q7, V, Measurement(t, f))
+        out[i] = J.T @ F
+    return out
+
+
 @register("ur5-sphere", "Example 3 on the UR5 (Pinocchio dynamics): flat tool sliding on a sphere, joint torques",
           default_duration=10.0, reference="Liu & Li 2002, Example 3 carried onto a UR5")
 def run_ur5(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
@@ -67,7 +89,10 @@ def run_ur5(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
     res = simulate(arm, controller, q0, v0, duration, progress=progress, description="ur5-sphere")
     e, ed = res.signals["e"], res.signals["edot"]
     e_an, _ = linear_error_response(KP, KV, e[0], ed[0], res.t)
+    tau30 = eq30_torques(chart, res)
     metrics = res.metrics()
+    metrics["eq30_vs_eq20_torque_rms"] = float(np.sqrt(np.mean((tau30 - res.tau) ** 2)))
+    metrics["eq20_torque_rms"] = float(np.sqrt(np.mean(res.tau ** 2)))
     metrics["eq22_max_deviation"] = float(np.max(np.abs(e - e_an)))
     metrics["arm_jacobian_condition_max"] = float(np.max(conds))
     metrics["joint_torque_max_abs"] = np.abs(res.tau).max(axis=0).tolist()
@@ -97,8 +122,9 @@ def run_ur5(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
         files.append(save(fig, out / "ur5_sphere_response.png"))
         fig, ax = figure(1, 2, figsize=(12, 3.6))
         for j in range(6):
-            ax[0, 0].plot(t, res.tau[:, j], label=f"tau{j + 1}")
-        ax[0, 0].set_title("joint torques (eq. 20 on the joint space) [N m]")
+            ln = ax[0, 0].plot(t, res.tau[:, j], label=f"tau{j + 1}")
+            ax[0, 0].plot(t, tau30[:, j], ":", color=ln[0].get_color(), lw=0.9)
+        ax[0, 0].set_title("joint torques: eq. 20 on the arm (solid), eq. 30 J^T F (dotted) [N m]")
         ax[0, 0].legend(fontsize=7, ncol=3)
         semilog_violation(ax[0, 1], t, res.constraint_violation, "|H(q)|")
         ax[0, 1].legend()
