@@ -187,3 +187,26 @@ def test_ur5_sphere_closed_loop():
     assert np.max(np.abs(e - e_an)) < 1e-3  # zero-order hold at 1 ms only
     assert r.metrics()["constraint_violation_max"] < 1e-12
     assert np.abs(r.lam - r.signals["lam_d"]).max() < 1e-3
+
+
+@pytest.mark.parametrize("make", ["planar", "axis", "flat", "sphere+axis"])
+def test_composed_constraints_rows_and_bias_by_differences(make):
+    from conmech.backends.pinocchio import FlatToolOnSphere, PlanarContact, ToolAxisAlongNormal
+
+    model = load_example_robot("ur5")
+    rng = np.random.default_rng(7)
+    q = pin.randomConfiguration(model)
+    cons = {"planar": [PlanarContact("tool0", [0.2, -0.1, 1.0], 0.3)],
+            "axis": [ToolAxisAlongNormal("tool0", [0.4, 0.1, 0.1])],
+            "flat": [FlatToolOnSphere("tool0", [0.4, 0.1, 0.1], 0.125)],
+            "sphere+axis": [PointOnSphere("tool0", [0.4, 0.1, 0.1], 0.3),
+                            ToolAxisAlongNormal("tool0", [0.4, 0.1, 0.1])]}
+    sys_ = PinocchioSystem(model, cons[make])
+    v = rng.normal(size=6)
+    h = 1e-4
+    Hs = [sys_.constraint_residual(q + s * h * v) for s in (-1, 0, 1)]
+    t = sys_.terms(q, v)
+    assert t.A.shape == (sys_.k, 6)
+    # first derivative: A v; second derivative along the straight line (qdd = 0): b
+    assert np.allclose(t.A @ v, (Hs[2] - Hs[0]) / (2 * h), rtol=1e-5, atol=1e-7)
+    assert np.allclose(t.b, (Hs[2] - 2 * Hs[1] + Hs[0]) / h**2, rtol=1e-4, atol=1e-4)

@@ -35,7 +35,7 @@ except ImportError:  # pragma: no cover
     pin = None
 
 __all__ = ["example_robot_data_dir", "load_example_robot", "PinocchioSystem", "PointFixed", "FrameWelded",
-           "PointOnSphere"]
+           "PointOnSphere", "FlatToolOnSphere", "PlanarContact", "ToolAxisAlongNormal", "solve_frame_pose"]
 
 _ROBOTS = {"ur5": "ur_description/urdf/ur5_robot.urdf", "panda": "panda_description/urdf/panda.urdf"}
 
@@ -222,11 +222,28 @@ class PinocchioSystem(ConstrainedSystem):
         return float(pin.computePotentialEnergy(self.model, self.data, np.asarray(q, float)))
 
 
-class FlatToolOnSphere(_FrameConstraint):
+class _BodyRowsConstraint(_FrameConstraint):
+    """A constraint given by rows on the frame's body twist ``V = J_local v``:
+    ``A = A_b(R, p) J_local`` and ``b = A_b a_spatial + (d/dt A_b) V`` — subclasses give
+    ``body_rows(R, p)``, ``body_bias(R, p, V)`` and ``body_residual(R, p)``."""
+
+    def rows_bias(self, model, data, v):
+        J = np.array(pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL))
+        a = np.array(pin.getFrameAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL).vector)
+        M = data.oMf[self.fid]
+        R, p = np.array(M.rotation), np.array(M.translation)
+        Ab = self.body_rows(R, p)
+        return Ab @ J, Ab @ a + self.body_bias(R, p, J @ v)
+
+    def residual(self, model, data):
+        M = data.oMf[self.fid]
+        return self.body_residual(np.array(M.rotation), np.array(M.translation))
+
+
+class FlatToolOnSphere(_BodyRowsConstraint):
     """The flat fingertip of ``frame`` (its plane z = 0, normal +z towards the object) stays
-    tangent to a sphere — the Example-3 contact on an arm. One holonomic row,
-    ``A = A_body J_local`` and ``b = A_body a_spatial + b_body(V)`` with the body rows of
-    :class:`conmech.contact.constraints.FlatFingerOnSphere` and ``V = J_local v``."""
+    tangent to a sphere — the Example-3 contact on an arm. One holonomic row (the body rows of
+    :class:`conmech.contact.constraints.FlatFingerOnSphere`)."""
 
     size = 1
 
@@ -236,21 +253,99 @@ class FlatToolOnSphere(_FrameConstraint):
 
         self.body = FlatFingerOnSphere(center, radius)
 
-    def _pose(self, data):
+    @staticmethod
+    def _q7(R, p):
         from ..dynamics.rigid_body import RigidBody
 
-        M = data.oMf[self.fid]
-        return RigidBody.configuration(M.rotation, M.translation)
+        return RigidBody.configuration(R, p)
 
-    def rows_bias(self, model, data, v):
-        J = np.array(pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL))
-        a = np.array(pin.getFrameAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL).vector)
-        q7 = self._pose(data)
-        Ab = self.body.rows(q7)
-        return Ab @ J, Ab @ a + self.body.bias(q7, J @ v)
+    def body_rows(self, R, p):
+        return self.body.rows(self._q7(R, p))
 
-    def residual(self, model, data):
-        return self.body.residual(self._pose(data))
+    def body_bias(self, R, p, V):
+        return self.body.bias(self._q7(R, p), V)
+
+    def body_residual(self, R, p):
+        return self.body.residual(self._q7(R, p))
+
+
+_EX, _EY = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+
+
+class PlanarContact(_BodyRowsConstraint):
+    """The tool plane (z = 0 of ``frame``) lies on the world plane ``n . x = d`` with the tool's
+    z axis along ``-n`` (planar contact, 3 holonomic rows)::
+
+        H = (n . p - d, n . x_t, n . y_t);   body rows with n_b = R^T n:
+        [n_b^T, 0], [0, (e_x x n_b)^T], [0, (e_y x n_b)^T];   n_b' = -omega x n_b
+    """
+
+    size = 3
+
+    def __init__(self, frame: str, normal, offset: float = 0.0):
+        super().__init__(frame)
+        n = np.asarray(normal, float)
+        self.n = n / np.linalg.norm(n)
+        self.d = float(offset)
+
+    def body_rows(self, R, p):
+        nb = R.T @ self.n
+        out = np.zeros((3, 6))
+        out[0, :3] = nb
+        out[1, 3:] = np.cross(_EX, nb)
+        out[2, 3:] = np.cross(_EY, nb)
+        return out
+
+    def body_bias(self, R, p, V):
+        nb = R.T @ self.n
+        v, w = V[:3], V[3:]
+        nbd = -np.cross(w, nb)
+        return np.array([nbd @ v, np.cross(_EX, nbd) @ w, np.cross(_EY, nbd) @ w])
+
+    def body_residual(self, R, p):
+        return np.array([self.n @ p - self.d, self.n @ R[:, 0], self.n @ R[:, 1]])
+
+
+class ToolAxisAlongNormal(_BodyRowsConstraint):
+    """The tool's z axis stays along the sphere normal at the tool point (2 holonomic rows,
+    ``x_t . n = y_t . n = 0`` with ``n = (p - c)/|p - c|``) — the "artificial constraint" of
+    the paper's Example 3 for a point tool. In body coordinates (``n_b = R^T n``, ``r = |p - c|``)
+    the row for axis e is ``[(e - n_b (n_b . e))^T / r, (e x n_b)^T]``."""
+
+    size = 2
+
+    def __init__(self, frame: str, center):
+        super().__init__(frame)
+        self.center = np.asarray(center, float)
+
+    def _nb(self, R, p):
+        r = p - self.center
+        dist = float(np.linalg.norm(r))
+        return R.T @ (r / dist), dist
+
+    def body_rows(self, R, p):
+        nb, dist = self._nb(R, p)
+        out = np.zeros((2, 6))
+        for i, e in enumerate((_EX, _EY)):
+            out[i, :3] = (e - nb * (nb @ e)) / dist
+            out[i, 3:] = np.cross(e, nb)
+        return out
+
+    def body_bias(self, R, p, V):
+        nb, dist = self._nb(R, p)
+        v, w = V[:3], V[3:]
+        nbd = -np.cross(w, nb) + (v - nb * (nb @ v)) / dist
+        distd = nb @ v
+        out = np.empty(2)
+        for i, e in enumerate((_EX, _EY)):
+            lin_d = -(nbd * (nb @ e) + nb * (nbd @ e)) / dist - (e - nb * (nb @ e)) * distd / dist**2
+            out[i] = lin_d @ v + np.cross(e, nbd) @ w
+        return out
+
+    def body_residual(self, R, p):
+        r = p - self.center
+        n = r / np.linalg.norm(r)
+        return np.array([R[:, 0] @ n, R[:, 1] @ n])
 
 
 def solve_frame_pose(model, frame: str, target, q_seed, *, tol: float = 1e-12, max_iter: int = 100,
