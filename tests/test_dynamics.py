@@ -174,3 +174,28 @@ def test_fast_kernel_reports_dependent_rows(rng):
         _fast.force_projection(M, A3)
     with pytest.raises(cm.NotSPDError):
         plant_dynamics(-M, h, A, b, tau)
+
+
+def test_batched_compiled_kernel_agrees_and_reports(rng):
+    B, n, k = 200, 6, 3
+    M = random_spd(rng, n, (B,))
+    A = random_full_rank(rng, k, n, (B,))
+    h, b, tau = rng.normal(size=(B, n)), rng.normal(size=(B, k)), rng.normal(size=(B, n))
+    qdd, lam, Pw = cm.batched_constrained_dynamics(M, h, A, b, tau)
+    ref = cm.constrained_dynamics(M, h, A, b, tau)
+    assert np.allclose(qdd, ref.qdd, rtol=1e-11, atol=1e-11) and np.allclose(lam, ref.lam, rtol=1e-11, atol=1e-11)
+    assert np.allclose(Pw, cm.projections(M, A).Pw, atol=1e-12)
+    A2 = A.copy()
+    A2[17, 2] = 2 * A2[17, 0]
+    with pytest.raises(cm.RankDeficientError, match="batch entry 17"):
+        cm.batched_constrained_dynamics(M, h, A2, b, tau)
+    M2 = M.copy()
+    M2[5] = -M2[5]
+    with pytest.raises(cm.NotSPDError, match="batch entry 5: M is not positive definite"):
+        cm.batched_constrained_dynamics(M2, h, A, b, tau)
+    with pytest.raises(cm.ShapeError):
+        cm.batched_constrained_dynamics(M, h[:5], A, b, tau)
+    h2 = h.copy()
+    h2[9, 1] = np.nan
+    with pytest.raises(cm.NonFiniteError, match="batch entry 9: h contains a non-finite value nan"):
+        cm.batched_constrained_dynamics(M, h2, A, b, tau)

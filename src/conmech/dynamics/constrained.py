@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from ..errors import ShapeError
+from ..errors import NonFiniteError, NotSPDError, RankDeficientError, ShapeError
 from ..geometry.projections import projections
 from ..linalg import (
     ConstraintSolver,
@@ -28,6 +28,7 @@ from ..linalg import (
 )
 
 __all__ = [
+    "batched_constrained_dynamics",
     "ConstrainedDynamics",
     "constrained_dynamics",
     "ForceCoordinates",
@@ -255,3 +256,68 @@ def projected_residuals(
     else:
         con = _mv(A, qdd) + as_vector(b, "b", k)
     return ProjectedResiduals(tangential=tangential, normal=normal, constraint=con)
+
+
+def batched_constrained_dynamics(M, h, A, b, tau, *, with_projections: bool = True):
+    """Constrained dynamics (eq. 4) and ``P_w`` for a batch of states, compiled.
+
+    Parameters
+    ----------
+    M : (B, n, n), h : (B, n), A : (B, k, n), b : (B, k), tau : (B, n)
+        One batch dimension; validated (shapes, finiteness, symmetry of M).
+    with_projections : bool
+        Also return ``P_w`` (B, n, n).
+
+    Returns
+    -------
+    qdd : (B, n), lam : (B, k), Pw : (B, n, n) or None
+
+    Notes
+    -----
+    Uses the numba kernel :func:`conmech._jit.batched.batched_dynamics` (an
+    allocation-free loop over the batch) when numba is available, and
+    :func:`constrained_dynamics` / :func:`conmech.projections` otherwise; entries the kernel
+    cannot certify (M not SPD, rows not certified independent) are recomputed by the
+    validating path, which raises the descriptive error.
+    """
+    from .. import _jit
+    from ..linalg import screen_threshold
+
+    # shapes here; finiteness, symmetry and definiteness are checked per state in the kernel,
+    # and a failing state is recomputed by the validating path (which names the problem)
+    M = np.ascontiguousarray(M, dtype=float)
+    if M.ndim != 3 or M.shape[-1] != M.shape[-2]:
+        raise ShapeError(f"M must have shape (B, n, n), got {M.shape}")
+    B, n = M.shape[0], M.shape[-1]
+    A = np.ascontiguousarray(A, dtype=float)
+    k = A.shape[-2] if A.ndim == 3 else -1
+    if A.shape != (B, k, n):
+        raise ShapeError(f"A must have shape ({B}, k, {n}), got {A.shape}")
+    h, b, tau = (np.ascontiguousarray(x, dtype=float) for x in (h, b, tau))
+    for name, arr, shape in (("h", h, (B, n)), ("b", b, (B, k)), ("tau", tau, (B, n))):
+        if arr.shape != shape:
+            raise ShapeError(f"{name} must have shape {shape}, got {arr.shape}")
+    if not _jit.enabled() or k == 0:
+        r = constrained_dynamics(M, h, A, b, tau)
+        return r.qdd, r.lam, (projections(M, A).Pw if with_projections else None)
+    from .._jit.batched import batched_dynamics
+
+    qdd, lam = np.empty((B, n)), np.empty((B, k))
+    Pw = np.empty((B, n, n)) if with_projections else np.empty((1, n, n))
+    status = np.empty(B, dtype=np.int64)
+    batched_dynamics(M, h, A, b, tau, screen_threshold(k, n), bool(with_projections), qdd, lam, Pw, status)
+    for i in np.flatnonzero(status):  # not SPD, not symmetric or not certified: the validating path decides
+        try:
+            r = constrained_dynamics(M[i], h[i], A[i], b[i], tau[i])
+            if with_projections:
+                Pw[i] = projections(M[i], A[i]).Pw
+        except RankDeficientError as exc:
+            raise RankDeficientError(f"batch entry {i}: {exc}", rank=exc.rank, k=exc.k,
+                                     dependent_rows=exc.dependent_rows) from None
+        except NotSPDError as exc:
+            raise NotSPDError(f"batch entry {i}: {exc}", name=exc.name, min_eigenvalue=exc.min_eigenvalue,
+                              asymmetry=exc.asymmetry) from None
+        except NonFiniteError as exc:
+            raise NonFiniteError(f"batch entry {i}: {exc}", name=exc.name, index=(int(i),) + exc.index) from None
+        qdd[i], lam[i] = r.qdd, r.lam
+    return qdd, lam, (Pw if with_projections else None)
