@@ -44,11 +44,11 @@ def main():
             v, tau = rng.normal(size=model.nv), rng.normal(size=model.nv)
 
             def ours():
-                t = sys_.terms(q, v)
-                return plant_dynamics(t.M, t.C + t.N, t.A, t.b, tau)
+                t = sys_.dynamics_terms(q, v)
+                return plant_dynamics(t.M, t.h, t.A, t.b, tau)
 
             t_ours = median_time(ours)
-            t_terms = median_time(lambda: sys_.terms(q, v))
+            t_terms = median_time(lambda: sys_.dynamics_terms(q, v))
             t_pin = median_time(lambda: pin.constraintDynamics(model, data, q, v, tau, cms, cds, settings))
             a, _ = ours()
             assert np.allclose(a, cm.system_dynamics(sys_, q, v, tau).qdd)

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dynamics.system import ConstrainedSystem, SystemTerms
+from ..dynamics.system import ConstrainedSystem, DynamicsTerms, SystemTerms
 from ..errors import ShapeError
 
 try:  # pragma: no cover - exercised when the extra is installed
@@ -97,7 +97,7 @@ class PointFixed(_FrameConstraint):
     def rows_bias(self, model, data, v):
         J = pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL)[:3]
         a = pin.getFrameClassicalAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL).linear
-        return J, np.array(a)
+        return J, a
 
     def residual(self, model, data):
         return data.oMf[self.fid].translation - self.target
@@ -115,7 +115,7 @@ class FrameWelded(_FrameConstraint):
     def rows_bias(self, model, data, v):
         J = pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL)
         a = pin.getFrameAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL).vector
-        return J, np.array(a)
+        return J, a
 
     def residual(self, model, data):
         return pin.log6(self.target.actInv(data.oMf[self.fid])).vector
@@ -175,8 +175,8 @@ class PinocchioSystem(ConstrainedSystem):
         self._q = None
 
     def _update(self, q, v):
-        q = np.asarray(q, float)
-        v = np.asarray(v, float)
+        q = np.asarray(q, dtype=float)
+        v = np.asarray(v, dtype=float)
         if q.shape != (self.n,) or v.shape != (self.n,):
             raise ShapeError(f"q and v must have shape ({self.n},), got {q.shape} and {v.shape}")
         pin.computeAllTerms(self.model, self.data, q, v)
@@ -196,6 +196,20 @@ class PinocchioSystem(ConstrainedSystem):
         else:
             A, b = np.zeros((0, self.n)), np.zeros(0)
         return SystemTerms(M, h - N, N, A, b)
+
+    def dynamics_terms(self, q, v) -> DynamicsTerms:
+        """``(M, C + N, A, b)`` with one ``computeAllTerms`` (no separate gravity call)."""
+        q, v = self._update(q, v)
+        d = self.data
+        cons = self.constraints
+        if len(cons) == 1:
+            A, b = cons[0].rows_bias(self.model, d, v)
+        elif cons:
+            rb = [c.rows_bias(self.model, d, v) for c in cons]
+            A, b = np.vstack([r[0] for r in rb]), np.concatenate([r[1] for r in rb])
+        else:
+            A, b = np.zeros((0, self.n)), np.zeros(0)
+        return DynamicsTerms(d.M.copy(), d.nle.copy(), A, b)
 
     def mass_matrix(self, q):
         return self.terms(q, np.zeros(self.n)).M

@@ -16,7 +16,7 @@ import numpy as np
 from ..errors import ShapeError
 from ..linalg import as_matrix, as_vector
 
-__all__ = ["SystemTerms", "ConstrainedSystem", "LinearlyTransformedSystem", "system_dynamics"]
+__all__ = ["SystemTerms", "DynamicsTerms", "ConstrainedSystem", "LinearlyTransformedSystem", "system_dynamics"]
 
 
 class SystemTerms(NamedTuple):
@@ -39,6 +39,15 @@ class SystemTerms(NamedTuple):
     M: np.ndarray
     C: np.ndarray
     N: np.ndarray
+    A: np.ndarray
+    b: np.ndarray
+
+
+class DynamicsTerms(NamedTuple):
+    """What forward dynamics needs: ``M`` (n, n), ``h = C + N`` (n,), ``A`` (k, n), ``b`` (k,)."""
+
+    M: np.ndarray
+    h: np.ndarray
     A: np.ndarray
     b: np.ndarray
 
@@ -170,6 +179,12 @@ class ConstrainedSystem(ABC):
             self.mass_matrix(q), self.coriolis(q, v), self.gravity(q),
             self.constraint_jacobian(q), self.constraint_bias(q, v),
         )
+
+    def dynamics_terms(self, q, v) -> DynamicsTerms:
+        """``(M, C + N, A, b)`` at ``(q, v)`` — the simulator's per-stage call; backends may
+        override it to skip work (e.g. the separate gravity evaluation)."""
+        t = self.terms(q, v)
+        return DynamicsTerms(t.M, t.C + t.N, t.A, t.b)
 
     def kinetic_energy(self, q, v) -> float:
         """``K = 1/2 v^T M(q) v``."""

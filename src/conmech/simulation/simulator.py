@@ -53,8 +53,6 @@ def plant_dynamics(M, h, A, b, tau, on_dependent: OnDependent = "raise"):
     """
     k, n = A.shape
     if tau.ndim == 1 and k:
-        from ..control._fast import _kernels
-
         K = _kernels()
         if K:  # compiled kernel (same mathematics); failures fall through to the LAPACK path
             qdd, lam = np.empty(n), np.empty(k)
@@ -78,6 +76,12 @@ def plant_dynamics(M, h, A, b, tau, on_dependent: OnDependent = "raise"):
     lam, _ = lapack.dpotrs(Lg, (-(YA.T @ yf).T - b).T, lower=1)
     qdd, _ = lapack.dtrtrs(L, yf + YA @ lam, lower=1, trans=1)
     return qdd, lam
+
+
+def _kernels():
+    from ..control._fast import _kernels as k
+
+    return k()
 
 
 def fast_cholesky(M: np.ndarray) -> np.ndarray:
@@ -214,15 +218,15 @@ def simulate(
         has_energy = False
 
     def deriv(q_, v_, tau_):
-        tm = plant.terms(q_, v_)
-        qdd, lam = plant_dynamics(tm.M, tm.C + tm.N, tm.A, stab.bias(plant, q_, v_, tm.A, tm.b), tau_, on_dependent)
+        tm = plant.dynamics_terms(q_, v_)
+        qdd, lam = plant_dynamics(tm.M, tm.h, tm.A, stab.bias(plant, q_, v_, tm.A, tm.b), tau_, on_dependent)
         return qdd, lam, tm
 
     def sample(q_, v_, tau_prev_):
         """Terms at a sample and the multipliers under the held torque (for the sensor)."""
-        tm = plant.terms(q_, v_)
+        tm = plant.dynamics_terms(q_, v_)
         bias = stab.bias(plant, q_, v_, tm.A, tm.b)
-        _, lam_ = plant_dynamics(tm.M, tm.C + tm.N, tm.A, bias, tau_prev_, on_dependent)
+        _, lam_ = plant_dynamics(tm.M, tm.h, tm.A, bias, tau_prev_, on_dependent)
         return tm, bias, lam_
 
     def advance(t, q, v, qdd, tau):
@@ -306,7 +310,7 @@ def simulate(
             M, A, hvec, bias, lam_prev = bM, bA, bh, bb, blamp
         else:
             tm, bias, lam_prev = sample(q, v, tau_prev)
-            M, A, hvec = tm.M, tm.A, tm.C + tm.N
+            M, A, hvec = tm.M, tm.A, tm.h
         meas = sense(t, A.T @ lam_prev, lam_prev)
         if controller is None:
             tau = tau_prev
