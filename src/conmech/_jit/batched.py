@@ -13,6 +13,8 @@ import math
 import numba
 import numpy as np
 
+from .kernels import certified, chol
+
 
 @numba.njit(cache=True, fastmath={"contract"})
 def batched_dynamics(M, h, A, b, tau, screen, want_pw, qdd, lam, Pw, status):
@@ -37,22 +39,7 @@ def batched_dynamics(M, h, A, b, tau, screen, want_pw, qdd, lam, Pw, status):
         if asym > 1e-10 * mmax:
             status[s] = 3
             continue
-        ok = True
-        for j in range(n):
-            acc = M[s, j, j]
-            for p in range(j):
-                acc -= L[j, p] * L[j, p]
-            if not acc > 0.0:
-                ok = False
-                break
-            d = math.sqrt(acc)
-            L[j, j] = d
-            for i in range(j + 1, n):
-                acc = M[s, i, j]
-                for p in range(j):
-                    acc -= L[i, p] * L[j, p]
-                L[i, j] = acc / d
-        if not ok:
+        if not chol(M[s], L):
             status[s] = 1
             continue
         # Y = L^-1 [A^T, tau - h]
@@ -73,24 +60,10 @@ def batched_dynamics(M, h, A, b, tau, screen, want_pw, qdd, lam, Pw, status):
                 for r in range(n):
                     acc += Y[r, i] * Y[r, j]
                 G[i, j] = acc
-        dmin, dmax = np.inf, 0.0
-        for j in range(k):
-            acc = G[j, j]
-            for p in range(j):
-                acc -= Lg[j, p] * Lg[j, p]
-            if not acc > 0.0:
-                ok = False
-                break
-            d = math.sqrt(acc)
-            Lg[j, j] = d
-            dmin = min(dmin, d)
-            dmax = max(dmax, d)
-            for i in range(j + 1, k):
-                acc = G[i, j]
-                for p in range(j):
-                    acc -= Lg[i, p] * Lg[j, p]
-                Lg[i, j] = acc / d
-        if not ok or not dmin > screen * dmax:
+        for i in range(k):
+            for j in range(i):
+                G[j, i] = G[i, j]
+        if not chol(G, Lg) or not certified(Lg, screen):
             status[s] = 2
             continue
         # lam = Lg^-T Lg^-1 g
