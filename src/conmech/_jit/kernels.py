@@ -62,6 +62,17 @@ def bwd(L, B):
 
 
 @numba.njit(cache=True)
+def minv_at(L, A, Z):
+    """In place: ``Z <- M^-1 A[:r]^T`` for ``M = L L^T`` (Z is n x r, r <= rows of A)."""
+    n, r = Z.shape
+    for i in range(n):
+        for j in range(r):
+            Z[i, j] = A[j, i]
+    fwd(L, Z)
+    bwd(L, Z)
+
+
+@numba.njit(cache=True)
 def certified(Lg, screen):
     k = Lg.shape[0]
     dmin, dmax = np.inf, 0.0
@@ -128,11 +139,7 @@ def force_projection(M, A, Pw, screen):
     if not chol(M, L):
         return NOT_SPD
     Z = np.empty((n, k))
-    for i in range(n):
-        for j in range(k):
-            Z[i, j] = A[j, i]
-    fwd(L, Z)
-    bwd(L, Z)  # Z = M^-1 A^T
+    minv_at(L, A, Z)
     G = A @ Z
     Lg = np.empty((k, k))
     if not chol(G, Lg) or not certified(Lg, screen):

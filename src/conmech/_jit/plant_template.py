@@ -23,6 +23,7 @@ from conmech._jit.kernels import (
     chol,
     dynamics,
     fwd,
+    minv_at,
 )
 
 
@@ -70,11 +71,7 @@ def project(q, v, p, tol, maxit, screen, M, C, N, A, b, H):
             if not chol(M, L):
                 return NOT_SPD
             Z = np.empty((n, nh))
-            for i in range(n):
-                for j in range(nh):
-                    Z[i, j] = A[j, i]
-            fwd(L, Z)
-            bwd(L, Z)
+            minv_at(L, A, Z)
             G = A[:nh] @ Z
             Lg = np.empty((nh, nh))
             if not chol(G, Lg) or not certified(Lg, screen):
@@ -93,11 +90,7 @@ def project(q, v, p, tol, maxit, screen, M, C, N, A, b, H):
         return NOT_SPD
     if k:
         Z = np.empty((n, k))
-        for i in range(n):
-            for j in range(k):
-                Z[i, j] = A[j, i]
-        fwd(L, Z)
-        bwd(L, Z)
+        minv_at(L, A, Z)
         G = A @ Z
         Lg = np.empty((k, k))
         if not chol(G, Lg) or not certified(Lg, screen):
@@ -114,7 +107,11 @@ def project(q, v, p, tol, maxit, screen, M, C, N, A, b, H):
 
 @numba.njit(cache=True)
 def advance(q, v, p, tau, qdd0, hstep, substeps, mode, alpha, beta, tol, maxit, screen, qout, vout):
-    """Integrate one control period (``substeps`` RK4 steps of ``hstep``) into qout, vout."""
+    """Integrate one control period (``substeps`` RK4 steps of ``hstep``) into qout, vout.
+
+    Stage j (1..3) evaluates at ``(q, v) + c_j h (Kq[j-1], Kv[j-1])`` with ``c = (1/2, 1/2, 1)``;
+    ``Kq[j]`` is the stage velocity and ``Kv[j]`` the stage acceleration.
+    """
     M = np.empty((n, n))
     C = np.empty(n)
     N = np.empty(n)
@@ -123,43 +120,29 @@ def advance(q, v, p, tau, qdd0, hstep, substeps, mode, alpha, beta, tol, maxit, 
     H = np.empty(max(nh, 1))
     hh = np.empty(n)
     lam = np.empty(k)
-    k1 = qdd0.copy()
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    k4 = np.empty(n)
+    Kq = np.empty((4, n))
+    Kv = np.empty((4, n))
+    Kv[0] = qdd0
     qc = q.copy()
     vc = v.copy()
     qs = np.empty(n)
-    vs = np.empty(n)
     for s in range(substeps):
         if s:
-            st = accel(qc, vc, p, tau, mode, alpha, beta, screen, M, C, N, A, b, H, hh, k1, lam)
+            st = accel(qc, vc, p, tau, mode, alpha, beta, screen, M, C, N, A, b, H, hh, Kv[0], lam)
+            if st != OK:
+                return st
+        Kq[0] = vc
+        for j in range(1, 4):
+            c = 1.0 if j == 3 else 0.5
+            for i in range(n):
+                qs[i] = qc[i] + c * hstep * Kq[j - 1, i]
+                Kq[j, i] = vc[i] + c * hstep * Kv[j - 1, i]
+            st = accel(qs, Kq[j], p, tau, mode, alpha, beta, screen, M, C, N, A, b, H, hh, Kv[j], lam)
             if st != OK:
                 return st
         for i in range(n):
-            qs[i] = qc[i] + 0.5 * hstep * vc[i]
-            vs[i] = vc[i] + 0.5 * hstep * k1[i]
-        k2q = vs.copy()
-        st = accel(qs, vs, p, tau, mode, alpha, beta, screen, M, C, N, A, b, H, hh, k2, lam)
-        if st != OK:
-            return st
-        for i in range(n):
-            qs[i] = qc[i] + 0.5 * hstep * k2q[i]
-            vs[i] = vc[i] + 0.5 * hstep * k2[i]
-        k3q = vs.copy()
-        st = accel(qs, vs, p, tau, mode, alpha, beta, screen, M, C, N, A, b, H, hh, k3, lam)
-        if st != OK:
-            return st
-        for i in range(n):
-            qs[i] = qc[i] + hstep * k3q[i]
-            vs[i] = vc[i] + hstep * k3[i]
-        k4q = vs.copy()
-        st = accel(qs, vs, p, tau, mode, alpha, beta, screen, M, C, N, A, b, H, hh, k4, lam)
-        if st != OK:
-            return st
-        for i in range(n):
-            qc[i] = qc[i] + (hstep / 6.0) * (vc[i] + 2.0 * k2q[i] + 2.0 * k3q[i] + k4q[i])
-            vc[i] = vc[i] + (hstep / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            qc[i] = qc[i] + (hstep / 6.0) * (Kq[0, i] + 2.0 * Kq[1, i] + 2.0 * Kq[2, i] + Kq[3, i])
+            vc[i] = vc[i] + (hstep / 6.0) * (Kv[0, i] + 2.0 * Kv[1, i] + 2.0 * Kv[2, i] + Kv[3, i])
         for i in range(n):
             if not (math.isfinite(qc[i]) and math.isfinite(vc[i])):
                 qout[:] = qc
@@ -172,4 +155,3 @@ def advance(q, v, p, tau, qdd0, hstep, substeps, mode, alpha, beta, tol, maxit, 
     qout[:] = qc
     vout[:] = vc
     return OK
-
