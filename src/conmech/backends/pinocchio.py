@@ -172,7 +172,6 @@ class PinocchioSystem(ConstrainedSystem):
         self.k = sum(c.size for c in self.constraints)
         self.n_holonomic = self.k
         self.coordinate_names = tuple(model.names[1:])
-        self._q = None
 
     def _update(self, q, v):
         q = np.asarray(q, dtype=float)

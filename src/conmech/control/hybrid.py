@@ -17,7 +17,6 @@ multiplier ``(A A^T)^{-1} A f`` of the sensed constraint force f. The closed loo
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -270,5 +269,3 @@ class HybridPositionForceController:
                 "Kp": self.Kp.tolist(), "Kv": self.Kv.tolist(), "KI": self.KI.tolist(),
                 "force_reference": self.force_reference.kind}
 
-
-ControllerFn = Callable[[float, np.ndarray, np.ndarray, Measurement], np.ndarray]

@@ -25,7 +25,7 @@ from ..control.redundant import MinimalNormTorqueController, minimal_norm_torque
 from ..control.reference import FunctionReference
 from ..models.closed_chain import ClosedChainMechanism, PlanarChain, endpoint_chart
 from ..simulation import simulate
-from .plotting import figure, save, semilog_violation
+from .plotting import figure, save, semilog_violation, wrap_periodic
 from .registry import ExampleOutput, register
 
 L_LINK = 0.6
@@ -76,11 +76,11 @@ def _closed_chain_run(mech, chart, ref, phi0, duration, progress, label):
 def _plots(mech, res, out, name, comparison=None):
     files = []
     t = res.t
-    wrap = lambda a: (a + np.pi) % (2 * np.pi) - np.pi  # noqa: E731
+    q, q_d = wrap_periodic(res.q, "all"), wrap_periodic(res.signals["q_d"], "all")
     fig, ax = figure(1, 2, figsize=(12, 3.8))
     for j in range(mech.n):
-        ax[0, 0].plot(t, wrap(res.q[:, j]), lw=1, label=f"q{j + 1}")
-        ax[0, 0].plot(t, wrap(res.signals["q_d"][:, j]), "k:", lw=0.8)
+        ax[0, 0].plot(t, q[:, j], lw=1, label=f"q{j + 1}")
+        ax[0, 0].plot(t, q_d[:, j], "k:", lw=0.8)
     ax[0, 0].set_title("joint space: q (solid), q_d = psi(phi_d) (dotted)")
     ax[0, 0].legend(fontsize=7, ncol=3)
     ax[0, 1].plot(res.signals["phi"][:, 0], res.signals["phi"][:, 1], label="end point")

@@ -28,7 +28,7 @@ from ..dynamics.chart import LinearlyTransformedChart
 from ..dynamics.system import LinearlyTransformedSystem
 from ..models.ellipse import ellipse_angle_chart, ellipse_robot, ellipse_x_chart
 from ..simulation import ForceSensor, simulate
-from .plotting import figure, save, semilog_violation
+from .plotting import figure, save, semilog_violation, wrap_periodic
 from .registry import ExampleOutput, register
 
 X0, Y0 = 2.0, 1.0
@@ -98,9 +98,9 @@ def _fig5(res, out, name, reference_label="x_d", chart_label="x", periodic=False
     files = []
     t = res.t
     fig, ax = figure(1, 2, figsize=(11, 3.6))
-    wrap = (lambda a: (a + np.pi) % (2 * np.pi) - np.pi) if periodic else (lambda a: a)
-    ax[0, 0].plot(t, wrap(res.signals["phi"][:, 0]), label=chart_label)
-    ax[0, 0].plot(t, wrap(res.signals["phi_d"][:, 0]), "--", label=reference_label)
+    period = "all" if periodic else None
+    ax[0, 0].plot(t, wrap_periodic(res.signals["phi"], period)[:, 0], label=chart_label)
+    ax[0, 0].plot(t, wrap_periodic(res.signals["phi_d"], period)[:, 0], "--", label=reference_label)
     ax[0, 0].set_xlabel("t [s]")
     ax[0, 0].set_title("position response")
     ax[0, 0].legend()

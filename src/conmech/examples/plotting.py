@@ -30,3 +30,27 @@ def semilog_violation(ax, t, y, label):
     ax.semilogy(t, np.maximum(np.abs(y), 1e-18), label=label)
     ax.set_xlabel("t [s]")
     ax.grid(True, which="both", alpha=0.3)
+
+
+def wrap_periodic(values, period=None):
+    """Wrap the columns of ``values`` (N, m) whose ``period`` entry is set into
+    ``[-p/2, p/2)`` (all columns by 2 pi when ``period`` is ``"all"``), for plotting angles."""
+    a = np.array(values, dtype=float)
+    if period == "all":
+        return (a + np.pi) % (2 * np.pi) - np.pi
+    if period is None:
+        return a
+    for i, p in enumerate(period):
+        if p:
+            a[..., i] = (a[..., i] + 0.5 * p) % p - 0.5 * p
+    return a
+
+
+def chart_response(ax_pos, ax_err, res, names, period=None):
+    """Chart coordinates ``phi`` with ``phi_d`` dotted (periodic ones wrapped) and the error ``e``."""
+    t = res.t
+    phi, phi_d = wrap_periodic(res.signals["phi"], period), wrap_periodic(res.signals["phi_d"], period)
+    for i, nm in enumerate(names):
+        ax_pos.plot(t, phi[:, i], label=nm)
+        ax_pos.plot(t, phi_d[:, i], "k:", lw=0.8)
+        ax_err.plot(t, res.signals["e"][:, i], label=nm)

@@ -23,9 +23,9 @@ from ..contact.constraints import FlatFingerOnSphere
 from ..control.analysis import linear_error_response
 from ..control.hybrid import HybridPositionForceController
 from ..control.reference import FunctionReference
-from ..dynamics.rigid_body import RigidBody
+from ..dynamics.rigid_body import RigidBody, pose
 from ..simulation import simulate
-from .plotting import figure, save, semilog_violation
+from .plotting import chart_response, figure, save, semilog_violation
 from .registry import ExampleOutput, register
 
 MASS, INERTIA, RHO = 0.91, (0.0025, 0.0025, 0.005), 0.125
@@ -75,7 +75,7 @@ def run_sliding(duration: float = 10.0, progress: bool = False) -> ExampleOutput
     e_an, _ = linear_error_response(KP, KV, e[0], ed[0], res.t)
     metrics = res.metrics()
     metrics["eq22_max_deviation"] = float(np.max(np.abs(e - e_an)))
-    R_dev = [np.max(np.abs(np.linalg.det(_R(q)) - 1)) for q in res.q[::100]]
+    R_dev = [abs(np.linalg.det(pose(q)[0]) - 1) for q in res.q[::100]]
     metrics["rotation_det_error_max"] = float(np.max(R_dev))
     metrics["settings"] = {
         "paper": {"mass": MASS, "inertia": INERTIA, "rho": RHO, "Kv": KV, "Kp": KP, "KI": KI, "gravity": 9.81},
@@ -85,14 +85,8 @@ def run_sliding(duration: float = 10.0, progress: bool = False) -> ExampleOutput
     def plot(out):
         files = []
         t = res.t
-        names = ("u_o", "v_o", "u_f", "v_f", "psi")
         fig, ax = figure(1, 2, figsize=(12, 3.8))
-        wrap = lambda a: (a + np.pi) % (2 * np.pi) - np.pi  # noqa: E731
-        for i, nm in enumerate(names):
-            w = wrap if chart.period[i] else (lambda a: a)
-            ax[0, 0].plot(t, w(res.signals["phi"][:, i]), label=nm)
-            ax[0, 0].plot(t, w(res.signals["phi_d"][:, i]), "k:", lw=0.8)
-            ax[0, 1].plot(t, e[:, i], label=nm)
+        chart_response(ax[0, 0], ax[0, 1], res, chart.coordinate_names, chart.period)
         ax[0, 0].set_title("position response eta (dotted: eta_d)")
         ax[0, 1].set_title("tracking error e = eta - eta_d")
         for a in ax[0]:
@@ -122,11 +116,6 @@ def run_sliding(duration: float = 10.0, progress: bool = False) -> ExampleOutput
 
     return ExampleOutput({"main": res}, metrics, plot)
 
-
-def _R(q):
-    from ..geometry.se3 import quat_to_rot
-
-    return quat_to_rot(q[3:7])
 
 
 # -- Example 4: rolling ------------------------------------------------------------------

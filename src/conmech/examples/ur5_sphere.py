@@ -19,8 +19,9 @@ from ..control.analysis import linear_error_response
 from ..control.hybrid import HybridPositionForceController
 from ..control.reference import FunctionReference
 from ..simulation import simulate
-from .plotting import figure, save, semilog_violation
+from .plotting import chart_response, figure, save, semilog_violation
 from .registry import ExampleOutput, register
+from .sphere import arm_joint_torques
 
 CENTER, RHO = np.array([0.6125, 0.1, 0.192]), 0.125
 KV, KP, KI, LAM_D = 10.0, 5.0, 0.02, 2.0
@@ -51,11 +52,18 @@ def ur5_scenario():
     return arm, chart, ctrl, q0, np.zeros(6)
 
 
-def eq30_torques(chart, res) -> np.ndarray:
+def eq30_torques(chart, res) -> tuple[np.ndarray, np.ndarray]:
     """The paper's route (eq. 30) along a logged run: the end-effector law of Example 3
     (the 0.91 kg end-effector model with the same gains and references) gives a wrench F at
     the tool, mapped by ``tau = J_a^T F``. It ignores the arm's own dynamics, which is what
-    the comparison with the joint-space law (eq. 20) shows."""
+    the comparison with the joint-space law (eq. 20) shows.
+
+    Returns
+    -------
+    tau30 : ndarray (N, 6)
+    cond : ndarray (N,)
+        ``cond(J_a)`` at each sample (the chart's singularity measure).
+    """
     from ..contact.constraints import FlatFingerOnSphere
     from ..dynamics.rigid_body import RigidBody
     from ..simulation import Measurement
@@ -63,33 +71,25 @@ def eq30_torques(chart, res) -> np.ndarray:
 
     ee = RigidBody(MASS, INERTIA, gravity=9.81, constraints=[FlatFingerOnSphere(CENTER, RHO)])
     law = HybridPositionForceController(ee, chart.contact, KP, KV, KI, ur5_reference(), lam_d=[LAM_D])
-    out = np.empty_like(res.tau)
+    Js = np.empty((res.t.shape[0], 6, 6))
+    F = np.empty((res.t.shape[0], 6))
+    cond = np.empty(res.t.shape[0])
     for i, (t, q, v) in enumerate(zip(res.t, res.q, res.v)):
-        q7, J, _ = chart._kinematics(q, v)
-        V = J @ v
-        f = ee.constraint_jacobian(q7).T @ res.lam[i]  # the sensed contact wrench on the tool
-        F = law(t, q7, V, Measurement(t, f))
-        out[i] = J.T @ F
-    return out
+        q7, Js[i], _ = chart._kinematics(q, v)
+        cond[i] = chart.last_condition
+        f = ee.constraint_jacobian(q7).T @ res.lam[i]  # the contact wrench on the tool
+        F[i] = law(t, q7, Js[i] @ v, Measurement(t, f))
+    return arm_joint_torques(Js, F), cond
 
 
 @register("ur5-sphere", "Example 3 on the UR5 (Pinocchio dynamics): flat tool sliding on a sphere, joint torques",
           default_duration=10.0, reference="Liu & Li 2002, Example 3 carried onto a UR5")
 def run_ur5(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
     arm, chart, ctrl, q0, v0 = ur5_scenario()
-    conds = []
-
-    def controller(t, q, v, meas):
-        tau = ctrl(t, q, v, meas)
-        conds.append(chart.last_condition)
-        return tau
-
-    controller.signals = ctrl.signals
-    controller.describe = ctrl.describe
-    res = simulate(arm, controller, q0, v0, duration, progress=progress, description="ur5-sphere")
+    res = simulate(arm, ctrl, q0, v0, duration, progress=progress, description="ur5-sphere")
     e, ed = res.signals["e"], res.signals["edot"]
     e_an, _ = linear_error_response(KP, KV, e[0], ed[0], res.t)
-    tau30 = eq30_torques(chart, res)
+    tau30, conds = eq30_torques(chart, res)
     metrics = res.metrics()
     metrics["eq30_vs_eq20_torque_rms"] = float(np.sqrt(np.mean((tau30 - res.tau) ** 2)))
     metrics["eq20_torque_rms"] = float(np.sqrt(np.mean(res.tau ** 2)))
@@ -105,12 +105,7 @@ def run_ur5(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
         files = []
         t = res.t
         fig, ax = figure(1, 3, figsize=(16, 3.8))
-        wrap = lambda a: (a + np.pi) % (2 * np.pi) - np.pi  # noqa: E731
-        for i, nm in enumerate(chart.coordinate_names):
-            w = wrap if chart.period[i] else (lambda a: a)
-            ax[0, 0].plot(t, w(res.signals["phi"][:, i]), label=nm)
-            ax[0, 0].plot(t, w(res.signals["phi_d"][:, i]), "k:", lw=0.8)
-            ax[0, 1].plot(t, e[:, i], label=nm)
+        chart_response(ax[0, 0], ax[0, 1], res, chart.coordinate_names, chart.period)
         ax[0, 0].set_title("eta (dotted: eta_d)")
         ax[0, 1].set_title("tracking error")
         ax[0, 2].plot(t, res.lam[:, 0], label="lambda")

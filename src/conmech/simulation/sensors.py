@@ -74,11 +74,6 @@ class ForceSensor:
         if int(self.delay_steps) != self.delay_steps or self.delay_steps < 0:
             raise ValueError(f"delay_steps must be a non-negative integer, got {self.delay_steps}")
 
-    @property
-    def is_ideal(self) -> bool:
-        return (not np.any(np.asarray(self.noise_std)) and not np.any(np.asarray(self.bias))
-                and self.cutoff_hz is None and self.delay_steps == 0)
-
     def start(self, n: int, period: float) -> _SensorRun:
         """A fresh sensor state for one run."""
         return _SensorRun(self, n, period)
