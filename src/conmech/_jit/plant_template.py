@@ -45,12 +45,31 @@ def accel(q, v, p, tau, mode, alpha, beta, screen, M, C, N, A, b, H, h, qdd, lam
     return dynamics(M, h, A, b, tau, qdd, lam, screen)
 
 @numba.njit(cache=True)
-def sample(q, v, p, tau_prev, mode, alpha, beta, screen, M, C, N, A, b, H, h, qdd_prev, lam_prev):
-    """Terms at (q, v) (b with the stabilization bias, h = C + N, H = residual) and the
-    dynamics under the held torque tau_prev."""
+def sample(q, v, p, tau_prev, mode, alpha, beta, screen, M, C, N, A, b, H, h, qdd_prev, lam_prev, info):
+    """Terms at (q, v) (b with the stabilization bias, h = C + N, H = residual), the
+    dynamics under the held torque tau_prev, and the logged figures
+    ``info = (max |H|, max |A v|, 1/2 v^T M v)``."""
     st = accel(q, v, p, tau_prev, mode, alpha, beta, screen, M, C, N, A, b, H, h, qdd_prev, lam_prev)
+    hmax = 0.0
     if nh:
         hfun(q, p, H)
+        for i in range(nh):
+            hmax = max(hmax, abs(H[i]))
+    avmax = 0.0
+    for i in range(k):
+        s = 0.0
+        for j in range(n):
+            s += A[i, j] * v[j]
+        avmax = max(avmax, abs(s))
+    kin = 0.0
+    for i in range(n):
+        s = 0.0
+        for j in range(n):
+            s += M[i, j] * v[j]
+        kin += 0.5 * v[i] * s
+    info[0] = hmax
+    info[1] = avmax
+    info[2] = kin
     return st
 
 @numba.njit(cache=True)

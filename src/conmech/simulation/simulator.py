@@ -298,13 +298,14 @@ def simulate(
         bH, bh = np.empty(max(plant.n_holonomic, 1)), np.empty(n)
         bqdd, blam, blamp = np.empty(n), np.empty(k), np.empty(k)
         qn, vn = np.empty(n), np.empty(n)
+        binfo = np.empty(3)
     nh = plant.n_holonomic
     wall0 = time.perf_counter()
     ivp_method = INTEGRATORS[integrator]
     for i in range(steps + 1):
         t = t0 + i * control_period
         if kern is not None and ksample(q, v, jp, tau_prev, mode, alpha, beta, screen, bM, bC, bN, bA, bb, bH, bh,
-                                        bqdd, blamp) != 0:
+                                        bqdd, blamp, binfo) != 0:
             kern = None  # the reference path takes over (and raises the descriptive error)
         if kern is not None:
             M, A, hvec, bias, lam_prev = bM, bA, bh, bb, blamp
@@ -327,11 +328,14 @@ def simulate(
         else:
             qdd, lam = plant_dynamics(M, hvec, A, bias, tau, on_dependent)
         T[i], Q[i], V[i], TAU[i], LAM[i], FM[i] = t, q, v, tau, lam, meas.force
-        if nh:
-            HV[i] = abs(bH[:nh]).max() if kern is not None else abs(plant.constraint_residual(q)).max()
-        VV[i] = abs(A @ v).max() if k else 0.0
-        if has_energy:
+        if kern is not None:  # the compiled sample computed the logged figures
+            HV[i], VV[i], kin = binfo
+        else:
+            if nh:
+                HV[i] = abs(plant.constraint_residual(q)).max()
+            VV[i] = abs(A @ v).max() if k else 0.0
             kin = 0.5 * float(v @ M @ v)
+        if has_energy:
             kin_max = max(kin_max, kin)
             EN[i] = kin + plant.potential_energy(q)
         if has_signals:
