@@ -125,8 +125,9 @@ def project(q, v, p, tol, maxit, screen, M, C, N, A, b, H):
     return OK
 
 @numba.njit(cache=True)
-def advance(q, v, p, tau, qdd0, hstep, substeps, mode, alpha, beta, tol, maxit, screen, qout, vout):
-    """Integrate one control period (``substeps`` RK4 steps of ``hstep``) into qout, vout.
+def advance(q, v, p, tau, hstep, substeps, mode, alpha, beta, tol, maxit, screen, qout, vout, lam0):
+    """Integrate one control period (``substeps`` RK4 steps of ``hstep``) into qout, vout;
+    ``lam0`` receives the multipliers at the start state under ``tau`` (for the log).
 
     Stage j (1..3) evaluates at ``(q, v) + c_j h (Kq[j-1], Kv[j-1])`` with ``c = (1/2, 1/2, 1)``;
     ``Kq[j]`` is the stage velocity and ``Kv[j]`` the stage acceleration.
@@ -141,15 +142,15 @@ def advance(q, v, p, tau, qdd0, hstep, substeps, mode, alpha, beta, tol, maxit, 
     lam = np.empty(k)
     Kq = np.empty((4, n))
     Kv = np.empty((4, n))
-    Kv[0] = qdd0
     qc = q.copy()
     vc = v.copy()
     qs = np.empty(n)
     for s in range(substeps):
-        if s:
-            st = accel(qc, vc, p, tau, mode, alpha, beta, screen, M, C, N, A, b, H, hh, Kv[0], lam)
-            if st != OK:
-                return st
+        st = accel(qc, vc, p, tau, mode, alpha, beta, screen, M, C, N, A, b, H, hh, Kv[0], lam)
+        if st != OK:
+            return st
+        if s == 0:
+            lam0[:] = lam
         Kq[0] = vc
         for j in range(1, 4):
             c = 1.0 if j == 3 else 0.5

@@ -323,8 +323,17 @@ def simulate(
                 j = int(np.flatnonzero(~np.isfinite(tau))[0])
                 raise SimulationError(f"controller returned non-finite tau[{j}] = {tau[j]!r} at t = {t:.6g} s",
                                       time=t, coordinate=f"tau[{j}]")
-        if kern is not None and kdyn(M, hvec, A, bias, tau, bqdd, blam, screen) == 0:
-            qdd, lam = bqdd, blam
+        advanced = False
+        if kern is not None:  # one compiled call: the period's RK4 step and lam at its start
+            if i < steps:
+                st = kadvance(q, v, jp, tau, h, substeps, mode, alpha, beta, tol, maxit, screen, qn, vn, blam)
+                advanced = st == 0
+            else:
+                st = kdyn(M, hvec, A, bias, tau, bqdd, blam, screen)
+            if st != 0:
+                kern = None
+        if kern is not None:
+            lam = blam
         else:
             qdd, lam = plant_dynamics(M, hvec, A, bias, tau, on_dependent)
         T[i], Q[i], V[i], TAU[i], LAM[i], FM[i] = t, q, v, tau, lam, meas.force
@@ -347,13 +356,11 @@ def simulate(
         tau_prev = tau
         if i == steps:
             break
-        if kern is not None:
-            if kadvance(q, v, jp, tau, qdd, h, substeps, mode, alpha, beta, tol, maxit, screen, qn, vn) == 0:
-                q, v = qn.copy(), vn.copy()
-                if bar is not None:
-                    bar.update(1)
-                continue
-            kern = None
+        if advanced:
+            q, v = qn.copy(), vn.copy()
+            if bar is not None:
+                bar.update(1)
+            continue
         qdd = np.array(qdd)
         try:
             with np.errstate(over="ignore", invalid="ignore"):
