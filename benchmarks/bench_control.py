@@ -38,7 +38,7 @@ def measure(label):
     sims = sorted(run_example("ellipse", duration=10.0).metrics["wall_time"] for _ in range(3))
     print(f"[{label}] hybrid controller step (ellipse)     {t_ctrl * 1e6:8.2f} us")
     print(f"[{label}] plant terms (M, C, N, A, b)          {t_terms * 1e6:8.2f} us")
-    print(f"[{label}] LAPACK constrained dynamics          {t_dyn * 1e6:8.2f} us")
+    print(f"[{label}] plant constrained dynamics          {t_dyn * 1e6:8.2f} us")
     print(f"[{label}] conmech run ellipse, 10 s at 1 ms: simulate {sims[1]:.3f} s median of 3 "
           f"(real-time factor {10.0 / sims[1]:.1f}x; best {10.0 / sims[0]:.1f}x)")
 
