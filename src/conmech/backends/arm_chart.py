@@ -50,6 +50,7 @@ class ArmContactChart(Chart):
         self.period = contact.period
         self.last_condition = np.nan
         self._seed = pin.neutral(model)
+        self._psi_cache = None
 
     def _kinematics(self, q, v):
         d = self.data
@@ -84,13 +85,21 @@ class ArmContactChart(Chart):
         return self.evaluate(q, v).phidot
 
     def psi(self, eta):
-        """Joint configuration for ``eta`` by Gauss–Newton from the last evaluated q (an
-        initial-condition helper; the controller never needs it)."""
+        """Joint configuration for ``eta`` by Gauss–Newton from the last evaluated q (the
+        hybrid controller never needs it; joint-space baselines call it for ``q_d``). The
+        last solution is memoised, so ``psi``, ``jacobian`` and ``jdot_phidot`` at one eta
+        solve once."""
+        eta = np.asarray(eta, float)
+        key = eta.tobytes()
+        if self._psi_cache is not None and self._psi_cache[0] == key:
+            return self._psi_cache[1].copy()
         q7 = self.contact.psi(eta)
         from ..geometry.se3 import quat_to_rot
 
         target = pin.SE3(quat_to_rot(q7[3:]), q7[:3])
-        return solve_frame_pose(self.model, self.frame, target, self._seed)
+        q = solve_frame_pose(self.model, self.frame, target, self._seed)
+        self._psi_cache = (key, q)
+        return q.copy()
 
     def jacobian(self, eta):
         return self.evaluate(self.psi(eta), np.zeros(self.n)).J

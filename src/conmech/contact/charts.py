@@ -41,11 +41,20 @@ class FingerOnSphereChart(Chart):
         Radius of the fingertip disc: the chart's domain is ``|alpha_f| < finger_radius``.
     latitude_margin : float
         Domain ``|u_o| < pi/2 - margin`` (the sphere coordinates are singular at the poles).
+    gap_tolerance : float, optional
+        Largest accepted ``|H|`` [m] of a pose given to :meth:`inverse`/:meth:`evaluate`
+        (H the tool plane's signed distance to the sphere); default ``1e-6 rho`` (the
+        contact is assumed). A larger value extends the chart to a tube around the contact
+        manifold by the normal projection: eta of a pose off the surface is eta of the pose
+        moved along the tool normal onto the sphere (for plants with soft contact).
     """
 
     def __init__(self, radius: float, center=(0.0, 0.0, 0.0), *, finger_radius: float = 0.05,
-                 latitude_margin: float = 0.05):
+                 latitude_margin: float = 0.05, gap_tolerance: float | None = None):
         self.rho = float(radius)
+        self.gap_tolerance = 1e-6 * self.rho if gap_tolerance is None else float(gap_tolerance)
+        if not self.gap_tolerance > 0:
+            raise ValueError(f"gap_tolerance must be positive, got {gap_tolerance}")
         self.center = np.asarray(center, float)
         self.finger_radius = float(finger_radius)
         self.latitude_margin = float(latitude_margin)
@@ -116,14 +125,17 @@ class FingerOnSphereChart(Chart):
         return self._jd(self.check_domain(eta), np.asarray(eta_dot, float))
 
     def inverse(self, q) -> np.ndarray:
-        """eta recomputed from the pose (the contact is assumed: distance checked to 1e-6 rho)."""
+        """eta recomputed from the pose: the contact normal is ``-z`` of the tool, the contact
+        point the foot of the sphere centre on the tool plane (``|H| <= gap_tolerance``)."""
         R, p = pose(q)
         p = p - self.center
         d = -R.T @ p  # sphere centre in finger coordinates
-        if abs(d[2] - self.rho) > 1e-6 * self.rho:
-            raise ChartDomainError(f"the fingertip is not on the sphere (distance {d[2]:.6g} vs rho {self.rho})")
+        if not abs(d[2] - self.rho) <= self.gap_tolerance:
+            raise ChartDomainError(f"the fingertip is not on the sphere: gap H = {d[2] - self.rho:.6g} m exceeds "
+                                   f"gap_tolerance = {self.gap_tolerance:.3g} m (raise gap_tolerance for a soft "
+                                   f"contact)")
         af = d[:2]
-        nrm = (p + R @ np.array([af[0], af[1], 0.0])) / self.rho
+        nrm = -R[:, 2]  # outward sphere normal at the contact (unit also off the surface)
         ao = np.array([np.arcsin(np.clip(nrm[2], -1.0, 1.0)), np.arctan2(-nrm[1], nrm[0])])
         Rc = self.pair.obj.frame(ao).T @ R
         eta = np.array([ao[0], ao[1], af[0], af[1], np.arctan2(-Rc[0, 1], Rc[0, 0])])

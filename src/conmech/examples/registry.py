@@ -93,6 +93,12 @@ def _load():
         return
     from . import ur5_sphere  # noqa: F401
 
+    try:  # needs the 'mujoco' extra as well
+        import mujoco  # noqa: F401
+    except ImportError:
+        return
+    from . import ur5_sphere_mujoco  # noqa: F401
+
 
 def _jsonable(x):
     if isinstance(x, dict):

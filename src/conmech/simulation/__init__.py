@@ -1,5 +1,6 @@
 """Closed-loop simulation: integrators, constraint stabilization, sensors, results."""
 
+from .engine import EnginePlant, simulate_engine
 from .result import SimulationResult
 from .sensors import ForceSensor, Measurement
 from .simulator import INTEGRATORS, plant_dynamics, simulate
@@ -7,6 +8,8 @@ from .stabilization import Baumgarte, NoStabilization, Projection, Stabilization
 
 __all__ = [
     "simulate",
+    "simulate_engine",
+    "EnginePlant",
     "plant_dynamics",
     "INTEGRATORS",
     "SimulationResult",

@@ -22,6 +22,7 @@ from ..dynamics.constrained import constrained_dynamics
 from ..dynamics.system import ConstrainedSystem
 from ..errors import NonFiniteError, ShapeError, SimulationError
 from ..linalg import OnDependent, cholesky_spd, screen_threshold
+from .engine import EnginePlant, simulate_engine
 from .result import SimulationResult
 from .sensors import ForceSensor
 from .stabilization import Baumgarte, NoStabilization, Projection, Stabilization, make_stabilization
@@ -151,8 +152,11 @@ def simulate(
 
     Parameters
     ----------
-    plant : ConstrainedSystem
-        The system integrated (may differ from the controller's model: mismatch).
+    plant : ConstrainedSystem or EnginePlant
+        The system integrated (may differ from the controller's model: mismatch), or an
+        external engine such as :class:`conmech.backends.mujoco.MujocoPlant`, which
+        :func:`conmech.simulation.engine.simulate_engine` drives (the integrator,
+        stabilization and compilation options are then the engine's and are not used).
     controller : callable or None
         ``tau = controller(t, q, v, measurement)`` with ``q, v`` of shape (n,) and a
         :class:`~conmech.simulation.sensors.Measurement`; returns ``tau`` (n,). Optional
@@ -192,6 +196,9 @@ def simulate(
     StabilizationError
         If the stabilization cannot work with this step.
     """
+    if not isinstance(plant, ConstrainedSystem) and isinstance(plant, EnginePlant):
+        return simulate_engine(plant, controller, q0, v0, duration, control_period=control_period, sensor=sensor,
+                               t0=t0, progress=progress, description=description)
     if integrator not in INTEGRATORS:
         raise ValueError(f"unknown integrator {integrator!r}; choose one of {sorted(INTEGRATORS)}")
     if not (control_period > 0 and np.isfinite(control_period)):

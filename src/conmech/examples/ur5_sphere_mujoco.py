@@ -1,0 +1,246 @@
+"""``ur5-sphere`` with MuJoCo as the plant (issue 7): physics conmech did not write.
+
+The controller is the one of ``ur5-sphere`` (eq. 20 on the UR5's joint space, the
+Pinocchio model, the eta-chart, paper gains), unchanged. The plant is MuJoCo: the UR5
+imported from the example-robot-data URDF, a thin box as the flat tool on ``tool0``, the
+sphere as a geom, a frictionless soft contact (condim 1, ``solref`` (0.01 s, 1.0),
+MuJoCo's default ``solimp``), Euler steps of 0.5 ms, torques applied as
+``qfrc_applied``. The force sensor sees MuJoCo's contact force mapped to joint space.
+
+Reported: position error along the sphere (distance of the contact point to its desired
+point), the tool-side contact-point error, the normal-force error, contact-loss events,
+the penetration depth; the Euclidean Raibert–Craig baseline on the same plant beside it;
+and (``ur5-sphere-mujoco-sweep``) a robustness table over model mass error, sensor noise,
+contact stiffness and control period. "After the transient" means the second half of the
+run (``t >= duration / 2``). Needs the 'pinocchio' and 'mujoco' extras.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..control.baselines import RaibertCraigController
+from ..control.hybrid import HybridPositionForceController
+from ..simulation import ForceSensor, simulate
+from .plotting import figure, save
+from .registry import ExampleOutput, register
+from .ur5_sphere import CENTER, KI, KP, KV, LAM_D, RHO, ur5_reference, ur5_scenario
+
+#: Targets of issue 7 (after the transient): RMS normal-force error and surface position error.
+FORCE_TARGET, POSITION_TARGET = 0.05 * LAM_D, 1e-3
+#: The eta-chart is used within 5 mm of the sphere (normal projection; the soft contact penetrates).
+GAP_TOLERANCE = 5e-3
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One plant/controller configuration of the MuJoCo runs.
+
+    Attributes
+    ----------
+    name : str
+    mass_scale : float
+        The controller's model masses and inertias times this (the plant is the URDF's).
+    noise_std : float
+        Force-sensor noise per joint-space component [N·m].
+    timeconst : float
+        MuJoCo contact ``solref[0]`` [s]; the mass-normalised stiffness is ``1/timeconst^2``.
+    period : float
+        Control period [s].
+    damping : float
+        Joint damping in the plant, unknown to the controller [N·m·s/rad].
+    """
+
+    name: str = "nominal"
+    mass_scale: float = 1.0
+    noise_std: float = 0.0
+    timeconst: float = 0.01
+    period: float = 1e-3
+    damping: float = 0.0
+
+
+def scaled_model(model, scale: float):
+    """A copy of a Pinocchio model with every link's mass and rotational inertia times ``scale``."""
+    import pinocchio as pin
+
+    m = model.copy()
+    for i in range(1, m.njoints):
+        Y = m.inertias[i]
+        m.inertias[i] = pin.Inertia(Y.mass * scale, Y.lever.copy(), Y.inertia * scale)
+    return m
+
+
+def build(setting: Setting, controller: str = "geometric"):
+    """(plant, controller, q0, v0, chart) for a setting; controller "geometric" or "raibert-craig"."""
+    from ..backends.mujoco import FlatTool, MujocoPlant, SphereObject
+    from ..backends.pinocchio import FlatToolOnSphere, PinocchioSystem
+
+    arm, chart, ctrl, q0, v0 = ur5_scenario(gap_tolerance=GAP_TOLERANCE)
+    if setting.mass_scale != 1.0:
+        arm = PinocchioSystem(scaled_model(arm.model, setting.mass_scale), [FlatToolOnSphere("tool0", CENTER, RHO)])
+    if controller == "geometric":
+        ctrl = HybridPositionForceController(arm, chart, KP, KV, KI, ur5_reference(), lam_d=[LAM_D])
+    elif controller == "raibert-craig":
+        ctrl = RaibertCraigController(arm, chart, KP, KV, KI, ur5_reference(), lam_d=[LAM_D])
+    else:
+        raise ValueError(f"controller must be 'geometric' or 'raibert-craig', got {controller!r}")
+    plant = MujocoPlant("ur5", FlatTool("tool0"), SphereObject(CENTER, RHO, solref=(setting.timeconst, 1.0)),
+                        timestep=5e-4, joint_damping=setting.damping)
+    return plant, ctrl, q0, v0, chart
+
+
+def surface_errors(chart, res):
+    """Per-sample contact-point errors [m]: on the sphere (``|p_o(alpha_o) - p_o(alpha_o,d)|``)
+    and on the tool (``|alpha_f - alpha_f,d|``)."""
+    obj = chart.contact.pair.obj
+    phi, phid = res.signals["phi"], res.signals["phi_d"]
+    p = np.array([obj.point(a) for a in phi[:, :2]])
+    pd = np.array([obj.point(a) for a in phid[:, :2]])
+    return np.linalg.norm(p - pd, axis=1), np.linalg.norm(phi[:, 2:4] - phid[:, 2:4], axis=1)
+
+
+def contact_metrics(chart, res) -> dict:
+    """Tracking, force, contact-loss and penetration figures of a MuJoCo run."""
+    N = res.t.shape[0]
+    half = slice(N // 2, None)
+    es, ef = surface_errors(chart, res)
+    fe = res.lam[:, 0] - res.signals["lam_d"][:, 0]
+    contact = (res.signals["plant_contacts"] > 0) & (res.lam[:, 0] > 0)
+    losses = int(np.sum(contact[:-1] & ~contact[1:]))
+    gap = res.signals["plant_residual"][:, 0]
+    rms = lambda x: float(np.sqrt(np.mean(x ** 2)))  # noqa: E731
+    return {
+        "surface_position_error_rms_after_transient": rms(es[half]),
+        "surface_position_error_final": float(es[-1]),
+        "surface_position_error_max": float(es.max()),
+        "tool_point_error_rms_after_transient": rms(ef[half]),
+        "normal_force_error_rms_after_transient": rms(fe[half]),
+        "normal_force_error_max_after_transient": float(np.abs(fe[half]).max()),
+        "normal_force_error_rms_relative": rms(fe[half]) / LAM_D,
+        "contact_loss_events": losses,
+        "time_without_contact": float(np.sum(~contact[1:]) * res.info["control_period"]),
+        "penetration_max": float(max(0.0, -gap.min())),
+        "penetration_mean_after_transient": float(np.mean(np.maximum(-gap[half], 0.0))),
+        "separation_max": float(max(0.0, gap.max())),
+        "targets": {"normal_force_error_rms": FORCE_TARGET, "surface_position_error_rms": POSITION_TARGET},
+        "force_target_met": rms(fe[half]) <= FORCE_TARGET,
+        "position_target_met": rms(es[half]) <= POSITION_TARGET,
+    }
+
+
+def run_setting(setting: Setting, duration: float, controller: str = "geometric", progress: bool = False):
+    plant, ctrl, q0, v0, chart = build(setting, controller)
+    sensor = ForceSensor(noise_std=setting.noise_std, seed=7) if setting.noise_std else None
+    res = simulate(plant, ctrl, q0, v0, duration, control_period=setting.period, sensor=sensor, progress=progress,
+                   description=f"{controller} / {setting.name}")
+    return res, contact_metrics(chart, res), chart
+
+
+@register("ur5-sphere-mujoco", "ur5-sphere with MuJoCo as the plant (soft contact), beside Raibert-Craig",
+          default_duration=10.0, reference="issue 7: Example 3 on a UR5 against an independent engine")
+def run_mujoco(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
+    nominal = Setting()
+    res, m_geo, chart = run_setting(nominal, duration, "geometric", progress)
+    res_rc, m_rc, _ = run_setting(nominal, duration, "raibert-craig", progress)
+    metrics = res.metrics()
+    metrics.update(m_geo)
+    metrics["raibert_craig"] = {**{k: v for k, v in res_rc.metrics().items() if k != "controller"}, **m_rc}
+    metrics["plant"] = res.info["plant"]
+    metrics["settings"] = {"paper": {"Kv": KV, "Kp": KP, "KI": KI, "rho": RHO},
+                           "ours": {"lambda_d": LAM_D, "after_transient": "t >= duration / 2",
+                                    "setting": nominal.__dict__}}
+    e_geo, _ = surface_errors(chart, res)
+    e_rc, _ = surface_errors(chart, res_rc)
+
+    def plot(out):
+        t = res.t
+        fig, ax = figure(2, 2, figsize=(13, 7))
+        ax[0, 0].semilogy(t, np.maximum(e_geo, 1e-9), label="geometric (eq. 20)")
+        ax[0, 0].semilogy(t, np.maximum(e_rc, 1e-9), label="Raibert-Craig")
+        ax[0, 0].axhline(POSITION_TARGET, color="k", ls=":", lw=0.8, label="1 mm")
+        ax[0, 0].set_title("contact-point error on the sphere [m]")
+        for r, label in ((res, "geometric"), (res_rc, "Raibert-Craig")):  # from t_1 (t_0 is under zero torque)
+            ax[0, 1].semilogy(t[1:], np.maximum(np.abs(r.lam[1:, 0] - r.signals["lam_d"][1:, 0]), 1e-9), label=label)
+        ax[0, 1].axhline(FORCE_TARGET, color="k", ls=":", lw=0.8, label="5 % of lambda_d")
+        ax[0, 1].set_title("|normal force - lambda_d| (MuJoCo contact force) [N]")
+        ax[1, 0].plot(t, 1e6 * np.maximum(-res.signals["plant_residual"][:, 0], 0), label="geometric")
+        ax[1, 0].plot(t, 1e6 * np.maximum(-res_rc.signals["plant_residual"][:, 0], 0), label="Raibert-Craig")
+        ax[1, 0].set_title("penetration depth [um]")
+        for j in range(6):
+            ax[1, 1].plot(t, res.tau[:, j], label=f"tau{j + 1}")
+        ax[1, 1].set_title("joint torques, geometric [N m]")
+        for a in ax.ravel():
+            a.legend(fontsize=7)
+            a.set_xlabel("t [s]")
+        return [save(fig, out / "ur5_sphere_mujoco.png")]
+
+    return ExampleOutput({"main": res, "raibert_craig": res_rc}, metrics, plot)
+
+
+def sweep_settings() -> list[Setting]:
+    """The robustness sweep: one factor at a time around the nominal setting."""
+    s = Setting()
+    return [s,
+            replace(s, name="mass -20%", mass_scale=0.8), replace(s, name="mass +20%", mass_scale=1.2),
+            replace(s, name="noise 0.05 Nm", noise_std=0.05), replace(s, name="noise 0.2 Nm", noise_std=0.2),
+            replace(s, name="stiffness x0.25 (tc 20 ms)", timeconst=0.02),
+            replace(s, name="stiffness x2.5 (tc 6.3 ms)", timeconst=0.0063),
+            replace(s, name="period 2 ms", period=2e-3), replace(s, name="period 4 ms", period=4e-3),
+            replace(s, name="joint damping 0.5", damping=0.5)]
+
+
+SWEEP_COLUMNS = ("normal_force_error_rms_after_transient", "surface_position_error_rms_after_transient",
+                 "contact_loss_events", "penetration_max")
+
+
+@register("ur5-sphere-mujoco-sweep", "robustness of ur5-sphere-mujoco: mass error, noise, stiffness, period",
+          default_duration=10.0, reference="issue 7, item 4")
+def run_sweep(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
+    rows = []
+    for s in sweep_settings():
+        for ctrl in ("geometric", "raibert-craig"):
+            try:
+                _, m, _ = run_setting(s, duration, ctrl, progress)
+                row = {"setting": s.name, "controller": ctrl, **{c: m[c] for c in SWEEP_COLUMNS}, "failed": ""}
+            except Exception as exc:  # a setting where the loop breaks down is a result, not a crash
+                row = {"setting": s.name, "controller": ctrl, **{c: float("nan") for c in SWEEP_COLUMNS},
+                       "failed": f"{type(exc).__name__}: {exc}"[:200]}
+            rows.append(row)
+    metrics = {"rows": rows, "duration": duration, "after_transient": "t >= duration / 2",
+               "settings": [s.__dict__ for s in sweep_settings()],
+               "targets": {"normal_force_error_rms": FORCE_TARGET, "surface_position_error_rms": POSITION_TARGET}}
+    metrics["table"] = sweep_table(rows)
+
+    def plot(out):
+        (out / "sweep.md").write_text(metrics["table"] + "\n")
+        names = [s.name for s in sweep_settings()]
+        fig, ax = figure(1, 2, figsize=(14, 4.5))
+        x = np.arange(len(names))
+        for j, key in enumerate(SWEEP_COLUMNS[:2]):
+            for off, ctrl in ((-0.2, "geometric"), (0.2, "raibert-craig")):
+                vals = [r[key] for r in rows if r["controller"] == ctrl]
+                ax[0, j].bar(x + off, vals, width=0.4, label=ctrl)
+            ax[0, j].set_yscale("log")
+            ax[0, j].set_xticks(x, names, rotation=40, ha="right", fontsize=7)
+            ax[0, j].axhline(FORCE_TARGET if j == 0 else POSITION_TARGET, color="k", ls=":", lw=0.8)
+            ax[0, j].set_title(key.replace("_", " "))
+            ax[0, j].legend(fontsize=7)
+        return [save(fig, out / "ur5_sphere_mujoco_sweep.png"), out / "sweep.md"]
+
+    return ExampleOutput({}, metrics, plot)
+
+
+def sweep_table(rows) -> str:
+    """A Markdown table of the sweep."""
+    lines = ["| setting | controller | RMS force error [N] | RMS surface error [mm] | contact losses "
+             "| max penetration [um] |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        if r["failed"]:
+            lines.append(f"| {r['setting']} | {r['controller']} | failed: {r['failed']} | | | |")
+            continue
+        lines.append(f"| {r['setting']} | {r['controller']} | {r['normal_force_error_rms_after_transient']:.3g} | "
+                     f"{1e3 * r['surface_position_error_rms_after_transient']:.3g} | {r['contact_loss_events']} | "
+                     f"{1e6 * r['penetration_max']:.3g} |")
+    return "\n".join(lines)

@@ -1,0 +1,145 @@
+"""MuJoCo as the plant (issue 7): the URDF import checked against Pinocchio, the contact
+reading against MuJoCo's own generalized constraint force, and a short closed-loop run of
+the unchanged ur5-sphere controller on the soft contact."""
+
+import numpy as np
+import pytest
+
+pin = pytest.importorskip("pinocchio")
+mujoco = pytest.importorskip("mujoco")
+
+import conmech as cm  # noqa: E402
+from conmech.backends.mujoco import (  # noqa: E402
+    FlatTool,
+    MujocoPlant,
+    SphereObject,
+    load_example_robot_spec,
+    mass_matrix,
+)
+from conmech.backends.pinocchio import load_example_robot  # noqa: E402
+from conmech.control.analysis import linear_error_response  # noqa: E402
+from conmech.errors import ChartDomainError  # noqa: E402
+from conmech.examples.ur5_sphere import CENTER, KP, KV, LAM_D, RHO, ur5_scenario  # noqa: E402
+from conmech.simulation import EnginePlant  # noqa: E402
+
+FRAMES = {"ur5": "tool0", "panda": "panda_hand_tcp"}
+
+
+@pytest.mark.parametrize("robot", ["ur5", "panda"])
+def test_imported_urdf_matches_pinocchio(robot):
+    """Mass matrix, gravity torque and tool-frame pose agree with Pinocchio at random q."""
+    m = load_example_robot_spec(robot).compile()
+    d = mujoco.MjData(m)
+    pm = load_example_robot(robot)
+    pd = pm.createData()
+    fid, bid = pm.getFrameId(FRAMES[robot]), m.body(FRAMES[robot]).id
+    assert m.nv == pm.nv
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        q = rng.uniform(-2.5, 2.5, pm.nq)
+        Mm = mass_matrix(m, d, q)
+        Mp = pin.crba(pm, pd, q)
+        assert np.abs(Mm - Mp).max() <= 1e-9 * np.abs(Mp).max()
+        g = pin.computeGeneralizedGravity(pm, pd, q)
+        assert np.abs(d.qfrc_bias - g).max() <= 1e-9 * max(1.0, np.abs(g).max())
+        pin.framesForwardKinematics(pm, pd, q)
+        assert np.abs(d.xpos[bid] - pd.oMf[fid].translation).max() < 1e-12
+        assert np.abs(d.xmat[bid].reshape(3, 3) - pd.oMf[fid].rotation).max() < 1e-12
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return ur5_scenario(gap_tolerance=5e-3)
+
+
+def _pressed_plant(scenario, steps=200):
+    arm, chart, ctrl, q0, v0 = scenario
+    plant = MujocoPlant("ur5", FlatTool("tool0"), SphereObject(CENTER, RHO))
+    plant.reset(q0, v0)
+    tm = arm.terms(q0, v0)
+    tau = tm.N + tm.C - tm.A[0] * LAM_D  # gravity compensation and a push of LAM_D along the normal
+    for _ in range(steps):
+        plant.advance(tau, 2)
+    return plant, arm
+
+
+def test_contact_reading_matches_mujoco_constraint_force(scenario):
+    """The generalized contact force sum J_c^T F_c equals qfrc_constraint (the contact is the only
+    constraint), the normal force is the pushing multiplier of FlatToolOnSphere (A^T lam, rigid-contact
+    model), and the gap is a small penetration."""
+    plant, arm = _pressed_plant(scenario)
+    c = plant.contact()
+    assert c.n_contacts == 1 and c.lam.shape == (1,)
+    assert abs(c.lam[0] - LAM_D) < 0.02 * LAM_D
+    np.testing.assert_allclose(c.force, plant.data.qfrc_constraint, atol=1e-9)
+    q, v = plant.state()
+    A = arm.terms(q, v).A
+    np.testing.assert_allclose(c.force, A[0] * c.lam[0], atol=1e-3 * np.abs(c.force).max())
+    assert -1e-4 < c.residual[0] < 0.0  # penetration of a few micrometres
+    assert abs(c.residual_rate[0]) < 1e-3
+    # the wrench's force is along the sphere normal at the contact, pushing the tool away
+    n_out = -plant.data.xmat[plant.model.body("tool0").id].reshape(3, 3)[:, 2]
+    np.testing.assert_allclose(c.wrench[:3], c.lam[0] * n_out, atol=1e-3 * LAM_D)
+
+
+def test_plant_validates_its_settings():
+    with pytest.raises(ValueError, match="timeconst"):
+        MujocoPlant("ur5", sphere=SphereObject(CENTER, RHO, solref=(0.0005, 1.0)), timestep=5e-4)
+    with pytest.raises(ValueError, match="solimp"):
+        SphereObject(CENTER, RHO, solimp=(0.9, 1.5, 0.001, 0.5, 2.0))
+    with pytest.raises(KeyError, match="not a body"):
+        MujocoPlant("ur5", tool=FlatTool("no_such_link"))
+    plant = MujocoPlant("ur5")
+    assert isinstance(plant, EnginePlant)
+    assert plant.steps_per_period(2e-3) == 4
+    with pytest.raises(ValueError, match="whole multiple"):
+        plant.steps_per_period(7e-4)
+    with pytest.raises(cm.ShapeError):
+        plant.reset(np.zeros(5), np.zeros(6))
+
+
+def test_chart_gap_tolerance_is_the_normal_projection(scenario):
+    """Off the sphere the eta-chart equals eta of the pose moved along the tool normal onto the
+    sphere; beyond gap_tolerance it raises."""
+    _, chart, _, q0, _ = scenario
+    contact = chart.contact
+    q7, _, _ = chart._kinematics(q0, np.zeros(6))
+    eta0 = contact.inverse(q7)
+    R = cm.geometry.se3.quat_to_rot(q7[3:])
+    for gap in (-1e-4, 2e-3):
+        moved = q7.copy()
+        moved[:3] -= gap * R[:, 2]  # along -z of the tool: away from the sphere for gap > 0
+        np.testing.assert_allclose(contact.inverse(moved), eta0, atol=1e-12)
+    far = q7.copy()
+    far[:3] -= 1e-2 * R[:, 2]
+    with pytest.raises(ChartDomainError, match="gap_tolerance"):
+        contact.inverse(far)
+
+
+def test_same_controller_on_both_plants_and_contact_is_kept():
+    """The ur5-sphere controller object runs unchanged on conmech's plant and on MuJoCo; on MuJoCo
+    (1 s) the contact is kept at every sample and the normal-force error stays bounded."""
+    arm, chart, ctrl, q0, v0 = ur5_scenario(gap_tolerance=5e-3)
+    plant = MujocoPlant("ur5", FlatTool("tool0"), SphereObject(CENTER, RHO))
+    res = cm.simulate(plant, ctrl, q0, v0, 1.0)
+    assert res.info["integrator"] == "engine" and res.info["engine_steps_per_period"] == 2
+    assert np.all(res.signals["plant_contacts"] >= 1) and np.all(res.lam[:, 0] > 0)
+    fe = np.abs(res.lam[:, 0] - LAM_D)
+    assert fe[res.t >= 0.5].max() < 0.05 * LAM_D
+    assert np.sqrt(np.mean(fe[res.t >= 0.5] ** 2)) < 0.02 * LAM_D
+    assert res.constraint_violation.max() < 1e-4  # |gap|: micrometres of penetration
+    e, ed = res.signals["e"], res.signals["edot"]
+    e_an, _ = linear_error_response(KP, KV, e[0], ed[0], res.t)  # eq. 22 of the rigid-contact model
+    assert np.abs(e - e_an).max() < 0.02 * np.abs(e[0]).max()
+    own = cm.simulate(arm, ctrl, q0, v0, 0.2)  # the same object on conmech's rigid-contact plant
+    assert own.constraint_violation.max() < 1e-10
+    np.testing.assert_allclose(own.lam[-1, 0], LAM_D, atol=1e-3)
+
+
+def test_mujoco_example_metrics_and_slower_periods():
+    from conmech.examples.ur5_sphere_mujoco import Setting, run_setting
+
+    res, m, _ = run_setting(Setting(name="period 4 ms", period=4e-3), 0.4)
+    assert res.info["engine_steps_per_period"] == 8 and res.t.shape[0] == 101
+    assert m["contact_loss_events"] == 0 and m["penetration_max"] < 1e-4
+    assert m["normal_force_error_rms_after_transient"] < 0.1 * LAM_D
