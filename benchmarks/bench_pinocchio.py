@@ -1,6 +1,11 @@
 """conmech's constrained forward dynamics on Pinocchio models vs pinocchio.constraintDynamics,
 in one process (issue 6 targets: <= 1.5x for UR5 with a 3-D end-effector constraint).
 
+Columns: ``conmech`` = ``PinocchioSystem.forward_dynamics`` (one compiled call: conmech's
+tree algorithms + the constrained solve; "nan" where a constraint type has no compiled
+form, e.g. the 6-D weld), ``via pin`` = Pinocchio's terms (``dynamics_terms``) + conmech's
+solve, ``(terms)`` = the Pinocchio terms alone; ratios are to ``constraintDynamics``.
+
 Run: ``python benchmarks/bench_pinocchio.py`` (needs the 'pinocchio' extra).
 """
 
@@ -25,7 +30,8 @@ FRAMES = {"ur5": "tool0", "panda": "panda_hand_tcp"}
 def main():
     print(f"# machine: {platform.machine()} cpus={os.cpu_count()} python {platform.python_version()} "
           f"pinocchio {pin.__version__}")
-    print(f"{'case':24s} {'conmech':>10s} {'(terms)':>9s} {'pinocchio':>10s} {'ratio':>6s}")
+    print(f"{'case':24s} {'conmech':>10s} {'ratio':>6s} {'via pin':>10s} {'(terms)':>9s} {'ratio':>6s} "
+          f"{'pinocchio':>10s}")
     for robot in ("ur5", "panda"):
         model = load_example_robot(robot)
         frame = FRAMES[robot]
@@ -47,13 +53,25 @@ def main():
                 t = sys_.dynamics_terms(q, v)
                 return plant_dynamics(t.M, t.h, t.A, t.b, tau)
 
-            t_ours = median_time(ours)
-            t_terms = median_time(lambda: sys_.dynamics_terms(q, v))
+            def via_pin():
+                sys_._key = None  # no reuse of the cached computeAllTerms between repetitions
+                t = sys_.dynamics_terms(q, v)
+                return plant_dynamics(t.M, t.h, t.A, t.b, tau)
+
+            def terms():
+                sys_._key = None
+                return sys_.dynamics_terms(q, v)
+
+            compiled = sys_.compiled_kernels() is not None
+            t_fd = median_time(lambda: sys_.forward_dynamics(q, v, tau)) if compiled else float("nan")
+            t_via = median_time(via_pin)
+            t_terms = median_time(terms)
             t_pin = median_time(lambda: pin.constraintDynamics(model, data, q, v, tau, cms, cds, settings))
-            a, _ = ours()
-            assert np.allclose(a, cm.system_dynamics(sys_, q, v, tau).qdd)
-            print(f"{robot + ' ' + kind:24s} {t_ours * 1e6:8.2f}us {t_terms * 1e6:7.2f}us {t_pin * 1e6:8.2f}us "
-                  f"{t_ours / t_pin:6.2f}")
+            ref = cm.system_dynamics(sys_, q, v, tau)
+            a, lam = sys_.forward_dynamics(q, v, tau)
+            assert np.allclose(a, ref.qdd, rtol=1e-10, atol=1e-10) and np.allclose(via_pin()[0], ref.qdd)
+            print(f"{robot + ' ' + kind:24s} {t_fd * 1e6:8.2f}us {t_fd / t_pin:6.2f} {t_via * 1e6:8.2f}us "
+                  f"{t_terms * 1e6:7.2f}us {t_via / t_pin:6.2f} {t_pin * 1e6:8.2f}us")
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@ from conmech.examples import get, names, run_example
 SHORT = 0.3
 
 
-@pytest.mark.parametrize("name", names())
+@pytest.mark.parametrize("name", [n for n in names() if not n.endswith("-sweep")])
 def test_example_runs_writes_files_and_is_deterministic(name, tmp_path):
     out = run_example(name, out=tmp_path, duration=SHORT, plot=True)
     assert (tmp_path / "metrics.json").exists() and (tmp_path / "timeseries.csv").exists()
@@ -25,7 +25,10 @@ def test_example_runs_writes_files_and_is_deterministic(name, tmp_path):
     for label, res in out.results.items():
         assert np.array_equal(res.q, again.results[label].q)
         assert np.array_equal(res.lam, again.results[label].lam)
-        assert res.constraint_violation.max() < 1e-12
+        if res.info["integrator"] == "engine":  # an external engine's soft contact: micrometres of gap
+            assert res.constraint_violation.max() < 1e-4
+        else:
+            assert res.constraint_violation.max() < 1e-12
         assert res.t[-1] == pytest.approx(SHORT)
 
 

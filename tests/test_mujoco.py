@@ -82,6 +82,20 @@ def test_contact_reading_matches_mujoco_constraint_force(scenario):
     np.testing.assert_allclose(c.wrench[:3], c.lam[0] * n_out, atol=1e-3 * LAM_D)
 
 
+def test_gap_and_its_rate_match_the_pinocchio_constraint(scenario):
+    """The plant's gap H and dH/dt (MuJoCo kinematics) equal FlatToolOnSphere's residual and A v
+    (Pinocchio kinematics) at states off the sphere with random velocities."""
+    arm, _, _, q0, _ = scenario
+    plant = MujocoPlant("ur5", FlatTool("tool0"), SphereObject(CENTER, RHO))
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        q, v = q0 + rng.normal(size=6) * 1e-3, rng.normal(size=6)
+        plant.reset(q, v)
+        c = plant.contact()
+        np.testing.assert_allclose(c.residual, arm.constraint_residual(q), atol=1e-12)
+        np.testing.assert_allclose(c.residual_rate, arm.constraint_jacobian(q) @ v, atol=1e-12)
+
+
 def test_plant_validates_its_settings():
     with pytest.raises(ValueError, match="timeconst"):
         MujocoPlant("ur5", sphere=SphereObject(CENTER, RHO, solref=(0.0005, 1.0)), timestep=5e-4)
@@ -143,3 +157,24 @@ def test_mujoco_example_metrics_and_slower_periods():
     assert res.info["engine_steps_per_period"] == 8 and res.t.shape[0] == 101
     assert m["contact_loss_events"] == 0 and m["penetration_max"] < 1e-4
     assert m["normal_force_error_rms_after_transient"] < 0.1 * LAM_D
+
+
+def test_sweep_table_reports_rows_and_failures(monkeypatch, tmp_path):
+    """The sweep machinery on two short settings: a working one and one where the model's 50 %
+    extra weight lifts the tool off the sphere (a failure is a row with its time, not a crash)."""
+    from dataclasses import replace
+
+    from conmech.examples import run_example
+    from conmech.examples import ur5_sphere_mujoco as mj
+
+    broken = replace(mj.Setting(), name="mass +50%", mass_scale=1.5)  # 50 % heavier model: lifts off fast
+    monkeypatch.setattr(mj, "sweep_settings", lambda: [mj.Setting(), broken])
+    out = run_example("ur5-sphere-mujoco-sweep", out=tmp_path, duration=1.0)
+    rows = out.metrics["rows"]
+    assert [(r["setting"], r["controller"]) for r in rows] == [("nominal", "geometric"), ("nominal", "raibert-craig"),
+                                                               ("mass +50%", "geometric"),
+                                                               ("mass +50%", "raibert-craig")]
+    assert rows[0]["failed"] == "" and rows[0]["contact_loss_events"] == 0
+    assert rows[2]["failed"].startswith("at t = ") and "ChartDomainError" in rows[2]["failed"]
+    table = (tmp_path / "sweep.md").read_text()
+    assert table.count("\n| ") == 4 and "failed" in table

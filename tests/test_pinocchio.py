@@ -210,3 +210,97 @@ def test_composed_constraints_rows_and_bias_by_differences(make):
     # first derivative: A v; second derivative along the straight line (qdd = 0): b
     assert np.allclose(t.A @ v, (Hs[2] - Hs[0]) / (2 * h), rtol=1e-5, atol=1e-7)
     assert np.allclose(t.b, (Hs[2] - 2 * Hs[1] + Hs[0]) / h**2, rtol=1e-4, atol=1e-4)
+
+
+@pytest.mark.parametrize("robot", ["ur5", "panda"])
+def test_compiled_tree_matches_pinocchio(robot):
+    """conmech's compiled tree algorithms (the simulator's and the controller's fast path) give
+    Pinocchio's M, h, A, b and residuals to round-off, and their constrained dynamics agree with
+    pinocchio.constraintDynamics."""
+    from conmech._jit import tree
+    from conmech.backends.pinocchio import FlatToolOnSphere
+
+    model = load_example_robot(robot)
+    frame = FRAMES[robot]
+    rng = np.random.default_rng(11)
+    for cons in ([PointFixed(frame, rng.normal(size=3))], [FlatToolOnSphere(frame, [0.5, 0.1, 0.2], 0.125)],
+                 [PointFixed(frame, np.zeros(3)), FlatToolOnSphere(frame, [0.5, 0.1, 0.2], 0.125)]):
+        sys_ = PinocchioSystem(model, cons)
+        assert sys_.compiled_kernels() is not None
+        for _ in range(5):
+            q = pin.randomConfiguration(model)
+            v = rng.normal(size=model.nv)
+            fast, ref = sys_.dynamics_terms(q, v), sys_.dynamics_terms_reference(q, v)
+            for a, b in zip(fast, ref):
+                assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(b).max())
+            H = np.empty(sys_.k)
+            tree.tree_residual(q, sys_._p, H)
+            np.testing.assert_allclose(H, sys_.constraint_residual(q), atol=1e-13)
+    sys_ = PinocchioSystem(model, [PointFixed(frame, np.zeros(3))])
+    for _ in range(5):
+        q = pin.randomConfiguration(model)
+        v, tau = rng.normal(size=model.nv), rng.normal(size=model.nv) * 5
+        a_ref, lam_ref = _pin_constraint_dynamics(model, frame, pin.ContactType.CONTACT_3D, q, v, tau)
+        qdd, lam = sys_.forward_dynamics(q, v, tau)
+        assert np.abs(qdd - a_ref).max() <= 1e-9 * np.abs(a_ref).max()
+        assert np.abs(lam - lam_ref).max() <= 1e-9 * np.abs(lam_ref).max()
+    with pytest.raises(cm.ShapeError):
+        sys_.forward_dynamics(np.zeros(3), np.zeros(model.nv), np.zeros(model.nv))
+    weld = PinocchioSystem(model, [FrameWelded(frame, pin.SE3.Identity())])
+    assert weld.compiled_kernels() is None  # no compiled form: Pinocchio path
+    q = pin.randomConfiguration(model)
+    np.testing.assert_allclose(weld.forward_dynamics(q, np.zeros(model.nv), np.zeros(model.nv))[0],
+                               cm.system_dynamics(weld, q, np.zeros(model.nv), np.zeros(model.nv)).qdd, atol=1e-9)
+
+
+def test_flat_tool_kernel_rows_match_the_body_rows():
+    from conmech.backends.pinocchio import FlatToolOnSphere, _BodyRowsConstraint
+
+    model = load_example_robot("ur5")
+    con = FlatToolOnSphere("tool0", [0.5, 0.1, 0.2], 0.125)
+    sys_ = PinocchioSystem(model, [con])
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        q, v = pin.randomConfiguration(model), rng.normal(size=6)
+        sys_._update(q, v)
+        A, b = con.rows_bias(model, sys_.data, v)
+        A0, b0 = _BodyRowsConstraint.rows_bias(con, model, sys_.data, v)
+        np.testing.assert_allclose(A, A0, atol=1e-14)
+        np.testing.assert_allclose(b, b0, atol=1e-13)
+
+
+def test_compiled_arm_chart_and_plant_match_the_pinocchio_paths(rng):
+    """The compiled eta-chart (tree kinematics + one kernel) equals the numpy reference, and a
+    closed-loop ur5-sphere run on the compiled plant equals the all-Pinocchio run."""
+    from conmech.backends.arm_chart import ArmContactChart
+    from conmech.contact.charts import FingerOnSphereChart
+    from conmech.control.hybrid import HybridPositionForceController
+    from conmech.examples import ur5_sphere as ex
+
+    arm, chart, ctrl, q0, v0 = ex.ur5_scenario(gap_tolerance=1e-3)
+    assert chart._tree is not None
+    for _ in range(10):
+        q = q0 + rng.normal(size=6) * 1e-4  # off the sphere by up to ~0.1 mm: inside the tolerance
+        v = rng.normal(size=6) * 0.5
+        a, b = chart.evaluate(q, v), chart.evaluate_reference(q, v)
+        for x, y in zip(a, b):
+            assert np.abs(x - y).max() <= 1e-12 * max(1.0, np.abs(y).max())
+    c_fast = (chart.evaluate(q0, v0), chart.last_condition)[1]
+    c_ref = (chart.evaluate_reference(q0, v0), chart.last_condition)[1]
+    assert c_fast == pytest.approx(c_ref, rel=1e-9)
+    slow_arm = PinocchioSystem(arm.model, [pin_flat(ex)], compiled=False)
+    assert slow_arm.compiled_kernels() is None
+    slow_chart = ArmContactChart(arm.model, "tool0", FingerOnSphereChart(ex.RHO, center=ex.CENTER), compiled=False)
+    slow_ctrl = HybridPositionForceController(slow_arm, slow_chart, ex.KP, ex.KV, ex.KI, ex.ur5_reference(),
+                                              lam_d=[ex.LAM_D])
+    fast = cm.simulate(arm, ctrl, q0, v0, 0.3)
+    slow = cm.simulate(slow_arm, slow_ctrl, q0, v0, 0.3)
+    assert np.abs(fast.q - slow.q).max() < 1e-11
+    assert np.abs(fast.tau - slow.tau).max() < 1e-9
+    assert np.abs(fast.lam - slow.lam).max() < 1e-9
+
+
+def pin_flat(ex):
+    from conmech.backends.pinocchio import FlatToolOnSphere
+
+    return FlatToolOnSphere("tool0", ex.CENTER, ex.RHO)

@@ -54,7 +54,8 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except Exception as exc:  # one-line message, no traceback
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        print(f"conmech: error: {type(exc).__name__}: {msg}", file=sys.stderr)
+        notes = " ".join(getattr(exc, "__notes__", []))
+        print(f"conmech: error: {type(exc).__name__}: {msg}" + (f" ({notes})" if notes else ""), file=sys.stderr)
         return 1
     return 2  # pragma: no cover
 

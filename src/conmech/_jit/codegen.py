@@ -115,10 +115,11 @@ def compile_filler(name: str, groups, outputs, scalar_return=None):
     return getattr(compile_module(name, src), name)
 
 
-def compile_plant(terms_src: str, hfun_src: str, n: int, k: int, nh: int):
+def compile_plant(terms_src: str, hfun_src: str, n: int, k: int, nh: int, prelude: str = ""):
     """One module with the model's ``terms``/``hfun`` and the RK4 plant kernels of
-    :mod:`conmech._jit.plant_template`; returns the module."""
+    :mod:`conmech._jit.plant_template`; returns the module. ``prelude`` (e.g. imports the
+    model functions call) goes after the header."""
     template = (Path(__file__).with_name("plant_template.py")).read_text()
-    src = (_HEADER + _DECORATOR + terms_src + "\n\n" + _DECORATOR + hfun_src + "\n\n"
+    src = (_HEADER + prelude + _DECORATOR + terms_src + "\n\n" + _DECORATOR + hfun_src + "\n\n"
            + f"n = {n}\nk = {k}\nnh = {nh}\n\n" + template)
     return compile_module("plant", src)

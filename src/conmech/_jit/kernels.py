@@ -189,3 +189,27 @@ def hybrid_law(M, C, N, A, J, jd, a, mu, tau_pos, tau_force, Pw, screen):
         tau_pos[i] = MJa[i] + Pwh[i]
         tau_force[i] = h1[i] - Pwh[i] + ATmu[i]
     return OK
+
+
+@numba.njit(cache=True)
+def flat_tool_rows(R, p, J, a, v, center, rho, A, b):
+    """Row and bias of the flat tool tangent to a sphere on an arm (FlatToolOnSphere):
+    ``A = A_b J``, ``b = A_b a + Adot_b V`` with ``A_b = [0, 0, -1, -d_y, d_x, 0]``,
+    ``d = R^T (c - p)``, ``V = J v``; returns the residual ``H = d_z - rho``."""
+    n = J.shape[1]
+    e0, e1, e2 = center[0] - p[0], center[1] - p[1], center[2] - p[2]
+    d0 = R[0, 0] * e0 + R[1, 0] * e1 + R[2, 0] * e2
+    d1 = R[0, 1] * e0 + R[1, 1] * e1 + R[2, 1] * e2
+    d2 = R[0, 2] * e0 + R[1, 2] * e1 + R[2, 2] * e2
+    V = np.zeros(6)
+    for i in range(6):
+        s = 0.0
+        for j in range(n):
+            s += J[i, j] * v[j]
+        V[i] = s
+    for j in range(n):
+        A[0, j] = -J[2, j] - d1 * J[3, j] + d0 * J[4, j]
+    ddx = -(V[4] * d2 - V[5] * d1) - V[0]
+    ddy = -(V[5] * d0 - V[3] * d2) - V[1]
+    b[0] = -a[2] - d1 * a[3] + d0 * a[4] - ddy * V[3] + ddx * V[4]
+    return d2 - rho

@@ -312,9 +312,8 @@ class MujocoPlant:
         self._jacp = np.zeros((3, self.n))
         self._jacr = np.zeros((3, self.n))
         self._f6 = np.zeros(6)
-        from ..contact.constraints import FlatFingerOnSphere
-
-        self._monitor = FlatFingerOnSphere(self.sphere.center, self.sphere.radius)
+        self._center = np.asarray(self.sphere.center, float)
+        self._vel = np.zeros(6)
 
     # -- state -------------------------------------------------------------------------
     def reset(self, q, v) -> None:
@@ -386,21 +385,17 @@ class MujocoPlant:
             mujoco.mj_jac(m, d, self._jacp, self._jacr, c.pos, self._tool_body)
             f += self._jacp.T @ F
             wrench[:3] += F
-            wrench[3:] += np.cross(c.pos - p_tool, F)
-        q7, V = self._tool_pose_twist()
-        gap = self._monitor.residual(q7)
-        rate = self._monitor.rows(q7) @ V
-        return ContactReading(f, np.array([fn]), gap, rate, wrench, count)
-
-    def _tool_pose_twist(self):
-        from ..dynamics.rigid_body import RigidBody
-
-        d = self.data
+            r = c.pos - p_tool
+            wrench[3:] += (r[1] * F[2] - r[2] * F[1], r[2] * F[0] - r[0] * F[2], r[0] * F[1] - r[1] * F[0])
+        # the gap H = d_z - rho with d = R^T (c - p), and dH/dt = A_b V = -v_z - d_y w_x + d_x w_y
+        # (FlatFingerOnSphere's residual and row in closed form)
         R = d.xmat[self._tool_body].reshape(3, 3)
-        q7 = RigidBody.configuration(R, d.xpos[self._tool_body].copy())
-        vel = np.zeros(6)
-        mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_BODY, self._tool_body, vel, 1)
-        return q7, np.concatenate((vel[3:], vel[:3]))  # MuJoCo (rot, lin) -> conmech (v, omega)
+        dvec = R.T @ (self._center - p_tool)
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, self._tool_body, self._vel, 1)  # (rot, lin), local
+        w, vlin = self._vel[:3], self._vel[3:]
+        gap = np.array([dvec[2] - self.sphere.radius])
+        rate = np.array([-vlin[2] - dvec[1] * w[0] + dvec[0] * w[1]])
+        return ContactReading(f, np.array([fn]), gap, rate, wrench, count)
 
     def describe(self) -> dict:
         return {"engine": f"MuJoCo {mujoco.__version__}", "timestep": self.timestep, "integrator": self.integrator,

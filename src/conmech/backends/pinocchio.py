@@ -29,6 +29,13 @@ import numpy as np
 from ..dynamics.system import ConstrainedSystem, DynamicsTerms, SystemTerms
 from ..errors import ShapeError
 
+
+def _kernels():
+    from ..control._fast import _kernels as k
+
+    return k()
+
+
 try:  # pragma: no cover - exercised when the extra is installed
     import pinocchio as pin
 except ImportError:  # pragma: no cover
@@ -146,6 +153,60 @@ class PointOnSphere(_FrameConstraint):
         return np.array([np.linalg.norm(data.oMf[self.fid].translation - self.center) - self.radius])
 
 
+_AXES = {"RX": (0, (1.0, 0.0, 0.0)), "RY": (0, (0.0, 1.0, 0.0)), "RZ": (0, (0.0, 0.0, 1.0)),
+          "PX": (1, (1.0, 0.0, 0.0)), "PY": (1, (0.0, 1.0, 0.0)), "PZ": (1, (0.0, 0.0, 1.0))}
+
+
+def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray | None:
+    """The model and its constraints as the float vector of :mod:`conmech._jit.tree`, or None
+    when something is not supported there (joints other than 1-DOF revolute/prismatic, or
+    constraints other than :class:`PointFixed` and :class:`FlatToolOnSphere`)."""
+    from .._jit import tree
+
+    nb = model.njoints - 1
+    cons = []
+    for c in constraints:
+        kind = {PointFixed: tree.POINT_FIXED, FlatToolOnSphere: tree.FLAT_TOOL_ON_SPHERE}.get(type(c))
+        if kind is None:
+            return None
+        cons.append((kind, c))
+    p = np.zeros(tree.HEAD + tree.BODY * nb + tree.CONS * len(cons))
+    p[0] = nb
+    p[1:4] = model.gravity.linear
+    p[4] = len(cons)
+    for i in range(1, model.njoints):
+        j = model.joints[i]
+        name = j.shortname().replace("JointModel", "")
+        if j.nq != 1 or j.nv != 1 or j.idx_q != i - 1 or j.idx_v != i - 1:
+            return None
+        if name in _AXES:
+            kind, axis = _AXES[name]
+        elif name in ("RevoluteUnaligned", "PrismaticUnaligned"):
+            kind, axis = (0 if name.startswith("Revolute") else 1), tuple(np.asarray(j.axis, float))
+        else:
+            return None
+        o = tree.HEAD + tree.BODY * (i - 1)
+        P, Y = model.jointPlacements[i], model.inertias[i]
+        p[o:o + 5] = (model.parents[i] - 1, kind, *axis)
+        p[o + 5:o + 14] = np.asarray(P.rotation).ravel()
+        p[o + 14:o + 17] = P.translation
+        p[o + 17] = Y.mass
+        p[o + 18:o + 21] = Y.lever
+        p[o + 21:o + 30] = np.asarray(Y.inertia).ravel()
+    for ci, (kind, c) in enumerate(cons):
+        o = tree.HEAD + tree.BODY * nb + tree.CONS * ci
+        f = model.frames[model.getFrameId(c.frame)]
+        p[o:o + 2] = (kind, f.parentJoint - 1)
+        p[o + 2:o + 11] = np.asarray(f.placement.rotation).ravel()
+        p[o + 11:o + 14] = f.placement.translation
+        if kind == tree.POINT_FIXED:
+            p[o + 14:o + 17] = c.target
+        else:
+            p[o + 14:o + 17] = c.center
+            p[o + 17] = c.radius
+    return p
+
+
 class PinocchioSystem(ConstrainedSystem):
     """A Pinocchio model (revolute/prismatic joints, nq = nv) with frame constraints.
 
@@ -153,11 +214,18 @@ class PinocchioSystem(ConstrainedSystem):
     ----------
     model : pinocchio.Model or str or Path
         A model, or a URDF path (``buildModelFromUrdf``), or an example-robot-data name.
-    constraints : sequence of PointFixed, FrameWelded, PointOnSphere
+    constraints : sequence of PointFixed, FrameWelded, PointOnSphere, FlatToolOnSphere, ...
         Holonomic rows (all of these are); evaluated in order.
+    compiled : bool
+        Let :meth:`dynamics_terms`, :meth:`forward_dynamics` and the simulator's plant
+        kernels run conmech's compiled tree algorithms (:mod:`conmech._jit.tree`, checked
+        against Pinocchio to round-off) when numba is installed and the joints and
+        constraints are supported (1-DOF joints; :class:`PointFixed`,
+        :class:`FlatToolOnSphere`). :meth:`terms` and :meth:`dynamics_terms_reference`
+        always call Pinocchio.
     """
 
-    def __init__(self, model, constraints: Sequence[_FrameConstraint] = ()):
+    def __init__(self, model, constraints: Sequence[_FrameConstraint] = (), *, compiled: bool = True):
         _require()
         if isinstance(model, (str, Path)):
             model = load_example_robot(model) if str(model) in _ROBOTS else pin.buildModelFromUrdf(str(model))
@@ -172,14 +240,20 @@ class PinocchioSystem(ConstrainedSystem):
         self.k = sum(c.size for c in self.constraints)
         self.n_holonomic = self.k
         self.coordinate_names = tuple(model.names[1:])
+        self._key = None  # (q, v) of the kinematics and terms held in self.data
+        self._zero = np.zeros(self.n)
+        self.compiled = bool(compiled)
 
     def _update(self, q, v):
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
         if q.shape != (self.n,) or v.shape != (self.n,):
             raise ShapeError(f"q and v must have shape ({self.n},), got {q.shape} and {v.shape}")
-        pin.computeAllTerms(self.model, self.data, q, v)
-        pin.updateFramePlacements(self.model, self.data)
+        key = q.tobytes() + v.tobytes()
+        if key != self._key:  # terms and the arm chart at one sample share one computeAllTerms
+            pin.computeAllTerms(self.model, self.data, q, v)
+            pin.updateFramePlacements(self.model, self.data)
+            self._key = key
         return q, v
 
     def terms(self, q, v) -> SystemTerms:
@@ -187,7 +261,7 @@ class PinocchioSystem(ConstrainedSystem):
         d = self.data
         M = np.array(d.M)
         h = np.array(d.nle)
-        N = np.array(pin.computeGeneralizedGravity(self.model, d, q))
+        N = np.array(d.g)  # computeAllTerms computes the generalized gravity too
         if self.constraints:
             rb = [c.rows_bias(self.model, d, v) for c in self.constraints]
             A = np.vstack([r[0] for r in rb])
@@ -197,7 +271,22 @@ class PinocchioSystem(ConstrainedSystem):
         return SystemTerms(M, h - N, N, A, b)
 
     def dynamics_terms(self, q, v) -> DynamicsTerms:
-        """``(M, C + N, A, b)`` with one ``computeAllTerms`` (no separate gravity call)."""
+        """``(M, C + N, A, b)``: one compiled call (see ``compiled``), else
+        :meth:`dynamics_terms_reference`."""
+        kern = self.compiled_kernels()
+        if kern is None:
+            return self.dynamics_terms_reference(q, v)
+        q = np.asarray(q, dtype=float)
+        v = np.asarray(v, dtype=float)
+        if q.shape != (self.n,) or v.shape != (self.n,):
+            raise ShapeError(f"q and v must have shape ({self.n},), got {q.shape} and {v.shape}")
+        n, k = self.n, self.k
+        M, h, A, b = np.empty((n, n)), np.empty(n), np.empty((k, n)), np.empty(k)
+        kern["tree_terms"](q, v, self._p, M, h, A, b)
+        return DynamicsTerms(M, h, A, b)
+
+    def dynamics_terms_reference(self, q, v) -> DynamicsTerms:
+        """``(M, C + N, A, b)`` from Pinocchio (one ``computeAllTerms``; no separate gravity call)."""
         q, v = self._update(q, v)
         d = self.data
         cons = self.constraints
@@ -210,8 +299,81 @@ class PinocchioSystem(ConstrainedSystem):
             A, b = np.zeros((0, self.n)), np.zeros(0)
         return DynamicsTerms(d.M.copy(), d.nle.copy(), A, b)
 
+    def frame_block(self, frame: str) -> np.ndarray:
+        """A frame as the 14-float block of :func:`conmech._jit.tree.tree_frame`."""
+        if not self.model.existFrame(frame):
+            raise KeyError(f"frame {frame!r} is not in the model")
+        f = self.model.frames[self.model.getFrameId(frame)]
+        return np.concatenate(([0.0, f.parentJoint - 1], np.asarray(f.placement.rotation).ravel(),
+                               f.placement.translation))
+
+    def forward_dynamics(self, q, v, tau) -> tuple[np.ndarray, np.ndarray]:
+        """Constrained forward dynamics ``(qdd, lam)`` at ``(q, v)`` under ``tau`` (eq. 4).
+
+        One compiled call (:func:`conmech._jit.tree.tree_constrained_dynamics`) when the
+        model and constraints are supported and numba is installed, else Pinocchio's terms
+        and the LAPACK kernel; whenever the fast path reports a failure (M not positive
+        definite, full row rank not certified) the validating
+        :func:`conmech.system_dynamics` decides and raises its descriptive error.
+        """
+        q = np.asarray(q, dtype=float)
+        v = np.asarray(v, dtype=float)
+        tau = np.asarray(tau, dtype=float)
+        n, k = self.n, self.k
+        if q.shape != (n,) or v.shape != (n,) or tau.shape != (n,):
+            raise ShapeError(f"q, v and tau must have shape ({n},), got {q.shape}, {v.shape} and {tau.shape}")
+        if self.compiled_kernels() is not None:
+            from .._jit.tree import tree_constrained_dynamics
+
+            qdd, lam = np.empty(n), np.empty(k)
+            if tree_constrained_dynamics(q, v, tau, self._p, qdd, lam, self._screen) == 0:
+                return qdd, lam
+        elif k:
+            from ..simulation.simulator import plant_dynamics
+
+            t = self.dynamics_terms_reference(q, v)
+            return plant_dynamics(t.M, t.h, t.A, t.b, tau)
+        from ..dynamics.system import system_dynamics
+
+        r = system_dynamics(self, q, v, tau)
+        return r.qdd, r.lam
+
+    def compiled_kernels(self):
+        """The simulator's compiled RK4 plant kernels for this model (dict), or None.
+
+        They run :mod:`conmech._jit.tree` (forward kinematics, RNEA, the mass matrix from
+        body Jacobians, frame Jacobians and accelerations) on the model packed by
+        :func:`pack_tree` — an independent implementation checked against Pinocchio to
+        round-off in the tests; the simulator falls back to Pinocchio (this class's
+        ``dynamics_terms``) when they are unavailable (no numba, other joint or constraint
+        types) or report a failure.
+        """
+        if "_jit_state" not in self.__dict__:
+            from .. import _jit
+
+            state = None
+            packed = pack_tree(self.model, self.constraints) if self.compiled and _jit.enabled() and self.k else None
+            if packed is not None:
+                from .._jit.codegen import compile_plant
+                from .._jit.tree import tree_frame, tree_terms
+
+                terms = ("def terms(q, v, p, M, C, N, A, b):\n    tree_terms(q, v, p, M, C, A, b)\n"
+                         "    for i in range(N.shape[0]):\n        N[i] = 0.0\n    return 0\n")
+                hfun = "def hfun(q, p, H):\n    tree_residual(q, p, H)\n    return 0\n"
+                mod = compile_plant(terms, hfun, self.n, self.k, self.n_holonomic,
+                                    prelude="from conmech._jit.tree import tree_residual, tree_terms\n\n")
+                from ..linalg import screen_threshold
+
+                self._p = packed
+                self._screen = screen_threshold(self.k, self.n)
+                state = {"terms": mod.terms, "hfun": mod.hfun, "sample": mod.sample, "advance": mod.advance,
+                         "tree_terms": tree_terms, "tree_frame": tree_frame}
+            self.__dict__["_jit_state"] = state
+        return self.__dict__["_jit_state"]
+
     def mass_matrix(self, q):
-        return self.terms(q, np.zeros(self.n)).M
+        self._update(q, self._zero)
+        return self.data.M.copy()
 
     def coriolis(self, q, v):
         return self.terms(q, v).C
@@ -220,7 +382,7 @@ class PinocchioSystem(ConstrainedSystem):
         return self.terms(q, np.zeros(self.n)).N
 
     def constraint_jacobian(self, q):
-        return self.terms(q, np.zeros(self.n)).A
+        return self.dynamics_terms(q, self._zero).A
 
     def constraint_bias(self, q, v):
         return self.terms(q, v).b
@@ -228,10 +390,13 @@ class PinocchioSystem(ConstrainedSystem):
     def constraint_residual(self, q):
         if not self.constraints:
             return super().constraint_residual(q)
-        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, float))
+        q = np.asarray(q, float)
+        if self._key is None or self._key[: q.nbytes] != q.tobytes():
+            self._update(q, self._zero)  # the placements are then those of q (and stay cached)
         return np.concatenate([c.residual(self.model, self.data) for c in self.constraints])
 
     def potential_energy(self, q):
+        self._key = None
         return float(pin.computePotentialEnergy(self.model, self.data, np.asarray(q, float)))
 
 
@@ -255,8 +420,13 @@ class _BodyRowsConstraint(_FrameConstraint):
 
 class FlatToolOnSphere(_BodyRowsConstraint):
     """The flat fingertip of ``frame`` (its plane z = 0, normal +z towards the object) stays
-    tangent to a sphere — the Example-3 contact on an arm. One holonomic row (the body rows of
-    :class:`conmech.contact.constraints.FlatFingerOnSphere`)."""
+    tangent to a sphere — the Example-3 contact on an arm. One holonomic row, the body rows of
+    :class:`conmech.contact.constraints.FlatFingerOnSphere` in closed form: with the sphere
+    centre in tool coordinates ``d = R^T (c - p)``::
+
+        H = d_z - rho,   A_b = [0, 0, -1, -d_y, d_x, 0],
+        Adot_b V = -ddot_y w_x + ddot_x w_y,   ddot = -w x d - v
+    """
 
     size = 1
 
@@ -264,22 +434,36 @@ class FlatToolOnSphere(_BodyRowsConstraint):
         super().__init__(frame)
         from ..contact.constraints import FlatFingerOnSphere
 
-        self.body = FlatFingerOnSphere(center, radius)
+        self.body = FlatFingerOnSphere(center, radius)  # validates; the reference of the closed forms
+        self.center, self.radius = self.body.center, self.body.radius
 
-    @staticmethod
-    def _q7(R, p):
-        from ..dynamics.rigid_body import RigidBody
+    def _d(self, R, p):
+        return R.T @ (self.center - p)
 
-        return RigidBody.configuration(R, p)
+    def rows_bias(self, model, data, v):
+        K = _kernels()
+        if not K:
+            return super().rows_bias(model, data, v)
+        J = pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL)
+        a = pin.getFrameAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL).vector
+        M = data.oMf[self.fid]
+        A, b = np.empty((1, J.shape[1])), np.empty(1)
+        K.flat_tool_rows(M.rotation, M.translation, J, a, v, self.center, self.radius, A, b)
+        return A, b
 
     def body_rows(self, R, p):
-        return self.body.rows(self._q7(R, p))
+        d = self._d(R, p)
+        return np.array([[0.0, 0.0, -1.0, -d[1], d[0], 0.0]])
 
     def body_bias(self, R, p, V):
-        return self.body.bias(self._q7(R, p), V)
+        d = self._d(R, p)
+        v0, v1, _, w0, w1, w2 = V
+        ddx = -(w1 * d[2] - w2 * d[1]) - v0
+        ddy = -(w2 * d[0] - w0 * d[2]) - v1
+        return np.array([-ddy * w0 + ddx * w1])
 
     def body_residual(self, R, p):
-        return self.body.residual(self._q7(R, p))
+        return np.array([self._d(R, p)[2] - self.radius])
 
 
 _EX, _EY = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])

@@ -219,6 +219,7 @@ class HybridPositionForceController:
         self.force_reference = _ForceReference(k, model.n, lam_d, f_d)
         self.ideal_force_sensor = ideal_force_sensor
         self.period = getattr(chart, "period", None)
+        self._zero = np.zeros(model.n)
         self.reset()
 
     def reset(self) -> None:
@@ -241,13 +242,13 @@ class HybridPositionForceController:
         ref = self.reference(t)
         e = wrap_error(phi - ref.pos, self.period)
         edot = cs.phidot - ref.vel
-        tm = model.terms(q, v)
+        tm = model.dynamics_terms(q, v)  # C and N enter the law only as h = C + N
         J = cs.J
         a = ref.acc - self.Kv @ edot - self.Kp @ e
         lam_meas = measured_lambda(measurement, tm.A, self.ideal_force_sensor)
         lam_d = self.force_reference(t, tm.A)
         mu = self.force_loop.update(t, lam_meas, lam_d)
-        tau_position, tau_force, Pw = split_torque(tm.M, tm.C, tm.N, tm.A, J, cs.jdot_phidot, a, mu)
+        tau_position, tau_force, Pw = split_torque(tm.M, tm.h, self._zero, tm.A, J, cs.jdot_phidot, a, mu)
         step = ControlStep(tau=tau_position + tau_force, tau_position=tau_position, tau_force=tau_force,
                            e=e, edot=edot, lam_meas=lam_meas, lam_d=lam_d, integral=self.integral,
                            Pw=Pw, phi=phi, phi_d=ref.pos)

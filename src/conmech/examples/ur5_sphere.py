@@ -13,6 +13,8 @@ Needs the 'pinocchio' extra.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ..control.analysis import linear_error_response
@@ -37,17 +39,23 @@ def ur5_reference() -> FunctionReference:
                              lambda t: np.array([0.0, -AMP * w * w * np.sin(w * t), 0.0, 0.0, 0.0]))
 
 
+@functools.lru_cache(maxsize=4)
+def _contact_chart(gap_tolerance: float | None):
+    """The sphere's contact chart (built once per process: its symbolic maps take a second)."""
+    from ..contact.charts import FingerOnSphereChart
+
+    return FingerOnSphereChart(RHO, center=CENTER, gap_tolerance=gap_tolerance)
+
+
 def ur5_scenario(gap_tolerance: float | None = None):
     """(arm, chart, controller, q0, v0) of the UR5 task; ``gap_tolerance`` widens the chart
     around the contact (see :class:`~conmech.contact.charts.FingerOnSphereChart`) for plants
     with a soft contact."""
     from ..backends.arm_chart import ArmContactChart
     from ..backends.pinocchio import FlatToolOnSphere, PinocchioSystem, load_example_robot
-    from ..contact.charts import FingerOnSphereChart
-
     model = load_example_robot("ur5")
     arm = PinocchioSystem(model, [FlatToolOnSphere("tool0", CENTER, RHO)])
-    chart = ArmContactChart(model, "tool0", FingerOnSphereChart(RHO, center=CENTER, gap_tolerance=gap_tolerance))
+    chart = ArmContactChart(model, "tool0", _contact_chart(gap_tolerance), system=arm)
     chart._seed = Q_SEED
     ref = ur5_reference()
     q0 = chart.psi(ref(0.0).pos + OFFSET)

@@ -51,6 +51,9 @@ class Setting:
         Control period [s].
     damping : float
         Joint damping in the plant, unknown to the controller [N·m·s/rad].
+    gains : (Kp, Kv, KI)
+        Controller gains; the paper's (5, 10, 0.02) by default (for a 0.91 kg end-effector
+        model), :data:`STIFF_GAINS` for an arm with model error.
     """
 
     name: str = "nominal"
@@ -59,6 +62,12 @@ class Setting:
     timeconst: float = 0.01
     period: float = 1e-3
     damping: float = 0.0
+    gains: tuple = (KP, KV, KI)
+
+
+#: Stiffer gains for the sweep: ``s^2 + 40 s + 400`` (double pole at -20 rad/s), force-integral time
+#: constant 0.1 s.
+STIFF_GAINS = (400.0, 40.0, 10.0)
 
 
 def scaled_model(model, scale: float):
@@ -80,10 +89,11 @@ def build(setting: Setting, controller: str = "geometric"):
     arm, chart, ctrl, q0, v0 = ur5_scenario(gap_tolerance=GAP_TOLERANCE)
     if setting.mass_scale != 1.0:
         arm = PinocchioSystem(scaled_model(arm.model, setting.mass_scale), [FlatToolOnSphere("tool0", CENTER, RHO)])
+    kp, kv, ki = setting.gains
     if controller == "geometric":
-        ctrl = HybridPositionForceController(arm, chart, KP, KV, KI, ur5_reference(), lam_d=[LAM_D])
+        ctrl = HybridPositionForceController(arm, chart, kp, kv, ki, ur5_reference(), lam_d=[LAM_D])
     elif controller == "raibert-craig":
-        ctrl = RaibertCraigController(arm, chart, KP, KV, KI, ur5_reference(), lam_d=[LAM_D])
+        ctrl = RaibertCraigController(arm, chart, kp, kv, ki, ur5_reference(), lam_d=[LAM_D])
     else:
         raise ValueError(f"controller must be 'geometric' or 'raibert-craig', got {controller!r}")
     plant = MujocoPlant("ur5", FlatTool("tool0"), SphereObject(CENTER, RHO, solref=(setting.timeconst, 1.0)),
@@ -180,15 +190,21 @@ def run_mujoco(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
 
 
 def sweep_settings() -> list[Setting]:
-    """The robustness sweep: one factor at a time around the nominal setting."""
+    """The robustness sweep: one factor at a time around the nominal setting, with the paper's
+    gains and again (the factors where they fail) with :data:`STIFF_GAINS`."""
     s = Setting()
-    return [s,
-            replace(s, name="mass -20%", mass_scale=0.8), replace(s, name="mass +20%", mass_scale=1.2),
-            replace(s, name="noise 0.05 Nm", noise_std=0.05), replace(s, name="noise 0.2 Nm", noise_std=0.2),
-            replace(s, name="stiffness x0.25 (tc 20 ms)", timeconst=0.02),
-            replace(s, name="stiffness x2.5 (tc 6.3 ms)", timeconst=0.0063),
-            replace(s, name="period 2 ms", period=2e-3), replace(s, name="period 4 ms", period=4e-3),
-            replace(s, name="joint damping 0.5", damping=0.5)]
+    paper = [s] + [replace(s, name=f"mass {100 * (f - 1):+.0f}%", mass_scale=f) for f in (0.8, 0.95, 1.05, 1.2)]
+    paper += [replace(s, name="noise 0.05 Nm", noise_std=0.05), replace(s, name="noise 0.2 Nm", noise_std=0.2),
+              replace(s, name="stiffness x0.25 (tc 20 ms)", timeconst=0.02),
+              replace(s, name="stiffness x2.5 (tc 6.3 ms)", timeconst=0.0063),
+              replace(s, name="period 2 ms", period=2e-3), replace(s, name="period 4 ms", period=4e-3),
+              replace(s, name="joint damping 0.5", damping=0.5)]
+    st = replace(s, name="stiff gains", gains=STIFF_GAINS)
+    stiff = [st] + [replace(st, name=f"stiff gains, mass {100 * (f - 1):+.0f}%", mass_scale=f) for f in (0.8, 1.1, 1.2)]
+    stiff += [replace(st, name="stiff gains, noise 0.2 Nm", noise_std=0.2),
+              replace(st, name="stiff gains, period 4 ms", period=4e-3),
+              replace(st, name="stiff gains, joint damping 0.5", damping=0.5)]
+    return paper + stiff
 
 
 SWEEP_COLUMNS = ("normal_force_error_rms_after_transient", "surface_position_error_rms_after_transient",
@@ -205,8 +221,9 @@ def run_sweep(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
                 _, m, _ = run_setting(s, duration, ctrl, progress)
                 row = {"setting": s.name, "controller": ctrl, **{c: m[c] for c in SWEEP_COLUMNS}, "failed": ""}
             except Exception as exc:  # a setting where the loop breaks down is a result, not a crash
+                when = " ".join(getattr(exc, "__notes__", []))
                 row = {"setting": s.name, "controller": ctrl, **{c: float("nan") for c in SWEEP_COLUMNS},
-                       "failed": f"{type(exc).__name__}: {exc}"[:200]}
+                       "failed": f"{when}: {type(exc).__name__}: {exc}"[:220]}
             rows.append(row)
     metrics = {"rows": rows, "duration": duration, "after_transient": "t >= duration / 2",
                "settings": [s.__dict__ for s in sweep_settings()],

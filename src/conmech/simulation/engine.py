@@ -100,7 +100,11 @@ def simulate_engine(plant: EnginePlant, controller, q0, v0, duration: float, *, 
         c = plant.contact()
         meas = sense(t, c.force, c.lam)
         if controller is not None:
-            tau = np.asarray(controller(t, q, v, meas), dtype=float)
+            try:
+                tau = np.asarray(controller(t, q, v, meas), dtype=float)
+            except Exception as exc:
+                exc.add_note(f"at t = {t:.6g} s")
+                raise
             if tau.shape != (n,):
                 raise ShapeError(f"controller returned tau of shape {tau.shape}; expected ({n},)")
             if not np.isfinite(tau).all():

@@ -323,7 +323,11 @@ def simulate(
         if controller is None:
             tau = tau_prev
         else:
-            tau = np.asarray(controller(t, q, v, meas), dtype=float)
+            try:
+                tau = np.asarray(controller(t, q, v, meas), dtype=float)
+            except Exception as exc:  # e.g. a chart left its domain: say when
+                exc.add_note(f"at t = {t:.6g} s")
+                raise
             if tau.shape != (n,):
                 raise ShapeError(f"controller returned tau of shape {tau.shape}; expected ({n},)")
             if not np.isfinite(tau).all():

@@ -1,0 +1,379 @@
+"""numba rigid-body algorithms for kinematic trees of 1-DOF joints (the simulator's hot path
+for :class:`conmech.backends.pinocchio.PinocchioSystem`).
+
+Pinocchio stays the reference (the tests compare every output with it to round-off); these
+kernels exist because a Python call into Pinocchio costs microseconds each, and one RK4
+period needs several. Conventions are Pinocchio's: body frames = joint frames, motions and
+forces (linear, angular), ``liMi = placement * joint(q)``, ``M qdd + h = tau``.
+
+The model is packed into one float vector ``p`` (:func:`conmech.backends.pinocchio.pack_tree`):
+
+- ``p[0]`` body count ``nb``; ``p[1:4]`` gravity (linear, world);
+  ``p[4]`` constraint count ``nc``;
+- body ``i`` at ``8 + 32 i``: parent (-1 = universe), type (0 revolute, 1 prismatic),
+  axis (3), placement rotation (9, row-major) and translation (3), mass, com (3),
+  rotational inertia about the com (9);
+- constraint ``c`` at ``8 + 32 nb + 24 c``: kind (1 point fixed, 2 flat tool on a sphere),
+  frame's parent body, frame placement (9 + 3), parameters (target (3) | centre (3), radius).
+
+Algorithms: forward kinematics; recursive Newton–Euler with ``qdd = 0`` for ``h = C + N``;
+``M = sum_b J_b^T I_b J_b`` from the body Jacobians; frame Jacobian (LOCAL) and the frame's
+spatial acceleration at ``qdd = 0`` (``Jdot v``), the classical one for point constraints.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .kernels import dynamics, flat_tool_rows
+
+BODY, CONS, HEAD = 32, 24, 8
+POINT_FIXED, FLAT_TOOL_ON_SPHERE = 1, 2
+SIZES = {POINT_FIXED: 3, FLAT_TOOL_ON_SPHERE: 1}
+
+
+@numba.njit(cache=True)
+def _cross(a, b, out):
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@numba.njit(cache=True)
+def forward(q, v, p, oR, ot, lR, lt, vl, va, al, aa):
+    """Placements (local ``lR, lt`` and world ``oR, ot``), body velocities ``(vl, va)`` and
+    bias accelerations ``(al, aa)`` at ``qdd = 0`` (no gravity), all in body frames."""
+    nb = int(p[0])
+    Rj = np.empty((3, 3))
+    tmp = np.empty(3)
+    tmp2 = np.empty(3)
+    for i in range(nb):
+        o = HEAD + BODY * i
+        par = int(p[o])
+        kind = int(p[o + 1])
+        u0, u1, u2 = p[o + 2], p[o + 3], p[o + 4]
+        # joint transform
+        if kind == 0:
+            c, s = math.cos(q[i]), math.sin(q[i])
+            C1 = 1.0 - c
+            Rj[0, 0] = c + C1 * u0 * u0
+            Rj[0, 1] = C1 * u0 * u1 - s * u2
+            Rj[0, 2] = C1 * u0 * u2 + s * u1
+            Rj[1, 0] = C1 * u1 * u0 + s * u2
+            Rj[1, 1] = c + C1 * u1 * u1
+            Rj[1, 2] = C1 * u1 * u2 - s * u0
+            Rj[2, 0] = C1 * u2 * u0 - s * u1
+            Rj[2, 1] = C1 * u2 * u1 + s * u0
+            Rj[2, 2] = c + C1 * u2 * u2
+        else:
+            for r in range(3):
+                for cc in range(3):
+                    Rj[r, cc] = 1.0 if r == cc else 0.0
+        for r in range(3):
+            for cc in range(3):
+                lR[i, r, cc] = (p[o + 5 + 3 * r] * Rj[0, cc] + p[o + 6 + 3 * r] * Rj[1, cc]
+                                + p[o + 7 + 3 * r] * Rj[2, cc])
+            lt[i, r] = p[o + 14 + r]
+            if kind == 1:
+                lt[i, r] += (p[o + 5 + 3 * r] * u0 + p[o + 6 + 3 * r] * u1 + p[o + 7 + 3 * r] * u2) * q[i]
+        if par < 0:
+            for r in range(3):
+                ot[i, r] = lt[i, r]
+                for cc in range(3):
+                    oR[i, r, cc] = lR[i, r, cc]
+            for r in range(3):
+                vl[i, r] = 0.0
+                va[i, r] = 0.0
+                al[i, r] = 0.0
+                aa[i, r] = 0.0
+        else:
+            for r in range(3):
+                ot[i, r] = ot[par, r] + oR[par, r, 0] * lt[i, 0] + oR[par, r, 1] * lt[i, 1] + oR[par, r, 2] * lt[i, 2]
+                for cc in range(3):
+                    oR[i, r, cc] = (oR[par, r, 0] * lR[i, 0, cc] + oR[par, r, 1] * lR[i, 1, cc]
+                                    + oR[par, r, 2] * lR[i, 2, cc])
+            # actInv of the parent's velocity and acceleration: w' = R^T w, v' = R^T (v - t x w)
+            _cross(lt[i], va[par], tmp)
+            _cross(lt[i], aa[par], tmp2)
+            for r in range(3):
+                vl[i, r] = (lR[i, 0, r] * (vl[par, 0] - tmp[0]) + lR[i, 1, r] * (vl[par, 1] - tmp[1])
+                            + lR[i, 2, r] * (vl[par, 2] - tmp[2]))
+                va[i, r] = lR[i, 0, r] * va[par, 0] + lR[i, 1, r] * va[par, 1] + lR[i, 2, r] * va[par, 2]
+                al[i, r] = (lR[i, 0, r] * (al[par, 0] - tmp2[0]) + lR[i, 1, r] * (al[par, 1] - tmp2[1])
+                            + lR[i, 2, r] * (al[par, 2] - tmp2[2]))
+                aa[i, r] = lR[i, 0, r] * aa[par, 0] + lR[i, 1, r] * aa[par, 1] + lR[i, 2, r] * aa[par, 2]
+        # + S qdot, then the bias v x (S qdot)
+        qd = v[i]
+        m0, m1, m2 = u0 * qd, u1 * qd, u2 * qd
+        if kind == 0:
+            va[i, 0] += m0
+            va[i, 1] += m1
+            va[i, 2] += m2
+            al[i, 0] += vl[i, 1] * m2 - vl[i, 2] * m1
+            al[i, 1] += vl[i, 2] * m0 - vl[i, 0] * m2
+            al[i, 2] += vl[i, 0] * m1 - vl[i, 1] * m0
+            aa[i, 0] += va[i, 1] * m2 - va[i, 2] * m1
+            aa[i, 1] += va[i, 2] * m0 - va[i, 0] * m2
+            aa[i, 2] += va[i, 0] * m1 - va[i, 1] * m0
+        else:
+            vl[i, 0] += m0
+            vl[i, 1] += m1
+            vl[i, 2] += m2
+            al[i, 0] += va[i, 1] * m2 - va[i, 2] * m1
+            al[i, 1] += va[i, 2] * m0 - va[i, 0] * m2
+            al[i, 2] += va[i, 0] * m1 - va[i, 1] * m0
+
+
+@numba.njit(cache=True)
+def _inertia_times(p, o, ml, ma, fl, fa):
+    """Spatial inertia of the body at ``p[o:]`` times the motion (ml, ma): (fl, fa)."""
+    mass = p[o + 17]
+    c0, c1, c2 = p[o + 18], p[o + 19], p[o + 20]
+    # fl = m (ml - c x ma)
+    x0 = ml[0] - (c1 * ma[2] - c2 * ma[1])
+    x1 = ml[1] - (c2 * ma[0] - c0 * ma[2])
+    x2 = ml[2] - (c0 * ma[1] - c1 * ma[0])
+    fl[0], fl[1], fl[2] = mass * x0, mass * x1, mass * x2
+    # fa = I_c ma + c x fl
+    for r in range(3):
+        fa[r] = p[o + 21 + 3 * r] * ma[0] + p[o + 22 + 3 * r] * ma[1] + p[o + 23 + 3 * r] * ma[2]
+    fa[0] += c1 * fl[2] - c2 * fl[1]
+    fa[1] += c2 * fl[0] - c0 * fl[2]
+    fa[2] += c0 * fl[1] - c1 * fl[0]
+
+
+@numba.njit(cache=True)
+def _motion_column(oR, ot, j, p, jl, ja, Rb, tb):
+    """Joint j's axis as a motion at the frame with world pose (Rb, tb), in its coordinates:
+    revolute ``(R^T ((o_j - o_b) x u), R^T u)``, prismatic ``(R^T u, 0)`` (u the world axis)."""
+    o = HEAD + BODY * j
+    a0, a1, a2 = p[o + 2], p[o + 3], p[o + 4]
+    u0 = oR[j, 0, 0] * a0 + oR[j, 0, 1] * a1 + oR[j, 0, 2] * a2
+    u1 = oR[j, 1, 0] * a0 + oR[j, 1, 1] * a1 + oR[j, 1, 2] * a2
+    u2 = oR[j, 2, 0] * a0 + oR[j, 2, 1] * a1 + oR[j, 2, 2] * a2
+    if int(p[o + 1]) == 0:
+        d0, d1, d2 = ot[j, 0] - tb[0], ot[j, 1] - tb[1], ot[j, 2] - tb[2]
+        w0 = d1 * u2 - d2 * u1
+        w1 = d2 * u0 - d0 * u2
+        w2 = d0 * u1 - d1 * u0
+        for r in range(3):
+            ja[r] = Rb[0, r] * u0 + Rb[1, r] * u1 + Rb[2, r] * u2
+            jl[r] = Rb[0, r] * w0 + Rb[1, r] * w1 + Rb[2, r] * w2
+    else:
+        for r in range(3):
+            ja[r] = 0.0
+            jl[r] = Rb[0, r] * u0 + Rb[1, r] * u1 + Rb[2, r] * u2
+
+
+@numba.njit(cache=True)
+def workspace(nb):
+    """Scratch arrays for one evaluation (three allocations; the algorithms use views)."""
+    return np.empty((2, nb, 3, 3)), np.empty((12, nb, 3)), np.empty((8, 3))
+
+
+@numba.njit(cache=True)
+def tree_dynamics(q, v, p, M, h, WR, WV, WT):
+    """Mass matrix and ``h = C + N`` (RNEA at qdd = 0 with gravity); the kinematics stay in the
+    workspace (``WR[0]`` world rotations, ``WV[0]`` world translations, ``WV[2:6]`` body
+    velocities and bias accelerations)."""
+    forward(q, v, p, WR[0], WV[0], WR[1], WV[1], WV[2], WV[3], WV[4], WV[5])
+    _rnea_mass(q, v, p, WR[0], WV[0], WR[1], WV[1], WV[2], WV[3], WV[4], WV[5], M, h, WV, WT)
+
+
+@numba.njit(cache=True)
+def _rnea_mass(q, v, p, oR, ot, lR, lt, vl, va, al, aa, M, h, WV, WT):
+    nb = int(p[0])
+    fl = WV[6]
+    fa = WV[7]
+    gl = WT[0]
+    t1 = WT[1]
+    t2 = WT[2]
+    t3 = WT[3]
+    t4 = WT[4]
+    for i in range(nb):
+        o = HEAD + BODY * i
+        for r in range(3):  # gravity as a base acceleration: a_g = a - R^T g
+            gl[r] = al[i, r] - (oR[i, 0, r] * p[1] + oR[i, 1, r] * p[2] + oR[i, 2, r] * p[3])
+        _inertia_times(p, o, gl, aa[i], t1, t2)  # I a_g
+        _inertia_times(p, o, vl[i], va[i], t3, t4)  # I v
+        # + v x* (I v): (w x f_l, w x f_a + v x f_l)
+        fl[i, 0] = t1[0] + va[i, 1] * t3[2] - va[i, 2] * t3[1]
+        fl[i, 1] = t1[1] + va[i, 2] * t3[0] - va[i, 0] * t3[2]
+        fl[i, 2] = t1[2] + va[i, 0] * t3[1] - va[i, 1] * t3[0]
+        fa[i, 0] = t2[0] + va[i, 1] * t4[2] - va[i, 2] * t4[1] + vl[i, 1] * t3[2] - vl[i, 2] * t3[1]
+        fa[i, 1] = t2[1] + va[i, 2] * t4[0] - va[i, 0] * t4[2] + vl[i, 2] * t3[0] - vl[i, 0] * t3[2]
+        fa[i, 2] = t2[2] + va[i, 0] * t4[1] - va[i, 1] * t4[0] + vl[i, 0] * t3[1] - vl[i, 1] * t3[0]
+    for i in range(nb - 1, -1, -1):
+        o = HEAD + BODY * i
+        par = int(p[o])
+        u0, u1, u2 = p[o + 2], p[o + 3], p[o + 4]
+        if int(p[o + 1]) == 0:
+            h[i] = u0 * fa[i, 0] + u1 * fa[i, 1] + u2 * fa[i, 2]
+        else:
+            h[i] = u0 * fl[i, 0] + u1 * fl[i, 1] + u2 * fl[i, 2]
+        if par >= 0:  # act: f_l' = R f_l, f_a' = R f_a + t x f_l'
+            for r in range(3):
+                t1[r] = lR[i, r, 0] * fl[i, 0] + lR[i, r, 1] * fl[i, 1] + lR[i, r, 2] * fl[i, 2]
+                t2[r] = lR[i, r, 0] * fa[i, 0] + lR[i, r, 1] * fa[i, 1] + lR[i, r, 2] * fa[i, 2]
+            _cross(lt[i], t1, t3)
+            for r in range(3):
+                fl[par, r] += t1[r]
+                fa[par, r] += t2[r] + t3[r]
+    # M = sum_b J_b^T I_b J_b (body Jacobians in body frames)
+    for i in range(nb):
+        for j in range(nb):
+            M[i, j] = 0.0
+    Jl = WV[8]
+    Ja = WV[9]
+    Fl = WV[10]
+    Fa = WV[11]
+    anc = np.empty(nb, dtype=np.int64)
+    for b in range(nb):
+        o = HEAD + BODY * b
+        na = 0
+        j = b
+        while j >= 0:
+            anc[na] = j
+            na += 1
+            j = int(p[HEAD + BODY * j])
+        for c in range(na):
+            _motion_column(oR, ot, anc[c], p, Jl[c], Ja[c], oR[b], ot[b])
+            _inertia_times(p, o, Jl[c], Ja[c], Fl[c], Fa[c])
+        for c1 in range(na):
+            for c2 in range(na):
+                M[anc[c1], anc[c2]] += (Jl[c1, 0] * Fl[c2, 0] + Jl[c1, 1] * Fl[c2, 1] + Jl[c1, 2] * Fl[c2, 2]
+                                        + Ja[c1, 0] * Fa[c2, 0] + Ja[c1, 1] * Fa[c2, 1] + Ja[c1, 2] * Fa[c2, 2])
+
+
+@numba.njit(cache=True)
+def frame_terms(p, fr, off, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT):
+    """World pose (Rf, tf), LOCAL Jacobian J (6, nb) and LOCAL velocity/spatial acceleration
+    (vf, af: (linear, angular)) of the frame described at ``fr[off + 1:off + 14]`` (parent body,
+    placement rotation and translation) on the tree ``p``."""
+    nb = int(p[0])
+    fb = int(fr[off + 1])
+    # oMf = oM_fb * placement
+    for r in range(3):
+        tf[r] = ot[fb, r]
+        for c in range(3):
+            Rf[r, c] = 0.0
+            for s in range(3):
+                Rf[r, c] += oR[fb, r, s] * fr[off + 2 + 3 * s + c]
+            tf[r] += oR[fb, r, c] * fr[off + 11 + c]
+    for c in range(nb):
+        for r in range(6):
+            J[r, c] = 0.0
+    jl = WT[5]
+    ja = WT[6]
+    j = fb
+    while j >= 0:
+        _motion_column(oR, ot, j, p, jl, ja, Rf, tf)
+        for r in range(3):
+            J[r, j] = jl[r]
+            J[3 + r, j] = ja[r]
+        j = int(p[HEAD + BODY * j])
+    # placement.actInv of the parent's velocity and acceleration
+    t = WT[7]
+    for r in range(3):
+        t[r] = fr[off + 11 + r]
+    x = WT[5]
+    y = WT[6]
+    _cross(t, va[fb], x)
+    _cross(t, aa[fb], y)
+    for r in range(3):
+        vf[r] = (fr[off + 2 + r] * (vl[fb, 0] - x[0]) + fr[off + 5 + r] * (vl[fb, 1] - x[1])
+                 + fr[off + 8 + r] * (vl[fb, 2] - x[2]))
+        vf[3 + r] = fr[off + 2 + r] * va[fb, 0] + fr[off + 5 + r] * va[fb, 1] + fr[off + 8 + r] * va[fb, 2]
+        af[r] = (fr[off + 2 + r] * (al[fb, 0] - y[0]) + fr[off + 5 + r] * (al[fb, 1] - y[1])
+                 + fr[off + 8 + r] * (al[fb, 2] - y[2]))
+        af[3 + r] = fr[off + 2 + r] * aa[fb, 0] + fr[off + 5 + r] * aa[fb, 1] + fr[off + 8 + r] * aa[fb, 2]
+
+
+@numba.njit(cache=True)
+def tree_terms(q, v, p, M, h, A, b):
+    """M, h = C + N and the constraint rows and biases ``A qdd + b = 0``."""
+    nb = int(p[0])
+    WR, WV, WT = workspace(nb)
+    tree_dynamics(q, v, p, M, h, WR, WV, WT)
+    oR, ot, vl, va, al, aa = WR[0], WV[0], WV[2], WV[3], WV[4], WV[5]
+    nc = int(p[4])
+    Rf = np.empty((3, 3))
+    tf = np.empty(3)
+    J = np.empty((6, nb))
+    vf = np.empty(6)
+    af = np.empty(6)
+    row = 0
+    for c in range(nc):
+        off = HEAD + BODY * nb + CONS * c
+        kind = int(p[off])
+        frame_terms(p, p, off, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT)
+        if kind == POINT_FIXED:  # classical acceleration: a_l + w x v_l
+            for r in range(3):
+                for j in range(nb):
+                    A[row + r, j] = J[r, j]
+            b[row] = af[0] + vf[4] * vf[2] - vf[5] * vf[1]
+            b[row + 1] = af[1] + vf[5] * vf[0] - vf[3] * vf[2]
+            b[row + 2] = af[2] + vf[3] * vf[1] - vf[4] * vf[0]
+            row += 3
+        else:
+            flat_tool_rows(Rf, tf, J, af, v, p[off + 14:off + 17], p[off + 17], A[row:row + 1], b[row:row + 1])
+            row += 1
+
+
+@numba.njit(cache=True)
+def tree_residual(q, p, H):
+    """The holonomic residuals H(q) of the packed constraints."""
+    nb = int(p[0])
+    WR, WV, WT = workspace(nb)
+    oR, ot = WR[0], WV[0]
+    forward(q, np.zeros(nb), p, oR, ot, WR[1], WV[1], WV[2], WV[3], WV[4], WV[5])
+    nc = int(p[4])
+    Rf = np.empty((3, 3))
+    tf = np.empty(3)
+    row = 0
+    for c in range(nc):
+        off = HEAD + BODY * nb + CONS * c
+        fb = int(p[off + 1])
+        for r in range(3):
+            tf[r] = ot[fb, r]
+            for cc in range(3):
+                Rf[r, cc] = 0.0
+                for s in range(3):
+                    Rf[r, cc] += oR[fb, r, s] * p[off + 2 + 3 * s + cc]
+                tf[r] += oR[fb, r, cc] * p[off + 11 + cc]
+        if int(p[off]) == POINT_FIXED:
+            for r in range(3):
+                H[row + r] = tf[r] - p[off + 14 + r]
+            row += 3
+        else:
+            dz = 0.0
+            for r in range(3):
+                dz += Rf[r, 2] * (p[off + 14 + r] - tf[r])
+            H[row] = dz - p[off + 17]
+            row += 1
+
+
+@numba.njit(cache=True)
+def tree_constrained_dynamics(q, v, tau, p, qdd, lam, screen):
+    """(qdd, lam) of ``M qdd + h = tau + A^T lam``, ``A qdd + b = 0`` in one call; status code
+    as :func:`conmech._jit.kernels.dynamics`."""
+    n = q.shape[0]
+    k = lam.shape[0]
+    M = np.empty((n, n))
+    h = np.empty(n)
+    A = np.empty((k, n))
+    b = np.empty(k)
+    tree_terms(q, v, p, M, h, A, b)
+    return dynamics(M, h, A, b, tau, qdd, lam, screen)
+
+
+@numba.njit(cache=True)
+def tree_frame(q, v, p, fr, Rf, tf, J, vf, af):
+    """Kinematics of one frame (block ``fr`` = (0, parent body, rotation (9), translation (3)))
+    at (q, v): world pose, LOCAL Jacobian, LOCAL velocity and spatial acceleration (qdd = 0)."""
+    WR, WV, WT = workspace(int(p[0]))
+    forward(q, v, p, WR[0], WV[0], WR[1], WV[1], WV[2], WV[3], WV[4], WV[5])
+    frame_terms(p, fr, 0, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], Rf, tf, J, vf, af, WT)
