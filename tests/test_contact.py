@@ -145,3 +145,27 @@ def test_rolling_conventions_by_geometric_recomputation(rng):
 def test_contact_frame_rotation_has_opposite_normals():
     Rc = contact_frame_rotation(0.4)
     assert np.allclose(Rc @ np.array([0, 0, 1.0]), [0, 0, -1]) and np.isclose(np.linalg.det(Rc), 1)
+
+
+def test_compiled_sphere_chart_matches_the_reference():
+    """FingerOnSphereChart.evaluate (one compiled kernel) equals the numpy path (inverse,
+    Montana's rates, lambdified J and Jdot) on and near the contact manifold, and outside the
+    domain raises the reference path's errors."""
+    from conmech.contact.charts import FingerOnSphereChart
+    from conmech.errors import ChartDomainError
+
+    c = FingerOnSphereChart(0.125, center=(0.1, 0.2, 0.3), gap_tolerance=1e-3)
+    rng = np.random.default_rng(9)
+    for _ in range(30):
+        eta = np.array([rng.uniform(-1, 1), rng.uniform(-3, 3), rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03),
+                        rng.uniform(-3, 3)])
+        q = c.psi(eta)
+        q[:3] += rng.normal(size=3) * 1e-4
+        V = rng.normal(size=6)
+        for x, y in zip(c.evaluate(q, V), c.evaluate_reference(q, V)):
+            assert np.abs(x - y).max() <= 1e-13 * max(1.0, np.abs(y).max())
+    c.evaluate(c.psi(np.array([0.2, 0.1, 0.049, 0.0, 0.0])), np.zeros(6))  # at the rim of the disc: inside
+    q = c.psi(np.array([0.2, 0.1, 0.0, 0.0, 0.0]))
+    q[2] += 0.01  # 1 cm off the sphere along z: beyond gap_tolerance
+    with pytest.raises(ChartDomainError, match="gap_tolerance"):
+        c.evaluate(q, np.zeros(6))

@@ -233,6 +233,8 @@ def test_compiled_tree_matches_pinocchio(robot):
             fast, ref = sys_.dynamics_terms(q, v), sys_.dynamics_terms_reference(q, v)
             for a, b in zip(fast, ref):
                 assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(b).max())
+            assert tree.tree_potential(q, sys_._p) == pytest.approx(
+                pin.computePotentialEnergy(model, model.createData(), q), rel=1e-12, abs=1e-12)
             H = np.empty(sys_.k)
             tree.tree_residual(q, sys_._p, H)
             np.testing.assert_allclose(H, sys_.constraint_residual(q), atol=1e-13)

@@ -13,7 +13,11 @@ written out here:
   ``dq/deta = J_a^-1 J`` and ``J_a^-1 (Jdot eta' - a)``, and ``cond(J_a)`` (from the
   eigenvalues of ``J_a^T J_a``);
 - ``arm_tree_chart_eval(q, qd, ptree, frame, ...)``: the same with the tool frame's pose,
-  Jacobian and acceleration from :mod:`conmech._jit.tree` (no Pinocchio call).
+  Jacobian and acceleration from :mod:`conmech._jit.tree` (no Pinocchio call);
+- ``arm_hybrid_step(...)``: a whole step of the hybrid position/force law for such an arm
+  (model terms, chart, measured multipliers, force integral, eq. 20) in one call — what
+  :class:`conmech.control.hybrid.HybridPositionForceController` runs when its model and chart
+  offer it (:meth:`conmech.backends.arm_chart.ArmContactChart.fused_hybrid`).
 
 Status codes: 0 ok, 1 gap beyond tolerance, 2 latitude at a pole, 3 contact off the
 fingertip disc, 4 non-finite, 5 arm Jacobian beyond cond_max (the Python caller re-evaluates on the reference
@@ -115,6 +119,73 @@ def arm_tree_chart_eval(q, qd, ptree, fr, center, rho, gap_tol, lat_max, finger_
     tree_frame(q, qd, ptree, fr, R, t, Ja, vf, af)
     return arm_chart_eval(R, t, Ja, af, qd, center, rho, gap_tol, lat_max, finger_r, cond_max, eta, etad, Jq, jdq,
                           info)
+
+
+@numba.njit(cache=True, error_model='numpy')
+def arm_hybrid_step(q, qd, ptree, fr, cfg, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas, lam_d, dt,
+                    out, Pw):
+    """One step of the unified hybrid law (eqs. 18-20) for an arm with the flat tool on the sphere,
+    fused: model terms (tree), eta-chart, measured lambda, force integral, law.
+
+    cfg = (centre (3), rho, gap_tol, lat_max, finger_r, cond_max, screen); per (m,): the period of
+    each chart coordinate (0: not periodic). ``integral`` is updated in place only on success.
+    out = (tau_pos (n), tau_force (n), e (5), edot (5), lam_meas (k), phi (5), cond (1)).
+    """
+    n = q.shape[0]
+    k = lam_d.shape[0]
+    M = np.empty((n, n))
+    h = np.empty(n)
+    A = np.empty((k, n))
+    b = np.empty(k)
+    WR, WV, WT = workspace(n)  # one forward pass for the model terms and the chart's frame
+    tree_dynamics(q, qd, ptree, M, h, WR, WV, WT)
+    constraint_rows(qd, ptree, WR, WV, WT, A, b)
+    R = np.empty((3, 3))
+    t = np.empty(3)
+    Ja = np.empty((6, n))
+    vf = np.empty(6)
+    af = np.empty(6)
+    frame_terms(ptree, fr, 0, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], R, t, Ja, vf, af, WT)
+    eta = np.empty(5)
+    etad = np.empty(5)
+    Jq = np.empty((n, 5))
+    jd = np.empty(n)
+    info = np.empty(1)
+    st = arm_chart_eval(R, t, Ja, af, qd, cfg[0:3], cfg[3], cfg[4], cfg[5], cfg[6], cfg[7], eta, etad, Jq, jd, info)
+    out[2 * n + 10 + k + 5] = info[0]
+    if st != 0:
+        return st
+    e = np.empty(5)
+    ed = np.empty(5)
+    for i in range(5):
+        x = eta[i] - pos_d[i]
+        if per[i] > 0.0:
+            x = (x + 0.5 * per[i]) % per[i] - 0.5 * per[i]
+        e[i] = x
+        ed[i] = etad[i] - vel_d[i]
+    a = acc_d - Kv @ ed - Kp @ e
+    lam = np.empty(k)
+    st = force_coordinates(A, f_meas, lam, cfg[8])
+    if st != 0:
+        return 10 + st
+    newint = integral + (lam - lam_d) * dt
+    mu = KI @ newint - lam_d
+    tp = np.empty(n)
+    tf = np.empty(n)
+    st = hybrid_law(M, h, np.zeros(n), A, Jq, jd, a, mu, tp, tf, Pw, cfg[8])
+    if st != 0:
+        return 10 + st
+    for i in range(k):
+        integral[i] = newint[i]
+        out[2 * n + 10 + i] = lam[i]
+    for i in range(n):
+        out[i] = tp[i]
+        out[n + i] = tf[i]
+    for i in range(5):
+        out[2 * n + i] = e[i]
+        out[2 * n + 5 + i] = ed[i]
+        out[2 * n + 10 + k + i] = eta[i]
+    return 0
 '''
 
 
@@ -123,7 +194,8 @@ def compile_sphere_chart(chart):
     eta = sp.symbols("u_o v_o u_f v_f psi", real=True)
     etad = sp.symbols("u_o_dot v_o_dot u_f_dot v_f_dot psi_dot", real=True)
     obj = chart.pair.obj
-    src = (_HEADER + "from conmech._jit.tree import tree_frame\n\n"
+    src = (_HEADER + "from conmech._jit.kernels import force_coordinates, hybrid_law\n"
+           + "from conmech._jit.tree import constraint_rows, frame_terms, tree_dynamics, tree_frame, workspace\n\n"
            + _DECORATOR + filler_source("sphere_frame", [("ao", [obj.u, obj.v])], [("F", obj.frame_sym)]) + "\n\n"
            + _DECORATOR + filler_source("chart_jacobian", [("eta", eta)], [("J", chart.J_sym)]) + "\n\n"
            + _DECORATOR + filler_source("chart_jdot", [("eta", eta), ("etad", etad)], [("jd", chart.Jdot_sym)])

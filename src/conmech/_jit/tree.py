@@ -295,9 +295,15 @@ def frame_terms(p, fr, off, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT):
 @numba.njit(cache=True)
 def tree_terms(q, v, p, M, h, A, b):
     """M, h = C + N and the constraint rows and biases ``A qdd + b = 0``."""
-    nb = int(p[0])
-    WR, WV, WT = workspace(nb)
+    WR, WV, WT = workspace(int(p[0]))
     tree_dynamics(q, v, p, M, h, WR, WV, WT)
+    constraint_rows(v, p, WR, WV, WT, A, b)
+
+
+@numba.njit(cache=True)
+def constraint_rows(v, p, WR, WV, WT, A, b):
+    """The packed constraints' rows and biases from the kinematics held in the workspace."""
+    nb = int(p[0])
     oR, ot, vl, va, al, aa = WR[0], WV[0], WV[2], WV[3], WV[4], WV[5]
     nc = int(p[4])
     Rf = np.empty((3, 3))
@@ -377,3 +383,19 @@ def tree_frame(q, v, p, fr, Rf, tf, J, vf, af):
     WR, WV, WT = workspace(int(p[0]))
     forward(q, v, p, WR[0], WV[0], WR[1], WV[1], WV[2], WV[3], WV[4], WV[5])
     frame_terms(p, fr, 0, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], Rf, tf, J, vf, af, WT)
+
+
+@numba.njit(cache=True)
+def tree_potential(q, p):
+    """Gravitational potential energy ``V = -sum_i m_i g . (R_i c_i + t_i)``."""
+    nb = int(p[0])
+    WR, WV, WT = workspace(nb)
+    oR, ot = WR[0], WV[0]
+    forward(q, np.zeros(nb), p, oR, ot, WR[1], WV[1], WV[2], WV[3], WV[4], WV[5])
+    V = 0.0
+    for i in range(nb):
+        o = HEAD + BODY * i
+        for r in range(3):
+            x = ot[i, r] + oR[i, r, 0] * p[o + 18] + oR[i, r, 1] * p[o + 19] + oR[i, r, 2] * p[o + 20]
+            V -= p[o + 17] * p[1 + r] * x
+    return V

@@ -68,6 +68,7 @@ class ArmContactChart(Chart):
         self._psi_cache = None
         self._kern = None
         self._tree = None
+        self._fused = None
         if compiled:
             from .. import _jit
 
@@ -78,6 +79,7 @@ class ArmContactChart(Chart):
                 self._kern = mod.arm_chart_eval
                 if system is not None and system.compiled_kernels() is not None:  # no Pinocchio call at all
                     self._tree = (mod.arm_tree_chart_eval, system._p, system.frame_block(frame))
+                    self._fused = mod.arm_hybrid_step
         self._out = (np.empty(5), np.empty(5), np.empty((6, 5)), np.empty(6), np.empty(1))
 
     def _frame_terms(self, q, v):
@@ -128,6 +130,19 @@ class ArmContactChart(Chart):
             return self.evaluate_reference(q, v)
         self._seed = q
         return ChartState(eta.copy(), etad.copy(), Jq.copy(), jd.copy())
+
+    def fused_hybrid(self, model):
+        """``(kernel, ptree, frame, cfg)`` of the fused hybrid-law step for ``model`` (this chart's
+        own system, on its compiled tree), or None. ``cfg`` holds the chart's domain settings and
+        the rank-screen threshold; see :func:`conmech._jit.sphere_chart` ``arm_hybrid_step``."""
+        if self._fused is None or model is not self.system:
+            return None
+        from ..linalg import screen_threshold
+
+        c = self.contact
+        cfg = np.concatenate((c.center, [c.rho, c.gap_tolerance, np.pi / 2 - c.latitude_margin, c.finger_radius,
+                                         self.cond_max, screen_threshold(model.k, model.n)]))
+        return self._fused, self._tree[1], self._tree[2], cfg
 
     def evaluate_reference(self, q, v) -> ChartState:
         """The numpy path of :meth:`evaluate` (the contact chart's own evaluate and two solves)."""

@@ -28,6 +28,7 @@ import numpy as np
 
 from ..dynamics.system import ConstrainedSystem, DynamicsTerms, SystemTerms
 from ..errors import ShapeError
+from ..geometry.se3 import cross3
 
 
 def _kernels():
@@ -396,8 +397,14 @@ class PinocchioSystem(ConstrainedSystem):
         return np.concatenate([c.residual(self.model, self.data) for c in self.constraints])
 
     def potential_energy(self, q):
+        """Gravitational potential (compiled when available, else Pinocchio's)."""
+        q = np.asarray(q, float)
+        if self.compiled_kernels() is not None and q.shape == (self.n,):
+            from .._jit.tree import tree_potential
+
+            return float(tree_potential(q, self._p))
         self._key = None
-        return float(pin.computePotentialEnergy(self.model, self.data, np.asarray(q, float)))
+        return float(pin.computePotentialEnergy(self.model, self.data, q))
 
 
 class _BodyRowsConstraint(_FrameConstraint):
@@ -489,15 +496,15 @@ class PlanarContact(_BodyRowsConstraint):
         nb = R.T @ self.n
         out = np.zeros((3, 6))
         out[0, :3] = nb
-        out[1, 3:] = np.cross(_EX, nb)
-        out[2, 3:] = np.cross(_EY, nb)
+        out[1, 3:] = cross3(_EX, nb)
+        out[2, 3:] = cross3(_EY, nb)
         return out
 
     def body_bias(self, R, p, V):
         nb = R.T @ self.n
         v, w = V[:3], V[3:]
-        nbd = -np.cross(w, nb)
-        return np.array([nbd @ v, np.cross(_EX, nbd) @ w, np.cross(_EY, nbd) @ w])
+        nbd = -cross3(w, nb)
+        return np.array([nbd @ v, cross3(_EX, nbd) @ w, cross3(_EY, nbd) @ w])
 
     def body_residual(self, R, p):
         return np.array([self.n @ p - self.d, self.n @ R[:, 0], self.n @ R[:, 1]])
@@ -525,18 +532,18 @@ class ToolAxisAlongNormal(_BodyRowsConstraint):
         out = np.zeros((2, 6))
         for i, e in enumerate((_EX, _EY)):
             out[i, :3] = (e - nb * (nb @ e)) / dist
-            out[i, 3:] = np.cross(e, nb)
+            out[i, 3:] = cross3(e, nb)
         return out
 
     def body_bias(self, R, p, V):
         nb, dist = self._nb(R, p)
         v, w = V[:3], V[3:]
-        nbd = -np.cross(w, nb) + (v - nb * (nb @ v)) / dist
+        nbd = -cross3(w, nb) + (v - nb * (nb @ v)) / dist
         distd = nb @ v
         out = np.empty(2)
         for i, e in enumerate((_EX, _EY)):
             lin_d = -(nbd * (nb @ e) + nb * (nbd @ e)) / dist - (e - nb * (nb @ e)) * distd / dist**2
-            out[i] = lin_d @ v + np.cross(e, nbd) @ w
+            out[i] = lin_d @ v + cross3(e, nbd) @ w
         return out
 
     def body_residual(self, R, p):

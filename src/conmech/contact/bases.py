@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..dynamics.rigid_body import pose
-from ..geometry.se3 import hat
+from ..geometry.se3 import cross3, hat
 
 __all__ = ["FingerRollingBasis"]
 
@@ -39,7 +39,7 @@ class FingerRollingBasis:
 
     def jdot_u(self, q, u) -> np.ndarray:
         u = np.asarray(u, float)
-        return np.concatenate((np.cross(np.array([u[0], u[1], 0.0]), self.B @ u), np.zeros(3)))
+        return np.concatenate((cross3(np.array([u[0], u[1], 0.0]), self.B @ u), np.zeros(3)))
 
     def quasi_velocity(self, q, v, J=None) -> np.ndarray:
         J = self.jacobian(q) if J is None else J

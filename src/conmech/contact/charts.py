@@ -147,6 +147,38 @@ class FingerOnSphereChart(Chart):
         return self.pair.rates(eta, tw)
 
     def evaluate(self, q, v) -> ChartState:
+        """eta, eta' (from the body twist v), J and ``Jdot eta'`` — one compiled kernel
+        (:mod:`conmech._jit.sphere_chart`) when numba is available, else
+        :meth:`evaluate_reference`; outside the domain the reference path raises."""
+        kern = self._kernel()
+        if kern is None:
+            return self.evaluate_reference(q, v)
+        q = np.asarray(q, float)
+        v = np.asarray(v, float)
+        if q.shape != (7,) or v.shape != (6,):
+            raise ShapeError(f"q must have shape (7,) and v (6,), got {q.shape} and {v.shape}")
+        R, p = pose(q)
+        eta, etad, J, jd = np.empty(5), np.empty(5), np.empty((6, 5)), np.empty(6)
+        st = kern(R, p, v, self.center, self.rho, self.gap_tolerance, np.pi / 2 - self.latitude_margin,
+                  self.finger_radius, eta, etad, J, jd)
+        if st != 0:
+            return self.evaluate_reference(q, v)
+        return ChartState(eta, etad, J, jd)
+
+    def _kernel(self):
+        if "_chart_eval" not in self.__dict__:
+            from .. import _jit
+
+            fn = None
+            if _jit.enabled():
+                from .._jit.sphere_chart import compile_sphere_chart
+
+                fn = compile_sphere_chart(self).chart_eval
+            self.__dict__["_chart_eval"] = fn
+        return self.__dict__["_chart_eval"]
+
+    def evaluate_reference(self, q, v) -> ChartState:
+        """The numpy path: :meth:`inverse`, Montana's rates, the lambdified J and Jdot."""
         eta = self.inverse(q)
         tw = np.linalg.solve(self.pair.contact_to_body(eta), np.asarray(v, float))
         eta_dot = self.pair.rates(eta, tw)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..dynamics.rigid_body import BodyConstraint, pose
+from ..geometry.se3 import cross3
 
 __all__ = ["FlatFingerOnSphere", "FingerRollingOnSphere", "soft_finger_cone_margin"]
 
@@ -41,13 +42,13 @@ class FlatFingerOnSphere(BodyConstraint):
 
     def rows(self, q):
         d = self._d(q)
-        return np.concatenate((-_EZ, np.cross(_EZ, d)))[None, :]
+        return np.concatenate((-_EZ, cross3(_EZ, d)))[None, :]
 
     def bias(self, q, V):
         d = self._d(q)
         v, w = V[:3], V[3:]
-        ddot = -np.cross(w, d) - v
-        return np.array([np.cross(_EZ, ddot) @ w])
+        ddot = -cross3(w, d) - v
+        return np.array([cross3(_EZ, ddot) @ w])
 
     def contact_point_body(self, q) -> np.ndarray:
         """The contact point on the fingertip plane, in body coordinates ``(u, v, 0)``."""
@@ -88,7 +89,7 @@ class FingerRollingOnSphere(BodyConstraint):
     def bias(self, q, V):
         d = self._d(q)
         v, w = V[:3], V[3:]
-        ddot = -np.cross(w, d) - v
+        ddot = -cross3(w, d) - v
         return np.array([-w[2] * ddot[1], w[2] * ddot[0], 0.0])
 
 

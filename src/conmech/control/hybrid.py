@@ -220,12 +220,42 @@ class HybridPositionForceController:
         self.ideal_force_sensor = ideal_force_sensor
         self.period = getattr(chart, "period", None)
         self._zero = np.zeros(model.n)
+        self._per = np.array([p or 0.0 for p in self.period], float) if self.period is not None else np.zeros(m)
         self.reset()
 
     def reset(self) -> None:
-        """Zero the force integral and forget the last sample time."""
+        """Zero the force integral and forget the last sample time (and re-read the chart's
+        fused kernel settings)."""
         self.force_loop.reset()
         self.last: ControlStep | None = None
+        fused = getattr(self.chart, "fused_hybrid", None)
+        self._fused = fused(self.model) if fused is not None and self.force_reference.kind == "lam" else None
+
+    def _fused_step(self, t, q, v, measurement):
+        """The whole step in one compiled call (model terms, chart, measured lambda, force
+        integral, law) when the chart offers it; None to take the generic path."""
+        if self.ideal_force_sensor and measurement.lam_plant is not None:
+            return None
+        kern, ptree, frame, cfg = self._fused
+        n, k, m = self.model.n, self.model.k, self.chart.m
+        ref = self.reference(t)
+        lam_d = self.force_reference(t, None)
+        loop = self.force_loop
+        dt = 0.0 if loop._t_last is None else t - loop._t_last
+        integral = loop.integral.copy()
+        out, Pw = np.empty(2 * n + 2 * m + k + m + 1), np.empty((n, n))
+        st = kern(q, v, ptree, frame, cfg, ref.pos, ref.vel, ref.acc, self._per, self.Kp, self.Kv, self.KI, integral,
+                  np.asarray(measurement.force, float), lam_d, dt, out, Pw)
+        self.chart.last_condition = float(out[-1])
+        if st != 0:
+            return None
+        self.chart._seed = q
+        loop.integral, loop._t_last = integral, t
+        tp, tf = out[:n], out[n:2 * n]
+        return ControlStep(tau=tp + tf, tau_position=tp, tau_force=tf, e=out[2 * n:2 * n + m],
+                           edot=out[2 * n + m:2 * n + 2 * m], lam_meas=out[2 * n + 2 * m:2 * n + 2 * m + k],
+                           lam_d=lam_d, integral=integral, Pw=Pw, phi=out[2 * n + 2 * m + k:2 * n + 3 * m + k],
+                           phi_d=ref.pos)
 
     @property
     def integral(self) -> np.ndarray:
@@ -236,6 +266,11 @@ class HybridPositionForceController:
         """Evaluate the control law at a sample (see the class notes)."""
         q = np.asarray(q, float)
         v = np.asarray(v, float)
+        if self._fused is not None and q.shape == v.shape == (self.model.n,):
+            step = self._fused_step(t, q, v, measurement)
+            if step is not None:
+                self.last = step
+                return step
         chart, model = self.chart, self.model
         cs = chart.evaluate(q, v)
         phi = cs.phi

@@ -20,7 +20,7 @@ import numpy as np
 from ..control.analysis import linear_error_response
 from ..control.hybrid import HybridPositionForceController
 from ..control.reference import FunctionReference
-from ..simulation import simulate
+from ..simulation import Projection, simulate
 from .plotting import chart_response, figure, save, semilog_violation
 from .registry import ExampleOutput, register
 from .sphere import arm_joint_torques
@@ -97,7 +97,10 @@ def eq30_torques(chart, res) -> tuple[np.ndarray, np.ndarray]:
           default_duration=10.0, reference="Liu & Li 2002, Example 3 carried onto a UR5")
 def run_ur5(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
     arm, chart, ctrl, q0, v0 = ur5_scenario()
-    res = simulate(arm, ctrl, q0, v0, duration, progress=progress, description="ur5-sphere")
+    # projection to 1e-12 m (a picometre) instead of the default 1e-14: most RK4 periods then need no
+    # Gauss-Newton step (the residual after a 1 ms step is already ~1e-14 m here)
+    res = simulate(arm, ctrl, q0, v0, duration, stabilization=Projection(tol=1e-12), progress=progress,
+                   description="ur5-sphere")
     e, ed = res.signals["e"], res.signals["edot"]
     e_an, _ = linear_error_response(KP, KV, e[0], ed[0], res.t)
     tau30, conds = eq30_torques(chart, res)
@@ -109,6 +112,7 @@ def run_ur5(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
     metrics["joint_torque_max_abs"] = np.abs(res.tau).max(axis=0).tolist()
     metrics["settings"] = {"paper": {"Kv": KV, "Kp": KP, "KI": KI, "rho": RHO},
                            "ours": {"robot": "UR5 (example-robot-data), frame tool0", "center": CENTER.tolist(),
+                                    "projection_tol_m": 1e-12,
                                     "latitude_deg": 60.0, "v_o": "pi + 0.5 sin(2 pi t / 8)", "psi": PSI,
                                     "lambda_d": LAM_D, "offset": OFFSET.tolist()}}
 
