@@ -18,6 +18,10 @@ from conmech.backends.pinocchio import (  # noqa: E402
 
 FRAMES = {"ur5": "tool0", "panda": "panda_hand_tcp"}
 
+from conmech import _jit  # noqa: E402
+
+needs_jit = pytest.mark.skipif(not _jit.enabled(), reason="numba not installed or CONMECH_JIT=0")
+
 
 def test_example_robot_data_is_found_from_the_install():
     d = example_robot_data_dir()
@@ -212,6 +216,7 @@ def test_composed_constraints_rows_and_bias_by_differences(make):
     assert np.allclose(t.b, (Hs[2] - 2 * Hs[1] + Hs[0]) / h**2, rtol=1e-4, atol=1e-4)
 
 
+@needs_jit
 @pytest.mark.parametrize("robot", ["ur5", "panda"])
 def test_compiled_tree_matches_pinocchio(robot):
     """conmech's compiled tree algorithms (the simulator's and the controller's fast path) give
@@ -271,6 +276,7 @@ def test_flat_tool_kernel_rows_match_the_body_rows():
         np.testing.assert_allclose(b, b0, atol=1e-13)
 
 
+@needs_jit
 def test_compiled_arm_chart_and_plant_match_the_pinocchio_paths(rng):
     """The compiled eta-chart (tree kinematics + one kernel) equals the numpy reference, and a
     closed-loop ur5-sphere run on the compiled plant equals the all-Pinocchio run."""
@@ -306,3 +312,33 @@ def pin_flat(ex):
     from conmech.backends.pinocchio import FlatToolOnSphere
 
     return FlatToolOnSphere("tool0", ex.CENTER, ex.RHO)
+
+
+@needs_jit
+def test_fused_hybrid_step_equals_the_generic_step():
+    """The fused compiled step (model terms, chart, measured lambda, integral, law in one call)
+    gives the generic step's ControlStep along a closed-loop run, keeps the force integral the
+    same way, and hands over to the generic path (and its errors) outside the chart's domain."""
+    from conmech.control.hybrid import HybridPositionForceController
+    from conmech.examples import ur5_sphere as ex
+    from conmech.simulation import Measurement
+
+    arm, chart, ctrl, q0, v0 = ex.ur5_scenario()
+    assert ctrl._fused is not None
+    res = cm.simulate(arm, ctrl, q0, v0, 0.5)
+    gen = HybridPositionForceController(arm, chart, ex.KP, ex.KV, ex.KI, ex.ur5_reference(), lam_d=[ex.LAM_D])
+    ctrl.reset()
+    gen.reset()
+    gen._fused = None
+    for i in range(0, res.t.shape[0], 7):
+        meas = Measurement(float(res.t[i]), res.force_measured[i] + 0.1)  # a force error: the integral moves
+        a = ctrl.step(float(res.t[i]), res.q[i], res.v[i], meas)
+        b = gen.step(float(res.t[i]), res.q[i], res.v[i], meas)
+        for name in a._fields:
+            x, y = np.asarray(getattr(a, name)), np.asarray(getattr(b, name))
+            assert np.abs(x - y).max() <= 1e-12 * max(1.0, np.abs(y).max()), name
+    assert abs(ctrl.integral[0]) > 1e-3 and ctrl.integral[0] == pytest.approx(gen.integral[0], rel=1e-12)
+    q_sing = q0.copy()
+    q_sing[2] = 0.0  # stretched elbow: the fused kernel reports it, the generic path raises
+    with pytest.raises(cm.ChartDomainError, match="arm singularity"):
+        ctrl.step(1.0, q_sing, np.zeros(6), Measurement(1.0, np.zeros(6)))
