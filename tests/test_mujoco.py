@@ -103,8 +103,11 @@ def test_plant_validates_its_settings():
         SphereObject(CENTER, RHO, solimp=(0.9, 1.5, 0.001, 0.5, 2.0))
     with pytest.raises(KeyError, match="not a body"):
         MujocoPlant("ur5", tool=FlatTool("no_such_link"))
-    plant = MujocoPlant("ur5")
+    plant = MujocoPlant("ur5", joint_damping=0.3)
     assert isinstance(plant, EnginePlant)
+    again = mujoco.MjModel.from_xml_string(plant.mjcf())  # the exported MJCF is the same plant
+    assert again.nv == 6 and again.ngeom == plant.model.ngeom and np.allclose(again.dof_damping, 0.3)
+    assert again.geom("object").condim == 1 and np.allclose(again.geom("object").solref, plant.sphere.solref)
     assert plant.steps_per_period(2e-3) == 4
     with pytest.raises(ValueError, match="whole multiple"):
         plant.steps_per_period(7e-4)

@@ -249,13 +249,9 @@ def _rnea_mass(q, v, p, oR, ot, lR, lt, vl, va, al, aa, M, h, WV, WT):
 
 
 @numba.njit(cache=True)
-def frame_terms(p, fr, off, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT):
-    """World pose (Rf, tf), LOCAL Jacobian J (6, nb) and LOCAL velocity/spatial acceleration
-    (vf, af: (linear, angular)) of the frame described at ``fr[off + 1:off + 14]`` (parent body,
-    placement rotation and translation) on the tree ``p``."""
-    nb = int(p[0])
+def frame_pose(fr, off, oR, ot, Rf, tf):
+    """World pose ``oMf = oM_fb * placement`` of the frame block at ``fr[off:]``; returns fb."""
     fb = int(fr[off + 1])
-    # oMf = oM_fb * placement
     for r in range(3):
         tf[r] = ot[fb, r]
         for c in range(3):
@@ -263,6 +259,16 @@ def frame_terms(p, fr, off, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT):
             for s in range(3):
                 Rf[r, c] += oR[fb, r, s] * fr[off + 2 + 3 * s + c]
             tf[r] += oR[fb, r, c] * fr[off + 11 + c]
+    return fb
+
+
+@numba.njit(cache=True)
+def frame_terms(p, fr, off, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT):
+    """World pose (Rf, tf), LOCAL Jacobian J (6, nb) and LOCAL velocity/spatial acceleration
+    (vf, af: (linear, angular)) of the frame described at ``fr[off + 1:off + 14]`` (parent body,
+    placement rotation and translation) on the tree ``p``."""
+    nb = int(p[0])
+    fb = frame_pose(fr, off, oR, ot, Rf, tf)
     for c in range(nb):
         for r in range(6):
             J[r, c] = 0.0
@@ -342,14 +348,7 @@ def tree_residual(q, p, H):
     row = 0
     for c in range(nc):
         off = HEAD + BODY * nb + CONS * c
-        fb = int(p[off + 1])
-        for r in range(3):
-            tf[r] = ot[fb, r]
-            for cc in range(3):
-                Rf[r, cc] = 0.0
-                for s in range(3):
-                    Rf[r, cc] += oR[fb, r, s] * p[off + 2 + 3 * s + cc]
-                tf[r] += oR[fb, r, cc] * p[off + 11 + cc]
+        frame_pose(p, off, oR, ot, Rf, tf)
         if int(p[off]) == POINT_FIXED:
             for r in range(3):
                 H[row + r] = tf[r] - p[off + 14 + r]

@@ -292,6 +292,7 @@ class MujocoPlant:
         spec.option.timestep = float(timestep)
         spec.option.integrator = integrators[integrator]
         spec.option.gravity = [0.0, 0.0, -float(gravity)]
+        self.spec = spec
         self.model = spec.compile()
         m = self.model
         kinds = (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
@@ -396,6 +397,19 @@ class MujocoPlant:
         gap = np.array([dvec[2] - self.sphere.radius])
         rate = np.array([-vlin[2] - dvec[1] * w[0] + dvec[0] * w[1]])
         return ContactReading(f, np.array([fn]), gap, rate, wrench, count)
+
+    def mjcf(self) -> str:
+        """The plant's model (arm, tool, sphere, options) as MJCF text, e.g. to save it or to open
+        it in MuJoCo's viewer; joint damping set on the compiled model is included."""
+        for i in range(self.model.nv):
+            j = self.spec.joints[i]
+            if np.ndim(j.damping):  # MuJoCo 4: (linear, ...) coefficients
+                d = np.array(j.damping, float)
+                d[0] = self.model.dof_damping[i]
+                j.damping = d
+            else:  # pragma: no cover - MuJoCo 3.x: a scalar
+                j.damping = float(self.model.dof_damping[i])
+        return self.spec.to_xml()
 
     def describe(self) -> dict:
         return {"engine": f"MuJoCo {mujoco.__version__}", "timestep": self.timestep, "integrator": self.integrator,

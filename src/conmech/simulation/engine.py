@@ -19,7 +19,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..errors import ShapeError, SimulationError
+from ._loop import controller_torque, record_signals
 from .result import SimulationResult
 from .sensors import ForceSensor
 
@@ -100,26 +100,13 @@ def simulate_engine(plant: EnginePlant, controller, q0, v0, duration: float, *, 
         c = plant.contact()
         meas = sense(t, c.force, c.lam)
         if controller is not None:
-            try:
-                tau = np.asarray(controller(t, q, v, meas), dtype=float)
-            except Exception as exc:
-                exc.add_note(f"at t = {t:.6g} s")
-                raise
-            if tau.shape != (n,):
-                raise ShapeError(f"controller returned tau of shape {tau.shape}; expected ({n},)")
-            if not np.isfinite(tau).all():
-                j = int(np.flatnonzero(~np.isfinite(tau))[0])
-                raise SimulationError(f"controller returned non-finite tau[{j}] = {tau[j]!r} at t = {t:.6g} s",
-                                      time=t, coordinate=f"tau[{j}]")
+            tau = controller_torque(controller, t, q, v, meas, n)
         T[i], Q[i], V[i], TAU[i], LAM[i], FM[i] = t, q, v, tau, c.lam, meas.force
         RES[i], NC[i] = c.residual, c.n_contacts
         HV[i] = np.abs(c.residual).max() if k else 0.0
         VV[i] = np.abs(c.residual_rate).max() if k else 0.0
         if has_signals:
-            for name, val in controller.signals().items():
-                if i == 0:
-                    sig[name] = np.empty((N,) + np.shape(val))
-                sig[name][i] = val
+            record_signals(controller, sig, i, N)
         if i == steps:
             break
         plant.advance(tau, per)

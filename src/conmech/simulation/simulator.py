@@ -20,8 +20,9 @@ from scipy.linalg import lapack
 
 from ..dynamics.constrained import constrained_dynamics
 from ..dynamics.system import ConstrainedSystem
-from ..errors import NonFiniteError, ShapeError, SimulationError
+from ..errors import NonFiniteError, SimulationError
 from ..linalg import OnDependent, cholesky_spd, screen_threshold
+from ._loop import controller_torque, record_signals
 from .engine import EnginePlant, simulate_engine
 from .result import SimulationResult
 from .sensors import ForceSensor
@@ -323,17 +324,7 @@ def simulate(
         if controller is None:
             tau = tau_prev
         else:
-            try:
-                tau = np.asarray(controller(t, q, v, meas), dtype=float)
-            except Exception as exc:  # e.g. a chart left its domain: say when
-                exc.add_note(f"at t = {t:.6g} s")
-                raise
-            if tau.shape != (n,):
-                raise ShapeError(f"controller returned tau of shape {tau.shape}; expected ({n},)")
-            if not np.isfinite(tau).all():
-                j = int(np.flatnonzero(~np.isfinite(tau))[0])
-                raise SimulationError(f"controller returned non-finite tau[{j}] = {tau[j]!r} at t = {t:.6g} s",
-                                      time=t, coordinate=f"tau[{j}]")
+            tau = controller_torque(controller, t, q, v, meas, n)
         advanced = False
         if kern is not None:  # one compiled call: the period's RK4 step and lam at its start
             if i < steps:
@@ -359,11 +350,7 @@ def simulate(
             kin_max = max(kin_max, kin)
             EN[i] = kin + plant.potential_energy(q)
         if has_signals:
-            for name, val in controller.signals().items():
-                if i == 0:
-                    first = np.asarray(val, dtype=float)
-                    sig_arrays[name] = np.empty((steps + 1,) + first.shape)
-                sig_arrays[name][i] = val
+            record_signals(controller, sig_arrays, i, steps + 1)
         tau_prev = tau
         if i == steps:
             break

@@ -1,0 +1,32 @@
+"""Pieces shared by the simulator's loops (conmech's own plants and external engines)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ShapeError, SimulationError
+
+
+def controller_torque(controller, t: float, q, v, meas, n: int) -> np.ndarray:
+    """``tau = controller(t, q, v, meas)``, checked: shape (n,) and finite. An exception from the
+    controller (e.g. a chart leaving its domain) gets a note with the sample time."""
+    try:
+        tau = np.asarray(controller(t, q, v, meas), dtype=float)
+    except Exception as exc:
+        exc.add_note(f"at t = {t:.6g} s")
+        raise
+    if tau.shape != (n,):
+        raise ShapeError(f"controller returned tau of shape {tau.shape}; expected ({n},)")
+    if not np.isfinite(tau).all():
+        j = int(np.flatnonzero(~np.isfinite(tau))[0])
+        raise SimulationError(f"controller returned non-finite tau[{j}] = {tau[j]!r} at t = {t:.6g} s",
+                              time=t, coordinate=f"tau[{j}]")
+    return tau
+
+
+def record_signals(controller, arrays: dict, i: int, samples: int) -> None:
+    """Store ``controller.signals()`` as row i of per-signal arrays (created at i = 0)."""
+    for name, val in controller.signals().items():
+        if i == 0:
+            arrays[name] = np.empty((samples,) + np.shape(val))
+        arrays[name][i] = val
