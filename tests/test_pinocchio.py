@@ -342,3 +342,49 @@ def test_fused_hybrid_step_equals_the_generic_step():
     q_sing[2] = 0.0  # stretched elbow: the fused kernel reports it, the generic path raises
     with pytest.raises(cm.ChartDomainError, match="arm singularity"):
         ctrl.step(1.0, q_sing, np.zeros(6), Measurement(1.0, np.zeros(6)))
+
+
+def test_point_on_any_surface():
+    """PointOnSurface: on a sphere it is PointOnSphere (residual, row and bias, also off the surface);
+    on a torus and a spheroid its row and bias match finite differences of H(q(t))."""
+    from conmech.backends.pinocchio import PointOnSurface
+    from conmech.contact.surfaces import sphere, spheroid, torus
+    from conmech.geometry.se3 import so3_exp
+
+    model = load_example_robot("ur5")
+    rng = np.random.default_rng(8)
+    q = pin.randomConfiguration(model)
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    p = data.oMf[model.getFrameId("tool0")].translation.copy()
+    # a sphere through (near) the tool point: centre 0.125 m away along a random direction
+    u = rng.normal(size=3)
+    u /= np.linalg.norm(u)
+    c = p - 0.13 * u
+    ref = PinocchioSystem(model, [PointOnSphere("tool0", c, 0.125)])
+    alpha0 = (np.arcsin(u[2]) * 0.9, np.arctan2(-u[1], u[0]) * 0.9)
+    gen = PinocchioSystem(model, [PointOnSurface("tool0", sphere(0.125), alpha0, position=c)])
+    v = rng.normal(size=6)
+    np.testing.assert_allclose(gen.constraint_residual(q), ref.constraint_residual(q), atol=1e-12)
+    a, b = gen.dynamics_terms(q, v), ref.dynamics_terms(q, v)
+    np.testing.assert_allclose(a.A, b.A, atol=1e-12)
+    np.testing.assert_allclose(a.b, b.b, atol=1e-10)
+    for surf, alpha in ((torus(0.3, 0.1), (0.4, -0.7)), (spheroid(0.2, 0.1), (0.3, 0.5))):
+        R = so3_exp(rng.normal(size=3))
+        con = PointOnSurface("tool0", surf, alpha, rotation=R)
+        S = con.surface
+        # place the surface so that the tool point lies on it at alpha
+        con.p0 = p - R @ S.point(np.array(alpha))
+        sys_ = PinocchioSystem(model, [con])
+        assert abs(sys_.constraint_residual(q)[0]) < 1e-12
+        P = cm.projections(sys_.mass_matrix(q), sys_.constraint_jacobian(q))
+        vt = P.tangent @ rng.normal(size=5)
+        h = 1e-5
+        Hs = [sys_.constraint_residual(q + s_ * h * vt)[0] for s_ in (-1, 0, 1)]
+        assert abs((Hs[2] - Hs[0]) / (2 * h)) < 1e-8  # A vt = 0: the row is dH/dq
+        fd2 = (Hs[2] - 2 * Hs[1] + Hs[0]) / h**2
+        assert sys_.dynamics_terms_reference(q, vt).b[0] == pytest.approx(fd2, rel=1e-4, abs=1e-6)
+        assert abs(fd2) > 1e-3  # curvature matters here
+        vn = rng.normal(size=6)  # off-tangent: the row against the first difference
+        d1 = (sys_.constraint_residual(q + h * vn)[0] - sys_.constraint_residual(q - h * vn)[0]) / (2 * h)
+        assert sys_.constraint_jacobian(q)[0] @ vn == pytest.approx(d1, rel=1e-6, abs=1e-9)

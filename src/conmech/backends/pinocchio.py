@@ -43,7 +43,8 @@ except ImportError:  # pragma: no cover
     pin = None
 
 __all__ = ["example_robot_data_dir", "load_example_robot", "PinocchioSystem", "PointFixed", "FrameWelded",
-           "PointOnSphere", "FlatToolOnSphere", "PlanarContact", "ToolAxisAlongNormal", "solve_frame_pose"]
+           "PointOnSphere", "PointOnSurface", "FlatToolOnSphere", "PlanarContact", "ToolAxisAlongNormal",
+           "solve_frame_pose", "pack_tree"]
 
 _ROBOTS = {"ur5": "ur_description/urdf/ur5_robot.urdf", "panda": "panda_description/urdf/panda.urdf"}
 
@@ -152,6 +153,89 @@ class PointOnSphere(_FrameConstraint):
 
     def residual(self, model, data):
         return np.array([np.linalg.norm(data.oMf[self.fid].translation - self.center) - self.radius])
+
+
+class PointOnSurface(_FrameConstraint):
+    """The origin of ``frame`` stays on any conmech surface (1 holonomic row).
+
+    The surface ``c(alpha)`` (a :class:`conmech.contact.surfaces.ParametricSurface`) is placed in
+    the world by ``x = R_s c + p_s``. H is the signed distance along the surface's normal z (its
+    Gauss frame's third axis), from the closest point ``alpha*`` (Gauss–Newton on
+    ``|p - c(alpha)|^2``, warm-started at the last solution)::
+
+        H = n . (p - c(alpha*)),   A = n^T J_p,
+        b = n^T a_p + t^T K (I + H K)^-1 t,   t = (x . pdot, y . pdot)
+
+    with ``J_p``, ``a_p`` the point's world-aligned Jacobian and classical acceleration and K the
+    curvature form at ``alpha*`` (the Hessian of the distance function in the tangent frame; for a
+    sphere ``K = I / rho`` and the bias is :class:`PointOnSphere`'s ``|pdot_t|^2 / |p - c|``).
+
+    Parameters
+    ----------
+    frame : str
+    surface : ParametricSurface
+    alpha0 : array_like (2,)
+        Initial guess of the closest point's parameters.
+    rotation, position : the surface's placement in the world (default identity).
+    max_distance : float
+        Largest accepted ``|H|`` [m]: beyond it the closest-point map is not trusted
+        (``ChartDomainError``); keep it below the smallest radius of curvature.
+    """
+
+    size = 1
+
+    def __init__(self, frame: str, surface, alpha0=(0.0, 0.0), *, rotation=None, position=(0.0, 0.0, 0.0),
+                 max_distance: float = 0.05):
+        super().__init__(frame)
+        self.surface = surface
+        self.alpha = np.asarray(alpha0, float).copy()
+        if self.alpha.shape != (2,):
+            raise ShapeError(f"alpha0 must have shape (2,), got {self.alpha.shape}")
+        self.R = np.eye(3) if rotation is None else np.asarray(rotation, float)
+        self.p0 = np.asarray(position, float)
+        if self.R.shape != (3, 3) or not np.allclose(self.R.T @ self.R, np.eye(3), atol=1e-10):
+            raise ValueError(f"rotation must be a 3x3 rotation matrix, got {self.R}")
+        self.max_distance = float(max_distance)
+
+    def closest(self, p) -> tuple[np.ndarray, np.ndarray, float]:
+        """(alpha*, Gauss frame [x y z] in the world, signed distance) for a world point p."""
+        from ..errors import ChartDomainError
+
+        x = self.R.T @ (np.asarray(p, float) - self.p0)  # the point in the surface's frame
+        a = self.alpha.copy()
+        S = self.surface
+        for _ in range(60):
+            c, F, m = S.point(a), S.frame(a), np.diag(S.metric(a))
+            r = x - c
+            step = np.array([r @ F[:, 0] / m[0], r @ F[:, 1] / m[1]])  # (J^T J)^-1 J^T r, J = [m0 x, m1 y]
+            a = a + step
+            if np.max(np.abs(step * m)) < 1e-14 * (1.0 + np.abs(x).max()):
+                break
+        else:
+            raise ChartDomainError(f"closest point on {S.name} did not converge for p = {p}; the point is too far "
+                                   f"from the surface or alpha0 is a poor guess")
+        F = S.frame(a)
+        d = float((x - S.point(a)) @ F[:, 2])
+        if not abs(d) <= self.max_distance:
+            raise ChartDomainError(f"the point is {d:.4g} m from {S.name}, beyond max_distance = "
+                                   f"{self.max_distance} m (the closest-point map is not trusted there)")
+        self.alpha = a
+        return a, self.R @ F, d
+
+    def rows_bias(self, model, data, v):
+        a, F, d = self.closest(data.oMf[self.fid].translation)
+        n = F[:, 2]
+        J = pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
+        acc = pin.getFrameClassicalAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear
+        pdot = J @ v
+        t = F[:, :2].T @ pdot
+        K = self.surface.curvature(a)
+        K = 0.5 * (K + K.T)
+        Hd = np.linalg.solve((np.eye(2) + d * K).T, K.T).T  # K (I + d K)^-1
+        return (n @ J)[None, :], np.array([n @ np.array(acc) + t @ Hd @ t])
+
+    def residual(self, model, data):
+        return np.array([self.closest(data.oMf[self.fid].translation)[2]])
 
 
 _AXES = {"RX": (0, (1.0, 0.0, 0.0)), "RY": (0, (0.0, 1.0, 0.0)), "RZ": (0, (0.0, 0.0, 1.0)),
