@@ -1,7 +1,12 @@
 """Pinocchio backend: a ``ConstrainedSystem`` from a URDF model with end-effector constraints.
 
-M, C and N come from Pinocchio (``computeAllTerms``: ``data.M``, ``data.nle = C + N``;
-``computeGeneralizedGravity``); nothing is re-derived. Constraints act on frames:
+M, C and N come from Pinocchio (one ``computeAllTerms``: ``data.M``, ``data.nle = C + N``,
+``data.g = N``; the kinematics of the last ``(q, v)`` are kept, so the terms and an arm chart
+at one sample share the call). The hot path (``dynamics_terms``, ``forward_dynamics``, the
+simulator's compiled plant) can instead run conmech's compiled tree algorithms
+(:mod:`conmech._jit.tree`) on the same model data — an independent implementation the tests
+hold to Pinocchio's results at ~1e-15; :meth:`PinocchioSystem.terms` and
+``dynamics_terms_reference`` always call Pinocchio. Constraints act on frames:
 
 - :class:`PointFixed` (3-D): the frame origin does not move. ``A = J_local[:3]`` (the
   origin's velocity in the frame's axes) and ``b`` = the *classical* acceleration of the
@@ -13,6 +18,11 @@ M, C and N come from Pinocchio (``computeAllTerms``: ``data.M``, ``data.nle = C 
   ``H = |p - c| - rho``, ``A = n^T J_lwa[:3]``,
   ``b = n^T a_classical + |pdot_t|^2 / |p - c|`` (``n`` the outward normal, ``pdot_t`` the
   tangential velocity).
+
+- :class:`PointOnSurface` (1-D): the origin stays on any conmech ``ParametricSurface``
+  (signed distance from the closest point; the curvature form enters the bias).
+- :class:`FlatToolOnSphere` (1-D): Example 3's flat tool tangent to a sphere;
+  :class:`PlanarContact` (3-D), :class:`ToolAxisAlongNormal` (2-D).
 
 Mixing the spatial acceleration into a point constraint gives O(1) errors (the term
 ``omega x v``); the tests compare both against finite differences.
