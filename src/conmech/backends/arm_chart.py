@@ -15,8 +15,9 @@ evaluation (:attr:`last_condition`) and a :class:`ChartDomainError` is raised ab
 With numba installed, :meth:`evaluate` runs one compiled kernel after the Pinocchio calls
 (:mod:`conmech._jit.sphere_chart`); :meth:`evaluate_reference` is the numpy path the tests
 compare it with. Given the controller's :class:`~conmech.backends.pinocchio.PinocchioSystem`
-(``system=``), the chart reads the kinematics of that system's last ``computeAllTerms`` at the
-same ``(q, v)`` instead of running its own.
+(``system=``), the chart shares that system's kinematics: its compiled tree inside the same
+kernel when it has one (no Pinocchio call; then :meth:`fused_hybrid` also offers the whole
+hybrid step as one kernel), else its last ``computeAllTerms`` at the same ``(q, v)``.
 """
 
 from __future__ import annotations
@@ -149,7 +150,7 @@ class ArmContactChart(Chart):
         q = np.asarray(q, float)
         v = np.asarray(v, float)
         q7, J, a = self._kinematics(q, v)
-        st = self.contact.evaluate(q7, J @ v)
+        st = self.contact.evaluate_reference(q7, J @ v)
         Jq = np.linalg.solve(J, st.J)
         jd = np.linalg.solve(J, st.jdot_phidot - a)
         self._seed = q
