@@ -113,6 +113,8 @@ def test_plant_validates_its_settings():
         plant.steps_per_period(7e-4)
     with pytest.raises(cm.ShapeError):
         plant.reset(np.zeros(5), np.zeros(6))
+    with pytest.raises(cm.NonFiniteError, match="v"):
+        plant.reset(np.zeros(6), np.array([0.0, np.nan, 0, 0, 0, 0]))
 
 
 def test_chart_gap_tolerance_is_the_normal_projection(scenario):

@@ -34,6 +34,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import ShapeError
+from ..linalg import as_vector
 
 try:  # pragma: no cover - exercised when the extra is installed
     import mujoco
@@ -319,13 +320,10 @@ class MujocoPlant:
     # -- state -------------------------------------------------------------------------
     def reset(self, q, v) -> None:
         """Set the state (and clear warm starts, applied forces and time)."""
-        q = np.asarray(q, float)
-        v = np.asarray(v, float)
-        if q.shape != (self.n,) or v.shape != (self.n,):
+        q = as_vector(q, "q", self.n)  # shape and finiteness (ShapeError, NonFiniteError)
+        v = as_vector(v, "v", self.n)
+        if q.ndim != 1 or v.ndim != 1:
             raise ShapeError(f"q and v must have shape ({self.n},), got {q.shape} and {v.shape}")
-        for name, a in (("q", q), ("v", v)):
-            if not np.all(np.isfinite(a)):
-                raise ValueError(f"{name} must be finite, got {a}")
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[:] = q
         self.data.qvel[:] = v
