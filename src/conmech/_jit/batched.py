@@ -28,6 +28,8 @@ def batched_dynamics(M, h, A, b, tau, screen, want_pw, qdd, lam, Pw, status):
     g = np.empty(k)
     X = np.empty((k, n))
     U = np.empty((k, n))
+    il = np.empty(n)  # reciprocal diagonals: multiplications instead of divisions in the solves
+    ig = np.empty(k)
     for s in range(B):
         status[s] = 0
         # symmetry (relative 1e-10) and Cholesky of M
@@ -42,13 +44,15 @@ def batched_dynamics(M, h, A, b, tau, screen, want_pw, qdd, lam, Pw, status):
         if not chol(M[s], L):
             status[s] = 1
             continue
+        for i in range(n):
+            il[i] = 1.0 / L[i, i]
         # Y = L^-1 [A^T, tau - h]
         for c in range(k + 1):
             for i in range(n):
                 acc = A[s, c, i] if c < k else tau[s, i] - h[s, i]
                 for p in range(i):
                     acc -= L[i, p] * Y[p, c]
-                Y[i, c] = acc / L[i, i]
+                Y[i, c] = acc * il[i]
         # G = Y_A^T Y_A, g = -b - Y_A^T y_f
         for i in range(k):
             acc = -b[s, i]
@@ -66,17 +70,19 @@ def batched_dynamics(M, h, A, b, tau, screen, want_pw, qdd, lam, Pw, status):
         if not chol(G, Lg) or not certified(Lg, screen):
             status[s] = 2
             continue
+        for i in range(k):
+            ig[i] = 1.0 / Lg[i, i]
         # lam = Lg^-T Lg^-1 g
         for i in range(k):
             acc = g[i]
             for p in range(i):
                 acc -= Lg[i, p] * g[p]
-            g[i] = acc / Lg[i, i]
+            g[i] = acc * ig[i]
         for i in range(k - 1, -1, -1):
             acc = g[i]
             for p in range(i + 1, k):
                 acc -= Lg[p, i] * g[p]
-            g[i] = acc / Lg[i, i]
+            g[i] = acc * ig[i]
             lam[s, i] = g[i]
         # qdd = L^-T (y_f + Y_A lam)
         for i in range(n):
@@ -88,7 +94,7 @@ def batched_dynamics(M, h, A, b, tau, screen, want_pw, qdd, lam, Pw, status):
             acc = qdd[s, i]
             for p in range(i + 1, n):
                 acc -= L[p, i] * qdd[s, p]
-            qdd[s, i] = acc / L[i, i]
+            qdd[s, i] = acc * il[i]
         for i in range(n):  # a NaN/inf anywhere in the inputs reaches qdd
             if not math.isfinite(qdd[s, i]):
                 status[s] = 4
@@ -102,7 +108,7 @@ def batched_dynamics(M, h, A, b, tau, screen, want_pw, qdd, lam, Pw, status):
                     acc = Y[i, c]
                     for p in range(i + 1, n):
                         acc -= L[p, i] * Z[p, c]
-                    Z[i, c] = acc / L[i, i]
+                    Z[i, c] = acc * il[i]
             for c in range(n):
                 for i in range(k):
                     acc = Z[c, i]
@@ -110,8 +116,8 @@ def batched_dynamics(M, h, A, b, tau, screen, want_pw, qdd, lam, Pw, status):
                     for p in range(i):
                         acc -= Lg[i, p] * X[p, c]
                         acu -= Lg[i, p] * U[p, c]
-                    X[i, c] = acc / Lg[i, i]
-                    U[i, c] = acu / Lg[i, i]
+                    X[i, c] = acc * ig[i]
+                    U[i, c] = acu * ig[i]
             for i in range(n):
                 for j in range(n):
                     acc = 1.0 if i == j else 0.0
