@@ -7,9 +7,10 @@
   eq.-30 post-processing, is reported beside it);
 - and, for issue 7, the same controller on the MuJoCo plant.
 
-Each controller step is timed on the compiled path (conmech's tree kernels and the compiled
-chart) and on the Pinocchio path (``PinocchioSystem(compiled=False)``, the chart on
-Pinocchio's kinematics), over the states of a logged run.
+Both the control step and ``constraintDynamics`` are timed over the same states of a logged
+run (batches of 500 calls, median). The controller step is timed on the compiled path
+(conmech's tree kernels, the compiled chart, the fused step) and on the Pinocchio path
+(``PinocchioSystem(compiled=False)``, the chart on Pinocchio's kinematics).
 
 Run: ``python benchmarks/bench_ur5.py`` (needs the 'pinocchio' extra; 'mujoco' for the last row).
 """
@@ -23,11 +24,9 @@ import subprocess
 import sys
 import time
 
-import numpy as np
 import pinocchio as pin
 
 sys.path.insert(0, os.path.dirname(__file__))
-from _timing import median_time
 from conmech.backends.arm_chart import ArmContactChart
 from conmech.backends.pinocchio import FlatToolOnSphere, PinocchioSystem
 from conmech.control.hybrid import HybridPositionForceController
@@ -49,6 +48,18 @@ def step_time(ctrl, res) -> float:
     return statistics.median(times)
 
 
+def pin_time(model, data, cms, cds, settings, res) -> float:
+    """Median per-call time of ``constraintDynamics`` over the same logged states and torques."""
+    Q, V, TAU = [q.copy() for q in res.q], [v.copy() for v in res.v], [t.copy() for t in res.tau]
+    times = []
+    for start in range(0, len(Q) - 500, 500):
+        t0 = time.perf_counter()
+        for i in range(start, start + 500):
+            pin.constraintDynamics(model, data, Q[i], V[i], TAU[i], cms, cds, settings)
+        times.append((time.perf_counter() - t0) / 500)
+    return statistics.median(times)
+
+
 def main():
     print(f"# machine: {platform.machine()} cpus={os.cpu_count()} python {platform.python_version()} "
           f"pinocchio {pin.__version__}")
@@ -61,11 +72,10 @@ def main():
     cds = [c.createData() for c in cms]
     pin.initConstraintDynamics(model, data, cms, cds)
     settings = pin.ProximalSettings(1e-12, 0.0, 1)
-    tau = np.zeros(6)
-    t_pin = median_time(lambda: pin.constraintDynamics(model, data, q0, v0 + 0.1, tau, cms, cds, settings))
     stab = Projection(tol=1e-12)
     simulate(arm, ctrl, q0, v0, 0.1, stabilization=stab)  # warm-up (loads the cached kernels)
     res = simulate(arm, ctrl, q0, v0, 2.0, stabilization=stab)
+    t_pin = pin_time(model, data, cms, cds, settings, res)
     t_fast = step_time(ctrl, res)
     slow_arm = PinocchioSystem(model, [FlatToolOnSphere("tool0", ex.CENTER, ex.RHO)], compiled=False)
     slow_chart = ArmContactChart(model, "tool0", chart.contact, system=slow_arm)

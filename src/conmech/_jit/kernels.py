@@ -213,3 +213,43 @@ def flat_tool_rows(R, p, J, a, v, center, rho, A, b):
     ddy = -(V[5] * d0 - V[3] * d2) - V[1]
     b[0] = -a[2] - d1 * a[3] + d0 * a[4] - ddy * V[3] + ddx * V[4]
     return d2 - rho
+
+
+@numba.njit(cache=True)
+def gauss_solve(A, B):
+    """Solve ``A X = B`` in place for small dense A (n, n) and B (n, m) by Gaussian elimination
+    with partial pivoting: A is destroyed, B becomes X. Returns False when a pivot is exactly
+    zero (singular A). For the few-by-few solves of the per-step kernels, where LAPACK's call
+    overhead dominates."""
+    n = A.shape[0]
+    m = B.shape[1]
+    for c in range(n):
+        p = c
+        big = abs(A[c, c])
+        for r in range(c + 1, n):
+            if abs(A[r, c]) > big:
+                big = abs(A[r, c])
+                p = r
+        if big == 0.0:
+            return False
+        if p != c:
+            for j in range(n):
+                A[c, j], A[p, j] = A[p, j], A[c, j]
+            for j in range(m):
+                B[c, j], B[p, j] = B[p, j], B[c, j]
+        inv = 1.0 / A[c, c]
+        for r in range(c + 1, n):
+            f = A[r, c] * inv
+            if f != 0.0:
+                for j in range(c + 1, n):
+                    A[r, j] -= f * A[c, j]
+                for j in range(m):
+                    B[r, j] -= f * B[c, j]
+    for c in range(n - 1, -1, -1):
+        inv = 1.0 / A[c, c]
+        for j in range(m):
+            s = B[c, j]
+            for r in range(c + 1, n):
+                s -= A[c, r] * B[r, j]
+            B[c, j] = s * inv
+    return True

@@ -59,21 +59,22 @@ def chart_eval(R, p, V, center, rho, gap_tol, lat_max, finger_r, eta, etad, J, j
     eta[4] = math.atan2(-rc01, rc00)
     chart_jacobian(eta, J)
     S5 = np.empty((5, 5))
-    tw5 = np.empty(5)
+    tw5 = np.empty((5, 1))
     for c in range(5):  # S = Ad(p_f)^-1 J: v - p_f x w, w;  rows (v_x, v_y, w_x, w_y, w_z)
         S5[0, c] = J[0, c] - d1 * J[5, c]
         S5[1, c] = J[1, c] + d0 * J[5, c]
         S5[2, c] = J[3, c]
         S5[3, c] = J[4, c]
         S5[4, c] = J[5, c]
-    tw5[0] = V[0] - d1 * V[5]
-    tw5[1] = V[1] + d0 * V[5]
-    tw5[2] = V[3]
-    tw5[3] = V[4]
-    tw5[4] = V[5]
-    x = np.linalg.solve(S5, tw5)
+    tw5[0, 0] = V[0] - d1 * V[5]
+    tw5[1, 0] = V[1] + d0 * V[5]
+    tw5[2, 0] = V[3]
+    tw5[3, 0] = V[4]
+    tw5[4, 0] = V[5]
+    if not gauss_solve(S5, tw5):
+        return 4
     for i in range(5):
-        etad[i] = x[i]
+        etad[i] = tw5[i, 0]
     chart_jdot(eta, etad, jd)
     for i in range(6):
         if not math.isfinite(jd[i]):
@@ -99,11 +100,16 @@ def arm_chart_eval(R, p, Ja, a, qd, center, rho, gap_tol, lat_max, finger_r, con
         for c in range(5):
             rhs[i, c] = J[i, c]
         rhs[i, 5] = jd[i] - a[i]
-    X = np.linalg.solve(Ja, rhs)
+    Jc = np.empty((6, 6))
+    for i in range(6):
+        for c in range(6):
+            Jc[i, c] = Ja[i, c]
+    if not gauss_solve(Jc, rhs):
+        return 5
     for i in range(6):
         for c in range(5):
-            Jq[i, c] = X[i, c]
-        jdq[i] = X[i, 5]
+            Jq[i, c] = rhs[i, c]
+        jdq[i] = rhs[i, 5]
     return 0
 
 
@@ -194,7 +200,7 @@ def compile_sphere_chart(chart):
     eta = sp.symbols("u_o v_o u_f v_f psi", real=True)
     etad = sp.symbols("u_o_dot v_o_dot u_f_dot v_f_dot psi_dot", real=True)
     obj = chart.pair.obj
-    src = (_HEADER + "from conmech._jit.kernels import force_coordinates, hybrid_law\n"
+    src = (_HEADER + "from conmech._jit.kernels import force_coordinates, gauss_solve, hybrid_law\n"
            + "from conmech._jit.tree import constraint_rows, frame_terms, tree_dynamics, tree_frame, workspace\n\n"
            + _DECORATOR + filler_source("sphere_frame", [("ao", [obj.u, obj.v])], [("F", obj.frame_sym)]) + "\n\n"
            + _DECORATOR + filler_source("chart_jacobian", [("eta", eta)], [("J", chart.J_sym)]) + "\n\n"

@@ -104,12 +104,15 @@ class _ForceReference:
         src = lam_d if lam_d is not None else f_d
         self.kind = "lam" if lam_d is not None else "force"
         dim = k if self.kind == "lam" else n
-        self._call = src if callable(src) else (lambda t, c=np.atleast_1d(np.asarray(src, float)): c)
+        self._const = None if callable(src) else np.atleast_1d(np.asarray(src, float))
+        self._call = src if callable(src) else (lambda t, c=self._const: c)
         val = np.atleast_1d(np.asarray(self._call(0.0), float))
         if val.shape != (dim,):
             raise ShapeError(f"{'lam_d' if self.kind == 'lam' else 'f_d'}(t) must have shape ({dim},), got {val.shape}")
 
     def __call__(self, t: float, A: np.ndarray) -> np.ndarray:
+        if self._const is not None and self.kind == "lam":
+            return self._const.copy()
         val = np.atleast_1d(np.asarray(self._call(t), float))
         if self.kind == "lam":
             return val

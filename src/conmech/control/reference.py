@@ -76,9 +76,12 @@ class FunctionReference(Reference):
                                          f"integral at t={t}: {d} vs {fd}")
 
     def __call__(self, t):
-        return ReferenceSample(np.asarray(self.pos(t), float).reshape(self.dim),
-                               np.asarray(self.vel(t), float).reshape(self.dim),
-                               np.asarray(self.acc(t), float).reshape(self.dim))
+        return ReferenceSample(self._vec(self.pos(t)), self._vec(self.vel(t)), self._vec(self.acc(t)))
+
+    def _vec(self, x):
+        if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (self.dim,):
+            return x  # already the right array (the common case: skip the conversion)
+        return np.asarray(x, float).reshape(self.dim)
 
 
 def _waypoints(times, points):
