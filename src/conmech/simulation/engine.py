@@ -31,6 +31,7 @@ class EnginePlant(Protocol):
     """The interface :func:`simulate_engine` drives (structural typing)."""
 
     n: int
+    nq: int
     k: int
 
     def reset(self, q, v) -> None: ...
