@@ -84,6 +84,36 @@ def certified(Lg, screen):
 
 
 @numba.njit(cache=True)
+def certified_solve(G, X, screen):
+    """In place: ``X <- G^-1 X`` for SPD G (k, k) by Cholesky; False (X untouched) when the
+    factor does not certify full rank (see :func:`conmech.linalg.screen_threshold`)."""
+    Lg = np.empty(G.shape)
+    if not chol(G, Lg) or not certified(Lg, screen):
+        return False
+    fwd(Lg, X)
+    bwd(Lg, X)
+    return True
+
+
+@numba.njit(cache=True)
+def metric_correction(L, A, r, x, screen):
+    """In place: ``x <- x - M^-1 A^T (A M^-1 A^T)^-1 r`` (``M = L L^T``; A (k, n), r (k,)) — the
+    M-metric least-change step onto ``A dx = r``; returns a status code."""
+    n, k = L.shape[0], A.shape[0]
+    Z = np.empty((n, k))
+    minv_at(L, A, Z)
+    y = r.copy().reshape(k, 1)
+    if not certified_solve(A @ Z, y, screen):
+        return NOT_CERTIFIED
+    for i in range(n):
+        s = 0.0
+        for j in range(k):
+            s += Z[i, j] * y[j, 0]
+        x[i] -= s
+    return OK
+
+
+@numba.njit(cache=True)
 def dynamics(M, h, A, b, tau, qdd, lam, screen):
     """Eq. 4 by Cholesky: fills qdd (n,) and lam (k,); returns a status code."""
     n = M.shape[0]
@@ -111,11 +141,8 @@ def dynamics(M, h, A, b, tau, qdd, lam, screen):
                     s += Y[r, i] * Y[r, j]
                 G[i, j] = s
                 G[j, i] = s
-        Lg = np.empty((k, k))
-        if not chol(G, Lg) or not certified(Lg, screen):
+        if not certified_solve(G, g, screen):
             return NOT_CERTIFIED
-        fwd(Lg, g)
-        bwd(Lg, g)
         for i in range(k):
             lam[i] = g[i, 0]
     x = np.empty((n, 1))
@@ -140,13 +167,9 @@ def force_projection(M, A, Pw, screen):
         return NOT_SPD
     Z = np.empty((n, k))
     minv_at(L, A, Z)
-    G = A @ Z
-    Lg = np.empty((k, k))
-    if not chol(G, Lg) or not certified(Lg, screen):
-        return NOT_CERTIFIED
     X = Z.T.copy()
-    fwd(Lg, X)
-    bwd(Lg, X)  # X = Lambda A M^-1
+    if not certified_solve(A @ Z, X, screen):  # X = Lambda A M^-1
+        return NOT_CERTIFIED
     for i in range(n):
         for j in range(n):
             s = 1.0 if i == j else 0.0
@@ -160,13 +183,9 @@ def force_projection(M, A, Pw, screen):
 def force_coordinates(A, f, lam, screen):
     """lam = (A A^T)^-1 A f; returns a status code."""
     k = A.shape[0]
-    G = A @ A.T
-    Lg = np.empty((k, k))
-    if not chol(G, Lg) or not certified(Lg, screen):
-        return NOT_CERTIFIED
     g = (A @ f).reshape(k, 1)
-    fwd(Lg, g)
-    bwd(Lg, g)
+    if not certified_solve(A @ A.T, g, screen):
+        return NOT_CERTIFIED
     for i in range(k):
         lam[i] = g[i, 0]
     return OK

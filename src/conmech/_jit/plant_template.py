@@ -15,15 +15,11 @@ import numpy as np
 from conmech._jit.kernels import (
     NO_CONVERGENCE,
     NON_FINITE,
-    NOT_CERTIFIED,
     NOT_SPD,
     OK,
-    bwd,
-    certified,
     chol,
     dynamics,
-    fwd,
-    minv_at,
+    metric_correction,
 )
 
 
@@ -89,39 +85,15 @@ def project(q, v, p, tol, maxit, screen, M, C, N, A, b, H):
             terms(q, v, p, M, C, N, A, b)
             if not chol(M, L):
                 return NOT_SPD
-            Z = np.empty((n, nh))
-            minv_at(L, A, Z)
-            G = A[:nh] @ Z
-            Lg = np.empty((nh, nh))
-            if not chol(G, Lg) or not certified(Lg, screen):
-                return NOT_CERTIFIED
-            x = H[:nh].copy().reshape(nh, 1)
-            fwd(Lg, x)
-            bwd(Lg, x)
-            for i in range(n):
-                s = 0.0
-                for j in range(nh):
-                    s += Z[i, j] * x[j, 0]
-                q[i] -= s
+            st = metric_correction(L, A[:nh], H[:nh], q, screen)  # Gauss-Newton in the metric M
+            if st != OK:
+                return st
             it += 1
     terms(q, v, p, M, C, N, A, b)
     if not chol(M, L):
         return NOT_SPD
     if k:
-        Z = np.empty((n, k))
-        minv_at(L, A, Z)
-        G = A @ Z
-        Lg = np.empty((k, k))
-        if not chol(G, Lg) or not certified(Lg, screen):
-            return NOT_CERTIFIED
-        x = (A @ v).reshape(k, 1)
-        fwd(Lg, x)
-        bwd(Lg, x)
-        for i in range(n):
-            s = 0.0
-            for j in range(k):
-                s += Z[i, j] * x[j, 0]
-            v[i] -= s
+        return metric_correction(L, A, A @ v, v, screen)  # v <- P_T v
     return OK
 
 @numba.njit(cache=True)
