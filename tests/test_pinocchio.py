@@ -388,3 +388,26 @@ def test_point_on_any_surface():
         vn = rng.normal(size=6)  # off-tangent: the row against the first difference
         d1 = (sys_.constraint_residual(q + h * vn)[0] - sys_.constraint_residual(q - h * vn)[0]) / (2 * h)
         assert sys_.constraint_jacobian(q)[0] @ vn == pytest.approx(d1, rel=1e-6, abs=1e-9)
+
+
+@needs_jit
+def test_compiled_tree_on_prismatic_and_unaligned_joints():
+    """The tree kernels on a chain of a prismatic (z), an unaligned revolute and an unaligned
+    prismatic joint (UR5 and Panda have only aligned revolute joints) equal Pinocchio."""
+    model = pin.Model()
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    rng = np.random.default_rng(13)
+    pin.seed(13)
+    j = model.addJoint(0, pin.JointModelPZ(), pin.SE3.Random(), "slide")
+    model.appendBodyToJoint(j, pin.Inertia.Random(), pin.SE3.Identity())
+    j = model.addJoint(j, pin.JointModelRevoluteUnaligned(axis), pin.SE3.Random(), "hinge")
+    model.appendBodyToJoint(j, pin.Inertia.Random(), pin.SE3.Identity())
+    j = model.addJoint(j, pin.JointModelPrismaticUnaligned(np.array([0.0, 0.6, 0.8])), pin.SE3.Random(), "slide2")
+    model.appendBodyToJoint(j, pin.Inertia.Random(), pin.SE3.Identity())
+    model.addFrame(pin.Frame("tip", j, pin.SE3.Random(), pin.FrameType.OP_FRAME))
+    sys_ = PinocchioSystem(model, [PointFixed("tip", np.zeros(3))])
+    assert sys_.compiled_kernels() is not None
+    for _ in range(5):
+        q, v = rng.normal(size=3), rng.normal(size=3)
+        for a, b in zip(sys_.dynamics_terms(q, v), sys_.dynamics_terms_reference(q, v)):
+            assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(b).max())

@@ -43,6 +43,18 @@ def _cross(a, b, out):
 
 
 @numba.njit(cache=True)
+def _act_inv(R, t, lin, ang, out_lin, out_ang):
+    """A motion (lin, ang) of a parent frame seen in a child frame placed at (R, t) in it
+    (Pinocchio's ``SE3.actInv``): ``ang' = R^T ang``, ``lin' = R^T (lin - t x ang)``."""
+    x0 = lin[0] - (t[1] * ang[2] - t[2] * ang[1])
+    x1 = lin[1] - (t[2] * ang[0] - t[0] * ang[2])
+    x2 = lin[2] - (t[0] * ang[1] - t[1] * ang[0])
+    for r in range(3):
+        out_lin[r] = R[0, r] * x0 + R[1, r] * x1 + R[2, r] * x2
+        out_ang[r] = R[0, r] * ang[0] + R[1, r] * ang[1] + R[2, r] * ang[2]
+
+
+@numba.njit(cache=True)
 def forward(q, v, p, oR, ot, lR, lt, vl, va, al, aa):
     """Placements (local ``lR, lt`` and world ``oR, ot``), body velocities ``(vl, va)`` and
     bias accelerations ``(al, aa)`` at ``qdd = 0`` (no gravity), all in body frames."""
@@ -95,36 +107,23 @@ def forward(q, v, p, oR, ot, lR, lt, vl, va, al, aa):
                 for cc in range(3):
                     oR[i, r, cc] = (oR[par, r, 0] * lR[i, 0, cc] + oR[par, r, 1] * lR[i, 1, cc]
                                     + oR[par, r, 2] * lR[i, 2, cc])
-            # actInv of the parent's velocity and acceleration: w' = R^T w, v' = R^T (v - t x w)
-            _cross(lt[i], va[par], tmp)
-            _cross(lt[i], aa[par], tmp2)
-            for r in range(3):
-                vl[i, r] = (lR[i, 0, r] * (vl[par, 0] - tmp[0]) + lR[i, 1, r] * (vl[par, 1] - tmp[1])
-                            + lR[i, 2, r] * (vl[par, 2] - tmp[2]))
-                va[i, r] = lR[i, 0, r] * va[par, 0] + lR[i, 1, r] * va[par, 1] + lR[i, 2, r] * va[par, 2]
-                al[i, r] = (lR[i, 0, r] * (al[par, 0] - tmp2[0]) + lR[i, 1, r] * (al[par, 1] - tmp2[1])
-                            + lR[i, 2, r] * (al[par, 2] - tmp2[2]))
-                aa[i, r] = lR[i, 0, r] * aa[par, 0] + lR[i, 1, r] * aa[par, 1] + lR[i, 2, r] * aa[par, 2]
-        # + S qdot, then the bias v x (S qdot)
+            _act_inv(lR[i], lt[i], vl[par], va[par], vl[i], va[i])
+            _act_inv(lR[i], lt[i], al[par], aa[par], al[i], aa[i])
+        # v += S qdot, then the bias a += v x (S qdot) with S qdot = (0, u qd) revolute, (u qd, 0) prismatic
         qd = v[i]
-        m0, m1, m2 = u0 * qd, u1 * qd, u2 * qd
-        if kind == 0:
-            va[i, 0] += m0
-            va[i, 1] += m1
-            va[i, 2] += m2
-            al[i, 0] += vl[i, 1] * m2 - vl[i, 2] * m1
-            al[i, 1] += vl[i, 2] * m0 - vl[i, 0] * m2
-            al[i, 2] += vl[i, 0] * m1 - vl[i, 1] * m0
-            aa[i, 0] += va[i, 1] * m2 - va[i, 2] * m1
-            aa[i, 1] += va[i, 2] * m0 - va[i, 0] * m2
-            aa[i, 2] += va[i, 0] * m1 - va[i, 1] * m0
-        else:
-            vl[i, 0] += m0
-            vl[i, 1] += m1
-            vl[i, 2] += m2
-            al[i, 0] += va[i, 1] * m2 - va[i, 2] * m1
-            al[i, 1] += va[i, 2] * m0 - va[i, 0] * m2
-            al[i, 2] += va[i, 0] * m1 - va[i, 1] * m0
+        ml, ma = tmp, tmp2
+        for r in range(3):
+            ml[r] = p[o + 2 + r] * qd if kind == 1 else 0.0
+            ma[r] = p[o + 2 + r] * qd if kind == 0 else 0.0
+            vl[i, r] += ml[r]
+            va[i, r] += ma[r]
+        # (v x m)_lin = w x m_lin + v x m_ang, (v x m)_ang = w x m_ang
+        al[i, 0] += va[i, 1] * ml[2] - va[i, 2] * ml[1] + vl[i, 1] * ma[2] - vl[i, 2] * ma[1]
+        al[i, 1] += va[i, 2] * ml[0] - va[i, 0] * ml[2] + vl[i, 2] * ma[0] - vl[i, 0] * ma[2]
+        al[i, 2] += va[i, 0] * ml[1] - va[i, 1] * ml[0] + vl[i, 0] * ma[1] - vl[i, 1] * ma[0]
+        aa[i, 0] += va[i, 1] * ma[2] - va[i, 2] * ma[1]
+        aa[i, 1] += va[i, 2] * ma[0] - va[i, 0] * ma[2]
+        aa[i, 2] += va[i, 0] * ma[1] - va[i, 1] * ma[0]
 
 
 @numba.njit(cache=True)
@@ -282,20 +281,10 @@ def frame_terms(p, fr, off, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT):
             J[3 + r, j] = ja[r]
         j = int(p[HEAD + BODY * j])
     # placement.actInv of the parent's velocity and acceleration
-    t = WT[7]
-    for r in range(3):
-        t[r] = fr[off + 11 + r]
-    x = WT[5]
-    y = WT[6]
-    _cross(t, va[fb], x)
-    _cross(t, aa[fb], y)
-    for r in range(3):
-        vf[r] = (fr[off + 2 + r] * (vl[fb, 0] - x[0]) + fr[off + 5 + r] * (vl[fb, 1] - x[1])
-                 + fr[off + 8 + r] * (vl[fb, 2] - x[2]))
-        vf[3 + r] = fr[off + 2 + r] * va[fb, 0] + fr[off + 5 + r] * va[fb, 1] + fr[off + 8 + r] * va[fb, 2]
-        af[r] = (fr[off + 2 + r] * (al[fb, 0] - y[0]) + fr[off + 5 + r] * (al[fb, 1] - y[1])
-                 + fr[off + 8 + r] * (al[fb, 2] - y[2]))
-        af[3 + r] = fr[off + 2 + r] * aa[fb, 0] + fr[off + 5 + r] * aa[fb, 1] + fr[off + 8 + r] * aa[fb, 2]
+    P = fr[off + 2:off + 11].reshape(3, 3)
+    t = fr[off + 11:off + 14]
+    _act_inv(P, t, vl[fb], va[fb], vf[:3], vf[3:])
+    _act_inv(P, t, al[fb], aa[fb], af[:3], af[3:])
 
 
 @numba.njit(cache=True)

@@ -277,7 +277,7 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
         if name in _AXES:
             kind, axis = _AXES[name]
         elif name in ("RevoluteUnaligned", "PrismaticUnaligned"):
-            kind, axis = (0 if name.startswith("Revolute") else 1), tuple(np.asarray(j.axis, float))
+            kind, axis = (0 if name.startswith("Revolute") else 1), tuple(np.asarray(j.extract().axis, float))
         else:
             return None
         o = tree.HEAD + tree.BODY * (i - 1)
