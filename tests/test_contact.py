@@ -6,6 +6,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import conmech as cm
+from conmech import _jit
 from conmech.contact.montana import ContactPair, contact_frame_rotation
 from conmech.contact.surfaces import ParametricSurface, cylinder, plane, sphere, spheroid, torus
 from conmech.geometry.se3 import quat_to_rot, rot_to_quat
@@ -147,6 +148,7 @@ def test_contact_frame_rotation_has_opposite_normals():
     assert np.allclose(Rc @ np.array([0, 0, 1.0]), [0, 0, -1]) and np.isclose(np.linalg.det(Rc), 1)
 
 
+@pytest.mark.skipif(not _jit.enabled(), reason="numba not installed or CONMECH_JIT=0")
 def test_compiled_sphere_chart_matches_the_reference():
     """FingerOnSphereChart.evaluate (one compiled kernel) equals the numpy path (inverse,
     Montana's rates, lambdified J and Jdot) on and near the contact manifold, and outside the

@@ -266,7 +266,6 @@ class MujocoPlant:
     model, data : mujoco.MjModel, mujoco.MjData
     """
 
-    n_holonomic = 1
     k = 1
 
     def __init__(self, spec, tool: FlatTool | None = None, sphere: SphereObject | None = None, *,
@@ -314,7 +313,9 @@ class MujocoPlant:
         self._jacp = np.zeros((3, self.n))
         self._jacr = np.zeros((3, self.n))
         self._f6 = np.zeros(6)
-        self._center = np.asarray(self.sphere.center, float)
+        from ..contact.constraints import FlatFingerOnSphere
+
+        self._monitor = FlatFingerOnSphere(self.sphere.center, self.sphere.radius)
         self._vel = np.zeros(6)
 
     # -- state -------------------------------------------------------------------------
@@ -386,15 +387,12 @@ class MujocoPlant:
             wrench[:3] += F
             r = c.pos - p_tool
             wrench[3:] += (r[1] * F[2] - r[2] * F[1], r[2] * F[0] - r[0] * F[2], r[0] * F[1] - r[1] * F[0])
-        # the gap H = d_z - rho with d = R^T (c - p), and dH/dt = A_b V = -v_z - d_y w_x + d_x w_y
-        # (FlatFingerOnSphere's residual and row in closed form)
+        # the gap H and dH/dt = A_b V: FlatFingerOnSphere's residual and body row at the tool pose
         R = d.xmat[self._tool_body].reshape(3, 3)
-        dvec = R.T @ (self._center - p_tool)
         mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, self._tool_body, self._vel, 1)  # (rot, lin), local
-        w, vlin = self._vel[:3], self._vel[3:]
-        gap = np.array([dvec[2] - self.sphere.radius])
-        rate = np.array([-vlin[2] - dvec[1] * w[0] + dvec[0] * w[1]])
-        return ContactReading(f, np.array([fn]), gap, rate, wrench, count)
+        V = np.concatenate((self._vel[3:], self._vel[:3]))  # conmech's twist order (v, omega)
+        gap = self._monitor.residual_at(R, p_tool)
+        return ContactReading(f, np.array([fn]), gap, self._monitor.rows_at(R, p_tool) @ V, wrench, count)
 
     def mjcf(self) -> str:
         """The plant's model (arm, tool, sphere, options) as MJCF text, e.g. to save it or to open

@@ -450,7 +450,7 @@ class PinocchioSystem(ConstrainedSystem):
             packed = pack_tree(self.model, self.constraints) if self.compiled and _jit.enabled() and self.k else None
             if packed is not None:
                 from .._jit.codegen import compile_plant
-                from .._jit.tree import tree_frame, tree_terms
+                from .._jit.tree import tree_terms
 
                 terms = ("def terms(q, v, p, M, C, N, A, b):\n    tree_terms(q, v, p, M, C, A, b)\n"
                          "    for i in range(N.shape[0]):\n        N[i] = 0.0\n    return 0\n")
@@ -462,7 +462,7 @@ class PinocchioSystem(ConstrainedSystem):
                 self._p = packed
                 self._screen = screen_threshold(self.k, self.n)
                 state = {"terms": mod.terms, "hfun": mod.hfun, "sample": mod.sample, "advance": mod.advance,
-                         "tree_terms": tree_terms, "tree_frame": tree_frame}
+                         "tree_terms": tree_terms}
             self.__dict__["_jit_state"] = state
         return self.__dict__["_jit_state"]
 
@@ -521,13 +521,9 @@ class _BodyRowsConstraint(_FrameConstraint):
 
 class FlatToolOnSphere(_BodyRowsConstraint):
     """The flat fingertip of ``frame`` (its plane z = 0, normal +z towards the object) stays
-    tangent to a sphere — the Example-3 contact on an arm. One holonomic row, the body rows of
-    :class:`conmech.contact.constraints.FlatFingerOnSphere` in closed form: with the sphere
-    centre in tool coordinates ``d = R^T (c - p)``::
-
-        H = d_z - rho,   A_b = [0, 0, -1, -d_y, d_x, 0],
-        Adot_b V = -ddot_y w_x + ddot_x w_y,   ddot = -w x d - v
-    """
+    tangent to a sphere — the Example-3 contact on an arm. One holonomic row: the body rows of
+    :class:`conmech.contact.constraints.FlatFingerOnSphere` at the frame's pose; with numba the
+    whole row and bias in one kernel (:func:`conmech._jit.kernels.flat_tool_rows`)."""
 
     size = 1
 
@@ -535,11 +531,8 @@ class FlatToolOnSphere(_BodyRowsConstraint):
         super().__init__(frame)
         from ..contact.constraints import FlatFingerOnSphere
 
-        self.body = FlatFingerOnSphere(center, radius)  # validates; the reference of the closed forms
+        self.body = FlatFingerOnSphere(center, radius)
         self.center, self.radius = self.body.center, self.body.radius
-
-    def _d(self, R, p):
-        return R.T @ (self.center - p)
 
     def rows_bias(self, model, data, v):
         K = _kernels()
@@ -553,18 +546,13 @@ class FlatToolOnSphere(_BodyRowsConstraint):
         return A, b
 
     def body_rows(self, R, p):
-        d = self._d(R, p)
-        return np.array([[0.0, 0.0, -1.0, -d[1], d[0], 0.0]])
+        return self.body.rows_at(R, p)
 
     def body_bias(self, R, p, V):
-        d = self._d(R, p)
-        v0, v1, _, w0, w1, w2 = V
-        ddx = -(w1 * d[2] - w2 * d[1]) - v0
-        ddy = -(w2 * d[0] - w0 * d[2]) - v1
-        return np.array([-ddy * w0 + ddx * w1])
+        return self.body.bias_at(R, p, V)
 
     def body_residual(self, R, p):
-        return np.array([self._d(R, p)[2] - self.radius])
+        return self.body.residual_at(R, p)
 
 
 _EX, _EY = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])

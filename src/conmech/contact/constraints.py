@@ -37,18 +37,29 @@ class FlatFingerOnSphere(BodyConstraint):
         R, p = pose(q)
         return R.T @ (self.center - p)
 
+    # the body's pose as (R, p): what an arm backend or an external engine has at hand
+    def residual_at(self, R, p) -> np.ndarray:
+        """``H = d_z - rho`` with ``d = R^T (c - p)`` (the sphere centre in body coordinates)."""
+        return np.array([(R.T @ (self.center - p))[2] - self.radius])
+
+    def rows_at(self, R, p) -> np.ndarray:
+        """Body row ``[-e_z, e_z x d]`` (1, 6) on the body twist ``(v, omega)``."""
+        return np.concatenate((-_EZ, cross3(_EZ, R.T @ (self.center - p))))[None, :]
+
+    def bias_at(self, R, p, V) -> np.ndarray:
+        """``Adot V = (e_z x ddot) . omega`` with ``ddot = -omega x d - v``."""
+        d = R.T @ (self.center - p)
+        v, w = V[:3], V[3:]
+        return np.array([cross3(_EZ, -cross3(w, d) - v) @ w])
+
     def residual(self, q):
-        return np.array([self._d(q)[2] - self.radius])
+        return self.residual_at(*pose(q))
 
     def rows(self, q):
-        d = self._d(q)
-        return np.concatenate((-_EZ, cross3(_EZ, d)))[None, :]
+        return self.rows_at(*pose(q))
 
     def bias(self, q, V):
-        d = self._d(q)
-        v, w = V[:3], V[3:]
-        ddot = -cross3(w, d) - v
-        return np.array([cross3(_EZ, ddot) @ w])
+        return self.bias_at(*pose(q), V)
 
     def contact_point_body(self, q) -> np.ndarray:
         """The contact point on the fingertip plane, in body coordinates ``(u, v, 0)``."""

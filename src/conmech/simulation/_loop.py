@@ -7,6 +7,15 @@ import numpy as np
 from ..errors import ShapeError, SimulationError
 
 
+def check_timing(control_period: float, duration: float) -> int:
+    """Validate the loop's timing; returns the number of control periods."""
+    if not (control_period > 0 and np.isfinite(control_period)):
+        raise ValueError(f"control_period must be a positive number of seconds, got {control_period}")
+    if not (duration >= 0 and np.isfinite(duration)):
+        raise ValueError(f"duration must be a non-negative number of seconds, got {duration}")
+    return int(round(duration / control_period))
+
+
 def controller_torque(controller, t: float, q, v, meas, n: int) -> np.ndarray:
     """``tau = controller(t, q, v, meas)``, checked: shape (n,) and finite. An exception from the
     controller (e.g. a chart leaving its domain) gets a note with the sample time."""

@@ -19,7 +19,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from ._loop import controller_torque, record_signals
+from ._loop import check_timing, controller_torque, record_signals
 from .result import SimulationResult
 from .sensors import ForceSensor
 
@@ -70,16 +70,12 @@ def simulate_engine(plant: EnginePlant, controller, q0, v0, duration: float, *, 
         or separation), ``velocity_violation`` ``|residual_rate|``; the signals add
         ``plant_residual`` (signed) and ``plant_contacts`` (active contact count).
     """
-    if not (control_period > 0 and np.isfinite(control_period)):
-        raise ValueError(f"control_period must be a positive number of seconds, got {control_period}")
-    if not (duration >= 0 and np.isfinite(duration)):
-        raise ValueError(f"duration must be a non-negative number of seconds, got {duration}")
+    steps = check_timing(control_period, duration)
     n, k = plant.n, plant.k
     per = plant.steps_per_period(control_period)
     plant.reset(q0, v0)
     sensor = sensor or ForceSensor()
     sense = sensor.start(n, control_period)
-    steps = int(round(duration / control_period))
     if hasattr(controller, "reset"):
         controller.reset()
     N = steps + 1

@@ -22,7 +22,7 @@ from ..dynamics.constrained import constrained_dynamics
 from ..dynamics.system import ConstrainedSystem
 from ..errors import NonFiniteError, SimulationError
 from ..linalg import OnDependent, cholesky_spd, screen_threshold
-from ._loop import controller_torque, record_signals
+from ._loop import check_timing, controller_torque, record_signals
 from .engine import EnginePlant, simulate_engine
 from .result import SimulationResult
 from .sensors import ForceSensor
@@ -202,10 +202,7 @@ def simulate(
                                t0=t0, progress=progress, description=description)
     if integrator not in INTEGRATORS:
         raise ValueError(f"unknown integrator {integrator!r}; choose one of {sorted(INTEGRATORS)}")
-    if not (control_period > 0 and np.isfinite(control_period)):
-        raise ValueError(f"control_period must be a positive number of seconds, got {control_period}")
-    if not (duration >= 0 and np.isfinite(duration)):
-        raise ValueError(f"duration must be a non-negative number of seconds, got {duration}")
+    steps = check_timing(control_period, duration)
     if int(substeps) != substeps or substeps < 1:
         raise ValueError(f"substeps must be a positive integer, got {substeps}")
     n, k, nq = plant.n, plant.k, plant.nq
@@ -216,7 +213,6 @@ def simulate(
     stab.check(h, integrator)
     sensor = sensor or ForceSensor()
     sense = sensor.start(n, control_period)
-    steps = int(round(duration / control_period))
     if hasattr(controller, "reset"):
         controller.reset()
     try:
