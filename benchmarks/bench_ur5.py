@@ -34,30 +34,31 @@ from conmech.examples import ur5_sphere as ex
 from conmech.simulation import Measurement, Projection, simulate
 
 
-def step_time(ctrl, res) -> float:
-    """Median per-step time of ``ctrl`` over the logged states (batches of 500)."""
-    T = [float(x) for x in res.t]
-    Q, V, F = [q.copy() for q in res.q], [v.copy() for v in res.v], [f.copy() for f in res.force_measured]
+def over_states(call, res, before_batch=None) -> float:
+    """Median per-call time of ``call(t, q, v, tau, f)`` over the logged samples of ``res``, in
+    batches of 500 (``before_batch()`` runs, untimed, before each batch)."""
+    rows = list(zip((float(x) for x in res.t), (q.copy() for q in res.q), (v.copy() for v in res.v),
+                    (u.copy() for u in res.tau), (f.copy() for f in res.force_measured)))
     times = []
-    for start in range(0, len(T) - 500, 500):
-        ctrl.reset()
+    for start in range(0, len(rows) - 500, 500):
+        if before_batch is not None:
+            before_batch()
         t0 = time.perf_counter()
-        for i in range(start, start + 500):
-            ctrl(T[i], Q[i], V[i], Measurement(T[i], F[i]))
+        for t, q, v, tau, f in rows[start:start + 500]:
+            call(t, q, v, tau, f)
         times.append((time.perf_counter() - t0) / 500)
     return statistics.median(times)
+
+
+def step_time(ctrl, res) -> float:
+    """A controller step over the logged states (Measurement built per call, as in the loop)."""
+    return over_states(lambda t, q, v, tau, f: ctrl(t, q, v, Measurement(t, f)), res, ctrl.reset)
 
 
 def pin_time(model, data, cms, cds, settings, res) -> float:
-    """Median per-call time of ``constraintDynamics`` over the same logged states and torques."""
-    Q, V, TAU = [q.copy() for q in res.q], [v.copy() for v in res.v], [t.copy() for t in res.tau]
-    times = []
-    for start in range(0, len(Q) - 500, 500):
-        t0 = time.perf_counter()
-        for i in range(start, start + 500):
-            pin.constraintDynamics(model, data, Q[i], V[i], TAU[i], cms, cds, settings)
-        times.append((time.perf_counter() - t0) / 500)
-    return statistics.median(times)
+    """``constraintDynamics`` over the same logged states and torques."""
+    return over_states(lambda t, q, v, tau, f: pin.constraintDynamics(model, data, q, v, tau, cms, cds, settings),
+                       res)
 
 
 def main():
