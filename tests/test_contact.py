@@ -6,7 +6,6 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import conmech as cm
-from conmech import _jit
 from conmech.contact.montana import ContactPair, contact_frame_rotation
 from conmech.contact.surfaces import ParametricSurface, cylinder, plane, sphere, spheroid, torus
 from conmech.geometry.se3 import quat_to_rot, rot_to_quat
@@ -148,25 +147,47 @@ def test_contact_frame_rotation_has_opposite_normals():
     assert np.allclose(Rc @ np.array([0, 0, 1.0]), [0, 0, -1]) and np.isclose(np.linalg.det(Rc), 1)
 
 
-@pytest.mark.skipif(not _jit.enabled(), reason="numba not installed or CONMECH_JIT=0")
-def test_compiled_sphere_chart_matches_the_reference():
-    """FingerOnSphereChart.evaluate (one compiled kernel) equals the numpy path (inverse,
+def _finger_chart_reference(c, q, V):
+    """Independent numpy reference: eta from the pose (normal -z of the tool, contact point the
+    foot of the centre on the tool plane), Montana's rates, J and Jdot from lambdified SymPy."""
+    import sympy as sp
+
+    from conmech.dynamics.rigid_body import pose
+
+    R, p = pose(q)
+    d = -R.T @ (p - c.center)
+    nrm = -R[:, 2]
+    ao = np.array([np.arcsin(np.clip(nrm[2], -1.0, 1.0)), np.arctan2(-nrm[1], nrm[0])])
+    Rc = c.pair.obj.frame(ao).T @ R
+    eta = np.array([ao[0], ao[1], d[0], d[1], np.arctan2(-Rc[0, 1], Rc[0, 0])])
+    eta_dot = c.pair.rates(eta, np.linalg.solve(c.pair.contact_to_body(eta), V))
+    es = sp.symbols("u_o v_o u_f v_f psi", real=True)
+    eds = sp.symbols("u_o_dot v_o_dot u_f_dot v_f_dot psi_dot", real=True)
+    J = np.array(sp.lambdify([es], c.J_sym, "numpy")(eta), float)
+    jd = np.array(sp.lambdify([es, eds], c.Jdot_sym, "numpy")(eta, eta_dot), float).ravel()
+    return eta, eta_dot, J, jd
+
+
+@pytest.mark.parametrize("backend", ["numba", "python"])
+def test_sphere_chart_kernel_matches_an_independent_reference(backend):
+    """FingerOnSphereChart.evaluate (one kernel) equals a numpy reference (pose geometry,
     Montana's rates, lambdified J and Jdot) on and near the contact manifold, and outside the
-    domain raises the reference path's errors."""
+    domain raises a ChartDomainError naming the violated condition."""
     from conmech.contact.charts import FingerOnSphereChart
     from conmech.errors import ChartDomainError
 
     c = FingerOnSphereChart(0.125, center=(0.1, 0.2, 0.3), gap_tolerance=1e-3)
     rng = np.random.default_rng(9)
-    for _ in range(30):
-        eta = np.array([rng.uniform(-1, 1), rng.uniform(-3, 3), rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03),
-                        rng.uniform(-3, 3)])
-        q = c.psi(eta)
-        q[:3] += rng.normal(size=3) * 1e-4
-        V = rng.normal(size=6)
-        for x, y in zip(c.evaluate(q, V), c.evaluate_reference(q, V)):
-            assert np.abs(x - y).max() <= 1e-13 * max(1.0, np.abs(y).max())
-    c.evaluate(c.psi(np.array([0.2, 0.1, 0.049, 0.0, 0.0])), np.zeros(6))  # at the rim of the disc: inside
+    with cm.backend(backend):
+        for _ in range(10):
+            eta = np.array([rng.uniform(-1, 1), rng.uniform(-3, 3), rng.uniform(-0.03, 0.03),
+                            rng.uniform(-0.03, 0.03), rng.uniform(-3, 3)])
+            q = c.psi(eta)
+            q[:3] += rng.normal(size=3) * 1e-4
+            V = rng.normal(size=6)
+            for x, y in zip(c.evaluate(q, V), _finger_chart_reference(c, q, V)):
+                assert np.abs(x - y).max() <= 1e-12 * max(1.0, np.abs(y).max())
+        c.evaluate(c.psi(np.array([0.2, 0.1, 0.049, 0.0, 0.0])), np.zeros(6))  # at the rim of the disc: inside
     q = c.psi(np.array([0.2, 0.1, 0.0, 0.0, 0.0]))
     q[2] += 0.01  # 1 cm off the sphere along z: beyond gap_tolerance
     with pytest.raises(ChartDomainError, match="gap_tolerance"):

@@ -7,8 +7,7 @@ from hypothesis import strategies as st
 
 import conmech as cm
 from conftest import random_full_rank, random_spd
-from conmech.control import _fast
-from conmech.simulation.simulator import plant_dynamics
+from conmech.control.laws import LawData
 
 dims = st.tuples(st.integers(1, 9), st.integers(0, 6)).filter(lambda nk: nk[1] < nk[0])
 
@@ -115,7 +114,7 @@ def test_force_coordinates_and_residual(rng):
     fcb = cm.constraint_force_coordinates(Ab, f)
     ref = np.stack([np.linalg.solve(Ab[i] @ Ab[i].T, Ab[i] @ f[i]) for i in range(4)])
     assert np.allclose(fcb.lam, ref, rtol=1e-11)
-    assert np.allclose(_fast.force_coordinates(Ab[0], f[0]), ref[0], rtol=1e-11)
+    assert np.allclose(LawData(6, 3).force_coordinates(Ab[0], f[0]), ref[0], rtol=1e-11)
     with pytest.warns(cm.RankDeficiencyWarning):
         fd = cm.constraint_force_coordinates(np.vstack([A, A[0]]), A.T @ lam, on_dependent="min_norm")
     assert np.allclose(np.vstack([A, A[0]]).T @ fd.lam, A.T @ lam, atol=1e-12)
@@ -152,28 +151,40 @@ def test_second_fundamental_form_equals_normal_part(rng):
         cm.second_fundamental_form(M, C, A, b, v + A[0])
 
 
-def test_fast_kernels_agree_with_public(rng):
+def _explicit_inverse(M, h, A, b, tau):
+    """Independent reference: eq. 4 with explicit inverses."""
+    Mi = np.linalg.inv(M)
+    if A.shape[0] == 0:
+        return Mi @ (tau - h), np.zeros(0)
+    lam = np.linalg.inv(A @ Mi @ A.T) @ (-b + A @ Mi @ (h - tau))
+    return Mi @ (tau - h + A.T @ lam), lam
+
+
+@pytest.mark.parametrize("backend", ["numba", "python"])
+def test_both_backends_agree_with_an_explicit_inverse_reference(rng, backend):
     for n, k in [(2, 1), (6, 1), (6, 3), (7, 6), (12, 0)]:
         M, h, A, b, tau = _problem(rng, n, k)
-        qdd, lam = plant_dynamics(M, h, A, b, tau)
-        r = cm.constrained_dynamics(M, h, A, b, tau)
-        assert np.allclose(qdd, r.qdd, rtol=1e-12, atol=1e-12) and np.allclose(lam, r.lam, rtol=1e-12, atol=1e-12)
-        taus = np.column_stack([tau, -tau])
-        q2, l2 = plant_dynamics(M, h, A, b, taus)
-        assert np.allclose(q2[:, 0], qdd) and np.allclose(l2[:, 1], cm.constrained_dynamics(M, h, A, b, -tau).lam)
+        with cm.backend(backend):
+            r = cm.constrained_dynamics(M, h, A, b, tau)
+            law = LawData(n, k)
+            Pw = law.force_projection(M, A) if k else None
+        qdd, lam = _explicit_inverse(M, h, A, b, tau)
+        assert np.allclose(r.qdd, qdd, rtol=1e-10, atol=1e-10) and np.allclose(r.lam, lam, rtol=1e-10, atol=1e-10)
         if k:
-            assert np.allclose(_fast.force_projection(M, A), cm.projections(M, A).Pw, atol=1e-12)
+            Mi = np.linalg.inv(M)
+            assert np.allclose(Pw, np.eye(n) - A.T @ np.linalg.inv(A @ Mi @ A.T) @ A @ Mi, atol=1e-10)
 
 
-def test_fast_kernel_reports_dependent_rows(rng):
+def test_controller_kernels_report_dependent_rows_and_bad_mass_matrices(rng):
     M, h, A, b, tau = _problem(rng, 4, 2)
-    A3, b3 = np.vstack([A, A[0]]), np.append(b, b[0])
+    A3 = np.vstack([A, A[0]])
+    law = LawData(4, 3)
+    with pytest.raises(cm.RankDeficientError, match=r"rows \[(0|2)\]"):
+        law.force_projection(M, A3)
     with pytest.raises(cm.RankDeficientError):
-        plant_dynamics(M, h, A3, b3, tau)
-    with pytest.raises(cm.RankDeficientError):
-        _fast.force_projection(M, A3)
+        law.force_coordinates(A3, rng.normal(size=4))
     with pytest.raises(cm.NotSPDError):
-        plant_dynamics(-M, h, A, b, tau)
+        LawData(4, 2).force_projection(-M, A)
 
 
 def test_batched_compiled_kernel_agrees_and_reports(rng):
@@ -181,7 +192,8 @@ def test_batched_compiled_kernel_agrees_and_reports(rng):
     M = random_spd(rng, n, (B,))
     A = random_full_rank(rng, k, n, (B,))
     h, b, tau = rng.normal(size=(B, n)), rng.normal(size=(B, k)), rng.normal(size=(B, n))
-    qdd, lam, Pw = cm.batched_constrained_dynamics(M, h, A, b, tau)
+    out = cm.batched_constrained_dynamics(M, h, A, b, tau)
+    qdd, lam, Pw = out.qdd, out.lam, out.Pw
     ref = cm.constrained_dynamics(M, h, A, b, tau)
     assert np.allclose(qdd, ref.qdd, rtol=1e-11, atol=1e-11) and np.allclose(lam, ref.lam, rtol=1e-11, atol=1e-11)
     assert np.allclose(Pw, cm.projections(M, A).Pw, atol=1e-12)

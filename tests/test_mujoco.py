@@ -122,7 +122,7 @@ def test_chart_gap_tolerance_is_the_normal_projection(scenario):
     sphere; beyond gap_tolerance it raises."""
     _, chart, _, q0, _ = scenario
     contact = chart.contact
-    q7, _, _ = chart._kinematics(q0, np.zeros(6))
+    q7, _, _, _ = chart.tool_kinematics(q0, np.zeros(6))
     eta0 = contact.inverse(q7)
     R = cm.geometry.se3.quat_to_rot(q7[3:])
     for gap in (-1e-4, 2e-3):

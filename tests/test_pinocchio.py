@@ -18,9 +18,7 @@ from conmech.backends.pinocchio import (  # noqa: E402
 
 FRAMES = {"ur5": "tool0", "panda": "panda_hand_tcp"}
 
-from conmech import _jit  # noqa: E402
 
-needs_jit = pytest.mark.skipif(not _jit.enabled(), reason="numba not installed or CONMECH_JIT=0")
 
 
 def test_example_robot_data_is_found_from_the_install():
@@ -216,7 +214,6 @@ def test_composed_constraints_rows_and_bias_by_differences(make):
     assert np.allclose(t.b, (Hs[2] - 2 * Hs[1] + Hs[0]) / h**2, rtol=1e-4, atol=1e-4)
 
 
-@needs_jit
 @pytest.mark.parametrize("robot", ["ur5", "panda"])
 def test_compiled_tree_matches_pinocchio(robot):
     """conmech's compiled tree algorithms (the simulator's and the controller's fast path) give
@@ -231,17 +228,17 @@ def test_compiled_tree_matches_pinocchio(robot):
     for cons in ([PointFixed(frame, rng.normal(size=3))], [FlatToolOnSphere(frame, [0.5, 0.1, 0.2], 0.125)],
                  [PointFixed(frame, np.zeros(3)), FlatToolOnSphere(frame, [0.5, 0.1, 0.2], 0.125)]):
         sys_ = PinocchioSystem(model, cons)
-        assert sys_.compiled_kernels() is not None
+        assert sys_.tree_parameters() is not None
         for _ in range(5):
             q = pin.randomConfiguration(model)
             v = rng.normal(size=model.nv)
-            fast, ref = sys_.dynamics_terms(q, v), sys_.dynamics_terms_reference(q, v)
+            fast, ref = sys_.dynamics_terms(q, v), sys_.pinocchio_dynamics_terms(q, v)
             for a, b in zip(fast, ref):
                 assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(b).max())
-            assert tree.tree_potential(q, sys_._p) == pytest.approx(
+            assert tree.tree_potential(q, sys_.tree_parameters()) == pytest.approx(
                 pin.computePotentialEnergy(model, model.createData(), q), rel=1e-12, abs=1e-12)
             H = np.empty(sys_.k)
-            tree.tree_residual(q, sys_._p, H)
+            tree.tree_residual(q, sys_.tree_parameters(), H)
             np.testing.assert_allclose(H, sys_.constraint_residual(q), atol=1e-13)
     sys_ = PinocchioSystem(model, [PointFixed(frame, np.zeros(3))])
     for _ in range(5):
@@ -254,94 +251,81 @@ def test_compiled_tree_matches_pinocchio(robot):
     with pytest.raises(cm.ShapeError):
         sys_.forward_dynamics(np.zeros(3), np.zeros(model.nv), np.zeros(model.nv))
     weld = PinocchioSystem(model, [FrameWelded(frame, pin.SE3.Identity())])
-    assert weld.compiled_kernels() is None  # no compiled form: Pinocchio path
+    assert weld.tree_parameters() is None  # no compiled form: Pinocchio path
     q = pin.randomConfiguration(model)
     np.testing.assert_allclose(weld.forward_dynamics(q, np.zeros(model.nv), np.zeros(model.nv))[0],
                                cm.system_dynamics(weld, q, np.zeros(model.nv), np.zeros(model.nv)).qdd, atol=1e-9)
 
 
-def test_flat_tool_kernel_rows_match_the_body_rows():
-    from conmech.backends.pinocchio import FlatToolOnSphere, _BodyRowsConstraint
+@pytest.mark.parametrize("backend", ["numba", "python"])
+def test_flat_tool_kernel_rows_match_the_body_rows(backend):
+    """The flat-tool row kernel (both backends) equals the contact layer's body rows
+    (FlatFingerOnSphere.rows_at / bias_at) mapped through Pinocchio's frame Jacobian."""
+    from conmech.backends.pinocchio import FlatToolOnSphere
+    from conmech.contact.constraints import FlatFingerOnSphere
 
     model = load_example_robot("ur5")
     con = FlatToolOnSphere("tool0", [0.5, 0.1, 0.2], 0.125)
-    sys_ = PinocchioSystem(model, [con])
+    PinocchioSystem(model, [con])  # binds the frame
+    body = FlatFingerOnSphere([0.5, 0.1, 0.2], 0.125)
+    fid = model.getFrameId("tool0")
     rng = np.random.default_rng(2)
     for _ in range(5):
         q, v = pin.randomConfiguration(model), rng.normal(size=6)
-        sys_._update(q, v)
-        A, b = con.rows_bias(model, sys_.data, v)
-        A0, b0 = _BodyRowsConstraint.rows_bias(con, model, sys_.data, v)
-        np.testing.assert_allclose(A, A0, atol=1e-14)
-        np.testing.assert_allclose(b, b0, atol=1e-13)
+        data = model.createData()
+        pin.computeAllTerms(model, data, q, v)
+        pin.updateFramePlacements(model, data)
+        with cm.backend(backend):
+            A, b = con.rows_bias(model, data, v)
+        J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL)
+        a = pin.getFrameAcceleration(model, data, fid, pin.ReferenceFrame.LOCAL).vector
+        R, p = data.oMf[fid].rotation, data.oMf[fid].translation
+        Ab = body.rows_at(R, p)
+        np.testing.assert_allclose(A, Ab @ J, atol=1e-14)
+        np.testing.assert_allclose(b, Ab @ a + body.bias_at(R, p, J @ v), atol=1e-13)
+        assert np.abs(b).max() > 1e-3  # the bias is not trivially zero here
 
 
-@needs_jit
 def test_compiled_arm_chart_and_plant_match_the_pinocchio_paths(rng):
-    """The compiled eta-chart (tree kinematics + one kernel) equals the numpy reference, and a
-    closed-loop ur5-sphere run on the compiled plant equals the all-Pinocchio run."""
+    """The eta-chart on the compiled tree equals an independent composition (Pinocchio's frame
+    kinematics, the contact chart, two solves), and a closed-loop ur5-sphere run on the compiled
+    plant equals the all-Pinocchio run."""
     from conmech.backends.arm_chart import ArmContactChart
     from conmech.contact.charts import FingerOnSphereChart
     from conmech.control.hybrid import HybridPositionForceController
     from conmech.examples import ur5_sphere as ex
 
     arm, chart, ctrl, q0, v0 = ex.ur5_scenario(gap_tolerance=1e-3)
-    assert chart._tree is not None
     for _ in range(10):
         q = q0 + rng.normal(size=6) * 1e-4  # off the sphere by up to ~0.1 mm: inside the tolerance
         v = rng.normal(size=6) * 0.5
-        a, b = chart.evaluate(q, v), chart.evaluate_reference(q, v)
-        for x, y in zip(a, b):
-            assert np.abs(x - y).max() <= 1e-12 * max(1.0, np.abs(y).max())
-    c_fast = (chart.evaluate(q0, v0), chart.last_condition)[1]
-    c_ref = (chart.evaluate_reference(q0, v0), chart.last_condition)[1]
-    assert c_fast == pytest.approx(c_ref, rel=1e-9)
+        q7, J, acc, cond = chart.tool_kinematics(q, v)
+        st = chart.contact.evaluate(q7, J @ v)
+        ref = (st.phi, st.phidot, np.linalg.solve(J, st.J), np.linalg.solve(J, st.jdot_phidot - acc))
+        for x, y in zip(chart.evaluate(q, v), ref):
+            assert np.abs(x - y).max() <= 1e-11 * max(1.0, np.abs(y).max())
+        assert chart.last_condition == pytest.approx(cond, rel=1e-8)
     slow_arm = PinocchioSystem(arm.model, [pin_flat(ex)], compiled=False)
-    assert slow_arm.compiled_kernels() is None
+    assert slow_arm.tree_parameters() is None
     slow_chart = ArmContactChart(arm.model, "tool0", FingerOnSphereChart(ex.RHO, center=ex.CENTER), compiled=False)
     slow_ctrl = HybridPositionForceController(slow_arm, slow_chart, ex.KP, ex.KV, ex.KI, ex.ur5_reference(),
                                               lam_d=[ex.LAM_D])
     fast = cm.simulate(arm, ctrl, q0, v0, 0.3)
     slow = cm.simulate(slow_arm, slow_ctrl, q0, v0, 0.3)
+    assert fast.info["compiled"] and not slow.info["compiled"]
     assert np.abs(fast.q - slow.q).max() < 1e-11
     assert np.abs(fast.tau - slow.tau).max() < 1e-9
     assert np.abs(fast.lam - slow.lam).max() < 1e-9
+    q_sing = q0.copy()
+    q_sing[2] = 0.0  # stretched elbow: the controller's chart raises
+    with pytest.raises(cm.ChartDomainError, match="arm singularity"):
+        ctrl.step(1.0, q_sing, np.zeros(6), cm.Measurement(1.0, np.zeros(6)))
 
 
 def pin_flat(ex):
     from conmech.backends.pinocchio import FlatToolOnSphere
 
     return FlatToolOnSphere("tool0", ex.CENTER, ex.RHO)
-
-
-@needs_jit
-def test_fused_hybrid_step_equals_the_generic_step():
-    """The fused compiled step (model terms, chart, measured lambda, integral, law in one call)
-    gives the generic step's ControlStep along a closed-loop run, keeps the force integral the
-    same way, and hands over to the generic path (and its errors) outside the chart's domain."""
-    from conmech.control.hybrid import HybridPositionForceController
-    from conmech.examples import ur5_sphere as ex
-    from conmech.simulation import Measurement
-
-    arm, chart, ctrl, q0, v0 = ex.ur5_scenario()
-    assert ctrl._fused is not None
-    res = cm.simulate(arm, ctrl, q0, v0, 0.5)
-    gen = HybridPositionForceController(arm, chart, ex.KP, ex.KV, ex.KI, ex.ur5_reference(), lam_d=[ex.LAM_D])
-    ctrl.reset()
-    gen.reset()
-    gen._fused = None
-    for i in range(0, res.t.shape[0], 7):
-        meas = Measurement(float(res.t[i]), res.force_measured[i] + 0.1)  # a force error: the integral moves
-        a = ctrl.step(float(res.t[i]), res.q[i], res.v[i], meas)
-        b = gen.step(float(res.t[i]), res.q[i], res.v[i], meas)
-        for name in a._fields:
-            x, y = np.asarray(getattr(a, name)), np.asarray(getattr(b, name))
-            assert np.abs(x - y).max() <= 1e-12 * max(1.0, np.abs(y).max()), name
-    assert abs(ctrl.integral[0]) > 1e-3 and ctrl.integral[0] == pytest.approx(gen.integral[0], rel=1e-12)
-    q_sing = q0.copy()
-    q_sing[2] = 0.0  # stretched elbow: the fused kernel reports it, the generic path raises
-    with pytest.raises(cm.ChartDomainError, match="arm singularity"):
-        ctrl.step(1.0, q_sing, np.zeros(6), Measurement(1.0, np.zeros(6)))
 
 
 def test_point_on_any_surface():
@@ -383,14 +367,13 @@ def test_point_on_any_surface():
         Hs = [sys_.constraint_residual(q + s_ * h * vt)[0] for s_ in (-1, 0, 1)]
         assert abs((Hs[2] - Hs[0]) / (2 * h)) < 1e-8  # A vt = 0: the row is dH/dq
         fd2 = (Hs[2] - 2 * Hs[1] + Hs[0]) / h**2
-        assert sys_.dynamics_terms_reference(q, vt).b[0] == pytest.approx(fd2, rel=1e-4, abs=1e-6)
+        assert sys_.pinocchio_dynamics_terms(q, vt).b[0] == pytest.approx(fd2, rel=1e-4, abs=1e-6)
         assert abs(fd2) > 1e-3  # curvature matters here
         vn = rng.normal(size=6)  # off-tangent: the row against the first difference
         d1 = (sys_.constraint_residual(q + h * vn)[0] - sys_.constraint_residual(q - h * vn)[0]) / (2 * h)
         assert sys_.constraint_jacobian(q)[0] @ vn == pytest.approx(d1, rel=1e-6, abs=1e-9)
 
 
-@needs_jit
 def test_compiled_tree_on_prismatic_and_unaligned_joints():
     """The tree kernels on a chain of a prismatic (z), an unaligned revolute and an unaligned
     prismatic joint (UR5 and Panda have only aligned revolute joints) equal Pinocchio."""
@@ -406,8 +389,8 @@ def test_compiled_tree_on_prismatic_and_unaligned_joints():
     model.appendBodyToJoint(j, pin.Inertia.Random(), pin.SE3.Identity())
     model.addFrame(pin.Frame("tip", j, pin.SE3.Random(), pin.FrameType.OP_FRAME))
     sys_ = PinocchioSystem(model, [PointFixed("tip", np.zeros(3))])
-    assert sys_.compiled_kernels() is not None
+    assert sys_.tree_parameters() is not None
     for _ in range(5):
         q, v = rng.normal(size=3), rng.normal(size=3)
-        for a, b in zip(sys_.dynamics_terms(q, v), sys_.dynamics_terms_reference(q, v)):
+        for a, b in zip(sys_.dynamics_terms(q, v), sys_.pinocchio_dynamics_terms(q, v)):
             assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(b).max())

@@ -169,7 +169,7 @@ def test_dependent_row_in_one_batch_entry_names_it(rng):
     M = random_spd(rng, 3, (3,))
     A = rng.normal(size=(3, 2, 3))
     A[1, 1] = 3 * A[1, 0]
-    with pytest.raises(cm.RankDeficientError, match=r"batch entry \(1,\)"):
+    with pytest.raises(cm.RankDeficientError, match=r"batch entry 1: "):
         cm.projections(M, A)
     with warnings.catch_warnings():
         warnings.simplefilter("error")

@@ -133,7 +133,7 @@ def test_with_parameters_shares_code_and_changes_values():
     s2 = s.with_parameters(m=1.2)
     q = np.array([0.0, 0.6, -0.8])
     assert np.allclose(s2.mass_matrix(q), 1.2 * np.eye(3)) and np.allclose(s.mass_matrix(q), np.eye(3))
-    assert s2.parameters["m"] == 1.2 and s._M is s2._M
+    assert s2.parameters["m"] == 1.2 and s.plant_model().terms is s2.plant_model().terms
     with pytest.raises(KeyError, match="unknown parameters"):
         s.with_parameters(mass=2)
 

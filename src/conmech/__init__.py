@@ -5,8 +5,24 @@ the projections ``P_w`` and ``P_T``, the projected Euler–Lagrange equations an
 Riemannian reading, and hybrid position/force control.
 """
 
+from .compile import backend, set_backend
+from .control import (
+    ComputedTorqueController,
+    ConstantReference,
+    FunctionReference,
+    HybridPositionForceController,
+    HybridVelocityForceController,
+    MinimalNormTorqueController,
+    MinimumJerkReference,
+    RaibertCraigController,
+    Reference,
+    SplineReference,
+    minimal_norm_torque,
+)
+from .control.interface import Controller, Measurement
 from .dynamics.chart import Chart, LinearlyTransformedChart, SymbolicChart
 from .dynamics.constrained import (
+    BatchedDynamics,
     ConstrainedDynamics,
     ForceCoordinates,
     ProjectedResiduals,
@@ -18,6 +34,8 @@ from .dynamics.constrained import (
 from .dynamics.symbolic import SymbolicSystem
 from .dynamics.system import ConstrainedSystem, LinearlyTransformedSystem, SystemTerms, system_dynamics
 from .errors import (
+    ActuatorSingularityError,
+    ActuatorSingularityWarning,
     ChartDomainError,
     ConmechError,
     NonFiniteError,
@@ -28,7 +46,7 @@ from .errors import (
     SimulationError,
     StabilizationError,
 )
-from .geometry.connection import (
+from .dynamics.connection import (
     ReducedDynamics,
     chart_second_fundamental_form,
     christoffel_symbols,
@@ -38,12 +56,31 @@ from .geometry.connection import (
 )
 from .geometry.curvature import ConnectionSplit, levi_civita_split, second_fundamental_form
 from .geometry.projections import Projections, projections
-from .simulation import ForceSensor, Measurement, SimulationResult, simulate
+from .models import (
+    ClosedChainMechanism,
+    PlanarChain,
+    ellipse_robot,
+    rolling_disk,
+    spherical_pendulum,
+)
+from .simulation import (
+    INTEGRATORS,
+    STABILIZATIONS,
+    Baumgarte,
+    ForceSensor,
+    NoStabilization,
+    Projection,
+    SimulationResult,
+    Stabilization,
+    simulate,
+)
 
 __version__ = "0.1.0"
 
 __all__ = [
     "__version__",
+    "backend",
+    "set_backend",
     "projections",
     "Projections",
     "constrained_dynamics",
@@ -83,4 +120,30 @@ __all__ = [
     "ChartDomainError",
     "StabilizationError",
     "SimulationError",
+    "ActuatorSingularityError",
+    "ActuatorSingularityWarning",
+    "BatchedDynamics",
+    "Controller",
+    "HybridPositionForceController",
+    "HybridVelocityForceController",
+    "MinimalNormTorqueController",
+    "minimal_norm_torque",
+    "ComputedTorqueController",
+    "RaibertCraigController",
+    "Reference",
+    "ConstantReference",
+    "FunctionReference",
+    "MinimumJerkReference",
+    "SplineReference",
+    "spherical_pendulum",
+    "ellipse_robot",
+    "rolling_disk",
+    "PlanarChain",
+    "ClosedChainMechanism",
+    "Stabilization",
+    "NoStabilization",
+    "Baumgarte",
+    "Projection",
+    "STABILIZATIONS",
+    "INTEGRATORS",
 ]

@@ -1,23 +1,40 @@
-"""Validated, batched linear algebra shared by the geometric and dynamic routines.
+"""The constraint factorization every algorithm of conmech is built on, and input validation.
 
-Everything here accepts leading batch dimensions (``(..., n, n)`` matrices and
-``(..., n)`` vectors). Solves go through Cholesky factors or an SVD; no explicit inverse
-is ever formed. Rank decisions are made by an SVD of ``A`` with a tolerance scaled to the
-matrix (as :func:`numpy.linalg.matrix_rank`), never by whether a Cholesky succeeds; the
-dependent rows are named by a column-pivoted QR of ``A^T``.
+For a metric ``W = L L^T`` (the mass matrix ``M`` unless another SPD metric is chosen) and a
+constraint matrix ``A`` (k, n), everything in the paper's Section II goes through
+
+    Y = L^{-1} A^T   (n, k),        Y P = Q R    (column-pivoted Householder QR),
+
+with ``P`` a permutation, ``Q`` (n, k) orthonormal and ``R`` (k, k) upper triangular with a
+non-increasing diagonal. The **rank** ``r`` of ``A`` is the number of leading diagonal
+entries with ``|R_jj| > rcond |R_00|``, ``rcond = 10 max(n, k) eps`` unless given — a
+decision on a factor whose condition number is that of ``A L^{-T}``, not its square (the Gram
+matrix ``A W^{-1} A^T = Y^T Y`` is never factored). With ``Q_r`` the first ``r`` columns of
+``Q`` and ``G`` (k, r) the matrix with ``Y^+ = G Q_r^T`` (``G = P R^{-1}`` at full rank; the
+minimum-norm ``P [R_11 R_12]^+`` otherwise)::
+
+    Lambda = (A W^{-1} A^T)^+ = G G^T
+    W^{-1} A^T Lambda r   = L^{-T} Q_r G^T r          (the M-metric least-change step)
+    P_w = I - (L Q_r)(L^{-T} Q_r)^T,   P_T = P_w^T
+
+so no inverse is formed and ill-conditioned but independent rows (cond up to ~1e13) keep
+their accuracy; numerically dependent rows are named (the pivots past ``r``).
+
+All functions decorated with :func:`conmech.compile.kernel` are written once and run either
+compiled (numba) or as plain Python (:func:`conmech.backend`). They take validated,
+C-contiguous float arrays and never check them; the public functions of
+:mod:`conmech.geometry` and :mod:`conmech.dynamics` validate once and call them.
 """
 
 from __future__ import annotations
 
+import math
 import warnings
-from dataclasses import dataclass
-from functools import lru_cache
 from typing import Literal
 
 import numpy as np
-import scipy.linalg as sla
-from scipy.linalg import lapack
 
+from .compile import kernel
 from .errors import (
     NonFiniteError,
     NotSPDError,
@@ -29,21 +46,50 @@ from .errors import (
 __all__ = [
     "as_matrix",
     "as_vector",
+    "as_square",
     "cholesky_spd",
     "cho_solve",
-    "constraint_rank",
-    "dependent_rows",
-    "ConstraintSolver",
+    "default_rcond",
     "OnDependent",
+    "OK",
+    "NOT_SPD",
+    "NOT_SYMMETRIC",
+    "RANK_DEFICIENT",
+    "NON_FINITE",
+    "NO_CONVERGENCE",
+    "workspace",
+    "factor_metric",
+    "factor_rows",
+    "apply_gt",
+    "apply_g",
+    "least_change",
+    "projector_factors",
+    "raise_status",
+    "flatten_batch",
+    "lu_solve",
+    "batch_entry",
+    "report_batch",
 ]
 
 OnDependent = Literal["raise", "min_norm"]
 
-_SYM_RTOL = 1e-10
+#: Status codes returned by the kernels (0 is success).
+OK, NOT_SPD, NOT_SYMMETRIC, RANK_DEFICIENT, NON_FINITE, NO_CONVERGENCE = 0, 1, 2, 3, 4, 5
+
+SYM_RTOL = 1e-10
 
 
+@kernel
+def default_rcond(n, k):
+    """The rank tolerance ``10 max(n, k) eps`` relative to the largest pivot ``|R_00|``."""
+    return 10.0 * max(n, k, 1) * 2.220446049250313e-16
+
+
+# ---------------------------------------------------------------------------------------------
+# validation (the boundary)
+# ---------------------------------------------------------------------------------------------
 def _check_finite(x: np.ndarray, name: str) -> None:
-    if not np.all(np.isfinite(x)):
+    if not np.isfinite(x).all():
         idx = np.argwhere(~np.isfinite(x))[0]
         index = tuple(int(i) for i in idx)
         raise NonFiniteError(
@@ -85,6 +131,14 @@ def as_matrix(x, name: str, rows: int | None = None, cols: int | None = None) ->
     return a
 
 
+def as_square(x, name: str) -> np.ndarray:
+    """:func:`as_matrix` for a square ``(..., n, n)`` matrix."""
+    a = as_matrix(x, name)
+    if a.shape[-1] != a.shape[-2]:
+        raise ShapeError(f"{name} must be square: expected (..., n, n), got {a.shape}")
+    return a
+
+
 def as_vector(x, name: str, size: int) -> np.ndarray:
     """Return ``x`` as a float array of shape ``(..., size)``, validated (see :func:`as_matrix`)."""
     a = np.asarray(x, dtype=float)
@@ -94,8 +148,440 @@ def as_vector(x, name: str, size: int) -> np.ndarray:
     return a
 
 
+def raise_status(status: int, *, M=None, A=None, name: str = "M", ws=None, rank: int = -1,
+                 on_dependent: str = "raise", where: str = "") -> None:
+    """Turn a kernel status into the descriptive conmech error (the error path only).
+
+    Parameters
+    ----------
+    status : int
+        The kernel's code.
+    M : ndarray (n, n), optional
+        The metric, to report its smallest eigenvalue or its asymmetry.
+    A : ndarray (k, n), optional
+        The constraint rows, to report their singular values.
+    ws : tuple, optional
+        The kernel's workspace (its pivots name the dependent rows).
+    rank : int
+        The rank the kernel found.
+    """
+    if status == OK:
+        return
+    if status in (NOT_SPD, NOT_SYMMETRIC):
+        Ms = np.asarray(M, float)
+        scale = max(float(np.max(np.abs(Ms))), np.finfo(float).tiny)
+        asym = float(np.max(np.abs(Ms - Ms.T))) / scale
+        lam_min = float(np.min(np.linalg.eigvalsh(0.5 * (Ms + Ms.T))))
+        if status == NOT_SYMMETRIC:
+            raise NotSPDError(
+                f"{where}{name} is not symmetric: max|{name} - {name}^T| / max|{name}| = {asym:.3e} (smallest "
+                f"eigenvalue of its symmetric part {lam_min:.6g}); a mass matrix or metric must be symmetric "
+                f"positive definite", name=name, min_eigenvalue=lam_min, asymmetry=asym)
+        raise NotSPDError(
+            f"{where}{name} is not positive definite: its smallest eigenvalue is {lam_min:.6g}; check "
+            f"masses/inertias (every body needs positive mass and inertia) or the configuration at which "
+            f"{name} was evaluated", name=name, min_eigenvalue=lam_min, asymmetry=asym)
+    if status == RANK_DEFICIENT:
+        raise dependent_rows_error(A, ws, rank, where=where)
+    if status == NON_FINITE:
+        raise NonFiniteError(f"{where}a non-finite value appeared in the result; an input overflowed",
+                             name="result", index=())
+    raise RuntimeError(f"kernel status {status}")  # pragma: no cover
+
+
+def dependent_rows_error(A, ws, rank: int, *, where: str = "", warn: bool = False):
+    """The :class:`RankDeficientError` (or, with ``warn``, the warning's message) for rows
+    that the factor of ``ws`` found dependent: the pivots past ``rank``."""
+    A = np.asarray(A, float)
+    k = A.shape[0]
+    piv = ws[4]
+    rows = tuple(sorted(int(i) for i in piv[rank:k]))
+    sv = np.linalg.svd(A, compute_uv=False) if A.size else np.zeros(0)
+    msg = (f"{where}A has dependent rows: rank {rank} < k = {k}; rows {list(rows)} depend on the others "
+           f"(singular values {np.array2string(sv, precision=3)}; rank from the pivoted QR of L^-1 A^T with "
+           f"rcond {default_rcond(A.shape[1], k):.1e}). ")
+    if warn:
+        return msg + "Using minimum-norm multipliers; to avoid this, drop those rows"
+    return RankDeficientError(msg + "Remedy: drop those rows, or pass on_dependent='min_norm' for minimum-norm "
+                              "multipliers", rank=rank, k=k, dependent_rows=rows)
+
+
+def warn_dependent(A, ws, rank: int, stacklevel: int = 3) -> None:
+    """Issue the :class:`RankDeficiencyWarning` naming the dependent rows."""
+    warnings.warn(dependent_rows_error(A, ws, rank, warn=True), RankDeficiencyWarning, stacklevel=stacklevel)
+
+
+def check_on_dependent(on_dependent: str) -> bool:
+    """Validate ``on_dependent``; True when dependent rows are allowed (minimum norm)."""
+    if on_dependent not in ("raise", "min_norm"):
+        raise ValueError(f"on_dependent must be 'raise' or 'min_norm', got {on_dependent!r}")
+    return on_dependent == "min_norm"
+
+
+# ---------------------------------------------------------------------------------------------
+# kernels: small dense factorizations
+# ---------------------------------------------------------------------------------------------
+@kernel
+def symmetric_enough(M):
+    """True when ``max|M - M^T| <= 1e-10 max|M|``."""
+    n = M.shape[0]
+    mmax, asym = 0.0, 0.0
+    for i in range(n):
+        for j in range(i + 1):
+            mmax = max(mmax, abs(M[i, j]), abs(M[j, i]))
+            asym = max(asym, abs(M[i, j] - M[j, i]))
+    return asym <= 1e-10 * mmax
+
+
+@kernel
+def cholesky(M, L):
+    """Lower Cholesky factor of ``M`` (n, n) into ``L``; False if ``M`` is not positive definite."""
+    n = M.shape[0]
+    for j in range(n):
+        s = M[j, j]
+        for p in range(j):
+            s -= L[j, p] * L[j, p]
+        if not s > 0.0:
+            return False
+        d = math.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, n):
+            s = M[i, j]
+            for p in range(j):
+                s -= L[i, p] * L[j, p]
+            L[i, j] = s / d
+        for i in range(j):
+            L[i, j] = 0.0
+    return True
+
+
+@kernel
+def lower_solve(L, x):
+    """In place: ``x <- L^{-1} x`` for a vector ``x`` (n,)."""
+    n = x.shape[0]
+    for i in range(n):
+        s = x[i]
+        for p in range(i):
+            s -= L[i, p] * x[p]
+        x[i] = s / L[i, i]
+
+
+@kernel
+def lower_t_solve(L, x):
+    """In place: ``x <- L^{-T} x`` for a vector ``x`` (n,)."""
+    n = x.shape[0]
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for p in range(i + 1, n):
+            s -= L[p, i] * x[p]
+        x[i] = s / L[i, i]
+
+
+@kernel
+def lower_mul(L, x, out):
+    """``out <- L x`` for lower-triangular ``L``."""
+    n = x.shape[0]
+    for i in range(n):
+        s = 0.0
+        for p in range(i + 1):
+            s += L[i, p] * x[p]
+        out[i] = s
+
+
+@kernel
+def qr_pivoted(Y, Q, R, piv, htau, rcond, force_rank):
+    """Householder QR with column pivoting, ``Y[:, piv] = Q R``; returns the numerical rank.
+
+    Parameters
+    ----------
+    Y : (n, c)
+        Destroyed (holds the reflectors).
+    Q : (n, c)
+        Receives the thin orthonormal factor (columns past ``min(n, c)`` are zero).
+    R : (c, c)
+        Receives the upper-triangular factor (``|R_jj|`` non-increasing).
+    piv : int (c,)
+        Receives the column permutation.
+    htau : (c,)
+        Workspace (reflector scalings).
+    rcond : float
+        Rank = number of leading ``|R_jj| > rcond |R_00|``.
+    force_rank : int
+        If >= 0, the rank to report instead.
+    """
+    n, c = Y.shape
+    m = min(n, c)
+    for j in range(c):
+        piv[j] = j
+        htau[j] = 0.0
+        for i in range(c):
+            R[i, j] = 0.0
+    for j in range(m):
+        best, p = -1.0, j
+        for col in range(j, c):
+            s = 0.0
+            for i in range(j, n):
+                s += Y[i, col] * Y[i, col]
+            if s > best:
+                best, p = s, col
+        if p != j:
+            for i in range(n):
+                Y[i, j], Y[i, p] = Y[i, p], Y[i, j]
+            piv[j], piv[p] = piv[p], piv[j]
+        x0 = Y[j, j]
+        tail = 0.0
+        for i in range(j + 1, n):
+            tail += Y[i, j] * Y[i, j]
+        alpha = math.sqrt(x0 * x0 + tail)
+        if alpha == 0.0:
+            R[j, j] = 0.0
+            continue
+        beta = -alpha if x0 >= 0.0 else alpha
+        v0 = x0 - beta
+        vtv = v0 * v0 + tail
+        Y[j, j] = v0
+        R[j, j] = beta
+        if vtv > 0.0:
+            htau[j] = 2.0 / vtv
+            for col in range(j + 1, c):
+                s = 0.0
+                for i in range(j, n):
+                    s += Y[i, j] * Y[i, col]
+                s *= htau[j]
+                for i in range(j, n):
+                    Y[i, col] -= s * Y[i, j]
+    for j in range(m):  # R's strict upper part (rows < j were swapped with their columns in Y)
+        for col in range(j + 1, c):
+            R[j, col] = Y[j, col]
+    # Q = H_0 ... H_{m-1} [I; 0]
+    for i in range(n):
+        for col in range(c):
+            Q[i, col] = 1.0 if (i == col and col < m) else 0.0
+    for j in range(m - 1, -1, -1):
+        if htau[j] == 0.0:
+            continue
+        for col in range(j, m):
+            s = 0.0
+            for i in range(j, n):
+                s += Y[i, j] * Q[i, col]
+            s *= htau[j]
+            for i in range(j, n):
+                Q[i, col] -= s * Y[i, j]
+    if force_rank >= 0:
+        return force_rank
+    r = 0
+    if m > 0:
+        r00 = abs(R[0, 0])
+        for j in range(m):
+            if r00 > 0.0 and abs(R[j, j]) > rcond * r00:
+                r += 1
+            else:
+                break
+    return r
+
+
+@kernel
+def workspace(n, k):
+    """Scratch arrays for one constraint factorization of size (n, k) (see :func:`factor_metric`):
+    ``(L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info)``."""
+    return (np.empty((n, n)), np.empty((n, k)), np.empty((n, k)), np.empty((k, k)), np.zeros(k, np.int64),
+            np.empty(k), np.empty((k, k)), np.empty((k, k)), np.empty((k, k)), np.zeros(k, np.int64),
+            np.empty(n), np.empty(n), np.empty(k), np.empty(k), np.zeros(2, np.int64))
+
+
+@kernel
+def _finish_factor(ws, rcond):
+    """QR of ``Y`` (already in ``ws``) and, for dependent rows, the QR of ``[R_11 R_12]^T`` that
+    gives the minimum-norm solutions; returns the rank."""
+    L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
+    n, k = Y.shape
+    r = qr_pivoted(Y, Q, R, piv, htau, rcond, -1)
+    info[0] = r
+    if k > 0 and not np.isfinite(R[0, 0]):
+        return -NON_FINITE
+    if r < k and r > 0:
+        # T = [R_11 R_12]^T (k, r): T P2 = Q2 R2 (full column rank r)
+        for i in range(k):
+            for c in range(r):
+                T[i, c] = R[c, i]
+        qr_pivoted(T[:, :r], Q2[:, :r], R2[:r, :r], piv2[:r], z1[:r], 0.0, r)
+    return r
+
+
+@kernel
+def factor_metric(W, A, rcond, ws):
+    """Factor ``W = L L^T`` and ``L^{-1} A^T P = Q R`` into ``ws``.
+
+    Returns the rank ``r`` of ``A`` (>= 0), or ``-NOT_SPD`` / ``-NOT_SYMMETRIC`` / ``-NON_FINITE``
+    (an overflowing input).
+    """
+    L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
+    n, k = Y.shape
+    if not symmetric_enough(W):
+        return -NOT_SYMMETRIC
+    if not cholesky(W, L):
+        return -NOT_SPD
+    for c in range(k):  # Y = L^-1 A^T, column by column
+        for i in range(n):
+            s = A[c, i]
+            for p in range(i):
+                s -= L[i, p] * Y[p, c]
+            Y[i, c] = s / L[i, i]
+    return _finish_factor(ws, rcond)
+
+
+@kernel
+def factor_rows(A, rcond, ws):
+    """The factorization of :func:`factor_metric` with the identity metric (``Y = A^T``):
+    for least-squares coordinates of a force in ``range A^T``. Returns the rank."""
+    L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
+    n, k = Y.shape
+    for i in range(n):
+        for j in range(n):
+            L[i, j] = 1.0 if i == j else 0.0
+        for c in range(k):
+            Y[i, c] = A[c, i]
+    return _finish_factor(ws, rcond)
+
+
+@kernel
+def apply_gt(ws, r, b, out):
+    """``out[:r] <- G^T b`` for ``b`` (k,): ``R^{-T} P^T b`` at full rank, the minimum-norm
+    ``P2 R2^{-1} Q2^T P^T b`` otherwise."""
+    L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
+    k = R.shape[0]
+    if r == k:
+        for i in range(k):
+            s = b[piv[i]]
+            for p in range(i):
+                s -= R[p, i] * out[p]
+            out[i] = s / R[i, i]
+        return
+    for i in range(k):
+        z2[i] = b[piv[i]]
+    for i in range(r):  # d = Q2^T P^T b
+        s = 0.0
+        for p in range(k):
+            s += Q2[p, i] * z2[p]
+        x = s
+        z1[i] = x
+    for i in range(r - 1, -1, -1):  # e = R2^-1 d
+        s = z1[i]
+        for p in range(i + 1, r):
+            s -= R2[i, p] * z1[p]
+        z1[i] = s / R2[i, i]
+    for i in range(r):
+        out[piv2[i]] = z1[i]
+
+
+@kernel
+def apply_g(ws, r, z, out):
+    """``out <- G z`` (k,) for ``z`` (r,): ``P R^{-1} z`` at full rank, the minimum-norm
+    ``P Q2 R2^{-T} P2^T z`` otherwise."""
+    L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
+    k = R.shape[0]
+    if r == k:
+        for i in range(k - 1, -1, -1):
+            s = z[i]
+            for p in range(i + 1, k):
+                s -= R[i, p] * z2[p]
+            z2[i] = s / R[i, i]
+        for i in range(k):
+            out[piv[i]] = z2[i]
+        return
+    for i in range(r):  # t = R2^-T P2^T z
+        s = z[piv2[i]]
+        for p in range(i):
+            s -= R2[p, i] * z1[p]
+        z1[i] = s / R2[i, i]
+    for i in range(k):
+        s = 0.0
+        for p in range(r):
+            s += Q2[i, p] * z1[p]
+        z2[i] = s
+    for i in range(k):
+        out[piv[i]] = z2[i]
+
+
+@kernel
+def least_change(ws, r, rhs, x):
+    """In place: ``x <- x - W^{-1} A^T Lambda rhs`` (= ``x - L^{-T} Q_r G^T rhs``): the
+    W-metric least-change step onto ``A dx = rhs`` (Gauss–Newton, velocity projection)."""
+    L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
+    n = L.shape[0]
+    if r == 0:
+        return
+    w = np.empty(r)
+    apply_gt(ws, r, rhs, w)
+    for i in range(n):
+        s = 0.0
+        for j in range(r):
+            s += Q[i, j] * w[j]
+        x1[i] = s
+    lower_t_solve(L, x1)
+    for i in range(n):
+        x[i] -= x1[i]
+
+
+@kernel
+def projector_factors(ws, r, U, V):
+    """``U = L Q_r`` and ``V = L^{-T} Q_r`` (n, r), so ``P_w = I - U V^T`` and ``P_T = I - V U^T``."""
+    L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
+    n = L.shape[0]
+    for c in range(r):
+        for i in range(n):
+            x1[i] = Q[i, c]
+        lower_mul(L, x1, x2)
+        lower_t_solve(L, x1)
+        for i in range(n):
+            U[i, c] = x2[i]
+            V[i, c] = x1[i]
+
+
+@kernel
+def cho_solve_batch(Ls, B, out):
+    """``out[s] = (L_s L_s^T)^{-1} B[s]`` for a batch of factors (S, n, n) and right-hand sides
+    (S, n, p)."""
+    S, n, p = B.shape
+    x = np.empty(n)
+    for s in range(S):
+        for c in range(p):
+            for i in range(n):
+                x[i] = B[s, i, c]
+            lower_solve(Ls[s], x)
+            lower_t_solve(Ls[s], x)
+            for i in range(n):
+                out[s, i, c] = x[i]
+
+
+@kernel
+def cholesky_batch(Ms, Ls, status):
+    """Cholesky factors of a batch (S, n, n); ``status[s]`` is OK, NOT_SYMMETRIC or NOT_SPD."""
+    for s in range(Ms.shape[0]):
+        if not symmetric_enough(Ms[s]):
+            status[s] = NOT_SYMMETRIC
+        elif not cholesky(Ms[s], Ls[s]):
+            status[s] = NOT_SPD
+        else:
+            status[s] = OK
+
+
+def flatten_batch(x: np.ndarray, trailing: int, batch: tuple) -> np.ndarray:
+    """``x`` broadcast to ``batch`` and reshaped to (S, *trailing shape), C-contiguous."""
+    tail = x.shape[x.ndim - trailing:]
+    size = int(np.prod(batch, dtype=np.int64))
+    return np.ascontiguousarray(np.broadcast_to(x, batch + tail).reshape((size,) + tail))
+
+
 def cholesky_spd(M: np.ndarray, name: str = "M") -> np.ndarray:
     """Lower Cholesky factor of a (batch of) symmetric positive-definite matrices.
+
+    Parameters
+    ----------
+    M : ndarray (..., n, n)
+        Validated (finite, square).
+    name : str
+        Argument name for the error.
 
     Raises
     ------
@@ -103,208 +589,97 @@ def cholesky_spd(M: np.ndarray, name: str = "M") -> np.ndarray:
         If ``M`` is not symmetric to a relative 1e-10, or not positive definite; the
         message names the argument and its smallest eigenvalue.
     """
-    scale = max(float(np.max(np.abs(M))), np.finfo(float).tiny)
-    asym = float(np.max(np.abs(M - np.swapaxes(M, -1, -2)))) / scale
-    if asym > _SYM_RTOL:
-        lam_min = float(np.min(np.linalg.eigvalsh(0.5 * (M + np.swapaxes(M, -1, -2)))))
-        raise NotSPDError(
-            f"{name} is not symmetric: max|{name} - {name}^T| / max|{name}| = {asym:.3e} "
-            f"(smallest eigenvalue of its symmetric part {lam_min:.6g}); a mass matrix or "
-            f"metric must be symmetric positive definite",
-            name=name,
-            min_eigenvalue=lam_min,
-            asymmetry=asym,
-        )
-    if M.ndim == 2:
-        L, info = lapack.dpotrf(M, lower=1, clean=1)
-        if info:
-            L = None
-    else:
-        try:
-            L = np.linalg.cholesky(M)
-        except np.linalg.LinAlgError:
-            L = None
-    if L is None:
-        lam_min = float(np.min(np.linalg.eigvalsh(M)))
-        raise NotSPDError(
-            f"{name} is not positive definite: its smallest eigenvalue is {lam_min:.6g}; "
-            f"check masses/inertias (every body needs positive mass and inertia) or the "
-            f"configuration at which {name} was evaluated",
-            name=name,
-            min_eigenvalue=lam_min,
-            asymmetry=asym,
-        )
-    return L
-
-
-def tri_solve(L: np.ndarray, B: np.ndarray, trans: bool = False) -> np.ndarray:
-    """Solve ``L X = B`` (or ``L^T X = B``) for lower-triangular ``L`` (batched)."""
-    if L.ndim == 2:
-        X, info = lapack.dtrtrs(L, B, lower=1, trans=1 if trans else 0)
-        return X
-    return np.linalg.solve(np.swapaxes(L, -1, -2) if trans else L, B)
+    M = np.asarray(M, float)
+    batch = M.shape[:-2]
+    Ms = flatten_batch(M, 2, batch)
+    Ls = np.empty_like(Ms)
+    st = np.empty(Ms.shape[0], np.int64)
+    cholesky_batch(Ms, Ls, st)
+    bad = np.flatnonzero(st)
+    if bad.size:
+        i = int(bad[0])
+        where = f"batch entry {np.unravel_index(i, batch)}: " if batch else ""
+        raise_status(int(st[i]), M=Ms[i], name=name, where=where)
+    return Ls.reshape(M.shape)
 
 
 def cho_solve(L: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """Solve ``(L L^T) X = B`` for a (batch of) lower Cholesky factors ``L``."""
-    if L.ndim == 2 and B.ndim <= 2:
-        X, _ = lapack.dpotrs(L, B, lower=1)
-        return X
+    """Solve ``(L L^T) X = B`` for (a batch of) lower Cholesky factors ``L`` (..., n, n) and
+    ``B`` (..., n, p), or ``B`` (n,) with a single ``L``."""
+    B = np.asarray(B, float)
+    if B.ndim == 1:
+        return cho_solve(L, B[:, None])[:, 0]
     batch = np.broadcast_shapes(L.shape[:-2], B.shape[:-2])
-    L = np.broadcast_to(L, batch + L.shape[-2:])
-    B = np.broadcast_to(B, batch + B.shape[-2:])
-    return tri_solve(L, tri_solve(L, B), trans=True)
+    Ls, Bs = flatten_batch(L, 2, batch), flatten_batch(np.asarray(B, float), 2, batch)
+    out = np.empty_like(Bs)
+    cho_solve_batch(Ls, Bs, out)
+    return out.reshape(batch + B.shape[-2:])
 
 
-@lru_cache(maxsize=256)
-def screen_threshold(k: int, n: int) -> float:
-    """Certification bound for full row rank from a Cholesky factor of ``Y^T Y``.
+@kernel
+def lu_solve(A, B):
+    """Solve ``A X = B`` in place for small dense A (n, n) and B (n, m) by Gaussian elimination
+    with partial pivoting: A is destroyed, B becomes X. Returns False when a pivot is exactly
+    zero (singular A). For the few-by-few solves of the per-step kernels, where LAPACK's call
+    overhead dominates."""
+    n = A.shape[0]
+    m = B.shape[1]
+    for c in range(n):
+        p = c
+        big = abs(A[c, c])
+        for r in range(c + 1, n):
+            if abs(A[r, c]) > big:
+                big = abs(A[r, c])
+                p = r
+        if big == 0.0:
+            return False
+        if p != c:
+            for j in range(n):
+                A[c, j], A[p, j] = A[p, j], A[c, j]
+            for j in range(m):
+                B[c, j], B[p, j] = B[p, j], B[c, j]
+        inv = 1.0 / A[c, c]
+        for r in range(c + 1, n):
+            f = A[r, c] * inv
+            if f != 0.0:
+                for j in range(c + 1, n):
+                    A[r, j] -= f * A[c, j]
+                for j in range(m):
+                    B[r, j] -= f * B[c, j]
+    for c in range(n - 1, -1, -1):
+        inv = 1.0 / A[c, c]
+        for j in range(m):
+            s = B[c, j]
+            for r in range(c + 1, n):
+                s -= A[c, r] * B[r, j]
+            B[c, j] = s * inv
+    return True
 
-    For ``G = Y^T Y`` with Cholesky diagonal ``d`` (the diagonal of the R factor of Y),
-    ``prod d = prod sigma`` and ``d_max >= sigma_max / sqrt(k)``, so
-    ``d_min / d_max <= sqrt(k) (sigma_min / sigma_max)^(1/k)``. A ratio above
-    ``sqrt(k) tol^(1/k)`` with ``tol = 100 max(k, n) eps`` therefore proves that Y has
-    numerical full column rank; below it, the rank is decided by an SVD.
-    """
-    return float(np.sqrt(k) * (100.0 * max(k, n) * np.finfo(float).eps) ** (1.0 / k))
+
+def batch_entry(batch: tuple, i: int) -> str:
+    """``"batch entry 3: "`` (or a multi-index) for error messages; empty when unbatched."""
+    if not batch:
+        return ""
+    if len(batch) == 1:
+        return f"batch entry {i}: "
+    return f"batch entry {tuple(int(j) for j in np.unravel_index(i, batch))}: "
 
 
-def dependent_rows(A: np.ndarray, rank: int) -> tuple[int, ...]:
-    """Rows of a single ``A`` (k, n) that depend on the others, by pivoted QR of ``A^T``.
-
-    The first ``rank`` pivots of the column-pivoted QR of ``A^T`` select an independent
-    subset of rows; the remaining pivots are reported as dependent.
-    """
-    _, _, piv = sla.qr(A.T, mode="economic", pivoting=True)
-    return tuple(sorted(int(i) for i in piv[rank:]))
-
-
-def constraint_rank(
-    A: np.ndarray,
-    *,
-    on_dependent: OnDependent = "raise",
-    rank_tol: float | None = None,
-    name: str = "A",
-) -> int:
-    """Numerical row rank of ``A`` (shape ``(..., k, n)``), the same for every batch entry.
-
-    Parameters
-    ----------
-    A : ndarray
-        Constraint matrix or stack of them.
-    on_dependent : {"raise", "min_norm"}
-        What to do with dependent rows: raise :class:`RankDeficientError`, or warn with
-        :class:`RankDeficiencyWarning` and let the caller use minimum-norm multipliers.
-    rank_tol : float, optional
-        Absolute singular-value threshold; default ``max(k, n) * eps * sigma_max``.
-
-    Returns
-    -------
-    int
-        The rank (minimum over the batch).
-    """
-    k, n = A.shape[-2:]
-    if k == 0:
-        return 0
-    sv = np.linalg.svd(A, compute_uv=False)
-    smax = sv[..., :1]
-    tol = rank_tol if rank_tol is not None else max(k, n) * np.finfo(float).eps * smax
-    ranks = np.sum(sv > tol, axis=-1)
-    r = int(np.min(ranks))
-    if r < k:
-        # locate the first offending batch entry to report its rows
-        flat = A.reshape(-1, k, n)
-        bad = int(np.argmin(np.asarray(ranks).reshape(-1)))
-        rows = dependent_rows(flat[bad], r)
-        where = "" if A.ndim == 2 else f" (batch entry {tuple(int(i) for i in np.unravel_index(bad, A.shape[:-2]))})"
-        msg = (
-            f"{name} has dependent rows{where}: rank {r} < k = {k}; rows {list(rows)} depend on "
-            f"the others (singular values {np.array2string(np.linalg.svd(flat[bad], compute_uv=False), precision=3)}). "
-            f"Remedy: drop those rows, or pass on_dependent='min_norm' for minimum-norm multipliers"
-        )
-        if on_dependent == "raise":
-            raise RankDeficientError(msg, rank=r, k=k, dependent_rows=rows)
-        if on_dependent != "min_norm":
-            raise ValueError(f"on_dependent must be 'raise' or 'min_norm', got {on_dependent!r}")
-        warnings.warn(msg.replace("Remedy: drop", "Using minimum-norm multipliers; to avoid this, drop"),
-                      RankDeficiencyWarning, stacklevel=3)
+def report_batch(status, ranks, Ms, As, batch, allow: bool, rcond: float, *, name: str = "M",
+                 stacklevel: int = 4) -> int:
+    """After a batch kernel: raise the descriptive error for the first failed entry, warn once
+    (:class:`RankDeficiencyWarning`) for dependent rows under ``min_norm``; return the smallest rank."""
+    n, k = Ms.shape[-1], As.shape[-2]
+    bad = np.flatnonzero(status)
+    if bad.size:
+        i = int(bad[0])
+        ws = workspace(n, k)
+        r = factor_metric(Ms[i], As[i], rcond, ws)
+        raise_status(int(status[i]), M=Ms[i], A=As[i], name=name, ws=ws, rank=r, where=batch_entry(batch, i))
+    r = int(ranks.min()) if ranks.size else k
+    if allow and r < k:
+        i = int(np.argmin(ranks))
+        ws = workspace(n, k)
+        factor_metric(Ms[i], As[i], rcond, ws)
+        warn_dependent(As[i], ws, r, stacklevel=stacklevel)
     return r
-
-
-@dataclass(frozen=True)
-class ConstraintSolver:
-    """Factorization of the constraint-space inverse inertia ``G = A W^{-1} A^T``.
-
-    Built from ``L`` (Cholesky factor of the metric ``W``) and ``A``; applies
-    ``Lambda = G^{-1}`` by a Cholesky solve when ``A`` has full row rank and by the
-    SVD pseudo-inverse (minimum-norm solution) when it does not. Full rank is certified
-    from the Cholesky diagonal of ``G`` (see :func:`screen_threshold`); where it cannot
-    be certified, or when ``rank_tol`` is given, the rank is decided by an SVD of ``A``
-    (:func:`constraint_rank`), which raises or warns on dependent rows.
-
-    Attributes
-    ----------
-    L : ndarray (..., n, n)
-        Lower Cholesky factor of the metric.
-    WinvAT : ndarray (..., n, k)
-        ``W^{-1} A^T``.
-    rank : int
-        Row rank of ``A``.
-    """
-
-    L: np.ndarray
-    WinvAT: np.ndarray
-    rank: int
-    _factor: tuple
-
-    @classmethod
-    def build(cls, L: np.ndarray, A: np.ndarray, on_dependent: OnDependent = "raise",
-              rank_tol: float | None = None) -> ConstraintSolver:
-        k, n = A.shape[-2:]
-        if L.shape[:-2] != A.shape[:-2]:
-            batch = np.broadcast_shapes(L.shape[:-2], A.shape[:-2])
-            L = np.broadcast_to(L, batch + (n, n))
-            A = np.broadcast_to(A, batch + (k, n))
-        AT = np.swapaxes(A, -1, -2)
-        Y = tri_solve(L, AT)
-        WinvAT = tri_solve(L, Y, trans=True)  # W^{-1} A^T = L^{-T} L^{-1} A^T
-        G = np.swapaxes(Y, -1, -2) @ Y
-        Lg = None
-        if L.ndim == 2:
-            Lg, info = lapack.dpotrf(G, lower=1, clean=1)
-            if info:
-                Lg = None
-        else:
-            try:
-                Lg = np.linalg.cholesky(G)
-            except np.linalg.LinAlgError:
-                Lg = None
-        certified = False
-        if Lg is not None and rank_tol is None:
-            d = np.abs(np.diagonal(Lg, axis1=-2, axis2=-1))
-            certified = bool(np.all(d.min(-1) > screen_threshold(k, n) * d.max(-1)))
-        rank = k if certified else constraint_rank(A, on_dependent=on_dependent, rank_tol=rank_tol)
-        if rank == k and Lg is not None:
-            factor = ("chol", Lg)
-        elif rank == k:  # full rank by SVD but G's Cholesky failed (extreme conditioning)
-            factor = ("solve", G)
-        else:
-            # Y = U S V^T (n x k); G = V S^2 V^T; pinv(G) = V_r S_r^{-2} V_r^T
-            _, sv, Vt = np.linalg.svd(Y, full_matrices=False)
-            V = np.swapaxes(Vt, -1, -2)[..., :rank]
-            factor = ("pinv", V, sv[..., :rank])
-        return cls(L=L, WinvAT=WinvAT, rank=rank, _factor=factor)
-
-    def solve(self, r: np.ndarray) -> np.ndarray:
-        """Apply ``Lambda = G^{-1}`` to ``r`` of shape (..., k) or (..., k, p)."""
-        vec = r.ndim == self.WinvAT.ndim - 1
-        R = r[..., None] if vec else r
-        kind = self._factor[0]
-        if kind == "chol":
-            out = cho_solve(self._factor[1], R)
-        elif kind == "solve":
-            out = np.linalg.solve(self._factor[1], R)
-        else:
-            _, V, s = self._factor
-            out = V @ ((np.swapaxes(V, -1, -2) @ R) / (s**2)[..., None])
-        return out[..., 0] if vec else out

@@ -1,6 +1,8 @@
-"""SymPy expressions to numba-compiled functions that fill preallocated arrays.
+"""SymPy expressions to kernels (:mod:`conmech.compile`) that fill preallocated arrays.
 
-Generated code is written as real modules into a cache folder (``$CONMECH_CACHE_DIR``, else
+The model functions of a :class:`~conmech.SymbolicSystem` or a symbolic chart are generated
+from its SymPy expressions (common-subexpression elimination, one assignment per entry) and
+written as real modules into a cache folder (``$CONMECH_CACHE_DIR``, else
 ``$XDG_CACHE_HOME/conmech/jit``, else ``~/.cache/conmech/jit``; a temporary folder when
 none is writable) and compiled with ``numba.njit(cache=True)``, so a second process loads
 the machine code instead of compiling again. Module names carry a hash of their source.
@@ -20,8 +22,8 @@ import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
 
 _MODULES: dict[str, object] = {}
-_HEADER = "import math\n\nimport numba\nimport numpy as np\n\n"
-_DECORATOR = "@numba.njit(cache=True, error_model='numpy')\n"
+_HEADER = "import math\n\nimport numpy as np\n\nfrom conmech.compile import kernel\n\n"
+_DECORATOR = "@kernel(error_model='numpy')\n"
 
 
 class _Printer(PythonCodePrinter):
@@ -109,17 +111,13 @@ def filler_source(name: str, groups: Sequence[tuple[str, Sequence[sp.Symbol]]],
     return f"def {name}({', '.join(args)}):\n" + "\n".join(lines) + "\n"
 
 
+def compile_fillers(tag: str, sources: Sequence[str]):
+    """One module of :func:`filler_source` functions, each a kernel (numba's division semantics:
+    inf/NaN instead of exceptions); returns the module."""
+    src = _HEADER + "\n\n".join(_DECORATOR + s for s in sources)
+    return compile_module(tag, src)
+
+
 def compile_filler(name: str, groups, outputs, scalar_return=None):
-    """Compile :func:`filler_source` with numba (cached on disk); returns the dispatcher."""
-    src = _HEADER + _DECORATOR + filler_source(name, groups, outputs, scalar_return)
-    return getattr(compile_module(name, src), name)
-
-
-def compile_plant(terms_src: str, hfun_src: str, n: int, k: int, nh: int, prelude: str = ""):
-    """One module with the model's ``terms``/``hfun`` and the RK4 plant kernels of
-    :mod:`conmech._jit.plant_template`; returns the module. ``prelude`` (e.g. imports the
-    model functions call) goes after the header."""
-    template = (Path(__file__).with_name("plant_template.py")).read_text()
-    src = (_HEADER + prelude + _DECORATOR + terms_src + "\n\n" + _DECORATOR + hfun_src + "\n\n"
-           + f"n = {n}\nk = {k}\nnh = {nh}\n\n" + template)
-    return compile_module("plant", src)
+    """A single :func:`filler_source` kernel (see :func:`compile_fillers`)."""
+    return getattr(compile_fillers(name, [filler_source(name, groups, outputs, scalar_return)]), name)

@@ -25,24 +25,25 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
-from .kernels import dynamics, flat_tool_rows
+from ..compile import kernel
+from ..dynamics.constrained import constrained_accel
+from ..linalg import workspace as constraint_workspace
 
 BODY, CONS, HEAD = 32, 24, 8
 POINT_FIXED, FLAT_TOOL_ON_SPHERE = 1, 2
 SIZES = {POINT_FIXED: 3, FLAT_TOOL_ON_SPHERE: 1}
 
 
-@numba.njit(cache=True)
+@kernel
 def _cross(a, b, out):
     out[0] = a[1] * b[2] - a[2] * b[1]
     out[1] = a[2] * b[0] - a[0] * b[2]
     out[2] = a[0] * b[1] - a[1] * b[0]
 
 
-@numba.njit(cache=True)
+@kernel
 def _act_inv(R, t, lin, ang, out_lin, out_ang):
     """A motion (lin, ang) of a parent frame seen in a child frame placed at (R, t) in it
     (Pinocchio's ``SE3.actInv``): ``ang' = R^T ang``, ``lin' = R^T (lin - t x ang)``."""
@@ -54,7 +55,7 @@ def _act_inv(R, t, lin, ang, out_lin, out_ang):
         out_ang[r] = R[0, r] * ang[0] + R[1, r] * ang[1] + R[2, r] * ang[2]
 
 
-@numba.njit(cache=True)
+@kernel
 def forward(q, v, p, oR, ot, lR, lt, vl, va, al, aa):
     """Placements (local ``lR, lt`` and world ``oR, ot``), body velocities ``(vl, va)`` and
     bias accelerations ``(al, aa)`` at ``qdd = 0`` (no gravity), all in body frames."""
@@ -126,7 +127,7 @@ def forward(q, v, p, oR, ot, lR, lt, vl, va, al, aa):
         aa[i, 2] += va[i, 0] * ma[1] - va[i, 1] * ma[0]
 
 
-@numba.njit(cache=True)
+@kernel
 def _inertia_times(p, o, ml, ma, fl, fa):
     """Spatial inertia of the body at ``p[o:]`` times the motion (ml, ma): (fl, fa)."""
     mass = p[o + 17]
@@ -144,7 +145,7 @@ def _inertia_times(p, o, ml, ma, fl, fa):
     fa[2] += c0 * fl[1] - c1 * fl[0]
 
 
-@numba.njit(cache=True)
+@kernel
 def _motion_column(oR, ot, j, p, jl, ja, Rb, tb):
     """Joint j's axis as a motion at the frame with world pose (Rb, tb), in its coordinates:
     revolute ``(R^T ((o_j - o_b) x u), R^T u)``, prismatic ``(R^T u, 0)`` (u the world axis)."""
@@ -167,13 +168,13 @@ def _motion_column(oR, ot, j, p, jl, ja, Rb, tb):
             jl[r] = Rb[0, r] * u0 + Rb[1, r] * u1 + Rb[2, r] * u2
 
 
-@numba.njit(cache=True)
+@kernel
 def workspace(nb):
     """Scratch arrays for one evaluation (three allocations; the algorithms use views)."""
     return np.empty((2, nb, 3, 3)), np.empty((12, nb, 3)), np.empty((8, 3))
 
 
-@numba.njit(cache=True)
+@kernel
 def tree_dynamics(q, v, p, M, h, WR, WV, WT):
     """Mass matrix and ``h = C + N`` (RNEA at qdd = 0 with gravity); the kinematics stay in the
     workspace (``WR[0]`` world rotations, ``WV[0]`` world translations, ``WV[2:6]`` body
@@ -182,7 +183,7 @@ def tree_dynamics(q, v, p, M, h, WR, WV, WT):
     _rnea_mass(q, v, p, WR[0], WV[0], WR[1], WV[1], WV[2], WV[3], WV[4], WV[5], M, h, WV, WT)
 
 
-@numba.njit(cache=True)
+@kernel
 def _rnea_mass(q, v, p, oR, ot, lR, lt, vl, va, al, aa, M, h, WV, WT):
     nb = int(p[0])
     fl = WV[6]
@@ -247,7 +248,7 @@ def _rnea_mass(q, v, p, oR, ot, lR, lt, vl, va, al, aa, M, h, WV, WT):
                                         + Ja[c1, 0] * Fa[c2, 0] + Ja[c1, 1] * Fa[c2, 1] + Ja[c1, 2] * Fa[c2, 2])
 
 
-@numba.njit(cache=True)
+@kernel
 def frame_pose(fr, off, oR, ot, Rf, tf):
     """World pose ``oMf = oM_fb * placement`` of the frame block at ``fr[off:]``; returns fb."""
     fb = int(fr[off + 1])
@@ -261,7 +262,7 @@ def frame_pose(fr, off, oR, ot, Rf, tf):
     return fb
 
 
-@numba.njit(cache=True)
+@kernel
 def frame_terms(p, fr, off, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT):
     """World pose (Rf, tf), LOCAL Jacobian J (6, nb) and LOCAL velocity/spatial acceleration
     (vf, af: (linear, angular)) of the frame described at ``fr[off + 1:off + 14]`` (parent body,
@@ -287,7 +288,7 @@ def frame_terms(p, fr, off, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT):
     _act_inv(P, t, al[fb], aa[fb], af[:3], af[3:])
 
 
-@numba.njit(cache=True)
+@kernel
 def tree_terms(q, v, p, M, h, A, b):
     """M, h = C + N and the constraint rows and biases ``A qdd + b = 0``."""
     WR, WV, WT = workspace(int(p[0]))
@@ -295,7 +296,7 @@ def tree_terms(q, v, p, M, h, A, b):
     constraint_rows(v, p, WR, WV, WT, A, b)
 
 
-@numba.njit(cache=True)
+@kernel
 def constraint_rows(v, p, WR, WV, WT, A, b):
     """The packed constraints' rows and biases from the kinematics held in the workspace."""
     nb = int(p[0])
@@ -324,7 +325,7 @@ def constraint_rows(v, p, WR, WV, WT, A, b):
             row += 1
 
 
-@numba.njit(cache=True)
+@kernel
 def tree_residual(q, p, H):
     """The holonomic residuals H(q) of the packed constraints."""
     nb = int(p[0])
@@ -350,10 +351,10 @@ def tree_residual(q, p, H):
             row += 1
 
 
-@numba.njit(cache=True)
-def tree_constrained_dynamics(q, v, tau, p, qdd, lam, screen):
-    """(qdd, lam) of ``M qdd + h = tau + A^T lam``, ``A qdd + b = 0`` in one call; status code
-    as :func:`conmech._jit.kernels.dynamics`."""
+@kernel
+def tree_constrained_dynamics(q, v, tau, p, rcond, qdd, lam):
+    """(qdd, lam) of ``M qdd + h = tau + A^T lam``, ``A qdd + b = 0`` (eq. 4) in one call; status
+    code as :func:`conmech.dynamics.constrained.constrained_accel` (dependent rows an error)."""
     n = q.shape[0]
     k = lam.shape[0]
     M = np.empty((n, n))
@@ -361,10 +362,44 @@ def tree_constrained_dynamics(q, v, tau, p, qdd, lam, screen):
     A = np.empty((k, n))
     b = np.empty(k)
     tree_terms(q, v, p, M, h, A, b)
-    return dynamics(M, h, A, b, tau, qdd, lam, screen)
+    return constrained_accel(M, h, A, b, tau, rcond, False, constraint_workspace(n, k), qdd, lam)
 
 
-@numba.njit(cache=True)
+@kernel
+def tree_plant_terms(q, v, p, M, C, N, A, b):
+    """The simulator's model kernel (``terms`` of :mod:`conmech.simulation.kernels`): ``C`` holds
+    ``h = C + N`` and ``N`` is zero."""
+    tree_terms(q, v, p, M, C, A, b)
+    for i in range(N.shape[0]):
+        N[i] = 0.0
+    return 0
+
+
+@kernel
+def flat_tool_rows(R, p, J, a, v, center, rho, A, b):
+    """Row and bias of the flat tool tangent to a sphere on an arm (FlatToolOnSphere):
+    ``A = A_b J``, ``b = A_b a + Adot_b V`` with ``A_b = [0, 0, -1, -d_y, d_x, 0]``,
+    ``d = R^T (c - p)``, ``V = J v``; returns the residual ``H = d_z - rho``."""
+    n = J.shape[1]
+    e0, e1, e2 = center[0] - p[0], center[1] - p[1], center[2] - p[2]
+    d0 = R[0, 0] * e0 + R[1, 0] * e1 + R[2, 0] * e2
+    d1 = R[0, 1] * e0 + R[1, 1] * e1 + R[2, 1] * e2
+    d2 = R[0, 2] * e0 + R[1, 2] * e1 + R[2, 2] * e2
+    V = np.zeros(6)
+    for i in range(6):
+        s = 0.0
+        for j in range(n):
+            s += J[i, j] * v[j]
+        V[i] = s
+    for j in range(n):
+        A[0, j] = -J[2, j] - d1 * J[3, j] + d0 * J[4, j]
+    ddx = -(V[4] * d2 - V[5] * d1) - V[0]
+    ddy = -(V[5] * d0 - V[3] * d2) - V[1]
+    b[0] = -a[2] - d1 * a[3] + d0 * a[4] - ddy * V[3] + ddx * V[4]
+    return d2 - rho
+
+
+@kernel
 def tree_frame(q, v, p, fr, Rf, tf, J, vf, af):
     """Kinematics of one frame (block ``fr`` = (0, parent body, rotation (9), translation (3)))
     at (q, v): world pose, LOCAL Jacobian, LOCAL velocity and spatial acceleration (qdd = 0)."""
@@ -373,7 +408,7 @@ def tree_frame(q, v, p, fr, Rf, tf, J, vf, af):
     frame_terms(p, fr, 0, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], Rf, tf, J, vf, af, WT)
 
 
-@numba.njit(cache=True)
+@kernel
 def tree_potential(q, p):
     """Gravitational potential energy ``V = -sum_i m_i g . (R_i c_i + t_i)``."""
     nb = int(p[0])

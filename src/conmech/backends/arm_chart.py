@@ -12,12 +12,9 @@ No inverse kinematics is needed. Arm singularities: ``cond(J_a)`` is recorded at
 evaluation (:attr:`last_condition`) and a :class:`ChartDomainError` is raised above
 ``cond_max``.
 
-With numba installed, :meth:`evaluate` runs one compiled kernel after the Pinocchio calls
-(:mod:`conmech._jit.sphere_chart`); :meth:`evaluate_reference` is the numpy path the tests
-compare it with. Given the controller's :class:`~conmech.backends.pinocchio.PinocchioSystem`
-(``system=``), the chart shares that system's kinematics: its compiled tree inside the same
-kernel when it has one (no Pinocchio call; then :meth:`fused_hybrid` also offers the whole
-hybrid step as one kernel), else its last ``computeAllTerms`` at the same ``(q, v)``.
+:meth:`evaluate` is one kernel (:mod:`conmech.backends.arm_kernels`) after the frame's
+kinematics: from conmech's compiled tree inside the same kernel when the ``system=`` given
+has one (no Pinocchio call), else from Pinocchio (this chart's own ``Data``).
 """
 
 from __future__ import annotations
@@ -28,6 +25,7 @@ from ..contact.charts import FingerOnSphereChart
 from ..dynamics.chart import Chart, ChartState
 from ..dynamics.rigid_body import RigidBody
 from ..errors import ChartDomainError, ShapeError
+from .arm_kernels import ARM_SINGULAR
 from .pinocchio import pin, solve_frame_pose
 
 __all__ = ["ArmContactChart"]
@@ -57,7 +55,7 @@ class ArmContactChart(Chart):
         if system is not None and system.model is not model:
             raise ValueError("system= must be built on the same pinocchio.Model as the chart")
         self.system = system
-        self.data = model.createData() if system is None else system.data
+        self.data = model.createData()
         self.fid = model.getFrameId(frame)
         self.contact = contact
         self.cond_max = float(cond_max)
@@ -67,94 +65,87 @@ class ArmContactChart(Chart):
         self.last_condition = np.nan
         self._seed = pin.neutral(model)
         self._psi_cache = None
-        self._kern = None
         self._tree = None
-        self._fused = None
-        if compiled:
-            from .. import _jit
-
-            if _jit.enabled():
-                from .._jit.sphere_chart import compile_sphere_chart
-
-                mod = compile_sphere_chart(contact)
-                self._kern = mod.arm_chart_eval
-                if system is not None and system.compiled_kernels() is not None:  # no Pinocchio call at all
-                    self._tree = (mod.arm_tree_chart_eval, system._p, system.frame_block(frame))
-                    self._fused = mod.arm_hybrid_step
+        if compiled and system is not None and system.tree_parameters() is not None:  # no Pinocchio call
+            self._tree = (system.tree_parameters(), system.frame_block(frame))
         self._out = (np.empty(5), np.empty(5), np.empty((6, 5)), np.empty(6), np.empty(1))
+
+    def kernels(self):
+        """``(arm_chart_eval, arm_tree_chart_eval)`` of :mod:`conmech.backends.arm_kernels`
+        specialized to the contact chart's kernel."""
+        ks = self.__dict__.get("_kernels")
+        if ks is None:
+            from .arm_kernels import arm_chart_eval, arm_tree_chart_eval
+
+            ev = self.contact.kernels()[0]
+            ks = self.__dict__["_kernels"] = (arm_chart_eval.specialize(chart_eval=ev),
+                                              arm_tree_chart_eval.specialize(chart_eval=ev))
+        return ks
 
     def _frame_terms(self, q, v):
         """(R, p, J_local, a_spatial) of the tool frame at (q, v), from Pinocchio."""
         d = self.data
-        if self.system is not None:
-            self.system._update(q, v)  # computeAllTerms unless (q, v) is the system's last
-        else:
-            pin.forwardKinematics(self.model, d, q, v, np.zeros(self.model.nv))
-            pin.computeJointJacobians(self.model, d, q)
-            pin.updateFramePlacements(self.model, d)
+        pin.forwardKinematics(self.model, d, q, v, np.zeros(self.model.nv))
+        pin.computeJointJacobians(self.model, d, q)
+        pin.updateFramePlacements(self.model, d)
         J = pin.getFrameJacobian(self.model, d, self.fid, pin.ReferenceFrame.LOCAL)
         a = pin.getFrameAcceleration(self.model, d, self.fid, pin.ReferenceFrame.LOCAL).vector
         M = d.oMf[self.fid]
-        return M.rotation, M.translation, J, a
+        return (np.ascontiguousarray(M.rotation), np.ascontiguousarray(M.translation), np.ascontiguousarray(J),
+                np.ascontiguousarray(a))
 
-    def _kinematics(self, q, v):
+    def tool_kinematics(self, q, v):
+        """The tool frame at ``(q, v)`` from Pinocchio.
+
+        Returns
+        -------
+        q7 : ndarray (7,)
+            Its configuration (position, unit quaternion) as a free rigid body.
+        J : ndarray (6, n)
+            LOCAL frame Jacobian (``V = J qdot``, body twist).
+        a : ndarray (6,)
+            Spatial acceleration at ``qdd = 0`` (``Jdot qdot``).
+        cond : float
+            ``cond(J)``, the chart's singularity measure.
+        """
+        q = np.ascontiguousarray(q, dtype=float)
+        v = np.ascontiguousarray(v, dtype=float)
         R, p, J, a = self._frame_terms(q, v)
-        J, a = np.array(J), np.array(a)
         s = np.linalg.svd(J, compute_uv=False)
-        self.last_condition = float(s[0] / s[-1]) if s[-1] > 0 else np.inf
-        if not self.last_condition < self.cond_max:
-            raise ChartDomainError(f"arm singularity: cond(J) = {self.last_condition:.3e} > {self.cond_max:g} at "
-                                   f"q = {np.array2string(np.asarray(q), precision=4)}; the eta-chart needs an "
-                                   f"invertible arm Jacobian")
-        return RigidBody.configuration(np.array(R), np.array(p)), J, a
+        return RigidBody.configuration(R, p), J, a, float(s[0] / s[-1]) if s[-1] > 0 else np.inf
 
     def evaluate(self, q, v) -> ChartState:
-        """eta, eta', dq/deta and its ``Jdot eta'`` at (q, v) (compiled when available)."""
-        if self._kern is None:
-            return self.evaluate_reference(q, v)
-        q = np.asarray(q, float)
-        v = np.asarray(v, float)
+        """eta, eta', dq/deta and its ``Jdot eta'`` at (q, v).
+
+        Raises
+        ------
+        ChartDomainError
+            At an arm singularity (``cond(J_a) >= cond_max``) or outside the contact chart's domain.
+        """
+        q = np.ascontiguousarray(q, dtype=float)
+        v = np.ascontiguousarray(v, dtype=float)
         if q.shape != (self.n,) or v.shape != (self.n,):
             raise ShapeError(f"q and v must have shape ({self.n},), got {q.shape} and {v.shape}")
         c = self.contact
         eta, etad, Jq, jd, info = self._out
+        arm_eval, arm_tree_eval = self.kernels()
         if self._tree is not None:
-            kern, ptree, frame = self._tree
-            st = kern(q, v, ptree, frame, c.center, c.rho, c.gap_tolerance, np.pi / 2 - c.latitude_margin,
-                      c.finger_radius, self.cond_max, eta, etad, Jq, jd, info)
+            ptree, frame = self._tree
+            st = arm_tree_eval(q, v, ptree, frame, *c.domain_settings(), self.cond_max, eta, etad, Jq, jd,
+                                          info)
         else:
             R, p, J, a = self._frame_terms(q, v)
-            st = self._kern(R, p, J, a, v, c.center, c.rho, c.gap_tolerance, np.pi / 2 - c.latitude_margin,
-                            c.finger_radius, self.cond_max, eta, etad, Jq, jd, info)
+            st = arm_eval(R, p, J, a, v, *c.domain_settings(), self.cond_max, eta, etad, Jq, jd, info)
         self.last_condition = float(info[0])
-        if st != 0:  # outside the domain or singular: the reference path raises the descriptive error
-            return self.evaluate_reference(q, v)
+        if st == ARM_SINGULAR:
+            raise ChartDomainError(f"arm singularity: cond(J) = {self.last_condition:.3e} >= {self.cond_max:g} at "
+                                   f"q = {np.array2string(q, precision=4)}; the eta-chart needs an invertible arm "
+                                   f"Jacobian")
+        if st != 0:
+            R, p, _, _ = self._frame_terms(q, v)
+            raise c.domain_error(st, R, p)
         self._seed = q
         return ChartState(eta.copy(), etad.copy(), Jq.copy(), jd.copy())
-
-    def fused_hybrid(self, model):
-        """``(kernel, ptree, frame, cfg)`` of the fused hybrid-law step for ``model`` (this chart's
-        own system, on its compiled tree), or None. ``cfg`` holds the chart's domain settings and
-        the rank-screen threshold; see :func:`conmech._jit.sphere_chart` ``arm_hybrid_step``."""
-        if self._fused is None or model is not self.system:
-            return None
-        from ..linalg import screen_threshold
-
-        c = self.contact
-        cfg = np.concatenate((c.center, [c.rho, c.gap_tolerance, np.pi / 2 - c.latitude_margin, c.finger_radius,
-                                         self.cond_max, screen_threshold(model.k, model.n)]))
-        return self._fused, self._tree[1], self._tree[2], cfg
-
-    def evaluate_reference(self, q, v) -> ChartState:
-        """The numpy path of :meth:`evaluate` (the contact chart's own evaluate and two solves)."""
-        q = np.asarray(q, float)
-        v = np.asarray(v, float)
-        q7, J, a = self._kinematics(q, v)
-        st = self.contact.evaluate_reference(q7, J @ v)
-        Jq = np.linalg.solve(J, st.J)
-        jd = np.linalg.solve(J, st.jdot_phidot - a)
-        self._seed = q
-        return ChartState(st.phi, st.phidot, Jq, jd)
 
     def inverse(self, q):
         return self.evaluate(q, np.zeros(self.n)).phi

@@ -6,7 +6,7 @@ at one sample share the call). The hot path (``dynamics_terms``, ``forward_dynam
 simulator's compiled plant) can instead run conmech's compiled tree algorithms
 (:mod:`conmech._jit.tree`) on the same model data — an independent implementation the tests
 hold to Pinocchio's results at ~1e-15; :meth:`PinocchioSystem.terms` and
-``dynamics_terms_reference`` always call Pinocchio. Constraints act on frames:
+``pinocchio_dynamics_terms`` always call Pinocchio. Constraints act on frames:
 
 - :class:`PointFixed` (3-D): the frame origin does not move. ``A = J_local[:3]`` (the
   origin's velocity in the frame's axes) and ``b`` = the *classical* acceleration of the
@@ -31,21 +31,16 @@ Mixing the spatial acceleration into a point constraint gives O(1) errors (the t
 from __future__ import annotations
 
 import importlib.metadata
+import threading
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-from ..dynamics.system import ConstrainedSystem, DynamicsTerms, SystemTerms
+from ..dynamics.system import ConstrainedSystem, DynamicsTerms, PlantModel, SystemTerms
 from ..errors import ShapeError
 from ..geometry.se3 import cross3
-
-
-def _kernels():
-    from ..control._fast import _kernels as k
-
-    return k()
-
+from ..linalg import OK, default_rcond
 
 try:  # pragma: no cover - exercised when the extra is installed
     import pinocchio as pin
@@ -316,7 +311,7 @@ class PinocchioSystem(ConstrainedSystem):
         kernels run conmech's compiled tree algorithms (:mod:`conmech._jit.tree`, checked
         against Pinocchio to round-off) when numba is installed and the joints and
         constraints are supported (1-DOF joints; :class:`PointFixed`,
-        :class:`FlatToolOnSphere`). :meth:`terms` and :meth:`dynamics_terms_reference`
+        :class:`FlatToolOnSphere`). :meth:`terms` and :meth:`pinocchio_dynamics_terms`
         always call Pinocchio.
     """
 
@@ -327,7 +322,7 @@ class PinocchioSystem(ConstrainedSystem):
         if model.nq != model.nv:
             raise ValueError(f"only nq == nv models are supported (got nq={model.nq}, nv={model.nv})")
         self.model = model
-        self.data = model.createData()
+        self._local = threading.local()  # per-thread pinocchio.Data and its (q, v) key: runs in threads are safe
         self.constraints = tuple(constraints)
         for c in self.constraints:
             c.bind(model)
@@ -335,9 +330,22 @@ class PinocchioSystem(ConstrainedSystem):
         self.k = sum(c.size for c in self.constraints)
         self.n_holonomic = self.k
         self.coordinate_names = tuple(model.names[1:])
-        self._key = None  # (q, v) of the kinematics and terms held in self.data
         self._zero = np.zeros(self.n)
         self.compiled = bool(compiled)
+
+    @property
+    def data(self):
+        """This thread's ``pinocchio.Data`` (the system itself holds no state shared between threads)."""
+        d = getattr(self._local, "data", None)
+        if d is None:
+            d = self._local.data = self.model.createData()
+            self._local.key = None
+        return d
+
+    @property
+    def _key(self):
+        self.data  # noqa: B018 - creates this thread's workspace
+        return self._local.key
 
     def _update(self, q, v):
         q = np.asarray(q, dtype=float)
@@ -345,10 +353,10 @@ class PinocchioSystem(ConstrainedSystem):
         if q.shape != (self.n,) or v.shape != (self.n,):
             raise ShapeError(f"q and v must have shape ({self.n},), got {q.shape} and {v.shape}")
         key = q.tobytes() + v.tobytes()
-        if key != self._key:  # terms and the arm chart at one sample share one computeAllTerms
+        if key != self._key:  # the terms of one (q, v) share one computeAllTerms
             pin.computeAllTerms(self.model, self.data, q, v)
             pin.updateFramePlacements(self.model, self.data)
-            self._key = key
+            self._local.key = key
         return q, v
 
     def terms(self, q, v) -> SystemTerms:
@@ -367,20 +375,22 @@ class PinocchioSystem(ConstrainedSystem):
 
     def dynamics_terms(self, q, v) -> DynamicsTerms:
         """``(M, C + N, A, b)``: one compiled call (see ``compiled``), else
-        :meth:`dynamics_terms_reference`."""
-        kern = self.compiled_kernels()
-        if kern is None:
-            return self.dynamics_terms_reference(q, v)
+        :meth:`pinocchio_dynamics_terms`."""
+        packed = self.tree_parameters()
+        if packed is None:
+            return self.pinocchio_dynamics_terms(q, v)
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
         if q.shape != (self.n,) or v.shape != (self.n,):
             raise ShapeError(f"q and v must have shape ({self.n},), got {q.shape} and {v.shape}")
         n, k = self.n, self.k
         M, h, A, b = np.empty((n, n)), np.empty(n), np.empty((k, n)), np.empty(k)
-        kern["tree_terms"](q, v, self._p, M, h, A, b)
+        from .._jit.tree import tree_terms
+
+        tree_terms(q, v, packed, M, h, A, b)
         return DynamicsTerms(M, h, A, b)
 
-    def dynamics_terms_reference(self, q, v) -> DynamicsTerms:
+    def pinocchio_dynamics_terms(self, q, v) -> DynamicsTerms:
         """``(M, C + N, A, b)`` from Pinocchio (one ``computeAllTerms``; no separate gravity call)."""
         q, v = self._update(q, v)
         d = self.data
@@ -406,10 +416,9 @@ class PinocchioSystem(ConstrainedSystem):
         """Constrained forward dynamics ``(qdd, lam)`` at ``(q, v)`` under ``tau`` (eq. 4).
 
         One compiled call (:func:`conmech._jit.tree.tree_constrained_dynamics`) when the
-        model and constraints are supported and numba is installed, else Pinocchio's terms
-        and the LAPACK kernel; whenever the fast path reports a failure (M not positive
-        definite, full row rank not certified) the validating
-        :func:`conmech.system_dynamics` decides and raises its descriptive error.
+        model and constraints are supported, else Pinocchio's terms; both end in the same eq. 4
+        kernel. A failure (M not positive definite, dependent rows) raises the descriptive
+        error of :func:`conmech.system_dynamics`.
         """
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
@@ -417,54 +426,37 @@ class PinocchioSystem(ConstrainedSystem):
         n, k = self.n, self.k
         if q.shape != (n,) or v.shape != (n,) or tau.shape != (n,):
             raise ShapeError(f"q, v and tau must have shape ({n},), got {q.shape}, {v.shape} and {tau.shape}")
-        if self.compiled_kernels() is not None:
+        packed = self.tree_parameters()
+        if packed is not None:
             from .._jit.tree import tree_constrained_dynamics
 
             qdd, lam = np.empty(n), np.empty(k)
-            if tree_constrained_dynamics(q, v, tau, self._p, qdd, lam, self._screen) == 0:
+            if tree_constrained_dynamics(q, v, tau, packed, default_rcond(n, k), qdd, lam) == OK:
                 return qdd, lam
-        elif k:
-            from ..simulation.simulator import plant_dynamics
-
-            t = self.dynamics_terms_reference(q, v)
-            return plant_dynamics(t.M, t.h, t.A, t.b, tau)
         from ..dynamics.system import system_dynamics
 
         r = system_dynamics(self, q, v, tau)
         return r.qdd, r.lam
 
-    def compiled_kernels(self):
-        """The simulator's compiled RK4 plant kernels for this model (dict), or None.
+    def tree_parameters(self) -> np.ndarray | None:
+        """The model and constraints packed for :mod:`conmech._jit.tree` (:func:`pack_tree`), or
+        None when ``compiled=False`` or the joints/constraints are not supported there."""
+        if "_packed" not in self.__dict__:
+            self.__dict__["_packed"] = pack_tree(self.model, self.constraints) if self.compiled and self.k else None
+        return self.__dict__["_packed"]
 
-        They run :mod:`conmech._jit.tree` (forward kinematics, RNEA, the mass matrix from
-        body Jacobians, frame Jacobians and accelerations) on the model packed by
-        :func:`pack_tree` — an independent implementation checked against Pinocchio to
-        round-off in the tests; the simulator falls back to Pinocchio (this class's
-        ``dynamics_terms``) when they are unavailable (no numba, other joint or constraint
-        types) or report a failure.
-        """
-        if "_jit_state" not in self.__dict__:
-            from .. import _jit
+    def plant_model(self) -> PlantModel | None:
+        """The simulator's compiled model: conmech's tree algorithms (:mod:`conmech._jit.tree`:
+        forward kinematics, RNEA, the mass matrix from body Jacobians, frame Jacobians and
+        accelerations) on the packed model — an independent implementation checked against
+        Pinocchio to round-off in the tests; None when unsupported (the simulator then runs
+        Pinocchio's terms per stage)."""
+        packed = self.tree_parameters()
+        if packed is None:
+            return None
+        from .._jit.tree import tree_plant_terms, tree_residual
 
-            state = None
-            packed = pack_tree(self.model, self.constraints) if self.compiled and _jit.enabled() and self.k else None
-            if packed is not None:
-                from .._jit.codegen import compile_plant
-                from .._jit.tree import tree_terms
-
-                terms = ("def terms(q, v, p, M, C, N, A, b):\n    tree_terms(q, v, p, M, C, A, b)\n"
-                         "    for i in range(N.shape[0]):\n        N[i] = 0.0\n    return 0\n")
-                hfun = "def hfun(q, p, H):\n    tree_residual(q, p, H)\n    return 0\n"
-                mod = compile_plant(terms, hfun, self.n, self.k, self.n_holonomic,
-                                    prelude="from conmech._jit.tree import tree_residual, tree_terms\n\n")
-                from ..linalg import screen_threshold
-
-                self._p = packed
-                self._screen = screen_threshold(self.k, self.n)
-                state = {"terms": mod.terms, "hfun": mod.hfun, "sample": mod.sample, "advance": mod.advance,
-                         "tree_terms": tree_terms}
-            self.__dict__["_jit_state"] = state
-        return self.__dict__["_jit_state"]
+        return PlantModel(tree_plant_terms, tree_residual, packed)
 
     def mass_matrix(self, q):
         self._update(q, self._zero)
@@ -493,11 +485,13 @@ class PinocchioSystem(ConstrainedSystem):
     def potential_energy(self, q):
         """Gravitational potential (compiled when available, else Pinocchio's)."""
         q = np.asarray(q, float)
-        if self.compiled_kernels() is not None and q.shape == (self.n,):
+        packed = self.tree_parameters()
+        if packed is not None and q.shape == (self.n,):
             from .._jit.tree import tree_potential
 
-            return float(tree_potential(q, self._p))
-        self._key = None
+            return float(tree_potential(q, packed))
+        self.data  # noqa: B018 - creates this thread's workspace
+        self._local.key = None
         return float(pin.computePotentialEnergy(self.model, self.data, q))
 
 
@@ -523,7 +517,7 @@ class FlatToolOnSphere(_BodyRowsConstraint):
     """The flat fingertip of ``frame`` (its plane z = 0, normal +z towards the object) stays
     tangent to a sphere — the Example-3 contact on an arm. One holonomic row: the body rows of
     :class:`conmech.contact.constraints.FlatFingerOnSphere` at the frame's pose; with numba the
-    whole row and bias in one kernel (:func:`conmech._jit.kernels.flat_tool_rows`)."""
+    whole row and bias in one kernel (:func:`conmech._jit.tree.flat_tool_rows`)."""
 
     size = 1
 
@@ -535,14 +529,15 @@ class FlatToolOnSphere(_BodyRowsConstraint):
         self.center, self.radius = self.body.center, self.body.radius
 
     def rows_bias(self, model, data, v):
-        K = _kernels()
-        if not K:
-            return super().rows_bias(model, data, v)
+        from .._jit.tree import flat_tool_rows
+
         J = pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL)
         a = pin.getFrameAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL).vector
         M = data.oMf[self.fid]
         A, b = np.empty((1, J.shape[1])), np.empty(1)
-        K.flat_tool_rows(M.rotation, M.translation, J, a, v, self.center, self.radius, A, b)
+        flat_tool_rows(np.ascontiguousarray(M.rotation), np.ascontiguousarray(M.translation), np.ascontiguousarray(J),
+                       np.ascontiguousarray(a), np.ascontiguousarray(v, dtype=float), self.center, float(self.radius),
+                       A, b)
         return A, b
 
     def body_rows(self, R, p):

@@ -2,7 +2,7 @@
 
 :class:`FingerOnSphereChart` — a rigid body with a flat fingertip (plane z = 0 of its body
 frame) on a fixed sphere: ``eta = (u_o, v_o, u_f, v_f, psi)`` (sphere point, finger point,
-contact angle). Sliding (one constraint, SPEC §5, Example 3): eta is a chart of the
+contact angle). Sliding (one constraint, Example 3): eta is a chart of the
 5-dimensional Q and ``V = J(eta) eta'`` with ``J = Ad_{g_F,Lf} S(eta)`` (S the sliding
 inverse, eq. 26). ``J`` and ``Jdot eta' = sum_l dJ/deta_l eta'_l eta'`` are derived
 symbolically. ``phi(q)`` recomputes eta from the pose; ``eta'`` comes from Montana's
@@ -14,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 import sympy as sp
 
-from ..dynamics._codegen import Vec, lambdify
 from ..dynamics.chart import Chart, ChartState
 from ..dynamics.rigid_body import RigidBody, pose
 from ..errors import ChartDomainError, ShapeError
@@ -89,8 +88,31 @@ class FingerOnSphereChart(Chart):
         for l in range(5):
             jd += self.J_sym.diff(eta[l]) * etad[l]
         self.Jdot_sym = jd * sp.Matrix(etad)
-        self._J = lambdify([list(eta)], self.J_sym, "J")
-        self._jd = lambdify([list(eta), list(etad)], Vec(self.Jdot_sym), "Jdot_eta")
+        self._eta_sym, self._etad_sym = eta, etad
+
+    def kernels(self):
+        """``(chart_eval, chart_jacobian, chart_jdot)``: kernels generated from the SymPy
+        expressions (the sphere's Gauss frame, ``J(eta)``, ``Jdot(eta, eta') eta'``) and
+        :func:`conmech.contact.finger_kernels.finger_chart_eval` specialized to them."""
+        ks = self.__dict__.get("_kernels")
+        if ks is None:
+            from .._jit.codegen import compile_fillers, filler_source
+            from .finger_kernels import finger_chart_eval
+
+            obj = self.pair.obj
+            mod = compile_fillers("finger_chart", [
+                filler_source("sphere_frame", [("ao", [obj.u, obj.v])], [("F", obj.frame_sym)]),
+                filler_source("chart_jacobian", [("eta", self._eta_sym)], [("J", self.J_sym)]),
+                filler_source("chart_jdot", [("eta", self._eta_sym), ("etad", self._etad_sym)],
+                              [("jd", self.Jdot_sym)])])
+            ev = finger_chart_eval.specialize(sphere_frame=mod.sphere_frame, chart_jacobian=mod.chart_jacobian,
+                                              chart_jdot=mod.chart_jdot)
+            ks = self.__dict__["_kernels"] = (ev, mod.chart_jacobian, mod.chart_jdot)
+        return ks
+
+    def domain_settings(self):
+        """``(center, rho, gap_tolerance, lat_max, finger_radius)`` as the kernels take them."""
+        return self.center, self.rho, self.gap_tolerance, np.pi / 2 - self.latitude_margin, self.finger_radius
 
     # -- domain -------------------------------------------------------------------
     def in_domain(self, eta) -> bool:
@@ -119,67 +141,58 @@ class FingerOnSphereChart(Chart):
         return RigidBody.configuration(R, self.center + p)
 
     def jacobian(self, eta) -> np.ndarray:
-        return self._J(self.check_domain(eta))
+        J = np.empty((6, 5))
+        self.kernels()[1](np.ascontiguousarray(self.check_domain(eta)), J)
+        return J
 
     def jdot_phidot(self, eta, eta_dot) -> np.ndarray:
-        return self._jd(self.check_domain(eta), np.asarray(eta_dot, float))
+        jd = np.empty(6)
+        self.kernels()[2](np.ascontiguousarray(self.check_domain(eta)),
+                                  np.ascontiguousarray(eta_dot, dtype=float), jd)
+        return jd
 
     def inverse(self, q) -> np.ndarray:
         """eta recomputed from the pose: the contact normal is ``-z`` of the tool, the contact
         point the foot of the sphere centre on the tool plane (``|H| <= gap_tolerance``)."""
-        R, p = pose(q)
-        p = p - self.center
-        d = -R.T @ p  # sphere centre in finger coordinates
-        if not abs(d[2] - self.rho) <= self.gap_tolerance:
-            raise ChartDomainError(f"the fingertip is not on the sphere: gap H = {d[2] - self.rho:.6g} m exceeds "
-                                   f"gap_tolerance = {self.gap_tolerance:.3g} m (raise gap_tolerance for a soft "
-                                   f"contact)")
-        af = d[:2]
-        nrm = -R[:, 2]  # outward sphere normal at the contact (unit also off the surface)
-        ao = np.array([np.arcsin(np.clip(nrm[2], -1.0, 1.0)), np.arctan2(-nrm[1], nrm[0])])
-        Rc = self.pair.obj.frame(ao).T @ R
-        eta = np.array([ao[0], ao[1], af[0], af[1], np.arctan2(-Rc[0, 1], Rc[0, 0])])
-        return self.check_domain(eta)
+        return self.evaluate(q, np.zeros(6)).phi
 
     def inverse_velocity(self, q, V) -> np.ndarray:
-        eta = self.inverse(q)
-        tw = np.linalg.solve(self.pair.contact_to_body(eta), np.asarray(V, float))
-        return self.pair.rates(eta, tw)
+        return self.evaluate(q, V).phidot
+
+    def domain_error(self, status: int, R, p) -> ChartDomainError:
+        """The :class:`ChartDomainError` for a status of
+        :func:`conmech.contact.finger_kernels.finger_chart_eval` at the pose ``(R, p)``."""
+        d = -np.asarray(R).T @ (np.asarray(p) - self.center)
+        if status == 1:
+            return ChartDomainError(f"the fingertip is not on the sphere: gap H = {d[2] - self.rho:.6g} m exceeds "
+                                    f"gap_tolerance = {self.gap_tolerance:.3g} m (raise gap_tolerance for a soft "
+                                    f"contact)")
+        if status == 2:
+            u = float(np.arcsin(np.clip(-np.asarray(R)[2, 2], -1.0, 1.0)))
+            return ChartDomainError(f"contact latitude u_o = {u:.4f} is at a pole of the sphere coordinates "
+                                    f"(|u_o| must stay below pi/2 - {self.latitude_margin}); rotate the sphere frame")
+        if status == 3:
+            return ChartDomainError(f"the contact point alpha_f = {d[:2]} left the fingertip disc "
+                                    f"(radius {self.finger_radius} m)")
+        return ChartDomainError("the contact chart's rates are not finite at this pose (a singular contact map)")
 
     def evaluate(self, q, v) -> ChartState:
-        """eta, eta' (from the body twist v), J and ``Jdot eta'`` — one compiled kernel
-        (:mod:`conmech._jit.sphere_chart`) when numba is available, else
-        :meth:`evaluate_reference`; outside the domain the reference path raises."""
-        kern = self._kernel()
-        if kern is None:
-            return self.evaluate_reference(q, v)
+        """eta, eta' (from the body twist v), J and ``Jdot eta'`` — one kernel
+        (:func:`conmech.contact.finger_kernels.finger_chart_eval`).
+
+        Raises
+        ------
+        ChartDomainError
+            Off the sphere (gap beyond tolerance), at a pole, or off the fingertip disc.
+        """
         q = np.asarray(q, float)
         v = np.asarray(v, float)
         if q.shape != (7,) or v.shape != (6,):
             raise ShapeError(f"q must have shape (7,) and v (6,), got {q.shape} and {v.shape}")
         R, p = pose(q)
+        R, p = np.ascontiguousarray(R), np.ascontiguousarray(p)
         eta, etad, J, jd = np.empty(5), np.empty(5), np.empty((6, 5)), np.empty(6)
-        st = kern(R, p, v, self.center, self.rho, self.gap_tolerance, np.pi / 2 - self.latitude_margin,
-                  self.finger_radius, eta, etad, J, jd)
+        st = self.kernels()[0](R, p, v, *self.domain_settings(), eta, etad, J, jd)
         if st != 0:
-            return self.evaluate_reference(q, v)
+            raise self.domain_error(st, R, p)
         return ChartState(eta, etad, J, jd)
-
-    def _kernel(self):
-        if "_chart_eval" not in self.__dict__:
-            from .. import _jit
-
-            fn = None
-            if _jit.enabled():
-                from .._jit.sphere_chart import compile_sphere_chart
-
-                fn = compile_sphere_chart(self).chart_eval
-            self.__dict__["_chart_eval"] = fn
-        return self.__dict__["_chart_eval"]
-
-    def evaluate_reference(self, q, v) -> ChartState:
-        """The numpy path: :meth:`inverse`, Montana's rates, the lambdified J and Jdot."""
-        eta = self.inverse(q)
-        tw = np.linalg.solve(self.pair.contact_to_body(eta), np.asarray(v, float))
-        eta_dot = self.pair.rates(eta, tw)
-        return ChartState(eta, eta_dot, self._J(eta), self._jd(eta, eta_dot))

@@ -23,8 +23,8 @@ import numpy as np
 
 from ..dynamics.chart import Chart
 from ..dynamics.system import ConstrainedSystem
-from . import _fast
 from .hybrid import ForceIntegrator, _ForceReference, as_gain, wrap_error
+from .laws import LawData
 from .reference import as_reference
 
 __all__ = ["ComputedTorqueController", "RaibertCraigController"]
@@ -40,6 +40,10 @@ class _JointTracking:
         if lam_d is not None or f_d is not None:
             self.force_reference = _ForceReference(model.k, model.n, lam_d, f_d)
         self.period = getattr(chart, "period", None)
+        self.law = LawData(model.n, model.k)  # this controller's own workspace
+        self.signal_roles = {"position_error": "e"}
+        if self.force_reference is not None:
+            self.signal_roles["force_reference"] = "lam_d"
         self._sig: dict[str, np.ndarray] = {}
 
     def _joint_reference(self, t):
@@ -56,8 +60,8 @@ class _JointTracking:
         sig = {"phi": phi, "phi_d": ref.pos, "e": wrap_error(phi - ref.pos, self.period),
                "edot": self.chart.inverse_velocity(q, v) - ref.vel}
         if self.force_reference is not None:
-            sig["lam_d"] = self.force_reference(t, tm.A)
-            sig["lam_meas"] = _fast.force_coordinates(tm.A, meas.force)
+            sig["lam_d"] = self.force_reference(t, tm.A, self.law)
+            sig["lam_meas"] = self.law.force_coordinates(tm.A, meas.force)
         if extra:
             sig.update(extra)
         self._sig = sig
@@ -119,8 +123,8 @@ class RaibertCraigController(_JointTracking):
         A = tm.A
         S = np.eye(self.model.n) - A.T @ np.linalg.solve(A @ A.T, A)
         qdd_cmd = ad - self.Kv @ (v - vd) - self.Kp @ (q - qd)
-        lam_meas = _fast.force_coordinates(A, measurement.force)
-        lam_d = self.force_reference(t, A)
+        lam_meas = self.law.force_coordinates(A, measurement.force)
+        lam_d = self.force_reference(t, A, self.law)
         mu = self.force_loop.update(t, lam_meas, lam_d)
         tau = S @ (tm.M @ qdd_cmd) + tm.C + tm.N + A.T @ mu
         self._log(t, q, v, ref, tm, measurement, {"lam_int": self.force_loop.integral})

@@ -24,12 +24,12 @@ import numpy as np
 from ..dynamics.chart import Chart
 from ..dynamics.system import ConstrainedSystem
 from ..errors import ShapeError
-from ..linalg import screen_threshold
-from ..simulation.sensors import Measurement
-from . import _fast
+from .interface import Measurement
+from .laws import LawData
 from .reference import Reference, as_reference
 
-__all__ = ["ControlStep", "HybridPositionForceController", "as_gain", "wrap_error"]
+__all__ = ["ControlStep", "HybridPositionForceController", "ForceIntegrator", "as_gain", "wrap_error",
+           "measured_lambda"]
 
 
 def as_gain(K, dim: int, name: str) -> np.ndarray:
@@ -110,13 +110,13 @@ class _ForceReference:
         if val.shape != (dim,):
             raise ShapeError(f"{'lam_d' if self.kind == 'lam' else 'f_d'}(t) must have shape ({dim},), got {val.shape}")
 
-    def __call__(self, t: float, A: np.ndarray) -> np.ndarray:
+    def __call__(self, t: float, A: np.ndarray, law: LawData) -> np.ndarray:
         if self._const is not None and self.kind == "lam":
             return self._const.copy()
         val = np.atleast_1d(np.asarray(self._call(t), float))
         if self.kind == "lam":
             return val
-        return _fast.force_coordinates(A, val)
+        return law.force_coordinates(A, val)
 
 
 class ForceIntegrator:
@@ -138,28 +138,12 @@ class ForceIntegrator:
         return self.KI @ self.integral - lam_d
 
 
-def measured_lambda(measurement: Measurement, A: np.ndarray, ideal: bool) -> np.ndarray:
+def measured_lambda(measurement: Measurement, A: np.ndarray, ideal: bool, law: LawData) -> np.ndarray:
     """``lam = (A A^T)^{-1} A f`` of the sensed force, or the plant's own multipliers when an
     ideal sensor was asked for and the measurement carries them."""
     if ideal and measurement.lam_plant is not None:
         return measurement.lam_plant
-    return _fast.force_coordinates(A, measurement.force)
-
-
-def split_torque(M, C, N, A, J, jd, a, mu):
-    """The two parts of the unified law with ``h1 = M jd + C + N``: ``tau_P = M J a + P_w h1``
-    (in T*Q) and ``tau_F = (I - P_w) h1 + A^T mu`` (in range A^T); returns
-    ``(tau_P, tau_F, P_w)``. Compiled when numba is available, numpy otherwise."""
-    K = _fast._kernels()
-    if K:
-        n = M.shape[0]
-        tp, tf, Pw = np.empty(n), np.empty(n), np.empty((n, n))
-        if K.hybrid_law(M, C, N, A, J, jd, a, mu, tp, tf, Pw, screen_threshold(*A.shape)) == 0:
-            return tp, tf, Pw
-    Pw = _fast.force_projection(M, A)
-    h1 = M @ jd + C + N
-    Pw_h1 = Pw @ h1
-    return M @ (J @ a) + Pw_h1, (h1 - Pw_h1) + A.T @ mu, Pw
+    return law.force_coordinates(A, measurement.force)
 
 
 class HybridPositionForceController:
@@ -193,6 +177,9 @@ class HybridPositionForceController:
     sample interval.
     """
 
+    #: Signals with a meaning for the metrics (:data:`conmech.control.interface.SIGNAL_ROLES`).
+    signal_roles = {"position_error": "e", "force_reference": "lam_d"}
+
     def __init__(
         self,
         model: ConstrainedSystem,
@@ -222,43 +209,13 @@ class HybridPositionForceController:
         self.force_reference = _ForceReference(k, model.n, lam_d, f_d)
         self.ideal_force_sensor = ideal_force_sensor
         self.period = getattr(chart, "period", None)
-        self._zero = np.zeros(model.n)
-        self._per = np.array([p or 0.0 for p in self.period], float) if self.period is not None else np.zeros(m)
+        self.law = LawData(model.n, k)  # this controller's own workspace
         self.reset()
 
     def reset(self) -> None:
-        """Zero the force integral and forget the last sample time (and re-read the chart's
-        fused kernel settings)."""
+        """Zero the force integral and forget the last sample time."""
         self.force_loop.reset()
         self.last: ControlStep | None = None
-        fused = getattr(self.chart, "fused_hybrid", None)
-        self._fused = fused(self.model) if fused is not None and self.force_reference.kind == "lam" else None
-
-    def _fused_step(self, t, q, v, measurement):
-        """The whole step in one compiled call (model terms, chart, measured lambda, force
-        integral, law) when the chart offers it; None to take the generic path."""
-        if self.ideal_force_sensor and measurement.lam_plant is not None:
-            return None
-        kern, ptree, frame, cfg = self._fused
-        n, k, m = self.model.n, self.model.k, self.chart.m
-        ref = self.reference(t)
-        lam_d = self.force_reference(t, None)
-        loop = self.force_loop
-        dt = 0.0 if loop._t_last is None else t - loop._t_last
-        integral = loop.integral.copy()
-        out, Pw = np.empty(2 * n + 2 * m + k + m + 1), np.empty((n, n))
-        st = kern(q, v, ptree, frame, cfg, ref.pos, ref.vel, ref.acc, self._per, self.Kp, self.Kv, self.KI, integral,
-                  np.asarray(measurement.force, float), lam_d, dt, out, Pw)
-        self.chart.last_condition = float(out[-1])
-        if st != 0:
-            return None
-        self.chart._seed = q
-        loop.integral, loop._t_last = integral, t
-        tp, tf = out[:n], out[n:2 * n]
-        return ControlStep(tau=tp + tf, tau_position=tp, tau_force=tf, e=out[2 * n:2 * n + m],
-                           edot=out[2 * n + m:2 * n + 2 * m], lam_meas=out[2 * n + 2 * m:2 * n + 2 * m + k],
-                           lam_d=lam_d, integral=integral, Pw=Pw, phi=out[2 * n + 2 * m + k:2 * n + 3 * m + k],
-                           phi_d=ref.pos)
 
     @property
     def integral(self) -> np.ndarray:
@@ -269,11 +226,6 @@ class HybridPositionForceController:
         """Evaluate the control law at a sample (see the class notes)."""
         q = np.asarray(q, float)
         v = np.asarray(v, float)
-        if self._fused is not None and q.shape == v.shape == (self.model.n,):
-            step = self._fused_step(t, q, v, measurement)
-            if step is not None:
-                self.last = step
-                return step
         chart, model = self.chart, self.model
         cs = chart.evaluate(q, v)
         phi = cs.phi
@@ -283,10 +235,10 @@ class HybridPositionForceController:
         tm = model.dynamics_terms(q, v)  # C and N enter the law only as h = C + N
         J = cs.J
         a = ref.acc - self.Kv @ edot - self.Kp @ e
-        lam_meas = measured_lambda(measurement, tm.A, self.ideal_force_sensor)
-        lam_d = self.force_reference(t, tm.A)
+        lam_meas = measured_lambda(measurement, tm.A, self.ideal_force_sensor, self.law)
+        lam_d = self.force_reference(t, tm.A, self.law)
         mu = self.force_loop.update(t, lam_meas, lam_d)
-        tau_position, tau_force, Pw = split_torque(tm.M, tm.h, self._zero, tm.A, J, cs.jdot_phidot, a, mu)
+        tau_position, tau_force, Pw = self.law.split(tm.M, tm.h, tm.A, J, cs.jdot_phidot, a, mu)
         step = ControlStep(tau=tau_position + tau_force, tau_position=tau_position, tau_force=tau_force,
                            e=e, edot=edot, lam_meas=lam_meas, lam_d=lam_d, integral=self.integral,
                            Pw=Pw, phi=phi, phi_d=ref.pos)

@@ -25,8 +25,8 @@ import scipy.linalg as sla
 from ..dynamics.chart import Chart
 from ..dynamics.system import ConstrainedSystem
 from ..errors import ActuatorSingularityError, ActuatorSingularityWarning, ShapeError
-from . import _fast
 from .hybrid import as_gain, wrap_error
+from .laws import LawData
 from .reference import as_reference
 
 __all__ = ["MinimalNormSolution", "minimal_norm_torque", "MinimalNormTorqueController"]
@@ -153,6 +153,8 @@ class MinimalNormTorqueController:
         self.method, self.warn_ratio = method, warn_ratio
         self.singular_tol, self.on_singular = singular_tol, on_singular
         self.period = getattr(chart, "period", None)
+        self.law = LawData(model.n, model.k)  # this controller's own workspace
+        self.signal_roles = {"position_error": "e"}
         self.reset()
 
     def reset(self):
@@ -167,7 +169,7 @@ class MinimalNormTorqueController:
         e = wrap_error(cs.phi - ref.pos, self.period)
         edot = cs.phidot - ref.vel
         tm = self.model.terms(q, v)
-        Pw = _fast.force_projection(tm.M, tm.A)
+        Pw = self.law.force_projection(tm.M, tm.A)
         a = ref.acc - self.Kv @ edot - self.Kp @ e
         tau_tilde = tm.M @ (cs.J @ a) + Pw @ (tm.M @ cs.jdot_phidot + tm.C + tm.N)
         sol = minimal_norm_torque(Pw[:, self.actuated], tau_tilde, self.m, method=self.method,

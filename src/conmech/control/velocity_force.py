@@ -18,7 +18,8 @@ import numpy as np
 
 from ..dynamics.system import ConstrainedSystem
 from ..errors import ShapeError
-from .hybrid import ControlStep, ForceIntegrator, _ForceReference, as_gain, measured_lambda, split_torque
+from .hybrid import ControlStep, ForceIntegrator, _ForceReference, as_gain, measured_lambda
+from .laws import LawData
 from .reference import as_reference
 
 __all__ = ["HybridVelocityForceController"]
@@ -41,6 +42,8 @@ class HybridVelocityForceController:
     lam_d, f_d : the force reference (one of them), as for the holonomic controller.
     """
 
+    signal_roles = {"velocity_error": "e_u", "force_reference": "lam_d"}
+
     def __init__(self, model: ConstrainedSystem, basis, Kp, KI, reference, *, lam_d=None, f_d=None,
                  ideal_force_sensor: bool = False):
         if basis.n != model.n or basis.m != model.n - model.k:
@@ -53,6 +56,7 @@ class HybridVelocityForceController:
         self.reference = as_reference(reference, basis.m, "reference")
         self.force_reference = _ForceReference(model.k, model.n, lam_d, f_d)
         self.ideal_force_sensor = ideal_force_sensor
+        self.law = LawData(model.n, model.k)  # this controller's own workspace
         self.reset()
 
     def reset(self):
@@ -67,10 +71,10 @@ class HybridVelocityForceController:
         e = u - ref.pos
         tm = self.model.terms(q, v)
         a = ref.vel - self.Kp @ e
-        lam_meas = measured_lambda(measurement, tm.A, self.ideal_force_sensor)
-        lam_d = self.force_reference(t, tm.A)
+        lam_meas = measured_lambda(measurement, tm.A, self.ideal_force_sensor, self.law)
+        lam_d = self.force_reference(t, tm.A, self.law)
         mu = self.force_loop.update(t, lam_meas, lam_d)
-        tau_v, tau_f, Pw = split_torque(tm.M, tm.C, tm.N, tm.A, J, self.basis.jdot_u(q, u), a, mu)
+        tau_v, tau_f, Pw = self.law.split(tm.M, tm.C + tm.N, tm.A, J, self.basis.jdot_u(q, u), a, mu)
         self.last = ControlStep(tau=tau_v + tau_f, tau_position=tau_v, tau_force=tau_f, e=e, edot=np.zeros(0),
                                 lam_meas=lam_meas, lam_d=lam_d, integral=self.force_loop.integral, Pw=Pw,
                                 phi=u, phi_d=ref.pos)

@@ -174,8 +174,6 @@ class SymbolicChart(Chart):
             self._invv = lambdify((self.q_sym, qd, self.param_sym), Vec(dphi * sp.Matrix(qd)), "inverse_velocity")
             self.inverse_domain_sym = list(inverse_domain)
             self._idom = _margins((self.q_sym, self.param_sym), self.inverse_domain_sym, "inverse_domain")
-            self._eval = lambdify((self.q_sym, qd, self.param_sym), [
-                Vec(self.inverse_sym), Vec(dphi * sp.Matrix(qd))], "inverse_and_velocity")
             self._qd_sym, self._pd_sym, self._dphi_sym = qd, pd, dphi
 
     def _phi(self, phi):
@@ -229,51 +227,50 @@ class SymbolicChart(Chart):
         return q
 
     def evaluate(self, q, v) -> ChartState:
-        jit = self._jit()
-        if jit is not None:
-            q = np.asarray(q, dtype=float)
-            v = np.asarray(v, dtype=float)
-            if q.shape == (self.n,) and v.shape == (self.n,):
-                phi, phidot = np.empty(self.m), np.empty(self.m)
-                J, jd, g = np.empty((self.n, self.m)), np.empty(self.n), np.empty(jit[1])
-                jit[0](q, v, self._p, phi, phidot, J, jd, g)
-                if g.min() > 0.0 and (jit[2] or np.isfinite(phi).all()):
-                    return ChartState(phi, phidot, J, jd)
-            # outside a domain, non-finite or mis-shaped: the reference path raises the right error
-        return self.evaluate_reference(q, v)
+        """``phi(q)``, ``phidot``, ``J`` and ``Jdot phidot`` at ``(q, v)`` in one generated kernel
+        (every domain margin evaluated with them).
 
-    def evaluate_reference(self, q, v) -> ChartState:
-        """:meth:`evaluate` by the numpy (lambdify) path, with full validation."""
-        q = self._check_q(q)
-        v = as_vector(v, "v", self.n)
-        phi, phidot = self._eval(q, v, self._p)
-        phi = self.check_domain(phi)
-        return ChartState(phi, phidot, self._J(phi, self._p), self._jd(phi, phidot, self._p))
+        Raises
+        ------
+        ChartDomainError
+            Outside the inverse map's domain or the chart's domain (the message names the
+            violated inequality).
+        """
+        kern, n_margins, has_margins = self._kernel()
+        q = np.ascontiguousarray(as_vector(q, "q", self.n))
+        v = np.ascontiguousarray(as_vector(v, "v", self.n))
+        if q.shape != (self.n,) or v.shape != (self.n,):
+            raise ShapeError(f"q and v must have shape ({self.n},), got {q.shape} and {v.shape}")
+        phi, phidot = np.empty(self.m), np.empty(self.m)
+        J, jd, g = np.empty((self.n, self.m)), np.empty(self.n), np.empty(n_margins)
+        kern(q, v, self._p, phi, phidot, J, jd, g)
+        if g.min() > 0.0 and (has_margins or np.isfinite(phi).all()):
+            return ChartState(phi, phidot, J, jd)
+        self._check_q(q)  # the error path: name the violated inequality
+        self.check_domain(phi)
+        raise ChartDomainError(f"{self.name}: the chart is not defined at q = {np.array2string(q, precision=6)}")
 
-    def _jit(self):
-        """A compiled (numba) evaluate: phi, phidot, J, Jdot phidot and every domain margin
-        as functions of (q, v); None without numba or an inverse map."""
-        if "_jit_state" not in self.__dict__:
-            from .. import _jit
+    def _kernel(self):
+        """The generated evaluate kernel: phi, phidot, J, Jdot phidot and every domain margin as
+        functions of (q, v); built on first use."""
+        if self.inverse_sym is None:
+            raise NotImplementedError(f"{self.name} was built without an inverse map")
+        if "_kernel_state" not in self.__dict__:
+            from .._jit.codegen import compile_filler
 
-            state = None
-            if _jit.enabled() and self.inverse_sym is not None:
-                from .._jit.codegen import compile_filler
-
-                to_q = dict(zip(self.phi_sym, list(self.inverse_sym)))
-                phidot_q = self._dphi_sym * sp.Matrix(self._qd_sym)
-                to_q.update(dict(zip(self._pd_sym, list(phidot_q))))
-                margins = [e.xreplace(to_q) for e in _margin_exprs(self.domain_sym, "domain")]
-                margins += _margin_exprs(self.inverse_domain_sym, "inverse_domain")
-                has_margins = bool(margins)  # NaN in phi propagates into the margins
-                margins = margins or [sp.Integer(1)]
-                outs = [("phi", self.inverse_sym), ("phidot", phidot_q), ("J", self.J_sym.xreplace(to_q)),
-                        ("jd", self.Jdot_phidot_sym.xreplace(to_q)), ("g", sp.Matrix(margins))]
-                fill = compile_filler("chart_evaluate", [("q", self.q_sym), ("v", self._qd_sym),
-                                                         ("p", self.param_sym)], outs)
-                state = (fill, len(margins), has_margins)
-            self.__dict__["_jit_state"] = state
-        return self.__dict__["_jit_state"]
+            to_q = dict(zip(self.phi_sym, list(self.inverse_sym)))
+            phidot_q = self._dphi_sym * sp.Matrix(self._qd_sym)
+            to_q.update(dict(zip(self._pd_sym, list(phidot_q))))
+            margins = [e.xreplace(to_q) for e in _margin_exprs(self.domain_sym, "domain")]
+            margins += _margin_exprs(self.inverse_domain_sym, "inverse_domain")
+            has_margins = bool(margins)  # NaN in phi propagates into the margins
+            margins = margins or [sp.Integer(1)]
+            outs = [("phi", self.inverse_sym), ("phidot", phidot_q), ("J", self.J_sym.xreplace(to_q)),
+                    ("jd", self.Jdot_phidot_sym.xreplace(to_q)), ("g", sp.Matrix(margins))]
+            fill = compile_filler("chart_evaluate", [("q", self.q_sym), ("v", self._qd_sym),
+                                                     ("p", self.param_sym)], outs)
+            self.__dict__["_kernel_state"] = (fill, len(margins), has_margins)
+        return self.__dict__["_kernel_state"]
 
     def inverse(self, q):
         q = self._check_q(q)

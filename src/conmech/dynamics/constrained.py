@@ -1,11 +1,18 @@
-"""Constrained forward dynamics and the projected equations (Section II.B, SPEC §3).
+"""Constrained forward dynamics and the projected equations (Section II.B).
 
 Euler–Lagrange with multipliers (eq. 3) ``M qdd + C + N = tau + A^T lam`` and the
 differentiated constraint ``A qdd + b = 0`` give (eq. 4)::
 
     lam = Lambda (-b + A M^{-1} (C + N - tau)),    qdd = M^{-1} (tau - C - N + A^T lam)
 
-with ``Lambda = (A M^{-1} A^T)^{-1}``. Here ``h = C + N``.
+with ``Lambda = (A M^{-1} A^T)^{-1}``. Here ``h = C + N``. With the factorization of
+:mod:`conmech.linalg` (``M = L L^T``, ``L^{-1} A^T P = Q R``, ``Y^+ = G Q_r^T``) and
+``y = L^{-1} (tau - h)``, ``z = -G^T b - Q_r^T y``::
+
+    qdd = L^{-T} (y + Q_r z),        lam = G z
+
+— no Gram matrix, no inverse; with dependent rows ``lam`` is the minimum-norm solution and
+``qdd``, ``A^T lam`` are unchanged.
 """
 
 from __future__ import annotations
@@ -13,28 +20,45 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 
-from ..errors import NonFiniteError, NotSPDError, RankDeficientError, ShapeError
-from ..geometry.projections import projections
+from ..compile import kernel
+from ..errors import NonFiniteError, ShapeError
+from ..geometry.projections import force_projection_kernel, projections
 from ..linalg import (
-    ConstraintSolver,
+    NON_FINITE,
+    OK,
+    RANK_DEFICIENT,
     OnDependent,
+    apply_g,
+    apply_gt,
     as_matrix,
+    as_square,
     as_vector,
-    cho_solve,
-    cholesky_spd,
-    constraint_rank,
+    batch_entry,
+    check_on_dependent,
+    default_rcond,
+    factor_metric,
+    factor_rows,
+    flatten_batch,
+    lower_solve,
+    lower_t_solve,
+    raise_status,
+    report_batch,
+    warn_dependent,
+    workspace,
 )
 
 __all__ = [
     "batched_constrained_dynamics",
+    "BatchedDynamics",
     "ConstrainedDynamics",
     "constrained_dynamics",
     "ForceCoordinates",
     "constraint_force_coordinates",
     "ProjectedResiduals",
     "projected_residuals",
+    "constrained_accel",
+    "force_coordinates_kernel",
 ]
 
 
@@ -46,6 +70,98 @@ def _mtv(A, x):
     return np.einsum("...ji,...j->...i", A, x)
 
 
+# ---------------------------------------------------------------------------------------------
+# kernels
+# ---------------------------------------------------------------------------------------------
+@kernel
+def constrained_accel(M, h, A, b, tau, rcond, allow_dependent, ws, qdd, lam):
+    """Eq. 4 for one state: fills ``qdd`` (n,) and ``lam`` (k,); returns a status code
+    (:data:`conmech.linalg.OK`, ``NOT_SPD``, ``NOT_SYMMETRIC``, ``RANK_DEFICIENT`` when rows are
+    dependent and ``allow_dependent`` is False, ``NON_FINITE``); the rank is left in ``ws[-1][0]``."""
+    L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
+    n = M.shape[0]
+    k = A.shape[0]
+    r = factor_metric(M, A, rcond, ws)
+    if r < 0:
+        for i in range(n):
+            qdd[i] = np.nan
+        return -r
+    if r < k and not allow_dependent:
+        return RANK_DEFICIENT
+    y = np.empty(n)
+    for i in range(n):
+        y[i] = tau[i] - h[i]
+    lower_solve(L, y)
+    z = np.empty(r)
+    apply_gt(ws, r, b, z)
+    for j in range(r):
+        s = 0.0
+        for i in range(n):
+            s += Q[i, j] * y[i]
+        z[j] = -z[j] - s
+    for i in range(n):
+        s = y[i]
+        for j in range(r):
+            s += Q[i, j] * z[j]
+        qdd[i] = s
+    lower_t_solve(L, qdd)
+    for i in range(k):
+        lam[i] = 0.0
+    if r > 0:
+        apply_g(ws, r, z, lam)
+    for i in range(n):
+        if not np.isfinite(qdd[i]):
+            return NON_FINITE
+    return OK
+
+
+@kernel
+def constrained_accel_batch(M, h, A, b, tau, rcond, allow_dependent, want_pw, qdd, lam, Pw, status, ranks):
+    """:func:`constrained_accel` (and ``P_w`` when ``want_pw``) over a batch (B, ...), one workspace."""
+    B, n, _ = M.shape
+    k = A.shape[1]
+    ws = workspace(n, k)
+    for s in range(B):
+        st = constrained_accel(M[s], h[s], A[s], b[s], tau[s], rcond, allow_dependent, ws, qdd[s], lam[s])
+        status[s] = st
+        ranks[s] = ws[14][0]
+        if st == OK and want_pw:
+            force_projection_kernel(ws, ws[14][0], Pw[s])
+
+
+@kernel
+def force_coordinates_kernel(A, f, rcond, ws, lam):
+    """``lam = (A A^T)^+ A f`` (the least-squares coordinates of ``f`` in ``range A^T``); returns
+    the rank of ``A``."""
+    L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
+    n = f.shape[0]
+    k = A.shape[0]
+    r = factor_rows(A, rcond, ws)
+    c = np.empty(r)
+    for j in range(r):
+        s = 0.0
+        for i in range(n):
+            s += Q[i, j] * f[i]
+        c[j] = s
+    for i in range(k):
+        lam[i] = 0.0
+    if r > 0:
+        apply_g(ws, r, c, lam)
+    return r
+
+
+@kernel
+def force_coordinates_batch(A, f, rcond, lam, ranks):
+    """:func:`force_coordinates_kernel` over a batch (B, k, n), (B, n)."""
+    B, k, n = A.shape
+    ws = workspace(n, k)
+    for s in range(B):
+        ranks[s] = force_coordinates_kernel(A[s], f[s], rcond, ws, lam[s])
+
+
+# ---------------------------------------------------------------------------------------------
+# public, validated functions
+# ---------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class ConstrainedDynamics:
     """Result of :func:`constrained_dynamics`.
@@ -59,7 +175,7 @@ class ConstrainedDynamics:
     constraint_force : ndarray (..., n)
         ``f_c = A^T lam``.
     rank : int
-        Row rank of ``A``.
+        Row rank of ``A`` (the smallest over a batch).
     """
 
     qdd: np.ndarray
@@ -76,9 +192,9 @@ def constrained_dynamics(
     tau,
     *,
     on_dependent: OnDependent = "raise",
-    rank_tol: float | None = None,
+    rcond: float | None = None,
 ) -> ConstrainedDynamics:
-    """Constrained forward dynamics (eq. 4) by Cholesky solves.
+    """Constrained forward dynamics (eq. 4).
 
     Parameters
     ----------
@@ -93,8 +209,12 @@ def constrained_dynamics(
     tau : array_like (..., n)
         Applied generalized force.
     on_dependent : {"raise", "min_norm"}
-        Dependent rows: raise, or warn and return the minimum-norm ``lam`` (the
-        constraint force ``A^T lam`` and ``qdd`` are then still unique).
+        Dependent rows: raise :class:`~conmech.errors.RankDeficientError` naming them, or warn
+        once (:class:`~conmech.errors.RankDeficiencyWarning`) and return the minimum-norm
+        ``lam`` (the constraint force ``A^T lam`` and ``qdd`` are then still unique).
+    rcond : float, optional
+        Rank tolerance relative to the largest pivot of the QR of ``L^{-1} A^T``; default
+        ``10 max(n, k) eps``.
 
     Returns
     -------
@@ -106,34 +226,94 @@ def constrained_dynamics(
 
     Notes
     -----
-    One Cholesky factorization ``M = L L^T``, one triangular solve with ``k + 1``
-    right-hand sides, one Cholesky of ``G = A M^{-1} A^T = Y^T Y`` (``Y = L^{-1} A^T``).
+    One Cholesky factorization ``M = L L^T``, one triangular solve for ``Y = L^{-1} A^T``, one
+    column-pivoted QR of ``Y`` (see the module notes); leading batch dimensions broadcast.
     """
-    M = as_matrix(M, "M")
+    M = as_square(M, "M")
     n = M.shape[-1]
-    if M.shape[-2] != n:
-        raise ShapeError(f"M must be square: expected (..., n, n), got {M.shape}")
     A = as_matrix(A, "A", cols=n)
     k = A.shape[-2]
     h = as_vector(h, "h", n)
     b = as_vector(b, "b", k)
     tau = as_vector(tau, "tau", n)
-    L = cholesky_spd(M)
-    rhs = tau - h
+    allow = check_on_dependent(on_dependent)
+    rc = default_rcond(n, k) if rcond is None else float(rcond)
     batch = np.broadcast_shapes(M.shape[:-2], A.shape[:-2], h.shape[:-1], b.shape[:-1], tau.shape[:-1])
-    if batch:
-        rhs = np.broadcast_to(rhs, batch + (n,))
-        L = np.broadcast_to(L, batch + (n, n))
-        A = np.broadcast_to(A, batch + (k, n))
-    qdd_free = cho_solve(L, rhs[..., None])[..., 0]
-    if k == 0:
-        return ConstrainedDynamics(qdd_free, np.zeros(batch + (0,)), np.zeros(batch + (n,)), 0)
-    solver = ConstraintSolver.build(L, A, on_dependent, rank_tol)
-    r = solver.rank
-    Z = solver.WinvAT
-    lam = solver.solve(-b - _mtv(Z, rhs))
-    qdd = qdd_free + _mv(Z, lam)
+    Ms, As = flatten_batch(M, 2, batch), flatten_batch(A, 2, batch)
+    hs, bs, ts = flatten_batch(h, 1, batch), flatten_batch(b, 1, batch), flatten_batch(tau, 1, batch)
+    S = Ms.shape[0]
+    qdd, lam = np.empty((S, n)), np.empty((S, k))
+    status, ranks = np.empty(S, np.int64), np.empty(S, np.int64)
+    constrained_accel_batch(Ms, hs, As, bs, ts, rc, allow, False, qdd, lam, np.empty((1, n, n)), status, ranks)
+    r = report_batch(status, ranks, Ms, As, batch, allow, rc)
+    qdd, lam = qdd.reshape(batch + (n,)), lam.reshape(batch + (k,))
     return ConstrainedDynamics(qdd=qdd, lam=lam, constraint_force=_mtv(A, lam), rank=r)
+
+
+@dataclass(frozen=True)
+class BatchedDynamics:
+    """Result of :func:`batched_constrained_dynamics`.
+
+    Attributes
+    ----------
+    qdd : ndarray (B, n)
+    lam : ndarray (B, k)
+    Pw : ndarray (B, n, n) or None
+        ``P_w`` at each state, when asked for.
+    rank : int
+        Smallest row rank over the batch.
+    """
+
+    qdd: np.ndarray
+    lam: np.ndarray
+    Pw: np.ndarray | None
+    rank: int
+
+
+def batched_constrained_dynamics(M, h, A, b, tau, *, with_projections: bool = True,
+                                 on_dependent: OnDependent = "raise", rcond: float | None = None) -> BatchedDynamics:
+    """Constrained dynamics (eq. 4) and ``P_w`` for a batch of states in one compiled loop.
+
+    Parameters
+    ----------
+    M : (B, n, n), h : (B, n), A : (B, k, n), b : (B, k), tau : (B, n)
+        One batch dimension; validated once (shapes, finiteness), symmetry and definiteness
+        of each ``M`` in the loop.
+    with_projections : bool
+        Also return ``P_w = I - A^T Lambda A M^{-1}`` (B, n, n).
+    on_dependent, rcond
+        As in :func:`constrained_dynamics`.
+
+    Returns
+    -------
+    BatchedDynamics
+    """
+    M = np.ascontiguousarray(as_square(M, "M"))
+    if M.ndim != 3:
+        raise ShapeError(f"M must have shape (B, n, n), got {M.shape}")
+    B, n = M.shape[0], M.shape[-1]
+    A = np.ascontiguousarray(as_matrix(A, "A", cols=n))
+    k = A.shape[-2]
+    if A.shape != (B, k, n):
+        raise ShapeError(f"A must have shape ({B}, k, {n}), got {A.shape}")
+    try:
+        h, b, tau = (np.ascontiguousarray(as_vector(x, nm, sz)) for x, nm, sz in ((h, "h", n), (b, "b", k),
+                                                                                   (tau, "tau", n)))
+    except NonFiniteError as exc:
+        if len(exc.index) == 2:
+            raise NonFiniteError(f"batch entry {exc.index[0]}: {exc}", name=exc.name, index=exc.index) from None
+        raise
+    for name, arr, shape in (("h", h, (B, n)), ("b", b, (B, k)), ("tau", tau, (B, n))):
+        if arr.shape != shape:
+            raise ShapeError(f"{name} must have shape {shape}, got {arr.shape}")
+    allow = check_on_dependent(on_dependent)
+    rc = default_rcond(n, k) if rcond is None else float(rcond)
+    qdd, lam = np.empty((B, n)), np.empty((B, k))
+    Pw = np.empty((B, n, n)) if with_projections else np.empty((1, n, n))
+    status, ranks = np.empty(B, np.int64), np.empty(B, np.int64)
+    constrained_accel_batch(M, h, A, b, tau, rc, allow, bool(with_projections), qdd, lam, Pw, status, ranks)
+    r = report_batch(status, ranks, M, A, (B,), allow, rc)
+    return BatchedDynamics(qdd=qdd, lam=lam, Pw=Pw if with_projections else None, rank=r)
 
 
 @dataclass(frozen=True)
@@ -148,17 +328,21 @@ class ForceCoordinates:
         ``A^T lam``, the part of ``f`` in ``range A^T``.
     residual : ndarray (..., n)
         ``f - A^T lam``, the part of ``f`` outside ``range A^T`` (Euclidean-orthogonal to it).
+    rank : int
+        Row rank of ``A``.
     """
 
     lam: np.ndarray
     force: np.ndarray
     residual: np.ndarray
+    rank: int
 
 
 def constraint_force_coordinates(
-    A, f, *, on_dependent: OnDependent = "raise", rank_tol: float | None = None
+    A, f, *, on_dependent: OnDependent = "raise", rcond: float | None = None
 ) -> ForceCoordinates:
-    """Multipliers of a sensed constraint force, ``lam = (A A^T)^{-1} A f`` (SPEC §4.1).
+    """Multipliers of a sensed constraint force, ``lam = (A A^T)^{-1} A f`` (eq. 20's measured
+    multipliers).
 
     Parameters
     ----------
@@ -166,6 +350,10 @@ def constraint_force_coordinates(
         Constraint matrix.
     f : array_like (..., n)
         A sensed or desired generalized force.
+    on_dependent : {"raise", "min_norm"}
+        Dependent rows: raise, or warn and return the minimum-norm least-squares solution.
+    rcond : float, optional
+        Rank tolerance (see :func:`constrained_dynamics`).
 
     Returns
     -------
@@ -173,29 +361,29 @@ def constraint_force_coordinates(
 
     Notes
     -----
-    Solved by a QR factorization of ``A^T`` (no normal equations); with dependent rows
-    and ``on_dependent="min_norm"`` the minimum-norm least-squares solution (SVD).
+    A column-pivoted QR of ``A^T`` (no normal equations): ``lam = G Q_r^T f``.
     """
     A = as_matrix(A, "A")
     k, n = A.shape[-2:]
     f = as_vector(f, "f", n)
+    allow = check_on_dependent(on_dependent)
+    rc = default_rcond(n, k) if rcond is None else float(rcond)
     batch = np.broadcast_shapes(A.shape[:-2], f.shape[:-1])
-    A = np.broadcast_to(A, batch + (k, n))
-    f = np.broadcast_to(f, batch + (n,))
-    if k == 0:
-        return ForceCoordinates(np.zeros(batch + (0,)), np.zeros(batch + (n,)), f.copy())
-    r = constraint_rank(A, on_dependent=on_dependent, rank_tol=rank_tol)
-    AT = np.swapaxes(A, -1, -2)
-    if r == k:
-        Q, R = np.linalg.qr(AT)
-        lam = sla.solve_triangular(R, _mtv(Q, f)[..., None], lower=False, check_finite=False)[..., 0]
-    else:
-        U, s, Vh = np.linalg.svd(AT, full_matrices=False)
-        s_inv = np.zeros_like(s)
-        s_inv[..., :r] = 1.0 / s[..., :r]
-        lam = _mtv(Vh, s_inv * _mtv(U, f))
-    force = _mtv(A, lam)
-    return ForceCoordinates(lam=lam, force=force, residual=f - force)
+    As, fs = flatten_batch(A, 2, batch), flatten_batch(f, 1, batch)
+    S = As.shape[0]
+    lam, ranks = np.empty((S, k)), np.empty(S, np.int64)
+    force_coordinates_batch(As, fs, rc, lam, ranks)
+    r = int(ranks.min()) if S else k
+    if r < k:
+        i = int(np.argmin(ranks))
+        ws = workspace(n, k)
+        factor_rows(As[i], rc, ws)
+        if not allow:
+            raise_status(RANK_DEFICIENT, A=As[i], ws=ws, rank=r, where=batch_entry(batch, i))
+        warn_dependent(As[i], ws, r)
+    lam = lam.reshape(batch + (k,))
+    force = _mtv(np.broadcast_to(A, batch + (k, n)), lam)
+    return ForceCoordinates(lam=lam, force=force, residual=np.broadcast_to(f, batch + (n,)) - force, rank=r)
 
 
 @dataclass(frozen=True)
@@ -258,66 +446,3 @@ def projected_residuals(
     return ProjectedResiduals(tangential=tangential, normal=normal, constraint=con)
 
 
-def batched_constrained_dynamics(M, h, A, b, tau, *, with_projections: bool = True):
-    """Constrained dynamics (eq. 4) and ``P_w`` for a batch of states, compiled.
-
-    Parameters
-    ----------
-    M : (B, n, n), h : (B, n), A : (B, k, n), b : (B, k), tau : (B, n)
-        One batch dimension; validated (shapes, finiteness, symmetry of M).
-    with_projections : bool
-        Also return ``P_w`` (B, n, n).
-
-    Returns
-    -------
-    qdd : (B, n), lam : (B, k), Pw : (B, n, n) or None
-
-    Notes
-    -----
-    Uses the numba kernel :func:`conmech._jit.batched.batched_dynamics` (an
-    allocation-free loop over the batch) when numba is available, and
-    :func:`constrained_dynamics` / :func:`conmech.projections` otherwise; entries the kernel
-    cannot certify (M not SPD, rows not certified independent) are recomputed by the
-    validating path, which raises the descriptive error.
-    """
-    from .. import _jit
-    from ..linalg import screen_threshold
-
-    # shapes here; finiteness, symmetry and definiteness are checked per state in the kernel,
-    # and a failing state is recomputed by the validating path (which names the problem)
-    M = np.ascontiguousarray(M, dtype=float)
-    if M.ndim != 3 or M.shape[-1] != M.shape[-2]:
-        raise ShapeError(f"M must have shape (B, n, n), got {M.shape}")
-    B, n = M.shape[0], M.shape[-1]
-    A = np.ascontiguousarray(A, dtype=float)
-    k = A.shape[-2] if A.ndim == 3 else -1
-    if A.shape != (B, k, n):
-        raise ShapeError(f"A must have shape ({B}, k, {n}), got {A.shape}")
-    h, b, tau = (np.ascontiguousarray(x, dtype=float) for x in (h, b, tau))
-    for name, arr, shape in (("h", h, (B, n)), ("b", b, (B, k)), ("tau", tau, (B, n))):
-        if arr.shape != shape:
-            raise ShapeError(f"{name} must have shape {shape}, got {arr.shape}")
-    if not _jit.enabled() or k == 0:
-        r = constrained_dynamics(M, h, A, b, tau)
-        return r.qdd, r.lam, (projections(M, A).Pw if with_projections else None)
-    from .._jit.batched import batched_dynamics
-
-    qdd, lam = np.empty((B, n)), np.empty((B, k))
-    Pw = np.empty((B, n, n)) if with_projections else np.empty((1, n, n))
-    status = np.empty(B, dtype=np.int64)
-    batched_dynamics(M, h, A, b, tau, screen_threshold(k, n), bool(with_projections), qdd, lam, Pw, status)
-    for i in np.flatnonzero(status):  # not SPD, not symmetric or not certified: the validating path decides
-        try:
-            r = constrained_dynamics(M[i], h[i], A[i], b[i], tau[i])
-            if with_projections:
-                Pw[i] = projections(M[i], A[i]).Pw
-        except RankDeficientError as exc:
-            raise RankDeficientError(f"batch entry {i}: {exc}", rank=exc.rank, k=exc.k,
-                                     dependent_rows=exc.dependent_rows) from None
-        except NotSPDError as exc:
-            raise NotSPDError(f"batch entry {i}: {exc}", name=exc.name, min_eigenvalue=exc.min_eigenvalue,
-                              asymmetry=exc.asymmetry) from None
-        except NonFiniteError as exc:
-            raise NonFiniteError(f"batch entry {i}: {exc}", name=exc.name, index=(int(i),) + exc.index) from None
-        qdd[i], lam[i] = r.qdd, r.lam
-    return qdd, lam, (Pw if with_projections else None)

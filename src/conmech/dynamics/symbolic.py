@@ -9,8 +9,11 @@ From the kinetic energy ``K(q, v) = 1/2 v^T M(q) v`` (or ``M`` itself), the pote
     A = [dH/dq ; A_nh]
     b = Adot v = d(A v)/dq v
 
-All matrices are kept symbolically (``M_sym``, ``C_sym``, ...) and compiled with
-common-subexpression elimination to numpy functions of ``(q, v, params)``.
+All matrices are kept symbolically (``M_sym``, ``C_sym``, ...) and generated, with
+common-subexpression elimination, as kernels of ``(q, v, params)`` that fill arrays
+(:mod:`conmech._jit.codegen`): one ``terms`` for ``M, C, N, A, b``, one for ``H`` and one for
+``V``. The same kernels serve the methods below, the simulator's compiled plant
+(:meth:`SymbolicSystem.plant_model`) and, under ``conmech.backend("python")``, plain Python.
 """
 
 from __future__ import annotations
@@ -21,8 +24,8 @@ import numpy as np
 import sympy as sp
 
 from ..errors import ShapeError
-from ._codegen import Vec, as_column, as_symbol_list, lambdify
-from .system import ConstrainedSystem, SystemTerms
+from ._codegen import as_column, as_symbol_list, lambdify
+from .system import ConstrainedSystem, PlantModel, SystemTerms
 
 __all__ = ["SymbolicSystem"]
 
@@ -114,43 +117,28 @@ class SymbolicSystem(ConstrainedSystem):
         self.n_holonomic = self.H_sym.shape[0]
         Av = self.A_sym * vv
         self.b_sym = Av.jacobian(self.q_sym) * vv if self.k else sp.zeros(0, 1)
-        qa, pa = self.q_sym, self.param_sym
-        qva = (self.q_sym, self.v_sym, self.param_sym)
-        self._M = lambdify((qa, pa), self.M_sym, "M")
-        self._C = lambdify(qva, Vec(self.C_sym), "C")
-        self._N = lambdify((qa, pa), Vec(self.N_sym), "N")
-        self._A = lambdify((qa, pa), self.A_sym, "A")
-        self._b = lambdify(qva, Vec(self.b_sym), "b")
-        self._H = lambdify((qa, pa), Vec(self.H_sym), "H")
-        self._V = lambdify((qa, pa), self.V_sym, "V")
-        self._terms = lambdify(qva, [self.M_sym, Vec(self.C_sym), Vec(self.N_sym), self.A_sym, Vec(self.b_sym)],
-                               "terms")
 
-    # -- compiled kernels ------------------------------------------------------------
-    def _jit(self):
-        """Compiled (numba) model functions, built on first use; None when unavailable."""
-        if "_jit_state" not in self.__dict__:
-            from .. import _jit
+    # -- generated kernels -------------------------------------------------------------
+    @property
+    def _kernels(self):
+        """The generated module (``terms``, ``hfun``, ``vfun``), built on first use."""
+        mod = self.__dict__.get("_kernel_module")
+        if mod is None:
+            from .._jit.codegen import compile_fillers, filler_source
 
-            state = None
-            if _jit.enabled():
-                from .._jit.codegen import compile_filler, compile_plant, filler_source
+            g = [("q", self.q_sym), ("v", self.v_sym), ("p", self.param_sym)]
+            terms = filler_source("terms", g, [("M", self.M_sym), ("C", self.C_sym), ("N", self.N_sym),
+                                               ("A", self.A_sym), ("b", self.b_sym)])
+            hfun = filler_source("hfun", [g[0], g[2]], [("H", self.H_sym if self.n_holonomic else sp.zeros(1, 1))])
+            vfun = filler_source("vfun", [g[0], g[2]], [], scalar_return=self.V_sym)
+            mod = compile_fillers("model", [terms, hfun, vfun])
+            self.__dict__["_kernel_module"] = mod
+        return mod
 
-                g = [("q", self.q_sym), ("v", self.v_sym), ("p", self.param_sym)]
-                terms = filler_source("terms", g, [("M", self.M_sym), ("C", self.C_sym), ("N", self.N_sym),
-                                                   ("A", self.A_sym), ("b", self.b_sym)])
-                hfun = filler_source("hfun", [g[0], g[2]], [("H", self.H_sym if self.n_holonomic else
-                                                             sp.zeros(1, 1))])
-                mod = compile_plant(terms, hfun, self.n, self.k, self.n_holonomic)
-                vfun = compile_filler("vfun", [g[0], g[2]], [], scalar_return=self.V_sym)
-                state = {"terms": mod.terms, "hfun": mod.hfun, "vfun": vfun, "sample": mod.sample,
-                         "advance": mod.advance}
-            self.__dict__["_jit_state"] = state
-        return self.__dict__["_jit_state"]
-
-    def compiled_kernels(self):
-        """The compiled model and plant kernels (dict), or None without numba."""
-        return self._jit()
+    def plant_model(self):
+        """The compiled model for the simulator's RK4 kernels (see
+        :class:`conmech.simulation.plants.PlantModel`)."""
+        return PlantModel(self._kernels.terms, self._kernels.hfun, self._p)
 
     def _constraint_jacobian_derivative(self):
         if not hasattr(self, "_dA"):
@@ -198,43 +186,33 @@ class SymbolicSystem(ConstrainedSystem):
 
     # -- ConstrainedSystem ---------------------------------------------------------------
     def mass_matrix(self, q):
-        return self._M(q, self._p)
+        return self.terms(q, np.zeros(self.n)).M
 
     def coriolis(self, q, v):
-        return self._C(q, v, self._p)
+        return self.terms(q, v).C
 
     def gravity(self, q):
-        return self._N(q, self._p)
+        return self.terms(q, np.zeros(self.n)).N
 
     def constraint_jacobian(self, q):
-        return self._A(q, self._p).reshape(self.k, self.n)
+        return self.terms(q, np.zeros(self.n)).A
 
     def constraint_bias(self, q, v):
-        return self._b(q, v, self._p).reshape(self.k)
+        return self.terms(q, v).b
 
     def constraint_residual(self, q):
         if self.n_holonomic == 0:
             return super().constraint_residual(q)
-        return self._H(q, self._p).reshape(self.n_holonomic)
+        H = np.empty(self.n_holonomic)
+        self._kernels.hfun(np.ascontiguousarray(q, dtype=float), self._p, H)
+        return H
 
     def potential_energy(self, q):
-        jit = self._jit()
-        if jit is not None:
-            return float(jit["vfun"](np.asarray(q, dtype=float), self._p))
-        return float(self._V(q, self._p))
+        return float(self._kernels.vfun(np.ascontiguousarray(q, dtype=float), self._p))
 
     def terms(self, q, v):
-        jit = self._jit()
-        if jit is not None:
-            n, k = self.n, self.k
-            M, C, N, A, b = np.empty((n, n)), np.empty(n), np.empty(n), np.empty((k, n)), np.empty(k)
-            jit["terms"](np.asarray(q, dtype=float), np.asarray(v, dtype=float), self._p, M, C, N, A, b)
-            return SystemTerms(M, C, N, A, b)
-        M, C, N, A, b = self._terms(q, v, self._p)
-        return SystemTerms(M, C, N, A.reshape(self.k, self.n), b.reshape(self.k))
-
-    def terms_reference(self, q, v):
-        """The model terms from the numpy (lambdify) code path — the reference for the
-        compiled one."""
-        M, C, N, A, b = self._terms(q, v, self._p)
-        return SystemTerms(M, C, N, A.reshape(self.k, self.n), b.reshape(self.k))
+        n, k = self.n, self.k
+        M, C, N, A, b = np.empty((n, n)), np.empty(n), np.empty(n), np.empty((k, n)), np.empty(k)
+        self._kernels.terms(np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(v, dtype=float), self._p,
+                            M, C, N, A, b)
+        return SystemTerms(M, C, N, A, b)

@@ -1,4 +1,4 @@
-"""The ``ConstrainedSystem`` interface (SPEC §1 names) and generic wrappers.
+"""The ``ConstrainedSystem`` interface (the paper's §I notation) and generic wrappers.
 
 A system is an immutable model: its methods are functions of the state ``(q, v)`` and
 hold no state of their own. Derived quantities (projections, multipliers, curvature)
@@ -9,14 +9,16 @@ from these named parts, never stored beside them.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Literal, NamedTuple
+from dataclasses import dataclass
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
 from ..errors import ShapeError
 from ..linalg import as_matrix, as_vector
 
-__all__ = ["SystemTerms", "DynamicsTerms", "ConstrainedSystem", "LinearlyTransformedSystem", "system_dynamics"]
+__all__ = ["PlantModel", "SystemTerms", "DynamicsTerms", "ConstrainedSystem", "LinearlyTransformedSystem",
+           "system_dynamics"]
 
 
 class SystemTerms(NamedTuple):
@@ -50,6 +52,26 @@ class DynamicsTerms(NamedTuple):
     h: np.ndarray
     A: np.ndarray
     b: np.ndarray
+
+
+@dataclass(frozen=True)
+class PlantModel:
+    """A compiled model a system offers the simulator (``system.plant_model()``): the kernels of
+    :mod:`conmech.compile` that :mod:`conmech.simulation.kernels` integrates.
+
+    Attributes
+    ----------
+    terms : Kernel
+        ``terms(q, v, p, M, C, N, A, b)``: fills ``M`` (n, n), ``C``, ``N`` (n,), ``A`` (k, n), ``b`` (k,).
+    residual : Kernel
+        ``hfun(q, p, H)``: fills the holonomic residual ``H(q) - c`` (n_holonomic,).
+    params : ndarray
+        The parameter array ``p`` they read.
+    """
+
+    terms: Any
+    residual: Any
+    params: np.ndarray
 
 
 class ConstrainedSystem(ABC):
@@ -93,6 +115,11 @@ class ConstrainedSystem(ABC):
     @abstractmethod
     def constraint_bias(self, q, v) -> np.ndarray:
         """Constraint bias ``b = Adot v`` so that ``A qdd + b = 0``, shape (k,)."""
+
+    def plant_model(self) -> PlantModel | None:
+        """The compiled model the simulator's RK4 kernels can run (None: the simulator calls
+        :meth:`dynamics_terms` per stage)."""
+        return None
 
     def constraint_residual(self, q) -> np.ndarray:
         """Holonomic residual ``H(q) - c``, shape (n_holonomic,).
@@ -226,7 +253,7 @@ class LinearlyTransformedSystem(ConstrainedSystem):
 
     ``M' = T^{-T} M T^{-1}``, ``C' = T^{-T} C``, ``N' = T^{-T} N``, ``A' = A T^{-1}``,
     ``b' = b``, ``tau' = T^{-T} tau``; the multipliers are unchanged. Used to show which
-    controllers are coordinate invariant (SPEC §4.4).
+    controllers are coordinate invariant (Section III.A).
     """
 
     def __init__(self, base: ConstrainedSystem, T):

@@ -19,14 +19,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control import _fast
 from ..control.analysis import linear_error_response
 from ..control.redundant import MinimalNormTorqueController, minimal_norm_torque
 from ..control.reference import FunctionReference
+from ..geometry.projections import projections
 from ..models.closed_chain import ClosedChainMechanism, PlanarChain, endpoint_chart
 from ..simulation import simulate
+from .base import ExampleOutput, register
 from .plotting import figure, save, semilog_violation, wrap_periodic
-from .registry import ExampleOutput, register
 
 L_LINK = 0.6
 BASES = {"A": (0.0, 0.0), "B": (1.0, 0.0), "C": (0.5, 0.866)}
@@ -52,8 +52,10 @@ def circle_reference(center, radius, period, phase=0.0, ry=None) -> FunctionRefe
 def torque_comparison(mech, res, columns):
     """Along a logged run: the min-norm torque norm vs the unique solution on ``columns``."""
     out = np.empty((res.t.shape[0], 2))
-    for i, (q, tt) in enumerate(zip(res.q, res.signals["tau_tilde"])):
-        Pw = _fast.force_projection(mech.mass_matrix(q), mech.constraint_jacobian(q))
+    Ms = np.array([mech.mass_matrix(q) for q in res.q])
+    As = np.array([mech.constraint_jacobian(q) for q in res.q])
+    Pws = projections(Ms, As).Pw  # one batched call
+    for i, (Pw, tt) in enumerate(zip(Pws, res.signals["tau_tilde"])):
         two = minimal_norm_torque(Pw[:, columns], tt, mech.n - mech.k)
         full = res.signals["tau_a"][i]
         out[i] = np.linalg.norm(full), np.linalg.norm(two.tau_a)

@@ -28,8 +28,8 @@ from ..dynamics.chart import LinearlyTransformedChart
 from ..dynamics.system import LinearlyTransformedSystem
 from ..models.ellipse import ellipse_angle_chart, ellipse_robot, ellipse_x_chart
 from ..simulation import ForceSensor, simulate
+from .base import ExampleOutput, register
 from .plotting import figure, save, semilog_violation, wrap_periodic
-from .registry import ExampleOutput, register
 
 X0, Y0 = 2.0, 1.0
 M1 = M2 = 1.0

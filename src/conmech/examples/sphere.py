@@ -25,8 +25,8 @@ from ..control.hybrid import HybridPositionForceController
 from ..control.reference import FunctionReference
 from ..dynamics.rigid_body import RigidBody, pose
 from ..simulation import simulate
+from .base import ExampleOutput, register
 from .plotting import chart_response, figure, save, semilog_violation
-from .registry import ExampleOutput, register
 
 MASS, INERTIA, RHO = 0.91, (0.0025, 0.0025, 0.005), 0.125
 KV, KP, KI = 10.0, 5.0, 0.02

@@ -11,11 +11,11 @@ from __future__ import annotations
 import numpy as np
 
 from .. import geometry
-from ..geometry.connection import induced_covariant_derivative
+from ..dynamics.connection import induced_covariant_derivative
 from ..models.pendulum import spherical_chart, spherical_pendulum
 from ..simulation import simulate
+from .base import ExampleOutput, register
 from .plotting import figure, save, semilog_violation
-from .registry import ExampleOutput, register
 
 M_, R_, G_ = 1.0, 1.0, 9.81
 MU0, NU0, SPEED0 = np.deg2rad(-60.0), 0.0, 0.8

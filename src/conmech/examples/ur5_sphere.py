@@ -21,8 +21,8 @@ from ..control.analysis import linear_error_response
 from ..control.hybrid import HybridPositionForceController
 from ..control.reference import FunctionReference
 from ..simulation import Projection, simulate
+from .base import ExampleOutput, register
 from .plotting import chart_response, figure, save, semilog_violation
-from .registry import ExampleOutput, register
 from .sphere import arm_joint_torques
 
 CENTER, RHO = np.array([0.6125, 0.1, 0.192]), 0.125
@@ -76,8 +76,8 @@ def eq30_torques(chart, res) -> tuple[np.ndarray, np.ndarray]:
         ``cond(J_a)`` at each sample (the chart's singularity measure).
     """
     from ..contact.constraints import FlatFingerOnSphere
+    from ..control.interface import Measurement
     from ..dynamics.rigid_body import RigidBody
-    from ..simulation import Measurement
     from .sphere import INERTIA, MASS
 
     ee = RigidBody(MASS, INERTIA, gravity=9.81, constraints=[FlatFingerOnSphere(CENTER, RHO)])
@@ -86,8 +86,7 @@ def eq30_torques(chart, res) -> tuple[np.ndarray, np.ndarray]:
     F = np.empty((res.t.shape[0], 6))
     cond = np.empty(res.t.shape[0])
     for i, (t, q, v) in enumerate(zip(res.t, res.q, res.v)):
-        q7, Js[i], _ = chart._kinematics(q, v)
-        cond[i] = chart.last_condition
+        q7, Js[i], _, cond[i] = chart.tool_kinematics(q, v)
         f = ee.constraint_jacobian(q7).T @ res.lam[i]  # the contact wrench on the tool
         F[i] = law(t, q7, Js[i] @ v, Measurement(t, f))
     return arm_joint_torques(Js, F), cond

@@ -24,8 +24,8 @@ import numpy as np
 from ..control.baselines import RaibertCraigController
 from ..control.hybrid import HybridPositionForceController
 from ..simulation import ForceSensor, simulate
+from .base import ExampleOutput, register
 from .plotting import figure, save
-from .registry import ExampleOutput, register
 from .ur5_sphere import CENTER, KI, KP, KV, LAM_D, RHO, ur5_reference, ur5_scenario
 
 #: Targets of issue 7 (after the transient): RMS normal-force error and surface position error.

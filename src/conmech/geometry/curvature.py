@@ -1,4 +1,4 @@
-"""Riemannian reading of the constrained dynamics (Section II.C, SPEC §3).
+"""Riemannian reading of the constrained dynamics (Section II.C, eqs. 9–13).
 
 With ``nabla`` the Levi-Civita connection of the metric ``M``, ``nabla_v v = qdd + M^{-1} C``
 in coordinates. For ``v`` tangent to ``Q`` it splits M-orthogonally as
@@ -15,17 +15,104 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..compile import kernel
 from ..errors import ShapeError
 from ..linalg import (
-    ConstraintSolver,
+    OK,
+    RANK_DEFICIENT,
     OnDependent,
+    apply_gt,
     as_matrix,
     as_vector,
-    cho_solve,
-    cholesky_spd,
+    check_on_dependent,
+    default_rcond,
+    factor_metric,
+    flatten_batch,
+    lower_solve,
+    lower_t_solve,
+    report_batch,
+    workspace,
 )
 
 __all__ = ["second_fundamental_form", "levi_civita_split", "ConnectionSplit"]
+
+
+@kernel
+def curvature_kernel(M, x, A, b, mode, rcond, allow_dependent, ws, out, nabla):
+    """``mode`` 0: ``out = S(v, v) = M^{-1} A^T Lambda (A M^{-1} x - b)`` with ``x = C``
+    (``= L^{-T} Q_r (Q_r^T L^{-1} C - G^T b)``); ``mode`` 1: ``nabla = x + M^{-1} C`` is given
+    as ``x = qdd`` and ``b = C`` (length n), and ``out = (I - P_T) nabla = L^{-T} Q_r Q_r^T L^T nabla``.
+    Returns a status code."""
+    L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
+    n = M.shape[0]
+    k = A.shape[0]
+    r = factor_metric(M, A, rcond, ws)
+    if r < 0:
+        return -r
+    if r < k and not allow_dependent:
+        return RANK_DEFICIENT
+    y = np.empty(n)
+    z = np.empty(r)
+    if mode == 0:
+        for i in range(n):
+            y[i] = x[i]
+        lower_solve(L, y)
+        apply_gt(ws, r, b, z)
+        for j in range(r):
+            s = 0.0
+            for i in range(n):
+                s += Q[i, j] * y[i]
+            z[j] = s - z[j]
+    else:
+        for i in range(n):  # nabla = qdd + L^-T L^-1 C
+            y[i] = b[i]
+        lower_solve(L, y)
+        lower_t_solve(L, y)
+        for i in range(n):
+            nabla[i] = x[i] + y[i]
+        for i in range(n):  # y = L^T nabla
+            s = 0.0
+            for p in range(i, n):
+                s += L[p, i] * nabla[p]
+            y[i] = s
+        for j in range(r):
+            s = 0.0
+            for i in range(n):
+                s += Q[i, j] * y[i]
+            z[j] = s
+    for i in range(n):
+        s = 0.0
+        for j in range(r):
+            s += Q[i, j] * z[j]
+        out[i] = s
+    lower_t_solve(L, out)
+    return OK
+
+
+@kernel
+def curvature_batch(M, x, A, b, mode, rcond, allow_dependent, out, nabla, status, ranks):
+    """:func:`curvature_kernel` over a batch (S, ...)."""
+    S, n, _ = M.shape
+    k = A.shape[1]
+    ws = workspace(n, k)
+    for s in range(S):
+        status[s] = curvature_kernel(M[s], x[s], A[s], b[s], mode, rcond, allow_dependent, ws, out[s], nabla[s])
+        ranks[s] = ws[14][0]
+
+
+def _run(M, x, A, b, mode, on_dependent, rcond):
+    n, k = M.shape[-1], A.shape[-2]
+    allow = check_on_dependent(on_dependent)
+    rc = default_rcond(n, k) if rcond is None else float(rcond)
+    batch = np.broadcast_shapes(M.shape[:-2], A.shape[:-2], x.shape[:-1], b.shape[:-1])
+    Ms, As = flatten_batch(M, 2, batch), flatten_batch(A, 2, batch)
+    xs, bs = flatten_batch(x, 1, batch), flatten_batch(b, 1, batch)
+    S = Ms.shape[0]
+    out, nabla = np.empty((S, n)), np.empty((S, n))
+    status, ranks = np.empty(S, np.int64), np.empty(S, np.int64)
+    curvature_batch(Ms, xs, As, bs, mode, rc, allow, out, nabla, status, ranks)
+    report_batch(status, ranks, Ms, As, batch, allow, rc, stacklevel=5)
+    return out.reshape(batch + (n,)), nabla.reshape(batch + (n,))
 
 
 def _prepare(M, A, name_M="M"):
@@ -45,10 +132,10 @@ def second_fundamental_form(
     v=None,
     *,
     on_dependent: OnDependent = "raise",
-    rank_tol: float | None = None,
+    rcond: float | None = None,
     tangency_rtol: float = 1e-8,
 ) -> np.ndarray:
-    """Second fundamental form ``S(v, v) = M^{-1} A^T Lambda (A M^{-1} C - b)`` (SPEC §3).
+    """Second fundamental form ``S(v, v) = M^{-1} A^T Lambda (A M^{-1} C - b)`` (eq. 13).
 
     Parameters
     ----------
@@ -82,13 +169,7 @@ def second_fundamental_form(
                 f"v is not tangent to Q: |A v| = {float(np.max(Av)):.3e}; S(v, v) is defined for "
                 f"v in ker A — project v with P_T first"
             )
-    L = cholesky_spd(M)
-    if k == 0:
-        return np.zeros(np.broadcast_shapes(M.shape[:-1], C.shape))
-    solver = ConstraintSolver.build(L, A, on_dependent, rank_tol)
-    Z = solver.WinvAT
-    rhs = np.einsum("...nk,...n->...k", Z, C) - b
-    return np.einsum("...nk,...k->...n", Z, solver.solve(rhs))
+    return _run(M, C, A, b, 0, on_dependent, rcond)[0]
 
 
 @dataclass(frozen=True)
@@ -111,7 +192,7 @@ class ConnectionSplit:
 
 
 def levi_civita_split(
-    M, C, A, qdd, *, on_dependent: OnDependent = "raise", rank_tol: float | None = None
+    M, C, A, qdd, *, on_dependent: OnDependent = "raise", rcond: float | None = None
 ) -> ConnectionSplit:
     """Split ``nabla_v v = qdd + M^{-1} C`` into induced part and second fundamental form.
 
@@ -129,12 +210,5 @@ def levi_civita_split(
     M, A, n, k = _prepare(M, A)
     C = as_vector(C, "C", n)
     qdd = as_vector(qdd, "qdd", n)
-    L = cholesky_spd(M)
-    nabla = qdd + cho_solve(L, C[..., None])[..., 0]
-    if k == 0:
-        return ConnectionSplit(nabla, nabla.copy(), np.zeros_like(nabla))
-    solver = ConstraintSolver.build(L, A, on_dependent, rank_tol)
-    normal = np.einsum(
-        "...nk,...k->...n", solver.WinvAT, solver.solve(np.einsum("...kn,...n->...k", A, nabla))
-    )
+    normal, nabla = _run(M, qdd, A, C, 1, on_dependent, rcond)
     return ConnectionSplit(nabla=nabla, induced=nabla - normal, curvature=normal)

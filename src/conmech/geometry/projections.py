@@ -1,4 +1,4 @@
-"""The four subspaces and the two projections of Section II.A (SPEC §2).
+"""The four subspaces and the two projections of Section II.A (Lemmas 1–2).
 
 At a configuration q with metric ``W`` (the mass matrix ``M`` unless another SPD metric
 is chosen, Remark 3) and constraint matrix ``A`` (k, n):
@@ -21,16 +21,84 @@ from functools import cached_property
 
 import numpy as np
 
-from ..errors import ShapeError
+from ..compile import kernel
 from ..linalg import (
-    ConstraintSolver,
+    OK,
+    RANK_DEFICIENT,
     OnDependent,
+    apply_g,
     as_matrix,
+    as_square,
+    check_on_dependent,
     cho_solve,
     cholesky_spd,
+    default_rcond,
+    factor_metric,
+    flatten_batch,
+    projector_factors,
+    report_batch,
+    workspace,
 )
 
-__all__ = ["Projections", "projections"]
+__all__ = ["Projections", "projections", "force_projection_kernel", "projections_kernel"]
+
+
+@kernel
+def force_projection_kernel(ws, r, Pw):
+    """``P_w = I - (L Q_r)(L^{-T} Q_r)^T`` (n, n) from a factor of :func:`conmech.linalg.factor_metric`."""
+    n = Pw.shape[0]
+    U, V = np.empty((n, r)), np.empty((n, r))
+    projector_factors(ws, r, U, V)
+    for i in range(n):
+        for j in range(n):
+            s = 1.0 if i == j else 0.0
+            for c in range(r):
+                s -= U[i, c] * V[j, c]
+            Pw[i, j] = s
+
+
+@kernel
+def projections_kernel(W, A, rcond, allow_dependent, ws, Pw, PT, Lam):
+    """``P_w``, ``P_T = P_w^T`` and ``Lambda = G G^T`` at one configuration; returns a status
+    code (the rank is left in ``ws[-1][0]``)."""
+    n = W.shape[0]
+    k = A.shape[0]
+    r = factor_metric(W, A, rcond, ws)
+    if r < 0:
+        return -r
+    if r < k and not allow_dependent:
+        return RANK_DEFICIENT
+    force_projection_kernel(ws, r, Pw)
+    for i in range(n):
+        for j in range(n):
+            PT[i, j] = Pw[j, i]
+    G = np.zeros((k, r))
+    e = np.zeros(r)
+    col = np.empty(k)
+    for c in range(r):
+        e[c] = 1.0
+        apply_g(ws, r, e, col)
+        e[c] = 0.0
+        for i in range(k):
+            G[i, c] = col[i]
+    for i in range(k):
+        for j in range(k):
+            s = 0.0
+            for c in range(r):
+                s += G[i, c] * G[j, c]
+            Lam[i, j] = s
+    return OK
+
+
+@kernel
+def projections_batch(W, A, rcond, allow_dependent, Pw, PT, Lam, status, ranks):
+    """:func:`projections_kernel` over a batch (S, ...)."""
+    S, n, _ = W.shape
+    k = A.shape[1]
+    ws = workspace(n, k)
+    for s in range(S):
+        status[s] = projections_kernel(W[s], A[s], rcond, allow_dependent, ws, Pw[s], PT[s], Lam[s])
+        ranks[s] = ws[14][0]
 
 
 @dataclass(frozen=True)
@@ -65,7 +133,10 @@ class Projections:
     rank: int
     _A: np.ndarray = field(repr=False)
     _W: np.ndarray = field(repr=False)
-    _L: np.ndarray = field(repr=False)
+
+    @cached_property
+    def _L(self):
+        return cholesky_spd(self._W)
 
     @cached_property
     def _svd_basis(self):
@@ -104,9 +175,9 @@ def projections(
     metric=None,
     *,
     on_dependent: OnDependent = "raise",
-    rank_tol: float | None = None,
+    rcond: float | None = None,
 ) -> Projections:
-    """Projections ``P_w``, ``P_T`` and bases of the four subspaces (SPEC §2, Lemma 1–2).
+    """Projections ``P_w``, ``P_T`` and bases of the four subspaces (Section II.A, Lemmas 1–2).
 
     Parameters
     ----------
@@ -120,8 +191,9 @@ def projections(
         Dependent rows of ``A``: raise :class:`~conmech.errors.RankDeficientError`, or
         warn and use the pseudo-inverse of ``A W^{-1} A^T`` (the projections are still the
         exact ones onto ``ker A``).
-    rank_tol : float, optional
-        Singular-value threshold for the rank decision.
+    rcond : float, optional
+        Rank tolerance relative to the largest pivot of the QR of ``L^{-1} A^T``; default
+        ``10 max(n, k) eps``.
 
     Returns
     -------
@@ -130,29 +202,26 @@ def projections(
     Raises
     ------
     ShapeError, NonFiniteError, NotSPDError, RankDeficientError
+
+    Notes
+    -----
+    ``P_w = I - (L Q_r)(L^{-T} Q_r)^T`` from ``W = L L^T`` and ``L^{-1} A^T P = Q R``; no
+    inverse and no Gram matrix are formed.
     """
-    M = as_matrix(M, "M")
+    M = as_square(M, "M")
     n = M.shape[-1]
-    if M.shape[-2] != n:
-        raise ShapeError(f"M must be square: expected (..., n, n), got {M.shape}")
     A = as_matrix(A, "A", cols=n)
     W = M if metric is None else as_matrix(metric, "metric", n, n)
     name = "M" if metric is None else "metric"
-    L = cholesky_spd(W, name)
+    allow = check_on_dependent(on_dependent)
     k = A.shape[-2]
+    rc = default_rcond(n, k) if rcond is None else float(rcond)
     batch = np.broadcast_shapes(W.shape[:-2], A.shape[:-2])
-    if batch:
-        W = np.broadcast_to(W, batch + (n, n))
-        L = np.broadcast_to(L, batch + (n, n))
-        A = np.broadcast_to(A, batch + (k, n))
-    eye = np.broadcast_to(np.eye(n), batch + (n, n))
-    if k == 0:
-        return Projections(eye.copy(), eye.copy(), np.zeros(batch + (0, 0)), 0, A, W, L)
-    solver = ConstraintSolver.build(L, A, on_dependent, rank_tol)
-    r = solver.rank
-    Z = solver.WinvAT  # W^{-1} A^T, (..., n, k)
-    AT = np.swapaxes(A, -1, -2)
-    Pw = eye - AT @ solver.solve(np.swapaxes(Z, -1, -2))
-    PT = eye - Z @ solver.solve(A)
-    Lam = solver.solve(np.broadcast_to(np.eye(k), batch + (k, k)))
-    return Projections(Pw=Pw, PT=PT, Lam=Lam, rank=r, _A=A, _W=W, _L=L)
+    Ws, As = flatten_batch(W, 2, batch), flatten_batch(A, 2, batch)
+    S = Ws.shape[0]
+    Pw, PT, Lam = np.empty((S, n, n)), np.empty((S, n, n)), np.empty((S, k, k))
+    status, ranks = np.empty(S, np.int64), np.empty(S, np.int64)
+    projections_batch(Ws, As, rc, allow, Pw, PT, Lam, status, ranks)
+    r = report_batch(status, ranks, Ws, As, batch, allow, rc, name=name)
+    return Projections(Pw=Pw.reshape(batch + (n, n)), PT=PT.reshape(batch + (n, n)), Lam=Lam.reshape(batch + (k, k)),
+                       rank=r, _A=As.reshape(batch + (k, n)), _W=Ws.reshape(batch + (n, n)))

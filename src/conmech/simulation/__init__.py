@@ -1,17 +1,38 @@
-"""Closed-loop simulation: integrators, constraint stabilization, sensors, results."""
+"""Closed-loop simulation: one sampled-data loop, plants, integrators, constraint stabilization,
+sensors, results."""
 
-from .engine import EnginePlant, simulate_engine
+from .plants import (
+    INTEGRATORS,
+    RK4,
+    EngineAdapter,
+    EnginePlant,
+    Integrator,
+    Plant,
+    PlantModel,
+    PlantSample,
+    ScipyIntegrator,
+    SystemPlant,
+    make_integrator,
+)
 from .result import SimulationResult
 from .sensors import ForceSensor, Measurement
-from .simulator import INTEGRATORS, plant_dynamics, simulate
-from .stabilization import Baumgarte, NoStabilization, Projection, Stabilization
+from .simulator import as_plant, simulate
+from .stabilization import STABILIZATIONS, Baumgarte, NoStabilization, Projection, Stabilization, make_stabilization
 
 __all__ = [
     "simulate",
-    "simulate_engine",
+    "as_plant",
+    "Plant",
+    "PlantSample",
+    "PlantModel",
+    "SystemPlant",
     "EnginePlant",
-    "plant_dynamics",
+    "EngineAdapter",
+    "Integrator",
+    "RK4",
+    "ScipyIntegrator",
     "INTEGRATORS",
+    "make_integrator",
     "SimulationResult",
     "ForceSensor",
     "Measurement",
@@ -19,4 +40,6 @@ __all__ = [
     "NoStabilization",
     "Baumgarte",
     "Projection",
+    "STABILIZATIONS",
+    "make_stabilization",
 ]

@@ -125,9 +125,11 @@ class SimulationResult:
         Always: simulated time, steps, wall time, control period, integrator, max/final
         constraint and velocity violation. For a passive run (no controller) with energy: its
         relative drift ``max|E - E0| / max(|E0|, max K)``. With the
-        controller signals ``e`` (position/velocity error) and ``lam_d``: final and RMS
-        over the last half of ``|e|`` and of ``|lam - lam_d|``.
+        controller's declared signal roles (``info["signal_roles"]``, see
+        :data:`conmech.control.interface.SIGNAL_ROLES`): final, RMS over the last half and max
+        of the position or velocity error norm and of ``|lam - lam_d|``.
         """
+        roles = self.info.get("signal_roles", {})
         N = self.t.shape[0]
         half = slice(N // 2, None)
         out: dict[str, Any] = {
@@ -149,18 +151,18 @@ class SimulationResult:
             scale = max(abs(E0), float(K), np.finfo(float).tiny)
             out["energy_initial"] = float(E0)
             out["energy_drift_relative"] = float(np.max(np.abs(self.energy - E0)) / scale)
-        if "e" in self.signals:
-            en = np.linalg.norm(self.signals["e"].reshape(N, -1), axis=1)
+        if roles.get("position_error") in self.signals:
+            en = np.linalg.norm(self.signals[roles["position_error"]].reshape(N, -1), axis=1)
             out["position_error_final"] = float(en[-1])
             out["position_error_rms_last_half"] = float(np.sqrt(np.mean(en[half] ** 2)))
             out["position_error_max"] = float(np.max(en))
-        if "e_u" in self.signals:
-            eu = np.linalg.norm(self.signals["e_u"].reshape(N, -1), axis=1)
+        if roles.get("velocity_error") in self.signals:
+            eu = np.linalg.norm(self.signals[roles["velocity_error"]].reshape(N, -1), axis=1)
             out["velocity_error_final"] = float(eu[-1])
             out["velocity_error_rms_last_half"] = float(np.sqrt(np.mean(eu[half] ** 2)))
             out["velocity_error_max"] = float(np.max(eu))
-        if "lam_d" in self.signals and self.lam.shape[1]:
-            fe = np.linalg.norm(self.lam - self.signals["lam_d"].reshape(N, -1), axis=1)
+        if roles.get("force_reference") in self.signals and self.lam.shape[1]:
+            fe = np.linalg.norm(self.lam - self.signals[roles["force_reference"]].reshape(N, -1), axis=1)
             out["force_error_final"] = float(fe[-1])
             out["force_error_rms_last_half"] = float(np.sqrt(np.mean(fe[half] ** 2)))
             out["force_error_max"] = float(np.max(fe))

@@ -1,4 +1,4 @@
-"""Measurement model for the constraint force (SPEC §4.1: lambda is measured).
+"""Measurement model for the constraint force (eq. 20: lambda is measured).
 
 The sensed quantity is the generalized constraint force ``f = A^T lam`` of the plant
 (what a wrist force/torque sensor gives after mapping through the arm Jacobian), corrupted
@@ -11,30 +11,12 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 
+from ..control.interface import Measurement
+
 __all__ = ["ForceSensor", "Measurement"]
-
-
-class Measurement(NamedTuple):
-    """What the controller sees at a control sample (immutable).
-
-    Attributes
-    ----------
-    t : float
-        Sample time.
-    force : ndarray (n,)
-        Measured generalized constraint force.
-    lam_plant : ndarray (k,) or None
-        The plant's true multipliers, given only by an ideal sensor created with
-        ``ForceSensor(expose_plant_lambda=True)``; ``None`` otherwise.
-    """
-
-    t: float
-    force: np.ndarray
-    lam_plant: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -73,6 +55,11 @@ class ForceSensor:
             raise ValueError(f"cutoff_hz must be positive or None, got {self.cutoff_hz}")
         if int(self.delay_steps) != self.delay_steps or self.delay_steps < 0:
             raise ValueError(f"delay_steps must be a non-negative integer, got {self.delay_steps}")
+
+    def describe(self) -> dict:
+        """The settings as JSON-ready values (stored in a result's ``info['sensor']``)."""
+        return {"noise_std": np.asarray(self.noise_std).tolist(), "bias": np.asarray(self.bias).tolist(),
+                "cutoff_hz": self.cutoff_hz, "delay_steps": self.delay_steps, "seed": self.seed}
 
     def start(self, n: int, period: float) -> _SensorRun:
         """A fresh sensor state for one run."""

@@ -11,6 +11,12 @@ Integrating ``A qdd + b = 0`` lets ``H(q)`` and ``A v`` drift. Three remedies:
   in the metric M (the kinetic-energy-minimal correction
   ``dq = -M^{-1} A_h^T (A_h M^{-1} A_h^T)^{-1} (H - c)``), and velocities by the
   M-orthogonal projection ``v <- P_T v``.
+
+The mathematics of each lives once, in :mod:`conmech.simulation.kernels`; the classes here
+hold the settings, validate them, and run the same kernels on systems that have no compiled
+model (:meth:`Stabilization.correct`). A stabilization offers the compiled plant path by
+returning its settings from :meth:`Stabilization.compiled_settings`; a subclass that
+overrides :meth:`bias` or :meth:`correct` is run through those methods instead.
 """
 
 from __future__ import annotations
@@ -18,17 +24,20 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import lapack
 
 from ..dynamics.system import ConstrainedSystem
 from ..errors import StabilizationError
-from ..linalg import screen_threshold
+from ..linalg import default_rcond, factor_metric, least_change, raise_status, workspace
 
-__all__ = ["Stabilization", "NoStabilization", "Baumgarte", "Projection", "make_stabilization"]
+__all__ = ["Stabilization", "NoStabilization", "Baumgarte", "Projection", "make_stabilization", "STABILIZATIONS"]
 
 
 class Stabilization:
-    """Base class: hooks the simulator calls."""
+    """Base class: the hooks the simulator calls.
+
+    Subclasses set ``name`` and override :meth:`bias` (the constraint bias the dynamics
+    enforce) and/or :meth:`correct` (a post-step correction of ``(q, v)``, shapes (nq,), (n,)).
+    """
 
     name = "base"
 
@@ -36,17 +45,27 @@ class Stabilization:
         """Raise :class:`StabilizationError` if unusable with this step and integrator."""
 
     def bias(self, system: ConstrainedSystem, q, v, A, b):
-        """The constraint bias the dynamics should enforce (default: ``b``)."""
+        """The constraint bias (k,) the dynamics should enforce (default: ``b``)."""
         return b
 
     def correct(self, system: ConstrainedSystem, q, v):
         """Post-step correction of ``(q, v)`` (default: none)."""
         return q, v
 
+    def compiled_settings(self) -> tuple[int, float, float, float, int] | None:
+        """``(mode, alpha, beta, tol, max_iter)`` of :mod:`conmech.simulation.kernels`, or None
+        when this stabilization has no compiled form."""
+        return None
+
 
 @dataclass(frozen=True)
 class NoStabilization(Stabilization):
+    """Integrate ``A qdd + b = 0`` as it is."""
+
     name = "none"
+
+    def compiled_settings(self):
+        return (0, 0.0, 0.0, 0.0, 0)
 
 
 def _rk4_R(z):
@@ -85,13 +104,14 @@ class Baumgarte(Stabilization):
                 )
 
     def bias(self, system, q, v, A, b):
-        Av = A @ v
-        out = b + 2 * self.alpha * Av
+        out = b + 2 * self.alpha * (A @ v)
         nh = system.n_holonomic
         if nh:
-            out = out.copy()
             out[:nh] += self.beta**2 * system.constraint_residual(q)
         return out
+
+    def compiled_settings(self):
+        return (1, float(self.alpha), float(self.beta), 0.0, 0)
 
 
 @dataclass(frozen=True)
@@ -111,13 +131,12 @@ class Projection(Stabilization):
     name = "projection"
 
     def correct(self, system, q, v):
-        from .simulator import fast_cholesky
-
-        L = fast_cholesky(system.mass_matrix(q))
-        nh = system.n_holonomic
+        n, nh, k = system.n, system.n_holonomic, system.k
+        M = np.ascontiguousarray(system.mass_matrix(q))
         if nh:
+            ws_h = workspace(n, nh)
             for it in range(self.max_iter + 1):
-                r = system.constraint_residual(q)
+                r = np.ascontiguousarray(system.constraint_residual(q), dtype=float)
                 if np.max(np.abs(r)) <= self.tol:
                     break
                 if it == self.max_iter:
@@ -126,39 +145,56 @@ class Projection(Stabilization):
                         f"(max |H(q)-c| = {np.max(np.abs(r)):.3e}); the step is too large or q is near a "
                         f"singularity of the constraint"
                     )
-                Ah = system.constraint_jacobian(q)[:nh]
-                Z = lapack.dpotrs(L, Ah.T, lower=1)[0]
-                q = system.retract(q, -(Z @ _solve_psd(Ah @ Z, r)))
-            if it:
-                L = fast_cholesky(system.mass_matrix(q))
-        A = system.constraint_jacobian(q)
-        Z = lapack.dpotrs(L, A.T, lower=1)[0]
-        v = v - Z @ _solve_psd(A @ Z, A @ v)
+                Ah = np.ascontiguousarray(system.constraint_jacobian(q)[:nh])
+                rk = factor_metric(M, Ah, default_rcond(n, nh), ws_h)
+                if rk < 0:
+                    raise_status(-rk, M=M)
+                dq = np.zeros(n)
+                least_change(ws_h, rk, r, dq)
+                q = system.retract(q, dq)
+                M = np.ascontiguousarray(system.mass_matrix(q))
+        if k:
+            A = np.ascontiguousarray(system.constraint_jacobian(q))
+            ws = workspace(n, k)
+            rk = factor_metric(M, A, default_rcond(n, k), ws)
+            if rk < 0:
+                raise_status(-rk, M=M)
+            v = np.array(v, dtype=float)
+            least_change(ws, rk, A @ v, v)
         return q, v
 
-
-def _solve_psd(G, r):
-    """Solve ``G x = r`` for ``G = A M^-1 A^T``: Cholesky when certified full rank, else the
-    minimum-norm least-squares solution (dependent rows; the correction ``M^-1 A^T x`` is
-    the same for every solution)."""
-    Lg, info = lapack.dpotrf(G, lower=1, clean=1)
-    if info == 0:
-        d = np.abs(np.diagonal(Lg))
-        if d.min() > screen_threshold(G.shape[0], G.shape[0]) * d.max():
-            return lapack.dpotrs(Lg, r, lower=1)[0]
-    return np.linalg.lstsq(G, r, rcond=None)[0]
+    def compiled_settings(self):
+        return (2, 0.0, 0.0, float(self.tol), int(self.max_iter))
 
 
-_REGISTRY = {"none": NoStabilization, "baumgarte": Baumgarte, "projection": Projection}
+#: Stabilizations by name.
+STABILIZATIONS: dict[str, type[Stabilization]] = {"none": NoStabilization, "baumgarte": Baumgarte,
+                                                  "projection": Projection}
 
 
 def make_stabilization(spec) -> Stabilization:
-    """A :class:`Stabilization` from an instance or a name ("none", "baumgarte", "projection")."""
+    """A :class:`Stabilization` from an instance or a name of :data:`STABILIZATIONS`."""
     if isinstance(spec, Stabilization):
         return spec
     if spec is None:
         return NoStabilization()
     try:
-        return _REGISTRY[spec]()
-    except KeyError:
-        raise ValueError(f"unknown stabilization {spec!r}; choose one of {sorted(_REGISTRY)}") from None
+        return STABILIZATIONS[spec]()
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown stabilization {spec!r}; choose one of {sorted(STABILIZATIONS)}") from None
+
+
+def compiled_form(stab: Stabilization) -> tuple[tuple | None, str]:
+    """``(settings, reason)``: the compiled settings of ``stab``, or None and why not — a class
+    without :meth:`Stabilization.compiled_settings`, or one overriding :meth:`bias` or
+    :meth:`correct` below the class that defines them."""
+    settings = stab.compiled_settings()
+    if settings is None:
+        return None, f"{type(stab).__name__} has no compiled_settings()"
+    owner = next(c for c in type(stab).__mro__ if "compiled_settings" in c.__dict__)
+    for hook in ("bias", "correct"):
+        definer = next(c for c in type(stab).__mro__ if hook in c.__dict__)
+        if definer is not owner and issubclass(definer, owner):
+            return None, (f"{type(stab).__name__} overrides {hook}() of {owner.__name__}, so the compiled "
+                          f"{owner.__name__} kernel would not run it")
+    return settings, ""

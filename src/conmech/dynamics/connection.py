@@ -16,10 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..dynamics.chart import Chart
-from ..dynamics.system import ConstrainedSystem
+from ..geometry.curvature import second_fundamental_form
 from ..linalg import as_vector, cho_solve, cholesky_spd
-from .curvature import second_fundamental_form
+from .chart import Chart
+from .system import ConstrainedSystem
 
 __all__ = [
     "induced_metric",

@@ -1,0 +1,77 @@
+"""The eta-chart of an arm whose flat tool slides on a sphere, as kernels (Example 3 on an arm).
+
+With the arm's LOCAL frame Jacobian ``J_a`` (``V = J_a qdot``) and spatial acceleration ``a``
+(``qdd = 0``), and the contact chart's ``J_eta``, ``Jdot eta'`` (the placeholder ``chart_eval``,
+bound by :meth:`conmech.compile.Kernel.specialize` to the contact chart's kernel,
+:meth:`conmech.contact.charts.FingerOnSphereChart.kernels`)::
+
+    dq/deta = J_a^{-1} J_eta,     (dq/deta)' eta' = J_a^{-1} (Jdot_eta eta' - a)
+
+``cond(J_a)`` (from the eigenvalues of ``J_a^T J_a``) goes to ``info[0]``; status 5 when it
+reaches ``cond_max`` (an arm singularity), else the contact chart's status.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit.tree import tree_frame
+from ..compile import kernel
+from ..linalg import lu_solve
+
+__all__ = ["arm_chart_eval", "arm_tree_chart_eval", "ARM_SINGULAR"]
+
+ARM_SINGULAR = 5
+
+
+@kernel
+def chart_eval(R, p, V, center, rho, gap_tol, lat_max, finger_r, eta, etad, J, jd):
+    """Placeholder: the contact chart's kernel (``specialize(chart_eval=...)``)."""
+    raise NotImplementedError("bind with specialize(chart_eval=...)")
+
+
+@kernel(error_model="numpy")
+def arm_chart_eval(R, p, Ja, a, qd, center, rho, gap_tol, lat_max, finger_r, cond_max, eta, etad, Jq, jdq,
+                   info):
+    ev = np.linalg.eigvalsh(Ja.T @ Ja)  # cond(J_a)^2 = l_max / l_min (SVD costs 3x more here;
+    info[0] = math.sqrt(ev[5] / ev[0]) if ev[0] > 0 else np.inf  # exact to ~eps cond^2 relative)
+    if not info[0] < cond_max:
+        return 5
+    V = Ja @ qd
+    J = np.empty((6, 5))
+    jd = np.empty(6)
+    st = chart_eval(R, p, V, center, rho, gap_tol, lat_max, finger_r, eta, etad, J, jd)
+    if st != 0:
+        return st
+    rhs = np.empty((6, 6))
+    for i in range(6):
+        for c in range(5):
+            rhs[i, c] = J[i, c]
+        rhs[i, 5] = jd[i] - a[i]
+    Jc = np.empty((6, 6))
+    for i in range(6):
+        for c in range(6):
+            Jc[i, c] = Ja[i, c]
+    if not lu_solve(Jc, rhs):
+        return 5
+    for i in range(6):
+        for c in range(5):
+            Jq[i, c] = rhs[i, c]
+        jdq[i] = rhs[i, 5]
+    return 0
+
+
+@kernel(error_model="numpy")
+def arm_tree_chart_eval(q, qd, ptree, fr, center, rho, gap_tol, lat_max, finger_r, cond_max, eta, etad, Jq, jdq,
+                        info):
+    """arm_chart_eval with the frame kinematics from conmech's tree kernels (one call)."""
+    R = np.empty((3, 3))
+    t = np.empty(3)
+    Ja = np.empty((6, q.shape[0]))
+    vf = np.empty(6)
+    af = np.empty(6)
+    tree_frame(q, qd, ptree, fr, R, t, Ja, vf, af)
+    return arm_chart_eval(R, t, Ja, af, qd, center, rho, gap_tol, lat_max, finger_r, cond_max, eta, etad, Jq, jdq,
+                          info)

@@ -1,0 +1,453 @@
+"""Plants the sampled-data loop drives: conmech's own systems and external engines.
+
+A :class:`Plant` is what :func:`conmech.simulate` steps: ``start(q0, v0)``, then at every
+sample ``sample(t, tau_prev)`` (the state, and the constraint force under the torque held from
+the previous period, for the sensor) and ``apply(t, tau, advance)`` (the multipliers under the
+new torque, and, unless it is the last sample, one control period of integration).
+
+- :class:`SystemPlant` integrates a :class:`~conmech.ConstrainedSystem` with a registered
+  :class:`Integrator` and :class:`~conmech.simulation.Stabilization`. A system that offers a
+  compiled model (``plant_model()``) runs :mod:`conmech.simulation.kernels` — the whole RK4
+  period in one call; any other system runs the same eq. 4 kernel on its own terms.
+- :class:`EngineAdapter` wraps an :class:`EnginePlant` (e.g. MuJoCo).
+
+Each plant holds its own workspace (a data object): two plants never share one.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any, NamedTuple, Protocol, runtime_checkable
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ..compile import backend
+from ..dynamics.constrained import constrained_accel
+from ..dynamics.system import ConstrainedSystem, PlantModel
+from ..errors import NonFiniteError, RankDeficiencyWarning, SimulationError, StabilizationError
+from ..linalg import (
+    NO_CONVERGENCE,
+    NON_FINITE,
+    OK,
+    RANK_DEFICIENT,
+    check_on_dependent,
+    default_rcond,
+    dependent_rows_error,
+    factor_metric,
+    raise_status,
+    workspace,
+)
+from .kernels import plant_workspace
+from .stabilization import Stabilization, compiled_form, make_stabilization
+
+__all__ = ["Plant", "PlantSample", "SystemPlant", "EnginePlant", "EngineAdapter", "Integrator", "RK4",
+           "ScipyIntegrator", "INTEGRATORS", "make_integrator", "PlantModel"]
+
+
+class PlantSample(NamedTuple):
+    """What a plant reports at a sample.
+
+    Attributes
+    ----------
+    q : ndarray (nq,)
+    v : ndarray (n,)
+    force : ndarray (n,)
+        Constraint (or contact) force ``A^T lam`` under the held torque — what the sensor sees.
+    lam : ndarray (k,)
+        Its multipliers.
+    residual : float
+        ``max |H(q) - c|`` (or the engine's contact residual).
+    rate : float
+        ``max |A v|``.
+    kinetic : float
+        ``1/2 v^T M v`` (NaN for an engine).
+    energy : float
+        Total energy (NaN when the system has no potential).
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    force: np.ndarray
+    lam: np.ndarray
+    residual: float
+    rate: float
+    kinetic: float
+    energy: float
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """The interface of :func:`conmech.simulate`'s loop (see the module notes)."""
+
+    n: int
+    nq: int
+    k: int
+
+    def start(self, q0, v0) -> None: ...
+
+    def sample(self, t: float, tau_prev: np.ndarray) -> PlantSample: ...
+
+    def apply(self, t: float, tau: np.ndarray, advance: bool) -> np.ndarray: ...
+
+    def info(self) -> dict[str, Any]: ...
+
+
+@runtime_checkable
+class EnginePlant(Protocol):
+    """An external engine (structural typing): ``n``, ``nq``, ``k``, ``reset(q, v)``,
+    ``state() -> (q, v)``, ``steps_per_period(T) -> int``, ``advance(tau, steps)`` and
+    ``contact()`` returning a record with ``force`` (n,), ``lam`` (k,), ``residual`` (k,),
+    ``residual_rate`` (k,) and ``n_contacts``; optionally ``describe()``."""
+
+    n: int
+    nq: int
+    k: int
+
+    def reset(self, q, v) -> None: ...
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def steps_per_period(self, period: float) -> int: ...
+
+    def advance(self, tau, steps: int) -> None: ...
+
+    def contact(self) -> Any: ...
+
+
+# ---------------------------------------------------------------------------------------------
+# integrators
+# ---------------------------------------------------------------------------------------------
+class Integrator:
+    """Advance ``(q, v)`` over one control period under a held torque.
+
+    ``advance(system, accel, t, q, v, period, stab) -> (q, v)`` with ``accel(q, v) -> qdd``
+    (n,); ``name`` is the registry key. :class:`RK4` also has a compiled form.
+    """
+
+    name = "base"
+    compiled = False
+
+    def advance(self, system, accel, t, q, v, period, stab):  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+class RK4(Integrator):
+    """Classical fixed-step RK4 with ``substeps`` steps per control period."""
+
+    name = "rk4"
+    compiled = True
+
+    def __init__(self, substeps: int = 1, **_):
+        if int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"substeps must be a positive integer, got {substeps}")
+        self.substeps = int(substeps)
+
+    def advance(self, system, accel, t, q, v, period, stab):
+        h = period / self.substeps
+        rate = system.configuration_rate
+        for s in range(self.substeps):
+            k1q, k1v = rate(q, v), accel(q, v)
+            q2, v2 = q + 0.5 * h * k1q, v + 0.5 * h * k1v
+            k2q, k2v = rate(q2, v2), accel(q2, v2)
+            q3, v3 = q + 0.5 * h * k2q, v + 0.5 * h * k2v
+            k3q, k3v = rate(q3, v3), accel(q3, v3)
+            q4, v4 = q + h * k3q, v + h * k3v
+            k4q, k4v = rate(q4, v4), accel(q4, v4)
+            q = system.normalize(q + (h / 6.0) * (k1q + 2 * k2q + 2 * k3q + k4q))
+            v = v + (h / 6.0) * (k1v + 2 * k2v + 2 * k3v + k4v)
+            _check_finite_state(t + (s + 1) * h, q, v)
+            q, v = stab.correct(system, q, v)
+        return q, v
+
+
+class ScipyIntegrator(Integrator):
+    """A SciPy adaptive method (``solve_ivp``), restarted at each sample."""
+
+    def __init__(self, method: str, rtol: float = 1e-10, atol: float = 1e-12, **_):
+        self.method, self.rtol, self.atol = method, rtol, atol
+        self.name = method.lower()
+
+    def advance(self, system, accel, t, q, v, period, stab):
+        nq = q.shape[0]
+
+        def fun(_t, x):
+            if not np.all(np.isfinite(x)):
+                return np.full(x.shape, np.nan)
+            qq, vv = x[:nq], x[nq:]
+            return np.concatenate((system.configuration_rate(qq, vv), accel(qq, vv)))
+
+        sol = solve_ivp(fun, (t, t + period), np.concatenate((q, v)), method=self.method, rtol=self.rtol,
+                        atol=self.atol)
+        x = sol.y[:, -1]
+        q, v = system.normalize(x[:nq].copy()), x[nq:].copy()
+        _check_finite_state(t + period, q, v)
+        if not sol.success:
+            raise SimulationError(f"{self.method} failed at t = {t:.6g} s: {sol.message}", time=t, coordinate="x")
+        return stab.correct(system, q, v)
+
+
+#: Integrators by name.
+INTEGRATORS: dict[str, Any] = {
+    "rk4": RK4,
+    "rk45": lambda **kw: ScipyIntegrator("RK45", **kw),
+    "dop853": lambda **kw: ScipyIntegrator("DOP853", **kw),
+    "radau": lambda **kw: ScipyIntegrator("Radau", **kw),
+}
+
+
+def make_integrator(spec, **options) -> Integrator:
+    """An :class:`Integrator` from an instance or a name of :data:`INTEGRATORS`."""
+    if isinstance(spec, Integrator):
+        return spec
+    if spec not in INTEGRATORS:
+        raise ValueError(f"unknown integrator {spec!r}; choose one of {sorted(INTEGRATORS)}")
+    return INTEGRATORS[spec](**options)
+
+
+def _check_finite_state(t, q, v):
+    for name, arr in (("q", q), ("v", v)):
+        bad = np.flatnonzero(~np.isfinite(arr))
+        if bad.size:
+            i = int(bad[0])
+            raise SimulationError(
+                f"non-finite state at t = {t:.6g} s: {name}[{i}] = {float(arr[i])!r}; the controller or model "
+                f"diverged (lower the gains or the control period, or check the model)",
+                time=t, coordinate=f"{name}[{i}]",
+            )
+
+
+# ---------------------------------------------------------------------------------------------
+# conmech's own systems
+# ---------------------------------------------------------------------------------------------
+def _compiled_entries(model: PlantModel):
+    """The two plant kernels specialized to a model's terms and residual kernels."""
+    from .kernels import plant_sample, rk4_period
+
+    return (plant_sample.specialize(terms=model.terms, hfun=model.residual),
+            rk4_period.specialize(terms=model.terms, hfun=model.residual))
+
+
+class SystemPlant:
+    """A :class:`~conmech.ConstrainedSystem` as a :class:`Plant` (see the module notes).
+
+    Parameters
+    ----------
+    system : ConstrainedSystem
+    period : float
+        Control period [s].
+    integrator : str or Integrator
+    stabilization : str or Stabilization
+    substeps, rtol, atol
+        Integrator options.
+    on_dependent : {"raise", "min_norm"}
+        Dependent constraint rows: raise, or use minimum-norm multipliers (one
+        :class:`~conmech.errors.RankDeficiencyWarning` per simulation).
+    compiled : bool or None
+        None: the compiled path when the system, integrator and stabilization offer it; True:
+        require it (an error says why not); False: the per-stage path.
+    """
+
+    def __init__(self, system: ConstrainedSystem, *, period: float, integrator="rk4", stabilization="projection",
+                 substeps: int = 1, rtol: float = 1e-10, atol: float = 1e-12, on_dependent: str = "raise",
+                 compiled: bool | None = None):
+        self.system = system
+        self.n, self.k, self.nq, self.nh = system.n, system.k, system.nq, system.n_holonomic
+        self.period = float(period)
+        self.integrator = make_integrator(integrator, substeps=substeps, rtol=rtol, atol=atol)
+        self.stab: Stabilization = make_stabilization(stabilization)
+        self.substeps = getattr(self.integrator, "substeps", 1)
+        self.stab.check(self.period / self.substeps, self.integrator.name)
+        self.allow = check_on_dependent(on_dependent)
+        self.rcond = default_rcond(self.n, self.k)
+        self.pws = plant_workspace(self.n, self.k, self.nh)
+        self.ws = self.pws[7]
+        self.min_rank = self.k
+        self._warned = False
+        self.kern, self.why_not_compiled = self._compiled(compiled)
+        self.has_energy = False
+        self._qdd, self._lam, self._info = np.empty(self.n), np.empty(self.k), np.empty(4)
+        self._qn, self._vn = np.empty(self.nq), np.empty(self.n)
+
+    def _compiled(self, want):
+        if want is False:
+            return None, "compiled=False"
+        reasons = []
+        model = self.system.plant_model()
+        if model is None:
+            reasons.append(f"{type(self.system).__name__} offers no compiled model (plant_model())")
+        if not self.integrator.compiled:
+            reasons.append(f"integrator {self.integrator.name!r} has no compiled form")
+        settings, why = compiled_form(self.stab)
+        if settings is None:
+            reasons.append(why)
+        if reasons:
+            if want:
+                raise ValueError("compiled=True but the compiled plant path is unavailable: " + "; ".join(reasons)
+                                 + "; pass compiled=None to use the per-stage path")
+            return None, "; ".join(reasons)
+        sample, advance = _compiled_entries(model)
+        return (sample, advance, model.params, settings), ""
+
+    # -- Plant ----------------------------------------------------------------------------
+    def start(self, q0, v0) -> None:
+        q, v = self.system.check_state(q0, v0)
+        self.q, self.v = q.copy(), v.copy()
+        try:
+            self.system.potential_energy(self.q)
+            self.has_energy = True
+        except NotImplementedError:
+            self.has_energy = False
+
+    def info(self) -> dict[str, Any]:
+        return {"integrator": self.integrator.name, "substeps": self.substeps, "stabilization": self.stab.name,
+                "compiled": self.kern is not None and backend() == "numba",
+                "rank_min": int(self.min_rank)}
+
+    def sample(self, t, tau_prev):
+        q, v, sys_ = self.q, self.v, self.system
+        if self.kern is not None:
+            sample, _, p, (mode, alpha, beta, _, _) = self.kern
+            st = sample(self.nh, q, v, p, tau_prev, mode, alpha, beta, self.rcond, self.allow, self.pws,
+                                   self._qdd, self._lam, self._info)
+            self._check(st, t)
+            self._note_rank(int(self._info[3]))
+            A, lam = self.pws[3], self._lam.copy()
+            residual, rate, kin = float(self._info[0]), float(self._info[1]), float(self._info[2])
+        else:
+            tm = sys_.dynamics_terms(q, v)
+            self._terms = tm
+            lam = self._solve(tm, self.stab.bias(sys_, q, v, tm.A, tm.b), tau_prev, t)[1].copy()
+            A = tm.A
+            residual = float(np.abs(sys_.constraint_residual(q)).max()) if self.nh else 0.0
+            rate = float(np.abs(A @ v).max()) if self.k else 0.0
+            kin = 0.5 * float(v @ tm.M @ v)
+        energy = kin + sys_.potential_energy(q) if self.has_energy else np.nan
+        return PlantSample(q.copy(), v.copy(), A.T @ lam, lam, residual, rate, kin, energy)
+
+    def apply(self, t, tau, advance):
+        if self.kern is not None:
+            _, adv, p, (mode, alpha, beta, tol, maxit) = self.kern
+            if advance:
+                st = adv(self.nh, self.q, self.v, p, tau, self.period / self.substeps, self.substeps,
+                                    mode, alpha, beta, tol, maxit, self.rcond, self.allow, self.pws, self._qn,
+                                    self._vn, self._lam)
+                self._check(st, t, self._qn, self._vn)
+                lam = self._lam.copy()
+                self.q, self.v = self._qn.copy(), self._vn.copy()
+                return lam
+            M, C, N, A, b, H, h, ws, ws_h = self.pws
+            st = constrained_accel(M, h, A, b, tau, self.rcond, self.allow, ws, self._qdd, self._lam)
+            self._check(st, t)
+            return self._lam.copy()
+        sys_, stab = self.system, self.stab
+        tm = self._terms
+        qdd0, lam = (x.copy() for x in self._solve(tm, stab.bias(sys_, self.q, self.v, tm.A, tm.b), tau, t))
+        if advance:
+            first = [qdd0]  # the first stage is at the sample: already solved
+
+            def accel(q_, v_):
+                if first:
+                    return first.pop()
+                tm_ = sys_.dynamics_terms(q_, v_)
+                return self._solve(tm_, stab.bias(sys_, q_, v_, tm_.A, tm_.b), tau, t)[0].copy()
+
+            try:
+                with np.errstate(over="ignore", invalid="ignore"):
+                    self.q, self.v = self.integrator.advance(sys_, accel, t, self.q, self.v, self.period, stab)
+            except NonFiniteError as exc:  # a model term overflowed inside a stage: the state diverged
+                coord = f"{exc.name}[{', '.join(map(str, exc.index))}]"
+                raise SimulationError(f"non-finite model term during the step from t = {t:.6g} s: {exc}; the state "
+                                      f"diverged (lower the gains or the control period, or check the model)",
+                                      time=t, coordinate=coord) from None
+        return lam
+
+    # -- helpers --------------------------------------------------------------------------
+    def _solve(self, tm, bias, tau, t):
+        M, h, A = (np.ascontiguousarray(x, dtype=float) for x in (tm.M, tm.h, tm.A))
+        bias = np.ascontiguousarray(bias, dtype=float)
+        st = constrained_accel(M, h, A, bias, tau, self.rcond, self.allow, self.ws, self._qdd, self._lam)
+        if st != OK and st != NON_FINITE:  # an overflowing acceleration shows as a non-finite state
+            self._raise(st, t, M, A)
+        self._note_rank(int(self.ws[14][0]))
+        return self._qdd, self._lam
+
+    def _note_rank(self, r):
+        if r < self.min_rank:
+            self.min_rank = r
+        if r < self.k and not self._warned:
+            self._warned = True
+            A = np.ascontiguousarray(self.pws[3] if self.kern is not None else self._terms.A)
+            M = np.ascontiguousarray(self.pws[0] if self.kern is not None else self._terms.M)
+            ws = workspace(self.n, self.k)
+            factor_metric(M, A, self.rcond, ws)
+            warnings.warn(dependent_rows_error(A, ws, r, warn=True) + " (warned once per simulation)",
+                          RankDeficiencyWarning, stacklevel=5)
+
+    def _raise(self, st, t, M, A):
+        where = f"at t = {t:.6g} s: "
+        if st == RANK_DEFICIENT:
+            ws = workspace(self.n, self.k)
+            r = factor_metric(M, A, self.rcond, ws)
+            raise_status(st, A=A, ws=ws, rank=r, where=where)
+        raise_status(st, M=M, A=A, where=where)
+
+    def _check(self, st, t, q=None, v=None):
+        if st == OK:
+            return
+        if st == NON_FINITE:
+            _check_finite_state(t + self.period, q if q is not None else self.q, v if v is not None else self.v)
+            raise SimulationError(f"non-finite model term (acceleration) during the step from t = {t:.6g} s; the "
+                                  f"state diverged (lower the gains or the control period, or check the model)",
+                                  time=t, coordinate="qdd")
+        if st == NO_CONVERGENCE:
+            raise StabilizationError(
+                f"position projection did not converge in {self.stab.compiled_settings()[4]} Gauss–Newton "
+                f"iterations in the period from t = {t:.6g} s; the step is too large or q is near a singularity "
+                f"of the constraint")
+        M, A = np.array(self.pws[0]), np.array(self.pws[3])
+        self._raise(st, t, M, A)
+
+
+# ---------------------------------------------------------------------------------------------
+# external engines
+# ---------------------------------------------------------------------------------------------
+class EngineAdapter:
+    """An :class:`EnginePlant` as a :class:`Plant`: the engine steps the period (a whole number of
+    its own steps) under the held torque; the contact force and its coordinates are the engine's."""
+
+    def __init__(self, engine: EnginePlant, *, period: float):
+        self.engine = engine
+        self.n, self.nq, self.k = engine.n, engine.nq, engine.k
+        self.per = engine.steps_per_period(period)
+        self.residuals: list[np.ndarray] = []
+        self.contacts: list[float] = []
+
+    def start(self, q0, v0) -> None:
+        self.engine.reset(q0, v0)
+
+    def sample(self, t, tau_prev):
+        q, v = self.engine.state()
+        c = self.engine.contact()
+        self._lam = np.array(c.lam, dtype=float)
+        self.residuals.append(np.array(c.residual, dtype=float))
+        self.contacts.append(float(c.n_contacts))
+        res = float(np.abs(c.residual).max()) if self.k else 0.0
+        rate = float(np.abs(c.residual_rate).max()) if self.k else 0.0
+        return PlantSample(np.array(q), np.array(v), np.array(c.force, dtype=float), self._lam, res, rate,
+                           np.nan, np.nan)
+
+    def apply(self, t, tau, advance):
+        if advance:
+            self.engine.advance(tau, self.per)
+        return self._lam
+
+    def info(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"integrator": "engine", "engine_steps_per_period": self.per}
+        if hasattr(self.engine, "describe"):
+            out["plant"] = self.engine.describe()
+        return out
+
+    def extra_signals(self) -> dict[str, np.ndarray]:
+        return {"plant_residual": np.array(self.residuals).reshape(len(self.residuals), self.k),
+                "plant_contacts": np.array(self.contacts)}

@@ -1,0 +1,178 @@
+"""The single-source core: one kernel per algorithm, two backends, the rank decision, one loop."""
+
+import threading
+import warnings
+from fractions import Fraction
+
+import numba
+import numpy as np
+import pytest
+import sympy as sp
+
+import conmech as cm
+from conmech.control.laws import LawData
+from conmech.examples import ellipse as ex
+from conmech.examples.spherical_pendulum import initial_state
+from conmech.linalg import lower_solve
+from conmech.models import spherical_pendulum
+from conmech.models.rolling_disk import rolling_disk
+from conmech.simulation import Baumgarte, Projection
+
+
+# -- the backend switch ---------------------------------------------------------------------------
+def test_backend_switch_is_scoped_and_validated():
+    assert cm.backend() == "numba"
+    with cm.backend("python"):
+        assert cm.backend() == "python"
+        with cm.backend("numba"):
+            assert cm.backend() == "numba"
+        assert cm.backend() == "python"
+    assert cm.backend() == "numba"
+    with pytest.raises(ValueError, match="unknown backend"):
+        cm.backend("fortran")
+
+
+def test_python_backend_really_runs_the_python_source():
+    """Exact rational arithmetic goes through the plain-Python form (numba cannot type it)."""
+    L = np.array([[Fraction(2), Fraction(0)], [Fraction(1), Fraction(3)]], dtype=object)
+    x = np.array([Fraction(4), Fraction(5)], dtype=object)
+    with cm.backend("python"):
+        lower_solve(L, x)
+    assert list(x) == [Fraction(2), Fraction(1)]
+    with pytest.raises(numba.core.errors.TypingError):  # the compiled form cannot run object arrays
+        lower_solve(L, np.array([Fraction(4), Fraction(5)], dtype=object))
+
+
+def test_generated_model_terms_agree_with_sympy_in_both_backends(rng):
+    """A SymbolicSystem's generated kernel equals direct SymPy evaluation of its matrices."""
+    sc = ex.hybrid_scenario(chart="s")
+    for sys_ in (sc.plant, spherical_pendulum(), rolling_disk(k=2.0, c=0.3)):
+        syms = list(sys_.q_sym) + list(sys_.v_sym) + list(sys_.param_sym)
+        ref = sp.lambdify(syms, [sys_.M_sym, sys_.C_sym, sys_.N_sym, sys_.A_sym, sys_.b_sym], "numpy")
+        for _ in range(2):
+            q, v = rng.normal(size=sys_.n), rng.normal(size=sys_.n)
+            want = ref(*q, *v, *sys_.parameters.values())
+            for backend in ("numba", "python"):
+                with cm.backend(backend):
+                    got = sys_.terms(q, v)
+                for x, y in zip(got, want):
+                    y = np.asarray(y, float).reshape(np.shape(x))
+                    assert np.allclose(x, y, rtol=1e-13, atol=1e-13)
+
+
+# -- the rank decision ----------------------------------------------------------------------------
+def test_ill_conditioned_independent_rows_are_accurate():
+    """cond(A) = 2e8 and 1e10: accepted as full rank, qdd to 1e-6 relative (exact solution known)."""
+    for eps in (1e-8, 1e-10):
+        A = np.array([[1.0, 0.0, 0.0], [1.0, eps, 0.0]])
+        b = np.array([0.3, -0.2])
+        tau = np.array([1.0, 2.0, 3.0])
+        r = cm.constrained_dynamics(np.eye(3), np.zeros(3), A, b, tau)
+        exact = np.array([-b[0], (b[0] - b[1]) / eps, tau[2]])  # A qdd = -b, the free part tau
+        assert r.rank == 2
+        assert np.abs(r.qdd - exact).max() <= 1e-6 * np.abs(exact).max()
+        assert np.isfinite(r.lam).all()
+        P = cm.projections(np.eye(3), A)
+        assert np.allclose(P.Pw, np.diag([0.0, 0.0, 1.0]), atol=1e-6)
+        Pw = LawData(3, 2).force_projection(np.eye(3), A)  # the controller's path: no NaN
+        assert np.allclose(Pw, np.diag([0.0, 0.0, 1.0]), atol=1e-6)
+
+
+def test_numerically_dependent_rows_are_named_not_solved():
+    A = np.array([[2e-8, 0.0, 0.0], [1.0, 2e-8, 0.0]])  # numerical rank 1
+    with pytest.raises(cm.RankDeficientError, match=r"rows \[0\]") as ei:
+        cm.constrained_dynamics(np.eye(3), np.zeros(3), A, np.zeros(2), np.ones(3))
+    assert ei.value.rank == 1 and ei.value.dependent_rows == (0,)
+    with pytest.raises(cm.RankDeficientError):
+        cm.projections(np.eye(3), A)
+    with pytest.raises(cm.RankDeficientError):
+        LawData(3, 2).force_projection(np.eye(3), A)
+    with pytest.raises(cm.RankDeficientError):
+        cm.constraint_force_coordinates(A, np.ones(3))
+    with pytest.warns(cm.RankDeficiencyWarning):
+        r = cm.constrained_dynamics(np.eye(3), np.zeros(3), A, np.zeros(2), np.ones(3), on_dependent="min_norm")
+    assert np.isfinite(r.lam).all() and np.abs(A @ r.qdd).max() < 1e-12
+
+
+def test_min_norm_simulation_warns_once_and_stays_cheap():
+    """A loop with a duplicated row: one RankDeficiencyWarning for the whole run."""
+    q, v = sp.symbols("x y"), sp.symbols("xd yd")
+    sys_ = cm.SymbolicSystem(q, v, kinetic=(v[0] ** 2 + v[1] ** 2) / 2, potential=9.81 * q[1],
+                             holonomic=[q[0] ** 2 + q[1] ** 2 - 1, 2 * (q[0] ** 2 + q[1] ** 2 - 1)])
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        res = cm.simulate(sys_, None, [1.0, 0.0], [0.0, 0.0], 0.1, on_dependent="min_norm")
+    hits = [w for w in rec if issubclass(w.category, cm.RankDeficiencyWarning)]
+    assert len(hits) == 1 and ("rows [0]" in str(hits[0].message) or "rows [1]" in str(hits[0].message))
+    assert res.info["rank_min"] == 1 and res.constraint_violation.max() < 1e-12
+    with pytest.raises(cm.RankDeficientError):
+        cm.simulate(sys_, None, [1.0, 0.0], [0.0, 0.0], 0.01)
+
+
+# -- one loop, compiled or per stage ----------------------------------------------------------------
+@pytest.mark.parametrize("stab", ["projection", "none", Baumgarte(alpha=20.0, beta=20.0)])
+def test_compiled_plant_equals_per_stage_plant(stab):
+    p = spherical_pendulum()
+    q0, v0 = initial_state()
+    a = cm.simulate(p, None, q0 * (1 + 1e-7), v0, 1.0, stabilization=stab, compiled=True)
+    b = cm.simulate(p, None, q0 * (1 + 1e-7), v0, 1.0, stabilization=stab, compiled=False)
+    assert a.info["compiled"] and not b.info["compiled"]
+    assert np.max(np.abs(a.q - b.q)) < 1e-12 and np.max(np.abs(a.lam - b.lam)) < 1e-10
+    assert np.max(np.abs(a.constraint_violation - b.constraint_violation)) < 1e-12
+
+
+def test_python_backend_closed_loop_equals_numba():
+    sc = ex.hybrid_scenario()
+    fast = cm.simulate(sc.plant, sc.controller, sc.q0, sc.v0, 0.1)
+    sc2 = ex.hybrid_scenario()
+    with cm.backend("python"):
+        slow = cm.simulate(sc2.plant, sc2.controller, sc2.q0, sc2.v0, 0.1)
+    assert fast.info["compiled"] and not slow.info["compiled"]
+    assert np.max(np.abs(fast.q - slow.q)) < 1e-12
+    assert np.max(np.abs(fast.tau - slow.tau)) < 1e-10
+    assert np.max(np.abs(fast.signals["e"] - slow.signals["e"])) < 1e-12
+
+
+def test_user_stabilization_subclass_is_run_or_refused_with_a_reason():
+    calls = []
+
+    class Logged(Projection):
+        def correct(self, system, q, v):
+            calls.append(1)
+            return super().correct(system, q, v)
+
+    p = spherical_pendulum()
+    q0, v0 = initial_state()
+    res = cm.simulate(p, None, q0, v0, 0.01, stabilization=Logged())
+    assert calls and not res.info["compiled"]
+    with pytest.raises(ValueError, match="overrides correct"):
+        cm.simulate(p, None, q0, v0, 0.01, stabilization=Logged(), compiled=True)
+
+
+def test_plant_failures_raise_the_descriptive_errors():
+    q, v = sp.symbols("x y"), sp.symbols("xd yd")
+    sys_ = cm.SymbolicSystem(q, v, mass_matrix=sp.Matrix([[1, 0], [0, q[0]]]), holonomic=[q[1]])
+    with pytest.raises(cm.NotSPDError, match="not positive definite"):
+        cm.simulate(sys_, None, [-1.0, 0.0], [0.0, 0.0], 0.01)
+
+
+def test_two_threads_on_one_system_are_bitwise_equal_to_sequential_runs():
+    """Model and data apart: plant, controller and integrator workspaces are per run."""
+    sc = ex.hybrid_scenario()  # one plant, one model, one chart shared by every run
+
+    def run(out, i):
+        ctrl = cm.HybridPositionForceController(sc.model, sc.chart, ex.KP, ex.KV, ex.KI, ex.x_reference(),
+                                                lam_d=ex.lam_reference)  # a controller holds its own state
+        out[i] = cm.simulate(sc.plant, ctrl, sc.q0, sc.v0, 0.3)
+
+    seq = [None, None]
+    run(seq, 0)
+    run(seq, 1)
+    par = [None, None]
+    threads = [threading.Thread(target=run, args=(par, i)) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for a, b in zip(seq, par):
+        assert np.array_equal(a.q, b.q) and np.array_equal(a.tau, b.tau) and np.array_equal(a.lam, b.lam)
