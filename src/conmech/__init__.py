@@ -21,6 +21,14 @@ from .control import (
 )
 from .control.interface import Controller, Measurement
 from .dynamics.chart import Chart, LinearlyTransformedChart, SymbolicChart
+from .dynamics.connection import (
+    ReducedDynamics,
+    chart_second_fundamental_form,
+    christoffel_symbols,
+    induced_covariant_derivative,
+    induced_metric,
+    reduced_dynamics,
+)
 from .dynamics.constrained import (
     BatchedDynamics,
     ConstrainedDynamics,
@@ -45,14 +53,6 @@ from .errors import (
     ShapeError,
     SimulationError,
     StabilizationError,
-)
-from .dynamics.connection import (
-    ReducedDynamics,
-    chart_second_fundamental_form,
-    christoffel_symbols,
-    induced_covariant_derivative,
-    induced_metric,
-    reduced_dynamics,
 )
 from .geometry.curvature import ConnectionSplit, levi_civita_split, second_fundamental_form
 from .geometry.projections import Projections, projections

@@ -60,6 +60,9 @@ __all__ = [
     "workspace",
     "factor_metric",
     "factor_rows",
+    "factor_into",
+    "gt_into",
+    "g_into",
     "apply_gt",
     "apply_g",
     "least_change",
@@ -221,7 +224,7 @@ def check_on_dependent(on_dependent: str) -> bool:
 # ---------------------------------------------------------------------------------------------
 # kernels: small dense factorizations
 # ---------------------------------------------------------------------------------------------
-@kernel
+@kernel(inline="always")
 def symmetric_enough(M):
     """True when ``max|M - M^T| <= 1e-10 max|M|``."""
     n = M.shape[0]
@@ -233,7 +236,7 @@ def symmetric_enough(M):
     return asym <= 1e-10 * mmax
 
 
-@kernel
+@kernel(inline="always")
 def cholesky(M, L):
     """Lower Cholesky factor of ``M`` (n, n) into ``L``; False if ``M`` is not positive definite."""
     n = M.shape[0]
@@ -255,7 +258,7 @@ def cholesky(M, L):
     return True
 
 
-@kernel
+@kernel(inline="always")
 def lower_solve(L, x):
     """In place: ``x <- L^{-1} x`` for a vector ``x`` (n,)."""
     n = x.shape[0]
@@ -266,7 +269,7 @@ def lower_solve(L, x):
         x[i] = s / L[i, i]
 
 
-@kernel
+@kernel(inline="always")
 def lower_t_solve(L, x):
     """In place: ``x <- L^{-T} x`` for a vector ``x`` (n,)."""
     n = x.shape[0]
@@ -389,11 +392,10 @@ def workspace(n, k):
             np.empty(n), np.empty(n), np.empty(k), np.empty(k), np.zeros(2, np.int64))
 
 
-@kernel
-def _finish_factor(ws, rcond):
-    """QR of ``Y`` (already in ``ws``) and, for dependent rows, the QR of ``[R_11 R_12]^T`` that
-    gives the minimum-norm solutions; returns the rank."""
-    L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
+@kernel(inline="always")
+def _finish_factor(Y, Q, R, piv, htau, T, Q2, R2, piv2, z1, info, rcond):
+    """QR of ``Y`` and, for dependent rows, the QR of ``[R_11 R_12]^T`` that gives the
+    minimum-norm solutions; returns the rank (or ``-NON_FINITE`` for an overflowing input)."""
     n, k = Y.shape
     r = qr_pivoted(Y, Q, R, piv, htau, rcond, -1)
     info[0] = r
@@ -408,14 +410,10 @@ def _finish_factor(ws, rcond):
     return r
 
 
-@kernel
-def factor_metric(W, A, rcond, ws):
-    """Factor ``W = L L^T`` and ``L^{-1} A^T P = Q R`` into ``ws``.
-
-    Returns the rank ``r`` of ``A`` (>= 0), or ``-NOT_SPD`` / ``-NOT_SYMMETRIC`` / ``-NON_FINITE``
-    (an overflowing input).
-    """
-    L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
+@kernel(inline="always")
+def factor_into(W, A, rcond, L, Y, Q, R, piv, htau, T, Q2, R2, piv2, z1, info):
+    """:func:`factor_metric` on explicit arrays (the hot paths unpack a workspace once: passing
+    tuples of arrays between compiled functions costs a reference count per array)."""
     n, k = Y.shape
     if not symmetric_enough(W):
         return -NOT_SYMMETRIC
@@ -427,7 +425,18 @@ def factor_metric(W, A, rcond, ws):
             for p in range(i):
                 s -= L[i, p] * Y[p, c]
             Y[i, c] = s / L[i, i]
-    return _finish_factor(ws, rcond)
+    return _finish_factor(Y, Q, R, piv, htau, T, Q2, R2, piv2, z1, info, rcond)
+
+
+@kernel
+def factor_metric(W, A, rcond, ws):
+    """Factor ``W = L L^T`` and ``L^{-1} A^T P = Q R`` into ``ws`` (from :func:`workspace`).
+
+    Returns the rank ``r`` of ``A`` (>= 0), or ``-NOT_SPD`` / ``-NOT_SYMMETRIC`` / ``-NON_FINITE``
+    (an overflowing input).
+    """
+    L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
+    return factor_into(W, A, rcond, L, Y, Q, R, piv, htau, T, Q2, R2, piv2, z1, info)
 
 
 @kernel
@@ -441,14 +450,13 @@ def factor_rows(A, rcond, ws):
             L[i, j] = 1.0 if i == j else 0.0
         for c in range(k):
             Y[i, c] = A[c, i]
-    return _finish_factor(ws, rcond)
+    return _finish_factor(Y, Q, R, piv, htau, T, Q2, R2, piv2, z1, info, rcond)
 
 
-@kernel
-def apply_gt(ws, r, b, out):
+@kernel(inline="always")
+def gt_into(R, piv, Q2, R2, piv2, z1, z2, r, b, out):
     """``out[:r] <- G^T b`` for ``b`` (k,): ``R^{-T} P^T b`` at full rank, the minimum-norm
-    ``P2 R2^{-1} Q2^T P^T b`` otherwise."""
-    L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
+    ``P2 R2^{-1} Q2^T P^T b`` otherwise (``z1``, ``z2`` (k,) scratch)."""
     k = R.shape[0]
     if r == k:
         for i in range(k):
@@ -463,8 +471,7 @@ def apply_gt(ws, r, b, out):
         s = 0.0
         for p in range(k):
             s += Q2[p, i] * z2[p]
-        x = s
-        z1[i] = x
+        z1[i] = s
     for i in range(r - 1, -1, -1):  # e = R2^-1 d
         s = z1[i]
         for p in range(i + 1, r):
@@ -474,11 +481,10 @@ def apply_gt(ws, r, b, out):
         out[piv2[i]] = z1[i]
 
 
-@kernel
-def apply_g(ws, r, z, out):
+@kernel(inline="always")
+def g_into(R, piv, Q2, R2, piv2, z1, z2, r, z, out):
     """``out <- G z`` (k,) for ``z`` (r,): ``P R^{-1} z`` at full rank, the minimum-norm
-    ``P Q2 R2^{-T} P2^T z`` otherwise."""
-    L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
+    ``P Q2 R2^{-T} P2^T z`` otherwise (``z1``, ``z2`` (k,) scratch)."""
     k = R.shape[0]
     if r == k:
         for i in range(k - 1, -1, -1):
@@ -504,6 +510,20 @@ def apply_g(ws, r, z, out):
 
 
 @kernel
+def apply_gt(ws, r, b, out):
+    """:func:`gt_into` on a workspace."""
+    L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
+    gt_into(R, piv, Q2, R2, piv2, z1, z2, r, b, out)
+
+
+@kernel
+def apply_g(ws, r, z, out):
+    """:func:`g_into` on a workspace."""
+    L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
+    g_into(R, piv, Q2, R2, piv2, z1, z2, r, z, out)
+
+
+@kernel
 def least_change(ws, r, rhs, x):
     """In place: ``x <- x - W^{-1} A^T Lambda rhs`` (= ``x - L^{-T} Q_r G^T rhs``): the
     W-metric least-change step onto ``A dx = rhs`` (Gauss–Newton, velocity projection)."""
@@ -512,7 +532,7 @@ def least_change(ws, r, rhs, x):
     if r == 0:
         return
     w = np.empty(r)
-    apply_gt(ws, r, rhs, w)
+    gt_into(R, piv, Q2, R2, piv2, z1, z2, r, rhs, w)
     for i in range(n):
         s = 0.0
         for j in range(r):

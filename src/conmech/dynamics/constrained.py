@@ -30,16 +30,17 @@ from ..linalg import (
     RANK_DEFICIENT,
     OnDependent,
     apply_g,
-    apply_gt,
     as_matrix,
     as_square,
     as_vector,
     batch_entry,
     check_on_dependent,
     default_rcond,
-    factor_metric,
+    factor_into,
     factor_rows,
     flatten_batch,
+    g_into,
+    gt_into,
     lower_solve,
     lower_t_solve,
     raise_status,
@@ -81,19 +82,19 @@ def constrained_accel(M, h, A, b, tau, rcond, allow_dependent, ws, qdd, lam):
     L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
     n = M.shape[0]
     k = A.shape[0]
-    r = factor_metric(M, A, rcond, ws)
+    r = factor_into(M, A, rcond, L, Y, Q, R, piv, htau, T, Q2, R2, piv2, z1, info)
     if r < 0:
         for i in range(n):
             qdd[i] = np.nan
         return -r
     if r < k and not allow_dependent:
         return RANK_DEFICIENT
-    y = np.empty(n)
+    y = x1
     for i in range(n):
         y[i] = tau[i] - h[i]
     lower_solve(L, y)
     z = np.empty(r)
-    apply_gt(ws, r, b, z)
+    gt_into(R, piv, Q2, R2, piv2, z1, z2, r, b, z)
     for j in range(r):
         s = 0.0
         for i in range(n):
@@ -108,11 +109,38 @@ def constrained_accel(M, h, A, b, tau, rcond, allow_dependent, ws, qdd, lam):
     for i in range(k):
         lam[i] = 0.0
     if r > 0:
-        apply_g(ws, r, z, lam)
+        g_into(R, piv, Q2, R2, piv2, z1, z2, r, z, lam)
     for i in range(n):
         if not np.isfinite(qdd[i]):
             return NON_FINITE
     return OK
+
+
+@kernel
+def all_finite(x):
+    """True when every entry of the (flattened) array is finite."""
+    for v in x.ravel():
+        if not np.isfinite(v):
+            return False
+    return True
+
+
+@kernel
+def constrained_accel_one(M, h, A, b, tau, rcond, allow_dependent, qdd, lam, fc):
+    """One state, checked: returns ``(status, rank)``; status -1 when an input is not finite
+    (the caller names it), else that of :func:`constrained_accel`; ``fc = A^T lam``."""
+    n = M.shape[0]
+    k = A.shape[0]
+    if not (all_finite(M) and all_finite(h) and all_finite(A) and all_finite(b) and all_finite(tau)):
+        return -1, 0
+    ws = workspace(n, k)
+    st = constrained_accel(M, h, A, b, tau, rcond, allow_dependent, ws, qdd, lam)
+    for i in range(n):
+        s = 0.0
+        for j in range(k):
+            s += A[j, i] * lam[j]
+        fc[i] = s
+    return st, ws[14][0]
 
 
 @kernel
@@ -229,6 +257,19 @@ def constrained_dynamics(
     One Cholesky factorization ``M = L L^T``, one triangular solve for ``Y = L^{-1} A^T``, one
     column-pivoted QR of ``Y`` (see the module notes); leading batch dimensions broadcast.
     """
+    allow = check_on_dependent(on_dependent)
+    single = _single_state(M, h, A, b, tau)
+    if single is not None:  # one state: shapes checked here, finiteness in the kernel
+        M, h, A, b, tau = single
+        n, k = M.shape[0], A.shape[0]
+        rc = default_rcond(n, k) if rcond is None else float(rcond)
+        qdd, lam, fc = np.empty(n), np.empty(k), np.empty(n)
+        st, r = constrained_accel_one(M, h, A, b, tau, rc, allow, qdd, lam, fc)
+        if st == 0 and (r == k or not allow):
+            return ConstrainedDynamics(qdd=qdd, lam=lam, constraint_force=fc, rank=int(r))
+        if st != -1:  # the descriptive error, or the dependent-rows warning
+            r = report_batch(np.array([st]), np.array([r]), M[None], A[None], (), allow, rc)
+            return ConstrainedDynamics(qdd=qdd, lam=lam, constraint_force=fc, rank=r)
     M = as_square(M, "M")
     n = M.shape[-1]
     A = as_matrix(A, "A", cols=n)
@@ -236,7 +277,6 @@ def constrained_dynamics(
     h = as_vector(h, "h", n)
     b = as_vector(b, "b", k)
     tau = as_vector(tau, "tau", n)
-    allow = check_on_dependent(on_dependent)
     rc = default_rcond(n, k) if rcond is None else float(rcond)
     batch = np.broadcast_shapes(M.shape[:-2], A.shape[:-2], h.shape[:-1], b.shape[:-1], tau.shape[:-1])
     Ms, As = flatten_batch(M, 2, batch), flatten_batch(A, 2, batch)
@@ -248,6 +288,21 @@ def constrained_dynamics(
     r = report_batch(status, ranks, Ms, As, batch, allow, rc)
     qdd, lam = qdd.reshape(batch + (n,)), lam.reshape(batch + (k,))
     return ConstrainedDynamics(qdd=qdd, lam=lam, constraint_force=_mtv(A, lam), rank=r)
+
+
+def _single_state(M, h, A, b, tau):
+    """The five arrays as C-contiguous floats when they describe exactly one state of
+    consistent shapes; None otherwise (the general path validates and names the problem)."""
+    try:
+        M, h, A, b, tau = (np.ascontiguousarray(x, dtype=float) for x in (M, h, A, b, tau))
+    except (TypeError, ValueError):
+        return None
+    if M.ndim != 2 or A.ndim != 2 or h.ndim != 1 or b.ndim != 1 or tau.ndim != 1:
+        return None
+    n = M.shape[0]
+    if M.shape[1] != n or A.shape[1] != n or h.shape[0] != n or tau.shape[0] != n or b.shape[0] != A.shape[0]:
+        return None
+    return M, h, A, b, tau
 
 
 @dataclass(frozen=True)
