@@ -3,7 +3,7 @@
 Run: ``python benchmarks/bench_control.py``. The run is 10 s simulated at a 1 ms control
 period (RK4, projection stabilization), timed in-process after a warm-up run (so numba
 compilation is excluded; it is cached on disk anyway). The script re-runs itself with
-``CONMECH_JIT=0`` to time the numpy/LAPACK reference path in the same way.
+``CONMECH_BACKEND=python`` to time the same source run as plain Python.
 """
 
 from __future__ import annotations
@@ -16,12 +16,11 @@ import sys
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
+import conmech as cm
 from _timing import median_time
-from conmech import _jit
+from conmech.control.interface import Measurement
 from conmech.examples import ellipse as ex
 from conmech.examples import run_example
-from conmech.simulation import Measurement
-from conmech.simulation.simulator import plant_dynamics
 
 
 def measure(label):
@@ -33,7 +32,7 @@ def measure(label):
     t_ctrl = median_time(lambda: ctrl.step(0.5, q, v, meas))
     tm = sc.plant.terms(q, v)
     t_terms = median_time(lambda: sc.plant.terms(q, v))
-    t_dyn = median_time(lambda: plant_dynamics(tm.M, tm.C + tm.N, tm.A, tm.b, np.zeros(2)))
+    t_dyn = median_time(lambda: cm.constrained_dynamics(tm.M, tm.C + tm.N, tm.A, tm.b, np.zeros(2)))
     run_example("ellipse", duration=0.5)  # warm-up (compilation, caches)
     sims = sorted(run_example("ellipse", duration=10.0).metrics["wall_time"] for _ in range(3))
     print(f"[{label}] hybrid controller step (ellipse)     {t_ctrl * 1e6:8.2f} us")
@@ -45,12 +44,12 @@ def measure(label):
 
 def main():
     if os.environ.get("CONMECH_BENCH_CHILD"):
-        measure("numpy reference" if os.environ.get("CONMECH_JIT") == "0" else "compiled")
+        measure(cm.backend())
         return
     print(f"# machine: {platform.machine()} cpus={os.cpu_count()} python {platform.python_version()} "
-          f"numpy {np.__version__} numba available: {_jit.enabled()}")
-    for jit in ("1", "0"):
-        env = dict(os.environ, CONMECH_BENCH_CHILD="1", CONMECH_JIT=jit)
+          f"numpy {np.__version__}")
+    for backend in ("numba", "python"):
+        env = dict(os.environ, CONMECH_BENCH_CHILD="1", CONMECH_BACKEND=backend)
         subprocess.run([sys.executable, __file__], env=env, check=True)
 
 

@@ -2,9 +2,10 @@
 in one process (issue 6 targets: <= 1.5x for UR5 with a 3-D end-effector constraint).
 
 Columns: ``conmech`` = ``PinocchioSystem.forward_dynamics`` (one compiled call: conmech's
-tree algorithms + the constrained solve; "nan" where a constraint type has no compiled
-form, e.g. the 6-D weld), ``via pin`` = Pinocchio's terms (``dynamics_terms``) + conmech's
-solve, ``(terms)`` = the Pinocchio terms alone; ratios are to ``constraintDynamics``.
+tree algorithms + the eq. 4 kernel; "nan" where a constraint type has no compiled form, e.g.
+the 6-D weld), ``via pin`` = Pinocchio's terms (``pinocchio_dynamics_terms``, a fresh state each
+call) + the public ``constrained_dynamics``, ``(terms)`` = the Pinocchio terms alone; ratios are
+to ``constraintDynamics``.
 
 Run: ``python benchmarks/bench_pinocchio.py`` (needs the 'pinocchio' extra).
 """
@@ -22,7 +23,6 @@ sys.path.insert(0, os.path.dirname(__file__))
 import conmech as cm
 from _timing import median_time
 from conmech.backends.pinocchio import FrameWelded, PinocchioSystem, PointFixed, load_example_robot
-from conmech.simulation.simulator import plant_dynamics
 
 FRAMES = {"ur5": "tool0", "panda": "panda_hand_tcp"}
 
@@ -49,27 +49,27 @@ def main():
             q = pin.randomConfiguration(model)
             v, tau = rng.normal(size=model.nv), rng.normal(size=model.nv)
 
-            def ours():
-                t = sys_.dynamics_terms(q, v)
-                return plant_dynamics(t.M, t.h, t.A, t.b, tau)
+            qs = [q, pin.randomConfiguration(model)]  # alternate: no reuse of a cached computeAllTerms
+            flip = [0]
 
             def via_pin():
-                sys_._key = None  # no reuse of the cached computeAllTerms between repetitions
-                t = sys_.dynamics_terms(q, v)
-                return plant_dynamics(t.M, t.h, t.A, t.b, tau)
+                flip[0] ^= 1
+                t = sys_.pinocchio_dynamics_terms(qs[flip[0]], v)
+                return cm.constrained_dynamics(t.M, t.h, t.A, t.b, tau).qdd
 
             def terms():
-                sys_._key = None
-                return sys_.dynamics_terms(q, v)
+                flip[0] ^= 1
+                return sys_.pinocchio_dynamics_terms(qs[flip[0]], v)
 
-            compiled = sys_.compiled_kernels() is not None
+            compiled = sys_.tree_parameters() is not None
             t_fd = median_time(lambda: sys_.forward_dynamics(q, v, tau)) if compiled else float("nan")
             t_via = median_time(via_pin)
             t_terms = median_time(terms)
             t_pin = median_time(lambda: pin.constraintDynamics(model, data, q, v, tau, cms, cds, settings))
             ref = cm.system_dynamics(sys_, q, v, tau)
             a, lam = sys_.forward_dynamics(q, v, tau)
-            assert np.allclose(a, ref.qdd, rtol=1e-10, atol=1e-10) and np.allclose(via_pin()[0], ref.qdd)
+            flip[0] = 1
+            assert np.allclose(a, ref.qdd, rtol=1e-10, atol=1e-10) and np.allclose(via_pin(), ref.qdd)
             print(f"{robot + ' ' + kind:24s} {t_fd * 1e6:8.2f}us {t_fd / t_pin:6.2f} {t_via * 1e6:8.2f}us "
                   f"{t_terms * 1e6:7.2f}us {t_via / t_pin:6.2f} {t_pin * 1e6:8.2f}us")
 

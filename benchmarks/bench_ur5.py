@@ -9,7 +9,7 @@
 
 Both the control step and ``constraintDynamics`` are timed over the same states of a logged
 run (batches of 500 calls, median). The controller step is timed on the compiled path
-(conmech's tree kernels, the compiled chart, the fused step) and on the Pinocchio path
+(conmech's tree kernels for the terms and the chart, the eq. 20 kernel) and on the Pinocchio path
 (``PinocchioSystem(compiled=False)``, the chart on Pinocchio's kinematics).
 
 Run: ``python benchmarks/bench_ur5.py`` (needs the 'pinocchio' extra; 'mujoco' for the last row).
@@ -30,8 +30,9 @@ sys.path.insert(0, os.path.dirname(__file__))
 from conmech.backends.arm_chart import ArmContactChart
 from conmech.backends.pinocchio import FlatToolOnSphere, PinocchioSystem
 from conmech.control.hybrid import HybridPositionForceController
+from conmech.control.interface import Measurement
 from conmech.examples import ur5_sphere as ex
-from conmech.simulation import Measurement, Projection, simulate
+from conmech.simulation import Projection, simulate
 
 
 def over_states(call, res, before_batch=None) -> float:
@@ -79,7 +80,7 @@ def main():
     t_pin = pin_time(model, data, cms, cds, settings, res)
     t_fast = step_time(ctrl, res)
     slow_arm = PinocchioSystem(model, [FlatToolOnSphere("tool0", ex.CENTER, ex.RHO)], compiled=False)
-    slow_chart = ArmContactChart(model, "tool0", chart.contact, system=slow_arm)
+    slow_chart = ArmContactChart(model, "tool0", chart.contact, system=slow_arm, compiled=False)
     slow = HybridPositionForceController(slow_arm, slow_chart, ex.KP, ex.KV, ex.KI, ex.ur5_reference(),
                                          lam_d=[ex.LAM_D])
     t_slow = step_time(slow, res)

@@ -1,4 +1,4 @@
-"""Closed chains and redundant actuation (Example 5, SPEC §4.3)."""
+"""Closed chains and redundant actuation (Example 5, Section III.C)."""
 
 import warnings
 

@@ -1,4 +1,4 @@
-"""Surfaces (SPEC §5 closed forms, principal curvatures) and Montana's contact kinematics,
+"""Surfaces (Section IV closed forms, principal curvatures) and Montana's contact kinematics,
 verified by integrating eta along random motions and recomputing it from the pose."""
 
 import numpy as np

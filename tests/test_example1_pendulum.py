@@ -1,4 +1,4 @@
-"""Example 1 (spherical pendulum): the paper's closed forms (SPEC §3 check values)."""
+"""Example 1 (spherical pendulum): the paper's closed forms (Section II.C check values)."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Lemma 1–2 identities of the projections (SPEC §2), property-based, batched and not."""
+"""Lemma 1–2 identities of the projections (Section II.A), property-based, batched and not."""
 
 import warnings
 

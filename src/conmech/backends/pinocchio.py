@@ -193,9 +193,10 @@ class PointOnSurface(_FrameConstraint):
                  max_distance: float = 0.05):
         super().__init__(frame)
         self.surface = surface
-        self.alpha = np.asarray(alpha0, float).copy()
-        if self.alpha.shape != (2,):
-            raise ShapeError(f"alpha0 must have shape (2,), got {self.alpha.shape}")
+        self.alpha0 = np.asarray(alpha0, float).copy()
+        if self.alpha0.shape != (2,):
+            raise ShapeError(f"alpha0 must have shape (2,), got {self.alpha0.shape}")
+        self._warm = threading.local()  # the last closest point of this thread: a warm start, not model state
         self.R = np.eye(3) if rotation is None else np.asarray(rotation, float)
         self.p0 = np.asarray(position, float)
         if self.R.shape != (3, 3) or not np.allclose(self.R.T @ self.R, np.eye(3), atol=1e-10):
@@ -207,7 +208,7 @@ class PointOnSurface(_FrameConstraint):
         from ..errors import ChartDomainError
 
         x = self.R.T @ (np.asarray(p, float) - self.p0)  # the point in the surface's frame
-        a = self.alpha.copy()
+        a = getattr(self._warm, "alpha", self.alpha0).copy()
         S = self.surface
         for _ in range(60):
             c, F, m = S.point(a), S.frame(a), np.diag(S.metric(a))
@@ -224,7 +225,7 @@ class PointOnSurface(_FrameConstraint):
         if not abs(d) <= self.max_distance:
             raise ChartDomainError(f"the point is {d:.4g} m from {S.name}, beyond max_distance = "
                                    f"{self.max_distance} m (the closest-point map is not trusted there)")
-        self.alpha = a
+        self._warm.alpha = a
         return a, self.R @ F, d
 
     def rows_bias(self, model, data, v):

@@ -2,7 +2,7 @@
 
 :class:`FlatFingerOnSphere` — frictionless point contact between the body's flat fingertip
 (the plane ``z = 0`` of the body frame, outward normal ``+z`` towards the object) and a
-fixed sphere (centre c, radius rho): one holonomic row (SPEC §5, Example 3)::
+fixed sphere (centre c, radius rho): one holonomic row (Section IV, Example 3)::
 
     H(g) = e_z^T R^T (c - p) - rho = 0
     A    = [ -e_z^T , (e_z x d)^T ],     d = R^T (c - p)      (so Hdot = A V)
@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..dynamics.rigid_body import BodyConstraint, pose
+from ..errors import ShapeError
 from ..geometry.se3 import cross3
 
 __all__ = ["FlatFingerOnSphere", "FingerRollingOnSphere", "soft_finger_cone_margin"]
@@ -125,7 +126,7 @@ def soft_finger_cone_margin(lam, mu: float, gamma: float) -> np.ndarray:
     """
     lam = np.asarray(lam, float)
     if lam.shape[-1] != 4:
-        raise ValueError(f"lam must be (..., 4) = (f_n, f_x, f_y, m_z), got {lam.shape}")
+        raise ShapeError(f"lam must be (..., 4) = (f_n, f_x, f_y, m_z), got {lam.shape}")
     if not (mu > 0 and gamma > 0):
         raise ValueError(f"mu and gamma must be positive, got {mu}, {gamma}")
     fn, fx, fy, mz = np.moveaxis(lam, -1, 0)

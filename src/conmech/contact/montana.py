@@ -1,4 +1,4 @@
-"""Montana's contact kinematics and its inversions (SPEC §5; Montana 1988; Murray, Li &
+"""Montana's contact kinematics and its inversions (Section IV; Montana 1988; Murray, Li &
 Sastry 1994, ch. 5).
 
 Contact coordinates ``eta = (alpha_o, alpha_f, psi)`` (object point, finger point, contact
@@ -11,7 +11,7 @@ L_f's axes::
     alpha_o' = M_o^-1 R_psi (K_f + Kt_o)^-1 ([-w_y, w_x] + K_f [v_x, v_y])
     psi'     = w_z + T_f M_f alpha_f' + T_o M_o alpha_o',       v_z = 0
 
-Sliding inverse (eq. 26, with the sign SPEC §5 derives), rolling inverse (eq. 32).
+Sliding inverse (eq. 26, with the sign that Montana's equations give), rolling inverse (eq. 32).
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import ShapeError
 from .surfaces import ParametricSurface
 
 __all__ = ["ContactPair", "R_psi", "contact_frame_rotation"]
@@ -41,7 +42,7 @@ def contact_frame_rotation(psi: float) -> np.ndarray:
 def _split(eta):
     eta = np.asarray(eta, float)
     if eta.shape != (5,):
-        raise ValueError(f"eta = (alpha_o, alpha_f, psi) must have shape (5,), got {eta.shape}")
+        raise ShapeError(f"eta = (alpha_o, alpha_f, psi) must have shape (5,), got {eta.shape}")
     return eta[:2], eta[2:4], float(eta[4])
 
 

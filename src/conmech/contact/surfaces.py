@@ -1,6 +1,6 @@
 """Parametric surfaces with their Gauss frame and the metric, curvature and torsion forms.
 
-For an orthogonal parametrization ``c(u, v)`` (``c_u . c_v = 0``; SPEC §5, Murray, Li &
+For an orthogonal parametrization ``c(u, v)`` (``c_u . c_v = 0``; Section IV, Murray, Li &
 Sastry 1994, ch. 5)::
 
     x = c_u / |c_u|,  y = c_v / |c_v|,  z = x x y                (Gauss frame, z outward)
@@ -19,7 +19,7 @@ import numpy as np
 import sympy as sp
 
 from ..dynamics._codegen import Vec, lambdify
-from ..errors import ChartDomainError
+from ..errors import ChartDomainError, ShapeError
 
 __all__ = ["ParametricSurface", "plane", "sphere", "spheroid", "cylinder", "torus"]
 
@@ -48,7 +48,7 @@ class ParametricSurface:
         self.u, self.v = u, v
         self.c_sym = sp.Matrix(list(c))
         if self.c_sym.shape != (3, 1):
-            raise ValueError(f"c must have 3 components, got {self.c_sym.shape}")
+            raise ShapeError(f"c must have 3 components, got {self.c_sym.shape}")
         cu, cv = self.c_sym.diff(u), self.c_sym.diff(v)
         dot = sp.simplify(cu.dot(cv))
         if dot != 0:
@@ -89,7 +89,7 @@ class ParametricSurface:
     def _alpha(self, alpha):
         a = np.asarray(alpha, float)
         if a.shape != (2,):
-            raise ValueError(f"alpha must have shape (2,), got {a.shape}")
+            raise ShapeError(f"alpha must have shape (2,), got {a.shape}")
         for f, r in zip(self._dom, self.domain_sym):
             if not bool(f(a, self._p)):
                 raise ChartDomainError(f"{self.name}: alpha = {a} is outside the parametrization's domain ({r})")
@@ -122,7 +122,7 @@ def plane() -> ParametricSurface:
 
 
 def sphere(rho: float) -> ParametricSurface:
-    """``c = (rho cos u cos v, -rho cos u sin v, rho sin u)`` (SPEC §5, outward z), |u| < pi/2."""
+    """``c = (rho cos u cos v, -rho cos u sin v, rho sin u)`` (Section IV, outward z), |u| < pi/2."""
     r = sp.Float(rho)
     return ParametricSurface([r * sp.cos(u_) * sp.cos(v_), -r * sp.cos(u_) * sp.sin(v_), r * sp.sin(u_)],
                              lengths=(r, r * sp.cos(u_)), domain=[u_ > -sp.pi / 2, u_ < sp.pi / 2],

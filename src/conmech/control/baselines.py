@@ -1,4 +1,4 @@
-"""Baseline controllers for comparison runs (SPEC §4.4).
+"""Baseline controllers for comparison runs (Section I: Raibert–Craig and computed torque).
 
 - :class:`ComputedTorqueController` — joint-space computed-torque tracking of
   ``q_d = psi(phi_d)`` with no force loop (the constraint force is whatever results).

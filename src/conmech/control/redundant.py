@@ -1,4 +1,4 @@
-"""Minimal-norm torques for redundantly actuated closed chains (eqs. 36–38, SPEC §4.3).
+"""Minimal-norm torques for redundantly actuated closed chains (Section III.C, eqs. 36–38).
 
 Passive joints carry no torque, so only position control is possible. With the chart
 ``q = psi(phi)`` the desired generalized force in ``T*Q`` is (eq. 38)::

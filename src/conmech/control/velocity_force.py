@@ -1,4 +1,4 @@
-"""Hybrid velocity/force control for nonholonomic systems (eq. 21, SPEC §4.2).
+"""Hybrid velocity/force control for nonholonomic systems (Section III.B, eq. 21).
 
 With ``qdot = J(q) u`` (range J = ker A) the dynamics read
 ``M J udot + (M Jdot u + C) + N = tau + A^T lam`` and the law is::

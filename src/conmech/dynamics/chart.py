@@ -1,4 +1,4 @@
-"""Charts: local coordinates ``phi`` of the constraint manifold Q (SPEC §4.1).
+"""Charts: local coordinates ``phi`` of the constraint manifold Q (Section III.A).
 
 A chart is a map ``q = psi(phi)`` from an open domain of R^m into Q with Jacobian
 ``J = dpsi/dphi`` (n, m) and ``Jdot phidot``; where it exists, the inverse ``phi(q)``.

@@ -89,7 +89,7 @@ def induced_covariant_derivative(system: ConstrainedSystem, chart: Chart, phi, p
 
 
 def chart_second_fundamental_form(system: ConstrainedSystem, chart: Chart, phi, phidot) -> np.ndarray:
-    """``S(v, v)`` for ``v = J phidot`` at ``q = psi(phi)``, shape (n,) (SPEC §3)."""
+    """``S(v, v)`` for ``v = J phidot`` at ``q = psi(phi)``, shape (n,) (eq. 13)."""
     q = chart.psi(phi)
     v = chart.jacobian(phi) @ as_vector(phidot, "phidot", chart.m)
     t = system.terms(q, v)
@@ -116,7 +116,7 @@ class ReducedDynamics:
 
 
 def reduced_dynamics(system: ConstrainedSystem, chart: Chart, phi, phidot, tau) -> ReducedDynamics:
-    """Solve the reduced dynamics ``Mbar phidd + J^T (C1 + N) = J^T tau`` (SPEC §4.1).
+    """Solve the reduced dynamics ``Mbar phidd + J^T (C1 + N) = J^T tau`` (Section III.A, eq. 14).
 
     Parameters
     ----------

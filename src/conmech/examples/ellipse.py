@@ -243,7 +243,7 @@ def comparison_table(runs) -> list[dict]:
 
 
 @register("ellipse-compare", "Example 2: geometric vs Raibert-Craig vs computed torque under q' = T q",
-          default_duration=10.0, reference="Liu & Li 2002, Sec. I/III; SPEC 4.4")
+          default_duration=10.0, reference="Liu & Li 2002, Sec. I and III (coordinate invariance)")
 def run_compare(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
     runs = comparison_runs(duration, progress)
     rows = comparison_table(runs)

@@ -1,4 +1,4 @@
-"""Constraint classification by the Frobenius test (SPEC §1).
+"""Constraint classification by the Frobenius test (Section I: holonomic iff ``ker A`` is involutive).
 
 The distribution ``Delta_q = ker A(q)`` is integrable (the constraint holonomic) iff it is
 involutive: ``A [X, Y] = 0`` for all vector fields X, Y in Delta. For X, Y in ker A,

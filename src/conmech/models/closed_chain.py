@@ -3,7 +3,7 @@
 Each chain is a planar serial arm of revolute joints from a fixed base; joint angles are
 relative (link i's absolute angle is ``theta_1 + ... + theta_i``). The configuration is
 the stack of every chain's angles, so the mass matrix is block diagonal, one block per
-chain (SPEC §6 item 5). Loop closure ties the end points: with ``loops="star"`` the end of
+chain (Example 5). Loop closure ties the end points: with ``loops="star"`` the end of
 every chain equals the end of chain 0 (``2 (c - 1)`` holonomic rows for c chains, the
 paper's eq. 35 for three chains); ``loops`` may also list pairs ``(i, j)``, which can make
 rows dependent — that is detected by rank (see :meth:`ClosedChainMechanism.independent_rows`).

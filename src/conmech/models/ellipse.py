@@ -61,6 +61,6 @@ def ellipse_angle_chart(x0: float = 2.0, y0: float = 1.0) -> SymbolicChart:
 
 
 def paper_force_projection(x: float, y: float, m1: float = 1.0, m2: float = 1.0) -> np.ndarray:
-    """The paper's closed form of ``P_w`` for Example 2 (SPEC §6 item 2)."""
+    """The paper's closed form of ``P_w`` for Example 2 (Example 2)."""
     a = 1.0 / ((m1 + m2) * x**2 + 16 * m1 * y**2)
     return a * np.array([[16 * m1 * y**2, -4 * m1 * x * y], [-4 * (m1 + m2) * x * y, (m1 + m2) * x**2]])

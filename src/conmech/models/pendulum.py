@@ -1,4 +1,4 @@
-"""Example 1 of the paper: the spherical pendulum (SPEC §3).
+"""Example 1 of the paper: the spherical pendulum (Section II.C).
 
 ``q = (x, y, z)``, ``M = m I``, potential ``V = m g z``, holonomic constraint
 ``H(q) = (q^T q - r^2) / 2 = 0`` so that ``A = (x, y, z)`` exactly as in the paper.
