@@ -34,7 +34,8 @@ def measure(label):
     t_terms = median_time(lambda: sc.plant.terms(q, v))
     t_dyn = median_time(lambda: cm.constrained_dynamics(tm.M, tm.C + tm.N, tm.A, tm.b, np.zeros(2)))
     run_example("ellipse", duration=0.5)  # warm-up (compilation, caches)
-    sims = sorted(run_example("ellipse", duration=10.0).metrics["wall_time"] for _ in range(3))
+    dur = 10.0 if cm.backend() == "numba" else 1.0  # plain Python: a shorter run, same per-period cost
+    sims = sorted(run_example("ellipse", duration=dur).metrics["wall_time"] * 10.0 / dur for _ in range(3))
     print(f"[{label}] hybrid controller step (ellipse)     {t_ctrl * 1e6:8.2f} us")
     print(f"[{label}] plant terms (M, C, N, A, b)          {t_terms * 1e6:8.2f} us")
     print(f"[{label}] plant constrained dynamics          {t_dyn * 1e6:8.2f} us")

@@ -233,8 +233,9 @@ class Kernel:
         return self.compiled if _current() == "numba" else self
 
     def __call__(self, *args: Any):
-        if _current() == "numba":
-            return self.compiled(*args)
+        stack = getattr(_local, "stack", None)
+        if (stack[-1] if stack else _default[0]) == "numba":
+            return (self._compiled or self.compiled)(*args)
         return self.py_func(*args)
 
     def __repr__(self) -> str:

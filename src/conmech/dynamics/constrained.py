@@ -132,6 +132,8 @@ def constrained_accel_one(M, h, A, b, tau, rcond, allow_dependent, qdd, lam, fc)
     n = M.shape[0]
     k = A.shape[0]
     if not (all_finite(M) and all_finite(h) and all_finite(A) and all_finite(b) and all_finite(tau)):
+        for i in range(n):
+            qdd[i] = np.nan
         return -1, 0
     ws = workspace(n, k)
     st = constrained_accel(M, h, A, b, tau, rcond, allow_dependent, ws, qdd, lam)

@@ -23,7 +23,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..compile import backend
-from ..dynamics.constrained import constrained_accel
+from ..dynamics.constrained import constrained_accel, constrained_accel_one
 from ..dynamics.system import ConstrainedSystem, PlantModel
 from ..errors import NonFiniteError, RankDeficiencyWarning, SimulationError, StabilizationError
 from ..linalg import (
@@ -261,12 +261,12 @@ class SystemPlant:
         self.allow = check_on_dependent(on_dependent)
         self.rcond = default_rcond(self.n, self.k)
         self.pws = plant_workspace(self.n, self.k, self.nh)
-        self.ws = self.pws[7]
         self.min_rank = self.k
         self._warned = False
         self.kern, self.why_not_compiled = self._compiled(compiled)
         self.has_energy = False
         self._qdd, self._lam, self._info = np.empty(self.n), np.empty(self.k), np.empty(4)
+        self._fc = np.empty(self.n)
         self._qn, self._vn = np.empty(self.nq), np.empty(self.n)
 
     def _compiled(self, want):
@@ -364,15 +364,17 @@ class SystemPlant:
 
     # -- helpers --------------------------------------------------------------------------
     def _solve(self, tm, bias, tau, t):
-        M, h, A = (np.ascontiguousarray(x, dtype=float) for x in (tm.M, tm.h, tm.A))
-        bias = np.ascontiguousarray(bias, dtype=float)
-        st = constrained_accel(M, h, A, bias, tau, self.rcond, self.allow, self.ws, self._qdd, self._lam)
-        if st != OK and st != NON_FINITE:  # an overflowing acceleration shows as a non-finite state
+        M, h, A, bias = (x if x.flags.c_contiguous and x.dtype == np.float64 else np.ascontiguousarray(x, dtype=float)
+                         for x in (np.asarray(tm.M), np.asarray(tm.h), np.asarray(tm.A), np.asarray(bias)))
+        st, r = constrained_accel_one(M, h, A, bias, tau, self.rcond, self.allow, self._qdd, self._lam, self._fc)
+        if st > 0 and st != NON_FINITE:  # non-finite terms or accelerations show as a non-finite state
             self._raise(st, t, M, A)
-        self._note_rank(int(self.ws[14][0]))
+        self._note_rank(int(r) if st == OK else self.k)
         return self._qdd, self._lam
 
     def _note_rank(self, r):
+        if r == self.k:
+            return
         if r < self.min_rank:
             self.min_rank = r
         if r < self.k and not self._warned:
