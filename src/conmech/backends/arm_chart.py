@@ -19,6 +19,8 @@ has one (no Pinocchio call), else from Pinocchio (this chart's own ``Data``).
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 from ..contact.charts import FingerOnSphereChart
@@ -46,29 +48,44 @@ class ArmContactChart(Chart):
         A system on the same model whose kinematics the chart shares (one ``computeAllTerms``
         per sample for the model terms and the chart).
     compiled : bool
-        Use the compiled kernel when numba is available (default).
+        Take the frame kinematics from the system's compiled tree when it has one (default).
+    seed : array_like (nq,), optional
+        Initial guess for :meth:`psi` (inverse kinematics); later calls start from the last
+        evaluated configuration of the same thread. Default: the model's neutral configuration.
     """
 
     def __init__(self, model, frame: str, contact: FingerOnSphereChart, *, cond_max: float = 1e4,
-                 system=None, compiled: bool = True):
+                 system=None, compiled: bool = True, seed=None):
         self.model, self.frame = model, frame
         if system is not None and system.model is not model:
             raise ValueError("system= must be built on the same pinocchio.Model as the chart")
         self.system = system
-        self.data = model.createData()
+        self.seed = pin.neutral(model) if seed is None else np.array(seed, dtype=float)
+        if self.seed.shape != (model.nq,):
+            raise ShapeError(f"seed must have shape ({model.nq},), got {self.seed.shape}")
+        self._tls = threading.local()  # per-thread Data, IK seed and last condition number: the chart is shared
         self.fid = model.getFrameId(frame)
         self.contact = contact
         self.cond_max = float(cond_max)
         self.n, self.m = model.nv, 5
         self.coordinate_names = contact.coordinate_names
         self.period = contact.period
-        self.last_condition = np.nan
-        self._seed = pin.neutral(model)
-        self._psi_cache = None
         self._tree = None
         if compiled and system is not None and system.tree_parameters() is not None:  # no Pinocchio call
             self._tree = (system.tree_parameters(), system.frame_block(frame))
-        self._out = (np.empty(5), np.empty(5), np.empty((6, 5)), np.empty(6), np.empty(1))
+
+    def _state(self):
+        """This thread's workspace: ``pinocchio.Data``, the IK seed (last evaluated q), the psi
+        memo and the last ``cond(J_a)``."""
+        st = self._tls
+        if not hasattr(st, "data"):
+            st.data, st.seed, st.psi_cache, st.condition = self.model.createData(), self.seed.copy(), None, np.nan
+        return st
+
+    @property
+    def last_condition(self) -> float:
+        """``cond(J_a)`` at this thread's last :meth:`evaluate` (NaN before the first)."""
+        return self._state().condition
 
     def kernels(self):
         """``(arm_chart_eval, arm_tree_chart_eval)`` of :mod:`conmech.backends.arm_kernels`
@@ -84,7 +101,7 @@ class ArmContactChart(Chart):
 
     def _frame_terms(self, q, v):
         """(R, p, J_local, a_spatial) of the tool frame at (q, v), from Pinocchio."""
-        d = self.data
+        d = self._state().data
         pin.forwardKinematics(self.model, d, q, v, np.zeros(self.model.nv))
         pin.computeJointJacobians(self.model, d, q)
         pin.updateFramePlacements(self.model, d)
@@ -127,7 +144,7 @@ class ArmContactChart(Chart):
         if q.shape != (self.n,) or v.shape != (self.n,):
             raise ShapeError(f"q and v must have shape ({self.n},), got {q.shape} and {v.shape}")
         c = self.contact
-        eta, etad, Jq, jd, info = self._out
+        eta, etad, Jq, jd, info = np.empty(5), np.empty(5), np.empty((self.n, 5)), np.empty(self.n), np.empty(1)
         arm_eval, arm_tree_eval = self.kernels()
         if self._tree is not None:
             ptree, frame = self._tree
@@ -136,16 +153,17 @@ class ArmContactChart(Chart):
         else:
             R, p, J, a = self._frame_terms(q, v)
             st = arm_eval(R, p, J, a, v, *c.domain_settings(), self.cond_max, eta, etad, Jq, jd, info)
-        self.last_condition = float(info[0])
+        state = self._state()
+        state.condition = float(info[0])
         if st == ARM_SINGULAR:
-            raise ChartDomainError(f"arm singularity: cond(J) = {self.last_condition:.3e} >= {self.cond_max:g} at "
+            raise ChartDomainError(f"arm singularity: cond(J) = {state.condition:.3e} >= {self.cond_max:g} at "
                                    f"q = {np.array2string(q, precision=4)}; the eta-chart needs an invertible arm "
                                    f"Jacobian")
         if st != 0:
             R, p, _, _ = self._frame_terms(q, v)
             raise c.domain_error(st, R, p)
-        self._seed = q
-        return ChartState(eta.copy(), etad.copy(), Jq.copy(), jd.copy())
+        state.seed = q.copy()
+        return ChartState(eta, etad, Jq, jd)
 
     def inverse(self, q):
         return self.evaluate(q, np.zeros(self.n)).phi
@@ -160,14 +178,15 @@ class ArmContactChart(Chart):
         solve once."""
         eta = np.asarray(eta, float)
         key = eta.tobytes()
-        if self._psi_cache is not None and self._psi_cache[0] == key:
-            return self._psi_cache[1].copy()
+        state = self._state()
+        if state.psi_cache is not None and state.psi_cache[0] == key:
+            return state.psi_cache[1].copy()
         q7 = self.contact.psi(eta)
         from ..geometry.se3 import quat_to_rot
 
         target = pin.SE3(quat_to_rot(q7[3:]), q7[:3])
-        q = solve_frame_pose(self.model, self.frame, target, self._seed)
-        self._psi_cache = (key, q)
+        q = solve_frame_pose(self.model, self.frame, target, state.seed)
+        state.psi_cache = (key, q)
         return q.copy()
 
     def jacobian(self, eta):

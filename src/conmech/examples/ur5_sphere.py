@@ -55,8 +55,7 @@ def ur5_scenario(gap_tolerance: float | None = None):
     from ..backends.pinocchio import FlatToolOnSphere, PinocchioSystem, load_example_robot
     model = load_example_robot("ur5")
     arm = PinocchioSystem(model, [FlatToolOnSphere("tool0", CENTER, RHO)])
-    chart = ArmContactChart(model, "tool0", _contact_chart(gap_tolerance), system=arm)
-    chart._seed = Q_SEED
+    chart = ArmContactChart(model, "tool0", _contact_chart(gap_tolerance), system=arm, seed=Q_SEED)
     ref = ur5_reference()
     q0 = chart.psi(ref(0.0).pos + OFFSET)
     ctrl = HybridPositionForceController(arm, chart, KP, KV, KI, ref, lam_d=[LAM_D])
