@@ -394,3 +394,26 @@ def test_compiled_tree_on_prismatic_and_unaligned_joints():
         q, v = rng.normal(size=3), rng.normal(size=3)
         for a, b in zip(sys_.dynamics_terms(q, v), sys_.pinocchio_dynamics_terms(q, v)):
             assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(b).max())
+
+
+def test_one_kernel_controller_step_equals_the_per_call_step():
+    """hybrid_step (model terms, chart, measured lambda, integral, law in one call) gives the
+    per-call ControlStep along a closed-loop run, and the same force integral; outside the chart's
+    domain the per-call path raises."""
+    from conmech.control.hybrid import HybridPositionForceController
+    from conmech.examples import ur5_sphere as ex
+
+    arm, chart, ctrl, q0, v0 = ex.ur5_scenario()
+    res = cm.simulate(arm, ctrl, q0, v0, 0.5)
+    gen = HybridPositionForceController(arm, chart, ex.KP, ex.KV, ex.KI, ex.ur5_reference(), lam_d=[ex.LAM_D],
+                                        compiled=False)
+    ctrl.reset()
+    gen.reset()
+    for i in range(0, res.t.shape[0], 7):
+        meas = cm.Measurement(float(res.t[i]), res.force_measured[i] + 0.1)  # a force error: the integral moves
+        a = ctrl.step(float(res.t[i]), res.q[i], res.v[i], meas)
+        b = gen.step(float(res.t[i]), res.q[i], res.v[i], meas)
+        for name in a._fields:
+            x, y = np.asarray(getattr(a, name)), np.asarray(getattr(b, name))
+            assert np.abs(x - y).max() <= 1e-11 * max(1.0, np.abs(y).max()), name
+    assert abs(ctrl.integral[0]) > 1e-3 and ctrl.integral[0] == pytest.approx(gen.integral[0], rel=1e-12)

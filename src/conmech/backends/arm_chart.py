@@ -99,6 +99,18 @@ class ArmContactChart(Chart):
                                               arm_tree_chart_eval.specialize(chart_eval=ev))
         return ks
 
+    def chart_kernel(self):
+        """``(kernel, params)`` for :func:`conmech.control.laws.hybrid_step` when the kinematics come
+        from the system's compiled tree; None otherwise."""
+        if self._tree is None:
+            return None
+        from .arm_kernels import arm_tree_chart
+
+        ptree, frame = self._tree
+        center, rho, gap, lat, finger = self.contact.domain_settings()
+        cp = np.concatenate((center, [rho, gap, lat, finger, self.cond_max], frame, ptree))
+        return arm_tree_chart.specialize(chart_eval=self.contact.kernels()[0]), cp
+
     def _frame_terms(self, q, v):
         """(R, p, J_local, a_spatial) of the tool frame at (q, v), from Pinocchio."""
         d = self._state().data

@@ -21,7 +21,7 @@ from .._jit.tree import tree_frame
 from ..compile import kernel
 from ..linalg import lu_solve
 
-__all__ = ["arm_chart_eval", "arm_tree_chart_eval", "ARM_SINGULAR"]
+__all__ = ["arm_chart_eval", "arm_tree_chart_eval", "arm_tree_chart", "ARM_SINGULAR"]
 
 ARM_SINGULAR = 5
 
@@ -75,3 +75,13 @@ def arm_tree_chart_eval(q, qd, ptree, fr, center, rho, gap_tol, lat_max, finger_
     tree_frame(q, qd, ptree, fr, R, t, Ja, vf, af)
     return arm_chart_eval(R, t, Ja, af, qd, center, rho, gap_tol, lat_max, finger_r, cond_max, eta, etad, Jq, jdq,
                           info)
+
+
+@kernel(error_model="numpy")
+def arm_tree_chart(q, v, cp, phi, phidot, J, jd):
+    """:func:`arm_tree_chart_eval` in the chart-kernel form ``(q, v, params) -> phi, phidot, J, jd``
+    of :func:`conmech.control.laws.chart_kernel`; ``cp = (centre (3), rho, gap_tol, lat_max,
+    finger_r, cond_max, frame block (14), packed tree)``."""
+    info = np.empty(1)
+    return arm_tree_chart_eval(q, v, cp[22:], cp[8:22], cp[0:3], cp[3], cp[4], cp[5], cp[6], cp[7], phi, phidot,
+                               J, jd, info)

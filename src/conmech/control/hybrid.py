@@ -25,7 +25,7 @@ from ..dynamics.chart import Chart
 from ..dynamics.system import ConstrainedSystem
 from ..errors import ShapeError
 from .interface import Measurement
-from .laws import LawData
+from .laws import LawData, hybrid_step, integral_step, wrap_periodic
 from .reference import Reference, as_reference
 
 __all__ = ["ControlStep", "HybridPositionForceController", "ForceIntegrator", "as_gain", "wrap_error",
@@ -48,14 +48,21 @@ def as_gain(K, dim: int, name: str) -> np.ndarray:
     return K
 
 
+def period_array(period, m: int) -> np.ndarray:
+    """A chart's ``period`` (None, or per coordinate a period or None) as an (m,) array, 0 where
+    the coordinate is not periodic."""
+    if period is None:
+        return np.zeros(m)
+    return np.array([p or 0.0 for p in period], dtype=float)
+
+
 def wrap_error(e: np.ndarray, period) -> np.ndarray:
-    """Wrap chart-coordinate errors of periodic coordinates into ``[-period/2, period/2)``."""
+    """Wrap chart-coordinate errors of periodic coordinates into ``[-period/2, period/2)``
+    (:func:`conmech.control.laws.wrap_periodic`)."""
     if period is None:
         return e
-    out = e.copy()
-    for i, p in enumerate(period):
-        if p:
-            out[i] = (e[i] + 0.5 * p) % p - 0.5 * p
+    out = np.array(e, dtype=float)
+    wrap_periodic(out, period_array(period, out.shape[0]))
     return out
 
 
@@ -131,11 +138,23 @@ class ForceIntegrator:
         self.integral = np.zeros(self.KI.shape[0])
         self._t_last: float | None = None
 
+    def interval(self, t: float) -> float:
+        """The rectangle's width at sample ``t`` (0 at the first sample)."""
+        return 0.0 if self._t_last is None else t - self._t_last
+
+    def commit(self, t: float, integral: np.ndarray) -> None:
+        """Store the integral after the sample at ``t``."""
+        self.integral, self._t_last = integral, t
+
     def update(self, t: float, lam_meas: np.ndarray, lam_d: np.ndarray) -> np.ndarray:
-        if self._t_last is not None:
-            self.integral = self.integral + (lam_meas - lam_d) * (t - self._t_last)
-        self._t_last = t
-        return self.KI @ self.integral - lam_d
+        """Advance the integral to sample ``t`` (:func:`conmech.control.laws.integral_step`) and
+        return ``mu``."""
+        k = self.KI.shape[0]
+        newint, mu = np.empty(k), np.empty(k)
+        integral_step(self.integral, np.ascontiguousarray(lam_meas, dtype=float),
+                      np.ascontiguousarray(lam_d, dtype=float), self.interval(t), self.KI, newint, mu)
+        self.commit(t, newint)
+        return mu
 
 
 def measured_lambda(measurement: Measurement, A: np.ndarray, ideal: bool, law: LawData) -> np.ndarray:
@@ -168,6 +187,10 @@ class HybridPositionForceController:
     ideal_force_sensor : bool
         Use the plant's internal multipliers when the measurement carries them (an
         ideal sensor); by default the sensed force is always projected.
+    compiled : bool
+        Run a whole sample as one kernel (:func:`conmech.control.laws.hybrid_step`) when the
+        model offers ``plant_model()``, the chart ``chart_kernel()`` and ``lam_d`` is given
+        (default); False: the same kernels called one by one.
 
     Notes
     -----
@@ -192,6 +215,7 @@ class HybridPositionForceController:
         lam_d=None,
         f_d=None,
         ideal_force_sensor: bool = False,
+        compiled: bool = True,
     ):
         if not model.is_holonomic:
             raise ValueError(f"{type(self).__name__} needs a holonomic system; this one is "
@@ -210,7 +234,38 @@ class HybridPositionForceController:
         self.ideal_force_sensor = ideal_force_sensor
         self.period = getattr(chart, "period", None)
         self.law = LawData(model.n, k)  # this controller's own workspace
+        self._per = period_array(self.period, m)
+        self._fast = self._compiled_step() if compiled else None
         self.reset()
+
+    def _compiled_step(self):
+        """:func:`conmech.control.laws.hybrid_step` specialized to the model's terms kernel and the
+        chart's kernel, when both offer one and ``lam_d`` is given directly; else None."""
+        pm = self.model.plant_model()
+        ck = self.chart.chart_kernel() if hasattr(self.chart, "chart_kernel") else None
+        if pm is None or ck is None or self.force_reference.kind != "lam":
+            return None
+        return hybrid_step.specialize(model_terms=pm.terms, chart_kernel=ck[0]), pm.params, ck[1]
+
+    def _step_compiled(self, t, q, v, measurement):
+        """The whole sample in one kernel call; None (nothing changed) when it reports a problem,
+        so that the per-call path raises the descriptive error."""
+        kern, mp, cp = self._fast
+        n, k, m = self.model.n, self.model.k, self.chart.m
+        ref = self.reference(t)
+        lam_d = np.ascontiguousarray(self.force_reference(t, None, self.law), dtype=float)
+        loop = self.force_loop
+        tp, tf, Pw = np.empty(n), np.empty(n), np.empty((n, n))
+        e, ed, lam, phi, newint = np.empty(m), np.empty(m), np.empty(k), np.empty(m), np.empty(k)
+        st = kern(q, v, mp, cp, np.ascontiguousarray(ref.pos, dtype=float), np.ascontiguousarray(ref.vel, dtype=float),
+                  np.ascontiguousarray(ref.acc, dtype=float), self._per, self.Kp, self.Kv, self.KI, loop.integral,
+                  np.ascontiguousarray(measurement.force, dtype=float), lam_d, loop.interval(t), self.law.rcond,
+                  tp, tf, Pw, e, ed, lam, phi, newint)
+        if st != 0:
+            return None
+        loop.commit(t, newint)
+        return ControlStep(tau=tp + tf, tau_position=tp, tau_force=tf, e=e, edot=ed, lam_meas=lam, lam_d=lam_d,
+                           integral=newint, Pw=Pw, phi=phi, phi_d=ref.pos)
 
     def reset(self) -> None:
         """Zero the force integral and forget the last sample time."""
@@ -224,8 +279,14 @@ class HybridPositionForceController:
 
     def step(self, t: float, q, v, measurement: Measurement) -> ControlStep:
         """Evaluate the control law at a sample (see the class notes)."""
-        q = np.asarray(q, float)
-        v = np.asarray(v, float)
+        q = np.ascontiguousarray(q, dtype=float)
+        v = np.ascontiguousarray(v, dtype=float)
+        if self._fast is not None and q.shape == v.shape == (self.model.n,) and not (
+                self.ideal_force_sensor and measurement.lam_plant is not None):
+            step = self._step_compiled(t, q, v, measurement)
+            if step is not None:
+                self.last = step
+                return step
         chart, model = self.chart, self.model
         cs = chart.evaluate(q, v)
         phi = cs.phi

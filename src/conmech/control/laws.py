@@ -32,7 +32,45 @@ from ..linalg import (
     workspace,
 )
 
-__all__ = ["hybrid_law", "force_projection", "LawData"]
+__all__ = ["hybrid_law", "force_projection", "LawData", "wrap_periodic", "integral_step", "hybrid_step",
+           "model_terms", "chart_kernel"]
+
+
+@kernel
+def wrap_periodic(e, per):
+    """In place: ``e_i <- (e_i + p_i/2) mod p_i - p_i/2`` where ``p_i = per[i] > 0`` (periodic chart
+    coordinates); other entries unchanged."""
+    for i in range(e.shape[0]):
+        p = per[i]
+        if p > 0.0:
+            e[i] = (e[i] + 0.5 * p) % p - 0.5 * p
+
+
+@kernel
+def integral_step(integral, lam, lam_d, dt, KI, newint, mu):
+    """The force loop of eq. 20: ``newint = integral + (lam - lam_d) dt`` (rectangle rule) and
+    ``mu = K_I newint - lam_d``."""
+    k = lam.shape[0]
+    for i in range(k):
+        newint[i] = integral[i] + (lam[i] - lam_d[i]) * dt
+    for i in range(k):
+        s = 0.0
+        for j in range(k):
+            s += KI[i, j] * newint[j]
+        mu[i] = s - lam_d[i]
+
+
+@kernel
+def model_terms(q, v, p, M, C, N, A, b):
+    """Placeholder: the controller model's terms kernel (``specialize(model_terms=...)``)."""
+    raise NotImplementedError("bind with specialize(model_terms=...)")
+
+
+@kernel
+def chart_kernel(q, v, cp, phi, phidot, J, jd):
+    """Placeholder: a chart's evaluation kernel ``(q, v, params) -> phi, phidot, J, Jdot phidot``,
+    returning 0 inside its domain (``specialize(chart_kernel=...)``)."""
+    raise NotImplementedError("bind with specialize(chart_kernel=...)")
 
 
 @kernel
@@ -100,8 +138,31 @@ def hybrid_law(M, h, A, J, jd, a, mu, rcond, ws, tau_pos, tau_force, Pw):
     return OK
 
 
+@kernel
+def force_projection_one(M, A, rcond, Pw):
+    """:func:`force_projection` with its own workspace (a call from Python passes no tuple)."""
+    return force_projection(M, A, rcond, workspace(M.shape[0], A.shape[0]), Pw)
+
+
+@kernel
+def force_coordinates_one(A, f, rcond, lam):
+    """``lam = (A A^T)^+ A f`` with its own workspace; returns the rank."""
+    return force_coordinates_kernel(A, f, rcond, workspace(f.shape[0], A.shape[0]), lam)
+
+
+@kernel
+def hybrid_law_one(M, h, A, J, jd, a, mu, rcond, tau_pos, tau_force, Pw):
+    """:func:`hybrid_law` with its own workspace."""
+    return hybrid_law(M, h, A, J, jd, a, mu, rcond, workspace(M.shape[0], A.shape[0]), tau_pos, tau_force, Pw)
+
+
+def _c(x):
+    return x if isinstance(x, np.ndarray) and x.dtype == np.float64 and x.flags.c_contiguous \
+        else np.ascontiguousarray(x, dtype=float)
+
+
 class LawData:
-    """A controller's workspace for its per-sample kernels (see the module notes).
+    """A controller's per-sample kernels (see the module notes): results or the conmech error.
 
     Parameters
     ----------
@@ -112,10 +173,9 @@ class LawData:
     def __init__(self, n: int, k: int):
         self.n, self.k = n, k
         self.rcond = default_rcond(n, k)
-        self.ws = workspace(n, k)
-        self.ws_rows = workspace(n, k)
 
-    def _fail(self, st, M, A, ws):
+    def _fail(self, st, M, A):
+        ws = workspace(self.n, self.k)
         if st == RANK_DEFICIENT:
             r = factor_metric(M, A, self.rcond, ws) if M is not None else factor_rows(A, self.rcond, ws)
             raise_status(st, A=A, ws=ws, rank=r, where="controller model: ")
@@ -123,30 +183,70 @@ class LawData:
 
     def force_projection(self, M, A) -> np.ndarray:
         """``P_w = I - A^T (A M^-1 A^T)^-1 A M^-1`` (n, n)."""
-        M, A = np.ascontiguousarray(M, dtype=float), np.ascontiguousarray(A, dtype=float)
+        M, A = _c(M), _c(A)
         Pw = np.empty((self.n, self.n))
-        st = force_projection(M, A, self.rcond, self.ws, Pw)
+        st = force_projection_one(M, A, self.rcond, Pw)
         if st != OK:
-            self._fail(st, M, A, self.ws)
+            self._fail(st, M, A)
         return Pw
 
     def force_coordinates(self, A, f) -> np.ndarray:
         """``lam = (A A^T)^{-1} A f`` (k,) of a sensed or desired force ``f`` (n,)."""
-        A = np.ascontiguousarray(A, dtype=float)
+        A = _c(A)
         lam = np.empty(self.k)
-        r = force_coordinates_kernel(A, np.ascontiguousarray(f, dtype=float), self.rcond, self.ws_rows, lam)
-        if r < self.k:
-            self._fail(RANK_DEFICIENT, None, A, self.ws_rows)
+        if force_coordinates_one(A, _c(f), self.rcond, lam) < self.k:
+            self._fail(RANK_DEFICIENT, None, A)
         return lam
 
     def split(self, M, h, A, J, jd, a, mu):
         """``(tau_P, tau_F, P_w)`` of eqs. 20/21 (see :func:`hybrid_law`)."""
         n = self.n
-        M, A = np.ascontiguousarray(M, dtype=float), np.ascontiguousarray(A, dtype=float)
+        M, A = _c(M), _c(A)
         tp, tf, Pw = np.empty(n), np.empty(n), np.empty((n, n))
-        st = hybrid_law(M, np.ascontiguousarray(h, dtype=float), A, np.ascontiguousarray(J, dtype=float),
-                        np.ascontiguousarray(jd, dtype=float), np.ascontiguousarray(a, dtype=float),
-                        np.ascontiguousarray(mu, dtype=float), self.rcond, self.ws, tp, tf, Pw)
+        st = hybrid_law_one(M, _c(h), A, _c(J), _c(jd), _c(a), _c(mu), self.rcond, tp, tf, Pw)
         if st != OK:
-            self._fail(st, M, A, self.ws)
+            self._fail(st, M, A)
         return tp, tf, Pw
+
+
+@kernel
+def hybrid_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas, lam_d, dt, rcond,
+                tp, tf, Pw, e, ed, lam, phi, newint):
+    """One sample of the unified controller (eqs. 18–20) from the model's and the chart's kernels
+    (specialized placeholders ``model_terms``, ``chart_kernel``): the chart state, the errors
+    (wrapped on periodic coordinates), the measured multipliers, the force integral and the split
+    of :func:`hybrid_law`. Returns 0, 100 + the chart's status outside its domain, or a status of
+    :mod:`conmech.linalg` (the caller then takes the per-call path, which names the problem)."""
+    n = q.shape[0]
+    k = lam_d.shape[0]
+    m = pos_d.shape[0]
+    M = np.empty((n, n))
+    C = np.empty(n)
+    N = np.empty(n)
+    A = np.empty((k, n))
+    b = np.empty(k)
+    model_terms(q, v, mp, M, C, N, A, b)
+    for i in range(n):
+        C[i] += N[i]  # h = C + N
+    J = np.empty((n, m))
+    jd = np.empty(n)
+    phidot = np.empty(m)
+    st = chart_kernel(q, v, cp, phi, phidot, J, jd)
+    if st != 0:
+        return 100 + st
+    for i in range(m):
+        e[i] = phi[i] - pos_d[i]
+        ed[i] = phidot[i] - vel_d[i]
+    wrap_periodic(e, per)
+    a = np.empty(m)
+    for i in range(m):
+        s = acc_d[i]
+        for j in range(m):
+            s -= Kv[i, j] * ed[j] + Kp[i, j] * e[j]
+        a[i] = s
+    ws = workspace(n, k)
+    if force_coordinates_kernel(A, f_meas, rcond, ws, lam) < k:
+        return RANK_DEFICIENT
+    mu = np.empty(k)
+    integral_step(integral, lam, lam_d, dt, KI, newint, mu)
+    return hybrid_law(M, C, A, J, jd, a, mu, rcond, ws, tp, tf, Pw)

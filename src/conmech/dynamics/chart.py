@@ -14,6 +14,7 @@ from typing import NamedTuple
 import numpy as np
 import sympy as sp
 
+from ..compile import kernel
 from ..errors import ChartDomainError, ShapeError
 from ..linalg import as_matrix, as_vector
 from ._codegen import Vec, as_column, as_symbol_list, lambdify
@@ -236,19 +237,32 @@ class SymbolicChart(Chart):
             Outside the inverse map's domain or the chart's domain (the message names the
             violated inequality).
         """
-        kern, n_margins, has_margins = self._kernel()
+        ck = self.chart_kernel()
+        if ck is None:
+            raise NotImplementedError(f"{self.name} was built without an inverse map")
+        kern, cp = ck
         q = np.ascontiguousarray(as_vector(q, "q", self.n))
         v = np.ascontiguousarray(as_vector(v, "v", self.n))
         if q.shape != (self.n,) or v.shape != (self.n,):
             raise ShapeError(f"q and v must have shape ({self.n},), got {q.shape} and {v.shape}")
         phi, phidot = np.empty(self.m), np.empty(self.m)
-        J, jd, g = np.empty((self.n, self.m)), np.empty(self.n), np.empty(n_margins)
-        kern(q, v, self._p, phi, phidot, J, jd, g)
-        if g.min() > 0.0 and (has_margins or np.isfinite(phi).all()):
+        J, jd = np.empty((self.n, self.m)), np.empty(self.n)
+        if kern(q, v, cp, phi, phidot, J, jd) == 0:
             return ChartState(phi, phidot, J, jd)
         self._check_q(q)  # the error path: name the violated inequality
         self.check_domain(phi)
         raise ChartDomainError(f"{self.name}: the chart is not defined at q = {np.array2string(q, precision=6)}")
+
+    def chart_kernel(self):
+        """``(kernel, params)``: :func:`symbolic_chart` specialized to the generated fill, in the
+        chart-kernel form of :func:`conmech.control.laws.chart_kernel` (None without an inverse)."""
+        if self.inverse_sym is None:
+            return None
+        fill, n_margins, has_margins = self._kernel()
+        if "_chart_kernel" not in self.__dict__:
+            self.__dict__["_chart_kernel"] = (symbolic_chart.specialize(chart_fill=fill),
+                                              np.concatenate(([n_margins, float(has_margins)], self._p)))
+        return self.__dict__["_chart_kernel"]
 
     def _kernel(self):
         """The generated evaluate kernel: phi, phidot, J, Jdot phidot and every domain margin as
@@ -281,6 +295,29 @@ class SymbolicChart(Chart):
     def inverse_velocity(self, q, v):
         q = self._check_q(q)
         return self._invv(q, as_vector(v, "v", self.n), self._p)
+
+
+@kernel
+def chart_fill(q, v, p, phi, phidot, J, jd, g):
+    """Placeholder: a symbolic chart's generated fill (``specialize(chart_fill=...)``)."""
+    raise NotImplementedError("bind with specialize(chart_fill=...)")
+
+
+@kernel
+def symbolic_chart(q, v, cp, phi, phidot, J, jd):
+    """A generated chart evaluation with its domain test: ``cp = (number of margins, has margins,
+    parameters...)``; returns 0 when every margin is positive (and phi finite), else 1."""
+    nm = int(cp[0])
+    g = np.empty(nm)
+    chart_fill(q, v, cp[2:], phi, phidot, J, jd, g)
+    for i in range(nm):
+        if not g[i] > 0.0:
+            return 1
+    if cp[1] == 0.0:
+        for i in range(phi.shape[0]):
+            if not np.isfinite(phi[i]):
+                return 1
+    return 0
 
 
 def _margins(args, relations, name):

@@ -44,7 +44,7 @@ def plant_workspace(n, k, nh):
             np.empty(n), workspace(n, k), workspace(n, nh))
 
 
-@kernel
+@kernel(inline="always")
 def stage_accel(nh, q, v, p, tau, mode, alpha, beta, rcond, allow, pws, qdd, lam):
     """Model terms at ``(q, v)``, the stabilized bias, and eq. 4; returns a status code."""
     M, C, N, A, b, H, h, ws, ws_h = pws
@@ -68,13 +68,19 @@ def stage_accel(nh, q, v, p, tau, mode, alpha, beta, rcond, allow, pws, qdd, lam
 
 
 @kernel
-def plant_sample(nh, q, v, p, tau_prev, mode, alpha, beta, rcond, allow, pws, qdd, lam, info):
-    """:func:`stage_accel` at a sample under the held torque, and the logged figures
+def plant_sample(nh, q, v, p, tau_prev, mode, alpha, beta, rcond, allow, M, h, A, b, qdd, lam, info):
+    """:func:`stage_accel` at a sample under the held torque — ``M``, ``h = C + N``, ``A`` and the
+    stabilized bias ``b`` are returned for the log and the last sample — and the logged figures
     ``info = (max |H|, max |A v|, 1/2 v^T M v, rank)``; returns a status code."""
-    M, C, N, A, b, H, h, ws, ws_h = pws
     n = q.shape[0]
     k = A.shape[0]
+    pws = plant_workspace(n, k, nh)
     st = stage_accel(nh, q, v, p, tau_prev, mode, alpha, beta, rcond, allow, pws, qdd, lam)
+    Mw, C, N, Aw, bw, H, hw, ws, ws_h = pws
+    M[:, :] = Mw
+    A[:, :] = Aw
+    b[:] = bw
+    h[:] = hw
     hmax = 0.0
     if nh:
         hfun(q, p, H)
@@ -136,8 +142,7 @@ def project_state(nh, q, v, p, tol, maxit, pws):
 
 
 @kernel
-def rk4_period(nh, q, v, p, tau, hstep, substeps, mode, alpha, beta, tol, maxit, rcond, allow, pws,
-               qout, vout, lam0):
+def rk4_period(nh, q, v, p, tau, hstep, substeps, mode, alpha, beta, tol, maxit, rcond, allow, qout, vout, lam0):
     """Integrate one control period (``substeps`` RK4 steps of ``hstep``) under the held torque
     into ``qout, vout``; ``lam0`` receives the multipliers at the start state. Returns a status.
 
@@ -146,6 +151,7 @@ def rk4_period(nh, q, v, p, tau, hstep, substeps, mode, alpha, beta, tol, maxit,
     """
     n = q.shape[0]
     k = lam0.shape[0]
+    pws = plant_workspace(n, k, nh)
     lam = np.empty(k)
     Kq = np.empty((4, n))
     Kv = np.empty((4, n))

@@ -23,7 +23,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..compile import backend
-from ..dynamics.constrained import constrained_accel, constrained_accel_one
+from ..dynamics.constrained import constrained_accel_one
 from ..dynamics.system import ConstrainedSystem, PlantModel
 from ..errors import NonFiniteError, RankDeficiencyWarning, SimulationError, StabilizationError
 from ..linalg import (
@@ -38,7 +38,6 @@ from ..linalg import (
     raise_status,
     workspace,
 )
-from .kernels import plant_workspace
 from .stabilization import Stabilization, compiled_form, make_stabilization
 
 __all__ = ["Plant", "PlantSample", "SystemPlant", "EnginePlant", "EngineAdapter", "Integrator", "RK4",
@@ -260,7 +259,7 @@ class SystemPlant:
         self.stab.check(self.period / self.substeps, self.integrator.name)
         self.allow = check_on_dependent(on_dependent)
         self.rcond = default_rcond(self.n, self.k)
-        self.pws = plant_workspace(self.n, self.k, self.nh)
+        self._sampled = (np.empty((self.n, self.n)), np.empty(self.n), np.empty((self.k, self.n)), np.empty(self.k))
         self.min_rank = self.k
         self._warned = False
         self.kern, self.why_not_compiled = self._compiled(compiled)
@@ -308,11 +307,12 @@ class SystemPlant:
         q, v, sys_ = self.q, self.v, self.system
         if self.kern is not None:
             sample, _, p, (mode, alpha, beta, _, _) = self.kern
-            st = sample(self.nh, q, v, p, tau_prev, mode, alpha, beta, self.rcond, self.allow, self.pws,
-                                   self._qdd, self._lam, self._info)
+            M, h, A, b = self._sampled
+            st = sample(self.nh, q, v, p, tau_prev, mode, alpha, beta, self.rcond, self.allow, M, h, A, b,
+                        self._qdd, self._lam, self._info)
             self._check(st, t)
             self._note_rank(int(self._info[3]))
-            A, lam = self.pws[3], self._lam.copy()
+            lam = self._lam.copy()
             residual, rate, kin = float(self._info[0]), float(self._info[1]), float(self._info[2])
         else:
             tm = sys_.dynamics_terms(q, v)
@@ -330,14 +330,13 @@ class SystemPlant:
             _, adv, p, (mode, alpha, beta, tol, maxit) = self.kern
             if advance:
                 st = adv(self.nh, self.q, self.v, p, tau, self.period / self.substeps, self.substeps,
-                                    mode, alpha, beta, tol, maxit, self.rcond, self.allow, self.pws, self._qn,
-                                    self._vn, self._lam)
+                         mode, alpha, beta, tol, maxit, self.rcond, self.allow, self._qn, self._vn, self._lam)
                 self._check(st, t, self._qn, self._vn)
                 lam = self._lam.copy()
                 self.q, self.v = self._qn.copy(), self._vn.copy()
                 return lam
-            M, C, N, A, b, H, h, ws, ws_h = self.pws
-            st = constrained_accel(M, h, A, b, tau, self.rcond, self.allow, ws, self._qdd, self._lam)
+            M, h, A, b = self._sampled
+            st, _ = constrained_accel_one(M, h, A, b, tau, self.rcond, self.allow, self._qdd, self._lam, self._fc)
             self._check(st, t)
             return self._lam.copy()
         sys_, stab = self.system, self.stab
@@ -379,8 +378,8 @@ class SystemPlant:
             self.min_rank = r
         if r < self.k and not self._warned:
             self._warned = True
-            A = np.ascontiguousarray(self.pws[3] if self.kern is not None else self._terms.A)
-            M = np.ascontiguousarray(self.pws[0] if self.kern is not None else self._terms.M)
+            A = np.ascontiguousarray(self._sampled[2] if self.kern is not None else self._terms.A)
+            M = np.ascontiguousarray(self._sampled[0] if self.kern is not None else self._terms.M)
             ws = workspace(self.n, self.k)
             factor_metric(M, A, self.rcond, ws)
             warnings.warn(dependent_rows_error(A, ws, r, warn=True) + " (warned once per simulation)",
@@ -407,7 +406,7 @@ class SystemPlant:
                 f"position projection did not converge in {self.stab.compiled_settings()[4]} Gauss–Newton "
                 f"iterations in the period from t = {t:.6g} s; the step is too large or q is near a singularity "
                 f"of the constraint")
-        M, A = np.array(self.pws[0]), np.array(self.pws[3])
+        M, A = np.array(self._sampled[0]), np.array(self._sampled[2])
         self._raise(st, t, M, A)
 
 
