@@ -70,6 +70,8 @@ __all__ = [
     "raise_status",
     "flatten_batch",
     "lu_solve",
+    "q_times",
+    "qt_times",
     "batch_entry",
     "report_batch",
 ]
@@ -199,10 +201,11 @@ def dependent_rows_error(A, ws, rank: int, *, where: str = "", warn: bool = Fals
     k = A.shape[0]
     piv = ws[4]
     rows = tuple(sorted(int(i) for i in piv[rank:k]))
-    sv = np.linalg.svd(A, compute_uv=False) if A.size else np.zeros(0)
+    m = min(A.shape[1], k)
+    pivots = ", ".join(f"{abs(float(ws[3][j, j])):.3e}" for j in range(m))
     msg = (f"{where}A has dependent rows: rank {rank} < k = {k}; rows {list(rows)} depend on the others "
-           f"(singular values {np.array2string(sv, precision=3)}; rank from the pivoted QR of L^-1 A^T with "
-           f"rcond {default_rcond(A.shape[1], k):.1e}). ")
+           f"(pivots |R_jj| of the QR of L^-1 A^T: [{pivots}], rank tolerance {default_rcond(A.shape[1], k):.1e} "
+           f"relative to the first). ")
     if warn:
         return msg + "Using minimum-norm multipliers; to avoid this, drop those rows"
     return RankDeficientError(msg + "Remedy: drop those rows, or pass on_dependent='min_norm' for minimum-norm "
@@ -288,6 +291,28 @@ def lower_mul(L, x, out):
         s = 0.0
         for p in range(i + 1):
             s += L[i, p] * x[p]
+        out[i] = s
+
+
+@kernel(inline="always")
+def qt_times(Q, r, y, out):
+    """``out[:r] <- Q[:, :r]^T y`` (the coordinates of ``y`` in ``range Q_r``)."""
+    n = Q.shape[0]
+    for j in range(r):
+        s = 0.0
+        for i in range(n):
+            s += Q[i, j] * y[i]
+        out[j] = s
+
+
+@kernel(inline="always")
+def q_times(Q, r, z, out):
+    """``out <- Q[:, :r] z[:r]`` (n,)."""
+    n = Q.shape[0]
+    for i in range(n):
+        s = 0.0
+        for j in range(r):
+            s += Q[i, j] * z[j]
         out[i] = s
 
 
@@ -533,11 +558,7 @@ def least_change(ws, r, rhs, x):
         return
     w = np.empty(r)
     gt_into(R, piv, Q2, R2, piv2, z1, z2, r, rhs, w)
-    for i in range(n):
-        s = 0.0
-        for j in range(r):
-            s += Q[i, j] * w[j]
-        x1[i] = s
+    q_times(Q, r, w, x1)
     lower_t_solve(L, x1)
     for i in range(n):
         x[i] -= x1[i]

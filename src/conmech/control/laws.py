@@ -28,6 +28,8 @@ from ..linalg import (
     factor_metric,
     factor_rows,
     lower_solve,
+    q_times,
+    qt_times,
     raise_status,
     workspace,
 )
@@ -113,16 +115,8 @@ def hybrid_law(M, h, A, J, jd, a, mu, rcond, ws, tau_pos, tau_force, Pw):
     y = h1.copy()
     lower_solve(L, y)
     c = np.empty(r)
-    for j in range(r):
-        s = 0.0
-        for i in range(n):
-            s += Q[i, j] * y[i]
-        c[j] = s
-    for i in range(n):
-        s = 0.0
-        for j in range(r):
-            s += Q[i, j] * c[j]
-        x1[i] = s
+    qt_times(Q, r, y, c)
+    q_times(Q, r, c, x1)
     for i in range(n):
         s = 0.0
         for p in range(i + 1):

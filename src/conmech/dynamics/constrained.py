@@ -43,6 +43,8 @@ from ..linalg import (
     gt_into,
     lower_solve,
     lower_t_solve,
+    q_times,
+    qt_times,
     raise_status,
     report_batch,
     warn_dependent,
@@ -93,18 +95,14 @@ def constrained_accel(M, h, A, b, tau, rcond, allow_dependent, ws, qdd, lam):
     for i in range(n):
         y[i] = tau[i] - h[i]
     lower_solve(L, y)
-    z = np.empty(r)
+    z, c = np.empty(r), np.empty(r)
     gt_into(R, piv, Q2, R2, piv2, z1, z2, r, b, z)
+    qt_times(Q, r, y, c)
     for j in range(r):
-        s = 0.0
-        for i in range(n):
-            s += Q[i, j] * y[i]
-        z[j] = -z[j] - s
+        z[j] = -z[j] - c[j]
+    q_times(Q, r, z, qdd)
     for i in range(n):
-        s = y[i]
-        for j in range(r):
-            s += Q[i, j] * z[j]
-        qdd[i] = s
+        qdd[i] += y[i]
     lower_t_solve(L, qdd)
     for i in range(k):
         lam[i] = 0.0
@@ -164,15 +162,10 @@ def force_coordinates_kernel(A, f, rcond, ws, lam):
     """``lam = (A A^T)^+ A f`` (the least-squares coordinates of ``f`` in ``range A^T``); returns
     the rank of ``A``."""
     L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
-    n = f.shape[0]
     k = A.shape[0]
     r = factor_rows(A, rcond, ws)
     c = np.empty(r)
-    for j in range(r):
-        s = 0.0
-        for i in range(n):
-            s += Q[i, j] * f[i]
-        c[j] = s
+    qt_times(Q, r, f, c)
     for i in range(k):
         lam[i] = 0.0
     if r > 0:

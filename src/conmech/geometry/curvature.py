@@ -30,6 +30,8 @@ from ..linalg import (
     flatten_batch,
     lower_solve,
     lower_t_solve,
+    q_times,
+    qt_times,
     report_batch,
     workspace,
 )
@@ -58,11 +60,10 @@ def curvature_kernel(M, x, A, b, mode, rcond, allow_dependent, ws, out, nabla):
             y[i] = x[i]
         lower_solve(L, y)
         apply_gt(ws, r, b, z)
+        c = np.empty(r)
+        qt_times(Q, r, y, c)
         for j in range(r):
-            s = 0.0
-            for i in range(n):
-                s += Q[i, j] * y[i]
-            z[j] = s - z[j]
+            z[j] = c[j] - z[j]
     else:
         for i in range(n):  # nabla = qdd + L^-T L^-1 C
             y[i] = b[i]
@@ -75,16 +76,8 @@ def curvature_kernel(M, x, A, b, mode, rcond, allow_dependent, ws, out, nabla):
             for p in range(i, n):
                 s += L[p, i] * nabla[p]
             y[i] = s
-        for j in range(r):
-            s = 0.0
-            for i in range(n):
-                s += Q[i, j] * y[i]
-            z[j] = s
-    for i in range(n):
-        s = 0.0
-        for j in range(r):
-            s += Q[i, j] * z[j]
-        out[i] = s
+        qt_times(Q, r, y, z)
+    q_times(Q, r, z, out)
     lower_t_solve(L, out)
     return OK
 
