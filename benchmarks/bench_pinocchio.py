@@ -67,7 +67,7 @@ def main():
             t_terms = median_time(terms)
             t_pin = median_time(lambda: pin.constraintDynamics(model, data, q, v, tau, cms, cds, settings))
             ref = cm.system_dynamics(sys_, q, v, tau)
-            a, lam = sys_.forward_dynamics(q, v, tau)
+            a = sys_.forward_dynamics(q, v, tau).qdd
             flip[0] = 1
             assert np.allclose(a, ref.qdd, rtol=1e-10, atol=1e-10) and np.allclose(via_pin(), ref.qdd)
             print(f"{robot + ' ' + kind:24s} {t_fd * 1e6:8.2f}us {t_fd / t_pin:6.2f} {t_via * 1e6:8.2f}us "

@@ -245,7 +245,8 @@ def test_compiled_tree_matches_pinocchio(robot):
         q = pin.randomConfiguration(model)
         v, tau = rng.normal(size=model.nv), rng.normal(size=model.nv) * 5
         a_ref, lam_ref = _pin_constraint_dynamics(model, frame, pin.ContactType.CONTACT_3D, q, v, tau)
-        qdd, lam = sys_.forward_dynamics(q, v, tau)
+        fd = sys_.forward_dynamics(q, v, tau)
+        qdd, lam = fd.qdd, fd.lam
         assert np.abs(qdd - a_ref).max() <= 1e-9 * np.abs(a_ref).max()
         assert np.abs(lam - lam_ref).max() <= 1e-9 * np.abs(lam_ref).max()
     with pytest.raises(cm.ShapeError):
@@ -253,7 +254,7 @@ def test_compiled_tree_matches_pinocchio(robot):
     weld = PinocchioSystem(model, [FrameWelded(frame, pin.SE3.Identity())])
     assert weld.tree_parameters() is None  # no compiled form: Pinocchio path
     q = pin.randomConfiguration(model)
-    np.testing.assert_allclose(weld.forward_dynamics(q, np.zeros(model.nv), np.zeros(model.nv))[0],
+    np.testing.assert_allclose(weld.forward_dynamics(q, np.zeros(model.nv), np.zeros(model.nv)).qdd,
                                cm.system_dynamics(weld, q, np.zeros(model.nv), np.zeros(model.nv)).qdd, atol=1e-9)
 
 

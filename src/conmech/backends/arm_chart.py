@@ -112,11 +112,15 @@ class ArmContactChart(Chart):
         return arm_tree_chart.specialize(chart_eval=self.contact.kernels()[0]), cp
 
     def _frame_terms(self, q, v):
-        """(R, p, J_local, a_spatial) of the tool frame at (q, v), from Pinocchio."""
-        d = self._state().data
-        pin.forwardKinematics(self.model, d, q, v, np.zeros(self.model.nv))
-        pin.computeJointJacobians(self.model, d, q)
-        pin.updateFramePlacements(self.model, d)
+        """(R, p, J_local, a_spatial) of the tool frame at (q, v), from Pinocchio (the system's
+        kinematics at the same state when the chart was given one: one computeAllTerms a sample)."""
+        if self.system is not None:
+            d = self.system.kinematics(q, v)
+        else:
+            d = self._state().data
+            pin.forwardKinematics(self.model, d, q, v, np.zeros(self.model.nv))
+            pin.computeJointJacobians(self.model, d, q)
+            pin.updateFramePlacements(self.model, d)
         J = pin.getFrameJacobian(self.model, d, self.fid, pin.ReferenceFrame.LOCAL)
         a = pin.getFrameAcceleration(self.model, d, self.fid, pin.ReferenceFrame.LOCAL).vector
         M = d.oMf[self.fid]

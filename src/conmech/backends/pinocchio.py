@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..dynamics.constrained import ConstrainedDynamics
 from ..dynamics.system import ConstrainedSystem, DynamicsTerms, PlantModel, SystemTerms
 from ..errors import ShapeError
 from ..geometry.se3 import cross3
@@ -360,6 +361,13 @@ class PinocchioSystem(ConstrainedSystem):
             self._local.key = key
         return q, v
 
+    def kinematics(self, q, v):
+        """This thread's ``pinocchio.Data`` after ``computeAllTerms`` and ``updateFramePlacements`` at
+        ``(q, v)`` (frame placements, Jacobians, velocities and accelerations at ``qdd = 0``),
+        shared with :meth:`terms` at the same state: read it, do not keep it."""
+        self._update(q, v)
+        return self.data
+
     def terms(self, q, v) -> SystemTerms:
         q, v = self._update(q, v)
         d = self.data
@@ -413,7 +421,7 @@ class PinocchioSystem(ConstrainedSystem):
         return np.concatenate(([0.0, f.parentJoint - 1], np.asarray(f.placement.rotation).ravel(),
                                f.placement.translation))
 
-    def forward_dynamics(self, q, v, tau) -> tuple[np.ndarray, np.ndarray]:
+    def forward_dynamics(self, q, v, tau) -> ConstrainedDynamics:
         """Constrained forward dynamics ``(qdd, lam)`` at ``(q, v)`` under ``tau`` (eq. 4).
 
         One compiled call (:func:`conmech._jit.tree.tree_constrained_dynamics`) when the
@@ -433,11 +441,10 @@ class PinocchioSystem(ConstrainedSystem):
 
             qdd, lam = np.empty(n), np.empty(k)
             if tree_constrained_dynamics(q, v, tau, packed, default_rcond(n, k), qdd, lam) == OK:
-                return qdd, lam
+                return ConstrainedDynamics(qdd=qdd, lam=lam, constraint_force=None, rank=k)
         from ..dynamics.system import system_dynamics
 
-        r = system_dynamics(self, q, v, tau)
-        return r.qdd, r.lam
+        return system_dynamics(self, q, v, tau)
 
     def tree_parameters(self) -> np.ndarray | None:
         """The model and constraints packed for :mod:`conmech._jit.tree` (:func:`pack_tree`), or
