@@ -176,3 +176,21 @@ def test_two_threads_on_one_system_are_bitwise_equal_to_sequential_runs():
         t.join()
     for a, b in zip(seq, par):
         assert np.array_equal(a.q, b.q) and np.array_equal(a.tau, b.tau) and np.array_equal(a.lam, b.lam)
+
+
+def test_user_integrator_subclass_is_run_or_refused_with_a_reason():
+    from conmech.simulation import RK4
+
+    calls = []
+
+    class Counting(RK4):
+        def advance(self, system, accel, t, q, v, period, stab):
+            calls.append(1)
+            return super().advance(system, accel, t, q, v, period, stab)
+
+    p = spherical_pendulum()
+    q0, v0 = initial_state()
+    res = cm.simulate(p, None, q0, v0, 0.01, integrator=Counting())
+    assert len(calls) == 10 and not res.info["compiled"]
+    with pytest.raises(ValueError, match="overrides RK4.advance"):
+        cm.simulate(p, None, q0, v0, 0.01, integrator=Counting(), compiled=True)

@@ -277,6 +277,9 @@ class SystemPlant:
             reasons.append(f"{type(self.system).__name__} offers no compiled model (plant_model())")
         if not self.integrator.compiled:
             reasons.append(f"integrator {self.integrator.name!r} has no compiled form")
+        elif isinstance(self.integrator, RK4) and type(self.integrator).advance is not RK4.advance:
+            reasons.append(f"{type(self.integrator).__name__} overrides RK4.advance, so the compiled RK4 kernel "
+                           f"would not run it")
         settings, why = compiled_form(self.stab)
         if settings is None:
             reasons.append(why)
