@@ -111,6 +111,19 @@ class ArmContactChart(Chart):
         cp = np.concatenate((center, [rho, gap, lat, finger, self.cond_max], frame, ptree))
         return arm_tree_chart.specialize(chart_eval=self.contact.kernels()[0]), cp
 
+    def model_and_chart_kernel(self, model):
+        """``(kernel, params)`` evaluating ``model``'s terms and this chart in one pass of the tree
+        (:func:`conmech.control.laws.hybrid_step_shared`) when ``model`` is the chart's own compiled
+        system; None otherwise."""
+        if self._tree is None or model is not self.system:
+            return None
+        from .arm_kernels import arm_tree_model_and_chart
+
+        _, frame = self._tree
+        center, rho, gap, lat, finger = self.contact.domain_settings()
+        cp = np.concatenate((center, [rho, gap, lat, finger, self.cond_max], frame))
+        return arm_tree_model_and_chart.specialize(chart_eval=self.contact.kernels()[0]), cp
+
     def _frame_terms(self, q, v):
         """(R, p, J_local, a_spatial) of the tool frame at (q, v), from Pinocchio (the system's
         kinematics at the same state when the chart was given one: one computeAllTerms a sample)."""

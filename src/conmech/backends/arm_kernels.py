@@ -17,11 +17,12 @@ import math
 
 import numpy as np
 
-from .._jit.tree import tree_frame
+from .._jit.tree import constraint_rows, frame_terms, tree_dynamics, tree_frame
+from .._jit.tree import workspace as tree_workspace
 from ..compile import kernel
 from ..linalg import lu_solve
 
-__all__ = ["arm_chart_eval", "arm_tree_chart_eval", "arm_tree_chart", "ARM_SINGULAR"]
+__all__ = ["arm_chart_eval", "arm_tree_chart_eval", "arm_tree_chart", "arm_tree_model_and_chart", "ARM_SINGULAR"]
 
 ARM_SINGULAR = 5
 
@@ -85,3 +86,24 @@ def arm_tree_chart(q, v, cp, phi, phidot, J, jd):
     info = np.empty(1)
     return arm_tree_chart_eval(q, v, cp[22:], cp[8:22], cp[0:3], cp[3], cp[4], cp[5], cp[6], cp[7], phi, phidot,
                                J, jd, info)
+
+
+@kernel(error_model="numpy")
+def arm_tree_model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
+    """The model terms (``C`` holds ``h = C + N``, ``N`` zero) and the eta-chart from one forward
+    pass of the packed tree ``mp`` (:func:`conmech.control.laws.model_and_chart`); ``cp`` as in
+    :func:`arm_tree_chart` without the tree."""
+    n = q.shape[0]
+    WR, WV, WT = tree_workspace(int(mp[0]))
+    tree_dynamics(q, v, mp, M, C, WR, WV, WT)
+    constraint_rows(v, mp, WR, WV, WT, A, b)
+    for i in range(n):
+        N[i] = 0.0
+    R = np.empty((3, 3))
+    t = np.empty(3)
+    Ja = np.empty((6, n))
+    vf = np.empty(6)
+    af = np.empty(6)
+    frame_terms(mp, cp[8:22], 0, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], R, t, Ja, vf, af, WT)
+    info = np.empty(1)
+    return arm_chart_eval(R, t, Ja, af, v, cp[0:3], cp[3], cp[4], cp[5], cp[6], cp[7], phi, phidot, J, jd, info)

@@ -35,7 +35,7 @@ from ..linalg import (
 )
 
 __all__ = ["hybrid_law", "force_projection", "LawData", "wrap_periodic", "integral_step", "hybrid_step",
-           "model_terms", "chart_kernel"]
+           "hybrid_step_shared", "model_terms", "chart_kernel", "model_and_chart"]
 
 
 @kernel
@@ -204,6 +204,64 @@ class LawData:
 
 
 @kernel
+def model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
+    """Placeholder: model terms and chart state in one kernel, for a chart that shares the model's
+    kinematics (``specialize(model_and_chart=...)``); returns the chart's status."""
+    raise NotImplementedError("bind with specialize(model_and_chart=...)")
+
+
+@kernel(inline="always")
+def _law_sample(M, h, A, J, jd, phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas, lam_d, dt,
+                rcond, tp, tf, Pw, e, ed, lam, newint):
+    """The part of a controller sample after the model and chart evaluations: errors, measured
+    multipliers, force integral, the split of :func:`hybrid_law`."""
+    n = M.shape[0]
+    k = lam_d.shape[0]
+    m = pos_d.shape[0]
+    for i in range(m):
+        e[i] = phi[i] - pos_d[i]
+        ed[i] = phidot[i] - vel_d[i]
+    wrap_periodic(e, per)
+    a = np.empty(m)
+    for i in range(m):
+        s = acc_d[i]
+        for j in range(m):
+            s -= Kv[i, j] * ed[j] + Kp[i, j] * e[j]
+        a[i] = s
+    ws = workspace(n, k)
+    if force_coordinates_kernel(A, f_meas, rcond, ws, lam) < k:
+        return RANK_DEFICIENT
+    mu = np.empty(k)
+    integral_step(integral, lam, lam_d, dt, KI, newint, mu)
+    return hybrid_law(M, h, A, J, jd, a, mu, rcond, ws, tp, tf, Pw)
+
+
+@kernel
+def hybrid_step_shared(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas, lam_d, dt, rcond,
+                       tp, tf, Pw, e, ed, lam, phi, newint):
+    """:func:`hybrid_step` for a chart that evaluates together with the model
+    (placeholder ``model_and_chart``: one pass of the kinematics for both)."""
+    n = q.shape[0]
+    k = lam_d.shape[0]
+    m = pos_d.shape[0]
+    M = np.empty((n, n))
+    C = np.empty(n)
+    N = np.empty(n)
+    A = np.empty((k, n))
+    b = np.empty(k)
+    J = np.empty((n, m))
+    jd = np.empty(n)
+    phidot = np.empty(m)
+    st = model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd)
+    if st != 0:
+        return 100 + st
+    for i in range(n):
+        C[i] += N[i]  # h = C + N
+    return _law_sample(M, C, A, J, jd, phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas, lam_d,
+                       dt, rcond, tp, tf, Pw, e, ed, lam, newint)
+
+
+@kernel
 def hybrid_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas, lam_d, dt, rcond,
                 tp, tf, Pw, e, ed, lam, phi, newint):
     """One sample of the unified controller (eqs. 18–20) from the model's and the chart's kernels
@@ -228,19 +286,5 @@ def hybrid_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_
     st = chart_kernel(q, v, cp, phi, phidot, J, jd)
     if st != 0:
         return 100 + st
-    for i in range(m):
-        e[i] = phi[i] - pos_d[i]
-        ed[i] = phidot[i] - vel_d[i]
-    wrap_periodic(e, per)
-    a = np.empty(m)
-    for i in range(m):
-        s = acc_d[i]
-        for j in range(m):
-            s -= Kv[i, j] * ed[j] + Kp[i, j] * e[j]
-        a[i] = s
-    ws = workspace(n, k)
-    if force_coordinates_kernel(A, f_meas, rcond, ws, lam) < k:
-        return RANK_DEFICIENT
-    mu = np.empty(k)
-    integral_step(integral, lam, lam_d, dt, KI, newint, mu)
-    return hybrid_law(M, C, A, J, jd, a, mu, rcond, ws, tp, tf, Pw)
+    return _law_sample(M, C, A, J, jd, phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas, lam_d,
+                       dt, rcond, tp, tf, Pw, e, ed, lam, newint)
