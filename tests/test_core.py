@@ -194,3 +194,32 @@ def test_user_integrator_subclass_is_run_or_refused_with_a_reason():
     assert len(calls) == 10 and not res.info["compiled"]
     with pytest.raises(ValueError, match="overrides RK4.advance"):
         cm.simulate(p, None, q0, v0, 0.01, integrator=Counting(), compiled=True)
+
+
+@pytest.mark.parametrize("backend", ["numba", "python"])
+def test_min_norm_solutions_equal_the_pseudo_inverse_reference(backend):
+    """Random rank-deficient A (rank r < k, consistent bias): the rank found, lam, qdd and Lambda
+    equal the explicit pseudo-inverse solution (numpy pinv of A M^-1 A^T)."""
+    rng = np.random.default_rng(3)
+    worst = 0.0
+    with warnings.catch_warnings(), cm.backend(backend):
+        warnings.simplefilter("ignore", cm.RankDeficiencyWarning)
+        for _ in range(30 if backend == "numba" else 8):
+            n = int(rng.integers(3, 9))
+            k = int(rng.integers(2, n + 2))
+            r = int(rng.integers(1, min(k, n)))
+            X = rng.normal(size=(n, n))
+            M = X @ X.T + np.eye(n)
+            A = rng.normal(size=(k, r)) @ rng.normal(size=(r, n))
+            h, tau, v = rng.normal(size=n), rng.normal(size=n), rng.normal(size=n)
+            b = A @ v  # a consistent bias
+            res = cm.constrained_dynamics(M, h, A, b, tau, on_dependent="min_norm")
+            P = cm.projections(M, A, on_dependent="min_norm")
+            Mi = np.linalg.inv(M)
+            Gp = np.linalg.pinv(A @ Mi @ A.T, rcond=1e-10)
+            lam = Gp @ (-b + A @ Mi @ (h - tau))
+            qdd = Mi @ (tau - h + A.T @ lam)
+            assert res.rank == r and P.rank == r
+            for got, want in ((res.lam, lam), (res.qdd, qdd), (P.Lam, Gp)):
+                worst = max(worst, np.abs(got - want).max() / max(1.0, np.abs(want).max()))
+    assert worst < 1e-10
