@@ -418,3 +418,17 @@ def test_one_kernel_controller_step_equals_the_per_call_step():
             x, y = np.asarray(getattr(a, name)), np.asarray(getattr(b, name))
             assert np.abs(x - y).max() <= 1e-11 * max(1.0, np.abs(y).max()), name
     assert abs(ctrl.integral[0]) > 1e-3 and ctrl.integral[0] == pytest.approx(gen.integral[0], rel=1e-12)
+
+
+def test_python_backend_runs_the_same_ur5_loop():
+    """The whole ur5-sphere loop (tree kernels, chart kernels, one-kernel controller step, RK4
+    plant) under backend("python") equals the compiled run."""
+    from conmech.examples import ur5_sphere as ex
+
+    arm, _, ctrl, q0, v0 = ex.ur5_scenario()
+    fast = cm.simulate(arm, ctrl, q0, v0, 0.02)
+    arm2, _, ctrl2, _, _ = ex.ur5_scenario()
+    with cm.backend("python"):
+        slow = cm.simulate(arm2, ctrl2, q0, v0, 0.02)
+    assert fast.info["compiled"] and not slow.info["compiled"]
+    assert np.abs(fast.q - slow.q).max() < 1e-13 and np.abs(fast.tau - slow.tau).max() < 1e-10
