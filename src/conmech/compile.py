@@ -114,7 +114,13 @@ def backend(name: str | None = None):
 
 
 def set_backend(name: str) -> None:
-    """Set the process-wide default backend (``"numba"`` or ``"python"``)."""
+    """Set the process-wide default backend.
+
+    Parameters
+    ----------
+    name : {"numba", "python"}
+        The backend every thread uses outside a ``with backend(...)`` block.
+    """
     _default[0] = _check_name(name)
 
 

@@ -467,6 +467,8 @@ def projected_residuals(
     ----------
     M : (..., n, n), C, N, tau, qdd : (..., n), A : (..., k, n), lam : (..., k),
     b : (..., k), optional
+    on_dependent : {"raise", "min_norm"}
+        Dependent rows of ``A`` in the projections: raise, or warn and use the pseudo-inverse.
 
     Returns
     -------

@@ -143,6 +143,12 @@ def second_fundamental_form(
     v : array_like (..., n), optional
         The velocity; when given it is checked to be tangent (``|A v| <= tangency_rtol
         * |A| |v|``), since the formula holds only for ``v in ker A``.
+    on_dependent : {"raise", "min_norm"}
+        Dependent rows of ``A``: raise, or warn and use the pseudo-inverse of ``Lambda``.
+    rcond : float, optional
+        Rank tolerance relative to the largest pivot (default ``10 max(n, k) eps``).
+    tangency_rtol : float
+        Relative tolerance of the tangency check of ``v``.
 
     Returns
     -------
@@ -195,6 +201,10 @@ def levi_civita_split(
     Parameters
     ----------
     M : (..., n, n), C : (..., n), A : (..., k, n), qdd : (..., n)
+    on_dependent : {"raise", "min_norm"}
+        Dependent rows of ``A``: raise, or warn and use the pseudo-inverse.
+    rcond : float, optional
+        Rank tolerance relative to the largest pivot (default ``10 max(n, k) eps``).
 
     Returns
     -------
