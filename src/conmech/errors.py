@@ -33,6 +33,11 @@ class ShapeError(ConmechError, ValueError):
 class NonFiniteError(ConmechError, ValueError):
     """An array argument holds NaN or inf.
 
+    Parameters
+    ----------
+    message : str
+        The one-line description (argument, value, remedy); the keywords set the attributes.
+
     Attributes
     ----------
     name : str
@@ -49,6 +54,11 @@ class NonFiniteError(ConmechError, ValueError):
 
 class NotSPDError(ConmechError, ValueError):
     """A matrix that must be symmetric positive definite is not.
+
+    Parameters
+    ----------
+    message : str
+        The one-line description (argument, value, remedy); the keywords set the attributes.
 
     Attributes
     ----------
@@ -70,6 +80,11 @@ class NotSPDError(ConmechError, ValueError):
 class RankDeficientError(ConmechError, ValueError):
     """The constraint rows are linearly dependent.
 
+    Parameters
+    ----------
+    message : str
+        The one-line description (argument, value, remedy); the keywords set the attributes.
+
     Attributes
     ----------
     rank : int
@@ -77,7 +92,7 @@ class RankDeficientError(ConmechError, ValueError):
     k : int
         Number of rows of ``A``.
     dependent_rows : tuple of int
-        Rows that a column-pivoted QR of ``A^T`` found to depend on the others.
+        Rows that the column-pivoted QR of ``L^{-1} A^T`` found to depend on the others.
     """
 
     def __init__(self, message: str, *, rank: int, k: int, dependent_rows: tuple[int, ...]):
@@ -98,6 +113,11 @@ class StabilizationError(ConmechError, ValueError):
 
 class SimulationError(ConmechError, RuntimeError):
     """A simulation produced a non-finite state or could not continue.
+
+    Parameters
+    ----------
+    message : str
+        The one-line description (argument, value, remedy); the keywords set the attributes.
 
     Attributes
     ----------

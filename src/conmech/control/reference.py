@@ -43,7 +43,13 @@ class Reference:
 
 
 class ConstantReference(Reference):
-    """A constant set-point (zero velocity and acceleration)."""
+    """A constant set-point (zero velocity and acceleration).
+
+    Parameters
+    ----------
+    value : array_like (m,) or float
+        The set-point.
+    """
 
     def __init__(self, value):
         self.value = np.atleast_1d(np.asarray(value, float))
@@ -59,6 +65,15 @@ class FunctionReference(Reference):
 
     The derivatives must be supplied analytically (``check_derivatives`` compares them
     with central differences at a few times and raises if they disagree).
+
+    Parameters
+    ----------
+    pos, vel, acc : callable
+        ``t -> (m,)`` position, velocity and acceleration.
+    check_derivatives : bool
+        Compare ``vel`` and ``acc`` with central differences of ``pos`` and ``vel``.
+    check_times : sequence of float
+        The times [s] of that check.
     """
 
     def __init__(self, pos: Callable, vel: Callable, acc: Callable, *, check_derivatives: bool = True,
@@ -101,6 +116,13 @@ class MinimumJerkReference(Reference):
 
     ``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5`` on each segment; constant before the first
     and after the last waypoint.
+
+    Parameters
+    ----------
+    times : array_like (p,)
+        Increasing knot times [s].
+    waypoints : array_like (p, m)
+        The positions at the knots.
     """
 
     def __init__(self, times, waypoints):
@@ -125,6 +147,10 @@ class SplineReference(Reference):
 
     Parameters
     ----------
+    times : array_like (p,)
+        Increasing knot times [s].
+    waypoints : array_like (p, m)
+        The positions at the knots.
     bc_type : str
         "clamped" (zero end velocities, default), "natural", "not-a-knot" or "periodic".
     """

@@ -40,6 +40,8 @@ class HybridVelocityForceController:
     reference : Reference
         Its ``pos`` is ``u_d(t)`` and its ``vel`` is ``udot_d(t)``.
     lam_d, f_d : the force reference (one of them), as for the holonomic controller.
+    ideal_force_sensor : bool
+        Use the plant's own multipliers when the measurement carries them.
     """
 
     signal_roles = {"velocity_error": "e_u", "force_reference": "lam_d"}

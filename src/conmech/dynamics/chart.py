@@ -341,7 +341,15 @@ def _margin_exprs(relations, name):
 
 
 class LinearlyTransformedChart(Chart):
-    """A chart of the system in coordinates ``q' = T q``: ``psi' = T psi``, ``J' = T J``."""
+    """A chart of the system in coordinates ``q' = T q``: ``psi' = T psi``, ``J' = T J``.
+
+    Parameters
+    ----------
+    base : Chart
+        The chart in the original coordinates.
+    T : array_like (n, n)
+        Constant invertible matrix of ``q' = T q``.
+    """
 
     def __init__(self, base: Chart, T):
         T = as_matrix(T, "T", base.n, base.n)

@@ -40,7 +40,17 @@ def _c1(system: ConstrainedSystem, chart: Chart, phi, phidot):
 
 
 def induced_metric(system: ConstrainedSystem, chart: Chart, phi) -> np.ndarray:
-    """Induced metric ``Mbar(phi) = J^T M(psi(phi)) J``, shape (m, m)."""
+    """Induced metric ``Mbar(phi) = J^T M(psi(phi)) J``, shape (m, m).
+
+    Parameters
+    ----------
+    system : ConstrainedSystem
+        The constrained system (its ``mass_matrix`` and ``coriolis`` at ``q = psi(phi)``).
+    chart : Chart
+        Local coordinates ``q = psi(phi)`` of Q with ``J = dpsi/dphi``.
+    phi : array_like (m,)
+        Chart coordinates.
+    """
     J = chart.jacobian(phi)
     return J.T @ system.mass_matrix(chart.psi(phi)) @ J
 
@@ -54,6 +64,15 @@ def _gamma_form(system, chart, phi, phidot, Lbar=None):
 
 def christoffel_symbols(system: ConstrainedSystem, chart: Chart, phi) -> np.ndarray:
     """Christoffel symbols ``Gammabar[k, i, j]`` of the induced metric, shape (m, m, m).
+
+    Parameters
+    ----------
+    system : ConstrainedSystem
+        The constrained system (its ``mass_matrix`` and ``coriolis`` at ``q = psi(phi)``).
+    chart : Chart
+        Local coordinates ``q = psi(phi)`` of Q with ``J = dpsi/dphi``.
+    phi : array_like (m,)
+        Chart coordinates.
 
     Notes
     -----
@@ -78,6 +97,15 @@ def christoffel_symbols(system: ConstrainedSystem, chart: Chart, phi) -> np.ndar
 def induced_covariant_derivative(system: ConstrainedSystem, chart: Chart, phi, phidot, phidd) -> np.ndarray:
     """``nablabar_v v`` in chart coordinates: ``phidd^k + Gammabar^k_ij phidot^i phidot^j`` (eq. 14).
 
+    Parameters
+    ----------
+    system : ConstrainedSystem
+        The constrained system (its ``mass_matrix`` and ``coriolis`` at ``q = psi(phi)``).
+    chart : Chart
+        Local coordinates ``q = psi(phi)`` of Q with ``J = dpsi/dphi``.
+    phi, phidot, phidd : array_like (m,)
+        Chart coordinates and their first and second time derivatives.
+
     Returns
     -------
     ndarray (m,)
@@ -89,7 +117,17 @@ def induced_covariant_derivative(system: ConstrainedSystem, chart: Chart, phi, p
 
 
 def chart_second_fundamental_form(system: ConstrainedSystem, chart: Chart, phi, phidot) -> np.ndarray:
-    """``S(v, v)`` for ``v = J phidot`` at ``q = psi(phi)``, shape (n,) (eq. 13)."""
+    """``S(v, v)`` for ``v = J phidot`` at ``q = psi(phi)``, shape (n,) (eq. 13).
+
+    Parameters
+    ----------
+    system : ConstrainedSystem
+        The constrained system (its ``mass_matrix`` and ``coriolis`` at ``q = psi(phi)``).
+    chart : Chart
+        Local coordinates ``q = psi(phi)`` of Q with ``J = dpsi/dphi``.
+    phi, phidot : array_like (m,)
+        Chart coordinates and velocities.
+    """
     q = chart.psi(phi)
     v = chart.jacobian(phi) @ as_vector(phidot, "phidot", chart.m)
     t = system.terms(q, v)
@@ -120,8 +158,14 @@ def reduced_dynamics(system: ConstrainedSystem, chart: Chart, phi, phidot, tau) 
 
     Parameters
     ----------
+    system : ConstrainedSystem
+        The constrained system (its ``mass_matrix`` and ``coriolis`` at ``q = psi(phi)``).
+    chart : Chart
+        Local coordinates ``q = psi(phi)`` of Q with ``J = dpsi/dphi``.
     phi, phidot : array_like (m,)
+        Chart coordinates and velocities.
     tau : array_like (n,)
+        Applied generalized force.
     """
     phidot = as_vector(phidot, "phidot", chart.m)
     tau = as_vector(tau, "tau", chart.n)

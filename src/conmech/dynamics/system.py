@@ -254,6 +254,13 @@ class LinearlyTransformedSystem(ConstrainedSystem):
     ``M' = T^{-T} M T^{-1}``, ``C' = T^{-T} C``, ``N' = T^{-T} N``, ``A' = A T^{-1}``,
     ``b' = b``, ``tau' = T^{-T} tau``; the multipliers are unchanged. Used to show which
     controllers are coordinate invariant (Section III.A).
+
+    Parameters
+    ----------
+    base : ConstrainedSystem
+        The system in the original coordinates ``q``.
+    T : array_like (n, n)
+        Constant invertible matrix of ``q' = T q``.
     """
 
     def __init__(self, base: ConstrainedSystem, T):

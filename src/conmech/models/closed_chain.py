@@ -103,6 +103,8 @@ class ClosedChainMechanism(SymbolicSystem):
         Closure pairs; "star" ties every chain's end to chain 0's.
     gravity : float
         Gravity along -y [m/s^2] (0 for a horizontal mechanism).
+    name : str
+        A label.
 
     Attributes
     ----------

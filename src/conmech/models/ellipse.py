@@ -27,7 +27,17 @@ m1_, m2_, x0_, y0_, g_ = sp.symbols("m1 m2 x0 y0 g", real=True)
 
 
 def ellipse_robot(m1: float = 1.0, m2: float = 1.0, x0: float = 2.0, y0: float = 1.0, g: float = 0.0) -> SymbolicSystem:
-    """The Cartesian robot on the ellipse ``x^2 + 4 y^2 = 1`` (paper's values by default)."""
+    """The Cartesian robot on the ellipse ``x^2 + 4 y^2 = 1`` (Example 2; the paper's values by default).
+
+    Parameters
+    ----------
+    m1, m2 : float
+        Masses of the two prismatic links [kg] (``M = diag(m1, m1 + m2)``).
+    x0, y0 : float
+        Offsets of the end point, ``x = x0 + q1``, ``y = y0 + q2`` [m].
+    g : float
+        Gravity along ``-y`` [m/s^2] (0 in the paper's example).
+    """
     x = x0_ + q1
     y = y0_ + q2
     return SymbolicSystem(

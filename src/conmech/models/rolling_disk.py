@@ -22,6 +22,21 @@ m_, R_, Ih_, Is_, k_, c_ = sp.symbols("m R I_h I_s k c", real=True)
 
 
 def rolling_disk(m=2.0, R=0.3, I_h=0.05, I_s=0.09, k=0.0, c=0.0) -> SymbolicSystem:
+    """The rolling disk (see the module notes) as a :class:`~conmech.SymbolicSystem`.
+
+    Parameters
+    ----------
+    m : float
+        Mass [kg].
+    R : float
+        Radius [m].
+    I_h, I_s : float
+        Inertias about the vertical and about the axle [kg m^2].
+    k : float
+        Stiffness of the spring ``k/2 (x^2 + y^2/2)`` [N/m].
+    c : float
+        Coefficient of the potential ``c cos(theta)`` [J].
+    """
     T = m_ / 2 * (xd**2 + yd**2) + Ih_ / 2 * thd**2 + Is_ / 2 * phd**2
     V = k_ / 2 * (xs**2 + ys**2 / 2) + c_ * sp.cos(th)
     Anh = sp.Matrix([[1, 0, 0, -R_ * sp.cos(th)], [0, 1, 0, -R_ * sp.sin(th)]])
