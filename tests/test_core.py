@@ -223,3 +223,32 @@ def test_min_norm_solutions_equal_the_pseudo_inverse_reference(backend):
             for got, want in ((res.lam, lam), (res.qdd, qdd), (P.Lam, Gp)):
                 worst = max(worst, np.abs(got - want).max() / max(1.0, np.abs(want).max()))
     assert worst < 1e-10
+
+
+def test_boundary_errors_for_batches_rcond_and_mixed_ranks(rng):
+    """Non-broadcasting batches raise ShapeError naming the arguments; a bad rcond raises
+    ValueError; the reported tolerance is the one used; bases of a batch with mixed ranks are
+    refused instead of being cut at the smallest rank."""
+    M3, A2 = np.stack([np.eye(4)] * 3), np.stack([np.ones((2, 4))] * 2)
+    with pytest.raises(cm.ShapeError, match=r"M \(3,\), A \(2,\)"):
+        cm.constrained_dynamics(M3, np.zeros(4), A2, np.zeros(2), np.zeros(4))
+    with pytest.raises(cm.ShapeError):
+        cm.projections(M3, A2)
+    with pytest.raises(cm.ShapeError):
+        cm.constraint_force_coordinates(A2, np.zeros((3, 4)))
+    for bad in (np.nan, -1.0, 2.0):
+        with pytest.raises(ValueError, match="rcond must be"):
+            cm.constrained_dynamics(np.eye(4), np.zeros(4), np.ones((2, 4)), np.zeros(2), np.ones(4), rcond=bad)
+    with pytest.raises(cm.RankDeficientError, match="rank tolerance 1.0e-03"):
+        cm.constrained_dynamics(np.eye(4), np.zeros(4), np.ones((2, 4)), np.zeros(2), np.ones(4), rcond=1e-3)
+    X = rng.normal(size=(4, 4))
+    M = X @ X.T + 4 * np.eye(4)
+    A = rng.normal(size=(2, 4))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", cm.RankDeficiencyWarning)
+        P = cm.projections(np.stack([M, M]), np.stack([A, np.vstack([A[0], A[0]])]), on_dependent="min_norm")
+    assert P.rank == 1
+    with pytest.raises(cm.RankDeficientError, match="different ranks"):
+        P.tangent  # noqa: B018
+    P2 = cm.projections(np.stack([M, M]), np.stack([A, A]))
+    assert P2.tangent.shape == (2, 4, 2) and np.abs(A @ P2.tangent[0]).max() < 1e-12

@@ -74,6 +74,8 @@ __all__ = [
     "qt_times",
     "batch_entry",
     "report_batch",
+    "check_rcond",
+    "broadcast_batch",
 ]
 
 OnDependent = Literal["raise", "min_norm"]
@@ -93,6 +95,31 @@ def default_rcond(n, k):
 # ---------------------------------------------------------------------------------------------
 # validation (the boundary)
 # ---------------------------------------------------------------------------------------------
+def check_rcond(rcond, n: int, k: int) -> float:
+    """The rank tolerance to use: the default ``10 max(n, k) eps`` for None, else ``rcond``
+    checked to be a finite number in ``[0, 1)``."""
+    if rcond is None:
+        return default_rcond(n, k)
+    try:
+        r = float(rcond)
+    except (TypeError, ValueError):
+        r = float("nan")
+    if not (0.0 <= r < 1.0):
+        raise ValueError(f"rcond must be a finite number in [0, 1) (relative to the largest pivot), got {rcond!r}; "
+                         f"omit it for the default 10 max(n, k) eps = {default_rcond(n, k):.1e}")
+    return r
+
+
+def broadcast_batch(**shapes) -> tuple:
+    """The common batch shape of the named arguments' leading dimensions, or a
+    :class:`ShapeError` naming them and their shapes."""
+    try:
+        return np.broadcast_shapes(*shapes.values())
+    except ValueError:
+        listed = ", ".join(f"{name} {shape}" for name, shape in shapes.items())
+        raise ShapeError(f"the leading (batch) dimensions do not broadcast: {listed}; give one state or "
+                         f"batches of equal (or broadcastable) size") from None
+
 def _check_finite(x: np.ndarray, name: str) -> None:
     if not np.isfinite(x).all():
         idx = np.argwhere(~np.isfinite(x))[0]
@@ -154,7 +181,7 @@ def as_vector(x, name: str, size: int) -> np.ndarray:
 
 
 def raise_status(status: int, *, M=None, A=None, name: str = "M", ws=None, rank: int = -1,
-                 on_dependent: str = "raise", where: str = "") -> None:
+                 on_dependent: str = "raise", where: str = "", rcond: float | None = None) -> None:
     """Turn a kernel status into the descriptive conmech error (the error path only).
 
     Parameters
@@ -187,14 +214,14 @@ def raise_status(status: int, *, M=None, A=None, name: str = "M", ws=None, rank:
             f"masses/inertias (every body needs positive mass and inertia) or the configuration at which "
             f"{name} was evaluated", name=name, min_eigenvalue=lam_min, asymmetry=asym)
     if status == RANK_DEFICIENT:
-        raise dependent_rows_error(A, ws, rank, where=where)
+        raise dependent_rows_error(A, ws, rank, where=where, rcond=rcond)
     if status == NON_FINITE:
         raise NonFiniteError(f"{where}a non-finite value appeared in the result; an input overflowed",
                              name="result", index=())
     raise RuntimeError(f"kernel status {status}")  # pragma: no cover
 
 
-def dependent_rows_error(A, ws, rank: int, *, where: str = "", warn: bool = False):
+def dependent_rows_error(A, ws, rank: int, *, where: str = "", warn: bool = False, rcond: float | None = None):
     """The :class:`RankDeficientError` (or, with ``warn``, the warning's message) for rows
     that the factor of ``ws`` found dependent: the pivots past ``rank``."""
     A = np.asarray(A, float)
@@ -204,7 +231,8 @@ def dependent_rows_error(A, ws, rank: int, *, where: str = "", warn: bool = Fals
     m = min(A.shape[1], k)
     pivots = ", ".join(f"{abs(float(ws[3][j, j])):.3e}" for j in range(m))
     msg = (f"{where}A has dependent rows: rank {rank} < k = {k}; rows {list(rows)} depend on the others "
-           f"(pivots |R_jj| of the QR of L^-1 A^T: [{pivots}], rank tolerance {default_rcond(A.shape[1], k):.1e} "
+           f"(pivots |R_jj| of the QR of L^-1 A^T: [{pivots}], rank tolerance "
+           f"{default_rcond(A.shape[1], k) if rcond is None else rcond:.1e} "
            f"relative to the first). ")
     if warn:
         return msg + "Using minimum-norm multipliers; to avoid this, drop those rows"
@@ -212,9 +240,10 @@ def dependent_rows_error(A, ws, rank: int, *, where: str = "", warn: bool = Fals
                               "multipliers", rank=rank, k=k, dependent_rows=rows)
 
 
-def warn_dependent(A, ws, rank: int, stacklevel: int = 3) -> None:
+def warn_dependent(A, ws, rank: int, stacklevel: int = 3, rcond: float | None = None) -> None:
     """Issue the :class:`RankDeficiencyWarning` naming the dependent rows."""
-    warnings.warn(dependent_rows_error(A, ws, rank, warn=True), RankDeficiencyWarning, stacklevel=stacklevel)
+    warnings.warn(dependent_rows_error(A, ws, rank, warn=True, rcond=rcond), RankDeficiencyWarning,
+                  stacklevel=stacklevel)
 
 
 def check_on_dependent(on_dependent: str) -> bool:
@@ -716,11 +745,12 @@ def report_batch(status, ranks, Ms, As, batch, allow: bool, rcond: float, *, nam
         i = int(bad[0])
         ws = workspace(n, k)
         r = factor_metric(Ms[i], As[i], rcond, ws)
-        raise_status(int(status[i]), M=Ms[i], A=As[i], name=name, ws=ws, rank=r, where=batch_entry(batch, i))
+        raise_status(int(status[i]), M=Ms[i], A=As[i], name=name, ws=ws, rank=r, where=batch_entry(batch, i),
+                     rcond=rcond)
     r = int(ranks.min()) if ranks.size else k
     if allow and r < k:
         i = int(np.argmin(ranks))
         ws = workspace(n, k)
         factor_metric(Ms[i], As[i], rcond, ws)
-        warn_dependent(As[i], ws, r, stacklevel=stacklevel)
+        warn_dependent(As[i], ws, r, stacklevel=stacklevel, rcond=rcond)
     return r

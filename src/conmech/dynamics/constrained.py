@@ -34,8 +34,9 @@ from ..linalg import (
     as_square,
     as_vector,
     batch_entry,
+    broadcast_batch,
     check_on_dependent,
-    default_rcond,
+    check_rcond,
     factor_into,
     factor_rows,
     flatten_batch,
@@ -132,6 +133,8 @@ def constrained_accel_one(M, h, A, b, tau, rcond, allow_dependent, qdd, lam, fc)
     if not (all_finite(M) and all_finite(h) and all_finite(A) and all_finite(b) and all_finite(tau)):
         for i in range(n):
             qdd[i] = np.nan
+        for i in range(k):
+            lam[i] = np.nan
         return -1, 0
     ws = workspace(n, k)
     st = constrained_accel(M, h, A, b, tau, rcond, allow_dependent, ws, qdd, lam)
@@ -257,7 +260,7 @@ def constrained_dynamics(
     if single is not None:  # one state: shapes checked here, finiteness in the kernel
         M, h, A, b, tau = single
         n, k = M.shape[0], A.shape[0]
-        rc = default_rcond(n, k) if rcond is None else float(rcond)
+        rc = check_rcond(rcond, n, k)
         qdd, lam, fc = np.empty(n), np.empty(k), np.empty(n)
         st, r = constrained_accel_one(M, h, A, b, tau, rc, allow, qdd, lam, fc)
         if st == 0 and (r == k or not allow):
@@ -272,8 +275,8 @@ def constrained_dynamics(
     h = as_vector(h, "h", n)
     b = as_vector(b, "b", k)
     tau = as_vector(tau, "tau", n)
-    rc = default_rcond(n, k) if rcond is None else float(rcond)
-    batch = np.broadcast_shapes(M.shape[:-2], A.shape[:-2], h.shape[:-1], b.shape[:-1], tau.shape[:-1])
+    rc = check_rcond(rcond, n, k)
+    batch = broadcast_batch(M=M.shape[:-2], A=A.shape[:-2], h=h.shape[:-1], b=b.shape[:-1], tau=tau.shape[:-1])
     Ms, As = flatten_batch(M, 2, batch), flatten_batch(A, 2, batch)
     hs, bs, ts = flatten_batch(h, 1, batch), flatten_batch(b, 1, batch), flatten_batch(tau, 1, batch)
     S = Ms.shape[0]
@@ -357,7 +360,7 @@ def batched_constrained_dynamics(M, h, A, b, tau, *, with_projections: bool = Tr
         if arr.shape != shape:
             raise ShapeError(f"{name} must have shape {shape}, got {arr.shape}")
     allow = check_on_dependent(on_dependent)
-    rc = default_rcond(n, k) if rcond is None else float(rcond)
+    rc = check_rcond(rcond, n, k)
     qdd, lam = np.empty((B, n)), np.empty((B, k))
     Pw = np.empty((B, n, n)) if with_projections else np.empty((1, n, n))
     status, ranks = np.empty(B, np.int64), np.empty(B, np.int64)
@@ -417,8 +420,8 @@ def constraint_force_coordinates(
     k, n = A.shape[-2:]
     f = as_vector(f, "f", n)
     allow = check_on_dependent(on_dependent)
-    rc = default_rcond(n, k) if rcond is None else float(rcond)
-    batch = np.broadcast_shapes(A.shape[:-2], f.shape[:-1])
+    rc = check_rcond(rcond, n, k)
+    batch = broadcast_batch(A=A.shape[:-2], f=f.shape[:-1])
     As, fs = flatten_batch(A, 2, batch), flatten_batch(f, 1, batch)
     S = As.shape[0]
     lam, ranks = np.empty((S, k)), np.empty(S, np.int64)
@@ -429,8 +432,8 @@ def constraint_force_coordinates(
         ws = workspace(n, k)
         factor_rows(As[i], rc, ws)
         if not allow:
-            raise_status(RANK_DEFICIENT, A=As[i], ws=ws, rank=r, where=batch_entry(batch, i))
-        warn_dependent(As[i], ws, r)
+            raise_status(RANK_DEFICIENT, A=As[i], ws=ws, rank=r, where=batch_entry(batch, i), rcond=rc)
+        warn_dependent(As[i], ws, r, rcond=rc)
     lam = lam.reshape(batch + (k,))
     force = _mtv(np.broadcast_to(A, batch + (k, n)), lam)
     return ForceCoordinates(lam=lam, force=force, residual=np.broadcast_to(f, batch + (n,)) - force, rank=r)

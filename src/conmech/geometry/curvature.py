@@ -24,8 +24,9 @@ from ..linalg import (
     apply_gt,
     as_matrix,
     as_vector,
+    broadcast_batch,
     check_on_dependent,
-    default_rcond,
+    check_rcond,
     factor_metric,
     flatten_batch,
     lower_solve,
@@ -96,8 +97,8 @@ def curvature_batch(M, x, A, b, mode, rcond, allow_dependent, out, nabla, status
 def _run(M, x, A, b, mode, on_dependent, rcond):
     n, k = M.shape[-1], A.shape[-2]
     allow = check_on_dependent(on_dependent)
-    rc = default_rcond(n, k) if rcond is None else float(rcond)
-    batch = np.broadcast_shapes(M.shape[:-2], A.shape[:-2], x.shape[:-1], b.shape[:-1])
+    rc = check_rcond(rcond, n, k)
+    batch = broadcast_batch(M=M.shape[:-2], A=A.shape[:-2], x=x.shape[:-1], b=b.shape[:-1])
     Ms, As = flatten_batch(M, 2, batch), flatten_batch(A, 2, batch)
     xs, bs = flatten_batch(x, 1, batch), flatten_batch(b, 1, batch)
     S = Ms.shape[0]

@@ -22,6 +22,7 @@ from functools import cached_property
 import numpy as np
 
 from ..compile import kernel
+from ..errors import RankDeficientError
 from ..linalg import (
     OK,
     RANK_DEFICIENT,
@@ -29,10 +30,11 @@ from ..linalg import (
     apply_g,
     as_matrix,
     as_square,
+    broadcast_batch,
     check_on_dependent,
+    check_rcond,
     cho_solve,
     cholesky_spd,
-    default_rcond,
     factor_metric,
     flatten_batch,
     projector_factors,
@@ -133,6 +135,7 @@ class Projections:
     rank: int
     _A: np.ndarray = field(repr=False)
     _W: np.ndarray = field(repr=False)
+    _ranks: np.ndarray | None = field(default=None, repr=False)
 
     @cached_property
     def _L(self):
@@ -143,6 +146,11 @@ class Projections:
         n = self._W.shape[-1]
         if self._A.shape[-2] == 0:
             return np.zeros(self._W.shape[:-2] + (n, 0)), np.broadcast_to(np.eye(n), self._W.shape).copy()
+        if self._ranks is not None and np.any(self._ranks != self.rank):
+            raise RankDeficientError(
+                f"the batch entries have different ranks ({sorted(set(int(r) for r in self._ranks.ravel()))}), so "
+                f"the subspace bases would have different sizes; compute them per entry (projections(M[i], A[i]))",
+                rank=self.rank, k=self._A.shape[-2], dependent_rows=())
         _, _, Vh = np.linalg.svd(self._A, full_matrices=True)
         V = np.swapaxes(Vh, -1, -2)
         return V[..., : self.rank], V[..., self.rank:]
@@ -215,8 +223,8 @@ def projections(
     name = "M" if metric is None else "metric"
     allow = check_on_dependent(on_dependent)
     k = A.shape[-2]
-    rc = default_rcond(n, k) if rcond is None else float(rcond)
-    batch = np.broadcast_shapes(W.shape[:-2], A.shape[:-2])
+    rc = check_rcond(rcond, n, k)
+    batch = broadcast_batch(**{name: W.shape[:-2], "A": A.shape[:-2]})
     Ws, As = flatten_batch(W, 2, batch), flatten_batch(A, 2, batch)
     S = Ws.shape[0]
     Pw, PT, Lam = np.empty((S, n, n)), np.empty((S, n, n)), np.empty((S, k, k))
@@ -224,4 +232,5 @@ def projections(
     projections_batch(Ws, As, rc, allow, Pw, PT, Lam, status, ranks)
     r = report_batch(status, ranks, Ws, As, batch, allow, rc, name=name)
     return Projections(Pw=Pw.reshape(batch + (n, n)), PT=PT.reshape(batch + (n, n)), Lam=Lam.reshape(batch + (k, k)),
-                       rank=r, _A=As.reshape(batch + (k, n)), _W=Ws.reshape(batch + (n, n)))
+                       rank=r, _A=As.reshape(batch + (k, n)), _W=Ws.reshape(batch + (n, n)),
+                       _ranks=ranks.reshape(batch) if batch else None)
