@@ -186,7 +186,7 @@ def test_sphere_chart_kernel_matches_an_independent_reference(backend):
             q[:3] += rng.normal(size=3) * 1e-4
             V = rng.normal(size=6)
             for x, y in zip(c.evaluate(q, V), _finger_chart_reference(c, q, V)):
-                assert np.abs(x - y).max() <= 1e-12 * max(1.0, np.abs(y).max())
+                assert np.abs(x - y).max() <= 1e-13 * max(1.0, np.abs(y).max())
         c.evaluate(c.psi(np.array([0.2, 0.1, 0.049, 0.0, 0.0])), np.zeros(6))  # at the rim of the disc: inside
     q = c.psi(np.array([0.2, 0.1, 0.0, 0.0, 0.0]))
     q[2] += 0.01  # 1 cm off the sphere along z: beyond gap_tolerance

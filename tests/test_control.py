@@ -228,5 +228,5 @@ def test_one_kernel_step_equals_the_per_call_step_on_the_ellipse():
     gen = HybridPositionForceController(sc.model, sc.chart, ex.KP, ex.KV, ex.KI, ex.x_reference(),
                                         lam_d=ex.lam_reference, compiled=False)
     res2 = cm.simulate(sc.plant, gen, sc.q0, sc.v0, 1.0)
-    assert np.abs(res.tau - res2.tau).max() < 1e-11 and np.abs(res.q - res2.q).max() < 1e-12
+    assert np.abs(res.tau - res2.tau).max() < 1e-12 and np.abs(res.q - res2.q).max() < 1e-12
     assert np.abs(res.signals["lam_int"] - res2.signals["lam_int"]).max() < 1e-12

@@ -94,7 +94,7 @@ def test_numerically_dependent_rows_are_named_not_solved():
     assert np.isfinite(r.lam).all() and np.abs(A @ r.qdd).max() < 1e-12
 
 
-def test_min_norm_simulation_warns_once_and_stays_cheap():
+def test_min_norm_simulation_warns_once():
     """A loop with a duplicated row: one RankDeficiencyWarning for the whole run."""
     q, v = sp.symbols("x y"), sp.symbols("xd yd")
     sys_ = cm.SymbolicSystem(q, v, kinetic=(v[0] ** 2 + v[1] ** 2) / 2, potential=9.81 * q[1],

@@ -304,8 +304,8 @@ def test_compiled_arm_chart_and_plant_match_the_pinocchio_paths(rng):
         st = chart.contact.evaluate(q7, J @ v)
         ref = (st.phi, st.phidot, np.linalg.solve(J, st.J), np.linalg.solve(J, st.jdot_phidot - acc))
         for x, y in zip(chart.evaluate(q, v), ref):
-            assert np.abs(x - y).max() <= 1e-11 * max(1.0, np.abs(y).max())
-        assert chart.last_condition == pytest.approx(cond, rel=1e-8)
+            assert np.abs(x - y).max() <= 1e-12 * max(1.0, np.abs(y).max())
+        assert chart.last_condition == pytest.approx(cond, rel=1e-9)
     slow_arm = PinocchioSystem(arm.model, [pin_flat(ex)], compiled=False)
     assert slow_arm.tree_parameters() is None
     slow_chart = ArmContactChart(arm.model, "tool0", FingerOnSphereChart(ex.RHO, center=ex.CENTER), compiled=False)
@@ -416,7 +416,7 @@ def test_one_kernel_controller_step_equals_the_per_call_step():
         b = gen.step(float(res.t[i]), res.q[i], res.v[i], meas)
         for name in a._fields:
             x, y = np.asarray(getattr(a, name)), np.asarray(getattr(b, name))
-            assert np.abs(x - y).max() <= 1e-11 * max(1.0, np.abs(y).max()), name
+            assert np.abs(x - y).max() <= 1e-12 * max(1.0, np.abs(y).max()), name
     assert abs(ctrl.integral[0]) > 1e-3 and ctrl.integral[0] == pytest.approx(gen.integral[0], rel=1e-12)
 
 

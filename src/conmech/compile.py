@@ -234,10 +234,6 @@ class Kernel:
         cache[key] = out
         return out
 
-    def dispatch(self):
-        """What to call (or pass to another kernel) under the current backend."""
-        return self.compiled if _current() == "numba" else self
-
     def __call__(self, *args: Any):
         stack = getattr(_local, "stack", None)
         if (stack[-1] if stack else _default[0]) == "numba":

@@ -180,8 +180,8 @@ def as_vector(x, name: str, size: int) -> np.ndarray:
     return a
 
 
-def raise_status(status: int, *, M=None, A=None, name: str = "M", ws=None, rank: int = -1,
-                 on_dependent: str = "raise", where: str = "", rcond: float | None = None) -> None:
+def raise_status(status: int, *, M=None, A=None, name: str = "M", where: str = "",
+                 rcond: float | None = None) -> None:
     """Turn a kernel status into the descriptive conmech error (the error path only).
 
     Parameters
@@ -189,13 +189,16 @@ def raise_status(status: int, *, M=None, A=None, name: str = "M", ws=None, rank:
     status : int
         The kernel's code.
     M : ndarray (n, n), optional
-        The metric, to report its smallest eigenvalue or its asymmetry.
+        The metric (its eigenvalues or asymmetry are reported; for dependent rows, the metric of
+        the factorization that names them — None for the identity metric of force coordinates).
     A : ndarray (k, n), optional
-        The constraint rows, to report their singular values.
-    ws : tuple, optional
-        The kernel's workspace (its pivots name the dependent rows).
-    rank : int
-        The rank the kernel found.
+        The constraint rows.
+    name : str
+        The metric's argument name.
+    where : str
+        A prefix locating the failure (batch entry, time).
+    rcond : float, optional
+        The rank tolerance the kernel used.
     """
     if status == OK:
         return
@@ -214,35 +217,37 @@ def raise_status(status: int, *, M=None, A=None, name: str = "M", ws=None, rank:
             f"masses/inertias (every body needs positive mass and inertia) or the configuration at which "
             f"{name} was evaluated", name=name, min_eigenvalue=lam_min, asymmetry=asym)
     if status == RANK_DEFICIENT:
-        raise dependent_rows_error(A, ws, rank, where=where, rcond=rcond)
+        raise dependent_rows_error(A, M, where=where, rcond=rcond)
     if status == NON_FINITE:
         raise NonFiniteError(f"{where}a non-finite value appeared in the result; an input overflowed",
                              name="result", index=())
     raise RuntimeError(f"kernel status {status}")  # pragma: no cover
 
 
-def dependent_rows_error(A, ws, rank: int, *, where: str = "", warn: bool = False, rcond: float | None = None):
-    """The :class:`RankDeficientError` (or, with ``warn``, the warning's message) for rows
-    that the factor of ``ws`` found dependent: the pivots past ``rank``."""
-    A = np.asarray(A, float)
-    k = A.shape[0]
-    piv = ws[4]
-    rows = tuple(sorted(int(i) for i in piv[rank:k]))
-    m = min(A.shape[1], k)
+def dependent_rows_error(A, M=None, *, where: str = "", warn: bool = False, rcond: float | None = None):
+    """The :class:`RankDeficientError` (or, with ``warn``, the warning's message) naming the rows
+    of ``A`` that depend on the others: the pivots past the rank of the factorization in the metric
+    ``M`` (the identity when None), refactored here on the error path."""
+    A = np.ascontiguousarray(A, dtype=float)
+    k, n = A.shape
+    rc = default_rcond(n, k) if rcond is None else rcond
+    ws = workspace(n, k)
+    rank = factor_rows(A, rc, ws) if M is None else factor_metric(np.ascontiguousarray(M, dtype=float), A, rc, ws)
+    rows = tuple(sorted(int(i) for i in ws[4][rank:k]))
+    m = min(n, k)
     pivots = ", ".join(f"{abs(float(ws[3][j, j])):.3e}" for j in range(m))
     msg = (f"{where}A has dependent rows: rank {rank} < k = {k}; rows {list(rows)} depend on the others "
-           f"(pivots |R_jj| of the QR of L^-1 A^T: [{pivots}], rank tolerance "
-           f"{default_rcond(A.shape[1], k) if rcond is None else rcond:.1e} "
-           f"relative to the first). ")
+           f"(pivots |R_jj| of the QR of L^-1 A^T: [{pivots}], rank tolerance {rc:.1e} relative to the first). ")
     if warn:
         return msg + "Using minimum-norm multipliers; to avoid this, drop those rows"
     return RankDeficientError(msg + "Remedy: drop those rows, or pass on_dependent='min_norm' for minimum-norm "
                               "multipliers", rank=rank, k=k, dependent_rows=rows)
 
 
-def warn_dependent(A, ws, rank: int, stacklevel: int = 3, rcond: float | None = None) -> None:
-    """Issue the :class:`RankDeficiencyWarning` naming the dependent rows."""
-    warnings.warn(dependent_rows_error(A, ws, rank, warn=True, rcond=rcond), RankDeficiencyWarning,
+def warn_dependent(A, M=None, *, stacklevel: int = 3, rcond: float | None = None, note: str = "") -> None:
+    """Issue the :class:`RankDeficiencyWarning` naming the dependent rows (see
+    :func:`dependent_rows_error`)."""
+    warnings.warn(dependent_rows_error(A, M, warn=True, rcond=rcond) + note, RankDeficiencyWarning,
                   stacklevel=stacklevel)
 
 
@@ -739,18 +744,13 @@ def report_batch(status, ranks, Ms, As, batch, allow: bool, rcond: float, *, nam
                  stacklevel: int = 4) -> int:
     """After a batch kernel: raise the descriptive error for the first failed entry, warn once
     (:class:`RankDeficiencyWarning`) for dependent rows under ``min_norm``; return the smallest rank."""
-    n, k = Ms.shape[-1], As.shape[-2]
+    k = As.shape[-2]
     bad = np.flatnonzero(status)
     if bad.size:
         i = int(bad[0])
-        ws = workspace(n, k)
-        r = factor_metric(Ms[i], As[i], rcond, ws)
-        raise_status(int(status[i]), M=Ms[i], A=As[i], name=name, ws=ws, rank=r, where=batch_entry(batch, i),
-                     rcond=rcond)
+        raise_status(int(status[i]), M=Ms[i], A=As[i], name=name, where=batch_entry(batch, i), rcond=rcond)
     r = int(ranks.min()) if ranks.size else k
     if allow and r < k:
         i = int(np.argmin(ranks))
-        ws = workspace(n, k)
-        factor_metric(Ms[i], As[i], rcond, ws)
-        warn_dependent(As[i], ws, r, stacklevel=stacklevel, rcond=rcond)
+        warn_dependent(As[i], Ms[i], stacklevel=stacklevel, rcond=rcond)
     return r

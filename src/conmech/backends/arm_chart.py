@@ -113,7 +113,7 @@ class ArmContactChart(Chart):
 
     def model_and_chart_kernel(self, model):
         """``(kernel, params)`` evaluating ``model``'s terms and this chart in one pass of the tree
-        (:func:`conmech.control.laws.hybrid_step_shared`) when ``model`` is the chart's own compiled
+        (``model_and_chart`` of :func:`conmech.control.laws.hybrid_step`) when ``model`` is the chart's own compiled
         system; None otherwise."""
         if self._tree is None or model is not self.system:
             return None

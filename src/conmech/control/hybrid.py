@@ -25,7 +25,7 @@ from ..dynamics.chart import Chart
 from ..dynamics.system import ConstrainedSystem
 from ..errors import ShapeError
 from .interface import Measurement
-from .laws import LawData, hybrid_step, hybrid_step_shared, integral_step, wrap_periodic
+from .laws import LawData, hybrid_step, integral_step, terms_then_chart, wrap_periodic
 from .reference import Reference, as_reference
 
 __all__ = ["ControlStep", "HybridPositionForceController", "ForceIntegrator", "as_gain", "wrap_error",
@@ -240,18 +240,19 @@ class HybridPositionForceController:
 
     def _compiled_step(self):
         """:func:`conmech.control.laws.hybrid_step` specialized to the model's terms kernel and the
-        chart's kernel, when both offer one and ``lam_d`` is given directly; else None."""
+        chart's kernel (or one kernel of both), when both offer one and ``lam_d`` is given directly; else None."""
         pm = self.model.plant_model()
         if pm is None or self.force_reference.kind != "lam":
             return None
         shared = getattr(self.chart, "model_and_chart_kernel", None)
         sk = shared(self.model) if shared is not None else None
         if sk is not None:  # one pass of the kinematics for the model and the chart
-            return hybrid_step_shared.specialize(model_and_chart=sk[0]), pm.params, sk[1]
+            return hybrid_step.specialize(model_and_chart=sk[0]), pm.params, sk[1]
         ck = self.chart.chart_kernel() if hasattr(self.chart, "chart_kernel") else None
         if ck is None:
             return None
-        return hybrid_step.specialize(model_terms=pm.terms, chart_kernel=ck[0]), pm.params, ck[1]
+        both = terms_then_chart.specialize(model_terms=pm.terms, chart_kernel=ck[0])
+        return hybrid_step.specialize(model_and_chart=both), pm.params, ck[1]
 
     def _step_compiled(self, t, q, v, measurement):
         """The whole sample in one kernel call; None (nothing changed) when it reports a problem,

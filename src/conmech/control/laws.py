@@ -26,7 +26,6 @@ from ..linalg import (
     RANK_DEFICIENT,
     default_rcond,
     factor_metric,
-    factor_rows,
     lower_solve,
     q_times,
     qt_times,
@@ -35,7 +34,7 @@ from ..linalg import (
 )
 
 __all__ = ["hybrid_law", "force_projection", "LawData", "wrap_periodic", "integral_step", "hybrid_step",
-           "hybrid_step_shared", "model_terms", "chart_kernel", "model_and_chart"]
+           "terms_then_chart", "model_terms", "chart_kernel", "model_and_chart"]
 
 
 @kernel
@@ -169,11 +168,7 @@ class LawData:
         self.rcond = default_rcond(n, k)
 
     def _fail(self, st, M, A):
-        ws = workspace(self.n, self.k)
-        if st == RANK_DEFICIENT:
-            r = factor_metric(M, A, self.rcond, ws) if M is not None else factor_rows(A, self.rcond, ws)
-            raise_status(st, A=A, ws=ws, rank=r, where="controller model: ")
-        raise_status(st, M=M, A=A, where="controller model: ")
+        raise_status(st, M=M, A=A, where="controller model: ", rcond=self.rcond)
 
     def force_projection(self, M, A) -> np.ndarray:
         """``P_w = I - A^T (A M^-1 A^T)^-1 A M^-1`` (n, n)."""
@@ -237,10 +232,22 @@ def _law_sample(M, h, A, J, jd, phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, K
 
 
 @kernel
-def hybrid_step_shared(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas, lam_d, dt, rcond,
-                       tp, tf, Pw, e, ed, lam, phi, newint):
-    """:func:`hybrid_step` for a chart that evaluates together with the model
-    (placeholder ``model_and_chart``: one pass of the kinematics for both)."""
+def terms_then_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
+    """``model_and_chart`` from separate kernels: the placeholders ``model_terms`` and
+    ``chart_kernel`` (``specialize(model_terms=..., chart_kernel=...)``)."""
+    model_terms(q, v, mp, M, C, N, A, b)
+    return chart_kernel(q, v, cp, phi, phidot, J, jd)
+
+
+@kernel
+def hybrid_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas, lam_d, dt, rcond,
+                tp, tf, Pw, e, ed, lam, phi, newint):
+    """One sample of the unified controller (eqs. 18–20) from the placeholder ``model_and_chart``
+    (the model's terms and the chart's state: :func:`terms_then_chart` for separate kernels, or
+    one kernel sharing the kinematics): errors (wrapped on periodic coordinates), measured
+    multipliers, force integral and the split of :func:`hybrid_law`. Returns 0, 100 + the chart's
+    status outside its domain, or a status of :mod:`conmech.linalg` (the caller then takes the
+    per-call path, which names the problem)."""
     n = q.shape[0]
     k = lam_d.shape[0]
     m = pos_d.shape[0]
@@ -257,34 +264,5 @@ def hybrid_step_shared(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integ
         return 100 + st
     for i in range(n):
         C[i] += N[i]  # h = C + N
-    return _law_sample(M, C, A, J, jd, phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas, lam_d,
-                       dt, rcond, tp, tf, Pw, e, ed, lam, newint)
-
-
-@kernel
-def hybrid_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas, lam_d, dt, rcond,
-                tp, tf, Pw, e, ed, lam, phi, newint):
-    """One sample of the unified controller (eqs. 18–20) from the model's and the chart's kernels
-    (specialized placeholders ``model_terms``, ``chart_kernel``): the chart state, the errors
-    (wrapped on periodic coordinates), the measured multipliers, the force integral and the split
-    of :func:`hybrid_law`. Returns 0, 100 + the chart's status outside its domain, or a status of
-    :mod:`conmech.linalg` (the caller then takes the per-call path, which names the problem)."""
-    n = q.shape[0]
-    k = lam_d.shape[0]
-    m = pos_d.shape[0]
-    M = np.empty((n, n))
-    C = np.empty(n)
-    N = np.empty(n)
-    A = np.empty((k, n))
-    b = np.empty(k)
-    model_terms(q, v, mp, M, C, N, A, b)
-    for i in range(n):
-        C[i] += N[i]  # h = C + N
-    J = np.empty((n, m))
-    jd = np.empty(n)
-    phidot = np.empty(m)
-    st = chart_kernel(q, v, cp, phi, phidot, J, jd)
-    if st != 0:
-        return 100 + st
     return _law_sample(M, C, A, J, jd, phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas, lam_d,
                        dt, rcond, tp, tf, Pw, e, ed, lam, newint)

@@ -429,11 +429,9 @@ def constraint_force_coordinates(
     r = int(ranks.min()) if S else k
     if r < k:
         i = int(np.argmin(ranks))
-        ws = workspace(n, k)
-        factor_rows(As[i], rc, ws)
         if not allow:
-            raise_status(RANK_DEFICIENT, A=As[i], ws=ws, rank=r, where=batch_entry(batch, i), rcond=rc)
-        warn_dependent(As[i], ws, r, rcond=rc)
+            raise_status(RANK_DEFICIENT, A=As[i], where=batch_entry(batch, i), rcond=rc)
+        warn_dependent(As[i], rcond=rc)
     lam = lam.reshape(batch + (k,))
     force = _mtv(np.broadcast_to(A, batch + (k, n)), lam)
     return ForceCoordinates(lam=lam, force=force, residual=np.broadcast_to(f, batch + (n,)) - force, rank=r)

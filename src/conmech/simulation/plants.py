@@ -16,7 +16,6 @@ Each plant holds its own workspace (a data object): two plants never share one.
 
 from __future__ import annotations
 
-import warnings
 from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
@@ -25,18 +24,15 @@ from scipy.integrate import solve_ivp
 from ..compile import backend
 from ..dynamics.constrained import constrained_accel_one
 from ..dynamics.system import ConstrainedSystem, PlantModel
-from ..errors import NonFiniteError, RankDeficiencyWarning, SimulationError, StabilizationError
+from ..errors import NonFiniteError, SimulationError, StabilizationError
 from ..linalg import (
     NO_CONVERGENCE,
     NON_FINITE,
     OK,
-    RANK_DEFICIENT,
     check_on_dependent,
     default_rcond,
-    dependent_rows_error,
-    factor_metric,
     raise_status,
-    workspace,
+    warn_dependent,
 )
 from .stabilization import Stabilization, compiled_form, make_stabilization
 
@@ -304,6 +300,7 @@ class SystemPlant:
     def info(self) -> dict[str, Any]:
         return {"integrator": self.integrator.name, "substeps": self.substeps, "stabilization": self.stab.name,
                 "compiled": self.kern is not None and backend() == "numba",
+                "compiled_path": "plant kernels" if self.kern is not None else self.why_not_compiled,
                 "rank_min": int(self.min_rank)}
 
     def sample(self, t, tau_prev):
@@ -381,20 +378,12 @@ class SystemPlant:
             self.min_rank = r
         if r < self.k and not self._warned:
             self._warned = True
-            A = np.ascontiguousarray(self._sampled[2] if self.kern is not None else self._terms.A)
-            M = np.ascontiguousarray(self._sampled[0] if self.kern is not None else self._terms.M)
-            ws = workspace(self.n, self.k)
-            factor_metric(M, A, self.rcond, ws)
-            warnings.warn(dependent_rows_error(A, ws, r, warn=True) + " (warned once per simulation)",
-                          RankDeficiencyWarning, stacklevel=5)
+            A = self._sampled[2] if self.kern is not None else self._terms.A
+            M = self._sampled[0] if self.kern is not None else self._terms.M
+            warn_dependent(A, M, stacklevel=5, rcond=self.rcond, note=" (warned once per simulation)")
 
     def _raise(self, st, t, M, A):
-        where = f"at t = {t:.6g} s: "
-        if st == RANK_DEFICIENT:
-            ws = workspace(self.n, self.k)
-            r = factor_metric(M, A, self.rcond, ws)
-            raise_status(st, A=A, ws=ws, rank=r, where=where)
-        raise_status(st, M=M, A=A, where=where)
+        raise_status(st, M=M, A=A, where=f"at t = {t:.6g} s: ", rcond=self.rcond)
 
     def _check(self, st, t, q=None, v=None):
         if st == OK:
