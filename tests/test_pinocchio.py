@@ -432,3 +432,71 @@ def test_python_backend_runs_the_same_ur5_loop():
         slow = cm.simulate(arm2, ctrl2, q0, v0, 0.02)
     assert fast.info["compiled"] and not slow.info["compiled"]
     assert np.abs(fast.q - slow.q).max() < 1e-13 and np.abs(fast.tau - slow.tau).max() < 1e-10
+
+
+def test_plant_and_controller_hold_their_own_data():
+    """Model and data apart (Pinocchio's createData pattern): a system and a chart are immutable;
+    views from with_data(create_data()) carry the caches, the plant and the controller each make
+    their own, so one system object as plant and model runs bitwise like two separate objects, and
+    a controller run twice gives the same run (its IK seeds and caches start fresh at reset)."""
+    from conmech.backends.arm_chart import ArmContactChart
+    from conmech.contact.charts import FingerOnSphereChart
+    from conmech.control.hybrid import HybridPositionForceController
+    from conmech.examples import ur5_sphere as ex
+
+    _, _, _, q0, v0 = ex.ur5_scenario()
+    model = load_example_robot("ur5")
+
+    def build():
+        arm = PinocchioSystem(model, [pin_flat(ex)], compiled=False)  # every term from Pinocchio's Data
+        chart = ArmContactChart(model, "tool0", FingerOnSphereChart(ex.RHO, center=ex.CENTER), system=arm,
+                                compiled=False)
+        return arm, HybridPositionForceController(arm, chart, ex.KP, ex.KV, ex.KI, ex.ur5_reference(),
+                                                  lam_d=[ex.LAM_D])
+
+    arm, ctrl = build()
+    shared = cm.simulate(arm, ctrl, q0, v0, 0.05)  # one object as plant and controller model
+    again = cm.simulate(arm, ctrl, q0, v0, 0.05)
+    plant, _ = build()
+    _, ctrl2 = build()
+    apart = cm.simulate(plant, ctrl2, q0, v0, 0.05)
+    assert not shared.info["compiled"]
+    for r in (again, apart):
+        assert np.array_equal(shared.q, r.q) and np.array_equal(shared.tau, r.tau)
+        assert np.array_equal(shared.lam, r.lam)
+    d = arm.create_data()
+    view = arm.with_data(d)
+    assert view.kinematics(q0, v0) is d.pin and arm.data is not d.pin and view.model is arm.model
+    np.testing.assert_array_equal(view.mass_matrix(q0), arm.mass_matrix(q0))
+    with pytest.raises(TypeError, match="create_data"):
+        PinocchioSystem(load_example_robot("ur5")).with_data(d)  # another model's data
+    chart = ctrl.chart
+    cd = chart.create_data(view)
+    assert cd.system is view  # the chart reads the controller view's kinematics
+    cview = chart.with_data(cd)
+    cview.evaluate(q0, v0)
+    assert cd.condition == pytest.approx(chart.tool_kinematics(q0, v0)[3], rel=1e-9)
+    assert np.isnan(chart.create_data().condition)
+
+
+def test_point_on_surface_warm_start_lives_in_the_data():
+    """PointOnSurface keeps no state: its closest-point warm start is a slot of the system's data."""
+    from conmech.backends.pinocchio import PointOnSurface
+    from conmech.contact.surfaces import torus
+
+    model = load_example_robot("ur5")
+    q = np.array([0.3, -1.2, 1.5, -0.4, 1.1, 0.2])
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    p = data.oMf[model.getFrameId("tool0")].translation.copy()
+    surf = torus(0.3, 0.1)
+    con = PointOnSurface("tool0", surf, (0.4, -0.7), position=p - surf.point(np.array([0.4, -0.7])))
+    sys_ = PinocchioSystem(model, [con])
+    a, b = sys_.create_data(), sys_.create_data()
+    np.testing.assert_array_equal(a.constraints[0], [0.4, -0.7])
+    va, vb = sys_.with_data(a), sys_.with_data(b)
+    va.constraint_residual(q + 0.01)  # moves a's warm start only
+    assert not np.array_equal(a.constraints[0], b.constraints[0])
+    np.testing.assert_array_equal(b.constraints[0], [0.4, -0.7])
+    assert abs(va.constraint_residual(q)[0] - vb.constraint_residual(q)[0]) < 1e-15
+    assert np.array_equal(con.closest(p)[0], con.closest(p)[0])  # no warm start: no history

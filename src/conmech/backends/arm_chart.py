@@ -19,6 +19,7 @@ has one (no Pinocchio call), else from Pinocchio (this chart's own ``Data``).
 
 from __future__ import annotations
 
+import copy
 import threading
 
 import numpy as np
@@ -30,7 +31,33 @@ from ..errors import ChartDomainError, ShapeError
 from .arm_kernels import ARM_SINGULAR
 from .pinocchio import pin, solve_frame_pose
 
-__all__ = ["ArmContactChart"]
+__all__ = ["ArmContactChart", "ArmChartData"]
+
+
+class ArmChartData:
+    """The data of an :class:`ArmContactChart` (:meth:`ArmContactChart.create_data`).
+
+    Attributes
+    ----------
+    system : PinocchioSystem or None
+        The view of the chart's system it reads the kinematics from (None without ``system=``).
+    pin : pinocchio.Data
+        The chart's own Pinocchio workspace (kinematics without a system, inverse kinematics).
+    seed : ndarray (nq,)
+        Initial guess of the next :meth:`ArmContactChart.psi` (the last evaluated q).
+    psi_cache : tuple or None
+        ``(eta.tobytes(), q)`` of the last :meth:`ArmContactChart.psi`.
+    condition : float
+        ``cond(J_a)`` at the last evaluation (NaN before the first).
+    """
+
+    __slots__ = ("model", "system", "pin", "seed", "psi_cache", "condition")
+
+    def __init__(self, chart, system):
+        self.model, self.system = chart.model, system
+        self.pin = chart.model.createData()
+        self.seed = chart.seed.copy()
+        self.psi_cache, self.condition = None, np.nan
 
 
 class ArmContactChart(Chart):
@@ -63,7 +90,8 @@ class ArmContactChart(Chart):
         self.seed = pin.neutral(model) if seed is None else np.array(seed, dtype=float)
         if self.seed.shape != (model.nq,):
             raise ShapeError(f"seed must have shape ({model.nq},), got {self.seed.shape}")
-        self._tls = threading.local()  # per-thread Data, IK seed and last condition number: the chart is shared
+        self._tls = threading.local()  # the default data of each thread (calls without with_data)
+        self._bound = None  # the data of a view from with_data
         self.fid = model.getFrameId(frame)
         self.contact = contact
         self.cond_max = float(cond_max)
@@ -74,12 +102,41 @@ class ArmContactChart(Chart):
         if compiled and system is not None and system.tree_parameters() is not None:  # no Pinocchio call
             self._tree = (system.tree_parameters(), system.frame_block(frame))
 
-    def _state(self):
-        """This thread's workspace: ``pinocchio.Data``, the IK seed (last evaluated q), the psi
-        memo and the last ``cond(J_a)``."""
-        st = self._tls
-        if not hasattr(st, "data"):
-            st.data, st.seed, st.psi_cache, st.condition = self.model.createData(), self.seed.copy(), None, np.nan
+    def create_data(self, model=None) -> ArmChartData:
+        """A fresh :class:`ArmChartData` (IK seed, caches, a Pinocchio workspace).
+
+        Parameters
+        ----------
+        model : PinocchioSystem, optional
+            A view of the chart's ``system`` (from ``system.with_data``) evaluated at the same
+            states — a controller's model: the chart reads that view's kinematics (one
+            ``computeAllTerms`` per sample for both). Default: a view with fresh data.
+        """
+        system = self.system
+        if system is not None:
+            if model is not None and getattr(model, "model", None) is self.model:
+                system = model
+            else:
+                system = system.with_data(system.create_data())
+        return ArmChartData(self, system)
+
+    def with_data(self, data: ArmChartData | None) -> ArmContactChart:
+        """A view of this chart that evaluates with ``data`` (from :meth:`create_data`)."""
+        if data is None:
+            return self
+        if not isinstance(data, ArmChartData) or data.model is not self.model:
+            raise TypeError("data must come from this chart's create_data()")
+        view = copy.copy(self)
+        view._bound = data
+        return view
+
+    def _state(self) -> ArmChartData:
+        """The data in use: the view's, or this thread's default."""
+        if self._bound is not None:
+            return self._bound
+        st = getattr(self._tls, "data", None)
+        if st is None:
+            st = self._tls.data = self.create_data()
         return st
 
     @property
@@ -127,10 +184,11 @@ class ArmContactChart(Chart):
     def _frame_terms(self, q, v):
         """(R, p, J_local, a_spatial) of the tool frame at (q, v), from Pinocchio (the system's
         kinematics at the same state when the chart was given one: one computeAllTerms a sample)."""
-        if self.system is not None:
-            d = self.system.kinematics(q, v)
+        state = self._state()
+        if state.system is not None:
+            d = state.system.kinematics(q, v)
         else:
-            d = self._state().data
+            d = state.pin
             pin.forwardKinematics(self.model, d, q, v, np.zeros(self.model.nv))
             pin.computeJointJacobians(self.model, d, q)
             pin.updateFramePlacements(self.model, d)

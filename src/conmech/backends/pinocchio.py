@@ -30,6 +30,7 @@ Mixing the spatial acceleration into a point constraint gives O(1) errors (the t
 
 from __future__ import annotations
 
+import copy
 import importlib.metadata
 import threading
 from collections.abc import Sequence
@@ -48,8 +49,8 @@ try:  # pragma: no cover - exercised when the extra is installed
 except ImportError:  # pragma: no cover
     pin = None
 
-__all__ = ["example_robot_data_dir", "load_example_robot", "PinocchioSystem", "PointFixed", "FrameWelded",
-           "PointOnSphere", "PointOnSurface", "FlatToolOnSphere", "PlanarContact", "ToolAxisAlongNormal",
+__all__ = ["example_robot_data_dir", "load_example_robot", "PinocchioSystem", "PinocchioData", "PointFixed",
+           "FrameWelded", "PointOnSphere", "PointOnSurface", "FlatToolOnSphere", "PlanarContact", "ToolAxisAlongNormal",
            "solve_frame_pose", "pack_tree"]
 
 _ROBOTS = {"ur5": "ur_description/urdf/ur5_robot.urdf", "panda": "panda_description/urdf/panda.urdf"}
@@ -88,11 +89,19 @@ def load_example_robot(name: str):
 
 
 class _FrameConstraint:
+    """A constraint on a frame: ``rows_bias(model, data, v, cdata) -> (A (size, n), b (size,))`` and
+    ``residual(model, data, cdata) -> (size,)`` read a ``pinocchio.Data`` after ``computeAllTerms``;
+    ``cdata`` is the constraint's own slot of the system's data (:meth:`create_data`)."""
+
     size = 0
     holonomic = True
 
     def __init__(self, frame: str):
         self.frame = frame
+
+    def create_data(self):
+        """This constraint's warm starts (None: it keeps none)."""
+        return None
 
     def bind(self, model):
         if not model.existFrame(self.frame):
@@ -109,12 +118,12 @@ class PointFixed(_FrameConstraint):
         super().__init__(frame)
         self.target = np.asarray(target, float)
 
-    def rows_bias(self, model, data, v):
+    def rows_bias(self, model, data, v, cdata=None):
         J = pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL)[:3]
         a = pin.getFrameClassicalAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL).linear
         return J, a
 
-    def residual(self, model, data):
+    def residual(self, model, data, cdata=None):
         return data.oMf[self.fid].translation - self.target
 
 
@@ -127,12 +136,12 @@ class FrameWelded(_FrameConstraint):
         super().__init__(frame)
         self.target = target
 
-    def rows_bias(self, model, data, v):
+    def rows_bias(self, model, data, v, cdata=None):
         J = pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL)
         a = pin.getFrameAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL).vector
         return J, a
 
-    def residual(self, model, data):
+    def residual(self, model, data, cdata=None):
         return pin.log6(self.target.actInv(data.oMf[self.fid])).vector
 
 
@@ -146,7 +155,7 @@ class PointOnSphere(_FrameConstraint):
         self.center = np.asarray(center, float)
         self.radius = float(radius)
 
-    def rows_bias(self, model, data, v):
+    def rows_bias(self, model, data, v, cdata=None):
         p = data.oMf[self.fid].translation
         r = p - self.center
         dist = np.linalg.norm(r)
@@ -157,7 +166,7 @@ class PointOnSphere(_FrameConstraint):
         pt = pdot - nrm * (nrm @ pdot)
         return (nrm @ J)[None, :], np.array([nrm @ np.array(a) + pt @ pt / dist])
 
-    def residual(self, model, data):
+    def residual(self, model, data, cdata=None):
         return np.array([np.linalg.norm(data.oMf[self.fid].translation - self.center) - self.radius])
 
 
@@ -197,19 +206,31 @@ class PointOnSurface(_FrameConstraint):
         self.alpha0 = np.asarray(alpha0, float).copy()
         if self.alpha0.shape != (2,):
             raise ShapeError(f"alpha0 must have shape (2,), got {self.alpha0.shape}")
-        self._warm = threading.local()  # the last closest point of this thread: a warm start, not model state
         self.R = np.eye(3) if rotation is None else np.asarray(rotation, float)
         self.p0 = np.asarray(position, float)
         if self.R.shape != (3, 3) or not np.allclose(self.R.T @ self.R, np.eye(3), atol=1e-10):
             raise ValueError(f"rotation must be a 3x3 rotation matrix, got {self.R}")
         self.max_distance = float(max_distance)
 
-    def closest(self, p) -> tuple[np.ndarray, np.ndarray, float]:
-        """(alpha*, Gauss frame [x y z] in the world, signed distance) for a world point p."""
+    def create_data(self):
+        """The warm start of the closest-point solve: ``alpha`` (2,), updated by every solve."""
+        return self.alpha0.copy()
+
+    def closest(self, p, warm=None) -> tuple[np.ndarray, np.ndarray, float]:
+        """(alpha*, Gauss frame [x y z] in the world, signed distance) for a world point p.
+
+        Parameters
+        ----------
+        p : array_like (3,)
+            The world point.
+        warm : ndarray (2,), optional
+            Warm start (from :meth:`create_data`), overwritten with the solution; without it the
+            solve starts at ``alpha0``.
+        """
         from ..errors import ChartDomainError
 
         x = self.R.T @ (np.asarray(p, float) - self.p0)  # the point in the surface's frame
-        a = getattr(self._warm, "alpha", self.alpha0).copy()
+        a = (self.alpha0 if warm is None else warm).copy()
         S = self.surface
         for _ in range(60):
             c, F, m = S.point(a), S.frame(a), np.diag(S.metric(a))
@@ -226,11 +247,12 @@ class PointOnSurface(_FrameConstraint):
         if not abs(d) <= self.max_distance:
             raise ChartDomainError(f"the point is {d:.4g} m from {S.name}, beyond max_distance = "
                                    f"{self.max_distance} m (the closest-point map is not trusted there)")
-        self._warm.alpha = a
+        if warm is not None:
+            warm[:] = a
         return a, self.R @ F, d
 
-    def rows_bias(self, model, data, v):
-        a, F, d = self.closest(data.oMf[self.fid].translation)
+    def rows_bias(self, model, data, v, cdata=None):
+        a, F, d = self.closest(data.oMf[self.fid].translation, cdata)
         n = F[:, 2]
         J = pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
         acc = pin.getFrameClassicalAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear
@@ -241,8 +263,8 @@ class PointOnSurface(_FrameConstraint):
         Hd = np.linalg.solve((np.eye(2) + d * K).T, K.T).T  # K (I + d K)^-1
         return (n @ J)[None, :], np.array([n @ np.array(acc) + t @ Hd @ t])
 
-    def residual(self, model, data):
-        return np.array([self.closest(data.oMf[self.fid].translation)[2]])
+    def residual(self, model, data, cdata=None):
+        return np.array([self.closest(data.oMf[self.fid].translation, cdata)[2]])
 
 
 _AXES = {"RX": (0, (1.0, 0.0, 0.0)), "RY": (0, (0.0, 1.0, 0.0)), "RZ": (0, (0.0, 0.0, 1.0)),
@@ -299,6 +321,29 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
     return p
 
 
+class PinocchioData:
+    """The data of a :class:`PinocchioSystem` (:meth:`PinocchioSystem.create_data`): everything an
+    evaluation caches, kept apart from the immutable model.
+
+    Attributes
+    ----------
+    pin : pinocchio.Data
+        Pinocchio's workspace, after ``computeAllTerms`` and ``updateFramePlacements`` at ``key``.
+    key : bytes or None
+        ``q.tobytes() + v.tobytes()`` of the state ``pin`` holds (None: none).
+    constraints : tuple
+        Each constraint's own slot (its warm starts; None for most).
+    """
+
+    __slots__ = ("model", "pin", "key", "constraints")
+
+    def __init__(self, model, constraints):
+        self.model = model
+        self.pin = model.createData()
+        self.key = None
+        self.constraints = tuple(c.create_data() for c in constraints)
+
+
 class PinocchioSystem(ConstrainedSystem):
     """A Pinocchio model (revolute/prismatic joints, nq = nv) with frame constraints.
 
@@ -324,7 +369,8 @@ class PinocchioSystem(ConstrainedSystem):
         if model.nq != model.nv:
             raise ValueError(f"only nq == nv models are supported (got nq={model.nq}, nv={model.nv})")
         self.model = model
-        self._local = threading.local()  # per-thread pinocchio.Data and its (q, v) key: runs in threads are safe
+        self._local = threading.local()  # the default data of each thread (calls without with_data)
+        self._bound = None  # the data of a view from with_data
         self.constraints = tuple(constraints)
         for c in self.constraints:
             c.bind(model)
@@ -335,36 +381,64 @@ class PinocchioSystem(ConstrainedSystem):
         self._zero = np.zeros(self.n)
         self.compiled = bool(compiled)
 
-    @property
-    def data(self):
-        """This thread's ``pinocchio.Data`` (the system itself holds no state shared between threads)."""
-        d = getattr(self._local, "data", None)
+    def create_data(self) -> PinocchioData:
+        """A fresh :class:`PinocchioData` (Pinocchio's ``model.createData()``, the ``(q, v)`` it
+        holds, the constraints' warm starts)."""
+        return PinocchioData(self.model, self.constraints)
+
+    def with_data(self, data: PinocchioData | None) -> PinocchioSystem:
+        """A view of this system that evaluates with ``data`` (the model is shared). Each plant and
+        controller holds its own view; a data object serves one thread at a time."""
+        if data is None:
+            return self
+        if not isinstance(data, PinocchioData) or data.model is not self.model:
+            raise TypeError("data must come from this system's create_data()")
+        view = copy.copy(self)
+        view._bound = data
+        return view
+
+    def _ws(self) -> PinocchioData:
+        """The data in use: the view's, or this thread's default."""
+        if self._bound is not None:
+            return self._bound
+        d = getattr(self._local, "ws", None)
         if d is None:
-            d = self._local.data = self.model.createData()
-            self._local.key = None
+            d = self._local.ws = self.create_data()
         return d
 
     @property
-    def _key(self):
-        self.data  # noqa: B018 - creates this thread's workspace
-        return self._local.key
+    def data(self):
+        """The ``pinocchio.Data`` in use (the view's, or this thread's default)."""
+        return self._ws().pin
 
     def _update(self, q, v):
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
         if q.shape != (self.n,) or v.shape != (self.n,):
             raise ShapeError(f"q and v must have shape ({self.n},), got {q.shape} and {v.shape}")
+        ws = self._ws()
         key = q.tobytes() + v.tobytes()
-        if key != self._key:  # the terms of one (q, v) share one computeAllTerms
-            pin.computeAllTerms(self.model, self.data, q, v)
-            pin.updateFramePlacements(self.model, self.data)
-            self._local.key = key
+        if key != ws.key:  # the terms of one (q, v) share one computeAllTerms
+            pin.computeAllTerms(self.model, ws.pin, q, v)
+            pin.updateFramePlacements(self.model, ws.pin)
+            ws.key = key
         return q, v
 
+    def _rows_bias(self, v):
+        """The constraint rows and biases from the data in use (after :meth:`_update`)."""
+        ws, cons = self._ws(), self.constraints
+        if len(cons) == 1:
+            return cons[0].rows_bias(self.model, ws.pin, v, ws.constraints[0])
+        if not cons:
+            return np.zeros((0, self.n)), np.zeros(0)
+        rb = [c.rows_bias(self.model, ws.pin, v, cd) for c, cd in zip(cons, ws.constraints, strict=True)]
+        return np.vstack([r[0] for r in rb]), np.concatenate([r[1] for r in rb])
+
     def kinematics(self, q, v):
-        """This thread's ``pinocchio.Data`` after ``computeAllTerms`` and ``updateFramePlacements`` at
-        ``(q, v)`` (frame placements, Jacobians, velocities and accelerations at ``qdd = 0``),
-        shared with :meth:`terms` at the same state: read it, do not keep it."""
+        """The ``pinocchio.Data`` in use (:attr:`data`) after ``computeAllTerms`` and
+        ``updateFramePlacements`` at ``(q, v)`` (frame placements, Jacobians, velocities and
+        accelerations at ``qdd = 0``), shared with :meth:`terms` at the same state: read it, do not
+        keep it."""
         self._update(q, v)
         return self.data
 
@@ -374,12 +448,7 @@ class PinocchioSystem(ConstrainedSystem):
         M = np.array(d.M)
         h = np.array(d.nle)
         N = np.array(d.g)  # computeAllTerms computes the generalized gravity too
-        if self.constraints:
-            rb = [c.rows_bias(self.model, d, v) for c in self.constraints]
-            A = np.vstack([r[0] for r in rb])
-            b = np.concatenate([r[1] for r in rb])
-        else:
-            A, b = np.zeros((0, self.n)), np.zeros(0)
+        A, b = self._rows_bias(v)
         return SystemTerms(M, h - N, N, A, b)
 
     def dynamics_terms(self, q, v) -> DynamicsTerms:
@@ -403,14 +472,7 @@ class PinocchioSystem(ConstrainedSystem):
         """``(M, C + N, A, b)`` from Pinocchio (one ``computeAllTerms``; no separate gravity call)."""
         q, v = self._update(q, v)
         d = self.data
-        cons = self.constraints
-        if len(cons) == 1:
-            A, b = cons[0].rows_bias(self.model, d, v)
-        elif cons:
-            rb = [c.rows_bias(self.model, d, v) for c in cons]
-            A, b = np.vstack([r[0] for r in rb]), np.concatenate([r[1] for r in rb])
-        else:
-            A, b = np.zeros((0, self.n)), np.zeros(0)
+        A, b = self._rows_bias(v)
         return DynamicsTerms(d.M.copy(), d.nle.copy(), A, b)
 
     def frame_block(self, frame: str) -> np.ndarray:
@@ -486,9 +548,11 @@ class PinocchioSystem(ConstrainedSystem):
         if not self.constraints:
             return super().constraint_residual(q)
         q = np.asarray(q, float)
-        if self._key is None or self._key[: q.nbytes] != q.tobytes():
+        ws = self._ws()
+        if ws.key is None or ws.key[: q.nbytes] != q.tobytes():
             self._update(q, self._zero)  # the placements are then those of q (and stay cached)
-        return np.concatenate([c.residual(self.model, self.data) for c in self.constraints])
+        return np.concatenate([c.residual(self.model, ws.pin, cd)
+                               for c, cd in zip(self.constraints, ws.constraints, strict=True)])
 
     def potential_energy(self, q):
         """Gravitational potential (compiled when available, else Pinocchio's)."""
@@ -498,9 +562,9 @@ class PinocchioSystem(ConstrainedSystem):
             from .._jit.tree import tree_potential
 
             return float(tree_potential(q, packed))
-        self.data  # noqa: B018 - creates this thread's workspace
-        self._local.key = None
-        return float(pin.computePotentialEnergy(self.model, self.data, q))
+        ws = self._ws()
+        ws.key = None  # computePotentialEnergy overwrites the kinematics
+        return float(pin.computePotentialEnergy(self.model, ws.pin, q))
 
 
 class _BodyRowsConstraint(_FrameConstraint):
@@ -508,7 +572,7 @@ class _BodyRowsConstraint(_FrameConstraint):
     ``A = A_b(R, p) J_local`` and ``b = A_b a_spatial + (d/dt A_b) V`` — subclasses give
     ``body_rows(R, p)``, ``body_bias(R, p, V)`` and ``body_residual(R, p)``."""
 
-    def rows_bias(self, model, data, v):
+    def rows_bias(self, model, data, v, cdata=None):
         J = np.array(pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL))
         a = np.array(pin.getFrameAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL).vector)
         M = data.oMf[self.fid]
@@ -516,7 +580,7 @@ class _BodyRowsConstraint(_FrameConstraint):
         Ab = self.body_rows(R, p)
         return Ab @ J, Ab @ a + self.body_bias(R, p, J @ v)
 
-    def residual(self, model, data):
+    def residual(self, model, data, cdata=None):
         M = data.oMf[self.fid]
         return self.body_residual(np.array(M.rotation), np.array(M.translation))
 
@@ -536,7 +600,7 @@ class FlatToolOnSphere(_BodyRowsConstraint):
         self.body = FlatFingerOnSphere(center, radius)
         self.center, self.radius = self.body.center, self.body.radius
 
-    def rows_bias(self, model, data, v):
+    def rows_bias(self, model, data, v, cdata=None):
         from .._jit.tree import flat_tool_rows
 
         J = pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL)

@@ -24,6 +24,7 @@ import numpy as np
 from ..dynamics.chart import Chart
 from ..dynamics.system import ConstrainedSystem
 from .hybrid import ForceIntegrator, _ForceReference, as_gain, wrap_error
+from .interface import own_views
 from .laws import LawData
 from .reference import as_reference
 
@@ -45,10 +46,15 @@ class _JointTracking:
         if self.force_reference is not None:
             self.signal_roles["force_reference"] = "lam_d"
         self._sig: dict[str, np.ndarray] = {}
+        self._model, self._chart = own_views(model, chart)
+
+    def reset(self):
+        self._sig = {}
+        self._model, self._chart = own_views(self.model, self.chart)
 
     def _joint_reference(self, t):
         ref = self.reference(t)
-        c = self.chart
+        c = self._chart
         qd = c.psi(ref.pos)
         J = c.jacobian(ref.pos)
         vd = J @ ref.vel
@@ -56,9 +62,9 @@ class _JointTracking:
         return ref, qd, vd, ad
 
     def _log(self, t, q, v, ref, tm, meas, extra=None):
-        phi = self.chart.inverse(q)
+        phi = self._chart.inverse(q)
         sig = {"phi": phi, "phi_d": ref.pos, "e": wrap_error(phi - ref.pos, self.period),
-               "edot": self.chart.inverse_velocity(q, v) - ref.vel}
+               "edot": self._chart.inverse_velocity(q, v) - ref.vel}
         if self.force_reference is not None:
             sig["lam_d"] = self.force_reference(t, tm.A, self.law)
             sig["lam_meas"] = self.law.force_coordinates(tm.A, meas.force)
@@ -81,12 +87,9 @@ class ComputedTorqueController(_JointTracking):
     lam_d, f_d : optional, only logged (no force loop) so that force errors can be compared
     """
 
-    def reset(self):
-        self._sig = {}
-
     def __call__(self, t, q, v, measurement):
         ref, qd, vd, ad = self._joint_reference(t)
-        tm = self.model.terms(q, v)
+        tm = self._model.terms(q, v)
         tau = tm.M @ (ad - self.Kv @ (v - vd) - self.Kp @ (q - qd)) + tm.C + tm.N
         self._log(t, q, v, ref, tm, measurement)
         return tau
@@ -115,11 +118,11 @@ class RaibertCraigController(_JointTracking):
 
     def reset(self):
         self.force_loop.reset()
-        self._sig = {}
+        super().reset()
 
     def __call__(self, t, q, v, measurement):
         ref, qd, vd, ad = self._joint_reference(t)
-        tm = self.model.terms(q, v)
+        tm = self._model.terms(q, v)
         A = tm.A
         S = np.eye(self.model.n) - A.T @ np.linalg.solve(A @ A.T, A)
         qdd_cmd = ad - self.Kv @ (v - vd) - self.Kp @ (q - qd)

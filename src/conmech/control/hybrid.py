@@ -24,7 +24,7 @@ import numpy as np
 from ..dynamics.chart import Chart
 from ..dynamics.system import ConstrainedSystem
 from ..errors import ShapeError
-from .interface import Measurement
+from .interface import Measurement, own_views
 from .laws import LawData, hybrid_step, integral_step, terms_then_chart, wrap_periodic
 from .reference import Reference, as_reference
 
@@ -275,9 +275,11 @@ class HybridPositionForceController:
                            integral=newint, Pw=Pw, phi=phi, phi_d=ref.pos)
 
     def reset(self) -> None:
-        """Zero the force integral and forget the last sample time."""
+        """Zero the force integral, forget the last sample time, and start on fresh data objects
+        of the model and chart (:func:`conmech.control.interface.own_views`)."""
         self.force_loop.reset()
         self.last: ControlStep | None = None
+        self._model, self._chart = own_views(self.model, self.chart)
 
     @property
     def integral(self) -> np.ndarray:
@@ -294,7 +296,7 @@ class HybridPositionForceController:
             if step is not None:
                 self.last = step
                 return step
-        chart, model = self.chart, self.model
+        chart, model = self._chart, self._model
         cs = chart.evaluate(q, v)
         phi = cs.phi
         ref = self.reference(t)

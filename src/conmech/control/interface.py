@@ -9,11 +9,11 @@ declares, see :data:`SIGNAL_ROLES`) and ``describe()`` (JSON-ready settings).
 
 from __future__ import annotations
 
-from typing import NamedTuple, Protocol, runtime_checkable
+from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Measurement", "Controller", "SIGNAL_ROLES"]
+__all__ = ["Measurement", "Controller", "SIGNAL_ROLES", "own_views"]
 
 
 class Measurement(NamedTuple):
@@ -50,3 +50,24 @@ SIGNAL_ROLES: dict[str, str] = {
     "velocity_error": "quasi-velocity error of a velocity controller: final, RMS, max",
     "force_reference": "desired multipliers lam_d [N]: the force error |lam - lam_d|",
 }
+
+
+def own_views(model, chart=None) -> tuple[Any, Any]:
+    """A controller's own views of its model and chart, on fresh data objects
+    (``model.with_data(model.create_data())``; the chart's data shares the model view's
+    kinematics where it reads them). Controllers call it in ``reset()``: a run never shares a
+    cache, warm start or IK seed with a plant, another controller or an earlier run.
+
+    Parameters
+    ----------
+    model : ConstrainedSystem
+    chart : Chart, optional
+
+    Returns
+    -------
+    (ConstrainedSystem, Chart or None)
+    """
+    m = model.with_data(model.create_data())
+    if chart is None:
+        return m, None
+    return m, chart.with_data(chart.create_data(m))

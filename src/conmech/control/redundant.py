@@ -26,6 +26,7 @@ from ..dynamics.chart import Chart
 from ..dynamics.system import ConstrainedSystem
 from ..errors import ActuatorSingularityError, ActuatorSingularityWarning, ShapeError
 from .hybrid import as_gain, wrap_error
+from .interface import own_views
 from .laws import LawData
 from .reference import as_reference
 
@@ -161,14 +162,15 @@ class MinimalNormTorqueController:
         self.last: dict[str, Any] = {}
         self._warned = False
         self.min_sigma_ratio = np.inf
+        self._model, self._chart = own_views(self.model, self.chart)
 
     def __call__(self, t, q, v, measurement=None):
         q, v = np.asarray(q, float), np.asarray(v, float)
-        cs = self.chart.evaluate(q, v)
+        cs = self._chart.evaluate(q, v)
         ref = self.reference(t)
         e = wrap_error(cs.phi - ref.pos, self.period)
         edot = cs.phidot - ref.vel
-        tm = self.model.terms(q, v)
+        tm = self._model.terms(q, v)
         Pw = self.law.force_projection(tm.M, tm.A)
         a = ref.acc - self.Kv @ edot - self.Kp @ e
         tau_tilde = tm.M @ (cs.J @ a) + Pw @ (tm.M @ cs.jdot_phidot + tm.C + tm.N)
@@ -185,7 +187,7 @@ class MinimalNormTorqueController:
         tau[self.actuated] = sol.tau_a
         self.last = {"phi": cs.phi, "phi_d": ref.pos, "e": e, "edot": edot, "tau_a": sol.tau_a,
                      "tau_tilde": tau_tilde, "tau_norm": np.linalg.norm(sol.tau_a),
-                     "sigma_ratio": sol.sigma_ratio, "residual": sol.residual, "q_d": self.chart.psi(ref.pos)}
+                     "sigma_ratio": sol.sigma_ratio, "residual": sol.residual, "q_d": self._chart.psi(ref.pos)}
         self._solution = sol
         self._Pw = Pw
         return tau

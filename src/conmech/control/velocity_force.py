@@ -19,6 +19,7 @@ import numpy as np
 from ..dynamics.system import ConstrainedSystem
 from ..errors import ShapeError
 from .hybrid import ControlStep, ForceIntegrator, _ForceReference, as_gain, measured_lambda
+from .interface import own_views
 from .laws import LawData
 from .reference import as_reference
 
@@ -64,6 +65,7 @@ class HybridVelocityForceController:
     def reset(self):
         self.force_loop.reset()
         self.last: ControlStep | None = None
+        self._model = own_views(self.model)[0]
 
     def step(self, t, q, v, measurement) -> ControlStep:
         q, v = np.asarray(q, float), np.asarray(v, float)
@@ -71,7 +73,7 @@ class HybridVelocityForceController:
         u = self.basis.quasi_velocity(q, v, J)
         ref = self.reference(t)
         e = u - ref.pos
-        tm = self.model.terms(q, v)
+        tm = self._model.terms(q, v)
         a = ref.vel - self.Kp @ e
         lam_meas = measured_lambda(measurement, tm.A, self.ideal_force_sensor, self.law)
         lam_d = self.force_reference(t, tm.A, self.law)

@@ -7,9 +7,10 @@ Evaluating a chart outside its declared domain raises :class:`ChartDomainError`.
 
 from __future__ import annotations
 
+import copy
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import sympy as sp
@@ -83,6 +84,28 @@ class Chart(ABC):
     def in_domain(self, phi) -> bool:
         """Whether ``phi`` lies in the declared domain."""
         return True
+
+    def create_data(self, model=None) -> Any:
+        """A fresh data object for this chart's warm starts and caches (see
+        :meth:`conmech.ConstrainedSystem.create_data`).
+
+        Parameters
+        ----------
+        model : ConstrainedSystem, optional
+            The caller's view of the system (``system.with_data(...)``) evaluated at the same
+            states; a chart that reads its system's kinematics shares that view's data.
+
+        Returns
+        -------
+        object or None
+            None for a chart that caches nothing (the default).
+        """
+        return None
+
+    def with_data(self, data) -> Chart:
+        """This chart evaluating with ``data`` (from :meth:`create_data`); the chart itself when
+        ``data`` is None."""
+        return self
 
     def evaluate(self, q, v) -> ChartState:
         """``phi``, ``phidot``, ``J`` and ``Jdot phidot`` at a state (one call for controllers)."""
@@ -358,6 +381,18 @@ class LinearlyTransformedChart(Chart):
         self.n, self.m = base.n, base.m
         self.coordinate_names = base.coordinate_names
         self.period = base.period
+
+    def create_data(self, model=None):
+        # the base chart reads the untransformed system (a LinearlyTransformedSystem's base)
+        return self.base.create_data(getattr(model, "base", model))
+
+    def with_data(self, data):
+        base = self.base.with_data(data)
+        if base is self.base:
+            return self
+        view = copy.copy(self)
+        view.base = base
+        return view
 
     def psi(self, phi):
         return self.T @ self.base.psi(phi)

@@ -8,6 +8,7 @@ from these named parts, never stored beside them.
 
 from __future__ import annotations
 
+import copy
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any, Literal, NamedTuple
@@ -120,6 +121,37 @@ class ConstrainedSystem(ABC):
         """The compiled model the simulator's RK4 kernels can run (None: the simulator calls
         :meth:`dynamics_terms` per stage)."""
         return None
+
+    # -- model / data (Pinocchio's ``model.createData()``) ---------------------------
+    def create_data(self) -> Any:
+        """A fresh data object for this system's caches and warm starts.
+
+        The system (the model) is immutable; whatever an evaluation may cache — a
+        kinematics pass, a closest-point warm start — lives in a data object. Every plant and
+        controller creates its own, so two of them never share one; a data object serves one
+        thread at a time. Without one, a system's methods use a per-thread default.
+
+        Returns
+        -------
+        object or None
+            None for a system that caches nothing (the default).
+        """
+        return None
+
+    def with_data(self, data) -> ConstrainedSystem:
+        """This system evaluating with ``data`` (from :meth:`create_data`).
+
+        Parameters
+        ----------
+        data : object or None
+            The data object; None returns the system itself.
+
+        Returns
+        -------
+        ConstrainedSystem
+            A view sharing the immutable model (the system itself when it caches nothing).
+        """
+        return self
 
     def constraint_residual(self, q) -> np.ndarray:
         """Holonomic residual ``H(q) - c``, shape (n_holonomic,).
@@ -275,6 +307,17 @@ class LinearlyTransformedSystem(ConstrainedSystem):
         self.Tinv = np.linalg.solve(T, np.eye(base.n))  # constant, formed once
         self.n, self.k, self.n_holonomic = base.n, base.k, base.n_holonomic
         self.coordinate_names = tuple(f"{c}'" for c in base.coordinate_names)
+
+    def create_data(self):
+        return self.base.create_data()
+
+    def with_data(self, data):
+        base = self.base.with_data(data)
+        if base is self.base:
+            return self
+        view = copy.copy(self)
+        view.base = base
+        return view
 
     def to_base(self, qp):
         return self.Tinv @ np.asarray(qp, float)

@@ -291,6 +291,7 @@ class SystemPlant:
     def start(self, q0, v0) -> None:
         q, v = self.system.check_state(q0, v0)
         self.q, self.v = q.copy(), v.copy()
+        self._sys = self.system.with_data(self.system.create_data())  # the plant's own data: never the controller's
         try:
             self.system.potential_energy(self.q)
             self.has_energy = True
@@ -304,7 +305,7 @@ class SystemPlant:
                 "rank_min": int(self.min_rank)}
 
     def sample(self, t, tau_prev):
-        q, v, sys_ = self.q, self.v, self.system
+        q, v, sys_ = self.q, self.v, self._sys
         if self.kern is not None:
             sample, _, p, (mode, alpha, beta, _, _) = self.kern
             M, h, A, b = self._sampled
@@ -339,7 +340,7 @@ class SystemPlant:
             st, _ = constrained_accel_one(M, h, A, b, tau, self.rcond, self.allow, self._qdd, self._lam, self._fc)
             self._check(st, t)
             return self._lam.copy()
-        sys_, stab = self.system, self.stab
+        sys_, stab = self._sys, self.stab
         tm = self._terms
         qdd0, lam = (x.copy() for x in self._solve(tm, stab.bias(sys_, self.q, self.v, tm.A, tm.b), tau, t))
         if advance:
