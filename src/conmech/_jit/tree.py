@@ -17,7 +17,7 @@ The model is packed into one float vector ``p`` (:func:`conmech.backends.pinocch
   frame's parent body, frame placement (9 + 3), parameters (target (3) | centre (3), radius).
 
 Algorithms: forward kinematics; recursive Newton–Euler with ``qdd = 0`` for ``h = C + N``;
-``M = sum_b J_b^T I_b J_b`` from the body Jacobians; frame Jacobian (LOCAL) and the frame's
+the composite-rigid-body algorithm for ``M``; frame Jacobian (LOCAL) and the frame's
 spatial acceleration at ``qdd = 0`` (``Jdot v``), the classical one for point constraints.
 """
 
@@ -36,14 +36,14 @@ POINT_FIXED, FLAT_TOOL_ON_SPHERE = 1, 2
 SIZES = {POINT_FIXED: 3, FLAT_TOOL_ON_SPHERE: 1}
 
 
-@kernel
+@kernel(inline="always")
 def _cross(a, b, out):
     out[0] = a[1] * b[2] - a[2] * b[1]
     out[1] = a[2] * b[0] - a[0] * b[2]
     out[2] = a[0] * b[1] - a[1] * b[0]
 
 
-@kernel
+@kernel(inline="always")
 def _act_inv(R, t, lin, ang, out_lin, out_ang):
     """A motion (lin, ang) of a parent frame seen in a child frame placed at (R, t) in it
     (Pinocchio's ``SE3.actInv``): ``ang' = R^T ang``, ``lin' = R^T (lin - t x ang)``."""
@@ -55,49 +55,38 @@ def _act_inv(R, t, lin, ang, out_lin, out_ang):
         out_ang[r] = R[0, r] * ang[0] + R[1, r] * ang[1] + R[2, r] * ang[2]
 
 
-@kernel
+@kernel(inline="always")
 def forward(q, v, p, oR, ot, lR, lt, vl, va, al, aa):
     """Placements (local ``lR, lt`` and world ``oR, ot``), body velocities ``(vl, va)`` and
     bias accelerations ``(al, aa)`` at ``qdd = 0`` (no gravity), all in body frames."""
     nb = int(p[0])
-    Rj = np.empty((3, 3))
-    tmp = np.empty(3)
-    tmp2 = np.empty(3)
     for i in range(nb):
         o = HEAD + BODY * i
         par = int(p[o])
         kind = int(p[o + 1])
         u0, u1, u2 = p[o + 2], p[o + 3], p[o + 4]
-        # joint transform
+        # joint rotation (Rodrigues about u; identity for a prismatic joint)
         if kind == 0:
             c, s = math.cos(q[i]), math.sin(q[i])
             C1 = 1.0 - c
-            Rj[0, 0] = c + C1 * u0 * u0
-            Rj[0, 1] = C1 * u0 * u1 - s * u2
-            Rj[0, 2] = C1 * u0 * u2 + s * u1
-            Rj[1, 0] = C1 * u1 * u0 + s * u2
-            Rj[1, 1] = c + C1 * u1 * u1
-            Rj[1, 2] = C1 * u1 * u2 - s * u0
-            Rj[2, 0] = C1 * u2 * u0 - s * u1
-            Rj[2, 1] = C1 * u2 * u1 + s * u0
-            Rj[2, 2] = c + C1 * u2 * u2
+            r00, r01, r02 = c + C1 * u0 * u0, C1 * u0 * u1 - s * u2, C1 * u0 * u2 + s * u1
+            r10, r11, r12 = C1 * u1 * u0 + s * u2, c + C1 * u1 * u1, C1 * u1 * u2 - s * u0
+            r20, r21, r22 = C1 * u2 * u0 - s * u1, C1 * u2 * u1 + s * u0, c + C1 * u2 * u2
         else:
-            for r in range(3):
-                for cc in range(3):
-                    Rj[r, cc] = 1.0 if r == cc else 0.0
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
         for r in range(3):
-            for cc in range(3):
-                lR[i, r, cc] = (p[o + 5 + 3 * r] * Rj[0, cc] + p[o + 6 + 3 * r] * Rj[1, cc]
-                                + p[o + 7 + 3 * r] * Rj[2, cc])
+            P0, P1, P2 = p[o + 5 + 3 * r], p[o + 6 + 3 * r], p[o + 7 + 3 * r]
+            lR[i, r, 0] = P0 * r00 + P1 * r10 + P2 * r20
+            lR[i, r, 1] = P0 * r01 + P1 * r11 + P2 * r21
+            lR[i, r, 2] = P0 * r02 + P1 * r12 + P2 * r22
             lt[i, r] = p[o + 14 + r]
             if kind == 1:
-                lt[i, r] += (p[o + 5 + 3 * r] * u0 + p[o + 6 + 3 * r] * u1 + p[o + 7 + 3 * r] * u2) * q[i]
+                lt[i, r] += (P0 * u0 + P1 * u1 + P2 * u2) * q[i]
         if par < 0:
             for r in range(3):
                 ot[i, r] = lt[i, r]
                 for cc in range(3):
                     oR[i, r, cc] = lR[i, r, cc]
-            for r in range(3):
                 vl[i, r] = 0.0
                 va[i, r] = 0.0
                 al[i, r] = 0.0
@@ -112,22 +101,26 @@ def forward(q, v, p, oR, ot, lR, lt, vl, va, al, aa):
             _act_inv(lR[i], lt[i], al[par], aa[par], al[i], aa[i])
         # v += S qdot, then the bias a += v x (S qdot) with S qdot = (0, u qd) revolute, (u qd, 0) prismatic
         qd = v[i]
-        ml, ma = tmp, tmp2
-        for r in range(3):
-            ml[r] = p[o + 2 + r] * qd if kind == 1 else 0.0
-            ma[r] = p[o + 2 + r] * qd if kind == 0 else 0.0
-            vl[i, r] += ml[r]
-            va[i, r] += ma[r]
+        if kind == 0:
+            ml0, ml1, ml2, ma0, ma1, ma2 = 0.0, 0.0, 0.0, u0 * qd, u1 * qd, u2 * qd
+        else:
+            ml0, ml1, ml2, ma0, ma1, ma2 = u0 * qd, u1 * qd, u2 * qd, 0.0, 0.0, 0.0
+        vl[i, 0] += ml0
+        vl[i, 1] += ml1
+        vl[i, 2] += ml2
+        va[i, 0] += ma0
+        va[i, 1] += ma1
+        va[i, 2] += ma2
         # (v x m)_lin = w x m_lin + v x m_ang, (v x m)_ang = w x m_ang
-        al[i, 0] += va[i, 1] * ml[2] - va[i, 2] * ml[1] + vl[i, 1] * ma[2] - vl[i, 2] * ma[1]
-        al[i, 1] += va[i, 2] * ml[0] - va[i, 0] * ml[2] + vl[i, 2] * ma[0] - vl[i, 0] * ma[2]
-        al[i, 2] += va[i, 0] * ml[1] - va[i, 1] * ml[0] + vl[i, 0] * ma[1] - vl[i, 1] * ma[0]
-        aa[i, 0] += va[i, 1] * ma[2] - va[i, 2] * ma[1]
-        aa[i, 1] += va[i, 2] * ma[0] - va[i, 0] * ma[2]
-        aa[i, 2] += va[i, 0] * ma[1] - va[i, 1] * ma[0]
+        al[i, 0] += va[i, 1] * ml2 - va[i, 2] * ml1 + vl[i, 1] * ma2 - vl[i, 2] * ma1
+        al[i, 1] += va[i, 2] * ml0 - va[i, 0] * ml2 + vl[i, 2] * ma0 - vl[i, 0] * ma2
+        al[i, 2] += va[i, 0] * ml1 - va[i, 1] * ml0 + vl[i, 0] * ma1 - vl[i, 1] * ma0
+        aa[i, 0] += va[i, 1] * ma2 - va[i, 2] * ma1
+        aa[i, 1] += va[i, 2] * ma0 - va[i, 0] * ma2
+        aa[i, 2] += va[i, 0] * ma1 - va[i, 1] * ma0
 
 
-@kernel
+@kernel(inline="always")
 def _inertia_times(p, o, ml, ma, fl, fa):
     """Spatial inertia of the body at ``p[o:]`` times the motion (ml, ma): (fl, fa)."""
     mass = p[o + 17]
@@ -145,7 +138,7 @@ def _inertia_times(p, o, ml, ma, fl, fa):
     fa[2] += c0 * fl[1] - c1 * fl[0]
 
 
-@kernel
+@kernel(inline="always")
 def _motion_column(oR, ot, j, p, jl, ja, Rb, tb):
     """Joint j's axis as a motion at the frame with world pose (Rb, tb), in its coordinates:
     revolute ``(R^T ((o_j - o_b) x u), R^T u)``, prismatic ``(R^T u, 0)`` (u the world axis)."""
@@ -170,21 +163,28 @@ def _motion_column(oR, ot, j, p, jl, ja, Rb, tb):
 
 @kernel
 def workspace(nb):
-    """Scratch arrays for one evaluation (three allocations; the algorithms use views)."""
-    return np.empty((2, nb, 3, 3)), np.empty((12, nb, 3)), np.empty((8, 3))
+    """Scratch arrays of one evaluation (the algorithms use views of them): ``WR`` (3, nb, 3, 3)
+    world and local rotations and composite rotational inertias; ``WV`` (12, nb, 3) world and
+    local translations, body velocities, bias accelerations, RNEA forces, composite first
+    moments and masses; ``WT`` (16, 3) small vectors and a frame's pose; ``WJ`` (6, nb) a frame
+    Jacobian; ``W6`` (2, 6) a frame's velocity and acceleration."""
+    return np.empty((3, nb, 3, 3)), np.empty((12, nb, 3)), np.empty((16, 3)), np.empty((6, nb)), np.empty((2, 6))
 
 
 @kernel
-def tree_dynamics(q, v, p, M, h, WR, WV, WT):
+def tree_dynamics(q, v, p, M, h, W):
     """Mass matrix and ``h = C + N`` (RNEA at qdd = 0 with gravity); the kinematics stay in the
-    workspace (``WR[0]`` world rotations, ``WV[0]`` world translations, ``WV[2:6]`` body
+    workspace ``W`` (``WR[0]`` world rotations, ``WV[0]`` world translations, ``WV[2:6]`` body
     velocities and bias accelerations)."""
+    WR, WV, WT = W[0], W[1], W[2]
     forward(q, v, p, WR[0], WV[0], WR[1], WV[1], WV[2], WV[3], WV[4], WV[5])
-    _rnea_mass(q, v, p, WR[0], WV[0], WR[1], WV[1], WV[2], WV[3], WV[4], WV[5], M, h, WV, WT)
+    _rnea(p, WR[0], WR[1], WV[1], WV[2], WV[3], WV[4], WV[5], h, WV, WT)
+    _crba(p, WR[1], WV[1], M, WR[2], WV[8], WV[9])
 
 
-@kernel
-def _rnea_mass(q, v, p, oR, ot, lR, lt, vl, va, al, aa, M, h, WV, WT):
+@kernel(inline="always")
+def _rnea(p, oR, lR, lt, vl, va, al, aa, h, WV, WT):
+    """``h = C + N``: recursive Newton–Euler at ``qdd = 0`` with gravity as a base acceleration."""
     nb = int(p[0])
     fl = WV[6]
     fa = WV[7]
@@ -222,33 +222,91 @@ def _rnea_mass(q, v, p, oR, ot, lR, lt, vl, va, al, aa, M, h, WV, WT):
             for r in range(3):
                 fl[par, r] += t1[r]
                 fa[par, r] += t2[r] + t3[r]
-    # M = sum_b J_b^T I_b J_b (body Jacobians in body frames)
+
+
+@kernel(inline="always")
+def _crba(p, lR, lt, M, Io, hc, mc):
+    """The mass matrix by the composite-rigid-body algorithm. Composite inertias are kept as
+    (mass ``m``, first moment ``h = m c``, rotational inertia ``Io`` about the body origin),
+    accumulated from the leaves (bodies are numbered parents first); column i is
+    ``F = I^c_i S_i`` carried to each ancestor j, ``M[i, j] = S_j . F``."""
+    nb = int(p[0])
     for i in range(nb):
+        o = HEAD + BODY * i
+        m = p[o + 17]
+        c0, c1, c2 = p[o + 18], p[o + 19], p[o + 20]
+        mc[i, 0] = m
+        hc[i, 0], hc[i, 1], hc[i, 2] = m * c0, m * c1, m * c2
+        cc = c0 * c0 + c1 * c1 + c2 * c2
+        for r in range(3):  # Io = Ic + m (|c|^2 I - c c^T)
+            for k in range(3):
+                Io[i, r, k] = p[o + 21 + 3 * r + k] - m * p[o + 18 + r] * p[o + 18 + k] + (m * cc if r == k else 0.0)
         for j in range(nb):
             M[i, j] = 0.0
-    Jl = WV[8]
-    Ja = WV[9]
-    Fl = WV[10]
-    Fa = WV[11]
-    anc = np.empty(nb, dtype=np.int64)
-    for b in range(nb):
-        o = HEAD + BODY * b
-        na = 0
-        j = b
-        while j >= 0:
-            anc[na] = j
-            na += 1
-            j = int(p[HEAD + BODY * j])
-        for c in range(na):
-            _motion_column(oR, ot, anc[c], p, Jl[c], Ja[c], oR[b], ot[b])
-            _inertia_times(p, o, Jl[c], Ja[c], Fl[c], Fa[c])
-        for c1 in range(na):
-            for c2 in range(na):
-                M[anc[c1], anc[c2]] += (Jl[c1, 0] * Fl[c2, 0] + Jl[c1, 1] * Fl[c2, 1] + Jl[c1, 2] * Fl[c2, 2]
-                                        + Ja[c1, 0] * Fa[c2, 0] + Ja[c1, 1] * Fa[c2, 1] + Ja[c1, 2] * Fa[c2, 2])
+    for i in range(nb - 1, -1, -1):
+        o = HEAD + BODY * i
+        m = mc[i, 0]
+        h0, h1, h2 = hc[i, 0], hc[i, 1], hc[i, 2]
+        u0, u1, u2 = p[o + 2], p[o + 3], p[o + 4]
+        if int(p[o + 1]) == 0:  # S = (0, u): F = (u x h, Io u)
+            f0, f1, f2 = u1 * h2 - u2 * h1, u2 * h0 - u0 * h2, u0 * h1 - u1 * h0
+            g0 = Io[i, 0, 0] * u0 + Io[i, 0, 1] * u1 + Io[i, 0, 2] * u2
+            g1 = Io[i, 1, 0] * u0 + Io[i, 1, 1] * u1 + Io[i, 1, 2] * u2
+            g2 = Io[i, 2, 0] * u0 + Io[i, 2, 1] * u1 + Io[i, 2, 2] * u2
+            M[i, i] = u0 * g0 + u1 * g1 + u2 * g2
+        else:  # S = (u, 0): F = (m u, h x u)
+            f0, f1, f2 = m * u0, m * u1, m * u2
+            g0, g1, g2 = h1 * u2 - h2 * u1, h2 * u0 - h0 * u2, h0 * u1 - h1 * u0
+            M[i, i] = u0 * f0 + u1 * f1 + u2 * f2
+        j = i
+        par = int(p[o])
+        while par >= 0:  # F to the parent's frame: f_l' = R f_l, f_a' = R f_a + t x f_l'
+            R = lR[j]
+            t = lt[j]
+            a0 = R[0, 0] * f0 + R[0, 1] * f1 + R[0, 2] * f2
+            a1 = R[1, 0] * f0 + R[1, 1] * f1 + R[1, 2] * f2
+            a2 = R[2, 0] * f0 + R[2, 1] * f1 + R[2, 2] * f2
+            b0 = R[0, 0] * g0 + R[0, 1] * g1 + R[0, 2] * g2 + t[1] * a2 - t[2] * a1
+            b1 = R[1, 0] * g0 + R[1, 1] * g1 + R[1, 2] * g2 + t[2] * a0 - t[0] * a2
+            b2 = R[2, 0] * g0 + R[2, 1] * g1 + R[2, 2] * g2 + t[0] * a1 - t[1] * a0
+            f0, f1, f2, g0, g1, g2 = a0, a1, a2, b0, b1, b2
+            j = par
+            oj = HEAD + BODY * j
+            if int(p[oj + 1]) == 0:
+                val = p[oj + 2] * g0 + p[oj + 3] * g1 + p[oj + 4] * g2
+            else:
+                val = p[oj + 2] * f0 + p[oj + 3] * f1 + p[oj + 4] * f2
+            M[i, j] = val
+            M[j, i] = val
+            par = int(p[oj])
+        par = int(p[o])
+        if par >= 0:  # the composite of i, seen from its parent's origin, joins the parent's
+            R = lR[i]
+            t0, t1, t2 = lt[i, 0], lt[i, 1], lt[i, 2]
+            r0 = R[0, 0] * h0 + R[0, 1] * h1 + R[0, 2] * h2
+            r1 = R[1, 0] * h0 + R[1, 1] * h1 + R[1, 2] * h2
+            r2 = R[2, 0] * h0 + R[2, 1] * h1 + R[2, 2] * h2
+            mc[par, 0] += m
+            hc[par, 0] += r0 + m * t0
+            hc[par, 1] += r1 + m * t1
+            hc[par, 2] += r2 + m * t2
+            hr = (r0, r1, r2)
+            tt = (t0, t1, t2)
+            ht = r0 * t0 + r1 * t1 + r2 * t2
+            t_sq = t0 * t0 + t1 * t1 + t2 * t2
+            # Io_parent += R Io R^T - (t hr^T + hr t^T - 2 (hr . t) I) - m (t t^T - |t|^2 I)
+            for r in range(3):
+                for k in range(3):
+                    s = 0.0
+                    for a in range(3):
+                        s += R[r, a] * (Io[i, a, 0] * R[k, 0] + Io[i, a, 1] * R[k, 1] + Io[i, a, 2] * R[k, 2])
+                    s -= tt[r] * hr[k] + hr[r] * tt[k] + m * tt[r] * tt[k]
+                    if r == k:
+                        s += 2.0 * ht + m * t_sq
+                    Io[par, r, k] += s
 
 
-@kernel
+@kernel(inline="always")
 def frame_pose(fr, off, oR, ot, Rf, tf):
     """World pose ``oMf = oM_fb * placement`` of the frame block at ``fr[off:]``; returns fb."""
     fb = int(fr[off + 1])
@@ -262,7 +320,7 @@ def frame_pose(fr, off, oR, ot, Rf, tf):
     return fb
 
 
-@kernel
+@kernel(inline="always")
 def frame_terms(p, fr, off, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT):
     """World pose (Rf, tf), LOCAL Jacobian J (6, nb) and LOCAL velocity/spatial acceleration
     (vf, af: (linear, angular)) of the frame described at ``fr[off + 1:off + 14]`` (parent body,
@@ -291,22 +349,23 @@ def frame_terms(p, fr, off, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT):
 @kernel
 def tree_terms(q, v, p, M, h, A, b):
     """M, h = C + N and the constraint rows and biases ``A qdd + b = 0``."""
-    WR, WV, WT = workspace(int(p[0]))
-    tree_dynamics(q, v, p, M, h, WR, WV, WT)
-    constraint_rows(v, p, WR, WV, WT, A, b)
+    W = workspace(int(p[0]))
+    tree_dynamics(q, v, p, M, h, W)
+    constraint_rows(v, p, W, A, b)
 
 
 @kernel
-def constraint_rows(v, p, WR, WV, WT, A, b):
+def constraint_rows(v, p, W, A, b):
     """The packed constraints' rows and biases from the kinematics held in the workspace."""
     nb = int(p[0])
+    WR, WV, WT = W[0], W[1], W[2]
     oR, ot, vl, va, al, aa = WR[0], WV[0], WV[2], WV[3], WV[4], WV[5]
     nc = int(p[4])
-    Rf = np.empty((3, 3))
-    tf = np.empty(3)
-    J = np.empty((6, nb))
-    vf = np.empty(6)
-    af = np.empty(6)
+    Rf = WT[8:11]
+    tf = WT[11]
+    J = W[3]
+    vf = W[4][0]
+    af = W[4][1]
     row = 0
     for c in range(nc):
         off = HEAD + BODY * nb + CONS * c
@@ -329,12 +388,12 @@ def constraint_rows(v, p, WR, WV, WT, A, b):
 def tree_residual(q, p, H):
     """The holonomic residuals H(q) of the packed constraints."""
     nb = int(p[0])
-    WR, WV, WT = workspace(nb)
+    WR, WV, WT, _, _ = workspace(nb)
     oR, ot = WR[0], WV[0]
     forward(q, np.zeros(nb), p, oR, ot, WR[1], WV[1], WV[2], WV[3], WV[4], WV[5])
     nc = int(p[4])
-    Rf = np.empty((3, 3))
-    tf = np.empty(3)
+    Rf = WT[8:11]
+    tf = WT[11]
     row = 0
     for c in range(nc):
         off = HEAD + BODY * nb + CONS * c
@@ -385,17 +444,17 @@ def flat_tool_rows(R, p, J, a, v, center, rho, A, b):
     d0 = R[0, 0] * e0 + R[1, 0] * e1 + R[2, 0] * e2
     d1 = R[0, 1] * e0 + R[1, 1] * e1 + R[2, 1] * e2
     d2 = R[0, 2] * e0 + R[1, 2] * e1 + R[2, 2] * e2
-    V = np.zeros(6)
-    for i in range(6):
-        s = 0.0
-        for j in range(n):
-            s += J[i, j] * v[j]
-        V[i] = s
-    for j in range(n):
+    V0 = V1 = V3 = V4 = V5 = 0.0
+    for j in range(n):  # V = J v (the third row is not needed)
+        V0 += J[0, j] * v[j]
+        V1 += J[1, j] * v[j]
+        V3 += J[3, j] * v[j]
+        V4 += J[4, j] * v[j]
+        V5 += J[5, j] * v[j]
         A[0, j] = -J[2, j] - d1 * J[3, j] + d0 * J[4, j]
-    ddx = -(V[4] * d2 - V[5] * d1) - V[0]
-    ddy = -(V[5] * d0 - V[3] * d2) - V[1]
-    b[0] = -a[2] - d1 * a[3] + d0 * a[4] - ddy * V[3] + ddx * V[4]
+    ddx = -(V4 * d2 - V5 * d1) - V0
+    ddy = -(V5 * d0 - V3 * d2) - V1
+    b[0] = -a[2] - d1 * a[3] + d0 * a[4] - ddy * V3 + ddx * V4
     return d2 - rho
 
 
@@ -403,7 +462,7 @@ def flat_tool_rows(R, p, J, a, v, center, rho, A, b):
 def tree_frame(q, v, p, fr, Rf, tf, J, vf, af):
     """Kinematics of one frame (block ``fr`` = (0, parent body, rotation (9), translation (3)))
     at (q, v): world pose, LOCAL Jacobian, LOCAL velocity and spatial acceleration (qdd = 0)."""
-    WR, WV, WT = workspace(int(p[0]))
+    WR, WV, WT, _, _ = workspace(int(p[0]))
     forward(q, v, p, WR[0], WV[0], WR[1], WV[1], WV[2], WV[3], WV[4], WV[5])
     frame_terms(p, fr, 0, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], Rf, tf, J, vf, af, WT)
 
@@ -412,7 +471,7 @@ def tree_frame(q, v, p, fr, Rf, tf, J, vf, af):
 def tree_potential(q, p):
     """Gravitational potential energy ``V = -sum_i m_i g . (R_i c_i + t_i)``."""
     nb = int(p[0])
-    WR, WV, WT = workspace(nb)
+    WR, WV, WT, _, _ = workspace(nb)
     oR, ot = WR[0], WV[0]
     forward(q, np.zeros(nb), p, oR, ot, WR[1], WV[1], WV[2], WV[3], WV[4], WV[5])
     V = 0.0

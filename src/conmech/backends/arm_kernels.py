@@ -94,16 +94,16 @@ def arm_tree_model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
     pass of the packed tree ``mp`` (:func:`conmech.control.laws.model_and_chart`); ``cp`` as in
     :func:`arm_tree_chart` without the tree."""
     n = q.shape[0]
-    WR, WV, WT = tree_workspace(int(mp[0]))
-    tree_dynamics(q, v, mp, M, C, WR, WV, WT)
-    constraint_rows(v, mp, WR, WV, WT, A, b)
+    W = tree_workspace(int(mp[0]))
+    tree_dynamics(q, v, mp, M, C, W)
+    constraint_rows(v, mp, W, A, b)
     for i in range(n):
         N[i] = 0.0
-    R = np.empty((3, 3))
-    t = np.empty(3)
-    Ja = np.empty((6, n))
-    vf = np.empty(6)
-    af = np.empty(6)
+    WR, WV, WT, Ja, W6 = W
+    R = WT[8:11]
+    t = WT[11]
+    vf = W6[0]
+    af = W6[1]
     frame_terms(mp, cp[8:22], 0, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], R, t, Ja, vf, af, WT)
     info = np.empty(1)
     return arm_chart_eval(R, t, Ja, af, v, cp[0:3], cp[3], cp[4], cp[5], cp[6], cp[7], phi, phidot, J, jd, info)
