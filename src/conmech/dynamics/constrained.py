@@ -81,8 +81,17 @@ def _mtv(A, x):
 def constrained_accel(M, h, A, b, tau, rcond, allow_dependent, ws, qdd, lam):
     """Eq. 4 for one state: fills ``qdd`` (n,) and ``lam`` (k,); returns a status code
     (:data:`conmech.linalg.OK`, ``NOT_SPD``, ``NOT_SYMMETRIC``, ``RANK_DEFICIENT`` when rows are
-    dependent and ``allow_dependent`` is False, ``NON_FINITE``); the rank is left in ``ws[-1][0]``."""
+    dependent and ``allow_dependent`` is False, ``NON_FINITE``); the rank is left in ``ws[-1][0]``.
+    (A call of :func:`accel_into`, which loops over a batch inline.)"""
     L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
+    return accel_into(M, h, A, b, tau, rcond, allow_dependent, L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, z1, z2,
+                      info, qdd, lam)
+
+
+@kernel(inline="always")
+def accel_into(M, h, A, b, tau, rcond, allow_dependent, L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, z1, z2, info,
+               qdd, lam):
+    """:func:`constrained_accel` on the unpacked workspace (inlined where it is called)."""
     n = M.shape[0]
     k = A.shape[0]
     r = factor_into(M, A, rcond, L, Y, Q, R, piv, htau, T, Q2, R2, piv2, z1, info)
@@ -152,8 +161,10 @@ def constrained_accel_batch(M, h, A, b, tau, rcond, allow_dependent, want_pw, qd
     B, n, _ = M.shape
     k = A.shape[1]
     ws = workspace(n, k)
+    L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
     for s in range(B):
-        st = constrained_accel(M[s], h[s], A[s], b[s], tau[s], rcond, allow_dependent, ws, qdd[s], lam[s])
+        st = accel_into(M[s], h[s], A[s], b[s], tau[s], rcond, allow_dependent, L, Y, Q, R, piv, htau, T, Q2, R2,
+                        piv2, x1, z1, z2, info, qdd[s], lam[s])
         status[s] = st
         ranks[s] = ws[14][0]
         if st == OK and want_pw:
