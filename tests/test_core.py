@@ -252,3 +252,47 @@ def test_boundary_errors_for_batches_rcond_and_mixed_ranks(rng):
         P.tangent  # noqa: B018
     P2 = cm.projections(np.stack([M, M]), np.stack([A, A]))
     assert P2.tangent.shape == (2, 4, 2) and np.abs(A @ P2.tangent[0]).max() < 1e-12
+
+
+@pytest.mark.parametrize("backend", ["numba", "python"])
+def test_jacobi_svd_matches_lapack(backend, rng):
+    """The one SVD kernel (one-sided Jacobi, no Gram matrix): singular values to ~eps relative of
+    the largest, orthogonal V, A = U S V^T; also for tall, square and rank-deficient matrices."""
+    from conmech.linalg import svd_jacobi
+
+    cases = [rng.normal(size=(6, 6)), rng.normal(size=(7, 3)), rng.normal(size=(5, 1))]
+    low = rng.normal(size=(6, 2)) @ rng.normal(size=(2, 4))  # rank 2
+    graded = rng.normal(size=(6, 6)) @ np.diag(10.0 ** -np.arange(6))  # cond ~ 1e5
+    with cm.backend(backend):
+        for A in cases + [low, graded]:
+            n, c = A.shape
+            U, s, V = np.empty((n, c)), np.empty(c), np.empty((c, c))
+            assert svd_jacobi(A, U, s, V) >= 0
+            ref = np.linalg.svd(A, compute_uv=False)
+            assert np.abs(s - ref).max() <= 1e-14 * ref[0]
+            assert np.all(np.diff(s) <= 0)
+            assert np.abs(V.T @ V - np.eye(c)).max() < 1e-14
+            assert np.abs((U * s) @ V.T - A).max() < 1e-14 * ref[0]
+        U, s, V = np.empty((6, 4)), np.empty(4), np.empty((4, 4))
+        svd_jacobi(low, U, s, V)
+        assert np.abs(s[2:]).max() < 1e-14 * s[0]  # the rank shows
+        U, s, V = np.empty((6, 6)), np.empty(6), np.empty((6, 6))
+        svd_jacobi(graded, U, s, V)
+        assert abs(s[-1] / np.linalg.svd(graded, compute_uv=False)[-1] - 1) < 1e-9  # small ones keep accuracy
+
+
+def test_minimal_norm_torque_kernel_equals_the_pseudo_inverse_in_both_backends(rng):
+    """Eq. 38 is one kernel: both methods and both backends give numpy's pinv torque."""
+    n, na, m = 7, 4, 3
+    Pa = rng.normal(size=(n, m)) @ rng.normal(size=(m, na))
+    tt = Pa @ rng.normal(size=na)
+    ref = np.linalg.pinv(Pa) @ tt
+    for backend in ("numba", "python"):
+        with cm.backend(backend):
+            for method in ("pinv", "paper"):
+                sol = cm.minimal_norm_torque(Pa, tt, m, method=method)
+                assert np.abs(sol.tau_a - ref).max() < 1e-12 * np.abs(ref).max(), (backend, method)
+                assert sol.residual < 1e-12 and sol.null_space.shape == (na, na - m)
+                assert np.abs(Pa @ sol.null_space).max() < 1e-12
+    with pytest.raises(cm.ShapeError, match="tau_tilde"):
+        cm.minimal_norm_torque(Pa, np.ones(3), m)

@@ -1,6 +1,8 @@
 """Pinocchio backend: agreement with pinocchio.constraintDynamics / KKT forwardDynamics and
 finite-difference checks of the constraint biases (classical vs spatial acceleration)."""
 
+import threading
+
 import numpy as np
 import pytest
 
@@ -258,10 +260,21 @@ def test_compiled_tree_matches_pinocchio(robot):
                                cm.system_dynamics(weld, q, np.zeros(model.nv), np.zeros(model.nv)).qdd, atol=1e-9)
 
 
+def _flat_tool_body_rows(center, R, p, V):
+    """Independent reference (explicit numpy) of Example 3's body row on the twist ``V = (v, w)``:
+    ``A_b = [-e_z, e_z x d]``, ``Adot_b V = (e_z x ddot) . w`` with ``d = R^T (c - p)``,
+    ``ddot = -w x d - v``."""
+    ez = np.array([0.0, 0.0, 1.0])
+    d = R.T @ (np.asarray(center) - p)
+    v, w = V[:3], V[3:]
+    return np.concatenate((-ez, np.cross(ez, d)))[None, :], np.cross(ez, -np.cross(w, d) - v) @ w
+
+
 @pytest.mark.parametrize("backend", ["numba", "python"])
 def test_flat_tool_kernel_rows_match_the_body_rows(backend):
-    """The flat-tool row kernel (both backends) equals the contact layer's body rows
-    (FlatFingerOnSphere.rows_at / bias_at) mapped through Pinocchio's frame Jacobian."""
+    """The flat-tool row kernel (both backends; the arm's FlatToolOnSphere and the rigid body's
+    FlatFingerOnSphere both call it) equals an explicit numpy body row mapped through
+    Pinocchio's frame Jacobian."""
     from conmech.backends.pinocchio import FlatToolOnSphere
     from conmech.contact.constraints import FlatFingerOnSphere
 
@@ -281,10 +294,13 @@ def test_flat_tool_kernel_rows_match_the_body_rows(backend):
         J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL)
         a = pin.getFrameAcceleration(model, data, fid, pin.ReferenceFrame.LOCAL).vector
         R, p = data.oMf[fid].rotation, data.oMf[fid].translation
-        Ab = body.rows_at(R, p)
+        Ab, bb = _flat_tool_body_rows([0.5, 0.1, 0.2], R, p, J @ v)
         np.testing.assert_allclose(A, Ab @ J, atol=1e-14)
-        np.testing.assert_allclose(b, Ab @ a + body.bias_at(R, p, J @ v), atol=1e-13)
+        np.testing.assert_allclose(b, Ab @ a + bb, atol=1e-13)
         assert np.abs(b).max() > 1e-3  # the bias is not trivially zero here
+        with cm.backend(backend):
+            np.testing.assert_allclose(body.rows_at(R, p), Ab, atol=1e-15)
+            np.testing.assert_allclose(body.bias_at(R, p, J @ v), [bb], atol=1e-14)
 
 
 def test_compiled_arm_chart_and_plant_match_the_pinocchio_paths(rng):
@@ -461,7 +477,18 @@ def test_plant_and_controller_hold_their_own_data():
     _, ctrl2 = build()
     apart = cm.simulate(plant, ctrl2, q0, v0, 0.05)
     assert not shared.info["compiled"]
-    for r in (again, apart):
+    threaded = [None, None]
+
+    def run(i):  # two runs of the same system and chart objects at once
+        c = HybridPositionForceController(arm, ctrl.chart, ex.KP, ex.KV, ex.KI, ex.ur5_reference(), lam_d=[ex.LAM_D])
+        threaded[i] = cm.simulate(arm, c, q0, v0, 0.05)
+
+    threads = [threading.Thread(target=run, args=(i,)) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for r in (again, apart, *threaded):
         assert np.array_equal(shared.q, r.q) and np.array_equal(shared.tau, r.tau)
         assert np.array_equal(shared.lam, r.lam)
     d = arm.create_data()

@@ -443,6 +443,88 @@ def qr_pivoted(Y, Q, R, piv, htau, rcond, force_rank):
 
 
 @kernel
+def svd_jacobi(A, U, s, V):
+    """Thin SVD ``A = U diag(s) V^T`` of ``A`` (n, c), ``n >= c``, by one-sided Jacobi rotations
+    (Hestenes): columns of ``U = A V`` are rotated pairwise until mutually orthogonal, so no
+    Gram matrix is formed and small singular values keep their relative accuracy.
+
+    Parameters
+    ----------
+    A : (n, c)
+        Not modified.
+    U : (n, c)
+        Receives the left singular vectors (a zero column for a zero singular value).
+    s : (c,)
+        Receives the singular values, non-increasing.
+    V : (c, c)
+        Receives the right singular vectors (orthogonal).
+
+    Returns
+    -------
+    int
+        Number of sweeps, or -1 when 60 sweeps did not converge.
+    """
+    n, c = A.shape
+    for i in range(n):
+        for j in range(c):
+            U[i, j] = A[i, j]
+    for i in range(c):
+        for j in range(c):
+            V[i, j] = 1.0 if i == j else 0.0
+    eps = 2.220446049250313e-16
+    sweeps = -1
+    for sweep in range(60):
+        rotated = False
+        for p in range(c - 1):
+            for q in range(p + 1, c):
+                alpha = 0.0
+                beta = 0.0
+                gamma = 0.0
+                for i in range(n):
+                    alpha += U[i, p] * U[i, p]
+                    beta += U[i, q] * U[i, q]
+                    gamma += U[i, p] * U[i, q]
+                if gamma == 0.0 or abs(gamma) <= eps * math.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                cs = 1.0 / math.sqrt(1.0 + t * t)
+                sn = cs * t
+                for i in range(n):
+                    up, uq = U[i, p], U[i, q]
+                    U[i, p] = cs * up - sn * uq
+                    U[i, q] = sn * up + cs * uq
+                for i in range(c):
+                    vp, vq = V[i, p], V[i, q]
+                    V[i, p] = cs * vp - sn * vq
+                    V[i, q] = sn * vp + cs * vq
+        if not rotated:
+            sweeps = sweep
+            break
+    for j in range(c):
+        t = 0.0
+        for i in range(n):
+            t += U[i, j] * U[i, j]
+        s[j] = math.sqrt(t)
+    for j in range(c):  # order by s, non-increasing
+        best = j
+        for col in range(j + 1, c):
+            if s[col] > s[best]:
+                best = col
+        if best != j:
+            s[j], s[best] = s[best], s[j]
+            for i in range(n):
+                U[i, j], U[i, best] = U[i, best], U[i, j]
+            for i in range(c):
+                V[i, j], V[i, best] = V[i, best], V[i, j]
+        if s[j] > 0.0:
+            for i in range(n):
+                U[i, j] /= s[j]
+    return sweeps
+
+
+@kernel
 def workspace(n, k):
     """Scratch arrays for one constraint factorization of size (n, k) (see :func:`factor_metric`):
     ``(L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info)``."""

@@ -13,14 +13,12 @@ reaches ``cond_max`` (an arm singularity), else the contact chart's status.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .._jit.tree import constraint_rows, frame_terms, tree_dynamics, tree_frame
 from .._jit.tree import workspace as tree_workspace
 from ..compile import kernel
-from ..linalg import lu_solve
+from ..linalg import lu_solve, svd_jacobi
 
 __all__ = ["arm_chart_eval", "arm_tree_chart_eval", "arm_tree_chart", "arm_tree_model_and_chart", "ARM_SINGULAR"]
 
@@ -36,8 +34,10 @@ def chart_eval(R, p, V, center, rho, gap_tol, lat_max, finger_r, eta, etad, J, j
 @kernel(error_model="numpy")
 def arm_chart_eval(R, p, Ja, a, qd, center, rho, gap_tol, lat_max, finger_r, cond_max, eta, etad, Jq, jdq,
                    info):
-    ev = np.linalg.eigvalsh(Ja.T @ Ja)  # cond(J_a)^2 = l_max / l_min (SVD costs 3x more here;
-    info[0] = math.sqrt(ev[5] / ev[0]) if ev[0] > 0 else np.inf  # exact to ~eps cond^2 relative)
+    n = Ja.shape[1]
+    U, sv, Vs = np.empty((6, n)), np.empty(n), np.empty((n, n))
+    svd_jacobi(Ja, U, sv, Vs)  # cond(J_a) = s_max / s_min, without forming J_a^T J_a
+    info[0] = sv[0] / sv[n - 1] if sv[n - 1] > 0 else np.inf
     if not info[0] < cond_max:
         return 5
     V = Ja @ qd

@@ -13,13 +13,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._jit.tree import flat_tool_rows
 from ..dynamics.rigid_body import BodyConstraint, pose
 from ..errors import ShapeError
 from ..geometry.se3 import cross3
 
 __all__ = ["FlatFingerOnSphere", "FingerRollingOnSphere", "soft_finger_cone_margin"]
 
-_EZ = np.array([0.0, 0.0, 1.0])
+_I6, _Z6 = np.eye(6), np.zeros(6)
 
 
 class FlatFingerOnSphere(BodyConstraint):
@@ -38,20 +39,25 @@ class FlatFingerOnSphere(BodyConstraint):
         R, p = pose(q)
         return R.T @ (self.center - p)
 
-    # the body's pose as (R, p): what an arm backend or an external engine has at hand
+    # the body's pose as (R, p): what an arm backend or an external engine has at hand. All three are
+    # the one flat-tool kernel (conmech._jit.tree.flat_tool_rows) with J = I, a = 0 on the body twist.
+    def _rows(self, R, p, V):
+        A, b = np.empty((1, 6)), np.empty(1)
+        H = flat_tool_rows(np.ascontiguousarray(R, dtype=float), np.ascontiguousarray(p, dtype=float), _I6, _Z6,
+                           np.ascontiguousarray(V, dtype=float), self.center, self.radius, A, b)
+        return A, b, H
+
     def residual_at(self, R, p) -> np.ndarray:
         """``H = d_z - rho`` with ``d = R^T (c - p)`` (the sphere centre in body coordinates)."""
-        return np.array([(R.T @ (self.center - p))[2] - self.radius])
+        return np.array([self._rows(R, p, _Z6)[2]])
 
     def rows_at(self, R, p) -> np.ndarray:
         """Body row ``[-e_z, e_z x d]`` (1, 6) on the body twist ``(v, omega)``."""
-        return np.concatenate((-_EZ, cross3(_EZ, R.T @ (self.center - p))))[None, :]
+        return self._rows(R, p, _Z6)[0]
 
     def bias_at(self, R, p, V) -> np.ndarray:
         """``Adot V = (e_z x ddot) . omega`` with ``ddot = -omega x d - v``."""
-        d = R.T @ (self.center - p)
-        v, w = V[:3], V[3:]
-        return np.array([cross3(_EZ, -cross3(w, d) - v) @ w])
+        return self._rows(R, p, V)[1]
 
     def residual(self, q):
         return self.residual_at(*pose(q))

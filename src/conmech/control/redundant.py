@@ -15,22 +15,24 @@ closed loop is ``P_w M J (edd + K_v edot + K_p e) = 0``, i.e. ``edd + K_v edot +
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
-import scipy.linalg as sla
 
+from ..compile import kernel
 from ..dynamics.chart import Chart
 from ..dynamics.system import ConstrainedSystem
 from ..errors import ActuatorSingularityError, ActuatorSingularityWarning, ShapeError
+from ..linalg import as_matrix, as_vector, qr_pivoted, qt_times, svd_jacobi
 from .hybrid import as_gain, wrap_error
 from .interface import own_views
 from .laws import LawData
 from .reference import as_reference
 
-__all__ = ["MinimalNormSolution", "minimal_norm_torque", "MinimalNormTorqueController"]
+__all__ = ["MinimalNormSolution", "minimal_norm_torque", "minimal_norm_kernel", "MinimalNormTorqueController"]
 
 
 @dataclass(frozen=True)
@@ -55,6 +57,77 @@ class MinimalNormSolution:
     null_space: np.ndarray
 
 
+@kernel
+def minimal_norm_kernel(Pa, tau_tilde, m, singular_tol, paper, tau_a, N, info):
+    """Eq. 38 on validated data: the minimal 2-norm ``tau_a`` (n_a,) with ``P_a tau_a = tau_tilde``.
+
+    ``P_a = U diag(s) V^T`` (:func:`conmech.linalg.svd_jacobi`); the rank is ``m`` unless
+    ``s_m / s_1 < singular_tol`` (then the count of ``s_j > singular_tol s_1``: the
+    least-squares torque). ``paper`` selects the paper's construction — a particular solution
+    ``tau_1`` on ``r`` independent actuator columns (column-pivoted QR), then its component in
+    ``ker P_a`` removed — else ``tau_a = V_r diag(1/s_r) U_r^T tau_tilde``; both are the same
+    torque. Fills ``N`` (n_a, n_a) with ``V`` (``ker P_a`` = its columns past the rank) and
+    ``info = (s_m / s_1, rank, |P_a tau_a - tau_tilde|)``.
+    """
+    n, na = Pa.shape
+    U, sv = np.empty((n, na)), np.empty(na)
+    svd_jacobi(Pa, U, sv, N)
+    ratio = 1.0
+    if m > 0:
+        ratio = sv[m - 1] / sv[0] if sv[0] > 0.0 else 0.0
+    r = m
+    if ratio < singular_tol:
+        r = 0
+        for j in range(na):
+            if sv[j] > singular_tol * sv[0]:
+                r += 1
+    for i in range(na):
+        tau_a[i] = 0.0
+    if paper and r == m and r > 0:
+        Y, Q, R = Pa.copy(), np.empty((n, na)), np.empty((na, na))
+        piv, htau = np.zeros(na, np.int64), np.empty(na)
+        qr_pivoted(Y, Q, R, piv, htau, 0.0, r)
+        cols = np.sort(piv[:r])
+        Ys = np.empty((n, r))
+        for i in range(n):
+            for j in range(r):
+                Ys[i, j] = Pa[i, cols[j]]
+        Q2, R2, piv2, h2 = np.empty((n, r)), np.empty((r, r)), np.zeros(r, np.int64), np.empty(r)
+        qr_pivoted(Ys, Q2, R2, piv2, h2, 0.0, r)
+        x = np.empty(r)
+        qt_times(Q2, r, tau_tilde, x)
+        for i in range(r - 1, -1, -1):  # R2 x = Q2^T tau_tilde
+            t = x[i]
+            for j in range(i + 1, r):
+                t -= R2[i, j] * x[j]
+            x[i] = t / R2[i, i]
+        for j in range(r):
+            tau_a[cols[piv2[j]]] = x[j]
+        for j in range(r, na):  # tau_a <- tau_1 - N N^T tau_1
+            t = 0.0
+            for i in range(na):
+                t += N[i, j] * tau_a[i]
+            for i in range(na):
+                tau_a[i] -= t * N[i, j]
+    else:
+        for j in range(r):
+            t = 0.0
+            for i in range(n):
+                t += U[i, j] * tau_tilde[i]
+            t /= sv[j]
+            for i in range(na):
+                tau_a[i] += N[i, j] * t
+    res = 0.0
+    for i in range(n):
+        t = -tau_tilde[i]
+        for j in range(na):
+            t += Pa[i, j] * tau_a[j]
+        res += t * t
+    info[0] = ratio
+    info[1] = r
+    info[2] = math.sqrt(res)
+
+
 def minimal_norm_torque(
     Pa: np.ndarray,
     tau_tilde: np.ndarray,
@@ -64,7 +137,7 @@ def minimal_norm_torque(
     singular_tol: float = 1e-9,
     on_singular: Literal["raise", "lstsq"] = "raise",
 ) -> MinimalNormSolution:
-    """Minimal 2-norm ``tau_a`` with ``P_a tau_a = tau_tilde``.
+    """Minimal 2-norm ``tau_a`` with ``P_a tau_a = tau_tilde`` (eq. 38).
 
     Parameters
     ----------
@@ -83,39 +156,34 @@ def minimal_norm_torque(
     on_singular : {"raise", "lstsq"}
         Raise :class:`ActuatorSingularityError`, or warn and return the least-squares
         (minimal-norm) torque, which then does not reach ``tau_tilde`` (see ``residual``).
+
+    Notes
+    -----
+    One kernel, :func:`minimal_norm_kernel` (a one-sided Jacobi SVD of ``P_a``; no LAPACK call).
     """
+    Pa = as_matrix(Pa, "Pa")
     n, na = Pa.shape
+    tau_tilde = as_vector(tau_tilde, "tau_tilde", n)
+    if method not in ("pinv", "paper"):
+        raise ValueError(f"method must be 'pinv' or 'paper', got {method!r}")
+    if on_singular not in ("raise", "lstsq"):
+        raise ValueError(f"on_singular must be 'raise' or 'lstsq', got {on_singular!r}")
+    if not 0 <= m <= n:
+        raise ValueError(f"m = dim T*Q must lie in [0, {n}], got {m}")
     if na < m:
         raise ActuatorSingularityError(f"{na} actuators cannot span T*Q of dimension {m}")
-    U, s, Vt = np.linalg.svd(Pa, full_matrices=True)
-    ratio = float(s[m - 1] / s[0]) if m else 1.0
-    singular = ratio < singular_tol
-    if singular:
+    if na > n:
+        raise ShapeError(f"Pa has more actuated columns ({na}) than rows ({n}); pass the actuated columns of P_w")
+    tau_a, V, info = np.empty(na), np.empty((na, na)), np.empty(3)
+    minimal_norm_kernel(Pa, tau_tilde, int(m), float(singular_tol), method == "paper", tau_a, V, info)
+    ratio, r = float(info[0]), int(info[1])
+    if ratio < singular_tol:
         msg = (f"actuator singularity: sigma_m(P_a)/sigma_1(P_a) = {ratio:.3e} < {singular_tol:g}; the actuated "
                f"columns of P_w no longer span T*Q (dim {m}), so the desired force is not reachable")
         if on_singular == "raise":
             raise ActuatorSingularityError(msg + "; move away from this configuration or pass on_singular='lstsq'")
         warnings.warn(msg + "; using the least-squares torque", ActuatorSingularityWarning, stacklevel=2)
-    r = int(np.sum(s > singular_tol * s[0])) if singular else m
-    N = Vt[r:].T  # ker P_a (n_a, n_a - r)
-    if method == "pinv" or singular:
-        tau_a = Vt[:r].T @ ((U[:, :r].T @ tau_tilde) / s[:r])
-    elif method == "paper":
-        # tau_1: solve on r independent actuator columns (pivoted QR), zero on the others
-        _, _, piv = sla.qr(Pa, mode="economic", pivoting=True)
-        cols = np.sort(piv[:r])
-        tau1 = np.zeros(na)
-        tau1[cols] = np.linalg.lstsq(Pa[:, cols], tau_tilde, rcond=None)[0]
-        if N.shape[1] == 1:
-            tau0 = N[:, 0]
-            gamma = -(tau0 @ tau1) / (tau0 @ tau0)
-            tau_a = tau1 + gamma * tau0
-        else:
-            tau_a = tau1 - N @ (N.T @ tau1)
-    else:
-        raise ValueError(f"method must be 'pinv' or 'paper', got {method!r}")
-    residual = float(np.linalg.norm(Pa @ tau_a - tau_tilde))
-    return MinimalNormSolution(tau_a=tau_a, residual=residual, sigma_ratio=ratio, null_space=N)
+    return MinimalNormSolution(tau_a=tau_a, residual=float(info[2]), sigma_ratio=ratio, null_space=V[:, r:])
 
 
 class MinimalNormTorqueController:
