@@ -23,7 +23,7 @@ import numpy as np
 
 from ..dynamics.chart import Chart
 from ..dynamics.system import ConstrainedSystem
-from .hybrid import ForceIntegrator, _ForceReference, as_gain, wrap_error
+from .hybrid import ForceIntegrator, ForceReference, as_gain, wrap_error
 from .interface import own_views
 from .laws import LawData
 from .reference import as_reference
@@ -39,7 +39,7 @@ class _JointTracking:
         self.reference = as_reference(reference, chart.m, "reference")
         self.force_reference = None
         if lam_d is not None or f_d is not None:
-            self.force_reference = _ForceReference(model.k, model.n, lam_d, f_d)
+            self.force_reference = ForceReference(model.k, model.n, lam_d, f_d)
         self.period = getattr(chart, "period", None)
         self.law = LawData(model.n, model.k)  # this controller's own workspace
         self.signal_roles = {"position_error": "e"}

@@ -28,8 +28,8 @@ from .interface import Measurement, own_views
 from .laws import LawData, hybrid_step, integral_step, terms_then_chart, wrap_periodic
 from .reference import Reference, as_reference
 
-__all__ = ["ControlStep", "HybridPositionForceController", "ForceIntegrator", "as_gain", "wrap_error",
-           "measured_lambda"]
+__all__ = ["ControlStep", "HybridPositionForceController", "ForceIntegrator", "ForceReference", "as_gain",
+           "wrap_error", "measured_lambda"]
 
 
 def as_gain(K, dim: int, name: str) -> np.ndarray:
@@ -101,8 +101,21 @@ class ControlStep(NamedTuple):
     phi_d: np.ndarray
 
 
-class _ForceReference:
-    """``lam_d(t)`` given either directly or as a desired constraint force ``f_d(t)``."""
+class ForceReference:
+    """``lam_d(t)`` given either directly or as a desired constraint force ``f_d(t)``.
+
+    Parameters
+    ----------
+    k, n : int
+        Constraint rows and coordinates.
+    lam_d : callable or array (k,), optional
+        Desired multipliers ``lam_d(t)``.
+    f_d : callable or array (n,), optional
+        Desired constraint force, converted at each sample by ``lam_d = (A A^T)^{-1} A f_d``.
+
+    Call it as ``lam_d = ref(t, A, law)`` with ``A`` (k, n) and the controller's
+    :class:`~conmech.control.laws.LawData`.
+    """
 
     def __init__(self, k: int, n: int, lam_d=None, f_d=None):
         if (lam_d is None) == (f_d is None):
@@ -230,7 +243,7 @@ class HybridPositionForceController:
         self.KI = as_gain(KI, k, "KI")
         self.force_loop = ForceIntegrator(self.KI)
         self.reference: Reference = as_reference(reference, m, "reference")
-        self.force_reference = _ForceReference(k, model.n, lam_d, f_d)
+        self.force_reference = ForceReference(k, model.n, lam_d, f_d)
         self.ideal_force_sensor = ideal_force_sensor
         self.period = getattr(chart, "period", None)
         self.law = LawData(model.n, k)  # this controller's own workspace

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..dynamics.system import ConstrainedSystem
 from ..errors import ShapeError
-from .hybrid import ControlStep, ForceIntegrator, _ForceReference, as_gain, measured_lambda
+from .hybrid import ControlStep, ForceIntegrator, ForceReference, as_gain, measured_lambda
 from .interface import own_views
 from .laws import LawData
 from .reference import as_reference
@@ -57,7 +57,7 @@ class HybridVelocityForceController:
         self.KI = as_gain(KI, model.k, "KI")
         self.force_loop = ForceIntegrator(self.KI)
         self.reference = as_reference(reference, basis.m, "reference")
-        self.force_reference = _ForceReference(model.k, model.n, lam_d, f_d)
+        self.force_reference = ForceReference(model.k, model.n, lam_d, f_d)
         self.ideal_force_sensor = ideal_force_sensor
         self.law = LawData(model.n, model.k)  # this controller's own workspace
         self.reset()
