@@ -38,6 +38,15 @@ from pathlib import Path
 
 import numpy as np
 
+from .._jit import tree
+from .._jit.tree import (
+    flat_tool_rows,
+    tree_constrained_dynamics,
+    tree_plant_terms,
+    tree_potential,
+    tree_residual,
+    tree_terms,
+)
 from ..dynamics.constrained import ConstrainedDynamics
 from ..dynamics.system import ConstrainedSystem, DynamicsTerms, PlantModel, SystemTerms
 from ..errors import ShapeError
@@ -275,7 +284,6 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
     """The model and its constraints as the float vector of :mod:`conmech._jit.tree`, or None
     when something is not supported there (joints other than 1-DOF revolute/prismatic, or
     constraints other than :class:`PointFixed` and :class:`FlatToolOnSphere`)."""
-    from .._jit import tree
 
     nb = model.njoints - 1
     cons = []
@@ -379,6 +387,7 @@ class PinocchioSystem(ConstrainedSystem):
         self.n_holonomic = self.k
         self.coordinate_names = tuple(model.names[1:])
         self._zero = np.zeros(self.n)
+        self._rcond = default_rcond(self.n, self.k)
         self.compiled = bool(compiled)
 
     def create_data(self) -> PinocchioData:
@@ -463,8 +472,6 @@ class PinocchioSystem(ConstrainedSystem):
             raise ShapeError(f"q and v must have shape ({self.n},), got {q.shape} and {v.shape}")
         n, k = self.n, self.k
         M, h, A, b = np.empty((n, n)), np.empty(n), np.empty((k, n)), np.empty(k)
-        from .._jit.tree import tree_terms
-
         tree_terms(q, v, packed, M, h, A, b)
         return DynamicsTerms(M, h, A, b)
 
@@ -499,10 +506,8 @@ class PinocchioSystem(ConstrainedSystem):
             raise ShapeError(f"q, v and tau must have shape ({n},), got {q.shape}, {v.shape} and {tau.shape}")
         packed = self.tree_parameters()
         if packed is not None:
-            from .._jit.tree import tree_constrained_dynamics
-
             qdd, lam = np.empty(n), np.empty(k)
-            if tree_constrained_dynamics(q, v, tau, packed, default_rcond(n, k), qdd, lam) == OK:
+            if tree_constrained_dynamics(q, v, tau, packed, self._rcond, qdd, lam) == OK:
                 return ConstrainedDynamics(qdd=qdd, lam=lam, constraint_force=None, rank=k)
         from ..dynamics.system import system_dynamics
 
@@ -524,8 +529,6 @@ class PinocchioSystem(ConstrainedSystem):
         packed = self.tree_parameters()
         if packed is None:
             return None
-        from .._jit.tree import tree_plant_terms, tree_residual
-
         return PlantModel(tree_plant_terms, tree_residual, packed)
 
     def mass_matrix(self, q):
@@ -559,8 +562,6 @@ class PinocchioSystem(ConstrainedSystem):
         q = np.asarray(q, float)
         packed = self.tree_parameters()
         if packed is not None and q.shape == (self.n,):
-            from .._jit.tree import tree_potential
-
             return float(tree_potential(q, packed))
         ws = self._ws()
         ws.key = None  # computePotentialEnergy overwrites the kinematics
@@ -601,8 +602,6 @@ class FlatToolOnSphere(_BodyRowsConstraint):
         self.center, self.radius = self.body.center, self.body.radius
 
     def rows_bias(self, model, data, v, cdata=None):
-        from .._jit.tree import flat_tool_rows
-
         J = pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL)
         a = pin.getFrameAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL).vector
         M = data.oMf[self.fid]
