@@ -101,3 +101,49 @@ def test_sliding_on_the_sphere_stays_in_contact(rng):
     assert np.max(np.abs(R.T @ R - np.eye(3))) < 1e-13
     res = cm.simulate(body, lambda t, q, v, m: tau, q0, V0, 2.0, stabilization="none")
     assert res.metrics()["constraint_violation_max"] > 1e-12  # stabilization is doing real work
+
+
+def test_body_kernels_match_independent_formulas(rng):
+    """The rigid body's kernels (rate, retraction, C, N) against the SE(3) formulas of
+    conmech.geometry.se3 written with numpy."""
+    from conmech.geometry.se3 import quat_exp_update, quat_mul
+
+    body = RigidBody(M_EE, I_EE, gravity=9.81)
+    for _ in range(5):
+        R, p = so3_exp(rng.normal(size=3) * 2), rng.normal(size=3)
+        q, V, dv = RigidBody.configuration(R, p), rng.normal(size=6), rng.normal(size=6) * 0.3
+        ref_rate = np.concatenate((R @ V[:3], 0.5 * quat_mul(q[3:], np.concatenate(([0.0], V[3:])))))
+        np.testing.assert_allclose(body.configuration_rate(q, V), ref_rate, atol=1e-14)
+        ref_ret = np.concatenate((p + R @ dv[:3], quat_exp_update(q[3:], dv[3:], 1.0)))
+        np.testing.assert_allclose(body.retract(q, dv), ref_ret, atol=1e-14)
+        Mb = body.mass_matrix(q)
+        np.testing.assert_allclose(body.coriolis(q, V), -ad_star(V, Mb @ V), atol=1e-13)
+        np.testing.assert_allclose(body.gravity(q)[:3], M_EE * 9.81 * R.T @ [0.0, 0.0, 1.0], atol=1e-13)
+
+
+@pytest.mark.parametrize("which", ["sliding", "rolling"])
+def test_compiled_body_plant_equals_the_per_stage_plant(which):
+    """A rigid body with sphere contacts offers a compiled model (RK4 on SE(3): rate, retraction,
+    quaternion normalization in the kernel); the run equals the per-stage run (the Python methods
+    on the same kernels, the Python RK4) to round-off, and the python backend equals numba."""
+    from conmech.examples import sphere as ex
+
+    def make():
+        if which == "sliding":
+            return ex.sliding_scenario()
+        body, _, chart, ctrl, q0, v0 = ex.rolling_scenario()
+        return body, chart, ctrl, q0, v0
+
+    body, _, ctrl, q0, v0 = make()
+    assert body.plant_model() is not None
+    fast = cm.simulate(body, ctrl, q0, v0, 0.5)
+    body2, _, ctrl2, _, _ = make()
+    slow = cm.simulate(body2, ctrl2, q0, v0, 0.5, compiled=False)
+    assert fast.info["compiled"] and not slow.info["compiled"]
+    assert np.abs(fast.q - slow.q).max() < 1e-12
+    assert np.abs(fast.tau - slow.tau).max() < 1e-9 and np.abs(fast.lam - slow.lam).max() < 1e-9
+    assert np.abs(np.linalg.norm(fast.q[:, 3:], axis=1) - 1).max() < 1e-14  # unit quaternions
+    body3, _, ctrl3, _, _ = make()
+    with cm.backend("python"):
+        py = cm.simulate(body3, ctrl3, q0, v0, 0.02)
+    assert np.abs(py.q - fast.q[:21]).max() < 1e-13

@@ -459,6 +459,32 @@ def flat_tool_rows(R, p, J, a, v, center, rho, A, b):
 
 
 @kernel
+def rolling_rows(R, p, V, center, A, b):
+    """Rows and bias of rolling without slipping or spin of a flat fingertip on a sphere
+    (FingerRollingOnSphere), on the body twist ``V = (v, omega)``:
+    ``A = [[1, 0, 0, 0, 0, -d_y], [0, 1, 0, 0, 0, d_x], [0, 0, 0, 0, 0, 1]]`` and
+    ``b = (-omega_z ddot_y, omega_z ddot_x, 0)``, ``ddot = -omega x d - v``, ``d = R^T (c - p)``."""
+    e0, e1, e2 = center[0] - p[0], center[1] - p[1], center[2] - p[2]
+    d0 = R[0, 0] * e0 + R[1, 0] * e1 + R[2, 0] * e2
+    d1 = R[0, 1] * e0 + R[1, 1] * e1 + R[2, 1] * e2
+    d2 = R[0, 2] * e0 + R[1, 2] * e1 + R[2, 2] * e2
+    for i in range(3):
+        for j in range(6):
+            A[i, j] = 0.0
+    A[0, 0] = 1.0
+    A[0, 5] = -d1
+    A[1, 1] = 1.0
+    A[1, 5] = d0
+    A[2, 5] = 1.0
+    w0, w1, w2 = V[3], V[4], V[5]
+    dd0 = -(w1 * d2 - w2 * d1) - V[0]
+    dd1 = -(w2 * d0 - w0 * d2) - V[1]
+    b[0] = -w2 * dd1
+    b[1] = w2 * dd0
+    b[2] = 0.0
+
+
+@kernel
 def tree_frame(q, v, p, fr, Rf, tf, J, vf, af):
     """Kinematics of one frame (block ``fr`` = (0, parent body, rotation (9), translation (3)))
     at (q, v): world pose, LOCAL Jacobian, LOCAL velocity and spatial acceleration (qdd = 0)."""

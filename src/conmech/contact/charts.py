@@ -110,6 +110,15 @@ class FingerOnSphereChart(Chart):
             ks = self.__dict__["_kernels"] = (ev, mod.chart_jacobian, mod.chart_jdot)
         return ks
 
+    def chart_kernel(self):
+        """``(kernel, params)`` for :func:`conmech.control.laws.hybrid_step`: the chart on a rigid
+        body's configuration and twist (:func:`conmech.contact.finger_kernels.body_chart`)."""
+        from .finger_kernels import body_chart
+
+        center, rho, gap, lat, finger = self.domain_settings()
+        return (body_chart.specialize(pose_chart_eval=self.kernels()[0]),
+                np.concatenate((np.asarray(center, float), [rho, gap, lat, finger])))
+
     def domain_settings(self):
         """``(center, rho, gap_tolerance, lat_max, finger_radius)`` as the kernels take them."""
         return self.center, self.rho, self.gap_tolerance, np.pi / 2 - self.latitude_margin, self.finger_radius

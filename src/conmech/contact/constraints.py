@@ -13,10 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit.tree import flat_tool_rows
-from ..dynamics.rigid_body import BodyConstraint, pose
+from .._jit.tree import flat_tool_rows, rolling_rows
+from ..dynamics.rigid_body import FLAT_ON_SPHERE, ROLLING_ON_SPHERE, BodyConstraint, pose
 from ..errors import ShapeError
-from ..geometry.se3 import cross3
 
 __all__ = ["FlatFingerOnSphere", "FingerRollingOnSphere", "soft_finger_cone_margin"]
 
@@ -62,6 +61,10 @@ class FlatFingerOnSphere(BodyConstraint):
     def residual(self, q):
         return self.residual_at(*pose(q))
 
+    def packed(self):
+        """``(kind, parameters)`` for the rigid body's compiled model."""
+        return FLAT_ON_SPHERE, np.concatenate((self.center, [self.radius]))
+
     def rows(self, q):
         return self.rows_at(*pose(q))
 
@@ -100,15 +103,22 @@ class FingerRollingOnSphere(BodyConstraint):
         R, p = pose(q)
         return R.T @ (self.center - p)
 
+    def _rows(self, q, V):  # the one rolling-row kernel (conmech._jit.tree.rolling_rows)
+        R, p = pose(q)
+        A, b = np.empty((3, 6)), np.empty(3)
+        rolling_rows(R, np.ascontiguousarray(p, dtype=float), np.ascontiguousarray(V, dtype=float), self.center,
+                     A, b)
+        return A, b
+
     def rows(self, q):
-        d = self._d(q)
-        return np.array([[1.0, 0, 0, 0, 0, -d[1]], [0, 1.0, 0, 0, 0, d[0]], [0, 0, 0, 0, 0, 1.0]])
+        return self._rows(q, _Z6)[0]
 
     def bias(self, q, V):
-        d = self._d(q)
-        v, w = V[:3], V[3:]
-        ddot = -cross3(w, d) - v
-        return np.array([-w[2] * ddot[1], w[2] * ddot[0], 0.0])
+        return self._rows(q, V)[1]
+
+    def packed(self):
+        """``(kind, parameters)`` for the rigid body's compiled model."""
+        return ROLLING_ON_SPHERE, np.concatenate((self.center, [self.radius]))
 
 
 def soft_finger_cone_margin(lam, mu: float, gamma: float) -> np.ndarray:

@@ -19,9 +19,10 @@ import math
 import numpy as np
 
 from ..compile import kernel
+from ..geometry.se3 import quat_rot_into
 from ..linalg import lu_solve
 
-__all__ = ["finger_chart_eval", "GAP", "POLE", "OFF_DISC", "NOT_FINITE"]
+__all__ = ["finger_chart_eval", "body_chart", "GAP", "POLE", "OFF_DISC", "NOT_FINITE"]
 
 GAP, POLE, OFF_DISC, NOT_FINITE = 1, 2, 3, 4
 
@@ -96,3 +97,19 @@ def finger_chart_eval(R, p, V, center, rho, gap_tol, lat_max, finger_r,
         if not math.isfinite(jd[i]):
             return 4
     return 0
+
+
+@kernel
+def pose_chart_eval(R, p, V, center, rho, gap_tol, lat_max, finger_r, eta, etad, J, jd):
+    """Placeholder: a specialized :func:`finger_chart_eval` (``specialize(pose_chart_eval=...)``)."""
+    raise NotImplementedError("bind with specialize(pose_chart_eval=...)")
+
+
+@kernel
+def body_chart(q, v, cp, phi, phidot, J, jd):
+    """The chart on a rigid body's configuration ``q = (p, quat)`` (7,) and twist ``v`` (6,), in the
+    chart-kernel form of :func:`conmech.control.laws.hybrid_step`; ``cp = (centre (3), rho,
+    gap_tol, lat_max, finger_r)``."""
+    R = np.empty((3, 3))
+    quat_rot_into(q[3:7], R)
+    return pose_chart_eval(R, q[0:3], v, cp[0:3], cp[3], cp[4], cp[5], cp[6], phi, phidot, J, jd)

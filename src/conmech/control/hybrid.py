@@ -303,7 +303,7 @@ class HybridPositionForceController:
         """Evaluate the control law at a sample (see the class notes)."""
         q = np.ascontiguousarray(q, dtype=float)
         v = np.ascontiguousarray(v, dtype=float)
-        if self._fast is not None and q.shape == v.shape == (self.model.n,) and not (
+        if self._fast is not None and q.shape == (self.model.nq,) and v.shape == (self.model.n,) and not (
                 self.ideal_force_sensor and measurement.lam_plant is not None):
             step = self._step_compiled(t, q, v, measurement)
             if step is not None:

@@ -248,7 +248,7 @@ def hybrid_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_
     multipliers, force integral and the split of :func:`hybrid_law`. Returns 0, 100 + the chart's
     status outside its domain, or a status of :mod:`conmech.linalg` (the caller then takes the
     per-call path, which names the problem)."""
-    n = q.shape[0]
+    n = v.shape[0]
     k = lam_d.shape[0]
     m = pos_d.shape[0]
     M = np.empty((n, n))

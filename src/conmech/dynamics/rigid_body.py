@@ -15,16 +15,142 @@ of the projection stabilization are applied by the exponential map (:meth:`retra
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 
+from .._jit.tree import flat_tool_rows, rolling_rows
+from ..compile import kernel
 from ..errors import ShapeError
-from ..geometry.se3 import ad_star, quat_exp_update, quat_mul, quat_to_rot, so3_exp
+from ..geometry.se3 import quat_rot_into, quat_to_rot, so3_exp
 from ..linalg import cholesky_spd
-from .system import ConstrainedSystem
+from .system import ConstrainedSystem, PlantModel, SystemTerms
 
-__all__ = ["BodyConstraint", "RigidBody", "pose"]
+__all__ = ["BodyConstraint", "RigidBody", "pose", "body_rate", "body_retract", "body_normalize", "body_dynamics",
+           "body_plant_terms", "body_residual", "FLAT_ON_SPHERE", "ROLLING_ON_SPHERE"]
+
+#: Constraint kinds of the packed rigid-body model (``BodyConstraint.packed()``).
+FLAT_ON_SPHERE, ROLLING_ON_SPHERE = 1, 2
+#: Rows of each kind.
+KIND_ROWS = {FLAT_ON_SPHERE: 1, ROLLING_ON_SPHERE: 3}
+_HEAD, _CONS = 12, 5  # p = (mass, g, I_b (9), nc, then per constraint (kind, centre (3), radius))
+
+
+# ---------------------------------------------------------------------------------------------
+# kernels: the one implementation of the body's kinematics and dynamics (the methods call them)
+# ---------------------------------------------------------------------------------------------
+@kernel(inline="always")
+def body_rate(q, v, p, out):
+    """``qdot = (R v, 1/2 quat * (0, omega))`` (7,) for ``q = (p, quat)`` and the twist ``v``."""
+    R = np.empty((3, 3))
+    quat_rot_into(q[3:7], R)
+    for r in range(3):
+        out[r] = R[r, 0] * v[0] + R[r, 1] * v[1] + R[r, 2] * v[2]
+    w1, x1, y1, z1 = q[3], q[4], q[5], q[6]
+    wx, wy, wz = v[3], v[4], v[5]
+    out[3] = 0.5 * (-x1 * wx - y1 * wy - z1 * wz)
+    out[4] = 0.5 * (w1 * wx + y1 * wz - z1 * wy)
+    out[5] = 0.5 * (w1 * wy - x1 * wz + z1 * wx)
+    out[6] = 0.5 * (w1 * wz + x1 * wy - y1 * wx)
+
+
+@kernel(inline="always")
+def body_normalize(q, p):
+    """Renormalize the quaternion of ``q`` in place."""
+    s = math.sqrt(q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6])
+    for i in range(3, 7):
+        q[i] /= s
+
+
+@kernel(inline="always")
+def body_retract(q, dv, p, out):
+    """``q (+) dv`` = ``(p + R dv_lin, quat * exp(dv_ang / 2))`` (first order in the translation)."""
+    R = np.empty((3, 3))
+    quat_rot_into(q[3:7], R)
+    for r in range(3):
+        out[r] = q[r] + R[r, 0] * dv[0] + R[r, 1] * dv[1] + R[r, 2] * dv[2]
+    th = math.sqrt(dv[3] * dv[3] + dv[4] * dv[4] + dv[5] * dv[5])
+    if th < 1e-12:
+        e0, e1, e2, e3 = 1.0, 0.5 * dv[3], 0.5 * dv[4], 0.5 * dv[5]
+    else:
+        sh = math.sin(0.5 * th) / th
+        e0, e1, e2, e3 = math.cos(0.5 * th), sh * dv[3], sh * dv[4], sh * dv[5]
+    w1, x1, y1, z1 = q[3], q[4], q[5], q[6]
+    out[3] = w1 * e0 - x1 * e1 - y1 * e2 - z1 * e3
+    out[4] = w1 * e1 + x1 * e0 + y1 * e3 - z1 * e2
+    out[5] = w1 * e2 - x1 * e3 + y1 * e0 + z1 * e1
+    out[6] = w1 * e3 + x1 * e2 - y1 * e1 + z1 * e0
+    body_normalize(out, p)
+
+
+@kernel(inline="always")
+def body_dynamics(q, v, p, M, C, N):
+    """``M = blockdiag(m I, I_b)``, ``C = -ad*_V (M V) = (m omega x v, omega x I_b omega)`` and
+    ``N = m g R^T e_z`` (6,) from the packed body ``p``."""
+    m, g = p[0], p[1]
+    for i in range(6):
+        for j in range(6):
+            M[i, j] = 0.0
+    for i in range(3):
+        M[i, i] = m
+        for j in range(3):
+            M[3 + i, 3 + j] = p[2 + 3 * i + j]
+    wx, wy, wz = v[3], v[4], v[5]
+    l0 = p[2] * wx + p[3] * wy + p[4] * wz
+    l1 = p[5] * wx + p[6] * wy + p[7] * wz
+    l2 = p[8] * wx + p[9] * wy + p[10] * wz
+    C[0] = m * (wy * v[2] - wz * v[1])
+    C[1] = m * (wz * v[0] - wx * v[2])
+    C[2] = m * (wx * v[1] - wy * v[0])
+    C[3] = wy * l2 - wz * l1
+    C[4] = wz * l0 - wx * l2
+    C[5] = wx * l1 - wy * l0
+    R = np.empty((3, 3))
+    quat_rot_into(q[3:7], R)
+    for i in range(3):
+        N[i] = m * g * R[2, i]
+        N[3 + i] = 0.0
+
+
+@kernel
+def body_plant_terms(q, v, p, M, C, N, A, b):
+    """The simulator's model kernel of a packed rigid body: :func:`body_dynamics` and the rows
+    and biases of its constraints (``FLAT_ON_SPHERE``: :func:`conmech._jit.tree.flat_tool_rows`
+    with the body twist, ``ROLLING_ON_SPHERE``: :func:`conmech._jit.tree.rolling_rows`)."""
+    body_dynamics(q, v, p, M, C, N)
+    R = np.empty((3, 3))
+    quat_rot_into(q[3:7], R)
+    I6 = np.eye(6)
+    z6 = np.zeros(6)
+    row = 0
+    for c in range(int(p[11])):
+        o = _HEAD + _CONS * c
+        if int(p[o]) == FLAT_ON_SPHERE:
+            flat_tool_rows(R, q[0:3], I6, z6, v, p[o + 1:o + 4], p[o + 4], A[row:row + 1], b[row:row + 1])
+            row += 1
+        else:
+            rolling_rows(R, q[0:3], v, p[o + 1:o + 4], A[row:row + 3], b[row:row + 3])
+            row += 3
+    return 0
+
+
+@kernel
+def body_residual(q, p, H):
+    """The holonomic residuals of the packed body's constraints (``d_z - rho`` of each
+    ``FLAT_ON_SPHERE``)."""
+    R = np.empty((3, 3))
+    quat_rot_into(q[3:7], R)
+    I6 = np.eye(6)
+    z6 = np.zeros(6)
+    A = np.empty((1, 6))
+    b = np.empty(1)
+    row = 0
+    for c in range(int(p[11])):
+        o = _HEAD + _CONS * c
+        if int(p[o]) == FLAT_ON_SPHERE:
+            H[row] = flat_tool_rows(R, q[0:3], I6, z6, z6, p[o + 1:o + 4], p[o + 4], A, b)
+            row += 1
 
 
 def pose(q) -> tuple[np.ndarray, np.ndarray]:
@@ -88,36 +214,61 @@ class RigidBody(ConstrainedSystem):
         self.k = sum(c.size for c in self.constraints)
         self.n_holonomic = sum(c.size for c in self.constraints if c.holonomic)
         self.coordinate_names = ("vx", "vy", "vz", "wx", "wy", "wz")
+        packs = [c.packed() if hasattr(c, "packed") else None for c in self.constraints]
+        self._compiled = all(pk is not None for pk in packs)  # every constraint has a kernel form
+        head = np.concatenate(([self.mass, self.g], I.ravel(), [len(packs) if self._compiled else 0]))
+        body = [np.concatenate(([kind], np.asarray(par, float))) for kind, par in packs] if self._compiled else []
+        self._p = np.concatenate([head, *body])
+        self._p.flags.writeable = False
+
+    def plant_model(self) -> PlantModel | None:
+        """The compiled model (:func:`body_plant_terms`, :func:`body_residual` and the SE(3)
+        kernels :func:`body_rate`, :func:`body_retract`, :func:`body_normalize`) when every
+        constraint offers a kernel form (``packed()``: :class:`~conmech.contact.FlatFingerOnSphere`,
+        :class:`~conmech.contact.FingerRollingOnSphere`); None otherwise."""
+        if not self._compiled:
+            return None
+        return PlantModel(body_plant_terms, body_residual, self._p, rate=body_rate, retract=body_retract,
+                          normalize=body_normalize)
 
     @property
     def nq(self) -> int:
         return 7
 
     def configuration_rate(self, q, v):
-        R = quat_to_rot(q[3:7])
-        w = np.concatenate(([0.0], v[3:]))
-        return np.concatenate((R @ v[:3], 0.5 * quat_mul(q[3:7], w)))
+        out = np.empty(7)
+        body_rate(np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(v, dtype=float), self._p, out)
+        return out
 
     def normalize(self, q):
         out = np.array(q, dtype=float)
-        out[3:7] /= np.linalg.norm(out[3:7])
+        body_normalize(out, self._p)
         return out
 
     def retract(self, q, dv):
         """``g exp(dv^)`` to first order in the translation: ``p + R dv_lin``,
         ``quat * exp(dv_ang / 2)``."""
-        R = quat_to_rot(q[3:7])
-        return np.concatenate((q[:3] + R @ dv[:3], quat_exp_update(q[3:7], dv[3:], 1.0)))
+        out = np.empty(7)
+        body_retract(np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(dv, dtype=float), self._p, out)
+        return out
+
+    def _dynamics(self, q, v):
+        M, C, N = np.empty((6, 6)), np.empty(6), np.empty(6)
+        body_dynamics(np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(v, dtype=float), self._p, M, C, N)
+        return M, C, N
 
     def mass_matrix(self, q):
         return self._M.copy()
 
     def coriolis(self, q, v):
-        return -ad_star(v, self._M @ v)
+        return self._dynamics(q, v)[1]
 
     def gravity(self, q):
-        R = quat_to_rot(q[3:7])
-        return np.concatenate((self.mass * self.g * R.T @ np.array([0.0, 0.0, 1.0]), np.zeros(3)))
+        return self._dynamics(q, np.zeros(6))[2]
+
+    def terms(self, q, v):
+        M, C, N = self._dynamics(q, v)
+        return SystemTerms(M, C, N, self.constraint_jacobian(q), self.constraint_bias(q, v))
 
     def constraint_jacobian(self, q):
         if not self.constraints:

@@ -68,11 +68,19 @@ class PlantModel:
         ``hfun(q, p, H)``: fills the holonomic residual ``H(q) - c`` (n_holonomic,).
     params : ndarray
         The parameter array ``p`` they read.
+    rate, retract, normalize : Kernel, optional
+        For a configuration space that is not a vector space (``nq != n``, e.g. a rigid body on
+        SE(3)): ``rate(q, v, p, qdot)`` fills ``qdot`` (nq,), ``retract(q, dv, p, out)`` fills
+        ``q (+) dv`` (nq,), ``normalize(q, p)`` projects ``q`` back onto the manifold in place.
+        None: ``qdot = v``, ``q + dv``, nothing.
     """
 
     terms: Any
     residual: Any
     params: np.ndarray
+    rate: Any = None
+    retract: Any = None
+    normalize: Any = None
 
 
 class ConstrainedSystem(ABC):

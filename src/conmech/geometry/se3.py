@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..compile import kernel
+
 __all__ = [
     "cross3",
     "hat",
@@ -16,6 +18,7 @@ __all__ = [
     "ad_star",
     "adjoint",
     "quat_to_rot",
+    "quat_rot_into",
     "rot_to_quat",
     "quat_mul",
     "quat_exp_update",
@@ -72,14 +75,26 @@ def adjoint(R, p) -> np.ndarray:
     return out
 
 
+@kernel(inline="always")
+def quat_rot_into(qt, R):
+    """Fill ``R`` (3, 3) with the rotation matrix of the unit quaternion ``qt = (w, x, y, z)``."""
+    w, x, y, z = qt[0], qt[1], qt[2], qt[3]
+    R[0, 0] = 1 - 2 * (y * y + z * z)
+    R[0, 1] = 2 * (x * y - w * z)
+    R[0, 2] = 2 * (x * z + w * y)
+    R[1, 0] = 2 * (x * y + w * z)
+    R[1, 1] = 1 - 2 * (x * x + z * z)
+    R[1, 2] = 2 * (y * z - w * x)
+    R[2, 0] = 2 * (x * z - w * y)
+    R[2, 1] = 2 * (y * z + w * x)
+    R[2, 2] = 1 - 2 * (x * x + y * y)
+
+
 def quat_to_rot(qt) -> np.ndarray:
-    """Rotation matrix of a unit quaternion ``(w, x, y, z)``."""
-    w, x, y, z = qt
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    """Rotation matrix (3, 3) of a unit quaternion ``(w, x, y, z)`` (:func:`quat_rot_into`)."""
+    R = np.empty((3, 3))
+    quat_rot_into.py_func(np.asarray(qt, dtype=float), R)
+    return R
 
 
 def rot_to_quat(R) -> np.ndarray:

@@ -6,7 +6,10 @@ A model enters as two kernels bound to the placeholders below by
 
 - ``terms(q, v, p, M, C, N, A, b)`` fills ``M`` (n, n), ``C``, ``N`` (n,), ``A`` (k, n) and
   ``b = Adot v`` (k,) from the parameter array ``p``;
-- ``hfun(q, p, H)`` fills the holonomic residual ``H(q) - c`` (nh,).
+- ``hfun(q, p, H)`` fills the holonomic residual ``H(q) - c`` (nh,);
+- ``qrate``, ``retract``, ``normalize``: the configuration manifold (``qdot = G(q) v``, ``q (+) dv``,
+  the projection back onto it) — :func:`vector_rate`, :func:`vector_retract`,
+  :func:`vector_normalize` on a vector space.
 
 Stabilization ``mode``: 0 none; 1 Baumgarte, ``A qdd + b + 2 alpha A v + beta^2 H = 0``;
 2 projection after each step — positions onto ``H = c`` by Gauss–Newton in the metric M
@@ -22,7 +25,8 @@ from ..compile import kernel
 from ..dynamics.constrained import constrained_accel
 from ..linalg import NO_CONVERGENCE, NON_FINITE, OK, default_rcond, factor_metric, least_change, workspace
 
-__all__ = ["terms", "hfun", "stage_accel", "plant_sample", "project_state", "rk4_period", "plant_workspace"]
+__all__ = ["terms", "hfun", "qrate", "retract", "normalize", "vector_rate", "vector_retract", "vector_normalize",
+           "stage_accel", "plant_sample", "project_state", "rk4_period", "plant_workspace"]
 
 
 @kernel
@@ -38,6 +42,44 @@ def hfun(q, p, H):
 
 
 @kernel
+def qrate(q, v, p, out):
+    """Placeholder: ``qdot`` (nq,) of the configuration (``specialize(qrate=...)``)."""
+    raise NotImplementedError("bind a model's rate kernel with specialize(qrate=...)")
+
+
+@kernel
+def retract(q, dv, p, out):
+    """Placeholder: ``out = q (+) dv`` (nq,) (``specialize(retract=...)``)."""
+    raise NotImplementedError("bind a model's retraction with specialize(retract=...)")
+
+
+@kernel
+def normalize(q, p):
+    """Placeholder: project ``q`` onto the configuration manifold in place (``specialize(normalize=...)``)."""
+    raise NotImplementedError("bind a model's normalization with specialize(normalize=...)")
+
+
+@kernel(inline="always")
+def vector_rate(q, v, p, out):
+    """``qdot = v`` on a vector space."""
+    for i in range(v.shape[0]):
+        out[i] = v[i]
+
+
+@kernel(inline="always")
+def vector_retract(q, dv, p, out):
+    """``q + dv`` on a vector space."""
+    for i in range(q.shape[0]):
+        out[i] = q[i] + dv[i]
+
+
+@kernel(inline="always")
+def vector_normalize(q, p):
+    """Nothing to do on a vector space."""
+    return
+
+
+@kernel
 def plant_workspace(n, k, nh):
     """Scratch arrays of one plant: ``(M, C, N, A, b, H, h, ws, ws_h)``."""
     return (np.empty((n, n)), np.empty(n), np.empty(n), np.empty((k, n)), np.empty(k), np.empty(max(nh, 1)),
@@ -48,7 +90,7 @@ def plant_workspace(n, k, nh):
 def stage_accel(nh, q, v, p, tau, mode, alpha, beta, rcond, allow, pws, qdd, lam):
     """Model terms at ``(q, v)``, the stabilized bias, and eq. 4; returns a status code."""
     M, C, N, A, b, H, h, ws, ws_h = pws
-    n = q.shape[0]
+    n = v.shape[0]
     k = A.shape[0]
     terms(q, v, p, M, C, N, A, b)
     for i in range(n):
@@ -72,7 +114,7 @@ def plant_sample(nh, q, v, p, tau_prev, mode, alpha, beta, rcond, allow, M, h, A
     """:func:`stage_accel` at a sample under the held torque — ``M``, ``h = C + N``, ``A`` and the
     stabilized bias ``b`` are returned for the log and the last sample — and the logged figures
     ``info = (max |H|, max |A v|, 1/2 v^T M v, rank)``; returns a status code."""
-    n = q.shape[0]
+    n = v.shape[0]
     k = A.shape[0]
     pws = plant_workspace(n, k, nh)
     st = stage_accel(nh, q, v, p, tau_prev, mode, alpha, beta, rcond, allow, pws, qdd, lam)
@@ -109,7 +151,7 @@ def plant_sample(nh, q, v, p, tau_prev, mode, alpha, beta, rcond, allow, M, h, A
 def project_state(nh, q, v, p, tol, maxit, pws):
     """Projection stabilization of ``(q, v)`` in place (see the module notes); returns a status."""
     M, C, N, A, b, H, h, ws, ws_h = pws
-    n = q.shape[0]
+    n = v.shape[0]
     k = A.shape[0]
     if nh:
         it = 0
@@ -126,7 +168,12 @@ def project_state(nh, q, v, p, tol, maxit, pws):
             rk = factor_metric(M, A[:nh], default_rcond(n, nh), ws_h)
             if rk < 0:
                 return -rk
-            least_change(ws_h, rk, H, q)  # Gauss-Newton in the metric M
+            for i in range(n):
+                h[i] = 0.0
+            least_change(ws_h, rk, H, h)  # Gauss-Newton in the metric M: dq in h
+            qn = np.empty(q.shape[0])
+            retract(q, h, p, qn)
+            q[:] = qn
             it += 1
     terms(q, v, p, M, C, N, A, b)
     if k:
@@ -149,35 +196,46 @@ def rk4_period(nh, q, v, p, tau, hstep, substeps, mode, alpha, beta, tol, maxit,
     Stage j (1..3) evaluates at ``(q, v) + c_j h (Kq[j-1], Kv[j-1])`` with ``c = (1/2, 1/2, 1)``;
     ``Kq[j]`` is the stage velocity and ``Kv[j]`` the stage acceleration.
     """
-    n = q.shape[0]
+    n = v.shape[0]
+    nq = q.shape[0]
     k = lam0.shape[0]
     pws = plant_workspace(n, k, nh)
     lam = np.empty(k)
-    Kq = np.empty((4, n))
+    Kq = np.empty((4, nq))
     Kv = np.empty((4, n))
     qc = q.copy()
     vc = v.copy()
-    qs = np.empty(n)
+    qs = np.empty(nq)
+    vs = np.empty(n)
     for s in range(substeps):
         st = stage_accel(nh, qc, vc, p, tau, mode, alpha, beta, rcond, allow, pws, Kv[0], lam)
         if st != OK:
             return st
         if s == 0:
             lam0[:] = lam
-        Kq[0] = vc
+        qrate(qc, vc, p, Kq[0])
         for j in range(1, 4):
             c = 1.0 if j == 3 else 0.5
-            for i in range(n):
+            for i in range(nq):
                 qs[i] = qc[i] + c * hstep * Kq[j - 1, i]
-                Kq[j, i] = vc[i] + c * hstep * Kv[j - 1, i]
-            st = stage_accel(nh, qs, Kq[j], p, tau, mode, alpha, beta, rcond, allow, pws, Kv[j], lam)
+            for i in range(n):
+                vs[i] = vc[i] + c * hstep * Kv[j - 1, i]
+            st = stage_accel(nh, qs, vs, p, tau, mode, alpha, beta, rcond, allow, pws, Kv[j], lam)
             if st != OK:
                 return st
-        for i in range(n):
+            qrate(qs, vs, p, Kq[j])
+        for i in range(nq):
             qc[i] = qc[i] + (hstep / 6.0) * (Kq[0, i] + 2.0 * Kq[1, i] + 2.0 * Kq[2, i] + Kq[3, i])
-            vc[i] = vc[i] + (hstep / 6.0) * (Kv[0, i] + 2.0 * Kv[1, i] + 2.0 * Kv[2, i] + Kv[3, i])
         for i in range(n):
-            if not (np.isfinite(qc[i]) and np.isfinite(vc[i])):
+            vc[i] = vc[i] + (hstep / 6.0) * (Kv[0, i] + 2.0 * Kv[1, i] + 2.0 * Kv[2, i] + Kv[3, i])
+        normalize(qc, p)
+        for i in range(nq):
+            if not np.isfinite(qc[i]):
+                qout[:] = qc
+                vout[:] = vc
+                return NON_FINITE
+        for i in range(n):
+            if not np.isfinite(vc[i]):
                 qout[:] = qc
                 vout[:] = vc
                 return NON_FINITE

@@ -217,10 +217,12 @@ def _check_finite_state(t, q, v):
 # ---------------------------------------------------------------------------------------------
 def _compiled_entries(model: PlantModel):
     """The two plant kernels specialized to a model's terms and residual kernels."""
-    from .kernels import plant_sample, rk4_period
+    from .kernels import plant_sample, rk4_period, vector_normalize, vector_rate, vector_retract
 
+    manifold = {"qrate": model.rate or vector_rate, "retract": model.retract or vector_retract,
+                "normalize": model.normalize or vector_normalize}
     return (plant_sample.specialize(terms=model.terms, hfun=model.residual),
-            rk4_period.specialize(terms=model.terms, hfun=model.residual))
+            rk4_period.specialize(terms=model.terms, hfun=model.residual, **manifold))
 
 
 class SystemPlant:
