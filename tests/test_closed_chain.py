@@ -166,3 +166,23 @@ def test_controller_warns_before_an_actuator_singularity(mech, chart):
 def test_five_bar_tracks():
     out = ex.run_five_bar(duration=2.0)
     assert out.metrics["position_error_final"] < 1e-3 and out.metrics["passive_torque_max_abs"] == 0.0
+
+
+def test_one_kernel_min_norm_step_equals_the_per_call_step():
+    """MinimalNormTorqueController's compiled sample (min_norm_step: model terms, chart, the P_w part
+    of eq. 20, eq. 38 in one kernel) gives the per-call torques and signals along a run."""
+    mech = ex.parallel_planar()
+    chart = ex.endpoint_chart(mech, (1, 1, 1))
+    ref = ex.circle_reference(ex.CENTER, 0.08, 4.0)
+    q0 = chart.psi(ref(0.0).pos + np.array([0.03, -0.02]))
+    fast = MinimalNormTorqueController(mech, chart, ex.KP, ex.KV, ref)
+    slow = MinimalNormTorqueController(mech, chart, ex.KP, ex.KV, ref, compiled=False)
+    res = cm.simulate(mech, fast, q0, np.zeros(mech.n), 0.3)
+    for i in range(0, res.t.shape[0], 13):
+        t, q, v = float(res.t[i]), res.q[i], res.v[i]
+        a, b = fast(t, q, v), slow(t, q, v)
+        assert np.abs(a - b).max() <= 1e-11 * max(1.0, np.abs(b).max())
+        for name in ("e", "edot", "tau_tilde", "sigma_ratio", "phi"):
+            x, y = np.asarray(fast.signals()[name]), np.asarray(slow.signals()[name])
+            assert np.abs(x - y).max() <= 1e-11 * max(1.0, np.abs(y).max()), name
+    assert np.abs(res.tau[:, ~mech.actuated]).max() == 0.0

@@ -206,23 +206,30 @@ def model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
 
 
 @kernel(inline="always")
+def tracking_accel(phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, e, ed, a):
+    """The chart-space servo of eqs. 20/36: ``e = phi - phi_d`` (wrapped on periodic coordinates),
+    ``edot = phidot - phidot_d`` and ``a = phidd_d - K_v edot - K_p e`` (all (m,))."""
+    m = pos_d.shape[0]
+    for i in range(m):
+        e[i] = phi[i] - pos_d[i]
+        ed[i] = phidot[i] - vel_d[i]
+    wrap_periodic(e, per)
+    for i in range(m):
+        s = acc_d[i]
+        for j in range(m):
+            s -= Kv[i, j] * ed[j] + Kp[i, j] * e[j]
+        a[i] = s
+
+
+@kernel(inline="always")
 def _law_sample(M, h, A, J, jd, phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas, lam_d, dt,
                 rcond, tp, tf, Pw, e, ed, lam, newint):
     """The part of a controller sample after the model and chart evaluations: errors, measured
     multipliers, force integral, the split of :func:`hybrid_law`."""
     n = M.shape[0]
     k = lam_d.shape[0]
-    m = pos_d.shape[0]
-    for i in range(m):
-        e[i] = phi[i] - pos_d[i]
-        ed[i] = phidot[i] - vel_d[i]
-    wrap_periodic(e, per)
-    a = np.empty(m)
-    for i in range(m):
-        s = acc_d[i]
-        for j in range(m):
-            s -= Kv[i, j] * ed[j] + Kp[i, j] * e[j]
-        a[i] = s
+    a = np.empty(pos_d.shape[0])
+    tracking_accel(phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, e, ed, a)
     ws = workspace(n, k)
     if force_coordinates_kernel(A, f_meas, rcond, ws, lam) < k:
         return RANK_DEFICIENT

@@ -26,13 +26,14 @@ from ..compile import kernel
 from ..dynamics.chart import Chart
 from ..dynamics.system import ConstrainedSystem
 from ..errors import ActuatorSingularityError, ActuatorSingularityWarning, ShapeError
-from ..linalg import as_matrix, as_vector, qr_pivoted, qt_times, svd_jacobi
-from .hybrid import as_gain, wrap_error
+from ..linalg import as_matrix, as_vector, qr_pivoted, qt_times, svd_jacobi, workspace
+from .hybrid import as_gain, period_array, wrap_error
 from .interface import own_views
-from .laws import LawData
+from .laws import LawData, hybrid_law, model_and_chart, terms_then_chart, tracking_accel
 from .reference import as_reference
 
-__all__ = ["MinimalNormSolution", "minimal_norm_torque", "minimal_norm_kernel", "MinimalNormTorqueController"]
+__all__ = ["MinimalNormSolution", "minimal_norm_torque", "minimal_norm_kernel", "min_norm_step",
+           "MinimalNormTorqueController"]
 
 
 @dataclass(frozen=True)
@@ -186,6 +187,45 @@ def minimal_norm_torque(
     return MinimalNormSolution(tau_a=tau_a, residual=float(info[2]), sigma_ratio=ratio, null_space=V[:, r:])
 
 
+@kernel
+def min_norm_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, act, m, k, singular_tol, paper, rcond,
+                  tau_a, tau_tilde, e, ed, phi, info):
+    """One sample of :class:`MinimalNormTorqueController` from the placeholder ``model_and_chart``
+    of :mod:`conmech.control.laws`: the chart-space servo, ``tau_tilde`` = the ``P_w`` part of eq. 20
+    (:func:`conmech.control.laws.hybrid_law` with no force command) and eq. 38 on the actuated
+    columns ``act`` (:func:`minimal_norm_kernel`). Returns 0, 100 + the chart's status, or a status
+    of :mod:`conmech.linalg`."""
+    n = v.shape[0]
+    mm = pos_d.shape[0]
+    M = np.empty((n, n))
+    C = np.empty(n)
+    N = np.empty(n)
+    A = np.empty((k, n))
+    b = np.empty(k)
+    J = np.empty((n, mm))
+    jd = np.empty(n)
+    phidot = np.empty(mm)
+    st = model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd)
+    if st != 0:
+        return 100 + st
+    for i in range(n):
+        C[i] += N[i]
+    a = np.empty(mm)
+    tracking_accel(phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, e, ed, a)
+    tf = np.empty(n)
+    Pw = np.empty((n, n))
+    st = hybrid_law(M, C, A, J, jd, a, np.zeros(k), rcond, workspace(n, k), tau_tilde, tf, Pw)
+    if st != 0:
+        return st
+    na = act.shape[0]
+    Pa = np.empty((n, na))
+    for i in range(n):
+        for j in range(na):
+            Pa[i, j] = Pw[i, act[j]]
+    minimal_norm_kernel(Pa, tau_tilde, m, singular_tol, paper, tau_a, np.empty((na, na)), info)
+    return 0
+
+
 class MinimalNormTorqueController:
     """Position control of a redundantly actuated closed chain by minimal-norm torques.
 
@@ -204,11 +244,15 @@ class MinimalNormTorqueController:
         Warn (once per crossing) when ``sigma_m(P_a)/sigma_1(P_a)`` falls below this —
         the actuator singularity is reported before it bites.
     singular_tol, on_singular : see :func:`minimal_norm_torque`.
+    compiled : bool
+        Run a whole sample as one kernel (:func:`min_norm_step`) when the model offers
+        ``plant_model()`` and the chart ``chart_kernel()`` (default); False: the same kernels called
+        one by one.
     """
 
     def __init__(self, model: ConstrainedSystem, chart: Chart, Kp, Kv, reference, *, actuated=None,
                  method: Literal["pinv", "paper"] = "pinv", warn_ratio: float = 1e-2, singular_tol: float = 1e-9,
-                 on_singular: Literal["raise", "lstsq"] = "raise"):
+                 on_singular: Literal["raise", "lstsq"] = "raise", compiled: bool = True):
         if not model.is_holonomic:
             raise ValueError("MinimalNormTorqueController needs a holonomic (closed-chain) system")
         self.model, self.chart = model, chart
@@ -224,7 +268,33 @@ class MinimalNormTorqueController:
         self.period = getattr(chart, "period", None)
         self.law = LawData(model.n, model.k)  # this controller's own workspace
         self.signal_roles = {"position_error": "e"}
+        self._per = period_array(self.period, self.m)
+        self._act = np.flatnonzero(act).astype(np.int64)
+        self._fast = self._compiled_step() if compiled else None
         self.reset()
+
+    def _compiled_step(self):
+        """:func:`min_norm_step` specialized to the model's terms and the chart's kernel (None when
+        either has no kernel form)."""
+        pm = self.model.plant_model()
+        ck = self.chart.chart_kernel() if hasattr(self.chart, "chart_kernel") else None
+        if pm is None or ck is None:
+            return None
+        both = terms_then_chart.specialize(model_terms=pm.terms, chart_kernel=ck[0])
+        return min_norm_step.specialize(model_and_chart=both), pm.params, ck[1]
+
+    def _step_compiled(self, t, q, v, ref):
+        """``(tau_a, tau_tilde, e, edot, phi, ratio, residual)`` from one kernel call, or None when it
+        reports a problem or an actuator singularity (the per-call path then raises or warns)."""
+        kern, mp, cp = self._fast
+        n, k, m, na = self.model.n, self.model.k, self.m, self._act.shape[0]
+        tau_a, tt, e, ed, phi, info = np.empty(na), np.empty(n), np.empty(m), np.empty(m), np.empty(m), np.empty(3)
+        pos, vel, acc = (np.ascontiguousarray(x, dtype=float) for x in (ref.pos, ref.vel, ref.acc))
+        st = kern(q, v, mp, cp, pos, vel, acc, self._per, self.Kp, self.Kv, self._act, m, k,
+                  float(self.singular_tol), self.method == "paper", self.law.rcond, tau_a, tt, e, ed, phi, info)
+        if st != 0 or not info[0] >= self.singular_tol:
+            return None
+        return tau_a, tt, e, ed, phi, float(info[0]), float(info[2])
 
     def reset(self):
         self.last: dict[str, Any] = {}
@@ -233,31 +303,36 @@ class MinimalNormTorqueController:
         self._model, self._chart = own_views(self.model, self.chart)
 
     def __call__(self, t, q, v, measurement=None):
-        q, v = np.asarray(q, float), np.asarray(v, float)
-        cs = self._chart.evaluate(q, v)
+        q = np.ascontiguousarray(q, dtype=float)
+        v = np.ascontiguousarray(v, dtype=float)
         ref = self.reference(t)
-        e = wrap_error(cs.phi - ref.pos, self.period)
-        edot = cs.phidot - ref.vel
-        tm = self._model.terms(q, v)
-        Pw = self.law.force_projection(tm.M, tm.A)
-        a = ref.acc - self.Kv @ edot - self.Kp @ e
-        tau_tilde = tm.M @ (cs.J @ a) + Pw @ (tm.M @ cs.jdot_phidot + tm.C + tm.N)
-        sol = minimal_norm_torque(Pw[:, self.actuated], tau_tilde, self.m, method=self.method,
-                                  singular_tol=self.singular_tol, on_singular=self.on_singular)
-        self.min_sigma_ratio = min(self.min_sigma_ratio, sol.sigma_ratio)
-        if sol.sigma_ratio < self.warn_ratio and not self._warned:
+        fast = None
+        if self._fast is not None and q.shape == (self.model.nq,) and v.shape == (self.model.n,):
+            fast = self._step_compiled(t, q, v, ref)
+        if fast is None:
+            cs = self._chart.evaluate(q, v)
+            e = wrap_error(cs.phi - ref.pos, self.period)
+            edot = cs.phidot - ref.vel
+            tm = self._model.terms(q, v)
+            a = ref.acc - self.Kv @ edot - self.Kp @ e
+            tau_tilde, _, Pw = self.law.split(tm.M, tm.C + tm.N, tm.A, cs.J, cs.jdot_phidot, a, np.zeros(self.model.k))
+            sol = minimal_norm_torque(Pw[:, self.actuated], tau_tilde, self.m, method=self.method,
+                                      singular_tol=self.singular_tol, on_singular=self.on_singular)
+            tau_a, phi, ratio, residual = sol.tau_a, cs.phi, sol.sigma_ratio, sol.residual
+        else:
+            tau_a, tau_tilde, e, edot, phi, ratio, residual = fast
+        self.min_sigma_ratio = min(self.min_sigma_ratio, ratio)
+        if ratio < self.warn_ratio and not self._warned:
             warnings.warn(f"approaching an actuator singularity at t = {t:.4g} s: sigma_m(P_a)/sigma_1(P_a) = "
-                          f"{sol.sigma_ratio:.3e}", ActuatorSingularityWarning, stacklevel=2)
+                          f"{ratio:.3e}", ActuatorSingularityWarning, stacklevel=2)
             self._warned = True
-        elif sol.sigma_ratio >= self.warn_ratio:
+        elif ratio >= self.warn_ratio:
             self._warned = False
         tau = np.zeros(self.model.n)
-        tau[self.actuated] = sol.tau_a
-        self.last = {"phi": cs.phi, "phi_d": ref.pos, "e": e, "edot": edot, "tau_a": sol.tau_a,
-                     "tau_tilde": tau_tilde, "tau_norm": np.linalg.norm(sol.tau_a),
-                     "sigma_ratio": sol.sigma_ratio, "residual": sol.residual, "q_d": self._chart.psi(ref.pos)}
-        self._solution = sol
-        self._Pw = Pw
+        tau[self.actuated] = tau_a
+        self.last = {"phi": phi, "phi_d": ref.pos, "e": e, "edot": edot, "tau_a": tau_a,
+                     "tau_tilde": tau_tilde, "tau_norm": np.linalg.norm(tau_a),
+                     "sigma_ratio": ratio, "residual": residual, "q_d": self._chart.psi(ref.pos)}
         return tau
 
     def signals(self):
