@@ -106,6 +106,9 @@ def simulate(
     Returns
     -------
     SimulationResult
+        ``info["wall_time"]`` is the loop's wall-clock time [s] and ``info["timing"]`` its split
+        [s]: ``plant_s`` (the plant's samples and integration, the sensor), ``controller_s``,
+        ``logging_s`` and ``other_s`` (the rest of the loop, set-up and result).
 
     Raises
     ------
@@ -124,16 +127,26 @@ def simulate(
     p.start(q0, v0)
     log = _Log(steps + 1, p.nq, p.n, p.k, progress=progress, description=description)
     tau = np.zeros(p.n)
+    clock = time.perf_counter
+    t_plant = t_ctrl = t_log = 0.0
     for i in range(steps + 1):
         t = t0 + i * control_period
+        c0 = clock()
         s = p.sample(t, tau)
         meas = sense(t, s.force, s.lam)
+        c1 = clock()
         if controller is not None:
             tau = controller_torque(controller, t, s.q, s.v, meas, p.n)
+        c2 = clock()
         lam = p.apply(t, tau, i < steps)
+        c3 = clock()
         log.record(i, t, s, tau, lam, meas.force, controller)
+        t_plant += (c1 - c0) + (c3 - c2)
+        t_ctrl += c2 - c1
+        t_log += clock() - c3
     info = {"control_period": control_period, **p.info(), "steps": steps, "passive": controller is None,
-            "sensor": sensor.describe()}
+            "sensor": sensor.describe(),
+            "timing": {"plant_s": t_plant, "controller_s": t_ctrl, "logging_s": t_log}}
     if hasattr(controller, "describe"):
         info["controller"] = controller.describe()
     info["signal_roles"] = dict(getattr(controller, "signal_roles", {}))
@@ -168,6 +181,8 @@ class _Log:
         if self.bar is not None:
             self.bar.close()
         info = {**info, "wall_time": time.perf_counter() - self.wall0, "kinetic_energy_max": self.kin_max}
+        timing = info["timing"]
+        timing["other_s"] = info["wall_time"] - timing["plant_s"] - timing["controller_s"] - timing["logging_s"]
         energy = None if np.isnan(self.EN).all() else self.EN
         return SimulationResult(t=self.T, q=self.Q, v=self.V, tau=self.TAU, lam=self.LAM, force_measured=self.FM,
                                 constraint_violation=self.HV, velocity_violation=self.VV, energy=energy,
