@@ -22,6 +22,7 @@ import platform
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 
 import pinocchio as pin
@@ -96,8 +97,9 @@ def main():
     print(f"ur5-sphere simulate 10 s at 1 ms: {w:.3f} s median of 3 -> {10.0 / w:5.1f}x real time "
           f"(best {10.0 / min(walls):.1f}x; target >= 10x)")
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "conmech.cli", "run", "ur5-sphere", "--no-plot"], check=True,
-                   capture_output=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        subprocess.run([sys.executable, "-m", "conmech", "run", "ur5-sphere", "--no-plot", "--out", tmp, "--force"],
+                       check=True, capture_output=True)
     print(f"`conmech run ur5-sphere --no-plot` whole command: {time.perf_counter() - t0:.2f} s")
     try:
         from conmech.examples.ur5_sphere_mujoco import Setting, run_setting

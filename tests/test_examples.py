@@ -8,8 +8,11 @@ import numpy as np
 import pytest
 
 import conmech
+import conmech as cm
 from conmech.cli import main
 from conmech.examples import get, names, run_example
+from conmech.examples.spherical_pendulum import initial_state
+from conmech.models import spherical_pendulum
 
 SHORT = 0.3
 
@@ -59,3 +62,35 @@ def test_cli_list_run_version_and_errors(tmp_path, capsys):
     assert main(["run", "ellipse", "--duration", "-1", "--out", str(tmp_path)]) == 1
     proc = subprocess.run([sys.executable, "-m", "conmech.cli", "--version"], capture_output=True, text=True)
     assert proc.returncode == 0 and conmech.__version__ in proc.stdout
+
+
+def test_cli_checks_before_simulating(tmp_path, capsys, monkeypatch):
+    """Bad output paths, too-short durations and missing extras fail at once with one line; a
+    closed pipe is quiet; ``python -m conmech`` works; rounding of durations is reported."""
+    from conmech.examples import registry
+
+    afile = tmp_path / "a_file"
+    afile.write_text("keep me")
+    assert main(["run", "ellipse", "--out", str(afile), "--no-plot"]) == 1
+    assert "is a file" in capsys.readouterr().err and afile.read_text() == "keep me"
+    full = tmp_path / "full"
+    full.mkdir()
+    (full / "old.txt").write_text("x")
+    assert main(["run", "spherical-pendulum", "--out", str(full), "--duration", "0.01", "--no-plot"]) == 1
+    assert "--force" in capsys.readouterr().err
+    assert main(["run", "spherical-pendulum", "--out", str(full), "--duration", "0.01", "--no-plot", "--force"]) == 0
+    assert (full / "metrics.json").exists() and (full / "old.txt").exists()
+    with pytest.raises(ValueError, match="shorter than one control period"):
+        cm.simulate(spherical_pendulum(), None, *initial_state(), 1e-4)
+    with pytest.warns(cm.TimingWarning, match="simulating 3 periods"):
+        r = cm.simulate(spherical_pendulum(), None, *initial_state(), 0.0031)
+    assert r.t.shape == (4,)
+    monkeypatch.setitem(registry.OPTIONAL, "fake-arm", ("fakeextra", ("fakemod",)))
+    assert main(["list"]) == 0
+    assert "fake-arm" in capsys.readouterr().out
+    assert main(["run", "fake-arm", "--out", str(tmp_path / "never")]) == 1
+    err = capsys.readouterr().err
+    assert "pip install 'conmech[fakeextra]'" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "never").exists()
+    proc = subprocess.run(f"{sys.executable} -m conmech list | head -1", shell=True, capture_output=True, text=True)
+    assert proc.returncode == 0 and proc.stdout.strip() and "Error" not in proc.stderr

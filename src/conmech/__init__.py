@@ -53,6 +53,7 @@ from .errors import (
     ShapeError,
     SimulationError,
     StabilizationError,
+    TimingWarning,
 )
 from .geometry.curvature import ConnectionSplit, levi_civita_split, second_fundamental_form
 from .geometry.projections import Projections, projections
@@ -122,6 +123,7 @@ __all__ = [
     "SimulationError",
     "ActuatorSingularityError",
     "ActuatorSingularityWarning",
+    "TimingWarning",
     "BatchedDynamics",
     "Controller",
     "HybridPositionForceController",

@@ -1,4 +1,4 @@
-"""Command-line interface: ``conmech list``, ``conmech run NAME``."""
+"""Command-line interface: ``conmech list``, ``conmech run NAME`` (also ``python -m conmech``)."""
 
 from __future__ import annotations
 
@@ -18,37 +18,53 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default=None, help="output folder (default runs/NAME)")
     r.add_argument("--duration", type=float, default=None, help="simulated time [s]")
     r.add_argument("--no-plot", action="store_true", help="skip the figures")
+    r.add_argument("--force", action="store_true", help="write into an output folder that already holds files")
     return p
 
 
-def _summary(metrics: dict) -> list[str]:
-    keys = ["simulated_time", "wall_time_total", "real_time_factor", "constraint_violation_max",
-            "energy_drift_relative", "position_error_final", "position_error_rms_last_half",
-            "force_error_final", "force_error_rms_last_half"]
+_HEADLINE = ["simulated_time", "wall_time_total", "real_time_factor", "constraint_violation_max",
+             "energy_drift_relative", "position_error_final", "position_error_rms_last_half",
+             "force_error_final", "force_error_rms_last_half"]
+
+
+def _summary(metrics: dict, prefix: str = "") -> list[str]:
+    """The headline figures, and those of each run of a multi-run example (``label.key``)."""
     lines = []
-    for k in keys:
+    for k in _HEADLINE:
         if k in metrics:
             v = metrics[k]
-            lines.append(f"  {k:32s} {v:.6g}" if isinstance(v, float) else f"  {k:32s} {v}")
+            name = prefix + k
+            lines.append(f"  {name:40s} {v:.6g}" if isinstance(v, float) else f"  {name:40s} {v}")
+    if not prefix:
+        for label, sub in metrics.items():
+            if isinstance(sub, dict) and any(k in sub for k in _HEADLINE):
+                lines += _summary(sub, f"{label}.")
     return lines
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    from .examples import get, names, run_example
+    from .examples.registry import get, missing_extra, names, run_example
 
     try:
         if args.cmd == "list":
             for n in names():
-                print(f"{n:22s} {get(n).summary}")
+                need = missing_extra(n)
+                print(f"{n:24s} " + (f"(not installed: {need})" if need else get(n).summary), flush=True)
             return 0
         if args.cmd == "run":
+            get(args.name)  # an unknown name or a missing extra fails before anything else
             out = args.out or f"runs/{args.name}"
             res = run_example(args.name, out=out, duration=args.duration, plot=not args.no_plot,
-                              progress=sys.stderr.isatty())
+                              progress=sys.stderr.isatty(), force=args.force)
             print(f"{args.name}: wrote {out}/ ({', '.join(res.metrics.get('files', []))})")
-            print("\n".join(_summary(res.metrics)))
+            print("\n".join(_summary(res.metrics)), flush=True)
             return 0
+    except BrokenPipeError:  # e.g. `conmech list | head`: the reader left; stay quiet
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except KeyboardInterrupt:
         print("conmech: interrupted", file=sys.stderr)
         return 130

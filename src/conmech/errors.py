@@ -19,6 +19,7 @@ __all__ = [
     "RankDeficiencyWarning",
     "ActuatorSingularityError",
     "ActuatorSingularityWarning",
+    "TimingWarning",
 ]
 
 
@@ -144,3 +145,8 @@ class ActuatorSingularityError(ConmechError, ValueError):
 
 class ActuatorSingularityWarning(UserWarning):
     """The actuation is close to singular (small ``sigma_m(P_a) / sigma_1(P_a)``)."""
+
+
+class TimingWarning(UserWarning):
+    """A simulated duration is not a whole number of control periods (the warning says how it was
+    rounded)."""

@@ -1,5 +1,5 @@
 """Registered examples: the paper's examples, runnable from Python and from the CLI."""
 
-from .registry import EXAMPLES, Example, ExampleOutput, get, names, register, run_example
+from .registry import EXAMPLES, Example, ExampleOutput, MissingExtraError, get, names, register, run_example
 
-__all__ = ["EXAMPLES", "Example", "ExampleOutput", "get", "names", "register", "run_example"]
+__all__ = ["EXAMPLES", "Example", "ExampleOutput", "MissingExtraError", "get", "names", "register", "run_example"]

@@ -15,22 +15,55 @@ import numpy as np
 
 from .base import EXAMPLES, Example, ExampleOutput, register
 
-__all__ = ["Example", "ExampleOutput", "register", "get", "names", "run_example", "EXAMPLES"]
+__all__ = ["Example", "ExampleOutput", "register", "get", "names", "run_example", "EXAMPLES", "OPTIONAL",
+           "MissingExtraError", "missing_extra", "check_output_dir"]
+
+
+#: Examples that need an optional extra: name -> (the pip extra, the modules it provides).
+OPTIONAL: dict[str, tuple[str, tuple[str, ...]]] = {
+    "ur5-sphere": ("pinocchio", ("pinocchio",)),
+    "ur5-sphere-mujoco": ("mujoco", ("pinocchio", "mujoco")),
+    "ur5-sphere-mujoco-sweep": ("mujoco", ("pinocchio", "mujoco")),
+}
+
+
+class MissingExtraError(ImportError):
+    """An example needs an optional extra that is not installed (the message says which and how)."""
 
 
 def names() -> list[str]:
-    """Registered example names, in registration order."""
+    """Every example name — registered ones in registration order, then those whose optional extra
+    is missing (:func:`get` says how to install it)."""
     _load()
-    return list(EXAMPLES)
+    return list(EXAMPLES) + [n for n in OPTIONAL if n not in EXAMPLES]
+
+
+def missing_extra(name: str) -> str | None:
+    """The install command an example still needs, or None when it can run here."""
+    _load()
+    if name in EXAMPLES or name not in OPTIONAL:
+        return None
+    return f"pip install 'conmech[{OPTIONAL[name][0]}]'"
 
 
 def get(name: str) -> Example:
-    """The example called ``name``; ``KeyError`` lists the known ones."""
+    """The example called ``name``.
+
+    Raises
+    ------
+    MissingExtraError
+        If it needs an optional extra that is not installed.
+    KeyError
+        If there is no such example (the message lists the known ones).
+    """
     _load()
-    try:
+    if name in EXAMPLES:
         return EXAMPLES[name]
-    except KeyError:
-        raise KeyError(f"unknown example {name!r}; known: {', '.join(EXAMPLES)}") from None
+    if name in OPTIONAL:
+        extra, modules = OPTIONAL[name]
+        raise MissingExtraError(f"example {name!r} needs the {extra!r} extra ({', '.join(modules)}): "
+                                f"{missing_extra(name)}")
+    raise KeyError(f"unknown example {name!r}; known: {', '.join(names())}")
 
 
 def _load():
@@ -48,6 +81,40 @@ def _load():
     except ImportError:
         return
     from . import ur5_sphere_mujoco  # noqa: F401
+
+
+def check_output_dir(out: str | Path, *, force: bool = False) -> Path:
+    """Validate an output folder before anything runs (nothing is lost on a bad path).
+
+    Parameters
+    ----------
+    out : path
+        The folder; created when missing.
+    force : bool
+        Accept a folder that already holds files (files this run writes are replaced; others stay).
+
+    Raises
+    ------
+    FileExistsError
+        If ``out`` is a file, or a non-empty folder without ``force``.
+    PermissionError
+        If the folder cannot be written.
+    """
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise FileExistsError(f"--out {str(out)!r} is a file, not a folder; choose a folder path")
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise FileExistsError(f"--out {str(out)!r} is not empty; choose a new folder or pass --force to write "
+                              f"into it")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".conmech-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise PermissionError(f"--out {str(out)!r} cannot be written ({exc.strerror or exc}); choose a writable "
+                              f"folder") from None
+    return out
 
 
 def _jsonable(x):
@@ -68,6 +135,7 @@ def run_example(
     duration: float | None = None,
     plot: bool = True,
     progress: bool = False,
+    force: bool = False,
 ) -> ExampleOutput:
     """Run example ``name``; with ``out``, write metrics, CSV and (unless ``plot=False``) figures.
 
@@ -79,10 +147,18 @@ def run_example(
         Output folder (created).
     duration : float, optional
         Simulated time [s]; the example's default when omitted.
+    plot : bool
+        Write the figures.
+    progress : bool
+        Show progress bars for long runs.
+    force : bool
+        Write into an output folder that already holds files (see :func:`check_output_dir`).
     """
     ex = get(name)
     if duration is not None and not (duration > 0 and np.isfinite(duration)):
         raise ValueError(f"duration must be a positive number of seconds, got {duration}")
+    if out is not None:
+        out = check_output_dir(out, force=force)
     wall0 = time.perf_counter()
     output = ex.run(duration=duration if duration is not None else ex.default_duration, progress=progress)
     wall = time.perf_counter() - wall0
@@ -91,8 +167,6 @@ def run_example(
     metrics["wall_time_total"] = wall
     output = ExampleOutput(output.results, metrics, output.plot)
     if out is not None:
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
         files = []
         for i, (label, res) in enumerate(output.results.items()):
             fname = "timeseries.csv" if i == 0 else f"timeseries_{label}.csv"

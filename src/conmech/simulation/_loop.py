@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
-from ..errors import ShapeError, SimulationError
+from ..errors import ShapeError, SimulationError, TimingWarning
 
 
 def check_timing(control_period: float, duration: float) -> int:
@@ -13,7 +15,14 @@ def check_timing(control_period: float, duration: float) -> int:
         raise ValueError(f"control_period must be a positive number of seconds, got {control_period}")
     if not (duration >= 0 and np.isfinite(duration)):
         raise ValueError(f"duration must be a non-negative number of seconds, got {duration}")
-    return int(round(duration / control_period))
+    steps = int(round(duration / control_period))
+    if duration > 0 and steps == 0:
+        raise ValueError(f"duration {duration:g} s is shorter than one control period ({control_period:g} s): nothing "
+                         f"would be simulated; give at least {control_period:g} s")
+    if abs(steps * control_period - duration) > 1e-9 * max(duration, control_period):
+        warnings.warn(f"duration {duration:g} s is not a whole number of control periods ({control_period:g} s); "
+                      f"simulating {steps} periods = {steps * control_period:g} s", TimingWarning, stacklevel=3)
+    return steps
 
 
 def controller_torque(controller, t: float, q, v, meas, n: int) -> np.ndarray:
