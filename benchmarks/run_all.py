@@ -23,45 +23,10 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import statistics
 import sys
-import time
-
-import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
-
-
-def constraint_dynamics_timer():
-    """``() -> seconds`` of one ``pinocchio.constraintDynamics`` call (UR5, tool0, CONTACT_3D),
-    the median of 7 batches of 2000 calls on a fixed random state; None without Pinocchio."""
-    try:
-        import pinocchio as pin
-
-        from conmech.backends.pinocchio import load_example_robot
-    except ImportError:
-        return None
-    model = load_example_robot("ur5")
-    f = model.frames[model.getFrameId("tool0")]
-    data = model.createData()
-    cms = [pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, model, f.parentJoint, f.placement,
-                                    pin.ReferenceFrame.LOCAL)]
-    cds = [c.createData() for c in cms]
-    pin.initConstraintDynamics(model, data, cms, cds)
-    settings = pin.ProximalSettings(1e-12, 0.0, 1)
-    rng = np.random.default_rng(0)
-    q, v, tau = pin.randomConfiguration(model), rng.normal(size=model.nv), rng.normal(size=model.nv)
-
-    def timer() -> float:
-        samples = []
-        for _ in range(7):
-            t0 = time.perf_counter()
-            for _ in range(2000):
-                pin.constraintDynamics(model, data, q, v, tau, cms, cds, settings)
-            samples.append((time.perf_counter() - t0) / 2000)
-        return statistics.median(samples)
-
-    return timer
+from bench_core import pinocchio_yardstick  # noqa: E402
 
 
 def run_one(name: str, duration: float):
@@ -95,7 +60,7 @@ def main(argv=None) -> int:
     from conmech.examples.registry import names
 
     todo = args.only or [n for n in names() if args.all or not n.endswith("-sweep")]
-    timer = constraint_dynamics_timer()
+    timer = (lambda: pinocchio_yardstick(0.3)) if pinocchio_yardstick(0.01) is not None else None
     print(f"# machine: {platform.machine()} cpus={os.cpu_count()} python {platform.python_version()}; "
           f"{args.duration:g} s simulated per example, warm cache")
     print(f"{'example':24s} {'per period':>11s} {'/cD':>6s} {'RT':>6s}   {'plant':>6s} {'ctrl':>6s} {'log':>6s} "

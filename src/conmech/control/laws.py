@@ -246,18 +246,12 @@ def terms_then_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
     return chart_kernel(q, v, cp, phi, phidot, J, jd)
 
 
-@kernel
-def hybrid_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas, lam_d, dt, rcond,
-                tp, tf, Pw, e, ed, lam, phi, newint):
-    """One sample of the unified controller (eqs. 18–20) from the placeholder ``model_and_chart``
-    (the model's terms and the chart's state: :func:`terms_then_chart` for separate kernels, or
-    one kernel sharing the kinematics): errors (wrapped on periodic coordinates), measured
-    multipliers, force integral and the split of :func:`hybrid_law`. Returns 0, 100 + the chart's
-    status outside its domain, or a status of :mod:`conmech.linalg` (the caller then takes the
-    per-call path, which names the problem)."""
+@kernel(inline="always")
+def evaluate_sample(q, v, mp, cp, k, phi):
+    """The placeholder ``model_and_chart`` at one state into fresh arrays: returns ``(status, M,
+    h = C + N, A, J, Jdot phidot, phidot)``; ``phi`` (m,) is filled."""
     n = v.shape[0]
-    k = lam_d.shape[0]
-    m = pos_d.shape[0]
+    m = phi.shape[0]
     M = np.empty((n, n))
     C = np.empty(n)
     N = np.empty(n)
@@ -267,9 +261,22 @@ def hybrid_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_
     jd = np.empty(n)
     phidot = np.empty(m)
     st = model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd)
-    if st != 0:
-        return 100 + st
     for i in range(n):
         C[i] += N[i]  # h = C + N
+    return st, M, C, A, J, jd, phidot
+
+
+@kernel
+def hybrid_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas, lam_d, dt, rcond,
+                tp, tf, Pw, e, ed, lam, phi, newint):
+    """One sample of the unified controller (eqs. 18–20) from the placeholder ``model_and_chart``
+    (the model's terms and the chart's state: :func:`terms_then_chart` for separate kernels, or
+    one kernel sharing the kinematics): errors (wrapped on periodic coordinates), measured
+    multipliers, force integral and the split of :func:`hybrid_law`. Returns 0, 100 + the chart's
+    status outside its domain, or a status of :mod:`conmech.linalg` (the caller then takes the
+    per-call path, which names the problem)."""
+    st, M, C, A, J, jd, phidot = evaluate_sample(q, v, mp, cp, lam_d.shape[0], phi)
+    if st != 0:
+        return 100 + st
     return _law_sample(M, C, A, J, jd, phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas, lam_d,
                        dt, rcond, tp, tf, Pw, e, ed, lam, newint)

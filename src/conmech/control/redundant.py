@@ -29,7 +29,7 @@ from ..errors import ActuatorSingularityError, ActuatorSingularityWarning, Shape
 from ..linalg import as_matrix, as_vector, qr_pivoted, qt_times, svd_jacobi, workspace
 from .hybrid import as_gain, period_array, wrap_error
 from .interface import own_views
-from .laws import LawData, hybrid_law, model_and_chart, terms_then_chart, tracking_accel
+from .laws import LawData, evaluate_sample, hybrid_law, terms_then_chart, tracking_accel
 from .reference import as_reference
 
 __all__ = ["MinimalNormSolution", "minimal_norm_torque", "minimal_norm_kernel", "min_norm_step",
@@ -191,26 +191,15 @@ def minimal_norm_torque(
 def min_norm_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, act, m, k, singular_tol, paper, rcond,
                   tau_a, tau_tilde, e, ed, phi, info):
     """One sample of :class:`MinimalNormTorqueController` from the placeholder ``model_and_chart``
-    of :mod:`conmech.control.laws`: the chart-space servo, ``tau_tilde`` = the ``P_w`` part of eq. 20
-    (:func:`conmech.control.laws.hybrid_law` with no force command) and eq. 38 on the actuated
-    columns ``act`` (:func:`minimal_norm_kernel`). Returns 0, 100 + the chart's status, or a status
-    of :mod:`conmech.linalg`."""
+    of :mod:`conmech.control.laws` (through :func:`conmech.control.laws.evaluate_sample`): the
+    chart-space servo, ``tau_tilde`` = the ``P_w`` part of eq. 20 (:func:`conmech.control.laws.hybrid_law`
+    with no force command) and eq. 38 on the actuated columns ``act`` (:func:`minimal_norm_kernel`).
+    Returns 0, 100 + the chart's status, or a status of :mod:`conmech.linalg`."""
     n = v.shape[0]
-    mm = pos_d.shape[0]
-    M = np.empty((n, n))
-    C = np.empty(n)
-    N = np.empty(n)
-    A = np.empty((k, n))
-    b = np.empty(k)
-    J = np.empty((n, mm))
-    jd = np.empty(n)
-    phidot = np.empty(mm)
-    st = model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd)
+    st, M, C, A, J, jd, phidot = evaluate_sample(q, v, mp, cp, k, phi)
     if st != 0:
         return 100 + st
-    for i in range(n):
-        C[i] += N[i]
-    a = np.empty(mm)
+    a = np.empty(pos_d.shape[0])
     tracking_accel(phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, e, ed, a)
     tf = np.empty(n)
     Pw = np.empty((n, n))
