@@ -296,3 +296,57 @@ def test_minimal_norm_torque_kernel_equals_the_pseudo_inverse_in_both_backends(r
                 assert np.abs(Pa @ sol.null_space).max() < 1e-12
     with pytest.raises(cm.ShapeError, match="tau_tilde"):
         cm.minimal_norm_torque(Pa, np.ones(3), m)
+
+
+def test_boundary_checks_of_the_new_kernels(rng):
+    """Validation at the public boundaries of the eq. 38 kernel, the SVD kernel, the rigid body's
+    compiled form and the timing."""
+    from conmech.contact.constraints import FlatFingerOnSphere
+    from conmech.dynamics.rigid_body import RigidBody
+    from conmech.linalg import svd_jacobi
+
+    Pa = rng.normal(size=(5, 3))
+    with pytest.raises(ValueError, match="singular_tol"):
+        cm.minimal_norm_torque(Pa, Pa @ np.ones(3), 2, singular_tol=-1.0)
+    with pytest.raises(ValueError, match="integer"):
+        cm.minimal_norm_torque(Pa, Pa @ np.ones(3), 2.5)
+    with pytest.raises(ValueError, match="method"):
+        cm.minimal_norm_torque(Pa, Pa @ np.ones(3), 2, method="svd")
+    for scale in (1e200, 1e-200):  # the SVD runs on the scaled matrix: no overflow, no underflow
+        A = rng.normal(size=(6, 4)) * scale
+        U, s, V = np.empty((6, 4)), np.empty(4), np.empty((4, 4))
+        assert svd_jacobi(A, U, s, V) >= 0
+        ref = np.linalg.svd(A / scale, compute_uv=False) * scale
+        assert np.abs(s / ref - 1).max() < 1e-13
+    assert svd_jacobi(np.ones((3, 4)), np.empty((3, 4)), np.empty(4), np.empty((4, 4))) == -1  # n < c
+
+    class MyFinger(FlatFingerOnSphere):
+        def rows(self, q):  # a user override: the compiled form would not run it
+            return 2.0 * super().rows(q)
+
+    assert RigidBody(1.0, (1.0, 1.0, 1.0), constraints=[FlatFingerOnSphere(np.zeros(3), 0.1)]).plant_model()
+    assert RigidBody(1.0, (1.0, 1.0, 1.0), constraints=[MyFinger(np.zeros(3), 0.1)]).plant_model() is None
+    with pytest.raises(ValueError, match="shorter than one control period"):
+        cm.simulate(spherical_pendulum(), None, *initial_state(), 0.7e-3)
+
+
+def test_controllers_refuse_a_chart_of_another_configuration_space():
+    """A rigid-body chart (q of size 7) on a 6-joint arm, and too few actuators for T*Q, are refused
+    when the controller is built."""
+    pytest.importorskip("pinocchio")
+    from conmech.contact.charts import FingerOnSphereChart
+    from conmech.examples import closed_chains as cc
+    from conmech.examples import ur5_sphere as ur
+
+    arm = ur.ur5_scenario()[0]
+    with pytest.raises(cm.ShapeError, match="nq"):
+        cm.HybridPositionForceController(arm, FingerOnSphereChart(ur.RHO), ur.KP, ur.KV, ur.KI, ur.ur5_reference(),
+                                         lam_d=[ur.LAM_D])
+    mech = cc.parallel_planar()
+    chart = cc.endpoint_chart(mech, (1, 1, 1))
+    one = np.zeros(mech.n, dtype=bool)
+    one[0] = True
+    with pytest.raises(cm.ActuatorSingularityError, match="cannot span"):
+        cm.MinimalNormTorqueController(mech, chart, 1.0, 1.0, np.zeros(2), actuated=one)
+    with pytest.raises(ValueError, match="method"):
+        cm.MinimalNormTorqueController(mech, chart, 1.0, 1.0, np.zeros(2), method="Paper")

@@ -497,6 +497,8 @@ def test_plant_and_controller_hold_their_own_data():
     np.testing.assert_array_equal(view.mass_matrix(q0), arm.mass_matrix(q0))
     with pytest.raises(TypeError, match="create_data"):
         PinocchioSystem(load_example_robot("ur5")).with_data(d)  # another model's data
+    with pytest.raises(TypeError, match="create_data"):
+        PinocchioSystem(model, []).with_data(d)  # the same model, other constraints
     chart = ctrl.chart
     cd = chart.create_data(view)
     assert cd.system is view  # the chart reads the controller view's kinematics

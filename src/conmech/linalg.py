@@ -462,12 +462,25 @@ def svd_jacobi(A, U, s, V):
     Returns
     -------
     int
-        Number of sweeps, or -1 when 60 sweeps did not converge.
+        Number of sweeps, or -1 when 60 sweeps did not converge (or ``n < c``).
+
+    Notes
+    -----
+    The rotations run on ``A / max|A_ij|`` (no overflow or underflow for entries near the
+    limits of floating point); ``s`` is scaled back.
     """
     n, c = A.shape
+    if n < c:
+        return -1
+    scale = 0.0
     for i in range(n):
         for j in range(c):
-            U[i, j] = A[i, j]
+            scale = max(scale, abs(A[i, j]))
+    if not (scale > 0.0 and scale < np.inf):  # zero (all s = 0) or non-finite: scale by one
+        scale = 1.0
+    for i in range(n):
+        for j in range(c):
+            U[i, j] = A[i, j] / scale  # the rotations run on entries of magnitude <= 1
     for i in range(c):
         for j in range(c):
             V[i, j] = 1.0 if i == j else 0.0
@@ -507,7 +520,7 @@ def svd_jacobi(A, U, s, V):
         for i in range(n):
             t += U[i, j] * U[i, j]
         s[j] = math.sqrt(t)
-    for j in range(c):  # order by s, non-increasing
+    for j in range(c):  # order by s, non-increasing; unscale
         best = j
         for col in range(j + 1, c):
             if s[col] > s[best]:
@@ -521,6 +534,8 @@ def svd_jacobi(A, U, s, V):
         if s[j] > 0.0:
             for i in range(n):
                 U[i, j] /= s[j]
+    for j in range(c):
+        s[j] *= scale
     return sweeps
 
 

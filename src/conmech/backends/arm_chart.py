@@ -28,6 +28,7 @@ from ..contact.charts import FingerOnSphereChart
 from ..dynamics.chart import Chart, ChartState
 from ..dynamics.rigid_body import RigidBody
 from ..errors import ChartDomainError, ShapeError
+from ..linalg import svd_jacobi
 from .arm_kernels import ARM_SINGULAR
 from .pinocchio import pin, solve_frame_pose
 
@@ -72,17 +73,21 @@ class ArmContactChart(Chart):
     cond_max : float
         Largest accepted condition number of the arm Jacobian.
     system : PinocchioSystem, optional
-        A system on the same model whose kinematics the chart shares (one ``computeAllTerms``
-        per sample for the model terms and the chart).
+        A system on the same model whose kinematics the chart reads. A controller's views
+        (:func:`conmech.control.interface.own_views`) share one data object between its model
+        and this chart: one ``computeAllTerms`` per sample for both.
     compiled : bool
         Take the frame kinematics from the system's compiled tree when it has one (default).
     seed : array_like (nq,), optional
         Initial guess for :meth:`psi` (inverse kinematics); later calls start from the last
-        evaluated configuration of the same thread. Default: the model's neutral configuration.
+        configuration evaluated with the same data object (:meth:`create_data`). Default: the
+        model's neutral configuration.
     """
 
     def __init__(self, model, frame: str, contact: FingerOnSphereChart, *, cond_max: float = 1e4,
                  system=None, compiled: bool = True, seed=None):
+        if model.nv != 6:
+            raise ValueError(f"the eta-chart of an arm needs a non-redundant 6-DOF arm (nv = 6), got nv = {model.nv}")
         self.model, self.frame = model, frame
         if system is not None and system.model is not model:
             raise ValueError("system= must be built on the same pinocchio.Model as the chart")
@@ -141,7 +146,8 @@ class ArmContactChart(Chart):
 
     @property
     def last_condition(self) -> float:
-        """``cond(J_a)`` at this thread's last :meth:`evaluate` (NaN before the first)."""
+        """``cond(J_a)`` at the last :meth:`evaluate` with this chart's data (the view's, or this
+        thread's default; NaN before the first)."""
         return self._state().condition
 
     def kernels(self):
@@ -215,7 +221,9 @@ class ArmContactChart(Chart):
         q = np.ascontiguousarray(q, dtype=float)
         v = np.ascontiguousarray(v, dtype=float)
         R, p, J, a = self._frame_terms(q, v)
-        s = np.linalg.svd(J, compute_uv=False)
+        n = J.shape[1]
+        s = np.empty(n)
+        svd_jacobi(J, np.empty((6, n)), s, np.empty((n, n)))  # the kernel the chart's cond(J) comes from
         return RigidBody.configuration(R, p), J, a, float(s[0] / s[-1]) if s[-1] > 0 else np.inf
 
     def evaluate(self, q, v) -> ChartState:

@@ -36,7 +36,9 @@ def arm_chart_eval(R, p, Ja, a, qd, center, rho, gap_tol, lat_max, finger_r, con
                    info):
     n = Ja.shape[1]
     U, sv, Vs = np.empty((6, n)), np.empty(n), np.empty((n, n))
-    svd_jacobi(Ja, U, sv, Vs)  # cond(J_a) = s_max / s_min, without forming J_a^T J_a
+    if svd_jacobi(Ja, U, sv, Vs) < 0:  # cond(J_a) = s_max / s_min, without forming J_a^T J_a
+        info[0] = np.inf  # no convergence (non-finite J_a): treated as singular
+        return 5
     info[0] = sv[0] / sv[n - 1] if sv[n - 1] > 0 else np.inf
     if not info[0] < cond_max:
         return 5

@@ -343,10 +343,11 @@ class PinocchioData:
         Each constraint's own slot (its warm starts; None for most).
     """
 
-    __slots__ = ("model", "pin", "key", "constraints")
+    __slots__ = ("model", "owner", "pin", "key", "constraints")
 
     def __init__(self, model, constraints):
         self.model = model
+        self.owner = constraints  # the system's constraint tuple: data fit only systems that share it
         self.pin = model.createData()
         self.key = None
         self.constraints = tuple(c.create_data() for c in constraints)
@@ -400,8 +401,8 @@ class PinocchioSystem(ConstrainedSystem):
         controller holds its own view; a data object serves one thread at a time."""
         if data is None:
             return self
-        if not isinstance(data, PinocchioData) or data.model is not self.model:
-            raise TypeError("data must come from this system's create_data()")
+        if not isinstance(data, PinocchioData) or data.model is not self.model or data.owner is not self.constraints:
+            raise TypeError("data must come from this system's create_data() (the same model and constraints)")
         view = copy.copy(self)
         view._bound = data
         return view

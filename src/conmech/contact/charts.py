@@ -48,6 +48,8 @@ class FingerOnSphereChart(Chart):
         moved along the tool normal onto the sphere (for plants with soft contact).
     """
 
+    nq = 7  # it reads a rigid body's (position, quaternion)
+
     def __init__(self, radius: float, center=(0.0, 0.0, 0.0), *, finger_radius: float = 0.05,
                  latitude_margin: float = 0.05, gap_tolerance: float | None = None):
         self.rho = float(radius)

@@ -25,11 +25,11 @@ from ..dynamics.chart import Chart
 from ..dynamics.system import ConstrainedSystem
 from ..errors import ShapeError
 from .interface import Measurement, own_views
-from .laws import LawData, hybrid_step, integral_step, terms_then_chart, wrap_periodic
+from .laws import LawData, hybrid_step, integral_step, terms_then_chart, tracking_accel, wrap_periodic
 from .reference import Reference, as_reference
 
 __all__ = ["ControlStep", "HybridPositionForceController", "ForceIntegrator", "ForceReference", "as_gain",
-           "wrap_error", "measured_lambda"]
+           "wrap_error", "measured_lambda", "tracking_errors"]
 
 
 def as_gain(K, dim: int, name: str) -> np.ndarray:
@@ -64,6 +64,18 @@ def wrap_error(e: np.ndarray, period) -> np.ndarray:
     out = np.array(e, dtype=float)
     wrap_periodic(out, period_array(period, out.shape[0]))
     return out
+
+
+def tracking_errors(phi, phidot, ref, per, Kp, Kv) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(e, edot, a)`` (m,) of the chart-space servo at one sample
+    (:func:`conmech.control.laws.tracking_accel`): ``e = phi - phi_d`` wrapped on periodic
+    coordinates (``per`` (m,), 0 where not periodic), ``a = phidd_d - K_v edot - K_p e``."""
+    m = per.shape[0]
+    e, ed, a = np.empty(m), np.empty(m), np.empty(m)
+    c = np.ascontiguousarray
+    tracking_accel(c(phi, dtype=float), c(phidot, dtype=float), c(ref.pos, dtype=float), c(ref.vel, dtype=float),
+                   c(ref.acc, dtype=float), per, Kp, Kv, e, ed, a)
+    return e, ed, a
 
 
 class ControlStep(NamedTuple):
@@ -236,6 +248,8 @@ class HybridPositionForceController:
         if chart.n != model.n or chart.m != model.n - model.k:
             raise ShapeError(f"chart dimensions (n={chart.n}, m={chart.m}) do not match the system "
                              f"(n={model.n}, m={model.n - model.k})")
+        if chart.nq != model.nq:
+            raise ShapeError(f"the chart reads configurations of size {chart.nq}, the system has nq = {model.nq}")
         self.model, self.chart = model, chart
         m, k = chart.m, model.k
         self.Kp = as_gain(Kp, m, "Kp")
@@ -313,11 +327,9 @@ class HybridPositionForceController:
         cs = chart.evaluate(q, v)
         phi = cs.phi
         ref = self.reference(t)
-        e = wrap_error(phi - ref.pos, self.period)
-        edot = cs.phidot - ref.vel
+        e, edot, a = tracking_errors(phi, cs.phidot, ref, self._per, self.Kp, self.Kv)
         tm = model.dynamics_terms(q, v)  # C and N enter the law only as h = C + N
         J = cs.J
-        a = ref.acc - self.Kv @ edot - self.Kp @ e
         lam_meas = measured_lambda(measurement, tm.A, self.ideal_force_sensor, self.law)
         lam_d = self.force_reference(t, tm.A, self.law)
         mu = self.force_loop.update(t, lam_meas, lam_d)

@@ -25,9 +25,9 @@ import numpy as np
 from ..compile import kernel
 from ..dynamics.chart import Chart
 from ..dynamics.system import ConstrainedSystem
-from ..errors import ActuatorSingularityError, ActuatorSingularityWarning, ShapeError
+from ..errors import ActuatorSingularityError, ActuatorSingularityWarning, ConmechError, ShapeError
 from ..linalg import as_matrix, as_vector, qr_pivoted, qt_times, svd_jacobi, workspace
-from .hybrid import as_gain, period_array, wrap_error
+from .hybrid import as_gain, period_array, tracking_errors
 from .interface import own_views
 from .laws import LawData, evaluate_sample, hybrid_law, terms_then_chart, tracking_accel
 from .reference import as_reference
@@ -72,7 +72,13 @@ def minimal_norm_kernel(Pa, tau_tilde, m, singular_tol, paper, tau_a, N, info):
     """
     n, na = Pa.shape
     U, sv = np.empty((n, na)), np.empty(na)
-    svd_jacobi(Pa, U, sv, N)
+    for i in range(na):
+        tau_a[i] = 0.0
+    if m > na or svd_jacobi(Pa, U, sv, N) < 0:  # the callers refuse m > n_a; no convergence: report singular
+        info[0] = 0.0
+        info[1] = 0
+        info[2] = np.inf
+        return
     ratio = 1.0
     if m > 0:
         ratio = sv[m - 1] / sv[0] if sv[0] > 0.0 else 0.0
@@ -82,8 +88,6 @@ def minimal_norm_kernel(Pa, tau_tilde, m, singular_tol, paper, tau_a, N, info):
         for j in range(na):
             if sv[j] > singular_tol * sv[0]:
                 r += 1
-    for i in range(na):
-        tau_a[i] = 0.0
     if paper and r == m and r > 0:
         Y, Q, R = Pa.copy(), np.empty((n, na)), np.empty((na, na))
         piv, htau = np.zeros(na, np.int64), np.empty(na)
@@ -129,6 +133,15 @@ def minimal_norm_kernel(Pa, tau_tilde, m, singular_tol, paper, tau_a, N, info):
     info[2] = math.sqrt(res)
 
 
+def _check_min_norm_options(method, on_singular, singular_tol) -> None:
+    if method not in ("pinv", "paper"):
+        raise ValueError(f"method must be 'pinv' or 'paper', got {method!r}")
+    if on_singular not in ("raise", "lstsq"):
+        raise ValueError(f"on_singular must be 'raise' or 'lstsq', got {on_singular!r}")
+    if not 0.0 < singular_tol < 1.0:
+        raise ValueError(f"singular_tol must lie in (0, 1), got {singular_tol}")
+
+
 def minimal_norm_torque(
     Pa: np.ndarray,
     tau_tilde: np.ndarray,
@@ -165,12 +178,9 @@ def minimal_norm_torque(
     Pa = as_matrix(Pa, "Pa")
     n, na = Pa.shape
     tau_tilde = as_vector(tau_tilde, "tau_tilde", n)
-    if method not in ("pinv", "paper"):
-        raise ValueError(f"method must be 'pinv' or 'paper', got {method!r}")
-    if on_singular not in ("raise", "lstsq"):
-        raise ValueError(f"on_singular must be 'raise' or 'lstsq', got {on_singular!r}")
-    if not 0 <= m <= n:
-        raise ValueError(f"m = dim T*Q must lie in [0, {n}], got {m}")
+    _check_min_norm_options(method, on_singular, singular_tol)
+    if int(m) != m or not 0 <= m <= n:
+        raise ValueError(f"m = dim T*Q must be an integer in [0, {n}], got {m}")
     if na < m:
         raise ActuatorSingularityError(f"{na} actuators cannot span T*Q of dimension {m}")
     if na > n:
@@ -178,6 +188,9 @@ def minimal_norm_torque(
     tau_a, V, info = np.empty(na), np.empty((na, na)), np.empty(3)
     minimal_norm_kernel(Pa, tau_tilde, int(m), float(singular_tol), method == "paper", tau_a, V, info)
     ratio, r = float(info[0]), int(info[1])
+    if not np.isfinite(info[2]):
+        raise ConmechError(f"the SVD of P_a (shape {Pa.shape}) did not converge; check P_a for non-finite or "
+                           f"extreme entries")
     if ratio < singular_tol:
         msg = (f"actuator singularity: sigma_m(P_a)/sigma_1(P_a) = {ratio:.3e} < {singular_tol:g}; the actuated "
                f"columns of P_w no longer span T*Q (dim {m}), so the desired force is not reachable")
@@ -250,6 +263,12 @@ class MinimalNormTorqueController:
             raise ShapeError(f"actuated must be a boolean mask of shape ({model.n},), got {act.shape}")
         self.actuated = act
         self.m = chart.m
+        if chart.n != model.n or chart.m != model.n - model.k or chart.nq != model.nq:
+            raise ShapeError(f"chart dimensions (n={chart.n}, m={chart.m}, nq={chart.nq}) do not match the system "
+                             f"(n={model.n}, m={model.n - model.k}, nq={model.nq})")
+        _check_min_norm_options(method, on_singular, singular_tol)
+        if int(act.sum()) < self.m:
+            raise ActuatorSingularityError(f"{int(act.sum())} actuators cannot span T*Q of dimension {self.m}")
         self.Kp, self.Kv = as_gain(Kp, self.m, "Kp"), as_gain(Kv, self.m, "Kv")
         self.reference = as_reference(reference, self.m, "reference")
         self.method, self.warn_ratio = method, warn_ratio
@@ -300,10 +319,8 @@ class MinimalNormTorqueController:
             fast = self._step_compiled(t, q, v, ref)
         if fast is None:
             cs = self._chart.evaluate(q, v)
-            e = wrap_error(cs.phi - ref.pos, self.period)
-            edot = cs.phidot - ref.vel
+            e, edot, a = tracking_errors(cs.phi, cs.phidot, ref, self._per, self.Kp, self.Kv)
             tm = self._model.terms(q, v)
-            a = ref.acc - self.Kv @ edot - self.Kp @ e
             tau_tilde, _, Pw = self.law.split(tm.M, tm.C + tm.N, tm.A, cs.J, cs.jdot_phidot, a, np.zeros(self.model.k))
             sol = minimal_norm_torque(Pw[:, self.actuated], tau_tilde, self.m, method=self.method,
                                       singular_tol=self.singular_tol, on_singular=self.on_singular)

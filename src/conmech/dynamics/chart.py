@@ -85,6 +85,12 @@ class Chart(ABC):
         """Whether ``phi`` lies in the declared domain."""
         return True
 
+    @property
+    def nq(self) -> int:
+        """Length of the configuration array the chart reads (``n`` unless q lives on a group, e.g.
+        7 for a rigid body's position and quaternion); controllers require their model's ``nq``."""
+        return self.n
+
     def create_data(self, model=None) -> Any:
         """A fresh data object for this chart's warm starts and caches (see
         :meth:`conmech.ConstrainedSystem.create_data`).

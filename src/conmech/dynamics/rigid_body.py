@@ -23,7 +23,7 @@ import numpy as np
 from .._jit.tree import flat_tool_rows, rolling_rows
 from ..compile import kernel
 from ..errors import ShapeError
-from ..geometry.se3 import quat_rot_into, quat_to_rot, so3_exp
+from ..geometry.se3 import quat_exp_into, quat_mul_into, quat_rot_into, quat_to_rot, so3_exp
 from ..linalg import cholesky_spd
 from .system import ConstrainedSystem, PlantModel, SystemTerms
 
@@ -47,12 +47,9 @@ def body_rate(q, v, p, out):
     quat_rot_into(q[3:7], R)
     for r in range(3):
         out[r] = R[r, 0] * v[0] + R[r, 1] * v[1] + R[r, 2] * v[2]
-    w1, x1, y1, z1 = q[3], q[4], q[5], q[6]
-    wx, wy, wz = v[3], v[4], v[5]
-    out[3] = 0.5 * (-x1 * wx - y1 * wy - z1 * wz)
-    out[4] = 0.5 * (w1 * wx + y1 * wz - z1 * wy)
-    out[5] = 0.5 * (w1 * wy - x1 * wz + z1 * wx)
-    out[6] = 0.5 * (w1 * wz + x1 * wy - y1 * wx)
+    w = np.empty(4)
+    w[0], w[1], w[2], w[3] = 0.0, 0.5 * v[3], 0.5 * v[4], 0.5 * v[5]
+    quat_mul_into(q[3:7], w, out[3:7])
 
 
 @kernel(inline="always")
@@ -70,18 +67,7 @@ def body_retract(q, dv, p, out):
     quat_rot_into(q[3:7], R)
     for r in range(3):
         out[r] = q[r] + R[r, 0] * dv[0] + R[r, 1] * dv[1] + R[r, 2] * dv[2]
-    th = math.sqrt(dv[3] * dv[3] + dv[4] * dv[4] + dv[5] * dv[5])
-    if th < 1e-12:
-        e0, e1, e2, e3 = 1.0, 0.5 * dv[3], 0.5 * dv[4], 0.5 * dv[5]
-    else:
-        sh = math.sin(0.5 * th) / th
-        e0, e1, e2, e3 = math.cos(0.5 * th), sh * dv[3], sh * dv[4], sh * dv[5]
-    w1, x1, y1, z1 = q[3], q[4], q[5], q[6]
-    out[3] = w1 * e0 - x1 * e1 - y1 * e2 - z1 * e3
-    out[4] = w1 * e1 + x1 * e0 + y1 * e3 - z1 * e2
-    out[5] = w1 * e2 - x1 * e3 + y1 * e0 + z1 * e1
-    out[6] = w1 * e3 + x1 * e2 - y1 * e1 + z1 * e0
-    body_normalize(out, p)
+    quat_exp_into(q[3:7], dv[3:6], 1.0, out[3:7])
 
 
 @kernel(inline="always")
@@ -176,6 +162,19 @@ class BodyConstraint:
         raise TypeError(f"{type(self).__name__} is not holonomic")
 
 
+def _kernel_form(c):
+    """``c.packed()`` when the class that defines ``packed`` also defines the rows, bias and
+    residual in use (a subclass overriding any of them runs through its Python methods); else None."""
+    owner = next((k for k in type(c).__mro__ if "packed" in k.__dict__), None)
+    if owner is None:
+        return None
+    for hook in ("rows", "bias", "residual"):
+        definer = next((k for k in type(c).__mro__ if hook in k.__dict__), None)
+        if definer is not None and definer is not owner and issubclass(definer, owner):
+            return None
+    return c.packed()
+
+
 class RigidBody(ConstrainedSystem):
     """A rigid body with body-velocity constraints.
 
@@ -201,9 +200,6 @@ class RigidBody(ConstrainedSystem):
             raise ShapeError(f"inertia must be (3,) or (3, 3), got {I.shape}")
         cholesky_spd(I, "inertia")
         self.mass, self.inertia, self.g = float(mass), I, float(gravity)
-        self._M = np.zeros((6, 6))
-        self._M[:3, :3] = mass * np.eye(3)
-        self._M[3:, 3:] = I
         self.constraints = tuple(constraints)
         seen_nh = False
         for c in self.constraints:
@@ -214,12 +210,13 @@ class RigidBody(ConstrainedSystem):
         self.k = sum(c.size for c in self.constraints)
         self.n_holonomic = sum(c.size for c in self.constraints if c.holonomic)
         self.coordinate_names = ("vx", "vy", "vz", "wx", "wy", "wz")
-        packs = [c.packed() if hasattr(c, "packed") else None for c in self.constraints]
+        packs = [_kernel_form(c) for c in self.constraints]
         self._compiled = all(pk is not None for pk in packs)  # every constraint has a kernel form
         head = np.concatenate(([self.mass, self.g], I.ravel(), [len(packs) if self._compiled else 0]))
         body = [np.concatenate(([kind], np.asarray(par, float))) for kind, par in packs] if self._compiled else []
         self._p = np.concatenate([head, *body])
         self._p.flags.writeable = False
+        self._M = self._dynamics(np.array([0.0, 0, 0, 1, 0, 0, 0]), np.zeros(6))[0]  # constant: body_dynamics's M
 
     def plant_model(self) -> PlantModel | None:
         """The compiled model (:func:`body_plant_terms`, :func:`body_residual` and the SE(3)

@@ -6,6 +6,8 @@ body velocity ``V^b`` satisfies ``gdot = g V^b^``. Quaternions are ``(w, x, y, z
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..compile import kernel
@@ -21,6 +23,8 @@ __all__ = [
     "quat_rot_into",
     "rot_to_quat",
     "quat_mul",
+    "quat_mul_into",
+    "quat_exp_into",
     "quat_exp_update",
 ]
 
@@ -117,21 +121,43 @@ def rot_to_quat(R) -> np.ndarray:
     return q if q[0] >= 0 else -q
 
 
+@kernel(inline="always")
+def quat_mul_into(a, b, out):
+    """``out = a * b`` (Hamilton product of quaternions ``(w, x, y, z)``, all (4,))."""
+    w1, x1, y1, z1 = a[0], a[1], a[2], a[3]
+    w2, x2, y2, z2 = b[0], b[1], b[2], b[3]
+    out[0] = w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2
+    out[1] = w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2
+    out[2] = w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2
+    out[3] = w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2
+
+
+@kernel(inline="always")
+def quat_exp_into(qt, w, dt, out):
+    """``out = qt * exp(w dt / 2)`` (a body-frame rotation increment), renormalized (all (4,), w (3,))."""
+    nw = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    th = nw * dt
+    dq = np.empty(4)
+    if th < 1e-12:
+        dq[0], dq[1], dq[2], dq[3] = 1.0, 0.5 * dt * w[0], 0.5 * dt * w[1], 0.5 * dt * w[2]
+    else:
+        sh = math.sin(0.5 * th) / nw
+        dq[0], dq[1], dq[2], dq[3] = math.cos(0.5 * th), sh * w[0], sh * w[1], sh * w[2]
+    quat_mul_into(qt, dq, out)
+    s = math.sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2] + out[3] * out[3])
+    for i in range(4):
+        out[i] /= s
+
+
 def quat_mul(a, b) -> np.ndarray:
-    """Hamilton product ``a * b``."""
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+    """Hamilton product ``a * b`` (:func:`quat_mul_into`)."""
+    out = np.empty(4)
+    quat_mul_into.py_func(np.asarray(a, dtype=float), np.asarray(b, dtype=float), out)
+    return out
 
 
 def quat_exp_update(qt, w, dt) -> np.ndarray:
-    """``q * exp(w dt / 2)`` (body-frame rotation increment), renormalized."""
-    th = float(np.linalg.norm(w)) * dt
-    if th < 1e-12:
-        dq = np.array([1.0, *(0.5 * dt * np.asarray(w, float))])
-    else:
-        axis = np.asarray(w, float) / np.linalg.norm(w)
-        dq = np.concatenate(([np.cos(th / 2)], np.sin(th / 2) * axis))
-    out = quat_mul(qt, dq)
-    return out / np.linalg.norm(out)
+    """``q * exp(w dt / 2)`` (body-frame rotation increment), renormalized (:func:`quat_exp_into`)."""
+    out = np.empty(4)
+    quat_exp_into.py_func(np.asarray(qt, dtype=float), np.asarray(w, dtype=float), float(dt), out)
+    return out

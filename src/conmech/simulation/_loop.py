@@ -16,7 +16,7 @@ def check_timing(control_period: float, duration: float) -> int:
     if not (duration >= 0 and np.isfinite(duration)):
         raise ValueError(f"duration must be a non-negative number of seconds, got {duration}")
     steps = int(round(duration / control_period))
-    if duration > 0 and steps == 0:
+    if 0 < duration < control_period * (1 - 1e-9):
         raise ValueError(f"duration {duration:g} s is shorter than one control period ({control_period:g} s): nothing "
                          f"would be simulated; give at least {control_period:g} s")
     if abs(steps * control_period - duration) > 1e-9 * max(duration, control_period):

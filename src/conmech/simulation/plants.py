@@ -273,6 +273,9 @@ class SystemPlant:
         model = self.system.plant_model()
         if model is None:
             reasons.append(f"{type(self.system).__name__} offers no compiled model (plant_model())")
+        elif self.nq != self.n and None in (model.rate, model.retract, model.normalize):
+            reasons.append(f"{type(self.system).__name__}'s compiled model lacks the rate, retract and normalize "
+                           f"kernels its configuration space needs (nq = {self.nq} != n = {self.n})")
         if not self.integrator.compiled:
             reasons.append(f"integrator {self.integrator.name!r} has no compiled form")
         elif isinstance(self.integrator, RK4) and type(self.integrator).advance is not RK4.advance:
