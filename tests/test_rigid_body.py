@@ -147,3 +147,34 @@ def test_compiled_body_plant_equals_the_per_stage_plant(which):
     with cm.backend("python"):
         py = cm.simulate(body3, ctrl3, q0, v0, 0.02)
     assert np.abs(py.q - fast.q[:21]).max() < 1e-13
+
+
+def test_one_kernel_velocity_force_step_equals_the_per_call_step():
+    """The velocity/force controller's compiled sample (the hybrid step over the rolling basis in
+    chart-kernel form) gives the per-call torques; the basis kernels match numpy's formulas."""
+    from conmech.control.velocity_force import HybridVelocityForceController
+    from conmech.examples import sphere as ex
+    from conmech.geometry.se3 import cross3, hat
+
+    body, basis, _, ctrl, q0, v0 = ex.rolling_scenario()
+    slow = HybridVelocityForceController(body, basis, ex.KP_ROLL, ex.KI_ROLL, ex.rolling_reference(),
+                                         lam_d=ex.rolling_lam_d, compiled=False)
+    res = cm.simulate(body, ctrl, q0, v0, 0.3)
+    ctrl.reset()
+    for i in range(0, res.t.shape[0], 11):
+        meas = cm.Measurement(float(res.t[i]), res.force_measured[i] + 0.05)
+        a = ctrl.step(float(res.t[i]), res.q[i], res.v[i], meas)
+        b = slow.step(float(res.t[i]), res.q[i], res.v[i], meas)
+        for name in ("tau", "e", "lam_meas", "integral", "phi"):
+            x, y = np.asarray(getattr(a, name)), np.asarray(getattr(b, name))
+            assert np.abs(x - y).max() <= 1e-12 * max(1.0, np.abs(y).max()), name
+    rng = np.random.default_rng(3)
+    for q in res.q[::50]:
+        R, p = pose(q)
+        d = R.T @ (basis.center - p)
+        Jref = np.vstack((hat([d[0], d[1], 0.0]) @ basis.B, basis.B))
+        np.testing.assert_allclose(basis.jacobian(q), Jref, atol=1e-15)
+        u, v = rng.normal(size=2), rng.normal(size=6)
+        np.testing.assert_allclose(basis.jdot_u(q, u), np.concatenate((cross3([u[0], u[1], 0.0], basis.B @ u),
+                                                                       np.zeros(3))), atol=1e-15)
+        np.testing.assert_allclose(basis.quasi_velocity(q, v), np.linalg.lstsq(Jref, v, rcond=None)[0], atol=1e-14)

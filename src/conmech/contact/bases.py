@@ -13,34 +13,102 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..dynamics.rigid_body import pose
-from ..geometry.se3 import cross3, hat
+from ..compile import kernel
+from ..errors import ShapeError
+from ..geometry.se3 import quat_rot_into
+from ..linalg import lstsq_full_rank
 
-__all__ = ["FingerRollingBasis"]
+__all__ = ["FingerRollingBasis", "rolling_jacobian", "rolling_jdot_u", "rolling_velocity_chart"]
+
+
+@kernel(inline="always")
+def rolling_jacobian(q, bp, J):
+    """``J(q) = [hat(p_f) B; B]`` (6, 2) at the body configuration ``q = (p, quat)``; ``bp = (centre
+    (3), rho)``, ``p_f = (d_x, d_y, 0)`` with ``d = R^T (c - p)``."""
+    R = np.empty((3, 3))
+    quat_rot_into(q[3:7], R)
+    e0, e1, e2 = bp[0] - q[0], bp[1] - q[1], bp[2] - q[2]
+    d0 = R[0, 0] * e0 + R[1, 0] * e1 + R[2, 0] * e2
+    d1 = R[0, 1] * e0 + R[1, 1] * e1 + R[2, 1] * e2
+    ir = 1.0 / bp[3]
+    # B = [[0, 1], [-1, 0], [0, 0]] / rho; hat(p_f) B with p_f = (d0, d1, 0)
+    J[0, 0], J[0, 1] = 0.0, 0.0
+    J[1, 0], J[1, 1] = 0.0, 0.0
+    J[2, 0], J[2, 1] = -d0 * ir, -d1 * ir
+    J[3, 0], J[3, 1] = 0.0, ir
+    J[4, 0], J[4, 1] = -ir, 0.0
+    J[5, 0], J[5, 1] = 0.0, 0.0
+
+
+@kernel(inline="always")
+def rolling_jdot_u(u, bp, out):
+    """``Jdot u = [(u, 0) x (B u); 0]`` (6,)."""
+    ir = 1.0 / bp[3]
+    w0, w1 = u[1] * ir, -u[0] * ir  # B u (its third entry is 0)
+    out[0] = 0.0
+    out[1] = 0.0
+    out[2] = u[0] * w1 - u[1] * w0
+    out[3] = 0.0
+    out[4] = 0.0
+    out[5] = 0.0
+
+
+@kernel
+def rolling_velocity_chart(q, v, bp, phi, phidot, J, jd):
+    """The rolling basis in the chart-kernel form of :func:`conmech.control.laws.hybrid_step`, for
+    the velocity law (eq. 21): ``phi = phidot = u = argmin |J u - v|``, ``J``, ``Jdot u``; returns 0.
+    (With ``phi_d = phidot_d = u_d``, ``phidd_d = udot_d``, ``K_p`` the velocity gain and ``K_v = 0``,
+    the hybrid step is eq. 21.)"""
+    rolling_jacobian(q, bp, J)
+    lstsq_full_rank(J, v, phi)
+    rolling_jdot_u(phi, bp, jd)
+    for i in range(phi.shape[0]):
+        phidot[i] = phi[i]
+    return 0
 
 
 class FingerRollingBasis:
     """``J(q)`` (6, 2) for the rolling fingertip on a sphere of radius rho at ``center``."""
 
+    nq = 7  # it reads a rigid body's (position, quaternion)
+
     def __init__(self, radius: float, center=(0.0, 0.0, 0.0)):
+        if not radius > 0:
+            raise ValueError(f"radius must be positive, got {radius}")
         self.rho = float(radius)
         self.center = np.asarray(center, float)
         self.B = np.array([[0.0, 1.0], [-1.0, 0.0], [0.0, 0.0]]) / self.rho
         self.n, self.m = 6, 2
         self.coordinate_names = ("u_f_dot", "v_f_dot")
+        self._bp = np.concatenate((self.center, [self.rho]))
+
+    def _q(self, q):
+        q = np.ascontiguousarray(q, dtype=float)
+        if q.shape != (7,):
+            raise ShapeError(f"q must have shape (7,), got {q.shape}")
+        return q
 
     def contact_point(self, q) -> np.ndarray:
-        R, p = pose(q)
-        d = R.T @ (self.center - p)
-        return np.array([d[0], d[1], 0.0])
+        """The contact point on the fingertip, ``p_f = (d_x, d_y, 0)``, ``d = R^T (c - p)``."""
+        J = self.jacobian(q)
+        return np.array([-J[2, 0] * self.rho, -J[2, 1] * self.rho, 0.0])
 
     def jacobian(self, q) -> np.ndarray:
-        return np.vstack((hat(self.contact_point(q)) @ self.B, self.B))
+        J = np.empty((6, 2))
+        rolling_jacobian(self._q(q), self._bp, J)
+        return J
 
     def jdot_u(self, q, u) -> np.ndarray:
-        u = np.asarray(u, float)
-        return np.concatenate((cross3(np.array([u[0], u[1], 0.0]), self.B @ u), np.zeros(3)))
+        out = np.empty(6)
+        rolling_jdot_u(np.ascontiguousarray(u, dtype=float), self._bp, out)
+        return out
 
     def quasi_velocity(self, q, v, J=None) -> np.ndarray:
-        J = self.jacobian(q) if J is None else J
-        return np.linalg.lstsq(J, np.asarray(v, float), rcond=None)[0]
+        """``u = argmin |J u - v|`` (the least-squares quasi-velocity; ``J`` is recomputed at q)."""
+        u, ud, Jq, jd = np.empty(2), np.empty(2), np.empty((6, 2)), np.empty(6)
+        rolling_velocity_chart(self._q(q), np.ascontiguousarray(v, dtype=float), self._bp, u, ud, Jq, jd)
+        return u
+
+    def chart_kernel(self):
+        """``(kernel, params)``: :func:`rolling_velocity_chart` for the one-kernel controller step."""
+        return rolling_velocity_chart, self._bp

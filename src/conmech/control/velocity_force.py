@@ -20,7 +20,7 @@ from ..dynamics.system import ConstrainedSystem
 from ..errors import ShapeError
 from .hybrid import ControlStep, ForceIntegrator, ForceReference, as_gain, measured_lambda
 from .interface import own_views
-from .laws import LawData
+from .laws import LawData, hybrid_step, terms_then_chart
 from .reference import as_reference
 
 __all__ = ["HybridVelocityForceController"]
@@ -43,12 +43,16 @@ class HybridVelocityForceController:
     lam_d, f_d : the force reference (one of them), as for the holonomic controller.
     ideal_force_sensor : bool
         Use the plant's own multipliers when the measurement carries them.
+    compiled : bool
+        Run a whole sample as one kernel (:func:`conmech.control.laws.hybrid_step` with the basis
+        in chart-kernel form) when the model offers ``plant_model()``, the basis ``chart_kernel()``
+        and ``lam_d`` is given directly (default); False: the same kernels called one by one.
     """
 
     signal_roles = {"velocity_error": "e_u", "force_reference": "lam_d"}
 
     def __init__(self, model: ConstrainedSystem, basis, Kp, KI, reference, *, lam_d=None, f_d=None,
-                 ideal_force_sensor: bool = False):
+                 ideal_force_sensor: bool = False, compiled: bool = True):
         if basis.n != model.n or basis.m != model.n - model.k:
             raise ShapeError(f"velocity basis (n={basis.n}, m={basis.m}) does not match the system "
                              f"(n={model.n}, m={model.n - model.k})")
@@ -60,7 +64,42 @@ class HybridVelocityForceController:
         self.force_reference = ForceReference(model.k, model.n, lam_d, f_d)
         self.ideal_force_sensor = ideal_force_sensor
         self.law = LawData(model.n, model.k)  # this controller's own workspace
+        self._fast = self._compiled_step() if compiled else None
         self.reset()
+
+    def _compiled_step(self):
+        """:func:`conmech.control.laws.hybrid_step` over the model's terms and the basis in chart-kernel
+        form (``basis.chart_kernel()``: ``phi = phidot = u``), when both have kernels and ``lam_d`` is
+        given directly; else None."""
+        pm = self.model.plant_model()
+        ck = self.basis.chart_kernel() if hasattr(self.basis, "chart_kernel") else None
+        if pm is None or ck is None or self.force_reference.kind != "lam":
+            return None
+        if getattr(self.basis, "nq", self.model.n) != self.model.nq:
+            return None
+        both = terms_then_chart.specialize(model_terms=pm.terms, chart_kernel=ck[0])
+        m = self.basis.m
+        return hybrid_step.specialize(model_and_chart=both), pm.params, ck[1], np.zeros(m), np.zeros((m, m))
+
+    def _step_compiled(self, t, q, v, measurement):
+        """Eq. 21 in one kernel call (the hybrid step with ``phi_d = phidot_d = u_d``, ``K_v = 0``);
+        None when it reports a problem (the per-call path then names it)."""
+        kern, mp, cp, zero_per, zero_gain = self._fast
+        n, k, m = self.model.n, self.model.k, self.basis.m
+        ref = self.reference(t)
+        ud = np.ascontiguousarray(ref.pos, dtype=float)
+        lam_d = np.ascontiguousarray(self.force_reference(t, None, self.law), dtype=float)
+        loop = self.force_loop
+        tp, tf, Pw = np.empty(n), np.empty(n), np.empty((n, n))
+        e, ed, lam, u, newint = np.empty(m), np.empty(m), np.empty(k), np.empty(m), np.empty(k)
+        st = kern(q, v, mp, cp, ud, ud, np.ascontiguousarray(ref.vel, dtype=float), zero_per, self.Kp, zero_gain,
+                  self.KI, loop.integral, np.ascontiguousarray(measurement.force, dtype=float), lam_d,
+                  loop.interval(t), self.law.rcond, tp, tf, Pw, e, ed, lam, u, newint)
+        if st != 0:
+            return None
+        loop.commit(t, newint)
+        return ControlStep(tau=tp + tf, tau_position=tp, tau_force=tf, e=e, edot=np.zeros(0), lam_meas=lam,
+                           lam_d=lam_d, integral=newint, Pw=Pw, phi=u, phi_d=ref.pos)
 
     def reset(self):
         self.force_loop.reset()
@@ -68,7 +107,14 @@ class HybridVelocityForceController:
         self._model = own_views(self.model)[0]
 
     def step(self, t, q, v, measurement) -> ControlStep:
-        q, v = np.asarray(q, float), np.asarray(v, float)
+        q = np.ascontiguousarray(q, dtype=float)
+        v = np.ascontiguousarray(v, dtype=float)
+        if self._fast is not None and q.shape == (self.model.nq,) and v.shape == (self.model.n,) and not (
+                self.ideal_force_sensor and measurement.lam_plant is not None):
+            step = self._step_compiled(t, q, v, measurement)
+            if step is not None:
+                self.last = step
+                return step
         J = self.basis.jacobian(q)
         u = self.basis.quasi_velocity(q, v, J)
         ref = self.reference(t)
