@@ -29,7 +29,7 @@ from .laws import LawData, hybrid_step, integral_step, terms_then_chart, trackin
 from .reference import Reference, as_reference
 
 __all__ = ["ControlStep", "HybridPositionForceController", "ForceIntegrator", "ForceReference", "as_gain",
-           "wrap_error", "measured_lambda", "tracking_errors"]
+           "wrap_error", "measured_lambda", "tracking_errors", "CompiledSampleMixin"]
 
 
 def as_gain(K, dim: int, name: str) -> np.ndarray:
@@ -190,7 +190,23 @@ def measured_lambda(measurement: Measurement, A: np.ndarray, ideal: bool, law: L
     return law.force_coordinates(A, measurement.force)
 
 
-class HybridPositionForceController:
+class CompiledSampleMixin:
+    """Base of the hybrid controllers: their one-kernel sample (built in ``__init__`` as ``_fast``,
+    run by ``_step_compiled``) is tried first, where it applies."""
+
+    def _try_compiled(self, t, q, v, measurement):
+        """The compiled sample, or None (no kernel, other shapes, ideal-sensor multipliers to use, or
+        a problem the per-call path names)."""
+        if self._fast is None or q.shape != (self.model.nq,) or v.shape != (self.model.n,) or (
+                self.ideal_force_sensor and measurement.lam_plant is not None):
+            return None
+        step = self._step_compiled(t, q, v, measurement)
+        if step is not None:
+            self.last = step
+        return step
+
+
+class HybridPositionForceController(CompiledSampleMixin):
     """Unified hybrid position/force controller (eqs. 18–20) for a holonomic system.
 
     Parameters
@@ -317,12 +333,9 @@ class HybridPositionForceController:
         """Evaluate the control law at a sample (see the class notes)."""
         q = np.ascontiguousarray(q, dtype=float)
         v = np.ascontiguousarray(v, dtype=float)
-        if self._fast is not None and q.shape == (self.model.nq,) and v.shape == (self.model.n,) and not (
-                self.ideal_force_sensor and measurement.lam_plant is not None):
-            step = self._step_compiled(t, q, v, measurement)
-            if step is not None:
-                self.last = step
-                return step
+        step = self._try_compiled(t, q, v, measurement)
+        if step is not None:
+            return step
         chart, model = self._chart, self._model
         cs = chart.evaluate(q, v)
         phi = cs.phi

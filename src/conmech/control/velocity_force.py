@@ -18,7 +18,7 @@ import numpy as np
 
 from ..dynamics.system import ConstrainedSystem
 from ..errors import ShapeError
-from .hybrid import ControlStep, ForceIntegrator, ForceReference, as_gain, measured_lambda
+from .hybrid import CompiledSampleMixin, ControlStep, ForceIntegrator, ForceReference, as_gain, measured_lambda
 from .interface import own_views
 from .laws import LawData, hybrid_step, terms_then_chart
 from .reference import as_reference
@@ -26,7 +26,7 @@ from .reference import as_reference
 __all__ = ["HybridVelocityForceController"]
 
 
-class HybridVelocityForceController:
+class HybridVelocityForceController(CompiledSampleMixin):
     """Hybrid velocity/force controller (eq. 21).
 
     Parameters
@@ -109,12 +109,9 @@ class HybridVelocityForceController:
     def step(self, t, q, v, measurement) -> ControlStep:
         q = np.ascontiguousarray(q, dtype=float)
         v = np.ascontiguousarray(v, dtype=float)
-        if self._fast is not None and q.shape == (self.model.nq,) and v.shape == (self.model.n,) and not (
-                self.ideal_force_sensor and measurement.lam_plant is not None):
-            step = self._step_compiled(t, q, v, measurement)
-            if step is not None:
-                self.last = step
-                return step
+        step = self._try_compiled(t, q, v, measurement)
+        if step is not None:
+            return step
         J = self.basis.jacobian(q)
         u = self.basis.quasi_velocity(q, v, J)
         ref = self.reference(t)
