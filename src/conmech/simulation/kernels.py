@@ -194,7 +194,8 @@ def rk4_period(nh, q, v, p, tau, hstep, substeps, mode, alpha, beta, tol, maxit,
     into ``qout, vout``; ``lam0`` receives the multipliers at the start state. Returns a status.
 
     Stage j (1..3) evaluates at ``(q, v) + c_j h (Kq[j-1], Kv[j-1])`` with ``c = (1/2, 1/2, 1)``;
-    ``Kq[j]`` is the stage velocity and ``Kv[j]`` the stage acceleration.
+    ``Kq[j]`` is the stage's configuration rate (``qrate``, (nq,)) and ``Kv[j]`` its acceleration;
+    ``normalize`` projects q back onto the configuration manifold after each step.
     """
     n = v.shape[0]
     nq = q.shape[0]
