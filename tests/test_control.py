@@ -230,3 +230,33 @@ def test_one_kernel_step_equals_the_per_call_step_on_the_ellipse():
     res2 = cm.simulate(sc.plant, gen, sc.q0, sc.v0, 1.0)
     assert np.abs(res.tau - res2.tau).max() < 1e-12 and np.abs(res.q - res2.q).max() < 1e-12
     assert np.abs(res.signals["lam_int"] - res2.signals["lam_int"]).max() < 1e-12
+
+
+def test_transformed_coordinates_run_compiled_and_equal_the_per_stage_path(rng):
+    """q' = T q: the pulled-back model and chart kernels (LinearlyTransformedSystem.plant_model,
+    LinearlyTransformedChart.chart_kernel) give the numpy transforms of the base terms, and the
+    compiled closed loop equals the per-stage, per-call one."""
+    T = np.array([[1.0, 0.5], [0.0, 2.0]])
+    sc = ex.hybrid_scenario()
+    model = cm.LinearlyTransformedSystem(sc.model, T)
+    chart = cm.LinearlyTransformedChart(sc.chart, T)
+    assert model.plant_model() is not None and chart.chart_kernel() is not None
+    Ti = np.linalg.inv(T)  # the independent reference: explicit inverse and numpy products
+    for _ in range(3):
+        q, v = T @ (sc.q0 + 0.01 * rng.normal(size=2)), rng.normal(size=2)
+        base = sc.model.terms(Ti @ q, Ti @ v)
+        t = model.terms(q, v)
+        np.testing.assert_allclose(t.M, Ti.T @ base.M @ Ti, atol=1e-14)
+        np.testing.assert_allclose(t.C + t.N, Ti.T @ (base.C + base.N), atol=1e-14)
+        np.testing.assert_allclose(t.A, base.A @ Ti, atol=1e-14)
+    plant = cm.LinearlyTransformedSystem(sc.plant, T)
+    q0, v0 = T @ sc.q0, T @ sc.v0
+
+    def ctrl(compiled):
+        return cm.HybridPositionForceController(model, chart, ex.KP, ex.KV, ex.KI, ex.x_reference(),
+                                                lam_d=ex.lam_reference, compiled=compiled)
+
+    fast = cm.simulate(plant, ctrl(True), q0, v0, 0.5)
+    slow = cm.simulate(plant, ctrl(False), q0, v0, 0.5, compiled=False)
+    assert fast.info["compiled"] and not slow.info["compiled"]
+    assert np.abs(fast.q - slow.q).max() < 1e-12 and np.abs(fast.tau - slow.tau).max() < 1e-10

@@ -369,6 +369,43 @@ def _margin_exprs(relations, name):
     return exprs
 
 
+@kernel
+def base_chart(q, v, cp, phi, phidot, J, jd):
+    """Placeholder: the base chart's kernel (``specialize(base_chart=...)``)."""
+    raise NotImplementedError("bind with specialize(base_chart=...)")
+
+
+@kernel
+def transformed_chart(q, v, cp, phi, phidot, J, jd):
+    """A :class:`LinearlyTransformedChart` from its base chart's kernel: the base at
+    ``(T^-1 q', T^-1 v')``, then ``J' = T J``, ``(Jdot phidot)' = T Jdot phidot``;
+    ``cp = (n, T (n*n), T^-1 (n*n), base parameters)``."""
+    n = v.shape[0]
+    T = cp[1:1 + n * n].reshape((n, n))
+    Ti = cp[1 + n * n:1 + 2 * n * n].reshape((n, n))
+    qb, vb = np.empty(n), np.empty(n)
+    for i in range(n):
+        s, t = 0.0, 0.0
+        for j in range(n):
+            s += Ti[i, j] * q[j]
+            t += Ti[i, j] * v[j]
+        qb[i], vb[i] = s, t
+    Jb, jdb = np.empty(J.shape), np.empty(n)
+    st = base_chart(qb, vb, cp[1 + 2 * n * n:], phi, phidot, Jb, jdb)
+    m = J.shape[1]
+    for i in range(n):
+        s = 0.0
+        for a in range(n):
+            s += T[i, a] * jdb[a]
+        jd[i] = s
+        for c in range(m):
+            s = 0.0
+            for a in range(n):
+                s += T[i, a] * Jb[a, c]
+            J[i, c] = s
+    return st
+
+
 class LinearlyTransformedChart(Chart):
     """A chart of the system in coordinates ``q' = T q``: ``psi' = T psi``, ``J' = T J``.
 
@@ -418,6 +455,17 @@ class LinearlyTransformedChart(Chart):
     def evaluate(self, q, v):
         st = self.base.evaluate(self.Tinv @ np.asarray(q, float), self.Tinv @ np.asarray(v, float))
         return ChartState(st.phi, st.phidot, self.T @ st.J, self.T @ st.jdot_phidot)
+
+    def chart_kernel(self):
+        """``(kernel, params)``: :func:`transformed_chart` over the base chart's kernel (None when the
+        base has none)."""
+        ck = self.base.chart_kernel() if hasattr(self.base, "chart_kernel") else None
+        if ck is None:
+            return None
+        if "_ck" not in self.__dict__:
+            cp = np.concatenate(([float(self.n)], self.T.ravel(), self.Tinv.ravel(), ck[1]))
+            self.__dict__["_ck"] = (transformed_chart.specialize(base_chart=ck[0]), cp)
+        return self.__dict__["_ck"]
 
     def in_domain(self, phi):
         return self.base.in_domain(phi)

@@ -15,11 +15,13 @@ from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
+from ..compile import kernel
 from ..errors import ShapeError
 from ..linalg import as_matrix, as_vector
 
 __all__ = ["PlantModel", "SystemTerms", "DynamicsTerms", "ConstrainedSystem", "LinearlyTransformedSystem",
-           "system_dynamics"]
+           "system_dynamics", "metric_pullback", "covector_pullback", "rows_pullback", "transformed_terms",
+           "transformed_residual"]
 
 
 class SystemTerms(NamedTuple):
@@ -288,6 +290,93 @@ def system_dynamics(system: ConstrainedSystem, q, v, tau, **kwargs):
     return constrained_dynamics(t.M, t.C + t.N, t.A, t.b, tau, **kwargs)
 
 
+# -- q' = T q: the pullbacks, written once (the Python methods and the compiled model call them) --
+@kernel(inline="always")
+def metric_pullback(Ti, M, out):
+    """``out = Ti^T M Ti`` (n, n): a metric (the mass matrix) in the coordinates ``q' = T q``."""
+    n = Ti.shape[0]
+    for i in range(n):
+        for j in range(n):
+            s = 0.0
+            for a in range(n):
+                t = 0.0
+                for b in range(n):
+                    t += M[a, b] * Ti[b, j]
+                s += Ti[a, i] * t
+            out[i, j] = s
+
+
+@kernel(inline="always")
+def covector_pullback(Ti, x, out):
+    """``out = Ti^T x`` (n,): a generalized force in the coordinates ``q' = T q``."""
+    n = Ti.shape[0]
+    for i in range(n):
+        s = 0.0
+        for a in range(n):
+            s += Ti[a, i] * x[a]
+        out[i] = s
+
+
+@kernel(inline="always")
+def rows_pullback(A, Ti, out):
+    """``out = A Ti`` (k, n): constraint rows in the coordinates ``q' = T q``."""
+    k, n = A.shape
+    for r in range(k):
+        for j in range(n):
+            s = 0.0
+            for a in range(n):
+                s += A[r, a] * Ti[a, j]
+            out[r, j] = s
+
+
+@kernel
+def base_terms(q, v, p, M, C, N, A, b):
+    """Placeholder: the base model's terms kernel (``specialize(base_terms=...)``)."""
+    raise NotImplementedError("bind with specialize(base_terms=...)")
+
+
+@kernel
+def base_residual(q, p, H):
+    """Placeholder: the base model's residual kernel (``specialize(base_residual=...)``)."""
+    raise NotImplementedError("bind with specialize(base_residual=...)")
+
+
+@kernel
+def transformed_terms(q, v, p, M, C, N, A, b):
+    """The terms of a :class:`LinearlyTransformedSystem` from its base's kernel;
+    ``p = (n, T^-1 (n*n), base parameters)``."""
+    n = v.shape[0]
+    Ti = p[1:1 + n * n].reshape((n, n))
+    qb, vb = np.empty(n), np.empty(n)
+    for i in range(n):
+        s, t = 0.0, 0.0
+        for j in range(n):
+            s += Ti[i, j] * q[j]
+            t += Ti[i, j] * v[j]
+        qb[i], vb[i] = s, t
+    Mb, Cb, Nb, Ab = np.empty((n, n)), np.empty(n), np.empty(n), np.empty(A.shape)
+    base_terms(qb, vb, p[1 + n * n:], Mb, Cb, Nb, Ab, b)
+    metric_pullback(Ti, Mb, M)
+    covector_pullback(Ti, Cb, C)
+    covector_pullback(Ti, Nb, N)
+    rows_pullback(Ab, Ti, A)
+    return 0
+
+
+@kernel
+def transformed_residual(q, p, H):
+    """The holonomic residual of a :class:`LinearlyTransformedSystem`, ``H(T^-1 q')``."""
+    n = q.shape[0]
+    Ti = p[1:1 + n * n].reshape((n, n))
+    qb = np.empty(n)
+    for i in range(n):
+        s = 0.0
+        for j in range(n):
+            s += Ti[i, j] * q[j]
+        qb[i] = s
+    base_residual(qb, p[1 + n * n:], H)
+
+
 class LinearlyTransformedSystem(ConstrainedSystem):
     """The same system in coordinates ``q' = T q`` (T constant, invertible).
 
@@ -333,18 +422,25 @@ class LinearlyTransformedSystem(ConstrainedSystem):
     def from_base(self, q):
         return self.T @ np.asarray(q, float)
 
+    def _pull(self, kern, x, shape):
+        out = np.empty(shape)
+        if kern is rows_pullback:
+            kern(np.ascontiguousarray(x, dtype=float), self.Tinv, out)
+        else:
+            kern(self.Tinv, np.ascontiguousarray(x, dtype=float), out)
+        return out
+
     def mass_matrix(self, q):
-        M = self.base.mass_matrix(self.to_base(q))
-        return self.Tinv.T @ M @ self.Tinv
+        return self._pull(metric_pullback, self.base.mass_matrix(self.to_base(q)), (self.n, self.n))
 
     def coriolis(self, q, v):
-        return self.Tinv.T @ self.base.coriolis(self.to_base(q), self.to_base(v))
+        return self._pull(covector_pullback, self.base.coriolis(self.to_base(q), self.to_base(v)), self.n)
 
     def gravity(self, q):
-        return self.Tinv.T @ self.base.gravity(self.to_base(q))
+        return self._pull(covector_pullback, self.base.gravity(self.to_base(q)), self.n)
 
     def constraint_jacobian(self, q):
-        return self.base.constraint_jacobian(self.to_base(q)) @ self.Tinv
+        return self._pull(rows_pullback, self.base.constraint_jacobian(self.to_base(q)), (self.k, self.n))
 
     def constraint_bias(self, q, v):
         return self.base.constraint_bias(self.to_base(q), self.to_base(v))
@@ -357,5 +453,19 @@ class LinearlyTransformedSystem(ConstrainedSystem):
 
     def terms(self, q, v):
         t = self.base.terms(self.to_base(q), self.to_base(v))
-        Ti = self.Tinv
-        return SystemTerms(Ti.T @ t.M @ Ti, Ti.T @ t.C, Ti.T @ t.N, t.A @ Ti, t.b)
+        n, k = self.n, self.k
+        return SystemTerms(self._pull(metric_pullback, t.M, (n, n)), self._pull(covector_pullback, t.C, n),
+                           self._pull(covector_pullback, t.N, n), self._pull(rows_pullback, t.A, (k, n)),
+                           np.asarray(t.b, dtype=float))
+
+    def plant_model(self) -> PlantModel | None:
+        """The base's compiled model pulled back by ``q' = T q`` (:func:`transformed_terms`,
+        :func:`transformed_residual`); None when the base has none or is not a vector space."""
+        pm = self.base.plant_model()
+        if pm is None or pm.rate is not None:
+            return None
+        if "_pm" not in self.__dict__:
+            params = np.concatenate(([float(self.n)], self.Tinv.ravel(), pm.params))
+            self.__dict__["_pm"] = PlantModel(transformed_terms.specialize(base_terms=pm.terms),
+                                              transformed_residual.specialize(base_residual=pm.residual), params)
+        return self.__dict__["_pm"]
