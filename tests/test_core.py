@@ -114,8 +114,8 @@ def test_min_norm_simulation_warns_once():
 def test_compiled_plant_equals_per_stage_plant(stab):
     p = spherical_pendulum()
     q0, v0 = initial_state()
-    a = cm.simulate(p, None, q0 * (1 + 1e-7), v0, 1.0, stabilization=stab, compiled=True)
-    b = cm.simulate(p, None, q0 * (1 + 1e-7), v0, 1.0, stabilization=stab, compiled=False)
+    a = cm.simulate(p, None, q0 * (1 + 1e-7), v0, 1.0, stabilization=stab, compiled=True, initial_tol=np.inf)
+    b = cm.simulate(p, None, q0 * (1 + 1e-7), v0, 1.0, stabilization=stab, compiled=False, initial_tol=np.inf)
     assert a.info["compiled"] and not b.info["compiled"]
     assert np.max(np.abs(a.q - b.q)) < 1e-12 and np.max(np.abs(a.lam - b.lam)) < 1e-10
     assert np.max(np.abs(a.constraint_violation - b.constraint_violation)) < 1e-12

@@ -49,14 +49,15 @@ def test_baumgarte_gains_checked_against_step(pendulum):
     q0, v0 = initial_state()
     with pytest.raises(cm.StabilizationError, match=r"unstable with RK4 at step h=0.001"):
         cm.simulate(pendulum, None, q0, v0, 0.1, stabilization=Baumgarte(alpha=5000.0, beta=5000.0))
-    r = cm.simulate(pendulum, None, q0 * (1 + 1e-6), v0, 5.0, stabilization=Baumgarte(alpha=20.0, beta=20.0))
+    r = cm.simulate(pendulum, None, q0 * (1 + 1e-6), v0, 5.0, stabilization=Baumgarte(alpha=20.0, beta=20.0),
+                    initial_tol=np.inf)  # start off the constraint on purpose
     # the initial violation 1e-6 decays
     assert r.constraint_violation[0] > 5e-7 and r.constraint_violation[-1] < 1e-10
 
 
 def test_projection_fixes_initial_violation_and_reports_non_convergence(pendulum):
     q0, v0 = initial_state()
-    r = cm.simulate(pendulum, None, q0 * 1.01, v0, 0.01)
+    r = cm.simulate(pendulum, None, q0 * 1.01, v0, 0.01, initial_tol=np.inf)
     assert r.constraint_violation[-1] < 1e-13
     with pytest.raises(cm.StabilizationError, match="did not converge"):
         Projection(max_iter=1).correct(pendulum, q0 * 3.0, v0)
@@ -157,3 +158,18 @@ def test_export_csv_npz_and_metrics(pendulum, tmp_path):
     assert np.array_equal(z["lam"], r.lam) and "signal_f" in z
     m = r.metrics()
     assert m["steps"] == 50 and m["control_period"] == 1e-3 and "energy_drift_relative" not in m
+
+
+def test_an_inconsistent_initial_state_is_refused_or_projected_and_reported(pendulum):
+    """simulate() never projects an initial state silently: off the constraints it raises with the
+    residuals, or with project_initial=True it projects and reports the change."""
+    q0, v0 = initial_state()
+    with pytest.raises(cm.InitialStateError, match=r"max \|H\(q0\)\| = .* project_initial=True"):
+        cm.simulate(pendulum, None, q0 * 1.01, v0, 0.01)
+    with pytest.raises(cm.InitialStateError, match=r"max \|A\(q0\) v0\|"):
+        cm.simulate(pendulum, None, q0, v0 + 0.3 * q0 / np.linalg.norm(q0), 0.01)
+    r = cm.simulate(pendulum, None, q0 * 1.01, v0, 0.01, project_initial=True)
+    rep = r.info["initial_projection"]
+    assert rep["residual_before"] > 1e-3 and rep["q_change_max"] > 1e-3
+    assert r.constraint_violation[0] < 1e-12
+    assert "initial_projection" not in cm.simulate(pendulum, None, q0, v0, 0.01).info

@@ -20,6 +20,7 @@ __all__ = [
     "ActuatorSingularityError",
     "ActuatorSingularityWarning",
     "TimingWarning",
+    "InitialStateError",
 ]
 
 
@@ -105,6 +106,11 @@ class RankDeficientError(ConmechError, ValueError):
 
 class ChartDomainError(ConmechError, ValueError):
     """A chart was evaluated outside its declared domain."""
+
+
+class InitialStateError(ConmechError, ValueError):
+    """The initial state of a simulation is off the constraints (``H(q0) != c`` or
+    ``A(q0) v0 != 0``); the message gives the residuals and the remedy."""
 
 
 class StabilizationError(ConmechError, ValueError):

@@ -112,7 +112,7 @@ class RaibertCraigController(_JointTracking):
         super().__init__(model, chart, Kp, Kv, reference, lam_d, f_d)
         if self.force_reference is None:
             raise ValueError("RaibertCraigController needs a force reference (lam_d= or f_d=)")
-        self.KI = as_gain(KI, model.k, "KI")
+        self.KI = as_gain(KI, model.k, "KI", allow_zero=True)
         self.force_loop = ForceIntegrator(self.KI)
         self.reset()
 

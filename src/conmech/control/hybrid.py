@@ -32,8 +32,18 @@ __all__ = ["ControlStep", "HybridPositionForceController", "ForceIntegrator", "F
            "wrap_error", "measured_lambda", "tracking_errors", "CompiledSampleMixin"]
 
 
-def as_gain(K, dim: int, name: str) -> np.ndarray:
-    """A gain matrix (dim, dim) from a scalar, a vector (diagonal) or a matrix."""
+def as_gain(K, dim: int, name: str, *, allow_zero: bool = False) -> np.ndarray:
+    """A gain matrix (dim, dim) from a scalar, a vector (diagonal) or a matrix, checked symmetric
+    positive definite (positive semi-definite with ``allow_zero``, e.g. an integral gain that may
+    be switched off): the closed loops of eqs. 22 are stable only for such gains.
+
+    Raises
+    ------
+    ShapeError
+        For a wrong shape.
+    ValueError
+        For a non-finite, non-symmetric or indefinite gain (the message gives its eigenvalues).
+    """
     K = np.asarray(K, float)
     if K.ndim == 0:
         K = K * np.eye(dim)
@@ -45,6 +55,13 @@ def as_gain(K, dim: int, name: str) -> np.ndarray:
         raise ShapeError(f"{name} must be a scalar, ({dim},) or ({dim}, {dim}); got {K.shape}")
     if not np.all(np.isfinite(K)):
         raise ValueError(f"{name} must be finite, got {K}")
+    if np.abs(K - K.T).max(initial=0.0) > 1e-12 * np.abs(K).max(initial=0.0):
+        raise ValueError(f"{name} must be symmetric, got {K.tolist()}")
+    ev = np.linalg.eigvalsh(K) if dim else np.zeros(0)
+    if ev.size and (ev.min() < 0 or (not allow_zero and ev.min() <= 0)):
+        kind = "positive semi-definite" if allow_zero else "positive definite"
+        raise ValueError(f"{name} must be symmetric {kind} (its eigenvalues are {np.round(ev, 6).tolist()}); the "
+                         f"error dynamics of eq. 22 are unstable otherwise")
     return K
 
 
@@ -270,7 +287,7 @@ class HybridPositionForceController(CompiledSampleMixin):
         m, k = chart.m, model.k
         self.Kp = as_gain(Kp, m, "Kp")
         self.Kv = as_gain(Kv, m, "Kv")
-        self.KI = as_gain(KI, k, "KI")
+        self.KI = as_gain(KI, k, "KI", allow_zero=True)
         self.force_loop = ForceIntegrator(self.KI)
         self.reference: Reference = as_reference(reference, m, "reference")
         self.force_reference = ForceReference(k, model.n, lam_d, f_d)

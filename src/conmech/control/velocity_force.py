@@ -58,7 +58,7 @@ class HybridVelocityForceController(CompiledSampleMixin):
                              f"(n={model.n}, m={model.n - model.k})")
         self.model, self.basis = model, basis
         self.Kp = as_gain(Kp, basis.m, "Kp")
-        self.KI = as_gain(KI, model.k, "KI")
+        self.KI = as_gain(KI, model.k, "KI", allow_zero=True)
         self.force_loop = ForceIntegrator(self.KI)
         self.reference = as_reference(reference, basis.m, "reference")
         self.force_reference = ForceReference(model.k, model.n, lam_d, f_d)

@@ -24,7 +24,7 @@ from scipy.integrate import solve_ivp
 from ..compile import backend
 from ..dynamics.constrained import constrained_accel_one
 from ..dynamics.system import ConstrainedSystem, PlantModel
-from ..errors import NonFiniteError, SimulationError, StabilizationError
+from ..errors import InitialStateError, NonFiniteError, SimulationError, StabilizationError
 from ..linalg import (
     NO_CONVERGENCE,
     NON_FINITE,
@@ -243,12 +243,21 @@ class SystemPlant:
     compiled : bool or None
         None: the compiled path when the system, integrator and stabilization offer it; True:
         require it (an error says why not); False: the per-stage path.
+    project_initial : bool
+        An initial state off the constraints (``max |H(q0)|`` or ``max |A(q0) v0|`` above
+        ``initial_tol``) raises :class:`~conmech.errors.InitialStateError` (default); True projects
+        it onto them (Gauss–Newton in the metric M, then ``v <- P_T v``) and reports the change in
+        ``info()["initial_projection"]``.
+    initial_tol : float
+        The tolerance of that check.
     """
 
     def __init__(self, system: ConstrainedSystem, *, period: float, integrator="rk4", stabilization="projection",
                  substeps: int = 1, rtol: float = 1e-10, atol: float = 1e-12, on_dependent: str = "raise",
-                 compiled: bool | None = None):
+                 compiled: bool | None = None, project_initial: bool = False, initial_tol: float = 1e-8):
         self.system = system
+        self.project_initial, self.initial_tol = bool(project_initial), float(initial_tol)
+        self.initial_projection: dict[str, Any] | None = None
         self.n, self.k, self.nq, self.nh = system.n, system.k, system.nq, system.n_holonomic
         self.period = float(period)
         self.integrator = make_integrator(integrator, substeps=substeps, rtol=rtol, atol=atol)
@@ -295,19 +304,49 @@ class SystemPlant:
     # -- Plant ----------------------------------------------------------------------------
     def start(self, q0, v0) -> None:
         q, v = self.system.check_state(q0, v0)
-        self.q, self.v = q.copy(), v.copy()
         self._sys = self.system.with_data(self.system.create_data())  # the plant's own data: never the controller's
+        q, v = self._check_initial(q, v)
+        self.q, self.v = q.copy(), v.copy()
         try:
             self.system.potential_energy(self.q)
             self.has_energy = True
         except NotImplementedError:
             self.has_energy = False
 
+    def _check_initial(self, q, v):
+        """The initial-state check (see ``project_initial``); returns the state to start from."""
+        sys_ = self._sys
+        H = np.abs(sys_.constraint_residual(q)) if self.nh else np.zeros(0)
+        Av = np.abs(sys_.constraint_jacobian(q) @ v) if self.k else np.zeros(0)
+        h_max, v_max = float(H.max(initial=0.0)), float(Av.max(initial=0.0))
+        if h_max <= self.initial_tol and v_max <= self.initial_tol:
+            return q, v
+        if not self.project_initial:
+            where = []
+            if h_max > self.initial_tol:
+                where.append(f"max |H(q0)| = {h_max:.3e} (row {int(H.argmax())})")
+            if v_max > self.initial_tol:
+                where.append(f"max |A(q0) v0| = {v_max:.3e} (row {int(Av.argmax())})")
+            raise InitialStateError(f"the initial state is off the constraints: {', '.join(where)} > "
+                                    f"{self.initial_tol:g}; start on the constraint manifold, or pass "
+                                    f"project_initial=True to project it (the change is reported in "
+                                    f"info['initial_projection'])")
+        from .stabilization import Projection
+
+        q1, v1 = Projection(tol=min(1e-12, self.initial_tol), max_iter=50).correct(sys_, q, v)
+        self.initial_projection = {"residual_before": h_max, "rate_before": v_max,
+                                   "q_change_max": float(np.abs(np.asarray(q1) - q).max()),
+                                   "v_change_max": float(np.abs(np.asarray(v1) - v).max())}
+        return np.asarray(q1, dtype=float), np.asarray(v1, dtype=float)
+
     def info(self) -> dict[str, Any]:
-        return {"integrator": self.integrator.name, "substeps": self.substeps, "stabilization": self.stab.name,
-                "compiled": self.kern is not None and backend() == "numba",
-                "compiled_path": "plant kernels" if self.kern is not None else self.why_not_compiled,
-                "rank_min": int(self.min_rank)}
+        out = {"integrator": self.integrator.name, "substeps": self.substeps, "stabilization": self.stab.name,
+               "compiled": self.kern is not None and backend() == "numba",
+               "compiled_path": "plant kernels" if self.kern is not None else self.why_not_compiled,
+               "rank_min": int(self.min_rank)}
+        if self.initial_projection is not None:
+            out["initial_projection"] = self.initial_projection
+        return out
 
     def sample(self, t, tau_prev):
         q, v, sys_ = self.q, self.v, self._sys

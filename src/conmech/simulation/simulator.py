@@ -58,6 +58,8 @@ def simulate(
     progress: bool = False,
     description: str = "simulating",
     compiled: bool | None = None,
+    project_initial: bool = False,
+    initial_tol: float = 1e-8,
 ) -> SimulationResult:
     """Simulate ``plant`` in closed loop with ``controller``.
 
@@ -102,6 +104,14 @@ def simulate(
         (:class:`~conmech.SymbolicSystem`, supported :class:`PinocchioSystem`) and the
         stabilization is a built-in one (None, the default); True requires it and says why
         it is unavailable; False uses the per-stage path (the same kernels per stage).
+    project_initial : bool
+        For conmech's own plants: an initial state off the constraints (``max |H(q0)|`` or
+        ``max |A(q0) v0|`` above ``initial_tol``) raises :class:`~conmech.errors.InitialStateError`
+        by default; True projects it onto them and reports the change in
+        ``info['initial_projection']``.
+    initial_tol : float
+        The tolerance of that check (``np.inf`` starts from any state as given, e.g. to study how a
+        stabilization removes an initial drift).
 
     Returns
     -------
@@ -112,6 +122,8 @@ def simulate(
 
     Raises
     ------
+    InitialStateError
+        If the initial state is off the constraints (unless ``project_initial``).
     SimulationError
         If the state becomes non-finite (names the time and the coordinate).
     StabilizationError
@@ -119,7 +131,8 @@ def simulate(
     """
     steps = check_timing(control_period, duration)
     p = as_plant(plant, control_period=control_period, integrator=integrator, substeps=substeps, rtol=rtol,
-                 atol=atol, stabilization=stabilization, on_dependent=on_dependent, compiled=compiled)
+                 atol=atol, stabilization=stabilization, on_dependent=on_dependent, compiled=compiled,
+                 project_initial=project_initial, initial_tol=initial_tol)
     sensor = sensor or ForceSensor()
     sense = sensor.start(p.n, control_period)
     if hasattr(controller, "reset"):
