@@ -540,27 +540,6 @@ def svd_jacobi(A, U, s, V):
 
 
 @kernel
-def lstsq_full_rank(A, b, x):
-    """``x = argmin |A x - b|`` (c,) for ``A`` (n, c) of full column rank, by the pivoted
-    Householder QR (:func:`qr_pivoted`): ``x[piv] = R^-1 Q^T b``; returns the numerical rank (the
-    solution is valid when it equals c)."""
-    n, c = A.shape
-    Y, Q, R = A.copy(), np.empty((n, c)), np.empty((c, c))
-    piv, htau = np.zeros(c, np.int64), np.empty(c)
-    r = qr_pivoted(Y, Q, R, piv, htau, default_rcond(n, c), -1)
-    z = np.empty(c)
-    qt_times(Q, c, b, z)
-    for i in range(c - 1, -1, -1):
-        t = z[i]
-        for j in range(i + 1, c):
-            t -= R[i, j] * z[j]
-        z[i] = t / R[i, i] if R[i, i] != 0.0 else 0.0
-    for i in range(c):
-        x[piv[i]] = z[i]
-    return r
-
-
-@kernel
 def workspace(n, k):
     """Scratch arrays for one constraint factorization of size (n, k) (see :func:`factor_metric`):
     ``(L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info)``."""

@@ -14,11 +14,13 @@ from __future__ import annotations
 import numpy as np
 
 from ..compile import kernel
+from ..dynamics.constrained import force_coordinates_kernel
 from ..errors import ShapeError
 from ..geometry.se3 import quat_rot_into
-from ..linalg import lstsq_full_rank
+from ..linalg import default_rcond, workspace
 
-__all__ = ["FingerRollingBasis", "rolling_jacobian", "rolling_jdot_u", "rolling_velocity_chart"]
+__all__ = ["FingerRollingBasis", "rolling_jacobian", "rolling_jdot_u", "rolling_quasi_velocity",
+           "rolling_velocity_chart"]
 
 
 @kernel(inline="always")
@@ -53,6 +55,14 @@ def rolling_jdot_u(u, bp, out):
     out[5] = 0.0
 
 
+@kernel(inline="always")
+def rolling_quasi_velocity(J, v, u):
+    """``u = argmin |J u - v|`` (m,): the least-squares coordinates of ``v`` in ``range J``
+    (:func:`conmech.dynamics.constrained.force_coordinates_kernel` with ``A = J^T``)."""
+    n, m = J.shape
+    force_coordinates_kernel(np.ascontiguousarray(J.T), v, default_rcond(n, m), workspace(n, m), u)
+
+
 @kernel
 def rolling_velocity_chart(q, v, bp, phi, phidot, J, jd):
     """The rolling basis in the chart-kernel form of :func:`conmech.control.laws.hybrid_step`, for
@@ -60,7 +70,7 @@ def rolling_velocity_chart(q, v, bp, phi, phidot, J, jd):
     (With ``phi_d = phidot_d = u_d``, ``phidd_d = udot_d``, ``K_p`` the velocity gain and ``K_v = 0``,
     the hybrid step is eq. 21.)"""
     rolling_jacobian(q, bp, J)
-    lstsq_full_rank(J, v, phi)
+    rolling_quasi_velocity(J, v, phi)
     rolling_jdot_u(phi, bp, jd)
     for i in range(phi.shape[0]):
         phidot[i] = phi[i]
@@ -104,9 +114,10 @@ class FingerRollingBasis:
         return out
 
     def quasi_velocity(self, q, v, J=None) -> np.ndarray:
-        """``u = argmin |J u - v|`` (the least-squares quasi-velocity; ``J`` is recomputed at q)."""
-        u, ud, Jq, jd = np.empty(2), np.empty(2), np.empty((6, 2)), np.empty(6)
-        rolling_velocity_chart(self._q(q), np.ascontiguousarray(v, dtype=float), self._bp, u, ud, Jq, jd)
+        """``u = argmin |J u - v|`` (the least-squares quasi-velocity; ``J = jacobian(q)`` unless given)."""
+        J = self.jacobian(q) if J is None else np.ascontiguousarray(J, dtype=float)
+        u = np.empty(2)
+        rolling_quasi_velocity(J, np.ascontiguousarray(v, dtype=float), u)
         return u
 
     def chart_kernel(self):

@@ -24,9 +24,10 @@ import numpy as np
 
 from ..compile import kernel
 from ..dynamics.chart import Chart
+from ..dynamics.constrained import force_coordinates_kernel
 from ..dynamics.system import ConstrainedSystem
 from ..errors import ActuatorSingularityError, ActuatorSingularityWarning, ConmechError, ShapeError
-from ..linalg import as_matrix, as_vector, qr_pivoted, qt_times, svd_jacobi, workspace
+from ..linalg import as_matrix, as_vector, default_rcond, qr_pivoted, svd_jacobi, workspace
 from .hybrid import as_gain, period_array, tracking_errors
 from .interface import own_views
 from .laws import LawData, evaluate_sample, hybrid_law, terms_then_chart, tracking_accel
@@ -93,21 +94,14 @@ def minimal_norm_kernel(Pa, tau_tilde, m, singular_tol, paper, tau_a, N, info):
         piv, htau = np.zeros(na, np.int64), np.empty(na)
         qr_pivoted(Y, Q, R, piv, htau, 0.0, r)
         cols = np.sort(piv[:r])
-        Ys = np.empty((n, r))
+        At = np.empty((r, n))  # the chosen columns as rows: x = their least-squares coordinates of tau_tilde
         for i in range(n):
             for j in range(r):
-                Ys[i, j] = Pa[i, cols[j]]
-        Q2, R2, piv2, h2 = np.empty((n, r)), np.empty((r, r)), np.zeros(r, np.int64), np.empty(r)
-        qr_pivoted(Ys, Q2, R2, piv2, h2, 0.0, r)
+                At[j, i] = Pa[i, cols[j]]
         x = np.empty(r)
-        qt_times(Q2, r, tau_tilde, x)
-        for i in range(r - 1, -1, -1):  # R2 x = Q2^T tau_tilde
-            t = x[i]
-            for j in range(i + 1, r):
-                t -= R2[i, j] * x[j]
-            x[i] = t / R2[i, i]
+        force_coordinates_kernel(At, tau_tilde, default_rcond(n, r), workspace(n, r), x)
         for j in range(r):
-            tau_a[cols[piv2[j]]] = x[j]
+            tau_a[cols[j]] = x[j]
         for j in range(r, na):  # tau_a <- tau_1 - N N^T tau_1
             t = 0.0
             for i in range(na):
