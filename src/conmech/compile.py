@@ -36,7 +36,7 @@ import types
 from collections.abc import Callable
 from typing import Any, Literal
 
-__all__ = ["Kernel", "kernel", "backend", "set_backend", "BACKENDS"]
+__all__ = ["Kernel", "kernel", "backend", "set_backend", "BACKENDS", "overridden_hook"]
 
 BackendName = Literal["numba", "python"]
 BACKENDS: tuple[str, ...] = ("numba", "python")
@@ -249,3 +249,35 @@ def kernel(fn: Callable | None = None, **options):
     if fn is None:
         return lambda f: Kernel(f, **options)
     return Kernel(fn, **options)
+
+
+def overridden_hook(obj, owner_attr: str, hooks) -> str | None:
+    """Which of ``hooks`` a subclass overrides below the class that defines ``owner_attr`` (the
+    attribute that offers a compiled form), or None.
+
+    A class offers a compiled form of its Python methods (``compiled_settings``, ``packed``, a
+    ``compiled`` flag); a user subclass that overrides one of those methods would silently lose
+    its override on the compiled path, so callers take the Python path (or say why) instead.
+
+    Parameters
+    ----------
+    obj : object
+    owner_attr : str
+        The attribute whose defining class owns the compiled form.
+    hooks : iterable of str
+        The methods the compiled form replaces.
+
+    Returns
+    -------
+    str or None
+        The first overridden hook, or None (also when no class defines ``owner_attr``).
+    """
+    mro = type(obj).__mro__
+    owner = next((c for c in mro if owner_attr in c.__dict__), None)
+    if owner is None:
+        return None
+    for hook in hooks:
+        definer = next((c for c in mro if hook in c.__dict__), None)
+        if definer is not None and definer is not owner and issubclass(definer, owner):
+            return hook
+    return None

@@ -21,7 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from .._jit.tree import flat_tool_rows, rolling_rows
-from ..compile import kernel
+from ..compile import kernel, overridden_hook
 from ..errors import ShapeError
 from ..geometry.se3 import quat_exp_into, quat_mul_into, quat_rot_into, quat_to_rot, so3_exp
 from ..linalg import cholesky_spd
@@ -163,15 +163,10 @@ class BodyConstraint:
 
 
 def _kernel_form(c):
-    """``c.packed()`` when the class that defines ``packed`` also defines the rows, bias and
-    residual in use (a subclass overriding any of them runs through its Python methods); else None."""
-    owner = next((k for k in type(c).__mro__ if "packed" in k.__dict__), None)
-    if owner is None:
+    """``c.packed()`` when the rows, bias and residual in use are those of the class that defines
+    ``packed`` (a subclass overriding any of them runs through its Python methods); else None."""
+    if not hasattr(c, "packed") or overridden_hook(c, "packed", ("rows", "bias", "residual")):
         return None
-    for hook in ("rows", "bias", "residual"):
-        definer = next((k for k in type(c).__mro__ if hook in k.__dict__), None)
-        if definer is not None and definer is not owner and issubclass(definer, owner):
-            return None
     return c.packed()
 
 

@@ -21,7 +21,7 @@ from typing import Any, NamedTuple, Protocol, runtime_checkable
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..compile import backend
+from ..compile import backend, overridden_hook
 from ..dynamics.constrained import constrained_accel_one
 from ..dynamics.system import ConstrainedSystem, PlantModel
 from ..errors import InitialStateError, NonFiniteError, SimulationError, StabilizationError
@@ -287,7 +287,7 @@ class SystemPlant:
                            f"kernels its configuration space needs (nq = {self.nq} != n = {self.n})")
         if not self.integrator.compiled:
             reasons.append(f"integrator {self.integrator.name!r} has no compiled form")
-        elif isinstance(self.integrator, RK4) and type(self.integrator).advance is not RK4.advance:
+        elif overridden_hook(self.integrator, "compiled", ("advance",)):
             reasons.append(f"{type(self.integrator).__name__} overrides RK4.advance, so the compiled RK4 kernel "
                            f"would not run it")
         settings, why = compiled_form(self.stab)

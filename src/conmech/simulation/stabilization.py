@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..compile import overridden_hook
 from ..dynamics.system import ConstrainedSystem
 from ..errors import StabilizationError
 from ..linalg import default_rcond, factor_metric, least_change, raise_status, workspace
@@ -191,10 +192,9 @@ def compiled_form(stab: Stabilization) -> tuple[tuple | None, str]:
     settings = stab.compiled_settings()
     if settings is None:
         return None, f"{type(stab).__name__} has no compiled_settings()"
-    owner = next(c for c in type(stab).__mro__ if "compiled_settings" in c.__dict__)
-    for hook in ("bias", "correct"):
-        definer = next(c for c in type(stab).__mro__ if hook in c.__dict__)
-        if definer is not owner and issubclass(definer, owner):
-            return None, (f"{type(stab).__name__} overrides {hook}() of {owner.__name__}, so the compiled "
-                          f"{owner.__name__} kernel would not run it")
+    hook = overridden_hook(stab, "compiled_settings", ("bias", "correct"))
+    if hook is not None:
+        owner = next(c for c in type(stab).__mro__ if "compiled_settings" in c.__dict__)
+        return None, (f"{type(stab).__name__} overrides {hook}() of {owner.__name__}, so the compiled "
+                      f"{owner.__name__} kernel would not run it")
     return settings, ""
