@@ -17,7 +17,7 @@ import sympy as sp
 
 from ..compile import kernel
 from ..errors import ChartDomainError, ShapeError
-from ..linalg import as_matrix, as_vector
+from ..linalg import as_matrix, as_vector, q_times
 from ._codegen import Vec, as_column, as_symbol_list, lambdify
 
 __all__ = ["Chart", "ChartState", "SymbolicChart", "LinearlyTransformedChart"]
@@ -384,20 +384,13 @@ def transformed_chart(q, v, cp, phi, phidot, J, jd):
     T = cp[1:1 + n * n].reshape((n, n))
     Ti = cp[1 + n * n:1 + 2 * n * n].reshape((n, n))
     qb, vb = np.empty(n), np.empty(n)
-    for i in range(n):
-        s, t = 0.0, 0.0
-        for j in range(n):
-            s += Ti[i, j] * q[j]
-            t += Ti[i, j] * v[j]
-        qb[i], vb[i] = s, t
+    q_times(Ti, n, q, qb)
+    q_times(Ti, n, v, vb)
     Jb, jdb = np.empty(J.shape), np.empty(n)
     st = base_chart(qb, vb, cp[1 + 2 * n * n:], phi, phidot, Jb, jdb)
+    q_times(T, n, jdb, jd)
     m = J.shape[1]
     for i in range(n):
-        s = 0.0
-        for a in range(n):
-            s += T[i, a] * jdb[a]
-        jd[i] = s
         for c in range(m):
             s = 0.0
             for a in range(n):

@@ -17,10 +17,10 @@ import numpy as np
 
 from ..compile import kernel
 from ..errors import ShapeError
-from ..linalg import as_matrix, as_vector
+from ..linalg import as_matrix, as_vector, q_times, qt_times
 
 __all__ = ["PlantModel", "SystemTerms", "DynamicsTerms", "ConstrainedSystem", "LinearlyTransformedSystem",
-           "system_dynamics", "metric_pullback", "covector_pullback", "rows_pullback", "transformed_terms",
+           "system_dynamics", "metric_pullback", "rows_pullback", "transformed_terms",
            "transformed_residual"]
 
 
@@ -290,7 +290,8 @@ def system_dynamics(system: ConstrainedSystem, q, v, tau, **kwargs):
     return constrained_dynamics(t.M, t.C + t.N, t.A, t.b, tau, **kwargs)
 
 
-# -- q' = T q: the pullbacks, written once (the Python methods and the compiled model call them) --
+# -- q' = T q: the pullbacks, written once (the Python methods and the compiled model call them; a
+#    force pulls back by linalg.qt_times(T^-1, ...)) --
 @kernel(inline="always")
 def metric_pullback(Ti, M, out):
     """``out = Ti^T M Ti`` (n, n): a metric (the mass matrix) in the coordinates ``q' = T q``."""
@@ -307,26 +308,11 @@ def metric_pullback(Ti, M, out):
 
 
 @kernel(inline="always")
-def covector_pullback(Ti, x, out):
-    """``out = Ti^T x`` (n,): a generalized force in the coordinates ``q' = T q``."""
-    n = Ti.shape[0]
-    for i in range(n):
-        s = 0.0
-        for a in range(n):
-            s += Ti[a, i] * x[a]
-        out[i] = s
-
-
-@kernel(inline="always")
 def rows_pullback(A, Ti, out):
     """``out = A Ti`` (k, n): constraint rows in the coordinates ``q' = T q``."""
     k, n = A.shape
     for r in range(k):
-        for j in range(n):
-            s = 0.0
-            for a in range(n):
-                s += A[r, a] * Ti[a, j]
-            out[r, j] = s
+        qt_times(Ti, n, A[r], out[r])  # row r of A Ti = Ti^T (row r of A)
 
 
 @kernel
@@ -348,17 +334,13 @@ def transformed_terms(q, v, p, M, C, N, A, b):
     n = v.shape[0]
     Ti = p[1:1 + n * n].reshape((n, n))
     qb, vb = np.empty(n), np.empty(n)
-    for i in range(n):
-        s, t = 0.0, 0.0
-        for j in range(n):
-            s += Ti[i, j] * q[j]
-            t += Ti[i, j] * v[j]
-        qb[i], vb[i] = s, t
+    q_times(Ti, n, q, qb)  # the base coordinates q = T^-1 q'
+    q_times(Ti, n, v, vb)
     Mb, Cb, Nb, Ab = np.empty((n, n)), np.empty(n), np.empty(n), np.empty(A.shape)
     base_terms(qb, vb, p[1 + n * n:], Mb, Cb, Nb, Ab, b)
     metric_pullback(Ti, Mb, M)
-    covector_pullback(Ti, Cb, C)
-    covector_pullback(Ti, Nb, N)
+    qt_times(Ti, n, Cb, C)  # forces pull back by T^-T
+    qt_times(Ti, n, Nb, N)
     rows_pullback(Ab, Ti, A)
     return 0
 
@@ -369,11 +351,7 @@ def transformed_residual(q, p, H):
     n = q.shape[0]
     Ti = p[1:1 + n * n].reshape((n, n))
     qb = np.empty(n)
-    for i in range(n):
-        s = 0.0
-        for j in range(n):
-            s += Ti[i, j] * q[j]
-        qb[i] = s
+    q_times(Ti, n, q, qb)
     base_residual(qb, p[1 + n * n:], H)
 
 
@@ -422,25 +400,32 @@ class LinearlyTransformedSystem(ConstrainedSystem):
     def from_base(self, q):
         return self.T @ np.asarray(q, float)
 
-    def _pull(self, kern, x, shape):
-        out = np.empty(shape)
-        if kern is rows_pullback:
-            kern(np.ascontiguousarray(x, dtype=float), self.Tinv, out)
-        else:
-            kern(self.Tinv, np.ascontiguousarray(x, dtype=float), out)
+    def _metric(self, M):
+        out = np.empty((self.n, self.n))
+        metric_pullback(self.Tinv, np.ascontiguousarray(M, dtype=float), out)
+        return out
+
+    def _covector(self, x):
+        out = np.empty(self.n)
+        qt_times(self.Tinv, self.n, np.ascontiguousarray(x, dtype=float), out)
+        return out
+
+    def _rows(self, A):
+        out = np.empty((self.k, self.n))
+        rows_pullback(np.ascontiguousarray(A, dtype=float), self.Tinv, out)
         return out
 
     def mass_matrix(self, q):
-        return self._pull(metric_pullback, self.base.mass_matrix(self.to_base(q)), (self.n, self.n))
+        return self._metric(self.base.mass_matrix(self.to_base(q)))
 
     def coriolis(self, q, v):
-        return self._pull(covector_pullback, self.base.coriolis(self.to_base(q), self.to_base(v)), self.n)
+        return self._covector(self.base.coriolis(self.to_base(q), self.to_base(v)))
 
     def gravity(self, q):
-        return self._pull(covector_pullback, self.base.gravity(self.to_base(q)), self.n)
+        return self._covector(self.base.gravity(self.to_base(q)))
 
     def constraint_jacobian(self, q):
-        return self._pull(rows_pullback, self.base.constraint_jacobian(self.to_base(q)), (self.k, self.n))
+        return self._rows(self.base.constraint_jacobian(self.to_base(q)))
 
     def constraint_bias(self, q, v):
         return self.base.constraint_bias(self.to_base(q), self.to_base(v))
@@ -453,9 +438,7 @@ class LinearlyTransformedSystem(ConstrainedSystem):
 
     def terms(self, q, v):
         t = self.base.terms(self.to_base(q), self.to_base(v))
-        n, k = self.n, self.k
-        return SystemTerms(self._pull(metric_pullback, t.M, (n, n)), self._pull(covector_pullback, t.C, n),
-                           self._pull(covector_pullback, t.N, n), self._pull(rows_pullback, t.A, (k, n)),
+        return SystemTerms(self._metric(t.M), self._covector(t.C), self._covector(t.N), self._rows(t.A),
                            np.asarray(t.b, dtype=float))
 
     def plant_model(self) -> PlantModel | None:
