@@ -422,6 +422,8 @@ class PinocchioSystem(ConstrainedSystem):
         return self._ws().pin
 
     def _update(self, q, v):
+        """``(q, v, data)``: the data in use, after ``computeAllTerms`` at ``(q, v)`` (skipped when it
+        holds that state already)."""
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
         if q.shape != (self.n,) or v.shape != (self.n,):
@@ -432,11 +434,11 @@ class PinocchioSystem(ConstrainedSystem):
             pin.computeAllTerms(self.model, ws.pin, q, v)
             pin.updateFramePlacements(self.model, ws.pin)
             ws.key = key
-        return q, v
+        return q, v, ws
 
-    def _rows_bias(self, v):
-        """The constraint rows and biases from the data in use (after :meth:`_update`)."""
-        ws, cons = self._ws(), self.constraints
+    def _rows_bias(self, ws, v):
+        """The constraint rows and biases from ``ws`` (after :meth:`_update`)."""
+        cons = self.constraints
         if len(cons) == 1:
             return cons[0].rows_bias(self.model, ws.pin, v, ws.constraints[0])
         if not cons:
@@ -449,16 +451,15 @@ class PinocchioSystem(ConstrainedSystem):
         ``updateFramePlacements`` at ``(q, v)`` (frame placements, Jacobians, velocities and
         accelerations at ``qdd = 0``), shared with :meth:`terms` at the same state: read it, do not
         keep it."""
-        self._update(q, v)
-        return self.data
+        return self._update(q, v)[2].pin
 
     def terms(self, q, v) -> SystemTerms:
-        q, v = self._update(q, v)
-        d = self.data
+        q, v, ws = self._update(q, v)
+        d = ws.pin
         M = np.array(d.M)
         h = np.array(d.nle)
         N = np.array(d.g)  # computeAllTerms computes the generalized gravity too
-        A, b = self._rows_bias(v)
+        A, b = self._rows_bias(ws, v)
         return SystemTerms(M, h - N, N, A, b)
 
     def dynamics_terms(self, q, v) -> DynamicsTerms:
@@ -478,9 +479,9 @@ class PinocchioSystem(ConstrainedSystem):
 
     def pinocchio_dynamics_terms(self, q, v) -> DynamicsTerms:
         """``(M, C + N, A, b)`` from Pinocchio (one ``computeAllTerms``; no separate gravity call)."""
-        q, v = self._update(q, v)
-        d = self.data
-        A, b = self._rows_bias(v)
+        q, v, ws = self._update(q, v)
+        d = ws.pin
+        A, b = self._rows_bias(ws, v)
         return DynamicsTerms(d.M.copy(), d.nle.copy(), A, b)
 
     def frame_block(self, frame: str) -> np.ndarray:
@@ -533,8 +534,7 @@ class PinocchioSystem(ConstrainedSystem):
         return PlantModel(tree_plant_terms, tree_residual, packed)
 
     def mass_matrix(self, q):
-        self._update(q, self._zero)
-        return self.data.M.copy()
+        return self._update(q, self._zero)[2].pin.M.copy()
 
     def coriolis(self, q, v):
         return self.terms(q, v).C
