@@ -29,7 +29,7 @@ from .laws import LawData, hybrid_step, integral_step, terms_then_chart, trackin
 from .reference import Reference, as_reference
 
 __all__ = ["ControlStep", "HybridPositionForceController", "ForceIntegrator", "ForceReference", "as_gain",
-           "wrap_error", "measured_lambda", "tracking_errors", "CompiledSampleMixin"]
+           "wrap_error", "measured_lambda", "tracking_errors", "CompiledSampleMixin", "check_dimensions"]
 
 
 def as_gain(K, dim: int, name: str, *, allow_zero: bool = False) -> np.ndarray:
@@ -63,6 +63,15 @@ def as_gain(K, dim: int, name: str, *, allow_zero: bool = False) -> np.ndarray:
         raise ValueError(f"{name} must be symmetric {kind} (its eigenvalues are {np.round(ev, 6).tolist()}); the "
                          f"error dynamics of eq. 22 are unstable otherwise")
     return K
+
+
+def check_dimensions(model, coords, what: str) -> None:
+    """Raise :class:`ShapeError` unless a chart or velocity basis fits the model: ``n`` coordinates,
+    ``m = n - k`` chart (or quasi-velocity) coordinates and configurations of size ``nq``."""
+    nq = getattr(coords, "nq", coords.n)
+    if coords.n != model.n or coords.m != model.n - model.k or nq != model.nq:
+        raise ShapeError(f"{what} dimensions (n={coords.n}, m={coords.m}, nq={nq}) do not match the system "
+                         f"(n={model.n}, m={model.n - model.k}, nq={model.nq})")
 
 
 def period_array(period, m: int) -> np.ndarray:
@@ -278,11 +287,7 @@ class HybridPositionForceController(CompiledSampleMixin):
         if not model.is_holonomic:
             raise ValueError(f"{type(self).__name__} needs a holonomic system; this one is "
                              f"{model.constraint_kind} — use the velocity/force controller")
-        if chart.n != model.n or chart.m != model.n - model.k:
-            raise ShapeError(f"chart dimensions (n={chart.n}, m={chart.m}) do not match the system "
-                             f"(n={model.n}, m={model.n - model.k})")
-        if chart.nq != model.nq:
-            raise ShapeError(f"the chart reads configurations of size {chart.nq}, the system has nq = {model.nq}")
+        check_dimensions(model, chart, "chart")
         self.model, self.chart = model, chart
         m, k = chart.m, model.k
         self.Kp = as_gain(Kp, m, "Kp")

@@ -28,7 +28,7 @@ from ..dynamics.constrained import force_coordinates_kernel
 from ..dynamics.system import ConstrainedSystem
 from ..errors import ActuatorSingularityError, ActuatorSingularityWarning, ConmechError, ShapeError
 from ..linalg import as_matrix, as_vector, default_rcond, qr_pivoted, svd_jacobi, workspace
-from .hybrid import as_gain, period_array, tracking_errors
+from .hybrid import as_gain, check_dimensions, period_array, tracking_errors
 from .interface import own_views
 from .laws import LawData, evaluate_sample, hybrid_law, terms_then_chart, tracking_accel
 from .reference import as_reference
@@ -257,9 +257,7 @@ class MinimalNormTorqueController:
             raise ShapeError(f"actuated must be a boolean mask of shape ({model.n},), got {act.shape}")
         self.actuated = act
         self.m = chart.m
-        if chart.n != model.n or chart.m != model.n - model.k or chart.nq != model.nq:
-            raise ShapeError(f"chart dimensions (n={chart.n}, m={chart.m}, nq={chart.nq}) do not match the system "
-                             f"(n={model.n}, m={model.n - model.k}, nq={model.nq})")
+        check_dimensions(model, chart, "chart")
         _check_min_norm_options(method, on_singular, singular_tol)
         if int(act.sum()) < self.m:
             raise ActuatorSingularityError(f"{int(act.sum())} actuators cannot span T*Q of dimension {self.m}")

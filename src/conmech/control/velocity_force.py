@@ -17,8 +17,15 @@ from typing import Any
 import numpy as np
 
 from ..dynamics.system import ConstrainedSystem
-from ..errors import ShapeError
-from .hybrid import CompiledSampleMixin, ControlStep, ForceIntegrator, ForceReference, as_gain, measured_lambda
+from .hybrid import (
+    CompiledSampleMixin,
+    ControlStep,
+    ForceIntegrator,
+    ForceReference,
+    as_gain,
+    check_dimensions,
+    measured_lambda,
+)
 from .interface import own_views
 from .laws import LawData, hybrid_step, terms_then_chart
 from .reference import as_reference
@@ -53,9 +60,7 @@ class HybridVelocityForceController(CompiledSampleMixin):
 
     def __init__(self, model: ConstrainedSystem, basis, Kp, KI, reference, *, lam_d=None, f_d=None,
                  ideal_force_sensor: bool = False, compiled: bool = True):
-        if basis.n != model.n or basis.m != model.n - model.k:
-            raise ShapeError(f"velocity basis (n={basis.n}, m={basis.m}) does not match the system "
-                             f"(n={model.n}, m={model.n - model.k})")
+        check_dimensions(model, basis, "velocity basis")
         self.model, self.basis = model, basis
         self.Kp = as_gain(Kp, basis.m, "Kp")
         self.KI = as_gain(KI, model.k, "KI", allow_zero=True)
@@ -74,8 +79,6 @@ class HybridVelocityForceController(CompiledSampleMixin):
         pm = self.model.plant_model()
         ck = self.basis.chart_kernel() if hasattr(self.basis, "chart_kernel") else None
         if pm is None or ck is None or self.force_reference.kind != "lam":
-            return None
-        if getattr(self.basis, "nq", self.model.n) != self.model.nq:
             return None
         both = terms_then_chart.specialize(model_terms=pm.terms, chart_kernel=ck[0])
         m = self.basis.m
