@@ -19,14 +19,12 @@ has one (no Pinocchio call), else from Pinocchio (this chart's own ``Data``).
 
 from __future__ import annotations
 
-import copy
-import threading
-
 import numpy as np
 
 from ..contact.charts import FingerOnSphereChart
 from ..dynamics.chart import Chart, ChartState
 from ..dynamics.rigid_body import RigidBody
+from ..dynamics.system import DataViews
 from ..errors import ChartDomainError, ShapeError
 from ..linalg import svd_jacobi
 from .arm_kernels import ARM_SINGULAR
@@ -61,7 +59,7 @@ class ArmChartData:
         self.psi_cache, self.condition = None, np.nan
 
 
-class ArmContactChart(Chart):
+class ArmContactChart(DataViews, Chart):
     """eta-chart of an arm with a flat tool on a sphere.
 
     Parameters
@@ -95,8 +93,6 @@ class ArmContactChart(Chart):
         self.seed = pin.neutral(model) if seed is None else np.array(seed, dtype=float)
         if self.seed.shape != (model.nq,):
             raise ShapeError(f"seed must have shape ({model.nq},), got {self.seed.shape}")
-        self._tls = threading.local()  # the default data of each thread (calls without with_data)
-        self._bound = None  # the data of a view from with_data
         self.fid = model.getFrameId(frame)
         self.contact = contact
         self.cond_max = float(cond_max)
@@ -127,22 +123,11 @@ class ArmContactChart(Chart):
 
     def with_data(self, data: ArmChartData | None) -> ArmContactChart:
         """A view of this chart that evaluates with ``data`` (from :meth:`create_data`)."""
-        if data is None:
-            return self
-        if not isinstance(data, ArmChartData) or data.model is not self.model:
-            raise TypeError("data must come from this chart's create_data()")
-        view = copy.copy(self)
-        view._bound = data
-        return view
+        return self._view(data, isinstance(data, ArmChartData) and data.model is self.model)
 
     def _state(self) -> ArmChartData:
         """The data in use: the view's, or this thread's default."""
-        if self._bound is not None:
-            return self._bound
-        st = getattr(self._tls, "data", None)
-        if st is None:
-            st = self._tls.data = self.create_data()
-        return st
+        return self._data_in_use()
 
     @property
     def last_condition(self) -> float:

@@ -30,9 +30,7 @@ Mixing the spatial acceleration into a point constraint gives O(1) errors (the t
 
 from __future__ import annotations
 
-import copy
 import importlib.metadata
-import threading
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -48,7 +46,7 @@ from .._jit.tree import (
     tree_terms,
 )
 from ..dynamics.constrained import ConstrainedDynamics
-from ..dynamics.system import ConstrainedSystem, DynamicsTerms, PlantModel, SystemTerms
+from ..dynamics.system import ConstrainedSystem, DataViews, DynamicsTerms, PlantModel, SystemTerms
 from ..errors import ShapeError
 from ..geometry.se3 import cross3
 from ..linalg import OK, default_rcond
@@ -353,7 +351,7 @@ class PinocchioData:
         self.constraints = tuple(c.create_data() for c in constraints)
 
 
-class PinocchioSystem(ConstrainedSystem):
+class PinocchioSystem(DataViews, ConstrainedSystem):
     """A Pinocchio model (revolute/prismatic joints, nq = nv) with frame constraints.
 
     Parameters
@@ -378,8 +376,6 @@ class PinocchioSystem(ConstrainedSystem):
         if model.nq != model.nv:
             raise ValueError(f"only nq == nv models are supported (got nq={model.nq}, nv={model.nv})")
         self.model = model
-        self._local = threading.local()  # the default data of each thread (calls without with_data)
-        self._bound = None  # the data of a view from with_data
         self.constraints = tuple(constraints)
         for c in self.constraints:
             c.bind(model)
@@ -399,22 +395,12 @@ class PinocchioSystem(ConstrainedSystem):
     def with_data(self, data: PinocchioData | None) -> PinocchioSystem:
         """A view of this system that evaluates with ``data`` (the model is shared). Each plant and
         controller holds its own view; a data object serves one thread at a time."""
-        if data is None:
-            return self
-        if not isinstance(data, PinocchioData) or data.model is not self.model or data.owner is not self.constraints:
-            raise TypeError("data must come from this system's create_data() (the same model and constraints)")
-        view = copy.copy(self)
-        view._bound = data
-        return view
+        return self._view(data, isinstance(data, PinocchioData) and data.model is self.model
+                          and data.owner is self.constraints)  # the same model and constraints
 
     def _ws(self) -> PinocchioData:
         """The data in use: the view's, or this thread's default."""
-        if self._bound is not None:
-            return self._bound
-        d = getattr(self._local, "ws", None)
-        if d is None:
-            d = self._local.ws = self.create_data()
-        return d
+        return self._data_in_use()
 
     @property
     def data(self):

@@ -9,6 +9,7 @@ from these named parts, never stored beside them.
 from __future__ import annotations
 
 import copy
+import threading
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any, Literal, NamedTuple
@@ -19,7 +20,7 @@ from ..compile import kernel
 from ..errors import ShapeError
 from ..linalg import as_matrix, as_vector, q_times, qt_times
 
-__all__ = ["PlantModel", "SystemTerms", "DynamicsTerms", "ConstrainedSystem", "LinearlyTransformedSystem",
+__all__ = ["DataViews", "PlantModel", "SystemTerms", "DynamicsTerms", "ConstrainedSystem", "LinearlyTransformedSystem",
            "system_dynamics", "metric_pullback", "rows_pullback", "transformed_terms",
            "transformed_residual"]
 
@@ -83,6 +84,32 @@ class PlantModel:
     rate: Any = None
     retract: Any = None
     normalize: Any = None
+
+
+class DataViews:
+    """The model/data mechanics of an object that keeps caches in data objects (its ``create_data()``):
+    ``_view(data, fits)`` is a shallow copy that evaluates with ``data``; ``_data_in_use()`` is that
+    data, or this thread's default one (created on first use)."""
+
+    _bound = None
+
+    def _view(self, data, fits: bool):
+        if data is None:
+            return self
+        if not fits:
+            raise TypeError(f"data must come from this {type(self).__name__}'s create_data()")
+        view = copy.copy(self)
+        view._bound = data
+        return view
+
+    def _data_in_use(self):
+        if self._bound is not None:
+            return self._bound
+        local = self.__dict__.setdefault("_thread_data", threading.local())  # shared by the views' copies
+        d = getattr(local, "data", None)
+        if d is None:
+            d = local.data = self.create_data()
+        return d
 
 
 class ConstrainedSystem(ABC):
