@@ -149,6 +149,33 @@ def test_user_stabilization_subclass_is_run_or_refused_with_a_reason():
         cm.simulate(p, None, q0, v0, 0.01, stabilization=Logged(), compiled=True)
 
 
+def test_a_user_stabilization_runs_inside_the_same_rk4_kernel():
+    """A Stabilization written by a user in numpy (Baumgarte's bias restated here as the
+    independent reference; a post-step hook that only counts) is bound into the plant's RK4
+    kernel and reproduces the compiled Baumgarte run."""
+    calls = []
+
+    class MyBaumgarte(cm.simulation.Stabilization):
+        name = "my-baumgarte"
+
+        def bias(self, system, q, v, A, b):
+            return b + 2 * 20.0 * (A @ v) + 20.0**2 * np.concatenate(
+                (system.constraint_residual(q), np.zeros(system.k - system.n_holonomic)))
+
+        def correct(self, system, q, v):
+            calls.append(1)
+            return q, v
+
+    p = spherical_pendulum()
+    q0, v0 = initial_state()
+    mine = cm.simulate(p, None, q0 * (1 + 1e-7), v0, 0.5, stabilization=MyBaumgarte(), initial_tol=np.inf)
+    ref = cm.simulate(p, None, q0 * (1 + 1e-7), v0, 0.5, stabilization=Baumgarte(alpha=20.0, beta=20.0),
+                      compiled=True, initial_tol=np.inf)
+    assert len(calls) == 500 and not mine.info["compiled"] and ref.info["compiled"]
+    assert ref.constraint_violation[-1] < 1e-3 * ref.constraint_violation[0]  # Baumgarte did act
+    assert np.max(np.abs(mine.q - ref.q)) < 1e-12 and np.max(np.abs(mine.lam - ref.lam)) < 1e-10
+
+
 def test_plant_failures_raise_the_descriptive_errors():
     q, v = sp.symbols("x y"), sp.symbols("xd yd")
     sys_ = cm.SymbolicSystem(q, v, mass_matrix=sp.Matrix([[1, 0], [0, q[0]]]), holonomic=[q[1]])

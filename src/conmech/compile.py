@@ -23,7 +23,9 @@ rebound to the callees' compiled forms, so a kernel compiles together with every
 calls; in the Python form they stay the :class:`Kernel` objects, which run Python. A generic
 kernel that needs a model's functions (an integrator needs the model's terms, a chart kernel its
 geometry) calls them by a placeholder name, and :meth:`Kernel.specialize` binds the name to the
-model's kernel — a new kernel, compiled and cached like any other.
+model's kernel — a new kernel, compiled and cached like any other. :meth:`Kernel.bind` binds
+the same names to plain Python functions instead (a system that has only numpy methods), and
+gives the kernel's Python form: the same source, the rest of its callees still compiled.
 """
 
 from __future__ import annotations
@@ -233,6 +235,27 @@ class Kernel:
         out._options = dict(self._options)
         cache[key] = out
         return out
+
+    def bind(self, **hooks: Callable) -> Callable:
+        """This kernel's plain-Python form with global names bound to Python callables.
+
+        The hooks replace the placeholders of :meth:`specialize` — but with ordinary Python
+        functions (a system's numpy methods, a user's stabilization), so the result is a plain
+        function, never compiled. Callees that use a hook are bound recursively; every other
+        callee stays a :class:`Kernel` and still runs compiled under the ``"numba"`` backend.
+        This is how a system without a compiled model runs the very source the compiled path
+        runs (one RK4 tableau, one stabilization, one eq. 4), its own methods supplying the terms.
+        """
+        fn = self.py_func
+        glb = dict(fn.__globals__)
+        for name in fn.__code__.co_names:
+            if name in hooks:
+                glb[name] = hooks[name]
+            elif isinstance(glb.get(name), Kernel) and glb[name].uses(hooks):
+                glb[name] = glb[name].bind(**hooks)
+        g = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__, fn.__closure__)
+        g.__qualname__, g.__module__, g.__doc__ = fn.__qualname__, fn.__module__, fn.__doc__
+        return g
 
     def __call__(self, *args: Any):
         stack = getattr(_local, "stack", None)

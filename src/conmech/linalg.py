@@ -76,6 +76,11 @@ __all__ = [
     "report_batch",
     "check_rcond",
     "broadcast_batch",
+    "axpy_into",
+    "matvec_into",
+    "max_abs",
+    "quadratic_form",
+    "all_finite",
 ]
 
 OnDependent = Literal["raise", "min_norm"]
@@ -261,6 +266,56 @@ def check_on_dependent(on_dependent: str) -> bool:
 # ---------------------------------------------------------------------------------------------
 # kernels: small dense factorizations
 # ---------------------------------------------------------------------------------------------
+# ---------------------------------------------------------------------------------------------
+# kernels: vector helpers (one compiled call each in a kernel's Python form — see Kernel.bind)
+# ---------------------------------------------------------------------------------------------
+@kernel(inline="always")
+def axpy_into(out, x, a, y):
+    """``out <- x + a y`` (vectors of one length; ``out`` may be ``x``)."""
+    for i in range(x.shape[0]):
+        out[i] = x[i] + a * y[i]
+
+
+@kernel(inline="always")
+def matvec_into(A, x, out):
+    """``out <- A x`` for ``A`` (m, n), ``x`` (n,), ``out`` (m,)."""
+    for i in range(A.shape[0]):
+        s = 0.0
+        for j in range(A.shape[1]):
+            s += A[i, j] * x[j]
+        out[i] = s
+
+
+@kernel(inline="always")
+def max_abs(x):
+    """``max_i |x_i|`` (0 for an empty vector)."""
+    m = 0.0
+    for i in range(x.shape[0]):
+        m = max(m, abs(x[i]))
+    return m
+
+
+@kernel(inline="always")
+def quadratic_form(M, x):
+    """``x^T M x`` for ``M`` (n, n)."""
+    q = 0.0
+    for i in range(x.shape[0]):
+        s = 0.0
+        for j in range(x.shape[0]):
+            s += M[i, j] * x[j]
+        q += x[i] * s
+    return q
+
+
+@kernel(inline="always")
+def all_finite(x):
+    """Whether every entry of the vector ``x`` is finite."""
+    for i in range(x.shape[0]):
+        if not np.isfinite(x[i]):
+            return False
+    return True
+
+
 @kernel(inline="always")
 def symmetric_enough(M):
     """True when ``max|M - M^T| <= 1e-10 max|M|``."""

@@ -11,22 +11,48 @@ A model enters as two kernels bound to the placeholders below by
   the projection back onto it) — :func:`vector_rate`, :func:`vector_retract`,
   :func:`vector_normalize` on a vector space.
 
-Stabilization ``mode``: 0 none; 1 Baumgarte, ``A qdd + b + 2 alpha A v + beta^2 H = 0``;
-2 projection after each step — positions onto ``H = c`` by Gauss–Newton in the metric M
-(``dq = -M^{-1} A_h^T (A_h M^{-1} A_h^T)^+ H``, the kinetic-energy-minimal correction) to
-``tol``, then ``v <- P_T v``. Status codes are those of :mod:`conmech.linalg`.
+Stabilization ``mode``: 0 none; 1 Baumgarte, ``A qdd + b + 2 alpha A v + beta^2 H = 0``
+(:func:`stab_bias`); 2 projection after each step (:func:`stab_correct`) — positions onto
+``H = c`` by Gauss–Newton in the metric M (``dq = -M^{-1} A_h^T (A_h M^{-1} A_h^T)^+ H``, the
+kinetic-energy-minimal correction) to ``tol``, then ``v <- P_T v``. Status codes are those of
+:mod:`conmech.linalg`.
+
+A system with only Python methods runs these same kernels in their Python form:
+:func:`python_hooks` turns its methods into the placeholders, :func:`stabilization_hooks` a
+user stabilization's ``bias``/``correct`` into ``stab_bias``/``stab_correct``, and
+:meth:`conmech.compile.Kernel.bind` binds them (the linear algebra below stays compiled).
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 
 from ..compile import kernel
 from ..dynamics.constrained import constrained_accel
-from ..linalg import NO_CONVERGENCE, NON_FINITE, OK, default_rcond, factor_metric, least_change, workspace
+from ..linalg import (
+    NO_CONVERGENCE,
+    NON_FINITE,
+    OK,
+    all_finite,
+    axpy_into,
+    default_rcond,
+    factor_metric,
+    least_change,
+    matvec_into,
+    max_abs,
+    quadratic_form,
+    workspace,
+)
 
 __all__ = ["terms", "hfun", "qrate", "retract", "normalize", "vector_rate", "vector_retract", "vector_normalize",
-           "stage_accel", "plant_sample", "project_state", "rk4_period", "plant_workspace"]
+           "stab_bias", "stab_correct", "stage_accel", "plant_sample", "project_state", "rk4_period", "rk4_combine",
+           "plant_workspace",
+           "python_hooks", "stabilization_hooks", "NO_PARAMS"]
+
+#: The parameter array of a model given by Python hooks (they read their system, not ``p``).
+NO_PARAMS = np.zeros(0)
 
 
 @kernel
@@ -81,30 +107,34 @@ def vector_normalize(q, p):
 
 @kernel
 def plant_workspace(n, k, nh):
-    """Scratch arrays of one plant: ``(M, C, N, A, b, H, h, ws, ws_h)``."""
+    """Scratch arrays of one plant: ``(M, C, N, A, b, H, h, s, ws, ws_h)`` (``s``: a vector of
+    length ``max(n, k)``)."""
     return (np.empty((n, n)), np.empty(n), np.empty(n), np.empty((k, n)), np.empty(k), np.empty(max(nh, 1)),
-            np.empty(n), workspace(n, k), workspace(n, nh))
+            np.empty(n), np.empty(max(n, k, 1)), workspace(n, k), workspace(n, nh))
+
+
+@kernel(inline="always")
+def stab_bias(nh, q, v, p, mode, alpha, beta, A, b, H, sv):
+    """The stabilized constraint bias in place: Baumgarte (``mode`` 1) adds ``2 alpha A v`` to
+    every row and ``beta^2 (H(q) - c)`` to the ``nh`` holonomic rows; other modes leave ``b``
+    (``H`` (nh,) and ``sv`` (k,) are scratch)."""
+    if mode == 1:
+        Av = sv[:A.shape[0]]
+        matvec_into(A, v, Av)
+        axpy_into(b, b, 2.0 * alpha, Av)
+        if nh:
+            hfun(q, p, H)
+            axpy_into(b[:nh], b[:nh], beta * beta, H[:nh])
 
 
 @kernel(inline="always")
 def stage_accel(nh, q, v, p, tau, mode, alpha, beta, rcond, allow, pws, qdd, lam):
     """Model terms at ``(q, v)``, the stabilized bias, and eq. 4; returns a status code."""
-    M, C, N, A, b, H, h, ws, ws_h = pws
-    n = v.shape[0]
-    k = A.shape[0]
+    M, C, N, A, b, H, h, sv, ws, ws_h = pws
     terms(q, v, p, M, C, N, A, b)
-    for i in range(n):
+    for i in range(v.shape[0]):
         h[i] = C[i] + N[i]
-    if mode == 1:
-        for i in range(k):
-            s = 0.0
-            for j in range(n):
-                s += A[i, j] * v[j]
-            b[i] += 2.0 * alpha * s
-        if nh:
-            hfun(q, p, H)
-            for i in range(nh):
-                b[i] += beta * beta * H[i]
+    stab_bias(nh, q, v, p, mode, alpha, beta, A, b, H, sv)
     st = constrained_accel(M, h, A, b, tau, rcond, allow, ws, qdd, lam)
     return OK if st == NON_FINITE else st  # an overflowing acceleration shows as a non-finite state
 
@@ -118,7 +148,7 @@ def plant_sample(nh, q, v, p, tau_prev, mode, alpha, beta, rcond, allow, M, h, A
     k = A.shape[0]
     pws = plant_workspace(n, k, nh)
     st = stage_accel(nh, q, v, p, tau_prev, mode, alpha, beta, rcond, allow, pws, qdd, lam)
-    Mw, C, N, Aw, bw, H, hw, ws, ws_h = pws
+    Mw, C, N, Aw, bw, H, hw, sv, ws, ws_h = pws
     M[:, :] = Mw
     A[:, :] = Aw
     b[:] = bw
@@ -126,41 +156,36 @@ def plant_sample(nh, q, v, p, tau_prev, mode, alpha, beta, rcond, allow, M, h, A
     hmax = 0.0
     if nh:
         hfun(q, p, H)
-        for i in range(nh):
-            hmax = max(hmax, abs(H[i]))
-    avmax = 0.0
-    for i in range(k):
-        s = 0.0
-        for j in range(n):
-            s += A[i, j] * v[j]
-        avmax = max(avmax, abs(s))
-    kin = 0.0
-    for i in range(n):
-        s = 0.0
-        for j in range(n):
-            s += M[i, j] * v[j]
-        kin += 0.5 * v[i] * s
+        hmax = max_abs(H[:nh])
+    Av = sv[:k]
+    matvec_into(A, v, Av)
     info[0] = hmax
-    info[1] = avmax
-    info[2] = kin
+    info[1] = max_abs(Av)
+    info[2] = 0.5 * quadratic_form(M, v)
     info[3] = ws[14][0]
     return st
+
+
+@kernel(inline="always")
+def stab_correct(nh, q, v, p, mode, tol, maxit, pws):
+    """The post-step correction of ``(q, v)`` in place: :func:`project_state` for ``mode`` 2,
+    nothing otherwise; returns a status."""
+    if mode == 2:
+        return project_state(nh, q, v, p, tol, maxit, pws)
+    return OK
 
 
 @kernel
 def project_state(nh, q, v, p, tol, maxit, pws):
     """Projection stabilization of ``(q, v)`` in place (see the module notes); returns a status."""
-    M, C, N, A, b, H, h, ws, ws_h = pws
+    M, C, N, A, b, H, h, sv, ws, ws_h = pws
     n = v.shape[0]
     k = A.shape[0]
     if nh:
         it = 0
         while True:
             hfun(q, p, H)
-            r = 0.0
-            for i in range(nh):
-                r = max(r, abs(H[i]))
-            if r <= tol:
+            if max_abs(H[:nh]) <= tol:
                 break
             if it == maxit:
                 return NO_CONVERGENCE
@@ -180,12 +205,17 @@ def project_state(nh, q, v, p, tol, maxit, pws):
         rk = factor_metric(M, A, default_rcond(n, k), ws)
         if rk < 0:
             return -rk
-        Av = np.zeros(k)
-        for i in range(k):
-            for j in range(n):
-                Av[i] += A[i, j] * v[j]
+        Av = sv[:k]
+        matvec_into(A, v, Av)
         least_change(ws, rk, Av, v)  # v <- P_T v
     return OK
+
+
+@kernel(inline="always")
+def rk4_combine(x, h, K):
+    """The RK4 update ``x <- x + h/6 (K_0 + 2 K_1 + 2 K_2 + K_3)`` for the stage rates ``K`` (4, len x)."""
+    for i in range(x.shape[0]):
+        x[i] = x[i] + (h / 6.0) * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
 
 
 @kernel
@@ -217,33 +247,82 @@ def rk4_period(nh, q, v, p, tau, hstep, substeps, mode, alpha, beta, tol, maxit,
         qrate(qc, vc, p, Kq[0])
         for j in range(1, 4):
             c = 1.0 if j == 3 else 0.5
-            for i in range(nq):
-                qs[i] = qc[i] + c * hstep * Kq[j - 1, i]
-            for i in range(n):
-                vs[i] = vc[i] + c * hstep * Kv[j - 1, i]
+            axpy_into(qs, qc, c * hstep, Kq[j - 1])
+            axpy_into(vs, vc, c * hstep, Kv[j - 1])
             st = stage_accel(nh, qs, vs, p, tau, mode, alpha, beta, rcond, allow, pws, Kv[j], lam)
             if st != OK:
                 return st
             qrate(qs, vs, p, Kq[j])
-        for i in range(nq):
-            qc[i] = qc[i] + (hstep / 6.0) * (Kq[0, i] + 2.0 * Kq[1, i] + 2.0 * Kq[2, i] + Kq[3, i])
-        for i in range(n):
-            vc[i] = vc[i] + (hstep / 6.0) * (Kv[0, i] + 2.0 * Kv[1, i] + 2.0 * Kv[2, i] + Kv[3, i])
+        rk4_combine(qc, hstep, Kq)
+        rk4_combine(vc, hstep, Kv)
         normalize(qc, p)
-        for i in range(nq):
-            if not np.isfinite(qc[i]):
-                qout[:] = qc
-                vout[:] = vc
-                return NON_FINITE
-        for i in range(n):
-            if not np.isfinite(vc[i]):
-                qout[:] = qc
-                vout[:] = vc
-                return NON_FINITE
-        if mode == 2:
-            st = project_state(nh, qc, vc, p, tol, maxit, pws)
-            if st != OK:
-                return st
+        if not (all_finite(qc) and all_finite(vc)):
+            qout[:] = qc
+            vout[:] = vc
+            return NON_FINITE
+        st = stab_correct(nh, qc, vc, p, mode, tol, maxit, pws)
+        if st != OK:
+            return st
     qout[:] = qc
     vout[:] = vc
     return OK
+
+
+# ---------------------------------------------------------------------------------------------
+# the same kernels on a system that has only Python methods (Kernel.bind)
+# ---------------------------------------------------------------------------------------------
+def python_hooks(system) -> dict[str, Callable]:
+    """The model placeholders (``terms``, ``hfun``, ``qrate``, ``retract``, ``normalize``) as
+    plain-Python functions of ``system``'s own methods, for :meth:`conmech.compile.Kernel.bind`;
+    ``plant_workspace`` returns one scratch set allocated here (the hooks are per plant).
+
+    ``terms`` keeps the last state's terms: the first RK4 stage is the sample the plant has just
+    evaluated, and a system's Python terms (e.g. a Pinocchio call) cost more than the compare.
+    """
+    nh = system.n_holonomic
+    last: list = []
+    scratch = plant_workspace(system.n, system.k, nh)
+
+    def workspace_hook(n, k, nh):  # one scratch set, reused: no kernel reads scratch it has not written
+        return scratch
+
+    def terms(q, v, p, M, C, N, A, b):
+        key = q.tobytes() + v.tobytes()
+        if last and key == last[0]:
+            _, M[:, :], C[:], A[:, :], b[:] = last
+        else:
+            tm = system.dynamics_terms(q, v)
+            M[:, :], C[:], A[:, :], b[:] = tm.M, tm.h, tm.A, tm.b
+            last[:] = (key, M.copy(), C.copy(), A.copy(), b.copy())
+        N[:] = 0.0
+
+    def hfun(q, p, H):
+        H[:nh] = system.constraint_residual(q)
+
+    def qrate(q, v, p, out):
+        out[:] = system.configuration_rate(q, v)
+
+    def retract(q, dv, p, out):
+        out[:] = system.retract(q, dv)
+
+    def normalize(q, p):
+        q[:] = system.normalize(q)
+
+    return {"terms": terms, "hfun": hfun, "qrate": qrate, "retract": retract, "normalize": normalize,
+            "plant_workspace": workspace_hook}
+
+
+def stabilization_hooks(system, stab) -> dict[str, Callable]:
+    """``stab_bias`` and ``stab_correct`` as calls of a user stabilization's Python methods
+    (``stab.bias(system, q, v, A, b)``, ``stab.correct(system, q, v)``), for
+    :meth:`conmech.compile.Kernel.bind`."""
+
+    def bias_hook(nh, q, v, p, mode, alpha, beta, A, b, H, sv):
+        b[:] = stab.bias(system, q.copy(), v.copy(), A.copy(), b.copy())
+
+    def correct_hook(nh, q, v, p, mode, tol, maxit, pws):
+        q1, v1 = stab.correct(system, q.copy(), v.copy())
+        q[:], v[:] = q1, v1
+        return OK
+
+    return {"stab_bias": bias_hook, "stab_correct": correct_hook}

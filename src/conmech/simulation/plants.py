@@ -8,7 +8,9 @@ new torque, and, unless it is the last sample, one control period of integration
 - :class:`SystemPlant` integrates a :class:`~conmech.ConstrainedSystem` with a registered
   :class:`Integrator` and :class:`~conmech.simulation.Stabilization`. A system that offers a
   compiled model (``plant_model()``) runs :mod:`conmech.simulation.kernels` — the whole RK4
-  period in one call; any other system runs the same eq. 4 kernel on its own terms.
+  period in one compiled call; any other system (or a user stabilization) runs the Python
+  form of the same kernels, bound to its own methods (:meth:`conmech.compile.Kernel.bind`);
+  other integrators get eq. 4 from the same stage kernel.
 - :class:`EngineAdapter` wraps an :class:`EnginePlant` (e.g. MuJoCo).
 
 Each plant holds its own workspace (a data object): two plants never share one.
@@ -16,6 +18,7 @@ Each plant holds its own workspace (a data object): two plants never share one.
 
 from __future__ import annotations
 
+from contextlib import contextmanager, nullcontext
 from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
@@ -33,6 +36,18 @@ from ..linalg import (
     default_rcond,
     raise_status,
     warn_dependent,
+)
+from .kernels import (
+    NO_PARAMS,
+    plant_sample,
+    plant_workspace,
+    python_hooks,
+    rk4_period,
+    stabilization_hooks,
+    stage_accel,
+    vector_normalize,
+    vector_rate,
+    vector_retract,
 )
 from .stabilization import Stabilization, compiled_form, make_stabilization
 
@@ -117,7 +132,8 @@ class Integrator:
     """Advance ``(q, v)`` over one control period under a held torque.
 
     ``advance(system, accel, t, q, v, period, stab) -> (q, v)`` with ``accel(q, v) -> qdd``
-    (n,); ``name`` is the registry key. :class:`RK4` also has a compiled form.
+    (n,) — eq. 4 under the held torque with ``stab``'s bias — and ``stab.correct`` to apply
+    after each step; ``name`` is the registry key. :class:`RK4` also has a compiled form.
     """
 
     name = "base"
@@ -128,7 +144,13 @@ class Integrator:
 
 
 class RK4(Integrator):
-    """Classical fixed-step RK4 with ``substeps`` steps per control period."""
+    """Classical fixed-step RK4 with ``substeps`` steps per control period.
+
+    The tableau is :func:`conmech.simulation.kernels.rk4_period`; :meth:`advance` runs its
+    Python form with ``accel``, the system's rate and normalization and ``stab.correct`` as
+    the stage and correction (for subclasses and user code — a :class:`SystemPlant` calls the
+    kernel directly).
+    """
 
     name = "rk4"
     compiled = True
@@ -139,21 +161,22 @@ class RK4(Integrator):
         self.substeps = int(substeps)
 
     def advance(self, system, accel, t, q, v, period, stab):
+        q, v = np.array(q, dtype=float), np.array(v, dtype=float)
+        hooks = dict(python_hooks(system), **stabilization_hooks(system, stab),
+                     stage_accel=lambda nh, q_, v_, p, tau, mode, alpha, beta, rcond, allow, pws, qdd, lam:
+                     _fill(qdd, accel(q_, v_)))
+        qn, vn = np.empty_like(q), np.empty_like(v)
         h = period / self.substeps
-        rate = system.configuration_rate
-        for s in range(self.substeps):
-            k1q, k1v = rate(q, v), accel(q, v)
-            q2, v2 = q + 0.5 * h * k1q, v + 0.5 * h * k1v
-            k2q, k2v = rate(q2, v2), accel(q2, v2)
-            q3, v3 = q + 0.5 * h * k2q, v + 0.5 * h * k2v
-            k3q, k3v = rate(q3, v3), accel(q3, v3)
-            q4, v4 = q + h * k3q, v + h * k3v
-            k4q, k4v = rate(q4, v4), accel(q4, v4)
-            q = system.normalize(q + (h / 6.0) * (k1q + 2 * k2q + 2 * k3q + k4q))
-            v = v + (h / 6.0) * (k1v + 2 * k2v + 2 * k3v + k4v)
-            _check_finite_state(t + (s + 1) * h, q, v)
-            q, v = stab.correct(system, q, v)
-        return q, v
+        st = rk4_period.bind(**hooks)(system.n_holonomic, q, v, NO_PARAMS, np.zeros(v.shape[0]), h, self.substeps,
+                                      -1, 0.0, 0.0, 0.0, 0, 0.0, False, qn, vn, np.empty(system.k))
+        if st == NON_FINITE:
+            _check_finite_state(t + period, qn, vn)
+        return qn, vn
+
+
+def _fill(out, x):
+    out[:] = x
+    return OK
 
 
 class ScipyIntegrator(Integrator):
@@ -217,12 +240,13 @@ def _check_finite_state(t, q, v):
 # ---------------------------------------------------------------------------------------------
 def _compiled_entries(model: PlantModel):
     """The two plant kernels specialized to a model's terms and residual kernels."""
-    from .kernels import plant_sample, rk4_period, vector_normalize, vector_rate, vector_retract
-
     manifold = {"qrate": model.rate or vector_rate, "retract": model.retract or vector_retract,
                 "normalize": model.normalize or vector_normalize}
     return (plant_sample.specialize(terms=model.terms, hfun=model.residual),
             rk4_period.specialize(terms=model.terms, hfun=model.residual, **manifold))
+
+
+_NO_GUARD = nullcontext()
 
 
 class SystemPlant:
@@ -269,6 +293,11 @@ class SystemPlant:
         self._sampled = (np.empty((self.n, self.n)), np.empty(self.n), np.empty((self.k, self.n)), np.empty(self.k))
         self.min_rank = self.k
         self._warned = False
+        self.rk4 = self.integrator.compiled and not overridden_hook(self.integrator, "compiled", ("advance",))
+        self.settings, self.why_not_settings = compiled_form(self.stab)
+        # (mode, alpha, beta, tol, max_iter) of the kernels; mode -1: the stabilization's own Python
+        # methods, bound into them as hooks
+        self.mode = self.settings if self.settings is not None else (-1, 0.0, 0.0, 0.0, 0)
         self.kern, self.why_not_compiled = self._compiled(compiled)
         self.has_energy = False
         self._qdd, self._lam, self._info = np.empty(self.n), np.empty(self.k), np.empty(4)
@@ -276,6 +305,7 @@ class SystemPlant:
         self._qn, self._vn = np.empty(self.nq), np.empty(self.n)
 
     def _compiled(self, want):
+        """``(kernels, reason)``: the compiled ``(sample, advance, p)`` — or None, and why not."""
         if want is False:
             return None, "compiled=False"
         reasons = []
@@ -285,26 +315,32 @@ class SystemPlant:
         elif self.nq != self.n and None in (model.rate, model.retract, model.normalize):
             reasons.append(f"{type(self.system).__name__}'s compiled model lacks the rate, retract and normalize "
                            f"kernels its configuration space needs (nq = {self.nq} != n = {self.n})")
-        if not self.integrator.compiled:
-            reasons.append(f"integrator {self.integrator.name!r} has no compiled form")
-        elif overridden_hook(self.integrator, "compiled", ("advance",)):
-            reasons.append(f"{type(self.integrator).__name__} overrides RK4.advance, so the compiled RK4 kernel "
-                           f"would not run it")
-        settings, why = compiled_form(self.stab)
-        if settings is None:
-            reasons.append(why)
+        if not self.rk4:
+            reasons.append(f"integrator {self.integrator.name!r} has no compiled form" if not self.integrator.compiled
+                           else f"{type(self.integrator).__name__} overrides RK4.advance, so the compiled RK4 "
+                                f"kernel would not run it")
+        if self.settings is None:
+            reasons.append(self.why_not_settings)
         if reasons:
             if want:
                 raise ValueError("compiled=True but the compiled plant path is unavailable: " + "; ".join(reasons)
                                  + "; pass compiled=None to use the per-stage path")
             return None, "; ".join(reasons)
         sample, advance = _compiled_entries(model)
-        return (sample, advance, model.params, settings), ""
+        return (sample, advance, model.params), ""
 
     # -- Plant ----------------------------------------------------------------------------
     def start(self, q0, v0) -> None:
         q, v = self.system.check_state(q0, v0)
-        self._sys = self.system.with_data(self.system.create_data())  # the plant's own data: never the controller's
+        self._sys = sys_ = self.system.with_data(self.system.create_data())  # the plant's own data
+        if self.kern is not None:
+            self._run = self.kern
+        else:  # the same kernels' Python form on the system's own methods (see Kernel.bind)
+            hooks = python_hooks(sys_)
+            if self.settings is None:
+                hooks.update(stabilization_hooks(sys_, self.stab))
+            self._run = (plant_sample.bind(**hooks), rk4_period.bind(**hooks), NO_PARAMS)
+            self._stage = stage_accel.bind(**hooks)
         q, v = self._check_initial(q, v)
         self.q, self.v = q.copy(), v.copy()
         try:
@@ -350,72 +386,64 @@ class SystemPlant:
 
     def sample(self, t, tau_prev):
         q, v, sys_ = self.q, self.v, self._sys
-        if self.kern is not None:
-            sample, _, p, (mode, alpha, beta, _, _) = self.kern
-            M, h, A, b = self._sampled
+        sample, _, p = self._run
+        mode, alpha, beta, _, _ = self.mode
+        M, h, A, b = self._sampled
+        with self._guard(t) if self.kern is None else _NO_GUARD:
             st = sample(self.nh, q, v, p, tau_prev, mode, alpha, beta, self.rcond, self.allow, M, h, A, b,
                         self._qdd, self._lam, self._info)
-            self._check(st, t)
-            self._note_rank(int(self._info[3]))
-            lam = self._lam.copy()
-            residual, rate, kin = float(self._info[0]), float(self._info[1]), float(self._info[2])
-        else:
-            tm = sys_.dynamics_terms(q, v)
-            self._terms = tm
-            lam = self._solve(tm, self.stab.bias(sys_, q, v, tm.A, tm.b), tau_prev, t)[1].copy()
-            A = tm.A
-            residual = float(np.abs(sys_.constraint_residual(q)).max()) if self.nh else 0.0
-            rate = float(np.abs(A @ v).max()) if self.k else 0.0
-            kin = 0.5 * float(v @ tm.M @ v)
+        self._check(st, t)
+        self._note_rank(int(self._info[3]))
+        lam = self._lam.copy()
+        residual, rate, kin = float(self._info[0]), float(self._info[1]), float(self._info[2])
         energy = kin + sys_.potential_energy(q) if self.has_energy else np.nan
         return PlantSample(q.copy(), v.copy(), A.T @ lam, lam, residual, rate, kin, energy)
 
     def apply(self, t, tau, advance):
-        if self.kern is not None:
-            _, adv, p, (mode, alpha, beta, tol, maxit) = self.kern
-            if advance:
-                st = adv(self.nh, self.q, self.v, p, tau, self.period / self.substeps, self.substeps,
-                         mode, alpha, beta, tol, maxit, self.rcond, self.allow, self._qn, self._vn, self._lam)
-                self._check(st, t, self._qn, self._vn)
-                lam = self._lam.copy()
-                self.q, self.v = self._qn.copy(), self._vn.copy()
-                return lam
+        if not advance:  # the last sample: the multipliers under the new torque, from the sampled terms
             M, h, A, b = self._sampled
             st, _ = constrained_accel_one(M, h, A, b, tau, self.rcond, self.allow, self._qdd, self._lam, self._fc)
             self._check(st, t)
             return self._lam.copy()
-        sys_, stab = self._sys, self.stab
-        tm = self._terms
-        qdd0, lam = (x.copy() for x in self._solve(tm, stab.bias(sys_, self.q, self.v, tm.A, tm.b), tau, t))
-        if advance:
-            first = [qdd0]  # the first stage is at the sample: already solved
+        _, adv, p = self._run
+        mode, alpha, beta, tol, maxit = self.mode
+        with self._guard(t) if self.kern is None else _NO_GUARD:
+            if self.rk4:
+                st = adv(self.nh, self.q, self.v, p, tau, self.period / self.substeps, self.substeps, mode, alpha,
+                         beta, tol, maxit, self.rcond, self.allow, self._qn, self._vn, self._lam)
+                self._check(st, t, self._qn, self._vn)
+                lam = self._lam.copy()
+                self.q, self.v = self._qn.copy(), self._vn.copy()
+                return lam
+            lam = np.empty(self.k)
+            pws = plant_workspace(self.n, self.k, self.nh)
 
-            def accel(q_, v_):
-                if first:
-                    return first.pop()
-                tm_ = sys_.dynamics_terms(q_, v_)
-                return self._solve(tm_, stab.bias(sys_, q_, v_, tm_.A, tm_.b), tau, t)[0].copy()
+            def accel(q_, v_):  # eq. 4 with the stabilized bias: the stage of any integrator
+                qdd = np.empty(self.n)
+                self._check(self._stage(self.nh, q_, v_, p, tau, mode, alpha, beta, self.rcond, self.allow, pws,
+                                        qdd, lam), t)
+                return qdd
 
-            try:
-                with np.errstate(over="ignore", invalid="ignore"):
-                    self.q, self.v = self.integrator.advance(sys_, accel, t, self.q, self.v, self.period, stab)
-            except NonFiniteError as exc:  # a model term overflowed inside a stage: the state diverged
-                coord = f"{exc.name}[{', '.join(map(str, exc.index))}]"
-                raise SimulationError(f"non-finite model term during the step from t = {t:.6g} s: {exc}; the state "
-                                      f"diverged (lower the gains or the control period, or check the model)",
-                                      time=t, coordinate=coord) from None
-        return lam
+            accel(self.q, self.v)
+            lam0 = lam.copy()
+            self.q, self.v = self.integrator.advance(self._sys, accel, t, self.q, self.v, self.period, self.stab)
+            return lam0
 
     # -- helpers --------------------------------------------------------------------------
-    def _solve(self, tm, bias, tau, t):
-        M, h, A, bias = (x if x.flags.c_contiguous and x.dtype == np.float64 else np.ascontiguousarray(x, dtype=float)
-                         for x in (np.asarray(tm.M), np.asarray(tm.h), np.asarray(tm.A), np.asarray(bias)))
-        st, r = constrained_accel_one(M, h, A, bias, tau, self.rcond, self.allow, self._qdd, self._lam, self._fc)
-        if st > 0 and st != NON_FINITE:  # non-finite terms or accelerations show as a non-finite state
-            self._raise(st, t, M, A)
-        self._note_rank(int(r) if st == OK else self.k)
-        return self._qdd, self._lam
+    @contextmanager
+    def _guard(self, t):
+        """The Python path: model terms overflowing inside a stage (a Python system's
+        NonFiniteError) mean the state diverged. (Compiled kernels report that by status.)"""
+        try:
+            with np.errstate(over="ignore", invalid="ignore"):
+                yield
+        except NonFiniteError as exc:
+            coord = f"{exc.name}[{', '.join(map(str, exc.index))}]"
+            raise SimulationError(f"non-finite model term during the step from t = {t:.6g} s: {exc}; the state "
+                                  f"diverged (lower the gains or the control period, or check the model)",
+                                  time=t, coordinate=coord) from None
 
+    # -- helpers --------------------------------------------------------------------------
     def _note_rank(self, r):
         if r == self.k:
             return
@@ -423,8 +451,7 @@ class SystemPlant:
             self.min_rank = r
         if r < self.k and not self._warned:
             self._warned = True
-            A = self._sampled[2] if self.kern is not None else self._terms.A
-            M = self._sampled[0] if self.kern is not None else self._terms.M
+            M, A = self._sampled[0], self._sampled[2]
             warn_dependent(A, M, stacklevel=5, rcond=self.rcond, note=" (warned once per simulation)")
 
     def _raise(self, st, t, M, A):
@@ -440,7 +467,7 @@ class SystemPlant:
                                   time=t, coordinate="qdd")
         if st == NO_CONVERGENCE:
             raise StabilizationError(
-                f"position projection did not converge in {self.stab.compiled_settings()[4]} Gauss–Newton "
+                f"position projection did not converge in {self.mode[4]} Gauss–Newton "
                 f"iterations in the period from t = {t:.6g} s; the step is too large or q is near a singularity "
                 f"of the constraint")
         M, A = np.array(self._sampled[0]), np.array(self._sampled[2])

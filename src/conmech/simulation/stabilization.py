@@ -13,10 +13,11 @@ Integrating ``A qdd + b = 0`` lets ``H(q)`` and ``A v`` drift. Three remedies:
   M-orthogonal projection ``v <- P_T v``.
 
 The mathematics of each lives once, in :mod:`conmech.simulation.kernels`; the classes here
-hold the settings, validate them, and run the same kernels on systems that have no compiled
-model (:meth:`Stabilization.correct`). A stabilization offers the compiled plant path by
-returning its settings from :meth:`Stabilization.compiled_settings`; a subclass that
-overrides :meth:`bias` or :meth:`correct` is run through those methods instead.
+hold the settings, validate them, and run the same kernels (their Python form, bound to the
+system's own methods) from :meth:`Stabilization.bias` and :meth:`Stabilization.correct`. A
+stabilization offers the compiled plant path by returning its settings from
+:meth:`Stabilization.compiled_settings`; a subclass that overrides :meth:`bias` or
+:meth:`correct` is run through those methods instead (bound into the same RK4 kernel).
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ import numpy as np
 from ..compile import overridden_hook
 from ..dynamics.system import ConstrainedSystem
 from ..errors import StabilizationError
-from ..linalg import default_rcond, factor_metric, least_change, raise_status, workspace
+from ..linalg import NO_CONVERGENCE, OK, raise_status
+from .kernels import NO_PARAMS, plant_workspace, project_state, python_hooks, stab_bias
 
 __all__ = ["Stabilization", "NoStabilization", "Baumgarte", "Projection", "make_stabilization", "STABILIZATIONS"]
 
@@ -105,10 +107,10 @@ class Baumgarte(Stabilization):
                 )
 
     def bias(self, system, q, v, A, b):
-        out = b + 2 * self.alpha * (A @ v)
-        nh = system.n_holonomic
-        if nh:
-            out[:nh] += self.beta**2 * system.constraint_residual(q)
+        out = np.array(b, dtype=float)
+        stab_bias.bind(**python_hooks(system))(system.n_holonomic, q, v, NO_PARAMS, 1, float(self.alpha),
+                                               float(self.beta), np.asarray(A, dtype=float), out,
+                                               np.empty(max(system.n_holonomic, 1)))
         return out
 
     def compiled_settings(self):
@@ -132,36 +134,17 @@ class Projection(Stabilization):
     name = "projection"
 
     def correct(self, system, q, v):
-        n, nh, k = system.n, system.n_holonomic, system.k
-        M = np.ascontiguousarray(system.mass_matrix(q))
-        if nh:
-            ws_h = workspace(n, nh)
-            for it in range(self.max_iter + 1):
-                r = np.ascontiguousarray(system.constraint_residual(q), dtype=float)
-                if np.max(np.abs(r)) <= self.tol:
-                    break
-                if it == self.max_iter:
-                    raise StabilizationError(
-                        f"position projection did not converge in {self.max_iter} Gauss–Newton iterations "
-                        f"(max |H(q)-c| = {np.max(np.abs(r)):.3e}); the step is too large or q is near a "
-                        f"singularity of the constraint"
-                    )
-                Ah = np.ascontiguousarray(system.constraint_jacobian(q)[:nh])
-                rk = factor_metric(M, Ah, default_rcond(n, nh), ws_h)
-                if rk < 0:
-                    raise_status(-rk, M=M)
-                dq = np.zeros(n)
-                least_change(ws_h, rk, r, dq)
-                q = system.retract(q, dq)
-                M = np.ascontiguousarray(system.mass_matrix(q))
-        if k:
-            A = np.ascontiguousarray(system.constraint_jacobian(q))
-            ws = workspace(n, k)
-            rk = factor_metric(M, A, default_rcond(n, k), ws)
-            if rk < 0:
-                raise_status(-rk, M=M)
-            v = np.array(v, dtype=float)
-            least_change(ws, rk, A @ v, v)
+        q, v = np.array(q, dtype=float), np.array(v, dtype=float)
+        hooks = python_hooks(system)
+        st = project_state.bind(**hooks)(system.n_holonomic, q, v, NO_PARAMS, float(self.tol), int(self.max_iter),
+                                         plant_workspace(system.n, system.k, system.n_holonomic))
+        if st == NO_CONVERGENCE:
+            r = np.max(np.abs(system.constraint_residual(q)))
+            raise StabilizationError(
+                f"position projection did not converge in {self.max_iter} Gauss–Newton iterations "
+                f"(max |H(q)-c| = {r:.3e}); the step is too large or q is near a singularity of the constraint")
+        if st != OK:
+            raise_status(st, M=np.asarray(system.mass_matrix(q)), A=np.asarray(system.constraint_jacobian(q)))
         return q, v
 
     def compiled_settings(self):
