@@ -211,3 +211,26 @@ def test_batched_compiled_kernel_agrees_and_reports(rng):
     h2[9, 1] = np.nan
     with pytest.raises(cm.NonFiniteError, match="batch entry 9: h contains a non-finite value nan"):
         cm.batched_constrained_dynamics(M, h2, A, b, tau)
+
+
+def test_batches_split_over_threads_equal_one_thread_bitwise(rng, monkeypatch):
+    """The batch kernels run in contiguous pieces on a thread pool (CONMECH_NUM_THREADS); each
+    state is independent, so the split changes nothing — and the error names the global entry."""
+    B, n, k = 3 * 2048, 6, 3
+    M, h, A, b, tau = _problem(rng, n, k, (B,))
+    runs = {}
+    for threads in ("1", "3"):
+        monkeypatch.setenv("CONMECH_NUM_THREADS", threads)
+        runs[threads] = (cm.constrained_dynamics(M, h, A, b, tau), cm.batched_constrained_dynamics(M, h, A, b, tau),
+                         cm.projections(M, A), cm.constraint_force_coordinates(A, tau))
+    one, three = runs["1"], runs["3"]
+    for x, y in ((one[0].qdd, three[0].qdd), (one[0].lam, three[0].lam), (one[1].qdd, three[1].qdd),
+                 (one[1].Pw, three[1].Pw), (one[2].Pw, three[2].Pw), (one[3].lam, three[3].lam)):
+        assert np.array_equal(x, y)
+    A2 = A.copy()
+    A2[5000] = A2[5000, [0, 0, 2]]  # two equal rows, in the last of three pieces
+    with pytest.raises(cm.RankDeficientError, match="batch entry 5000"):
+        cm.batched_constrained_dynamics(M, h, A2, b, tau)
+    monkeypatch.setenv("CONMECH_NUM_THREADS", "two")
+    with pytest.raises(ValueError, match="CONMECH_NUM_THREADS"):
+        cm.constrained_dynamics(M, h, A, b, tau)

@@ -143,6 +143,9 @@ class Kernel:
     fastmath : bool or sequence of str
         numba's ``fastmath`` flags; default ``("contract",)`` (fused multiply-add only: no
         reassociation, so results stay reproducible).
+    nogil : bool
+        Release the GIL while the compiled form runs (batch loops that
+        :func:`conmech.linalg.split_batch` runs on several threads).
 
     Attributes
     ----------
@@ -151,11 +154,13 @@ class Kernel:
     """
 
     def __init__(self, fn: Callable, *, cache: bool = True, error_model: str = "numpy", fastmath=("contract",),
-                 inline: str = "never"):
+                 inline: str = "never", nogil: bool = False):
         self.py_func = fn
         self._options = {"cache": cache, "error_model": error_model,
                          "fastmath": set(fastmath) if isinstance(fastmath, (tuple, list, set, frozenset)) else fastmath,
                          "inline": inline}
+        if nogil:
+            self._options["nogil"] = True
         self._compiled = None
         self._lock = threading.Lock()
         self.__name__ = fn.__name__

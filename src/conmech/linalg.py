@@ -29,12 +29,15 @@ C-contiguous float arrays and never check them; the public functions of
 from __future__ import annotations
 
 import math
+import os
+import threading
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from typing import Literal
 
 import numpy as np
 
-from .compile import kernel
+from .compile import backend, kernel
 from .errors import (
     NonFiniteError,
     NotSPDError,
@@ -76,6 +79,8 @@ __all__ = [
     "report_batch",
     "check_rcond",
     "broadcast_batch",
+    "split_batch",
+    "batch_threads",
     "axpy_into",
     "matvec_into",
     "max_abs",
@@ -791,6 +796,48 @@ def cholesky_batch(Ms, Ls, status):
             status[s] = NOT_SPD
         else:
             status[s] = OK
+
+
+_POOL: list = []
+_POOL_LOCK = threading.Lock()
+
+
+def batch_threads() -> int:
+    """Threads a batch kernel uses: ``CONMECH_NUM_THREADS``, else the CPUs this process may run on."""
+    env = os.environ.get("CONMECH_NUM_THREADS")
+    if env:
+        try:
+            return max(1, int(env))
+        except ValueError:
+            raise ValueError(f"CONMECH_NUM_THREADS must be a positive integer, got {env!r}") from None
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def split_batch(B: int, call, *, min_chunk: int = 2048) -> None:
+    """Run ``call(start, stop)`` over ``[0, B)``: in one piece for a small batch or one thread,
+    else in :func:`batch_threads` contiguous pieces on a thread pool.
+
+    ``call`` runs a batch kernel compiled with ``nogil=True`` on views ``x[start:stop]`` of its
+    arrays (each state is independent, so the result does not depend on the split). Under the
+    ``"python"`` backend it is one piece (Python holds the GIL).
+    """
+    nt = min(batch_threads(), B // min_chunk) if backend() == "numba" else 1
+    if nt <= 1:
+        call(0, B)
+        return
+    with _POOL_LOCK:
+        if not _POOL or _POOL[0]._max_workers < nt:
+            if _POOL:
+                _POOL.pop().shutdown(wait=False)
+            _POOL.append(ThreadPoolExecutor(max_workers=nt, thread_name_prefix="conmech-batch"))
+        pool = _POOL[0]
+    cuts = [B * i // nt for i in range(nt + 1)]
+    futures = [pool.submit(call, a, z) for a, z in zip(cuts[:-1], cuts[1:])]
+    for f in futures:
+        f.result()
 
 
 def flatten_batch(x: np.ndarray, trailing: int, batch: tuple) -> np.ndarray:

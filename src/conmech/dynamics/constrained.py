@@ -48,6 +48,7 @@ from ..linalg import (
     qt_times,
     raise_status,
     report_batch,
+    split_batch,
     warn_dependent,
     workspace,
 )
@@ -84,14 +85,15 @@ def constrained_accel(M, h, A, b, tau, rcond, allow_dependent, ws, qdd, lam):
     dependent and ``allow_dependent`` is False, ``NON_FINITE``); the rank is left in ``ws[-1][0]``.
     (A call of :func:`accel_into`, which loops over a batch inline.)"""
     L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
-    return accel_into(M, h, A, b, tau, rcond, allow_dependent, L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, z1, z2,
-                      info, qdd, lam)
+    return accel_into(M, h, A, b, tau, rcond, allow_dependent, L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1,
+                      z2, info, qdd, lam)
 
 
 @kernel(inline="always")
-def accel_into(M, h, A, b, tau, rcond, allow_dependent, L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, z1, z2, info,
-               qdd, lam):
-    """:func:`constrained_accel` on the unpacked workspace (inlined where it is called)."""
+def accel_into(M, h, A, b, tau, rcond, allow_dependent, L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2,
+               info, qdd, lam):
+    """:func:`constrained_accel` on the unpacked workspace (inlined where it is called; no
+    allocation: ``htau`` is free once the factorization is done and holds ``z``, ``x2`` ``c``)."""
     n = M.shape[0]
     k = A.shape[0]
     r = factor_into(M, A, rcond, L, Y, Q, R, piv, htau, T, Q2, R2, piv2, z1, info)
@@ -105,7 +107,7 @@ def accel_into(M, h, A, b, tau, rcond, allow_dependent, L, Y, Q, R, piv, htau, T
     for i in range(n):
         y[i] = tau[i] - h[i]
     lower_solve(L, y)
-    z, c = np.empty(r), np.empty(r)
+    z, c = htau[:r], x2[:r]
     gt_into(R, piv, Q2, R2, piv2, z1, z2, r, b, z)
     qt_times(Q, r, y, c)
     for j in range(r):
@@ -155,7 +157,7 @@ def constrained_accel_one(M, h, A, b, tau, rcond, allow_dependent, qdd, lam, fc)
     return st, ws[14][0]
 
 
-@kernel
+@kernel(nogil=True)
 def constrained_accel_batch(M, h, A, b, tau, rcond, allow_dependent, want_pw, qdd, lam, Pw, status, ranks):
     """:func:`constrained_accel` (and ``P_w`` when ``want_pw``) over a batch (B, ...), one workspace."""
     B, n, _ = M.shape
@@ -164,7 +166,7 @@ def constrained_accel_batch(M, h, A, b, tau, rcond, allow_dependent, want_pw, qd
     L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
     for s in range(B):
         st = accel_into(M[s], h[s], A[s], b[s], tau[s], rcond, allow_dependent, L, Y, Q, R, piv, htau, T, Q2, R2,
-                        piv2, x1, z1, z2, info, qdd[s], lam[s])
+                        piv2, x1, x2, z1, z2, info, qdd[s], lam[s])
         status[s] = st
         ranks[s] = ws[14][0]
         if st == OK and want_pw:
@@ -187,7 +189,7 @@ def force_coordinates_kernel(A, f, rcond, ws, lam):
     return r
 
 
-@kernel
+@kernel(nogil=True)
 def force_coordinates_batch(A, f, rcond, lam, ranks):
     """:func:`force_coordinates_kernel` over a batch (B, k, n), (B, n)."""
     B, k, n = A.shape
@@ -293,7 +295,9 @@ def constrained_dynamics(
     S = Ms.shape[0]
     qdd, lam = np.empty((S, n)), np.empty((S, k))
     status, ranks = np.empty(S, np.int64), np.empty(S, np.int64)
-    constrained_accel_batch(Ms, hs, As, bs, ts, rc, allow, False, qdd, lam, np.empty((1, n, n)), status, ranks)
+    no_pw = np.empty((1, n, n))
+    split_batch(S, lambda a, z: constrained_accel_batch(Ms[a:z], hs[a:z], As[a:z], bs[a:z], ts[a:z], rc, allow, False,
+                                                        qdd[a:z], lam[a:z], no_pw, status[a:z], ranks[a:z]))
     r = report_batch(status, ranks, Ms, As, batch, allow, rc)
     qdd, lam = qdd.reshape(batch + (n,)), lam.reshape(batch + (k,))
     return ConstrainedDynamics(qdd=qdd, lam=lam, constraint_force=_mtv(A, lam), rank=r)
@@ -375,7 +379,10 @@ def batched_constrained_dynamics(M, h, A, b, tau, *, with_projections: bool = Tr
     qdd, lam = np.empty((B, n)), np.empty((B, k))
     Pw = np.empty((B, n, n)) if with_projections else np.empty((1, n, n))
     status, ranks = np.empty(B, np.int64), np.empty(B, np.int64)
-    constrained_accel_batch(M, h, A, b, tau, rc, allow, bool(with_projections), qdd, lam, Pw, status, ranks)
+    want = bool(with_projections)
+    split_batch(B, lambda a, z: constrained_accel_batch(M[a:z], h[a:z], A[a:z], b[a:z], tau[a:z], rc, allow, want,
+                                                        qdd[a:z], lam[a:z], Pw[a:z] if want else Pw, status[a:z],
+                                                        ranks[a:z]))
     r = report_batch(status, ranks, M, A, (B,), allow, rc)
     return BatchedDynamics(qdd=qdd, lam=lam, Pw=Pw if with_projections else None, rank=r)
 
@@ -436,7 +443,7 @@ def constraint_force_coordinates(
     As, fs = flatten_batch(A, 2, batch), flatten_batch(f, 1, batch)
     S = As.shape[0]
     lam, ranks = np.empty((S, k)), np.empty(S, np.int64)
-    force_coordinates_batch(As, fs, rc, lam, ranks)
+    split_batch(S, lambda a, z: force_coordinates_batch(As[a:z], fs[a:z], rc, lam[a:z], ranks[a:z]))
     r = int(ranks.min()) if S else k
     if r < k:
         i = int(np.argmin(ranks))

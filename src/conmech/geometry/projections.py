@@ -39,6 +39,7 @@ from ..linalg import (
     flatten_batch,
     projector_factors,
     report_batch,
+    split_batch,
     workspace,
 )
 
@@ -92,7 +93,7 @@ def projections_kernel(W, A, rcond, allow_dependent, ws, Pw, PT, Lam):
     return OK
 
 
-@kernel
+@kernel(nogil=True)
 def projections_batch(W, A, rcond, allow_dependent, Pw, PT, Lam, status, ranks):
     """:func:`projections_kernel` over a batch (S, ...)."""
     S, n, _ = W.shape
@@ -229,7 +230,8 @@ def projections(
     S = Ws.shape[0]
     Pw, PT, Lam = np.empty((S, n, n)), np.empty((S, n, n)), np.empty((S, k, k))
     status, ranks = np.empty(S, np.int64), np.empty(S, np.int64)
-    projections_batch(Ws, As, rc, allow, Pw, PT, Lam, status, ranks)
+    split_batch(Ws.shape[0], lambda a, z: projections_batch(Ws[a:z], As[a:z], rc, allow, Pw[a:z], PT[a:z], Lam[a:z],
+                                                            status[a:z], ranks[a:z]))
     r = report_batch(status, ranks, Ws, As, batch, allow, rc, name=name)
     return Projections(Pw=Pw.reshape(batch + (n, n)), PT=PT.reshape(batch + (n, n)), Lam=Lam.reshape(batch + (k, k)),
                        rank=r, _A=As.reshape(batch + (k, n)), _W=Ws.reshape(batch + (n, n)),
