@@ -19,6 +19,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--duration", type=float, default=None, help="simulated time [s]")
     r.add_argument("--no-plot", action="store_true", help="skip the figures")
     r.add_argument("--force", action="store_true", help="write into an output folder that already holds files")
+    r.add_argument("--viewer", action="store_true",
+                   help="also write replay.html: a 3-D replay of the run that opens offline in a browser")
     return p
 
 
@@ -56,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
             get(args.name)  # an unknown name or a missing extra fails before anything else
             out = args.out or f"runs/{args.name}"
             res = run_example(args.name, out=out, duration=args.duration, plot=not args.no_plot,
-                              progress=sys.stderr.isatty(), force=args.force)
+                              progress=sys.stderr.isatty(), force=args.force, viewer=args.viewer)
             print(f"{args.name}: wrote {out}/ ({', '.join(res.metrics.get('files', []))})")
             print("\n".join(_summary(res.metrics)), flush=True)
             return 0

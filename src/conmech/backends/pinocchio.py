@@ -56,8 +56,9 @@ try:  # pragma: no cover - exercised when the extra is installed
 except ImportError:  # pragma: no cover
     pin = None
 
-__all__ = ["example_robot_data_dir", "load_example_robot", "PinocchioSystem", "PinocchioData", "PointFixed",
-           "FrameWelded", "PointOnSphere", "PointOnSurface", "FlatToolOnSphere", "PlanarContact", "ToolAxisAlongNormal",
+__all__ = ["example_robot_data_dir", "load_example_robot", "load_example_robot_visual", "PinocchioSystem",
+           "PinocchioData", "PointFixed", "FrameWelded", "PointOnSphere", "PointOnSurface", "FlatToolOnSphere",
+           "PlanarContact", "ToolAxisAlongNormal",
            "solve_frame_pose", "pack_tree"]
 
 _ROBOTS = {"ur5": "ur_description/urdf/ur5_robot.urdf", "panda": "panda_description/urdf/panda.urdf"}
@@ -93,6 +94,30 @@ def load_example_robot(name: str):
         lock = [model.getJointId(j) for j in ("panda_finger_joint1", "panda_finger_joint2")]
         model = pin.buildReducedModel(model, lock, pin.neutral(model))
     return model
+
+
+def load_example_robot_visual(name: str, model=None):
+    """The visual ``pinocchio.GeometryModel`` of an example-robot-data arm (its URDF's visual
+    meshes), for :func:`conmech.viewer.pinocchio_bodies`; ``model`` defaults to
+    :func:`load_example_robot` (the panda's locked fingers are dropped)."""
+    _require()
+    if name not in _ROBOTS:
+        raise KeyError(f"unknown robot {name!r}; known: {sorted(_ROBOTS)}")
+    root = example_robot_data_dir()
+    full = pin.buildModelFromUrdf(str(root / _ROBOTS[name]))
+    geom = pin.buildGeomFromUrdf(full, str(root / _ROBOTS[name]), pin.GeometryType.VISUAL,
+                                 package_dirs=[str(root.parents[1])])
+    model = model if model is not None else load_example_robot(name)
+    if model.nq == full.nq:
+        return geom
+    out = pin.GeometryModel()  # a reduced model: keep the geometry of the joints it still has
+    for go in geom.geometryObjects:
+        jname = full.names[go.parentJoint]
+        if model.existJointName(jname):
+            go = go.copy()
+            go.parentJoint = model.getJointId(jname)
+            out.addGeometryObject(go)
+    return out
 
 
 class _FrameConstraint:

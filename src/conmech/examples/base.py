@@ -29,11 +29,15 @@ class ExampleOutput:
         JSON-serializable summary (settings stated as the paper's or ours).
     plot : callable, optional
         ``plot(out_dir) -> list of Path`` writing the figures.
+    scene : callable, optional
+        ``scene() -> conmech.viewer.Scene``: the 3-D replay of the main run
+        (``conmech run NAME --viewer`` writes it as ``replay.html``).
     """
 
     results: dict[str, SimulationResult]
     metrics: dict[str, Any]
     plot: Callable[[Path], list[Path]] | None = None
+    scene: Callable[[], Any] | None = None
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,7 @@ from ..models.closed_chain import ClosedChainMechanism, PlanarChain, endpoint_ch
 from ..simulation import simulate
 from .base import ExampleOutput, register
 from .plotting import figure, save, semilog_violation, wrap_periodic
+from .scenes import closed_chain_scene
 
 L_LINK = 0.6
 BASES = {"A": (0.0, 0.0), "B": (1.0, 0.0), "C": (0.5, 0.866)}
@@ -129,7 +130,8 @@ def run_parallel(duration: float = 8.0, progress: bool = False) -> ExampleOutput
                            "ours": {"bases": BASES, "link": L_LINK, "mass": 1.0, "branches": [1, 1, 1],
                                     "reference": "circle r=0.08 m about (0.5, 0.2887), period 4 s",
                                     "initial_offset": [0.03, -0.02], "Kp": KP, "Kv": KV, "gravity": 0.0}}
-    return ExampleOutput({"main": res}, metrics, lambda out: _plots(mech, res, out, "parallel_planar", comp))
+    return ExampleOutput({"main": res}, metrics, lambda out: _plots(mech, res, out, "parallel_planar", comp),
+                         lambda: closed_chain_scene(res, mech, "parallel-planar: redundantly actuated closed chain"))
 
 
 def five_bar() -> ClosedChainMechanism:
@@ -148,4 +150,5 @@ def run_five_bar(duration: float = 6.0, progress: bool = False) -> ExampleOutput
                                      "five-bar")
     metrics["settings"] = {"ours": {"bases": [[0, 0], [0.5, 0]], "links": 0.5, "branches": [-1, 1], "Kp": KP,
                                     "Kv": KV, "reference": "ellipse 0.06 x 0.04 m about (0.25, 0.55), period 3 s"}}
-    return ExampleOutput({"main": res}, metrics, lambda out: _plots(mech, res, out, "five_bar"))
+    return ExampleOutput({"main": res}, metrics, lambda out: _plots(mech, res, out, "five_bar"),
+                         lambda: closed_chain_scene(res, mech, "five-bar linkage"))

@@ -30,6 +30,7 @@ from ..models.ellipse import ellipse_angle_chart, ellipse_robot, ellipse_x_chart
 from ..simulation import ForceSensor, simulate
 from .base import ExampleOutput, register
 from .plotting import figure, save, semilog_violation, wrap_periodic
+from .scenes import ellipse_scene
 
 X0, Y0 = 2.0, 1.0
 M1 = M2 = 1.0
@@ -142,7 +143,8 @@ def run_ellipse(duration: float = 10.0, progress: bool = False) -> ExampleOutput
     metrics = res.metrics()
     metrics.update(_eq22_metrics(res))
     metrics["settings"] = settings()
-    return ExampleOutput({"main": res}, metrics, lambda out: _fig5(res, out, "ellipse"))
+    return ExampleOutput({"main": res}, metrics, lambda out: _fig5(res, out, "ellipse"),
+                         lambda: ellipse_scene(res, X0, Y0, "ellipse: hybrid position/force control (Example 2)"))
 
 
 def loop_reference() -> FunctionReference:
@@ -172,7 +174,8 @@ def run_loop(duration: float = 15.0, progress: bool = False) -> ExampleOutput:
         files.append(save(fig, out / "ellipse_loop_path.png"))
         return files
 
-    return ExampleOutput({"main": res}, metrics, plot)
+    return ExampleOutput({"main": res}, metrics, plot,
+                         lambda: ellipse_scene(res, X0, Y0, "ellipse-loop: around the whole ellipse"))
 
 
 MISMATCH_NOISE = 0.02  # N, per generalized force component (ours)
@@ -211,7 +214,9 @@ def run_mismatch(duration: float = 20.0, progress: bool = False) -> ExampleOutpu
             a.set_xlabel("t [s]")
         return [save(fig, out / "ellipse_mismatch.png")]
 
-    return ExampleOutput(runs, metrics, plot)
+    main = next(iter(runs.values()))
+    return ExampleOutput(runs, metrics, plot,
+                         lambda: ellipse_scene(main, X0, Y0, f"{main.info.get('description', 'ellipse')} (first run)"))
 
 
 #: Linear changes of joint coordinates used by the comparison (ours).
@@ -274,4 +279,6 @@ def run_compare(duration: float = 10.0, progress: bool = False) -> ExampleOutput
             a.legend(fontsize=7)
         return [save(fig, out / "ellipse_compare.png")]
 
-    return ExampleOutput(runs, metrics, plot)
+    main = next(iter(runs.values()))
+    return ExampleOutput(runs, metrics, plot,
+                         lambda: ellipse_scene(main, X0, Y0, f"{main.info.get('description', 'ellipse')} (first run)"))

@@ -136,6 +136,7 @@ def run_example(
     plot: bool = True,
     progress: bool = False,
     force: bool = False,
+    viewer: bool = False,
 ) -> ExampleOutput:
     """Run example ``name``; with ``out``, write metrics, CSV and (unless ``plot=False``) figures.
 
@@ -153,8 +154,15 @@ def run_example(
         Show progress bars for long runs.
     force : bool
         Write into an output folder that already holds files (see :func:`check_output_dir`).
+    viewer : bool
+        Also write ``replay.html``, the 3-D replay of the main run (:mod:`conmech.viewer`; needs
+        the ``viewer`` extra, checked before the run).
     """
     ex = get(name)
+    if viewer:
+        from ..viewer import meshcat_geometry
+
+        meshcat_geometry()  # a missing extra fails before the simulation
     if duration is not None and not (duration > 0 and np.isfinite(duration)):
         raise ValueError(f"duration must be a positive number of seconds, got {duration}")
     if out is not None:
@@ -165,7 +173,7 @@ def run_example(
     metrics = dict(output.metrics)
     metrics.setdefault("example", name)
     metrics["wall_time_total"] = wall
-    output = ExampleOutput(output.results, metrics, output.plot)
+    output = ExampleOutput(output.results, metrics, output.plot, output.scene)
     if out is not None:
         files = []
         for i, (label, res) in enumerate(output.results.items()):
@@ -176,6 +184,15 @@ def run_example(
 
             matplotlib.use("Agg")
             files += [str(p.name) for p in output.plot(out)]
+        if viewer:
+            if output.scene is None:
+                raise ValueError(f"example {name!r} has no 3-D replay")
+            from ..viewer import write_replay
+
+            info = write_replay(output.scene(), out / "replay.html")
+            files.append(info.path.name)
+            metrics["replay"] = {"file": info.path.name, "size_bytes": info.bytes, "frames": info.frames,
+                                 "frames_per_second": info.fps}
         metrics["files"] = files + ["metrics.json"]
         (out / "metrics.json").write_text(json.dumps(_jsonable(metrics), indent=2, sort_keys=True) + "\n")
     return output

@@ -27,6 +27,7 @@ from ..dynamics.rigid_body import RigidBody, pose
 from ..simulation import simulate
 from .base import ExampleOutput, register
 from .plotting import chart_response, figure, save, semilog_violation
+from .scenes import body_on_sphere_scene
 
 MASS, INERTIA, RHO = 0.91, (0.0025, 0.0025, 0.005), 0.125
 KV, KP, KI = 10.0, 5.0, 0.02
@@ -114,7 +115,8 @@ def run_sliding(duration: float = 10.0, progress: bool = False) -> ExampleOutput
         files.append(save(fig, out / "sphere_sliding_constraint.png"))
         return files
 
-    return ExampleOutput({"main": res}, metrics, plot)
+    return ExampleOutput({"main": res}, metrics, plot,
+                         lambda: body_on_sphere_scene(res, RHO, "sphere-sliding: hybrid position/force control"))
 
 
 
@@ -212,4 +214,5 @@ def run_rolling(duration: float = 8.0, progress: bool = False) -> ExampleOutput:
         files.append(save(fig, out / "sphere_rolling_fig13_14_path_forces.png"))
         return files
 
-    return ExampleOutput({"main": res}, metrics, plot)
+    return ExampleOutput({"main": res}, metrics, plot,
+                         lambda: body_on_sphere_scene(res, RHO, "sphere-rolling: hybrid velocity/force control"))

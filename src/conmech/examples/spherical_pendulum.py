@@ -16,6 +16,7 @@ from ..models.pendulum import spherical_chart, spherical_pendulum
 from ..simulation import simulate
 from .base import ExampleOutput, register
 from .plotting import figure, save, semilog_violation
+from .scenes import pendulum_scene
 
 M_, R_, G_ = 1.0, 1.0, 9.81
 MU0, NU0, SPEED0 = np.deg2rad(-60.0), 0.0, 0.8
@@ -75,4 +76,5 @@ def run(duration: float = 10.0, progress: bool = False, stabilization: str = "pr
         files.append(save(fig, out / "trajectory_and_drift.png"))
         return files
 
-    return ExampleOutput({"main": res}, metrics, plot)
+    return ExampleOutput({"main": res}, metrics, plot,
+                         lambda: pendulum_scene(res, R_, "spherical pendulum (Example 1)"))

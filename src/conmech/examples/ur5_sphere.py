@@ -91,6 +91,38 @@ def eq30_torques(chart, res) -> tuple[np.ndarray, np.ndarray]:
     return arm_joint_torques(Js, F), cond
 
 
+def tool_points(model, qs, frame: str = "tool0") -> np.ndarray:
+    """World positions (F, 3) of ``frame`` over configurations ``qs`` (F, nq) (Pinocchio)."""
+    import pinocchio as pin
+
+    data, fid = model.createData(), model.getFrameId(frame)
+    out = np.empty((len(qs), 3))
+    for i, q in enumerate(qs):
+        pin.framesForwardKinematics(model, data, q)
+        out[i] = data.oMf[fid].translation
+    return out
+
+
+def arm_on_sphere_scene(res, model, title: str, bodies=None):
+    """The replay of an arm whose tool slides on the sphere: the arm (its URDF visual meshes,
+    or ``bodies``), the sphere, the contact path so far, and the measured and desired normal
+    forces on the sphere [N] at the tool point."""
+    from ..backends.pinocchio import load_example_robot_visual
+    from ..viewer import Arrow, Scene, Trace, frame_indices, pinocchio_bodies, sphere_body
+
+    idx = frame_indices(res.t)
+    qs = res.q[idx]
+    P = tool_points(model, qs)
+    n = (P - CENTER) / np.linalg.norm(P - CENTER, axis=1, keepdims=True)  # outward normal
+    if bodies is None:
+        bodies = pinocchio_bodies(model, qs, load_example_robot_visual("ur5", model))
+    return Scene(times=res.t[idx], bodies=bodies + [sphere_body("sphere", CENTER, RHO)],
+                 arrows=[Arrow("desired", "desired normal force lambda_d (on the sphere)", P,
+                               -n * res.signals["lam_d"][idx, :1], 0x2CA02C, width=2.2, opacity=0.4),
+                         Arrow("measured", "measured normal force lambda", P, -n * res.lam[idx, :1], 0xD62728)],
+                 traces=[Trace("contact path", P + 0.002 * n)], title=title)
+
+
 @register("ur5-sphere", "Example 3 on the UR5 (Pinocchio dynamics): flat tool sliding on a sphere, joint torques",
           default_duration=10.0, reference="Liu & Li 2002, Example 3 carried onto a UR5")
 def run_ur5(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
@@ -139,4 +171,5 @@ def run_ur5(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
         files.append(save(fig, out / "ur5_sphere_torques.png"))
         return files
 
-    return ExampleOutput({"main": res}, metrics, plot)
+    return ExampleOutput({"main": res}, metrics, plot,
+                         lambda: arm_on_sphere_scene(res, arm.model, "ur5-sphere: hybrid position/force control"))

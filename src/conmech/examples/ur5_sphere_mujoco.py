@@ -26,7 +26,7 @@ from ..control.hybrid import HybridPositionForceController
 from ..simulation import ForceSensor, simulate
 from .base import ExampleOutput, register
 from .plotting import figure, save
-from .ur5_sphere import CENTER, KI, KP, KV, LAM_D, RHO, ur5_reference, ur5_scenario
+from .ur5_sphere import CENTER, KI, KP, KV, LAM_D, RHO, arm_on_sphere_scene, ur5_reference, ur5_scenario
 
 #: Targets of issue 7 (after the transient): RMS normal-force error and surface position error.
 FORCE_TARGET, POSITION_TARGET = 0.05 * LAM_D, 1e-3
@@ -140,19 +140,38 @@ def contact_metrics(chart, res) -> dict:
     }
 
 
-def run_setting(setting: Setting, duration: float, controller: str = "geometric", progress: bool = False):
+def run_setting(setting: Setting, duration: float, controller: str = "geometric", progress: bool = False,
+                with_plant: bool = False):
+    """One run: ``(result, contact metrics, chart)`` (and the MuJoCo plant when ``with_plant``)."""
     plant, ctrl, q0, v0, chart = build(setting, controller)
     sensor = ForceSensor(noise_std=setting.noise_std, seed=7) if setting.noise_std else None
     res = simulate(plant, ctrl, q0, v0, duration, control_period=setting.period, sensor=sensor, progress=progress,
                    description=f"{controller} / {setting.name}")
+    if with_plant:
+        return res, contact_metrics(chart, res), chart, plant
     return res, contact_metrics(chart, res), chart
+
+
+def mujoco_scene(res, plant, title: str):
+    """The replay of a MuJoCo run: MuJoCo's own geoms (the tool box, the sphere) moved by its
+    kinematics, and the arm's URDF visual meshes (MuJoCo's model of the arm has inertias but no
+    visual geoms) at the logged joint angles; forces and path as in ``ur5-sphere``."""
+    from ..backends.pinocchio import load_example_robot, load_example_robot_visual
+    from ..viewer import frame_indices, mujoco_bodies, pinocchio_bodies
+
+    model = load_example_robot("ur5")
+    qs = res.q[frame_indices(res.t)]
+    arm = pinocchio_bodies(model, qs, load_example_robot_visual("ur5", model))
+    sc = arm_on_sphere_scene(res, model, title, bodies=arm + mujoco_bodies(plant.model, qs, opacity={"object": 0.55}))
+    sc.bodies[:] = [b for b in sc.bodies if b.name != "sphere"]  # MuJoCo's own sphere geom is drawn
+    return sc
 
 
 @register("ur5-sphere-mujoco", "ur5-sphere with MuJoCo as the plant (soft contact), beside Raibert-Craig",
           default_duration=10.0, reference="issue 7: Example 3 on a UR5 against an independent engine")
 def run_mujoco(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
     nominal = Setting()
-    res, m_geo, chart = run_setting(nominal, duration, "geometric", progress)
+    res, m_geo, chart, plant = run_setting(nominal, duration, "geometric", progress, with_plant=True)
     res_rc, m_rc, _ = run_setting(nominal, duration, "raibert-craig", progress)
     metrics = res.metrics()
     metrics.update(m_geo)
@@ -186,7 +205,8 @@ def run_mujoco(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
             a.set_xlabel("t [s]")
         return [save(fig, out / "ur5_sphere_mujoco.png")]
 
-    return ExampleOutput({"main": res, "raibert_craig": res_rc}, metrics, plot)
+    return ExampleOutput({"main": res, "raibert_craig": res_rc}, metrics, plot,
+                         lambda: mujoco_scene(res, plant, "ur5-sphere-mujoco: the MuJoCo plant (geometric controller)"))
 
 
 def sweep_settings() -> list[Setting]:
@@ -214,11 +234,13 @@ SWEEP_COLUMNS = ("normal_force_error_rms_after_transient", "surface_position_err
 @register("ur5-sphere-mujoco-sweep", "robustness of ur5-sphere-mujoco: mass error, noise, stiffness, period",
           default_duration=10.0, reference="issue 7, item 4")
 def run_sweep(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
-    rows = []
+    rows, first = [], []
     for s in sweep_settings():
         for ctrl in ("geometric", "raibert-craig"):
             try:
-                _, m, _ = run_setting(s, duration, ctrl, progress)
+                r, m, _, plant = run_setting(s, duration, ctrl, progress, with_plant=True)
+                if not first:
+                    first[:] = (r, plant, f"{ctrl} / {s.name}")
                 row = {"setting": s.name, "controller": ctrl, **{c: m[c] for c in SWEEP_COLUMNS}, "failed": ""}
             except Exception as exc:  # a setting where the loop breaks down is a result, not a crash
                 when = " ".join(getattr(exc, "__notes__", []))
@@ -246,7 +268,8 @@ def run_sweep(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
             ax[0, j].legend(fontsize=7)
         return [save(fig, out / "ur5_sphere_mujoco_sweep.png"), out / "sweep.md"]
 
-    return ExampleOutput({}, metrics, plot)
+    return ExampleOutput({}, metrics, plot, (lambda: mujoco_scene(first[0], first[1], f"ur5-sphere-mujoco-sweep: the "
+                                                                f"first run ({first[2]})")) if first else None)
 
 
 def sweep_table(rows) -> str:

@@ -156,6 +156,20 @@ class ClosedChainMechanism(SymbolicSystem):
         """End point of every chain, shape (chains, 2)."""
         return self._ends(np.asarray(q, float), self._p).reshape(-1, 2)
 
+    def joint_points(self, q) -> list[np.ndarray]:
+        """The joints of every chain, base first and end point last: a list of (n_joints + 1, 2)
+        [m] (planar forward kinematics, angles relative to the previous link)."""
+        q = np.asarray(q, float)
+        out = []
+        for ch, sl in zip(self.chains, self.chain_slices):
+            P = [np.array(ch.base, float)]
+            ang = 0.0
+            for length, th in zip(ch.lengths, q[sl]):
+                ang += th
+                P.append(P[-1] + length * np.array([np.cos(ang), np.sin(ang)]))
+            out.append(np.array(P))
+        return out
+
     def independent_rows(self, q, rank_tol: float | None = None) -> tuple[tuple[int, ...], tuple[int, ...]]:
         """Split the closure rows at ``q`` into an independent subset and the dependent rest.
 
