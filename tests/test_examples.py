@@ -1,6 +1,7 @@
 """Every registered example, as a family (dm_control style): runs, files, determinism, drift."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -11,6 +12,7 @@ import conmech
 import conmech as cm
 from conmech.cli import main
 from conmech.examples import get, names, run_example
+from conmech.examples.registry import missing_extra
 from conmech.examples.spherical_pendulum import initial_state
 from conmech.models import spherical_pendulum
 
@@ -94,3 +96,42 @@ def test_cli_checks_before_simulating(tmp_path, capsys, monkeypatch):
     assert not (tmp_path / "never").exists()
     proc = subprocess.run(f"{sys.executable} -m conmech list | head -1", shell=True, capture_output=True, text=True)
     assert proc.returncode == 0 and proc.stdout.strip() and "Error" not in proc.stderr
+
+
+@pytest.mark.parametrize("name", [n for n in names() if not n.endswith("-sweep")])
+def test_every_figure_axis_has_a_unit_and_no_offset_notation(name, tmp_path, monkeypatch):
+    """Each axis of each figure an example writes is labelled ``... [unit]`` and its tick labels
+    are plain numbers (matplotlib's offset notation would show lambda_d = 2 N as 0)."""
+    import importlib
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from conmech.examples import plotting
+
+    seen = []
+
+    def checking_save(fig, path):
+        out = plotting.save(fig, path)  # the project's save (turns the offsets off) ...
+        for ax in fig.axes:  # ... then every drawn axis is inspected
+            if not ax.has_data():
+                continue
+            labels = [ax.get_xlabel(), ax.get_ylabel()] + ([ax.get_zlabel()] if hasattr(ax, "get_zlabel") else [])
+            for lab in labels:
+                seen.append((path.name, ax.get_title(), lab))
+            for axis in (ax.xaxis, ax.yaxis):
+                assert axis.get_offset_text().get_text() == "", (path.name, ax.get_title())
+        return out
+
+    if missing := missing_extra(name):
+        pytest.skip(missing)
+    for mod in ("ellipse", "sphere", "spherical_pendulum", "closed_chains", "ur5_sphere", "ur5_sphere_mujoco"):
+        try:
+            m = importlib.import_module(f"conmech.examples.{mod}")
+        except ImportError:
+            continue
+        monkeypatch.setattr(m, "save", checking_save)
+    run_example(name, out=tmp_path, duration=0.2)
+    assert seen, "no figure was drawn"
+    unlabelled = [s for s in seen if not re.search(r"\[[^\]]+\]", s[2])]
+    assert not unlabelled, unlabelled

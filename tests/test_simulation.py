@@ -173,3 +173,30 @@ def test_an_inconsistent_initial_state_is_refused_or_projected_and_reported(pend
     assert rep["residual_before"] > 1e-3 and rep["q_change_max"] > 1e-3
     assert r.constraint_violation[0] < 1e-12
     assert "initial_projection" not in cm.simulate(pendulum, None, q0, v0, 0.01).info
+
+
+def test_saved_results_load_back_npz_exactly_and_csv_by_columns(tmp_path):
+    from conmech.examples import ellipse as ex
+    from conmech.simulation import SimulationResult
+
+    sc = ex.hybrid_scenario()
+    res = cm.simulate(sc.plant, sc.controller, sc.q0, sc.v0, 0.2)
+    back = SimulationResult.load(res.to_npz(tmp_path / "r.npz"))
+    for name in ("t", "q", "v", "tau", "lam", "force_measured", "constraint_violation", "velocity_violation"):
+        assert np.array_equal(getattr(back, name), getattr(res, name)), name
+    assert set(back.signals) == set(res.signals)
+    assert all(np.array_equal(back.signals[k], res.signals[k]) for k in res.signals)
+    assert back.info["control_period"] == res.info["control_period"] and back.metrics() == res.metrics()
+    csv_back = SimulationResult.load(res.to_csv(tmp_path / "r.csv"))
+    assert np.array_equal(csv_back.q, res.q) and np.array_equal(csv_back.lam, res.lam)  # repr: full precision
+    assert np.array_equal(csv_back.signals["lam_d"], res.signals["lam_d"].reshape(len(res.t), -1))
+    assert csv_back.info == {}
+    with pytest.raises(ValueError, match=".csv or a .npz"):
+        SimulationResult.load(tmp_path / "r.txt")
+    (tmp_path / "bad.csv").write_text("a,b\n1,2\n")
+    with pytest.raises(ValueError, match="no column 't'"):
+        SimulationResult.load(tmp_path / "bad.csv")
+    d = res.decimate(7)
+    assert np.array_equal(d.t, res.t[np.r_[0:len(res.t):7, len(res.t) - 1]]) and d.signals["e"].shape[0] == len(d.t)
+    with pytest.raises(ValueError, match="positive integer"):
+        res.decimate(0)

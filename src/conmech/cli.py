@@ -1,4 +1,5 @@
-"""Command-line interface: ``conmech list``, ``conmech run NAME`` (also ``python -m conmech``)."""
+"""Command-line interface: ``conmech list``, ``conmech run NAME``, ``conmech report DIR`` (also
+``python -m conmech``)."""
 
 from __future__ import annotations
 
@@ -21,6 +22,11 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--force", action="store_true", help="write into an output folder that already holds files")
     r.add_argument("--viewer", action="store_true",
                    help="also write replay.html: a 3-D replay of the run that opens offline in a browser")
+    r.add_argument("--format", choices=("csv", "npz"), default="csv", dest="fmt",
+                   help="timeseries files: csv (default) or npz (exact, with the run's info)")
+    r.add_argument("--every", type=int, default=1, help="write every N-th sample (default 1: all)")
+    rep = sub.add_parser("report", help="redraw the figures of a saved run from its folder")
+    rep.add_argument("dir")
     return p
 
 
@@ -58,9 +64,16 @@ def main(argv: list[str] | None = None) -> int:
             get(args.name)  # an unknown name or a missing extra fails before anything else
             out = args.out or f"runs/{args.name}"
             res = run_example(args.name, out=out, duration=args.duration, plot=not args.no_plot,
-                              progress=sys.stderr.isatty(), force=args.force, viewer=args.viewer)
+                              progress=sys.stderr.isatty(), force=args.force, viewer=args.viewer, fmt=args.fmt,
+                              every=args.every)
             print(f"{args.name}: wrote {out}/ ({', '.join(res.metrics.get('files', []))})")
             print("\n".join(_summary(res.metrics)), flush=True)
+            return 0
+        if args.cmd == "report":
+            from .examples.registry import report
+
+            files = report(args.dir)
+            print(f"{args.dir}: redrew {', '.join(p.name for p in files)}")
             return 0
     except BrokenPipeError:  # e.g. `conmech list | head`: the reader left; stay quiet
         import os

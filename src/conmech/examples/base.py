@@ -50,18 +50,21 @@ class Example:
     default_duration: float
     reference: str = ""
     tags: tuple[str, ...] = field(default_factory=tuple)
+    replot: Callable[[dict[str, SimulationResult], dict[str, Any], Path], list[Path]] | None = None
 
 
 EXAMPLES: dict[str, Example] = {}
 
 
-def register(name: str, summary: str, default_duration: float, reference: str = ""):
-    """Decorator registering ``run(duration, progress) -> ExampleOutput`` under ``name``."""
+def register(name: str, summary: str, default_duration: float, reference: str = "", replot=None):
+    """Decorator registering ``run(duration, progress) -> ExampleOutput`` under ``name``;
+    ``replot(runs, metrics, out_dir) -> list of Path`` draws the figures from the saved runs
+    alone (what ``conmech report DIR`` calls; the run's ``plot`` should be the same drawing)."""
 
     def deco(fn):
         if name in EXAMPLES:
             raise ValueError(f"example {name!r} is already registered")
-        EXAMPLES[name] = Example(name, summary, fn, default_duration, reference)
+        EXAMPLES[name] = Example(name, summary, fn, default_duration, reference, replot=replot)
         return fn
 
     return deco

@@ -100,29 +100,36 @@ def _fig5(res, out, name, reference_label="x_d", chart_label="x", periodic=False
     t = res.t
     fig, ax = figure(1, 2, figsize=(11, 3.6))
     period = "all" if periodic else None
+    unit = "rad" if periodic else "m"  # the angle chart s, or the paper's x-chart
     ax[0, 0].plot(t, wrap_periodic(res.signals["phi"], period)[:, 0], label=chart_label)
     ax[0, 0].plot(t, wrap_periodic(res.signals["phi_d"], period)[:, 0], "--", label=reference_label)
     ax[0, 0].set_xlabel("t [s]")
+    ax[0, 0].set_ylabel(f"{chart_label} [{unit}]")
     ax[0, 0].set_title("position response")
     ax[0, 0].legend()
     ax[0, 1].plot(t, res.lam[:, 0], label="lambda")
     ax[0, 1].plot(t, res.signals["lam_d"][:, 0], "--", label="lambda_d")
     ax[0, 1].set_xlabel("t [s]")
+    ax[0, 1].set_ylabel("lambda [N]")
     ax[0, 1].set_title("force response")
     ax[0, 1].legend()
     files.append(save(fig, out / f"{name}_fig5_responses.png"))
     fig, ax = figure(1, 3, figsize=(14, 3.4))
-    ax[0, 0].plot(t, res.signals["e"][:, 0], label="e")
-    ax[0, 0].plot(t, res.signals["edot"][:, 0], label="edot")
+    ax[0, 0].plot(t, res.signals["e"][:, 0], label=f"e [{unit}]")
+    ax[0, 0].plot(t, res.signals["edot"][:, 0], label=f"edot [{unit}/s]")
     ax[0, 0].set_title("position error")
     ax[0, 0].legend()
     ax[0, 0].set_xlabel("t [s]")
+    ax[0, 0].set_ylabel(f"e, edot [{unit}, {unit}/s] (see legend)")
     ax[0, 1].plot(t, res.lam[:, 0] - res.signals["lam_d"][:, 0])
     ax[0, 1].set_title("force error lambda - lambda_d")
     ax[0, 1].set_xlabel("t [s]")
-    semilog_violation(ax[0, 2], t, res.constraint_violation, "|H(q)|")
-    semilog_violation(ax[0, 2], t, res.velocity_violation, "|A v|")
+    ax[0, 1].set_ylabel("lambda - lambda_d [N]")
+    # H = (x^2 + 4 y^2 - 1) / 2 [m^2]; A v = x xdot + 4 y ydot [m^2/s]
+    semilog_violation(ax[0, 2], t, res.constraint_violation, "|H(q)| [m^2]")
+    semilog_violation(ax[0, 2], t, res.velocity_violation, "|A v| [m^2/s]")
     ax[0, 2].legend()
+    ax[0, 2].set_ylabel("|H| [m^2], |A v| [m^2/s]")
     ax[0, 2].set_title("constraint violation")
     files.append(save(fig, out / f"{name}_errors.png"))
     return files
@@ -170,6 +177,8 @@ def run_loop(duration: float = 15.0, progress: bool = False) -> ExampleOutput:
         x, y = res.q[:, 0] + X0, res.q[:, 1] + Y0
         ax[0, 0].plot(x, y, lw=0.8)
         ax[0, 0].set_aspect("equal")
+        ax[0, 0].set_xlabel("x [m]")
+        ax[0, 0].set_ylabel("y [m]")
         ax[0, 0].set_title("end-point path")
         files.append(save(fig, out / "ellipse_loop_path.png"))
         return files
@@ -209,6 +218,8 @@ def run_mismatch(duration: float = 20.0, progress: bool = False) -> ExampleOutpu
             ax[0, 1].plot(r.t, r.signals["e"][:, 0], label=label, lw=0.8)
         ax[0, 0].set_title("force error lambda - lambda_d (plant +20 % mass, noisy sensor)")
         ax[0, 1].set_title("position error")
+        ax[0, 0].set_ylabel("lambda - lambda_d [N]")
+        ax[0, 1].set_ylabel("e = x - x_d [m]")
         for a in ax[0]:
             a.legend()
             a.set_xlabel("t [s]")
@@ -274,6 +285,8 @@ def run_compare(duration: float = 10.0, progress: bool = False) -> ExampleOutput
             ax[0, 1].plot(r.t, r.lam[:, 0] - r.signals["lam_d"][:, 0], ls, lw=0.9, label=label)
         ax[0, 0].set_title("position error e = x - x_d")
         ax[0, 1].set_title("force error lambda - lambda_d")
+        ax[0, 0].set_ylabel("e = x - x_d [m]")
+        ax[0, 1].set_ylabel("lambda - lambda_d [N]")
         for a in ax[0]:
             a.set_xlabel("t [s]")
             a.legend(fontsize=7)

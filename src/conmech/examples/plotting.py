@@ -18,8 +18,16 @@ def figure(nrows=1, ncols=1, **kw):
 
 
 def save(fig, path: Path) -> Path:
+    """Write ``fig`` (PNG, 110 dpi) and close it. Tick labels are plain numbers: no offset
+    notation (which would show lambda_d = 2 N as "0" with "+2" in a corner)."""
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import ScalarFormatter
 
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis, getattr(ax, "zaxis", None)):
+            fmt = axis.get_major_formatter() if axis is not None else None
+            if isinstance(fmt, ScalarFormatter):
+                fmt.set_useOffset(False)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -13,10 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..simulation.result import SimulationResult, jsonable
 from .base import EXAMPLES, Example, ExampleOutput, register
 
 __all__ = ["Example", "ExampleOutput", "register", "get", "names", "run_example", "EXAMPLES", "OPTIONAL",
-           "MissingExtraError", "missing_extra", "check_output_dir"]
+           "MissingExtraError", "missing_extra", "check_output_dir", "report"]
 
 
 #: Examples that need an optional extra: name -> (the pip extra, the modules it provides).
@@ -117,16 +118,36 @@ def check_output_dir(out: str | Path, *, force: bool = False) -> Path:
     return out
 
 
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (np.floating, np.integer, np.bool_)):
-        return x.item()
-    return x
+def report(out: str | Path) -> list[Path]:
+    """Redraw the figures of a run saved by :func:`run_example` (``conmech report DIR``) from its
+    ``metrics.json`` and timeseries files alone; returns the figure files.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``out`` holds no ``metrics.json`` or a timeseries file it names.
+    ValueError
+        If the example cannot redraw its figures from saved runs.
+    """
+    out = Path(out)
+    meta_path = out / "metrics.json"
+    if not meta_path.is_file():
+        raise FileNotFoundError(f"{str(out)!r} holds no metrics.json: give a folder written by `conmech run`")
+    metrics = json.loads(meta_path.read_text())
+    name = metrics.get("example")
+    ex = get(name)
+    if ex.replot is None:
+        raise ValueError(f"example {name!r} cannot redraw its figures from the saved files")
+    runs = {}
+    for label, fname in metrics.get("runs", {"main": "timeseries.csv"}).items():
+        path = out / fname
+        if not path.is_file():
+            raise FileNotFoundError(f"{str(path)!r} is missing: metrics.json names it as the {label!r} run")
+        runs[label] = SimulationResult.load(path)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    return list(ex.replot(runs, metrics, out))
 
 
 def run_example(
@@ -137,6 +158,8 @@ def run_example(
     progress: bool = False,
     force: bool = False,
     viewer: bool = False,
+    fmt: str = "csv",
+    every: int = 1,
 ) -> ExampleOutput:
     """Run example ``name``; with ``out``, write metrics, CSV and (unless ``plot=False``) figures.
 
@@ -157,8 +180,17 @@ def run_example(
     viewer : bool
         Also write ``replay.html``, the 3-D replay of the main run (:mod:`conmech.viewer`; needs
         the ``viewer`` extra, checked before the run).
+    fmt : {"csv", "npz"}
+        The timeseries files: CSV (one column per scalar) or NPZ (exact, with ``info``); both read
+        back with :meth:`~conmech.simulation.SimulationResult.load`.
+    every : int
+        Write every ``every``-th sample (and the last); the metrics and figures use every sample.
     """
     ex = get(name)
+    if fmt not in ("csv", "npz"):
+        raise ValueError(f"format must be 'csv' or 'npz', got {fmt!r}")
+    if int(every) != every or every < 1:
+        raise ValueError(f"--every must be a positive integer, got {every!r}")
     if viewer:
         from ..viewer import meshcat_geometry
 
@@ -175,15 +207,21 @@ def run_example(
     metrics["wall_time_total"] = wall
     output = ExampleOutput(output.results, metrics, output.plot, output.scene)
     if out is not None:
-        files = []
+        files, runs = [], {}
         for i, (label, res) in enumerate(output.results.items()):
-            fname = "timeseries.csv" if i == 0 else f"timeseries_{label}.csv"
-            files.append(str(res.to_csv(out / fname).name))
-        if plot and output.plot is not None:
+            fname = (f"timeseries.{fmt}" if i == 0 else f"timeseries_{label}.{fmt}")
+            r = res.decimate(every) if every > 1 else res
+            files.append(str((r.to_csv if fmt == "csv" else r.to_npz)(out / fname).name))
+            runs[label] = fname
+        metrics["runs"] = runs
+        if every > 1:
+            metrics["timeseries_every"] = int(every)
+        if plot and (output.plot is not None or ex.replot is not None):
             import matplotlib
 
             matplotlib.use("Agg")
-            files += [str(p.name) for p in output.plot(out)]
+            drawn = ex.replot(output.results, metrics, out) if ex.replot is not None else output.plot(out)
+            files += [str(p.name) for p in drawn]
         if viewer:
             if output.scene is None:
                 raise ValueError(f"example {name!r} has no 3-D replay")
@@ -194,5 +232,5 @@ def run_example(
             metrics["replay"] = {"file": info.path.name, "size_bytes": info.bytes, "frames": info.frames,
                                  "frames_per_second": info.fps}
         metrics["files"] = files + ["metrics.json"]
-        (out / "metrics.json").write_text(json.dumps(_jsonable(metrics), indent=2, sort_keys=True) + "\n")
+        (out / "metrics.json").write_text(json.dumps(jsonable(metrics), indent=2, sort_keys=True) + "\n")
     return output

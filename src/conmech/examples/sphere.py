@@ -51,6 +51,27 @@ def sliding_scenario():
     return body, chart, ctrl, q0, np.zeros(6)
 
 
+#: Units of the contact coordinates eta = (u_o, v_o, u_f, v_f, psi): latitude and longitude of
+#: the contact on the sphere [rad], the contact point on the flat fingertip [m], the contact angle [rad].
+ETA_UNITS = ("rad", "rad", "m", "m", "rad")
+#: y label of a panel of all five eta components (their units are in the legend).
+ETA_YLABEL = "eta components [rad, m] (see legend)"
+
+
+def eta_labels(names) -> list[str]:
+    """Legend labels ``"u_o [rad]"``, ... of the eta components (for figures)."""
+    return [f"{nm} [{u}]" for nm, u in zip(names, ETA_UNITS)]
+
+
+def equal_3d_axes(ax, center, half_width):
+    """Equal scaling of a 3-D axes: the cube of ``half_width`` about ``center`` [m], box aspect 1:1:1."""
+    c = np.asarray(center, float)
+    ax.set_xlim(c[0] - half_width, c[0] + half_width)
+    ax.set_ylim(c[1] - half_width, c[1] + half_width)
+    ax.set_zlim(c[2] - half_width, c[2] + half_width)
+    ax.set_box_aspect((1, 1, 1))
+
+
 def arm_joint_torques(J_s, wrench) -> np.ndarray:
     """Eq. 30: joint torques ``tau = J_s^T F`` of an arm whose (body) Jacobian maps joint
     rates to the end-effector twist, ``V = J_s qdot``; ``F`` is the end-effector wrench.
@@ -87,9 +108,11 @@ def run_sliding(duration: float = 10.0, progress: bool = False) -> ExampleOutput
         files = []
         t = res.t
         fig, ax = figure(1, 2, figsize=(12, 3.8))
-        chart_response(ax[0, 0], ax[0, 1], res, chart.coordinate_names, chart.period)
+        chart_response(ax[0, 0], ax[0, 1], res, eta_labels(chart.coordinate_names), chart.period)
         ax[0, 0].set_title("position response eta (dotted: eta_d)")
         ax[0, 1].set_title("tracking error e = eta - eta_d")
+        ax[0, 0].set_ylabel(ETA_YLABEL)
+        ax[0, 1].set_ylabel("e components [rad, m] (see legend)")
         for a in ax[0]:
             a.legend(fontsize=7)
             a.set_xlabel("t [s]")
@@ -102,16 +125,23 @@ def run_sliding(duration: float = 10.0, progress: bool = False) -> ExampleOutput
                           lw=0.3, color="0.7")
         pts = np.array([chart.pair.obj.point(phi[:2]) for phi in res.signals["phi"][::20]])
         a3.plot(pts[:, 0], pts[:, 1], pts[:, 2], "r", lw=1.5)
+        a3.set_xlabel("x [m]")
+        a3.set_ylabel("y [m]")
+        a3.set_zlabel("z [m]")
+        equal_3d_axes(a3, np.zeros(3), RHO)
         a3.set_title("contact path on the sphere")
         ax[0, 1].plot(t, res.lam[:, 0], label="lambda")
         ax[0, 1].plot(t, res.signals["lam_d"][:, 0], "--", label="lambda_d")
         ax[0, 1].set_title("force response (normal force) [N]")
         ax[0, 1].legend()
         ax[0, 1].set_xlabel("t [s]")
+        ax[0, 1].set_ylabel("lambda [N]")
         files.append(save(fig, out / "sphere_sliding_fig9_trajectory_force.png"))
         fig, ax = figure(1, 1, figsize=(6, 3.2))
         semilog_violation(ax[0, 0], t, res.constraint_violation, "|H(q)|")
         ax[0, 0].legend()
+        ax[0, 0].set_ylabel("|H| (tool-plane gap) [m]")
+        ax[0, 0].set_title("constraint violation")
         files.append(save(fig, out / "sphere_sliding_constraint.png"))
         return files
 
@@ -190,12 +220,17 @@ def run_rolling(duration: float = 8.0, progress: bool = False) -> ExampleOutput:
         files = []
         t = res.t
         fig, ax = figure(1, 2, figsize=(12, 3.8))
-        for i, nm in enumerate(("u_o", "v_o", "u_f", "v_f", "psi")):
+        for i, nm in enumerate(eta_labels(("u_o", "v_o", "u_f", "v_f", "psi"))):
             ax[0, 0].plot(t, eta[:, i], label=nm)
         ax[0, 0].set_title("contact coordinates eta")
         ax[0, 0].legend(fontsize=7)
-        ax[0, 1].plot(t, eu)
+        ax[0, 0].set_ylabel(ETA_YLABEL)
+        # u = alpha_f' = (u_f', v_f'): the rate of the contact point on the fingertip
+        for i, nm in enumerate(("u_f_dot", "v_f_dot")):
+            ax[0, 1].plot(t, eu[:, i], label=nm)
         ax[0, 1].set_title("velocity error u - u_d")
+        ax[0, 1].set_ylabel("u - u_d [m/s]")
+        ax[0, 1].legend(fontsize=7)
         for a in ax[0]:
             a.set_xlabel("t [s]")
         files.append(save(fig, out / "sphere_rolling_fig12_coordinates.png"))
@@ -204,13 +239,17 @@ def run_rolling(duration: float = 8.0, progress: bool = False) -> ExampleOutput:
         ax[0, 0].plot(af_d[:, 0] * 1e3, af_d[:, 1] * 1e3, "--", label="alpha_f,d")
         ax[0, 0].legend()
         ax[0, 0].set_aspect("equal")
+        ax[0, 0].set_xlabel("u_f [mm]")
+        ax[0, 0].set_ylabel("v_f [mm]")
         ax[0, 0].set_title("contact path on the fingertip [mm]")
-        for i, nm in enumerate(("f_n", "f_x", "f_y", "m_z")):
+        for i, nm in enumerate(("f_n [N]", "f_x [N]", "f_y [N]", "m_z [N m]")):
             ax[0, 1].plot(t, res.lam[:, i], label=nm)
             ax[0, 1].plot(t, res.signals["lam_d"][:, i], "k:", lw=0.8)
-        ax[0, 1].plot(t, margin, "--", label="cone margin")
+        ax[0, 1].plot(t, margin, "--", label="cone margin [N]")
         ax[0, 1].set_title("contact forces (dotted: desired)")
         ax[0, 1].legend(fontsize=7)
+        ax[0, 1].set_xlabel("t [s]")
+        ax[0, 1].set_ylabel("lambda components [N, N m] (see legend)")
         files.append(save(fig, out / "sphere_rolling_fig13_14_path_forces.png"))
         return files
 

@@ -66,11 +66,18 @@ def run(duration: float = 10.0, progress: bool = False, stabilization: str = "pr
         a3.set_xlabel("x [m]")
         a3.set_ylabel("y [m]")
         a3.set_zlabel("z [m]")
+        for lim in (a3.set_xlim, a3.set_ylim, a3.set_zlim):  # equal scaling: the sphere's bounding cube
+            lim(-R_, R_)
+        a3.set_box_aspect((1, 1, 1))
         a3.set_title("trajectory on the sphere")
         a = ax[0, 1]
-        semilog_violation(a, res.t, res.constraint_violation, "|H(q)|")
+        # H = (x^2 + y^2 + z^2 - r^2) / 2 [m^2]; the energy drift is relative [-]
+        semilog_violation(a, res.t, res.constraint_violation, "|H(q)| [m^2]")
         if res.energy is not None:
-            semilog_violation(a, res.t, (res.energy - res.energy[0]) / abs(res.energy[0]), "|E - E0| / |E0|")
+            semilog_violation(a, res.t, (res.energy - res.energy[0]) / abs(res.energy[0]), "|E - E0| / |E0| [-]")
+            a.set_ylabel("|H| [m^2], energy drift [-] (see legend)")
+        else:
+            a.set_ylabel("|H| [m^2]")
         a.legend()
         a.set_title("constraint violation and energy drift")
         files.append(save(fig, out / "trajectory_and_drift.png"))

@@ -23,7 +23,7 @@ from ..control.reference import FunctionReference
 from ..simulation import Projection, simulate
 from .base import ExampleOutput, register
 from .plotting import chart_response, figure, save, semilog_violation
-from .sphere import arm_joint_torques
+from .sphere import ETA_YLABEL, arm_joint_torques, eta_labels
 
 CENTER, RHO = np.array([0.6125, 0.1, 0.192]), 0.125
 KV, KP, KI, LAM_D = 10.0, 5.0, 0.02, 2.0
@@ -150,12 +150,15 @@ def run_ur5(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
         files = []
         t = res.t
         fig, ax = figure(1, 3, figsize=(16, 3.8))
-        chart_response(ax[0, 0], ax[0, 1], res, chart.coordinate_names, chart.period)
+        chart_response(ax[0, 0], ax[0, 1], res, eta_labels(chart.coordinate_names), chart.period)
         ax[0, 0].set_title("eta (dotted: eta_d)")
         ax[0, 1].set_title("tracking error")
+        ax[0, 0].set_ylabel(ETA_YLABEL)
+        ax[0, 1].set_ylabel("e = eta - eta_d [rad, m] (see legend)")
         ax[0, 2].plot(t, res.lam[:, 0], label="lambda")
         ax[0, 2].plot(t, res.signals["lam_d"][:, 0], "--", label="lambda_d")
         ax[0, 2].set_title("normal force [N]")
+        ax[0, 2].set_ylabel("lambda [N]")
         for a in ax[0]:
             a.legend(fontsize=7)
             a.set_xlabel("t [s]")
@@ -166,8 +169,12 @@ def run_ur5(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
             ax[0, 0].plot(t, tau30[:, j], ":", color=ln[0].get_color(), lw=0.9)
         ax[0, 0].set_title("joint torques: eq. 20 on the arm (solid), eq. 30 J^T F (dotted) [N m]")
         ax[0, 0].legend(fontsize=7, ncol=3)
+        ax[0, 0].set_xlabel("t [s]")
+        ax[0, 0].set_ylabel("tau [N m]")
         semilog_violation(ax[0, 1], t, res.constraint_violation, "|H(q)|")
         ax[0, 1].legend()
+        ax[0, 1].set_ylabel("|H| (tool-plane gap) [m]")
+        ax[0, 1].set_title("constraint violation")
         files.append(save(fig, out / "ur5_sphere_torques.png"))
         return files
 

@@ -190,16 +190,20 @@ def run_mujoco(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
         ax[0, 0].semilogy(t, np.maximum(e_rc, 1e-9), label="Raibert-Craig")
         ax[0, 0].axhline(POSITION_TARGET, color="k", ls=":", lw=0.8, label="1 mm")
         ax[0, 0].set_title("contact-point error on the sphere [m]")
+        ax[0, 0].set_ylabel("|p_o - p_o,d| [m]")
         for r, label in ((res, "geometric"), (res_rc, "Raibert-Craig")):  # from t_1 (t_0 is under zero torque)
             ax[0, 1].semilogy(t[1:], np.maximum(np.abs(r.lam[1:, 0] - r.signals["lam_d"][1:, 0]), 1e-9), label=label)
         ax[0, 1].axhline(FORCE_TARGET, color="k", ls=":", lw=0.8, label="5 % of lambda_d")
         ax[0, 1].set_title("|normal force - lambda_d| (MuJoCo contact force) [N]")
+        ax[0, 1].set_ylabel("|lambda - lambda_d| [N]")
         ax[1, 0].plot(t, 1e6 * np.maximum(-res.signals["plant_residual"][:, 0], 0), label="geometric")
         ax[1, 0].plot(t, 1e6 * np.maximum(-res_rc.signals["plant_residual"][:, 0], 0), label="Raibert-Craig")
         ax[1, 0].set_title("penetration depth [um]")
+        ax[1, 0].set_ylabel("penetration [um]")
         for j in range(6):
             ax[1, 1].plot(t, res.tau[:, j], label=f"tau{j + 1}")
         ax[1, 1].set_title("joint torques, geometric [N m]")
+        ax[1, 1].set_ylabel("tau [N m]")
         for a in ax.ravel():
             a.legend(fontsize=7)
             a.set_xlabel("t [s]")
@@ -265,6 +269,7 @@ def run_sweep(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
             ax[0, j].set_xticks(x, names, rotation=40, ha="right", fontsize=7)
             ax[0, j].axhline(FORCE_TARGET if j == 0 else POSITION_TARGET, color="k", ls=":", lw=0.8)
             ax[0, j].set_title(key.replace("_", " "))
+            ax[0, j].set_ylabel("RMS normal-force error [N]" if j == 0 else "RMS surface position error [m]")
             ax[0, j].legend(fontsize=7)
         return [save(fig, out / "ur5_sphere_mujoco_sweep.png"), out / "sweep.md"]
 

@@ -3,13 +3,30 @@
 from __future__ import annotations
 
 import csv
-from dataclasses import dataclass, field
+import json
+import re
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["SimulationResult"]
+__all__ = ["SimulationResult", "jsonable"]
+
+_ARRAYS = ("t", "q", "v", "tau", "lam", "force_measured", "constraint_violation", "velocity_violation")
+
+
+def jsonable(x):
+    """``x`` with numpy arrays and scalars as lists and Python numbers (for JSON)."""
+    if isinstance(x, dict):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return jsonable(x.tolist())
+    if isinstance(x, (np.floating, np.integer, np.bool_)):
+        return x.item()
+    return x
 
 
 @dataclass(frozen=True)
@@ -108,15 +125,83 @@ class SimulationResult:
         return path
 
     def to_npz(self, path) -> Path:
-        """Write all arrays (and the signals, prefixed ``signal_``) to a compressed NPZ."""
+        """Write all arrays (the signals prefixed ``signal_``) and ``info`` (as JSON, what is
+        JSON-representable) to a compressed NPZ that :meth:`load` reads back exactly."""
         path = Path(path)
-        arrays = {k: getattr(self, k) for k in ("t", "q", "v", "tau", "lam", "force_measured",
-                                                 "constraint_violation", "velocity_violation")}
+        arrays = {k: getattr(self, k) for k in _ARRAYS}
         if self.energy is not None:
             arrays["energy"] = self.energy
         arrays.update({f"signal_{k}": v for k, v in self.signals.items()})
+        arrays["info_json"] = np.array(json.dumps(jsonable(self.info), default=repr))
         np.savez_compressed(path, **arrays)
         return path
+
+    @classmethod
+    def load(cls, path) -> SimulationResult:
+        """Read a result written by :meth:`to_npz` (exact: every array, signal and ``info``) or
+        :meth:`to_csv` (the columns: ``q0, q1, ...`` back into ``q`` (N, n), a signal ``s0, s1, ...``
+        into ``s`` (N, m) — a signal that was (N, a, b) comes back flattened to (N, a b) — and
+        ``info`` empty).
+
+        Raises
+        ------
+        ValueError
+            If the file is neither, or lacks a column every result has.
+        """
+        path = Path(path)
+        if path.suffix == ".npz":
+            with np.load(path, allow_pickle=False) as z:
+                data = {k: z[k] for k in z.files}
+            info = json.loads(str(data.pop("info_json"))) if "info_json" in data else {}
+            signals = {k[len("signal_"):]: data.pop(k) for k in list(data) if k.startswith("signal_")}
+            missing = [k for k in _ARRAYS if k not in data]
+            if missing:
+                raise ValueError(f"{path}: not a conmech result (no {', '.join(missing)})")
+            return cls(**{k: data[k] for k in _ARRAYS}, energy=data.get("energy"), signals=signals, info=info)
+        if path.suffix != ".csv":
+            raise ValueError(f"{path}: a result is a .csv or a .npz file (to_csv / to_npz), got {path.suffix!r}")
+        with path.open(newline="") as fh:
+            header = next(csv.reader(fh))
+        table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        cols = dict(zip(header, table.T))
+        for need in ("t", "h_viol", "v_viol"):
+            if need not in cols:
+                raise ValueError(f"{path}: not a conmech timeseries (no column {need!r})")
+        groups: dict[str, dict[int, np.ndarray]] = {}
+        scalars: dict[str, np.ndarray] = {}
+        for name, col in cols.items():
+            if name in ("t", "h_viol", "v_viol", "energy"):
+                continue
+            m = re.fullmatch(r"(.*?)(\d+)", name)
+            if m:
+                groups.setdefault(m.group(1), {})[int(m.group(2))] = col
+            else:
+                scalars[name] = col
+        N = table.shape[0]
+
+        def stack(prefix):
+            g = groups.pop(prefix, {})
+            return np.column_stack([g[i] for i in sorted(g)]) if g else np.zeros((N, 0))
+
+        q, v, tau, lam, f = (stack(p) for p in ("q", "v", "tau", "lam", "f_meas"))
+        signals = {name: stack(name) for name in list(groups)}
+        signals.update(scalars)
+        return cls(t=cols["t"], q=q, v=v, tau=tau, lam=lam, force_measured=f, constraint_violation=cols["h_viol"],
+                   velocity_violation=cols["v_viol"], energy=cols.get("energy"), signals=signals, info={})
+
+    def decimate(self, every: int) -> SimulationResult:
+        """Every ``every``-th sample (and the last), e.g. to write a long run's CSV smaller."""
+        if int(every) != every or every < 1:
+            raise ValueError(f"every must be a positive integer, got {every!r}")
+        N = self.t.shape[0]
+        idx = np.arange(0, N, int(every))
+        if N and idx[-1] != N - 1:
+            idx = np.append(idx, N - 1)
+        arrays = {f.name: getattr(self, f.name)[idx] for f in fields(self)
+                  if f.name not in ("signals", "info", "energy")}
+        return replace(self, **arrays, energy=None if self.energy is None else self.energy[idx],
+                       signals={k: v[idx] for k, v in self.signals.items()},
+                       info=dict(self.info, decimated_every=int(every)))
 
     # -- summary -----------------------------------------------------------------
     def metrics(self) -> dict[str, Any]:
