@@ -135,3 +135,24 @@ def test_every_figure_axis_has_a_unit_and_no_offset_notation(name, tmp_path, mon
     assert seen, "no figure was drawn"
     unlabelled = [s for s in seen if not re.search(r"\[[^\]]+\]", s[2])]
     assert not unlabelled, unlabelled
+
+
+@pytest.mark.parametrize("fmt", ["csv", "npz"])
+def test_report_redraws_the_figures_of_a_saved_run(fmt, tmp_path, capsys):
+    """`conmech report DIR` redraws from the saved files alone: the same figure files, and the
+    timeseries read back (decimated with --every) are what the run wrote."""
+    out = tmp_path / "run"
+    assert main(["run", "sphere-rolling", "--out", str(out), "--duration", "0.5", "--format", fmt,
+                 "--every", "5"]) == 0
+    pngs = sorted(p.name for p in out.glob("*.png"))
+    meta = json.loads((out / "metrics.json").read_text())
+    assert meta["runs"] == {"main": f"timeseries.{fmt}"} and meta["timeseries_every"] == 5
+    back = cm.simulation.SimulationResult.load(out / f"timeseries.{fmt}")
+    assert back.t.shape == (101,) and back.t[1] == pytest.approx(0.005)  # 501 samples, every 5th
+    for p in out.glob("*.png"):
+        p.unlink()
+    capsys.readouterr()
+    assert main(["report", str(out)]) == 0
+    assert sorted(p.name for p in out.glob("*.png")) == pngs and "redrew" in capsys.readouterr().out
+    assert main(["report", str(tmp_path / "nothing")]) == 1
+    assert "holds no metrics.json" in capsys.readouterr().err

@@ -125,8 +125,17 @@ def _plots(mech, res, out, name, comparison=None):
     return files
 
 
+def _plot_parallel(runs, metrics, out):
+    mech, res = parallel_planar(), runs["main"]
+    return _plots(mech, res, out, "parallel_planar", torque_comparison(mech, res, [0, 2]))
+
+
+def _plot_five_bar(runs, metrics, out):
+    return _plots(five_bar(), runs["main"], out, "five_bar")
+
+
 @register("parallel-planar", "Example 5: redundantly actuated 3-RRR planar parallel manipulator, min-norm torques",
-          default_duration=8.0, reference="Liu & Li 2002, Sec. IV, Example 5, Figs. 18-19")
+          default_duration=8.0, reference="Liu & Li 2002, Sec. IV, Example 5, Figs. 18-19", replot=_plot_parallel)
 def run_parallel(duration: float = 8.0, progress: bool = False) -> ExampleOutput:
     mech = parallel_planar()
     chart = endpoint_chart(mech, (1, 1, 1))
@@ -141,7 +150,7 @@ def run_parallel(duration: float = 8.0, progress: bool = False) -> ExampleOutput
                            "ours": {"bases": BASES, "link": L_LINK, "mass": 1.0, "branches": [1, 1, 1],
                                     "reference": "circle r=0.08 m about (0.5, 0.2887), period 4 s",
                                     "initial_offset": [0.03, -0.02], "Kp": KP, "Kv": KV, "gravity": 0.0}}
-    return ExampleOutput({"main": res}, metrics, lambda out: _plots(mech, res, out, "parallel_planar", comp),
+    return ExampleOutput({"main": res}, metrics, None,
                          lambda: closed_chain_scene(res, mech, "parallel-planar: redundantly actuated closed chain"))
 
 
@@ -152,7 +161,7 @@ def five_bar() -> ClosedChainMechanism:
 
 
 @register("five-bar", "A five-bar linkage (two chains, no redundancy) under the same min-norm position control",
-          default_duration=6.0, reference="conmech extension of Example 5")
+          default_duration=6.0, reference="conmech extension of Example 5", replot=_plot_five_bar)
 def run_five_bar(duration: float = 6.0, progress: bool = False) -> ExampleOutput:
     mech = five_bar()
     chart = endpoint_chart(mech, (-1, 1))
@@ -161,5 +170,5 @@ def run_five_bar(duration: float = 6.0, progress: bool = False) -> ExampleOutput
                                      "five-bar")
     metrics["settings"] = {"ours": {"bases": [[0, 0], [0.5, 0]], "links": 0.5, "branches": [-1, 1], "Kp": KP,
                                     "Kv": KV, "reference": "ellipse 0.06 x 0.04 m about (0.25, 0.55), period 3 s"}}
-    return ExampleOutput({"main": res}, metrics, lambda out: _plots(mech, res, out, "five_bar"),
+    return ExampleOutput({"main": res}, metrics, None,
                          lambda: closed_chain_scene(res, mech, "five-bar linkage"))

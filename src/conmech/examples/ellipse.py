@@ -142,15 +142,19 @@ def _eq22_metrics(res, Kp=KP, Kv=KV):
             "eq22_relative_deviation": float(dev.max() / max(np.abs(res.signals["e"][0]).max(), 1e-300))}
 
 
+def _plot_ellipse(runs, metrics, out):
+    return _fig5(runs["main"], out, "ellipse")
+
+
 @register("ellipse", "Example 2: Cartesian robot on x^2+4y^2=1, geometric hybrid position/force control (Fig. 5)",
-          default_duration=10.0, reference="Liu & Li 2002, Sec. IV, Example 2, Fig. 5")
+          default_duration=10.0, reference="Liu & Li 2002, Sec. IV, Example 2, Fig. 5", replot=_plot_ellipse)
 def run_ellipse(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
     sc = hybrid_scenario()
     res = simulate(sc.plant, sc.controller, sc.q0, sc.v0, duration, progress=progress, description="ellipse")
     metrics = res.metrics()
     metrics.update(_eq22_metrics(res))
     metrics["settings"] = settings()
-    return ExampleOutput({"main": res}, metrics, lambda out: _fig5(res, out, "ellipse"),
+    return ExampleOutput({"main": res}, metrics, None,
                          lambda: ellipse_scene(res, X0, Y0, "ellipse: hybrid position/force control (Example 2)"))
 
 
@@ -161,8 +165,22 @@ def loop_reference() -> FunctionReference:
                              lambda t: np.array([w]), lambda t: np.array([0.0]))
 
 
+def _plot_loop(runs, metrics, out):
+    res = runs["main"]
+    files = _fig5(res, out, "ellipse_loop", "s_d (wrapped)", "s", periodic=True)
+    fig, ax = figure(1, 1, figsize=(5, 3.5))
+    x, y = res.q[:, 0] + X0, res.q[:, 1] + Y0
+    ax[0, 0].plot(x, y, lw=0.8)
+    ax[0, 0].set_aspect("equal")
+    ax[0, 0].set_xlabel("x [m]")
+    ax[0, 0].set_ylabel("y [m]")
+    ax[0, 0].set_title("end-point path")
+    files.append(save(fig, out / "ellipse_loop_path.png"))
+    return files
+
+
 @register("ellipse-loop", "Example 2 extended: full revolutions of the ellipse with the angle chart",
-          default_duration=15.0, reference="Liu & Li 2002, Example 2 (our extension)")
+          default_duration=15.0, reference="Liu & Li 2002, Example 2 (our extension)", replot=_plot_loop)
 def run_loop(duration: float = 15.0, progress: bool = False) -> ExampleOutput:
     sc = hybrid_scenario(chart="s")
     res = simulate(sc.plant, sc.controller, sc.q0, sc.v0, duration, progress=progress, description="ellipse-loop")
@@ -171,19 +189,7 @@ def run_loop(duration: float = 15.0, progress: bool = False) -> ExampleOutput:
     metrics["revolutions"] = float((res.signals["phi_d"][-1, 0] - res.signals["phi_d"][0, 0]) / (2 * np.pi))
     metrics["settings"] = settings(chart="angle s", s_d="pi/3 - 0.3 + (2 pi/5) t")
 
-    def plot(out):
-        files = _fig5(res, out, "ellipse_loop", "s_d (wrapped)", "s", periodic=True)
-        fig, ax = figure(1, 1, figsize=(5, 3.5))
-        x, y = res.q[:, 0] + X0, res.q[:, 1] + Y0
-        ax[0, 0].plot(x, y, lw=0.8)
-        ax[0, 0].set_aspect("equal")
-        ax[0, 0].set_xlabel("x [m]")
-        ax[0, 0].set_ylabel("y [m]")
-        ax[0, 0].set_title("end-point path")
-        files.append(save(fig, out / "ellipse_loop_path.png"))
-        return files
-
-    return ExampleOutput({"main": res}, metrics, plot,
+    return ExampleOutput({"main": res}, metrics, None,
                          lambda: ellipse_scene(res, X0, Y0, "ellipse-loop: around the whole ellipse"))
 
 
@@ -200,8 +206,23 @@ def mismatch_runs(duration: float, progress: bool = False):
     return out
 
 
+def _plot_mismatch(runs, metrics, out):
+    fig, ax = figure(1, 2, figsize=(11, 3.6))
+    for label, r in runs.items():
+        ax[0, 0].plot(r.t, r.lam[:, 0] - r.signals["lam_d"][:, 0], label=label, lw=0.8)
+        ax[0, 1].plot(r.t, r.signals["e"][:, 0], label=label, lw=0.8)
+    ax[0, 0].set_title("force error lambda - lambda_d (plant +20 % mass, noisy sensor)")
+    ax[0, 1].set_title("position error")
+    ax[0, 0].set_ylabel("lambda - lambda_d [N]")
+    ax[0, 1].set_ylabel("e = x - x_d [m]")
+    for a in ax[0]:
+        a.legend()
+        a.set_xlabel("t [s]")
+    return [save(fig, out / "ellipse_mismatch.png")]
+
+
 @register("ellipse-mismatch", "Example 2 with plant masses +20 %, force-sensor noise, 1 ms loop: K_I on vs off",
-          default_duration=20.0, reference="Liu & Li 2002, Sec. III (integral force term)")
+          default_duration=20.0, reference="Liu & Li 2002, Sec. III (integral force term)", replot=_plot_mismatch)
 def run_mismatch(duration: float = 20.0, progress: bool = False) -> ExampleOutput:
     runs = mismatch_runs(duration, progress)
     metrics = {label: r.metrics() for label, r in runs.items()}
@@ -211,22 +232,8 @@ def run_mismatch(duration: float = 20.0, progress: bool = False) -> ExampleOutpu
     metrics["force_error_reduction_factor"] = off / on
     metrics["settings"] = settings(plant_mass_scale=1.2, sensor_noise_std=MISMATCH_NOISE, sensor_seed=7)
 
-    def plot(out):
-        fig, ax = figure(1, 2, figsize=(11, 3.6))
-        for label, r in runs.items():
-            ax[0, 0].plot(r.t, r.lam[:, 0] - r.signals["lam_d"][:, 0], label=label, lw=0.8)
-            ax[0, 1].plot(r.t, r.signals["e"][:, 0], label=label, lw=0.8)
-        ax[0, 0].set_title("force error lambda - lambda_d (plant +20 % mass, noisy sensor)")
-        ax[0, 1].set_title("position error")
-        ax[0, 0].set_ylabel("lambda - lambda_d [N]")
-        ax[0, 1].set_ylabel("e = x - x_d [m]")
-        for a in ax[0]:
-            a.legend()
-            a.set_xlabel("t [s]")
-        return [save(fig, out / "ellipse_mismatch.png")]
-
     main = next(iter(runs.values()))
-    return ExampleOutput(runs, metrics, plot,
+    return ExampleOutput(runs, metrics, None,
                          lambda: ellipse_scene(main, X0, Y0, f"{main.info.get('description', 'ellipse')} (first run)"))
 
 
@@ -258,8 +265,27 @@ def comparison_table(runs) -> list[dict]:
     return rows
 
 
+def _plot_compare(runs, metrics, out):
+    fig, ax = figure(1, 2, figsize=(12, 3.8))
+    for label, r in runs.items():
+        if label.startswith("computed"):
+            continue
+        ls = "-" if label.startswith("geometric") else "--"
+        ax[0, 0].plot(r.t, r.signals["e"][:, 0], ls, lw=0.9, label=label)
+        ax[0, 1].plot(r.t, r.lam[:, 0] - r.signals["lam_d"][:, 0], ls, lw=0.9, label=label)
+    ax[0, 0].set_title("position error e = x - x_d")
+    ax[0, 1].set_title("force error lambda - lambda_d")
+    ax[0, 0].set_ylabel("e = x - x_d [m]")
+    ax[0, 1].set_ylabel("lambda - lambda_d [N]")
+    for a in ax[0]:
+        a.set_xlabel("t [s]")
+        a.legend(fontsize=7)
+    return [save(fig, out / "ellipse_compare.png")]
+
+
 @register("ellipse-compare", "Example 2: geometric vs Raibert-Craig vs computed torque under q' = T q",
-          default_duration=10.0, reference="Liu & Li 2002, Sec. I and III (coordinate invariance)")
+          default_duration=10.0, reference="Liu & Li 2002, Sec. I and III (coordinate invariance)",
+          replot=_plot_compare)
 def run_compare(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
     runs = comparison_runs(duration, progress)
     rows = comparison_table(runs)
@@ -275,23 +301,6 @@ def run_compare(duration: float = 10.0, progress: bool = False) -> ExampleOutput
         metrics[f"{ctrl}_position_rms_spread"] = float(max(pe) - min(pe))
         metrics[f"{ctrl}_force_rms_spread"] = float(max(fe) - min(fe))
 
-    def plot(out):
-        fig, ax = figure(1, 2, figsize=(12, 3.8))
-        for label, r in runs.items():
-            if label.startswith("computed"):
-                continue
-            ls = "-" if label.startswith("geometric") else "--"
-            ax[0, 0].plot(r.t, r.signals["e"][:, 0], ls, lw=0.9, label=label)
-            ax[0, 1].plot(r.t, r.lam[:, 0] - r.signals["lam_d"][:, 0], ls, lw=0.9, label=label)
-        ax[0, 0].set_title("position error e = x - x_d")
-        ax[0, 1].set_title("force error lambda - lambda_d")
-        ax[0, 0].set_ylabel("e = x - x_d [m]")
-        ax[0, 1].set_ylabel("lambda - lambda_d [N]")
-        for a in ax[0]:
-            a.set_xlabel("t [s]")
-            a.legend(fontsize=7)
-        return [save(fig, out / "ellipse_compare.png")]
-
     main = next(iter(runs.values()))
-    return ExampleOutput(runs, metrics, plot,
+    return ExampleOutput(runs, metrics, None,
                          lambda: ellipse_scene(main, X0, Y0, f"{main.info.get('description', 'ellipse')} (first run)"))

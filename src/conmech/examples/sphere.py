@@ -88,8 +88,52 @@ def arm_joint_torques(J_s, wrench) -> np.ndarray:
     return np.einsum("...ji,...j->...i", J, F)
 
 
+def _plot_sliding(runs, metrics, out):
+    res = runs["main"]
+    chart = FingerOnSphereChart(RHO)
+    files = []
+    t = res.t
+    fig, ax = figure(1, 2, figsize=(12, 3.8))
+    chart_response(ax[0, 0], ax[0, 1], res, eta_labels(chart.coordinate_names), chart.period)
+    ax[0, 0].set_title("position response eta (dotted: eta_d)")
+    ax[0, 1].set_title("tracking error e = eta - eta_d")
+    ax[0, 0].set_ylabel(ETA_YLABEL)
+    ax[0, 1].set_ylabel("e components [rad, m] (see legend)")
+    for a in ax[0]:
+        a.legend(fontsize=7)
+        a.set_xlabel("t [s]")
+    files.append(save(fig, out / "sphere_sliding_fig8_position.png"))
+    fig, ax = figure(1, 2, figsize=(12, 4.2))
+    ax[0, 0].remove()
+    a3 = fig.add_subplot(1, 2, 1, projection="3d")
+    uu, vv = np.meshgrid(np.linspace(-np.pi / 2, np.pi / 2, 20), np.linspace(-np.pi, np.pi, 30))
+    a3.plot_wireframe(RHO * np.cos(uu) * np.cos(vv), -RHO * np.cos(uu) * np.sin(vv), RHO * np.sin(uu),
+                      lw=0.3, color="0.7")
+    pts = np.array([chart.pair.obj.point(phi[:2]) for phi in res.signals["phi"][::20]])
+    a3.plot(pts[:, 0], pts[:, 1], pts[:, 2], "r", lw=1.5)
+    a3.set_xlabel("x [m]")
+    a3.set_ylabel("y [m]")
+    a3.set_zlabel("z [m]")
+    equal_3d_axes(a3, np.zeros(3), RHO)
+    a3.set_title("contact path on the sphere")
+    ax[0, 1].plot(t, res.lam[:, 0], label="lambda")
+    ax[0, 1].plot(t, res.signals["lam_d"][:, 0], "--", label="lambda_d")
+    ax[0, 1].set_title("force response (normal force) [N]")
+    ax[0, 1].legend()
+    ax[0, 1].set_xlabel("t [s]")
+    ax[0, 1].set_ylabel("lambda [N]")
+    files.append(save(fig, out / "sphere_sliding_fig9_trajectory_force.png"))
+    fig, ax = figure(1, 1, figsize=(6, 3.2))
+    semilog_violation(ax[0, 0], t, res.constraint_violation, "|H(q)|")
+    ax[0, 0].legend()
+    ax[0, 0].set_ylabel("|H| (tool-plane gap) [m]")
+    ax[0, 0].set_title("constraint violation")
+    files.append(save(fig, out / "sphere_sliding_constraint.png"))
+    return files
+
+
 @register("sphere-sliding", "Example 3: end-effector sliding on a sphere, hybrid position/force control (Figs. 8-9)",
-          default_duration=10.0, reference="Liu & Li 2002, Sec. IV, Example 3, Figs. 8-9")
+          default_duration=10.0, reference="Liu & Li 2002, Sec. IV, Example 3, Figs. 8-9", replot=_plot_sliding)
 def run_sliding(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
     body, chart, ctrl, q0, v0 = sliding_scenario()
     res = simulate(body, ctrl, q0, v0, duration, progress=progress, description="sphere-sliding")
@@ -104,48 +148,7 @@ def run_sliding(duration: float = 10.0, progress: bool = False) -> ExampleOutput
         "ours": {"latitude_deg": 30.0, "period_s": PERIOD, "lambda_d": LAM_D, "eta_offset": ETA_OFFSET.tolist(),
                  "finger": "flat disc, radius 0.05 m", "control_period": 1e-3}}
 
-    def plot(out):
-        files = []
-        t = res.t
-        fig, ax = figure(1, 2, figsize=(12, 3.8))
-        chart_response(ax[0, 0], ax[0, 1], res, eta_labels(chart.coordinate_names), chart.period)
-        ax[0, 0].set_title("position response eta (dotted: eta_d)")
-        ax[0, 1].set_title("tracking error e = eta - eta_d")
-        ax[0, 0].set_ylabel(ETA_YLABEL)
-        ax[0, 1].set_ylabel("e components [rad, m] (see legend)")
-        for a in ax[0]:
-            a.legend(fontsize=7)
-            a.set_xlabel("t [s]")
-        files.append(save(fig, out / "sphere_sliding_fig8_position.png"))
-        fig, ax = figure(1, 2, figsize=(12, 4.2))
-        ax[0, 0].remove()
-        a3 = fig.add_subplot(1, 2, 1, projection="3d")
-        uu, vv = np.meshgrid(np.linspace(-np.pi / 2, np.pi / 2, 20), np.linspace(-np.pi, np.pi, 30))
-        a3.plot_wireframe(RHO * np.cos(uu) * np.cos(vv), -RHO * np.cos(uu) * np.sin(vv), RHO * np.sin(uu),
-                          lw=0.3, color="0.7")
-        pts = np.array([chart.pair.obj.point(phi[:2]) for phi in res.signals["phi"][::20]])
-        a3.plot(pts[:, 0], pts[:, 1], pts[:, 2], "r", lw=1.5)
-        a3.set_xlabel("x [m]")
-        a3.set_ylabel("y [m]")
-        a3.set_zlabel("z [m]")
-        equal_3d_axes(a3, np.zeros(3), RHO)
-        a3.set_title("contact path on the sphere")
-        ax[0, 1].plot(t, res.lam[:, 0], label="lambda")
-        ax[0, 1].plot(t, res.signals["lam_d"][:, 0], "--", label="lambda_d")
-        ax[0, 1].set_title("force response (normal force) [N]")
-        ax[0, 1].legend()
-        ax[0, 1].set_xlabel("t [s]")
-        ax[0, 1].set_ylabel("lambda [N]")
-        files.append(save(fig, out / "sphere_sliding_fig9_trajectory_force.png"))
-        fig, ax = figure(1, 1, figsize=(6, 3.2))
-        semilog_violation(ax[0, 0], t, res.constraint_violation, "|H(q)|")
-        ax[0, 0].legend()
-        ax[0, 0].set_ylabel("|H| (tool-plane gap) [m]")
-        ax[0, 0].set_title("constraint violation")
-        files.append(save(fig, out / "sphere_sliding_constraint.png"))
-        return files
-
-    return ExampleOutput({"main": res}, metrics, plot,
+    return ExampleOutput({"main": res}, metrics, None,
                          lambda: body_on_sphere_scene(res, RHO, "sphere-sliding: hybrid position/force control"))
 
 
@@ -185,8 +188,48 @@ def rolling_scenario():
     return body, basis, chart, ctrl, q0, basis.jacobian(q0) @ u0
 
 
+def _plot_rolling(runs, metrics, out):
+    res = runs["main"]
+    eta, af_d, margin, eu = (res.signals[k] for k in ("eta", "alpha_f_d", "cone_margin", "e_u"))
+    files = []
+    t = res.t
+    fig, ax = figure(1, 2, figsize=(12, 3.8))
+    for i, nm in enumerate(eta_labels(("u_o", "v_o", "u_f", "v_f", "psi"))):
+        ax[0, 0].plot(t, eta[:, i], label=nm)
+    ax[0, 0].set_title("contact coordinates eta")
+    ax[0, 0].legend(fontsize=7)
+    ax[0, 0].set_ylabel(ETA_YLABEL)
+    # u = alpha_f' = (u_f', v_f'): the rate of the contact point on the fingertip
+    for i, nm in enumerate(("u_f_dot", "v_f_dot")):
+        ax[0, 1].plot(t, eu[:, i], label=nm)
+    ax[0, 1].set_title("velocity error u - u_d")
+    ax[0, 1].set_ylabel("u - u_d [m/s]")
+    ax[0, 1].legend(fontsize=7)
+    for a in ax[0]:
+        a.set_xlabel("t [s]")
+    files.append(save(fig, out / "sphere_rolling_fig12_coordinates.png"))
+    fig, ax = figure(1, 2, figsize=(11, 4))
+    ax[0, 0].plot(eta[:, 2] * 1e3, eta[:, 3] * 1e3, label="alpha_f")
+    ax[0, 0].plot(af_d[:, 0] * 1e3, af_d[:, 1] * 1e3, "--", label="alpha_f,d")
+    ax[0, 0].legend()
+    ax[0, 0].set_aspect("equal")
+    ax[0, 0].set_xlabel("u_f [mm]")
+    ax[0, 0].set_ylabel("v_f [mm]")
+    ax[0, 0].set_title("contact path on the fingertip [mm]")
+    for i, nm in enumerate(("f_n [N]", "f_x [N]", "f_y [N]", "m_z [N m]")):
+        ax[0, 1].plot(t, res.lam[:, i], label=nm)
+        ax[0, 1].plot(t, res.signals["lam_d"][:, i], "k:", lw=0.8)
+    ax[0, 1].plot(t, margin, "--", label="cone margin [N]")
+    ax[0, 1].set_title("contact forces (dotted: desired)")
+    ax[0, 1].legend(fontsize=7)
+    ax[0, 1].set_xlabel("t [s]")
+    ax[0, 1].set_ylabel("lambda components [N, N m] (see legend)")
+    files.append(save(fig, out / "sphere_rolling_fig13_14_path_forces.png"))
+    return files
+
+
 @register("sphere-rolling", "Example 4: end-effector rolling on a sphere, hybrid velocity/force control (Figs. 12-14)",
-          default_duration=8.0, reference="Liu & Li 2002, Sec. IV, Example 4, Figs. 12-14")
+          default_duration=8.0, reference="Liu & Li 2002, Sec. IV, Example 4, Figs. 12-14", replot=_plot_rolling)
 def run_rolling(duration: float = 8.0, progress: bool = False) -> ExampleOutput:
     from ..contact.constraints import soft_finger_cone_margin
     from ..control.analysis import first_order_error_response
@@ -216,42 +259,5 @@ def run_rolling(duration: float = 8.0, progress: bool = False) -> ExampleOutput:
                               "latitude_deg": 30.0}},
     })
 
-    def plot(out):
-        files = []
-        t = res.t
-        fig, ax = figure(1, 2, figsize=(12, 3.8))
-        for i, nm in enumerate(eta_labels(("u_o", "v_o", "u_f", "v_f", "psi"))):
-            ax[0, 0].plot(t, eta[:, i], label=nm)
-        ax[0, 0].set_title("contact coordinates eta")
-        ax[0, 0].legend(fontsize=7)
-        ax[0, 0].set_ylabel(ETA_YLABEL)
-        # u = alpha_f' = (u_f', v_f'): the rate of the contact point on the fingertip
-        for i, nm in enumerate(("u_f_dot", "v_f_dot")):
-            ax[0, 1].plot(t, eu[:, i], label=nm)
-        ax[0, 1].set_title("velocity error u - u_d")
-        ax[0, 1].set_ylabel("u - u_d [m/s]")
-        ax[0, 1].legend(fontsize=7)
-        for a in ax[0]:
-            a.set_xlabel("t [s]")
-        files.append(save(fig, out / "sphere_rolling_fig12_coordinates.png"))
-        fig, ax = figure(1, 2, figsize=(11, 4))
-        ax[0, 0].plot(eta[:, 2] * 1e3, eta[:, 3] * 1e3, label="alpha_f")
-        ax[0, 0].plot(af_d[:, 0] * 1e3, af_d[:, 1] * 1e3, "--", label="alpha_f,d")
-        ax[0, 0].legend()
-        ax[0, 0].set_aspect("equal")
-        ax[0, 0].set_xlabel("u_f [mm]")
-        ax[0, 0].set_ylabel("v_f [mm]")
-        ax[0, 0].set_title("contact path on the fingertip [mm]")
-        for i, nm in enumerate(("f_n [N]", "f_x [N]", "f_y [N]", "m_z [N m]")):
-            ax[0, 1].plot(t, res.lam[:, i], label=nm)
-            ax[0, 1].plot(t, res.signals["lam_d"][:, i], "k:", lw=0.8)
-        ax[0, 1].plot(t, margin, "--", label="cone margin [N]")
-        ax[0, 1].set_title("contact forces (dotted: desired)")
-        ax[0, 1].legend(fontsize=7)
-        ax[0, 1].set_xlabel("t [s]")
-        ax[0, 1].set_ylabel("lambda components [N, N m] (see legend)")
-        files.append(save(fig, out / "sphere_rolling_fig13_14_path_forces.png"))
-        return files
-
-    return ExampleOutput({"main": res}, metrics, plot,
+    return ExampleOutput({"main": res}, metrics, None,
                          lambda: body_on_sphere_scene(res, RHO, "sphere-rolling: hybrid velocity/force control"))

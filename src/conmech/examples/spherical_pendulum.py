@@ -28,8 +28,36 @@ def initial_state(r: float = R_):
     return q0, v0
 
 
+def _plot_pendulum(runs, metrics, out):
+    res = runs["main"]
+    files = []
+    fig, ax = figure(1, 2, figsize=(11, 4))
+    a3 = fig.add_subplot(1, 2, 1, projection="3d")
+    ax[0, 0].remove()
+    a3.plot(res.q[:, 0], res.q[:, 1], res.q[:, 2], lw=0.8)
+    a3.set_xlabel("x [m]")
+    a3.set_ylabel("y [m]")
+    a3.set_zlabel("z [m]")
+    for lim in (a3.set_xlim, a3.set_ylim, a3.set_zlim):  # equal scaling: the sphere's bounding cube
+        lim(-R_, R_)
+    a3.set_box_aspect((1, 1, 1))
+    a3.set_title("trajectory on the sphere")
+    a = ax[0, 1]
+    # H = (x^2 + y^2 + z^2 - r^2) / 2 [m^2]; the energy drift is relative [-]
+    semilog_violation(a, res.t, res.constraint_violation, "|H(q)| [m^2]")
+    if res.energy is not None:
+        semilog_violation(a, res.t, (res.energy - res.energy[0]) / abs(res.energy[0]), "|E - E0| / |E0| [-]")
+        a.set_ylabel("|H| [m^2], energy drift [-] (see legend)")
+    else:
+        a.set_ylabel("|H| [m^2]")
+    a.legend()
+    a.set_title("constraint violation and energy drift")
+    files.append(save(fig, out / "trajectory_and_drift.png"))
+    return files
+
+
 @register("spherical-pendulum", "Example 1: passive spherical pendulum, projection-stabilized RK4 at 1 ms",
-          default_duration=10.0, reference="Liu & Li 2002, Sec. II, Example 1")
+          default_duration=10.0, reference="Liu & Li 2002, Sec. II, Example 1", replot=_plot_pendulum)
 def run(duration: float = 10.0, progress: bool = False, stabilization: str = "projection") -> ExampleOutput:
     sys_ = spherical_pendulum(M_, R_, G_)
     chart = spherical_chart(R_)
@@ -57,31 +85,5 @@ def run(duration: float = 10.0, progress: bool = False, stabilization: str = "pr
         "eq13_S_max_abs_error": float(np.max(np.abs(split.curvature - S13))),
     })
 
-    def plot(out):
-        files = []
-        fig, ax = figure(1, 2, figsize=(11, 4))
-        a3 = fig.add_subplot(1, 2, 1, projection="3d")
-        ax[0, 0].remove()
-        a3.plot(res.q[:, 0], res.q[:, 1], res.q[:, 2], lw=0.8)
-        a3.set_xlabel("x [m]")
-        a3.set_ylabel("y [m]")
-        a3.set_zlabel("z [m]")
-        for lim in (a3.set_xlim, a3.set_ylim, a3.set_zlim):  # equal scaling: the sphere's bounding cube
-            lim(-R_, R_)
-        a3.set_box_aspect((1, 1, 1))
-        a3.set_title("trajectory on the sphere")
-        a = ax[0, 1]
-        # H = (x^2 + y^2 + z^2 - r^2) / 2 [m^2]; the energy drift is relative [-]
-        semilog_violation(a, res.t, res.constraint_violation, "|H(q)| [m^2]")
-        if res.energy is not None:
-            semilog_violation(a, res.t, (res.energy - res.energy[0]) / abs(res.energy[0]), "|E - E0| / |E0| [-]")
-            a.set_ylabel("|H| [m^2], energy drift [-] (see legend)")
-        else:
-            a.set_ylabel("|H| [m^2]")
-        a.legend()
-        a.set_title("constraint violation and energy drift")
-        files.append(save(fig, out / "trajectory_and_drift.png"))
-        return files
-
-    return ExampleOutput({"main": res}, metrics, plot,
+    return ExampleOutput({"main": res}, metrics, None,
                          lambda: pendulum_scene(res, R_, "spherical pendulum (Example 1)"))

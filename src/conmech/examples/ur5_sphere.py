@@ -123,8 +123,44 @@ def arm_on_sphere_scene(res, model, title: str, bodies=None):
                  traces=[Trace("contact path", P + 0.002 * n)], title=title)
 
 
+def _plot_ur5(runs, metrics, out):
+    res = runs["main"]
+    chart = ur5_scenario()[1]
+    tau30, _ = eq30_torques(chart, res)
+    files = []
+    t = res.t
+    fig, ax = figure(1, 3, figsize=(16, 3.8))
+    chart_response(ax[0, 0], ax[0, 1], res, eta_labels(chart.coordinate_names), chart.period)
+    ax[0, 0].set_title("eta (dotted: eta_d)")
+    ax[0, 1].set_title("tracking error")
+    ax[0, 0].set_ylabel(ETA_YLABEL)
+    ax[0, 1].set_ylabel("e = eta - eta_d [rad, m] (see legend)")
+    ax[0, 2].plot(t, res.lam[:, 0], label="lambda")
+    ax[0, 2].plot(t, res.signals["lam_d"][:, 0], "--", label="lambda_d")
+    ax[0, 2].set_title("normal force [N]")
+    ax[0, 2].set_ylabel("lambda [N]")
+    for a in ax[0]:
+        a.legend(fontsize=7)
+        a.set_xlabel("t [s]")
+    files.append(save(fig, out / "ur5_sphere_response.png"))
+    fig, ax = figure(1, 2, figsize=(12, 3.6))
+    for j in range(6):
+        ln = ax[0, 0].plot(t, res.tau[:, j], label=f"tau{j + 1}")
+        ax[0, 0].plot(t, tau30[:, j], ":", color=ln[0].get_color(), lw=0.9)
+    ax[0, 0].set_title("joint torques: eq. 20 on the arm (solid), eq. 30 J^T F (dotted) [N m]")
+    ax[0, 0].legend(fontsize=7, ncol=3)
+    ax[0, 0].set_xlabel("t [s]")
+    ax[0, 0].set_ylabel("tau [N m]")
+    semilog_violation(ax[0, 1], t, res.constraint_violation, "|H(q)|")
+    ax[0, 1].legend()
+    ax[0, 1].set_ylabel("|H| (tool-plane gap) [m]")
+    ax[0, 1].set_title("constraint violation")
+    files.append(save(fig, out / "ur5_sphere_torques.png"))
+    return files
+
+
 @register("ur5-sphere", "Example 3 on the UR5 (Pinocchio dynamics): flat tool sliding on a sphere, joint torques",
-          default_duration=10.0, reference="Liu & Li 2002, Example 3 carried onto a UR5")
+          default_duration=10.0, reference="Liu & Li 2002, Example 3 carried onto a UR5", replot=_plot_ur5)
 def run_ur5(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
     arm, chart, ctrl, q0, v0 = ur5_scenario()
     # projection to 1e-12 m (a picometre) instead of the default 1e-14: most RK4 periods then need no
@@ -146,37 +182,5 @@ def run_ur5(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
                                     "latitude_deg": 60.0, "v_o": "pi + 0.5 sin(2 pi t / 8)", "psi": PSI,
                                     "lambda_d": LAM_D, "offset": OFFSET.tolist()}}
 
-    def plot(out):
-        files = []
-        t = res.t
-        fig, ax = figure(1, 3, figsize=(16, 3.8))
-        chart_response(ax[0, 0], ax[0, 1], res, eta_labels(chart.coordinate_names), chart.period)
-        ax[0, 0].set_title("eta (dotted: eta_d)")
-        ax[0, 1].set_title("tracking error")
-        ax[0, 0].set_ylabel(ETA_YLABEL)
-        ax[0, 1].set_ylabel("e = eta - eta_d [rad, m] (see legend)")
-        ax[0, 2].plot(t, res.lam[:, 0], label="lambda")
-        ax[0, 2].plot(t, res.signals["lam_d"][:, 0], "--", label="lambda_d")
-        ax[0, 2].set_title("normal force [N]")
-        ax[0, 2].set_ylabel("lambda [N]")
-        for a in ax[0]:
-            a.legend(fontsize=7)
-            a.set_xlabel("t [s]")
-        files.append(save(fig, out / "ur5_sphere_response.png"))
-        fig, ax = figure(1, 2, figsize=(12, 3.6))
-        for j in range(6):
-            ln = ax[0, 0].plot(t, res.tau[:, j], label=f"tau{j + 1}")
-            ax[0, 0].plot(t, tau30[:, j], ":", color=ln[0].get_color(), lw=0.9)
-        ax[0, 0].set_title("joint torques: eq. 20 on the arm (solid), eq. 30 J^T F (dotted) [N m]")
-        ax[0, 0].legend(fontsize=7, ncol=3)
-        ax[0, 0].set_xlabel("t [s]")
-        ax[0, 0].set_ylabel("tau [N m]")
-        semilog_violation(ax[0, 1], t, res.constraint_violation, "|H(q)|")
-        ax[0, 1].legend()
-        ax[0, 1].set_ylabel("|H| (tool-plane gap) [m]")
-        ax[0, 1].set_title("constraint violation")
-        files.append(save(fig, out / "ur5_sphere_torques.png"))
-        return files
-
-    return ExampleOutput({"main": res}, metrics, plot,
+    return ExampleOutput({"main": res}, metrics, None,
                          lambda: arm_on_sphere_scene(res, arm.model, "ur5-sphere: hybrid position/force control"))

@@ -167,8 +167,39 @@ def mujoco_scene(res, plant, title: str):
     return sc
 
 
+def _plot_mujoco(runs, metrics, out):
+    res, res_rc = runs["main"], runs["raibert_craig"]
+    chart = ur5_scenario(gap_tolerance=GAP_TOLERANCE)[1]
+    e_geo, e_rc = surface_errors(chart, res)[0], surface_errors(chart, res_rc)[0]
+    t = res.t
+    fig, ax = figure(2, 2, figsize=(13, 7))
+    ax[0, 0].semilogy(t, np.maximum(e_geo, 1e-9), label="geometric (eq. 20)")
+    ax[0, 0].semilogy(t, np.maximum(e_rc, 1e-9), label="Raibert-Craig")
+    ax[0, 0].axhline(POSITION_TARGET, color="k", ls=":", lw=0.8, label="1 mm")
+    ax[0, 0].set_title("contact-point error on the sphere [m]")
+    ax[0, 0].set_ylabel("|p_o - p_o,d| [m]")
+    for r, label in ((res, "geometric"), (res_rc, "Raibert-Craig")):  # from t_1 (t_0 is under zero torque)
+        ax[0, 1].semilogy(t[1:], np.maximum(np.abs(r.lam[1:, 0] - r.signals["lam_d"][1:, 0]), 1e-9), label=label)
+    ax[0, 1].axhline(FORCE_TARGET, color="k", ls=":", lw=0.8, label="5 % of lambda_d")
+    ax[0, 1].set_title("|normal force - lambda_d| (MuJoCo contact force) [N]")
+    ax[0, 1].set_ylabel("|lambda - lambda_d| [N]")
+    ax[1, 0].plot(t, 1e6 * np.maximum(-res.signals["plant_residual"][:, 0], 0), label="geometric")
+    ax[1, 0].plot(t, 1e6 * np.maximum(-res_rc.signals["plant_residual"][:, 0], 0), label="Raibert-Craig")
+    ax[1, 0].set_title("penetration depth [um]")
+    ax[1, 0].set_ylabel("penetration [um]")
+    for j in range(6):
+        ax[1, 1].plot(t, res.tau[:, j], label=f"tau{j + 1}")
+    ax[1, 1].set_title("joint torques, geometric [N m]")
+    ax[1, 1].set_ylabel("tau [N m]")
+    for a in ax.ravel():
+        a.legend(fontsize=7)
+        a.set_xlabel("t [s]")
+    return [save(fig, out / "ur5_sphere_mujoco.png")]
+
+
 @register("ur5-sphere-mujoco", "ur5-sphere with MuJoCo as the plant (soft contact), beside Raibert-Craig",
-          default_duration=10.0, reference="issue 7: Example 3 on a UR5 against an independent engine")
+          default_duration=10.0, reference="issue 7: Example 3 on a UR5 against an independent engine",
+          replot=_plot_mujoco)
 def run_mujoco(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
     nominal = Setting()
     res, m_geo, chart, plant = run_setting(nominal, duration, "geometric", progress, with_plant=True)
@@ -180,36 +211,7 @@ def run_mujoco(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
     metrics["settings"] = {"paper": {"Kv": KV, "Kp": KP, "KI": KI, "rho": RHO},
                            "ours": {"lambda_d": LAM_D, "after_transient": "t >= duration / 2",
                                     "setting": nominal.__dict__}}
-    e_geo, _ = surface_errors(chart, res)
-    e_rc, _ = surface_errors(chart, res_rc)
-
-    def plot(out):
-        t = res.t
-        fig, ax = figure(2, 2, figsize=(13, 7))
-        ax[0, 0].semilogy(t, np.maximum(e_geo, 1e-9), label="geometric (eq. 20)")
-        ax[0, 0].semilogy(t, np.maximum(e_rc, 1e-9), label="Raibert-Craig")
-        ax[0, 0].axhline(POSITION_TARGET, color="k", ls=":", lw=0.8, label="1 mm")
-        ax[0, 0].set_title("contact-point error on the sphere [m]")
-        ax[0, 0].set_ylabel("|p_o - p_o,d| [m]")
-        for r, label in ((res, "geometric"), (res_rc, "Raibert-Craig")):  # from t_1 (t_0 is under zero torque)
-            ax[0, 1].semilogy(t[1:], np.maximum(np.abs(r.lam[1:, 0] - r.signals["lam_d"][1:, 0]), 1e-9), label=label)
-        ax[0, 1].axhline(FORCE_TARGET, color="k", ls=":", lw=0.8, label="5 % of lambda_d")
-        ax[0, 1].set_title("|normal force - lambda_d| (MuJoCo contact force) [N]")
-        ax[0, 1].set_ylabel("|lambda - lambda_d| [N]")
-        ax[1, 0].plot(t, 1e6 * np.maximum(-res.signals["plant_residual"][:, 0], 0), label="geometric")
-        ax[1, 0].plot(t, 1e6 * np.maximum(-res_rc.signals["plant_residual"][:, 0], 0), label="Raibert-Craig")
-        ax[1, 0].set_title("penetration depth [um]")
-        ax[1, 0].set_ylabel("penetration [um]")
-        for j in range(6):
-            ax[1, 1].plot(t, res.tau[:, j], label=f"tau{j + 1}")
-        ax[1, 1].set_title("joint torques, geometric [N m]")
-        ax[1, 1].set_ylabel("tau [N m]")
-        for a in ax.ravel():
-            a.legend(fontsize=7)
-            a.set_xlabel("t [s]")
-        return [save(fig, out / "ur5_sphere_mujoco.png")]
-
-    return ExampleOutput({"main": res, "raibert_craig": res_rc}, metrics, plot,
+    return ExampleOutput({"main": res, "raibert_craig": res_rc}, metrics, None,
                          lambda: mujoco_scene(res, plant, "ur5-sphere-mujoco: the MuJoCo plant (geometric controller)"))
 
 
@@ -235,8 +237,27 @@ SWEEP_COLUMNS = ("normal_force_error_rms_after_transient", "surface_position_err
                  "contact_loss_events", "penetration_max")
 
 
+def _plot_sweep(runs, metrics, out):
+    rows = metrics["rows"]
+    (out / "sweep.md").write_text(metrics["table"] + "\n")
+    names = [s.name for s in sweep_settings()]
+    fig, ax = figure(1, 2, figsize=(14, 4.5))
+    x = np.arange(len(names))
+    for j, key in enumerate(SWEEP_COLUMNS[:2]):
+        for off, ctrl in ((-0.2, "geometric"), (0.2, "raibert-craig")):
+            vals = [r[key] for r in rows if r["controller"] == ctrl]
+            ax[0, j].bar(x + off, vals, width=0.4, label=ctrl)
+        ax[0, j].set_yscale("log")
+        ax[0, j].set_xticks(x, names, rotation=40, ha="right", fontsize=7)
+        ax[0, j].axhline(FORCE_TARGET if j == 0 else POSITION_TARGET, color="k", ls=":", lw=0.8)
+        ax[0, j].set_title(key.replace("_", " "))
+        ax[0, j].set_ylabel("RMS normal-force error [N]" if j == 0 else "RMS surface position error [m]")
+        ax[0, j].legend(fontsize=7)
+    return [save(fig, out / "ur5_sphere_mujoco_sweep.png"), out / "sweep.md"]
+
+
 @register("ur5-sphere-mujoco-sweep", "robustness of ur5-sphere-mujoco: mass error, noise, stiffness, period",
-          default_duration=10.0, reference="issue 7, item 4")
+          default_duration=10.0, reference="issue 7, item 4", replot=_plot_sweep)
 def run_sweep(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
     rows, first = [], []
     for s in sweep_settings():
@@ -256,24 +277,7 @@ def run_sweep(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
                "targets": {"normal_force_error_rms": FORCE_TARGET, "surface_position_error_rms": POSITION_TARGET}}
     metrics["table"] = sweep_table(rows)
 
-    def plot(out):
-        (out / "sweep.md").write_text(metrics["table"] + "\n")
-        names = [s.name for s in sweep_settings()]
-        fig, ax = figure(1, 2, figsize=(14, 4.5))
-        x = np.arange(len(names))
-        for j, key in enumerate(SWEEP_COLUMNS[:2]):
-            for off, ctrl in ((-0.2, "geometric"), (0.2, "raibert-craig")):
-                vals = [r[key] for r in rows if r["controller"] == ctrl]
-                ax[0, j].bar(x + off, vals, width=0.4, label=ctrl)
-            ax[0, j].set_yscale("log")
-            ax[0, j].set_xticks(x, names, rotation=40, ha="right", fontsize=7)
-            ax[0, j].axhline(FORCE_TARGET if j == 0 else POSITION_TARGET, color="k", ls=":", lw=0.8)
-            ax[0, j].set_title(key.replace("_", " "))
-            ax[0, j].set_ylabel("RMS normal-force error [N]" if j == 0 else "RMS surface position error [m]")
-            ax[0, j].legend(fontsize=7)
-        return [save(fig, out / "ur5_sphere_mujoco_sweep.png"), out / "sweep.md"]
-
-    return ExampleOutput({}, metrics, plot, (lambda: mujoco_scene(first[0], first[1], f"ur5-sphere-mujoco-sweep: the "
+    return ExampleOutput({}, metrics, None, (lambda: mujoco_scene(first[0], first[1], f"ur5-sphere-mujoco-sweep: the "
                                                                 f"first run ({first[2]})")) if first else None)
 
 
