@@ -182,4 +182,11 @@ def test_sweep_table_reports_rows_and_failures(monkeypatch, tmp_path):
     assert rows[0]["failed"] == "" and rows[0]["contact_loss_events"] == 0
     assert rows[2]["failed"].startswith("at t = ") and "ChartDomainError" in rows[2]["failed"]
     table = (tmp_path / "sweep.md").read_text()
-    assert table.count("\n| ") == 4 and "failed" in table
+    assert table.count("\n| ") == 4 and "**failed**" in table
+    nfail = sum(1 for r in rows if r["failed"])
+    assert out.metrics["runs_failed"] == nfail >= 1 and f"{nfail} of 4 runs failed." in table
+    # the CLI says so and does not exit 0
+    from conmech.cli import main
+
+    assert main(["run", "ur5-sphere-mujoco-sweep", "--out", str(tmp_path / "cli"), "--duration", "1.0",
+                 "--no-plot"]) == 3

@@ -68,6 +68,11 @@ def main(argv: list[str] | None = None) -> int:
                               every=args.every)
             print(f"{args.name}: wrote {out}/ ({', '.join(res.metrics.get('files', []))})")
             print("\n".join(_summary(res.metrics)), flush=True)
+            failed = res.metrics.get("runs_failed", 0)
+            if failed:  # a sweep with failed runs: say so, and do not exit 0
+                print(f"conmech: {failed} of {res.metrics.get('runs_total', '?')} runs failed (the reasons are in "
+                      f"{out}/metrics.json, 'rows')", file=sys.stderr)
+                return 3
             return 0
         if args.cmd == "report":
             from .examples.registry import report

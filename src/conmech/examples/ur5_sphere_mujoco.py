@@ -244,9 +244,16 @@ def _plot_sweep(runs, metrics, out):
     fig, ax = figure(1, 2, figsize=(14, 4.5))
     x = np.arange(len(names))
     for j, key in enumerate(SWEEP_COLUMNS[:2]):
+        failed_label = "failed run"
         for off, ctrl in ((-0.2, "geometric"), (0.2, "raibert-craig")):
-            vals = [r[key] for r in rows if r["controller"] == ctrl]
+            sel = [r for r in rows if r["controller"] == ctrl]
+            vals = [r[key] for r in sel]
             ax[0, j].bar(x + off, vals, width=0.4, label=ctrl)
+            bad = [i for i, r in enumerate(sel) if r["failed"]]
+            if bad:  # a failed run has no bar: mark it where the bar would stand
+                ax[0, j].plot(x[bad] + off, np.full(len(bad), FORCE_TARGET if j == 0 else POSITION_TARGET), "rx",
+                              ms=8, mew=2, label=failed_label)
+                failed_label = None
         ax[0, j].set_yscale("log")
         ax[0, j].set_xticks(x, names, rotation=40, ha="right", fontsize=7)
         ax[0, j].axhline(FORCE_TARGET if j == 0 else POSITION_TARGET, color="k", ls=":", lw=0.8)
@@ -276,20 +283,26 @@ def run_sweep(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
                "settings": [s.__dict__ for s in sweep_settings()],
                "targets": {"normal_force_error_rms": FORCE_TARGET, "surface_position_error_rms": POSITION_TARGET}}
     metrics["table"] = sweep_table(rows)
+    metrics["runs_total"] = len(rows)
+    metrics["runs_failed"] = sum(1 for r in rows if r["failed"])
 
     return ExampleOutput({}, metrics, None, (lambda: mujoco_scene(first[0], first[1], f"ur5-sphere-mujoco-sweep: the "
                                                                 f"first run ({first[2]})")) if first else None)
 
 
 def sweep_table(rows) -> str:
-    """A Markdown table of the sweep."""
+    """A Markdown table of the sweep (failed runs marked **failed** with the reason), and a
+    count of the failures below it."""
     lines = ["| setting | controller | RMS force error [N] | RMS surface error [mm] | contact losses "
              "| max penetration [um] |", "|---|---|---|---|---|---|"]
     for r in rows:
         if r["failed"]:
-            lines.append(f"| {r['setting']} | {r['controller']} | failed: {r['failed']} | | | |")
+            lines.append(f"| {r['setting']} | {r['controller']} | **failed**: {r['failed']} | | | |")
             continue
         lines.append(f"| {r['setting']} | {r['controller']} | {r['normal_force_error_rms_after_transient']:.3g} | "
                      f"{1e3 * r['surface_position_error_rms_after_transient']:.3g} | {r['contact_loss_events']} | "
                      f"{1e6 * r['penetration_max']:.3g} |")
+    failed = sum(1 for r in rows if r["failed"])
+    lines.append("")
+    lines.append(f"{failed} of {len(rows)} runs failed." if failed else f"All {len(rows)} runs completed.")
     return "\n".join(lines)
