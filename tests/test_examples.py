@@ -156,3 +156,20 @@ def test_report_redraws_the_figures_of_a_saved_run(fmt, tmp_path, capsys):
     assert sorted(p.name for p in out.glob("*.png")) == pngs and "redrew" in capsys.readouterr().out
     assert main(["report", str(tmp_path / "nothing")]) == 1
     assert "holds no metrics.json" in capsys.readouterr().err
+
+
+def test_metrics_carry_units_and_targets_with_pass_fail(tmp_path, capsys):
+    """metrics.json: a unit for every headline figure, the example's targets judged; the CLI
+    prints the units and names a missed target (0.3 s is too short for the ellipse to converge)."""
+    assert main(["run", "ellipse", "--out", str(tmp_path), "--duration", "0.3", "--no-plot"]) == 0
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    for key in ("simulated_time", "wall_time_total", "constraint_violation_max", "position_error_final",
+                "force_error_final", "eq22_relative_deviation"):
+        assert key in m["units"], key
+    assert m["units"]["constraint_violation_max"] == "m^2" and m["units"]["force_error_final"] == "N"
+    t = m["targets"]["position_error_final"]
+    assert t["target"] == "<= 0.001" and t["unit"] == "m" and t["pass"] == (t["value"] <= 1e-3)
+    assert m["targets"]["constraint_violation_max"]["pass"] is True
+    out = capsys.readouterr().out
+    assert "position_error_final" in out and " m\n" in out and "targets met:" in out
+    assert ("missed: position_error_final" in out) == (not t["pass"])

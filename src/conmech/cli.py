@@ -42,11 +42,19 @@ def _summary(metrics: dict, prefix: str = "") -> list[str]:
         if k in metrics:
             v = metrics[k]
             name = prefix + k
-            lines.append(f"  {name:40s} {v:.6g}" if isinstance(v, float) else f"  {name:40s} {v}")
+            unit = metrics.get("units", {}).get(k, "")
+            unit = f" {unit}" if unit and unit != "-" else ""
+            lines.append(f"  {name:40s} {v:.6g}{unit}" if isinstance(v, float) else f"  {name:40s} {v}{unit}")
     if not prefix:
         for label, sub in metrics.items():
-            if isinstance(sub, dict) and any(k in sub for k in _HEADLINE):
+            if label not in ("units", "targets") and isinstance(sub, dict) and any(k in sub for k in _HEADLINE):
                 lines += _summary(sub, f"{label}.")
+        targets = metrics.get("targets", {})
+        if targets and all(isinstance(t, dict) and "pass" in t for t in targets.values()):
+            missed = [f"{k} = {t['value']:.3g} {t['unit']} (target {t['target']})" for k, t in targets.items()
+                      if not t["pass"] and isinstance(t["value"], (int, float))]
+            lines.append(f"  targets met: {metrics.get('targets_passed')}" + (f"; missed: {'; '.join(missed)}"
+                                                                                if missed else ""))
     return lines
 
 

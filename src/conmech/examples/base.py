@@ -13,7 +13,56 @@ from typing import Any
 
 from ..simulation.result import SimulationResult
 
-__all__ = ["Example", "ExampleOutput", "register", "EXAMPLES"]
+__all__ = ["Example", "ExampleOutput", "register", "EXAMPLES", "declare", "COMMON_UNITS"]
+
+#: Units of the figures every run's metrics have ("-": dimensionless).
+COMMON_UNITS = {"simulated_time": "s", "wall_time": "s", "wall_time_total": "s", "control_period": "s",
+                "real_time_factor": "-", "samples": "-", "steps": "-", "substeps": "-",
+                "energy_drift_relative": "-", "energy_initial": "J"}
+
+_ERRORS = ("final", "rms_last_half", "max")
+
+
+def declare(metrics: dict[str, Any], *, constraint: str, position: str | None = None, force: str | None = None,
+            velocity: str | None = None, extra: dict[str, str] | None = None,
+            targets: dict[str, tuple[str, float]] | None = None) -> dict[str, Any]:
+    """Add a ``units`` map and the example's ``targets`` with pass/fail to ``metrics`` (in place).
+
+    Parameters
+    ----------
+    metrics : dict
+        A run's metrics (``SimulationResult.metrics()`` plus the example's own).
+    constraint : str
+        The unit of the holonomic residual ``H`` (``constraint_violation_*``); ``A v`` gets it per s.
+    position, force, velocity : str, optional
+        Units of the position error (the chart's coordinates), of the multipliers ``lambda``
+        (force error) and of the velocity error.
+    extra : dict, optional
+        Units of the example's own figures.
+    targets : dict, optional
+        ``{key: (op, bound)}`` with ``op`` one of ``"<="``, ``">="``: each becomes
+        ``metrics["targets"][key] = {"target": "<= 1e-10", "value": v, "unit": u, "pass": bool}``;
+        ``metrics["targets_passed"]`` counts them.
+    """
+    units = dict(COMMON_UNITS)
+    units.update({"constraint_violation_max": constraint, "constraint_violation_final": constraint,
+                  "velocity_violation_max": f"{constraint}/s", "velocity_violation_final": f"{constraint}/s"})
+    for kind, unit in (("position_error", position), ("force_error", force), ("velocity_error", velocity)):
+        if unit is not None:
+            units.update({f"{kind}_{s}": unit for s in _ERRORS})
+    units.update(extra or {})
+    metrics["units"] = {k: u for k, u in units.items() if k in metrics}
+    if targets:
+        judged = {}
+        for key, (op, bound) in targets.items():
+            if op not in ("<=", ">="):
+                raise ValueError(f"target op must be '<=' or '>=', got {op!r}")
+            value = metrics.get(key)
+            ok = value is not None and (value <= bound if op == "<=" else value >= bound)
+            judged[key] = {"target": f"{op} {bound:g}", "value": value, "unit": units.get(key, ""), "pass": bool(ok)}
+        metrics["targets"] = judged
+        metrics["targets_passed"] = f"{sum(t['pass'] for t in judged.values())} of {len(judged)}"
+    return metrics
 
 
 @dataclass(frozen=True)

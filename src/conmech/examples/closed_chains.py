@@ -25,7 +25,7 @@ from ..control.reference import FunctionReference
 from ..geometry.projections import projections
 from ..models.closed_chain import ClosedChainMechanism, PlanarChain, endpoint_chart
 from ..simulation import simulate
-from .base import ExampleOutput, register
+from .base import ExampleOutput, declare, register
 from .plotting import figure, save, semilog_violation, wrap_periodic
 from .scenes import closed_chain_scene
 
@@ -125,6 +125,11 @@ def _plots(mech, res, out, name, comparison=None):
     return files
 
 
+CHAIN_UNITS = {"min_norm_residual_max": "N m", "passive_torque_max_abs": "N m", "actuation_sigma_ratio_min": "-",
+               "eq_error_dynamics_max_deviation": "m", "torque_norm_rms_min_norm": "N m",
+               "torque_norm_rms_two_actuators": "N m"}
+
+
 def _plot_parallel(runs, metrics, out):
     mech, res = parallel_planar(), runs["main"]
     return _plots(mech, res, out, "parallel_planar", torque_comparison(mech, res, [0, 2]))
@@ -150,6 +155,9 @@ def run_parallel(duration: float = 8.0, progress: bool = False) -> ExampleOutput
                            "ours": {"bases": BASES, "link": L_LINK, "mass": 1.0, "branches": [1, 1, 1],
                                     "reference": "circle r=0.08 m about (0.5, 0.2887), period 4 s",
                                     "initial_offset": [0.03, -0.02], "Kp": KP, "Kv": KV, "gravity": 0.0}}
+    declare(metrics, constraint="m", position="m", extra=CHAIN_UNITS,
+            targets={"constraint_violation_max": ("<=", 1e-10), "position_error_final": ("<=", 1e-4),
+                     "min_norm_residual_max": ("<=", 1e-10), "passive_torque_max_abs": ("<=", 1e-12)})
     return ExampleOutput({"main": res}, metrics, None,
                          lambda: closed_chain_scene(res, mech, "parallel-planar: redundantly actuated closed chain"))
 
@@ -170,5 +178,8 @@ def run_five_bar(duration: float = 6.0, progress: bool = False) -> ExampleOutput
                                      "five-bar")
     metrics["settings"] = {"ours": {"bases": [[0, 0], [0.5, 0]], "links": 0.5, "branches": [-1, 1], "Kp": KP,
                                     "Kv": KV, "reference": "ellipse 0.06 x 0.04 m about (0.25, 0.55), period 3 s"}}
+    declare(metrics, constraint="m", position="m", extra=CHAIN_UNITS,
+            targets={"constraint_violation_max": ("<=", 1e-10), "position_error_final": ("<=", 1e-4),
+                     "min_norm_residual_max": ("<=", 1e-10), "passive_torque_max_abs": ("<=", 1e-12)})
     return ExampleOutput({"main": res}, metrics, None,
                          lambda: closed_chain_scene(res, mech, "five-bar linkage"))

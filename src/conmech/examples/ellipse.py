@@ -28,7 +28,7 @@ from ..dynamics.chart import LinearlyTransformedChart
 from ..dynamics.system import LinearlyTransformedSystem
 from ..models.ellipse import ellipse_angle_chart, ellipse_robot, ellipse_x_chart
 from ..simulation import ForceSensor, simulate
-from .base import ExampleOutput, register
+from .base import ExampleOutput, declare, register
 from .plotting import figure, save, semilog_violation, wrap_periodic
 from .scenes import ellipse_scene
 
@@ -135,6 +135,12 @@ def _fig5(res, out, name, reference_label="x_d", chart_label="x", periodic=False
     return files
 
 
+#: The paper's claims for Example 2, as checks of a run (1 ms zero-order hold): the constraint
+#: held to round-off, position and force converged, the error dynamics linear (eq. 22).
+ELLIPSE_TARGETS = {"constraint_violation_max": ("<=", 1e-10), "position_error_final": ("<=", 1e-3),
+                   "force_error_final": ("<=", 1e-2), "eq22_relative_deviation": ("<=", 1e-2)}
+
+
 def _eq22_metrics(res, Kp=KP, Kv=KV):
     e_an, _ = linear_error_response(Kp, Kv, res.signals["e"][0], res.signals["edot"][0], res.t)
     dev = np.abs(res.signals["e"] - e_an)
@@ -154,6 +160,8 @@ def run_ellipse(duration: float = 10.0, progress: bool = False) -> ExampleOutput
     metrics = res.metrics()
     metrics.update(_eq22_metrics(res))
     metrics["settings"] = settings()
+    declare(metrics, constraint="m^2", position="m", force="N",
+            extra={"eq22_max_deviation": "m", "eq22_relative_deviation": "-"}, targets=ELLIPSE_TARGETS)
     return ExampleOutput({"main": res}, metrics, None,
                          lambda: ellipse_scene(res, X0, Y0, "ellipse: hybrid position/force control (Example 2)"))
 
@@ -189,6 +197,9 @@ def run_loop(duration: float = 15.0, progress: bool = False) -> ExampleOutput:
     metrics["revolutions"] = float((res.signals["phi_d"][-1, 0] - res.signals["phi_d"][0, 0]) / (2 * np.pi))
     metrics["settings"] = settings(chart="angle s", s_d="pi/3 - 0.3 + (2 pi/5) t")
 
+    declare(metrics, constraint="m^2", position="rad", force="N",
+            extra={"eq22_max_deviation": "rad", "eq22_relative_deviation": "-", "revolutions": "-"},
+            targets=ELLIPSE_TARGETS)
     return ExampleOutput({"main": res}, metrics, None,
                          lambda: ellipse_scene(res, X0, Y0, "ellipse-loop: around the whole ellipse"))
 
@@ -233,6 +244,12 @@ def run_mismatch(duration: float = 20.0, progress: bool = False) -> ExampleOutpu
     metrics["settings"] = settings(plant_mass_scale=1.2, sensor_noise_std=MISMATCH_NOISE, sensor_seed=7)
 
     main = next(iter(runs.values()))
+    for label in runs:
+        declare(metrics[label], constraint="m^2", position="m", force="N")
+    declare(metrics, constraint="m^2", extra={"force_error_rms_last_half_ki_on": "N",
+                                              "force_error_rms_last_half_ki_off": "N",
+                                              "force_error_reduction_factor": "-"},
+            targets={"force_error_reduction_factor": (">=", 1.5), "force_error_rms_last_half_ki_on": ("<=", 5e-3)})
     return ExampleOutput(runs, metrics, None,
                          lambda: ellipse_scene(main, X0, Y0, f"{main.info.get('description', 'ellipse')} (first run)"))
 
@@ -302,5 +319,9 @@ def run_compare(duration: float = 10.0, progress: bool = False) -> ExampleOutput
         metrics[f"{ctrl}_force_rms_spread"] = float(max(fe) - min(fe))
 
     main = next(iter(runs.values()))
+    declare(metrics, constraint="m^2", extra={f"{c}_{q}_rms_spread": u for c in ("geometric", "raibert_craig",
+                                                                               "computed_torque")
+                                              for q, u in (("position", "m"), ("force", "N"))},
+            targets={"geometric_position_rms_spread": ("<=", 1e-10), "geometric_force_rms_spread": ("<=", 1e-10)})
     return ExampleOutput(runs, metrics, None,
                          lambda: ellipse_scene(main, X0, Y0, f"{main.info.get('description', 'ellipse')} (first run)"))

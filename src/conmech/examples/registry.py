@@ -205,6 +205,7 @@ def run_example(
     metrics = dict(output.metrics)
     metrics.setdefault("example", name)
     metrics["wall_time_total"] = wall
+    metrics.setdefault("units", {})["wall_time_total"] = "s"
     output = ExampleOutput(output.results, metrics, output.plot, output.scene)
     if out is not None:
         files, runs = [], {}

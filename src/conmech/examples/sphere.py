@@ -25,7 +25,7 @@ from ..control.hybrid import HybridPositionForceController
 from ..control.reference import FunctionReference
 from ..dynamics.rigid_body import RigidBody, pose
 from ..simulation import simulate
-from .base import ExampleOutput, register
+from .base import ExampleOutput, declare, register
 from .plotting import chart_response, figure, save, semilog_violation
 from .scenes import body_on_sphere_scene
 
@@ -148,6 +148,10 @@ def run_sliding(duration: float = 10.0, progress: bool = False) -> ExampleOutput
         "ours": {"latitude_deg": 30.0, "period_s": PERIOD, "lambda_d": LAM_D, "eta_offset": ETA_OFFSET.tolist(),
                  "finger": "flat disc, radius 0.05 m", "control_period": 1e-3}}
 
+    declare(metrics, constraint="m", position="rad, m", force="N",
+            extra={"eq22_max_deviation": "rad, m", "rotation_det_error_max": "-"},
+            targets={"constraint_violation_max": ("<=", 1e-10), "position_error_final": ("<=", 5e-3),
+                     "force_error_final": ("<=", 1e-3), "eq22_max_deviation": ("<=", 1e-3)})
     return ExampleOutput({"main": res}, metrics, None,
                          lambda: body_on_sphere_scene(res, RHO, "sphere-sliding: hybrid position/force control"))
 
@@ -259,5 +263,10 @@ def run_rolling(duration: float = 8.0, progress: bool = False) -> ExampleOutput:
                               "latitude_deg": 30.0}},
     })
 
+    declare(metrics, constraint="m", velocity="m/s", force="N, N m",
+            extra={"velocity_error_dynamics_max_deviation": "m/s", "friction_cone_margin_min": "N",
+                   "friction_cone_time_outside": "s"},
+            targets={"constraint_violation_max": ("<=", 1e-10), "velocity_error_final": ("<=", 1e-3),
+                     "force_error_final": ("<=", 1e-3), "friction_cone_margin_min": (">=", 0.0)})
     return ExampleOutput({"main": res}, metrics, None,
                          lambda: body_on_sphere_scene(res, RHO, "sphere-rolling: hybrid velocity/force control"))

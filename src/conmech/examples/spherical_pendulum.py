@@ -14,7 +14,7 @@ from .. import geometry
 from ..dynamics.connection import induced_covariant_derivative
 from ..models.pendulum import spherical_chart, spherical_pendulum
 from ..simulation import simulate
-from .base import ExampleOutput, register
+from .base import ExampleOutput, declare, register
 from .plotting import figure, save, semilog_violation
 from .scenes import pendulum_scene
 
@@ -85,5 +85,8 @@ def run(duration: float = 10.0, progress: bool = False, stabilization: str = "pr
         "eq13_S_max_abs_error": float(np.max(np.abs(split.curvature - S13))),
     })
 
+    declare(metrics, constraint="m^2", extra={"eq12_vs_eq14_max_abs": "m/s^2", "eq13_S_max_abs_error": "m/s^2"},
+            targets={"constraint_violation_max": ("<=", 1e-10), "energy_drift_relative": ("<=", 1e-8),
+                     "eq12_vs_eq14_max_abs": ("<=", 1e-10)})
     return ExampleOutput({"main": res}, metrics, None,
                          lambda: pendulum_scene(res, R_, "spherical pendulum (Example 1)"))

@@ -21,7 +21,7 @@ from ..control.analysis import linear_error_response
 from ..control.hybrid import HybridPositionForceController
 from ..control.reference import FunctionReference
 from ..simulation import Projection, simulate
-from .base import ExampleOutput, register
+from .base import ExampleOutput, declare, register
 from .plotting import chart_response, figure, save, semilog_violation
 from .sphere import ETA_YLABEL, arm_joint_torques, eta_labels
 
@@ -182,5 +182,10 @@ def run_ur5(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
                                     "latitude_deg": 60.0, "v_o": "pi + 0.5 sin(2 pi t / 8)", "psi": PSI,
                                     "lambda_d": LAM_D, "offset": OFFSET.tolist()}}
 
+    declare(metrics, constraint="m", position="rad, m", force="N",
+            extra={"eq30_vs_eq20_torque_rms": "N m", "eq20_torque_rms": "N m", "eq22_max_deviation": "rad, m",
+                   "arm_jacobian_condition_max": "-", "joint_torque_max_abs": "N m"},
+            targets={"constraint_violation_max": ("<=", 1e-10), "position_error_final": ("<=", 5e-3),
+                     "force_error_final": ("<=", 1e-3), "eq22_max_deviation": ("<=", 1e-3)})
     return ExampleOutput({"main": res}, metrics, None,
                          lambda: arm_on_sphere_scene(res, arm.model, "ur5-sphere: hybrid position/force control"))

@@ -24,7 +24,7 @@ import numpy as np
 from ..control.baselines import RaibertCraigController
 from ..control.hybrid import HybridPositionForceController
 from ..simulation import ForceSensor, simulate
-from .base import ExampleOutput, register
+from .base import ExampleOutput, declare, register
 from .plotting import figure, save
 from .ur5_sphere import CENTER, KI, KP, KV, LAM_D, RHO, arm_on_sphere_scene, ur5_reference, ur5_scenario
 
@@ -134,7 +134,7 @@ def contact_metrics(chart, res) -> dict:
         "penetration_max": float(max(0.0, -gap.min())),
         "penetration_mean_after_transient": float(np.mean(np.maximum(-gap[half], 0.0))),
         "separation_max": float(max(0.0, gap.max())),
-        "targets": {"normal_force_error_rms": FORCE_TARGET, "surface_position_error_rms": POSITION_TARGET},
+        "thresholds": {"normal_force_error_rms": FORCE_TARGET, "surface_position_error_rms": POSITION_TARGET},
         "force_target_met": rms(fe[half]) <= FORCE_TARGET,
         "position_target_met": rms(es[half]) <= POSITION_TARGET,
     }
@@ -150,6 +150,13 @@ def run_setting(setting: Setting, duration: float, controller: str = "geometric"
     if with_plant:
         return res, contact_metrics(chart, res), chart, plant
     return res, contact_metrics(chart, res), chart
+
+
+MUJOCO_UNITS = {"normal_force_error_rms_after_transient": "N", "normal_force_error_max_after_transient": "N",
+                "normal_force_error_rms_relative": "-", "penetration_max": "m", "penetration_mean_after_transient": "m",
+                "surface_position_error_final": "m", "surface_position_error_max": "m",
+                "surface_position_error_rms_after_transient": "m", "tool_point_error_rms_after_transient": "m",
+                "separation_max": "m", "time_without_contact": "s", "contact_loss_events": "-"}
 
 
 def mujoco_scene(res, plant, title: str):
@@ -211,6 +218,11 @@ def run_mujoco(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
     metrics["settings"] = {"paper": {"Kv": KV, "Kp": KP, "KI": KI, "rho": RHO},
                            "ours": {"lambda_d": LAM_D, "after_transient": "t >= duration / 2",
                                     "setting": nominal.__dict__}}
+    declare(metrics["raibert_craig"], constraint="m", position="rad, m", force="N", extra=MUJOCO_UNITS)
+    declare(metrics, constraint="m", position="rad, m", force="N", extra=MUJOCO_UNITS,
+            targets={"normal_force_error_rms_after_transient": ("<=", FORCE_TARGET),
+                     "surface_position_error_rms_after_transient": ("<=", POSITION_TARGET),
+                     "contact_loss_events": ("<=", 0)})
     return ExampleOutput({"main": res, "raibert_craig": res_rc}, metrics, None,
                          lambda: mujoco_scene(res, plant, "ur5-sphere-mujoco: the MuJoCo plant (geometric controller)"))
 
@@ -281,7 +293,7 @@ def run_sweep(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
             rows.append(row)
     metrics = {"rows": rows, "duration": duration, "after_transient": "t >= duration / 2",
                "settings": [s.__dict__ for s in sweep_settings()],
-               "targets": {"normal_force_error_rms": FORCE_TARGET, "surface_position_error_rms": POSITION_TARGET}}
+               "thresholds": {"normal_force_error_rms": FORCE_TARGET, "surface_position_error_rms": POSITION_TARGET}}
     metrics["table"] = sweep_table(rows)
     metrics["runs_total"] = len(rows)
     metrics["runs_failed"] = sum(1 for r in rows if r["failed"])
