@@ -260,3 +260,37 @@ def test_transformed_coordinates_run_compiled_and_equal_the_per_stage_path(rng):
     slow = cm.simulate(plant, ctrl(False), q0, v0, 0.5, compiled=False)
     assert fast.info["compiled"] and not slow.info["compiled"]
     assert np.abs(fast.q - slow.q).max() < 1e-12 and np.abs(fast.tau - slow.tau).max() < 1e-10
+
+
+def test_a_chart_off_the_manifold_is_refused_when_the_controller_is_built():
+    """H(psi(phi)) and A J are sampled where the reference goes: a chart 1 % off the ellipse, or
+    with a Jacobian that is not dpsi/dphi, raises ChartError naming the point and the residual."""
+    import sympy as sp
+
+    from conmech.dynamics.chart import SymbolicChart
+    from conmech.models.ellipse import ellipse_robot, ellipse_x_chart
+
+    x = sp.Symbol("x", real=True)
+    off = SymbolicChart([x], [x - ex.X0, 1.01 * sp.sqrt(1 - x**2) / 2 - ex.Y0], name="1 % off")
+    with pytest.raises(cm.ChartError, match=r"leaves the constraint manifold at phi = \[0\.3\].*max \|H"):
+        cm.HybridPositionForceController(ellipse_robot(), off, ex.KP, ex.KV, ex.KI, ex.x_reference(),
+                                         lam_d=ex.lam_reference)
+    good = ellipse_x_chart(ex.X0, ex.Y0)
+
+    class WrongJacobian(cm.dynamics.chart.Chart):  # psi on the ellipse, J not its derivative
+        n, m = good.n, good.m
+
+        def psi(self, phi):
+            return good.psi(phi)
+
+        def jacobian(self, phi):
+            return 2.0 * good.jacobian(phi) + np.array([[0.0], [0.1]])
+
+        def jdot_phidot(self, phi, phidot):
+            return good.jdot_phidot(phi, phidot)
+
+    wrong = WrongJacobian()
+    with pytest.raises(cm.ChartError, match="free-velocity subspace"):
+        cm.RaibertCraigController(ellipse_robot(), wrong, ex.KP, ex.KV, ex.KI, ex.x_reference(),
+                                  lam_d=ex.lam_reference)
+    assert cm.control.interface.check_chart_on_manifold(ellipse_robot(), good, ex.x_reference()) == 5

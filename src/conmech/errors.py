@@ -108,6 +108,11 @@ class ChartDomainError(ConmechError, ValueError):
     """A chart was evaluated outside its declared domain."""
 
 
+class ChartError(ConmechError, ValueError):
+    """A chart does not parametrize the constraint manifold: ``H(psi(phi)) != 0`` or
+    ``A(psi(phi)) J(phi) != 0`` at a sampled point (the message gives it and the residual)."""
+
+
 class InitialStateError(ConmechError, ValueError):
     """The initial state of a simulation is off the constraints (``H(q0) != c`` or
     ``A(q0) v0 != 0``); the message gives the residuals and the remedy."""

@@ -24,7 +24,7 @@ import numpy as np
 from ..dynamics.chart import Chart
 from ..dynamics.system import ConstrainedSystem
 from .hybrid import ForceIntegrator, ForceReference, as_gain, wrap_error
-from .interface import own_views
+from .interface import check_chart_on_manifold, own_views
 from .laws import LawData
 from .reference import as_reference
 
@@ -37,6 +37,7 @@ class _JointTracking:
         self.Kp = as_gain(Kp, model.n, "Kp")
         self.Kv = as_gain(Kv, model.n, "Kv")
         self.reference = as_reference(reference, chart.m, "reference")
+        check_chart_on_manifold(model, chart, self.reference)
         self.force_reference = None
         if lam_d is not None or f_d is not None:
             self.force_reference = ForceReference(model.k, model.n, lam_d, f_d)

@@ -24,7 +24,7 @@ import numpy as np
 from ..dynamics.chart import Chart
 from ..dynamics.system import ConstrainedSystem
 from ..errors import ShapeError
-from .interface import Measurement, own_views
+from .interface import Measurement, check_chart_on_manifold, own_views
 from .laws import LawData, hybrid_step, integral_step, terms_then_chart, tracking_accel, wrap_periodic
 from .reference import Reference, as_reference
 
@@ -295,6 +295,7 @@ class HybridPositionForceController(CompiledSampleMixin):
         self.KI = as_gain(KI, k, "KI", allow_zero=True)
         self.force_loop = ForceIntegrator(self.KI)
         self.reference: Reference = as_reference(reference, m, "reference")
+        check_chart_on_manifold(model, chart, self.reference)
         self.force_reference = ForceReference(k, model.n, lam_d, f_d)
         self.ideal_force_sensor = ideal_force_sensor
         self.period = getattr(chart, "period", None)

@@ -13,7 +13,7 @@ from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Measurement", "Controller", "SIGNAL_ROLES", "own_views"]
+__all__ = ["Measurement", "Controller", "SIGNAL_ROLES", "own_views", "check_chart_on_manifold"]
 
 
 class Measurement(NamedTuple):
@@ -71,3 +71,62 @@ def own_views(model, chart=None) -> tuple[Any, Any]:
     if chart is None:
         return m, None
     return m, chart.with_data(chart.create_data(m))
+
+
+def check_chart_on_manifold(model, chart, reference, *, times=(0.0, 0.25, 0.5, 1.0, 2.0), tol: float = 1e-8) -> int:
+    """Check, where the reference will take the controller, that the chart parametrizes the
+    constraint manifold: ``H(psi(phi)) = 0`` and ``A(psi(phi)) J(phi) = 0`` (the columns of
+    ``J`` span ``ker A``, the free-velocity subspace of eq. 17).
+
+    A chart whose ``psi`` leaves the manifold would otherwise run: the controller commands
+    motions the constraints do not allow, and the force error shows it only as a bias.
+
+    Parameters
+    ----------
+    model : ConstrainedSystem
+    chart : Chart
+    reference : Reference
+        Sampled at ``times`` [s] (``reference(t).pos``, shape (m,)); points outside the chart's
+        domain are skipped (the controller reports those when it gets there).
+    tol : float
+        Bounds ``max |H| <= tol max(1, max |q|)`` and ``max |A J| <= tol max(1, max|A| max|J|)``.
+
+    Returns
+    -------
+    int
+        The number of points checked.
+
+    Raises
+    ------
+    ChartError
+        Naming the time, ``phi`` and the residual.
+    """
+    from ..errors import ChartDomainError, ChartError
+
+    model, chart = own_views(model, chart)  # no warm start or seed is left behind
+    nh, checked = model.n_holonomic, 0
+    for t in times:
+        phi = np.asarray(reference(t).pos, dtype=float)
+        try:
+            q = np.asarray(chart.psi(phi), dtype=float)
+            J = np.asarray(chart.jacobian(phi), dtype=float)
+        except ChartDomainError:
+            continue
+        where = f"at phi = {np.array2string(phi, precision=4)} (the reference at t = {t:g} s)"
+        if nh:
+            H = np.abs(np.asarray(model.constraint_residual(q), dtype=float))
+            if H.max() > tol * max(1.0, float(np.abs(q).max())):
+                raise ChartError(f"the chart leaves the constraint manifold {where}: max |H(psi(phi))| = "
+                                 f"{H.max():.3e} (row {int(H.argmax())}); psi must satisfy the holonomic "
+                                 f"constraints H(q) = 0")
+        A = np.asarray(model.constraint_jacobian(q), dtype=float)
+        if A.size and J.size:
+            AJ = np.abs(A @ J)
+            scale = max(1.0, float(np.abs(A).max()) * float(np.abs(J).max()))
+            if AJ.max() > tol * scale:
+                i, j = np.unravel_index(int(AJ.argmax()), AJ.shape)
+                raise ChartError(f"the chart's Jacobian leaves the free-velocity subspace {where}: "
+                                 f"max |A(psi(phi)) J(phi)| = {AJ.max():.3e} (row {i}, column {j}); "
+                                 f"J = dpsi/dphi must satisfy A J = 0")
+        checked += 1
+    return checked

@@ -29,7 +29,7 @@ from ..dynamics.system import ConstrainedSystem
 from ..errors import ActuatorSingularityError, ActuatorSingularityWarning, ConmechError, ShapeError
 from ..linalg import as_matrix, as_vector, default_rcond, qr_pivoted, svd_jacobi, workspace
 from .hybrid import as_gain, check_dimensions, period_array, tracking_errors
-from .interface import own_views
+from .interface import check_chart_on_manifold, own_views
 from .laws import LawData, evaluate_sample, hybrid_law, terms_then_chart, tracking_accel
 from .reference import as_reference
 
@@ -263,6 +263,7 @@ class MinimalNormTorqueController:
             raise ActuatorSingularityError(f"{int(act.sum())} actuators cannot span T*Q of dimension {self.m}")
         self.Kp, self.Kv = as_gain(Kp, self.m, "Kp"), as_gain(Kv, self.m, "Kv")
         self.reference = as_reference(reference, self.m, "reference")
+        check_chart_on_manifold(model, chart, self.reference)
         self.method, self.warn_ratio = method, warn_ratio
         self.singular_tol, self.on_singular = singular_tol, on_singular
         self.period = getattr(chart, "period", None)
