@@ -27,3 +27,24 @@ def test_public_parameters_are_documented(name):
     missing = [p for p in sig.parameters if not p.startswith("_") and p not in ("self", "args", "kwargs")
                and p not in doc]
     assert not missing, f"{name}: parameters {missing} are not in its docstring"
+
+
+#: Modules whose docstring ``Examples`` run as doctests (the main public functions).
+DOCTEST_MODULES = ["conmech.dynamics.constrained", "conmech.geometry.projections", "conmech.simulation.simulator",
+                   "conmech.control.hybrid", "conmech.compile"]
+
+
+@pytest.mark.parametrize("module", DOCTEST_MODULES)
+def test_docstring_examples_run(module):
+    import doctest
+    import importlib
+
+    mod = importlib.import_module(module)
+    result = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE, verbose=False)
+    assert result.attempted > 0, f"{module} has no docstring examples"
+    assert result.failed == 0, f"{result.failed} of {result.attempted} examples failed in {module}"
+
+
+def test_the_main_functions_have_examples():
+    for name in ("constrained_dynamics", "projections", "simulate", "HybridPositionForceController"):
+        assert ">>> " in (getattr(cm, name).__doc__ or ""), f"{name} has no Examples section"

@@ -841,7 +841,7 @@ def split_batch(B: int, call, *, min_chunk: int = 2048) -> None:
 
 
 def flatten_batch(x: np.ndarray, trailing: int, batch: tuple) -> np.ndarray:
-    """``x`` broadcast to ``batch`` and reshaped to (S, *trailing shape), C-contiguous."""
+    """``x`` broadcast to ``batch`` and reshaped to ``(S, *trailing_shape)``, C-contiguous."""
     tail = x.shape[x.ndim - trailing:]
     size = int(np.prod(batch, dtype=np.int64))
     return np.ascontiguousarray(np.broadcast_to(x, batch + tail).reshape((size,) + tail))

@@ -638,7 +638,9 @@ _EX, _EY = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
 
 class PlanarContact(_BodyRowsConstraint):
     """The tool plane (z = 0 of ``frame``) lies on the world plane ``n . x = d`` with the tool's
-    z axis along ``-n`` (planar contact, 3 holonomic rows)::
+    z axis along ``-n`` (planar contact, 3 holonomic rows).
+
+    The residual and the body rows::
 
         H = (n . p - d, n . x_t, n . y_t);   body rows with n_b = R^T n:
         [n_b^T, 0], [0, (e_x x n_b)^T], [0, (e_y x n_b)^T];   n_b' = -omega x n_b

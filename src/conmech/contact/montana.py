@@ -71,7 +71,9 @@ class ContactPair:
         return np.concatenate((ao_dot, af_dot, [psi_dot]))
 
     def sliding_twist(self, eta, eta_dot) -> np.ndarray:
-        """Eq. 26 inverted: the contact-frame twist (with ``v_z = 0``) that produces ``eta_dot``::
+        """Eq. 26 inverted: the contact-frame twist (with ``v_z = 0``) that produces ``eta_dot``.
+
+        The twist::
 
             [v_x, v_y] = R_psi M_o ao' - M_f af'
             [w_x, w_y] = -R0 (R_psi K_o M_o ao' + K_f M_f af')

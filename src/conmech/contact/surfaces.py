@@ -122,7 +122,7 @@ def plane() -> ParametricSurface:
 
 
 def sphere(rho: float) -> ParametricSurface:
-    """``c = (rho cos u cos v, -rho cos u sin v, rho sin u)`` (Section IV, outward z), |u| < pi/2."""
+    """``c = (rho cos u cos v, -rho cos u sin v, rho sin u)`` (Section IV, outward z), ``|u| < pi/2``."""
     r = sp.Float(rho)
     return ParametricSurface([r * sp.cos(u_) * sp.cos(v_), -r * sp.cos(u_) * sp.sin(v_), r * sp.sin(u_)],
                              lengths=(r, r * sp.cos(u_)), domain=[u_ > -sp.pi / 2, u_ < sp.pi / 2],

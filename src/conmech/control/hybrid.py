@@ -265,6 +265,25 @@ class HybridPositionForceController(CompiledSampleMixin):
     :class:`ControlStep`. The force integral is the controller's state
     (:meth:`reset`); it integrates the measured error by the rectangle rule over the
     sample interval.
+
+    Examples
+    --------
+    Example 2 of the paper: the Cartesian robot on the ellipse ``x^2 + 4 y^2 = 1``, its end
+    point driven along ``x_d(t)`` while pressing with ``lambda_d = 2``; the position error obeys
+    eq. 22 and the force converges.
+
+    >>> import numpy as np, conmech as cm
+    >>> from conmech.models import ellipse_robot, ellipse_x_chart
+    >>> robot, chart = ellipse_robot(), ellipse_x_chart()
+    >>> ref = cm.control.reference.FunctionReference(lambda t: np.array([0.3 + 0.1 * np.sin(t)]),
+    ...                                              lambda t: np.array([0.1 * np.cos(t)]),
+    ...                                              lambda t: np.array([-0.1 * np.sin(t)]))
+    >>> ctrl = cm.HybridPositionForceController(robot, chart, 3.0, 2 * np.sqrt(3), 1.0, ref, lam_d=[2.0])
+    >>> q0 = chart.psi(np.array([0.5]))
+    >>> res = cm.simulate(robot, ctrl, q0, np.zeros(2), 10.0)
+    >>> m = res.metrics()
+    >>> bool(m["position_error_final"] < 1e-3), bool(m["force_error_final"] < 1e-2)
+    (True, True)
     """
 
     #: Signals with a meaning for the metrics (:data:`conmech.control.interface.SIGNAL_ROLES`).

@@ -267,6 +267,16 @@ def constrained_dynamics(
     -----
     One Cholesky factorization ``M = L L^T``, one triangular solve for ``Y = L^{-1} A^T``, one
     column-pivoted QR of ``Y`` (see the module notes); leading batch dimensions broadcast.
+
+    Examples
+    --------
+    A unit point mass in the plane held on the x axis (``A = [0, 1]``) under gravity: the
+    constraint carries the weight, the mass does not fall.
+
+    >>> import numpy as np, conmech as cm
+    >>> r = cm.constrained_dynamics(np.eye(2), [0.0, 9.81], [[0.0, 1.0]], [0.0], [1.0, 0.0])
+    >>> r.qdd.round(12).tolist(), r.lam.round(12).tolist(), r.rank
+    ([1.0, 0.0], [9.81], 1)
     """
     allow = check_on_dependent(on_dependent)
     single = _single_state(M, h, A, b, tau)

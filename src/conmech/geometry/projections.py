@@ -216,6 +216,20 @@ def projections(
     -----
     ``P_w = I - (L Q_r)(L^{-T} Q_r)^T`` from ``W = L L^T`` and ``L^{-1} A^T P = Q R``; no
     inverse and no Gram matrix are formed.
+
+    Examples
+    --------
+    ``P_w`` removes the constraint force (the range of ``A^T``) from a generalized force, and
+    ``P_T = P_w^T`` keeps the free velocities (``ker A``):
+
+    >>> import numpy as np, conmech as cm
+    >>> M, A = np.diag([1.0, 2.0]), np.array([[1.0, 1.0]])
+    >>> P = cm.projections(M, A)
+    >>> (P.Pw @ A.T).round(12).ravel().tolist()
+    [0.0, 0.0]
+    >>> v = P.PT @ np.array([1.0, 0.0])
+    >>> float(np.round(A @ v, 12)[0])
+    0.0
     """
     M = as_square(M, "M")
     n = M.shape[-1]

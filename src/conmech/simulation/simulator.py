@@ -128,6 +128,19 @@ def simulate(
         If the state becomes non-finite (names the time and the coordinate).
     StabilizationError
         If the stabilization cannot work with this step.
+
+    Examples
+    --------
+    The spherical pendulum (Example 1) for one second, passive: the projection keeps the bob
+    on the sphere to round-off and the energy is conserved.
+
+    >>> import numpy as np, conmech as cm
+    >>> from conmech.models import spherical_pendulum
+    >>> res = cm.simulate(spherical_pendulum(), None, [0.5, 0.0, -np.sqrt(0.75)], [0.0, 0.8, 0.0], 1.0)
+    >>> res.t.shape, bool(res.constraint_violation.max() < 1e-12)
+    ((1001,), True)
+    >>> bool(abs(res.energy[-1] - res.energy[0]) < 1e-9)
+    True
     """
     steps = check_timing(control_period, duration)
     p = as_plant(plant, control_period=control_period, integrator=integrator, substeps=substeps, rtol=rtol,
