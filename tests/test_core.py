@@ -176,6 +176,31 @@ def test_a_user_stabilization_runs_inside_the_same_rk4_kernel():
     assert np.max(np.abs(mine.q - ref.q)) < 1e-12 and np.max(np.abs(mine.lam - ref.lam)) < 1e-10
 
 
+def test_builtin_stabilization_methods_and_a_subclass_overriding_one_of_them():
+    """Baumgarte.bias called directly adds 2 alpha A v + beta^2 H; a Baumgarte subclass that only
+    overrides correct() runs (Python path, its inherited bias) and equals compiled Baumgarte."""
+    p = spherical_pendulum()
+    q, v = np.array([0.6, 0.0, -0.8]) * 1.001, np.array([0.0, 0.5, 0.1])
+    A, b = p.constraint_jacobian(q), np.array([0.3])
+    got = Baumgarte(alpha=2.0, beta=3.0).bias(p, q, v, A, b)
+    assert got == pytest.approx(b + 4.0 * (A @ v) + 9.0 * p.constraint_residual(q), rel=1e-14)
+
+    class Counted(Baumgarte):
+        calls = 0
+
+        def correct(self, system, q, v):
+            Counted.calls += 1
+            return q, v
+
+    q0, v0 = initial_state()
+    mine = cm.simulate(p, None, q0 * (1 + 1e-7), v0, 0.2, stabilization=Counted(alpha=20.0, beta=20.0),
+                       initial_tol=np.inf)
+    ref = cm.simulate(p, None, q0 * (1 + 1e-7), v0, 0.2, stabilization=Baumgarte(alpha=20.0, beta=20.0),
+                      initial_tol=np.inf)
+    assert Counted.calls == 200 and not mine.info["compiled"] and ref.info["compiled"]
+    assert np.max(np.abs(mine.q - ref.q)) < 1e-12
+
+
 def test_plant_failures_raise_the_descriptive_errors():
     q, v = sp.symbols("x y"), sp.symbols("xd yd")
     sys_ = cm.SymbolicSystem(q, v, mass_matrix=sp.Matrix([[1, 0], [0, q[0]]]), holonomic=[q[1]])

@@ -234,3 +234,41 @@ def test_batches_split_over_threads_equal_one_thread_bitwise(rng, monkeypatch):
     monkeypatch.setenv("CONMECH_NUM_THREADS", "two")
     with pytest.raises(ValueError, match="CONMECH_NUM_THREADS"):
         cm.constrained_dynamics(M, h, A, b, tau)
+
+
+def test_batches_from_many_threads_and_a_forked_child(rng, monkeypatch):
+    """Callers on several threads with batch sizes that need different pools all get the
+    one-thread results; a process forked after the pool exists still computes (no dead pool)."""
+    import multiprocessing
+    import threading
+
+    monkeypatch.setenv("CONMECH_NUM_THREADS", "4")
+    M, h, A, b, tau = _problem(rng, 6, 3, (8192,))
+    sizes = (4096, 6144, 8192)  # 2, 3 and 4 pieces
+    monkeypatch.setenv("CONMECH_NUM_THREADS", "1")
+    ref = {B: cm.constrained_dynamics(M[:B], h[:B], A[:B], b[:B], tau[:B]).qdd for B in sizes}
+    monkeypatch.setenv("CONMECH_NUM_THREADS", "4")
+    got, errors = {}, []
+
+    def work(i):
+        try:
+            B = sizes[i % 3]
+            got[i] = (B, cm.constrained_dynamics(M[:B], h[:B], A[:B], b[:B], tau[:B]).qdd)
+        except Exception as exc:  # pragma: no cover - reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(9)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors and all(np.array_equal(q, ref[B]) for B, q in got.values())
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    child = ctx.Process(target=lambda: queue.put(cm.constrained_dynamics(M, h, A, b, tau).qdd.sum()))
+    child.start()
+    child.join(60)
+    assert not child.is_alive() and queue.get(timeout=5) == pytest.approx(ref[8192].sum(), rel=1e-12)
+    monkeypatch.setenv("CONMECH_NUM_THREADS", "0")
+    with pytest.raises(ValueError, match="positive integer"):
+        cm.constrained_dynamics(M, h, A, b, tau)

@@ -166,7 +166,7 @@ def test_metrics_carry_units_and_targets_with_pass_fail(tmp_path, capsys):
     for key in ("simulated_time", "wall_time_total", "constraint_violation_max", "position_error_final",
                 "force_error_final", "eq22_relative_deviation"):
         assert key in m["units"], key
-    assert m["units"]["constraint_violation_max"] == "m^2" and m["units"]["force_error_final"] == "N"
+    assert m["units"]["constraint_violation_max"] == "m^2" and m["units"]["force_error_final"] == "N/m"  # A = (x, 4y)
     t = m["targets"]["position_error_final"]
     assert t["target"] == "<= 0.001" and t["unit"] == "m" and t["pass"] == (t["value"] <= 1e-3)
     assert m["targets"]["constraint_violation_max"]["pass"] is True

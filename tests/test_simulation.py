@@ -200,3 +200,24 @@ def test_saved_results_load_back_npz_exactly_and_csv_by_columns(tmp_path):
     assert np.array_equal(d.t, res.t[np.r_[0:len(res.t):7, len(res.t) - 1]]) and d.signals["e"].shape[0] == len(d.t)
     with pytest.raises(ValueError, match="positive integer"):
         res.decimate(0)
+
+
+def test_csv_signals_come_back_exactly_with_their_shapes(tmp_path):
+    """Names ending in digits and (N, a, b) signals: exact with signal_shapes() (what `conmech run`
+    stores in metrics.json); the documented heuristic without."""
+    from conmech.simulation import SimulationResult
+
+    N = 5
+    z = np.zeros
+    r = SimulationResult(t=np.arange(N) * 1.0, q=z((N, 2)), v=z((N, 2)), tau=z((N, 2)), lam=z((N, 1)),
+                         force_measured=z((N, 2)), constraint_violation=z(N), velocity_violation=z(N), energy=None,
+                         signals={"e2": np.arange(N) * 1.0, "x1": np.ones((N, 2)), "x": np.full((N, 1), 3.0),
+                                  "P": np.arange(N * 6.0).reshape(N, 2, 3)})
+    path = r.to_csv(tmp_path / "r.csv")
+    back = SimulationResult.load(path, r.signal_shapes())
+    assert set(back.signals) == set(r.signals)
+    assert all(np.array_equal(back.signals[k], r.signals[k]) for k in r.signals)
+    guessed = SimulationResult.load(path)
+    assert "e" in guessed.signals and "e2" not in guessed.signals  # the documented misreading
+    with pytest.raises(ValueError, match="has no columns"):
+        SimulationResult.load(path, {"y": [2]})

@@ -250,6 +250,17 @@ class Kernel:
         callee stays a :class:`Kernel` and still runs compiled under the ``"numba"`` backend.
         This is how a system without a compiled model runs the very source the compiled path
         runs (one RK4 tableau, one stabilization, one eq. 4), its own methods supplying the terms.
+
+        Parameters
+        ----------
+        **hooks : callable
+            Global names of this kernel (or of a kernel it calls) and the Python functions to
+            call in their place, e.g. ``terms=``, ``hfun=``, ``stab_correct=``.
+
+        Returns
+        -------
+        callable
+            A plain function with this kernel's signature.
         """
         fn = self.py_func
         glb = dict(fn.__globals__)

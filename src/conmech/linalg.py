@@ -32,6 +32,7 @@ import math
 import os
 import threading
 import warnings
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from typing import Literal
 
@@ -798,42 +799,59 @@ def cholesky_batch(Ms, Ls, status):
             status[s] = OK
 
 
-_POOL: list = []
+_POOLS: dict[int, ThreadPoolExecutor] = {}  # by size; never shut down (a thread may be submitting)
 _POOL_LOCK = threading.Lock()
+if hasattr(os, "register_at_fork"):  # a forked child has the pools but not their threads
+    os.register_at_fork(after_in_child=_POOLS.clear)
 
 
 def batch_threads() -> int:
-    """Threads a batch kernel uses: ``CONMECH_NUM_THREADS``, else the CPUs this process may run on."""
+    """Threads a batch kernel uses: ``CONMECH_NUM_THREADS``, else the CPUs this process may run on.
+
+    Raises
+    ------
+    ValueError
+        If ``CONMECH_NUM_THREADS`` is not a positive integer.
+    """
     env = os.environ.get("CONMECH_NUM_THREADS")
     if env:
         try:
-            return max(1, int(env))
+            n = int(env)
         except ValueError:
-            raise ValueError(f"CONMECH_NUM_THREADS must be a positive integer, got {env!r}") from None
+            n = 0
+        if n < 1:
+            raise ValueError(f"CONMECH_NUM_THREADS must be a positive integer, got {env!r}")
+        return n
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not Linux
         return max(1, os.cpu_count() or 1)
 
 
-def split_batch(B: int, call, *, min_chunk: int = 2048) -> None:
+def split_batch(B: int, call: Callable[[int, int], None], *, min_chunk: int = 2048) -> None:
     """Run ``call(start, stop)`` over ``[0, B)``: in one piece for a small batch or one thread,
-    else in :func:`batch_threads` contiguous pieces on a thread pool.
+    else in contiguous pieces on a thread pool.
 
-    ``call`` runs a batch kernel compiled with ``nogil=True`` on views ``x[start:stop]`` of its
-    arrays (each state is independent, so the result does not depend on the split). Under the
-    ``"python"`` backend it is one piece (Python holds the GIL).
+    Parameters
+    ----------
+    B : int
+        The batch size.
+    call : callable
+        ``call(start, stop)`` runs a batch kernel compiled with ``nogil=True`` on views
+        ``x[start:stop]`` of its arrays. Each state is independent, so the result does not depend
+        on the split.
+    min_chunk : int
+        The smallest piece worth a thread; at most :func:`batch_threads` pieces. Under the
+        ``"python"`` backend it is one piece (Python holds the GIL).
     """
     nt = min(batch_threads(), B // min_chunk) if backend() == "numba" else 1
     if nt <= 1:
         call(0, B)
         return
     with _POOL_LOCK:
-        if not _POOL or _POOL[0]._max_workers < nt:
-            if _POOL:
-                _POOL.pop().shutdown(wait=False)
-            _POOL.append(ThreadPoolExecutor(max_workers=nt, thread_name_prefix="conmech-batch"))
-        pool = _POOL[0]
+        pool = _POOLS.get(nt)
+        if pool is None:
+            pool = _POOLS[nt] = ThreadPoolExecutor(max_workers=nt, thread_name_prefix=f"conmech-batch{nt}")
     cuts = [B * i // nt for i in range(nt + 1)]
     futures = [pool.submit(call, a, z) for a, z in zip(cuts[:-1], cuts[1:])]
     for f in futures:

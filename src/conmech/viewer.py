@@ -23,6 +23,7 @@ Frames: the logged samples decimated to at least ``fps`` frames per simulated se
 from __future__ import annotations
 
 import base64
+import html as html_lib
 import json
 import math
 from dataclasses import dataclass, field
@@ -152,7 +153,15 @@ class ReplayInfo:
 
 
 def pose(R=None, p=None) -> np.ndarray:
-    """The homogeneous transform (4, 4) of a rotation ``R`` (3, 3) and a position ``p`` (3,)."""
+    """The homogeneous transform (4, 4) of a rotation and a position.
+
+    Parameters
+    ----------
+    R : array_like (3, 3), optional
+        Rotation (identity when None).
+    p : array_like (3,), optional
+        Position [m] (zero when None).
+    """
     T = np.eye(4)
     if R is not None:
         T[:3, :3] = R
@@ -411,14 +420,15 @@ def write_replay(scene: Scene, path, *, fps: float | None = None) -> ReplayInfo:
             if f == 0 or (L > 0) != (float(np.linalg.norm(V[f - 1])) > 0):
                 hv.add(ft[f], bool(L > 0))
     w.animate()
-    legend = [f'<span class="sw" style="background:#{a.color:06x}"></span>{a.label}' for a in scene.arrows]
-    legend += [f'<span class="sw" style="background:#{t.color:06x}"></span>{t.name}' for t in scene.traces
+    esc = html_lib.escape
+    legend = [f'<span class="sw" style="background:#{a.color:06x}"></span>{esc(a.label)}' for a in scene.arrows]
+    legend += [f'<span class="sw" style="background:#{t.color:06x}"></span>{esc(t.name)}' for t in scene.traces
                if not t.full]
     if scene.arrows:
         legend.append(f"arrows: {1.0 / scale:.3g} N per {1.0:g} m (1 cm = {0.01 / scale:.3g} N)")
-    legend += list(scene.notes)
+    legend += [esc(n) for n in scene.notes]
     mainjs = (Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js").read_text(encoding="utf-8")
-    html = _HTML.format(title=scene.title, legend="<br>".join(legend), mainjs=mainjs, t0=f"{times[0]:.12g}",
+    html = _HTML.format(title=esc(scene.title), legend="<br>".join(legend), mainjs=mainjs, t0=f"{times[0]:.12g}",
                         commands=json.dumps([base64.b64encode(c).decode("ascii") for c in w.commands]))
     out = Path(path)
     out.write_text(html, encoding="utf-8")
@@ -617,15 +627,42 @@ def sphere_body(name: str, center, radius: float, *, color: int = 0xE8C07A, opac
 
 
 def box_body(name: str, lengths, poses, *, color: int = 0x4A5A6A, offset=None) -> Body:
-    """A box of side ``lengths`` (3,) [m] at ``poses`` (F, 4, 4) or (4, 4) (``offset`` in its frame)."""
+    """A box body.
+
+    Parameters
+    ----------
+    name : str
+    lengths : array_like (3,)
+        Side lengths [m].
+    poses : array_like (F, 4, 4) or (4, 4)
+        World poses per frame, or one static pose.
+    color : int
+        ``0xRRGGBB``.
+    offset : array_like (4, 4), optional
+        The box's placement in the body frame.
+    """
     g, _ = _meshcat()
     return Body(name, (Shape(g.Box([float(x) for x in lengths]), color, 1.0, offset),), np.asarray(poses, float))
 
 
-def point_bodies(points: np.ndarray, *, links=(), radius: float | None = None, color: int = 0x4A5A6A,
+def point_bodies(points: np.ndarray, *, links: tuple = (), radius: float | None = None, color: int = 0x4A5A6A,
                  link_color: int = 0xB8C2CC, prefix: str = "p") -> list[Body]:
-    """Spheres at moving points ``points`` (F, P, 3) and cylinders between the pairs ``links``
-    (rigid links keep the length of frame 0) — the picture of a planar linkage or a point mass."""
+    """Spheres at moving points and cylinders between them — the picture of a planar linkage or
+    a point mass.
+
+    Parameters
+    ----------
+    points : array_like (F, P, 3)
+        The points' positions per frame [m].
+    links : sequence of (int, int)
+        Pairs of point indices joined by a rigid cylinder (its length that of frame 0).
+    radius : float, optional
+        Sphere radius [m] (default 2 % of the points' extent).
+    color, link_color : int
+        ``0xRRGGBB`` of the spheres and of the links.
+    prefix : str
+        Body names' prefix.
+    """
     g, _ = _meshcat()
     P = np.asarray(points, float)
     F, n = P.shape[:2]

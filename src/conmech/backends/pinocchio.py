@@ -96,28 +96,27 @@ def load_example_robot(name: str):
     return model
 
 
-def load_example_robot_visual(name: str, model=None):
+def load_example_robot_visual(name: str):
     """The visual ``pinocchio.GeometryModel`` of an example-robot-data arm (its URDF's visual
-    meshes), for :func:`conmech.viewer.pinocchio_bodies`; ``model`` defaults to
-    :func:`load_example_robot` (the panda's locked fingers are dropped)."""
+    meshes) that matches :func:`load_example_robot` — for the panda, reduced with the same
+    locked finger joints (``buildReducedModel``, so the fingers' meshes ride on the hand) — for
+    :func:`conmech.viewer.pinocchio_bodies`.
+
+    Parameters
+    ----------
+    name : {"ur5", "panda"}
+    """
     _require()
     if name not in _ROBOTS:
         raise KeyError(f"unknown robot {name!r}; known: {sorted(_ROBOTS)}")
     root = example_robot_data_dir()
-    full = pin.buildModelFromUrdf(str(root / _ROBOTS[name]))
-    geom = pin.buildGeomFromUrdf(full, str(root / _ROBOTS[name]), pin.GeometryType.VISUAL,
-                                 package_dirs=[str(root.parents[1])])
-    model = model if model is not None else load_example_robot(name)
-    if model.nq == full.nq:
-        return geom
-    out = pin.GeometryModel()  # a reduced model: keep the geometry of the joints it still has
-    for go in geom.geometryObjects:
-        jname = full.names[go.parentJoint]
-        if model.existJointName(jname):
-            go = go.copy()
-            go.parentJoint = model.getJointId(jname)
-            out.addGeometryObject(go)
-    return out
+    urdf = str(root / _ROBOTS[name])
+    full = pin.buildModelFromUrdf(urdf)
+    geom = pin.buildGeomFromUrdf(full, urdf, pin.GeometryType.VISUAL, package_dirs=[str(root.parents[1])])
+    if name == "panda":
+        lock = [full.getJointId(j) for j in ("panda_finger_joint1", "panda_finger_joint2")]
+        _, geom = pin.buildReducedModel(full, geom, lock, pin.neutral(full))
+    return geom
 
 
 class _FrameConstraint:

@@ -110,7 +110,7 @@ def _fig5(res, out, name, reference_label="x_d", chart_label="x", periodic=False
     ax[0, 1].plot(t, res.lam[:, 0], label="lambda")
     ax[0, 1].plot(t, res.signals["lam_d"][:, 0], "--", label="lambda_d")
     ax[0, 1].set_xlabel("t [s]")
-    ax[0, 1].set_ylabel("lambda [N]")
+    ax[0, 1].set_ylabel("lambda [N/m]")
     ax[0, 1].set_title("force response")
     ax[0, 1].legend()
     files.append(save(fig, out / f"{name}_fig5_responses.png"))
@@ -124,7 +124,7 @@ def _fig5(res, out, name, reference_label="x_d", chart_label="x", periodic=False
     ax[0, 1].plot(t, res.lam[:, 0] - res.signals["lam_d"][:, 0])
     ax[0, 1].set_title("force error lambda - lambda_d")
     ax[0, 1].set_xlabel("t [s]")
-    ax[0, 1].set_ylabel("lambda - lambda_d [N]")
+    ax[0, 1].set_ylabel("lambda - lambda_d [N/m]")
     # H = (x^2 + 4 y^2 - 1) / 2 [m^2]; A v = x xdot + 4 y ydot [m^2/s]
     semilog_violation(ax[0, 2], t, res.constraint_violation, "|H(q)| [m^2]")
     semilog_violation(ax[0, 2], t, res.velocity_violation, "|A v| [m^2/s]")
@@ -136,7 +136,8 @@ def _fig5(res, out, name, reference_label="x_d", chart_label="x", periodic=False
 
 
 #: The paper's claims for Example 2, as checks of a run (1 ms zero-order hold): the constraint
-#: held to round-off, position and force converged, the error dynamics linear (eq. 22).
+#: held to round-off, position and force converged, the error dynamics linear (eq. 22). The
+#: multiplier lambda is in N/m: it scales the row A = (x, 4y) [m], and A^T lambda is the force [N].
 ELLIPSE_TARGETS = {"constraint_violation_max": ("<=", 1e-10), "position_error_final": ("<=", 1e-3),
                    "force_error_final": ("<=", 1e-2), "eq22_relative_deviation": ("<=", 1e-2)}
 
@@ -160,7 +161,7 @@ def run_ellipse(duration: float = 10.0, progress: bool = False) -> ExampleOutput
     metrics = res.metrics()
     metrics.update(_eq22_metrics(res))
     metrics["settings"] = settings()
-    declare(metrics, constraint="m^2", position="m", force="N",
+    declare(metrics, constraint="m^2", position="m", force="N/m",
             extra={"eq22_max_deviation": "m", "eq22_relative_deviation": "-"}, targets=ELLIPSE_TARGETS)
     return ExampleOutput({"main": res}, metrics, None,
                          lambda: ellipse_scene(res, X0, Y0, "ellipse: hybrid position/force control (Example 2)"))
@@ -197,7 +198,7 @@ def run_loop(duration: float = 15.0, progress: bool = False) -> ExampleOutput:
     metrics["revolutions"] = float((res.signals["phi_d"][-1, 0] - res.signals["phi_d"][0, 0]) / (2 * np.pi))
     metrics["settings"] = settings(chart="angle s", s_d="pi/3 - 0.3 + (2 pi/5) t")
 
-    declare(metrics, constraint="m^2", position="rad", force="N",
+    declare(metrics, constraint="m^2", position="rad", force="N/m",
             extra={"eq22_max_deviation": "rad", "eq22_relative_deviation": "-", "revolutions": "-"},
             targets=ELLIPSE_TARGETS)
     return ExampleOutput({"main": res}, metrics, None,
@@ -224,7 +225,7 @@ def _plot_mismatch(runs, metrics, out):
         ax[0, 1].plot(r.t, r.signals["e"][:, 0], label=label, lw=0.8)
     ax[0, 0].set_title("force error lambda - lambda_d (plant +20 % mass, noisy sensor)")
     ax[0, 1].set_title("position error")
-    ax[0, 0].set_ylabel("lambda - lambda_d [N]")
+    ax[0, 0].set_ylabel("lambda - lambda_d [N/m]")
     ax[0, 1].set_ylabel("e = x - x_d [m]")
     for a in ax[0]:
         a.legend()
@@ -245,9 +246,9 @@ def run_mismatch(duration: float = 20.0, progress: bool = False) -> ExampleOutpu
 
     main = next(iter(runs.values()))
     for label in runs:
-        declare(metrics[label], constraint="m^2", position="m", force="N")
-    declare(metrics, constraint="m^2", extra={"force_error_rms_last_half_ki_on": "N",
-                                              "force_error_rms_last_half_ki_off": "N",
+        declare(metrics[label], constraint="m^2", position="m", force="N/m")
+    declare(metrics, constraint="m^2", extra={"force_error_rms_last_half_ki_on": "N/m",
+                                              "force_error_rms_last_half_ki_off": "N/m",
                                               "force_error_reduction_factor": "-"},
             targets={"force_error_reduction_factor": (">=", 1.5), "force_error_rms_last_half_ki_on": ("<=", 5e-3)})
     return ExampleOutput(runs, metrics, None,
@@ -293,7 +294,7 @@ def _plot_compare(runs, metrics, out):
     ax[0, 0].set_title("position error e = x - x_d")
     ax[0, 1].set_title("force error lambda - lambda_d")
     ax[0, 0].set_ylabel("e = x - x_d [m]")
-    ax[0, 1].set_ylabel("lambda - lambda_d [N]")
+    ax[0, 1].set_ylabel("lambda - lambda_d [N/m]")
     for a in ax[0]:
         a.set_xlabel("t [s]")
         a.legend(fontsize=7)
@@ -321,7 +322,7 @@ def run_compare(duration: float = 10.0, progress: bool = False) -> ExampleOutput
     main = next(iter(runs.values()))
     declare(metrics, constraint="m^2", extra={f"{c}_{q}_rms_spread": u for c in ("geometric", "raibert_craig",
                                                                                "computed_torque")
-                                              for q, u in (("position", "m"), ("force", "N"))},
+                                              for q, u in (("position", "m"), ("force", "N/m"))},
             targets={"geometric_position_rms_spread": ("<=", 1e-10), "geometric_force_rms_spread": ("<=", 1e-10)})
     return ExampleOutput(runs, metrics, None,
                          lambda: ellipse_scene(main, X0, Y0, f"{main.info.get('description', 'ellipse')} (first run)"))

@@ -143,7 +143,7 @@ def report(out: str | Path) -> list[Path]:
         path = out / fname
         if not path.is_file():
             raise FileNotFoundError(f"{str(path)!r} is missing: metrics.json names it as the {label!r} run")
-        runs[label] = SimulationResult.load(path)
+        runs[label] = SimulationResult.load(path, metrics.get("signal_shapes", {}).get(label))
     import matplotlib
 
     matplotlib.use("Agg")
@@ -215,6 +215,7 @@ def run_example(
             files.append(str((r.to_csv if fmt == "csv" else r.to_npz)(out / fname).name))
             runs[label] = fname
         metrics["runs"] = runs
+        metrics["signal_shapes"] = {label: res.signal_shapes() for label, res in output.results.items()}
         if every > 1:
             metrics["timeseries_every"] = int(every)
         if plot and (output.plot is not None or ex.replot is not None):

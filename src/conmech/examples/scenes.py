@@ -20,7 +20,16 @@ def _lam_d(res, idx, k):
 def ellipse_scene(res, x0: float, y0: float, title: str):
     """Example 2: the Cartesian robot (a carriage on a rail along x, a slide along y), the ellipse
     ``x^2 + 4 y^2 = 1``, the end point's path, and the constraint force ``A^T lambda`` [N] on the
-    end point (measured, and desired ``A^T lambda_d``)."""
+    end point (measured, and desired ``A^T lambda_d``).
+
+    Parameters
+    ----------
+    res : SimulationResult
+        A run of the ellipse robot (``q`` the joint offsets).
+    x0, y0 : float
+        The end point's offsets [m] (``x = x0 + q1``, ``y = y0 + q2``).
+    title : str
+    """
     from ..viewer import Arrow, Scene, Trace, box_body, frame_indices, point_bodies, pose
 
     idx = frame_indices(res.t)
@@ -44,7 +53,16 @@ def ellipse_scene(res, x0: float, y0: float, title: str):
 
 def pendulum_scene(res, r: float, title: str):
     """Example 1: the bob on the sphere of radius ``r`` [m], its rod, its path, and the rod's
-    tension ``A^T lambda`` [N] on the bob."""
+    tension ``A^T lambda`` [N] on the bob.
+
+    Parameters
+    ----------
+    res : SimulationResult
+        A run of the spherical pendulum (``q`` the bob's position).
+    r : float
+        The rod's length [m].
+    title : str
+    """
     from ..viewer import Arrow, Scene, Trace, frame_indices, point_bodies, sphere_body
 
     idx = frame_indices(res.t)
@@ -58,7 +76,15 @@ def pendulum_scene(res, r: float, title: str):
 
 def closed_chain_scene(res, mech, title: str):
     """Examples 5 and the five-bar: every chain's links and joints (planar, z = 0), the bases,
-    and the end point's path."""
+    and the end point's path.
+
+    Parameters
+    ----------
+    res : SimulationResult
+    mech : ClosedChainMechanism
+        The mechanism run (its :meth:`~conmech.models.closed_chain.ClosedChainMechanism.joint_points`).
+    title : str
+    """
     from ..viewer import Scene, Trace, frame_indices, point_bodies
 
     idx = frame_indices(res.t)
@@ -79,7 +105,16 @@ def closed_chain_scene(res, mech, title: str):
 def body_on_sphere_scene(res, rho: float, title: str):
     """Examples 3 and 4: the fingertip body (a disc whose face touches the sphere at its frame's
     origin), the sphere of radius ``rho`` [m], the contact path, and the normal contact force
-    [N] on the sphere (measured ``lambda_0``, desired ``lambda_d,0``)."""
+    [N] on the sphere (measured ``lambda_0``, desired ``lambda_d,0``).
+
+    Parameters
+    ----------
+    res : SimulationResult
+        A run of the rigid body (``q = (p, quat)``).
+    rho : float
+        The sphere's radius [m] (centre at the origin).
+    title : str
+    """
     from ..dynamics.rigid_body import pose as body_pose
     from ..viewer import Arrow, Body, Scene, Shape, Trace, frame_indices, meshcat_geometry, pose, sphere_body
 
@@ -96,6 +131,6 @@ def body_on_sphere_scene(res, rho: float, title: str):
     if lam_d is not None:
         arrows.append(Arrow("desired", "desired normal force lambda_d (on the sphere)", p, n_in * lam_d, 0x2CA02C,
                             width=2.2, opacity=0.4))
-    arrows.append(Arrow("measured", "normal contact force lambda_0", p, n_in * res.lam[idx, :1]))
+    arrows.append(Arrow("measured", "normal contact force lambda_0 (on the sphere)", p, n_in * res.lam[idx, :1]))
     return Scene(times=res.t[idx], bodies=[Body("finger", (disc,), poses), sphere_body("sphere", np.zeros(3), rho)],
                  arrows=arrows, traces=[Trace("contact path", p * 1.01)], title=title)

@@ -115,11 +115,12 @@ def arm_on_sphere_scene(res, model, title: str, bodies=None):
     P = tool_points(model, qs)
     n = (P - CENTER) / np.linalg.norm(P - CENTER, axis=1, keepdims=True)  # outward normal
     if bodies is None:
-        bodies = pinocchio_bodies(model, qs, load_example_robot_visual("ur5", model))
+        bodies = pinocchio_bodies(model, qs, load_example_robot_visual("ur5"))
     return Scene(times=res.t[idx], bodies=bodies + [sphere_body("sphere", CENTER, RHO)],
                  arrows=[Arrow("desired", "desired normal force lambda_d (on the sphere)", P,
                                -n * res.signals["lam_d"][idx, :1], 0x2CA02C, width=2.2, opacity=0.4),
-                         Arrow("measured", "measured normal force lambda", P, -n * res.lam[idx, :1], 0xD62728)],
+                         Arrow("measured", "measured normal force lambda (on the sphere)", P,
+                               -n * res.lam[idx, :1], 0xD62728)],
                  traces=[Trace("contact path", P + 0.002 * n)], title=title)
 
 

@@ -168,7 +168,7 @@ def mujoco_scene(res, plant, title: str):
 
     model = load_example_robot("ur5")
     qs = res.q[frame_indices(res.t)]
-    arm = pinocchio_bodies(model, qs, load_example_robot_visual("ur5", model))
+    arm = pinocchio_bodies(model, qs, load_example_robot_visual("ur5"))
     sc = arm_on_sphere_scene(res, model, title, bodies=arm + mujoco_bodies(plant.model, qs, opacity={"object": 0.55}))
     sc.bodies[:] = [b for b in sc.bodies if b.name != "sphere"]  # MuJoCo's own sphere geom is drawn
     return sc

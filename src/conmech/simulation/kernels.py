@@ -219,9 +219,12 @@ def rk4_combine(x, h, K):
 
 
 @kernel
-def rk4_period(nh, q, v, p, tau, hstep, substeps, mode, alpha, beta, tol, maxit, rcond, allow, qout, vout, lam0):
+def rk4_period(nh, q, v, p, tau, hstep, substeps, mode, alpha, beta, tol, maxit, rcond, allow, qout, vout, lam0,
+               Mf, Af):
     """Integrate one control period (``substeps`` RK4 steps of ``hstep``) under the held torque
-    into ``qout, vout``; ``lam0`` receives the multipliers at the start state. Returns a status.
+    into ``qout, vout``; ``lam0`` receives the multipliers at the start state. Returns a status;
+    on a failure ``Mf`` (n, n) and ``Af`` (k, n) receive the terms of the stage that failed (for
+    the error message).
 
     Stage j (1..3) evaluates at ``(q, v) + c_j h (Kq[j-1], Kv[j-1])`` with ``c = (1/2, 1/2, 1)``;
     ``Kq[j]`` is the stage's configuration rate (``qrate``, (nq,)) and ``Kv[j]`` its acceleration;
@@ -241,6 +244,8 @@ def rk4_period(nh, q, v, p, tau, hstep, substeps, mode, alpha, beta, tol, maxit,
     for s in range(substeps):
         st = stage_accel(nh, qc, vc, p, tau, mode, alpha, beta, rcond, allow, pws, Kv[0], lam)
         if st != OK:
+            Mf[:, :] = pws[0]
+            Af[:, :] = pws[3]
             return st
         if s == 0:
             lam0[:] = lam
@@ -251,6 +256,8 @@ def rk4_period(nh, q, v, p, tau, hstep, substeps, mode, alpha, beta, tol, maxit,
             axpy_into(vs, vc, c * hstep, Kv[j - 1])
             st = stage_accel(nh, qs, vs, p, tau, mode, alpha, beta, rcond, allow, pws, Kv[j], lam)
             if st != OK:
+                Mf[:, :] = pws[0]
+                Af[:, :] = pws[3]
                 return st
             qrate(qs, vs, p, Kq[j])
         rk4_combine(qc, hstep, Kq)
@@ -262,6 +269,8 @@ def rk4_period(nh, q, v, p, tau, hstep, substeps, mode, alpha, beta, tol, maxit,
             return NON_FINITE
         st = stab_correct(nh, qc, vc, p, mode, tol, maxit, pws)
         if st != OK:
+            Mf[:, :] = pws[0]
+            Af[:, :] = pws[3]
             return st
     qout[:] = qc
     vout[:] = vc
@@ -272,19 +281,31 @@ def rk4_period(nh, q, v, p, tau, hstep, substeps, mode, alpha, beta, tol, maxit,
 # the same kernels on a system that has only Python methods (Kernel.bind)
 # ---------------------------------------------------------------------------------------------
 def python_hooks(system) -> dict[str, Callable]:
-    """The model placeholders (``terms``, ``hfun``, ``qrate``, ``retract``, ``normalize``) as
-    plain-Python functions of ``system``'s own methods, for :meth:`conmech.compile.Kernel.bind`;
-    ``plant_workspace`` returns one scratch set allocated here (the hooks are per plant).
+    """The model placeholders of these kernels as plain-Python functions of a system's methods.
 
-    ``terms`` keeps the last state's terms: the first RK4 stage is the sample the plant has just
-    evaluated, and a system's Python terms (e.g. a Pinocchio call) cost more than the compare.
+    Parameters
+    ----------
+    system : ConstrainedSystem
+        Its ``dynamics_terms``, ``constraint_residual``, ``configuration_rate``, ``retract`` and
+        ``normalize`` supply ``terms``, ``hfun``, ``qrate``, ``retract`` and ``normalize``.
+
+    Returns
+    -------
+    dict of str -> callable
+        For :meth:`conmech.compile.Kernel.bind`; ``plant_workspace`` returns one scratch set,
+        allocated on first use and then reused (the hooks belong to one plant, and no kernel reads
+        scratch it has not written). ``terms`` keeps the last state's terms: the first RK4 stage
+        is the sample the plant has just evaluated, and a system's Python terms (e.g. a Pinocchio
+        call) cost more than the comparison.
     """
     nh = system.n_holonomic
     last: list = []
-    scratch = plant_workspace(system.n, system.k, nh)
+    scratch: list = []
 
-    def workspace_hook(n, k, nh):  # one scratch set, reused: no kernel reads scratch it has not written
-        return scratch
+    def workspace_hook(n, k, nh_):
+        if not scratch:
+            scratch.append(plant_workspace(system.n, system.k, nh))
+        return scratch[0]
 
     def terms(q, v, p, M, C, N, A, b):
         key = q.tobytes() + v.tobytes()
@@ -313,9 +334,19 @@ def python_hooks(system) -> dict[str, Callable]:
 
 
 def stabilization_hooks(system, stab) -> dict[str, Callable]:
-    """``stab_bias`` and ``stab_correct`` as calls of a user stabilization's Python methods
-    (``stab.bias(system, q, v, A, b)``, ``stab.correct(system, q, v)``), for
-    :meth:`conmech.compile.Kernel.bind`."""
+    """``stab_bias`` and ``stab_correct`` as calls of a stabilization's Python methods.
+
+    Parameters
+    ----------
+    system : ConstrainedSystem
+    stab : Stabilization
+        Its ``bias(system, q, v, A, b) -> b`` (k,) and ``correct(system, q, v) -> (q, v)``.
+
+    Returns
+    -------
+    dict of str -> callable
+        For :meth:`conmech.compile.Kernel.bind`.
+    """
 
     def bias_hook(nh, q, v, p, mode, alpha, beta, A, b, H, sv):
         b[:] = stab.bias(system, q.copy(), v.copy(), A.copy(), b.copy())

@@ -167,8 +167,9 @@ class RK4(Integrator):
                      _fill(qdd, accel(q_, v_)))
         qn, vn = np.empty_like(q), np.empty_like(v)
         h = period / self.substeps
-        st = rk4_period.bind(**hooks)(system.n_holonomic, q, v, NO_PARAMS, np.zeros(v.shape[0]), h, self.substeps,
-                                      -1, 0.0, 0.0, 0.0, 0, 0.0, False, qn, vn, np.empty(system.k))
+        n, k = v.shape[0], system.k
+        st = rk4_period.bind(**hooks)(system.n_holonomic, q, v, NO_PARAMS, np.zeros(n), h, self.substeps, -1, 0.0, 0.0,
+                                      0.0, 0, 0.0, False, qn, vn, np.empty(k), np.empty((n, n)), np.empty((k, n)))
         if st == NON_FINITE:
             _check_finite_state(t + period, qn, vn)
         return qn, vn
@@ -303,6 +304,7 @@ class SystemPlant:
         self._qdd, self._lam, self._info = np.empty(self.n), np.empty(self.k), np.empty(4)
         self._fc = np.empty(self.n)
         self._qn, self._vn = np.empty(self.nq), np.empty(self.n)
+        self._failed = (np.empty((self.n, self.n)), np.empty((self.k, self.n)))  # a failed stage's M, A
 
     def _compiled(self, want):
         """``(kernels, reason)``: the compiled ``(sample, advance, p)`` — or None, and why not."""
@@ -410,8 +412,8 @@ class SystemPlant:
         with self._guard(t) if self.kern is None else _NO_GUARD:
             if self.rk4:
                 st = adv(self.nh, self.q, self.v, p, tau, self.period / self.substeps, self.substeps, mode, alpha,
-                         beta, tol, maxit, self.rcond, self.allow, self._qn, self._vn, self._lam)
-                self._check(st, t, self._qn, self._vn)
+                         beta, tol, maxit, self.rcond, self.allow, self._qn, self._vn, self._lam, *self._failed)
+                self._check(st, t, self._qn, self._vn, stage=True)
                 lam = self._lam.copy()
                 self.q, self.v = self._qn.copy(), self._vn.copy()
                 return lam
@@ -420,8 +422,10 @@ class SystemPlant:
 
             def accel(q_, v_):  # eq. 4 with the stabilized bias: the stage of any integrator
                 qdd = np.empty(self.n)
-                self._check(self._stage(self.nh, q_, v_, p, tau, mode, alpha, beta, self.rcond, self.allow, pws,
-                                        qdd, lam), t)
+                st = self._stage(self.nh, q_, v_, p, tau, mode, alpha, beta, self.rcond, self.allow, pws, qdd, lam)
+                if st != OK:
+                    self._failed[0][:, :], self._failed[1][:, :] = pws[0], pws[3]
+                    self._check(st, t, stage=True)
                 return qdd
 
             accel(self.q, self.v)
@@ -457,7 +461,7 @@ class SystemPlant:
     def _raise(self, st, t, M, A):
         raise_status(st, M=M, A=A, where=f"at t = {t:.6g} s: ", rcond=self.rcond)
 
-    def _check(self, st, t, q=None, v=None):
+    def _check(self, st, t, q=None, v=None, stage=False):
         if st == OK:
             return
         if st == NON_FINITE:
@@ -470,7 +474,7 @@ class SystemPlant:
                 f"position projection did not converge in {self.mode[4]} Gauss–Newton "
                 f"iterations in the period from t = {t:.6g} s; the step is too large or q is near a singularity "
                 f"of the constraint")
-        M, A = np.array(self._sampled[0]), np.array(self._sampled[2])
+        M, A = (np.array(x) for x in (self._failed if stage else (self._sampled[0], self._sampled[2])))
         self._raise(st, t, M, A)
 
 

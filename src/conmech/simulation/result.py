@@ -16,8 +16,14 @@ __all__ = ["SimulationResult", "jsonable"]
 _ARRAYS = ("t", "q", "v", "tau", "lam", "force_measured", "constraint_violation", "velocity_violation")
 
 
-def jsonable(x):
-    """``x`` with numpy arrays and scalars as lists and Python numbers (for JSON)."""
+def jsonable(x: Any) -> Any:
+    """``x`` with numpy arrays and scalars as lists and Python numbers (for JSON).
+
+    Parameters
+    ----------
+    x : object
+        Nested dicts, lists and tuples of numbers, arrays and other values (left as they are).
+    """
     if isinstance(x, dict):
         return {str(k): jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
@@ -136,12 +142,25 @@ class SimulationResult:
         np.savez_compressed(path, **arrays)
         return path
 
+    def signal_shapes(self) -> dict[str, list[int]]:
+        """Each signal's shape per sample (``[]`` for a scalar): what :meth:`load` needs to read a
+        CSV back exactly (``conmech run`` stores it in ``metrics.json``)."""
+        return {k: list(np.shape(v)[1:]) for k, v in self.signals.items()}
+
     @classmethod
-    def load(cls, path) -> SimulationResult:
+    def load(cls, path, signal_shapes: dict[str, list[int]] | None = None) -> SimulationResult:
         """Read a result written by :meth:`to_npz` (exact: every array, signal and ``info``) or
-        :meth:`to_csv` (the columns: ``q0, q1, ...`` back into ``q`` (N, n), a signal ``s0, s1, ...``
-        into ``s`` (N, m) — a signal that was (N, a, b) comes back flattened to (N, a b) — and
-        ``info`` empty).
+        :meth:`to_csv` (the columns: ``q0, q1, ...`` back into ``q`` (N, n); ``info`` empty).
+
+        Parameters
+        ----------
+        path : str or Path
+            A ``.npz`` or ``.csv`` file.
+        signal_shapes : dict, optional
+            For a CSV, each signal's per-sample shape (:meth:`signal_shapes`): the signals come
+            back with their names and shapes exactly. Without it the columns are grouped by name
+            (``s0, s1, ...`` into ``s`` (N, m), a column without a trailing number as (N,)), which
+            misreads a signal whose own name ends in a digit and flattens (N, a, b) signals.
 
         Raises
         ------
@@ -167,6 +186,15 @@ class SimulationResult:
         for need in ("t", "h_viol", "v_viol"):
             if need not in cols:
                 raise ValueError(f"{path}: not a conmech timeseries (no column {need!r})")
+        N = table.shape[0]
+        known: dict[str, np.ndarray] = {}
+        for name, shape in (signal_shapes or {}).items():
+            size = int(np.prod(shape, dtype=np.int64)) if shape else 0
+            names = [name] if not shape else [f"{name}{i}" for i in range(size)]
+            if not all(c in cols for c in names):
+                raise ValueError(f"{path}: signal {name!r} of shape {shape} has no columns {names[:3]}...")
+            data = np.column_stack([cols.pop(c) for c in names]) if shape else cols.pop(name)
+            known[name] = data.reshape((N, *shape)) if shape else data
         groups: dict[str, dict[int, np.ndarray]] = {}
         scalars: dict[str, np.ndarray] = {}
         for name, col in cols.items():
@@ -177,7 +205,6 @@ class SimulationResult:
                 groups.setdefault(m.group(1), {})[int(m.group(2))] = col
             else:
                 scalars[name] = col
-        N = table.shape[0]
 
         def stack(prefix):
             g = groups.pop(prefix, {})
@@ -186,6 +213,7 @@ class SimulationResult:
         q, v, tau, lam, f = (stack(p) for p in ("q", "v", "tau", "lam", "f_meas"))
         signals = {name: stack(name) for name in list(groups)}
         signals.update(scalars)
+        signals.update(known)
         return cls(t=cols["t"], q=q, v=v, tau=tau, lam=lam, force_measured=f, constraint_violation=cols["h_viol"],
                    velocity_violation=cols["v_viol"], energy=cols.get("energy"), signals=signals, info={})
 

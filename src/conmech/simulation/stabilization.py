@@ -108,9 +108,11 @@ class Baumgarte(Stabilization):
 
     def bias(self, system, q, v, A, b):
         out = np.array(b, dtype=float)
-        stab_bias.bind(**python_hooks(system))(system.n_holonomic, q, v, NO_PARAMS, 1, float(self.alpha),
-                                               float(self.beta), np.asarray(A, dtype=float), out,
-                                               np.empty(max(system.n_holonomic, 1)))
+        A = np.asarray(A, dtype=float)
+        stab_bias.bind(hfun=python_hooks(system)["hfun"])(
+            system.n_holonomic, np.asarray(q, dtype=float), np.asarray(v, dtype=float), NO_PARAMS, 1,
+            float(self.alpha), float(self.beta), A, out, np.empty(max(system.n_holonomic, 1)),
+            np.empty(max(A.shape[0], 1)))
         return out
 
     def compiled_settings(self):
