@@ -227,15 +227,7 @@ class Kernel:
         cache = self.__dict__.setdefault("_specialized", {})
         if key in cache:
             return cache[key]
-        fn = self.py_func
-        glb = dict(fn.__globals__)
-        for name in fn.__code__.co_names:
-            if name in bindings:
-                glb[name] = bindings[name]
-            elif isinstance(glb.get(name), Kernel) and glb[name].uses(bindings):
-                glb[name] = glb[name].specialize(**bindings)
-        g = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__, fn.__closure__)
-        g.__qualname__, g.__module__, g.__doc__ = fn.__qualname__, fn.__module__, fn.__doc__
+        g = _rebound(self.py_func, bindings, lambda callee: callee.specialize(**bindings))
         out = Kernel(g)
         out._options = dict(self._options)
         cache[key] = out
@@ -262,16 +254,7 @@ class Kernel:
         callable
             A plain function with this kernel's signature.
         """
-        fn = self.py_func
-        glb = dict(fn.__globals__)
-        for name in fn.__code__.co_names:
-            if name in hooks:
-                glb[name] = hooks[name]
-            elif isinstance(glb.get(name), Kernel) and glb[name].uses(hooks):
-                glb[name] = glb[name].bind(**hooks)
-        g = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__, fn.__closure__)
-        g.__qualname__, g.__module__, g.__doc__ = fn.__qualname__, fn.__module__, fn.__doc__
-        return g
+        return _rebound(self.py_func, hooks, lambda callee: callee.bind(**hooks))
 
     def __call__(self, *args: Any):
         stack = getattr(_local, "stack", None)
@@ -281,6 +264,20 @@ class Kernel:
 
     def __repr__(self) -> str:
         return f"<conmech kernel {self.__module__}.{self.__qualname__}>"
+
+
+def _rebound(fn: Callable, names: dict[str, Any], recurse: Callable[[Kernel], Any]) -> Callable:
+    """``fn`` with the global ``names`` replaced, and every kernel it calls that uses one of them
+    replaced by ``recurse(kernel)`` (what :meth:`Kernel.specialize` and :meth:`Kernel.bind` share)."""
+    glb = dict(fn.__globals__)
+    for name in fn.__code__.co_names:
+        if name in names:
+            glb[name] = names[name]
+        elif isinstance(glb.get(name), Kernel) and glb[name].uses(names):
+            glb[name] = recurse(glb[name])
+    g = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__, fn.__closure__)
+    g.__qualname__, g.__module__, g.__doc__ = fn.__qualname__, fn.__module__, fn.__doc__
+    return g
 
 
 def kernel(fn: Callable | None = None, **options):

@@ -58,6 +58,16 @@ ETA_UNITS = ("rad", "rad", "m", "m", "rad")
 ETA_YLABEL = "eta components [rad, m] (see legend)"
 
 
+def eta_response(ax_pos, ax_err, res, chart, pos_title: str, err_title: str, err_ylabel: str) -> None:
+    """The contact coordinates eta with eta_d dotted, and the tracking error, labelled with units
+    (the sliding examples' first figure)."""
+    chart_response(ax_pos, ax_err, res, eta_labels(chart.coordinate_names), chart.period)
+    ax_pos.set_title(pos_title)
+    ax_err.set_title(err_title)
+    ax_pos.set_ylabel(ETA_YLABEL)
+    ax_err.set_ylabel(err_ylabel)
+
+
 def eta_labels(names) -> list[str]:
     """Legend labels ``"u_o [rad]"``, ... of the eta components (for figures)."""
     return [f"{nm} [{u}]" for nm, u in zip(names, ETA_UNITS)]
@@ -94,11 +104,8 @@ def _plot_sliding(runs, metrics, out):
     files = []
     t = res.t
     fig, ax = figure(1, 2, figsize=(12, 3.8))
-    chart_response(ax[0, 0], ax[0, 1], res, eta_labels(chart.coordinate_names), chart.period)
-    ax[0, 0].set_title("position response eta (dotted: eta_d)")
-    ax[0, 1].set_title("tracking error e = eta - eta_d")
-    ax[0, 0].set_ylabel(ETA_YLABEL)
-    ax[0, 1].set_ylabel("e components [rad, m] (see legend)")
+    eta_response(ax[0, 0], ax[0, 1], res, chart, "position response eta (dotted: eta_d)",
+                 "tracking error e = eta - eta_d", "e components [rad, m] (see legend)")
     for a in ax[0]:
         a.legend(fontsize=7)
         a.set_xlabel("t [s]")

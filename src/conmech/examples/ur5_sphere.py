@@ -22,8 +22,8 @@ from ..control.hybrid import HybridPositionForceController
 from ..control.reference import FunctionReference
 from ..simulation import Projection, simulate
 from .base import ExampleOutput, declare, register
-from .plotting import chart_response, figure, save, semilog_violation
-from .sphere import ETA_YLABEL, arm_joint_torques, eta_labels
+from .plotting import figure, save, semilog_violation
+from .sphere import arm_joint_torques, eta_response
 
 CENTER, RHO = np.array([0.6125, 0.1, 0.192]), 0.125
 KV, KP, KI, LAM_D = 10.0, 5.0, 0.02, 2.0
@@ -131,11 +131,8 @@ def _plot_ur5(runs, metrics, out):
     files = []
     t = res.t
     fig, ax = figure(1, 3, figsize=(16, 3.8))
-    chart_response(ax[0, 0], ax[0, 1], res, eta_labels(chart.coordinate_names), chart.period)
-    ax[0, 0].set_title("eta (dotted: eta_d)")
-    ax[0, 1].set_title("tracking error")
-    ax[0, 0].set_ylabel(ETA_YLABEL)
-    ax[0, 1].set_ylabel("e = eta - eta_d [rad, m] (see legend)")
+    eta_response(ax[0, 0], ax[0, 1], res, chart, "eta (dotted: eta_d)", "tracking error",
+                 "e = eta - eta_d [rad, m] (see legend)")
     ax[0, 2].plot(t, res.lam[:, 0], label="lambda")
     ax[0, 2].plot(t, res.signals["lam_d"][:, 0], "--", label="lambda_d")
     ax[0, 2].set_title("normal force [N]")
