@@ -25,6 +25,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--format", choices=("csv", "npz"), default="csv", dest="fmt",
                    help="timeseries files: csv (default) or npz (exact, with the run's info)")
     r.add_argument("--every", type=int, default=1, help="write every N-th sample (default 1: all)")
+    r.add_argument("--project-initial", action="store_true",
+                   help="project an initial state off the constraints instead of refusing it (reported in info)")
     rep = sub.add_parser("report", help="redraw the figures of a saved run from its folder")
     rep.add_argument("dir")
     return p
@@ -73,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
             out = args.out or f"runs/{args.name}"
             res = run_example(args.name, out=out, duration=args.duration, plot=not args.no_plot,
                               progress=sys.stderr.isatty(), force=args.force, viewer=args.viewer, fmt=args.fmt,
-                              every=args.every)
+                              every=args.every, project_initial=args.project_initial)
             print(f"{args.name}: wrote {out}/ ({', '.join(res.metrics.get('files', []))})")
             print("\n".join(_summary(res.metrics)), flush=True)
             failed = res.metrics.get("runs_failed", 0)

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..simulation import projecting_initial_states
 from ..simulation.result import SimulationResult, jsonable
 from .base import EXAMPLES, Example, ExampleOutput, register
 
@@ -160,6 +161,7 @@ def run_example(
     viewer: bool = False,
     fmt: str = "csv",
     every: int = 1,
+    project_initial: bool = False,
 ) -> ExampleOutput:
     """Run example ``name``; with ``out``, write metrics, CSV and (unless ``plot=False``) figures.
 
@@ -185,6 +187,10 @@ def run_example(
         back with :meth:`~conmech.simulation.SimulationResult.load`.
     every : int
         Write every ``every``-th sample (and the last); the metrics and figures use every sample.
+    project_initial : bool
+        Project an initial state off the constraints instead of refusing it, in every
+        simulation of the example (:func:`~conmech.simulation.projecting_initial_states`); the
+        change is in each run's ``info["initial_projection"]``.
     """
     ex = get(name)
     if fmt not in ("csv", "npz"):
@@ -200,7 +206,8 @@ def run_example(
     if out is not None:
         out = check_output_dir(out, force=force)
     wall0 = time.perf_counter()
-    output = ex.run(duration=duration if duration is not None else ex.default_duration, progress=progress)
+    with projecting_initial_states(project_initial):
+        output = ex.run(duration=duration if duration is not None else ex.default_duration, progress=progress)
     wall = time.perf_counter() - wall0
     metrics = dict(output.metrics)
     metrics.setdefault("example", name)

@@ -16,12 +16,13 @@ from .plants import (
 )
 from .result import SimulationResult
 from .sensors import ForceSensor, Measurement
-from .simulator import as_plant, simulate
+from .simulator import as_plant, projecting_initial_states, simulate
 from .stabilization import STABILIZATIONS, Baumgarte, NoStabilization, Projection, Stabilization, make_stabilization
 
 __all__ = [
     "simulate",
     "as_plant",
+    "projecting_initial_states",
     "Plant",
     "PlantSample",
     "PlantModel",

@@ -12,7 +12,9 @@ force loop is causal).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from typing import Any
 
 import numpy as np
@@ -25,7 +27,26 @@ from .result import SimulationResult
 from .sensors import ForceSensor
 from .stabilization import Stabilization
 
-__all__ = ["simulate", "INTEGRATORS", "as_plant"]
+__all__ = ["simulate", "INTEGRATORS", "as_plant", "projecting_initial_states"]
+
+_PROJECT_INITIAL: ContextVar[bool] = ContextVar("conmech_project_initial", default=False)
+
+
+@contextmanager
+def projecting_initial_states(on: bool = True) -> Iterator[None]:
+    """Within the block, :func:`simulate` calls that do not pass ``project_initial`` project an
+    initial state off the constraints instead of refusing it (``conmech run --project-initial``).
+
+    Parameters
+    ----------
+    on : bool
+        The default of ``project_initial`` in the block (per thread and task: a ``ContextVar``).
+    """
+    token = _PROJECT_INITIAL.set(bool(on))
+    try:
+        yield
+    finally:
+        _PROJECT_INITIAL.reset(token)
 
 
 def as_plant(plant, *, control_period: float, **options) -> Plant:
@@ -58,7 +79,7 @@ def simulate(
     progress: bool = False,
     description: str = "simulating",
     compiled: bool | None = None,
-    project_initial: bool = False,
+    project_initial: bool | None = None,
     initial_tol: float = 1e-8,
 ) -> SimulationResult:
     """Simulate ``plant`` in closed loop with ``controller``.
@@ -104,11 +125,12 @@ def simulate(
         (:class:`~conmech.SymbolicSystem`, supported :class:`PinocchioSystem`) and the
         stabilization is a built-in one (None, the default); True requires it and says why
         it is unavailable; False uses the per-stage path (the same kernels per stage).
-    project_initial : bool
+    project_initial : bool, optional
         For conmech's own plants: an initial state off the constraints (``max |H(q0)|`` or
         ``max |A(q0) v0|`` above ``initial_tol``) raises :class:`~conmech.errors.InitialStateError`
-        by default; True projects it onto them and reports the change in
-        ``info['initial_projection']``.
+        when False; True projects it onto them and reports the change in
+        ``info['initial_projection']``. None (the default): False, or True inside
+        :func:`projecting_initial_states`.
     initial_tol : float
         The tolerance of that check (``np.inf`` starts from any state as given, e.g. to study how a
         stabilization removes an initial drift).
@@ -143,6 +165,8 @@ def simulate(
     True
     """
     steps = check_timing(control_period, duration)
+    if project_initial is None:
+        project_initial = _PROJECT_INITIAL.get()
     p = as_plant(plant, control_period=control_period, integrator=integrator, substeps=substeps, rtol=rtol,
                  atol=atol, stabilization=stabilization, on_dependent=on_dependent, compiled=compiled,
                  project_initial=project_initial, initial_tol=initial_tol)
