@@ -48,3 +48,20 @@ def test_docstring_examples_run(module):
 def test_the_main_functions_have_examples():
     for name in ("constrained_dynamics", "projections", "simulate", "HybridPositionForceController"):
         assert ">>> " in (getattr(cm, name).__doc__ or ""), f"{name} has no Examples section"
+
+
+def test_the_paraboloid_tutorial_runs_and_meets_what_its_page_says():
+    """docs/tutorials/paraboloid.py: the position converges, the force error is at round-off,
+    the mass stays on the surface, and the normal force is lambda |grad H| ~ 15.7 N."""
+    import pathlib
+    import runpy
+
+    import numpy as np
+
+    script = pathlib.Path(__file__).parents[1] / "docs" / "tutorials" / "paraboloid.py"
+    ns = runpy.run_path(str(script))  # not as __main__: no printing
+    m = ns["res"].metrics()
+    assert m["position_error_final"] < 1e-3 and m["force_error_final"] < 1e-8
+    assert m["constraint_violation_max"] < 1e-12
+    q = ns["res"].q[-1]
+    assert ns["res"].lam[-1, 0] * np.sqrt(1 + q[0] ** 2 + q[1] ** 2) == pytest.approx(15.66, abs=0.02)
