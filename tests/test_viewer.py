@@ -113,3 +113,19 @@ def test_browser_draws_the_scene_and_plays_it(tmp_path):
     assert da.mean() > 0.003 and db.mean() > 0.003  # the robot, the rail and the ellipse are drawn
     moved = np.abs(a - b).max(axis=2) > 40
     assert moved[int(0.06 * a.shape[0]):int(0.75 * a.shape[0])].sum() > 200  # the two moments differ
+
+
+def test_surface_mesh_samples_the_surface_and_skips_its_domain_boundary():
+    """Vertices lie on the surface (a sphere of radius 0.2: |c| = 0.2); points outside the
+    parametrization's domain (|u| >= pi/2) are left out of every face."""
+    from conmech.contact.surfaces import sphere
+
+    mesh = viewer.surface_mesh(sphere(0.2), (-np.pi / 2, np.pi / 2), (-np.pi, np.pi), n=(12, 16))
+    V, F = mesh.vertices.astype(float), mesh.faces
+    used = np.unique(F)
+    assert np.allclose(np.linalg.norm(V[used], axis=1), 0.2, atol=1e-6)  # float32 storage
+    half = V.shape[0] // 2  # two-sided: the second copy has the reversed faces
+    assert F.shape[0] % 2 == 0 and F.shape[0] > 0
+    assert np.array_equal(F[: F.shape[0] // 2][:, ::-1] + half, F[F.shape[0] // 2:])
+    rows_at_poles = {0, 11}  # u = -pi/2 and pi/2 are outside the open domain
+    assert not any((int(i) % half) // 16 in rows_at_poles for i in used)

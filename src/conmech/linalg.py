@@ -84,6 +84,7 @@ __all__ = [
     "batch_threads",
     "axpy_into",
     "matvec_into",
+    "matmul_into",
     "max_abs",
     "quadratic_form",
     "all_finite",
@@ -293,6 +294,17 @@ def matvec_into(A, x, out):
 
 
 @kernel(inline="always")
+def matmul_into(A, B, out):
+    """``out <- A B`` for ``A`` (m, p), ``B`` (p, c), ``out`` (m, c) (not aliasing ``A`` or ``B``)."""
+    for i in range(A.shape[0]):
+        for c in range(B.shape[1]):
+            s = 0.0
+            for a in range(A.shape[1]):
+                s += A[i, a] * B[a, c]
+            out[i, c] = s
+
+
+@kernel(inline="always")
 def max_abs(x):
     """``max_i |x_i|`` (0 for an empty vector)."""
     m = 0.0
@@ -315,9 +327,9 @@ def quadratic_form(M, x):
 
 @kernel(inline="always")
 def all_finite(x):
-    """Whether every entry of the vector ``x`` is finite."""
-    for i in range(x.shape[0]):
-        if not np.isfinite(x[i]):
+    """Whether every entry of the array ``x`` (any shape) is finite."""
+    for v in x.ravel():
+        if not np.isfinite(v):
             return False
     return True
 

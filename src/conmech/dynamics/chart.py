@@ -17,7 +17,7 @@ import sympy as sp
 
 from ..compile import kernel
 from ..errors import ChartDomainError, ShapeError
-from ..linalg import as_matrix, as_vector, q_times
+from ..linalg import as_matrix, as_vector, matmul_into, q_times
 from ._codegen import Vec, as_column, as_symbol_list, lambdify
 
 __all__ = ["Chart", "ChartState", "SymbolicChart", "LinearlyTransformedChart"]
@@ -389,13 +389,7 @@ def transformed_chart(q, v, cp, phi, phidot, J, jd):
     Jb, jdb = np.empty(J.shape), np.empty(n)
     st = base_chart(qb, vb, cp[1 + 2 * n * n:], phi, phidot, Jb, jdb)
     q_times(T, n, jdb, jd)
-    m = J.shape[1]
-    for i in range(n):
-        for c in range(m):
-            s = 0.0
-            for a in range(n):
-                s += T[i, a] * Jb[a, c]
-            J[i, c] = s
+    matmul_into(T, Jb, J)
     return st
 
 

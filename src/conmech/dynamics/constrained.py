@@ -29,6 +29,7 @@ from ..linalg import (
     OK,
     RANK_DEFICIENT,
     OnDependent,
+    all_finite,
     apply_g,
     as_matrix,
     as_square,
@@ -124,15 +125,6 @@ def accel_into(M, h, A, b, tau, rcond, allow_dependent, L, Y, Q, R, piv, htau, T
         if not np.isfinite(qdd[i]):
             return NON_FINITE
     return OK
-
-
-@kernel
-def all_finite(x):
-    """True when every entry of the (flattened) array is finite."""
-    for v in x.ravel():
-        if not np.isfinite(v):
-            return False
-    return True
 
 
 @kernel

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..compile import kernel
 from ..errors import ShapeError
-from ..linalg import as_matrix, as_vector, q_times, qt_times
+from ..linalg import as_matrix, as_vector, matvec_into, q_times, qt_times
 
 __all__ = ["DataViews", "PlantModel", "SystemTerms", "DynamicsTerms", "ConstrainedSystem", "LinearlyTransformedSystem",
            "system_dynamics", "metric_pullback", "rows_pullback", "transformed_terms",
@@ -321,17 +321,13 @@ def system_dynamics(system: ConstrainedSystem, q, v, tau, **kwargs):
 #    force pulls back by linalg.qt_times(T^-1, ...)) --
 @kernel(inline="always")
 def metric_pullback(Ti, M, out):
-    """``out = Ti^T M Ti`` (n, n): a metric (the mass matrix) in the coordinates ``q' = T q``."""
+    """``out = Ti^T M Ti`` (n, n): a metric (the mass matrix) in the coordinates ``q' = T q``
+    (column j: ``Ti^T (M Ti[:, j])``, O(n^3))."""
     n = Ti.shape[0]
-    for i in range(n):
-        for j in range(n):
-            s = 0.0
-            for a in range(n):
-                t = 0.0
-                for b in range(n):
-                    t += M[a, b] * Ti[b, j]
-                s += Ti[a, i] * t
-            out[i, j] = s
+    t = np.empty(n)
+    for j in range(n):
+        matvec_into(M, Ti[:, j], t)
+        qt_times(Ti, n, t, out[:, j])
 
 
 @kernel(inline="always")

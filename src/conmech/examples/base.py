@@ -76,8 +76,6 @@ class ExampleOutput:
         as ``timeseries_<label>.csv``.
     metrics : dict
         JSON-serializable summary (settings stated as the paper's or ours).
-    plot : callable, optional
-        ``plot(out_dir) -> list of Path`` writing the figures.
     scene : callable, optional
         ``scene() -> conmech.viewer.Scene``: the 3-D replay of the main run
         (``conmech run NAME --viewer`` writes it as ``replay.html``).
@@ -85,7 +83,6 @@ class ExampleOutput:
 
     results: dict[str, SimulationResult]
     metrics: dict[str, Any]
-    plot: Callable[[Path], list[Path]] | None = None
     scene: Callable[[], Any] | None = None
 
 
@@ -108,7 +105,8 @@ EXAMPLES: dict[str, Example] = {}
 def register(name: str, summary: str, default_duration: float, reference: str = "", replot=None):
     """Decorator registering ``run(duration, progress) -> ExampleOutput`` under ``name``;
     ``replot(runs, metrics, out_dir) -> list of Path`` draws the figures from the saved runs
-    alone (what ``conmech report DIR`` calls; the run's ``plot`` should be the same drawing)."""
+    alone: what :func:`~conmech.examples.registry.run_example` draws after a run and
+    ``conmech report DIR`` redraws from the saved files."""
 
     def deco(fn):
         if name in EXAMPLES:

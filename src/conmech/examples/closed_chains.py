@@ -158,8 +158,8 @@ def run_parallel(duration: float = 8.0, progress: bool = False) -> ExampleOutput
     declare(metrics, constraint="m", position="m", extra=CHAIN_UNITS,
             targets={"constraint_violation_max": ("<=", 1e-10), "position_error_final": ("<=", 1e-4),
                      "min_norm_residual_max": ("<=", 1e-10), "passive_torque_max_abs": ("<=", 1e-12)})
-    return ExampleOutput({"main": res}, metrics, None,
-                         lambda: closed_chain_scene(res, mech, "parallel-planar: redundantly actuated closed chain"))
+    return ExampleOutput({"main": res}, metrics, scene=lambda: closed_chain_scene(
+        res, mech, "parallel-planar: redundantly actuated closed chain"))
 
 
 def five_bar() -> ClosedChainMechanism:
@@ -181,5 +181,5 @@ def run_five_bar(duration: float = 6.0, progress: bool = False) -> ExampleOutput
     declare(metrics, constraint="m", position="m", extra=CHAIN_UNITS,
             targets={"constraint_violation_max": ("<=", 1e-10), "position_error_final": ("<=", 1e-4),
                      "min_norm_residual_max": ("<=", 1e-10), "passive_torque_max_abs": ("<=", 1e-12)})
-    return ExampleOutput({"main": res}, metrics, None,
-                         lambda: closed_chain_scene(res, mech, "five-bar linkage"))
+    return ExampleOutput({"main": res}, metrics, scene=lambda: closed_chain_scene(
+        res, mech, "five-bar linkage"))

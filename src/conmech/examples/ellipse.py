@@ -163,8 +163,8 @@ def run_ellipse(duration: float = 10.0, progress: bool = False) -> ExampleOutput
     metrics["settings"] = settings()
     declare(metrics, constraint="m^2", position="m", force="N/m",
             extra={"eq22_max_deviation": "m", "eq22_relative_deviation": "-"}, targets=ELLIPSE_TARGETS)
-    return ExampleOutput({"main": res}, metrics, None,
-                         lambda: ellipse_scene(res, X0, Y0, "ellipse: hybrid position/force control (Example 2)"))
+    return ExampleOutput({"main": res}, metrics, scene=lambda: ellipse_scene(
+        res, X0, Y0, "ellipse: hybrid position/force control (Example 2)"))
 
 
 def loop_reference() -> FunctionReference:
@@ -201,8 +201,8 @@ def run_loop(duration: float = 15.0, progress: bool = False) -> ExampleOutput:
     declare(metrics, constraint="m^2", position="rad", force="N/m",
             extra={"eq22_max_deviation": "rad", "eq22_relative_deviation": "-", "revolutions": "-"},
             targets=ELLIPSE_TARGETS)
-    return ExampleOutput({"main": res}, metrics, None,
-                         lambda: ellipse_scene(res, X0, Y0, "ellipse-loop: around the whole ellipse"))
+    return ExampleOutput({"main": res}, metrics, scene=lambda: ellipse_scene(
+        res, X0, Y0, "ellipse-loop: around the whole ellipse"))
 
 
 MISMATCH_NOISE = 0.02  # N, per generalized force component (ours)
@@ -251,8 +251,8 @@ def run_mismatch(duration: float = 20.0, progress: bool = False) -> ExampleOutpu
                                               "force_error_rms_last_half_ki_off": "N/m",
                                               "force_error_reduction_factor": "-"},
             targets={"force_error_reduction_factor": (">=", 1.5), "force_error_rms_last_half_ki_on": ("<=", 5e-3)})
-    return ExampleOutput(runs, metrics, None,
-                         lambda: ellipse_scene(main, X0, Y0, f"{main.info.get('description', 'ellipse')} (first run)"))
+    return ExampleOutput(runs, metrics, scene=lambda: ellipse_scene(
+        main, X0, Y0, f"{main.info.get('description', 'ellipse')} (first run)"))
 
 
 #: Linear changes of joint coordinates used by the comparison (ours).
@@ -324,5 +324,5 @@ def run_compare(duration: float = 10.0, progress: bool = False) -> ExampleOutput
                                                                                "computed_torque")
                                               for q, u in (("position", "m"), ("force", "N/m"))},
             targets={"geometric_position_rms_spread": ("<=", 1e-10), "geometric_force_rms_spread": ("<=", 1e-10)})
-    return ExampleOutput(runs, metrics, None,
-                         lambda: ellipse_scene(main, X0, Y0, f"{main.info.get('description', 'ellipse')} (first run)"))
+    return ExampleOutput(runs, metrics, scene=lambda: ellipse_scene(
+        main, X0, Y0, f"{main.info.get('description', 'ellipse')} (first run)"))

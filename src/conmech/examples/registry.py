@@ -2,7 +2,8 @@
 
 Each example is a function ``run(duration, progress) -> ExampleOutput`` registered under
 a name with :func:`register`; :func:`run_example` runs one and writes
-``metrics.json``, ``timeseries.csv`` (and one CSV per extra run) and PNG figures.
+``metrics.json``, ``timeseries.csv`` (and one CSV per extra run) and the PNG figures its
+registered ``replot`` draws.
 """
 
 from __future__ import annotations
@@ -213,7 +214,7 @@ def run_example(
     metrics.setdefault("example", name)
     metrics["wall_time_total"] = wall
     metrics.setdefault("units", {})["wall_time_total"] = "s"
-    output = ExampleOutput(output.results, metrics, output.plot, output.scene)
+    output = ExampleOutput(output.results, metrics, output.scene)
     if out is not None:
         files, runs = [], {}
         for i, (label, res) in enumerate(output.results.items()):
@@ -225,12 +226,11 @@ def run_example(
         metrics["signal_shapes"] = {label: res.signal_shapes() for label, res in output.results.items()}
         if every > 1:
             metrics["timeseries_every"] = int(every)
-        if plot and (output.plot is not None or ex.replot is not None):
+        if plot and ex.replot is not None:
             import matplotlib
 
             matplotlib.use("Agg")
-            drawn = ex.replot(output.results, metrics, out) if ex.replot is not None else output.plot(out)
-            files += [str(p.name) for p in drawn]
+            files += [str(p.name) for p in ex.replot(output.results, metrics, out)]
         if viewer:
             if output.scene is None:
                 raise ValueError(f"example {name!r} has no 3-D replay")

@@ -68,6 +68,14 @@ def eta_response(ax_pos, ax_err, res, chart, pos_title: str, err_title: str, err
     ax_err.set_ylabel(err_ylabel)
 
 
+def gap_panel(ax, res) -> None:
+    """The flat tool's constraint violation ``|H(q)|`` (the tool-plane gap [m]) on a log scale."""
+    semilog_violation(ax, res.t, res.constraint_violation, "|H(q)|")
+    ax.legend()
+    ax.set_ylabel("|H| (tool-plane gap) [m]")
+    ax.set_title("constraint violation")
+
+
 def eta_labels(names) -> list[str]:
     """Legend labels ``"u_o [rad]"``, ... of the eta components (for figures)."""
     return [f"{nm} [{u}]" for nm, u in zip(names, ETA_UNITS)]
@@ -131,10 +139,7 @@ def _plot_sliding(runs, metrics, out):
     ax[0, 1].set_ylabel("lambda [N]")
     files.append(save(fig, out / "sphere_sliding_fig9_trajectory_force.png"))
     fig, ax = figure(1, 1, figsize=(6, 3.2))
-    semilog_violation(ax[0, 0], t, res.constraint_violation, "|H(q)|")
-    ax[0, 0].legend()
-    ax[0, 0].set_ylabel("|H| (tool-plane gap) [m]")
-    ax[0, 0].set_title("constraint violation")
+    gap_panel(ax[0, 0], res)
     files.append(save(fig, out / "sphere_sliding_constraint.png"))
     return files
 
@@ -159,8 +164,8 @@ def run_sliding(duration: float = 10.0, progress: bool = False) -> ExampleOutput
             extra={"eq22_max_deviation": "rad, m", "rotation_det_error_max": "-"},
             targets={"constraint_violation_max": ("<=", 1e-10), "position_error_final": ("<=", 5e-3),
                      "force_error_final": ("<=", 1e-3), "eq22_max_deviation": ("<=", 1e-3)})
-    return ExampleOutput({"main": res}, metrics, None,
-                         lambda: body_on_sphere_scene(res, RHO, "sphere-sliding: hybrid position/force control"))
+    return ExampleOutput({"main": res}, metrics, scene=lambda: body_on_sphere_scene(
+        res, RHO, "sphere-sliding: hybrid position/force control"))
 
 
 
@@ -275,5 +280,5 @@ def run_rolling(duration: float = 8.0, progress: bool = False) -> ExampleOutput:
                    "friction_cone_time_outside": "s"},
             targets={"constraint_violation_max": ("<=", 1e-10), "velocity_error_final": ("<=", 1e-3),
                      "force_error_final": ("<=", 1e-3), "friction_cone_margin_min": (">=", 0.0)})
-    return ExampleOutput({"main": res}, metrics, None,
-                         lambda: body_on_sphere_scene(res, RHO, "sphere-rolling: hybrid velocity/force control"))
+    return ExampleOutput({"main": res}, metrics, scene=lambda: body_on_sphere_scene(
+        res, RHO, "sphere-rolling: hybrid velocity/force control"))

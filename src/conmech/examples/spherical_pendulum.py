@@ -88,5 +88,5 @@ def run(duration: float = 10.0, progress: bool = False, stabilization: str = "pr
     declare(metrics, constraint="m^2", extra={"eq12_vs_eq14_max_abs": "m/s^2", "eq13_S_max_abs_error": "m/s^2"},
             targets={"constraint_violation_max": ("<=", 1e-10), "energy_drift_relative": ("<=", 1e-8),
                      "eq12_vs_eq14_max_abs": ("<=", 1e-10)})
-    return ExampleOutput({"main": res}, metrics, None,
-                         lambda: pendulum_scene(res, R_, "spherical pendulum (Example 1)"))
+    return ExampleOutput({"main": res}, metrics, scene=lambda: pendulum_scene(
+        res, R_, "spherical pendulum (Example 1)"))

@@ -22,8 +22,8 @@ from ..control.hybrid import HybridPositionForceController
 from ..control.reference import FunctionReference
 from ..simulation import Projection, simulate
 from .base import ExampleOutput, declare, register
-from .plotting import figure, save, semilog_violation
-from .sphere import arm_joint_torques, eta_response
+from .plotting import figure, save
+from .sphere import arm_joint_torques, eta_response, gap_panel
 
 CENTER, RHO = np.array([0.6125, 0.1, 0.192]), 0.125
 KV, KP, KI, LAM_D = 10.0, 5.0, 0.02, 2.0
@@ -149,10 +149,7 @@ def _plot_ur5(runs, metrics, out):
     ax[0, 0].legend(fontsize=7, ncol=3)
     ax[0, 0].set_xlabel("t [s]")
     ax[0, 0].set_ylabel("tau [N m]")
-    semilog_violation(ax[0, 1], t, res.constraint_violation, "|H(q)|")
-    ax[0, 1].legend()
-    ax[0, 1].set_ylabel("|H| (tool-plane gap) [m]")
-    ax[0, 1].set_title("constraint violation")
+    gap_panel(ax[0, 1], res)
     files.append(save(fig, out / "ur5_sphere_torques.png"))
     return files
 
@@ -185,5 +182,5 @@ def run_ur5(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
                    "arm_jacobian_condition_max": "-", "joint_torque_max_abs": "N m"},
             targets={"constraint_violation_max": ("<=", 1e-10), "position_error_final": ("<=", 5e-3),
                      "force_error_final": ("<=", 1e-3), "eq22_max_deviation": ("<=", 1e-3)})
-    return ExampleOutput({"main": res}, metrics, None,
-                         lambda: arm_on_sphere_scene(res, arm.model, "ur5-sphere: hybrid position/force control"))
+    return ExampleOutput({"main": res}, metrics, scene=lambda: arm_on_sphere_scene(
+        res, arm.model, "ur5-sphere: hybrid position/force control"))

@@ -223,8 +223,8 @@ def run_mujoco(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
             targets={"normal_force_error_rms_after_transient": ("<=", FORCE_TARGET),
                      "surface_position_error_rms_after_transient": ("<=", POSITION_TARGET),
                      "contact_loss_events": ("<=", 0)})
-    return ExampleOutput({"main": res, "raibert_craig": res_rc}, metrics, None,
-                         lambda: mujoco_scene(res, plant, "ur5-sphere-mujoco: the MuJoCo plant (geometric controller)"))
+    return ExampleOutput({"main": res, "raibert_craig": res_rc}, metrics, scene=lambda: mujoco_scene(
+        res, plant, "ur5-sphere-mujoco: the MuJoCo plant (geometric controller)"))
 
 
 def sweep_settings() -> list[Setting]:
@@ -298,7 +298,7 @@ def run_sweep(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
     metrics["runs_total"] = len(rows)
     metrics["runs_failed"] = sum(1 for r in rows if r["failed"])
 
-    return ExampleOutput({}, metrics, None, (lambda: mujoco_scene(first[0], first[1], f"ur5-sphere-mujoco-sweep: the "
+    return ExampleOutput({}, metrics, scene=(lambda: mujoco_scene(first[0], first[1], f"ur5-sphere-mujoco-sweep: the "
                                                                 f"first run ({first[2]})")) if first else None)
 
 
