@@ -10,7 +10,15 @@ from conmech.control.analysis import linear_error_response
 from conmech.control.redundant import MinimalNormTorqueController, minimal_norm_torque
 from conmech.errors import ActuatorSingularityError, ActuatorSingularityWarning
 from conmech.examples import closed_chains as ex
+from conmech.examples.registry import run_example
 from conmech.models.closed_chain import ClosedChainMechanism, PlanarChain, endpoint_chart
+from conmech.scenario import builtin
+
+SC = builtin("parallel-planar")
+L_LINK = SC["system.chains[0].links"][0]  # every link [m]
+BASES = {c["name"]: tuple(c["base"]) for c in SC["system.chains"]}  # the triangle's vertices [m]
+CENTER = SC.array("reference.offset")  # the circle's centre, the triangle's centroid [m]
+KP, KV = SC["controller.kp"], SC["controller.kv"]
 
 
 @pytest.fixture(scope="module")
@@ -23,6 +31,11 @@ def chart(mech):
     return endpoint_chart(mech, (1, 1, 1))
 
 
+@pytest.fixture(scope="module")
+def built():
+    return ex.parallel_scenario()
+
+
 def _two_link_inertia(l1, m1, m2, lc1, lc2, I1, I2, th2):
     c2 = np.cos(th2)
     a = I1 + I2 + m1 * lc1**2 + m2 * (l1**2 + lc2**2 + 2 * l1 * lc2 * c2)
@@ -33,7 +46,7 @@ def _two_link_inertia(l1, m1, m2, lc1, lc2, I1, I2, th2):
 def test_mass_matrix_is_block_diagonal_of_two_link_arms(mech, rng):
     q = rng.uniform(-3, 3, size=6)
     M = mech.mass_matrix(q)
-    l, m = ex.L_LINK, 1.0
+    l, m = L_LINK, 1.0
     for i, sl in enumerate(mech.chain_slices):
         ref = _two_link_inertia(l, m, m, l / 2, l / 2, m * l**2 / 12, m * l**2 / 12, q[sl][1])
         assert np.allclose(M[sl, sl], ref, atol=1e-14)
@@ -50,7 +63,7 @@ def test_closure_jacobian_matches_eq35_and_finite_differences(mech, rng):
     fd = np.column_stack([(mech.constraint_residual(q + h * e) - mech.constraint_residual(q - h * e)) / (2 * h)
                           for e in np.eye(6)])
     assert np.allclose(A, fd, atol=1e-7)
-    l = ex.L_LINK
+    l = L_LINK
     s1, s12 = np.sin(q[0]), np.sin(q[0] + q[1])
     # eq. 35, first row: d(x_a - x_b)/d theta = (-l s1 - l s12, -l s12, l s3 + l s34, l s34, 0, 0)
     s3, s34 = np.sin(q[2]), np.sin(q[2] + q[3])
@@ -59,7 +72,7 @@ def test_closure_jacobian_matches_eq35_and_finite_differences(mech, rng):
 
 def test_endpoint_chart(mech, chart, rng):
     for _ in range(5):
-        phi = ex.CENTER + rng.uniform(-0.1, 0.1, size=2)
+        phi = CENTER + rng.uniform(-0.1, 0.1, size=2)
         q = chart.psi(phi)
         assert np.max(np.abs(mech.constraint_residual(q))) < 1e-14
         assert np.allclose(mech.end_points(q), phi, atol=1e-14)
@@ -74,7 +87,7 @@ def test_endpoint_chart(mech, chart, rng):
         assert np.allclose(chart.inverse(q), phi, atol=1e-14)
     with pytest.raises(cm.ChartDomainError, match="c2|acos|outside the chart's domain"):
         chart.psi(np.array([0.5, 1.4]))  # out of chain A's and B's reach
-    q = chart.psi(ex.CENTER)
+    q = chart.psi(CENTER)
     q_other = q.copy()
     q_other[1] = -q_other[1]  # chain A on the other elbow branch
     with pytest.raises(cm.ChartDomainError, match="inverse map"):
@@ -85,10 +98,10 @@ def test_endpoint_chart(mech, chart, rng):
 
 
 def test_passive_simulation_keeps_the_loop_closed(chart):
-    mech = ClosedChainMechanism([PlanarChain(b, (ex.L_LINK,) * 2, (1.0, 1.0), (True, False), name=n)
-                                 for n, b in ex.BASES.items()], gravity=9.81)
-    q0 = chart.psi(ex.CENTER)
-    v0 = chart.jacobian(ex.CENTER) @ np.array([0.3, -0.2])
+    mech = ClosedChainMechanism([PlanarChain(b, (L_LINK,) * 2, (1.0, 1.0), (True, False), name=n)
+                                 for n, b in BASES.items()], gravity=9.81)
+    q0 = chart.psi(CENTER)
+    v0 = chart.jacobian(CENTER) @ np.array([0.3, -0.2])
     r = cm.simulate(mech, None, q0, v0, 10.0)
     assert np.ptp(r.q[:, 0]) > 0.05  # it really moved
     assert r.metrics()["constraint_violation_max"] < 1e-12
@@ -96,16 +109,16 @@ def test_passive_simulation_keeps_the_loop_closed(chart):
 
 
 def test_dependent_closure_rows_are_reported_and_handled(chart, rng):
-    chains = [PlanarChain(b, (ex.L_LINK,) * 2, (1.0, 1.0), (True, False), name=n) for n, b in ex.BASES.items()]
+    chains = [PlanarChain(b, (L_LINK,) * 2, (1.0, 1.0), (True, False), name=n) for n, b in BASES.items()]
     loop3 = ClosedChainMechanism(chains, loops=[(0, 1), (1, 2), (2, 0)])
     star = ex.parallel_planar()
-    q0 = chart.psi(ex.CENTER)
+    q0 = chart.psi(CENTER)
     kept, dropped = loop3.independent_rows(q0)
     assert len(kept) == 4 and len(dropped) == 2
     t = loop3.terms(q0, np.zeros(6))
     with pytest.raises(cm.RankDeficientError, match=r"rank 4 < k = 6"):
         cm.constrained_dynamics(t.M, t.C + t.N, t.A, t.b, np.zeros(6))
-    v0 = chart.jacobian(ex.CENTER) @ np.array([0.2, 0.1])
+    v0 = chart.jacobian(CENTER) @ np.array([0.2, 0.1])
     tau = lambda t, q, v, m: np.array([0.1, 0, -0.05, 0, 0.02, 0])  # noqa: E731
     with pytest.warns(cm.RankDeficiencyWarning, match="minimum-norm"):
         r3 = cm.simulate(loop3, tau, q0, v0, 0.5, on_dependent="min_norm")
@@ -141,11 +154,11 @@ def test_minimal_norm_solution_properties(rng):
 
 
 def test_closed_loop_error_dynamics_and_zero_passive_torque():
-    out = ex.run_parallel(duration=3.0)
+    out = run_example("parallel-planar", duration=3.0)
     res, met = out.results["main"], out.metrics
     e = res.signals["e"]
     assert np.linalg.norm(e[0]) > 0.03
-    e_an, _ = linear_error_response(ex.KP, ex.KV, e[0], res.signals["edot"][0], res.t)
+    e_an, _ = linear_error_response(KP, KV, e[0], res.signals["edot"][0], res.t)
     assert np.max(np.abs(e - e_an)) < 2e-4  # zero-order hold at 1 ms is the only deviation
     assert met["passive_torque_max_abs"] == 0.0
     assert met["min_norm_residual_max"] < 1e-12
@@ -154,9 +167,9 @@ def test_closed_loop_error_dynamics_and_zero_passive_torque():
     assert met["constraint_violation_max"] < 1e-12
 
 
-def test_controller_warns_before_an_actuator_singularity(mech, chart):
-    ref = ex.circle_reference(ex.CENTER, 0.08, 4.0)
-    ctrl = MinimalNormTorqueController(mech, chart, ex.KP, ex.KV, ref, warn_ratio=0.95)  # triggers here (~0.86)
+def test_controller_warns_before_an_actuator_singularity(mech, chart, built):
+    ref = built.reference  # the circle of radius 0.08 m, period 4 s
+    ctrl = MinimalNormTorqueController(mech, chart, KP, KV, ref, warn_ratio=0.95)  # triggers here (~0.86)
     q0 = chart.psi(ref(0.0).pos)
     with pytest.warns(ActuatorSingularityWarning, match="approaching an actuator singularity"):
         cm.simulate(mech, ctrl, q0, np.zeros(6), 0.01)
@@ -164,19 +177,17 @@ def test_controller_warns_before_an_actuator_singularity(mech, chart):
 
 
 def test_five_bar_tracks():
-    out = ex.run_five_bar(duration=2.0)
+    out = run_example("five-bar", duration=2.0)
     assert out.metrics["position_error_final"] < 1e-3 and out.metrics["passive_torque_max_abs"] == 0.0
 
 
 def test_one_kernel_min_norm_step_equals_the_per_call_step():
     """MinimalNormTorqueController's compiled sample (min_norm_step: model terms, chart, the P_w part
     of eq. 20, eq. 38 in one kernel) gives the per-call torques and signals along a run."""
-    mech = ex.parallel_planar()
-    chart = ex.endpoint_chart(mech, (1, 1, 1))
-    ref = ex.circle_reference(ex.CENTER, 0.08, 4.0)
-    q0 = chart.psi(ref(0.0).pos + np.array([0.03, -0.02]))
-    fast = MinimalNormTorqueController(mech, chart, ex.KP, ex.KV, ref)
-    slow = MinimalNormTorqueController(mech, chart, ex.KP, ex.KV, ref, compiled=False)
+    b = ex.parallel_scenario()
+    mech, chart, ref, q0 = b.model, b.chart, b.reference, b.q0  # q0: 0.03 m / -0.02 m off the circle
+    fast = MinimalNormTorqueController(mech, chart, KP, KV, ref)
+    slow = MinimalNormTorqueController(mech, chart, KP, KV, ref, compiled=False)
     res = cm.simulate(mech, fast, q0, np.zeros(mech.n), 0.3)
     for i in range(0, res.t.shape[0], 13):
         t, q, v = float(res.t[i]), res.q[i], res.v[i]

@@ -1,5 +1,7 @@
 """Hybrid position/force control (eqs. 18–22) on Example 2, references and baselines."""
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -15,7 +17,21 @@ from conmech.control import (
 from conmech.control.analysis import linear_error_response
 from conmech.examples import ellipse as ex
 from conmech.models.ellipse import ellipse_angle_chart, ellipse_robot, ellipse_x_chart, paper_force_projection
+from conmech.scenario import builtin
 from conmech.simulation import ForceSensor, Measurement
+
+#: The shipped ellipse scenario (Example 2): the gains and the chart's centre the tests use.
+ELLIPSE = builtin("ellipse")
+KP, KV, KI = (ELLIPSE[f"controller.{g}"] for g in ("kp", "kv", "ki"))
+X0, Y0 = ELLIPSE["system.parameters.x0"], ELLIPSE["system.parameters.y0"]
+
+
+@functools.cache
+def ellipse_task():
+    """(reference, lam_d) of the shipped ellipse scenario."""
+    b = ex.hybrid_scenario()
+    return b.reference, b.lam_d
+
 
 
 def _ellipse_point(rng, upper=True):
@@ -82,7 +98,7 @@ def test_force_reference_from_desired_force(rng):
     f_d = np.array([0.3, 1.1])
     ctrl = HybridPositionForceController(model, ch, 3, 2, 1, FunctionReference(
         lambda t: np.array([0.2]), lambda t: np.array([0.0]), lambda t: np.array([0.0])), f_d=f_d)
-    q, _ = ex.start_state()
+    q = ex.hybrid_scenario().q0
     A = model.constraint_jacobian(q)
     st = ctrl.step(0.0, q, np.zeros(2), Measurement(0.0, np.zeros(2)))
     assert np.allclose(st.lam_d, np.linalg.solve(A @ A.T, A @ f_d))
@@ -121,7 +137,7 @@ def test_closed_loop_follows_linear_error_dynamics(exact_runs):
         r = exact_runs[("KI0", T)]
         e, ed = r.signals["e"], r.signals["edot"]
         assert abs(e[0, 0]) == pytest.approx(0.2)  # a real initial error
-        e_an, _ = linear_error_response(ex.KP, ex.KV, e[0], ed[0], r.t)
+        e_an, _ = linear_error_response(KP, KV, e[0], ed[0], r.t)
         devs[T] = float(np.max(np.abs(e - e_an)))
         assert devs[T] < 5e-5 * (T / 2e-4)  # measured 9.1e-6 at T = 0.2 ms
         # without the controller the error would not decay like this: the ODE check can fail
@@ -142,7 +158,7 @@ def test_force_error_is_round_off_with_exact_model(exact_runs):
 
 
 def test_integral_term_reduces_force_error_under_mismatch():
-    runs = ex.mismatch_runs(8.0)
+    runs = ex.mismatch_runs(builtin("ellipse-mismatch", ["duration=8.0"]))
     on = runs["ki_on"].metrics()["force_error_rms_last_half"]
     off = runs["ki_off"].metrics()["force_error_rms_last_half"]
     assert on < 0.7 * off
@@ -162,9 +178,9 @@ def test_loop_with_angle_chart_goes_round():
 def test_geometric_controller_is_invariant_baseline_is_not():
     errs = {}
     for name in ("identity", "shear", "scale"):
-        sc = ex.hybrid_scenario(T=ex.TRANSFORMS[name])
+        sc = ex.hybrid_scenario(T=builtin("ellipse-compare").table("compare.transforms")[name])
         g = cm.simulate(sc.plant, sc.controller, sc.q0, sc.v0, 3.0)
-        rc = RaibertCraigController(sc.model, sc.chart, ex.KP, ex.KV, ex.KI, ex.x_reference(), lam_d=ex.lam_reference)
+        rc = RaibertCraigController(sc.model, sc.chart, KP, KV, KI, ellipse_task()[0], lam_d=ellipse_task()[1])
         b = cm.simulate(sc.plant, rc, sc.q0, sc.v0, 3.0)
         errs[name] = (g.signals["e"], g.lam - g.signals["lam_d"], b.signals["e"], b.lam - b.signals["lam_d"])
     ref = errs["identity"]
@@ -179,7 +195,7 @@ def test_geometric_controller_is_invariant_baseline_is_not():
 
 def test_computed_torque_has_no_force_control():
     sc = ex.hybrid_scenario()
-    ct = ComputedTorqueController(sc.model, sc.chart, ex.KP, ex.KV, ex.x_reference(), lam_d=ex.lam_reference)
+    ct = ComputedTorqueController(sc.model, sc.chart, KP, KV, ellipse_task()[0], lam_d=ellipse_task()[1])
     r = cm.simulate(sc.plant, ct, sc.q0, sc.v0, 2.0)
     assert r.metrics()["position_error_final"] < 0.05
     assert r.metrics()["force_error_rms_last_half"] > 0.3
@@ -192,8 +208,8 @@ def test_measured_lambda_is_used_not_the_plant_value():
     assert np.max(np.abs(biased.signals["lam_meas"] - ideal.signals["lam_meas"])) > 0.05
     assert np.max(np.abs(biased.tau - ideal.tau)) > 1e-3
     # the ideal-sensor option takes the plant's own multipliers
-    ctrl = HybridPositionForceController(sc.model, sc.chart, ex.KP, ex.KV, ex.KI, ex.x_reference(),
-                                         lam_d=ex.lam_reference, ideal_force_sensor=True)
+    ctrl = HybridPositionForceController(sc.model, sc.chart, KP, KV, KI, ellipse_task()[0],
+                                         lam_d=ellipse_task()[1], ideal_force_sensor=True)
     r = cm.simulate(sc.plant, ctrl, sc.q0, sc.v0, 0.2, sensor=ForceSensor(bias=0.2, expose_plant_lambda=True))
     assert np.allclose(r.signals["lam_meas"][1:], r.lam[:-1], atol=1e-12)
 
@@ -225,8 +241,8 @@ def test_function_reference_checks_derivatives():
 def test_one_kernel_step_equals_the_per_call_step_on_the_ellipse():
     sc = ex.hybrid_scenario()
     res = cm.simulate(sc.plant, sc.controller, sc.q0, sc.v0, 1.0)
-    gen = HybridPositionForceController(sc.model, sc.chart, ex.KP, ex.KV, ex.KI, ex.x_reference(),
-                                        lam_d=ex.lam_reference, compiled=False)
+    gen = HybridPositionForceController(sc.model, sc.chart, KP, KV, KI, ellipse_task()[0],
+                                        lam_d=ellipse_task()[1], compiled=False)
     res2 = cm.simulate(sc.plant, gen, sc.q0, sc.v0, 1.0)
     assert np.abs(res.tau - res2.tau).max() < 1e-12 and np.abs(res.q - res2.q).max() < 1e-12
     assert np.abs(res.signals["lam_int"] - res2.signals["lam_int"]).max() < 1e-12
@@ -253,8 +269,8 @@ def test_transformed_coordinates_run_compiled_and_equal_the_per_stage_path(rng):
     q0, v0 = T @ sc.q0, T @ sc.v0
 
     def ctrl(compiled):
-        return cm.HybridPositionForceController(model, chart, ex.KP, ex.KV, ex.KI, ex.x_reference(),
-                                                lam_d=ex.lam_reference, compiled=compiled)
+        return cm.HybridPositionForceController(model, chart, KP, KV, KI, ellipse_task()[0],
+                                                lam_d=ellipse_task()[1], compiled=compiled)
 
     fast = cm.simulate(plant, ctrl(True), q0, v0, 0.5)
     slow = cm.simulate(plant, ctrl(False), q0, v0, 0.5, compiled=False)
@@ -271,11 +287,11 @@ def test_a_chart_off_the_manifold_is_refused_when_the_controller_is_built():
     from conmech.models.ellipse import ellipse_robot, ellipse_x_chart
 
     x = sp.Symbol("x", real=True)
-    off = SymbolicChart([x], [x - ex.X0, 1.01 * sp.sqrt(1 - x**2) / 2 - ex.Y0], name="1 % off")
+    off = SymbolicChart([x], [x - X0, 1.01 * sp.sqrt(1 - x**2) / 2 - Y0], name="1 % off")
     with pytest.raises(cm.ChartError, match=r"leaves the constraint manifold at phi = \[0\.3\].*max \|H"):
-        cm.HybridPositionForceController(ellipse_robot(), off, ex.KP, ex.KV, ex.KI, ex.x_reference(),
-                                         lam_d=ex.lam_reference)
-    good = ellipse_x_chart(ex.X0, ex.Y0)
+        cm.HybridPositionForceController(ellipse_robot(), off, KP, KV, KI, ellipse_task()[0],
+                                         lam_d=ellipse_task()[1])
+    good = ellipse_x_chart(X0, Y0)
 
     class WrongJacobian(cm.dynamics.chart.Chart):  # psi on the ellipse, J not its derivative
         n, m = good.n, good.m
@@ -291,6 +307,6 @@ def test_a_chart_off_the_manifold_is_refused_when_the_controller_is_built():
 
     wrong = WrongJacobian()
     with pytest.raises(cm.ChartError, match="free-velocity subspace"):
-        cm.RaibertCraigController(ellipse_robot(), wrong, ex.KP, ex.KV, ex.KI, ex.x_reference(),
-                                  lam_d=ex.lam_reference)
-    assert cm.control.interface.check_chart_on_manifold(ellipse_robot(), good, ex.x_reference()) == 5
+        cm.RaibertCraigController(ellipse_robot(), wrong, KP, KV, KI, ellipse_task()[0],
+                                  lam_d=ellipse_task()[1])
+    assert cm.control.interface.check_chart_on_manifold(ellipse_robot(), good, ellipse_task()[0]) == 5

@@ -50,7 +50,7 @@ def test_the_main_functions_have_examples():
         assert ">>> " in (getattr(cm, name).__doc__ or ""), f"{name} has no Examples section"
 
 
-def test_the_paraboloid_tutorial_runs_and_meets_what_its_page_says():
+def test_the_paraboloid_tutorial_runs_and_meets_what_its_page_says(tmp_path):
     """docs/tutorials/paraboloid.py: the position converges, the force error is at round-off,
     the mass stays on the surface, and the normal force is lambda |grad H| ~ 15.7 N."""
     import pathlib
@@ -60,8 +60,17 @@ def test_the_paraboloid_tutorial_runs_and_meets_what_its_page_says():
 
     script = pathlib.Path(__file__).parents[1] / "docs" / "tutorials" / "paraboloid.py"
     ns = runpy.run_path(str(script))  # not as __main__: no printing
-    m = ns["res"].metrics()
+    res = ns["main"]()
+    m = res.metrics()
     assert m["position_error_final"] < 1e-3 and m["force_error_final"] < 1e-8
     assert m["constraint_violation_max"] < 1e-12
-    q = ns["res"].q[-1]
-    assert ns["res"].lam[-1, 0] * np.sqrt(1 + q[0] ** 2 + q[1] ** 2) == pytest.approx(15.66, abs=0.02)
+    q = res.q[-1]
+    assert res.lam[-1, 0] * np.sqrt(1 + q[0] ** 2 + q[1] ** 2) == pytest.approx(15.66, abs=0.02)
+    # the page's scenario file is the same run (sin(w t + pi/2) for cos(w t): round-off apart)
+    from conmech.examples import run_example
+
+    out = run_example(str(script.with_suffix(".toml")), out=tmp_path / "run")
+    again = out.results["main"]
+    assert np.abs(again.q - res.q).max() < 1e-9 and np.abs(again.lam - res.lam).max() < 1e-6
+    assert out.metrics["targets_passed"] == "3 of 3"
+    assert {"scenario_response.png", "scenario_torques.png", "scenario.toml"} <= set(out.metrics["files"])

@@ -175,24 +175,28 @@ def test_metrics_carry_units_and_targets_with_pass_fail(tmp_path, capsys):
     assert ("missed: position_error_final" in out) == (not t["pass"])
 
 
-def test_project_initial_flag_projects_instead_of_refusing(tmp_path, monkeypatch, capsys):
-    """`--project-initial` (run_example(project_initial=True)) makes every simulate() of the
-    example project an initial state off the constraints; without it the run is refused."""
-    from conmech.examples.base import EXAMPLES, Example, ExampleOutput
-
-    def run(duration, progress=False):
-        q0, v0 = initial_state()
-        res = cm.simulate(spherical_pendulum(), None, q0 * 1.01, v0, duration)  # 1 % off the sphere
-        return ExampleOutput({"main": res}, res.metrics())
-
-    names()  # the built-in examples are registered first
-    monkeypatch.setitem(EXAMPLES, "off-start", Example("off-start", "starts 1 % off the sphere", run, 0.05))
-    assert main(["run", "off-start", "--out", str(tmp_path / "a"), "--no-plot"]) == 1
+def test_project_initial_flag_projects_instead_of_refusing(tmp_path, capsys):
+    """`--project-initial` (run_example(project_initial=True), or the scenario key
+    simulation.project_initial) makes every simulate() of the run project an initial state off
+    the constraints; without it the run is refused."""
+    q0, v0 = initial_state()
+    f = tmp_path / "off.toml"
+    f.write_text(f"""name = "off-start"
+duration = 0.05
+[system]
+model = "spherical-pendulum"
+q0 = {(q0 * 1.01).tolist()}   # 1 % off the sphere
+v0 = {v0.tolist()}
+[controller]
+kind = "none"
+""")
+    assert main(["run", str(f), "--out", str(tmp_path / "a"), "--no-plot"]) == 1
     assert "InitialStateError" in capsys.readouterr().err
-    assert main(["run", "off-start", "--out", str(tmp_path / "b"), "--no-plot", "--project-initial"]) == 0
-    out = run_example("off-start", project_initial=True)
-    proj = out.results["main"].info["initial_projection"]
-    assert proj["residual_before"] > 1e-3 and out.results["main"].constraint_violation.max() < 1e-12
+    assert main(["run", str(f), "--out", str(tmp_path / "b"), "--no-plot", "--project-initial"]) == 0
+    for out in (run_example(str(f), project_initial=True),
+                run_example(str(f), overrides=["simulation.project_initial=true"])):
+        proj = out.results["main"].info["initial_projection"]
+        assert proj["residual_before"] > 1e-3 and out.results["main"].constraint_violation.max() < 1e-12
     with cm.simulation.projecting_initial_states():
         assert cm.simulate(spherical_pendulum(), None, initial_state()[0] * 1.01, initial_state()[1],
                            0.01).info["initial_projection"]["q_change_max"] > 0

@@ -19,10 +19,17 @@ from conmech.backends.mujoco import (  # noqa: E402
 from conmech.backends.pinocchio import load_example_robot  # noqa: E402
 from conmech.control.analysis import linear_error_response  # noqa: E402
 from conmech.errors import ChartDomainError  # noqa: E402
-from conmech.examples.ur5_sphere import CENTER, KP, KV, LAM_D, RHO, ur5_scenario  # noqa: E402
+from conmech.examples.ur5_sphere import ur5_scenario  # noqa: E402
+from conmech.scenario import builtin  # noqa: E402
 from conmech.simulation import EnginePlant  # noqa: E402
 
 FRAMES = {"ur5": "tool0", "panda": "panda_hand_tcp"}
+
+#: The shipped ur5-sphere-mujoco scenario: the sphere [m], the gains and lambda_d [N] below come from it.
+SC = builtin("ur5-sphere-mujoco")
+CENTER, RHO = SC.array("constraints[0].center"), SC["constraints[0].radius"]
+KP, KV, LAM_D = SC["controller.kp"], SC["controller.kv"], SC["force.newtons"][0]
+GAP = SC["task.gap_tolerance"]  # m: the chart's tolerance for the soft contact
 
 
 @pytest.mark.parametrize("robot", ["ur5", "panda"])
@@ -49,7 +56,7 @@ def test_imported_urdf_matches_pinocchio(robot):
 
 @pytest.fixture(scope="module")
 def scenario():
-    return ur5_scenario(gap_tolerance=5e-3)
+    return ur5_scenario(gap_tolerance=GAP)
 
 
 def _pressed_plant(scenario, steps=200):
@@ -138,7 +145,7 @@ def test_chart_gap_tolerance_is_the_normal_projection(scenario):
 def test_same_controller_on_both_plants_and_contact_is_kept():
     """The ur5-sphere controller object runs unchanged on conmech's plant and on MuJoCo; on MuJoCo
     (1 s) the contact is kept at every sample and the normal-force error stays bounded."""
-    arm, chart, ctrl, q0, v0 = ur5_scenario(gap_tolerance=5e-3)
+    arm, chart, ctrl, q0, v0 = ur5_scenario(gap_tolerance=GAP)
     plant = MujocoPlant("ur5", FlatTool("tool0"), SphereObject(CENTER, RHO))
     res = cm.simulate(plant, ctrl, q0, v0, 1.0)
     assert res.info["integrator"] == "engine" and res.info["engine_steps_per_period"] == 2
@@ -158,7 +165,7 @@ def test_same_controller_on_both_plants_and_contact_is_kept():
 def test_mujoco_example_metrics_and_slower_periods():
     from conmech.examples.ur5_sphere_mujoco import Setting, run_setting
 
-    res, m, _ = run_setting(Setting(name="period 4 ms", period=4e-3), 0.4)
+    res, m, _ = run_setting(Setting("period 4 ms", ("control.period=0.004",)), 0.4)
     assert res.info["engine_steps_per_period"] == 8 and res.t.shape[0] == 101
     assert m["contact_loss_events"] == 0 and m["penetration_max"] < 1e-4
     assert m["normal_force_error_rms_after_transient"] < 0.1 * LAM_D
@@ -167,13 +174,11 @@ def test_mujoco_example_metrics_and_slower_periods():
 def test_sweep_table_reports_rows_and_failures(monkeypatch, tmp_path):
     """The sweep machinery on two short settings: a working one and one where the model's 50 %
     extra weight lifts the tool off the sphere (a failure is a row with its time, not a crash)."""
-    from dataclasses import replace
-
     from conmech.examples import run_example
     from conmech.examples import ur5_sphere_mujoco as mj
 
-    broken = replace(mj.Setting(), name="mass +50%", mass_scale=1.5)  # 50 % heavier model: lifts off fast
-    monkeypatch.setattr(mj, "sweep_settings", lambda: [mj.Setting(), broken])
+    broken = mj.Setting("mass +50%", ("mismatch.model_mass_scale=1.5",))  # 50 % heavier model: lifts off fast
+    monkeypatch.setattr(mj, "sweep_settings", lambda sc=None: [mj.Setting(), broken])
     out = run_example("ur5-sphere-mujoco-sweep", out=tmp_path, duration=1.0)
     rows = out.metrics["rows"]
     assert [(r["setting"], r["controller"]) for r in rows] == [("nominal", "geometric"), ("nominal", "raibert-craig"),

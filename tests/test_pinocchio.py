@@ -21,6 +21,30 @@ from conmech.backends.pinocchio import (  # noqa: E402
 FRAMES = {"ur5": "tool0", "panda": "panda_hand_tcp"}
 
 
+def ur5_file():
+    """The shipped ur5-sphere scenario (the task's sphere, gains, references and lambda_d)."""
+    from conmech.scenario import builtin
+
+    return builtin("ur5-sphere")
+
+
+def ur5_law(arm, chart, **kw):
+    """The ur5-sphere controller of the shipped file (eq. 20: its gains, reference, lambda_d) on an
+    arm and chart built by hand."""
+    from conmech.control.hybrid import HybridPositionForceController
+    from conmech.examples.ur5_sphere import ur5_reference
+
+    sc = ur5_file()
+    return HybridPositionForceController(arm, chart, sc["controller.kp"], sc["controller.kv"], sc["controller.ki"],
+                                         ur5_reference(sc), lam_d=list(sc["force.newtons"]), **kw)
+
+
+def ur5_sphere_chart():
+    """The sphere's contact chart of the shipped ur5-sphere file."""
+    from conmech.contact.charts import FingerOnSphereChart
+
+    sc = ur5_file()
+    return FingerOnSphereChart(sc["constraints[0].radius"], center=sc.array("constraints[0].center"))
 
 
 def test_example_robot_data_is_found_from_the_install():
@@ -159,7 +183,7 @@ def test_arm_contact_chart(rng):
 
     arm, chart, ctrl, q0, _ = ex.ur5_scenario()
     st = chart.evaluate(q0, np.zeros(6))
-    assert np.allclose(st.phi, ex.ur5_reference()(0.0).pos + ex.OFFSET, atol=1e-10)
+    assert np.allclose(st.phi, ex.ur5_reference()(0.0).pos + ur5_file().array("task.offset"), atol=1e-10)
     eta_dot = rng.normal(size=5) * 0.1
     v = st.J @ eta_dot
     assert np.abs(arm.constraint_jacobian(q0) @ st.J).max() < 1e-12  # J spans ker A
@@ -190,7 +214,8 @@ def test_ur5_sphere_closed_loop():
     arm, chart, ctrl, q0, v0 = ex.ur5_scenario()
     r = cm.simulate(arm, ctrl, q0, v0, 1.0)
     e, ed = r.signals["e"], r.signals["edot"]
-    e_an, _ = linear_error_response(ex.KP, ex.KV, e[0], ed[0], r.t)
+    sc = ur5_file()
+    e_an, _ = linear_error_response(sc["controller.kp"], sc["controller.kv"], e[0], ed[0], r.t)
     assert np.abs(e[0]).max() > 0.02
     assert np.max(np.abs(e - e_an)) < 1e-3  # zero-order hold at 1 ms only
     assert r.metrics()["constraint_violation_max"] < 1e-12
@@ -312,8 +337,6 @@ def test_compiled_arm_chart_and_plant_match_the_pinocchio_paths(rng):
     kinematics, the contact chart, two solves), and a closed-loop ur5-sphere run on the compiled
     plant equals the all-Pinocchio run."""
     from conmech.backends.arm_chart import ArmContactChart
-    from conmech.contact.charts import FingerOnSphereChart
-    from conmech.control.hybrid import HybridPositionForceController
     from conmech.examples import ur5_sphere as ex
 
     arm, chart, ctrl, q0, v0 = ex.ur5_scenario(gap_tolerance=1e-3)
@@ -326,11 +349,10 @@ def test_compiled_arm_chart_and_plant_match_the_pinocchio_paths(rng):
         for x, y in zip(chart.evaluate(q, v), ref):
             assert np.abs(x - y).max() <= 1e-12 * max(1.0, np.abs(y).max())
         assert chart.last_condition == pytest.approx(cond, rel=1e-9)
-    slow_arm = PinocchioSystem(arm.model, [pin_flat(ex)], compiled=False)
+    slow_arm = PinocchioSystem(arm.model, [pin_flat()], compiled=False)
     assert slow_arm.tree_parameters() is None
-    slow_chart = ArmContactChart(arm.model, "tool0", FingerOnSphereChart(ex.RHO, center=ex.CENTER), compiled=False)
-    slow_ctrl = HybridPositionForceController(slow_arm, slow_chart, ex.KP, ex.KV, ex.KI, ex.ur5_reference(),
-                                              lam_d=[ex.LAM_D])
+    slow_chart = ArmContactChart(arm.model, "tool0", ur5_sphere_chart(), compiled=False)
+    slow_ctrl = ur5_law(slow_arm, slow_chart)
     fast = cm.simulate(arm, ctrl, q0, v0, 0.3)
     slow = cm.simulate(slow_arm, slow_ctrl, q0, v0, 0.3)
     assert fast.info["compiled"] and not slow.info["compiled"]
@@ -343,10 +365,13 @@ def test_compiled_arm_chart_and_plant_match_the_pinocchio_paths(rng):
         ctrl.step(1.0, q_sing, np.zeros(6), cm.Measurement(1.0, np.zeros(6)))
 
 
-def pin_flat(ex):
+def pin_flat():
+    """The flat-tool-on-sphere constraint of the shipped ur5-sphere file."""
     from conmech.backends.pinocchio import FlatToolOnSphere
 
-    return FlatToolOnSphere("tool0", ex.CENTER, ex.RHO)
+    sc = ur5_file()
+    return FlatToolOnSphere(sc["constraints[0].frame"], sc.array("constraints[0].center"),
+                            sc["constraints[0].radius"])
 
 
 def test_point_on_any_surface():
@@ -421,13 +446,11 @@ def test_one_kernel_controller_step_equals_the_per_call_step():
     """hybrid_step (model terms, chart, measured lambda, integral, law in one call) gives the
     per-call ControlStep along a closed-loop run, and the same force integral; outside the chart's
     domain the per-call path raises."""
-    from conmech.control.hybrid import HybridPositionForceController
     from conmech.examples import ur5_sphere as ex
 
     arm, chart, ctrl, q0, v0 = ex.ur5_scenario()
     res = cm.simulate(arm, ctrl, q0, v0, 0.5)
-    gen = HybridPositionForceController(arm, chart, ex.KP, ex.KV, ex.KI, ex.ur5_reference(), lam_d=[ex.LAM_D],
-                                        compiled=False)
+    gen = ur5_law(arm, chart, compiled=False)
     ctrl.reset()
     gen.reset()
     for i in range(0, res.t.shape[0], 7):
@@ -460,19 +483,15 @@ def test_plant_and_controller_hold_their_own_data():
     their own, so one system object as plant and model runs bitwise like two separate objects, and
     a controller run twice gives the same run (its IK seeds and caches start fresh at reset)."""
     from conmech.backends.arm_chart import ArmContactChart
-    from conmech.contact.charts import FingerOnSphereChart
-    from conmech.control.hybrid import HybridPositionForceController
     from conmech.examples import ur5_sphere as ex
 
     _, _, _, q0, v0 = ex.ur5_scenario()
     model = load_example_robot("ur5")
 
     def build():
-        arm = PinocchioSystem(model, [pin_flat(ex)], compiled=False)  # every term from Pinocchio's Data
-        chart = ArmContactChart(model, "tool0", FingerOnSphereChart(ex.RHO, center=ex.CENTER), system=arm,
-                                compiled=False)
-        return arm, HybridPositionForceController(arm, chart, ex.KP, ex.KV, ex.KI, ex.ur5_reference(),
-                                                  lam_d=[ex.LAM_D])
+        arm = PinocchioSystem(model, [pin_flat()], compiled=False)  # every term from Pinocchio's Data
+        chart = ArmContactChart(model, "tool0", ur5_sphere_chart(), system=arm, compiled=False)
+        return arm, ur5_law(arm, chart)
 
     arm, ctrl = build()
     shared = cm.simulate(arm, ctrl, q0, v0, 0.05)  # one object as plant and controller model
@@ -484,7 +503,7 @@ def test_plant_and_controller_hold_their_own_data():
     threaded = [None, None]
 
     def run(i):  # two runs of the same system and chart objects at once
-        c = HybridPositionForceController(arm, ctrl.chart, ex.KP, ex.KV, ex.KI, ex.ur5_reference(), lam_d=[ex.LAM_D])
+        c = ur5_law(arm, ctrl.chart)
         threaded[i] = cm.simulate(arm, c, q0, v0, 0.05)
 
     threads = [threading.Thread(target=run, args=(i,)) for i in range(2)]

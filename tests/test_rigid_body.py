@@ -129,10 +129,8 @@ def test_compiled_body_plant_equals_the_per_stage_plant(which):
     from conmech.examples import sphere as ex
 
     def make():
-        if which == "sliding":
-            return ex.sliding_scenario()
-        body, _, chart, ctrl, q0, v0 = ex.rolling_scenario()
-        return body, chart, ctrl, q0, v0
+        b = ex.sliding_scenario() if which == "sliding" else ex.rolling_scenario()
+        return b.model, b.chart, b.controller, b.q0, b.v0
 
     body, _, ctrl, q0, v0 = make()
     assert body.plant_model() is not None
@@ -155,10 +153,13 @@ def test_one_kernel_velocity_force_step_equals_the_per_call_step():
     from conmech.control.velocity_force import HybridVelocityForceController
     from conmech.examples import sphere as ex
     from conmech.geometry.se3 import cross3, hat
+    from conmech.scenario import builtin
 
-    body, basis, _, ctrl, q0, v0 = ex.rolling_scenario()
-    slow = HybridVelocityForceController(body, basis, ex.KP_ROLL, ex.KI_ROLL, ex.rolling_reference(),
-                                         lam_d=ex.rolling_lam_d, compiled=False)
+    b = ex.rolling_scenario()
+    body, basis, ctrl, q0, v0 = b.model, b.basis, b.controller, b.q0, b.v0
+    sc = builtin("sphere-rolling")
+    slow = HybridVelocityForceController(body, basis, sc["controller.kp"], sc["controller.ki"], b.reference,
+                                         lam_d=b.lam_d, compiled=False)
     res = cm.simulate(body, ctrl, q0, v0, 0.3)
     ctrl.reset()
     for i in range(0, res.t.shape[0], 11):

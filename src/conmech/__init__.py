@@ -37,7 +37,10 @@ from .dynamics.constrained import (
     batched_constrained_dynamics,
     constrained_dynamics,
     constraint_force_coordinates,
+    lambda_from_newtons,
+    newtons_from_lambda,
     projected_residuals,
+    row_force_scale,
 )
 from .dynamics.symbolic import SymbolicSystem
 from .dynamics.system import ConstrainedSystem, LinearlyTransformedSystem, SystemTerms, system_dynamics
@@ -90,6 +93,9 @@ __all__ = [
     "batched_constrained_dynamics",
     "ConstrainedDynamics",
     "constraint_force_coordinates",
+    "lambda_from_newtons",
+    "newtons_from_lambda",
+    "row_force_scale",
     "ForceCoordinates",
     "projected_residuals",
     "ProjectedResiduals",

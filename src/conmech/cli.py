@@ -1,5 +1,5 @@
-"""Command-line interface: ``conmech list``, ``conmech run NAME``, ``conmech report DIR`` (also
-``python -m conmech``)."""
+"""Command-line interface: ``conmech list``, ``conmech show NAME``, ``conmech run NAME|FILE.toml``,
+``conmech report DIR`` (also ``python -m conmech``)."""
 
 from __future__ import annotations
 
@@ -13,18 +13,24 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="conmech", description="Constrained mechanical systems (Liu & Li 2002).")
     p.add_argument("--version", action="version", version=f"conmech {__version__}")
     sub = p.add_subparsers(dest="cmd", required=True)
-    sub.add_parser("list", help="list the registered examples")
-    r = sub.add_parser("run", help="run a registered example and write metrics, CSV and figures")
-    r.add_argument("name")
+    sub.add_parser("list", help="list the built-in examples (each a scenario file: `conmech show NAME`)")
+    sh = sub.add_parser("show", help="print a built-in example's scenario file (to copy and edit)")
+    sh.add_argument("name")
+    r = sub.add_parser("run", help="run a built-in example or a scenario file and write metrics, CSV and figures")
+    r.add_argument("name", help="a built-in example (conmech list) or a scenario file FILE.toml")
     r.add_argument("--out", default=None, help="output folder (default runs/NAME)")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                   help="override a scenario key, e.g. --set controller.kp=20 --set control.period=0.002 "
+                        "(repeatable; values are TOML: 2.0, [1, 2], true, \"text\")")
     r.add_argument("--duration", type=float, default=None, help="simulated time [s]")
-    r.add_argument("--no-plot", action="store_true", help="skip the figures")
+    r.add_argument("--no-plot", action="store_const", const=False, default=None, dest="plot",
+                   help="skip the figures")
     r.add_argument("--force", action="store_true", help="write into an output folder that already holds files")
-    r.add_argument("--viewer", action="store_true",
+    r.add_argument("--viewer", action="store_const", const=True, default=None,
                    help="also write replay.html: a 3-D replay of the run that opens offline in a browser")
-    r.add_argument("--format", choices=("csv", "npz"), default="csv", dest="fmt",
+    r.add_argument("--format", choices=("csv", "npz"), default=None, dest="fmt",
                    help="timeseries files: csv (default) or npz (exact, with the run's info)")
-    r.add_argument("--every", type=int, default=1, help="write every N-th sample (default 1: all)")
+    r.add_argument("--every", type=int, default=None, help="write every N-th sample (default 1: all)")
     r.add_argument("--project-initial", action="store_true",
                    help="project an initial state off the constraints instead of refusing it (reported in info)")
     rep = sub.add_parser("report", help="redraw the figures of a saved run from its folder")
@@ -66,17 +72,36 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         if args.cmd == "list":
+            from .scenario import builtin, builtin_names
+
+            shipped = set(builtin_names())
             for n in names():
                 need = missing_extra(n)
-                print(f"{n:24s} " + (f"(not installed: {need})" if need else get(n).summary), flush=True)
+                about = builtin(n)["description"] if n in shipped else ("" if need else get(n).summary)
+                print(f"{n:24s} " + (f"(not installed: {need}) " if need else "") + about, flush=True)
+            return 0
+        if args.cmd == "show":
+            from .scenario import builtin_text
+
+            sys.stdout.write(builtin_text(args.name))
+            sys.stdout.flush()
             return 0
         if args.cmd == "run":
-            get(args.name)  # an unknown name or a missing extra fails before anything else
-            out = args.out or f"runs/{args.name}"
-            res = run_example(args.name, out=out, duration=args.duration, plot=not args.no_plot,
+            from pathlib import Path
+
+            from .scenario import resolve
+
+            is_file = args.name.endswith(".toml")
+            if not is_file:
+                get(args.name)  # an unknown name or a missing extra fails before anything else
+            sc = resolve(args.name, args.overrides)  # a bad file or override fails before anything runs
+            if sc.example is not None:
+                get(sc.example)
+            out = args.out or f"runs/{Path(args.name).stem if is_file else args.name}"
+            res = run_example(sc, out=out, duration=args.duration, plot=args.plot,
                               progress=sys.stderr.isatty(), force=args.force, viewer=args.viewer, fmt=args.fmt,
                               every=args.every, project_initial=args.project_initial)
-            print(f"{args.name}: wrote {out}/ ({', '.join(res.metrics.get('files', []))})")
+            print(f"{sc.name}: wrote {out}/ ({', '.join(res.metrics.get('files', []))})")
             print("\n".join(_summary(res.metrics)), flush=True)
             failed = res.metrics.get("runs_failed", 0)
             if failed:  # a sweep with failed runs: say so, and do not exit 0
@@ -99,7 +124,8 @@ def main(argv: list[str] | None = None) -> int:
         print("conmech: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:  # one-line message, no traceback
-        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        text = str(exc.args[0]) if isinstance(exc, KeyError) and exc.args else str(exc)  # no repr quotes
+        msg = text.strip().splitlines()[0] if text.strip() else type(exc).__name__
         notes = " ".join(getattr(exc, "__notes__", []))
         print(f"conmech: error: {type(exc).__name__}: {msg}" + (f" ({notes})" if notes else ""), file=sys.stderr)
         return 1

@@ -59,7 +59,7 @@ except ImportError:  # pragma: no cover
 __all__ = ["example_robot_data_dir", "load_example_robot", "load_example_robot_visual", "PinocchioSystem",
            "PinocchioData", "PointFixed", "FrameWelded", "PointOnSphere", "PointOnSurface", "FlatToolOnSphere",
            "PlanarContact", "ToolAxisAlongNormal",
-           "solve_frame_pose", "pack_tree"]
+           "solve_frame_pose", "pack_tree", "scaled_masses"]
 
 _ROBOTS = {"ur5": "ur_description/urdf/ur5_robot.urdf", "panda": "panda_description/urdf/panda.urdf"}
 
@@ -393,6 +393,10 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         always call Pinocchio.
     """
 
+    #: Each constraint row is a signed distance, a unit normal or a frame axis, so its multiplier is
+    #: a force [N] (or a moment [N m]) at the frame (``lambda_from_newtons`` is the identity).
+    constraint_rows_in_newtons = True
+
     def __init__(self, model, constraints: Sequence[_FrameConstraint] = (), *, compiled: bool = True):
         _require()
         if isinstance(model, (str, Path)):
@@ -711,6 +715,19 @@ class ToolAxisAlongNormal(_BodyRowsConstraint):
         r = p - self.center
         n = r / np.linalg.norm(r)
         return np.array([R[:, 0] @ n, R[:, 1] @ n])
+
+
+def scaled_masses(model, scale: float):
+    """A copy of a Pinocchio model with every link's mass and rotational inertia times ``scale``
+    (a model-mismatch study: the controller's model against the URDF's plant)."""
+    _require()
+    if not (scale > 0 and np.isfinite(scale)):
+        raise ValueError(f"scale must be a positive number, got {scale}")
+    m = model.copy()
+    for i in range(1, m.njoints):
+        Y = m.inertias[i]
+        m.inertias[i] = pin.Inertia(Y.mass * scale, Y.lever.copy(), Y.inertia * scale)
+    return m
 
 
 def solve_frame_pose(model, frame: str, target, q_seed, *, tol: float = 1e-12, max_iter: int = 100,

@@ -6,6 +6,7 @@ from .redundant import MinimalNormTorqueController, minimal_norm_torque
 from .reference import (
     ConstantReference,
     FunctionReference,
+    HarmonicReference,
     MinimumJerkReference,
     Reference,
     ReferenceSample,
@@ -26,6 +27,7 @@ __all__ = [
     "ReferenceSample",
     "ConstantReference",
     "FunctionReference",
+    "HarmonicReference",
     "MinimumJerkReference",
     "SplineReference",
     "as_gain",

@@ -21,6 +21,7 @@ __all__ = [
     "FunctionReference",
     "MinimumJerkReference",
     "SplineReference",
+    "HarmonicReference",
     "as_reference",
 ]
 
@@ -164,6 +165,48 @@ class SplineReference(Reference):
 
     def __call__(self, t):
         return ReferenceSample(self._s(t), self._d1(t), self._d2(t))
+
+
+class HarmonicReference(Reference):
+    """A ramp plus sinusoids, with exact derivatives:
+    ``r(t) = offset + rate t + amplitude sin(omega t + phase)`` (component-wise).
+
+    It covers set-points, constant-rate motion (a revolution of a loop, a circle of latitude)
+    and circles or ellipses (two components a quarter period apart), which is what scenario
+    files describe with ``kind = "harmonic"``.
+
+    Parameters
+    ----------
+    offset : array_like (m,)
+        Value at ``t = 0`` without the sinusoid.
+    amplitude, rate, phase : float or array_like (m,)
+        Sinusoid amplitude, ramp rate [per s] and phase [rad] per component (broadcast).
+    omega : float
+        Angular frequency [rad/s] of the sinusoids.
+    """
+
+    def __init__(self, offset, amplitude=0.0, omega: float = 0.0, phase=0.0, rate=0.0):
+        self.offset = np.atleast_1d(np.asarray(offset, float))
+        self.dim = self.offset.shape[0]
+        shape = (self.dim,)
+        try:
+            self.amplitude, self.phase, self.rate = (np.broadcast_to(np.asarray(x, float), shape).copy()
+                                                     for x in (amplitude, phase, rate))
+        except ValueError:
+            raise ShapeError(f"amplitude, phase and rate must be scalars or have shape {shape} (the offset's); got "
+                             f"{np.shape(amplitude)}, {np.shape(phase)}, {np.shape(rate)}") from None
+        self.omega = float(omega)
+        for name, x in (("offset", self.offset), ("amplitude", self.amplitude), ("phase", self.phase),
+                        ("rate", self.rate), ("omega", self.omega)):
+            if not np.all(np.isfinite(x)):
+                raise ValueError(f"HarmonicReference {name} must be finite, got {x}")
+
+    def __call__(self, t):
+        w = self.omega
+        arg = w * t + self.phase
+        s, c = np.sin(arg), np.cos(arg)
+        return ReferenceSample(self.offset + self.rate * t + self.amplitude * s,
+                               self.rate + self.amplitude * w * c, -self.amplitude * w * w * s)
 
 
 def as_reference(x, dim: int, name: str) -> Reference:

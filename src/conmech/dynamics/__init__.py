@@ -6,7 +6,10 @@ from .constrained import (
     ProjectedResiduals,
     constrained_dynamics,
     constraint_force_coordinates,
+    lambda_from_newtons,
+    newtons_from_lambda,
     projected_residuals,
+    row_force_scale,
 )
 
 __all__ = [
@@ -15,5 +18,8 @@ __all__ = [
     "ProjectedResiduals",
     "constrained_dynamics",
     "constraint_force_coordinates",
+    "lambda_from_newtons",
+    "newtons_from_lambda",
+    "row_force_scale",
     "projected_residuals",
 ]

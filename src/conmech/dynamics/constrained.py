@@ -61,6 +61,9 @@ __all__ = [
     "constrained_dynamics",
     "ForceCoordinates",
     "constraint_force_coordinates",
+    "row_force_scale",
+    "newtons_from_lambda",
+    "lambda_from_newtons",
     "ProjectedResiduals",
     "projected_residuals",
     "constrained_accel",
@@ -455,6 +458,117 @@ def constraint_force_coordinates(
     lam = lam.reshape(batch + (k,))
     force = _mtv(np.broadcast_to(A, batch + (k, n)), lam)
     return ForceCoordinates(lam=lam, force=force, residual=np.broadcast_to(f, batch + (n,)) - force, rank=r)
+
+
+def row_force_scale(A, point_jacobian=None, *, tol: float = 1e-9) -> np.ndarray:
+    """Newtons per unit multiplier of each constraint row: ``s_i = |c_i|`` with ``J_p^T c_i = a_i``.
+
+    The constraint force of row ``i`` is ``a_i^T lam_i`` (``a_i`` the row of ``A``, eq. 3). When it
+    acts at a point ``p(q)`` with Jacobian ``J_p = dp/dq``, it is the joint-space image of a force
+    ``c_i lam_i`` at that point, ``J_p^T c_i = a_i``, so a multiplier ``lam_i`` is
+    ``|c_i| |lam_i|`` newtons. Without ``point_jacobian`` the coordinates are taken to be the
+    point's Cartesian coordinates (``J_p = I``: ``s_i = |a_i|``), as for a point mass or the
+    Cartesian robot of the paper's Example 2. Rows written as signed distances
+    (``PointOnSurface``, ``FlatToolOnSphere``) have ``s_i = 1``: ``lam`` is in newtons.
+
+    Parameters
+    ----------
+    A : array_like (k, n)
+        Constraint rows at the configuration.
+    point_jacobian : array_like (d, n), optional
+        ``J_p`` of the point where the rows act (``d = 3`` in space, 2 in the plane).
+    tol : float
+        Largest relative residual of ``J_p^T c_i = a_i`` accepted (a row that does not act on the
+        point has no force there).
+
+    Returns
+    -------
+    ndarray (k,)
+        ``s_i`` [N per unit of ``lam_i``].
+
+    Raises
+    ------
+    ValueError
+        If a row is zero or is not the image of a force at the point.
+    """
+    A = as_matrix(A, "A")
+    if A.ndim != 2:
+        raise ShapeError(f"A must be one (k, n) matrix, got shape {A.shape}")
+    k, n = A.shape
+    if point_jacobian is None:
+        C = A
+    else:
+        Jp = as_matrix(point_jacobian, "point_jacobian", cols=n)
+        if Jp.ndim != 2:
+            raise ShapeError(f"point_jacobian must be one (d, {n}) matrix, got shape {Jp.shape}")
+        C = np.linalg.lstsq(Jp.T, A.T, rcond=None)[0].T  # (k, d), SVD-based least squares
+        res = np.linalg.norm(C @ Jp - A, axis=1)
+        bad = np.flatnonzero(res > tol * np.maximum(np.linalg.norm(A, axis=1), 1e-300))
+        if bad.size:
+            raise ValueError(f"constraint row {int(bad[0])} is not a force at the point (residual "
+                             f"{res[bad[0]]:.3g} of J_p^T c = a_i): give the Jacobian of the point where it acts")
+    s = np.linalg.norm(C, axis=1)
+    if np.any(s == 0):
+        raise ValueError(f"constraint row {int(np.argmin(s))} of A is zero: it has no force direction")
+    return s
+
+
+def newtons_from_lambda(A, lam, point_jacobian=None) -> np.ndarray:
+    """The force of each row in newtons, ``f_i = s_i lam_i`` (:func:`row_force_scale`).
+
+    Parameters
+    ----------
+    A : array_like (k, n)
+        Constraint rows at the configuration.
+    lam : array_like (k,) or (N, k)
+        Multipliers (N samples at the one configuration of ``A``).
+    point_jacobian : array_like (d, n), optional
+        ``J_p`` of the point where the rows act (default: the coordinates are the point's).
+
+    Returns
+    -------
+    ndarray, the shape of ``lam``
+        Forces [N].
+
+    Examples
+    --------
+    A point mass on the paraboloid ``z = (x^2 + y^2)/2`` at ``(0.3, 0.4)``: the row is
+    ``(-x, -y, 1)``, of norm ``sqrt(1.25)``.
+
+    >>> import numpy as np, conmech as cm
+    >>> A = np.array([[-0.3, -0.4, 1.0]])
+    >>> print(np.round(cm.newtons_from_lambda(A, [2.0]), 4))
+    [2.2361]
+    """
+    return np.asarray(lam, float) * row_force_scale(A, point_jacobian)
+
+
+def lambda_from_newtons(A, newtons, point_jacobian=None) -> np.ndarray:
+    """The multipliers that press with ``newtons`` along each row, ``lam_i = f_i / s_i``
+    (:func:`row_force_scale`), at the configuration of ``A``.
+
+    Parameters
+    ----------
+    A : array_like (k, n)
+        Constraint rows at the configuration.
+    newtons : array_like (k,) or (N, k)
+        Desired forces [N].
+    point_jacobian : array_like (d, n), optional
+        ``J_p`` of the point where the rows act (default: the coordinates are the point's).
+
+    Returns
+    -------
+    ndarray, the shape of ``newtons``
+        Multipliers ``lam``.
+
+    Examples
+    --------
+    >>> import numpy as np, conmech as cm
+    >>> A = np.array([[-0.3, -0.4, 1.0]])
+    >>> print(np.round(cm.lambda_from_newtons(A, [15.0]), 4))
+    [13.4164]
+    """
+    return np.asarray(newtons, float) / row_force_scale(A, point_jacobian)
 
 
 @dataclass(frozen=True)

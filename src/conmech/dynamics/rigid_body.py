@@ -185,6 +185,10 @@ class RigidBody(ConstrainedSystem):
         Holonomic ones must come first.
     """
 
+    #: Contact rows are unit normals and tangents at the contact point: multipliers are forces [N]
+    #: and moments [N m].
+    constraint_rows_in_newtons = True
+
     def __init__(self, mass: float, inertia, *, gravity: float = 9.81,
                  constraints: Sequence[BodyConstraint] = ()):
         if not mass > 0:

@@ -88,12 +88,12 @@ class ExampleOutput:
 
 @dataclass(frozen=True)
 class Example:
-    """A registered example."""
+    """A registered example: ``run(scenario, progress) -> ExampleOutput`` reads its settings from
+    its shipped scenario file (:func:`conmech.scenario.builtin`), possibly overridden."""
 
     name: str
     summary: str
     run: Callable[..., ExampleOutput]
-    default_duration: float
     reference: str = ""
     tags: tuple[str, ...] = field(default_factory=tuple)
     replot: Callable[[dict[str, SimulationResult], dict[str, Any], Path], list[Path]] | None = None
@@ -102,8 +102,10 @@ class Example:
 EXAMPLES: dict[str, Example] = {}
 
 
-def register(name: str, summary: str, default_duration: float, reference: str = "", replot=None):
-    """Decorator registering ``run(duration, progress) -> ExampleOutput`` under ``name``;
+def register(name: str, summary: str, reference: str = "", replot=None):
+    """Decorator registering ``run(scenario, progress) -> ExampleOutput`` under ``name`` (the
+    scenario is the example's shipped file ``conmech/scenario/files/NAME.toml`` or a user's file
+    naming the example, validated, with overrides; the duration is ``scenario["duration"]``);
     ``replot(runs, metrics, out_dir) -> list of Path`` draws the figures from the saved runs
     alone: what :func:`~conmech.examples.registry.run_example` draws after a run and
     ``conmech report DIR`` redraws from the saved files."""
@@ -111,7 +113,7 @@ def register(name: str, summary: str, default_duration: float, reference: str = 
     def deco(fn):
         if name in EXAMPLES:
             raise ValueError(f"example {name!r} is already registered")
-        EXAMPLES[name] = Example(name, summary, fn, default_duration, reference, replot=replot)
+        EXAMPLES[name] = Example(name, summary, fn, reference, replot=replot)
         return fn
 
     return deco

@@ -1,5 +1,9 @@
 """Example 5 — the redundantly actuated planar parallel manipulator, and a five-bar linkage.
 
+The settings live in the shipped scenario files ``parallel-planar.toml`` and ``five-bar.toml``
+(``conmech show parallel-planar``; metrics.json repeats them), with the paper's values and ours
+marked.
+
 ``parallel-planar`` (ours unless marked): three two-link chains from the vertices
 A = (0, 0), B = (1, 0), C = (0.5, 0.866) m of an equilateral triangle, equal links
 l = 0.6 m (paper: equal lengths), link mass 1 kg with the centre of mass at mid-link and
@@ -8,7 +12,7 @@ all elbows on the +1 branch; no gravity (a horizontal mechanism). The end point 
 circle of radius 0.08 m about the triangle's centroid with period 4 s, starting 0.03 m /
 -0.02 m off the reference; K_p = 36, K_v = 12 (critically damped). Torques: the minimal
 2-norm solution (eqs. 36–38); compared with the unique solution on two actuators
-(theta1, theta3) that a non-redundant machine would need.
+(``comparison.joints``: theta1, theta3) that a non-redundant machine would need.
 
 ``five-bar``: two two-link chains from (0, 0) and (0.5, 0), links 0.5 m, actuated base
 joints — a closed chain without redundancy (the min-norm law reduces to the unique
@@ -20,38 +24,102 @@ from __future__ import annotations
 import numpy as np
 
 from ..control.analysis import linear_error_response
-from ..control.redundant import MinimalNormTorqueController, minimal_norm_torque
-from ..control.reference import FunctionReference
+from ..control.redundant import minimal_norm_torque
 from ..geometry.projections import projections
-from ..models.closed_chain import ClosedChainMechanism, PlanarChain, endpoint_chart
-from ..simulation import simulate
+from ..models.closed_chain import ClosedChainMechanism, endpoint_chart  # noqa: F401 - endpoint_chart re-exported
+from ..scenario import Scenario, builtin, dump_toml, loads
+from ..scenario.build import MODELS, Built, build, simulate_scenario
 from .base import ExampleOutput, declare, register
 from .plotting import figure, save, semilog_violation, wrap_periodic
 from .scenes import closed_chain_scene
 
-L_LINK = 0.6
-BASES = {"A": (0.0, 0.0), "B": (1.0, 0.0), "C": (0.5, 0.866)}
-CENTER = np.array([0.5, 0.2887])
-KP, KV = 36.0, 12.0
+
+def mechanism(sc: Scenario) -> ClosedChainMechanism:
+    """The closed-chain mechanism of a scenario (without its chart, reference or controller).
+
+    Parameters
+    ----------
+    sc : Scenario
+        A ``closed-chain`` scenario: its ``[[system.chains]]`` and ``system.parameters``.
+
+    Returns
+    -------
+    ClosedChainMechanism
+    """
+    make, _ = MODELS["closed-chain"]
+    return make(sc, sc.table("system.parameters"))
 
 
-def parallel_planar(link: float = L_LINK, mass: float = 1.0) -> ClosedChainMechanism:
-    chains = [PlanarChain(b, (link, link), (mass, mass), (True, False), name=n) for n, b in BASES.items()]
-    return ClosedChainMechanism(chains, name="3-RRR planar parallel manipulator")
+def parallel_planar() -> ClosedChainMechanism:
+    """The 3-RRR planar parallel manipulator of the shipped ``parallel-planar`` scenario."""
+    return mechanism(builtin("parallel-planar"))
 
 
-def circle_reference(center, radius, period, phase=0.0, ry=None) -> FunctionReference:
-    cx, cy = center
-    rx, ry = radius, radius if ry is None else ry
-    w = 2 * np.pi / period
-    return FunctionReference(
-        lambda t: np.array([cx + rx * np.cos(w * t + phase), cy + ry * np.sin(w * t + phase)]),
-        lambda t: w * np.array([-rx * np.sin(w * t + phase), ry * np.cos(w * t + phase)]),
-        lambda t: -w * w * np.array([rx * np.cos(w * t + phase), ry * np.sin(w * t + phase)]))
+def five_bar() -> ClosedChainMechanism:
+    """The five-bar linkage of the shipped ``five-bar`` scenario."""
+    return mechanism(builtin("five-bar"))
 
 
-def torque_comparison(mech, res, columns):
-    """Along a logged run: the min-norm torque norm vs the unique solution on ``columns``."""
+def parallel_scenario() -> Built:
+    """The ``parallel-planar`` run built from its shipped scenario (mechanism, endpoint chart,
+    circle reference, min-norm controller, initial state ``task.offset`` off the reference)."""
+    return build(builtin("parallel-planar"))
+
+
+def five_bar_scenario() -> Built:
+    """The ``five-bar`` run built from its shipped scenario."""
+    return build(builtin("five-bar"))
+
+
+def comparison_columns(sc: Scenario, mech: ClosedChainMechanism) -> list[int]:
+    """The actuators of the non-redundant torque comparison.
+
+    Parameters
+    ----------
+    sc : Scenario
+        A scenario with ``comparison.joints``: joint numbers as in the paper (theta1 = 1, ...).
+    mech : ClosedChainMechanism
+        Its mechanism.
+
+    Returns
+    -------
+    list of int
+        0-based joint indices (the columns of ``P_w`` that :func:`torque_comparison` keeps).
+
+    Raises
+    ------
+    ScenarioError
+        If a joint is not an actuated joint of ``mech``.
+    """
+    joints = [int(j) for j in sc["comparison.joints"]]
+    for j in joints:
+        if not 1 <= j <= mech.n or not mech.actuated[j - 1]:
+            raise sc.fail("comparison.joints", f"= {joints}: {j} is not an actuated joint (the actuated ones are "
+                                               f"{[int(i) + 1 for i in np.flatnonzero(mech.actuated)]})")
+    return [j - 1 for j in joints]
+
+
+def _scenario_of(settings: dict) -> Scenario:
+    """The scenario a run's ``metrics["settings"]`` record (for redrawing its figures)."""
+    return loads(dump_toml(settings), source="metrics.json settings")
+
+
+def torque_comparison(mech: ClosedChainMechanism, res, columns) -> np.ndarray:
+    """Along a logged run: the min-norm torque norm vs the unique solution on ``columns``.
+
+    Parameters
+    ----------
+    mech : ClosedChainMechanism
+    res : SimulationResult
+        A run of the min-norm controller (signals ``tau_tilde``, ``tau_a``).
+    columns : sequence of int
+        0-based joint indices of the actuators the non-redundant solution may use.
+
+    Returns
+    -------
+    ndarray (N, 2)
+        ``|tau_a|`` of the min-norm solution and of the solution on ``columns`` [N m].
+    """
     out = np.empty((res.t.shape[0], 2))
     Ms = np.array([mech.mass_matrix(q) for q in res.q])
     As = np.array([mech.constraint_jacobian(q) for q in res.q])
@@ -63,17 +131,19 @@ def torque_comparison(mech, res, columns):
     return out
 
 
-def _closed_chain_run(mech, chart, ref, phi0, duration, progress, label):
-    ctrl = MinimalNormTorqueController(mech, chart, KP, KV, ref)
-    q0 = chart.psi(phi0)
-    res = simulate(mech, ctrl, q0, np.zeros(mech.n), duration, progress=progress, description=label)
-    e_an, _ = linear_error_response(KP, KV, res.signals["e"][0], res.signals["edot"][0], res.t)
+def _closed_chain_run(sc: Scenario, progress: bool) -> tuple:
+    """Build and run a closed-chain scenario; (mechanism, result, metrics)."""
+    b = build(sc)
+    mech = b.model
+    res = simulate_scenario(sc, b, progress=progress)
+    e_an, _ = linear_error_response(sc["controller.kp"], sc["controller.kv"], res.signals["e"][0],
+                                    res.signals["edot"][0], res.t)
     metrics = res.metrics()
     metrics["eq_error_dynamics_max_deviation"] = float(np.max(np.abs(res.signals["e"] - e_an)))
     metrics["passive_torque_max_abs"] = float(np.max(np.abs(res.tau[:, ~mech.actuated])))
     metrics["actuation_sigma_ratio_min"] = float(np.min(res.signals["sigma_ratio"]))
     metrics["min_norm_residual_max"] = float(np.max(res.signals["residual"]))
-    return res, metrics
+    return mech, res, metrics
 
 
 def _plots(mech, res, out, name, comparison=None):
@@ -131,55 +201,67 @@ CHAIN_UNITS = {"min_norm_residual_max": "N m", "passive_torque_max_abs": "N m", 
 
 
 def _plot_parallel(runs, metrics, out):
-    mech, res = parallel_planar(), runs["main"]
-    return _plots(mech, res, out, "parallel_planar", torque_comparison(mech, res, [0, 2]))
+    sc = _scenario_of(metrics["settings"])
+    mech, res = mechanism(sc), runs["main"]
+    return _plots(mech, res, out, "parallel_planar", torque_comparison(mech, res, comparison_columns(sc, mech)))
 
 
 def _plot_five_bar(runs, metrics, out):
-    return _plots(five_bar(), runs["main"], out, "five_bar")
+    return _plots(mechanism(_scenario_of(metrics["settings"])), runs["main"], out, "five_bar")
+
+
+#: The targets of both closed-chain runs: loop closure and the min-norm solution at round-off,
+#: the end point converged, no torque on a passive joint.
+CHAIN_TARGETS = {"constraint_violation_max": ("<=", 1e-10), "position_error_final": ("<=", 1e-4),
+                 "min_norm_residual_max": ("<=", 1e-10), "passive_torque_max_abs": ("<=", 1e-12)}
 
 
 @register("parallel-planar", "Example 5: redundantly actuated 3-RRR planar parallel manipulator, min-norm torques",
-          default_duration=8.0, reference="Liu & Li 2002, Sec. IV, Example 5, Figs. 18-19", replot=_plot_parallel)
-def run_parallel(duration: float = 8.0, progress: bool = False) -> ExampleOutput:
-    mech = parallel_planar()
-    chart = endpoint_chart(mech, (1, 1, 1))
-    ref = circle_reference(CENTER, 0.08, 4.0)
-    res, metrics = _closed_chain_run(mech, chart, ref, ref(0.0).pos + np.array([0.03, -0.02]), duration, progress,
-                                     "parallel-planar")
-    comp = torque_comparison(mech, res, [0, 2])
+          reference="Liu & Li 2002, Sec. IV, Example 5, Figs. 18-19", replot=_plot_parallel)
+def run_parallel(sc: Scenario, progress: bool = False) -> ExampleOutput:
+    """Run the redundantly actuated manipulator of ``sc`` and compare its min-norm torques with
+    the unique solution on ``comparison.joints``.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The ``parallel-planar`` scenario (shipped file or a file naming the example).
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    ExampleOutput
+    """
+    mech, res, metrics = _closed_chain_run(sc, progress)
+    comp = torque_comparison(mech, res, comparison_columns(sc, mech))
     metrics["torque_norm_rms_min_norm"] = float(np.sqrt(np.mean(comp[:, 0] ** 2)))
     metrics["torque_norm_rms_two_actuators"] = float(np.sqrt(np.mean(comp[:, 1] ** 2)))
     metrics["torque_norm_min_norm_never_larger"] = bool(np.all(comp[:, 0] <= comp[:, 1] * (1 + 1e-12) + 1e-12))
-    metrics["settings"] = {"paper": {"actuated": "theta1, theta3, theta5", "equal_links": True},
-                           "ours": {"bases": BASES, "link": L_LINK, "mass": 1.0, "branches": [1, 1, 1],
-                                    "reference": "circle r=0.08 m about (0.5, 0.2887), period 4 s",
-                                    "initial_offset": [0.03, -0.02], "Kp": KP, "Kv": KV, "gravity": 0.0}}
-    declare(metrics, constraint="m", position="m", extra=CHAIN_UNITS,
-            targets={"constraint_violation_max": ("<=", 1e-10), "position_error_final": ("<=", 1e-4),
-                     "min_norm_residual_max": ("<=", 1e-10), "passive_torque_max_abs": ("<=", 1e-12)})
+    metrics["settings"] = sc.to_dict()
+    declare(metrics, constraint="m", position="m", extra=CHAIN_UNITS, targets=CHAIN_TARGETS)
     return ExampleOutput({"main": res}, metrics, scene=lambda: closed_chain_scene(
         res, mech, "parallel-planar: redundantly actuated closed chain"))
 
 
-def five_bar() -> ClosedChainMechanism:
-    chains = [PlanarChain((0.0, 0.0), (0.5, 0.5), (1.0, 1.0), (True, False), name="L"),
-              PlanarChain((0.5, 0.0), (0.5, 0.5), (1.0, 1.0), (True, False), name="R")]
-    return ClosedChainMechanism(chains, name="five-bar linkage")
-
-
 @register("five-bar", "A five-bar linkage (two chains, no redundancy) under the same min-norm position control",
-          default_duration=6.0, reference="conmech extension of Example 5", replot=_plot_five_bar)
-def run_five_bar(duration: float = 6.0, progress: bool = False) -> ExampleOutput:
-    mech = five_bar()
-    chart = endpoint_chart(mech, (-1, 1))
-    ref = circle_reference((0.25, 0.55), 0.06, 3.0, ry=0.04)
-    res, metrics = _closed_chain_run(mech, chart, ref, ref(0.0).pos + np.array([-0.02, 0.02]), duration, progress,
-                                     "five-bar")
-    metrics["settings"] = {"ours": {"bases": [[0, 0], [0.5, 0]], "links": 0.5, "branches": [-1, 1], "Kp": KP,
-                                    "Kv": KV, "reference": "ellipse 0.06 x 0.04 m about (0.25, 0.55), period 3 s"}}
-    declare(metrics, constraint="m", position="m", extra=CHAIN_UNITS,
-            targets={"constraint_violation_max": ("<=", 1e-10), "position_error_final": ("<=", 1e-4),
-                     "min_norm_residual_max": ("<=", 1e-10), "passive_torque_max_abs": ("<=", 1e-12)})
+          reference="conmech extension of Example 5", replot=_plot_five_bar)
+def run_five_bar(sc: Scenario, progress: bool = False) -> ExampleOutput:
+    """Run the five-bar linkage of ``sc`` (no redundancy: the min-norm law is the unique solution).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The ``five-bar`` scenario (shipped file or a file naming the example).
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    ExampleOutput
+    """
+    mech, res, metrics = _closed_chain_run(sc, progress)
+    metrics["settings"] = sc.to_dict()
+    declare(metrics, constraint="m", position="m", extra=CHAIN_UNITS, targets=CHAIN_TARGETS)
     return ExampleOutput({"main": res}, metrics, scene=lambda: closed_chain_scene(
         res, mech, "five-bar linkage"))

@@ -2,7 +2,8 @@
 
 Paper's values: m1 = m2 = 1 kg, x0 = 2.0 m, y0 = 1.0 m, K_p = 3, K_I = 1, start at
 x = 0.5 m, y = 0.433 m (projected exactly onto the ellipse: y = sqrt(1 - x^2)/2).
-Ours (stated in every metrics.json): K_v = 2 sqrt(3) (critical damping; illegible in the
+The settings live in the shipped scenario files ``ellipse*.toml`` (``conmech show ellipse``),
+and every metrics.json repeats them. Ours: K_v = 2 sqrt(3) (critical damping; illegible in the
 paper), the position reference ``x_d(t) = 0.3 + 0.3 sin(0.8 t)`` (stays in y > 0 and
 |x| < 0.6), the force reference ``lam_d(t) = 1 + 0.5 sin(2 t)`` (constraint force
 ``A^T lam_d`` along the ellipse normal ``(x, 4y)``), no gravity, a 1 ms control period,
@@ -16,83 +17,39 @@ linear changes of joint coordinates q' = T q).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import replace
 
 import numpy as np
 
 from ..control.analysis import linear_error_response
-from ..control.baselines import ComputedTorqueController, RaibertCraigController
-from ..control.hybrid import HybridPositionForceController
-from ..control.reference import FunctionReference
 from ..dynamics.chart import LinearlyTransformedChart
 from ..dynamics.system import LinearlyTransformedSystem
-from ..models.ellipse import ellipse_angle_chart, ellipse_robot, ellipse_x_chart
-from ..simulation import ForceSensor, simulate
+from ..scenario import Scenario, builtin
+from ..scenario.build import Built, build, make_controller, simulate_scenario
 from .base import ExampleOutput, declare, register
 from .plotting import figure, save, semilog_violation, wrap_periodic
 from .scenes import ellipse_scene
 
 X0, Y0 = 2.0, 1.0
-M1 = M2 = 1.0
-KP, KI = 3.0, 1.0
-KV = 2.0 * np.sqrt(3.0)
-X_START = 0.5
 
 
-def start_state(x: float = X_START):
-    """Initial state on the ellipse at ``x`` (upper half), at rest."""
-    y = np.sqrt(1 - x**2) / 2
-    return np.array([x - X0, y - Y0]), np.zeros(2)
+def hybrid_scenario(*, KI_: float | None = None, T=None, chart: str = "x") -> Built:
+    """The geometric controller on the ellipse, built from the shipped ``ellipse`` scenario
+    (``ellipse-loop`` for ``chart="s"``); ``KI_`` overrides the force-integral gain and ``T``
+    re-expresses model, plant, chart and state in ``q' = T q``."""
+    scenario = builtin("ellipse" if chart == "x" else "ellipse-loop",
+                       [f"controller.ki={float(KI_)!r}"] if KI_ is not None else [])
+    b = build(scenario)
+    return b if T is None else transformed(scenario, b, np.asarray(T, float))
 
 
-def x_reference() -> FunctionReference:
-    """``x_d(t) = 0.3 + 0.3 sin(0.8 t)`` (ours)."""
-    return FunctionReference(lambda t: np.array([0.3 + 0.3 * np.sin(0.8 * t)]),
-                             lambda t: np.array([0.24 * np.cos(0.8 * t)]),
-                             lambda t: np.array([-0.192 * np.sin(0.8 * t)]))
-
-
-def lam_reference(t: float) -> np.ndarray:
-    """``lam_d(t) = 1 + 0.5 sin(2 t)`` (ours)."""
-    return np.array([1.0 + 0.5 * np.sin(2.0 * t)])
-
-
-def settings(**extra) -> dict:
-    base = {
-        "paper": {"m1": M1, "m2": M2, "x0": X0, "y0": Y0, "Kp": KP, "KI": KI, "x_start": X_START, "y_start": 0.433},
-        "ours": {"Kv": KV, "x_d": "0.3 + 0.3 sin(0.8 t)", "lam_d": "1 + 0.5 sin(2 t)", "gravity": 0.0,
-                 "control_period": 1e-3, "integrator": "rk4", "stabilization": "projection"},
-    }
-    base["ours"].update(extra)
-    return base
-
-
-@dataclass(frozen=True)
-class EllipseScenario:
-    plant: object
-    model: object
-    chart: object
-    controller: object
-    q0: np.ndarray
-    v0: np.ndarray
-
-
-def hybrid_scenario(*, KI_: float = KI, plant_scale: float = 1.0, T=None, x_start: float = X_START,
-                    chart: str = "x") -> EllipseScenario:
-    """The geometric controller on the ellipse; ``T`` re-expresses everything in q' = T q."""
-    model = ellipse_robot(M1, M2, X0, Y0)
-    plant = ellipse_robot(M1 * plant_scale, M2 * plant_scale, X0, Y0)
-    if chart == "x":
-        ch, ref = ellipse_x_chart(X0, Y0), x_reference()
-    else:
-        ch, ref = ellipse_angle_chart(X0, Y0), loop_reference()
-    q0, v0 = start_state(x_start)
-    if T is not None:
-        model, plant = LinearlyTransformedSystem(model, T), LinearlyTransformedSystem(plant, T)
-        ch = LinearlyTransformedChart(ch, T)
-        q0, v0 = T @ q0, T @ v0
-    ctrl = HybridPositionForceController(model, ch, KP, KV, KI_, ref, lam_d=lam_reference)
-    return EllipseScenario(plant, model, ch, ctrl, q0, v0)
+def transformed(sc: Scenario, b: Built, T, kind: str | None = None) -> Built:
+    """``b`` in the joint coordinates ``q' = T q``: model, plant, chart, state and the controller
+    (``kind``: another law of ``[controller]``'s gains, for the comparison)."""
+    model, plant = LinearlyTransformedSystem(b.model, T), LinearlyTransformedSystem(b.plant, T)
+    ch = LinearlyTransformedChart(b.chart, T)
+    ctrl = make_controller(sc, model, ch, None, b.reference, b.lam_d, kind)
+    return replace(b, model=model, plant=plant, chart=ch, controller=ctrl, q0=T @ b.q0, v0=T @ b.v0)
 
 
 def _fig5(res, out, name, reference_label="x_d", chart_label="x", periodic=False):
@@ -142,11 +99,16 @@ ELLIPSE_TARGETS = {"constraint_violation_max": ("<=", 1e-10), "position_error_fi
                    "force_error_final": ("<=", 1e-2), "eq22_relative_deviation": ("<=", 1e-2)}
 
 
-def _eq22_metrics(res, Kp=KP, Kv=KV):
+def _eq22_metrics(res, sc: Scenario):
+    Kp, Kv = sc["controller.kp"], sc["controller.kv"]
     e_an, _ = linear_error_response(Kp, Kv, res.signals["e"][0], res.signals["edot"][0], res.t)
     dev = np.abs(res.signals["e"] - e_an)
     return {"eq22_max_deviation": float(dev.max()),
             "eq22_relative_deviation": float(dev.max() / max(np.abs(res.signals["e"][0]).max(), 1e-300))}
+
+
+def _centre(sc: Scenario) -> tuple[float, float]:
+    return sc.get("system.parameters.x0", X0), sc.get("system.parameters.y0", Y0)
 
 
 def _plot_ellipse(runs, metrics, out):
@@ -154,31 +116,24 @@ def _plot_ellipse(runs, metrics, out):
 
 
 @register("ellipse", "Example 2: Cartesian robot on x^2+4y^2=1, geometric hybrid position/force control (Fig. 5)",
-          default_duration=10.0, reference="Liu & Li 2002, Sec. IV, Example 2, Fig. 5", replot=_plot_ellipse)
-def run_ellipse(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
-    sc = hybrid_scenario()
-    res = simulate(sc.plant, sc.controller, sc.q0, sc.v0, duration, progress=progress, description="ellipse")
+          reference="Liu & Li 2002, Sec. IV, Example 2, Fig. 5", replot=_plot_ellipse)
+def run_ellipse(sc: Scenario, progress: bool = False) -> ExampleOutput:
+    res = simulate_scenario(sc, progress=progress)
     metrics = res.metrics()
-    metrics.update(_eq22_metrics(res))
-    metrics["settings"] = settings()
+    metrics.update(_eq22_metrics(res, sc))
+    metrics["settings"] = sc.to_dict()
     declare(metrics, constraint="m^2", position="m", force="N/m",
             extra={"eq22_max_deviation": "m", "eq22_relative_deviation": "-"}, targets=ELLIPSE_TARGETS)
     return ExampleOutput({"main": res}, metrics, scene=lambda: ellipse_scene(
-        res, X0, Y0, "ellipse: hybrid position/force control (Example 2)"))
-
-
-def loop_reference() -> FunctionReference:
-    """``s_d(t) = pi/3 - 0.3 + (2 pi / 5) t`` — one revolution every 5 s (ours)."""
-    w = 2 * np.pi / 5
-    return FunctionReference(lambda t: np.array([np.pi / 3 - 0.3 + w * t]),
-                             lambda t: np.array([w]), lambda t: np.array([0.0]))
+        res, *_centre(sc), "ellipse: hybrid position/force control (Example 2)"))
 
 
 def _plot_loop(runs, metrics, out):
     res = runs["main"]
+    x0, y0 = metrics["settings"]["system"]["parameters"]["x0"], metrics["settings"]["system"]["parameters"]["y0"]
     files = _fig5(res, out, "ellipse_loop", "s_d (wrapped)", "s", periodic=True)
     fig, ax = figure(1, 1, figsize=(5, 3.5))
-    x, y = res.q[:, 0] + X0, res.q[:, 1] + Y0
+    x, y = res.q[:, 0] + x0, res.q[:, 1] + y0
     ax[0, 0].plot(x, y, lw=0.8)
     ax[0, 0].set_aspect("equal")
     ax[0, 0].set_xlabel("x [m]")
@@ -189,33 +144,24 @@ def _plot_loop(runs, metrics, out):
 
 
 @register("ellipse-loop", "Example 2 extended: full revolutions of the ellipse with the angle chart",
-          default_duration=15.0, reference="Liu & Li 2002, Example 2 (our extension)", replot=_plot_loop)
-def run_loop(duration: float = 15.0, progress: bool = False) -> ExampleOutput:
-    sc = hybrid_scenario(chart="s")
-    res = simulate(sc.plant, sc.controller, sc.q0, sc.v0, duration, progress=progress, description="ellipse-loop")
+          reference="Liu & Li 2002, Example 2 (our extension)", replot=_plot_loop)
+def run_loop(sc: Scenario, progress: bool = False) -> ExampleOutput:
+    res = simulate_scenario(sc, progress=progress)
     metrics = res.metrics()
-    metrics.update(_eq22_metrics(res))
+    metrics.update(_eq22_metrics(res, sc))
     metrics["revolutions"] = float((res.signals["phi_d"][-1, 0] - res.signals["phi_d"][0, 0]) / (2 * np.pi))
-    metrics["settings"] = settings(chart="angle s", s_d="pi/3 - 0.3 + (2 pi/5) t")
-
+    metrics["settings"] = sc.to_dict()
     declare(metrics, constraint="m^2", position="rad", force="N/m",
             extra={"eq22_max_deviation": "rad", "eq22_relative_deviation": "-", "revolutions": "-"},
             targets=ELLIPSE_TARGETS)
     return ExampleOutput({"main": res}, metrics, scene=lambda: ellipse_scene(
-        res, X0, Y0, "ellipse-loop: around the whole ellipse"))
+        res, *_centre(sc), "ellipse-loop: around the whole ellipse"))
 
 
-MISMATCH_NOISE = 0.02  # N, per generalized force component (ours)
-
-
-def mismatch_runs(duration: float, progress: bool = False):
-    sensor = ForceSensor(noise_std=MISMATCH_NOISE, seed=7)
-    out = {}
-    for label, ki in (("ki_on", KI), ("ki_off", 0.0)):
-        sc = hybrid_scenario(KI_=ki, plant_scale=1.2)
-        out[label] = simulate(sc.plant, sc.controller, sc.q0, sc.v0, duration, sensor=sensor, progress=progress,
-                              description=f"ellipse-mismatch {label}")
-    return out
+def mismatch_runs(sc: Scenario, progress: bool = False) -> dict:
+    """The mismatch scenario as given (K_I on) and with ``controller.ki = 0`` (K_I off)."""
+    return {label: simulate_scenario(s, progress=progress, description=f"ellipse-mismatch {label}")
+            for label, s in (("ki_on", sc), ("ki_off", sc.with_overrides(["controller.ki=0.0"])))}
 
 
 def _plot_mismatch(runs, metrics, out):
@@ -234,15 +180,15 @@ def _plot_mismatch(runs, metrics, out):
 
 
 @register("ellipse-mismatch", "Example 2 with plant masses +20 %, force-sensor noise, 1 ms loop: K_I on vs off",
-          default_duration=20.0, reference="Liu & Li 2002, Sec. III (integral force term)", replot=_plot_mismatch)
-def run_mismatch(duration: float = 20.0, progress: bool = False) -> ExampleOutput:
-    runs = mismatch_runs(duration, progress)
+          reference="Liu & Li 2002, Sec. III (integral force term)", replot=_plot_mismatch)
+def run_mismatch(sc: Scenario, progress: bool = False) -> ExampleOutput:
+    runs = mismatch_runs(sc, progress)
     metrics = {label: r.metrics() for label, r in runs.items()}
     on, off = metrics["ki_on"]["force_error_rms_last_half"], metrics["ki_off"]["force_error_rms_last_half"]
     metrics["force_error_rms_last_half_ki_on"] = on
     metrics["force_error_rms_last_half_ki_off"] = off
     metrics["force_error_reduction_factor"] = off / on
-    metrics["settings"] = settings(plant_mass_scale=1.2, sensor_noise_std=MISMATCH_NOISE, sensor_seed=7)
+    metrics["settings"] = sc.to_dict()
 
     main = next(iter(runs.values()))
     for label in runs:
@@ -252,22 +198,21 @@ def run_mismatch(duration: float = 20.0, progress: bool = False) -> ExampleOutpu
                                               "force_error_reduction_factor": "-"},
             targets={"force_error_reduction_factor": (">=", 1.5), "force_error_rms_last_half_ki_on": ("<=", 5e-3)})
     return ExampleOutput(runs, metrics, scene=lambda: ellipse_scene(
-        main, X0, Y0, f"{main.info.get('description', 'ellipse')} (first run)"))
+        main, *_centre(sc), f"{main.info.get('description', 'ellipse')} (first run)"))
 
 
-#: Linear changes of joint coordinates used by the comparison (ours).
-TRANSFORMS = {"identity": np.eye(2), "scale": np.diag([1.0, 3.0]), "shear": np.array([[1.0, 0.8], [0.0, 1.0]])}
+#: The controllers of the comparison: run label -> [controller] kind.
+COMPARED = {"geometric": "hybrid", "raibert_craig": "raibert-craig", "computed_torque": "computed-torque"}
 
 
-def comparison_runs(duration: float, progress: bool = False):
+def comparison_runs(sc: Scenario, progress: bool = False) -> dict:
+    """Every law of :data:`COMPARED` in every coordinate system of ``compare.transforms``."""
+    b = build(sc)
     runs = {}
-    for tname, T in TRANSFORMS.items():
-        sc = hybrid_scenario(T=T)
-        runs[f"geometric_{tname}"] = simulate(sc.plant, sc.controller, sc.q0, sc.v0, duration, progress=progress)
-        rc = RaibertCraigController(sc.model, sc.chart, KP, KV, KI, x_reference(), lam_d=lam_reference)
-        runs[f"raibert_craig_{tname}"] = simulate(sc.plant, rc, sc.q0, sc.v0, duration, progress=progress)
-        ct = ComputedTorqueController(sc.model, sc.chart, KP, KV, x_reference(), lam_d=lam_reference)
-        runs[f"computed_torque_{tname}"] = simulate(sc.plant, ct, sc.q0, sc.v0, duration, progress=progress)
+    for tname, T in sc.table("compare.transforms").items():
+        for label, kind in COMPARED.items():
+            bt = transformed(sc, b, np.asarray(T, float), kind)
+            runs[f"{label}_{tname}"] = simulate_scenario(sc, bt, progress=progress, description=f"{label} {tname}")
     return runs
 
 
@@ -302,17 +247,16 @@ def _plot_compare(runs, metrics, out):
 
 
 @register("ellipse-compare", "Example 2: geometric vs Raibert-Craig vs computed torque under q' = T q",
-          default_duration=10.0, reference="Liu & Li 2002, Sec. I and III (coordinate invariance)",
+          reference="Liu & Li 2002, Sec. I and III (coordinate invariance)",
           replot=_plot_compare)
-def run_compare(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
-    runs = comparison_runs(duration, progress)
+def run_compare(sc: Scenario, progress: bool = False) -> ExampleOutput:
+    runs = comparison_runs(sc, progress)
     rows = comparison_table(runs)
     print(f"{'controller':18s} {'coords':9s} {'pos err RMS':>12s} {'force err RMS':>14s}")
     for r in rows:
         print(f"{r['controller']:18s} {r['coordinates']:9s} {r['position_error_rms']:12.4e} "
               f"{r['force_error_rms']:14.4e}")
-    metrics = {"table": rows, "transforms": {k: v.tolist() for k, v in TRANSFORMS.items()},
-               "settings": settings(baseline_gains="joint-space Kp, Kv as above; KI = 1")}
+    metrics = {"table": rows, "settings": sc.to_dict()}
     for ctrl in ("geometric", "raibert_craig", "computed_torque"):
         pe = [r["position_error_rms"] for r in rows if r["controller"] == ctrl]
         fe = [r["force_error_rms"] for r in rows if r["controller"] == ctrl]
@@ -325,4 +269,4 @@ def run_compare(duration: float = 10.0, progress: bool = False) -> ExampleOutput
                                               for q, u in (("position", "m"), ("force", "N/m"))},
             targets={"geometric_position_rms_spread": ("<=", 1e-10), "geometric_force_rms_spread": ("<=", 1e-10)})
     return ExampleOutput(runs, metrics, scene=lambda: ellipse_scene(
-        main, X0, Y0, f"{main.info.get('description', 'ellipse')} (first run)"))
+        main, *_centre(sc), f"{main.info.get('description', 'ellipse')} (first run)"))

@@ -137,8 +137,8 @@ def report(out: str | Path) -> list[Path]:
         raise FileNotFoundError(f"{str(out)!r} holds no metrics.json: give a folder written by `conmech run`")
     metrics = json.loads(meta_path.read_text())
     name = metrics.get("example")
-    ex = get(name)
-    if ex.replot is None:
+    replot = _replot_of(name)
+    if replot is None:
         raise ValueError(f"example {name!r} cannot redraw its figures from the saved files")
     runs = {}
     for label, fname in metrics.get("runs", {"main": "timeseries.csv"}).items():
@@ -149,51 +149,71 @@ def report(out: str | Path) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
-    return list(ex.replot(runs, metrics, out))
+    return list(replot(runs, metrics, out))
 
 
 def run_example(
-    name: str,
+    name,
     out: str | Path | None = None,
     duration: float | None = None,
-    plot: bool = True,
+    plot: bool | None = None,
     progress: bool = False,
     force: bool = False,
-    viewer: bool = False,
-    fmt: str = "csv",
-    every: int = 1,
+    viewer: bool | None = None,
+    fmt: str | None = None,
+    every: int | None = None,
     project_initial: bool = False,
+    overrides=(),
 ) -> ExampleOutput:
-    """Run example ``name``; with ``out``, write metrics, CSV and (unless ``plot=False``) figures.
+    """Run an example or a scenario file; with ``out``, write metrics, timeseries and figures.
 
     Parameters
     ----------
-    name : str
-        A registered example (see :func:`names`).
+    name : str or Scenario
+        A built-in example (see :func:`names`; its shipped scenario file is used), a ``.toml``
+        scenario file, or a :class:`~conmech.scenario.Scenario`.
     out : path, optional
-        Output folder (created).
+        Output folder (created). It also receives ``scenario.toml``: the scenario as run, with the
+        overrides applied.
     duration : float, optional
-        Simulated time [s]; the example's default when omitted.
-    plot : bool
-        Write the figures.
+        Simulated time [s] (an override of the scenario's ``duration``).
+    plot : bool, optional
+        Write the figures (default: the scenario's ``output.plot``, else True).
     progress : bool
         Show progress bars for long runs.
     force : bool
         Write into an output folder that already holds files (see :func:`check_output_dir`).
-    viewer : bool
+    viewer : bool, optional
         Also write ``replay.html``, the 3-D replay of the main run (:mod:`conmech.viewer`; needs
-        the ``viewer`` extra, checked before the run).
-    fmt : {"csv", "npz"}
+        the ``viewer`` extra, checked before the run). Default: ``output.viewer``, else False.
+    fmt : {"csv", "npz"}, optional
         The timeseries files: CSV (one column per scalar) or NPZ (exact, with ``info``); both read
-        back with :meth:`~conmech.simulation.SimulationResult.load`.
-    every : int
+        back with :meth:`~conmech.simulation.SimulationResult.load`. Default: ``output.format``.
+    every : int, optional
         Write every ``every``-th sample (and the last); the metrics and figures use every sample.
     project_initial : bool
         Project an initial state off the constraints instead of refusing it, in every
         simulation of the example (:func:`~conmech.simulation.projecting_initial_states`); the
         change is in each run's ``info["initial_projection"]``.
+    overrides : sequence of str
+        Dotted ``key=value`` overrides of the scenario (``conmech run NAME --set KEY=VALUE``).
     """
-    ex = get(name)
+    from ..scenario import Scenario, resolve
+
+    if duration is not None and not (duration > 0 and np.isfinite(duration)):
+        raise ValueError(f"duration must be a positive number of seconds, got {duration}")
+    over = list(overrides) + ([f"duration={float(duration)!r}"] if duration is not None else [])
+    if isinstance(name, Scenario):
+        sc = name.with_overrides(over) if over else name
+    else:
+        if not str(name).endswith(".toml"):
+            get(name)  # an unknown name or a missing extra fails first, with its message
+        sc = resolve(str(name), over)
+    ex = get(sc.example) if sc.example is not None else None
+    fmt = fmt if fmt is not None else sc.get("output.format", "csv")
+    every = every if every is not None else sc.get("output.every", 1)
+    plot = plot if plot is not None else sc.get("output.plot", True)
+    viewer = viewer if viewer is not None else sc.get("output.viewer", False)
     if fmt not in ("csv", "npz"):
         raise ValueError(f"format must be 'csv' or 'npz', got {fmt!r}")
     if int(every) != every or every < 1:
@@ -202,21 +222,26 @@ def run_example(
         from ..viewer import meshcat_geometry
 
         meshcat_geometry()  # a missing extra fails before the simulation
-    if duration is not None and not (duration > 0 and np.isfinite(duration)):
-        raise ValueError(f"duration must be a positive number of seconds, got {duration}")
     if out is not None:
         out = check_output_dir(out, force=force)
     wall0 = time.perf_counter()
-    with projecting_initial_states(project_initial):
-        output = ex.run(duration=duration if duration is not None else ex.default_duration, progress=progress)
+    with projecting_initial_states(project_initial or bool(sc.get("simulation.project_initial", False))):
+        if ex is not None:
+            output = ex.run(sc, progress=progress)
+        else:
+            from .generic import run_generic
+
+            output = run_generic(sc, progress=progress)
     wall = time.perf_counter() - wall0
     metrics = dict(output.metrics)
-    metrics.setdefault("example", name)
+    metrics.setdefault("example", sc.example)
+    metrics["scenario"] = {"name": sc.name, "source": sc.source, "overrides": list(sc.overrides)}
     metrics["wall_time_total"] = wall
     metrics.setdefault("units", {})["wall_time_total"] = "s"
     output = ExampleOutput(output.results, metrics, output.scene)
     if out is not None:
-        files, runs = [], {}
+        (out / "scenario.toml").write_text(sc.to_toml())
+        files, runs = ["scenario.toml"], {}
         for i, (label, res) in enumerate(output.results.items()):
             fname = (f"timeseries.{fmt}" if i == 0 else f"timeseries_{label}.{fmt}")
             r = res.decimate(every) if every > 1 else res
@@ -226,14 +251,15 @@ def run_example(
         metrics["signal_shapes"] = {label: res.signal_shapes() for label, res in output.results.items()}
         if every > 1:
             metrics["timeseries_every"] = int(every)
-        if plot and ex.replot is not None:
+        replot = _replot_of(sc.example)
+        if plot and replot is not None:
             import matplotlib
 
             matplotlib.use("Agg")
-            files += [str(p.name) for p in ex.replot(output.results, metrics, out)]
+            files += [str(p.name) for p in replot(output.results, metrics, out)]
         if viewer:
             if output.scene is None:
-                raise ValueError(f"example {name!r} has no 3-D replay")
+                raise ValueError(f"{sc.name!r} has no 3-D replay")
             from ..viewer import write_replay
 
             info = write_replay(output.scene(), out / "replay.html")
@@ -243,3 +269,12 @@ def run_example(
         metrics["files"] = files + ["metrics.json"]
         (out / "metrics.json").write_text(json.dumps(jsonable(metrics), indent=2, sort_keys=True) + "\n")
     return output
+
+
+def _replot_of(example: str | None):
+    """The figure function of an example, or of the generic runner (``example`` None)."""
+    if example is None:
+        from .generic import replot_generic
+
+        return replot_generic
+    return get(example).replot

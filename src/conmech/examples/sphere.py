@@ -1,15 +1,24 @@
-"""Example 3 — a 6-DOF end-effector sliding on a sphere with frictionless point contact.
+"""Examples 3 and 4 — a 6-DOF end-effector sliding (3) and rolling (4) on a sphere.
 
-Paper's values: m = 0.91 kg, I_x = I_y = 0.0025, I_z = 0.005 kg m^2, sphere radius 125 mm,
-K_v = 10 I, K_p = 5 I (5 x 5), K_I = 0.02, gravity on. Ours (stated in metrics.json): the
-sphere at the world origin; a flat fingertip (plane z = 0 of the end-effector frame, disc
-radius 50 mm); the task: slide along the horizontal circle of latitude 30 deg, one
-revolution every 8 s, keeping the contact at the tool centre (alpha_f = 0) and the contact
-angle psi = 0, pressing with lambda_d = 2 N (the sphere's normal force on the tool);
-initial error (0.05, -0.05) rad on the sphere, (5, -5) mm on the fingertip, 0.1 rad in psi,
-at rest; 1 ms control period, RK4 with projection stabilization.
-The controller is conmech's unified hybrid position/force law (eqs. 18–20) on the chart
-eta with J from the sliding inverse of Montana's equations (eq. 26).
+The settings live in the shipped scenario files ``sphere-sliding.toml`` and
+``sphere-rolling.toml`` (``conmech show sphere-sliding``; metrics.json repeats them), with the
+paper's values and ours marked. Paper's values: m = 0.91 kg, I_x = I_y = 0.0025,
+I_z = 0.005 kg m^2, sphere radius 125 mm, K_v = 10 I, K_p = 5 I (5 x 5), K_I = 0.02, gravity on.
+
+``sphere-sliding`` (Example 3, frictionless point contact of a flat fingertip): ours, the sphere
+at the world origin; the fingertip is the plane z = 0 of the end-effector frame (a disc of radius
+50 mm); the task slides along the circle of latitude 30 deg, one revolution every 8 s, keeping
+the contact at the tool centre (alpha_f = 0) and the contact angle psi = 0, pressing with
+lambda_d = 2 N; initial error (0.05, -0.05) rad on the sphere, (5, -5) mm on the fingertip,
+0.1 rad in psi, at rest; 1 ms control period, RK4 with projection stabilization. The controller
+is conmech's unified hybrid position/force law (eqs. 18–20) on the chart eta with J from the
+sliding inverse of Montana's equations (eq. 26).
+
+``sphere-rolling`` (Example 4, rolling without slipping or spinning): the hybrid velocity/force
+law (eq. 21) on the rolling basis u = alpha_f'; ours, the velocity gain K_p = 5, the fingertip
+path alpha_f(t) = r (cos w t - 1, sin w t) (r = 20 mm, 4 s), the desired forces
+(f_n, f_x, f_y, m_z) = (2, 0.4 sin t, 0, 0) and the friction cone of the margin check
+(``[contact]``: mu = 0.5, gamma = 0.01 m).
 """
 
 from __future__ import annotations
@@ -19,36 +28,43 @@ from dataclasses import replace
 import numpy as np
 
 from ..contact.charts import FingerOnSphereChart
-from ..contact.constraints import FlatFingerOnSphere
 from ..control.analysis import linear_error_response
-from ..control.hybrid import HybridPositionForceController
-from ..control.reference import FunctionReference
-from ..dynamics.rigid_body import RigidBody, pose
-from ..simulation import simulate
+from ..dynamics.rigid_body import pose
+from ..scenario import Scenario, builtin
+from ..scenario.build import Built, build, simulate_scenario
 from .base import ExampleOutput, declare, register
 from .plotting import chart_response, figure, save, semilog_violation
 from .scenes import body_on_sphere_scene
 
-MASS, INERTIA, RHO = 0.91, (0.0025, 0.0025, 0.005), 0.125
-KV, KP, KI = 10.0, 5.0, 0.02
-LATITUDE, PERIOD, LAM_D = np.deg2rad(30.0), 8.0, 2.0
-ETA_OFFSET = np.array([0.05, -0.05, 0.005, -0.005, 0.1])
+_BODY = builtin("sphere-sliding").table("system.parameters")
+#: The paper's end-effector body (Example 3): mass [kg] and principal inertias [kg m^2], as the
+#: shipped ``sphere-sliding`` file gives them (``ur5-sphere`` compares its arm with this body).
+MASS, INERTIA = float(_BODY["mass"]), tuple(float(x) for x in _BODY["inertia"])
 
 
-def sliding_reference() -> FunctionReference:
-    w = 2 * np.pi / PERIOD
-    return FunctionReference(lambda t: np.array([LATITUDE, w * t, 0.0, 0.0, 0.0]),
-                             lambda t: np.array([0.0, w, 0.0, 0.0, 0.0]),
-                             lambda t: np.zeros(5))
+def sliding_scenario() -> Built:
+    """The sliding run (Example 3), built from the shipped ``sphere-sliding`` scenario: the body,
+    its contact chart, the hybrid controller and the initial state (``task.offset`` off eta_d(0))."""
+    return build(builtin("sphere-sliding"))
 
 
-def sliding_scenario():
-    body = RigidBody(MASS, INERTIA, gravity=9.81, constraints=[FlatFingerOnSphere(np.zeros(3), RHO)])
-    chart = FingerOnSphereChart(RHO)
-    ref = sliding_reference()
-    ctrl = HybridPositionForceController(body, chart, KP, KV, KI, ref, lam_d=[LAM_D])
-    q0 = chart.psi(ref(0.0).pos + ETA_OFFSET)
-    return body, chart, ctrl, q0, np.zeros(6)
+def sphere_geometry(settings: dict) -> tuple[np.ndarray, float]:
+    """The sphere of a run, from its settings (the scenario as run, ``metrics["settings"]``).
+
+    Parameters
+    ----------
+    settings : dict
+        The scenario's data; its first ``[[constraints]]`` entry is the sphere.
+
+    Returns
+    -------
+    center : ndarray (3,)
+        Centre [m] (world frame).
+    radius : float
+        Radius [m].
+    """
+    c = settings["constraints"][0]
+    return np.asarray(c.get("center", (0.0, 0.0, 0.0)), float), float(c["radius"])
 
 
 #: Units of the contact coordinates eta = (u_o, v_o, u_f, v_f, psi): latitude and longitude of
@@ -108,7 +124,8 @@ def arm_joint_torques(J_s, wrench) -> np.ndarray:
 
 def _plot_sliding(runs, metrics, out):
     res = runs["main"]
-    chart = FingerOnSphereChart(RHO)
+    center, rho = sphere_geometry(metrics["settings"])
+    chart = FingerOnSphereChart(rho, center)
     files = []
     t = res.t
     fig, ax = figure(1, 2, figsize=(12, 3.8))
@@ -122,14 +139,14 @@ def _plot_sliding(runs, metrics, out):
     ax[0, 0].remove()
     a3 = fig.add_subplot(1, 2, 1, projection="3d")
     uu, vv = np.meshgrid(np.linspace(-np.pi / 2, np.pi / 2, 20), np.linspace(-np.pi, np.pi, 30))
-    a3.plot_wireframe(RHO * np.cos(uu) * np.cos(vv), -RHO * np.cos(uu) * np.sin(vv), RHO * np.sin(uu),
-                      lw=0.3, color="0.7")
-    pts = np.array([chart.pair.obj.point(phi[:2]) for phi in res.signals["phi"][::20]])
+    a3.plot_wireframe(center[0] + rho * np.cos(uu) * np.cos(vv), center[1] - rho * np.cos(uu) * np.sin(vv),
+                      center[2] + rho * np.sin(uu), lw=0.3, color="0.7")
+    pts = center + np.array([chart.pair.obj.point(phi[:2]) for phi in res.signals["phi"][::20]])
     a3.plot(pts[:, 0], pts[:, 1], pts[:, 2], "r", lw=1.5)
     a3.set_xlabel("x [m]")
     a3.set_ylabel("y [m]")
     a3.set_zlabel("z [m]")
-    equal_3d_axes(a3, np.zeros(3), RHO)
+    equal_3d_axes(a3, center, rho)
     a3.set_title("contact path on the sphere")
     ax[0, 1].plot(t, res.lam[:, 0], label="lambda")
     ax[0, 1].plot(t, res.signals["lam_d"][:, 0], "--", label="lambda_d")
@@ -145,63 +162,78 @@ def _plot_sliding(runs, metrics, out):
 
 
 @register("sphere-sliding", "Example 3: end-effector sliding on a sphere, hybrid position/force control (Figs. 8-9)",
-          default_duration=10.0, reference="Liu & Li 2002, Sec. IV, Example 3, Figs. 8-9", replot=_plot_sliding)
-def run_sliding(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
-    body, chart, ctrl, q0, v0 = sliding_scenario()
-    res = simulate(body, ctrl, q0, v0, duration, progress=progress, description="sphere-sliding")
+          reference="Liu & Li 2002, Sec. IV, Example 3, Figs. 8-9", replot=_plot_sliding)
+def run_sliding(sc: Scenario, progress: bool = False) -> ExampleOutput:
+    """Run the sliding task of ``sc`` (Example 3) and check the error dynamics of eq. 22.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The ``sphere-sliding`` scenario (shipped file or a file naming the example).
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    ExampleOutput
+    """
+    res = simulate_scenario(sc, progress=progress)
     e, ed = res.signals["e"], res.signals["edot"]
-    e_an, _ = linear_error_response(KP, KV, e[0], ed[0], res.t)
+    e_an, _ = linear_error_response(sc["controller.kp"], sc["controller.kv"], e[0], ed[0], res.t)
     metrics = res.metrics()
     metrics["eq22_max_deviation"] = float(np.max(np.abs(e - e_an)))
     R_dev = [abs(np.linalg.det(pose(q)[0]) - 1) for q in res.q[::100]]
     metrics["rotation_det_error_max"] = float(np.max(R_dev))
-    metrics["settings"] = {
-        "paper": {"mass": MASS, "inertia": INERTIA, "rho": RHO, "Kv": KV, "Kp": KP, "KI": KI, "gravity": 9.81},
-        "ours": {"latitude_deg": 30.0, "period_s": PERIOD, "lambda_d": LAM_D, "eta_offset": ETA_OFFSET.tolist(),
-                 "finger": "flat disc, radius 0.05 m", "control_period": 1e-3}}
+    metrics["settings"] = sc.to_dict()
 
     declare(metrics, constraint="m", position="rad, m", force="N",
             extra={"eq22_max_deviation": "rad, m", "rotation_det_error_max": "-"},
             targets={"constraint_violation_max": ("<=", 1e-10), "position_error_final": ("<=", 5e-3),
                      "force_error_final": ("<=", 1e-3), "eq22_max_deviation": ("<=", 1e-3)})
+    _, rho = sphere_geometry(metrics["settings"])
     return ExampleOutput({"main": res}, metrics, scene=lambda: body_on_sphere_scene(
-        res, RHO, "sphere-sliding: hybrid position/force control"))
-
+        res, rho, "sphere-sliding: hybrid position/force control"))
 
 
 # -- Example 4: rolling ------------------------------------------------------------------
-MU, GAMMA = 0.5, 0.01  # friction and torsional coefficients (ours)
-KP_ROLL, KI_ROLL = 5.0, 0.02  # velocity gain (ours, as K_p of Example 3) and the paper's K_I
-PATH_R, PATH_T = 0.02, 4.0  # contact path on the fingertip: circle of 20 mm, 4 s (ours)
+def rolling_scenario() -> Built:
+    """The rolling run (Example 4), built from the shipped ``sphere-rolling`` scenario: the body
+    with its sliding and rolling rows, the contact chart, the rolling basis, the velocity/force
+    controller and the initial state (``u(0) = u_d(0) + task.velocity_offset``)."""
+    return build(builtin("sphere-rolling"))
 
 
-def rolling_reference() -> FunctionReference:
-    """``u_d = alpha_f'_d`` for the fingertip path ``alpha_f(t) = r (cos w t - 1, sin w t)``."""
-    w = 2 * np.pi / PATH_T
-    return FunctionReference(lambda t: PATH_R * w * np.array([-np.sin(w * t), np.cos(w * t)]),
-                             lambda t: -PATH_R * w * w * np.array([np.cos(w * t), np.sin(w * t)]),
-                             lambda t: PATH_R * w**3 * np.array([np.sin(w * t), -np.cos(w * t)]))
+def reference_integral(ref, t) -> np.ndarray:
+    """The integral ``int_0^t r(s) ds`` of a reference along a time grid.
 
+    For the rolling task ``r = u_d = alpha_f'_d``, so ``alpha_f(0)`` plus this is the desired
+    contact path on the fingertip ``alpha_f,d(t)``.
 
-def rolling_lam_d(t: float) -> np.ndarray:
-    """Desired (f_n, f_x, f_y, m_z): 2 N pressing, a tangential 0.4 sin(t) N, no torsion (ours)."""
-    return np.array([LAM_D, 0.4 * np.sin(t), 0.0, 0.0])
+    Parameters
+    ----------
+    ref : Reference
+        In closed form for a :class:`~conmech.control.reference.HarmonicReference`, else by the
+        trapezoidal rule over ``t``.
+    t : array_like (N,)
+        Times [s], starting at 0.
 
+    Returns
+    -------
+    ndarray (N, m)
+    """
+    from ..control.reference import HarmonicReference
 
-def rolling_scenario():
-    from ..contact.bases import FingerRollingBasis
-    from ..contact.constraints import FingerRollingOnSphere
-    from ..control.velocity_force import HybridVelocityForceController
-
-    c = np.zeros(3)
-    body = RigidBody(MASS, INERTIA, gravity=9.81,
-                     constraints=[FlatFingerOnSphere(c, RHO), FingerRollingOnSphere(c, RHO)])
-    basis = FingerRollingBasis(RHO, c)
-    chart = FingerOnSphereChart(RHO, c)
-    ctrl = HybridVelocityForceController(body, basis, KP_ROLL, KI_ROLL, rolling_reference(), lam_d=rolling_lam_d)
-    q0 = chart.psi(np.array([LATITUDE, 0.0, 0.0, 0.0, 0.0]))
-    u0 = rolling_reference()(0.0).pos + np.array([0.005, -0.005])  # initial velocity error (ours)
-    return body, basis, chart, ctrl, q0, basis.jacobian(q0) @ u0
+    t = np.asarray(t, float)[:, None]
+    if isinstance(ref, HarmonicReference):
+        w = ref.omega
+        if w == 0.0:
+            wave = ref.amplitude * np.sin(ref.phase) * t
+        else:
+            wave = ref.amplitude * (np.cos(ref.phase) - np.cos(w * t + ref.phase)) / w
+        return ref.offset * t + ref.rate * t**2 / 2 + wave
+    u = np.array([ref(float(s)).pos for s in t[:, 0]])
+    steps = (u[1:] + u[:-1]) / 2 * np.diff(t[:, 0])[:, None]
+    return np.vstack((np.zeros((1, u.shape[1])), np.cumsum(steps, axis=0)))
 
 
 def _plot_rolling(runs, metrics, out):
@@ -245,19 +277,32 @@ def _plot_rolling(runs, metrics, out):
 
 
 @register("sphere-rolling", "Example 4: end-effector rolling on a sphere, hybrid velocity/force control (Figs. 12-14)",
-          default_duration=8.0, reference="Liu & Li 2002, Sec. IV, Example 4, Figs. 12-14", replot=_plot_rolling)
-def run_rolling(duration: float = 8.0, progress: bool = False) -> ExampleOutput:
+          reference="Liu & Li 2002, Sec. IV, Example 4, Figs. 12-14", replot=_plot_rolling)
+def run_rolling(sc: Scenario, progress: bool = False) -> ExampleOutput:
+    """Run the rolling task of ``sc`` (Example 4): the first-order velocity error dynamics and
+    the soft-finger friction cone of ``[contact]`` (mu, gamma).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The ``sphere-rolling`` scenario (shipped file or a file naming the example).
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    ExampleOutput
+    """
     from ..contact.constraints import soft_finger_cone_margin
     from ..control.analysis import first_order_error_response
 
-    body, basis, chart, ctrl, q0, v0 = rolling_scenario()
-    res = simulate(body, ctrl, q0, v0, duration, progress=progress, description="sphere-rolling")
+    b = build(sc)
+    res = simulate_scenario(sc, b, progress=progress)
     eu = res.signals["e_u"]
-    dev = float(np.max(np.abs(eu - first_order_error_response(KP_ROLL, eu[0], res.t))))
-    eta = np.array([chart.inverse(q) for q in res.q])
-    w = 2 * np.pi / PATH_T
-    af_d = eta[0, 2:4] + PATH_R * np.column_stack((np.cos(w * res.t) - 1, np.sin(w * res.t)))
-    margin = soft_finger_cone_margin(res.lam, MU, GAMMA)
+    dev = float(np.max(np.abs(eu - first_order_error_response(sc["controller.kp"], eu[0], res.t))))
+    eta = np.array([b.chart.inverse(q) for q in res.q])
+    af_d = eta[0, 2:4] + reference_integral(b.reference, res.t)
+    margin = soft_finger_cone_margin(res.lam, float(sc["contact.mu"]), float(sc["contact.gamma"]))
     # the contact coordinates (recomputed from the pose), the desired fingertip path and the
     # cone margin go into the CSV beside the controller's signals
     res = replace(res, signals=dict(res.signals, eta=eta, alpha_f_d=af_d, alpha_f_err=eta[:, 2:4] - af_d,
@@ -269,10 +314,7 @@ def run_rolling(duration: float = 8.0, progress: bool = False) -> ExampleOutput:
         "friction_cone_margin_min": float(margin.min()),
         "friction_cone_left_at": [float(outside[0])] if outside.size else [],
         "friction_cone_time_outside": float(outside.size * (res.t[1] - res.t[0])) if outside.size else 0.0,
-        "settings": {"paper": {"mass": MASS, "inertia": INERTIA, "rho": RHO, "KI": KI_ROLL},
-                     "ours": {"Kp": KP_ROLL, "mu": MU, "gamma": GAMMA, "path": "alpha_f circle r=0.02 m, 4 s",
-                              "lambda_d": "(2, 0.4 sin t, 0, 0)", "u0_error": [0.005, -0.005],
-                              "latitude_deg": 30.0}},
+        "settings": sc.to_dict(),
     })
 
     declare(metrics, constraint="m", velocity="m/s", force="N, N m",
@@ -280,5 +322,6 @@ def run_rolling(duration: float = 8.0, progress: bool = False) -> ExampleOutput:
                    "friction_cone_time_outside": "s"},
             targets={"constraint_violation_max": ("<=", 1e-10), "velocity_error_final": ("<=", 1e-3),
                      "force_error_final": ("<=", 1e-3), "friction_cone_margin_min": (">=", 0.0)})
+    _, rho = sphere_geometry(metrics["settings"])
     return ExampleOutput({"main": res}, metrics, scene=lambda: body_on_sphere_scene(
-        res, RHO, "sphere-rolling: hybrid velocity/force control"))
+        res, rho, "sphere-rolling: hybrid velocity/force control"))

@@ -1,7 +1,9 @@
 """Example 1 — the spherical pendulum, passive (tau = 0), with projection stabilization.
 
-Settings (ours): m = 1 kg, r = 1 m, g = 9.81 m/s^2, released at mu0 = -60 deg (below the
-equator), nu0 = 0 with a horizontal speed of 0.8 m/s; control period 1 ms, RK4.
+The settings live in the shipped scenario file ``spherical-pendulum.toml`` (``conmech show
+spherical-pendulum``; metrics.json repeats them): ours, since the paper gives none — m = 1 kg,
+r = 1 m, g = 9.81 m/s^2, released at mu0 = -60 deg (below the equator), nu0 = 0 with a
+horizontal speed of 0.8 m/s; 1 ms steps, RK4 with projection stabilization.
 Metrics add the paper's check at the final state: eq. 12 (projection route) vs eq. 14
 (Christoffel symbols of the induced metric) for the induced acceleration, and eq. 13.
 """
@@ -12,24 +14,42 @@ import numpy as np
 
 from .. import geometry
 from ..dynamics.connection import induced_covariant_derivative
-from ..models.pendulum import spherical_chart, spherical_pendulum
-from ..simulation import simulate
+from ..dynamics.constrained import constrained_dynamics
+from ..models.pendulum import spherical_chart
+from ..scenario import Scenario, builtin
+from ..scenario.build import build, simulate_scenario
 from .base import ExampleOutput, declare, register
 from .plotting import figure, save, semilog_violation
 from .scenes import pendulum_scene
 
-M_, R_, G_ = 1.0, 1.0, 9.81
-MU0, NU0, SPEED0 = np.deg2rad(-60.0), 0.0, 0.8
+
+def initial_state(r: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The initial state of the shipped ``spherical-pendulum`` scenario.
+
+    Parameters
+    ----------
+    r : float, optional
+        Radius of the sphere [m]; default the file's ``system.parameters.r``.
+
+    Returns
+    -------
+    q0 : ndarray (3,)
+        The bob's position [m]: ``psi(task.start)`` of the spherical chart.
+    v0 : ndarray (3,)
+        Its velocity [m/s] (``system.v0``).
+    """
+    sc = builtin("spherical-pendulum")
+    r = float(sc["system.parameters.r"]) if r is None else float(r)
+    return spherical_chart(r).psi(sc.array("task.start")), sc.array("system.v0")
 
 
-def initial_state(r: float = R_):
-    q0 = r * np.array([np.cos(MU0) * np.cos(NU0), np.cos(MU0) * np.sin(NU0), np.sin(MU0)])
-    v0 = np.array([0.0, SPEED0, 0.0])
-    return q0, v0
+def _radius(settings: dict) -> float:
+    return float(settings["system"]["parameters"].get("r", 1.0))
 
 
 def _plot_pendulum(runs, metrics, out):
     res = runs["main"]
+    r = _radius(metrics["settings"])
     files = []
     fig, ax = figure(1, 2, figsize=(11, 4))
     a3 = fig.add_subplot(1, 2, 1, projection="3d")
@@ -39,7 +59,7 @@ def _plot_pendulum(runs, metrics, out):
     a3.set_ylabel("y [m]")
     a3.set_zlabel("z [m]")
     for lim in (a3.set_xlim, a3.set_ylim, a3.set_zlim):  # equal scaling: the sphere's bounding cube
-        lim(-R_, R_)
+        lim(-r, r)
     a3.set_box_aspect((1, 1, 1))
     a3.set_title("trajectory on the sphere")
     a = ax[0, 1]
@@ -57,19 +77,28 @@ def _plot_pendulum(runs, metrics, out):
 
 
 @register("spherical-pendulum", "Example 1: passive spherical pendulum, projection-stabilized RK4 at 1 ms",
-          default_duration=10.0, reference="Liu & Li 2002, Sec. II, Example 1", replot=_plot_pendulum)
-def run(duration: float = 10.0, progress: bool = False, stabilization: str = "projection") -> ExampleOutput:
-    sys_ = spherical_pendulum(M_, R_, G_)
-    chart = spherical_chart(R_)
-    q0, v0 = initial_state()
-    res = simulate(sys_, None, q0, v0, duration, stabilization=stabilization, progress=progress,
-                   description="spherical-pendulum")
+          reference="Liu & Li 2002, Sec. II, Example 1", replot=_plot_pendulum)
+def run(sc: Scenario, progress: bool = False) -> ExampleOutput:
+    """Run the passive pendulum of ``sc`` and check eqs. 12-14 at its final state.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The ``spherical-pendulum`` scenario (shipped file or a file naming the example).
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    ExampleOutput
+    """
+    b = build(sc)
+    sys_, chart = b.model, b.chart
+    res = simulate_scenario(sc, b, progress=progress)
     # eq. 12 vs eq. 14 at the final state
     q, v = res.q[-1], res.v[-1]
     t = sys_.terms(q, v)
-    from ..dynamics.constrained import constrained_dynamics
-
-    dyn = constrained_dynamics(t.M, t.C + t.N, t.A, t.b, np.zeros(3))
+    dyn = constrained_dynamics(t.M, t.C + t.N, t.A, t.b, np.zeros(sys_.n))
     split = geometry.levi_civita_split(t.M, t.C, t.A, dyn.qdd)
     phi = chart.inverse(q)
     phidot = chart.inverse_velocity(q, v)
@@ -80,7 +109,7 @@ def run(duration: float = 10.0, progress: bool = False, stabilization: str = "pr
     S13 = -(phidot[0] ** 2 + np.cos(mu) ** 2 * phidot[1] ** 2) * q
     metrics = res.metrics()
     metrics.update({
-        "settings": {"m": M_, "r": R_, "g": G_, "mu0_deg": -60.0, "speed0": SPEED0, "source": "ours"},
+        "settings": sc.to_dict(),
         "eq12_vs_eq14_max_abs": float(np.max(np.abs(split.induced - eq14))),
         "eq13_S_max_abs_error": float(np.max(np.abs(split.curvature - S13))),
     })
@@ -88,5 +117,6 @@ def run(duration: float = 10.0, progress: bool = False, stabilization: str = "pr
     declare(metrics, constraint="m^2", extra={"eq12_vs_eq14_max_abs": "m/s^2", "eq13_S_max_abs_error": "m/s^2"},
             targets={"constraint_violation_max": ("<=", 1e-10), "energy_drift_relative": ("<=", 1e-8),
                      "eq12_vs_eq14_max_abs": ("<=", 1e-10)})
+    r = _radius(metrics["settings"])
     return ExampleOutput({"main": res}, metrics, scene=lambda: pendulum_scene(
-        res, R_, "spherical pendulum (Example 1)"))
+        res, r, "spherical pendulum (Example 1)"))

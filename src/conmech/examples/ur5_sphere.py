@@ -3,70 +3,129 @@
 Full arm dynamics from Pinocchio; the constraint is the flat tool plane (frame ``tool0``,
 z = 0) tangent to a sphere of radius 125 mm; the controller is the unified hybrid law
 (eq. 20) on the arm's joint space with the contact coordinates eta as the chart
-(``dq/deta = J_a^-1 J_eta``, no inverse kinematics). Paper's gains (K_v = 10, K_p = 5,
-K_I = 0.02). Ours (stated in metrics.json): sphere centre (0.6125, 0.1, 0.192) m in the base
-frame; the contact oscillates along the circle of latitude 60 deg,
-``v_o(t) = pi + 0.5 sin(2 pi t / 8)``, tool centre at the contact (alpha_f = 0),
-psi = pi/2; lambda_d = 2 N; initial error (0.03, -0.03) rad, (3, -3) mm, 0.05 rad; gravity on.
-Needs the 'pinocchio' extra.
+(``dq/deta = J_a^-1 J_eta``, no inverse kinematics), beside the paper's route (eq. 30: the
+end-effector law's wrench mapped by ``tau = J_a^T F``). The settings live in the shipped
+scenario file ``ur5-sphere.toml`` (``conmech show ur5-sphere``) and every metrics.json repeats
+them: the paper's gains (K_v = 10, K_p = 5, K_I = 0.02) and radius; ours: the sphere centre
+(0.6125, 0.1, 0.192) m in the base frame, the contact along the circle of latitude 60 deg,
+``v_o(t) = pi + 0.5 sin(2 pi t / 8)``, the tool centre at the contact (alpha_f = 0),
+psi = pi/2, lambda_d = 2 N, an initial error (0.03, -0.03) rad, (3, -3) mm, 0.05 rad, gravity
+on. Needs the 'pinocchio' extra.
 """
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
 from ..control.analysis import linear_error_response
-from ..control.hybrid import HybridPositionForceController
-from ..control.reference import FunctionReference
-from ..simulation import Projection, simulate
+from ..control.reference import HarmonicReference
+from ..scenario import Scenario, builtin, dump_toml, loads
+from ..scenario.build import Built, build, make_controller, simulate_scenario
 from .base import ExampleOutput, declare, register
 from .plotting import figure, save
 from .sphere import arm_joint_torques, eta_response, gap_panel
 
-CENTER, RHO = np.array([0.6125, 0.1, 0.192]), 0.125
-KV, KP, KI, LAM_D = 10.0, 5.0, 0.02, 2.0
-LAT, PSI, AMP, PERIOD = np.deg2rad(60.0), np.pi / 2, 0.5, 8.0
-Q_SEED = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.0])
-OFFSET = np.array([0.03, -0.03, 0.003, -0.003, 0.05])
+#: The shipped scenario of this example (``conmech/scenario/files/ur5-sphere.toml``).
+SCENARIO = "ur5-sphere"
+
+_SHIPPED = builtin(SCENARIO)
+#: Values of the shipped file, for code that assembles the task by hand (tests, benchmarks): the
+#: sphere's centre [m] and radius [m], the gains K_p [1/s^2], K_v [1/s], K_I [1/s] and lambda_d [N].
+CENTER = _SHIPPED.array("constraints[0].center")
+RHO = float(_SHIPPED["constraints[0].radius"])
+KP, KV, KI = (float(_SHIPPED[f"controller.{g}"]) for g in ("kp", "kv", "ki"))
+LAM_D = float(_SHIPPED["force.newtons"][0])
 
 
-def ur5_reference() -> FunctionReference:
-    w = 2 * np.pi / PERIOD
-    return FunctionReference(lambda t: np.array([LAT, np.pi + AMP * np.sin(w * t), 0.0, 0.0, PSI]),
-                             lambda t: np.array([0.0, AMP * w * np.cos(w * t), 0.0, 0.0, 0.0]),
-                             lambda t: np.array([0.0, -AMP * w * w * np.sin(w * t), 0.0, 0.0, 0.0]))
+def sphere_of(sc: Scenario) -> tuple[np.ndarray, float]:
+    """The sphere of a scenario's first constraint (``flat-tool-on-sphere``).
+
+    Parameters
+    ----------
+    sc : Scenario
+
+    Returns
+    -------
+    center : ndarray (3,)
+        Its centre [m] in the base frame.
+    radius : float
+        Its radius [m].
+    """
+    return sc.array("constraints[0].center"), float(sc["constraints[0].radius"])
 
 
-@functools.lru_cache(maxsize=4)
-def _contact_chart(gap_tolerance: float | None):
-    """The sphere's contact chart (built once per process: its symbolic maps take a second)."""
-    from ..contact.charts import FingerOnSphereChart
+def lam_d_of(sc: Scenario) -> float:
+    """The desired normal force lambda_d [N] of a scenario (``force.newtons``).
 
-    return FingerOnSphereChart(RHO, center=CENTER, gap_tolerance=gap_tolerance)
+    Parameters
+    ----------
+    sc : Scenario
+    """
+    return float(sc.array("force.newtons")[0])
+
+
+def scenario_of(metrics: dict) -> Scenario:
+    """The scenario a run recorded in its metrics, e.g. to redraw its figures from a saved
+    ``metrics.json``.
+
+    Parameters
+    ----------
+    metrics : dict
+        A run's metrics: ``metrics["settings"]`` is the scenario as run (``Scenario.to_dict``).
+    """
+    return loads(dump_toml(metrics["settings"]), source=metrics.get("scenario", {}).get("source", "metrics.json"))
+
+
+def ur5_reference(sc: Scenario | None = None) -> HarmonicReference:
+    """The contact-coordinate reference eta_d(t) of ``[reference]``.
+
+    Parameters
+    ----------
+    sc : Scenario, optional
+        Default: the shipped ``ur5-sphere``, whose eta_d is
+        ``(60 deg, pi + 0.5 sin(2 pi t / 8), 0, 0, pi/2)`` [rad, rad, m, m, rad].
+    """
+    sc = sc if sc is not None else _SHIPPED
+    return HarmonicReference(sc.array("reference.offset"), sc.array("reference.amplitude", 0.0),
+                             float(sc.get("reference.omega", 0.0)), sc.array("reference.phase", 0.0),
+                             sc.array("reference.rate", 0.0))
 
 
 def ur5_scenario(gap_tolerance: float | None = None):
-    """(arm, chart, controller, q0, v0) of the UR5 task; ``gap_tolerance`` widens the chart
-    around the contact (see :class:`~conmech.contact.charts.FingerOnSphereChart`) for plants
-    with a soft contact."""
-    from ..backends.arm_chart import ArmContactChart
-    from ..backends.pinocchio import FlatToolOnSphere, PinocchioSystem, load_example_robot
-    model = load_example_robot("ur5")
-    arm = PinocchioSystem(model, [FlatToolOnSphere("tool0", CENTER, RHO)])
-    chart = ArmContactChart(model, "tool0", _contact_chart(gap_tolerance), system=arm, seed=Q_SEED)
-    ref = ur5_reference()
-    q0 = chart.psi(ref(0.0).pos + OFFSET)
-    ctrl = HybridPositionForceController(arm, chart, KP, KV, KI, ref, lam_d=[LAM_D])
-    return arm, chart, ctrl, q0, np.zeros(6)
+    """``(arm, chart, controller, q0, v0)`` of the shipped ``ur5-sphere`` scenario.
+
+    Parameters
+    ----------
+    gap_tolerance : float, optional
+        Widen the chart around the contact to this gap [m] (``task.gap_tolerance``; see
+        :class:`~conmech.contact.charts.FingerOnSphereChart`), for plants with a soft contact.
+
+    Returns
+    -------
+    arm : PinocchioSystem
+    chart : ArmContactChart
+    controller : HybridPositionForceController
+    q0, v0 : ndarray (6,)
+    """
+    over = [f"task.gap_tolerance={float(gap_tolerance)!r}"] if gap_tolerance is not None else []
+    b = build(builtin(SCENARIO, over))
+    return b.model, b.chart, b.controller, b.q0, b.v0
 
 
-def eq30_torques(chart, res) -> tuple[np.ndarray, np.ndarray]:
-    """The paper's route (eq. 30) along a logged run: the end-effector law of Example 3
-    (the 0.91 kg end-effector model with the same gains and references) gives a wrench F at
-    the tool, mapped by ``tau = J_a^T F``. It ignores the arm's own dynamics, which is what
+def eq30_torques(sc: Scenario, built: Built, res) -> tuple[np.ndarray, np.ndarray]:
+    """The paper's route (eq. 30) along a logged run: the end-effector law of Example 3 (the
+    end-effector model of ``[eq30]``, the gains and references of the scenario) gives a wrench F
+    at the tool, mapped by ``tau = J_a^T F``. It ignores the arm's own dynamics, which is what
     the comparison with the joint-space law (eq. 20) shows.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The run's scenario.
+    built : Built
+        What :func:`~conmech.scenario.build.build` made of it (the chart, reference, lambda_d).
+    res : SimulationResult
+        The run.
 
     Returns
     -------
@@ -77,10 +136,12 @@ def eq30_torques(chart, res) -> tuple[np.ndarray, np.ndarray]:
     from ..contact.constraints import FlatFingerOnSphere
     from ..control.interface import Measurement
     from ..dynamics.rigid_body import RigidBody
-    from .sphere import INERTIA, MASS
 
-    ee = RigidBody(MASS, INERTIA, gravity=9.81, constraints=[FlatFingerOnSphere(CENTER, RHO)])
-    law = HybridPositionForceController(ee, chart.contact, KP, KV, KI, ur5_reference(), lam_d=[LAM_D])
+    chart = built.chart
+    center, rho = sphere_of(sc)
+    ee = RigidBody(float(sc["eq30.mass"]), sc.array("eq30.inertia"), gravity=float(sc["eq30.gravity"]),
+                   constraints=[FlatFingerOnSphere(center, rho)])
+    law = make_controller(sc, ee, chart.contact, None, built.reference, built.lam_d, kind="hybrid")
     Js = np.empty((res.t.shape[0], 6, 6))
     F = np.empty((res.t.shape[0], 6))
     cond = np.empty(res.t.shape[0])
@@ -92,7 +153,14 @@ def eq30_torques(chart, res) -> tuple[np.ndarray, np.ndarray]:
 
 
 def tool_points(model, qs, frame: str = "tool0") -> np.ndarray:
-    """World positions (F, 3) of ``frame`` over configurations ``qs`` (F, nq) (Pinocchio)."""
+    """World positions (F, 3) [m] of ``frame`` over configurations ``qs`` (Pinocchio).
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+    qs : array_like (F, nq)
+    frame : str
+    """
     import pinocchio as pin
 
     data, fid = model.createData(), model.getFrameId(frame)
@@ -103,20 +171,37 @@ def tool_points(model, qs, frame: str = "tool0") -> np.ndarray:
     return out
 
 
-def arm_on_sphere_scene(res, model, title: str, bodies=None):
-    """The replay of an arm whose tool slides on the sphere: the arm (its URDF visual meshes,
-    or ``bodies``), the sphere, the contact path so far, and the measured and desired normal
-    forces on the sphere [N] at the tool point."""
+def arm_on_sphere_scene(sc: Scenario, res, model, title: str, bodies: list | None = None):
+    """The replay of an arm whose tool slides on the scenario's sphere: the arm (its URDF visual
+    meshes, or ``bodies``), the sphere, the contact path so far, and the measured and desired
+    normal forces on the sphere [N] at the tool point.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The run's scenario (the robot, the constraint's frame and sphere).
+    res : SimulationResult
+    model : pinocchio.Model
+        The arm's kinematics.
+    title : str
+    bodies : list of conmech.viewer.Body, optional
+        The arm's bodies (default: its URDF visual meshes at the logged joint angles).
+
+    Returns
+    -------
+    conmech.viewer.Scene
+    """
     from ..backends.pinocchio import load_example_robot_visual
     from ..viewer import Arrow, Scene, Trace, frame_indices, pinocchio_bodies, sphere_body
 
+    center, rho = sphere_of(sc)
     idx = frame_indices(res.t)
     qs = res.q[idx]
-    P = tool_points(model, qs)
-    n = (P - CENTER) / np.linalg.norm(P - CENTER, axis=1, keepdims=True)  # outward normal
+    P = tool_points(model, qs, sc["constraints[0].frame"])
+    n = (P - center) / np.linalg.norm(P - center, axis=1, keepdims=True)  # outward normal
     if bodies is None:
-        bodies = pinocchio_bodies(model, qs, load_example_robot_visual("ur5"))
-    return Scene(times=res.t[idx], bodies=bodies + [sphere_body("sphere", CENTER, RHO)],
+        bodies = pinocchio_bodies(model, qs, load_example_robot_visual(sc["system.robot"]))
+    return Scene(times=res.t[idx], bodies=bodies + [sphere_body("sphere", center, rho)],
                  arrows=[Arrow("desired", "desired normal force lambda_d (on the sphere)", P,
                                -n * res.signals["lam_d"][idx, :1], 0x2CA02C, width=2.2, opacity=0.4),
                          Arrow("measured", "measured normal force lambda (on the sphere)", P,
@@ -126,8 +211,10 @@ def arm_on_sphere_scene(res, model, title: str, bodies=None):
 
 def _plot_ur5(runs, metrics, out):
     res = runs["main"]
-    chart = ur5_scenario()[1]
-    tau30, _ = eq30_torques(chart, res)
+    sc = scenario_of(metrics)
+    b = build(sc)
+    chart = b.chart
+    tau30, _ = eq30_torques(sc, b, res)
     files = []
     t = res.t
     fig, ax = figure(1, 3, figsize=(16, 3.8))
@@ -155,27 +242,20 @@ def _plot_ur5(runs, metrics, out):
 
 
 @register("ur5-sphere", "Example 3 on the UR5 (Pinocchio dynamics): flat tool sliding on a sphere, joint torques",
-          default_duration=10.0, reference="Liu & Li 2002, Example 3 carried onto a UR5", replot=_plot_ur5)
-def run_ur5(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
-    arm, chart, ctrl, q0, v0 = ur5_scenario()
-    # projection to 1e-12 m (a picometre) instead of the default 1e-14: most RK4 periods then need no
-    # Gauss-Newton step (the residual after a 1 ms step is already ~1e-14 m here)
-    res = simulate(arm, ctrl, q0, v0, duration, stabilization=Projection(tol=1e-12), progress=progress,
-                   description="ur5-sphere")
+          reference="Liu & Li 2002, Example 3 carried onto a UR5", replot=_plot_ur5)
+def run_ur5(sc: Scenario, progress: bool = False) -> ExampleOutput:
+    b = build(sc)
+    res = simulate_scenario(sc, b, progress=progress, description="ur5-sphere")
     e, ed = res.signals["e"], res.signals["edot"]
-    e_an, _ = linear_error_response(KP, KV, e[0], ed[0], res.t)
-    tau30, conds = eq30_torques(chart, res)
+    e_an, _ = linear_error_response(sc["controller.kp"], sc["controller.kv"], e[0], ed[0], res.t)
+    tau30, conds = eq30_torques(sc, b, res)
     metrics = res.metrics()
     metrics["eq30_vs_eq20_torque_rms"] = float(np.sqrt(np.mean((tau30 - res.tau) ** 2)))
     metrics["eq20_torque_rms"] = float(np.sqrt(np.mean(res.tau ** 2)))
     metrics["eq22_max_deviation"] = float(np.max(np.abs(e - e_an)))
     metrics["arm_jacobian_condition_max"] = float(np.max(conds))
     metrics["joint_torque_max_abs"] = np.abs(res.tau).max(axis=0).tolist()
-    metrics["settings"] = {"paper": {"Kv": KV, "Kp": KP, "KI": KI, "rho": RHO},
-                           "ours": {"robot": "UR5 (example-robot-data), frame tool0", "center": CENTER.tolist(),
-                                    "projection_tol_m": 1e-12,
-                                    "latitude_deg": 60.0, "v_o": "pi + 0.5 sin(2 pi t / 8)", "psi": PSI,
-                                    "lambda_d": LAM_D, "offset": OFFSET.tolist()}}
+    metrics["settings"] = sc.to_dict()
 
     declare(metrics, constraint="m", position="rad, m", force="N",
             extra={"eq30_vs_eq20_torque_rms": "N m", "eq20_torque_rms": "N m", "eq22_max_deviation": "rad, m",
@@ -183,4 +263,4 @@ def run_ur5(duration: float = 10.0, progress: bool = False) -> ExampleOutput:
             targets={"constraint_violation_max": ("<=", 1e-10), "position_error_final": ("<=", 5e-3),
                      "force_error_final": ("<=", 1e-3), "eq22_max_deviation": ("<=", 1e-3)})
     return ExampleOutput({"main": res}, metrics, scene=lambda: arm_on_sphere_scene(
-        res, arm.model, "ur5-sphere: hybrid position/force control"))
+        sc, res, b.plant.model, "ur5-sphere: hybrid position/force control"))

@@ -1,0 +1,584 @@
+"""From a scenario to a run: the model, chart, reference, force reference, controller, plant, sensor.
+
+:func:`build` reads a validated :class:`~conmech.scenario.schema.Scenario` and returns a
+:class:`Built` (everything :func:`~conmech.simulation.simulate` needs); :func:`simulate_scenario`
+runs it. The built-in examples build through the same function and add their own metrics and
+figures; a scenario of your own runs on :func:`run_generic`.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import inspect
+import sys
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..control.reference import (
+    ConstantReference,
+    HarmonicReference,
+    MinimumJerkReference,
+    Reference,
+    SplineReference,
+)
+from ..dynamics.constrained import row_force_scale
+from ..dynamics.system import ConstrainedSystem
+from ..simulation import ForceSensor, Projection, simulate
+from ..simulation.result import SimulationResult
+from .schema import Scenario, ScenarioError
+
+__all__ = ["Built", "build", "simulate_scenario", "make_controller", "load_callable", "MODELS"]
+
+
+@dataclass(frozen=True)
+class Built:
+    """Everything one scenario run needs.
+
+    Attributes
+    ----------
+    model : ConstrainedSystem
+        The controller's model.
+    plant : ConstrainedSystem or engine plant
+        What is integrated (the model, a model with other parameters, or MuJoCo).
+    chart, basis : Chart or None
+        The task chart (position tasks) and velocity basis (velocity tasks).
+    reference : Reference or None
+    lam_d : callable or ndarray or None
+        The force reference ``t -> lam_d`` (or a constant).
+    controller : object or None
+    q0, v0 : ndarray
+    sensor : ForceSensor or None
+    simulate_kwargs : dict
+        The keyword arguments of :func:`~conmech.simulation.simulate` (period, integrator, ...).
+    duration : float
+        Simulated time [s].
+    settings : dict
+        What was built, as JSON-ready values (``metrics["scenario"]``).
+    """
+
+    model: Any
+    plant: Any
+    chart: Any
+    basis: Any
+    reference: Reference | None
+    lam_d: Any
+    controller: Any
+    q0: np.ndarray
+    v0: np.ndarray
+    sensor: ForceSensor | None
+    simulate_kwargs: dict
+    duration: float
+    settings: dict = field(default_factory=dict)
+
+
+# -- user code --------------------------------------------------------------------------------
+def load_callable(spec: str, base_dir: Path, key: str, sc: Scenario) -> Callable:
+    """``"pkg.module:function"`` or ``"path/to/file.py:function"`` (relative to ``base_dir``) -> the
+    function."""
+    if ":" not in spec:
+        raise sc.fail(key, f"= {spec!r}: write module:function or path/to/file.py:function")
+    mod_name, func = spec.rsplit(":", 1)
+    try:
+        if mod_name.endswith(".py"):
+            path = (Path(base_dir) / mod_name).resolve()
+            if not path.is_file():
+                raise sc.fail(key, f"= {spec!r}: no file {str(path)!r}")
+            name = f"conmech_scenario_{path.stem}_{abs(hash(str(path)))}"
+            module = sys.modules.get(name)
+            if module is None:
+                spec_ = importlib.util.spec_from_file_location(name, path)
+                module = importlib.util.module_from_spec(spec_)
+                sys.modules[name] = module
+                spec_.loader.exec_module(module)
+        else:
+            module = importlib.import_module(mod_name)
+    except ImportError as exc:
+        raise sc.fail(key, f"= {spec!r}: cannot import {mod_name!r} ({exc})") from None
+    fn = getattr(module, func, None)
+    if not callable(fn):
+        raise sc.fail(key, f"= {spec!r}: {mod_name!r} has no function {func!r}")
+    return fn
+
+
+def _call(fn: Callable, params: Mapping, key: str, sc: Scenario, **extra):
+    """``fn(**extra, **params)`` with the parameters it accepts (a parameter it does not take is an
+    error unless it takes ``**kwargs``)."""
+    sig = inspect.signature(fn)
+    takes_all = any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values())
+    unknown = [k for k in params if k not in sig.parameters and not takes_all]
+    if unknown:
+        raise sc.fail(key, f"has {unknown[0]!r}, which {getattr(fn, '__name__', fn)} does not take; it takes "
+                           f"{', '.join(p for p in sig.parameters if p not in extra) or 'no parameters'}")
+    return fn(**extra, **params)
+
+
+# -- built-in models --------------------------------------------------------------------------
+def _ellipse(sc: Scenario, params: dict):
+    from ..models.ellipse import ellipse_robot
+
+    return _call(ellipse_robot, params, "system.parameters", sc)
+
+
+def _ellipse_charts(sc, system, params):
+    from ..models.ellipse import ellipse_angle_chart, ellipse_x_chart
+
+    geo = {k: params[k] for k in ("x0", "y0") if k in params}
+    return {"x": lambda: ellipse_x_chart(**geo), "angle": lambda: ellipse_angle_chart(**geo)}
+
+
+def _pendulum(sc: Scenario, params: dict):
+    from ..models.pendulum import spherical_pendulum
+
+    return _call(spherical_pendulum, params, "system.parameters", sc)
+
+
+def _pendulum_charts(sc, system, params):
+    from ..models.pendulum import spherical_chart
+
+    return {"spherical": lambda: spherical_chart(params.get("r", 1.0))}
+
+
+def _sphere_of(sc: Scenario, kinds: tuple[str, ...]):
+    """(index, center, radius) of the first constraint of one of ``kinds``."""
+    for i, c in enumerate(sc.get("constraints", ())):
+        if c.get("kind") in kinds:
+            return i, np.asarray(c.get("center", (0.0, 0.0, 0.0)), float), float(sc[f"constraints[{i}].radius"])
+    return None
+
+
+def _rigid_body(sc: Scenario, params: dict):
+    from ..contact.constraints import FingerRollingOnSphere, FlatFingerOnSphere
+    from ..dynamics.rigid_body import RigidBody
+
+    kinds = {"flat-finger-on-sphere": FlatFingerOnSphere, "finger-rolling-on-sphere": FingerRollingOnSphere}
+    cons = []
+    for i, c in enumerate(sc.get("constraints", ())):
+        if c["kind"] not in kinds:
+            raise sc.fail(f"constraints[{i}].kind", f"= {c['kind']!r}: a rigid body takes "
+                                                    f"{', '.join(repr(k) for k in kinds)}")
+        cons.append(kinds[c["kind"]](np.asarray(c.get("center", (0.0, 0.0, 0.0)), float),
+                                     float(sc[f"constraints[{i}].radius"])))
+    p = dict(params)
+    for need in ("mass", "inertia"):
+        if need not in p:
+            raise sc.fail("system.parameters", f"needs {need!r} for a rigid body")
+    body = RigidBody(float(p.pop("mass")), np.asarray(p.pop("inertia"), float), gravity=float(p.pop("gravity", 9.81)),
+                     constraints=cons)
+    if p:
+        extra = next(iter(p))
+        raise sc.fail(f"system.parameters.{extra}", "is not a parameter of a rigid body; it takes mass, inertia, "
+                                                    "gravity")
+    return body
+
+
+def _rigid_body_charts(sc, system, params):
+    from ..contact.bases import FingerRollingBasis
+    from ..contact.charts import FingerOnSphereChart
+
+    s = _sphere_of(sc, ("flat-finger-on-sphere",))
+    if s is None:
+        return {}
+    _, center, radius = s
+    gap = sc.get("task.gap_tolerance")
+    return {"contact": lambda: FingerOnSphereChart(radius, center, gap_tolerance=gap),
+            "rolling": lambda: FingerRollingBasis(radius, center)}
+
+
+def _closed_chain(sc: Scenario, params: dict):
+    from ..models.closed_chain import ClosedChainMechanism, PlanarChain
+
+    chains = []
+    for i, c in enumerate(sc["system.chains"]):
+        try:
+            chains.append(PlanarChain(tuple(c["base"]), tuple(c["links"]), tuple(c["masses"]),
+                                      tuple(bool(a) for a in c["actuated"]), name=c.get("name", f"chain {i}")))
+        except KeyError as exc:
+            raise sc.fail(f"system.chains[{i}]", f"needs {exc.args[0]!r}") from None
+        except ValueError as exc:
+            raise sc.fail(f"system.chains[{i}]", f": {exc}") from None
+    return _call(ClosedChainMechanism, params, "system.parameters", sc, chains=chains)
+
+
+def _closed_chain_charts(sc, system, params):
+    from ..models.closed_chain import endpoint_chart
+
+    def endpoint():
+        br = sc.get("task.branches")
+        if br is None or len(br) != len(sc["system.chains"]):
+            raise sc.fail("task.branches", f"needs one elbow branch (+1 or -1) per chain ({len(sc['system.chains'])})")
+        return endpoint_chart(system, tuple(int(b) for b in br))
+
+    return {"endpoint": endpoint}
+
+
+#: Built-in models: name -> (build(scenario, parameters), charts(scenario, system, parameters)).
+MODELS: dict[str, tuple[Callable, Callable]] = {
+    "ellipse-robot": (_ellipse, _ellipse_charts),
+    "spherical-pendulum": (_pendulum, _pendulum_charts),
+    "rigid-body": (_rigid_body, _rigid_body_charts),
+    "closed-chain": (_closed_chain, _closed_chain_charts),
+}
+
+
+# -- robots -----------------------------------------------------------------------------------
+def _robot_model(sc: Scenario):
+    from ..backends.pinocchio import load_example_robot
+
+    if "system.robot" in sc:
+        try:
+            return load_example_robot(sc["system.robot"])
+        except KeyError as exc:
+            raise sc.fail("system.robot", f"= {sc['system.robot']!r}: {exc.args[0]}") from None
+    import pinocchio as pin
+
+    path = (sc.base_dir / sc["system.urdf"]).resolve()
+    if not path.is_file():
+        raise sc.fail("system.urdf", f"= {sc['system.urdf']!r}: no file {str(path)!r}")
+    return pin.buildModelFromUrdf(str(path))
+
+
+def _robot_constraints(sc: Scenario, model):
+    from ..backends import pinocchio as bp
+    from ..contact import surfaces
+
+    frames = {f.name for f in model.frames}
+    out = []
+    for i, c in enumerate(sc.get("constraints", ())):
+        at = f"constraints[{i}]"
+        kind, frame = c["kind"], sc[f"{at}.frame"]
+        if frame not in frames:
+            raise sc.fail(f"{at}.frame", f"= {frame!r} is not a frame of the model; frames: "
+                                         f"{', '.join(sorted(frames))}")
+        if kind == "flat-tool-on-sphere":
+            out.append(bp.FlatToolOnSphere(frame, sc.array(f"{at}.center"), float(sc[f"{at}.radius"])))
+        elif kind == "point-on-sphere":
+            out.append(bp.PointOnSphere(frame, sc.array(f"{at}.center"), float(sc[f"{at}.radius"])))
+        elif kind == "point-fixed":
+            out.append(bp.PointFixed(frame, sc.array(f"{at}.target")))
+        elif kind == "frame-welded":
+            out.append(bp.FrameWelded(frame, sc.array(f"{at}.target")))
+        elif kind == "planar-contact":
+            out.append(bp.PlanarContact(frame, sc.array(f"{at}.normal"), float(c.get("offset", 0.0))))
+        elif kind == "tool-axis-along-normal":
+            out.append(bp.ToolAxisAlongNormal(frame, sc.array(f"{at}.center")))
+        elif kind == "point-on-surface":
+            makers = {"plane": surfaces.plane, "sphere": surfaces.sphere, "cylinder": surfaces.cylinder,
+                      "spheroid": surfaces.spheroid, "torus": surfaces.torus}
+            surf = _call(makers[sc[f"{at}.surface"]], sc.table(f"{at}.surface_parameters"),
+                         f"{at}.surface_parameters", sc)
+            out.append(bp.PointOnSurface(frame, surf, position=tuple(c.get("position", (0.0, 0.0, 0.0)))))
+        else:
+            raise sc.fail(f"{at}.kind", f"= {kind!r} is not a constraint of a robot arm")
+    return out
+
+
+def _robot(sc: Scenario, params: dict):
+    from ..backends.pinocchio import PinocchioSystem
+
+    if params:
+        raise sc.fail("system.parameters", "is not used for a robot (its parameters are in the URDF)")
+    model = _robot_model(sc)
+    return PinocchioSystem(model, _robot_constraints(sc, model))
+
+
+def _robot_charts(sc, system, params):
+    from ..backends.arm_chart import ArmContactChart
+
+    def contact():
+        s = _sphere_of(sc, ("flat-tool-on-sphere",))
+        if s is None:
+            raise sc.fail("task.chart", "= 'contact' needs a flat-tool-on-sphere constraint")
+        i, center, radius = s
+        gap = sc.get("task.gap_tolerance")
+        seed = sc.array("task.seed", None)
+        return ArmContactChart(system.model, sc[f"constraints[{i}].frame"],
+                               _sphere_chart(radius, tuple(center), gap), system=system, seed=seed)
+
+    def frame():
+        from ..backends.frame_chart import FrameTaskChart
+
+        try:
+            return FrameTaskChart(system, sc["task.coordinates"], seed=sc.array("task.seed", None))
+        except ValueError as exc:
+            raise sc.fail("task.coordinates", f"= {list(sc['task.coordinates'])}: {exc}") from None
+
+    return {"contact": contact, "frame": frame}
+
+
+_SPHERE_CHARTS: dict = {}
+
+
+def _sphere_chart(radius: float, center: tuple, gap):
+    """The sphere's contact chart, built once per process and geometry (its symbolic maps take a
+    second; charts are immutable, so sharing one is safe)."""
+    from ..contact.charts import FingerOnSphereChart
+
+    key = (radius, center, gap)
+    if key not in _SPHERE_CHARTS:
+        _SPHERE_CHARTS[key] = FingerOnSphereChart(radius, center=np.asarray(center), gap_tolerance=gap)
+    return _SPHERE_CHARTS[key]
+
+
+# -- pieces -----------------------------------------------------------------------------------
+def _system(sc: Scenario, params: dict):
+    """(system, charts {name: factory}, chart from user code or None)."""
+    if "system.robot" in sc or "system.urdf" in sc:
+        system = _robot(sc, params)
+        return system, _robot_charts(sc, system, params), None
+    spec = sc["system.model"]
+    if spec in MODELS:
+        make, charts = MODELS[spec]
+        system = make(sc, params)
+        return system, charts(sc, system, params), None
+    if ":" not in spec:
+        raise sc.fail("system.model", f"= {spec!r} is not a built-in model ({', '.join(MODELS)}) or "
+                                      f"module:function")
+    got = _call(load_callable(spec, sc.base_dir, "system.model", sc), params, "system.parameters", sc)
+    chart = None
+    if isinstance(got, tuple):
+        got, chart = got
+    elif isinstance(got, Mapping):
+        got, chart = got["system"], got.get("chart")
+    return got, {}, chart
+
+
+def _chart(sc: Scenario, system, charts: dict, user_chart):
+    name = sc.get("task.chart")
+    if name is None:
+        return user_chart
+    if name in charts:
+        return charts[name]()
+    if ":" in name:
+        return load_callable(name, sc.base_dir, "task.chart", sc)(system)
+    raise sc.fail("task.chart", f"= {name!r} is not a chart of this model; it has "
+                                f"{', '.join(repr(c) for c in charts) or 'none built in'} (or give module:function)")
+
+
+def _vector(sc: Scenario, key: str, dim: int, default=None) -> np.ndarray:
+    v = sc.array(key, default)
+    if v is None:
+        return None
+    v = np.broadcast_to(np.atleast_1d(v), (dim,)) if np.ndim(v) == 0 or np.size(v) == 1 else v
+    if v.shape != (dim,):
+        raise sc.fail(key, f"has {np.size(v)} components; {dim} are needed here")
+    return np.array(v, float)
+
+
+def _reference(sc: Scenario, dim: int) -> Reference | None:
+    kind = sc.get("reference.kind")
+    if kind is None:
+        return None
+    if kind == "constant":
+        return ConstantReference(_vector(sc, "reference.value", dim))
+    if kind == "harmonic":
+        return HarmonicReference(_vector(sc, "reference.offset", dim), _vector(sc, "reference.amplitude", dim, 0.0),
+                                 float(sc.get("reference.omega", 0.0)), _vector(sc, "reference.phase", dim, 0.0),
+                                 _vector(sc, "reference.rate", dim, 0.0))
+    if kind in ("minimum-jerk", "spline"):
+        pts = sc.array("reference.points")
+        if pts.ndim != 2 or pts.shape[1] != dim:
+            raise sc.fail("reference.points", f"must be rows of {dim} coordinates, got shape {pts.shape}")
+        try:
+            cls = MinimumJerkReference if kind == "minimum-jerk" else SplineReference
+            return cls(sc.array("reference.times"), pts)
+        except ValueError as exc:
+            raise sc.fail("reference.times", f": {exc}") from None
+    if kind == "function":
+        ref = load_callable(sc["reference.function"], sc.base_dir, "reference.function", sc)()
+        if getattr(ref, "dim", dim) != dim:
+            raise sc.fail("reference.function", f"returned a reference of dimension {ref.dim}; {dim} are needed")
+        return ref
+    raise sc.fail("reference.kind", f"= {kind!r} is not handled")  # pragma: no cover - the schema checks
+
+
+def _lam_d(sc: Scenario, system, q0) -> tuple[Any, dict]:
+    """The force reference and a note on the newton conversion."""
+    k = system.k
+    if "force.lambda" in sc and "force.newtons" in sc:
+        raise sc.fail("force.newtons", "conflicts with force.lambda: give one")
+    if "force.lambda" not in sc and "force.newtons" not in sc:
+        return None, {}
+    note: dict = {}
+    key = "force.lambda" if "force.lambda" in sc else "force.newtons"
+    base = _vector(sc, key, k)
+    amp = _vector(sc, "force.amplitude", k, 0.0)
+    scale = np.ones(k)
+    if key == "force.newtons":
+        scale = _newton_scale(system, q0)
+        note = {"lambda_per_newton": (1.0 / scale).tolist(), "converted_at": "q0"}
+    base, amp = base / scale, amp / scale
+    if sc.get("force.kind", "constant") == "constant":
+        return base, note
+    w, ph = float(sc.get("force.omega", 0.0)), _vector(sc, "force.phase", k, 0.0)
+    return (lambda t: base + amp * np.sin(w * t + ph)), note
+
+
+def _newton_scale(system, q0) -> np.ndarray:
+    """Newtons per unit multiplier at ``q0``: 1 for rows that are signed distances or unit normals
+    (Pinocchio frame constraints, rigid-body contacts); ``|a_i|`` for a model whose coordinates are
+    a point's Cartesian coordinates (:func:`~conmech.dynamics.constrained.row_force_scale`)."""
+    if getattr(system, "constraint_rows_in_newtons", False):
+        return np.ones(system.k)
+    t = system.terms(q0, np.zeros(system.n))
+    return row_force_scale(t.A)
+
+
+def make_controller(sc: Scenario, model, chart, basis, ref, lam_d, kind: str | None = None):
+    """The controller of ``[controller]`` (or of ``kind``: a baseline on the same gains) for a
+    model, chart or velocity basis, reference and force reference."""
+    kind = kind or sc.get("controller.kind", "hybrid" if ref is not None else "none")
+    if kind == "none":
+        return None
+    from ..control.baselines import ComputedTorqueController, RaibertCraigController
+    from ..control.hybrid import HybridPositionForceController
+    from ..control.redundant import MinimalNormTorqueController
+    from ..control.velocity_force import HybridVelocityForceController
+
+    if ref is None:
+        raise sc.fail("reference.kind", f"is needed by controller.kind = {kind!r}")
+    kp, kv, ki = (np.asarray(sc[f"controller.{g}"], float) if f"controller.{g}" in sc else None
+                  for g in ("kp", "kv", "ki"))
+    need = {"hybrid": ("kp", "kv", "ki"), "raibert-craig": ("kp", "kv", "ki"), "computed-torque": ("kp", "kv"),
+            "min-norm": ("kp", "kv"), "velocity-force": ("kp", "ki")}[kind]
+    for g in need:
+        sc[f"controller.{g}"]  # a missing gain names itself
+    if kind in ("hybrid", "raibert-craig", "velocity-force") and lam_d is None:
+        raise sc.fail("force.lambda", f"(or force.newtons) is needed by controller.kind = {kind!r}")
+    try:
+        if kind == "hybrid":
+            return HybridPositionForceController(model, chart, kp, kv, ki, ref, lam_d=lam_d)
+        if kind == "raibert-craig":
+            return RaibertCraigController(model, chart, kp, kv, ki, ref, lam_d=lam_d)
+        if kind == "computed-torque":
+            return ComputedTorqueController(model, chart, kp, kv, ref, lam_d=lam_d)
+        if kind == "min-norm":
+            return MinimalNormTorqueController(model, chart, kp, kv, ref)
+        return HybridVelocityForceController(model, basis, kp, ki, ref, lam_d=lam_d)
+    except (ValueError, TypeError) as exc:
+        if isinstance(exc, ScenarioError):
+            raise
+        raise sc.fail("controller", f"({kind}): {exc}") from None
+
+
+def _plant(sc: Scenario, model, params: dict, system_maker):
+    kind = sc.get("plant.kind", "conmech")
+    if kind == "mujoco":
+        from ..backends.mujoco import FlatTool, MujocoPlant, SphereObject
+
+        s = _sphere_of(sc, ("flat-tool-on-sphere",))
+        if "system.robot" not in sc or s is None:
+            raise sc.fail("plant.kind", "= 'mujoco' needs system.robot and a flat-tool-on-sphere constraint")
+        i, center, radius = s
+        solref = tuple(sc.get("plant.solref", (0.01, 1.0)))
+        return MujocoPlant(sc["system.robot"], FlatTool(sc.get("plant.tool_frame", sc[f"constraints[{i}].frame"])),
+                           SphereObject(center, radius, solref=solref), timestep=float(sc.get("plant.timestep", 5e-4)),
+                           joint_damping=float(sc.get("plant.joint_damping", 0.0)))
+    other = sc.table("mismatch.plant_parameters")
+    if not other:
+        return model
+    return system_maker({**params, **other})
+
+
+def _sensor(sc: Scenario) -> ForceSensor | None:
+    if not sc.table("sensor"):
+        return None
+    return ForceSensor(noise_std=float(sc.get("sensor.noise", 0.0)), bias=float(sc.get("sensor.bias", 0.0)),
+                       cutoff_hz=sc.get("sensor.cutoff_hz"), delay_steps=int(sc.get("sensor.delay_steps", 0)),
+                       seed=int(sc.get("sensor.seed", 0)))
+
+
+def build(sc: Scenario) -> Built:
+    """Build the run a scenario describes.
+
+    Parameters
+    ----------
+    sc : Scenario
+        A validated scenario.
+
+    Returns
+    -------
+    Built
+
+    Raises
+    ------
+    ScenarioError
+        A value that the model rejects (a dimension, a frame name, a chart the model does not have),
+        naming the key and its line.
+    """
+    params = sc.table("system.parameters")
+    system, charts, user_chart = _system(sc, params)
+    model = system
+    scale = sc.get("mismatch.model_mass_scale")
+    if scale is not None and scale != 1.0:
+        if not hasattr(system, "model"):
+            raise sc.fail("mismatch.model_mass_scale", "applies to robots; use mismatch.plant_parameters for a "
+                                                       "parametric model")
+        from ..backends.pinocchio import PinocchioSystem, scaled_masses
+
+        model = PinocchioSystem(scaled_masses(system.model, float(scale)), system.constraints)
+    chart = _chart(sc, model, charts, user_chart)
+    basis = None
+    if "task.basis" in sc:
+        if sc["task.basis"] not in charts:
+            raise sc.fail("task.basis", f"= {sc['task.basis']!r} is not a velocity basis of this model")
+        basis = charts[sc["task.basis"]]()
+    task_dim = basis.m if basis is not None else (chart.m if chart is not None else 0)
+    ref = _reference(sc, task_dim) if task_dim else None
+    if sc.get("reference.kind") is not None and not task_dim:
+        raise sc.fail("reference.kind", "needs task.chart (a position task) or task.basis (a velocity task)")
+    # initial state
+    if "system.q0" in sc:
+        q0 = _vector(sc, "system.q0", system.nq if hasattr(system, "nq") else system.n)
+    else:
+        if chart is None:
+            raise sc.fail("system.q0", "(or task.chart with task.start / task.offset) is needed for the initial state")
+        if "task.start" in sc:
+            phi0 = _vector(sc, "task.start", chart.m)
+        elif ref is not None and basis is None:
+            phi0 = ref(0.0).pos + _vector(sc, "task.offset", chart.m, 0.0)
+        else:
+            raise sc.fail("task.start", "is needed for the initial state (chart coordinates at t = 0)")
+        q0 = chart.psi(phi0)
+    if "system.v0" in sc:
+        v0 = _vector(sc, "system.v0", system.n)
+    elif basis is not None and ref is not None:
+        v0 = basis.jacobian(q0) @ (ref(0.0).pos + _vector(sc, "task.velocity_offset", basis.m, 0.0))
+    else:
+        v0 = np.zeros(system.n)
+    lam_d, force_note = _lam_d(sc, model, q0)
+    controller = make_controller(sc, model, chart, basis, ref, lam_d)
+
+    def remake(p):
+        return _system(sc, p)[0]
+
+    plant = _plant(sc, system, params, remake)
+    stab = sc.get("simulation.stabilization", "projection")
+    if stab == "projection" and "simulation.projection_tol" in sc:
+        stab = Projection(tol=float(sc["simulation.projection_tol"]))
+    kwargs = {"control_period": float(sc.get("control.period", 1e-3)),
+              "integrator": sc.get("simulation.integrator", "rk4"), "substeps": int(sc.get("simulation.substeps", 1)),
+              "stabilization": stab}
+    if "simulation.project_initial" in sc:
+        kwargs["project_initial"] = bool(sc["simulation.project_initial"])
+    settings = {"scenario": sc.source, "overrides": list(sc.overrides), **({"force_conversion": force_note}
+                                                                          if force_note else {})}
+    return Built(model, plant, chart, basis, ref, lam_d, controller, q0, v0, _sensor(sc), kwargs,
+                 float(sc["duration"]), settings)
+
+
+def simulate_scenario(sc: Scenario, built: Built | None = None, *, progress: bool = False,
+                      description: str | None = None, **changes) -> SimulationResult:
+    """Simulate a scenario (``built`` from :func:`build` when given; ``changes`` override the keyword
+    arguments of :func:`~conmech.simulation.simulate`)."""
+    b = built if built is not None else build(sc)
+    kw = dict(b.simulate_kwargs)
+    if not isinstance(b.plant, ConstrainedSystem):  # an engine: its own integrator and stabilization
+        kw = {"control_period": kw["control_period"]}
+    kw.update(changes)
+    return simulate(b.plant, b.controller, b.q0, b.v0, b.duration, sensor=b.sensor, progress=progress,
+                    description=description or sc.name, **kw)

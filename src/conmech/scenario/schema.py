@@ -1,0 +1,711 @@
+"""Scenario files: the schema, TOML loading with line numbers, validation and ``--set`` overrides.
+
+A scenario is a TOML file describing one run — the system, its constraints, the task chart,
+the references, the controller, the plant, the sensor, the model mismatch and the duration.
+:data:`SCHEMA` declares every key (type, unit, domain, meaning); :func:`load` / :func:`loads`
+parse a file, :meth:`Scenario.with_overrides` applies dotted ``key=value`` overrides, and every
+error is a :class:`ScenarioError` naming the key, its line and what is allowed.
+
+A scenario with ``example = "NAME"`` is run by that built-in example (its figures, metrics and
+targets); it may use only the keys of the example's shipped file (``conmech show NAME``), so a key
+the example would ignore is an error rather than a silent no-op.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from ..errors import ConmechError
+
+__all__ = ["Key", "SCHEMA", "Scenario", "ScenarioError", "load", "loads", "parse_override", "schema_markdown"]
+
+
+class ScenarioError(ConmechError, ValueError):
+    """A scenario file or override is invalid (the message names the key, its line and the remedy).
+
+    Attributes
+    ----------
+    key : str
+        The dotted key, e.g. ``"controller.kp"`` or ``"constraints[0].radius"``.
+    line : int or None
+        Its line in the file (None for an override or a missing key).
+    """
+
+    def __init__(self, message: str, *, key: str = "", line: int | None = None):
+        super().__init__(message)
+        self.key = key
+        self.line = line
+
+
+@dataclass(frozen=True)
+class Key:
+    """One key of the schema.
+
+    Attributes
+    ----------
+    path : str
+        Dotted path; ``[]`` marks an array of tables (``constraints[].kind``).
+    type : str
+        ``str``, ``float``, ``int``, ``bool``, ``vector`` (list of numbers), ``matrix`` (list of
+        lists), ``gain`` (number, vector = diagonal, or matrix), ``table`` (free-form keys, e.g. a
+        model's parameters), ``strings`` (list of strings).
+    doc : str
+        What it means.
+    unit : str
+        Its unit ("" when it has none or depends on the model).
+    check : str
+        ``""``, ``">0"``, ``">=0"`` (every number in it).
+    choices : tuple of str
+        The allowed strings, when it is one of a set.
+    """
+
+    path: str
+    type: str
+    doc: str
+    unit: str = ""
+    check: str = ""
+    choices: tuple[str, ...] = ()
+
+
+def _k(path, type_, doc, unit="", check="", choices=()):
+    return Key(path, type_, doc, unit, check, tuple(choices))
+
+
+#: Every key a scenario file may hold (a built-in example's file uses a subset, plus the keys of its
+#: own sections, typed by their shipped values).
+SCHEMA: tuple[Key, ...] = (
+    _k("example", "str", "A built-in example that runs this file with its own figures, metrics and targets "
+       "(`conmech list`); omit it for a scenario of your own (the generic runner)."),
+    _k("name", "str", "A label for the run (metrics.json, figure titles)."),
+    _k("description", "str", "One line on what the scenario shows."),
+    _k("duration", "float", "Simulated time; a whole number of control periods.", "s", ">0"),
+    # system
+    _k("system.model", "str", "A built-in model (`ellipse-robot`, `spherical-pendulum`, `rigid-body`, "
+       "`closed-chain`) or `module:function` / `path/to/file.py:function` returning a ConstrainedSystem, or "
+       "`(system, chart)`, or a dict with `system` and `chart` (a path is relative to the scenario file)."),
+    _k("system.robot", "str", "An example-robot-data robot loaded into Pinocchio (`ur5`, `panda`, ...)."),
+    _k("system.urdf", "str", "A URDF file loaded into Pinocchio (relative to the scenario file)."),
+    _k("system.parameters", "table", "Keyword arguments of the model function: `ellipse-robot` (m1, m2, x0, y0, "
+       "g), `spherical-pendulum` (m, r, g), `rigid-body` (mass, inertia, gravity), `closed-chain` (gravity), or "
+       "your function's."),
+    _k("system.chains[].base", "vector", "Closed chain: the base joint's position in the plane.", "m"),
+    _k("system.chains[].links", "vector", "Closed chain: link lengths.", "m", ">0"),
+    _k("system.chains[].masses", "vector", "Closed chain: link masses.", "kg", ">0"),
+    _k("system.chains[].actuated", "vector", "Closed chain: 1 for an actuated joint, 0 for a passive one."),
+    _k("system.chains[].name", "str", "Closed chain: the chain's label."),
+    _k("system.q0", "vector", "Initial configuration (instead of `task.start`/`task.offset`)."),
+    _k("system.v0", "vector", "Initial velocity (default zero)."),
+    # constraints
+    _k("constraints[].kind", "str", "The constraint.", choices=(
+        "flat-tool-on-sphere", "point-on-sphere", "point-fixed", "frame-welded", "planar-contact",
+        "tool-axis-along-normal", "point-on-surface", "flat-finger-on-sphere", "finger-rolling-on-sphere")),
+    _k("constraints[].frame", "str", "The robot frame it acts on (Pinocchio systems)."),
+    _k("constraints[].center", "vector", "Centre of the sphere (world frame).", "m"),
+    _k("constraints[].radius", "float", "Radius of the sphere.", "m", ">0"),
+    _k("constraints[].target", "vector", "`point-fixed`: the point (3); `frame-welded`: xyz and a rotation "
+       "as roll-pitch-yaw (6).", "m, rad"),
+    _k("constraints[].normal", "vector", "`planar-contact`: the plane's normal (world frame)."),
+    _k("constraints[].offset", "float", "`planar-contact`: the plane's offset along its normal.", "m"),
+    _k("constraints[].surface", "str", "`point-on-surface`: plane, sphere, cylinder, spheroid or torus.",
+       choices=("plane", "sphere", "cylinder", "spheroid", "torus")),
+    _k("constraints[].surface_parameters", "table", "`point-on-surface`: the surface's parameters "
+       "(`rho`; `r`; `a`, `c`; `R`, `r`).", "m"),
+    _k("constraints[].position", "vector", "`point-on-surface`: the surface frame's origin (world).", "m"),
+    # task
+    _k("task.chart", "str", "The chart phi -> q of the constraint manifold: a built-in model's chart name "
+       "(`x`, `angle`, `spherical`, `contact`, `endpoint`; `frame` for any robot), or `module:function` returning a "
+       "Chart "
+       "(called with the system)."),
+    _k("task.coordinates", "strings", "`frame` chart of a robot: the n - k task coordinates, each `FRAME.x`, "
+       "`FRAME.y`, `FRAME.z` (a frame origin's world position [m]) or `q3` / a joint name (a joint coordinate); "
+       "psi is a Newton solve, with cond([J_s; A]) as the singularity monitor."),
+    _k("task.start", "vector", "Initial chart coordinates phi(0)."),
+    _k("task.offset", "vector", "Initial chart coordinates as an offset from the reference phi_d(0)."),
+    _k("task.branches", "vector", "`endpoint` chart: the elbow branch (+1 or -1) of each chain."),
+    _k("task.seed", "vector", "`contact` chart on an arm: joint configuration near the wanted IK branch.",
+       "rad"),
+    _k("task.gap_tolerance", "float", "`contact` chart: accept configurations this far off the surface "
+       "(soft-contact plants).", "m", ">=0"),
+    _k("task.velocity_offset", "vector", "Velocity task: the initial u is u_d(0) plus this."),
+    _k("task.basis", "str", "Velocity basis of a nonholonomic task (`rolling`).", choices=("rolling",)),
+    # reference
+    _k("reference.kind", "str", "The desired trajectory phi_d(t) (or u_d(t) for a velocity task).",
+       choices=("constant", "harmonic", "minimum-jerk", "spline", "function")),
+    _k("reference.value", "vector", "`constant`: the set-point."),
+    _k("reference.offset", "vector", "`harmonic`: phi_d = offset + rate t + amplitude sin(omega t + phase)."),
+    _k("reference.amplitude", "vector", "`harmonic`: amplitude per component."),
+    _k("reference.rate", "vector", "`harmonic`: ramp rate per component.", "1/s"),
+    _k("reference.omega", "float", "`harmonic`: angular frequency.", "rad/s", ">=0"),
+    _k("reference.phase", "vector", "`harmonic`: phase per component.", "rad"),
+    _k("reference.times", "vector", "`minimum-jerk`, `spline`: knot times.", "s"),
+    _k("reference.points", "matrix", "`minimum-jerk`, `spline`: waypoints, one row per knot."),
+    _k("reference.function", "str", "`function`: `module:function` returning a Reference."),
+    # force
+    _k("force.kind", "str", "The desired constraint force lambda_d(t).", choices=("constant", "harmonic")),
+    _k("force.lambda", "vector", "lambda_d (or its offset for `harmonic`) in the multipliers' units."),
+    _k("force.newtons", "vector", "lambda_d given in newtons along each row (converted with "
+       "`lambda_from_newtons` at the initial configuration; exact for signed-distance rows).", "N"),
+    _k("force.amplitude", "vector", "`harmonic`: amplitude per row (units of `lambda` or `newtons`)."),
+    _k("force.omega", "float", "`harmonic`: angular frequency.", "rad/s", ">=0"),
+    _k("force.phase", "vector", "`harmonic`: phase per row.", "rad"),
+    # controller
+    _k("controller.kind", "str", "The control law: `hybrid` (eq. 20), `velocity-force` (eq. 21), `min-norm` "
+       "(eqs. 36-38), `raibert-craig`, `computed-torque`, `none` (zero torque).",
+       choices=("hybrid", "velocity-force", "min-norm", "raibert-craig", "computed-torque", "none")),
+    _k("controller.kp", "gain", "Position gain K_p (or the velocity gain of `velocity-force`); a number, a "
+       "diagonal, or a symmetric positive-definite matrix.", "1/s^2", ">=0"),
+    _k("controller.kv", "gain", "Velocity gain K_v.", "1/s", ">=0"),
+    _k("controller.ki", "gain", "Force-integral gain K_I (0 turns the integral off).", "1/s", ">=0"),
+    # control, simulation
+    _k("control.period", "float", "Control period (zero-order hold).", "s", ">0"),
+    _k("simulation.integrator", "str", "`rk4` (fixed step) or a SciPy method (`RK45`, `DOP853`, `Radau`, ...).",
+       choices=("rk4", "RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")),
+    _k("simulation.substeps", "int", "RK4 steps per control period.", "", ">0"),
+    _k("simulation.stabilization", "str", "Constraint stabilization.", choices=("projection", "baumgarte",
+                                                                                  "none")),
+    _k("simulation.projection_tol", "float", "Projection stabilization: residual tolerance.", "", ">0"),
+    _k("simulation.project_initial", "bool", "Project an initial state that is off the constraints (and "
+       "report the change) instead of refusing it."),
+    # plant
+    _k("plant.kind", "str", "What is integrated: conmech's own model, or MuJoCo.", choices=("conmech", "mujoco")),
+    _k("plant.timestep", "float", "MuJoCo: the engine's time step.", "s", ">0"),
+    _k("plant.solref", "vector", "MuJoCo: contact `solref` (time constant [s], damping ratio).", "", ">0"),
+    _k("plant.joint_damping", "float", "MuJoCo: joint damping unknown to the controller.", "N m s/rad", ">=0"),
+    _k("plant.tool_frame", "str", "MuJoCo: the frame holding the flat tool box."),
+    # mismatch
+    _k("mismatch.plant_parameters", "table", "The plant is built with these model parameters instead "
+       "(the controller keeps `system.parameters`)."),
+    _k("mismatch.model_mass_scale", "float", "Robots: the controller's model masses and inertias times this "
+       "(the plant keeps the URDF's).", "", ">0"),
+    # sensor
+    _k("sensor.noise", "float", "Force-sensor noise, standard deviation per joint-space component.", "N or N m",
+       ">=0"),
+    _k("sensor.bias", "float", "Constant force-sensor bias per component.", "N or N m"),
+    _k("sensor.cutoff_hz", "float", "First-order low-pass filter cut-off (omit for none).", "Hz", ">0"),
+    _k("sensor.delay_steps", "int", "Pure delay in control periods.", "", ">=0"),
+    _k("sensor.seed", "int", "Seed of the noise generator (runs are bitwise reproducible).", "", ">=0"),
+    # output
+    _k("output.format", "str", "Timeseries files.", choices=("csv", "npz")),
+    _k("output.every", "int", "Write every N-th sample.", "", ">0"),
+    _k("output.plot", "bool", "Write the figures."),
+    _k("output.viewer", "bool", "Also write replay.html (the `viewer` extra)."),
+    _k("output.units", "table", "Units for the figures and metrics of a scenario of your own: `constraint`, "
+       "`position`, `force`, `velocity`, `torque` (strings)."),
+    _k("targets", "table", "Pass/fail targets of a scenario of your own: `metric = \"<= 1e-3\"`."),
+)
+
+_BY_PATH = {k.path: k for k in SCHEMA}
+_FREE = tuple(k.path for k in SCHEMA if k.type == "table")
+_INDEX = re.compile(r"\[\d+\]")
+
+
+def _pattern(path: str) -> str:
+    return _INDEX.sub("[]", path)
+
+
+def schema_markdown() -> str:
+    """The schema as a Markdown table per section (the documentation's reference page)."""
+    sections: dict[str, list[Key]] = {}
+    for k in SCHEMA:
+        head = k.path.split(".")[0].replace("[]", "") if "." in k.path else "(top level)"
+        sections.setdefault(head, []).append(k)
+    out = []
+    for head, keys in sections.items():
+        out += [f"### `{head}`" if head != "(top level)" else "### Top level", "",
+                "| key | type | unit | allowed | meaning |", "|---|---|---|---|---|"]
+        for k in keys:
+            allowed = ", ".join(f"`{c}`" for c in k.choices) or k.check
+            doc = k.doc.replace("|", "\\|")
+            out.append(f"| `{k.path}` | {k.type} | {k.unit} | {allowed} | {doc} |")
+        out.append("")
+    return "\n".join(out)
+
+
+# -- TOML with line numbers -------------------------------------------------------------------
+_HEADER = re.compile(r"^\s*(\[\[?)\s*([^\]]+?)\s*\]\]?\s*(#.*)?$")
+_ASSIGN = re.compile(r"^\s*([A-Za-z0-9_\-\"'. ]+?)\s*=")
+
+
+def _split_key(key: str) -> list[str]:
+    return [p.strip().strip("\"'") for p in key.split(".")]
+
+
+def key_lines(text: str) -> dict[str, int]:
+    """Line (1-based) of each key path of a TOML document (tables, arrays of tables ``a[0].b``,
+    dotted keys; keys inside an inline table or a multi-line array get the line where it starts)."""
+    lines: dict[str, int] = {}
+    prefix: list[str] = []
+    counts: dict[str, int] = {}
+    depth = 0
+    for no, raw in enumerate(text.splitlines(), 1):
+        line = re.sub(r"(\"[^\"]*\"|'[^']*')", lambda m: "s" * len(m.group(0)), raw)  # blank out strings
+        code = line.split("#", 1)[0]
+        if depth == 0:
+            m = _HEADER.match(code)
+            if m and "=" not in code:
+                parts = _split_key(m.group(2))
+                if m.group(1) == "[[":
+                    base = ".".join(parts)
+                    i = counts.get(base, 0)
+                    counts[base] = i + 1
+                    prefix = parts[:-1] + [f"{parts[-1]}[{i}]"]
+                else:
+                    prefix = parts
+                lines.setdefault(".".join(prefix), no)
+                continue
+            m = _ASSIGN.match(raw)
+            if m:
+                path = ".".join(prefix + _split_key(m.group(1)))
+                lines.setdefault(path, no)
+        depth += code.count("[") + code.count("{") - code.count("]") - code.count("}")
+        depth = max(depth, 0)
+    return lines
+
+
+# -- validation -------------------------------------------------------------------------------
+def _leaves(d: Mapping, prefix: str = "") -> Iterator[tuple[str, Any]]:
+    for key, val in d.items():
+        path = f"{prefix}.{key}" if prefix else str(key)
+        if isinstance(val, Mapping) and not any(_pattern(path) == f for f in _FREE):
+            yield from _leaves(val, path)
+        elif isinstance(val, list) and val and all(isinstance(x, Mapping) for x in val):
+            for i, x in enumerate(val):
+                yield from _leaves(x, f"{path}[{i}]")
+        else:
+            yield path, val
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _kind_of(x) -> str:
+    """The schema type a value has (for keys typed by an example's shipped value)."""
+    if isinstance(x, bool):
+        return "bool"
+    if isinstance(x, int):
+        return "int"
+    if isinstance(x, float):
+        return "float"
+    if isinstance(x, str):
+        return "str"
+    if isinstance(x, Mapping):
+        return "table"
+    if isinstance(x, list) and all(isinstance(v, str) for v in x) and x:
+        return "strings"
+    if isinstance(x, list) and x and all(isinstance(v, list) for v in x):
+        return "matrix"
+    return "vector"
+
+
+def _type_ok(kind: str, x) -> bool:
+    if kind == "str":
+        return isinstance(x, str)
+    if kind == "bool":
+        return isinstance(x, bool)
+    if kind == "int":
+        return isinstance(x, int) and not isinstance(x, bool)
+    if kind == "float":
+        return _is_number(x)
+    if kind == "vector":
+        return isinstance(x, list) and all(_is_number(v) for v in x) or _is_number(x)
+    if kind == "matrix":
+        return isinstance(x, list) and all(isinstance(r, list) and all(_is_number(v) for v in r) for r in x)
+    if kind == "gain":
+        return _type_ok("vector", x) or _type_ok("matrix", x)
+    if kind == "strings":
+        return isinstance(x, list) and all(isinstance(v, str) for v in x)
+    if kind == "table":
+        return isinstance(x, Mapping)
+    return False
+
+
+_TYPE_WORDS = {"str": "a string", "bool": "true or false", "int": "an integer", "float": "a number",
+               "vector": "a number or a list of numbers", "matrix": "a list of rows of numbers",
+               "gain": "a number, a list (diagonal) or a list of rows (matrix)", "strings": "a list of strings",
+               "table": "a table"}
+
+
+def _numbers(x) -> list[float]:
+    if _is_number(x):
+        return [float(x)]
+    if isinstance(x, list):
+        return [v for r in x for v in _numbers(r)]
+    return []
+
+
+@dataclass(frozen=True)
+class _Where:
+    source: str
+    lines: Mapping[str, int]
+    overridden: Mapping[str, str]
+
+    def line(self, path: str) -> int | None:
+        p = path
+        while p:
+            if p in self.lines:
+                return self.lines[p]
+            p = p.rsplit(".", 1)[0] if "." in p else ""
+        return None
+
+    def at(self, path: str) -> str:
+        if path in self.overridden:
+            return f"--set {self.overridden[path]}"
+        line = self.line(path)
+        return f"{self.source}, line {line}" if line else self.source
+
+
+def _fail(where: _Where, path: str, msg: str) -> ScenarioError:
+    line = None if path in where.overridden else where.line(path)
+    return ScenarioError(f"{where.at(path)}: {path} {msg}", key=path, line=line)
+
+
+def _validate(data: Mapping, where: _Where, allowed: Mapping[str, str] | None, example: str | None) -> None:
+    """Check every leaf: a schema key (type, domain, choices), a key inside a free-form table, or
+    (for an example's file) a key of the example's shipped file with the shipped value's type."""
+    for path, val in _leaves(data):
+        pat = _pattern(path)
+        free = next((f for f in _FREE if pat.startswith(f + ".")), None)
+        key = _BY_PATH.get(pat)
+        if allowed is not None and pat not in allowed and (free is None or free not in allowed):
+            section = pat.rsplit(".", 1)[0] if "." in pat else ""
+            known = sorted(p.rsplit(".", 1)[-1] for p in allowed if (p.rsplit(".", 1)[0] if "." in p else "")
+                           == section)
+            raise _fail(where, path, f"is not used by example {example!r}; its keys here: "
+                                     f"{', '.join(known) or '(none)'} (`conmech show {example}` prints them)")
+        if free is not None:
+            if not (_type_ok("vector", val) or _type_ok("matrix", val) or isinstance(val, (str, bool))):
+                raise _fail(where, path, f"= {val!r}: a parameter must be a number, a list, a string or a boolean")
+            continue
+        if key is None and allowed is None:
+            section = pat.rsplit(".", 1)[0] if "." in pat else ""
+            known = sorted(k.path.rsplit(".", 1)[-1] for k in SCHEMA
+                           if (k.path.rsplit(".", 1)[0] if "." in k.path else "") == section)
+            hint = f"; keys of [{section}]: {', '.join(known)}" if known and section else (
+                f"; top-level keys: {', '.join(known)}" if known else "; see the schema (docs/scenarios.md)")
+            raise _fail(where, path, f"is not a scenario key{hint}")
+        kind = key.type if key is not None else allowed[pat]
+        if not _type_ok(kind, val):
+            raise _fail(where, path, f"= {val!r}: must be {_TYPE_WORDS[kind]}")
+        nums = _numbers(val)
+        if any(not math.isfinite(v) for v in nums):
+            raise _fail(where, path, f"= {val!r}: must be finite")
+        if key is not None:
+            if key.check == ">0" and any(v <= 0 for v in nums):
+                raise _fail(where, path, f"= {val!r}: must be > 0" + (f" [{key.unit}]" if key.unit else ""))
+            if key.check == ">=0" and any(v < 0 for v in nums):
+                raise _fail(where, path, f"= {val!r}: must be >= 0" + (f" [{key.unit}]" if key.unit else ""))
+            if key.choices and val not in key.choices:
+                raise _fail(where, path, f"= {val!r}: must be one of {', '.join(repr(c) for c in key.choices)}")
+    sys_ = data.get("system", {})
+    given = [k for k in ("model", "robot", "urdf") if k in sys_]
+    if len(given) > 1:
+        raise _fail(where, f"system.{given[1]}", f"conflicts with system.{given[0]}: give one of system.model, "
+                                                 f"system.robot, system.urdf")
+
+
+def _freeze(x):
+    if isinstance(x, Mapping):
+        return MappingProxyType({k: _freeze(v) for k, v in x.items()})
+    if isinstance(x, list):
+        return tuple(_freeze(v) for v in x)
+    return x
+
+
+def _thaw(x):
+    if isinstance(x, Mapping):
+        return {k: _thaw(v) for k, v in x.items()}
+    if isinstance(x, tuple):
+        return [_thaw(v) for v in x]
+    return x
+
+
+_MISSING = object()
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario (immutable): nested tables of TOML values.
+
+    Build one with :func:`load`, :func:`loads` or :func:`conmech.scenario.builtin`; read values with
+    ``sc["controller.kp"]``, ``sc.get(key, default)``, ``sc.array(key)``.
+
+    Attributes
+    ----------
+    source : str
+        The file it came from (``builtin:NAME`` for a shipped one).
+    text : str
+        The file's text (with its comments).
+    base_dir : Path
+        Folder that relative paths in the file refer to.
+    overrides : tuple of str
+        The ``key=value`` overrides applied, in order.
+    """
+
+    _data: Mapping = field(repr=False)
+    source: str = "<string>"
+    text: str = field(default="", repr=False)
+    base_dir: Path = field(default_factory=Path.cwd, repr=False)
+    overrides: tuple[str, ...] = ()
+    _lines: Mapping[str, int] = field(default_factory=dict, repr=False)
+
+    # -- access -------------------------------------------------------------------------------
+    @property
+    def example(self) -> str | None:
+        """The built-in example that runs this file, or None (the generic runner)."""
+        return self._data.get("example")
+
+    @property
+    def name(self) -> str:
+        return self._data.get("name") or self.example or Path(self.source).stem
+
+    def _lookup(self, key: str):
+        node: Any = self._data
+        for part in re.findall(r"[^.\[\]]+|\[\d+\]", key):
+            if part.startswith("["):
+                i = int(part[1:-1])
+                if not isinstance(node, tuple) or i >= len(node):
+                    return _MISSING
+                node = node[i]
+            elif isinstance(node, Mapping) and part in node:
+                node = node[part]
+            else:
+                return _MISSING
+        return node
+
+    def __contains__(self, key: str) -> bool:
+        return self._lookup(key) is not _MISSING
+
+    def __getitem__(self, key: str):
+        val = self._lookup(key)
+        if val is _MISSING:
+            show = f", or `conmech show {self.example}`" if self.example else ""
+            raise ScenarioError(f"{self.source}: {key} is required here and missing; add it (see "
+                                f"docs/scenarios.md{show})", key=key)
+        return val
+
+    def get(self, key: str, default=None):
+        """The value at ``key``, or ``default`` when absent."""
+        val = self._lookup(key)
+        return default if val is _MISSING else val
+
+    def array(self, key: str, default=_MISSING) -> np.ndarray:
+        """The value at ``key`` as a float array (``default`` when absent; required without one)."""
+        val = self._lookup(key)
+        if val is _MISSING:
+            if default is _MISSING:
+                return self[key]  # raises
+            return None if default is None else np.asarray(default, float)
+        return np.asarray(_thaw(val), float)
+
+    def table(self, key: str) -> dict:
+        """A (possibly absent: empty) table as a plain dict."""
+        val = self._lookup(key)
+        return {} if val is _MISSING else _thaw(val)
+
+    def to_dict(self) -> dict:
+        """A mutable deep copy of the data."""
+        return _thaw(self._data)
+
+    def line(self, key: str) -> int | None:
+        """The line of ``key`` in the file (None for an override or a missing key)."""
+        return _Where(self.source, self._lines, {}).line(key)
+
+    def fail(self, key: str, msg: str) -> ScenarioError:
+        """A :class:`ScenarioError` about ``key`` (for checks that need the model, e.g. dimensions)."""
+        return _fail(self._where(), key, msg)
+
+    def _where(self) -> _Where:
+        over = {}
+        for o in self.overrides:
+            over[o.split("=", 1)[0].strip()] = o
+        return _Where(self.source, self._lines, over)
+
+    # -- changes ------------------------------------------------------------------------------
+    def with_overrides(self, overrides, *, allowed: Mapping[str, str] | None = None) -> Scenario:
+        """A new scenario with dotted ``key=value`` overrides (values parsed as TOML; a bare word is a
+        string), validated like the file."""
+        data = self.to_dict()
+        applied = list(self.overrides)
+        for text in overrides:
+            path, value = parse_override(text)
+            _set(data, path, value, text)
+            applied.append(text)
+        sc = Scenario(_data=_freeze(data), source=self.source, text=self.text, base_dir=self.base_dir,
+                      overrides=tuple(applied), _lines=self._lines)
+        _validate(data, sc._where(), allowed if allowed is not None else _allowed_for(data), data.get("example"))
+        return sc
+
+    def to_toml(self) -> str:
+        """The data as TOML (the file's own text when nothing was overridden)."""
+        if not self.overrides and self.text:
+            return self.text
+        head = [f"# {self.source} with overrides: {', '.join(self.overrides)}"] if self.overrides else []
+        return "\n".join(head + [dump_toml(self.to_dict())]) + "\n"
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """``"controller.kp=20"`` -> ``("controller.kp", 20)``; the value is parsed as TOML (``[1, 2]``,
+    ``true``, ``"s"``), and a value that is not TOML is taken as a string (``plant.kind=mujoco``)."""
+    if "=" not in text:
+        raise ScenarioError(f"--set {text!r}: write KEY=VALUE, e.g. --set controller.kp=20", key=text)
+    path, raw = (s.strip() for s in text.split("=", 1))
+    if not re.fullmatch(r"[A-Za-z_][\w\-]*(\[\d+\])?(\.[A-Za-z_][\w\-]*(\[\d+\])?)*", path):
+        raise ScenarioError(f"--set {text!r}: {path!r} is not a dotted key (e.g. controller.kp, "
+                            f"constraints[0].radius)", key=path)
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return path, value
+
+
+def _set(data: dict, path: str, value, text: str) -> None:
+    parts = re.findall(r"[^.\[\]]+|\[\d+\]", path)
+    node: Any = data
+    for i, part in enumerate(parts):
+        last = i == len(parts) - 1
+        nxt = parts[i + 1] if not last else None
+        if part.startswith("["):
+            idx = int(part[1:-1])
+            if not isinstance(node, list) or idx >= len(node):
+                raise ScenarioError(f"--set {text}: {path} has no entry {idx} (the file has "
+                                    f"{len(node) if isinstance(node, list) else 0})", key=path)
+            if last:
+                node[idx] = value
+            else:
+                node = node[idx]
+            continue
+        if last:
+            node[part] = value
+        else:
+            if part not in node:
+                node[part] = [] if (nxt or "").startswith("[") else {}
+            node = node[part]
+            if not isinstance(node, (dict, list)):
+                raise ScenarioError(f"--set {text}: {'.'.join(parts[:i + 1])} is a value, not a table", key=path)
+
+
+def dump_toml(data: Mapping) -> str:
+    """Nested tables of TOML values as TOML text (tables, arrays of tables, inline lists)."""
+
+    def val(x) -> str:
+        if isinstance(x, bool):
+            return "true" if x else "false"
+        if isinstance(x, (int, float)):
+            return repr(x)
+        if isinstance(x, str):
+            return '"' + x.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(x, Mapping):
+            return "{ " + ", ".join(f"{k} = {val(v)}" for k, v in x.items()) + " }"
+        return "[" + ", ".join(val(v) for v in x) + "]"
+
+    out: list[str] = []
+
+    def table(d: Mapping, prefix: str) -> None:
+        simple = {k: v for k, v in d.items() if not _is_table(v) and not _is_table_array(v)}
+        for k, v in simple.items():
+            out.append(f"{k} = {val(v)}")
+        for k, v in d.items():
+            name = f"{prefix}.{k}" if prefix else k
+            if _is_table(v):
+                out.extend(["", f"[{name}]"])
+                table(v, name)
+            elif _is_table_array(v):
+                for item in v:
+                    out.extend(["", f"[[{name}]]"])
+                    table(item, name)
+
+    table(data, "")
+    return "\n".join(out).strip()
+
+
+def _is_table(v) -> bool:
+    return isinstance(v, Mapping)
+
+
+def _is_table_array(v) -> bool:
+    return isinstance(v, (list, tuple)) and bool(v) and all(isinstance(x, Mapping) for x in v)
+
+
+# -- loading ----------------------------------------------------------------------------------
+#: name -> {key pattern: type} of the shipped example files (filled by conmech.scenario.builtin).
+EXAMPLE_KEYS: dict[str, dict[str, str]] = {}
+
+
+def _allowed_for(data: Mapping) -> dict[str, str] | None:
+    ex = data.get("example")
+    if ex is None:
+        return None
+    if ex not in EXAMPLE_KEYS:
+        from . import builtin_names  # noqa: F401 - fills EXAMPLE_KEYS
+
+        builtin_names()
+    if ex not in EXAMPLE_KEYS:
+        raise ScenarioError(f"example = {ex!r} is not a built-in example; `conmech list` shows them", key="example")
+    return EXAMPLE_KEYS[ex]
+
+
+def shipped_keys(data: Mapping) -> dict[str, str]:
+    """{key pattern: type} of a shipped example file (what files naming the example may hold)."""
+    out = {}
+    for path, v in _leaves(data):
+        pat = _pattern(path)
+        free = next((f for f in _FREE if pat.startswith(f + ".")), None)
+        if free is not None:
+            out[free] = "table"
+        key = _BY_PATH.get(pat)
+        out[pat] = key.type if key is not None else _kind_of(v)
+    return out
+
+
+def loads(text: str, *, source: str = "<string>", base_dir: str | Path | None = None,
+          overrides=(), allowed: Mapping[str, str] | None = None) -> Scenario:
+    """Parse and validate scenario TOML text (see :func:`load`)."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        m = re.search(r"at line (\d+)", str(exc))
+        line = int(m.group(1)) if m else getattr(exc, "lineno", None)
+        raise ScenarioError(f"{source}{f', line {line}' if line else ''}: not valid TOML: {exc}", line=line) from None
+    sc = Scenario(_data=_freeze(data), source=source, text=text,
+                  base_dir=Path(base_dir) if base_dir is not None else Path.cwd(), _lines=key_lines(text))
+    _validate(data, sc._where(), allowed if allowed is not None else _allowed_for(data), data.get("example"))
+    return sc.with_overrides(overrides, allowed=allowed) if overrides else sc
+
+
+def load(path: str | Path, overrides=()) -> Scenario:
+    """Read and validate a scenario file.
+
+    Parameters
+    ----------
+    path : path
+        A ``.toml`` file.
+    overrides : sequence of str
+        ``key=value`` overrides applied after the file (:meth:`Scenario.with_overrides`).
+
+    Raises
+    ------
+    ScenarioError
+        A key that is unknown, of the wrong type, outside its domain, or not used by the example the
+        file names; the message names the key and its line.
+    FileNotFoundError
+        If there is no such file.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"no scenario file {str(p)!r}")
+    return loads(p.read_text(), source=str(p), base_dir=p.resolve().parent, overrides=overrides)
+
+
+if __name__ == "__main__":  # pragma: no cover - regenerates the schema part of docs/scenarios.md
+    print(schema_markdown())

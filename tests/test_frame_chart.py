@@ -1,0 +1,94 @@
+"""FrameTaskChart: a chart of any arm's constraint manifold from task coordinates (finite
+differences, the manifold identities, the singularity monitor, eq. 22 on the UR5 on a table), and
+the URDF-arm tutorial as Python and as a scenario file."""
+
+from __future__ import annotations
+
+import runpy
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pin = pytest.importorskip("pinocchio")
+
+import conmech as cm  # noqa: E402
+from conmech.backends.frame_chart import FrameTaskChart  # noqa: E402
+from conmech.backends.pinocchio import PinocchioSystem, PlanarContact, PointOnSphere, load_example_robot  # noqa: E402
+from conmech.control.analysis import linear_error_response  # noqa: E402
+
+SEED = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.0])
+TUTORIAL = Path(__file__).parents[1] / "docs" / "tutorials" / "ur5_table.py"
+
+
+@pytest.fixture(scope="module")
+def table():
+    arm = PinocchioSystem(load_example_robot("ur5"), [PlanarContact("tool0", [0.0, 0.0, 1.0], 0.25)])
+    return arm, FrameTaskChart(arm, ["tool0.x", "tool0.y", "q5"], seed=SEED)
+
+
+@pytest.mark.parametrize("case", ["plane", "sphere"])
+def test_psi_jacobian_and_curvature_term_match_finite_differences(table, case):
+    if case == "plane":
+        arm, chart = table
+        phi = np.array([0.57, 0.08, 0.3])
+    else:  # a 1-row constraint and five coordinates, two of them frame components
+        arm = PinocchioSystem(load_example_robot("ur5"), [PointOnSphere("tool0", [0.6, 0.1, 0.0], 0.3)])
+        chart = FrameTaskChart(arm, ["tool0.x", "tool0.y", "q3", "q4", "q5"], seed=SEED)
+        phi = np.array([0.55, 0.12, -1.9, -1.57, 0.2])
+    q = chart.psi(phi)
+    assert np.abs(arm.constraint_residual(q)).max() < 1e-12
+    assert np.abs(chart.inverse(q) - phi).max() < 1e-12
+    J = chart.jacobian(phi)
+    assert np.abs(arm.constraint_jacobian(q) @ J).max() < 1e-13  # J spans the free velocities
+    h = 1e-4
+    E = np.eye(chart.m)
+    Jfd = np.column_stack([(chart.psi(phi + h * e) - chart.psi(phi - h * e)) / (2 * h) for e in E])
+    assert np.abs(J - Jfd).max() < 1e-6 * max(1.0, np.abs(J).max())
+    pd = np.linspace(0.1, -0.2, chart.m)
+    jd = chart.jdot_phidot(phi, pd)
+    jd_fd = (chart.jacobian(phi + h * pd) - chart.jacobian(phi - h * pd)) @ pd / (2 * h)
+    assert np.abs(jd - jd_fd).max() < 1e-6 * max(1.0, np.abs(jd).max())
+    st = chart.evaluate(q, J @ pd)  # the controller's one call agrees with the separate maps
+    assert np.allclose(st.phidot, pd, atol=1e-12) and np.allclose(st.jdot_phidot, jd, atol=1e-10)
+
+
+def test_the_singularity_monitor_and_the_checks_of_the_coordinates(table):
+    arm, _ = table
+    # the tool height is what the plane constrains: (x, z, q5) are not coordinates of Q
+    bad = FrameTaskChart(arm, ["tool0.x", "tool0.z", "q5"], seed=SEED)
+    with pytest.raises(cm.ChartDomainError, match=r"singular.*cond"):
+        bad.psi(np.array([0.55, 0.25, 0.0]))
+    with pytest.raises(ValueError, match="leave 3 free coordinates"):
+        FrameTaskChart(arm, ["tool0.x", "tool0.y"])
+    with pytest.raises(ValueError, match="no frame 'tool9'.*tool0"):
+        FrameTaskChart(arm, ["tool9.x", "tool0.y", "q5"])
+    with pytest.raises(ValueError, match="neither"):
+        FrameTaskChart(arm, ["tool0.x", "tool0.y", "q7"])
+
+
+def test_eq22_on_the_ur5_on_a_table():
+    """On the exact model the chart error follows e'' + K_v e' + K_p e = 0 (eq. 22) up to the
+    zero-order hold (the deviation halves with the control period: first order in T), and the
+    tool stays on the table to round-off while pressing 10 N."""
+    ns = runpy.run_path(str(TUTORIAL))
+    dev = {}
+    for T in (1e-3, 5e-4):
+        res = ns["main"](1.5, T)
+        e, ed = res.signals["e"], res.signals["edot"]
+        e_an, _ = linear_error_response(100.0, 20.0, e[0], ed[0], res.t)
+        dev[T] = np.abs(e - e_an).max() / np.abs(e[0]).max()
+        assert res.metrics()["constraint_violation_max"] < 1e-12
+        assert res.lam[-1, 0] == pytest.approx(10.0, abs=0.01)
+    assert dev[1e-3] < 5e-3  # measured 2.5e-3
+    assert 0.4 < dev[5e-4] / dev[1e-3] < 0.6
+
+
+def test_the_tutorial_scenario_file_is_the_same_run():
+    from conmech.examples import run_example
+
+    ns = runpy.run_path(str(TUTORIAL))
+    py = ns["main"](0.5)
+    out = run_example(str(TUTORIAL.with_suffix(".toml")), duration=0.5)
+    sc = out.results["main"]
+    assert np.abs(sc.q - py.q).max() < 1e-10 and np.abs(sc.lam - py.lam).max() < 1e-7
