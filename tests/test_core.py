@@ -1,6 +1,5 @@
 """The single-source core: one kernel per algorithm, two backends, the rank decision, one loop."""
 
-import functools
 import threading
 import warnings
 from fractions import Fraction
@@ -18,21 +17,10 @@ from conmech.linalg import lower_solve
 from conmech.models import spherical_pendulum
 from conmech.models.rolling_disk import rolling_disk
 from conmech.scenario import builtin
+from conmech.scenario.build import make_controller
 from conmech.simulation import Baumgarte, Projection
 
-#: The shipped ellipse scenario (Example 2): the gains and the chart's centre the tests use.
 ELLIPSE = builtin("ellipse")
-KP, KV, KI = (ELLIPSE[f"controller.{g}"] for g in ("kp", "kv", "ki"))
-X0, Y0 = ELLIPSE["system.parameters.x0"], ELLIPSE["system.parameters.y0"]
-
-
-@functools.cache
-def ellipse_task():
-    """(reference, lam_d) of the shipped ellipse scenario."""
-    b = ex.hybrid_scenario()
-    return b.reference, b.lam_d
-
-
 
 # -- the backend switch ---------------------------------------------------------------------------
 def test_backend_switch_is_scoped_and_validated():
@@ -228,8 +216,8 @@ def test_two_threads_on_one_system_are_bitwise_equal_to_sequential_runs():
     sc = ex.hybrid_scenario()  # one plant, one model, one chart shared by every run
 
     def run(out, i):
-        ctrl = cm.HybridPositionForceController(sc.model, sc.chart, KP, KV, KI, ellipse_task()[0],
-                                                lam_d=ellipse_task()[1])  # a controller holds its own state
+        # a controller holds its own state: each thread builds its own from the shipped scenario
+        ctrl = make_controller(ELLIPSE, sc.model, sc.chart, None, sc.reference, sc.lam_d)
         out[i] = cm.simulate(sc.plant, ctrl, sc.q0, sc.v0, 0.3)
 
     seq = [None, None]

@@ -74,3 +74,21 @@ def test_the_paraboloid_tutorial_runs_and_meets_what_its_page_says(tmp_path):
     assert np.abs(again.q - res.q).max() < 1e-9 and np.abs(again.lam - res.lam).max() < 1e-6
     assert out.metrics["targets_passed"] == "3 of 3"
     assert {"scenario_response.png", "scenario_torques.png", "scenario.toml"} <= set(out.metrics["files"])
+
+
+def test_every_example_has_a_documentation_page_with_its_figures():
+    """docs/examples/NAME.md (docs/make_figures.py): its figures exist and it includes the shipped
+    scenario file."""
+    import pathlib
+    import re
+
+    from conmech.examples import names
+
+    docs = pathlib.Path(__file__).parents[1] / "docs" / "examples"
+    for name in names():
+        page = docs / f"{name}.md"
+        assert page.is_file(), f"no page for {name}: run python docs/make_figures.py {name}"
+        text = page.read_text()
+        figures = re.findall(r"\]\((figures/[^)]+)\)", text)
+        assert figures and all((docs / f).is_file() for f in figures), name
+        assert f"scenario/files/{name}.toml" in text

@@ -92,3 +92,28 @@ def test_the_tutorial_scenario_file_is_the_same_run():
     out = run_example(str(TUTORIAL.with_suffix(".toml")), duration=0.5)
     sc = out.results["main"]
     assert np.abs(sc.q - py.q).max() < 1e-10 and np.abs(sc.lam - py.lam).max() < 1e-7
+
+
+def test_any_example_robot_data_robot_loads_by_name_and_gets_a_frame_chart():
+    """Every URDF of example-robot-data loads by name (44 here); an unknown name lists them; the
+    frame chart puts eq. 20's chart on another arm (the 7-DOF xArm with its tool point on a plane:
+    six coordinates) without writing one."""
+    from conmech.backends.pinocchio import PointOnSurface, example_robots
+    from conmech.contact.surfaces import plane
+
+    robots = example_robots()
+    assert {"ur5", "ur10", "panda", "z1", "xarm7", "so100"} <= set(robots)
+    with pytest.raises(KeyError, match="example-robot-data has: .*ur10"):
+        load_example_robot("ur7")
+    model = load_example_robot("xarm7")
+    frame = model.frames[-1].name
+    q = np.array([0.0, 0.3, 0.0, 0.9, 0.0, 0.6, 0.0])
+    d = model.createData()
+    pin.framesForwardKinematics(model, d, q)
+    z = float(d.oMf[model.getFrameId(frame)].translation[2])
+    arm = PinocchioSystem(model, [PointOnSurface(frame, plane(), position=(0.0, 0.0, z))])
+    chart = FrameTaskChart(arm, [f"{frame}.x", f"{frame}.y", "q2", "q4", "q5", "q6"], seed=q)
+    phi = chart.inverse(q)
+    qq = chart.psi(phi + np.array([0.01, -0.01, 0.0, 0.0, 0.0, 0.0]))
+    assert abs(arm.constraint_residual(qq)[0]) < 1e-12
+    assert np.abs(arm.constraint_jacobian(qq) @ chart.jacobian(chart.inverse(qq))).max() < 1e-12

@@ -66,7 +66,23 @@ def _summary(metrics: dict, prefix: str = "") -> list[str]:
     return lines
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    """Warnings as ``conmech: warning: Category: message`` (no source line)."""
+    print(f"conmech: warning: {category.__name__}: {message}", file=file or sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
+    import warnings
+
+    shown = warnings.showwarning
+    warnings.showwarning = _one_line_warning
+    try:
+        return _main(argv)
+    finally:
+        warnings.showwarning = shown
+
+
+def _main(argv: list[str] | None) -> int:
     args = _parser().parse_args(argv)
     from .examples.registry import get, missing_extra, names, run_example
 

@@ -56,9 +56,9 @@ try:  # pragma: no cover - exercised when the extra is installed
 except ImportError:  # pragma: no cover
     pin = None
 
-__all__ = ["example_robot_data_dir", "load_example_robot", "load_example_robot_visual", "PinocchioSystem",
-           "PinocchioData", "PointFixed", "FrameWelded", "PointOnSphere", "PointOnSurface", "FlatToolOnSphere",
-           "PlanarContact", "ToolAxisAlongNormal",
+__all__ = ["example_robot_data_dir", "example_robots", "load_example_robot", "load_example_robot_visual",
+           "PinocchioSystem", "PinocchioData", "PointFixed", "FrameWelded", "PointOnSphere", "PointOnSurface",
+           "FlatToolOnSphere", "PlanarContact", "ToolAxisAlongNormal",
            "solve_frame_pose", "pack_tree", "scaled_masses"]
 
 _ROBOTS = {"ur5": "ur_description/urdf/ur5_robot.urdf", "panda": "panda_description/urdf/panda.urdf"}
@@ -83,13 +83,41 @@ def example_robot_data_dir() -> Path:
     raise FileNotFoundError("example-robot-data is installed but its robots folder was not found")
 
 
+def example_robots() -> dict[str, str]:
+    """Every robot of example-robot-data by name -> its URDF (relative to
+    :func:`example_robot_data_dir`): the file's stem without a ``_robot`` suffix (``ur10_robot.urdf``
+    is ``"ur10"``, and is preferred to a plain ``ur10.urdf``); ``"ur5"`` and ``"panda"`` as in
+    :func:`load_example_robot`."""
+    root = example_robot_data_dir()
+    files = sorted(p.relative_to(root).as_posix() for p in root.glob("*/urdf/*.urdf"))
+    out = {}
+    for f in sorted(files, key=lambda f: not Path(f).stem.endswith("_robot")):  # X_robot.urdf first
+        stem = Path(f).stem
+        out.setdefault(stem[:-6] if stem.endswith("_robot") else stem, f)
+    out.update(_ROBOTS)
+    return dict(sorted(out.items()))
+
+
 def load_example_robot(name: str):
-    """A Pinocchio model of an example-robot-data arm: "ur5" (frame ``tool0``) or "panda"
-    (7-DOF: the two finger joints locked with ``buildReducedModel``; frame ``panda_hand_tcp``)."""
+    """A Pinocchio model (fixed base) of an example-robot-data robot, by name
+    (:func:`example_robots`): e.g. "ur5" (frame ``tool0``), "ur10", "z1", "xarm7", "so100", or
+    "panda" (7-DOF: the two finger joints locked with ``buildReducedModel``; frame
+    ``panda_hand_tcp``).
+
+    Raises
+    ------
+    KeyError
+        For an unknown name (the message lists the known ones).
+    """
     _require()
-    if name not in _ROBOTS:
-        raise KeyError(f"unknown robot {name!r}; known: {sorted(_ROBOTS)} (or pass a URDF path to PinocchioSystem)")
-    model = pin.buildModelFromUrdf(str(example_robot_data_dir() / _ROBOTS[name]))
+    robots = example_robots()
+    if name not in robots:
+        raise KeyError(f"unknown robot {name!r}; example-robot-data has: {', '.join(sorted(robots))} (or pass a URDF "
+                       f"path: system.urdf in a scenario, pinocchio.buildModelFromUrdf in Python)")
+    try:
+        model = pin.buildModelFromUrdf(str(example_robot_data_dir() / robots[name]))
+    except ValueError as exc:
+        raise ValueError(f"robot {name!r}: its URDF ({robots[name]}) does not load in Pinocchio: {exc}") from None
     if name == "panda":
         lock = [model.getJointId(j) for j in ("panda_finger_joint1", "panda_finger_joint2")]
         model = pin.buildReducedModel(model, lock, pin.neutral(model))
@@ -104,13 +132,15 @@ def load_example_robot_visual(name: str):
 
     Parameters
     ----------
-    name : {"ur5", "panda"}
+    name : str
+        A name of :func:`example_robots`.
     """
     _require()
-    if name not in _ROBOTS:
-        raise KeyError(f"unknown robot {name!r}; known: {sorted(_ROBOTS)}")
+    robots = example_robots()
+    if name not in robots:
+        raise KeyError(f"unknown robot {name!r}; example-robot-data has: {', '.join(robots)}")
     root = example_robot_data_dir()
-    urdf = str(root / _ROBOTS[name])
+    urdf = str(root / robots[name])
     full = pin.buildModelFromUrdf(urdf)
     geom = pin.buildGeomFromUrdf(full, urdf, pin.GeometryType.VISUAL, package_dirs=[str(root.parents[1])])
     if name == "panda":

@@ -27,7 +27,7 @@ from ..control.analysis import linear_error_response
 from ..control.redundant import minimal_norm_torque
 from ..geometry.projections import projections
 from ..models.closed_chain import ClosedChainMechanism, endpoint_chart  # noqa: F401 - endpoint_chart re-exported
-from ..scenario import Scenario, builtin, dump_toml, loads
+from ..scenario import Scenario, builtin, from_settings
 from ..scenario.build import MODELS, Built, build, simulate_scenario
 from .base import ExampleOutput, declare, register
 from .plotting import figure, save, semilog_violation, wrap_periodic
@@ -97,11 +97,6 @@ def comparison_columns(sc: Scenario, mech: ClosedChainMechanism) -> list[int]:
             raise sc.fail("comparison.joints", f"= {joints}: {j} is not an actuated joint (the actuated ones are "
                                                f"{[int(i) + 1 for i in np.flatnonzero(mech.actuated)]})")
     return [j - 1 for j in joints]
-
-
-def _scenario_of(settings: dict) -> Scenario:
-    """The scenario a run's ``metrics["settings"]`` record (for redrawing its figures)."""
-    return loads(dump_toml(settings), source="metrics.json settings")
 
 
 def torque_comparison(mech: ClosedChainMechanism, res, columns) -> np.ndarray:
@@ -201,13 +196,13 @@ CHAIN_UNITS = {"min_norm_residual_max": "N m", "passive_torque_max_abs": "N m", 
 
 
 def _plot_parallel(runs, metrics, out):
-    sc = _scenario_of(metrics["settings"])
+    sc = from_settings(metrics["settings"])
     mech, res = mechanism(sc), runs["main"]
     return _plots(mech, res, out, "parallel_planar", torque_comparison(mech, res, comparison_columns(sc, mech)))
 
 
 def _plot_five_bar(runs, metrics, out):
-    return _plots(mechanism(_scenario_of(metrics["settings"])), runs["main"], out, "five_bar")
+    return _plots(mechanism(from_settings(metrics["settings"])), runs["main"], out, "five_bar")
 
 
 #: The targets of both closed-chain runs: loop closure and the min-norm solution at round-off,

@@ -30,8 +30,8 @@ import numpy as np
 from ..contact.charts import FingerOnSphereChart
 from ..control.analysis import linear_error_response
 from ..dynamics.rigid_body import pose
-from ..scenario import Scenario, builtin
-from ..scenario.build import Built, build, simulate_scenario
+from ..scenario import Scenario, builtin, from_settings
+from ..scenario.build import Built, build, simulate_scenario, sphere_constraint
 from .base import ExampleOutput, declare, register
 from .plotting import chart_response, figure, save, semilog_violation
 from .scenes import body_on_sphere_scene
@@ -49,22 +49,10 @@ def sliding_scenario() -> Built:
 
 
 def sphere_geometry(settings: dict) -> tuple[np.ndarray, float]:
-    """The sphere of a run, from its settings (the scenario as run, ``metrics["settings"]``).
-
-    Parameters
-    ----------
-    settings : dict
-        The scenario's data; its first ``[[constraints]]`` entry is the sphere.
-
-    Returns
-    -------
-    center : ndarray (3,)
-        Centre [m] (world frame).
-    radius : float
-        Radius [m].
-    """
-    c = settings["constraints"][0]
-    return np.asarray(c.get("center", (0.0, 0.0, 0.0)), float), float(c["radius"])
+    """``(center (3,) [m], radius [m])`` of the sphere of a run, from its settings (the scenario
+    as run, ``metrics["settings"]``)."""
+    _, center, radius = sphere_constraint(from_settings(settings))
+    return center, radius
 
 
 #: Units of the contact coordinates eta = (u_o, v_o, u_f, v_f, psi): latitude and longitude of

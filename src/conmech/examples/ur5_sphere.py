@@ -18,9 +18,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..control.analysis import linear_error_response
-from ..control.reference import HarmonicReference
-from ..scenario import Scenario, builtin, dump_toml, loads
-from ..scenario.build import Built, build, make_controller, simulate_scenario
+from ..scenario import Scenario, builtin, from_settings
+from ..scenario.build import Built, build, make_controller, make_reference, simulate_scenario, sphere_constraint
 from .base import ExampleOutput, declare, register
 from .plotting import figure, save
 from .sphere import arm_joint_torques, eta_response, gap_panel
@@ -38,20 +37,9 @@ LAM_D = float(_SHIPPED["force.newtons"][0])
 
 
 def sphere_of(sc: Scenario) -> tuple[np.ndarray, float]:
-    """The sphere of a scenario's first constraint (``flat-tool-on-sphere``).
-
-    Parameters
-    ----------
-    sc : Scenario
-
-    Returns
-    -------
-    center : ndarray (3,)
-        Its centre [m] in the base frame.
-    radius : float
-        Its radius [m].
-    """
-    return sc.array("constraints[0].center"), float(sc["constraints[0].radius"])
+    """``(center (3,) [m], radius [m])`` of the scenario's flat-tool-on-sphere constraint."""
+    _, center, radius = sphere_constraint(sc, ("flat-tool-on-sphere",))
+    return center, radius
 
 
 def lam_d_of(sc: Scenario) -> float:
@@ -65,30 +53,14 @@ def lam_d_of(sc: Scenario) -> float:
 
 
 def scenario_of(metrics: dict) -> Scenario:
-    """The scenario a run recorded in its metrics, e.g. to redraw its figures from a saved
-    ``metrics.json``.
-
-    Parameters
-    ----------
-    metrics : dict
-        A run's metrics: ``metrics["settings"]`` is the scenario as run (``Scenario.to_dict``).
-    """
-    return loads(dump_toml(metrics["settings"]), source=metrics.get("scenario", {}).get("source", "metrics.json"))
+    """The scenario a run recorded in its metrics (:func:`conmech.scenario.from_settings`)."""
+    return from_settings(metrics["settings"], metrics.get("scenario", {}).get("source", "metrics.json"))
 
 
-def ur5_reference(sc: Scenario | None = None) -> HarmonicReference:
-    """The contact-coordinate reference eta_d(t) of ``[reference]``.
-
-    Parameters
-    ----------
-    sc : Scenario, optional
-        Default: the shipped ``ur5-sphere``, whose eta_d is
-        ``(60 deg, pi + 0.5 sin(2 pi t / 8), 0, 0, pi/2)`` [rad, rad, m, m, rad].
-    """
-    sc = sc if sc is not None else _SHIPPED
-    return HarmonicReference(sc.array("reference.offset"), sc.array("reference.amplitude", 0.0),
-                             float(sc.get("reference.omega", 0.0)), sc.array("reference.phase", 0.0),
-                             sc.array("reference.rate", 0.0))
+def ur5_reference(sc: Scenario | None = None):
+    """The contact-coordinate reference eta_d(t) of ``[reference]`` (default: the shipped
+    ``ur5-sphere``, ``(60 deg, pi + 0.5 sin(2 pi t / 8), 0, 0, pi/2)`` [rad, rad, m, m, rad])."""
+    return make_reference(sc if sc is not None else _SHIPPED, 5)
 
 
 def ur5_scenario(gap_tolerance: float | None = None):

@@ -19,6 +19,7 @@ from .schema import (
     Scenario,
     ScenarioError,
     dump_toml,
+    from_settings,
     load,
     loads,
     parse_override,
@@ -27,7 +28,7 @@ from .schema import (
 )
 
 __all__ = ["Key", "SCHEMA", "Scenario", "ScenarioError", "load", "loads", "parse_override", "schema_markdown",
-           "builtin", "builtin_names", "builtin_text", "resolve", "dump_toml"]
+           "builtin", "builtin_names", "builtin_text", "resolve", "dump_toml", "from_settings"]
 
 
 def _files():

@@ -32,7 +32,8 @@ from ..simulation import ForceSensor, Projection, simulate
 from ..simulation.result import SimulationResult
 from .schema import Scenario, ScenarioError
 
-__all__ = ["Built", "build", "simulate_scenario", "make_controller", "load_callable", "MODELS"]
+__all__ = ["Built", "build", "simulate_scenario", "make_controller", "make_reference", "sphere_constraint",
+           "load_callable", "MODELS"]
 
 
 @dataclass(frozen=True)
@@ -143,8 +144,10 @@ def _pendulum_charts(sc, system, params):
     return {"spherical": lambda: spherical_chart(params.get("r", 1.0))}
 
 
-def _sphere_of(sc: Scenario, kinds: tuple[str, ...]):
-    """(index, center, radius) of the first constraint of one of ``kinds``."""
+def sphere_constraint(sc: Scenario, kinds: tuple[str, ...] = ("flat-tool-on-sphere", "flat-finger-on-sphere",
+                                                               "point-on-sphere")):
+    """``(index, center, radius)`` of the scenario's first sphere constraint of one of ``kinds``
+    (``center`` (3,) [m], ``radius`` [m]), or None."""
     for i, c in enumerate(sc.get("constraints", ())):
         if c.get("kind") in kinds:
             return i, np.asarray(c.get("center", (0.0, 0.0, 0.0)), float), float(sc[f"constraints[{i}].radius"])
@@ -180,7 +183,7 @@ def _rigid_body_charts(sc, system, params):
     from ..contact.bases import FingerRollingBasis
     from ..contact.charts import FingerOnSphereChart
 
-    s = _sphere_of(sc, ("flat-finger-on-sphere",))
+    s = sphere_constraint(sc, ("flat-finger-on-sphere",))
     if s is None:
         return {}
     _, center, radius = s
@@ -290,7 +293,7 @@ def _robot_charts(sc, system, params):
     from ..backends.arm_chart import ArmContactChart
 
     def contact():
-        s = _sphere_of(sc, ("flat-tool-on-sphere",))
+        s = sphere_constraint(sc, ("flat-tool-on-sphere",))
         if s is None:
             raise sc.fail("task.chart", "= 'contact' needs a flat-tool-on-sphere constraint")
         i, center, radius = s
@@ -369,7 +372,8 @@ def _vector(sc: Scenario, key: str, dim: int, default=None) -> np.ndarray:
     return np.array(v, float)
 
 
-def _reference(sc: Scenario, dim: int) -> Reference | None:
+def make_reference(sc: Scenario, dim: int) -> Reference | None:
+    """The reference of ``[reference]`` for a task of dimension ``dim`` (None without one)."""
     kind = sc.get("reference.kind")
     if kind is None:
         return None
@@ -470,7 +474,7 @@ def _plant(sc: Scenario, model, params: dict, system_maker):
     if kind == "mujoco":
         from ..backends.mujoco import FlatTool, MujocoPlant, SphereObject
 
-        s = _sphere_of(sc, ("flat-tool-on-sphere",))
+        s = sphere_constraint(sc, ("flat-tool-on-sphere",))
         if "system.robot" not in sc or s is None:
             raise sc.fail("plant.kind", "= 'mujoco' needs system.robot and a flat-tool-on-sphere constraint")
         i, center, radius = s
@@ -528,7 +532,7 @@ def build(sc: Scenario) -> Built:
             raise sc.fail("task.basis", f"= {sc['task.basis']!r} is not a velocity basis of this model")
         basis = charts[sc["task.basis"]]()
     task_dim = basis.m if basis is not None else (chart.m if chart is not None else 0)
-    ref = _reference(sc, task_dim) if task_dim else None
+    ref = make_reference(sc, task_dim) if task_dim else None
     if sc.get("reference.kind") is not None and not task_dim:
         raise sc.fail("reference.kind", "needs task.chart (a position task) or task.basis (a velocity task)")
     # initial state

@@ -26,7 +26,8 @@ import numpy as np
 
 from ..errors import ConmechError
 
-__all__ = ["Key", "SCHEMA", "Scenario", "ScenarioError", "load", "loads", "parse_override", "schema_markdown"]
+__all__ = ["Key", "SCHEMA", "Scenario", "ScenarioError", "load", "loads", "from_settings", "parse_override",
+           "schema_markdown"]
 
 
 class ScenarioError(ConmechError, ValueError):
@@ -380,8 +381,13 @@ def _validate(data: Mapping, where: _Where, allowed: Mapping[str, str] | None, e
             section = pat.rsplit(".", 1)[0] if "." in pat else ""
             known = sorted(p.rsplit(".", 1)[-1] for p in allowed if (p.rsplit(".", 1)[0] if "." in p else "")
                            == section)
-            raise _fail(where, path, f"is not used by example {example!r}; its keys here: "
-                                     f"{', '.join(known) or '(none)'} (`conmech show {example}` prints them)")
+            if known:
+                hint = f"its keys here: {', '.join(known)}"
+            else:
+                sections = sorted({p.split(".")[0].split("[")[0] for p in allowed if "." in p})
+                hint = f"it has no [{section}] keys; its sections: {', '.join(sections)}"
+            raise _fail(where, path, f"is not used by example {example!r}; {hint} (`conmech show {example}` prints "
+                                     f"them)")
         if free is not None:
             if not (_type_ok("vector", val) or _type_ok("matrix", val) or isinstance(val, (str, bool))):
                 raise _fail(where, path, f"= {val!r}: a parameter must be a number, a list, a string or a boolean")
@@ -551,6 +557,12 @@ class Scenario:
             return self.text
         head = [f"# {self.source} with overrides: {', '.join(self.overrides)}"] if self.overrides else []
         return "\n".join(head + [dump_toml(self.to_dict())]) + "\n"
+
+
+def from_settings(settings: Mapping, source: str = "metrics.json settings") -> Scenario:
+    """The scenario a run recorded (``metrics["settings"]`` is ``Scenario.to_dict()``), validated
+    again — e.g. to redraw a saved run's figures from its folder alone."""
+    return loads(dump_toml(settings), source=source)
 
 
 def parse_override(text: str) -> tuple[str, Any]:

@@ -366,8 +366,9 @@ class SystemPlant:
             if v_max > self.initial_tol:
                 where.append(f"max |A(q0) v0| = {v_max:.3e} (row {int(Av.argmax())})")
             raise InitialStateError(f"the initial state is off the constraints: {', '.join(where)} > "
-                                    f"{self.initial_tol:g}; start on the constraint manifold, or pass "
-                                    f"project_initial=True to project it (the change is reported in "
+                                    f"{self.initial_tol:g}; start on the constraint manifold, or project it: "
+                                    f"project_initial=True (CLI --project-initial, scenario "
+                                    f"simulation.project_initial = true; the change is reported in "
                                     f"info['initial_projection'])")
         from .stabilization import Projection
 
