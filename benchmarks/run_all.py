@@ -32,10 +32,11 @@ from bench_core import pinocchio_yardstick  # noqa: E402
 def run_one(name: str, duration: float):
     """Run an example; returns (simulated s, loop wall s, periods, timing dict, compiled note)."""
     from conmech.examples.registry import get
+    from conmech.scenario import builtin
 
     ex = get(name)
-    ex.run(duration=min(0.2, duration), progress=False)  # warm: loads (or compiles) the kernels
-    out = ex.run(duration=duration, progress=False)
+    ex.run(builtin(name, [f"duration={min(0.2, duration)!r}"]), progress=False)  # warm: loads (or compiles) kernels
+    out = ex.run(builtin(name, [f"duration={float(duration)!r}"]), progress=False)
     sim = wall = 0.0
     periods = 0
     timing = {"plant_s": 0.0, "controller_s": 0.0, "logging_s": 0.0, "other_s": 0.0}

@@ -251,13 +251,14 @@ def test_compiled_tree_matches_pinocchio(robot):
     Pinocchio's M, h, A, b and residuals to round-off, and their constrained dynamics agree with
     pinocchio.constraintDynamics."""
     from conmech._jit import tree
-    from conmech.backends.pinocchio import FlatToolOnSphere
+    from conmech.backends.pinocchio import FlatToolOnSphere, PlanarContact
 
     model = load_example_robot(robot)
     frame = FRAMES[robot]
     rng = np.random.default_rng(11)
     for cons in ([PointFixed(frame, rng.normal(size=3))], [FlatToolOnSphere(frame, [0.5, 0.1, 0.2], 0.125)],
-                 [PointFixed(frame, np.zeros(3)), FlatToolOnSphere(frame, [0.5, 0.1, 0.2], 0.125)]):
+                 [PointFixed(frame, np.zeros(3)), FlatToolOnSphere(frame, [0.5, 0.1, 0.2], 0.125)],
+                 [PlanarContact(frame, [0.2, -0.1, 1.0], 0.3)]):
         sys_ = PinocchioSystem(model, cons)
         assert sys_.tree_parameters() is not None
         for _ in range(5):

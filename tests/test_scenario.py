@@ -223,10 +223,64 @@ def test_newtons_and_lambda():
 
 
 def test_force_in_newtons_in_a_scenario_is_converted_at_the_start():
-    sc = S.loads(GOOD.replace("lambda = [1.0]", "newtons = [2.0]"))
+    with pytest.raises(S.ScenarioError, match="set force.cartesian = true"):
+        build(S.loads(GOOD.replace("lambda = [1.0]", "newtons = [2.0]")))
+    sc = S.loads(GOOD.replace("lambda = [1.0]", "newtons = [2.0]\ncartesian = true"))
     b = build(sc)
     t = b.model.terms(b.q0, b.v0)
     assert b.lam_d[0] == pytest.approx(2.0 / np.linalg.norm(t.A[0]), rel=1e-14)
     assert b.settings["force_conversion"]["converted_at"] == "q0"
     res = simulate_scenario(sc, b)
     assert np.all(np.isfinite(res.lam))
+
+
+def test_review_cases_arrays_of_tables_example_override_and_ignored_keys():
+    sc = S.builtin("parallel-planar")
+    with pytest.raises(S.ScenarioError, match=r"is an array of tables: give the entry, e.g. system.chains\[0\].links"):
+        sc.with_overrides(["system.chains.links=[1, 1]"])
+    with pytest.raises(S.ScenarioError, match="cannot be overridden"):
+        S.builtin("ellipse", ["example=ellipse-loop"])
+    with pytest.raises(S.ScenarioError, match="must be a list of integers"):
+        sc.with_overrides(["comparison.joints=1"])
+    with pytest.raises(S.ScenarioError, match=r"--set system.chains\[1\]=3"):
+        sc.with_overrides(["system.chains[1]=3"])
+    cases = {  # a key the file's choices would ignore, contradicting keys, bad free-form parameters
+        GOOD.replace("value = [0.4]", "value = [0.4]\namplitude = [0.1]"): "reference.amplitude is not used by "
+                                                                              "reference.kind = 'constant'",
+        GOOD + "\n[plant]\ntimestep = 0.001\n": "plant.timestep is a MuJoCo setting",
+        GOOD.replace("start = [0.5]", "start = [0.5]\noffset = [0.1]"): "task.offset conflicts with task.start",
+        GOOD.replace("m1 = 1.0", "m1 = inf"): "system.parameters.m1 = inf: must be finite",
+        GOOD.replace("m1 = 1.0", "m1 = { a = 1 }"): "not a table",
+        GOOD.replace('kind = "constant"\nvalue = [0.4]',
+                     'kind = "spline"\ntimes = [0, 1]\npoints = [[0.4], [0.3, 0.2]]'): "all of one length",
+        GOOD.replace("[controller]", "[simulation]\nstabilization = \"baumgarte\"\nprojection_tol = 1e-9\n\n"
+                                     "[controller]"): "projection_tol is used only with stabilization",
+    }
+    for text, message in cases.items():
+        with pytest.raises(S.ScenarioError, match=message.replace("[", r"\[").replace("(", r"\(")):
+            S.loads(text)
+    S.loads("constraints = []\n" + GOOD)  # an empty array of tables is fine
+
+
+def test_key_lines_of_toml_edge_cases():
+    text = ('name = "a \\" [ b"\ndescription = """multi\n[controller]\nline"""\nduration = 1.0\n[\'task\']\n'
+            'chart = "x"\n[[constraints]]\nkind = "k"\n[constraints.surface_parameters]\nrho = 1.0\n[[constraints]]\n'
+            'arr = [\n  1, 2,\n  3]\nafter = 2\n')
+    tomllib.loads(text)  # valid TOML
+    lines = S.schema.key_lines(text)
+    assert lines["duration"] == 5 and lines["task.chart"] == 7 and "controller" not in lines
+    assert lines["constraints[0].surface_parameters.rho"] == 11 and lines["constraints[1].after"] == 16
+
+
+def test_text_written_back_is_valid_toml_and_runs_from_any_folder(tmp_path, monkeypatch):
+    sc = S.loads(GOOD.replace('name = "mine"', 'name = "mine"\ndescription = """two\nlines"""\n"odd key" = 1'),
+                 allowed={**S.shipped_keys(tomllib.loads(GOOD)), "description": "str", "odd key": "int"})
+    again = tomllib.loads(S.dump_toml(sc.to_dict()))
+    assert again == sc.to_dict() and again["description"] == "two\nlines"
+    # the tutorial's scenario.toml names its model file by an absolute path
+    run = tmp_path / "run"
+    run_example(str(ROOT / "docs" / "tutorials" / "paraboloid.toml"), out=run, duration=0.05, plot=False)
+    monkeypatch.chdir(tmp_path)
+    assert "paraboloid.py:model" in (run / "scenario.toml").read_text()
+    out = run_example(str(run / "scenario.toml"), duration=0.05)
+    assert out.results["main"].t[-1] == pytest.approx(0.05)

@@ -32,8 +32,8 @@ from ..dynamics.constrained import constrained_accel
 from ..linalg import workspace as constraint_workspace
 
 BODY, CONS, HEAD = 32, 24, 8
-POINT_FIXED, FLAT_TOOL_ON_SPHERE = 1, 2
-SIZES = {POINT_FIXED: 3, FLAT_TOOL_ON_SPHERE: 1}
+POINT_FIXED, FLAT_TOOL_ON_SPHERE, PLANAR_CONTACT = 1, 2, 3
+SIZES = {POINT_FIXED: 3, FLAT_TOOL_ON_SPHERE: 1, PLANAR_CONTACT: 3}
 
 
 @kernel(inline="always")
@@ -379,6 +379,9 @@ def constraint_rows(v, p, W, A, b):
             b[row + 1] = af[1] + vf[5] * vf[0] - vf[3] * vf[2]
             b[row + 2] = af[2] + vf[3] * vf[1] - vf[4] * vf[0]
             row += 3
+        elif kind == PLANAR_CONTACT:
+            planar_contact_rows(Rf, J, af, v, p[off + 14:off + 17], A[row:row + 3], b[row:row + 3])
+            row += 3
         else:
             flat_tool_rows(Rf, tf, J, af, v, p[off + 14:off + 17], p[off + 17], A[row:row + 1], b[row:row + 1])
             row += 1
@@ -398,9 +401,13 @@ def tree_residual(q, p, H):
     for c in range(nc):
         off = HEAD + BODY * nb + CONS * c
         frame_pose(p, off, oR, ot, Rf, tf)
-        if int(p[off]) == POINT_FIXED:
+        kind = int(p[off])
+        if kind == POINT_FIXED:
             for r in range(3):
                 H[row + r] = tf[r] - p[off + 14 + r]
+            row += 3
+        elif kind == PLANAR_CONTACT:
+            planar_contact_residual(Rf, tf, p[off + 14:off + 17], p[off + 17], H[row:row + 3])
             row += 3
         else:
             dz = 0.0
@@ -456,6 +463,45 @@ def flat_tool_rows(R, p, J, a, v, center, rho, A, b):
     ddy = -(V5 * d0 - V3 * d2) - V1
     b[0] = -a[2] - d1 * a[3] + d0 * a[4] - ddy * V3 + ddx * V4
     return d2 - rho
+
+
+@kernel
+def planar_contact_rows(R, J, a, v, normal, A, b):
+    """Rows and biases of the tool plane (z = 0 of the frame) lying on the world plane
+    ``n . x = d`` (PlanarContact): with ``n_b = R^T n``, ``V = J v = (v_l, w)`` and the LOCAL
+    spatial acceleration ``a`` at zero joint acceleration, the body rows are ``[n_b, 0]``,
+    ``[0, e_x x n_b]``, ``[0, e_y x n_b]`` (``A = A_b J``) and, with ``n_b' = -w x n_b``,
+    ``b = A_b a + (n_b' . v_l, (e_x x n_b') . w, (e_y x n_b') . w)``."""
+    n = J.shape[1]
+    nb0 = R[0, 0] * normal[0] + R[1, 0] * normal[1] + R[2, 0] * normal[2]
+    nb1 = R[0, 1] * normal[0] + R[1, 1] * normal[1] + R[2, 1] * normal[2]
+    nb2 = R[0, 2] * normal[0] + R[1, 2] * normal[1] + R[2, 2] * normal[2]
+    V0 = V1 = V2 = V3 = V4 = V5 = 0.0
+    for j in range(n):
+        V0 += J[0, j] * v[j]
+        V1 += J[1, j] * v[j]
+        V2 += J[2, j] * v[j]
+        V3 += J[3, j] * v[j]
+        V4 += J[4, j] * v[j]
+        V5 += J[5, j] * v[j]
+        A[0, j] = nb0 * J[0, j] + nb1 * J[1, j] + nb2 * J[2, j]
+        A[1, j] = -nb2 * J[4, j] + nb1 * J[5, j]  # e_x x n_b = (0, -nb2, nb1)
+        A[2, j] = nb2 * J[3, j] - nb0 * J[5, j]  # e_y x n_b = (nb2, 0, -nb0)
+    d0 = -(V4 * nb2 - V5 * nb1)  # n_b' = -w x n_b
+    d1 = -(V5 * nb0 - V3 * nb2)
+    d2 = -(V3 * nb1 - V4 * nb0)
+    b[0] = nb0 * a[0] + nb1 * a[1] + nb2 * a[2] + d0 * V0 + d1 * V1 + d2 * V2
+    b[1] = -nb2 * a[4] + nb1 * a[5] - d2 * V4 + d1 * V5
+    b[2] = nb2 * a[3] - nb0 * a[5] + d2 * V3 - d0 * V5
+
+
+@kernel
+def planar_contact_residual(R, p, normal, offset, H):
+    """``H = (n . p - d, n . x_t, n . y_t)`` of PlanarContact (the frame's height above the plane
+    and its z axis along the normal)."""
+    H[0] = normal[0] * p[0] + normal[1] * p[1] + normal[2] * p[2] - offset
+    H[1] = normal[0] * R[0, 0] + normal[1] * R[1, 0] + normal[2] * R[2, 0]
+    H[2] = normal[0] * R[0, 1] + normal[1] * R[1, 1] + normal[2] * R[2, 1]
 
 
 @kernel

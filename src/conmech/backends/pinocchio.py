@@ -335,12 +335,13 @@ _AXES = {"RX": (0, (1.0, 0.0, 0.0)), "RY": (0, (0.0, 1.0, 0.0)), "RZ": (0, (0.0,
 def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray | None:
     """The model and its constraints as the float vector of :mod:`conmech._jit.tree`, or None
     when something is not supported there (joints other than 1-DOF revolute/prismatic, or
-    constraints other than :class:`PointFixed` and :class:`FlatToolOnSphere`)."""
+    constraints other than :class:`PointFixed`, :class:`FlatToolOnSphere` and :class:`PlanarContact`)."""
 
     nb = model.njoints - 1
     cons = []
     for c in constraints:
-        kind = {PointFixed: tree.POINT_FIXED, FlatToolOnSphere: tree.FLAT_TOOL_ON_SPHERE}.get(type(c))
+        kind = {PointFixed: tree.POINT_FIXED, FlatToolOnSphere: tree.FLAT_TOOL_ON_SPHERE,
+                PlanarContact: tree.PLANAR_CONTACT}.get(type(c))
         if kind is None:
             return None
         cons.append((kind, c))
@@ -375,6 +376,9 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
         p[o + 11:o + 14] = f.placement.translation
         if kind == tree.POINT_FIXED:
             p[o + 14:o + 17] = c.target
+        elif kind == tree.PLANAR_CONTACT:
+            p[o + 14:o + 17] = c.n
+            p[o + 17] = c.d
         else:
             p[o + 14:o + 17] = c.center
             p[o + 17] = c.radius
@@ -669,14 +673,12 @@ class FlatToolOnSphere(_BodyRowsConstraint):
 _EX, _EY = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
 
 
-class PlanarContact(_BodyRowsConstraint):
+class PlanarContact(_FrameConstraint):
     """The tool plane (z = 0 of ``frame``) lies on the world plane ``n . x = d`` with the tool's
-    z axis along ``-n`` (planar contact, 3 holonomic rows).
-
-    The residual and the body rows::
-
-        H = (n . p - d, n . x_t, n . y_t);   body rows with n_b = R^T n:
-        [n_b^T, 0], [0, (e_x x n_b)^T], [0, (e_y x n_b)^T];   n_b' = -omega x n_b
+    z axis along ``-n`` (planar contact, 3 holonomic rows): ``H = (n . p - d, n . x_t, n . y_t)``.
+    The rows and biases are one kernel (:func:`conmech._jit.tree.planar_contact_rows`), also in the
+    compiled tree. The multipliers are the normal force [N] and the moments about the tool's x and
+    y axes [N m].
     """
 
     size = 3
@@ -687,22 +689,21 @@ class PlanarContact(_BodyRowsConstraint):
         self.n = n / np.linalg.norm(n)
         self.d = float(offset)
 
-    def body_rows(self, R, p):
-        nb = R.T @ self.n
-        out = np.zeros((3, 6))
-        out[0, :3] = nb
-        out[1, 3:] = cross3(_EX, nb)
-        out[2, 3:] = cross3(_EY, nb)
-        return out
+    def rows_bias(self, model, data, v, cdata=None):
+        J = pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL)
+        a = pin.getFrameAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL).vector
+        R = data.oMf[self.fid].rotation
+        A, b = np.empty((3, J.shape[1])), np.empty(3)
+        tree.planar_contact_rows(np.ascontiguousarray(R), np.ascontiguousarray(J), np.ascontiguousarray(a),
+                                 np.ascontiguousarray(v, dtype=float), self.n, A, b)
+        return A, b
 
-    def body_bias(self, R, p, V):
-        nb = R.T @ self.n
-        v, w = V[:3], V[3:]
-        nbd = -cross3(w, nb)
-        return np.array([nbd @ v, cross3(_EX, nbd) @ w, cross3(_EY, nbd) @ w])
-
-    def body_residual(self, R, p):
-        return np.array([self.n @ p - self.d, self.n @ R[:, 0], self.n @ R[:, 1]])
+    def residual(self, model, data, cdata=None):
+        M = data.oMf[self.fid]
+        H = np.empty(3)
+        tree.planar_contact_residual(np.ascontiguousarray(M.rotation), np.ascontiguousarray(M.translation), self.n,
+                                     self.d, H)
+        return H
 
 
 class ToolAxisAlongNormal(_BodyRowsConstraint):

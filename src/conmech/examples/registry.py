@@ -240,7 +240,7 @@ def run_example(
     metrics.setdefault("units", {})["wall_time_total"] = "s"
     output = ExampleOutput(output.results, metrics, output.scene)
     if out is not None:
-        (out / "scenario.toml").write_text(sc.to_toml())
+        (out / "scenario.toml").write_text(sc.portable_toml())
         files, runs = ["scenario.toml"], {}
         for i, (label, res) in enumerate(output.results.items()):
             fname = (f"timeseries.{fmt}" if i == 0 else f"timeseries_{label}.{fmt}")

@@ -115,6 +115,10 @@ class ClosedChainMechanism(SymbolicSystem):
     closure_pairs : list of (int, int)
     """
 
+    #: The loop-closure rows are differences of the chains' end points [m], so the multipliers are
+    #: forces [N] at the end point (``lambda_from_newtons`` is the identity).
+    constraint_rows_in_newtons = True
+
     def __init__(self, chains: Sequence[PlanarChain], *, loops="star", gravity: float = 0.0,
                  name: str = "closed chain"):
         if len(chains) < 2:

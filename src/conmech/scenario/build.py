@@ -413,7 +413,7 @@ def _lam_d(sc: Scenario, system, q0) -> tuple[Any, dict]:
     amp = _vector(sc, "force.amplitude", k, 0.0)
     scale = np.ones(k)
     if key == "force.newtons":
-        scale = _newton_scale(system, q0)
+        scale = _newton_scale(sc, system, q0)
         note = {"lambda_per_newton": (1.0 / scale).tolist(), "converted_at": "q0"}
     base, amp = base / scale, amp / scale
     if sc.get("force.kind", "constant") == "constant":
@@ -422,12 +422,19 @@ def _lam_d(sc: Scenario, system, q0) -> tuple[Any, dict]:
     return (lambda t: base + amp * np.sin(w * t + ph)), note
 
 
-def _newton_scale(system, q0) -> np.ndarray:
-    """Newtons per unit multiplier at ``q0``: 1 for rows that are signed distances or unit normals
-    (Pinocchio frame constraints, rigid-body contacts); ``|a_i|`` for a model whose coordinates are
-    a point's Cartesian coordinates (:func:`~conmech.dynamics.constrained.row_force_scale`)."""
+def _newton_scale(sc: Scenario, system, q0) -> np.ndarray:
+    """Newtons per unit multiplier at ``q0``: 1 for rows that are signed distances, unit normals or
+    point differences (systems with ``constraint_rows_in_newtons``: Pinocchio frame constraints,
+    rigid-body contacts, closed-chain loops); ``|a_i|`` when ``force.cartesian`` says the coordinates
+    are the contact point's Cartesian ones (:func:`~conmech.dynamics.constrained.row_force_scale`)."""
     if getattr(system, "constraint_rows_in_newtons", False):
+        if sc.get("force.cartesian") is not None:
+            raise sc.fail("force.cartesian", "is not needed: this model's multipliers are forces already")
         return np.ones(system.k)
+    if not sc.get("force.cartesian", False):
+        raise sc.fail("force.newtons", "needs to know how this model's constraint rows are written: set "
+                                       "force.cartesian = true if q are the contact point's Cartesian coordinates, "
+                                       "or give force.lambda")
     t = system.terms(q0, np.zeros(system.n))
     return row_force_scale(t.A)
 
@@ -485,6 +492,9 @@ def _plant(sc: Scenario, model, params: dict, system_maker):
     other = sc.table("mismatch.plant_parameters")
     if not other:
         return model
+    if "system.robot" in sc or "system.urdf" in sc:
+        raise sc.fail("mismatch.plant_parameters", "applies to parametric models; a robot's plant is its URDF (use "
+                                                   "mismatch.model_mass_scale for the controller's model)")
     return system_maker({**params, **other})
 
 

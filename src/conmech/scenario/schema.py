@@ -13,6 +13,7 @@ the example would ignore is an error rather than a silent no-op.
 
 from __future__ import annotations
 
+import json
 import math
 import re
 import tomllib
@@ -153,8 +154,11 @@ SCHEMA: tuple[Key, ...] = (
     # force
     _k("force.kind", "str", "The desired constraint force lambda_d(t).", choices=("constant", "harmonic")),
     _k("force.lambda", "vector", "lambda_d (or its offset for `harmonic`) in the multipliers' units."),
-    _k("force.newtons", "vector", "lambda_d given in newtons along each row (converted with "
-       "`lambda_from_newtons` at the initial configuration; exact for signed-distance rows).", "N"),
+    _k("force.newtons", "vector", "lambda_d given in newtons along each row: the multipliers of Pinocchio frame "
+       "constraints, rigid-body contacts and closed-chain loops are forces already; for other models set "
+       "`force.cartesian` (then lambda_d = f / |a_i(q0)|, converted at the initial configuration).", "N"),
+    _k("force.cartesian", "bool", "With `force.newtons` on a model that does not say how its rows are written: "
+       "true when q are the contact point's Cartesian coordinates (a row's force is lambda_i |a_i|)."),
     _k("force.amplitude", "vector", "`harmonic`: amplitude per row (units of `lambda` or `newtons`)."),
     _k("force.omega", "float", "`harmonic`: angular frequency.", "rad/s", ">=0"),
     _k("force.phase", "vector", "`harmonic`: phase per row.", "rad"),
@@ -232,51 +236,128 @@ def schema_markdown() -> str:
 
 
 # -- TOML with line numbers -------------------------------------------------------------------
-_HEADER = re.compile(r"^\s*(\[\[?)\s*([^\]]+?)\s*\]\]?\s*(#.*)?$")
-_ASSIGN = re.compile(r"^\s*([A-Za-z0-9_\-\"'. ]+?)\s*=")
+_BARE = re.compile(r"[A-Za-z0-9_-]+")
 
 
-def _split_key(key: str) -> list[str]:
-    return [p.strip().strip("\"'") for p in key.split(".")]
+def _parse_key(s: str, i: int) -> tuple[list[str] | None, int]:
+    """The dotted key starting at ``s[i]`` (bare or quoted parts): (parts, index after it)."""
+    parts: list[str] = []
+    while True:
+        while i < len(s) and s[i] in " \t":
+            i += 1
+        if i < len(s) and s[i] == '"':
+            m = re.compile(r'"((?:[^"\\]|\\.)*)"').match(s, i)
+            if not m:
+                return None, i
+            parts.append(m.group(1))
+            i = m.end()
+        elif i < len(s) and s[i] == "'":
+            j = s.find("'", i + 1)
+            if j < 0:
+                return None, i
+            parts.append(s[i + 1:j])
+            i = j + 1
+        else:
+            m = _BARE.match(s, i)
+            if not m:
+                return None, i
+            parts.append(m.group(0))
+            i = m.end()
+        while i < len(s) and s[i] in " \t":
+            i += 1
+        if i < len(s) and s[i] == ".":
+            i += 1
+            continue
+        return parts, i
+
+
+def _scan(s: str, i: int) -> tuple[int, str | None]:
+    """Bracket depth change of ``s[i:]`` outside strings and comments, and the delimiter of a
+    multi-line string left open at the end of the line (or None)."""
+    depth = 0
+    while i < len(s):
+        c = s[i]
+        if c == "#":
+            break
+        if s.startswith('"""', i) or s.startswith("'''", i):
+            delim = s[i:i + 3]
+            j = s.find(delim, i + 3)
+            if j < 0:
+                return depth, delim
+            i = j + 3
+            continue
+        if c == '"':
+            m = re.compile(r'"(?:[^"\\]|\\.)*"').match(s, i)
+            i = m.end() if m else len(s)
+            continue
+        if c == "'":
+            j = s.find("'", i + 1)
+            i = j + 1 if j >= 0 else len(s)
+            continue
+        if c in "[{":
+            depth += 1
+        elif c in "]}":
+            depth -= 1
+        i += 1
+    return depth, None
 
 
 def key_lines(text: str) -> dict[str, int]:
-    """Line (1-based) of each key path of a TOML document (tables, arrays of tables ``a[0].b``,
-    dotted keys; keys inside an inline table or a multi-line array get the line where it starts)."""
+    """Line (1-based) of each key path of a TOML document: tables, arrays of tables (``a[0].b``,
+    and ``[a.sub]`` after ``[[a]]`` belongs to the last ``a[i]``), dotted and quoted keys; keys inside
+    an inline table or a multi-line value get the line where it starts."""
     lines: dict[str, int] = {}
     prefix: list[str] = []
-    counts: dict[str, int] = {}
-    depth = 0
+    arrays: dict[str, int] = {}  # array-of-tables path (names only) -> its last index
+    depth, open_string = 0, None
     for no, raw in enumerate(text.splitlines(), 1):
-        line = re.sub(r"(\"[^\"]*\"|'[^']*')", lambda m: "s" * len(m.group(0)), raw)  # blank out strings
-        code = line.split("#", 1)[0]
-        if depth == 0:
-            m = _HEADER.match(code)
-            if m and "=" not in code:
-                parts = _split_key(m.group(2))
-                if m.group(1) == "[[":
-                    base = ".".join(parts)
-                    i = counts.get(base, 0)
-                    counts[base] = i + 1
-                    prefix = parts[:-1] + [f"{parts[-1]}[{i}]"]
-                else:
-                    prefix = parts
-                lines.setdefault(".".join(prefix), no)
+        if open_string is not None:  # inside a multi-line string
+            j = raw.find(open_string)
+            if j < 0:
                 continue
-            m = _ASSIGN.match(raw)
-            if m:
-                path = ".".join(prefix + _split_key(m.group(1)))
-                lines.setdefault(path, no)
-        depth += code.count("[") + code.count("{") - code.count("]") - code.count("}")
-        depth = max(depth, 0)
+            delta, open_string = _scan(raw, j + 3)
+            depth = max(depth + delta, 0)
+            continue
+        if depth > 0:  # inside a multi-line array or table value
+            delta, open_string = _scan(raw, 0)
+            depth = max(depth + delta, 0)
+            continue
+        st = raw.lstrip()
+        if st.startswith("["):
+            is_array = st.startswith("[[")
+            parts, _ = _parse_key(st, 2 if is_array else 1)
+            if parts:
+                resolved = []
+                for k, part in enumerate(parts):
+                    base = ".".join(parts[:k + 1])
+                    if is_array and k == len(parts) - 1:
+                        idx = arrays.get(base, -1) + 1
+                        arrays[base] = idx
+                        for sub in [a for a in arrays if a.startswith(base + ".")]:
+                            del arrays[sub]  # a new entry starts its own sub-arrays
+                        resolved.append(f"{part}[{idx}]")
+                    elif base in arrays:
+                        resolved.append(f"{part}[{arrays[base]}]")
+                    else:
+                        resolved.append(part)
+                prefix = resolved
+                lines.setdefault(".".join(prefix), no)
+            continue
+        parts, j = _parse_key(raw, 0)
+        if parts and j < len(raw) and raw[j] == "=":
+            lines.setdefault(".".join(prefix + parts), no)
+            delta, open_string = _scan(raw, j + 1)
+            depth = max(delta, 0)
     return lines
 
 
 # -- validation -------------------------------------------------------------------------------
 def _leaves(d: Mapping, prefix: str = "") -> Iterator[tuple[str, Any]]:
+    """Every leaf ``(path, value)``; the items of a free-form table (``system.parameters``) are
+    leaves under its path, nested tables in it flattened."""
     for key, val in d.items():
         path = f"{prefix}.{key}" if prefix else str(key)
-        if isinstance(val, Mapping) and not any(_pattern(path) == f for f in _FREE):
+        if isinstance(val, Mapping):
             yield from _leaves(val, path)
         elif isinstance(val, list) and val and all(isinstance(x, Mapping) for x in val):
             for i, x in enumerate(val):
@@ -305,6 +386,8 @@ def _kind_of(x) -> str:
         return "strings"
     if isinstance(x, list) and x and all(isinstance(v, list) for v in x):
         return "matrix"
+    if isinstance(x, list) and x and all(isinstance(v, int) and not isinstance(v, bool) for v in x):
+        return "ints"
     return "vector"
 
 
@@ -319,8 +402,11 @@ def _type_ok(kind: str, x) -> bool:
         return _is_number(x)
     if kind == "vector":
         return isinstance(x, list) and all(_is_number(v) for v in x) or _is_number(x)
-    if kind == "matrix":
-        return isinstance(x, list) and all(isinstance(r, list) and all(_is_number(v) for v in r) for r in x)
+    if kind == "ints":
+        return isinstance(x, list) and all(isinstance(v, int) and not isinstance(v, bool) for v in x)
+    if kind == "matrix":  # rows of equal length
+        return (isinstance(x, list) and bool(x) and all(isinstance(r, list) and all(_is_number(v) for v in r)
+                                                      for r in x) and len({len(r) for r in x}) == 1)
     if kind == "gain":
         return _type_ok("vector", x) or _type_ok("matrix", x)
     if kind == "strings":
@@ -331,7 +417,8 @@ def _type_ok(kind: str, x) -> bool:
 
 
 _TYPE_WORDS = {"str": "a string", "bool": "true or false", "int": "an integer", "float": "a number",
-               "vector": "a number or a list of numbers", "matrix": "a list of rows of numbers",
+               "vector": "a number or a list of numbers", "matrix": "a list of rows of numbers, all of one length",
+               "ints": "a list of integers",
                "gain": "a number, a list (diagonal) or a list of rows (matrix)", "strings": "a list of strings",
                "table": "a table"}
 
@@ -350,6 +437,13 @@ class _Where:
     lines: Mapping[str, int]
     overridden: Mapping[str, str]
 
+    def _override(self, path: str) -> str | None:
+        """The override that set ``path`` (or a key below or above it)."""
+        for key, text in self.overridden.items():
+            if key == path or any(a.startswith(b + c) for a, b in ((key, path), (path, key)) for c in ".["):
+                return text
+        return None
+
     def line(self, path: str) -> int | None:
         p = path
         while p:
@@ -359,14 +453,15 @@ class _Where:
         return None
 
     def at(self, path: str) -> str:
-        if path in self.overridden:
-            return f"--set {self.overridden[path]}"
+        hit = self._override(path)
+        if hit is not None:
+            return f"--set {hit}"
         line = self.line(path)
         return f"{self.source}, line {line}" if line else self.source
 
 
 def _fail(where: _Where, path: str, msg: str) -> ScenarioError:
-    line = None if path in where.overridden else where.line(path)
+    line = None if where._override(path) is not None else where.line(path)
     return ScenarioError(f"{where.at(path)}: {path} {msg}", key=path, line=line)
 
 
@@ -389,9 +484,16 @@ def _validate(data: Mapping, where: _Where, allowed: Mapping[str, str] | None, e
             raise _fail(where, path, f"is not used by example {example!r}; {hint} (`conmech show {example}` prints "
                                      f"them)")
         if free is not None:
+            if "." in pat[len(free) + 1:]:
+                raise _fail(where, path, f"= {val!r}: a parameter must be a number, a list, a string or a boolean, "
+                                         f"not a table")
             if not (_type_ok("vector", val) or _type_ok("matrix", val) or isinstance(val, (str, bool))):
                 raise _fail(where, path, f"= {val!r}: a parameter must be a number, a list, a string or a boolean")
+            if any(not math.isfinite(v) for v in _numbers(val)):
+                raise _fail(where, path, f"= {val!r}: must be finite")
             continue
+        if val == [] and any(k.startswith(pat + "[].") for k in (allowed or _BY_PATH)):
+            continue  # an empty array of tables (e.g. constraints = [])
         if key is None and allowed is None:
             section = pat.rsplit(".", 1)[0] if "." in pat else ""
             known = sorted(k.path.rsplit(".", 1)[-1] for k in SCHEMA
@@ -412,11 +514,62 @@ def _validate(data: Mapping, where: _Where, allowed: Mapping[str, str] | None, e
                 raise _fail(where, path, f"= {val!r}: must be >= 0" + (f" [{key.unit}]" if key.unit else ""))
             if key.choices and val not in key.choices:
                 raise _fail(where, path, f"= {val!r}: must be one of {', '.join(repr(c) for c in key.choices)}")
+    _check_combinations(data, where)
+
+
+#: Keys that only one choice of a section's ``kind`` uses: section -> {kind: keys it takes}.
+_BY_KIND = {
+    "reference": {"constant": {"value"}, "harmonic": {"offset", "amplitude", "rate", "omega", "phase"},
+                  "minimum-jerk": {"times", "points"}, "spline": {"times", "points"}, "function": {"function"}},
+    "force": {"constant": {"lambda", "newtons", "cartesian"},
+              "harmonic": {"lambda", "newtons", "cartesian", "amplitude", "omega", "phase"}},
+    "controller": {"none": set(), "hybrid": {"kp", "kv", "ki"}, "raibert-craig": {"kp", "kv", "ki"},
+                   "computed-torque": {"kp", "kv"}, "min-norm": {"kp", "kv"}, "velocity-force": {"kp", "ki"}},
+}
+_DEFAULT_KIND = {"force": "constant"}
+
+
+def _check_combinations(data: Mapping, where: _Where) -> None:
+    """Keys that contradict each other or that the chosen kind would ignore (an error, never a
+    silent no-op)."""
+    for section, kinds in _BY_KIND.items():
+        table = data.get(section)
+        if not isinstance(table, Mapping):
+            continue
+        kind = table.get("kind", _DEFAULT_KIND.get(section))
+        if kind is None:
+            if section != "controller" and table:
+                raise _fail(where, f"{section}.kind", f"is missing: [{section}] needs kind = one of "
+                                                      f"{', '.join(repr(k) for k in kinds)}")
+            continue
+        takes = kinds.get(kind)
+        for key in table:
+            if takes is not None and key != "kind" and key not in takes and f"{section}.{key}" in _BY_PATH:
+                raise _fail(where, f"{section}.{key}", f"is not used by {section}.kind = {kind!r} (it takes "
+                                                       f"{', '.join(sorted(takes)) or 'no other keys'})")
     sys_ = data.get("system", {})
     given = [k for k in ("model", "robot", "urdf") if k in sys_]
     if len(given) > 1:
         raise _fail(where, f"system.{given[1]}", f"conflicts with system.{given[0]}: give one of system.model, "
                                                  f"system.robot, system.urdf")
+    task, force = data.get("task", {}), data.get("force", {})
+    if "start" in task and "offset" in task:
+        raise _fail(where, "task.offset", "conflicts with task.start: give the initial chart coordinates one way")
+    if "lambda" in force and "newtons" in force:
+        raise _fail(where, "force.newtons", "conflicts with force.lambda: give the force one way")
+    if "cartesian" in force and "newtons" not in force:
+        raise _fail(where, "force.cartesian", "is used only with force.newtons")
+    sim, plant = data.get("simulation", {}), data.get("plant", {})
+    if "projection_tol" in sim and sim.get("stabilization", "projection") != "projection":
+        raise _fail(where, "simulation.projection_tol", f"is used only with stabilization = 'projection' (the "
+                                                        f"file has {sim.get('stabilization')!r})")
+    engine = plant.get("kind", "conmech") == "mujoco"
+    for key in ("timestep", "solref", "joint_damping", "tool_frame"):
+        if key in plant and not engine:
+            raise _fail(where, f"plant.{key}", "is a MuJoCo setting: it needs plant.kind = 'mujoco'")
+    if engine and "plant_parameters" in data.get("mismatch", {}):
+        raise _fail(where, "mismatch.plant_parameters", "does not apply to the MuJoCo plant (it is built from the "
+                                                        "URDF); use mismatch.model_mass_scale")
 
 
 def _freeze(x):
@@ -544,12 +697,36 @@ class Scenario:
         applied = list(self.overrides)
         for text in overrides:
             path, value = parse_override(text)
+            if path == "example":
+                raise ScenarioError(f"--set {text}: the example a file runs cannot be overridden; run that example's "
+                                    f"file (conmech show NAME)", key=path)
             _set(data, path, value, text)
             applied.append(text)
         sc = Scenario(_data=_freeze(data), source=self.source, text=self.text, base_dir=self.base_dir,
                       overrides=tuple(applied), _lines=self._lines)
         _validate(data, sc._where(), allowed if allowed is not None else _allowed_for(data), data.get("example"))
         return sc
+
+    def portable_toml(self) -> str:
+        """:meth:`to_toml` with the file paths it names (``system.urdf``, ``file.py:function`` in
+        ``system.model``, ``task.chart``, ``reference.function``) made absolute, so that the text
+        runs from any folder (what a run writes as ``scenario.toml``)."""
+        data, changed = self.to_dict(), []
+        for section, key in (("system", "urdf"), ("system", "model"), ("task", "chart"), ("reference", "function")):
+            val = data.get(section, {}).get(key)
+            if not isinstance(val, str):
+                continue
+            path, sep, func = val.rpartition(":") if key != "urdf" else (val, "", "")
+            if key != "urdf" and not path.endswith(".py"):
+                continue
+            if not Path(path).is_absolute():
+                data[section][key] = str((self.base_dir / path).resolve()) + sep + func
+                changed.append(f"{section}.{key}")
+        if not changed:
+            return self.to_toml()
+        head = [f"# {self.source}" + (f" with overrides: {', '.join(self.overrides)}" if self.overrides else "")
+                + f"; paths made absolute: {', '.join(changed)}"]
+        return "\n".join(head + [dump_toml(data)]) + "\n"
 
     def to_toml(self) -> str:
         """The data as TOML (the file's own text when nothing was overridden)."""
@@ -597,6 +774,9 @@ def _set(data: dict, path: str, value, text: str) -> None:
             else:
                 node = node[idx]
             continue
+        if isinstance(node, list):
+            raise ScenarioError(f"--set {text}: {'.'.join(parts[:i])} is an array of tables: give the entry, e.g. "
+                                f"{'.'.join(parts[:i])}[0].{part}", key=path)
         if last:
             node[part] = value
         else:
@@ -616,19 +796,22 @@ def dump_toml(data: Mapping) -> str:
         if isinstance(x, (int, float)):
             return repr(x)
         if isinstance(x, str):
-            return '"' + x.replace("\\", "\\\\").replace('"', '\\"') + '"'
+            return json.dumps(x, ensure_ascii=False)  # JSON's string escapes are TOML basic-string escapes
         if isinstance(x, Mapping):
-            return "{ " + ", ".join(f"{k} = {val(v)}" for k, v in x.items()) + " }"
+            return "{ " + ", ".join(f"{key(k)} = {val(v)}" for k, v in x.items()) + " }"
         return "[" + ", ".join(val(v) for v in x) + "]"
+
+    def key(k: str) -> str:
+        return k if _BARE.fullmatch(k) else json.dumps(k, ensure_ascii=False)
 
     out: list[str] = []
 
     def table(d: Mapping, prefix: str) -> None:
         simple = {k: v for k, v in d.items() if not _is_table(v) and not _is_table_array(v)}
         for k, v in simple.items():
-            out.append(f"{k} = {val(v)}")
+            out.append(f"{key(k)} = {val(v)}")
         for k, v in d.items():
-            name = f"{prefix}.{k}" if prefix else k
+            name = f"{prefix}.{key(k)}" if prefix else key(k)
             if _is_table(v):
                 out.extend(["", f"[{name}]"])
                 table(v, name)
