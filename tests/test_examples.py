@@ -125,12 +125,17 @@ def test_every_figure_axis_has_a_unit_and_no_offset_notation(name, tmp_path, mon
 
     if missing := missing_extra(name):
         pytest.skip(missing)
-    for mod in ("ellipse", "sphere", "spherical_pendulum", "closed_chains", "ur5_sphere", "ur5_sphere_mujoco"):
+    import pkgutil
+
+    import conmech.examples
+
+    for info in pkgutil.iter_modules(conmech.examples.__path__):  # every example module that saves figures
         try:
-            m = importlib.import_module(f"conmech.examples.{mod}")
+            m = importlib.import_module(f"conmech.examples.{info.name}")
         except ImportError:
             continue
-        monkeypatch.setattr(m, "save", checking_save)
+        if info.name != "plotting" and hasattr(m, "save"):
+            monkeypatch.setattr(m, "save", checking_save)
     run_example(name, out=tmp_path, duration=0.2)
     assert seen, "no figure was drawn"
     unlabelled = [s for s in seen if not re.search(r"\[[^\]]+\]", s[2])]

@@ -117,3 +117,18 @@ def test_any_example_robot_data_robot_loads_by_name_and_gets_a_frame_chart():
     qq = chart.psi(phi + np.array([0.01, -0.01, 0.0, 0.0, 0.0, 0.0]))
     assert abs(arm.constraint_residual(qq)[0]) < 1e-12
     assert np.abs(arm.constraint_jacobian(qq) @ chart.jacobian(chart.inverse(qq))).max() < 1e-12
+
+
+def test_the_compiled_chart_path_equals_the_python_path(table):
+    """One kernel for the model terms and the chart (frame_task_model_and_chart on conmech's tree)
+    and the per-call path (Pinocchio's kinematics, the same frame_task_solve) give one trajectory."""
+    from conmech.control.reference import HarmonicReference
+
+    arm, chart = table
+    ref = HarmonicReference([0.55, 0.11, 0.0], [0.05, 0.025, 0.0], [np.pi / 3, 2 * np.pi / 3, 0.0])
+    q0 = chart.psi(ref(0.0).pos + np.array([0.005, -0.005, 0.02]))
+    runs = [cm.simulate(arm, cm.HybridPositionForceController(arm, chart, 100.0, 20.0, 5.0, ref, lam_d=[10.0, 0, 0],
+                                                              compiled=c), q0, np.zeros(6), 0.3) for c in (True, False)]
+    assert np.abs(runs[0].q - runs[1].q).max() < 1e-12 and np.abs(runs[0].tau - runs[1].tau).max() < 1e-9
+    kern, cp = chart.model_and_chart_kernel(arm)
+    assert cp.shape == (1 + 16 * 3,) and chart.model_and_chart_kernel(None) is None

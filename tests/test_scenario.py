@@ -202,6 +202,16 @@ def test_harmonic_reference_has_exact_derivatives():
     assert np.allclose(ref(2.0).pos, [0.1 + 0.3 * np.sin(3.4 + 0.4), -0.2 + 1.0])
     with pytest.raises(cm.ShapeError):
         HarmonicReference([0.0, 0.0], amplitude=[1.0, 2.0, 3.0])
+    # per-component frequencies (a figure-eight) and the closed-form integral
+    eight = HarmonicReference([0.5, 0.1], amplitude=[0.05, 0.025], omega=[1.0, 2.0], rate=[0.01, 0.0])
+    for t in (0.0, 0.7):
+        s = eight(t)
+        assert np.allclose(s.vel, (eight(t + h).pos - eight(t - h).pos) / (2 * h), atol=1e-8)
+        assert np.allclose(s.acc, (eight(t + h).vel - eight(t - h).vel) / (2 * h), atol=1e-8)
+    ts = np.linspace(0.0, 3.0, 3001)
+    trap = np.concatenate([[0.0], np.cumsum((ts[1:] - ts[:-1]) * 0.5 * np.array(
+        [eight(a).pos[1] + eight(b).pos[1] for a, b in zip(ts[:-1], ts[1:])]))])
+    assert np.abs(eight.integral(ts)[:, 1] - trap).max() < 1e-7
 
 
 def test_newtons_and_lambda():

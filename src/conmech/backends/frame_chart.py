@@ -14,6 +14,10 @@ with ``Jdot_s qdot`` the frame's classical acceleration at zero joint accelerati
 singular values): a :class:`~conmech.errors.ChartDomainError` above ``cond_max`` — where the task
 coordinates stop being coordinates of ``Q`` (the arm is singular, or a task coordinate moves only
 along a constrained direction).
+
+The solve is one kernel (:func:`frame_task_solve`); the controller's compiled path evaluates the
+model terms, the constraint rows and this chart in one pass of conmech's compiled tree
+(:func:`frame_task_model_and_chart`), the per-call path takes the kinematics from Pinocchio.
 """
 
 from __future__ import annotations
@@ -23,14 +27,111 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .._jit.tree import constraint_rows, frame_terms, tree_dynamics
+from .._jit.tree import workspace as tree_workspace
+from ..compile import kernel
 from ..dynamics.chart import Chart, ChartState
 from ..dynamics.system import DataViews
 from ..errors import ChartDomainError, ShapeError
+from ..linalg import lu_solve, svd_jacobi
 from .pinocchio import pin
 
-__all__ = ["FrameTaskChart", "FrameTaskChartData"]
+__all__ = ["FrameTaskChart", "FrameTaskChartData", "frame_task_solve", "frame_task_model_and_chart",
+           "FRAME_TASK_SINGULAR"]
 
 _AXIS = {"x": 0, "y": 1, "z": 2}
+#: Status of :func:`frame_task_solve`: ``cond([J_s; A])`` above ``cond_max`` (or exactly singular).
+FRAME_TASK_SINGULAR = 7
+#: Floats per task coordinate in the chart's kernel parameters: kind (0 frame, 1 joint), axis or
+#: joint index, the frame's 14-float block (:meth:`PinocchioSystem.frame_block`).
+_ROW = 16
+
+
+@kernel
+def frame_task_solve(Js, A, top, bottom, cond_max, J, x, info):
+    """With ``G = [J_s; A]`` (n, n): ``J = G^{-1} [I_m; 0]`` and ``x = G^{-1} [top; bottom]`` —
+    the chart's ``J`` and, with ``top = -Jdot_s qdot`` and ``bottom = -b``, its ``Jdot phidot``
+    (or, with ``top = -(s(q) - phi)`` and ``bottom = -(H(q) - c)``, a Newton step of ``psi``).
+
+    ``info[0]`` receives ``cond(G)`` from a one-sided Jacobi SVD (no Gram matrix); returns 0, or
+    :data:`FRAME_TASK_SINGULAR` when it exceeds ``cond_max``.
+    """
+    m, n = Js.shape
+    k = A.shape[0]
+    G = np.empty((n, n))
+    for i in range(m):
+        for j in range(n):
+            G[i, j] = Js[i, j]
+    for r in range(k):
+        for j in range(n):
+            G[m + r, j] = A[r, j]
+    U, sv, V = np.empty((n, n)), np.empty(n), np.empty((n, n))
+    if svd_jacobi(G, U, sv, V) < 0 or not sv[n - 1] > 0.0:
+        info[0] = np.inf
+        return FRAME_TASK_SINGULAR
+    info[0] = sv[0] / sv[n - 1]
+    if not info[0] <= cond_max:
+        return FRAME_TASK_SINGULAR
+    X = np.zeros((n, m + 1))
+    for i in range(m):
+        X[i, i] = 1.0
+        X[i, m] = top[i]
+    for r in range(k):
+        X[m + r, m] = bottom[r]
+    if not lu_solve(G, X):
+        return FRAME_TASK_SINGULAR
+    for r in range(n):
+        for c in range(m):
+            J[r, c] = X[r, c]
+        x[r] = X[r, m]
+    return 0
+
+
+@kernel(error_model="numpy")
+def frame_task_model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
+    """The model terms (``C`` holds ``h = C + N``, ``N`` zero) and the frame-task chart from one
+    forward pass of the packed tree ``mp`` (:func:`conmech.control.laws.model_and_chart`):
+    ``cp = (cond_max, then per task coordinate: kind, axis or joint, frame block (14))``. A frame
+    coordinate's row of ``J_s`` is the world-aligned linear Jacobian's, and its ``Jdot_s qdot`` the
+    world classical acceleration ``R (a_l + w x v_l)`` at zero joint acceleration."""
+    n = q.shape[0]
+    m = phi.shape[0]
+    W = tree_workspace(int(mp[0]))
+    tree_dynamics(q, v, mp, M, C, W)
+    constraint_rows(v, mp, W, A, b)
+    for i in range(n):
+        N[i] = 0.0
+    WR, WV, WT, Ja, W6 = W
+    R = WT[8:11]
+    t = WT[11]
+    vf = W6[0]
+    af = W6[1]
+    Js = np.zeros((m, n))
+    top = np.zeros(m)
+    for i in range(m):
+        o = 1 + _ROW * i
+        idx = int(cp[o + 1])
+        if cp[o] == 1.0:
+            phi[i] = q[idx]
+            Js[i, idx] = 1.0
+        else:
+            frame_terms(mp, cp, o + 2, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], R, t, Ja, vf, af, WT)
+            phi[i] = t[idx]
+            for j in range(n):
+                Js[i, j] = R[idx, 0] * Ja[0, j] + R[idx, 1] * Ja[1, j] + R[idx, 2] * Ja[2, j]
+            c0 = af[0] + vf[4] * vf[2] - vf[5] * vf[1]
+            c1 = af[1] + vf[5] * vf[0] - vf[3] * vf[2]
+            c2 = af[2] + vf[3] * vf[1] - vf[4] * vf[0]
+            top[i] = -(R[idx, 0] * c0 + R[idx, 1] * c1 + R[idx, 2] * c2)
+        acc = 0.0
+        for j in range(n):
+            acc += Js[i, j] * v[j]
+        phidot[i] = acc
+    bottom = np.empty(A.shape[0])
+    for r in range(A.shape[0]):
+        bottom[r] = -b[r]
+    info = np.empty(1)
+    return frame_task_solve(Js, A, top, bottom, cp[0], J, jd, info)
 
 
 class FrameTaskChartData:
@@ -146,17 +247,18 @@ class FrameTaskChart(DataViews, Chart):
             Js[i, j] = 1.0
         return s, Js, acc
 
-    def _stacked(self, q, Js):
-        """``G = [J_s; A]`` and its condition number (checked against ``cond_max``)."""
-        G = np.vstack([Js, self.system.constraint_jacobian(q)])
-        sv = np.linalg.svd(G, compute_uv=False)
-        cond = sv[0] / sv[-1] if sv[-1] > 0 else np.inf
-        self._data_in_use().condition = cond
-        if not cond <= self.cond_max:
+    def _solve(self, q, Js, top, bottom):
+        """:func:`frame_task_solve` at ``q``: ``(J, x)``; raises at a singular ``G``."""
+        A = np.ascontiguousarray(self.system.constraint_jacobian(q))
+        J, x, info = np.empty((self.n, self.m)), np.empty(self.n), np.empty(1)
+        st = frame_task_solve(np.ascontiguousarray(Js), A, np.ascontiguousarray(top, dtype=float),
+                              np.ascontiguousarray(bottom, dtype=float), self.cond_max, J, x, info)
+        self._data_in_use().condition = float(info[0])
+        if st != 0:
             raise ChartDomainError(f"the task coordinates {list(self.coordinate_names)} are singular at q = "
-                                   f"{np.array2string(q, precision=4)}: cond([J_s; A]) = {cond:.3g} > cond_max = "
+                                   f"{np.array2string(q, precision=4)}: cond([J_s; A]) = {info[0]:.3g} > cond_max = "
                                    f"{self.cond_max:g}; move the task away or choose other coordinates")
-        return G
+        return J, x
 
     def inverse(self, q) -> np.ndarray:
         return self._task(np.asarray(q, float), self._zero)[0]
@@ -180,21 +282,33 @@ class FrameTaskChart(DataViews, Chart):
         q = data.seed.copy()
         for _ in range(self.max_iter):
             s, Js, _ = self._task(q, self._zero)
-            F = np.concatenate([s - phi, self.system.constraint_residual(q)])
-            if np.max(np.abs(F)) <= self.tol:
+            top, bottom = phi - s, -self.system.constraint_residual(q)
+            if max(np.max(np.abs(top)), np.max(np.abs(bottom), initial=0.0)) <= self.tol:
                 data.seed = q.copy()
                 return q
-            q = q - np.linalg.solve(self._stacked(q, Js), F)
+            q = q + self._solve(q, Js, top, bottom)[1]  # Newton: G dq = -[s(q) - phi; H(q) - c]
         raise ChartDomainError(f"psi({np.array2string(phi, precision=4)}) did not converge in {self.max_iter} Newton "
-                               f"steps (residual {np.max(np.abs(F)):.3g}); give a seed near the wanted configuration")
+                               f"steps (residual {max(np.max(np.abs(top)), np.max(np.abs(bottom), initial=0.0)):.3g}); "
+                               f"give a seed near the wanted configuration")
 
     def _maps(self, q, v):
         s, Js, acc = self._task(q, v)
-        G = self._stacked(q, Js)
-        b = self.system.constraint_bias(q, v)
-        rhs = np.column_stack([self._select, -np.concatenate([acc, b])])
-        X = np.linalg.solve(G, rhs)  # one LU for J and Jdot phidot
-        return s, Js @ v, X[:, :self.m], X[:, self.m]
+        J, jd = self._solve(q, Js, -acc, -self.system.constraint_bias(q, v))
+        return s, Js @ v, J, jd
+
+    def model_and_chart_kernel(self, model):
+        """``(kernel, params)`` evaluating ``model``'s terms and this chart in one pass of conmech's
+        compiled tree (``model_and_chart`` of :func:`conmech.control.laws.hybrid_step`) when
+        ``model`` is the chart's own system and has a compiled tree; None otherwise."""
+        if model is not self.system or self.system.tree_parameters() is None:
+            return None
+        rows = np.zeros(_ROW * self.m)
+        for i, fid, ax in self._frame_rows:
+            rows[_ROW * i:_ROW * i + 2] = (0.0, ax)
+            rows[_ROW * i + 2:_ROW * (i + 1)] = self.system.frame_block(self.model.frames[fid].name)
+        for i, j in self._joint_rows:
+            rows[_ROW * i:_ROW * i + 2] = (1.0, j)
+        return frame_task_model_and_chart, np.concatenate(([self.cond_max], rows))
 
     def jacobian(self, phi) -> np.ndarray:
         return self._maps(self.psi(phi), self._zero)[2]

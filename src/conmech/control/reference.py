@@ -171,9 +171,10 @@ class HarmonicReference(Reference):
     """A ramp plus sinusoids, with exact derivatives:
     ``r(t) = offset + rate t + amplitude sin(omega t + phase)`` (component-wise).
 
-    It covers set-points, constant-rate motion (a revolution of a loop, a circle of latitude)
-    and circles or ellipses (two components a quarter period apart), which is what scenario
-    files describe with ``kind = "harmonic"``.
+    It covers set-points, constant-rate motion (a revolution of a loop, a circle of latitude),
+    circles and ellipses (two components a quarter period apart) and Lissajous figures such as a
+    figure-eight (frequencies omega and 2 omega), which is what scenario files describe with
+    ``kind = "harmonic"``.
 
     Parameters
     ----------
@@ -181,21 +182,21 @@ class HarmonicReference(Reference):
         Value at ``t = 0`` without the sinusoid.
     amplitude, rate, phase : float or array_like (m,)
         Sinusoid amplitude, ramp rate [per s] and phase [rad] per component (broadcast).
-    omega : float
-        Angular frequency [rad/s] of the sinusoids.
+    omega : float or array_like (m,)
+        Angular frequency [rad/s] of the sinusoids (per component, broadcast).
     """
 
-    def __init__(self, offset, amplitude=0.0, omega: float = 0.0, phase=0.0, rate=0.0):
+    def __init__(self, offset, amplitude=0.0, omega=0.0, phase=0.0, rate=0.0):
         self.offset = np.atleast_1d(np.asarray(offset, float))
         self.dim = self.offset.shape[0]
         shape = (self.dim,)
         try:
-            self.amplitude, self.phase, self.rate = (np.broadcast_to(np.asarray(x, float), shape).copy()
-                                                     for x in (amplitude, phase, rate))
+            self.amplitude, self.phase, self.rate, self.omega = (
+                np.broadcast_to(np.asarray(x, float), shape).copy() for x in (amplitude, phase, rate, omega))
         except ValueError:
-            raise ShapeError(f"amplitude, phase and rate must be scalars or have shape {shape} (the offset's); got "
-                             f"{np.shape(amplitude)}, {np.shape(phase)}, {np.shape(rate)}") from None
-        self.omega = float(omega)
+            raise ShapeError(f"amplitude, phase, rate and omega must be scalars or have shape {shape} (the "
+                             f"offset's); got {np.shape(amplitude)}, {np.shape(phase)}, {np.shape(rate)}, "
+                             f"{np.shape(omega)}") from None
         for name, x in (("offset", self.offset), ("amplitude", self.amplitude), ("phase", self.phase),
                         ("rate", self.rate), ("omega", self.omega)):
             if not np.all(np.isfinite(x)):
@@ -207,6 +208,15 @@ class HarmonicReference(Reference):
         s, c = np.sin(arg), np.cos(arg)
         return ReferenceSample(self.offset + self.rate * t + self.amplitude * s,
                                self.rate + self.amplitude * w * c, -self.amplitude * w * w * s)
+
+    def integral(self, t) -> np.ndarray:
+        """``int_0^t r(s) ds`` in closed form, at the times ``t`` (N,): shape (N, m)."""
+        t = np.asarray(t, float)[:, None]
+        w = self.omega
+        safe = np.where(w == 0.0, 1.0, w)
+        wave = np.where(w == 0.0, self.amplitude * np.sin(self.phase) * t,
+                        self.amplitude * (np.cos(self.phase) - np.cos(w * t + self.phase)) / safe)
+        return self.offset * t + self.rate * t**2 / 2 + wave
 
 
 def as_reference(x, dim: int, name: str) -> Reference:

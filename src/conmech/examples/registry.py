@@ -25,6 +25,7 @@ __all__ = ["Example", "ExampleOutput", "register", "get", "names", "run_example"
 #: Examples that need an optional extra: name -> (the pip extra, the modules it provides).
 OPTIONAL: dict[str, tuple[str, tuple[str, ...]]] = {
     "ur5-sphere": ("pinocchio", ("pinocchio",)),
+    "ur5-plane-wipe": ("pinocchio", ("pinocchio",)),
     "ur5-sphere-mujoco": ("mujoco", ("pinocchio", "mujoco")),
     "ur5-sphere-mujoco-sweep": ("mujoco", ("pinocchio", "mujoco")),
 }
@@ -77,7 +78,7 @@ def _load():
         import pinocchio  # noqa: F401
     except ImportError:
         return
-    from . import ur5_sphere  # noqa: F401
+    from . import ur5_plane, ur5_sphere  # noqa: F401
 
     try:  # needs the 'mujoco' extra as well
         import mujoco  # noqa: F401

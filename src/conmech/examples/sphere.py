@@ -209,16 +209,9 @@ def reference_integral(ref, t) -> np.ndarray:
     -------
     ndarray (N, m)
     """
-    from ..control.reference import HarmonicReference
-
+    if hasattr(ref, "integral"):  # HarmonicReference: closed form
+        return ref.integral(t)
     t = np.asarray(t, float)[:, None]
-    if isinstance(ref, HarmonicReference):
-        w = ref.omega
-        if w == 0.0:
-            wave = ref.amplitude * np.sin(ref.phase) * t
-        else:
-            wave = ref.amplitude * (np.cos(ref.phase) - np.cos(w * t + ref.phase)) / w
-        return ref.offset * t + ref.rate * t**2 / 2 + wave
     u = np.array([ref(float(s)).pos for s in t[:, 0]])
     steps = (u[1:] + u[:-1]) / 2 * np.diff(t[:, 0])[:, None]
     return np.vstack((np.zeros((1, u.shape[1])), np.cumsum(steps, axis=0)))

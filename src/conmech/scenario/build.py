@@ -381,7 +381,7 @@ def make_reference(sc: Scenario, dim: int) -> Reference | None:
         return ConstantReference(_vector(sc, "reference.value", dim))
     if kind == "harmonic":
         return HarmonicReference(_vector(sc, "reference.offset", dim), _vector(sc, "reference.amplitude", dim, 0.0),
-                                 float(sc.get("reference.omega", 0.0)), _vector(sc, "reference.phase", dim, 0.0),
+                                 _vector(sc, "reference.omega", dim, 0.0), _vector(sc, "reference.phase", dim, 0.0),
                                  _vector(sc, "reference.rate", dim, 0.0))
     if kind in ("minimum-jerk", "spline"):
         pts = sc.array("reference.points")

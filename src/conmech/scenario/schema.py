@@ -146,7 +146,8 @@ SCHEMA: tuple[Key, ...] = (
     _k("reference.offset", "vector", "`harmonic`: phi_d = offset + rate t + amplitude sin(omega t + phase)."),
     _k("reference.amplitude", "vector", "`harmonic`: amplitude per component."),
     _k("reference.rate", "vector", "`harmonic`: ramp rate per component.", "1/s"),
-    _k("reference.omega", "float", "`harmonic`: angular frequency.", "rad/s", ">=0"),
+    _k("reference.omega", "vector", "`harmonic`: angular frequency, one for all components or one each (a "
+       "figure-eight: [w, 2 w]).", "rad/s", ">=0"),
     _k("reference.phase", "vector", "`harmonic`: phase per component.", "rad"),
     _k("reference.times", "vector", "`minimum-jerk`, `spline`: knot times.", "s"),
     _k("reference.points", "matrix", "`minimum-jerk`, `spline`: waypoints, one row per knot."),
