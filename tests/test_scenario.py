@@ -239,7 +239,7 @@ def test_force_in_newtons_in_a_scenario_is_converted_at_the_start():
     b = build(sc)
     t = b.model.terms(b.q0, b.v0)
     assert b.lam_d[0] == pytest.approx(2.0 / np.linalg.norm(t.A[0]), rel=1e-14)
-    assert b.settings["force_conversion"]["converted_at"] == "q0"
+    assert b.force_conversion["converted_at"] == "q0"
     res = simulate_scenario(sc, b)
     assert np.all(np.isfinite(res.lam))
 

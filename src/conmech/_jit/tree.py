@@ -431,6 +431,18 @@ def tree_constrained_dynamics(q, v, tau, p, rcond, qdd, lam):
     return constrained_accel(M, h, A, b, tau, rcond, False, constraint_workspace(n, k), qdd, lam)
 
 
+@kernel(inline="always")
+def terms_and_workspace(q, v, p, M, C, N, A, b):
+    """:func:`tree_plant_terms` into a fresh workspace that is returned, with the frames'
+    kinematics of ``(q, v)`` in it — for kernels that go on to a chart on the same pass."""
+    W = workspace(int(p[0]))
+    tree_dynamics(q, v, p, M, C, W)
+    constraint_rows(v, p, W, A, b)
+    for i in range(N.shape[0]):
+        N[i] = 0.0
+    return W
+
+
 @kernel
 def tree_plant_terms(q, v, p, M, C, N, A, b):
     """The simulator's model kernel (``terms`` of :mod:`conmech.simulation.kernels`): ``C`` holds

@@ -15,8 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit.tree import constraint_rows, frame_terms, tree_dynamics, tree_frame
-from .._jit.tree import workspace as tree_workspace
+from .._jit.tree import frame_terms, terms_and_workspace, tree_frame
 from ..compile import kernel
 from ..linalg import lu_solve, svd_jacobi
 
@@ -95,13 +94,7 @@ def arm_tree_model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
     """The model terms (``C`` holds ``h = C + N``, ``N`` zero) and the eta-chart from one forward
     pass of the packed tree ``mp`` (:func:`conmech.control.laws.model_and_chart`); ``cp`` as in
     :func:`arm_tree_chart` without the tree."""
-    n = q.shape[0]
-    W = tree_workspace(int(mp[0]))
-    tree_dynamics(q, v, mp, M, C, W)
-    constraint_rows(v, mp, W, A, b)
-    for i in range(n):
-        N[i] = 0.0
-    WR, WV, WT, Ja, W6 = W
+    WR, WV, WT, Ja, W6 = terms_and_workspace(q, v, mp, M, C, N, A, b)
     R = WT[8:11]
     t = WT[11]
     vf = W6[0]

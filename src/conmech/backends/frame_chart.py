@@ -27,8 +27,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .._jit.tree import constraint_rows, frame_terms, tree_dynamics
-from .._jit.tree import workspace as tree_workspace
+from .._jit.tree import frame_terms, terms_and_workspace
 from ..compile import kernel
 from ..dynamics.chart import Chart, ChartState
 from ..dynamics.system import DataViews
@@ -96,12 +95,7 @@ def frame_task_model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
     world classical acceleration ``R (a_l + w x v_l)`` at zero joint acceleration."""
     n = q.shape[0]
     m = phi.shape[0]
-    W = tree_workspace(int(mp[0]))
-    tree_dynamics(q, v, mp, M, C, W)
-    constraint_rows(v, mp, W, A, b)
-    for i in range(n):
-        N[i] = 0.0
-    WR, WV, WT, Ja, W6 = W
+    WR, WV, WT, Ja, W6 = terms_and_workspace(q, v, mp, M, C, N, A, b)
     R = WT[8:11]
     t = WT[11]
     vf = W6[0]
@@ -247,9 +241,10 @@ class FrameTaskChart(DataViews, Chart):
             Js[i, j] = 1.0
         return s, Js, acc
 
-    def _solve(self, q, Js, top, bottom):
-        """:func:`frame_task_solve` at ``q``: ``(J, x)``; raises at a singular ``G``."""
-        A = np.ascontiguousarray(self.system.constraint_jacobian(q))
+    def _solve(self, q, Js, A, top, bottom):
+        """:func:`frame_task_solve` at ``q`` (``A`` the constraint rows there): ``(J, x)``; raises at a
+        singular ``G``."""
+        A = np.ascontiguousarray(A)
         J, x, info = np.empty((self.n, self.m)), np.empty(self.n), np.empty(1)
         st = frame_task_solve(np.ascontiguousarray(Js), A, np.ascontiguousarray(top, dtype=float),
                               np.ascontiguousarray(bottom, dtype=float), self.cond_max, J, x, info)
@@ -286,14 +281,15 @@ class FrameTaskChart(DataViews, Chart):
             if max(np.max(np.abs(top)), np.max(np.abs(bottom), initial=0.0)) <= self.tol:
                 data.seed = q.copy()
                 return q
-            q = q + self._solve(q, Js, top, bottom)[1]  # Newton: G dq = -[s(q) - phi; H(q) - c]
+            q = q + self._solve(q, Js, self.system.constraint_jacobian(q), top, bottom)[1]  # G dq = -[s - phi; H - c]
         raise ChartDomainError(f"psi({np.array2string(phi, precision=4)}) did not converge in {self.max_iter} Newton "
                                f"steps (residual {max(np.max(np.abs(top)), np.max(np.abs(bottom), initial=0.0)):.3g}); "
                                f"give a seed near the wanted configuration")
 
     def _maps(self, q, v):
         s, Js, acc = self._task(q, v)
-        J, jd = self._solve(q, Js, -acc, -self.system.constraint_bias(q, v))
+        t = self.system.terms(q, v)  # A and b = A' v from one evaluation
+        J, jd = self._solve(q, Js, t.A, -acc, -t.b)
         return s, Js @ v, J, jd
 
     def model_and_chart_kernel(self, model):

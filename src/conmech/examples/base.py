@@ -11,9 +11,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from ..control.analysis import linear_error_response
 from ..simulation.result import SimulationResult
 
-__all__ = ["Example", "ExampleOutput", "register", "EXAMPLES", "declare", "COMMON_UNITS"]
+__all__ = ["Example", "ExampleOutput", "register", "EXAMPLES", "declare", "COMMON_UNITS", "eq22_deviation"]
 
 #: Units of the figures every run's metrics have ("-": dimensionless).
 COMMON_UNITS = {"simulated_time": "s", "wall_time": "s", "wall_time_total": "s", "control_period": "s",
@@ -63,6 +66,23 @@ def declare(metrics: dict[str, Any], *, constraint: str, position: str | None = 
         metrics["targets"] = judged
         metrics["targets_passed"] = f"{sum(t['pass'] for t in judged.values())} of {len(judged)}"
     return metrics
+
+
+def eq22_deviation(sc, res) -> tuple[float, float]:
+    """How far a run's chart error is from the linear dynamics ``e'' + K_v e' + K_p e = 0``
+    (eq. 22) started at its own ``e(0)``, ``e'(0)``, with the gains of ``sc``'s ``[controller]``.
+
+    Returns
+    -------
+    max_deviation : float
+        ``max |e - e_eq22|`` over the run (the chart's units).
+    relative : float
+        That over ``max |e(0)|``.
+    """
+    e, ed = res.signals["e"], res.signals["edot"]
+    e_an, _ = linear_error_response(sc["controller.kp"], sc["controller.kv"], e[0], ed[0], res.t)
+    dev = float(np.abs(e - e_an).max())
+    return dev, dev / max(float(np.abs(e[0]).max()), 1e-300)
 
 
 @dataclass(frozen=True)

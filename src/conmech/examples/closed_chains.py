@@ -23,13 +23,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control.analysis import linear_error_response
 from ..control.redundant import minimal_norm_torque
 from ..geometry.projections import projections
 from ..models.closed_chain import ClosedChainMechanism, endpoint_chart  # noqa: F401 - endpoint_chart re-exported
 from ..scenario import Scenario, builtin, from_settings
 from ..scenario.build import MODELS, Built, build, simulate_scenario
-from .base import ExampleOutput, declare, register
+from .base import ExampleOutput, declare, eq22_deviation, register
 from .plotting import figure, save, semilog_violation, wrap_periodic
 from .scenes import closed_chain_scene
 
@@ -131,10 +130,8 @@ def _closed_chain_run(sc: Scenario, progress: bool) -> tuple:
     b = build(sc)
     mech = b.model
     res = simulate_scenario(sc, b, progress=progress)
-    e_an, _ = linear_error_response(sc["controller.kp"], sc["controller.kv"], res.signals["e"][0],
-                                    res.signals["edot"][0], res.t)
     metrics = res.metrics()
-    metrics["eq_error_dynamics_max_deviation"] = float(np.max(np.abs(res.signals["e"] - e_an)))
+    metrics["eq_error_dynamics_max_deviation"] = eq22_deviation(sc, res)[0]
     metrics["passive_torque_max_abs"] = float(np.max(np.abs(res.tau[:, ~mech.actuated])))
     metrics["actuation_sigma_ratio_min"] = float(np.min(res.signals["sigma_ratio"]))
     metrics["min_norm_residual_max"] = float(np.max(res.signals["residual"]))

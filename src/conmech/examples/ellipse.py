@@ -21,12 +21,11 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..control.analysis import linear_error_response
 from ..dynamics.chart import LinearlyTransformedChart
 from ..dynamics.system import LinearlyTransformedSystem
 from ..scenario import Scenario, builtin
 from ..scenario.build import Built, build, make_controller, simulate_scenario
-from .base import ExampleOutput, declare, register
+from .base import ExampleOutput, declare, eq22_deviation, register
 from .plotting import figure, save, semilog_violation, wrap_periodic
 from .scenes import ellipse_scene
 
@@ -100,11 +99,8 @@ ELLIPSE_TARGETS = {"constraint_violation_max": ("<=", 1e-10), "position_error_fi
 
 
 def _eq22_metrics(res, sc: Scenario):
-    Kp, Kv = sc["controller.kp"], sc["controller.kv"]
-    e_an, _ = linear_error_response(Kp, Kv, res.signals["e"][0], res.signals["edot"][0], res.t)
-    dev = np.abs(res.signals["e"] - e_an)
-    return {"eq22_max_deviation": float(dev.max()),
-            "eq22_relative_deviation": float(dev.max() / max(np.abs(res.signals["e"][0]).max(), 1e-300))}
+    dev, rel = eq22_deviation(sc, res)
+    return {"eq22_max_deviation": dev, "eq22_relative_deviation": rel}
 
 
 def _centre(sc: Scenario) -> tuple[float, float]:

@@ -54,8 +54,8 @@ def run_generic(sc: Scenario, progress: bool = False) -> ExampleOutput:
     metrics = res.metrics()
     metrics["settings"] = sc.to_dict()
     metrics["name"] = sc.name
-    if b.settings.get("force_conversion"):
-        metrics["force_conversion"] = b.settings["force_conversion"]
+    if b.force_conversion:
+        metrics["force_conversion"] = b.force_conversion
     units = sc.table("output.units")
     targets = parse_targets(sc)
     unknown = [k for k in targets if k not in metrics]

@@ -28,11 +28,10 @@ from dataclasses import replace
 import numpy as np
 
 from ..contact.charts import FingerOnSphereChart
-from ..control.analysis import linear_error_response
 from ..dynamics.rigid_body import pose
 from ..scenario import Scenario, builtin, from_settings
 from ..scenario.build import Built, build, simulate_scenario, sphere_constraint
-from .base import ExampleOutput, declare, register
+from .base import ExampleOutput, declare, eq22_deviation, register
 from .plotting import chart_response, figure, save, semilog_violation
 from .scenes import body_on_sphere_scene
 
@@ -166,10 +165,8 @@ def run_sliding(sc: Scenario, progress: bool = False) -> ExampleOutput:
     ExampleOutput
     """
     res = simulate_scenario(sc, progress=progress)
-    e, ed = res.signals["e"], res.signals["edot"]
-    e_an, _ = linear_error_response(sc["controller.kp"], sc["controller.kv"], e[0], ed[0], res.t)
     metrics = res.metrics()
-    metrics["eq22_max_deviation"] = float(np.max(np.abs(e - e_an)))
+    metrics["eq22_max_deviation"] = eq22_deviation(sc, res)[0]
     R_dev = [abs(np.linalg.det(pose(q)[0]) - 1) for q in res.q[::100]]
     metrics["rotation_det_error_max"] = float(np.max(R_dev))
     metrics["settings"] = sc.to_dict()
@@ -178,7 +175,7 @@ def run_sliding(sc: Scenario, progress: bool = False) -> ExampleOutput:
             extra={"eq22_max_deviation": "rad, m", "rotation_det_error_max": "-"},
             targets={"constraint_violation_max": ("<=", 1e-10), "position_error_final": ("<=", 5e-3),
                      "force_error_final": ("<=", 1e-3), "eq22_max_deviation": ("<=", 1e-3)})
-    _, rho = sphere_geometry(metrics["settings"])
+    _, _, rho = sphere_constraint(sc)
     return ExampleOutput({"main": res}, metrics, scene=lambda: body_on_sphere_scene(
         res, rho, "sphere-sliding: hybrid position/force control"))
 
@@ -303,6 +300,6 @@ def run_rolling(sc: Scenario, progress: bool = False) -> ExampleOutput:
                    "friction_cone_time_outside": "s"},
             targets={"constraint_violation_max": ("<=", 1e-10), "velocity_error_final": ("<=", 1e-3),
                      "force_error_final": ("<=", 1e-3), "friction_cone_margin_min": (">=", 0.0)})
-    _, rho = sphere_geometry(metrics["settings"])
+    _, _, rho = sphere_constraint(sc)
     return ExampleOutput({"main": res}, metrics, scene=lambda: body_on_sphere_scene(
         res, rho, "sphere-rolling: hybrid velocity/force control"))

@@ -16,10 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control.analysis import linear_error_response
-from ..scenario import Scenario, from_settings
+from ..scenario import Scenario
 from ..scenario.build import build, simulate_scenario
-from .base import ExampleOutput, declare, register
+from .base import ExampleOutput, declare, eq22_deviation, register
 from .plotting import figure, save, semilog_violation
 
 #: The example's claims: the contact held to round-off, the task and force converged, eq. 22
@@ -29,13 +28,12 @@ TARGETS = {"constraint_violation_max": ("<=", 1e-10), "tool_path_error_rms_last_
 
 
 def _metrics(sc: Scenario, res) -> dict:
-    e, ed = res.signals["e"], res.signals["edot"]
-    e_an, _ = linear_error_response(sc["controller.kp"], sc["controller.kv"], e[0], ed[0], res.t)
-    dev = np.abs(e - e_an).max()
+    e = res.signals["e"]
+    dev, rel = eq22_deviation(sc, res)
     half = slice(res.t.shape[0] // 2, None)
     path = np.linalg.norm(e[:, :2], axis=1)
     fn = res.lam[:, 0] - res.signals["lam_d"][:, 0]
-    return {"eq22_max_deviation": float(dev), "eq22_relative_deviation": float(dev / np.abs(e[0]).max()),
+    return {"eq22_max_deviation": dev, "eq22_relative_deviation": rel,
             "tool_path_error_rms_last_half": float(np.sqrt(np.mean(path[half] ** 2))),
             "tool_path_error_max": float(path.max()),
             "normal_force_error_rms_last_half": float(np.sqrt(np.mean(fn[half] ** 2))),
@@ -133,5 +131,4 @@ def run(sc: Scenario, progress: bool = False) -> ExampleOutput:
                    "tool_path_error_rms_last_half": "m", "tool_path_error_max": "m",
                    "normal_force_error_rms_last_half": "N", "tilt_moment_max_abs": "N m",
                    "joint_torque_max_abs": "N m"}, targets=TARGETS)
-    return ExampleOutput({"main": res}, metrics, scene=lambda: _scene(from_settings(metrics["settings"]), res,
-                                                                      b.model.model))
+    return ExampleOutput({"main": res}, metrics, scene=lambda: _scene(sc, res, b.model.model))

@@ -17,10 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control.analysis import linear_error_response
 from ..scenario import Scenario, builtin, from_settings
 from ..scenario.build import Built, build, make_controller, make_reference, simulate_scenario, sphere_constraint
-from .base import ExampleOutput, declare, register
+from .base import ExampleOutput, declare, eq22_deviation, register
 from .plotting import figure, save
 from .sphere import arm_joint_torques, eta_response, gap_panel
 
@@ -218,13 +217,11 @@ def _plot_ur5(runs, metrics, out):
 def run_ur5(sc: Scenario, progress: bool = False) -> ExampleOutput:
     b = build(sc)
     res = simulate_scenario(sc, b, progress=progress, description="ur5-sphere")
-    e, ed = res.signals["e"], res.signals["edot"]
-    e_an, _ = linear_error_response(sc["controller.kp"], sc["controller.kv"], e[0], ed[0], res.t)
     tau30, conds = eq30_torques(sc, b, res)
     metrics = res.metrics()
     metrics["eq30_vs_eq20_torque_rms"] = float(np.sqrt(np.mean((tau30 - res.tau) ** 2)))
     metrics["eq20_torque_rms"] = float(np.sqrt(np.mean(res.tau ** 2)))
-    metrics["eq22_max_deviation"] = float(np.max(np.abs(e - e_an)))
+    metrics["eq22_max_deviation"] = eq22_deviation(sc, res)[0]
     metrics["arm_jacobian_condition_max"] = float(np.max(conds))
     metrics["joint_torque_max_abs"] = np.abs(res.tau).max(axis=0).tolist()
     metrics["settings"] = sc.to_dict()

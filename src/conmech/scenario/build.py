@@ -58,8 +58,9 @@ class Built:
         The keyword arguments of :func:`~conmech.simulation.simulate` (period, integrator, ...).
     duration : float
         Simulated time [s].
-    settings : dict
-        What was built, as JSON-ready values (``metrics["scenario"]``).
+    force_conversion : dict
+        How ``force.newtons`` became ``lam_d`` (``lambda_per_newton``, ``converted_at``); empty
+        when the force was given as ``force.lambda``.
     """
 
     model: Any
@@ -74,7 +75,7 @@ class Built:
     sensor: ForceSensor | None
     simulate_kwargs: dict
     duration: float
-    settings: dict = field(default_factory=dict)
+    force_conversion: dict = field(default_factory=dict)
 
 
 # -- user code --------------------------------------------------------------------------------
@@ -579,10 +580,8 @@ def build(sc: Scenario) -> Built:
               "stabilization": stab}
     if "simulation.project_initial" in sc:
         kwargs["project_initial"] = bool(sc["simulation.project_initial"])
-    settings = {"scenario": sc.source, "overrides": list(sc.overrides), **({"force_conversion": force_note}
-                                                                          if force_note else {})}
     return Built(model, plant, chart, basis, ref, lam_d, controller, q0, v0, _sensor(sc), kwargs,
-                 float(sc["duration"]), settings)
+                 float(sc["duration"]), force_note)
 
 
 def simulate_scenario(sc: Scenario, built: Built | None = None, *, progress: bool = False,
