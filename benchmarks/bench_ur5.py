@@ -102,15 +102,16 @@ def main():
                        check=True, capture_output=True)
     print(f"`conmech run ur5-sphere --no-plot` whole command: {time.perf_counter() - t0:.2f} s")
     try:
-        from conmech.examples.ur5_sphere_mujoco import Setting, run_setting
+        from conmech.examples.ur5_sphere_mujoco import run_case
     except ImportError:
         return
-    for ctrl_name in ("geometric", "raibert-craig"):
-        run_setting(Setting(), 0.1, ctrl_name)
-        r, _, _ = run_setting(Setting(), 10.0, ctrl_name)
-        print(f"ur5-sphere-mujoco ({ctrl_name}) 10 s at 1 ms: {r.info['wall_time']:.2f} s -> "
-              f"{10.0 / r.info['wall_time']:5.1f}x real time")
+    from conmech.scenario import builtin
 
+    for ctrl_name in (None, "raibert-craig"):
+        run_case(builtin("ur5-sphere-mujoco", ["duration=0.1"]), ctrl_name)
+        r, _, _, _ = run_case(builtin("ur5-sphere-mujoco"), ctrl_name)
+        print(f"ur5-sphere-mujoco ({ctrl_name or 'geometric'}) 10 s at 1 ms: {r.info['wall_time']:.2f} s -> "
+              f"{10.0 / r.info['wall_time']:5.1f}x real time")
 
 if __name__ == "__main__":
     main()

@@ -13,8 +13,8 @@ from conmech import __version__ as release  # noqa: E402
 version = release
 extensions = ["sphinx.ext.autodoc", "sphinx.ext.mathjax", "sphinx.ext.viewcode", "numpydoc", "myst_parser"]
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
-exclude_patterns = ["_build", "replays/table.md", "make_replays.py", "make_figures.py", "tutorials/*.py",
-                    "tutorials/*.toml"]
+exclude_patterns = ["_build", "replays/table.md", "sweeps/*/summary.md", "make_replays.py", "make_figures.py",
+                    "tutorials/*.py", "tutorials/*.toml"]
 autodoc_default_options = {"members": True, "undoc-members": False, "show-inheritance": True}
 autodoc_member_order = "bysource"
 autodoc_mock_imports = []

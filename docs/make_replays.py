@@ -18,7 +18,6 @@ from conmech.examples.registry import missing_extra, names, run_example
 from conmech.viewer import screenshot, write_replay
 
 DOCS = Path(__file__).parent / "replays"
-DURATION = {"ur5-sphere-mujoco-sweep": 2.0}  # 38 runs: a short sweep is enough to show its first run
 
 
 def main(out: Path) -> None:
@@ -28,7 +27,7 @@ def main(out: Path) -> None:
     for name in names():
         if missing_extra(name):
             continue
-        res = run_example(name, duration=DURATION.get(name), plot=False)
+        res = run_example(name, plot=False)
         t0 = time.perf_counter()
         info = write_replay(res.scene(), out / f"{name}.html")
         wall = time.perf_counter() - t0

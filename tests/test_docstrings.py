@@ -31,7 +31,7 @@ def test_public_parameters_are_documented(name):
 
 #: Modules whose docstring ``Examples`` run as doctests (the main public functions).
 DOCTEST_MODULES = ["conmech.dynamics.constrained", "conmech.geometry.projections", "conmech.simulation.simulator",
-                   "conmech.control.hybrid", "conmech.compile"]
+                   "conmech.control.hybrid", "conmech.compile", "conmech.sweep.core"]
 
 
 @pytest.mark.parametrize("module", DOCTEST_MODULES)

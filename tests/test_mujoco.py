@@ -163,35 +163,38 @@ def test_same_controller_on_both_plants_and_contact_is_kept():
 
 
 def test_mujoco_example_metrics_and_slower_periods():
-    from conmech.examples.ur5_sphere_mujoco import Setting, run_setting
+    from conmech.examples.ur5_sphere_mujoco import run_case
+    from conmech.scenario import builtin
 
-    res, m, _ = run_setting(Setting("period 4 ms", ("control.period=0.004",)), 0.4)
+    res, m, _, _ = run_case(builtin("ur5-sphere-mujoco", ["control.period=0.004", "duration=0.4"]))
     assert res.info["engine_steps_per_period"] == 8 and res.t.shape[0] == 101
     assert m["contact_loss_events"] == 0 and m["penetration_max"] < 1e-4
     assert m["normal_force_error_rms_after_transient"] < 0.1 * LAM_D
 
 
-def test_sweep_table_reports_rows_and_failures(monkeypatch, tmp_path):
-    """The sweep machinery on two short settings: a working one and one where the model's 50 %
-    extra weight lifts the tool off the sphere (a failure is a row with its time, not a crash)."""
+def test_the_robustness_sweep_on_mujoco_reports_rows_and_failures(tmp_path):
+    """The shipped sweep's machinery on two short cases: the nominal one and one where the model's
+    50 % extra weight lifts the tool off the sphere (a failure is a row with its time, not a crash);
+    the baseline "none" runs one controller per row, the grid's."""
+    pytest.importorskip("distributed")
+    from conmech.sweep import sweep
+
+    res = sweep("ur5-sphere-mujoco-sweep", cases=[("nominal", []), ("mass +50%", ["mismatch.model_mass_scale=1.5"])],
+                seeds=1, duration=1.0, scheduler="serial", out=tmp_path, plot=False)
+    rows = res.rows
+    assert [(r["case"], r["controller.kind"]) for r in rows] == [("nominal", "hybrid"), ("nominal", "raibert-craig"),
+                                                                 ("mass +50%", "hybrid"),
+                                                                 ("mass +50%", "raibert-craig")]
+    assert rows[0]["status"] == "ok" and rows[0]["contact_loss_events"] == 0
+    assert "raibert_craig.normal_force_error_rms_after_transient" not in rows[0]  # no baseline run
+    assert rows[2]["status"] == "failed" and "ChartDomainError" in rows[2]["error"] and "at t = " in rows[2]["error"]
+    assert res.headline()[0] == "normal_force_error_rms_after_transient"
+    # each row is the full example run with the same overrides
     from conmech.examples import run_example
-    from conmech.examples import ur5_sphere_mujoco as mj
 
-    broken = mj.Setting("mass +50%", ("mismatch.model_mass_scale=1.5",))  # 50 % heavier model: lifts off fast
-    monkeypatch.setattr(mj, "sweep_settings", lambda sc=None: [mj.Setting(), broken])
-    out = run_example("ur5-sphere-mujoco-sweep", out=tmp_path, duration=1.0)
-    rows = out.metrics["rows"]
-    assert [(r["setting"], r["controller"]) for r in rows] == [("nominal", "geometric"), ("nominal", "raibert-craig"),
-                                                               ("mass +50%", "geometric"),
-                                                               ("mass +50%", "raibert-craig")]
-    assert rows[0]["failed"] == "" and rows[0]["contact_loss_events"] == 0
-    assert rows[2]["failed"].startswith("at t = ") and "ChartDomainError" in rows[2]["failed"]
-    table = (tmp_path / "sweep.md").read_text()
-    assert table.count("\n| ") == 4 and "**failed**" in table
-    nfail = sum(1 for r in rows if r["failed"])
-    assert out.metrics["runs_failed"] == nfail >= 1 and f"{nfail} of 4 runs failed." in table
-    # the CLI says so and does not exit 0
-    from conmech.cli import main
-
-    assert main(["run", "ur5-sphere-mujoco-sweep", "--out", str(tmp_path / "cli"), "--duration", "1.0",
-                 "--no-plot"]) == 3
+    direct = run_example("ur5-sphere-mujoco", duration=1.0, overrides=["baseline=none", "controller.kind=raibert-craig",
+                                                                      "task.offset_spread=[0.01, 0.01, 0.001, 0.001, "
+                                                                      "0.02]", "seed=0", "sensor.seed=0"]).metrics
+    assert rows[1]["normal_force_error_rms_after_transient"] == direct["normal_force_error_rms_after_transient"]
+    table = (tmp_path / "summary.md").read_text()
+    assert table.count("\n| ") == 4 and f"{len(res.failed)} of 4 runs failed." in table

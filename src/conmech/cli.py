@@ -1,5 +1,5 @@
 """Command-line interface: ``conmech list``, ``conmech show NAME``, ``conmech run NAME|FILE.toml``,
-``conmech report DIR`` (also ``python -m conmech``)."""
+``conmech sweep NAME|FILE.toml``, ``conmech report DIR`` (also ``python -m conmech``)."""
 
 from __future__ import annotations
 
@@ -33,20 +33,45 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--every", type=int, default=None, help="write every N-th sample (default 1: all)")
     r.add_argument("--project-initial", action="store_true",
                    help="project an initial state off the constraints instead of refusing it (reported in info)")
+    sw = sub.add_parser("sweep", help="run a scenario over a grid of overrides and seeds on Dask; one table of "
+                                      "results, summary figures")
+    sw.add_argument("name", help="a built-in example or sweep (conmech list), or a scenario file FILE.toml (its "
+                                 "[sweep] section gives the defaults)")
+    sw.add_argument("--grid", action="append", default=[], metavar="KEY=VALUES",
+                    help="an axis: KEY=V1,V2,... or KEY=START:STOP:COUNT or KEY=[V1, V2] (TOML values); "
+                         "repeatable, every combination runs")
+    sw.add_argument("--seeds", type=int, default=None, help="runs per point, with seed = 0, 1, ... (the sensor noise "
+                                                            "and task.offset_spread draw from it)")
+    sw.add_argument("--seed-start", type=int, default=None, help="the first seed (default 0)")
+    sw.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                    help="override a scenario key in every run (repeatable)")
+    sw.add_argument("--duration", type=float, default=None, help="simulated time of every run [s]")
+    sw.add_argument("--out", default=None, help="output folder (default runs/sweep-NAME); a re-run into it skips "
+                                                "the finished runs")
+    sw.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="'local' (default: a Dask LocalCluster, one worker per core), 'serial' (no Dask), or "
+                         "a running cluster's scheduler, e.g. tcp://10.0.0.5:8786")
+    sw.add_argument("--workers", type=int, default=None, help="local cluster: worker processes (default: cores)")
+    sw.add_argument("--metric", action="append", default=None, dest="metrics",
+                    help="a headline metric of the summary and figures (repeatable; default the example's targets)")
+    sw.add_argument("--save-runs", action="store_true", help="keep each run's metrics, timeseries and figures "
+                                                             "in OUT/runs/RUN_ID")
+    sw.add_argument("--retry-failed", action="store_true", help="run again the runs that failed in OUT before")
+    sw.add_argument("--no-plot", action="store_const", const=False, default=True, dest="plot",
+                    help="skip the figures")
+    sw.add_argument("--force", action="store_true", help="write into a folder that holds files but is not a sweep's")
+    sw.add_argument("--dry-run", action="store_true", help="list the runs and exit")
     rep = sub.add_parser("report", help="redraw the figures of a saved run from its folder")
     rep.add_argument("dir")
     return p
 
 
-_HEADLINE = ["simulated_time", "wall_time_total", "real_time_factor", "constraint_violation_max",
-             "energy_drift_relative", "position_error_final", "position_error_rms_last_half",
-             "force_error_final", "force_error_rms_last_half"]
-
-
 def _summary(metrics: dict, prefix: str = "") -> list[str]:
     """The headline figures, and those of each run of a multi-run example (``label.key``)."""
+    from .examples.base import HEADLINE
+
     lines = []
-    for k in _HEADLINE:
+    for k in HEADLINE:
         if k in metrics:
             v = metrics[k]
             name = prefix + k
@@ -55,7 +80,7 @@ def _summary(metrics: dict, prefix: str = "") -> list[str]:
             lines.append(f"  {name:40s} {v:.6g}{unit}" if isinstance(v, float) else f"  {name:40s} {v}{unit}")
     if not prefix:
         for label, sub in metrics.items():
-            if label not in ("units", "targets") and isinstance(sub, dict) and any(k in sub for k in _HEADLINE):
+            if label not in ("units", "targets") and isinstance(sub, dict) and any(k in sub for k in HEADLINE):
                 lines += _summary(sub, f"{label}.")
         targets = metrics.get("targets", {})
         if targets and all(isinstance(t, dict) and "pass" in t for t in targets.values()):
@@ -64,6 +89,33 @@ def _summary(metrics: dict, prefix: str = "") -> list[str]:
             lines.append(f"  targets met: {metrics.get('targets_passed')}" + (f"; missed: {'; '.join(missed)}"
                                                                                 if missed else ""))
     return lines
+
+
+def _sweep(args) -> int:
+    from pathlib import Path
+
+    from .sweep import plan, sweep
+
+    stem = Path(args.name).stem if args.name.endswith(".toml") else args.name
+    out = args.out or f"runs/sweep-{stem}"
+    if args.dry_run:
+        p = plan(args.name, args.grid, seeds=args.seeds, seed_start=args.seed_start, overrides=args.overrides,
+                 duration=args.duration, metrics=args.metrics)
+        for r in p.runs:
+            print(f"{r.run_id}  {r.case + ': ' if r.case else ''}{'; '.join(r.overrides) or '(the scenario as is)'}")
+        print(f"{len(p.runs)} runs", flush=True)
+        return 0
+    res = sweep(args.name, args.grid, out=out, seeds=args.seeds, seed_start=args.seed_start,
+                overrides=args.overrides, duration=args.duration, metrics=args.metrics, scheduler=args.scheduler,
+                workers=args.workers, save_runs=args.save_runs, plot=args.plot, retry_failed=args.retry_failed,
+                force=args.force, progress=True)
+    print(f"{res.plan.scenario.name}: wrote {out}/ ({', '.join(res.files)})")
+    print("\n".join(res.summary()), flush=True)
+    if res.failed:  # failed runs: say so, and do not exit 0
+        print(f"conmech: {len(res.failed)} of {len(res.rows)} runs failed (status and reason per run in "
+              f"{out}/table.csv)", file=sys.stderr)
+        return 3
+    return 0
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None):
@@ -88,13 +140,15 @@ def _main(argv: list[str] | None) -> int:
 
     try:
         if args.cmd == "list":
-            from .scenario import builtin, builtin_names
+            from .scenario import builtin, builtin_names, builtin_sweep_names
 
             shipped = set(builtin_names())
             for n in names():
                 need = missing_extra(n)
                 about = builtin(n)["description"] if n in shipped else ("" if need else get(n).summary)
                 print(f"{n:24s} " + (f"(not installed: {need}) " if need else "") + about, flush=True)
+            for n in builtin_sweep_names():
+                print(f"{n:24s} (sweep: conmech sweep {n}) {builtin(n)['description']}", flush=True)
             return 0
         if args.cmd == "show":
             from .scenario import builtin_text
@@ -105,10 +159,10 @@ def _main(argv: list[str] | None) -> int:
         if args.cmd == "run":
             from pathlib import Path
 
-            from .scenario import resolve
+            from .scenario import builtin_sweep_names, resolve
 
             is_file = args.name.endswith(".toml")
-            if not is_file:
+            if not is_file and args.name not in builtin_sweep_names():
                 get(args.name)  # an unknown name or a missing extra fails before anything else
             sc = resolve(args.name, args.overrides)  # a bad file or override fails before anything runs
             if sc.example is not None:
@@ -119,12 +173,12 @@ def _main(argv: list[str] | None) -> int:
                               every=args.every, project_initial=args.project_initial)
             print(f"{sc.name}: wrote {out}/ ({', '.join(res.metrics.get('files', []))})")
             print("\n".join(_summary(res.metrics)), flush=True)
-            failed = res.metrics.get("runs_failed", 0)
-            if failed:  # a sweep with failed runs: say so, and do not exit 0
-                print(f"conmech: {failed} of {res.metrics.get('runs_total', '?')} runs failed (the reasons are in "
-                      f"{out}/metrics.json, 'rows')", file=sys.stderr)
-                return 3
+            if sc.table("sweep"):
+                print(f"conmech: note: {args.name} has a [sweep] section; this ran its scenario once "
+                      f"(`conmech sweep {args.name}` runs the sweep)", file=sys.stderr)
             return 0
+        if args.cmd == "sweep":
+            return _sweep(args)
         if args.cmd == "report":
             from .examples.registry import report
 

@@ -16,7 +16,8 @@ import numpy as np
 from ..control.analysis import linear_error_response
 from ..simulation.result import SimulationResult
 
-__all__ = ["Example", "ExampleOutput", "register", "EXAMPLES", "declare", "COMMON_UNITS", "eq22_deviation"]
+__all__ = ["Example", "ExampleOutput", "register", "EXAMPLES", "declare", "COMMON_UNITS", "HEADLINE",
+           "eq22_deviation"]
 
 #: Units of the figures every run's metrics have ("-": dimensionless).
 COMMON_UNITS = {"simulated_time": "s", "wall_time": "s", "wall_time_total": "s", "control_period": "s",
@@ -24,6 +25,12 @@ COMMON_UNITS = {"simulated_time": "s", "wall_time": "s", "wall_time_total": "s",
                 "energy_drift_relative": "-", "energy_initial": "J"}
 
 _ERRORS = ("final", "rms_last_half", "max")
+
+#: The figures a run's summary leads with (``conmech run``; a sweep's default columns beside the
+#: example's targets).
+HEADLINE = ("simulated_time", "wall_time_total", "real_time_factor", "constraint_violation_max",
+            "energy_drift_relative", "position_error_final", "position_error_rms_last_half",
+            "force_error_final", "force_error_rms_last_half")
 
 
 def declare(metrics: dict[str, Any], *, constraint: str, position: str | None = None, force: str | None = None,

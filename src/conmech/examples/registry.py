@@ -27,7 +27,6 @@ OPTIONAL: dict[str, tuple[str, tuple[str, ...]]] = {
     "ur5-sphere": ("pinocchio", ("pinocchio",)),
     "ur5-plane-wipe": ("pinocchio", ("pinocchio",)),
     "ur5-sphere-mujoco": ("mujoco", ("pinocchio", "mujoco")),
-    "ur5-sphere-mujoco-sweep": ("mujoco", ("pinocchio", "mujoco")),
 }
 
 
@@ -207,7 +206,9 @@ def run_example(
     if isinstance(name, Scenario):
         sc = name.with_overrides(over) if over else name
     else:
-        if not str(name).endswith(".toml"):
+        from ..scenario import builtin_sweep_names
+
+        if not str(name).endswith(".toml") and str(name) not in builtin_sweep_names():
             get(name)  # an unknown name or a missing extra fails first, with its message
         sc = resolve(str(name), over)
     ex = get(sc.example) if sc.example is not None else None

@@ -28,7 +28,7 @@ from .schema import (
 )
 
 __all__ = ["Key", "SCHEMA", "Scenario", "ScenarioError", "load", "loads", "parse_override", "schema_markdown",
-           "builtin", "builtin_names", "builtin_text", "resolve", "dump_toml", "from_settings"]
+           "builtin", "builtin_names", "builtin_sweep_names", "builtin_text", "resolve", "dump_toml", "from_settings"]
 
 
 def _files():
@@ -46,12 +46,18 @@ def builtin_names() -> tuple[str, ...]:
     return tuple(names)
 
 
+@lru_cache(maxsize=1)
+def builtin_sweep_names() -> tuple[str, ...]:
+    """The shipped sweep files (scenarios with a ``[sweep]`` section: ``conmech sweep NAME``), by name."""
+    return tuple(sorted(p.name[:-5] for p in (_files() / "sweeps").iterdir() if p.name.endswith(".toml")))
+
+
 def builtin_text(name: str) -> str:
-    """The text of shipped scenario ``name`` (what ``conmech show NAME`` prints)."""
-    p = _files() / f"{name}.toml"
-    if not p.is_file():
-        raise KeyError(f"no built-in scenario {name!r}; known: {', '.join(builtin_names())}")
-    return p.read_text()
+    """The text of shipped scenario or sweep ``name`` (what ``conmech show NAME`` prints)."""
+    for p in (_files() / f"{name}.toml", _files() / "sweeps" / f"{name}.toml"):
+        if p.is_file():
+            return p.read_text()
+    raise KeyError(f"no built-in scenario {name!r}; known: {', '.join(builtin_names() + builtin_sweep_names())}")
 
 
 def builtin(name: str, overrides=()) -> Scenario:
@@ -66,6 +72,7 @@ def resolve(name_or_path: str, overrides=()) -> Scenario:
     """A scenario from a shipped name (``ellipse``) or a file path (``my_task.toml``)."""
     if name_or_path.endswith(".toml"):
         return load(name_or_path, overrides)
-    if name_or_path in builtin_names():
+    if name_or_path in builtin_names() or name_or_path in builtin_sweep_names():
         return builtin(name_or_path, overrides)
-    raise KeyError(f"unknown example {name_or_path!r}; known: {', '.join(builtin_names())} (or give a .toml file)")
+    raise KeyError(f"unknown example {name_or_path!r}; known: {', '.join(builtin_names() + builtin_sweep_names())} "
+                   f"(or give a .toml file)")

@@ -504,7 +504,7 @@ def _sensor(sc: Scenario) -> ForceSensor | None:
         return None
     return ForceSensor(noise_std=float(sc.get("sensor.noise", 0.0)), bias=float(sc.get("sensor.bias", 0.0)),
                        cutoff_hz=sc.get("sensor.cutoff_hz"), delay_steps=int(sc.get("sensor.delay_steps", 0)),
-                       seed=int(sc.get("sensor.seed", 0)))
+                       seed=int(sc.get("sensor.seed", sc.get("seed", 0))))
 
 
 def build(sc: Scenario) -> Built:
@@ -558,6 +558,9 @@ def build(sc: Scenario) -> Built:
             phi0 = ref(0.0).pos + _vector(sc, "task.offset", chart.m, 0.0)
         else:
             raise sc.fail("task.start", "is needed for the initial state (chart coordinates at t = 0)")
+        if "task.offset_spread" in sc:  # a random initial error, reproducible from `seed`
+            spread = _vector(sc, "task.offset_spread", chart.m)
+            phi0 = phi0 + spread * np.random.default_rng([int(sc.get("seed", 0)), 1]).uniform(-1.0, 1.0, chart.m)
         q0 = chart.psi(phi0)
     if "system.v0" in sc:
         v0 = _vector(sc, "system.v0", system.n)

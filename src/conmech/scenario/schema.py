@@ -90,6 +90,8 @@ SCHEMA: tuple[Key, ...] = (
     _k("name", "str", "A label for the run (metrics.json, figure titles)."),
     _k("description", "str", "One line on what the scenario shows."),
     _k("duration", "float", "Simulated time; a whole number of control periods.", "s", ">0"),
+    _k("seed", "int", "Seed of the run's random draws: `task.offset_spread`, and the sensor noise unless "
+       "`sensor.seed` is given (a sweep's `seeds` set it).", "", ">=0"),
     # system
     _k("system.model", "str", "A built-in model (`ellipse-robot`, `spherical-pendulum`, `rigid-body`, "
        "`closed-chain`) or `module:function` / `path/to/file.py:function` returning a ConstrainedSystem, or "
@@ -132,6 +134,9 @@ SCHEMA: tuple[Key, ...] = (
        "psi is a Newton solve, with cond([J_s; A]) as the singularity monitor."),
     _k("task.start", "vector", "Initial chart coordinates phi(0)."),
     _k("task.offset", "vector", "Initial chart coordinates as an offset from the reference phi_d(0)."),
+    _k("task.offset_spread", "vector", "A random perturbation of the initial chart coordinates: uniform in "
+       "+-spread per component (or one for all), drawn from `seed`; added to `task.offset` or `task.start`.", "",
+       ">=0"),
     _k("task.branches", "vector", "`endpoint` chart: the elbow branch (+1 or -1) of each chain."),
     _k("task.seed", "vector", "`contact` chart on an arm: joint configuration near the wanted IK branch.",
        "rad"),
@@ -207,6 +212,18 @@ SCHEMA: tuple[Key, ...] = (
     _k("output.units", "table", "Units for the figures and metrics of a scenario of your own: `constraint`, "
        "`position`, `force`, `velocity`, `torque` (strings)."),
     _k("targets", "table", "Pass/fail targets of a scenario of your own: `metric = \"<= 1e-3\"`."),
+    # sweep (read by `conmech sweep` only; `conmech run` runs the file once, without it)
+    _k("sweep.grid", "strings", "`conmech sweep`: one axis per entry, written as `--grid` takes it: "
+       "`\"controller.kp=5,20,80\"`, `\"mismatch.model_mass_scale=0.8:1.2:5\"` (start:stop:count), "
+       "`\"plant.solref=[[0.01, 1.0], [0.02, 1.0]]\"`; every combination runs, for each case and seed."),
+    _k("sweep.cases[].name", "str", "`conmech sweep`: a named set of overrides (one factor at a time, say); the "
+       "grid runs for each case."),
+    _k("sweep.cases[].set", "strings", "`conmech sweep`: the case's `key=value` overrides."),
+    _k("sweep.seeds", "int", "`conmech sweep`: runs per point, with `seed` (and `sensor.seed` where the file "
+       "sets it) = seed_start, seed_start + 1, ...", "", ">0"),
+    _k("sweep.seed_start", "int", "`conmech sweep`: the first seed.", "", ">=0"),
+    _k("sweep.metrics", "strings", "`conmech sweep`: the headline metrics of the summary and figures (default: "
+       "the example's targets, else its position and force errors)."),
 )
 
 _BY_PATH = {k.path: k for k in SCHEMA}
@@ -466,6 +483,13 @@ def _fail(where: _Where, path: str, msg: str) -> ScenarioError:
     return ScenarioError(f"{where.at(path)}: {path} {msg}", key=path, line=line)
 
 
+def _any_example_may_hold(pat: str, allowed: Mapping[str, str]) -> bool:
+    """Keys an example's file may hold beyond its shipped file's: ``seed``, the ``[sweep]`` section,
+    and ``task.offset_spread`` where the example starts from ``task.offset`` or ``task.start``."""
+    starts = {"task.offset", "task.start"} & set(allowed)
+    return pat == "seed" or pat.startswith("sweep.") or (pat == "task.offset_spread" and bool(starts))
+
+
 def _validate(data: Mapping, where: _Where, allowed: Mapping[str, str] | None, example: str | None) -> None:
     """Check every leaf: a schema key (type, domain, choices), a key inside a free-form table, or
     (for an example's file) a key of the example's shipped file with the shipped value's type."""
@@ -473,7 +497,8 @@ def _validate(data: Mapping, where: _Where, allowed: Mapping[str, str] | None, e
         pat = _pattern(path)
         free = next((f for f in _FREE if pat.startswith(f + ".")), None)
         key = _BY_PATH.get(pat)
-        if allowed is not None and pat not in allowed and (free is None or free not in allowed):
+        if allowed is not None and pat not in allowed and (free is None or free not in allowed) \
+                and not _any_example_may_hold(pat, allowed):
             section = pat.rsplit(".", 1)[0] if "." in pat else ""
             known = sorted(p.rsplit(".", 1)[-1] for p in allowed if (p.rsplit(".", 1)[0] if "." in p else "")
                            == section)
@@ -618,6 +643,11 @@ class Scenario:
     overrides: tuple[str, ...] = ()
     _lines: Mapping[str, int] = field(default_factory=dict, repr=False)
 
+    def __reduce__(self):
+        # picklable (a sweep ships scenarios to worker processes): the frozen tables as plain ones
+        return (_restore, (_thaw(self._data), self.source, self.text, str(self.base_dir), self.overrides,
+                           dict(self._lines)))
+
     # -- access -------------------------------------------------------------------------------
     @property
     def example(self) -> str | None:
@@ -735,6 +765,11 @@ class Scenario:
             return self.text
         head = [f"# {self.source} with overrides: {', '.join(self.overrides)}"] if self.overrides else []
         return "\n".join(head + [dump_toml(self.to_dict())]) + "\n"
+
+
+def _restore(data, source, text, base_dir, overrides, lines) -> Scenario:
+    return Scenario(_data=_freeze(data), source=source, text=text, base_dir=Path(base_dir), overrides=overrides,
+                    _lines=lines)
 
 
 def from_settings(settings: Mapping, source: str = "metrics.json settings") -> Scenario:
