@@ -132,3 +132,12 @@ def test_the_compiled_chart_path_equals_the_python_path(table):
     assert np.abs(runs[0].q - runs[1].q).max() < 1e-12 and np.abs(runs[0].tau - runs[1].tau).max() < 1e-9
     kern, cp = chart.model_and_chart_kernel(arm)
     assert cp.shape == (1 + 16 * 3,) and chart.model_and_chart_kernel(None) is None
+
+
+def test_an_unknown_frame_lists_the_frames_that_exist():
+    from conmech.backends.pinocchio import PinocchioSystem, PointFixed, load_example_robot
+
+    model = load_example_robot("ur5")
+    with pytest.raises(KeyError, match=r"frame 'tool9' is not in the model 'ur5'; did you mean 'tool0'\? its frames: "
+                                       r"world, .*wrist_3_link, .*tool0"):
+        PinocchioSystem(model, [PointFixed("tool9", [0.3, 0.1, 0.4])])

@@ -28,7 +28,7 @@ from ..dynamics.system import DataViews
 from ..errors import ChartDomainError, ShapeError
 from ..linalg import svd_jacobi
 from .arm_kernels import ARM_SINGULAR
-from .pinocchio import pin, solve_frame_pose
+from .pinocchio import check_frame, pin, solve_frame_pose
 
 __all__ = ["ArmContactChart", "ArmChartData"]
 
@@ -93,6 +93,7 @@ class ArmContactChart(DataViews, Chart):
         self.seed = pin.neutral(model) if seed is None else np.array(seed, dtype=float)
         if self.seed.shape != (model.nq,):
             raise ShapeError(f"seed must have shape ({model.nq},), got {self.seed.shape}")
+        check_frame(model, frame)
         self.fid = model.getFrameId(frame)
         self.contact = contact
         self.cond_max = float(cond_max)

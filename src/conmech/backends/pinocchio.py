@@ -59,7 +59,7 @@ except ImportError:  # pragma: no cover
 __all__ = ["example_robot_data_dir", "example_robots", "load_example_robot", "load_example_robot_visual",
            "PinocchioSystem", "PinocchioData", "PointFixed", "FrameWelded", "PointOnSphere", "PointOnSurface",
            "FlatToolOnSphere", "PlanarContact", "ToolAxisAlongNormal",
-           "solve_frame_pose", "pack_tree", "scaled_masses"]
+           "solve_frame_pose", "pack_tree", "scaled_masses", "check_frame"]
 
 _ROBOTS = {"ur5": "ur_description/urdf/ur5_robot.urdf", "panda": "panda_description/urdf/panda.urdf"}
 
@@ -165,9 +165,27 @@ class _FrameConstraint:
         return None
 
     def bind(self, model):
-        if not model.existFrame(self.frame):
-            raise KeyError(f"frame {self.frame!r} is not in the model")
+        check_frame(model, self.frame)
         self.fid = model.getFrameId(self.frame)
+
+
+def check_frame(model, frame: str) -> None:
+    """Raise a ``KeyError`` naming the frames that exist (closest names first) when the Pinocchio
+    ``model`` has no frame called ``frame``.
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+    frame : str
+    """
+    if model.existFrame(frame):
+        return
+    import difflib
+
+    names = [f.name for f in model.frames if f.name != "universe"]
+    close = difflib.get_close_matches(frame, names, n=3, cutoff=0.5)
+    hint = f"did you mean {', '.join(repr(c) for c in close)}? " if close else ""
+    raise KeyError(f"frame {frame!r} is not in the model {model.name!r}; {hint}its frames: {', '.join(names)}")
 
 
 class PointFixed(_FrameConstraint):
@@ -534,8 +552,7 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
 
     def frame_block(self, frame: str) -> np.ndarray:
         """A frame as the 14-float block of :func:`conmech._jit.tree.tree_frame`."""
-        if not self.model.existFrame(frame):
-            raise KeyError(f"frame {frame!r} is not in the model")
+        check_frame(self.model, frame)
         f = self.model.frames[self.model.getFrameId(frame)]
         return np.concatenate(([0.0, f.parentJoint - 1], np.asarray(f.placement.rotation).ravel(),
                                f.placement.translation))
@@ -766,6 +783,7 @@ def solve_frame_pose(model, frame: str, target, q_seed, *, tol: float = 1e-12, m
     """Damped Gauss–Newton on ``log6(oMf^-1 target)`` from ``q_seed`` (used to put an arm on
     the constraint manifold at a start pose; not a general IK solver)."""
     _require()
+    check_frame(model, frame)
     data = model.createData()
     fid = model.getFrameId(frame)
     q = np.array(q_seed, float)
