@@ -198,3 +198,27 @@ def test_the_robustness_sweep_on_mujoco_reports_rows_and_failures(tmp_path):
     assert rows[1]["normal_force_error_rms_after_transient"] == direct["normal_force_error_rms_after_transient"]
     table = (tmp_path / "summary.md").read_text()
     assert table.count("\n| ") == 4 and f"{len(res.failed)} of 4 runs failed." in table
+
+
+def test_plant_mass_scale_scales_the_plant_and_not_the_controller():
+    """``plant.mass_scale``: the real robot heavier than the URDF the controller's model is built
+    from — MuJoCo's joint-space inertia (and conmech's plant's) times the scale, the model's not."""
+    from conmech.backends.mujoco import mass_matrix as dense_mass_matrix
+    from conmech.scenario import builtin
+    from conmech.scenario.build import build
+
+    def mass_matrix(plant, q):
+        return dense_mass_matrix(plant.model, plant.data, q)
+
+    nominal = build(builtin("ur5-sphere-mujoco"))
+    heavy = build(builtin("ur5-sphere-mujoco", ["plant.mass_scale=1.2"]))
+    M1, M2 = mass_matrix(nominal.plant, nominal.q0), mass_matrix(heavy.plant, nominal.q0)
+    np.testing.assert_allclose(M2, 1.2 * M1, rtol=1e-12, atol=1e-14)
+    np.testing.assert_array_equal(heavy.model.dynamics_terms(nominal.q0, nominal.v0).M,
+                                  nominal.model.dynamics_terms(nominal.q0, nominal.v0).M)
+    own = build(builtin("ur5-sphere", ["plant.mass_scale=1.2"]))
+    base = build(builtin("ur5-sphere"))
+    np.testing.assert_allclose(own.plant.dynamics_terms(base.q0, base.v0).M,
+                               1.2 * base.plant.dynamics_terms(base.q0, base.v0).M, rtol=1e-12)
+    with pytest.raises(ValueError, match="mass_scale must be a positive number"):
+        type(nominal.plant)("ur5", mass_scale=0.0)

@@ -256,6 +256,9 @@ class MujocoPlant:
         Viscous joint damping added to the model [N·m·s/rad] (unknown to the controller).
     gravity : float
         Magnitude along -z [m/s^2].
+    mass_scale : float
+        Every body's mass and rotational inertia times this (a heavier or lighter real robot
+        than the URDF the controller's model is built from).
 
     Attributes
     ----------
@@ -269,7 +272,8 @@ class MujocoPlant:
     k = 1
 
     def __init__(self, spec, tool: FlatTool | None = None, sphere: SphereObject | None = None, *,
-                 timestep: float = 5e-4, integrator: str = "euler", joint_damping=0.0, gravity: float = 9.81):
+                 timestep: float = 5e-4, integrator: str = "euler", joint_damping=0.0, gravity: float = 9.81,
+                 mass_scale: float = 1.0):
         _require()
         if isinstance(spec, str):
             spec = load_example_robot_spec(spec)
@@ -303,7 +307,13 @@ class MujocoPlant:
         if np.any(damping < 0) or not np.all(np.isfinite(damping)):
             raise ValueError(f"joint_damping must be finite and >= 0, got {joint_damping}")
         m.dof_damping[:] = damping
+        if not (mass_scale > 0 and np.isfinite(mass_scale)):
+            raise ValueError(f"mass_scale must be a positive number, got {mass_scale}")
+        self.mass_scale = float(mass_scale)
+        m.body_mass[1:] *= self.mass_scale  # every body but the world: as backends.pinocchio.scaled_masses
+        m.body_inertia[1:] *= self.mass_scale
         self.data = mujoco.MjData(m)
+        mujoco.mj_setConst(m, self.data)  # the constants derived from the masses
         self.timestep = float(timestep)
         self.integrator = integrator
         self.coordinate_names = tuple(m.joint(i).name for i in range(m.njnt))

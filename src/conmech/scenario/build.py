@@ -489,7 +489,16 @@ def _plant(sc: Scenario, model, params: dict, system_maker):
         solref = tuple(sc.get("plant.solref", (0.01, 1.0)))
         return MujocoPlant(sc["system.robot"], FlatTool(sc.get("plant.tool_frame", sc[f"constraints[{i}].frame"])),
                            SphereObject(center, radius, solref=solref), timestep=float(sc.get("plant.timestep", 5e-4)),
-                           joint_damping=float(sc.get("plant.joint_damping", 0.0)))
+                           joint_damping=float(sc.get("plant.joint_damping", 0.0)),
+                           mass_scale=float(sc.get("plant.mass_scale", 1.0)))
+    scale = sc.get("plant.mass_scale")
+    if scale is not None:
+        if not hasattr(model, "model"):
+            raise sc.fail("plant.mass_scale", "applies to robots; use mismatch.plant_parameters for a parametric "
+                                              "model")
+        from ..backends.pinocchio import PinocchioSystem, scaled_masses
+
+        return PinocchioSystem(scaled_masses(model.model, float(scale)), model.constraints)
     other = sc.table("mismatch.plant_parameters")
     if not other:
         return model

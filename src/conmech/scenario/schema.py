@@ -192,6 +192,8 @@ SCHEMA: tuple[Key, ...] = (
     _k("plant.solref", "vector", "MuJoCo: contact `solref` (time constant [s], damping ratio).", "", ">0"),
     _k("plant.joint_damping", "float", "MuJoCo: joint damping unknown to the controller.", "N m s/rad", ">=0"),
     _k("plant.tool_frame", "str", "MuJoCo: the frame holding the flat tool box."),
+    _k("plant.mass_scale", "float", "Robots: the plant's link masses and inertias times this (conmech's plant or "
+       "MuJoCo's), the controller keeping the URDF's: a heavier or lighter real robot.", "", ">0"),
     # mismatch
     _k("mismatch.plant_parameters", "table", "The plant is built with these model parameters instead "
        "(the controller keeps `system.parameters`)."),
@@ -485,9 +487,12 @@ def _fail(where: _Where, path: str, msg: str) -> ScenarioError:
 
 def _any_example_may_hold(pat: str, allowed: Mapping[str, str]) -> bool:
     """Keys an example's file may hold beyond its shipped file's: ``seed``, the ``[sweep]`` section,
-    and ``task.offset_spread`` where the example starts from ``task.offset`` or ``task.start``."""
+    ``task.offset_spread`` where the example starts from ``task.offset`` or ``task.start``, and
+    ``plant.mass_scale`` where it runs a robot."""
     starts = {"task.offset", "task.start"} & set(allowed)
-    return pat == "seed" or pat.startswith("sweep.") or (pat == "task.offset_spread" and bool(starts))
+    robot = {"system.robot", "system.urdf"} & set(allowed)
+    return (pat == "seed" or pat.startswith("sweep.") or (pat == "task.offset_spread" and bool(starts))
+            or (pat == "plant.mass_scale" and bool(robot)))
 
 
 def _validate(data: Mapping, where: _Where, allowed: Mapping[str, str] | None, example: str | None) -> None:
