@@ -13,8 +13,8 @@ and just after the example, so that the machine's speed cancels. Printed per exa
   (Python between them, set-up);
 - ``compiled``: whether the plant ran its compiled kernels (or why not).
 
-Examples with several runs (comparisons) count all their runs. The sweep example is skipped
-unless ``--all`` (it is 38 runs). Run: ``python benchmarks/run_all.py [--duration 10] [--all]
+Examples with several runs (comparisons) count all their runs (the robustness sweep is a sweep
+file, timed by ``bench_sweep.py``). Run: ``python benchmarks/run_all.py [--duration 10]
 [--only NAME ...]``.
 """
 
@@ -55,12 +55,11 @@ def run_one(name: str, duration: float):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=10.0, help="simulated time per example [s]")
-    ap.add_argument("--all", action="store_true", help="include the sweep example")
     ap.add_argument("--only", nargs="*", default=None, help="example names")
     args = ap.parse_args(argv)
     from conmech.examples.registry import names
 
-    todo = args.only or [n for n in names() if args.all or not n.endswith("-sweep")]
+    todo = args.only or names()
     timer = (lambda: pinocchio_yardstick(0.3)) if pinocchio_yardstick(0.01) is not None else None
     print(f"# machine: {platform.machine()} cpus={os.cpu_count()} python {platform.python_version()}; "
           f"{args.duration:g} s simulated per example, warm cache")
