@@ -7,13 +7,14 @@ Two LocalClusters (1 and 2 worker processes, configured as the sweep's own local
 per worker, no statistical profiler) are started and their workers warmed (one full run each: the
 compiled kernels load from the cache); then, in each round, one after the other:
 
-1. a plain loop calling ``run_example`` in this process;
+1. a plain loop calling ``run_example`` in this process (numpy may use two BLAS threads here);
 2. ``conmech.sweep`` of the same runs on the 1-worker cluster, then on the 2-worker one (by its
    address), writing the folder as ``conmech sweep`` does.
 
 Reported per round: the wall times, the runs' own wall and CPU (thread) time, and the sweep's time
-outside the runs (scheduling, transfer, the table) per run; and, as the machine's own ceiling for
-two workers, the same runs as plain loops in one child process against two at once (no Dask).
+outside the runs (scheduling, transfer, the table) per run; and the same runs as plain loops in one
+single-threaded child process (the overhead's yardstick: a worker is one too) against two at once
+(no Dask: the machine's own ceiling for two workers).
 This machine's speed moves by 2x within minutes, so the rounds interleave them and the summary
 gives the median and the range.
 """
@@ -72,18 +73,22 @@ def main(n_runs: int = 16, duration: float = 5.0, rounds: int = 3) -> dict:
                 r[f"dask{workers}_cpu"] = sum(x["cpu_time"] for x in res.rows)
                 r[f"dask{workers}_used"] = len({x["worker"] for x in res.rows})
             # the machine's own ceiling: the runs in one child process, then split over two at once
-            r["child1"] = _children([kps], duration)
-            r["child2"] = _children([kps[0::2], kps[1::2]], duration)
+            r["child1"], r["child1_cpu"] = _children([kps], duration)
+            r["child2"], r["child2_cpu"] = _children([kps[0::2], kps[1::2]], duration)
+            r["cpu_ratio"] = r["dask1_cpu"] / r["child1_cpu"]  # the runs' own CPU: in a worker / in a child
             r["ceiling"] = r["child1"] / r["child2"]
             r["outside_ms"] = 1e3 * (r["dask1"] - r["dask1_runs"]) / n_runs
-            r["overhead"] = r["dask1"] / r["plain"] - 1.0
+            r["overhead"] = r["dask1"] / r["child1"] - 1.0  # both single-threaded, one process each
+            r["overhead_inproc"] = r["dask1"] / r["plain"] - 1.0
             r["speedup"] = r["dask1"] / r["dask2"]
             rows.append(r)
             print(f"round {k + 1}: plain loop {r['plain']:.2f} s (CPU {r['plain_cpu']:.2f} s); "
                   f"1 worker {r['dask1']:.2f} s "
                   f"(runs {r['dask1_runs']:.2f} s, CPU {r['dask1_cpu']:.2f} s); 2 workers {r['dask2']:.2f} s "
                   f"({r['dask2_used']} used; runs {r['dask2_runs']:.2f} s, CPU {r['dask2_cpu']:.2f} s); outside the "
-                  f"runs {r['outside_ms']:.1f} ms per run; 1 worker / plain {1 + r['overhead']:.3f}; "
+                  f"runs {r['outside_ms']:.1f} ms per run; 1 worker / one child process {1 + r['overhead']:.3f} "
+                  f"(/ the loop here {1 + r['overhead_inproc']:.3f}; the runs' CPU time in the worker / in the "
+                  f"child {r['cpu_ratio']:.3f}); "
                   f"2 workers: {r['speedup']:.2f}x; two plain processes (no Dask) against one: {r['ceiling']:.2f}x",
                   flush=True)
     finally:
@@ -97,7 +102,9 @@ def main(n_runs: int = 16, duration: float = 5.0, rounds: int = 3) -> dict:
     print(f"{n_runs} runs of {duration:g} s simulated, {rounds} rounds, {os.cpu_count()} cores:")
     share = statistics.median(r["outside_ms"] / 1e3 / (r["plain"] / n_runs) for r in rows)
     print(f"  Dask's time outside the runs: {rng('outside_ms')} ms per run ({100 * share:.1f} % of a plain run)")
-    print(f"  1 worker against the plain loop: {rng('overhead', '{:+.1%}')} (target <= 5 %)")
+    print(f"  1 worker against the plain loop in one child process: {rng('overhead', '{:+.1%}')} (target <= 5 %)")
+    print(f"  1 worker against the plain loop in this process (2 BLAS threads): {rng('overhead_inproc', '{:+.1%}')}")
+    print(f"  the runs' CPU time in a worker against in a plain child process: {rng('cpu_ratio', '{:.3f}')}")
     print(f"  2 workers against 1: {rng('speedup', '{:.2f}x')} the throughput (target >= 1.7x for >= 16 runs)")
     print(f"  two plain processes against one (no Dask, the machine's ceiling): {rng('ceiling', '{:.2f}x')}")
     return {"rounds": rows}
@@ -110,14 +117,18 @@ kps, duration = [float(x) for x in sys.argv[1].split(",")], float(sys.argv[2])
 run_example("ellipse", duration=duration, plot=False)
 print("ready", flush=True)
 sys.stdin.readline()
+cpu = 0.0
 for kp in kps:
+    c0 = time.thread_time()
     run_example("ellipse", duration=duration, plot=False, overrides=[f"controller.kp={kp:g}"])
+    cpu += time.thread_time() - c0
+print(cpu, flush=True)
 """
 
 
-def _children(groups, duration: float) -> float:
+def _children(groups, duration: float) -> tuple[float, float]:
     """Wall time of plain loops in child processes (one thread each, as a worker), all started at once
-    after each has compiled (loaded) its kernels."""
+    after each has compiled (loaded) its kernels, and the runs' CPU time summed over the children."""
     import subprocess
 
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
@@ -129,9 +140,10 @@ def _children(groups, duration: float) -> float:
     for p in procs:
         p.stdin.write("go\n")
         p.stdin.flush()
+    cpu = sum(float(p.stdout.readline()) for p in procs)
     for p in procs:
         p.wait()
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, cpu
 
 
 if __name__ == "__main__":

@@ -41,15 +41,20 @@ def test_parse_grid_forms_and_errors():
         parse_grid("controller kp=1,2")
 
 
+@pytest.mark.filterwarnings("ignore:ellipse. the seeds change nothing")
 def test_plan_is_the_product_validated_before_anything_runs():
-    p = plan("ellipse", ["controller.kp=25,100", "controller.kv=10,20,30"], seeds=2, seed_start=5, duration=D,
-             cases=[("paper", []), ("stiff integral", ["controller.ki=4.0"])])
+    with pytest.warns(UserWarning, match="the seeds change nothing here"):  # the ellipse draws nothing random
+        p = plan("ellipse", ["controller.kp=25,100", "controller.kv=10,20,30"], seeds=2, seed_start=5, duration=D,
+                 cases=[("paper", []), ("stiff integral", ["controller.ki=4.0"])])
     assert len(p.runs) == 2 * 2 * 3 * 2 and p.parameters == ["case", "controller.kp", "controller.kv"]
     assert p.seeds == (5, 6) and p.seed_keys == ("seed",)
     assert len({r.run_id for r in p.runs}) == len(p.runs)
     again = plan("ellipse", ["controller.kp=25,100", "controller.kv=10,20,30"], seeds=2, seed_start=5, duration=D,
-                 cases=[("paper", []), ("stiff integral", ["controller.ki=4.0"])])
-    assert [r.run_id for r in again.runs] == [r.run_id for r in p.runs]  # content-addressed: stable
+                 cases=[("paper", []), ("stiff integral", ["controller.ki=4.0"])], overrides=["task.offset_spread=0"])
+    assert [r.run_id for r in again.runs] != [r.run_id for r in p.runs]  # another scenario, other ids
+    again = plan("ellipse", ["controller.kp=25.0,100", "controller.kv=10,20,30.0"], seeds=2, seed_start=5,
+                 duration=D, cases=[("paper", []), ("stiff integral", ["controller.ki=4"])])
+    assert [r.run_id for r in again.runs] == [r.run_id for r in p.runs]  # content-addressed: 25 == 25.0
     assert p.runs[-1].overrides == ("controller.ki=4.0", "controller.kp=100", "controller.kv=30", "seed=6")
     # a bad key or value fails at plan time, naming it (and the case)
     with pytest.raises(ScenarioError, match="controller.kpp is not used by example 'ellipse'"):
@@ -62,6 +67,14 @@ def test_plan_is_the_product_validated_before_anything_runs():
         plan("ellipse", ["controller.kp=25,25"])
     with pytest.raises(SweepError, match="case names must differ"):
         plan("ellipse", cases=[("a", []), ("a", ["controller.kp=1"])])
+    with pytest.raises(ScenarioError, match=r"--grid controller.kv=-1: controller.kv = -1: must be >= 0"):
+        plan("ellipse", ["controller.kv=1,-1"])
+    with pytest.raises(SweepError, match="the seeds are given with --seeds N"):
+        plan("ellipse", ["seed=1,2"])
+    with pytest.raises(SweepError, match="grid must be a list, got the string"):
+        plan("ellipse", "controller.kp=1,2")
+    with pytest.raises(SweepError, match=r"each case must be \(name, \[overrides\]\)"):
+        plan("ellipse", cases=[("a", "controller.kp=1")])
 
 
 def test_the_shipped_sweep_file_plans_its_runs():
@@ -115,6 +128,10 @@ def test_a_rerun_skips_finished_runs_and_retries_failed_ones_on_request(tmp_path
     more = sweep("ellipse", ["controller.kp=25,100,400"], cases=cases, duration=D, scheduler="serial", out=tmp_path,
                  plot=False)
     assert more.info["skipped"] == 4 and len(more.rows) == 6
+    # a re-run with other case names labels the stored rows as the new plan does
+    renamed = sweep("ellipse", grid, cases=[("fine", []), ("bad start", [BAD])], duration=D, scheduler="serial",
+                    out=tmp_path, plot=False)
+    assert renamed.info["skipped"] == 4 and [r["case"] for r in renamed.rows] == ["fine"] * 2 + ["bad start"] * 2
     # a folder that is not a sweep's is refused before anything runs
     other = tmp_path / "other"
     other.mkdir()
@@ -122,6 +139,22 @@ def test_a_rerun_skips_finished_runs_and_retries_failed_ones_on_request(tmp_path
     with pytest.raises(SweepError, match="not a sweep's folder"):
         sweep("ellipse", grid, duration=D, scheduler="serial", out=other)
     assert (other / "notes.txt").read_text() == "mine"
+    # so is bad input, before the folder is made
+    for kwargs, match in (({"workers": 0}, "--workers must be a positive integer"),
+                          ({"grid": ["controller.kpp=1,2"]}, "controller.kpp is not used")):
+        with pytest.raises((SweepError, ScenarioError), match=match):
+            sweep("ellipse", **{"grid": grid, **kwargs}, duration=D, out=tmp_path / "never")
+        assert not (tmp_path / "never").exists()
+
+
+def test_a_grid_of_mixed_values_is_one_column_type_in_both_tables(tmp_path):
+    """A vector key given as a list and as a number: one text column (its TOML), in CSV and Parquet."""
+    res = sweep("ellipse", ["task.offset_spread=[[0.05], 0.02]"], seeds=2, duration=D, scheduler="serial",
+                out=tmp_path, plot=True)
+    assert [r["task.offset_spread"] for r in res.rows] == ["[0.05]", "[0.05]", "0.02", "0.02"]
+    parquet = pd.read_parquet(tmp_path / "table.parquet")
+    assert list(parquet["task.offset_spread"]) == ["[0.05]", "[0.05]", "0.02", "0.02"]
+    assert "sweep_metrics.png" in res.files and not res.failed
 
 
 def test_seeds_draw_the_initial_error_and_the_same_seed_repeats_bitwise():
@@ -139,13 +172,24 @@ def test_seeds_draw_the_initial_error_and_the_same_seed_repeats_bitwise():
 
 
 def test_a_local_cluster_of_two_worker_processes_gives_the_serial_rows(tmp_path):
+    """A running cluster reached by its scheduler address (as one on several machines would be):
+    the rows equal the serial loop's bit for bit, and both worker processes ran runs."""
+    import logging
+    import os
+
+    from distributed import LocalCluster
+
     grid = ["controller.kp=25,100,400"]
     cases = [("ok", []), ("off the chart", [BAD])]
     serial = sweep("ellipse", grid, cases=cases, duration=D, scheduler="serial", plot=False)
-    res = sweep("ellipse", grid, cases=cases, duration=D, workers=2, out=tmp_path, plot=True, progress=True)
-    assert res.info["workers"] == 2 and "LocalCluster" in res.info["executor"]
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                      silence_logs=logging.ERROR) as cluster:
+        res = sweep("ellipse", grid, cases=cases, duration=D, scheduler=cluster.scheduler_address, out=tmp_path,
+                    plot=True, progress=True)
+    assert res.info["workers"] == 2 and cluster.scheduler_address in res.info["executor"]
     assert [_metrics(r) for r in res.rows] == [_metrics(r) for r in serial.rows]  # bitwise, in plan order
-    assert all(r["worker"] and not r["worker"].endswith(f":{__import__('os').getpid()}") for r in res.rows)
+    workers = {r["worker"] for r in res.rows}
+    assert len(workers) == 2 and not any(w.endswith(f":{os.getpid()}") for w in workers)
     assert {"sweep_metrics.png", "sweep_failures.png", "summary.md", "table.parquet"} <= set(res.files)
     assert len(res.failed) == 3
 

@@ -19,6 +19,7 @@ import socket
 import sys
 import time
 import tomllib
+import uuid
 import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -71,8 +72,27 @@ class Axis:
     values: tuple
 
     def override(self, value) -> str:
-        """``key=value`` with the value written as TOML."""
+        """``key=value`` with the value written as TOML.
+
+        Returns
+        -------
+        str
+        """
         return f"{self.key}={_toml_value(value)}"
+
+    def cell(self, value):
+        """The value as its table column holds it: the value itself when every value of the axis is
+        a number (or every one a string, or a boolean), else its TOML text — one type per column."""
+        kinds = {_kind(v) for v in self.values}
+        return value if len(kinds) == 1 and kinds != {"other"} else _toml_value(value)
+
+
+def _kind(v) -> str:
+    if isinstance(v, bool):
+        return "bool"
+    if isinstance(v, (int, float)):
+        return "number"
+    return "str" if isinstance(v, str) else "other"
 
 
 def _toml_value(value) -> str:
@@ -112,6 +132,8 @@ def parse_grid(spec: str) -> Axis:
     (5, 20, 80)
     >>> parse_grid("mismatch.model_mass_scale=0.8:1.2:5").values
     (0.8, 0.9, 1.0, 1.1, 1.2)
+    >>> parse_grid("sensor.delay_steps=0:4:3").values
+    (0, 2, 4)
     >>> parse_grid("plant.solref=[[0.01, 1.0], [0.02, 1.0]]").values
     ([0.01, 1.0], [0.02, 1.0])
     """
@@ -133,6 +155,8 @@ def parse_grid(spec: str) -> Axis:
             raise SweepError(f"--grid {spec!r}: COUNT must be an integer >= 2, got {parts[2]!r}")
         n = int(count)
         values = [float(f"{start + (stop - start) * i / (n - 1):.12g}") for i in range(n)]
+        if all(v == int(v) for v in values) and all(p.strip().lstrip("+-").isdigit() for p in parts[:2]):
+            values = [int(v) for v in values]  # 0:4:5 -> 0, 1, 2, 3, 4 (an integer key takes them)
     else:
         values = [parse_override(f"{key}={v}")[1] for v in raw.split(",") if v.strip()]
     if not values:
@@ -153,7 +177,7 @@ class SweepRun:
     case : str
         The case's name (``""`` when the sweep has no cases).
     point : tuple of (str, value)
-        The grid values.
+        The grid values, as the table's columns hold them (:meth:`Axis.cell`).
     seed : int or None
         The seed (None when the sweep has no seeds).
     overrides : tuple of str
@@ -229,9 +253,29 @@ def _without_sweep(sc: Scenario) -> Scenario:
     return loads(dump_toml(data), source=sc.source, base_dir=sc.base_dir)
 
 
+def _normalised(x):
+    if isinstance(x, Mapping):
+        return {k: _normalised(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_normalised(v) for v in x]
+    return float(x) if isinstance(x, int) and not isinstance(x, bool) else x
+
+
 def _run_id(sc: Scenario) -> str:
-    text = json.dumps(sc.to_dict(), sort_keys=True, default=str)
-    return hashlib.sha256(text.encode()).hexdigest()[:12]
+    """A hash of the scenario a run runs: its tables (numbers as floats: 5 and 5.0 are one point) and
+    the contents of the files it names (a model's ``file.py``, a URDF), so that editing one re-runs."""
+    h = hashlib.sha256(json.dumps(_normalised(sc.to_dict()), sort_keys=True, default=str).encode())
+    for section, key in (("system", "urdf"), ("system", "model"), ("task", "chart"), ("reference", "function")):
+        val = sc.get(f"{section}.{key}")
+        if not isinstance(val, str):
+            continue
+        path = val if key == "urdf" else val.rpartition(":")[0]
+        if key != "urdf" and not path.endswith(".py"):
+            continue
+        f = Path(path) if Path(path).is_absolute() else sc.base_dir / path
+        if f.is_file():
+            h.update(f.read_bytes())
+    return h.hexdigest()[:12]
 
 
 def plan(
@@ -285,6 +329,12 @@ def plan(
     SweepError, ScenarioError
         A bad axis, case, seed count, key or value (naming it).
     """
+    for name, arg in (("grid", grid), ("overrides", overrides), ("metrics", metrics), ("cases", cases)):
+        if isinstance(arg, str):
+            raise SweepError(f"{name} must be a list, got the string {arg!r}: write [{arg!r}]")
+    for c in cases or ():
+        if isinstance(c, str) or len(c) != 2 or isinstance(c[1], str):
+            raise SweepError(f"each case must be (name, [overrides]), got {c!r}")
     common = list(overrides) + ([f"duration={float(duration)!r}"] if duration is not None else [])
     if duration is not None and not (duration > 0 and math.isfinite(duration)):
         raise SweepError(f"duration must be a positive number of seconds, got {duration}")
@@ -311,11 +361,15 @@ def plan(
     if start < 0:
         raise SweepError(f"seed_start must be >= 0, got {start}")
     seed_list = tuple(range(start, start + int(seeds))) if seeds is not None else ()
-    clash = [k for k in axes if k in ID_COLUMNS and (k != "seed" or seed_list)]
+    clash = [k for k in axes if k in ID_COLUMNS or k in seed_keys_of(base)]
     if clash:
-        raise SweepError(f"grid key {clash[0]!r} is also a column of the table; give it with --seeds (seed) or as "
-                         f"--set (a value for every run)")
-    seed_keys = ("seed",) + (("sensor.seed",) if "sensor.seed" in base else ())
+        raise SweepError(f"--grid {clash[0]}=...: the seeds are given with --seeds N and --seed-start S (seeds= and "
+                         f"seed_start= in Python), not as a grid axis" if clash[0] in ("seed", "sensor.seed") else
+                         f"--grid {clash[0]}=...: {clash[0]!r} is a column of the table; it cannot be a grid key")
+    seed_keys = seed_keys_of(base)
+    if len(seed_list) > 1 and not _draws_random(base, [*cases, ("grid", [f"{k}=" for k in axes])]):
+        warnings.warn(f"{base.name}: the seeds change nothing here (no task.offset_spread, no sensor.noise): each "
+                      f"point's {len(seed_list)} seeds repeat one run", UserWarning, stacklevel=2)
     base = _without_sweep(base)
     runs = []
     for (case, case_set), point, seed in product(cases, product(*[[(a.key, v) for v in a.values]
@@ -328,16 +382,33 @@ def plan(
             sc = base.with_overrides(over)
         except ScenarioError as exc:
             where = f"case {case!r}: " if case else ""
+            axis = next((axes[k] for k, _ in point if exc.key == k), None)
+            if axis is not None:  # say which --grid gave the value
+                text = str(exc).replace(f"--set {axis.key}=", f"--grid {axis.key}=", 1)
+                raise ScenarioError(f"{where}{text}", key=exc.key, line=exc.line) from None
             raise ScenarioError(f"{where}{exc}", key=exc.key, line=exc.line) from None
         rid = _run_id(sc)
-        runs.append(SweepRun(rid, len(runs), case, tuple(point), seed, tuple(over), base,
-                             str(Path(save_dir) / rid) if save_dir is not None else None, plot))
+        cells = tuple((k, axes[k].cell(v)) for k, v in point)
+        runs.append(SweepRun(rid, len(runs), case, cells, seed, tuple(over), base,
+                             str((Path(save_dir) / rid).resolve()) if save_dir is not None else None, plot))
     ids = [r.run_id for r in runs]
     if len(set(ids)) != len(ids):
         raise SweepError("two runs of the sweep are the same scenario (a grid value repeated, or a case equal to "
                          "another): remove the duplicate")
     heads = tuple(metrics if metrics is not None else spec.get("metrics", ()))
     return SweepPlan(base, tuple(axes.values()), cases, seed_list, seed_keys, heads, tuple(runs))
+
+
+def seed_keys_of(sc: Scenario) -> tuple[str, ...]:
+    """The keys a sweep's seed is written to: ``seed``, and ``sensor.seed`` where the file sets it."""
+    return ("seed",) + (("sensor.seed",) if "sensor.seed" in sc else ())
+
+
+def _draws_random(sc: Scenario, cases) -> bool:
+    sets = [o for _, c in cases for o in c]
+    noisy = any(o.replace(" ", "").startswith(("sensor.noise=", "task.offset_spread=")) for o in sets)
+    return noisy or "task.offset_spread" in sc or float(sc.get("sensor.noise", 0.0) or 0.0) > 0 or \
+        ":" in str(sc.get("system.model", ""))  # a model of your own (module:function) may draw from `seed`
 
 
 # -- one run -----------------------------------------------------------------------------------
@@ -367,12 +438,9 @@ def _units(metrics: Mapping, prefix: str = "") -> dict[str, str]:
 
 
 def _base_row(run: SweepRun) -> dict[str, Any]:
+    # ``_grid``: the grid columns (not a table column: a re-run with another plan relabels the row)
     return {"run_id": run.run_id, "index": run.index, "case": run.case, "seed": run.seed,
-            "overrides": "; ".join(run.overrides), **{k: _cell(v) for k, v in run.point}}
-
-
-def _cell(v):
-    return v if isinstance(v, (int, float, str, bool)) else _toml_value(v)
+            "overrides": "; ".join(run.overrides), **dict(run.point), "_grid": [k for k, _ in run.point]}
 
 
 def failed_row(run: SweepRun, reason: str, wall: float = float("nan")) -> dict[str, Any]:
@@ -445,8 +513,7 @@ def execute(runs: Sequence[SweepRun], on_row: Callable[[dict], None], *, schedul
     from tqdm.auto import tqdm
 
     scheduler = _check_scheduler(scheduler)
-    if workers is not None and (int(workers) != workers or workers < 1):
-        raise SweepError(f"workers must be a positive integer, got {workers!r}")
+    _check_workers(workers)
     t0 = time.perf_counter()
     bar = tqdm(total=len(runs), desc=description, unit="run", disable=not progress, file=sys.stderr,
                mininterval=0.5 if sys.stderr.isatty() else 10.0)
@@ -470,6 +537,12 @@ def execute(runs: Sequence[SweepRun], on_row: Callable[[dict], None], *, schedul
         bar.close()
     info["wall_s"] = time.perf_counter() - t0
     return info
+
+
+def _check_workers(workers) -> None:
+    if workers is not None and (isinstance(workers, bool) or int(workers) != workers or workers < 1):
+        raise SweepError(f"--workers must be a positive integer (worker processes of the local cluster), got "
+                         f"{workers!r}")
 
 
 def _check_scheduler(scheduler: str | None) -> str:
@@ -496,9 +569,16 @@ def _execute_dask(runs, take, scheduler, workers) -> dict[str, Any]:
         n = int(workers) if workers is not None else (os.cpu_count() or 1)
         # the workers' statistical profiler (a stack sample every 10 ms) slowed the runs' Python by
         # up to a third: off for the local cluster (for workers of your own: docs/sweeps.md)
-        with dask.config.set({"distributed.worker.profile.enabled": False}):
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                   silence_logs=logging.ERROR)
+        try:
+            with dask.config.set({"distributed.worker.profile.enabled": False}):
+                cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                       silence_logs=logging.ERROR)
+        except RuntimeError as exc:
+            if "bootstrapping" in str(exc) or "Nanny failed to start" in str(exc):
+                raise SweepError("the local cluster's worker processes could not start: a script that calls sweep() "
+                                 "must do so under `if __name__ == \"__main__\":` (worker processes re-import it)") \
+                    from None
+            raise
         client = Client(cluster)
         what = f"dask LocalCluster ({n} worker processes)"
     else:
@@ -507,13 +587,20 @@ def _execute_dask(runs, take, scheduler, workers) -> dict[str, Any]:
         except OSError as exc:
             raise SweepError(f"cannot reach the Dask scheduler at {scheduler} ({exc}); start one with `dask "
                              f"scheduler` and workers with `dask worker {scheduler}`") from None
+        try:
+            client.wait_for_workers(1, timeout=60)
+        except TimeoutError:
+            client.close()
+            raise SweepError(f"the Dask scheduler at {scheduler} has no workers after 60 s; start some with `dask "
+                             f"worker {scheduler}`") from None
         n = len(client.scheduler_info().get("workers", {}))
         what = f"dask scheduler {scheduler} ({n} workers)"
     startup = time.perf_counter() - t0
     futures = {}
+    token = uuid.uuid4().hex[:8]  # two sweeps of the same runs on one scheduler keep apart
     try:
         for r in runs:
-            futures[client.submit(run_one, r, key=f"conmech-run-{r.run_id}", pure=False, retries=0)] = r
+            futures[client.submit(run_one, r, key=f"conmech-run-{r.run_id}-{token}", pure=False, retries=0)] = r
         for fut in as_completed(list(futures)):
             r = futures.pop(fut)
             try:
@@ -584,7 +671,7 @@ class SweepResult:
         except ImportError:
             raise _missing("the results table") from None
         cols = list(ID_COLUMNS[:4]) + [p for p in self.plan.parameters if p != "case"] + list(ID_COLUMNS[4:])
-        df = pd.DataFrame([{k: v for k, v in r.items() if k != "units"} for r in self.rows])
+        df = pd.DataFrame([{k: v for k, v in r.items() if k not in ("units", "_grid")} for r in self.rows])
         rest = [c for c in df.columns if c not in cols]
         return df[[c for c in cols if c in df.columns] + rest]
 
@@ -612,11 +699,15 @@ class SweepResult:
         for m in self.headline():
             vals = np.array([r[m] for r in self.rows if r.get("status") == "ok" and isinstance(r.get(m), (int, float))
                              and not isinstance(r.get(m), bool)], float)
-            if vals.size:
-                unit = self.units.get(m, "")
-                unit = f" {unit}" if unit and unit != "-" else ""
-                lines.append(f"  {m:44s} min {vals.min():.4g}  median {np.median(vals):.4g}  max {vals.max():.4g}"
-                             f"{unit}")
+            fin = vals[np.isfinite(vals)]
+            unit = self.units.get(m, "")
+            unit = f" {unit}" if unit and unit != "-" else ""
+            odd = f" ({vals.size - fin.size} not finite)" if fin.size < vals.size else ""
+            if fin.size:
+                lines.append(f"  {m:44s} min {fin.min():.4g}  median {np.median(fin):.4g}  max {fin.max():.4g}"
+                             f"{unit}{odd}")
+            elif vals.size:
+                lines.append(f"  {m:44s} no finite value{odd}")
         from .figures import failure_groups
 
         for same in failure_groups(bad)[:5]:
@@ -697,17 +788,23 @@ def sweep(
     [(25, 'ok'), (100, 'ok')]
     """
     _check_scheduler(scheduler)
+    _check_workers(workers)
     out = Path(out) if out is not None else None
-    if out is not None:
-        _check_out(out, force)
     p = plan(scenario, grid, cases=cases, seeds=seeds, seed_start=seed_start, overrides=overrides,
              duration=duration, metrics=metrics, save_dir=(out / "runs") if out is not None and save_runs else None,
-             plot=plot)
+             plot=plot)  # every bad input fails here, before anything is written
+    if out is not None:
+        _check_out(out, force)
     done: dict[str, dict] = {}
     if out is not None:
-        want = {r.run_id for r in p.runs}
-        done = {r["run_id"]: r for r in read_rows(out / "rows.jsonl") if r["run_id"] in want
-                and (r.get("status") == "ok" or not retry_failed)}
+        mine = {r.run_id: r for r in p.runs}
+        for old in read_rows(out / "rows.jsonl"):
+            run = mine.get(old["run_id"])
+            if run is not None and (old.get("status") == "ok" or not retry_failed):
+                # the stored results, labelled as this plan labels the run (its case, its grid columns)
+                stale = set(ID_COLUMNS[:5]) | set(old.get("_grid", ())) | {a.key for a in p.axes}
+                keep = {k: v for k, v in old.items() if k not in stale}
+                done[run.run_id] = {**_base_row(run), **keep}
     todo = [r for r in p.runs if r.run_id not in done]
     rows = dict(done)
     writer = _Writer(out, p) if out is not None else None
@@ -733,6 +830,13 @@ def sweep(
         result = SweepResult(p, ordered, units, out, info)
         if writer is not None:
             result.files = writer.finish(result, plot=plot and len(ordered) == len(p.runs))
+    have = {k for r in result.rows if r.get("status") == "ok" for k in r}
+    missing = [m for m in p.metrics if m not in have]
+    if missing and any(r.get("status") == "ok" for r in result.rows):
+        numeric = sorted(k for k in have if k not in ID_COLUMNS and k not in ("units", "_grid")
+                         and not k.startswith("target."))
+        warnings.warn(f"no run reported the metric(s) {', '.join(missing)}; the runs' metrics: {', '.join(numeric)}",
+                      UserWarning, stacklevel=2)
     return result
 
 
@@ -754,22 +858,28 @@ class _Writer:
         (self.out / "sweep.json").write_text(json.dumps(data, indent=2, default=str) + "\n")
 
     def add(self, row: dict, rows: Mapping[str, dict]) -> None:
-        with open(self.out / "rows.jsonl", "a") as f:
-            f.write(json.dumps(row, default=_json_default) + "\n")
+        with open(self.out / "rows.jsonl", "a") as f:  # the record a re-run reads: written first
+            f.write(json.dumps(_json_safe(row), default=_json_default, allow_nan=False) + "\n")
         if time.perf_counter() - self.last > self.every_s:
             self._tables([rows[r.run_id] for r in self.plan.runs if r.run_id in rows])
 
     def _tables(self, rows: list[dict]) -> list[str]:
+        """Rewrite table.csv and table.parquet; a failure warns (once) and the sweep goes on."""
         self.last = time.perf_counter()
-        res = SweepResult(self.plan, rows, {}, self.out, {})
-        df = res.table()
-        df.to_csv(self.out / "table.csv", index=False)
-        files = ["table.csv"]
+        files = []
         try:
+            df = SweepResult(self.plan, rows, {}, self.out, {}).table()
+            df.to_csv(self.out / "table.csv", index=False)
+            files.append("table.csv")
+            mixed = [c for c in df.columns if df[c].dtype == object and len({type(v) for v in df[c].dropna()}) > 1]
+            df = df.astype({c: str for c in mixed})  # one type per Parquet column
             df.to_parquet(self.out / "table.parquet", index=False)
             files.append("table.parquet")
-        except ImportError:
-            raise _missing("the Parquet table") from None
+        except Exception as exc:  # a full disk or a missing engine must not stop the runs
+            if not getattr(self, "warned", False):
+                self.warned = True
+                warnings.warn(f"could not write the tables into {self.out} ({type(exc).__name__}: {exc}); rows.jsonl "
+                              f"keeps every row", UserWarning, stacklevel=2)
         return files
 
     def finish(self, result: SweepResult, plot: bool) -> list[str]:
@@ -779,11 +889,26 @@ class _Writer:
             files += self._tables(result.rows)
             from .figures import summary_table, write_figures
 
-            (self.out / "summary.md").write_text(summary_table(result) + "\n")
-            files.append("summary.md")
-            if plot:
-                files += [p.name for p in write_figures(result, self.out)]
+            try:  # the rows are safe in rows.jsonl: a figure that fails must not hide the sweep's outcome
+                (self.out / "summary.md").write_text(summary_table(result) + "\n")
+                files.append("summary.md")
+                if plot:
+                    files += [p.name for p in write_figures(result, self.out)]
+            except Exception as exc:
+                warnings.warn(f"could not write the summary or the figures ({type(exc).__name__}: {exc}); re-run the "
+                              f"sweep into {self.out} to redraw them", UserWarning, stacklevel=2)
         return files
+
+
+def _json_safe(x):
+    """NaN and infinities as null (standard JSON)."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, Mapping):
+        return {k: _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    return x
 
 
 def _json_default(x):

@@ -28,8 +28,13 @@ def _metric_label(result, m: str) -> str:
     return f"{m} [{unit}]" if unit and unit != "-" else m
 
 
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
 def _number(v) -> float | None:
-    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) else None
+    """A finite number, else None (the summary counts the non-finite ones apart)."""
+    return float(v) if _is_number(v) and np.isfinite(v) else None
 
 
 def _varying(result) -> list[str]:
@@ -89,12 +94,14 @@ def summary_table(result) -> str:
         cells = [_fmt(rows[0].get(p)) for p in params] + [f"{len(ok)} / {len(rows)}"]
         for m in heads:
             v = np.array([x for x in (_number(r.get(m)) for r in ok) if x is not None])
+            odd = sum(1 for r in ok if _is_number(r.get(m)) and not np.isfinite(r.get(m)))
+            note = f" ({odd} not finite)" if odd else ""
             if v.size == 0:
-                cells.append("")
+                cells.append("n/a" + note if odd else "")
             elif seeds and v.size > 1:
-                cells.append(f"{v.mean():.3g} ± {v.std(ddof=1):.2g} ({v.min():.3g} – {v.max():.3g})")
+                cells.append(f"{v.mean():.3g} ± {v.std(ddof=1):.2g} ({v.min():.3g} – {v.max():.3g}){note}")
             else:
-                cells.append(f"{v.mean():.3g}")
+                cells.append(f"{v.mean():.3g}{note}")
         groups_of = failure_groups([r for r in rows if r.get("status") != "ok"])
         cells.append("; ".join(f"{len(g)}x {g[0][:90]}" for g in groups_of).replace("|", "/"))
         lines.append("| " + " | ".join(cells) + " |")
@@ -146,8 +153,11 @@ def write_figures(result, out: str | Path) -> list[Path]:
 
 
 def _mean(rows, m):
-    v = [x for x in (_number(r.get(m)) for r in rows if r.get("status") == "ok") if x is not None]
-    return (float(np.mean(v)), f"{np.mean(v):.3g}") if v else (np.nan, "failed")
+    ok = [r for r in rows if r.get("status") == "ok"]
+    v = [x for x in (_number(r.get(m)) for r in ok) if x is not None]
+    if v:
+        return float(np.mean(v)), f"{np.mean(v):.3g}"
+    return np.nan, ("n/a" if ok else "failed")
 
 
 def _positions(levels):
