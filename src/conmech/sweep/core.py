@@ -32,7 +32,7 @@ from ..scenario import Scenario, ScenarioError, dump_toml, loads, resolve
 from ..scenario.schema import parse_override
 
 __all__ = ["Axis", "SweepRun", "SweepPlan", "SweepResult", "SweepError", "parse_grid", "plan", "run_one", "sweep",
-           "execute", "read_rows", "SCHEDULERS"]
+           "failed_row", "execute", "read_rows", "SCHEDULERS"]
 
 #: Executors besides a scheduler address: ``"local"`` (a ``dask.distributed`` LocalCluster, one
 #: worker process per core) and ``"serial"`` (a plain loop in this process, no Dask).
