@@ -203,9 +203,15 @@ def test_a_run_that_kills_its_worker_is_a_failed_row(tmp_path):
     sc_path = tmp_path / "crash.toml"
     sc_path.write_text('name = "crash"\nduration = 0.01\n[system]\nmodel = "crash.py:model"\nq0 = [0.0]\n')
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
-        res = sweep(str(sc_path), cases=[("a", []), ("b", ["duration=0.02"])], workers=1, plot=False)
+        res = sweep(str(sc_path), cases=[("a", []), ("b", ["duration=0.02"])], workers=1, plot=False,
+                    out=tmp_path / "out")
     assert [r["status"] for r in res.rows] == ["failed", "failed"]
     assert all(r["error"].startswith("worker lost: KilledWorker") for r in res.rows)
+    # their times are unknown: null in rows.jsonl (standard JSON), NaN in the table
+    for line in (tmp_path / "out" / "rows.jsonl").read_text().splitlines():
+        row = json.loads(line, parse_constant=lambda c: pytest.fail(f"non-standard JSON constant {c}"))
+        assert row["wall_time"] is None
+    assert pd.read_csv(tmp_path / "out" / "table.csv")["wall_time"].isna().all()
 
 
 def test_cli_sweep_writes_the_folder_and_counts_failures_in_its_exit_status(tmp_path, capsys):
@@ -239,3 +245,39 @@ def test_summary_table_has_a_row_per_point_with_the_seeds_spread():
     v = [r["position_error_final"] for r in res.rows[:2]]
     assert f"{np.mean(v):.3g} ± {np.std(v, ddof=1):.2g}" in rows[0]
     assert math.isfinite(v[0])
+
+
+def test_a_run_past_its_wall_time_budget_is_a_failed_row():
+    """``timeout``: the run stops at the first control period past its budget (the other runs go
+    on); the limit is the run's, over all its simulations."""
+    import conmech as cm
+    from conmech.simulation import wall_time_limit
+
+    res = sweep("ellipse", cases=[("long", ["duration=60.0"]), ("short", [f"duration={D}"])], timeout=0.5,
+                scheduler="serial", plot=False)
+    long, short = res.rows
+    assert long["status"] == "failed" and long["error"].startswith("SimulationTimeout: the run passed its wall-time "
+                                                                   "limit of 0.5 s at t = ")
+    assert 0.5 <= long["wall_time"] < 5.0 and short["status"] == "ok"
+    with pytest.raises(cm.SimulationTimeout) as info, wall_time_limit(0.2):
+        run_example("ellipse", duration=60.0)
+    assert 0.0 < info.value.time < 60.0 and info.value.limit == 0.2
+    with pytest.raises(SweepError, match="--timeout must be a positive number"):
+        plan("ellipse", timeout=0.0)
+
+
+def test_non_finite_metrics_are_counted_not_shown_as_failures(tmp_path):
+    """A run that completes with a NaN or infinite metric: its row is ``ok``, the summary counts the
+    non-finite values apart, the figures draw the finite ones, and rows.jsonl stays standard JSON."""
+    from conmech.sweep import summary_table, write_figures
+
+    res = sweep("ellipse", ["controller.kp=25,100"], seeds=2, duration=D, scheduler="serial", plot=False,
+                overrides=["task.offset_spread=[0.05]"], metrics=["position_error_final"], out=tmp_path)
+    res.rows[0]["position_error_final"] = float("nan")
+    res.rows[1]["position_error_final"] = float("inf")
+    table = summary_table(res)
+    assert "n/a (2 not finite)" in table and table.count("2 / 2") == 2
+    assert any(line.strip().startswith("position_error_final") and line.endswith("(2 not finite)")
+               for line in res.summary())
+    files = write_figures(res, tmp_path)
+    assert {f.name for f in files} == {"sweep_metrics.png", "sweep_failures.png"}

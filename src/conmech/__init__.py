@@ -57,6 +57,7 @@ from .errors import (
     RankDeficientError,
     ShapeError,
     SimulationError,
+    SimulationTimeout,
     StabilizationError,
     TimingWarning,
 )
@@ -130,6 +131,7 @@ __all__ = [
     "ChartError",
     "StabilizationError",
     "SimulationError",
+    "SimulationTimeout",
     "ActuatorSingularityError",
     "ActuatorSingularityWarning",
     "TimingWarning",

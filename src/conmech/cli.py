@@ -57,6 +57,8 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--save-runs", action="store_true", help="keep each run's metrics, timeseries and figures "
                                                              "in OUT/runs/RUN_ID")
     sw.add_argument("--retry-failed", action="store_true", help="run again the runs that failed in OUT before")
+    sw.add_argument("--timeout", type=float, default=None, metavar="S",
+                    help="each run's wall-clock budget [s]: a run past it stops and is a failed row")
     sw.add_argument("--no-plot", action="store_const", const=False, default=True, dest="plot",
                     help="skip the figures")
     sw.add_argument("--force", action="store_true", help="write into a folder that holds files but is not a sweep's")
@@ -108,7 +110,7 @@ def _sweep(args) -> int:
     res = sweep(args.name, args.grid, out=out, seeds=args.seeds, seed_start=args.seed_start,
                 overrides=args.overrides, duration=args.duration, metrics=args.metrics, scheduler=args.scheduler,
                 workers=args.workers, save_runs=args.save_runs, plot=args.plot, retry_failed=args.retry_failed,
-                force=args.force, progress=True)
+                force=args.force, progress=True, timeout=args.timeout)
     print(f"{res.plan.scenario.name}: wrote {out}/ ({', '.join(res.files)})")
     print("\n".join(res.summary()), flush=True)
     if res.failed:  # failed runs: say so, and do not exit 0

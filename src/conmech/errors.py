@@ -16,6 +16,7 @@ __all__ = [
     "ChartDomainError",
     "StabilizationError",
     "SimulationError",
+    "SimulationTimeout",
     "RankDeficiencyWarning",
     "ActuatorSingularityError",
     "ActuatorSingularityWarning",
@@ -143,6 +144,30 @@ class SimulationError(ConmechError, RuntimeError):
         super().__init__(message)
         self.time = time
         self.coordinate = coordinate
+
+
+class SimulationTimeout(ConmechError, RuntimeError):
+    """A simulation ran past the wall-clock limit it was given
+    (:func:`conmech.simulation.wall_time_limit`; ``conmech sweep --timeout``).
+
+    Parameters
+    ----------
+    message : str
+        The one-line description (the limit, the simulated time, the remedy); the keywords set
+        the attributes.
+
+    Attributes
+    ----------
+    time : float
+        Simulated time at which the limit was passed [s].
+    limit : float
+        The limit [s of wall-clock time].
+    """
+
+    def __init__(self, message: str, *, time: float, limit: float):
+        super().__init__(message)
+        self.time = time
+        self.limit = limit
 
 
 class RankDeficiencyWarning(UserWarning):

@@ -16,13 +16,14 @@ from .plants import (
 )
 from .result import SimulationResult
 from .sensors import ForceSensor, Measurement
-from .simulator import as_plant, projecting_initial_states, simulate
+from .simulator import as_plant, projecting_initial_states, simulate, wall_time_limit
 from .stabilization import STABILIZATIONS, Baumgarte, NoStabilization, Projection, Stabilization, make_stabilization
 
 __all__ = [
     "simulate",
     "as_plant",
     "projecting_initial_states",
+    "wall_time_limit",
     "Plant",
     "PlantSample",
     "PlantModel",

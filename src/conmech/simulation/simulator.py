@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from ..dynamics.system import ConstrainedSystem
+from ..errors import SimulationTimeout
 from ..linalg import OnDependent
 from ._loop import check_timing, controller_torque, record_signals
 from .plants import INTEGRATORS, EngineAdapter, EnginePlant, Plant, SystemPlant
@@ -27,9 +28,37 @@ from .result import SimulationResult
 from .sensors import ForceSensor
 from .stabilization import Stabilization
 
-__all__ = ["simulate", "INTEGRATORS", "as_plant", "projecting_initial_states"]
+__all__ = ["simulate", "INTEGRATORS", "as_plant", "projecting_initial_states", "wall_time_limit"]
 
 _PROJECT_INITIAL: ContextVar[bool] = ContextVar("conmech_project_initial", default=False)
+#: (deadline on ``time.perf_counter``, the limit [s]) of :func:`wall_time_limit`, or None.
+_DEADLINE: ContextVar[tuple[float, float] | None] = ContextVar("conmech_deadline", default=None)
+
+
+@contextmanager
+def wall_time_limit(seconds: float | None) -> Iterator[None]:
+    """Within the block, :func:`simulate` raises :class:`~conmech.errors.SimulationTimeout` once
+    ``seconds`` of wall-clock time have passed since the block began — over all the simulations
+    in it (an example's several runs share one budget). Checked once per control period, so a
+    single period that never ends is not caught. ``conmech sweep --timeout`` sets it per run.
+
+    Parameters
+    ----------
+    seconds : float or None
+        The budget [s]; None: no limit.
+
+    Raises
+    ------
+    ValueError
+        If ``seconds`` is not a positive number.
+    """
+    if seconds is not None and not (seconds > 0 and np.isfinite(seconds)):
+        raise ValueError(f"the wall-time limit must be a positive number of seconds, got {seconds}")
+    token = _DEADLINE.set(None if seconds is None else (time.perf_counter() + float(seconds), float(seconds)))
+    try:
+        yield
+    finally:
+        _DEADLINE.reset(token)
 
 
 @contextmanager
@@ -179,6 +208,7 @@ def simulate(
     tau = np.zeros(p.n)
     clock = time.perf_counter
     t_plant = t_ctrl = t_log = 0.0
+    deadline = _DEADLINE.get()
     for i in range(steps + 1):
         t = t0 + i * control_period
         c0 = clock()
@@ -194,6 +224,11 @@ def simulate(
         t_plant += (c1 - c0) + (c3 - c2)
         t_ctrl += c2 - c1
         t_log += clock() - c3
+        if deadline is not None and c3 > deadline[0]:
+            log.close()
+            raise SimulationTimeout(f"the run passed its wall-time limit of {deadline[1]:g} s at t = {t:.4g} s of "
+                                    f"{duration:g} s simulated; raise the limit (--timeout) or shorten the run",
+                                    time=t, limit=deadline[1])
     info = {"control_period": control_period, **p.info(), "steps": steps, "passive": controller is None,
             "sensor": sensor.describe(),
             "timing": {"plant_s": t_plant, "controller_s": t_ctrl, "logging_s": t_log}}
@@ -227,9 +262,13 @@ class _Log:
         if self.bar is not None and i:
             self.bar.update(1)
 
-    def result(self, info: dict, extra: dict) -> SimulationResult:
+    def close(self) -> None:
+        """Close the progress bar."""
         if self.bar is not None:
             self.bar.close()
+
+    def result(self, info: dict, extra: dict) -> SimulationResult:
+        self.close()
         info = {**info, "wall_time": time.perf_counter() - self.wall0, "kinetic_energy_max": self.kin_max}
         timing = info["timing"]
         timing["other_s"] = info["wall_time"] - timing["plant_s"] - timing["controller_s"] - timing["logging_s"]

@@ -188,6 +188,8 @@ class SweepRun:
         Where the run writes its full output (metrics, timeseries, figures), if anywhere.
     plot : bool
         Whether a saved run draws its figures.
+    timeout : float or None
+        The run's wall-clock budget [s] (:func:`conmech.simulation.wall_time_limit`).
     """
 
     run_id: str
@@ -199,6 +201,7 @@ class SweepRun:
     scenario: Scenario = field(repr=False)
     save_dir: str | None = None
     plot: bool = False
+    timeout: float | None = None
 
 
 @dataclass(frozen=True)
@@ -290,6 +293,7 @@ def plan(
     metrics: Sequence[str] | None = None,
     save_dir: str | Path | None = None,
     plot: bool = False,
+    timeout: float | None = None,
 ) -> SweepPlan:
     """Validate a sweep and list its runs (nothing runs).
 
@@ -319,6 +323,9 @@ def plan(
         Each run writes its full output into ``save_dir/RUN_ID``.
     plot : bool
         Saved runs also draw their figures.
+    timeout : float, optional
+        Each run's wall-clock budget [s]: past it the run stops and is a failed row
+        (``SimulationTimeout``); checked once per control period.
 
     Returns
     -------
@@ -338,6 +345,9 @@ def plan(
     common = list(overrides) + ([f"duration={float(duration)!r}"] if duration is not None else [])
     if duration is not None and not (duration > 0 and math.isfinite(duration)):
         raise SweepError(f"duration must be a positive number of seconds, got {duration}")
+    if timeout is not None and not (timeout > 0 and math.isfinite(timeout)):
+        raise SweepError(f"--timeout must be a positive number of seconds (each run's wall-clock budget), got "
+                         f"{timeout}")
     base = scenario.with_overrides(common) if isinstance(scenario, Scenario) else resolve(str(scenario), common)
     if base.example is not None:
         from ..examples.registry import get
@@ -390,7 +400,8 @@ def plan(
         rid = _run_id(sc)
         cells = tuple((k, axes[k].cell(v)) for k, v in point)
         runs.append(SweepRun(rid, len(runs), case, cells, seed, tuple(over), base,
-                             str((Path(save_dir) / rid).resolve()) if save_dir is not None else None, plot))
+                             str((Path(save_dir) / rid).resolve()) if save_dir is not None else None, plot,
+                             None if timeout is None else float(timeout)))
     ids = [r.run_id for r in runs]
     if len(set(ids)) != len(ids):
         raise SweepError("two runs of the sweep are the same scenario (a grid value repeated, or a case equal to "
@@ -463,13 +474,15 @@ def run_one(run: SweepRun) -> dict[str, Any]:
         (nested ones as ``label.key``; ``target.KEY`` pass/fail), and ``units`` (metric -> unit).
     """
     from ..examples.registry import run_example
+    from ..simulation import wall_time_limit
 
     t0, c0 = time.perf_counter(), time.thread_time()
     worker = f"{socket.gethostname()}:{os.getpid()}"
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            out = run_example(run.scenario, out=run.save_dir, plot=run.plot, force=True, overrides=run.overrides)
+            with wall_time_limit(run.timeout):
+                out = run_example(run.scenario, out=run.save_dir, plot=run.plot, force=True, overrides=run.overrides)
         except Exception as exc:  # a run that breaks down is a result, not the sweep's end
             notes = " ".join(getattr(exc, "__notes__", []))
             text = str(exc.args[0]) if isinstance(exc, KeyError) and exc.args else str(exc)
@@ -619,7 +632,19 @@ def _execute_dask(runs, take, scheduler, workers) -> dict[str, Any]:
 
 # -- the results table -------------------------------------------------------------------------
 def read_rows(path: str | Path) -> list[dict]:
-    """The rows of a sweep folder's ``rows.jsonl`` (the last row of each run id wins)."""
+    """The rows of a sweep folder's ``rows.jsonl`` (the last row of each run id wins).
+
+    Parameters
+    ----------
+    path : path
+        The ``rows.jsonl`` file; a missing file has no rows, a line cut short by a crash is skipped
+        (that run runs again).
+
+    Returns
+    -------
+    list of dict
+        One row per run id, in the order the runs first finished.
+    """
     path = Path(path)
     rows: dict[str, dict] = {}
     if path.is_file():
@@ -748,6 +773,7 @@ def sweep(
     retry_failed: bool = False,
     force: bool = False,
     progress: bool = False,
+    timeout: float | None = None,
 ) -> SweepResult:
     """Run a sweep: every combination of cases, grid values and seeds, each a full run.
 
@@ -776,6 +802,8 @@ def sweep(
         Write into a folder that holds files but is not a sweep's.
     progress : bool
         Show a progress bar.
+    timeout : float, optional
+        Each run's wall-clock budget [s] (see :func:`plan`); a run past it is a failed row.
 
     Returns
     -------
@@ -792,7 +820,7 @@ def sweep(
     out = Path(out) if out is not None else None
     p = plan(scenario, grid, cases=cases, seeds=seeds, seed_start=seed_start, overrides=overrides,
              duration=duration, metrics=metrics, save_dir=(out / "runs") if out is not None and save_runs else None,
-             plot=plot)  # every bad input fails here, before anything is written
+             plot=plot, timeout=timeout)  # every bad input fails here, before anything is written
     if out is not None:
         _check_out(out, force)
     done: dict[str, dict] = {}

@@ -79,6 +79,11 @@ def summary_table(result) -> str:
     Parameters
     ----------
     result : SweepResult
+
+    Returns
+    -------
+    str
+        The Markdown table and a line counting the failures (``summary.md``).
     """
     params = result.plan.parameters
     heads = result.headline()
