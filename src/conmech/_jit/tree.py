@@ -321,6 +321,16 @@ def frame_pose(fr, off, oR, ot, Rf, tf):
 
 
 @kernel(inline="always")
+def classical_accel(vf, af, c):
+    """A frame origin's classical acceleration in the frame's axes, ``a_l + w x v_l`` (3,), from its
+    LOCAL spatial velocity ``vf = (v_l, w)`` and acceleration ``af`` (6,) (zero joint acceleration:
+    the bias of a point constraint)."""
+    c[0] = af[0] + vf[4] * vf[2] - vf[5] * vf[1]
+    c[1] = af[1] + vf[5] * vf[0] - vf[3] * vf[2]
+    c[2] = af[2] + vf[3] * vf[1] - vf[4] * vf[0]
+
+
+@kernel(inline="always")
 def frame_terms(p, fr, off, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT):
     """World pose (Rf, tf), LOCAL Jacobian J (6, nb) and LOCAL velocity/spatial acceleration
     (vf, af: (linear, angular)) of the frame described at ``fr[off + 1:off + 14]`` (parent body,
@@ -371,13 +381,11 @@ def constraint_rows(v, p, W, A, b):
         off = HEAD + BODY * nb + CONS * c
         kind = int(p[off])
         frame_terms(p, p, off, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT)
-        if kind == POINT_FIXED:  # classical acceleration: a_l + w x v_l
+        if kind == POINT_FIXED:  # the bias is the classical acceleration
             for r in range(3):
                 for j in range(nb):
                     A[row + r, j] = J[r, j]
-            b[row] = af[0] + vf[4] * vf[2] - vf[5] * vf[1]
-            b[row + 1] = af[1] + vf[5] * vf[0] - vf[3] * vf[2]
-            b[row + 2] = af[2] + vf[3] * vf[1] - vf[4] * vf[0]
+            classical_accel(vf, af, b[row:row + 3])
             row += 3
         elif kind == PLANAR_CONTACT:
             planar_contact_rows(Rf, J, af, v, p[off + 14:off + 17], A[row:row + 3], b[row:row + 3])

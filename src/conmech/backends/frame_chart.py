@@ -27,7 +27,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .._jit.tree import frame_terms, terms_and_workspace
+from .._jit.tree import classical_accel, frame_terms, terms_and_workspace
 from ..compile import kernel
 from ..dynamics.chart import Chart, ChartState
 from ..dynamics.system import DataViews
@@ -102,6 +102,7 @@ def frame_task_model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
     af = W6[1]
     Js = np.zeros((m, n))
     top = np.zeros(m)
+    c = np.empty(3)
     for i in range(m):
         o = 1 + _ROW * i
         idx = int(cp[o + 1])
@@ -113,10 +114,8 @@ def frame_task_model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
             phi[i] = t[idx]
             for j in range(n):
                 Js[i, j] = R[idx, 0] * Ja[0, j] + R[idx, 1] * Ja[1, j] + R[idx, 2] * Ja[2, j]
-            c0 = af[0] + vf[4] * vf[2] - vf[5] * vf[1]
-            c1 = af[1] + vf[5] * vf[0] - vf[3] * vf[2]
-            c2 = af[2] + vf[3] * vf[1] - vf[4] * vf[0]
-            top[i] = -(R[idx, 0] * c0 + R[idx, 1] * c1 + R[idx, 2] * c2)
+            classical_accel(vf, af, c)
+            top[i] = -(R[idx, 0] * c[0] + R[idx, 1] * c[1] + R[idx, 2] * c[2])
         acc = 0.0
         for j in range(n):
             acc += Js[i, j] * v[j]

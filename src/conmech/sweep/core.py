@@ -377,7 +377,8 @@ def plan(
                          f"seed_start= in Python), not as a grid axis" if clash[0] in ("seed", "sensor.seed") else
                          f"--grid {clash[0]}=...: {clash[0]!r} is a column of the table; it cannot be a grid key")
     seed_keys = seed_keys_of(base)
-    if len(seed_list) > 1 and not _draws_random(base, [*cases, ("grid", [f"{k}=" for k in axes])]):
+    varied = {parse_override(o)[0] for _, c in cases for o in c} | set(axes)
+    if len(seed_list) > 1 and not _draws_random(base, varied):
         warnings.warn(f"{base.name}: the seeds change nothing here (no task.offset_spread, no sensor.noise): each "
                       f"point's {len(seed_list)} seeds repeat one run", UserWarning, stacklevel=2)
     base = _without_sweep(base)
@@ -415,11 +416,11 @@ def seed_keys_of(sc: Scenario) -> tuple[str, ...]:
     return ("seed",) + (("sensor.seed",) if "sensor.seed" in sc else ())
 
 
-def _draws_random(sc: Scenario, cases) -> bool:
-    sets = [o for _, c in cases for o in c]
-    noisy = any(o.replace(" ", "").startswith(("sensor.noise=", "task.offset_spread=")) for o in sets)
-    return noisy or "task.offset_spread" in sc or float(sc.get("sensor.noise", 0.0) or 0.0) > 0 or \
-        ":" in str(sc.get("system.model", ""))  # a model of your own (module:function) may draw from `seed`
+def _draws_random(sc: Scenario, varied: set[str]) -> bool:
+    """Whether a run of ``sc`` (with the ``varied`` keys set by cases or the grid) draws from its seed."""
+    random = {"sensor.noise", "task.offset_spread"}
+    return bool(random & varied) or "task.offset_spread" in sc or float(sc.get("sensor.noise", 0.0) or 0.0) > 0 \
+        or ":" in str(sc.get("system.model", ""))  # a model of your own (module:function) may draw from `seed`
 
 
 # -- one run -----------------------------------------------------------------------------------
