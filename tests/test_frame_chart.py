@@ -127,8 +127,10 @@ def test_the_compiled_chart_path_equals_the_python_path(table):
     arm, chart = table
     ref = HarmonicReference([0.55, 0.11, 0.0], [0.05, 0.025, 0.0], [np.pi / 3, 2 * np.pi / 3, 0.0])
     q0 = chart.psi(ref(0.0).pos + np.array([0.005, -0.005, 0.02]))
-    runs = [cm.simulate(arm, cm.HybridPositionForceController(arm, chart, 100.0, 20.0, 5.0, ref, lam_d=[10.0, 0, 0],
-                                                              compiled=c), q0, np.zeros(6), 0.3) for c in (True, False)]
+    ctrls = [cm.HybridPositionForceController(arm, chart, 100.0, 20.0, 5.0, ref, lam_d=[10.0, 0, 0], compiled=c)
+             for c in (True, False)]
+    assert [c.compiled_sample for c in ctrls] == [True, False]  # the two paths do differ
+    runs = [cm.simulate(arm, c, q0, np.zeros(6), 0.3) for c in ctrls]
     assert np.abs(runs[0].q - runs[1].q).max() < 1e-12 and np.abs(runs[0].tau - runs[1].tau).max() < 1e-9
     kern, cp = chart.model_and_chart_kernel(arm)
     assert cp.shape == (1 + 16 * 3,) and chart.model_and_chart_kernel(None) is None

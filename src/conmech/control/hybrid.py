@@ -220,6 +220,13 @@ class CompiledSampleMixin:
     """Base of the hybrid controllers: their one-kernel sample (built in ``__init__`` as ``_fast``,
     run by ``_step_compiled``) is tried first, where it applies."""
 
+    @property
+    def compiled_sample(self) -> bool:
+        """Whether a sample can run as one compiled kernel (the model offers a compiled tree or
+        model kernel, the chart a kernel, and ``lam_d`` is given directly); False: the per-call
+        path of the same kernels."""
+        return self._fast is not None
+
     def _try_compiled(self, t, q, v, measurement):
         """The compiled sample, or None (no kernel, other shapes, ideal-sensor multipliers to use, or
         a problem the per-call path names)."""
