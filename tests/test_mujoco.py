@@ -222,3 +222,22 @@ def test_plant_mass_scale_scales_the_plant_and_not_the_controller():
                                1.2 * base.plant.dynamics_terms(base.q0, base.v0).M, rtol=1e-12)
     with pytest.raises(ValueError, match="mass_scale must be a positive number"):
         type(nominal.plant)("ur5", mass_scale=0.0)
+
+
+def test_metric_sweep_on_mujoco_position_blind_to_the_metric_and_the_oracle_equals_m():
+    """`ur5-metric-sweep`'s claims on a 1 s stretch (stiff gains, the model 10 % light): the
+    surface position error is the same for every metric (eq. 22 does not see W), and the plant's
+    inertia as W gives the model's P_w (a uniform mass error only scales M) — the same run."""
+    from conmech.examples.ur5_sphere_mujoco import run_case
+    from conmech.sweep import plan
+
+    assert len(plan("ur5-metric-sweep").runs) == 2 * 5 * 5  # gains x mass errors x metrics
+    over = ["controller.kp=400.0", "controller.kv=40.0", "controller.ki=10.0", "mismatch.model_mass_scale=0.9",
+            "duration=1.0", "baseline='none'"]
+    sc = builtin("ur5-sphere-mujoco", over)
+    m = {w: run_case(sc.with_overrides([f"controller.metric={w!r}"]))[1] for w in ("model", "identity", "plant")}
+    pos = {w: v["surface_position_error_rms_after_transient"] for w, v in m.items()}
+    force = {w: v["normal_force_error_rms_after_transient"] for w, v in m.items()}
+    assert abs(pos["identity"] - pos["model"]) <= 1e-3 * pos["model"], pos
+    assert abs(force["plant"] - force["model"]) <= 1e-6 * force["model"], force
+    assert abs(force["identity"] - force["model"]) > 0.1 * force["model"], force  # W does change the force

@@ -29,7 +29,8 @@ from .laws import LawData, hybrid_step, integral_step, terms_then_chart, trackin
 from .reference import Reference, as_reference
 
 __all__ = ["ControlStep", "HybridPositionForceController", "ForceIntegrator", "ForceReference", "as_gain",
-           "wrap_error", "measured_lambda", "tracking_errors", "CompiledSampleMixin", "check_dimensions"]
+           "wrap_error", "measured_lambda", "tracking_errors", "CompiledSampleMixin", "check_dimensions", "Metric",
+           "METRICS", "gravity_blind_metric"]
 
 
 def as_gain(K, dim: int, name: str, *, allow_zero: bool = False) -> np.ndarray:
@@ -72,6 +73,136 @@ def check_dimensions(model, coords, what: str) -> None:
     if coords.n != model.n or coords.m != model.n - model.k or nq != model.nq:
         raise ShapeError(f"{what} dimensions (n={coords.n}, m={coords.m}, nq={nq}) do not match the system "
                          f"(n={model.n}, m={model.n - model.k}, nq={model.nq})")
+
+
+#: The named metrics of the controllers' ``metric=`` (Remark 3).
+METRICS = ("model", "identity", "frozen", "gravity")
+
+
+class Metric:
+    """The metric ``W`` of a hybrid controller's projections (Remark 3; see
+    :mod:`conmech.control.laws` for the closed loop it gives).
+
+    Parameters
+    ----------
+    spec : {"model", "identity", "frozen"}, ndarray (n, n) or callable
+        ``"model"`` (default): the controller model's inertia ``M(q)`` at every sample — the law of
+        eqs. 20/21 itself. ``"identity"``: the Euclidean metric of the joint coordinates.
+        ``"frozen"``: ``M(q)`` at the first sample after ``reset()``, then constant.
+        ``"gravity"``: the metric of :func:`gravity_blind_metric` at every sample, whose ``P_w``
+        puts the model's gravity torque wholly in ``T*Q``, so that an error of the gravity model
+        does not reach the force loop (per-call path). An array: a constant symmetric
+        positive-definite ``W``. A callable ``W(q) -> (n, n)``: evaluated at every sample (the
+        controller then takes its per-call path).
+    n : int
+        The model's coordinates.
+
+    Raises
+    ------
+    ShapeError, NotSPDError, ValueError
+        A wrong shape, a matrix that is not symmetric positive definite, or an unknown name.
+    """
+
+    def __init__(self, spec, n: int):
+        from ..linalg import as_square, cholesky_spd
+
+        self.n = n
+        self.constant: np.ndarray | None = None
+        self.function = None
+        if spec is None or isinstance(spec, str):
+            kind = "model" if spec is None else spec
+            if kind not in METRICS:
+                raise ValueError(f"metric = {spec!r} is not one of {', '.join(METRICS)} (or pass an (n, n) symmetric "
+                                 f"positive-definite array or a function W(q))")
+            if kind == "identity":
+                self.constant = np.eye(n)
+        elif callable(spec):
+            kind, self.function = "function", spec
+        else:
+            W = as_square(spec, "metric")
+            if W.shape != (n, n):
+                raise ShapeError(f"metric must be ({n}, {n}) for this model, got {W.shape}")
+            cholesky_spd(W, "metric")
+            kind, self.constant = "constant", np.ascontiguousarray(W)
+        self.kind = kind
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the compiled sample can take this metric (all but a function of ``q``)."""
+        return self.kind not in ("function", "gravity")
+
+    def at(self, q: np.ndarray, M: np.ndarray, frozen: np.ndarray | None, terms=None) -> np.ndarray:
+        """``W`` at a sample: the model's ``M``, the frozen one, the constant, the gravity-blind
+        metric of the model's ``terms`` (M, N, A at ``q``) or ``W(q)`` (validated: a function's
+        value is checked at every call)."""
+        from ..linalg import as_square, cholesky_spd
+
+        if self.kind == "model":
+            return M
+        if self.kind == "gravity":
+            return gravity_blind_metric(terms.M, terms.N, terms.A)
+        if self.kind == "frozen":
+            return M if frozen is None else frozen
+        if self.constant is not None:
+            return self.constant
+        W = as_square(self.function(q), "metric(q)")
+        if W.shape != (self.n, self.n):
+            raise ShapeError(f"metric(q) must return ({self.n}, {self.n}), got {W.shape}")
+        cholesky_spd(W, "metric(q)")
+        return W
+
+    def describe(self):
+        """A JSON-ready description."""
+        return self.constant.tolist() if self.kind == "constant" else self.kind
+
+
+def gravity_blind_metric(M: np.ndarray, N: np.ndarray, A: np.ndarray, *, tol: float = 1e-9) -> np.ndarray:
+    """A metric ``W`` (n, n) SPD whose force projection leaves a gravity torque ``N`` wholly in
+    ``T*Q`` (``(I - P_w) N = 0``), the one closest to ``M`` in the sense below.
+
+    With ``W`` in the law of :mod:`conmech.control.laws`, the force error of a model whose bias
+    is off by ``delta`` is the ``W``-normal coordinate ``(A D)^-1 D^T (M J phidd - delta)`` of
+    ``D = W^-1 A^T``; a mass error makes ``delta`` mostly ``(s - 1) N``. This metric takes
+    ``D = M^-1 (A^T - P_w N alpha^T)`` with ``P_w`` of ``M`` and ``alpha = A M^-1 N /
+    (N^T M^-1 P_w N)`` (k,), so ``D^T N = 0`` while ``A D = A M^-1 A^T``; the tilt
+    ``M^-1 P_w N alpha^T`` is the least in the norm of ``M`` on ``ker A`` (so the motion's
+    coupling into the force, ``D^T M J phidd``, is the least that cancels gravity). Then::
+
+        W = A^T (A D)^-1 A + B^T M B,      B = I - D (A D)^-1 A
+
+    (``W D = A^T``; SPD since ``A x = 0`` and ``B x = 0`` give ``x = 0``). Where gravity has no
+    tangential part to trade (``N^T M^-1 P_w N <= tol |N|^2 / |M|``) or no gravity, ``W = M``.
+
+    Parameters
+    ----------
+    M : ndarray (n, n)
+        The model's inertia (SPD).
+    N : ndarray (n,)
+        The model's gravity torque.
+    A : ndarray (k, n)
+        Constraint rows (full row rank).
+
+    Returns
+    -------
+    ndarray (n, n)
+    """
+    from scipy.linalg import cho_factor, cho_solve
+
+    cf = cho_factor(M, lower=True)
+    MiAt = cho_solve(cf, A.T)
+    MiN = cho_solve(cf, N)
+    S = A @ MiAt  # A M^-1 A^T (k, k) SPD
+    ANt = A @ MiN  # A M^-1 N (k,)
+    t = MiN - MiAt @ np.linalg.solve(S, ANt)  # M^-1 P_w N (P_w N = N - A^T S^-1 A M^-1 N)
+    denom = float(N @ t)
+    scale = float(np.abs(M).max()) or 1.0
+    if not denom > tol * float(N @ N) / scale:
+        return np.array(M, dtype=float)
+    D = MiAt - np.outer(t, ANt / denom)  # (n, k)
+    AD = A @ D  # = S
+    B = np.eye(M.shape[0]) - D @ np.linalg.solve(AD, A)
+    W = A.T @ np.linalg.solve(AD, A) + B.T @ M @ B
+    return 0.5 * (W + W.T)
 
 
 def period_array(period, m: int) -> np.ndarray:
@@ -238,6 +369,24 @@ class CompiledSampleMixin:
             self.last = step
         return step
 
+    def _kernel_metric(self, q, v) -> tuple[np.ndarray, bool]:
+        """``(W, model_metric)`` for the compiled sample (``model_metric``: use the model's ``M``)."""
+        mt = self.metric
+        if mt.kind == "model":
+            return self._no_metric, True
+        if mt.kind == "frozen" and self._W_frozen is None:
+            self._W_frozen = np.ascontiguousarray(self._model.terms(q, v).M)
+        return (self._W_frozen if mt.kind == "frozen" else mt.constant), False
+
+    def _sample_metric(self, q, v, terms) -> np.ndarray:
+        """``W`` for the per-call path from the model's ``terms`` at ``(q, v)`` (freezing ``M`` at
+        the first sample for ``"frozen"``; the gravity-blind metric reads ``N``)."""
+        if self.metric.kind == "frozen" and self._W_frozen is None:
+            self._W_frozen = np.array(terms.M, dtype=float)
+        if self.metric.kind == "gravity" and not hasattr(terms, "N"):
+            terms = self._model.terms(q, v)
+        return self.metric.at(q, terms.M, self._W_frozen, terms)
+
 
 class HybridPositionForceController(CompiledSampleMixin):
     """Unified hybrid position/force controller (eqs. 18–20) for a holonomic system.
@@ -265,6 +414,11 @@ class HybridPositionForceController(CompiledSampleMixin):
         Run a whole sample as one kernel (:func:`conmech.control.laws.hybrid_step`) when the
         model offers ``plant_model()``, the chart ``chart_kernel()`` and ``lam_d`` is given
         (default); False: the same kernels called one by one.
+    metric : {"model", "identity", "frozen"}, ndarray (n, n) or callable
+        The metric ``W`` of the projection ``P_w`` (Remark 3, :class:`Metric`): the model's
+        inertia by default (eq. 20). With another ``W`` the position error still follows eq. 22
+        on an exact model, and the force error is driven by
+        ``y_W = (A W^-1 A^T)^-1 A W^-1 M J a`` (see :mod:`conmech.control.laws`).
 
     Notes
     -----
@@ -309,6 +463,7 @@ class HybridPositionForceController(CompiledSampleMixin):
         f_d=None,
         ideal_force_sensor: bool = False,
         compiled: bool = True,
+        metric="model",
     ):
         if not model.is_holonomic:
             raise ValueError(f"{type(self).__name__} needs a holonomic system; this one is "
@@ -327,7 +482,9 @@ class HybridPositionForceController(CompiledSampleMixin):
         self.period = getattr(chart, "period", None)
         self.law = LawData(model.n, k)  # this controller's own workspace
         self._per = period_array(self.period, m)
-        self._fast = self._compiled_step() if compiled else None
+        self.metric = Metric(metric, model.n)
+        self._no_metric = np.zeros((model.n, model.n))
+        self._fast = self._compiled_step() if compiled and self.metric.compiled else None
         self.reset()
 
     def _compiled_step(self):
@@ -356,10 +513,11 @@ class HybridPositionForceController(CompiledSampleMixin):
         loop = self.force_loop
         tp, tf, Pw = np.empty(n), np.empty(n), np.empty((n, n))
         e, ed, lam, phi, newint = np.empty(m), np.empty(m), np.empty(k), np.empty(m), np.empty(k)
+        W, model_metric = self._kernel_metric(q, v)
         st = kern(q, v, mp, cp, np.ascontiguousarray(ref.pos, dtype=float), np.ascontiguousarray(ref.vel, dtype=float),
                   np.ascontiguousarray(ref.acc, dtype=float), self._per, self.Kp, self.Kv, self.KI, loop.integral,
                   np.ascontiguousarray(measurement.force, dtype=float), lam_d, loop.interval(t), self.law.rcond,
-                  tp, tf, Pw, e, ed, lam, phi, newint)
+                  W, model_metric, tp, tf, Pw, e, ed, lam, phi, newint)
         if st != 0:
             return None
         loop.commit(t, newint)
@@ -367,10 +525,11 @@ class HybridPositionForceController(CompiledSampleMixin):
                            integral=newint, Pw=Pw, phi=phi, phi_d=ref.pos)
 
     def reset(self) -> None:
-        """Zero the force integral, forget the last sample time, and start on fresh data objects
-        of the model and chart (:func:`conmech.control.interface.own_views`)."""
+        """Zero the force integral, forget the last sample time (and a frozen metric), and start on
+        fresh data objects of the model and chart (:func:`conmech.control.interface.own_views`)."""
         self.force_loop.reset()
         self.last: ControlStep | None = None
+        self._W_frozen: np.ndarray | None = None
         self._model, self._chart = own_views(self.model, self.chart)
 
     @property
@@ -395,7 +554,8 @@ class HybridPositionForceController(CompiledSampleMixin):
         lam_meas = measured_lambda(measurement, tm.A, self.ideal_force_sensor, self.law)
         lam_d = self.force_reference(t, tm.A, self.law)
         mu = self.force_loop.update(t, lam_meas, lam_d)
-        tau_position, tau_force, Pw = self.law.split(tm.M, tm.h, tm.A, J, cs.jdot_phidot, a, mu)
+        W = self._sample_metric(q, v, tm)
+        tau_position, tau_force, Pw = self.law.split(tm.M, tm.h, tm.A, J, cs.jdot_phidot, a, mu, W)
         step = ControlStep(tau=tau_position + tau_force, tau_position=tau_position, tau_force=tau_force,
                            e=e, edot=edot, lam_meas=lam_meas, lam_d=lam_d, integral=self.integral,
                            Pw=Pw, phi=phi, phi_d=ref.pos)
@@ -415,5 +575,5 @@ class HybridPositionForceController(CompiledSampleMixin):
         """Gains and settings (for metrics)."""
         return {"type": "geometric hybrid position/force (Liu & Li eqs. 18-20)",
                 "Kp": self.Kp.tolist(), "Kv": self.Kv.tolist(), "KI": self.KI.tolist(),
-                "force_reference": self.force_reference.kind}
+                "force_reference": self.force_reference.kind, "metric": self.metric.describe()}
 

@@ -9,6 +9,23 @@ velocity basis, eq. 21) and a commanded acceleration ``a`` in chart coordinates:
 with ``P_w = I - (L Q_r)(L^{-T} Q_r)^T`` from the factorization of :mod:`conmech.linalg`, so
 ``(I - P_w) h1 = L Q_r Q_r^T L^{-1} h1`` is the curvature feed-forward ``M S(v, v)``.
 
+**Another metric (Remark 3).** With ``P_w`` built from a symmetric positive-definite ``W``
+instead of ``M`` (``P_w = I - A^T (A W^-1 A^T)^-1 A W^-1``) the split reads
+``tau_P = P_w (M J a + h1)``, ``tau_F = (I - P_w) h1 + A^T mu``. The sum differs from the law
+of eq. 20 by ``-(I - P_w) M J a = -A^T y_W``, ``y_W = (A W^-1 A^T)^-1 A W^-1 M J a``, a covector
+in ``range A^T``. On an exact model the closed loop is then::
+
+    M J (phidd - a) = A^T (lam + mu - y_W)     =>     phidd = a          (J^T kills range A^T)
+                                                      lam = -mu + y_W
+
+so the position error keeps eq. 22 for every ``W``; the force error obeys
+``(lam - lam_d) + K_I int (lam - lam_d) dt = y_W``, driven by the motion command unless
+``W^-1 M J a`` lies in ``ker A`` (``W = c M``, or ``W = c M + A^T K A``, which give the same
+``P_w``). With a plant inertia ``M_p`` different from the model's ``M``, the part of the motion
+command that reaches the plant's multipliers is ``y_W - (A M_p^-1 A^T)^-1 A M_p^-1 M J a``:
+it vanishes for ``W = M_p``, so the metric is best chosen as the best available estimate of
+the plant's inertia, which need not be the feed-forward model.
+
 :class:`LawData` is a controller's own workspace (never shared with the plant): the force
 projection, the measured multipliers ``lam = (A A^T)^{-1} A f`` and the split, each one
 kernel call, with the conmech error (dependent rows named, M not SPD) instead of NaN.
@@ -26,6 +43,7 @@ from ..linalg import (
     RANK_DEFICIENT,
     default_rcond,
     factor_metric,
+    lower_mul,
     lower_solve,
     q_times,
     qt_times,
@@ -87,47 +105,64 @@ def force_projection(M, A, rcond, ws, Pw):
     return OK
 
 
-@kernel
-def hybrid_law(M, h, A, J, jd, a, mu, rcond, ws, tau_pos, tau_force, Pw):
-    """Eqs. 20/21 split: fills ``tau_pos`` and ``tau_force`` (n,) and ``P_w`` (n, n) for
-    ``h1 = M jd + h`` (``h = C + N``); returns a status code."""
+@kernel(inline="always")
+def normal_part(ws, r, x, out):
+    """``out <- (I - P_w) x = L Q_r Q_r^T L^{-1} x`` (n,) from a factor of
+    :func:`conmech.linalg.factor_metric` of rank ``r``: the component of a covector ``x`` in
+    ``range A^T`` along ``T*Q`` in the factored metric."""
     L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
+    y = x.copy()
+    lower_solve(L, y)
+    c = np.empty(r)
+    qt_times(Q, r, y, c)
+    q_times(Q, r, c, x1)
+    lower_mul(L, x1, out)
+
+
+@kernel
+def hybrid_law(M, W, h, A, J, jd, a, mu, rcond, ws, tau_pos, tau_force, Pw):
+    """Eqs. 20/21 split in the metric ``W`` (``W = M`` for the paper's law): fills ``tau_pos``,
+    ``tau_force`` (n,) and ``P_w`` (n, n) of ``W`` for ``h1 = M jd + h`` (``h = C + N``) and the
+    commanded acceleration ``a`` (m,)::
+
+        tau_pos   = P_w (M J a + h1)
+        tau_force = (I - P_w) h1 + A^T mu
+
+    With ``W = M``, ``P_w M J a = M J a`` (``A J = 0``) and the sum is the whole law of eq. 20;
+    with another metric ``tau_pos`` drops the part ``(I - P_w) M J a`` of the motion command that
+    lies in ``range A^T``. Returns a status code."""
     n = M.shape[0]
     k = A.shape[0]
     m = J.shape[1]
-    st = force_projection(M, A, rcond, ws, Pw)
+    st = force_projection(W, A, rcond, ws, Pw)
     if st != OK:
         return st
-    r = k
     h1 = np.empty(n)
+    MJa = np.empty(n)
     Ja = np.empty(n)
+    for i in range(n):
+        t = 0.0
+        for j in range(m):
+            t += J[i, j] * a[j]
+        Ja[i] = t
     for i in range(n):
         s = h[i]
         t = 0.0
         for j in range(n):
             s += M[i, j] * jd[j]
-        for j in range(m):
-            t += J[i, j] * a[j]
-        h1[i] = s
-        Ja[i] = t
-    # (I - P_w) h1 = L Q_r Q_r^T L^-1 h1
-    y = h1.copy()
-    lower_solve(L, y)
-    c = np.empty(r)
-    qt_times(Q, r, y, c)
-    q_times(Q, r, c, x1)
-    for i in range(n):
-        s = 0.0
-        for p in range(i + 1):
-            s += L[i, p] * x1[p]
-        t = 0.0
-        for j in range(n):
             t += M[i, j] * Ja[j]
+        h1[i] = s
+        MJa[i] = t
+    s1 = np.empty(n)
+    s2 = np.empty(n)
+    normal_part(ws, k, h1, s1)
+    normal_part(ws, k, MJa, s2)
+    for i in range(n):
         u = 0.0
         for j in range(k):
             u += A[j, i] * mu[j]
-        tau_force[i] = s + u
-        tau_pos[i] = t + (h1[i] - s)
+        tau_force[i] = s1[i] + u
+        tau_pos[i] = MJa[i] - s2[i] + (h1[i] - s1[i])
     return OK
 
 
@@ -144,9 +179,9 @@ def force_coordinates_one(A, f, rcond, lam):
 
 
 @kernel
-def hybrid_law_one(M, h, A, J, jd, a, mu, rcond, tau_pos, tau_force, Pw):
+def hybrid_law_one(M, W, h, A, J, jd, a, mu, rcond, tau_pos, tau_force, Pw):
     """:func:`hybrid_law` with its own workspace."""
-    return hybrid_law(M, h, A, J, jd, a, mu, rcond, workspace(M.shape[0], A.shape[0]), tau_pos, tau_force, Pw)
+    return hybrid_law(M, W, h, A, J, jd, a, mu, rcond, workspace(M.shape[0], A.shape[0]), tau_pos, tau_force, Pw)
 
 
 def _c(x):
@@ -187,14 +222,16 @@ class LawData:
             self._fail(RANK_DEFICIENT, None, A)
         return lam
 
-    def split(self, M, h, A, J, jd, a, mu):
-        """``(tau_P, tau_F, P_w)`` of eqs. 20/21 (see :func:`hybrid_law`)."""
+    def split(self, M, h, A, J, jd, a, mu, W=None):
+        """``(tau_P, tau_F, P_w)`` of eqs. 20/21 in the metric ``W`` (n, n) SPD, default ``M`` (see
+        :func:`hybrid_law`)."""
         n = self.n
         M, A = _c(M), _c(A)
+        W = M if W is None else _c(W)
         tp, tf, Pw = np.empty(n), np.empty(n), np.empty((n, n))
-        st = hybrid_law_one(M, _c(h), A, _c(J), _c(jd), _c(a), _c(mu), self.rcond, tp, tf, Pw)
+        st = hybrid_law_one(M, W, _c(h), A, _c(J), _c(jd), _c(a), _c(mu), self.rcond, tp, tf, Pw)
         if st != OK:
-            self._fail(st, M, A)
+            self._fail(st, W, A)
         return tp, tf, Pw
 
 
@@ -222,10 +259,10 @@ def tracking_accel(phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, e, ed, a):
 
 
 @kernel(inline="always")
-def _law_sample(M, h, A, J, jd, phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas, lam_d, dt,
+def _law_sample(M, W, h, A, J, jd, phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas, lam_d, dt,
                 rcond, tp, tf, Pw, e, ed, lam, newint):
     """The part of a controller sample after the model and chart evaluations: errors, measured
-    multipliers, force integral, the split of :func:`hybrid_law`."""
+    multipliers, force integral, the split of :func:`hybrid_law` in the metric ``W``."""
     n = M.shape[0]
     k = lam_d.shape[0]
     a = np.empty(pos_d.shape[0])
@@ -235,7 +272,7 @@ def _law_sample(M, h, A, J, jd, phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, K
         return RANK_DEFICIENT
     mu = np.empty(k)
     integral_step(integral, lam, lam_d, dt, KI, newint, mu)
-    return hybrid_law(M, h, A, J, jd, a, mu, rcond, ws, tp, tf, Pw)
+    return hybrid_law(M, W, h, A, J, jd, a, mu, rcond, ws, tp, tf, Pw)
 
 
 @kernel
@@ -267,16 +304,18 @@ def evaluate_sample(q, v, mp, cp, k, phi):
 
 
 @kernel
-def hybrid_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas, lam_d, dt, rcond,
-                tp, tf, Pw, e, ed, lam, phi, newint):
+def hybrid_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas, lam_d, dt, rcond, W,
+                model_metric, tp, tf, Pw, e, ed, lam, phi, newint):
     """One sample of the unified controller (eqs. 18–20) from the placeholder ``model_and_chart``
     (the model's terms and the chart's state: :func:`terms_then_chart` for separate kernels, or
     one kernel sharing the kinematics): errors (wrapped on periodic coordinates), measured
-    multipliers, force integral and the split of :func:`hybrid_law`. Returns 0, 100 + the chart's
+    multipliers, force integral and the split of :func:`hybrid_law` in the metric ``W`` (n, n), or
+    in the model's ``M`` where ``model_metric`` is true (then ``W`` is not read). Returns 0, 100 + the chart's
     status outside its domain, or a status of :mod:`conmech.linalg` (the caller then takes the
     per-call path, which names the problem)."""
     st, M, C, A, J, jd, phidot = evaluate_sample(q, v, mp, cp, lam_d.shape[0], phi)
     if st != 0:
         return 100 + st
-    return _law_sample(M, C, A, J, jd, phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas, lam_d,
-                       dt, rcond, tp, tf, Pw, e, ed, lam, newint)
+    Wm = M if model_metric else W
+    return _law_sample(M, Wm, C, A, J, jd, phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas,
+                       lam_d, dt, rcond, tp, tf, Pw, e, ed, lam, newint)

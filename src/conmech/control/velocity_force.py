@@ -22,6 +22,7 @@ from .hybrid import (
     ControlStep,
     ForceIntegrator,
     ForceReference,
+    Metric,
     as_gain,
     check_dimensions,
     measured_lambda,
@@ -54,12 +55,15 @@ class HybridVelocityForceController(CompiledSampleMixin):
         Run a whole sample as one kernel (:func:`conmech.control.laws.hybrid_step` with the basis
         in chart-kernel form) when the model offers ``plant_model()``, the basis ``chart_kernel()``
         and ``lam_d`` is given directly (default); False: the same kernels called one by one.
+    metric : {"model", "identity", "frozen"}, ndarray (n, n) or callable
+        The metric ``W`` of ``P_w`` (Remark 3; :class:`conmech.control.hybrid.Metric`), the
+        model's inertia by default (eq. 21).
     """
 
     signal_roles = {"velocity_error": "e_u", "force_reference": "lam_d"}
 
     def __init__(self, model: ConstrainedSystem, basis, Kp, KI, reference, *, lam_d=None, f_d=None,
-                 ideal_force_sensor: bool = False, compiled: bool = True):
+                 ideal_force_sensor: bool = False, compiled: bool = True, metric="model"):
         check_dimensions(model, basis, "velocity basis")
         self.model, self.basis = model, basis
         self.Kp = as_gain(Kp, basis.m, "Kp")
@@ -69,7 +73,9 @@ class HybridVelocityForceController(CompiledSampleMixin):
         self.force_reference = ForceReference(model.k, model.n, lam_d, f_d)
         self.ideal_force_sensor = ideal_force_sensor
         self.law = LawData(model.n, model.k)  # this controller's own workspace
-        self._fast = self._compiled_step() if compiled else None
+        self.metric = Metric(metric, model.n)
+        self._no_metric = np.zeros((model.n, model.n))
+        self._fast = self._compiled_step() if compiled and self.metric.compiled else None
         self.reset()
 
     def _compiled_step(self):
@@ -95,9 +101,10 @@ class HybridVelocityForceController(CompiledSampleMixin):
         loop = self.force_loop
         tp, tf, Pw = np.empty(n), np.empty(n), np.empty((n, n))
         e, ed, lam, u, newint = np.empty(m), np.empty(m), np.empty(k), np.empty(m), np.empty(k)
+        W, model_metric = self._kernel_metric(q, v)
         st = kern(q, v, mp, cp, ud, ud, np.ascontiguousarray(ref.vel, dtype=float), zero_per, self.Kp, zero_gain,
                   self.KI, loop.integral, np.ascontiguousarray(measurement.force, dtype=float), lam_d,
-                  loop.interval(t), self.law.rcond, tp, tf, Pw, e, ed, lam, u, newint)
+                  loop.interval(t), self.law.rcond, W, model_metric, tp, tf, Pw, e, ed, lam, u, newint)
         if st != 0:
             return None
         loop.commit(t, newint)
@@ -107,6 +114,7 @@ class HybridVelocityForceController(CompiledSampleMixin):
     def reset(self):
         self.force_loop.reset()
         self.last: ControlStep | None = None
+        self._W_frozen: np.ndarray | None = None
         self._model = own_views(self.model)[0]
 
     def step(self, t, q, v, measurement) -> ControlStep:
@@ -124,7 +132,8 @@ class HybridVelocityForceController(CompiledSampleMixin):
         lam_meas = measured_lambda(measurement, tm.A, self.ideal_force_sensor, self.law)
         lam_d = self.force_reference(t, tm.A, self.law)
         mu = self.force_loop.update(t, lam_meas, lam_d)
-        tau_v, tau_f, Pw = self.law.split(tm.M, tm.C + tm.N, tm.A, J, self.basis.jdot_u(q, u), a, mu)
+        W = self._sample_metric(q, v, tm)
+        tau_v, tau_f, Pw = self.law.split(tm.M, tm.C + tm.N, tm.A, J, self.basis.jdot_u(q, u), a, mu, W)
         self.last = ControlStep(tau=tau_v + tau_f, tau_position=tau_v, tau_force=tau_f, e=e, edot=np.zeros(0),
                                 lam_meas=lam_meas, lam_d=lam_d, integral=self.force_loop.integral, Pw=Pw,
                                 phi=u, phi_d=ref.pos)
@@ -140,4 +149,5 @@ class HybridVelocityForceController(CompiledSampleMixin):
 
     def describe(self) -> dict[str, Any]:
         return {"type": "geometric hybrid velocity/force (Liu & Li eq. 21)", "Kp": self.Kp.tolist(),
-                "KI": self.KI.tolist(), "force_reference": self.force_reference.kind}
+                "KI": self.KI.tolist(), "force_reference": self.force_reference.kind,
+                "metric": self.metric.describe()}

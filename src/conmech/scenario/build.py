@@ -440,9 +440,10 @@ def _newton_scale(sc: Scenario, system, q0) -> np.ndarray:
     return row_force_scale(t.A)
 
 
-def make_controller(sc: Scenario, model, chart, basis, ref, lam_d, kind: str | None = None):
+def make_controller(sc: Scenario, model, chart, basis, ref, lam_d, kind: str | None = None, *, plant_inertia=None):
     """The controller of ``[controller]`` (or of ``kind``: a baseline on the same gains) for a
-    model, chart or velocity basis, reference and force reference."""
+    model, chart or velocity basis, reference and force reference; ``plant_inertia`` (a function
+    ``q -> M_plant(q)``) serves ``controller.metric = "plant"``."""
     kind = kind or sc.get("controller.kind", "hybrid" if ref is not None else "none")
     if kind == "none":
         return None
@@ -461,20 +462,41 @@ def make_controller(sc: Scenario, model, chart, basis, ref, lam_d, kind: str | N
         sc[f"controller.{g}"]  # a missing gain names itself
     if kind in ("hybrid", "raibert-craig", "velocity-force") and lam_d is None:
         raise sc.fail("force.lambda", f"(or force.newtons) is needed by controller.kind = {kind!r}")
+    metric = sc.get("controller.metric", "model")  # the hybrid laws' (a baseline of the same file ignores it)
+    if metric == "plant":
+        if plant_inertia is None:
+            raise sc.fail("controller.metric", "= 'plant' needs the scenario's plant (build the scenario with build())")
+        metric = plant_inertia
     try:
         if kind == "hybrid":
-            return HybridPositionForceController(model, chart, kp, kv, ki, ref, lam_d=lam_d)
+            return HybridPositionForceController(model, chart, kp, kv, ki, ref, lam_d=lam_d, metric=metric)
         if kind == "raibert-craig":
             return RaibertCraigController(model, chart, kp, kv, ki, ref, lam_d=lam_d)
         if kind == "computed-torque":
             return ComputedTorqueController(model, chart, kp, kv, ref, lam_d=lam_d)
         if kind == "min-norm":
             return MinimalNormTorqueController(model, chart, kp, kv, ref)
-        return HybridVelocityForceController(model, basis, kp, ki, ref, lam_d=lam_d)
+        return HybridVelocityForceController(model, basis, kp, ki, ref, lam_d=lam_d, metric=metric)
     except (ValueError, TypeError) as exc:
         if isinstance(exc, ScenarioError):
             raise
         raise sc.fail("controller", f"({kind}): {exc}") from None
+
+
+def _plant_inertia(sc: Scenario, system, plant):
+    """``q -> M(q)`` of the plant (for ``controller.metric = "plant"``, an oracle of studies): a
+    conmech plant's own inertia on its own data, or for MuJoCo the URDF's (times
+    ``plant.mass_scale``), which is MuJoCo's joint-space inertia of the imported model."""
+    if sc.get("controller.metric") != "plant":
+        return None
+    if not hasattr(plant, "terms"):
+        from ..backends.pinocchio import PinocchioSystem, scaled_masses
+
+        plant = PinocchioSystem(scaled_masses(system.model, float(sc.get("plant.mass_scale", 1.0))),
+                                system.constraints)
+    view = plant.with_data(plant.create_data())
+    zero = np.zeros(view.n)
+    return lambda q: view.terms(q, zero).M
 
 
 def _plant(sc: Scenario, model, params: dict, system_maker):
@@ -578,12 +600,12 @@ def build(sc: Scenario) -> Built:
     else:
         v0 = np.zeros(system.n)
     lam_d, force_note = _lam_d(sc, model, q0)
-    controller = make_controller(sc, model, chart, basis, ref, lam_d)
 
     def remake(p):
         return _system(sc, p)[0]
 
     plant = _plant(sc, system, params, remake)
+    controller = make_controller(sc, model, chart, basis, ref, lam_d, plant_inertia=_plant_inertia(sc, system, plant))
     stab = sc.get("simulation.stabilization", "projection")
     if stab == "projection" and "simulation.projection_tol" in sc:
         stab = Projection(tol=float(sc["simulation.projection_tol"]))

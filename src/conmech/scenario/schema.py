@@ -176,6 +176,11 @@ SCHEMA: tuple[Key, ...] = (
        "diagonal, or a symmetric positive-definite matrix.", "1/s^2", ">=0"),
     _k("controller.kv", "gain", "Velocity gain K_v.", "1/s", ">=0"),
     _k("controller.ki", "gain", "Force-integral gain K_I (0 turns the integral off).", "1/s", ">=0"),
+    _k("controller.metric", "str", "`hybrid`, `velocity-force`: the metric W of the projection P_w (Remark 3): "
+       "`model` (the model's inertia M(q): eqs. 20/21), `identity` (Euclidean in the joint coordinates), "
+       "`frozen` (M at the first sample), `gravity` (the gravity-blind metric: a gravity-model error does not "
+       "reach the force loop), `plant` (the plant's true inertia: an oracle for studies).",
+       choices=("model", "identity", "frozen", "gravity", "plant")),
     # control, simulation
     _k("control.period", "float", "Control period (zero-order hold).", "s", ">0"),
     _k("simulation.integrator", "str", "`rk4` (fixed step) or a SciPy method (`RK45`, `DOP853`, `Radau`, ...).",
@@ -488,11 +493,12 @@ def _fail(where: _Where, path: str, msg: str) -> ScenarioError:
 def _any_example_may_hold(pat: str, allowed: Mapping[str, str]) -> bool:
     """Keys an example's file may hold beyond its shipped file's: ``seed``, the ``[sweep]`` section,
     ``task.offset_spread`` where the example starts from ``task.offset`` or ``task.start``, and
-    ``plant.mass_scale`` where it runs a robot."""
+    ``plant.mass_scale`` where it runs a robot, ``controller.metric`` where it has a controller."""
     starts = {"task.offset", "task.start"} & set(allowed)
     robot = {"system.robot", "system.urdf"} & set(allowed)
     return (pat == "seed" or pat.startswith("sweep.") or (pat == "task.offset_spread" and bool(starts))
-            or (pat == "plant.mass_scale" and bool(robot)))
+            or (pat == "plant.mass_scale" and bool(robot))
+            or (pat == "controller.metric" and "controller.kind" in allowed))
 
 
 def _validate(data: Mapping, where: _Where, allowed: Mapping[str, str] | None, example: str | None) -> None:
@@ -554,8 +560,9 @@ _BY_KIND = {
                   "minimum-jerk": {"times", "points"}, "spline": {"times", "points"}, "function": {"function"}},
     "force": {"constant": {"lambda", "newtons", "cartesian"},
               "harmonic": {"lambda", "newtons", "cartesian", "amplitude", "omega", "phase"}},
-    "controller": {"none": set(), "hybrid": {"kp", "kv", "ki"}, "raibert-craig": {"kp", "kv", "ki"},
-                   "computed-torque": {"kp", "kv"}, "min-norm": {"kp", "kv"}, "velocity-force": {"kp", "ki"}},
+    "controller": {"none": set(), "hybrid": {"kp", "kv", "ki", "metric"}, "raibert-craig": {"kp", "kv", "ki"},
+                   "computed-torque": {"kp", "kv"}, "min-norm": {"kp", "kv"},
+                   "velocity-force": {"kp", "ki", "metric"}},
 }
 _DEFAULT_KIND = {"force": "constant"}
 
