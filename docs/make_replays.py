@@ -28,6 +28,8 @@ def main(out: Path) -> None:
         if missing_extra(name):
             continue
         res = run_example(name, plot=False)
+        if res.scene is None:  # an example without a replay (e.g. ellipse-rotating: the scene's ellipse is fixed)
+            continue
         t0 = time.perf_counter()
         info = write_replay(res.scene(), out / f"{name}.html")
         wall = time.perf_counter() - t0

@@ -45,6 +45,7 @@ from .._jit.tree import (
     tree_residual,
     tree_terms,
 )
+from ..control.operational_space import TaskState
 from ..dynamics.constrained import ConstrainedDynamics
 from ..dynamics.system import ConstrainedSystem, DataViews, DynamicsTerms, PlantModel, SystemTerms
 from ..errors import ShapeError
@@ -59,7 +60,7 @@ except ImportError:  # pragma: no cover
 __all__ = ["example_robot_data_dir", "example_robots", "load_example_robot", "load_example_robot_visual",
            "PinocchioSystem", "PinocchioData", "PointFixed", "FrameWelded", "PointOnSphere", "PointOnSurface",
            "FlatToolOnSphere", "PlanarContact", "ToolAxisAlongNormal",
-           "solve_frame_pose", "pack_tree", "scaled_masses", "check_frame"]
+           "solve_frame_pose", "pack_tree", "scaled_masses", "check_frame", "FrameTask"]
 
 _ROBOTS = {"ur5": "ur_description/urdf/ur5_robot.urdf", "panda": "panda_description/urdf/panda.urdf"}
 
@@ -776,6 +777,59 @@ def scaled_masses(model, scale: float):
         Y = m.inertias[i]
         m.inertias[i] = pin.Inertia(Y.mass * scale, Y.lever.copy(), Y.inertia * scale)
     return m
+
+
+class FrameTask:
+    """A frame's pose as the operational coordinates of
+    :class:`conmech.control.operational_space.OperationalSpaceController` (``r = 6``).
+
+    The pose is ``(p, R)`` in the world; velocities are ``(v, omega)`` of the frame origin in the
+    world-aligned frame (``J_x`` is Pinocchio's ``LOCAL_WORLD_ALIGNED`` frame Jacobian) and
+    ``Jdot_x v`` the origin's classical acceleration and the angular acceleration at zero joint
+    acceleration. The pose error is ``(p - p_d, log3(R R_d^T))``; with ``position_only`` the
+    task is the origin's position alone (``r = 3``: a redundant task on a 6-joint arm).
+
+    Parameters
+    ----------
+    system : PinocchioSystem
+    frame : str
+        A frame of the model (an unknown name lists the frames).
+    position_only : bool
+        Only the frame origin's position.
+    """
+
+    def __init__(self, system, frame: str, *, position_only: bool = False):
+        _require()
+        check_frame(system.model, frame)
+        if system.model.nq != system.model.nv:
+            raise ShapeError("FrameTask needs nq == nv")
+        self.model, self.frame = system.model, frame
+        self.position_only = bool(position_only)
+        self.r = 3 if self.position_only else 6
+        self.fid = system.model.getFrameId(frame)
+        self._zero = np.zeros(system.model.nv)
+
+    def create_data(self):
+        """A ``pinocchio.Data`` of this task's own."""
+        return self.model.createData()
+
+    def evaluate(self, q, v, data) -> TaskState:
+        pin.forwardKinematics(self.model, data, q, v, self._zero)
+        pin.computeJointJacobians(self.model, data, q)
+        pin.updateFramePlacements(self.model, data)
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        M = data.oMf[self.fid]
+        J = np.array(pin.getFrameJacobian(self.model, data, self.fid, lwa))
+        acc = pin.getFrameClassicalAcceleration(self.model, data, self.fid, lwa)
+        if self.position_only:
+            return TaskState((M.translation.copy(), None), J[:3], acc.linear.copy())
+        return TaskState((M.translation.copy(), M.rotation.copy()), J, np.concatenate((acc.linear, acc.angular)))
+
+    def error(self, x, x_d):
+        (p, R), (pd, Rd) = x, x_d
+        if self.position_only:
+            return p - pd
+        return np.concatenate((p - pd, pin.log3(R @ Rd.T)))
 
 
 def solve_frame_pose(model, frame: str, target, q_seed, *, tol: float = 1e-12, max_iter: int = 100,

@@ -2,6 +2,7 @@
 
 from .baselines import ComputedTorqueController, RaibertCraigController
 from .hybrid import ControlStep, ForceIntegrator, HybridPositionForceController, as_gain, wrap_error
+from .operational_space import LinearTask, OperationalSpaceController
 from .redundant import MinimalNormTorqueController, minimal_norm_torque
 from .reference import (
     ConstantReference,
@@ -23,6 +24,8 @@ __all__ = [
     "ControlStep",
     "ComputedTorqueController",
     "RaibertCraigController",
+    "OperationalSpaceController",
+    "LinearTask",
     "Reference",
     "ReferenceSample",
     "ConstantReference",

@@ -24,7 +24,7 @@ import numpy as np
 from ..dynamics.chart import Chart
 from ..dynamics.system import ConstrainedSystem
 from .hybrid import ForceIntegrator, ForceReference, as_gain, wrap_error
-from .interface import check_chart_on_manifold, own_views
+from .interface import check_chart_on_manifold, own_views, require_scleronomic
 from .laws import LawData
 from .reference import as_reference
 
@@ -33,6 +33,7 @@ __all__ = ["ComputedTorqueController", "RaibertCraigController"]
 
 class _JointTracking:
     def __init__(self, model: ConstrainedSystem, chart: Chart, Kp, Kv, reference, lam_d=None, f_d=None):
+        require_scleronomic(model, chart, type(self).__name__)
         self.model, self.chart = model, chart
         self.Kp = as_gain(Kp, model.n, "Kp")
         self.Kv = as_gain(Kv, model.n, "Kv")

@@ -85,7 +85,7 @@ class Metric:
 
     Parameters
     ----------
-    spec : {"model", "identity", "frozen"}, ndarray (n, n) or callable
+    spec : {"model", "identity", "frozen", "gravity"}, ndarray (n, n) or callable
         ``"model"`` (default): the controller model's inertia ``M(q)`` at every sample — the law of
         eqs. 20/21 itself. ``"identity"``: the Euclidean metric of the joint coordinates.
         ``"frozen"``: ``M(q)`` at the first sample after ``reset()``, then constant.
@@ -123,7 +123,7 @@ class Metric:
             if W.shape != (n, n):
                 raise ShapeError(f"metric must be ({n}, {n}) for this model, got {W.shape}")
             cholesky_spd(W, "metric")
-            kind, self.constant = "constant", np.ascontiguousarray(W)
+            kind, self.constant = "constant", np.array(W, dtype=float)  # the controller's own copy
         self.kind = kind
 
     @property
@@ -156,7 +156,8 @@ class Metric:
         return self.constant.tolist() if self.kind == "constant" else self.kind
 
 
-def gravity_blind_metric(M: np.ndarray, N: np.ndarray, A: np.ndarray, *, tol: float = 1e-9) -> np.ndarray:
+def gravity_blind_metric(M: np.ndarray, N: np.ndarray, A: np.ndarray, *, tol: float = 1e-9,
+                         max_tilt: float = 10.0) -> np.ndarray:
     """A metric ``W`` (n, n) SPD whose force projection leaves a gravity torque ``N`` wholly in
     ``T*Q`` (``(I - P_w) N = 0``), the one closest to ``M`` in the sense below.
 
@@ -170,8 +171,11 @@ def gravity_blind_metric(M: np.ndarray, N: np.ndarray, A: np.ndarray, *, tol: fl
 
         W = A^T (A D)^-1 A + B^T M B,      B = I - D (A D)^-1 A
 
-    (``W D = A^T``; SPD since ``A x = 0`` and ``B x = 0`` give ``x = 0``). Where gravity has no
-    tangential part to trade (``N^T M^-1 P_w N <= tol |N|^2 / |M|``) or no gravity, ``W = M``.
+    (``W D = A^T``; SPD since ``A x = 0`` and ``B x = 0`` give ``x = 0``). The tilt grows like
+    ``1 / |P_w N|`` as gravity turns normal to the constraint, and ``W`` then becomes ill-conditioned;
+    it is capped at ``|tilt| <= max_tilt |M^-1 A^T|`` (Frobenius norms; gravity is then only partly
+    hidden from the force loop). Where gravity has no tangential part to trade
+    (``N^T M^-1 P_w N <= tol |N|^2 / |M|``) or there is no gravity, ``W = M``.
 
     Parameters
     ----------
@@ -181,16 +185,23 @@ def gravity_blind_metric(M: np.ndarray, N: np.ndarray, A: np.ndarray, *, tol: fl
         The model's gravity torque.
     A : ndarray (k, n)
         Constraint rows (full row rank).
+    tol, max_tilt : float
+        See above.
 
     Returns
     -------
     ndarray (n, n)
-    """
-    from scipy.linalg import cho_factor, cho_solve
 
-    cf = cho_factor(M, lower=True)
-    MiAt = cho_solve(cf, A.T)
-    MiN = cho_solve(cf, N)
+    Raises
+    ------
+    NotSPDError
+        If ``M`` is not symmetric positive definite.
+    """
+    from ..linalg import cho_solve, cholesky_spd
+
+    L = cholesky_spd(M, "M")
+    MiAt = cho_solve(L, A.T)
+    MiN = cho_solve(L, N)
     S = A @ MiAt  # A M^-1 A^T (k, k) SPD
     ANt = A @ MiN  # A M^-1 N (k,)
     t = MiN - MiAt @ np.linalg.solve(S, ANt)  # M^-1 P_w N (P_w N = N - A^T S^-1 A M^-1 N)
@@ -198,11 +209,25 @@ def gravity_blind_metric(M: np.ndarray, N: np.ndarray, A: np.ndarray, *, tol: fl
     scale = float(np.abs(M).max()) or 1.0
     if not denom > tol * float(N @ N) / scale:
         return np.array(M, dtype=float)
-    D = MiAt - np.outer(t, ANt / denom)  # (n, k)
+    tilt = np.outer(t, ANt / denom)  # (n, k)
+    size, cap = float(np.linalg.norm(tilt)), max_tilt * float(np.linalg.norm(MiAt))
+    if size > cap:
+        tilt *= cap / size
+    D = MiAt - tilt
     AD = A @ D  # = S
     B = np.eye(M.shape[0]) - D @ np.linalg.solve(AD, A)
     W = A.T @ np.linalg.solve(AD, A) + B.T @ M @ B
     return 0.5 * (W + W.T)
+
+
+def _at_time(params: np.ndarray, slot: int, t: float) -> np.ndarray:
+    """A copy of a kernel's parameter array with the time ``t`` in ``slot`` (the array itself when
+    ``slot < 0``: it does not depend on time)."""
+    if slot < 0:
+        return params
+    out = params.copy()
+    out[slot] = t
+    return out
 
 
 def period_array(period, m: int) -> np.ndarray:
@@ -354,8 +379,8 @@ class CompiledSampleMixin:
     @property
     def compiled_sample(self) -> bool:
         """Whether a sample can run as one compiled kernel (the model offers a compiled tree or
-        model kernel, the chart a kernel, and ``lam_d`` is given directly); False: the per-call
-        path of the same kernels."""
+        model kernel, the chart a kernel, ``lam_d`` is given directly and the metric is not a
+        function of ``q`` or the gravity-blind one); False: the per-call path of the same kernels."""
         return self._fast is not None
 
     def _try_compiled(self, t, q, v, measurement):
@@ -375,16 +400,16 @@ class CompiledSampleMixin:
         if mt.kind == "model":
             return self._no_metric, True
         if mt.kind == "frozen" and self._W_frozen is None:
-            self._W_frozen = np.ascontiguousarray(self._model.terms(q, v).M)
+            self._W_frozen = np.array(self._model.terms(q, v).M, dtype=float)  # a copy: never a view of a workspace
         return (self._W_frozen if mt.kind == "frozen" else mt.constant), False
 
-    def _sample_metric(self, q, v, terms) -> np.ndarray:
+    def _sample_metric(self, q, v, terms, model=None) -> np.ndarray:
         """``W`` for the per-call path from the model's ``terms`` at ``(q, v)`` (freezing ``M`` at
         the first sample for ``"frozen"``; the gravity-blind metric reads ``N``)."""
         if self.metric.kind == "frozen" and self._W_frozen is None:
             self._W_frozen = np.array(terms.M, dtype=float)
         if self.metric.kind == "gravity" and not hasattr(terms, "N"):
-            terms = self._model.terms(q, v)
+            terms = (model or self._model).terms(q, v)
         return self.metric.at(q, terms.M, self._W_frozen, terms)
 
 
@@ -414,7 +439,7 @@ class HybridPositionForceController(CompiledSampleMixin):
         Run a whole sample as one kernel (:func:`conmech.control.laws.hybrid_step`) when the
         model offers ``plant_model()``, the chart ``chart_kernel()`` and ``lam_d`` is given
         (default); False: the same kernels called one by one.
-    metric : {"model", "identity", "frozen"}, ndarray (n, n) or callable
+    metric : {"model", "identity", "frozen", "gravity"}, ndarray (n, n) or callable
         The metric ``W`` of the projection ``P_w`` (Remark 3, :class:`Metric`): the model's
         inertia by default (eq. 20). With another ``W`` the position error still follows eq. 22
         on an exact model, and the force error is driven by
@@ -422,6 +447,11 @@ class HybridPositionForceController(CompiledSampleMixin):
 
     Notes
     -----
+    Moving (rheonomic) constraints, Remark 2: with a model ``H(q, t) = 0`` and a chart
+    ``q = psi(phi, t)`` (``SymbolicSystem(time=)``, ``SymbolicChart(time=)``) the law is the same,
+    with both taken at the sample's time and the chart's ``Jdot phidot`` holding the time terms
+    ``2 J_t phidot + psi_tt``; the closed loop is still eq. 22.
+
     Call it as ``tau = controller(t, q, v, measurement)``; :meth:`step` returns the full
     :class:`ControlStep`. The force integral is the controller's state
     (:meth:`reset`); it integrates the measured error by the rectangle rule over the
@@ -484,6 +514,10 @@ class HybridPositionForceController(CompiledSampleMixin):
         self._per = period_array(self.period, m)
         self.metric = Metric(metric, model.n)
         self._no_metric = np.zeros((model.n, model.n))
+        # moving constraints (Remark 2): the model and chart at each sample's time
+        self.rheonomic = bool(model.is_rheonomic or chart.is_rheonomic)
+        pm = model.plant_model()
+        self._time_slots = (pm.time_slot if pm is not None else -1, chart.kernel_time_slot)
         self._fast = self._compiled_step() if compiled and self.metric.compiled else None
         self.reset()
 
@@ -507,6 +541,8 @@ class HybridPositionForceController(CompiledSampleMixin):
         """The whole sample in one kernel call; None (nothing changed) when it reports a problem,
         so that the per-call path raises the descriptive error."""
         kern, mp, cp = self._fast
+        if self.rheonomic:
+            mp, cp = _at_time(mp, self._time_slots[0], t), _at_time(cp, self._time_slots[1], t)
         n, k, m = self.model.n, self.model.k, self.chart.m
         ref = self.reference(t)
         lam_d = np.ascontiguousarray(self.force_reference(t, None, self.law), dtype=float)
@@ -545,6 +581,8 @@ class HybridPositionForceController(CompiledSampleMixin):
         if step is not None:
             return step
         chart, model = self._chart, self._model
+        if self.rheonomic:
+            chart, model = chart.at_time(t), model.at_time(t)
         cs = chart.evaluate(q, v)
         phi = cs.phi
         ref = self.reference(t)
@@ -554,7 +592,7 @@ class HybridPositionForceController(CompiledSampleMixin):
         lam_meas = measured_lambda(measurement, tm.A, self.ideal_force_sensor, self.law)
         lam_d = self.force_reference(t, tm.A, self.law)
         mu = self.force_loop.update(t, lam_meas, lam_d)
-        W = self._sample_metric(q, v, tm)
+        W = self._sample_metric(q, v, tm, model)
         tau_position, tau_force, Pw = self.law.split(tm.M, tm.h, tm.A, J, cs.jdot_phidot, a, mu, W)
         step = ControlStep(tau=tau_position + tau_force, tau_position=tau_position, tau_force=tau_force,
                            e=e, edot=edot, lam_meas=lam_meas, lam_d=lam_d, integral=self.integral,

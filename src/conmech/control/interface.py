@@ -13,7 +13,7 @@ from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Measurement", "Controller", "SIGNAL_ROLES", "own_views", "check_chart_on_manifold"]
+__all__ = ["Measurement", "Controller", "SIGNAL_ROLES", "own_views", "check_chart_on_manifold", "require_scleronomic"]
 
 
 class Measurement(NamedTuple):
@@ -73,13 +73,22 @@ def own_views(model, chart=None) -> tuple[Any, Any]:
     return m, chart.with_data(chart.create_data(m))
 
 
+def require_scleronomic(model, chart, name: str) -> None:
+    """Raise ``ValueError`` for a controller that does not handle moving constraints (Remark 2)
+    given a rheonomic model or chart: it would evaluate them at a fixed time, silently."""
+    if getattr(model, "is_rheonomic", False) or getattr(chart, "is_rheonomic", False):
+        raise ValueError(f"{name} does not handle rheonomic (moving) constraints; use "
+                         f"HybridPositionForceController, whose feed-forward has the time terms")
+
+
 def check_chart_on_manifold(model, chart, reference, *, times=(0.0, 0.25, 0.5, 1.0, 2.0), tol: float = 1e-8) -> int:
     """Check, where the reference will take the controller, that the chart parametrizes the
     constraint manifold: ``H(psi(phi)) = 0`` and ``A(psi(phi)) J(phi) = 0`` (the columns of
     ``J`` span ``ker A``, the free-velocity subspace of eq. 17).
 
     A chart whose ``psi`` leaves the manifold would otherwise run: the controller commands
-    motions the constraints do not allow, and the force error shows it only as a bias.
+    motions the constraints do not allow, and the force error shows it only as a bias. For
+    moving constraints the check is at each time, ``H(psi(phi, t), t) = 0``.
 
     Parameters
     ----------
@@ -103,9 +112,10 @@ def check_chart_on_manifold(model, chart, reference, *, times=(0.0, 0.25, 0.5, 1
     """
     from ..errors import ChartDomainError, ChartError
 
-    model, chart = own_views(model, chart)  # no warm start or seed is left behind
-    nh, checked = model.n_holonomic, 0
+    model0, chart0 = own_views(model, chart)  # no warm start or seed is left behind
+    nh, checked = model0.n_holonomic, 0
     for t in times:
+        model, chart = model0.at_time(t), chart0.at_time(t)  # a moving manifold: at the reference's time
         phi = np.asarray(reference(t).pos, dtype=float)
         try:
             q = np.asarray(chart.psi(phi), dtype=float)

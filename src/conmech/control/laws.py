@@ -23,8 +23,10 @@ so the position error keeps eq. 22 for every ``W``; the force error obeys
 ``W^-1 M J a`` lies in ``ker A`` (``W = c M``, or ``W = c M + A^T K A``, which give the same
 ``P_w``). With a plant inertia ``M_p`` different from the model's ``M``, the part of the motion
 command that reaches the plant's multipliers is ``y_W - (A M_p^-1 A^T)^-1 A M_p^-1 M J a``:
-it vanishes for ``W = M_p``, so the metric is best chosen as the best available estimate of
-the plant's inertia, which need not be the feed-forward model.
+it vanishes for ``W = M_p``. With a bias error ``delta`` in the model the force error is
+``(A D)^-1 D^T (M J phidd - delta)``, ``D = W^-1 A^T``: the metric also decides which part of a
+model error reaches the force loop, so the inertia is not always the best choice when the model
+is wrong (``docs/controllers.md`` measures it).
 
 :class:`LawData` is a controller's own workspace (never shared with the plant): the force
 projection, the measured multipliers ``lam = (A A^T)^{-1} A f`` and the split, each one
@@ -202,8 +204,8 @@ class LawData:
         self.n, self.k = n, k
         self.rcond = default_rcond(n, k)
 
-    def _fail(self, st, M, A):
-        raise_status(st, M=M, A=A, where="controller model: ", rcond=self.rcond)
+    def _fail(self, st, M, A, name: str = "M"):
+        raise_status(st, M=M, A=A, name=name, where="controller model: ", rcond=self.rcond)
 
     def force_projection(self, M, A) -> np.ndarray:
         """``P_w = I - A^T (A M^-1 A^T)^-1 A M^-1`` (n, n)."""
@@ -231,7 +233,7 @@ class LawData:
         tp, tf, Pw = np.empty(n), np.empty(n), np.empty((n, n))
         st = hybrid_law_one(M, W, _c(h), A, _c(J), _c(jd), _c(a), _c(mu), self.rcond, tp, tf, Pw)
         if st != OK:
-            self._fail(st, W, A)
+            self._fail(st, W, A, "M" if W is M else "W (the metric)")
         return tp, tf, Pw
 
 

@@ -29,7 +29,7 @@ from ..dynamics.system import ConstrainedSystem
 from ..errors import ActuatorSingularityError, ActuatorSingularityWarning, ConmechError, ShapeError
 from ..linalg import as_matrix, as_vector, default_rcond, qr_pivoted, svd_jacobi, workspace
 from .hybrid import as_gain, check_dimensions, period_array, tracking_errors
-from .interface import check_chart_on_manifold, own_views
+from .interface import check_chart_on_manifold, own_views, require_scleronomic
 from .laws import LawData, evaluate_sample, hybrid_law, terms_then_chart, tracking_accel
 from .reference import as_reference
 
@@ -251,6 +251,7 @@ class MinimalNormTorqueController:
                  on_singular: Literal["raise", "lstsq"] = "raise", compiled: bool = True):
         if not model.is_holonomic:
             raise ValueError("MinimalNormTorqueController needs a holonomic (closed-chain) system")
+        require_scleronomic(model, chart, "MinimalNormTorqueController")
         self.model, self.chart = model, chart
         act = np.asarray(actuated if actuated is not None else model.actuated, dtype=bool)
         if act.shape != (model.n,):

@@ -27,7 +27,7 @@ from .hybrid import (
     check_dimensions,
     measured_lambda,
 )
-from .interface import own_views
+from .interface import own_views, require_scleronomic
 from .laws import LawData, hybrid_step, terms_then_chart
 from .reference import as_reference
 
@@ -55,7 +55,7 @@ class HybridVelocityForceController(CompiledSampleMixin):
         Run a whole sample as one kernel (:func:`conmech.control.laws.hybrid_step` with the basis
         in chart-kernel form) when the model offers ``plant_model()``, the basis ``chart_kernel()``
         and ``lam_d`` is given directly (default); False: the same kernels called one by one.
-    metric : {"model", "identity", "frozen"}, ndarray (n, n) or callable
+    metric : {"model", "identity", "frozen", "gravity"}, ndarray (n, n) or callable
         The metric ``W`` of ``P_w`` (Remark 3; :class:`conmech.control.hybrid.Metric`), the
         model's inertia by default (eq. 21).
     """
@@ -65,6 +65,7 @@ class HybridVelocityForceController(CompiledSampleMixin):
     def __init__(self, model: ConstrainedSystem, basis, Kp, KI, reference, *, lam_d=None, f_d=None,
                  ideal_force_sensor: bool = False, compiled: bool = True, metric="model"):
         check_dimensions(model, basis, "velocity basis")
+        require_scleronomic(model, None, "HybridVelocityForceController")
         self.model, self.basis = model, basis
         self.Kp = as_gain(Kp, basis.m, "Kp")
         self.KI = as_gain(KI, model.k, "KI", allow_zero=True)

@@ -123,6 +123,19 @@ class Chart(ABC):
         """Raise :class:`ChartDomainError` when ``phi`` is outside the domain; return it."""
         return np.asarray(phi, dtype=float)
 
+    #: True for a chart of a moving manifold ``q = psi(phi, t)`` (see :class:`SymbolicChart`).
+    is_rheonomic = False
+    #: The index of the time in ``chart_kernel()``'s parameters (-1: the chart does not move).
+    kernel_time_slot = -1
+
+    def at_time(self, t: float) -> Chart:
+        """This chart at time ``t`` (itself unless it moves)."""
+        return self
+
+    def velocity(self, phi, phidot) -> np.ndarray:
+        """``qdot = J phidot`` (plus ``psi_t`` for a moving chart), shape (n,)."""
+        return self.jacobian(phi) @ np.asarray(phidot, dtype=float)
+
 
 class SymbolicChart(Chart):
     """A chart given by SymPy expressions, compiled to numpy.
@@ -146,6 +159,12 @@ class SymbolicChart(Chart):
         Numeric values of parameters appearing in the expressions.
     period : sequence of float or None, optional
         Period of each coordinate (``2*pi`` for an angle, ``None`` otherwise).
+    time : Symbol, optional
+        The time symbol of a chart of a moving manifold, ``q = psi(phi, t)`` (Remark 2). Then
+        ``qdot = J phidot + psi_t`` and ``qdd = J phidd + Jdot phidot`` with
+        ``Jdot phidot = (dJ/dphi phidot) phidot + 2 J_t phidot + psi_tt`` (what the controllers'
+        feed-forward needs), and ``phidot = phi_q qdot + phi_t``; the time is the last parameter
+        (:meth:`at_time`).
     name : str
         A label used in error messages.
 
@@ -166,6 +185,7 @@ class SymbolicChart(Chart):
         inverse_domain: Sequence[sp.Basic] = (),
         params: Mapping[sp.Symbol, float] | None = None,
         period: Sequence[float | None] | None = None,
+        time: sp.Symbol | None = None,
         name: str = "chart",
     ):
         self.phi_sym = as_symbol_list(phi, "phi")
@@ -180,11 +200,23 @@ class SymbolicChart(Chart):
         params = dict(params or {})
         self.param_sym = sorted(params, key=str)
         self._p = np.array([float(params[s]) for s in self.param_sym])
+        self.time_sym, self.time_slot = time, -1
+        if time is not None:
+            if not isinstance(time, sp.Symbol) or time in params or time in self.phi_sym:
+                raise ValueError(f"time must be a Symbol that is neither a parameter nor a coordinate, got {time!r}")
+            self.param_sym.append(time)
+            self._p = np.append(self._p, 0.0)
+            self.time_slot = len(self.param_sym) - 1
         pd = [sp.Symbol(f"_{s}_dot") for s in self.phi_sym]
         self.J_sym = self.psi_sym.jacobian(self.phi_sym)
         Jdot = sp.Matrix(self.n, self.m, lambda i, j: sum(
             sp.diff(self.J_sym[i, j], self.phi_sym[l]) * pd[l] for l in range(self.m)))
         self.Jdot_phidot_sym = Jdot * sp.Matrix(pd)
+        self._psi_t = None
+        if time is not None:  # a moving manifold: the time terms of qdot and qdd
+            self.Jdot_phidot_sym = (self.Jdot_phidot_sym + 2 * self.J_sym.diff(time) * sp.Matrix(pd)
+                                    + self.psi_sym.diff(time, 2))
+            self._psi_t = lambdify((self.phi_sym, self.param_sym), Vec(self.psi_sym.diff(time)), "psi_t")
         args = (self.phi_sym, self.param_sym)
         self._psi = lambdify(args, Vec(self.psi_sym), "psi")
         self._J = lambdify(args, self.J_sym, "J")
@@ -200,8 +232,11 @@ class SymbolicChart(Chart):
                 raise ShapeError(f"inverse must have {self.m} expressions, got {self.inverse_sym.shape[0]}")
             qd = [sp.Symbol(f"_{s}_dot") for s in self.q_sym]
             dphi = self.inverse_sym.jacobian(self.q_sym)
+            self._phidot_sym = dphi * sp.Matrix(qd)
+            if time is not None:
+                self._phidot_sym = self._phidot_sym + self.inverse_sym.diff(time)
             self._inv = lambdify((self.q_sym, self.param_sym), Vec(self.inverse_sym), "inverse")
-            self._invv = lambdify((self.q_sym, qd, self.param_sym), Vec(dphi * sp.Matrix(qd)), "inverse_velocity")
+            self._invv = lambdify((self.q_sym, qd, self.param_sym), Vec(self._phidot_sym), "inverse_velocity")
             self.inverse_domain_sym = list(inverse_domain)
             self._idom = _margins((self.q_sym, self.param_sym), self.inverse_domain_sym, "inverse_domain")
             self._qd_sym, self._pd_sym, self._dphi_sym = qd, pd, dphi
@@ -302,7 +337,7 @@ class SymbolicChart(Chart):
             from .._jit.codegen import compile_filler
 
             to_q = dict(zip(self.phi_sym, list(self.inverse_sym)))
-            phidot_q = self._dphi_sym * sp.Matrix(self._qd_sym)
+            phidot_q = self._phidot_sym
             to_q.update(dict(zip(self._pd_sym, list(phidot_q))))
             margins = [e.xreplace(to_q) for e in _margin_exprs(self.domain_sym, "domain")]
             margins += _margin_exprs(self.inverse_domain_sym, "inverse_domain")
@@ -314,6 +349,37 @@ class SymbolicChart(Chart):
                                                      ("p", self.param_sym)], outs)
             self.__dict__["_kernel_state"] = (fill, len(margins), has_margins)
         return self.__dict__["_kernel_state"]
+
+    @property
+    def is_rheonomic(self) -> bool:
+        """True for a chart of a moving manifold (``psi(phi, t)``)."""
+        return self.time_sym is not None
+
+    @property
+    def time(self) -> float:
+        """The time the chart is evaluated at."""
+        return float(self._p[self.time_slot]) if self.is_rheonomic else 0.0
+
+    @property
+    def kernel_time_slot(self) -> int:
+        """The index of the time in :meth:`chart_kernel`'s parameters (-1: none)."""
+        return 2 + self.time_slot if self.is_rheonomic else -1
+
+    def velocity(self, phi, phidot) -> np.ndarray:
+        """``qdot = J phidot + psi_t`` (n,)."""
+        qd = self.jacobian(phi) @ as_vector(phidot, "phidot", self.m)
+        return qd + self._psi_t(self.check_domain(phi), self._p) if self._psi_t is not None else qd
+
+    def at_time(self, t: float) -> SymbolicChart:
+        """This chart at time ``t`` (a copy sharing the compiled functions)."""
+        if not self.is_rheonomic:
+            return self
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new.__dict__.pop("_chart_kernel", None)  # its parameters hold the time
+        new._p = self._p.copy()
+        new._p[self.time_slot] = float(t)
+        return new
 
     def inverse(self, q):
         q = self._check_q(q)
@@ -405,6 +471,8 @@ class LinearlyTransformedChart(Chart):
     """
 
     def __init__(self, base: Chart, T):
+        if base.is_rheonomic:
+            raise ValueError("LinearlyTransformedChart of a moving chart (psi(phi, t)) is not supported")
         T = as_matrix(T, "T", base.n, base.n)
         self.base, self.T = base, T
         self.Tinv = np.linalg.solve(T, np.eye(base.n))

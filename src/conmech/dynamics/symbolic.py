@@ -9,6 +9,15 @@ From the kinetic energy ``K(q, v) = 1/2 v^T M(q) v`` (or ``M`` itself), the pote
     A = [dH/dq ; A_nh]
     b = Adot v = d(A v)/dq v
 
+With a time symbol (``time=t``) the holonomic constraints may move, ``H(q, t) = 0`` (Remark 2:
+rheonomic constraints). Then ``A v + a = 0`` with ``a = dH/dt``, and ``A qdd + b = 0`` with::
+
+    b = d(A v + a)/dq v + d(A v + a)/dt
+
+The time is the last entry of the parameter array (:attr:`SymbolicSystem.time_slot`): the
+simulator writes each stage's time there, and :meth:`SymbolicSystem.at_time` gives the model at
+another time (a copy; the model stays immutable).
+
 All matrices are kept symbolically (``M_sym``, ``C_sym``, ...) and generated, with
 common-subexpression elimination, as kernels of ``(q, v, params)`` that fill arrays
 (:mod:`conmech._jit.codegen`): one ``terms`` for ``M, C, N, A, b``, one for ``H`` and one for
@@ -51,6 +60,9 @@ class SymbolicSystem(ConstrainedSystem):
         Rows ``A_nh(q)`` (k_nh, n) with ``A_nh(q) v = 0``.
     params : mapping Symbol -> float, optional
         Numeric values of the model parameters (masses, lengths, gravity ...).
+    time : Symbol, optional
+        The time symbol of rheonomic holonomic constraints ``H(q, t)`` (the mass matrix, the
+        potential and nonholonomic rows may not depend on it).
     name : str
         A label.
 
@@ -71,6 +83,7 @@ class SymbolicSystem(ConstrainedSystem):
         holonomic: Sequence[sp.Expr] | None = None,
         nonholonomic: sp.Matrix | None = None,
         params: Mapping[sp.Symbol, float] | None = None,
+        time: sp.Symbol | None = None,
         name: str = "system",
     ):
         self.q_sym = as_symbol_list(q, "q")
@@ -82,8 +95,16 @@ class SymbolicSystem(ConstrainedSystem):
         self.coordinate_names = tuple(str(s) for s in self.q_sym)
         params = dict(params or {})
         self.param_sym = sorted(params, key=str)
-        self._param_names = [str(s) for s in self.param_sym]
         self._p = np.array([float(params[s]) for s in self.param_sym])
+        self.time_sym = time
+        self.time_slot = -1
+        if time is not None:
+            if not isinstance(time, sp.Symbol) or time in params or time in self.q_sym:
+                raise ValueError(f"time must be a Symbol that is neither a parameter nor a coordinate, got {time!r}")
+            self.param_sym.append(time)
+            self._p = np.append(self._p, 0.0)
+            self.time_slot = len(self.param_sym) - 1
+        self._param_names = [str(s) for s in self.param_sym]
         vv = sp.Matrix(self.v_sym)
         if (kinetic is None) == (mass_matrix is None):
             raise ValueError("give exactly one of kinetic= (an energy) or mass_matrix= (a matrix)")
@@ -115,8 +136,18 @@ class SymbolicSystem(ConstrainedSystem):
         self.n = n
         self.k = self.A_sym.shape[0]
         self.n_holonomic = self.H_sym.shape[0]
-        Av = self.A_sym * vv
+        if time is not None:
+            moving = [name for name, e in (("the mass matrix", self.M_sym), ("the potential", self.V_sym),
+                                           ("the nonholonomic rows", Anh)) if time in e.free_symbols]
+            if moving:
+                raise ValueError(f"{' and '.join(moving)} depend on the time symbol {time}; only the holonomic "
+                                 f"constraints may (H(q, t) = 0)")
+        ah = self.H_sym.diff(time) if (time is not None and self.n_holonomic) else sp.zeros(self.n_holonomic, 1)
+        self.a_sym = ah.col_join(sp.zeros(Anh.shape[0], 1)) if Anh.shape[0] else ah
+        Av = self.A_sym * vv + self.a_sym
         self.b_sym = Av.jacobian(self.q_sym) * vv if self.k else sp.zeros(0, 1)
+        if time is not None and self.k:
+            self.b_sym = self.b_sym + Av.diff(time)
 
     # -- generated kernels -------------------------------------------------------------
     @property
@@ -131,14 +162,19 @@ class SymbolicSystem(ConstrainedSystem):
                                                ("A", self.A_sym), ("b", self.b_sym)])
             hfun = filler_source("hfun", [g[0], g[2]], [("H", self.H_sym if self.n_holonomic else sp.zeros(1, 1))])
             vfun = filler_source("vfun", [g[0], g[2]], [], scalar_return=self.V_sym)
-            mod = compile_fillers("model", [terms, hfun, vfun])
+            fillers = [terms, hfun, vfun]
+            if self.is_rheonomic and self.k:
+                fillers.append(filler_source("afun", [g[0], g[2]], [("a", self.a_sym)]))
+            mod = compile_fillers("model", fillers)
             self.__dict__["_kernel_module"] = mod
         return mod
 
     def plant_model(self):
         """The compiled model for the simulator's RK4 kernels (see
         :class:`conmech.simulation.plants.PlantModel`)."""
-        return PlantModel(self._kernels.terms, self._kernels.hfun, self._p)
+        mod = self._kernels
+        afun = mod.afun if (self.is_rheonomic and self.k) else None
+        return PlantModel(mod.terms, mod.hfun, self._p, velocity_bias=afun, time_slot=self.time_slot)
 
     def _constraint_jacobian_derivative(self):
         if not hasattr(self, "_dA"):
@@ -160,6 +196,32 @@ class SymbolicSystem(ConstrainedSystem):
                     "kinetic must be homogeneous quadratic in v (K = 1/2 v^T M v); it has other terms "
                     f"(residual {float(val):.3e} at a random point)"
                 )
+
+    # -- time (Remark 2) ------------------------------------------------------------------
+    @property
+    def is_rheonomic(self) -> bool:
+        return self.time_sym is not None
+
+    @property
+    def time(self) -> float:
+        return float(self._p[self.time_slot]) if self.is_rheonomic else 0.0
+
+    def at_time(self, t: float) -> SymbolicSystem:
+        """This model with its constraints at time ``t`` (a copy sharing the compiled kernels)."""
+        if not self.is_rheonomic:
+            return self
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new._p = self._p.copy()
+        new._p[self.time_slot] = float(t)
+        return new
+
+    def constraint_velocity_bias(self, q) -> np.ndarray:
+        if not (self.is_rheonomic and self.k):
+            return np.zeros(self.k)
+        a = np.empty(self.k)
+        self._kernels.afun(np.ascontiguousarray(q, dtype=float), self._p, a)
+        return a
 
     # -- parameters ------------------------------------------------------------------
     @property

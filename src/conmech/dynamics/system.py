@@ -76,6 +76,12 @@ class PlantModel:
         SE(3)): ``rate(q, v, p, qdot)`` fills ``qdot`` (nq,), ``retract(q, dv, p, out)`` fills
         ``q (+) dv`` (nq,), ``normalize(q, p)`` projects ``q`` back onto the manifold in place.
         None: ``qdot = v``, ``q + dv``, nothing.
+    velocity_bias : Kernel, optional
+        ``afun(q, p, a)``: fills the velocity term ``a`` (k,) of rheonomic constraints
+        ``A(q, t) v + a(q, t) = 0``; None: ``a = 0``.
+    time_slot : int
+        The index of the time ``t`` in ``params`` for a rheonomic model (the simulator writes each
+        stage's time there, in its own copy); -1: the model does not depend on time.
     """
 
     terms: Any
@@ -84,6 +90,8 @@ class PlantModel:
     rate: Any = None
     retract: Any = None
     normalize: Any = None
+    velocity_bias: Any = None
+    time_slot: int = -1
 
 
 class DataViews:
@@ -223,6 +231,28 @@ class ConstrainedSystem(ABC):
     def retract(self, q, dv) -> np.ndarray:
         """``q (+) dv``: move by a velocity-space increment (default ``q + dv``)."""
         return q + dv
+
+    # -- rheonomic constraints (Remark 2) ----------------------------------------------
+    @property
+    def is_rheonomic(self) -> bool:
+        """True when the constraints depend on time: ``H(q, t) = 0``, ``A(q, t) v + a(q, t) = 0``
+        (a moving surface). The system is then one fixed at a time, :attr:`time`; :meth:`at_time`
+        gives it at another (the model stays immutable)."""
+        return False
+
+    @property
+    def time(self) -> float:
+        """The time ``t`` the constraints are evaluated at (0 for a scleronomic system)."""
+        return 0.0
+
+    def at_time(self, t: float) -> ConstrainedSystem:
+        """This system with its constraints at time ``t`` (itself when they do not depend on time)."""
+        return self
+
+    def constraint_velocity_bias(self, q) -> np.ndarray:
+        """``a(q, t)`` (k,) of ``A(q, t) v + a(q, t) = 0`` (``dH/dt`` for holonomic rows); zero for
+        scleronomic constraints."""
+        return np.zeros(self.k)
 
     # -- derived conveniences -------------------------------------------------------
     @property
@@ -394,6 +424,8 @@ class LinearlyTransformedSystem(ConstrainedSystem):
     """
 
     def __init__(self, base: ConstrainedSystem, T):
+        if base.is_rheonomic:
+            raise ValueError("LinearlyTransformedSystem of a rheonomic system (moving constraints) is not supported")
         T = as_matrix(T, "T", base.n, base.n)
         if T.ndim != 2:
             raise ShapeError(f"T must have shape ({base.n}, {base.n}), got {T.shape}")

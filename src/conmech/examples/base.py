@@ -17,7 +17,7 @@ from ..control.analysis import linear_error_response
 from ..simulation.result import SimulationResult
 
 __all__ = ["Example", "ExampleOutput", "register", "EXAMPLES", "declare", "COMMON_UNITS", "HEADLINE",
-           "eq22_deviation"]
+           "eq22_deviation", "BASELINES", "baseline_kinds", "controller_table"]
 
 #: Units of the figures every run's metrics have ("-": dimensionless).
 COMMON_UNITS = {"simulated_time": "s", "wall_time": "s", "wall_time_total": "s", "control_period": "s",
@@ -31,6 +31,50 @@ _ERRORS = ("final", "rms_last_half", "max")
 HEADLINE = ("simulated_time", "wall_time_total", "real_time_factor", "constraint_violation_max",
             "energy_drift_relative", "position_error_final", "position_error_rms_last_half",
             "force_error_final", "force_error_rms_last_half")
+
+
+#: The baseline controllers an arm example can run beside ``[controller]`` with the same gains (its
+#: file's ``baseline``): ``controller.kind`` -> (label in metrics and run names, label in figures).
+BASELINES = {"raibert-craig": ("raibert_craig", "Raibert-Craig"),
+             "operational-space": ("operational_space", "operational space (Khatib)")}
+
+
+def baseline_kinds(sc) -> list[str]:
+    """The baselines of a scenario's ``baseline`` key: one of :data:`BASELINES`, ``"both"`` or
+    ``"none"`` (a :class:`~conmech.scenario.ScenarioError` names the key otherwise)."""
+    value = sc.get("baseline", "none")
+    if value == "both":
+        return list(BASELINES)
+    if value == "none":
+        return []
+    if value not in BASELINES:
+        allowed = ", ".join(repr(b) for b in (*BASELINES, "both", "none"))
+        raise sc.fail("baseline", f"= {value!r}: must be one of {allowed}")
+    return [value]
+
+
+def controller_table(results: dict, main_label: str) -> list[dict]:
+    """One row per run (``main`` labelled ``main_label``): the RMS of the chart error's norm ``|e|``
+    over the whole run and over its second half (as the run's metrics), and of the force error's
+    norm ``|lam - lam_d|`` likewise.
+
+    Returns
+    -------
+    list of dict
+        ``controller``, ``position_error_rms``, ``position_error_rms_last_half`` (the chart's units),
+        ``force_error_rms``, ``force_error_rms_last_half`` (the multipliers' units).
+    """
+    rows = []
+    for label, r in results.items():
+        half = r.t >= 0.5 * r.t[-1]
+        e2 = np.sum(r.signals["e"] ** 2, axis=1)
+        f2 = np.sum((r.lam - r.signals["lam_d"]) ** 2, axis=1)
+        rows.append({"controller": main_label if label == "main" else label,
+                     "position_error_rms": float(np.sqrt(np.mean(e2))),
+                     "position_error_rms_last_half": float(np.sqrt(np.mean(e2[half]))),
+                     "force_error_rms": float(np.sqrt(np.mean(f2))),
+                     "force_error_rms_last_half": float(np.sqrt(np.mean(f2[half])))})
+    return rows
 
 
 def declare(metrics: dict[str, Any], *, constraint: str, position: str | None = None, force: str | None = None,

@@ -11,8 +11,9 @@ RK4 with projection stabilization.
 
 Registered runs: ``ellipse`` (paper's setting, x-chart), ``ellipse-loop`` (three full
 revolutions with the angle chart), ``ellipse-mismatch`` (plant masses +20 %, sensor noise,
-K_I on and off), ``ellipse-compare`` (geometric vs Raibert–Craig vs computed torque under
-linear changes of joint coordinates q' = T q).
+K_I on and off), ``ellipse-rotating`` (the ellipse turning at 0.5 rad/s: a rheonomic constraint,
+Remark 2), ``ellipse-compare`` (geometric vs Raibert–Craig vs computed torque vs Khatib's
+operational-space controller under linear changes of joint coordinates q' = T q).
 """
 
 from __future__ import annotations
@@ -21,10 +22,11 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..control.operational_space import LinearTask
 from ..dynamics.chart import LinearlyTransformedChart
 from ..dynamics.system import LinearlyTransformedSystem
 from ..scenario import Scenario, builtin
-from ..scenario.build import Built, build, make_controller, simulate_scenario
+from ..scenario.build import Built, build, make_controller, plant_inertia_of, simulate_scenario
 from .base import ExampleOutput, declare, eq22_deviation, register
 from .plotting import figure, save, semilog_violation, wrap_periodic
 from .scenes import ellipse_scene
@@ -47,7 +49,10 @@ def transformed(sc: Scenario, b: Built, T, kind: str | None = None) -> Built:
     (``kind``: another law of ``[controller]``'s gains, for the comparison)."""
     model, plant = LinearlyTransformedSystem(b.model, T), LinearlyTransformedSystem(b.plant, T)
     ch = LinearlyTransformedChart(b.chart, T)
-    ctrl = make_controller(sc, model, ch, None, b.reference, b.lam_d, kind)
+    # the operational-space law's task: the end point, x = q + (x0, y0) = T^-1 q' + (x0, y0)
+    task = LinearTask(ch.Tinv, _centre(sc))
+    ctrl = make_controller(sc, model, ch, None, b.reference, b.lam_d, kind, task=task,
+                           plant_inertia=plant_inertia_of(plant))
     return replace(b, model=model, plant=plant, chart=ch, controller=ctrl, q0=T @ b.q0, v0=T @ b.v0)
 
 
@@ -154,6 +159,39 @@ def run_loop(sc: Scenario, progress: bool = False) -> ExampleOutput:
         res, *_centre(sc), "ellipse-loop: around the whole ellipse"))
 
 
+def _plot_rotating(runs, metrics, out):
+    res = runs["main"]
+    par = metrics["settings"]["system"]["parameters"]
+    x0, y0, omega = par["x0"], par["y0"], par["omega"]
+    files = _fig5(res, out, "ellipse_rotating", "s_d (wrapped)", "s", periodic=True)
+    fig, ax = figure(1, 2, figsize=(10, 4))
+    x, y = res.q[:, 0] + x0, res.q[:, 1] + y0
+    c, s = np.cos(omega * res.t), np.sin(omega * res.t)
+    ax[0, 0].plot(x, y, lw=0.8)
+    ax[0, 0].set_title("end-point path in the world")
+    ax[0, 1].plot(c * x + s * y, -s * x + c * y, lw=0.8)
+    ax[0, 1].set_title("in the turning ellipse's axes (x', y')")
+    for a, lx, ly in ((ax[0, 0], "x", "y"), (ax[0, 1], "x'", "y'")):
+        a.set_aspect("equal")
+        a.set_xlabel(f"{lx} [m]")
+        a.set_ylabel(f"{ly} [m]")
+    files.append(save(fig, out / "ellipse_rotating_path.png"))
+    return files
+
+
+@register("ellipse-rotating", "Remark 2: Example 2 on an ellipse turning at 0.5 rad/s (a rheonomic constraint)",
+          reference="Liu & Li 2002, Remark 2 (rheonomic constraints), on Example 2", replot=_plot_rotating)
+def run_rotating(sc: Scenario, progress: bool = False) -> ExampleOutput:
+    res = simulate_scenario(sc, progress=progress)
+    metrics = res.metrics()
+    metrics.update(_eq22_metrics(res, sc))
+    metrics["settings"] = sc.to_dict()
+    declare(metrics, constraint="m^2", position="rad", force="N/m",
+            extra={"eq22_max_deviation": "rad", "eq22_relative_deviation": "-"},
+            targets={**ELLIPSE_TARGETS, "velocity_violation_max": ("<=", 1e-9)})
+    return ExampleOutput({"main": res}, metrics)  # no replay: the 3-D scene draws a fixed ellipse
+
+
 def mismatch_runs(sc: Scenario, progress: bool = False) -> dict:
     """The mismatch scenario as given (K_I on) and with ``controller.ki = 0`` (K_I off)."""
     return {label: simulate_scenario(s, progress=progress, description=f"ellipse-mismatch {label}")
@@ -198,7 +236,8 @@ def run_mismatch(sc: Scenario, progress: bool = False) -> ExampleOutput:
 
 
 #: The controllers of the comparison: run label -> [controller] kind.
-COMPARED = {"geometric": "hybrid", "raibert_craig": "raibert-craig", "computed_torque": "computed-torque"}
+COMPARED = {"geometric": "hybrid", "raibert_craig": "raibert-craig", "computed_torque": "computed-torque",
+            "operational_space": "operational-space"}
 
 
 def comparison_runs(sc: Scenario, progress: bool = False) -> dict:
@@ -242,7 +281,8 @@ def _plot_compare(runs, metrics, out):
     return [save(fig, out / "ellipse_compare.png")]
 
 
-@register("ellipse-compare", "Example 2: geometric vs Raibert-Craig vs computed torque under q' = T q",
+@register("ellipse-compare", "Example 2: geometric vs Raibert-Craig vs computed torque vs operational space under "
+                             "q' = T q",
           reference="Liu & Li 2002, Sec. I and III (coordinate invariance)",
           replot=_plot_compare)
 def run_compare(sc: Scenario, progress: bool = False) -> ExampleOutput:
@@ -253,16 +293,17 @@ def run_compare(sc: Scenario, progress: bool = False) -> ExampleOutput:
         print(f"{r['controller']:18s} {r['coordinates']:9s} {r['position_error_rms']:12.4e} "
               f"{r['force_error_rms']:14.4e}")
     metrics = {"table": rows, "settings": sc.to_dict()}
-    for ctrl in ("geometric", "raibert_craig", "computed_torque"):
+    for ctrl in COMPARED:
         pe = [r["position_error_rms"] for r in rows if r["controller"] == ctrl]
         fe = [r["force_error_rms"] for r in rows if r["controller"] == ctrl]
         metrics[f"{ctrl}_position_rms_spread"] = float(max(pe) - min(pe))
         metrics[f"{ctrl}_force_rms_spread"] = float(max(fe) - min(fe))
 
     main = next(iter(runs.values()))
-    declare(metrics, constraint="m^2", extra={f"{c}_{q}_rms_spread": u for c in ("geometric", "raibert_craig",
-                                                                               "computed_torque")
+    declare(metrics, constraint="m^2", extra={f"{c}_{q}_rms_spread": u for c in COMPARED
                                               for q, u in (("position", "m"), ("force", "N/m"))},
-            targets={"geometric_position_rms_spread": ("<=", 1e-10), "geometric_force_rms_spread": ("<=", 1e-10)})
+            targets={"geometric_position_rms_spread": ("<=", 1e-10), "geometric_force_rms_spread": ("<=", 1e-10),
+                     "operational_space_position_rms_spread": ("<=", 1e-10),
+                     "operational_space_force_rms_spread": ("<=", 1e-10)})
     return ExampleOutput(runs, metrics, scene=lambda: ellipse_scene(
         main, *_centre(sc), f"{main.info.get('description', 'ellipse')} (first run)"))

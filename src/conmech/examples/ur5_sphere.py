@@ -15,11 +15,13 @@ on. Needs the 'pinocchio' extra.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from ..scenario import Scenario, builtin, from_settings
 from ..scenario.build import Built, build, make_controller, make_reference, simulate_scenario, sphere_constraint
-from .base import ExampleOutput, declare, eq22_deviation, register
+from .base import BASELINES, ExampleOutput, baseline_kinds, controller_table, declare, eq22_deviation, register
 from .plotting import figure, save
 from .sphere import arm_joint_torques, eta_response, gap_panel
 
@@ -112,7 +114,7 @@ def eq30_torques(sc: Scenario, built: Built, res) -> tuple[np.ndarray, np.ndarra
     center, rho = sphere_of(sc)
     ee = RigidBody(float(sc["eq30.mass"]), sc.array("eq30.inertia"), gravity=float(sc["eq30.gravity"]),
                    constraints=[FlatFingerOnSphere(center, rho)])
-    law = make_controller(sc, ee, chart.contact, None, built.reference, built.lam_d, kind="hybrid")
+    law = make_controller(sc, ee, chart.contact, None, built.reference, built.lam_d, kind="hybrid", metric="model")
     Js = np.empty((res.t.shape[0], 6, 6))
     F = np.empty((res.t.shape[0], 6))
     cond = np.empty(res.t.shape[0])
@@ -209,6 +211,22 @@ def _plot_ur5(runs, metrics, out):
     ax[0, 0].set_ylabel("tau [N m]")
     gap_panel(ax[0, 1], res)
     files.append(save(fig, out / "ur5_sphere_torques.png"))
+    if len(runs) > 1:
+        names = {"main": "geometric (eq. 20)", **dict(BASELINES.values())}
+        fig, ax = figure(1, 2, figsize=(12, 3.6))
+        for label, r in runs.items():
+            e = np.linalg.norm(r.signals["e"], axis=1)
+            ax[0, 0].semilogy(r.t, np.maximum(e, 1e-12), label=names[label], lw=0.9)
+            ax[0, 1].semilogy(r.t[1:], np.maximum(np.abs(r.lam[1:, 0] - r.signals["lam_d"][1:, 0]), 1e-12),
+                              label=names[label], lw=0.9)
+        ax[0, 0].set_title("chart error |eta - eta_d| (rad and m mixed)")
+        ax[0, 0].set_ylabel("|e| [rad, m]")
+        ax[0, 1].set_title("normal-force error |lambda - lambda_d| [N]")
+        ax[0, 1].set_ylabel("|lambda - lambda_d| [N]")
+        for a in ax[0]:
+            a.legend(fontsize=7)
+            a.set_xlabel("t [s]")
+        files.append(save(fig, out / "ur5_sphere_controllers.png"))
     return files
 
 
@@ -217,6 +235,11 @@ def _plot_ur5(runs, metrics, out):
 def run_ur5(sc: Scenario, progress: bool = False) -> ExampleOutput:
     b = build(sc)
     res = simulate_scenario(sc, b, progress=progress, description="ur5-sphere")
+    results = {"main": res}
+    for kind in baseline_kinds(sc):
+        key = BASELINES[kind][0]
+        bb = replace(b, controller=make_controller(sc, b.model, b.chart, b.basis, b.reference, b.lam_d, kind))
+        results[key] = simulate_scenario(sc, bb, progress=progress, description=kind)
     tau30, conds = eq30_torques(sc, b, res)
     metrics = res.metrics()
     metrics["eq30_vs_eq20_torque_rms"] = float(np.sqrt(np.mean((tau30 - res.tau) ** 2)))
@@ -225,11 +248,16 @@ def run_ur5(sc: Scenario, progress: bool = False) -> ExampleOutput:
     metrics["arm_jacobian_condition_max"] = float(np.max(conds))
     metrics["joint_torque_max_abs"] = np.abs(res.tau).max(axis=0).tolist()
     metrics["settings"] = sc.to_dict()
+    if len(results) > 1:
+        metrics["comparison"] = controller_table(results, "geometric")
+        for key in list(results)[1:]:
+            metrics[key] = {k: v for k, v in results[key].metrics().items() if k != "controller"}
+            declare(metrics[key], constraint="m", position="rad, m", force="N")
 
     declare(metrics, constraint="m", position="rad, m", force="N",
             extra={"eq30_vs_eq20_torque_rms": "N m", "eq20_torque_rms": "N m", "eq22_max_deviation": "rad, m",
                    "arm_jacobian_condition_max": "-", "joint_torque_max_abs": "N m"},
             targets={"constraint_violation_max": ("<=", 1e-10), "position_error_final": ("<=", 5e-3),
                      "force_error_final": ("<=", 1e-3), "eq22_max_deviation": ("<=", 1e-3)})
-    return ExampleOutput({"main": res}, metrics, scene=lambda: arm_on_sphere_scene(
+    return ExampleOutput(results, metrics, scene=lambda: arm_on_sphere_scene(
         sc, res, b.plant.model, "ur5-sphere: hybrid position/force control"))

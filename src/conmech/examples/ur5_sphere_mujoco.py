@@ -11,8 +11,9 @@ The settings live in the shipped scenario file ``ur5-sphere-mujoco.toml``
 
 Reported: position error along the sphere (distance of the contact point to its desired
 point), the tool-side contact-point error, the normal-force error, contact-loss events,
-the penetration depth; the Euclidean Raibert–Craig baseline (same gains) on the same plant
-beside it (the file's ``baseline``; ``"none"`` runs ``[controller]`` alone). The robustness
+the penetration depth; the Euclidean Raibert–Craig baseline and Khatib's operational-space
+controller (same gains) on the same plant beside it (the file's ``baseline``: ``"both"``, one of
+them, or ``"none"`` for ``[controller]`` alone). The robustness
 sweep over model mass error, sensor noise, contact stiffness, control period and joint
 damping, with seeds, is the shipped sweep file ``ur5-sphere-mujoco-sweep``
 (``conmech sweep ur5-sphere-mujoco-sweep``, :mod:`conmech.sweep`). "After the transient"
@@ -28,7 +29,7 @@ import numpy as np
 
 from ..scenario import Scenario
 from ..scenario.build import build, make_controller, simulate_scenario
-from .base import ExampleOutput, declare, register
+from .base import BASELINES, ExampleOutput, baseline_kinds, declare, register
 from .plotting import figure, save
 from .ur5_sphere import arm_on_sphere_scene, lam_d_of, scenario_of
 
@@ -36,8 +37,6 @@ from .ur5_sphere import arm_on_sphere_scene, lam_d_of, scenario_of
 #: lambda_d, and the RMS surface position error [m].
 FORCE_TARGET_RELATIVE, POSITION_TARGET = 0.05, 1e-3
 
-#: The baselines a run can have beside ``[controller]`` (the file's ``baseline``).
-BASELINES = ("raibert-craig", "none")
 
 
 def force_target(lam_d: float) -> float:
@@ -58,9 +57,9 @@ def run_case(sc: Scenario, controller: str | None = None, progress: bool = False
     ----------
     sc : Scenario
         A MuJoCo-plant scenario (``ur5-sphere-mujoco`` with overrides, say).
-    controller : {None, "raibert-craig"}
-        None: the scenario's ``[controller]`` (eq. 20 in the shipped file); ``"raibert-craig"``: the
-        Raibert–Craig baseline with the same gains.
+    controller : {None, "raibert-craig", "operational-space"}
+        None: the scenario's ``[controller]`` (eq. 20 in the shipped file); a baseline of
+        :data:`conmech.examples.base.BASELINES` with the same gains.
     progress : bool
         Show a progress bar.
     description : str, optional
@@ -74,8 +73,9 @@ def run_case(sc: Scenario, controller: str | None = None, progress: bool = False
     chart : ArmContactChart
     plant : MujocoPlant
     """
-    if controller not in (None, "raibert-craig"):
-        raise ValueError(f"controller must be None ([controller]) or 'raibert-craig', got {controller!r}")
+    if controller is not None and controller not in BASELINES:
+        raise ValueError(f"controller must be None ([controller]) or one of {', '.join(map(repr, BASELINES))}, got "
+                         f"{controller!r}")
     b = build(sc)
     if controller is not None:
         b = replace(b, controller=make_controller(sc, b.model, b.chart, b.basis, b.reference, b.lam_d,
@@ -175,7 +175,7 @@ def mujoco_scene(sc: Scenario, res, plant, title: str):
 def _plot_mujoco(runs, metrics, out):
     main = metrics.get("settings", {}).get("controller", {}).get("kind", "hybrid")
     label = {"hybrid": "geometric (eq. 20)"}.get(main, main)
-    pairs = [(runs["main"], label)] + ([(runs["raibert_craig"], "Raibert-Craig")] if "raibert_craig" in runs else [])
+    pairs = [(runs["main"], label)] + [(runs[key], name) for key, name in BASELINES.values() if key in runs]
     res = runs["main"]
     chart = build(scenario_of(metrics)).chart
     f_target, p_target = (metrics["thresholds"][k] for k in ("normal_force_error_rms", "surface_position_error_rms"))
@@ -204,24 +204,24 @@ def _plot_mujoco(runs, metrics, out):
     return [save(fig, out / "ur5_sphere_mujoco.png")]
 
 
-@register("ur5-sphere-mujoco", "ur5-sphere with MuJoCo as the plant (soft contact), beside Raibert-Craig",
+@register("ur5-sphere-mujoco",
+          "ur5-sphere with MuJoCo as the plant (soft contact), beside Raibert-Craig and Khatib's OSC",
           reference="issue 7: Example 3 on a UR5 against an independent engine",
           replot=_plot_mujoco)
 def run_mujoco(sc: Scenario, progress: bool = False) -> ExampleOutput:
-    baseline = sc.get("baseline", "raibert-craig")
-    if baseline not in BASELINES:
-        raise sc.fail("baseline", f"= {baseline!r}: must be one of {', '.join(repr(b) for b in BASELINES)}")
+    baselines = baseline_kinds(sc)
     kind = sc.get("controller.kind", "hybrid")
     res, m_main, _, plant = run_case(sc, None, progress, description=kind)
     f_target = force_target(lam_d_of(sc))
     metrics = res.metrics()
     metrics.update(m_main)
     results = {"main": res}
-    if baseline != "none":
-        res_rc, m_rc, _, _ = run_case(sc, baseline, progress, description=baseline)
-        metrics["raibert_craig"] = {**{k: v for k, v in res_rc.metrics().items() if k != "controller"}, **m_rc}
-        declare(metrics["raibert_craig"], constraint="m", position="rad, m", force="N", extra=MUJOCO_UNITS)
-        results["raibert_craig"] = res_rc
+    for baseline in baselines:
+        key = BASELINES[baseline][0]
+        res_b, m_b, _, _ = run_case(sc, baseline, progress, description=baseline)
+        metrics[key] = {**{k: v for k, v in res_b.metrics().items() if k != "controller"}, **m_b}
+        declare(metrics[key], constraint="m", position="rad, m", force="N", extra=MUJOCO_UNITS)
+        results[key] = res_b
     metrics["plant"] = res.info["plant"]
     metrics["settings"] = sc.to_dict()
     declare(metrics, constraint="m", position="rad, m", force="N", extra=MUJOCO_UNITS,

@@ -33,6 +33,7 @@ from ..simulation.result import SimulationResult
 from .schema import Scenario, ScenarioError
 
 __all__ = ["Built", "build", "simulate_scenario", "make_controller", "make_reference", "sphere_constraint",
+           "plant_inertia_of",
            "load_callable", "MODELS"]
 
 
@@ -130,6 +131,8 @@ def _ellipse_charts(sc, system, params):
     from ..models.ellipse import ellipse_angle_chart, ellipse_x_chart
 
     geo = {k: params[k] for k in ("x0", "y0") if k in params}
+    if params.get("omega"):  # a turning ellipse: only the angle chart follows it
+        return {"angle": lambda: ellipse_angle_chart(**geo, omega=params["omega"])}
     return {"x": lambda: ellipse_x_chart(**geo), "angle": lambda: ellipse_angle_chart(**geo)}
 
 
@@ -440,15 +443,20 @@ def _newton_scale(sc: Scenario, system, q0) -> np.ndarray:
     return row_force_scale(t.A)
 
 
-def make_controller(sc: Scenario, model, chart, basis, ref, lam_d, kind: str | None = None, *, plant_inertia=None):
+def make_controller(sc: Scenario, model, chart, basis, ref, lam_d, kind: str | None = None, *, plant_inertia=None,
+                    task=None, metric=None):
     """The controller of ``[controller]`` (or of ``kind``: a baseline on the same gains) for a
     model, chart or velocity basis, reference and force reference; ``plant_inertia`` (a function
-    ``q -> M_plant(q)``) serves ``controller.metric = "plant"``."""
+    ``q -> M_plant(q)``) serves ``controller.metric = "plant"``; ``task`` the operational
+    coordinates of ``operational-space`` (default: the pose of the first constraint's frame on a
+    robot, else the joint coordinates); ``metric`` overrides ``controller.metric`` (the hybrid
+    laws only)."""
     kind = kind or sc.get("controller.kind", "hybrid" if ref is not None else "none")
     if kind == "none":
         return None
     from ..control.baselines import ComputedTorqueController, RaibertCraigController
     from ..control.hybrid import HybridPositionForceController
+    from ..control.operational_space import OperationalSpaceController
     from ..control.redundant import MinimalNormTorqueController
     from ..control.velocity_force import HybridVelocityForceController
 
@@ -457,13 +465,14 @@ def make_controller(sc: Scenario, model, chart, basis, ref, lam_d, kind: str | N
     kp, kv, ki = (np.asarray(sc[f"controller.{g}"], float) if f"controller.{g}" in sc else None
                   for g in ("kp", "kv", "ki"))
     need = {"hybrid": ("kp", "kv", "ki"), "raibert-craig": ("kp", "kv", "ki"), "computed-torque": ("kp", "kv"),
-            "min-norm": ("kp", "kv"), "velocity-force": ("kp", "ki")}[kind]
+            "min-norm": ("kp", "kv"), "velocity-force": ("kp", "ki"), "operational-space": ("kp", "kv", "ki")}[kind]
     for g in need:
         sc[f"controller.{g}"]  # a missing gain names itself
-    if kind in ("hybrid", "raibert-craig", "velocity-force") and lam_d is None:
+    if kind in ("hybrid", "raibert-craig", "velocity-force", "operational-space") and lam_d is None:
         raise sc.fail("force.lambda", f"(or force.newtons) is needed by controller.kind = {kind!r}")
-    metric = sc.get("controller.metric", "model")  # the hybrid laws' (a baseline of the same file ignores it)
-    if metric == "plant":
+    # the hybrid laws' metric (a baseline of the same file ignores it)
+    metric = metric if metric is not None else sc.get("controller.metric", "model")
+    if metric == "plant" and kind in ("hybrid", "velocity-force"):
         if plant_inertia is None:
             raise sc.fail("controller.metric", "= 'plant' needs the scenario's plant (build the scenario with build())")
         metric = plant_inertia
@@ -476,11 +485,28 @@ def make_controller(sc: Scenario, model, chart, basis, ref, lam_d, kind: str | N
             return ComputedTorqueController(model, chart, kp, kv, ref, lam_d=lam_d)
         if kind == "min-norm":
             return MinimalNormTorqueController(model, chart, kp, kv, ref)
+        if kind == "operational-space":
+            return OperationalSpaceController(model, chart, task if task is not None else default_task(model), kp, kv,
+                                              ki, ref, lam_d=lam_d, KF=np.asarray(sc.get("controller.kf", 0.0), float))
         return HybridVelocityForceController(model, basis, kp, ki, ref, lam_d=lam_d, metric=metric)
     except (ValueError, TypeError) as exc:
         if isinstance(exc, ScenarioError):
             raise
         raise sc.fail("controller", f"({kind}): {exc}") from None
+
+
+def default_task(model):
+    """The operational coordinates a scenario's ``operational-space`` controller takes: the pose of
+    the first constraint's frame on a robot (:class:`conmech.backends.pinocchio.FrameTask`), else
+    the joint coordinates themselves (:class:`conmech.control.operational_space.LinearTask`)."""
+    from ..control.operational_space import LinearTask
+
+    frame = next((c.frame for c in getattr(model, "constraints", ()) if hasattr(c, "frame")), None)
+    if hasattr(model, "model") and frame is not None:
+        from ..backends.pinocchio import FrameTask
+
+        return FrameTask(model, frame)
+    return LinearTask(np.eye(model.n))
 
 
 def _plant_inertia(sc: Scenario, system, plant):
@@ -494,9 +520,13 @@ def _plant_inertia(sc: Scenario, system, plant):
 
         plant = PinocchioSystem(scaled_masses(system.model, float(sc.get("plant.mass_scale", 1.0))),
                                 system.constraints)
-    view = plant.with_data(plant.create_data())
-    zero = np.zeros(view.n)
-    return lambda q: view.terms(q, zero).M
+    return plant_inertia_of(plant)
+
+
+def plant_inertia_of(plant):
+    """``q -> M(q)`` of a plant system (``controller.metric = "plant"``): its ``mass_matrix``, which
+    evaluates on the calling thread's own data (no state shared with the plant's run)."""
+    return plant.mass_matrix
 
 
 def _plant(sc: Scenario, model, params: dict, system_maker):
@@ -597,6 +627,8 @@ def build(sc: Scenario) -> Built:
         v0 = _vector(sc, "system.v0", system.n)
     elif basis is not None and ref is not None:
         v0 = basis.jacobian(q0) @ (ref(0.0).pos + _vector(sc, "task.velocity_offset", basis.m, 0.0))
+    elif chart is not None and chart.is_rheonomic:  # at rest in the chart: moving with the manifold
+        v0 = chart.velocity(chart.inverse(q0), np.zeros(chart.m))
     else:
         v0 = np.zeros(system.n)
     lam_d, force_note = _lam_d(sc, model, q0)

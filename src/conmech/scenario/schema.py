@@ -99,8 +99,8 @@ SCHEMA: tuple[Key, ...] = (
     _k("system.robot", "str", "An example-robot-data robot loaded into Pinocchio (`ur5`, `panda`, ...)."),
     _k("system.urdf", "str", "A URDF file loaded into Pinocchio (relative to the scenario file)."),
     _k("system.parameters", "table", "Keyword arguments of the model function: `ellipse-robot` (m1, m2, x0, y0, "
-       "g), `spherical-pendulum` (m, r, g), `rigid-body` (mass, inertia, gravity), `closed-chain` (gravity), or "
-       "your function's."),
+       "g, omega: the ellipse turning at omega rad/s, a rheonomic constraint), `spherical-pendulum` (m, r, g), "
+       "`rigid-body` (mass, inertia, gravity), `closed-chain` (gravity), or your function's."),
     _k("system.chains[].base", "vector", "Closed chain: the base joint's position in the plane.", "m"),
     _k("system.chains[].links", "vector", "Closed chain: link lengths.", "m", ">0"),
     _k("system.chains[].masses", "vector", "Closed chain: link masses.", "kg", ">0"),
@@ -170,12 +170,16 @@ SCHEMA: tuple[Key, ...] = (
     _k("force.phase", "vector", "`harmonic`: phase per row.", "rad"),
     # controller
     _k("controller.kind", "str", "The control law: `hybrid` (eq. 20), `velocity-force` (eq. 21), `min-norm` "
-       "(eqs. 36-38), `raibert-craig`, `computed-torque`, `none` (zero torque).",
-       choices=("hybrid", "velocity-force", "min-norm", "raibert-craig", "computed-torque", "none")),
+       "(eqs. 36-38), `raibert-craig`, `computed-torque`, `operational-space` (Khatib's, in the pose of the first "
+       "constraint's frame on a robot, else in the joint coordinates), `none` (zero torque).",
+       choices=("hybrid", "velocity-force", "min-norm", "raibert-craig", "computed-torque", "operational-space",
+                "none")),
     _k("controller.kp", "gain", "Position gain K_p (or the velocity gain of `velocity-force`); a number, a "
        "diagonal, or a symmetric positive-definite matrix.", "1/s^2", ">=0"),
     _k("controller.kv", "gain", "Velocity gain K_v.", "1/s", ">=0"),
     _k("controller.ki", "gain", "Force-integral gain K_I (0 turns the integral off).", "1/s", ">=0"),
+    _k("controller.kf", "gain", "`operational-space` (also as an example's baseline beside `hybrid`): the "
+       "proportional force gain K_F (dimensionless; default 0).", "", ">=0"),
     _k("controller.metric", "str", "`hybrid`, `velocity-force`: the metric W of the projection P_w (Remark 3): "
        "`model` (the model's inertia M(q): eqs. 20/21), `identity` (Euclidean in the joint coordinates), "
        "`frozen` (M at the first sample), `gravity` (the gravity-blind metric: a gravity-model error does not "
@@ -493,12 +497,13 @@ def _fail(where: _Where, path: str, msg: str) -> ScenarioError:
 def _any_example_may_hold(pat: str, allowed: Mapping[str, str]) -> bool:
     """Keys an example's file may hold beyond its shipped file's: ``seed``, the ``[sweep]`` section,
     ``task.offset_spread`` where the example starts from ``task.offset`` or ``task.start``, and
-    ``plant.mass_scale`` where it runs a robot, ``controller.metric`` where it has a controller."""
+    ``plant.mass_scale`` where it runs a robot, ``controller.metric`` and ``controller.kf`` where it has a
+    controller."""
     starts = {"task.offset", "task.start"} & set(allowed)
     robot = {"system.robot", "system.urdf"} & set(allowed)
     return (pat == "seed" or pat.startswith("sweep.") or (pat == "task.offset_spread" and bool(starts))
             or (pat == "plant.mass_scale" and bool(robot))
-            or (pat == "controller.metric" and "controller.kind" in allowed))
+            or (pat in ("controller.metric", "controller.kf") and "controller.kind" in allowed))
 
 
 def _validate(data: Mapping, where: _Where, allowed: Mapping[str, str] | None, example: str | None) -> None:
@@ -560,9 +565,9 @@ _BY_KIND = {
                   "minimum-jerk": {"times", "points"}, "spline": {"times", "points"}, "function": {"function"}},
     "force": {"constant": {"lambda", "newtons", "cartesian"},
               "harmonic": {"lambda", "newtons", "cartesian", "amplitude", "omega", "phase"}},
-    "controller": {"none": set(), "hybrid": {"kp", "kv", "ki", "metric"}, "raibert-craig": {"kp", "kv", "ki"},
+    "controller": {"none": set(), "hybrid": {"kp", "kv", "ki", "metric", "kf"}, "raibert-craig": {"kp", "kv", "ki"},
                    "computed-torque": {"kp", "kv"}, "min-norm": {"kp", "kv"},
-                   "velocity-force": {"kp", "ki", "metric"}},
+                   "velocity-force": {"kp", "ki", "metric"}, "operational-space": {"kp", "kv", "ki", "kf"}},
 }
 _DEFAULT_KIND = {"force": "constant"}
 

@@ -7,14 +7,19 @@ A model enters as two kernels bound to the placeholders below by
 - ``terms(q, v, p, M, C, N, A, b)`` fills ``M`` (n, n), ``C``, ``N`` (n,), ``A`` (k, n) and
   ``b = Adot v`` (k,) from the parameter array ``p``;
 - ``hfun(q, p, H)`` fills the holonomic residual ``H(q) - c`` (nh,);
+- ``afun(q, p, a)`` fills the velocity term ``a`` (k,) of rheonomic constraints
+  ``A(q, t) v + a(q, t) = 0`` (Remark 2; :func:`no_velocity_bias` for scleronomic ones). A
+  rheonomic model reads the time from its parameter array: the kernels below write ``t`` into
+  ``p[tslot]`` before each stage (``tslot = -1``: the model does not depend on time);
 - ``qrate``, ``retract``, ``normalize``: the configuration manifold (``qdot = G(q) v``, ``q (+) dv``,
   the projection back onto it) — :func:`vector_rate`, :func:`vector_retract`,
   :func:`vector_normalize` on a vector space.
 
-Stabilization ``mode``: 0 none; 1 Baumgarte, ``A qdd + b + 2 alpha A v + beta^2 H = 0``
+Stabilization ``mode``: 0 none; 1 Baumgarte, ``A qdd + b + 2 alpha (A v + a) + beta^2 H = 0``
 (:func:`stab_bias`); 2 projection after each step (:func:`stab_correct`) — positions onto
 ``H = c`` by Gauss–Newton in the metric M (``dq = -M^{-1} A_h^T (A_h M^{-1} A_h^T)^+ H``, the
-kinetic-energy-minimal correction) to ``tol``, then ``v <- P_T v``. Status codes are those of
+kinetic-energy-minimal correction) to ``tol``, then ``v <- v - M^-1 A^T (A M^-1 A^T)^+ (A v + a)``
+(``v <- P_T v`` for scleronomic constraints), both at the step's end time. Status codes are those of
 :mod:`conmech.linalg`.
 
 A system with only Python methods runs these same kernels in their Python form:
@@ -46,7 +51,8 @@ from ..linalg import (
     workspace,
 )
 
-__all__ = ["terms", "hfun", "qrate", "retract", "normalize", "vector_rate", "vector_retract", "vector_normalize",
+__all__ = ["terms", "hfun", "afun", "no_velocity_bias", "set_time",
+           "qrate", "retract", "normalize", "vector_rate", "vector_retract", "vector_normalize",
            "stab_bias", "stab_correct", "stage_accel", "plant_sample", "project_state", "rk4_period", "rk4_combine",
            "plant_workspace",
            "python_hooks", "stabilization_hooks", "NO_PARAMS"]
@@ -65,6 +71,26 @@ def terms(q, v, p, M, C, N, A, b):
 def hfun(q, p, H):
     """Placeholder for a model's holonomic-residual kernel (``specialize(hfun=...)``)."""
     raise NotImplementedError("bind a model's residual kernel with specialize(hfun=...)")
+
+
+@kernel
+def afun(q, p, a):
+    """Placeholder: a model's rheonomic velocity term ``a(q, t)`` (k,) (``specialize(afun=...)``)."""
+    raise NotImplementedError("bind a model's velocity-term kernel with specialize(afun=...)")
+
+
+@kernel
+def no_velocity_bias(q, p, a):
+    """``a = 0``: scleronomic constraints ``A(q) v = 0``."""
+    for i in range(a.shape[0]):
+        a[i] = 0.0
+
+
+@kernel(inline="always")
+def set_time(p, tslot, t):
+    """``p[tslot] = t`` for a rheonomic model (``tslot >= 0``); nothing otherwise."""
+    if tslot >= 0:
+        p[tslot] = t
 
 
 @kernel
@@ -115,12 +141,17 @@ def plant_workspace(n, k, nh):
 
 @kernel(inline="always")
 def stab_bias(nh, q, v, p, mode, alpha, beta, A, b, H, sv):
-    """The stabilized constraint bias in place: Baumgarte (``mode`` 1) adds ``2 alpha A v`` to
+    """The stabilized constraint bias in place: Baumgarte (``mode`` 1) adds ``2 alpha (A v + a)`` to
     every row and ``beta^2 (H(q) - c)`` to the ``nh`` holonomic rows; other modes leave ``b``
     (``H`` (nh,) and ``sv`` (k,) are scratch)."""
     if mode == 1:
-        Av = sv[:A.shape[0]]
+        k = A.shape[0]
+        Av = sv[:k]
         matvec_into(A, v, Av)
+        a = np.empty(k)
+        afun(q, p, a)
+        for i in range(k):
+            Av[i] += a[i]
         axpy_into(b, b, 2.0 * alpha, Av)
         if nh:
             hfun(q, p, H)
@@ -140,12 +171,13 @@ def stage_accel(nh, q, v, p, tau, mode, alpha, beta, rcond, allow, pws, qdd, lam
 
 
 @kernel
-def plant_sample(nh, q, v, p, tau_prev, mode, alpha, beta, rcond, allow, M, h, A, b, qdd, lam, info):
-    """:func:`stage_accel` at a sample under the held torque — ``M``, ``h = C + N``, ``A`` and the
-    stabilized bias ``b`` are returned for the log and the last sample — and the logged figures
-    ``info = (max |H|, max |A v|, 1/2 v^T M v, rank)``; returns a status code."""
+def plant_sample(nh, q, v, p, t, tslot, tau_prev, mode, alpha, beta, rcond, allow, M, h, A, b, qdd, lam, info):
+    """:func:`stage_accel` at a sample (time ``t``) under the held torque — ``M``, ``h = C + N``,
+    ``A`` and the stabilized bias ``b`` are returned for the log and the last sample — and the
+    logged figures ``info = (max |H|, max |A v + a|, 1/2 v^T M v, rank)``; returns a status code."""
     n = v.shape[0]
     k = A.shape[0]
+    set_time(p, tslot, t)
     pws = plant_workspace(n, k, nh)
     st = stage_accel(nh, q, v, p, tau_prev, mode, alpha, beta, rcond, allow, pws, qdd, lam)
     Mw, C, N, Aw, bw, H, hw, sv, ws, ws_h = pws
@@ -159,6 +191,10 @@ def plant_sample(nh, q, v, p, tau_prev, mode, alpha, beta, rcond, allow, M, h, A
         hmax = max_abs(H[:nh])
     Av = sv[:k]
     matvec_into(A, v, Av)
+    a = np.empty(k)
+    afun(q, p, a)
+    for i in range(k):
+        Av[i] += a[i]
     info[0] = hmax
     info[1] = max_abs(Av)
     info[2] = 0.5 * quadratic_form(M, v)
@@ -207,7 +243,11 @@ def project_state(nh, q, v, p, tol, maxit, pws):
             return -rk
         Av = sv[:k]
         matvec_into(A, v, Av)
-        least_change(ws, rk, Av, v)  # v <- P_T v
+        a = np.empty(k)
+        afun(q, p, a)
+        for i in range(k):
+            Av[i] += a[i]
+        least_change(ws, rk, Av, v)  # v <- v - M^-1 A^T (A M^-1 A^T)^+ (A v + a)
     return OK
 
 
@@ -219,10 +259,11 @@ def rk4_combine(x, h, K):
 
 
 @kernel
-def rk4_period(nh, q, v, p, tau, hstep, substeps, mode, alpha, beta, tol, maxit, rcond, allow, qout, vout, lam0,
-               Mf, Af):
-    """Integrate one control period (``substeps`` RK4 steps of ``hstep``) under the held torque
-    into ``qout, vout``; ``lam0`` receives the multipliers at the start state. Returns a status;
+def rk4_period(nh, q, v, p, t0, tslot, tau, hstep, substeps, mode, alpha, beta, tol, maxit, rcond, allow, qout, vout,
+               lam0, Mf, Af):
+    """Integrate one control period from time ``t0`` (``substeps`` RK4 steps of ``hstep``) under the
+    held torque into ``qout, vout``; ``lam0`` receives the multipliers at the start state. Each
+    stage writes its time into ``p[tslot]`` (:func:`set_time`). Returns a status;
     on a failure ``Mf`` (n, n) and ``Af`` (k, n) receive the terms of the stage that failed (for
     the error message).
 
@@ -242,6 +283,8 @@ def rk4_period(nh, q, v, p, tau, hstep, substeps, mode, alpha, beta, tol, maxit,
     qs = np.empty(nq)
     vs = np.empty(n)
     for s in range(substeps):
+        ts = t0 + s * hstep
+        set_time(p, tslot, ts)
         st = stage_accel(nh, qc, vc, p, tau, mode, alpha, beta, rcond, allow, pws, Kv[0], lam)
         if st != OK:
             Mf[:, :] = pws[0]
@@ -254,6 +297,7 @@ def rk4_period(nh, q, v, p, tau, hstep, substeps, mode, alpha, beta, tol, maxit,
             c = 1.0 if j == 3 else 0.5
             axpy_into(qs, qc, c * hstep, Kq[j - 1])
             axpy_into(vs, vc, c * hstep, Kv[j - 1])
+            set_time(p, tslot, ts + c * hstep)
             st = stage_accel(nh, qs, vs, p, tau, mode, alpha, beta, rcond, allow, pws, Kv[j], lam)
             if st != OK:
                 Mf[:, :] = pws[0]
@@ -267,6 +311,7 @@ def rk4_period(nh, q, v, p, tau, hstep, substeps, mode, alpha, beta, tol, maxit,
             qout[:] = qc
             vout[:] = vc
             return NON_FINITE
+        set_time(p, tslot, ts + hstep)
         st = stab_correct(nh, qc, vc, p, mode, tol, maxit, pws)
         if st != OK:
             Mf[:, :] = pws[0]
@@ -286,8 +331,10 @@ def python_hooks(system) -> dict[str, Callable]:
     Parameters
     ----------
     system : ConstrainedSystem
-        Its ``dynamics_terms``, ``constraint_residual``, ``configuration_rate``, ``retract`` and
-        ``normalize`` supply ``terms``, ``hfun``, ``qrate``, ``retract`` and ``normalize``.
+        Its ``dynamics_terms``, ``constraint_residual``, ``constraint_velocity_bias``,
+        ``configuration_rate``, ``retract`` and ``normalize`` supply ``terms``, ``hfun``, ``afun``,
+        ``qrate``, ``retract`` and ``normalize`` (a rheonomic system: the one fixed at a time,
+        :meth:`~conmech.ConstrainedSystem.at_time`).
 
     Returns
     -------
@@ -301,6 +348,14 @@ def python_hooks(system) -> dict[str, Callable]:
     nh = system.n_holonomic
     last: list = []
     scratch: list = []
+    rheonomic = bool(getattr(system, "is_rheonomic", False))
+    clock = [float(getattr(system, "time", 0.0))]  # the time the kernels last set (set_time), if rheonomic
+
+    def at(q):
+        return system.at_time(clock[0]) if rheonomic else system
+
+    def set_time_hook(p, tslot, t):
+        clock[0] = float(t)
 
     def workspace_hook(n, k, nh_):
         if not scratch:
@@ -308,17 +363,20 @@ def python_hooks(system) -> dict[str, Callable]:
         return scratch[0]
 
     def terms(q, v, p, M, C, N, A, b):
-        key = q.tobytes() + v.tobytes()
+        key = q.tobytes() + v.tobytes() + (np.float64(clock[0]).tobytes() if rheonomic else b"")
         if last and key == last[0]:
             _, M[:, :], C[:], A[:, :], b[:] = last
         else:
-            tm = system.dynamics_terms(q, v)
+            tm = at(q).dynamics_terms(q, v)
             M[:, :], C[:], A[:, :], b[:] = tm.M, tm.h, tm.A, tm.b
             last[:] = (key, M.copy(), C.copy(), A.copy(), b.copy())
         N[:] = 0.0
 
     def hfun(q, p, H):
-        H[:nh] = system.constraint_residual(q)
+        H[:nh] = at(q).constraint_residual(q)
+
+    def afun(q, p, a):
+        a[:] = at(q).constraint_velocity_bias(q)
 
     def qrate(q, v, p, out):
         out[:] = system.configuration_rate(q, v)
@@ -329,8 +387,11 @@ def python_hooks(system) -> dict[str, Callable]:
     def normalize(q, p):
         q[:] = system.normalize(q)
 
-    return {"terms": terms, "hfun": hfun, "qrate": qrate, "retract": retract, "normalize": normalize,
-            "plant_workspace": workspace_hook}
+    hooks = {"terms": terms, "hfun": hfun, "afun": afun, "qrate": qrate, "retract": retract, "normalize": normalize,
+             "plant_workspace": workspace_hook}
+    if rheonomic:
+        hooks["set_time"] = set_time_hook
+    return hooks
 
 
 def stabilization_hooks(system, stab) -> dict[str, Callable]:

@@ -39,6 +39,7 @@ from ..linalg import (
 )
 from .kernels import (
     NO_PARAMS,
+    no_velocity_bias,
     plant_sample,
     plant_workspace,
     python_hooks,
@@ -168,7 +169,8 @@ class RK4(Integrator):
         qn, vn = np.empty_like(q), np.empty_like(v)
         h = period / self.substeps
         n, k = v.shape[0], system.k
-        st = rk4_period.bind(**hooks)(system.n_holonomic, q, v, NO_PARAMS, np.zeros(n), h, self.substeps, -1, 0.0, 0.0,
+        st = rk4_period.bind(**hooks)(system.n_holonomic, q, v, NO_PARAMS, float(t), -1, np.zeros(n), h, self.substeps,
+                                      -1, 0.0, 0.0,
                                       0.0, 0, 0.0, False, qn, vn, np.empty(k), np.empty((n, n)), np.empty((k, n)))
         if st == NON_FINITE:
             _check_finite_state(t + period, qn, vn)
@@ -243,8 +245,9 @@ def _compiled_entries(model: PlantModel):
     """The two plant kernels specialized to a model's terms and residual kernels."""
     manifold = {"qrate": model.rate or vector_rate, "retract": model.retract or vector_retract,
                 "normalize": model.normalize or vector_normalize}
-    return (plant_sample.specialize(terms=model.terms, hfun=model.residual),
-            rk4_period.specialize(terms=model.terms, hfun=model.residual, **manifold))
+    afun = model.velocity_bias or no_velocity_bias
+    return (plant_sample.specialize(terms=model.terms, hfun=model.residual, afun=afun),
+            rk4_period.specialize(terms=model.terms, hfun=model.residual, afun=afun, **manifold))
 
 
 _NO_GUARD = nullcontext()
@@ -300,6 +303,16 @@ class SystemPlant:
         # methods, bound into them as hooks
         self.mode = self.settings if self.settings is not None else (-1, 0.0, 0.0, 0.0, 0)
         self.kern, self.why_not_compiled = self._compiled(compiled)
+        self.rheonomic = bool(getattr(system, "is_rheonomic", False))
+        if self.rheonomic and self.settings is None:
+            raise ValueError(f"{type(system).__name__} has rheonomic constraints: use a built-in stabilization "
+                             f"('projection', 'baumgarte' or 'none'), which evaluate them at each stage's time")
+        if self.rheonomic and not self.rk4:
+            raise ValueError(f"{type(system).__name__} has rheonomic constraints (they move with time): integrate it "
+                             f"with integrator='rk4' (the {self.integrator.name} path evaluates the constraint at "
+                             f"fixed time)")
+        pm = system.plant_model() if self.kern is not None else None
+        self.tslot = int(pm.time_slot) if pm is not None else -1
         self.has_energy = False
         self._qdd, self._lam, self._info = np.empty(self.n), np.empty(self.k), np.empty(4)
         self._fc = np.empty(self.n)
@@ -332,11 +345,13 @@ class SystemPlant:
         return (sample, advance, model.params), ""
 
     # -- Plant ----------------------------------------------------------------------------
-    def start(self, q0, v0) -> None:
+    def start(self, q0, v0, t0: float = 0.0) -> None:
         q, v = self.system.check_state(q0, v0)
         self._sys = sys_ = self.system.with_data(self.system.create_data())  # the plant's own data
+        self._t0 = float(t0)
         if self.kern is not None:
-            self._run = self.kern
+            sample, advance, p = self.kern
+            self._run = (sample, advance, p.copy())  # the plant's own parameters (a rheonomic model's clock)
         else:  # the same kernels' Python form on the system's own methods (see Kernel.bind)
             hooks = python_hooks(sys_)
             if self.settings is None:
@@ -353,9 +368,9 @@ class SystemPlant:
 
     def _check_initial(self, q, v):
         """The initial-state check (see ``project_initial``); returns the state to start from."""
-        sys_ = self._sys
+        sys_ = self._sys.at_time(self._t0) if self.rheonomic else self._sys
         H = np.abs(sys_.constraint_residual(q)) if self.nh else np.zeros(0)
-        Av = np.abs(sys_.constraint_jacobian(q) @ v) if self.k else np.zeros(0)
+        Av = np.abs(sys_.constraint_jacobian(q) @ v + sys_.constraint_velocity_bias(q)) if self.k else np.zeros(0)
         h_max, v_max = float(H.max(initial=0.0)), float(Av.max(initial=0.0))
         if h_max <= self.initial_tol and v_max <= self.initial_tol:
             return q, v
@@ -364,7 +379,8 @@ class SystemPlant:
             if h_max > self.initial_tol:
                 where.append(f"max |H(q0)| = {h_max:.3e} (row {int(H.argmax())})")
             if v_max > self.initial_tol:
-                where.append(f"max |A(q0) v0| = {v_max:.3e} (row {int(Av.argmax())})")
+                rate = "A(q0) v0 + a(q0)" if self.rheonomic else "A(q0) v0"
+                where.append(f"max |{rate}| = {v_max:.3e} (row {int(Av.argmax())})")
             raise InitialStateError(f"the initial state is off the constraints: {', '.join(where)} > "
                                     f"{self.initial_tol:g}; start on the constraint manifold, or project it: "
                                     f"project_initial=True (CLI --project-initial, scenario "
@@ -393,8 +409,8 @@ class SystemPlant:
         mode, alpha, beta, _, _ = self.mode
         M, h, A, b = self._sampled
         with self._guard(t) if self.kern is None else _NO_GUARD:
-            st = sample(self.nh, q, v, p, tau_prev, mode, alpha, beta, self.rcond, self.allow, M, h, A, b,
-                        self._qdd, self._lam, self._info)
+            st = sample(self.nh, q, v, p, float(t), self.tslot, tau_prev, mode, alpha, beta, self.rcond, self.allow,
+                        M, h, A, b, self._qdd, self._lam, self._info)
         self._check(st, t)
         self._note_rank(int(self._info[3]))
         lam = self._lam.copy()
@@ -412,8 +428,9 @@ class SystemPlant:
         mode, alpha, beta, tol, maxit = self.mode
         with self._guard(t) if self.kern is None else _NO_GUARD:
             if self.rk4:
-                st = adv(self.nh, self.q, self.v, p, tau, self.period / self.substeps, self.substeps, mode, alpha,
-                         beta, tol, maxit, self.rcond, self.allow, self._qn, self._vn, self._lam, *self._failed)
+                st = adv(self.nh, self.q, self.v, p, float(t), self.tslot, tau, self.period / self.substeps,
+                         self.substeps, mode, alpha, beta, tol, maxit, self.rcond, self.allow, self._qn, self._vn,
+                         self._lam, *self._failed)
                 self._check(st, t, self._qn, self._vn, stage=True)
                 lam = self._lam.copy()
                 self.q, self.v = self._qn.copy(), self._vn.copy()

@@ -203,7 +203,10 @@ def simulate(
     sense = sensor.start(p.n, control_period)
     if hasattr(controller, "reset"):
         controller.reset()
-    p.start(q0, v0)
+    if isinstance(p, SystemPlant):
+        p.start(q0, v0, t0)
+    else:
+        p.start(q0, v0)
     log = _Log(steps + 1, p.nq, p.n, p.k, progress=progress, description=description)
     tau = np.zeros(p.n)
     clock = time.perf_counter

@@ -109,7 +109,8 @@ class Baumgarte(Stabilization):
     def bias(self, system, q, v, A, b):
         out = np.array(b, dtype=float)
         A = np.asarray(A, dtype=float)
-        stab_bias.bind(hfun=python_hooks(system)["hfun"])(
+        hooks = python_hooks(system)
+        stab_bias.bind(hfun=hooks["hfun"], afun=hooks["afun"])(
             system.n_holonomic, np.asarray(q, dtype=float), np.asarray(v, dtype=float), NO_PARAMS, 1,
             float(self.alpha), float(self.beta), A, out, np.empty(max(system.n_holonomic, 1)),
             np.empty(max(A.shape[0], 1)))

@@ -1,0 +1,138 @@
+"""Rheonomic (moving) constraints, Remark 2: ``H(q, t) = 0``, ``A v + a = 0``, ``A qdd + b = 0``.
+
+Layers: the symbolic builder's ``a`` and ``b`` against finite differences of ``H(q(t), t)`` and
+``A(q(t), t) qdot(t) + a(q(t), t)`` along a polynomial path; a moving chart's ``qdot`` and ``qdd``
+against finite differences of ``psi(phi(t), t)``; a closed form — a bead on a rod turning at
+``omega`` slides out as ``r0 cosh(omega t)``; the unified controller on the turning ellipse keeps
+eq. 22; and the guards of the paths that do not handle time.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import sympy as sp
+
+import conmech as cm
+from conmech.dynamics.symbolic import SymbolicSystem
+from conmech.models.ellipse import ellipse_angle_chart, ellipse_robot
+from conmech.scenario import builtin
+from conmech.scenario.build import simulate_scenario
+
+OMEGA = 0.5
+
+
+def _path(q0, v0, a0, t0):
+    return (lambda t: q0 + v0 * (t - t0) + 0.5 * a0 * (t - t0) ** 2), (lambda t: v0 + a0 * (t - t0))
+
+
+def test_velocity_term_and_bias_against_finite_differences():
+    sys_ = ellipse_robot(omega=OMEGA)
+    assert sys_.is_rheonomic and sys_.time == 0.0
+    rng = np.random.default_rng(0)
+    h = 1e-5
+    for _ in range(5):
+        q0, v0, a0 = rng.normal(size=2), rng.normal(size=2), rng.normal(size=2)
+        t0 = rng.uniform(0, 10)
+        q, v = _path(q0, v0, a0, t0)
+        st = sys_.at_time(t0)
+        assert st.time == t0 and sys_.time == 0.0  # at_time is a copy; the model is unchanged
+        dH = (sys_.at_time(t0 + h).constraint_residual(q(t0 + h))
+              - sys_.at_time(t0 - h).constraint_residual(q(t0 - h))) / (2 * h)
+        rate = st.constraint_jacobian(q0) @ v0 + st.constraint_velocity_bias(q0)
+        assert np.allclose(dH, rate, rtol=1e-8, atol=1e-9)
+
+        def g(t, q=q, v=v):
+            s = sys_.at_time(t)
+            return s.constraint_jacobian(q(t)) @ v(t) + s.constraint_velocity_bias(q(t))
+
+        dg = (g(t0 + h) - g(t0 - h)) / (2 * h)
+        assert np.allclose(dg, st.constraint_jacobian(q0) @ a0 + st.constraint_bias(q0, v0), rtol=1e-7, atol=1e-8)
+    # a fixed ellipse is scleronomic: no time parameter, a = 0
+    fixed = ellipse_robot()
+    assert not fixed.is_rheonomic and fixed.at_time(3.0) is fixed
+    assert np.all(fixed.constraint_velocity_bias(np.zeros(2)) == 0.0)
+
+
+def test_moving_chart_against_finite_differences():
+    chart = ellipse_angle_chart(omega=OMEGA)
+    sys_ = ellipse_robot(omega=OMEGA)
+    assert chart.is_rheonomic and chart.kernel_time_slot >= 0
+    h = 1e-4
+    for s0, sd, sdd, t0 in ((0.3, 0.7, -0.4, 0.9), (2.5, -1.1, 0.6, 4.2)):
+        def q(t, s0=s0, sd=sd, sdd=sdd, t0=t0):
+            return chart.at_time(t).psi(np.array([s0 + sd * (t - t0) + 0.5 * sdd * (t - t0) ** 2]))
+
+        ct = chart.at_time(t0)
+        phi, phidot = np.array([s0]), np.array([sd])
+        qdot = (q(t0 + h) - q(t0 - h)) / (2 * h)
+        qdd = (q(t0 + h) - 2 * q(t0) + q(t0 - h)) / h**2
+        assert np.allclose(ct.velocity(phi, phidot), qdot, rtol=1e-7, atol=1e-8)
+        assert np.allclose(ct.jacobian(phi) @ [sdd] + ct.jdot_phidot(phi, phidot), qdd, rtol=1e-5, atol=1e-6)
+        cs = ct.evaluate(q(t0), ct.velocity(phi, phidot))  # the compiled evaluation
+        assert np.allclose(cs.phi, phi, atol=1e-12) and np.allclose(cs.phidot, phidot, atol=1e-12)
+        assert np.allclose(cs.jdot_phidot, ct.jdot_phidot(phi, phidot), atol=1e-12)
+        # psi(phi, t) is on the moving manifold, and J spans ker A there
+        st = sys_.at_time(t0)
+        assert abs(st.constraint_residual(q(t0))[0]) <= 1e-14
+        assert abs((st.constraint_jacobian(q(t0)) @ ct.jacobian(phi))[0, 0]) <= 1e-14
+
+
+@pytest.mark.parametrize("compiled", [None, False])
+def test_bead_on_a_turning_rod_slides_out_as_cosh(compiled):
+    """A unit mass on a frictionless rod through the origin turning at omega, ``-sin(wt) x + cos(wt) y
+    = 0``, released at r0 co-rotating: ``r(t) = r0 cosh(omega t)`` (no torque; the rod's force is
+    the Coriolis force ``2 m omega rdot``)."""
+    x, y, t, w = sp.symbols("x y t w", real=True)
+    rod = SymbolicSystem([x, y], mass_matrix=sp.eye(2), holonomic=[-sp.sin(w * t) * x + sp.cos(w * t) * y],
+                         params={w: 1.3}, time=t)
+    r0 = 0.2
+    res = cm.simulate(rod, None, np.array([r0, 0.0]), np.array([0.0, 1.3 * r0]), 2.0, control_period=1e-3,
+                      compiled=compiled)
+    r = np.linalg.norm(res.q, axis=1)
+    assert np.abs(r - r0 * np.cosh(1.3 * res.t)).max() <= 1e-9 * r.max()
+    ang = np.unwrap(np.arctan2(res.q[:, 1], res.q[:, 0]))
+    assert np.abs(ang - 1.3 * res.t).max() <= 1e-12
+    rdot = r0 * 1.3 * np.sinh(1.3 * res.t)
+    assert np.allclose(np.abs(res.lam[:, 0]), 2 * 1.3 * rdot, rtol=1e-6, atol=1e-9)
+    assert res.metrics()["velocity_violation_max"] <= 1e-12
+
+
+def test_unified_controller_on_the_turning_ellipse_keeps_eq22():
+    sc = builtin("ellipse-rotating", ["duration=4.0"])
+    res = simulate_scenario(sc)
+    from conmech.examples.base import eq22_deviation
+
+    _, rel = eq22_deviation(sc, res)
+    m = res.metrics()
+    assert rel <= 1e-2 and m["constraint_violation_max"] <= 1e-12 and m["velocity_violation_max"] <= 1e-12
+    assert res.info["compiled"] or cm.backend() != "numba"
+    # the compiled and per-call controllers, and the python plant path, are the same law
+    from dataclasses import replace
+
+    from conmech.control.hybrid import HybridPositionForceController
+    from conmech.scenario.build import build
+
+    b = build(builtin("ellipse-rotating", ["duration=0.5"]))
+    c0 = b.controller
+    assert c0.compiled_sample
+    slow = HybridPositionForceController(b.model, b.chart, c0.Kp, c0.Kv, c0.KI, c0.reference, lam_d=b.lam_d,
+                                         compiled=False)
+    sc2 = builtin("ellipse-rotating", ["duration=0.5"])
+    r1 = simulate_scenario(sc2, b)
+    r2 = simulate_scenario(sc2, replace(b, controller=slow, simulate_kwargs={**b.simulate_kwargs, "compiled": False}))
+    assert np.abs(r1.q - r2.q).max() <= 1e-12 and np.abs(r1.lam - r2.lam).max() <= 1e-10
+
+
+def test_paths_that_do_not_handle_time_refuse_a_moving_constraint():
+    sys_, chart = ellipse_robot(omega=OMEGA), ellipse_angle_chart(omega=OMEGA)
+    ref = np.array([1.0])
+    with pytest.raises(ValueError, match="rheonomic"):
+        cm.RaibertCraigController(sys_, chart, 3.0, 3.0, 1.0, ref, lam_d=[1.0])
+    with pytest.raises(ValueError, match="rheonomic"):
+        cm.LinearlyTransformedSystem(sys_, np.eye(2))
+    q0 = chart.psi(ref)
+    with pytest.raises(ValueError, match="integrator='rk4'"):
+        cm.simulate(sys_, None, q0, chart.velocity(ref, [0.0]), 0.01, integrator="rk45")
+    with pytest.raises(cm.InitialStateError, match=r"A\(q0\) v0 \+ a\(q0\)"):
+        cm.simulate(sys_, None, q0, np.zeros(2), 0.01)  # at rest in the world: off the moving ellipse
