@@ -26,7 +26,7 @@ from ..dynamics.system import ConstrainedSystem
 from .hybrid import ForceIntegrator, ForceReference, as_gain, wrap_error
 from .interface import check_chart_on_manifold, own_views, require_scleronomic
 from .laws import LawData
-from .reference import as_reference
+from .reference import as_reference, joint_reference
 
 __all__ = ["ComputedTorqueController", "RaibertCraigController"]
 
@@ -56,12 +56,7 @@ class _JointTracking:
 
     def _joint_reference(self, t):
         ref = self.reference(t)
-        c = self._chart
-        qd = c.psi(ref.pos)
-        J = c.jacobian(ref.pos)
-        vd = J @ ref.vel
-        ad = J @ ref.acc + c.jdot_phidot(ref.pos, ref.vel)
-        return ref, qd, vd, ad
+        return (ref, *joint_reference(self._chart, ref))
 
     def _log(self, t, q, v, ref, tm, meas, extra=None):
         phi = self._chart.inverse(q)

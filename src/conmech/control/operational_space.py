@@ -6,9 +6,9 @@ Automation 3(1), 1987) controls it through the task-space inertia and selection 
 task frame::
 
     Lambda  = (J_x M^-1 J_x^T)^-1                           task-space inertia (r, r)
-    mu + p  = Lambda (J_x M^-1 (C + N) - Jdot_x v)          task-space Coriolis and gravity
+    mu_x + p_x = Lambda (J_x M^-1 (C + N) - Jdot_x v)       task-space Coriolis and gravity
     xdd*    = xdd_d - K_v (xdot - xdot_d) - K_p e(x, x_d)   the motion servo
-    F       = Lambda Omega xdd* + A_x^T mu_f + mu + p
+    F       = Lambda Omega xdd* + A_x^T mu_f + mu_x + p_x
     tau     = J_x^T F + (I - J_x^T Jbar^T) tau_0,   Jbar = M^-1 J_x^T Lambda
 
 with the force directions ``A_x`` (k, r) of the constraint in the task frame (``A = A_x J_x``:
@@ -22,6 +22,7 @@ the task frame's axes), the motion selection ``Omega = I - Omega_f``, the PI for
 consistent null space (for a redundant arm, ``r < n``).
 
 Beside the unified law of eq. 20, the operational-space law:
+
 - commands no acceleration along the force directions, so the constraint's curvature — the normal
   acceleration that sliding on a curved surface needs, the unified law's feed-forward
   ``(I - P_w) M Jdot phidot`` — comes out of the contact force instead;
@@ -47,7 +48,7 @@ from ..errors import ChartDomainError, ShapeError
 from .hybrid import ForceIntegrator, ForceReference, as_gain, check_dimensions, period_array, wrap_error
 from .interface import check_chart_on_manifold, own_views, require_scleronomic
 from .laws import LawData
-from .reference import as_reference
+from .reference import as_reference, joint_reference
 
 __all__ = ["TaskState", "TaskSpace", "LinearTask", "OperationalSpaceController", "task_space_inertia"]
 
@@ -246,11 +247,7 @@ class OperationalSpaceController:
 
     def _desired(self, t):
         ref = self.reference(t)
-        c = self._chart
-        qd = c.psi(ref.pos)
-        Jc = c.jacobian(ref.pos)
-        vd = Jc @ ref.vel
-        ad = Jc @ ref.acc + c.jdot_phidot(ref.pos, ref.vel)
+        qd, vd, ad = joint_reference(self._chart, ref)
         ts = self.task.evaluate(qd, vd, self._desired_data)
         return ref, qd, vd, ad, ts.x, ts.J @ vd, ts.J @ ad + ts.jdot_v
 

@@ -23,6 +23,7 @@ __all__ = [
     "SplineReference",
     "HarmonicReference",
     "as_reference",
+    "joint_reference",
 ]
 
 
@@ -217,6 +218,26 @@ class HarmonicReference(Reference):
         wave = np.where(w == 0.0, self.amplitude * np.sin(self.phase) * t,
                         self.amplitude * (np.cos(self.phase) - np.cos(w * t + self.phase)) / safe)
         return self.offset * t + self.rate * t**2 / 2 + wave
+
+
+def joint_reference(chart, sample: ReferenceSample) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The joint-space image of a chart-space reference sample: ``q_d = psi(phi_d)``,
+    ``v_d = J phidot_d`` and ``a_d = J phidd_d + Jdot phidot_d`` (what the joint-space and
+    operational-space baselines track).
+
+    Parameters
+    ----------
+    chart : Chart
+    sample : ReferenceSample
+        ``phi_d``, ``phidot_d``, ``phidd_d`` (m,).
+
+    Returns
+    -------
+    (q_d (n,), v_d (n,), a_d (n,))
+    """
+    qd = chart.psi(sample.pos)
+    J = chart.jacobian(sample.pos)
+    return qd, J @ sample.vel, J @ sample.acc + chart.jdot_phidot(sample.pos, sample.vel)
 
 
 def as_reference(x, dim: int, name: str) -> Reference:

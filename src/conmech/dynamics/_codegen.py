@@ -73,3 +73,48 @@ def as_column(exprs, name: str) -> sp.Matrix:
     if isinstance(exprs, sp.Expr):
         return sp.Matrix([exprs])
     return sp.Matrix(list(exprs))
+
+
+class TimeParameter:
+    """The time of a symbolic object with moving constraints (Remark 2): the last entry of its
+    parameter array ``_p`` at ``time_slot`` when ``time_sym`` is given. :meth:`at_time` is a copy
+    (the object stays immutable) without the caches named in ``_time_caches``."""
+
+    time_sym: sp.Symbol | None = None
+    time_slot: int = -1
+    _time_caches: tuple[str, ...] = ()
+
+    def _add_time(self, time, params, forbidden) -> None:
+        """Append the time symbol to ``param_sym`` and ``_p`` (after the ordinary parameters)."""
+        self.time_sym, self.time_slot = time, -1
+        if time is None:
+            return
+        if not isinstance(time, sp.Symbol) or time in params or time in forbidden:
+            raise ValueError(f"time must be a Symbol that is neither a parameter nor a coordinate, got {time!r}")
+        self.param_sym.append(time)
+        self._p = np.append(self._p, 0.0)
+        self.time_slot = len(self.param_sym) - 1
+
+    @property
+    def is_rheonomic(self) -> bool:
+        """True when the object depends on time (``time=`` was given)."""
+        return self.time_sym is not None
+
+    @property
+    def time(self) -> float:
+        """The time it is evaluated at (0 when it does not depend on time)."""
+        return float(self._p[self.time_slot]) if self.is_rheonomic else 0.0
+
+    def at_time(self, t: float):
+        """This object at time ``t``: a copy sharing the compiled functions (itself when it does
+        not depend on time)."""
+        if not self.is_rheonomic:
+            return self
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        for name in self._time_caches:
+            new.__dict__.pop(name, None)
+        new._p = self._p.copy()
+        new._p[self.time_slot] = float(t)
+        return new
+

@@ -18,7 +18,7 @@ import sympy as sp
 from ..compile import kernel
 from ..errors import ChartDomainError, ShapeError
 from ..linalg import as_matrix, as_vector, matmul_into, q_times
-from ._codegen import Vec, as_column, as_symbol_list, lambdify
+from ._codegen import TimeParameter, Vec, as_column, as_symbol_list, lambdify
 
 __all__ = ["Chart", "ChartState", "SymbolicChart", "LinearlyTransformedChart"]
 
@@ -137,7 +137,7 @@ class Chart(ABC):
         return self.jacobian(phi) @ np.asarray(phidot, dtype=float)
 
 
-class SymbolicChart(Chart):
+class SymbolicChart(TimeParameter, Chart):
     """A chart given by SymPy expressions, compiled to numpy.
 
     Parameters
@@ -200,13 +200,7 @@ class SymbolicChart(Chart):
         params = dict(params or {})
         self.param_sym = sorted(params, key=str)
         self._p = np.array([float(params[s]) for s in self.param_sym])
-        self.time_sym, self.time_slot = time, -1
-        if time is not None:
-            if not isinstance(time, sp.Symbol) or time in params or time in self.phi_sym:
-                raise ValueError(f"time must be a Symbol that is neither a parameter nor a coordinate, got {time!r}")
-            self.param_sym.append(time)
-            self._p = np.append(self._p, 0.0)
-            self.time_slot = len(self.param_sym) - 1
+        self._add_time(time, params, self.phi_sym)
         pd = [sp.Symbol(f"_{s}_dot") for s in self.phi_sym]
         self.J_sym = self.psi_sym.jacobian(self.phi_sym)
         Jdot = sp.Matrix(self.n, self.m, lambda i, j: sum(
@@ -350,15 +344,7 @@ class SymbolicChart(Chart):
             self.__dict__["_kernel_state"] = (fill, len(margins), has_margins)
         return self.__dict__["_kernel_state"]
 
-    @property
-    def is_rheonomic(self) -> bool:
-        """True for a chart of a moving manifold (``psi(phi, t)``)."""
-        return self.time_sym is not None
-
-    @property
-    def time(self) -> float:
-        """The time the chart is evaluated at."""
-        return float(self._p[self.time_slot]) if self.is_rheonomic else 0.0
+    _time_caches = ("_chart_kernel",)  # its parameters hold the time
 
     @property
     def kernel_time_slot(self) -> int:
@@ -369,17 +355,6 @@ class SymbolicChart(Chart):
         """``qdot = J phidot + psi_t`` (n,)."""
         qd = self.jacobian(phi) @ as_vector(phidot, "phidot", self.m)
         return qd + self._psi_t(self.check_domain(phi), self._p) if self._psi_t is not None else qd
-
-    def at_time(self, t: float) -> SymbolicChart:
-        """This chart at time ``t`` (a copy sharing the compiled functions)."""
-        if not self.is_rheonomic:
-            return self
-        new = object.__new__(type(self))
-        new.__dict__.update(self.__dict__)
-        new.__dict__.pop("_chart_kernel", None)  # its parameters hold the time
-        new._p = self._p.copy()
-        new._p[self.time_slot] = float(t)
-        return new
 
     def inverse(self, q):
         q = self._check_q(q)

@@ -33,13 +33,13 @@ import numpy as np
 import sympy as sp
 
 from ..errors import ShapeError
-from ._codegen import as_column, as_symbol_list, lambdify
+from ._codegen import TimeParameter, as_column, as_symbol_list, lambdify
 from .system import ConstrainedSystem, PlantModel, SystemTerms
 
 __all__ = ["SymbolicSystem"]
 
 
-class SymbolicSystem(ConstrainedSystem):
+class SymbolicSystem(TimeParameter, ConstrainedSystem):
     """A ``ConstrainedSystem`` generated from SymPy expressions.
 
     Parameters
@@ -96,14 +96,7 @@ class SymbolicSystem(ConstrainedSystem):
         params = dict(params or {})
         self.param_sym = sorted(params, key=str)
         self._p = np.array([float(params[s]) for s in self.param_sym])
-        self.time_sym = time
-        self.time_slot = -1
-        if time is not None:
-            if not isinstance(time, sp.Symbol) or time in params or time in self.q_sym:
-                raise ValueError(f"time must be a Symbol that is neither a parameter nor a coordinate, got {time!r}")
-            self.param_sym.append(time)
-            self._p = np.append(self._p, 0.0)
-            self.time_slot = len(self.param_sym) - 1
+        self._add_time(time, params, self.q_sym)
         self._param_names = [str(s) for s in self.param_sym]
         vv = sp.Matrix(self.v_sym)
         if (kinetic is None) == (mass_matrix is None):
@@ -197,25 +190,7 @@ class SymbolicSystem(ConstrainedSystem):
                     f"(residual {float(val):.3e} at a random point)"
                 )
 
-    # -- time (Remark 2) ------------------------------------------------------------------
-    @property
-    def is_rheonomic(self) -> bool:
-        return self.time_sym is not None
-
-    @property
-    def time(self) -> float:
-        return float(self._p[self.time_slot]) if self.is_rheonomic else 0.0
-
-    def at_time(self, t: float) -> SymbolicSystem:
-        """This model with its constraints at time ``t`` (a copy sharing the compiled kernels)."""
-        if not self.is_rheonomic:
-            return self
-        new = object.__new__(type(self))
-        new.__dict__.update(self.__dict__)
-        new._p = self._p.copy()
-        new._p[self.time_slot] = float(t)
-        return new
-
+    # -- time (Remark 2: TimeParameter's is_rheonomic, time, at_time) --------------------------
     def constraint_velocity_bias(self, q) -> np.ndarray:
         if not (self.is_rheonomic and self.k):
             return np.zeros(self.k)

@@ -108,6 +108,22 @@ def _eq22_metrics(res, sc: Scenario):
     return {"eq22_max_deviation": dev, "eq22_relative_deviation": rel}
 
 
+def _eq22_run(sc: Scenario, progress: bool, unit: str, extra_metrics, extra_units: dict, targets: dict,
+              title: str | None) -> ExampleOutput:
+    """One run of an ellipse scenario with the run's metrics, eq. 22's deviation, ``extra_metrics(res)``
+    (a dict, or None) and ``targets``; the replay titled ``title`` (None: no replay)."""
+    res = simulate_scenario(sc, progress=progress)
+    metrics = res.metrics()
+    metrics.update(_eq22_metrics(res, sc))
+    if extra_metrics is not None:
+        metrics.update(extra_metrics(res))
+    metrics["settings"] = sc.to_dict()
+    declare(metrics, constraint="m^2", position=unit, force="N/m",
+            extra={"eq22_max_deviation": unit, "eq22_relative_deviation": "-", **extra_units}, targets=targets)
+    scene = None if title is None else (lambda: ellipse_scene(res, *_centre(sc), title))
+    return ExampleOutput({"main": res}, metrics, scene=scene)
+
+
 def _centre(sc: Scenario) -> tuple[float, float]:
     return sc.get("system.parameters.x0", X0), sc.get("system.parameters.y0", Y0)
 
@@ -119,14 +135,7 @@ def _plot_ellipse(runs, metrics, out):
 @register("ellipse", "Example 2: Cartesian robot on x^2+4y^2=1, geometric hybrid position/force control (Fig. 5)",
           reference="Liu & Li 2002, Sec. IV, Example 2, Fig. 5", replot=_plot_ellipse)
 def run_ellipse(sc: Scenario, progress: bool = False) -> ExampleOutput:
-    res = simulate_scenario(sc, progress=progress)
-    metrics = res.metrics()
-    metrics.update(_eq22_metrics(res, sc))
-    metrics["settings"] = sc.to_dict()
-    declare(metrics, constraint="m^2", position="m", force="N/m",
-            extra={"eq22_max_deviation": "m", "eq22_relative_deviation": "-"}, targets=ELLIPSE_TARGETS)
-    return ExampleOutput({"main": res}, metrics, scene=lambda: ellipse_scene(
-        res, *_centre(sc), "ellipse: hybrid position/force control (Example 2)"))
+    return _eq22_run(sc, progress, "m", None, {}, ELLIPSE_TARGETS, "ellipse: hybrid position/force control (Example 2)")
 
 
 def _plot_loop(runs, metrics, out):
@@ -147,16 +156,11 @@ def _plot_loop(runs, metrics, out):
 @register("ellipse-loop", "Example 2 extended: full revolutions of the ellipse with the angle chart",
           reference="Liu & Li 2002, Example 2 (our extension)", replot=_plot_loop)
 def run_loop(sc: Scenario, progress: bool = False) -> ExampleOutput:
-    res = simulate_scenario(sc, progress=progress)
-    metrics = res.metrics()
-    metrics.update(_eq22_metrics(res, sc))
-    metrics["revolutions"] = float((res.signals["phi_d"][-1, 0] - res.signals["phi_d"][0, 0]) / (2 * np.pi))
-    metrics["settings"] = sc.to_dict()
-    declare(metrics, constraint="m^2", position="rad", force="N/m",
-            extra={"eq22_max_deviation": "rad", "eq22_relative_deviation": "-", "revolutions": "-"},
-            targets=ELLIPSE_TARGETS)
-    return ExampleOutput({"main": res}, metrics, scene=lambda: ellipse_scene(
-        res, *_centre(sc), "ellipse-loop: around the whole ellipse"))
+    def revolutions(res):
+        return {"revolutions": float((res.signals["phi_d"][-1, 0] - res.signals["phi_d"][0, 0]) / (2 * np.pi))}
+
+    return _eq22_run(sc, progress, "rad", revolutions, {"revolutions": "-"}, ELLIPSE_TARGETS,
+                     "ellipse-loop: around the whole ellipse")
 
 
 def _plot_rotating(runs, metrics, out):
@@ -182,14 +186,8 @@ def _plot_rotating(runs, metrics, out):
 @register("ellipse-rotating", "Remark 2: Example 2 on an ellipse turning at 0.5 rad/s (a rheonomic constraint)",
           reference="Liu & Li 2002, Remark 2 (rheonomic constraints), on Example 2", replot=_plot_rotating)
 def run_rotating(sc: Scenario, progress: bool = False) -> ExampleOutput:
-    res = simulate_scenario(sc, progress=progress)
-    metrics = res.metrics()
-    metrics.update(_eq22_metrics(res, sc))
-    metrics["settings"] = sc.to_dict()
-    declare(metrics, constraint="m^2", position="rad", force="N/m",
-            extra={"eq22_max_deviation": "rad", "eq22_relative_deviation": "-"},
-            targets={**ELLIPSE_TARGETS, "velocity_violation_max": ("<=", 1e-9)})
-    return ExampleOutput({"main": res}, metrics)  # no replay: the 3-D scene draws a fixed ellipse
+    # no replay: the 3-D scene draws a fixed ellipse
+    return _eq22_run(sc, progress, "rad", None, {}, {**ELLIPSE_TARGETS, "velocity_violation_max": ("<=", 1e-9)}, None)
 
 
 def mismatch_runs(sc: Scenario, progress: bool = False) -> dict:
