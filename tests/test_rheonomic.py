@@ -95,7 +95,10 @@ def test_bead_on_a_turning_rod_slides_out_as_cosh(compiled):
     assert np.abs(ang - 1.3 * res.t).max() <= 1e-12
     rdot = r0 * 1.3 * np.sinh(1.3 * res.t)
     assert np.allclose(np.abs(res.lam[:, 0]), 2 * 1.3 * rdot, rtol=1e-6, atol=1e-9)
-    assert res.metrics()["velocity_violation_max"] <= 1e-12
+    m = res.metrics()
+    assert m["velocity_violation_max"] <= 1e-12
+    assert "energy_drift_relative" not in m  # the turning rod does work on the bead
+    assert rod.time == 0.0  # the plant wrote the time into its own parameters, not the model's
 
 
 def test_unified_controller_on_the_turning_ellipse_keeps_eq22():
@@ -116,21 +119,40 @@ def test_unified_controller_on_the_turning_ellipse_keeps_eq22():
     b = build(builtin("ellipse-rotating", ["duration=0.5"]))
     c0 = b.controller
     assert c0.compiled_sample
-    slow = HybridPositionForceController(b.model, b.chart, c0.Kp, c0.Kv, c0.KI, c0.reference, lam_d=b.lam_d,
+    # a per-call controller on a fresh model and chart (their generated functions not built yet):
+    # every sample's at_time copy must share them, not generate its own
+    model, chart = ellipse_robot(omega=OMEGA), ellipse_angle_chart(omega=OMEGA)
+    slow = HybridPositionForceController(model, chart, c0.Kp, c0.Kv, c0.KI, c0.reference, lam_d=b.lam_d,
                                          compiled=False)
+    import time
+
+    t0 = time.perf_counter()
+    for i in range(40):
+        slow.step(i * 1e-3, b.q0, b.v0, cm.Measurement(i * 1e-3, np.zeros(2)))
+    assert time.perf_counter() - t0 < 5.0  # a sympy code generation per sample would take ~0.3 s each
+    slow.reset()
     sc2 = builtin("ellipse-rotating", ["duration=0.5"])
     r1 = simulate_scenario(sc2, b)
     r2 = simulate_scenario(sc2, replace(b, controller=slow, simulate_kwargs={**b.simulate_kwargs, "compiled": False}))
     assert np.abs(r1.q - r2.q).max() <= 1e-12 and np.abs(r1.lam - r2.lam).max() <= 1e-10
+    assert b.model.time == b.chart.time == b.plant.time == 0.0  # immutable: every run used copies
 
 
 def test_paths_that_do_not_handle_time_refuse_a_moving_constraint():
     sys_, chart = ellipse_robot(omega=OMEGA), ellipse_angle_chart(omega=OMEGA)
     ref = np.array([1.0])
-    with pytest.raises(ValueError, match="rheonomic"):
-        cm.RaibertCraigController(sys_, chart, 3.0, 3.0, 1.0, ref, lam_d=[1.0])
-    with pytest.raises(ValueError, match="rheonomic"):
-        cm.LinearlyTransformedSystem(sys_, np.eye(2))
+    for make in (lambda: cm.RaibertCraigController(sys_, chart, 3.0, 3.0, 1.0, ref, lam_d=[1.0]),
+                 lambda: cm.ComputedTorqueController(sys_, chart, 3.0, 3.0, ref),
+                 lambda: cm.OperationalSpaceController(sys_, chart, cm.control.LinearTask(np.eye(2)), 3.0, 3.0, 1.0,
+                                                       ref, lam_d=[1.0]),
+                 lambda: cm.MinimalNormTorqueController(sys_, chart, 3.0, 3.0, ref, actuated=[True, True]),
+                 lambda: cm.LinearlyTransformedSystem(sys_, np.eye(2)),
+                 lambda: cm.LinearlyTransformedChart(chart, np.eye(2))):
+        with pytest.raises(ValueError, match="rheonomic|moving"):
+            make()
+    assert "t" not in sys_.parameters and sys_.parameters["omega"] == OMEGA
+    with pytest.raises(KeyError, match="unknown parameters"):
+        sys_.with_parameters(t=1.0)  # the time is at_time's, not a parameter
     q0 = chart.psi(ref)
     with pytest.raises(ValueError, match="integrator='rk4'"):
         cm.simulate(sys_, None, q0, chart.velocity(ref, [0.0]), 0.01, integrator="rk45")

@@ -105,11 +105,16 @@ class TimeParameter:
         """The time it is evaluated at (0 when it does not depend on time)."""
         return float(self._p[self.time_slot]) if self.is_rheonomic else 0.0
 
+    def _build_shared(self) -> None:
+        """Build the lazily generated functions the copies of :meth:`at_time` must share (a copy
+        would otherwise generate its own, at every sample)."""
+
     def at_time(self, t: float):
         """This object at time ``t``: a copy sharing the compiled functions (itself when it does
         not depend on time)."""
         if not self.is_rheonomic:
             return self
+        self._build_shared()
         new = object.__new__(type(self))
         new.__dict__.update(self.__dict__)
         for name in self._time_caches:

@@ -346,6 +346,10 @@ class SymbolicChart(TimeParameter, Chart):
 
     _time_caches = ("_chart_kernel",)  # its parameters hold the time
 
+    def _build_shared(self) -> None:
+        if self.inverse_sym is not None:
+            self._kernel()  # generated once, shared by every at_time copy
+
     @property
     def kernel_time_slot(self) -> int:
         """The index of the time in :meth:`chart_kernel`'s parameters (-1: none)."""

@@ -191,6 +191,9 @@ class SymbolicSystem(TimeParameter, ConstrainedSystem):
                 )
 
     # -- time (Remark 2: TimeParameter's is_rheonomic, time, at_time) --------------------------
+    def _build_shared(self) -> None:
+        self._kernels  # noqa: B018 - generated once, shared by every at_time copy
+
     def constraint_velocity_bias(self, q) -> np.ndarray:
         if not (self.is_rheonomic and self.k):
             return np.zeros(self.k)
@@ -201,8 +204,12 @@ class SymbolicSystem(TimeParameter, ConstrainedSystem):
     # -- parameters ------------------------------------------------------------------
     @property
     def parameters(self) -> dict[str, float]:
-        """Current numeric parameter values by name."""
-        return dict(zip(self._param_names, self._p.tolist()))
+        """Current numeric parameter values by name (not the time of moving constraints:
+        :attr:`time`)."""
+        out = dict(zip(self._param_names, self._p.tolist()))
+        if self.is_rheonomic:
+            out.pop(str(self.time_sym))
+        return out
 
     def with_parameters(self, **values: float) -> SymbolicSystem:
         """A copy with some parameters changed (compiled functions are shared).
@@ -210,7 +217,7 @@ class SymbolicSystem(TimeParameter, ConstrainedSystem):
         Useful for model mismatch: the controller's model and the plant differ only in
         parameter values.
         """
-        unknown = set(values) - set(self._param_names)
+        unknown = set(values) - set(self.parameters)
         if unknown:
             raise KeyError(f"unknown parameters {sorted(unknown)}; this model has {self._param_names}")
         new = object.__new__(type(self))

@@ -351,8 +351,14 @@ def python_hooks(system) -> dict[str, Callable]:
     rheonomic = bool(getattr(system, "is_rheonomic", False))
     clock = [float(getattr(system, "time", 0.0))]  # the time the kernels last set (set_time), if rheonomic
 
+    fixed: list = [None, system]  # (time, the system at that time): one copy per stage time
+
     def at(q):
-        return system.at_time(clock[0]) if rheonomic else system
+        if not rheonomic:
+            return system
+        if fixed[0] != clock[0]:
+            fixed[:] = [clock[0], system.at_time(clock[0])]
+        return fixed[1]
 
     def set_time_hook(p, tslot, t):
         clock[0] = float(t)

@@ -346,6 +346,8 @@ class SystemPlant:
 
     # -- Plant ----------------------------------------------------------------------------
     def start(self, q0, v0, t0: float = 0.0) -> None:
+        """Start from ``(q0, v0)`` at time ``t0`` (the time a rheonomic system's initial state is
+        checked at; :func:`conmech.simulate` passes its ``t0``)."""
         q, v = self.system.check_state(q0, v0)
         self._sys = sys_ = self.system.with_data(self.system.create_data())  # the plant's own data
         self._t0 = float(t0)
@@ -396,6 +398,7 @@ class SystemPlant:
 
     def info(self) -> dict[str, Any]:
         out = {"integrator": self.integrator.name, "substeps": self.substeps, "stabilization": self.stab.name,
+               "rheonomic": self.rheonomic,
                "compiled": self.kern is not None and backend() == "numba",
                "compiled_path": "plant kernels" if self.kern is not None else self.why_not_compiled,
                "rank_min": int(self.min_rank)}

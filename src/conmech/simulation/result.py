@@ -258,7 +258,8 @@ class SimulationResult:
                 out[key] = self.info[key]
         if "wall_time" in self.info and self.info["wall_time"] > 0:
             out["real_time_factor"] = out["simulated_time"] / self.info["wall_time"]
-        if self.energy is not None and self.info.get("passive", False):
+        # a moving constraint does work: the energy of a passive run is not conserved then
+        if self.energy is not None and self.info.get("passive", False) and not self.info.get("rheonomic", False):
             E0 = self.energy[0]
             K = np.asarray(self.info.get("kinetic_energy_max", 0.0))
             scale = max(abs(E0), float(K), np.finfo(float).tiny)
