@@ -384,6 +384,7 @@ def test_point_on_any_surface():
 
     model = load_example_robot("ur5")
     rng = np.random.default_rng(8)
+    pin.seed(8)  # Pinocchio's own generator: the configuration must not depend on the tests run before
     q = pin.randomConfiguration(model)
     data = model.createData()
     pin.framesForwardKinematics(model, data, q)
@@ -413,7 +414,9 @@ def test_point_on_any_surface():
         h = 1e-5
         Hs = [sys_.constraint_residual(q + s_ * h * vt)[0] for s_ in (-1, 0, 1)]
         assert abs((Hs[2] - Hs[0]) / (2 * h)) < 1e-8  # A vt = 0: the row is dH/dq
-        fd2 = (Hs[2] - 2 * Hs[1] + Hs[0]) / h**2
+        h2 = 1e-4  # the second difference: round-off ~1e-16 / h2^2, truncation ~h2^2
+        H2 = [sys_.constraint_residual(q + s_ * h2 * vt)[0] for s_ in (-1, 0, 1)]
+        fd2 = (H2[2] - 2 * H2[1] + H2[0]) / h2**2
         assert sys_.pinocchio_dynamics_terms(q, vt).b[0] == pytest.approx(fd2, rel=1e-4, abs=1e-6)
         assert abs(fd2) > 1e-3  # curvature matters here
         vn = rng.normal(size=6)  # off-tangent: the row against the first difference

@@ -158,3 +158,58 @@ def test_paths_that_do_not_handle_time_refuse_a_moving_constraint():
         cm.simulate(sys_, None, q0, chart.velocity(ref, [0.0]), 0.01, integrator="rk45")
     with pytest.raises(cm.InitialStateError, match=r"A\(q0\) v0 \+ a\(q0\)"):
         cm.simulate(sys_, None, q0, np.zeros(2), 0.01)  # at rest in the world: off the moving ellipse
+
+
+def test_ur5_flat_tool_on_a_moving_sphere():
+    """The UR5's flat tool on a sphere translating at 10 cm/s (``MovingFlatToolOnSphere``, the eta
+    chart of the moving sphere): ``a``, ``b``, the chart's ``phidot``, ``qdot`` and ``qdd``
+    against finite differences, then eq. 22 in closed loop on conmech's plant."""
+    pytest.importorskip("pinocchio")
+    from conmech.examples.base import eq22_deviation
+    from conmech.scenario.build import build
+
+    sc = builtin("ur5-moving-sphere", ["duration=1.0"])
+    b = build(sc)
+    model, chart = b.model, b.chart
+    assert model.is_rheonomic and chart.is_rheonomic and not b.controller.compiled_sample
+    rng = np.random.default_rng(0)
+    q0, v0, a0 = b.q0, 0.1 * rng.normal(size=6), 0.1 * rng.normal(size=6)
+    t0, h = 0.3, 1e-5
+    q, v = _path(q0, v0, a0, t0)
+
+    def g(t):
+        s = model.at_time(t)
+        return s.constraint_jacobian(q(t)) @ v(t) + s.constraint_velocity_bias(q(t))
+
+    st = model.at_time(t0)
+    dH = (model.at_time(t0 + h).constraint_residual(q(t0 + h)) - model.at_time(t0 - h).constraint_residual(q(t0 - h)))
+    assert np.allclose(dH / (2 * h), st.constraint_jacobian(q0) @ v0 + st.constraint_velocity_bias(q0), atol=1e-9)
+    assert np.allclose((g(t0 + h) - g(t0 - h)) / (2 * h), st.constraint_jacobian(q0) @ a0 + st.constraint_bias(q0, v0),
+                       atol=1e-8)
+    assert abs(st.constraint_velocity_bias(q0)[0]) > 1e-3  # the sphere's motion is in a
+    # the chart: q(t) = psi(phi(t), t) (psi is an IK solve: second differences need a larger step)
+    c0 = chart.at_time(t0)
+    phi0 = c0.inverse(c0.psi(b.controller.reference(0.0).pos))
+    pd, pdd = 0.05 * rng.normal(size=5), 0.05 * rng.normal(size=5)
+
+    def qc(t):
+        return chart.at_time(t).psi(phi0 + pd * (t - t0) + 0.5 * pdd * (t - t0) ** 2)
+
+    hc = 3e-3
+    qdot = (qc(t0 + hc) - qc(t0 - hc)) / (2 * hc)
+    qdd = (qc(t0 + hc) - 2 * qc(t0) + qc(t0 - hc)) / hc**2
+    cs = c0.evaluate(qc(t0), c0.velocity(phi0, pd))
+    assert np.abs(cs.phidot - pd).max() <= 1e-9
+    assert np.abs(c0.velocity(phi0, pd) - qdot).max() <= 1e-6
+    assert np.abs(cs.J @ pdd + cs.jdot_phidot - qdd).max() <= 2e-5
+    res = simulate_scenario(sc, b)
+    m = res.metrics()
+    assert m["constraint_violation_max"] <= 1e-10 and m["velocity_violation_max"] <= 1e-9
+    assert eq22_deviation(sc, res)[1] <= 2e-2
+    from conmech.scenario import from_settings
+
+    d = sc.to_dict()
+    d.pop("example")
+    d["plant"] = {"kind": "mujoco"}
+    with pytest.raises(Exception, match="not supported by the MuJoCo plant"):
+        build(from_settings(d))

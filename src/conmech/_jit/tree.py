@@ -391,7 +391,8 @@ def constraint_rows(v, p, W, A, b):
             planar_contact_rows(Rf, J, af, v, p[off + 14:off + 17], A[row:row + 3], b[row:row + 3])
             row += 3
         else:
-            flat_tool_rows(Rf, tf, J, af, v, p[off + 14:off + 17], p[off + 17], A[row:row + 1], b[row:row + 1])
+            flat_tool_rows(Rf, tf, J, af, v, np.zeros(3), p[off + 14:off + 17], p[off + 17], A[row:row + 1],
+                           b[row:row + 1])
             row += 1
 
 
@@ -462,10 +463,15 @@ def tree_plant_terms(q, v, p, M, C, N, A, b):
 
 
 @kernel
-def flat_tool_rows(R, p, J, a, v, center, rho, A, b):
+def flat_tool_rows(R, p, J, a, v, ub, center, rho, A, b):
     """Row and bias of the flat tool tangent to a sphere on an arm (FlatToolOnSphere):
     ``A = A_b J``, ``b = A_b a + Adot_b V`` with ``A_b = [0, 0, -1, -d_y, d_x, 0]``,
-    ``d = R^T (c - p)``, ``V = J v``; returns the residual ``H = d_z - rho``."""
+    ``d = R^T (c - p)``, ``V = J v``; returns the residual ``H = d_z - rho``.
+
+    A sphere translating at ``u`` (world; Remark 2) enters through ``ub = R^T u`` (zeros for a
+    fixed sphere): ``ddot = -w x d - (v_l - ub)`` uses the tool's velocity relative to the sphere,
+    and ``b`` gains ``(-w x ub)_z``, the rate of ``ub`` in the body frame; the velocity term
+    ``a = dH/dt = ub_z`` is the caller's."""
     n = J.shape[1]
     e0, e1, e2 = center[0] - p[0], center[1] - p[1], center[2] - p[2]
     d0 = R[0, 0] * e0 + R[1, 0] * e1 + R[2, 0] * e2
@@ -479,9 +485,9 @@ def flat_tool_rows(R, p, J, a, v, center, rho, A, b):
         V4 += J[4, j] * v[j]
         V5 += J[5, j] * v[j]
         A[0, j] = -J[2, j] - d1 * J[3, j] + d0 * J[4, j]
-    ddx = -(V4 * d2 - V5 * d1) - V0
-    ddy = -(V5 * d0 - V3 * d2) - V1
-    b[0] = -a[2] - d1 * a[3] + d0 * a[4] - ddy * V3 + ddx * V4
+    ddx = -(V4 * d2 - V5 * d1) - (V0 - ub[0])
+    ddy = -(V5 * d0 - V3 * d2) - (V1 - ub[1])
+    b[0] = -a[2] - d1 * a[3] + d0 * a[4] - ddy * V3 + ddx * V4 - (V3 * ub[1] - V4 * ub[0])
     return d2 - rho
 
 

@@ -80,10 +80,14 @@ class ArmContactChart(DataViews, Chart):
         Initial guess for :meth:`psi` (inverse kinematics); later calls start from the last
         configuration evaluated with the same data object (:meth:`create_data`). Default: the
         model's neutral configuration.
+    velocity : array_like (3,), optional
+        A sphere translating at this velocity [m/s] (world; Remark 2): ``contact``'s centre is
+        then the centre at ``t = 0``, the chart is ``psi(eta, t)`` (:meth:`at_time`), and it runs
+        on Pinocchio's kinematics.
     """
 
     def __init__(self, model, frame: str, contact: FingerOnSphereChart, *, cond_max: float = 1e4,
-                 system=None, compiled: bool = True, seed=None):
+                 system=None, compiled: bool = True, seed=None, velocity=None):
         if model.nv != 6:
             raise ValueError(f"the eta-chart of an arm needs a non-redundant 6-DOF arm (nv = 6), got nv = {model.nv}")
         self.model, self.frame = model, frame
@@ -101,8 +105,48 @@ class ArmContactChart(DataViews, Chart):
         self.coordinate_names = contact.coordinate_names
         self.period = contact.period
         self._tree = None
-        if compiled and system is not None and system.tree_parameters() is not None:  # no Pinocchio call
-            self._tree = (system.tree_parameters(), system.frame_block(frame))
+        self.sphere_velocity = np.zeros(3) if velocity is None else np.asarray(velocity, dtype=float).copy()
+        if self.sphere_velocity.shape != (3,) or not np.all(np.isfinite(self.sphere_velocity)):
+            raise ShapeError(f"velocity must be a finite 3-vector, got {velocity!r}")
+        self.contact0, self._time = contact, 0.0
+        if compiled and system is not None and system.tree_parameters() is not None and not self.is_rheonomic:
+            self._tree = (system.tree_parameters(), system.frame_block(frame))  # no Pinocchio call
+
+    # -- a moving sphere (Remark 2) ---------------------------------------------------------
+    @property
+    def is_rheonomic(self) -> bool:
+        """True for a sphere that moves."""
+        return bool(np.any(self.sphere_velocity != 0.0))
+
+    @property
+    def time(self) -> float:
+        return self._time
+
+    def at_time(self, t: float) -> ArmContactChart:
+        """This chart with the sphere where it is at ``t`` (a view sharing the data)."""
+        if not self.is_rheonomic:
+            return self
+        import copy
+
+        self.kernels()  # built once, shared by the views
+        view = copy.copy(self)
+        view._time = float(t)
+        view.contact = copy.copy(self.contact0)
+        view.contact.center = self.contact0.center + self.sphere_velocity * float(t)
+        return view
+
+    def velocity_of(self, q) -> np.ndarray:
+        """``psi_t`` (n,) at ``q``: the joint rates that carry the tool along with the sphere,
+        ``J_a^-1 (R^T u, 0)``."""
+        R, _, J, _ = self._frame_terms(np.ascontiguousarray(q, dtype=float), np.zeros(self.n))
+        rhs = np.concatenate((R.T @ self.sphere_velocity, np.zeros(3)))
+        return np.linalg.solve(J, rhs)
+
+    def velocity(self, phi, phidot) -> np.ndarray:
+        """``qdot = J phidot + psi_t`` (n,)."""
+        q = self.psi(phi)
+        qd = self.jacobian(phi) @ np.asarray(phidot, dtype=float)
+        return qd + self.velocity_of(q) if self.is_rheonomic else qd
 
     def create_data(self, model=None) -> ArmChartData:
         """A fresh :class:`ArmChartData` (IK seed, caches, a Pinocchio workspace).
@@ -233,7 +277,8 @@ class ArmContactChart(DataViews, Chart):
                                           info)
         else:
             R, p, J, a = self._frame_terms(q, v)
-            st = arm_eval(R, p, J, a, v, *c.domain_settings(), self.cond_max, eta, etad, Jq, jd, info)
+            st = arm_eval(R, p, J, a, v, self.sphere_velocity, *c.domain_settings(), self.cond_max, eta, etad, Jq,
+                          jd, info)
         state = self._state()
         state.condition = float(info[0])
         if st == ARM_SINGULAR:
@@ -258,7 +303,7 @@ class ArmContactChart(DataViews, Chart):
         last solution is memoised, so ``psi``, ``jacobian`` and ``jdot_phidot`` at one eta
         solve once."""
         eta = np.asarray(eta, float)
-        key = eta.tobytes()
+        key = eta.tobytes() + np.float64(self._time).tobytes()  # a moving sphere: psi(eta, t)
         state = self._state()
         if state.psi_cache is not None and state.psi_cache[0] == key:
             return state.psi_cache[1].copy()

@@ -9,6 +9,10 @@ bound by :meth:`conmech.compile.Kernel.specialize` to the contact chart's kernel
 
 ``cond(J_a)`` (from the eigenvalues of ``J_a^T J_a``) goes to ``info[0]``; status 5 when it
 reaches ``cond_max`` (an arm singularity), else the contact chart's status.
+
+A sphere translating at ``u`` (world; Remark 2) enters through ``ub = R^T u``: the contact chart
+reads the tool's twist relative to the sphere, ``V - (ub, 0)``, and the body velocity's rate
+``(-w x ub, 0)`` joins ``Jdot_eta eta'``, since ``V = J_eta eta' + (ub, 0)``.
 """
 
 from __future__ import annotations
@@ -31,8 +35,10 @@ def chart_eval(R, p, V, center, rho, gap_tol, lat_max, finger_r, eta, etad, J, j
 
 
 @kernel(error_model="numpy")
-def arm_chart_eval(R, p, Ja, a, qd, center, rho, gap_tol, lat_max, finger_r, cond_max, eta, etad, Jq, jdq,
+def arm_chart_eval(R, p, Ja, a, qd, u, center, rho, gap_tol, lat_max, finger_r, cond_max, eta, etad, Jq, jdq,
                    info):
+    """The eta-chart at a state from the frame's kinematics (see the module notes); ``u`` (3,) the
+    sphere's velocity in the world (zeros: a fixed sphere)."""
     n = Ja.shape[1]
     U, sv, Vs = np.empty((6, n)), np.empty(n), np.empty((n, n))
     if svd_jacobi(Ja, U, sv, Vs) < 0:  # cond(J_a) = s_max / s_min, without forming J_a^T J_a
@@ -42,16 +48,21 @@ def arm_chart_eval(R, p, Ja, a, qd, center, rho, gap_tol, lat_max, finger_r, con
     if not info[0] < cond_max:
         return 5
     V = Ja @ qd
+    ub = R.T @ u
+    Vrel = V.copy()
+    for i in range(3):
+        Vrel[i] -= ub[i]
     J = np.empty((6, 5))
     jd = np.empty(6)
-    st = chart_eval(R, p, V, center, rho, gap_tol, lat_max, finger_r, eta, etad, J, jd)
+    st = chart_eval(R, p, Vrel, center, rho, gap_tol, lat_max, finger_r, eta, etad, J, jd)
     if st != 0:
         return st
+    wxub = np.array([V[4] * ub[2] - V[5] * ub[1], V[5] * ub[0] - V[3] * ub[2], V[3] * ub[1] - V[4] * ub[0]])
     rhs = np.empty((6, 6))
     for i in range(6):
         for c in range(5):
             rhs[i, c] = J[i, c]
-        rhs[i, 5] = jd[i] - a[i]
+        rhs[i, 5] = jd[i] - a[i] - (wxub[i] if i < 3 else 0.0)
     Jc = np.empty((6, 6))
     for i in range(6):
         for c in range(6):
@@ -75,8 +86,8 @@ def arm_tree_chart_eval(q, qd, ptree, fr, center, rho, gap_tol, lat_max, finger_
     vf = np.empty(6)
     af = np.empty(6)
     tree_frame(q, qd, ptree, fr, R, t, Ja, vf, af)
-    return arm_chart_eval(R, t, Ja, af, qd, center, rho, gap_tol, lat_max, finger_r, cond_max, eta, etad, Jq, jdq,
-                          info)
+    return arm_chart_eval(R, t, Ja, af, qd, np.zeros(3), center, rho, gap_tol, lat_max, finger_r, cond_max, eta,
+                          etad, Jq, jdq, info)
 
 
 @kernel(error_model="numpy")
@@ -101,4 +112,5 @@ def arm_tree_model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
     af = W6[1]
     frame_terms(mp, cp[8:22], 0, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], R, t, Ja, vf, af, WT)
     info = np.empty(1)
-    return arm_chart_eval(R, t, Ja, af, v, cp[0:3], cp[3], cp[4], cp[5], cp[6], cp[7], phi, phidot, J, jd, info)
+    return arm_chart_eval(R, t, Ja, af, v, np.zeros(3), cp[0:3], cp[3], cp[4], cp[5], cp[6], cp[7], phi, phidot, J,
+                          jd, info)

@@ -30,6 +30,7 @@ Mixing the spatial acceleration into a point constraint gives O(1) errors (the t
 
 from __future__ import annotations
 
+import copy
 import importlib.metadata
 from collections.abc import Sequence
 from pathlib import Path
@@ -59,7 +60,7 @@ except ImportError:  # pragma: no cover
 
 __all__ = ["example_robot_data_dir", "example_robots", "load_example_robot", "load_example_robot_visual",
            "PinocchioSystem", "PinocchioData", "PointFixed", "FrameWelded", "PointOnSphere", "PointOnSurface",
-           "FlatToolOnSphere", "PlanarContact", "ToolAxisAlongNormal",
+           "FlatToolOnSphere", "MovingFlatToolOnSphere", "PlanarContact", "ToolAxisAlongNormal",
            "solve_frame_pose", "pack_tree", "scaled_masses", "check_frame", "FrameTask"]
 
 _ROBOTS = {"ur5": "ur_description/urdf/ur5_robot.urdf", "panda": "panda_description/urdf/panda.urdf"}
@@ -503,9 +504,47 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
             ws.key = key
         return q, v, ws
 
+    def _timed(self):
+        """The constraints at this system's :attr:`time` (moving ones shifted there)."""
+        if not self.is_rheonomic:
+            return self.constraints
+        return tuple(c.at_time(self._time) if getattr(c, "moving", False) else c for c in self.constraints)
+
+    # -- moving constraints (Remark 2) ------------------------------------------------------
+    _time = 0.0
+
+    @property
+    def is_rheonomic(self) -> bool:
+        """True with a moving constraint (e.g. :class:`MovingFlatToolOnSphere`)."""
+        return any(getattr(c, "moving", False) for c in self.constraints)
+
+    @property
+    def time(self) -> float:
+        return self._time
+
+    def at_time(self, t: float) -> PinocchioSystem:
+        """This system with its moving constraints at ``t`` (a view sharing the model and the
+        data; itself when nothing moves)."""
+        if not self.is_rheonomic:
+            return self
+        view = copy.copy(self)
+        view._time = float(t)
+        return view
+
+    def constraint_velocity_bias(self, q) -> np.ndarray:
+        """``a(q, t)`` (k,): the moving constraints' ``dH/dt`` (zero rows for the others)."""
+        if not self.is_rheonomic:
+            return np.zeros(self.k)
+        q = np.asarray(q, float)
+        ws = self._ws()
+        if ws.key is None or ws.key[: q.nbytes] != q.tobytes():
+            self._update(q, self._zero)
+        return np.concatenate([c.velocity_term(self.model, ws.pin) if getattr(c, "moving", False)
+                               else np.zeros(c.size) for c in self._timed()])
+
     def _rows_bias(self, ws, v):
         """The constraint rows and biases from ``ws`` (after :meth:`_update`)."""
-        cons = self.constraints
+        cons = self._timed()
         if len(cons) == 1:
             return cons[0].rows_bias(self.model, ws.pin, v, ws.constraints[0])
         if not cons:
@@ -622,7 +661,7 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         if ws.key is None or ws.key[: q.nbytes] != q.tobytes():
             self._update(q, self._zero)  # the placements are then those of q (and stay cached)
         return np.concatenate([c.residual(self.model, ws.pin, cd)
-                               for c, cd in zip(self.constraints, ws.constraints, strict=True)])
+                               for c, cd in zip(self._timed(), ws.constraints, strict=True)])
 
     def potential_energy(self, q):
         """Gravitational potential (compiled when available, else Pinocchio's)."""
@@ -674,9 +713,13 @@ class FlatToolOnSphere(_BodyRowsConstraint):
         M = data.oMf[self.fid]
         A, b = np.empty((1, J.shape[1])), np.empty(1)
         flat_tool_rows(np.ascontiguousarray(M.rotation), np.ascontiguousarray(M.translation), np.ascontiguousarray(J),
-                       np.ascontiguousarray(a), np.ascontiguousarray(v, dtype=float), self.center, float(self.radius),
-                       A, b)
+                       np.ascontiguousarray(a), np.ascontiguousarray(v, dtype=float), self._ub(M.rotation),
+                       self.center, float(self.radius), A, b)
         return A, b
+
+    def _ub(self, R):
+        """The sphere's velocity in the tool frame (zero: a fixed sphere)."""
+        return np.zeros(3)
 
     def body_rows(self, R, p):
         return self.body.rows_at(R, p)
@@ -686,6 +729,51 @@ class FlatToolOnSphere(_BodyRowsConstraint):
 
     def body_residual(self, R, p):
         return self.body.residual_at(R, p)
+
+
+class MovingFlatToolOnSphere(FlatToolOnSphere):
+    """:class:`FlatToolOnSphere` on a sphere whose centre moves at a constant velocity,
+    ``c(t) = center + velocity t`` (Remark 2: a rheonomic constraint). The row is the fixed
+    sphere's at ``c(t)``; the velocity term is ``a = dH/dt = (R^T u)_z`` and the bias uses the
+    tool's twist relative to the sphere (:func:`conmech._jit.tree.flat_tool_rows`). A system with
+    one is rheonomic (:meth:`PinocchioSystem.at_time`) and runs on Pinocchio's kinematics (not the
+    compiled tree).
+
+    Parameters
+    ----------
+    frame : str
+    center : array_like (3,)
+        The centre at ``t = 0`` [m].
+    radius : float
+    velocity : array_like (3,)
+        The centre's velocity [m/s], in the world.
+    t : float
+        The time the constraint is evaluated at.
+    """
+
+    moving = True
+
+    def __init__(self, frame: str, center, radius: float, velocity, t: float = 0.0):
+        self.center0 = np.asarray(center, dtype=float).copy()
+        self.velocity = np.asarray(velocity, dtype=float).copy()
+        if self.center0.shape != (3,) or self.velocity.shape != (3,) or not np.all(np.isfinite(self.velocity)):
+            raise ShapeError(f"center and velocity must be finite 3-vectors, got {self.center0} and {self.velocity}")
+        self.t = float(t)
+        super().__init__(frame, self.center0 + self.velocity * self.t, radius)
+
+    def at_time(self, t: float) -> MovingFlatToolOnSphere:
+        """The constraint with the sphere where it is at ``t``."""
+        new = MovingFlatToolOnSphere(self.frame, self.center0, self.radius, self.velocity, t)
+        if hasattr(self, "fid"):
+            new.fid = self.fid
+        return new
+
+    def _ub(self, R):
+        return np.asarray(R).T @ self.velocity
+
+    def velocity_term(self, model, data) -> np.ndarray:
+        """``a = (R^T u)_z`` (1,) after ``computeAllTerms`` (the frame's rotation in ``data``)."""
+        return self._ub(data.oMf[self.fid].rotation)[2:3]
 
 
 _EX, _EY = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])

@@ -113,7 +113,7 @@ def body_plant_terms(q, v, p, M, C, N, A, b):
     for c in range(int(p[11])):
         o = _HEAD + _CONS * c
         if int(p[o]) == FLAT_ON_SPHERE:
-            flat_tool_rows(R, q[0:3], I6, z6, v, p[o + 1:o + 4], p[o + 4], A[row:row + 1], b[row:row + 1])
+            flat_tool_rows(R, q[0:3], I6, z6, v, z6[:3], p[o + 1:o + 4], p[o + 4], A[row:row + 1], b[row:row + 1])
             row += 1
         else:
             rolling_rows(R, q[0:3], v, p[o + 1:o + 4], A[row:row + 3], b[row:row + 3])
@@ -135,7 +135,7 @@ def body_residual(q, p, H):
     for c in range(int(p[11])):
         o = _HEAD + _CONS * c
         if int(p[o]) == FLAT_ON_SPHERE:
-            H[row] = flat_tool_rows(R, q[0:3], I6, z6, z6, p[o + 1:o + 4], p[o + 4], A, b)
+            H[row] = flat_tool_rows(R, q[0:3], I6, z6, z6, z6[:3], p[o + 1:o + 4], p[o + 4], A, b)
             row += 1
 
 

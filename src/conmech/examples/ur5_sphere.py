@@ -261,3 +261,49 @@ def run_ur5(sc: Scenario, progress: bool = False) -> ExampleOutput:
                      "force_error_final": ("<=", 1e-3), "eq22_max_deviation": ("<=", 1e-3)})
     return ExampleOutput(results, metrics, scene=lambda: arm_on_sphere_scene(
         sc, res, b.plant.model, "ur5-sphere: hybrid position/force control"))
+
+
+def _plot_moving(runs, metrics, out):
+    res = runs["main"]
+    sc = scenario_of(metrics)
+    b = build(sc)
+    c0, u = sc.array("constraints[0].center"), sc.array("constraints[0].velocity")
+    fig, ax = figure(1, 3, figsize=(16, 3.8))
+    eta_response(ax[0, 0], ax[0, 1], res, b.chart, "eta on the moving sphere (dotted: eta_d)", "tracking error",
+                 "e = eta - eta_d [rad, m] (see legend)")
+    ax[0, 2].plot(res.t, res.lam[:, 0], label="lambda")
+    ax[0, 2].plot(res.t, res.signals["lam_d"][:, 0], "--", label="lambda_d")
+    ax[0, 2].set_title("normal force [N]")
+    ax[0, 2].set_ylabel("lambda [N]")
+    for a in ax[0]:
+        a.legend(fontsize=7)
+        a.set_xlabel("t [s]")
+    files = [save(fig, out / "ur5_moving_sphere_response.png")]
+    fig, ax = figure(1, 1, figsize=(6, 4))
+    tool = tool_points(b.model.model, res.q)
+    centre = c0[None, :] + res.t[:, None] * u[None, :]
+    ax[0, 0].plot(tool[:, 1], tool[:, 0], label="tool point")
+    ax[0, 0].plot(centre[:, 1], centre[:, 0], "--", label="sphere centre")
+    ax[0, 0].set_xlabel("y [m]")
+    ax[0, 0].set_ylabel("x [m]")
+    ax[0, 0].set_aspect("equal")
+    ax[0, 0].set_title("top view (base frame)")
+    ax[0, 0].legend(fontsize=7)
+    files.append(save(fig, out / "ur5_moving_sphere_paths.png"))
+    return files
+
+
+@register("ur5-moving-sphere", "Remark 2 on the UR5: the flat tool slides on a sphere moving at 10 cm/s",
+          reference="Liu & Li 2002, Remark 2 (rheonomic constraints), on Example 3 carried onto a UR5",
+          replot=_plot_moving)
+def run_moving(sc: Scenario, progress: bool = False) -> ExampleOutput:
+    res = simulate_scenario(sc, progress=progress, description="ur5-moving-sphere")
+    metrics = res.metrics()
+    metrics["eq22_max_deviation"], metrics["eq22_relative_deviation"] = eq22_deviation(sc, res)
+    metrics["settings"] = sc.to_dict()
+    declare(metrics, constraint="m", position="rad, m", force="N",
+            extra={"eq22_max_deviation": "rad, m", "eq22_relative_deviation": "-"},
+            targets={"constraint_violation_max": ("<=", 1e-10), "velocity_violation_max": ("<=", 1e-9),
+                     "eq22_relative_deviation": ("<=", 2e-2)})
+    return ExampleOutput({"main": res}, metrics)  # no replay yet: the scene's sphere is fixed
+

@@ -261,7 +261,10 @@ def _robot_constraints(sc: Scenario, model):
         if frame not in frames:
             raise sc.fail(f"{at}.frame", f"= {frame!r} is not a frame of the model; frames: "
                                          f"{', '.join(sorted(frames))}")
-        if kind == "flat-tool-on-sphere":
+        if kind == "flat-tool-on-sphere" and "velocity" in c:
+            out.append(bp.MovingFlatToolOnSphere(frame, sc.array(f"{at}.center"), float(sc[f"{at}.radius"]),
+                                                 sc.array(f"{at}.velocity")))
+        elif kind == "flat-tool-on-sphere":
             out.append(bp.FlatToolOnSphere(frame, sc.array(f"{at}.center"), float(sc[f"{at}.radius"])))
         elif kind == "point-on-sphere":
             out.append(bp.PointOnSphere(frame, sc.array(f"{at}.center"), float(sc[f"{at}.radius"])))
@@ -304,7 +307,8 @@ def _robot_charts(sc, system, params):
         gap = sc.get("task.gap_tolerance")
         seed = sc.array("task.seed", None)
         return ArmContactChart(system.model, sc[f"constraints[{i}].frame"],
-                               _sphere_chart(radius, tuple(center), gap), system=system, seed=seed)
+                               _sphere_chart(radius, tuple(center), gap), system=system, seed=seed,
+                               velocity=sc.array(f"constraints[{i}].velocity", None))
 
     def frame():
         from ..backends.frame_chart import FrameTaskChart
@@ -538,6 +542,9 @@ def _plant(sc: Scenario, model, params: dict, system_maker):
         if "system.robot" not in sc or s is None:
             raise sc.fail("plant.kind", "= 'mujoco' needs system.robot and a flat-tool-on-sphere constraint")
         i, center, radius = s
+        if f"constraints[{i}].velocity" in sc:
+            raise sc.fail(f"constraints[{i}].velocity", "(a moving sphere) is not supported by the MuJoCo plant yet; "
+                                                        "use plant.kind = 'conmech'")
         solref = tuple(sc.get("plant.solref", (0.01, 1.0)))
         return MujocoPlant(sc["system.robot"], FlatTool(sc.get("plant.tool_frame", sc[f"constraints[{i}].frame"])),
                            SphereObject(center, radius, solref=solref), timestep=float(sc.get("plant.timestep", 5e-4)),

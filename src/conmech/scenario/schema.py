@@ -115,6 +115,8 @@ SCHEMA: tuple[Key, ...] = (
     _k("constraints[].frame", "str", "The robot frame it acts on (Pinocchio systems)."),
     _k("constraints[].center", "vector", "Centre of the sphere (world frame).", "m"),
     _k("constraints[].radius", "float", "Radius of the sphere.", "m", ">0"),
+    _k("constraints[].velocity", "vector", "`flat-tool-on-sphere`: the sphere's centre moves at this constant "
+       "velocity (world frame; a rheonomic constraint, Remark 2), `center` being where it is at t = 0.", "m/s"),
     _k("constraints[].target", "vector", "`point-fixed`: the point (3); `frame-welded`: xyz and a rotation "
        "as roll-pitch-yaw (6).", "m, rad"),
     _k("constraints[].normal", "vector", "`planar-contact`: the plane's normal (world frame)."),
