@@ -29,7 +29,8 @@ def _fmt(v) -> str:
 
 def page(name: str, metrics: dict, figures: list[str], wall: float) -> str:
     ex = get(name)
-    doc = inspect.getdoc(sys.modules[ex.run.__module__]) or ""
+    # the example's own docstring where it has one, else its module's
+    doc = inspect.getdoc(ex.run) or inspect.getdoc(sys.modules[ex.run.__module__]) or ""
     lines = [f"# `{name}`", "", ex.summary + ".", ""]
     if ex.reference:
         lines += [f"*Reference:* {ex.reference}.", ""]

@@ -202,6 +202,7 @@ def test_ur5_flat_tool_on_a_moving_sphere():
     assert np.abs(cs.phidot - pd).max() <= 1e-9
     assert np.abs(c0.velocity(phi0, pd) - qdot).max() <= 1e-6
     assert np.abs(cs.J @ pdd + cs.jdot_phidot - qdd).max() <= 2e-5
+    assert np.abs(c0.jdot_phidot(phi0, pd) - cs.jdot_phidot).max() <= 1e-9  # the chart's own method agrees
     res = simulate_scenario(sc, b)
     m = res.metrics()
     assert m["constraint_violation_max"] <= 1e-10 and m["velocity_violation_max"] <= 1e-9
@@ -211,5 +212,12 @@ def test_ur5_flat_tool_on_a_moving_sphere():
     d = sc.to_dict()
     d.pop("example")
     d["plant"] = {"kind": "mujoco"}
-    with pytest.raises(Exception, match="not supported by the MuJoCo plant"):
+    from conmech.scenario import ScenarioError
+
+    with pytest.raises(ScenarioError, match="not supported by the MuJoCo plant"):
+        build(from_settings(d))
+    d = sc.to_dict()
+    d.pop("example")
+    d["constraints"][0]["kind"] = "point-on-sphere"
+    with pytest.raises(ScenarioError, match="flat-tool-on-sphere constraint of a robot"):
         build(from_settings(d))

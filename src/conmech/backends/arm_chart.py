@@ -129,6 +129,7 @@ class ArmContactChart(DataViews, Chart):
         import copy
 
         self.kernels()  # built once, shared by the views
+        self._data_in_use()  # the data (IK seed, caches) the views share
         view = copy.copy(self)
         view._time = float(t)
         view.contact = copy.copy(self.contact0)
@@ -320,7 +321,7 @@ class ArmContactChart(DataViews, Chart):
 
     def jdot_phidot(self, eta, eta_dot):
         q = self.psi(eta)
-        v = self.jacobian(eta) @ np.asarray(eta_dot, float)
+        v = self.velocity(eta, eta_dot)  # with a moving sphere: J eta' + psi_t
         return self.evaluate(q, v).jdot_phidot
 
     def check_domain(self, eta):

@@ -527,6 +527,7 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         data; itself when nothing moves)."""
         if not self.is_rheonomic:
             return self
+        self._data_in_use()  # the data the views share (this thread's default, when none is bound)
         view = copy.copy(self)
         view._time = float(t)
         return view

@@ -186,6 +186,13 @@ def _plot_rotating(runs, metrics, out):
 @register("ellipse-rotating", "Remark 2: Example 2 on an ellipse turning at 0.5 rad/s (a rheonomic constraint)",
           reference="Liu & Li 2002, Remark 2 (rheonomic constraints), on Example 2", replot=_plot_rotating)
 def run_rotating(sc: Scenario, progress: bool = False) -> ExampleOutput:
+    """Remark 2 on Example 2 (``ellipse-rotating``): the Cartesian robot on the ellipse
+    ``x'^2 + 4 y'^2 = 1`` while the ellipse turns about its centre at ``omega`` (ours: 0.5 rad/s),
+    ``(x', y') = R(-omega t) (x, y)`` — a rheonomic constraint ``H(q, t) = 0``. The chart is the
+    angle chart moving with the ellipse; eq. 20 takes model and chart at each sample's time, and
+    the closed loop is eq. 22 (checked). The settings are in ``ellipse-rotating.toml``
+    (``conmech show ellipse-rotating``).
+    """
     # no replay: the 3-D scene draws a fixed ellipse
     return _eq22_run(sc, progress, "rad", None, {}, {**ELLIPSE_TARGETS, "velocity_violation_max": ("<=", 1e-9)}, None)
 

@@ -297,6 +297,16 @@ def _plot_moving(runs, metrics, out):
           reference="Liu & Li 2002, Remark 2 (rheonomic constraints), on Example 3 carried onto a UR5",
           replot=_plot_moving)
 def run_moving(sc: Scenario, progress: bool = False) -> ExampleOutput:
+    """Remark 2 on the UR5 (``ur5-moving-sphere``): the flat tool (frame ``tool0``) slides on a
+    sphere of radius 125 mm whose centre moves at a constant velocity (ours: 10 cm/s along the
+    base y axis from (0.6125, -0.05, 0.192) m), a rheonomic constraint
+    (:class:`conmech.backends.pinocchio.MovingFlatToolOnSphere`). The chart is the eta-chart of the
+    moving sphere (``ArmContactChart(velocity=)``); the controller is eq. 20 with the paper's
+    gains, taking model and chart at each sample's time, pressing 2 N; conmech's plant on
+    Pinocchio's kinematics. Reported: the constraint residuals ``|H|`` and ``|A v + a|``, the
+    deviation from eq. 22, the force error. The settings are in ``ur5-moving-sphere.toml``
+    (``conmech show ur5-moving-sphere``). Needs the 'pinocchio' extra.
+    """
     res = simulate_scenario(sc, progress=progress, description="ur5-moving-sphere")
     metrics = res.metrics()
     metrics["eq22_max_deviation"], metrics["eq22_relative_deviation"] = eq22_deviation(sc, res)

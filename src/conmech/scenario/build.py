@@ -261,7 +261,7 @@ def _robot_constraints(sc: Scenario, model):
         if frame not in frames:
             raise sc.fail(f"{at}.frame", f"= {frame!r} is not a frame of the model; frames: "
                                          f"{', '.join(sorted(frames))}")
-        if kind == "flat-tool-on-sphere" and "velocity" in c:
+        if kind == "flat-tool-on-sphere" and np.any(sc.array(f"{at}.velocity", (0.0, 0.0, 0.0)) != 0.0):
             out.append(bp.MovingFlatToolOnSphere(frame, sc.array(f"{at}.center"), float(sc[f"{at}.radius"]),
                                                  sc.array(f"{at}.velocity")))
         elif kind == "flat-tool-on-sphere":
@@ -308,7 +308,7 @@ def _robot_charts(sc, system, params):
         seed = sc.array("task.seed", None)
         return ArmContactChart(system.model, sc[f"constraints[{i}].frame"],
                                _sphere_chart(radius, tuple(center), gap), system=system, seed=seed,
-                               velocity=sc.array(f"constraints[{i}].velocity", None))
+                               velocity=sc.array(f"constraints[{i}].velocity", (0.0, 0.0, 0.0)))
 
     def frame():
         from ..backends.frame_chart import FrameTaskChart
@@ -594,6 +594,11 @@ def build(sc: Scenario) -> Built:
         naming the key and its line.
     """
     params = sc.table("system.parameters")
+    for i, c in enumerate(sc.get("constraints", ())):  # a moving sphere exists for the arm's flat tool only
+        if "velocity" in c and (c.get("kind") != "flat-tool-on-sphere" or
+                                not ("system.robot" in sc or "system.urdf" in sc)):
+            raise sc.fail(f"constraints[{i}].velocity", "(a moving sphere) applies to a flat-tool-on-sphere "
+                                                        "constraint of a robot (system.robot or system.urdf) only")
     system, charts, user_chart = _system(sc, params)
     model = system
     scale = sc.get("mismatch.model_mass_scale")
