@@ -122,7 +122,7 @@ def normal_part(ws, r, x, out):
 
 
 @kernel
-def hybrid_law(M, W, h, A, J, jd, a, mu, rcond, ws, tau_pos, tau_force, Pw):
+def hybrid_law(M, W, model_metric, h, A, J, jd, a, mu, rcond, ws, tau_pos, tau_force, Pw):
     """Eqs. 20/21 split in the metric ``W`` (``W = M`` for the paper's law): fills ``tau_pos``,
     ``tau_force`` (n,) and ``P_w`` (n, n) of ``W`` for ``h1 = M jd + h`` (``h = C + N``) and the
     commanded acceleration ``a`` (m,)::
@@ -130,9 +130,10 @@ def hybrid_law(M, W, h, A, J, jd, a, mu, rcond, ws, tau_pos, tau_force, Pw):
         tau_pos   = P_w (M J a + h1)
         tau_force = (I - P_w) h1 + A^T mu
 
-    With ``W = M``, ``P_w M J a = M J a`` (``A J = 0``) and the sum is the whole law of eq. 20;
-    with another metric ``tau_pos`` drops the part ``(I - P_w) M J a`` of the motion command that
-    lies in ``range A^T``. Returns a status code."""
+    With ``W = M`` (``model_metric`` true: ``W`` is ``M``), ``P_w M J a = M J a`` (``A J = 0``), so
+    that projection is skipped and the sum is the whole law of eq. 20; with another metric
+    ``tau_pos`` drops the part ``(I - P_w) M J a`` of the motion command that lies in ``range A^T``.
+    Returns a status code."""
     n = M.shape[0]
     k = A.shape[0]
     m = J.shape[1]
@@ -156,9 +157,10 @@ def hybrid_law(M, W, h, A, J, jd, a, mu, rcond, ws, tau_pos, tau_force, Pw):
         h1[i] = s
         MJa[i] = t
     s1 = np.empty(n)
-    s2 = np.empty(n)
+    s2 = np.zeros(n)
     normal_part(ws, k, h1, s1)
-    normal_part(ws, k, MJa, s2)
+    if not model_metric:
+        normal_part(ws, k, MJa, s2)
     for i in range(n):
         u = 0.0
         for j in range(k):
@@ -181,9 +183,10 @@ def force_coordinates_one(A, f, rcond, lam):
 
 
 @kernel
-def hybrid_law_one(M, W, h, A, J, jd, a, mu, rcond, tau_pos, tau_force, Pw):
+def hybrid_law_one(M, W, model_metric, h, A, J, jd, a, mu, rcond, tau_pos, tau_force, Pw):
     """:func:`hybrid_law` with its own workspace."""
-    return hybrid_law(M, W, h, A, J, jd, a, mu, rcond, workspace(M.shape[0], A.shape[0]), tau_pos, tau_force, Pw)
+    return hybrid_law(M, W, model_metric, h, A, J, jd, a, mu, rcond, workspace(M.shape[0], A.shape[0]), tau_pos,
+                      tau_force, Pw)
 
 
 def _c(x):
@@ -231,7 +234,7 @@ class LawData:
         M, A = _c(M), _c(A)
         W = M if W is None else _c(W)
         tp, tf, Pw = np.empty(n), np.empty(n), np.empty((n, n))
-        st = hybrid_law_one(M, W, _c(h), A, _c(J), _c(jd), _c(a), _c(mu), self.rcond, tp, tf, Pw)
+        st = hybrid_law_one(M, W, W is M, _c(h), A, _c(J), _c(jd), _c(a), _c(mu), self.rcond, tp, tf, Pw)
         if st != OK:
             self._fail(st, W, A, "M" if W is M else "W (the metric)")
         return tp, tf, Pw
@@ -261,8 +264,8 @@ def tracking_accel(phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, e, ed, a):
 
 
 @kernel(inline="always")
-def _law_sample(M, W, h, A, J, jd, phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas, lam_d, dt,
-                rcond, tp, tf, Pw, e, ed, lam, newint):
+def _law_sample(M, W, model_metric, h, A, J, jd, phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas,
+                lam_d, dt, rcond, tp, tf, Pw, e, ed, lam, newint):
     """The part of a controller sample after the model and chart evaluations: errors, measured
     multipliers, force integral, the split of :func:`hybrid_law` in the metric ``W``."""
     n = M.shape[0]
@@ -274,7 +277,7 @@ def _law_sample(M, W, h, A, J, jd, phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv
         return RANK_DEFICIENT
     mu = np.empty(k)
     integral_step(integral, lam, lam_d, dt, KI, newint, mu)
-    return hybrid_law(M, W, h, A, J, jd, a, mu, rcond, ws, tp, tf, Pw)
+    return hybrid_law(M, W, model_metric, h, A, J, jd, a, mu, rcond, ws, tp, tf, Pw)
 
 
 @kernel
@@ -319,5 +322,5 @@ def hybrid_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_
     if st != 0:
         return 100 + st
     Wm = M if model_metric else W
-    return _law_sample(M, Wm, C, A, J, jd, phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral, f_meas,
-                       lam_d, dt, rcond, tp, tf, Pw, e, ed, lam, newint)
+    return _law_sample(M, Wm, model_metric, C, A, J, jd, phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, KI, integral,
+                       f_meas, lam_d, dt, rcond, tp, tf, Pw, e, ed, lam, newint)

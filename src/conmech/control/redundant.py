@@ -210,7 +210,7 @@ def min_norm_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, act, m, k, sin
     tracking_accel(phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, e, ed, a)
     tf = np.empty(n)
     Pw = np.empty((n, n))
-    st = hybrid_law(M, M, C, A, J, jd, a, np.zeros(k), rcond, workspace(n, k), tau_tilde, tf, Pw)
+    st = hybrid_law(M, M, True, C, A, J, jd, a, np.zeros(k), rcond, workspace(n, k), tau_tilde, tf, Pw)
     if st != 0:
         return st
     na = act.shape[0]

@@ -27,7 +27,7 @@ from ..dynamics.chart import LinearlyTransformedChart
 from ..dynamics.system import LinearlyTransformedSystem
 from ..scenario import Scenario, builtin
 from ..scenario.build import Built, build, make_controller, plant_inertia_of, simulate_scenario
-from .base import ExampleOutput, declare, eq22_deviation, register
+from .base import ExampleOutput, controller_table, declare, eq22_deviation, register
 from .plotting import figure, save, semilog_violation, wrap_periodic
 from .scenes import ellipse_scene
 
@@ -257,14 +257,15 @@ def comparison_runs(sc: Scenario, progress: bool = False) -> dict:
 
 
 def comparison_table(runs) -> list[dict]:
+    """One row per run of :func:`comparison_runs`: :func:`conmech.examples.base.controller_table`'s RMS
+    errors (the chart and the force are one-dimensional here) and the final errors."""
     rows = []
-    for label, r in runs.items():
+    for row, (label, r) in zip(controller_table(runs, "main"), runs.items(), strict=True):
         m = r.metrics()
         ctrl, tname = label.rsplit("_", 1)
-        rows.append({"controller": ctrl, "coordinates": tname,
-                     "position_error_rms": float(np.sqrt(np.mean(r.signals["e"] ** 2))),
-                     "force_error_rms": float(np.sqrt(np.mean((r.lam - r.signals["lam_d"]) ** 2))),
-                     "position_error_final": m["position_error_final"], "force_error_final": m["force_error_final"]})
+        rows.append({"controller": ctrl, "coordinates": tname, "position_error_rms": row["position_error_rms"],
+                     "force_error_rms": row["force_error_rms"], "position_error_final": m["position_error_final"],
+                     "force_error_final": m["force_error_final"]})
     return rows
 
 

@@ -182,6 +182,20 @@ def arm_on_sphere_scene(sc: Scenario, res, model, title: str, bodies: list | Non
                  traces=[Trace("contact path", P + 0.002 * n)], title=title)
 
 
+def _response_figure(res, chart, eta_title: str, path):
+    """The eta response, its tracking error and the normal force of an arm-on-sphere run."""
+    fig, ax = figure(1, 3, figsize=(16, 3.8))
+    eta_response(ax[0, 0], ax[0, 1], res, chart, eta_title, "tracking error", "e = eta - eta_d [rad, m] (see legend)")
+    ax[0, 2].plot(res.t, res.lam[:, 0], label="lambda")
+    ax[0, 2].plot(res.t, res.signals["lam_d"][:, 0], "--", label="lambda_d")
+    ax[0, 2].set_title("normal force [N]")
+    ax[0, 2].set_ylabel("lambda [N]")
+    for a in ax[0]:
+        a.legend(fontsize=7)
+        a.set_xlabel("t [s]")
+    return save(fig, path)
+
+
 def _plot_ur5(runs, metrics, out):
     res = runs["main"]
     sc = scenario_of(metrics)
@@ -190,17 +204,7 @@ def _plot_ur5(runs, metrics, out):
     tau30, _ = eq30_torques(sc, b, res)
     files = []
     t = res.t
-    fig, ax = figure(1, 3, figsize=(16, 3.8))
-    eta_response(ax[0, 0], ax[0, 1], res, chart, "eta (dotted: eta_d)", "tracking error",
-                 "e = eta - eta_d [rad, m] (see legend)")
-    ax[0, 2].plot(t, res.lam[:, 0], label="lambda")
-    ax[0, 2].plot(t, res.signals["lam_d"][:, 0], "--", label="lambda_d")
-    ax[0, 2].set_title("normal force [N]")
-    ax[0, 2].set_ylabel("lambda [N]")
-    for a in ax[0]:
-        a.legend(fontsize=7)
-        a.set_xlabel("t [s]")
-    files.append(save(fig, out / "ur5_sphere_response.png"))
+    files.append(_response_figure(res, chart, "eta (dotted: eta_d)", out / "ur5_sphere_response.png"))
     fig, ax = figure(1, 2, figsize=(12, 3.6))
     for j in range(6):
         ln = ax[0, 0].plot(t, res.tau[:, j], label=f"tau{j + 1}")
@@ -268,17 +272,8 @@ def _plot_moving(runs, metrics, out):
     sc = scenario_of(metrics)
     b = build(sc)
     c0, u = sc.array("constraints[0].center"), sc.array("constraints[0].velocity")
-    fig, ax = figure(1, 3, figsize=(16, 3.8))
-    eta_response(ax[0, 0], ax[0, 1], res, b.chart, "eta on the moving sphere (dotted: eta_d)", "tracking error",
-                 "e = eta - eta_d [rad, m] (see legend)")
-    ax[0, 2].plot(res.t, res.lam[:, 0], label="lambda")
-    ax[0, 2].plot(res.t, res.signals["lam_d"][:, 0], "--", label="lambda_d")
-    ax[0, 2].set_title("normal force [N]")
-    ax[0, 2].set_ylabel("lambda [N]")
-    for a in ax[0]:
-        a.legend(fontsize=7)
-        a.set_xlabel("t [s]")
-    files = [save(fig, out / "ur5_moving_sphere_response.png")]
+    files = [_response_figure(res, b.chart, "eta on the moving sphere (dotted: eta_d)",
+                              out / "ur5_moving_sphere_response.png")]
     fig, ax = figure(1, 1, figsize=(6, 4))
     tool = tool_points(b.model.model, res.q)
     centre = c0[None, :] + res.t[:, None] * u[None, :]

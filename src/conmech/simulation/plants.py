@@ -95,7 +95,7 @@ class Plant(Protocol):
     nq: int
     k: int
 
-    def start(self, q0, v0) -> None: ...
+    def start(self, q0, v0, t0: float = 0.0) -> None: ...
 
     def sample(self, t: float, tau_prev: np.ndarray) -> PlantSample: ...
 
@@ -513,7 +513,8 @@ class EngineAdapter:
         self.residuals: list[np.ndarray] = []
         self.contacts: list[float] = []
 
-    def start(self, q0, v0) -> None:
+    def start(self, q0, v0, t0: float = 0.0) -> None:
+        """Reset the engine to ``(q0, v0)`` (the engine keeps its own clock)."""
         self.engine.reset(q0, v0)
 
     def sample(self, t, tau_prev):

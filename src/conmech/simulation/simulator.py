@@ -203,10 +203,7 @@ def simulate(
     sense = sensor.start(p.n, control_period)
     if hasattr(controller, "reset"):
         controller.reset()
-    if isinstance(p, SystemPlant):
-        p.start(q0, v0, t0)
-    else:
-        p.start(q0, v0)
+    p.start(q0, v0, t0)
     log = _Log(steps + 1, p.nq, p.n, p.k, progress=progress, description=description)
     tau = np.zeros(p.n)
     clock = time.perf_counter
