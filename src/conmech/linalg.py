@@ -75,6 +75,9 @@ __all__ = [
     "flatten_batch",
     "lu_solve",
     "q_times",
+    "qr_factor",
+    "form_q",
+    "reflect",
     "qt_times",
     "batch_entry",
     "report_batch",
@@ -358,11 +361,12 @@ def cholesky(M, L):
             return False
         d = math.sqrt(s)
         L[j, j] = d
+        dinv = 1.0 / d
         for i in range(j + 1, n):
             s = M[i, j]
             for p in range(j):
                 s -= L[i, p] * L[j, p]
-            L[i, j] = s / d
+            L[i, j] = s * dinv
         for i in range(j):
             L[i, j] = 0.0
     return True
@@ -373,10 +377,11 @@ def lower_solve(L, x):
     """In place: ``x <- L^{-1} x`` for a vector ``x`` (n,)."""
     n = x.shape[0]
     for i in range(n):
+        dinv = 1.0 / L[i, i]  # off the dependency chain of the substitution
         s = x[i]
         for p in range(i):
             s -= L[i, p] * x[p]
-        x[i] = s / L[i, i]
+        x[i] = s * dinv
 
 
 @kernel(inline="always")
@@ -384,10 +389,11 @@ def lower_t_solve(L, x):
     """In place: ``x <- L^{-T} x`` for a vector ``x`` (n,)."""
     n = x.shape[0]
     for i in range(n - 1, -1, -1):
+        dinv = 1.0 / L[i, i]
         s = x[i]
         for p in range(i + 1, n):
             s -= L[p, i] * x[p]
-        x[i] = s / L[i, i]
+        x[i] = s * dinv
 
 
 @kernel
@@ -444,6 +450,31 @@ def qr_pivoted(Y, Q, R, piv, htau, rcond, force_rank):
     force_rank : int
         If >= 0, the rank to report instead.
     """
+    r = qr_factor(Y, R, piv, htau, rcond, force_rank)
+    form_q(Y, htau, Q)
+    return r
+
+
+@kernel(inline="always")
+def qr_factor(Y, R, piv, htau, rcond, force_rank):
+    """:func:`qr_pivoted` without forming ``Q``: the reflectors stay in ``Y`` and ``htau``
+    (``H_j = I - htau[j] v_j v_j^T``, ``v_j`` in ``Y[j:, j]``; apply them with :func:`reflect`).
+
+    Parameters
+    ----------
+    Y : (n, c)
+        Destroyed (holds the reflectors).
+    R : (c, c)
+        Receives the upper-triangular factor (``|R_jj|`` non-increasing).
+    piv : int (c,)
+        Receives the column permutation.
+    htau : (c,)
+        Receives the reflector scalings.
+    rcond : float
+        Rank = number of leading ``|R_jj| > rcond |R_00|``.
+    force_rank : int
+        If >= 0, the rank to report instead.
+    """
     n, c = Y.shape
     m = min(n, c)
     for j in range(c):
@@ -488,7 +519,25 @@ def qr_pivoted(Y, Q, R, piv, htau, rcond, force_rank):
     for j in range(m):  # R's strict upper part (rows < j were swapped with their columns in Y)
         for col in range(j + 1, c):
             R[j, col] = Y[j, col]
-    # Q = H_0 ... H_{m-1} [I; 0]
+    if force_rank >= 0:
+        return force_rank
+    r = 0
+    if m > 0:
+        r00 = abs(R[0, 0])
+        for j in range(m):
+            if r00 > 0.0 and abs(R[j, j]) > rcond * r00:
+                r += 1
+            else:
+                break
+    return r
+
+
+@kernel(inline="always")
+def form_q(Y, htau, Q):
+    """The thin factor ``Q = H_0 ... H_{m-1} [I; 0]`` (n, c) from the reflectors that
+    :func:`qr_factor` left in ``Y`` and ``htau`` (columns past ``m = min(n, c)`` are zero)."""
+    n, c = Y.shape
+    m = min(n, c)
     for i in range(n):
         for col in range(c):
             Q[i, col] = 1.0 if (i == col and col < m) else 0.0
@@ -502,17 +551,26 @@ def qr_pivoted(Y, Q, R, piv, htau, rcond, force_rank):
             s *= htau[j]
             for i in range(j, n):
                 Q[i, col] -= s * Y[i, j]
-    if force_rank >= 0:
-        return force_rank
-    r = 0
-    if m > 0:
-        r00 = abs(R[0, 0])
-        for j in range(m):
-            if r00 > 0.0 and abs(R[j, j]) > rcond * r00:
-                r += 1
-            else:
-                break
-    return r
+
+
+@kernel(inline="always")
+def reflect(Y, htau, r, x, transpose):
+    """In place, ``x <- Q_r^T x`` (``transpose``; the first ``r`` entries are then the
+    coordinates of ``x`` in ``range Q_r``) or ``x <- Q_r x`` (``x[r:]`` must be zero), with the
+    first ``r`` reflectors of :func:`qr_factor` (``Q_r = H_0 ... H_{r-1} [I; 0]``) — no ``Q``
+    is formed."""
+    n = x.shape[0]
+    for t in range(r):
+        j = t if transpose else r - 1 - t
+        tj = htau[j]
+        if tj == 0.0:
+            continue
+        s = 0.0
+        for i in range(j, n):
+            s += Y[i, j] * x[i]
+        s *= tj
+        for i in range(j, n):
+            x[i] -= s * Y[i, j]
 
 
 @kernel
@@ -622,11 +680,14 @@ def workspace(n, k):
 
 
 @kernel(inline="always")
-def _finish_factor(Y, Q, R, piv, htau, T, Q2, R2, piv2, z1, info, rcond):
-    """QR of ``Y`` and, for dependent rows, the QR of ``[R_11 R_12]^T`` that gives the
-    minimum-norm solutions; returns the rank (or ``-NON_FINITE`` for an overflowing input)."""
+def _finish_factor(Y, Q, R, piv, htau, T, Q2, R2, piv2, z1, info, rcond, want_q):
+    """QR of ``Y`` (``Q`` formed when ``want_q``, else only the reflectors) and, for dependent
+    rows, the QR of ``[R_11 R_12]^T`` that gives the minimum-norm solutions; returns the rank
+    (or ``-NON_FINITE`` for an overflowing input)."""
     n, k = Y.shape
-    r = qr_pivoted(Y, Q, R, piv, htau, rcond, -1)
+    r = qr_factor(Y, R, piv, htau, rcond, -1)
+    if want_q:
+        form_q(Y, htau, Q)
     info[0] = r
     if k > 0 and not np.isfinite(R[0, 0]):
         return -NON_FINITE
@@ -640,21 +701,23 @@ def _finish_factor(Y, Q, R, piv, htau, T, Q2, R2, piv2, z1, info, rcond):
 
 
 @kernel(inline="always")
-def factor_into(W, A, rcond, L, Y, Q, R, piv, htau, T, Q2, R2, piv2, z1, info):
+def factor_into(W, A, rcond, want_q, L, Y, Q, R, piv, htau, T, Q2, R2, piv2, z1, info):
     """:func:`factor_metric` on explicit arrays (the hot paths unpack a workspace once: passing
-    tuples of arrays between compiled functions costs a reference count per array)."""
+    tuples of arrays between compiled functions costs a reference count per array); ``Q`` is
+    formed only when ``want_q`` (else :func:`reflect` applies it from ``Y`` and ``htau``)."""
     n, k = Y.shape
     if not symmetric_enough(W):
         return -NOT_SYMMETRIC
     if not cholesky(W, L):
         return -NOT_SPD
-    for c in range(k):  # Y = L^-1 A^T, column by column
-        for i in range(n):
+    for i in range(n):  # Y = L^-1 A^T, row by row (the k columns are independent chains)
+        dinv = 1.0 / L[i, i]
+        for c in range(k):
             s = A[c, i]
             for p in range(i):
                 s -= L[i, p] * Y[p, c]
-            Y[i, c] = s / L[i, i]
-    return _finish_factor(Y, Q, R, piv, htau, T, Q2, R2, piv2, z1, info, rcond)
+            Y[i, c] = s * dinv
+    return _finish_factor(Y, Q, R, piv, htau, T, Q2, R2, piv2, z1, info, rcond, want_q)
 
 
 @kernel
@@ -665,7 +728,7 @@ def factor_metric(W, A, rcond, ws):
     (an overflowing input).
     """
     L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
-    return factor_into(W, A, rcond, L, Y, Q, R, piv, htau, T, Q2, R2, piv2, z1, info)
+    return factor_into(W, A, rcond, True, L, Y, Q, R, piv, htau, T, Q2, R2, piv2, z1, info)
 
 
 @kernel
@@ -679,7 +742,7 @@ def factor_rows(A, rcond, ws):
             L[i, j] = 1.0 if i == j else 0.0
         for c in range(k):
             Y[i, c] = A[c, i]
-    return _finish_factor(Y, Q, R, piv, htau, T, Q2, R2, piv2, z1, info, rcond)
+    return _finish_factor(Y, Q, R, piv, htau, T, Q2, R2, piv2, z1, info, rcond, True)
 
 
 @kernel(inline="always")

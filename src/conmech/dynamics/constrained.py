@@ -41,13 +41,14 @@ from ..linalg import (
     factor_into,
     factor_rows,
     flatten_batch,
+    form_q,
     g_into,
     gt_into,
     lower_solve,
     lower_t_solve,
-    q_times,
     qt_times,
     raise_status,
+    reflect,
     report_batch,
     split_batch,
     warn_dependent,
@@ -97,10 +98,11 @@ def constrained_accel(M, h, A, b, tau, rcond, allow_dependent, ws, qdd, lam):
 def accel_into(M, h, A, b, tau, rcond, allow_dependent, L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2,
                info, qdd, lam):
     """:func:`constrained_accel` on the unpacked workspace (inlined where it is called; no
-    allocation: ``htau`` is free once the factorization is done and holds ``z``, ``x2`` ``c``)."""
+    allocation: ``T`` is free once the factorization is done and holds ``z``, ``x2`` ``Q_r^T y``;
+    ``Q`` is applied from its reflectors, not formed)."""
     n = M.shape[0]
     k = A.shape[0]
-    r = factor_into(M, A, rcond, L, Y, Q, R, piv, htau, T, Q2, R2, piv2, z1, info)
+    r = factor_into(M, A, rcond, False, L, Y, Q, R, piv, htau, T, Q2, R2, piv2, z1, info)
     if r < 0:
         for i in range(n):
             qdd[i] = np.nan
@@ -111,12 +113,16 @@ def accel_into(M, h, A, b, tau, rcond, allow_dependent, L, Y, Q, R, piv, htau, T
     for i in range(n):
         y[i] = tau[i] - h[i]
     lower_solve(L, y)
-    z, c = htau[:r], x2[:r]
+    z = T.reshape(k * k)[:r]
     gt_into(R, piv, Q2, R2, piv2, z1, z2, r, b, z)
-    qt_times(Q, r, y, c)
+    for i in range(n):
+        x2[i] = y[i]
+    reflect(Y, htau, r, x2, True)  # x2[:r] = Q_r^T y
     for j in range(r):
-        z[j] = -z[j] - c[j]
-    q_times(Q, r, z, qdd)
+        z[j] = -z[j] - x2[j]
+    for i in range(n):
+        qdd[i] = z[i] if i < r else 0.0
+    reflect(Y, htau, r, qdd, False)  # qdd = Q_r (-G^T b - Q_r^T y)
     for i in range(n):
         qdd[i] += y[i]
     lower_t_solve(L, qdd)
@@ -165,6 +171,7 @@ def constrained_accel_batch(M, h, A, b, tau, rcond, allow_dependent, want_pw, qd
         status[s] = st
         ranks[s] = ws[14][0]
         if st == OK and want_pw:
+            form_q(Y, htau, Q)
             force_projection_kernel(ws, ws[14][0], Pw[s])
 
 
