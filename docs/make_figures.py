@@ -29,8 +29,10 @@ def _fmt(v) -> str:
 
 def page(name: str, metrics: dict, figures: list[str], wall: float) -> str:
     ex = get(name)
-    # the example's own docstring where it has one, else its module's
-    doc = inspect.getdoc(ex.run) or inspect.getdoc(sys.modules[ex.run.__module__]) or ""
+    # the module's docstring when the module runs this example alone, else the run function's
+    module = sys.modules[ex.run.__module__]
+    alone = sum(get(n).run.__module__ == ex.run.__module__ for n in names() if not missing_extra(n)) == 1
+    doc = (inspect.getdoc(module) if alone else None) or inspect.getdoc(ex.run) or inspect.getdoc(module) or ""
     lines = [f"# `{name}`", "", ex.summary + ".", ""]
     if ex.reference:
         lines += [f"*Reference:* {ex.reference}.", ""]

@@ -22,6 +22,7 @@ __all__ = [
     "ActuatorSingularityWarning",
     "TimingWarning",
     "InitialStateError",
+    "ConstraintError",
 ]
 
 
@@ -117,6 +118,11 @@ class ChartError(ConmechError, ValueError):
 class InitialStateError(ConmechError, ValueError):
     """The initial state of a simulation is off the constraints (``H(q0) != c`` or
     ``A(q0) v0 != 0``); the message gives the residuals and the remedy."""
+
+
+class ConstraintError(ConmechError, ValueError):
+    """A given state or acceleration violates the constraints (e.g. an acceleration passed to
+    :func:`conmech.inverse_dynamics` with ``A a + b != 0``); the message gives the residual."""
 
 
 class StabilizationError(ConmechError, ValueError):

@@ -32,8 +32,8 @@ from ..dynamics.constrained import constrained_accel
 from ..linalg import workspace as constraint_workspace
 
 BODY, CONS, HEAD = 32, 24, 8
-POINT_FIXED, FLAT_TOOL_ON_SPHERE, PLANAR_CONTACT = 1, 2, 3
-SIZES = {POINT_FIXED: 3, FLAT_TOOL_ON_SPHERE: 1, PLANAR_CONTACT: 3}
+POINT_FIXED, FLAT_TOOL_ON_SPHERE, PLANAR_CONTACT, LOOP_CONNECT = 1, 2, 3, 4
+SIZES = {POINT_FIXED: 3, FLAT_TOOL_ON_SPHERE: 1, PLANAR_CONTACT: 3, LOOP_CONNECT: 3}
 
 
 @kernel(inline="always")
@@ -356,6 +356,35 @@ def frame_terms(p, fr, off, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT):
     _act_inv(P, t, al[fb], aa[fb], af[:3], af[3:])
 
 
+@kernel(inline="always")
+def second_frame(p, off, blk):
+    """The 14-float frame block (:func:`frame_pose`) of a loop closure's second point: its body
+    ``p[off + 14]`` and, with the identity rotation, its offset ``p[off + 15:off + 18]`` there."""
+    blk[0] = 0.0
+    blk[1] = p[off + 14]
+    for i in range(9):
+        blk[2 + i] = 1.0 if i % 4 == 0 else 0.0
+    for r in range(3):
+        blk[11 + r] = p[off + 15 + r]
+
+
+@kernel(inline="always")
+def point_rows(Rf, J, vf, af, first, A, b):
+    """A frame origin's world velocity rows ``R J_local[:3]`` and classical acceleration ``R c``
+    (zero joint acceleration): written into ``A`` (3, nb) and ``b`` (3,) when ``first``, else
+    subtracted (a loop closure: the first point's minus the second's)."""
+    nb = J.shape[1]
+    c = np.empty(3)
+    classical_accel(vf, af, c)
+    sign = 1.0 if first else -1.0
+    for r in range(3):
+        s = Rf[r, 0] * c[0] + Rf[r, 1] * c[1] + Rf[r, 2] * c[2]
+        b[r] = sign * s if first else b[r] + sign * s
+        for j in range(nb):
+            s = Rf[r, 0] * J[0, j] + Rf[r, 1] * J[1, j] + Rf[r, 2] * J[2, j]
+            A[r, j] = sign * s if first else A[r, j] + sign * s
+
+
 @kernel
 def tree_terms(q, v, p, M, h, A, b):
     """M, h = C + N and the constraint rows and biases ``A qdd + b = 0``."""
@@ -376,12 +405,19 @@ def constraint_rows(v, p, W, A, b):
     J = W[3]
     vf = W[4][0]
     af = W[4][1]
+    blk = np.empty(14)
     row = 0
     for c in range(nc):
         off = HEAD + BODY * nb + CONS * c
         kind = int(p[off])
         frame_terms(p, p, off, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT)
-        if kind == POINT_FIXED:  # the bias is the classical acceleration
+        if kind == LOOP_CONNECT:  # two points coincide: world rows and accelerations, first minus second
+            point_rows(Rf, J, vf, af, True, A[row:row + 3], b[row:row + 3])
+            second_frame(p, off, blk)
+            frame_terms(p, blk, 0, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT)
+            point_rows(Rf, J, vf, af, False, A[row:row + 3], b[row:row + 3])
+            row += 3
+        elif kind == POINT_FIXED:  # the bias is the classical acceleration
             for r in range(3):
                 for j in range(nb):
                     A[row + r, j] = J[r, j]
@@ -406,12 +442,21 @@ def tree_residual(q, p, H):
     nc = int(p[4])
     Rf = WT[8:11]
     tf = WT[11]
+    blk = np.empty(14)
     row = 0
     for c in range(nc):
         off = HEAD + BODY * nb + CONS * c
         frame_pose(p, off, oR, ot, Rf, tf)
         kind = int(p[off])
-        if kind == POINT_FIXED:
+        if kind == LOOP_CONNECT:
+            for r in range(3):
+                H[row + r] = tf[r]
+            second_frame(p, off, blk)
+            frame_pose(blk, 0, oR, ot, Rf, tf)
+            for r in range(3):
+                H[row + r] -= tf[r]
+            row += 3
+        elif kind == POINT_FIXED:
             for r in range(3):
                 H[row + r] = tf[r] - p[off + 14 + r]
             row += 3

@@ -20,6 +20,11 @@ controllers meet physics conmech did not write.
   ``A^T lam`` measures), the normal force, the contact count and the signed gap of the
   tool plane to the sphere.
 
+- :class:`MjcfPlant` steps any MJCF model of hinge and slide joints whose constraints are
+  ``<equality>`` rows (``<connect>``, ``<weld>``: closed kinematic chains such as a Delta robot)
+  and reports those rows' forces, residuals and rates, in the order conmech's
+  :func:`~conmech.backends.pinocchio.loop_closures_from_mjcf` reads them.
+
 The same controller object runs unchanged on :class:`MujocoPlant` or on a conmech
 ``ConstrainedSystem``: :func:`conmech.simulate` dispatches on the plant.
 """
@@ -42,7 +47,7 @@ except ImportError:  # pragma: no cover
     mujoco = None
 
 __all__ = ["mjspec_from_urdf", "load_example_robot_spec", "SphereObject", "FlatTool", "MujocoPlant",
-           "ContactReading", "mass_matrix"]
+           "ContactReading", "mass_matrix", "MjcfPlant", "ConstraintReading"]
 
 _ROBOTS = {"ur5": ("ur_description/urdf/ur5_robot.urdf", ()),
            "panda": ("panda_description/urdf/panda.urdf", ("panda_finger_joint1", "panda_finger_joint2"))}
@@ -239,7 +244,52 @@ class ContactReading(NamedTuple):
     n_contacts: int
 
 
-class MujocoPlant:
+class _MujocoEngine:
+    """What every MuJoCo plant shares: the state, the step count of a control period, and
+    stepping under held joint torques (``qfrc_applied``); ``model``, ``data`` and ``n`` are set
+    by the subclass."""
+
+    # -- state -------------------------------------------------------------------------
+    def reset(self, q, v) -> None:
+        """Set the state (and clear warm starts, applied forces and time)."""
+        q = as_vector(q, "q", self.n)  # shape and finiteness (ShapeError, NonFiniteError)
+        v = as_vector(v, "v", self.n)
+        if q.ndim != 1 or v.ndim != 1:
+            raise ShapeError(f"q and v must have shape ({self.n},), got {q.shape} and {v.shape}")
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:] = q
+        self.data.qvel[:] = v
+        mujoco.mj_forward(self.model, self.data)
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of (q, v)."""
+        return self.data.qpos.copy(), self.data.qvel.copy()
+
+    def steps_per_period(self, period: float) -> int:
+        """MuJoCo steps in one control period; raises unless the period is a whole multiple."""
+        r = period / self.timestep
+        n = int(round(r))
+        if n < 1 or abs(r - n) > 1e-9 * max(1.0, r):
+            raise ValueError(f"control period {period} s is not a whole multiple of the MuJoCo timestep "
+                             f"{self.timestep} s; choose the timestep accordingly")
+        return n
+
+    def advance(self, tau, steps: int) -> None:
+        """Hold the joint torques ``tau`` over ``steps`` MuJoCo steps."""
+        d = self.data
+        d.qfrc_applied[:] = tau
+        for _ in range(steps):
+            mujoco.mj_step(self.model, d)
+        mujoco.mj_forward(self.model, d)  # contact and forces at the new state, under the held torque
+        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+            from ..errors import SimulationError
+
+            bad = int(np.flatnonzero(~np.isfinite(np.concatenate((d.qpos, d.qvel))))[0])
+            raise SimulationError(f"MuJoCo state became non-finite at t = {d.time:.6g} s", time=float(d.time),
+                                  coordinate=f"x[{bad}]")
+
+
+class MujocoPlant(_MujocoEngine):
     """MuJoCo stepping an arm that presses a flat tool on a sphere, driven by joint torques.
 
     Parameters
@@ -328,45 +378,6 @@ class MujocoPlant:
         self._monitor = FlatFingerOnSphere(self.sphere.center, self.sphere.radius)
         self._vel = np.zeros(6)
 
-    # -- state -------------------------------------------------------------------------
-    def reset(self, q, v) -> None:
-        """Set the state (and clear warm starts, applied forces and time)."""
-        q = as_vector(q, "q", self.n)  # shape and finiteness (ShapeError, NonFiniteError)
-        v = as_vector(v, "v", self.n)
-        if q.ndim != 1 or v.ndim != 1:
-            raise ShapeError(f"q and v must have shape ({self.n},), got {q.shape} and {v.shape}")
-        mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[:] = q
-        self.data.qvel[:] = v
-        mujoco.mj_forward(self.model, self.data)
-
-    def state(self) -> tuple[np.ndarray, np.ndarray]:
-        """Copies of (q, v)."""
-        return self.data.qpos.copy(), self.data.qvel.copy()
-
-    def steps_per_period(self, period: float) -> int:
-        """MuJoCo steps in one control period; raises unless the period is a whole multiple."""
-        r = period / self.timestep
-        n = int(round(r))
-        if n < 1 or abs(r - n) > 1e-9 * max(1.0, r):
-            raise ValueError(f"control period {period} s is not a whole multiple of the MuJoCo timestep "
-                             f"{self.timestep} s; choose the timestep accordingly")
-        return n
-
-    def advance(self, tau, steps: int) -> None:
-        """Hold the joint torques ``tau`` over ``steps`` MuJoCo steps."""
-        d = self.data
-        d.qfrc_applied[:] = tau
-        for _ in range(steps):
-            mujoco.mj_step(self.model, d)
-        mujoco.mj_forward(self.model, d)  # contact and forces at the new state, under the held torque
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
-            from ..errors import SimulationError
-
-            bad = int(np.flatnonzero(~np.isfinite(np.concatenate((d.qpos, d.qvel))))[0])
-            raise SimulationError(f"MuJoCo state became non-finite at t = {d.time:.6g} s", time=float(d.time),
-                                  coordinate=f"x[{bad}]")
-
     # -- contact -----------------------------------------------------------------------
     def contact(self) -> ContactReading:
         """The contact at the current state (after :meth:`reset` or :meth:`advance`).
@@ -424,3 +435,111 @@ class MujocoPlant:
                 "sphere": {"center": list(map(float, self.sphere.center)), "radius": self.sphere.radius,
                            "solref": list(map(float, self.sphere.solref)),
                            "solimp": list(map(float, self.sphere.solimp)), "condim": 1}}
+
+
+class ConstraintReading(NamedTuple):
+    """The equality constraints of an :class:`MjcfPlant` at a sample.
+
+    Attributes
+    ----------
+    force : ndarray (n,)
+        Their generalized force ``J_eq^T f_eq`` (conmech's ``A^T lam``).
+    lam : ndarray (k,)
+        Their forces ``f_eq`` (MuJoCo's ``efc_force`` of the equality rows; conmech's ``lam``).
+    residual : ndarray (k,)
+        Their violations (``efc_pos``; a connect's ``p_1 - p_2`` [m]).
+    residual_rate : ndarray (k,)
+        Their rates (``efc_vel``).
+    n_contacts : int
+        Equality rows active (``k`` while every constraint holds).
+    """
+
+    force: np.ndarray
+    lam: np.ndarray
+    residual: np.ndarray
+    residual_rate: np.ndarray
+    n_contacts: int
+
+
+class MjcfPlant(_MujocoEngine):
+    """MuJoCo stepping an MJCF model of hinge and slide joints under joint torques, with its
+    ``<equality>`` constraints (``<connect>``: 3 rows, ``<weld>``: 6) as the plant's constraints.
+
+    Parameters
+    ----------
+    mjcf : str or Path
+        A file, or MJCF text (starting with ``<``).
+    timestep : float, optional
+        MuJoCo's step [s] (default: the file's).
+    integrator : {"euler", "implicitfast", "rk4", "implicit"}, optional
+        Default: the file's.
+    joint_damping : float or array_like (n,)
+        Viscous damping added to every joint [N m s/rad or N s/m] (unknown to the controller).
+
+    Raises
+    ------
+    ValueError
+        For joints other than hinge/slide, or equalities other than connect/weld.
+    """
+
+    def __init__(self, mjcf, *, timestep: float | None = None, integrator: str | None = None, joint_damping=0.0):
+        _require()
+        text = str(mjcf)
+        self.model = (mujoco.MjModel.from_xml_string(text) if text.lstrip().startswith("<")
+                      else mujoco.MjModel.from_xml_path(text))
+        m = self.model
+        kinds = (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
+        if m.nq != m.nv or not np.all(np.isin(m.jnt_type, kinds)):
+            raise ValueError("MjcfPlant supports hinge and slide joints only (nq == nv)")
+        if timestep is not None:
+            if not (timestep > 0 and np.isfinite(timestep)):
+                raise ValueError(f"timestep must be a positive number of seconds, got {timestep}")
+            m.opt.timestep = float(timestep)
+        if integrator is not None:
+            mi = mujoco.mjtIntegrator
+            integrators = {"euler": mi.mjINT_EULER, "implicitfast": mi.mjINT_IMPLICITFAST, "rk4": mi.mjINT_RK4,
+                           "implicit": mi.mjINT_IMPLICIT}
+            if integrator not in integrators:
+                raise ValueError(f"unknown integrator {integrator!r}; choose one of {sorted(integrators)}")
+            m.opt.integrator = integrators[integrator]
+        rows = {int(mujoco.mjtEq.mjEQ_CONNECT): 3, int(mujoco.mjtEq.mjEQ_WELD): 6}
+        bad = [i for i in range(m.neq) if int(m.eq_type[i]) not in rows]
+        if bad:
+            raise ValueError(f"equality {m.equality(bad[0]).name or bad[0]!r} is not a connect or weld; MjcfPlant "
+                             f"reports loop closures only")
+        self.k = sum(rows[int(t)] for t in m.eq_type)
+        self.n = self.nq = m.nv
+        damping = np.broadcast_to(np.asarray(joint_damping, float), (self.n,))
+        if np.any(damping < 0) or not np.all(np.isfinite(damping)):
+            raise ValueError(f"joint_damping must be finite and >= 0, got {joint_damping}")
+        m.dof_damping[:] = damping
+        self.data = mujoco.MjData(m)
+        self.timestep = float(m.opt.timestep)
+        self.coordinate_names = tuple(m.joint(i).name for i in range(m.njnt))
+        self._vec = np.zeros(self.n)
+
+    def acceleration(self, q, v, tau) -> np.ndarray:
+        """MuJoCo's constrained joint acceleration ``qacc`` (n,) at ``(q, v)`` under the joint
+        torques ``tau`` (one ``mj_forward``; the plant's state is set to ``(q, v)``)."""
+        self.reset(q, v)
+        self.data.qfrc_applied[:] = as_vector(tau, "tau", self.n)
+        mujoco.mj_forward(self.model, self.data)
+        return self.data.qacc.copy()
+
+    def contact(self) -> ConstraintReading:
+        """The equality rows at the current state (after :meth:`reset` or :meth:`advance`)."""
+        m, d = self.model, self.data
+        eq = np.flatnonzero(d.efc_type[: d.nefc] == int(mujoco.mjtConstraint.mjCNSTR_EQUALITY))
+        f = np.zeros(d.nefc)
+        f[eq] = d.efc_force[eq]
+        mujoco.mj_mulJacTVec(m, d, self._vec, f)
+        lam, res, rate = (np.full(self.k, np.nan) for _ in range(3))
+        lam[: eq.size], res[: eq.size], rate[: eq.size] = d.efc_force[eq], d.efc_pos[eq], d.efc_vel[eq]
+        return ConstraintReading(self._vec.copy(), lam, res, rate, int(eq.size))
+
+    def describe(self) -> dict:
+        m = self.model
+        return {"engine": f"MuJoCo {mujoco.__version__}", "timestep": self.timestep,
+                "integrator": mujoco.mjtIntegrator(m.opt.integrator).name, "joint_damping": m.dof_damping.tolist(),
+                "equalities": [{"name": m.equality(i).name, "solref": m.eq_solref[i].tolist(),
+                                "solimp": m.eq_solimp[i].tolist()} for i in range(m.neq)]}

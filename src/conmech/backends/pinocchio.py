@@ -14,6 +14,10 @@ hold to Pinocchio's results at ~1e-15; :meth:`PinocchioSystem.terms` and
   ``CONTACT_3D``; equal to ``Adot v`` on the constraint manifold.
 - :class:`FrameWelded` (6-D): the frame does not move. ``A = J_local`` and ``b`` = the
   *spatial* acceleration (``getFrameAcceleration``) = ``Jdot v`` exactly (``CONTACT_6D``).
+- :class:`LoopConnect` (3-D) and :class:`LoopWeld` (6-D): loop closures between two frames of one
+  model (a ball joint, a rigid joint), also read from MJCF ``<equality>`` by
+  :func:`loop_closures_from_mjcf`; with passive joints these model closed chains such as a Delta
+  robot.
 - :class:`PointOnSphere` (1-D, holonomic): the origin stays on a sphere,
   ``H = |p - c| - rho``, ``A = n^T J_lwa[:3]``,
   ``b = n^T a_classical + |pdot_t|^2 / |p - c|`` (``n`` the outward normal, ``pdot_t`` the
@@ -59,7 +63,8 @@ except ImportError:  # pragma: no cover
     pin = None
 
 __all__ = ["example_robot_data_dir", "example_robots", "load_example_robot", "load_example_robot_visual",
-           "PinocchioSystem", "PinocchioData", "PointFixed", "FrameWelded", "PointOnSphere", "PointOnSurface",
+           "PinocchioSystem", "PinocchioData", "PointFixed", "FrameWelded", "LoopConnect", "LoopWeld",
+           "loop_closures_from_mjcf", "PointOnSphere", "PointOnSurface",
            "FlatToolOnSphere", "MovingFlatToolOnSphere", "PlanarContact", "ToolAxisAlongNormal",
            "solve_frame_pose", "pack_tree", "scaled_masses", "check_frame", "FrameTask"]
 
@@ -226,6 +231,174 @@ class FrameWelded(_FrameConstraint):
         return pin.log6(self.target.actInv(data.oMf[self.fid])).vector
 
 
+def _anchor_rows(model, data, fid, r):
+    """The world velocity rows (3, n) and classical acceleration at zero joint acceleration (3,)
+    of the material point of frame ``fid`` at the world offset ``r`` from its origin
+    (``v_p = v_o + omega x r``, ``a_p = a_o + alpha x r + omega x (omega x r)``)."""
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    J = pin.getFrameJacobian(model, data, fid, lwa)
+    w = pin.getFrameVelocity(model, data, fid, lwa).angular
+    acc = pin.getFrameClassicalAcceleration(model, data, fid, lwa).linear
+    alpha = pin.getFrameAcceleration(model, data, fid, lwa).angular
+    rows = J[:3] - pin.skew(r) @ J[3:]
+    return rows, acc + cross3(alpha, r) + cross3(w, cross3(w, r)), J[3:], alpha
+
+
+class LoopConnect(_FrameConstraint):
+    """A loop closure: a point of ``frame`` and a point of ``other`` coincide — 3 holonomic rows
+    (a ball joint closing a kinematic loop, MJCF's ``<equality><connect/>``).
+
+    ``H = p_a - p_b`` (world, [m]) with ``p_a = o_a + R_a anchor`` and ``p_b = o_b + R_b
+    other_anchor``; ``A = J_a - J_b`` (the points' world velocity rows) and ``b`` the difference of
+    their classical accelerations at zero joint acceleration, so ``A qdd + b`` is ``d^2 H / dt^2``
+    exactly (eq. 3).
+
+    Parameters
+    ----------
+    frame, other : str
+        The two frames (``other`` may be ``"universe"``: a point fixed in the world).
+    anchor : array_like (3,)
+        The point in ``frame``'s axes [m].
+    other_anchor : array_like (3,), optional
+        The point in ``other``'s axes [m]; default: where ``anchor`` lies at the model's neutral
+        configuration (MuJoCo's convention: the loop is closed at ``qpos0``).
+    """
+
+    size = 3
+
+    def __init__(self, frame: str, other: str, anchor=(0.0, 0.0, 0.0), other_anchor=None):
+        super().__init__(frame)
+        self.other = other
+        self.anchor = np.array(anchor, float).reshape(3)
+        self.other_anchor = None if other_anchor is None else np.array(other_anchor, float).reshape(3)
+
+    def bind(self, model):
+        super().bind(model)
+        check_frame(model, self.other)
+        self.fid_b = model.getFrameId(self.other)
+        if self.other_anchor is None:
+            d = model.createData()
+            pin.framesForwardKinematics(model, d, pin.neutral(model))
+            self.other_anchor = d.oMf[self.fid_b].actInv(d.oMf[self.fid] * self.anchor)
+
+    def _offsets(self, data):
+        return data.oMf[self.fid].rotation @ self.anchor, data.oMf[self.fid_b].rotation @ self.other_anchor
+
+    def rows_bias(self, model, data, v, cdata=None):
+        ra, rb = self._offsets(data)
+        Ja, aa = _anchor_rows(model, data, self.fid, ra)[:2]
+        Jb, ab = _anchor_rows(model, data, self.fid_b, rb)[:2]
+        return Ja - Jb, aa - ab
+
+    def residual(self, model, data, cdata=None):
+        return (data.oMf[self.fid] * self.anchor) - (data.oMf[self.fid_b] * self.other_anchor)
+
+
+class LoopWeld(_FrameConstraint):
+    """A loop closure: ``other`` keeps a fixed placement relative to ``frame`` — 6 holonomic rows
+    (MJCF's ``<equality><weld/>``).
+
+    With the target placement ``X`` of ``other`` in ``frame``: ``H = (o_b - o_a - R_a t,
+    log(R_b (R_a R_X)^T))`` (world, [m] and [rad]); the rows are the velocity of ``other``'s origin
+    relative to the point of ``frame`` at ``R_a t``, and ``omega_b - omega_a``; ``A qdd + b`` is
+    ``d^2 H / dt^2`` exactly where ``H = 0`` (the angular rows are the derivative of the error's
+    rotation vector only there; projection or Baumgarte stabilization keeps the motion there).
+
+    Parameters
+    ----------
+    frame, other : str
+        The two frames (``other`` may be ``"universe"``).
+    placement : pinocchio.SE3, optional
+        ``X``; default the relative placement at the model's neutral configuration.
+    """
+
+    size = 6
+
+    def __init__(self, frame: str, other: str, placement=None):
+        super().__init__(frame)
+        self.other = other
+        self.placement = placement
+
+    def bind(self, model):
+        super().bind(model)
+        check_frame(model, self.other)
+        self.fid_b = model.getFrameId(self.other)
+        if self.placement is None:
+            d = model.createData()
+            pin.framesForwardKinematics(model, d, pin.neutral(model))
+            self.placement = d.oMf[self.fid].actInv(d.oMf[self.fid_b])
+
+    def rows_bias(self, model, data, v, cdata=None):
+        r = data.oMf[self.fid].rotation @ self.placement.translation
+        Ja, aa, Wa, alpha_a = _anchor_rows(model, data, self.fid, r)
+        Jb, ab, Wb, alpha_b = _anchor_rows(model, data, self.fid_b, np.zeros(3))
+        # the error rotation E = R_b (R_a R_X)^T turns at omega_b - E omega_a, whose rate at E = I
+        # is alpha_b - alpha_a + omega_a x omega_b (at zero joint acceleration)
+        wa, wb = Wa @ v, Wb @ v
+        return np.vstack([Jb - Ja, Wb - Wa]), np.concatenate([ab - aa, alpha_b - alpha_a + cross3(wa, wb)])
+
+    def residual(self, model, data, cdata=None):
+        Xa, Xb = data.oMf[self.fid], data.oMf[self.fid_b]
+        target = Xa * self.placement
+        return np.concatenate([Xb.translation - target.translation, pin.log3(Xb.rotation @ target.rotation.T)])
+
+
+def loop_closures_from_mjcf(path) -> list[_FrameConstraint]:
+    """The ``<equality>`` loop closures of an MJCF file (or MJCF text, starting with ``<``) as
+    conmech constraints on the Pinocchio model that ``pinocchio.buildModelFromMJCF`` builds from
+    it (its frames are the bodies' names).
+
+    ``<connect body1 body2 anchor/>`` becomes :class:`LoopConnect` (``anchor`` in ``body1``, the
+    point of ``body2`` where it lies at ``qpos0``); ``<weld body1 body2 [relpose]/>`` becomes
+    :class:`LoopWeld` (``relpose`` = position and quaternion ``w x y z`` of ``body2`` in ``body1``;
+    default the relative placement at ``qpos0``). A missing ``body2`` is the world. Inactive
+    equalities (``active="false"``) are skipped; ``solref``/``solimp`` are ignored — conmech's
+    constraints are exact.
+
+    Raises
+    ------
+    ValueError
+        For an equality conmech cannot read (site-based connect/weld, joint, tendon and flex
+        equalities), naming it.
+    """
+    import xml.etree.ElementTree as ET
+
+    text = str(path)
+    root = ET.fromstring(text) if text.lstrip().startswith("<") else ET.parse(text).getroot()
+    where = "the MJCF text" if text.lstrip().startswith("<") else text
+    out: list[_FrameConstraint] = []
+    for eq in root.iter("equality"):
+        for e in eq:
+            if e.get("active", "true").lower() == "false":
+                continue
+            label = f"<{e.tag}{' name=' + repr(e.get('name')) if e.get('name') else ''}> in {where}"
+            if e.tag not in ("connect", "weld") or e.get("site1") or e.get("site2"):
+                raise ValueError(f"{label}: only body-based <connect> and <weld> equalities are loop closures "
+                                 f"conmech reads")
+            b1, b2 = e.get("body1"), e.get("body2") or "universe"
+            if b1 is None:
+                raise ValueError(f"{label}: body1 is required")
+            b2 = "universe" if b2 == "world" else b2
+            if e.tag == "connect":
+                anchor = np.array(e.get("anchor", "0 0 0").split(), float)
+                if anchor.shape != (3,):
+                    raise ValueError(f"{label}: anchor must be 3 numbers, got {e.get('anchor')!r}")
+                out.append(LoopConnect(b1, b2, anchor))
+            else:
+                rel = e.get("relpose")
+                placement = None
+                if rel is not None:
+                    x = np.array(rel.split(), float)
+                    if x.shape != (7,):
+                        raise ValueError(f"{label}: relpose must be 7 numbers (pos, quat w x y z), got {rel!r}")
+                    if np.any(x[3:] != 0.0):  # MuJoCo: a zero quaternion means "as at qpos0"
+                        quat = pin.Quaternion(x[3], x[4], x[5], x[6]).normalized()
+                        placement = pin.SE3(quat.matrix(), x[:3])
+                # MuJoCo's weld keeps body2 in body1; LoopWeld keeps `other` in `frame`
+                out.append(LoopWeld(b1, b2, placement))
+    return out
+
+
 class PointOnSphere(_FrameConstraint):
     """The origin of ``frame`` stays on the sphere (centre, radius) — 1 holonomic row."""
 
@@ -355,15 +528,16 @@ _AXES = {"RX": (0, (1.0, 0.0, 0.0)), "RY": (0, (0.0, 1.0, 0.0)), "RZ": (0, (0.0,
 def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray | None:
     """The model and its constraints as the float vector of :mod:`conmech._jit.tree`, or None
     when something is not supported there (joints other than 1-DOF revolute/prismatic, or
-    constraints other than :class:`PointFixed`, :class:`FlatToolOnSphere` and :class:`PlanarContact`)."""
+    constraints other than :class:`PointFixed`, :class:`FlatToolOnSphere`, :class:`PlanarContact` and
+    :class:`LoopConnect` between two moving bodies)."""
 
     nb = model.njoints - 1
     cons = []
     for c in constraints:
         kind = {PointFixed: tree.POINT_FIXED, FlatToolOnSphere: tree.FLAT_TOOL_ON_SPHERE,
-                PlanarContact: tree.PLANAR_CONTACT}.get(type(c))
-        if kind is None:
-            return None
+                PlanarContact: tree.PLANAR_CONTACT, LoopConnect: tree.LOOP_CONNECT}.get(type(c))
+        if kind is None or (kind == tree.LOOP_CONNECT and model.frames[c.fid_b].parentJoint == 0):
+            return None  # (a point held to the world is a PointFixed)
         cons.append((kind, c))
     p = np.zeros(tree.HEAD + tree.BODY * nb + tree.CONS * len(cons))
     p[0] = nb
@@ -394,7 +568,12 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
         p[o:o + 2] = (kind, f.parentJoint - 1)
         p[o + 2:o + 11] = np.asarray(f.placement.rotation).ravel()
         p[o + 11:o + 14] = f.placement.translation
-        if kind == tree.POINT_FIXED:
+        if kind == tree.LOOP_CONNECT:  # both points as frame origins: the anchors folded into the placements
+            fb = model.frames[c.fid_b]
+            p[o + 11:o + 14] = f.placement * c.anchor
+            p[o + 14] = fb.parentJoint - 1
+            p[o + 15:o + 18] = fb.placement * c.other_anchor
+        elif kind == tree.POINT_FIXED:
             p[o + 14:o + 17] = c.target
         elif kind == tree.PLANAR_CONTACT:
             p[o + 14:o + 17] = c.n

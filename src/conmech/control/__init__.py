@@ -3,7 +3,13 @@
 from .baselines import ComputedTorqueController, RaibertCraigController
 from .hybrid import ControlStep, ForceIntegrator, HybridPositionForceController, as_gain, wrap_error
 from .operational_space import LinearTask, OperationalSpaceController
-from .redundant import MinimalNormTorqueController, minimal_norm_torque
+from .redundant import (
+    InverseDynamics,
+    InverseDynamicsFeedforward,
+    MinimalNormTorqueController,
+    inverse_dynamics,
+    minimal_norm_torque,
+)
 from .reference import (
     ConstantReference,
     FunctionReference,
@@ -20,6 +26,9 @@ __all__ = [
     "HybridVelocityForceController",
     "MinimalNormTorqueController",
     "minimal_norm_torque",
+    "inverse_dynamics",
+    "InverseDynamics",
+    "InverseDynamicsFeedforward",
     "ForceIntegrator",
     "ControlStep",
     "ComputedTorqueController",

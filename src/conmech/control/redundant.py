@@ -24,9 +24,10 @@ import numpy as np
 
 from ..compile import kernel
 from ..dynamics.chart import Chart
-from ..dynamics.constrained import force_coordinates_kernel
+from ..dynamics.constrained import constraint_force_coordinates, force_coordinates_kernel
 from ..dynamics.system import ConstrainedSystem
-from ..errors import ActuatorSingularityError, ActuatorSingularityWarning, ConmechError, ShapeError
+from ..errors import ActuatorSingularityError, ActuatorSingularityWarning, ConmechError, ConstraintError, ShapeError
+from ..geometry.projections import projections
 from ..linalg import as_matrix, as_vector, default_rcond, qr_pivoted, svd_jacobi, workspace
 from .hybrid import as_gain, check_dimensions, period_array, tracking_errors
 from .interface import check_chart_on_manifold, own_views, require_scleronomic
@@ -34,7 +35,7 @@ from .laws import LawData, evaluate_sample, hybrid_law, terms_then_chart, tracki
 from .reference import as_reference
 
 __all__ = ["MinimalNormSolution", "minimal_norm_torque", "minimal_norm_kernel", "min_norm_step",
-           "MinimalNormTorqueController"]
+           "MinimalNormTorqueController", "InverseDynamics", "inverse_dynamics", "InverseDynamicsFeedforward"]
 
 
 @dataclass(frozen=True)
@@ -194,6 +195,95 @@ def minimal_norm_torque(
     return MinimalNormSolution(tau_a=tau_a, residual=float(info[2]), sigma_ratio=ratio, null_space=V[:, r:])
 
 
+@dataclass(frozen=True)
+class InverseDynamics:
+    """Result of :func:`inverse_dynamics`.
+
+    Attributes
+    ----------
+    tau_a : ndarray (n_a,)
+        Actuator torques (forces), in the order of ``actuated``.
+    tau : ndarray (n,)
+        The same as a generalized force (zero at the passive joints).
+    lam : ndarray (k,)
+        Constraint multipliers: ``M a + h = tau + A^T lam`` (the loop-closure forces).
+    sigma_ratio : float
+        ``sigma_m(P_a) / sigma_1(P_a)``: the actuator-singularity monitor (1 is best, 0 singular).
+    residual : float
+        ``|P_a tau_a - P_w (M a + h)|`` [N m]: zero unless ``on_singular="lstsq"`` was needed.
+    constraint_residual : float
+        ``|A a + b|`` of the given acceleration.
+    """
+
+    tau_a: np.ndarray
+    tau: np.ndarray
+    lam: np.ndarray
+    sigma_ratio: float
+    residual: float
+    constraint_residual: float
+
+
+def inverse_dynamics(system: ConstrainedSystem, q, v, a, *, actuated=None, method: Literal["pinv", "paper"] = "pinv",
+                     singular_tol: float = 1e-9, on_singular: Literal["raise", "lstsq"] = "raise",
+                     tol: float = 1e-8) -> InverseDynamics:
+    """Actuator torques and constraint forces that produce the acceleration ``a`` of a
+    constrained system with passive joints and possibly redundant actuators (eqs. 36–38).
+
+    With ``M a + h = S tau_a + A^T lam`` (``S`` the actuated columns of the identity), the
+    projection ``P_w`` removes the unknown constraint forces: ``P_a tau_a = P_w (M a + h)`` with
+    ``P_a = P_w S`` (eq. 38). Its minimal 2-norm solution is returned — the unique one when the
+    actuators are not redundant (``n_a = m``) — and then ``lam = (A A^T)^{-1} A (M a + h - S tau_a)``.
+
+    Parameters
+    ----------
+    system : ConstrainedSystem
+        The constrained system (holonomic loop closures, e.g. :class:`~conmech.backends.pinocchio.LoopConnect`).
+    q, v, a : array_like (n,)
+        The state and the wanted acceleration; ``a`` must satisfy the constraints,
+        ``A a + b = 0`` (e.g. from a chart: ``a = J phidd + Jdot phidot``).
+    actuated : sequence of int, optional
+        Indices of the actuated coordinates (default: all).
+    method, singular_tol, on_singular
+        As in :func:`minimal_norm_torque`.
+    tol : float
+        Largest accepted ``|A a + b| / max(1, |b|)``.
+
+    Returns
+    -------
+    InverseDynamics
+
+    Raises
+    ------
+    ConstraintError
+        If ``a`` violates the constraints by more than ``tol``.
+    ActuatorSingularityError
+        At an actuator singularity (``rank P_a < m``) with ``on_singular="raise"``.
+    """
+    n = system.n
+    q, v, a = (as_vector(x, name, n) for x, name in ((q, "q"), (v, "v"), (a, "a")))
+    if q.ndim != 1 or v.ndim != 1 or a.ndim != 1:
+        raise ShapeError(f"q, v and a must have shape ({n},), got {q.shape}, {v.shape} and {a.shape}")
+    act = np.arange(n) if actuated is None else np.asarray(actuated, dtype=np.int64).reshape(-1)
+    if act.size and (act.min() < 0 or act.max() >= n or np.unique(act).size != act.size):
+        raise ValueError(f"actuated must list distinct coordinates in [0, {n}), got {list(act)}")
+    terms = system.dynamics_terms(q, v)
+    M, h, A, b = terms.M, terms.h, terms.A, terms.b
+    cres = float(np.max(np.abs(A @ a + b), initial=0.0))
+    if cres > tol * max(1.0, float(np.max(np.abs(b), initial=0.0))):
+        raise ConstraintError(f"the acceleration a violates the constraints: max |A a + b| = {cres:.3e} > tol = "
+                              f"{tol:g}; give an acceleration of the constrained motion (a = J phidd + Jdot phidot "
+                              f"from a chart)")
+    P = projections(M, A)
+    f = M @ a + h
+    sol = minimal_norm_torque(P.Pw[:, act], P.Pw @ f, n - P.rank, method=method, singular_tol=singular_tol,
+                              on_singular=on_singular)
+    tau = np.zeros(n)
+    tau[act] = sol.tau_a
+    lam = constraint_force_coordinates(A, f - tau).lam if A.shape[0] else np.zeros(0)
+    return InverseDynamics(tau_a=sol.tau_a, tau=tau, lam=lam, sigma_ratio=sol.sigma_ratio, residual=sol.residual,
+                           constraint_residual=cres)
+
+
 @kernel
 def min_norm_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, act, m, k, singular_tol, paper, rcond,
                   tau_a, tau_tilde, e, ed, phi, info):
@@ -341,3 +431,76 @@ class MinimalNormTorqueController:
     def describe(self):
         return {"type": "minimal-norm torque position control (Liu & Li eqs. 36-38)", "Kp": self.Kp.tolist(),
                 "Kv": self.Kv.tolist(), "actuated": self.actuated.tolist(), "method": self.method}
+
+
+class InverseDynamicsFeedforward:
+    """Open-loop torques along a reference: :func:`inverse_dynamics` at the desired state.
+
+    At each sample ``q_d = psi(phi_d)``, ``v_d = J phidot_d`` and ``a_d = J phidd_d + Jdot phidot_d``
+    (the chart's maps), and ``tau = S tau_a`` with ``tau_a`` the minimal-norm actuator torques that
+    produce ``a_d`` (eqs. 36–38 with the gains set to zero and the measured state ignored). On an
+    exact model, started on the reference, the plant follows the reference up to the zero-order
+    hold; what it drifts by on another plant (MuJoCo) measures the two models' difference.
+
+    Parameters
+    ----------
+    model : ConstrainedSystem
+        The controller's model (holonomic constraints).
+    chart : Chart
+        ``q = psi(phi)`` of its constraint manifold.
+    reference : Reference
+        ``phi_d(t)`` with its first two derivatives.
+    actuated : array_like of bool (n,), optional
+        The actuated coordinates (default ``model.actuated``).
+    method, singular_tol, on_singular
+        As in :func:`minimal_norm_torque`.
+    """
+
+    def __init__(self, model: ConstrainedSystem, chart: Chart, reference, *, actuated=None,
+                 method: Literal["pinv", "paper"] = "pinv", singular_tol: float = 1e-9,
+                 on_singular: Literal["raise", "lstsq"] = "raise"):
+        if not model.is_holonomic:
+            raise ValueError("InverseDynamicsFeedforward needs a holonomic system")
+        require_scleronomic(model, chart, "InverseDynamicsFeedforward")
+        check_dimensions(model, chart, "chart")
+        act = np.asarray(actuated if actuated is not None else model.actuated, dtype=bool)
+        if act.shape != (model.n,):
+            raise ShapeError(f"actuated must be a boolean mask of shape ({model.n},), got {act.shape}")
+        _check_min_norm_options(method, on_singular, singular_tol)
+        self.model, self.chart, self.actuated, self.m = model, chart, act, chart.m
+        self.reference = as_reference(reference, self.m, "reference")
+        check_chart_on_manifold(model, chart, self.reference)
+        self.method, self.singular_tol, self.on_singular = method, singular_tol, on_singular
+        self.signal_roles = {"position_error": "e"}
+        self._act = np.flatnonzero(act)
+        self.reset()
+
+    def reset(self):
+        self.last: dict[str, Any] = {}
+        self._model, self._chart = own_views(self.model, self.chart)
+
+    def desired_state(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(q_d, v_d, a_d)`` at ``t`` from the chart's maps."""
+        ref = self.reference(t)
+        qd = self._chart.psi(np.asarray(ref.pos, float))
+        J = self._chart.evaluate(qd, np.zeros(self.model.n)).J
+        vd = J @ ref.vel
+        cs = self._chart.evaluate(qd, vd)
+        return qd, vd, cs.J @ ref.acc + cs.jdot_phidot
+
+    def __call__(self, t, q, v, measurement=None):
+        ref = self.reference(t)
+        qd, vd, ad = self.desired_state(t)
+        sol = inverse_dynamics(self._model, qd, vd, ad, actuated=self._act, method=self.method,
+                               singular_tol=self.singular_tol, on_singular=self.on_singular)
+        phi = self._chart.inverse(np.asarray(q, float))
+        self.last = {"phi": phi, "phi_d": np.asarray(ref.pos, float), "e": phi - ref.pos, "tau_a": sol.tau_a,
+                     "sigma_ratio": sol.sigma_ratio, "q_d": qd}
+        return sol.tau
+
+    def signals(self):
+        return self.last
+
+    def describe(self):
+        return {"type": "inverse-dynamics feedforward along the reference (Liu & Li eqs. 36-38, no feedback)",
+                "actuated": self.actuated.tolist(), "method": self.method}

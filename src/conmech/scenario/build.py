@@ -223,12 +223,35 @@ def _closed_chain_charts(sc, system, params):
     return {"endpoint": endpoint}
 
 
+def _delta(sc: Scenario, params: dict):
+    try:
+        from ..backends.delta import DeltaGeometry, DeltaRobot
+    except ImportError:
+        raise sc.fail("system.model", "= 'delta-robot' needs the 'pinocchio' extra: pip install 'conmech[pinocchio]'") \
+            from None
+    try:
+        geometry = _call(DeltaGeometry, params, "system.parameters", sc)
+    except ValueError as exc:
+        if isinstance(exc, ScenarioError):
+            raise
+        raise sc.fail("system.parameters", f": {exc}") from None
+    return DeltaRobot(geometry)
+
+
+def _delta_charts(sc, system, params):
+    from ..backends.delta import DELTA_TASK
+    from ..backends.frame_chart import FrameTaskChart
+
+    return {"platform": lambda: FrameTaskChart(system, DELTA_TASK)}
+
+
 #: Built-in models: name -> (build(scenario, parameters), charts(scenario, system, parameters)).
 MODELS: dict[str, tuple[Callable, Callable]] = {
     "ellipse-robot": (_ellipse, _ellipse_charts),
     "spherical-pendulum": (_pendulum, _pendulum_charts),
     "rigid-body": (_rigid_body, _rigid_body_charts),
     "closed-chain": (_closed_chain, _closed_chain_charts),
+    "delta-robot": (_delta, _delta_charts),
 }
 
 
@@ -461,7 +484,7 @@ def make_controller(sc: Scenario, model, chart, basis, ref, lam_d, kind: str | N
     from ..control.baselines import ComputedTorqueController, RaibertCraigController
     from ..control.hybrid import HybridPositionForceController
     from ..control.operational_space import OperationalSpaceController
-    from ..control.redundant import MinimalNormTorqueController
+    from ..control.redundant import InverseDynamicsFeedforward, MinimalNormTorqueController
     from ..control.velocity_force import HybridVelocityForceController
 
     if ref is None:
@@ -469,7 +492,8 @@ def make_controller(sc: Scenario, model, chart, basis, ref, lam_d, kind: str | N
     kp, kv, ki = (np.asarray(sc[f"controller.{g}"], float) if f"controller.{g}" in sc else None
                   for g in ("kp", "kv", "ki"))
     need = {"hybrid": ("kp", "kv", "ki"), "raibert-craig": ("kp", "kv", "ki"), "computed-torque": ("kp", "kv"),
-            "min-norm": ("kp", "kv"), "velocity-force": ("kp", "ki"), "operational-space": ("kp", "kv", "ki")}[kind]
+            "min-norm": ("kp", "kv"), "velocity-force": ("kp", "ki"), "operational-space": ("kp", "kv", "ki"),
+            "inverse-dynamics": ()}[kind]
     for g in need:
         sc[f"controller.{g}"]  # a missing gain names itself
     if kind in ("hybrid", "raibert-craig", "velocity-force", "operational-space") and lam_d is None:
@@ -489,6 +513,8 @@ def make_controller(sc: Scenario, model, chart, basis, ref, lam_d, kind: str | N
             return ComputedTorqueController(model, chart, kp, kv, ref, lam_d=lam_d)
         if kind == "min-norm":
             return MinimalNormTorqueController(model, chart, kp, kv, ref)
+        if kind == "inverse-dynamics":
+            return InverseDynamicsFeedforward(model, chart, ref)
         if kind == "operational-space":
             return OperationalSpaceController(model, chart, task if task is not None else default_task(model), kp, kv,
                                               ki, ref, lam_d=lam_d, KF=np.asarray(sc.get("controller.kf", 0.0), float))
@@ -535,6 +561,14 @@ def plant_inertia_of(plant):
 
 def _plant(sc: Scenario, model, params: dict, system_maker):
     kind = sc.get("plant.kind", "conmech")
+    if kind == "mujoco" and hasattr(model, "mjcf"):  # a model written in MJCF (the Delta): its own file
+        from ..backends.mujoco import MjcfPlant
+
+        for key in ("solref", "tool_frame", "mass_scale"):
+            if f"plant.{key}" in sc:
+                raise sc.fail(f"plant.{key}", "does not apply to an MJCF model's plant (its file sets it)")
+        return MjcfPlant(model.mjcf, timestep=sc.get("plant.timestep"),
+                         joint_damping=float(sc.get("plant.joint_damping", 0.0)))
     if kind == "mujoco":
         from ..backends.mujoco import FlatTool, MujocoPlant, SphereObject
 

@@ -94,13 +94,16 @@ SCHEMA: tuple[Key, ...] = (
        "`sensor.seed` is given (a sweep's `seeds` set it).", "", ">=0"),
     # system
     _k("system.model", "str", "A built-in model (`ellipse-robot`, `spherical-pendulum`, `rigid-body`, "
-       "`closed-chain`) or `module:function` / `path/to/file.py:function` returning a ConstrainedSystem, or "
-       "`(system, chart)`, or a dict with `system` and `chart` (a path is relative to the scenario file)."),
+       "`closed-chain`, `delta-robot`) or `module:function` / `path/to/file.py:function` returning a "
+       "ConstrainedSystem, or `(system, chart)`, or a dict with `system` and `chart` (a path is relative to the "
+       "scenario file)."),
     _k("system.robot", "str", "An example-robot-data robot loaded into Pinocchio (`ur5`, `panda`, ...)."),
     _k("system.urdf", "str", "A URDF file loaded into Pinocchio (relative to the scenario file)."),
     _k("system.parameters", "table", "Keyword arguments of the model function: `ellipse-robot` (m1, m2, x0, y0, "
        "g, omega: the ellipse turning at omega rad/s, a rheonomic constraint), `spherical-pendulum` (m, r, g), "
-       "`rigid-body` (mass, inertia, gravity), `closed-chain` (gravity), or your function's."),
+       "`rigid-body` (mass, inertia, gravity), `closed-chain` (gravity), `delta-robot` (the fields of "
+       "`conmech.backends.delta.DeltaGeometry`: base_radius, platform_radius, upper, fore [m], upper_mass, "
+       "fore_mass, platform_mass, cross_mass [kg], theta0 [rad]), or your function's."),
     _k("system.chains[].base", "vector", "Closed chain: the base joint's position in the plane.", "m"),
     _k("system.chains[].links", "vector", "Closed chain: link lengths.", "m", ">0"),
     _k("system.chains[].masses", "vector", "Closed chain: link masses.", "kg", ">0"),
@@ -128,7 +131,8 @@ SCHEMA: tuple[Key, ...] = (
     _k("constraints[].position", "vector", "`point-on-surface`: the surface frame's origin (world).", "m"),
     # task
     _k("task.chart", "str", "The chart phi -> q of the constraint manifold: a built-in model's chart name "
-       "(`x`, `angle`, `spherical`, `contact`, `endpoint`; `frame` for any robot), or `module:function` returning a "
+       "(`x`, `angle`, `spherical`, `contact`, `endpoint`, `platform` (the Delta's platform position); `frame` for any "
+       "robot), or `module:function` returning a "
        "Chart "
        "(called with the system)."),
     _k("task.coordinates", "strings", "`frame` chart of a robot: the n - k task coordinates, each `FRAME.x`, "
@@ -172,10 +176,11 @@ SCHEMA: tuple[Key, ...] = (
     _k("force.phase", "vector", "`harmonic`: phase per row.", "rad"),
     # controller
     _k("controller.kind", "str", "The control law: `hybrid` (eq. 20), `velocity-force` (eq. 21), `min-norm` "
-       "(eqs. 36-38), `raibert-craig`, `computed-torque`, `operational-space` (Khatib's, in the pose of the first "
+       "(eqs. 36-38), `inverse-dynamics` (the minimal-norm torques of eqs. 36-38 at the desired state, open loop), "
+       "`raibert-craig`, `computed-torque`, `operational-space` (Khatib's, in the pose of the first "
        "constraint's frame on a robot, else in the joint coordinates), `none` (zero torque).",
-       choices=("hybrid", "velocity-force", "min-norm", "raibert-craig", "computed-torque", "operational-space",
-                "none")),
+       choices=("hybrid", "velocity-force", "min-norm", "inverse-dynamics", "raibert-craig", "computed-torque",
+                "operational-space", "none")),
     _k("controller.kp", "gain", "Position gain K_p (or the velocity gain of `velocity-force`); a number, a "
        "diagonal, or a symmetric positive-definite matrix.", "1/s^2", ">=0"),
     _k("controller.kv", "gain", "Velocity gain K_v.", "1/s", ">=0"),
@@ -198,7 +203,9 @@ SCHEMA: tuple[Key, ...] = (
     _k("simulation.project_initial", "bool", "Project an initial state that is off the constraints (and "
        "report the change) instead of refusing it."),
     # plant
-    _k("plant.kind", "str", "What is integrated: conmech's own model, or MuJoCo.", choices=("conmech", "mujoco")),
+    _k("plant.kind", "str", "What is integrated: conmech's own model, or MuJoCo (a robot with a flat tool on a "
+       "sphere, or an MJCF model such as `delta-robot` with its `<connect>` loop closures).",
+       choices=("conmech", "mujoco")),
     _k("plant.timestep", "float", "MuJoCo: the engine's time step.", "s", ">0"),
     _k("plant.solref", "vector", "MuJoCo: contact `solref` (time constant [s], damping ratio).", "", ">0"),
     _k("plant.joint_damping", "float", "MuJoCo: joint damping unknown to the controller.", "N m s/rad", ">=0"),

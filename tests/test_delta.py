@@ -1,0 +1,221 @@
+"""3-D closed chains: loop closures between frames, inverse dynamics with passive joints
+(eqs. 36-38), and a Delta robot checked against MuJoCo's <connect> constraints."""
+
+import numpy as np
+import pytest
+
+pin = pytest.importorskip("pinocchio")
+
+import conmech as cm  # noqa: E402
+from conmech.backends.delta import (  # noqa: E402
+    DELTA_ACTUATED,
+    DeltaGeometry,
+    DeltaRobot,
+    delta_configuration,
+)
+from conmech.backends.pinocchio import LoopConnect, LoopWeld, PinocchioSystem, loop_closures_from_mjcf  # noqa: E402
+
+GEOM = DeltaGeometry()
+P0 = np.array([0.0, 0.0, -GEOM.height0])
+
+
+@pytest.fixture(scope="module")
+def delta():
+    return DeltaRobot(GEOM)
+
+
+@pytest.fixture(scope="module")
+def mjcf(delta, tmp_path_factory):
+    path = tmp_path_factory.mktemp("delta") / "delta.xml"
+    path.write_text(delta.mjcf)
+    return path
+
+
+def _tangent(system, q, rng):
+    """A random velocity in ker A(q) (from the SVD of A, an independent route)."""
+    A = system.constraint_jacobian(q)
+    _, s, Vt = np.linalg.svd(A)
+    N = Vt[int(np.sum(s > 1e-10 * s[0])):].T
+    return N @ rng.normal(size=N.shape[1])
+
+
+def _fd_check(system, q, v, a, h=1e-4):
+    """First and second central differences of H(q(t)), q(t) = q + v t + a t^2 / 2, against
+    A v and A a + b (eq. 3)."""
+    H = lambda t: system.constraint_residual(q + v * t + 0.5 * a * t * t)  # noqa: E731
+    t = system.terms(q, v)
+    d1 = (H(h) - H(-h)) / (2 * h)
+    d2 = (H(h) - 2 * H(0.0) + H(-h)) / (h * h)
+    return np.abs(d1 - t.A @ v).max(), np.abs(d2 - (t.A @ a + t.b)).max()
+
+
+def test_connect_rows_and_bias_match_finite_differences(delta):
+    """LoopConnect's A and b are the exact first and second derivatives of H anywhere (on or
+    off the manifold)."""
+    rng = np.random.default_rng(1)
+    for _ in range(4):
+        q, v, a = 0.3 * rng.normal(size=12), rng.normal(size=12), rng.normal(size=12)
+        e1, e2 = _fd_check(delta, q, v, a)
+        assert e1 < 1e-7 and e2 < 1e-5, (e1, e2)
+
+
+def test_compiled_tree_loop_closures_match_pinocchio(delta):
+    """The compiled tree's LOOP_CONNECT rows, biases and residuals (the simulator's plant) equal
+    the Pinocchio path's to round-off; a loop to the world has no compiled form."""
+    from conmech._jit import tree
+
+    p = delta.tree_parameters()
+    assert p is not None
+    rng = np.random.default_rng(6)
+    for _ in range(4):
+        q, v = 0.3 * rng.normal(size=12), rng.normal(size=12)
+        for a, b in zip(delta.dynamics_terms(q, v), delta.pinocchio_dynamics_terms(q, v)):
+            assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(b).max())
+        H = np.empty(9)
+        tree.tree_residual(q, p, H)
+        assert np.abs(H - delta.constraint_residual(q)).max() < 1e-14
+    assert PinocchioSystem(delta.model, [LoopConnect("fore1", "universe", (0.0, 0.0, 0.0))]).tree_parameters() is None
+
+
+def test_weld_rows_match_finite_differences_on_the_manifold():
+    """LoopWeld between two links of the UR5 (closed at q0): A v and A a + b are dH/dt and
+    d^2H/dt^2 where H = 0."""
+    from conmech.backends.pinocchio import load_example_robot
+
+    model = load_example_robot("ur5")
+    rng = np.random.default_rng(2)
+    q0 = rng.uniform(-1, 1, model.nq)
+    d = model.createData()
+    pin.framesForwardKinematics(model, d, q0)
+    fa, fb = model.getFrameId("forearm_link"), model.getFrameId("wrist_3_link")
+    weld = LoopWeld("forearm_link", "wrist_3_link", d.oMf[fa].actInv(d.oMf[fb]))
+    system = PinocchioSystem(model, [weld], compiled=False)
+    assert np.abs(system.constraint_residual(q0)).max() < 1e-12
+    v, a = rng.normal(size=(2, model.nv))
+    e1, e2 = _fd_check(system, q0, v, a)
+    assert e1 < 1e-7 and e2 < 1e-5, (e1, e2)
+
+
+def test_mjcf_reader_and_its_errors(tmp_path, delta):
+    """The three <connect> equalities become LoopConnect; unsupported equalities are named."""
+    assert [type(c) for c in delta.constraints] == [LoopConnect] * 3 and delta.k == 9 and delta.n == 12
+    assert np.abs(delta.constraint_residual(np.zeros(12))).max() < 1e-15  # closed at qpos0
+    bad = tmp_path / "bad.xml"
+    bad.write_text('<mujoco><equality><joint name="j" joint1="a" joint2="b"/></equality></mujoco>')
+    with pytest.raises(ValueError, match="joint name='j'"):
+        loop_closures_from_mjcf(bad)
+    with pytest.raises(KeyError, match="its frames"):
+        PinocchioSystem(delta.model, [LoopConnect("fore1", "platfrom")])
+
+
+def test_closed_form_configuration_closes_the_loops(delta):
+    for x in ([0.05, -0.03, -0.05], [-0.1, 0.08, 0.06], [0.0, 0.12, 0.0]):
+        q = delta_configuration(GEOM, P0 + np.array(x))
+        assert np.abs(delta.constraint_residual(q)).max() < 1e-14
+    with pytest.raises(ValueError, match="out of reach"):
+        delta_configuration(GEOM, P0 + np.array([0.0, 0.0, -1.0]))
+
+
+def test_inverse_dynamics_inverts_forward_dynamics_with_passive_joints(delta):
+    """Torques on the 3 actuated hinges only -> forward dynamics (eq. 4) -> inverse dynamics
+    returns those torques (unique: n_a = m = 3) and the same loop forces; with a redundant
+    fourth actuator the returned torque is the minimal-norm one and reproduces the motion."""
+    rng = np.random.default_rng(3)
+    q = delta_configuration(GEOM, P0 + np.array([0.04, -0.02, 0.03]))
+    v = _tangent(delta, q, rng)
+    tau = np.zeros(12)
+    tau[list(DELTA_ACTUATED)] = rng.normal(size=3)
+    fd = delta.forward_dynamics(q, v, tau)
+    inv = cm.inverse_dynamics(delta, q, v, fd.qdd, actuated=DELTA_ACTUATED)
+    assert np.abs(inv.tau - tau).max() < 1e-9 * max(1.0, np.abs(tau).max())
+    assert np.abs(inv.lam - fd.lam).max() < 1e-8 * max(1.0, np.abs(fd.lam).max())
+    assert 0.0 < inv.sigma_ratio <= 1.0 and inv.residual < 1e-9
+    act4 = (*DELTA_ACTUATED, 4)
+    red = cm.inverse_dynamics(delta, q, v, fd.qdd, actuated=act4)
+    again = delta.forward_dynamics(q, v, red.tau)
+    assert np.abs(again.qdd - fd.qdd).max() < 1e-8 * max(1.0, np.abs(fd.qdd).max())
+    assert np.linalg.norm(red.tau_a) < np.linalg.norm(tau[list(act4)])  # another solution, not minimal
+    with pytest.raises(cm.ConstraintError, match="violates the constraints"):
+        cm.inverse_dynamics(delta, q, v, fd.qdd + 0.1, actuated=DELTA_ACTUATED)
+    with pytest.raises(cm.ActuatorSingularityError):
+        cm.inverse_dynamics(delta, q, v, fd.qdd, actuated=(0, 1))  # 2 actuators for 3 DOF
+
+
+mujoco = pytest.importorskip("mujoco")
+
+
+def test_delta_matches_mujoco_model_and_passive_accelerations(mjcf, delta):
+    """The one MJCF file: MuJoCo's mass matrix and bias equal Pinocchio's; at a state on the
+    loops, MuJoCo's constrained qacc (impedance 0.9999: nearly hard) equals conmech's eq. 4 for
+    every joint, passive ones included."""
+    m = mujoco.MjModel.from_xml_path(str(mjcf))
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(4)
+    for x in ([0.03, 0.02, -0.04], [-0.06, 0.05, 0.05]):
+        q = delta_configuration(GEOM, P0 + np.array(x))
+        v = _tangent(delta, q, rng)
+        tau = np.zeros(12)
+        tau[list(DELTA_ACTUATED)] = rng.normal(size=3)
+        d.qpos[:], d.qvel[:], d.ctrl[:] = q, v, tau[list(DELTA_ACTUATED)]
+        mujoco.mj_forward(m, d)
+        Mm = np.zeros((12, 12))
+        mujoco.mj_fullM(m, Mm, d.qM) if hasattr(d, "qM") else mujoco.mj_fullM(m, d, Mm)
+        t = delta.terms(q, v)
+        assert np.abs(Mm - t.M).max() < 1e-12 and np.abs(d.qfrc_bias - (t.C + t.N)).max() < 1e-12
+        qdd = delta.forward_dynamics(q, v, tau).qdd
+        assert np.abs(d.qacc - qdd).max() < 2e-3 * np.abs(qdd).max(), (d.qacc, qdd)
+
+
+def test_mjcf_plant_reads_the_loop_forces_and_refuses_other_equalities(delta):
+    """MjcfPlant's equality rows at a state on the loops: the forces equal conmech's lam (to the
+    softness of MuJoCo's constraints), the gaps are zero, the generalized force is A^T lam."""
+    from conmech.backends.mujoco import MjcfPlant
+
+    plant = MjcfPlant(delta.mjcf)
+    assert (plant.n, plant.k) == (12, 9)
+    rng = np.random.default_rng(5)
+    q = delta_configuration(GEOM, P0 + np.array([0.02, -0.04, 0.03]))
+    v = _tangent(delta, q, rng)
+    tau = np.zeros(12)
+    tau[list(DELTA_ACTUATED)] = rng.normal(size=3)
+    plant.acceleration(q, v, tau)
+    c = plant.contact()
+    fd = delta.forward_dynamics(q, v, tau)
+    assert c.n_contacts == 9 and np.abs(c.residual).max() < 1e-12
+    assert np.abs(c.lam - fd.lam).max() < 2e-3 * np.abs(fd.lam).max()
+    assert np.abs(c.force - delta.constraint_jacobian(q).T @ c.lam).max() < 1e-12
+    with pytest.raises(ValueError, match="not a connect or weld"):
+        MjcfPlant('<mujoco><worldbody><body name="a"><joint name="j" type="hinge"/><geom size="0.1"/></body>'
+                  '<body name="b"><joint name="k" type="hinge"/><geom size="0.1"/></body></worldbody>'
+                  '<equality><joint joint1="j" joint2="k"/></equality></mujoco>')
+
+
+def test_inverse_dynamics_feedforward_carries_the_platform_open_loop(delta):
+    """The open-loop torques of eqs. 36-38 along a path, started on it: on conmech's exact plant
+    the platform stays on the path up to the zero-order hold; the passive joints get no torque."""
+    from conmech.backends.delta import DELTA_TASK
+    from conmech.backends.frame_chart import FrameTaskChart
+
+    chart = FrameTaskChart(delta, DELTA_TASK)
+    w = np.pi
+    ref = cm.FunctionReference(lambda t: P0 + 0.05 * np.array([np.sin(w * t), 1 - np.cos(w * t), 0.0]),
+                               lambda t: 0.05 * w * np.array([np.cos(w * t), np.sin(w * t), 0.0]),
+                               lambda t: 0.05 * w * w * np.array([-np.sin(w * t), np.cos(w * t), 0.0]))
+    ff = cm.InverseDynamicsFeedforward(delta, chart, ref)
+    q0, v0, _ = ff.desired_state(0.0)
+    res = cm.simulate(delta, ff, q0, v0, 0.3, control_period=1e-3)
+    err = np.linalg.norm(res.signals["e"], axis=1)
+    assert err.max() < 1e-4 and err[-1] > 0.0  # held to the path; not identically (a real run)
+    assert np.all(res.tau[:, ~delta.actuated] == 0.0)
+
+
+@pytest.mark.slow
+def test_delta_robot_example_meets_its_targets(tmp_path):
+    """The shipped example at its full duration: every target (loops held, platform converged on
+    both plants, MuJoCo's accelerations, the open-loop drift) met."""
+    from conmech.examples import run_example
+
+    out = run_example("delta-robot", out=tmp_path, plot=False)
+    t = out.metrics["targets"]
+    assert all(v["pass"] for v in t.values()), {k: v for k, v in t.items() if not v["pass"]}
+    assert out.metrics["plants_platform_difference_max"] < 1e-6
