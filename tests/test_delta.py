@@ -74,7 +74,8 @@ def test_compiled_tree_loop_closures_match_pinocchio(delta):
         H = np.empty(9)
         tree.tree_residual(q, p, H)
         assert np.abs(H - delta.constraint_residual(q)).max() < 1e-14
-    assert PinocchioSystem(delta.model, [LoopConnect("fore1", "universe", (0.0, 0.0, 0.0))]).tree_parameters() is None
+    for a, b in (("fore1", "universe"), ("universe", "fore1")):  # a loop to the world: the Pinocchio path
+        assert PinocchioSystem(delta.model, [LoopConnect(a, b)]).tree_parameters() is None
 
 
 def test_weld_rows_match_finite_differences_on_the_manifold():
@@ -184,7 +185,7 @@ def test_mjcf_plant_reads_the_loop_forces_and_refuses_other_equalities(delta):
     assert c.n_contacts == 9 and np.abs(c.residual).max() < 1e-12
     assert np.abs(c.lam - fd.lam).max() < 2e-3 * np.abs(fd.lam).max()
     assert np.abs(c.force - delta.constraint_jacobian(q).T @ c.lam).max() < 1e-12
-    with pytest.raises(ValueError, match="not a connect or weld"):
+    with pytest.raises(ValueError, match="not a connect"):
         MjcfPlant('<mujoco><worldbody><body name="a"><joint name="j" type="hinge"/><geom size="0.1"/></body>'
                   '<body name="b"><joint name="k" type="hinge"/><geom size="0.1"/></body></worldbody>'
                   '<equality><joint joint1="j" joint2="k"/></equality></mujoco>')
@@ -219,3 +220,58 @@ def test_delta_robot_example_meets_its_targets(tmp_path):
     t = out.metrics["targets"]
     assert all(v["pass"] for v in t.values()), {k: v for k, v in t.items() if not v["pass"]}
     assert out.metrics["plants_platform_difference_max"] < 1e-6
+
+
+def test_mjcf_reader_welds_world_bodies_and_refusals(tmp_path):
+    """<weld> with and without relpose, body1/body2 = world, inactive equalities, and the
+    refusals: site-based equalities, a weld with relpose and anchor, a joint with a ref."""
+    def doc(eqs, joint_extra=""):
+        return (f'<mujoco><worldbody><body name="root"><body name="a"><joint name="j" type="hinge" axis="0 0 1"'
+                f'{joint_extra}/><geom size="0.1"/><body name="b" pos="0.3 0 0"><joint name="k" type="hinge" '
+                f'axis="0 1 0"/><geom size="0.1"/></body></body></body></worldbody><equality>{eqs}</equality>'
+                f'</mujoco>')
+
+    got = loop_closures_from_mjcf(doc('<weld body1="a" body2="b"/><weld body1="a" body2="b" relpose="0.3 0 0 1 0 0 0"/>'
+                                      '<connect body1="world" body2="b" anchor="0.3 0 0"/>'
+                                      '<connect body1="a" body2="b" anchor="0 0 0" active="false"/>'))
+    assert [type(c) for c in got] == [LoopWeld, LoopWeld, LoopConnect]
+    assert got[0].placement is None and np.allclose(got[1].placement.translation, [0.3, 0, 0])
+    assert got[2].frame == "universe" and got[2].other == "b"
+    path = tmp_path / "m.xml"
+    path.write_text(doc('<weld body1="a" body2="b"/>'))
+    sys_ = PinocchioSystem(pin.buildModelFromMJCF(str(path)), loop_closures_from_mjcf(path), compiled=False)
+    assert np.abs(sys_.constraint_residual(np.zeros(2))).max() < 1e-15  # closed at qpos0
+    for eqs, extra, match in (('<connect site1="s" site2="t"/>', "", "body-based"),
+                              ('<weld body1="a" body2="b" relpose="0 0 0 1 0 0 0" anchor="0.1 0 0"/>', "", "anchor"),
+                              ('<connect body1="a" body2="b" anchor="0 0 0"/>', ' ref="0.1"', "ref")):
+        with pytest.raises(ValueError, match=match):
+            loop_closures_from_mjcf(doc(eqs, extra))
+
+
+def test_inverse_dynamics_minimal_norm_equals_the_pseudo_inverse_and_takes_a_mask(delta):
+    """With a redundant actuator the torque is pinv(P_a) P_w (M a + h) (an explicit reference);
+    a boolean mask names the same actuators as indices; bad arguments name themselves."""
+    rng = np.random.default_rng(7)
+    q = delta_configuration(GEOM, P0 + np.array([-0.03, 0.02, 0.02]))
+    v = _tangent(delta, q, rng)
+    tau = np.zeros(12)
+    tau[list(DELTA_ACTUATED)] = rng.normal(size=3)
+    a = delta.forward_dynamics(q, v, tau).qdd
+    act = [3, 4, 6, 9]
+    red = cm.inverse_dynamics(delta, q, v, a, actuated=act)
+    t = delta.terms(q, v)
+    Mi = np.linalg.inv(t.M)
+    Pw = np.eye(12) - t.A.T @ np.linalg.solve(t.A @ Mi @ t.A.T, t.A @ Mi)
+    want = np.linalg.pinv(Pw[:, act]) @ (Pw @ (t.M @ a + t.C + t.N))
+    assert np.abs(red.tau_a - want).max() < 1e-9 * np.abs(want).max()
+    mask = np.zeros(12, bool)
+    mask[act] = True
+    assert np.array_equal(cm.inverse_dynamics(delta, q, v, a, actuated=mask).tau_a, red.tau_a)
+    with pytest.raises(cm.ShapeError):
+        cm.inverse_dynamics(delta, q, v, a, actuated=np.ones(3, bool))
+    with pytest.raises(ValueError, match="distinct"):
+        cm.inverse_dynamics(delta, q, v, a, actuated=[3, 3, 6])
+    with pytest.raises(ValueError, match="tol"):
+        cm.inverse_dynamics(delta, q, v, a, actuated=act, tol=float("nan"))
+    with pytest.raises(cm.ShapeError, match="anchor"):
+        LoopConnect("fore1", "platform", anchor=(0.0, 1.0))

@@ -13,8 +13,11 @@ The model is packed into one float vector ``p`` (:func:`conmech.backends.pinocch
 - body ``i`` at ``8 + 32 i``: parent (-1 = universe), type (0 revolute, 1 prismatic),
   axis (3), placement rotation (9, row-major) and translation (3), mass, com (3),
   rotational inertia about the com (9);
-- constraint ``c`` at ``8 + 32 nb + 24 c``: kind (1 point fixed, 2 flat tool on a sphere),
-  frame's parent body, frame placement (9 + 3), parameters (target (3) | centre (3), radius).
+- constraint ``c`` at ``8 + 32 nb + 24 c``: kind (1 point fixed, 2 flat tool on a sphere,
+  3 planar contact, 4 loop closure), frame's parent body, frame placement (9 + 3), parameters
+  (target (3) | centre (3), radius | normal (3), offset | the second point's body and its
+  position in that body (1 + 3): a loop closure's two points are frame origins, the anchors
+  folded into the placements, and its rows are world-aligned, first point minus second).
 
 Algorithms: forward kinematics; recursive Newton–Euler with ``qdd = 0`` for ``h = C + N``;
 the composite-rigid-body algorithm for ``M``; frame Jacobian (LOCAL) and the frame's

@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import ShapeError
+from ..linalg import as_vector
 from .pinocchio import PinocchioSystem, loop_closures_from_mjcf, pin
 
 __all__ = ["DeltaGeometry", "DeltaRobot", "delta_mjcf", "delta_configuration", "DELTA_ACTUATED", "DELTA_PLATFORM",
@@ -72,6 +74,8 @@ class DeltaGeometry:
                      "cross_mass"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0.0):
                 raise ValueError(f"DeltaGeometry.{name} must be positive and finite, got {getattr(self, name)}")
+        if not (math.isfinite(self.theta0) and -math.pi / 2 < self.theta0 < math.pi / 2):
+            raise ValueError(f"DeltaGeometry.theta0 must lie in (-pi/2, pi/2) rad, got {self.theta0}")
         if self.base_radius <= self.platform_radius:
             raise ValueError(f"base_radius ({self.base_radius}) must exceed platform_radius ({self.platform_radius})")
         if self.fore <= self.upper * math.sin(self.theta0) or self.reach() <= 0.0:
@@ -240,7 +244,9 @@ def delta_configuration(geometry: DeltaGeometry, position) -> np.ndarray:
         If ``position`` is out of reach of an arm.
     """
     g = geometry
-    p = np.asarray(position, float)
+    p = as_vector(position, "position", 3)
+    if p.ndim != 1:
+        raise ShapeError(f"position must have shape (3,), got {p.shape}")
     p0 = np.array([0.0, 0.0, -g.height0])
     q = np.zeros(12)
     q[0:3] = p - p0

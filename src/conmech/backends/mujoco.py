@@ -21,8 +21,8 @@ controllers meet physics conmech did not write.
   tool plane to the sphere.
 
 - :class:`MjcfPlant` steps any MJCF model of hinge and slide joints whose constraints are
-  ``<equality>`` rows (``<connect>``, ``<weld>``: closed kinematic chains such as a Delta robot)
-  and reports those rows' forces, residuals and rates, in the order conmech's
+  ``<connect>`` equalities (closed kinematic chains such as a Delta robot) and reports those rows'
+  forces, residuals and rates, in the order conmech's
   :func:`~conmech.backends.pinocchio.loop_closures_from_mjcf` reads them.
 
 The same controller object runs unchanged on :class:`MujocoPlant` or on a conmech
@@ -438,14 +438,15 @@ class MujocoPlant(_MujocoEngine):
 
 
 class ConstraintReading(NamedTuple):
-    """The equality constraints of an :class:`MjcfPlant` at a sample.
+    """The ``<connect>`` constraints of an :class:`MjcfPlant` at a sample.
 
     Attributes
     ----------
     force : ndarray (n,)
         Their generalized force ``J_eq^T f_eq`` (conmech's ``A^T lam``).
     lam : ndarray (k,)
-        Their forces ``f_eq`` (MuJoCo's ``efc_force`` of the equality rows; conmech's ``lam``).
+        Their forces ``f_eq`` [N] (MuJoCo's ``efc_force`` of the equality rows; the multipliers of
+        :class:`~conmech.backends.pinocchio.LoopConnect`, up to MuJoCo's constraint softness).
     residual : ndarray (k,)
         Their violations (``efc_pos``; a connect's ``p_1 - p_2`` [m]).
     residual_rate : ndarray (k,)
@@ -463,7 +464,10 @@ class ConstraintReading(NamedTuple):
 
 class MjcfPlant(_MujocoEngine):
     """MuJoCo stepping an MJCF model of hinge and slide joints under joint torques, with its
-    ``<equality>`` constraints (``<connect>``: 3 rows, ``<weld>``: 6) as the plant's constraints.
+    active ``<connect>`` equalities (3 rows each: the loop closures of a closed chain) as the
+    plant's constraints, in the order of the file (that of
+    :func:`~conmech.backends.pinocchio.loop_closures_from_mjcf`). Welds are refused: MuJoCo writes
+    their rotation rows in its own (quaternion) convention, not :class:`~conmech.backends.pinocchio.LoopWeld`'s.
 
     Parameters
     ----------
@@ -474,12 +478,13 @@ class MjcfPlant(_MujocoEngine):
     integrator : {"euler", "implicitfast", "rk4", "implicit"}, optional
         Default: the file's.
     joint_damping : float or array_like (n,)
-        Viscous damping added to every joint [N m s/rad or N s/m] (unknown to the controller).
+        Viscous damping added to every joint's (the file's) [N m s/rad or N s/m] (unknown to the
+        controller).
 
     Raises
     ------
     ValueError
-        For joints other than hinge/slide, or equalities other than connect/weld.
+        For joints other than hinge/slide, or active equalities other than connect.
     """
 
     def __init__(self, mjcf, *, timestep: float | None = None, integrator: str | None = None, joint_damping=0.0):
@@ -502,17 +507,17 @@ class MjcfPlant(_MujocoEngine):
             if integrator not in integrators:
                 raise ValueError(f"unknown integrator {integrator!r}; choose one of {sorted(integrators)}")
             m.opt.integrator = integrators[integrator]
-        rows = {int(mujoco.mjtEq.mjEQ_CONNECT): 3, int(mujoco.mjtEq.mjEQ_WELD): 6}
-        bad = [i for i in range(m.neq) if int(m.eq_type[i]) not in rows]
+        active = [i for i in range(m.neq) if m.eq_active0[i]]
+        bad = [i for i in active if int(m.eq_type[i]) != int(mujoco.mjtEq.mjEQ_CONNECT)]
         if bad:
-            raise ValueError(f"equality {m.equality(bad[0]).name or bad[0]!r} is not a connect or weld; MjcfPlant "
-                             f"reports loop closures only")
-        self.k = sum(rows[int(t)] for t in m.eq_type)
+            raise ValueError(f"equality {m.equality(bad[0]).name or bad[0]!r} is not a connect; MjcfPlant reports "
+                             f"<connect> loop closures only")
+        self.k = 3 * len(active)
         self.n = self.nq = m.nv
         damping = np.broadcast_to(np.asarray(joint_damping, float), (self.n,))
         if np.any(damping < 0) or not np.all(np.isfinite(damping)):
             raise ValueError(f"joint_damping must be finite and >= 0, got {joint_damping}")
-        m.dof_damping[:] = damping
+        m.dof_damping[:] += damping
         self.data = mujoco.MjData(m)
         self.timestep = float(m.opt.timestep)
         self.coordinate_names = tuple(m.joint(i).name for i in range(m.njnt))

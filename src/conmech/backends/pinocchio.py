@@ -55,7 +55,7 @@ from ..dynamics.constrained import ConstrainedDynamics
 from ..dynamics.system import ConstrainedSystem, DataViews, DynamicsTerms, PlantModel, SystemTerms
 from ..errors import ShapeError
 from ..geometry.se3 import cross3
-from ..linalg import OK, default_rcond
+from ..linalg import OK, as_vector, default_rcond
 
 try:  # pragma: no cover - exercised when the extra is installed
     import pinocchio as pin
@@ -244,6 +244,13 @@ def _anchor_rows(model, data, fid, r):
     return rows, acc + cross3(alpha, r) + cross3(w, cross3(w, r)), J[3:], alpha
 
 
+def _point(x, name: str) -> np.ndarray:
+    a = as_vector(x, name, 3)
+    if a.ndim != 1:
+        raise ShapeError(f"{name} must be one point of shape (3,), got shape {a.shape}")
+    return a.copy()
+
+
 class LoopConnect(_FrameConstraint):
     """A loop closure: a point of ``frame`` and a point of ``other`` coincide — 3 holonomic rows
     (a ball joint closing a kinematic loop, MJCF's ``<equality><connect/>``).
@@ -269,20 +276,22 @@ class LoopConnect(_FrameConstraint):
     def __init__(self, frame: str, other: str, anchor=(0.0, 0.0, 0.0), other_anchor=None):
         super().__init__(frame)
         self.other = other
-        self.anchor = np.array(anchor, float).reshape(3)
-        self.other_anchor = None if other_anchor is None else np.array(other_anchor, float).reshape(3)
+        self.anchor = _point(anchor, "anchor")
+        self.other_anchor = None if other_anchor is None else _point(other_anchor, "other_anchor")
 
     def bind(self, model):
         super().bind(model)
         check_frame(model, self.other)
         self.fid_b = model.getFrameId(self.other)
-        if self.other_anchor is None:
+        if self.other_anchor is None:  # derived for this model (a second model derives its own)
             d = model.createData()
             pin.framesForwardKinematics(model, d, pin.neutral(model))
-            self.other_anchor = d.oMf[self.fid_b].actInv(d.oMf[self.fid] * self.anchor)
+            self._anchor_b = d.oMf[self.fid_b].actInv(d.oMf[self.fid] * self.anchor)
+        else:
+            self._anchor_b = self.other_anchor
 
     def _offsets(self, data):
-        return data.oMf[self.fid].rotation @ self.anchor, data.oMf[self.fid_b].rotation @ self.other_anchor
+        return data.oMf[self.fid].rotation @ self.anchor, data.oMf[self.fid_b].rotation @ self._anchor_b
 
     def rows_bias(self, model, data, v, cdata=None):
         ra, rb = self._offsets(data)
@@ -291,18 +300,23 @@ class LoopConnect(_FrameConstraint):
         return Ja - Jb, aa - ab
 
     def residual(self, model, data, cdata=None):
-        return (data.oMf[self.fid] * self.anchor) - (data.oMf[self.fid_b] * self.other_anchor)
+        return (data.oMf[self.fid] * self.anchor) - (data.oMf[self.fid_b] * self._anchor_b)
 
 
 class LoopWeld(_FrameConstraint):
     """A loop closure: ``other`` keeps a fixed placement relative to ``frame`` — 6 holonomic rows
     (MJCF's ``<equality><weld/>``).
 
-    With the target placement ``X`` of ``other`` in ``frame``: ``H = (o_b - o_a - R_a t,
-    log(R_b (R_a R_X)^T))`` (world, [m] and [rad]); the rows are the velocity of ``other``'s origin
-    relative to the point of ``frame`` at ``R_a t``, and ``omega_b - omega_a``; ``A qdd + b`` is
-    ``d^2 H / dt^2`` exactly where ``H = 0`` (the angular rows are the derivative of the error's
-    rotation vector only there; projection or Baumgarte stabilization keeps the motion there).
+    With the target placement ``X`` of ``other`` in ``frame`` (position ``t``, rotation ``R_X``)::
+
+        H = (o_a + R_a t - o_b,  log(R_a R_X R_b^T))        (world, [m] and [rad])
+
+    (``frame`` minus ``other``, as :class:`LoopConnect`). The rows are the velocity of the point
+    of ``frame`` at ``R_a t`` relative to ``other``'s origin, and ``omega_a - omega_b``;
+    ``A qdd + b`` equals ``d^2 H / dt^2`` (eq. 3) where ``H = 0`` — the angular rows are the
+    derivative of the error's rotation vector only there, and the bias holds
+    ``-omega_a x omega_b``, the rate of ``omega_a - E omega_b`` at ``E = I``. Projection or
+    Baumgarte stabilization keeps the motion there.
 
     Parameters
     ----------
@@ -323,24 +337,24 @@ class LoopWeld(_FrameConstraint):
         super().bind(model)
         check_frame(model, self.other)
         self.fid_b = model.getFrameId(self.other)
-        if self.placement is None:
+        if self.placement is None:  # derived for this model
             d = model.createData()
             pin.framesForwardKinematics(model, d, pin.neutral(model))
-            self.placement = d.oMf[self.fid].actInv(d.oMf[self.fid_b])
+            self._X = d.oMf[self.fid].actInv(d.oMf[self.fid_b])
+        else:
+            self._X = self.placement
 
     def rows_bias(self, model, data, v, cdata=None):
-        r = data.oMf[self.fid].rotation @ self.placement.translation
+        r = data.oMf[self.fid].rotation @ self._X.translation
         Ja, aa, Wa, alpha_a = _anchor_rows(model, data, self.fid, r)
         Jb, ab, Wb, alpha_b = _anchor_rows(model, data, self.fid_b, np.zeros(3))
-        # the error rotation E = R_b (R_a R_X)^T turns at omega_b - E omega_a, whose rate at E = I
-        # is alpha_b - alpha_a + omega_a x omega_b (at zero joint acceleration)
         wa, wb = Wa @ v, Wb @ v
-        return np.vstack([Jb - Ja, Wb - Wa]), np.concatenate([ab - aa, alpha_b - alpha_a + cross3(wa, wb)])
+        return np.vstack([Ja - Jb, Wa - Wb]), np.concatenate([aa - ab, alpha_a - alpha_b - cross3(wa, wb)])
 
     def residual(self, model, data, cdata=None):
         Xa, Xb = data.oMf[self.fid], data.oMf[self.fid_b]
-        target = Xa * self.placement
-        return np.concatenate([Xb.translation - target.translation, pin.log3(Xb.rotation @ target.rotation.T)])
+        target = Xa * self._X
+        return np.concatenate([target.translation - Xb.translation, pin.log3(target.rotation @ Xb.rotation.T)])
 
 
 def loop_closures_from_mjcf(path) -> list[_FrameConstraint]:
@@ -351,21 +365,30 @@ def loop_closures_from_mjcf(path) -> list[_FrameConstraint]:
     ``<connect body1 body2 anchor/>`` becomes :class:`LoopConnect` (``anchor`` in ``body1``, the
     point of ``body2`` where it lies at ``qpos0``); ``<weld body1 body2 [relpose]/>`` becomes
     :class:`LoopWeld` (``relpose`` = position and quaternion ``w x y z`` of ``body2`` in ``body1``;
-    default the relative placement at ``qpos0``). A missing ``body2`` is the world. Inactive
-    equalities (``active="false"``) are skipped; ``solref``/``solimp`` are ignored — conmech's
-    constraints are exact.
+    default the relative placement at ``qpos0``). A missing ``body2`` (or ``"world"``) is the world.
+    Inactive equalities (``active="false"``) are skipped; ``solref``/``solimp`` are ignored —
+    conmech's constraints are exact. ``qpos0`` is Pinocchio's neutral configuration, so joints with a
+    ``ref`` are refused. (Pinocchio's MJCF parser reads only the first top-level body of
+    ``<worldbody>``: wrap a model of several in one root body, as
+    :func:`conmech.backends.delta.delta_mjcf` does.)
 
     Raises
     ------
     ValueError
         For an equality conmech cannot read (site-based connect/weld, joint, tendon and flex
-        equalities), naming it.
+        equalities; a weld with both ``relpose`` and an ``anchor``), or a joint with a ``ref``,
+        naming it.
     """
     import xml.etree.ElementTree as ET
 
     text = str(path)
     root = ET.fromstring(text) if text.lstrip().startswith("<") else ET.parse(text).getroot()
     where = "the MJCF text" if text.lstrip().startswith("<") else text
+    for j in root.iter("joint"):
+        if float(j.get("ref", "0")) != 0.0:
+            raise ValueError(f"joint {j.get('name') or j.get('class') or ''!r} in {where} has ref = {j.get('ref')}: "
+                             f"MuJoCo's qpos0 would differ from Pinocchio's neutral configuration, where conmech "
+                             f"closes the loops; remove the ref (measure the joint from the assembled pose)")
     out: list[_FrameConstraint] = []
     for eq in root.iter("equality"):
         for e in eq:
@@ -378,7 +401,7 @@ def loop_closures_from_mjcf(path) -> list[_FrameConstraint]:
             b1, b2 = e.get("body1"), e.get("body2") or "universe"
             if b1 is None:
                 raise ValueError(f"{label}: body1 is required")
-            b2 = "universe" if b2 == "world" else b2
+            b1, b2 = ("universe" if b == "world" else b for b in (b1, b2))
             if e.tag == "connect":
                 anchor = np.array(e.get("anchor", "0 0 0").split(), float)
                 if anchor.shape != (3,):
@@ -391,6 +414,9 @@ def loop_closures_from_mjcf(path) -> list[_FrameConstraint]:
                     x = np.array(rel.split(), float)
                     if x.shape != (7,):
                         raise ValueError(f"{label}: relpose must be 7 numbers (pos, quat w x y z), got {rel!r}")
+                    if np.any(x[3:] != 0.0) and np.any(np.array(e.get("anchor", "0 0 0").split(), float) != 0.0):
+                        raise ValueError(f"{label}: a weld with both relpose and an anchor is not read; give the "
+                                         f"relative pose of body2's origin (anchor 0)")
                     if np.any(x[3:] != 0.0):  # MuJoCo: a zero quaternion means "as at qpos0"
                         quat = pin.Quaternion(x[3], x[4], x[5], x[6]).normalized()
                         placement = pin.SE3(quat.matrix(), x[:3])
@@ -536,7 +562,8 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
     for c in constraints:
         kind = {PointFixed: tree.POINT_FIXED, FlatToolOnSphere: tree.FLAT_TOOL_ON_SPHERE,
                 PlanarContact: tree.PLANAR_CONTACT, LoopConnect: tree.LOOP_CONNECT}.get(type(c))
-        if kind is None or (kind == tree.LOOP_CONNECT and model.frames[c.fid_b].parentJoint == 0):
+        if kind is None or (kind == tree.LOOP_CONNECT and 0 in (model.frames[c.fid].parentJoint,
+                                                                  model.frames[c.fid_b].parentJoint)):
             return None  # (a point held to the world is a PointFixed)
         cons.append((kind, c))
     p = np.zeros(tree.HEAD + tree.BODY * nb + tree.CONS * len(cons))
@@ -572,7 +599,7 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
             fb = model.frames[c.fid_b]
             p[o + 11:o + 14] = f.placement * c.anchor
             p[o + 14] = fb.parentJoint - 1
-            p[o + 15:o + 18] = fb.placement * c.other_anchor
+            p[o + 15:o + 18] = fb.placement * c._anchor_b
         elif kind == tree.POINT_FIXED:
             p[o + 14:o + 17] = c.target
         elif kind == tree.PLANAR_CONTACT:

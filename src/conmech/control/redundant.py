@@ -32,7 +32,7 @@ from ..linalg import as_matrix, as_vector, default_rcond, qr_pivoted, svd_jacobi
 from .hybrid import as_gain, check_dimensions, period_array, tracking_errors
 from .interface import check_chart_on_manifold, own_views, require_scleronomic
 from .laws import LawData, evaluate_sample, hybrid_law, terms_then_chart, tracking_accel
-from .reference import as_reference
+from .reference import as_reference, joint_reference
 
 __all__ = ["MinimalNormSolution", "minimal_norm_torque", "minimal_norm_kernel", "min_norm_step",
            "MinimalNormTorqueController", "InverseDynamics", "inverse_dynamics", "InverseDynamicsFeedforward"]
@@ -223,6 +223,23 @@ class InverseDynamics:
     constraint_residual: float
 
 
+def _actuated_indices(actuated, n: int) -> np.ndarray:
+    """The actuated coordinates as sorted indices, from a boolean mask (n,) or a list of indices."""
+    if actuated is None:
+        return np.arange(n)
+    a = np.asarray(actuated)
+    if a.dtype == bool:
+        if a.shape != (n,):
+            raise ShapeError(f"actuated as a boolean mask must have shape ({n},), got {a.shape}")
+        return np.flatnonzero(a)
+    if a.ndim != 1 or not np.issubdtype(a.dtype, np.integer):
+        raise ValueError(f"actuated must be a boolean mask of shape ({n},) or a list of coordinate indices, got "
+                         f"{actuated!r}")
+    if a.size and (a.min() < 0 or a.max() >= n or np.unique(a).size != a.size):
+        raise ValueError(f"actuated must list distinct coordinates in [0, {n}), got {a.tolist()}")
+    return np.sort(a.astype(np.int64))
+
+
 def inverse_dynamics(system: ConstrainedSystem, q, v, a, *, actuated=None, method: Literal["pinv", "paper"] = "pinv",
                      singular_tol: float = 1e-9, on_singular: Literal["raise", "lstsq"] = "raise",
                      tol: float = 1e-8) -> InverseDynamics:
@@ -241,8 +258,9 @@ def inverse_dynamics(system: ConstrainedSystem, q, v, a, *, actuated=None, metho
     q, v, a : array_like (n,)
         The state and the wanted acceleration; ``a`` must satisfy the constraints,
         ``A a + b = 0`` (e.g. from a chart: ``a = J phidd + Jdot phidot``).
-    actuated : sequence of int, optional
-        Indices of the actuated coordinates (default: all).
+    actuated : array_like of bool (n,) or sequence of int, optional
+        The actuated coordinates: a boolean mask (as ``MinimalNormTorqueController``) or their
+        indices (default: all).
     method, singular_tol, on_singular
         As in :func:`minimal_norm_torque`.
     tol : float
@@ -263,9 +281,9 @@ def inverse_dynamics(system: ConstrainedSystem, q, v, a, *, actuated=None, metho
     q, v, a = (as_vector(x, name, n) for x, name in ((q, "q"), (v, "v"), (a, "a")))
     if q.ndim != 1 or v.ndim != 1 or a.ndim != 1:
         raise ShapeError(f"q, v and a must have shape ({n},), got {q.shape}, {v.shape} and {a.shape}")
-    act = np.arange(n) if actuated is None else np.asarray(actuated, dtype=np.int64).reshape(-1)
-    if act.size and (act.min() < 0 or act.max() >= n or np.unique(act).size != act.size):
-        raise ValueError(f"actuated must list distinct coordinates in [0, {n}), got {list(act)}")
+    act = _actuated_indices(actuated, n)
+    if not (np.isfinite(tol) and tol > 0.0):
+        raise ValueError(f"tol must be a positive number, got {tol}")
     terms = system.dynamics_terms(q, v)
     M, h, A, b = terms.M, terms.h, terms.A, terms.b
     cres = float(np.max(np.abs(A @ a + b), initial=0.0))
@@ -480,17 +498,12 @@ class InverseDynamicsFeedforward:
         self._model, self._chart = own_views(self.model, self.chart)
 
     def desired_state(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(q_d, v_d, a_d)`` at ``t`` from the chart's maps."""
-        ref = self.reference(t)
-        qd = self._chart.psi(np.asarray(ref.pos, float))
-        J = self._chart.evaluate(qd, np.zeros(self.model.n)).J
-        vd = J @ ref.vel
-        cs = self._chart.evaluate(qd, vd)
-        return qd, vd, cs.J @ ref.acc + cs.jdot_phidot
+        """``(q_d, v_d, a_d)`` at ``t`` (:func:`~conmech.control.reference.joint_reference`)."""
+        return joint_reference(self._chart, self.reference(t))
 
     def __call__(self, t, q, v, measurement=None):
         ref = self.reference(t)
-        qd, vd, ad = self.desired_state(t)
+        qd, vd, ad = joint_reference(self._chart, ref)
         sol = inverse_dynamics(self._model, qd, vd, ad, actuated=self._act, method=self.method,
                                singular_tol=self.singular_tol, on_singular=self.on_singular)
         phi = self._chart.inverse(np.asarray(q, float))
