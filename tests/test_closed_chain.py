@@ -108,6 +108,7 @@ def test_passive_simulation_keeps_the_loop_closed(chart):
     assert r.metrics()["energy_drift_relative"] < 1e-6  # measured 9e-8 (RK4 at 1 ms)
 
 
+@pytest.mark.slow
 def test_dependent_closure_rows_are_reported_and_handled(chart, rng):
     chains = [PlanarChain(b, (L_LINK,) * 2, (1.0, 1.0), (True, False), name=n) for n, b in BASES.items()]
     loop3 = ClosedChainMechanism(chains, loops=[(0, 1), (1, 2), (2, 0)])
@@ -167,6 +168,7 @@ def test_closed_loop_error_dynamics_and_zero_passive_torque():
     assert met["constraint_violation_max"] < 1e-12
 
 
+@pytest.mark.slow
 def test_controller_warns_before_an_actuator_singularity(mech, chart, built):
     ref = built.reference  # the circle of radius 0.08 m, period 4 s
     ctrl = MinimalNormTorqueController(mech, chart, KP, KV, ref, warn_ratio=0.95)  # triggers here (~0.86)

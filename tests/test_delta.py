@@ -275,3 +275,60 @@ def test_inverse_dynamics_minimal_norm_equals_the_pseudo_inverse_and_takes_a_mas
         cm.inverse_dynamics(delta, q, v, a, actuated=act, tol=float("nan"))
     with pytest.raises(cm.ShapeError, match="anchor"):
         LoopConnect("fore1", "platform", anchor=(0.0, 1.0))
+
+
+def test_axis_alignment_rows_exact_and_a_hinge_to_the_world_holds_unstabilized():
+    """AxisAlignment's rows and bias are the exact derivatives of H anywhere (two moving frames,
+    and a frame against the world); the UR5 hung on a 5-row hinge (LoopConnect + AxisAlignment
+    to the world) falls under gravity with no stabilization and keeps H at integration error,
+    turning only about the hinge axis (the tool's x), and conserves its energy."""
+    from conmech.backends.pinocchio import AxisAlignment, load_example_robot
+
+    model = load_example_robot("ur5")
+    rng = np.random.default_rng(8)
+    pair = PinocchioSystem(model, [AxisAlignment("forearm_link", "wrist_3_link", (0.3, -0.2, 0.9), (0.0, 1.0, 0.0))],
+                           compiled=False)
+    for _ in range(3):
+        q, v, a = rng.uniform(-2, 2, 6), rng.normal(size=6), rng.normal(size=6)
+        e1, e2 = _fd_check(pair, q, v, a)
+        assert e1 < 1e-6 and e2 < 1e-4, (e1, e2)  # O(h^2) truncation; a wrong term is O(|v|^2)
+    q0 = np.array([0.3, -1.2, 1.5, -1.9, -1.57, 0.4])
+    d = model.createData()
+    pin.framesForwardKinematics(model, d, q0)
+    X = d.oMf[model.getFrameId("tool0")].copy()
+    hinge = PinocchioSystem(model, [LoopConnect("tool0", "universe", (0.0, 0.0, 0.0), X.translation),
+                                    AxisAlignment("tool0", "universe", (1, 0, 0), X.rotation[:, 0])])
+    assert hinge.k == 5 and np.abs(hinge.constraint_residual(q0)).max() < 1e-15
+    e1, e2 = _fd_check(hinge, q0 + 0.1, rng.normal(size=6), rng.normal(size=6))
+    assert e1 < 1e-6 and e2 < 1e-4, (e1, e2)  # O(h^2) truncation; a wrong term is O(|v|^2)
+    res = cm.simulate(hinge, None, q0, np.zeros(6), 0.3, control_period=1e-3, stabilization="none")
+    assert np.abs(res.constraint_violation).max() < 1e-9
+    E = [0.5 * v @ hinge.mass_matrix(q) @ v + hinge.potential_energy(q) for q, v in zip(res.q[::50], res.v[::50])]
+    assert np.ptp(E) < 1e-6 * max(1.0, abs(E[0]))
+    assert np.abs(res.q[-1] - q0).max() > 1e-3  # it moved: about the hinge axis only
+    pin.framesForwardKinematics(model, d, res.q[-1])
+    Y = d.oMf[model.getFrameId("tool0")]
+    assert np.abs(Y.rotation[:, 0] - X.rotation[:, 0]).max() < 1e-8  # the hinge axis kept its direction
+    assert np.abs(Y.translation - X.translation).max() < 1e-8
+    assert np.abs(Y.rotation[:, 2] - X.rotation[:, 2]).max() > 1e-3
+
+
+def test_compiled_axis_alignment_matches_the_pinocchio_path():
+    """AXIS_ALIGNMENT in the compiled tree (two moving frames; a frame against the world, with a
+    PointFixed: a compiled hinge to the world) equals the Pinocchio path to round-off."""
+    from conmech._jit import tree
+    from conmech.backends.pinocchio import AxisAlignment, PointFixed, load_example_robot
+
+    model = load_example_robot("ur5")
+    rng = np.random.default_rng(9)
+    for cons in ([AxisAlignment("forearm_link", "wrist_3_link", (0.3, -0.2, 0.9), (0.0, 1.0, 0.0))],
+                 [PointFixed("tool0", [0.4, 0.1, 0.3]), AxisAlignment("tool0", "universe", (1, 0, 0), (0, 0.6, 0.8))]):
+        system = PinocchioSystem(model, cons)
+        assert system.tree_parameters() is not None
+        for _ in range(4):
+            q, v = rng.uniform(-2, 2, 6), rng.normal(size=6)
+            for a, b in zip(system.dynamics_terms(q, v), system.pinocchio_dynamics_terms(q, v)):
+                assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(b).max())
+            H = np.empty(system.k)
+            tree.tree_residual(q, system.tree_parameters(), H)
+            assert np.abs(H - system.constraint_residual(q)).max() < 1e-14

@@ -19,6 +19,7 @@ from conmech.models import spherical_pendulum
 SHORT = 0.3
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", [n for n in names() if not n.endswith("-sweep")])
 def test_example_runs_writes_files_and_is_deterministic(name, tmp_path):
     out = run_example(name, out=tmp_path, duration=SHORT, plot=True)
@@ -98,6 +99,7 @@ def test_cli_checks_before_simulating(tmp_path, capsys, monkeypatch):
     assert proc.returncode == 0 and proc.stdout.strip() and "Error" not in proc.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", [n for n in names() if not n.endswith("-sweep")])
 def test_every_figure_axis_has_a_unit_and_no_offset_notation(name, tmp_path, monkeypatch):
     """Each axis of each figure an example writes is labelled ``... [unit]`` and its tick labels

@@ -172,6 +172,7 @@ def test_mujoco_example_metrics_and_slower_periods():
     assert m["normal_force_error_rms_after_transient"] < 0.1 * LAM_D
 
 
+@pytest.mark.slow
 def test_the_robustness_sweep_on_mujoco_reports_rows_and_failures(tmp_path):
     """The shipped sweep's machinery on two short cases: the nominal one and one where the model's
     50 % extra weight lifts the tool off the sphere (a failure is a row with its time, not a crash);

@@ -144,6 +144,7 @@ def test_task_must_carry_the_constraint():
                                    b.controller.reference, lam_d=[1.0])
 
 
+@pytest.mark.slow
 def test_joint_coordinate_invariance_on_ellipse_compare():
     """The operational-space law, like the unified law, is the same physical controller in every joint
     coordinate system of ``ellipse-compare`` (its task is the end point, x = T^-1 q')."""

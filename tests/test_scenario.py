@@ -168,6 +168,7 @@ def test_targets_of_a_scenario_of_your_own(tmp_path):
         run_example(S.loads(text.replace('"<= 1e-9"', '"below 1e-9"')))
 
 
+@pytest.mark.slow
 def test_cli_show_run_with_set_and_a_bad_override(tmp_path):
     cmd = [sys.executable, "-m", "conmech"]
     show = subprocess.run(cmd + ["show", "ellipse"], capture_output=True, text=True)

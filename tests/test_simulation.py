@@ -24,6 +24,7 @@ def long_runs(pendulum):
             for st in ("projection", "none")}
 
 
+@pytest.mark.slow
 def test_projection_keeps_constraint_and_energy_over_100s(long_runs):
     r = long_runs["projection"]
     m = r.metrics()

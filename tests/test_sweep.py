@@ -171,6 +171,7 @@ def test_seeds_draw_the_initial_error_and_the_same_seed_repeats_bitwise():
     assert all(abs(x - 0.5) <= 0.05 for x in x0) and len(set(x0)) == 3
 
 
+@pytest.mark.slow
 def test_a_local_cluster_of_two_worker_processes_gives_the_serial_rows(tmp_path):
     """A running cluster reached by its scheduler address (as one on several machines would be):
     the rows equal the serial loop's bit for bit, and both worker processes ran runs."""

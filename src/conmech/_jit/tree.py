@@ -17,7 +17,9 @@ The model is packed into one float vector ``p`` (:func:`conmech.backends.pinocch
   3 planar contact, 4 loop closure), frame's parent body, frame placement (9 + 3), parameters
   (target (3) | centre (3), radius | normal (3), offset | the second point's body and its
   position in that body (1 + 3): a loop closure's two points are frame origins, the anchors
-  folded into the placements, and its rows are world-aligned, first point minus second).
+  folded into the placements, and its rows are world-aligned, first point minus second | the
+  second body (-1: the world), its axis in that body (3) and the first frame's two axis normals
+  (3 + 3): an axis alignment).
 
 Algorithms: forward kinematics; recursive Newton–Euler with ``qdd = 0`` for ``h = C + N``;
 the composite-rigid-body algorithm for ``M``; frame Jacobian (LOCAL) and the frame's
@@ -35,8 +37,8 @@ from ..dynamics.constrained import constrained_accel
 from ..linalg import workspace as constraint_workspace
 
 BODY, CONS, HEAD = 32, 24, 8
-POINT_FIXED, FLAT_TOOL_ON_SPHERE, PLANAR_CONTACT, LOOP_CONNECT = 1, 2, 3, 4
-SIZES = {POINT_FIXED: 3, FLAT_TOOL_ON_SPHERE: 1, PLANAR_CONTACT: 3, LOOP_CONNECT: 3}
+POINT_FIXED, FLAT_TOOL_ON_SPHERE, PLANAR_CONTACT, LOOP_CONNECT, AXIS_ALIGNMENT = 1, 2, 3, 4, 5
+SIZES = {POINT_FIXED: 3, FLAT_TOOL_ON_SPHERE: 1, PLANAR_CONTACT: 3, LOOP_CONNECT: 3, AXIS_ALIGNMENT: 2}
 
 
 @kernel(inline="always")
@@ -388,6 +390,78 @@ def point_rows(Rf, J, vf, af, first, A, b):
             A[r, j] = sign * s if first else A[r, j] + sign * s
 
 
+@kernel(inline="always")
+def axis_alignment_rows(p, off, oR, Rf, J, vf, af, va, aa, A, b):
+    """The two rows and biases of an axis alignment (:class:`conmech.backends.pinocchio.AxisAlignment`)
+    from the first frame's pose and LOCAL terms (``Rf``, ``J``, ``vf``, ``af``) and the second
+    body's world rotation and motion (``H_i = (R_a e_i) . (R_b u_b)``)."""
+    nb = J.shape[1]
+    fb = int(p[off + 14])
+    z, wb, alb, wa, ala = np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)
+    Wa = np.zeros((3, nb))
+    for r in range(3):
+        for c in range(3):
+            wa[r] += Rf[r, c] * vf[3 + c]
+            ala[r] += Rf[r, c] * af[3 + c]
+            for j in range(nb):
+                Wa[r, j] += Rf[r, c] * J[3 + c, j]
+    if fb >= 0:  # the second body's axis, angular velocity and acceleration in the world
+        for r in range(3):
+            for c in range(3):
+                z[r] += oR[fb, r, c] * p[off + 15 + c]
+                wb[r] += oR[fb, r, c] * va[fb, c]
+                alb[r] += oR[fb, r, c] * aa[fb, c]
+    else:
+        for r in range(3):
+            z[r] = p[off + 15 + r]
+    zdot, x, w, t1, t2, xdot = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    _cross(wb, z, zdot)
+    for i in range(2):
+        for r in range(3):
+            x[r] = Rf[r, 0] * p[off + 18 + 3 * i] + Rf[r, 1] * p[off + 19 + 3 * i] + Rf[r, 2] * p[off + 20 + 3 * i]
+        _cross(x, z, w)
+        _cross(wa, x, xdot)
+        _cross(xdot, z, t1)
+        _cross(x, zdot, t2)
+        bi = 0.0
+        for r in range(3):
+            bi += (ala[r] - alb[r]) * w[r] + (wa[r] - wb[r]) * (t1[r] + t2[r])
+        b[i] = bi
+        for j in range(nb):
+            s = 0.0
+            for r in range(3):
+                s += w[r] * Wa[r, j]
+            A[i, j] = s
+        j = fb
+        while j >= 0:  # minus the second body's angular rows: w . (world axis) of its revolute ancestors
+            o = HEAD + BODY * j
+            if int(p[o + 1]) == 0:
+                s = 0.0
+                for r in range(3):
+                    s += w[r] * (oR[j, r, 0] * p[o + 2] + oR[j, r, 1] * p[o + 3] + oR[j, r, 2] * p[o + 4])
+                A[i, j] -= s
+            j = int(p[o])
+
+
+@kernel(inline="always")
+def axis_alignment_residual(p, off, oR, Rf, H):
+    """``H_i = (R_a e_i) . (R_b u_b)`` of an axis alignment (the first frame's rotation ``Rf``)."""
+    fb = int(p[off + 14])
+    z = np.zeros(3)
+    for r in range(3):
+        if fb >= 0:
+            for c in range(3):
+                z[r] += oR[fb, r, c] * p[off + 15 + c]
+        else:
+            z[r] = p[off + 15 + r]
+    for i in range(2):
+        s = 0.0
+        for r in range(3):
+            e = off + 18 + 3 * i
+            s += (Rf[r, 0] * p[e] + Rf[r, 1] * p[e + 1] + Rf[r, 2] * p[e + 2]) * z[r]
+        H[i] = s
+
+
 @kernel
 def tree_terms(q, v, p, M, h, A, b):
     """M, h = C + N and the constraint rows and biases ``A qdd + b = 0``."""
@@ -414,7 +488,10 @@ def constraint_rows(v, p, W, A, b):
         off = HEAD + BODY * nb + CONS * c
         kind = int(p[off])
         frame_terms(p, p, off, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT)
-        if kind == LOOP_CONNECT:  # two points coincide: world rows and accelerations, first minus second
+        if kind == AXIS_ALIGNMENT:
+            axis_alignment_rows(p, off, oR, Rf, J, vf, af, va, aa, A[row:row + 2], b[row:row + 2])
+            row += 2
+        elif kind == LOOP_CONNECT:  # two points coincide: world rows and accelerations, first minus second
             point_rows(Rf, J, vf, af, True, A[row:row + 3], b[row:row + 3])
             second_frame(p, off, blk)
             frame_terms(p, blk, 0, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT)
@@ -451,7 +528,10 @@ def tree_residual(q, p, H):
         off = HEAD + BODY * nb + CONS * c
         frame_pose(p, off, oR, ot, Rf, tf)
         kind = int(p[off])
-        if kind == LOOP_CONNECT:
+        if kind == AXIS_ALIGNMENT:
+            axis_alignment_residual(p, off, oR, Rf, H[row:row + 2])
+            row += 2
+        elif kind == LOOP_CONNECT:
             for r in range(3):
                 H[row + r] = tf[r]
             second_frame(p, off, blk)

@@ -17,7 +17,8 @@ hold to Pinocchio's results at ~1e-15; :meth:`PinocchioSystem.terms` and
 - :class:`LoopConnect` (3-D) and :class:`LoopWeld` (6-D): loop closures between two frames of one
   model (a ball joint, a rigid joint), also read from MJCF ``<equality>`` by
   :func:`loop_closures_from_mjcf`; with passive joints these model closed chains such as a Delta
-  robot.
+  robot. :class:`AxisAlignment` (2-D) keeps two frames' axes parallel: with a :class:`LoopConnect`,
+  a 5-row revolute loop joint.
 - :class:`PointOnSphere` (1-D, holonomic): the origin stays on a sphere,
   ``H = |p - c| - rho``, ``A = n^T J_lwa[:3]``,
   ``b = n^T a_classical + |pdot_t|^2 / |p - c|`` (``n`` the outward normal, ``pdot_t`` the
@@ -63,7 +64,7 @@ except ImportError:  # pragma: no cover
     pin = None
 
 __all__ = ["example_robot_data_dir", "example_robots", "load_example_robot", "load_example_robot_visual",
-           "PinocchioSystem", "PinocchioData", "PointFixed", "FrameWelded", "LoopConnect", "LoopWeld",
+           "PinocchioSystem", "PinocchioData", "PointFixed", "FrameWelded", "LoopConnect", "LoopWeld", "AxisAlignment",
            "loop_closures_from_mjcf", "PointOnSphere", "PointOnSurface",
            "FlatToolOnSphere", "MovingFlatToolOnSphere", "PlanarContact", "ToolAxisAlongNormal",
            "solve_frame_pose", "pack_tree", "scaled_masses", "check_frame", "FrameTask"]
@@ -357,6 +358,70 @@ class LoopWeld(_FrameConstraint):
         return np.concatenate([target.translation - Xb.translation, pin.log3(target.rotation @ Xb.rotation.T)])
 
 
+class AxisAlignment(_FrameConstraint):
+    """An axis of ``frame`` stays parallel to an axis of ``other`` — 2 holonomic rows; with a
+    :class:`LoopConnect` of the same frames it is a revolute joint closing a loop (5 rows: the
+    "hinge" constraint), with ``other = "universe"`` an axis held in a fixed direction.
+
+    With ``x_i = R_a e_i`` (``e_1, e_2`` orthonormal and normal to the axis ``u_a`` in ``frame``)
+    and ``z = R_b u_b``: ``H_i = x_i . z``. Both rotate with their frames, so
+    ``dH_i/dt = (omega_a - omega_b) . w_i`` with ``w_i = x_i x z``: ``A_i = w_i^T (J_omega,a -
+    J_omega,b)`` and ``b_i = (alpha_a - alpha_b) . w_i + (omega_a - omega_b) . dw_i/dt`` at zero joint
+    acceleration — exact everywhere (eq. 3), not only where ``H = 0``.
+
+    Parameters
+    ----------
+    frame, other : str
+        The two frames (``other`` may be ``"universe"``).
+    axis, other_axis : array_like (3,)
+        The axes in each frame's own axes (default both z); normalized.
+    """
+
+    size = 2
+
+    def __init__(self, frame: str, other: str = "universe", axis=(0.0, 0.0, 1.0), other_axis=(0.0, 0.0, 1.0)):
+        super().__init__(frame)
+        self.other = other
+        u = _point(axis, "axis")
+        ub = _point(other_axis, "other_axis")
+        for name, x in (("axis", u), ("other_axis", ub)):
+            if not np.linalg.norm(x) > 0.0:
+                raise ValueError(f"{name} must be a non-zero vector, got {x}")
+        self.axis, self.other_axis = u / np.linalg.norm(u), ub / np.linalg.norm(ub)
+        # e_1, e_2: an orthonormal basis of the plane normal to the axis (from its SVD)
+        self._normals = np.linalg.svd(self.axis[None, :])[2][1:]
+
+    def bind(self, model):
+        super().bind(model)
+        check_frame(model, self.other)
+        self.fid_b = model.getFrameId(self.other)
+
+    def _vectors(self, data):
+        return data.oMf[self.fid].rotation @ self._normals.T, data.oMf[self.fid_b].rotation @ self.other_axis
+
+    def rows_bias(self, model, data, v, cdata=None):
+        X, z = self._vectors(data)
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        Wa = pin.getFrameJacobian(model, data, self.fid, lwa)[3:]
+        Wb = pin.getFrameJacobian(model, data, self.fid_b, lwa)[3:]
+        alpha = (pin.getFrameAcceleration(model, data, self.fid, lwa).angular
+                 - pin.getFrameAcceleration(model, data, self.fid_b, lwa).angular)
+        wa, wb = Wa @ v, Wb @ v
+        zdot = cross3(wb, z)
+        A, b = np.empty((2, model.nv)), np.empty(2)
+        for i in range(2):
+            x = X[:, i]
+            w = cross3(x, z)
+            wdot = cross3(cross3(wa, x), z) + cross3(x, zdot)
+            A[i] = w @ (Wa - Wb)
+            b[i] = alpha @ w + (wa - wb) @ wdot
+        return A, b
+
+    def residual(self, model, data, cdata=None):
+        X, z = self._vectors(data)
+        return X.T @ z
+
+
 def loop_closures_from_mjcf(path) -> list[_FrameConstraint]:
     """The ``<equality>`` loop closures of an MJCF file (or MJCF text, starting with ``<``) as
     conmech constraints on the Pinocchio model that ``pinocchio.buildModelFromMJCF`` builds from
@@ -554,16 +619,18 @@ _AXES = {"RX": (0, (1.0, 0.0, 0.0)), "RY": (0, (0.0, 1.0, 0.0)), "RZ": (0, (0.0,
 def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray | None:
     """The model and its constraints as the float vector of :mod:`conmech._jit.tree`, or None
     when something is not supported there (joints other than 1-DOF revolute/prismatic, or
-    constraints other than :class:`PointFixed`, :class:`FlatToolOnSphere`, :class:`PlanarContact` and
-    :class:`LoopConnect` between two moving bodies)."""
+    constraints other than :class:`PointFixed`, :class:`FlatToolOnSphere`, :class:`PlanarContact`,
+    :class:`LoopConnect` between two moving bodies and :class:`AxisAlignment` of a moving frame)."""
 
     nb = model.njoints - 1
     cons = []
     for c in constraints:
         kind = {PointFixed: tree.POINT_FIXED, FlatToolOnSphere: tree.FLAT_TOOL_ON_SPHERE,
-                PlanarContact: tree.PLANAR_CONTACT, LoopConnect: tree.LOOP_CONNECT}.get(type(c))
+                PlanarContact: tree.PLANAR_CONTACT, LoopConnect: tree.LOOP_CONNECT,
+                AxisAlignment: tree.AXIS_ALIGNMENT}.get(type(c))
         if kind is None or (kind == tree.LOOP_CONNECT and 0 in (model.frames[c.fid].parentJoint,
-                                                                  model.frames[c.fid_b].parentJoint)):
+                                                                  model.frames[c.fid_b].parentJoint)) \
+                or (kind == tree.AXIS_ALIGNMENT and model.frames[c.fid].parentJoint == 0):
             return None  # (a point held to the world is a PointFixed)
         cons.append((kind, c))
     p = np.zeros(tree.HEAD + tree.BODY * nb + tree.CONS * len(cons))
@@ -600,6 +667,11 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
             p[o + 11:o + 14] = f.placement * c.anchor
             p[o + 14] = fb.parentJoint - 1
             p[o + 15:o + 18] = fb.placement * c._anchor_b
+        elif kind == tree.AXIS_ALIGNMENT:  # the second body (-1: world), its axis there, the normals in the frame
+            fb = model.frames[c.fid_b]
+            p[o + 14] = fb.parentJoint - 1
+            p[o + 15:o + 18] = fb.placement.rotation @ c.other_axis
+            p[o + 18:o + 24] = c._normals.ravel()
         elif kind == tree.POINT_FIXED:
             p[o + 14:o + 17] = c.target
         elif kind == tree.PLANAR_CONTACT:
