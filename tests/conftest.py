@@ -30,3 +30,20 @@ def rel(a, b):
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+def pytest_addoption(parser):
+    parser.addoption("--runslow", action="store_true", help="also run the tests marked slow")
+
+
+def pytest_collection_modifyitems(config, items):
+    """A default run leaves out the tests marked ``slow``; ``--runslow``, a ``-m`` expression (``-m
+    slow`` runs only those) or a test named by its node id (``file.py::test``) keeps them."""
+    if config.getoption("--runslow") or config.option.markexpr or any("::" in a for a in config.args):
+        return
+    keep, slow = [], []
+    for item in items:
+        (slow if item.get_closest_marker("slow") else keep).append(item)
+    if slow:
+        config.hook.pytest_deselected(items=slow)
+        items[:] = keep

@@ -332,3 +332,44 @@ def test_compiled_axis_alignment_matches_the_pinocchio_path():
             H = np.empty(system.k)
             tree.tree_residual(q, system.tree_parameters(), H)
             assert np.abs(H - system.constraint_residual(q)).max() < 1e-14
+
+
+def test_compiled_axis_alignment_and_loops_on_prismatic_branches_and_rotated_frames():
+    """A branched tree of prismatic and unaligned joints with randomly placed (rotated) frames,
+    a frame on the world among them: the compiled AXIS_ALIGNMENT and LOOP_CONNECT equal the
+    Pinocchio path, and both equal finite differences of H."""
+    from conmech._jit import tree
+    from conmech.backends.pinocchio import AxisAlignment
+
+    pin.seed(3)
+    rng = np.random.default_rng(3)
+    m = pin.Model()
+
+    def unit(x):
+        return np.asarray(x, float) / np.linalg.norm(x)
+
+    joints = [(0, pin.JointModelPZ()), (1, pin.JointModelRevoluteUnaligned(unit([0.3, -0.5, 0.8]))),
+              (2, pin.JointModelPrismaticUnaligned(unit([0.0, 0.6, 0.8]))), (3, pin.JointModelRX()),
+              (1, pin.JointModelRevoluteUnaligned(unit([-0.7, 0.2, 0.4]))), (5, pin.JointModelPY())]
+    for i, (parent, jm) in enumerate(joints):
+        j = m.addJoint(parent, jm, pin.SE3.Random(), f"j{i + 1}")
+        m.appendBodyToJoint(j, pin.Inertia.Random(), pin.SE3.Identity())
+        m.addFrame(pin.Frame(f"f{i + 1}", j, pin.SE3.Random(), pin.FrameType.OP_FRAME))
+    m.addFrame(pin.Frame("f_world", 0, pin.SE3.Random(), pin.FrameType.OP_FRAME))
+    for cons in ([AxisAlignment("f3", "f6", (0.3, -0.2, 0.9), (0.1, 1.0, 0.2))],
+                 [AxisAlignment("f4", "f1", (1, 0, 0), (0, 0.6, 0.8))],
+                 [AxisAlignment("f1", "f5", (0, 0, 1), (1, 1, 0))],
+                 [AxisAlignment("f4", "f_world", (0, 1, 0), (0.3, 0.3, 0.9))],
+                 [LoopConnect("f4", "f6", (0.1, 0.0, -0.2)), AxisAlignment("f4", "f6", (1, 0, 0), (0, 1, 0))]):
+        system = PinocchioSystem(m, cons)
+        p = system.tree_parameters()
+        assert p is not None
+        for _ in range(5):
+            q, v, a = rng.normal(size=6), 2.0 * rng.normal(size=6), rng.normal(size=6)
+            for x, y in zip(system.dynamics_terms(q, v), system.pinocchio_dynamics_terms(q, v)):
+                assert np.abs(x - y).max() <= 1e-12 * max(1.0, np.abs(y).max())
+            H = np.empty(system.k)
+            tree.tree_residual(q, p, H)
+            assert np.abs(H - system.constraint_residual(q)).max() < 1e-14
+            e1, e2 = _fd_check(system, q, v, a)
+            assert e1 < 1e-5 and e2 < 1e-4, (e1, e2)

@@ -17,10 +17,16 @@ from conmech.examples.spherical_pendulum import initial_state
 from conmech.models import spherical_pendulum
 
 SHORT = 0.3
+#: Examples whose end-to-end tests stay in the default (fast) run; the others are marked slow.
+FAST_EXAMPLES = ("ellipse", "spherical-pendulum")
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("name", [n for n in names() if not n.endswith("-sweep")])
+def _examples():
+    return [pytest.param(n, marks=() if n in FAST_EXAMPLES else pytest.mark.slow)
+            for n in names() if not n.endswith("-sweep")]
+
+
+@pytest.mark.parametrize("name", _examples())
 def test_example_runs_writes_files_and_is_deterministic(name, tmp_path):
     out = run_example(name, out=tmp_path, duration=SHORT, plot=True)
     assert (tmp_path / "metrics.json").exists() and (tmp_path / "timeseries.csv").exists()
@@ -99,8 +105,7 @@ def test_cli_checks_before_simulating(tmp_path, capsys, monkeypatch):
     assert proc.returncode == 0 and proc.stdout.strip() and "Error" not in proc.stderr
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("name", [n for n in names() if not n.endswith("-sweep")])
+@pytest.mark.parametrize("name", _examples())
 def test_every_figure_axis_has_a_unit_and_no_offset_notation(name, tmp_path, monkeypatch):
     """Each axis of each figure an example writes is labelled ``... [unit]`` and its tick labels
     are plain numbers (matplotlib's offset notation would show lambda_d = 2 N as 0)."""

@@ -37,6 +37,7 @@ def test_projection_keeps_constraint_and_energy_over_100s(long_runs):
     assert m["energy_drift_relative"] <= 1e-9
 
 
+@pytest.mark.slow
 def test_without_stabilization_the_drift_is_real(long_runs):
     r_none, r_proj = long_runs["none"], long_runs["projection"]
     drift = r_none.metrics()["constraint_violation_max"]

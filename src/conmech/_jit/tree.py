@@ -14,7 +14,7 @@ The model is packed into one float vector ``p`` (:func:`conmech.backends.pinocch
   axis (3), placement rotation (9, row-major) and translation (3), mass, com (3),
   rotational inertia about the com (9);
 - constraint ``c`` at ``8 + 32 nb + 24 c``: kind (1 point fixed, 2 flat tool on a sphere,
-  3 planar contact, 4 loop closure), frame's parent body, frame placement (9 + 3), parameters
+  3 planar contact, 4 loop closure, 5 axis alignment), frame's parent body, frame placement (9 + 3), parameters
   (target (3) | centre (3), radius | normal (3), offset | the second point's body and its
   position in that body (1 + 3): a loop closure's two points are frame origins, the anchors
   folded into the placements, and its rows are world-aligned, first point minus second | the
@@ -539,9 +539,11 @@ def tree_residual(q, p, H):
             for r in range(3):
                 H[row + r] -= tf[r]
             row += 3
-        elif kind == POINT_FIXED:
+        elif kind == POINT_FIXED:  # in the frame's axes, as its rows
             for r in range(3):
-                H[row + r] = tf[r] - p[off + 14 + r]
+                H[row + r] = 0.0
+                for c in range(3):
+                    H[row + r] += Rf[c, r] * (tf[c] - p[off + 14 + c])
             row += 3
         elif kind == PLANAR_CONTACT:
             planar_contact_residual(Rf, tf, p[off + 14:off + 17], p[off + 17], H[row:row + 3])

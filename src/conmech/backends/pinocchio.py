@@ -197,7 +197,8 @@ def check_frame(model, frame: str) -> None:
 
 
 class PointFixed(_FrameConstraint):
-    """The origin of ``frame`` stays at ``target`` (world) — 3 rows."""
+    """The origin of ``frame`` stays at ``target`` (world) — 3 rows in the frame's axes
+    (``A = J_local[:3]``), and ``H = R^T (p - target)`` in the same axes."""
 
     size = 3
 
@@ -211,7 +212,10 @@ class PointFixed(_FrameConstraint):
         return J, a
 
     def residual(self, model, data, cdata=None):
-        return data.oMf[self.fid].translation - self.target
+        # in the frame's axes, as the rows: dH/dt = A v where H = 0, so the projection's Gauss-Newton
+        # steps and Baumgarte's beta^2 H are in the rows' coordinates (|H| is the world distance)
+        X = data.oMf[self.fid]
+        return X.rotation.T @ (X.translation - self.target)
 
 
 class FrameWelded(_FrameConstraint):
@@ -367,7 +371,8 @@ class AxisAlignment(_FrameConstraint):
     and ``z = R_b u_b``: ``H_i = x_i . z``. Both rotate with their frames, so
     ``dH_i/dt = (omega_a - omega_b) . w_i`` with ``w_i = x_i x z``: ``A_i = w_i^T (J_omega,a -
     J_omega,b)`` and ``b_i = (alpha_a - alpha_b) . w_i + (omega_a - omega_b) . dw_i/dt`` at zero joint
-    acceleration — exact everywhere (eq. 3), not only where ``H = 0``.
+    acceleration — exact everywhere (eq. 3), not only where ``H = 0``. (``H = 0`` holds for
+    anti-parallel axes too: start the motion with the axes parallel.)
 
     Parameters
     ----------
@@ -708,12 +713,16 @@ class PinocchioData:
 
 
 class PinocchioSystem(DataViews, ConstrainedSystem):
-    """A Pinocchio model (revolute/prismatic joints, nq = nv) with frame constraints.
+    """A Pinocchio model with frame constraints — any joints Pinocchio has; with continuous joints or
+    a free flyer (``nq > nv``) the configuration moves on Pinocchio's Lie groups
+    (:meth:`configuration_rate`, :meth:`retract`, :meth:`normalize`) and the plant runs Pinocchio's
+    terms per call (the compiled tree takes 1-DOF revolute and prismatic joints).
 
     Parameters
     ----------
     model : pinocchio.Model or str or Path
-        A model, or a URDF path (``buildModelFromUrdf``), or an example-robot-data name.
+        A model, or a URDF path (``*.urdf``: ``buildModelFromUrdf``), or an example-robot-data name
+        (:func:`example_robots`).
     constraints : sequence of PointFixed, FrameWelded, PointOnSphere, FlatToolOnSphere, ...
         Holonomic rows (all of these are); evaluated in order.
     compiled : bool
@@ -732,9 +741,8 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
     def __init__(self, model, constraints: Sequence[_FrameConstraint] = (), *, compiled: bool = True):
         _require()
         if isinstance(model, (str, Path)):
-            model = load_example_robot(model) if str(model) in _ROBOTS else pin.buildModelFromUrdf(str(model))
-        if model.nq != model.nv:
-            raise ValueError(f"only nq == nv models are supported (got nq={model.nq}, nv={model.nv})")
+            path = Path(model)
+            model = pin.buildModelFromUrdf(str(path)) if path.suffix == ".urdf" else load_example_robot(str(model))
         self.model = model
         self.constraints = tuple(constraints)
         for c in self.constraints:
@@ -743,6 +751,7 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         self.k = sum(c.size for c in self.constraints)
         self.n_holonomic = self.k
         self.coordinate_names = tuple(model.names[1:])
+        self._nq = model.nq
         self._zero = np.zeros(self.n)
         self._rcond = default_rcond(self.n, self.k)
         self.compiled = bool(compiled)
@@ -767,13 +776,33 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         """The ``pinocchio.Data`` in use (the view's, or this thread's default)."""
         return self._ws().pin
 
+    # -- the configuration manifold: Pinocchio's Lie groups (nq != nv: continuous joints, a free flyer)
+    @property
+    def nq(self) -> int:
+        """``model.nq`` (larger than ``n = model.nv`` with continuous joints or a free flyer)."""
+        return self._nq
+
+    def configuration_rate(self, q, v) -> np.ndarray:
+        """``qdot = T(q) v`` (nq,) — Pinocchio's tangent map (``v`` itself when ``nq == nv``)."""
+        if self._nq == self.n:
+            return np.asarray(v, dtype=float)
+        return pin.tangentMap(self.model, np.asarray(q, dtype=float)) @ np.asarray(v, dtype=float)
+
+    def retract(self, q, dv) -> np.ndarray:
+        """``q (+) dv``: Pinocchio's ``integrate`` (the exponential map of each joint)."""
+        return pin.integrate(self.model, np.asarray(q, dtype=float), np.asarray(dv, dtype=float))
+
+    def normalize(self, q) -> np.ndarray:
+        """``q`` with its unit-complex and unit-quaternion blocks renormalized."""
+        return pin.normalize(self.model, np.asarray(q, dtype=float))
+
     def _update(self, q, v):
         """``(q, v, data)``: the data in use, after ``computeAllTerms`` at ``(q, v)`` (skipped when it
         holds that state already)."""
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
-        if q.shape != (self.n,) or v.shape != (self.n,):
-            raise ShapeError(f"q and v must have shape ({self.n},), got {q.shape} and {v.shape}")
+        if q.shape != (self._nq,) or v.shape != (self.n,):
+            raise ShapeError(f"q and v must have shapes ({self._nq},) and ({self.n},), got {q.shape} and {v.shape}")
         ws = self._ws()
         key = q.tobytes() + v.tobytes()
         if key != ws.key:  # the terms of one (q, v) share one computeAllTerms
@@ -888,8 +917,9 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         v = np.asarray(v, dtype=float)
         tau = np.asarray(tau, dtype=float)
         n, k = self.n, self.k
-        if q.shape != (n,) or v.shape != (n,) or tau.shape != (n,):
-            raise ShapeError(f"q, v and tau must have shape ({n},), got {q.shape}, {v.shape} and {tau.shape}")
+        if q.shape != (self._nq,) or v.shape != (n,) or tau.shape != (n,):
+            raise ShapeError(f"q must have shape ({self._nq},), v and tau ({n},); got {q.shape}, {v.shape} and "
+                             f"{tau.shape}")
         packed = self.tree_parameters()
         if packed is not None:
             qdd, lam = np.empty(n), np.empty(k)
