@@ -38,8 +38,9 @@ def pytest_addoption(parser):
 
 def pytest_collection_modifyitems(config, items):
     """A default run leaves out the tests marked ``slow``; ``--runslow``, a ``-m`` expression (``-m
-    slow`` runs only those) or a test named by its node id (``file.py::test``) keeps them."""
-    if config.getoption("--runslow") or config.option.markexpr or any("::" in a for a in config.args):
+    slow`` runs only those), ``-k``, ``--lf`` or a test named by its node id keeps them."""
+    if (config.getoption("--runslow") or config.option.markexpr or config.option.keyword or config.option.lf
+            or any("::" in a for a in config.args)):
         return
     keep, slow = [], []
     for item in items:
@@ -47,3 +48,9 @@ def pytest_collection_modifyitems(config, items):
     if slow:
         config.hook.pytest_deselected(items=slow)
         items[:] = keep
+        config._conmech_slow_left_out = len(slow)
+
+
+def pytest_report_collectionfinish(config, start_path, items):
+    n = getattr(config, "_conmech_slow_left_out", 0)
+    return f"{n} slow tests left out (run them with -m slow, or all with --runslow)" if n else None

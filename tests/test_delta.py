@@ -336,8 +336,9 @@ def test_compiled_axis_alignment_matches_the_pinocchio_path():
 
 def test_compiled_axis_alignment_and_loops_on_prismatic_branches_and_rotated_frames():
     """A branched tree of prismatic and unaligned joints with randomly placed (rotated) frames,
-    a frame on the world among them: the compiled AXIS_ALIGNMENT and LOOP_CONNECT equal the
-    Pinocchio path, and both equal finite differences of H."""
+    a frame on the world among them: the compiled AXIS_ALIGNMENT, LOOP_CONNECT and LOOP_WELD equal
+    the Pinocchio path (and the first two finite differences of H anywhere; a weld's rows are
+    its derivatives only where H = 0)."""
     from conmech._jit import tree
     from conmech.backends.pinocchio import AxisAlignment
 
@@ -360,7 +361,8 @@ def test_compiled_axis_alignment_and_loops_on_prismatic_branches_and_rotated_fra
                  [AxisAlignment("f4", "f1", (1, 0, 0), (0, 0.6, 0.8))],
                  [AxisAlignment("f1", "f5", (0, 0, 1), (1, 1, 0))],
                  [AxisAlignment("f4", "f_world", (0, 1, 0), (0.3, 0.3, 0.9))],
-                 [LoopConnect("f4", "f6", (0.1, 0.0, -0.2)), AxisAlignment("f4", "f6", (1, 0, 0), (0, 1, 0))]):
+                 [LoopConnect("f4", "f6", (0.1, 0.0, -0.2)), AxisAlignment("f4", "f6", (1, 0, 0), (0, 1, 0))],
+                 [LoopWeld("f3", "f6", pin.SE3.Random())]):
         system = PinocchioSystem(m, cons)
         p = system.tree_parameters()
         assert p is not None
@@ -371,5 +373,39 @@ def test_compiled_axis_alignment_and_loops_on_prismatic_branches_and_rotated_fra
             H = np.empty(system.k)
             tree.tree_residual(q, p, H)
             assert np.abs(H - system.constraint_residual(q)).max() < 1e-14
-            e1, e2 = _fd_check(system, q, v, a)
-            assert e1 < 1e-5 and e2 < 1e-4, (e1, e2)
+            if not isinstance(cons[0], LoopWeld):
+                e1, e2 = _fd_check(system, q, v, a)
+                assert e1 < 1e-5 and e2 < 1e-4, (e1, e2)
+
+
+def test_rotation_log_of_the_tree_kernels_inverts_the_exponential():
+    """The compiled weld residual's rotation log: exp(log R) = R from 0 to pi (near-pi branch
+    included), |log R| = the angle."""
+    from conmech._jit.tree import rotation_log
+
+    u = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    for th in (0.0, 1e-7, 1e-3, 0.3, 2.0, 3.0, np.pi - 1e-5, np.pi):
+        R = pin.exp3(th * u)
+        w = np.empty(3)
+        rotation_log(R, w)
+        assert np.abs(pin.exp3(w) - R).max() < 1e-9 and abs(np.linalg.norm(w) - th) < 1e-6
+
+
+def test_compiled_min_norm_step_on_the_delta_equals_the_per_call_step(delta):
+    """The min-norm controller's one-kernel sample on the Delta (the compiled tree with its loop
+    closures and the frame chart in one pass) gives the per-call path's torques."""
+    from conmech.backends.delta import DELTA_TASK
+    from conmech.backends.frame_chart import FrameTaskChart
+    from conmech.control.redundant import MinimalNormTorqueController
+
+    chart = FrameTaskChart(delta, DELTA_TASK)
+    ref = cm.ConstantReference(P0 + np.array([0.01, -0.02, 0.03]))
+    fast = MinimalNormTorqueController(delta, chart, 100.0, 20.0, ref)
+    slow = MinimalNormTorqueController(delta, FrameTaskChart(delta, DELTA_TASK), 100.0, 20.0, ref, compiled=False)
+    assert fast.describe()["compiled_sample"] and not slow.describe()["compiled_sample"]
+    rng = np.random.default_rng(10)
+    for x in ([0.02, 0.01, -0.03], [-0.05, 0.04, 0.02]):
+        q = delta_configuration(GEOM, P0 + np.array(x))
+        v = _tangent(delta, q, rng)
+        a, b = fast(0.0, q, v), slow(0.0, q, v)
+        assert np.abs(a - b).max() <= 1e-10 * max(1.0, np.abs(b).max()) and np.abs(b).max() > 0.1

@@ -54,3 +54,10 @@ def test_free_flyer_hung_at_a_point_keeps_the_point_energy_and_the_quaternion():
     assert np.ptp(E) < 1e-6 * max(1.0, abs(E[0])) and np.abs(res.q[-1] - q0).max() > 0.1  # it swung
     with pytest.raises(cm.ShapeError, match=r"\(7,\)"):
         system.forward_dynamics(np.zeros(6), np.zeros(6), np.zeros(6))
+    with pytest.raises(ValueError, match="not a vector space"):
+        system.classify_constraints()
+    # an initial state 1 mm off the pivot is projected onto it; the change is reported in velocity space
+    off = system.retract(q0, np.array([1e-3, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    res = cm.simulate(system, None, off, v0, 0.01, control_period=1e-3, project_initial=True)
+    change = res.info["initial_projection"]["q_change_max"]
+    assert 1e-4 < change < 1e-2 and np.abs(res.constraint_violation).max() < 1e-10

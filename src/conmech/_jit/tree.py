@@ -13,13 +13,15 @@ The model is packed into one float vector ``p`` (:func:`conmech.backends.pinocch
 - body ``i`` at ``8 + 32 i``: parent (-1 = universe), type (0 revolute, 1 prismatic),
   axis (3), placement rotation (9, row-major) and translation (3), mass, com (3),
   rotational inertia about the com (9);
-- constraint ``c`` at ``8 + 32 nb + 24 c``: kind (1 point fixed, 2 flat tool on a sphere,
-  3 planar contact, 4 loop closure, 5 axis alignment), frame's parent body, frame placement (9 + 3), parameters
+- constraint ``c`` at ``8 + 32 nb + 28 c``: kind (1 point fixed, 2 flat tool on a sphere,
+  3 planar contact, 4 loop closure, 5 axis alignment, 6 weld loop closure), frame's parent body,
+  frame placement (9 + 3), parameters
   (target (3) | centre (3), radius | normal (3), offset | the second point's body and its
   position in that body (1 + 3): a loop closure's two points are frame origins, the anchors
   folded into the placements, and its rows are world-aligned, first point minus second | the
   second body (-1: the world), its axis in that body (3) and the first frame's two axis normals
-  (3 + 3): an axis alignment).
+  (3 + 3): an axis alignment | the second frame's body and placement (1 + 9 + 3): a weld, the
+  target placement folded into the first frame's).
 
 Algorithms: forward kinematics; recursive Newton–Euler with ``qdd = 0`` for ``h = C + N``;
 the composite-rigid-body algorithm for ``M``; frame Jacobian (LOCAL) and the frame's
@@ -36,9 +38,9 @@ from ..compile import kernel
 from ..dynamics.constrained import constrained_accel
 from ..linalg import workspace as constraint_workspace
 
-BODY, CONS, HEAD = 32, 24, 8
-POINT_FIXED, FLAT_TOOL_ON_SPHERE, PLANAR_CONTACT, LOOP_CONNECT, AXIS_ALIGNMENT = 1, 2, 3, 4, 5
-SIZES = {POINT_FIXED: 3, FLAT_TOOL_ON_SPHERE: 1, PLANAR_CONTACT: 3, LOOP_CONNECT: 3, AXIS_ALIGNMENT: 2}
+BODY, CONS, HEAD = 32, 28, 8
+POINT_FIXED, FLAT_TOOL_ON_SPHERE, PLANAR_CONTACT, LOOP_CONNECT, AXIS_ALIGNMENT, LOOP_WELD = 1, 2, 3, 4, 5, 6
+SIZES = {POINT_FIXED: 3, FLAT_TOOL_ON_SPHERE: 1, PLANAR_CONTACT: 3, LOOP_CONNECT: 3, AXIS_ALIGNMENT: 2, LOOP_WELD: 6}
 
 
 @kernel(inline="always")
@@ -362,6 +364,37 @@ def frame_terms(p, fr, off, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT):
 
 
 @kernel(inline="always")
+def rotation_log(R, out):
+    """The rotation vector ``log(R)`` (3,) of a rotation matrix, accurate near 0 and near pi."""
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    c = min(1.0, max(-1.0, c))
+    th = math.acos(c)
+    a0, a1, a2 = R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]
+    if th < 1e-4:  # th / (2 sin th) = 1/2 + th^2 / 12 + ...
+        f = 0.5 + th * th / 12.0
+        out[0], out[1], out[2] = f * a0, f * a1, f * a2
+    elif th < math.pi - 1e-4:
+        f = th / (2.0 * math.sin(th))
+        out[0], out[1], out[2] = f * a0, f * a1, f * a2
+    else:  # near pi: the axis from the diagonal (R = I + 2 sin^2(th/2) [u]^2 + ...)
+        d = 1.0 - c
+        k = 0
+        if R[1, 1] > R[k, k]:
+            k = 1
+        if R[2, 2] > R[k, k]:
+            k = 2
+        u = np.empty(3)
+        u[k] = math.sqrt(max(0.0, (R[k, k] - c) / d))
+        for i in range(3):
+            if i != k:
+                u[i] = 0.5 * (R[i, k] + R[k, i]) / (d * u[k])
+        s = a0 * u[0] + a1 * u[1] + a2 * u[2]
+        sign = -1.0 if s < 0.0 else 1.0
+        for i in range(3):
+            out[i] = sign * th * u[i]
+
+
+@kernel(inline="always")
 def second_frame(p, off, blk):
     """The 14-float frame block (:func:`frame_pose`) of a loop closure's second point: its body
     ``p[off + 14]`` and, with the identity rotation, its offset ``p[off + 15:off + 18]`` there."""
@@ -371,6 +404,31 @@ def second_frame(p, off, blk):
         blk[2 + i] = 1.0 if i % 4 == 0 else 0.0
     for r in range(3):
         blk[11 + r] = p[off + 15 + r]
+
+
+@kernel(inline="always")
+def weld_second_frame(p, off, blk):
+    """The 14-float frame block of a weld's second frame: its body ``p[off + 14]`` and placement
+    (rotation ``p[off + 15:off + 24]``, translation ``p[off + 24:off + 27]``)."""
+    blk[0] = 0.0
+    for i in range(13):
+        blk[1 + i] = p[off + 14 + i]
+
+
+@kernel(inline="always")
+def angular_rows(Rf, J, vf, af, first, A, b, w):
+    """A frame's world angular rows ``R J_local[3:]`` and angular acceleration ``R alpha`` at zero joint
+    acceleration, written (``first``) or subtracted as :func:`point_rows`; ``w`` (3,) receives its
+    world angular velocity."""
+    nb = J.shape[1]
+    sign = 1.0 if first else -1.0
+    for r in range(3):
+        w[r] = Rf[r, 0] * vf[3] + Rf[r, 1] * vf[4] + Rf[r, 2] * vf[5]
+        s = Rf[r, 0] * af[3] + Rf[r, 1] * af[4] + Rf[r, 2] * af[5]
+        b[r] = sign * s if first else b[r] + sign * s
+        for j in range(nb):
+            s = Rf[r, 0] * J[3, j] + Rf[r, 1] * J[4, j] + Rf[r, 2] * J[5, j]
+            A[r, j] = sign * s if first else A[r, j] + sign * s
 
 
 @kernel(inline="always")
@@ -483,12 +541,25 @@ def constraint_rows(v, p, W, A, b):
     vf = W[4][0]
     af = W[4][1]
     blk = np.empty(14)
+    wa, wb = np.empty(3), np.empty(3)
     row = 0
     for c in range(nc):
         off = HEAD + BODY * nb + CONS * c
         kind = int(p[off])
         frame_terms(p, p, off, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT)
-        if kind == AXIS_ALIGNMENT:
+        if kind == LOOP_WELD:  # the first frame (target folded in) and the second coincide, first minus second
+            point_rows(Rf, J, vf, af, True, A[row:row + 3], b[row:row + 3])
+            angular_rows(Rf, J, vf, af, True, A[row + 3:row + 6], b[row + 3:row + 6], wa)
+            weld_second_frame(p, off, blk)
+            frame_terms(p, blk, 0, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT)
+            point_rows(Rf, J, vf, af, False, A[row:row + 3], b[row:row + 3])
+            angular_rows(Rf, J, vf, af, False, A[row + 3:row + 6], b[row + 3:row + 6], wb)
+            # the rate of omega_a - E omega_b at E = I: - omega_a x omega_b
+            b[row + 3] -= wa[1] * wb[2] - wa[2] * wb[1]
+            b[row + 4] -= wa[2] * wb[0] - wa[0] * wb[2]
+            b[row + 5] -= wa[0] * wb[1] - wa[1] * wb[0]
+            row += 6
+        elif kind == AXIS_ALIGNMENT:
             axis_alignment_rows(p, off, oR, Rf, J, vf, af, va, aa, A[row:row + 2], b[row:row + 2])
             row += 2
         elif kind == LOOP_CONNECT:  # two points coincide: world rows and accelerations, first minus second
@@ -528,7 +599,20 @@ def tree_residual(q, p, H):
         off = HEAD + BODY * nb + CONS * c
         frame_pose(p, off, oR, ot, Rf, tf)
         kind = int(p[off])
-        if kind == AXIS_ALIGNMENT:
+        if kind == LOOP_WELD:  # (p_a' - p_b, log(R_a' R_b^T))
+            Ra = Rf.copy()
+            for r in range(3):
+                H[row + r] = tf[r]
+            weld_second_frame(p, off, blk)
+            frame_pose(blk, 0, oR, ot, Rf, tf)
+            E = np.empty((3, 3))
+            for r in range(3):
+                H[row + r] -= tf[r]
+                for c2 in range(3):
+                    E[r, c2] = Ra[r, 0] * Rf[c2, 0] + Ra[r, 1] * Rf[c2, 1] + Ra[r, 2] * Rf[c2, 2]
+            rotation_log(E, H[row + 3:row + 6])
+            row += 6
+        elif kind == AXIS_ALIGNMENT:
             axis_alignment_residual(p, off, oR, Rf, H[row:row + 2])
             row += 2
         elif kind == LOOP_CONNECT:

@@ -88,8 +88,9 @@ class ArmContactChart(DataViews, Chart):
 
     def __init__(self, model, frame: str, contact: FingerOnSphereChart, *, cond_max: float = 1e4,
                  system=None, compiled: bool = True, seed=None, velocity=None):
-        if model.nv != 6:
-            raise ValueError(f"the eta-chart of an arm needs a non-redundant 6-DOF arm (nv = 6), got nv = {model.nv}")
+        if model.nv != 6 or model.nq != 6:
+            raise ValueError(f"the eta-chart of an arm needs a non-redundant 6-DOF arm of revolute/prismatic joints "
+                             f"(nq = nv = 6), got nq = {model.nq}, nv = {model.nv}")
         self.model, self.frame = model, frame
         if system is not None and system.model is not model:
             raise ValueError("system= must be built on the same pinocchio.Model as the chart")

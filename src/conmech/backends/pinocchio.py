@@ -625,16 +625,17 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
     """The model and its constraints as the float vector of :mod:`conmech._jit.tree`, or None
     when something is not supported there (joints other than 1-DOF revolute/prismatic, or
     constraints other than :class:`PointFixed`, :class:`FlatToolOnSphere`, :class:`PlanarContact`,
-    :class:`LoopConnect` between two moving bodies and :class:`AxisAlignment` of a moving frame)."""
+    :class:`LoopConnect` and :class:`LoopWeld` between two moving bodies and :class:`AxisAlignment` of a
+    moving frame)."""
 
     nb = model.njoints - 1
     cons = []
     for c in constraints:
         kind = {PointFixed: tree.POINT_FIXED, FlatToolOnSphere: tree.FLAT_TOOL_ON_SPHERE,
                 PlanarContact: tree.PLANAR_CONTACT, LoopConnect: tree.LOOP_CONNECT,
-                AxisAlignment: tree.AXIS_ALIGNMENT}.get(type(c))
-        if kind is None or (kind == tree.LOOP_CONNECT and 0 in (model.frames[c.fid].parentJoint,
-                                                                  model.frames[c.fid_b].parentJoint)) \
+                AxisAlignment: tree.AXIS_ALIGNMENT, LoopWeld: tree.LOOP_WELD}.get(type(c))
+        if kind is None or (kind in (tree.LOOP_CONNECT, tree.LOOP_WELD)
+                            and 0 in (model.frames[c.fid].parentJoint, model.frames[c.fid_b].parentJoint)) \
                 or (kind == tree.AXIS_ALIGNMENT and model.frames[c.fid].parentJoint == 0):
             return None  # (a point held to the world is a PointFixed)
         cons.append((kind, c))
@@ -672,6 +673,14 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
             p[o + 11:o + 14] = f.placement * c.anchor
             p[o + 14] = fb.parentJoint - 1
             p[o + 15:o + 18] = fb.placement * c._anchor_b
+        elif kind == tree.LOOP_WELD:  # the target folded into the first frame; the second frame's placement
+            X = f.placement * c._X
+            p[o + 2:o + 11] = np.asarray(X.rotation).ravel()
+            p[o + 11:o + 14] = X.translation
+            fb = model.frames[c.fid_b]
+            p[o + 14] = fb.parentJoint - 1
+            p[o + 15:o + 24] = np.asarray(fb.placement.rotation).ravel()
+            p[o + 24:o + 27] = fb.placement.translation
         elif kind == tree.AXIS_ALIGNMENT:  # the second body (-1: world), its axis there, the normals in the frame
             fb = model.frames[c.fid_b]
             p[o + 14] = fb.parentJoint - 1
@@ -742,7 +751,8 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         _require()
         if isinstance(model, (str, Path)):
             path = Path(model)
-            model = pin.buildModelFromUrdf(str(path)) if path.suffix == ".urdf" else load_example_robot(str(model))
+            model = (pin.buildModelFromUrdf(str(path)) if path.suffix.lower() == ".urdf" or path.is_file()
+                     else load_example_robot(str(model)))
         self.model = model
         self.constraints = tuple(constraints)
         for c in self.constraints:
@@ -750,7 +760,9 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         self.n = model.nv
         self.k = sum(c.size for c in self.constraints)
         self.n_holonomic = self.k
-        self.coordinate_names = tuple(model.names[1:])
+        # one name per velocity coordinate: a joint's own name, or name[i] for a multi-DOF joint
+        self.coordinate_names = tuple(nm if model.joints[j].nv == 1 else f"{nm}[{i}]"
+                                      for j, nm in enumerate(model.names) if j > 0 for i in range(model.joints[j].nv))
         self._nq = model.nq
         self._zero = np.zeros(self.n)
         self._rcond = default_rcond(self.n, self.k)
@@ -795,6 +807,10 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
     def normalize(self, q) -> np.ndarray:
         """``q`` with its unit-complex and unit-quaternion blocks renormalized."""
         return pin.normalize(self.model, np.asarray(q, dtype=float))
+
+    def difference(self, q0, q1) -> np.ndarray:
+        """``q1 (-) q0`` (n,): Pinocchio's ``difference`` (the velocity that retracts ``q0`` to ``q1``)."""
+        return pin.difference(self.model, np.asarray(q0, dtype=float), np.asarray(q1, dtype=float))
 
     def _update(self, q, v):
         """``(q, v, data)``: the data in use, after ``computeAllTerms`` at ``(q, v)`` (skipped when it

@@ -34,6 +34,9 @@ __all__ = ["ComputedTorqueController", "RaibertCraigController"]
 class _JointTracking:
     def __init__(self, model: ConstrainedSystem, chart: Chart, Kp, Kv, reference, lam_d=None, f_d=None):
         require_scleronomic(model, chart, type(self).__name__)
+        if model.nq != model.n:
+            raise ValueError(f"{type(self).__name__} tracks q - q_d in joint coordinates; this model's configuration "
+                             f"is not a vector space (nq = {model.nq}, n = {model.n})")
         self.model, self.chart = model, chart
         self.Kp = as_gain(Kp, model.n, "Kp")
         self.Kv = as_gain(Kv, model.n, "Kv")

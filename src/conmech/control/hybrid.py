@@ -25,7 +25,7 @@ from ..dynamics.chart import Chart
 from ..dynamics.system import ConstrainedSystem
 from ..errors import ShapeError
 from .interface import Measurement, check_chart_on_manifold, own_views
-from .laws import LawData, hybrid_step, integral_step, terms_then_chart, tracking_accel, wrap_periodic
+from .laws import LawData, hybrid_step, integral_step, sample_kernel, tracking_accel, wrap_periodic
 from .reference import Reference, as_reference
 
 __all__ = ["ControlStep", "HybridPositionForceController", "ForceIntegrator", "ForceReference", "as_gain",
@@ -524,18 +524,10 @@ class HybridPositionForceController(CompiledSampleMixin):
     def _compiled_step(self):
         """:func:`conmech.control.laws.hybrid_step` specialized to the model's terms kernel and the
         chart's kernel (or one kernel of both), when both offer one and ``lam_d`` is given directly; else None."""
-        pm = self.model.plant_model()
-        if pm is None or self.force_reference.kind != "lam":
+        sk = sample_kernel(self.model, self.chart) if self.force_reference.kind == "lam" else None
+        if sk is None:
             return None
-        shared = getattr(self.chart, "model_and_chart_kernel", None)
-        sk = shared(self.model) if shared is not None else None
-        if sk is not None:  # one pass of the kinematics for the model and the chart
-            return hybrid_step.specialize(model_and_chart=sk[0]), pm.params, sk[1]
-        ck = self.chart.chart_kernel() if hasattr(self.chart, "chart_kernel") else None
-        if ck is None:
-            return None
-        both = terms_then_chart.specialize(model_terms=pm.terms, chart_kernel=ck[0])
-        return hybrid_step.specialize(model_and_chart=both), pm.params, ck[1]
+        return hybrid_step.specialize(model_and_chart=sk[0]), sk[1], sk[2]
 
     def _step_compiled(self, t, q, v, measurement):
         """The whole sample in one kernel call; None (nothing changed) when it reports a problem,

@@ -54,7 +54,7 @@ from ..linalg import (
 )
 
 __all__ = ["hybrid_law", "force_projection", "LawData", "wrap_periodic", "integral_step", "hybrid_step",
-           "terms_then_chart", "model_terms", "chart_kernel", "model_and_chart"]
+           "terms_then_chart", "model_terms", "chart_kernel", "model_and_chart", "sample_kernel"]
 
 
 @kernel
@@ -286,6 +286,25 @@ def terms_then_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
     ``chart_kernel`` (``specialize(model_terms=..., chart_kernel=...)``)."""
     model_terms(q, v, mp, M, C, N, A, b)
     return chart_kernel(q, v, cp, phi, phidot, J, jd)
+
+
+def sample_kernel(model, chart):
+    """``(model_and_chart kernel, model parameters, chart parameters)`` of a compiled control
+    sample — one kernel of both when the chart offers ``model_and_chart_kernel(model)`` (one pass of
+    the kinematics, e.g. :class:`~conmech.backends.frame_chart.FrameTaskChart` on its robot), else
+    :func:`terms_then_chart` on the model's ``plant_model()`` and the chart's ``chart_kernel()`` —
+    or None when either has no kernel form (the controller then runs per call)."""
+    pm = model.plant_model()
+    if pm is None:
+        return None
+    shared = getattr(chart, "model_and_chart_kernel", None)
+    sk = shared(model) if shared is not None else None
+    if sk is not None:
+        return sk[0], pm.params, sk[1]
+    ck = chart.chart_kernel() if hasattr(chart, "chart_kernel") else None
+    if ck is None:
+        return None
+    return terms_then_chart.specialize(model_terms=pm.terms, chart_kernel=ck[0]), pm.params, ck[1]
 
 
 @kernel(inline="always")

@@ -31,7 +31,7 @@ from ..geometry.projections import projections
 from ..linalg import as_matrix, as_vector, default_rcond, qr_pivoted, svd_jacobi, workspace
 from .hybrid import as_gain, check_dimensions, period_array, tracking_errors
 from .interface import check_chart_on_manifold, own_views, require_scleronomic
-from .laws import LawData, evaluate_sample, hybrid_law, terms_then_chart, tracking_accel
+from .laws import LawData, evaluate_sample, hybrid_law, sample_kernel, tracking_accel
 from .reference import as_reference, joint_reference
 
 __all__ = ["MinimalNormSolution", "minimal_norm_torque", "minimal_norm_kernel", "min_norm_step",
@@ -384,14 +384,12 @@ class MinimalNormTorqueController:
         self.reset()
 
     def _compiled_step(self):
-        """:func:`min_norm_step` specialized to the model's terms and the chart's kernel (None when
-        either has no kernel form)."""
-        pm = self.model.plant_model()
-        ck = self.chart.chart_kernel() if hasattr(self.chart, "chart_kernel") else None
-        if pm is None or ck is None:
+        """:func:`min_norm_step` specialized to the model's and the chart's kernels
+        (:func:`~conmech.control.laws.sample_kernel`; None when either has no kernel form)."""
+        sk = sample_kernel(self.model, self.chart)
+        if sk is None:
             return None
-        both = terms_then_chart.specialize(model_terms=pm.terms, chart_kernel=ck[0])
-        return min_norm_step.specialize(model_and_chart=both), pm.params, ck[1]
+        return min_norm_step.specialize(model_and_chart=sk[0]), sk[1], sk[2]
 
     def _step_compiled(self, t, q, v, ref):
         """``(tau_a, tau_tilde, e, edot, phi, ratio, residual)`` from one kernel call, or None when it
@@ -448,7 +446,8 @@ class MinimalNormTorqueController:
 
     def describe(self):
         return {"type": "minimal-norm torque position control (Liu & Li eqs. 36-38)", "Kp": self.Kp.tolist(),
-                "Kv": self.Kv.tolist(), "actuated": self.actuated.tolist(), "method": self.method}
+                "Kv": self.Kv.tolist(), "actuated": self.actuated.tolist(), "method": self.method,
+                "compiled_sample": self._fast is not None}
 
 
 class InverseDynamicsFeedforward:

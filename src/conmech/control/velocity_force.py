@@ -28,7 +28,7 @@ from .hybrid import (
     measured_lambda,
 )
 from .interface import own_views, require_scleronomic
-from .laws import LawData, hybrid_step, terms_then_chart
+from .laws import LawData, hybrid_step, sample_kernel
 from .reference import as_reference
 
 __all__ = ["HybridVelocityForceController"]
@@ -83,13 +83,11 @@ class HybridVelocityForceController(CompiledSampleMixin):
         """:func:`conmech.control.laws.hybrid_step` over the model's terms and the basis in chart-kernel
         form (``basis.chart_kernel()``: ``phi = phidot = u``), when both have kernels and ``lam_d`` is
         given directly; else None."""
-        pm = self.model.plant_model()
-        ck = self.basis.chart_kernel() if hasattr(self.basis, "chart_kernel") else None
-        if pm is None or ck is None or self.force_reference.kind != "lam":
+        sk = sample_kernel(self.model, self.basis) if self.force_reference.kind == "lam" else None
+        if sk is None:
             return None
-        both = terms_then_chart.specialize(model_terms=pm.terms, chart_kernel=ck[0])
         m = self.basis.m
-        return hybrid_step.specialize(model_and_chart=both), pm.params, ck[1], np.zeros(m), np.zeros((m, m))
+        return hybrid_step.specialize(model_and_chart=sk[0]), sk[1], sk[2], np.zeros(m), np.zeros((m, m))
 
     def _step_compiled(self, t, q, v, measurement):
         """Eq. 21 in one kernel call (the hybrid step with ``phi_d = phidot_d = u_d``, ``K_v = 0``);

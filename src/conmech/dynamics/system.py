@@ -232,6 +232,11 @@ class ConstrainedSystem(ABC):
         """``q (+) dv``: move by a velocity-space increment (default ``q + dv``)."""
         return q + dv
 
+    def difference(self, q0, q1) -> np.ndarray:
+        """``q1 (-) q0``: the velocity-space increment from ``q0`` to ``q1`` (default ``q1 - q0``;
+        the inverse of :meth:`retract` to first order)."""
+        return np.asarray(q1, dtype=float) - np.asarray(q0, dtype=float)
+
     # -- rheonomic constraints (Remark 2) ----------------------------------------------
     @property
     def is_rheonomic(self) -> bool:
@@ -291,6 +296,9 @@ class ConstrainedSystem(ABC):
         """
         from ..geometry.frobenius import frobenius_test
 
+        if self.nq != self.n:
+            raise ValueError(f"classify_constraints samples q in R^n; this system's configuration is not a vector "
+                             f"space (nq = {self.nq}, n = {self.n})")
         if points is None:
             points = np.random.default_rng(seed).normal(size=(samples, self.n))
         return frobenius_test(self.constraint_jacobian, points, self._constraint_jacobian_derivative(), tol=tol)
@@ -424,6 +432,9 @@ class LinearlyTransformedSystem(ConstrainedSystem):
     """
 
     def __init__(self, base: ConstrainedSystem, T):
+        if base.nq != base.n:
+            raise ValueError(f"LinearlyTransformedSystem needs a vector-space configuration (nq = n), got nq = "
+                             f"{base.nq}, n = {base.n}")
         if base.is_rheonomic:
             raise ValueError("LinearlyTransformedSystem of a rheonomic system (moving constraints) is not supported")
         T = as_matrix(T, "T", base.n, base.n)

@@ -392,7 +392,7 @@ class SystemPlant:
 
         q1, v1 = Projection(tol=min(1e-12, self.initial_tol), max_iter=50).correct(sys_, q, v)
         self.initial_projection = {"residual_before": h_max, "rate_before": v_max,
-                                   "q_change_max": float(np.abs(np.asarray(q1) - q).max()),
+                                   "q_change_max": float(np.abs(sys_.difference(q, np.asarray(q1))).max()),
                                    "v_change_max": float(np.abs(np.asarray(v1) - v).max())}
         return np.asarray(q1, dtype=float), np.asarray(v1, dtype=float)
 
