@@ -416,36 +416,34 @@ def weld_second_frame(p, off, blk):
 
 
 @kernel(inline="always")
-def angular_rows(Rf, J, vf, af, first, A, b, w):
-    """A frame's world angular rows ``R J_local[3:]`` and angular acceleration ``R alpha`` at zero joint
-    acceleration, written (``first``) or subtracted as :func:`point_rows`; ``w`` (3,) receives its
-    world angular velocity."""
+def world_rows(Rf, J, j0, acc, first, A, b):
+    """World rows ``R J_local[j0:j0 + 3]`` (3, nb) and bias ``R acc`` (3,) of a frame — its origin's
+    velocity and classical acceleration (``j0 = 0``, ``acc`` = :func:`classical_accel`) or its angular
+    velocity and acceleration (``j0 = 3``, ``acc = af[3:]``) at zero joint acceleration: written into
+    ``A``, ``b`` when ``first``, else subtracted (a loop closure: the first frame's minus the second's)."""
     nb = J.shape[1]
     sign = 1.0 if first else -1.0
     for r in range(3):
-        w[r] = Rf[r, 0] * vf[3] + Rf[r, 1] * vf[4] + Rf[r, 2] * vf[5]
-        s = Rf[r, 0] * af[3] + Rf[r, 1] * af[4] + Rf[r, 2] * af[5]
+        s = Rf[r, 0] * acc[0] + Rf[r, 1] * acc[1] + Rf[r, 2] * acc[2]
         b[r] = sign * s if first else b[r] + sign * s
         for j in range(nb):
-            s = Rf[r, 0] * J[3, j] + Rf[r, 1] * J[4, j] + Rf[r, 2] * J[5, j]
+            s = Rf[r, 0] * J[j0, j] + Rf[r, 1] * J[j0 + 1, j] + Rf[r, 2] * J[j0 + 2, j]
             A[r, j] = sign * s if first else A[r, j] + sign * s
 
 
 @kernel(inline="always")
 def point_rows(Rf, J, vf, af, first, A, b):
-    """A frame origin's world velocity rows ``R J_local[:3]`` and classical acceleration ``R c``
-    (zero joint acceleration): written into ``A`` (3, nb) and ``b`` (3,) when ``first``, else
-    subtracted (a loop closure: the first point's minus the second's)."""
-    nb = J.shape[1]
+    """:func:`world_rows` of a frame origin's velocity and classical acceleration."""
     c = np.empty(3)
     classical_accel(vf, af, c)
-    sign = 1.0 if first else -1.0
+    world_rows(Rf, J, 0, c, first, A, b)
+
+
+@kernel(inline="always")
+def rotate_into(R, x, out):
+    """``out = R x`` (3,)."""
     for r in range(3):
-        s = Rf[r, 0] * c[0] + Rf[r, 1] * c[1] + Rf[r, 2] * c[2]
-        b[r] = sign * s if first else b[r] + sign * s
-        for j in range(nb):
-            s = Rf[r, 0] * J[0, j] + Rf[r, 1] * J[1, j] + Rf[r, 2] * J[2, j]
-            A[r, j] = sign * s if first else A[r, j] + sign * s
+        out[r] = R[r, 0] * x[0] + R[r, 1] * x[1] + R[r, 2] * x[2]
 
 
 @kernel(inline="always")
@@ -455,28 +453,19 @@ def axis_alignment_rows(p, off, oR, Rf, J, vf, af, va, aa, A, b):
     body's world rotation and motion (``H_i = (R_a e_i) . (R_b u_b)``)."""
     nb = J.shape[1]
     fb = int(p[off + 14])
-    z, wb, alb, wa, ala = np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)
-    Wa = np.zeros((3, nb))
-    for r in range(3):
-        for c in range(3):
-            wa[r] += Rf[r, c] * vf[3 + c]
-            ala[r] += Rf[r, c] * af[3 + c]
-            for j in range(nb):
-                Wa[r, j] += Rf[r, c] * J[3 + c, j]
-    if fb >= 0:  # the second body's axis, angular velocity and acceleration in the world
-        for r in range(3):
-            for c in range(3):
-                z[r] += oR[fb, r, c] * p[off + 15 + c]
-                wb[r] += oR[fb, r, c] * va[fb, c]
-                alb[r] += oR[fb, r, c] * aa[fb, c]
-    else:
-        for r in range(3):
-            z[r] = p[off + 15 + r]
-    zdot, x, w, t1, t2, xdot = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    sc = np.zeros((11, 3))  # one scratch block: the second body's terms stay zero for the world
+    z, wb, alb, wa, ala, zdot, x, w, t1, t2, xdot = (sc[0], sc[1], sc[2], sc[3], sc[4], sc[5], sc[6], sc[7],
+                                                     sc[8], sc[9], sc[10])
+    Wa = np.empty((3, nb))
+    world_rows(Rf, J, 3, af[3:], True, Wa, ala)  # the first frame's world angular rows and acceleration
+    rotate_into(Rf, vf[3:], wa)
+    second_axis(p, off, oR, z)
+    if fb >= 0:  # the second body's angular velocity and acceleration in the world
+        rotate_into(oR[fb], va[fb], wb)
+        rotate_into(oR[fb], aa[fb], alb)
     _cross(wb, z, zdot)
     for i in range(2):
-        for r in range(3):
-            x[r] = Rf[r, 0] * p[off + 18 + 3 * i] + Rf[r, 1] * p[off + 19 + 3 * i] + Rf[r, 2] * p[off + 20 + 3 * i]
+        rotate_into(Rf, p[off + 18 + 3 * i:off + 21 + 3 * i], x)
         _cross(x, z, w)
         _cross(wa, x, xdot)
         _cross(xdot, z, t1)
@@ -502,22 +491,24 @@ def axis_alignment_rows(p, off, oR, Rf, J, vf, af, va, aa, A, b):
 
 
 @kernel(inline="always")
+def second_axis(p, off, oR, z):
+    """An axis alignment's second axis in the world, ``R_b u_b`` (``u_b`` itself for the world)."""
+    fb = int(p[off + 14])
+    if fb >= 0:
+        rotate_into(oR[fb], p[off + 15:off + 18], z)
+    else:
+        for r in range(3):
+            z[r] = p[off + 15 + r]
+
+
+@kernel(inline="always")
 def axis_alignment_residual(p, off, oR, Rf, H):
     """``H_i = (R_a e_i) . (R_b u_b)`` of an axis alignment (the first frame's rotation ``Rf``)."""
-    fb = int(p[off + 14])
-    z = np.zeros(3)
-    for r in range(3):
-        if fb >= 0:
-            for c in range(3):
-                z[r] += oR[fb, r, c] * p[off + 15 + c]
-        else:
-            z[r] = p[off + 15 + r]
+    z, x = np.empty(3), np.empty(3)
+    second_axis(p, off, oR, z)
     for i in range(2):
-        s = 0.0
-        for r in range(3):
-            e = off + 18 + 3 * i
-            s += (Rf[r, 0] * p[e] + Rf[r, 1] * p[e + 1] + Rf[r, 2] * p[e + 2]) * z[r]
-        H[i] = s
+        rotate_into(Rf, p[off + 18 + 3 * i:off + 21 + 3 * i], x)
+        H[i] = x[0] * z[0] + x[1] * z[1] + x[2] * z[2]
 
 
 @kernel
@@ -549,11 +540,13 @@ def constraint_rows(v, p, W, A, b):
         frame_terms(p, p, off, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT)
         if kind == LOOP_WELD:  # the first frame (target folded in) and the second coincide, first minus second
             point_rows(Rf, J, vf, af, True, A[row:row + 3], b[row:row + 3])
-            angular_rows(Rf, J, vf, af, True, A[row + 3:row + 6], b[row + 3:row + 6], wa)
+            world_rows(Rf, J, 3, af[3:], True, A[row + 3:row + 6], b[row + 3:row + 6])
+            rotate_into(Rf, vf[3:], wa)
             weld_second_frame(p, off, blk)
             frame_terms(p, blk, 0, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT)
             point_rows(Rf, J, vf, af, False, A[row:row + 3], b[row:row + 3])
-            angular_rows(Rf, J, vf, af, False, A[row + 3:row + 6], b[row + 3:row + 6], wb)
+            world_rows(Rf, J, 3, af[3:], False, A[row + 3:row + 6], b[row + 3:row + 6])
+            rotate_into(Rf, vf[3:], wb)
             # the rate of omega_a - E omega_b at E = I: - omega_a x omega_b
             b[row + 3] -= wa[1] * wb[2] - wa[2] * wb[1]
             b[row + 4] -= wa[2] * wb[0] - wa[0] * wb[2]
