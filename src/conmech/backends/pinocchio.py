@@ -237,16 +237,38 @@ class FrameWelded(_FrameConstraint):
 
 
 def _anchor_rows(model, data, fid, r):
-    """The world velocity rows (3, n) and classical acceleration at zero joint acceleration (3,)
-    of the material point of frame ``fid`` at the world offset ``r`` from its origin
-    (``v_p = v_o + omega x r``, ``a_p = a_o + alpha x r + omega x (omega x r)``)."""
+    """World-aligned terms of frame ``fid`` at zero joint acceleration: the velocity rows (3, n) and
+    classical acceleration (3,) of its material point at the world offset ``r`` from its origin
+    (``v_p = v_o + omega x r``, ``a_p = a_o + alpha x r + omega x (omega x r)``), then its angular
+    rows (3, n), angular acceleration ``alpha`` and angular velocity ``omega`` (3,)."""
     lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
     J = pin.getFrameJacobian(model, data, fid, lwa)
     w = pin.getFrameVelocity(model, data, fid, lwa).angular
     acc = pin.getFrameClassicalAcceleration(model, data, fid, lwa).linear
     alpha = pin.getFrameAcceleration(model, data, fid, lwa).angular
     rows = J[:3] - pin.skew(r) @ J[3:]
-    return rows, acc + cross3(alpha, r) + cross3(w, cross3(w, r)), J[3:], alpha
+    return rows, acc + cross3(alpha, r) + cross3(w, cross3(w, r)), J[3:], alpha, w
+
+
+def _neutral_placements(model):
+    """The frames' world placements at the model's neutral configuration (``data.oMf``), where
+    the loop closures' default anchors and placements are taken (MuJoCo's ``qpos0``)."""
+    d = model.createData()
+    pin.framesForwardKinematics(model, d, pin.neutral(model))
+    return d.oMf
+
+
+class _FramePair(_FrameConstraint):
+    """A constraint between ``frame`` and a second frame ``other`` (``"universe"``: the world)."""
+
+    def __init__(self, frame: str, other: str):
+        super().__init__(frame)
+        self.other = other
+
+    def bind(self, model):
+        super().bind(model)
+        check_frame(model, self.other)
+        self.fid_b = model.getFrameId(self.other)
 
 
 def _point(x, name: str) -> np.ndarray:
@@ -256,7 +278,7 @@ def _point(x, name: str) -> np.ndarray:
     return a.copy()
 
 
-class LoopConnect(_FrameConstraint):
+class LoopConnect(_FramePair):
     """A loop closure: a point of ``frame`` and a point of ``other`` coincide — 3 holonomic rows
     (a ball joint closing a kinematic loop, MJCF's ``<equality><connect/>``).
 
@@ -279,19 +301,15 @@ class LoopConnect(_FrameConstraint):
     size = 3
 
     def __init__(self, frame: str, other: str, anchor=(0.0, 0.0, 0.0), other_anchor=None):
-        super().__init__(frame)
-        self.other = other
+        super().__init__(frame, other)
         self.anchor = _point(anchor, "anchor")
         self.other_anchor = None if other_anchor is None else _point(other_anchor, "other_anchor")
 
     def bind(self, model):
         super().bind(model)
-        check_frame(model, self.other)
-        self.fid_b = model.getFrameId(self.other)
         if self.other_anchor is None:  # derived for this model (a second model derives its own)
-            d = model.createData()
-            pin.framesForwardKinematics(model, d, pin.neutral(model))
-            self._anchor_b = d.oMf[self.fid_b].actInv(d.oMf[self.fid] * self.anchor)
+            oMf = _neutral_placements(model)
+            self._anchor_b = oMf[self.fid_b].actInv(oMf[self.fid] * self.anchor)
         else:
             self._anchor_b = self.other_anchor
 
@@ -308,7 +326,7 @@ class LoopConnect(_FrameConstraint):
         return (data.oMf[self.fid] * self.anchor) - (data.oMf[self.fid_b] * self._anchor_b)
 
 
-class LoopWeld(_FrameConstraint):
+class LoopWeld(_FramePair):
     """A loop closure: ``other`` keeps a fixed placement relative to ``frame`` — 6 holonomic rows
     (MJCF's ``<equality><weld/>``).
 
@@ -334,26 +352,21 @@ class LoopWeld(_FrameConstraint):
     size = 6
 
     def __init__(self, frame: str, other: str, placement=None):
-        super().__init__(frame)
-        self.other = other
+        super().__init__(frame, other)
         self.placement = placement
 
     def bind(self, model):
         super().bind(model)
-        check_frame(model, self.other)
-        self.fid_b = model.getFrameId(self.other)
         if self.placement is None:  # derived for this model
-            d = model.createData()
-            pin.framesForwardKinematics(model, d, pin.neutral(model))
-            self._X = d.oMf[self.fid].actInv(d.oMf[self.fid_b])
+            oMf = _neutral_placements(model)
+            self._X = oMf[self.fid].actInv(oMf[self.fid_b])
         else:
             self._X = self.placement
 
     def rows_bias(self, model, data, v, cdata=None):
         r = data.oMf[self.fid].rotation @ self._X.translation
-        Ja, aa, Wa, alpha_a = _anchor_rows(model, data, self.fid, r)
-        Jb, ab, Wb, alpha_b = _anchor_rows(model, data, self.fid_b, np.zeros(3))
-        wa, wb = Wa @ v, Wb @ v
+        Ja, aa, Wa, alpha_a, wa = _anchor_rows(model, data, self.fid, r)
+        Jb, ab, Wb, alpha_b, wb = _anchor_rows(model, data, self.fid_b, np.zeros(3))
         return np.vstack([Ja - Jb, Wa - Wb]), np.concatenate([aa - ab, alpha_a - alpha_b - cross3(wa, wb)])
 
     def residual(self, model, data, cdata=None):
@@ -362,7 +375,7 @@ class LoopWeld(_FrameConstraint):
         return np.concatenate([target.translation - Xb.translation, pin.log3(target.rotation @ Xb.rotation.T)])
 
 
-class AxisAlignment(_FrameConstraint):
+class AxisAlignment(_FramePair):
     """An axis of ``frame`` stays parallel to an axis of ``other`` — 2 holonomic rows; with a
     :class:`LoopConnect` of the same frames it is a revolute joint closing a loop (5 rows: the
     "hinge" constraint), with ``other = "universe"`` an axis held in a fixed direction.
@@ -385,8 +398,7 @@ class AxisAlignment(_FrameConstraint):
     size = 2
 
     def __init__(self, frame: str, other: str = "universe", axis=(0.0, 0.0, 1.0), other_axis=(0.0, 0.0, 1.0)):
-        super().__init__(frame)
-        self.other = other
+        super().__init__(frame, other)
         u = _point(axis, "axis")
         ub = _point(other_axis, "other_axis")
         for name, x in (("axis", u), ("other_axis", ub)):
@@ -396,22 +408,14 @@ class AxisAlignment(_FrameConstraint):
         # e_1, e_2: an orthonormal basis of the plane normal to the axis (from its SVD)
         self._normals = np.linalg.svd(self.axis[None, :])[2][1:]
 
-    def bind(self, model):
-        super().bind(model)
-        check_frame(model, self.other)
-        self.fid_b = model.getFrameId(self.other)
-
     def _vectors(self, data):
         return data.oMf[self.fid].rotation @ self._normals.T, data.oMf[self.fid_b].rotation @ self.other_axis
 
     def rows_bias(self, model, data, v, cdata=None):
         X, z = self._vectors(data)
-        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        Wa = pin.getFrameJacobian(model, data, self.fid, lwa)[3:]
-        Wb = pin.getFrameJacobian(model, data, self.fid_b, lwa)[3:]
-        alpha = (pin.getFrameAcceleration(model, data, self.fid, lwa).angular
-                 - pin.getFrameAcceleration(model, data, self.fid_b, lwa).angular)
-        wa, wb = Wa @ v, Wb @ v
+        _, _, Wa, alpha_a, wa = _anchor_rows(model, data, self.fid, np.zeros(3))
+        _, _, Wb, alpha_b, wb = _anchor_rows(model, data, self.fid_b, np.zeros(3))
+        alpha = alpha_a - alpha_b
         zdot = cross3(wb, z)
         A, b = np.empty((2, model.nv)), np.empty(2)
         for i in range(2):
@@ -472,10 +476,10 @@ def loop_closures_from_mjcf(path) -> list[_FrameConstraint]:
             if b1 is None:
                 raise ValueError(f"{label}: body1 is required")
             b1, b2 = ("universe" if b == "world" else b for b in (b1, b2))
+            anchor = np.array(e.get("anchor", "0 0 0").split(), float)
+            if anchor.shape != (3,):
+                raise ValueError(f"{label}: anchor must be 3 numbers, got {e.get('anchor')!r}")
             if e.tag == "connect":
-                anchor = np.array(e.get("anchor", "0 0 0").split(), float)
-                if anchor.shape != (3,):
-                    raise ValueError(f"{label}: anchor must be 3 numbers, got {e.get('anchor')!r}")
                 out.append(LoopConnect(b1, b2, anchor))
             else:
                 rel = e.get("relpose")
@@ -484,7 +488,7 @@ def loop_closures_from_mjcf(path) -> list[_FrameConstraint]:
                     x = np.array(rel.split(), float)
                     if x.shape != (7,):
                         raise ValueError(f"{label}: relpose must be 7 numbers (pos, quat w x y z), got {rel!r}")
-                    if np.any(x[3:] != 0.0) and np.any(np.array(e.get("anchor", "0 0 0").split(), float) != 0.0):
+                    if np.any(x[3:] != 0.0) and np.any(anchor != 0.0):
                         raise ValueError(f"{label}: a weld with both relpose and an anchor is not read; give the "
                                          f"relative pose of body2's origin (anchor 0)")
                     if np.any(x[3:] != 0.0):  # MuJoCo: a zero quaternion means "as at qpos0"

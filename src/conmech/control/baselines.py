@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..dynamics.chart import Chart
-from ..dynamics.system import ConstrainedSystem
+from ..dynamics.system import ConstrainedSystem, require_vector_configuration
 from .hybrid import ForceIntegrator, ForceReference, as_gain, wrap_error
 from .interface import check_chart_on_manifold, own_views, require_scleronomic
 from .laws import LawData
@@ -34,9 +34,7 @@ __all__ = ["ComputedTorqueController", "RaibertCraigController"]
 class _JointTracking:
     def __init__(self, model: ConstrainedSystem, chart: Chart, Kp, Kv, reference, lam_d=None, f_d=None):
         require_scleronomic(model, chart, type(self).__name__)
-        if model.nq != model.n:
-            raise ValueError(f"{type(self).__name__} tracks q - q_d in joint coordinates; this model's configuration "
-                             f"is not a vector space (nq = {model.nq}, n = {model.n})")
+        require_vector_configuration(model, f"{type(self).__name__} (it tracks q - q_d)")
         self.model, self.chart = model, chart
         self.Kp = as_gain(Kp, model.n, "Kp")
         self.Kv = as_gain(Kv, model.n, "Kv")

@@ -255,12 +255,12 @@ def inverse_dynamics(system: ConstrainedSystem, q, v, a, *, actuated=None, metho
     ----------
     system : ConstrainedSystem
         The constrained system (holonomic loop closures, e.g. :class:`~conmech.backends.pinocchio.LoopConnect`).
-    q, v, a : array_like (n,)
+    q : array_like (nq,)
+    v, a : array_like (n,)
         The state and the wanted acceleration; ``a`` must satisfy the constraints,
         ``A a + b = 0`` (e.g. from a chart: ``a = J phidd + Jdot phidot``).
     actuated : array_like of bool (n,) or sequence of int, optional
-        The actuated coordinates: a boolean mask (as ``MinimalNormTorqueController``) or their
-        indices (default: all).
+        The actuated coordinates: a boolean mask or their indices (default: all).
     method, singular_tol, on_singular
         As in :func:`minimal_norm_torque`.
     tol : float
@@ -278,9 +278,11 @@ def inverse_dynamics(system: ConstrainedSystem, q, v, a, *, actuated=None, metho
         At an actuator singularity (``rank P_a < m``) with ``on_singular="raise"``.
     """
     n = system.n
-    q, v, a = (as_vector(x, name, n) for x, name in ((q, "q"), (v, "v"), (a, "a")))
+    q = as_vector(q, "q", system.nq)
+    v, a = (as_vector(x, name, n) for x, name in ((v, "v"), (a, "a")))
     if q.ndim != 1 or v.ndim != 1 or a.ndim != 1:
-        raise ShapeError(f"q, v and a must have shape ({n},), got {q.shape}, {v.shape} and {a.shape}")
+        raise ShapeError(f"q must have shape ({system.nq},), v and a ({n},); got {q.shape}, {v.shape} and "
+                         f"{a.shape}")
     act = _actuated_indices(actuated, n)
     if not (np.isfinite(tol) and tol > 0.0):
         raise ValueError(f"tol must be a positive number, got {tol}")
@@ -342,7 +344,8 @@ class MinimalNormTorqueController:
         e.g. :func:`conmech.models.closed_chain.endpoint_chart`.
     Kp, Kv : scalar, (m,) or (m, m)
     reference : ``phi_d(t)``
-    actuated : array of bool (n,), optional
+    actuated : array_like of bool (n,) or sequence of int, optional
+        The actuated coordinates, a mask or indices (default ``model.actuated``).
     method : {"pinv", "paper"}
     warn_ratio : float
         Warn (once per crossing) when ``sigma_m(P_a)/sigma_1(P_a)`` falls below this —
@@ -361,10 +364,10 @@ class MinimalNormTorqueController:
             raise ValueError("MinimalNormTorqueController needs a holonomic (closed-chain) system")
         require_scleronomic(model, chart, "MinimalNormTorqueController")
         self.model, self.chart = model, chart
-        act = np.asarray(actuated if actuated is not None else model.actuated, dtype=bool)
-        if act.shape != (model.n,):
-            raise ShapeError(f"actuated must be a boolean mask of shape ({model.n},), got {act.shape}")
-        self.actuated = act
+        self._act = _actuated_indices(actuated if actuated is not None else model.actuated, model.n)
+        self.actuated = np.zeros(model.n, dtype=bool)
+        self.actuated[self._act] = True
+        act = self.actuated
         self.m = chart.m
         check_dimensions(model, chart, "chart")
         _check_min_norm_options(method, on_singular, singular_tol)
@@ -379,7 +382,6 @@ class MinimalNormTorqueController:
         self.law = LawData(model.n, model.k)  # this controller's own workspace
         self.signal_roles = {"position_error": "e"}
         self._per = period_array(self.period, self.m)
-        self._act = np.flatnonzero(act).astype(np.int64)
         self._fast = self._compiled_step() if compiled else None
         self.reset()
 
@@ -467,8 +469,8 @@ class InverseDynamicsFeedforward:
         ``q = psi(phi)`` of its constraint manifold.
     reference : Reference
         ``phi_d(t)`` with its first two derivatives.
-    actuated : array_like of bool (n,), optional
-        The actuated coordinates (default ``model.actuated``).
+    actuated : array_like of bool (n,) or sequence of int, optional
+        The actuated coordinates, a mask or indices (default ``model.actuated``).
     method, singular_tol, on_singular
         As in :func:`minimal_norm_torque`.
     """
@@ -480,16 +482,15 @@ class InverseDynamicsFeedforward:
             raise ValueError("InverseDynamicsFeedforward needs a holonomic system")
         require_scleronomic(model, chart, "InverseDynamicsFeedforward")
         check_dimensions(model, chart, "chart")
-        act = np.asarray(actuated if actuated is not None else model.actuated, dtype=bool)
-        if act.shape != (model.n,):
-            raise ShapeError(f"actuated must be a boolean mask of shape ({model.n},), got {act.shape}")
+        self._act = _actuated_indices(actuated if actuated is not None else model.actuated, model.n)
+        self.actuated = np.zeros(model.n, dtype=bool)
+        self.actuated[self._act] = True
         _check_min_norm_options(method, on_singular, singular_tol)
-        self.model, self.chart, self.actuated, self.m = model, chart, act, chart.m
+        self.model, self.chart, self.m = model, chart, chart.m
         self.reference = as_reference(reference, self.m, "reference")
         check_chart_on_manifold(model, chart, self.reference)
         self.method, self.singular_tol, self.on_singular = method, singular_tol, on_singular
         self.signal_roles = {"position_error": "e"}
-        self._act = np.flatnonzero(act)
         self.reset()
 
     def reset(self):

@@ -21,6 +21,7 @@ from ..errors import ShapeError
 from ..linalg import as_matrix, as_vector, matvec_into, q_times, qt_times
 
 __all__ = ["DataViews", "PlantModel", "SystemTerms", "DynamicsTerms", "ConstrainedSystem", "LinearlyTransformedSystem",
+           "require_vector_configuration",
            "system_dynamics", "metric_pullback", "rows_pullback", "transformed_terms",
            "transformed_residual"]
 
@@ -118,6 +119,15 @@ class DataViews:
         if d is None:
             d = local.data = self.create_data()
         return d
+
+
+def require_vector_configuration(system, who: str) -> None:
+    """Raise ``ValueError`` naming ``who`` when ``system``'s configuration is not a vector space
+    (``nq != n``: continuous joints, a free flyer) — for code that forms ``q - q_d`` or samples
+    ``q`` in ``R^n``."""
+    if system.nq != system.n:
+        raise ValueError(f"{who} needs q in R^n; this system's configuration is not a vector space "
+                         f"(nq = {system.nq}, n = {system.n})")
 
 
 class ConstrainedSystem(ABC):
@@ -296,9 +306,7 @@ class ConstrainedSystem(ABC):
         """
         from ..geometry.frobenius import frobenius_test
 
-        if self.nq != self.n:
-            raise ValueError(f"classify_constraints samples q in R^n; this system's configuration is not a vector "
-                             f"space (nq = {self.nq}, n = {self.n})")
+        require_vector_configuration(self, "classify_constraints (it samples q in R^n)")
         if points is None:
             points = np.random.default_rng(seed).normal(size=(samples, self.n))
         return frobenius_test(self.constraint_jacobian, points, self._constraint_jacobian_derivative(), tol=tol)
@@ -432,9 +440,7 @@ class LinearlyTransformedSystem(ConstrainedSystem):
     """
 
     def __init__(self, base: ConstrainedSystem, T):
-        if base.nq != base.n:
-            raise ValueError(f"LinearlyTransformedSystem needs a vector-space configuration (nq = n), got nq = "
-                             f"{base.nq}, n = {base.n}")
+        require_vector_configuration(base, "LinearlyTransformedSystem (q' = T q)")
         if base.is_rheonomic:
             raise ValueError("LinearlyTransformedSystem of a rheonomic system (moving constraints) is not supported")
         T = as_matrix(T, "T", base.n, base.n)
