@@ -32,6 +32,9 @@ def rng():
     return np.random.default_rng(12345)
 
 
+_SLOW_LEFT_OUT = pytest.StashKey[int]()
+
+
 def pytest_addoption(parser):
     parser.addoption("--runslow", action="store_true", help="also run the tests marked slow")
 
@@ -48,9 +51,9 @@ def pytest_collection_modifyitems(config, items):
     if slow:
         config.hook.pytest_deselected(items=slow)
         items[:] = keep
-        config._conmech_slow_left_out = len(slow)
+        config.stash[_SLOW_LEFT_OUT] = len(slow)
 
 
 def pytest_report_collectionfinish(config, start_path, items):
-    n = getattr(config, "_conmech_slow_left_out", 0)
+    n = config.stash.get(_SLOW_LEFT_OUT, 0)
     return f"{n} slow tests left out (run them with -m slow, or all with --runslow)" if n else None

@@ -149,6 +149,8 @@ def test_delta_matches_mujoco_model_and_passive_accelerations(mjcf, delta):
     """The one MJCF file: MuJoCo's mass matrix and bias equal Pinocchio's; at a state on the
     loops, MuJoCo's constrained qacc (impedance 0.9999: nearly hard) equals conmech's eq. 4 for
     every joint, passive ones included."""
+    from conmech.backends.mujoco import mass_matrix
+
     m = mujoco.MjModel.from_xml_path(str(mjcf))
     d = mujoco.MjData(m)
     rng = np.random.default_rng(4)
@@ -157,10 +159,8 @@ def test_delta_matches_mujoco_model_and_passive_accelerations(mjcf, delta):
         v = _tangent(delta, q, rng)
         tau = np.zeros(12)
         tau[list(DELTA_ACTUATED)] = rng.normal(size=3)
-        d.qpos[:], d.qvel[:], d.ctrl[:] = q, v, tau[list(DELTA_ACTUATED)]
-        mujoco.mj_forward(m, d)
-        Mm = np.zeros((12, 12))
-        mujoco.mj_fullM(m, Mm, d.qM) if hasattr(d, "qM") else mujoco.mj_fullM(m, d, Mm)
+        d.qvel[:], d.ctrl[:] = v, tau[list(DELTA_ACTUATED)]
+        Mm = mass_matrix(m, d, q)  # sets q and runs mj_forward
         t = delta.terms(q, v)
         assert np.abs(Mm - t.M).max() < 1e-12 and np.abs(d.qfrc_bias - (t.C + t.N)).max() < 1e-12
         qdd = delta.forward_dynamics(q, v, tau).qdd

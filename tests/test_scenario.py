@@ -295,3 +295,18 @@ def test_text_written_back_is_valid_toml_and_runs_from_any_folder(tmp_path, monk
     assert "paraboloid.py:model" in (run / "scenario.toml").read_text()
     out = run_example(str(run / "scenario.toml"), duration=0.05)
     assert out.results["main"].t[-1] == pytest.approx(0.05)
+
+
+def test_position_task_velocity_offset_starts_moving_with_the_reference():
+    """task.velocity_offset on a position task: v0 = J (phidot_d(0) + offset); without it the run
+    starts at rest in the chart."""
+    from conmech.scenario.build import build
+
+    sc = S.builtin("ellipse")
+    rest = build(sc)
+    moving = build(sc.with_overrides(["task.velocity_offset=[0.01]"], allowed={**S.shipped_keys(sc.to_dict()),
+                                                                              "task.velocity_offset": "vector"}))
+    assert np.abs(rest.v0).max() == 0.0
+    phi0 = moving.chart.inverse(moving.q0)
+    want = moving.chart.jacobian(phi0) @ (moving.reference(0.0).vel + 0.01)
+    assert np.abs(moving.v0 - want).max() < 1e-14 and np.abs(moving.v0).max() > 0.01

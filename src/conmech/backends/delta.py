@@ -97,6 +97,17 @@ class DeltaGeometry:
         u = np.array([math.cos(a), math.sin(a), 0.0])
         return u, np.array([-math.sin(a), math.cos(a), 0.0]), np.array([0.0, 0.0, 1.0])
 
+    def reference_arm(self, i: int):
+        """Arm ``i`` at the reference configuration: ``(u, t, d0, B, E, f)`` — its frame vectors,
+        the upper arm's direction ``d0``, the base hinge ``B``, the elbow ``E`` and the forearm
+        ``f`` from the elbow to the ball joint (world [m]; what the MJCF model is built on)."""
+        u, t, z = self.frames(i)
+        d0 = u * math.cos(self.theta0) - z * math.sin(self.theta0)
+        B = self.base_radius * u
+        E = B + self.upper * d0
+        f = np.array([0.0, 0.0, -self.height0]) + self.platform_radius * u - E
+        return u, t, d0, B, E, f
+
 
 def _vec(x) -> str:
     return " ".join(f"{float(c):.17g}" for c in x)
@@ -130,14 +141,11 @@ def delta_mjcf(geometry: DeltaGeometry | None = None, *, solref=(0.002, 1.0),
     h0 = g.height0
     p0 = np.array([0.0, 0.0, -h0])
     w = 0.02  # link width [m], for the inertias
+    # the universal joints' crosses and the platform's carriages: small bodies of their own
+    small = f'<inertial pos="0 0 0" mass="{g.cross_mass:.17g}" diaginertia="1e-6 1e-6 1e-6"/>'
     arms, eqs, motors = [], [], []
     for i in range(3):
-        u, t, z = g.frames(i)
-        d0 = u * math.cos(g.theta0) - z * math.sin(g.theta0)  # the upper arm's direction
-        B = g.base_radius * u
-        E = B + g.upper * d0
-        P = p0 + g.platform_radius * u
-        f = P - E  # the forearm, elbow to ball joint (length L2, in the arm's plane)
+        u, t, d0, B, E, f = g.reference_arm(i)  # f: the forearm, elbow to ball joint (in the arm's plane)
         a2 = np.cross(f / np.linalg.norm(f), t)
         Iu = _box_inertia(g.upper_mass, g.upper, w, w)  # along its own axis; rotated below
         If = _box_inertia(g.fore_mass, g.fore, w, w)
@@ -151,7 +159,7 @@ def delta_mjcf(geometry: DeltaGeometry | None = None, *, solref=(0.002, 1.0),
       <geom type="capsule" fromto="0 0 0 {_vec(g.upper * d0)}" size="0.01" contype="0" conaffinity="0"/>
       <body name="cross{i + 1}" pos="{_vec(g.upper * d0)}">
         <joint name="beta{i + 1}a" type="hinge" axis="{_vec(t)}"/>
-        <inertial pos="0 0 0" mass="{g.cross_mass:.17g}" diaginertia="1e-6 1e-6 1e-6"/>
+        {small}
         <body name="fore{i + 1}">
           <joint name="beta{i + 1}b" type="hinge" axis="{_vec(a2)}"/>
           <inertial pos="{_vec(f / 2)}" mass="{g.fore_mass:.17g}" fullinertia="{_full_inertia(If_w)}"/>
@@ -171,10 +179,10 @@ def delta_mjcf(geometry: DeltaGeometry | None = None, *, solref=(0.002, 1.0),
   <body name="base">
     <body name="platform_x" pos="{_vec(p0)}">
       <joint name="x" type="slide" axis="1 0 0"/>
-      <inertial pos="0 0 0" mass="{g.cross_mass:.17g}" diaginertia="1e-6 1e-6 1e-6"/>
+      {small}
       <body name="platform_y">
         <joint name="y" type="slide" axis="0 1 0"/>
-        <inertial pos="0 0 0" mass="{g.cross_mass:.17g}" diaginertia="1e-6 1e-6 1e-6"/>
+        {small}
         <body name="platform">
           <joint name="z" type="slide" axis="0 0 1"/>
           <inertial pos="0 0 0" mass="{g.platform_mass:.17g}" diaginertia="{_vec(Ip)}"/>
@@ -253,10 +261,10 @@ def delta_configuration(geometry: DeltaGeometry, position) -> np.ndarray:
     for i in range(3):
         u, t, z = g.frames(i)
         c = p + g.platform_radius * u - g.base_radius * u  # ball joint relative to the base hinge
-        # |c - L1 d(theta)|^2 = L2^2 with d = u cos(th) - z sin(th), and the offset along t free:
+        # |c - L1 d(th)|^2 = L2^2 with d = u cos(th) - z sin(th): with x, y, s the components of c along
+        # u, z, t, x cos(th) - y sin(th) = (L1^2 + |c|^2 - L2^2) / (2 L1) = k
         x, y, s = c @ u, c @ z, c @ t
         rho2 = g.fore ** 2 - s * s
-        # x cos + (-y) sin... solve L1^2 + x^2 + y^2 + s^2 - 2 L1 (x cos th - y sin th) = L2^2
         k = (g.upper ** 2 + x * x + y * y - rho2) / (2.0 * g.upper)
         r = math.hypot(x, y)
         if rho2 <= 0.0 or abs(k) > r:
@@ -268,13 +276,8 @@ def delta_configuration(geometry: DeltaGeometry, position) -> np.ndarray:
         d = u * math.cos(th) - z * math.sin(th)
         fwd = (c - g.upper * d) / g.fore  # forearm direction (world)
         # in the upper arm's frame (rotated by th - theta0 about t from the reference)
-        a = th - g.theta0
-        Ra = pin.exp3(-a * t)  # world -> the rotated upper-arm frame
-        omega = Ra @ fwd
-        d0 = u * math.cos(g.theta0) - z * math.sin(g.theta0)
-        E0 = g.base_radius * u + g.upper * d0
-        f0 = (p0 + g.platform_radius * u - E0) / g.fore
-        e1, e3 = t, f0
+        omega = pin.exp3(-(th - g.theta0) * t) @ fwd
+        e1, e3 = t, g.reference_arm(i)[5] / g.fore  # the universal joint's axes at the reference
         e2 = np.cross(e3, e1)
         q[4 + 3 * i] = math.atan2(-(omega @ e2), omega @ e3)
         q[5 + 3 * i] = math.asin(max(-1.0, min(1.0, omega @ e1)))

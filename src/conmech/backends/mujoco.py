@@ -245,9 +245,38 @@ class ContactReading(NamedTuple):
 
 
 class _MujocoEngine:
-    """What every MuJoCo plant shares: the state, the step count of a control period, and
-    stepping under held joint torques (``qfrc_applied``); ``model``, ``data`` and ``n`` are set
-    by the subclass."""
+    """What every MuJoCo plant shares: the checks of its settings, the state, the step count of a
+    control period, and stepping under held joint torques (``qfrc_applied``); ``model``, ``data``
+    and ``n`` are set by the subclass (with :meth:`_attach`)."""
+
+    @staticmethod
+    def _check_timestep(timestep) -> float:
+        if not (timestep > 0 and np.isfinite(timestep)):
+            raise ValueError(f"timestep must be a positive number of seconds, got {timestep}")
+        return float(timestep)
+
+    @staticmethod
+    def _integrator(name: str):
+        mi = mujoco.mjtIntegrator
+        integrators = {"euler": mi.mjINT_EULER, "implicitfast": mi.mjINT_IMPLICITFAST, "rk4": mi.mjINT_RK4,
+                       "implicit": mi.mjINT_IMPLICIT}
+        if name not in integrators:
+            raise ValueError(f"unknown integrator {name!r}; choose one of {sorted(integrators)}")
+        return integrators[name]
+
+    def _attach(self, m, joint_damping, *, add: bool) -> None:
+        """Take the compiled model ``m``: hinge and slide joints only, the joint damping (validated)
+        added to the file's (``add``) or in its place, ``n``, ``nq`` and the joint names."""
+        kinds = (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
+        if m.nq != m.nv or not np.all(np.isin(m.jnt_type, kinds)):
+            raise ValueError(f"{type(self).__name__} supports hinge and slide joints only (nq == nv)")
+        self.model = m
+        self.n = self.nq = m.nv
+        damping = np.broadcast_to(np.asarray(joint_damping, float), (self.n,))
+        if np.any(damping < 0) or not np.all(np.isfinite(damping)):
+            raise ValueError(f"joint_damping must be finite and >= 0, got {joint_damping}")
+        m.dof_damping[:] = m.dof_damping + damping if add else damping
+        self.coordinate_names = tuple(m.joint(i).name for i in range(m.njnt))
 
     # -- state -------------------------------------------------------------------------
     def reset(self, q, v) -> None:
@@ -303,7 +332,8 @@ class MujocoPlant(_MujocoEngine):
         MuJoCo's step [s] (default 0.5 ms). A control period must be a whole multiple.
     integrator : {"euler", "implicitfast", "rk4", "implicit"}
     joint_damping : float or array_like (n,)
-        Viscous joint damping added to the model [N·m·s/rad] (unknown to the controller).
+        Viscous joint damping set on every joint, in place of the URDF's [N·m·s/rad] (unknown to the
+        controller).
     gravity : float
         Magnitude along -z [m/s^2].
     mass_scale : float
@@ -331,32 +361,19 @@ class MujocoPlant(_MujocoEngine):
             spec = spec.copy()
         self.tool = tool or FlatTool()
         self.sphere = sphere or SphereObject()
-        if not (timestep > 0 and np.isfinite(timestep)):
-            raise ValueError(f"timestep must be a positive number of seconds, got {timestep}")
+        timestep = self._check_timestep(timestep)
         if self.sphere.solref[0] > 0 and self.sphere.solref[0] < 2 * timestep:
             raise ValueError(f"sphere.solref timeconst {self.sphere.solref[0]} < 2 * timestep = {2 * timestep}: "
                              f"MuJoCo would clamp it; lower the timestep or raise the time constant")
-        mi = mujoco.mjtIntegrator
-        integrators = {"euler": mi.mjINT_EULER, "implicitfast": mi.mjINT_IMPLICITFAST, "rk4": mi.mjINT_RK4,
-                       "implicit": mi.mjINT_IMPLICIT}
-        if integrator not in integrators:
-            raise ValueError(f"unknown integrator {integrator!r}; choose one of {sorted(integrators)}")
+        code = self._integrator(integrator)
         self.tool.add_to(spec)
         self.sphere.add_to(spec)
-        spec.option.timestep = float(timestep)
-        spec.option.integrator = integrators[integrator]
+        spec.option.timestep = timestep
+        spec.option.integrator = code
         spec.option.gravity = [0.0, 0.0, -float(gravity)]
         self.spec = spec
-        self.model = spec.compile()
+        self._attach(spec.compile(), joint_damping, add=False)  # in place of the URDF's (Panda's 0.003)
         m = self.model
-        kinds = (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
-        if m.nq != m.nv or not np.all(np.isin(m.jnt_type, kinds)):
-            raise ValueError("MujocoPlant supports hinge and slide joints only (nq == nv)")
-        self.n = self.nq = m.nv
-        damping = np.broadcast_to(np.asarray(joint_damping, float), (self.n,))
-        if np.any(damping < 0) or not np.all(np.isfinite(damping)):
-            raise ValueError(f"joint_damping must be finite and >= 0, got {joint_damping}")
-        m.dof_damping[:] = damping
         if not (mass_scale > 0 and np.isfinite(mass_scale)):
             raise ValueError(f"mass_scale must be a positive number, got {mass_scale}")
         self.mass_scale = float(mass_scale)
@@ -364,9 +381,8 @@ class MujocoPlant(_MujocoEngine):
         m.body_inertia[1:] *= self.mass_scale
         self.data = mujoco.MjData(m)
         mujoco.mj_setConst(m, self.data)  # the constants derived from the masses
-        self.timestep = float(timestep)
+        self.timestep = timestep
         self.integrator = integrator
-        self.coordinate_names = tuple(m.joint(i).name for i in range(m.njnt))
         self._tool_geom = m.geom("tool").id
         self._object_geom = m.geom("object").id
         self._tool_body = m.body(self.tool.frame).id
@@ -490,37 +506,21 @@ class MjcfPlant(_MujocoEngine):
     def __init__(self, mjcf, *, timestep: float | None = None, integrator: str | None = None, joint_damping=0.0):
         _require()
         text = str(mjcf)
-        self.model = (mujoco.MjModel.from_xml_string(text) if text.lstrip().startswith("<")
-                      else mujoco.MjModel.from_xml_path(text))
-        m = self.model
-        kinds = (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
-        if m.nq != m.nv or not np.all(np.isin(m.jnt_type, kinds)):
-            raise ValueError("MjcfPlant supports hinge and slide joints only (nq == nv)")
+        m = (mujoco.MjModel.from_xml_string(text) if text.lstrip().startswith("<")
+             else mujoco.MjModel.from_xml_path(text))
         if timestep is not None:
-            if not (timestep > 0 and np.isfinite(timestep)):
-                raise ValueError(f"timestep must be a positive number of seconds, got {timestep}")
-            m.opt.timestep = float(timestep)
+            m.opt.timestep = self._check_timestep(timestep)
         if integrator is not None:
-            mi = mujoco.mjtIntegrator
-            integrators = {"euler": mi.mjINT_EULER, "implicitfast": mi.mjINT_IMPLICITFAST, "rk4": mi.mjINT_RK4,
-                           "implicit": mi.mjINT_IMPLICIT}
-            if integrator not in integrators:
-                raise ValueError(f"unknown integrator {integrator!r}; choose one of {sorted(integrators)}")
-            m.opt.integrator = integrators[integrator]
+            m.opt.integrator = self._integrator(integrator)
+        self._attach(m, joint_damping, add=True)
         active = [i for i in range(m.neq) if m.eq_active0[i]]
         bad = [i for i in active if int(m.eq_type[i]) != int(mujoco.mjtEq.mjEQ_CONNECT)]
         if bad:
             raise ValueError(f"equality {m.equality(bad[0]).name or bad[0]!r} is not a connect; MjcfPlant reports "
                              f"<connect> loop closures only")
         self.k = 3 * len(active)
-        self.n = self.nq = m.nv
-        damping = np.broadcast_to(np.asarray(joint_damping, float), (self.n,))
-        if np.any(damping < 0) or not np.all(np.isfinite(damping)):
-            raise ValueError(f"joint_damping must be finite and >= 0, got {joint_damping}")
-        m.dof_damping[:] += damping
         self.data = mujoco.MjData(m)
         self.timestep = float(m.opt.timestep)
-        self.coordinate_names = tuple(m.joint(i).name for i in range(m.njnt))
         self._vec = np.zeros(self.n)
 
     def acceleration(self, q, v, tau) -> np.ndarray:

@@ -22,11 +22,9 @@ singularity. Needs the 'mujoco' extra (Pinocchio and MuJoCo).
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
-from ..scenario import Scenario
+from ..scenario import Scenario, builtin, shipped_keys
 from ..scenario.build import build, simulate_scenario
 from .base import ExampleOutput, declare, eq22_deviation, register
 from .plotting import figure, save, semilog_violation
@@ -61,17 +59,16 @@ def qdd_agreement(model, plant, res, samples: int = 10) -> float:
 
 def _metrics(sc: Scenario, model, runs: dict, mj_plant) -> dict:
     res, mj, ff, ffm = runs["main"], runs["mujoco"], runs["feedforward"], runs["feedforward_mujoco"]
-    half = slice(res.t.shape[0] // 2, None)
+    mjm = mj.metrics()  # the platform errors: each run's own position_error_* (the norm of e)
     act = model.actuated
     out = {"eq22_max_deviation": eq22_deviation(sc, res)[0],
-           "platform_error_rms_last_half": float(np.sqrt(np.mean(_platform_error(res)[half] ** 2))),
-           "mujoco_platform_error_rms_last_half": float(np.sqrt(np.mean(_platform_error(mj)[half] ** 2))),
-           "mujoco_platform_error_final": float(_platform_error(mj)[-1]),
+           "mujoco_platform_error_rms_last_half": mjm["position_error_rms_last_half"],
+           "mujoco_platform_error_final": mjm["position_error_final"],
            "plants_platform_difference_max": float(np.abs(mj.signals["phi"] - res.signals["phi"]).max()),
            "mujoco_loop_residual_max": float(np.abs(mj.signals["plant_residual"]).max()),
            "mujoco_qdd_relative_difference_max": qdd_agreement(model, mj_plant, res),
-           "feedforward_path_error_max": float(_platform_error(ff).max()),
-           "feedforward_mujoco_path_error_max": float(_platform_error(ffm).max()),
+           "feedforward_path_error_max": ff.metrics()["position_error_max"],
+           "feedforward_mujoco_path_error_max": ffm.metrics()["position_error_max"],
            "feedforward_plants_difference_max": float(np.abs(ffm.signals["phi"] - ff.signals["phi"]).max()),
            "passive_torque_max_abs": float(np.abs(res.tau[:, ~act]).max()),
            "actuator_torque_max_abs": np.abs(res.tau[:, act]).max(axis=0).tolist(),
@@ -80,7 +77,7 @@ def _metrics(sc: Scenario, model, runs: dict, mj_plant) -> dict:
     return out
 
 
-UNITS = {"eq22_max_deviation": "m", "platform_error_rms_last_half": "m", "mujoco_platform_error_rms_last_half": "m",
+UNITS = {"eq22_max_deviation": "m", "mujoco_platform_error_rms_last_half": "m",
          "mujoco_platform_error_final": "m", "plants_platform_difference_max": "m", "mujoco_loop_residual_max": "m",
          "mujoco_qdd_relative_difference_max": "-", "feedforward_path_error_max": "m",
          "feedforward_mujoco_path_error_max": "m", "feedforward_plants_difference_max": "m",
@@ -172,12 +169,13 @@ def run(sc: Scenario, progress: bool = False) -> ExampleOutput:
     mj = build(mj_sc)
     runs["mujoco"] = simulate_scenario(mj_sc, mj, progress=progress, description=f"{sc.name} (MuJoCo)")
     ff_duration = min(FEEDFORWARD_DURATION, float(sc["duration"]))
-    over = ["controller.kind=inverse-dynamics", "task.offset=[0.0, 0.0, 0.0]", f"duration={ff_duration!r}"]
+    # started on the path and moving with it (task.velocity_offset, which the shipped file does not set)
+    over = ["controller.kind=inverse-dynamics", "task.offset=[0.0, 0.0, 0.0]", "task.velocity_offset=[0.0, 0.0, 0.0]",
+            f"duration={ff_duration!r}"]
+    allowed = {**shipped_keys(builtin("delta-robot").to_dict()), "task.velocity_offset": "vector"}
     for label, extra in (("feedforward", []), ("feedforward_mujoco", ["plant.kind=mujoco"])):
-        s = sc.with_overrides(over + extra)
-        bf = build(s)
-        bf = dataclasses.replace(bf, v0=bf.controller.desired_state(0.0)[1])  # on the path, moving with it
-        runs[label] = simulate_scenario(s, bf, progress=progress, description=f"{sc.name} ({label})")
+        s = sc.with_overrides(over + extra, allowed=allowed)
+        runs[label] = simulate_scenario(s, progress=progress, description=f"{sc.name} ({label})")
     metrics = runs["main"].metrics()
     metrics.update(_metrics(sc, b.model, runs, mj.plant))
     metrics["settings"] = sc.to_dict()

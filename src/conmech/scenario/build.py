@@ -673,6 +673,8 @@ def build(sc: Scenario) -> Built:
         v0 = _vector(sc, "system.v0", system.n)
     elif basis is not None and ref is not None:
         v0 = basis.jacobian(q0) @ (ref(0.0).pos + _vector(sc, "task.velocity_offset", basis.m, 0.0))
+    elif chart is not None and ref is not None and "task.velocity_offset" in sc:  # moving with the reference
+        v0 = chart.velocity(chart.inverse(q0), ref(0.0).vel + _vector(sc, "task.velocity_offset", chart.m))
     elif chart is not None and chart.is_rheonomic:  # at rest in the chart: moving with the manifold
         v0 = chart.velocity(chart.inverse(q0), np.zeros(chart.m))
     else:

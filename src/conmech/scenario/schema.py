@@ -148,7 +148,8 @@ SCHEMA: tuple[Key, ...] = (
        "rad"),
     _k("task.gap_tolerance", "float", "`contact` chart: accept configurations this far off the surface "
        "(soft-contact plants).", "m", ">=0"),
-    _k("task.velocity_offset", "vector", "Velocity task: the initial u is u_d(0) plus this."),
+    _k("task.velocity_offset", "vector", "Velocity task: the initial u is u_d(0) plus this. Position task: the "
+       "initial phidot is phidot_d(0) plus this (default: at rest in the chart)."),
     _k("task.basis", "str", "Velocity basis of a nonholonomic task (`rolling`).", choices=("rolling",)),
     # reference
     _k("reference.kind", "str", "The desired trajectory phi_d(t) (or u_d(t) for a velocity task).",
