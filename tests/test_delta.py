@@ -185,7 +185,7 @@ def test_mjcf_plant_reads_the_loop_forces_and_refuses_other_equalities(delta):
     assert c.n_contacts == 9 and np.abs(c.residual).max() < 1e-12
     assert np.abs(c.lam - fd.lam).max() < 2e-3 * np.abs(fd.lam).max()
     assert np.abs(c.force - delta.constraint_jacobian(q).T @ c.lam).max() < 1e-12
-    with pytest.raises(ValueError, match="not a connect"):
+    with pytest.raises(ValueError, match="neither a connect nor a weld"):
         MjcfPlant('<mujoco><worldbody><body name="a"><joint name="j" type="hinge"/><geom size="0.1"/></body>'
                   '<body name="b"><joint name="k" type="hinge"/><geom size="0.1"/></body></worldbody>'
                   '<equality><joint joint1="j" joint2="k"/></equality></mujoco>')

@@ -461,10 +461,12 @@ class ConstraintReading(NamedTuple):
     force : ndarray (n,)
         Their generalized force ``J_eq^T f_eq`` (conmech's ``A^T lam``).
     lam : ndarray (k,)
-        Their forces ``f_eq`` [N] (MuJoCo's ``efc_force`` of the equality rows; the multipliers of
-        :class:`~conmech.backends.pinocchio.LoopConnect`, up to MuJoCo's constraint softness).
+        Their forces ``f_eq`` (MuJoCo's ``efc_force`` of the equality rows: for a connect [N], the
+        multipliers of :class:`~conmech.backends.pinocchio.LoopConnect` up to MuJoCo's constraint
+        softness; for a weld, MuJoCo's six rows).
     residual : ndarray (k,)
-        Their violations (``efc_pos``; a connect's ``p_1 - p_2`` [m]).
+        Their violations (``efc_pos``; a connect's ``p_1 - p_2`` [m], a weld's position and
+        rotation errors in MuJoCo's convention).
     residual_rate : ndarray (k,)
         Their rates (``efc_vel``).
     n_contacts : int
@@ -480,10 +482,13 @@ class ConstraintReading(NamedTuple):
 
 class MjcfPlant(_MujocoEngine):
     """MuJoCo stepping an MJCF model of hinge and slide joints under joint torques, with its
-    active ``<connect>`` equalities (3 rows each: the loop closures of a closed chain) as the
-    plant's constraints, in the order of the file (that of
-    :func:`~conmech.backends.pinocchio.loop_closures_from_mjcf`). Welds are refused: MuJoCo writes
-    their rotation rows in its own (quaternion) convention, not :class:`~conmech.backends.pinocchio.LoopWeld`'s.
+    active ``<connect>`` (3 rows each: the loop closures of a closed chain) and ``<weld>``
+    equalities (6 rows: a rigid grasp) as the plant's constraints, in the order of the file (that
+    of :func:`~conmech.backends.pinocchio.loop_closures_from_mjcf`). A connect's rows are
+    :class:`~conmech.backends.pinocchio.LoopConnect`'s; a weld's rotation rows are MuJoCo's own
+    (from the relative quaternion), not :class:`~conmech.backends.pinocchio.LoopWeld`'s, so compare
+    welds through the generalized force :attr:`ConstraintReading.force` (the same covector in
+    both conventions).
 
     Parameters
     ----------
@@ -500,7 +505,7 @@ class MjcfPlant(_MujocoEngine):
     Raises
     ------
     ValueError
-        For joints other than hinge/slide, or active equalities other than connect.
+        For joints other than hinge/slide, or active equalities other than connect and weld.
     """
 
     def __init__(self, mjcf, *, timestep: float | None = None, integrator: str | None = None, joint_damping=0.0):
@@ -514,11 +519,12 @@ class MjcfPlant(_MujocoEngine):
             m.opt.integrator = self._integrator(integrator)
         self._attach(m, joint_damping, add=True)
         active = [i for i in range(m.neq) if m.eq_active0[i]]
-        bad = [i for i in active if int(m.eq_type[i]) != int(mujoco.mjtEq.mjEQ_CONNECT)]
+        rows = {int(mujoco.mjtEq.mjEQ_CONNECT): 3, int(mujoco.mjtEq.mjEQ_WELD): 6}
+        bad = [i for i in active if int(m.eq_type[i]) not in rows]
         if bad:
-            raise ValueError(f"equality {m.equality(bad[0]).name or bad[0]!r} is not a connect; MjcfPlant reports "
-                             f"<connect> loop closures only")
-        self.k = 3 * len(active)
+            raise ValueError(f"equality {m.equality(bad[0]).name or bad[0]!r} is neither a connect nor a weld; "
+                             f"MjcfPlant reports <connect> and <weld> loop closures only")
+        self.k = sum(rows[int(m.eq_type[i])] for i in active)
         self.data = mujoco.MjData(m)
         self.timestep = float(m.opt.timestep)
         self._vec = np.zeros(self.n)

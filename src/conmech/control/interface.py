@@ -13,7 +13,10 @@ from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Measurement", "Controller", "SIGNAL_ROLES", "own_views", "check_chart_on_manifold", "require_scleronomic"]
+from ..errors import ShapeError
+
+__all__ = ["Measurement", "Controller", "SIGNAL_ROLES", "actuated_indices", "own_views", "check_chart_on_manifold",
+           "require_scleronomic"]
 
 
 class Measurement(NamedTuple):
@@ -49,7 +52,25 @@ SIGNAL_ROLES: dict[str, str] = {
     "position_error": "position error in chart coordinates (m, rad or the chart's units): final, RMS, max",
     "velocity_error": "quasi-velocity error of a velocity controller: final, RMS, max",
     "force_reference": "desired multipliers lam_d [N]: the force error |lam - lam_d|",
+    "internal_force_error": "the controller's own internal-force error, measured minus desired [N]: final, RMS, max",
 }
+
+
+def actuated_indices(actuated, n: int) -> np.ndarray:
+    """The actuated coordinates as sorted indices, from a boolean mask (n,) or a list of indices."""
+    if actuated is None:
+        return np.arange(n)
+    a = np.asarray(actuated)
+    if a.dtype == bool:
+        if a.shape != (n,):
+            raise ShapeError(f"actuated as a boolean mask must have shape ({n},), got {a.shape}")
+        return np.flatnonzero(a)
+    if a.ndim != 1 or not np.issubdtype(a.dtype, np.integer):
+        raise ValueError(f"actuated must be a boolean mask of shape ({n},) or a list of coordinate indices, got "
+                         f"{actuated!r}")
+    if a.size and (a.min() < 0 or a.max() >= n or np.unique(a).size != a.size):
+        raise ValueError(f"actuated must list distinct coordinates in [0, {n}), got {a.tolist()}")
+    return np.sort(a.astype(np.int64))
 
 
 def own_views(model, chart=None) -> tuple[Any, Any]:

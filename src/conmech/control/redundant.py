@@ -30,7 +30,7 @@ from ..errors import ActuatorSingularityError, ActuatorSingularityWarning, Conme
 from ..geometry.projections import projections
 from ..linalg import as_matrix, as_vector, default_rcond, qr_pivoted, svd_jacobi, workspace
 from .hybrid import as_gain, check_dimensions, period_array, tracking_errors
-from .interface import check_chart_on_manifold, own_views, require_scleronomic
+from .interface import actuated_indices, check_chart_on_manifold, own_views, require_scleronomic
 from .laws import LawData, evaluate_sample, hybrid_law, sample_kernel, tracking_accel
 from .reference import as_reference, joint_reference
 
@@ -223,23 +223,6 @@ class InverseDynamics:
     constraint_residual: float
 
 
-def _actuated_indices(actuated, n: int) -> np.ndarray:
-    """The actuated coordinates as sorted indices, from a boolean mask (n,) or a list of indices."""
-    if actuated is None:
-        return np.arange(n)
-    a = np.asarray(actuated)
-    if a.dtype == bool:
-        if a.shape != (n,):
-            raise ShapeError(f"actuated as a boolean mask must have shape ({n},), got {a.shape}")
-        return np.flatnonzero(a)
-    if a.ndim != 1 or not np.issubdtype(a.dtype, np.integer):
-        raise ValueError(f"actuated must be a boolean mask of shape ({n},) or a list of coordinate indices, got "
-                         f"{actuated!r}")
-    if a.size and (a.min() < 0 or a.max() >= n or np.unique(a).size != a.size):
-        raise ValueError(f"actuated must list distinct coordinates in [0, {n}), got {a.tolist()}")
-    return np.sort(a.astype(np.int64))
-
-
 def inverse_dynamics(system: ConstrainedSystem, q, v, a, *, actuated=None, method: Literal["pinv", "paper"] = "pinv",
                      singular_tol: float = 1e-9, on_singular: Literal["raise", "lstsq"] = "raise",
                      tol: float = 1e-8) -> InverseDynamics:
@@ -283,7 +266,7 @@ def inverse_dynamics(system: ConstrainedSystem, q, v, a, *, actuated=None, metho
     if q.ndim != 1 or v.ndim != 1 or a.ndim != 1:
         raise ShapeError(f"q must have shape ({system.nq},), v and a ({n},); got {q.shape}, {v.shape} and "
                          f"{a.shape}")
-    act = _actuated_indices(actuated, n)
+    act = actuated_indices(actuated, n)
     if not (np.isfinite(tol) and tol > 0.0):
         raise ValueError(f"tol must be a positive number, got {tol}")
     terms = system.dynamics_terms(q, v)
@@ -364,7 +347,7 @@ class MinimalNormTorqueController:
             raise ValueError("MinimalNormTorqueController needs a holonomic (closed-chain) system")
         require_scleronomic(model, chart, "MinimalNormTorqueController")
         self.model, self.chart = model, chart
-        self._act = _actuated_indices(actuated if actuated is not None else model.actuated, model.n)
+        self._act = actuated_indices(actuated if actuated is not None else model.actuated, model.n)
         self.actuated = np.zeros(model.n, dtype=bool)
         self.actuated[self._act] = True
         act = self.actuated
@@ -482,7 +465,7 @@ class InverseDynamicsFeedforward:
             raise ValueError("InverseDynamicsFeedforward needs a holonomic system")
         require_scleronomic(model, chart, "InverseDynamicsFeedforward")
         check_dimensions(model, chart, "chart")
-        self._act = _actuated_indices(actuated if actuated is not None else model.actuated, model.n)
+        self._act = actuated_indices(actuated if actuated is not None else model.actuated, model.n)
         self.actuated = np.zeros(model.n, dtype=bool)
         self.actuated[self._act] = True
         _check_min_norm_options(method, on_singular, singular_tol)

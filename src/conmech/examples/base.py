@@ -17,7 +17,7 @@ from ..control.analysis import linear_error_response
 from ..simulation.result import SimulationResult
 
 __all__ = ["Example", "ExampleOutput", "register", "EXAMPLES", "declare", "COMMON_UNITS", "HEADLINE",
-           "eq22_deviation", "BASELINES", "baseline_kinds", "controller_table"]
+           "eq22_deviation", "qdd_agreement", "BASELINES", "baseline_kinds", "controller_table"]
 
 #: Units of the figures every run's metrics have ("-": dimensionless).
 COMMON_UNITS = {"simulated_time": "s", "wall_time": "s", "wall_time_total": "s", "control_period": "s",
@@ -101,7 +101,8 @@ def declare(metrics: dict[str, Any], *, constraint: str, position: str | None = 
     units = dict(COMMON_UNITS)
     units.update({"constraint_violation_max": constraint, "constraint_violation_final": constraint,
                   "velocity_violation_max": f"{constraint}/s", "velocity_violation_final": f"{constraint}/s"})
-    for kind, unit in (("position_error", position), ("force_error", force), ("velocity_error", velocity)):
+    for kind, unit in (("position_error", position), ("force_error", force), ("internal_force_error", force),
+                       ("velocity_error", velocity)):
         if unit is not None:
             units.update({f"{kind}_{s}": unit for s in _ERRORS})
     units.update(extra or {})
@@ -134,6 +135,18 @@ def eq22_deviation(sc, res) -> tuple[float, float]:
     e_an, _ = linear_error_response(sc["controller.kp"], sc["controller.kv"], e[0], ed[0], res.t)
     dev = float(np.abs(e - e_an).max())
     return dev, dev / max(float(np.abs(e[0]).max()), 1e-300)
+
+
+def qdd_agreement(model, plant, res, samples: int = 10) -> float:
+    """Largest ``|qacc_MuJoCo - qdd_conmech| / max |qdd_conmech|`` over ``samples`` states of ``res``
+    (under the torques applied there): MuJoCo's constrained accelerations of every joint, passive
+    ones included, against conmech's eq. 4."""
+    worst = 0.0
+    for i in np.linspace(0, res.t.shape[0] - 1, samples).astype(int):
+        q, v, tau = res.q[i], res.v[i], res.tau[i]
+        qdd = model.forward_dynamics(q, v, tau).qdd
+        worst = max(worst, float(np.abs(plant.acceleration(q, v, tau) - qdd).max() / np.abs(qdd).max()))
+    return worst
 
 
 @dataclass(frozen=True)

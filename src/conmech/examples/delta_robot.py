@@ -26,7 +26,7 @@ import numpy as np
 
 from ..scenario import Scenario, builtin, shipped_keys
 from ..scenario.build import build, simulate_scenario
-from .base import ExampleOutput, declare, eq22_deviation, register
+from .base import ExampleOutput, declare, eq22_deviation, qdd_agreement, register
 from .plotting import figure, save, semilog_violation
 
 #: The example's claims: the loops held to round-off on conmech's plant, the platform converged on
@@ -43,18 +43,6 @@ FEEDFORWARD_DURATION = 1.0
 
 def _platform_error(res) -> np.ndarray:
     return np.linalg.norm(res.signals["e"], axis=1)
-
-
-def qdd_agreement(model, plant, res, samples: int = 10) -> float:
-    """Largest ``|qacc_MuJoCo - qdd_conmech| / max |qdd_conmech|`` over ``samples`` states of ``res``
-    (under the torques applied there): MuJoCo's constrained accelerations of every joint, passive
-    ones included, against conmech's eq. 4."""
-    worst = 0.0
-    for i in np.linspace(0, res.t.shape[0] - 1, samples).astype(int):
-        q, v, tau = res.q[i], res.v[i], res.tau[i]
-        qdd = model.forward_dynamics(q, v, tau).qdd
-        worst = max(worst, float(np.abs(plant.acceleration(q, v, tau) - qdd).max() / np.abs(qdd).max()))
-    return worst
 
 
 def _metrics(sc: Scenario, model, runs: dict, mj_plant) -> dict:

@@ -28,6 +28,7 @@ OPTIONAL: dict[str, tuple[str, tuple[str, ...]]] = {
     "ur5-plane-wipe": ("pinocchio", ("pinocchio",)),
     "ur5-sphere-mujoco": ("mujoco", ("pinocchio", "mujoco")),
     "delta-robot": ("mujoco", ("pinocchio", "mujoco")),
+    "dual-arm-box": ("mujoco", ("pinocchio", "mujoco")),
 }
 
 
@@ -84,7 +85,7 @@ def _load():
         import mujoco  # noqa: F401
     except ImportError:
         return
-    from . import delta_robot, ur5_sphere_mujoco  # noqa: F401
+    from . import delta_robot, dual_arm_box, ur5_sphere_mujoco  # noqa: F401
 
 
 def check_output_dir(out: str | Path, *, force: bool = False) -> Path:

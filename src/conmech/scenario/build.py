@@ -245,6 +245,28 @@ def _delta_charts(sc, system, params):
     return {"platform": lambda: FrameTaskChart(system, DELTA_TASK)}
 
 
+def _dual_arm(sc: Scenario, params: dict):
+    try:
+        from ..backends.dual_arm import DualArmBox, DualArmGeometry
+    except ImportError:
+        raise sc.fail("system.model", "= 'dual-arm-box' needs the 'mujoco' extra: pip install 'conmech[mujoco]'") \
+            from None
+    try:
+        geometry = _call(DualArmGeometry, params, "system.parameters", sc)
+    except ValueError as exc:
+        if isinstance(exc, ScenarioError):
+            raise
+        raise sc.fail("system.parameters", f": {exc}") from None
+    return DualArmBox(geometry)
+
+
+def _dual_arm_charts(sc, system, params):
+    from ..backends.dual_arm import DUAL_ARM_TASK
+    from ..backends.frame_chart import FrameTaskChart
+
+    return {"object": lambda: FrameTaskChart(system, DUAL_ARM_TASK, seed=system.posture)}
+
+
 #: Built-in models: name -> (build(scenario, parameters), charts(scenario, system, parameters)).
 MODELS: dict[str, tuple[Callable, Callable]] = {
     "ellipse-robot": (_ellipse, _ellipse_charts),
@@ -252,6 +274,7 @@ MODELS: dict[str, tuple[Callable, Callable]] = {
     "rigid-body": (_rigid_body, _rigid_body_charts),
     "closed-chain": (_closed_chain, _closed_chain_charts),
     "delta-robot": (_delta, _delta_charts),
+    "dual-arm-box": (_dual_arm, _dual_arm_charts),
 }
 
 
@@ -482,6 +505,7 @@ def make_controller(sc: Scenario, model, chart, basis, ref, lam_d, kind: str | N
     if kind == "none":
         return None
     from ..control.baselines import ComputedTorqueController, RaibertCraigController
+    from ..control.grasp import GraspController
     from ..control.hybrid import HybridPositionForceController
     from ..control.operational_space import OperationalSpaceController
     from ..control.redundant import InverseDynamicsFeedforward, MinimalNormTorqueController
@@ -493,10 +517,10 @@ def make_controller(sc: Scenario, model, chart, basis, ref, lam_d, kind: str | N
                   for g in ("kp", "kv", "ki"))
     need = {"hybrid": ("kp", "kv", "ki"), "raibert-craig": ("kp", "kv", "ki"), "computed-torque": ("kp", "kv"),
             "min-norm": ("kp", "kv"), "velocity-force": ("kp", "ki"), "operational-space": ("kp", "kv", "ki"),
-            "inverse-dynamics": ()}[kind]
+            "inverse-dynamics": (), "grasp": ("kp", "kv")}[kind]
     for g in need:
         sc[f"controller.{g}"]  # a missing gain names itself
-    if kind in ("hybrid", "raibert-craig", "velocity-force", "operational-space") and lam_d is None:
+    if kind in ("hybrid", "raibert-craig", "velocity-force", "operational-space", "grasp") and lam_d is None:
         raise sc.fail("force.lambda", f"(or force.newtons) is needed by controller.kind = {kind!r}")
     # the hybrid laws' metric (a baseline of the same file ignores it)
     metric = metric if metric is not None else sc.get("controller.metric", "model")
@@ -515,6 +539,8 @@ def make_controller(sc: Scenario, model, chart, basis, ref, lam_d, kind: str | N
             return MinimalNormTorqueController(model, chart, kp, kv, ref)
         if kind == "inverse-dynamics":
             return InverseDynamicsFeedforward(model, chart, ref)
+        if kind == "grasp":
+            return GraspController(model, chart, kp, kv, ref, internal_force=lam_d, KI=0.0 if ki is None else ki)
         if kind == "operational-space":
             return OperationalSpaceController(model, chart, task if task is not None else default_task(model), kp, kv,
                                               ki, ref, lam_d=lam_d, KF=np.asarray(sc.get("controller.kf", 0.0), float))
@@ -561,13 +587,15 @@ def plant_inertia_of(plant):
 
 def _plant(sc: Scenario, model, params: dict, system_maker):
     kind = sc.get("plant.kind", "conmech")
-    if kind == "mujoco" and hasattr(model, "mjcf"):  # a model written in MJCF (the Delta): its own file
+    if kind == "mujoco" and hasattr(model, "mjcf"):  # a model written in MJCF (Delta, dual arm): its own file
         from ..backends.mujoco import MjcfPlant
 
         for key in ("solref", "tool_frame", "mass_scale"):
             if f"plant.{key}" in sc:
                 raise sc.fail(f"plant.{key}", "does not apply to an MJCF model's plant (its file sets it)")
-        return MjcfPlant(model.mjcf, timestep=sc.get("plant.timestep"),
+        other = sc.table("mismatch.plant_parameters")
+        mjcf = system_maker({**params, **other}).mjcf if other else model.mjcf  # the plant's own parameters
+        return MjcfPlant(mjcf, timestep=sc.get("plant.timestep"),
                          joint_damping=float(sc.get("plant.joint_damping", 0.0)))
     if kind == "mujoco":
         from ..backends.mujoco import FlatTool, MujocoPlant, SphereObject

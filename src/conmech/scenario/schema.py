@@ -94,7 +94,7 @@ SCHEMA: tuple[Key, ...] = (
        "`sensor.seed` is given (a sweep's `seeds` set it).", "", ">=0"),
     # system
     _k("system.model", "str", "A built-in model (`ellipse-robot`, `spherical-pendulum`, `rigid-body`, "
-       "`closed-chain`, `delta-robot`) or `module:function` / `path/to/file.py:function` returning a "
+       "`closed-chain`, `delta-robot`, `dual-arm-box`) or `module:function` / `path/to/file.py:function` returning a "
        "ConstrainedSystem, or `(system, chart)`, or a dict with `system` and `chart` (a path is relative to the "
        "scenario file)."),
     _k("system.robot", "str", "An example-robot-data robot loaded into Pinocchio (`ur5`, `panda`, ...)."),
@@ -103,7 +103,9 @@ SCHEMA: tuple[Key, ...] = (
        "g, omega: the ellipse turning at omega rad/s, a rheonomic constraint), `spherical-pendulum` (m, r, g), "
        "`rigid-body` (mass, inertia, gravity), `closed-chain` (gravity), `delta-robot` (the fields of "
        "`conmech.backends.delta.DeltaGeometry`: base_radius, platform_radius, upper, fore [m], upper_mass, "
-       "fore_mass, platform_mass, cross_mass [kg], theta0 [rad]), or your function's."),
+       "fore_mass, platform_mass, cross_mass [kg], theta0 [rad]), `dual-arm-box` (the fields of "
+       "`conmech.backends.dual_arm.DualArmGeometry`: half_span, height [m], box_size [m, 3 values], box_mass, "
+       "link_mass [kg]), or your function's."),
     _k("system.chains[].base", "vector", "Closed chain: the base joint's position in the plane.", "m"),
     _k("system.chains[].links", "vector", "Closed chain: link lengths.", "m", ">0"),
     _k("system.chains[].masses", "vector", "Closed chain: link masses.", "kg", ">0"),
@@ -178,10 +180,11 @@ SCHEMA: tuple[Key, ...] = (
     # controller
     _k("controller.kind", "str", "The control law: `hybrid` (eq. 20), `velocity-force` (eq. 21), `min-norm` "
        "(eqs. 36-38), `inverse-dynamics` (the minimal-norm torques of eqs. 36-38 at the desired state, open loop), "
+       "`grasp` (object pose tracking with the internal part of `force.lambda` regulated, integral gain `ki`), "
        "`raibert-craig`, `computed-torque`, `operational-space` (Khatib's, in the pose of the first "
        "constraint's frame on a robot, else in the joint coordinates), `none` (zero torque).",
-       choices=("hybrid", "velocity-force", "min-norm", "inverse-dynamics", "raibert-craig", "computed-torque",
-                "operational-space", "none")),
+       choices=("hybrid", "velocity-force", "min-norm", "inverse-dynamics", "grasp", "raibert-craig",
+                "computed-torque", "operational-space", "none")),
     _k("controller.kp", "gain", "Position gain K_p (or the velocity gain of `velocity-force`); a number, a "
        "diagonal, or a symmetric positive-definite matrix.", "1/s^2", ">=0"),
     _k("controller.kv", "gain", "Velocity gain K_v.", "1/s", ">=0"),
@@ -205,7 +208,8 @@ SCHEMA: tuple[Key, ...] = (
        "report the change) instead of refusing it."),
     # plant
     _k("plant.kind", "str", "What is integrated: conmech's own model, or MuJoCo (a robot with a flat tool on a "
-       "sphere, or an MJCF model such as `delta-robot` with its `<connect>` loop closures).",
+       "sphere, or an MJCF model such as `delta-robot` or `dual-arm-box` with its `<connect>`/`<weld>` loop "
+       "closures).",
        choices=("conmech", "mujoco")),
     _k("plant.timestep", "float", "MuJoCo: the engine's time step.", "s", ">0"),
     _k("plant.solref", "vector", "MuJoCo: contact `solref` (time constant [s], damping ratio).", "", ">0"),
@@ -215,7 +219,8 @@ SCHEMA: tuple[Key, ...] = (
        "MuJoCo's), the controller keeping the URDF's: a heavier or lighter real robot.", "", ">0"),
     # mismatch
     _k("mismatch.plant_parameters", "table", "The plant is built with these model parameters instead "
-       "(the controller keeps `system.parameters`)."),
+       "(the controller keeps `system.parameters`); for an MJCF model's MuJoCo plant, its file is written "
+       "from them."),
     _k("mismatch.model_mass_scale", "float", "Robots: the controller's model masses and inertias times this "
        "(the plant keeps the URDF's).", "", ">0"),
     # sensor
@@ -577,7 +582,8 @@ _BY_KIND = {
               "harmonic": {"lambda", "newtons", "cartesian", "amplitude", "omega", "phase"}},
     "controller": {"none": set(), "hybrid": {"kp", "kv", "ki", "metric", "kf"}, "raibert-craig": {"kp", "kv", "ki"},
                    "computed-torque": {"kp", "kv"}, "min-norm": {"kp", "kv"},
-                   "velocity-force": {"kp", "ki", "metric"}, "operational-space": {"kp", "kv", "ki", "kf"}},
+                   "velocity-force": {"kp", "ki", "metric"}, "operational-space": {"kp", "kv", "ki", "kf"},
+                   "grasp": {"kp", "kv", "ki"}},
 }
 _DEFAULT_KIND = {"force": "constant"}
 
@@ -620,9 +626,9 @@ def _check_combinations(data: Mapping, where: _Where) -> None:
     for key in ("timestep", "solref", "joint_damping", "tool_frame"):
         if key in plant and not engine:
             raise _fail(where, f"plant.{key}", "is a MuJoCo setting: it needs plant.kind = 'mujoco'")
-    if engine and "plant_parameters" in data.get("mismatch", {}):
-        raise _fail(where, "mismatch.plant_parameters", "does not apply to the MuJoCo plant (it is built from the "
-                                                        "URDF); use mismatch.model_mass_scale")
+    if engine and "plant_parameters" in data.get("mismatch", {}) and any(k in sys_ for k in ("robot", "urdf")):
+        raise _fail(where, "mismatch.plant_parameters", "does not apply to a robot's MuJoCo plant (it is built from "
+                                                        "the URDF); use mismatch.model_mass_scale")
 
 
 def _freeze(x):

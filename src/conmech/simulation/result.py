@@ -240,7 +240,7 @@ class SimulationResult:
         relative drift ``max|E - E0| / max(|E0|, max K)``. With the
         controller's declared signal roles (``info["signal_roles"]``, see
         :data:`conmech.control.interface.SIGNAL_ROLES`): final, RMS over the last half and max
-        of the position or velocity error norm and of ``|lam - lam_d|``.
+        of the position or velocity error norm, of ``|lam - lam_d|`` and of the internal-force error.
         """
         roles = self.info.get("signal_roles", {})
         N = self.t.shape[0]
@@ -280,6 +280,11 @@ class SimulationResult:
             out["force_error_final"] = float(fe[-1])
             out["force_error_rms_last_half"] = float(np.sqrt(np.mean(fe[half] ** 2)))
             out["force_error_max"] = float(np.max(fe))
+        if roles.get("internal_force_error") in self.signals:
+            fi = np.linalg.norm(self.signals[roles["internal_force_error"]].reshape(N, -1), axis=1)
+            out["internal_force_error_final"] = float(fi[-1])
+            out["internal_force_error_rms_last_half"] = float(np.sqrt(np.mean(fi[half] ** 2)))
+            out["internal_force_error_max"] = float(np.max(fi))
         if "controller" in self.info:
             out["controller"] = self.info["controller"]
         return out

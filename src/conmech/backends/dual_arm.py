@@ -1,0 +1,224 @@
+"""Two UR5 arms rigidly holding a box: one constrained system of arms and object (the paper's
+third class, Section II).
+
+The model is one MJCF description, written here with MuJoCo's model editor and read by both
+Pinocchio (``buildModelFromMJCF``: the tree) and MuJoCo (the same tree with two
+``<equality><weld/>`` constraints), so the two simulators see the same bodies, inertias and
+joints. The arms come from example-robot-data's UR5 URDF (MuJoCo's importer); the left arm's
+base is at ``(-d, 0, 0)`` and the right arm's at ``(d, 0, 0)`` turned by pi about z, both
+reaching toward the box between them. The box is a rigid body on six joints — three slides
+along the world axes and three hinges (yaw about z, pitch about y, roll about x, in that order:
+``R = R_z R_y R_x``), measured from its nominal pose (centre ``(0, 0, height)``, world-aligned),
+so its configuration space is SE(3) in these coordinates away from pitch = ±pi/2. Each tool
+flange (``left_tool0``, ``right_tool0``) is welded to the centre of one of the box's faces
+normal to x, the tool's z axis pointing into the box: a
+:class:`~conmech.backends.pinocchio.LoopWeld` of 6 rows. So ``n = 18`` coordinates (the
+arms' 12 joints, then the box's 6), ``k = 12`` weld rows, ``m = 6`` degrees of freedom (the box's
+pose) and 12 actuators: the internal forces (``ker G``) have dimension 6 — a squeeze along x,
+a twist about x, and shears and bending between the hands — regulated by
+:class:`~conmech.control.grasp.GraspController`.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .pinocchio import PinocchioSystem, loop_closures_from_mjcf, pin
+
+__all__ = ["DualArmGeometry", "DualArmBox", "dual_arm_box_mjcf", "DUAL_ARM_TASK", "DUAL_ARM_OBJECT",
+           "DUAL_ARM_POSTURE"]
+
+#: The box's joints, the chart coordinates of its pose (offsets from the nominal pose [m], [rad]).
+DUAL_ARM_TASK = ("box_x", "box_y", "box_z", "box_yaw", "box_pitch", "box_roll")
+#: Indices in ``q`` (and ``v``) of the box's joints (the passive coordinates).
+DUAL_ARM_OBJECT = tuple(range(12, 18))
+#: An elbow-up posture of each arm near the grasp (the seed of the first inverse kinematics) [rad].
+DUAL_ARM_POSTURE = (-0.42, -1.93, 1.91, 0.02, 1.15, 1.57)
+
+
+@dataclass(frozen=True)
+class DualArmGeometry:
+    """Dimensions [m] and mass [kg] of the dual-arm scene.
+
+    Attributes
+    ----------
+    half_span : float
+        Distance ``d`` of each arm's base from the box's nominal centre along x.
+    height : float
+        Height of the box's nominal centre above the bases.
+    box_size : tuple of 3 floats
+        The box's edge lengths along x (between the hands), y and z.
+    box_mass : float
+    link_mass : float
+        Mass of each of the five small bodies between the box's joints (MuJoCo needs moving
+        bodies to have mass; Pinocchio and MuJoCo both carry them).
+    """
+
+    half_span: float = 0.5
+    height: float = 0.4
+    box_size: tuple = (0.3, 0.2, 0.2)
+    box_mass: float = 2.0
+    link_mass: float = 1e-3
+
+    def __post_init__(self):
+        object.__setattr__(self, "box_size", tuple(float(x) for x in self.box_size))
+        for name in ("half_span", "height", "box_mass", "link_mass"):
+            x = getattr(self, name)
+            if not (math.isfinite(x) and x > 0.0):
+                raise ValueError(f"DualArmGeometry.{name} must be positive and finite, got {x}")
+        if len(self.box_size) != 3 or not all(math.isfinite(x) and x > 0.0 for x in self.box_size):
+            raise ValueError(f"DualArmGeometry.box_size must be three positive lengths, got {self.box_size}")
+        if not self.box_size[0] / 2 < self.half_span:
+            raise ValueError(f"the box (x size {self.box_size[0]}) must fit between the bases (half_span "
+                             f"{self.half_span})")
+
+    def grasp(self, side: str) -> tuple[np.ndarray, np.ndarray]:
+        """``(R, p)``: the world placement of a tool flange on the box at its nominal pose ("left" or
+        "right"): its z axis along +x (left) or -x (right) into the box, its x axis up."""
+        a = self.box_size[0] / 2
+        if side == "left":
+            return np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]]), np.array([-a, 0.0, self.height])
+        if side == "right":
+            return np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]), np.array([a, 0.0, self.height])
+        raise ValueError(f"side must be 'left' or 'right', got {side!r}")
+
+
+def _flatten_frames(e) -> None:
+    """Replace MJCF ``<frame>`` elements without a transform by their children (Pinocchio's MJCF
+    parser skips what lies inside a frame)."""
+    for c in list(e):
+        _flatten_frames(c)
+        if c.tag == "frame":
+            if c.attrib:
+                raise ValueError(f"a <frame> with attributes {c.attrib} cannot be flattened")
+            i = list(e).index(c)
+            e.remove(c)
+            for j, g in enumerate(list(c)):
+                e.insert(i + j, g)
+
+
+def _num(x) -> str:
+    return f"{float(x):.17g}"
+
+
+def _nums(xs) -> str:
+    return " ".join(_num(x) for x in xs)
+
+
+def dual_arm_box_mjcf(geometry: DualArmGeometry | None = None, *, solref=(0.002, 1.0),
+                      solimp=(0.9999, 0.9999, 0.001, 0.5, 2.0), timestep: float = 0.0005) -> str:
+    """The dual-arm scene as MJCF text: two UR5s, the box on its six joints and the two welds.
+
+    Parameters
+    ----------
+    geometry : DualArmGeometry, optional
+    solref, solimp
+        MuJoCo's softness of the welds (ignored by Pinocchio and conmech, whose welds are exact);
+        the default impedance 0.9999 makes them nearly hard.
+    timestep : float
+        MuJoCo's step [s] (its RK4 integrator).
+
+    Notes
+    -----
+    Each weld's ``relpose`` is the box's placement in the tool flange at the nominal grasp
+    (:meth:`DualArmGeometry.grasp`), so the welds hold wherever the arms put the flanges there.
+    """
+    import mujoco
+
+    from .mujoco import load_example_robot_spec
+
+    g = geometry or DualArmGeometry()
+    spec = mujoco.MjSpec()
+    spec.modelname = "dual_arm_box"
+    spec.option.timestep = float(timestep)
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    spec.option.gravity = [0.0, 0.0, -9.81]
+    root = spec.worldbody.add_body(name="base")  # one root body: Pinocchio reads the first only
+    for side, x, yaw in (("left", -g.half_span, 0.0), ("right", g.half_span, math.pi)):
+        arm = load_example_robot_spec("ur5")
+        mount = root.add_body(name=f"{side}_mount", pos=[x, 0.0, 0.0],
+                              quat=[math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+        mount.add_frame().attach_body(arm.worldbody.first_body(), f"{side}_", "")
+    xml = ET.fromstring(spec.to_xml())
+    _flatten_frames(xml)
+    base = xml.find("worldbody/body")
+    # the box on its six joints (written as text: the editor's writer keeps 6 digits and drops
+    # explicit inertials of bodies without geoms)
+    small = {"pos": "0 0 0", "mass": _num(g.link_mass), "diaginertia": "1e-07 1e-07 1e-07"}
+    chain = (("box_x", "slide", "1 0 0"), ("box_y", "slide", "0 1 0"), ("box_z", "slide", "0 0 1"),
+             ("box_yaw", "hinge", "0 0 1"), ("box_pitch", "hinge", "0 1 0"), ("box_roll", "hinge", "1 0 0"))
+    a, b, c = g.box_size
+    parent = base
+    for i, (name, kind, axis) in enumerate(chain):
+        attrs = {"name": "box" if i == 5 else f"{name}_link"}
+        if i == 0:
+            attrs["pos"] = f"0 0 {_num(g.height)}"
+        body = ET.SubElement(parent, "body", attrs)
+        ET.SubElement(body, "joint", {"name": name, "type": kind, "axis": axis})
+        if i < 5:
+            ET.SubElement(body, "inertial", small)
+        parent = body
+    m = g.box_mass
+    inertia = (m / 12 * (b * b + c * c), m / 12 * (a * a + c * c), m / 12 * (a * a + b * b))
+    ET.SubElement(parent, "inertial", {"pos": "0 0 0", "mass": _num(m), "diaginertia": _nums(inertia)})
+    ET.SubElement(parent, "geom", {"type": "box", "size": _nums((a / 2, b / 2, c / 2)), "contype": "0",
+                                   "conaffinity": "0", "rgba": "0.8 0.5 0.2 1"})
+    centre = np.array([0.0, 0.0, g.height])
+    eqs = ET.SubElement(xml, "equality")
+    for side in ("left", "right"):
+        R, p = g.grasp(side)
+        rel = R.T @ (centre - p)  # the box (world-aligned at its centre) in the flange
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, np.ascontiguousarray(R.T).ravel())
+        ET.SubElement(eqs, "weld", {"name": f"{side}_grasp", "body1": f"{side}_tool0", "body2": "box",
+                                    "relpose": _nums(np.concatenate((rel, quat))), "solref": _nums(solref),
+                                    "solimp": _nums(solimp)})
+    return ET.tostring(xml, encoding="unicode")
+
+
+class DualArmBox(PinocchioSystem):
+    """The scene of :func:`dual_arm_box_mjcf` as a constrained system: Pinocchio's tree of the
+    MJCF text with its two :class:`~conmech.backends.pinocchio.LoopWeld` grasps (read from the
+    same text by :func:`~conmech.backends.pinocchio.loop_closures_from_mjcf`).
+
+    Parameters
+    ----------
+    geometry : DualArmGeometry, optional
+    mjcf_options : dict, optional
+        Keyword arguments of :func:`dual_arm_box_mjcf` (MuJoCo's weld softness and step).
+    compiled : bool
+        As :class:`~conmech.backends.pinocchio.PinocchioSystem`.
+
+    Attributes
+    ----------
+    geometry : DualArmGeometry
+    mjcf : str
+        The model's MJCF text (e.g. for :class:`~conmech.backends.mujoco.MjcfPlant`).
+    actuated : ndarray of bool (18,)
+        The arms' joints.
+    object_coordinates : ndarray of int (6,)
+        The box's joints (:data:`DUAL_ARM_OBJECT`).
+    posture : ndarray (18,)
+        :data:`DUAL_ARM_POSTURE` on both arms, the box at its nominal pose: a seed of the chart's
+        inverse kinematics.
+    """
+
+    def __init__(self, geometry: DualArmGeometry | None = None, *, mjcf_options: dict | None = None,
+                 compiled: bool = True):
+        self.geometry = geometry or DualArmGeometry()
+        self.mjcf = dual_arm_box_mjcf(self.geometry, **(mjcf_options or {}))
+        with tempfile.TemporaryDirectory() as tmp:  # Pinocchio's MJCF parser reads files
+            path = Path(tmp) / "dual_arm_box.xml"
+            path.write_text(self.mjcf)
+            model = pin.buildModelFromMJCF(str(path))
+        super().__init__(model, loop_closures_from_mjcf(self.mjcf), compiled=compiled)
+        self.object_coordinates = np.array(DUAL_ARM_OBJECT)
+        self.actuated = np.ones(self.n, dtype=bool)
+        self.actuated[self.object_coordinates] = False
+        self.posture = np.concatenate((DUAL_ARM_POSTURE, DUAL_ARM_POSTURE, np.zeros(6)))

@@ -1,0 +1,457 @@
+"""Manipulation: an object held by several arms or fingers, its motion and the internal forces
+(the paper's third class of constrained systems, Section II).
+
+The object and the manipulators are one constrained system ``M a + h = S tau_a + A^T lam``,
+``A a + b = 0``: the contacts (a rigid grasp, a point contact, ...) are its constraint rows, the
+manipulators' joints are actuated and the object's coordinates are passive. Split ``A`` by its
+columns into the manipulators' (actuated) ``A_a`` and the object's (passive) ``A_p``; with the
+contact velocities written hand minus object::
+
+    J_h = A_a     (k, n_a)   the hand Jacobian
+    G   = -A_p^T  (n_p, k)   the grasp matrix:  J_h qdot_h = G^T nu  on the constraint manifold
+
+and ``f = -lam`` are the contact forces the hands exert on the object, whose generalized force is
+``G f``. The constraint-force subspace ``range A^T`` (Section II) holds two kinds of force:
+
+- **internal forces** ``lam in ker G = ker A_p^T``: ``A^T lam`` has no component on the object's
+  coordinates — the squeezing that does no work on the object (``G f_int = 0``); their dimension
+  is ``k - rank A_p`` (the redundancy of the actuation, eqs. 36–38);
+- the **manipulating forces**, their orthogonal complement ``range A_p``, which move the object.
+
+**The law.** For a chart ``q = psi(phi)`` of the object's pose (eq. 20's position part) the
+commanded acceleration is ``a_d = J (phidd_d - K_v edot - K_p e) + Jdot phidot`` and the
+generalized force it needs is ``F = M a_d + h``. The passive rows of ``S tau_a + A^T lam = F``
+fix the manipulating part of ``lam`` (``A_p^T lam = F_p``, the minimal-norm solution ``lam_0``);
+the internal part is set to the command ``lam_int = E E^T lam_c`` (``E`` an orthonormal basis of
+``ker A_p^T``), and the actuated rows give the torques::
+
+    lam   = lam_0 + E E^T lam_c,        tau_a = F_a - A_a^T lam
+
+On an exact model the pair ``(a_d, lam)`` is then the solution of eq. 4 under ``tau_a``: the pose
+error obeys ``edd + K_v edot + K_p e = 0`` (eq. 22) and the internal force equals the command.
+The minimal-norm torques of eq. 38 are the special choice of ``lam_c`` that minimizes
+``|tau_a|``; here it is a desired internal force with integral action on the measured one::
+
+    lam_c = E E^T (lam_d - K_I int E E^T (lam_meas - lam_d) dt)
+
+With the rows of a :class:`~conmech.backends.pinocchio.LoopWeld` the multipliers are a force [N]
+at the weld point and a torque [N m] in world axes, so ``lam_d`` is the wanted wrench on each
+hand (minus that on the object), and only its internal part is used.
+
+The factorization is a column-pivoted Householder QR of ``A_p`` (:func:`conmech.linalg.qr_factor`):
+its first ``r`` reflectors span ``range A_p`` and the others give ``E``; no Gram matrix is formed.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..compile import kernel
+from ..dynamics.chart import Chart
+from ..dynamics.constrained import force_coordinates_kernel
+from ..dynamics.system import ConstrainedSystem
+from ..errors import ActuatorSingularityError, ActuatorSingularityWarning, ShapeError
+from ..linalg import RANK_DEFICIENT, as_matrix, as_vector, default_rcond, qr_factor, reflect, workspace
+from .hybrid import as_gain, check_dimensions, measured_lambda, period_array, tracking_errors
+from .interface import Measurement, actuated_indices, check_chart_on_manifold, own_views, require_scleronomic
+from .laws import LawData, evaluate_sample, sample_kernel, tracking_accel
+from .reference import as_reference
+
+__all__ = ["GraspMatrices", "grasp_matrices", "internal_force_basis", "grasp_law", "split_forces",
+           "friction_cone_margins", "GraspController"]
+
+
+@kernel
+def internal_force_basis(Ap, rcond, Y, R, piv, htau, E):
+    """``E`` (k, k): its first ``k - r`` columns an orthonormal basis of ``ker A_p^T`` (the internal
+    forces), ``r`` the numerical rank of ``A_p`` (k, n_p) from a column-pivoted Householder QR
+    (``|R_jj| > rcond |R_00|``); returns ``r``. ``Y`` (k, n_p) receives the reflectors, ``R``
+    (n_p, n_p), ``piv`` and ``htau`` (n_p,) the rest of the factorization."""
+    k, npas = Ap.shape
+    for i in range(k):
+        for j in range(npas):
+            Y[i, j] = Ap[i, j]
+    r = qr_factor(Y, R, piv, htau, rcond, -1) if npas > 0 else 0
+    x = np.empty(k)
+    for c in range(r, k):  # Q e_c for c >= r: the complement of range A_p
+        for i in range(k):
+            x[i] = 0.0
+        x[c] = 1.0
+        reflect(Y, htau, r, x, False)
+        for i in range(k):
+            E[i, c - r] = x[i]
+    for c in range(k - r, k):
+        for i in range(k):
+            E[i, c] = 0.0
+    return r
+
+
+@kernel
+def grasp_law(M, h, A, a, act, pas, lam_d, lam_meas, integral, KI, dt, rcond, tau_a, lam, newint, E, info):
+    """The manipulation law on validated data (see the module notes).
+
+    ``F = M a + h``; ``lam = lam_0 + E E^T lam_c`` with ``A_p^T lam_0 = F_p`` (minimal norm) and
+    ``lam_c = E E^T (lam_d - K_I newint)``, ``newint = integral + E E^T (lam_meas - lam_d) dt``;
+    ``tau_a = F_a - A_a^T lam``. ``act`` and ``pas`` are the actuated and passive coordinates,
+    ``KI`` (k, k); ``E`` (k, k) receives :func:`internal_force_basis`. ``info`` receives
+    ``(rank A_p, |A_p^T lam - F_p|, dim ker A_p^T, |F_p|)``.
+    """
+    n = M.shape[0]
+    k = A.shape[0]
+    npas = pas.shape[0]
+    F = np.empty(n)
+    for i in range(n):
+        s = h[i]
+        for j in range(n):
+            s += M[i, j] * a[j]
+        F[i] = s
+    Ap = np.empty((k, npas))
+    for i in range(k):
+        for j in range(npas):
+            Ap[i, j] = A[i, pas[j]]
+    Y, R = np.empty((k, npas)), np.empty((npas, npas))
+    piv, htau = np.zeros(npas, np.int64), np.empty(npas)
+    r = internal_force_basis(Ap, rcond, Y, R, piv, htau, E)
+    ni = k - r
+    # lam_0 = Q_r y with R_r^T y = F_p[piv] (forward substitution on the first r rows)
+    y = np.zeros(k)
+    for j in range(r):
+        s = F[pas[piv[j]]]
+        for i in range(j):
+            s -= R[i, j] * y[i]
+        y[j] = s / R[j, j]
+    reflect(Y, htau, r, y, False)
+    # the internal part: E E^T of the desired force and of the integral of the measured error
+    w = np.empty(k)
+    for i in range(k):
+        w[i] = (lam_meas[i] - lam_d[i]) * dt
+    _project(E, ni, w)
+    for i in range(k):
+        newint[i] = integral[i] + w[i]
+    c = np.empty(k)
+    for i in range(k):
+        s = lam_d[i]
+        for j in range(k):
+            s -= KI[i, j] * newint[j]
+        c[i] = s
+    _project(E, ni, c)
+    for i in range(k):
+        lam[i] = y[i] + c[i]
+    res, fp = 0.0, 0.0
+    for j in range(npas):
+        s = -F[pas[j]]
+        for i in range(k):
+            s += Ap[i, j] * lam[i]
+        res += s * s
+        fp += F[pas[j]] * F[pas[j]]
+    for j in range(act.shape[0]):
+        s = F[act[j]]
+        for i in range(k):
+            s -= A[i, act[j]] * lam[i]
+        tau_a[j] = s
+    info[0] = r
+    info[1] = math.sqrt(res)
+    info[2] = ni
+    info[3] = math.sqrt(fp)
+
+
+@kernel
+def grasp_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, act, pas, k, f_meas, lam_d, integral, KI, dt, rcond,
+               tau_a, lam, newint, E, e, ed, phi, lam_meas, info):
+    """One sample of :class:`GraspController` from the placeholder ``model_and_chart`` of
+    :mod:`conmech.control.laws` (through :func:`conmech.control.laws.evaluate_sample`): the pose
+    servo (:func:`conmech.control.laws.tracking_accel`), ``a = J a_phi + Jdot phidot``, the measured
+    multipliers ``lam_meas = (A A^T)^{-1} A f_meas`` and :func:`grasp_law`. Returns 0, 100 + the
+    chart's status, or :data:`conmech.linalg.RANK_DEFICIENT` (dependent contact rows)."""
+    n = v.shape[0]
+    st, M, h, A, J, jd, phidot = evaluate_sample(q, v, mp, cp, k, phi)
+    if st != 0:
+        return 100 + st
+    m = pos_d.shape[0]
+    acc = np.empty(m)
+    tracking_accel(phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, e, ed, acc)
+    a = np.empty(n)
+    for i in range(n):
+        s = jd[i]
+        for j in range(m):
+            s += J[i, j] * acc[j]
+        a[i] = s
+    if force_coordinates_kernel(A, f_meas, rcond, workspace(n, k), lam_meas) < k:
+        return RANK_DEFICIENT
+    grasp_law(M, h, A, a, act, pas, lam_d, lam_meas, integral, KI, dt, rcond, tau_a, lam, newint, E, info)
+    return 0
+
+
+@kernel(inline="always")
+def _project(E, ni, x):
+    """In place ``x <- E_ni E_ni^T x`` (the first ``ni`` columns of ``E``)."""
+    k = x.shape[0]
+    z = np.empty(ni)
+    for c in range(ni):
+        s = 0.0
+        for i in range(k):
+            s += E[i, c] * x[i]
+        z[c] = s
+    for i in range(k):
+        s = 0.0
+        for c in range(ni):
+            s += E[i, c] * z[c]
+        x[i] = s
+
+
+@dataclass(frozen=True)
+class GraspMatrices:
+    """The grasp's matrices at a configuration (:func:`grasp_matrices`).
+
+    Attributes
+    ----------
+    G : ndarray (n_p, k)
+        The grasp matrix ``-A_p^T``: ``G f`` is the object's generalized force from the contact
+        forces ``f = -lam`` (for an object on joints, in its joint coordinates).
+    J_h : ndarray (k, n_a)
+        The hand Jacobian ``A_a``: ``J_h qdot_h = G^T nu`` on the constraint manifold.
+    internal : ndarray (k, k - rank)
+        Orthonormal basis ``E`` of ``ker G`` (the internal forces).
+    rank : int
+        ``rank G``: the dimension of the manipulating forces.
+    object_coordinates, hand_coordinates : ndarray of int
+        The columns of ``A`` in ``G`` and ``J_h``.
+    """
+
+    G: np.ndarray
+    J_h: np.ndarray
+    internal: np.ndarray
+    rank: int
+    object_coordinates: np.ndarray
+    hand_coordinates: np.ndarray
+
+
+def _basis(Ap: np.ndarray, rcond: float) -> tuple[np.ndarray, int]:
+    k, npas = Ap.shape
+    Y, R, piv, htau, E = (np.empty((k, npas)), np.empty((npas, npas)), np.zeros(npas, np.int64), np.empty(npas),
+                          np.empty((k, k)))
+    r = int(internal_force_basis(np.ascontiguousarray(Ap), float(rcond), Y, R, piv, htau, E))
+    return E[:, :k - r].copy(), r
+
+
+def grasp_matrices(A, object_coordinates, *, rcond: float | None = None) -> GraspMatrices:
+    """The grasp matrix, the hand Jacobian and the internal forces of constraint rows ``A``.
+
+    Parameters
+    ----------
+    A : array_like (k, n)
+        The contact constraints' rows (``system.constraint_jacobian(q)``), written hand minus object.
+    object_coordinates : sequence of int or bool mask (n,)
+        The object's velocity coordinates (the passive ones); the others are the hands'.
+    rcond : float, optional
+        Rank tolerance of the pivoted QR of ``A_p`` (default :func:`conmech.linalg.default_rcond`).
+
+    Returns
+    -------
+    GraspMatrices
+    """
+    A = as_matrix(A, "A")
+    k, n = A.shape
+    obj = actuated_indices(object_coordinates, n)
+    hand = np.setdiff1d(np.arange(n), obj)
+    rc = default_rcond(n, k) if rcond is None else float(rcond)
+    E, r = _basis(A[:, obj], rc)
+    return GraspMatrices(G=-A[:, obj].T.copy(), J_h=A[:, hand].copy(), internal=E, rank=r,
+                         object_coordinates=obj, hand_coordinates=hand)
+
+
+def split_forces(grasp: GraspMatrices, lam) -> tuple[np.ndarray, np.ndarray]:
+    """``(lam_manipulating, lam_internal)``: the orthogonal split of multipliers ``lam`` (k,) into
+    ``range A_p`` (what moves the object) and ``ker G`` (``lam_internal = E E^T lam``)."""
+    E = grasp.internal
+    lam = as_vector(lam, "lam", E.shape[0])
+    internal = E @ (E.T @ lam)
+    return lam - internal, internal
+
+
+def friction_cone_margins(forces, normals, mu) -> np.ndarray:
+    """Friction-cone margins ``mu f_n - |f_t|`` [N] of point-contact forces (Coulomb's cone).
+
+    Parameters
+    ----------
+    forces : array_like (c, 3)
+        The force each contact exerts on the object (``-lam`` of a hand-minus-object
+        :class:`~conmech.backends.pinocchio.LoopConnect`), world axes [N].
+    normals : array_like (c, 3)
+        The object's inward surface normals at the contacts (normalized here).
+    mu : float or array_like (c,)
+        Friction coefficients.
+
+    Returns
+    -------
+    ndarray (c,)
+        Positive inside the cone; ``f_n = f . n`` negative (pulling) gives a negative margin.
+    """
+    f = as_matrix(forces, "forces", cols=3)
+    nrm = as_matrix(normals, "normals", f.shape[0], 3)
+    length = np.linalg.norm(nrm, axis=1)
+    if np.any(length <= 0.0):
+        raise ValueError(f"normals must be non-zero vectors, got {nrm.tolist()}")
+    nrm = nrm / length[:, None]
+    mu = np.broadcast_to(np.asarray(mu, float), (f.shape[0],))
+    if np.any(~np.isfinite(mu)) or np.any(mu < 0.0):
+        raise ValueError(f"mu must be finite and >= 0, got {np.asarray(mu).tolist()}")
+    fn = np.einsum("ij,ij->i", f, nrm)
+    ft = np.linalg.norm(f - fn[:, None] * nrm, axis=1)
+    return mu * fn - ft
+
+
+class GraspController:
+    """Object pose tracking with internal-force regulation (see the module notes).
+
+    Parameters
+    ----------
+    model : ConstrainedSystem
+        Object and manipulators with their contact constraints (holonomic; e.g.
+        :class:`~conmech.backends.dual_arm.DualArmBox`).
+    chart : Chart
+        ``q = psi(phi)``: the object's pose coordinates as a chart of the constraint manifold
+        (e.g. :class:`~conmech.backends.frame_chart.FrameTaskChart` on the object's joints).
+    Kp, Kv : scalar, (m,) or (m, m)
+        Pose servo gains (eq. 22), SPD.
+    reference : Reference
+        ``phi_d(t)`` with two derivatives.
+    internal_force : array_like (k,) or callable ``t -> (k,)``
+        ``lam_d``: the wanted multipliers; only their internal part ``E E^T lam_d`` is used.
+    KI : scalar, (k,) or (k, k)
+        Integral gain on the measured internal-force error [1/s] (0: none).
+    actuated : array_like of bool (n,) or sequence of int, optional
+        The manipulators' coordinates (default ``model.actuated``); the others are the object's.
+    ideal_force_sensor : bool
+        Use the plant's own multipliers when the measurement carries them, instead of
+        ``(A A^T)^{-1} A f`` of the sensed generalized force.
+    singular_tol : float
+        Largest ``|A_p^T lam - F_p| / max(1, |F_p|)`` accepted: above it the contacts cannot produce
+        the object's commanded motion (``A_p`` rank-deficient: the object moves in a direction
+        the grasp does not hold).
+    on_singular : {"raise", "warn"}
+    compiled : bool
+        Run a whole sample as one kernel (:func:`grasp_step`) where the model and the chart have
+        kernel forms (default); False: the same kernels called one by one.
+
+    Attributes
+    ----------
+    signal_roles : dict
+        ``e`` (the pose error) and ``lam_int_error`` (``E E^T (lam_meas - lam_d)``, [N]).
+    """
+
+    def __init__(self, model: ConstrainedSystem, chart: Chart, Kp, Kv, reference, *, internal_force, KI=0.0,
+                 actuated=None, ideal_force_sensor: bool = False, singular_tol: float = 1e-8,
+                 on_singular: str = "raise", compiled: bool = True):
+        if not model.is_holonomic:
+            raise ValueError("GraspController needs holonomic contact constraints (a grasp, point contacts)")
+        require_scleronomic(model, chart, "GraspController")
+        check_dimensions(model, chart, "chart")
+        n, k = model.n, model.k
+        self.model, self.chart, self.m = model, chart, chart.m
+        self._act = actuated_indices(actuated if actuated is not None else getattr(model, "actuated", None), n)
+        self._pas = np.setdiff1d(np.arange(n), self._act).astype(np.int64)
+        if self._pas.size == 0:
+            raise ValueError("GraspController needs passive (object) coordinates: every coordinate is actuated")
+        self.actuated = np.zeros(n, dtype=bool)
+        self.actuated[self._act] = True
+        self.Kp, self.Kv = as_gain(Kp, self.m, "Kp"), as_gain(Kv, self.m, "Kv")
+        self.KI = as_gain(KI, k, "KI", allow_zero=True)
+        self.reference = as_reference(reference, self.m, "reference")
+        check_chart_on_manifold(model, chart, self.reference)
+        self._const = None if callable(internal_force) else as_vector(internal_force, "internal_force", k).copy()
+        self._lam_d = internal_force if callable(internal_force) else (lambda t, c=self._const: c)
+        got = np.asarray(self._lam_d(0.0), float)
+        if got.shape != (k,):
+            raise ShapeError(f"internal_force(t) must have shape ({k},) (one per constraint row), got {got.shape}")
+        if not (0.0 < singular_tol < 1.0):
+            raise ValueError(f"singular_tol must lie in (0, 1), got {singular_tol}")
+        if on_singular not in ("raise", "warn"):
+            raise ValueError(f"on_singular must be 'raise' or 'warn', got {on_singular!r}")
+        self.ideal_force_sensor = bool(ideal_force_sensor)
+        self.singular_tol, self.on_singular = singular_tol, on_singular
+        self.period = getattr(chart, "period", None)
+        self._per = period_array(self.period, self.m)
+        self.law = LawData(n, k)
+        self.signal_roles = {"position_error": "e", "internal_force_error": "lam_int_error"}
+        sk = sample_kernel(model, chart) if compiled else None
+        self._fast = None if sk is None else (grasp_step.specialize(model_and_chart=sk[0]), sk[1], sk[2])
+        self.reset()
+
+    @property
+    def compiled_sample(self) -> bool:
+        """Whether a sample runs as one compiled kernel (:func:`grasp_step`: the model has a compiled
+        tree and the chart a kernel form); False: the per-call path of the same kernels."""
+        return self._fast is not None
+
+    def reset(self) -> None:
+        self.last: dict[str, Any] = {}
+        self.integral = np.zeros(self.model.k)
+        self._t_last: float | None = None
+        self._warned = False
+        self._model, self._chart = own_views(self.model, self.chart)
+
+    def __call__(self, t: float, q, v, measurement: Measurement) -> np.ndarray:
+        q = np.ascontiguousarray(q, dtype=float)
+        v = np.ascontiguousarray(v, dtype=float)
+        n, k, m = self.model.n, self.model.k, self.m
+        ref = self.reference(t)
+        lam_d = np.ascontiguousarray(self._lam_d(t), dtype=float)
+        dt = 0.0 if self._t_last is None else t - self._t_last
+        tau_a, lam, newint = np.empty(self._act.size), np.empty(k), np.empty(k)
+        E, info = np.empty((k, k)), np.empty(4)
+        ideal = self.ideal_force_sensor and measurement.lam_plant is not None
+        st = -1
+        if self._fast is not None and not ideal and q.shape == (self.model.nq,) and v.shape == (n,):
+            kern, mp, cp = self._fast
+            e, edot, phi, lam_meas = np.empty(m), np.empty(m), np.empty(m), np.empty(k)
+            pos, vel, acc = (np.ascontiguousarray(x, dtype=float) for x in (ref.pos, ref.vel, ref.acc))
+            st = kern(q, v, mp, cp, pos, vel, acc, self._per, self.Kp, self.Kv, self._act, self._pas, k,
+                      np.ascontiguousarray(measurement.force, dtype=float), lam_d, self.integral, self.KI, dt,
+                      self.law.rcond, tau_a, lam, newint, E, e, edot, phi, lam_meas, info)
+        if st != 0:  # per call (no kernel form, or a problem the per-call path names)
+            cs = self._chart.evaluate(q, v)
+            e, edot, acc = tracking_errors(cs.phi, cs.phidot, ref, self._per, self.Kp, self.Kv)
+            tm = self._model.terms(q, v)
+            A = np.ascontiguousarray(tm.A)
+            lam_meas = np.ascontiguousarray(measured_lambda(measurement, A, self.ideal_force_sensor, self.law),
+                                            dtype=float)
+            grasp_law(np.ascontiguousarray(tm.M), np.ascontiguousarray(tm.C + tm.N), A,
+                      np.ascontiguousarray(cs.J @ acc + cs.jdot_phidot), self._act, self._pas, lam_d, lam_meas,
+                      self.integral, self.KI, dt, self.law.rcond, tau_a, lam, newint, E, info)
+            phi = cs.phi
+        rel = info[1] / max(1.0, info[3])
+        if rel > self.singular_tol:
+            msg = (f"at t = {t:.4g} s the contacts cannot produce the object's commanded motion: "
+                   f"|A_p^T lam - F_p| = {info[1]:.3e} (rank A_p = {int(info[0])} of {self._pas.size} object "
+                   f"coordinates); the grasp does not hold the object in every direction")
+            if self.on_singular == "raise":
+                raise ActuatorSingularityError(msg + "; add contacts or constraints, or pass on_singular='warn'")
+            if not self._warned:
+                warnings.warn(msg, ActuatorSingularityWarning, stacklevel=2)
+                self._warned = True
+        self.integral, self._t_last = newint, t
+        E = E[:, :int(info[2])]
+        lam_int_meas = E @ (E.T @ lam_meas)
+        lam_int_d = E @ (E.T @ lam_d)
+        tau = np.zeros(n)
+        tau[self._act] = tau_a
+        self.last = {"phi": phi, "phi_d": np.asarray(ref.pos, float), "e": e, "edot": edot, "tau_a": tau_a,
+                     "lam_cmd": lam, "lam_int": lam_int_meas, "lam_int_d": lam_int_d,
+                     "lam_int_error": lam_int_meas - lam_int_d, "internal_dim": float(info[2]),
+                     "passive_residual": float(info[1])}
+        return tau
+
+    def signals(self) -> dict[str, np.ndarray]:
+        return self.last
+
+    def describe(self) -> dict[str, Any]:
+        return {"type": "grasp: object pose tracking (eq. 22) with internal-force regulation in ker G",
+                "Kp": self.Kp.tolist(), "Kv": self.Kv.tolist(), "KI": self.KI.tolist(),
+                "actuated": self.actuated.tolist(), "ideal_force_sensor": self.ideal_force_sensor,
+                "compiled_sample": self._fast is not None}
