@@ -1,6 +1,8 @@
 """Grasping (the paper's third class): the grasp matrix and hand Jacobian, the internal forces, the
 manipulation law and the dual-arm scene on conmech's plant and on MuJoCo."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -13,10 +15,12 @@ def _law(M, h, A, a, act, lam_d, *, lam_meas=None, integral=None, KI=None, dt=0.
     n, k = M.shape[0], A.shape[0]
     act = np.asarray(act, np.int64)
     pas = np.setdiff1d(np.arange(n), act).astype(np.int64)
-    tau_a, lam, newint, E, info = np.empty(act.size), np.empty(k), np.empty(k), np.empty((k, k)), np.empty(4)
-    grasp_law(M, h, A, a, act, pas, lam_d, lam_d if lam_meas is None else lam_meas,
+    tau_a, lam, lam_int, newint = np.empty(act.size), np.empty(k), np.empty(k), np.empty(k)
+    E, info = np.empty((k, k)), np.empty(5)
+    grasp_law(M, h, A, a, act, pas, lam_d, lam_d, lam_d if lam_meas is None else lam_meas,
               np.zeros(k) if integral is None else integral, np.zeros((k, k)) if KI is None else KI, dt, 1e-12,
-              tau_a, lam, newint, E, info)
+              tau_a, lam, lam_int, newint, E, info)
+    assert np.allclose(E[:, :int(info[2])] @ (E[:, :int(info[2])].T @ lam), lam_int, atol=1e-12)
     return tau_a, lam, newint, E[:, :int(info[2])], info
 
 
@@ -82,6 +86,275 @@ def test_friction_cone_margins():
         friction_cone_margins(f, np.zeros((3, 3)), 0.5)
     with pytest.raises(ShapeError):
         friction_cone_margins(f, nrm[:2], 0.5)
+
+
+# -- three point fingers holding a ball's centre: friction cones, the controller's boundary ---------
+MB, MF, GRAV, R_BALL, MU = 1.0, 0.2, 9.81, 0.05, 0.5
+AZ = 2 * np.pi * np.arange(3) / 3
+OFFSETS = R_BALL * np.column_stack((np.cos(AZ), np.sin(AZ), np.zeros(3)))  # finger minus ball centre
+
+
+@pytest.fixture(scope="module")
+def point_grasp():
+    """Three actuated point masses (9 coordinates) holding a point object (3 passive coordinates)
+    by 3-D point contacts at 120 degrees in a horizontal plane: k = 9, 6 internal forces, among
+    them the radial squeeze; gravity along -z is held by friction alone."""
+    import sympy as sp
+
+    q = sp.symbols("x1 y1 z1 x2 y2 z2 x3 y3 z3 xb yb zb")
+    X = sp.symbols("X Y Z")
+    M = sp.diag(*([MF] * 9 + [MB] * 3))
+    V = GRAV * (MF * (q[2] + q[5] + q[8]) + MB * q[11])
+    H = [q[3 * i + j] - q[9 + j] - float(OFFSETS[i, j]) for i in range(3) for j in range(3)]
+    sys_ = conmech.SymbolicSystem(q, mass_matrix=M, potential=V, holonomic=H, name="three point fingers")
+    psi = [X[j] + float(OFFSETS[i, j]) for i in range(3) for j in range(3)] + list(X)
+    chart = conmech.SymbolicChart(X, psi, q=q, inverse=q[9:], name="object position")
+    return sys_, chart
+
+
+def _normals(q):
+    return -OFFSETS / R_BALL  # inward, constant for a translating object
+
+
+def _grasp_ctrl(point_grasp, s0=1.0, **kw):
+    from conmech.control.grasp import FrictionCones, GraspController
+    from conmech.control.reference import ConstantReference
+
+    sys_, chart = point_grasp
+    lam_d = (s0 * OFFSETS / R_BALL).ravel()  # lam = -f: a radial push of s0 [N] on the object per finger
+    return GraspController(sys_, chart, 100.0, 20.0, ConstantReference([0.0, 0.0, 0.0]), internal_force=lam_d,
+                           actuated=list(range(9)), cones=FrictionCones(_normals, MU, min_margin=0.1), **kw)
+
+
+def test_least_squeeze_keeps_the_contacts_in_their_cones(point_grasp):
+    """At rest each contact carries m_b g / 3 of tangential force: a radial squeeze s0 has margin
+    mu s0 - m_b g / 3 < 0.1 N, and the controller scales it by the closed form
+    1 + s = (m_b g / 3 + 0.1) / (mu s0); the torques realize the scaled force on eq. 4."""
+    from conmech.control.interface import Measurement
+    from conmech.errors import FrictionConeError, FrictionConeWarning
+
+    sys_, chart = point_grasp
+    q, v = chart.psi(np.zeros(3)), np.zeros(12)
+    meas = Measurement(0.0, np.zeros(12))
+    ctrl = _grasp_ctrl(point_grasp)
+    tau = ctrl(0.0, q, v, meas)
+    sig = ctrl.signals()
+    s_exact = (MB * GRAV / 3 + 0.1) / (MU * 1.0) - 1.0
+    assert abs(sig["squeeze"] - s_exact) < 1e-7 * s_exact
+    assert np.all(np.abs(sig["cone_margin"] - 0.1) < 1e-6)
+    tm = sys_.terms(q, v)
+    fd = conmech.constrained_dynamics(tm.M, tm.C + tm.N, tm.A, tm.b, tau)
+    assert np.abs(fd.qdd).max() < 1e-9  # the object and fingers stay at rest
+    assert np.abs(fd.lam - sig["lam_cmd"]).max() < 1e-9
+    f_obj = -fd.lam.reshape(3, 3)
+    radial = np.einsum("ij,ij->i", f_obj, _normals(q))
+    assert np.allclose(radial, (1 + s_exact) * 1.0, atol=1e-7) and np.allclose(f_obj[:, 2], MB * GRAV / 3)
+    # a squeeze inside the cones is left alone
+    firm = _grasp_ctrl(point_grasp, s0=10.0)
+    firm(0.0, q, v, meas)
+    assert firm.signals()["squeeze"] == 0.0 and np.all(firm.signals()["cone_margin"] > 0.1)
+    # refused, warned (once per excursion), or unreachable within max_squeeze
+    with pytest.raises(FrictionConeError, match="friction cone"):
+        _grasp_ctrl(point_grasp, on_cone="raise")(0.0, q, v, meas)
+    warn = _grasp_ctrl(point_grasp, on_cone="warn")
+    with pytest.warns(FrictionConeWarning, match="contact"):
+        warn(0.0, q, v, meas)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warn(0.001, q, v, Measurement(0.001, np.zeros(12)))
+        assert warn.signals()["cone_margin"].min() < 0.0
+    short = _grasp_ctrl(point_grasp, max_squeeze=2.0)
+    with pytest.warns(FrictionConeWarning, match="no squeeze up to 2"):
+        short(0.0, q, v, meas)
+    assert short.signals()["squeeze"] == 0.0
+
+
+def test_squeeze_does_not_wind_up_the_integral(point_grasp):
+    """With K_I > 0 and the cones squeezing, the measured internal force (the plant's, on the exact
+    model at rest) is what the squeezed command asked for: the integral stays zero and the squeeze
+    constant over the samples, and the reported desired internal force includes it."""
+    from conmech.control.interface import Measurement
+
+    sys_, chart = point_grasp
+    q, v = chart.psi(np.zeros(3)), np.zeros(12)
+    ctrl = _grasp_ctrl(point_grasp, KI=50.0)
+    f, squeezes = np.zeros(12), []
+    for i in range(20):
+        t = 0.001 * i
+        tau = ctrl(t, q, v, Measurement(t, f))
+        tm = sys_.terms(q, v)
+        fd = conmech.constrained_dynamics(tm.M, tm.C + tm.N, tm.A, tm.b, tau)
+        f = tm.A.T @ fd.lam  # an exact force sensor on the exact plant
+        squeezes.append(ctrl.signals()["squeeze"])
+    assert np.abs(ctrl.integral).max() < 1e-9
+    assert max(squeezes) - min(squeezes) < 1e-9 and squeezes[0] > 1.0
+    sig = ctrl.signals()
+    assert np.abs(sig["lam_int_error"]).max() < 1e-9
+    assert np.allclose(np.einsum("ij,ij->i", sig["lam_int_d"].reshape(3, 3), OFFSETS / R_BALL),
+                       1.0 + squeezes[-1], atol=1e-8)
+
+
+def test_friction_cones_validate_at_construction(point_grasp):
+    from conmech.control.grasp import FrictionCones
+
+    with pytest.raises(ValueError, match="mu"):
+        FrictionCones(_normals, -0.5)
+    with pytest.raises(ValueError, match="3 apart"):
+        FrictionCones(_normals, 0.5, rows=(0, 2, 6))
+    with pytest.raises(ValueError, match="an int"):
+        FrictionCones(_normals, 0.5, rows=(0.0, 3.5, 6.0))
+    with pytest.raises(ShapeError, match="mu"):
+        _grasp_ctrl_with(point_grasp, FrictionCones(_normals, (0.5, 0.5)))
+    with pytest.raises(ValueError, match="within the 9 constraint rows"):
+        _grasp_ctrl_with(point_grasp, FrictionCones(_normals, 0.5, rows=(0, 3, 7)))
+    cones = FrictionCones(_normals, [0.5, 0.6, 0.7], rows=[0, 3, 6])
+    assert cones.mu == (0.5, 0.6, 0.7) and cones.rows == (0, 3, 6)  # stored immutable
+
+
+def _grasp_ctrl_with(point_grasp, cones):
+    from conmech.control.grasp import GraspController
+    from conmech.control.reference import ConstantReference
+
+    sys_, chart = point_grasp
+    return GraspController(sys_, chart, 100.0, 20.0, ConstantReference([0.0, 0.0, 0.0]),
+                           internal_force=np.zeros(9), actuated=list(range(9)), cones=cones)
+
+
+def test_refused_samples_leave_no_trace(point_grasp):
+    """A sample refused by the friction-cone check (on_cone='raise') changes neither the integral
+    nor the clock: the next sample may be earlier than the refused one."""
+    from conmech.control.interface import Measurement
+    from conmech.errors import FrictionConeError
+
+    sys_, chart = point_grasp
+    q, v = chart.psi(np.zeros(3)), np.zeros(12)
+    f = sys_.constraint_jacobian(q).T @ np.ones(9)
+    firm = _grasp_ctrl(point_grasp, s0=10.0, KI=5.0, on_cone="raise")
+    firm(0.0, q, v, Measurement(0.0, f))
+    firm(0.01, q, v, Measurement(0.01, f))
+    before = firm.integral.copy()
+    assert np.abs(before).max() > 0.0
+    # a sensed squeeze 50 times the desired one: the integral turns the command into a pull
+    lam_d = (10.0 * OFFSETS / R_BALL).ravel()
+    with pytest.raises(FrictionConeError):
+        firm(1.0, q, v, Measurement(1.0, sys_.constraint_jacobian(q).T @ (50.0 * lam_d)))
+    assert np.array_equal(firm.integral, before)
+    firm(0.02, q, v, Measurement(0.02, f))  # the clock is still at 0.01 s
+
+
+def test_grasp_controller_raises_or_warns_on_a_weak_grasp():
+    """Two hands on a line hold an object with two coordinates; the second hand touches it through
+    eps * y_b. eps = 1e-9: the grasp is near-singular (|R_ll| / |R_00| ~ 1e-9 < conditioning_tol);
+    eps = 0: A_p has lost rank and a commanded motion in y cannot be produced (the residual test)."""
+    import sympy as sp
+
+    from conmech.control.grasp import GraspController
+    from conmech.control.interface import Measurement
+    from conmech.control.reference import FunctionReference
+    from conmech.errors import ActuatorSingularityError, ActuatorSingularityWarning
+
+    ref = FunctionReference(lambda t: np.array([0.0, 0.01 * t * t]), lambda t: np.array([0.0, 0.02 * t]),
+                            lambda t: np.array([0.0, 0.02]))
+    x1, x2, xb, yb = q = sp.symbols("x1 x2 xb yb")
+    X, Y = sp.symbols("X Y")
+    for eps, match in ((1e-9, "near-singular"), (0.0, "cannot produce")):
+        sys_ = conmech.SymbolicSystem(q, mass_matrix=sp.eye(4), holonomic=[x1 - xb, x2 - xb - eps * yb])
+        chart = conmech.SymbolicChart([X, Y], [X, X + eps * Y, X, Y], q=q, inverse=[xb, yb])
+        kw = dict(internal_force=np.zeros(2), actuated=[0, 1], conditioning_tol=1e-6)
+        qq, v = chart.psi(np.zeros(2)), np.zeros(4)
+        with pytest.raises(ActuatorSingularityError, match=match):
+            GraspController(sys_, chart, 1.0, 2.0, ref, **kw)(0.0, qq, v, Measurement(0.0, np.zeros(4)))
+        weak = GraspController(sys_, chart, 1.0, 2.0, ref, on_singular="warn", **kw)
+        with pytest.warns(ActuatorSingularityWarning, match=match):
+            weak(0.0, qq, v, Measurement(0.0, np.zeros(4)))
+        assert weak.signals()["grasp_conditioning"] < 1e-6
+    ok = GraspController(sys_, chart, 1.0, 2.0, ref, internal_force=lambda t, c=np.zeros(2): c, actuated=[0, 1],
+                         on_singular="warn")  # a closure with a default: called as f(t)
+    assert ok.describe()["conditioning_tol"] == 1e-8
+
+
+def test_grasp_controller_refuses_bad_input_at_the_boundary(point_grasp):
+    """Wrong shapes and non-finite values of the internal-force function or the sensed force, and
+    a clock that runs backwards, are refused with the argument named; a refused sample changes
+    neither the integral nor the clock."""
+    from conmech.control.grasp import GraspController
+    from conmech.control.interface import Measurement
+    from conmech.control.reference import ConstantReference
+    from conmech.errors import NonFiniteError
+
+    sys_, chart = point_grasp
+    q, v = chart.psi(np.zeros(3)), np.zeros(12)
+    lam_d = (10.0 * OFFSETS / R_BALL).ravel()
+
+    def ctrl(f, **kw):
+        return GraspController(sys_, chart, 100.0, 20.0, ConstantReference([0.0, 0.0, 0.0]), internal_force=f,
+                               actuated=list(range(9)), **kw)
+
+    with pytest.raises(ShapeError, match="internal_force"):
+        ctrl(np.ones(8))
+    late = ctrl(lambda t: lam_d if t < 0.5 else np.ones(8))
+    late(0.0, q, v, Measurement(0.0, np.zeros(12)))
+    with pytest.raises(ShapeError, match="internal_force at t = 0.6"):
+        late(0.6, q, v, Measurement(0.6, np.zeros(12)))
+    nan = ctrl(lambda t, q: lam_d * (np.nan if t > 0.5 else 1.0))  # a function of (t, q)
+    with pytest.raises(NonFiniteError, match="internal_force"):
+        nan(0.6, q, v, Measurement(0.6, np.zeros(12)))
+    c = ctrl(lam_d, KI=5.0)
+    with pytest.raises(ShapeError, match="measurement.force"):
+        c(0.0, q, v, Measurement(0.0, np.zeros(9)))
+    with pytest.raises(NonFiniteError, match="measurement.force"):
+        c(0.0, q, v, Measurement(0.0, np.full(12, np.nan)))
+    f = sys_.constraint_jacobian(q).T @ np.ones(9)
+    c(0.0, q, v, Measurement(0.0, f))
+    c(0.01, q, v, Measurement(0.01, f))
+    before = c.integral.copy()
+    with pytest.raises(ValueError, match="earlier than the previous sample"):
+        c(0.005, q, v, Measurement(0.005, f))
+    assert np.array_equal(c.integral, before)
+    c.reset()
+    c(0.0, q, v, Measurement(0.0, f))  # a new run after reset
+    with pytest.raises(ValueError, match="conditioning_tol"):
+        ctrl(lam_d, conditioning_tol=1.5)
+
+
+def test_integral_compiled_and_per_call_agree(point_grasp):
+    """With K_I > 0 over several samples of a moving state, the compiled sample and the per-call
+    path give the same torques and integrals (the compiled path here: the symbolic model's kernel)."""
+    from conmech.control.grasp import GraspController
+    from conmech.control.interface import Measurement
+    from conmech.control.reference import FunctionReference
+
+    sys_, chart = point_grasp
+    ref = FunctionReference(lambda t: 0.01 * np.array([np.sin(t), np.cos(t), t]),
+                            lambda t: 0.01 * np.array([np.cos(t), -np.sin(t), 1.0]),
+                            lambda t: 0.01 * np.array([-np.sin(t), -np.cos(t), 0.0]))
+    lam_d = (10.0 * OFFSETS / R_BALL).ravel()
+    kw = dict(internal_force=lam_d, actuated=list(range(9)), KI=3.0)
+    fast = GraspController(sys_, chart, 100.0, 20.0, ref, **kw)
+    slow = GraspController(sys_, chart, 100.0, 20.0, ref, compiled=False, **kw)
+    assert fast.compiled_sample and not slow.compiled_sample
+    rng = np.random.default_rng(5)
+    for i in range(5):
+        t = 0.01 * i
+        q = chart.psi(ref(t).pos + 1e-3 * rng.normal(size=3))
+        v = chart.jacobian(ref(t).pos) @ rng.normal(size=3) * 0.1
+        f = sys_.constraint_jacobian(q).T @ (lam_d + rng.normal(size=9))
+        a, b = fast(t, q, v, Measurement(t, f)), slow(t, q, v, Measurement(t, f))
+        assert np.abs(a - b).max() < 1e-10 * np.abs(a).max()
+    assert np.abs(fast.integral).max() > 1e-3
+    assert np.abs(fast.integral - slow.integral).max() < 1e-12
+    E = grasp_matrices(sys_.constraint_jacobian(q), list(range(9, 12))).internal
+    assert np.abs(E @ (E.T @ fast.integral) - fast.integral).max() < 1e-12  # integral stays internal
+
+
+def test_grasp_law_reports_the_conditioning_of_the_grasp():
+    """info[4] = |R_rr| / |R_00| of the pivoted QR of A_p: 1e-9 for a nearly-free object direction,
+    and the manipulating force grows as its inverse."""
+    M, h, a = np.eye(4), np.zeros(4), np.array([0.0, 0.0, 1.0, 1.0])
+    A = np.array([[1.0, 0.0, -1.0, 0.0], [0.0, 1.0, 0.0, -1e-9]])
+    _, lam, _, _, info = _law(M, h, A, a, [0, 1], np.zeros(2))
+    assert int(info[0]) == 2 and abs(info[4] - 1e-9) < 1e-15
+    assert abs(lam[1] + 1e9) < 1e-3
 
 
 # -- the dual-arm scene (Pinocchio and MuJoCo) --------------------------------------------------
@@ -156,7 +429,7 @@ def test_mjcf_plant_reads_the_welds(scene):
     """MuJoCo's generalized weld force at a grasped state equals conmech's A^T lam under the same
     torques up to MuJoCo's weld softness — the difference shrinks tenfold from impedance 0.999 to
     0.9999 (MuJoCo's largest: 1.8 % left, A M^-1 A^T has condition 1.9e3 here) — and its weld
-    errors vanish there."""
+    errors vanish there; the plant reports the welds' multipliers in LoopWeld's convention."""
     from conmech.backends.dual_arm import dual_arm_box_mjcf
     from conmech.backends.mujoco import MjcfPlant
 
@@ -167,7 +440,7 @@ def test_mjcf_plant_reads_the_welds(scene):
     tau[s.actuated] = np.random.default_rng(2).normal(size=12)
     fd = s.forward_dynamics(q, v, tau)
     conmech_force = s.constraint_jacobian(q).T @ fd.lam
-    errors = []
+    errors, lam_errors = [], []
     for d in (0.999, 0.9999):
         plant = MjcfPlant(dual_arm_box_mjcf(solimp=(d, d, 0.001, 0.5, 2.0)))
         assert plant.k == 12
@@ -175,7 +448,11 @@ def test_mjcf_plant_reads_the_welds(scene):
         c = plant.contact()
         assert c.n_contacts == 12 and np.abs(c.residual).max() < 1e-12
         errors.append(np.abs(c.force - conmech_force).max() / np.abs(conmech_force).max())
+        # the multipliers in LoopWeld's convention: the same generalized force, and conmech's lam
+        assert np.abs(s.constraint_jacobian(q).T @ c.lam - c.force).max() < 1e-9 * np.abs(c.force).max()
+        lam_errors.append(np.abs(c.lam - fd.lam).max() / np.abs(fd.lam).max())
     assert errors[1] < 3e-2 and 5.0 < errors[0] / errors[1] < 15.0
+    assert lam_errors[1] < 3e-2 and 5.0 < lam_errors[0] / lam_errors[1] < 15.0
 
 
 def test_box_error_follows_eq22_as_the_period_shrinks():
@@ -208,3 +485,51 @@ def test_dual_arm_box_example_meets_its_targets(tmp_path):
     assert not failed, failed
     assert m["internal_force_dimension"] == 6
     assert abs(m["mujoco_squeeze_force_mean_after_transient"] - 30.0) < 0.3
+
+
+# -- the three-finger hand (the shipped URDF) on Pinocchio and MuJoCo -------------------------------
+def test_three_finger_hand_contacts_agree_with_mujoco_at_a_grasp():
+    """The shipped hand holds the ball by three sticking point contacts: k = 9, 3 internal forces.
+    Under the torques of a grasp controller (a squeeze, the ball starting to turn about z) MuJoCo's
+    contact pairs report conmech's multipliers (force on the fingertip, world axes) and the same
+    generalized force, and the ball's acceleration of eq. 4 — up to the contact softness: closer
+    at impedance 0.999 than at 0.99."""
+    pytest.importorskip("pinocchio")
+    pytest.importorskip("mujoco")
+    from conmech.backends.frame_chart import FrameTaskChart
+    from conmech.backends.mujoco import MjcfPlant
+    from conmech.backends.three_finger import BALL_TASK, ThreeFingerGrasp
+    from conmech.control.grasp import FrictionCones, GraspController
+    from conmech.control.interface import Measurement
+    from conmech.control.reference import FunctionReference
+
+    w = 2 * np.pi
+    ref = FunctionReference(lambda t: np.array([0, 0, 0, 0.3 * (1 - np.cos(w * t)), 0, 0]),
+                            lambda t: np.array([0, 0, 0, 0.3 * w * np.sin(w * t), 0, 0]),
+                            lambda t: np.array([0, 0, 0, 0.3 * w * w * np.cos(w * t), 0, 0]))
+    errors = {}
+    for d in (0.99, 0.999):
+        s = ThreeFingerGrasp(mjcf_options=dict(solimp=(d, d, 0.001, 0.5, 2.0)))
+        q, v = s.posture, np.zeros(s.n)
+        if d == 0.99:
+            assert s.k == 9 and np.abs(s.constraint_residual(q)).max() < 1e-15
+            g = grasp_matrices(s.constraint_jacobian(q), s.object_coordinates)
+            assert g.internal.shape == (9, 3) and np.abs(g.G @ g.internal).max() < 1e-12
+            ch = FrameTaskChart(s, BALL_TASK, seed=s.posture)
+            ctrl = GraspController(s, ch, 400.0, 40.0, ref, internal_force=lambda t, q, s=s: s.squeeze(q, 3.0),
+                                   cones=FrictionCones(s.contact_normals, s.geometry.mu, min_margin=0.05),
+                                   compiled=False)
+            tau = ctrl(0.0, q, v, Measurement(0.0, np.zeros(s.n)))
+            assert np.all(ctrl.signals()["cone_margin"] > 1.0) and ctrl.signals()["squeeze"] == 0.0
+            fd = s.forward_dynamics(q, v, tau)
+            assert abs(fd.qdd[12] - 0.3 * w * w) < 1e-9  # the commanded yaw acceleration, eq. 22
+        plant = MjcfPlant(s.mjcf, contact_pairs=s.contact_pairs)
+        assert plant.k == 9
+        qacc = plant.acceleration(q, v, tau)
+        c = plant.contact()
+        assert c.n_contacts == 9 and np.abs(c.residual).max() < 1e-8
+        A = s.constraint_jacobian(q)
+        assert np.abs(A.T @ c.lam - c.force).max() < 1e-7 * np.abs(c.force).max()
+        errors[d] = (np.abs(c.lam - fd.lam).max() / np.abs(fd.lam).max(), np.abs(qacc[9:] - fd.qdd[9:]).max())
+    assert errors[0.99][0] < 0.03 and errors[0.999][0] < 1e-3 and errors[0.99][0] > 10 * errors[0.999][0]
+    assert errors[0.999][1] < 1e-2 * 0.3 * w * w

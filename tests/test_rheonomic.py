@@ -207,17 +207,43 @@ def test_ur5_flat_tool_on_a_moving_sphere():
     m = res.metrics()
     assert m["constraint_violation_max"] <= 1e-10 and m["velocity_violation_max"] <= 1e-9
     assert eq22_deviation(sc, res)[1] <= 2e-2
-    from conmech.scenario import from_settings
+    from conmech.scenario import ScenarioError, from_settings
 
-    d = sc.to_dict()
-    d.pop("example")
-    d["plant"] = {"kind": "mujoco"}
-    from conmech.scenario import ScenarioError
-
-    with pytest.raises(ScenarioError, match="not supported by the MuJoCo plant"):
-        build(from_settings(d))
     d = sc.to_dict()
     d.pop("example")
     d["constraints"][0]["kind"] = "point-on-sphere"
     with pytest.raises(ScenarioError, match="flat-tool-on-sphere constraint of a robot"):
         build(from_settings(d))
+
+
+def test_moving_sphere_on_mujoco():
+    """MuJoCo's moving sphere is a driven body: the plant's state is the arm's 6 joints, the sphere
+    travels at the scenario's velocity under the tool's push (its drift from c0 + u t below 1e-6 m
+    after 1 s of pressing 2 N), and the gap's rate at the arm at rest is conmech's velocity term
+    a = dH/dt of MovingFlatToolOnSphere. A spin about the vertical loads the frictionless contact
+    only through MuJoCo's box-sphere normal (below 2 % of lambda_d)."""
+    pytest.importorskip("pinocchio")
+    pytest.importorskip("mujoco")
+    from conmech.backends.mujoco import SphereObject
+    from conmech.examples.ur5_sphere import moving_mujoco_scenario
+    from conmech.scenario.build import build
+
+    sc = builtin("ur5-moving-sphere").with_overrides(["duration=1.0"])
+    mj_sc = moving_mujoco_scenario(sc)
+    b = build(mj_sc)
+    plant = b.plant.engine if hasattr(b.plant, "engine") else b.plant
+    assert plant.n == 6 and plant.model.nv == 8
+    plant.reset(b.q0, np.zeros(6))
+    c = plant.contact()
+    a = build(sc).model.at_time(0.0).constraint_velocity_bias(b.q0)
+    u, c0 = mj_sc.array("constraints[0].velocity"), mj_sc.array("constraints[0].center")
+    assert abs(a[0]) > 1e-3 and abs(c.residual_rate[0] - a[0]) < 1e-9
+    res = simulate_scenario(mj_sc, b)
+    body = plant.model.geom_bodyid[plant.model.geom("object").id]
+    drift = plant.data.xpos[body] - (c0 + u * plant.data.time)
+    assert np.abs(drift).max() < 1e-6 and res.metrics()["force_error_rms_last_half"] < 0.05
+    still = moving_mujoco_scenario(sc, {"plant.sphere_spin": 0.0})
+    r0 = simulate_scenario(still)
+    assert 0.0 < np.abs(r0.lam - res.lam).max() < 0.02 * 2.0
+    with pytest.raises(ValueError, match="velocity"):
+        SphereObject(velocity=(0.0, np.nan, 0.0))

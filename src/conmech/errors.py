@@ -21,6 +21,8 @@ __all__ = [
     "ActuatorSingularityError",
     "ActuatorSingularityWarning",
     "TimingWarning",
+    "FrictionConeError",
+    "FrictionConeWarning",
     "InitialStateError",
     "ConstraintError",
 ]
@@ -187,6 +189,15 @@ class ActuatorSingularityError(ConmechError, ValueError):
 
 class ActuatorSingularityWarning(UserWarning):
     """The actuation is close to singular (small ``sigma_m(P_a) / sigma_1(P_a)``)."""
+
+
+class FrictionConeError(ConmechError, ValueError):
+    """A commanded contact force leaves its Coulomb friction cone and no squeeze within the allowed
+    range brings it back: the desired internal force is infeasible for the grasp."""
+
+
+class FrictionConeWarning(UserWarning):
+    """A commanded contact force is outside (or within the margin of) its friction cone."""
 
 
 class TimingWarning(UserWarning):

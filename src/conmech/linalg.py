@@ -555,10 +555,12 @@ def form_q(Y, htau, Q):
 
 @kernel(inline="always")
 def reflect(Y, htau, r, x, transpose):
-    """In place, ``x <- Q_r^T x`` (``transpose``; the first ``r`` entries are then the
-    coordinates of ``x`` in ``range Q_r``) or ``x <- Q_r x`` (``x[r:]`` must be zero), with the
-    first ``r`` reflectors of :func:`qr_factor` (``Q_r = H_0 ... H_{r-1} [I; 0]``) — no ``Q``
-    is formed."""
+    """In place, ``x <- H_{r-1} ... H_0 x`` (``transpose``) or ``x <- H_0 ... H_{r-1} x``, with the
+    first ``r`` reflectors of :func:`qr_factor` — no ``Q`` is formed. With ``Q_r = H_0 ... H_{r-1}
+    [I; 0]``: after the first, ``x[:r]`` are the coordinates of ``x`` in ``range Q_r``; the second
+    is ``Q_r x[:r]`` when ``x[r:]`` is zero, and for ``x = e_c``, ``c >= r``, a unit vector
+    orthogonal to ``range Q_r`` (how :func:`conmech.control.grasp.internal_force_basis` builds a
+    basis of the complement)."""
     n = x.shape[0]
     for t in range(r):
         j = t if transpose else r - 1 - t

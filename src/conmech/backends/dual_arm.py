@@ -29,13 +29,14 @@ from pathlib import Path
 
 import numpy as np
 
+from .mjcf import SIX_JOINTS, add_body_on_six_joints, flatten_frames, nums
 from .pinocchio import PinocchioSystem, loop_closures_from_mjcf, pin
 
 __all__ = ["DualArmGeometry", "DualArmBox", "dual_arm_box_mjcf", "DUAL_ARM_TASK", "DUAL_ARM_OBJECT",
            "DUAL_ARM_POSTURE"]
 
 #: The box's joints, the chart coordinates of its pose (offsets from the nominal pose [m], [rad]).
-DUAL_ARM_TASK = ("box_x", "box_y", "box_z", "box_yaw", "box_pitch", "box_roll")
+DUAL_ARM_TASK = tuple(f"box_{s}" for s in SIX_JOINTS)
 #: Indices in ``q`` (and ``v``) of the box's joints (the passive coordinates).
 DUAL_ARM_OBJECT = tuple(range(12, 18))
 #: An elbow-up posture of each arm near the grasp (the seed of the first inverse kinematics) [rad].
@@ -89,28 +90,6 @@ class DualArmGeometry:
         raise ValueError(f"side must be 'left' or 'right', got {side!r}")
 
 
-def _flatten_frames(e) -> None:
-    """Replace MJCF ``<frame>`` elements without a transform by their children (Pinocchio's MJCF
-    parser skips what lies inside a frame)."""
-    for c in list(e):
-        _flatten_frames(c)
-        if c.tag == "frame":
-            if c.attrib:
-                raise ValueError(f"a <frame> with attributes {c.attrib} cannot be flattened")
-            i = list(e).index(c)
-            e.remove(c)
-            for j, g in enumerate(list(c)):
-                e.insert(i + j, g)
-
-
-def _num(x) -> str:
-    return f"{float(x):.17g}"
-
-
-def _nums(xs) -> str:
-    return " ".join(_num(x) for x in xs)
-
-
 def dual_arm_box_mjcf(geometry: DualArmGeometry | None = None, *, solref=(0.002, 1.0),
                       solimp=(0.9999, 0.9999, 0.001, 0.5, 2.0), timestep: float = 0.0005) -> str:
     """The dual-arm scene as MJCF text: two UR5s, the box on its six joints and the two welds.
@@ -146,29 +125,16 @@ def dual_arm_box_mjcf(geometry: DualArmGeometry | None = None, *, solref=(0.002,
                               quat=[math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
         mount.add_frame().attach_body(arm.worldbody.first_body(), f"{side}_", "")
     xml = ET.fromstring(spec.to_xml())
-    _flatten_frames(xml)
-    base = xml.find("worldbody/body")
+    flatten_frames(xml)
+    a, b, c = g.box_size
+    m = g.box_mass
     # the box on its six joints (written as text: the editor's writer keeps 6 digits and drops
     # explicit inertials of bodies without geoms)
-    small = {"pos": "0 0 0", "mass": _num(g.link_mass), "diaginertia": "1e-07 1e-07 1e-07"}
-    chain = (("box_x", "slide", "1 0 0"), ("box_y", "slide", "0 1 0"), ("box_z", "slide", "0 0 1"),
-             ("box_yaw", "hinge", "0 0 1"), ("box_pitch", "hinge", "0 1 0"), ("box_roll", "hinge", "1 0 0"))
-    a, b, c = g.box_size
-    parent = base
-    for i, (name, kind, axis) in enumerate(chain):
-        attrs = {"name": "box" if i == 5 else f"{name}_link"}
-        if i == 0:
-            attrs["pos"] = f"0 0 {_num(g.height)}"
-        body = ET.SubElement(parent, "body", attrs)
-        ET.SubElement(body, "joint", {"name": name, "type": kind, "axis": axis})
-        if i < 5:
-            ET.SubElement(body, "inertial", small)
-        parent = body
-    m = g.box_mass
-    inertia = (m / 12 * (b * b + c * c), m / 12 * (a * a + c * c), m / 12 * (a * a + b * b))
-    ET.SubElement(parent, "inertial", {"pos": "0 0 0", "mass": _num(m), "diaginertia": _nums(inertia)})
-    ET.SubElement(parent, "geom", {"type": "box", "size": _nums((a / 2, b / 2, c / 2)), "contype": "0",
-                                   "conaffinity": "0", "rgba": "0.8 0.5 0.2 1"})
+    add_body_on_six_joints(xml.find("worldbody/body"), "box", (0.0, 0.0, g.height), m,
+                           (m / 12 * (b * b + c * c), m / 12 * (a * a + c * c), m / 12 * (a * a + b * b)),
+                           link_mass=g.link_mass,
+                           geom={"type": "box", "size": nums((a / 2, b / 2, c / 2)), "contype": "0",
+                                 "conaffinity": "0", "rgba": "0.8 0.5 0.2 1"})
     centre = np.array([0.0, 0.0, g.height])
     eqs = ET.SubElement(xml, "equality")
     for side in ("left", "right"):
@@ -177,8 +143,8 @@ def dual_arm_box_mjcf(geometry: DualArmGeometry | None = None, *, solref=(0.002,
         quat = np.empty(4)
         mujoco.mju_mat2Quat(quat, np.ascontiguousarray(R.T).ravel())
         ET.SubElement(eqs, "weld", {"name": f"{side}_grasp", "body1": f"{side}_tool0", "body2": "box",
-                                    "relpose": _nums(np.concatenate((rel, quat))), "solref": _nums(solref),
-                                    "solimp": _nums(solimp)})
+                                    "relpose": nums(np.concatenate((rel, quat))), "solref": nums(solref),
+                                    "solimp": nums(solimp)})
     return ET.tostring(xml, encoding="unicode")
 
 
@@ -218,7 +184,8 @@ class DualArmBox(PinocchioSystem):
             path.write_text(self.mjcf)
             model = pin.buildModelFromMJCF(str(path))
         super().__init__(model, loop_closures_from_mjcf(self.mjcf), compiled=compiled)
-        self.object_coordinates = np.array(DUAL_ARM_OBJECT)
+        self.object_coordinates = np.array([model.joints[model.getJointId(j)].idx_v for j in DUAL_ARM_TASK])
+        assert tuple(self.object_coordinates) == DUAL_ARM_OBJECT, "the object's joints moved in the tree"
         self.actuated = np.ones(self.n, dtype=bool)
         self.actuated[self.object_coordinates] = False
         self.posture = np.concatenate((DUAL_ARM_POSTURE, DUAL_ARM_POSTURE, np.zeros(6)))

@@ -135,7 +135,13 @@ def _check_solref(solref, solimp):
 
 @dataclass(frozen=True)
 class SphereObject:
-    """A fixed sphere (world body), frictionless contact.
+    """A sphere, fixed or moving at a constant velocity (Remark 2), frictionless contact.
+
+    A moving sphere is a body on a slide joint along ``velocity`` (and a hinge about the world z
+    axis through its centre when it spins) whose mass and inertia (:data:`DRIVEN_MASS`) make the
+    contact's push on it negligible (2 N moves it by 1e-5 mm in 10 s), gravity compensated; the
+    plant starts it at ``velocity`` (and ``spin``), so MuJoCo's contact sees the surface's true
+    velocity. Its joints come after the robot's and are not part of the plant's state.
 
     Parameters
     ----------
@@ -151,12 +157,19 @@ class SphereObject:
         clamps it otherwise, :class:`MujocoPlant` refuses).
     solimp : (dmin, dmax, width, midpoint, power)
         Impedance as a function of penetration; MuJoCo's default (0.9, 0.95, 0.001, 0.5, 2).
+    velocity : (3,)
+        The centre's velocity [m/s] (world): ``c(t) = center + velocity t`` from the plant's reset.
+    spin : float
+        Its angular velocity about the world z axis [rad/s] (no effect on a frictionless contact:
+        the surface does not change).
     """
 
     center: tuple = (0.0, 0.0, 0.0)
     radius: float = 0.125
     solref: tuple = (0.01, 1.0)
     solimp: tuple = (0.9, 0.95, 0.001, 0.5, 2.0)
+    velocity: tuple = (0.0, 0.0, 0.0)
+    spin: float = 0.0
 
     def __post_init__(self):
         c = np.asarray(self.center, float)
@@ -164,14 +177,46 @@ class SphereObject:
             raise ShapeError(f"center must be 3 finite numbers, got {self.center}")
         if not self.radius > 0:
             raise ValueError(f"radius must be positive, got {self.radius}")
+        u = np.asarray(self.velocity, float)
+        if u.shape != (3,) or not np.all(np.isfinite(u)):
+            raise ShapeError(f"velocity must be 3 finite numbers [m/s], got {self.velocity}")
+        if not np.isfinite(self.spin):
+            raise ValueError(f"spin must be a finite number [rad/s], got {self.spin}")
         _check_solref(self.solref, self.solimp)
 
+    @property
+    def driven(self) -> np.ndarray:
+        """The initial velocities of the sphere's joints: ``|velocity|`` along it, then ``spin``
+        (only those that move; empty for a fixed sphere)."""
+        speed = float(np.linalg.norm(self.velocity))
+        return np.array([x for x, on in ((speed, speed > 0.0), (float(self.spin), self.spin != 0.0)) if on])
+
     def add_to(self, spec, name: str = "object"):
-        g = spec.worldbody.add_geom()
+        speed = float(np.linalg.norm(self.velocity))
+        if speed > 0.0 or self.spin != 0.0:
+            body = spec.worldbody.add_body()
+            body.name = f"{name}_body"
+            body.pos = list(map(float, self.center))
+            body.mass = DRIVEN_MASS
+            body.inertia = [DRIVEN_MASS * self.radius ** 2] * 3
+            body.ipos, body.iquat = [0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]
+            body.explicitinertial = True
+            body.gravcomp = 1.0
+            if speed > 0.0:
+                j = body.add_joint()
+                j.name, j.type = f"{name}_slide", mujoco.mjtJoint.mjJNT_SLIDE
+                j.axis = list(map(float, np.asarray(self.velocity, float) / speed))
+            if self.spin != 0.0:
+                j = body.add_joint()
+                j.name, j.type, j.axis = f"{name}_spin", mujoco.mjtJoint.mjJNT_HINGE, [0.0, 0.0, 1.0]
+            g = body.add_geom()
+            g.density = 0.0
+        else:
+            g = spec.worldbody.add_geom()
+            g.pos = list(map(float, self.center))
         g.name = name
         g.type = mujoco.mjtGeom.mjGEOM_SPHERE
         g.size = [self.radius, 0.0, 0.0]
-        g.pos = list(map(float, self.center))
         g.condim, g.contype, g.conaffinity = 1, 2, 1
         g.solref, g.solimp = list(map(float, self.solref)), list(map(float, self.solimp))
         g.rgba = [0.6, 0.6, 0.8, 1.0]
@@ -244,10 +289,17 @@ class ContactReading(NamedTuple):
     n_contacts: int
 
 
+#: Mass [kg] (and inertia, times the radius squared [kg m^2]) of a driven body (a moving sphere).
+DRIVEN_MASS = 1e6
+
+
 class _MujocoEngine:
     """What every MuJoCo plant shares: the checks of its settings, the state, the step count of a
     control period, and stepping under held joint torques (``qfrc_applied``); ``model``, ``data``
-    and ``n`` are set by the subclass (with :meth:`_attach`)."""
+    and ``n`` are set by the subclass (with :meth:`_attach`). Driven joints (a moving sphere's,
+    :attr:`_driven` their initial velocities) come after the ``n`` joints of the state."""
+
+    _driven = np.zeros(0)
 
     @staticmethod
     def _check_timestep(timestep) -> float:
@@ -271,12 +323,21 @@ class _MujocoEngine:
         if m.nq != m.nv or not np.all(np.isin(m.jnt_type, kinds)):
             raise ValueError(f"{type(self).__name__} supports hinge and slide joints only (nq == nv)")
         self.model = m
-        self.n = self.nq = m.nv
+        self.n = self.nq = m.nv - self._driven.size
         damping = np.broadcast_to(np.asarray(joint_damping, float), (self.n,))
         if np.any(damping < 0) or not np.all(np.isfinite(damping)):
             raise ValueError(f"joint_damping must be finite and >= 0, got {joint_damping}")
-        m.dof_damping[:] = m.dof_damping + damping if add else damping
-        self.coordinate_names = tuple(m.joint(i).name for i in range(m.njnt))
+        m.dof_damping[:self.n] = m.dof_damping[:self.n] + damping if add else damping
+        self.coordinate_names = tuple(m.joint(i).name for i in range(self.n))
+
+    def _contact_force_on(self, i: int, geom: int) -> np.ndarray:
+        """The world force (3,) [N] that MuJoCo's contact ``i`` exerts on ``geom`` (one of its two
+        geoms). MuJoCo's contact frame has its first axis along the normal from geom1 to geom2 and
+        ``mj_contactForce`` gives the force geom1 exerts on geom2 in that frame."""
+        c = self.data.contact[i]
+        mujoco.mj_contactForce(self.model, self.data, i, self._f6)
+        F = c.frame.reshape(3, 3).T @ self._f6[:3]
+        return F if c.geom2 == geom else -F
 
     # -- state -------------------------------------------------------------------------
     def reset(self, q, v) -> None:
@@ -286,13 +347,15 @@ class _MujocoEngine:
         if q.ndim != 1 or v.ndim != 1:
             raise ShapeError(f"q and v must have shape ({self.n},), got {q.shape} and {v.shape}")
         mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[:] = q
-        self.data.qvel[:] = v
+        n = self.n
+        self.data.qpos[:n] = q
+        self.data.qvel[:n] = v
+        self.data.qvel[n:] = self._driven  # a moving sphere at its t = 0 place and velocity
         mujoco.mj_forward(self.model, self.data)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """Copies of (q, v)."""
-        return self.data.qpos.copy(), self.data.qvel.copy()
+        return self.data.qpos[:self.n].copy(), self.data.qvel[:self.n].copy()
 
     def steps_per_period(self, period: float) -> int:
         """MuJoCo steps in one control period; raises unless the period is a whole multiple."""
@@ -306,7 +369,7 @@ class _MujocoEngine:
     def advance(self, tau, steps: int) -> None:
         """Hold the joint torques ``tau`` over ``steps`` MuJoCo steps."""
         d = self.data
-        d.qfrc_applied[:] = tau
+        d.qfrc_applied[:self.n] = tau
         for _ in range(steps):
             mujoco.mj_step(self.model, d)
         mujoco.mj_forward(self.model, d)  # contact and forces at the new state, under the held torque
@@ -366,6 +429,7 @@ class MujocoPlant(_MujocoEngine):
             raise ValueError(f"sphere.solref timeconst {self.sphere.solref[0]} < 2 * timestep = {2 * timestep}: "
                              f"MuJoCo would clamp it; lower the timestep or raise the time constant")
         code = self._integrator(integrator)
+        self._driven = self.sphere.driven
         self.tool.add_to(spec)
         self.sphere.add_to(spec)
         spec.option.timestep = timestep
@@ -386,22 +450,15 @@ class MujocoPlant(_MujocoEngine):
         self._tool_geom = m.geom("tool").id
         self._object_geom = m.geom("object").id
         self._tool_body = m.body(self.tool.frame).id
-        self._jacp = np.zeros((3, self.n))
-        self._jacr = np.zeros((3, self.n))
+        self._jacp = np.zeros((3, m.nv))
+        self._jacr = np.zeros((3, m.nv))
         self._f6 = np.zeros(6)
-        from ..contact.constraints import FlatFingerOnSphere
-
-        self._monitor = FlatFingerOnSphere(self.sphere.center, self.sphere.radius)
+        self._object_body = m.geom_bodyid[self._object_geom]  # the world for a fixed sphere
         self._vel = np.zeros(6)
 
     # -- contact -----------------------------------------------------------------------
     def contact(self) -> ContactReading:
-        """The contact at the current state (after :meth:`reset` or :meth:`advance`).
-
-        MuJoCo's contact frame has its first axis along the normal from geom1 to geom2 and
-        ``mj_contactForce`` gives the force that geom1 exerts on geom2 in that frame; the
-        force on the tool is therefore ``+F`` when the tool is geom2 and ``-F`` otherwise.
-        """
+        """The contact at the current state (after :meth:`reset` or :meth:`advance`)."""
         m, d = self.model, self.data
         f = np.zeros(self.n)
         wrench = np.zeros(6)
@@ -412,24 +469,29 @@ class MujocoPlant(_MujocoEngine):
             pair = (c.geom1, c.geom2)
             if self._tool_geom not in pair or self._object_geom not in pair or c.efc_address < 0:
                 continue
-            mujoco.mj_contactForce(m, d, i, self._f6)
-            frame = c.frame.reshape(3, 3)
-            F = frame.T @ self._f6[:3]
-            if c.geom1 == self._tool_geom:
-                F = -F
+            F = self._contact_force_on(i, self._tool_geom)
             fn += float(self._f6[0])
             count += 1
             mujoco.mj_jac(m, d, self._jacp, self._jacr, c.pos, self._tool_body)
-            f += self._jacp.T @ F
+            f += self._jacp[:, :self.n].T @ F
             wrench[:3] += F
             r = c.pos - p_tool
             wrench[3:] += (r[1] * F[2] - r[2] * F[1], r[2] * F[0] - r[0] * F[2], r[0] * F[1] - r[1] * F[0])
-        # the gap H and dH/dt = A_b V: FlatFingerOnSphere's residual and body row at the tool pose
+        # the gap H and dH/dt = A_b V + (R^T u)_z: FlatFingerOnSphere's residual and body row at the
+        # tool pose, on the sphere where it is now (u its centre's velocity)
+        from ..contact.constraints import FlatFingerOnSphere
+
         R = d.xmat[self._tool_body].reshape(3, 3)
         mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, self._tool_body, self._vel, 1)  # (rot, lin), local
         V = np.concatenate((self._vel[3:], self._vel[:3]))  # conmech's twist order (v, omega)
-        gap = self._monitor.residual_at(R, p_tool)
-        return ContactReading(f, np.array([fn]), gap, self._monitor.rows_at(R, p_tool) @ V, wrench, count)
+        at = FlatFingerOnSphere(d.xpos[self._object_body] if self._driven.size else self.sphere.center,
+                                self.sphere.radius)
+        gap = at.residual_at(R, p_tool)
+        rate = at.rows_at(R, p_tool) @ V
+        if self._driven.size:
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, self._object_body, self._vel, 0)  # world
+            rate = rate + (R.T @ self._vel[3:])[2]
+        return ContactReading(f, np.array([fn]), gap, rate, wrench, count)
 
     def mjcf(self) -> str:
         """The plant's model (arm, tool, sphere, options) as MJCF text, e.g. to save it or to open
@@ -450,27 +512,38 @@ class MujocoPlant(_MujocoEngine):
                 "half_size": self.tool.half_size, "thickness": self.tool.thickness},
                 "sphere": {"center": list(map(float, self.sphere.center)), "radius": self.sphere.radius,
                            "solref": list(map(float, self.sphere.solref)),
-                           "solimp": list(map(float, self.sphere.solimp)), "condim": 1}}
+                           "solimp": list(map(float, self.sphere.solimp)), "condim": 1,
+                           "velocity": list(map(float, self.sphere.velocity)), "spin": float(self.sphere.spin)}}
+
+
+#: Farther than this [m] the gap of a contact pair is not computed (NaN).
+_FAR = 1e3
 
 
 class ConstraintReading(NamedTuple):
-    """The ``<connect>`` constraints of an :class:`MjcfPlant` at a sample.
+    """The constraints of an :class:`MjcfPlant` at a sample: its equalities, then its contact pairs.
 
     Attributes
     ----------
     force : ndarray (n,)
-        Their generalized force ``J_eq^T f_eq`` (conmech's ``A^T lam``).
+        Their generalized force ``J^T f`` (conmech's ``A^T lam``).
     lam : ndarray (k,)
-        Their forces ``f_eq`` (MuJoCo's ``efc_force`` of the equality rows: for a connect [N], the
-        multipliers of :class:`~conmech.backends.pinocchio.LoopConnect` up to MuJoCo's constraint
-        softness; for a weld, MuJoCo's six rows).
+        Their forces in conmech's conventions, up to MuJoCo's constraint softness: for a connect
+        MuJoCo's ``efc_force`` [N] (the multipliers of
+        :class:`~conmech.backends.pinocchio.LoopConnect`); for a weld the multipliers of
+        :class:`~conmech.backends.pinocchio.LoopWeld` — force [N] and torque [N m] in world axes at
+        ``body2``'s origin, converted from MuJoCo's rows through their generalized force; then per
+        contact pair the world force on its first geom [N].
     residual : ndarray (k,)
-        Their violations (``efc_pos``; a connect's ``p_1 - p_2`` [m], a weld's position and
-        rotation errors in MuJoCo's convention).
+        Their violations: ``efc_pos`` of the equalities (a connect's ``p_1 - p_2`` [m], a weld's
+        position and rotation errors in MuJoCo's convention), then per contact pair the segment
+        between the geoms' nearest points [m] (NaN beyond 1 km).
     residual_rate : ndarray (k,)
-        Their rates (``efc_vel``).
+        Their rates: ``efc_vel`` of the equalities, then per contact pair the relative velocity of
+        the first body's material point at the contact [m/s].
     n_contacts : int
-        Equality rows active (``k`` while every constraint holds).
+        Rows active: the equality rows, and 3 per contact pair in contact (``k`` while every
+        constraint holds).
     """
 
     force: np.ndarray
@@ -490,6 +563,14 @@ class MjcfPlant(_MujocoEngine):
     welds through the generalized force :attr:`ConstraintReading.force` (the same covector in
     both conventions).
 
+    Frictional contacts between pairs of geoms (``contact_pairs``, e.g. fingertips on an object)
+    are reported after the equalities, 3 rows each, as the point contacts of
+    :class:`~conmech.backends.pinocchio.LoopConnect` (``frame`` the first geom's body): ``lam`` the
+    world force MuJoCo's contacts of the pair exert on the first geom [N], ``residual`` the segment
+    between the geoms' nearest points ``p_1 - p_2`` (zero while touching; its length is the gap when
+    the contact is lost), ``residual_rate`` the velocity of the first body's material point at the
+    contact relative to the second's (its tangential part is the slip velocity).
+
     Parameters
     ----------
     mjcf : str or Path
@@ -501,14 +582,18 @@ class MjcfPlant(_MujocoEngine):
     joint_damping : float or array_like (n,)
         Viscous damping added to every joint's (the file's) [N m s/rad or N s/m] (unknown to the
         controller).
+    contact_pairs : sequence of (str, str), optional
+        Geom names whose contacts are constraints of the plant (3 rows each).
 
     Raises
     ------
     ValueError
-        For joints other than hinge/slide, or active equalities other than connect and weld.
+        For joints other than hinge/slide, active equalities other than connect and weld, or a geom
+        name the model does not have.
     """
 
-    def __init__(self, mjcf, *, timestep: float | None = None, integrator: str | None = None, joint_damping=0.0):
+    def __init__(self, mjcf, *, timestep: float | None = None, integrator: str | None = None, joint_damping=0.0,
+                 contact_pairs=()):
         _require()
         text = str(mjcf)
         m = (mujoco.MjModel.from_xml_string(text) if text.lstrip().startswith("<")
@@ -524,10 +609,39 @@ class MjcfPlant(_MujocoEngine):
         if bad:
             raise ValueError(f"equality {m.equality(bad[0]).name or bad[0]!r} is neither a connect nor a weld; "
                              f"MjcfPlant reports <connect> and <weld> loop closures only")
-        self.k = sum(rows[int(m.eq_type[i])] for i in active)
+        self.k_equality = sum(rows[int(m.eq_type[i])] for i in active)
+        weld = int(mujoco.mjtEq.mjEQ_WELD)
+        body = int(mujoco.mjtObj.mjOBJ_BODY)
+        site_based = [i for i in active if int(m.eq_type[i]) == weld and int(m.eq_objtype[i]) != body]
+        if site_based:
+            raise ValueError(f"weld {m.equality(site_based[0]).name or site_based[0]!r} is site-based; MjcfPlant "
+                             f"reports body-based welds (body1, body2) only")
+        # per active weld: its index, and its bodies (the multipliers are reported at body2's origin)
+        self._welds = {i: (int(m.eq_obj1id[i]), int(m.eq_obj2id[i])) for i in active if int(m.eq_type[i]) == weld}
+        geoms = {m.geom(i).name for i in range(m.ngeom)}
+        pairs = []
+        for pair in contact_pairs:
+            if len(pair) != 2 or any(g not in geoms for g in pair):
+                raise ValueError(f"contact pair {pair!r}: two geom names of the model are needed; geoms: "
+                                 f"{', '.join(sorted(g for g in geoms if g))}")
+            g1, g2 = m.geom(pair[0]).id, m.geom(pair[1]).id
+            if g1 == g2 or {g1, g2} in [set(p) for p in pairs]:
+                raise ValueError(f"contact pair {pair!r}: two different geoms, each pair once")
+            if not ((m.geom_contype[g1] & m.geom_conaffinity[g2]) or (m.geom_contype[g2] & m.geom_conaffinity[g1])):
+                raise ValueError(f"contact pair {pair!r}: MuJoCo never collides these geoms (contype/conaffinity); "
+                                 f"set their bits so that they touch")
+            if max(m.geom_condim[g1], m.geom_condim[g2]) > 3:
+                raise ValueError(f"contact pair {pair!r}: condim > 3 (torsional or rolling friction) is not reported "
+                                 f"as a 3-row point contact; give the geoms condim 1 or 3")
+            pairs.append((g1, g2))
+        self.contact_pairs = tuple(tuple(p) for p in contact_pairs)
+        self._pairs = pairs
+        self.k = self.k_equality + 3 * len(pairs)
         self.data = mujoco.MjData(m)
         self.timestep = float(m.opt.timestep)
         self._vec = np.zeros(self.n)
+        self._jac = (np.zeros((3, self.n)), np.zeros((3, self.n)), np.zeros((3, self.n)), np.zeros((3, self.n)))
+        self._f6, self._fromto = np.zeros(6), np.zeros(6)
 
     def acceleration(self, q, v, tau) -> np.ndarray:
         """MuJoCo's constrained joint acceleration ``qacc`` (n,) at ``(q, v)`` under the joint
@@ -538,7 +652,8 @@ class MjcfPlant(_MujocoEngine):
         return self.data.qacc.copy()
 
     def contact(self) -> ConstraintReading:
-        """The equality rows at the current state (after :meth:`reset` or :meth:`advance`)."""
+        """The equality rows and the contact pairs at the current state (after :meth:`reset` or
+        :meth:`advance`)."""
         m, d = self.model, self.data
         eq = np.flatnonzero(d.efc_type[: d.nefc] == int(mujoco.mjtConstraint.mjCNSTR_EQUALITY))
         f = np.zeros(d.nefc)
@@ -546,11 +661,67 @@ class MjcfPlant(_MujocoEngine):
         mujoco.mj_mulJacTVec(m, d, self._vec, f)
         lam, res, rate = (np.full(self.k, np.nan) for _ in range(3))
         lam[: eq.size], res[: eq.size], rate[: eq.size] = d.efc_force[eq], d.efc_pos[eq], d.efc_vel[eq]
-        return ConstraintReading(self._vec.copy(), lam, res, rate, int(eq.size))
+        ids = d.efc_id[eq]
+        for w, bodies in self._welds.items():
+            rows = np.flatnonzero(ids == w)
+            if rows.size:
+                lam[rows] = self._weld_multipliers(eq[rows], *bodies)
+        force, active = self._vec.copy(), int(eq.size)
+        for j, (g1, g2) in enumerate(self._pairs):
+            r = slice(self.k_equality + 3 * j, self.k_equality + 3 * j + 3)
+            F1, touching = self._pair_force(g1, g2, force)
+            active += 3 * touching
+            lam[r] = F1
+            if mujoco.mj_geomDistance(m, d, g1, g2, _FAR, self._fromto) < _FAR:  # else: NaN (farther than _FAR)
+                p1, p2 = self._fromto[:3], self._fromto[3:]
+                res[r] = p1 - p2
+                rate[r] = self._point_velocity(m.geom_bodyid[g1], p1) - self._point_velocity(m.geom_bodyid[g2], p1)
+        return ConstraintReading(force, lam, res, rate, active)
+
+    def _weld_multipliers(self, efc_rows, b1: int, b2: int) -> np.ndarray:
+        """A weld's multipliers in the convention of :class:`~conmech.backends.pinocchio.LoopWeld`:
+        the force [N] and torque [N m] (world axes, at ``body2``'s origin) of the least-squares
+        solution of ``A_w^T lam = J_w^T f_w``, ``A_w`` the rows of ``body1``'s velocity relative to
+        ``body2``'s at that point (the weld's generalized force lies in their span)."""
+        m, d = self.model, self.data
+        f = np.zeros(d.nefc)
+        f[efc_rows] = d.efc_force[efc_rows]
+        gen = np.zeros(self.n)
+        mujoco.mj_mulJacTVec(m, d, gen, f)
+        jp1, jr1, jp2, jr2 = self._jac
+        p = d.xpos[b2]
+        mujoco.mj_jac(m, d, jp1, jr1, p, b1)
+        mujoco.mj_jac(m, d, jp2, jr2, p, b2)
+        Aw = np.vstack((jp1 - jp2, jr1 - jr2))
+        return np.linalg.lstsq(Aw.T, gen, rcond=None)[0]
+
+    def _point_velocity(self, body: int, p) -> np.ndarray:
+        jp, jr = self._jac[0], self._jac[1]
+        mujoco.mj_jac(self.model, self.data, jp, jr, p, body)
+        return jp @ self.data.qvel
+
+    def _pair_force(self, g1: int, g2: int, force: np.ndarray) -> tuple[np.ndarray, bool]:
+        """The world force MuJoCo's contacts between geoms ``g1`` and ``g2`` exert on ``g1``, and
+        whether there are any; their generalized force is added to ``force`` (n,)."""
+        m, d = self.model, self.data
+        F1, touching = np.zeros(3), False
+        jp1, jr1, jp2, jr2 = self._jac
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if {c.geom1, c.geom2} != {g1, g2} or c.efc_address < 0:
+                continue
+            touching = True
+            on1 = self._contact_force_on(i, g1)
+            F1 += on1
+            mujoco.mj_jac(m, d, jp1, jr1, c.pos, m.geom_bodyid[g1])
+            mujoco.mj_jac(m, d, jp2, jr2, c.pos, m.geom_bodyid[g2])
+            force += jp1.T @ on1 - jp2.T @ on1
+        return F1, touching
 
     def describe(self) -> dict:
         m = self.model
         return {"engine": f"MuJoCo {mujoco.__version__}", "timestep": self.timestep,
                 "integrator": mujoco.mjtIntegrator(m.opt.integrator).name, "joint_damping": m.dof_damping.tolist(),
                 "equalities": [{"name": m.equality(i).name, "solref": m.eq_solref[i].tolist(),
-                                "solimp": m.eq_solimp[i].tolist()} for i in range(m.neq)]}
+                                "solimp": m.eq_solimp[i].tolist()} for i in range(m.neq)],
+                "contact_pairs": [list(p) for p in self.contact_pairs]}

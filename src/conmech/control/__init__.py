@@ -1,6 +1,7 @@
 """Control laws: the unified hybrid controllers, references and comparison baselines."""
 
 from .baselines import ComputedTorqueController, RaibertCraigController
+from .grasp import FrictionCones, GraspController, grasp_matrices
 from .hybrid import ControlStep, ForceIntegrator, HybridPositionForceController, as_gain, wrap_error
 from .operational_space import LinearTask, OperationalSpaceController
 from .redundant import (
@@ -34,6 +35,9 @@ __all__ = [
     "ComputedTorqueController",
     "RaibertCraigController",
     "OperationalSpaceController",
+    "GraspController",
+    "FrictionCones",
+    "grasp_matrices",
     "LinearTask",
     "Reference",
     "ReferenceSample",

@@ -44,6 +44,7 @@ its first ``r`` reflectors span ``range A_p`` and the others give ``E``; no Gram
 
 from __future__ import annotations
 
+import inspect
 import math
 import warnings
 from dataclasses import dataclass
@@ -55,15 +56,34 @@ from ..compile import kernel
 from ..dynamics.chart import Chart
 from ..dynamics.constrained import force_coordinates_kernel
 from ..dynamics.system import ConstrainedSystem
-from ..errors import ActuatorSingularityError, ActuatorSingularityWarning, ShapeError
-from ..linalg import RANK_DEFICIENT, as_matrix, as_vector, default_rcond, qr_factor, reflect, workspace
+from ..errors import (
+    ActuatorSingularityError,
+    ActuatorSingularityWarning,
+    FrictionConeError,
+    FrictionConeWarning,
+    NonFiniteError,
+    ShapeError,
+)
+from ..linalg import RANK_DEFICIENT, as_matrix, as_vector, check_rcond, qr_factor, reflect, workspace
 from .hybrid import as_gain, check_dimensions, measured_lambda, period_array, tracking_errors
 from .interface import Measurement, actuated_indices, check_chart_on_manifold, own_views, require_scleronomic
 from .laws import LawData, evaluate_sample, sample_kernel, tracking_accel
 from .reference import as_reference
 
-__all__ = ["GraspMatrices", "grasp_matrices", "internal_force_basis", "grasp_law", "split_forces",
-           "friction_cone_margins", "GraspController"]
+__all__ = ["GraspMatrices", "grasp_matrices", "internal_force_basis", "grasp_law", "grasp_step", "split_forces",
+           "friction_cone_margins", "FrictionCones", "GraspController"]
+
+
+def _takes_configuration(f) -> bool:
+    """Whether ``f`` is called as ``f(t, q)``: it has two required positional parameters, or
+    ``*args`` (parameters with defaults, e.g. ``lambda t, c=c: c``, are left alone)."""
+    try:
+        params = inspect.signature(f).parameters.values()
+    except (TypeError, ValueError):  # a builtin without a signature: called as f(t)
+        return False
+    if any(p.kind is p.VAR_POSITIONAL for p in params):
+        return True
+    return sum(p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD) and p.default is p.empty for p in params) >= 2
 
 
 @kernel
@@ -92,14 +112,20 @@ def internal_force_basis(Ap, rcond, Y, R, piv, htau, E):
 
 
 @kernel
-def grasp_law(M, h, A, a, act, pas, lam_d, lam_meas, integral, KI, dt, rcond, tau_a, lam, newint, E, info):
+def grasp_law(M, h, A, a, act, pas, lam_d, lam_target, lam_meas, integral, KI, dt, rcond, tau_a, lam, lam_int, newint,
+              E, info):
     """The manipulation law on validated data (see the module notes).
 
     ``F = M a + h``; ``lam = lam_0 + E E^T lam_c`` with ``A_p^T lam_0 = F_p`` (minimal norm) and
-    ``lam_c = E E^T (lam_d - K_I newint)``, ``newint = integral + E E^T (lam_meas - lam_d) dt``;
-    ``tau_a = F_a - A_a^T lam``. ``act`` and ``pas`` are the actuated and passive coordinates,
-    ``KI`` (k, k); ``E`` (k, k) receives :func:`internal_force_basis`. ``info`` receives
-    ``(rank A_p, |A_p^T lam - F_p|, dim ker A_p^T, |F_p|)``.
+    ``lam_c = E E^T (lam_d - K_I newint)``, ``newint = integral + E E^T (lam_meas - lam_target) dt``
+    (``lam_target`` the internal force the held command asked for: ``lam_d``, or more after a
+    friction-cone squeeze);
+    ``tau_a = F_a - A_a^T lam``; ``lam_int`` receives the internal part ``E E^T lam_c``. ``act`` and
+    ``pas`` are the actuated and passive coordinates, ``KI`` (k, k); ``E`` (k, k) receives
+    :func:`internal_force_basis`. ``info`` (5,) receives ``(rank A_p, |A_p^T lam - F_p|,
+    dim ker A_p^T, |F_p|, |R_ll| / |R_00|)``, the last the conditioning of the pivoted QR of
+    ``A_p`` over all ``l = n_p`` object coordinates (0 when ``k < n_p``; at most ``rcond`` when
+    ``A_p`` has lost rank): the manipulating forces grow as its inverse.
     """
     n = M.shape[0]
     k = A.shape[0]
@@ -129,7 +155,7 @@ def grasp_law(M, h, A, a, act, pas, lam_d, lam_meas, integral, KI, dt, rcond, ta
     # the internal part: E E^T of the desired force and of the integral of the measured error
     w = np.empty(k)
     for i in range(k):
-        w[i] = (lam_meas[i] - lam_d[i]) * dt
+        w[i] = (lam_meas[i] - lam_target[i]) * dt
     _project(E, ni, w)
     for i in range(k):
         newint[i] = integral[i] + w[i]
@@ -141,6 +167,7 @@ def grasp_law(M, h, A, a, act, pas, lam_d, lam_meas, integral, KI, dt, rcond, ta
         c[i] = s
     _project(E, ni, c)
     for i in range(k):
+        lam_int[i] = c[i]
         lam[i] = y[i] + c[i]
     res, fp = 0.0, 0.0
     for j in range(npas):
@@ -158,11 +185,17 @@ def grasp_law(M, h, A, a, act, pas, lam_d, lam_meas, integral, KI, dt, rcond, ta
     info[1] = math.sqrt(res)
     info[2] = ni
     info[3] = math.sqrt(fp)
+    if npas == 0:
+        info[4] = 1.0
+    elif k < npas or R[0, 0] == 0.0:
+        info[4] = 0.0
+    else:  # the whole diagonal: a rank below n_p shows as a ratio at most rcond
+        info[4] = abs(R[npas - 1, npas - 1]) / abs(R[0, 0])
 
 
 @kernel
-def grasp_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, act, pas, k, f_meas, lam_d, integral, KI, dt, rcond,
-               tau_a, lam, newint, E, e, ed, phi, lam_meas, info):
+def grasp_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, act, pas, k, f_meas, lam_d, lam_target, integral, KI, dt,
+               rcond, tau_a, lam, lam_int, newint, E, e, ed, phi, lam_meas, info):
     """One sample of :class:`GraspController` from the placeholder ``model_and_chart`` of
     :mod:`conmech.control.laws` (through :func:`conmech.control.laws.evaluate_sample`): the pose
     servo (:func:`conmech.control.laws.tracking_accel`), ``a = J a_phi + Jdot phidot``, the measured
@@ -183,7 +216,8 @@ def grasp_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, act, pas, k, f_me
         a[i] = s
     if force_coordinates_kernel(A, f_meas, rcond, workspace(n, k), lam_meas) < k:
         return RANK_DEFICIENT
-    grasp_law(M, h, A, a, act, pas, lam_d, lam_meas, integral, KI, dt, rcond, tau_a, lam, newint, E, info)
+    grasp_law(M, h, A, a, act, pas, lam_d, lam_target, lam_meas, integral, KI, dt, rcond, tau_a, lam, lam_int, newint,
+              E, info)
     return 0
 
 
@@ -257,9 +291,9 @@ def grasp_matrices(A, object_coordinates, *, rcond: float | None = None) -> Gras
     """
     A = as_matrix(A, "A")
     k, n = A.shape
-    obj = actuated_indices(object_coordinates, n)
+    obj = actuated_indices(object_coordinates, n, "object_coordinates")
     hand = np.setdiff1d(np.arange(n), obj)
-    rc = default_rcond(n, k) if rcond is None else float(rcond)
+    rc = check_rcond(rcond, n, k)
     E, r = _basis(A[:, obj], rc)
     return GraspMatrices(G=-A[:, obj].T.copy(), J_h=A[:, hand].copy(), internal=E, rank=r,
                          object_coordinates=obj, hand_coordinates=hand)
@@ -298,12 +332,97 @@ def friction_cone_margins(forces, normals, mu) -> np.ndarray:
     if np.any(length <= 0.0):
         raise ValueError(f"normals must be non-zero vectors, got {nrm.tolist()}")
     nrm = nrm / length[:, None]
-    mu = np.broadcast_to(np.asarray(mu, float), (f.shape[0],))
+    mu = np.asarray(mu, float)
+    if mu.ndim > 1 or (mu.ndim == 1 and mu.shape != (f.shape[0],)):
+        raise ShapeError(f"mu must be a number or one per contact, shape ({f.shape[0]},); got shape {mu.shape}")
+    mu = np.broadcast_to(mu, (f.shape[0],))
     if np.any(~np.isfinite(mu)) or np.any(mu < 0.0):
         raise ValueError(f"mu must be finite and >= 0, got {np.asarray(mu).tolist()}")
     fn = np.einsum("ij,ij->i", f, nrm)
     ft = np.linalg.norm(f - fn[:, None] * nrm, axis=1)
     return mu * fn - ft
+
+
+@dataclass(frozen=True)
+class FrictionCones:
+    """Point contacts among a grasp's constraint rows whose forces must stay inside Coulomb cones.
+
+    Parameters
+    ----------
+    normals : callable ``q -> (c, 3)``
+        The object's inward unit normals at the contacts, world axes, at a configuration.
+    mu : float or sequence of c floats
+        Friction coefficients.
+    rows : sequence of int, optional
+        The first of each contact's 3 rows (a hand-minus-object
+        :class:`~conmech.backends.pinocchio.LoopConnect`: the force on the object is ``-lam``);
+        default ``0, 3, 6, ...``.
+    min_margin : float
+        The margin ``mu f_n - |f_t|`` [N] every contact must keep.
+    """
+
+    normals: Any
+    mu: Any
+    rows: tuple | None = None
+    min_margin: float = 0.0
+
+    def __post_init__(self):
+        if not callable(self.normals):
+            raise TypeError(f"FrictionCones.normals must be a function q -> (c, 3), got {self.normals!r}")
+        if not (math.isfinite(self.min_margin) and self.min_margin >= 0.0):
+            raise ValueError(f"FrictionCones.min_margin must be >= 0 [N], got {self.min_margin}")
+        mu = np.asarray(self.mu, float)
+        if mu.ndim > 1 or mu.size == 0 or not np.all(np.isfinite(mu)) or np.any(mu < 0.0):
+            raise ValueError(f"FrictionCones.mu must be a finite number >= 0 or one per contact, got {self.mu!r}")
+        object.__setattr__(self, "mu", float(mu) if mu.ndim == 0 else tuple(mu.tolist()))
+        if self.rows is not None:
+            first = np.asarray(self.rows)
+            if first.ndim != 1 or first.size == 0 or not np.issubdtype(first.dtype, np.integer):
+                raise ValueError(f"FrictionCones.rows must be the first row (an int) of each contact, got "
+                                 f"{self.rows!r}")
+            srt = np.sort(first)
+            if srt[0] < 0 or np.any(np.diff(srt) < 3):
+                raise ValueError(f"FrictionCones.rows must be non-negative and 3 apart (a contact has 3 rows), got "
+                                 f"{first.tolist()}")
+            object.__setattr__(self, "rows", tuple(int(r) for r in first))
+
+    def slots(self, k: int, c: int) -> np.ndarray:
+        """The rows (c, 3) of the contacts' forces among ``k`` constraint rows."""
+        if c < 1:
+            raise ValueError("FrictionCones.normals(q) gave no contact; give one normal per point contact")
+        first = np.arange(0, 3 * c, 3) if self.rows is None else np.asarray(self.rows, np.int64)
+        if first.shape != (c,) or first.max() + 3 > k:
+            raise ValueError(f"FrictionCones.rows must give {c} contacts' first rows within the {k} constraint rows, "
+                             f"got {None if self.rows is None else list(self.rows)}")
+        return first[:, None] + np.arange(3)[None, :]
+
+    def margins(self, q, lam, normals=None) -> np.ndarray:
+        """``mu f_n - |f_t|`` (c,) [N] of the forces ``f = -lam`` on the object at ``q`` (``normals``
+        (c, 3): ``self.normals(q)`` when already evaluated)."""
+        n = np.asarray(self.normals(q) if normals is None else normals, float)
+        return friction_cone_margins(-np.asarray(lam, float)[self.slots(lam.shape[0], n.shape[0])], n, self.mu)
+
+
+def _least_squeeze(cones: FrictionCones, q, lam, direction, s_max: float) -> float | None:
+    """The least ``s`` in ``[0, s_max]`` with every margin of ``lam + s direction`` at least
+    ``cones.min_margin`` (each margin is concave in ``s``: a grid of 33 points, then bisection to
+    1e-9 of ``s_max``), or None when no such ``s`` exists on the grid."""
+    normals = np.asarray(cones.normals(q), float)
+
+    def ok(s):
+        return cones.margins(q, lam + s * direction, normals).min() >= cones.min_margin
+
+    grid = np.linspace(0.0, s_max, 33)
+    hit = next((i for i, s in enumerate(grid) if ok(s)), None)
+    if hit is None:
+        return None
+    if hit == 0:
+        return 0.0
+    lo, hi = grid[hit - 1], grid[hit]
+    while hi - lo > 1e-9 * s_max:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if ok(mid) else (mid, hi)
+    return float(hi)
 
 
 class GraspController:
@@ -321,8 +440,9 @@ class GraspController:
         Pose servo gains (eq. 22), SPD.
     reference : Reference
         ``phi_d(t)`` with two derivatives.
-    internal_force : array_like (k,) or callable ``t -> (k,)``
-        ``lam_d``: the wanted multipliers; only their internal part ``E E^T lam_d`` is used.
+    internal_force : array_like (k,), callable ``t -> (k,)`` or ``(t, q) -> (k,)``
+        ``lam_d``: the wanted multipliers; only their internal part ``E E^T lam_d`` is used (a
+        function of ``q`` too, e.g. a squeeze along normals that turn with the object).
     KI : scalar, (k,) or (k, k)
         Integral gain on the measured internal-force error [1/s] (0: none).
     actuated : array_like of bool (n,) or sequence of int, optional
@@ -332,12 +452,30 @@ class GraspController:
         ``(A A^T)^{-1} A f`` of the sensed generalized force.
     singular_tol : float
         Largest ``|A_p^T lam - F_p| / max(1, |F_p|)`` accepted: above it the contacts cannot produce
-        the object's commanded motion (``A_p`` rank-deficient: the object moves in a direction
-        the grasp does not hold).
+        the object's commanded motion (``A_p`` of numerical rank below the object's coordinates:
+        the object moves in a direction the grasp does not hold).
+    conditioning_tol : float
+        Smallest ``|R_rr| / |R_00|`` of the pivoted QR of ``A_p`` accepted (signal
+        ``grasp_conditioning``): below it the grasp holds the object only weakly in some direction
+        and the manipulating forces, hence the torques, grow as its inverse.
     on_singular : {"raise", "warn"}
+        What either test does when it fails: raise
+        :class:`~conmech.errors.ActuatorSingularityError`, or warn once
+        (:class:`~conmech.errors.ActuatorSingularityWarning`) and go on.
     compiled : bool
         Run a whole sample as one kernel (:func:`grasp_step`) where the model and the chart have
         kernel forms (default); False: the same kernels called one by one.
+    cones : FrictionCones, optional
+        Point contacts whose commanded forces must stay inside their friction cones; their margins
+        are the signal ``cone_margin`` [N].
+    on_cone : {"squeeze", "warn", "raise"}
+        When a commanded force leaves its cone (margin below ``cones.min_margin``): ``"squeeze"``
+        adds the least multiple ``s`` (up to ``max_squeeze``) of the internal command that brings
+        every contact back (signal ``squeeze``; a :class:`~conmech.errors.FrictionConeWarning` when
+        none does), ``"warn"`` warns once per excursion, ``"raise"`` raises
+        :class:`~conmech.errors.FrictionConeError`.
+    max_squeeze : float
+        The largest ``s`` of ``"squeeze"``.
 
     Attributes
     ----------
@@ -347,7 +485,8 @@ class GraspController:
 
     def __init__(self, model: ConstrainedSystem, chart: Chart, Kp, Kv, reference, *, internal_force, KI=0.0,
                  actuated=None, ideal_force_sensor: bool = False, singular_tol: float = 1e-8,
-                 on_singular: str = "raise", compiled: bool = True):
+                 conditioning_tol: float = 1e-8, on_singular: str = "raise", compiled: bool = True,
+                 cones: FrictionCones | None = None, on_cone: str = "squeeze", max_squeeze: float = 10.0):
         if not model.is_holonomic:
             raise ValueError("GraspController needs holonomic contact constraints (a grasp, point contacts)")
         require_scleronomic(model, chart, "GraspController")
@@ -364,13 +503,31 @@ class GraspController:
         self.KI = as_gain(KI, k, "KI", allow_zero=True)
         self.reference = as_reference(reference, self.m, "reference")
         check_chart_on_manifold(model, chart, self.reference)
-        self._const = None if callable(internal_force) else as_vector(internal_force, "internal_force", k).copy()
-        self._lam_d = internal_force if callable(internal_force) else (lambda t, c=self._const: c)
-        got = np.asarray(self._lam_d(0.0), float)
+        if callable(internal_force):
+            self._lam_d = (internal_force if _takes_configuration(internal_force)
+                           else (lambda t, q, f=internal_force: f(t)))
+        else:
+            const = as_vector(internal_force, "internal_force", k).copy()
+            self._lam_d = lambda t, q, c=const: c
+        q0 = np.asarray(chart.psi(self.reference(0.0).pos), float)
+        got = np.asarray(self._lam_d(0.0, q0), float)
         if got.shape != (k,):
-            raise ShapeError(f"internal_force(t) must have shape ({k},) (one per constraint row), got {got.shape}")
+            raise ShapeError(f"internal_force must give shape ({k},) (one per constraint row), got {got.shape}")
+        if on_cone not in ("squeeze", "warn", "raise"):
+            raise ValueError(f"on_cone must be 'squeeze', 'warn' or 'raise', got {on_cone!r}")
+        if not (math.isfinite(max_squeeze) and max_squeeze > 0.0):
+            raise ValueError(f"max_squeeze must be a positive number, got {max_squeeze}")
+        if cones is not None:
+            c = np.asarray(cones.normals(q0), float)
+            if c.ndim != 2 or c.shape[1] != 3:
+                raise ShapeError(f"cones.normals(q) must have shape (c, 3), got {c.shape}")
+            cones.margins(q0, np.zeros(k), c)  # rows within the k rows, one mu per contact
+        self.cones, self.on_cone, self.max_squeeze = cones, on_cone, float(max_squeeze)
         if not (0.0 < singular_tol < 1.0):
             raise ValueError(f"singular_tol must lie in (0, 1), got {singular_tol}")
+        if not (0.0 <= conditioning_tol < 1.0):
+            raise ValueError(f"conditioning_tol must lie in [0, 1), got {conditioning_tol}")
+        self.conditioning_tol = float(conditioning_tol)
         if on_singular not in ("raise", "warn"):
             raise ValueError(f"on_singular must be 'raise' or 'warn', got {on_singular!r}")
         self.ideal_force_sensor = bool(ideal_force_sensor)
@@ -390,21 +547,52 @@ class GraspController:
         return self._fast is not None
 
     def reset(self) -> None:
+        """Forget the integral of the internal-force error, the last sample time and the warnings
+        (before a new run)."""
         self.last: dict[str, Any] = {}
         self.integral = np.zeros(self.model.k)
         self._t_last: float | None = None
-        self._warned = False
+        self._warned: set[str] = set()
+        self._cone_warned = False
+        self._extra = np.zeros(self.model.k)
         self._model, self._chart = own_views(self.model, self.chart)
 
     def __call__(self, t: float, q, v, measurement: Measurement) -> np.ndarray:
+        """The joint torques (n,) at time ``t`` [s] and state ``(q, v)`` from the sensed
+        generalized constraint force ``measurement.force`` (n,); zero on the object's coordinates.
+
+        Raises
+        ------
+        ValueError
+            When ``t`` is earlier than the previous sample's (call :meth:`reset` between runs).
+        ShapeError, NonFiniteError
+            When ``internal_force`` gives a wrong shape or non-finite values at ``t``, or the
+            measured force has the wrong shape or is not finite.
+        ActuatorSingularityError, FrictionConeError
+            As ``on_singular`` and ``on_cone``.
+        """
         q = np.ascontiguousarray(q, dtype=float)
         v = np.ascontiguousarray(v, dtype=float)
         n, k, m = self.model.n, self.model.k, self.m
+        if self._t_last is not None and t < self._t_last:
+            raise ValueError(f"t = {t!r} s is earlier than the previous sample's {self._t_last!r} s; call reset() "
+                             f"before a new run")
         ref = self.reference(t)
-        lam_d = np.ascontiguousarray(self._lam_d(t), dtype=float)
+        lam_d = np.ascontiguousarray(self._lam_d(t, q), dtype=float)
+        if lam_d.shape != (k,):
+            raise ShapeError(f"internal_force at t = {t:.6g} s must have shape ({k},), got {lam_d.shape}")
+        if not np.all(np.isfinite(lam_d)):
+            raise NonFiniteError(f"internal_force at t = {t:.6g} s is not finite: {lam_d.tolist()}")
+        f_meas = np.ascontiguousarray(measurement.force, dtype=float)
+        if f_meas.shape != (n,):
+            raise ShapeError(f"measurement.force must have shape ({n},) (the generalized constraint force), "
+                             f"got {f_meas.shape}")
+        if not np.all(np.isfinite(f_meas)):
+            raise NonFiniteError(f"measurement.force at t = {t:.6g} s is not finite; check the force sensor")
         dt = 0.0 if self._t_last is None else t - self._t_last
-        tau_a, lam, newint = np.empty(self._act.size), np.empty(k), np.empty(k)
-        E, info = np.empty((k, k)), np.empty(4)
+        lam_target = lam_d + self._extra  # what the held command asked for (with the last squeeze)
+        tau_a, lam, lam_int, newint = np.empty(self._act.size), np.empty(k), np.empty(k), np.empty(k)
+        E, info = np.empty((k, k)), np.empty(5)
         ideal = self.ideal_force_sensor and measurement.lam_plant is not None
         st = -1
         if self._fast is not None and not ideal and q.shape == (self.model.nq,) and v.shape == (n,):
@@ -412,8 +600,8 @@ class GraspController:
             e, edot, phi, lam_meas = np.empty(m), np.empty(m), np.empty(m), np.empty(k)
             pos, vel, acc = (np.ascontiguousarray(x, dtype=float) for x in (ref.pos, ref.vel, ref.acc))
             st = kern(q, v, mp, cp, pos, vel, acc, self._per, self.Kp, self.Kv, self._act, self._pas, k,
-                      np.ascontiguousarray(measurement.force, dtype=float), lam_d, self.integral, self.KI, dt,
-                      self.law.rcond, tau_a, lam, newint, E, e, edot, phi, lam_meas, info)
+                      f_meas, lam_d, lam_target, self.integral, self.KI, dt,
+                      self.law.rcond, tau_a, lam, lam_int, newint, E, e, edot, phi, lam_meas, info)
         if st != 0:  # per call (no kernel form, or a problem the per-call path names)
             cs = self._chart.evaluate(q, v)
             e, edot, acc = tracking_errors(cs.phi, cs.phidot, ref, self._per, self.Kp, self.Kv)
@@ -422,36 +610,94 @@ class GraspController:
             lam_meas = np.ascontiguousarray(measured_lambda(measurement, A, self.ideal_force_sensor, self.law),
                                             dtype=float)
             grasp_law(np.ascontiguousarray(tm.M), np.ascontiguousarray(tm.C + tm.N), A,
-                      np.ascontiguousarray(cs.J @ acc + cs.jdot_phidot), self._act, self._pas, lam_d, lam_meas,
-                      self.integral, self.KI, dt, self.law.rcond, tau_a, lam, newint, E, info)
+                      np.ascontiguousarray(cs.J @ acc + cs.jdot_phidot), self._act, self._pas, lam_d, lam_target,
+                      lam_meas,
+                      self.integral, self.KI, dt, self.law.rcond, tau_a, lam, lam_int, newint, E, info)
             phi = cs.phi
         rel = info[1] / max(1.0, info[3])
+        msg, which = None, ""
         if rel > self.singular_tol:
             msg = (f"at t = {t:.4g} s the contacts cannot produce the object's commanded motion: "
                    f"|A_p^T lam - F_p| = {info[1]:.3e} (rank A_p = {int(info[0])} of {self._pas.size} object "
                    f"coordinates); the grasp does not hold the object in every direction")
-            if self.on_singular == "raise":
-                raise ActuatorSingularityError(msg + "; add contacts or constraints, or pass on_singular='warn'")
-            if not self._warned:
-                warnings.warn(msg, ActuatorSingularityWarning, stacklevel=2)
-                self._warned = True
-        self.integral, self._t_last = newint, t
+            which = "singular"
+        elif info[4] < self.conditioning_tol:
+            msg = (f"at t = {t:.4g} s the grasp is near-singular: |R_rr| / |R_00| = {info[4]:.3e} of A_p "
+                   f"< conditioning_tol = {self.conditioning_tol:g}; the manipulating forces and torques grow as "
+                   f"its inverse")
+            which = "conditioning"
+        if msg is not None and self.on_singular == "raise":
+            raise ActuatorSingularityError(msg + "; add contacts or constraints, or pass on_singular='warn'")
+        cone, extra = self._cones(t, q, tau_a, lam, lam_int) if self.cones is not None else ({}, 0.0 * lam)
+        # after every check: a refused sample leaves no trace
+        if msg is not None and which not in self._warned:
+            warnings.warn(msg, ActuatorSingularityWarning, stacklevel=2)
+            self._warned.add(which)
+        if cone.get("_warn"):
+            warnings.warn(cone.pop("_warn"), FrictionConeWarning, stacklevel=2)
+            self._cone_warned = True
+        self.integral, self._t_last, self._extra = newint, t, extra
         E = E[:, :int(info[2])]
         lam_int_meas = E @ (E.T @ lam_meas)
-        lam_int_d = E @ (E.T @ lam_d)
+        lam_int_d = E @ (E.T @ lam_d) + extra  # with the squeeze: what this command asks for
         tau = np.zeros(n)
         tau[self._act] = tau_a
         self.last = {"phi": phi, "phi_d": np.asarray(ref.pos, float), "e": e, "edot": edot, "tau_a": tau_a,
                      "lam_cmd": lam, "lam_int": lam_int_meas, "lam_int_d": lam_int_d,
                      "lam_int_error": lam_int_meas - lam_int_d, "internal_dim": float(info[2]),
-                     "passive_residual": float(info[1])}
+                     "passive_residual": float(info[1]), "grasp_conditioning": float(info[4]), **cone}
         return tau
 
+    def _cones(self, t, q, tau_a, lam, lam_int) -> tuple[dict, np.ndarray]:
+        """The friction-cone check of the commanded forces (``on_cone``); ``tau_a`` and ``lam`` are
+        updated in place by a squeeze. Returns the signals ``cone_margin`` and ``squeeze`` (with
+        ``_warn``, a warning to give once the sample is accepted) and the internal force the squeeze
+        added (k,)."""
+        cones, s, out = self.cones, 0.0, {}
+        margins = cones.margins(q, lam)
+        if margins.min() < cones.min_margin:
+            worst = int(np.argmin(margins))
+            msg = (f"at t = {t:.4g} s the commanded force of contact {worst} leaves its friction cone: margin "
+                   f"{margins[worst]:.3g} N < {cones.min_margin:g} N")
+            found = None
+            if self.on_cone == "squeeze" and np.any(lam_int != 0.0):
+                found = _least_squeeze(cones, q, lam, lam_int, self.max_squeeze)
+            if found is not None:
+                s = found
+                lam += s * lam_int
+                # A at q once more: the compiled sample does not return it (a squeeze is the exception)
+                A = np.asarray(self._model.constraint_jacobian(q), float)
+                tau_a -= s * (A[:, self._act].T @ lam_int)
+                margins = cones.margins(q, lam)
+                self._cone_warned = False
+            elif self.on_cone == "raise":
+                raise FrictionConeError(msg + "; raise the internal force (a firmer squeeze) or change the grasp")
+            elif not self._cone_warned:
+                extra = (f"; no squeeze up to {self.max_squeeze:g} times the internal command brings it back"
+                         if self.on_cone == "squeeze" else "")
+                out["_warn"] = msg + extra
+        else:
+            self._cone_warned = False
+        out.update(cone_margin=margins, squeeze=s)
+        return out, s * lam_int
+
     def signals(self) -> dict[str, np.ndarray]:
+        """The last sample's signals: ``phi``, ``phi_d``, ``e``, ``edot`` (the pose, its reference
+        and errors), ``tau_a`` (actuated torques), ``lam_cmd`` (the commanded multipliers),
+        ``lam_int``, ``lam_int_d``, ``lam_int_error`` (measured and desired internal forces, [N] or
+        [N m] as the rows), ``internal_dim``, ``passive_residual``, ``grasp_conditioning`` and, with
+        ``cones``, ``cone_margin`` [N] and ``squeeze``."""
         return self.last
 
     def describe(self) -> dict[str, Any]:
+        """The controller's settings (for a run's record)."""
         return {"type": "grasp: object pose tracking (eq. 22) with internal-force regulation in ker G",
                 "Kp": self.Kp.tolist(), "Kv": self.Kv.tolist(), "KI": self.KI.tolist(),
                 "actuated": self.actuated.tolist(), "ideal_force_sensor": self.ideal_force_sensor,
+                "singular_tol": self.singular_tol, "conditioning_tol": self.conditioning_tol,
+                "on_singular": self.on_singular,
+                "cones": None if self.cones is None else {"mu": np.asarray(self.cones.mu, float).tolist(),
+                                                          "min_margin": self.cones.min_margin,
+                                                          "on_cone": self.on_cone,
+                                                          "max_squeeze": self.max_squeeze},
                 "compiled_sample": self._fast is not None}

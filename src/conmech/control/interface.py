@@ -56,20 +56,21 @@ SIGNAL_ROLES: dict[str, str] = {
 }
 
 
-def actuated_indices(actuated, n: int) -> np.ndarray:
-    """The actuated coordinates as sorted indices, from a boolean mask (n,) or a list of indices."""
+def actuated_indices(actuated, n: int, name: str = "actuated") -> np.ndarray:
+    """A set of coordinates as sorted indices, from a boolean mask (n,) or a list of indices
+    (default: all); ``name`` is the argument the errors name."""
     if actuated is None:
         return np.arange(n)
     a = np.asarray(actuated)
     if a.dtype == bool:
         if a.shape != (n,):
-            raise ShapeError(f"actuated as a boolean mask must have shape ({n},), got {a.shape}")
+            raise ShapeError(f"{name} as a boolean mask must have shape ({n},), got {a.shape}")
         return np.flatnonzero(a)
     if a.ndim != 1 or not np.issubdtype(a.dtype, np.integer):
-        raise ValueError(f"actuated must be a boolean mask of shape ({n},) or a list of coordinate indices, got "
+        raise ValueError(f"{name} must be a boolean mask of shape ({n},) or a list of coordinate indices, got "
                          f"{actuated!r}")
     if a.size and (a.min() < 0 or a.max() >= n or np.unique(a).size != a.size):
-        raise ValueError(f"actuated must list distinct coordinates in [0, {n}), got {a.tolist()}")
+        raise ValueError(f"{name} must list distinct coordinates in [0, {n}), got {a.tolist()}")
     return np.sort(a.astype(np.int64))
 
 

@@ -38,7 +38,8 @@ from .plotting import figure, save, semilog_violation
 #: follows eq. 22 up to the zero-order hold (2 % of its initial value at a 1 ms period,
 #: proportional to the period) and the plant's internal
 #: force stays within 1 % of the 30 N squeeze after the transient; on MuJoCo within 5 %; the
-#: internal forces do no work on the box; MuJoCo's accelerations equal eq. 4 up to its weld softness.
+#: logged internal forces do no work on the box (``G E E^T lam = 0``: a check of the factorization, not a
+#: measurement); MuJoCo's accelerations equal eq. 4 up to its weld softness.
 TARGETS = {"constraint_violation_max": ("<=", 1e-10), "eq22_relative_deviation": ("<=", 2e-2),
            "position_error_final": ("<=", 1e-4), "internal_force_error_rms_after_transient": ("<=", 0.3),
            "mujoco_internal_force_error_rms_after_transient": ("<=", 1.5),

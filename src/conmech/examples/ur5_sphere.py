@@ -19,7 +19,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..scenario import Scenario, builtin, from_settings
+from ..scenario import Scenario, builtin, from_settings, shipped_keys
 from ..scenario.build import Built, build, make_controller, make_reference, simulate_scenario, sphere_constraint
 from .base import BASELINES, ExampleOutput, baseline_kinds, controller_table, declare, eq22_deviation, register
 from .plotting import figure, save
@@ -267,6 +267,31 @@ def run_ur5(sc: Scenario, progress: bool = False) -> ExampleOutput:
         sc, res, b.plant.model, "ur5-sphere: hybrid position/force control"))
 
 
+#: The MuJoCo run of ``ur5-moving-sphere`` (the plant of ``ur5-sphere-mujoco``, the sphere a driven
+#: body of :class:`conmech.backends.mujoco.SphereObject`): its step [s], contact ``solref`` [s, -], the
+#: sphere's spin about the world z axis [rad/s] and the chart's gap tolerance on the soft contact [m].
+MOVING_MUJOCO = {"plant.timestep": 5e-4, "plant.solref": [0.01, 1.0], "plant.sphere_spin": 0.5,
+                 "task.gap_tolerance": 2e-3}
+
+
+def moving_mujoco_scenario(sc: Scenario, settings: dict | None = None) -> Scenario:
+    """``ur5-moving-sphere``'s scenario with MuJoCo as the plant (:data:`MOVING_MUJOCO`, updated
+    with ``settings``)."""
+    allowed = {**shipped_keys(sc.to_dict()), "plant.kind": "str", "plant.timestep": "float",
+               "plant.solref": "vector", "plant.sphere_spin": "float"}
+    chosen = {**MOVING_MUJOCO, **(settings or {})}
+    return sc.with_overrides(["plant.kind=mujoco"] + [f"{k}={v!r}" for k, v in chosen.items()], allowed=allowed)
+
+
+def _chart_difference(chart, a, b) -> np.ndarray:
+    """``|a - b|`` per sample (N,) of chart coordinates (N, m), periodic ones wrapped."""
+    d = np.asarray(a, float) - np.asarray(b, float)
+    for i, per in enumerate(chart.period or ()):
+        if per is not None:
+            d[:, i] = (d[:, i] + 0.5 * per) % per - 0.5 * per
+    return np.abs(d).max(axis=1)
+
+
 def _plot_moving(runs, metrics, out):
     res = runs["main"]
     sc = scenario_of(metrics)
@@ -274,6 +299,25 @@ def _plot_moving(runs, metrics, out):
     c0, u = sc.array("constraints[0].center"), sc.array("constraints[0].velocity")
     files = [_response_figure(res, b.chart, "eta on the moving sphere (dotted: eta_d)",
                               out / "ur5_moving_sphere_response.png")]
+    if "mujoco" in runs:
+        mj = runs["mujoco"]
+        fig, ax = figure(1, 3, figsize=(16, 3.8))
+        ax[0, 0].plot(res.t, res.lam[:, 0], label="conmech's plant")
+        ax[0, 0].plot(mj.t, mj.lam[:, 0], label="MuJoCo")
+        ax[0, 0].plot(res.t, res.signals["lam_d"][:, 0], "--", label="lambda_d")
+        ax[0, 0].set_title("normal force on the moving sphere")
+        ax[0, 0].set_ylabel("lambda [N]")
+        ax[0, 1].semilogy(mj.t, np.maximum(_chart_difference(b.chart, mj.signals["phi"], res.signals["phi"]),
+                                           1e-12))
+        ax[0, 1].set_title("MuJoCo minus conmech's plant: max |eta difference|")
+        ax[0, 1].set_ylabel("[rad, m]")
+        ax[0, 2].plot(mj.t, 1e6 * np.maximum(-mj.signals["plant_residual"][:, 0], 0.0))
+        ax[0, 2].set_title("MuJoCo: penetration of the soft contact")
+        ax[0, 2].set_ylabel("depth [um]")
+        for a in ax[0]:
+            a.set_xlabel("t [s]")
+        ax[0, 0].legend(fontsize=7)
+        files.append(save(fig, out / "ur5_moving_sphere_mujoco.png"))
     fig, ax = figure(1, 1, figsize=(6, 4))
     tool = tool_points(b.model.model, res.q)
     centre = c0[None, :] + res.t[:, None] * u[None, :]
@@ -300,15 +344,41 @@ def run_moving(sc: Scenario, progress: bool = False) -> ExampleOutput:
     gains, taking model and chart at each sample's time, pressing 2 N; conmech's plant on
     Pinocchio's kinematics. Reported: the constraint residuals ``|H|`` and ``|A v + a|``, the
     deviation from eq. 22, the force error. The settings are in ``ur5-moving-sphere.toml``
-    (``conmech show ur5-moving-sphere``). Needs the 'pinocchio' extra.
+    (``conmech show ur5-moving-sphere``).
+
+    The same controller then runs on MuJoCo (run ``mujoco``, :data:`MOVING_MUJOCO`): the plant of
+    ``ur5-sphere-mujoco`` (frictionless soft contact), the sphere a driven body travelling at the
+    same velocity and spinning at 0.5 rad/s about the vertical. Reported beside: its normal-force
+    error after the transient (``t >= duration / 2``; target 5 % of lambda_d), contact losses,
+    penetration, and how far its contact coordinates stay from those on conmech's plant. Needs the
+    'pinocchio' and 'mujoco' extras.
     """
     res = simulate_scenario(sc, progress=progress, description="ur5-moving-sphere")
+    mj_sc = moving_mujoco_scenario(sc)
+    mj_b = build(mj_sc)
+    mj = simulate_scenario(mj_sc, mj_b, progress=progress, description="ur5-moving-sphere (MuJoCo)")
     metrics = res.metrics()
     metrics["eq22_max_deviation"], metrics["eq22_relative_deviation"] = eq22_deviation(sc, res)
+    half = mj.t >= 0.5 * float(sc["duration"])
+    fe = mj.lam[:, 0] - mj.signals["lam_d"][:, 0]
+    contact = (mj.signals["plant_contacts"] > 0) & (mj.lam[:, 0] > 0)
+    gap = mj.signals["plant_residual"][:, 0]
+    metrics.update({
+        "mujoco_force_error_rms_after_transient": float(np.sqrt(np.mean(fe[half] ** 2))),
+        "mujoco_contact_loss_events": int(np.sum(contact[:-1] & ~contact[1:])),
+        "mujoco_penetration_max": float(max(0.0, -gap.min())),
+        "plants_eta_difference_max": float(_chart_difference(mj_b.chart, mj.signals["phi"],
+                                                             res.signals["phi"]).max()),
+        "mujoco_real_time_factor": mj.metrics()["real_time_factor"]})
     metrics["settings"] = sc.to_dict()
     declare(metrics, constraint="m", position="rad, m", force="N",
-            extra={"eq22_max_deviation": "rad, m", "eq22_relative_deviation": "-"},
+            extra={"eq22_max_deviation": "rad, m", "eq22_relative_deviation": "-",
+                   "mujoco_force_error_rms_after_transient": "N", "mujoco_contact_loss_events": "-",
+                   "mujoco_penetration_max": "m", "plants_eta_difference_max": "rad, m",
+                   "mujoco_real_time_factor": "-"},
             targets={"constraint_violation_max": ("<=", 1e-10), "velocity_violation_max": ("<=", 1e-9),
-                     "eq22_relative_deviation": ("<=", 2e-2)})
-    return ExampleOutput({"main": res}, metrics)  # no replay yet: the scene's sphere is fixed
+                     "eq22_relative_deviation": ("<=", 2e-2),
+                     "mujoco_force_error_rms_after_transient": ("<=", 0.05 * lam_d_of(sc)),
+                     "mujoco_contact_loss_events": ("<=", 0), "plants_eta_difference_max": ("<=", 1e-3)})
+    return ExampleOutput({"main": res, "mujoco": mj}, metrics)  # no replay yet: the scene's sphere is fixed
 

@@ -604,12 +604,12 @@ def _plant(sc: Scenario, model, params: dict, system_maker):
         if "system.robot" not in sc or s is None:
             raise sc.fail("plant.kind", "= 'mujoco' needs system.robot and a flat-tool-on-sphere constraint")
         i, center, radius = s
-        if f"constraints[{i}].velocity" in sc:
-            raise sc.fail(f"constraints[{i}].velocity", "(a moving sphere) is not supported by the MuJoCo plant yet; "
-                                                        "use plant.kind = 'conmech'")
         solref = tuple(sc.get("plant.solref", (0.01, 1.0)))
+        sphere = SphereObject(center, radius, solref=solref,
+                              velocity=tuple(sc.array(f"constraints[{i}].velocity", (0.0, 0.0, 0.0))),
+                              spin=float(sc.get("plant.sphere_spin", 0.0)))
         return MujocoPlant(sc["system.robot"], FlatTool(sc.get("plant.tool_frame", sc[f"constraints[{i}].frame"])),
-                           SphereObject(center, radius, solref=solref), timestep=float(sc.get("plant.timestep", 5e-4)),
+                           sphere, timestep=float(sc.get("plant.timestep", 5e-4)),
                            joint_damping=float(sc.get("plant.joint_damping", 0.0)),
                            mass_scale=float(sc.get("plant.mass_scale", 1.0)))
     scale = sc.get("plant.mass_scale")

@@ -215,6 +215,8 @@ SCHEMA: tuple[Key, ...] = (
     _k("plant.solref", "vector", "MuJoCo: contact `solref` (time constant [s], damping ratio).", "", ">0"),
     _k("plant.joint_damping", "float", "MuJoCo: joint damping unknown to the controller.", "N m s/rad", ">=0"),
     _k("plant.tool_frame", "str", "MuJoCo: the frame holding the flat tool box."),
+    _k("plant.sphere_spin", "float", "MuJoCo: the sphere spins about the world z axis through its centre at this "
+       "rate (no load on a frictionless contact: the surface does not change).", "rad/s"),
     _k("plant.mass_scale", "float", "Robots: the plant's link masses and inertias times this (conmech's plant or "
        "MuJoCo's), the controller keeping the URDF's: a heavier or lighter real robot.", "", ">0"),
     # mismatch
@@ -623,7 +625,7 @@ def _check_combinations(data: Mapping, where: _Where) -> None:
         raise _fail(where, "simulation.projection_tol", f"is used only with stabilization = 'projection' (the "
                                                         f"file has {sim.get('stabilization')!r})")
     engine = plant.get("kind", "conmech") == "mujoco"
-    for key in ("timestep", "solref", "joint_damping", "tool_frame"):
+    for key in ("timestep", "solref", "joint_damping", "tool_frame", "sphere_spin"):
         if key in plant and not engine:
             raise _fail(where, f"plant.{key}", "is a MuJoCo setting: it needs plant.kind = 'mujoco'")
     if engine and "plant_parameters" in data.get("mismatch", {}) and any(k in sys_ for k in ("robot", "urdf")):

@@ -1,0 +1,233 @@
+"""Three 3-DOF fingers holding a ball with frictional point contacts (the paper's third class,
+Section II).
+
+The hand is the URDF shipped with conmech (``backends/data/three_finger_hand.urdf``: a fixed palm,
+three fingers at 120 degrees, each a yaw joint at its base and two flexion joints, round
+fingertips); the ball is a rigid body on six joints (:func:`conmech.backends.mjcf.add_body_on_six_joints`)
+above the palm. One MJCF description (MuJoCo's importer of the URDF, then the ball) is read by
+Pinocchio (the tree) and MuJoCo; MuJoCo's fingertip and ball geoms touch with Coulomb friction
+(``condim = 3``, elliptic cones, friction coefficient ``mu``).
+
+conmech models each fingertip contact as a point contact with friction that sticks: the
+fingertip's material point at the contact and the ball's coincide — a
+:class:`~conmech.backends.pinocchio.LoopConnect` of 3 rows (fingertip minus ball), the
+multipliers the world force on the fingertip, minus that on the ball. The contacts are placed at
+polar angle ``contact_polar`` below the ball's equator, under each finger. So ``n = 15``
+coordinates (the fingers' 9 joints, then the ball's 6), ``k = 9`` contact rows, ``m = 6`` degrees of
+freedom (the ball's pose) and 9 actuators: the internal forces ``ker G`` have dimension 3 — the
+squeezes between the fingers. A squeeze of ``f_n`` newtons along each inward normal is
+``lam_i = f_n d_i`` (``d_i`` the outward normal at contact ``i``); the friction cones ask
+``mu f_n >= |f_t|`` of the force ``f = -lam_i`` on the ball (:func:`conmech.control.grasp.friction_cone_margins`).
+
+At a grasped state MuJoCo's accelerations and contact forces under the same torques agree with
+eq. 4 of this model up to MuJoCo's contact softness (the tests check it). Over a motion they part:
+MuJoCo's contacts let the fingertips roll on the ball, which the sticking model does not — the
+contact points drift on both (about the fingertip radius times the relative rotation) while
+conmech's anchors stay, and the squeeze commanded at the anchors leaks into the ball's motion. A
+closed loop on MuJoCo that rotates the ball needs a rolling sphere–sphere contact (a holonomic
+normal row and nonholonomic tangential rows at the current contact point), which this module does
+not provide.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .mjcf import SIX_JOINTS, add_body_on_six_joints, num, nums
+from .pinocchio import LoopConnect, PinocchioSystem, pin
+
+__all__ = ["HAND_URDF", "HandGeometry", "ThreeFingerGrasp", "three_finger_mjcf", "BALL_TASK", "BALL_OBJECT",
+           "FINGER_LENGTHS"]
+
+#: The hand's URDF file (shipped with conmech).
+HAND_URDF = Path(__file__).parent / "data" / "three_finger_hand.urdf"
+#: The ball's joints, the chart coordinates of its pose (offsets from its nominal pose [m], [rad]).
+BALL_TASK = tuple(f"ball_{s}" for s in SIX_JOINTS)
+#: Indices in ``q`` (and ``v``) of the ball's joints (the passive coordinates).
+BALL_OBJECT = tuple(range(9, 15))
+#: The URDF's finger dimensions [m]: base radius on the palm, knuckle height, proximal and distal
+#: link lengths.
+FINGER_LENGTHS = {"base_radius": 0.075, "knuckle": 0.02, "proximal": 0.06, "distal": 0.05}
+
+
+@dataclass(frozen=True)
+class HandGeometry:
+    """The ball and its contacts [m, kg, rad].
+
+    Attributes
+    ----------
+    ball_radius, ball_mass : float
+    height : float
+        Height of the ball's centre above the palm at its nominal pose.
+    tip_radius : float
+        Radius of the round fingertips (centred on the URDF's ``f?_tip`` frames).
+    contact_polar : float
+        Angle of the contacts below the ball's equator.
+    mu : float
+        Coulomb friction coefficient of MuJoCo's fingertip–ball contacts.
+    link_mass : float
+        Mass of the small bodies between the ball's joints.
+    """
+
+    ball_radius: float = 0.035
+    ball_mass: float = 0.1
+    height: float = 0.1
+    tip_radius: float = 0.012
+    contact_polar: float = math.radians(15.0)
+    mu: float = 0.8
+    link_mass: float = 1e-3
+
+    def __post_init__(self):
+        for name in ("ball_radius", "ball_mass", "height", "tip_radius", "link_mass"):
+            x = getattr(self, name)
+            if not (math.isfinite(x) and x > 0.0):
+                raise ValueError(f"HandGeometry.{name} must be positive and finite, got {x}")
+        if not (math.isfinite(self.mu) and self.mu >= 0.0):
+            raise ValueError(f"HandGeometry.mu must be finite and >= 0, got {self.mu}")
+        if not (0.0 <= self.contact_polar < math.pi / 2):
+            raise ValueError(f"HandGeometry.contact_polar must lie in [0, pi/2) rad, got {self.contact_polar}")
+
+    def directions(self) -> np.ndarray:
+        """``d_i`` (3, 3): the outward unit normals of the ball at the contacts (rows), world axes."""
+        out = np.empty((3, 3))
+        for i in range(3):
+            a = math.pi / 2 + 2 * math.pi * i / 3  # the URDF's finger azimuths
+            u = np.array([math.cos(a), math.sin(a), 0.0])
+            out[i] = math.cos(self.contact_polar) * u - math.sin(self.contact_polar) * np.array([0.0, 0.0, 1.0])
+        return out
+
+    def finger_angles(self) -> np.ndarray:
+        """The grasp posture (9,): each finger's (yaw, mcp, pip) with its fingertip's centre at
+        ``(ball_radius + tip_radius) d_i`` from the ball's centre (two-link inverse kinematics in the
+        finger's plane, the elbow bent toward the palm's axis).
+
+        Raises
+        ------
+        ValueError
+            If a fingertip cannot reach its contact.
+        """
+        L = FINGER_LENGTHS
+        L1, L2 = L["proximal"], L["distal"]
+        s = self.ball_radius + self.tip_radius
+        X = L["base_radius"] - s * math.cos(self.contact_polar)  # toward the axis
+        Z = self.height - s * math.sin(self.contact_polar) - L["knuckle"]
+        c2 = (X * X + Z * Z - L1 * L1 - L2 * L2) / (2 * L1 * L2)
+        if not -1.0 < c2 < 1.0:
+            raise ValueError(f"the fingertips cannot reach a ball of radius {self.ball_radius} m at height "
+                             f"{self.height} m (cos(pip) = {c2:.3g})")
+        t2 = math.acos(c2)
+        t1 = math.atan2(X, Z) - math.atan2(L2 * math.sin(t2), L1 + L2 * math.cos(t2))
+        return np.tile([0.0, t1, t2], 3)
+
+
+def three_finger_mjcf(geometry: HandGeometry | None = None, *, solref=(0.004, 1.0),
+                      solimp=(0.95, 0.99, 0.001, 0.5, 2.0), timestep: float = 0.0005) -> str:
+    """The hand and the ball as MJCF text, with round fingertips that touch the ball only.
+
+    Parameters
+    ----------
+    geometry : HandGeometry, optional
+    solref, solimp
+        MuJoCo's softness of the fingertip–ball contacts.
+    timestep : float
+        MuJoCo's step [s] (its RK4 integrator; elliptic friction cones).
+    """
+    from .mujoco import mjspec_from_urdf
+
+    g = geometry or HandGeometry()
+    xml = ET.fromstring(mjspec_from_urdf(HAND_URDF).to_xml())
+    xml.set("model", "three_finger_grasp")
+    world = xml.find("worldbody")
+    palm = world.find("body")
+    root = ET.Element("body", {"name": "base"})  # one root body: Pinocchio reads the first only
+    world.remove(palm)
+    root.append(palm)
+    world.append(root)
+    ET.SubElement(xml, "option", {"timestep": num(timestep), "integrator": "RK4", "cone": "elliptic",
+                                  "gravity": "0 0 -9.81"})
+    contact = {"condim": "3", "friction": f"{num(g.mu)} 0 0", "solref": nums(solref), "solimp": nums(solimp),
+               "margin": "1e-06"}
+    for i in range(3):
+        tip = next(b for b in xml.iter("body") if b.get("name") == f"f{i + 1}_tip")
+        ET.SubElement(tip, "geom", {"name": f"f{i + 1}_tip_geom", "type": "sphere", "size": num(g.tip_radius),
+                                    "contype": "1", "conaffinity": "2", **contact, "rgba": "0.3 0.3 0.8 1"})
+    I = 0.4 * g.ball_mass * g.ball_radius ** 2
+    add_body_on_six_joints(root, "ball", (0.0, 0.0, g.height), g.ball_mass, (I, I, I),
+                           link_mass=g.link_mass,
+                           geom={"name": "ball_geom", "type": "sphere", "size": num(g.ball_radius), "contype": "2",
+                                 "conaffinity": "1", **contact, "rgba": "0.8 0.4 0.2 1"})
+    return ET.tostring(xml, encoding="unicode")
+
+
+class ThreeFingerGrasp(PinocchioSystem):
+    """The hand and ball of :func:`three_finger_mjcf` as a constrained system: Pinocchio's tree of
+    the MJCF text with the three sticking point contacts (:class:`~conmech.backends.pinocchio.LoopConnect`,
+    fingertip minus ball, at the grasp of :meth:`HandGeometry.finger_angles`).
+
+    Parameters
+    ----------
+    geometry : HandGeometry, optional
+    mjcf_options : dict, optional
+        Keyword arguments of :func:`three_finger_mjcf` (MuJoCo's contact softness and step).
+    compiled : bool
+        As :class:`~conmech.backends.pinocchio.PinocchioSystem`.
+
+    Attributes
+    ----------
+    geometry : HandGeometry
+    mjcf : str
+        The model's MJCF text (e.g. for :class:`~conmech.backends.mujoco.MjcfPlant` with
+        :attr:`contact_pairs`).
+    contact_pairs : tuple of (str, str)
+        The fingertip and ball geoms of each contact, in the order of the constraint rows.
+    actuated : ndarray of bool (15,)
+        The fingers' joints.
+    object_coordinates : ndarray of int (6,)
+        The ball's joints (:data:`BALL_OBJECT`).
+    posture : ndarray (15,)
+        The grasp (:meth:`HandGeometry.finger_angles`), the ball at its nominal pose.
+    """
+
+    def __init__(self, geometry: HandGeometry | None = None, *, mjcf_options: dict | None = None,
+                 compiled: bool = True):
+        self.geometry = g = geometry or HandGeometry()
+        self.mjcf = three_finger_mjcf(g, **(mjcf_options or {}))
+        with tempfile.TemporaryDirectory() as tmp:  # Pinocchio's MJCF parser reads files
+            path = Path(tmp) / "three_finger_grasp.xml"
+            path.write_text(self.mjcf)
+            model = pin.buildModelFromMJCF(str(path))
+        self.posture = np.concatenate((g.finger_angles(), np.zeros(6)))
+        d = model.createData()
+        pin.framesForwardKinematics(model, d, self.posture)
+        ball = d.oMf[model.getFrameId("ball")]
+        contacts = []
+        for i, di in enumerate(g.directions()):
+            tip = d.oMf[model.getFrameId(f"f{i + 1}_tip")]
+            p = tip.translation - g.tip_radius * di  # the contact: r from the fingertip's centre toward the ball
+            contacts.append(LoopConnect(f"f{i + 1}_tip", "ball", tip.actInv(p), ball.actInv(p)))
+        super().__init__(model, contacts, compiled=compiled)
+        self.contact_pairs = tuple((f"f{i + 1}_tip_geom", "ball_geom") for i in range(3))
+        self.object_coordinates = np.array([model.joints[model.getJointId(j)].idx_v for j in BALL_TASK])
+        assert tuple(self.object_coordinates) == BALL_OBJECT, "the object's joints moved in the tree"
+        self.actuated = np.ones(self.n, dtype=bool)
+        self.actuated[self.object_coordinates] = False
+
+    def ball_rotation(self, q) -> np.ndarray:
+        """The ball's rotation ``R_z(yaw) R_y(pitch) R_x(roll)`` (3, 3) at ``q``."""
+        yaw, pitch, roll = np.asarray(q, float)[list(BALL_OBJECT[3:])]
+        return pin.rpy.rpyToMatrix(roll, pitch, yaw)
+
+    def contact_normals(self, q) -> np.ndarray:
+        """The ball's inward unit normals at the (sticking) contacts (3, 3), world axes, at ``q``."""
+        return -(self.ball_rotation(q) @ self.geometry.directions().T).T
+
+    def squeeze(self, q, newtons: float) -> np.ndarray:
+        """The multipliers (9,) of a squeeze of ``newtons`` along each inward normal at ``q``
+        (``lam_i = f_n d_i``: the ball gets ``-lam_i``)."""
+        return -float(newtons) * self.contact_normals(q).ravel()
