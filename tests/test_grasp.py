@@ -488,48 +488,132 @@ def test_dual_arm_box_example_meets_its_targets(tmp_path):
 
 
 # -- the three-finger hand (the shipped URDF) on Pinocchio and MuJoCo -------------------------------
-def test_three_finger_hand_contacts_agree_with_mujoco_at_a_grasp():
-    """The shipped hand holds the ball by three sticking point contacts: k = 9, 3 internal forces.
-    Under the torques of a grasp controller (a squeeze, the ball starting to turn about z) MuJoCo's
-    contact pairs report conmech's multipliers (force on the fingertip, world axes) and the same
-    generalized force, and the ball's acceleration of eq. 4 — up to the contact softness: closer
-    at impedance 0.999 than at 0.99."""
+def test_rolling_spheres_rows_against_finite_differences():
+    """RollingSpheres on the hand: along a motion with the ball's velocity and acceleration
+    arbitrary and the fingers' from the contact rows (A v = 0, A a + b = 0), d/dt (A v) = 0 by
+    central differences (the bias is right; without it the rate is of the size of |b|), and the
+    sticking model of the same grasp has the same rows there."""
     pytest.importorskip("pinocchio")
     pytest.importorskip("mujoco")
-    from conmech.backends.frame_chart import FrameTaskChart
-    from conmech.backends.mujoco import MjcfPlant
-    from conmech.backends.three_finger import BALL_TASK, ThreeFingerGrasp
-    from conmech.control.grasp import FrictionCones, GraspController
-    from conmech.control.interface import Measurement
-    from conmech.control.reference import FunctionReference
+    import pinocchio as pin
 
-    w = 2 * np.pi
-    ref = FunctionReference(lambda t: np.array([0, 0, 0, 0.3 * (1 - np.cos(w * t)), 0, 0]),
-                            lambda t: np.array([0, 0, 0, 0.3 * w * np.sin(w * t), 0, 0]),
-                            lambda t: np.array([0, 0, 0, 0.3 * w * w * np.cos(w * t), 0, 0]))
-    errors = {}
-    for d in (0.99, 0.999):
-        s = ThreeFingerGrasp(mjcf_options=dict(solimp=(d, d, 0.001, 0.5, 2.0)))
-        q, v = s.posture, np.zeros(s.n)
-        if d == 0.99:
-            assert s.k == 9 and np.abs(s.constraint_residual(q)).max() < 1e-15
-            g = grasp_matrices(s.constraint_jacobian(q), s.object_coordinates)
-            assert g.internal.shape == (9, 3) and np.abs(g.G @ g.internal).max() < 1e-12
-            ch = FrameTaskChart(s, BALL_TASK, seed=s.posture)
-            ctrl = GraspController(s, ch, 400.0, 40.0, ref, internal_force=lambda t, q, s=s: s.squeeze(q, 3.0),
-                                   cones=FrictionCones(s.contact_normals, s.geometry.mu, min_margin=0.05),
-                                   compiled=False)
-            tau = ctrl(0.0, q, v, Measurement(0.0, np.zeros(s.n)))
-            assert np.all(ctrl.signals()["cone_margin"] > 1.0) and ctrl.signals()["squeeze"] == 0.0
-            fd = s.forward_dynamics(q, v, tau)
-            assert abs(fd.qdd[12] - 0.3 * w * w) < 1e-9  # the commanded yaw acceleration, eq. 22
-        plant = MjcfPlant(s.mjcf, contact_pairs=s.contact_pairs)
-        assert plant.k == 9
-        qacc = plant.acceleration(q, v, tau)
-        c = plant.contact()
-        assert c.n_contacts == 9 and np.abs(c.residual).max() < 1e-8
-        A = s.constraint_jacobian(q)
-        assert np.abs(A.T @ c.lam - c.force).max() < 1e-7 * np.abs(c.force).max()
-        errors[d] = (np.abs(c.lam - fd.lam).max() / np.abs(fd.lam).max(), np.abs(qacc[9:] - fd.qdd[9:]).max())
-    assert errors[0.99][0] < 0.03 and errors[0.999][0] < 1e-3 and errors[0.99][0] > 10 * errors[0.999][0]
-    assert errors[0.999][1] < 1e-2 * 0.3 * w * w
+    from conmech.backends.three_finger import ThreeFingerGrasp
+
+    s = ThreeFingerGrasp()
+    assert s.k == 9 and s.n_holonomic == 0 and not s.is_holonomic
+    q = s.posture.copy()
+    rng = np.random.default_rng(0)
+    A = s.constraint_jacobian(q)
+    act, pas = np.flatnonzero(s.actuated), s.object_coordinates
+    vb = 0.2 * rng.normal(size=6)
+    v = np.zeros(s.n)
+    v[pas], v[act] = vb, np.linalg.solve(A[:, act], -A[:, pas] @ vb)
+    tm = s.terms(q, v)
+    ab = rng.normal(size=6)
+
+    def accel(b):
+        a = np.zeros(s.n)
+        a[pas], a[act] = ab, np.linalg.solve(tm.A[:, act], -tm.A[:, pas] @ ab - b)
+        return a
+
+    def rate(a, h=1e-5):
+        def Av(t):
+            qt = pin.integrate(s.model, q, v * t + 0.5 * a * t * t)
+            return s.constraint_jacobian(qt) @ (v + a * t)
+        return np.abs((Av(h) - Av(-h)) / (2 * h)).max()
+
+    assert np.abs(tm.b).max() > 0.1
+    assert rate(accel(tm.b)) < 1e-7 and rate(accel(0.0 * tm.b)) > 0.5 * np.abs(tm.b).max()
+    stick = ThreeFingerGrasp(contact="sticking")
+    assert np.abs(stick.constraint_jacobian(q) - A).max() < 1e-7  # at the grasp the points coincide (IK to 4e-9 m)
+    data = s.kinematics(q, np.zeros(s.n))
+    assert max(abs(c.gap(data)) for c in s.constraints) < 1e-8
+    # away from the grasp (gaps of millimetres), any v and a: A a + b = d/dt (A v), every term of b at work
+    q1 = q + 0.05 * rng.normal(size=s.n)
+    v1, a1 = rng.normal(size=s.n), rng.normal(size=s.n)
+    t1 = s.terms(q1, v1)
+
+    def Av(t):
+        return s.constraint_jacobian(pin.integrate(s.model, q1, v1 * t + 0.5 * a1 * t * t)) @ (v1 + a1 * t)
+
+    fd = (Av(1e-5) - Av(-1e-5)) / 2e-5
+    assert np.abs(fd - (t1.A @ a1 + t1.b)).max() < 1e-6 * max(1.0, np.abs(fd).max())
+
+
+def test_rolling_spheres_refusals():
+    pytest.importorskip("pinocchio")
+    pytest.importorskip("mujoco")
+    from conmech.backends.pinocchio import LoopConnect, PinocchioSystem, RollingSpheres
+    from conmech.backends.three_finger import ThreeFingerGrasp
+
+    with pytest.raises(ValueError, match="radius"):
+        RollingSpheres("f1_tip", -0.01, "ball", 0.035)
+    s = ThreeFingerGrasp()
+    with pytest.raises(ValueError, match="holonomic constraints first"):
+        PinocchioSystem(s.model, [RollingSpheres("f1_tip", 0.012, "ball", 0.035), LoopConnect("f2_tip", "ball")])
+    with pytest.raises(ValueError, match="chart=None"):
+        from conmech.backends.frame_chart import FrameTaskChart
+        from conmech.backends.three_finger import BALL_TASK
+        from conmech.control.grasp import GraspController
+
+        GraspController(s, FrameTaskChart(ThreeFingerGrasp(contact="sticking"), BALL_TASK), 1.0, 2.0,
+                        np.zeros(6), internal_force=np.zeros(9))
+
+
+@pytest.mark.parametrize("overrides, key", [
+    (["force.newtons=[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]"], "force.squeeze"),
+    (["task.offset=[0.01, 0.0, 0.0, 0.0, 0.0, 0.0]"], "task.offset"),
+    (None, "force.squeeze"),  # a hybrid controller on the object's coordinates
+])
+def test_three_finger_scenario_refusals(overrides, key):
+    """Settings the object-coordinate task or the squeeze cannot take are refused naming the key."""
+    pytest.importorskip("pinocchio")
+    pytest.importorskip("mujoco")
+    from conmech.scenario import ScenarioError, builtin, from_settings, shipped_keys
+    from conmech.scenario.build import build
+
+    base = builtin("three-finger-grasp")
+    if overrides is None:  # without the grasp's own keys (the schema refuses those first)
+        d = base.to_dict()
+        d.pop("example")
+        d["controller"] = {"kind": "hybrid", "kp": 400.0, "kv": 40.0, "ki": 0.0}
+        sc = from_settings(d)
+    else:
+        allowed = {**shipped_keys(base.to_dict()), "force.newtons": "vector", "task.offset": "vector"}
+        sc = base.with_overrides(overrides, allowed=allowed)
+    with pytest.raises(ScenarioError, match=key.replace(".", r"\.")):
+        build(sc)
+
+
+def test_grasp_without_a_chart_follows_eq22_as_the_period_shrinks():
+    """On conmech's plant (the rolling contacts, eq. 4, RK4), the ball's error from the grasp at rest
+    under the moving reference follows eq. 22 up to the zero-order hold: the deviation halves with
+    the control period; the contacts' velocity rows hold to 1e-8."""
+    pytest.importorskip("pinocchio")
+    pytest.importorskip("mujoco")
+    from conmech.control.analysis import linear_error_response
+    from conmech.scenario import builtin
+    from conmech.scenario.build import simulate_scenario
+
+    devs = []
+    for period in (0.001, 0.0005):
+        sc = builtin("three-finger-grasp").with_overrides(["duration=0.3", f"control.period={period!r}"])
+        res = simulate_scenario(sc)
+        e, ed = res.signals["e"], res.signals["edot"]
+        e_an, _ = linear_error_response(sc["controller.kp"], sc["controller.kv"], e[0], ed[0], res.t)
+        devs.append(float(np.abs(e - e_an).max() / np.abs(e_an).max()))
+        assert res.metrics()["velocity_violation_max"] < 1e-8
+    assert devs[0] < 0.3 and 1.9 < devs[0] / devs[1] < 2.1  # 0.24 and 0.12 of the transient's peak
+
+
+@pytest.mark.slow
+def test_three_finger_grasp_example_meets_its_targets(tmp_path):
+    pytest.importorskip("pinocchio")
+    pytest.importorskip("mujoco")
+    from conmech.examples import run_example
+
+    out = run_example("three-finger-grasp", out=tmp_path, plot=False)
+    m = out.metrics
+    failed = {k: v for k, v in m["targets"].items() if not v["pass"]}
+    assert not failed, failed
+    assert m["mujoco_normal_force_range"][0] > 1.0  # every finger presses throughout

@@ -133,7 +133,7 @@ def dual_arm_box_mjcf(geometry: DualArmGeometry | None = None, *, solref=(0.002,
     add_body_on_six_joints(xml.find("worldbody/body"), "box", (0.0, 0.0, g.height), m,
                            (m / 12 * (b * b + c * c), m / 12 * (a * a + c * c), m / 12 * (a * a + b * b)),
                            link_mass=g.link_mass,
-                           geom={"type": "box", "size": nums((a / 2, b / 2, c / 2)), "contype": "0",
+                           geom={"name": "box_geom", "type": "box", "size": nums((a / 2, b / 2, c / 2)), "contype": "0",
                                  "conaffinity": "0", "rgba": "0.8 0.5 0.2 1"})
     centre = np.array([0.0, 0.0, g.height])
     eqs = ET.SubElement(xml, "equality")

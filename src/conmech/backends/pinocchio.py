@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import copy
 import importlib.metadata
+import math
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -65,6 +66,7 @@ except ImportError:  # pragma: no cover
 
 __all__ = ["example_robot_data_dir", "example_robots", "load_example_robot", "load_example_robot_visual",
            "PinocchioSystem", "PinocchioData", "PointFixed", "FrameWelded", "LoopConnect", "LoopWeld", "AxisAlignment",
+           "RollingSpheres",
            "loop_closures_from_mjcf", "PointOnSphere", "PointOnSurface",
            "FlatToolOnSphere", "MovingFlatToolOnSphere", "PlanarContact", "ToolAxisAlongNormal",
            "solve_frame_pose", "pack_tree", "scaled_masses", "check_frame", "FrameTask"]
@@ -159,8 +161,9 @@ def load_example_robot_visual(name: str):
 
 class _FrameConstraint:
     """A constraint on a frame: ``rows_bias(model, data, v, cdata) -> (A (size, n), b (size,))`` and
-    ``residual(model, data, cdata) -> (size,)`` read a ``pinocchio.Data`` after ``computeAllTerms``;
-    ``cdata`` is the constraint's own slot of the system's data (:meth:`create_data`)."""
+    ``residual(model, data, cdata)`` — ``(size,)`` for a holonomic one, ``(0,)`` for a nonholonomic
+    one — read a ``pinocchio.Data`` after ``computeAllTerms``; ``cdata`` is the constraint's own slot
+    of the system's data (:meth:`create_data`)."""
 
     size = 0
     holonomic = True
@@ -324,6 +327,77 @@ class LoopConnect(_FramePair):
 
     def residual(self, model, data, cdata=None):
         return (data.oMf[self.fid] * self.anchor) - (data.oMf[self.fid_b] * self._anchor_b)
+
+
+class RollingSpheres(_FramePair):
+    """Two spheres rolling on each other without slipping (Montana's point contact with friction,
+    no spin resistance: MuJoCo's ``condim 3``) — 3 rows at the current contact point,
+    nonholonomic.
+
+    The spheres are centred on the origins of ``frame`` (radius ``radius``) and ``other`` (radius
+    ``other_radius``). With ``d = |o_a - o_b|`` and the normal ``n = (o_a - o_b) / d``, the contact
+    point is ``p = o_b + r_b n``. The rows are the velocity of ``frame``'s material point at ``p``
+    relative to ``other``'s, ``A v = v_a(p) - v_b(p)`` (world): the normal row is ``d/dt (d - r_a -
+    r_b)`` (holonomic in itself), the two tangential ones — no slip — are not integrable, because
+    ``p`` moves on both bodies as they roll. With ``pdot = v_b + r_b ndot``, ``ndot = (I - n n^T)
+    (v_a - v_b) / d`` the rate of the contact point, the bias is::
+
+        b = a_a(p) - a_b(p) + omega_a x (pdot - v_a(p)) - omega_b x (pdot - v_b(p))
+
+    (``a_x(p)`` the material points' classical accelerations at zero joint acceleration), so that
+    ``A qdd + b = d/dt (A v)``. The multipliers are the world force on ``frame``'s sphere at the
+    contact [N], minus that on ``other``'s (as :class:`LoopConnect`'s); the residual is the gap
+    ``d - r_a - r_b`` (:meth:`gap`).
+
+    Parameters
+    ----------
+    frame, other : str
+        The frames at the two spheres' centres.
+    radius, other_radius : float
+        Their radii [m].
+    """
+
+    size = 3
+    holonomic = False
+
+    def __init__(self, frame: str, radius: float, other: str, other_radius: float):
+        super().__init__(frame, other)
+        for name, r in (("radius", radius), ("other_radius", other_radius)):
+            if not (math.isfinite(r) and r > 0.0):
+                raise ValueError(f"RollingSpheres {name} must be a positive number of metres, got {r!r}")
+        self.radius, self.other_radius = float(radius), float(other_radius)
+
+    def _geometry(self, data):
+        oa, ob = data.oMf[self.fid].translation, data.oMf[self.fid_b].translation
+        d = float(np.linalg.norm(oa - ob))
+        if d == 0.0:
+            raise ValueError(f"RollingSpheres {self.frame!r}-{self.other!r}: the centres coincide; no contact normal")
+        n = (oa - ob) / d
+        return oa, ob, d, n, ob + self.other_radius * n
+
+    def contact_point(self, data) -> tuple[np.ndarray, np.ndarray]:
+        """``(p, n)``: the contact point and the normal from ``other`` toward ``frame`` (world), from a
+        ``pinocchio.Data`` after the frame placements."""
+        geometry = self._geometry(data)
+        return geometry[4], geometry[3]
+
+    def rows_bias(self, model, data, v, cdata=None):
+        oa, ob, d, n, p = self._geometry(data)
+        Ja, aa, _, _, wa = _anchor_rows(model, data, self.fid, p - oa)
+        Jb, ab, _, _, wb = _anchor_rows(model, data, self.fid_b, p - ob)
+        va, vb = Ja @ v, Jb @ v  # the material points at p, then the centres
+        va_o, vb_o = va - cross3(wa, p - oa), vb - cross3(wb, p - ob)
+        ndot = (va_o - vb_o - n * (n @ (va_o - vb_o))) / d
+        pdot = vb_o + self.other_radius * ndot
+        return Ja - Jb, aa - ab + cross3(wa, pdot - va) - cross3(wb, pdot - vb)
+
+    def gap(self, data) -> float:
+        """``d - r_a - r_b`` [m] (negative: penetration) from a ``pinocchio.Data`` after the frame
+        placements."""
+        return self._geometry(data)[2] - self.radius - self.other_radius
+
+    def residual(self, model, data, cdata=None):
+        return np.zeros(0)  # no holonomic rows (the gap: gap())
 
 
 class LoopWeld(_FramePair):
@@ -737,7 +811,8 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         A model, or a URDF path (``*.urdf``: ``buildModelFromUrdf``), or an example-robot-data name
         (:func:`example_robots`).
     constraints : sequence of PointFixed, FrameWelded, PointOnSphere, FlatToolOnSphere, ...
-        Holonomic rows (all of these are); evaluated in order.
+        Evaluated in order: the holonomic ones, then the nonholonomic ones
+        (:class:`RollingSpheres`).
     compiled : bool
         Let :meth:`dynamics_terms`, :meth:`forward_dynamics` and the simulator's plant
         kernels run conmech's compiled tree algorithms (:mod:`conmech._jit.tree`, checked
@@ -763,7 +838,11 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
             c.bind(model)
         self.n = model.nv
         self.k = sum(c.size for c in self.constraints)
-        self.n_holonomic = self.k
+        self.n_holonomic = sum(c.size for c in self.constraints if c.holonomic)
+        kinds = [c.holonomic for c in self.constraints]
+        if kinds != sorted(kinds, reverse=True):
+            raise ValueError("give the holonomic constraints first, then the nonholonomic ones (e.g. RollingSpheres): "
+                             "the first n_holonomic rows of A are the holonomic ones")
         # one name per velocity coordinate: a joint's own name, or name[i] for a multi-DOF joint
         self.coordinate_names = tuple(nm if model.joints[j].nv == 1 else f"{nm}[{i}]"
                                       for j, nm in enumerate(model.names) if j > 0 for i in range(model.joints[j].nv))

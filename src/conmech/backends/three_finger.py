@@ -8,25 +8,30 @@ above the palm. One MJCF description (MuJoCo's importer of the URDF, then the ba
 Pinocchio (the tree) and MuJoCo; MuJoCo's fingertip and ball geoms touch with Coulomb friction
 (``condim = 3``, elliptic cones, friction coefficient ``mu``).
 
-conmech models each fingertip contact as a point contact with friction that sticks: the
-fingertip's material point at the contact and the ball's coincide — a
-:class:`~conmech.backends.pinocchio.LoopConnect` of 3 rows (fingertip minus ball), the
-multipliers the world force on the fingertip, minus that on the ball. The contacts are placed at
-polar angle ``contact_polar`` below the ball's equator, under each finger. So ``n = 15``
+conmech models each fingertip contact as a point contact with friction, 3 rows (fingertip minus
+ball; the multipliers the world force on the fingertip, minus that on the ball), in one of two
+ways (``contact``):
+
+- ``"rolling"`` (MuJoCo's model): the fingertip sphere rolls on the ball without slipping —
+  :class:`~conmech.backends.pinocchio.RollingSpheres`, the rows at the current contact point,
+  nonholonomic;
+- ``"sticking"``: the material points that touch at the grasp stay together — a
+  :class:`~conmech.backends.pinocchio.LoopConnect`, holonomic (no rolling).
+
+The contacts are at polar angle ``contact_polar`` below the ball's equator, under each finger,
+at the grasp. So ``n = 15``
 coordinates (the fingers' 9 joints, then the ball's 6), ``k = 9`` contact rows, ``m = 6`` degrees of
-freedom (the ball's pose) and 9 actuators: the internal forces ``ker G`` have dimension 3 — the
+freedom of the ball's pose (its own coordinates: with rolling contacts the fingers' configuration
+is not a function of it) and 9 actuators: the internal forces ``ker G`` have dimension 3 — the
 squeezes between the fingers. A squeeze of ``f_n`` newtons along each inward normal is
 ``lam_i = f_n d_i`` (``d_i`` the outward normal at contact ``i``); the friction cones ask
 ``mu f_n >= |f_t|`` of the force ``f = -lam_i`` on the ball (:func:`conmech.control.grasp.friction_cone_margins`).
 
 At a grasped state MuJoCo's accelerations and contact forces under the same torques agree with
-eq. 4 of this model up to MuJoCo's contact softness (the tests check it). Over a motion they part:
-MuJoCo's contacts let the fingertips roll on the ball, which the sticking model does not — the
-contact points drift on both (about the fingertip radius times the relative rotation) while
-conmech's anchors stay, and the squeeze commanded at the anchors leaks into the ball's motion. A
-closed loop on MuJoCo that rotates the ball needs a rolling sphere–sphere contact (a holonomic
-normal row and nonholonomic tangential rows at the current contact point), which this module does
-not provide.
+eq. 4 of either model up to MuJoCo's contact softness (the tests check it). Over a motion only the
+rolling model stays MuJoCo's: with sticking anchors the contact points drift on both bodies
+(about the fingertip radius times the relative rotation) and a squeeze commanded at the anchors
+leaks into the ball's motion.
 """
 
 from __future__ import annotations
@@ -40,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from .mjcf import SIX_JOINTS, add_body_on_six_joints, num, nums
-from .pinocchio import LoopConnect, PinocchioSystem, pin
+from .pinocchio import LoopConnect, PinocchioSystem, RollingSpheres, pin
 
 __all__ = ["HAND_URDF", "HandGeometry", "ThreeFingerGrasp", "three_finger_mjcf", "BALL_TASK", "BALL_OBJECT",
            "FINGER_LENGTHS"]
@@ -136,7 +141,7 @@ def three_finger_mjcf(geometry: HandGeometry | None = None, *, solref=(0.004, 1.
     solref, solimp
         MuJoCo's softness of the fingertip–ball contacts.
     timestep : float
-        MuJoCo's step [s] (its RK4 integrator; elliptic friction cones).
+        MuJoCo's step [s] (its RK4 integrator; elliptic friction cones; 20 no-slip iterations).
     """
     from .mujoco import mjspec_from_urdf
 
@@ -149,8 +154,10 @@ def three_finger_mjcf(geometry: HandGeometry | None = None, *, solref=(0.004, 1.
     world.remove(palm)
     root.append(palm)
     world.append(root)
+    # noslip: MuJoCo's soft friction otherwise lets the fingertips creep (2-5 mm/s under 3 N here) and
+    # the contacts slide down the ball; its no-slip pass keeps them sticking (below 0.1 mm/s)
     ET.SubElement(xml, "option", {"timestep": num(timestep), "integrator": "RK4", "cone": "elliptic",
-                                  "gravity": "0 0 -9.81"})
+                                  "noslip_iterations": "20", "gravity": "0 0 -9.81"})
     contact = {"condim": "3", "friction": f"{num(g.mu)} 0 0", "solref": nums(solref), "solimp": nums(solimp),
                "margin": "1e-06"}
     for i in range(3):
@@ -167,8 +174,10 @@ def three_finger_mjcf(geometry: HandGeometry | None = None, *, solref=(0.004, 1.
 
 class ThreeFingerGrasp(PinocchioSystem):
     """The hand and ball of :func:`three_finger_mjcf` as a constrained system: Pinocchio's tree of
-    the MJCF text with the three sticking point contacts (:class:`~conmech.backends.pinocchio.LoopConnect`,
-    fingertip minus ball, at the grasp of :meth:`HandGeometry.finger_angles`).
+    the MJCF text with three point contacts, fingertip minus ball, at the grasp of
+    :meth:`HandGeometry.finger_angles` — rolling (:class:`~conmech.backends.pinocchio.RollingSpheres`,
+    the default: nonholonomic, control it without a chart) or sticking
+    (:class:`~conmech.backends.pinocchio.LoopConnect`).
 
     Parameters
     ----------
@@ -176,11 +185,15 @@ class ThreeFingerGrasp(PinocchioSystem):
     mjcf_options : dict, optional
         Keyword arguments of :func:`three_finger_mjcf` (MuJoCo's contact softness and step).
     compiled : bool
-        As :class:`~conmech.backends.pinocchio.PinocchioSystem`.
+        As :class:`~conmech.backends.pinocchio.PinocchioSystem` (the rolling contacts run on
+        Pinocchio's kinematics).
+    contact : {"rolling", "sticking"}
+        The contact model (see the module notes).
 
     Attributes
     ----------
     geometry : HandGeometry
+    contact : str
     mjcf : str
         The model's MJCF text (e.g. for :class:`~conmech.backends.mujoco.MjcfPlant` with
         :attr:`contact_pairs`).
@@ -195,7 +208,10 @@ class ThreeFingerGrasp(PinocchioSystem):
     """
 
     def __init__(self, geometry: HandGeometry | None = None, *, mjcf_options: dict | None = None,
-                 compiled: bool = True):
+                 compiled: bool = True, contact: str = "rolling"):
+        if contact not in ("rolling", "sticking"):
+            raise ValueError(f"contact must be 'rolling' or 'sticking', got {contact!r}")
+        self.contact = contact
         self.geometry = g = geometry or HandGeometry()
         self.mjcf = three_finger_mjcf(g, **(mjcf_options or {}))
         with tempfile.TemporaryDirectory() as tmp:  # Pinocchio's MJCF parser reads files
@@ -210,7 +226,8 @@ class ThreeFingerGrasp(PinocchioSystem):
         for i, di in enumerate(g.directions()):
             tip = d.oMf[model.getFrameId(f"f{i + 1}_tip")]
             p = tip.translation - g.tip_radius * di  # the contact: r from the fingertip's centre toward the ball
-            contacts.append(LoopConnect(f"f{i + 1}_tip", "ball", tip.actInv(p), ball.actInv(p)))
+            contacts.append(RollingSpheres(f"f{i + 1}_tip", g.tip_radius, "ball", g.ball_radius) if contact == "rolling"
+                            else LoopConnect(f"f{i + 1}_tip", "ball", tip.actInv(p), ball.actInv(p)))
         super().__init__(model, contacts, compiled=compiled)
         self.contact_pairs = tuple((f"f{i + 1}_tip_geom", "ball_geom") for i in range(3))
         self.object_coordinates = np.array([model.joints[model.getJointId(j)].idx_v for j in BALL_TASK])
@@ -224,8 +241,12 @@ class ThreeFingerGrasp(PinocchioSystem):
         return pin.rpy.rpyToMatrix(roll, pitch, yaw)
 
     def contact_normals(self, q) -> np.ndarray:
-        """The ball's inward unit normals at the (sticking) contacts (3, 3), world axes, at ``q``."""
-        return -(self.ball_rotation(q) @ self.geometry.directions().T).T
+        """The ball's inward unit normals at the contacts (3, 3), world axes, at ``q``: along the
+        line of centres (rolling), or the grasp's normals turning with the ball (sticking)."""
+        if self.contact == "sticking":
+            return -(self.ball_rotation(q) @ self.geometry.directions().T).T
+        data = self.kinematics(np.asarray(q, float), np.zeros(self.n))
+        return -np.array([c.contact_point(data)[1] for c in self.constraints])
 
     def squeeze(self, q, newtons: float) -> np.ndarray:
         """The multipliers (9,) of a squeeze of ``newtons`` along each inward normal at ``q``

@@ -27,6 +27,12 @@ the internal part is set to the command ``lam_int = E E^T lam_c`` (``E`` an orth
 
     lam   = lam_0 + E E^T lam_c,        tau_a = F_a - A_a^T lam
 
+Without a chart — rolling contacts (:class:`~conmech.backends.pinocchio.RollingSpheres`) are
+nonholonomic, so no ``psi`` parametrizes them — the object's own coordinates are the pose: its
+commanded acceleration is ``a_o = phidd_d - K_v edot - K_p e`` and the hands' follows from the
+contact rows, ``A_a a_h = -A_p a_o - b`` (least squares; the grasp is refused or warned about
+when the hands cannot follow).
+
 On an exact model the pair ``(a_d, lam)`` is then the solution of eq. 4 under ``tau_a``: the pose
 error obeys ``edd + K_v edot + K_p e = 0`` (eq. 22) and the internal force equals the command.
 The minimal-norm torques of eq. 38 are the special choice of ``lam_c`` that minimizes
@@ -403,6 +409,18 @@ class FrictionCones:
         return friction_cone_margins(-np.asarray(lam, float)[self.slots(lam.shape[0], n.shape[0])], n, self.mu)
 
 
+def _hand_accelerations(A, b, act, pas, acc, rcond: float) -> tuple[np.ndarray, float]:
+    """The joint accelerations (n,) with the object's ``acc`` and the hands' least-squares
+    (minimal-norm) solution of the contact rows ``A_a a_h = -A_p acc - b``, and the relative
+    residual of that solution (0 when the hands can follow)."""
+    rhs = -(A[:, pas] @ acc) - b
+    ah = np.linalg.lstsq(A[:, act], rhs, rcond=rcond)[0]
+    a = np.zeros(A.shape[1])
+    a[act], a[pas] = ah, acc
+    res = float(np.linalg.norm(A[:, act] @ ah - rhs) / max(1.0, float(np.linalg.norm(rhs))))
+    return a, res
+
+
 def _least_squeeze(cones: FrictionCones, q, lam, direction, s_max: float) -> float | None:
     """The least ``s`` in ``[0, s_max]`` with every margin of ``lam + s direction`` at least
     ``cones.min_margin`` (each margin is concave in ``s``: a grid of 33 points, then bisection to
@@ -433,9 +451,13 @@ class GraspController:
     model : ConstrainedSystem
         Object and manipulators with their contact constraints (holonomic; e.g.
         :class:`~conmech.backends.dual_arm.DualArmBox`).
-    chart : Chart
+    chart : Chart or None
         ``q = psi(phi)``: the object's pose coordinates as a chart of the constraint manifold
-        (e.g. :class:`~conmech.backends.frame_chart.FrameTaskChart` on the object's joints).
+        (e.g. :class:`~conmech.backends.frame_chart.FrameTaskChart` on the object's joints); or
+        None: the object's own coordinates ``q[passive]`` are the pose (``nq == n``) and the hands'
+        accelerations follow from the contact rows — what nonholonomic (rolling) contacts need, whose
+        constraint set no chart parametrizes. (With more hand coordinates than contact rows the
+        hands take the minimal-norm solution and nothing servoes their null-space motion.)
     Kp, Kv : scalar, (m,) or (m, m)
         Pose servo gains (eq. 22), SPD.
     reference : Reference
@@ -470,9 +492,10 @@ class GraspController:
         are the signal ``cone_margin`` [N].
     on_cone : {"squeeze", "warn", "raise"}
         When a commanded force leaves its cone (margin below ``cones.min_margin``): ``"squeeze"``
-        adds the least multiple ``s`` (up to ``max_squeeze``) of the internal command that brings
-        every contact back (signal ``squeeze``; a :class:`~conmech.errors.FrictionConeWarning` when
-        none does), ``"warn"`` warns once per excursion, ``"raise"`` raises
+        adds the least multiple ``s`` (up to ``max_squeeze``) of the desired internal force
+        ``E E^T lam_d`` that brings every contact back (signal ``squeeze``; a
+        :class:`~conmech.errors.FrictionConeWarning` when none does), ``"warn"`` warns once per
+        excursion, ``"raise"`` raises
         :class:`~conmech.errors.FrictionConeError`.
     max_squeeze : float
         The largest ``s`` of ``"squeeze"``.
@@ -487,37 +510,52 @@ class GraspController:
                  actuated=None, ideal_force_sensor: bool = False, singular_tol: float = 1e-8,
                  conditioning_tol: float = 1e-8, on_singular: str = "raise", compiled: bool = True,
                  cones: FrictionCones | None = None, on_cone: str = "squeeze", max_squeeze: float = 10.0):
-        if not model.is_holonomic:
-            raise ValueError("GraspController needs holonomic contact constraints (a grasp, point contacts)")
+        if chart is not None and not model.is_holonomic:
+            raise ValueError("a chart parametrizes holonomic constraints only: give chart=None (the object's own "
+                             "coordinates) for nonholonomic contacts such as RollingSpheres")
         require_scleronomic(model, chart, "GraspController")
-        check_dimensions(model, chart, "chart")
         n, k = model.n, model.k
-        self.model, self.chart, self.m = model, chart, chart.m
         self._act = actuated_indices(actuated if actuated is not None else getattr(model, "actuated", None), n)
         self._pas = np.setdiff1d(np.arange(n), self._act).astype(np.int64)
         if self._pas.size == 0:
             raise ValueError("GraspController needs passive (object) coordinates: every coordinate is actuated")
+        if chart is None:
+            if model.nq != n:
+                raise ValueError(f"chart=None takes the object's coordinates q[passive] as its pose: the model needs "
+                                 f"nq == n (it has nq = {model.nq}, n = {n}); give a chart")
+            m = self._pas.size
+        else:
+            check_dimensions(model, chart, "chart")
+            m = chart.m
+        self.model, self.chart, self.m = model, chart, m
         self.actuated = np.zeros(n, dtype=bool)
         self.actuated[self._act] = True
         self.Kp, self.Kv = as_gain(Kp, self.m, "Kp"), as_gain(Kv, self.m, "Kv")
         self.KI = as_gain(KI, k, "KI", allow_zero=True)
         self.reference = as_reference(reference, self.m, "reference")
-        check_chart_on_manifold(model, chart, self.reference)
+        if chart is not None:
+            check_chart_on_manifold(model, chart, self.reference)
         if callable(internal_force):
             self._lam_d = (internal_force if _takes_configuration(internal_force)
                            else (lambda t, q, f=internal_force: f(t)))
         else:
             const = as_vector(internal_force, "internal_force", k).copy()
             self._lam_d = lambda t, q, c=const: c
-        q0 = np.asarray(chart.psi(self.reference(0.0).pos), float)
-        got = np.asarray(self._lam_d(0.0, q0), float)
-        if got.shape != (k,):
+        # a configuration to try the functions at: the chart's at the reference's start, else the model's
+        # posture (a grasp model's; without one the functions of q are checked at the first sample)
+        if chart is not None:
+            q0 = np.asarray(chart.psi(self.reference(0.0).pos), float)
+        else:
+            q0 = None if getattr(model, "posture", None) is None else np.asarray(model.posture, float)
+        takes_q = callable(internal_force) and _takes_configuration(internal_force)
+        got = None if (q0 is None and takes_q) else np.asarray(self._lam_d(0.0, q0), float)
+        if got is not None and got.shape != (k,):
             raise ShapeError(f"internal_force must give shape ({k},) (one per constraint row), got {got.shape}")
         if on_cone not in ("squeeze", "warn", "raise"):
             raise ValueError(f"on_cone must be 'squeeze', 'warn' or 'raise', got {on_cone!r}")
         if not (math.isfinite(max_squeeze) and max_squeeze > 0.0):
             raise ValueError(f"max_squeeze must be a positive number, got {max_squeeze}")
-        if cones is not None:
+        if cones is not None and q0 is not None:
             c = np.asarray(cones.normals(q0), float)
             if c.ndim != 2 or c.shape[1] != 3:
                 raise ShapeError(f"cones.normals(q) must have shape (c, 3), got {c.shape}")
@@ -536,7 +574,7 @@ class GraspController:
         self._per = period_array(self.period, self.m)
         self.law = LawData(n, k)
         self.signal_roles = {"position_error": "e", "internal_force_error": "lam_int_error"}
-        sk = sample_kernel(model, chart) if compiled else None
+        sk = sample_kernel(model, chart) if compiled and chart is not None else None
         self._fast = None if sk is None else (grasp_step.specialize(model_and_chart=sk[0]), sk[1], sk[2])
         self.reset()
 
@@ -602,57 +640,70 @@ class GraspController:
             st = kern(q, v, mp, cp, pos, vel, acc, self._per, self.Kp, self.Kv, self._act, self._pas, k,
                       f_meas, lam_d, lam_target, self.integral, self.KI, dt,
                       self.law.rcond, tau_a, lam, lam_int, newint, E, e, edot, phi, lam_meas, info)
-        if st != 0:  # per call (no kernel form, or a problem the per-call path names)
-            cs = self._chart.evaluate(q, v)
-            e, edot, acc = tracking_errors(cs.phi, cs.phidot, ref, self._per, self.Kp, self.Kv)
+        hand_residual = 0.0
+        if st != 0:  # per call (no chart, no kernel form, or a problem the per-call path names)
             tm = self._model.terms(q, v)
             A = np.ascontiguousarray(tm.A)
+            if self.chart is None:  # the object's own coordinates; the hands' motion from the contacts
+                phi = q[self._pas]
+                e, edot, acc = tracking_errors(phi, v[self._pas], ref, self._per, self.Kp, self.Kv)
+                a, hand_residual = _hand_accelerations(A, tm.b, self._act, self._pas, acc, self.law.rcond)
+            else:
+                cs = self._chart.evaluate(q, v)
+                phi = cs.phi
+                e, edot, acc = tracking_errors(cs.phi, cs.phidot, ref, self._per, self.Kp, self.Kv)
+                a = np.ascontiguousarray(cs.J @ acc + cs.jdot_phidot)
             lam_meas = np.ascontiguousarray(measured_lambda(measurement, A, self.ideal_force_sensor, self.law),
                                             dtype=float)
-            grasp_law(np.ascontiguousarray(tm.M), np.ascontiguousarray(tm.C + tm.N), A,
-                      np.ascontiguousarray(cs.J @ acc + cs.jdot_phidot), self._act, self._pas, lam_d, lam_target,
-                      lam_meas,
-                      self.integral, self.KI, dt, self.law.rcond, tau_a, lam, lam_int, newint, E, info)
-            phi = cs.phi
+            grasp_law(np.ascontiguousarray(tm.M), np.ascontiguousarray(tm.C + tm.N), A, a, self._act, self._pas,
+                      lam_d, lam_target, lam_meas, self.integral, self.KI, dt, self.law.rcond, tau_a, lam, lam_int,
+                      newint, E, info)
         rel = info[1] / max(1.0, info[3])
-        msg, which = None, ""
+        problems = []  # (which, message): each warned once per run
+        if hand_residual > self.singular_tol:
+            problems.append(("hands", f"at t = {t:.4g} s the hands cannot follow the object's commanded acceleration "
+                                      f"through the contacts: |A_a a_h + A_p a_obj + b| = {hand_residual:.3e} "
+                                      f"(relative)"))
         if rel > self.singular_tol:
-            msg = (f"at t = {t:.4g} s the contacts cannot produce the object's commanded motion: "
-                   f"|A_p^T lam - F_p| = {info[1]:.3e} (rank A_p = {int(info[0])} of {self._pas.size} object "
-                   f"coordinates); the grasp does not hold the object in every direction")
-            which = "singular"
+            problems.append(("singular", f"at t = {t:.4g} s the contacts cannot produce the object's commanded "
+                                         f"motion: |A_p^T lam - F_p| = {info[1]:.3e} (rank A_p = {int(info[0])} of "
+                                         f"{self._pas.size} object coordinates); the grasp does not hold the object "
+                                         f"in every direction"))
         elif info[4] < self.conditioning_tol:
-            msg = (f"at t = {t:.4g} s the grasp is near-singular: |R_rr| / |R_00| = {info[4]:.3e} of A_p "
-                   f"< conditioning_tol = {self.conditioning_tol:g}; the manipulating forces and torques grow as "
-                   f"its inverse")
-            which = "conditioning"
-        if msg is not None and self.on_singular == "raise":
-            raise ActuatorSingularityError(msg + "; add contacts or constraints, or pass on_singular='warn'")
-        cone, extra = self._cones(t, q, tau_a, lam, lam_int) if self.cones is not None else ({}, 0.0 * lam)
+            problems.append(("conditioning", f"at t = {t:.4g} s the grasp is near-singular: |R_ll| / |R_00| = "
+                                             f"{info[4]:.3e} of A_p < conditioning_tol = {self.conditioning_tol:g}; "
+                                             f"the manipulating forces and torques grow as its inverse"))
+        if problems and self.on_singular == "raise":
+            raise ActuatorSingularityError(problems[0][1] + "; add contacts or constraints, or pass "
+                                                            "on_singular='warn'")
+        E = E[:, :int(info[2])]
+        squeeze_d = E @ (E.T @ lam_d)  # the internal part of the desired force: the direction of a squeeze
+        cone, extra = self._cones(t, q, tau_a, lam, squeeze_d) if self.cones is not None else ({}, 0.0 * lam)
         # after every check: a refused sample leaves no trace
-        if msg is not None and which not in self._warned:
-            warnings.warn(msg, ActuatorSingularityWarning, stacklevel=2)
-            self._warned.add(which)
+        for which, msg in problems:
+            if which not in self._warned:
+                warnings.warn(msg, ActuatorSingularityWarning, stacklevel=2)
+                self._warned.add(which)
         if cone.get("_warn"):
             warnings.warn(cone.pop("_warn"), FrictionConeWarning, stacklevel=2)
             self._cone_warned = True
         self.integral, self._t_last, self._extra = newint, t, extra
-        E = E[:, :int(info[2])]
         lam_int_meas = E @ (E.T @ lam_meas)
-        lam_int_d = E @ (E.T @ lam_d) + extra  # with the squeeze: what this command asks for
+        lam_int_d = squeeze_d + extra  # with the squeeze: what this command asks for
         tau = np.zeros(n)
         tau[self._act] = tau_a
         self.last = {"phi": phi, "phi_d": np.asarray(ref.pos, float), "e": e, "edot": edot, "tau_a": tau_a,
                      "lam_cmd": lam, "lam_int": lam_int_meas, "lam_int_d": lam_int_d,
                      "lam_int_error": lam_int_meas - lam_int_d, "internal_dim": float(info[2]),
-                     "passive_residual": float(info[1]), "grasp_conditioning": float(info[4]), **cone}
+                     "passive_residual": float(info[1]), "grasp_conditioning": float(info[4]),
+                     "hand_residual": hand_residual, **cone}
         return tau
 
     def _cones(self, t, q, tau_a, lam, lam_int) -> tuple[dict, np.ndarray]:
         """The friction-cone check of the commanded forces (``on_cone``); ``tau_a`` and ``lam`` are
-        updated in place by a squeeze. Returns the signals ``cone_margin`` and ``squeeze`` (with
-        ``_warn``, a warning to give once the sample is accepted) and the internal force the squeeze
-        added (k,)."""
+        updated in place by a squeeze along ``lam_int`` (the internal part of the desired force).
+        Returns the signals ``cone_margin`` and ``squeeze`` (with ``_warn``, a warning to give once
+        the sample is accepted) and the internal force the squeeze added (k,)."""
         cones, s, out = self.cones, 0.0, {}
         margins = cones.margins(q, lam)
         if margins.min() < cones.min_margin:
@@ -673,7 +724,7 @@ class GraspController:
             elif self.on_cone == "raise":
                 raise FrictionConeError(msg + "; raise the internal force (a firmer squeeze) or change the grasp")
             elif not self._cone_warned:
-                extra = (f"; no squeeze up to {self.max_squeeze:g} times the internal command brings it back"
+                extra = (f"; no squeeze up to {self.max_squeeze:g} times the desired internal force brings it back"
                          if self.on_cone == "squeeze" else "")
                 out["_warn"] = msg + extra
         else:
@@ -685,7 +736,8 @@ class GraspController:
         """The last sample's signals: ``phi``, ``phi_d``, ``e``, ``edot`` (the pose, its reference
         and errors), ``tau_a`` (actuated torques), ``lam_cmd`` (the commanded multipliers),
         ``lam_int``, ``lam_int_d``, ``lam_int_error`` (measured and desired internal forces, [N] or
-        [N m] as the rows), ``internal_dim``, ``passive_residual``, ``grasp_conditioning`` and, with
+        [N m] as the rows), ``internal_dim``, ``passive_residual``, ``grasp_conditioning``,
+        ``hand_residual`` (without a chart: how far the hands are from following) and, with
         ``cones``, ``cone_margin`` [N] and ``squeeze``."""
         return self.last
 

@@ -137,6 +137,29 @@ def eq22_deviation(sc, res) -> tuple[float, float]:
     return dev, dev / max(float(np.abs(e[0]).max()), 1e-300)
 
 
+def rms_after(t, x, t0: float) -> float:
+    """RMS over the samples with ``t >= t0`` of the norms of the rows of ``x`` (N, d)."""
+    sel = np.asarray(t) >= t0
+    return float(np.sqrt(np.mean(np.sum(np.asarray(x)[sel] ** 2, axis=1))))
+
+
+def mass_error_runs(sc, mj_sc, parameter: str, default: float, scales: dict[str, float],
+                    progress: bool = False) -> dict[str, SimulationResult]:
+    """The runs of ``mj_sc`` (an MJCF model's MuJoCo scenario) with the object's mass
+    ``system.parameters.<parameter>`` (``default`` when the file omits it) times each of ``scales``
+    in the plant only (``mismatch.plant_parameters``): label -> result."""
+    from ..scenario import builtin, shipped_keys
+    from ..scenario.build import simulate_scenario
+
+    allowed = {**shipped_keys(builtin(sc["example"]).to_dict()), "mismatch.plant_parameters": "table"}
+    mass = float(sc.table("system.parameters").get(parameter, default))
+    out = {}
+    for label, scale in scales.items():
+        s = mj_sc.with_overrides([f"mismatch.plant_parameters={{ {parameter} = {mass * scale!r} }}"], allowed=allowed)
+        out[label] = simulate_scenario(s, progress=progress, description=f"{sc.name} ({label})")
+    return out
+
+
 def qdd_agreement(model, plant, res, samples: int = 10) -> float:
     """Largest ``|qacc_MuJoCo - qdd_conmech| / max |qdd_conmech|`` over ``samples`` states of ``res``
     (under the torques applied there): MuJoCo's constrained accelerations of every joint, passive

@@ -29,10 +29,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..control.grasp import grasp_matrices, split_forces
-from ..scenario import Scenario, builtin, shipped_keys
+from ..scenario import Scenario
 from ..scenario.build import build, simulate_scenario
-from .base import ExampleOutput, declare, eq22_deviation, qdd_agreement, register
+from .base import ExampleOutput, declare, eq22_deviation, mass_error_runs, qdd_agreement, register, rms_after
 from .plotting import figure, save, semilog_violation
+from .scenes import grasp_scene
 
 #: The example's claims: the welds held to round-off on conmech's plant; there the box's error
 #: follows eq. 22 up to the zero-order hold (2 % of its initial value at a 1 ms period,
@@ -64,12 +65,6 @@ def _internal(model, res, lam) -> np.ndarray:
     return out
 
 
-def _rms_after(t, x, t0: float) -> float:
-    """RMS over ``t >= t0`` of the norm of the rows of ``x``."""
-    sel = t >= t0
-    return float(np.sqrt(np.mean(np.sum(x[sel] ** 2, axis=1))))
-
-
 def _metrics(sc: Scenario, model, runs: dict, mj_plant) -> dict:
     res, mj = runs["main"], runs["mujoco"]
     lam_d = res.signals["lam_int_d"]
@@ -80,13 +75,13 @@ def _metrics(sc: Scenario, model, runs: dict, mj_plant) -> dict:
     mjm = mj.metrics()
     dev, rel = eq22_deviation(sc, res)
     out = {"eq22_max_deviation": dev, "eq22_relative_deviation": rel,
-           "internal_force_error_rms_after_transient": _rms_after(res.t, true_int - lam_d, TRANSIENT),
+           "internal_force_error_rms_after_transient": rms_after(res.t, true_int - lam_d, TRANSIENT),
            "internal_force_work_max": work,
            "internal_force_dimension": int(res.signals["internal_dim"][0]),
            "squeeze_force_mean_after_transient": float(-np.mean(true_int[res.t >= TRANSIENT, 0])),
            "mujoco_position_error_rms_last_half": mjm["position_error_rms_last_half"],
            "mujoco_position_error_final": mjm["position_error_final"],
-           "mujoco_internal_force_error_rms_after_transient": _rms_after(mj.t, mj.signals["lam_int_error"], TRANSIENT),
+           "mujoco_internal_force_error_rms_after_transient": rms_after(mj.t, mj.signals["lam_int_error"], TRANSIENT),
            "mujoco_squeeze_force_mean_after_transient": float(-np.mean(mj.signals["lam_int"][mj.t >= TRANSIENT, 0])),
            "plants_box_difference_max": float(np.abs(mj.signals["phi"] - res.signals["phi"]).max()),
            "mujoco_weld_residual_max": float(np.abs(mj.signals["plant_residual"]).max()),
@@ -97,7 +92,7 @@ def _metrics(sc: Scenario, model, runs: dict, mj_plant) -> dict:
     for label in MASS_ERRORS:
         r = runs[label]
         out[f"{label}_position_error_rms_last_half"] = r.metrics()["position_error_rms_last_half"]
-        out[f"{label}_internal_force_error_rms_after_transient"] = _rms_after(r.t, r.signals["lam_int_error"],
+        out[f"{label}_internal_force_error_rms_after_transient"] = rms_after(r.t, r.signals["lam_int_error"],
                                                                               TRANSIENT)
     return out
 
@@ -201,13 +196,20 @@ def run(sc: Scenario, progress: bool = False) -> ExampleOutput:
     mj_sc = sc.with_overrides(["plant.kind=mujoco"])
     mj = build(mj_sc)
     runs["mujoco"] = simulate_scenario(mj_sc, mj, progress=progress, description=f"{sc.name} (MuJoCo)")
-    allowed = {**shipped_keys(builtin("dual-arm-box").to_dict()), "mismatch.plant_parameters": "table"}
-    mass = float(sc.table("system.parameters").get("box_mass", 2.0))
-    for label, scale in MASS_ERRORS.items():
-        s = mj_sc.with_overrides([f"mismatch.plant_parameters={{ box_mass = {mass * scale!r} }}"], allowed=allowed)
-        runs[label] = simulate_scenario(s, progress=progress, description=f"{sc.name} ({label})")
+    runs.update(mass_error_runs(sc, mj_sc, "box_mass", 2.0, MASS_ERRORS, progress))
     metrics = runs["main"].metrics()
     metrics.update(_metrics(sc, b.model, runs, mj.plant))
     metrics["settings"] = sc.to_dict()
     declare(metrics, constraint="m, rad", position="m, rad", force="N", extra=UNITS, targets=TARGETS)
-    return ExampleOutput(runs, metrics)
+    hands = [(f"{side} hand", 6 * i, lambda data, f=b.model.model.getFrameId(f"{side}_tool0"): data.oMf[f].translation)
+             for i, side in enumerate(("left", "right"))]
+    return ExampleOutput(runs, metrics, scene=lambda: grasp_scene(
+        runs["main"], b.model, "dual-arm-box on conmech's plant", contacts=hands, object_frame="box",
+        opacity={"box_geom": 0.55}, extra_bodies=lambda qs: _arm_links(b.model, qs)))
+
+
+def _arm_links(model, qs) -> list:
+    """The arms as joints and links (the MJCF scene carries no meshes) at ``qs``."""
+    from ..viewer import pinocchio_bodies
+
+    return [body for body in pinocchio_bodies(model.model, qs) if "_box_" not in body.name]

@@ -29,6 +29,7 @@ OPTIONAL: dict[str, tuple[str, tuple[str, ...]]] = {
     "ur5-sphere-mujoco": ("mujoco", ("pinocchio", "mujoco")),
     "delta-robot": ("mujoco", ("pinocchio", "mujoco")),
     "dual-arm-box": ("mujoco", ("pinocchio", "mujoco")),
+    "three-finger-grasp": ("mujoco", ("pinocchio", "mujoco")),
 }
 
 
@@ -85,7 +86,7 @@ def _load():
         import mujoco  # noqa: F401
     except ImportError:
         return
-    from . import delta_robot, dual_arm_box, ur5_sphere_mujoco  # noqa: F401
+    from . import delta_robot, dual_arm_box, three_finger_grasp, ur5_sphere_mujoco  # noqa: F401
 
 
 def check_output_dir(out: str | Path, *, force: bool = False) -> Path:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["ellipse_scene", "pendulum_scene", "closed_chain_scene", "body_on_sphere_scene"]
+__all__ = ["ellipse_scene", "pendulum_scene", "closed_chain_scene", "body_on_sphere_scene", "grasp_scene"]
 
 
 def _lam_d(res, idx, k):
@@ -134,3 +134,54 @@ def body_on_sphere_scene(res, rho: float, title: str):
     arrows.append(Arrow("measured", "normal contact force lambda_0 (on the sphere)", p, n_in * res.lam[idx, :1]))
     return Scene(times=res.t[idx], bodies=[Body("finger", (disc,), poses), sphere_body("sphere", np.zeros(3), rho)],
                  arrows=arrows, traces=[Trace("contact path", p * 1.01)], title=title)
+
+
+def grasp_scene(res, model, title: str, *, contacts, object_frame: str, opacity: dict | None = None,
+                extra_bodies=None):
+    """A grasp (``dual-arm-box``, ``three-finger-grasp``): the MJCF model's own geoms (the arms or
+    fingers and the object) at the logged configurations, the object's path, and at each contact the
+    force on the object [N] measured by the plant (``-lam`` of the contact's 3 force rows) and its
+    desired internal part.
+
+    Parameters
+    ----------
+    res : SimulationResult
+    model : PinocchioSystem
+        The grasp model, with its MJCF text (``model.mjcf``).
+    title : str
+    contacts : sequence of (label, first row, callable ``data -> (3,)``)
+        Each contact: a legend label, the first of its 3 force rows, and its point in the world from
+        a ``pinocchio.Data`` after the frame placements.
+    object_frame : str
+        The object's frame (its origin's path is drawn).
+    opacity : dict, optional
+        Alpha of geoms by name (a translucent object shows the forces inside it).
+    extra_bodies : callable ``qs -> list of Body``, optional
+        More bodies at the frames' configurations ``qs`` (F, nq), e.g. a URDF's visual links.
+    """
+    import mujoco
+
+    from ..viewer import Arrow, Scene, Trace, frame_indices, mujoco_bodies
+
+    idx = frame_indices(res.t)
+    qs = res.q[idx]
+    bodies = mujoco_bodies(mujoco.MjModel.from_xml_string(model.mjcf), qs, opacity=opacity)
+    if extra_bodies is not None:
+        bodies += extra_bodies(qs)
+    fid = model.model.getFrameId(object_frame)
+    points = np.empty((len(contacts), idx.size, 3))
+    centre = np.empty((idx.size, 3))
+    for f, q in enumerate(qs):
+        data = model.kinematics(q, np.zeros(model.n))
+        centre[f] = data.oMf[fid].translation
+        for c, (_, _, where) in enumerate(contacts):
+            points[c, f] = where(data)
+    lam, lam_d = np.nan_to_num(res.lam[idx]), res.signals.get("lam_int_d")
+    arrows = []
+    for c, (label, row, _) in enumerate(contacts):
+        if lam_d is not None:
+            arrows.append(Arrow(f"desired {c}", f"desired internal force on the object, {label}", points[c],
+                                -np.asarray(lam_d)[idx, row:row + 3], 0x2CA02C, width=2.2, opacity=0.4))
+        arrows.append(Arrow(f"measured {c}", f"contact force on the object, {label}", points[c],
+                            -lam[:, row:row + 3], 0xD62728))
+    return Scene(times=res.t[idx], bodies=bodies, arrows=arrows, traces=[Trace("object path", centre)], title=title)

@@ -51,7 +51,8 @@ class Built:
         The task chart (position tasks) and velocity basis (velocity tasks).
     reference : Reference or None
     lam_d : callable or ndarray or None
-        The force reference ``t -> lam_d`` (or a constant).
+        The force reference ``t -> lam_d`` (or a constant; ``(t, q) -> lam_d`` for
+        ``force.squeeze``).
     controller : object or None
     q0, v0 : ndarray
     sensor : ForceSensor or None
@@ -223,19 +224,28 @@ def _closed_chain_charts(sc, system, params):
     return {"endpoint": endpoint}
 
 
-def _delta(sc: Scenario, params: dict):
+def _geometry_model(sc: Scenario, params: dict, module: str, geometry: str, system: str, extra: str):
+    """``system(geometry(**params))`` of ``conmech.backends.<module>`` (an MJCF model built from a
+    geometry dataclass), with the scenario's errors: a missing extra, a bad parameter."""
+    name = sc["system.model"]
     try:
-        from ..backends.delta import DeltaGeometry, DeltaRobot
+        mod = importlib.import_module(f"..backends.{module}", __package__)
     except ImportError:
-        raise sc.fail("system.model", "= 'delta-robot' needs the 'pinocchio' extra: pip install 'conmech[pinocchio]'") \
+        raise sc.fail("system.model", f"= {name!r} needs the {extra!r} extra: pip install 'conmech[{extra}]'") \
             from None
     try:
-        geometry = _call(DeltaGeometry, params, "system.parameters", sc)
+        return getattr(mod, system)(_call(getattr(mod, geometry), params, "system.parameters", sc))
+    except ImportError:  # the backend imports without its extra; building the model needs it
+        raise sc.fail("system.model", f"= {name!r} needs the {extra!r} extra: pip install 'conmech[{extra}]'") \
+            from None
     except ValueError as exc:
         if isinstance(exc, ScenarioError):
             raise
         raise sc.fail("system.parameters", f": {exc}") from None
-    return DeltaRobot(geometry)
+
+
+def _delta(sc: Scenario, params: dict):
+    return _geometry_model(sc, params, "delta", "DeltaGeometry", "DeltaRobot", "pinocchio")
 
 
 def _delta_charts(sc, system, params):
@@ -246,18 +256,7 @@ def _delta_charts(sc, system, params):
 
 
 def _dual_arm(sc: Scenario, params: dict):
-    try:
-        from ..backends.dual_arm import DualArmBox, DualArmGeometry
-    except ImportError:
-        raise sc.fail("system.model", "= 'dual-arm-box' needs the 'mujoco' extra: pip install 'conmech[mujoco]'") \
-            from None
-    try:
-        geometry = _call(DualArmGeometry, params, "system.parameters", sc)
-    except ValueError as exc:
-        if isinstance(exc, ScenarioError):
-            raise
-        raise sc.fail("system.parameters", f": {exc}") from None
-    return DualArmBox(geometry)
+    return _geometry_model(sc, params, "dual_arm", "DualArmGeometry", "DualArmBox", "mujoco")
 
 
 def _dual_arm_charts(sc, system, params):
@@ -265,6 +264,14 @@ def _dual_arm_charts(sc, system, params):
     from ..backends.frame_chart import FrameTaskChart
 
     return {"object": lambda: FrameTaskChart(system, DUAL_ARM_TASK, seed=system.posture)}
+
+
+def _three_finger(sc: Scenario, params: dict):
+    return _geometry_model(sc, params, "three_finger", "HandGeometry", "ThreeFingerGrasp", "mujoco")
+
+
+def _three_finger_charts(sc, system, params):
+    return {"object": lambda: None}  # rolling contacts: the ball's own coordinates (no chart)
 
 
 #: Built-in models: name -> (build(scenario, parameters), charts(scenario, system, parameters)).
@@ -275,6 +282,7 @@ MODELS: dict[str, tuple[Callable, Callable]] = {
     "closed-chain": (_closed_chain, _closed_chain_charts),
     "delta-robot": (_delta, _delta_charts),
     "dual-arm-box": (_dual_arm, _dual_arm_charts),
+    "three-finger-grasp": (_three_finger, _three_finger_charts),
 }
 
 
@@ -459,6 +467,14 @@ def _lam_d(sc: Scenario, system, q0) -> tuple[Any, dict]:
     k = system.k
     if "force.lambda" in sc and "force.newtons" in sc:
         raise sc.fail("force.newtons", "conflicts with force.lambda: give one")
+    if "force.squeeze" in sc:
+        if "force.lambda" in sc or "force.newtons" in sc:
+            raise sc.fail("force.squeeze", "conflicts with force.lambda / force.newtons: give the force one way")
+        if not hasattr(system, "squeeze"):
+            raise sc.fail("force.squeeze", "needs a model with point contacts and a squeeze(q, newtons) method "
+                                           "(three-finger-grasp)")
+        newtons = float(sc["force.squeeze"])
+        return (lambda t, q: system.squeeze(q, newtons)), {"squeeze_newtons": newtons}
     if "force.lambda" not in sc and "force.newtons" not in sc:
         return None, {}
     note: dict = {}
@@ -513,6 +529,10 @@ def make_controller(sc: Scenario, model, chart, basis, ref, lam_d, kind: str | N
 
     if ref is None:
         raise sc.fail("reference.kind", f"is needed by controller.kind = {kind!r}")
+    if kind != "grasp" and (chart is None and basis is None or "force.squeeze" in sc):
+        key = "force.squeeze" if "force.squeeze" in sc else "task.chart"
+        raise sc.fail(key, f"(the object's own coordinates, a squeeze along the contact normals) is for "
+                           f"controller.kind = 'grasp', not {kind!r}")
     kp, kv, ki = (np.asarray(sc[f"controller.{g}"], float) if f"controller.{g}" in sc else None
                   for g in ("kp", "kv", "ki"))
     need = {"hybrid": ("kp", "kv", "ki"), "raibert-craig": ("kp", "kv", "ki"), "computed-torque": ("kp", "kv"),
@@ -540,7 +560,18 @@ def make_controller(sc: Scenario, model, chart, basis, ref, lam_d, kind: str | N
         if kind == "inverse-dynamics":
             return InverseDynamicsFeedforward(model, chart, ref)
         if kind == "grasp":
-            return GraspController(model, chart, kp, kv, ref, internal_force=lam_d, KI=0.0 if ki is None else ki)
+            cones = None
+            if "controller.mu" in sc:
+                from ..control.grasp import FrictionCones
+
+                if not hasattr(model, "contact_normals"):
+                    raise sc.fail("controller.mu", "needs a model with point contacts (contact_normals)")
+                cones = FrictionCones(model.contact_normals, float(sc["controller.mu"]),
+                                      min_margin=float(sc.get("controller.min_margin", 0.0)))
+            elif "controller.min_margin" in sc:
+                raise sc.fail("controller.min_margin", "is used only with controller.mu (the friction cones)")
+            return GraspController(model, chart, kp, kv, ref, internal_force=lam_d, KI=0.0 if ki is None else ki,
+                                   cones=cones)
         if kind == "operational-space":
             return OperationalSpaceController(model, chart, task if task is not None else default_task(model), kp, kv,
                                               ki, ref, lam_d=lam_d, KF=np.asarray(sc.get("controller.kf", 0.0), float))
@@ -596,7 +627,8 @@ def _plant(sc: Scenario, model, params: dict, system_maker):
         other = sc.table("mismatch.plant_parameters")
         mjcf = system_maker({**params, **other}).mjcf if other else model.mjcf  # the plant's own parameters
         return MjcfPlant(mjcf, timestep=sc.get("plant.timestep"),
-                         joint_damping=float(sc.get("plant.joint_damping", 0.0)))
+                         joint_damping=float(sc.get("plant.joint_damping", 0.0)),
+                         contact_pairs=getattr(model, "contact_pairs", ()))
     if kind == "mujoco":
         from ..backends.mujoco import FlatTool, MujocoPlant, SphereObject
 
@@ -665,6 +697,10 @@ def build(sc: Scenario) -> Built:
     model = system
     scale = sc.get("mismatch.model_mass_scale")
     if scale is not None and scale != 1.0:
+        if hasattr(system, "object_coordinates"):  # a grasp model: the scaled copy would lose its grasp
+            raise sc.fail("mismatch.model_mass_scale", "does not apply to a grasp model (its scaled copy has no "
+                                                       "object or contacts); use mismatch.plant_parameters for "
+                                                       "the plant's object instead")
         if not hasattr(system, "model"):
             raise sc.fail("mismatch.model_mass_scale", "applies to robots; use mismatch.plant_parameters for a "
                                                        "parametric model")
@@ -672,18 +708,27 @@ def build(sc: Scenario) -> Built:
 
         model = PinocchioSystem(scaled_masses(system.model, float(scale)), system.constraints)
     chart = _chart(sc, model, charts, user_chart)
+    # a built-in chart name that maps to no chart: the grasped object's own coordinates are the task
+    object_task = chart is None and sc.get("task.chart") in charts
     basis = None
     if "task.basis" in sc:
         if sc["task.basis"] not in charts:
             raise sc.fail("task.basis", f"= {sc['task.basis']!r} is not a velocity basis of this model")
         basis = charts[sc["task.basis"]]()
-    task_dim = basis.m if basis is not None else (chart.m if chart is not None else 0)
+    task_dim = (basis.m if basis is not None else chart.m if chart is not None
+                else len(model.object_coordinates) if object_task else 0)
     ref = make_reference(sc, task_dim) if task_dim else None
     if sc.get("reference.kind") is not None and not task_dim:
         raise sc.fail("reference.kind", "needs task.chart (a position task) or task.basis (a velocity task)")
     # initial state
     if "system.q0" in sc:
         q0 = _vector(sc, "system.q0", system.nq if hasattr(system, "nq") else system.n)
+    elif object_task:
+        for key in ("task.start", "task.offset", "task.offset_spread", "task.velocity_offset"):
+            if key in sc:
+                raise sc.fail(key, "does not apply to the object's own coordinates (no chart places it): the run "
+                                   "starts at the model's grasp posture, or give system.q0")
+        q0 = np.array(system.posture, float)
     else:
         if chart is None:
             raise sc.fail("system.q0", "(or task.chart with task.start / task.offset) is needed for the initial state")

@@ -94,7 +94,8 @@ SCHEMA: tuple[Key, ...] = (
        "`sensor.seed` is given (a sweep's `seeds` set it).", "", ">=0"),
     # system
     _k("system.model", "str", "A built-in model (`ellipse-robot`, `spherical-pendulum`, `rigid-body`, "
-       "`closed-chain`, `delta-robot`, `dual-arm-box`) or `module:function` / `path/to/file.py:function` returning a "
+       "`closed-chain`, `delta-robot`, `dual-arm-box`, `three-finger-grasp`) or `module:function` / "
+       "`path/to/file.py:function` returning a "
        "ConstrainedSystem, or `(system, chart)`, or a dict with `system` and `chart` (a path is relative to the "
        "scenario file)."),
     _k("system.robot", "str", "An example-robot-data robot loaded into Pinocchio (`ur5`, `panda`, ...)."),
@@ -105,7 +106,9 @@ SCHEMA: tuple[Key, ...] = (
        "`conmech.backends.delta.DeltaGeometry`: base_radius, platform_radius, upper, fore [m], upper_mass, "
        "fore_mass, platform_mass, cross_mass [kg], theta0 [rad]), `dual-arm-box` (the fields of "
        "`conmech.backends.dual_arm.DualArmGeometry`: half_span, height [m], box_size [m, 3 values], box_mass, "
-       "link_mass [kg]), or your function's."),
+       "link_mass [kg]), `three-finger-grasp` (the fields of `conmech.backends.three_finger.HandGeometry`: "
+       "ball_radius, height, tip_radius [m], ball_mass, link_mass [kg], contact_polar [rad], mu [-]), or your "
+       "function's."),
     _k("system.chains[].base", "vector", "Closed chain: the base joint's position in the plane.", "m"),
     _k("system.chains[].links", "vector", "Closed chain: link lengths.", "m", ">0"),
     _k("system.chains[].masses", "vector", "Closed chain: link masses.", "kg", ">0"),
@@ -133,8 +136,9 @@ SCHEMA: tuple[Key, ...] = (
     _k("constraints[].position", "vector", "`point-on-surface`: the surface frame's origin (world).", "m"),
     # task
     _k("task.chart", "str", "The chart phi -> q of the constraint manifold: a built-in model's chart name "
-       "(`x`, `angle`, `spherical`, `contact`, `endpoint`, `platform` (the Delta's platform position); `frame` for any "
-       "robot), or `module:function` returning a "
+       "(`x`, `angle`, `spherical`, `contact`, `endpoint`, `platform` (the Delta's platform position), `object` (a "
+       "grasped object's pose; with rolling contacts the object's own coordinates, no chart: the initial state is the "
+       "model's grasp posture); `frame` for any robot), or `module:function` returning a "
        "Chart "
        "(called with the system)."),
     _k("task.coordinates", "strings", "`frame` chart of a robot: the n - k task coordinates, each `FRAME.x`, "
@@ -174,6 +178,9 @@ SCHEMA: tuple[Key, ...] = (
        "`force.cartesian` (then lambda_d = f / |a_i(q0)|, converted at the initial configuration).", "N"),
     _k("force.cartesian", "bool", "With `force.newtons` on a model that does not say how its rows are written: "
        "true when q are the contact point's Cartesian coordinates (a row's force is lambda_i |a_i|)."),
+    _k("force.squeeze", "float", "`grasp` on a model with point contacts (`three-finger-grasp`): lambda_d is a "
+       "squeeze of this many newtons along each contact's normal (turning with the object), of which the "
+       "internal part is regulated.", "N", ">=0"),
     _k("force.amplitude", "vector", "`harmonic`: amplitude per row (units of `lambda` or `newtons`)."),
     _k("force.omega", "float", "`harmonic`: angular frequency.", "rad/s", ">=0"),
     _k("force.phase", "vector", "`harmonic`: phase per row.", "rad"),
@@ -188,6 +195,10 @@ SCHEMA: tuple[Key, ...] = (
     _k("controller.kp", "gain", "Position gain K_p (or the velocity gain of `velocity-force`); a number, a "
        "diagonal, or a symmetric positive-definite matrix.", "1/s^2", ">=0"),
     _k("controller.kv", "gain", "Velocity gain K_v.", "1/s", ">=0"),
+    _k("controller.mu", "float", "`grasp`: keep the commanded point-contact forces inside Coulomb cones of this "
+       "friction coefficient (the model's `contact_normals`), squeezing more when needed.", "", ">=0"),
+    _k("controller.min_margin", "float", "`grasp` with `controller.mu`: the cone margin mu f_n - |f_t| every "
+       "contact keeps.", "N", ">=0"),
     _k("controller.ki", "gain", "Force-integral gain K_I (0 turns the integral off).", "1/s", ">=0"),
     _k("controller.kf", "gain", "`operational-space` (also as an example's baseline beside `hybrid`): the "
        "proportional force gain K_F (dimensionless; default 0).", "", ">=0"),
@@ -580,12 +591,12 @@ def _validate(data: Mapping, where: _Where, allowed: Mapping[str, str] | None, e
 _BY_KIND = {
     "reference": {"constant": {"value"}, "harmonic": {"offset", "amplitude", "rate", "omega", "phase"},
                   "minimum-jerk": {"times", "points"}, "spline": {"times", "points"}, "function": {"function"}},
-    "force": {"constant": {"lambda", "newtons", "cartesian"},
+    "force": {"constant": {"lambda", "newtons", "cartesian", "squeeze"},
               "harmonic": {"lambda", "newtons", "cartesian", "amplitude", "omega", "phase"}},
     "controller": {"none": set(), "hybrid": {"kp", "kv", "ki", "metric", "kf"}, "raibert-craig": {"kp", "kv", "ki"},
                    "computed-torque": {"kp", "kv"}, "min-norm": {"kp", "kv"},
                    "velocity-force": {"kp", "ki", "metric"}, "operational-space": {"kp", "kv", "ki", "kf"},
-                   "grasp": {"kp", "kv", "ki"}},
+                   "grasp": {"kp", "kv", "ki", "mu", "min_margin"}},
 }
 _DEFAULT_KIND = {"force": "constant"}
 

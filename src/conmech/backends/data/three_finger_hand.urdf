@@ -4,9 +4,15 @@
      (f?_yaw), then two flexion joints about the finger's tangent axis (f?_mcp, f?_pip), links of
      0.06 m and 0.05 m, and a fixed fingertip frame f?_tip at the distal end (the centre of the
      round fingertip that touches the object). The zero configuration has the fingers straight up;
-     positive flexion bends a finger toward the palm's axis. Written for conmech (BSD-3-Clause). -->
+     positive flexion bends a finger toward the palm's axis. Visual cylinders only (the
+     fingertips' spheres and the object are added in MJCF). Written for conmech (BSD-3-Clause). -->
 <robot name="three_finger_hand">
   <link name="palm">
+    <visual>
+      <origin xyz="0 0 -0.01" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.095" length="0.02"/></geometry>
+      <material name="palm"><color rgba="0.55 0.6 0.65 1"/></material>
+    </visual>
     <inertial>
       <origin xyz="0 0 -0.01" rpy="0 0 0"/>
       <mass value="0.5"/>
@@ -21,6 +27,11 @@
     <limit lower="-1.0" upper="1.0" effort="5" velocity="5"/>
   </joint>
   <link name="f1_base">
+    <visual>
+      <origin xyz="0 0 0.01" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.012" length="0.02"/></geometry>
+      <material name="base"><color rgba="0.35 0.4 0.45 1"/></material>
+    </visual>
     <inertial>
       <origin xyz="0 0 0.01" rpy="0 0 0"/>
       <mass value="0.02"/>
@@ -32,9 +43,14 @@
     <child link="f1_proximal"/>
     <origin xyz="0 0 0.02" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.5" upper="2.0" effort="5" velocity="5"/>
+    <limit lower="-1.5" upper="2.0" effort="5" velocity="5"/>
   </joint>
   <link name="f1_proximal">
+    <visual>
+      <origin xyz="0 0 0.03" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.008" length="0.06"/></geometry>
+      <material name="proximal"><color rgba="0.7 0.72 0.75 1"/></material>
+    </visual>
     <inertial>
       <origin xyz="0 0 0.03" rpy="0 0 0"/>
       <mass value="0.03"/>
@@ -46,9 +62,14 @@
     <child link="f1_distal"/>
     <origin xyz="0 0 0.06" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.5" upper="2.2" effort="5" velocity="5"/>
+    <limit lower="-0.5" upper="2.6" effort="5" velocity="5"/>
   </joint>
   <link name="f1_distal">
+    <visual>
+      <origin xyz="0 0 0.025" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.007" length="0.05"/></geometry>
+      <material name="distal"><color rgba="0.7 0.72 0.75 1"/></material>
+    </visual>
     <inertial>
       <origin xyz="0 0 0.025" rpy="0 0 0"/>
       <mass value="0.02"/>
@@ -75,6 +96,11 @@
     <limit lower="-1.0" upper="1.0" effort="5" velocity="5"/>
   </joint>
   <link name="f2_base">
+    <visual>
+      <origin xyz="0 0 0.01" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.012" length="0.02"/></geometry>
+      <material name="base"><color rgba="0.35 0.4 0.45 1"/></material>
+    </visual>
     <inertial>
       <origin xyz="0 0 0.01" rpy="0 0 0"/>
       <mass value="0.02"/>
@@ -86,9 +112,14 @@
     <child link="f2_proximal"/>
     <origin xyz="0 0 0.02" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.5" upper="2.0" effort="5" velocity="5"/>
+    <limit lower="-1.5" upper="2.0" effort="5" velocity="5"/>
   </joint>
   <link name="f2_proximal">
+    <visual>
+      <origin xyz="0 0 0.03" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.008" length="0.06"/></geometry>
+      <material name="proximal"><color rgba="0.7 0.72 0.75 1"/></material>
+    </visual>
     <inertial>
       <origin xyz="0 0 0.03" rpy="0 0 0"/>
       <mass value="0.03"/>
@@ -100,9 +131,14 @@
     <child link="f2_distal"/>
     <origin xyz="0 0 0.06" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.5" upper="2.2" effort="5" velocity="5"/>
+    <limit lower="-0.5" upper="2.6" effort="5" velocity="5"/>
   </joint>
   <link name="f2_distal">
+    <visual>
+      <origin xyz="0 0 0.025" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.007" length="0.05"/></geometry>
+      <material name="distal"><color rgba="0.7 0.72 0.75 1"/></material>
+    </visual>
     <inertial>
       <origin xyz="0 0 0.025" rpy="0 0 0"/>
       <mass value="0.02"/>
@@ -129,6 +165,11 @@
     <limit lower="-1.0" upper="1.0" effort="5" velocity="5"/>
   </joint>
   <link name="f3_base">
+    <visual>
+      <origin xyz="0 0 0.01" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.012" length="0.02"/></geometry>
+      <material name="base"><color rgba="0.35 0.4 0.45 1"/></material>
+    </visual>
     <inertial>
       <origin xyz="0 0 0.01" rpy="0 0 0"/>
       <mass value="0.02"/>
@@ -140,9 +181,14 @@
     <child link="f3_proximal"/>
     <origin xyz="0 0 0.02" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.5" upper="2.0" effort="5" velocity="5"/>
+    <limit lower="-1.5" upper="2.0" effort="5" velocity="5"/>
   </joint>
   <link name="f3_proximal">
+    <visual>
+      <origin xyz="0 0 0.03" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.008" length="0.06"/></geometry>
+      <material name="proximal"><color rgba="0.7 0.72 0.75 1"/></material>
+    </visual>
     <inertial>
       <origin xyz="0 0 0.03" rpy="0 0 0"/>
       <mass value="0.03"/>
@@ -154,9 +200,14 @@
     <child link="f3_distal"/>
     <origin xyz="0 0 0.06" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.5" upper="2.2" effort="5" velocity="5"/>
+    <limit lower="-0.5" upper="2.6" effort="5" velocity="5"/>
   </joint>
   <link name="f3_distal">
+    <visual>
+      <origin xyz="0 0 0.025" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.007" length="0.05"/></geometry>
+      <material name="distal"><color rgba="0.7 0.72 0.75 1"/></material>
+    </visual>
     <inertial>
       <origin xyz="0 0 0.025" rpy="0 0 0"/>
       <mass value="0.02"/>
