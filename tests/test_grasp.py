@@ -540,6 +540,63 @@ def test_rolling_spheres_rows_against_finite_differences():
     assert np.abs(fd - (t1.A @ a1 + t1.b)).max() < 1e-6 * max(1.0, np.abs(fd).max())
 
 
+def test_soft_fingers_agree_with_mujoco_and_refuse_a_turn_they_cannot_make():
+    """Soft fingers (RollingSpheres(spin=False), MuJoCo's condim 4): the 4 rows against finite
+    differences away from the grasp; holding the ball with a squeeze against a torque on its yaw
+    and pitch joints, MuJoCo's multipliers — the torques about the normals included — are
+    conmech's to 2e-4 at impedance 0.999 (1e-2 at 0.99). Three 3-DOF fingers that may not spin on
+    the ball cannot follow an arbitrary turn of it: the chart-free controller refuses."""
+    pytest.importorskip("pinocchio")
+    pytest.importorskip("mujoco")
+    import pinocchio as pin
+
+    from conmech.backends.mujoco import MjcfPlant
+    from conmech.backends.three_finger import ThreeFingerGrasp
+    from conmech.control.grasp import FrictionCones, GraspController
+    from conmech.control.interface import Measurement
+    from conmech.control.reference import ConstantReference, FunctionReference
+    from conmech.errors import ActuatorSingularityError
+
+    s = ThreeFingerGrasp(contact="soft-finger")
+    assert s.k == 12 and s.contact_rows == (0, 4, 8)
+    rng = np.random.default_rng(7)
+    q1 = s.posture + 0.05 * rng.normal(size=s.n)
+    v1, a1 = rng.normal(size=s.n), rng.normal(size=s.n)
+    t1 = s.terms(q1, v1)
+
+    def Av(t):
+        return s.constraint_jacobian(pin.integrate(s.model, q1, v1 * t + 0.5 * a1 * t * t)) @ (v1 + a1 * t)
+
+    fd_rate = (Av(2e-6) - Av(-2e-6)) / 4e-6  # the difference's error falls as h^2 (1.3e-5 at h = 1e-5)
+    assert np.abs(fd_rate - (t1.A @ a1 + t1.b)).max() < 1e-6 * max(1.0, np.abs(fd_rate).max())
+    q, v = s.posture, np.zeros(s.n)
+    errors = {}
+    for d in (0.99, 0.999):
+        sd = ThreeFingerGrasp(contact="soft-finger", mjcf_options=dict(solimp=(d, d, 0.001, 0.5, 2.0)))
+        hold = GraspController(sd, None, 400.0, 40.0, ConstantReference(np.zeros(6)),
+                               internal_force=lambda t, q, sd=sd: sd.squeeze(q, 3.0),
+                               cones=FrictionCones(sd.contact_normals, 0.8, rows=sd.contact_rows))
+        tau = hold(0.0, q, v, Measurement(0.0, np.zeros(s.n)))
+        tau[12] += 0.003  # N m on the ball's yaw and pitch joints: the fingers resist by torsion too
+        tau[13] += 0.002
+        fd = sd.forward_dynamics(q, v, tau)
+        plant = MjcfPlant(sd.mjcf, contact_pairs=sd.contact_pairs)
+        assert plant.k == 12
+        plant.acceleration(q, v, tau)
+        c = plant.contact()
+        assert c.n_contacts == 12 and np.abs(fd.lam[[3, 7, 11]]).min() > 5e-4
+        assert np.abs(sd.constraint_jacobian(q).T @ c.lam - c.force).max() < 1e-7 * np.abs(c.force).max()
+        errors[d] = np.abs(c.lam - fd.lam).max() / np.abs(fd.lam).max()
+    assert errors[0.999] < 2e-4 and errors[0.99] > 10 * errors[0.999]
+    w = 2 * np.pi
+    turn = FunctionReference(lambda t: np.array([0, 0, 0, 0.3 * (1 - np.cos(w * t)), 0, 0]),
+                             lambda t: np.array([0, 0, 0, 0.3 * w * np.sin(w * t), 0, 0]),
+                             lambda t: np.array([0, 0, 0, 0.3 * w * w * np.cos(w * t), 0, 0]))
+    ctrl = GraspController(s, None, 400.0, 40.0, turn, internal_force=lambda t, q: s.squeeze(q, 3.0))
+    with pytest.raises(ActuatorSingularityError, match="hands cannot follow"):
+        ctrl(0.0, q, v, Measurement(0.0, np.zeros(s.n)))
+
+
 def test_rolling_spheres_refusals():
     pytest.importorskip("pinocchio")
     pytest.importorskip("mujoco")

@@ -533,16 +533,18 @@ class ConstraintReading(NamedTuple):
         :class:`~conmech.backends.pinocchio.LoopConnect`); for a weld the multipliers of
         :class:`~conmech.backends.pinocchio.LoopWeld` — force [N] and torque [N m] in world axes at
         ``body2``'s origin, converted from MuJoCo's rows through their generalized force; then per
-        contact pair the world force on its first geom [N].
+        contact pair the world force on its first geom [N] (and for ``condim 4`` the torque on it
+        about the normal from the second geom [N m]).
     residual : ndarray (k,)
         Their violations: ``efc_pos`` of the equalities (a connect's ``p_1 - p_2`` [m], a weld's
         position and rotation errors in MuJoCo's convention), then per contact pair the segment
-        between the geoms' nearest points [m] (NaN beyond 1 km).
+        between the geoms' nearest points [m] (NaN beyond 1 km; 0 for a spin row).
     residual_rate : ndarray (k,)
         Their rates: ``efc_vel`` of the equalities, then per contact pair the relative velocity of
-        the first body's material point at the contact [m/s].
+        the first body's material point at the contact [m/s] (and the relative spin about the normal
+        [rad/s]).
     n_contacts : int
-        Rows active: the equality rows, and 3 per contact pair in contact (``k`` while every
+        Rows active: the equality rows, and 3 (4) per contact pair in contact (``k`` while every
         constraint holds).
     """
 
@@ -583,7 +585,10 @@ class MjcfPlant(_MujocoEngine):
         Viscous damping added to every joint's (the file's) [N m s/rad or N s/m] (unknown to the
         controller).
     contact_pairs : sequence of (str, str), optional
-        Geom names whose contacts are constraints of the plant (3 rows each).
+        Geom names whose contacts are constraints of the plant: 3 rows each, 4 for geoms of
+        ``condim 4`` (a soft finger: the 4th row the torque about the normal from the second geom
+        toward the first [N m], as :class:`~conmech.backends.pinocchio.RollingSpheres` with
+        ``spin=False``).
 
     Raises
     ------
@@ -630,13 +635,14 @@ class MjcfPlant(_MujocoEngine):
             if not ((m.geom_contype[g1] & m.geom_conaffinity[g2]) or (m.geom_contype[g2] & m.geom_conaffinity[g1])):
                 raise ValueError(f"contact pair {pair!r}: MuJoCo never collides these geoms (contype/conaffinity); "
                                  f"set their bits so that they touch")
-            if max(m.geom_condim[g1], m.geom_condim[g2]) > 3:
-                raise ValueError(f"contact pair {pair!r}: condim > 3 (torsional or rolling friction) is not reported "
-                                 f"as a 3-row point contact; give the geoms condim 1 or 3")
-            pairs.append((g1, g2))
+            condim = max(m.geom_condim[g1], m.geom_condim[g2])
+            if condim > 4:
+                raise ValueError(f"contact pair {pair!r}: condim {condim} (rolling friction) is not reported as a "
+                                 f"point contact; give the geoms condim 1, 3 or 4 (a soft finger)")
+            pairs.append((g1, g2, 4 if condim == 4 else 3))
         self.contact_pairs = tuple(tuple(p) for p in contact_pairs)
         self._pairs = pairs
-        self.k = self.k_equality + 3 * len(pairs)
+        self.k = self.k_equality + sum(p[2] for p in pairs)
         self.data = mujoco.MjData(m)
         self.timestep = float(m.opt.timestep)
         self._vec = np.zeros(self.n)
@@ -667,16 +673,33 @@ class MjcfPlant(_MujocoEngine):
             if rows.size:
                 lam[rows] = self._weld_multipliers(eq[rows], *bodies)
         force, active = self._vec.copy(), int(eq.size)
-        for j, (g1, g2) in enumerate(self._pairs):
-            r = slice(self.k_equality + 3 * j, self.k_equality + 3 * j + 3)
-            F1, touching = self._pair_force(g1, g2, force)
-            active += 3 * touching
+        first = self.k_equality
+        for g1, g2, rows in self._pairs:
+            r = slice(first, first + 3)
+            F1, torsion, touching = self._pair_force(g1, g2, rows == 4, force)
+            active += rows * touching
             lam[r] = F1
             if mujoco.mj_geomDistance(m, d, g1, g2, _FAR, self._fromto) < _FAR:  # else: NaN (farther than _FAR)
                 p1, p2 = self._fromto[:3], self._fromto[3:]
                 res[r] = p1 - p2
                 rate[r] = self._point_velocity(m.geom_bodyid[g1], p1) - self._point_velocity(m.geom_bodyid[g2], p1)
+            if rows == 4:  # the spin about the normal from geom2 toward geom1
+                n = self._normal(g1, g2)
+                lam[first + 3], res[first + 3] = torsion, 0.0
+                rate[first + 3] = n @ (self._angular_velocity(m.geom_bodyid[g1])
+                                       - self._angular_velocity(m.geom_bodyid[g2]))
+            first += rows
         return ConstraintReading(force, lam, res, rate, active)
+
+    def _normal(self, g1: int, g2: int) -> np.ndarray:
+        """The unit vector from ``g2``'s centre toward ``g1``'s (a sphere pair's contact normal)."""
+        d = self.data.geom_xpos[g1] - self.data.geom_xpos[g2]
+        return d / np.linalg.norm(d)
+
+    def _angular_velocity(self, body: int) -> np.ndarray:
+        jp, jr = self._jac[0], self._jac[1]
+        mujoco.mj_jac(self.model, self.data, jp, jr, self.data.xpos[body], body)
+        return jr @ self.data.qvel
 
     def _weld_multipliers(self, efc_rows, b1: int, b2: int) -> np.ndarray:
         """A weld's multipliers in the convention of :class:`~conmech.backends.pinocchio.LoopWeld`:
@@ -700,11 +723,12 @@ class MjcfPlant(_MujocoEngine):
         mujoco.mj_jac(self.model, self.data, jp, jr, p, body)
         return jp @ self.data.qvel
 
-    def _pair_force(self, g1: int, g2: int, force: np.ndarray) -> tuple[np.ndarray, bool]:
-        """The world force MuJoCo's contacts between geoms ``g1`` and ``g2`` exert on ``g1``, and
+    def _pair_force(self, g1: int, g2: int, torsion: bool, force: np.ndarray) -> tuple[np.ndarray, float, bool]:
+        """The world force MuJoCo's contacts between geoms ``g1`` and ``g2`` exert on ``g1``, with
+        ``torsion`` the torque on ``g1`` about the normal from ``g2`` toward it [N m] (else 0), and
         whether there are any; their generalized force is added to ``force`` (n,)."""
         m, d = self.model, self.data
-        F1, touching = np.zeros(3), False
+        F1, tau, touching = np.zeros(3), 0.0, False
         jp1, jr1, jp2, jr2 = self._jac
         for i in range(d.ncon):
             c = d.contact[i]
@@ -716,7 +740,12 @@ class MjcfPlant(_MujocoEngine):
             mujoco.mj_jac(m, d, jp1, jr1, c.pos, m.geom_bodyid[g1])
             mujoco.mj_jac(m, d, jp2, jr2, c.pos, m.geom_bodyid[g2])
             force += jp1.T @ on1 - jp2.T @ on1
-        return F1, touching
+            if torsion:  # MuJoCo's torsional torque on geom2 about its normal (geom1 to geom2): on g1 about ours
+                t = float(self._f6[3])
+                tau += t
+                torque = t * self._normal(g1, g2)
+                force += jr1.T @ torque - jr2.T @ torque
+        return F1, tau, touching
 
     def describe(self) -> dict:
         m = self.model

@@ -349,23 +349,32 @@ class RollingSpheres(_FramePair):
     contact [N], minus that on ``other``'s (as :class:`LoopConnect`'s); the residual is the gap
     ``d - r_a - r_b`` (:meth:`gap`).
 
+    With ``spin=False`` (a soft finger: rolling without slipping or spinning, 4 rows, MuJoCo's
+    ``condim 4``) a fourth row forbids the relative spin about the normal, ``n . (omega_a -
+    omega_b) = 0``, with the bias ``ndot . (omega_a - omega_b) + n . (alpha_a - alpha_b)``; its
+    multiplier is the torque about the normal on ``frame``'s sphere [N m].
+
     Parameters
     ----------
     frame, other : str
         The frames at the two spheres' centres.
     radius, other_radius : float
         Their radii [m].
+    spin : bool
+        Whether the spheres may spin about the normal (3 rows, default) or not (4 rows).
     """
 
     size = 3
     holonomic = False
 
-    def __init__(self, frame: str, radius: float, other: str, other_radius: float):
+    def __init__(self, frame: str, radius: float, other: str, other_radius: float, *, spin: bool = True):
         super().__init__(frame, other)
         for name, r in (("radius", radius), ("other_radius", other_radius)):
             if not (math.isfinite(r) and r > 0.0):
                 raise ValueError(f"RollingSpheres {name} must be a positive number of metres, got {r!r}")
         self.radius, self.other_radius = float(radius), float(other_radius)
+        self.spin = bool(spin)
+        self.size = 3 if self.spin else 4
 
     def _geometry(self, data):
         oa, ob = data.oMf[self.fid].translation, data.oMf[self.fid_b].translation
@@ -383,13 +392,17 @@ class RollingSpheres(_FramePair):
 
     def rows_bias(self, model, data, v, cdata=None):
         oa, ob, d, n, p = self._geometry(data)
-        Ja, aa, _, _, wa = _anchor_rows(model, data, self.fid, p - oa)
-        Jb, ab, _, _, wb = _anchor_rows(model, data, self.fid_b, p - ob)
+        Ja, aa, Wa, alpha_a, wa = _anchor_rows(model, data, self.fid, p - oa)
+        Jb, ab, Wb, alpha_b, wb = _anchor_rows(model, data, self.fid_b, p - ob)
         va, vb = Ja @ v, Jb @ v  # the material points at p, then the centres
         va_o, vb_o = va - cross3(wa, p - oa), vb - cross3(wb, p - ob)
         ndot = (va_o - vb_o - n * (n @ (va_o - vb_o))) / d
         pdot = vb_o + self.other_radius * ndot
-        return Ja - Jb, aa - ab + cross3(wa, pdot - va) - cross3(wb, pdot - vb)
+        A, b = Ja - Jb, aa - ab + cross3(wa, pdot - va) - cross3(wb, pdot - vb)
+        if self.spin:
+            return A, b
+        return (np.vstack((A, n @ (Wa - Wb))),
+                np.concatenate((b, [ndot @ (wa - wb) + n @ (alpha_a - alpha_b)])))
 
     def gap(self, data) -> float:
         """``d - r_a - r_b`` [m] (negative: penetration) from a ``pinocchio.Data`` after the frame

@@ -15,6 +15,8 @@ ways (``contact``):
 - ``"rolling"`` (MuJoCo's model): the fingertip sphere rolls on the ball without slipping —
   :class:`~conmech.backends.pinocchio.RollingSpheres`, the rows at the current contact point,
   nonholonomic;
+- ``"soft-finger"``: rolling without slipping or spinning — the same with a 4th row per contact
+  (no relative spin about the normal; MuJoCo's ``condim 4``, torsional friction);
 - ``"sticking"``: the material points that touch at the grasp stay together — a
   :class:`~conmech.backends.pinocchio.LoopConnect`, holonomic (no rolling).
 
@@ -132,7 +134,8 @@ class HandGeometry:
 
 
 def three_finger_mjcf(geometry: HandGeometry | None = None, *, solref=(0.004, 1.0),
-                      solimp=(0.95, 0.99, 0.001, 0.5, 2.0), timestep: float = 0.0005) -> str:
+                      solimp=(0.95, 0.99, 0.001, 0.5, 2.0), timestep: float = 0.0005, condim: int = 3,
+                      torsional_friction: float = 0.005) -> str:
     """The hand and the ball as MJCF text, with round fingertips that touch the ball only.
 
     Parameters
@@ -142,7 +145,16 @@ def three_finger_mjcf(geometry: HandGeometry | None = None, *, solref=(0.004, 1.
         MuJoCo's softness of the fingertip–ball contacts.
     timestep : float
         MuJoCo's step [s] (its RK4 integrator; elliptic friction cones; 20 no-slip iterations).
+    condim : {3, 4}
+        The contacts' dimension: Coulomb friction (3), or soft fingers that also resist spin (4).
+    torsional_friction : float
+        With ``condim = 4``: MuJoCo's torsional friction coefficient [m] (the largest torque about the
+        normal per newton of normal force).
     """
+    if condim not in (3, 4):
+        raise ValueError(f"condim must be 3 (point contacts) or 4 (soft fingers), got {condim!r}")
+    if not (math.isfinite(torsional_friction) and torsional_friction >= 0.0):
+        raise ValueError(f"torsional_friction must be a finite number >= 0 [m], got {torsional_friction!r}")
     from .mujoco import mjspec_from_urdf
 
     g = geometry or HandGeometry()
@@ -158,8 +170,8 @@ def three_finger_mjcf(geometry: HandGeometry | None = None, *, solref=(0.004, 1.
     # the contacts slide down the ball; its no-slip pass keeps them sticking (below 0.1 mm/s)
     ET.SubElement(xml, "option", {"timestep": num(timestep), "integrator": "RK4", "cone": "elliptic",
                                   "noslip_iterations": "20", "gravity": "0 0 -9.81"})
-    contact = {"condim": "3", "friction": f"{num(g.mu)} 0 0", "solref": nums(solref), "solimp": nums(solimp),
-               "margin": "1e-06"}
+    contact = {"condim": str(condim), "friction": f"{num(g.mu)} {num(torsional_friction if condim == 4 else 0.0)} 0",
+               "solref": nums(solref), "solimp": nums(solimp), "margin": "1e-06"}
     for i in range(3):
         tip = next(b for b in xml.iter("body") if b.get("name") == f"f{i + 1}_tip")
         ET.SubElement(tip, "geom", {"name": f"f{i + 1}_tip_geom", "type": "sphere", "size": num(g.tip_radius),
@@ -187,8 +199,9 @@ class ThreeFingerGrasp(PinocchioSystem):
     compiled : bool
         As :class:`~conmech.backends.pinocchio.PinocchioSystem` (the rolling contacts run on
         Pinocchio's kinematics).
-    contact : {"rolling", "sticking"}
-        The contact model (see the module notes).
+    contact : {"rolling", "soft-finger", "sticking"}
+        The contact model (see the module notes); ``"soft-finger"`` also forbids the spin about the
+        normal (4 rows per contact, MuJoCo's ``condim 4``).
 
     Attributes
     ----------
@@ -209,11 +222,12 @@ class ThreeFingerGrasp(PinocchioSystem):
 
     def __init__(self, geometry: HandGeometry | None = None, *, mjcf_options: dict | None = None,
                  compiled: bool = True, contact: str = "rolling"):
-        if contact not in ("rolling", "sticking"):
-            raise ValueError(f"contact must be 'rolling' or 'sticking', got {contact!r}")
+        if contact not in ("rolling", "soft-finger", "sticking"):
+            raise ValueError(f"contact must be 'rolling', 'soft-finger' or 'sticking', got {contact!r}")
         self.contact = contact
         self.geometry = g = geometry or HandGeometry()
-        self.mjcf = three_finger_mjcf(g, **(mjcf_options or {}))
+        options = {"condim": 4 if contact == "soft-finger" else 3, **(mjcf_options or {})}
+        self.mjcf = three_finger_mjcf(g, **options)
         with tempfile.TemporaryDirectory() as tmp:  # Pinocchio's MJCF parser reads files
             path = Path(tmp) / "three_finger_grasp.xml"
             path.write_text(self.mjcf)
@@ -226,8 +240,9 @@ class ThreeFingerGrasp(PinocchioSystem):
         for i, di in enumerate(g.directions()):
             tip = d.oMf[model.getFrameId(f"f{i + 1}_tip")]
             p = tip.translation - g.tip_radius * di  # the contact: r from the fingertip's centre toward the ball
-            contacts.append(RollingSpheres(f"f{i + 1}_tip", g.tip_radius, "ball", g.ball_radius) if contact == "rolling"
-                            else LoopConnect(f"f{i + 1}_tip", "ball", tip.actInv(p), ball.actInv(p)))
+            contacts.append(LoopConnect(f"f{i + 1}_tip", "ball", tip.actInv(p), ball.actInv(p)) if contact == "sticking"
+                            else RollingSpheres(f"f{i + 1}_tip", g.tip_radius, "ball", g.ball_radius,
+                                                spin=contact == "rolling"))
         super().__init__(model, contacts, compiled=compiled)
         self.contact_pairs = tuple((f"f{i + 1}_tip_geom", "ball_geom") for i in range(3))
         self.object_coordinates = np.array([model.joints[model.getJointId(j)].idx_v for j in BALL_TASK])
@@ -248,7 +263,16 @@ class ThreeFingerGrasp(PinocchioSystem):
         data = self.kinematics(np.asarray(q, float), np.zeros(self.n))
         return -np.array([c.contact_point(data)[1] for c in self.constraints])
 
+    @property
+    def contact_rows(self) -> tuple[int, ...]:
+        """The first constraint row of each contact (its 3 force rows; a soft finger's 4th row is the
+        torque about the normal)."""
+        return tuple(np.cumsum([0] + [c.size for c in self.constraints[:-1]]).tolist())
+
     def squeeze(self, q, newtons: float) -> np.ndarray:
-        """The multipliers (9,) of a squeeze of ``newtons`` along each inward normal at ``q``
-        (``lam_i = f_n d_i``: the ball gets ``-lam_i``)."""
-        return -float(newtons) * self.contact_normals(q).ravel()
+        """The multipliers (k,) of a squeeze of ``newtons`` along each inward normal at ``q``
+        (``lam_i = f_n d_i``: the ball gets ``-lam_i``; no torque about the normals)."""
+        out = np.zeros(self.k)
+        for first, n in zip(self.contact_rows, self.contact_normals(q)):
+            out[first:first + 3] = -float(newtons) * n
+        return out

@@ -746,6 +746,8 @@ class GraspController:
         return {"type": "grasp: object pose tracking (eq. 22) with internal-force regulation in ker G",
                 "Kp": self.Kp.tolist(), "Kv": self.Kv.tolist(), "KI": self.KI.tolist(),
                 "actuated": self.actuated.tolist(), "ideal_force_sensor": self.ideal_force_sensor,
+                "task": ("the object's own coordinates (no chart)" if self.chart is None
+                         else f"chart {type(self.chart).__name__}"),
                 "singular_tol": self.singular_tol, "conditioning_tol": self.conditioning_tol,
                 "on_singular": self.on_singular,
                 "cones": None if self.cones is None else {"mu": np.asarray(self.cones.mu, float).tolist(),

@@ -567,6 +567,7 @@ def make_controller(sc: Scenario, model, chart, basis, ref, lam_d, kind: str | N
                 if not hasattr(model, "contact_normals"):
                     raise sc.fail("controller.mu", "needs a model with point contacts (contact_normals)")
                 cones = FrictionCones(model.contact_normals, float(sc["controller.mu"]),
+                                      rows=getattr(model, "contact_rows", None),
                                       min_margin=float(sc.get("controller.min_margin", 0.0)))
             elif "controller.min_margin" in sc:
                 raise sc.fail("controller.min_margin", "is used only with controller.mu (the friction cones)")
