@@ -21,15 +21,13 @@ platform at ``(0, 0, -h0)`` and the upper arms tilted down by ``theta0``.
 from __future__ import annotations
 
 import math
-import tempfile
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from ..errors import ShapeError
 from ..linalg import as_vector
-from .pinocchio import PinocchioSystem, loop_closures_from_mjcf, pin
+from .pinocchio import PinocchioSystem, loop_closures_from_mjcf, model_from_mjcf, pin
 
 __all__ = ["DeltaGeometry", "DeltaRobot", "delta_mjcf", "delta_configuration", "DELTA_ACTUATED", "DELTA_PLATFORM",
            "DELTA_TASK"]
@@ -229,10 +227,7 @@ class DeltaRobot(PinocchioSystem):
                  compiled: bool = True):
         self.geometry = geometry or DeltaGeometry()
         self.mjcf = delta_mjcf(self.geometry, **(mjcf_options or {}))
-        with tempfile.TemporaryDirectory() as tmp:  # Pinocchio's MJCF parser reads files
-            path = Path(tmp) / "delta.xml"
-            path.write_text(self.mjcf)
-            model = pin.buildModelFromMJCF(str(path))
+        model = model_from_mjcf(self.mjcf)
         super().__init__(model, loop_closures_from_mjcf(self.mjcf), compiled=compiled)
         self.actuated = np.zeros(self.n, dtype=bool)
         self.actuated[list(DELTA_ACTUATED)] = True

@@ -22,15 +22,13 @@ a twist about x, and shears and bending between the hands — regulated by
 from __future__ import annotations
 
 import math
-import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from .mjcf import SIX_JOINTS, add_body_on_six_joints, flatten_frames, nums
-from .pinocchio import PinocchioSystem, loop_closures_from_mjcf, pin
+from .pinocchio import PinocchioSystem, loop_closures_from_mjcf, model_from_mjcf
 
 __all__ = ["DualArmGeometry", "DualArmBox", "dual_arm_box_mjcf", "DUAL_ARM_TASK", "DUAL_ARM_OBJECT",
            "DUAL_ARM_POSTURE"]
@@ -179,10 +177,7 @@ class DualArmBox(PinocchioSystem):
                  compiled: bool = True):
         self.geometry = geometry or DualArmGeometry()
         self.mjcf = dual_arm_box_mjcf(self.geometry, **(mjcf_options or {}))
-        with tempfile.TemporaryDirectory() as tmp:  # Pinocchio's MJCF parser reads files
-            path = Path(tmp) / "dual_arm_box.xml"
-            path.write_text(self.mjcf)
-            model = pin.buildModelFromMJCF(str(path))
+        model = model_from_mjcf(self.mjcf)
         super().__init__(model, loop_closures_from_mjcf(self.mjcf), compiled=compiled)
         self.object_coordinates = np.array([model.joints[model.getJointId(j)].idx_v for j in DUAL_ARM_TASK])
         assert tuple(self.object_coordinates) == DUAL_ARM_OBJECT, "the object's joints moved in the tree"

@@ -67,7 +67,7 @@ except ImportError:  # pragma: no cover
 __all__ = ["example_robot_data_dir", "example_robots", "load_example_robot", "load_example_robot_visual",
            "PinocchioSystem", "PinocchioData", "PointFixed", "FrameWelded", "LoopConnect", "LoopWeld", "AxisAlignment",
            "RollingSpheres",
-           "loop_closures_from_mjcf", "PointOnSphere", "PointOnSurface",
+           "loop_closures_from_mjcf", "model_from_mjcf", "PointOnSphere", "PointOnSurface",
            "FlatToolOnSphere", "MovingFlatToolOnSphere", "PlanarContact", "ToolAxisAlongNormal",
            "solve_frame_pose", "pack_tree", "scaled_masses", "check_frame", "FrameTask"]
 
@@ -518,6 +518,18 @@ class AxisAlignment(_FramePair):
         return X.T @ z
 
 
+def model_from_mjcf(text: str):
+    """Pinocchio's model (``pinocchio.buildModelFromMJCF``) of MJCF ``text`` (Pinocchio's parser
+    reads files: the text goes through a temporary one)."""
+    import tempfile
+
+    _require()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "model.xml"
+        path.write_text(str(text))
+        return pin.buildModelFromMJCF(str(path))
+
+
 def loop_closures_from_mjcf(path) -> list[_FrameConstraint]:
     """The ``<equality>`` loop closures of an MJCF file (or MJCF text, starting with ``<``) as
     conmech constraints on the Pinocchio model that ``pinocchio.buildModelFromMJCF`` builds from
@@ -798,17 +810,21 @@ class PinocchioData:
         Pinocchio's workspace, after ``computeAllTerms`` and ``updateFramePlacements`` at ``key``.
     key : bytes or None
         ``q.tobytes() + v.tobytes()`` of the state ``pin`` holds (None: none).
+    placed : bytes or None
+        ``q.tobytes()`` of the configuration ``pin``'s frame placements are at (after
+        :meth:`PinocchioSystem.frame_placements` alone, ``key`` is None).
     constraints : tuple
         Each constraint's own slot (its warm starts; None for most).
     """
 
-    __slots__ = ("model", "owner", "pin", "key", "constraints")
+    __slots__ = ("model", "owner", "pin", "key", "placed", "constraints")
 
     def __init__(self, model, constraints):
         self.model = model
         self.owner = constraints  # the system's constraint tuple: data fit only systems that share it
         self.pin = model.createData()
         self.key = None
+        self.placed = None
         self.constraints = tuple(c.create_data() for c in constraints)
 
 
@@ -920,7 +936,7 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         if key != ws.key:  # the terms of one (q, v) share one computeAllTerms
             pin.computeAllTerms(self.model, ws.pin, q, v)
             pin.updateFramePlacements(self.model, ws.pin)
-            ws.key = key
+            ws.key, ws.placed = key, q.tobytes()
         return q, v, ws
 
     def _timed(self):
@@ -978,6 +994,21 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         accelerations at ``qdd = 0``), shared with :meth:`terms` at the same state: read it, do not
         keep it."""
         return self._update(q, v)[2].pin
+
+    def frame_placements(self, q):
+        """The ``pinocchio.Data`` in use with its joint and frame placements (``oMi``, ``oMf``) at
+        ``q`` — those of :meth:`terms` when it holds ``q``, else one ``framesForwardKinematics``
+        (which leaves the other terms for the next :meth:`terms` to recompute): read it, do not keep
+        it."""
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self._nq,):
+            raise ShapeError(f"q must have shape ({self._nq},), got {q.shape}")
+        ws = self._ws()
+        placed = q.tobytes()
+        if placed != ws.placed:
+            pin.framesForwardKinematics(self.model, ws.pin, q)
+            ws.key, ws.placed = None, placed
+        return ws.pin
 
     def terms(self, q, v) -> SystemTerms:
         q, v, ws = self._update(q, v)

@@ -39,7 +39,6 @@ leaks into the ball's motion.
 from __future__ import annotations
 
 import math
-import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,7 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from .mjcf import SIX_JOINTS, add_body_on_six_joints, num, nums
-from .pinocchio import LoopConnect, PinocchioSystem, RollingSpheres, pin
+from .pinocchio import LoopConnect, PinocchioSystem, RollingSpheres, model_from_mjcf, pin
 
 __all__ = ["HAND_URDF", "HandGeometry", "ThreeFingerGrasp", "three_finger_mjcf", "BALL_TASK", "BALL_OBJECT",
            "FINGER_LENGTHS"]
@@ -228,10 +227,7 @@ class ThreeFingerGrasp(PinocchioSystem):
         self.geometry = g = geometry or HandGeometry()
         options = {"condim": 4 if contact == "soft-finger" else 3, **(mjcf_options or {})}
         self.mjcf = three_finger_mjcf(g, **options)
-        with tempfile.TemporaryDirectory() as tmp:  # Pinocchio's MJCF parser reads files
-            path = Path(tmp) / "three_finger_grasp.xml"
-            path.write_text(self.mjcf)
-            model = pin.buildModelFromMJCF(str(path))
+        model = model_from_mjcf(self.mjcf)
         self.posture = np.concatenate((g.finger_angles(), np.zeros(6)))
         d = model.createData()
         pin.framesForwardKinematics(model, d, self.posture)
@@ -260,7 +256,7 @@ class ThreeFingerGrasp(PinocchioSystem):
         line of centres (rolling), or the grasp's normals turning with the ball (sticking)."""
         if self.contact == "sticking":
             return -(self.ball_rotation(q) @ self.geometry.directions().T).T
-        data = self.kinematics(np.asarray(q, float), np.zeros(self.n))
+        data = self.frame_placements(q)
         return -np.array([c.contact_point(data)[1] for c in self.constraints])
 
     @property

@@ -678,7 +678,8 @@ class GraspController:
                                                             "on_singular='warn'")
         E = E[:, :int(info[2])]
         squeeze_d = E @ (E.T @ lam_d)  # the internal part of the desired force: the direction of a squeeze
-        cone, extra = self._cones(t, q, tau_a, lam, squeeze_d) if self.cones is not None else ({}, 0.0 * lam)
+        cone, extra = (self._cones(t, q, tau_a, lam, squeeze_d, A if st != 0 else None) if self.cones is not None
+                       else ({}, 0.0 * lam))
         # after every check: a refused sample leaves no trace
         for which, msg in problems:
             if which not in self._warned:
@@ -699,9 +700,10 @@ class GraspController:
                      "hand_residual": hand_residual, **cone}
         return tau
 
-    def _cones(self, t, q, tau_a, lam, lam_int) -> tuple[dict, np.ndarray]:
+    def _cones(self, t, q, tau_a, lam, lam_int, A=None) -> tuple[dict, np.ndarray]:
         """The friction-cone check of the commanded forces (``on_cone``); ``tau_a`` and ``lam`` are
-        updated in place by a squeeze along ``lam_int`` (the internal part of the desired force).
+        updated in place by a squeeze along ``lam_int`` (the internal part of the desired force;
+        ``A`` the sample's constraint rows when the per-call path has them).
         Returns the signals ``cone_margin`` and ``squeeze`` (with ``_warn``, a warning to give once
         the sample is accepted) and the internal force the squeeze added (k,)."""
         cones, s, out = self.cones, 0.0, {}
@@ -716,8 +718,8 @@ class GraspController:
             if found is not None:
                 s = found
                 lam += s * lam_int
-                # A at q once more: the compiled sample does not return it (a squeeze is the exception)
-                A = np.asarray(self._model.constraint_jacobian(q), float)
+                if A is None:  # the compiled sample does not return A (a squeeze is the exception)
+                    A = np.asarray(self._model.constraint_jacobian(q), float)
                 tau_a -= s * (A[:, self._act].T @ lam_int)
                 margins = cones.margins(q, lam)
                 self._cone_warned = False

@@ -143,6 +143,20 @@ def rms_after(t, x, t0: float) -> float:
     return float(np.sqrt(np.mean(np.sum(np.asarray(x)[sel] ** 2, axis=1))))
 
 
+def main_and_mujoco_runs(sc, progress: bool = False) -> tuple[Any, Any, Any, dict[str, SimulationResult]]:
+    """An MJCF model's scenario run on its own plant (``main``) and, the same controller, on MuJoCo
+    (``mujoco``, ``plant.kind = mujoco``): ``(built scenario, the MuJoCo scenario and its build,
+    runs)``."""
+    from ..scenario.build import build, simulate_scenario
+
+    b = build(sc)
+    runs = {"main": simulate_scenario(sc, b, progress=progress)}
+    mj_sc = sc.with_overrides(["plant.kind=mujoco"])
+    mj = build(mj_sc)
+    runs["mujoco"] = simulate_scenario(mj_sc, mj, progress=progress, description=f"{sc.name} (MuJoCo)")
+    return b, mj_sc, mj, runs
+
+
 def mass_error_runs(sc, mj_sc, parameter: str, default: float, scales: dict[str, float],
                     progress: bool = False) -> dict[str, SimulationResult]:
     """The runs of ``mj_sc`` (an MJCF model's MuJoCo scenario) with the object's mass

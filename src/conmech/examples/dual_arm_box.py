@@ -30,8 +30,16 @@ import numpy as np
 
 from ..control.grasp import grasp_matrices, split_forces
 from ..scenario import Scenario
-from ..scenario.build import build, simulate_scenario
-from .base import ExampleOutput, declare, eq22_deviation, mass_error_runs, qdd_agreement, register, rms_after
+from .base import (
+    ExampleOutput,
+    declare,
+    eq22_deviation,
+    main_and_mujoco_runs,
+    mass_error_runs,
+    qdd_agreement,
+    register,
+    rms_after,
+)
 from .plotting import figure, save, semilog_violation
 from .scenes import grasp_scene
 
@@ -191,11 +199,7 @@ def run(sc: Scenario, progress: bool = False) -> ExampleOutput:
     -------
     ExampleOutput
     """
-    b = build(sc)
-    runs = {"main": simulate_scenario(sc, b, progress=progress)}
-    mj_sc = sc.with_overrides(["plant.kind=mujoco"])
-    mj = build(mj_sc)
-    runs["mujoco"] = simulate_scenario(mj_sc, mj, progress=progress, description=f"{sc.name} (MuJoCo)")
+    b, mj_sc, mj, runs = main_and_mujoco_runs(sc, progress)
     runs.update(mass_error_runs(sc, mj_sc, "box_mass", 2.0, MASS_ERRORS, progress))
     metrics = runs["main"].metrics()
     metrics.update(_metrics(sc, b.model, runs, mj.plant))

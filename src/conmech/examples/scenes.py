@@ -172,7 +172,7 @@ def grasp_scene(res, model, title: str, *, contacts, object_frame: str, opacity:
     points = np.empty((len(contacts), idx.size, 3))
     centre = np.empty((idx.size, 3))
     for f, q in enumerate(qs):
-        data = model.kinematics(q, np.zeros(model.n))
+        data = model.frame_placements(q)
         centre[f] = data.oMf[fid].translation
         for c, (_, _, where) in enumerate(contacts):
             points[c, f] = where(data)

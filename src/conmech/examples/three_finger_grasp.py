@@ -37,8 +37,8 @@ import numpy as np
 
 from ..control.grasp import friction_cone_margins, grasp_matrices, split_forces
 from ..scenario import Scenario
-from ..scenario.build import build, simulate_scenario
-from .base import ExampleOutput, declare, mass_error_runs, register, rms_after
+from ..scenario.build import build
+from .base import ExampleOutput, declare, main_and_mujoco_runs, mass_error_runs, register, rms_after
 from .plotting import figure, save
 from .scenes import grasp_scene
 
@@ -121,7 +121,7 @@ def contact_gaps(model, res, every: int = 50) -> np.ndarray:
     sample of a run (negative: penetration)."""
     rows = []
     for i in range(0, res.t.shape[0], every):
-        data = model.kinematics(res.q[i], np.zeros(model.n))
+        data = model.frame_placements(res.q[i])
         rows.append([c.gap(data) for c in model.constraints])
     return np.array(rows)
 
@@ -233,10 +233,7 @@ def run(sc: Scenario, progress: bool = False) -> ExampleOutput:
     -------
     ExampleOutput
     """
-    b = build(sc)
-    runs = {"main": simulate_scenario(sc, b, progress=progress)}
-    mj_sc = sc.with_overrides(["plant.kind=mujoco"])
-    runs["mujoco"] = simulate_scenario(mj_sc, progress=progress, description=f"{sc.name} (MuJoCo)")
+    b, mj_sc, _, runs = main_and_mujoco_runs(sc, progress)
     runs.update(mass_error_runs(sc, mj_sc, "ball_mass", 0.1, MASS_ERRORS, progress))
     metrics = runs["main"].metrics()
     metrics.update(_metrics(b.model, runs))
