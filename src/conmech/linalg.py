@@ -71,6 +71,8 @@ __all__ = [
     "apply_g",
     "least_change",
     "projector_factors",
+    "projector_column",
+    "force_projection_into",
     "raise_status",
     "flatten_batch",
     "lu_solve",
@@ -839,13 +841,43 @@ def projector_factors(ws, r, U, V):
     L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
     n = L.shape[0]
     for c in range(r):
-        for i in range(n):
-            x1[i] = Q[i, c]
-        lower_mul(L, x1, x2)
-        lower_t_solve(L, x1)
+        projector_column(L, Y, htau, r, c, x1, x2)
         for i in range(n):
             U[i, c] = x2[i]
             V[i, c] = x1[i]
+
+
+@kernel(inline="always")
+def projector_column(L, Y, htau, r, c, x1, x2):
+    """Column ``c < r`` of both projector factors: ``x2 <- L q_c`` and ``x1 <- L^{-T} q_c``, with
+    ``q_c`` the ``c``-th column of ``Q_r`` applied from the reflectors in ``Y`` and ``htau``
+    (whether or not ``Q`` was formed)."""
+    n = L.shape[0]
+    for i in range(n):
+        x1[i] = 1.0 if i == c else 0.0
+    reflect(Y, htau, r, x1, False)
+    for i in range(n):  # x2 = L x1 (lower triangular)
+        s = 0.0
+        for p in range(i + 1):
+            s += L[i, p] * x1[p]
+        x2[i] = s
+    lower_t_solve(L, x1)
+
+
+@kernel(inline="always")
+def force_projection_into(L, Y, htau, r, x1, x2, Pw):
+    """``P_w = I - (L Q_r)(L^{-T} Q_r)^T`` (n, n) from the factors in explicit arrays, one rank-one
+    update per column of ``Q_r`` (no allocation; ``x1``, ``x2`` (n,) scratch)."""
+    n = Pw.shape[0]
+    for i in range(n):
+        for j in range(n):
+            Pw[i, j] = 1.0 if i == j else 0.0
+    for c in range(r):
+        projector_column(L, Y, htau, r, c, x1, x2)
+        for i in range(n):
+            u = x2[i]
+            for j in range(n):
+                Pw[i, j] -= u * x1[j]
 
 
 @kernel

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..compile import kernel
 from ..errors import NonFiniteError, ShapeError
-from ..geometry.projections import force_projection_kernel, projections
+from ..geometry.projections import projections
 from ..linalg import (
     NON_FINITE,
     OK,
@@ -41,7 +41,7 @@ from ..linalg import (
     factor_into,
     factor_rows,
     flatten_batch,
-    form_q,
+    force_projection_into,
     g_into,
     gt_into,
     lower_solve,
@@ -168,11 +168,11 @@ def constrained_accel_batch(M, h, A, b, tau, rcond, allow_dependent, want_pw, qd
     for s in range(B):
         st = accel_into(M[s], h[s], A[s], b[s], tau[s], rcond, allow_dependent, L, Y, Q, R, piv, htau, T, Q2, R2,
                         piv2, x1, x2, z1, z2, info, qdd[s], lam[s])
+        r = info[0]
         status[s] = st
-        ranks[s] = ws[14][0]
+        ranks[s] = r
         if st == OK and want_pw:
-            form_q(Y, htau, Q)
-            force_projection_kernel(ws, ws[14][0], Pw[s])
+            force_projection_into(L, Y, htau, r, x1, x2, Pw[s])
 
 
 @kernel

@@ -37,7 +37,7 @@ from ..linalg import (
     cholesky_spd,
     factor_metric,
     flatten_batch,
-    projector_factors,
+    force_projection_into,
     report_batch,
     split_batch,
     workspace,
@@ -48,16 +48,10 @@ __all__ = ["Projections", "projections", "force_projection_kernel", "projections
 
 @kernel
 def force_projection_kernel(ws, r, Pw):
-    """``P_w = I - (L Q_r)(L^{-T} Q_r)^T`` (n, n) from a factor of :func:`conmech.linalg.factor_metric`."""
-    n = Pw.shape[0]
-    U, V = np.empty((n, r)), np.empty((n, r))
-    projector_factors(ws, r, U, V)
-    for i in range(n):
-        for j in range(n):
-            s = 1.0 if i == j else 0.0
-            for c in range(r):
-                s -= U[i, c] * V[j, c]
-            Pw[i, j] = s
+    """``P_w = I - (L Q_r)(L^{-T} Q_r)^T`` (n, n) from a factor of :func:`conmech.linalg.factor_metric`
+    (:func:`conmech.linalg.force_projection_into` on the workspace)."""
+    L, Y, Q, R, piv, htau, T, Q2, R2, piv2, x1, x2, z1, z2, info = ws
+    force_projection_into(L, Y, htau, r, x1, x2, Pw)
 
 
 @kernel
