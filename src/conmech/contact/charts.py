@@ -17,14 +17,61 @@ import sympy as sp
 from ..dynamics.chart import Chart, ChartState
 from ..dynamics.rigid_body import RigidBody, pose
 from ..errors import ChartDomainError, ShapeError
+from .constraints import SurfaceContact
 from .montana import ContactPair
-from .surfaces import plane, sphere, u_, v_
+from .surfaces import plane, sphere
 
-__all__ = ["FingerOnSphereChart"]
+__all__ = ["FingerOnSphereChart", "SurfaceContactChart", "SurfaceContactChartData", "sliding_jacobian", "ETA_NAMES"]
 
 
 def _hat(p):
     return sp.Matrix([[0, -p[2], p[1]], [p[2], 0, -p[0]], [-p[1], p[0], 0]])
+
+
+ETA_NAMES = ("u_o", "v_o", "u_f", "v_f", "psi")
+
+
+def sliding_jacobian(pair: ContactPair, simplify: bool = False):
+    """The contact-coordinate chart's ``J(eta)`` and ``Jdot(eta, eta') eta'`` for any surface pair, in SymPy.
+
+    ``V = J(eta) eta'`` with ``J = Ad_{g_F,Lf}(alpha_f) S(eta)``: ``S`` the sliding inverse (eq. 26,
+    the contact-frame twist of :meth:`ContactPair.sliding_twist`) and ``Ad`` carrying a twist at the
+    finger's contact frame ``L_f = (F_f(alpha_f), c_f(alpha_f))`` to the finger's body twist.
+
+    Returns
+    -------
+    J : Matrix (6, 5)
+    Jdot : Matrix (6, 1)
+        ``sum_l dJ/deta_l eta'_l eta'``.
+    eta, etad : tuple of Symbol
+    """
+    eta = sp.symbols(" ".join(ETA_NAMES), real=True)
+    etad = sp.symbols(" ".join(f"{n}_dot" for n in ETA_NAMES), real=True)
+    uo, vo, uf, vf, psi = eta
+    fo, ff = pair.obj.forms_in(uo, vo), pair.finger.forms_in(uf, vf)
+    Mo, Ko, To = fo["M"], fo["K"], fo["T"]
+    Mf, Kf, Tf, Ff, cf = ff["M"], ff["K"], ff["T"], ff["frame"], ff["c"]
+    Rp = sp.Matrix([[sp.cos(psi), -sp.sin(psi)], [-sp.sin(psi), -sp.cos(psi)]])
+    R0 = sp.Matrix([[0, -1], [1, 0]])
+    cols = []
+    for e in [sp.eye(5)[:, i] for i in range(5)]:
+        ao, af, pd = e[0:2, 0], e[2:4, 0], e[4, 0]
+        vxy = Rp * Mo * ao - Mf * af
+        wxy = -R0 * (Rp * Ko * Mo * ao + Kf * Mf * af)
+        wz = pd - (Tf * Mf * af)[0, 0] - (To * Mo * ao)[0, 0]
+        cols.append(sp.Matrix([vxy[0], vxy[1], 0, wxy[0], wxy[1], wz]))
+    S = sp.Matrix.hstack(*cols)
+    Ad = sp.zeros(6, 6)
+    Ad[:3, :3] = Ff
+    Ad[:3, 3:] = _hat(cf) * Ff
+    Ad[3:, 3:] = Ff
+    J = Ad * S
+    if simplify:
+        J = sp.simplify(J)
+    jd = sp.zeros(6, 5)
+    for l in range(5):
+        jd += J.diff(eta[l]) * etad[l]
+    return J, jd * sp.Matrix(etad), eta, etad
 
 
 class FingerOnSphereChart(Chart):
@@ -61,36 +108,9 @@ class FingerOnSphereChart(Chart):
         self.latitude_margin = float(latitude_margin)
         self.pair = ContactPair(sphere(self.rho), plane())
         self.n, self.m = 6, 5
-        self.coordinate_names = ("u_o", "v_o", "u_f", "v_f", "psi")
+        self.coordinate_names = ETA_NAMES
         self.period = (None, 2 * np.pi, None, None, 2 * np.pi)
-        eta = sp.symbols("u_o v_o u_f v_f psi", real=True)
-        etad = sp.symbols("u_o_dot v_o_dot u_f_dot v_f_dot psi_dot", real=True)
-        uo, vo, uf, vf, psi = eta
-        sph = self.pair.obj
-        Mo = sph.M_sym.xreplace({u_: uo, v_: vo})
-        Ko = sph.K_sym.xreplace({u_: uo, v_: vo})
-        To = sph.T_sym.xreplace({u_: uo, v_: vo})
-        Rp = sp.Matrix([[sp.cos(psi), -sp.sin(psi)], [-sp.sin(psi), -sp.cos(psi)]])
-        R0 = sp.Matrix([[0, -1], [1, 0]])
-        cols = []
-        for e in [sp.eye(5)[:, i] for i in range(5)]:
-            ao, af, pd = e[0:2, 0], e[2:4, 0], e[4, 0]
-            vxy = Rp * Mo * ao - af
-            wxy = -R0 * (Rp * Ko * Mo * ao)
-            wz = pd - (To * Mo * ao)[0, 0]
-            cols.append(sp.Matrix([vxy[0], vxy[1], 0, wxy[0], wxy[1], wz]))
-        S = sp.Matrix.hstack(*cols)
-        pf = sp.Matrix([uf, vf, 0])
-        Ad = sp.zeros(6, 6)
-        Ad[:3, :3] = sp.eye(3)
-        Ad[:3, 3:] = _hat(pf)
-        Ad[3:, 3:] = sp.eye(3)
-        self.J_sym = sp.simplify(Ad * S)
-        jd = sp.zeros(6, 5)
-        for l in range(5):
-            jd += self.J_sym.diff(eta[l]) * etad[l]
-        self.Jdot_sym = jd * sp.Matrix(etad)
-        self._eta_sym, self._etad_sym = eta, etad
+        self.J_sym, self.Jdot_sym, self._eta_sym, self._etad_sym = sliding_jacobian(self.pair, simplify=True)
 
     def kernels(self):
         """``(chart_eval, chart_jacobian, chart_jdot)``: kernels generated from the SymPy
@@ -207,3 +227,148 @@ class FingerOnSphereChart(Chart):
         if st != 0:
             raise self.domain_error(st, R, p)
         return ChartState(eta, etad, J, jd)
+
+
+class SurfaceContactChartData:
+    """The warm start of a :class:`SurfaceContactChart`'s contact solve (``alpha`` (4,))."""
+
+    __slots__ = ("alpha",)
+
+    def __init__(self, seed):
+        self.alpha = np.array(seed[:4], dtype=float)
+
+
+class SurfaceContactChart(Chart):
+    """Contact coordinates ``eta = (alpha_o, alpha_f, psi)`` of a rigid body whose finger surface
+    slides on a fixed object surface — any two conmech surfaces (Section IV, eq. 26).
+
+    The chart is ``q = psi(eta)``: the finger's pose ``g_OF = g_O,Lo(alpha_o) (R(psi), 0)
+    g_F,Lf(alpha_f)^-1`` placed in the world, with ``V = J(eta) eta'`` (``J`` from
+    :func:`sliding_jacobian`, generated and compiled). Its inverse is the compiled common-normal solve
+    (:meth:`ContactPair.contact`), warm-started from the chart's data, and ``eta'`` comes from the
+    same solve's implicit-function rates — Montana's equations.
+
+    Parameters
+    ----------
+    obj, finger : ParametricSurface
+        The object surface (in the object's frame) and the finger surface (in the body frame,
+        its outward normal towards the object).
+    rotation : array_like (3, 3), optional
+        The object frame's orientation in the world (identity).
+    position : array_like (3,)
+        Its origin in the world [m].
+    seed : array_like (5,)
+        Contact coordinates near where the chart is used: where the solve starts without data.
+    gap_tolerance : float
+        Largest accepted ``|H|`` [m] at a pose given to :meth:`inverse` / :meth:`evaluate` (the
+        chart is one of the contact manifold; a larger value accepts a soft plant's penetration).
+    """
+
+    nq = 7
+
+    def __init__(self, obj, finger, *, rotation=None, position=(0.0, 0.0, 0.0), seed=(0.0, 0.0, 0.0, 0.0, 0.0),
+                 gap_tolerance: float = 1e-7):
+        self._contact = SurfaceContact(obj, finger, rotation=rotation, position=position, seed=seed)
+        self.pair = self._contact.pair
+        self.rotation, self.position = self._contact.rotation, self._contact.position
+        self.seed = np.asarray(seed, float).copy()
+        if self.seed.shape != (5,):
+            raise ShapeError(f"seed must be eta = (alpha_o, alpha_f, psi) (5,), got {self.seed.shape}")
+        self.seed.flags.writeable = False
+        if not gap_tolerance > 0:
+            raise ValueError(f"gap_tolerance must be positive, got {gap_tolerance}")
+        self.gap_tolerance = float(gap_tolerance)
+        self.n, self.m = 6, 5
+        self.coordinate_names = ETA_NAMES
+        self.period = (None, None, None, None, 2 * np.pi)
+        self._data = None
+
+    def create_data(self, model=None) -> SurfaceContactChartData:
+        return SurfaceContactChartData(self.seed)
+
+    def with_data(self, data):
+        if data is None:
+            return self
+        view = object.__new__(type(self))
+        view.__dict__.update(self.__dict__)
+        view._data = data
+        return view
+
+    def kernels(self):
+        """``(chart_jacobian, chart_jdot)``: kernels generated from :func:`sliding_jacobian`."""
+        ks = self.__dict__.get("_kernels")
+        if ks is None:
+            from .._jit.codegen import compile_fillers, filler_source
+
+            J, jd, eta, etad = sliding_jacobian(self.pair)
+            mod = compile_fillers("surface_chart", [filler_source("chart_jacobian", [("eta", eta)], [("J", J)]),
+                                                    filler_source("chart_jdot", [("eta", eta), ("etad", etad)],
+                                                                  [("jd", jd)])])
+            ks = self.__dict__["_kernels"] = (mod.chart_jacobian, mod.chart_jdot)
+        return ks
+
+    # -- domain -------------------------------------------------------------------
+    def in_domain(self, eta) -> bool:
+        eta = np.asarray(eta, float)
+        return bool(eta.shape == (5,) and np.all(np.isfinite(eta)) and self.pair.obj.in_domain(eta[:2])
+                    and self.pair.finger.in_domain(eta[2:4]))
+
+    def check_domain(self, eta):
+        eta = np.asarray(eta, dtype=float)
+        if eta.shape != (5,):
+            raise ShapeError(f"eta must have shape (5,), got {eta.shape}")
+        if not self.in_domain(eta):
+            o, f = self.pair.obj, self.pair.finger
+            raise ChartDomainError(f"eta = {eta} is outside the surfaces' domains ({o.name}: {o.domain_sym}; "
+                                   f"{f.name}: {f.domain_sym})")
+        return eta
+
+    # -- maps ---------------------------------------------------------------------
+    def psi(self, eta) -> np.ndarray:
+        """The body configuration ``q = (p, quat)`` in the world for contact coordinates eta."""
+        R, p = self.pair.finger_pose(self.check_domain(eta))
+        return RigidBody.configuration(self.rotation @ R, self.rotation @ p + self.position)
+
+    def jacobian(self, eta) -> np.ndarray:
+        J = np.empty((6, 5))
+        self.kernels()[0](np.ascontiguousarray(self.check_domain(eta)), J)
+        return J
+
+    def jdot_phidot(self, eta, eta_dot) -> np.ndarray:
+        jd = np.empty(6)
+        self.kernels()[1](np.ascontiguousarray(self.check_domain(eta)), np.ascontiguousarray(eta_dot, dtype=float),
+                          jd)
+        return jd
+
+    def inverse(self, q) -> np.ndarray:
+        """eta recomputed from the pose by the common-normal solve (``|H| <= gap_tolerance``)."""
+        return self._state(q, None).eta
+
+    def inverse_velocity(self, q, v) -> np.ndarray:
+        return self._state(q, v).eta_dot
+
+    def _state(self, q, v):
+        q = np.asarray(q, float)
+        if q.shape != (7,):
+            raise ShapeError(f"q must have shape (7,), got {q.shape}")
+        warm = None if self._data is None else self._data.alpha
+        cs = self._contact.contact(q, v, warm)
+        if not abs(cs.gap) <= self.gap_tolerance:
+            raise ChartDomainError(f"the finger is not on the {self.pair.obj.name}: gap H = {cs.gap:.6g} m exceeds "
+                                   f"gap_tolerance = {self.gap_tolerance:.3g} m")
+        return cs
+
+    def evaluate(self, q, v) -> ChartState:
+        """eta, eta' (from the body twist v), J and ``Jdot eta'`` at a pose on the contact.
+
+        Raises
+        ------
+        ChartDomainError
+            Off the contact (gap beyond tolerance), no isolated contact near the start, or a
+            contact point outside a surface's domain.
+        """
+        v = np.asarray(v, float)
+        if v.shape != (6,):
+            raise ShapeError(f"v must have shape (6,), got {v.shape}")
+        cs = self._state(q, v)
+        return ChartState(cs.eta, cs.eta_dot, self.jacobian(cs.eta), self.jdot_phidot(cs.eta, cs.eta_dot))

@@ -16,8 +16,13 @@ import numpy as np
 from .._jit.tree import flat_tool_rows, rolling_rows
 from ..dynamics.rigid_body import FLAT_ON_SPHERE, ROLLING_ON_SPHERE, BodyConstraint, pose
 from ..errors import ShapeError
+from ..geometry.se3 import quat_to_rot
+from ..linalg import as_matrix, as_vector
+from .montana import ContactPair, ContactState
+from .surfaces import ParametricSurface
 
-__all__ = ["FlatFingerOnSphere", "FingerRollingOnSphere", "soft_finger_cone_margin"]
+__all__ = ["FlatFingerOnSphere", "FingerRollingOnSphere", "SurfaceContact", "SurfaceRolling",
+           "soft_finger_cone_margin"]
 
 _I6, _Z6 = np.eye(6), np.zeros(6)
 
@@ -119,6 +124,93 @@ class FingerRollingOnSphere(BodyConstraint):
     def packed(self):
         """``(kind, parameters)`` for the rigid body's compiled model."""
         return ROLLING_ON_SPHERE, np.concatenate((self.center, [self.radius]))
+
+
+class SurfaceContact(BodyConstraint):
+    """A finger surface on the body sliding on a fixed object surface — any two conmech surfaces
+    (frictionless contact, eq. 26): one holonomic row.
+
+    ``H(g)`` is the signed gap along the object's normal at the common-normal points (the
+    compiled solve of :mod:`conmech.contact.solve`), and the row is ``[n_b^T, (c_f x n_b)^T]``
+    on the body twist (``n_b`` the object's normal in body axes, ``c_f`` the finger's contact
+    point), so ``H' = A V``; ``b = Adot V`` includes the contact point's motion on both
+    surfaces.
+
+    Parameters
+    ----------
+    obj, finger : ParametricSurface
+        The object's surface (in the object's frame) and the finger's (in the body frame, its
+        outward normal towards the object).
+    rotation : array_like (3, 3), optional
+        The object frame's orientation in the world (identity).
+    position : array_like (3,)
+        Its origin in the world [m].
+    seed : array_like (4,) or (5,), optional
+        Where the contact solve starts without a warm start: ``(alpha_o, alpha_f[, psi])``
+        near the contact (zeros).
+
+    Notes
+    -----
+    The solve starts from the data's warm start (:meth:`create_data`, the last solution) when
+    the body evaluates with one, from ``seed`` otherwise.
+    """
+
+    size = 1
+    holonomic = True
+    _rows_slice = slice(0, 1)
+
+    def __init__(self, obj: ParametricSurface, finger: ParametricSurface, *, rotation=None,
+                 position=(0.0, 0.0, 0.0), seed=None):
+        self.pair = ContactPair(obj, finger)
+        self.rotation = np.eye(3) if rotation is None else as_matrix(rotation, "rotation", 3, 3).copy()
+        if self.rotation.ndim != 2 or not np.allclose(self.rotation.T @ self.rotation, np.eye(3), atol=1e-9) \
+                or np.linalg.det(self.rotation) <= 0:
+            raise ValueError(f"rotation must be a rotation matrix, got {rotation!r}")
+        self.position = as_vector(position, "position", 3).copy()
+        self.seed = np.zeros(4) if seed is None else np.asarray(seed, float).ravel()[:4].copy()
+        if self.seed.shape != (4,) or not np.all(np.isfinite(self.seed)):
+            raise ShapeError(f"seed must be finite (alpha_o, alpha_f[, psi]), got {seed!r}")
+        for a in (self.rotation, self.position, self.seed):
+            a.flags.writeable = False
+
+    def create_data(self) -> np.ndarray:
+        """The warm start of the contact solve, ``alpha`` (4,), overwritten by every solve."""
+        return self.seed.copy()
+
+    def relative_pose(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """The body's pose ``(R, p)`` in the object's frame for ``q = (p, quat)``."""
+        q = as_vector(q, "q", 7)
+        Rw = quat_to_rot(q[3:7] / np.linalg.norm(q[3:7]))
+        return self.rotation.T @ Rw, self.rotation.T @ (q[:3] - self.position)
+
+    def contact(self, q, V=None, data=None) -> ContactState:
+        """The :class:`~conmech.contact.montana.ContactState` at ``q`` (and the body twist ``V``)."""
+        R, p = self.relative_pose(q)
+        return self.pair.contact(R, p, V, seed=self.seed, warm=data)
+
+    def residual(self, q, data=None):
+        return np.array([self.contact(q, None, data).gap])
+
+    def rows(self, q, data=None):
+        return self.contact(q, None, data).rows[self._rows_slice].copy()
+
+    def bias(self, q, V, data=None):
+        return self.contact(q, V, data).bias[self._rows_slice].copy()
+
+
+class SurfaceRolling(SurfaceContact):
+    """Rolling without slipping or spinning of the finger surface on the object surface (eq. 32):
+    the three nonholonomic rows — the contact point's velocity along the object's tangents
+    ``x_o``, ``y_o`` and the spin about the normal — after a :class:`SurfaceContact` of the same
+    surfaces (which holds ``v_z``). The multipliers are the tangential contact forces [N] and
+    the torsional moment [N m]. Parameters as :class:`SurfaceContact`."""
+
+    size = 3
+    holonomic = False
+    _rows_slice = slice(1, 4)
+
+    def residual(self, q, data=None):
+        raise TypeError("SurfaceRolling is not holonomic")
 
 
 def soft_finger_cone_margin(lam, mu: float, gamma: float) -> np.ndarray:

@@ -17,13 +17,16 @@ Sliding inverse (eq. 26, with the sign that Montana's equations give), rolling i
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import ShapeError
+from ..errors import ChartDomainError, ShapeError
+from ..linalg import as_matrix, as_vector
+from . import solve
 from .surfaces import ParametricSurface
 
-__all__ = ["ContactPair", "R_psi", "contact_frame_rotation"]
+__all__ = ["ContactPair", "ContactState", "R_psi", "contact_frame_rotation"]
 
 R0 = np.array([[0.0, -1.0], [1.0, 0.0]])
 
@@ -46,12 +49,118 @@ def _split(eta):
     return eta[:2], eta[2:4], float(eta[4])
 
 
+class ContactState(NamedTuple):
+    """The contact of a :class:`ContactPair` at a pose and twist (:meth:`ContactPair.contact`).
+
+    Attributes
+    ----------
+    eta : ndarray (5,)
+        ``(alpha_o, alpha_f, psi)``.
+    eta_dot : ndarray (5,)
+        Their rates along the twist (Montana's equations where the gap is 0).
+    rows : ndarray (4, 6)
+        On the finger's body twist: the normal row (``H' = rows[0] . V``), the rolling rows along
+        the object's ``x_o`` and ``y_o`` at the contact and the spin row about the normal.
+    bias : ndarray (4,)
+        ``Adot V`` of the four rows.
+    gap : float
+        ``H``, the signed distance along the object's normal [m] (negative in penetration).
+    """
+
+    eta: np.ndarray
+    eta_dot: np.ndarray
+    rows: np.ndarray
+    bias: np.ndarray
+    gap: float
+
+
+_SOLVE_ERRORS = {
+    solve.NO_CONVERGENCE: "the common-normal solve did not converge (start it closer: seed=)",
+    solve.WRONG_SIDE: "the normals at the solution are not opposite: the finger faces the far side of the object "
+                      "(seed= on the near side)",
+    solve.SINGULAR: "the contact is not isolated (K_f + R_psi K_o R_psi is singular: flat on flat, or a "
+                    "cylinder's axis along a flat direction)",
+    solve.NOT_FINITE: "the surfaces' geometry is not finite there",
+}
+
+
 @dataclass(frozen=True)
 class ContactPair:
-    """An object surface and a finger surface in contact."""
+    """An object surface and a finger surface in contact.
+
+    The numpy methods are Montana's equations and their inversions in the contact coordinates
+    ``eta``; :meth:`contact` finds ``eta`` from the bodies' relative pose (the compiled common-normal
+    solve of :mod:`conmech.contact.solve`), for any two surfaces.
+    """
 
     obj: ParametricSurface
     finger: ParametricSurface
+
+    def state_kernel(self):
+        """:func:`conmech.contact.solve.contact_state` specialized to the two surfaces."""
+        return solve.contact_state.specialize(obj_geometry=self.obj.geometry_kernel(),
+                                              finger_geometry=self.finger.geometry_kernel())
+
+    def contact(self, R, p, V=None, *, seed=None, tol: float = 1e-12, maxit: int = 50,
+                rcond: float = 1e-9, warm: np.ndarray | None = None) -> ContactState:
+        """The contact coordinates, their rates, the contact rows and the gap at a relative pose.
+
+        Parameters
+        ----------
+        R : array_like (3, 3), p : array_like (3,)
+            The finger body's pose in the object's frame.
+        V : array_like (6,), optional
+            The finger's body twist ``(v, w)`` relative to the object, in its body axes; zero if
+            not given.
+        seed : array_like (4,) or (5,), optional
+            Start of the solve, ``(alpha_o, alpha_f)`` (a trailing ``psi`` is ignored); zeros if
+            not given.
+        tol : float
+            Newton stops when its largest step is below it (in the surfaces' parameters).
+        maxit : int
+            Newton iterations at most.
+        rcond : float
+            A contact whose conditions' Jacobian has ``sigma_min <= rcond sigma_max`` is singular.
+        warm : ndarray (4,), optional
+            A warm start (a data object's), used before ``seed`` and overwritten with the solution.
+
+        Returns
+        -------
+        ContactState
+
+        Raises
+        ------
+        ChartDomainError
+            No contact near the start, the far side, a contact that is not isolated, or a
+            solution outside either surface's domain.
+        """
+        R = np.ascontiguousarray(as_matrix(R, "R", 3, 3))
+        p = np.ascontiguousarray(as_vector(p, "p", 3))
+        V = np.zeros(6) if V is None else np.ascontiguousarray(as_vector(V, "V", 6))
+        if R.ndim != 2 or p.ndim != 1 or V.ndim != 1:
+            raise ShapeError(f"R, p and V must be (3, 3), (3,) and (6,), got {R.shape}, {p.shape} and {V.shape}")
+        if warm is not None:
+            alpha = warm
+        elif seed is None:
+            alpha = np.zeros(4)
+        else:
+            sd = np.asarray(seed, float).ravel()
+            if sd.shape not in ((4,), (5,)) or not np.all(np.isfinite(sd)):
+                raise ShapeError(f"seed must be finite (alpha_o, alpha_f[, psi]) of length 4 or 5, got {seed!r}")
+            alpha = sd[:4].copy()
+        start = alpha.copy()
+        eta, etad, A, b, gap = np.empty(5), np.empty(5), np.empty((4, 6)), np.empty(4), np.empty(1)
+        st = self.state_kernel()(R, p, V, alpha, float(tol), int(maxit), float(rcond), eta, etad, A, b, gap)
+        if st != 0:
+            alpha[:] = start
+            raise ChartDomainError(f"{self.obj.name} / {self.finger.name}: {_SOLVE_ERRORS[st]}; started at "
+                                   f"alpha = {start}")
+        for name, S, a in (("object", self.obj, eta[:2]), ("finger", self.finger, eta[2:4])):
+            if not S.in_domain(a):
+                alpha[:] = start
+                raise ChartDomainError(f"the contact point alpha = {a} left the {name} surface's domain "
+                                       f"({S.name}: {S.domain_sym})")
+        return ContactState(eta, etad, A, b, float(gap[0]))
 
     def _forms(self, eta):
         ao, af, psi = _split(eta)

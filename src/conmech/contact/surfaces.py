@@ -8,7 +8,13 @@ Sastry 1994, ch. 5)::
     K = [x^T; y^T] [z_u / |c_u|, z_v / |c_v|]                   (curvature form, 2 x 2)
     T = y^T [x_u / |c_u|, x_v / |c_v|]                          (torsion form, 1 x 2)
 
-All are derived symbolically from the SymPy map and compiled.
+All are derived symbolically from the SymPy map and compiled: :meth:`ParametricSurface.geometry_kernel`
+is one generated kernel filling ``c``, ``[x y z]``, ``diag M``, ``K`` and ``T`` at a point, which the
+contact solves of :mod:`conmech.contact.solve` call. Every first derivative of the point and the
+frame follows from these forms (``D_i = d/d alpha_i / |c_i|``, ``e_0 = x``, ``e_1 = y``)::
+
+    dc/d alpha_i = |c_i| e_i
+    D_i x = T_i y - K_0i z,   D_i y = -T_i x - K_1i z,   D_i z = K_0i x + K_1i y
 """
 
 from __future__ import annotations
@@ -85,6 +91,41 @@ class ParametricSurface:
             ref = np.array(self._lens(a, self._p), dtype=float).ravel()
             if not np.allclose(got, ref, rtol=1e-12):
                 raise ValueError(f"{name}: lengths {got} disagree with |c_u|, |c_v| = {ref}")
+
+    def geometry_kernel(self):
+        """The compiled geometry of the surface at a point, generated from the SymPy map.
+
+        Returns
+        -------
+        Kernel
+            ``geometry(alpha, c, F, m, K, T)`` filling, at ``alpha`` (2,): the point ``c`` (3,),
+            the Gauss frame ``F = [x y z]`` (3, 3), ``m = (|c_u|, |c_v|)`` (2,), the curvature form
+            ``K`` (2, 2) and the torsion form ``T`` (2,). It checks nothing (the domain is the
+            caller's: :meth:`in_domain`).
+        """
+        k = self.__dict__.get("_geometry_kernel")
+        if k is None:
+            from .._jit.codegen import compile_filler
+
+            f = self.forms_in(self.u, self.v)
+            outs = [("c", f["c"]), ("F", f["frame"]), ("m", sp.Matrix([f["M"][0, 0], f["M"][1, 1]])), ("K", f["K"]),
+                    ("T", f["T"].T)]
+            k = compile_filler("surface_geometry", [("alpha", [self.u, self.v])], outs)
+            self.__dict__["_geometry_kernel"] = k
+        return k
+
+    def forms_in(self, u: sp.Symbol, v: sp.Symbol) -> dict[str, sp.Matrix]:
+        """The point ``c`` (3, 1), ``frame`` (3, 3), ``M``, ``K`` (2, 2) and ``T`` (1, 2) as SymPy
+        matrices in the symbols ``(u, v)``, with the parameters' values substituted."""
+        sub = {self.u: u, self.v: v, **dict(zip(self.param_sym, (sp.Float(float(x)) for x in self._p)))}
+        return {name: sp.Matrix(m).xreplace(sub) for name, m in
+                (("c", self.c_sym), ("frame", self.frame_sym), ("M", self.M_sym), ("K", self.K_sym),
+                 ("T", self.T_sym))}
+
+    def in_domain(self, alpha) -> bool:
+        """Whether ``alpha`` (2,) lies where the parametrization is regular (the ``domain``)."""
+        a = np.asarray(alpha, float)
+        return bool(np.all(np.isfinite(a))) and all(bool(f(a, self._p)) for f in self._dom)
 
     def _alpha(self, alpha):
         a = np.asarray(alpha, float)

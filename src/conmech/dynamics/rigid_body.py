@@ -15,6 +15,7 @@ of the projection stabilization are applied by the exponential map (:meth:`retra
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
 
@@ -147,10 +148,18 @@ def pose(q) -> tuple[np.ndarray, np.ndarray]:
 
 class BodyConstraint:
     """Rows ``A(q) V = 0`` on the body twist. Subclasses implement :meth:`rows` and
-    :meth:`bias` (``b = Adot V``) and, for holonomic rows, :meth:`residual`."""
+    :meth:`bias` (``b = Adot V``) and, for holonomic rows, :meth:`residual`.
+
+    A constraint with a warm start (a contact solve) returns it from :meth:`create_data`; the
+    body then passes it as the last argument of ``rows``, ``bias`` and ``residual`` (see
+    :meth:`RigidBody.create_data`)."""
 
     size: int = 1
     holonomic: bool = True
+
+    def create_data(self):
+        """This constraint's warm start or cache (None: it keeps nothing)."""
+        return None
 
     def rows(self, q) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -266,20 +275,46 @@ class RigidBody(ConstrainedSystem):
         M, C, N = self._dynamics(q, v)
         return SystemTerms(M, C, N, self.constraint_jacobian(q), self.constraint_bias(q, v))
 
+    def create_data(self):
+        """The constraints' warm starts (a tuple, one entry per constraint; None when none keeps one)."""
+        data = tuple(c.create_data() for c in self.constraints)
+        return data if any(d is not None for d in data) else None
+
+    def with_data(self, data):
+        if data is None:
+            return self
+        if not isinstance(data, tuple) or len(data) != len(self.constraints):
+            raise TypeError("data must come from this body's create_data()")
+        view = copy.copy(self)
+        view._cdata = data
+        return view
+
+    _cdata: tuple | None = None
+
+    def _each(self, method: str, *args, holonomic_only: bool = False):
+        data = self._cdata
+        out = []
+        for i, c in enumerate(self.constraints):
+            if holonomic_only and not c.holonomic:
+                continue
+            d = None if data is None else data[i]
+            out.append(getattr(c, method)(*args) if d is None else getattr(c, method)(*args, d))
+        return out
+
     def constraint_jacobian(self, q):
         if not self.constraints:
             return np.zeros((0, 6))
-        return np.vstack([c.rows(q) for c in self.constraints])
+        return np.vstack(self._each("rows", q))
 
     def constraint_bias(self, q, v):
         if not self.constraints:
             return np.zeros(0)
-        return np.concatenate([c.bias(q, v) for c in self.constraints])
+        return np.concatenate(self._each("bias", q, v))
 
     def constraint_residual(self, q):
         if self.n_holonomic == 0:
             return super().constraint_residual(q)
-        return np.concatenate([c.residual(q) for c in self.constraints if c.holonomic])
+        return np.concatenate(self._each("residual", q, holonomic_only=True))
 
     def classify_constraints(self, points=None, *, samples: int = 5, seed: int = 0, tol: float | None = None):
         """Frobenius test on the configuration manifold: the rows are carried to the

@@ -1,0 +1,286 @@
+"""The contact between two surfaces from the bodies' relative pose: a compiled common-normal
+(closest-point / Gauss-map) solve, the contact coordinates' rates and the contact rows.
+
+An object surface ``c_o(alpha_o)`` is fixed in the object's frame O; a finger surface
+``c_f(alpha_f)`` is fixed in the finger body's frame F, whose pose in O is ``(R, p)``. The
+contact is where the finger point and the object point share a normal line and the normals are
+opposite — the four **common-normal conditions** on ``alpha = (alpha_o, alpha_f)``::
+
+    d = R c_f + p - c_o,   n = R z_f
+    C(alpha) = (d . x_o,  d . y_o,  n . x_o,  n . y_o) = 0,      n . z_o < 0
+
+solved by Newton's method with the analytic Jacobian (the derivatives of the Gauss frames of
+:mod:`conmech.contact.surfaces`). At the solution ``H = d . z_o`` is the signed gap (0 in contact,
+< 0 in penetration) and the contact angle is ``psi = atan2(-x_f . y_o, x_f . x_o)`` — the
+coordinates ``eta = (alpha_o, alpha_f, psi)`` of Montana's equations (Section IV). The Jacobian
+of ``C`` is singular exactly where ``K_f + R_psi K_o R_psi`` is (flat on flat, a cylinder's axis on
+a plane): there the contact is not isolated and the coordinates do not exist.
+
+Along a body twist ``V = (v, w)`` (body axes, relative to the object) the coordinates move by the
+implicit-function theorem, ``dC/dalpha alpha' = -dC/dt|_alpha``, with
+``dC/dt|_alpha = (P' . x_o, P' . y_o, n' . x_o, n' . y_o)``, ``P' = R (v + w x c_f)``,
+``n' = R (w x z_f)`` — Montana's equations where ``H = 0`` (eqs. 26, 32), and exact off the
+contact as well. The contact rows on ``V`` (body axes; ``t_b = R^T t`` for an object axis ``t``)::
+
+    normal (sliding, eq. 26):   [ n_b^T ,  (c_f x n_b)^T ]          H' = that row . V
+    rolling (eq. 32):           [ t_b^T ,  (c_f x t_b)^T ],  t = x_o, y_o;   [ 0 , n_b^T ]
+
+with ``n_b = R^T z_o``; their biases ``b = Adot V`` follow from ``alpha'`` (the contact point moving
+on both surfaces) and the body's rotation.
+
+Status codes of the kernels: 0 ok, 1 no convergence, 2 the normals are not opposite (the far
+side of a surface), 3 a singular contact (the conditions' Jacobian), 4 not finite.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..compile import kernel
+from ..linalg import lu_solve, svd_jacobi
+
+__all__ = ["contact_solve", "contact_state", "NO_CONVERGENCE", "WRONG_SIDE", "SINGULAR", "NOT_FINITE"]
+
+NO_CONVERGENCE, WRONG_SIDE, SINGULAR, NOT_FINITE = 1, 2, 3, 4
+
+#: Largest Newton step, in the surfaces' parameters (radians or metres): a damped start far away.
+MAX_STEP = 0.5
+
+
+@kernel
+def obj_geometry(alpha, c, F, m, K, T):
+    """Placeholder: the object surface's :meth:`~conmech.contact.surfaces.ParametricSurface.geometry_kernel`."""
+    raise NotImplementedError("bind with specialize(obj_geometry=...)")
+
+
+@kernel
+def finger_geometry(alpha, c, F, m, K, T):
+    """Placeholder: the finger surface's :meth:`~conmech.contact.surfaces.ParametricSurface.geometry_kernel`."""
+    raise NotImplementedError("bind with specialize(finger_geometry=...)")
+
+
+@kernel(inline="always")
+def _dot3(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@kernel
+def contact_geometry(R, p, alpha, G):
+    """Both surfaces at ``alpha`` (4,), in the object's frame: fills ``G`` (12, 3) with the rows
+    ``c_o, x_o, y_o, z_o, P = R c_f + p, R x_f, R y_f, R z_f, c_f, x_f, y_f, z_f`` (the last four in
+    the finger's frame) and returns ``(m_o, K_o, T_o, m_f, K_f, T_f)``."""
+    co, Fo, mo, Ko, To = np.empty(3), np.empty((3, 3)), np.empty(2), np.empty((2, 2)), np.empty(2)
+    cf, Ff, mf, Kf, Tf = np.empty(3), np.empty((3, 3)), np.empty(2), np.empty((2, 2)), np.empty(2)
+    obj_geometry(alpha[0:2], co, Fo, mo, Ko, To)
+    finger_geometry(alpha[2:4], cf, Ff, mf, Kf, Tf)
+    for i in range(3):
+        G[0, i] = co[i]
+        G[8, i] = cf[i]
+        for a in range(3):
+            G[1 + a, i] = Fo[i, a]
+            G[9 + a, i] = Ff[i, a]
+    for i in range(3):
+        s = p[i]
+        for j in range(3):
+            s += R[i, j] * cf[j]
+        G[4, i] = s
+        for a in range(3):
+            s = 0.0
+            for j in range(3):
+                s += R[i, j] * Ff[j, a]
+            G[5 + a, i] = s
+    return mo, Ko, To, mf, Kf, Tf
+
+
+@kernel
+def frame_rates(m, K, T, x, y, z, da, dx, dy, dz):
+    """The rates of a Gauss frame ``(x, y, z)`` when its point moves by ``alpha' = da`` (2,):
+    ``dx = sum_i m_i da_i (T_i y - K_0i z)``, ``dy = sum_i m_i da_i (-T_i x - K_1i z)``,
+    ``dz = sum_i m_i da_i (K_0i x + K_1i y)`` (3,) each."""
+    for k in range(3):
+        dx[k] = 0.0
+        dy[k] = 0.0
+        dz[k] = 0.0
+    for i in range(2):
+        w = m[i] * da[i]
+        for k in range(3):
+            dx[k] += w * (T[i] * y[k] - K[0, i] * z[k])
+            dy[k] += w * (-T[i] * x[k] - K[1, i] * z[k])
+            dz[k] += w * (K[0, i] * x[k] + K[1, i] * y[k])
+
+
+@kernel
+def conditions(G, mo, Ko, To, mf, Kf, Tf, C, JC):
+    """The common-normal conditions ``C`` (4, 1) and their Jacobian ``dC/dalpha`` (4, 4) from
+    :func:`contact_geometry`'s ``G``."""
+    xo, yo, zo = G[1], G[2], G[3]
+    n = G[7]
+    d = np.empty(3)
+    for k in range(3):
+        d[k] = G[4, k] - G[0, k]
+    C[0, 0] = _dot3(d, xo)
+    C[1, 0] = _dot3(d, yo)
+    C[2, 0] = _dot3(n, xo)
+    C[3, 0] = _dot3(n, yo)
+    dx, dy, dz = np.empty(3), np.empty(3), np.empty(3)
+    da = np.zeros(2)
+    for i in range(2):  # object parameters: c_o moves along e_i, x_o and y_o turn
+        da[0] = 1.0 if i == 0 else 0.0
+        da[1] = 1.0 - da[0]
+        frame_rates(mo, Ko, To, xo, yo, zo, da, dx, dy, dz)
+        e = G[1 + i]
+        JC[0, i] = -mo[i] * _dot3(e, xo) + _dot3(d, dx)
+        JC[1, i] = -mo[i] * _dot3(e, yo) + _dot3(d, dy)
+        JC[2, i] = _dot3(n, dx)
+        JC[3, i] = _dot3(n, dy)
+    for j in range(2):  # finger parameters: P moves along R e_j, n turns
+        da[0] = 1.0 if j == 0 else 0.0
+        da[1] = 1.0 - da[0]
+        frame_rates(mf, Kf, Tf, G[5], G[6], G[7], da, dx, dy, dz)
+        e = G[5 + j]
+        JC[0, 2 + j] = mf[j] * _dot3(e, xo)
+        JC[1, 2 + j] = mf[j] * _dot3(e, yo)
+        JC[2, 2 + j] = _dot3(dz, xo)
+        JC[3, 2 + j] = _dot3(dz, yo)
+
+
+@kernel
+def contact_solve(R, p, alpha, tol, maxit, G):
+    """Newton's method on the common-normal conditions from the start ``alpha`` (4,), which
+    receives the solution; ``G`` (12, 3) receives :func:`contact_geometry` there. Steps are
+    limited to :data:`MAX_STEP`; it stops when the largest step is below ``tol``. Returns a status
+    code (see the module notes)."""
+    C, JC = np.empty((4, 1)), np.empty((4, 4))
+    status = NO_CONVERGENCE
+    for _ in range(maxit):
+        mo, Ko, To, mf, Kf, Tf = contact_geometry(R, p, alpha, G)
+        conditions(G, mo, Ko, To, mf, Kf, Tf, C, JC)
+        for i in range(4):
+            if not math.isfinite(C[i, 0]):
+                return NOT_FINITE
+        if not lu_solve(JC, C):
+            return SINGULAR
+        big = 0.0
+        for i in range(4):
+            big = max(big, abs(C[i, 0]))
+        if not math.isfinite(big):
+            return SINGULAR
+        scale = MAX_STEP / big if big > MAX_STEP else 1.0
+        for i in range(4):
+            alpha[i] -= scale * C[i, 0]
+        if big <= tol:
+            status = 0
+            break
+    contact_geometry(R, p, alpha, G)
+    if status == 0 and _dot3(G[7], G[3]) >= 0.0:
+        return WRONG_SIDE
+    return status
+
+
+@kernel
+def contact_state(R, p, V, alpha, tol, maxit, rcond, eta, etad, A, b, gap):
+    """The contact at the finger's pose ``(R, p)`` in the object's frame and body twist ``V`` (6,):
+    solves for ``alpha`` (4,, the warm start, overwritten) and fills ``eta`` (5,), ``etad`` (5,),
+    the rows ``A`` (4, 6) — normal, then the rolling rows ``x_o``, ``y_o`` and the spin — with their
+    biases ``b`` (4,), and ``gap`` (1,) = ``H``. Returns a status code; a contact whose conditions'
+    Jacobian has a singular value below ``rcond`` times its largest is singular."""
+    G = np.empty((12, 3))
+    st = contact_solve(R, p, alpha, tol, maxit, G)
+    if st != 0:
+        return st
+    mo, Ko, To, mf, Kf, Tf = contact_geometry(R, p, alpha, G)
+    C, JC = np.empty((4, 1)), np.empty((4, 4))
+    conditions(G, mo, Ko, To, mf, Kf, Tf, C, JC)
+    v, w = V[0:3], V[3:6]
+    cf, xf, zf = G[8], G[9], G[11]
+    wc, wz, wx = np.empty(3), np.empty(3), np.empty(3)
+    _cross_into(w, cf, wc)
+    _cross_into(w, zf, wz)
+    _cross_into(w, xf, wx)
+    Pd, nd = np.empty(3), np.empty(3)
+    for i in range(3):
+        s, t = 0.0, 0.0
+        for j in range(3):
+            s += R[i, j] * (v[j] + wc[j])
+            t += R[i, j] * wz[j]
+        Pd[i] = s
+        nd[i] = t
+    xo, yo, zo = G[1], G[2], G[3]
+    rhs = np.empty((4, 1))
+    rhs[0, 0] = -_dot3(Pd, xo)
+    rhs[1, 0] = -_dot3(Pd, yo)
+    rhs[2, 0] = -_dot3(nd, xo)
+    rhs[3, 0] = -_dot3(nd, yo)
+    U, sv, W = np.empty((4, 4)), np.empty(4), np.empty((4, 4))
+    svd_jacobi(JC, U, sv, W)
+    smin, smax = sv.min(), sv.max()
+    if not smin > rcond * smax:  # a contact that is not isolated (K_f + R_psi K_o R_psi singular)
+        return SINGULAR
+    if not lu_solve(JC, rhs):
+        return SINGULAR
+    ao_d, af_d = rhs[0:2, 0].copy(), rhs[2:4, 0].copy()
+    for i in range(4):
+        eta[i] = alpha[i]
+        etad[i] = rhs[i, 0]
+    gap[0] = _dot3(G[4], zo) - _dot3(G[0], zo)
+    xfw = G[5]
+    ca, sb = _dot3(xfw, xo), -_dot3(xfw, yo)
+    eta[4] = math.atan2(sb, ca)
+    # rates of the frames: the object's from alpha_o', the finger's (object axes) from alpha_f' and w
+    dxo, dyo, dzo = np.empty(3), np.empty(3), np.empty(3)
+    frame_rates(mo, Ko, To, xo, yo, zo, ao_d, dxo, dyo, dzo)
+    dxf, dyf, dzf = np.empty(3), np.empty(3), np.empty(3)
+    frame_rates(mf, Kf, Tf, G[9], G[10], G[11], af_d, dxf, dyf, dzf)
+    dxfw = np.empty(3)
+    for i in range(3):
+        s = 0.0
+        for j in range(3):
+            s += R[i, j] * (wx[j] + dxf[j])
+        dxfw[i] = s
+    dca = _dot3(dxfw, xo) + _dot3(xfw, dxo)
+    dsb = -(_dot3(dxfw, yo) + _dot3(xfw, dyo))
+    etad[4] = (ca * dsb - sb * dca) / (ca * ca + sb * sb)
+    # rows in body axes and their rates: t_b = R^T t, t_b' = -w x t_b + R^T t'
+    cfd = np.empty(3)
+    for k in range(3):
+        cfd[k] = mf[0] * af_d[0] * G[9, k] + mf[1] * af_d[1] * G[10, k]
+    tb, tbd, tmp, tmp2 = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    for r in range(3):
+        t = zo if r == 0 else (xo if r == 1 else yo)
+        td = dzo if r == 0 else (dxo if r == 1 else dyo)
+        for j in range(3):
+            s, u = 0.0, 0.0
+            for i in range(3):
+                s += R[i, j] * t[i]
+                u += R[i, j] * td[i]
+            tb[j] = s
+            tmp2[j] = u
+        _cross_into(w, tb, tmp)
+        for j in range(3):
+            tbd[j] = tmp2[j] - tmp[j]
+        _cross_into(cf, tb, tmp)
+        for j in range(3):
+            A[r, j] = tb[j]
+            A[r, 3 + j] = tmp[j]
+        # b = tb' . v + (cf' x tb + cf x tb') . w
+        _cross_into(cfd, tb, tmp)
+        _cross_into(cf, tbd, tmp2)
+        b[r] = _dot3(tbd, v) + _dot3(tmp, w) + _dot3(tmp2, w)
+        if r == 0:  # the spin row [0, n_b] and its bias n_b' . w
+            for j in range(3):
+                A[3, j] = 0.0
+                A[3, 3 + j] = tb[j]
+            b[3] = _dot3(tbd, w)
+    for i in range(5):
+        if not math.isfinite(etad[i]):
+            return NOT_FINITE
+    return 0
+
+
+@kernel(inline="always")
+def _cross_into(a, b, out):
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]

@@ -1,0 +1,232 @@
+"""Contact between any two conmech surfaces: the compiled common-normal solve, the contact rows and
+biases, the body constraints and the contact-coordinate chart.
+
+The recomputation check integrates Montana's equations for eta together with the finger's pose
+(scipy's DOP853, the twist from the sliding (eq. 26) or rolling (eq. 32) inverse) and recomputes
+eta from the pose alone with the solve, for every pair of built-in surfaces; rows and biases are
+checked against finite differences along body motions, on and off the contact.
+"""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import conmech as cm
+from conmech.contact.charts import SurfaceContactChart
+from conmech.contact.constraints import SurfaceContact, SurfaceRolling
+from conmech.contact.montana import ContactPair
+from conmech.contact.surfaces import cylinder, plane, sphere, spheroid, torus
+from conmech.control.analysis import linear_error_response
+from conmech.control.reference import FunctionReference
+from conmech.dynamics.rigid_body import RigidBody
+from conmech.errors import ChartDomainError
+from conmech.geometry.se3 import quat_to_rot, rot_to_quat, so3_exp
+from test_contact import _integrate
+
+SURFACES = {"plane": plane(), "sphere": sphere(0.125), "spheroid": spheroid(0.12, 0.08), "cylinder": cylinder(0.1),
+            "torus": torus(0.3, 0.1)}
+#: Pairs whose contact is not isolated at any eta (K_f + R_psi K_o R_psi singular).
+NOT_ISOLATED = {("plane", "plane"), ("plane", "cylinder"), ("cylinder", "plane")}
+PAIRS = [(o, f) for o in SURFACES for f in SURFACES]
+ETA0 = np.array([0.2, 0.3, -0.1, 0.25, 0.6])
+
+
+def _wrap(d):
+    d = np.array(d, float)
+    d[4] = (d[4] + np.pi) % (2 * np.pi) - np.pi
+    return d
+
+
+def _recompute(pair, X, eta0):
+    """Largest difference between the integrated eta and eta recomputed from the integrated pose,
+    and the largest |gap|."""
+    worst, gap, seed = 0.0, 0.0, eta0.copy()
+    for x in X[::5]:
+        R = quat_to_rot(x[3:7] / np.linalg.norm(x[3:7]))
+        cs = pair.contact(R, x[:3], seed=seed)
+        seed = cs.eta
+        worst = max(worst, np.abs(_wrap(cs.eta - x[7:])).max())
+        gap = max(gap, abs(cs.gap))
+    return worst, gap
+
+
+@pytest.mark.parametrize("obj,finger", PAIRS)
+def test_recomputation_check_for_every_pair_of_surfaces(obj, finger):
+    """Sliding and rolling motions of every pair: eta recomputed from the pose equals the integrated
+    eta to 1e-9 and the gap stays below 1e-10 m; pairs whose contact is never isolated are refused."""
+    pair = ContactPair(SURFACES[obj], SURFACES[finger])
+    if (obj, finger) in NOT_ISOLATED:
+        with pytest.raises(ChartDomainError, match="not isolated"):
+            pair.contact(*pair.finger_pose(ETA0), seed=ETA0)
+        return
+    rng = np.random.default_rng(abs(hash((obj, finger))) % 2**32)
+    a, w = rng.choice([-1, 1], size=5) * rng.uniform(0.2, 0.4, size=5), rng.uniform(0.5, 2.0, size=5)
+    X = _integrate(pair, ETA0, lambda t, eta: a * np.cos(w * t), pair.sliding_twist, T=1.0)
+    worst, gap = _recompute(pair, X, ETA0)
+    assert worst <= 1e-9 and gap <= 1e-10
+    assert np.ptp(X[:, 7:], axis=0).min() > 1e-2  # every coordinate moved
+
+    b, wr = rng.uniform(0.5, 1.0, size=2), rng.uniform(0.5, 2.0, size=2)
+
+    def rolling_rates(t, eta):
+        return pair.rates(eta, pair.rolling_twist(eta, b * np.cos(wr * t)))
+
+    X = _integrate(pair, ETA0, rolling_rates, lambda eta, ed: pair.rolling_twist(eta, ed[2:4]), T=1.0)
+    worst, gap = _recompute(pair, X, ETA0)
+    assert worst <= 1e-9 and gap <= 1e-10
+    assert np.ptp(X[:, 9:11], axis=0).min() > 1e-2
+
+
+def _body_motion(q, V, t):
+    """``q exp(t V)`` for a constant body twist (exact on SE(3))."""
+    R = quat_to_rot(q[3:7])
+    w, v = V[3:] * t, V[:3] * t
+    th = np.linalg.norm(w)
+    W = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+    Jl = np.eye(3) + (1 - np.cos(th)) / th**2 * W + (th - np.sin(th)) / th**3 * W @ W if th > 0 else np.eye(3)
+    return np.concatenate((q[:3] + R @ Jl @ v, rot_to_quat(R @ so3_exp(w))))
+
+
+@pytest.mark.parametrize("obj,finger", [("sphere", "plane"), ("torus", "spheroid"), ("cylinder", "sphere"),
+                                        ("spheroid", "torus"), ("plane", "sphere")])
+def test_rows_and_biases_against_finite_differences(obj, finger):
+    """On the body twist: ``dH/dt = A_0 V`` and ``d/dt (A V) = b`` for all four rows along
+    ``q exp(t V)``, at the contact and 3 mm off it (object frame turned and moved)."""
+    rng = np.random.default_rng(5)
+    Ro, po = so3_exp(np.array([0.3, -0.2, 0.5])), np.array([0.1, -0.2, 0.3])
+    con = SurfaceContact(SURFACES[obj], SURFACES[finger], rotation=Ro, position=po, seed=ETA0)
+    roll = SurfaceRolling(SURFACES[obj], SURFACES[finger], rotation=Ro, position=po, seed=ETA0)
+    R, p = con.pair.finger_pose(ETA0)
+    for off in (0.0, 3e-3):
+        Rw = Ro @ R
+        pw = Ro @ p + po + off * (Ro @ SURFACES[obj].frame(ETA0[:2])[:, 2])
+        q = np.concatenate((pw, rot_to_quat(Rw)))
+        assert con.residual(q)[0] == pytest.approx(off, abs=1e-12)
+        V = rng.normal(size=6)
+        h = 1e-5
+        qp, qm = _body_motion(q, V, h), _body_motion(q, V, -h)
+        dH = (con.residual(qp)[0] - con.residual(qm)[0]) / (2 * h)
+        assert dH == pytest.approx(float((con.rows(q) @ V)[0]), abs=1e-8)
+        for c in (con, roll):
+            dAV = (c.rows(qp) @ V - c.rows(qm) @ V) / (2 * h)
+            assert np.abs(dAV - c.bias(q, V)).max() <= 1e-6 * max(1.0, np.abs(dAV).max())
+
+
+def test_rolling_rows_vanish_on_the_rolling_inverse():
+    """The twist of eq. 32 satisfies all four rows; the sliding twist of eq. 26 only the first."""
+    pair = ContactPair(SURFACES["torus"], SURFACES["spheroid"])
+    R, p = pair.finger_pose(ETA0)
+    rng = np.random.default_rng(2)
+    Vr = pair.contact_to_body(ETA0) @ pair.rolling_twist(ETA0, rng.normal(size=2))
+    Vs = pair.contact_to_body(ETA0) @ pair.sliding_twist(ETA0, rng.normal(size=5))
+    assert np.abs(pair.contact(R, p, seed=ETA0).rows @ Vr).max() <= 1e-13
+    A = pair.contact(R, p, seed=ETA0).rows
+    assert abs(A[0] @ Vs) <= 1e-13 and np.abs(A[1:] @ Vs).max() > 1e-2
+    cs = pair.contact(R, p, Vs, seed=ETA0)
+    assert np.abs(cs.eta_dot - pair.rates(ETA0, pair.sliding_twist(ETA0, cs.eta_dot))).max() <= 1e-12
+
+
+def test_solve_errors_name_the_problem():
+    pair = ContactPair(SURFACES["sphere"], SURFACES["plane"])
+    R, p = pair.finger_pose(ETA0)
+    with pytest.raises(ChartDomainError, match="far side"):  # a start on the sphere's far side
+        pair.contact(R, p, seed=[-0.2, 0.3 + np.pi, -0.1, 0.25])
+    with pytest.raises(cm.ShapeError):
+        pair.contact(R[:2], p)
+    warm = ETA0[:4] + 0.01
+    pair.contact(R, p, warm=warm)
+    assert np.allclose(warm, ETA0[:4], atol=1e-14)  # the warm start holds the solution
+
+
+def test_rigid_body_slides_and_rolls_on_a_torus():
+    """A spheroid fingertip body on a torus under gravity: sliding keeps |H| <= 1e-8 m over 0.5 s
+    (projection stabilization), rolling keeps the contact point's velocity <= 1e-8 m/s; the
+    recomputed eta stays in the domain; two runs of the same body are bitwise equal."""
+    obj, fin = SURFACES["torus"], SURFACES["spheroid"]
+    Ro = so3_exp(np.array([0.0, np.pi / 2 - 0.3, 0.0]))  # the contact region tilted against gravity
+    seed = np.array([0.0, 0.0, 0.0, 0.0, 0.2])
+    pair = ContactPair(obj, fin)
+    R, p = pair.finger_pose(seed)
+    q0 = np.concatenate((Ro @ p, rot_to_quat(Ro @ R)))
+    for rolling in (False, True):
+        cons = [SurfaceContact(obj, fin, rotation=Ro, seed=seed)]
+        if rolling:
+            cons.append(SurfaceRolling(obj, fin, rotation=Ro, seed=seed))
+        body = RigidBody(0.2, [2e-4, 2e-4, 1e-4], constraints=cons)
+        runs = [cm.simulate(body, None, q0, np.zeros(6), 0.5, control_period=1e-3) for _ in range(2)]
+        res = runs[0]
+        assert np.array_equal(res.q, runs[1].q)
+        gaps = [abs(cons[0].residual(q)[0]) for q in res.q[::25]]
+        assert max(gaps) <= 1e-8
+        moved = np.linalg.norm(res.q[-1, :3] - q0[:3])
+        assert moved > 1e-3  # it did move under gravity
+        if rolling:
+            slip = max(np.abs(cons[1].rows(q) @ v).max() for q, v in zip(res.q[::25], res.v[::25]))
+            assert slip <= 1e-8
+
+
+CHART_PAIRS = [("torus", "spheroid"), ("cylinder", "sphere"), ("sphere", "plane")]
+
+
+@pytest.mark.parametrize("obj,finger", CHART_PAIRS)
+def test_surface_chart_maps_and_derivatives(obj, finger):
+    """``inverse(psi(eta)) = eta``; ``J`` against central differences of ``psi`` (as body twists);
+    ``Jdot eta'`` against differences of ``J``; ``evaluate`` gives ``J eta' = V`` on the contact."""
+    Ro, po = so3_exp(np.array([0.2, 0.4, -0.1])), np.array([0.05, 0.0, -0.1])
+    ch = SurfaceContactChart(SURFACES[obj], SURFACES[finger], rotation=Ro, position=po, seed=ETA0)
+    data = ch.create_data()
+    view = ch.with_data(data)
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        eta = ETA0 + rng.uniform(-0.05, 0.05, 5)
+        q = ch.psi(eta)
+        assert np.abs(_wrap(view.inverse(q) - eta)).max() <= 1e-12
+        assert np.allclose(data.alpha, eta[:4], atol=1e-12)  # the warm start followed
+        J = ch.jacobian(eta)
+        h = 1e-6
+        for i in range(5):
+            e = np.zeros(5)
+            e[i] = h
+            qp, qm = ch.psi(eta + e), ch.psi(eta - e)
+            Rp, Rm = quat_to_rot(qp[3:]), quat_to_rot(qm[3:])
+            R = quat_to_rot(q[3:])
+            col = np.concatenate((R.T @ (qp[:3] - qm[:3]), Rotation.from_matrix(Rm.T @ Rp).as_rotvec())) / (2 * h)
+            assert np.abs(col - J[:, i]).max() <= 1e-7 * max(1.0, np.abs(J).max())
+        ed = rng.normal(size=5)
+        dJ = (ch.jacobian(eta + h * ed) - ch.jacobian(eta - h * ed)) / (2 * h) @ ed
+        assert np.abs(dJ - ch.jdot_phidot(eta, ed)).max() <= 1e-6 * max(1.0, np.abs(dJ).max())
+        V = J @ ed
+        st = view.evaluate(q, V)
+        assert np.abs(st.phidot - ed).max() <= 1e-10 * max(1.0, np.abs(ed).max())
+        assert np.allclose(st.J, J, atol=1e-14) and np.allclose(st.jdot_phidot, ch.jdot_phidot(eta, ed), atol=1e-12)
+    q = ch.psi(ETA0)
+    q[:3] += 1e-3 * (Ro @ SURFACES[obj].frame(ETA0[:2])[:, 2])
+    with pytest.raises(ChartDomainError, match="gap_tolerance"):
+        ch.evaluate(q, np.zeros(6))
+
+
+def test_hybrid_control_on_a_torus_follows_eq22():
+    """Eq. 20 on a rigid body whose spheroid fingertip slides on a torus, in the library's contact
+    chart (no hand-written chart): the chart error follows eq. 22 up to the zero-order hold (its
+    deviation halves with the control period), the normal force converges to 2 N and the contact
+    holds."""
+    obj, fin = SURFACES["torus"], SURFACES["spheroid"]
+    seed = np.array([0.3, 0.1, 0.1, -0.1, 0.5])
+    body = RigidBody(0.3, [3e-4, 3e-4, 2e-4], constraints=[SurfaceContact(obj, fin, seed=seed)])
+    chart = SurfaceContactChart(obj, fin, seed=seed)
+    a, w = np.array([0.2, 0.3, 0.05, 0.05, 0.4]), 2.0
+    ref = FunctionReference(lambda t: seed + a * np.sin(w * t), lambda t: a * w * np.cos(w * t),
+                            lambda t: -a * w * w * np.sin(w * t))
+    Kp, Kv = 40.0, 12.0
+    eta0 = seed + np.array([0.02, -0.02, 0.01, 0.01, 0.05])
+    devs = []
+    for period in (1e-3, 5e-4):
+        ctrl = cm.HybridPositionForceController(body, chart, Kp, Kv, 5.0, ref, lam_d=[-2.0])
+        res = cm.simulate(body, ctrl, chart.psi(eta0), np.zeros(6), 1.0, control_period=period)
+        e, ed = res.signals["e"], res.signals["edot"]
+        e_an, _ = linear_error_response(Kp, Kv, e[0], ed[0], res.t)
+        devs.append(np.abs(e - e_an).max() / np.abs(e[0]).max())
+        assert abs(res.lam[-1, 0] + 2.0) <= 1e-3
+        assert max(abs(body.constraint_residual(q)[0]) for q in res.q[::50]) <= 1e-8
+    # the only departure from eq. 22 is the zero-order hold: it halves with the control period
+    assert devs[0] <= 1e-2 and 0.4 <= devs[1] / devs[0] <= 0.6
