@@ -230,3 +230,122 @@ def test_hybrid_control_on_a_torus_follows_eq22():
         assert max(abs(body.constraint_residual(q)[0]) for q in res.q[::50]) <= 1e-8
     # the only departure from eq. 22 is the zero-order hold: it halves with the control period
     assert devs[0] <= 1e-2 and 0.4 <= devs[1] / devs[0] <= 0.6
+
+
+def test_arm_finger_on_any_surface():
+    """A spheroid fingertip on the UR5's tool frame, on a torus placed so that it touches: the
+    sliding row is dH/dq (first differences, on and off the tangent space), its bias the second
+    difference along a tangent motion; the rolling rows' bias is d/dt (A v) along q + t v; a 0.2 s
+    fall keeps |H| <= 1e-8 m and, rolling, the contact point's velocity <= 1e-8 m/s."""
+    pin = pytest.importorskip("pinocchio")
+    from conmech.backends.pinocchio import PinocchioSystem, RollingOnSurface, SurfaceOnSurface, load_example_robot
+
+    model = load_example_robot("ur5")
+    q = np.array([0.1, -1.2, 1.4, -0.8, 1.2, 0.3])
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    X = data.oMf[model.getFrameId("tool0")]
+    obj, fin = SURFACES["torus"], SURFACES["spheroid"]
+    seed = np.array([0.2, -0.4, 0.1, 0.2, 0.7])
+    R, p = ContactPair(obj, fin).finger_pose(seed)  # the finger's pose in the torus frame
+    Ro = X.rotation @ R.T  # place the torus so that the tool's spheroid touches it at seed
+    po = X.translation - Ro @ p
+    slide = SurfaceOnSurface("tool0", obj, fin, seed, rotation=Ro, position=po)
+    sys_ = PinocchioSystem(model, [slide])
+    assert abs(sys_.constraint_residual(q)[0]) <= 1e-12
+    rng = np.random.default_rng(3)
+    P = cm.projections(sys_.mass_matrix(q), sys_.constraint_jacobian(q))
+    vt = P.tangent @ rng.normal(size=5)
+    h = 1e-5
+    d1 = (sys_.constraint_residual(q + h * vt)[0] - sys_.constraint_residual(q - h * vt)[0]) / (2 * h)
+    assert abs(d1) <= 1e-8
+    vn = rng.normal(size=6)
+    d1 = (sys_.constraint_residual(q + h * vn)[0] - sys_.constraint_residual(q - h * vn)[0]) / (2 * h)
+    assert d1 == pytest.approx((sys_.constraint_jacobian(q) @ vn)[0], abs=1e-8)
+    h2 = 1e-4
+    H2 = [sys_.constraint_residual(q + s_ * h2 * vt)[0] for s_ in (-1, 0, 1)]
+    fd2 = (H2[2] - 2 * H2[1] + H2[0]) / h2**2
+    assert sys_.dynamics_terms(q, vt).b[0] == pytest.approx(fd2, rel=1e-4, abs=1e-6) and abs(fd2) > 1e-3
+    roll = PinocchioSystem(model, [slide, RollingOnSurface("tool0", obj, fin, seed, rotation=Ro, position=po)])
+    v = rng.normal(size=6)
+    dAv = (roll.constraint_jacobian(q + h * v) @ v - roll.constraint_jacobian(q - h * v) @ v) / (2 * h)
+    b = roll.dynamics_terms(q, v).b
+    assert np.abs(dAv - b).max() <= 1e-6 * max(1.0, np.abs(dAv).max())
+    for system in (sys_, roll):
+        res = cm.simulate(system, None, q, np.zeros(6), 0.2, control_period=1e-3)
+        assert max(abs(system.constraint_residual(x)[0]) for x in res.q[::20]) <= 1e-8
+        assert np.abs(res.q[-1] - q).max() > 1e-3
+        if system is roll:
+            slip = max(np.abs(roll.constraint_jacobian(x)[1:] @ w).max() for x, w in zip(res.q[::20], res.v[::20]))
+            assert slip <= 1e-8
+
+
+def test_hybrid_control_of_an_arm_on_a_torus_in_the_library_chart():
+    """Eq. 20 on the UR5 whose spheroid fingertip slides on a torus, with the eta-chart the library
+    builds (ArmContactChart over SurfaceContactChart: no hand-written chart): the chart error
+    follows eq. 22 up to the zero-order hold (it halves with the control period), the normal
+    force reaches its 3 N and |H| stays below 1e-8 m."""
+    pytest.importorskip("pinocchio")
+    import pinocchio as pin
+
+    from conmech.backends.arm_chart import ArmContactChart
+    from conmech.backends.pinocchio import PinocchioSystem, SurfaceOnSurface, load_example_robot
+
+    model = load_example_robot("ur5")
+    q0 = np.array([0.1, -1.2, 1.4, -0.8, 1.2, 0.3])
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q0)
+    X = data.oMf[model.getFrameId("tool0")]
+    obj, fin = SURFACES["torus"], SURFACES["spheroid"]
+    seed = np.array([0.2, -0.4, 0.1, 0.2, 0.7])
+    R, p = ContactPair(obj, fin).finger_pose(seed)
+    Ro = X.rotation @ R.T
+    po = X.translation - Ro @ p
+    system = PinocchioSystem(model, [SurfaceOnSurface("tool0", obj, fin, seed, rotation=Ro, position=po)])
+    contact = SurfaceContactChart(obj, fin, rotation=Ro, position=po, seed=seed)
+    chart = ArmContactChart(model, "tool0", contact, system=system, seed=q0)
+    assert np.abs(_wrap(chart.inverse(q0) - seed)).max() <= 1e-12
+    a, w = np.array([0.1, 0.15, 0.05, 0.05, 0.3]), 2.0
+    ref = FunctionReference(lambda t: seed + a * np.sin(w * t), lambda t: a * w * np.cos(w * t),
+                            lambda t: -a * w * w * np.sin(w * t))
+    Kp, Kv = 40.0, 12.0
+    eta0 = seed + np.array([0.01, -0.01, 0.01, 0.01, 0.03])
+    q_start = chart.psi(eta0)
+    devs = []
+    for period in (1e-3, 5e-4):
+        ctrl = cm.HybridPositionForceController(system, chart, Kp, Kv, 5.0, ref, lam_d=[-3.0])
+        res = cm.simulate(system, ctrl, q_start, np.zeros(6), 0.6, control_period=period)
+        e, ed = res.signals["e"], res.signals["edot"]
+        e_an, _ = linear_error_response(Kp, Kv, e[0], ed[0], res.t)
+        devs.append(np.abs(e - e_an).max() / np.abs(e[0]).max())
+        assert abs(res.lam[-1, 0] + 3.0) <= 1e-2
+        assert max(abs(system.constraint_residual(q)[0]) for q in res.q[::30]) <= 1e-8
+    assert devs[0] <= 2e-2 and 0.4 <= devs[1] / devs[0] <= 0.6
+
+
+@pytest.mark.parametrize("obj,finger", [("spheroid", "plane"), ("torus", "sphere")])
+def test_surface_rolling_basis(obj, finger):
+    """range B = ker of the four contact rows; ``E u`` are Montana's rates of the rolling twist;
+    ``Bdot u`` against central differences of ``B`` along ``eta +- h E u``."""
+    from conmech.contact.bases import SurfaceRollingBasis
+
+    Ro = so3_exp(np.array([0.1, -0.3, 0.2]))
+    basis = SurfaceRollingBasis(SURFACES[obj], SURFACES[finger], rotation=Ro, seed=ETA0)
+    chart = SurfaceContactChart(SURFACES[obj], SURFACES[finger], rotation=Ro, seed=ETA0)
+    basis = basis.with_data(basis.create_data())
+    rng = np.random.default_rng(6)
+    for _ in range(3):
+        eta = ETA0 + rng.uniform(-0.05, 0.05, 5)
+        q = chart.psi(eta)
+        B = basis.jacobian(q)
+        rows = basis.contact.contact(q).rows
+        assert np.abs(rows @ B).max() <= 1e-13 * max(1.0, np.abs(B).max())
+        assert np.linalg.svd(B, compute_uv=False)[-1] > 1e-3
+        u = rng.normal(size=2)
+        pair = basis.pair
+        ed = basis.eta_rate(q, u)
+        assert np.allclose(ed, pair.rates(eta, pair.rolling_twist(eta, u)), atol=1e-12)
+        h = 1e-6
+        dB = (basis.jacobian(chart.psi(eta + h * ed)) - basis.jacobian(chart.psi(eta - h * ed))) / (2 * h) @ u
+        assert np.abs(dB - basis.jdot_u(q, u)).max() <= 1e-6 * max(1.0, np.abs(dB).max())
+        assert np.allclose(basis.quasi_velocity(q, B @ u), u, atol=1e-12)

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..contact.charts import FingerOnSphereChart
+from ..contact.charts import FingerOnSphereChart, SurfaceContactChart
 from ..dynamics.chart import Chart, ChartState
 from ..dynamics.rigid_body import RigidBody
 from ..dynamics.system import DataViews
@@ -48,26 +48,32 @@ class ArmChartData:
         ``(eta.tobytes(), q)`` of the last :meth:`ArmContactChart.psi`.
     condition : float
         ``cond(J_a)`` at the last evaluation (NaN before the first).
+    contact : object or None
+        The contact chart's own data (the common-normal solve's warm start of a
+        :class:`~conmech.contact.charts.SurfaceContactChart`).
     """
 
-    __slots__ = ("model", "system", "pin", "seed", "psi_cache", "condition")
+    __slots__ = ("model", "system", "pin", "seed", "psi_cache", "condition", "contact")
 
     def __init__(self, chart, system):
         self.model, self.system = chart.model, system
+        self.contact = chart.contact.create_data()  # the contact chart's warm start (None: it keeps none)
         self.pin = chart.model.createData()
         self.seed = chart.seed.copy()
         self.psi_cache, self.condition = None, np.nan
 
 
 class ArmContactChart(DataViews, Chart):
-    """eta-chart of an arm with a flat tool on a sphere.
+    """eta-chart of an arm whose tool slides on an object: a flat tool on a sphere, or any two surfaces.
 
     Parameters
     ----------
     model : pinocchio.Model
     frame : str
-        The tool frame (its plane z = 0 is the fingertip).
-    contact : FingerOnSphereChart
+        The tool frame (the contact chart's finger body: for :class:`FingerOnSphereChart` its plane
+        z = 0 is the fingertip; for :class:`SurfaceContactChart` the finger surface is in its axes).
+    contact : FingerOnSphereChart or SurfaceContactChart
+        The contact coordinates of the tool's pose.
     cond_max : float
         Largest accepted condition number of the arm Jacobian.
     system : PinocchioSystem, optional
@@ -86,8 +92,8 @@ class ArmContactChart(DataViews, Chart):
         on Pinocchio's kinematics.
     """
 
-    def __init__(self, model, frame: str, contact: FingerOnSphereChart, *, cond_max: float = 1e4,
-                 system=None, compiled: bool = True, seed=None, velocity=None):
+    def __init__(self, model, frame: str, contact: FingerOnSphereChart | SurfaceContactChart, *,
+                 cond_max: float = 1e4, system=None, compiled: bool = True, seed=None, velocity=None):
         if model.nv != 6 or model.nq != 6:
             raise ValueError(f"the eta-chart of an arm needs a non-redundant 6-DOF arm of revolute/prismatic joints "
                              f"(nq = nv = 6), got nq = {model.nq}, nv = {model.nv}")
@@ -109,6 +115,8 @@ class ArmContactChart(DataViews, Chart):
         self.sphere_velocity = np.zeros(3) if velocity is None else np.asarray(velocity, dtype=float).copy()
         if self.sphere_velocity.shape != (3,) or not np.all(np.isfinite(self.sphere_velocity)):
             raise ShapeError(f"velocity must be a finite 3-vector, got {velocity!r}")
+        if self.is_rheonomic and not isinstance(contact, FingerOnSphereChart):
+            raise ValueError("velocity= (a moving object) is supported for a FingerOnSphereChart contact only")
         self.contact0, self._time = contact, 0.0
         if compiled and system is not None and system.tree_parameters() is not None and not self.is_rheonomic:
             self._tree = (system.tree_parameters(), system.frame_block(frame))  # no Pinocchio call
@@ -189,7 +197,7 @@ class ArmContactChart(DataViews, Chart):
         if ks is None:
             from .arm_kernels import arm_chart_eval, arm_tree_chart_eval
 
-            ev = self.contact.kernels()[0]
+            ev = self.contact.eval_kernel()
             ks = self.__dict__["_kernels"] = (arm_chart_eval.specialize(chart_eval=ev),
                                               arm_tree_chart_eval.specialize(chart_eval=ev))
         return ks
@@ -202,9 +210,9 @@ class ArmContactChart(DataViews, Chart):
         from .arm_kernels import arm_tree_chart
 
         ptree, frame = self._tree
-        center, rho, gap, lat, finger = self.contact.domain_settings()
-        cp = np.concatenate((center, [rho, gap, lat, finger, self.cond_max], frame, ptree))
-        return arm_tree_chart.specialize(chart_eval=self.contact.kernels()[0]), cp
+        ccp = self.contact.kernel_params()  # a fresh copy: the contact's warm start is this cp's own
+        cp = np.concatenate(([self.cond_max, ccp.size], ccp, frame, ptree))
+        return arm_tree_chart.specialize(chart_eval=self.contact.eval_kernel()), cp
 
     def model_and_chart_kernel(self, model):
         """``(kernel, params)`` evaluating ``model``'s terms and this chart in one pass of the tree
@@ -215,9 +223,9 @@ class ArmContactChart(DataViews, Chart):
         from .arm_kernels import arm_tree_model_and_chart
 
         _, frame = self._tree
-        center, rho, gap, lat, finger = self.contact.domain_settings()
-        cp = np.concatenate((center, [rho, gap, lat, finger, self.cond_max], frame))
-        return arm_tree_model_and_chart.specialize(chart_eval=self.contact.kernels()[0]), cp
+        ccp = self.contact.kernel_params()
+        cp = np.concatenate(([self.cond_max, ccp.size], ccp, frame))
+        return arm_tree_model_and_chart.specialize(chart_eval=self.contact.eval_kernel()), cp
 
     def _frame_terms(self, q, v):
         """(R, p, J_local, a_spatial) of the tool frame at (q, v), from Pinocchio (the system's
@@ -273,15 +281,14 @@ class ArmContactChart(DataViews, Chart):
         c = self.contact
         eta, etad, Jq, jd, info = np.empty(5), np.empty(5), np.empty((self.n, 5)), np.empty(self.n), np.empty(1)
         arm_eval, arm_tree_eval = self.kernels()
+        state = self._state()
+        ccp = c.kernel_params(state.contact)  # with data: the array holding its warm start
         if self._tree is not None:
             ptree, frame = self._tree
-            st = arm_tree_eval(q, v, ptree, frame, *c.domain_settings(), self.cond_max, eta, etad, Jq, jd,
-                                          info)
+            st = arm_tree_eval(q, v, ptree, frame, ccp, self.cond_max, eta, etad, Jq, jd, info)
         else:
             R, p, J, a = self._frame_terms(q, v)
-            st = arm_eval(R, p, J, a, v, self.sphere_velocity, *c.domain_settings(), self.cond_max, eta, etad, Jq,
-                          jd, info)
-        state = self._state()
+            st = arm_eval(R, p, J, a, v, self.sphere_velocity, ccp, self.cond_max, eta, etad, Jq, jd, info)
         state.condition = float(info[0])
         if st == ARM_SINGULAR:
             raise ChartDomainError(f"arm singularity: cond(J) = {state.condition:.3e} >= {self.cond_max:g} at "
@@ -290,6 +297,7 @@ class ArmContactChart(DataViews, Chart):
         if st != 0:
             R, p, _, _ = self._frame_terms(q, v)
             raise c.domain_error(st, R, p)
+        c.check_domain(eta)
         state.seed = q.copy()
         return ChartState(eta, etad, Jq, jd)
 

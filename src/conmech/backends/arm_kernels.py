@@ -1,9 +1,10 @@
-"""The eta-chart of an arm whose flat tool slides on a sphere, as kernels (Example 3 on an arm).
+"""The eta-chart of an arm whose tool slides on an object (Example 3 on an arm), as kernels.
 
 With the arm's LOCAL frame Jacobian ``J_a`` (``V = J_a qdot``) and spatial acceleration ``a``
 (``qdd = 0``), and the contact chart's ``J_eta``, ``Jdot eta'`` (the placeholder ``chart_eval``,
-bound by :meth:`conmech.compile.Kernel.specialize` to the contact chart's kernel,
-:meth:`conmech.contact.charts.FingerOnSphereChart.kernels`)::
+bound by :meth:`conmech.compile.Kernel.specialize` to the contact chart's ``eval_kernel()``:
+:class:`conmech.contact.charts.FingerOnSphereChart` or, for any two surfaces,
+:class:`conmech.contact.charts.SurfaceContactChart`)::
 
     dq/deta = J_a^{-1} J_eta,     (dq/deta)' eta' = J_a^{-1} (Jdot_eta eta' - a)
 
@@ -29,16 +30,16 @@ ARM_SINGULAR = 5
 
 
 @kernel
-def chart_eval(R, p, V, center, rho, gap_tol, lat_max, finger_r, eta, etad, J, jd):
-    """Placeholder: the contact chart's kernel (``specialize(chart_eval=...)``)."""
+def chart_eval(R, p, V, ccp, eta, etad, J, jd):
+    """Placeholder: the contact chart's kernel ``(pose, body twist, its parameters ccp) -> eta, eta',
+    J, Jdot eta'`` (``specialize(chart_eval=...)``; the contact chart's ``eval_kernel()``)."""
     raise NotImplementedError("bind with specialize(chart_eval=...)")
 
 
 @kernel(error_model="numpy")
-def arm_chart_eval(R, p, Ja, a, qd, u, center, rho, gap_tol, lat_max, finger_r, cond_max, eta, etad, Jq, jdq,
-                   info):
+def arm_chart_eval(R, p, Ja, a, qd, u, ccp, cond_max, eta, etad, Jq, jdq, info):
     """The eta-chart at a state from the frame's kinematics (see the module notes); ``u`` (3,) the
-    sphere's velocity in the world (zeros: a fixed sphere)."""
+    object's velocity in the world (zeros: a fixed object), ``ccp`` the contact chart's parameters."""
     n = Ja.shape[1]
     U, sv, Vs = np.empty((6, n)), np.empty(n), np.empty((n, n))
     if svd_jacobi(Ja, U, sv, Vs) < 0:  # cond(J_a) = s_max / s_min, without forming J_a^T J_a
@@ -54,7 +55,7 @@ def arm_chart_eval(R, p, Ja, a, qd, u, center, rho, gap_tol, lat_max, finger_r, 
         Vrel[i] -= ub[i]
     J = np.empty((6, 5))
     jd = np.empty(6)
-    st = chart_eval(R, p, Vrel, center, rho, gap_tol, lat_max, finger_r, eta, etad, J, jd)
+    st = chart_eval(R, p, Vrel, ccp, eta, etad, J, jd)
     if st != 0:
         return st
     wxub = np.array([V[4] * ub[2] - V[5] * ub[1], V[5] * ub[0] - V[3] * ub[2], V[3] * ub[1] - V[4] * ub[0]])
@@ -77,8 +78,7 @@ def arm_chart_eval(R, p, Ja, a, qd, u, center, rho, gap_tol, lat_max, finger_r, 
 
 
 @kernel(error_model="numpy")
-def arm_tree_chart_eval(q, qd, ptree, fr, center, rho, gap_tol, lat_max, finger_r, cond_max, eta, etad, Jq, jdq,
-                        info):
+def arm_tree_chart_eval(q, qd, ptree, fr, ccp, cond_max, eta, etad, Jq, jdq, info):
     """arm_chart_eval with the frame kinematics from conmech's tree kernels (one call)."""
     R = np.empty((3, 3))
     t = np.empty(3)
@@ -86,18 +86,18 @@ def arm_tree_chart_eval(q, qd, ptree, fr, center, rho, gap_tol, lat_max, finger_
     vf = np.empty(6)
     af = np.empty(6)
     tree_frame(q, qd, ptree, fr, R, t, Ja, vf, af)
-    return arm_chart_eval(R, t, Ja, af, qd, np.zeros(3), center, rho, gap_tol, lat_max, finger_r, cond_max, eta,
-                          etad, Jq, jdq, info)
+    return arm_chart_eval(R, t, Ja, af, qd, np.zeros(3), ccp, cond_max, eta, etad, Jq, jdq, info)
 
 
 @kernel(error_model="numpy")
 def arm_tree_chart(q, v, cp, phi, phidot, J, jd):
     """:func:`arm_tree_chart_eval` in the chart-kernel form ``(q, v, params) -> phi, phidot, J, jd``
-    of :func:`conmech.control.laws.chart_kernel`; ``cp = (centre (3), rho, gap_tol, lat_max,
-    finger_r, cond_max, frame block (14), packed tree)``."""
+    of :func:`conmech.control.laws.chart_kernel`; ``cp = (cond_max, nc, the contact chart's parameters
+    (nc), frame block (14), packed tree)``."""
     info = np.empty(1)
-    return arm_tree_chart_eval(q, v, cp[22:], cp[8:22], cp[0:3], cp[3], cp[4], cp[5], cp[6], cp[7], phi, phidot,
-                               J, jd, info)
+    nc = int(cp[1])
+    return arm_tree_chart_eval(q, v, cp[nc + 16:], cp[nc + 2:nc + 16], cp[2:nc + 2], cp[0], phi, phidot, J, jd,
+                               info)
 
 
 @kernel(error_model="numpy")
@@ -110,7 +110,7 @@ def arm_tree_model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
     t = WT[11]
     vf = W6[0]
     af = W6[1]
-    frame_terms(mp, cp[8:22], 0, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], R, t, Ja, vf, af, WT)
+    nc = int(cp[1])
+    frame_terms(mp, cp[nc + 2:nc + 16], 0, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], R, t, Ja, vf, af, WT)
     info = np.empty(1)
-    return arm_chart_eval(R, t, Ja, af, v, np.zeros(3), cp[0:3], cp[3], cp[4], cp[5], cp[6], cp[7], phi, phidot, J,
-                          jd, info)
+    return arm_chart_eval(R, t, Ja, af, v, np.zeros(3), cp[2:nc + 2], cp[0], phi, phidot, J, jd, info)

@@ -52,6 +52,7 @@ from .._jit.tree import (
     tree_residual,
     tree_terms,
 )
+from ..contact.constraints import SurfaceContact
 from ..control.operational_space import TaskState
 from ..dynamics.constrained import ConstrainedDynamics
 from ..dynamics.system import ConstrainedSystem, DataViews, DynamicsTerms, PlantModel, SystemTerms
@@ -66,7 +67,7 @@ except ImportError:  # pragma: no cover
 
 __all__ = ["example_robot_data_dir", "example_robots", "load_example_robot", "load_example_robot_visual",
            "PinocchioSystem", "PinocchioData", "PointFixed", "FrameWelded", "LoopConnect", "LoopWeld", "AxisAlignment",
-           "RollingSpheres",
+           "RollingSpheres", "SurfaceOnSurface", "RollingOnSurface",
            "loop_closures_from_mjcf", "model_from_mjcf", "PointOnSphere", "PointOnSurface",
            "FlatToolOnSphere", "MovingFlatToolOnSphere", "PlanarContact", "ToolAxisAlongNormal",
            "solve_frame_pose", "pack_tree", "scaled_masses", "check_frame", "FrameTask"]
@@ -718,6 +719,73 @@ class PointOnSurface(_FrameConstraint):
 
     def residual(self, model, data, cdata=None):
         return np.array([self.closest(data.oMf[self.fid].translation, cdata)[2]])
+
+
+class SurfaceOnSurface(_FrameConstraint):
+    """A finger surface fixed to ``frame`` slides on an object surface fixed in the world — any two
+    conmech surfaces (eq. 26): one holonomic row, the arm form of
+    :class:`conmech.contact.constraints.SurfaceContact`.
+
+    With ``V = J v`` the frame's body twist (Pinocchio's ``LOCAL`` Jacobian) and ``r`` the contact's
+    normal row on it (:meth:`conmech.contact.montana.ContactPair.contact`, the compiled
+    common-normal solve)::
+
+        H = gap,   A = r J,   b = r (Jdot v) + rdot V
+
+    ``Jdot v`` is the frame's spatial acceleration at zero joint acceleration.
+
+    Parameters
+    ----------
+    frame : str
+    obj, finger : ParametricSurface
+        The object surface (in its frame, placed in the world by ``rotation``, ``position``) and the
+        finger surface in ``frame``'s coordinates (its outward normal towards the object).
+    seed : array_like (4,) or (5,)
+        ``(alpha_o, alpha_f[, psi])`` near the contact: where the solve starts without data.
+    rotation, position
+        The object frame's placement in the world (default identity).
+    """
+
+    size = 1
+    _rows = slice(0, 1)
+
+    def __init__(self, frame: str, obj, finger, seed=None, *, rotation=None, position=(0.0, 0.0, 0.0)):
+        super().__init__(frame)
+        self.contact = SurfaceContact(obj, finger, rotation=rotation, position=position, seed=seed)
+
+    def create_data(self):
+        """The warm start of the contact solve, ``alpha`` (4,)."""
+        return self.contact.create_data()
+
+    def state(self, model, data, v, cdata=None):
+        """The :class:`~conmech.contact.montana.ContactState` of the frame's placement and twist."""
+        X = data.oMf[self.fid]
+        J = pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL)
+        return self.contact.contact_at(X.rotation, X.translation, None if v is None else J @ v, cdata), J
+
+    def rows_bias(self, model, data, v, cdata=None):
+        cs, J = self.state(model, data, v, cdata)
+        acc = pin.getFrameAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL).vector
+        r = cs.rows[self._rows]
+        return r @ J, r @ acc + cs.bias[self._rows]
+
+    def residual(self, model, data, cdata=None):
+        X = data.oMf[self.fid]
+        return np.array([self.contact.contact_at(X.rotation, X.translation, None, cdata).gap])
+
+
+class RollingOnSurface(SurfaceOnSurface):
+    """Rolling without slipping or spinning of a frame's finger surface on an object surface
+    (eq. 32): the three nonholonomic rows of :class:`conmech.contact.constraints.SurfaceRolling`
+    on the joint velocities, after a :class:`SurfaceOnSurface` of the same surfaces. Parameters as
+    :class:`SurfaceOnSurface`."""
+
+    size = 3
+    holonomic = False
+    _rows = slice(1, 4)
+
+    def residual(self, model, data, cdata=None):
+        return np.zeros(0)
 
 
 _AXES = {"RX": (0, (1.0, 0.0, 0.0)), "RY": (0, (0.0, 1.0, 0.0)), "RZ": (0, (0.0, 0.0, 1.0)),

@@ -18,9 +18,11 @@ from ..dynamics.constrained import force_coordinates_kernel
 from ..errors import ShapeError
 from ..geometry.se3 import quat_rot_into
 from ..linalg import default_rcond, workspace
+from .constraints import SurfaceContact
+from .solve import contact_state, to_object
 
-__all__ = ["FingerRollingBasis", "rolling_jacobian", "rolling_jdot_u", "rolling_quasi_velocity",
-           "rolling_velocity_chart"]
+__all__ = ["FingerRollingBasis", "SurfaceRollingBasis", "rolling_jacobian", "rolling_jdot_u", "rolling_quasi_velocity",
+           "rolling_velocity_chart", "surface_rolling_chart"]
 
 
 @kernel(inline="always")
@@ -123,3 +125,125 @@ class FingerRollingBasis:
     def chart_kernel(self):
         """``(kernel, params)``: :func:`rolling_velocity_chart` for the one-kernel controller step."""
         return rolling_velocity_chart, self._bp
+
+
+@kernel
+def basis(eta, B):
+    """Placeholder: the rolling basis ``B(eta)`` (6, 2) generated from
+    :func:`conmech.contact.charts.rolling_basis`."""
+    raise NotImplementedError("bind with specialize(basis=...)")
+
+
+@kernel
+def basis_rate(eta, u, bd):
+    """Placeholder: ``Bdot u`` (6,) generated from :func:`conmech.contact.charts.rolling_basis`."""
+    raise NotImplementedError("bind with specialize(basis_rate=...)")
+
+
+@kernel
+def surface_rolling_chart(q, v, rp, phi, phidot, J, jd):
+    """The rolling basis of a rigid body ``q = (p, quat)`` on a surface pair in the chart-kernel form
+    of :func:`conmech.control.laws.hybrid_step` (eq. 21): ``J = B(eta(q))`` (6, 2), ``phi = phidot =
+    u = argmin |J u - v|`` and ``jd = Bdot u``; ``rp`` as :data:`ROWS_PARAMS`. Returns 0, or the
+    solve's status."""
+    R = np.empty((3, 3))
+    quat_rot_into(q[3:7], R)
+    Rr, pr = np.empty((3, 3)), np.empty(3)
+    to_object(rp, R, q[0:3], Rr, pr)
+    alpha = rp[15:19].copy()
+    eta, etad, A, b, gap = np.empty(5), np.empty(5), np.empty((4, 6)), np.empty(4), np.empty(1)
+    st = contact_state(Rr, pr, v, alpha, rp[12], int(rp[13]), rp[14], eta, etad, A, b, gap)
+    if st != 0:
+        return st
+    basis(eta, J)
+    rolling_quasi_velocity(J, v, phi)
+    basis_rate(eta, phi, jd)
+    for i in range(phi.shape[0]):
+        phidot[i] = phi[i]
+    return 0
+
+
+class SurfaceRollingBasis:
+    """``J(q)`` (6, 2) of a rigid body's finger surface rolling without slipping or spinning on a
+    fixed object surface — any two conmech surfaces (eq. 32), ``u = alpha_f'``.
+
+    ``J = B(eta(q))`` with ``eta`` from the compiled common-normal solve (warm-started from the
+    basis's data) and ``B``, ``Jdot u`` generated from :func:`conmech.contact.charts.rolling_basis`.
+
+    Parameters
+    ----------
+    obj, finger, rotation, position, seed
+        As :class:`conmech.contact.constraints.SurfaceContact` (``seed`` may be a full ``eta``).
+    """
+
+    nq = 7
+
+    def __init__(self, obj, finger, *, rotation=None, position=(0.0, 0.0, 0.0), seed=None):
+        self.contact = SurfaceContact(obj, finger, rotation=rotation, position=position, seed=seed)
+        self.pair = self.contact.pair
+        self.n, self.m = 6, 2
+        self.coordinate_names = ("u_f_dot", "v_f_dot")
+        self._data = None
+
+    def create_data(self, model=None) -> np.ndarray:
+        """The contact solve's warm start (4,)."""
+        return self.contact.create_data()
+
+    def with_data(self, data):
+        if data is None:
+            return self
+        view = object.__new__(type(self))
+        view.__dict__.update(self.__dict__)
+        view._data = data
+        return view
+
+    def kernels(self):
+        """``(basis, basis_rate, eta_rate)``: kernels ``B(eta)``, ``Bdot u`` and ``E(eta)`` generated
+        from :func:`conmech.contact.charts.rolling_basis`."""
+        ks = self.__dict__.get("_kernels")
+        if ks is None:
+            from .._jit.codegen import compile_fillers, filler_source
+            from .charts import rolling_basis
+
+            B, Bd, E, eta, u = rolling_basis(self.pair)
+            mod = compile_fillers("surface_rolling", [
+                filler_source("basis", [("eta", eta)], [("B", B)]),
+                filler_source("basis_rate", [("eta", eta), ("u", u)], [("bd", Bd)]),
+                filler_source("eta_rate", [("eta", eta)], [("E", E)])])
+            ks = self.__dict__["_kernels"] = (mod.basis, mod.basis_rate, mod.eta_rate)
+        return ks
+
+    def eta(self, q) -> np.ndarray:
+        """The contact coordinates at ``q`` (the solve)."""
+        return self.contact.contact(q, None, self._data).eta
+
+    def jacobian(self, q) -> np.ndarray:
+        J = np.empty((6, 2))
+        self.kernels()[0](self.eta(q), J)
+        return J
+
+    def jdot_u(self, q, u) -> np.ndarray:
+        out = np.empty(6)
+        self.kernels()[1](self.eta(q), np.ascontiguousarray(u, dtype=float), out)
+        return out
+
+    def eta_rate(self, q, u) -> np.ndarray:
+        """``eta' = E(eta) u`` (5,) while rolling."""
+        E = np.empty((5, 2))
+        self.kernels()[2](self.eta(q), E)
+        return E @ np.asarray(u, float)
+
+    def chart_kernel(self):
+        """``(kernel, params)``: :func:`surface_rolling_chart` for the one-kernel controller step
+        (every solve starts at the seed)."""
+        B, Bd, _ = self.kernels()
+        return (surface_rolling_chart.specialize(obj_geometry=self.pair.obj.geometry_kernel(),
+                                                 finger_geometry=self.pair.finger.geometry_kernel(), basis=B,
+                                                 basis_rate=Bd), self.contact.rows_params())
+
+    def quasi_velocity(self, q, v, J=None) -> np.ndarray:
+        """``u = argmin |J u - v|`` (``J = jacobian(q)`` unless given)."""
+        J = self.jacobian(q) if J is None else np.ascontiguousarray(J, dtype=float)
+        u = np.empty(2)
+        rolling_quasi_velocity(J, np.ascontiguousarray(v, dtype=float), u)
+        return u

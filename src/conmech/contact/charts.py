@@ -74,6 +74,45 @@ def sliding_jacobian(pair: ContactPair, simplify: bool = False):
     return J, jd * sp.Matrix(etad), eta, etad
 
 
+def rolling_basis(pair: ContactPair):
+    """The velocity basis of rolling without slipping or spinning (eq. 32) for any surface pair, in
+    SymPy, with ``u = alpha_f'`` (the contact point's rate on the finger)::
+
+        V = B(eta) u,   B = Ad_{g_F,Lf}(alpha_f) [0; -R0 (K_f + R_psi K_o R_psi) M_f; 0]
+        eta' = E(eta) u:  alpha_o' = M_o^-1 R_psi M_f u,  alpha_f' = u,  psi' = (T_f M_f + T_o R_psi M_f) u
+
+    Returns
+    -------
+    B : Matrix (6, 2)
+    Bdot_u : Matrix (6, 1)
+        ``sum_l dB/deta_l (E u)_l u``.
+    E : Matrix (5, 2)
+    eta, u : tuple of Symbol
+    """
+    eta = sp.symbols(" ".join(ETA_NAMES), real=True)
+    u = sp.symbols("u_f_dot v_f_dot", real=True)
+    uo, vo, uf, vf, psi = eta
+    fo, ff = pair.obj.forms_in(uo, vo), pair.finger.forms_in(uf, vf)
+    Rp = sp.Matrix([[sp.cos(psi), -sp.sin(psi)], [-sp.sin(psi), -sp.cos(psi)]])
+    R0 = sp.Matrix([[0, -1], [1, 0]])
+    W = -R0 * (ff["K"] + Rp * fo["K"] * Rp) * ff["M"]
+    tw = sp.zeros(6, 2)
+    tw[3:5, :] = W
+    Ff, cf = ff["frame"], ff["c"]
+    Ad = sp.zeros(6, 6)
+    Ad[:3, :3] = Ff
+    Ad[:3, 3:] = _hat(cf) * Ff
+    Ad[3:, 3:] = Ff
+    B = Ad * tw
+    Mo_inv = sp.diag(1 / fo["M"][0, 0], 1 / fo["M"][1, 1])
+    E = sp.Matrix.vstack(Mo_inv * Rp * ff["M"], sp.eye(2), ff["T"] * ff["M"] + fo["T"] * Rp * ff["M"])
+    ed = E * sp.Matrix(u)
+    Bd = sp.zeros(6, 2)
+    for l in range(5):
+        Bd += B.diff(eta[l]) * ed[l]
+    return B, Bd * sp.Matrix(u), E, eta, u
+
+
 class FingerOnSphereChart(Chart):
     """Contact coordinates of a flat fingertip sliding on a sphere.
 
@@ -140,6 +179,19 @@ class FingerOnSphereChart(Chart):
         center, rho, gap, lat, finger = self.domain_settings()
         return (body_chart.specialize(pose_chart_eval=self.kernels()[0]),
                 np.concatenate((np.asarray(center, float), [rho, gap, lat, finger])))
+
+    def eval_kernel(self):
+        """The chart's kernel in the contact-chart form ``(R, p, V, params, eta, eta', J, Jdot eta')``
+        of :mod:`conmech.backends.arm_kernels` (:func:`conmech.contact.finger_kernels.finger_chart_params`)."""
+        from .finger_kernels import finger_chart_params
+
+        return finger_chart_params.specialize(pose_chart_eval=self.kernels()[0])
+
+    def kernel_params(self, data=None) -> np.ndarray:
+        """:meth:`eval_kernel`'s parameters, a fresh array ``(centre (3), rho, gap_tol, lat_max,
+        finger_r)`` (the chart keeps no data)."""
+        center, rho, gap, lat, finger = self.domain_settings()
+        return np.concatenate((np.asarray(center, float), [rho, gap, lat, finger]))
 
     def domain_settings(self):
         """``(center, rho, gap_tolerance, lat_max, finger_radius)`` as the kernels take them."""
@@ -230,12 +282,18 @@ class FingerOnSphereChart(Chart):
 
 
 class SurfaceContactChartData:
-    """The warm start of a :class:`SurfaceContactChart`'s contact solve (``alpha`` (4,))."""
+    """The data of a :class:`SurfaceContactChart`: ``params``, the chart kernel's parameter array,
+    holding the common-normal solve's warm start ``alpha`` (updated by every evaluation)."""
 
-    __slots__ = ("alpha",)
+    __slots__ = ("params",)
 
-    def __init__(self, seed):
-        self.alpha = np.array(seed[:4], dtype=float)
+    def __init__(self, params):
+        self.params = params
+
+    @property
+    def alpha(self) -> np.ndarray:
+        """The warm start ``(alpha_o, alpha_f)`` (a view)."""
+        return self.params[16:20]
 
 
 class SurfaceContactChart(Chart):
@@ -245,8 +303,10 @@ class SurfaceContactChart(Chart):
     The chart is ``q = psi(eta)``: the finger's pose ``g_OF = g_O,Lo(alpha_o) (R(psi), 0)
     g_F,Lf(alpha_f)^-1`` placed in the world, with ``V = J(eta) eta'`` (``J`` from
     :func:`sliding_jacobian`, generated and compiled). Its inverse is the compiled common-normal solve
-    (:meth:`ContactPair.contact`), warm-started from the chart's data, and ``eta'`` comes from the
-    same solve's implicit-function rates — Montana's equations.
+    (:mod:`conmech.contact.solve`), warm-started from the chart's data, and ``eta'`` comes from the
+    same solve's implicit-function rates — Montana's equations. :meth:`evaluate` is one kernel,
+    :func:`conmech.contact.solve.surface_chart_eval`, which :class:`conmech.backends.arm_chart.ArmContactChart`
+    also runs for an arm's tool.
 
     Parameters
     ----------
@@ -262,12 +322,14 @@ class SurfaceContactChart(Chart):
     gap_tolerance : float
         Largest accepted ``|H|`` [m] at a pose given to :meth:`inverse` / :meth:`evaluate` (the
         chart is one of the contact manifold; a larger value accepts a soft plant's penetration).
+    tol, maxit, rcond
+        The solve's settings (:meth:`conmech.contact.montana.ContactPair.contact`).
     """
 
     nq = 7
 
     def __init__(self, obj, finger, *, rotation=None, position=(0.0, 0.0, 0.0), seed=(0.0, 0.0, 0.0, 0.0, 0.0),
-                 gap_tolerance: float = 1e-7):
+                 gap_tolerance: float = 1e-7, tol: float = 1e-12, maxit: int = 50, rcond: float = 1e-9):
         self._contact = SurfaceContact(obj, finger, rotation=rotation, position=position, seed=seed)
         self.pair = self._contact.pair
         self.rotation, self.position = self._contact.rotation, self._contact.position
@@ -275,24 +337,50 @@ class SurfaceContactChart(Chart):
         if self.seed.shape != (5,):
             raise ShapeError(f"seed must be eta = (alpha_o, alpha_f, psi) (5,), got {self.seed.shape}")
         self.seed.flags.writeable = False
-        if not gap_tolerance > 0:
-            raise ValueError(f"gap_tolerance must be positive, got {gap_tolerance}")
+        for name, val in (("gap_tolerance", gap_tolerance), ("tol", tol), ("rcond", rcond), ("maxit", maxit)):
+            if not val > 0:
+                raise ValueError(f"{name} must be positive, got {val}")
         self.gap_tolerance = float(gap_tolerance)
+        self._params = np.concatenate((self.rotation.ravel(), self.position,
+                                       [self.gap_tolerance, float(tol), float(int(maxit)), float(rcond)],
+                                       self.seed[:4], [0.0]))
+        self._params.flags.writeable = False
         self.n, self.m = 6, 5
         self.coordinate_names = ETA_NAMES
         self.period = (None, None, None, None, 2 * np.pi)
         self._data = None
 
     def create_data(self, model=None) -> SurfaceContactChartData:
-        return SurfaceContactChartData(self.seed)
+        params = self.kernel_params()
+        params[20] = 1.0  # keep each solution as the next warm start
+        return SurfaceContactChartData(params)
 
     def with_data(self, data):
         if data is None:
             return self
+        if not isinstance(data, SurfaceContactChartData):
+            raise TypeError("data must come from this chart's create_data()")
         view = object.__new__(type(self))
         view.__dict__.update(self.__dict__)
         view._data = data
         return view
+
+    def kernel_params(self, data: SurfaceContactChartData | None = None) -> np.ndarray:
+        """:meth:`eval_kernel`'s parameters (:data:`conmech.contact.solve.CHART_PARAMS`): ``data``'s own
+        array (the kernel keeps its warm start there), else a fresh one that starts every solve at
+        the seed."""
+        return data.params if data is not None else self._params.copy()
+
+    def chart_kernel(self):
+        """``(kernel, params)`` for :func:`conmech.control.laws.hybrid_step`: the chart on a rigid
+        body's configuration and twist (:func:`conmech.contact.solve.body_surface_chart`); every solve
+        starts at the seed, so a controller's runs repeat exactly."""
+        from .solve import body_surface_chart
+
+        Jk, jdk = self.kernels()
+        return (body_surface_chart.specialize(obj_geometry=self.pair.obj.geometry_kernel(),
+                                              finger_geometry=self.pair.finger.geometry_kernel(),
+                                              chart_jacobian=Jk, chart_jdot=jdk), self.kernel_params())
 
     def kernels(self):
         """``(chart_jacobian, chart_jdot)``: kernels generated from :func:`sliding_jacobian`."""
@@ -306,6 +394,16 @@ class SurfaceContactChart(Chart):
                                                                   [("jd", jd)])])
             ks = self.__dict__["_kernels"] = (mod.chart_jacobian, mod.chart_jdot)
         return ks
+
+    def eval_kernel(self):
+        """:func:`conmech.contact.solve.surface_chart_eval` specialized to the surfaces and the chart's
+        generated ``J``, ``Jdot eta'``: ``(R, p, V, params, eta, eta', J, Jdot eta') -> status``."""
+        from .solve import surface_chart_eval
+
+        Jk, jdk = self.kernels()
+        return surface_chart_eval.specialize(obj_geometry=self.pair.obj.geometry_kernel(),
+                                             finger_geometry=self.pair.finger.geometry_kernel(),
+                                             chart_jacobian=Jk, chart_jdot=jdk)
 
     # -- domain -------------------------------------------------------------------
     def in_domain(self, eta) -> bool:
@@ -322,6 +420,21 @@ class SurfaceContactChart(Chart):
             raise ChartDomainError(f"eta = {eta} is outside the surfaces' domains ({o.name}: {o.domain_sym}; "
                                    f"{f.name}: {f.domain_sym})")
         return eta
+
+    def domain_error(self, status: int, R, p) -> ChartDomainError:
+        """The :class:`ChartDomainError` for a status of :func:`conmech.contact.solve.surface_chart_eval`
+        at the world pose ``(R, p)``."""
+        from . import solve
+
+        if status == solve.GAP_EXCEEDED:
+            Rr = self.rotation.T @ np.asarray(R, float)
+            pr = self.rotation.T @ (np.asarray(p, float) - self.position)
+            gap = self.pair.contact(Rr, pr, seed=self.seed).gap
+            return ChartDomainError(f"the finger is not on the {self.pair.obj.name}: gap H = {gap:.6g} m exceeds "
+                                    f"gap_tolerance = {self.gap_tolerance:.3g} m")
+        from .montana import solve_error
+
+        return ChartDomainError(f"{self.pair.obj.name} / {self.pair.finger.name}: {solve_error(status)}")
 
     # -- maps ---------------------------------------------------------------------
     def psi(self, eta) -> np.ndarray:
@@ -342,24 +455,14 @@ class SurfaceContactChart(Chart):
 
     def inverse(self, q) -> np.ndarray:
         """eta recomputed from the pose by the common-normal solve (``|H| <= gap_tolerance``)."""
-        return self._state(q, None).eta
+        return self.evaluate(q, np.zeros(6)).phi
 
     def inverse_velocity(self, q, v) -> np.ndarray:
-        return self._state(q, v).eta_dot
-
-    def _state(self, q, v):
-        q = np.asarray(q, float)
-        if q.shape != (7,):
-            raise ShapeError(f"q must have shape (7,), got {q.shape}")
-        warm = None if self._data is None else self._data.alpha
-        cs = self._contact.contact(q, v, warm)
-        if not abs(cs.gap) <= self.gap_tolerance:
-            raise ChartDomainError(f"the finger is not on the {self.pair.obj.name}: gap H = {cs.gap:.6g} m exceeds "
-                                   f"gap_tolerance = {self.gap_tolerance:.3g} m")
-        return cs
+        return self.evaluate(q, v).phidot
 
     def evaluate(self, q, v) -> ChartState:
-        """eta, eta' (from the body twist v), J and ``Jdot eta'`` at a pose on the contact.
+        """eta, eta' (from the body twist v), J and ``Jdot eta'`` at a pose on the contact (one
+        kernel, :meth:`eval_kernel`).
 
         Raises
         ------
@@ -367,8 +470,15 @@ class SurfaceContactChart(Chart):
             Off the contact (gap beyond tolerance), no isolated contact near the start, or a
             contact point outside a surface's domain.
         """
-        v = np.asarray(v, float)
-        if v.shape != (6,):
-            raise ShapeError(f"v must have shape (6,), got {v.shape}")
-        cs = self._state(q, v)
-        return ChartState(cs.eta, cs.eta_dot, self.jacobian(cs.eta), self.jdot_phidot(cs.eta, cs.eta_dot))
+        q = np.asarray(q, float)
+        v = np.ascontiguousarray(v, dtype=float)
+        if q.shape != (7,) or v.shape != (6,):
+            raise ShapeError(f"q must have shape (7,) and v (6,), got {q.shape} and {v.shape}")
+        R, p = pose(q)
+        R, p = np.ascontiguousarray(R), np.ascontiguousarray(p)
+        eta, etad, J, jd = np.empty(5), np.empty(5), np.empty((6, 5)), np.empty(6)
+        st = self.eval_kernel()(R, p, v, self.kernel_params(self._data), eta, etad, J, jd)
+        if st != 0:
+            raise self.domain_error(st, R, p)
+        self.check_domain(eta)
+        return ChartState(eta, etad, J, jd)

@@ -14,11 +14,19 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit.tree import flat_tool_rows, rolling_rows
-from ..dynamics.rigid_body import FLAT_ON_SPHERE, ROLLING_ON_SPHERE, BodyConstraint, pose
+from ..dynamics.rigid_body import (
+    FLAT_ON_SPHERE,
+    ROLLING_ON_SPHERE,
+    SURFACE_CONTACT,
+    SURFACE_ROLLING,
+    BodyConstraint,
+    pose,
+)
 from ..errors import ShapeError
 from ..geometry.se3 import quat_to_rot
 from ..linalg import as_matrix, as_vector
 from .montana import ContactPair, ContactState
+from .solve import surface_body_rows
 from .surfaces import ParametricSurface
 
 __all__ = ["FlatFingerOnSphere", "FingerRollingOnSphere", "SurfaceContact", "SurfaceRolling",
@@ -177,18 +185,43 @@ class SurfaceContact(BodyConstraint):
         """The warm start of the contact solve, ``alpha`` (4,), overwritten by every solve."""
         return self.seed.copy()
 
+    kind = SURFACE_CONTACT
+
+    def rows_params(self) -> np.ndarray:
+        """The parameters of :func:`conmech.contact.solve.surface_body_rows`
+        (:data:`~conmech.contact.solve.ROWS_PARAMS`: the object's placement, the solve's settings
+        and its start, the seed)."""
+        return np.concatenate((self.rotation.ravel(), self.position, [1e-12, 50.0, 1e-9], self.seed))
+
+    def packed(self):
+        """``(kind, parameters)`` for the rigid body's compiled model (every solve there starts at the seed)."""
+        return self.kind, self.rows_params()
+
+    def kernel_bindings(self) -> dict:
+        """The kernel the rigid body's compiled model binds for this kind: ``surface_rows``, the
+        contact rows of this surface pair."""
+        return {"surface_rows": surface_body_rows.specialize(obj_geometry=self.pair.obj.geometry_kernel(),
+                                                             finger_geometry=self.pair.finger.geometry_kernel())}
+
     def relative_pose(self, q) -> tuple[np.ndarray, np.ndarray]:
         """The body's pose ``(R, p)`` in the object's frame for ``q = (p, quat)``."""
         q = as_vector(q, "q", 7)
-        Rw = quat_to_rot(q[3:7] / np.linalg.norm(q[3:7]))
-        return self.rotation.T @ Rw, self.rotation.T @ (q[:3] - self.position)
+        return self.rotation.T @ quat_to_rot(q[3:7] / np.linalg.norm(q[3:7])), self.rotation.T @ (q[:3] - self.position)
 
     def contact(self, q, V=None, data=None) -> ContactState:
         """The :class:`~conmech.contact.montana.ContactState` at ``q`` (and the body twist ``V``)."""
         R, p = self.relative_pose(q)
         return self.pair.contact(R, p, V, seed=self.seed, warm=data)
 
+    def contact_at(self, R, p, V=None, data=None) -> ContactState:
+        """The same for the finger's world pose ``(R, p)`` (an arm's frame placement)."""
+        return self.pair.contact(self.rotation.T @ np.asarray(R, float),
+                                 self.rotation.T @ (np.asarray(p, float) - self.position), V, seed=self.seed,
+                                 warm=data)
+
     def residual(self, q, data=None):
+        if not self.holonomic:
+            raise TypeError(f"{type(self).__name__} is not holonomic")
         return np.array([self.contact(q, None, data).gap])
 
     def rows(self, q, data=None):
@@ -208,9 +241,7 @@ class SurfaceRolling(SurfaceContact):
     size = 3
     holonomic = False
     _rows_slice = slice(1, 4)
-
-    def residual(self, q, data=None):
-        raise TypeError("SurfaceRolling is not holonomic")
+    kind = SURFACE_ROLLING
 
 
 def soft_finger_cone_margin(lam, mu: float, gamma: float) -> np.ndarray:

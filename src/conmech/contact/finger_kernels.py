@@ -22,7 +22,7 @@ from ..compile import kernel
 from ..geometry.se3 import quat_rot_into
 from ..linalg import lu_solve
 
-__all__ = ["finger_chart_eval", "body_chart", "GAP", "POLE", "OFF_DISC", "NOT_FINITE"]
+__all__ = ["finger_chart_eval", "finger_chart_params", "body_chart", "GAP", "POLE", "OFF_DISC", "NOT_FINITE"]
 
 GAP, POLE, OFF_DISC, NOT_FINITE = 1, 2, 3, 4
 
@@ -113,3 +113,11 @@ def body_chart(q, v, cp, phi, phidot, J, jd):
     R = np.empty((3, 3))
     quat_rot_into(q[3:7], R)
     return pose_chart_eval(R, q[0:3], v, cp[0:3], cp[3], cp[4], cp[5], cp[6], phi, phidot, J, jd)
+
+
+@kernel
+def finger_chart_params(R, p, V, cp, eta, etad, J, jd):
+    """A specialized :func:`finger_chart_eval` on one parameter array ``cp = (centre (3), rho,
+    gap_tol, lat_max, finger_r)``: the contact-chart kernel form of
+    :mod:`conmech.backends.arm_kernels` (``specialize(pose_chart_eval=...)``)."""
+    return pose_chart_eval(R, p, V, cp[0:3], cp[3], cp[4], cp[5], cp[6], eta, etad, J, jd)

@@ -26,7 +26,7 @@ from ..linalg import as_matrix, as_vector
 from . import solve
 from .surfaces import ParametricSurface
 
-__all__ = ["ContactPair", "ContactState", "R_psi", "contact_frame_rotation"]
+__all__ = ["ContactPair", "ContactState", "solve_error", "R_psi", "contact_frame_rotation"]
 
 R0 = np.array([[0.0, -1.0], [1.0, 0.0]])
 
@@ -82,6 +82,11 @@ _SOLVE_ERRORS = {
                     "cylinder's axis along a flat direction)",
     solve.NOT_FINITE: "the surfaces' geometry is not finite there",
 }
+
+
+def solve_error(status: int) -> str:
+    """What a status of the common-normal solve (:mod:`conmech.contact.solve`) means, with a remedy."""
+    return _SOLVE_ERRORS.get(status, f"status {status}")
 
 
 @dataclass(frozen=True)
@@ -153,7 +158,7 @@ class ContactPair:
         st = self.state_kernel()(R, p, V, alpha, float(tol), int(maxit), float(rcond), eta, etad, A, b, gap)
         if st != 0:
             alpha[:] = start
-            raise ChartDomainError(f"{self.obj.name} / {self.finger.name}: {_SOLVE_ERRORS[st]}; started at "
+            raise ChartDomainError(f"{self.obj.name} / {self.finger.name}: {solve_error(st)}; started at "
                                    f"alpha = {start}")
         for name, S, a in (("object", self.obj, eta[:2]), ("finger", self.finger, eta[2:4])):
             if not S.in_domain(a):

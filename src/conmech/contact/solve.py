@@ -39,9 +39,12 @@ import math
 import numpy as np
 
 from ..compile import kernel
+from ..geometry.se3 import quat_rot_into
 from ..linalg import lu_solve, svd_jacobi
 
-__all__ = ["contact_solve", "contact_state", "NO_CONVERGENCE", "WRONG_SIDE", "SINGULAR", "NOT_FINITE"]
+__all__ = ["contact_solve", "contact_state", "surface_chart_eval", "surface_body_rows", "body_surface_chart",
+           "NO_CONVERGENCE", "WRONG_SIDE", "SINGULAR", "NOT_FINITE", "GAP_EXCEEDED",
+           "CHART_PARAMS", "ROWS_PARAMS"]
 
 NO_CONVERGENCE, WRONG_SIDE, SINGULAR, NOT_FINITE = 1, 2, 3, 4
 
@@ -284,3 +287,97 @@ def _cross_into(a, b, out):
     out[0] = a[1] * b[2] - a[2] * b[1]
     out[1] = a[2] * b[0] - a[0] * b[2]
     out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+#: Status of :func:`surface_chart_eval`: the gap exceeds the chart's tolerance.
+GAP_EXCEEDED = 6
+#: Layout of :func:`surface_chart_eval`'s parameters: the object frame's rotation (9, row-major) and
+#: origin (3), gap tolerance, Newton tolerance, iterations, rcond, the start ``alpha`` (4), and a flag:
+#: 1 to keep the solution there as the next call's warm start (a data object's array), 0 to start
+#: every call from the same ``alpha`` (a controller's fixed parameters: runs stay repeatable).
+CHART_PARAMS = 21
+#: Layout of :func:`surface_body_rows`'s parameters: the object frame's rotation (9, row-major) and
+#: origin (3), Newton tolerance, iterations, rcond, the start ``alpha`` (4).
+ROWS_PARAMS = 19
+
+
+@kernel
+def chart_jacobian(eta, J):
+    """Placeholder: the chart's generated ``J(eta)`` (6, 5)."""
+    raise NotImplementedError("bind with specialize(chart_jacobian=...)")
+
+
+@kernel
+def chart_jdot(eta, etad, jd):
+    """Placeholder: the chart's generated ``Jdot(eta, eta') eta'`` (6,)."""
+    raise NotImplementedError("bind with specialize(chart_jdot=...)")
+
+
+@kernel
+def surface_chart_eval(R, p, V, cp, eta, etad, J, jd):
+    """The contact-coordinate chart of a body at the world pose ``(R, p)`` with body twist ``V``:
+    ``eta``, ``eta'`` (5,), ``J`` (6, 5) and ``Jdot eta'`` (6,); ``cp`` as :data:`CHART_PARAMS` (with
+    its flag set, the start receives the solution; it is left as it was when the solve fails).
+    Returns a status code (the module's, or :data:`GAP_EXCEEDED`)."""
+    Rr, pr = np.empty((3, 3)), np.empty(3)
+    to_object(cp, R, p, Rr, pr)
+    alpha = cp[16:20].copy()
+    A, b, gap = np.empty((4, 6)), np.empty(4), np.empty(1)
+    st = contact_state(Rr, pr, V, alpha, cp[13], int(cp[14]), cp[15], eta, etad, A, b, gap)
+    if st == 0 and not abs(gap[0]) <= cp[12]:
+        st = GAP_EXCEEDED
+    if st != 0:
+        return st
+    if cp[20] != 0.0:
+        for i in range(4):
+            cp[16 + i] = alpha[i]
+    chart_jacobian(eta, J)
+    chart_jdot(eta, etad, jd)
+    for i in range(6):
+        if not math.isfinite(jd[i]):
+            return NOT_FINITE
+    return 0
+
+
+@kernel(inline="always")
+def to_object(cp, R, p, Rr, pr):
+    """The pose ``(R, p)`` (world) in the object's frame, whose rotation (row-major) and origin are
+    ``cp[0:9]`` and ``cp[9:12]``: ``Rr = R_O^T R``, ``pr = R_O^T (p - p_O)``."""
+    for i in range(3):
+        s = 0.0
+        for k in range(3):
+            s += cp[3 * k + i] * (p[k] - cp[9 + k])
+        pr[i] = s
+        for j in range(3):
+            s = 0.0
+            for k in range(3):
+                s += cp[3 * k + i] * R[k, j]
+            Rr[i, j] = s
+
+
+@kernel
+def surface_body_rows(R, p, V, rp, A, b):
+    """The contact's four rows ``A`` (4, 6) and biases ``b`` (4,) on the body twist ``V`` at the world
+    pose ``(R, p)``, and its gap (returned); ``rp`` as :data:`ROWS_PARAMS` (its start is not
+    changed). A failed solve returns NaN and NaN rows (the simulator reports them)."""
+    Rr, pr = np.empty((3, 3)), np.empty(3)
+    to_object(rp, R, p, Rr, pr)
+    alpha = rp[15:19].copy()
+    eta, etad, gap = np.empty(5), np.empty(5), np.empty(1)
+    st = contact_state(Rr, pr, V, alpha, rp[12], int(rp[13]), rp[14], eta, etad, A, b, gap)
+    if st != 0:
+        for i in range(4):
+            b[i] = np.nan
+            for j in range(6):
+                A[i, j] = np.nan
+        return np.nan
+    return gap[0]
+
+
+@kernel
+def body_surface_chart(q, v, cp, phi, phidot, J, jd):
+    """:func:`surface_chart_eval` on a rigid body's configuration ``q = (p, quat)`` (7,) and twist, in
+    the chart-kernel form of :func:`conmech.control.laws.hybrid_step`."""
+    R = np.empty((3, 3))
+    quat_rot_into(q[3:7], R)
+    return surface_chart_eval(R, q[0:3], v, cp, phi, phidot, J, jd)

@@ -115,6 +115,8 @@ class HybridVelocityForceController(CompiledSampleMixin):
         self.last: ControlStep | None = None
         self._W_frozen: np.ndarray | None = None
         self._model = own_views(self.model)[0]
+        b = self.basis  # a basis with a warm start (a contact solve) gets its own data
+        self._basis = b.with_data(b.create_data(self._model)) if hasattr(b, "create_data") else b
 
     def step(self, t, q, v, measurement) -> ControlStep:
         q = np.ascontiguousarray(q, dtype=float)
@@ -122,8 +124,8 @@ class HybridVelocityForceController(CompiledSampleMixin):
         step = self._try_compiled(t, q, v, measurement)
         if step is not None:
             return step
-        J = self.basis.jacobian(q)
-        u = self.basis.quasi_velocity(q, v, J)
+        J = self._basis.jacobian(q)
+        u = self._basis.quasi_velocity(q, v, J)
         ref = self.reference(t)
         e = u - ref.pos
         tm = self._model.terms(q, v)
@@ -132,7 +134,7 @@ class HybridVelocityForceController(CompiledSampleMixin):
         lam_d = self.force_reference(t, tm.A, self.law)
         mu = self.force_loop.update(t, lam_meas, lam_d)
         W = self._sample_metric(q, v, tm)
-        tau_v, tau_f, Pw = self.law.split(tm.M, tm.C + tm.N, tm.A, J, self.basis.jdot_u(q, u), a, mu, W)
+        tau_v, tau_f, Pw = self.law.split(tm.M, tm.C + tm.N, tm.A, J, self._basis.jdot_u(q, u), a, mu, W)
         self.last = ControlStep(tau=tau_v + tau_f, tau_position=tau_v, tau_force=tau_f, e=e, edot=np.zeros(0),
                                 lam_meas=lam_meas, lam_d=lam_d, integral=self.force_loop.integral, Pw=Pw,
                                 phi=u, phi_d=ref.pos)

@@ -29,13 +29,16 @@ from ..linalg import cholesky_spd
 from .system import ConstrainedSystem, PlantModel, SystemTerms
 
 __all__ = ["BodyConstraint", "RigidBody", "pose", "body_rate", "body_retract", "body_normalize", "body_dynamics",
-           "body_plant_terms", "body_residual", "FLAT_ON_SPHERE", "ROLLING_ON_SPHERE"]
+           "body_plant_terms", "body_residual", "FLAT_ON_SPHERE", "ROLLING_ON_SPHERE", "SURFACE_CONTACT",
+           "SURFACE_ROLLING"]
 
-#: Constraint kinds of the packed rigid-body model (``BodyConstraint.packed()``).
-FLAT_ON_SPHERE, ROLLING_ON_SPHERE = 1, 2
+#: Constraint kinds of the packed rigid-body model (``BodyConstraint.packed()``): the flat finger on
+#: a sphere, its rolling rows, and a surface pair's normal row and rolling rows (the kernel
+#: ``surface_rows`` bound by the constraints' ``kernel_bindings()``).
+FLAT_ON_SPHERE, ROLLING_ON_SPHERE, SURFACE_CONTACT, SURFACE_ROLLING = 1, 2, 3, 4
 #: Rows of each kind.
-KIND_ROWS = {FLAT_ON_SPHERE: 1, ROLLING_ON_SPHERE: 3}
-_HEAD, _CONS = 12, 5  # p = (mass, g, I_b (9), nc, then per constraint (kind, centre (3), radius))
+KIND_ROWS = {FLAT_ON_SPHERE: 1, ROLLING_ON_SPHERE: 3, SURFACE_CONTACT: 1, SURFACE_ROLLING: 3}
+_HEAD = 12  # p = (mass, g, I_b (9), nc, then per constraint (kind, np, its np parameters))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -101,43 +104,85 @@ def body_dynamics(q, v, p, M, C, N):
 
 
 @kernel
+def surface_rows(R, p, V, rp, A, b):
+    """Placeholder: a surface pair's contact rows ``A`` (4, 6), biases ``b`` (4,) and gap (returned)
+    at the world pose ``(R, p)`` and body twist ``V`` (``specialize(surface_rows=...)``; the
+    constraints' ``kernel_bindings()``). Unbound (a body without surface pairs never calls it), it
+    gives NaN."""
+    for i in range(4):
+        b[i] = np.nan
+        for j in range(6):
+            A[i, j] = np.nan
+    return np.nan
+
+
+@kernel
 def body_plant_terms(q, v, p, M, C, N, A, b):
     """The simulator's model kernel of a packed rigid body: :func:`body_dynamics` and the rows
     and biases of its constraints (``FLAT_ON_SPHERE``: :func:`conmech._jit.tree.flat_tool_rows`
-    with the body twist, ``ROLLING_ON_SPHERE``: :func:`conmech._jit.tree.rolling_rows`)."""
+    with the body twist, ``ROLLING_ON_SPHERE``: :func:`conmech._jit.tree.rolling_rows`,
+    ``SURFACE_CONTACT`` / ``SURFACE_ROLLING``: rows 0 / 1-3 of ``surface_rows``)."""
     body_dynamics(q, v, p, M, C, N)
     R = np.empty((3, 3))
     quat_rot_into(q[3:7], R)
     I6 = np.eye(6)
     z6 = np.zeros(6)
+    A4, b4 = np.empty((4, 6)), np.empty(4)
     row = 0
-    for c in range(int(p[11])):
-        o = _HEAD + _CONS * c
-        if int(p[o]) == FLAT_ON_SPHERE:
-            flat_tool_rows(R, q[0:3], I6, z6, v, z6[:3], p[o + 1:o + 4], p[o + 4], A[row:row + 1], b[row:row + 1])
+    o = _HEAD
+    last = -1  # the offset of the last surface pair solved: its normal and rolling rows share one solve
+    for _ in range(int(p[11])):
+        kind, npar = int(p[o]), int(p[o + 1])
+        par = p[o + 2:o + 2 + npar]
+        if kind == FLAT_ON_SPHERE:
+            flat_tool_rows(R, q[0:3], I6, z6, v, z6[:3], par[0:3], par[3], A[row:row + 1], b[row:row + 1])
             row += 1
-        else:
-            rolling_rows(R, q[0:3], v, p[o + 1:o + 4], A[row:row + 3], b[row:row + 3])
+        elif kind == ROLLING_ON_SPHERE:
+            rolling_rows(R, q[0:3], v, par[0:3], A[row:row + 3], b[row:row + 3])
             row += 3
+        else:
+            same = last >= 0 and int(p[last + 1]) == npar
+            if same:
+                for i in range(npar):
+                    if p[last + 2 + i] != par[i]:
+                        same = False
+                        break
+            if not same:
+                surface_rows(R, q[0:3], v, par, A4, b4)
+                last = o
+            first, size = (0, 1) if kind == SURFACE_CONTACT else (1, 3)
+            for i in range(size):
+                b[row + i] = b4[first + i]
+                for j in range(6):
+                    A[row + i, j] = A4[first + i, j]
+            row += size
+        o += 2 + npar
     return 0
 
 
 @kernel
 def body_residual(q, p, H):
     """The holonomic residuals of the packed body's constraints (``d_z - rho`` of each
-    ``FLAT_ON_SPHERE``)."""
+    ``FLAT_ON_SPHERE``, the gap of each ``SURFACE_CONTACT``)."""
     R = np.empty((3, 3))
     quat_rot_into(q[3:7], R)
     I6 = np.eye(6)
     z6 = np.zeros(6)
     A = np.empty((1, 6))
     b = np.empty(1)
+    A4, b4 = np.empty((4, 6)), np.empty(4)
     row = 0
-    for c in range(int(p[11])):
-        o = _HEAD + _CONS * c
-        if int(p[o]) == FLAT_ON_SPHERE:
-            H[row] = flat_tool_rows(R, q[0:3], I6, z6, z6, z6[:3], p[o + 1:o + 4], p[o + 4], A, b)
+    o = _HEAD
+    for _ in range(int(p[11])):
+        kind, npar = int(p[o]), int(p[o + 1])
+        par = p[o + 2:o + 2 + npar]
+        if kind == FLAT_ON_SPHERE:
+            H[row] = flat_tool_rows(R, q[0:3], I6, z6, z6, z6[:3], par[0:3], par[3], A, b)
             row += 1
+        elif kind == SURFACE_CONTACT:
+            H[row] = surface_rows(R, q[0:3], z6, par, A4, b4)
+            row += 1
+        o += 2 + npar
 
 
 def pose(q) -> tuple[np.ndarray, np.ndarray]:
@@ -220,8 +265,15 @@ class RigidBody(ConstrainedSystem):
         self.coordinate_names = ("vx", "vy", "vz", "wx", "wy", "wz")
         packs = [_kernel_form(c) for c in self.constraints]
         self._compiled = all(pk is not None for pk in packs)  # every constraint has a kernel form
+        # the kernels the packed kinds need (a surface pair's rows): one binding per name
+        self._bindings: dict = {}
+        for c in self.constraints if self._compiled else ():
+            for name, k in (c.kernel_bindings() if hasattr(c, "kernel_bindings") else {}).items():
+                if self._bindings.setdefault(name, k) is not k:
+                    self._compiled = False  # two different surface pairs: the per-call path
         head = np.concatenate(([self.mass, self.g], I.ravel(), [len(packs) if self._compiled else 0]))
-        body = [np.concatenate(([kind], np.asarray(par, float))) for kind, par in packs] if self._compiled else []
+        body = [np.concatenate(([kind, len(par)], np.asarray(par, float))) for kind, par in packs] \
+            if self._compiled else []
         self._p = np.concatenate([head, *body])
         self._p.flags.writeable = False
         self._M = self._dynamics(np.array([0.0, 0, 0, 1, 0, 0, 0]), np.zeros(6))[0]  # constant: body_dynamics's M
@@ -233,8 +285,10 @@ class RigidBody(ConstrainedSystem):
         :class:`~conmech.contact.FingerRollingOnSphere`); None otherwise."""
         if not self._compiled:
             return None
-        return PlantModel(body_plant_terms, body_residual, self._p, rate=body_rate, retract=body_retract,
-                          normalize=body_normalize)
+        terms, residual = body_plant_terms, body_residual
+        if self._bindings:
+            terms, residual = terms.specialize(**self._bindings), residual.specialize(**self._bindings)
+        return PlantModel(terms, residual, self._p, rate=body_rate, retract=body_retract, normalize=body_normalize)
 
     @property
     def nq(self) -> int:

@@ -74,7 +74,7 @@ def get(name: str) -> Example:
 
 def _load():
     # importing the modules registers their examples
-    from . import closed_chains, ellipse, sphere, spherical_pendulum  # noqa: F401
+    from . import closed_chains, ellipse, sphere, spherical_pendulum, surface_rolling  # noqa: F401
 
     try:  # needs the 'pinocchio' extra
         import pinocchio  # noqa: F401

@@ -214,62 +214,16 @@ def reference_integral(ref, t) -> np.ndarray:
     return np.vstack((np.zeros((1, u.shape[1])), np.cumsum(steps, axis=0)))
 
 
-def _plot_rolling(runs, metrics, out):
-    res = runs["main"]
-    eta, af_d, margin, eu = (res.signals[k] for k in ("eta", "alpha_f_d", "cone_margin", "e_u"))
-    files = []
-    t = res.t
-    fig, ax = figure(1, 2, figsize=(12, 3.8))
-    for i, nm in enumerate(eta_labels(("u_o", "v_o", "u_f", "v_f", "psi"))):
-        ax[0, 0].plot(t, eta[:, i], label=nm)
-    ax[0, 0].set_title("contact coordinates eta")
-    ax[0, 0].legend(fontsize=7)
-    ax[0, 0].set_ylabel(ETA_YLABEL)
-    # u = alpha_f' = (u_f', v_f'): the rate of the contact point on the fingertip
-    for i, nm in enumerate(("u_f_dot", "v_f_dot")):
-        ax[0, 1].plot(t, eu[:, i], label=nm)
-    ax[0, 1].set_title("velocity error u - u_d")
-    ax[0, 1].set_ylabel("u - u_d [m/s]")
-    ax[0, 1].legend(fontsize=7)
-    for a in ax[0]:
-        a.set_xlabel("t [s]")
-    files.append(save(fig, out / "sphere_rolling_fig12_coordinates.png"))
-    fig, ax = figure(1, 2, figsize=(11, 4))
-    ax[0, 0].plot(eta[:, 2] * 1e3, eta[:, 3] * 1e3, label="alpha_f")
-    ax[0, 0].plot(af_d[:, 0] * 1e3, af_d[:, 1] * 1e3, "--", label="alpha_f,d")
-    ax[0, 0].legend()
-    ax[0, 0].set_aspect("equal")
-    ax[0, 0].set_xlabel("u_f [mm]")
-    ax[0, 0].set_ylabel("v_f [mm]")
-    ax[0, 0].set_title("contact path on the fingertip [mm]")
-    for i, nm in enumerate(("f_n [N]", "f_x [N]", "f_y [N]", "m_z [N m]")):
-        ax[0, 1].plot(t, res.lam[:, i], label=nm)
-        ax[0, 1].plot(t, res.signals["lam_d"][:, i], "k:", lw=0.8)
-    ax[0, 1].plot(t, margin, "--", label="cone margin [N]")
-    ax[0, 1].set_title("contact forces (dotted: desired)")
-    ax[0, 1].legend(fontsize=7)
-    ax[0, 1].set_xlabel("t [s]")
-    ax[0, 1].set_ylabel("lambda components [N, N m] (see legend)")
-    files.append(save(fig, out / "sphere_rolling_fig13_14_path_forces.png"))
-    return files
-
-
-@register("sphere-rolling", "Example 4: end-effector rolling on a sphere, hybrid velocity/force control (Figs. 12-14)",
-          reference="Liu & Li 2002, Sec. IV, Example 4, Figs. 12-14", replot=_plot_rolling)
-def run_rolling(sc: Scenario, progress: bool = False) -> ExampleOutput:
-    """Run the rolling task of ``sc`` (Example 4): the first-order velocity error dynamics and
-    the soft-finger friction cone of ``[contact]`` (mu, gamma).
-
-    Parameters
-    ----------
-    sc : Scenario
-        The ``sphere-rolling`` scenario (shipped file or a file naming the example).
-    progress : bool
-        Show a progress bar.
+def rolling_run(sc: Scenario, progress: bool = False):
+    """The rolling examples' run: build, simulate, and the metrics of eq. 21's first-order velocity
+    error dynamics and of the soft-finger friction cone of ``[contact]`` (``mu``, ``gamma``); eta
+    is recomputed from the pose at every sample (the contact chart's inverse, warm-started).
 
     Returns
     -------
-    ExampleOutput
+    (Built, SimulationResult, dict)
+        The scenario built, the run (with ``eta``, ``alpha_f_d``, ``alpha_f_err`` and
+        ``cone_margin`` among its signals) and its declared metrics.
     """
     from ..contact.constraints import soft_finger_cone_margin
     from ..control.analysis import first_order_error_response
@@ -278,7 +232,8 @@ def run_rolling(sc: Scenario, progress: bool = False) -> ExampleOutput:
     res = simulate_scenario(sc, b, progress=progress)
     eu = res.signals["e_u"]
     dev = float(np.max(np.abs(eu - first_order_error_response(sc["controller.kp"], eu[0], res.t))))
-    eta = np.array([b.chart.inverse(q) for q in res.q])
+    chart = b.chart.with_data(b.chart.create_data())
+    eta = np.array([chart.inverse(q) for q in res.q])
     af_d = eta[0, 2:4] + reference_integral(b.reference, res.t)
     margin = soft_finger_cone_margin(res.lam, float(sc["contact.mu"]), float(sc["contact.gamma"]))
     # the contact coordinates (recomputed from the pose), the desired fingertip path and the
@@ -300,6 +255,69 @@ def run_rolling(sc: Scenario, progress: bool = False) -> ExampleOutput:
                    "friction_cone_time_outside": "s"},
             targets={"constraint_violation_max": ("<=", 1e-10), "velocity_error_final": ("<=", 1e-3),
                      "force_error_final": ("<=", 1e-3), "friction_cone_margin_min": (">=", 0.0)})
+    return b, res, metrics
+
+
+def plot_rolling(runs, metrics, out, prefix: str = "sphere_rolling") -> list:
+    """The rolling examples' figures: eta and the velocity error (``{prefix}_fig12_coordinates.png``),
+    the fingertip path and the contact forces with the cone margin (``{prefix}_fig13_14_path_forces.png``)."""
+    res = runs["main"]
+    eta, af_d, margin, eu = (res.signals[k] for k in ("eta", "alpha_f_d", "cone_margin", "e_u"))
+    files = []
+    t = res.t
+    fig, ax = figure(1, 2, figsize=(12, 3.8))
+    for i, nm in enumerate(eta_labels(("u_o", "v_o", "u_f", "v_f", "psi"))):
+        ax[0, 0].plot(t, eta[:, i], label=nm)
+    ax[0, 0].set_title("contact coordinates eta")
+    ax[0, 0].legend(fontsize=7)
+    ax[0, 0].set_ylabel(ETA_YLABEL)
+    # u = alpha_f' = (u_f', v_f'): the rate of the contact point on the fingertip
+    for i, nm in enumerate(("u_f_dot", "v_f_dot")):
+        ax[0, 1].plot(t, eu[:, i], label=nm)
+    ax[0, 1].set_title("velocity error u - u_d")
+    ax[0, 1].set_ylabel("u - u_d [m/s]")
+    ax[0, 1].legend(fontsize=7)
+    for a in ax[0]:
+        a.set_xlabel("t [s]")
+    files.append(save(fig, out / f"{prefix}_fig12_coordinates.png"))
+    fig, ax = figure(1, 2, figsize=(11, 4))
+    ax[0, 0].plot(eta[:, 2] * 1e3, eta[:, 3] * 1e3, label="alpha_f")
+    ax[0, 0].plot(af_d[:, 0] * 1e3, af_d[:, 1] * 1e3, "--", label="alpha_f,d")
+    ax[0, 0].legend()
+    ax[0, 0].set_aspect("equal")
+    ax[0, 0].set_xlabel("u_f [mm]")
+    ax[0, 0].set_ylabel("v_f [mm]")
+    ax[0, 0].set_title("contact path on the fingertip [mm]")
+    for i, nm in enumerate(("f_n [N]", "f_x [N]", "f_y [N]", "m_z [N m]")):
+        ax[0, 1].plot(t, res.lam[:, i], label=nm)
+        ax[0, 1].plot(t, res.signals["lam_d"][:, i], "k:", lw=0.8)
+    ax[0, 1].plot(t, margin, "--", label="cone margin [N]")
+    ax[0, 1].set_title("contact forces (dotted: desired)")
+    ax[0, 1].legend(fontsize=7)
+    ax[0, 1].set_xlabel("t [s]")
+    ax[0, 1].set_ylabel("lambda components [N, N m] (see legend)")
+    files.append(save(fig, out / f"{prefix}_fig13_14_path_forces.png"))
+    return files
+
+
+@register("sphere-rolling", "Example 4: end-effector rolling on a sphere, hybrid velocity/force control (Figs. 12-14)",
+          reference="Liu & Li 2002, Sec. IV, Example 4, Figs. 12-14", replot=plot_rolling)
+def run_rolling(sc: Scenario, progress: bool = False) -> ExampleOutput:
+    """Run the rolling task of ``sc`` (Example 4): the first-order velocity error dynamics and
+    the soft-finger friction cone of ``[contact]`` (mu, gamma).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The ``sphere-rolling`` scenario (shipped file or a file naming the example).
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    ExampleOutput
+    """
+    _, res, metrics = rolling_run(sc, progress)
     _, _, rho = sphere_constraint(sc)
     return ExampleOutput({"main": res}, metrics, scene=lambda: body_on_sphere_scene(
         res, rho, "sphere-rolling: hybrid velocity/force control"))

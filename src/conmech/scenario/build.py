@@ -159,18 +159,49 @@ def sphere_constraint(sc: Scenario, kinds: tuple[str, ...] = ("flat-tool-on-sphe
     return None
 
 
+_SURFACES = ("plane", "sphere", "cylinder", "spheroid", "torus")
+
+
+def _surface(sc: Scenario, at: str, key: str, default: str | None = None):
+    """The conmech surface named by ``at.key`` with its ``at.key_parameters``."""
+    from ..contact import surfaces
+
+    name = sc[f"{at}.{key}"] if default is None else sc.get(f"{at}.{key}", default)
+    if name not in _SURFACES:
+        raise sc.fail(f"{at}.{key}", f"= {name!r} is not one of {', '.join(_SURFACES)}")
+    return _call(getattr(surfaces, name), sc.table(f"{at}.{key}_parameters"), f"{at}.{key}_parameters", sc)
+
+
+def surface_pair(sc: Scenario):
+    """``(object surface, fingertip surface, position, seed)`` of the scenario's first
+    ``surface-contact`` constraint (seed: ``task.start``), or None."""
+    for i, c in enumerate(sc.get("constraints", ())):
+        if c.get("kind") == "surface-contact":
+            at = f"constraints[{i}]"
+            start = sc.get("task.start")
+            return (_surface(sc, at, "surface"), _surface(sc, at, "finger_surface", "plane"),
+                    sc.array(f"{at}.position", (0.0, 0.0, 0.0)), None if start is None else np.asarray(start, float))
+    return None
+
+
 def _rigid_body(sc: Scenario, params: dict):
-    from ..contact.constraints import FingerRollingOnSphere, FlatFingerOnSphere
+    from ..contact.constraints import FingerRollingOnSphere, FlatFingerOnSphere, SurfaceContact, SurfaceRolling
     from ..dynamics.rigid_body import RigidBody
 
-    kinds = {"flat-finger-on-sphere": FlatFingerOnSphere, "finger-rolling-on-sphere": FingerRollingOnSphere}
+    kinds = {"flat-finger-on-sphere": FlatFingerOnSphere, "finger-rolling-on-sphere": FingerRollingOnSphere,
+             "surface-contact": SurfaceContact, "surface-rolling": SurfaceRolling}
     cons = []
+    start = sc.get("task.start")
     for i, c in enumerate(sc.get("constraints", ())):
+        at = f"constraints[{i}]"
         if c["kind"] not in kinds:
-            raise sc.fail(f"constraints[{i}].kind", f"= {c['kind']!r}: a rigid body takes "
-                                                    f"{', '.join(repr(k) for k in kinds)}")
+            raise sc.fail(f"{at}.kind", f"= {c['kind']!r}: a rigid body takes {', '.join(repr(k) for k in kinds)}")
+        if c["kind"].startswith("surface-"):
+            cons.append(kinds[c["kind"]](_surface(sc, at, "surface"), _surface(sc, at, "finger_surface", "plane"),
+                                         position=sc.array(f"{at}.position", (0.0, 0.0, 0.0)), seed=start))
+            continue
         cons.append(kinds[c["kind"]](np.asarray(c.get("center", (0.0, 0.0, 0.0)), float),
-                                     float(sc[f"constraints[{i}].radius"])))
+                                     float(sc[f"{at}.radius"])))
     p = dict(params)
     for need in ("mass", "inertia"):
         if need not in p:
@@ -185,9 +216,17 @@ def _rigid_body(sc: Scenario, params: dict):
 
 
 def _rigid_body_charts(sc, system, params):
-    from ..contact.bases import FingerRollingBasis
-    from ..contact.charts import FingerOnSphereChart
+    from ..contact.bases import FingerRollingBasis, SurfaceRollingBasis
+    from ..contact.charts import FingerOnSphereChart, SurfaceContactChart
 
+    pair = surface_pair(sc)
+    if pair is not None:
+        obj, fin, position, seed = pair
+        seed = np.zeros(5) if seed is None else seed
+        gap = sc.get("task.gap_tolerance")
+        return {"contact": lambda: SurfaceContactChart(obj, fin, position=position, seed=seed,
+                                                       **({} if gap is None else {"gap_tolerance": gap})),
+                "rolling": lambda: SurfaceRollingBasis(obj, fin, position=position, seed=seed)}
     s = sphere_constraint(sc, ("flat-finger-on-sphere",))
     if s is None:
         return {}
@@ -305,7 +344,6 @@ def _robot_model(sc: Scenario):
 
 def _robot_constraints(sc: Scenario, model):
     from ..backends import pinocchio as bp
-    from ..contact import surfaces
 
     frames = {f.name for f in model.frames}
     out = []
@@ -331,11 +369,8 @@ def _robot_constraints(sc: Scenario, model):
         elif kind == "tool-axis-along-normal":
             out.append(bp.ToolAxisAlongNormal(frame, sc.array(f"{at}.center")))
         elif kind == "point-on-surface":
-            makers = {"plane": surfaces.plane, "sphere": surfaces.sphere, "cylinder": surfaces.cylinder,
-                      "spheroid": surfaces.spheroid, "torus": surfaces.torus}
-            surf = _call(makers[sc[f"{at}.surface"]], sc.table(f"{at}.surface_parameters"),
-                         f"{at}.surface_parameters", sc)
-            out.append(bp.PointOnSurface(frame, surf, position=tuple(c.get("position", (0.0, 0.0, 0.0)))))
+            out.append(bp.PointOnSurface(frame, _surface(sc, at, "surface"),
+                                         position=tuple(c.get("position", (0.0, 0.0, 0.0)))))
         else:
             raise sc.fail(f"{at}.kind", f"= {kind!r} is not a constraint of a robot arm")
     return out

@@ -119,7 +119,8 @@ SCHEMA: tuple[Key, ...] = (
     # constraints
     _k("constraints[].kind", "str", "The constraint.", choices=(
         "flat-tool-on-sphere", "point-on-sphere", "point-fixed", "frame-welded", "planar-contact",
-        "tool-axis-along-normal", "point-on-surface", "flat-finger-on-sphere", "finger-rolling-on-sphere")),
+        "tool-axis-along-normal", "point-on-surface", "flat-finger-on-sphere", "finger-rolling-on-sphere",
+        "surface-contact", "surface-rolling")),
     _k("constraints[].frame", "str", "The robot frame it acts on (Pinocchio systems)."),
     _k("constraints[].center", "vector", "Centre of the sphere (world frame).", "m"),
     _k("constraints[].radius", "float", "Radius of the sphere.", "m", ">0"),
@@ -129,11 +130,18 @@ SCHEMA: tuple[Key, ...] = (
        "as roll-pitch-yaw (6).", "m, rad"),
     _k("constraints[].normal", "vector", "`planar-contact`: the plane's normal (world frame)."),
     _k("constraints[].offset", "float", "`planar-contact`: the plane's offset along its normal.", "m"),
-    _k("constraints[].surface", "str", "`point-on-surface`: plane, sphere, cylinder, spheroid or torus.",
-       choices=("plane", "sphere", "cylinder", "spheroid", "torus")),
-    _k("constraints[].surface_parameters", "table", "`point-on-surface`: the surface's parameters "
+    _k("constraints[].surface", "str", "`point-on-surface`, `surface-contact`, `surface-rolling`: the (object) "
+       "surface: plane, sphere, cylinder, spheroid or torus.", choices=("plane", "sphere", "cylinder", "spheroid",
+                                                                        "torus")),
+    _k("constraints[].surface_parameters", "table", "The surface's parameters "
        "(`rho`; `r`; `a`, `c`; `R`, `r`).", "m"),
-    _k("constraints[].position", "vector", "`point-on-surface`: the surface frame's origin (world).", "m"),
+    _k("constraints[].finger_surface", "str", "`surface-contact`, `surface-rolling` (a rigid body): the body's "
+       "fingertip surface in its own axes, outward normal towards the object (default `plane`: a flat fingertip).",
+       choices=("plane", "sphere", "cylinder", "spheroid", "torus")),
+    _k("constraints[].finger_surface_parameters", "table", "The fingertip surface's parameters (as "
+       "`surface_parameters`).", "m"),
+    _k("constraints[].position", "vector", "`point-on-surface`, `surface-contact`, `surface-rolling`: the surface "
+       "frame's origin (world).", "m"),
     # task
     _k("task.chart", "str", "The chart phi -> q of the constraint manifold: a built-in model's chart name "
        "(`x`, `angle`, `spherical`, `contact`, `endpoint`, `platform` (the Delta's platform position), `object` (a "
