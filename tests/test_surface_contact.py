@@ -7,6 +7,8 @@ eta from the pose alone with the solve, for every pair of built-in surfaces; row
 checked against finite differences along body motions, on and off the contact.
 """
 
+import zlib
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -59,7 +61,7 @@ def test_recomputation_check_for_every_pair_of_surfaces(obj, finger):
         with pytest.raises(ChartDomainError, match="not isolated"):
             pair.contact(*pair.finger_pose(ETA0), seed=ETA0)
         return
-    rng = np.random.default_rng(abs(hash((obj, finger))) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(f"{obj}/{finger}".encode()))
     a, w = rng.choice([-1, 1], size=5) * rng.uniform(0.2, 0.4, size=5), rng.uniform(0.5, 2.0, size=5)
     X = _integrate(pair, ETA0, lambda t, eta: a * np.cos(w * t), pair.sliding_twist, T=1.0)
     worst, gap = _recompute(pair, X, ETA0)
@@ -118,12 +120,13 @@ def test_rolling_rows_vanish_on_the_rolling_inverse():
     R, p = pair.finger_pose(ETA0)
     rng = np.random.default_rng(2)
     Vr = pair.contact_to_body(ETA0) @ pair.rolling_twist(ETA0, rng.normal(size=2))
-    Vs = pair.contact_to_body(ETA0) @ pair.sliding_twist(ETA0, rng.normal(size=5))
+    ed = rng.normal(size=5)
+    Vs = pair.contact_to_body(ETA0) @ pair.sliding_twist(ETA0, ed)
     assert np.abs(pair.contact(R, p, seed=ETA0).rows @ Vr).max() <= 1e-13
     A = pair.contact(R, p, seed=ETA0).rows
     assert abs(A[0] @ Vs) <= 1e-13 and np.abs(A[1:] @ Vs).max() > 1e-2
     cs = pair.contact(R, p, Vs, seed=ETA0)
-    assert np.abs(cs.eta_dot - pair.rates(ETA0, pair.sliding_twist(ETA0, cs.eta_dot))).max() <= 1e-12
+    assert np.abs(cs.eta_dot - ed).max() <= 1e-12 * max(1.0, np.abs(ed).max())  # the solve's rates: eq. 26 inverted
 
 
 def test_solve_errors_name_the_problem():
@@ -349,3 +352,70 @@ def test_surface_rolling_basis(obj, finger):
         dB = (basis.jacobian(chart.psi(eta + h * ed)) - basis.jacobian(chart.psi(eta - h * ed))) / (2 * h) @ u
         assert np.abs(dB - basis.jdot_u(q, u)).max() <= 1e-6 * max(1.0, np.abs(dB).max())
         assert np.allclose(basis.quasi_velocity(q, B @ u), u, atol=1e-12)
+
+
+def test_compiled_and_per_call_paths_agree():
+    """The rigid body with surface constraints runs on the compiled plant kernels, and they give the
+    per-call path's trajectory (the same solve, called from Python) to 1e-11 over 0.3 s; the
+    velocity/force controller's one-kernel sample equals its per-call step at a state."""
+    obj, fin = SURFACES["spheroid"], SURFACES["plane"]
+    seed = np.array([0.5, 0.0, 0.0, 0.0, 0.0])
+    cons = [SurfaceContact(obj, fin, seed=seed), SurfaceRolling(obj, fin, seed=seed)]
+    body = RigidBody(0.91, [0.0025, 0.0025, 0.005], constraints=cons)
+    assert body.plant_model() is not None
+    chart = SurfaceContactChart(obj, fin, seed=seed)
+    from conmech.contact.bases import SurfaceRollingBasis
+
+    basis = SurfaceRollingBasis(obj, fin, seed=seed)
+    q0 = chart.psi(seed)
+    v0 = basis.jacobian(q0) @ np.array([0.02, -0.01])
+    runs = [cm.simulate(body, None, q0, v0, 0.3, control_period=1e-3, compiled=c) for c in (True, False)]
+    assert runs[0].info["compiled"] and not runs[1].info["compiled"]
+    assert np.abs(runs[0].q - runs[1].q).max() <= 1e-11 and np.abs(runs[0].lam - runs[1].lam).max() <= 1e-8
+    ref = FunctionReference(lambda t: np.array([0.01, 0.0]), lambda t: np.zeros(2), lambda t: np.zeros(2))
+    steps = []
+    q, v = runs[0].q[100], runs[0].v[100]
+    f = body.constraint_jacobian(q).T @ runs[0].lam[100]  # the sensed generalized constraint force
+    for compiled in (True, False):
+        ctrl = cm.HybridVelocityForceController(body, basis, 5.0, 0.02, ref, lam_d=[2.0, 0.1, 0.0, 0.0],
+                                                compiled=compiled)
+        steps.append(ctrl.step(0.0, q, v, cm.Measurement(0.0, f)))
+    assert np.abs(steps[0].tau - steps[1].tau).max() <= 1e-10 * max(1.0, np.abs(steps[1].tau).max())
+    assert np.abs(steps[0].tau).max() > 1e-3
+    with pytest.raises(cm.ShapeError, match="measurement.force"):  # multipliers where the force goes
+        ctrl.step(0.0, q, v, cm.Measurement(0.0, runs[0].lam[100]))
+
+
+def test_long_excursions_and_domain_errors():
+    """With its data the chart follows the contact once around a torus (v_o over 2 pi: the
+    coordinate wraps, the period is declared) and the warm start follows; a contact past a
+    sphere's pole is refused by the compiled kernel (a domain error, not a root in the wrong
+    parametrization); bad warm starts are refused before the kernel writes into them."""
+    obj, fin = SURFACES["torus"], SURFACES["sphere"]
+    ch = SurfaceContactChart(obj, fin, seed=np.array([0.0, 0.0, 0.0, 0.0, 0.3]))
+    assert ch.period == (2 * np.pi, 2 * np.pi, None, 2 * np.pi, 2 * np.pi)
+    view = ch.with_data(ch.create_data())
+    for v_o in np.linspace(0.0, 2 * np.pi + 0.5, 60):
+        eta = np.array([0.4, v_o, 0.1, -0.2, 0.3])
+        got = view.inverse(ch.psi(eta))
+        d = got - eta
+        d[[0, 1, 3, 4]] = (d[[0, 1, 3, 4]] + np.pi) % (2 * np.pi) - np.pi
+        assert np.abs(d).max() <= 1e-10
+    sph = SurfaceContactChart(SURFACES["sphere"], SURFACES["plane"], seed=np.array([1.2, 0.0, 0.0, 0.0, 0.0]))
+    q = sph.psi(np.array([1.2, 0.0, 0.0, 0.0, 0.0]))
+    past = ContactPair(SURFACES["sphere"], SURFACES["plane"]).finger_pose(np.array([1.45, 0.0, 0.0, 0.0, 0.0]))
+    from conmech.geometry.se3 import rot_to_quat as r2q
+
+    q_pole = np.concatenate((past[1], r2q(past[0])))
+    # the same pose, reached from the other side of the pole: u > pi/2 is outside the domain
+    sph.evaluate(q, np.zeros(6))
+    flipped = SurfaceContactChart(SURFACES["sphere"], SURFACES["plane"], seed=np.array([1.7, np.pi, 0.0, 0.0, 0.0]))
+    with pytest.raises(ChartDomainError, match="domain"):
+        flipped.evaluate(q_pole, np.zeros(6))
+    con = SurfaceContact(SURFACES["sphere"], SURFACES["plane"])
+    with pytest.raises(cm.ShapeError, match="warm"):
+        con.pair.contact(np.eye(3), np.array([0.0, 0.0, 0.2]), warm=np.zeros(2))
+    with pytest.raises(cm.ShapeError, match="data"):
+        RigidBody(1.0, [1.0, 1.0, 1.0], constraints=[con]).with_data((np.zeros(3),))
+    with pytest.raises(cm.ShapeError, match="seed"):
+        SurfaceContact(SURFACES["sphere"], SURFACES["plane"], seed=np.zeros(7))

@@ -192,6 +192,8 @@ class SurfaceRollingBasis:
     def with_data(self, data):
         if data is None:
             return self
+        self.contact.check_data(data)
+        self.kernels()  # built once on the basis, shared by its views
         view = object.__new__(type(self))
         view.__dict__.update(self.__dict__)
         view._data = data
@@ -224,14 +226,21 @@ class SurfaceRollingBasis:
 
     def jdot_u(self, q, u) -> np.ndarray:
         out = np.empty(6)
-        self.kernels()[1](self.eta(q), np.ascontiguousarray(u, dtype=float), out)
+        self.kernels()[1](self.eta(q), self._u(u), out)
         return out
 
     def eta_rate(self, q, u) -> np.ndarray:
         """``eta' = E(eta) u`` (5,) while rolling."""
         E = np.empty((5, 2))
         self.kernels()[2](self.eta(q), E)
-        return E @ np.asarray(u, float)
+        return E @ self._u(u)
+
+    @staticmethod
+    def _u(u) -> np.ndarray:
+        u = np.ascontiguousarray(u, dtype=float)
+        if u.shape != (2,):
+            raise ShapeError(f"u = alpha_f' must have shape (2,), got {u.shape}")
+        return u
 
     def chart_kernel(self):
         """``(kernel, params)``: :func:`surface_rolling_chart` for the one-kernel controller step

@@ -347,7 +347,7 @@ class SurfaceContactChart(Chart):
         self._params.flags.writeable = False
         self.n, self.m = 6, 5
         self.coordinate_names = ETA_NAMES
-        self.period = (None, None, None, None, 2 * np.pi)
+        self.period = (*obj.period, *finger.period, 2 * np.pi)  # errors wrap in the periodic coordinates
         self._data = None
 
     def create_data(self, model=None) -> SurfaceContactChartData:
@@ -358,8 +358,9 @@ class SurfaceContactChart(Chart):
     def with_data(self, data):
         if data is None:
             return self
-        if not isinstance(data, SurfaceContactChartData):
+        if not isinstance(data, SurfaceContactChartData) or data.params.shape != self._params.shape:
             raise TypeError("data must come from this chart's create_data()")
+        self.kernels()  # built once on the chart, shared by its views
         view = object.__new__(type(self))
         view.__dict__.update(self.__dict__)
         view._data = data
@@ -429,8 +430,12 @@ class SurfaceContactChart(Chart):
         if status == solve.GAP_EXCEEDED:
             Rr = self.rotation.T @ np.asarray(R, float)
             pr = self.rotation.T @ (np.asarray(p, float) - self.position)
-            gap = self.pair.contact(Rr, pr, seed=self.seed).gap
-            return ChartDomainError(f"the finger is not on the {self.pair.obj.name}: gap H = {gap:.6g} m exceeds "
+            start = self.kernel_params(self._data)[16:20]
+            try:
+                gap = f"{self.pair.contact(Rr, pr, seed=start).gap:.6g} m"
+            except ChartDomainError:
+                gap = "beyond the solve's reach"
+            return ChartDomainError(f"the finger is not on the {self.pair.obj.name}: gap H = {gap} exceeds "
                                     f"gap_tolerance = {self.gap_tolerance:.3g} m")
         from .montana import solve_error
 
@@ -448,9 +453,11 @@ class SurfaceContactChart(Chart):
         return J
 
     def jdot_phidot(self, eta, eta_dot) -> np.ndarray:
+        ed = np.ascontiguousarray(eta_dot, dtype=float)
+        if ed.shape != (5,):
+            raise ShapeError(f"eta_dot must have shape (5,), got {ed.shape}")
         jd = np.empty(6)
-        self.kernels()[1](np.ascontiguousarray(self.check_domain(eta)), np.ascontiguousarray(eta_dot, dtype=float),
-                          jd)
+        self.kernels()[1](np.ascontiguousarray(self.check_domain(eta)), ed, jd)
         return jd
 
     def inverse(self, q) -> np.ndarray:

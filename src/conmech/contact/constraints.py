@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit.tree import flat_tool_rows, rolling_rows
+from ..compile import overridden_hook
 from ..dynamics.rigid_body import (
     FLAT_ON_SPHERE,
     ROLLING_ON_SPHERE,
@@ -25,8 +26,8 @@ from ..dynamics.rigid_body import (
 from ..errors import ShapeError
 from ..geometry.se3 import quat_to_rot
 from ..linalg import as_matrix, as_vector
-from .montana import ContactPair, ContactState
-from .solve import surface_body_rows
+from .montana import ContactPair, ContactState, check_warm_start
+from .solve import surface_body_gap, surface_body_rows
 from .surfaces import ParametricSurface
 
 __all__ = ["FlatFingerOnSphere", "FingerRollingOnSphere", "SurfaceContact", "SurfaceRolling",
@@ -175,15 +176,22 @@ class SurfaceContact(BodyConstraint):
                 or np.linalg.det(self.rotation) <= 0:
             raise ValueError(f"rotation must be a rotation matrix, got {rotation!r}")
         self.position = as_vector(position, "position", 3).copy()
-        self.seed = np.zeros(4) if seed is None else np.asarray(seed, float).ravel()[:4].copy()
-        if self.seed.shape != (4,) or not np.all(np.isfinite(self.seed)):
-            raise ShapeError(f"seed must be finite (alpha_o, alpha_f[, psi]), got {seed!r}")
+        if self.position.shape != (3,):
+            raise ShapeError(f"position must have shape (3,), got {self.position.shape}")
+        sd = np.zeros(4) if seed is None else np.asarray(seed, float)
+        if sd.shape not in ((4,), (5,)) or not np.all(np.isfinite(sd)):
+            raise ShapeError(f"seed must be finite (alpha_o, alpha_f[, psi]) of shape (4,) or (5,), got {seed!r}")
+        self.seed = sd[:4].copy()
         for a in (self.rotation, self.position, self.seed):
             a.flags.writeable = False
 
     def create_data(self) -> np.ndarray:
         """The warm start of the contact solve, ``alpha`` (4,), overwritten by every solve."""
         return self.seed.copy()
+
+    def check_data(self, data) -> None:
+        """Raise unless ``data`` is a warm start of :meth:`create_data`'s kind."""
+        check_warm_start(data, "data")
 
     kind = SURFACE_CONTACT
 
@@ -194,19 +202,22 @@ class SurfaceContact(BodyConstraint):
         return np.concatenate((self.rotation.ravel(), self.position, [1e-12, 50.0, 1e-9], self.seed))
 
     def packed(self):
-        """``(kind, parameters)`` for the rigid body's compiled model (every solve there starts at the seed)."""
+        """``(kind, parameters)`` for the rigid body's compiled model (every solve there starts at the
+        seed); None for a subclass that overrides how the contact is found (it runs per call)."""
+        if overridden_hook(self, "packed", ("contact", "contact_at", "relative_pose", "rows_params")):
+            return None
         return self.kind, self.rows_params()
 
     def kernel_bindings(self) -> dict:
-        """The kernel the rigid body's compiled model binds for this kind: ``surface_rows``, the
-        contact rows of this surface pair."""
-        return {"surface_rows": surface_body_rows.specialize(obj_geometry=self.pair.obj.geometry_kernel(),
-                                                             finger_geometry=self.pair.finger.geometry_kernel())}
+        """The kernels the rigid body's compiled model binds for this kind: ``surface_rows`` and
+        ``surface_gap``, the contact rows and the gap of this surface pair."""
+        geo = {"obj_geometry": self.pair.obj.geometry_kernel(), "finger_geometry": self.pair.finger.geometry_kernel()}
+        return {"surface_rows": surface_body_rows.specialize(**geo), "surface_gap": surface_body_gap.specialize(**geo)}
 
     def relative_pose(self, q) -> tuple[np.ndarray, np.ndarray]:
         """The body's pose ``(R, p)`` in the object's frame for ``q = (p, quat)``."""
         q = as_vector(q, "q", 7)
-        return self.rotation.T @ quat_to_rot(q[3:7] / np.linalg.norm(q[3:7])), self.rotation.T @ (q[:3] - self.position)
+        return self.rotation.T @ quat_to_rot(q[3:7]), self.rotation.T @ (q[:3] - self.position)
 
     def contact(self, q, V=None, data=None) -> ContactState:
         """The :class:`~conmech.contact.montana.ContactState` at ``q`` (and the body twist ``V``)."""

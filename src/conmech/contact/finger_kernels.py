@@ -21,6 +21,7 @@ import numpy as np
 from ..compile import kernel
 from ..geometry.se3 import quat_rot_into
 from ..linalg import lu_solve
+from .solve import chart_jacobian, chart_jdot  # the placeholders, shared with the surface charts
 
 __all__ = ["finger_chart_eval", "finger_chart_params", "body_chart", "GAP", "POLE", "OFF_DISC", "NOT_FINITE"]
 
@@ -31,18 +32,6 @@ GAP, POLE, OFF_DISC, NOT_FINITE = 1, 2, 3, 4
 def sphere_frame(ao, F):
     """Placeholder: the object's Gauss frame ``F(u, v)`` (3, 3)."""
     raise NotImplementedError("bind with specialize(sphere_frame=...)")
-
-
-@kernel
-def chart_jacobian(eta, J):
-    """Placeholder: the chart's ``J(eta)`` (6, 5)."""
-    raise NotImplementedError("bind with specialize(chart_jacobian=...)")
-
-
-@kernel
-def chart_jdot(eta, etad, jd):
-    """Placeholder: the chart's ``Jdot(eta, eta') eta'`` (6,)."""
-    raise NotImplementedError("bind with specialize(chart_jdot=...)")
 
 
 @kernel(error_model="numpy")

@@ -26,7 +26,7 @@ from ..linalg import as_matrix, as_vector
 from . import solve
 from .surfaces import ParametricSurface
 
-__all__ = ["ContactPair", "ContactState", "solve_error", "R_psi", "contact_frame_rotation"]
+__all__ = ["ContactPair", "ContactState", "solve_error", "check_warm_start", "R_psi", "contact_frame_rotation"]
 
 R0 = np.array([[0.0, -1.0], [1.0, 0.0]])
 
@@ -81,7 +81,20 @@ _SOLVE_ERRORS = {
     solve.SINGULAR: "the contact is not isolated (K_f + R_psi K_o R_psi is singular: flat on flat, or a "
                     "cylinder's axis along a flat direction)",
     solve.NOT_FINITE: "the surfaces' geometry is not finite there",
+    solve.OUT_OF_DOMAIN: "the contact point left a surface's parametrization domain (past a pole: turn the "
+                         "surface's frame, rotation=, so the contact stays inside)",
 }
+
+
+def check_warm_start(warm, name: str) -> None:
+    """Raise unless ``warm`` can hold the solve's warm start: a writable, C-contiguous float64
+    array of shape (4,) with finite entries (the compiled solve writes into it)."""
+    if not (isinstance(warm, np.ndarray) and warm.shape == (4,) and warm.dtype == np.float64
+            and warm.flags.c_contiguous and warm.flags.writeable):
+        raise ShapeError(f"{name} must be a writable float64 array of shape (4,) (from create_data()), got "
+                         f"{type(warm).__name__} {getattr(warm, 'shape', '')} {getattr(warm, 'dtype', '')}")
+    if not np.all(np.isfinite(warm)):
+        raise ValueError(f"{name} = {warm} is not finite; make a fresh one with create_data()")
 
 
 def solve_error(status: int) -> str:
@@ -144,7 +157,11 @@ class ContactPair:
         V = np.zeros(6) if V is None else np.ascontiguousarray(as_vector(V, "V", 6))
         if R.ndim != 2 or p.ndim != 1 or V.ndim != 1:
             raise ShapeError(f"R, p and V must be (3, 3), (3,) and (6,), got {R.shape}, {p.shape} and {V.shape}")
+        if not (tol > 0 and rcond > 0 and int(maxit) >= 1):
+            raise ValueError(f"tol and rcond must be positive and maxit at least 1, got tol = {tol}, rcond = {rcond}, "
+                             f"maxit = {maxit}")
         if warm is not None:
+            check_warm_start(warm, "warm")
             alpha = warm
         elif seed is None:
             alpha = np.zeros(4)

@@ -29,7 +29,9 @@ with ``n_b = R^T z_o``; their biases ``b = Adot V`` follow from ``alpha'`` (the 
 on both surfaces) and the body's rotation.
 
 Status codes of the kernels: 0 ok, 1 no convergence, 2 the normals are not opposite (the far
-side of a surface), 3 a singular contact (the conditions' Jacobian), 4 not finite.
+side of a surface), 3 a singular contact (the conditions' Jacobian), 4 not finite, 7 a solution
+outside a surface's domain (6 is :data:`GAP_EXCEEDED` of the chart kernel; 5 is left to the arm
+kernels' singularity).
 """
 
 from __future__ import annotations
@@ -42,11 +44,14 @@ from ..compile import kernel
 from ..geometry.se3 import quat_rot_into
 from ..linalg import lu_solve, svd_jacobi
 
-__all__ = ["contact_solve", "contact_state", "surface_chart_eval", "surface_body_rows", "body_surface_chart",
-           "NO_CONVERGENCE", "WRONG_SIDE", "SINGULAR", "NOT_FINITE", "GAP_EXCEEDED",
+__all__ = ["contact_solve", "contact_state", "surface_chart_eval", "surface_body_rows", "surface_body_gap",
+           "body_surface_chart", "NO_CONVERGENCE", "WRONG_SIDE", "SINGULAR", "NOT_FINITE", "OUT_OF_DOMAIN",
+           "GAP_EXCEEDED",
            "CHART_PARAMS", "ROWS_PARAMS"]
 
 NO_CONVERGENCE, WRONG_SIDE, SINGULAR, NOT_FINITE = 1, 2, 3, 4
+#: A solution outside a surface's parametrization domain (e.g. past a sphere's pole).
+OUT_OF_DOMAIN = 7
 
 #: Largest Newton step, in the surfaces' parameters (radians or metres): a damped start far away.
 MAX_STEP = 0.5
@@ -54,7 +59,8 @@ MAX_STEP = 0.5
 
 @kernel
 def obj_geometry(alpha, c, F, m, K, T):
-    """Placeholder: the object surface's :meth:`~conmech.contact.surfaces.ParametricSurface.geometry_kernel`."""
+    """Placeholder: the object surface's :meth:`~conmech.contact.surfaces.ParametricSurface.geometry_kernel`
+    (returns the domain margin)."""
     raise NotImplementedError("bind with specialize(obj_geometry=...)")
 
 
@@ -73,11 +79,11 @@ def _dot3(a, b):
 def contact_geometry(R, p, alpha, G):
     """Both surfaces at ``alpha`` (4,), in the object's frame: fills ``G`` (12, 3) with the rows
     ``c_o, x_o, y_o, z_o, P = R c_f + p, R x_f, R y_f, R z_f, c_f, x_f, y_f, z_f`` (the last four in
-    the finger's frame) and returns ``(m_o, K_o, T_o, m_f, K_f, T_f)``."""
+    the finger's frame) and returns ``(m_o, K_o, T_o, m_f, K_f, T_f, margin)``: ``margin > 0`` when
+    both points are inside their surfaces' domains."""
     co, Fo, mo, Ko, To = np.empty(3), np.empty((3, 3)), np.empty(2), np.empty((2, 2)), np.empty(2)
     cf, Ff, mf, Kf, Tf = np.empty(3), np.empty((3, 3)), np.empty(2), np.empty((2, 2)), np.empty(2)
-    obj_geometry(alpha[0:2], co, Fo, mo, Ko, To)
-    finger_geometry(alpha[2:4], cf, Ff, mf, Kf, Tf)
+    dom = min(obj_geometry(alpha[0:2], co, Fo, mo, Ko, To), finger_geometry(alpha[2:4], cf, Ff, mf, Kf, Tf))
     for i in range(3):
         G[0, i] = co[i]
         G[8, i] = cf[i]
@@ -94,7 +100,7 @@ def contact_geometry(R, p, alpha, G):
             for j in range(3):
                 s += R[i, j] * Ff[j, a]
             G[5 + a, i] = s
-    return mo, Ko, To, mf, Kf, Tf
+    return mo, Ko, To, mf, Kf, Tf, dom
 
 
 @kernel
@@ -150,36 +156,40 @@ def conditions(G, mo, Ko, To, mf, Kf, Tf, C, JC):
 
 
 @kernel
-def contact_solve(R, p, alpha, tol, maxit, G):
+def contact_solve(R, p, alpha, tol, maxit, G, C, JC):
     """Newton's method on the common-normal conditions from the start ``alpha`` (4,), which
-    receives the solution; ``G`` (12, 3) receives :func:`contact_geometry` there. Steps are
-    limited to :data:`MAX_STEP`; it stops when the largest step is below ``tol``. Returns a status
-    code (see the module notes)."""
-    C, JC = np.empty((4, 1)), np.empty((4, 4))
+    receives the solution; at it, ``G`` (12, 3) receives :func:`contact_geometry`, ``C`` (4, 1) and
+    ``JC`` (4, 4) the conditions and their Jacobian. Steps are limited to :data:`MAX_STEP`; it stops
+    when the largest step is below ``tol``. Returns ``(status, m_o, K_o, T_o, m_f, K_f, T_f)`` (the
+    status of the module notes)."""
     status = NO_CONVERGENCE
     for _ in range(maxit):
-        mo, Ko, To, mf, Kf, Tf = contact_geometry(R, p, alpha, G)
+        mo, Ko, To, mf, Kf, Tf, dom = contact_geometry(R, p, alpha, G)
         conditions(G, mo, Ko, To, mf, Kf, Tf, C, JC)
         for i in range(4):
             if not math.isfinite(C[i, 0]):
-                return NOT_FINITE
+                return NOT_FINITE, mo, Ko, To, mf, Kf, Tf
         if not lu_solve(JC, C):
-            return SINGULAR
+            return SINGULAR, mo, Ko, To, mf, Kf, Tf
         big = 0.0
         for i in range(4):
+            if not math.isfinite(C[i, 0]):
+                return SINGULAR, mo, Ko, To, mf, Kf, Tf
             big = max(big, abs(C[i, 0]))
-        if not math.isfinite(big):
-            return SINGULAR
         scale = MAX_STEP / big if big > MAX_STEP else 1.0
         for i in range(4):
             alpha[i] -= scale * C[i, 0]
         if big <= tol:
             status = 0
             break
-    contact_geometry(R, p, alpha, G)
-    if status == 0 and _dot3(G[7], G[3]) >= 0.0:
-        return WRONG_SIDE
-    return status
+    mo, Ko, To, mf, Kf, Tf, dom = contact_geometry(R, p, alpha, G)
+    conditions(G, mo, Ko, To, mf, Kf, Tf, C, JC)
+    if status == 0:
+        if not dom > 0.0:
+            status = OUT_OF_DOMAIN
+        elif not _dot3(G[7], G[3]) < 0.0:
+            status = WRONG_SIDE
+    return status, mo, Ko, To, mf, Kf, Tf
 
 
 @kernel
@@ -189,13 +199,10 @@ def contact_state(R, p, V, alpha, tol, maxit, rcond, eta, etad, A, b, gap):
     the rows ``A`` (4, 6) — normal, then the rolling rows ``x_o``, ``y_o`` and the spin — with their
     biases ``b`` (4,), and ``gap`` (1,) = ``H``. Returns a status code; a contact whose conditions'
     Jacobian has a singular value below ``rcond`` times its largest is singular."""
-    G = np.empty((12, 3))
-    st = contact_solve(R, p, alpha, tol, maxit, G)
+    G, C, JC = np.empty((12, 3)), np.empty((4, 1)), np.empty((4, 4))
+    st, mo, Ko, To, mf, Kf, Tf = contact_solve(R, p, alpha, tol, maxit, G, C, JC)
     if st != 0:
         return st
-    mo, Ko, To, mf, Kf, Tf = contact_geometry(R, p, alpha, G)
-    C, JC = np.empty((4, 1)), np.empty((4, 4))
-    conditions(G, mo, Ko, To, mf, Kf, Tf, C, JC)
     v, w = V[0:3], V[3:6]
     cf, xf, zf = G[8], G[9], G[11]
     wc, wz, wx = np.empty(3), np.empty(3), np.empty(3)
@@ -372,6 +379,20 @@ def surface_body_rows(R, p, V, rp, A, b):
                 A[i, j] = np.nan
         return np.nan
     return gap[0]
+
+
+@kernel
+def surface_body_gap(R, p, rp):
+    """The contact's gap ``H`` at the world pose ``(R, p)`` (the solve alone: no rows, rates or
+    conditioning check); ``rp`` as :data:`ROWS_PARAMS`. NaN when the solve fails."""
+    Rr, pr = np.empty((3, 3)), np.empty(3)
+    to_object(rp, R, p, Rr, pr)
+    alpha = rp[15:19].copy()
+    G, C, JC = np.empty((12, 3)), np.empty((4, 1)), np.empty((4, 4))
+    st, _, _, _, _, _, _ = contact_solve(Rr, pr, alpha, rp[12], int(rp[13]), G, C, JC)
+    if st != 0:
+        return np.nan
+    return _dot3(G[4], G[3]) - _dot3(G[0], G[3])
 
 
 @kernel

@@ -25,6 +25,7 @@ import numpy as np
 import sympy as sp
 
 from ..dynamics._codegen import Vec, lambdify
+from ..dynamics.chart import domain_margins
 from ..errors import ChartDomainError, ShapeError
 
 __all__ = ["ParametricSurface", "plane", "sphere", "spheroid", "cylinder", "torus"]
@@ -44,13 +45,22 @@ class ParametricSurface:
         numerically against the derivatives.
     domain : sequence of Relational in (u, v), optional
         Where the parametrization is regular.
+    params : mapping of Symbol to float, optional
+        Values of the parameters in ``c``.
     name : str
+    period : (float or None, float or None)
+        The period of ``u`` and of ``v`` (e.g. ``2 pi`` for a longitude), None where ``c`` is not
+        periodic: contact charts wrap those coordinates.
     """
 
     def __init__(self, c: Sequence[sp.Expr], u: sp.Symbol = u_, v: sp.Symbol = v_, *,
                  lengths: tuple[sp.Expr, sp.Expr] | None = None, domain: Sequence[sp.Basic] = (),
-                 params: Mapping[sp.Symbol, float] | None = None, name: str = "surface"):
+                 params: Mapping[sp.Symbol, float] | None = None, name: str = "surface",
+                 period: tuple[float | None, float | None] = (None, None)):
         self.name = name
+        if len(period) != 2 or any(p is not None and not p > 0 for p in period):
+            raise ValueError(f"{name}: period must be two positive numbers or None, got {period!r}")
+        self.period = tuple(None if p is None else float(p) for p in period)
         self.u, self.v = u, v
         self.c_sym = sp.Matrix(list(c))
         if self.c_sym.shape != (3, 1):
@@ -100,8 +110,9 @@ class ParametricSurface:
         Kernel
             ``geometry(alpha, c, F, m, K, T)`` filling, at ``alpha`` (2,): the point ``c`` (3,),
             the Gauss frame ``F = [x y z]`` (3, 3), ``m = (|c_u|, |c_v|)`` (2,), the curvature form
-            ``K`` (2, 2) and the torsion form ``T`` (2,). It checks nothing (the domain is the
-            caller's: :meth:`in_domain`).
+            ``K`` (2, 2) and the torsion form ``T`` (2,); it returns the domain margin, the smallest
+            ``greater side - lesser side`` of the ``domain`` relations (``inf`` without any):
+            ``alpha`` is inside the domain when it is positive.
         """
         k = self.__dict__.get("_geometry_kernel")
         if k is None:
@@ -110,7 +121,10 @@ class ParametricSurface:
             f = self.forms_in(self.u, self.v)
             outs = [("c", f["c"]), ("F", f["frame"]), ("m", sp.Matrix([f["M"][0, 0], f["M"][1, 1]])), ("K", f["K"]),
                     ("T", f["T"].T)]
-            k = compile_filler("surface_geometry", [("alpha", [self.u, self.v])], outs)
+            margins = domain_margins(self.domain_sym, "domain")
+            sub = dict(zip(self.param_sym, (sp.Float(float(x)) for x in self._p)))
+            margin = sp.Min(*[m.xreplace(sub) for m in margins]) if margins else sp.oo
+            k = compile_filler("surface_geometry", [("alpha", [self.u, self.v])], outs, scalar_return=margin)
             self.__dict__["_geometry_kernel"] = k
         return k
 
@@ -123,9 +137,13 @@ class ParametricSurface:
                  ("T", self.T_sym))}
 
     def in_domain(self, alpha) -> bool:
-        """Whether ``alpha`` (2,) lies where the parametrization is regular (the ``domain``)."""
-        a = np.asarray(alpha, float)
-        return bool(np.all(np.isfinite(a))) and all(bool(f(a, self._p)) for f in self._dom)
+        """Whether ``alpha`` (2,) lies where the parametrization is regular (the ``domain``; the
+        margin of :meth:`geometry_kernel`)."""
+        a = np.ascontiguousarray(alpha, dtype=float)
+        if a.shape != (2,) or not np.all(np.isfinite(a)):
+            return False
+        return bool(self.geometry_kernel()(a, np.empty(3), np.empty((3, 3)), np.empty(2), np.empty((2, 2)),
+                                           np.empty(2)) > 0.0)
 
     def _alpha(self, alpha):
         a = np.asarray(alpha, float)
@@ -167,7 +185,7 @@ def sphere(rho: float) -> ParametricSurface:
     r = sp.Float(rho)
     return ParametricSurface([r * sp.cos(u_) * sp.cos(v_), -r * sp.cos(u_) * sp.sin(v_), r * sp.sin(u_)],
                              lengths=(r, r * sp.cos(u_)), domain=[u_ > -sp.pi / 2, u_ < sp.pi / 2],
-                             name=f"sphere(rho={rho})")
+                             name=f"sphere(rho={rho})", period=(None, 2 * np.pi))
 
 
 def spheroid(a: float, c: float) -> ParametricSurface:
@@ -175,13 +193,15 @@ def spheroid(a: float, c: float) -> ParametricSurface:
     A, Cc = sp.Float(a), sp.Float(c)
     return ParametricSurface([A * sp.cos(u_) * sp.cos(v_), -A * sp.cos(u_) * sp.sin(v_), Cc * sp.sin(u_)],
                              lengths=(sp.sqrt(A**2 * sp.sin(u_) ** 2 + Cc**2 * sp.cos(u_) ** 2), A * sp.cos(u_)),
-                             domain=[u_ > -sp.pi / 2, u_ < sp.pi / 2], name=f"spheroid(a={a}, c={c})")
+                             domain=[u_ > -sp.pi / 2, u_ < sp.pi / 2], name=f"spheroid(a={a}, c={c})",
+                             period=(None, 2 * np.pi))
 
 
 def cylinder(r: float) -> ParametricSurface:
     """Cylinder of radius r about the z axis: ``c = (r cos u, r sin u, v)`` (outward z)."""
     R = sp.Float(r)
-    return ParametricSurface([R * sp.cos(u_), R * sp.sin(u_), v_], lengths=(R, 1), name=f"cylinder(r={r})")
+    return ParametricSurface([R * sp.cos(u_), R * sp.sin(u_), v_], lengths=(R, 1), name=f"cylinder(r={r})",
+                             period=(2 * np.pi, None))
 
 
 def torus(R: float, r: float) -> ParametricSurface:
@@ -189,4 +209,4 @@ def torus(R: float, r: float) -> ParametricSurface:
     Rr, rr = sp.Float(R), sp.Float(r)
     rad = Rr + rr * sp.cos(v_)
     return ParametricSurface([rad * sp.cos(u_), rad * sp.sin(u_), rr * sp.sin(v_)], lengths=(rad, rr),
-                             name=f"torus(R={R}, r={r})")
+                             name=f"torus(R={R}, r={r})", period=(2 * np.pi, 2 * np.pi))

@@ -369,7 +369,11 @@ def measured_lambda(measurement: Measurement, A: np.ndarray, ideal: bool, law: L
     ideal sensor was asked for and the measurement carries them."""
     if ideal and measurement.lam_plant is not None:
         return measurement.lam_plant
-    return law.force_coordinates(A, measurement.force)
+    f = np.asarray(measurement.force, dtype=float)
+    if f.shape != (A.shape[1],):
+        raise ShapeError(f"measurement.force must be the sensed generalized constraint force, shape ({A.shape[1]},), "
+                         f"got shape {f.shape} (multipliers go in lam_plant, with an ideal sensor)")
+    return law.force_coordinates(A, f)
 
 
 class CompiledSampleMixin:
@@ -387,8 +391,9 @@ class CompiledSampleMixin:
         """The compiled sample, or None (no kernel, other shapes, ideal-sensor multipliers to use, or
         a problem the per-call path names)."""
         if self._fast is None or q.shape != (self.model.nq,) or v.shape != (self.model.n,) or (
-                self.ideal_force_sensor and measurement.lam_plant is not None):
-            return None
+                self.ideal_force_sensor and measurement.lam_plant is not None) or (
+                np.shape(measurement.force) != (self.model.n,)):
+            return None  # the per-call path names a wrong shape
         step = self._step_compiled(t, q, v, measurement)
         if step is not None:
             self.last = step

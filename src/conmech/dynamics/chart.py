@@ -333,8 +333,8 @@ class SymbolicChart(TimeParameter, Chart):
             to_q = dict(zip(self.phi_sym, list(self.inverse_sym)))
             phidot_q = self._phidot_sym
             to_q.update(dict(zip(self._pd_sym, list(phidot_q))))
-            margins = [e.xreplace(to_q) for e in _margin_exprs(self.domain_sym, "domain")]
-            margins += _margin_exprs(self.inverse_domain_sym, "inverse_domain")
+            margins = [e.xreplace(to_q) for e in domain_margins(self.domain_sym, "domain")]
+            margins += domain_margins(self.inverse_domain_sym, "inverse_domain")
             has_margins = bool(margins)  # NaN in phi propagates into the margins
             margins = margins or [sp.Integer(1)]
             outs = [("phi", self.inverse_sym), ("phidot", phidot_q), ("J", self.J_sym.xreplace(to_q)),
@@ -399,10 +399,18 @@ def _margins(args, relations, name):
     positive inside (``a < b`` -> ``b - a``; ``a <= b`` -> ``b - a + tiny``)."""
     if not relations:
         return None
-    return lambdify(args, Vec(sp.Matrix(_margin_exprs(relations, name))), name)
+    return lambdify(args, Vec(sp.Matrix(domain_margins(relations, name))), name)
 
 
-def _margin_exprs(relations, name):
+def domain_margins(relations, name: str) -> list:
+    """The margins ``greater side - lesser side`` (SymPy) of domain inequalities: all positive
+    exactly inside the domain (a non-strict boundary counts as inside).
+
+    Raises
+    ------
+    TypeError
+        For an entry that is not an inequality.
+    """
     exprs = []
     for r in relations:
         if not isinstance(r, sp.core.relational.Relational) or isinstance(r, (sp.Eq, sp.Ne)):

@@ -117,6 +117,13 @@ def surface_rows(R, p, V, rp, A, b):
 
 
 @kernel
+def surface_gap(R, p, rp):
+    """Placeholder: a surface pair's gap at the world pose ``(R, p)`` (``specialize(surface_gap=...)``);
+    unbound, NaN."""
+    return np.nan
+
+
+@kernel
 def body_plant_terms(q, v, p, M, C, N, A, b):
     """The simulator's model kernel of a packed rigid body: :func:`body_dynamics` and the rows
     and biases of its constraints (``FLAT_ON_SPHERE``: :func:`conmech._jit.tree.flat_tool_rows`
@@ -170,7 +177,6 @@ def body_residual(q, p, H):
     z6 = np.zeros(6)
     A = np.empty((1, 6))
     b = np.empty(1)
-    A4, b4 = np.empty((4, 6)), np.empty(4)
     row = 0
     o = _HEAD
     for _ in range(int(p[11])):
@@ -180,7 +186,7 @@ def body_residual(q, p, H):
             H[row] = flat_tool_rows(R, q[0:3], I6, z6, z6, z6[:3], par[0:3], par[3], A, b)
             row += 1
         elif kind == SURFACE_CONTACT:
-            H[row] = surface_rows(R, q[0:3], z6, par, A4, b4)
+            H[row] = surface_gap(R, q[0:3], par)
             row += 1
         o += 2 + npar
 
@@ -205,6 +211,11 @@ class BodyConstraint:
     def create_data(self):
         """This constraint's warm start or cache (None: it keeps nothing)."""
         return None
+
+    def check_data(self, data) -> None:
+        """Raise unless ``data`` is of :meth:`create_data`'s kind (here: None)."""
+        if data is not None:
+            raise TypeError(f"{type(self).__name__} keeps no data; got {type(data).__name__}")
 
     def rows(self, q) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -264,7 +275,9 @@ class RigidBody(ConstrainedSystem):
         self.n_holonomic = sum(c.size for c in self.constraints if c.holonomic)
         self.coordinate_names = ("vx", "vy", "vz", "wx", "wy", "wz")
         packs = [_kernel_form(c) for c in self.constraints]
-        self._compiled = all(pk is not None for pk in packs)  # every constraint has a kernel form
+        # every constraint has a kernel form, of the rows its kind writes
+        self._compiled = all(pk is not None and KIND_ROWS.get(int(pk[0])) == c.size
+                             for pk, c in zip(packs, self.constraints))
         # the kernels the packed kinds need (a surface pair's rows): one binding per name
         self._bindings: dict = {}
         for c in self.constraints if self._compiled else ():
@@ -339,6 +352,8 @@ class RigidBody(ConstrainedSystem):
             return self
         if not isinstance(data, tuple) or len(data) != len(self.constraints):
             raise TypeError("data must come from this body's create_data()")
+        for c, d in zip(self.constraints, data):
+            c.check_data(d)
         view = copy.copy(self)
         view._cdata = data
         return view
