@@ -17,6 +17,7 @@ import sympy as sp
 from ..dynamics.chart import Chart, ChartState
 from ..dynamics.rigid_body import RigidBody, pose
 from ..errors import ChartDomainError, ShapeError
+from . import solve
 from .constraints import SurfaceContact
 from .montana import ContactPair
 from .surfaces import plane, sphere
@@ -329,7 +330,8 @@ class SurfaceContactChart(Chart):
     nq = 7
 
     def __init__(self, obj, finger, *, rotation=None, position=(0.0, 0.0, 0.0), seed=(0.0, 0.0, 0.0, 0.0, 0.0),
-                 gap_tolerance: float = 1e-7, tol: float = 1e-12, maxit: int = 50, rcond: float = 1e-9):
+                 gap_tolerance: float = 1e-7, tol: float = solve.TOL, maxit: int = solve.MAXIT,
+                 rcond: float = solve.RCOND):
         self._contact = SurfaceContact(obj, finger, rotation=rotation, position=position, seed=seed)
         self.pair = self._contact.pair
         self.rotation, self.position = self._contact.rotation, self._contact.position
@@ -376,10 +378,8 @@ class SurfaceContactChart(Chart):
         """``(kernel, params)`` for :func:`conmech.control.laws.hybrid_step`: the chart on a rigid
         body's configuration and twist (:func:`conmech.contact.solve.body_surface_chart`); every solve
         starts at the seed, so a controller's runs repeat exactly."""
-        from .solve import body_surface_chart
-
         Jk, jdk = self.kernels()
-        return (body_surface_chart.specialize(obj_geometry=self.pair.obj.geometry_kernel(),
+        return (solve.body_surface_chart.specialize(obj_geometry=self.pair.obj.geometry_kernel(),
                                               finger_geometry=self.pair.finger.geometry_kernel(),
                                               chart_jacobian=Jk, chart_jdot=jdk), self.kernel_params())
 
@@ -399,10 +399,8 @@ class SurfaceContactChart(Chart):
     def eval_kernel(self):
         """:func:`conmech.contact.solve.surface_chart_eval` specialized to the surfaces and the chart's
         generated ``J``, ``Jdot eta'``: ``(R, p, V, params, eta, eta', J, Jdot eta') -> status``."""
-        from .solve import surface_chart_eval
-
         Jk, jdk = self.kernels()
-        return surface_chart_eval.specialize(obj_geometry=self.pair.obj.geometry_kernel(),
+        return solve.surface_chart_eval.specialize(obj_geometry=self.pair.obj.geometry_kernel(),
                                              finger_geometry=self.pair.finger.geometry_kernel(),
                                              chart_jacobian=Jk, chart_jdot=jdk)
 
@@ -425,8 +423,6 @@ class SurfaceContactChart(Chart):
     def domain_error(self, status: int, R, p) -> ChartDomainError:
         """The :class:`ChartDomainError` for a status of :func:`conmech.contact.solve.surface_chart_eval`
         at the world pose ``(R, p)``."""
-        from . import solve
-
         if status == solve.GAP_EXCEEDED:
             Rr = self.rotation.T @ np.asarray(R, float)
             pr = self.rotation.T @ (np.asarray(p, float) - self.position)

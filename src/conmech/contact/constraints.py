@@ -27,7 +27,7 @@ from ..errors import ShapeError
 from ..geometry.se3 import quat_to_rot
 from ..linalg import as_matrix, as_vector
 from .montana import ContactPair, ContactState, check_warm_start
-from .solve import surface_body_gap, surface_body_rows
+from .solve import MAXIT, RCOND, TOL, surface_body_gap, surface_body_rows
 from .surfaces import ParametricSurface
 
 __all__ = ["FlatFingerOnSphere", "FingerRollingOnSphere", "SurfaceContact", "SurfaceRolling",
@@ -199,7 +199,7 @@ class SurfaceContact(BodyConstraint):
         """The parameters of :func:`conmech.contact.solve.surface_body_rows`
         (:data:`~conmech.contact.solve.ROWS_PARAMS`: the object's placement, the solve's settings
         and its start, the seed)."""
-        return np.concatenate((self.rotation.ravel(), self.position, [1e-12, 50.0, 1e-9], self.seed))
+        return np.concatenate((self.rotation.ravel(), self.position, [TOL, float(MAXIT), RCOND], self.seed))
 
     def packed(self):
         """``(kind, parameters)`` for the rigid body's compiled model (every solve there starts at the

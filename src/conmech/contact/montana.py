@@ -119,8 +119,8 @@ class ContactPair:
         return solve.contact_state.specialize(obj_geometry=self.obj.geometry_kernel(),
                                               finger_geometry=self.finger.geometry_kernel())
 
-    def contact(self, R, p, V=None, *, seed=None, tol: float = 1e-12, maxit: int = 50,
-                rcond: float = 1e-9, warm: np.ndarray | None = None) -> ContactState:
+    def contact(self, R, p, V=None, *, seed=None, tol: float = solve.TOL, maxit: int = solve.MAXIT,
+                rcond: float = solve.RCOND, warm: np.ndarray | None = None) -> ContactState:
         """The contact coordinates, their rates, the contact rows and the gap at a relative pose.
 
         Parameters

@@ -47,7 +47,7 @@ from ..linalg import lu_solve, svd_jacobi
 __all__ = ["contact_solve", "contact_state", "surface_chart_eval", "surface_body_rows", "surface_body_gap",
            "body_surface_chart", "NO_CONVERGENCE", "WRONG_SIDE", "SINGULAR", "NOT_FINITE", "OUT_OF_DOMAIN",
            "GAP_EXCEEDED",
-           "CHART_PARAMS", "ROWS_PARAMS"]
+           "CHART_PARAMS", "ROWS_PARAMS", "TOL", "MAXIT", "RCOND"]
 
 NO_CONVERGENCE, WRONG_SIDE, SINGULAR, NOT_FINITE = 1, 2, 3, 4
 #: A solution outside a surface's parametrization domain (e.g. past a sphere's pole).
@@ -55,6 +55,10 @@ OUT_OF_DOMAIN = 7
 
 #: Largest Newton step, in the surfaces' parameters (radians or metres): a damped start far away.
 MAX_STEP = 0.5
+#: The solve's default settings: the largest step at which Newton stops (in the surfaces'
+#: parameters), the iterations at most, and the relative singular value below which a contact is
+#: not isolated.
+TOL, MAXIT, RCOND = 1e-12, 50, 1e-9
 
 
 @kernel
