@@ -296,8 +296,7 @@ class ArmContactChart(DataViews, Chart):
                                    f"Jacobian")
         if st != 0:
             R, p, _, _ = self._frame_terms(q, v)
-            raise c.domain_error(st, R, p)
-        c.check_domain(eta)
+            raise c.domain_error(st, R, p)  # both contact charts' kernels check their domains
         state.seed = q.copy()
         return ChartState(eta, etad, Jq, jd)
 

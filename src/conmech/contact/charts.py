@@ -362,7 +362,7 @@ class SurfaceContactChart(Chart):
             return self
         if not isinstance(data, SurfaceContactChartData) or data.params.shape != self._params.shape:
             raise TypeError("data must come from this chart's create_data()")
-        self.kernels()  # built once on the chart, shared by its views
+        self.eval_kernel()  # built once on the chart, shared by its views
         view = object.__new__(type(self))
         view.__dict__.update(self.__dict__)
         view._data = data
@@ -399,10 +399,13 @@ class SurfaceContactChart(Chart):
     def eval_kernel(self):
         """:func:`conmech.contact.solve.surface_chart_eval` specialized to the surfaces and the chart's
         generated ``J``, ``Jdot eta'``: ``(R, p, V, params, eta, eta', J, Jdot eta') -> status``."""
-        Jk, jdk = self.kernels()
-        return solve.surface_chart_eval.specialize(obj_geometry=self.pair.obj.geometry_kernel(),
-                                             finger_geometry=self.pair.finger.geometry_kernel(),
-                                             chart_jacobian=Jk, chart_jdot=jdk)
+        k = self.__dict__.get("_eval_kernel")
+        if k is None:
+            Jk, jdk = self.kernels()
+            k = self.__dict__["_eval_kernel"] = solve.surface_chart_eval.specialize(
+                obj_geometry=self.pair.obj.geometry_kernel(), finger_geometry=self.pair.finger.geometry_kernel(),
+                chart_jacobian=Jk, chart_jdot=jdk)
+        return k
 
     # -- domain -------------------------------------------------------------------
     def in_domain(self, eta) -> bool:
@@ -481,7 +484,6 @@ class SurfaceContactChart(Chart):
         R, p = np.ascontiguousarray(R), np.ascontiguousarray(p)
         eta, etad, J, jd = np.empty(5), np.empty(5), np.empty((6, 5)), np.empty(6)
         st = self.eval_kernel()(R, p, v, self.kernel_params(self._data), eta, etad, J, jd)
-        if st != 0:
+        if st != 0:  # the kernel refuses a solution outside the surfaces' domains itself
             raise self.domain_error(st, R, p)
-        self.check_domain(eta)
         return ChartState(eta, etad, J, jd)

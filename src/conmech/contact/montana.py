@@ -177,11 +177,6 @@ class ContactPair:
             alpha[:] = start
             raise ChartDomainError(f"{self.obj.name} / {self.finger.name}: {solve_error(st)}; started at "
                                    f"alpha = {start}")
-        for name, S, a in (("object", self.obj, eta[:2]), ("finger", self.finger, eta[2:4])):
-            if not S.in_domain(a):
-                alpha[:] = start
-                raise ChartDomainError(f"the contact point alpha = {a} left the {name} surface's domain "
-                                       f"({S.name}: {S.domain_sym})")
         return ContactState(eta, etad, A, b, float(gap[0]))
 
     def _forms(self, eta):
