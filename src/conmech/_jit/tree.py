@@ -14,10 +14,10 @@ The model is packed into one float vector ``p`` (:func:`conmech.backends.pinocch
   axis (3), placement rotation (9, row-major) and translation (3), mass, com (3),
   rotational inertia about the com (9);
 - constraint ``c`` at ``8 + 32 nb + 28 c``: kind (1 point fixed, 2 flat tool on a sphere,
-  3 planar contact, 4 loop closure, 5 axis alignment, 6 weld loop closure), frame's parent body,
-  frame placement (9 + 3), parameters
-  (target (3) | centre (3), radius | normal (3), offset | the second point's body and its
-  position in that body (1 + 3): a loop closure's two points are frame origins, the anchors
+  3 planar contact, 4 loop closure, 5 axis alignment, 6 weld loop closure, 7 flat tool on a
+  cylinder), frame's parent body, frame placement (9 + 3), parameters
+  (target (3) | centre (3), radius | normal (3), offset | the cylinder (:data:`CYLINDER`) | the
+  second point's body and its position in that body (1 + 3): a loop closure's two points are frame origins, the anchors
   folded into the placements, and its rows are world-aligned, first point minus second | the
   second body (-1: the world), its axis in that body (3) and the first frame's two axis normals
   (3 + 3): an axis alignment | the second frame's body and placement (1 + 9 + 3): a weld, the
@@ -40,7 +40,12 @@ from ..linalg import workspace as constraint_workspace
 
 BODY, CONS, HEAD = 32, 28, 8
 POINT_FIXED, FLAT_TOOL_ON_SPHERE, PLANAR_CONTACT, LOOP_CONNECT, AXIS_ALIGNMENT, LOOP_WELD = 1, 2, 3, 4, 5, 6
-SIZES = {POINT_FIXED: 3, FLAT_TOOL_ON_SPHERE: 1, PLANAR_CONTACT: 3, LOOP_CONNECT: 3, AXIS_ALIGNMENT: 2, LOOP_WELD: 6}
+FLAT_TOOL_ON_CYLINDER = 7
+SIZES = {POINT_FIXED: 3, FLAT_TOOL_ON_SPHERE: 1, PLANAR_CONTACT: 3, LOOP_CONNECT: 3, AXIS_ALIGNMENT: 2, LOOP_WELD: 6,
+         FLAT_TOOL_ON_CYLINDER: 2}
+#: Floats of a cylinder in :func:`cylinder_tool_terms`: a point on the axis (3), the unit axis (3),
+#: the unit direction theta = 0 is measured from (3, normal to the axis) and the radius.
+CYLINDER = 10
 
 
 @kernel(inline="always")
@@ -570,6 +575,10 @@ def constraint_rows(v, p, W, A, b):
         elif kind == PLANAR_CONTACT:
             planar_contact_rows(Rf, J, af, v, p[off + 14:off + 17], A[row:row + 3], b[row:row + 3])
             row += 3
+        elif kind == FLAT_TOOL_ON_CYLINDER:
+            cylinder_tool_rows(Rf, tf, J, vf, af, p[off + 14:off + 14 + CYLINDER], 0, 2, A[row:row + 2],
+                               b[row:row + 2], np.empty(6))
+            row += 2
         else:
             flat_tool_rows(Rf, tf, J, af, v, np.zeros(3), p[off + 14:off + 17], p[off + 17], A[row:row + 1],
                            b[row:row + 1])
@@ -625,6 +634,12 @@ def tree_residual(q, p, H):
         elif kind == PLANAR_CONTACT:
             planar_contact_residual(Rf, tf, p[off + 14:off + 17], p[off + 17], H[row:row + 3])
             row += 3
+        elif kind == FLAT_TOOL_ON_CYLINDER:
+            vals = np.empty(6)
+            cylinder_tool_values(Rf, tf, p[off + 14:off + 14 + CYLINDER], vals)
+            H[row] = vals[0]
+            H[row + 1] = vals[1]
+            row += 2
         else:
             dz = 0.0
             for r in range(3):
@@ -726,6 +741,157 @@ def planar_contact_rows(R, J, a, v, normal, A, b):
     b[0] = nb0 * a[0] + nb1 * a[1] + nb2 * a[2] + d0 * V0 + d1 * V1 + d2 * V2
     b[1] = -nb2 * a[4] + nb1 * a[5] - d2 * V4 + d1 * V5
     b[2] = nb2 * a[3] - nb0 * a[5] + d2 * V3 - d0 * V5
+
+
+@kernel(inline="always")
+def _cylinder_body(R, p, cyl, c, a, e1, e2):
+    """The cylinder in the tool's axes: its axis point ``c = R^T (c_w - p)``, axis ``a = R^T a_w``
+    and the directions ``e1 = R^T e1_w``, ``e2 = R^T (a_w x e1_w)`` that theta is measured in."""
+    for r in range(3):
+        c[r] = R[0, r] * (cyl[0] - p[0]) + R[1, r] * (cyl[1] - p[1]) + R[2, r] * (cyl[2] - p[2])
+        a[r] = R[0, r] * cyl[3] + R[1, r] * cyl[4] + R[2, r] * cyl[5]
+        e1[r] = R[0, r] * cyl[6] + R[1, r] * cyl[7] + R[2, r] * cyl[8]
+    e2[0] = a[1] * e1[2] - a[2] * e1[1]
+    e2[1] = a[2] * e1[0] - a[0] * e1[2]
+    e2[2] = a[0] * e1[1] - a[1] * e1[0]
+
+
+@kernel(inline="always")
+def _cylinder_scalars(c, a, e1, e2, rho, out):
+    """The six quantities of :func:`cylinder_tool_values` from the cylinder in the tool's axes."""
+    ca = c[0] * a[0] + c[1] * a[1] + c[2] * a[2]
+    out[0] = c[2] - a[2] * ca - rho  # the axis point nearest the tool origin, c - a (c . a)
+    out[1] = a[2]
+    out[2] = math.atan2(-e2[2], -e1[2])
+    out[3] = -(c[0] * a[0] + c[1] * a[1] + c[2] * a[2])
+    out[4] = c[0] * a[1] - c[1] * a[0]
+    out[5] = math.atan2(-a[1], a[0])
+
+
+@kernel
+def cylinder_tool_values(R, p, cyl, out):
+    """A flat tool (the plane z = 0 of a frame at ``(R, p)``, its normal +z towards the object)
+    against a cylinder (``cyl``: :data:`CYLINDER` floats, world): ``out`` (6,) receives the two
+    constraint residuals and the four contact coordinates of the tool's pose.
+
+    With the cylinder seen from the tool, ``c = R^T (c_w - p)``, ``a = R^T a_w``:
+
+    - ``H_0 = (c - a (c . a))_z - rho`` [m]: the axis point nearest the tool origin lies ``rho`` in
+      front of the tool plane (so the normal force's multiplier acts there, and the moment's
+      multiplier is about the tool origin's place along the axis);
+    - ``H_1 = a_z`` [-]: the axis is parallel to the plane (the tool touches along a generator);
+    - ``theta = atan2(-n . e2, -n . e1)`` [rad]: where the contact line is around the axis (``-n``
+      the outward normal there, ``e2 = a x e1``);
+    - ``axial = (p - c_w) . a_w`` [m]: the tool origin's position along the axis;
+    - ``lateral = (p - c_w) . e_theta`` [m] with ``e_theta = a x (-n)``: its offset from the
+      contact line across the generator, in the tool plane;
+    - ``yaw = atan2(x_t . e_theta, x_t . a)`` [rad]: the tool's x axis measured from the axis.
+    """
+    c, a, e1, e2 = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    _cylinder_body(R, p, cyl, c, a, e1, e2)
+    _cylinder_scalars(c, a, e1, e2, cyl[9], out)
+
+
+@kernel(inline="always")
+def _cyl_rates(c, a, e1, e2, V, Vd, second, cd, ad, e1d, e2d, cdd, add, e1dd, e2dd):
+    """Rates of the world-fixed cylinder seen from a tool moving with the body twist ``V =
+    (v, w)``: directions ``x' = -w x x``, the point ``c' = -w x c - v``; with ``second``, also the
+    second rates at the twist rate ``Vd``: ``x'' = -w' x x - w x x'``, ``c'' = -w' x c - w x c' -
+    v'``."""
+    w0, w1, w2 = V[3], V[4], V[5]
+    for x, xd in ((a, ad), (e1, e1d), (e2, e2d), (c, cd)):
+        xd[0] = -(w1 * x[2] - w2 * x[1])
+        xd[1] = -(w2 * x[0] - w0 * x[2])
+        xd[2] = -(w0 * x[1] - w1 * x[0])
+    for r in range(3):
+        cd[r] -= V[r]
+    if second:
+        u0, u1, u2 = Vd[3], Vd[4], Vd[5]
+        for x, xd, xdd in ((a, ad, add), (e1, e1d, e1dd), (e2, e2d, e2dd), (c, cd, cdd)):
+            xdd[0] = -(u1 * x[2] - u2 * x[1]) - (w1 * xd[2] - w2 * xd[1])
+            xdd[1] = -(u2 * x[0] - u0 * x[2]) - (w2 * xd[0] - w0 * xd[2])
+            xdd[2] = -(u0 * x[1] - u1 * x[0]) - (w0 * xd[1] - w1 * xd[0])
+        for r in range(3):
+            cdd[r] -= Vd[r]
+
+
+@kernel(inline="always")
+def _angle_rates(X, Y, Xd, Yd, Xdd, Ydd, out1, out2, i):
+    """First and second rates of ``atan2(Y, X)`` into ``out1[i]``, ``out2[i]``."""
+    r2 = X * X + Y * Y
+    num = X * Yd - Y * Xd
+    out1[i] = num / r2
+    out2[i] = (X * Ydd - Y * Xdd) / r2 - 2.0 * num * (X * Xd + Y * Yd) / (r2 * r2)
+
+
+@kernel(inline="always")
+def _cylinder_scalar_rates(c, a, e1, e2, cd, ad, e1d, e2d, cdd, add, e1dd, e2dd, d1, d2):
+    """First (``d1``) and second (``d2``) rates of the six quantities of
+    :func:`cylinder_tool_values` from the rates of the cylinder seen from the tool."""
+    s0 = s1 = s2 = 0.0  # c . a and its rates
+    for r in range(3):
+        s0 += c[r] * a[r]
+        s1 += cd[r] * a[r] + c[r] * ad[r]
+        s2 += cdd[r] * a[r] + 2.0 * cd[r] * ad[r] + c[r] * add[r]
+    d1[0] = cd[2] - ad[2] * s0 - a[2] * s1
+    d2[0] = cdd[2] - add[2] * s0 - 2.0 * ad[2] * s1 - a[2] * s2
+    d1[1] = ad[2]
+    d2[1] = add[2]
+    _angle_rates(-e1[2], -e2[2], -e1d[2], -e2d[2], -e1dd[2], -e2dd[2], d1, d2, 2)
+    d1[3] = -s1
+    d2[3] = -s2
+    d1[4] = cd[0] * a[1] + c[0] * ad[1] - cd[1] * a[0] - c[1] * ad[0]
+    d2[4] = (cdd[0] * a[1] + 2.0 * cd[0] * ad[1] + c[0] * add[1]
+             - cdd[1] * a[0] - 2.0 * cd[1] * ad[0] - c[1] * add[0])
+    _angle_rates(a[0], -a[1], ad[0], -ad[1], add[0], -add[1], d1, d2, 5)
+
+
+@kernel
+def cylinder_tool_terms(R, p, V, Vd, cyl, vals, rows, bias):
+    """The quantities of :func:`cylinder_tool_values` (``vals`` (6,)), their rows on the tool's body
+    twist ``V = (v, w)`` (``rows`` (6, 6): ``d vals/dt = rows V``) and their second rates at the
+    twist rate ``Vd`` (``bias`` (6,): ``d^2 vals/dt^2 = rows Vd + bias`` with ``bias = rows' V``;
+    ``Vd`` the frame's LOCAL spatial acceleration at zero joint acceleration gives the constraint
+    bias of eq. 3)."""
+    c, a, e1, e2 = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    _cylinder_body(R, p, cyl, c, a, e1, e2)
+    _cylinder_scalars(c, a, e1, e2, cyl[9], vals)
+    X = np.empty((8, 3))
+    d1, d2 = np.empty(6), np.empty(6)
+    unit = np.zeros(6)
+    for k in range(6):  # the rows: first rates at the unit twists
+        unit[k] = 1.0
+        _cyl_rates(c, a, e1, e2, unit, unit, False, X[0], X[1], X[2], X[3], X[4], X[5], X[6], X[7])
+        _cylinder_scalar_rates(c, a, e1, e2, X[0], X[1], X[2], X[3], X[4], X[5], X[6], X[7], d1, d2)
+        for i in range(6):
+            rows[i, k] = d1[i]
+        unit[k] = 0.0
+    zero = np.zeros(6)
+    _cyl_rates(c, a, e1, e2, V, zero, True, X[0], X[1], X[2], X[3], X[4], X[5], X[6], X[7])
+    _cylinder_scalar_rates(c, a, e1, e2, X[0], X[1], X[2], X[3], X[4], X[5], X[6], X[7], d1, d2)
+    for i in range(6):  # at Vd = 0 the second rate is the bias alone; rows Vd is added
+        acc = d2[i]
+        for k in range(6):
+            acc += rows[i, k] * Vd[k]
+        bias[i] = acc
+
+
+@kernel
+def cylinder_tool_rows(R, p, J, V, Vd, cyl, first, count, A, b, vals):
+    """Rows ``A = rows[first:first + count] J`` (LOCAL frame Jacobian ``J`` (6, n)) and biases
+    ``b = rows Vd + rows' V`` of :func:`cylinder_tool_terms` — the constraint (``first = 0``,
+    ``count = 2``: :class:`conmech.backends.pinocchio.FlatToolOnCylinder`) or contact coordinates
+    of a task chart; ``vals`` (6,) receives the quantities."""
+    rows, bias = np.empty((6, 6)), np.empty(6)
+    cylinder_tool_terms(R, p, V, Vd, cyl, vals, rows, bias)
+    n = J.shape[1]
+    for i in range(count):
+        for j in range(n):
+            acc = 0.0
+            for k in range(6):
+                acc += rows[first + i, k] * J[k, j]
+            A[i, j] = acc
+        b[i] = bias[first + i]
 
 
 @kernel

@@ -2,7 +2,8 @@
 hand-written chart).
 
 For a Pinocchio system with ``k`` holonomic constraint rows ``H(q) = c`` and ``m = n - k`` task
-coordinates ``s(q)`` — components of a frame's position in the world and joint coordinates — the
+coordinates ``s(q)`` — components of a frame's position in the world, joint coordinates, and the
+contact coordinates a constraint offers (where a flat tool touches a cylinder, say) — the
 map ``phi = s(q)`` restricted to ``Q = {H = c}`` is a chart wherever the stacked Jacobian
 ``G = [J_s; A]`` (n x n) is invertible. Its inverse ``psi`` is a Newton solve of
 ``[s(q) - phi; H(q) - c] = 0``, and differentiating ``G qdot = (phidot, 0)`` gives::
@@ -27,7 +28,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .._jit.tree import classical_accel, frame_terms, terms_and_workspace
+from .._jit.tree import CYLINDER, classical_accel, cylinder_tool_rows, frame_terms, terms_and_workspace
 from ..compile import kernel
 from ..dynamics.chart import Chart, ChartState
 from ..dynamics.system import DataViews
@@ -41,9 +42,11 @@ __all__ = ["FrameTaskChart", "FrameTaskChartData", "frame_task_solve", "frame_ta
 _AXIS = {"x": 0, "y": 1, "z": 2}
 #: Status of :func:`frame_task_solve`: ``cond([J_s; A])`` above ``cond_max`` (or exactly singular).
 FRAME_TASK_SINGULAR = 7
-#: Floats per task coordinate in the chart's kernel parameters: kind (0 frame, 1 joint), axis or
-#: joint index, the frame's 14-float block (:meth:`PinocchioSystem.frame_block`).
-_ROW = 16
+#: Floats per task coordinate in the chart's kernel parameters: kind (0 frame, 1 joint, 2 contact
+#: coordinate of a flat tool on a cylinder), axis, joint or quantity index, the frame's 14-float block
+#: (:meth:`PinocchioSystem.frame_block`), the cylinder (:data:`conmech._jit.tree.CYLINDER`).
+_ROW = 16 + CYLINDER
+_CONTACT = re.compile(r"contact(\d*)\.(\w+)")
 
 
 @kernel
@@ -90,9 +93,10 @@ def frame_task_solve(Js, A, top, bottom, cond_max, J, x, info):
 def frame_task_model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
     """The model terms (``C`` holds ``h = C + N``, ``N`` zero) and the frame-task chart from one
     forward pass of the packed tree ``mp`` (:func:`conmech.control.laws.model_and_chart`):
-    ``cp = (cond_max, then per task coordinate: kind, axis or joint, frame block (14))``. A frame
-    coordinate's row of ``J_s`` is the world-aligned linear Jacobian's, and its ``Jdot_s qdot`` the
-    world classical acceleration ``R (a_l + w x v_l)`` at zero joint acceleration."""
+    ``cp = (cond_max, then per task coordinate: kind, axis, joint or quantity, frame block (14),
+    cylinder)``. A frame coordinate's row of ``J_s`` is the world-aligned linear Jacobian's, and its
+    ``Jdot_s qdot`` the world classical acceleration ``R (a_l + w x v_l)`` at zero joint
+    acceleration; a contact coordinate's are :func:`conmech._jit.tree.cylinder_tool_rows`'."""
     n = q.shape[0]
     m = phi.shape[0]
     WR, WV, WT, Ja, W6 = terms_and_workspace(q, v, mp, M, C, N, A, b)
@@ -103,12 +107,19 @@ def frame_task_model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
     Js = np.zeros((m, n))
     top = np.zeros(m)
     c = np.empty(3)
+    vals = np.empty(6)
     for i in range(m):
         o = 1 + _ROW * i
         idx = int(cp[o + 1])
         if cp[o] == 1.0:
             phi[i] = q[idx]
             Js[i, idx] = 1.0
+        elif cp[o] == 2.0:
+            frame_terms(mp, cp, o + 2, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], R, t, Ja, vf, af, WT)
+            cylinder_tool_rows(R, t, Ja, vf, af, cp[o + 16:o + 16 + CYLINDER], idx, 1, Js[i:i + 1], top[i:i + 1],
+                               vals)
+            phi[i] = vals[idx]
+            top[i] = -top[i]
         else:
             frame_terms(mp, cp, o + 2, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], R, t, Ja, vf, af, WT)
             phi[i] = t[idx]
@@ -149,8 +160,11 @@ class FrameTaskChart(DataViews, Chart):
         The arm with its holonomic frame constraints (``k`` rows; nq = nv).
     coordinates : sequence of str
         ``m = n - k`` task coordinates: ``"FRAME.x"`` / ``".y"`` / ``".z"`` (a component of the
-        frame origin's world position [m]) or ``"q3"`` / a joint name (a joint coordinate [rad or
-        m]).
+        frame origin's world position [m]), ``"q3"`` / a joint name (a joint coordinate [rad or
+        m]), or ``"contact.NAME"`` — a contact coordinate of the system's first constraint that has
+        them (``"contactI.NAME"``: of its constraint ``I``), e.g. ``"contact.theta"``,
+        ``".axial"``, ``".lateral"``, ``".yaw"`` of a
+        :class:`~conmech.backends.pinocchio.FlatToolOnCylinder` [rad, m, m, rad].
     seed : array_like (n,), optional
         Initial guess of the first :meth:`psi` (then the last solution); default the neutral
         configuration.
@@ -186,9 +200,13 @@ class FrameTaskChart(DataViews, Chart):
         joints = list(model.names)[1:]
         self._frame_rows: list[tuple[int, int, int]] = []  # (row of s, frame id, axis)
         self._joint_rows: list[tuple[int, int]] = []  # (row of s, index in q)
+        self._contact_rows: list[tuple[int, object, int]] = []  # (row of s, constraint, quantity index)
         for i, c in enumerate(coordinates):
             m = re.fullmatch(r"(.+)\.([xyz])", c)
-            if m:
+            mc = _CONTACT.fullmatch(c)
+            if mc:
+                self._contact_rows.append((i, *self._contact_coordinate(system, c, mc)))
+            elif m:
                 if m.group(1) not in frames:
                     raise ValueError(f"task coordinate {c!r}: no frame {m.group(1)!r}; frames: {', '.join(frames)}")
                 self._frame_rows.append((i, model.getFrameId(m.group(1)), _AXIS[m.group(2)]))
@@ -198,14 +216,39 @@ class FrameTaskChart(DataViews, Chart):
                 self._joint_rows.append((i, model.joints[model.getJointId(c)].idx_q))
             else:
                 raise ValueError(f"task coordinate {c!r} is neither FRAME.x|y|z nor q0..q{self.n - 1} nor a joint "
-                                 f"name ({', '.join(joints)})")
+                                 f"name ({', '.join(joints)}) nor contact.NAME")
         self.coordinate_names = coordinates
+        # the contact angles (theta, yaw: atan2 values in (-pi, pi]) are periodic: errors wrap
+        angles = {i for i, con, idx in self._contact_rows if con.coordinate_names[idx - 2] in ("theta", "yaw")}
+        self.period = tuple(2.0 * np.pi if i in angles else None for i in range(self.m)) if angles else None
+        self._wrap = np.array([i in angles for i in range(self.m)])
         self.seed = pin.neutral(model) if seed is None else np.array(seed, dtype=float)
         if self.seed.shape != (self.n,):
             raise ShapeError(f"seed must have shape ({self.n},), got {self.seed.shape}")
         self.cond_max, self.tol, self.max_iter = float(cond_max), float(tol), int(max_iter)
         self._zero = np.zeros(self.n)
         self._select = np.vstack([np.eye(self.m), np.zeros((system.k, self.m))])
+
+    @staticmethod
+    def _contact_coordinate(system, name: str, match) -> tuple[object, int]:
+        """The constraint and quantity index of the contact coordinate ``name``."""
+        offering = [(i, c) for i, c in enumerate(system.constraints) if hasattr(c, "coordinate_names")]
+        if not offering:
+            raise ValueError(f"task coordinate {name!r}: no constraint of the system offers contact coordinates "
+                             f"(a FlatToolOnCylinder does)")
+        if match.group(1):
+            index = int(match.group(1))
+            found = [c for i, c in offering if i == index]
+            if not found:
+                raise ValueError(f"task coordinate {name!r}: constraint {index} offers no contact coordinates; "
+                                 f"those that do: {', '.join(str(i) for i, _ in offering)}")
+            con = found[0]
+        else:
+            con = offering[0][1]
+        if match.group(2) not in con.coordinate_names:
+            raise ValueError(f"task coordinate {name!r}: a {type(con).__name__} has the contact coordinates "
+                             f"{', '.join(con.coordinate_names)}")
+        return con, 2 + con.coordinate_names.index(match.group(2))
 
     # -- data ---------------------------------------------------------------------------------
     def create_data(self, model=None) -> FrameTaskChartData:
@@ -226,7 +269,7 @@ class FrameTaskChart(DataViews, Chart):
         """``s(q)``, ``J_s`` (m, n) and ``Jdot_s v`` at ``(q, v)``."""
         d = self._data_in_use().pin
         s, Js, acc = np.empty(self.m), np.zeros((self.m, self.n)), np.zeros(self.m)
-        if self._frame_rows:
+        if self._frame_rows or self._contact_rows:
             pin.forwardKinematics(self.model, d, q, v, self._zero)
             pin.computeJointJacobians(self.model, d, q)
             pin.updateFramePlacements(self.model, d)
@@ -235,6 +278,15 @@ class FrameTaskChart(DataViews, Chart):
                 s[i] = d.oMf[fid].translation[ax]
                 Js[i] = pin.getFrameJacobian(self.model, d, fid, lwa)[ax]
                 acc[i] = pin.getFrameClassicalAcceleration(self.model, d, fid, lwa).linear[ax]
+            vals = np.empty(6)
+            for i, con, idx in self._contact_rows:
+                fid = self.model.getFrameId(con.frame)
+                J = np.ascontiguousarray(pin.getFrameJacobian(self.model, d, fid, pin.ReferenceFrame.LOCAL))
+                af = np.ascontiguousarray(pin.getFrameAcceleration(self.model, d, fid, pin.ReferenceFrame.LOCAL).vector)
+                X = d.oMf[fid]
+                cylinder_tool_rows(np.ascontiguousarray(X.rotation), np.ascontiguousarray(X.translation), J, J @ v, af,
+                                   con.cylinder, idx, 1, Js[i:i + 1], acc[i:i + 1], vals)
+                s[i] = vals[idx]
         for i, j in self._joint_rows:
             s[i] = q[j]
             Js[i, j] = 1.0
@@ -277,6 +329,7 @@ class FrameTaskChart(DataViews, Chart):
         for _ in range(self.max_iter):
             s, Js, _ = self._task(q, self._zero)
             top, bottom = phi - s, -self.system.constraint_residual(q)
+            top[self._wrap] = (top[self._wrap] + np.pi) % (2.0 * np.pi) - np.pi
             if max(np.max(np.abs(top)), np.max(np.abs(bottom), initial=0.0)) <= self.tol:
                 data.seed = q.copy()
                 return q
@@ -300,9 +353,13 @@ class FrameTaskChart(DataViews, Chart):
         rows = np.zeros(_ROW * self.m)
         for i, fid, ax in self._frame_rows:
             rows[_ROW * i:_ROW * i + 2] = (0.0, ax)
-            rows[_ROW * i + 2:_ROW * (i + 1)] = self.system.frame_block(self.model.frames[fid].name)
+            rows[_ROW * i + 2:_ROW * i + 16] = self.system.frame_block(self.model.frames[fid].name)
         for i, j in self._joint_rows:
             rows[_ROW * i:_ROW * i + 2] = (1.0, j)
+        for i, con, idx in self._contact_rows:
+            rows[_ROW * i:_ROW * i + 2] = (2.0, idx)
+            rows[_ROW * i + 2:_ROW * i + 16] = self.system.frame_block(con.frame)
+            rows[_ROW * i + 16:_ROW * (i + 1)] = con.cylinder
         return frame_task_model_and_chart, np.concatenate(([self.cond_max], rows))
 
     def jacobian(self, phi) -> np.ndarray:

@@ -46,7 +46,7 @@ try:  # pragma: no cover - exercised when the extra is installed
 except ImportError:  # pragma: no cover
     mujoco = None
 
-__all__ = ["mjspec_from_urdf", "load_example_robot_spec", "SphereObject", "FlatTool", "MujocoPlant",
+__all__ = ["mjspec_from_urdf", "load_example_robot_spec", "SphereObject", "CylinderObject", "FlatTool", "MujocoPlant",
            "ContactReading", "mass_matrix", "MjcfPlant", "ConstraintReading"]
 
 _ROBOTS = {"ur5": ("ur_description/urdf/ur5_robot.urdf", ()),
@@ -222,6 +222,110 @@ class SphereObject:
         g.rgba = [0.6, 0.6, 0.8, 1.0]
         return g
 
+    #: One constraint row (the flat tool tangent to the sphere).
+    k = 1
+
+    def reading(self, R, p, V, wrench_body, normal_force, center, velocity):
+        """``(lam, residual, rate)`` of the tool–sphere contact: the summed normal force [N], the
+        gap ``H = (R^T (c - p))_z - rho`` [m] and its rate ``A_b V + (R^T u)_z`` [m/s] on the sphere
+        where it is now (centre ``center``, velocity ``velocity``, world)."""
+        from ..contact.constraints import FlatFingerOnSphere
+
+        at = FlatFingerOnSphere(center, self.radius)
+        rate = at.rows_at(R, p) @ V + (R.T @ velocity)[2]
+        return np.array([normal_force]), at.residual_at(R, p), rate
+
+    def describe(self) -> dict:
+        return {"sphere": {"center": list(map(float, self.center)), "radius": self.radius,
+                           "solref": list(map(float, self.solref)), "solimp": list(map(float, self.solimp)),
+                           "condim": 1, "velocity": list(map(float, self.velocity)), "spin": float(self.spin)}}
+
+
+@dataclass(frozen=True)
+class CylinderObject:
+    """A fixed cylinder of finite length, frictionless contact: the object of
+    :class:`conmech.backends.pinocchio.FlatToolOnCylinder` (whose cylinder is infinite). MuJoCo's
+    box–cylinder collision gives a flat tool lying on it two contacts, at the ends of the contact
+    segment, so the line contact holds the tool's tilt across the generator as conmech's second row.
+
+    Parameters
+    ----------
+    point : array_like (3,)
+        The middle of its axis [m] (world).
+    axis : array_like (3,)
+        The axis direction (world).
+    radius : float
+        [m].
+    half_length : float
+        Half its length [m].
+    solref, solimp
+        As :class:`SphereObject`.
+    zero : array_like (3,), optional
+        Where the contact angle is measured from (:func:`conmech.backends.pinocchio.cylinder_parameters`).
+    """
+
+    point: tuple = (0.5, 0.0, 0.25)
+    axis: tuple = (0.0, 1.0, 0.0)
+    radius: float = 0.08
+    half_length: float = 0.3
+    solref: tuple = (0.01, 1.0)
+    solimp: tuple = (0.9, 0.95, 0.001, 0.5, 2.0)
+    zero: tuple | None = None
+
+    #: Two constraint rows (the axis in front of the tool plane, and parallel to it).
+    k = 2
+    driven = np.zeros(0)
+
+    def __post_init__(self):
+        from .pinocchio import cylinder_parameters
+
+        cylinder_parameters(self.point, self.axis, self.radius, self.zero)  # validates
+        if not (np.isfinite(self.half_length) and self.half_length > 0):
+            raise ValueError(f"half_length must be a positive number of metres, got {self.half_length!r}")
+        _check_solref(self.solref, self.solimp)
+
+    @property
+    def parameters(self) -> np.ndarray:
+        """The cylinder's floats for :func:`conmech._jit.tree.cylinder_tool_terms`."""
+        from .pinocchio import cylinder_parameters
+
+        return cylinder_parameters(self.point, self.axis, self.radius, self.zero)
+
+    def add_to(self, spec, name: str = "object"):
+        g = spec.worldbody.add_geom()
+        g.name = name
+        g.type = mujoco.mjtGeom.mjGEOM_CYLINDER
+        g.size = [float(self.radius), float(self.half_length), 0.0]
+        g.pos = list(map(float, self.point))
+        quat = np.zeros(4)
+        a = np.asarray(self.axis, float)
+        mujoco.mju_quatZ2Vec(quat, a / np.linalg.norm(a))
+        g.quat = quat.tolist()
+        g.condim, g.contype, g.conaffinity = 1, 2, 1
+        g.solref, g.solimp = list(map(float, self.solref)), list(map(float, self.solimp))
+        g.rgba = [0.6, 0.6, 0.8, 1.0]
+        return g
+
+    def reading(self, R, p, V, wrench_body, normal_force, center, velocity):
+        """``(lam, residual, rate)`` of the line contact: the multipliers of
+        :class:`~conmech.backends.pinocchio.FlatToolOnCylinder` that give MuJoCo's contact wrench on
+        the tool (body axes, about its origin: ``A_b^T lam = W_b`` in least squares; normal force
+        [N], moment across the contact line [N m]), its residual ``H`` [m, -] and rate ``A_b V``."""
+        from .._jit.tree import cylinder_tool_terms
+
+        vals, rows, bias = np.empty(6), np.empty((6, 6)), np.empty(6)
+        cylinder_tool_terms(np.ascontiguousarray(R), np.ascontiguousarray(p, dtype=float), V, np.zeros(6),
+                            self.parameters, vals, rows, bias)
+        Ab = rows[:2]
+        lam = np.linalg.lstsq(Ab.T, wrench_body, rcond=None)[0]
+        return lam, vals[:2].copy(), Ab @ V
+
+    def describe(self) -> dict:
+        return {"cylinder": {"point": list(map(float, self.point)), "axis": list(map(float, self.axis)),
+                             "radius": self.radius, "half_length": self.half_length,
+                             "solref": list(map(float, self.solref)), "solimp": list(map(float, self.solimp)),
+                             "condim": 1}}
+
 
 @dataclass(frozen=True)
 class FlatTool:
@@ -267,14 +371,17 @@ class ContactReading(NamedTuple):
     force : ndarray (n,)
         Generalized contact force on the arm, ``sum_c J_c^T F_c`` (joint space) — what a
         conmech plant reports as ``A^T lam``.
-    lam : ndarray (1,)
-        Sum of the contact normal forces [N] (> 0 pushing); the multiplier of
-        :class:`conmech.backends.pinocchio.FlatToolOnSphere` on a rigid contact.
-    residual : ndarray (1,)
-        Signed distance of the tool plane to the sphere, ``H = (R^T (c - p))_z - rho`` [m]
-        (< 0 is penetration).
-    residual_rate : ndarray (1,)
-        ``dH/dt = A_body V`` [m/s].
+    lam : ndarray (k,)
+        On a sphere: the sum of the contact normal forces [N] (> 0 pushing), the multiplier of
+        :class:`conmech.backends.pinocchio.FlatToolOnSphere` on a rigid contact. On a cylinder: the
+        multipliers of :class:`conmech.backends.pinocchio.FlatToolOnCylinder` (normal force [N],
+        moment across the contact line [N m]) that give the contact wrench.
+    residual : ndarray (k,)
+        The constraint's residual at the tool pose: on a sphere the signed distance of the tool
+        plane, ``H = (R^T (c - p))_z - rho`` [m] (< 0 is penetration); on a cylinder the same of its
+        axis and the tilt ``a_z`` [-].
+    residual_rate : ndarray (k,)
+        ``dH/dt = A_body V`` [m/s, 1/s].
     wrench : ndarray (6,)
         Contact wrench on the tool in the world: force, and moment about the tool-frame origin.
     n_contacts : int
@@ -382,7 +489,8 @@ class _MujocoEngine:
 
 
 class MujocoPlant(_MujocoEngine):
-    """MuJoCo stepping an arm that presses a flat tool on a sphere, driven by joint torques.
+    """MuJoCo stepping an arm that presses a flat tool on a sphere or a cylinder, driven by joint
+    torques.
 
     Parameters
     ----------
@@ -390,7 +498,8 @@ class MujocoPlant(_MujocoEngine):
         The arm (e.g. :func:`load_example_robot_spec`) or an example-robot-data name; it is
         copied, then the tool and the sphere are added.
     tool : FlatTool
-    sphere : SphereObject
+    sphere : SphereObject or CylinderObject
+        The object the tool presses on (default a :class:`SphereObject`).
     timestep : float
         MuJoCo's step [s] (default 0.5 ms). A control period must be a whole multiple.
     integrator : {"euler", "implicitfast", "rk4", "implicit"}
@@ -408,13 +517,11 @@ class MujocoPlant(_MujocoEngine):
     n, nq : int
         Joint count (velocity and configuration: hinge/slide joints only).
     k : int
-        One constraint (the tool–sphere contact).
+        The object's constraint rows (1 on a sphere, 2 on a cylinder).
     model, data : mujoco.MjModel, mujoco.MjData
     """
 
-    k = 1
-
-    def __init__(self, spec, tool: FlatTool | None = None, sphere: SphereObject | None = None, *,
+    def __init__(self, spec, tool: FlatTool | None = None, sphere: SphereObject | CylinderObject | None = None, *,
                  timestep: float = 5e-4, integrator: str = "euler", joint_damping=0.0, gravity: float = 9.81,
                  mass_scale: float = 1.0):
         _require()
@@ -424,6 +531,7 @@ class MujocoPlant(_MujocoEngine):
             spec = spec.copy()
         self.tool = tool or FlatTool()
         self.sphere = sphere or SphereObject()
+        self.k = self.sphere.k
         timestep = self._check_timestep(timestep)
         if self.sphere.solref[0] > 0 and self.sphere.solref[0] < 2 * timestep:
             raise ValueError(f"sphere.solref timeconst {self.sphere.solref[0]} < 2 * timestep = {2 * timestep}: "
@@ -477,21 +585,19 @@ class MujocoPlant(_MujocoEngine):
             wrench[:3] += F
             r = c.pos - p_tool
             wrench[3:] += (r[1] * F[2] - r[2] * F[1], r[2] * F[0] - r[0] * F[2], r[0] * F[1] - r[1] * F[0])
-        # the gap H and dH/dt = A_b V + (R^T u)_z: FlatFingerOnSphere's residual and body row at the
-        # tool pose, on the sphere where it is now (u its centre's velocity)
-        from ..contact.constraints import FlatFingerOnSphere
-
+        # the multipliers, the gap H and its rate from the object's constraint at the tool pose, on
+        # the object where it is now (a moving sphere's centre and velocity)
         R = d.xmat[self._tool_body].reshape(3, 3)
         mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, self._tool_body, self._vel, 1)  # (rot, lin), local
         V = np.concatenate((self._vel[3:], self._vel[:3]))  # conmech's twist order (v, omega)
-        at = FlatFingerOnSphere(d.xpos[self._object_body] if self._driven.size else self.sphere.center,
-                                self.sphere.radius)
-        gap = at.residual_at(R, p_tool)
-        rate = at.rows_at(R, p_tool) @ V
+        center, u = np.asarray(getattr(self.sphere, "center", np.zeros(3)), float), np.zeros(3)
         if self._driven.size:
+            center = d.xpos[self._object_body].copy()
             mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, self._object_body, self._vel, 0)  # world
-            rate = rate + (R.T @ self._vel[3:])[2]
-        return ContactReading(f, np.array([fn]), gap, rate, wrench, count)
+            u = self._vel[3:].copy()
+        wb = np.concatenate((R.T @ wrench[:3], R.T @ wrench[3:]))
+        lam, gap, rate = self.sphere.reading(R, p_tool, V, wb, fn, center, u)
+        return ContactReading(f, lam, gap, rate, wrench, count)
 
     def mjcf(self) -> str:
         """The plant's model (arm, tool, sphere, options) as MJCF text, e.g. to save it or to open
@@ -510,10 +616,7 @@ class MujocoPlant(_MujocoEngine):
         return {"engine": f"MuJoCo {mujoco.__version__}", "timestep": self.timestep, "integrator": self.integrator,
                 "joint_damping": self.model.dof_damping.tolist(), "tool": {"frame": self.tool.frame,
                 "half_size": self.tool.half_size, "thickness": self.tool.thickness},
-                "sphere": {"center": list(map(float, self.sphere.center)), "radius": self.sphere.radius,
-                           "solref": list(map(float, self.sphere.solref)),
-                           "solimp": list(map(float, self.sphere.solimp)), "condim": 1,
-                           "velocity": list(map(float, self.sphere.velocity)), "spin": float(self.sphere.spin)}}
+                **self.sphere.describe()}
 
 
 #: Farther than this [m] the gap of a contact pair is not computed (NaN).

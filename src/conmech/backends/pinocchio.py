@@ -69,7 +69,8 @@ __all__ = ["example_robot_data_dir", "example_robots", "load_example_robot", "lo
            "PinocchioSystem", "PinocchioData", "PointFixed", "FrameWelded", "LoopConnect", "LoopWeld", "AxisAlignment",
            "RollingSpheres", "SurfaceOnSurface", "RollingOnSurface",
            "loop_closures_from_mjcf", "model_from_mjcf", "PointOnSphere", "PointOnSurface",
-           "FlatToolOnSphere", "MovingFlatToolOnSphere", "PlanarContact", "ToolAxisAlongNormal",
+           "FlatToolOnSphere", "MovingFlatToolOnSphere", "PlanarContact", "ToolAxisAlongNormal", "FlatToolOnCylinder",
+           "cylinder_parameters",
            "solve_frame_pose", "pack_tree", "scaled_masses", "check_frame", "FrameTask"]
 
 _ROBOTS = {"ur5": "ur_description/urdf/ur5_robot.urdf", "panda": "panda_description/urdf/panda.urdf"}
@@ -796,6 +797,7 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
     """The model and its constraints as the float vector of :mod:`conmech._jit.tree`, or None
     when something is not supported there (joints other than 1-DOF revolute/prismatic, or
     constraints other than :class:`PointFixed`, :class:`FlatToolOnSphere`, :class:`PlanarContact`,
+    :class:`FlatToolOnCylinder`,
     :class:`LoopConnect` and :class:`LoopWeld` between two moving bodies and :class:`AxisAlignment` of a
     moving frame)."""
 
@@ -804,7 +806,8 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
     for c in constraints:
         kind = {PointFixed: tree.POINT_FIXED, FlatToolOnSphere: tree.FLAT_TOOL_ON_SPHERE,
                 PlanarContact: tree.PLANAR_CONTACT, LoopConnect: tree.LOOP_CONNECT,
-                AxisAlignment: tree.AXIS_ALIGNMENT, LoopWeld: tree.LOOP_WELD}.get(type(c))
+                AxisAlignment: tree.AXIS_ALIGNMENT, LoopWeld: tree.LOOP_WELD,
+                FlatToolOnCylinder: tree.FLAT_TOOL_ON_CYLINDER}.get(type(c))
         if kind is None or (kind in (tree.LOOP_CONNECT, tree.LOOP_WELD)
                             and 0 in (model.frames[c.fid].parentJoint, model.frames[c.fid_b].parentJoint)) \
                 or (kind == tree.AXIS_ALIGNMENT and model.frames[c.fid].parentJoint == 0):
@@ -862,6 +865,8 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
         elif kind == tree.PLANAR_CONTACT:
             p[o + 14:o + 17] = c.n
             p[o + 17] = c.d
+        elif kind == tree.FLAT_TOOL_ON_CYLINDER:
+            p[o + 14:o + 14 + tree.CYLINDER] = c.cylinder
         else:
             p[o + 14:o + 17] = c.center
             p[o + 17] = c.radius
@@ -1372,6 +1377,108 @@ class ToolAxisAlongNormal(_BodyRowsConstraint):
         r = p - self.center
         n = r / np.linalg.norm(r)
         return np.array([R[:, 0] @ n, R[:, 1] @ n])
+
+
+def cylinder_parameters(point, axis, radius: float, zero=None) -> np.ndarray:
+    """The :data:`conmech._jit.tree.CYLINDER` floats of a cylinder: a point on its axis, the unit
+    axis, the unit direction ``theta = 0`` is measured from and the radius.
+
+    Parameters
+    ----------
+    point : array_like (3,)
+        A point of the axis [m] (world).
+    axis : array_like (3,)
+        The axis direction (normalized here).
+    radius : float
+        [m], > 0.
+    zero : array_like (3,), optional
+        The direction of ``theta = 0`` (its part normal to the axis is used). Default: world +z
+        (the top of a horizontal cylinder), or +x for a vertical one.
+
+    Raises
+    ------
+    ShapeError, ValueError
+        On a point or axis that is not 3 finite numbers, a zero axis, a radius that is not positive,
+        or a ``zero`` along the axis.
+    """
+    c = np.asarray(point, dtype=float)
+    a = np.asarray(axis, dtype=float)
+    if c.shape != (3,) or a.shape != (3,) or not (np.all(np.isfinite(c)) and np.all(np.isfinite(a))):
+        raise ShapeError(f"point and axis must be 3 finite numbers each, got {point!r} and {axis!r}")
+    na = float(np.linalg.norm(a))
+    if not na > 0:
+        raise ValueError(f"axis must be a nonzero direction, got {axis!r}")
+    a = a / na
+    if not (np.isfinite(radius) and radius > 0):
+        raise ValueError(f"radius must be a positive number of metres, got {radius!r}")
+    if zero is None:
+        zero = (0.0, 0.0, 1.0) if abs(a[2]) < 0.9 else (1.0, 0.0, 0.0)
+    z = np.asarray(zero, dtype=float)
+    if z.shape != (3,) or not np.all(np.isfinite(z)):
+        raise ShapeError(f"zero must be 3 finite numbers, got {zero!r}")
+    e1 = z - a * (a @ z)
+    ne = float(np.linalg.norm(e1))
+    if not ne > 1e-9 * max(1.0, float(np.linalg.norm(z))):
+        raise ValueError(f"zero = {zero!r} is along the axis {axis!r}; give a direction across it")
+    return np.concatenate((c, a, e1 / ne, [float(radius)]))
+
+
+class FlatToolOnCylinder(_FrameConstraint):
+    """The flat tool of ``frame`` (its plane z = 0, normal +z towards the object) held tangent to a
+    cylinder: a line contact along a generator — 2 holonomic rows.
+
+    With the cylinder seen from the tool (``c = R^T (c_w - p)``, ``a = R^T a_w``)::
+
+        H = ((c - a (c . a))_z - rho, a_z)
+
+    the axis point nearest the tool origin lies ``rho`` in front of the tool plane, and the axis is
+    parallel to it. The multipliers are the normal force [N] (> 0 pushing the tool off, its line of
+    action through that axis point) and the moment about ``e_z x a`` [N m] there — zero when the
+    line load's resultant passes through the tool origin's place along the contact line. A flat tool on a
+    cylinder is not an isolated contact (the common-normal solve of
+    :class:`SurfaceOnSurface` refuses it); this is its own constraint. The rows, biases and
+    residuals are one kernel (:func:`conmech._jit.tree.cylinder_tool_terms`), also in the compiled
+    tree, which also gives the contact coordinates (:attr:`coordinate_names`) a
+    :class:`~conmech.backends.frame_chart.FrameTaskChart` can use (``"contact.theta"``, ...).
+
+    Parameters
+    ----------
+    frame : str
+    point, axis, radius, zero
+        The cylinder, as :func:`cylinder_parameters`.
+    """
+
+    size = 2
+    #: The contact coordinates, in the order of ``cylinder_tool_values``' entries 2..5: where the
+    #: contact line is around the axis [rad], the tool origin along the axis [m] and across the
+    #: generator [m], the tool's x axis from the axis direction [rad].
+    coordinate_names = ("theta", "axial", "lateral", "yaw")
+
+    def __init__(self, frame: str, point, axis, radius: float, zero=None):
+        super().__init__(frame)
+        self.cylinder = cylinder_parameters(point, axis, radius, zero)
+        self.cylinder.setflags(write=False)
+        self.point, self.axis, self.radius = self.cylinder[:3], self.cylinder[3:6], float(self.cylinder[9])
+
+    def rows_bias(self, model, data, v, cdata=None):
+        J = np.ascontiguousarray(pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL))
+        a = np.ascontiguousarray(pin.getFrameAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL).vector)
+        M = data.oMf[self.fid]
+        A, b = np.empty((2, J.shape[1])), np.empty(2)
+        tree.cylinder_tool_rows(np.ascontiguousarray(M.rotation), np.ascontiguousarray(M.translation), J,
+                                J @ np.asarray(v, dtype=float), a, self.cylinder, 0, 2, A, b, np.empty(6))
+        return A, b
+
+    def values(self, R, p) -> np.ndarray:
+        """``(H_0, H_1, theta, axial, lateral, yaw)`` (6,) at the tool pose ``(R, p)`` (world)."""
+        out = np.empty(6)
+        tree.cylinder_tool_values(np.ascontiguousarray(R, dtype=float), np.ascontiguousarray(p, dtype=float),
+                                  self.cylinder, out)
+        return out
+
+    def residual(self, model, data, cdata=None):
+        M = data.oMf[self.fid]
+        return self.values(M.rotation, M.translation)[:2]
 
 
 def scaled_masses(model, scale: float):

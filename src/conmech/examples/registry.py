@@ -27,6 +27,7 @@ OPTIONAL: dict[str, tuple[str, tuple[str, ...]]] = {
     "ur5-sphere": ("pinocchio", ("pinocchio",)),
     "ur5-plane-wipe": ("pinocchio", ("pinocchio",)),
     "ur5-sphere-mujoco": ("mujoco", ("pinocchio", "mujoco")),
+    "panda-cylinder": ("mujoco", ("pinocchio", "mujoco")),
     "delta-robot": ("mujoco", ("pinocchio", "mujoco")),
     "dual-arm-box": ("mujoco", ("pinocchio", "mujoco")),
     "three-finger-grasp": ("mujoco", ("pinocchio", "mujoco")),
@@ -86,7 +87,7 @@ def _load():
         import mujoco  # noqa: F401
     except ImportError:
         return
-    from . import delta_robot, dual_arm_box, three_finger_grasp, ur5_sphere_mujoco  # noqa: F401
+    from . import delta_robot, dual_arm_box, panda_cylinder, three_finger_grasp, ur5_sphere_mujoco  # noqa: F401
 
 
 def check_output_dir(out: str | Path, *, force: bool = False) -> Path:

@@ -366,6 +366,12 @@ def _robot_constraints(sc: Scenario, model):
             out.append(bp.FrameWelded(frame, sc.array(f"{at}.target")))
         elif kind == "planar-contact":
             out.append(bp.PlanarContact(frame, sc.array(f"{at}.normal"), float(c.get("offset", 0.0))))
+        elif kind == "flat-tool-on-cylinder":
+            try:
+                out.append(bp.FlatToolOnCylinder(frame, sc.array(f"{at}.position"), sc.array(f"{at}.axis"),
+                                                 float(sc[f"{at}.radius"]), c.get("zero")))
+            except ValueError as exc:  # (ShapeError is one)
+                raise sc.fail(at, str(exc)) from None
         elif kind == "tool-axis-along-normal":
             out.append(bp.ToolAxisAlongNormal(frame, sc.array(f"{at}.center")))
         elif kind == "point-on-surface":
@@ -666,18 +672,27 @@ def _plant(sc: Scenario, model, params: dict, system_maker):
                          joint_damping=float(sc.get("plant.joint_damping", 0.0)),
                          contact_pairs=getattr(model, "contact_pairs", ()))
     if kind == "mujoco":
-        from ..backends.mujoco import FlatTool, MujocoPlant, SphereObject
+        from ..backends.mujoco import CylinderObject, FlatTool, MujocoPlant, SphereObject
 
         s = sphere_constraint(sc, ("flat-tool-on-sphere",))
-        if "system.robot" not in sc or s is None:
-            raise sc.fail("plant.kind", "= 'mujoco' needs system.robot and a flat-tool-on-sphere constraint")
-        i, center, radius = s
+        cyl = next((i for i, c in enumerate(sc.get("constraints", ())) if c["kind"] == "flat-tool-on-cylinder"), None)
+        if "system.robot" not in sc or (s is None and cyl is None):
+            raise sc.fail("plant.kind", "= 'mujoco' needs system.robot and a flat-tool-on-sphere or "
+                                        "flat-tool-on-cylinder constraint")
         solref = tuple(sc.get("plant.solref", (0.01, 1.0)))
-        sphere = SphereObject(center, radius, solref=solref,
-                              velocity=tuple(sc.array(f"constraints[{i}].velocity", (0.0, 0.0, 0.0))),
-                              spin=float(sc.get("plant.sphere_spin", 0.0)))
-        return MujocoPlant(sc["system.robot"], FlatTool(sc.get("plant.tool_frame", sc[f"constraints[{i}].frame"])),
-                           sphere, timestep=float(sc.get("plant.timestep", 5e-4)),
+        if s is not None:
+            i, center, radius = s
+            obj = SphereObject(center, radius, solref=solref,
+                               velocity=tuple(sc.array(f"constraints[{i}].velocity", (0.0, 0.0, 0.0))),
+                               spin=float(sc.get("plant.sphere_spin", 0.0)))
+        else:
+            i, at = cyl, f"constraints[{cyl}]"
+            obj = CylinderObject(tuple(sc.array(f"{at}.position")), tuple(sc.array(f"{at}.axis")),
+                                 float(sc[f"{at}.radius"]), float(sc.get("plant.half_length", 0.3)), solref=solref,
+                                 zero=sc.get(f"{at}.zero"))
+        tool = FlatTool(sc.get("plant.tool_frame", sc[f"constraints[{i}].frame"]),
+                        float(sc.get("plant.tool_half_size", 0.06)))
+        return MujocoPlant(sc["system.robot"], tool, obj, timestep=float(sc.get("plant.timestep", 5e-4)),
                            joint_damping=float(sc.get("plant.joint_damping", 0.0)),
                            mass_scale=float(sc.get("plant.mass_scale", 1.0)))
     scale = sc.get("plant.mass_scale")

@@ -118,12 +118,12 @@ SCHEMA: tuple[Key, ...] = (
     _k("system.v0", "vector", "Initial velocity (default zero)."),
     # constraints
     _k("constraints[].kind", "str", "The constraint.", choices=(
-        "flat-tool-on-sphere", "point-on-sphere", "point-fixed", "frame-welded", "planar-contact",
-        "tool-axis-along-normal", "point-on-surface", "flat-finger-on-sphere", "finger-rolling-on-sphere",
-        "surface-contact", "surface-rolling")),
+        "flat-tool-on-sphere", "flat-tool-on-cylinder", "point-on-sphere", "point-fixed", "frame-welded",
+        "planar-contact", "tool-axis-along-normal", "point-on-surface", "flat-finger-on-sphere",
+        "finger-rolling-on-sphere", "surface-contact", "surface-rolling")),
     _k("constraints[].frame", "str", "The robot frame it acts on (Pinocchio systems)."),
     _k("constraints[].center", "vector", "Centre of the sphere (world frame).", "m"),
-    _k("constraints[].radius", "float", "Radius of the sphere.", "m", ">0"),
+    _k("constraints[].radius", "float", "Radius of the sphere (or the cylinder).", "m", ">0"),
     _k("constraints[].velocity", "vector", "`flat-tool-on-sphere`: the sphere's centre moves at this constant "
        "velocity (world frame; a rheonomic constraint, Remark 2), `center` being where it is at t = 0.", "m/s"),
     _k("constraints[].target", "vector", "`point-fixed`: the point (3); `frame-welded`: xyz and a rotation "
@@ -141,7 +141,12 @@ SCHEMA: tuple[Key, ...] = (
     _k("constraints[].finger_surface_parameters", "table", "The fingertip surface's parameters (as "
        "`surface_parameters`).", "m"),
     _k("constraints[].position", "vector", "`point-on-surface`, `surface-contact`, `surface-rolling`: the surface "
-       "frame's origin (world).", "m"),
+       "frame's origin (world); `flat-tool-on-cylinder`: a point of the cylinder's axis (world).", "m"),
+    _k("constraints[].axis", "vector", "`flat-tool-on-cylinder`: the cylinder's axis direction (world; the tool's "
+       "flat face touches it along a generator, 2 rows: the axis at `radius` in front of the face and parallel "
+       "to it)."),
+    _k("constraints[].zero", "vector", "`flat-tool-on-cylinder`: the direction the contact angle `theta` is "
+       "measured from (default world +z, +x for a vertical cylinder)."),
     # task
     _k("task.chart", "str", "The chart phi -> q of the constraint manifold: a built-in model's chart name "
        "(`x`, `angle`, `spherical`, `contact`, `endpoint`, `platform` (the Delta's platform position), `object` (a "
@@ -150,7 +155,9 @@ SCHEMA: tuple[Key, ...] = (
        "Chart "
        "(called with the system)."),
     _k("task.coordinates", "strings", "`frame` chart of a robot: the n - k task coordinates, each `FRAME.x`, "
-       "`FRAME.y`, `FRAME.z` (a frame origin's world position [m]) or `q3` / a joint name (a joint coordinate); "
+       "`FRAME.y`, `FRAME.z` (a frame origin's world position [m]), `q3` / a joint name (a joint coordinate) or "
+       "`contact.theta`, `contact.axial`, `contact.lateral`, `contact.yaw` (where a `flat-tool-on-cylinder` "
+       "touches [rad], the tool along the axis and across the contact line [m], its x axis from the axis [rad]); "
        "psi is a Newton solve, with cond([J_s; A]) as the singularity monitor."),
     _k("task.start", "vector", "Initial chart coordinates phi(0)."),
     _k("task.offset", "vector", "Initial chart coordinates as an offset from the reference phi_d(0)."),
@@ -227,13 +234,16 @@ SCHEMA: tuple[Key, ...] = (
        "report the change) instead of refusing it."),
     # plant
     _k("plant.kind", "str", "What is integrated: conmech's own model, or MuJoCo (a robot with a flat tool on a "
-       "sphere, or an MJCF model such as `delta-robot` or `dual-arm-box` with its `<connect>`/`<weld>` loop "
-       "closures).",
+       "sphere or a cylinder, or an MJCF model such as `delta-robot` or `dual-arm-box` with its `<connect>`/`<weld>` "
+       "loop closures).",
        choices=("conmech", "mujoco")),
     _k("plant.timestep", "float", "MuJoCo: the engine's time step.", "s", ">0"),
     _k("plant.solref", "vector", "MuJoCo: contact `solref` (time constant [s], damping ratio).", "", ">0"),
     _k("plant.joint_damping", "float", "MuJoCo: joint damping unknown to the controller.", "N m s/rad", ">=0"),
     _k("plant.tool_frame", "str", "MuJoCo: the frame holding the flat tool box."),
+    _k("plant.tool_half_size", "float", "MuJoCo: half the side of the flat tool's square face.", "m", ">0"),
+    _k("plant.half_length", "float", "MuJoCo: half the length of the cylinder of a `flat-tool-on-cylinder` "
+       "(conmech's cylinder is infinite; default 0.3).", "m", ">0"),
     _k("plant.sphere_spin", "float", "MuJoCo: the sphere spins about the world z axis through its centre at this "
        "rate (no load on a frictionless contact: the surface does not change).", "rad/s"),
     _k("plant.mass_scale", "float", "Robots: the plant's link masses and inertias times this (conmech's plant or "
@@ -644,7 +654,7 @@ def _check_combinations(data: Mapping, where: _Where) -> None:
         raise _fail(where, "simulation.projection_tol", f"is used only with stabilization = 'projection' (the "
                                                         f"file has {sim.get('stabilization')!r})")
     engine = plant.get("kind", "conmech") == "mujoco"
-    for key in ("timestep", "solref", "joint_damping", "tool_frame", "sphere_spin"):
+    for key in ("timestep", "solref", "joint_damping", "tool_frame", "tool_half_size", "half_length", "sphere_spin"):
         if key in plant and not engine:
             raise _fail(where, f"plant.{key}", "is a MuJoCo setting: it needs plant.kind = 'mujoco'")
     if engine and "plant_parameters" in data.get("mismatch", {}) and any(k in sys_ for k in ("robot", "urdf")):
