@@ -11,6 +11,7 @@ import pytest
 
 pin = pytest.importorskip("pinocchio")
 
+import conmech as cm  # noqa: E402
 from conmech._jit import tree  # noqa: E402
 from conmech.backends.frame_chart import FrameTaskChart  # noqa: E402
 from conmech.backends.pinocchio import (  # noqa: E402
@@ -61,9 +62,10 @@ def test_residual_and_contact_coordinates_of_a_pose_built_in_closed_form():
         assert np.abs(vals[2:] - (th, ax, lat, yaw)).max() < 1e-12
         lift = rng.uniform(0.001, 0.01)  # off the contact: the gap is the lift, the tilt is sin(tilt)
         assert con.values(*_pose(cyl, th, ax, lat, yaw, lift=lift))[0] == pytest.approx(lift, abs=1e-14)
-        tilt = rng.uniform(-0.2, 0.2)
-        assert abs(con.values(*_pose(cyl, th, ax, 0.0, yaw, tilt=tilt))[1]) == pytest.approx(abs(np.sin(tilt)),
-                                                                                          abs=1e-14)
+        tilt = rng.uniform(-0.2, 0.2)  # the normal turned towards the axis direction: a_z = sin(tilt)
+        assert con.values(*_pose(cyl, th, ax, 0.0, yaw, tilt=tilt))[1] == pytest.approx(np.sin(tilt), abs=1e-14)
+    with pytest.raises(cm.ShapeError, match="R must be"):
+        con.values(np.eye(3), np.zeros(2))
     with pytest.raises(ValueError, match="along the axis"):
         cylinder_parameters((0, 0, 0), (0, 0, 1), 0.1, zero=(0, 0, 2))
     with pytest.raises(ValueError, match="radius"):
@@ -128,6 +130,22 @@ def test_contact_coordinates_as_a_chart(panda):
     st = chart.evaluate(q, v)
     assert np.abs(out[5] - st.phi).max() < 1e-13 and np.abs(out[6] - st.phidot).max() < 1e-13
     assert np.abs(out[7] - st.J).max() < 1e-11 and np.abs(out[8] - st.jdot_phidot).max() < 1e-11
+    assert cp.shape == (1 + 5 * (16 + tree.CYLINDER),)  # per coordinate: kind, index, frame block, cylinder
+    # psi wraps the angles: with theta measured from below, the top is theta = +-pi
+    down = FlatToolOnCylinder(FRAME, (0.5, 0.0, 0.25), (0.0, 1.0, 0.0), 0.08, zero=(0.0, 0.0, -1.0))
+    wrapped = FrameTaskChart(PinocchioSystem(model, [down], compiled=False), COORDS, seed=SEED)
+    for th in (np.pi - 0.02, np.pi + 0.02, -np.pi + 0.05):
+        got = wrapped.inverse(wrapped.psi(np.array([th, 0.02, 0.0, 0.1, 0.0])))
+        assert abs((got[0] - th + np.pi) % (2 * np.pi) - np.pi) < 1e-12 and abs(got[0]) <= np.pi
+    # a frame that happens to be called "contact" keeps its position coordinates
+    named = model.copy()
+    tcp = named.frames[named.getFrameId(FRAME)]
+    named.addFrame(pin.Frame("contact", tcp.parentJoint, tcp.parentFrame, tcp.placement, pin.FrameType.OP_FRAME))
+    arm = PinocchioSystem(named, [FlatToolOnCylinder(FRAME, (0.5, 0.0, 0.25), (0.0, 1.0, 0.0), 0.08)],
+                          compiled=False)
+    mixed = FrameTaskChart(arm, ["contact.x", "contact.axial", "contact.lateral", "contact.yaw", "q2"], seed=SEED)
+    qm = mixed.psi(np.array([0.5, 0.0, 0.0, 0.0, 0.0]))
+    assert abs(mixed.inverse(qm)[0] - 0.5) < 1e-12
     with pytest.raises(ValueError, match="theta, axial, lateral, yaw"):
         FrameTaskChart(per_call, ["contact.height", "contact.axial", "contact.lateral", "contact.yaw", "q2"])
     with pytest.raises(ValueError, match="offers no contact coordinates"):
@@ -194,5 +212,27 @@ def test_mujoco_line_contact_reads_as_the_constraints_multipliers():
         W[3:] += np.cross(c.pos - p, F)
     lam, H, _ = obj.reading(R, p, np.zeros(6), np.concatenate((R.T @ W[:3], R.T @ W[3:])), 0.0, None, None)
     assert lam[0] == pytest.approx(5.0, rel=1e-3)
-    assert abs(lam[1]) == pytest.approx(0.1, rel=3e-2)  # (measured 0.0989: the tool slides, slightly tilted)
+    assert lam[1] == pytest.approx(0.1, rel=3e-2)  # (measured 0.0989: the tool slides, slightly tilted)
     assert -1e-3 < H[0] < 0.0 and abs(H[1]) < 1e-2  # a soft contact: 0.12 mm of penetration here
+
+
+def test_the_mujoco_plant_on_a_cylinder_reads_the_constraint(panda):
+    """The MuJoCo plant's reading on a cylinder: at a configuration on conmech's manifold the gap
+    and tilt are conmech's (MuJoCo and Pinocchio place the tool frame alike), two rows, and under
+    the arm's weight held by the contact the normal force is positive."""
+    pytest.importorskip("mujoco")
+    from conmech.backends.mujoco import CylinderObject, FlatTool, MujocoPlant
+
+    model, con, _, per_call = panda
+    plant = MujocoPlant("panda", FlatTool(FRAME, 0.03), CylinderObject((0.5, 0.0, 0.25), (0.0, 1.0, 0.0), 0.08))
+    assert plant.k == 2
+    chart = FrameTaskChart(per_call, COORDS, seed=SEED)
+    q = chart.psi(np.array([0.1, 0.03, 0.0, 0.2, 0.0]))
+    plant.reset(q, np.zeros(7))
+    c = plant.contact()
+    assert c.lam.shape == (2,) and c.residual.shape == (2,) and c.residual_rate.shape == (2,)
+    assert np.abs(c.residual).max() < 1e-9
+    assert plant.describe()["cylinder"]["radius"] == 0.08
+    plant.advance(np.zeros(7), 20)  # unactuated: the arm falls onto the cylinder
+    c = plant.contact()
+    assert c.n_contacts >= 1 and c.lam[0] > 0.0 and c.residual[0] < 0.0

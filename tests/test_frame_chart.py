@@ -133,7 +133,11 @@ def test_the_compiled_chart_path_equals_the_python_path(table):
     runs = [cm.simulate(arm, c, q0, np.zeros(6), 0.3) for c in ctrls]
     assert np.abs(runs[0].q - runs[1].q).max() < 1e-12 and np.abs(runs[0].tau - runs[1].tau).max() < 1e-9
     kern, cp = chart.model_and_chart_kernel(arm)
-    assert cp.ndim == 1 and cp[0] == chart.cond_max and chart.model_and_chart_kernel(None) is None
+    from conmech._jit.tree import CYLINDER
+
+    # per coordinate: kind, axis/joint, the frame's 14-float block, room for a cylinder's parameters
+    assert cp.shape == (1 + 3 * (16 + CYLINDER),) and cp[0] == chart.cond_max
+    assert chart.model_and_chart_kernel(None) is None
 
 
 def test_an_unknown_frame_lists_the_frames_that_exist():

@@ -850,9 +850,9 @@ def _cylinder_scalar_rates(c, a, e1, e2, cd, ad, e1d, e2d, cdd, add, e1dd, e2dd,
 def cylinder_tool_terms(R, p, V, Vd, cyl, vals, rows, bias):
     """The quantities of :func:`cylinder_tool_values` (``vals`` (6,)), their rows on the tool's body
     twist ``V = (v, w)`` (``rows`` (6, 6): ``d vals/dt = rows V``) and their second rates at the
-    twist rate ``Vd`` (``bias`` (6,): ``d^2 vals/dt^2 = rows Vd + bias`` with ``bias = rows' V``;
-    ``Vd`` the frame's LOCAL spatial acceleration at zero joint acceleration gives the constraint
-    bias of eq. 3)."""
+    twist rate ``Vd`` (``bias`` (6,): ``d^2 vals/dt^2 = rows Vd + rows' V``, the whole second rate;
+    with ``Vd`` the frame's LOCAL spatial acceleration at zero joint acceleration it is the
+    constraint bias of eq. 3)."""
     c, a, e1, e2 = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     _cylinder_body(R, p, cyl, c, a, e1, e2)
     _cylinder_scalars(c, a, e1, e2, cyl[9], vals)

@@ -179,7 +179,9 @@ class FrameTaskChart(DataViews, Chart):
     ------
     ValueError
         If the count of coordinates is not ``n - k``, a frame or joint does not exist (the message
-        lists those that do), or the system has nonholonomic rows.
+        lists those that do), a ``contact.NAME`` names no constraint with contact coordinates or a
+        coordinate it does not have (the message lists those it has), or the system has
+        nonholonomic rows.
     """
 
     def __init__(self, system, coordinates: Sequence[str], *, seed=None, cond_max: float = 1e6, tol: float = 1e-12,
@@ -204,7 +206,7 @@ class FrameTaskChart(DataViews, Chart):
         for i, c in enumerate(coordinates):
             m = re.fullmatch(r"(.+)\.([xyz])", c)
             mc = _CONTACT.fullmatch(c)
-            if mc:
+            if mc and not (m and m.group(1) in frames):  # (a frame called "contact" keeps its position)
                 self._contact_rows.append((i, *self._contact_coordinate(system, c, mc)))
             elif m:
                 if m.group(1) not in frames:
@@ -232,7 +234,8 @@ class FrameTaskChart(DataViews, Chart):
     @staticmethod
     def _contact_coordinate(system, name: str, match) -> tuple[object, int]:
         """The constraint and quantity index of the contact coordinate ``name``."""
-        offering = [(i, c) for i, c in enumerate(system.constraints) if hasattr(c, "coordinate_names")]
+        offering = [(i, c) for i, c in enumerate(system.constraints)
+                    if hasattr(c, "cylinder") and hasattr(c, "coordinate_names")]
         if not offering:
             raise ValueError(f"task coordinate {name!r}: no constraint of the system offers contact coordinates "
                              f"(a FlatToolOnCylinder does)")

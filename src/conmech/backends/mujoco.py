@@ -292,6 +292,9 @@ class CylinderObject:
         return cylinder_parameters(self.point, self.axis, self.radius, self.zero)
 
     def add_to(self, spec, name: str = "object"):
+        multi = getattr(mujoco.mjtEnableBit, "mjENBL_MULTICCD", None)
+        if multi is not None:  # (MuJoCo versions where several contacts per convex pair are opt-in)
+            spec.option.enableflags |= int(multi)
         g = spec.worldbody.add_geom()
         g.name = name
         g.type = mujoco.mjtGeom.mjGEOM_CYLINDER
@@ -324,7 +327,7 @@ class CylinderObject:
         return {"cylinder": {"point": list(map(float, self.point)), "axis": list(map(float, self.axis)),
                              "radius": self.radius, "half_length": self.half_length,
                              "solref": list(map(float, self.solref)), "solimp": list(map(float, self.solimp)),
-                             "condim": 1}}
+                             "condim": 1, "zero": None if self.zero is None else list(map(float, self.zero))}}
 
 
 @dataclass(frozen=True)

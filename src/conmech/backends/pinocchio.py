@@ -1409,7 +1409,11 @@ def cylinder_parameters(point, axis, radius: float, zero=None) -> np.ndarray:
     if not na > 0:
         raise ValueError(f"axis must be a nonzero direction, got {axis!r}")
     a = a / na
-    if not (np.isfinite(radius) and radius > 0):
+    try:
+        rho = float(radius)
+    except (TypeError, ValueError):
+        raise ValueError(f"radius must be a positive number of metres, got {radius!r}") from None
+    if not (np.isfinite(rho) and rho > 0):
         raise ValueError(f"radius must be a positive number of metres, got {radius!r}")
     if zero is None:
         zero = (0.0, 0.0, 1.0) if abs(a[2]) < 0.9 else (1.0, 0.0, 0.0)
@@ -1418,9 +1422,11 @@ def cylinder_parameters(point, axis, radius: float, zero=None) -> np.ndarray:
         raise ShapeError(f"zero must be 3 finite numbers, got {zero!r}")
     e1 = z - a * (a @ z)
     ne = float(np.linalg.norm(e1))
-    if not ne > 1e-9 * max(1.0, float(np.linalg.norm(z))):
-        raise ValueError(f"zero = {zero!r} is along the axis {axis!r}; give a direction across it")
-    return np.concatenate((c, a, e1 / ne, [float(radius)]))
+    if not ne > 1e-6 * float(np.linalg.norm(z)):
+        raise ValueError(f"zero = {zero!r} is (nearly) along the axis {axis!r}; give a direction across it")
+    e1 = e1 / ne
+    e1 = e1 - a * (a @ e1)  # once more: normal to the axis to round-off
+    return np.concatenate((c, a, e1 / np.linalg.norm(e1), [rho]))
 
 
 class FlatToolOnCylinder(_FrameConstraint):
@@ -1470,15 +1476,26 @@ class FlatToolOnCylinder(_FrameConstraint):
         return A, b
 
     def values(self, R, p) -> np.ndarray:
-        """``(H_0, H_1, theta, axial, lateral, yaw)`` (6,) at the tool pose ``(R, p)`` (world)."""
+        """``(H_0, H_1, theta, axial, lateral, yaw)`` (6,) at the tool pose ``(R, p)`` (world).
+
+        Raises
+        ------
+        ShapeError
+            If ``R`` is not (3, 3) or ``p`` not (3,).
+        """
+        R, p = np.ascontiguousarray(R, dtype=float), np.ascontiguousarray(p, dtype=float)
+        if R.shape != (3, 3) or p.shape != (3,):
+            raise ShapeError(f"R must be (3, 3) and p (3,), got {R.shape} and {p.shape}")
         out = np.empty(6)
-        tree.cylinder_tool_values(np.ascontiguousarray(R, dtype=float), np.ascontiguousarray(p, dtype=float),
-                                  self.cylinder, out)
+        tree.cylinder_tool_values(R, p, self.cylinder, out)
         return out
 
     def residual(self, model, data, cdata=None):
         M = data.oMf[self.fid]
-        return self.values(M.rotation, M.translation)[:2]
+        out = np.empty(6)
+        tree.cylinder_tool_values(np.ascontiguousarray(M.rotation), np.ascontiguousarray(M.translation),
+                                  self.cylinder, out)
+        return out[:2]
 
 
 def scaled_masses(model, scale: float):

@@ -174,7 +174,8 @@ def _scene(sc: Scenario, res, model):
     normal = P - (con.cylinder[:3] + np.outer((P - con.cylinder[:3]) @ a, a))
     normal /= np.linalg.norm(normal, axis=1, keepdims=True)
     R = np.column_stack((e1, a, np.cross(e1, a)))  # meshcat's cylinder lies along its y axis
-    cylinder = Body("cylinder", (Shape(meshcat_geometry().Cylinder(0.6, con.radius), 0xE8C07A, 0.55),),
+    length = 2.0 * float(sc.get("plant.half_length", 0.3))  # as MuJoCo's (conmech's cylinder is infinite)
+    cylinder = Body("cylinder", (Shape(meshcat_geometry().Cylinder(length, con.radius), 0xE8C07A, 0.55),),
                     pose(R, con.cylinder[:3]))
     bodies = pinocchio_bodies(model, res.q[idx], load_example_robot_visual(sc["system.robot"]))
     return Scene(times=res.t[idx], bodies=bodies + [cylinder],

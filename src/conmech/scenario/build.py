@@ -676,9 +676,9 @@ def _plant(sc: Scenario, model, params: dict, system_maker):
 
         s = sphere_constraint(sc, ("flat-tool-on-sphere",))
         cyl = next((i for i, c in enumerate(sc.get("constraints", ())) if c["kind"] == "flat-tool-on-cylinder"), None)
-        if "system.robot" not in sc or (s is None and cyl is None):
-            raise sc.fail("plant.kind", "= 'mujoco' needs system.robot and a flat-tool-on-sphere or "
-                                        "flat-tool-on-cylinder constraint")
+        if "system.robot" not in sc or (s is None and cyl is None) or (s is not None and cyl is not None):
+            raise sc.fail("plant.kind", "= 'mujoco' needs system.robot and one flat-tool-on-sphere or "
+                                        "flat-tool-on-cylinder constraint (the object MuJoCo models)")
         solref = tuple(sc.get("plant.solref", (0.01, 1.0)))
         if s is not None:
             i, center, radius = s
