@@ -419,3 +419,27 @@ def test_long_excursions_and_domain_errors():
         RigidBody(1.0, [1.0, 1.0, 1.0], constraints=[con]).with_data((np.zeros(3),))
     with pytest.raises(cm.ShapeError, match="seed"):
         SurfaceContact(SURFACES["sphere"], SURFACES["plane"], seed=np.zeros(7))
+
+
+def test_the_compiled_plant_follows_a_contact_far_from_its_seed():
+    """A ball (a sphere fingertip about its centre of mass, no gravity) slides twice around a
+    cylinder: the compiled plant starts each solve where its last one ended (its own copy of the
+    parameters), so the contact is followed through 4 pi from the seed with |H| <= 1e-9 m, the
+    trajectory equals the per-call path's (which warm-starts from the body's data), and a second
+    run repeats the first bitwise."""
+    obj, fin = SURFACES["cylinder"], SURFACES["sphere"]
+    seed = np.array([0.0, 0.0, 0.3, 0.0, 0.0])  # the ball touches the cylinder at u = 0
+    con = SurfaceContact(obj, fin, seed=seed)
+    body = RigidBody(0.2, [1e-3, 1e-3, 1e-3], gravity=0.0, constraints=[con])
+    R, p = ContactPair(obj, fin).finger_pose(seed)
+    w = 2 * np.pi  # rad/s about the cylinder's axis (z): a rigid rotation keeps the contact
+    q0 = np.concatenate((p, rot_to_quat(R)))
+    v0 = np.concatenate((R.T @ np.cross([0.0, 0.0, w], p), R.T @ np.array([0.0, 0.0, w])))
+    assert abs(con.rows(q0) @ v0).max() < 1e-12
+    runs = [cm.simulate(body, None, q0, v0, 2.0, control_period=2e-3, compiled=c) for c in (True, True, False)]
+    assert runs[0].info["compiled"] and not runs[2].info["compiled"]
+    assert np.array_equal(runs[0].q, runs[1].q)
+    turned = np.unwrap(np.arctan2(runs[0].q[:, 1], runs[0].q[:, 0]))
+    assert turned[-1] - turned[0] == pytest.approx(4 * np.pi, rel=1e-3)
+    assert runs[0].constraint_violation.max() <= 1e-9
+    assert np.abs(runs[0].q - runs[2].q).max() <= 1e-9

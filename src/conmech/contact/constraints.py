@@ -27,7 +27,7 @@ from ..errors import ShapeError
 from ..geometry.se3 import quat_to_rot
 from ..linalg import as_matrix, as_vector
 from .montana import ContactPair, ContactState, check_warm_start
-from .solve import MAXIT, RCOND, TOL, surface_body_gap, surface_body_rows
+from .solve import MAXIT, RCOND, TOL, surface_body_gap, surface_body_gap_warm, surface_body_rows, surface_body_rows_warm
 from .surfaces import ParametricSurface
 
 __all__ = ["FlatFingerOnSphere", "FingerRollingOnSphere", "SurfaceContact", "SurfaceRolling",
@@ -208,11 +208,14 @@ class SurfaceContact(BodyConstraint):
             return None
         return self.kind, self.rows_params()
 
-    def kernel_bindings(self) -> dict:
+    def kernel_bindings(self, warm: bool = False) -> dict:
         """The kernels the rigid body's compiled model binds for this kind: ``surface_rows`` and
-        ``surface_gap``, the contact rows and the gap of this surface pair."""
+        ``surface_gap``, the contact rows and the gap of this surface pair — with ``warm``, the forms
+        that keep each solution in the parameters as the next solve's start (the simulator's own
+        copy of them)."""
         geo = {"obj_geometry": self.pair.obj.geometry_kernel(), "finger_geometry": self.pair.finger.geometry_kernel()}
-        return {"surface_rows": surface_body_rows.specialize(**geo), "surface_gap": surface_body_gap.specialize(**geo)}
+        rows, gap = (surface_body_rows_warm, surface_body_gap_warm) if warm else (surface_body_rows, surface_body_gap)
+        return {"surface_rows": rows.specialize(**geo), "surface_gap": gap.specialize(**geo)}
 
     def relative_pose(self, q) -> tuple[np.ndarray, np.ndarray]:
         """The body's pose ``(R, p)`` in the object's frame for ``q = (p, quat)``."""

@@ -47,7 +47,7 @@ from ..linalg import lu_solve, svd_jacobi
 __all__ = ["contact_solve", "contact_state", "surface_chart_eval", "surface_body_rows", "surface_body_gap",
            "body_surface_chart", "NO_CONVERGENCE", "WRONG_SIDE", "SINGULAR", "NOT_FINITE", "OUT_OF_DOMAIN",
            "GAP_EXCEEDED",
-           "CHART_PARAMS", "ROWS_PARAMS", "TOL", "MAXIT", "RCOND"]
+           "CHART_PARAMS", "ROWS_PARAMS", "TOL", "MAXIT", "RCOND", "surface_body_rows_warm", "surface_body_gap_warm"]
 
 NO_CONVERGENCE, WRONG_SIDE, SINGULAR, NOT_FINITE = 1, 2, 3, 4
 #: A solution outside a surface's parametrization domain (e.g. past a sphere's pole).
@@ -366,14 +366,11 @@ def to_object(cp, R, p, Rr, pr):
             Rr[i, j] = s
 
 
-@kernel
-def surface_body_rows(R, p, V, rp, A, b):
-    """The contact's four rows ``A`` (4, 6) and biases ``b`` (4,) on the body twist ``V`` at the world
-    pose ``(R, p)``, and its gap (returned); ``rp`` as :data:`ROWS_PARAMS` (its start is not
-    changed). A failed solve returns NaN and NaN rows (the simulator reports them)."""
+@kernel(inline="always")
+def _body_rows_from(R, p, V, rp, alpha, A, b):
+    """:func:`surface_body_rows` from the start ``alpha`` (4,), which receives the solution."""
     Rr, pr = np.empty((3, 3)), np.empty(3)
     to_object(rp, R, p, Rr, pr)
-    alpha = rp[15:19].copy()
     eta, etad, gap = np.empty(5), np.empty(5), np.empty(1)
     st = contact_state(Rr, pr, V, alpha, rp[12], int(rp[13]), rp[14], eta, etad, A, b, gap)
     if st != 0:
@@ -386,17 +383,55 @@ def surface_body_rows(R, p, V, rp, A, b):
 
 
 @kernel
-def surface_body_gap(R, p, rp):
-    """The contact's gap ``H`` at the world pose ``(R, p)`` (the solve alone: no rows, rates or
-    conditioning check); ``rp`` as :data:`ROWS_PARAMS`. NaN when the solve fails."""
+def surface_body_rows(R, p, V, rp, A, b):
+    """The contact's four rows ``A`` (4, 6) and biases ``b`` (4,) on the body twist ``V`` at the world
+    pose ``(R, p)``, and its gap (returned); ``rp`` as :data:`ROWS_PARAMS` (its start is not
+    changed). A failed solve returns NaN and NaN rows (the simulator reports them)."""
+    return _body_rows_from(R, p, V, rp, rp[15:19].copy(), A, b)
+
+
+@kernel
+def surface_body_rows_warm(R, p, V, rp, A, b):
+    """:func:`surface_body_rows` that keeps a successful solve's ``alpha`` in ``rp[15:19]`` as the
+    next call's start — for the simulator, which runs on its own copy of the parameters (a run's
+    warm start; runs still repeat exactly)."""
+    alpha = rp[15:19].copy()
+    gap = _body_rows_from(R, p, V, rp, alpha, A, b)
+    if gap == gap:  # not NaN: the solve succeeded
+        for i in range(4):
+            rp[15 + i] = alpha[i]
+    return gap
+
+
+@kernel(inline="always")
+def _body_gap_from(R, p, rp, alpha):
+    """:func:`surface_body_gap` from the start ``alpha`` (4,), which receives the solution."""
     Rr, pr = np.empty((3, 3)), np.empty(3)
     to_object(rp, R, p, Rr, pr)
-    alpha = rp[15:19].copy()
     G, C, JC = np.empty((12, 3)), np.empty((4, 1)), np.empty((4, 4))
     st, _, _, _, _, _, _ = contact_solve(Rr, pr, alpha, rp[12], int(rp[13]), G, C, JC)
     if st != 0:
         return np.nan
     return _dot3(G[4], G[3]) - _dot3(G[0], G[3])
+
+
+@kernel
+def surface_body_gap(R, p, rp):
+    """The contact's gap ``H`` at the world pose ``(R, p)`` (the solve alone: no rows, rates or
+    conditioning check); ``rp`` as :data:`ROWS_PARAMS`. NaN when the solve fails."""
+    return _body_gap_from(R, p, rp, rp[15:19].copy())
+
+
+@kernel
+def surface_body_gap_warm(R, p, rp):
+    """:func:`surface_body_gap` that keeps a successful solve's ``alpha`` in ``rp[15:19]`` (as
+    :func:`surface_body_rows_warm`)."""
+    alpha = rp[15:19].copy()
+    gap = _body_gap_from(R, p, rp, alpha)
+    if gap == gap:
+        for i in range(4):
+            rp[15 + i] = alpha[i]
+    return gap
 
 
 @kernel

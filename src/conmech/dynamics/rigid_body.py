@@ -278,12 +278,17 @@ class RigidBody(ConstrainedSystem):
         # every constraint has a kernel form, of the rows its kind writes
         self._compiled = all(pk is not None and KIND_ROWS.get(int(pk[0])) == c.size
                              for pk, c in zip(packs, self.constraints))
-        # the kernels the packed kinds need (a surface pair's rows): one binding per name
+        # the kernels the packed kinds need (a surface pair's rows): one binding per name; the
+        # simulator's keep warm starts in its own copy of the parameters
         self._bindings: dict = {}
+        self._warm_bindings: dict = {}
         for c in self.constraints if self._compiled else ():
-            for name, k in (c.kernel_bindings() if hasattr(c, "kernel_bindings") else {}).items():
+            if not hasattr(c, "kernel_bindings"):
+                continue
+            for name, k in c.kernel_bindings().items():
                 if self._bindings.setdefault(name, k) is not k:
                     self._compiled = False  # two different surface pairs: the per-call path
+            self._warm_bindings.update(c.kernel_bindings(warm=True))
         head = np.concatenate(([self.mass, self.g], I.ravel(), [len(packs) if self._compiled else 0]))
         body = [np.concatenate(([kind, len(par)], np.asarray(par, float))) for kind, par in packs] \
             if self._compiled else []
@@ -299,9 +304,12 @@ class RigidBody(ConstrainedSystem):
         if not self._compiled:
             return None
         terms, residual = body_plant_terms, body_residual
-        if self._bindings:
-            terms, residual = terms.specialize(**self._bindings), residual.specialize(**self._bindings)
-        return PlantModel(terms, residual, self._p, rate=body_rate, retract=body_retract, normalize=body_normalize)
+        if not self._bindings:
+            return PlantModel(terms, residual, self._p, rate=body_rate, retract=body_retract, normalize=body_normalize)
+        b, w = self._bindings, self._warm_bindings
+        return PlantModel(terms.specialize(**b), residual.specialize(**b), self._p, rate=body_rate,
+                          retract=body_retract, normalize=body_normalize, warm_terms=terms.specialize(**w),
+                          warm_residual=residual.specialize(**w))
 
     @property
     def nq(self) -> int:

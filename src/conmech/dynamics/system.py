@@ -83,6 +83,11 @@ class PlantModel:
     time_slot : int
         The index of the time ``t`` in ``params`` for a rheonomic model (the simulator writes each
         stage's time there, in its own copy); -1: the model does not depend on time.
+    warm_terms, warm_residual : Kernel, optional
+        Forms of ``terms`` and ``residual`` that keep warm starts (an iterative solve's last
+        solution) in ``params``; the simulator runs them on its own copy of ``params``, so a run
+        starts each solve where the last ended and still repeats exactly. None: ``terms`` and
+        ``residual`` (which never write ``params``; controllers use those).
     """
 
     terms: Any
@@ -93,6 +98,8 @@ class PlantModel:
     normalize: Any = None
     velocity_bias: Any = None
     time_slot: int = -1
+    warm_terms: Any = None
+    warm_residual: Any = None
 
 
 class DataViews:

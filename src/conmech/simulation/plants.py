@@ -242,12 +242,14 @@ def _check_finite_state(t, q, v):
 # conmech's own systems
 # ---------------------------------------------------------------------------------------------
 def _compiled_entries(model: PlantModel):
-    """The two plant kernels specialized to a model's terms and residual kernels."""
+    """The two plant kernels specialized to a model's terms and residual kernels (their warm-start
+    forms when it has them: the plant runs on its own copy of the parameters)."""
     manifold = {"qrate": model.rate or vector_rate, "retract": model.retract or vector_retract,
                 "normalize": model.normalize or vector_normalize}
     afun = model.velocity_bias or no_velocity_bias
-    return (plant_sample.specialize(terms=model.terms, hfun=model.residual, afun=afun),
-            rk4_period.specialize(terms=model.terms, hfun=model.residual, afun=afun, **manifold))
+    terms, hfun = model.warm_terms or model.terms, model.warm_residual or model.residual  # (on the plant's copy)
+    return (plant_sample.specialize(terms=terms, hfun=hfun, afun=afun),
+            rk4_period.specialize(terms=terms, hfun=hfun, afun=afun, **manifold))
 
 
 _NO_GUARD = nullcontext()
