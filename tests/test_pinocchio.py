@@ -556,3 +556,52 @@ def test_point_on_surface_warm_start_lives_in_the_data():
     np.testing.assert_array_equal(b.constraints[0], [0.4, -0.7])
     assert abs(va.constraint_residual(q)[0] - vb.constraint_residual(q)[0]) < 1e-15
     assert np.array_equal(con.closest(p)[0], con.closest(p)[0])  # no warm start: no history
+
+
+def test_point_on_surface_in_the_compiled_tree():
+    """PointOnSurface on a torus in conmech's compiled tree (the surface's kernel bound into the
+    tree's): rows, biases and residual equal the per-call path's (the same kernel called from
+    Python) to round-off and match finite differences; the simulator runs it compiled, with the
+    closest point warm-started in its own copy of the parameters, and two runs repeat bitwise."""
+    import conmech as cm
+    from conmech._jit import tree
+    from conmech.backends.pinocchio import PointOnSurface
+    from conmech.contact.surfaces import torus
+
+    model = load_example_robot("ur5")
+    q = np.array([0.3, -1.2, 1.5, -0.4, 1.1, 0.2])
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    p = data.oMf[model.getFrameId("tool0")].translation.copy()
+    surf = torus(0.3, 0.1)
+    Rs = pin.rpy.rpyToMatrix(0.1, -0.2, 0.3)
+    con = PointOnSurface("tool0", surf, (0.4, -0.7), position=p - Rs @ surf.point(np.array([0.4, -0.7])),
+                         rotation=Rs)
+    compiled, per_call = PinocchioSystem(model, [con]), PinocchioSystem(model, [con], compiled=False)
+    packed = compiled.tree_parameters()
+    assert packed is not None and compiled.plant_model().warm_terms is not None
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        qs, v, a = q + 0.02 * rng.standard_normal(6), rng.standard_normal(6), rng.standard_normal(6)
+        t = per_call.terms(qs, v)
+        M, h, A, b, H = np.empty((6, 6)), np.empty(6), np.empty((1, 6)), np.empty(1), np.empty(1)
+        compiled.tree_kernel(tree.tree_terms)(qs, v, packed, M, h, A, b)
+        compiled.tree_kernel(tree.tree_residual)(qs, packed, H)
+        assert np.abs(A - t.A).max() < 1e-12 and np.abs(b - t.b).max() < 1e-10
+        assert abs(H[0] - per_call.constraint_residual(qs)[0]) < 1e-14
+        eps = 1e-6
+        Hd = (per_call.constraint_residual(qs + eps * v) - per_call.constraint_residual(qs - eps * v)) / (2 * eps)
+        assert abs(Hd[0] - (t.A @ v)[0]) < 1e-8
+
+        def rate(s, qs=qs, v=v, a=a):
+            return per_call.terms(qs + s * v + 0.5 * s * s * a, v + s * a).A @ (v + s * a)
+
+        assert abs((rate(eps) - rate(-eps))[0] / (2 * eps) - (t.A @ a + t.b)[0]) < 1e-6 * max(1.0, abs(t.b[0]))
+    # on the surface and moving along it: the compiled plant keeps it there
+    chart_q = q.copy()
+    v0 = np.zeros(6)
+    runs = [cm.simulate(compiled, None, chart_q, v0, 0.3, control_period=1e-3) for _ in range(2)]
+    assert runs[0].info["compiled"] and np.array_equal(runs[0].q, runs[1].q)
+    assert runs[0].constraint_violation.max() < 1e-10
+    slow = cm.simulate(per_call, None, chart_q, v0, 0.3, control_period=1e-3)
+    assert np.abs(runs[0].q - slow.q).max() < 1e-9

@@ -13,10 +13,12 @@ The model is packed into one float vector ``p`` (:func:`conmech.backends.pinocch
 - body ``i`` at ``8 + 32 i``: parent (-1 = universe), type (0 revolute, 1 prismatic),
   axis (3), placement rotation (9, row-major) and translation (3), mass, com (3),
   rotational inertia about the com (9);
-- constraint ``c`` at ``8 + 32 nb + 28 c``: kind (1 point fixed, 2 flat tool on a sphere,
+- constraint ``c`` at ``8 + 32 nb + 32 c``: kind (1 point fixed, 2 flat tool on a sphere,
   3 planar contact, 4 loop closure, 5 axis alignment, 6 weld loop closure, 7 flat tool on a
-  cylinder), frame's parent body, frame placement (9 + 3), parameters
+  cylinder, 8 point on a surface), frame's parent body, frame placement (9 + 3), parameters
   (target (3) | centre (3), radius | normal (3), offset | the cylinder (:data:`CYLINDER`) | the
+  surface's placement and its solve's settings (:data:`conmech.contact.solve.POINT_PARAMS`; the
+  surface's kernel is bound to the placeholder :func:`point_surface`) | the
   second point's body and its position in that body (1 + 3): a loop closure's two points are frame origins, the anchors
   folded into the placements, and its rows are world-aligned, first point minus second | the
   second body (-1: the world), its axis in that body (3) and the first frame's two axis normals
@@ -38,11 +40,11 @@ from ..compile import kernel
 from ..dynamics.constrained import constrained_accel
 from ..linalg import workspace as constraint_workspace
 
-BODY, CONS, HEAD = 32, 28, 8
+BODY, CONS, HEAD = 32, 32, 8
 POINT_FIXED, FLAT_TOOL_ON_SPHERE, PLANAR_CONTACT, LOOP_CONNECT, AXIS_ALIGNMENT, LOOP_WELD = 1, 2, 3, 4, 5, 6
-FLAT_TOOL_ON_CYLINDER = 7
+FLAT_TOOL_ON_CYLINDER, POINT_ON_SURFACE = 7, 8
 SIZES = {POINT_FIXED: 3, FLAT_TOOL_ON_SPHERE: 1, PLANAR_CONTACT: 3, LOOP_CONNECT: 3, AXIS_ALIGNMENT: 2, LOOP_WELD: 6,
-         FLAT_TOOL_ON_CYLINDER: 2}
+         FLAT_TOOL_ON_CYLINDER: 2, POINT_ON_SURFACE: 1}
 #: Floats of a cylinder in :func:`cylinder_tool_terms`: a point on the axis (3), the unit axis (3),
 #: the unit direction theta = 0 is measured from (3, normal to the axis) and the radius.
 CYLINDER = 10
@@ -579,6 +581,16 @@ def constraint_rows(v, p, W, A, b):
             cylinder_tool_rows(Rf, tf, J, vf, af, p[off + 14:off + 14 + CYLINDER], 0, 2, A[row:row + 2],
                                b[row:row + 2], np.empty(6))
             row += 2
+        elif kind == POINT_ON_SURFACE:  # A = n^T (R J_lin); NaN when the closest point fails (reported)
+            res = np.empty(5)
+            ok = _point_on_surface(Rf, tf, vf, af, p[off + 14:off + CONS], res) == 0
+            for j in range(nb):
+                acc = Rf[0, 0] * J[0, j] * res[1] + Rf[1, 0] * J[0, j] * res[2] + Rf[2, 0] * J[0, j] * res[3]
+                acc += Rf[0, 1] * J[1, j] * res[1] + Rf[1, 1] * J[1, j] * res[2] + Rf[2, 1] * J[1, j] * res[3]
+                acc += Rf[0, 2] * J[2, j] * res[1] + Rf[1, 2] * J[2, j] * res[2] + Rf[2, 2] * J[2, j] * res[3]
+                A[row, j] = acc if ok else np.nan
+            b[row] = res[4] if ok else np.nan
+            row += 1
         else:
             flat_tool_rows(Rf, tf, J, af, v, np.zeros(3), p[off + 14:off + 17], p[off + 17], A[row:row + 1],
                            b[row:row + 1])
@@ -634,6 +646,10 @@ def tree_residual(q, p, H):
         elif kind == PLANAR_CONTACT:
             planar_contact_residual(Rf, tf, p[off + 14:off + 17], p[off + 17], H[row:row + 3])
             row += 3
+        elif kind == POINT_ON_SURFACE:
+            res, z = np.empty(5), np.zeros(6)
+            H[row] = res[0] if _point_on_surface(Rf, tf, z, z, p[off + 14:off + CONS], res) == 0 else np.nan
+            row += 1
         elif kind == FLAT_TOOL_ON_CYLINDER:
             vals = np.empty(6)
             cylinder_tool_values(Rf, tf, p[off + 14:off + 14 + CYLINDER], vals)
@@ -741,6 +757,25 @@ def planar_contact_rows(R, J, a, v, normal, A, b):
     b[0] = nb0 * a[0] + nb1 * a[1] + nb2 * a[2] + d0 * V0 + d1 * V1 + d2 * V2
     b[1] = -nb2 * a[4] + nb1 * a[5] - d2 * V4 + d1 * V5
     b[2] = nb2 * a[3] - nb0 * a[5] + d2 * V3 - d0 * V5
+
+
+@kernel
+def point_surface(p, pd, pa, sp, out):
+    """Placeholder: a point held on a surface, ``conmech.contact.solve.point_surface_row`` of the
+    system's surface (``specialize(point_surface=...)``: a point-on-surface constraint's model)."""
+    raise NotImplementedError("bind with specialize(point_surface=...)")
+
+
+@kernel(inline="always")
+def _point_on_surface(Rf, tf, vf, af, sp, out):
+    """:func:`point_surface` at a frame origin from its world pose and LOCAL velocity and spatial
+    acceleration (the world velocity ``R v_l`` and classical acceleration ``R (a_l + w x v_l)``)."""
+    c, vw, cw = np.empty(3), np.empty(3), np.empty(3)
+    classical_accel(vf, af, c)
+    for r in range(3):
+        vw[r] = Rf[r, 0] * vf[0] + Rf[r, 1] * vf[1] + Rf[r, 2] * vf[2]
+        cw[r] = Rf[r, 0] * c[0] + Rf[r, 1] * c[1] + Rf[r, 2] * c[2]
+    return point_surface(tf, vw, cw, sp, out)
 
 
 @kernel(inline="always")

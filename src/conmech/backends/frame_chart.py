@@ -363,7 +363,7 @@ class FrameTaskChart(DataViews, Chart):
             rows[_ROW * i:_ROW * i + 2] = (2.0, idx)
             rows[_ROW * i + 2:_ROW * i + 16] = self.system.frame_block(con.frame)
             rows[_ROW * i + 16:_ROW * (i + 1)] = con.cylinder
-        return frame_task_model_and_chart, np.concatenate(([self.cond_max], rows))
+        return self.system.tree_kernel(frame_task_model_and_chart), np.concatenate(([self.cond_max], rows))
 
     def jacobian(self, phi) -> np.ndarray:
         return self._maps(self.psi(phi), self._zero)[2]

@@ -25,7 +25,9 @@ hold to Pinocchio's results at ~1e-15; :meth:`PinocchioSystem.terms` and
   tangential velocity).
 
 - :class:`PointOnSurface` (1-D): the origin stays on any conmech ``ParametricSurface``
-  (signed distance from the closest point; the curvature form enters the bias).
+  (signed distance from the closest point; the curvature form enters the bias) — one kernel
+  (:func:`conmech.contact.solve.point_surface_row`), also in the compiled tree.
+- :class:`FlatToolOnCylinder` (2-D): a flat tool along a generator of a cylinder (a line contact).
 - :class:`FlatToolOnSphere` (1-D): Example 3's flat tool tangent to a sphere;
   :class:`PlanarContact` (3-D), :class:`ToolAxisAlongNormal` (2-D).
 
@@ -671,8 +673,51 @@ class PointOnSurface(_FrameConstraint):
         """The warm start of the closest-point solve: ``alpha`` (2,), updated by every solve."""
         return self.alpha0.copy()
 
+    def point_params(self) -> np.ndarray:
+        """The :data:`conmech.contact.solve.POINT_PARAMS` floats of the compiled row: the surface's
+        placement, the start ``alpha0``, the solve's tolerance and iterations, ``max_distance``."""
+        return np.concatenate((self.R.ravel(), self.p0, self.alpha0, [1e-14, 60.0, self.max_distance]))
+
+    def kernel_bindings(self, warm: bool = False) -> dict:
+        """``point_surface`` of the compiled tree: this surface's
+        :func:`~conmech.contact.solve.point_surface_row` (with ``warm``, the form that keeps its
+        solution in the parameters: the simulator's own copy)."""
+        from ..contact.solve import point_surface_row, point_surface_row_warm
+
+        k = point_surface_row_warm if warm else point_surface_row
+        return {"point_surface": k.specialize(obj_geometry=self.surface.geometry_kernel())}
+
+    def _solve(self, p, pd, pa, warm):
+        """The compiled row at a world point (its velocity, classical acceleration): ``(out (5,),
+        alpha (2,))``; ``warm`` (2,) starts it and receives the solution."""
+        from ..contact.solve import GAP_EXCEEDED, NO_CONVERGENCE, OUT_OF_DOMAIN
+        from ..errors import ChartDomainError
+
+        sp = self.point_params()
+        if warm is not None:
+            sp[12:14] = warm
+        out = np.empty(5)
+        st = self.kernel_bindings(warm=True)["point_surface"](np.ascontiguousarray(p, dtype=float),
+                                                              np.ascontiguousarray(pd, dtype=float),
+                                                              np.ascontiguousarray(pa, dtype=float), sp, out)
+        S = self.surface
+        if st == GAP_EXCEEDED:
+            raise ChartDomainError(f"the point is beyond max_distance = {self.max_distance} m from {S.name} (the "
+                                   f"closest-point map is not trusted there)")
+        if st == OUT_OF_DOMAIN:
+            raise ChartDomainError(f"the closest point on {S.name} is outside its parametrization's domain "
+                                   f"(alpha = {sp[12:14]}); start alpha0 on the side the point is on")
+        if st != 0:
+            raise ChartDomainError(f"closest point on {S.name} did not converge for p = {p} "
+                                   f"({'no convergence' if st == NO_CONVERGENCE else 'not finite'}); the point is "
+                                   f"too far from the surface or alpha0 is a poor guess")
+        if warm is not None:
+            warm[:] = sp[12:14]
+        return out, sp[12:14].copy()
+
     def closest(self, p, warm=None) -> tuple[np.ndarray, np.ndarray, float]:
-        """(alpha*, Gauss frame [x y z] in the world, signed distance) for a world point p.
+        """(alpha*, Gauss frame [x y z] in the world, signed distance) for a world point p — the
+        compiled row's Gauss–Newton solve (:func:`conmech.contact.solve.point_surface_row`).
 
         Parameters
         ----------
@@ -682,44 +727,19 @@ class PointOnSurface(_FrameConstraint):
             Warm start (from :meth:`create_data`), overwritten with the solution; without it the
             solve starts at ``alpha0``.
         """
-        from ..errors import ChartDomainError
-
-        x = self.R.T @ (np.asarray(p, float) - self.p0)  # the point in the surface's frame
-        a = (self.alpha0 if warm is None else warm).copy()
-        S = self.surface
-        for _ in range(60):
-            c, F, m = S.point(a), S.frame(a), np.diag(S.metric(a))
-            r = x - c
-            step = np.array([r @ F[:, 0] / m[0], r @ F[:, 1] / m[1]])  # (J^T J)^-1 J^T r, J = [m0 x, m1 y]
-            a = a + step
-            if np.max(np.abs(step * m)) < 1e-14 * (1.0 + np.abs(x).max()):
-                break
-        else:
-            raise ChartDomainError(f"closest point on {S.name} did not converge for p = {p}; the point is too far "
-                                   f"from the surface or alpha0 is a poor guess")
-        F = S.frame(a)
-        d = float((x - S.point(a)) @ F[:, 2])
-        if not abs(d) <= self.max_distance:
-            raise ChartDomainError(f"the point is {d:.4g} m from {S.name}, beyond max_distance = "
-                                   f"{self.max_distance} m (the closest-point map is not trusted there)")
-        if warm is not None:
-            warm[:] = a
-        return a, self.R @ F, d
+        out, a = self._solve(p, np.zeros(3), np.zeros(3), warm)
+        return a, self.R @ self.surface.frame(a), float(out[0])
 
     def rows_bias(self, model, data, v, cdata=None):
-        a, F, d = self.closest(data.oMf[self.fid].translation, cdata)
-        n = F[:, 2]
-        J = pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
-        acc = pin.getFrameClassicalAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear
-        pdot = J @ v
-        t = F[:, :2].T @ pdot
-        K = self.surface.curvature(a)
-        K = 0.5 * (K + K.T)
-        Hd = np.linalg.solve((np.eye(2) + d * K).T, K.T).T  # K (I + d K)^-1
-        return (n @ J)[None, :], np.array([n @ np.array(acc) + t @ Hd @ t])
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        J = pin.getFrameJacobian(model, data, self.fid, lwa)[:3]
+        acc = pin.getFrameClassicalAcceleration(model, data, self.fid, lwa).linear
+        out, _ = self._solve(data.oMf[self.fid].translation, J @ np.asarray(v, dtype=float), acc, cdata)
+        return (out[1:4] @ J)[None, :], out[4:5].copy()
 
     def residual(self, model, data, cdata=None):
-        return np.array([self.closest(data.oMf[self.fid].translation, cdata)[2]])
+        out, _ = self._solve(data.oMf[self.fid].translation, np.zeros(3), np.zeros(3), cdata)
+        return out[:1].copy()
 
 
 class SurfaceOnSurface(_FrameConstraint):
@@ -797,7 +817,8 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
     """The model and its constraints as the float vector of :mod:`conmech._jit.tree`, or None
     when something is not supported there (joints other than 1-DOF revolute/prismatic, or
     constraints other than :class:`PointFixed`, :class:`FlatToolOnSphere`, :class:`PlanarContact`,
-    :class:`FlatToolOnCylinder`,
+    :class:`FlatToolOnCylinder`, :class:`PointOnSurface` (one surface per model: its kernel is bound
+    into the tree's, :meth:`PinocchioSystem.tree_kernel`),
     :class:`LoopConnect` and :class:`LoopWeld` between two moving bodies and :class:`AxisAlignment` of a
     moving frame)."""
 
@@ -807,12 +828,14 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
         kind = {PointFixed: tree.POINT_FIXED, FlatToolOnSphere: tree.FLAT_TOOL_ON_SPHERE,
                 PlanarContact: tree.PLANAR_CONTACT, LoopConnect: tree.LOOP_CONNECT,
                 AxisAlignment: tree.AXIS_ALIGNMENT, LoopWeld: tree.LOOP_WELD,
-                FlatToolOnCylinder: tree.FLAT_TOOL_ON_CYLINDER}.get(type(c))
+                FlatToolOnCylinder: tree.FLAT_TOOL_ON_CYLINDER, PointOnSurface: tree.POINT_ON_SURFACE}.get(type(c))
         if kind is None or (kind in (tree.LOOP_CONNECT, tree.LOOP_WELD)
                             and 0 in (model.frames[c.fid].parentJoint, model.frames[c.fid_b].parentJoint)) \
                 or (kind == tree.AXIS_ALIGNMENT and model.frames[c.fid].parentJoint == 0):
             return None  # (a point held to the world is a PointFixed)
         cons.append((kind, c))
+    if len({id(c.surface) for kind, c in cons if kind == tree.POINT_ON_SURFACE}) > 1:
+        return None  # one surface's kernel per model (two surfaces run per call)
     p = np.zeros(tree.HEAD + tree.BODY * nb + tree.CONS * len(cons))
     p[0] = nb
     p[1:4] = model.gravity.linear
@@ -867,6 +890,9 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
             p[o + 17] = c.d
         elif kind == tree.FLAT_TOOL_ON_CYLINDER:
             p[o + 14:o + 14 + tree.CYLINDER] = c.cylinder
+        elif kind == tree.POINT_ON_SURFACE:
+            sp = c.point_params()
+            p[o + 14:o + 14 + sp.size] = sp
         else:
             p[o + 14:o + 17] = c.center
             p[o + 17] = c.radius
@@ -1104,7 +1130,7 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
             raise ShapeError(f"q and v must have shape ({self.n},), got {q.shape} and {v.shape}")
         n, k = self.n, self.k
         M, h, A, b = np.empty((n, n)), np.empty(n), np.empty((k, n)), np.empty(k)
-        tree_terms(q, v, packed, M, h, A, b)
+        self.tree_kernel(tree_terms)(q, v, packed, M, h, A, b)
         return DynamicsTerms(M, h, A, b)
 
     def pinocchio_dynamics_terms(self, q, v) -> DynamicsTerms:
@@ -1139,7 +1165,7 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         packed = self.tree_parameters()
         if packed is not None:
             qdd, lam = np.empty(n), np.empty(k)
-            if tree_constrained_dynamics(q, v, tau, packed, self._rcond, qdd, lam) == OK:
+            if self.tree_kernel(tree_constrained_dynamics)(q, v, tau, packed, self._rcond, qdd, lam) == OK:
                 return ConstrainedDynamics(qdd=qdd, lam=lam, constraint_force=None, rank=k)
         from ..dynamics.system import system_dynamics
 
@@ -1161,7 +1187,30 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         packed = self.tree_parameters()
         if packed is None:
             return None
-        return PlantModel(tree_plant_terms, tree_residual, packed)
+        if not self._tree_bindings(False):
+            return PlantModel(tree_plant_terms, tree_residual, packed)
+        return PlantModel(self.tree_kernel(tree_plant_terms), self.tree_kernel(tree_residual), packed,
+                          warm_terms=self.tree_kernel(tree_plant_terms, warm=True),
+                          warm_residual=self.tree_kernel(tree_residual, warm=True))
+
+    def _tree_bindings(self, warm: bool) -> dict:
+        key = "_bindings_warm" if warm else "_bindings"
+        if key not in self.__dict__:
+            out: dict = {}
+            for c in self.constraints:
+                if isinstance(c, PointOnSurface):
+                    out.update(c.kernel_bindings(warm=warm))
+            self.__dict__[key] = out
+        return self.__dict__[key]
+
+    def tree_kernel(self, kernel, *, warm: bool = False):
+        """A kernel of :mod:`conmech._jit.tree` that evaluates this system's constraints (e.g.
+        ``tree_terms``, or a chart's kernel built on them), specialized to the kernels they need —
+        a :class:`PointOnSurface`'s surface bound to ``point_surface``; ``kernel`` itself when none.
+        With ``warm``, the forms that keep warm starts in the parameters (for a copy of them: the
+        simulator's)."""
+        b = self._tree_bindings(warm)
+        return kernel.specialize(**b) if b else kernel
 
     def mass_matrix(self, q):
         return self._update(q, self._zero)[2].pin.M.copy()

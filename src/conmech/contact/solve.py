@@ -47,7 +47,8 @@ from ..linalg import lu_solve, svd_jacobi
 __all__ = ["contact_solve", "contact_state", "surface_chart_eval", "surface_body_rows", "surface_body_gap",
            "body_surface_chart", "NO_CONVERGENCE", "WRONG_SIDE", "SINGULAR", "NOT_FINITE", "OUT_OF_DOMAIN",
            "GAP_EXCEEDED",
-           "CHART_PARAMS", "ROWS_PARAMS", "TOL", "MAXIT", "RCOND", "surface_body_rows_warm", "surface_body_gap_warm"]
+           "CHART_PARAMS", "ROWS_PARAMS", "TOL", "MAXIT", "RCOND", "surface_body_rows_warm", "surface_body_gap_warm",
+           "POINT_PARAMS", "point_surface_row", "point_surface_row_warm"]
 
 NO_CONVERGENCE, WRONG_SIDE, SINGULAR, NOT_FINITE = 1, 2, 3, 4
 #: A solution outside a surface's parametrization domain (e.g. past a sphere's pole).
@@ -441,3 +442,95 @@ def body_surface_chart(q, v, cp, phi, phidot, J, jd):
     R = np.empty((3, 3))
     quat_rot_into(q[3:7], R)
     return surface_chart_eval(R, q[0:3], v, cp, phi, phidot, J, jd)
+
+
+#: Layout of :func:`point_surface_row`'s parameters: the surface frame's rotation (9, row-major) and
+#: origin (3), the closest point's start ``alpha`` (2), the Gauss–Newton tolerance and iterations,
+#: the largest accepted ``|H|`` [m].
+POINT_PARAMS = 17
+
+
+@kernel(inline="always")
+def _point_row_from(p, pd, pa, sp, alpha, out):
+    """:func:`point_surface_row` from the start ``alpha`` (2,), which receives the closest point."""
+    x, xd = np.empty(3), np.empty(3)
+    for i in range(3):  # the point and its velocity in the surface's frame
+        s = 0.0
+        sd = 0.0
+        for k in range(3):
+            s += sp[3 * k + i] * (p[k] - sp[9 + k])
+            sd += sp[3 * k + i] * pd[k]
+        x[i] = s
+        xd[i] = sd
+    c, F, m, K, T = np.empty(3), np.empty((3, 3)), np.empty(2), np.empty((2, 2)), np.empty(2)
+    scale = 1.0 + max(abs(x[0]), abs(x[1]), abs(x[2]))
+    status = NO_CONVERGENCE
+    for _ in range(int(sp[15])):  # Gauss-Newton on |x - c(alpha)|^2: (J^T J)^-1 J^T r, J = [m0 x, m1 y]
+        obj_geometry(alpha, c, F, m, K, T)
+        s0 = s1 = 0.0
+        for i in range(3):
+            s0 += (x[i] - c[i]) * F[i, 0]
+            s1 += (x[i] - c[i]) * F[i, 1]
+        d0, d1 = s0 / m[0], s1 / m[1]
+        if not (math.isfinite(d0) and math.isfinite(d1)):
+            return NOT_FINITE
+        alpha[0] += d0
+        alpha[1] += d1
+        if max(abs(d0 * m[0]), abs(d1 * m[1])) < sp[14] * scale:
+            status = 0
+            break
+    if status != 0:
+        return status
+    if not obj_geometry(alpha, c, F, m, K, T) > 0.0:
+        return OUT_OF_DOMAIN
+    H = 0.0
+    t0 = t1 = 0.0
+    for i in range(3):
+        H += (x[i] - c[i]) * F[i, 2]
+        t0 += F[i, 0] * xd[i]
+        t1 += F[i, 1] * xd[i]
+    if not abs(H) <= sp[16]:
+        return GAP_EXCEEDED
+    k00, k11, k01 = K[0, 0], K[1, 1], 0.5 * (K[0, 1] + K[1, 0])
+    a00, a11, a01 = 1.0 + H * k00, 1.0 + H * k11, H * k01  # (I + H K) y = t
+    det = a00 * a11 - a01 * a01
+    y0 = (a11 * t0 - a01 * t1) / det
+    y1 = (a00 * t1 - a01 * t0) / det
+    quad = t0 * (k00 * y0 + k01 * y1) + t1 * (k01 * y0 + k11 * y1)
+    out[0] = H
+    acc = 0.0
+    for i in range(3):  # the world normal R_s z
+        n = sp[3 * i] * F[0, 2] + sp[3 * i + 1] * F[1, 2] + sp[3 * i + 2] * F[2, 2]
+        out[1 + i] = n
+        acc += n * pa[i]
+    out[4] = acc + quad
+    return 0
+
+
+@kernel
+def point_surface_row(p, pd, pa, sp, out):
+    """A point held on a surface (:class:`conmech.backends.pinocchio.PointOnSurface`): from its world
+    position ``p``, velocity ``pd`` and classical acceleration ``pa`` at zero joint acceleration
+    (3,) each, and ``sp`` (:data:`POINT_PARAMS`: the surface's placement, the closest point's start,
+    tolerance, iterations, the largest accepted distance), ``out`` (5,) receives::
+
+        H = n . (x - c(alpha*)),  n (world, 3),  b = n . a_p + t^T K (I + H K)^-1 t
+
+    the signed distance along the normal at the closest point ``alpha*`` (Gauss–Newton from the
+    start), the normal, and the bias of the row ``A = n^T J_p`` (``t = (x . pdot, y . pdot)``, ``K``
+    the curvature form at ``alpha*``). Returns 0, or the module's status (no convergence, not finite,
+    outside the domain, or :data:`GAP_EXCEEDED` beyond the largest distance). The start is not
+    changed."""
+    return _point_row_from(p, pd, pa, sp, sp[12:14].copy(), out)
+
+
+@kernel
+def point_surface_row_warm(p, pd, pa, sp, out):
+    """:func:`point_surface_row` that keeps a successful solve's ``alpha`` in ``sp[12:14]`` as the next
+    call's start (the simulator's own copy of the parameters)."""
+    alpha = sp[12:14].copy()
+    st = _point_row_from(p, pd, pa, sp, alpha, out)
+    if st == 0:
+        sp[12] = alpha[0]
+        sp[13] = alpha[1]
+    return st
