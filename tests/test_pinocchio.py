@@ -597,11 +597,30 @@ def test_point_on_surface_in_the_compiled_tree():
             return per_call.terms(qs + s * v + 0.5 * s * s * a, v + s * a).A @ (v + s * a)
 
         assert abs((rate(eps) - rate(-eps))[0] / (2 * eps) - (t.A @ a + t.b)[0]) < 1e-6 * max(1.0, abs(t.b[0]))
-    # on the surface and moving along it: the compiled plant keeps it there
-    chart_q = q.copy()
+    # far from alpha0: the tool point held on a sphere while joint 1 turns (no gravity) goes 2.6 rad
+    # round a circle of latitude, where a solve started at alpha0 fails (beyond ~1.6 rad); the
+    # compiled plant (its own copy of the parameters), the per-stage path on the compiled system (the
+    # data's copy) and the per-call system (the data's warm start) all follow it, and the system's
+    # own parameters are not written
+    from conmech.contact.surfaces import sphere
+
+    zero_g = model.copy()
+    zero_g.gravity.linear[:] = 0.0
+    rho = float(np.hypot(p[0], p[1])) / np.cos(1.0)
+    ball = PointOnSurface("tool0", sphere(rho), (1.0, float(np.arctan2(-p[1], p[0]))),
+                          position=(0.0, 0.0, p[2] - rho * np.sin(1.0)))
+    fast, slow = PinocchioSystem(zero_g, [ball]), PinocchioSystem(zero_g, [ball], compiled=False)
+    before = fast.tree_parameters().copy()
     v0 = np.zeros(6)
-    runs = [cm.simulate(compiled, None, chart_q, v0, 0.3, control_period=1e-3) for _ in range(2)]
-    assert runs[0].info["compiled"] and np.array_equal(runs[0].q, runs[1].q)
-    assert runs[0].constraint_violation.max() < 1e-10
-    slow = cm.simulate(per_call, None, chart_q, v0, 0.3, control_period=1e-3)
-    assert np.abs(runs[0].q - slow.q).max() < 1e-9
+    v0[0] = 2 * np.pi
+    runs = [cm.simulate(fast, None, q, v0, 0.6, control_period=1e-3) for _ in range(2)]
+    runs += [cm.simulate(fast, None, q, v0, 0.6, control_period=1e-3, compiled=False),
+             cm.simulate(slow, None, q, v0, 0.6, control_period=1e-3)]
+    assert runs[0].info["compiled"] and not runs[2].info["compiled"] and np.array_equal(runs[0].q, runs[1].q)
+    assert runs[0].q[-1, 0] - q[0] > 2.5
+    for r in runs[1:]:
+        assert np.abs(r.q - runs[0].q).max() < 1e-9 and r.constraint_violation.max() < 1e-12
+    assert np.array_equal(fast.tree_parameters(), before)
+    fresh = fast.with_data(fast.create_data())  # a data object that did not follow the path: says why
+    with pytest.raises(cm.ChartDomainError, match="domain|converge"):
+        fresh.dynamics_terms(runs[0].q[-1], runs[0].v[-1])

@@ -225,7 +225,8 @@ class ArmContactChart(DataViews, Chart):
         _, frame = self._tree
         ccp = self.contact.kernel_params()
         cp = np.concatenate(([self.cond_max, ccp.size], ccp, frame))
-        return arm_tree_model_and_chart.specialize(chart_eval=self.contact.eval_kernel()), cp
+        kern = self.system.tree_kernel(arm_tree_model_and_chart)  # (the system's constraint kernels bound)
+        return kern.specialize(chart_eval=self.contact.eval_kernel()), cp
 
     def _frame_terms(self, q, v):
         """(R, p, J_local, a_spatial) of the tool frame at (q, v), from Pinocchio (the system's

@@ -702,11 +702,11 @@ class PointOnSurface(_FrameConstraint):
                                                               np.ascontiguousarray(pa, dtype=float), sp, out)
         S = self.surface
         if st == GAP_EXCEEDED:
-            raise ChartDomainError(f"the point is beyond max_distance = {self.max_distance} m from {S.name} (the "
-                                   f"closest-point map is not trusted there)")
+            raise ChartDomainError(f"the point is {out[0]:.4g} m from {S.name}, beyond max_distance = "
+                                   f"{self.max_distance} m (the closest-point map is not trusted there)")
         if st == OUT_OF_DOMAIN:
-            raise ChartDomainError(f"the closest point on {S.name} is outside its parametrization's domain "
-                                   f"(alpha = {sp[12:14]}); start alpha0 on the side the point is on")
+            raise ChartDomainError(f"the closest point on {S.name} (solved from alpha = {sp[12:14]}) is outside its "
+                                   f"parametrization's domain; start alpha0 on the side the point is on")
         if st != 0:
             raise ChartDomainError(f"closest point on {S.name} did not converge for p = {p} "
                                    f"({'no convergence' if st == NO_CONVERGENCE else 'not finite'}); the point is "
@@ -914,9 +914,13 @@ class PinocchioData:
         :meth:`PinocchioSystem.frame_placements` alone, ``key`` is None).
     constraints : tuple
         Each constraint's own slot (its warm starts; None for most).
+    packed : ndarray or None
+        This data's own copy of the compiled tree's parameters, for a system whose compiled
+        constraints keep warm starts there (a :class:`PointOnSurface`'s closest point); None until
+        first used, or for other systems.
     """
 
-    __slots__ = ("model", "owner", "pin", "key", "placed", "constraints")
+    __slots__ = ("model", "owner", "pin", "key", "placed", "constraints", "packed")
 
     def __init__(self, model, constraints):
         self.model = model
@@ -925,6 +929,7 @@ class PinocchioData:
         self.key = None
         self.placed = None
         self.constraints = tuple(c.create_data() for c in constraints)
+        self.packed = None
 
 
 class PinocchioSystem(DataViews, ConstrainedSystem):
@@ -1130,8 +1135,21 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
             raise ShapeError(f"q and v must have shape ({self.n},), got {q.shape} and {v.shape}")
         n, k = self.n, self.k
         M, h, A, b = np.empty((n, n)), np.empty(n), np.empty((k, n)), np.empty(k)
-        self.tree_kernel(tree_terms)(q, v, packed, M, h, A, b)
+        self.tree_kernel(tree_terms, warm=True)(q, v, self._warm_packed(packed), M, h, A, b)
+        if self._tree_bindings(True) and not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))):
+            return self.pinocchio_dynamics_terms(q, v)  # a failed closest point: the per-call path says why
         return DynamicsTerms(M, h, A, b)
+
+    def _warm_packed(self, packed):
+        """The packed parameters a compiled evaluation runs on: the data's own copy when the
+        constraints keep warm starts in them (each view starts where its last solve ended), else
+        the system's."""
+        if not self._tree_bindings(True):
+            return packed
+        ws = self._ws()
+        if ws.packed is None:
+            ws.packed = packed.copy()
+        return ws.packed
 
     def pinocchio_dynamics_terms(self, q, v) -> DynamicsTerms:
         """``(M, C + N, A, b)`` from Pinocchio (one ``computeAllTerms``; no separate gravity call)."""
@@ -1165,7 +1183,8 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         packed = self.tree_parameters()
         if packed is not None:
             qdd, lam = np.empty(n), np.empty(k)
-            if self.tree_kernel(tree_constrained_dynamics)(q, v, tau, packed, self._rcond, qdd, lam) == OK:
+            if self.tree_kernel(tree_constrained_dynamics, warm=True)(q, v, tau, self._warm_packed(packed), self._rcond,
+                                                                      qdd, lam) == OK:
                 return ConstrainedDynamics(qdd=qdd, lam=lam, constraint_force=None, rank=k)
         from ..dynamics.system import system_dynamics
 

@@ -490,6 +490,7 @@ def _point_row_from(p, pd, pa, sp, alpha, out):
         t0 += F[i, 0] * xd[i]
         t1 += F[i, 1] * xd[i]
     if not abs(H) <= sp[16]:
+        out[0] = H
         return GAP_EXCEEDED
     k00, k11, k01 = K[0, 0], K[1, 1], 0.5 * (K[0, 1] + K[1, 0])
     a00, a11, a01 = 1.0 + H * k00, 1.0 + H * k11, H * k01  # (I + H K) y = t
@@ -519,8 +520,8 @@ def point_surface_row(p, pd, pa, sp, out):
     the signed distance along the normal at the closest point ``alpha*`` (Gauss–Newton from the
     start), the normal, and the bias of the row ``A = n^T J_p`` (``t = (x . pdot, y . pdot)``, ``K``
     the curvature form at ``alpha*``). Returns 0, or the module's status (no convergence, not finite,
-    outside the domain, or :data:`GAP_EXCEEDED` beyond the largest distance). The start is not
-    changed."""
+    outside the domain, or :data:`GAP_EXCEEDED` beyond the largest distance, ``out[0]`` then the
+    distance). The start is not changed."""
     return _point_row_from(p, pd, pa, sp, sp[12:14].copy(), out)
 
 

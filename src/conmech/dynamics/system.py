@@ -528,6 +528,10 @@ class LinearlyTransformedSystem(ConstrainedSystem):
             return None
         if "_pm" not in self.__dict__:
             params = np.concatenate(([float(self.n)], self.Tinv.ravel(), pm.params))
+            warm = {} if pm.warm_terms is None else {  # the base's warm starts live in its slice of the params
+                "warm_terms": transformed_terms.specialize(base_terms=pm.warm_terms),
+                "warm_residual": transformed_residual.specialize(base_residual=pm.warm_residual or pm.residual)}
             self.__dict__["_pm"] = PlantModel(transformed_terms.specialize(base_terms=pm.terms),
-                                              transformed_residual.specialize(base_residual=pm.residual), params)
+                                              transformed_residual.specialize(base_residual=pm.residual), params,
+                                              **warm)
         return self.__dict__["_pm"]
