@@ -167,7 +167,7 @@ def test_eq22_on_the_panda_on_the_cylinder():
         dev[T] = np.abs(e - e_an).max() / np.abs(e[0]).max()
         assert res.constraint_violation.max() < 1e-12
         assert res.lam[-1, 0] == pytest.approx(5.0, abs=0.01) and abs(res.lam[-1, 1]) < 1e-3
-    assert dev[1e-3] < 1e-2  # measured 3.9e-3 over 6 s
+    assert dev[1e-3] < 1e-2  # measured 3.9e-3 (1.95e-3 at 0.5 ms)
     assert 0.4 < dev[5e-4] / dev[1e-3] < 0.6
 
 
@@ -212,8 +212,8 @@ def test_mujoco_line_contact_reads_as_the_constraints_multipliers():
         W[3:] += np.cross(c.pos - p, F)
     lam, H, _ = obj.reading(R, p, np.zeros(6), np.concatenate((R.T @ W[:3], R.T @ W[3:])), 0.0, None, None)
     assert lam[0] == pytest.approx(5.0, rel=1e-3)
-    assert lam[1] == pytest.approx(0.1, rel=3e-2)  # (measured 0.0989: the tool slides, slightly tilted)
-    assert -1e-3 < H[0] < 0.0 and abs(H[1]) < 1e-2  # a soft contact: 0.12 mm of penetration here
+    assert lam[1] == pytest.approx(0.1, rel=2e-2)  # measured 0.0989: the soft contact tilts the tool 2.6 mrad
+    assert -3e-4 < H[0] < 0.0 and abs(H[1]) < 1e-2  # a soft contact: 0.12 mm of penetration measured
 
 
 def test_the_mujoco_plant_on_a_cylinder_reads_the_constraint(panda):

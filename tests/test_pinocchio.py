@@ -535,16 +535,21 @@ def test_plant_and_controller_hold_their_own_data():
     assert np.isnan(chart.create_data().condition)
 
 
+def _ur5_tool_point():
+    """The UR5, a configuration and its tool0 origin there (world)."""
+    model = load_example_robot("ur5")
+    q = np.array([0.3, -1.2, 1.5, -0.4, 1.1, 0.2])
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    return model, q, data.oMf[model.getFrameId("tool0")].translation.copy()
+
+
 def test_point_on_surface_warm_start_lives_in_the_data():
     """PointOnSurface keeps no state: its closest-point warm start is a slot of the system's data."""
     from conmech.backends.pinocchio import PointOnSurface
     from conmech.contact.surfaces import torus
 
-    model = load_example_robot("ur5")
-    q = np.array([0.3, -1.2, 1.5, -0.4, 1.1, 0.2])
-    data = model.createData()
-    pin.framesForwardKinematics(model, data, q)
-    p = data.oMf[model.getFrameId("tool0")].translation.copy()
+    model, q, p = _ur5_tool_point()
     surf = torus(0.3, 0.1)
     con = PointOnSurface("tool0", surf, (0.4, -0.7), position=p - surf.point(np.array([0.4, -0.7])))
     sys_ = PinocchioSystem(model, [con])
@@ -568,11 +573,7 @@ def test_point_on_surface_in_the_compiled_tree():
     from conmech.backends.pinocchio import PointOnSurface
     from conmech.contact.surfaces import torus
 
-    model = load_example_robot("ur5")
-    q = np.array([0.3, -1.2, 1.5, -0.4, 1.1, 0.2])
-    data = model.createData()
-    pin.framesForwardKinematics(model, data, q)
-    p = data.oMf[model.getFrameId("tool0")].translation.copy()
+    model, q, p = _ur5_tool_point()
     surf = torus(0.3, 0.1)
     Rs = pin.rpy.rpyToMatrix(0.1, -0.2, 0.3)
     con = PointOnSurface("tool0", surf, (0.4, -0.7), position=p - Rs @ surf.point(np.array([0.4, -0.7])),

@@ -581,14 +581,14 @@ def constraint_rows(v, p, W, A, b):
             cylinder_tool_rows(Rf, tf, J, vf, af, p[off + 14:off + 14 + CYLINDER], 0, 2, A[row:row + 2],
                                b[row:row + 2], np.empty(6))
             row += 2
-        elif kind == POINT_ON_SURFACE:  # A = n^T (R J_lin); NaN when the closest point fails (reported)
+        elif kind == POINT_ON_SURFACE:  # A = n^T R J_lin = (R^T n)^T J_lin; NaN when the closest point fails
             res = np.empty(5)
             ok = _point_on_surface(Rf, tf, vf, af, p[off + 14:off + CONS], res) == 0
+            nl = np.empty(3)
+            for r in range(3):
+                nl[r] = Rf[0, r] * res[1] + Rf[1, r] * res[2] + Rf[2, r] * res[3]
             for j in range(nb):
-                acc = Rf[0, 0] * J[0, j] * res[1] + Rf[1, 0] * J[0, j] * res[2] + Rf[2, 0] * J[0, j] * res[3]
-                acc += Rf[0, 1] * J[1, j] * res[1] + Rf[1, 1] * J[1, j] * res[2] + Rf[2, 1] * J[1, j] * res[3]
-                acc += Rf[0, 2] * J[2, j] * res[1] + Rf[1, 2] * J[2, j] * res[2] + Rf[2, 2] * J[2, j] * res[3]
-                A[row, j] = acc if ok else np.nan
+                A[row, j] = nl[0] * J[0, j] + nl[1] * J[1, j] + nl[2] * J[2, j] if ok else np.nan
             b[row] = res[4] if ok else np.nan
             row += 1
         else:

@@ -283,7 +283,7 @@ class FrameTaskChart(DataViews, Chart):
                 acc[i] = pin.getFrameClassicalAcceleration(self.model, d, fid, lwa).linear[ax]
             vals = np.empty(6)
             for i, con, idx in self._contact_rows:
-                fid = self.model.getFrameId(con.frame)
+                fid = con.fid
                 J = np.ascontiguousarray(pin.getFrameJacobian(self.model, d, fid, pin.ReferenceFrame.LOCAL))
                 af = np.ascontiguousarray(pin.getFrameAcceleration(self.model, d, fid, pin.ReferenceFrame.LOCAL).vector)
                 X = d.oMf[fid]

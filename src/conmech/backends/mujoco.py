@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import NamedTuple
 
@@ -277,19 +278,20 @@ class CylinderObject:
     driven = np.zeros(0)
 
     def __post_init__(self):
-        from .pinocchio import cylinder_parameters
-
-        cylinder_parameters(self.point, self.axis, self.radius, self.zero)  # validates
+        self.parameters  # noqa: B018 - validates (and keeps) the cylinder's floats
         if not (np.isfinite(self.half_length) and self.half_length > 0):
             raise ValueError(f"half_length must be a positive number of metres, got {self.half_length!r}")
         _check_solref(self.solref, self.solimp)
 
-    @property
+    @cached_property
     def parameters(self) -> np.ndarray:
-        """The cylinder's floats for :func:`conmech._jit.tree.cylinder_tool_terms`."""
+        """The cylinder's floats for :func:`conmech._jit.tree.cylinder_tool_terms` (computed once;
+        read-only)."""
         from .pinocchio import cylinder_parameters
 
-        return cylinder_parameters(self.point, self.axis, self.radius, self.zero)
+        out = cylinder_parameters(self.point, self.axis, self.radius, self.zero)
+        out.setflags(write=False)
+        return out
 
     def add_to(self, spec, name: str = "object"):
         multi = getattr(mujoco.mjtEnableBit, "mjENBL_MULTICCD", None)

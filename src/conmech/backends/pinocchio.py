@@ -682,10 +682,13 @@ class PointOnSurface(_FrameConstraint):
         """``point_surface`` of the compiled tree: this surface's
         :func:`~conmech.contact.solve.point_surface_row` (with ``warm``, the form that keeps its
         solution in the parameters: the simulator's own copy)."""
-        from ..contact.solve import point_surface_row, point_surface_row_warm
+        key = "_bindings_warm" if warm else "_bindings"
+        if key not in self.__dict__:
+            from ..contact.solve import point_surface_row, point_surface_row_warm
 
-        k = point_surface_row_warm if warm else point_surface_row
-        return {"point_surface": k.specialize(obj_geometry=self.surface.geometry_kernel())}
+            k = point_surface_row_warm if warm else point_surface_row
+            self.__dict__[key] = {"point_surface": k.specialize(obj_geometry=self.surface.geometry_kernel())}
+        return self.__dict__[key]
 
     def _solve(self, p, pd, pa, warm):
         """The compiled row at a world point (its velocity, classical acceleration): ``(out (5,),
@@ -693,7 +696,9 @@ class PointOnSurface(_FrameConstraint):
         from ..contact.solve import GAP_EXCEEDED, NO_CONVERGENCE, OUT_OF_DOMAIN
         from ..errors import ChartDomainError
 
-        sp = self.point_params()
+        if "_params" not in self.__dict__:
+            self.__dict__["_params"] = self.point_params()
+        sp = self.__dict__["_params"].copy()  # the kernel writes its solution here
         if warm is not None:
             sp[12:14] = warm
         out = np.empty(5)
@@ -1229,7 +1234,13 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         With ``warm``, the forms that keep warm starts in the parameters (for a copy of them: the
         simulator's)."""
         b = self._tree_bindings(warm)
-        return kernel.specialize(**b) if b else kernel
+        if not b:
+            return kernel
+        cache = self.__dict__.setdefault("_tree_kernels", {})
+        key = (kernel, warm)
+        if key not in cache:
+            cache[key] = kernel.specialize(**b)
+        return cache[key]
 
     def mass_matrix(self, q):
         return self._update(q, self._zero)[2].pin.M.copy()
@@ -1465,14 +1476,11 @@ def cylinder_parameters(point, axis, radius: float, zero=None) -> np.ndarray:
 
     Raises
     ------
-    ShapeError, ValueError
-        On a point or axis that is not 3 finite numbers, a zero axis, a radius that is not positive,
+    ShapeError, NonFiniteError, ValueError
+        On a point, axis or ``zero`` that is not 3 finite numbers, a zero axis, a radius that is not positive,
         or a ``zero`` along the axis.
     """
-    c = np.asarray(point, dtype=float)
-    a = np.asarray(axis, dtype=float)
-    if c.shape != (3,) or a.shape != (3,) or not (np.all(np.isfinite(c)) and np.all(np.isfinite(a))):
-        raise ShapeError(f"point and axis must be 3 finite numbers each, got {point!r} and {axis!r}")
+    c, a = _point(point, "point"), _point(axis, "axis")
     na = float(np.linalg.norm(a))
     if not na > 0:
         raise ValueError(f"axis must be a nonzero direction, got {axis!r}")
@@ -1485,9 +1493,7 @@ def cylinder_parameters(point, axis, radius: float, zero=None) -> np.ndarray:
         raise ValueError(f"radius must be a positive number of metres, got {radius!r}")
     if zero is None:
         zero = (0.0, 0.0, 1.0) if abs(a[2]) < 0.9 else (1.0, 0.0, 0.0)
-    z = np.asarray(zero, dtype=float)
-    if z.shape != (3,) or not np.all(np.isfinite(z)):
-        raise ShapeError(f"zero must be 3 finite numbers, got {zero!r}")
+    z = _point(zero, "zero")
     e1 = z - a * (a @ z)
     ne = float(np.linalg.norm(e1))
     if not ne > 1e-6 * float(np.linalg.norm(z)):

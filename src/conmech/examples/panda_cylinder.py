@@ -27,7 +27,7 @@ import numpy as np
 
 from ..scenario import Scenario
 from .base import ExampleOutput, declare, eq22_deviation, main_and_mujoco_runs, register, rms_after
-from .plotting import figure, save, semilog_violation
+from .plotting import figure, joint_torques, save, semilog_violation
 
 #: The example's claims. conmech's plant: the contact held to round-off, the helix and the force
 #: converged, eq. 22 followed to 2 % of the initial error (the zero-order hold's first-order
@@ -139,12 +139,7 @@ def _plot(runs, metrics, out):
         a.legend(fontsize=7)
     files.append(save(fig, out / "panda_cylinder_response.png"))
     fig, ax = figure(1, 3, figsize=(16, 3.6))
-    for i in range(res.tau.shape[1]):
-        ax[0, 0].plot(res.t, res.tau[:, i], label=f"joint {i + 1}", lw=0.9)
-    ax[0, 0].set_xlabel("t [s]")
-    ax[0, 0].set_ylabel("tau [N m]")
-    ax[0, 0].set_title("joint torques (conmech plant)")
-    ax[0, 0].legend(fontsize=7, ncol=2)
+    joint_torques(ax[0, 0], res, "joint torques (conmech plant)")
     for r, name in pairs:
         ax[0, 1].plot(r.t[1:], r.lam[1:, 1], lw=0.9, label=name)
     ax[0, 1].set_xlabel("t [s]")

@@ -40,6 +40,23 @@ def semilog_violation(ax, t, y, label):
     ax.grid(True, which="both", alpha=0.3)
 
 
+def joint_torques(ax, res, title: str = "joint torques"):
+    """The joint torques of a run, one line per joint [N m], against time.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    res : SimulationResult
+    title : str
+    """
+    for i in range(res.tau.shape[1]):
+        ax.plot(res.t, res.tau[:, i], label=f"joint {i + 1}", lw=0.9)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("tau [N m]")
+    ax.set_title(title)
+    ax.legend(fontsize=7, ncol=2)
+
+
 def wrap_periodic(values, period=None):
     """Wrap the columns of ``values`` (N, m) whose ``period`` entry is set into
     ``[-p/2, p/2)`` (all columns by 2 pi when ``period`` is ``"all"``), for plotting angles."""

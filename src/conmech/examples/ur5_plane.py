@@ -19,7 +19,7 @@ import numpy as np
 from ..scenario import Scenario
 from ..scenario.build import build, simulate_scenario
 from .base import ExampleOutput, declare, eq22_deviation, register
-from .plotting import figure, save, semilog_violation
+from .plotting import figure, joint_torques, save, semilog_violation
 
 #: The example's claims: the contact held to round-off, the task and force converged, eq. 22
 #: followed to 2 % of the initial error (the zero-order hold's first-order deviation at 1 ms).
@@ -70,12 +70,7 @@ def _plot(runs, metrics, out):
     ax[0, 2].legend(fontsize=7)
     files.append(save(fig, out / "ur5_plane_wipe_response.png"))
     fig, ax = figure(1, 2, figsize=(12, 3.6))
-    for i in range(res.tau.shape[1]):
-        ax[0, 0].plot(t, res.tau[:, i], label=f"joint {i + 1}", lw=0.9)
-    ax[0, 0].set_xlabel("t [s]")
-    ax[0, 0].set_ylabel("tau [N m]")
-    ax[0, 0].set_title("joint torques")
-    ax[0, 0].legend(fontsize=7, ncol=2)
+    joint_torques(ax[0, 0], res)
     semilog_violation(ax[0, 1], t, res.constraint_violation, "|H(q)|")
     ax[0, 1].set_ylabel("|H| [m, -] (height, direction cosines)")
     ax[0, 1].set_title("contact held")
