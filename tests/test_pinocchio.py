@@ -84,6 +84,23 @@ def test_agreement_with_constraint_dynamics(robot, kind):
     assert worst <= 1e-9
 
 
+def test_frame_weld_target_from_six_floats():
+    """FrameWelded takes a pin.SE3 or (x, y, z, roll, pitch, yaw) — the scenario files' form — and
+    refuses anything else with a ShapeError."""
+    model = load_example_robot("ur5")
+    x = [0.4, 0.1, 0.3, 0.2, -0.3, 1.1]
+    con = FrameWelded("tool0", x)
+    assert np.abs(con.target.rotation - pin.rpy.rpyToMatrix(*x[3:])).max() == 0.0
+    assert np.abs(con.target.translation - x[:3]).max() == 0.0
+    q = pin.randomConfiguration(model)
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    sys_ = PinocchioSystem(model, [FrameWelded("tool0", data.oMf[model.getFrameId("tool0")])])
+    assert np.abs(sys_.constraint_residual(q)).max() <= 1e-12
+    with pytest.raises(cm.ShapeError, match="roll, pitch, yaw"):
+        FrameWelded("tool0", [0.4, 0.1, 0.3])
+
+
 def test_one_dimensional_constraint_agrees_with_kkt_forward_dynamics():
     model = load_example_robot("ur5")
     rng = np.random.default_rng(1)

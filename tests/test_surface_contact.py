@@ -235,13 +235,12 @@ def test_hybrid_control_on_a_torus_follows_eq22():
     assert devs[0] <= 1e-2 and 0.4 <= devs[1] / devs[0] <= 0.6
 
 
-def test_arm_finger_on_any_surface():
-    """A spheroid fingertip on the UR5's tool frame, on a torus placed so that it touches: the
-    sliding row is dH/dq (first differences, on and off the tangent space), its bias the second
-    difference along a tangent motion; the rolling rows' bias is d/dt (A v) along q + t v; a 0.2 s
-    fall keeps |H| <= 1e-8 m and, rolling, the contact point's velocity <= 1e-8 m/s."""
+def _ur5_on_torus():
+    """The UR5 at a configuration q, a spheroid fingertip on its tool frame and a torus placed so
+    that the two touch at the contact coordinates ``seed``: ``(model, q, obj, finger, seed,
+    rotation, position)`` (the torus frame's placement)."""
     pin = pytest.importorskip("pinocchio")
-    from conmech.backends.pinocchio import PinocchioSystem, RollingOnSurface, SurfaceOnSurface, load_example_robot
+    from conmech.backends.pinocchio import load_example_robot
 
     model = load_example_robot("ur5")
     q = np.array([0.1, -1.2, 1.4, -0.8, 1.2, 0.3])
@@ -252,7 +251,17 @@ def test_arm_finger_on_any_surface():
     seed = np.array([0.2, -0.4, 0.1, 0.2, 0.7])
     R, p = ContactPair(obj, fin).finger_pose(seed)  # the finger's pose in the torus frame
     Ro = X.rotation @ R.T  # place the torus so that the tool's spheroid touches it at seed
-    po = X.translation - Ro @ p
+    return model, q, obj, fin, seed, Ro, X.translation - Ro @ p
+
+
+def test_arm_finger_on_any_surface():
+    """A spheroid fingertip on the UR5's tool frame, on a torus placed so that it touches: the
+    sliding row is dH/dq (first differences, on and off the tangent space), its bias the second
+    difference along a tangent motion; the rolling rows' bias is d/dt (A v) along q + t v; a 0.2 s
+    fall keeps |H| <= 1e-8 m and, rolling, the contact point's velocity <= 1e-8 m/s."""
+    from conmech.backends.pinocchio import PinocchioSystem, RollingOnSurface, SurfaceOnSurface
+
+    model, q, obj, fin, seed, Ro, po = _ur5_on_torus()
     slide = SurfaceOnSurface("tool0", obj, fin, seed, rotation=Ro, position=po)
     sys_ = PinocchioSystem(model, [slide])
     assert abs(sys_.constraint_residual(q)[0]) <= 1e-12
@@ -283,27 +292,83 @@ def test_arm_finger_on_any_surface():
             assert slip <= 1e-8
 
 
+def test_arm_surface_pairs_in_the_compiled_tree():
+    """SurfaceOnSurface and RollingOnSurface run in conmech's compiled tree (the pair's solve bound
+    into it): its rows, biases and eq. 4 equal the per-call Pinocchio path's to round-off, on and
+    off the contact; a rolling motion of 0.5 s on the compiled plant equals the per-call run to
+    1e-9 and repeats bitwise, with |H| <= 1e-9 m and no slip; the system's parameters stay
+    unwritten; two different pairs on one model run per call."""
+    from conmech.backends.pinocchio import PinocchioSystem, RollingOnSurface, SurfaceOnSurface
+
+    model, q, obj, fin, seed, Ro, po = _ur5_on_torus()
+    cons = [SurfaceOnSurface("tool0", obj, fin, seed, rotation=Ro, position=po),
+            RollingOnSurface("tool0", obj, fin, seed, rotation=Ro, position=po)]
+    fast, slow = PinocchioSystem(model, cons), PinocchioSystem(model, cons, compiled=False)
+    assert fast.tree_parameters() is not None and fast.plant_model() is not None and slow.plant_model() is None
+    packed = fast.tree_parameters().copy()
+    rng = np.random.default_rng(11)
+    for off in (0.0, 3e-3):  # on the contact, then off it (|H| of a few mm)
+        x, v, tau = q + off * rng.normal(size=6), rng.normal(size=6), rng.normal(size=6)
+        a, b = fast.dynamics_terms(x, v), slow.dynamics_terms(x, v)
+        assert np.abs(a.A - b.A).max() <= 1e-12 * np.abs(b.A).max()
+        assert np.abs(a.b - b.b).max() <= 1e-12 * max(1.0, np.abs(b.b).max())
+        da, db = fast.forward_dynamics(x, v, tau), slow.forward_dynamics(x, v, tau)
+        assert np.abs(da.qdd - db.qdd).max() <= 1e-10 * max(1.0, np.abs(db.qdd).max())
+        assert np.abs(da.lam - db.lam).max() <= 1e-10 * max(1.0, np.abs(db.lam).max())
+    # roll: the tool's joint velocity on the rolling manifold (the null space of all four rows)
+    A = slow.constraint_jacobian(q)
+    v0 = 2.0 * np.linalg.svd(A)[2][-1]
+    runs = [cm.simulate(s_, None, q, v0, 0.5, control_period=1e-3) for s_ in (fast, fast, slow)]
+    assert runs[0].info["compiled"] and not runs[2].info["compiled"]
+    assert np.array_equal(runs[0].q, runs[1].q)
+    assert np.abs(runs[0].q - runs[2].q).max() <= 1e-9 and np.abs(runs[0].lam - runs[2].lam).max() <= 1e-7
+    assert np.abs(runs[0].q[-1] - q).max() > 0.05
+    assert runs[0].constraint_violation.max() <= 1e-9
+    slip = max(np.abs(slow.constraint_jacobian(x)[1:] @ w).max() for x, w in zip(runs[0].q[::25], runs[0].v[::25]))
+    assert slip <= 1e-8
+    assert np.array_equal(fast.tree_parameters(), packed)
+    other = SurfaceOnSurface("tool0", obj, SURFACES["sphere"], seed, rotation=Ro, position=po)
+    assert PinocchioSystem(model, [cons[0], other]).tree_parameters() is None
+
+
+def test_a_scenario_file_puts_any_surface_pair_on_an_arm(tmp_path):
+    """docs/tutorials/ur5_torus.toml: a UR5 with a spheroid fingertip sliding on a torus, eq. 20 in
+    the library's eta-chart, from a scenario file alone. The system runs compiled, H stays at
+    round-off, the chart error follows eq. 22 (2 % of |e(0)|: the zero-order hold) and the normal
+    force is 3 N to 1 %; the surface's roll-pitch-yaw is R_z R_y R_x."""
+    pytest.importorskip("pinocchio")
+    from pathlib import Path
+
+    from conmech import scenario as S
+    from conmech.examples.registry import run_example
+    from conmech.scenario.build import build
+
+    path = Path(__file__).parents[1] / "docs" / "tutorials" / "ur5_torus.toml"
+    out = run_example(str(path), out=tmp_path / "run", duration=1.5, plot=False)
+    res = out.results["main"]
+    assert res.info["compiled"] and out.metrics["constraint_violation_max"] <= 1e-12
+    e, ed = res.signals["e"], res.signals["edot"]
+    kp, kv = 40.0, 12.0
+    e_an, _ = linear_error_response(kp, kv, e[0], ed[0], res.t)
+    assert np.abs(e - e_an).max() <= 2e-2 * np.abs(e[0]).max()
+    assert np.abs(res.lam[:, 0] - 3.0).max() <= 3e-2
+    sc = S.resolve(str(path), ["constraints[0].rotation=[0.1, -0.2, 0.3]"])
+    con = build(sc).model.constraints[0]
+    R = Rotation.from_euler("xyz", [0.1, -0.2, 0.3]).as_matrix()
+    assert np.abs(con.contact.rotation - R).max() <= 1e-15
+    with pytest.raises(S.ScenarioError, match="rotation"):
+        build(S.resolve(str(path), ["constraints[0].rotation=[0.1, 0.2]"]))
+
+
 def test_hybrid_control_of_an_arm_on_a_torus_in_the_library_chart():
     """Eq. 20 on the UR5 whose spheroid fingertip slides on a torus, with the eta-chart the library
     builds (ArmContactChart over SurfaceContactChart: no hand-written chart): the chart error
     follows eq. 22 up to the zero-order hold (it halves with the control period), the normal
     force reaches its 3 N and |H| stays below 1e-8 m."""
-    pytest.importorskip("pinocchio")
-    import pinocchio as pin
-
     from conmech.backends.arm_chart import ArmContactChart
-    from conmech.backends.pinocchio import PinocchioSystem, SurfaceOnSurface, load_example_robot
+    from conmech.backends.pinocchio import PinocchioSystem, SurfaceOnSurface
 
-    model = load_example_robot("ur5")
-    q0 = np.array([0.1, -1.2, 1.4, -0.8, 1.2, 0.3])
-    data = model.createData()
-    pin.framesForwardKinematics(model, data, q0)
-    X = data.oMf[model.getFrameId("tool0")]
-    obj, fin = SURFACES["torus"], SURFACES["spheroid"]
-    seed = np.array([0.2, -0.4, 0.1, 0.2, 0.7])
-    R, p = ContactPair(obj, fin).finger_pose(seed)
-    Ro = X.rotation @ R.T
-    po = X.translation - Ro @ p
+    model, q0, obj, fin, seed, Ro, po = _ur5_on_torus()
     system = PinocchioSystem(model, [SurfaceOnSurface("tool0", obj, fin, seed, rotation=Ro, position=po)])
     contact = SurfaceContactChart(obj, fin, rotation=Ro, position=po, seed=seed)
     chart = ArmContactChart(model, "tool0", contact, system=system, seed=q0)

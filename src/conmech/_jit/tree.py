@@ -13,12 +13,14 @@ The model is packed into one float vector ``p`` (:func:`conmech.backends.pinocch
 - body ``i`` at ``8 + 32 i``: parent (-1 = universe), type (0 revolute, 1 prismatic),
   axis (3), placement rotation (9, row-major) and translation (3), mass, com (3),
   rotational inertia about the com (9);
-- constraint ``c`` at ``8 + 32 nb + 32 c``: kind (1 point fixed, 2 flat tool on a sphere,
+- constraint ``c`` at ``8 + 32 nb + 34 c``: kind (1 point fixed, 2 flat tool on a sphere,
   3 planar contact, 4 loop closure, 5 axis alignment, 6 weld loop closure, 7 flat tool on a
-  cylinder, 8 point on a surface), frame's parent body, frame placement (9 + 3), parameters
+  cylinder, 8 point on a surface, 9 a finger surface sliding on a surface, 10 its rolling rows),
+  frame's parent body, frame placement (9 + 3), parameters
   (target (3) | centre (3), radius | normal (3), offset | the cylinder (:data:`CYLINDER`) | the
   surface's placement and its solve's settings (:data:`conmech.contact.solve.POINT_PARAMS`; the
-  surface's kernel is bound to the placeholder :func:`point_surface`) | the
+  surface's kernel is bound to the placeholder :func:`point_surface`) | the surface pair's
+  (:data:`PAIR`; the pair's kernels bound to :func:`surface_rows` and :func:`surface_gap`) | the
   second point's body and its position in that body (1 + 3): a loop closure's two points are frame origins, the anchors
   folded into the placements, and its rows are world-aligned, first point minus second | the
   second body (-1: the world), its axis in that body (3) and the first frame's two axis normals
@@ -40,11 +42,15 @@ from ..compile import kernel
 from ..dynamics.constrained import constrained_accel
 from ..linalg import workspace as constraint_workspace
 
-BODY, CONS, HEAD = 32, 32, 8
+BODY, CONS, HEAD = 32, 34, 8
 POINT_FIXED, FLAT_TOOL_ON_SPHERE, PLANAR_CONTACT, LOOP_CONNECT, AXIS_ALIGNMENT, LOOP_WELD = 1, 2, 3, 4, 5, 6
-FLAT_TOOL_ON_CYLINDER, POINT_ON_SURFACE = 7, 8
+FLAT_TOOL_ON_CYLINDER, POINT_ON_SURFACE, SURFACE_ON_SURFACE, ROLLING_ON_SURFACE = 7, 8, 9, 10
 SIZES = {POINT_FIXED: 3, FLAT_TOOL_ON_SPHERE: 1, PLANAR_CONTACT: 3, LOOP_CONNECT: 3, AXIS_ALIGNMENT: 2, LOOP_WELD: 6,
-         FLAT_TOOL_ON_CYLINDER: 2, POINT_ON_SURFACE: 1}
+         FLAT_TOOL_ON_CYLINDER: 2, POINT_ON_SURFACE: 1, SURFACE_ON_SURFACE: 1, ROLLING_ON_SURFACE: 3}
+#: Floats of a surface pair's parameters in a constraint block
+#: (:data:`conmech.contact.solve.ROWS_PARAMS`: the object's placement, the solve's settings, its
+#: start); the first ``PAIR_KEY`` of them (all but the start) say which pair and solve a block is.
+PAIR, PAIR_KEY = 19, 15
 #: Floats of a cylinder in :func:`cylinder_tool_terms`: a point on the axis (3), the unit axis (3),
 #: the unit direction theta = 0 is measured from (3, normal to the axis) and the radius.
 CYLINDER = 10
@@ -519,6 +525,37 @@ def axis_alignment_residual(p, off, oR, Rf, H):
 
 
 @kernel
+def surface_rows(R, p, V, rp, A, b):
+    """Placeholder: a surface pair's contact rows ``A`` (4, 6) on the body twist, their biases ``b``
+    (4,) and the gap (returned) at the finger frame's world pose ``(R, p)`` and body twist ``V``
+    (``specialize(surface_rows=...)``: the constraints' ``kernel_bindings()``, which bind
+    :func:`conmech.contact.solve.surface_body_rows` of their pair). Unbound (a model without
+    surface pairs never calls it), it gives NaN."""
+    for i in range(4):
+        b[i] = np.nan
+        for j in range(6):
+            A[i, j] = np.nan
+    return np.nan
+
+
+@kernel
+def surface_gap(R, p, rp):
+    """Placeholder: a surface pair's gap at the finger frame's world pose ``(R, p)``
+    (``specialize(surface_gap=...)``); unbound, NaN."""
+    return np.nan
+
+
+@kernel(inline="always")
+def _same_pair(p, a, b):
+    """Whether the constraint blocks at offsets ``a`` and ``b`` hold the same frame and surface pair
+    (their rows come from one solve)."""
+    for i in range(1, 14 + PAIR_KEY):
+        if p[a + i] != p[b + i]:
+            return False
+    return True
+
+
+@kernel
 def tree_terms(q, v, p, M, h, A, b):
     """M, h = C + N and the constraint rows and biases ``A qdd + b = 0``."""
     W = workspace(int(p[0]))
@@ -540,6 +577,8 @@ def constraint_rows(v, p, W, A, b):
     af = W[4][1]
     blk = np.empty(14)
     wa, wb = np.empty(3), np.empty(3)
+    A4, b4 = np.empty((4, 6)), np.empty(4)
+    last = -1  # the block of the last surface pair solved: a pair's normal and rolling rows share it
     row = 0
     for c in range(nc):
         off = HEAD + BODY * nb + CONS * c
@@ -591,6 +630,23 @@ def constraint_rows(v, p, W, A, b):
                 A[row, j] = nl[0] * J[0, j] + nl[1] * J[1, j] + nl[2] * J[2, j] if ok else np.nan
             b[row] = res[4] if ok else np.nan
             row += 1
+        elif kind == SURFACE_ON_SURFACE or kind == ROLLING_ON_SURFACE:  # rows r J, biases r . af + rdot V
+            if last < 0 or not _same_pair(p, last, off):
+                surface_rows(Rf, tf, vf, p[off + 14:off + 14 + PAIR], A4, b4)
+                last = off
+            first, size = (0, 1) if kind == SURFACE_ON_SURFACE else (1, 3)
+            for i in range(size):
+                r4 = A4[first + i]
+                s = b4[first + i]
+                for k in range(6):
+                    s += r4[k] * af[k]
+                b[row + i] = s
+                for j in range(nb):
+                    s = 0.0
+                    for k in range(6):
+                        s += r4[k] * J[k, j]
+                    A[row + i, j] = s
+            row += size
         else:
             flat_tool_rows(Rf, tf, J, af, v, np.zeros(3), p[off + 14:off + 17], p[off + 17], A[row:row + 1],
                            b[row:row + 1])
@@ -650,6 +706,11 @@ def tree_residual(q, p, H):
             res, z = np.empty(5), np.zeros(6)
             H[row] = res[0] if _point_on_surface(Rf, tf, z, z, p[off + 14:off + CONS], res) == 0 else np.nan
             row += 1
+        elif kind == SURFACE_ON_SURFACE:
+            H[row] = surface_gap(Rf, tf, p[off + 14:off + 14 + PAIR])
+            row += 1
+        elif kind == ROLLING_ON_SURFACE:  # nonholonomic: no residual
+            pass
         elif kind == FLAT_TOOL_ON_CYLINDER:
             vals = np.empty(6)
             cylinder_tool_values(Rf, tf, p[off + 14:off + 14 + CYLINDER], vals)

@@ -27,6 +27,9 @@ hold to Pinocchio's results at ~1e-15; :meth:`PinocchioSystem.terms` and
 - :class:`PointOnSurface` (1-D): the origin stays on any conmech ``ParametricSurface``
   (signed distance from the closest point; the curvature form enters the bias) — one kernel
   (:func:`conmech.contact.solve.point_surface_row`), also in the compiled tree.
+- :class:`SurfaceOnSurface` (1-D) and :class:`RollingOnSurface` (3-D, nonholonomic): a finger
+  surface on a frame sliding or rolling on any fixed surface (the compiled common-normal solve of
+  :mod:`conmech.contact.solve`), also in the compiled tree.
 - :class:`FlatToolOnCylinder` (2-D): a flat tool along a generator of a cylinder (a line contact).
 - :class:`FlatToolOnSphere` (1-D): Example 3's flat tool tangent to a sphere;
   :class:`PlanarContact` (3-D), :class:`ToolAxisAlongNormal` (2-D).
@@ -226,12 +229,21 @@ class PointFixed(_FrameConstraint):
 
 
 class FrameWelded(_FrameConstraint):
-    """``frame`` keeps the placement ``target`` (a ``pin.SE3``) — 6 rows (log of the error)."""
+    """``frame`` keeps the placement ``target`` — 6 rows (log of the error).
+
+    ``target`` is a ``pinocchio.SE3`` or 6 floats: the world position [m] and the orientation as
+    roll, pitch, yaw [rad] (``R = R_z(yaw) R_y(pitch) R_x(roll)``)."""
 
     size = 6
 
     def __init__(self, frame: str, target):
         super().__init__(frame)
+        if not isinstance(target, pin.SE3):
+            x = np.asarray(target, dtype=float)
+            if x.shape != (6,) or not np.all(np.isfinite(x)):
+                raise ShapeError(f"target must be a pinocchio.SE3 or 6 finite floats (x, y, z, roll, pitch, yaw), "
+                                 f"got {target!r}")
+            target = pin.SE3(pin.rpy.rpyToMatrix(*x[3:]), x[:3])
         self.target = target
 
     def rows_bias(self, model, data, v, cdata=None):
@@ -783,6 +795,16 @@ class SurfaceOnSurface(_FrameConstraint):
         """The warm start of the contact solve, ``alpha`` (4,)."""
         return self.contact.create_data()
 
+    def kernel_bindings(self, warm: bool = False) -> dict:
+        """``surface_rows`` and ``surface_gap`` of the compiled tree: this pair's
+        :func:`~conmech.contact.solve.surface_body_rows` and
+        :func:`~conmech.contact.solve.surface_body_gap` (with ``warm``, the forms that keep each
+        solution in the parameters: the simulator's own copy)."""
+        key = "_bindings_warm" if warm else "_bindings"
+        if key not in self.__dict__:
+            self.__dict__[key] = self.contact.kernel_bindings(warm=warm)
+        return self.__dict__[key]
+
     def state(self, model, data, v, cdata=None):
         """The :class:`~conmech.contact.montana.ContactState` of the frame's placement and twist."""
         X = data.oMf[self.fid]
@@ -823,7 +845,8 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
     when something is not supported there (joints other than 1-DOF revolute/prismatic, or
     constraints other than :class:`PointFixed`, :class:`FlatToolOnSphere`, :class:`PlanarContact`,
     :class:`FlatToolOnCylinder`, :class:`PointOnSurface` (one surface per model: its kernel is bound
-    into the tree's, :meth:`PinocchioSystem.tree_kernel`),
+    into the tree's, :meth:`PinocchioSystem.tree_kernel`), :class:`SurfaceOnSurface` and
+    :class:`RollingOnSurface` (one surface pair per model, bound likewise),
     :class:`LoopConnect` and :class:`LoopWeld` between two moving bodies and :class:`AxisAlignment` of a
     moving frame)."""
 
@@ -833,7 +856,8 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
         kind = {PointFixed: tree.POINT_FIXED, FlatToolOnSphere: tree.FLAT_TOOL_ON_SPHERE,
                 PlanarContact: tree.PLANAR_CONTACT, LoopConnect: tree.LOOP_CONNECT,
                 AxisAlignment: tree.AXIS_ALIGNMENT, LoopWeld: tree.LOOP_WELD,
-                FlatToolOnCylinder: tree.FLAT_TOOL_ON_CYLINDER, PointOnSurface: tree.POINT_ON_SURFACE}.get(type(c))
+                FlatToolOnCylinder: tree.FLAT_TOOL_ON_CYLINDER, PointOnSurface: tree.POINT_ON_SURFACE,
+                SurfaceOnSurface: tree.SURFACE_ON_SURFACE, RollingOnSurface: tree.ROLLING_ON_SURFACE}.get(type(c))
         if kind is None or (kind in (tree.LOOP_CONNECT, tree.LOOP_WELD)
                             and 0 in (model.frames[c.fid].parentJoint, model.frames[c.fid_b].parentJoint)) \
                 or (kind == tree.AXIS_ALIGNMENT and model.frames[c.fid].parentJoint == 0):
@@ -841,6 +865,9 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
         cons.append((kind, c))
     if len({id(c.surface) for kind, c in cons if kind == tree.POINT_ON_SURFACE}) > 1:
         return None  # one surface's kernel per model (two surfaces run per call)
+    if len({(id(c.contact.pair.obj), id(c.contact.pair.finger)) for kind, c in cons
+            if kind in (tree.SURFACE_ON_SURFACE, tree.ROLLING_ON_SURFACE)}) > 1:
+        return None  # one surface pair's kernels per model (two pairs run per call)
     p = np.zeros(tree.HEAD + tree.BODY * nb + tree.CONS * len(cons))
     p[0] = nb
     p[1:4] = model.gravity.linear
@@ -898,6 +925,8 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
         elif kind == tree.POINT_ON_SURFACE:
             sp = c.point_params()
             p[o + 14:o + 14 + sp.size] = sp
+        elif kind in (tree.SURFACE_ON_SURFACE, tree.ROLLING_ON_SURFACE):
+            p[o + 14:o + 14 + tree.PAIR] = c.contact.rows_params()
         else:
             p[o + 14:o + 17] = c.center
             p[o + 17] = c.radius
@@ -1222,7 +1251,7 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         if key not in self.__dict__:
             out: dict = {}
             for c in self.constraints:
-                if isinstance(c, PointOnSurface):
+                if isinstance(c, (PointOnSurface, SurfaceOnSurface)):
                     out.update(c.kernel_bindings(warm=warm))
             self.__dict__[key] = out
         return self.__dict__[key]

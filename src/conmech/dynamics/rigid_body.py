@@ -21,7 +21,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .._jit.tree import flat_tool_rows, rolling_rows
+from .._jit.tree import flat_tool_rows, rolling_rows, surface_gap, surface_rows
 from ..compile import kernel, overridden_hook
 from ..errors import ShapeError
 from ..geometry.se3 import quat_exp_into, quat_mul_into, quat_rot_into, quat_to_rot, so3_exp
@@ -101,26 +101,6 @@ def body_dynamics(q, v, p, M, C, N):
     for i in range(3):
         N[i] = m * g * R[2, i]
         N[3 + i] = 0.0
-
-
-@kernel
-def surface_rows(R, p, V, rp, A, b):
-    """Placeholder: a surface pair's contact rows ``A`` (4, 6), biases ``b`` (4,) and gap (returned)
-    at the world pose ``(R, p)`` and body twist ``V`` (``specialize(surface_rows=...)``; the
-    constraints' ``kernel_bindings()``). Unbound (a body without surface pairs never calls it), it
-    gives NaN."""
-    for i in range(4):
-        b[i] = np.nan
-        for j in range(6):
-            A[i, j] = np.nan
-    return np.nan
-
-
-@kernel
-def surface_gap(R, p, rp):
-    """Placeholder: a surface pair's gap at the world pose ``(R, p)`` (``specialize(surface_gap=...)``);
-    unbound, NaN."""
-    return np.nan
 
 
 @kernel

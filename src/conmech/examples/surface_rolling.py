@@ -26,15 +26,15 @@ from .sphere import equal_3d_axes, plot_rolling, rolling_run
 def _plot(runs, metrics, out):
     files = plot_rolling(runs, metrics, out, prefix="spheroid_rolling")
     res = runs["main"]
-    obj, _, position, _ = surface_pair(from_settings(metrics["settings"]))
+    obj, _, position, _, rot = surface_pair(from_settings(metrics["settings"]))
     eta = res.signals["eta"]
     fig, ax = figure(1, 2, figsize=(12, 4.4))
     ax[0, 0].remove()
     a3 = fig.add_subplot(1, 2, 1, projection="3d")
     uu, vv = np.meshgrid(np.linspace(-np.pi / 2 + 0.05, np.pi / 2 - 0.05, 16), np.linspace(-np.pi, np.pi, 28))
-    P = np.array([[obj.point((u, v)) for u, v in zip(ru, rv)] for ru, rv in zip(uu, vv)]) + position
+    P = np.array([[obj.point((u, v)) for u, v in zip(ru, rv)] for ru, rv in zip(uu, vv)]) @ rot.T + position
     a3.plot_wireframe(P[..., 0], P[..., 1], P[..., 2], lw=0.3, color="0.7")
-    path = np.array([obj.point(e[:2]) for e in eta[::10]]) + position
+    path = np.array([obj.point(e[:2]) for e in eta[::10]]) @ rot.T + position
     a3.plot(path[:, 0], path[:, 1], path[:, 2], "r", lw=1.5, label="contact point")
     a3.set_xlabel("x [m]")
     a3.set_ylabel("y [m]")

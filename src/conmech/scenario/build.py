@@ -173,14 +173,15 @@ def _surface(sc: Scenario, at: str, key: str, default: str | None = None):
 
 
 def surface_pair(sc: Scenario):
-    """``(object surface, fingertip surface, position, seed)`` of the scenario's first
+    """``(object surface, fingertip surface, position, seed, rotation)`` of the scenario's first
     ``surface-contact`` constraint (seed: ``task.start``), or None."""
     for i, c in enumerate(sc.get("constraints", ())):
         if c.get("kind") == "surface-contact":
             at = f"constraints[{i}]"
             start = sc.get("task.start")
             return (_surface(sc, at, "surface"), _surface(sc, at, "finger_surface", "plane"),
-                    sc.array(f"{at}.position", (0.0, 0.0, 0.0)), None if start is None else np.asarray(start, float))
+                    sc.array(f"{at}.position", (0.0, 0.0, 0.0)), None if start is None else np.asarray(start, float),
+                    _rotation(sc, at))
     return None
 
 
@@ -198,6 +199,7 @@ def _rigid_body(sc: Scenario, params: dict):
             raise sc.fail(f"{at}.kind", f"= {c['kind']!r}: a rigid body takes {', '.join(repr(k) for k in kinds)}")
         if c["kind"].startswith("surface-"):
             cons.append(kinds[c["kind"]](_surface(sc, at, "surface"), _surface(sc, at, "finger_surface", "plane"),
+                                         rotation=_rotation(sc, at),
                                          position=sc.array(f"{at}.position", (0.0, 0.0, 0.0)), seed=start))
             continue
         cons.append(kinds[c["kind"]](np.asarray(c.get("center", (0.0, 0.0, 0.0)), float),
@@ -221,12 +223,12 @@ def _rigid_body_charts(sc, system, params):
 
     pair = surface_pair(sc)
     if pair is not None:
-        obj, fin, position, seed = pair
+        obj, fin, position, seed, rotation = pair
         seed = np.zeros(5) if seed is None else seed
         gap = sc.get("task.gap_tolerance")
-        return {"contact": lambda: SurfaceContactChart(obj, fin, position=position, seed=seed,
+        return {"contact": lambda: SurfaceContactChart(obj, fin, rotation=rotation, position=position, seed=seed,
                                                        **({} if gap is None else {"gap_tolerance": gap})),
-                "rolling": lambda: SurfaceRollingBasis(obj, fin, position=position, seed=seed)}
+                "rolling": lambda: SurfaceRollingBasis(obj, fin, rotation=rotation, position=position, seed=seed)}
     s = sphere_constraint(sc, ("flat-finger-on-sphere",))
     if s is None:
         return {}
@@ -377,9 +379,25 @@ def _robot_constraints(sc: Scenario, model):
         elif kind == "point-on-surface":
             out.append(bp.PointOnSurface(frame, _surface(sc, at, "surface"),
                                          position=tuple(c.get("position", (0.0, 0.0, 0.0)))))
+        elif kind in ("surface-contact", "surface-rolling"):
+            cls = bp.SurfaceOnSurface if kind == "surface-contact" else bp.RollingOnSurface
+            out.append(cls(frame, _surface(sc, at, "surface"), _surface(sc, at, "finger_surface", "plane"),
+                           sc.array("task.start", None), rotation=_rotation(sc, at),
+                           position=sc.array(f"{at}.position", (0.0, 0.0, 0.0))))
         else:
             raise sc.fail(f"{at}.kind", f"= {kind!r} is not a constraint of a robot arm")
     return out
+
+
+def _rotation(sc: Scenario, at: str) -> np.ndarray:
+    """The rotation of ``at.rotation`` (roll, pitch, yaw [rad], ``R_z R_y R_x``; identity without it)."""
+    rpy = sc.array(f"{at}.rotation", (0.0, 0.0, 0.0))
+    if rpy.shape != (3,):
+        raise sc.fail(f"{at}.rotation", f"= {list(rpy)}: give roll, pitch, yaw (3 angles, rad)")
+    cr, sr, cp, sp, cy, sy = (np.cos(rpy[0]), np.sin(rpy[0]), np.cos(rpy[1]), np.sin(rpy[1]), np.cos(rpy[2]),
+                              np.sin(rpy[2]))
+    return np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]]) @ np.array(
+        [[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]]) @ np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
 
 
 def _robot(sc: Scenario, params: dict):
@@ -395,9 +413,20 @@ def _robot_charts(sc, system, params):
     from ..backends.arm_chart import ArmContactChart
 
     def contact():
+        pair = next((i for i, c in enumerate(sc.get("constraints", ())) if c.get("kind") == "surface-contact"), None)
+        if pair is not None:  # any surface pair: the library's eta-chart (the compiled common-normal solve)
+            from ..contact.charts import SurfaceContactChart
+
+            at, gap = f"constraints[{pair}]", sc.get("task.gap_tolerance")
+            eta = SurfaceContactChart(_surface(sc, at, "surface"), _surface(sc, at, "finger_surface", "plane"),
+                                      rotation=_rotation(sc, at), position=sc.array(f"{at}.position", (0.0, 0.0, 0.0)),
+                                      seed=sc.array("task.start", None),
+                                      **({} if gap is None else {"gap_tolerance": gap}))
+            return ArmContactChart(system.model, sc[f"{at}.frame"], eta, system=system,
+                                   seed=sc.array("task.seed", None))
         s = sphere_constraint(sc, ("flat-tool-on-sphere",))
         if s is None:
-            raise sc.fail("task.chart", "= 'contact' needs a flat-tool-on-sphere constraint")
+            raise sc.fail("task.chart", "= 'contact' needs a flat-tool-on-sphere or a surface-contact constraint")
         i, center, radius = s
         gap = sc.get("task.gap_tolerance")
         seed = sc.array("task.seed", None)

@@ -135,13 +135,16 @@ SCHEMA: tuple[Key, ...] = (
                                                                         "torus")),
     _k("constraints[].surface_parameters", "table", "The surface's parameters "
        "(`rho`; `r`; `a`, `c`; `R`, `r`).", "m"),
-    _k("constraints[].finger_surface", "str", "`surface-contact`, `surface-rolling` (a rigid body): the body's "
-       "fingertip surface in its own axes, outward normal towards the object (default `plane`: a flat fingertip).",
+    _k("constraints[].finger_surface", "str", "`surface-contact`, `surface-rolling`: the fingertip surface in the "
+       "body's (a rigid body) or the frame's (a robot) own axes, outward normal towards the object (default "
+       "`plane`: a flat fingertip).",
        choices=("plane", "sphere", "cylinder", "spheroid", "torus")),
     _k("constraints[].finger_surface_parameters", "table", "The fingertip surface's parameters (as "
        "`surface_parameters`).", "m"),
     _k("constraints[].position", "vector", "`point-on-surface`, `surface-contact`, `surface-rolling`: the surface "
        "frame's origin (world); `flat-tool-on-cylinder`: a point of the cylinder's axis (world).", "m"),
+    _k("constraints[].rotation", "vector", "`surface-contact`, `surface-rolling`: the (object) surface frame's "
+       "orientation in the world as roll, pitch, yaw (R = R_z R_y R_x; default none).", "rad"),
     _k("constraints[].axis", "vector", "`flat-tool-on-cylinder`: the cylinder's axis direction (world; the tool's "
        "flat face touches it along a generator, 2 rows: the axis at `radius` in front of the face and parallel "
        "to it)."),
