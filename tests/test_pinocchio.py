@@ -239,6 +239,52 @@ def test_ur5_sphere_closed_loop():
     assert np.abs(r.lam - r.signals["lam_d"]).max() < 1e-3
 
 
+def test_se3_log_is_pinocchios_log6():
+    """The compiled tree's log6 (the FrameWelded residual): Pinocchio's log6 to 1e-12 over rotation
+    angles from 0 to pi (near pi the axis's sign is free: there exp6 of it gives the placement back
+    to 1e-12)."""
+    from conmech._jit.tree import se3_log
+
+    rng = np.random.default_rng(5)
+    for th in (0.0, 1e-9, 1e-5, 1e-3, 0.02, 0.5, 2.0, 3.0, np.pi - 1e-3, np.pi - 1e-6, np.pi):
+        for _ in range(10):
+            u = rng.normal(size=3)
+            M = pin.SE3(pin.exp3(th * u / np.linalg.norm(u)), rng.normal(size=3))
+            out = np.empty(6)
+            se3_log(np.ascontiguousarray(M.rotation), np.ascontiguousarray(M.translation), out)
+            assert np.abs(pin.exp6(pin.Motion(out)).homogeneous - M.homogeneous).max() <= 1e-12
+            if th < 3.0:
+                assert np.abs(out - pin.log6(M).vector).max() <= 1e-12
+
+
+def test_weld_and_sphere_constraints_simulate_compiled():
+    """FrameWelded, PointOnSphere and ToolAxisAlongNormal run in the compiled tree: a passive Panda
+    with its hand welded where it is (the elbow's self-motion free), and a UR5 with its tool point on
+    a sphere and the tool axis along the normal, each 0.3 s at 1 ms, equal the per-call Pinocchio
+    runs to 1e-9 with the residuals at round-off."""
+    from conmech.backends.pinocchio import ToolAxisAlongNormal
+
+    panda = load_example_robot("panda")
+    qp = np.array([0.1, -0.5, 0.2, -2.0, 0.1, 1.6, 0.8])  # away from the wrist's singularity
+    dp = panda.createData()
+    pin.framesForwardKinematics(panda, dp, qp)
+    model = load_example_robot("ur5")
+    qu = np.array([0.1, -1.2, 1.4, -0.8, 1.2, 0.3])
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, qu)
+    tool = data.oMf[model.getFrameId("tool0")]
+    c = tool.translation - 0.2 * tool.rotation[:, 2]  # the tool axis along the sphere's normal at qu
+    for m, q, cons in ((panda, qp, [FrameWelded(FRAMES["panda"], dp.oMf[panda.getFrameId(FRAMES["panda"])])]),
+                       (model, qu, [PointOnSphere("tool0", c, 0.2), ToolAxisAlongNormal("tool0", c)])):
+        fast, slow = PinocchioSystem(m, cons), PinocchioSystem(m, cons, compiled=False)
+        assert np.abs(slow.constraint_residual(q)).max() <= 1e-12
+        v0 = 0.5 * np.linalg.svd(slow.constraint_jacobian(q))[2][-1]  # on the velocity constraint
+        runs = [cm.simulate(s_, None, q, v0, 0.3, control_period=1e-3) for s_ in (fast, slow)]
+        assert runs[0].info["compiled"] and not runs[1].info["compiled"]
+        assert np.abs(runs[0].q - runs[1].q).max() <= 1e-9 and np.abs(runs[0].q[-1] - q).max() > 1e-2
+        assert runs[0].constraint_violation.max() <= 1e-10
+
+
 @pytest.mark.parametrize("make", ["planar", "axis", "flat", "sphere+axis"])
 def test_composed_constraints_rows_and_bias_by_differences(make):
     from conmech.backends.pinocchio import FlatToolOnSphere, PlanarContact, ToolAxisAlongNormal
@@ -268,14 +314,16 @@ def test_compiled_tree_matches_pinocchio(robot):
     Pinocchio's M, h, A, b and residuals to round-off, and their constrained dynamics agree with
     pinocchio.constraintDynamics."""
     from conmech._jit import tree
-    from conmech.backends.pinocchio import FlatToolOnSphere, PlanarContact
+    from conmech.backends.pinocchio import FlatToolOnSphere, PlanarContact, ToolAxisAlongNormal
 
     model = load_example_robot(robot)
     frame = FRAMES[robot]
     rng = np.random.default_rng(11)
+    weld = pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(size=3))
     for cons in ([PointFixed(frame, rng.normal(size=3))], [FlatToolOnSphere(frame, [0.5, 0.1, 0.2], 0.125)],
                  [PointFixed(frame, np.zeros(3)), FlatToolOnSphere(frame, [0.5, 0.1, 0.2], 0.125)],
-                 [PlanarContact(frame, [0.2, -0.1, 1.0], 0.3)]):
+                 [PlanarContact(frame, [0.2, -0.1, 1.0], 0.3)], [FrameWelded(frame, weld)],
+                 [PointOnSphere(frame, [0.4, 0.1, 0.1], 0.3), ToolAxisAlongNormal(frame, [0.4, 0.1, 0.1])]):
         sys_ = PinocchioSystem(model, cons)
         assert sys_.tree_parameters() is not None
         for _ in range(5):
@@ -300,8 +348,8 @@ def test_compiled_tree_matches_pinocchio(robot):
         assert np.abs(lam - lam_ref).max() <= 1e-9 * np.abs(lam_ref).max()
     with pytest.raises(cm.ShapeError):
         sys_.forward_dynamics(np.zeros(3), np.zeros(model.nv), np.zeros(model.nv))
-    weld = PinocchioSystem(model, [FrameWelded(frame, pin.SE3.Identity())])
-    assert weld.tree_parameters() is None  # no compiled form: Pinocchio path
+    weld = PinocchioSystem(model, [FrameWelded(frame, pin.SE3.Identity())], compiled=False)
+    assert weld.tree_parameters() is None  # the Pinocchio path
     q = pin.randomConfiguration(model)
     np.testing.assert_allclose(weld.forward_dynamics(q, np.zeros(model.nv), np.zeros(model.nv)).qdd,
                                cm.system_dynamics(weld, q, np.zeros(model.nv), np.zeros(model.nv)).qdd, atol=1e-9)

@@ -15,12 +15,15 @@ The model is packed into one float vector ``p`` (:func:`conmech.backends.pinocch
   rotational inertia about the com (9);
 - constraint ``c`` at ``8 + 32 nb + 34 c``: kind (1 point fixed, 2 flat tool on a sphere,
   3 planar contact, 4 loop closure, 5 axis alignment, 6 weld loop closure, 7 flat tool on a
-  cylinder, 8 point on a surface, 9 a finger surface sliding on a surface, 10 its rolling rows),
-  frame's parent body, frame placement (9 + 3), parameters
+  cylinder, 8 point on a surface, 9 a finger surface sliding on a surface, 10 its rolling rows,
+  11 a frame welded to the world, 12 a point on a sphere, 13 the tool axis along a sphere's
+  normal), frame's parent body, frame placement (9 + 3), parameters
   (target (3) | centre (3), radius | normal (3), offset | the cylinder (:data:`CYLINDER`) | the
   surface's placement and its solve's settings (:data:`conmech.contact.solve.POINT_PARAMS`; the
   surface's kernel is bound to the placeholder :func:`point_surface`) | the surface pair's
   (:data:`PAIR`; the pair's kernels bound to :func:`surface_rows` and :func:`surface_gap`) | the
+  weld's target placement (9 + 3) | the sphere's centre (3) and radius (a point on a sphere; the
+  centre alone for the tool axis) | the
   second point's body and its position in that body (1 + 3): a loop closure's two points are frame origins, the anchors
   folded into the placements, and its rows are world-aligned, first point minus second | the
   second body (-1: the world), its axis in that body (3) and the first frame's two axis normals
@@ -45,8 +48,10 @@ from ..linalg import workspace as constraint_workspace
 BODY, CONS, HEAD = 32, 34, 8
 POINT_FIXED, FLAT_TOOL_ON_SPHERE, PLANAR_CONTACT, LOOP_CONNECT, AXIS_ALIGNMENT, LOOP_WELD = 1, 2, 3, 4, 5, 6
 FLAT_TOOL_ON_CYLINDER, POINT_ON_SURFACE, SURFACE_ON_SURFACE, ROLLING_ON_SURFACE = 7, 8, 9, 10
+FRAME_WELDED, POINT_ON_SPHERE, TOOL_AXIS_ALONG_NORMAL = 11, 12, 13
 SIZES = {POINT_FIXED: 3, FLAT_TOOL_ON_SPHERE: 1, PLANAR_CONTACT: 3, LOOP_CONNECT: 3, AXIS_ALIGNMENT: 2, LOOP_WELD: 6,
-         FLAT_TOOL_ON_CYLINDER: 2, POINT_ON_SURFACE: 1, SURFACE_ON_SURFACE: 1, ROLLING_ON_SURFACE: 3}
+         FLAT_TOOL_ON_CYLINDER: 2, POINT_ON_SURFACE: 1, SURFACE_ON_SURFACE: 1, ROLLING_ON_SURFACE: 3, FRAME_WELDED: 6,
+         POINT_ON_SPHERE: 1, TOOL_AXIS_ALONG_NORMAL: 2}
 #: Floats of a surface pair's parameters in a constraint block
 #: (:data:`conmech.contact.solve.ROWS_PARAMS`: the object's placement, the solve's settings, its
 #: start); the first ``PAIR_KEY`` of them (all but the start) say which pair and solve a block is.
@@ -381,12 +386,13 @@ def rotation_log(R, out):
     """The rotation vector ``log(R)`` (3,) of a rotation matrix, accurate near 0 and near pi."""
     c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
     c = min(1.0, max(-1.0, c))
-    th = math.acos(c)
     a0, a1, a2 = R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]
+    # the angle from sin and cos together (acos alone loses half the digits near 0 and pi)
+    th = math.atan2(0.5 * math.sqrt(a0 * a0 + a1 * a1 + a2 * a2), c)
     if th < 1e-4:  # th / (2 sin th) = 1/2 + th^2 / 12 + ...
         f = 0.5 + th * th / 12.0
         out[0], out[1], out[2] = f * a0, f * a1, f * a2
-    elif th < math.pi - 1e-4:
+    elif th < math.pi - 1e-2:
         f = th / (2.0 * math.sin(th))
         out[0], out[1], out[2] = f * a0, f * a1, f * a2
     else:  # near pi: the axis from the diagonal (R = I + 2 sin^2(th/2) [u]^2 + ...)
@@ -630,6 +636,37 @@ def constraint_rows(v, p, W, A, b):
                 A[row, j] = nl[0] * J[0, j] + nl[1] * J[1, j] + nl[2] * J[2, j] if ok else np.nan
             b[row] = res[4] if ok else np.nan
             row += 1
+        elif kind == FRAME_WELDED:  # A = J, b = the spatial acceleration (Jdot v)
+            for r in range(6):
+                for j in range(nb):
+                    A[row + r, j] = J[r, j]
+                b[row + r] = af[r]
+            row += 6
+        elif kind == POINT_ON_SPHERE:  # A = n^T R J_lin, as POINT_ON_SURFACE
+            res, vw, cw = np.empty(5), np.empty(3), np.empty(3)
+            _world_rates(Rf, vf, af, vw, cw)
+            point_sphere_terms(tf, vw, cw, p[off + 14:off + 17], p[off + 17], res)
+            nl = np.empty(3)
+            for r in range(3):
+                nl[r] = Rf[0, r] * res[1] + Rf[1, r] * res[2] + Rf[2, r] * res[3]
+            for j in range(nb):
+                A[row, j] = nl[0] * J[0, j] + nl[1] * J[1, j] + nl[2] * J[2, j]
+            b[row] = res[4]
+            row += 1
+        elif kind == TOOL_AXIS_ALONG_NORMAL:  # body rows: A = A_b J, b = A_b af + Adot_b V
+            Ab, bb, hh = np.empty((2, 6)), np.empty(2), np.empty(2)
+            tool_axis_normal_terms(Rf, tf, vf, p[off + 14:off + 17], Ab, bb, hh)
+            for i in range(2):
+                s = bb[i]
+                for k in range(6):
+                    s += Ab[i, k] * af[k]
+                b[row + i] = s
+                for j in range(nb):
+                    s = 0.0
+                    for k in range(6):
+                        s += Ab[i, k] * J[k, j]
+                    A[row + i, j] = s
+            row += 2
         elif kind == SURFACE_ON_SURFACE or kind == ROLLING_ON_SURFACE:  # rows r J, biases r . af + rdot V
             if last < 0 or not _same_pair(p, last, off):
                 surface_rows(Rf, tf, vf, p[off + 14:off + 14 + PAIR], A4, b4)
@@ -709,6 +746,18 @@ def tree_residual(q, p, H):
         elif kind == SURFACE_ON_SURFACE:
             H[row] = surface_gap(Rf, tf, p[off + 14:off + 14 + PAIR])
             row += 1
+        elif kind == FRAME_WELDED:
+            weld_residual(Rf, tf, p[off + 14:off + 26], H[row:row + 6])
+            row += 6
+        elif kind == POINT_ON_SPHERE:
+            res, z3 = np.empty(5), np.zeros(3)
+            point_sphere_terms(tf, z3, z3, p[off + 14:off + 17], p[off + 17], res)
+            H[row] = res[0]
+            row += 1
+        elif kind == TOOL_AXIS_ALONG_NORMAL:
+            Ab, bb, z6 = np.empty((2, 6)), np.empty(2), np.zeros(6)
+            tool_axis_normal_terms(Rf, tf, z6, p[off + 14:off + 17], Ab, bb, H[row:row + 2])
+            row += 2
         elif kind == ROLLING_ON_SURFACE:  # nonholonomic: no residual
             pass
         elif kind == FLAT_TOOL_ON_CYLINDER:
@@ -828,15 +877,122 @@ def point_surface(p, pd, pa, sp, out):
 
 
 @kernel(inline="always")
-def _point_on_surface(Rf, tf, vf, af, sp, out):
-    """:func:`point_surface` at a frame origin from its world pose and LOCAL velocity and spatial
-    acceleration (the world velocity ``R v_l`` and classical acceleration ``R (a_l + w x v_l)``)."""
-    c, vw, cw = np.empty(3), np.empty(3), np.empty(3)
+def _world_rates(Rf, vf, af, vw, cw):
+    """A frame origin's world velocity ``R v_l`` and classical acceleration ``R (a_l + w x v_l)``
+    from its LOCAL velocity and spatial acceleration."""
+    c = np.empty(3)
     classical_accel(vf, af, c)
     for r in range(3):
         vw[r] = Rf[r, 0] * vf[0] + Rf[r, 1] * vf[1] + Rf[r, 2] * vf[2]
         cw[r] = Rf[r, 0] * c[0] + Rf[r, 1] * c[1] + Rf[r, 2] * c[2]
+
+
+@kernel(inline="always")
+def _point_on_surface(Rf, tf, vf, af, sp, out):
+    """:func:`point_surface` at a frame origin from its world pose and LOCAL velocity and spatial
+    acceleration."""
+    vw, cw = np.empty(3), np.empty(3)
+    _world_rates(Rf, vf, af, vw, cw)
     return point_surface(tf, vw, cw, sp, out)
+
+
+@kernel
+def point_sphere_terms(p, pd, pa, center, radius, out):
+    """A point on a sphere (PointOnSphere): from the point ``p``, its velocity ``pd`` and classical
+    acceleration ``pa`` (world), ``out`` (5,) = ``(H, n, b)`` with ``H = |p - c| - rho``, the outward
+    normal ``n = (p - c) / |p - c|`` (the row is ``n^T J_p``) and the bias
+    ``b = n . pa + |pd_t|^2 / |p - c|`` (``pd_t`` the tangential velocity)."""
+    d = 0.0
+    for i in range(3):
+        d += (p[i] - center[i]) ** 2
+    d = math.sqrt(d)
+    npd = 0.0
+    for i in range(3):
+        out[1 + i] = (p[i] - center[i]) / d
+        npd += out[1 + i] * pd[i]
+    b, tt = 0.0, 0.0
+    for i in range(3):
+        b += out[1 + i] * pa[i]
+        t = pd[i] - out[1 + i] * npd
+        tt += t * t
+    out[0] = d - radius
+    out[4] = b + tt / d
+
+
+@kernel
+def tool_axis_normal_terms(R, p, V, center, A, b, H):
+    """The tool's x and y axes normal to a sphere's radius at the tool point (ToolAxisAlongNormal):
+    rows ``A`` (2, 6) on the body twist ``V``, their rates ``b = Adot V`` (2,) and ``H`` (2,) at the
+    pose ``(R, p)``. With ``n_b = R^T (p - c) / r``, ``r = |p - c|``, the row of axis ``e`` is
+    ``[(e - n_b (n_b . e))^T / r, (e x n_b)^T]`` and ``H = (n_b)_{x, y}``."""
+    rv = np.empty(3)
+    for i in range(3):
+        rv[i] = p[i] - center[i]
+    dist = math.sqrt(rv[0] * rv[0] + rv[1] * rv[1] + rv[2] * rv[2])
+    nb = np.empty(3)
+    for i in range(3):
+        nb[i] = (R[0, i] * rv[0] + R[1, i] * rv[1] + R[2, i] * rv[2]) / dist
+    v, w = V[0:3], V[3:6]
+    nbv = nb[0] * v[0] + nb[1] * v[1] + nb[2] * v[2]
+    wn, nbd = np.empty(3), np.empty(3)
+    _cross(w, nb, wn)
+    for i in range(3):
+        nbd[i] = -wn[i] + (v[i] - nb[i] * nbv) / dist
+    e, lin, lind, ang = np.zeros(3), np.empty(3), np.empty(3), np.empty(3)
+    for k in range(2):
+        e[0], e[1], e[2] = 0.0, 0.0, 0.0
+        e[k] = 1.0
+        ne, nde = nb[k], nbd[k]
+        s = 0.0
+        for i in range(3):
+            lin[i] = (e[i] - nb[i] * ne) / dist
+            lind[i] = -(nbd[i] * ne + nb[i] * nde) / dist - lin[i] * nbv / dist
+            s += lind[i] * v[i]
+            A[k, i] = lin[i]
+        _cross(e, nb, ang)
+        for i in range(3):
+            A[k, 3 + i] = ang[i]
+        _cross(e, nbd, ang)
+        b[k] = s + ang[0] * w[0] + ang[1] * w[1] + ang[2] * w[2]
+        H[k] = nb[k]
+
+
+@kernel
+def se3_log(R, p, out):
+    """``log6`` of the placement ``(R, p)`` (6,), Pinocchio's convention ``(linear, angular)``:
+    ``w = log(R)``, ``v = V(w)^-1 p = p - w x p / 2 + c w x (w x p)`` with
+    ``c = (1 - (th / 2) cot(th / 2)) / th^2`` (its series ``1/12 + th^2/720 + th^4/30240`` near 0)."""
+    rotation_log(R, out[3:6])
+    w = out[3:6]
+    th = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    if th < 1e-2:  # the series: 1 - x cot x cancels below
+        t2 = th * th
+        c = 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0
+    else:
+        c = (1.0 - 0.5 * th * math.cos(0.5 * th) / math.sin(0.5 * th)) / (th * th)
+    wp, wwp = np.empty(3), np.empty(3)
+    _cross(w, p, wp)
+    _cross(w, wp, wwp)
+    for i in range(3):
+        out[i] = p[i] - 0.5 * wp[i] + c * wwp[i]
+
+
+@kernel(inline="always")
+def weld_residual(Rf, tf, target, H):
+    """``log6(target^-1 oMf)`` (6,) of a frame at ``(Rf, tf)`` welded to ``target`` (rotation (9,
+    row-major), translation (3))."""
+    Re, pe = np.empty((3, 3)), np.empty(3)
+    for i in range(3):
+        s = 0.0
+        for k in range(3):
+            s += target[3 * k + i] * (tf[k] - target[9 + k])
+        pe[i] = s
+        for j in range(3):
+            s = 0.0
+            for k in range(3):
+                s += target[3 * k + i] * Rf[k, j]
+            Re[i, j] = s
+    se3_log(Re, pe, H)
 
 
 @kernel(inline="always")

@@ -13,7 +13,8 @@ hold to Pinocchio's results at ~1e-15; :meth:`PinocchioSystem.terms` and
   origin at zero joint acceleration (``getFrameClassicalAcceleration``), as Pinocchio's
   ``CONTACT_3D``; equal to ``Adot v`` on the constraint manifold.
 - :class:`FrameWelded` (6-D): the frame does not move. ``A = J_local`` and ``b`` = the
-  *spatial* acceleration (``getFrameAcceleration``) = ``Jdot v`` exactly (``CONTACT_6D``).
+  *spatial* acceleration (``getFrameAcceleration``) = ``Jdot v`` exactly (``CONTACT_6D``);
+  ``H = log6(target^-1 oMf)``.
 - :class:`LoopConnect` (3-D) and :class:`LoopWeld` (6-D): loop closures between two frames of one
   model (a ball joint, a rigid joint), also read from MJCF ``<equality>`` by
   :func:`loop_closures_from_mjcf`; with passive joints these model closed chains such as a Delta
@@ -33,6 +34,11 @@ hold to Pinocchio's results at ~1e-15; :meth:`PinocchioSystem.terms` and
 - :class:`FlatToolOnCylinder` (2-D): a flat tool along a generator of a cylinder (a line contact).
 - :class:`FlatToolOnSphere` (1-D): Example 3's flat tool tangent to a sphere;
   :class:`PlanarContact` (3-D), :class:`ToolAxisAlongNormal` (2-D).
+
+Every constraint listed above also runs in conmech's compiled tree (:func:`pack_tree`; the tests
+hold the two paths together to round-off). What runs per call: the rheonomic
+:class:`MovingFlatToolOnSphere`, :class:`RollingSpheres`, loop closures to the world, a second
+surface (or surface pair) on one model, and subclasses.
 
 Mixing the spatial acceleration into a point constraint gives O(1) errors (the term
 ``omega x v``); the tests compare both against finite differences.
@@ -615,28 +621,35 @@ def loop_closures_from_mjcf(path) -> list[_FrameConstraint]:
 
 
 class PointOnSphere(_FrameConstraint):
-    """The origin of ``frame`` stays on the sphere (centre, radius) — 1 holonomic row."""
+    """The origin of ``frame`` stays on the sphere (centre, radius) — 1 holonomic row,
+    ``H = |p - c| - rho``, ``A = n^T J_p``, ``b = n^T a_p + |pdot_t|^2 / |p - c|`` (one kernel,
+    :func:`conmech._jit.tree.point_sphere_terms`, also in the compiled tree)."""
 
     size = 1
 
     def __init__(self, frame: str, center, radius: float):
         super().__init__(frame)
-        self.center = np.asarray(center, float)
+        self.center = _point(center, "center")
         self.radius = float(radius)
+        if not (math.isfinite(self.radius) and self.radius > 0.0):
+            raise ValueError(f"radius must be a positive finite length [m], got {radius!r}")
+
+    def _terms(self, p, pd, pa):
+        out = np.empty(5)
+        tree.point_sphere_terms(np.ascontiguousarray(p, dtype=float), np.ascontiguousarray(pd, dtype=float),
+                                np.ascontiguousarray(pa, dtype=float), self.center, self.radius, out)
+        return out
 
     def rows_bias(self, model, data, v, cdata=None):
-        p = data.oMf[self.fid].translation
-        r = p - self.center
-        dist = np.linalg.norm(r)
-        nrm = r / dist
-        J = pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
-        a = pin.getFrameClassicalAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear
-        pdot = J @ v
-        pt = pdot - nrm * (nrm @ pdot)
-        return (nrm @ J)[None, :], np.array([nrm @ np.array(a) + pt @ pt / dist])
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        J = pin.getFrameJacobian(model, data, self.fid, lwa)[:3]
+        a = pin.getFrameClassicalAcceleration(model, data, self.fid, lwa).linear
+        out = self._terms(data.oMf[self.fid].translation, J @ np.asarray(v, dtype=float), a)
+        return (out[1:4] @ J)[None, :], out[4:5].copy()
 
     def residual(self, model, data, cdata=None):
-        return np.array([np.linalg.norm(data.oMf[self.fid].translation - self.center) - self.radius])
+        z = np.zeros(3)
+        return self._terms(data.oMf[self.fid].translation, z, z)[:1].copy()
 
 
 class PointOnSurface(_FrameConstraint):
@@ -844,6 +857,7 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
     """The model and its constraints as the float vector of :mod:`conmech._jit.tree`, or None
     when something is not supported there (joints other than 1-DOF revolute/prismatic, or
     constraints other than :class:`PointFixed`, :class:`FlatToolOnSphere`, :class:`PlanarContact`,
+    :class:`FrameWelded`, :class:`PointOnSphere`, :class:`ToolAxisAlongNormal`,
     :class:`FlatToolOnCylinder`, :class:`PointOnSurface` (one surface per model: its kernel is bound
     into the tree's, :meth:`PinocchioSystem.tree_kernel`), :class:`SurfaceOnSurface` and
     :class:`RollingOnSurface` (one surface pair per model, bound likewise),
@@ -857,7 +871,9 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
                 PlanarContact: tree.PLANAR_CONTACT, LoopConnect: tree.LOOP_CONNECT,
                 AxisAlignment: tree.AXIS_ALIGNMENT, LoopWeld: tree.LOOP_WELD,
                 FlatToolOnCylinder: tree.FLAT_TOOL_ON_CYLINDER, PointOnSurface: tree.POINT_ON_SURFACE,
-                SurfaceOnSurface: tree.SURFACE_ON_SURFACE, RollingOnSurface: tree.ROLLING_ON_SURFACE}.get(type(c))
+                SurfaceOnSurface: tree.SURFACE_ON_SURFACE, RollingOnSurface: tree.ROLLING_ON_SURFACE,
+                FrameWelded: tree.FRAME_WELDED, PointOnSphere: tree.POINT_ON_SPHERE,
+                ToolAxisAlongNormal: tree.TOOL_AXIS_ALONG_NORMAL}.get(type(c))
         if kind is None or (kind in (tree.LOOP_CONNECT, tree.LOOP_WELD)
                             and 0 in (model.frames[c.fid].parentJoint, model.frames[c.fid_b].parentJoint)) \
                 or (kind == tree.AXIS_ALIGNMENT and model.frames[c.fid].parentJoint == 0):
@@ -927,6 +943,11 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
             p[o + 14:o + 14 + sp.size] = sp
         elif kind in (tree.SURFACE_ON_SURFACE, tree.ROLLING_ON_SURFACE):
             p[o + 14:o + 14 + tree.PAIR] = c.contact.rows_params()
+        elif kind == tree.FRAME_WELDED:
+            p[o + 14:o + 23] = np.asarray(c.target.rotation).ravel()
+            p[o + 23:o + 26] = c.target.translation
+        elif kind == tree.TOOL_AXIS_ALONG_NORMAL:
+            p[o + 14:o + 17] = c.center
         else:
             p[o + 14:o + 17] = c.center
             p[o + 17] = c.radius
@@ -1409,7 +1430,6 @@ class MovingFlatToolOnSphere(FlatToolOnSphere):
         return self._ub(data.oMf[self.fid].rotation)[2:3]
 
 
-_EX, _EY = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
 
 
 class PlanarContact(_FrameConstraint):
@@ -1449,42 +1469,29 @@ class ToolAxisAlongNormal(_BodyRowsConstraint):
     """The tool's z axis stays along the sphere normal at the tool point (2 holonomic rows,
     ``x_t . n = y_t . n = 0`` with ``n = (p - c)/|p - c|``) — the "artificial constraint" of
     the paper's Example 3 for a point tool. In body coordinates (``n_b = R^T n``, ``r = |p - c|``)
-    the row for axis e is ``[(e - n_b (n_b . e))^T / r, (e x n_b)^T]``."""
+    the row for axis e is ``[(e - n_b (n_b . e))^T / r, (e x n_b)^T]``; rows, rates and residual are
+    one kernel (:func:`conmech._jit.tree.tool_axis_normal_terms`), also in the compiled tree."""
 
     size = 2
 
     def __init__(self, frame: str, center):
         super().__init__(frame)
-        self.center = np.asarray(center, float)
+        self.center = _point(center, "center")
 
-    def _nb(self, R, p):
-        r = p - self.center
-        dist = float(np.linalg.norm(r))
-        return R.T @ (r / dist), dist
+    def _terms(self, R, p, V):
+        A, b, H = np.empty((2, 6)), np.empty(2), np.empty(2)
+        tree.tool_axis_normal_terms(np.ascontiguousarray(R, dtype=float), np.ascontiguousarray(p, dtype=float),
+                                    np.ascontiguousarray(V, dtype=float), self.center, A, b, H)
+        return A, b, H
 
     def body_rows(self, R, p):
-        nb, dist = self._nb(R, p)
-        out = np.zeros((2, 6))
-        for i, e in enumerate((_EX, _EY)):
-            out[i, :3] = (e - nb * (nb @ e)) / dist
-            out[i, 3:] = cross3(e, nb)
-        return out
+        return self._terms(R, p, np.zeros(6))[0]
 
     def body_bias(self, R, p, V):
-        nb, dist = self._nb(R, p)
-        v, w = V[:3], V[3:]
-        nbd = -cross3(w, nb) + (v - nb * (nb @ v)) / dist
-        distd = nb @ v
-        out = np.empty(2)
-        for i, e in enumerate((_EX, _EY)):
-            lin_d = -(nbd * (nb @ e) + nb * (nbd @ e)) / dist - (e - nb * (nb @ e)) * distd / dist**2
-            out[i] = lin_d @ v + cross3(e, nbd) @ w
-        return out
+        return self._terms(R, p, V)[1]
 
     def body_residual(self, R, p):
-        r = p - self.center
-        n = r / np.linalg.norm(r)
-        return np.array([R[:, 0] @ n, R[:, 1] @ n])
+        return self._terms(R, p, np.zeros(6))[2]
 
 
 def cylinder_parameters(point, axis, radius: float, zero=None) -> np.ndarray:
