@@ -2,10 +2,10 @@
 in one process (issue 6 targets: <= 1.5x for UR5 with a 3-D end-effector constraint).
 
 Columns: ``conmech`` = ``PinocchioSystem.forward_dynamics`` (one compiled call: conmech's
-tree algorithms + the eq. 4 kernel; "nan" where a constraint type has no compiled form, e.g.
-the 6-D weld), ``via pin`` = Pinocchio's terms (``pinocchio_dynamics_terms``, a fresh state each
-call) + the public ``constrained_dynamics``, ``(terms)`` = the Pinocchio terms alone; ratios are
-to ``constraintDynamics``.
+tree algorithms + the eq. 4 kernel; "nan" where a constraint type has no compiled form),
+``via pin`` = Pinocchio's terms (``pinocchio_dynamics_terms``, a fresh state each call) + the
+public ``constrained_dynamics``, ``(terms)`` = the Pinocchio terms alone; ratios are to
+``constraintDynamics``.
 
 Run: ``python benchmarks/bench_pinocchio.py`` (needs the 'pinocchio' extra).
 """

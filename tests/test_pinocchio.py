@@ -95,10 +95,20 @@ def test_frame_weld_target_from_six_floats():
     q = pin.randomConfiguration(model)
     data = model.createData()
     pin.framesForwardKinematics(model, data, q)
-    sys_ = PinocchioSystem(model, [FrameWelded("tool0", data.oMf[model.getFrameId("tool0")])])
+    X = data.oMf[model.getFrameId("tool0")]
+    xyz_rpy = np.concatenate((X.translation, pin.rpy.matrixToRpy(X.rotation)))
+    sys_ = PinocchioSystem(model, [FrameWelded("tool0", xyz_rpy)])
     assert np.abs(sys_.constraint_residual(q)).max() <= 1e-12
     with pytest.raises(cm.ShapeError, match="roll, pitch, yaw"):
         FrameWelded("tool0", [0.4, 0.1, 0.3])
+    # the scenario kind (a passive UR5 held by its tool)
+    from conmech import scenario as S
+    from conmech.scenario.build import build
+
+    sc = S.loads(f'name = "weld"\nduration = 0.01\n[system]\nrobot = "ur5"\nq0 = {q.tolist()}\n[[constraints]]\n'
+                 f'kind = "frame-welded"\nframe = "tool0"\ntarget = {xyz_rpy.tolist()}\n')
+    con = build(sc).model.constraints[0]
+    assert isinstance(con, FrameWelded) and np.abs(con.target.homogeneous - X.homogeneous).max() <= 1e-12
 
 
 def test_one_dimensional_constraint_agrees_with_kkt_forward_dynamics():

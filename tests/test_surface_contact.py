@@ -298,6 +298,7 @@ def test_arm_surface_pairs_in_the_compiled_tree():
     off the contact; a rolling motion of 0.5 s on the compiled plant equals the per-call run to
     1e-9 and repeats bitwise, with |H| <= 1e-9 m and no slip; the system's parameters stay
     unwritten; two different pairs on one model run per call."""
+    from conmech._jit.tree import tree_terms
     from conmech.backends.pinocchio import PinocchioSystem, RollingOnSurface, SurfaceOnSurface
 
     model, q, obj, fin, seed, Ro, po = _ur5_on_torus()
@@ -309,9 +310,12 @@ def test_arm_surface_pairs_in_the_compiled_tree():
     rng = np.random.default_rng(11)
     for off in (0.0, 3e-3):  # on the contact, then off it (|H| of a few mm)
         x, v, tau = q + off * rng.normal(size=6), rng.normal(size=6), rng.normal(size=6)
-        a, b = fast.dynamics_terms(x, v), slow.dynamics_terms(x, v)
-        assert np.abs(a.A - b.A).max() <= 1e-12 * np.abs(b.A).max()
-        assert np.abs(a.b - b.b).max() <= 1e-12 * max(1.0, np.abs(b.b).max())
+        b = slow.dynamics_terms(x, v)
+        M, h, A, bb = np.empty((6, 6)), np.empty(6), np.empty((4, 6)), np.empty(4)
+        for warm in (False, True):  # the tree itself (dynamics_terms would fall back on NaN rows)
+            fast.tree_kernel(tree_terms, warm=warm)(x, v, packed.copy(), M, h, A, bb)
+            assert np.abs(A - b.A).max() <= 1e-12 * np.abs(b.A).max()
+            assert np.abs(bb - b.b).max() <= 1e-12 * max(1.0, np.abs(b.b).max())
         da, db = fast.forward_dynamics(x, v, tau), slow.forward_dynamics(x, v, tau)
         assert np.abs(da.qdd - db.qdd).max() <= 1e-10 * max(1.0, np.abs(db.qdd).max())
         assert np.abs(da.lam - db.lam).max() <= 1e-10 * max(1.0, np.abs(db.lam).max())
@@ -356,8 +360,59 @@ def test_a_scenario_file_puts_any_surface_pair_on_an_arm(tmp_path):
     con = build(sc).model.constraints[0]
     R = Rotation.from_euler("xyz", [0.1, -0.2, 0.3]).as_matrix()
     assert np.abs(con.contact.rotation - R).max() <= 1e-15
-    with pytest.raises(S.ScenarioError, match="rotation"):
-        build(S.resolve(str(path), ["constraints[0].rotation=[0.1, 0.2]"]))
+    for bad in ("[0.1, 0.2]", "0.5"):
+        with pytest.raises(S.ScenarioError, match="rotation"):
+            build(S.resolve(str(path), [f"constraints[0].rotation={bad}"]))
+    with pytest.raises(S.ScenarioError, match=r"constraints\[0\]\.seed"):  # task.start is not eta here
+        build(S.resolve(str(path), ["task.chart=frame"]))
+
+
+def test_a_compiled_controller_follows_the_contact_far_from_its_seed():
+    """The compiled control sample warm-starts the model's contact solve in the controller's own
+    copy of the parameters (made afresh by reset()): along a passive slide that takes the contact
+    up to 2 rad from the seed, eq. 20 in a FrameTaskChart gives the per-call controller's torques
+    to 1e-10 at every sample checked (seed-started, the solve fails or lands on the torus's far
+    side beyond about 1.5 rad), and a reset controller repeats its first run bitwise."""
+    from conmech.backends.frame_chart import FrameTaskChart
+    from conmech.backends.pinocchio import PinocchioSystem, SurfaceOnSurface
+
+    model, q, obj, fin, seed, Ro, po = _ur5_on_torus()
+    slide = SurfaceOnSurface("tool0", obj, fin, seed, rotation=Ro, position=po)
+    system = PinocchioSystem(model, [slide])
+    V = np.linalg.svd(system.constraint_jacobian(q))[2]
+    run = cm.simulate(system, None, q, 3.0 * (V[-1] + V[-2]), 0.8, control_period=1e-3)
+    warm = slide.create_data()  # followed along the run
+    far = max(np.abs(_wrap(slide.contact.contact_at(*_tool_pose(model, x), None, warm).eta - seed)).max()
+              for x in run.q[::20])
+    assert far > 1.8  # how far the contact went [rad]
+    chart = FrameTaskChart(system, ["tool0.x", "tool0.y", "q3", "q4", "q5"], seed=q)
+    phi0 = chart.inverse(q)
+    ref = FunctionReference(lambda t: phi0, lambda t: np.zeros(5), lambda t: np.zeros(5))
+    ctrls = [cm.HybridPositionForceController(system, chart, 10.0, 5.0, 1.0, ref, lam_d=[-2.0], compiled=c)
+             for c in (True, False)]
+    assert ctrls[0].compiled_sample and not ctrls[1].compiled_sample
+
+    def taus(ctrl):
+        out = []
+        for i in range(0, len(run.t), 20):
+            f = system.constraint_jacobian(run.q[i]).T @ np.array([-2.0])
+            out.append(ctrl.step(run.t[i], run.q[i], run.v[i], cm.Measurement(run.t[i], f)).tau)
+        return np.array(out)
+
+    fast, slow = taus(ctrls[0]), taus(ctrls[1])
+    assert np.abs(fast - slow).max() <= 1e-10 * np.abs(slow).max()
+    ctrls[0].reset()
+    assert np.array_equal(taus(ctrls[0]), fast)
+
+
+def _tool_pose(model, q):
+    """(R, p) of the UR5's tool0 at q."""
+    import pinocchio as pin
+
+    d = model.createData()
+    pin.framesForwardKinematics(model, d, q)
+    X = d.oMf[model.getFrameId("tool0")]
+    return X.rotation, X.translation
 
 
 def test_hybrid_control_of_an_arm_on_a_torus_in_the_library_chart():

@@ -421,6 +421,33 @@ def qt_times(Q, r, y, out):
 
 
 @kernel(inline="always")
+def copy_into(src, dst):
+    """``dst <- src`` (1-D, one length; a loop: a slice assignment would compile numba's
+    broadcast-error formatting into the kernel)."""
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
+
+
+@kernel(inline="always")
+def copy_into2(src, dst):
+    """``dst <- src`` (2-D, one shape), as :func:`copy_into`."""
+    for i in range(src.shape[0]):
+        for j in range(src.shape[1]):
+            dst[i, j] = src[i, j]
+
+
+@kernel(inline="always")
+def square_from(p, off, n):
+    """The (n, n) matrix stored row-major in ``p[off:off + n * n]`` (a copy: a ``reshape`` of the
+    slice would compile numba's shape-error formatting into every kernel that uses it)."""
+    out = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            out[i, j] = p[off + n * i + j]
+    return out
+
+
+@kernel(inline="always")
 def q_times(Q, r, z, out):
     """``out <- Q[:, :r] z[:r]`` (n,)."""
     n = Q.shape[0]

@@ -43,6 +43,7 @@ import numpy as np
 
 from ..compile import kernel
 from ..dynamics.constrained import constrained_accel
+from ..geometry.se3 import to_object
 from ..linalg import workspace as constraint_workspace
 
 BODY, CONS, HEAD = 32, 34, 8
@@ -375,7 +376,10 @@ def frame_terms(p, fr, off, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT):
             J[3 + r, j] = ja[r]
         j = int(p[HEAD + BODY * j])
     # placement.actInv of the parent's velocity and acceleration
-    P = fr[off + 2:off + 11].reshape(3, 3)
+    P = np.empty((3, 3))
+    for r in range(3):
+        for c in range(3):
+            P[r, c] = fr[off + 2 + 3 * r + c]
     t = fr[off + 11:off + 14]
     _act_inv(P, t, vl[fb], va[fb], vf[:3], vf[3:])
     _act_inv(P, t, al[fb], aa[fb], af[:3], af[3:])
@@ -982,16 +986,7 @@ def weld_residual(Rf, tf, target, H):
     """``log6(target^-1 oMf)`` (6,) of a frame at ``(Rf, tf)`` welded to ``target`` (rotation (9,
     row-major), translation (3))."""
     Re, pe = np.empty((3, 3)), np.empty(3)
-    for i in range(3):
-        s = 0.0
-        for k in range(3):
-            s += target[3 * k + i] * (tf[k] - target[9 + k])
-        pe[i] = s
-        for j in range(3):
-            s = 0.0
-            for k in range(3):
-                s += target[3 * k + i] * Rf[k, j]
-            Re[i, j] = s
+    to_object(target, Rf, tf, Re, pe)
     se3_log(Re, pe, H)
 
 

@@ -214,10 +214,11 @@ class ArmContactChart(DataViews, Chart):
         cp = np.concatenate(([self.cond_max, ccp.size], ccp, frame, ptree))
         return arm_tree_chart.specialize(chart_eval=self.contact.eval_kernel()), cp
 
-    def model_and_chart_kernel(self, model):
+    def model_and_chart_kernel(self, model, warm: bool = False):
         """``(kernel, params)`` evaluating ``model``'s terms and this chart in one pass of the tree
         (``model_and_chart`` of :func:`conmech.control.laws.hybrid_step`) when ``model`` is the chart's own compiled
-        system; None otherwise."""
+        system; None otherwise. ``warm``: the system's constraint kernels in their warm form (on a copy
+        of the model parameters: :func:`conmech.control.laws.sample_kernel`)."""
         if self._tree is None or model is not self.system:
             return None
         from .arm_kernels import arm_tree_model_and_chart
@@ -225,7 +226,7 @@ class ArmContactChart(DataViews, Chart):
         _, frame = self._tree
         ccp = self.contact.kernel_params()
         cp = np.concatenate(([self.cond_max, ccp.size], ccp, frame))
-        kern = self.system.tree_kernel(arm_tree_model_and_chart)  # (the system's constraint kernels bound)
+        kern = self.system.tree_kernel(arm_tree_model_and_chart, warm=warm)  # (the system's constraint kernels)
         return kern.specialize(chart_eval=self.contact.eval_kernel()), cp
 
     def _frame_terms(self, q, v):

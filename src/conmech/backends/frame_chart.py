@@ -347,10 +347,12 @@ class FrameTaskChart(DataViews, Chart):
         J, jd = self._solve(q, Js, t.A, -acc, -t.b)
         return s, Js @ v, J, jd
 
-    def model_and_chart_kernel(self, model):
+    def model_and_chart_kernel(self, model, warm: bool = False):
         """``(kernel, params)`` evaluating ``model``'s terms and this chart in one pass of conmech's
         compiled tree (``model_and_chart`` of :func:`conmech.control.laws.hybrid_step`) when
-        ``model`` is the chart's own system and has a compiled tree; None otherwise."""
+        ``model`` is the chart's own system and has a compiled tree; None otherwise. ``warm``: the
+        system's constraint kernels in their warm form (on a copy of the model parameters:
+        :func:`conmech.control.laws.sample_kernel`)."""
         if model is not self.system or self.system.tree_parameters() is None:
             return None
         rows = np.zeros(_ROW * self.m)
@@ -363,7 +365,8 @@ class FrameTaskChart(DataViews, Chart):
             rows[_ROW * i:_ROW * i + 2] = (2.0, idx)
             rows[_ROW * i + 2:_ROW * i + 16] = self.system.frame_block(con.frame)
             rows[_ROW * i + 16:_ROW * (i + 1)] = con.cylinder
-        return self.system.tree_kernel(frame_task_model_and_chart), np.concatenate(([self.cond_max], rows))
+        return (self.system.tree_kernel(frame_task_model_and_chart, warm=warm),
+                np.concatenate(([self.cond_max], rows)))
 
     def jacobian(self, phi) -> np.ndarray:
         return self._maps(self.psi(phi), self._zero)[2]

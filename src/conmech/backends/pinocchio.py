@@ -839,7 +839,8 @@ class RollingOnSurface(SurfaceOnSurface):
     """Rolling without slipping or spinning of a frame's finger surface on an object surface
     (eq. 32): the three nonholonomic rows of :class:`conmech.contact.constraints.SurfaceRolling`
     on the joint velocities, after a :class:`SurfaceOnSurface` of the same surfaces. Parameters as
-    :class:`SurfaceOnSurface`."""
+    :class:`SurfaceOnSurface`; in the compiled tree a :class:`SurfaceOnSurface` just before it on
+    the same frame and placement shares its solve (started from that constraint's seed)."""
 
     size = 3
     holonomic = False
@@ -971,8 +972,8 @@ class PinocchioData:
         Each constraint's own slot (its warm starts; None for most).
     packed : ndarray or None
         This data's own copy of the compiled tree's parameters, for a system whose compiled
-        constraints keep warm starts there (a :class:`PointOnSurface`'s closest point); None until
-        first used, or for other systems.
+        constraints keep warm starts there (a :class:`PointOnSurface`'s closest point, a surface
+        pair's contact); None until first used, or for other systems.
     """
 
     __slots__ = ("model", "owner", "pin", "key", "placed", "constraints", "packed")
@@ -1280,7 +1281,8 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
     def tree_kernel(self, kernel, *, warm: bool = False):
         """A kernel of :mod:`conmech._jit.tree` that evaluates this system's constraints (e.g.
         ``tree_terms``, or a chart's kernel built on them), specialized to the kernels they need —
-        a :class:`PointOnSurface`'s surface bound to ``point_surface``; ``kernel`` itself when none.
+        a :class:`PointOnSurface`'s surface bound to ``point_surface``, a :class:`SurfaceOnSurface`'s pair to
+        ``surface_rows`` and ``surface_gap``; ``kernel`` itself when none.
         With ``warm``, the forms that keep warm starts in the parameters (for a copy of them: the
         simulator's)."""
         b = self._tree_bindings(warm)

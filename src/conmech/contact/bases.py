@@ -16,10 +16,10 @@ import numpy as np
 from ..compile import kernel
 from ..dynamics.constrained import force_coordinates_kernel
 from ..errors import ShapeError
-from ..geometry.se3 import quat_rot_into
+from ..geometry.se3 import quat_rot_into, to_object
 from ..linalg import default_rcond, workspace
 from .constraints import SurfaceContact
-from .solve import contact_state, to_object
+from .solve import contact_state
 
 __all__ = ["FingerRollingBasis", "SurfaceRollingBasis", "rolling_jacobian", "rolling_jdot_u", "rolling_quasi_velocity",
            "rolling_velocity_chart", "surface_rolling_chart"]

@@ -209,7 +209,8 @@ class SurfaceContact(BodyConstraint):
         return self.kind, self.rows_params()
 
     def kernel_bindings(self, warm: bool = False) -> dict:
-        """The kernels the rigid body's compiled model binds for this kind: ``surface_rows`` and
+        """The kernels a compiled model (the rigid body's, or conmech's tree for an arm's
+        :class:`~conmech.backends.pinocchio.SurfaceOnSurface`) binds for this kind: ``surface_rows`` and
         ``surface_gap``, the contact rows and the gap of this surface pair — with ``warm``, the forms
         that keep each solution in the parameters as the next solve's start (the simulator's own
         copy of them)."""

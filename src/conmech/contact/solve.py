@@ -41,7 +41,7 @@ import math
 import numpy as np
 
 from ..compile import kernel
-from ..geometry.se3 import quat_rot_into
+from ..geometry.se3 import quat_rot_into, to_object
 from ..linalg import lu_solve, svd_jacobi
 
 __all__ = ["contact_solve", "contact_state", "surface_chart_eval", "surface_body_rows", "surface_body_gap",
@@ -349,22 +349,6 @@ def surface_chart_eval(R, p, V, cp, eta, etad, J, jd):
         if not math.isfinite(jd[i]):
             return NOT_FINITE
     return 0
-
-
-@kernel(inline="always")
-def to_object(cp, R, p, Rr, pr):
-    """The pose ``(R, p)`` (world) in the object's frame, whose rotation (row-major) and origin are
-    ``cp[0:9]`` and ``cp[9:12]``: ``Rr = R_O^T R``, ``pr = R_O^T (p - p_O)``."""
-    for i in range(3):
-        s = 0.0
-        for k in range(3):
-            s += cp[3 * k + i] * (p[k] - cp[9 + k])
-        pr[i] = s
-        for j in range(3):
-            s = 0.0
-            for k in range(3):
-                s += cp[3 * k + i] * R[k, j]
-            Rr[i, j] = s
 
 
 @kernel(inline="always")

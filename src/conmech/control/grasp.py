@@ -72,7 +72,14 @@ from ..errors import (
 )
 from ..linalg import RANK_DEFICIENT, as_matrix, as_vector, check_rcond, qr_factor, reflect, workspace
 from .hybrid import as_gain, check_dimensions, measured_lambda, period_array, tracking_errors
-from .interface import Measurement, actuated_indices, check_chart_on_manifold, own_views, require_scleronomic
+from .interface import (
+    Measurement,
+    actuated_indices,
+    check_chart_on_manifold,
+    own_views,
+    require_scleronomic,
+    sample_params,
+)
 from .laws import LawData, evaluate_sample, sample_kernel, tracking_accel
 from .reference import as_reference
 
@@ -594,6 +601,7 @@ class GraspController:
         self._cone_warned = False
         self._extra = np.zeros(self.model.k)
         self._model, self._chart = own_views(self.model, self.chart)
+        self._mp = sample_params(self._fast)
 
     def __call__(self, t: float, q, v, measurement: Measurement) -> np.ndarray:
         """The joint torques (n,) at time ``t`` [s] and state ``(q, v)`` from the sensed
@@ -634,7 +642,8 @@ class GraspController:
         ideal = self.ideal_force_sensor and measurement.lam_plant is not None
         st = -1
         if self._fast is not None and not ideal and q.shape == (self.model.nq,) and v.shape == (n,):
-            kern, mp, cp = self._fast
+            kern, _, cp = self._fast
+            mp = self._mp
             e, edot, phi, lam_meas = np.empty(m), np.empty(m), np.empty(m), np.empty(k)
             pos, vel, acc = (np.ascontiguousarray(x, dtype=float) for x in (ref.pos, ref.vel, ref.acc))
             st = kern(q, v, mp, cp, pos, vel, acc, self._per, self.Kp, self.Kv, self._act, self._pas, k,

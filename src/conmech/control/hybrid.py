@@ -24,7 +24,7 @@ import numpy as np
 from ..dynamics.chart import Chart
 from ..dynamics.system import ConstrainedSystem
 from ..errors import ShapeError
-from .interface import Measurement, check_chart_on_manifold, own_views
+from .interface import Measurement, check_chart_on_manifold, own_views, sample_params
 from .laws import LawData, hybrid_step, integral_step, sample_kernel, tracking_accel, wrap_periodic
 from .reference import Reference, as_reference
 
@@ -537,7 +537,8 @@ class HybridPositionForceController(CompiledSampleMixin):
     def _step_compiled(self, t, q, v, measurement):
         """The whole sample in one kernel call; None (nothing changed) when it reports a problem,
         so that the per-call path raises the descriptive error."""
-        kern, mp, cp = self._fast
+        kern, _, cp = self._fast
+        mp = self._mp
         if self.rheonomic:
             mp, cp = _at_time(mp, self._time_slots[0], t), _at_time(cp, self._time_slots[1], t)
         n, k, m = self.model.n, self.model.k, self.chart.m
@@ -564,6 +565,7 @@ class HybridPositionForceController(CompiledSampleMixin):
         self.last: ControlStep | None = None
         self._W_frozen: np.ndarray | None = None
         self._model, self._chart = own_views(self.model, self.chart)
+        self._mp = sample_params(self._fast)
 
     @property
     def integral(self) -> np.ndarray:

@@ -15,7 +15,8 @@ import numpy as np
 
 from ..errors import ShapeError
 
-__all__ = ["Measurement", "Controller", "SIGNAL_ROLES", "actuated_indices", "own_views", "check_chart_on_manifold",
+__all__ = ["Measurement", "Controller", "SIGNAL_ROLES", "actuated_indices", "own_views", "sample_params",
+           "check_chart_on_manifold",
            "require_scleronomic"]
 
 
@@ -93,6 +94,14 @@ def own_views(model, chart=None) -> tuple[Any, Any]:
     if chart is None:
         return m, None
     return m, chart.with_data(chart.create_data(m))
+
+
+def sample_params(fast):
+    """A controller's own copy of its compiled sample's model parameters (``fast[1]``, from
+    :func:`conmech.control.laws.sample_kernel`), made in ``reset()``: the model's warm-form kernels
+    keep their solves' solutions there, so each run starts from the model's seeds and no two
+    controllers share a warm start. None without a compiled sample."""
+    return None if fast is None else np.array(fast[1], dtype=float)
 
 
 def require_scleronomic(model, chart, name: str) -> None:

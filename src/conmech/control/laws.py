@@ -290,21 +290,26 @@ def terms_then_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
 
 def sample_kernel(model, chart):
     """``(model_and_chart kernel, model parameters, chart parameters)`` of a compiled control
-    sample — one kernel of both when the chart offers ``model_and_chart_kernel(model)`` (one pass of
-    the kinematics, e.g. :class:`~conmech.backends.frame_chart.FrameTaskChart` on its robot), else
-    :func:`terms_then_chart` on the model's ``plant_model()`` and the chart's ``chart_kernel()`` —
-    or None when either has no kernel form (the controller then runs per call)."""
+    sample — one kernel of both when the chart offers ``model_and_chart_kernel(model, warm=True)``
+    (one pass of the kinematics, e.g. :class:`~conmech.backends.frame_chart.FrameTaskChart` on its
+    robot), else :func:`terms_then_chart` on the model's ``plant_model()`` and the chart's
+    ``chart_kernel()`` — or None when either has no kernel form (the controller then runs per call).
+
+    The model's part is its warm form where it has one (``PlantModel.warm_terms``: iterative
+    solves, such as a contact's, keep their solution in the model parameters as the next start),
+    so a controller runs it on its own copy of the parameters, made afresh at every ``reset()``."""
     pm = model.plant_model()
     if pm is None:
         return None
     shared = getattr(chart, "model_and_chart_kernel", None)
-    sk = shared(model) if shared is not None else None
+    sk = shared(model, warm=True) if shared is not None else None
     if sk is not None:
         return sk[0], pm.params, sk[1]
     ck = chart.chart_kernel() if hasattr(chart, "chart_kernel") else None
     if ck is None:
         return None
-    return terms_then_chart.specialize(model_terms=pm.terms, chart_kernel=ck[0]), pm.params, ck[1]
+    return (terms_then_chart.specialize(model_terms=pm.warm_terms or pm.terms, chart_kernel=ck[0]), pm.params,
+            ck[1])
 
 
 @kernel(inline="always")

@@ -30,7 +30,7 @@ from ..errors import ActuatorSingularityError, ActuatorSingularityWarning, Conme
 from ..geometry.projections import projections
 from ..linalg import as_matrix, as_vector, default_rcond, qr_pivoted, svd_jacobi, workspace
 from .hybrid import as_gain, check_dimensions, period_array, tracking_errors
-from .interface import actuated_indices, check_chart_on_manifold, own_views, require_scleronomic
+from .interface import actuated_indices, check_chart_on_manifold, own_views, require_scleronomic, sample_params
 from .laws import LawData, evaluate_sample, hybrid_law, sample_kernel, tracking_accel
 from .reference import as_reference, joint_reference
 
@@ -379,7 +379,8 @@ class MinimalNormTorqueController:
     def _step_compiled(self, t, q, v, ref):
         """``(tau_a, tau_tilde, e, edot, phi, ratio, residual)`` from one kernel call, or None when it
         reports a problem or an actuator singularity (the per-call path then raises or warns)."""
-        kern, mp, cp = self._fast
+        kern, _, cp = self._fast
+        mp = self._mp
         n, k, m, na = self.model.n, self.model.k, self.m, self._act.shape[0]
         tau_a, tt, e, ed, phi, info = np.empty(na), np.empty(n), np.empty(m), np.empty(m), np.empty(m), np.empty(3)
         pos, vel, acc = (np.ascontiguousarray(x, dtype=float) for x in (ref.pos, ref.vel, ref.acc))
@@ -394,6 +395,7 @@ class MinimalNormTorqueController:
         self._warned = False
         self.min_sigma_ratio = np.inf
         self._model, self._chart = own_views(self.model, self.chart)
+        self._mp = sample_params(self._fast)
 
     def __call__(self, t, q, v, measurement=None):
         q = np.ascontiguousarray(q, dtype=float)

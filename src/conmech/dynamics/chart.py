@@ -17,7 +17,7 @@ import sympy as sp
 
 from ..compile import kernel
 from ..errors import ChartDomainError, ShapeError
-from ..linalg import as_matrix, as_vector, matmul_into, q_times
+from ..linalg import as_matrix, as_vector, matmul_into, q_times, square_from
 from ._codegen import TimeParameter, Vec, as_column, as_symbol_list, lambdify
 
 __all__ = ["Chart", "ChartState", "SymbolicChart", "LinearlyTransformedChart"]
@@ -434,8 +434,8 @@ def transformed_chart(q, v, cp, phi, phidot, J, jd):
     ``(T^-1 q', T^-1 v')``, then ``J' = T J``, ``(Jdot phidot)' = T Jdot phidot``;
     ``cp = (n, T (n*n), T^-1 (n*n), base parameters)``."""
     n = v.shape[0]
-    T = cp[1:1 + n * n].reshape((n, n))
-    Ti = cp[1 + n * n:1 + 2 * n * n].reshape((n, n))
+    T = square_from(cp, 1, n)
+    Ti = square_from(cp, 1 + n * n, n)
     qb, vb = np.empty(n), np.empty(n)
     q_times(Ti, n, q, qb)
     q_times(Ti, n, v, vb)

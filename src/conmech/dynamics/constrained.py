@@ -113,7 +113,7 @@ def accel_into(M, h, A, b, tau, rcond, allow_dependent, L, Y, Q, R, piv, htau, T
     for i in range(n):
         y[i] = tau[i] - h[i]
     lower_solve(L, y)
-    z = T.reshape(k * k)[:r]
+    z = T[0, :r] if k > 0 else x1[:0]  # (r <= k: a row of the free T)
     gt_into(R, piv, Q2, R2, piv2, z1, z2, r, b, z)
     for i in range(n):
         x2[i] = y[i]

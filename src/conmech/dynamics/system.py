@@ -18,7 +18,7 @@ import numpy as np
 
 from ..compile import kernel
 from ..errors import ShapeError
-from ..linalg import as_matrix, as_vector, matvec_into, q_times, qt_times
+from ..linalg import as_matrix, as_vector, matvec_into, q_times, qt_times, square_from
 
 __all__ = ["DataViews", "PlantModel", "SystemTerms", "DynamicsTerms", "ConstrainedSystem", "LinearlyTransformedSystem",
            "require_vector_configuration",
@@ -408,7 +408,7 @@ def transformed_terms(q, v, p, M, C, N, A, b):
     """The terms of a :class:`LinearlyTransformedSystem` from its base's kernel;
     ``p = (n, T^-1 (n*n), base parameters)``."""
     n = v.shape[0]
-    Ti = p[1:1 + n * n].reshape((n, n))
+    Ti = square_from(p, 1, n)
     qb, vb = np.empty(n), np.empty(n)
     q_times(Ti, n, q, qb)  # the base coordinates q = T^-1 q'
     q_times(Ti, n, v, vb)
@@ -425,7 +425,7 @@ def transformed_terms(q, v, p, M, C, N, A, b):
 def transformed_residual(q, p, H):
     """The holonomic residual of a :class:`LinearlyTransformedSystem`, ``H(T^-1 q')``."""
     n = q.shape[0]
-    Ti = p[1:1 + n * n].reshape((n, n))
+    Ti = square_from(p, 1, n)
     qb = np.empty(n)
     q_times(Ti, n, q, qb)
     base_residual(qb, p[1 + n * n:], H)

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..compile import kernel
 
-__all__ = [
+__all__ = ["to_object",
     "cross3",
     "hat",
     "so3_exp",
@@ -161,3 +161,20 @@ def quat_exp_update(qt, w, dt) -> np.ndarray:
     out = np.empty(4)
     quat_exp_into.py_func(np.asarray(qt, dtype=float), np.asarray(w, dtype=float), float(dt), out)
     return out
+
+
+@kernel(inline="always")
+def to_object(cp, R, p, Rr, pr):
+    """The pose ``(R, p)`` (world) in the frame whose rotation (row-major) and origin are
+    ``cp[0:9]`` and ``cp[9:12]`` (an object's frame, a weld's target): ``Rr = R_O^T R``,
+    ``pr = R_O^T (p - p_O)``."""
+    for i in range(3):
+        s = 0.0
+        for k in range(3):
+            s += cp[3 * k + i] * (p[k] - cp[9 + k])
+        pr[i] = s
+        for j in range(3):
+            s = 0.0
+            for k in range(3):
+                s += cp[3 * k + i] * R[k, j]
+            Rr[i, j] = s

@@ -377,12 +377,12 @@ def _robot_constraints(sc: Scenario, model):
         elif kind == "tool-axis-along-normal":
             out.append(bp.ToolAxisAlongNormal(frame, sc.array(f"{at}.center")))
         elif kind == "point-on-surface":
-            out.append(bp.PointOnSurface(frame, _surface(sc, at, "surface"),
+            out.append(bp.PointOnSurface(frame, _surface(sc, at, "surface"), rotation=_rotation(sc, at),
                                          position=tuple(c.get("position", (0.0, 0.0, 0.0)))))
         elif kind in ("surface-contact", "surface-rolling"):
             cls = bp.SurfaceOnSurface if kind == "surface-contact" else bp.RollingOnSurface
             out.append(cls(frame, _surface(sc, at, "surface"), _surface(sc, at, "finger_surface", "plane"),
-                           sc.array("task.start", None), rotation=_rotation(sc, at),
+                           _contact_seed(sc, at), rotation=_rotation(sc, at),
                            position=sc.array(f"{at}.position", (0.0, 0.0, 0.0))))
         else:
             raise sc.fail(f"{at}.kind", f"= {kind!r} is not a constraint of a robot arm")
@@ -393,11 +393,25 @@ def _rotation(sc: Scenario, at: str) -> np.ndarray:
     """The rotation of ``at.rotation`` (roll, pitch, yaw [rad], ``R_z R_y R_x``; identity without it)."""
     rpy = sc.array(f"{at}.rotation", (0.0, 0.0, 0.0))
     if rpy.shape != (3,):
-        raise sc.fail(f"{at}.rotation", f"= {list(rpy)}: give roll, pitch, yaw (3 angles, rad)")
+        raise sc.fail(f"{at}.rotation", f"= {np.atleast_1d(rpy).tolist()}: give roll, pitch, yaw (3 angles, rad)")
     cr, sr, cp, sp, cy, sy = (np.cos(rpy[0]), np.sin(rpy[0]), np.cos(rpy[1]), np.sin(rpy[1]), np.cos(rpy[2]),
                               np.sin(rpy[2]))
     return np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]]) @ np.array(
         [[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]]) @ np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+
+
+def _contact_seed(sc: Scenario, at: str) -> np.ndarray:
+    """Where a surface pair's contact solve starts: ``at.seed``, else ``task.start`` when the task
+    chart is the contact chart (its coordinates are the contact's)."""
+    seed = sc.array(f"{at}.seed", None)
+    if seed is None and sc.get("task.chart") == "contact":
+        seed = sc.array("task.start", None)
+    if seed is None:
+        raise sc.fail(f"{at}.seed", "is needed: the contact coordinates (u_o, v_o, u_f, v_f[, psi]) near the start "
+                                    "where the contact solve begins (or give task.start with task.chart = 'contact')")
+    if seed.shape not in ((4,), (5,)) or not np.all(np.isfinite(seed)):
+        raise sc.fail(f"{at}.seed", f"= {np.atleast_1d(seed).tolist()}: give 4 or 5 finite contact coordinates")
+    return seed
 
 
 def _robot(sc: Scenario, params: dict):
@@ -420,8 +434,7 @@ def _robot_charts(sc, system, params):
             at, gap = f"constraints[{pair}]", sc.get("task.gap_tolerance")
             eta = SurfaceContactChart(_surface(sc, at, "surface"), _surface(sc, at, "finger_surface", "plane"),
                                       rotation=_rotation(sc, at), position=sc.array(f"{at}.position", (0.0, 0.0, 0.0)),
-                                      seed=sc.array("task.start", None),
-                                      **({} if gap is None else {"gap_tolerance": gap}))
+                                      seed=_contact_seed(sc, at), **({} if gap is None else {"gap_tolerance": gap}))
             return ArmContactChart(system.model, sc[f"{at}.frame"], eta, system=system,
                                    seed=sc.array("task.seed", None))
         s = sphere_constraint(sc, ("flat-tool-on-sphere",))

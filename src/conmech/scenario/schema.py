@@ -143,8 +143,11 @@ SCHEMA: tuple[Key, ...] = (
        "`surface_parameters`).", "m"),
     _k("constraints[].position", "vector", "`point-on-surface`, `surface-contact`, `surface-rolling`: the surface "
        "frame's origin (world); `flat-tool-on-cylinder`: a point of the cylinder's axis (world).", "m"),
-    _k("constraints[].rotation", "vector", "`surface-contact`, `surface-rolling`: the (object) surface frame's "
-       "orientation in the world as roll, pitch, yaw (R = R_z R_y R_x; default none).", "rad"),
+    _k("constraints[].rotation", "vector", "`point-on-surface`, `surface-contact`, `surface-rolling`: the (object) "
+       "surface frame's orientation in the world as roll, pitch, yaw (R = R_z R_y R_x; default none).", "rad"),
+    _k("constraints[].seed", "vector", "`surface-contact`, `surface-rolling` on a robot: the contact coordinates "
+       "(u_o, v_o, u_f, v_f[, psi]) near the start, where the contact solve begins (default `task.start` when "
+       "`task.chart` is `contact`).", "rad or m"),
     _k("constraints[].axis", "vector", "`flat-tool-on-cylinder`: the cylinder's axis direction (world; the tool's "
        "flat face touches it along a generator, 2 rows: the axis at `radius` in front of the face and parallel "
        "to it)."),

@@ -42,6 +42,8 @@ from ..linalg import (
     OK,
     all_finite,
     axpy_into,
+    copy_into,
+    copy_into2,
     default_rcond,
     factor_metric,
     least_change,
@@ -181,10 +183,10 @@ def plant_sample(nh, q, v, p, t, tslot, tau_prev, mode, alpha, beta, rcond, allo
     pws = plant_workspace(n, k, nh)
     st = stage_accel(nh, q, v, p, tau_prev, mode, alpha, beta, rcond, allow, pws, qdd, lam)
     Mw, C, N, Aw, bw, H, hw, sv, ws, ws_h = pws
-    M[:, :] = Mw
-    A[:, :] = Aw
-    b[:] = bw
-    h[:] = hw
+    copy_into2(Mw, M)
+    copy_into2(Aw, A)
+    copy_into(bw, b)
+    copy_into(hw, h)
     hmax = 0.0
     if nh:
         hfun(q, p, H)
@@ -234,7 +236,7 @@ def project_state(nh, q, v, p, tol, maxit, pws):
             least_change(ws_h, rk, H, h)  # Gauss-Newton in the metric M: dq in h
             qn = np.empty(q.shape[0])
             retract(q, h, p, qn)
-            q[:] = qn
+            copy_into(qn, q)
             it += 1
     terms(q, v, p, M, C, N, A, b)
     if k:
@@ -287,11 +289,11 @@ def rk4_period(nh, q, v, p, t0, tslot, tau, hstep, substeps, mode, alpha, beta, 
         set_time(p, tslot, ts)
         st = stage_accel(nh, qc, vc, p, tau, mode, alpha, beta, rcond, allow, pws, Kv[0], lam)
         if st != OK:
-            Mf[:, :] = pws[0]
-            Af[:, :] = pws[3]
+            copy_into2(pws[0], Mf)
+            copy_into2(pws[3], Af)
             return st
         if s == 0:
-            lam0[:] = lam
+            copy_into(lam, lam0)
         qrate(qc, vc, p, Kq[0])
         for j in range(1, 4):
             c = 1.0 if j == 3 else 0.5
@@ -300,25 +302,25 @@ def rk4_period(nh, q, v, p, t0, tslot, tau, hstep, substeps, mode, alpha, beta, 
             set_time(p, tslot, ts + c * hstep)
             st = stage_accel(nh, qs, vs, p, tau, mode, alpha, beta, rcond, allow, pws, Kv[j], lam)
             if st != OK:
-                Mf[:, :] = pws[0]
-                Af[:, :] = pws[3]
+                copy_into2(pws[0], Mf)
+                copy_into2(pws[3], Af)
                 return st
             qrate(qs, vs, p, Kq[j])
         rk4_combine(qc, hstep, Kq)
         rk4_combine(vc, hstep, Kv)
         normalize(qc, p)
         if not (all_finite(qc) and all_finite(vc)):
-            qout[:] = qc
-            vout[:] = vc
+            copy_into(qc, qout)
+            copy_into(vc, vout)
             return NON_FINITE
         set_time(p, tslot, ts + hstep)
         st = stab_correct(nh, qc, vc, p, mode, tol, maxit, pws)
         if st != OK:
-            Mf[:, :] = pws[0]
-            Af[:, :] = pws[3]
+            copy_into2(pws[0], Mf)
+            copy_into2(pws[3], Af)
             return st
-    qout[:] = qc
-    vout[:] = vc
+    copy_into(qc, qout)
+    copy_into(vc, vout)
     return OK
 
 
