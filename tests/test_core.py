@@ -211,6 +211,20 @@ def test_plant_failures_raise_the_descriptive_errors():
         cm.simulate(sys_, None, [-1.0, 0.0], [0.0, 0.0], 0.01)
 
 
+def test_a_failed_evaluation_is_named_not_blamed_on_the_metric():
+    """A kernel status for terms that a failed evaluation left non-finite names the first bad entry
+    (not numpy's LinAlgError from the eigenvalues of a NaN metric)."""
+    from conmech.linalg import NOT_SPD, raise_status
+
+    A = np.zeros((2, 3))
+    A[1, 2] = np.nan
+    with pytest.raises(cm.NonFiniteError, match=r"rows A has a non-finite entry at \(1, 2\)") as info:
+        raise_status(NOT_SPD, M=np.eye(3), A=A, where="at t = 0.5 s: ")
+    assert info.value.name == "A" and info.value.index == (1, 2)
+    with pytest.raises(cm.NonFiniteError, match="M has a non-finite entry"):
+        raise_status(NOT_SPD, M=np.full((2, 2), np.nan))
+
+
 def test_two_threads_on_one_system_are_bitwise_equal_to_sequential_runs():
     """Model and data apart: plant, controller and integrator workspaces are per run."""
     sc = ex.hybrid_scenario()  # one plant, one model, one chart shared by every run

@@ -506,6 +506,21 @@ def test_compiled_and_per_call_paths_agree():
         ctrl.step(0.0, q, v, cm.Measurement(0.0, runs[0].lam[100]))
 
 
+def test_a_solve_failing_in_the_compiled_plant_says_so():
+    """A flat finger rolled over a sphere's pole (where its parametrization ends) stops the compiled
+    run with an error that names the contact solve as a cause."""
+    obj, fin = SURFACES["sphere"], SURFACES["plane"]
+    seed = np.array([1.3, 0.0, 0.0, 0.0, 0.0])
+    con = SurfaceContact(obj, fin, seed=seed)
+    body = RigidBody(0.2, [1e-3, 1e-3, 1e-3], gravity=0.0, constraints=[con])
+    R, p = ContactPair(obj, fin).finger_pose(seed)
+    q0 = np.concatenate((p, rot_to_quat(R)))
+    v0 = np.array([0.0, 0.0, 0.0, 0.0, -2.0, 0.0])  # a body twist that rolls the finger towards the pole
+    assert abs(con.rows(q0) @ v0).max() <= 1e-12
+    with pytest.raises(cm.SimulationError, match="iterative solve failed"):
+        cm.simulate(body, None, q0, v0, 1.0, control_period=1e-3)
+
+
 def test_long_excursions_and_domain_errors():
     """With its data the chart follows the contact once around a torus (v_o over 2 pi: the
     coordinate wraps, the period is declared) and the warm start follows; a contact past a

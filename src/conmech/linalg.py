@@ -74,6 +74,7 @@ __all__ = [
     "projector_column",
     "force_projection_into",
     "raise_status",
+    "nonfinite_terms",
     "flatten_batch",
     "lu_solve",
     "q_times",
@@ -197,6 +198,21 @@ def as_vector(x, name: str, size: int) -> np.ndarray:
     return a
 
 
+def nonfinite_terms(M=None, A=None, name: str = "M") -> tuple[str, tuple, str] | None:
+    """``(label, index, message)`` of the first non-finite entry of the metric ``M`` (called
+    ``name``), then of the rows ``A``, from a model evaluation that failed inside a kernel; None when
+    both are finite (or not given)."""
+    for arr, label in ((M, name), (A, "A")):
+        if arr is not None and not np.all(np.isfinite(arr)):
+            idx = tuple(int(i) for i in np.argwhere(~np.isfinite(np.asarray(arr, float)))[0])
+            what = "the constraint rows A" if label == "A" else label
+            return label, idx, (f"{what} has a non-finite entry at {idx}: the model's evaluation failed there (e.g. "
+                                f"a constraint's iterative solve - a contact or closest-point solve - that did not "
+                                f"converge or left its surface's domain; the system with compiled=False names the "
+                                f"cause)")
+    return None
+
+
 def raise_status(status: int, *, M=None, A=None, name: str = "M", where: str = "",
                  rcond: float | None = None) -> None:
     """Turn a kernel status into the descriptive conmech error (the error path only).
@@ -219,6 +235,9 @@ def raise_status(status: int, *, M=None, A=None, name: str = "M", where: str = "
     """
     if status == OK:
         return
+    bad = nonfinite_terms(M, A, name)  # a failed evaluation upstream (e.g. an iterative solve's NaN rows)
+    if bad is not None:
+        raise NonFiniteError(f"{where}{bad[2]}", name=bad[0], index=bad[1])
     if status in (NOT_SPD, NOT_SYMMETRIC):
         Ms = np.asarray(M, float)
         scale = max(float(np.max(np.abs(Ms))), np.finfo(float).tiny)
