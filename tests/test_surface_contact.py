@@ -368,11 +368,13 @@ def test_a_scenario_file_puts_any_surface_pair_on_an_arm(tmp_path):
 
 
 def test_a_compiled_controller_follows_the_contact_far_from_its_seed():
-    """The compiled control sample warm-starts the model's contact solve in the controller's own
-    copy of the parameters (made afresh by reset()): along a passive slide that takes the contact
-    up to 2 rad from the seed, eq. 20 in a FrameTaskChart gives the per-call controller's torques
-    to 1e-10 at every sample checked (seed-started, the solve fails or lands on the torus's far
-    side beyond about 1.5 rad), and a reset controller repeats its first run bitwise."""
+    """The compiled control sample warm-starts the model's contact solve and the contact chart's in
+    the controller's own copies of the parameters (made afresh by reset()): along a passive slide
+    that takes the contact up to 2 rad from the seed, eq. 20 in a FrameTaskChart and in the
+    library's eta-chart runs compiled at every sample checked (seed-started, the solves fail or land
+    on the torus's far side beyond about 1.5 rad) and gives the per-call controller's torques to
+    1e-10, and a reset controller repeats its first run bitwise."""
+    from conmech.backends.arm_chart import ArmContactChart
     from conmech.backends.frame_chart import FrameTaskChart
     from conmech.backends.pinocchio import PinocchioSystem, SurfaceOnSurface
 
@@ -385,24 +387,26 @@ def test_a_compiled_controller_follows_the_contact_far_from_its_seed():
     far = max(np.abs(_wrap(slide.contact.contact_at(*_tool_pose(model, x), None, warm).eta - seed)).max()
               for x in run.q[::20])
     assert far > 1.8  # how far the contact went [rad]
-    chart = FrameTaskChart(system, ["tool0.x", "tool0.y", "q3", "q4", "q5"], seed=q)
-    phi0 = chart.inverse(q)
-    ref = FunctionReference(lambda t: phi0, lambda t: np.zeros(5), lambda t: np.zeros(5))
-    ctrls = [cm.HybridPositionForceController(system, chart, 10.0, 5.0, 1.0, ref, lam_d=[-2.0], compiled=c)
-             for c in (True, False)]
-    assert ctrls[0].compiled_sample and not ctrls[1].compiled_sample
+    contact = SurfaceContactChart(obj, fin, rotation=Ro, position=po, seed=seed)
+    for chart in (FrameTaskChart(system, ["tool0.x", "tool0.y", "q3", "q4", "q5"], seed=q),
+                  ArmContactChart(model, "tool0", contact, system=system, seed=q)):  # no chart solve / one
+        ref = FunctionReference(lambda t, phi0=chart.inverse(q): phi0, lambda t: np.zeros(5), lambda t: np.zeros(5))
+        ctrls = [cm.HybridPositionForceController(system, chart, 10.0, 5.0, 1.0, ref, lam_d=[-2.0], compiled=c)
+                 for c in (True, False)]
+        assert ctrls[0].compiled_sample and not ctrls[1].compiled_sample
 
-    def taus(ctrl):
-        out = []
-        for i in range(0, len(run.t), 20):
-            f = system.constraint_jacobian(run.q[i]).T @ np.array([-2.0])
-            out.append(ctrl.step(run.t[i], run.q[i], run.v[i], cm.Measurement(run.t[i], f)).tau)
-        return np.array(out)
+        def taus(ctrl):
+            out = []
+            for i in range(0, len(run.t), 20):
+                f = system.constraint_jacobian(run.q[i]).T @ np.array([-2.0])
+                out.append(ctrl.step(run.t[i], run.q[i], run.v[i], cm.Measurement(run.t[i], f)).tau)
+            return np.array(out)
 
-    fast, slow = taus(ctrls[0]), taus(ctrls[1])
-    assert np.abs(fast - slow).max() <= 1e-10 * np.abs(slow).max()
-    ctrls[0].reset()
-    assert np.array_equal(taus(ctrls[0]), fast)
+        fast, slow = taus(ctrls[0]), taus(ctrls[1])
+        assert ctrls[0].fallbacks == 0  # every sample ran compiled
+        assert np.abs(fast - slow).max() <= 1e-10 * np.abs(slow).max()
+        ctrls[0].reset()
+        assert np.array_equal(taus(ctrls[0]), fast)
 
 
 def _tool_pose(model, q):

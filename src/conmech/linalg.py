@@ -208,7 +208,7 @@ def nonfinite_terms(M=None, A=None, name: str = "M") -> tuple[str, tuple, str] |
             what = "the constraint rows A" if label == "A" else label
             return label, idx, (f"{what} has a non-finite entry at {idx}: the model's evaluation failed there (e.g. "
                                 f"a constraint's iterative solve - a contact or closest-point solve - that did not "
-                                f"converge or left its surface's domain; the system with compiled=False names the "
+                                f"converge or left its surface's domain; simulate(..., compiled=False) names the "
                                 f"cause)")
     return None
 

@@ -217,14 +217,16 @@ class ArmContactChart(DataViews, Chart):
     def model_and_chart_kernel(self, model, warm: bool = False):
         """``(kernel, params)`` evaluating ``model``'s terms and this chart in one pass of the tree
         (``model_and_chart`` of :func:`conmech.control.laws.hybrid_step`) when ``model`` is the chart's own compiled
-        system; None otherwise. ``warm``: the system's constraint kernels in their warm form (on a copy
-        of the model parameters: :func:`conmech.control.laws.sample_kernel`)."""
+        system; None otherwise. ``warm``: the system's constraint kernels in their warm form, and the
+        contact chart's solve keeping its solution in the chart parameters (a controller runs both on
+        its own copies: :func:`conmech.control.interface.sample_params`)."""
         if self._tree is None or model is not self.system:
             return None
         from .arm_kernels import arm_tree_model_and_chart
 
         _, frame = self._tree
-        ccp = self.contact.kernel_params()
+        # warm: the contact chart's own solve keeps its solution too (its data's parameters)
+        ccp = self.contact.kernel_params(self.contact.create_data()) if warm else self.contact.kernel_params()
         cp = np.concatenate(([self.cond_max, ccp.size], ccp, frame))
         kern = self.system.tree_kernel(arm_tree_model_and_chart, warm=warm)  # (the system's constraint kernels)
         return kern.specialize(chart_eval=self.contact.eval_kernel()), cp

@@ -35,8 +35,9 @@ hold to Pinocchio's results at ~1e-15; :meth:`PinocchioSystem.terms` and
 - :class:`FlatToolOnSphere` (1-D): Example 3's flat tool tangent to a sphere;
   :class:`PlanarContact` (3-D), :class:`ToolAxisAlongNormal` (2-D).
 
-Every constraint listed above also runs in conmech's compiled tree (:func:`pack_tree`; the tests
-hold the two paths together to round-off). What runs per call: the rheonomic
+On models of 1-DOF revolute and prismatic joints, every constraint listed above also runs in
+conmech's compiled tree (:func:`pack_tree`; the tests hold the two paths together to round-off).
+What runs per call: models with other joints (continuous, free-flyer), the rheonomic
 :class:`MovingFlatToolOnSphere`, :class:`RollingSpheres`, loop closures to the world, a second
 surface (or surface pair) on one model, and subclasses.
 
@@ -1430,8 +1431,6 @@ class MovingFlatToolOnSphere(FlatToolOnSphere):
     def velocity_term(self, model, data) -> np.ndarray:
         """``a = (R^T u)_z`` (1,) after ``computeAllTerms`` (the frame's rotation in ``data``)."""
         return self._ub(data.oMf[self.fid].rotation)[2:3]
-
-
 
 
 class PlanarContact(_FrameConstraint):

@@ -601,7 +601,7 @@ class GraspController:
         self._cone_warned = False
         self._extra = np.zeros(self.model.k)
         self._model, self._chart = own_views(self.model, self.chart)
-        self._mp = sample_params(self._fast)
+        self._mp, self._cp = sample_params(self._fast)
 
     def __call__(self, t: float, q, v, measurement: Measurement) -> np.ndarray:
         """The joint torques (n,) at time ``t`` [s] and state ``(q, v)`` from the sensed
@@ -642,8 +642,7 @@ class GraspController:
         ideal = self.ideal_force_sensor and measurement.lam_plant is not None
         st = -1
         if self._fast is not None and not ideal and q.shape == (self.model.nq,) and v.shape == (n,):
-            kern, _, cp = self._fast
-            mp = self._mp
+            kern, mp, cp = self._fast[0], self._mp, self._cp
             e, edot, phi, lam_meas = np.empty(m), np.empty(m), np.empty(m), np.empty(k)
             pos, vel, acc = (np.ascontiguousarray(x, dtype=float) for x in (ref.pos, ref.vel, ref.acc))
             st = kern(q, v, mp, cp, pos, vel, acc, self._per, self.Kp, self.Kv, self._act, self._pas, k,

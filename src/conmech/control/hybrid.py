@@ -378,7 +378,17 @@ def measured_lambda(measurement: Measurement, A: np.ndarray, ideal: bool, law: L
 
 class CompiledSampleMixin:
     """Base of the hybrid controllers: their one-kernel sample (built in ``__init__`` as ``_fast``,
-    run by ``_step_compiled``) is tried first, where it applies."""
+    run by ``_step_compiled``) is tried first, where it applies.
+
+    Attributes
+    ----------
+    fallbacks : int
+        Samples since the last ``reset()`` whose compiled kernel reported a problem (a chart or
+        contact solve that failed, a singular chart) and that ran on the per-call path instead, which
+        names the problem when it persists.
+    """
+
+    fallbacks = 0
 
     @property
     def compiled_sample(self) -> bool:
@@ -397,6 +407,8 @@ class CompiledSampleMixin:
         step = self._step_compiled(t, q, v, measurement)
         if step is not None:
             self.last = step
+        else:
+            self.fallbacks += 1
         return step
 
     def _kernel_metric(self, q, v) -> tuple[np.ndarray, bool]:
@@ -537,8 +549,7 @@ class HybridPositionForceController(CompiledSampleMixin):
     def _step_compiled(self, t, q, v, measurement):
         """The whole sample in one kernel call; None (nothing changed) when it reports a problem,
         so that the per-call path raises the descriptive error."""
-        kern, _, cp = self._fast
-        mp = self._mp
+        kern, mp, cp = self._fast[0], self._mp, self._cp
         if self.rheonomic:
             mp, cp = _at_time(mp, self._time_slots[0], t), _at_time(cp, self._time_slots[1], t)
         n, k, m = self.model.n, self.model.k, self.chart.m
@@ -565,7 +576,8 @@ class HybridPositionForceController(CompiledSampleMixin):
         self.last: ControlStep | None = None
         self._W_frozen: np.ndarray | None = None
         self._model, self._chart = own_views(self.model, self.chart)
-        self._mp = sample_params(self._fast)
+        self._mp, self._cp = sample_params(self._fast)
+        self.fallbacks = 0
 
     @property
     def integral(self) -> np.ndarray:

@@ -96,12 +96,15 @@ def own_views(model, chart=None) -> tuple[Any, Any]:
     return m, chart.with_data(chart.create_data(m))
 
 
-def sample_params(fast):
-    """A controller's own copy of its compiled sample's model parameters (``fast[1]``, from
-    :func:`conmech.control.laws.sample_kernel`), made in ``reset()``: the model's warm-form kernels
-    keep their solves' solutions there, so each run starts from the model's seeds and no two
-    controllers share a warm start. None without a compiled sample."""
-    return None if fast is None else np.array(fast[1], dtype=float)
+def sample_params(fast) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """A controller's own copies of its compiled sample's model and chart parameters (``fast[1]``,
+    ``fast[2]``, from :func:`conmech.control.laws.sample_kernel`), made in ``reset()``: the warm-form
+    kernels keep their solves' solutions there (the model's contact rows, a contact chart's
+    coordinates), so each run starts from the seeds and no two controllers share a warm start.
+    ``(None, None)`` without a compiled sample."""
+    if fast is None:
+        return None, None
+    return np.array(fast[1], dtype=float), np.array(fast[2], dtype=float)
 
 
 def require_scleronomic(model, chart, name: str) -> None:

@@ -379,8 +379,7 @@ class MinimalNormTorqueController:
     def _step_compiled(self, t, q, v, ref):
         """``(tau_a, tau_tilde, e, edot, phi, ratio, residual)`` from one kernel call, or None when it
         reports a problem or an actuator singularity (the per-call path then raises or warns)."""
-        kern, _, cp = self._fast
-        mp = self._mp
+        kern, mp, cp = self._fast[0], self._mp, self._cp
         n, k, m, na = self.model.n, self.model.k, self.m, self._act.shape[0]
         tau_a, tt, e, ed, phi, info = np.empty(na), np.empty(n), np.empty(m), np.empty(m), np.empty(m), np.empty(3)
         pos, vel, acc = (np.ascontiguousarray(x, dtype=float) for x in (ref.pos, ref.vel, ref.acc))
@@ -395,7 +394,7 @@ class MinimalNormTorqueController:
         self._warned = False
         self.min_sigma_ratio = np.inf
         self._model, self._chart = own_views(self.model, self.chart)
-        self._mp = sample_params(self._fast)
+        self._mp, self._cp = sample_params(self._fast)
 
     def __call__(self, t, q, v, measurement=None):
         q = np.ascontiguousarray(q, dtype=float)

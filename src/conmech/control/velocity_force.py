@@ -92,8 +92,8 @@ class HybridVelocityForceController(CompiledSampleMixin):
     def _step_compiled(self, t, q, v, measurement):
         """Eq. 21 in one kernel call (the hybrid step with ``phi_d = phidot_d = u_d``, ``K_v = 0``);
         None when it reports a problem (the per-call path then names it)."""
-        kern, _, cp, zero_per, zero_gain = self._fast
-        mp = self._mp
+        kern, _, _, zero_per, zero_gain = self._fast
+        mp, cp = self._mp, self._cp
         n, k, m = self.model.n, self.model.k, self.basis.m
         ref = self.reference(t)
         ud = np.ascontiguousarray(ref.pos, dtype=float)
@@ -116,7 +116,8 @@ class HybridVelocityForceController(CompiledSampleMixin):
         self.last: ControlStep | None = None
         self._W_frozen: np.ndarray | None = None
         self._model = own_views(self.model)[0]
-        self._mp = sample_params(self._fast)
+        self._mp, self._cp = sample_params(self._fast)
+        self.fallbacks = 0
         b = self.basis  # a basis with a warm start (a contact solve) gets its own data
         self._basis = b.with_data(b.create_data(self._model)) if hasattr(b, "create_data") else b
 

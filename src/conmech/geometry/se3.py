@@ -12,7 +12,8 @@ import numpy as np
 
 from ..compile import kernel
 
-__all__ = ["to_object",
+__all__ = [
+    "to_object",
     "cross3",
     "hat",
     "so3_exp",

@@ -235,7 +235,7 @@ def _check_finite_state(t, q, v):
                 f"non-finite state at t = {t:.6g} s: {name}[{i}] = {float(arr[i])!r}; the controller or model "
                 f"diverged (lower the gains or the control period, or check the model), or a constraint's "
                 f"iterative solve failed (a contact or closest-point solve that did not converge or left its "
-                f"surface's domain: the system with compiled=False names it)",
+                f"surface's domain: simulate(..., compiled=False) names it)",
                 time=t, coordinate=f"{name}[{i}]",
             )
 
