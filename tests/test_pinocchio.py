@@ -358,8 +358,11 @@ def test_compiled_tree_matches_pinocchio(robot):
         assert np.abs(lam - lam_ref).max() <= 1e-9 * np.abs(lam_ref).max()
     with pytest.raises(cm.ShapeError):
         sys_.forward_dynamics(np.zeros(3), np.zeros(model.nv), np.zeros(model.nv))
-    weld = PinocchioSystem(model, [FrameWelded(frame, pin.SE3.Identity())], compiled=False)
-    assert weld.tree_parameters() is None  # the Pinocchio path
+    class MyWeld(FrameWelded):  # a user's subclass may change the rows: it runs on the Pinocchio path
+        pass
+
+    weld = PinocchioSystem(model, [MyWeld(frame, pin.SE3.Identity())])
+    assert weld.tree_parameters() is None
     q = pin.randomConfiguration(model)
     np.testing.assert_allclose(weld.forward_dynamics(q, np.zeros(model.nv), np.zeros(model.nv)).qdd,
                                cm.system_dynamics(weld, q, np.zeros(model.nv), np.zeros(model.nv)).qdd, atol=1e-9)

@@ -556,6 +556,35 @@ def surface_gap(R, p, rp):
 
 
 @kernel(inline="always")
+def _normal_row(Rf, J, res, A, b):
+    """A point constraint's row on the joints from ``res = (H, n (world), bias)``:
+    ``A = n^T R J_lin = (R^T n)^T J_lin`` (J the LOCAL Jacobian), ``b = bias``."""
+    nl = np.empty(3)
+    for r in range(3):
+        nl[r] = Rf[0, r] * res[1] + Rf[1, r] * res[2] + Rf[2, r] * res[3]
+    for j in range(A.shape[0]):
+        A[j] = nl[0] * J[0, j] + nl[1] * J[1, j] + nl[2] * J[2, j]
+    b[0] = res[4]
+
+
+@kernel(inline="always")
+def _body_rows_into(Ab, bb, first, size, J, af, A, b):
+    """Rows ``first:first + size`` of rows on the body twist, ``Ab`` (., 6) with their rates ``bb``,
+    on the joints: ``A = Ab J``, ``b = Ab af + bb`` (J the LOCAL Jacobian, af the spatial
+    acceleration at zero joint acceleration)."""
+    for i in range(size):
+        s = bb[first + i]
+        for k in range(6):
+            s += Ab[first + i, k] * af[k]
+        b[i] = s
+        for j in range(J.shape[1]):
+            s = 0.0
+            for k in range(6):
+                s += Ab[first + i, k] * J[k, j]
+            A[i, j] = s
+
+
+@kernel(inline="always")
 def _same_pair(p, a, b):
     """Whether the constraint blocks at offsets ``a`` and ``b`` hold the same frame and surface pair
     (their rows come from one solve)."""
@@ -630,15 +659,12 @@ def constraint_rows(v, p, W, A, b):
             cylinder_tool_rows(Rf, tf, J, vf, af, p[off + 14:off + 14 + CYLINDER], 0, 2, A[row:row + 2],
                                b[row:row + 2], np.empty(6))
             row += 2
-        elif kind == POINT_ON_SURFACE:  # A = n^T R J_lin = (R^T n)^T J_lin; NaN when the closest point fails
+        elif kind == POINT_ON_SURFACE:  # NaN when the closest point fails
             res = np.empty(5)
-            ok = _point_on_surface(Rf, tf, vf, af, p[off + 14:off + CONS], res) == 0
-            nl = np.empty(3)
-            for r in range(3):
-                nl[r] = Rf[0, r] * res[1] + Rf[1, r] * res[2] + Rf[2, r] * res[3]
-            for j in range(nb):
-                A[row, j] = nl[0] * J[0, j] + nl[1] * J[1, j] + nl[2] * J[2, j] if ok else np.nan
-            b[row] = res[4] if ok else np.nan
+            if _point_on_surface(Rf, tf, vf, af, p[off + 14:off + CONS], res) != 0:
+                for r in range(1, 5):
+                    res[r] = np.nan
+            _normal_row(Rf, J, res, A[row], b[row:row + 1])
             row += 1
         elif kind == FRAME_WELDED:  # A = J, b = the spatial acceleration (Jdot v)
             for r in range(6):
@@ -650,43 +676,19 @@ def constraint_rows(v, p, W, A, b):
             res, vw, cw = np.empty(5), np.empty(3), np.empty(3)
             _world_rates(Rf, vf, af, vw, cw)
             point_sphere_terms(tf, vw, cw, p[off + 14:off + 17], p[off + 17], res)
-            nl = np.empty(3)
-            for r in range(3):
-                nl[r] = Rf[0, r] * res[1] + Rf[1, r] * res[2] + Rf[2, r] * res[3]
-            for j in range(nb):
-                A[row, j] = nl[0] * J[0, j] + nl[1] * J[1, j] + nl[2] * J[2, j]
-            b[row] = res[4]
+            _normal_row(Rf, J, res, A[row], b[row:row + 1])
             row += 1
-        elif kind == TOOL_AXIS_ALONG_NORMAL:  # body rows: A = A_b J, b = A_b af + Adot_b V
+        elif kind == TOOL_AXIS_ALONG_NORMAL:
             Ab, bb, hh = np.empty((2, 6)), np.empty(2), np.empty(2)
             tool_axis_normal_terms(Rf, tf, vf, p[off + 14:off + 17], Ab, bb, hh)
-            for i in range(2):
-                s = bb[i]
-                for k in range(6):
-                    s += Ab[i, k] * af[k]
-                b[row + i] = s
-                for j in range(nb):
-                    s = 0.0
-                    for k in range(6):
-                        s += Ab[i, k] * J[k, j]
-                    A[row + i, j] = s
+            _body_rows_into(Ab, bb, 0, 2, J, af, A[row:row + 2], b[row:row + 2])
             row += 2
-        elif kind == SURFACE_ON_SURFACE or kind == ROLLING_ON_SURFACE:  # rows r J, biases r . af + rdot V
+        elif kind == SURFACE_ON_SURFACE or kind == ROLLING_ON_SURFACE:
             if last < 0 or not _same_pair(p, last, off):
                 surface_rows(Rf, tf, vf, p[off + 14:off + 14 + PAIR], A4, b4)
                 last = off
             first, size = (0, 1) if kind == SURFACE_ON_SURFACE else (1, 3)
-            for i in range(size):
-                r4 = A4[first + i]
-                s = b4[first + i]
-                for k in range(6):
-                    s += r4[k] * af[k]
-                b[row + i] = s
-                for j in range(nb):
-                    s = 0.0
-                    for k in range(6):
-                        s += r4[k] * J[k, j]
-                    A[row + i, j] = s
+            _body_rows_into(A4, b4, first, size, J, af, A[row:row + size], b[row:row + size])
             row += size
         else:
             flat_tool_rows(Rf, tf, J, af, v, np.zeros(3), p[off + 14:off + 17], p[off + 17], A[row:row + 1],

@@ -1485,6 +1485,13 @@ class ToolAxisAlongNormal(_BodyRowsConstraint):
                                     np.ascontiguousarray(V, dtype=float), self.center, A, b, H)
         return A, b, H
 
+    def rows_bias(self, model, data, v, cdata=None):  # one kernel call for the rows and their rates
+        J = pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL)
+        a = pin.getFrameAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL).vector
+        M = data.oMf[self.fid]
+        Ab, bb, _ = self._terms(M.rotation, M.translation, J @ np.asarray(v, dtype=float))
+        return Ab @ J, Ab @ a + bb
+
     def body_rows(self, R, p):
         return self._terms(R, p, np.zeros(6))[0]
 

@@ -394,10 +394,9 @@ def _rotation(sc: Scenario, at: str) -> np.ndarray:
     rpy = sc.array(f"{at}.rotation", (0.0, 0.0, 0.0))
     if rpy.shape != (3,):
         raise sc.fail(f"{at}.rotation", f"= {np.atleast_1d(rpy).tolist()}: give roll, pitch, yaw (3 angles, rad)")
-    cr, sr, cp, sp, cy, sy = (np.cos(rpy[0]), np.sin(rpy[0]), np.cos(rpy[1]), np.sin(rpy[1]), np.cos(rpy[2]),
-                              np.sin(rpy[2]))
-    return np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]]) @ np.array(
-        [[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]]) @ np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_euler("xyz", rpy).as_matrix()  # extrinsic x, y, z: R_z(yaw) R_y(pitch) R_x(roll)
 
 
 def _contact_seed(sc: Scenario, at: str) -> np.ndarray:
