@@ -540,6 +540,45 @@ def test_rolling_spheres_rows_against_finite_differences():
     assert np.abs(fd - (t1.A @ a1 + t1.b)).max() < 1e-6 * max(1.0, np.abs(fd).max())
 
 
+@pytest.mark.parametrize("contact", ["rolling", "soft-finger"])
+def test_rolling_spheres_in_the_compiled_tree(contact):
+    """RollingSpheres in conmech's compiled tree (kind 14): its rows and biases, called directly (not
+    through dynamics_terms), equal the per-call path on Pinocchio's kinematics at random states away
+    from the grasp, also for a sphere fixed in the world (a frame on the universe); a short passive
+    run of the compiled plant is the per-call run's to 1e-9."""
+    pytest.importorskip("pinocchio")
+    pytest.importorskip("mujoco")
+    import pinocchio as pin
+
+    from conmech._jit.tree import tree_terms
+    from conmech.backends.pinocchio import PinocchioSystem, RollingSpheres
+    from conmech.backends.three_finger import ThreeFingerGrasp
+
+    s = ThreeFingerGrasp(contact=contact)
+    model = s.model.copy()  # a second ball fixed in the world, under the first fingertip
+    model.addFrame(pin.Frame("table_ball", 0, 0, pin.SE3(np.eye(3), np.array([0.02, -0.01, 0.05])),
+                             pin.FrameType.OP_FRAME))
+    fixed = PinocchioSystem(model, [RollingSpheres("f1_tip", 0.012, "table_ball", 0.05, spin=contact == "rolling")])
+    rng = np.random.default_rng(3)
+    for sys_ in (s, fixed):
+        p = sys_.tree_parameters()
+        assert p is not None
+        n, k = sys_.n, sys_.k
+        for _ in range(3):
+            q, v = s.posture + 0.05 * rng.normal(size=n), rng.normal(size=n)
+            ref = sys_.pinocchio_dynamics_terms(q, v)
+            M, h, A, b = np.empty((n, n)), np.empty(n), np.empty((k, n)), np.empty(k)
+            tree_terms(q, v, p, M, h, A, b)
+            assert np.abs(A - ref.A).max() <= 1e-12 * np.abs(ref.A).max()
+            assert np.abs(b - ref.b).max() <= 1e-12 * max(1.0, np.abs(ref.b).max())
+            assert np.abs(M - ref.M).max() <= 1e-12 * np.abs(ref.M).max()
+    v0 = np.zeros(s.n)
+    runs = [conmech.simulate(s, None, s.posture, v0, 0.05, control_period=1e-3, compiled=c) for c in (True, False)]
+    assert runs[0].info["compiled"] and not runs[1].info["compiled"]
+    assert np.abs(runs[0].q - runs[1].q).max() <= 1e-9 and np.abs(runs[0].lam - runs[1].lam).max() <= 1e-7
+    assert np.abs(runs[0].q[-1] - runs[0].q[0]).max() > 1e-4  # the ball falls in the fingers' grip
+
+
 def test_soft_fingers_agree_with_mujoco_and_refuse_a_turn_they_cannot_make():
     """Soft fingers (RollingSpheres(spin=False), MuJoCo's condim 4): the 4 rows against finite
     differences away from the grasp; holding the ball with a squeeze against a torque on its yaw

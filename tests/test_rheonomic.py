@@ -207,6 +207,26 @@ def test_ur5_flat_tool_on_a_moving_sphere():
     m = res.metrics()
     assert m["constraint_violation_max"] <= 1e-10 and m["velocity_violation_max"] <= 1e-9
     assert eq22_deviation(sc, res)[1] <= 2e-2
+    # the compiled tree (kind 15, the time in the packed parameters) is the per-call path on Pinocchio
+    from conmech._jit.tree import tree_residual, tree_terms, tree_velocity_bias
+
+    assert res.info["compiled"] and model.plant_model().time_slot >= 0
+    for t in (0.0, 0.7, 2.5):
+        st = model.at_time(t)
+        p = st.tree_parameters()
+        qt, vt = q0 + 0.05 * rng.normal(size=6), rng.normal(size=6)
+        ref = st.pinocchio_dynamics_terms(qt, vt)
+        M, hh, A, bb, H, a = (np.empty((6, 6)), np.empty(6), np.empty((1, 6)), np.empty(1), np.empty(1),
+                              np.empty(1))
+        tree_terms(qt, vt, p, M, hh, A, bb)
+        tree_residual(qt, p, H)
+        tree_velocity_bias(qt, p, a)
+        assert np.abs(A - ref.A).max() <= 1e-13 and abs(bb[0] - ref.b[0]) <= 1e-12 * max(1.0, abs(ref.b[0]))
+        assert abs(H[0] - st.constraint_residual(qt)[0]) <= 1e-14
+        assert abs(a[0] - st.constraint_velocity_bias(qt)[0]) <= 1e-15 and (t == 0.0 or H[0] != 0.0)
+    per_call = simulate_scenario(sc, b, compiled=False)
+    assert not per_call.info["compiled"]
+    assert np.abs(per_call.q - res.q).max() <= 1e-9 and np.abs(per_call.lam - res.lam).max() <= 1e-7
     from conmech.scenario import ScenarioError, from_settings
 
     d = sc.to_dict()

@@ -9,7 +9,7 @@ forces (linear, angular), ``liMi = placement * joint(q)``, ``M qdd + h = tau``.
 The model is packed into one float vector ``p`` (:func:`conmech.backends.pinocchio.pack_tree`):
 
 - ``p[0]`` body count ``nb``; ``p[1:4]`` gravity (linear, world);
-  ``p[4]`` constraint count ``nc``;
+  ``p[4]`` constraint count ``nc``; ``p[5]`` the time (:data:`TIME`; moving constraints);
 - body ``i`` at ``8 + 32 i``: parent (-1 = universe), type (0 revolute, 1 prismatic),
   axis (3), placement rotation (9, row-major) and translation (3), mass, com (3),
   rotational inertia about the com (9);
@@ -17,13 +17,16 @@ The model is packed into one float vector ``p`` (:func:`conmech.backends.pinocch
   3 planar contact, 4 loop closure, 5 axis alignment, 6 weld loop closure, 7 flat tool on a
   cylinder, 8 point on a surface, 9 a finger surface sliding on a surface, 10 its rolling rows,
   11 a frame welded to the world, 12 a point on a sphere, 13 the tool axis along a sphere's
-  normal), frame's parent body, frame placement (9 + 3), parameters
-  (target (3) | centre (3), radius | normal (3), offset | the cylinder (:data:`CYLINDER`) | the
+  normal, 14 two spheres rolling on each other, 15 a flat tool on a sphere moving at a constant
+  velocity), frame's parent body, frame placement (9 + 3), parameters
+  (target (3) | centre (3), radius | the same and the centre's velocity (3): a moving sphere's
+  centre is ``c + u t`` | normal (3), offset | the cylinder (:data:`CYLINDER`) | the
   surface's placement and its solve's settings (:data:`conmech.contact.solve.POINT_PARAMS`; the
   surface's kernel is bound to the placeholder :func:`point_surface`) | the surface pair's
   (:data:`PAIR`; the pair's kernels bound to :func:`surface_rows` and :func:`surface_gap`) | the
   weld's target placement (9 + 3) | the sphere's centre (3) and radius (a point on a sphere; the
-  centre alone for the tool axis) | the
+  centre alone for the tool axis) | the two radii, whether the spheres may spin (1) or not (0)
+  and the second sphere's frame block (body (-1: the world), rotation (9), translation (3)) | the
   second point's body and its position in that body (1 + 3): a loop closure's two points are frame origins, the anchors
   folded into the placements, and its rows are world-aligned, first point minus second | the
   second body (-1: the world), its axis in that body (3) and the first frame's two axis normals
@@ -49,10 +52,14 @@ from ..linalg import workspace as constraint_workspace
 BODY, CONS, HEAD = 32, 34, 8
 POINT_FIXED, FLAT_TOOL_ON_SPHERE, PLANAR_CONTACT, LOOP_CONNECT, AXIS_ALIGNMENT, LOOP_WELD = 1, 2, 3, 4, 5, 6
 FLAT_TOOL_ON_CYLINDER, POINT_ON_SURFACE, SURFACE_ON_SURFACE, ROLLING_ON_SURFACE = 7, 8, 9, 10
-FRAME_WELDED, POINT_ON_SPHERE, TOOL_AXIS_ALONG_NORMAL = 11, 12, 13
+FRAME_WELDED, POINT_ON_SPHERE, TOOL_AXIS_ALONG_NORMAL, ROLLING_SPHERES, MOVING_FLAT_TOOL_ON_SPHERE = 11, 12, 13, 14, 15
+#: Rows per kind (rolling spheres: 3, or 4 when they may not spin).
 SIZES = {POINT_FIXED: 3, FLAT_TOOL_ON_SPHERE: 1, PLANAR_CONTACT: 3, LOOP_CONNECT: 3, AXIS_ALIGNMENT: 2, LOOP_WELD: 6,
          FLAT_TOOL_ON_CYLINDER: 2, POINT_ON_SURFACE: 1, SURFACE_ON_SURFACE: 1, ROLLING_ON_SURFACE: 3, FRAME_WELDED: 6,
-         POINT_ON_SPHERE: 1, TOOL_AXIS_ALONG_NORMAL: 2}
+         POINT_ON_SPHERE: 1, TOOL_AXIS_ALONG_NORMAL: 2, ROLLING_SPHERES: 3, MOVING_FLAT_TOOL_ON_SPHERE: 1}
+#: The slot of the time ``t`` in the packed parameters (a model with a moving constraint: the
+#: simulator and the controllers write it into their own copies).
+TIME = 5
 #: Floats of a surface pair's parameters in a constraint block
 #: (:data:`conmech.contact.solve.ROWS_PARAMS`: the object's placement, the solve's settings, its
 #: start); the first ``PAIR_KEY`` of them (all but the start) say which pair and solve a block is.
@@ -683,6 +690,20 @@ def constraint_rows(v, p, W, A, b):
             tool_axis_normal_terms(Rf, tf, vf, p[off + 14:off + 17], Ab, bb, hh)
             _body_rows_into(Ab, bb, 0, 2, J, af, A[row:row + 2], b[row:row + 2])
             row += 2
+        elif kind == ROLLING_SPHERES:
+            size = 3 if p[off + 16] != 0.0 else 4
+            Jw, Vw, Cw, ow = np.zeros((2, 6, nb)), np.zeros((2, 6)), np.zeros((2, 6)), np.empty((2, 3))
+            world_frame_terms(Rf, tf, J, vf, af, Jw[0], Vw[0], Cw[0], ow[0])
+            if int(p[off + 17]) >= 0:
+                weld_second_frame(p, off + 3, blk)
+                frame_terms(p, blk, 0, oR, ot, vl, va, al, aa, Rf, tf, J, vf, af, WT)
+                world_frame_terms(Rf, tf, J, vf, af, Jw[1], Vw[1], Cw[1], ow[1])
+            else:  # a sphere fixed in the world: its frame's placement is its pose
+                for r in range(3):
+                    ow[1, r] = p[off + 27 + r]
+            rolling_spheres_rows(ow[0], Jw[0], Vw[0], Cw[0], ow[1], Jw[1], Vw[1], Cw[1], p[off + 14], p[off + 15],
+                                 size, A[row:row + size], b[row:row + size])
+            row += size
         elif kind == SURFACE_ON_SURFACE or kind == ROLLING_ON_SURFACE:
             if last < 0 or not _same_pair(p, last, off):
                 surface_rows(Rf, tf, vf, p[off + 14:off + 14 + PAIR], A4, b4)
@@ -690,9 +711,9 @@ def constraint_rows(v, p, W, A, b):
             first, size = (0, 1) if kind == SURFACE_ON_SURFACE else (1, 3)
             _body_rows_into(A4, b4, first, size, J, af, A[row:row + size], b[row:row + size])
             row += size
-        else:
-            flat_tool_rows(Rf, tf, J, af, v, np.zeros(3), p[off + 14:off + 17], p[off + 17], A[row:row + 1],
-                           b[row:row + 1])
+        else:  # a flat tool on a sphere, fixed or moving (scratch: the centre, its velocity in the tool frame)
+            sphere_at_time(p, off, Rf, wa, wb)
+            flat_tool_rows(Rf, tf, J, af, v, wb, wa, p[off + 17], A[row:row + 1], b[row:row + 1])
             row += 1
 
 
@@ -764,7 +785,7 @@ def tree_residual(q, p, H):
             Ab, bb, z6 = np.empty((2, 6)), np.empty(2), np.zeros(6)
             tool_axis_normal_terms(Rf, tf, z6, p[off + 14:off + 17], Ab, bb, H[row:row + 2])
             row += 2
-        elif kind == ROLLING_ON_SURFACE:  # nonholonomic: no residual
+        elif kind == ROLLING_ON_SURFACE or kind == ROLLING_SPHERES:  # nonholonomic: no residual
             pass
         elif kind == FLAT_TOOL_ON_CYLINDER:
             vals = np.empty(6)
@@ -773,11 +794,66 @@ def tree_residual(q, p, H):
             H[row + 1] = vals[1]
             row += 2
         else:
+            c3, ub = np.empty(3), np.empty(3)
+            sphere_at_time(p, off, Rf, c3, ub)
             dz = 0.0
             for r in range(3):
-                dz += Rf[r, 2] * (p[off + 14 + r] - tf[r])
+                dz += Rf[r, 2] * (c3[r] - tf[r])
             H[row] = dz - p[off + 17]
             row += 1
+
+
+@kernel
+def tree_velocity_bias(q, p, a):
+    """The velocity terms ``a(q, t)`` (k,) of the packed constraints, ``A v + a = 0`` (Remark 2):
+    ``dH/dt = (R^T u)_z`` for a flat tool on a moving sphere, zero for the others."""
+    nb = int(p[0])
+    WR, WV, WT, _, _ = workspace(nb)
+    oR, ot = WR[0], WV[0]
+    forward(q, np.zeros(nb), p, oR, ot, WR[1], WV[1], WV[2], WV[3], WV[4], WV[5])
+    Rf = WT[8:11]
+    tf = WT[11]
+    c3, ub = np.empty(3), np.empty(3)
+    row = 0
+    for c in range(int(p[4])):
+        off = HEAD + BODY * nb + CONS * c
+        size = constraint_size(p, off)
+        for r in range(size):
+            a[row + r] = 0.0
+        if int(p[off]) == MOVING_FLAT_TOOL_ON_SPHERE:
+            frame_pose(p, off, oR, ot, Rf, tf)
+            sphere_at_time(p, off, Rf, c3, ub)
+            a[row] = ub[2]
+        row += size
+
+
+@kernel(inline="always")
+def constraint_size(p, off):
+    """The rows of the packed constraint at ``off`` (:data:`SIZES`)."""
+    kind = int(p[off])
+    if kind == LOOP_WELD or kind == FRAME_WELDED:
+        return 6
+    if kind == POINT_FIXED or kind == PLANAR_CONTACT or kind == LOOP_CONNECT or kind == ROLLING_ON_SURFACE:
+        return 3
+    if kind == ROLLING_SPHERES:
+        return 3 if p[off + 16] != 0.0 else 4
+    if kind == AXIS_ALIGNMENT or kind == FLAT_TOOL_ON_CYLINDER or kind == TOOL_AXIS_ALONG_NORMAL:
+        return 2
+    return 1
+
+
+@kernel(inline="always")
+def sphere_at_time(p, off, R, c, ub):
+    """A flat tool's sphere at the packed time :data:`TIME`: its centre ``c = c_0 + u t`` (3,) and
+    its velocity in the tool frame ``ub = R^T u`` (zero for a fixed sphere)."""
+    moving = int(p[off]) == MOVING_FLAT_TOOL_ON_SPHERE
+    t = p[TIME]
+    for r in range(3):
+        c[r] = p[off + 14 + r]
+        ub[r] = 0.0
+        if moving:
+            c[r] += t * p[off + 18 + r]
+            ub[r] = R[0, r] * p[off + 18] + R[1, r] * p[off + 19] + R[2, r] * p[off + 20]
 
 
 @kernel
@@ -1176,6 +1252,94 @@ def rolling_rows(R, p, V, center, A, b):
     b[0] = -w2 * dd1
     b[1] = w2 * dd0
     b[2] = 0.0
+
+
+@kernel(inline="always")
+def world_frame_terms(Rf, tf, J, vf, af, Jw, Vw, Cw, o):
+    """A frame's terms in world axes (Pinocchio's LOCAL_WORLD_ALIGNED) from its pose and LOCAL terms
+    (:func:`frame_terms`): the Jacobian ``Jw`` (6, nb), the velocity ``Vw = (v_o, omega)``, the
+    accelerations at zero joint acceleration ``Cw = (a_o, alpha)`` (the origin's classical one and
+    the angular one) and the origin ``o`` (3,)."""
+    c = np.empty(3)
+    classical_accel(vf, af, c)
+    for r in range(3):
+        o[r] = tf[r]
+        Vw[r] = Rf[r, 0] * vf[0] + Rf[r, 1] * vf[1] + Rf[r, 2] * vf[2]
+        Vw[3 + r] = Rf[r, 0] * vf[3] + Rf[r, 1] * vf[4] + Rf[r, 2] * vf[5]
+        Cw[r] = Rf[r, 0] * c[0] + Rf[r, 1] * c[1] + Rf[r, 2] * c[2]
+        Cw[3 + r] = Rf[r, 0] * af[3] + Rf[r, 1] * af[4] + Rf[r, 2] * af[5]
+        for j in range(J.shape[1]):
+            Jw[r, j] = Rf[r, 0] * J[0, j] + Rf[r, 1] * J[1, j] + Rf[r, 2] * J[2, j]
+            Jw[3 + r, j] = Rf[r, 0] * J[3, j] + Rf[r, 1] * J[4, j] + Rf[r, 2] * J[5, j]
+
+
+@kernel
+def rolling_spheres_rows(oa, Ja, Va, Ca, ob, Jb, Vb, Cb, ra, rb, size, A, b):
+    """Rows and biases of two spheres rolling on each other
+    (:class:`conmech.backends.pinocchio.RollingSpheres`), from their centres' frames in world axes
+    (:func:`world_frame_terms`: origins ``oa``, ``ob``, Jacobians ``J`` (6, n), velocities ``V``,
+    accelerations at zero joint acceleration ``C``) and radii: with ``d = |oa - ob|``,
+    ``n = (oa - ob) / d`` and the contact point ``p = ob + rb n``, the rows are the relative
+    velocity of the two material points at ``p``, ``A v = v_a(p) - v_b(p)``, and
+
+        b = a_a(p) - a_b(p) + omega_a x (pdot - v_a(p)) - omega_b x (pdot - v_b(p)),
+
+    ``pdot = v_b + rb ndot``, ``ndot = (I - n n^T)(v_a - v_b) / d``; with ``size == 4`` (no spin) the
+    row ``n . (omega_a - omega_b)`` with the bias ``ndot . (omega_a - omega_b) + n . (alpha_a - alpha_b)``.
+    Coincident centres (no normal) give NaN rows."""
+    n = np.empty(3)
+    d = 0.0
+    for r in range(3):
+        n[r] = oa[r] - ob[r]
+        d += n[r] * n[r]
+    d = math.sqrt(d)
+    sc = np.empty((12, 3))
+    rA, rB, vpa, vpb, ndot, pdot, x, y, t1, t2, wa, wb = (sc[0], sc[1], sc[2], sc[3], sc[4], sc[5], sc[6], sc[7],
+                                                         sc[8], sc[9], sc[10], sc[11])
+    for r in range(3):
+        n[r] /= d  # (NaN for coincident centres)
+        rA[r] = ob[r] + rb * n[r] - oa[r]
+        rB[r] = rb * n[r]
+        wa[r], wb[r] = Va[3 + r], Vb[3 + r]
+    _cross(wa, rA, x)
+    _cross(wb, rB, y)
+    for r in range(3):
+        vpa[r] = Va[r] + x[r]
+        vpb[r] = Vb[r] + y[r]
+    dv = 0.0
+    for r in range(3):
+        dv += n[r] * (Va[r] - Vb[r])
+    for r in range(3):
+        ndot[r] = (Va[r] - Vb[r] - n[r] * dv) / d
+        pdot[r] = Vb[r] + rb * ndot[r]
+    # the material points' accelerations: a_o + alpha x r + omega x (omega x r)
+    _cross(Ca[3:], rA, t1)
+    _cross(wa, x, t2)
+    for r in range(3):
+        b[r] = Ca[r] + t1[r] + t2[r]
+    _cross(Cb[3:], rB, t1)
+    _cross(wb, y, t2)
+    for r in range(3):
+        b[r] -= Cb[r] + t1[r] + t2[r]
+        x[r] = pdot[r] - vpa[r]
+        y[r] = pdot[r] - vpb[r]
+    _cross(wa, x, t1)
+    _cross(wb, y, t2)
+    for r in range(3):
+        b[r] += t1[r] - t2[r]
+    for j in range(A.shape[1]):  # v_p = v_o + omega x r on each column
+        ca0, ca1, ca2 = Ja[3, j], Ja[4, j], Ja[5, j]
+        cb0, cb1, cb2 = Jb[3, j], Jb[4, j], Jb[5, j]
+        A[0, j] = Ja[0, j] + ca1 * rA[2] - ca2 * rA[1] - (Jb[0, j] + cb1 * rB[2] - cb2 * rB[1])
+        A[1, j] = Ja[1, j] + ca2 * rA[0] - ca0 * rA[2] - (Jb[1, j] + cb2 * rB[0] - cb0 * rB[2])
+        A[2, j] = Ja[2, j] + ca0 * rA[1] - ca1 * rA[0] - (Jb[2, j] + cb0 * rB[1] - cb1 * rB[0])
+        if size == 4:
+            A[3, j] = n[0] * (ca0 - cb0) + n[1] * (ca1 - cb1) + n[2] * (ca2 - cb2)
+    if size == 4:
+        s = 0.0
+        for r in range(3):
+            s += ndot[r] * (wa[r] - wb[r]) + n[r] * (Ca[3 + r] - Cb[3 + r])
+        b[3] = s
 
 
 @kernel

@@ -37,8 +37,7 @@ hold to Pinocchio's results at ~1e-15; :meth:`PinocchioSystem.terms` and
 
 On models of 1-DOF revolute and prismatic joints, every constraint listed above also runs in
 conmech's compiled tree (:func:`pack_tree`; the tests hold the two paths together to round-off).
-What runs per call: models with other joints (continuous, free-flyer), the rheonomic
-:class:`MovingFlatToolOnSphere`, :class:`RollingSpheres`, loop closures to the world, a second
+What runs per call: models with other joints (continuous, free-flyer), loop closures to the world, a second
 surface (or surface pair) on one model, and subclasses.
 
 Mixing the spatial acceleration into a point constraint gives O(1) errors (the term
@@ -276,6 +275,18 @@ def _anchor_rows(model, data, fid, r):
     return rows, acc + cross3(alpha, r) + cross3(w, cross3(w, r)), J[3:], alpha, w
 
 
+def _world_terms(model, data, fid):
+    """A frame's origin (3,), Jacobian (6, n), velocity (6,) and accelerations at zero joint
+    acceleration (the origin's classical one, the angular one) in world axes
+    (``LOCAL_WORLD_ALIGNED``), as :func:`conmech._jit.tree.world_frame_terms` gives them in the
+    compiled tree."""
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    C = np.concatenate((pin.getFrameClassicalAcceleration(model, data, fid, lwa).linear,
+                        pin.getFrameAcceleration(model, data, fid, lwa).angular))
+    return (np.array(data.oMf[fid].translation), np.array(pin.getFrameJacobian(model, data, fid, lwa)),
+            np.array(pin.getFrameVelocity(model, data, fid, lwa).vector), C)
+
+
 def _neutral_placements(model):
     """The frames' world placements at the model's neutral configuration (``data.oMf``), where
     the loop closures' default anchors and placements are taken (MuJoCo's ``qpos0``)."""
@@ -414,18 +425,11 @@ class RollingSpheres(_FramePair):
         return geometry[4], geometry[3]
 
     def rows_bias(self, model, data, v, cdata=None):
-        oa, ob, d, n, p = self._geometry(data)
-        Ja, aa, Wa, alpha_a, wa = _anchor_rows(model, data, self.fid, p - oa)
-        Jb, ab, Wb, alpha_b, wb = _anchor_rows(model, data, self.fid_b, p - ob)
-        va, vb = Ja @ v, Jb @ v  # the material points at p, then the centres
-        va_o, vb_o = va - cross3(wa, p - oa), vb - cross3(wb, p - ob)
-        ndot = (va_o - vb_o - n * (n @ (va_o - vb_o))) / d
-        pdot = vb_o + self.other_radius * ndot
-        A, b = Ja - Jb, aa - ab + cross3(wa, pdot - va) - cross3(wb, pdot - vb)
-        if self.spin:
-            return A, b
-        return (np.vstack((A, n @ (Wa - Wb))),
-                np.concatenate((b, [ndot @ (wa - wb) + n @ (alpha_a - alpha_b)])))
+        self._geometry(data)  # (refuses coincident centres)
+        A, b = np.empty((self.size, model.nv)), np.empty(self.size)
+        tree.rolling_spheres_rows(*_world_terms(model, data, self.fid), *_world_terms(model, data, self.fid_b),
+                                  self.radius, self.other_radius, self.size, A, b)
+        return A, b
 
     def gap(self, data) -> float:
         """``d - r_a - r_b`` [m] (negative: penetration) from a ``pinocchio.Data`` after the frame
@@ -863,8 +867,8 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
     :class:`FlatToolOnCylinder`, :class:`PointOnSurface` (one surface per model: its kernel is bound
     into the tree's, :meth:`PinocchioSystem.tree_kernel`), :class:`SurfaceOnSurface` and
     :class:`RollingOnSurface` (one surface pair per model, bound likewise),
-    :class:`LoopConnect` and :class:`LoopWeld` between two moving bodies and :class:`AxisAlignment` of a
-    moving frame)."""
+    :class:`LoopConnect` and :class:`LoopWeld` between two moving bodies, :class:`AxisAlignment` and
+    :class:`RollingSpheres` of a moving frame)."""
 
     nb = model.njoints - 1
     cons = []
@@ -875,10 +879,11 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
                 FlatToolOnCylinder: tree.FLAT_TOOL_ON_CYLINDER, PointOnSurface: tree.POINT_ON_SURFACE,
                 SurfaceOnSurface: tree.SURFACE_ON_SURFACE, RollingOnSurface: tree.ROLLING_ON_SURFACE,
                 FrameWelded: tree.FRAME_WELDED, PointOnSphere: tree.POINT_ON_SPHERE,
-                ToolAxisAlongNormal: tree.TOOL_AXIS_ALONG_NORMAL}.get(type(c))
+                ToolAxisAlongNormal: tree.TOOL_AXIS_ALONG_NORMAL, RollingSpheres: tree.ROLLING_SPHERES,
+                MovingFlatToolOnSphere: tree.MOVING_FLAT_TOOL_ON_SPHERE}.get(type(c))
         if kind is None or (kind in (tree.LOOP_CONNECT, tree.LOOP_WELD)
                             and 0 in (model.frames[c.fid].parentJoint, model.frames[c.fid_b].parentJoint)) \
-                or (kind == tree.AXIS_ALIGNMENT and model.frames[c.fid].parentJoint == 0):
+                or (kind in (tree.AXIS_ALIGNMENT, tree.ROLLING_SPHERES) and model.frames[c.fid].parentJoint == 0):
             return None  # (a point held to the world is a PointFixed)
         cons.append((kind, c))
     if len({id(c.surface) for kind, c in cons if kind == tree.POINT_ON_SURFACE}) > 1:
@@ -933,6 +938,11 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
             p[o + 14] = fb.parentJoint - 1
             p[o + 15:o + 18] = fb.placement.rotation @ c.other_axis
             p[o + 18:o + 24] = c._normals.ravel()
+        elif kind == tree.ROLLING_SPHERES:  # the radii, spin, the second sphere's frame (-1: the world)
+            fb = model.frames[c.fid_b]
+            p[o + 14:o + 18] = (c.radius, c.other_radius, 1.0 if c.spin else 0.0, fb.parentJoint - 1)
+            p[o + 18:o + 27] = np.asarray(fb.placement.rotation).ravel()
+            p[o + 27:o + 30] = fb.placement.translation
         elif kind == tree.POINT_FIXED:
             p[o + 14:o + 17] = c.target
         elif kind == tree.PLANAR_CONTACT:
@@ -950,6 +960,10 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
             p[o + 23:o + 26] = c.target.translation
         elif kind == tree.TOOL_AXIS_ALONG_NORMAL:
             p[o + 14:o + 17] = c.center
+        elif kind == tree.MOVING_FLAT_TOOL_ON_SPHERE:  # the centre at t = 0 and its velocity (the time: p[TIME])
+            p[o + 14:o + 17] = c.center0
+            p[o + 17] = c.radius
+            p[o + 18:o + 21] = c.velocity
         else:
             p[o + 14:o + 17] = c.center
             p[o + 17] = c.radius
@@ -1206,6 +1220,7 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         ws = self._ws()
         if ws.packed is None:
             ws.packed = packed.copy()
+        ws.packed[tree.TIME] = packed[tree.TIME]  # (a moving constraint's clock: this view's)
         return ws.packed
 
     def pinocchio_dynamics_terms(self, q, v) -> DynamicsTerms:
@@ -1252,7 +1267,11 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         None when ``compiled=False`` or the joints/constraints are not supported there."""
         if "_packed" not in self.__dict__:
             self.__dict__["_packed"] = pack_tree(self.model, self.constraints) if self.compiled and self.k else None
-        return self.__dict__["_packed"]
+        packed = self.__dict__["_packed"]
+        if packed is not None and self.is_rheonomic:  # this view's time (a copy: the views share the cache)
+            packed = packed.copy()
+            packed[tree.TIME] = self._time
+        return packed
 
     def plant_model(self) -> PlantModel | None:
         """The simulator's compiled model: conmech's tree algorithms (:mod:`conmech._jit.tree`:
@@ -1263,11 +1282,12 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         packed = self.tree_parameters()
         if packed is None:
             return None
+        timed = dict(velocity_bias=tree.tree_velocity_bias, time_slot=tree.TIME) if self.is_rheonomic else {}
         if not self._tree_bindings(False):
-            return PlantModel(tree_plant_terms, tree_residual, packed)
+            return PlantModel(tree_plant_terms, tree_residual, packed, **timed)
         return PlantModel(self.tree_kernel(tree_plant_terms), self.tree_kernel(tree_residual), packed,
                           warm_terms=self.tree_kernel(tree_plant_terms, warm=True),
-                          warm_residual=self.tree_kernel(tree_residual, warm=True))
+                          warm_residual=self.tree_kernel(tree_residual, warm=True), **timed)
 
     def _tree_bindings(self, warm: bool) -> dict:
         key = "_bindings_warm" if warm else "_bindings"
@@ -1393,8 +1413,9 @@ class MovingFlatToolOnSphere(FlatToolOnSphere):
     ``c(t) = center + velocity t`` (Remark 2: a rheonomic constraint). The row is the fixed
     sphere's at ``c(t)``; the velocity term is ``a = dH/dt = (R^T u)_z`` and the bias uses the
     tool's twist relative to the sphere (:func:`conmech._jit.tree.flat_tool_rows`). A system with
-    one is rheonomic (:meth:`PinocchioSystem.at_time`) and runs on Pinocchio's kinematics (not the
-    compiled tree).
+    one is rheonomic (:meth:`PinocchioSystem.at_time`); in the compiled tree (kind 15) the time is
+    ``p[TIME]`` of the packed parameters (:data:`conmech._jit.tree.TIME`), which the simulator and
+    the controllers write into their own copies.
 
     Parameters
     ----------
