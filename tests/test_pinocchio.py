@@ -703,3 +703,138 @@ def test_point_on_surface_in_the_compiled_tree():
     fresh = fast.with_data(fast.create_data())  # a data object that did not follow the path: says why
     with pytest.raises(cm.ChartDomainError, match="domain|converge"):
         fresh.dynamics_terms(runs[0].q[-1], runs[0].v[-1])
+
+
+# -- FrameMotion: a frame constraint of any rank from its basis -------------------------------------
+_I6 = np.eye(6)
+FRAME_MOTIONS = {  # name: (basis, axes, holonomic)
+    "weld": (_I6, "local", True), "hinge": (_I6[:5], "local", True), "plane": (_I6[[2, 3, 4]], "local", True),
+    "slider": (_I6[1:], "local", True), "cylindrical": (_I6[[0, 1, 3, 4]], "local", True),
+    "world-plane": (np.array([[0.0, 0.0, 1.0, 0.0, 0.0, 0.0]]), "world", True),
+    "world-vertical-axis": (_I6[[3, 4]], "world", True),
+    "knife-edge": (_I6[[1]], "local", False),
+    "screw-free-mix": (np.array([[1.0, 0, 0, 0, 0, 0.1], [0, 0, 1.0, 0.2, 0, 0]]), "local", False),
+}
+
+
+def _ur5_at_tool():
+    model = load_example_robot("ur5")
+    q0 = np.array([0.3, -1.2, 1.4, -1.7, -1.57, 0.2])
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q0)
+    return model, q0, data.oMf[model.getFrameId("tool0")].copy()
+
+
+@pytest.mark.parametrize("name", sorted(FRAME_MOTIONS))
+def test_frame_motion_rows_bias_residual_and_class(name):
+    """FrameMotion of any basis: holonomic exactly when the free motions close under the bracket;
+    d/dt (A v) = A a + b by central differences (away from the constraint: any q, v, a); the compiled
+    tree's rows, biases and residuals (called directly) equal the per-call path to 1e-12; on the
+    constraint (the target at q0) H = 0 and dH/dt = A v."""
+    from conmech._jit.tree import tree_residual, tree_terms
+    from conmech.backends.pinocchio import FrameMotion
+
+    S, axes, holonomic = FRAME_MOTIONS[name]
+    model, q0, X = _ur5_at_tool()
+    con = FrameMotion("tool0", S, axes=axes, target=X)
+    assert con.holonomic is holonomic and (con.defect <= 1e-12 if holonomic else con.defect > 0.05)
+    s = PinocchioSystem(model, [con])
+    assert s.n_holonomic == (len(S) if holonomic else 0)
+    p = s.tree_parameters()
+    assert p is not None
+    rng = np.random.default_rng(len(name))
+    q, v, a = q0 + 0.1 * rng.normal(size=6), rng.normal(size=6), rng.normal(size=6)
+    ref = s.pinocchio_dynamics_terms(q, v)
+
+    def Av(t):
+        qt = q + v * t + 0.5 * a * t * t
+        return s.constraint_jacobian(qt) @ (v + a * t)
+
+    fd = (Av(1e-5) - Av(-1e-5)) / 2e-5
+    assert np.abs(fd - (ref.A @ a + ref.b)).max() <= 1e-8 * max(1.0, np.abs(fd).max())
+    assert np.abs(ref.b).max() > 1e-2  # (the bias matters)
+    M, h, A, b = np.empty((6, 6)), np.empty(6), np.empty((s.k, 6)), np.empty(s.k)
+    tree_terms(q, v, p, M, h, A, b)
+    assert np.abs(A - ref.A).max() <= 1e-12 and np.abs(b - ref.b).max() <= 1e-12 * max(1.0, np.abs(ref.b).max())
+    if holonomic:
+        H = np.empty(s.n_holonomic)
+        tree_residual(q, p, H)
+        assert np.abs(H - s.constraint_residual(q)).max() <= 1e-14 and np.abs(H).max() > 1e-3
+        assert np.abs(s.constraint_residual(q0)).max() <= 1e-14
+        dH = (s.constraint_residual(q0 + 1e-6 * v) - s.constraint_residual(q0 - 1e-6 * v)) / 2e-6
+        assert np.abs(dH - s.constraint_jacobian(q0) @ v).max() <= 1e-8
+    else:
+        assert s.constraint_residual(q).shape == (0,)
+
+
+def test_frame_motion_is_the_named_constraints():
+    """The identity basis is FrameWelded (rows, biases and residual to 1e-12); the rows (v_z, omega_x,
+    omega_y) are PlanarContact and the hinge (5 rows) is PointFixed + AxisAlignment: the same row
+    spaces, so the same eq. 4 accelerations (1e-10 relative) under the same torques."""
+    from conmech.backends.pinocchio import AxisAlignment, FrameMotion, PlanarContact
+
+    model, q0, X = _ur5_at_tool()
+    rng = np.random.default_rng(5)
+    weld, named = PinocchioSystem(model, [FrameMotion("tool0", _I6, target=X)]), PinocchioSystem(model, [
+        FrameWelded("tool0", X)])
+    q, v = q0 + 0.1 * rng.normal(size=6), rng.normal(size=6)
+    t1, t2 = weld.pinocchio_dynamics_terms(q, v), named.pinocchio_dynamics_terms(q, v)
+    assert np.abs(t1.A - t2.A).max() <= 1e-12 and np.abs(t1.b - t2.b).max() <= 1e-12
+    assert np.abs(weld.constraint_residual(q) - named.constraint_residual(q)).max() <= 1e-12
+    z = X.rotation[:, 2]
+    pairs = [(FrameMotion("tool0", _I6[[2, 3, 4]], target=X), [PlanarContact("tool0", -z, -z @ X.translation)]),
+             (FrameMotion("tool0", _I6[:5], target=X),
+              [PointFixed("tool0", X.translation), AxisAlignment("tool0", "universe", other_axis=z)])]
+    J = pin.computeFrameJacobian(model, model.createData(), q0, model.getFrameId("tool0"), pin.LOCAL)
+    for fm, cons in pairs:
+        a, b = PinocchioSystem(model, [fm]), PinocchioSystem(model, cons)
+        assert np.abs(b.constraint_residual(q0)).max() <= 1e-12
+        free = np.linalg.svd(fm.basis)[2][fm.size:]  # the free twists: move along them
+        v = np.linalg.lstsq(J, free.T @ rng.normal(size=free.shape[0]), rcond=None)[0]
+        tau = 5.0 * rng.normal(size=6)
+        fa, fb = a.forward_dynamics(q0, v, tau), b.forward_dynamics(q0, v, tau)
+        assert np.abs(fa.qdd - fb.qdd).max() <= 1e-10 * np.abs(fa.qdd).max()
+
+
+def test_frame_motion_refusals_and_scenario_kind():
+    """Bad bases, a holonomic motion without its target, and holonomic=True on a knife edge are
+    refused naming the remedy; the scenario kind `frame-motion` builds a hinge (5 rows) whose
+    passive compiled run equals the per-call run to 1e-9 with |H| at round-off, and a knife edge
+    runs compiled with its rows held at velocity level."""
+    from conmech.backends.pinocchio import FrameMotion
+
+    model, q0, X = _ur5_at_tool()
+    with pytest.raises(cm.ShapeError, match="1 to 6 finite rows"):
+        FrameMotion("tool0", np.zeros((2, 5)))
+    with pytest.raises(ValueError, match="dependent"):
+        FrameMotion("tool0", [[1, 0, 0, 0, 0, 0], [2, 0, 0, 0, 0, 0]], target=X)
+    with pytest.raises(ValueError, match="needs target"):
+        FrameMotion("tool0", _I6[:5])
+    with pytest.raises(ValueError, match="nonholonomic"):
+        FrameMotion("tool0", _I6[[1]], holonomic=True)
+    with pytest.raises(ValueError, match="'local'"):
+        FrameMotion("tool0", _I6[:5], axes="body", target=X)
+    assert not FrameMotion("tool0", _I6[:5], holonomic=False).holonomic  # velocity level: no target needed
+    from conmech import scenario as S
+    from conmech.scenario.build import build
+
+    xyz_rpy = np.concatenate((X.translation, pin.rpy.matrixToRpy(X.rotation)))
+    J = pin.computeFrameJacobian(model, model.createData(), q0, model.getFrameId("tool0"), pin.LOCAL)
+    for basis, extra in (([r.tolist() for r in _I6[:5]], f"target = {xyz_rpy.tolist()}"), ([[0, 1, 0, 0, 0, 0]], "")):
+        v0 = np.linalg.lstsq(J, np.array([0.05, 0, 0.02, 0.1, 0.2, 1.0]) * (np.abs(basis).sum(0) == 0), rcond=None)[0]
+        sc = S.loads(f'name = "fm"\nduration = 0.2\n[system]\nrobot = "ur5"\nq0 = {q0.tolist()}\nv0 = {v0.tolist()}\n'
+                     f'[[constraints]]\nkind = "frame-motion"\nframe = "tool0"\nbasis = {basis}\n{extra}\n')
+        sys_ = build(sc).model
+        assert isinstance(sys_.constraints[0], FrameMotion) and sys_.k == len(basis)
+        slow = PinocchioSystem(model, sys_.constraints, compiled=False)
+        runs = [cm.simulate(s_, None, q0, v0, 0.2, control_period=1e-3) for s_ in (sys_, slow)]
+        assert runs[0].info["compiled"] and not runs[1].info["compiled"]
+        assert np.abs(runs[0].q - runs[1].q).max() <= 1e-9 and np.abs(runs[0].q[-1] - q0).max() > 1e-2
+        assert runs[0].velocity_violation.max() <= 1e-9
+        if sys_.n_holonomic:
+            assert runs[0].constraint_violation.max() <= 1e-10
+    bad = S.loads(f'name = "fm"\nduration = 0.2\n[system]\nrobot = "ur5"\nq0 = {q0.tolist()}\n'
+                  f'[[constraints]]\nkind = "frame-motion"\nframe = "tool0"\nbasis = [[0, 0, 1, 0, 0, 0]]\n'
+                  f'axes = "world"\n')  # a point on a world plane: holonomic
+    with pytest.raises(S.ScenarioError, match=r"constraints\[0\].*needs target"):
+        build(bad)

@@ -13,13 +13,15 @@ The model is packed into one float vector ``p`` (:func:`conmech.backends.pinocch
 - body ``i`` at ``8 + 32 i``: parent (-1 = universe), type (0 revolute, 1 prismatic),
   axis (3), placement rotation (9, row-major) and translation (3), mass, com (3),
   rotational inertia about the com (9);
-- constraint ``c`` at ``8 + 32 nb + 34 c``: kind (1 point fixed, 2 flat tool on a sphere,
+- constraint ``c`` at ``8 + 32 nb + 64 c``: kind (1 point fixed, 2 flat tool on a sphere,
   3 planar contact, 4 loop closure, 5 axis alignment, 6 weld loop closure, 7 flat tool on a
   cylinder, 8 point on a surface, 9 a finger surface sliding on a surface, 10 its rolling rows,
   11 a frame welded to the world, 12 a point on a sphere, 13 the tool axis along a sphere's
   normal, 14 two spheres rolling on each other, 15 a flat tool on a sphere moving at a constant
-  velocity), frame's parent body, frame placement (9 + 3), parameters
-  (target (3) | centre (3), radius | the same and the centre's velocity (3): a moving sphere's
+  velocity, 16 a frame's motion restricted by a basis), frame's parent body, frame placement (9 + 3), parameters
+  (target (3) | the frame motion's mode (1: world axes, + 2: holonomic), row count r, target placement
+  (9 + 3) and basis (r x 6, row-major) |
+  centre (3), radius | the same and the centre's velocity (3): a moving sphere's
   centre is ``c + u t`` | normal (3), offset | the cylinder (:data:`CYLINDER`) | the
   surface's placement and its solve's settings (:data:`conmech.contact.solve.POINT_PARAMS`; the
   surface's kernel is bound to the placeholder :func:`point_surface`) | the surface pair's
@@ -49,14 +51,16 @@ from ..dynamics.constrained import constrained_accel
 from ..geometry.se3 import to_object
 from ..linalg import workspace as constraint_workspace
 
-BODY, CONS, HEAD = 32, 34, 8
+BODY, CONS, HEAD = 32, 64, 8
 POINT_FIXED, FLAT_TOOL_ON_SPHERE, PLANAR_CONTACT, LOOP_CONNECT, AXIS_ALIGNMENT, LOOP_WELD = 1, 2, 3, 4, 5, 6
 FLAT_TOOL_ON_CYLINDER, POINT_ON_SURFACE, SURFACE_ON_SURFACE, ROLLING_ON_SURFACE = 7, 8, 9, 10
+FRAME_MOTION = 16
 FRAME_WELDED, POINT_ON_SPHERE, TOOL_AXIS_ALONG_NORMAL, ROLLING_SPHERES, MOVING_FLAT_TOOL_ON_SPHERE = 11, 12, 13, 14, 15
 #: Rows per kind (rolling spheres: 3, or 4 when they may not spin).
 SIZES = {POINT_FIXED: 3, FLAT_TOOL_ON_SPHERE: 1, PLANAR_CONTACT: 3, LOOP_CONNECT: 3, AXIS_ALIGNMENT: 2, LOOP_WELD: 6,
          FLAT_TOOL_ON_CYLINDER: 2, POINT_ON_SURFACE: 1, SURFACE_ON_SURFACE: 1, ROLLING_ON_SURFACE: 3, FRAME_WELDED: 6,
-         POINT_ON_SPHERE: 1, TOOL_AXIS_ALONG_NORMAL: 2, ROLLING_SPHERES: 3, MOVING_FLAT_TOOL_ON_SPHERE: 1}
+         POINT_ON_SPHERE: 1, TOOL_AXIS_ALONG_NORMAL: 2, ROLLING_SPHERES: 3, MOVING_FLAT_TOOL_ON_SPHERE: 1,
+         FRAME_MOTION: 6}  # (a frame motion: its basis's rows, 1 to 6)
 #: The slot of the time ``t`` in the packed parameters (a model with a moving constraint: the
 #: simulator and the controllers write it into their own copies).
 TIME = 5
@@ -690,6 +694,11 @@ def constraint_rows(v, p, W, A, b):
             tool_axis_normal_terms(Rf, tf, vf, p[off + 14:off + 17], Ab, bb, hh)
             _body_rows_into(Ab, bb, 0, 2, J, af, A[row:row + 2], b[row:row + 2])
             row += 2
+        elif kind == FRAME_MOTION:
+            size = int(p[off + 15])
+            frame_motion_rows(Rf, J, vf, af, int(p[off + 14]) & 1, p[off + 28:off + 28 + 6 * size], size,
+                              A[row:row + size], b[row:row + size])
+            row += size
         elif kind == ROLLING_SPHERES:
             size = 3 if p[off + 16] != 0.0 else 4
             Jw, Vw, Cw, ow = np.zeros((2, 6, nb)), np.zeros((2, 6)), np.zeros((2, 6)), np.empty((2, 3))
@@ -787,6 +796,12 @@ def tree_residual(q, p, H):
             row += 2
         elif kind == ROLLING_ON_SURFACE or kind == ROLLING_SPHERES:  # nonholonomic: no residual
             pass
+        elif kind == FRAME_MOTION:  # a residual when holonomic
+            mode, size = int(p[off + 14]), int(p[off + 15])
+            if mode & 2:
+                frame_motion_residual(Rf, tf, p[off + 16:off + 28], mode & 1, p[off + 28:off + 28 + 6 * size], size,
+                                      H[row:row + size])
+                row += size
         elif kind == FLAT_TOOL_ON_CYLINDER:
             vals = np.empty(6)
             cylinder_tool_values(Rf, tf, p[off + 14:off + 14 + CYLINDER], vals)
@@ -837,6 +852,8 @@ def constraint_size(p, off):
         return 3
     if kind == ROLLING_SPHERES:
         return 3 if p[off + 16] != 0.0 else 4
+    if kind == FRAME_MOTION:
+        return int(p[off + 15])
     if kind == AXIS_ALIGNMENT or kind == FLAT_TOOL_ON_CYLINDER or kind == TOOL_AXIS_ALONG_NORMAL:
         return 2
     return 1
@@ -1066,6 +1083,62 @@ def weld_residual(Rf, tf, target, H):
     Re, pe = np.empty((3, 3)), np.empty(3)
     to_object(target, Rf, tf, Re, pe)
     se3_log(Re, pe, H)
+
+
+@kernel
+def frame_motion_rows(Rf, J, vf, af, world, S, r, A, b):
+    """Rows and biases of a frame's motion restricted by ``S V = 0``
+    (:class:`conmech.backends.pinocchio.FrameMotion`; ``S`` the basis (r, 6) row-major, flat): on
+    the frame's twist in its own axes (``world = 0``: ``A = S J``, ``b = S a``, ``J``, ``a`` its LOCAL
+    Jacobian and spatial acceleration at zero joint acceleration) or in world axes at its origin
+    (``world = 1``: the origin's velocity and the angular velocity, ``A = S J_w``, ``b = S (a_o,
+    alpha)`` with the origin's classical acceleration). Each world row ``s`` acts as the local row
+    ``(R^T s_v, R^T s_w)`` on the LOCAL terms."""
+    c = np.empty(3)
+    classical_accel(vf, af, c)
+    sl = np.empty(6)
+    for i in range(r):
+        for k in range(6):
+            sl[k] = S[6 * i + k]
+        bi = 0.0
+        if world:
+            for k in range(3):
+                sl[k] = Rf[0, k] * S[6 * i] + Rf[1, k] * S[6 * i + 1] + Rf[2, k] * S[6 * i + 2]
+                sl[3 + k] = Rf[0, k] * S[6 * i + 3] + Rf[1, k] * S[6 * i + 4] + Rf[2, k] * S[6 * i + 5]
+            for k in range(3):
+                bi += sl[k] * c[k] + sl[3 + k] * af[3 + k]
+        else:
+            for k in range(6):
+                bi += sl[k] * af[k]
+        b[i] = bi
+        for j in range(J.shape[1]):
+            s = 0.0
+            for k in range(6):
+                s += sl[k] * J[k, j]
+            A[i, j] = s
+
+
+@kernel
+def frame_motion_residual(Rf, tf, target, world, S, r, H):
+    """The residual ``H = S x`` (r,) of a holonomic frame motion at the frame's pose ``(Rf, tf)``:
+    ``x = log6(target^-1 oMf)`` in the frame's own axes (``world = 0``), or ``x = (p - p_t,
+    log(R R_t^T))`` in world axes (``world = 1``); ``target`` the rotation (9, row-major) and
+    translation (3). On the constraint set ``x`` stays in the free motions ``ker S``."""
+    x = np.empty(6)
+    if world:
+        E = np.empty((3, 3))
+        for i in range(3):
+            x[i] = tf[i] - target[9 + i]
+            for j in range(3):
+                E[i, j] = Rf[i, 0] * target[3 * j] + Rf[i, 1] * target[3 * j + 1] + Rf[i, 2] * target[3 * j + 2]
+        rotation_log(E, x[3:])
+    else:
+        weld_residual(Rf, tf, target, x)
+    for i in range(r):
+        s = 0.0
+        for k in range(6):
+            s += S[6 * i + k] * x[k]
+        H[i] = s
 
 
 @kernel(inline="always")

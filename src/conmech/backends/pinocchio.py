@@ -15,6 +15,10 @@ hold to Pinocchio's results at ~1e-15; :meth:`PinocchioSystem.terms` and
 - :class:`FrameWelded` (6-D): the frame does not move. ``A = J_local`` and ``b`` = the
   *spatial* acceleration (``getFrameAcceleration``) = ``Jdot v`` exactly (``CONTACT_6D``);
   ``H = log6(target^-1 oMf)``.
+- :class:`FrameMotion` (1-D to 6-D): the frame's twist restricted by a basis ``S V = 0``, in the
+  frame's own axes (configuration-dependent in the world) or in world axes; holonomic when its
+  free motions close under the Lie bracket (a hinge, a slider, a plane contact, a weld), else
+  nonholonomic (a knife edge).
 - :class:`LoopConnect` (3-D) and :class:`LoopWeld` (6-D): loop closures between two frames of one
   model (a ball joint, a rigid joint), also read from MJCF ``<equality>`` by
   :func:`loop_closures_from_mjcf`; with passive joints these model closed chains such as a Delta
@@ -77,7 +81,7 @@ except ImportError:  # pragma: no cover
     pin = None
 
 __all__ = ["example_robot_data_dir", "example_robots", "load_example_robot", "load_example_robot_visual",
-           "PinocchioSystem", "PinocchioData", "PointFixed", "FrameWelded", "LoopConnect", "LoopWeld", "AxisAlignment",
+           "PinocchioSystem", "PinocchioData", "PointFixed", "FrameWelded", "FrameMotion", "LoopConnect", "LoopWeld", "AxisAlignment",
            "RollingSpheres", "SurfaceOnSurface", "RollingOnSurface",
            "loop_closures_from_mjcf", "model_from_mjcf", "PointOnSphere", "PointOnSurface",
            "FlatToolOnSphere", "MovingFlatToolOnSphere", "PlanarContact", "ToolAxisAlongNormal", "FlatToolOnCylinder",
@@ -244,13 +248,7 @@ class FrameWelded(_FrameConstraint):
 
     def __init__(self, frame: str, target):
         super().__init__(frame)
-        if not isinstance(target, pin.SE3):
-            x = np.asarray(target, dtype=float)
-            if x.shape != (6,) or not np.all(np.isfinite(x)):
-                raise ShapeError(f"target must be a pinocchio.SE3 or 6 finite floats (x, y, z, roll, pitch, yaw), "
-                                 f"got {target!r}")
-            target = pin.SE3(pin.rpy.rpyToMatrix(*x[3:]), x[:3])
-        self.target = target
+        self.target = _placement(target)
 
     def rows_bias(self, model, data, v, cdata=None):
         J = pin.getFrameJacobian(model, data, self.fid, pin.ReferenceFrame.LOCAL)
@@ -259,6 +257,114 @@ class FrameWelded(_FrameConstraint):
 
     def residual(self, model, data, cdata=None):
         return pin.log6(self.target.actInv(data.oMf[self.fid])).vector
+
+
+def _placement(target, name: str = "target"):
+    """A ``pinocchio.SE3`` from itself or from 6 floats (x, y, z, roll, pitch, yaw)."""
+    if isinstance(target, pin.SE3):
+        return target
+    x = np.asarray(target, dtype=float)
+    if x.shape != (6,) or not np.all(np.isfinite(x)):
+        raise ShapeError(f"{name} must be a pinocchio.SE3 or 6 finite floats (x, y, z, roll, pitch, yaw), got "
+                         f"{target!r}")
+    return pin.SE3(pin.rpy.rpyToMatrix(*x[3:]), x[:3])
+
+
+class FrameMotion(_FrameConstraint):
+    """The motion of ``frame`` restricted to a subspace, ``S V = 0`` — a frame constraint of any rank
+    from 1 to 6 rows, given by its basis ``S`` (r, 6) on the twist ``V = (v, omega)``:
+
+    - ``axes="local"``: ``V`` is the frame's twist in its own axes (``J_local v``), so the basis
+      turns with the frame (a configuration-dependent basis in the world); ``A = S J_local``,
+      ``b = S a`` with ``a`` the frame's spatial acceleration at zero joint acceleration (``J̇ v``);
+    - ``axes="world"``: ``V`` is the origin's velocity and the angular velocity in world axes
+      (``LOCAL_WORLD_ALIGNED``), a constant basis; ``A = S J_w``, ``b = S (a_o, alpha)`` with the
+      origin's classical acceleration.
+
+    The constraint is holonomic iff the free motions ``ker S`` close under the Lie bracket
+    (:func:`conmech.geometry.se3.free_motions_defect`, Frobenius; in the frame's axes the bracket of
+    se(3), in world axes that of R^3 x SO(3)). Then it holds the frame on ``target · exp(ker S)``
+    with the residual ``H = S log6(target^-1 oMf)`` (local) or ``H = S (p - p_t, log(R R_t^T))``
+    (world), and needs the ``target``. Otherwise (e.g. a knife edge, ``S = [[0, 1, 0, 0, 0, 0]]``
+    local: no sideways slip) it is nonholonomic: the rows hold at velocity level, there is no
+    residual, and it goes after the holonomic constraints.
+
+    Examples (local axes): ``S = I_6`` a weld; the first three rows of ``I_6`` a fixed point (as
+    :class:`PointFixed`); ``I_6`` without its last row a hinge about the frame's z axis through its
+    origin (5 rows; the free motion ``omega_z``); rows ``v_z, omega_x, omega_y`` the tool plane
+    z = 0 on a plane (as :class:`PlanarContact`); ``I_6`` without ``v_z`` and ``omega_z`` a
+    cylindrical joint. The multipliers are the wrench on the frame in the basis: the frame feels the
+    wrench ``S^T lambda`` (force [N], moment [N m]) in the same axes. Both paths (per call, and
+    conmech's compiled tree, kind 16) use the same kernels
+    (:func:`conmech._jit.tree.frame_motion_rows`, :func:`~conmech._jit.tree.frame_motion_residual`).
+
+    Parameters
+    ----------
+    frame : str
+    basis : array_like (r, 6)
+        The restricted directions, full row rank, ``1 <= r <= 6``.
+    axes : {"local", "world"}
+    target : pinocchio.SE3 or array_like (6,), optional
+        The placement the frame keeps up to its free motions (a holonomic one), as ``pinocchio.SE3``
+        or ``(x, y, z, roll, pitch, yaw)`` [m, rad]; ignored for a nonholonomic one.
+    holonomic : bool, optional
+        None (default): from the bracket test; False: hold an integrable one at velocity level only
+        (no residual, no target needed). True asks for the test to pass.
+    """
+
+    def __init__(self, frame: str, basis, *, axes: str = "local", target=None, holonomic: bool | None = None):
+        super().__init__(frame)
+        from ..geometry.se3 import free_motions_defect
+
+        S = np.array(basis, dtype=float, ndmin=2)
+        if S.ndim != 2 or S.shape[1] != 6 or not 1 <= S.shape[0] <= 6 or not np.all(np.isfinite(S)):
+            raise ShapeError(f"basis must be 1 to 6 finite rows of 6 (on the twist (v, omega)), got shape "
+                             f"{np.shape(basis)}")
+        sv = np.linalg.svd(S, compute_uv=False)
+        if sv[-1] <= 1e-9 * sv[0]:
+            raise ValueError(f"basis rows are dependent (singular values {sv.tolist()}): give independent rows, e.g. "
+                             f"the rows of an orthonormal basis of the restricted directions")
+        if axes not in ("local", "world"):
+            raise ValueError(f"axes must be 'local' (the frame's own axes) or 'world', got {axes!r}")
+        self.basis, self.axes, self.size = S, axes, S.shape[0]
+        self.defect = free_motions_defect(S / sv[0], world=axes == "world")
+        integrable = self.defect <= 1e-9
+        if holonomic and not integrable:
+            raise ValueError(f"the free motions of this basis do not close under the Lie bracket (defect "
+                             f"{self.defect:.3g}): the constraint is nonholonomic; pass holonomic=None or False")
+        self.holonomic = integrable if holonomic is None else bool(holonomic)
+        self.target = None
+        if self.holonomic:
+            if target is None:
+                raise ValueError("a holonomic FrameMotion needs target=: the frame's placement on the constraint "
+                                 "(a pinocchio.SE3 or x, y, z, roll, pitch, yaw), e.g. data.oMf[frame] at the initial "
+                                 "q; or pass holonomic=False to hold it at velocity level only")
+            self.target = _placement(target)
+        self._world = 1 if axes == "world" else 0
+
+    def target_vector(self) -> np.ndarray:
+        """The target as 12 floats (rotation row-major, translation); zeros when there is none."""
+        if self.target is None:
+            return np.zeros(12)
+        return np.concatenate((np.asarray(self.target.rotation).ravel(), self.target.translation))
+
+    def rows_bias(self, model, data, v, cdata=None):
+        lo = pin.ReferenceFrame.LOCAL
+        A, b = np.empty((self.size, model.nv)), np.empty(self.size)
+        tree.frame_motion_rows(np.array(data.oMf[self.fid].rotation), np.array(pin.getFrameJacobian(model, data,
+                               self.fid, lo)), np.array(pin.getFrameVelocity(model, data, self.fid, lo).vector),
+                               np.array(pin.getFrameAcceleration(model, data, self.fid, lo).vector), self._world,
+                               self.basis.ravel(), self.size, A, b)
+        return A, b
+
+    def residual(self, model, data, cdata=None):
+        if not self.holonomic:
+            return np.zeros(0)
+        X = data.oMf[self.fid]
+        H = np.empty(self.size)
+        tree.frame_motion_residual(np.array(X.rotation), np.array(X.translation), self.target_vector(), self._world,
+                                   self.basis.ravel(), self.size, H)
+        return H
 
 
 def _anchor_rows(model, data, fid, r):
@@ -880,7 +986,7 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
                 SurfaceOnSurface: tree.SURFACE_ON_SURFACE, RollingOnSurface: tree.ROLLING_ON_SURFACE,
                 FrameWelded: tree.FRAME_WELDED, PointOnSphere: tree.POINT_ON_SPHERE,
                 ToolAxisAlongNormal: tree.TOOL_AXIS_ALONG_NORMAL, RollingSpheres: tree.ROLLING_SPHERES,
-                MovingFlatToolOnSphere: tree.MOVING_FLAT_TOOL_ON_SPHERE}.get(type(c))
+                MovingFlatToolOnSphere: tree.MOVING_FLAT_TOOL_ON_SPHERE, FrameMotion: tree.FRAME_MOTION}.get(type(c))
         if kind is None or (kind in (tree.LOOP_CONNECT, tree.LOOP_WELD)
                             and 0 in (model.frames[c.fid].parentJoint, model.frames[c.fid_b].parentJoint)) \
                 or (kind in (tree.AXIS_ALIGNMENT, tree.ROLLING_SPHERES) and model.frames[c.fid].parentJoint == 0):
@@ -960,6 +1066,10 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
             p[o + 23:o + 26] = c.target.translation
         elif kind == tree.TOOL_AXIS_ALONG_NORMAL:
             p[o + 14:o + 17] = c.center
+        elif kind == tree.FRAME_MOTION:  # mode (1: world axes, + 2: holonomic), rows, target, basis
+            p[o + 14:o + 16] = (c._world + 2 * int(c.holonomic), c.size)
+            p[o + 16:o + 28] = c.target_vector()
+            p[o + 28:o + 28 + 6 * c.size] = c.basis.ravel()
         elif kind == tree.MOVING_FLAT_TOOL_ON_SPHERE:  # the centre at t = 0 and its velocity (the time: p[TIME])
             p[o + 14:o + 17] = c.center0
             p[o + 17] = c.radius

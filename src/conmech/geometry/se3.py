@@ -20,6 +20,7 @@ __all__ = [
     "ad",
     "ad_star",
     "adjoint",
+    "free_motions_defect",
     "quat_to_rot",
     "quat_rot_into",
     "rot_to_quat",
@@ -69,6 +70,40 @@ def ad_star(V, P) -> np.ndarray:
     v, w = np.asarray(V[:3], float), np.asarray(V[3:], float)
     p, l = np.asarray(P[:3], float), np.asarray(P[3:], float)
     return np.concatenate((-cross3(w, p), -cross3(v, p) - cross3(w, l)))
+
+
+def free_motions_defect(S, *, world: bool = False) -> float:
+    """How far the free motions ``ker S`` of a frame restricted by ``S V = 0`` are from closing under
+    the Lie bracket: 0 (to round-off) iff they form a subalgebra, i.e. iff the constraint is
+    holonomic (Frobenius: a constant basis on left- or right-invariant twists gives an involutive
+    distribution exactly when its span is closed under the bracket).
+
+    Parameters
+    ----------
+    S : array_like (r, 6)
+        The restricted twist directions (full row rank), on ``V = (v, omega)``.
+    world : bool
+        False: ``V`` is the frame's twist in its own axes (the bracket of se(3), ``[X, Y] = ad_X Y``);
+        True: the origin's velocity and the angular velocity in world axes (the group R^3 x SO(3):
+        ``[X, Y] = (0, w_X x w_Y)``).
+
+    Returns
+    -------
+    float
+        ``max |N [f_i, f_j]|`` over an orthonormal basis ``f`` of ``ker S`` (``N`` an orthonormal basis
+        of the row space of ``S``): the part of the brackets that leaves the free motions.
+    """
+    S = np.asarray(S, dtype=float)
+    _, _, Vt = np.linalg.svd(S)
+    r = S.shape[0]
+    N, F = Vt[:r], Vt[r:]
+    worst = 0.0
+    for i in range(F.shape[0]):
+        for j in range(i + 1, F.shape[0]):
+            x, y = F[i], F[j]
+            br = np.concatenate((np.zeros(3), cross3(x[3:], y[3:]))) if world else ad(x) @ y
+            worst = max(worst, float(np.abs(N @ br).max()))
+    return worst
 
 
 def adjoint(R, p) -> np.ndarray:

@@ -366,6 +366,12 @@ def _robot_constraints(sc: Scenario, model):
             out.append(bp.PointFixed(frame, sc.array(f"{at}.target")))
         elif kind == "frame-welded":
             out.append(bp.FrameWelded(frame, sc.array(f"{at}.target")))
+        elif kind == "frame-motion":
+            try:
+                out.append(bp.FrameMotion(frame, sc.array(f"{at}.basis"), axes=c.get("axes", "local"),
+                                          target=sc.array(f"{at}.target", None), holonomic=c.get("holonomic")))
+            except ValueError as exc:  # (ShapeError is one)
+                raise sc.fail(at, str(exc)) from None
         elif kind == "planar-contact":
             out.append(bp.PlanarContact(frame, sc.array(f"{at}.normal"), float(c.get("offset", 0.0))))
         elif kind == "flat-tool-on-cylinder":

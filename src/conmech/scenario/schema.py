@@ -120,14 +120,23 @@ SCHEMA: tuple[Key, ...] = (
     _k("constraints[].kind", "str", "The constraint.", choices=(
         "flat-tool-on-sphere", "flat-tool-on-cylinder", "point-on-sphere", "point-fixed", "frame-welded",
         "planar-contact", "tool-axis-along-normal", "point-on-surface", "flat-finger-on-sphere",
-        "finger-rolling-on-sphere", "surface-contact", "surface-rolling")),
+        "finger-rolling-on-sphere", "surface-contact", "surface-rolling", "frame-motion")),
     _k("constraints[].frame", "str", "The robot frame it acts on (Pinocchio systems)."),
     _k("constraints[].center", "vector", "Centre of the sphere (world frame).", "m"),
     _k("constraints[].radius", "float", "Radius of the sphere (or the cylinder).", "m", ">0"),
     _k("constraints[].velocity", "vector", "`flat-tool-on-sphere`: the sphere's centre moves at this constant "
        "velocity (world frame; a rheonomic constraint, Remark 2), `center` being where it is at t = 0.", "m/s"),
-    _k("constraints[].target", "vector", "`point-fixed`: the point (3); `frame-welded`: xyz and a rotation "
-       "as roll-pitch-yaw (6).", "m, rad"),
+    _k("constraints[].target", "vector", "`point-fixed`: the point (3); `frame-welded`, `frame-motion`: xyz and a "
+       "rotation as roll-pitch-yaw (6; for `frame-motion` the placement the frame keeps up to its free motions, "
+       "needed when it is holonomic).", "m, rad"),
+    _k("constraints[].basis", "matrix", "`frame-motion`: the restricted directions of the frame's twist (v, omega), "
+       "1 to 6 independent rows of 6: S V = 0 (e.g. the identity without its last row: a hinge about the frame's "
+       "z axis). Holonomic when the free motions close under the Lie bracket, else nonholonomic (list those "
+       "last)."),
+    _k("constraints[].axes", "str", "`frame-motion`: the twist in the frame's own axes (`local`, default: the "
+       "basis turns with the frame) or in world axes at its origin (`world`).", choices=("local", "world")),
+    _k("constraints[].holonomic", "bool", "`frame-motion`: false holds an integrable basis at velocity level "
+       "only (no residual, no target); default: from the bracket test."),
     _k("constraints[].normal", "vector", "`planar-contact`: the plane's normal (world frame)."),
     _k("constraints[].offset", "float", "`planar-contact`: the plane's offset along its normal.", "m"),
     _k("constraints[].surface", "str", "`point-on-surface`, `surface-contact`, `surface-rolling`: the (object) "
