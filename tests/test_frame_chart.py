@@ -135,8 +135,9 @@ def test_the_compiled_chart_path_equals_the_python_path(table):
     kern, cp = chart.model_and_chart_kernel(arm)
     from conmech._jit.tree import CYLINDER
 
-    # per coordinate: kind, axis/joint, the frame's 14-float block, room for a cylinder's parameters
-    assert cp.shape == (1 + 3 * (16 + CYLINDER),) and cp[0] == chart.cond_max
+    # cond_max, 0 (a chart, not a velocity basis), then per coordinate: kind, axis/joint, the frame's
+    # 14-float block, room for a cylinder's parameters
+    assert cp.shape == (2 + 3 * (16 + CYLINDER),) and cp[0] == chart.cond_max and cp[1] == 0.0
     assert chart.model_and_chart_kernel(None) is None
 
 

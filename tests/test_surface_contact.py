@@ -367,6 +367,41 @@ def test_a_scenario_file_puts_any_surface_pair_on_an_arm(tmp_path):
         build(S.resolve(str(path), ["task.chart=frame"]))
 
 
+def test_a_scenario_file_rolls_an_arm_on_a_torus_under_eq21(tmp_path):
+    """docs/tutorials/ur5_torus_rolling.toml: the UR5's spheroid fingertip rolling on a torus under
+    eq. 21 on the library's velocity basis of the arm, from a scenario file alone: plant and control
+    samples compiled (one pair: the sliding and rolling constraints share their surfaces), the
+    velocity error follows (u - u_d)' + K_p (u - u_d) = 0 (3 % of |e(0)|: the zero-order hold), the
+    contact holds (|H|, the rolling rows' velocity at round-off) and the normal force reaches 3 N;
+    `frame-velocity` with the same coordinates is the same basis, and a wrong count names the key."""
+    pytest.importorskip("pinocchio")
+    from pathlib import Path
+
+    from conmech import scenario as S
+    from conmech.backends.frame_chart import FrameVelocityBasis
+    from conmech.examples.registry import run_example
+    from conmech.scenario.build import build
+
+    path = Path(__file__).parents[1] / "docs" / "tutorials" / "ur5_torus_rolling.toml"
+    built = build(S.resolve(str(path), ["duration=1.0"]))
+    assert isinstance(built.basis, FrameVelocityBasis) and built.basis.coordinate_names == ("tool0.wx", "tool0.wy")
+    assert built.controller.compiled_sample and built.model.tree_parameters() is not None
+    out = run_example(str(path), out=tmp_path / "run", duration=1.0, plot=False)
+    res = out.results["main"]
+    assert res.info["compiled"]
+    m = out.metrics
+    assert m["constraint_violation_max"] <= 1e-12 and m["velocity_violation_max"] <= 1e-9
+    e = res.signals["e_u"]
+    predicted = np.outer(np.exp(-20.0 * (res.t[:len(e)] - res.t[0])), e[0])
+    assert np.abs(e - predicted).max() <= 3e-2 * np.abs(e[0]).max()
+    assert abs(res.lam[-1, 0] - 3.0) <= 3e-2
+    same = build(S.resolve(str(path), ["task.basis=frame-velocity", 'task.coordinates=["tool0.wx", "tool0.wy"]']))
+    q = built.q0
+    assert np.abs(same.basis.jacobian(q) - built.basis.jacobian(q)).max() <= 1e-14
+    with pytest.raises(S.ScenarioError, match=r"task\.coordinates.*leave 2 free velocities"):
+        build(S.resolve(str(path), ['task.coordinates=["tool0.wx"]']))
+
+
 def test_a_compiled_controller_follows_the_contact_far_from_its_seed():
     """The compiled control sample warm-starts the model's contact solve and the contact chart's in
     the controller's own copies of the parameters (made afresh by reset()): along a passive slide
@@ -582,3 +617,55 @@ def test_the_compiled_plant_follows_a_contact_far_from_its_seed():
     assert turned[-1] - turned[0] == pytest.approx(4 * np.pi, rel=1e-3)
     assert runs[0].constraint_violation.max() <= 1e-9
     assert np.abs(runs[0].q - runs[2].q).max() <= 1e-9
+
+
+def test_a_velocity_basis_of_an_arm_rolling_on_a_torus():
+    """FrameVelocityBasis on the UR5 with its spheroid fingertip rolling on a torus (the normal row
+    and three rolling rows, nonholonomic; m = 2): with the tool frame's world angular velocity
+    (wx, wy) as quasi-velocities, J spans ker A and u = J_s J u; Jdot u is the central difference of
+    J along q' = J u; the compiled control sample (one pass of the tree with the pair's solve) gives
+    the per-call torques; then eq. 21 on conmech's plant: the velocity error decays as
+    exp(-K_p t) (the closed loop (u - u_d)' + K_p (u - u_d) = 0, up to the zero-order hold), the
+    normal force's error decays to 1 % of lambda_d, the contact neither slips nor opens, and no
+    sample falls back."""
+    from conmech.backends.frame_chart import FrameVelocityBasis
+    from conmech.backends.pinocchio import PinocchioSystem, RollingOnSurface, SurfaceOnSurface
+
+    model, q, obj, fin, seed, Ro, po = _ur5_on_torus()
+    arm = PinocchioSystem(model, [SurfaceOnSurface("tool0", obj, fin, seed, rotation=Ro, position=po),
+                                  RollingOnSurface("tool0", obj, fin, seed, rotation=Ro, position=po)])
+    basis = FrameVelocityBasis(arm, ["tool0.wx", "tool0.wy"])
+    with pytest.raises(ValueError, match="leave 2 free velocities"):
+        FrameVelocityBasis(arm, ["tool0.wx"])
+    J = basis.jacobian(q)
+    A = arm.constraint_jacobian(q)
+    assert J.shape == (6, 2) and np.abs(A @ J).max() <= 1e-12 * np.abs(A).max()
+    u = np.array([0.3, -0.2])
+    assert np.abs(basis.quasi_velocity(q, J @ u) - u).max() <= 1e-12
+    assert basis.last_condition < 1e3
+    h = 1e-5
+    v = J @ u
+    fd = (basis.jacobian(q + h * v) - basis.jacobian(q - h * v)) @ u / (2 * h)
+    jd = basis.jdot_u(q, u)
+    assert np.abs(jd - fd).max() <= 1e-6 * max(1.0, np.abs(jd).max()) and np.abs(jd).max() > 1e-2
+    ref = cm.ConstantReference(np.array([0.4, 0.1]))
+    lam_d = [3.0, 0.0, 0.0, 0.0]
+    steps = []
+    for compiled in (True, False):
+        ctrl = cm.HybridVelocityForceController(arm, basis, 20.0, 5.0, ref, lam_d=lam_d, compiled=compiled)
+        assert ctrl.compiled_sample is compiled
+        steps.append(ctrl.step(0.0, q, v, cm.Measurement(0.0, np.zeros(6))))
+    assert np.abs(steps[0].tau - steps[1].tau).max() <= 1e-9 * max(1.0, np.abs(steps[1].tau).max())
+    ctrl = cm.HybridVelocityForceController(arm, basis, 20.0, 5.0, ref, lam_d=lam_d)
+    res = cm.simulate(arm, ctrl, q, v, 0.4, control_period=1e-3)
+    assert ctrl.fallbacks == 0 and res.info["compiled"]
+    e = res.signals["e_u"]
+    t = res.t[:len(e)]
+    predicted = np.outer(np.exp(-20.0 * (t - t[0])), e[0])
+    assert np.abs(e - predicted).max() <= 0.03 * np.abs(e[0]).max()
+    assert np.abs(e[-1]).max() <= 1e-3 * np.abs(e[0]).max()
+    # the force error: the zero-order hold's during the velocity transient, then the integral's exp(-K_I t)
+    err = np.abs(res.lam[:, 0] - 3.0)
+    assert err[-1] <= 0.03 and err[-1] <= 0.3 * err.max() and res.constraint_violation.max() <= 1e-9
+    slip = max(np.abs(arm.constraint_jacobian(x)[1:] @ w).max() for x, w in zip(res.q[::40], res.v[::40]))
+    assert slip <= 1e-8

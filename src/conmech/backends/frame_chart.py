@@ -19,6 +19,11 @@ along a constrained direction).
 The solve is one kernel (:func:`frame_task_solve`); the controller's compiled path evaluates the
 model terms, the constraint rows and this chart in one pass of conmech's compiled tree
 (:func:`frame_task_model_and_chart`), the per-call path takes the kinematics from Pinocchio.
+
+:class:`FrameVelocityBasis` is the same construction at velocity level, for any constraint set —
+nonholonomic rows (rolling) included: ``m = n - k`` quasi-velocities ``u = J_s v`` (the rates of
+task coordinates, or a frame's angular velocity components, which are no coordinates' rates) give
+the velocity basis ``v = J u`` of eq. 21 with the same ``J`` and ``Jdot u``.
 """
 
 from __future__ import annotations
@@ -36,16 +41,19 @@ from ..errors import ChartDomainError, ShapeError
 from ..linalg import lu_solve, svd_jacobi
 from .pinocchio import pin
 
-__all__ = ["FrameTaskChart", "FrameTaskChartData", "frame_task_solve", "frame_task_model_and_chart",
-           "FRAME_TASK_SINGULAR"]
+__all__ = ["FrameTaskChart", "FrameTaskChartData", "FrameVelocityBasis", "frame_task_solve",
+           "frame_task_model_and_chart", "FRAME_TASK_SINGULAR"]
 
 _AXIS = {"x": 0, "y": 1, "z": 2}
 #: Status of :func:`frame_task_solve`: ``cond([J_s; A])`` above ``cond_max`` (or exactly singular).
 FRAME_TASK_SINGULAR = 7
 #: Floats per task coordinate in the chart's kernel parameters: kind (0 frame, 1 joint, 2 contact
-#: coordinate of a flat tool on a cylinder), axis, joint or quantity index, the frame's 14-float block
-#: (:meth:`PinocchioSystem.frame_block`), the cylinder (:data:`conmech._jit.tree.CYLINDER`).
+#: coordinate of a flat tool on a cylinder, 3 a frame's angular velocity component), axis, joint or
+#: quantity index, the frame's 14-float block (:meth:`PinocchioSystem.frame_block`), the cylinder
+#: (:data:`conmech._jit.tree.CYLINDER`).
 _ROW = 16 + CYLINDER
+#: Floats before the rows: ``cond_max`` and whether the kernel is a velocity basis's (``phi = phidot``).
+_HEAD = 2
 _CONTACT = re.compile(r"contact(\d*)\.(\w+)")
 
 
@@ -93,10 +101,12 @@ def frame_task_solve(Js, A, top, bottom, cond_max, J, x, info):
 def frame_task_model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
     """The model terms (``C`` holds ``h = C + N``, ``N`` zero) and the frame-task chart from one
     forward pass of the packed tree ``mp`` (:func:`conmech.control.laws.model_and_chart`):
-    ``cp = (cond_max, then per task coordinate: kind, axis, joint or quantity, frame block (14),
-    cylinder)``. A frame coordinate's row of ``J_s`` is the world-aligned linear Jacobian's, and its
-    ``Jdot_s qdot`` the world classical acceleration ``R (a_l + w x v_l)`` at zero joint
-    acceleration; a contact coordinate's are :func:`conmech._jit.tree.cylinder_tool_rows`'."""
+    ``cp = (cond_max, velocity, then per task coordinate: kind, axis, joint or quantity, frame block
+    (14), cylinder)``. A frame coordinate's row of ``J_s`` is the world-aligned linear Jacobian's,
+    and its ``Jdot_s qdot`` the world classical acceleration ``R (a_l + w x v_l)`` at zero joint
+    acceleration; an angular velocity component's the world angular rows and acceleration; a contact
+    coordinate's are :func:`conmech._jit.tree.cylinder_tool_rows`'. With ``velocity`` (a
+    :class:`FrameVelocityBasis`), ``phi = phidot = u = J_s v``."""
     n = q.shape[0]
     m = phi.shape[0]
     WR, WV, WT, Ja, W6 = terms_and_workspace(q, v, mp, M, C, N, A, b)
@@ -109,7 +119,7 @@ def frame_task_model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
     c = np.empty(3)
     vals = np.empty(6)
     for i in range(m):
-        o = 1 + _ROW * i
+        o = _HEAD + _ROW * i
         idx = int(cp[o + 1])
         if cp[o] == 1.0:
             phi[i] = q[idx]
@@ -122,15 +132,23 @@ def frame_task_model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
             top[i] = -top[i]
         else:
             frame_terms(mp, cp, o + 2, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], R, t, Ja, vf, af, WT)
-            phi[i] = t[idx]
+            k0 = 3 if cp[o] == 3.0 else 0  # the angular rows, or the origin's linear ones
+            if k0 == 0:
+                phi[i] = t[idx]
+                classical_accel(vf, af, c)
+            else:
+                phi[i] = np.nan  # (no coordinate has this rate)
+                for r in range(3):
+                    c[r] = af[3 + r]
             for j in range(n):
-                Js[i, j] = R[idx, 0] * Ja[0, j] + R[idx, 1] * Ja[1, j] + R[idx, 2] * Ja[2, j]
-            classical_accel(vf, af, c)
+                Js[i, j] = R[idx, 0] * Ja[k0, j] + R[idx, 1] * Ja[k0 + 1, j] + R[idx, 2] * Ja[k0 + 2, j]
             top[i] = -(R[idx, 0] * c[0] + R[idx, 1] * c[1] + R[idx, 2] * c[2])
         acc = 0.0
         for j in range(n):
             acc += Js[i, j] * v[j]
         phidot[i] = acc
+        if cp[1] != 0.0:
+            phi[i] = acc
     bottom = np.empty(A.shape[0])
     for r in range(A.shape[0]):
         bottom[r] = -b[r]
@@ -138,9 +156,133 @@ def frame_task_model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
     return frame_task_solve(Js, A, top, bottom, cp[0], J, jd, info)
 
 
+class _TaskRows:
+    """Task coordinates of a Pinocchio system, parsed once: their values ``s(q)``, rows ``J_s`` and
+    ``Jdot_s v`` (:meth:`rows`), and their kernel parameters (:meth:`kernel_rows`).
+
+    ``"FRAME.x"`` / ``".y"`` / ``".z"`` (a frame origin's world position), ``"q3"`` / a joint name,
+    ``"contact.NAME"`` (``"contactI.NAME"``) of a constraint that offers contact coordinates, and —
+    with ``angular`` (velocity bases) — ``"FRAME.wx"`` / ``".wy"`` / ``".wz"`` (the frame's angular
+    velocity in world axes [rad/s], the rate of no coordinate)."""
+
+    def __init__(self, system, coordinates: Sequence[str], angular: bool = False):
+        model = system.model
+        self.system, self.model, self.n = system, model, model.nv
+        frames = [f.name for f in model.frames]
+        joints = list(model.names)[1:]
+        self.frame_rows: list[tuple[int, int, int]] = []  # (row of s, frame id, axis)
+        self.angular_rows: list[tuple[int, int, int]] = []  # (row of s, frame id, axis)
+        self.joint_rows: list[tuple[int, int]] = []  # (row of s, index in q)
+        self.contact_rows: list[tuple[int, object, int]] = []  # (row of s, constraint, quantity index)
+        extra = ", FRAME.wx|wy|wz" if angular else ""
+        for i, c in enumerate(coordinates):
+            m = re.fullmatch(r"(.+)\.([xyz])", c)
+            mw = re.fullmatch(r"(.+)\.w([xyz])", c) if angular else None
+            mc = _CONTACT.fullmatch(c)
+            if mc and not (m and m.group(1) in frames):  # (a frame called "contact" keeps its position)
+                self.contact_rows.append((i, *self._contact_coordinate(system, c, mc)))
+            elif m or mw:
+                name, ax = (m or mw).group(1), (m or mw).group(2)
+                if name not in frames:
+                    raise ValueError(f"task coordinate {c!r}: no frame {name!r}; frames: {', '.join(frames)}")
+                (self.frame_rows if m else self.angular_rows).append((i, model.getFrameId(name), _AXIS[ax]))
+            elif re.fullmatch(r"q\d+", c) and int(c[1:]) < self.n:
+                self.joint_rows.append((i, int(c[1:])))
+            elif c in joints:
+                self.joint_rows.append((i, model.joints[model.getJointId(c)].idx_q))
+            else:
+                raise ValueError(f"task coordinate {c!r} is neither FRAME.x|y|z{extra} nor q0..q{self.n - 1} nor a "
+                                 f"joint name ({', '.join(joints)}) nor contact.NAME")
+        self.m = len(coordinates)
+
+    @staticmethod
+    def _contact_coordinate(system, name: str, match) -> tuple[object, int]:
+        """The constraint and quantity index of the contact coordinate ``name``."""
+        offering = [(i, c) for i, c in enumerate(system.constraints)
+                    if hasattr(c, "cylinder") and hasattr(c, "coordinate_names")]
+        if not offering:
+            raise ValueError(f"task coordinate {name!r}: no constraint of the system offers contact coordinates "
+                             f"(a FlatToolOnCylinder does)")
+        if match.group(1):
+            index = int(match.group(1))
+            found = [c for i, c in offering if i == index]
+            if not found:
+                raise ValueError(f"task coordinate {name!r}: constraint {index} offers no contact coordinates; "
+                                 f"those that do: {', '.join(str(i) for i, _ in offering)}")
+            con = found[0]
+        else:
+            con = offering[0][1]
+        if match.group(2) not in con.coordinate_names:
+            raise ValueError(f"task coordinate {name!r}: a {type(con).__name__} has the contact coordinates "
+                             f"{', '.join(con.coordinate_names)}")
+        return con, 2 + con.coordinate_names.index(match.group(2))
+
+    def rows(self, d, q, v):
+        """``s(q)`` (NaN for an angular velocity component), ``J_s`` (m, n) and ``Jdot_s v`` at
+        ``(q, v)``, with the kinematics computed in the ``pinocchio.Data`` ``d``."""
+        s, Js, acc = np.empty(self.m), np.zeros((self.m, self.n)), np.zeros(self.m)
+        if self.frame_rows or self.angular_rows or self.contact_rows:
+            pin.forwardKinematics(self.model, d, q, v, np.zeros(self.n))
+            pin.computeJointJacobians(self.model, d, q)
+            pin.updateFramePlacements(self.model, d)
+            lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            for i, fid, ax in self.frame_rows:
+                s[i] = d.oMf[fid].translation[ax]
+                Js[i] = pin.getFrameJacobian(self.model, d, fid, lwa)[ax]
+                acc[i] = pin.getFrameClassicalAcceleration(self.model, d, fid, lwa).linear[ax]
+            for i, fid, ax in self.angular_rows:
+                s[i] = np.nan
+                Js[i] = pin.getFrameJacobian(self.model, d, fid, lwa)[3 + ax]
+                acc[i] = pin.getFrameAcceleration(self.model, d, fid, lwa).angular[ax]
+            vals = np.empty(6)
+            for i, con, idx in self.contact_rows:
+                fid = con.fid
+                J = np.ascontiguousarray(pin.getFrameJacobian(self.model, d, fid, pin.ReferenceFrame.LOCAL))
+                af = np.ascontiguousarray(pin.getFrameAcceleration(self.model, d, fid, pin.ReferenceFrame.LOCAL).vector)
+                X = d.oMf[fid]
+                cylinder_tool_rows(np.ascontiguousarray(X.rotation), np.ascontiguousarray(X.translation), J, J @ v, af,
+                                   con.cylinder, idx, 1, Js[i:i + 1], acc[i:i + 1], vals)
+                s[i] = vals[idx]
+        for i, j in self.joint_rows:
+            s[i] = q[j]
+            Js[i, j] = 1.0
+        return s, Js, acc
+
+    def kernel_rows(self) -> np.ndarray:
+        """The rows' part of :func:`frame_task_model_and_chart`'s parameters (``_ROW`` floats each)."""
+        rows = np.zeros(_ROW * self.m)
+        for kind, group in ((0.0, self.frame_rows), (3.0, self.angular_rows)):
+            for i, fid, ax in group:
+                rows[_ROW * i:_ROW * i + 2] = (kind, ax)
+                rows[_ROW * i + 2:_ROW * i + 16] = self.system.frame_block(self.model.frames[fid].name)
+        for i, j in self.joint_rows:
+            rows[_ROW * i:_ROW * i + 2] = (1.0, j)
+        for i, con, idx in self.contact_rows:
+            rows[_ROW * i:_ROW * i + 2] = (2.0, idx)
+            rows[_ROW * i + 2:_ROW * i + 16] = self.system.frame_block(con.frame)
+            rows[_ROW * i + 16:_ROW * (i + 1)] = con.cylinder
+        return rows
+
+
+def _solve_rows(Js, A, top, bottom, cond_max, names, q, data):
+    """:func:`frame_task_solve` at ``q``: ``(J, x)``, ``cond(G)`` kept in ``data.condition``; raises a
+    ChartDomainError at a singular ``G`` naming the task coordinates."""
+    n, m = A.shape[1], Js.shape[0]
+    J, x, info = np.empty((n, m)), np.empty(n), np.empty(1)
+    st = frame_task_solve(np.ascontiguousarray(Js), np.ascontiguousarray(A), np.ascontiguousarray(top, dtype=float),
+                          np.ascontiguousarray(bottom, dtype=float), cond_max, J, x, info)
+    data.condition = float(info[0])
+    if st != 0:
+        raise ChartDomainError(f"the task coordinates {list(names)} are singular at q = "
+                               f"{np.array2string(q, precision=4)}: cond([J_s; A]) = {info[0]:.3g} > cond_max = "
+                               f"{cond_max:g}; move the task away or choose other coordinates")
+    return J, x
+
+
 class FrameTaskChartData:
-    """The data of a :class:`FrameTaskChart`: a Pinocchio workspace, the Newton seed (the last
-    configuration found) and the last ``cond(G)``."""
+    """The data of a :class:`FrameTaskChart` (or a :class:`FrameVelocityBasis`): a Pinocchio
+    workspace, the Newton seed (the last configuration found; empty for a basis) and the last
+    ``cond(G)``."""
 
     __slots__ = ("model", "pin", "seed", "condition")
 
@@ -198,30 +340,10 @@ class FrameTaskChart(DataViews, Chart):
         if len(coordinates) != self.m:
             raise ValueError(f"{self.n} joints with {system.k} constraint rows leave {self.m} free coordinates; "
                              f"got {len(coordinates)} task coordinates {list(coordinates)}")
-        frames = [f.name for f in model.frames]
-        joints = list(model.names)[1:]
-        self._frame_rows: list[tuple[int, int, int]] = []  # (row of s, frame id, axis)
-        self._joint_rows: list[tuple[int, int]] = []  # (row of s, index in q)
-        self._contact_rows: list[tuple[int, object, int]] = []  # (row of s, constraint, quantity index)
-        for i, c in enumerate(coordinates):
-            m = re.fullmatch(r"(.+)\.([xyz])", c)
-            mc = _CONTACT.fullmatch(c)
-            if mc and not (m and m.group(1) in frames):  # (a frame called "contact" keeps its position)
-                self._contact_rows.append((i, *self._contact_coordinate(system, c, mc)))
-            elif m:
-                if m.group(1) not in frames:
-                    raise ValueError(f"task coordinate {c!r}: no frame {m.group(1)!r}; frames: {', '.join(frames)}")
-                self._frame_rows.append((i, model.getFrameId(m.group(1)), _AXIS[m.group(2)]))
-            elif re.fullmatch(r"q\d+", c) and int(c[1:]) < self.n:
-                self._joint_rows.append((i, int(c[1:])))
-            elif c in joints:
-                self._joint_rows.append((i, model.joints[model.getJointId(c)].idx_q))
-            else:
-                raise ValueError(f"task coordinate {c!r} is neither FRAME.x|y|z nor q0..q{self.n - 1} nor a joint "
-                                 f"name ({', '.join(joints)}) nor contact.NAME")
+        self._rows = _TaskRows(system, coordinates)
         self.coordinate_names = coordinates
         # the contact angles (theta, yaw: atan2 values in (-pi, pi]) are periodic: errors wrap
-        angles = {i for i, con, idx in self._contact_rows if con.coordinate_names[idx - 2] in ("theta", "yaw")}
+        angles = {i for i, con, idx in self._rows.contact_rows if con.coordinate_names[idx - 2] in ("theta", "yaw")}
         self.period = tuple(2.0 * np.pi if i in angles else None for i in range(self.m)) if angles else None
         self._wrap = np.array([i in angles for i in range(self.m)])
         self.seed = pin.neutral(model) if seed is None else np.array(seed, dtype=float)
@@ -230,28 +352,6 @@ class FrameTaskChart(DataViews, Chart):
         self.cond_max, self.tol, self.max_iter = float(cond_max), float(tol), int(max_iter)
         self._zero = np.zeros(self.n)
         self._select = np.vstack([np.eye(self.m), np.zeros((system.k, self.m))])
-
-    @staticmethod
-    def _contact_coordinate(system, name: str, match) -> tuple[object, int]:
-        """The constraint and quantity index of the contact coordinate ``name``."""
-        offering = [(i, c) for i, c in enumerate(system.constraints)
-                    if hasattr(c, "cylinder") and hasattr(c, "coordinate_names")]
-        if not offering:
-            raise ValueError(f"task coordinate {name!r}: no constraint of the system offers contact coordinates "
-                             f"(a FlatToolOnCylinder does)")
-        if match.group(1):
-            index = int(match.group(1))
-            found = [c for i, c in offering if i == index]
-            if not found:
-                raise ValueError(f"task coordinate {name!r}: constraint {index} offers no contact coordinates; "
-                                 f"those that do: {', '.join(str(i) for i, _ in offering)}")
-            con = found[0]
-        else:
-            con = offering[0][1]
-        if match.group(2) not in con.coordinate_names:
-            raise ValueError(f"task coordinate {name!r}: a {type(con).__name__} has the contact coordinates "
-                             f"{', '.join(con.coordinate_names)}")
-        return con, 2 + con.coordinate_names.index(match.group(2))
 
     # -- data ---------------------------------------------------------------------------------
     def create_data(self, model=None) -> FrameTaskChartData:
@@ -270,44 +370,12 @@ class FrameTaskChart(DataViews, Chart):
     # -- the maps -----------------------------------------------------------------------------
     def _task(self, q, v):
         """``s(q)``, ``J_s`` (m, n) and ``Jdot_s v`` at ``(q, v)``."""
-        d = self._data_in_use().pin
-        s, Js, acc = np.empty(self.m), np.zeros((self.m, self.n)), np.zeros(self.m)
-        if self._frame_rows or self._contact_rows:
-            pin.forwardKinematics(self.model, d, q, v, self._zero)
-            pin.computeJointJacobians(self.model, d, q)
-            pin.updateFramePlacements(self.model, d)
-            lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-            for i, fid, ax in self._frame_rows:
-                s[i] = d.oMf[fid].translation[ax]
-                Js[i] = pin.getFrameJacobian(self.model, d, fid, lwa)[ax]
-                acc[i] = pin.getFrameClassicalAcceleration(self.model, d, fid, lwa).linear[ax]
-            vals = np.empty(6)
-            for i, con, idx in self._contact_rows:
-                fid = con.fid
-                J = np.ascontiguousarray(pin.getFrameJacobian(self.model, d, fid, pin.ReferenceFrame.LOCAL))
-                af = np.ascontiguousarray(pin.getFrameAcceleration(self.model, d, fid, pin.ReferenceFrame.LOCAL).vector)
-                X = d.oMf[fid]
-                cylinder_tool_rows(np.ascontiguousarray(X.rotation), np.ascontiguousarray(X.translation), J, J @ v, af,
-                                   con.cylinder, idx, 1, Js[i:i + 1], acc[i:i + 1], vals)
-                s[i] = vals[idx]
-        for i, j in self._joint_rows:
-            s[i] = q[j]
-            Js[i, j] = 1.0
-        return s, Js, acc
+        return self._rows.rows(self._data_in_use().pin, q, v)
 
     def _solve(self, q, Js, A, top, bottom):
         """:func:`frame_task_solve` at ``q`` (``A`` the constraint rows there): ``(J, x)``; raises at a
         singular ``G``."""
-        A = np.ascontiguousarray(A)
-        J, x, info = np.empty((self.n, self.m)), np.empty(self.n), np.empty(1)
-        st = frame_task_solve(np.ascontiguousarray(Js), A, np.ascontiguousarray(top, dtype=float),
-                              np.ascontiguousarray(bottom, dtype=float), self.cond_max, J, x, info)
-        self._data_in_use().condition = float(info[0])
-        if st != 0:
-            raise ChartDomainError(f"the task coordinates {list(self.coordinate_names)} are singular at q = "
-                                   f"{np.array2string(q, precision=4)}: cond([J_s; A]) = {info[0]:.3g} > cond_max = "
-                                   f"{self.cond_max:g}; move the task away or choose other coordinates")
-        return J, x
+        return _solve_rows(Js, A, top, bottom, self.cond_max, self.coordinate_names, q, self._data_in_use())
 
     def inverse(self, q) -> np.ndarray:
         return self._task(np.asarray(q, float), self._zero)[0]
@@ -355,18 +423,8 @@ class FrameTaskChart(DataViews, Chart):
         :func:`conmech.control.laws.sample_kernel`)."""
         if model is not self.system or self.system.tree_parameters() is None:
             return None
-        rows = np.zeros(_ROW * self.m)
-        for i, fid, ax in self._frame_rows:
-            rows[_ROW * i:_ROW * i + 2] = (0.0, ax)
-            rows[_ROW * i + 2:_ROW * i + 16] = self.system.frame_block(self.model.frames[fid].name)
-        for i, j in self._joint_rows:
-            rows[_ROW * i:_ROW * i + 2] = (1.0, j)
-        for i, con, idx in self._contact_rows:
-            rows[_ROW * i:_ROW * i + 2] = (2.0, idx)
-            rows[_ROW * i + 2:_ROW * i + 16] = self.system.frame_block(con.frame)
-            rows[_ROW * i + 16:_ROW * (i + 1)] = con.cylinder
         return (self.system.tree_kernel(frame_task_model_and_chart, warm=warm),
-                np.concatenate(([self.cond_max], rows)))
+                np.concatenate(([self.cond_max, 0.0], self._rows.kernel_rows())))
 
     def jacobian(self, phi) -> np.ndarray:
         return self._maps(self.psi(phi), self._zero)[2]
@@ -381,3 +439,99 @@ class FrameTaskChart(DataViews, Chart):
         q, v = np.asarray(q, float), np.asarray(v, float)
         s, sdot, J, jd = self._maps(q, v)
         return ChartState(s, sdot, J, jd)
+
+
+class FrameVelocityBasis(DataViews):
+    """A velocity basis of any arm's constraints — holonomic and nonholonomic rows (a rolling
+    contact) alike — from quasi-velocities chosen as frame or joint rates: the basis of eq. 21
+    without a hand-written one.
+
+    With the system's ``k`` constraint rows ``A`` and ``m = n - k`` quasi-velocities ``u = J_s v``,
+    ``v = J u`` is the velocity in ``ker A`` with those rates wherever ``G = [J_s; A]`` is
+    invertible::
+
+        J = G^{-1} [I_m; 0],        Jdot u = -G^{-1} [Jdot_s v; A' v]    (v = J u)
+
+    (:func:`frame_task_solve`, as :class:`FrameTaskChart`'s), with ``cond(G)`` as the singularity
+    monitor. For a fingertip rolling without slipping or spinning, the frame's angular velocity
+    components tangent to the contact are natural quasi-velocities.
+
+    Parameters
+    ----------
+    system : PinocchioSystem
+        The arm with its constraints (nq = nv).
+    coordinates : sequence of str
+        ``m = n - k`` quasi-velocities: ``"FRAME.wx"`` / ``".wy"`` / ``".wz"`` (the frame's angular
+        velocity in world axes [rad/s]), ``"FRAME.x"`` / ``".y"`` / ``".z"`` (its origin's world
+        velocity [m/s]), ``"q3"`` / a joint name, ``"contact.NAME"`` (the rate of a contact
+        coordinate, as :class:`FrameTaskChart`).
+    cond_max : float
+        Largest accepted ``cond(G)`` (a :class:`~conmech.errors.ChartDomainError` above it).
+    """
+
+    def __init__(self, system, coordinates: Sequence[str], *, cond_max: float = 1e6):
+        model = system.model
+        if model.nq != model.nv:
+            raise ValueError(f"FrameVelocityBasis needs nq == nv (revolute/prismatic joints), got nq = {model.nq}, "
+                             f"nv = {model.nv}")
+        self.system, self.model = system, model
+        self.n, self.m = model.nv, model.nv - system.k
+        coordinates = tuple(coordinates)
+        if len(coordinates) != self.m:
+            raise ValueError(f"{self.n} joints with {system.k} constraint rows leave {self.m} free velocities; got "
+                             f"{len(coordinates)} quasi-velocities {list(coordinates)}")
+        self._rows = _TaskRows(system, coordinates, angular=True)
+        self.coordinate_names = coordinates
+        self.cond_max = float(cond_max)
+
+    def create_data(self, model=None) -> FrameTaskChartData:
+        """A fresh data object (a Pinocchio workspace and the last ``cond(G)``)."""
+        return FrameTaskChartData(self)
+
+    def with_data(self, data: FrameTaskChartData | None) -> FrameVelocityBasis:
+        """A view of this basis that evaluates with ``data`` (from :meth:`create_data`)."""
+        return self._view(data, isinstance(data, FrameTaskChartData) and data.model is self.model)
+
+    seed = np.zeros(0)  # (the data's Newton seed: a basis has none)
+
+    @property
+    def last_condition(self) -> float:
+        """``cond(G)`` at the last evaluation with this basis's data (NaN before the first)."""
+        return self._data_in_use().condition
+
+    def _check(self, q, name="q"):
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.n,):
+            raise ShapeError(f"{name} must have shape ({self.n},), got {q.shape}")
+        return q
+
+    def jacobian(self, q) -> np.ndarray:
+        """``J(q) = G^{-1} [I_m; 0]`` (n, m)."""
+        q = self._check(q)
+        _, Js, _ = self._rows.rows(self._data_in_use().pin, q, np.zeros(self.n))
+        return _solve_rows(Js, self.system.constraint_jacobian(q), np.zeros(self.m), np.zeros(self.system.k),
+                           self.cond_max, self.coordinate_names, q, self._data_in_use())[0]
+
+    def jdot_u(self, q, u) -> np.ndarray:
+        """``Jdot u = -G^{-1} [Jdot_s v; A' v]`` (n,) at ``v = J u``."""
+        q, u = self._check(q), np.asarray(u, dtype=float)
+        if u.shape != (self.m,):
+            raise ShapeError(f"u must have shape ({self.m},), got {u.shape}")
+        v = self.jacobian(q) @ u
+        _, Js, acc = self._rows.rows(self._data_in_use().pin, q, v)
+        t = self.system.terms(q, v)
+        return _solve_rows(Js, t.A, -acc, -t.b, self.cond_max, self.coordinate_names, q, self._data_in_use())[1]
+
+    def quasi_velocity(self, q, v, J=None) -> np.ndarray:
+        """``u = J_s v`` (m,) (``J`` unused: the rates are read off directly)."""
+        q, v = self._check(q), self._check(v, "v")
+        return self._rows.rows(self._data_in_use().pin, q, np.zeros(self.n))[1] @ v
+
+    def model_and_chart_kernel(self, model, warm: bool = False):
+        """``(kernel, params)`` of the model's terms and this basis in one pass of conmech's compiled
+        tree, in the chart-kernel form of the velocity law (``phi = phidot = u``), when ``model`` is the
+        basis's own system and has a compiled tree; None otherwise."""
+        if model is not self.system or self.system.tree_parameters() is None:
+            return None
+        return (self.system.tree_kernel(frame_task_model_and_chart, warm=warm),
+                np.concatenate(([self.cond_max, 1.0], self._rows.kernel_rows())))

@@ -81,8 +81,8 @@ except ImportError:  # pragma: no cover
     pin = None
 
 __all__ = ["example_robot_data_dir", "example_robots", "load_example_robot", "load_example_robot_visual",
-           "PinocchioSystem", "PinocchioData", "PointFixed", "FrameWelded", "FrameMotion", "LoopConnect", "LoopWeld", "AxisAlignment",
-           "RollingSpheres", "SurfaceOnSurface", "RollingOnSurface",
+           "PinocchioSystem", "PinocchioData", "PointFixed", "FrameWelded", "FrameMotion", "LoopConnect", "LoopWeld",
+           "AxisAlignment", "RollingSpheres", "SurfaceOnSurface", "RollingOnSurface",
            "loop_closures_from_mjcf", "model_from_mjcf", "PointOnSphere", "PointOnSurface",
            "FlatToolOnSphere", "MovingFlatToolOnSphere", "PlanarContact", "ToolAxisAlongNormal", "FlatToolOnCylinder",
            "cylinder_parameters",

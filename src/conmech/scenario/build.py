@@ -162,14 +162,31 @@ def sphere_constraint(sc: Scenario, kinds: tuple[str, ...] = ("flat-tool-on-sphe
 _SURFACES = ("plane", "sphere", "cylinder", "spheroid", "torus")
 
 
+#: The surfaces built by scenario files, by name and parameters: surfaces are immutable, and one
+#: object per geometry lets the constraints of one pair (its sliding and rolling rows) share their
+#: compiled kernels — in the compiled tree, one pair's.
+_SURFACE_OBJECTS: dict = {}
+
+
 def _surface(sc: Scenario, at: str, key: str, default: str | None = None):
-    """The conmech surface named by ``at.key`` with its ``at.key_parameters``."""
+    """The conmech surface named by ``at.key`` with its ``at.key_parameters`` (one object per name and
+    parameters)."""
     from ..contact import surfaces
 
     name = sc[f"{at}.{key}"] if default is None else sc.get(f"{at}.{key}", default)
     if name not in _SURFACES:
         raise sc.fail(f"{at}.{key}", f"= {name!r} is not one of {', '.join(_SURFACES)}")
-    return _call(getattr(surfaces, name), sc.table(f"{at}.{key}_parameters"), f"{at}.{key}_parameters", sc)
+    table = sc.table(f"{at}.{key}_parameters")
+    try:
+        cache_key = (name, tuple(sorted((k, float(v)) for k, v in table.items())))
+    except (TypeError, ValueError):  # (a bad value: the call below names it)
+        cache_key = None
+    if cache_key in _SURFACE_OBJECTS:
+        return _SURFACE_OBJECTS[cache_key]
+    made = _call(getattr(surfaces, name), table, f"{at}.{key}_parameters", sc)
+    if cache_key is not None:
+        _SURFACE_OBJECTS[cache_key] = made
+    return made
 
 
 def surface_pair(sc: Scenario):
@@ -460,7 +477,22 @@ def _robot_charts(sc, system, params):
         except ValueError as exc:
             raise sc.fail("task.coordinates", f"= {list(sc['task.coordinates'])}: {exc}") from None
 
-    return {"contact": contact, "frame": frame}
+    def frame_basis():
+        from ..backends.frame_chart import FrameVelocityBasis
+
+        coords = sc.get("task.coordinates")
+        if coords is None:
+            roll = next((c for c in sc.get("constraints", ()) if c.get("kind") == "surface-rolling"), None)
+            if roll is None:
+                raise sc.fail("task.coordinates", "is needed: the quasi-velocities of the velocity basis "
+                                                  "(FRAME.wx|wy|wz, FRAME.x|y|z, q3 or a joint name)")
+            coords = [f"{roll['frame']}.wx", f"{roll['frame']}.wy"]  # rolling without spin: the tangent turn
+        try:
+            return FrameVelocityBasis(system, coords)
+        except ValueError as exc:
+            raise sc.fail("task.coordinates", f"= {list(coords)}: {exc}") from None
+
+    return {"contact": contact, "frame": frame, "rolling": frame_basis, "frame-velocity": frame_basis}
 
 
 _SPHERE_CHARTS: dict = {}

@@ -186,7 +186,10 @@ SCHEMA: tuple[Key, ...] = (
        "(soft-contact plants).", "m", ">=0"),
     _k("task.velocity_offset", "vector", "Velocity task: the initial u is u_d(0) plus this. Position task: the "
        "initial phidot is phidot_d(0) plus this (default: at rest in the chart)."),
-    _k("task.basis", "str", "Velocity basis of a nonholonomic task (`rolling`).", choices=("rolling",)),
+    _k("task.basis", "str", "Velocity basis of a nonholonomic task (eq. 21): `rolling` (a rolling contact; on a "
+       "robot the rolling frame's world angular velocity `FRAME.wx`, `FRAME.wy` unless `task.coordinates` are given) "
+       "or `frame-velocity` (a robot: `task.coordinates` as the quasi-velocities, which may include `FRAME.wx|wy|wz`, "
+       "a frame's world angular velocity [rad/s]).", choices=("rolling", "frame-velocity")),
     # reference
     _k("reference.kind", "str", "The desired trajectory phi_d(t) (or u_d(t) for a velocity task).",
        choices=("constant", "harmonic", "minimum-jerk", "spline", "function")),
