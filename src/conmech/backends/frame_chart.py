@@ -162,12 +162,21 @@ class _TaskRows:
 
     ``"FRAME.x"`` / ``".y"`` / ``".z"`` (a frame origin's world position), ``"q3"`` / a joint name,
     ``"contact.NAME"`` (``"contactI.NAME"``) of a constraint that offers contact coordinates, and —
-    with ``angular`` (velocity bases) — ``"FRAME.wx"`` / ``".wy"`` / ``".wz"`` (the frame's angular
-    velocity in world axes [rad/s], the rate of no coordinate)."""
+    for a velocity basis (``owner`` ``"FrameVelocityBasis"``) — ``"FRAME.wx"`` / ``".wy"`` / ``".wz"``
+    (the frame's angular velocity in world axes [rad/s], the rate of no coordinate). ``owner`` names
+    the class in the errors; ``m = n - k`` coordinates are needed."""
 
-    def __init__(self, system, coordinates: Sequence[str], angular: bool = False):
+    def __init__(self, system, coordinates: Sequence[str], owner: str):
         model = system.model
-        self.system, self.model, self.n = system, model, model.nv
+        angular = owner == "FrameVelocityBasis"  # (a velocity basis's rows need not be coordinates' rates)
+        if model.nq != model.nv:
+            raise ValueError(f"{owner} needs nq == nv (revolute/prismatic joints), got nq = {model.nq}, "
+                             f"nv = {model.nv}")
+        self.system, self.model, self.n, self.m = system, model, model.nv, model.nv - system.k
+        what = ("free velocities", "quasi-velocities") if angular else ("free coordinates", "task coordinates")
+        if len(coordinates) != self.m:
+            raise ValueError(f"{self.n} joints with {system.k} constraint rows leave {self.m} {what[0]}; got "
+                             f"{len(coordinates)} {what[1]} {list(coordinates)}")
         frames = [f.name for f in model.frames]
         joints = list(model.names)[1:]
         self.frame_rows: list[tuple[int, int, int]] = []  # (row of s, frame id, axis)
@@ -193,7 +202,6 @@ class _TaskRows:
             else:
                 raise ValueError(f"task coordinate {c!r} is neither FRAME.x|y|z{extra} nor q0..q{self.n - 1} nor a "
                                  f"joint name ({', '.join(joints)}) nor contact.NAME")
-        self.m = len(coordinates)
 
     @staticmethod
     def _contact_coordinate(system, name: str, match) -> tuple[object, int]:
@@ -328,25 +336,17 @@ class FrameTaskChart(DataViews, Chart):
 
     def __init__(self, system, coordinates: Sequence[str], *, seed=None, cond_max: float = 1e6, tol: float = 1e-12,
                  max_iter: int = 50):
-        model = system.model
-        if model.nq != model.nv:
-            raise ValueError(f"FrameTaskChart needs nq == nv (revolute/prismatic joints), got nq = {model.nq}, "
-                             f"nv = {model.nv}")
         if not system.is_holonomic:
             raise ValueError("FrameTaskChart needs holonomic constraints only (a chart of H(q) = c)")
-        self.system, self.model = system, model
-        self.n, self.m = model.nv, model.nv - system.k
         coordinates = tuple(coordinates)
-        if len(coordinates) != self.m:
-            raise ValueError(f"{self.n} joints with {system.k} constraint rows leave {self.m} free coordinates; "
-                             f"got {len(coordinates)} task coordinates {list(coordinates)}")
-        self._rows = _TaskRows(system, coordinates)
+        self._rows = _TaskRows(system, coordinates, "FrameTaskChart")
+        self.system, self.model, self.n, self.m = system, system.model, self._rows.n, self._rows.m
         self.coordinate_names = coordinates
         # the contact angles (theta, yaw: atan2 values in (-pi, pi]) are periodic: errors wrap
         angles = {i for i, con, idx in self._rows.contact_rows if con.coordinate_names[idx - 2] in ("theta", "yaw")}
         self.period = tuple(2.0 * np.pi if i in angles else None for i in range(self.m)) if angles else None
         self._wrap = np.array([i in angles for i in range(self.m)])
-        self.seed = pin.neutral(model) if seed is None else np.array(seed, dtype=float)
+        self.seed = pin.neutral(self.model) if seed is None else np.array(seed, dtype=float)
         if self.seed.shape != (self.n,):
             raise ShapeError(f"seed must have shape ({self.n},), got {self.seed.shape}")
         self.cond_max, self.tol, self.max_iter = float(cond_max), float(tol), int(max_iter)
@@ -470,17 +470,9 @@ class FrameVelocityBasis(DataViews):
     """
 
     def __init__(self, system, coordinates: Sequence[str], *, cond_max: float = 1e6):
-        model = system.model
-        if model.nq != model.nv:
-            raise ValueError(f"FrameVelocityBasis needs nq == nv (revolute/prismatic joints), got nq = {model.nq}, "
-                             f"nv = {model.nv}")
-        self.system, self.model = system, model
-        self.n, self.m = model.nv, model.nv - system.k
         coordinates = tuple(coordinates)
-        if len(coordinates) != self.m:
-            raise ValueError(f"{self.n} joints with {system.k} constraint rows leave {self.m} free velocities; got "
-                             f"{len(coordinates)} quasi-velocities {list(coordinates)}")
-        self._rows = _TaskRows(system, coordinates, angular=True)
+        self._rows = _TaskRows(system, coordinates, "FrameVelocityBasis")
+        self.system, self.model, self.n, self.m = system, system.model, self._rows.n, self._rows.m
         self.coordinate_names = coordinates
         self.cond_max = float(cond_max)
 
