@@ -71,7 +71,7 @@ def cases():
     qm = np.array([0.3, -1.2, 1.4, -1.7, -1.57, 0.2])
     pin.framesForwardKinematics(ur5, data, qm)
     Xm = data.oMf[ur5.getFrameId("tool0")]
-    centre, u = Xm.translation - 0.2 * Xm.rotation[:, 2], np.array([0.1, 0.0, 0.0])
+    centre, u = Xm.translation + 0.2 * Xm.rotation[:, 2], np.array([0.1, 0.0, 0.0])  # in front of the face
     moving = MovingFlatToolOnSphere("tool0", centre, 0.2, u)
     Am = PinocchioSystem(ur5, [moving]).constraint_jacobian(qm)
     vm = -np.linalg.pinv(Am) @ (Xm.rotation.T @ u)[2:3]  # on the moving sphere: A v + a = 0

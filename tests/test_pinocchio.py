@@ -815,6 +815,15 @@ def test_frame_motion_refusals_and_scenario_kind():
     with pytest.raises(ValueError, match="'local'"):
         FrameMotion("tool0", _I6[:5], axes="body", target=X)
     assert not FrameMotion("tool0", _I6[:5], holonomic=False).holonomic  # velocity level: no target needed
+    with pytest.raises(cm.ShapeError, match="basis must be"):
+        FrameMotion("tool0", [[1, 0, 0], [0, 1, 0, 0, 0, 0]], target=X)  # ragged
+    with pytest.raises(cm.ShapeError, match="target must be"):
+        FrameMotion("tool0", _I6[[1]], target=[1.0, 2.0])  # checked whenever given
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q0)
+    held = FrameMotion("tool0", _I6[:5], target=data.oMf[model.getFrameId("tool0")])
+    pin.framesForwardKinematics(model, data, q0 + 0.3)  # the caller's data moves on: the target is a copy
+    assert np.abs(PinocchioSystem(model, [held]).constraint_residual(q0)).max() <= 1e-14
     from conmech import scenario as S
     from conmech.scenario.build import build
 
@@ -833,6 +842,12 @@ def test_frame_motion_refusals_and_scenario_kind():
         assert runs[0].velocity_violation.max() <= 1e-9
         if sys_.n_holonomic:
             assert runs[0].constraint_violation.max() <= 1e-10
+            # far from the target on the constraint, dH/dq spans the rows of A (the log's Jacobian is not I)
+            qe = runs[0].q[-1]
+            Jh = np.column_stack([(sys_.constraint_residual(qe + 1e-6 * e) - sys_.constraint_residual(qe - 1e-6 * e))
+                                  / 2e-6 for e in np.eye(6)])
+            Ae = sys_.constraint_jacobian(qe)
+            assert np.abs(Jh - (Jh @ np.linalg.pinv(Ae)) @ Ae).max() <= 1e-7
     bad = S.loads(f'name = "fm"\nduration = 0.2\n[system]\nrobot = "ur5"\nq0 = {q0.tolist()}\n'
                   f'[[constraints]]\nkind = "frame-motion"\nframe = "tool0"\nbasis = [[0, 0, 1, 0, 0, 0]]\n'
                   f'axes = "world"\n')  # a point on a world plane: holonomic

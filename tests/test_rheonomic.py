@@ -211,6 +211,7 @@ def test_ur5_flat_tool_on_a_moving_sphere():
     from conmech._jit.tree import tree_residual, tree_terms, tree_velocity_bias
 
     assert res.info["compiled"] and model.plant_model().time_slot >= 0
+    p0 = model.at_time(0.0).tree_parameters()
     for t in (0.0, 0.7, 2.5):
         st = model.at_time(t)
         p = st.tree_parameters()
@@ -223,7 +224,16 @@ def test_ur5_flat_tool_on_a_moving_sphere():
         tree_velocity_bias(qt, p, a)
         assert np.abs(A - ref.A).max() <= 1e-13 and abs(bb[0] - ref.b[0]) <= 1e-12 * max(1.0, abs(ref.b[0]))
         assert abs(H[0] - st.constraint_residual(qt)[0]) <= 1e-14
-        assert abs(a[0] - st.constraint_velocity_bias(qt)[0]) <= 1e-15 and (t == 0.0 or H[0] != 0.0)
+        assert abs(a[0] - st.constraint_velocity_bias(qt)[0]) <= 1e-15
+        H0 = np.empty(1)
+        tree_residual(qt, p0, H0)
+        # the time in the packed parameters moves the sphere (by 7 and 25 cm: H changes by mm)
+        assert abs(H[0] - H0[0]) > 1e-3 if t > 0.0 else H[0] == H0[0]
+    from conmech.backends.frame_chart import FrameTaskChart, FrameVelocityBasis
+
+    for make in (FrameTaskChart, FrameVelocityBasis):  # the rows of one time: refused
+        with pytest.raises(ValueError, match="rheonomic"):
+            make(model, ["tool0.x", "tool0.y", "tool0.z", "q3", "q4"])
     per_call = simulate_scenario(sc, b, compiled=False)
     assert not per_call.info["compiled"]
     assert np.abs(per_call.q - res.q).max() <= 1e-9 and np.abs(per_call.lam - res.lam).max() <= 1e-7

@@ -400,6 +400,13 @@ def test_a_scenario_file_rolls_an_arm_on_a_torus_under_eq21(tmp_path):
     assert np.abs(same.basis.jacobian(q) - built.basis.jacobian(q)).max() <= 1e-14
     with pytest.raises(S.ScenarioError, match=r"task\.coordinates.*leave 2 free velocities"):
         build(S.resolve(str(path), ['task.coordinates=["tool0.wx"]']))
+    with pytest.raises(S.ScenarioError, match=r"task\.coordinates.*is needed"):
+        build(S.resolve(str(path), ["task.basis=frame-velocity"]))
+    with pytest.raises(S.ScenarioError, match=r"task\.chart.*velocity basis, not a chart"):
+        build(S.resolve(str(path), ["task.chart=rolling", *(f"constraints[{i}].seed=[2.5, 1.2, 0.0, 0.0, 0.0]"
+                                                           for i in (0, 1))]))
+    with pytest.raises(S.ScenarioError, match=r"task\.basis.*must be one of"):
+        build(S.resolve(str(path), ["task.basis=contact"]))
 
 
 def test_a_compiled_controller_follows_the_contact_far_from_its_seed():

@@ -56,11 +56,6 @@ POINT_FIXED, FLAT_TOOL_ON_SPHERE, PLANAR_CONTACT, LOOP_CONNECT, AXIS_ALIGNMENT, 
 FLAT_TOOL_ON_CYLINDER, POINT_ON_SURFACE, SURFACE_ON_SURFACE, ROLLING_ON_SURFACE = 7, 8, 9, 10
 FRAME_MOTION = 16
 FRAME_WELDED, POINT_ON_SPHERE, TOOL_AXIS_ALONG_NORMAL, ROLLING_SPHERES, MOVING_FLAT_TOOL_ON_SPHERE = 11, 12, 13, 14, 15
-#: Rows per kind (rolling spheres: 3, or 4 when they may not spin).
-SIZES = {POINT_FIXED: 3, FLAT_TOOL_ON_SPHERE: 1, PLANAR_CONTACT: 3, LOOP_CONNECT: 3, AXIS_ALIGNMENT: 2, LOOP_WELD: 6,
-         FLAT_TOOL_ON_CYLINDER: 2, POINT_ON_SURFACE: 1, SURFACE_ON_SURFACE: 1, ROLLING_ON_SURFACE: 3, FRAME_WELDED: 6,
-         POINT_ON_SPHERE: 1, TOOL_AXIS_ALONG_NORMAL: 2, ROLLING_SPHERES: 3, MOVING_FLAT_TOOL_ON_SPHERE: 1,
-         FRAME_MOTION: 6}  # (a frame motion: its basis's rows, 1 to 6)
 #: The slot of the time ``t`` in the packed parameters (a model with a moving constraint: the
 #: simulator and the controllers write it into their own copies).
 TIME = 5
@@ -844,7 +839,8 @@ def tree_velocity_bias(q, p, a):
 
 @kernel(inline="always")
 def constraint_size(p, off):
-    """The rows of the packed constraint at ``off`` (:data:`SIZES`)."""
+    """The rows of the packed constraint at ``off`` (by kind; rolling spheres 3, or 4 when they may
+    not spin; a frame motion its basis's rows)."""
     kind = int(p[off])
     if kind == LOOP_WELD or kind == FRAME_WELDED:
         return 6

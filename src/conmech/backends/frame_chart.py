@@ -172,6 +172,9 @@ class _TaskRows:
         if model.nq != model.nv:
             raise ValueError(f"{owner} needs nq == nv (revolute/prismatic joints), got nq = {model.nq}, "
                              f"nv = {model.nv}")
+        if system.is_rheonomic:
+            raise ValueError(f"{owner} does not handle moving (rheonomic) constraints: its rows would be those of "
+                             f"one time; use the moving sphere's contact chart (ArmContactChart(velocity=...))")
         self.system, self.model, self.n, self.m = system, model, model.nv, model.nv - system.k
         what = ("free velocities", "quasi-velocities") if angular else ("free coordinates", "task coordinates")
         if len(coordinates) != self.m:
@@ -289,16 +292,17 @@ def _solve_rows(Js, A, top, bottom, cond_max, names, q, data):
 
 class FrameTaskChartData:
     """The data of a :class:`FrameTaskChart` (or a :class:`FrameVelocityBasis`): a Pinocchio
-    workspace, the Newton seed (the last configuration found; empty for a basis) and the last
-    ``cond(G)``."""
+    workspace, the Newton seed (the last configuration found; empty for a basis), the last
+    ``cond(G)`` and a view of the system on its own data (the constraints' warm starts)."""
 
-    __slots__ = ("model", "pin", "seed", "condition")
+    __slots__ = ("model", "pin", "seed", "condition", "system")
 
     def __init__(self, chart: FrameTaskChart):
         self.model = chart.model
         self.pin = chart.model.createData()
         self.seed = chart.seed.copy()
         self.condition = np.nan
+        self.system = chart.system.with_data(chart.system.create_data())  # the constraints' own data
 
 
 class FrameTaskChart(DataViews, Chart):
@@ -399,19 +403,19 @@ class FrameTaskChart(DataViews, Chart):
         q = data.seed.copy()
         for _ in range(self.max_iter):
             s, Js, _ = self._task(q, self._zero)
-            top, bottom = phi - s, -self.system.constraint_residual(q)
+            top, bottom = phi - s, -data.system.constraint_residual(q)
             top[self._wrap] = (top[self._wrap] + np.pi) % (2.0 * np.pi) - np.pi
             if max(np.max(np.abs(top)), np.max(np.abs(bottom), initial=0.0)) <= self.tol:
                 data.seed = q.copy()
                 return q
-            q = q + self._solve(q, Js, self.system.constraint_jacobian(q), top, bottom)[1]  # G dq = -[s - phi; H - c]
+            q = q + self._solve(q, Js, data.system.constraint_jacobian(q), top, bottom)[1]  # G dq = -[s - phi; H - c]
         raise ChartDomainError(f"psi({np.array2string(phi, precision=4)}) did not converge in {self.max_iter} Newton "
                                f"steps (residual {max(np.max(np.abs(top)), np.max(np.abs(bottom), initial=0.0)):.3g}); "
                                f"give a seed near the wanted configuration")
 
     def _maps(self, q, v):
         s, Js, acc = self._task(q, v)
-        t = self.system.terms(q, v)  # A and b = A' v from one evaluation
+        t = self._data_in_use().system.terms(q, v)  # A and b = A' v from one evaluation
         J, jd = self._solve(q, Js, t.A, -acc, -t.b)
         return s, Js @ v, J, jd
 
@@ -477,7 +481,8 @@ class FrameVelocityBasis(DataViews):
         self.cond_max = float(cond_max)
 
     def create_data(self, model=None) -> FrameTaskChartData:
-        """A fresh data object (a Pinocchio workspace and the last ``cond(G)``)."""
+        """A fresh data object (a Pinocchio workspace, the last ``cond(G)``, the system's own data);
+        ``model`` is not used (the basis evaluates its own system's constraints)."""
         return FrameTaskChartData(self)
 
     def with_data(self, data: FrameTaskChartData | None) -> FrameVelocityBasis:
@@ -500,9 +505,10 @@ class FrameVelocityBasis(DataViews):
     def jacobian(self, q) -> np.ndarray:
         """``J(q) = G^{-1} [I_m; 0]`` (n, m)."""
         q = self._check(q)
-        _, Js, _ = self._rows.rows(self._data_in_use().pin, q, np.zeros(self.n))
-        return _solve_rows(Js, self.system.constraint_jacobian(q), np.zeros(self.m), np.zeros(self.system.k),
-                           self.cond_max, self.coordinate_names, q, self._data_in_use())[0]
+        data = self._data_in_use()
+        _, Js, _ = self._rows.rows(data.pin, q, np.zeros(self.n))
+        return _solve_rows(Js, data.system.constraint_jacobian(q), np.zeros(self.m), np.zeros(self.system.k),
+                           self.cond_max, self.coordinate_names, q, data)[0]
 
     def jdot_u(self, q, u) -> np.ndarray:
         """``Jdot u = -G^{-1} [Jdot_s v; A' v]`` (n,) at ``v = J u``."""
@@ -511,7 +517,7 @@ class FrameVelocityBasis(DataViews):
             raise ShapeError(f"u must have shape ({self.m},), got {u.shape}")
         v = self.jacobian(q) @ u
         _, Js, acc = self._rows.rows(self._data_in_use().pin, q, v)
-        t = self.system.terms(q, v)
+        t = self._data_in_use().system.terms(q, v)
         return _solve_rows(Js, t.A, -acc, -t.b, self.cond_max, self.coordinate_names, q, self._data_in_use())[1]
 
     def quasi_velocity(self, q, v, J=None) -> np.ndarray:

@@ -41,8 +41,9 @@ hold to Pinocchio's results at ~1e-15; :meth:`PinocchioSystem.terms` and
 
 On models of 1-DOF revolute and prismatic joints, every constraint listed above also runs in
 conmech's compiled tree (:func:`pack_tree`; the tests hold the two paths together to round-off).
-What runs per call: models with other joints (continuous, free-flyer), loop closures to the world, a second
-surface (or surface pair) on one model, and subclasses.
+What runs per call: models with other joints (continuous, free-flyer), loop closures to the world,
+an axis alignment or rolling spheres whose first frame is on the world, a second surface (or surface
+pair) on one model, and subclasses.
 
 Mixing the spatial acceleration into a point constraint gives O(1) errors (the term
 ``omega x v``); the tests compare both against finite differences.
@@ -260,10 +261,14 @@ class FrameWelded(_FrameConstraint):
 
 
 def _placement(target, name: str = "target"):
-    """A ``pinocchio.SE3`` from itself or from 6 floats (x, y, z, roll, pitch, yaw)."""
+    """A ``pinocchio.SE3`` (a copy: ``data.oMf[i]`` is a view into live data) from an SE3 or from 6
+    floats (x, y, z, roll, pitch, yaw)."""
     if isinstance(target, pin.SE3):
-        return target
-    x = np.asarray(target, dtype=float)
+        return target.copy()
+    try:
+        x = np.asarray(target, dtype=float)
+    except (TypeError, ValueError):
+        x = np.zeros(0)
     if x.shape != (6,) or not np.all(np.isfinite(x)):
         raise ShapeError(f"{name} must be a pinocchio.SE3 or 6 finite floats (x, y, z, roll, pitch, yaw), got "
                          f"{target!r}")
@@ -302,11 +307,12 @@ class FrameMotion(_FrameConstraint):
     ----------
     frame : str
     basis : array_like (r, 6)
-        The restricted directions, full row rank, ``1 <= r <= 6``.
+        The restricted directions, full row rank, ``1 <= r <= 6``. It counts as holonomic when the
+        bracket defect of the basis scaled to a largest singular value of 1 is at most 1e-9.
     axes : {"local", "world"}
     target : pinocchio.SE3 or array_like (6,), optional
         The placement the frame keeps up to its free motions (a holonomic one), as ``pinocchio.SE3``
-        or ``(x, y, z, roll, pitch, yaw)`` [m, rad]; ignored for a nonholonomic one.
+        (copied) or ``(x, y, z, roll, pitch, yaw)`` [m, rad]; unused by a nonholonomic one.
     holonomic : bool, optional
         None (default): from the bracket test; False: hold an integrable one at velocity level only
         (no residual, no target needed). True asks for the test to pass.
@@ -316,10 +322,13 @@ class FrameMotion(_FrameConstraint):
         super().__init__(frame)
         from ..geometry.se3 import free_motions_defect
 
-        S = np.array(basis, dtype=float, ndmin=2)
+        try:
+            S = np.array(basis, dtype=float, ndmin=2)
+            got = f"shape {S.shape}"
+        except (TypeError, ValueError):  # ragged rows, strings
+            S, got = np.zeros((0, 0)), f"{basis!r}"
         if S.ndim != 2 or S.shape[1] != 6 or not 1 <= S.shape[0] <= 6 or not np.all(np.isfinite(S)):
-            raise ShapeError(f"basis must be 1 to 6 finite rows of 6 (on the twist (v, omega)), got shape "
-                             f"{np.shape(basis)}")
+            raise ShapeError(f"basis must be 1 to 6 finite rows of 6 (on the twist (v, omega)), got {got}")
         sv = np.linalg.svd(S, compute_uv=False)
         if sv[-1] <= 1e-9 * sv[0]:
             raise ValueError(f"basis rows are dependent (singular values {sv.tolist()}): give independent rows, e.g. "
@@ -333,13 +342,12 @@ class FrameMotion(_FrameConstraint):
             raise ValueError(f"the free motions of this basis do not close under the Lie bracket (defect "
                              f"{self.defect:.3g}): the constraint is nonholonomic; pass holonomic=None or False")
         self.holonomic = integrable if holonomic is None else bool(holonomic)
-        self.target = None
+        self.target = None if target is None else _placement(target)  # (validated whenever given)
         if self.holonomic:
             if target is None:
                 raise ValueError("a holonomic FrameMotion needs target=: the frame's placement on the constraint "
-                                 "(a pinocchio.SE3 or x, y, z, roll, pitch, yaw), e.g. data.oMf[frame] at the initial "
-                                 "q; or pass holonomic=False to hold it at velocity level only")
-            self.target = _placement(target)
+                                 "(a pinocchio.SE3 or x, y, z, roll, pitch, yaw), e.g. data.oMf[frame] at the "
+                                 "initial q (copied); or pass holonomic=False to hold it at velocity level only")
         self._world = 1 if axes == "world" else 0
 
     def target_vector(self) -> np.ndarray:
@@ -1317,8 +1325,9 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         n, k = self.n, self.k
         M, h, A, b = np.empty((n, n)), np.empty(n), np.empty((k, n)), np.empty(k)
         self.tree_kernel(tree_terms, warm=True)(q, v, self._warm_packed(packed), M, h, A, b)
-        if self._tree_bindings(True) and not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))):
-            return self.pinocchio_dynamics_terms(q, v)  # a failed closest point: the per-call path says why
+        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))):
+            # a failed closest point, coincident sphere centres: the per-call path says why
+            return self.pinocchio_dynamics_terms(q, v)
         return DynamicsTerms(M, h, A, b)
 
     def _warm_packed(self, packed):

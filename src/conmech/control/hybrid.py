@@ -220,14 +220,12 @@ def gravity_blind_metric(M: np.ndarray, N: np.ndarray, A: np.ndarray, *, tol: fl
     return 0.5 * (W + W.T)
 
 
-def _at_time(params: np.ndarray, slot: int, t: float) -> np.ndarray:
-    """A copy of a kernel's parameter array with the time ``t`` in ``slot`` (the array itself when
-    ``slot < 0``: it does not depend on time)."""
-    if slot < 0:
-        return params
-    out = params.copy()
-    out[slot] = t
-    return out
+def _write_time(params: np.ndarray, slot: int, t: float) -> None:
+    """Write the time ``t`` into ``slot`` of a kernel's parameter array (nothing when ``slot < 0``:
+    it does not depend on time). In place: the arrays are the controller's own copies, where the
+    warm-form kernels also keep their solves' last solutions."""
+    if slot >= 0:
+        params[slot] = t
 
 
 def period_array(period, m: int) -> np.ndarray:
@@ -551,7 +549,8 @@ class HybridPositionForceController(CompiledSampleMixin):
         so that the per-call path raises the descriptive error."""
         kern, mp, cp = self._fast[0], self._mp, self._cp
         if self.rheonomic:
-            mp, cp = _at_time(mp, self._time_slots[0], t), _at_time(cp, self._time_slots[1], t)
+            _write_time(mp, self._time_slots[0], t)
+            _write_time(cp, self._time_slots[1], t)
         n, k, m = self.model.n, self.model.k, self.chart.m
         ref = self.reference(t)
         lam_d = np.ascontiguousarray(self.force_reference(t, None, self.law), dtype=float)

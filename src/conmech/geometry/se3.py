@@ -94,8 +94,14 @@ def free_motions_defect(S, *, world: bool = False) -> float:
         of the row space of ``S``): the part of the brackets that leaves the free motions.
     """
     S = np.asarray(S, dtype=float)
-    _, _, Vt = np.linalg.svd(S)
+    if S.ndim != 2 or S.shape[1] != 6 or not 1 <= S.shape[0] <= 6 or not np.all(np.isfinite(S)):
+        from ..errors import ShapeError
+
+        raise ShapeError(f"S must be 1 to 6 finite rows of 6, got shape {S.shape}")
+    _, sv, Vt = np.linalg.svd(S)
     r = S.shape[0]
+    if not sv[-1] > 1e-12 * sv[0]:
+        raise ValueError(f"S must have full row rank (singular values {sv.tolist()})")
     N, F = Vt[:r], Vt[r:]
     worst = 0.0
     for i in range(F.shape[0]):

@@ -185,6 +185,8 @@ def _surface(sc: Scenario, at: str, key: str, default: str | None = None):
         return _SURFACE_OBJECTS[cache_key]
     made = _call(getattr(surfaces, name), table, f"{at}.{key}_parameters", sc)
     if cache_key is not None:
+        if len(_SURFACE_OBJECTS) >= 32:  # a sweep over surface parameters: keep the newest
+            _SURFACE_OBJECTS.pop(next(iter(_SURFACE_OBJECTS)))
         _SURFACE_OBJECTS[cache_key] = made
     return made
 
@@ -481,6 +483,9 @@ def _robot_charts(sc, system, params):
         from ..backends.frame_chart import FrameVelocityBasis
 
         coords = sc.get("task.coordinates")
+        if coords is None and sc.get("task.basis") == "frame-velocity":
+            raise sc.fail("task.coordinates", "is needed with task.basis = 'frame-velocity': the quasi-velocities "
+                                              "(FRAME.wx|wy|wz, FRAME.x|y|z, q3 or a joint name)")
         if coords is None:
             roll = next((c for c in sc.get("constraints", ()) if c.get("kind") == "surface-rolling"), None)
             if roll is None:
@@ -537,7 +542,10 @@ def _chart(sc: Scenario, system, charts: dict, user_chart):
     if name is None:
         return user_chart
     if name in charts:
-        return charts[name]()
+        chart = charts[name]()
+        if not hasattr(chart, "psi"):
+            raise sc.fail("task.chart", f"= {name!r} is a velocity basis, not a chart: give it as task.basis")
+        return chart
     if ":" in name:
         return load_callable(name, sc.base_dir, "task.chart", sc)(system)
     raise sc.fail("task.chart", f"= {name!r} is not a chart of this model; it has "
