@@ -543,7 +543,7 @@ def _chart(sc: Scenario, system, charts: dict, user_chart):
         return user_chart
     if name in charts:
         chart = charts[name]()
-        if not hasattr(chart, "psi"):
+        if chart is not None and not hasattr(chart, "psi"):  # (None: a grasped object's own coordinates)
             raise sc.fail("task.chart", f"= {name!r} is a velocity basis, not a chart: give it as task.basis")
         return chart
     if ":" in name:
