@@ -130,7 +130,8 @@ def test_contact_coordinates_as_a_chart(panda):
     st = chart.evaluate(q, v)
     assert np.abs(out[5] - st.phi).max() < 1e-13 and np.abs(out[6] - st.phidot).max() < 1e-13
     assert np.abs(out[7] - st.J).max() < 1e-11 and np.abs(out[8] - st.jdot_phidot).max() < 1e-11
-    assert cp.shape == (1 + 5 * (16 + tree.CYLINDER),)  # per coordinate: kind, index, frame block, cylinder
+    # cond_max, 0 (a chart), then per coordinate: kind, index, frame block, cylinder
+    assert cp.shape == (2 + 5 * (16 + tree.CYLINDER),)
     # psi wraps the angles: with theta measured from below, the top is theta = +-pi
     down = FlatToolOnCylinder(FRAME, (0.5, 0.0, 0.25), (0.0, 1.0, 0.0), 0.08, zero=(0.0, 0.0, -1.0))
     wrapped = FrameTaskChart(PinocchioSystem(model, [down], compiled=False), COORDS, seed=SEED)
