@@ -349,12 +349,12 @@ class FrameMotion(_FrameConstraint):
                                  "(a pinocchio.SE3 or x, y, z, roll, pitch, yaw), e.g. data.oMf[frame] at the "
                                  "initial q (copied); or pass holonomic=False to hold it at velocity level only")
         self._world = 1 if axes == "world" else 0
+        self._target = (np.zeros(12) if self.target is None else  # (the residual kernel's form, made once)
+                        np.concatenate((np.asarray(self.target.rotation).ravel(), self.target.translation)))
 
     def target_vector(self) -> np.ndarray:
         """The target as 12 floats (rotation row-major, translation); zeros when there is none."""
-        if self.target is None:
-            return np.zeros(12)
-        return np.concatenate((np.asarray(self.target.rotation).ravel(), self.target.translation))
+        return self._target.copy()
 
     def rows_bias(self, model, data, v, cdata=None):
         lo = pin.ReferenceFrame.LOCAL
@@ -370,7 +370,7 @@ class FrameMotion(_FrameConstraint):
             return np.zeros(0)
         X = data.oMf[self.fid]
         H = np.empty(self.size)
-        tree.frame_motion_residual(np.array(X.rotation), np.array(X.translation), self.target_vector(), self._world,
+        tree.frame_motion_residual(np.array(X.rotation), np.array(X.translation), self._target, self._world,
                                    self.basis.ravel(), self.size, H)
         return H
 
