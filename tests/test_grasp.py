@@ -636,6 +636,59 @@ def test_soft_fingers_agree_with_mujoco_and_refuse_a_turn_they_cannot_make():
         ctrl(0.0, q, v, Measurement(0.0, np.zeros(s.n)))
 
 
+def test_hand_accelerations_are_the_minimal_norm_least_squares_solution():
+    """The hands' accelerations of a chart-free grasp (one kernel on both paths) against numpy's SVD
+    least squares: full-rank rows (a consistent system, residual 0), more hand joints than rows
+    (the minimal-norm solution), and dependent, inconsistent rows (the least-squares solution and
+    its residual)."""
+    from conmech.control.grasp import hand_accelerations
+
+    rng = np.random.default_rng(11)
+    pas = np.array([4, 5], dtype=np.int64)
+    for k, na, dependent in ((4, 4, False), (3, 4, False), (4, 4, True)):
+        act = np.arange(na, dtype=np.int64)
+        A = rng.normal(size=(k, na + 2))
+        if dependent:
+            A[3, :na] = A[0, :na] + A[1, :na]  # the hands' rows are dependent: A_a a_h = rhs has no solution
+        b, acc = rng.normal(size=k), rng.normal(size=2)
+        a = np.empty(na + 2)
+        res = hand_accelerations(A, b, act, pas, acc, 1e-10, a)
+        rhs = -A[:, pas] @ acc - b
+        ref = np.linalg.lstsq(A[:, act], rhs, rcond=None)[0]
+        assert np.abs(a[act] - ref).max() < 1e-12 * max(1.0, np.abs(ref).max())
+        assert np.array_equal(a[pas], acc)
+        expect = np.linalg.norm(A[:, act] @ ref - rhs) / max(1.0, np.linalg.norm(rhs))
+        assert abs(res - expect) < 1e-12 and ((res > 1e-3) == dependent)
+
+
+def test_grasp_without_a_chart_runs_compiled():
+    """Without a chart (rolling fingertips on a ball) a sample is one compiled kernel on the model's
+    tree (:func:`grasp_object_step`); 0.2 s of the closed loop with the friction-cone check equal
+    the per-call controller's to 1e-9, and a reset controller repeats its run bitwise."""
+    pytest.importorskip("pinocchio")
+    pytest.importorskip("mujoco")
+    from conmech.backends.three_finger import ThreeFingerGrasp
+    from conmech.control.grasp import FrictionCones, GraspController
+    from conmech.control.reference import HarmonicReference
+
+    s = ThreeFingerGrasp()
+    ref = HarmonicReference(np.zeros(6), [0.01, 0.01, 0.01, 0.3, 0.1, 0.1], [np.pi / 2] * 2 + [np.pi] + [np.pi / 2]
+                            + [np.pi] * 2, np.zeros(6))
+    kw = dict(internal_force=lambda t, q: s.squeeze(q, 3.0), KI=10.0,
+              cones=FrictionCones(s.contact_normals, 0.8, rows=s.contact_rows, min_margin=0.05))
+    fast = GraspController(s, None, 400.0, 40.0, ref, **kw)
+    slow = GraspController(s, None, 400.0, 40.0, ref, compiled=False, **kw)
+    assert fast.compiled_sample and not slow.compiled_sample
+    runs = [conmech.simulate(s, c, s.posture, np.zeros(s.n), 0.2, control_period=1e-3) for c in (fast, slow)]
+    assert np.abs(runs[0].q - runs[1].q).max() <= 1e-9
+    assert np.abs(runs[0].tau - runs[1].tau).max() <= 1e-9 * np.abs(runs[1].tau).max()
+    for key in ("e", "lam_int_error", "cone_margin", "hand_residual"):
+        assert np.abs(runs[0].signals[key] - runs[1].signals[key]).max() <= 1e-9, key
+    assert np.abs(runs[0].signals["e"][-1]).max() < 0.5 * np.abs(runs[0].signals["e"]).max()  # it tracks
+    again = conmech.simulate(s, fast, s.posture, np.zeros(s.n), 0.2, control_period=1e-3)
+    assert np.array_equal(again.q, runs[0].q) and np.array_equal(again.tau, runs[0].tau)
+
+
 def test_rolling_spheres_refusals():
     pytest.importorskip("pinocchio")
     pytest.importorskip("mujoco")

@@ -526,10 +526,11 @@ class RollingSpheres(_FramePair):
 
     def _geometry(self, data):
         oa, ob = data.oMf[self.fid].translation, data.oMf[self.fid_b].translation
-        d = float(np.linalg.norm(oa - ob))
+        diff = oa - ob
+        d = math.sqrt(float(diff @ diff))
         if d == 0.0:
             raise ValueError(f"RollingSpheres {self.frame!r}-{self.other!r}: the centres coincide; no contact normal")
-        n = (oa - ob) / d
+        n = diff / d
         return oa, ob, d, n, ob + self.other_radius * n
 
     def contact_point(self, data) -> tuple[np.ndarray, np.ndarray]:

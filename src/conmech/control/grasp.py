@@ -70,7 +70,19 @@ from ..errors import (
     NonFiniteError,
     ShapeError,
 )
-from ..linalg import RANK_DEFICIENT, as_matrix, as_vector, check_rcond, qr_factor, reflect, workspace
+from ..linalg import (
+    NON_FINITE,
+    RANK_DEFICIENT,
+    all_finite,
+    as_matrix,
+    as_vector,
+    check_rcond,
+    factor_rows,
+    least_change,
+    qr_factor,
+    reflect,
+    workspace,
+)
 from .hybrid import as_gain, check_dimensions, measured_lambda, period_array, tracking_errors
 from .interface import (
     Measurement,
@@ -80,11 +92,12 @@ from .interface import (
     require_scleronomic,
     sample_params,
 )
-from .laws import LawData, evaluate_sample, sample_kernel, tracking_accel
+from .laws import LawData, evaluate_sample, model_terms, sample_kernel, tracking_accel
 from .reference import as_reference
 
-__all__ = ["GraspMatrices", "grasp_matrices", "internal_force_basis", "grasp_law", "grasp_step", "split_forces",
-           "friction_cone_margins", "FrictionCones", "GraspController"]
+__all__ = ["GraspMatrices", "grasp_matrices", "internal_force_basis", "grasp_law", "grasp_step", "grasp_object_step",
+           "hand_accelerations", "split_forces", "friction_cone_margins", "cone_margins", "FrictionCones",
+           "GraspController"]
 
 
 def _takes_configuration(f) -> bool:
@@ -135,7 +148,7 @@ def grasp_law(M, h, A, a, act, pas, lam_d, lam_target, lam_meas, integral, KI, d
     friction-cone squeeze);
     ``tau_a = F_a - A_a^T lam``; ``lam_int`` receives the internal part ``E E^T lam_c``. ``act`` and
     ``pas`` are the actuated and passive coordinates, ``KI`` (k, k); ``E`` (k, k) receives
-    :func:`internal_force_basis`. ``info`` (5,) receives ``(rank A_p, |A_p^T lam - F_p|,
+    :func:`internal_force_basis`. ``info[:5]`` receives ``(rank A_p, |A_p^T lam - F_p|,
     dim ker A_p^T, |F_p|, |R_ll| / |R_00|)``, the last the conditioning of the pivoted QR of
     ``A_p`` over all ``l = n_p`` object coordinates (0 when ``k < n_p``; at most ``rcond`` when
     ``A_p`` has lost rank): the manipulating forces grow as its inverse.
@@ -231,6 +244,86 @@ def grasp_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, act, pas, k, f_me
         return RANK_DEFICIENT
     grasp_law(M, h, A, a, act, pas, lam_d, lam_target, lam_meas, integral, KI, dt, rcond, tau_a, lam, lam_int, newint,
               E, info)
+    info[5] = 0.0
+    return 0
+
+
+@kernel
+def hand_accelerations(A, b, act, pas, acc, rcond, a):
+    """The joint accelerations ``a`` (n,) of a grasp without a chart: the object's ``acc`` on the
+    passive coordinates ``pas`` and, on the hands' ``act``, the minimal-norm least-squares solution
+    of the contact rows ``A_a a_h = -A_p acc - b`` (``A`` (k, n), ``b`` (k,)), from the pivoted QR
+    of ``A_a^T`` (:func:`conmech.linalg.factor_rows`: ``a_h`` in ``range A_a^T``, dependent rows
+    solved in the least-squares sense). Returns the relative residual
+    ``|A_a a_h - rhs| / max(1, |rhs|)`` (0 when the hands can follow), or -1 for a factor that
+    overflowed."""
+    k = A.shape[0]
+    na = act.shape[0]
+    Aa = np.empty((k, na))
+    rhs = np.empty(k)
+    for i in range(k):
+        s = -b[i]
+        for j in range(pas.shape[0]):
+            s -= A[i, pas[j]] * acc[j]
+        rhs[i] = s
+        for j in range(na):
+            Aa[i, j] = A[i, act[j]]
+    ws = workspace(na, k)
+    r = factor_rows(Aa, rcond, ws)
+    if r < 0:
+        return -1.0
+    ah = np.zeros(na)
+    least_change(ws, r, rhs, ah)  # ah <- -A_a^+ rhs
+    for j in range(na):
+        a[act[j]] = -ah[j]
+    for j in range(pas.shape[0]):
+        a[pas[j]] = acc[j]
+    res, nr = 0.0, 0.0
+    for i in range(k):
+        s = -rhs[i]
+        for j in range(na):
+            s -= Aa[i, j] * ah[j]
+        res += s * s
+        nr += rhs[i] * rhs[i]
+    return math.sqrt(res) / max(1.0, math.sqrt(nr))
+
+
+@kernel
+def grasp_object_step(q, v, mp, pos_d, vel_d, acc_d, per, Kp, Kv, act, pas, k, f_meas, lam_d, lam_target, integral,
+                      KI, dt, rcond, tau_a, lam, lam_int, newint, E, e, ed, phi, lam_meas, info):
+    """One sample of :class:`GraspController` without a chart (the object's own coordinates are
+    the pose, e.g. rolling contacts) from the placeholder ``model_terms`` of
+    :mod:`conmech.control.laws`: the model's terms, the pose servo on ``phi = q[pas]``
+    (:func:`conmech.control.laws.tracking_accel`), the hands' accelerations
+    (:func:`hand_accelerations`, its residual into ``info[5]``), the measured multipliers
+    ``lam_meas = (A A^T)^{-1} A f_meas`` and :func:`grasp_law`. Returns 0,
+    :data:`conmech.linalg.NON_FINITE` (terms a failed evaluation left non-finite) or
+    :data:`conmech.linalg.RANK_DEFICIENT` (dependent contact rows): the caller then takes the
+    per-call path, which names the problem."""
+    n = v.shape[0]
+    m = pas.shape[0]
+    M, h, N = np.empty((n, n)), np.empty(n), np.empty(n)
+    A, b = np.empty((k, n)), np.empty(k)
+    model_terms(q, v, mp, M, h, N, A, b)
+    for i in range(n):
+        h[i] += N[i]  # h = C + N
+    if not (all_finite(A) and all_finite(b) and all_finite(M) and all_finite(h)):
+        return NON_FINITE
+    phidot = np.empty(m)
+    for j in range(m):
+        phi[j] = q[pas[j]]
+        phidot[j] = v[pas[j]]
+    acc = np.empty(m)
+    tracking_accel(phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, e, ed, acc)
+    a = np.empty(n)
+    res = hand_accelerations(A, b, act, pas, acc, rcond, a)
+    if res < 0.0:
+        return NON_FINITE
+    if force_coordinates_kernel(A, f_meas, rcond, workspace(n, k), lam_meas) < k:
+        return RANK_DEFICIENT
+    grasp_law(M, h, A, a, act, pas, lam_d, lam_target, lam_meas, integral, KI, dt, rcond, tau_a, lam, lam_int, newint,
+              E, info)
+    info[5] = res
     return 0
 
 
@@ -351,9 +444,30 @@ def friction_cone_margins(forces, normals, mu) -> np.ndarray:
     mu = np.broadcast_to(mu, (f.shape[0],))
     if np.any(~np.isfinite(mu)) or np.any(mu < 0.0):
         raise ValueError(f"mu must be finite and >= 0, got {np.asarray(mu).tolist()}")
-    fn = np.einsum("ij,ij->i", f, nrm)
-    ft = np.linalg.norm(f - fn[:, None] * nrm, axis=1)
-    return mu * fn - ft
+    out = np.empty(f.shape[0])
+    cone_margins(-f.ravel(), np.arange(0, 3 * f.shape[0], 3), np.ascontiguousarray(nrm),
+                 np.ascontiguousarray(mu, dtype=float), out)
+    return out
+
+
+@kernel
+def cone_margins(lam, first, normals, mu, out):
+    """``out[i] = mu_i f_n - |f_t|`` [N] (c,) of the forces ``f_i = -lam[first_i : first_i + 3]`` on
+    the object, ``f_n = f_i . n_i / |n_i|`` along the normals ``normals`` (c, 3) (Coulomb's cone of
+    :func:`friction_cone_margins`). Returns -1, or the first contact whose normal is zero or not
+    finite (its margin is then not written)."""
+    for i in range(first.shape[0]):
+        n0, n1, n2 = normals[i, 0], normals[i, 1], normals[i, 2]
+        length = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        if not (length > 0.0 and math.isfinite(length)):
+            return i
+        n0, n1, n2 = n0 / length, n1 / length, n2 / length
+        j = first[i]
+        f0, f1, f2 = -lam[j], -lam[j + 1], -lam[j + 2]
+        fn = f0 * n0 + f1 * n1 + f2 * n2
+        t0, t1, t2 = f0 - fn * n0, f1 - fn * n1, f2 - fn * n2
+        out[i] = mu[i] * fn - math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+    return -1
 
 
 @dataclass(frozen=True)
@@ -411,21 +525,22 @@ class FrictionCones:
 
     def margins(self, q, lam, normals=None) -> np.ndarray:
         """``mu f_n - |f_t|`` (c,) [N] of the forces ``f = -lam`` on the object at ``q`` (``normals``
-        (c, 3): ``self.normals(q)`` when already evaluated)."""
-        n = np.asarray(self.normals(q) if normals is None else normals, float)
-        return friction_cone_margins(-np.asarray(lam, float)[self.slots(lam.shape[0], n.shape[0])], n, self.mu)
-
-
-def _hand_accelerations(A, b, act, pas, acc, rcond: float) -> tuple[np.ndarray, float]:
-    """The joint accelerations (n,) with the object's ``acc`` and the hands' least-squares
-    (minimal-norm) solution of the contact rows ``A_a a_h = -A_p acc - b``, and the relative
-    residual of that solution (0 when the hands can follow)."""
-    rhs = -(A[:, pas] @ acc) - b
-    ah = np.linalg.lstsq(A[:, act], rhs, rcond=rcond)[0]
-    a = np.zeros(A.shape[1])
-    a[act], a[pas] = ah, acc
-    res = float(np.linalg.norm(A[:, act] @ ah - rhs) / max(1.0, float(np.linalg.norm(rhs))))
-    return a, res
+        (c, 3): ``self.normals(q)`` when already evaluated; :func:`cone_margins`)."""
+        n = np.ascontiguousarray(self.normals(q) if normals is None else normals, dtype=float)
+        lam = np.ascontiguousarray(lam, dtype=float)
+        if n.ndim != 2 or n.shape[1] != 3:
+            raise ShapeError(f"FrictionCones.normals(q) must have shape (c, 3), got {n.shape}")
+        c = n.shape[0]
+        first = self.slots(lam.shape[0], c)[:, 0]
+        mu = np.full(c, self.mu) if isinstance(self.mu, float) else np.array(self.mu)
+        if mu.shape != (c,):
+            raise ShapeError(f"FrictionCones.mu must be a number or one per contact ({c}), got {len(mu)} values")
+        out = np.empty(c)
+        bad = cone_margins(lam, first, n, mu, out)
+        if bad >= 0:
+            raise ValueError(f"FrictionCones.normals(q) gave a zero or non-finite normal for contact {bad}: "
+                             f"{n[bad].tolist()}")
+        return out
 
 
 def _least_squeeze(cones: FrictionCones, q, lam, direction, s_max: float) -> float | None:
@@ -492,8 +607,9 @@ class GraspController:
         :class:`~conmech.errors.ActuatorSingularityError`, or warn once
         (:class:`~conmech.errors.ActuatorSingularityWarning`) and go on.
     compiled : bool
-        Run a whole sample as one kernel (:func:`grasp_step`) where the model and the chart have
-        kernel forms (default); False: the same kernels called one by one.
+        Run a whole sample as one kernel where the model and the chart have kernel forms
+        (:func:`grasp_step`; without a chart :func:`grasp_object_step`, where the model has a
+        compiled tree) (default); False: the same kernels called one by one.
     cones : FrictionCones, optional
         Point contacts whose commanded forces must stay inside their friction cones; their margins
         are the signal ``cone_margin`` [N].
@@ -581,14 +697,23 @@ class GraspController:
         self._per = period_array(self.period, self.m)
         self.law = LawData(n, k)
         self.signal_roles = {"position_error": "e", "internal_force_error": "lam_int_error"}
-        sk = sample_kernel(model, chart) if compiled and chart is not None else None
-        self._fast = None if sk is None else (grasp_step.specialize(model_and_chart=sk[0]), sk[1], sk[2])
+        self._fast = None
+        if compiled and chart is not None:
+            sk = sample_kernel(model, chart)
+            if sk is not None:
+                self._fast = (grasp_step.specialize(model_and_chart=sk[0]), sk[1], sk[2])
+        elif compiled:  # the object's own coordinates: the model's terms kernel alone
+            pm = model.plant_model()
+            if pm is not None:
+                self._fast = (grasp_object_step.specialize(model_terms=pm.warm_terms or pm.terms), pm.params,
+                              np.zeros(0))
         self.reset()
 
     @property
     def compiled_sample(self) -> bool:
         """Whether a sample runs as one compiled kernel (:func:`grasp_step`: the model has a compiled
-        tree and the chart a kernel form); False: the per-call path of the same kernels."""
+        tree and the chart a kernel form; :func:`grasp_object_step` without a chart: the model has a
+        compiled tree); False: the per-call path of the same kernels."""
         return self._fast is not None
 
     def reset(self) -> None:
@@ -638,24 +763,31 @@ class GraspController:
         dt = 0.0 if self._t_last is None else t - self._t_last
         lam_target = lam_d + self._extra  # what the held command asked for (with the last squeeze)
         tau_a, lam, lam_int, newint = np.empty(self._act.size), np.empty(k), np.empty(k), np.empty(k)
-        E, info = np.empty((k, k)), np.empty(5)
+        E, info = np.empty((k, k)), np.zeros(6)
         ideal = self.ideal_force_sensor and measurement.lam_plant is not None
         st = -1
         if self._fast is not None and not ideal and q.shape == (self.model.nq,) and v.shape == (n,):
             kern, mp, cp = self._fast[0], self._mp, self._cp
             e, edot, phi, lam_meas = np.empty(m), np.empty(m), np.empty(m), np.empty(k)
             pos, vel, acc = (np.ascontiguousarray(x, dtype=float) for x in (ref.pos, ref.vel, ref.acc))
-            st = kern(q, v, mp, cp, pos, vel, acc, self._per, self.Kp, self.Kv, self._act, self._pas, k,
-                      f_meas, lam_d, lam_target, self.integral, self.KI, dt,
-                      self.law.rcond, tau_a, lam, lam_int, newint, E, e, edot, phi, lam_meas, info)
-        hand_residual = 0.0
-        if st != 0:  # per call (no chart, no kernel form, or a problem the per-call path names)
+            args = (self._per, self.Kp, self.Kv, self._act, self._pas, k, f_meas, lam_d, lam_target, self.integral,
+                    self.KI, dt, self.law.rcond, tau_a, lam, lam_int, newint, E, e, edot, phi, lam_meas, info)
+            st = (kern(q, v, mp, pos, vel, acc, *args) if self.chart is None
+                  else kern(q, v, mp, cp, pos, vel, acc, *args))
+        hand_residual = float(info[5])
+        if st != 0:  # per call (no kernel form, or a problem the per-call path names)
             tm = self._model.terms(q, v)
             A = np.ascontiguousarray(tm.A)
             if self.chart is None:  # the object's own coordinates; the hands' motion from the contacts
                 phi = q[self._pas]
                 e, edot, acc = tracking_errors(phi, v[self._pas], ref, self._per, self.Kp, self.Kv)
-                a, hand_residual = _hand_accelerations(A, tm.b, self._act, self._pas, acc, self.law.rcond)
+                a = np.empty(n)
+                hand_residual = float(hand_accelerations(A, np.ascontiguousarray(tm.b, dtype=float), self._act,
+                                                         self._pas, np.ascontiguousarray(acc, dtype=float),
+                                                         self.law.rcond, a))
+                if hand_residual < 0.0:
+                    raise NonFiniteError(f"at t = {t:.4g} s the hands' contact rows A_a are not finite or "
+                                         f"overflow; check the state and the contact model")
             else:
                 cs = self._chart.evaluate(q, v)
                 phi = cs.phi
