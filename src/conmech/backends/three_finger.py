@@ -245,6 +245,7 @@ class ThreeFingerGrasp(PinocchioSystem):
         assert tuple(self.object_coordinates) == BALL_OBJECT, "the object's joints moved in the tree"
         self.actuated = np.ones(self.n, dtype=bool)
         self.actuated[self.object_coordinates] = False
+        self._contact_rows = tuple(np.cumsum([0] + [c.size for c in self.constraints[:-1]]).tolist())
 
     def ball_rotation(self, q) -> np.ndarray:
         """The ball's rotation ``R_z(yaw) R_y(pitch) R_x(roll)`` (3, 3) at ``q``."""
@@ -263,7 +264,7 @@ class ThreeFingerGrasp(PinocchioSystem):
     def contact_rows(self) -> tuple[int, ...]:
         """The first constraint row of each contact (its 3 force rows; a soft finger's 4th row is the
         torque about the normal)."""
-        return tuple(np.cumsum([0] + [c.size for c in self.constraints[:-1]]).tolist())
+        return self._contact_rows
 
     def squeeze(self, q, newtons: float) -> np.ndarray:
         """The multipliers (k,) of a squeeze of ``newtons`` along each inward normal at ``q``
