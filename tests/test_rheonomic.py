@@ -171,7 +171,7 @@ def test_ur5_flat_tool_on_a_moving_sphere():
     sc = builtin("ur5-moving-sphere", ["duration=1.0"])
     b = build(sc)
     model, chart = b.model, b.chart
-    assert model.is_rheonomic and chart.is_rheonomic and not b.controller.compiled_sample
+    assert model.is_rheonomic and chart.is_rheonomic and b.controller.compiled_sample
     rng = np.random.default_rng(0)
     q0, v0, a0 = b.q0, 0.1 * rng.normal(size=6), 0.1 * rng.normal(size=6)
     t0, h = 0.3, 1e-5
@@ -204,8 +204,21 @@ def test_ur5_flat_tool_on_a_moving_sphere():
     assert np.abs(cs.J @ pdd + cs.jdot_phidot - qdd).max() <= 2e-5
     assert np.abs(c0.jdot_phidot(phi0, pd) - cs.jdot_phidot).max() <= 1e-9  # the chart's own method agrees
     res = simulate_scenario(sc, b)
+    assert b.controller.fallbacks == 0  # every sample in one compiled call, the sphere at the sample's time
     m = res.metrics()
     assert m["constraint_violation_max"] <= 1e-10 and m["velocity_violation_max"] <= 1e-9
+    # the compiled sample (the sphere's centre c0 + u t in the kernel) is the per-call controller's
+    import dataclasses
+
+    from conmech.control.hybrid import HybridPositionForceController
+
+    c = b.controller
+    slow = HybridPositionForceController(model, chart, c.Kp, c.Kv, c.KI, c.reference, lam_d=b.lam_d, compiled=False)
+    assert not slow.compiled_sample
+    by_call = simulate_scenario(sc, dataclasses.replace(b, controller=slow, duration=0.3))
+    n_03 = by_call.t.shape[0]
+    assert np.abs(by_call.q - res.q[:n_03]).max() <= 1e-9
+    assert np.abs(by_call.tau - res.tau[:n_03]).max() <= 1e-9 * np.abs(res.tau[:n_03]).max()
     assert eq22_deviation(sc, res)[1] <= 2e-2
     # the compiled tree (kind 15, the time in the packed parameters) is the per-call path on Pinocchio
     from conmech._jit.tree import tree_residual, tree_terms, tree_velocity_bias

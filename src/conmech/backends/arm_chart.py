@@ -88,8 +88,8 @@ class ArmContactChart(DataViews, Chart):
         model's neutral configuration.
     velocity : array_like (3,), optional
         A sphere translating at this velocity [m/s] (world; Remark 2): ``contact``'s centre is
-        then the centre at ``t = 0``, the chart is ``psi(eta, t)`` (:meth:`at_time`), and it runs
-        on Pinocchio's kinematics.
+        then the centre at ``t = 0`` and the chart is ``psi(eta, t)`` (:meth:`at_time`); its
+        compiled forms read the time at :attr:`kernel_time_slot` of their parameters.
     """
 
     def __init__(self, model, frame: str, contact: FingerOnSphereChart | SurfaceContactChart, *,
@@ -118,7 +118,7 @@ class ArmContactChart(DataViews, Chart):
         if self.is_rheonomic and not isinstance(contact, FingerOnSphereChart):
             raise ValueError("velocity= (a moving object) is supported for a FingerOnSphereChart contact only")
         self.contact0, self._time = contact, 0.0
-        if compiled and system is not None and system.tree_parameters() is not None and not self.is_rheonomic:
+        if compiled and system is not None and system.tree_parameters() is not None:
             self._tree = (system.tree_parameters(), system.frame_block(frame))  # no Pinocchio call
 
     # -- a moving sphere (Remark 2) ---------------------------------------------------------
@@ -130,6 +130,19 @@ class ArmContactChart(DataViews, Chart):
     @property
     def time(self) -> float:
         return self._time
+
+    @property
+    def kernel_time_slot(self) -> int:
+        """The index of the time in the parameters of :meth:`chart_kernel` and
+        :meth:`model_and_chart_kernel` (-1: the sphere does not move)."""
+        from .arm_kernels import MOTION
+
+        return 2 + self.contact0.kernel_params().size + MOTION - 1 if self.is_rheonomic else -1
+
+    def _motion(self) -> np.ndarray:
+        """The kernels' ``(u, c0, t)`` (7,) after the frame block (see :mod:`conmech.backends.arm_kernels`)."""
+        c0 = self.contact0.center if self.is_rheonomic else np.zeros(3)
+        return np.concatenate((self.sphere_velocity, c0, [self._time]))
 
     def at_time(self, t: float) -> ArmContactChart:
         """This chart with the sphere where it is at ``t`` (a view sharing the data)."""
@@ -211,7 +224,7 @@ class ArmContactChart(DataViews, Chart):
 
         ptree, frame = self._tree
         ccp = self.contact.kernel_params()  # a fresh copy: the contact's warm start is this cp's own
-        cp = np.concatenate(([self.cond_max, ccp.size], ccp, frame, ptree))
+        cp = np.concatenate(([self.cond_max, ccp.size], ccp, frame, self._motion(), ptree))
         return arm_tree_chart.specialize(chart_eval=self.contact.eval_kernel()), cp
 
     def model_and_chart_kernel(self, model, warm: bool = False):
@@ -227,7 +240,7 @@ class ArmContactChart(DataViews, Chart):
         _, frame = self._tree
         # warm: the contact chart's own solve keeps its solution too (its data's parameters)
         ccp = self.contact.kernel_params(self.contact.create_data()) if warm else self.contact.kernel_params()
-        cp = np.concatenate(([self.cond_max, ccp.size], ccp, frame))
+        cp = np.concatenate(([self.cond_max, ccp.size], ccp, frame, self._motion()))
         kern = self.system.tree_kernel(arm_tree_model_and_chart, warm=warm)  # (the system's constraint kernels)
         return kern.specialize(chart_eval=self.contact.eval_kernel()), cp
 
@@ -289,7 +302,7 @@ class ArmContactChart(DataViews, Chart):
         ccp = c.kernel_params(state.contact)  # with data: the array holding its warm start
         if self._tree is not None:
             ptree, frame = self._tree
-            st = arm_tree_eval(q, v, ptree, frame, ccp, self.cond_max, eta, etad, Jq, jd, info)
+            st = arm_tree_eval(q, v, ptree, frame, self.sphere_velocity, ccp, self.cond_max, eta, etad, Jq, jd, info)
         else:
             R, p, J, a = self._frame_terms(q, v)
             st = arm_eval(R, p, J, a, v, self.sphere_velocity, ccp, self.cond_max, eta, etad, Jq, jd, info)

@@ -14,6 +14,13 @@ reaches ``cond_max`` (an arm singularity), else the contact chart's status.
 A sphere translating at ``u`` (world; Remark 2) enters through ``ub = R^T u``: the contact chart
 reads the tool's twist relative to the sphere, ``V - (ub, 0)``, and the body velocity's rate
 ``(-w x ub, 0)`` joins ``Jdot_eta eta'``, since ``V = J_eta eta' + (ub, 0)``.
+
+The compiled charts' parameters are ``cp = (cond_max, nc, the contact chart's parameters (nc),
+frame block (14), u (3), c0 (3), t[, packed tree])``: for a moving sphere (``u != 0``) the kernels
+write its centre at the sample's time, ``c0 + u t``, into the contact chart's parameters (their
+first three entries, :class:`~conmech.contact.charts.FingerOnSphereChart`'s centre) before the
+evaluation; the controller writes ``t`` (:attr:`ArmContactChart.kernel_time_slot
+<conmech.backends.arm_chart.ArmContactChart.kernel_time_slot>`).
 """
 
 from __future__ import annotations
@@ -24,9 +31,13 @@ from .._jit.tree import frame_terms, terms_and_workspace, tree_frame
 from ..compile import kernel
 from ..linalg import lu_solve, svd_jacobi
 
-__all__ = ["arm_chart_eval", "arm_tree_chart_eval", "arm_tree_chart", "arm_tree_model_and_chart", "ARM_SINGULAR"]
+__all__ = ["arm_chart_eval", "arm_tree_chart_eval", "arm_tree_chart", "arm_tree_model_and_chart", "ARM_SINGULAR",
+           "MOTION"]
 
 ARM_SINGULAR = 5
+#: Floats between the contact chart's parameters and the packed tree in ``cp``: the frame block
+#: (14), the sphere's velocity (3), its centre at ``t = 0`` (3) and the time (1).
+MOTION = 21
 
 
 @kernel
@@ -78,39 +89,54 @@ def arm_chart_eval(R, p, Ja, a, qd, u, ccp, cond_max, eta, etad, Jq, jdq, info):
 
 
 @kernel(error_model="numpy")
-def arm_tree_chart_eval(q, qd, ptree, fr, ccp, cond_max, eta, etad, Jq, jdq, info):
-    """arm_chart_eval with the frame kinematics from conmech's tree kernels (one call)."""
+def arm_tree_chart_eval(q, qd, ptree, fr, u, ccp, cond_max, eta, etad, Jq, jdq, info):
+    """arm_chart_eval with the frame kinematics from conmech's tree kernels (one call); ``u`` (3,)
+    the object's velocity (zeros: a fixed object)."""
     R = np.empty((3, 3))
     t = np.empty(3)
     Ja = np.empty((6, q.shape[0]))
     vf = np.empty(6)
     af = np.empty(6)
     tree_frame(q, qd, ptree, fr, R, t, Ja, vf, af)
-    return arm_chart_eval(R, t, Ja, af, qd, np.zeros(3), ccp, cond_max, eta, etad, Jq, jdq, info)
+    return arm_chart_eval(R, t, Ja, af, qd, u, ccp, cond_max, eta, etad, Jq, jdq, info)
+
+
+@kernel(inline="always")
+def _sphere_at_time(cp, nc):
+    """For a moving sphere (``u != 0`` in ``cp``, see the module notes): its centre ``c0 + u t``
+    into the contact chart's parameters ``cp[2:5]``; returns ``u`` (a view of ``cp``)."""
+    u = cp[nc + 16:nc + 19]
+    if u[0] != 0.0 or u[1] != 0.0 or u[2] != 0.0:
+        t = cp[nc + 22]
+        for i in range(3):
+            cp[2 + i] = cp[nc + 19 + i] + u[i] * t
+    return u
 
 
 @kernel(error_model="numpy")
 def arm_tree_chart(q, v, cp, phi, phidot, J, jd):
     """:func:`arm_tree_chart_eval` in the chart-kernel form ``(q, v, params) -> phi, phidot, J, jd``
-    of :func:`conmech.control.laws.chart_kernel`; ``cp = (cond_max, nc, the contact chart's parameters
-    (nc), frame block (14), packed tree)``."""
+    of :func:`conmech.control.laws.chart_kernel`; ``cp`` as in the module notes, with the packed
+    tree after the time."""
     info = np.empty(1)
     nc = int(cp[1])
-    return arm_tree_chart_eval(q, v, cp[nc + 16:], cp[nc + 2:nc + 16], cp[2:nc + 2], cp[0], phi, phidot, J, jd,
-                               info)
+    u = _sphere_at_time(cp, nc)
+    return arm_tree_chart_eval(q, v, cp[nc + 2 + MOTION:], cp[nc + 2:nc + 16], u, cp[2:nc + 2], cp[0], phi, phidot,
+                               J, jd, info)
 
 
 @kernel(error_model="numpy")
 def arm_tree_model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
     """The model terms (``C`` holds ``h = C + N``, ``N`` zero) and the eta-chart from one forward
     pass of the packed tree ``mp`` (:func:`conmech.control.laws.model_and_chart`); ``cp`` as in
-    :func:`arm_tree_chart` without the tree."""
+    the module notes, without the tree (a moving sphere's time is also the model's, in ``mp``)."""
     WR, WV, WT, Ja, W6 = terms_and_workspace(q, v, mp, M, C, N, A, b)
     R = WT[8:11]
     t = WT[11]
     vf = W6[0]
     af = W6[1]
     nc = int(cp[1])
+    u = _sphere_at_time(cp, nc)
     frame_terms(mp, cp[nc + 2:nc + 16], 0, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], R, t, Ja, vf, af, WT)
     info = np.empty(1)
-    return arm_chart_eval(R, t, Ja, af, v, np.zeros(3), cp[2:nc + 2], cp[0], phi, phidot, J, jd, info)
+    return arm_chart_eval(R, t, Ja, af, v, u, cp[2:nc + 2], cp[0], phi, phidot, J, jd, info)
