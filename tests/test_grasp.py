@@ -8,7 +8,7 @@ import pytest
 
 import conmech
 from conmech.control.grasp import friction_cone_margins, grasp_law, grasp_matrices, split_forces
-from conmech.errors import ShapeError
+from conmech.errors import NonFiniteError, ShapeError
 
 
 def _law(M, h, A, a, act, lam_d, *, lam_meas=None, integral=None, KI=None, dt=0.0):
@@ -86,6 +86,8 @@ def test_friction_cone_margins():
         friction_cone_margins(f, np.zeros((3, 3)), 0.5)
     with pytest.raises(ShapeError):
         friction_cone_margins(f, nrm[:2], 0.5)
+    big = friction_cone_margins(f, 1e200 * nrm, 0.5)  # the normals are scaled before their length is formed
+    assert np.allclose(big, [5.0, 0.0, -0.5], atol=1e-15)
 
 
 # -- three point fingers holding a ball's centre: friction cones, the controller's boundary ---------
@@ -209,6 +211,14 @@ def test_friction_cones_validate_at_construction(point_grasp):
         _grasp_ctrl_with(point_grasp, FrictionCones(_normals, 0.5, rows=(0, 3, 7)))
     cones = FrictionCones(_normals, [0.5, 0.6, 0.7], rows=[0, 3, 6])
     assert cones.mu == (0.5, 0.6, 0.7) and cones.rows == (0, 3, 6)  # stored immutable
+    lam = np.zeros(9)
+    lam[[2, 5, 8]] = -1.0  # 1 N along z on the object at each contact
+    assert np.allclose(cones.margins(None, lam, np.tile([0.0, 0.0, 1.0], (3, 1))), [0.5, 0.6, 0.7], atol=1e-15)
+    lam[4] = np.nan  # a non-finite force is an error, not a NaN margin that passes every test
+    with pytest.raises(NonFiniteError, match="not finite"):
+        cones.margins(None, lam, np.tile([0.0, 0.0, 1.0], (3, 1)))
+    with pytest.raises(ShapeError, match="vector"):
+        cones.margins(None, np.zeros((9, 1)), np.tile([0.0, 0.0, 1.0], (3, 1)))
 
 
 def _grasp_ctrl_with(point_grasp, cones):
@@ -645,11 +655,14 @@ def test_hand_accelerations_are_the_minimal_norm_least_squares_solution():
 
     rng = np.random.default_rng(11)
     pas = np.array([4, 5], dtype=np.int64)
-    for k, na, dependent in ((4, 4, False), (3, 4, False), (4, 4, True)):
+    for k, na, dependent in ((4, 4, False), (3, 4, False), (4, 4, True), (5, 3, True), (3, 5, True), (4, 4, "col")):
         act = np.arange(na, dtype=np.int64)
         A = rng.normal(size=(k, na + 2))
-        if dependent:
-            A[3, :na] = A[0, :na] + A[1, :na]  # the hands' rows are dependent: A_a a_h = rhs has no solution
+        if dependent is True and k <= na:
+            A[k - 1, :na] = A[0, :na] + A[1, :na]  # the hands' rows are dependent: A_a a_h = rhs has no solution
+        if dependent == "col":  # a joint no contact moves: rank 3 of 4 rows
+            A[:, 2] = 0.0
+        dependent = bool(dependent)  # (5 rows on 3 joints: tall, inconsistent)
         b, acc = rng.normal(size=k), rng.normal(size=2)
         a = np.empty(na + 2)
         res = hand_accelerations(A, b, act, pas, acc, 1e-10, a)
@@ -659,6 +672,8 @@ def test_hand_accelerations_are_the_minimal_norm_least_squares_solution():
         assert np.array_equal(a[pas], acc)
         expect = np.linalg.norm(A[:, act] @ ref - rhs) / max(1.0, np.linalg.norm(rhs))
         assert abs(res - expect) < 1e-12 and ((res > 1e-3) == dependent)
+    A[0, 0] = np.nan
+    assert hand_accelerations(A, b, act, pas, acc, 1e-10, a) == -1.0  # refused, not NaN accelerations
 
 
 def test_grasp_without_a_chart_runs_compiled():
@@ -680,6 +695,7 @@ def test_grasp_without_a_chart_runs_compiled():
     slow = GraspController(s, None, 400.0, 40.0, ref, compiled=False, **kw)
     assert fast.compiled_sample and not slow.compiled_sample
     runs = [conmech.simulate(s, c, s.posture, np.zeros(s.n), 0.2, control_period=1e-3) for c in (fast, slow)]
+    assert fast.fallbacks == 0  # every sample ran in the kernel
     assert np.abs(runs[0].q - runs[1].q).max() <= 1e-9
     assert np.abs(runs[0].tau - runs[1].tau).max() <= 1e-9 * np.abs(runs[1].tau).max()
     for key in ("e", "lam_int_error", "cone_margin", "hand_residual"):

@@ -225,8 +225,10 @@ def grasp_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, act, pas, k, f_me
     """One sample of :class:`GraspController` from the placeholder ``model_and_chart`` of
     :mod:`conmech.control.laws` (through :func:`conmech.control.laws.evaluate_sample`): the pose
     servo (:func:`conmech.control.laws.tracking_accel`), ``a = J a_phi + Jdot phidot``, the measured
-    multipliers ``lam_meas = (A A^T)^{-1} A f_meas`` and :func:`grasp_law`. Returns 0, 100 + the
-    chart's status, or :data:`conmech.linalg.RANK_DEFICIENT` (dependent contact rows)."""
+    multipliers ``lam_meas = (A A^T)^{-1} A f_meas`` and :func:`grasp_law`; ``info`` (6,) receives
+    :func:`grasp_law`'s five entries and 0 (the hands' residual of :func:`grasp_object_step`).
+    Returns 0, 100 + the chart's status, or :data:`conmech.linalg.RANK_DEFICIENT` (dependent
+    contact rows)."""
     n = v.shape[0]
     st, M, h, A, J, jd, phidot = evaluate_sample(q, v, mp, cp, k, phi)
     if st != 0:
@@ -250,13 +252,14 @@ def grasp_step(q, v, mp, cp, pos_d, vel_d, acc_d, per, Kp, Kv, act, pas, k, f_me
 
 @kernel
 def hand_accelerations(A, b, act, pas, acc, rcond, a):
-    """The joint accelerations ``a`` (n,) of a grasp without a chart: the object's ``acc`` on the
-    passive coordinates ``pas`` and, on the hands' ``act``, the minimal-norm least-squares solution
-    of the contact rows ``A_a a_h = -A_p acc - b`` (``A`` (k, n), ``b`` (k,)), from the pivoted QR
-    of ``A_a^T`` (:func:`conmech.linalg.factor_rows`: ``a_h`` in ``range A_a^T``, dependent rows
+    """The joint accelerations ``a`` (n,) of a grasp without a chart: the object's ``acc``
+    (n_p,) on the passive coordinates ``pas`` and, on the hands' ``act``, the minimal-norm
+    least-squares solution of the contact rows ``A_a a_h = -A_p acc - b`` (``A`` (k, n), ``b``
+    (k,)), from the column-pivoted QR of ``A_a^T`` (:func:`conmech.linalg.factor_rows`: ``a_h`` in
+    ``range A_a^T``; the rank counts the pivots ``|R_jj| > rcond |R_00|``, dependent rows are
     solved in the least-squares sense). Returns the relative residual
-    ``|A_a a_h - rhs| / max(1, |rhs|)`` (0 when the hands can follow), or -1 for a factor that
-    overflowed."""
+    ``|A_a a_h - rhs| / max(1, |rhs|)`` (0 when the hands can follow), or -1 when ``A_a`` or the
+    right-hand side is not finite (``a`` is then not written)."""
     k = A.shape[0]
     na = act.shape[0]
     Aa = np.empty((k, na))
@@ -268,6 +271,8 @@ def hand_accelerations(A, b, act, pas, acc, rcond, a):
         rhs[i] = s
         for j in range(na):
             Aa[i, j] = A[i, act[j]]
+    if not (all_finite(Aa) and all_finite(rhs)):
+        return -1.0
     ws = workspace(na, k)
     r = factor_rows(Aa, rcond, ws)
     if r < 0:
@@ -296,10 +301,11 @@ def grasp_object_step(q, v, mp, pos_d, vel_d, acc_d, per, Kp, Kv, act, pas, k, f
     :mod:`conmech.control.laws`: the model's terms, the pose servo on ``phi = q[pas]``
     (:func:`conmech.control.laws.tracking_accel`), the hands' accelerations
     (:func:`hand_accelerations`, its residual into ``info[5]``), the measured multipliers
-    ``lam_meas = (A A^T)^{-1} A f_meas`` and :func:`grasp_law`. Returns 0,
-    :data:`conmech.linalg.NON_FINITE` (terms a failed evaluation left non-finite) or
-    :data:`conmech.linalg.RANK_DEFICIENT` (dependent contact rows): the caller then takes the
-    per-call path, which names the problem."""
+    ``lam_meas = (A A^T)^{-1} A f_meas`` and :func:`grasp_law`; ``info`` (6,) receives
+    :func:`grasp_law`'s five entries and the hands' residual. Returns 0,
+    :data:`conmech.linalg.NON_FINITE` (terms a failed evaluation left non-finite, or a non-finite
+    right-hand side of the hands' rows) or :data:`conmech.linalg.RANK_DEFICIENT` (dependent
+    contact rows): the caller then takes the per-call path, which raises the conmech error."""
     n = v.shape[0]
     m = pas.shape[0]
     M, h, N = np.empty((n, n)), np.empty(n), np.empty(n)
@@ -434,10 +440,6 @@ def friction_cone_margins(forces, normals, mu) -> np.ndarray:
     """
     f = as_matrix(forces, "forces", cols=3)
     nrm = as_matrix(normals, "normals", f.shape[0], 3)
-    length = np.linalg.norm(nrm, axis=1)
-    if np.any(length <= 0.0):
-        raise ValueError(f"normals must be non-zero vectors, got {nrm.tolist()}")
-    nrm = nrm / length[:, None]
     mu = np.asarray(mu, float)
     if mu.ndim > 1 or (mu.ndim == 1 and mu.shape != (f.shape[0],)):
         raise ShapeError(f"mu must be a number or one per contact, shape ({f.shape[0]},); got shape {mu.shape}")
@@ -445,8 +447,9 @@ def friction_cone_margins(forces, normals, mu) -> np.ndarray:
     if np.any(~np.isfinite(mu)) or np.any(mu < 0.0):
         raise ValueError(f"mu must be finite and >= 0, got {np.asarray(mu).tolist()}")
     out = np.empty(f.shape[0])
-    cone_margins(-f.ravel(), np.arange(0, 3 * f.shape[0], 3), np.ascontiguousarray(nrm),
-                 np.ascontiguousarray(mu, dtype=float), out)
+    if cone_margins(-f.ravel(), np.arange(0, 3 * f.shape[0], 3), np.ascontiguousarray(nrm),
+                    np.ascontiguousarray(mu, dtype=float), out) >= 0:
+        raise ValueError(f"normals must be non-zero vectors, got {nrm.tolist()}")
     return out
 
 
@@ -455,12 +458,14 @@ def cone_margins(lam, first, normals, mu, out):
     """``out[i] = mu_i f_n - |f_t|`` [N] (c,) of the forces ``f_i = -lam[first_i : first_i + 3]`` on
     the object, ``f_n = f_i . n_i / |n_i|`` along the normals ``normals`` (c, 3) (Coulomb's cone of
     :func:`friction_cone_margins`). Returns -1, or the first contact whose normal is zero or not
-    finite (its margin is then not written)."""
+    finite (its margin and the later ones are then not written)."""
     for i in range(first.shape[0]):
         n0, n1, n2 = normals[i, 0], normals[i, 1], normals[i, 2]
-        length = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
-        if not (length > 0.0 and math.isfinite(length)):
+        s = max(abs(n0), abs(n1), abs(n2))  # scaled first: no overflow for large normals
+        if not (s > 0.0 and math.isfinite(s)):
             return i
+        n0, n1, n2 = n0 / s, n1 / s, n2 / s
+        length = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
         n0, n1, n2 = n0 / length, n1 / length, n2 / length
         j = first[i]
         f0, f1, f2 = -lam[j], -lam[j + 1], -lam[j + 2]
@@ -530,8 +535,13 @@ class FrictionCones:
         lam = np.ascontiguousarray(lam, dtype=float)
         if n.ndim != 2 or n.shape[1] != 3:
             raise ShapeError(f"FrictionCones.normals(q) must have shape (c, 3), got {n.shape}")
+        if lam.ndim != 1:
+            raise ShapeError(f"lam must be a vector (k,) of multipliers, got shape {lam.shape}")
         c = n.shape[0]
-        first = self.slots(lam.shape[0], c)[:, 0]
+        slots = self.slots(lam.shape[0], c)
+        if not np.all(np.isfinite(lam[slots])):
+            raise NonFiniteError(f"the contact forces -lam are not finite: {lam[slots].tolist()}")
+        first = np.ascontiguousarray(slots[:, 0])
         mu = np.full(c, self.mu) if isinstance(self.mu, float) else np.array(self.mu)
         if mu.shape != (c,):
             raise ShapeError(f"FrictionCones.mu must be a number or one per contact ({c}), got {len(mu)} values")
@@ -627,6 +637,10 @@ class GraspController:
     ----------
     signal_roles : dict
         ``e`` (the pose error) and ``lam_int_error`` (``E E^T (lam_meas - lam_d)``, [N]).
+    fallbacks : int
+        Samples since the last :meth:`reset` whose compiled kernel reported a problem (non-finite
+        terms, dependent contact rows, a chart outside its domain) and that ran on the per-call
+        path instead, which raises the conmech error when the problem is real.
     """
 
     def __init__(self, model: ConstrainedSystem, chart: Chart, Kp, Kv, reference, *, internal_force, KI=0.0,
@@ -725,6 +739,7 @@ class GraspController:
         self._warned: set[str] = set()
         self._cone_warned = False
         self._extra = np.zeros(self.model.k)
+        self.fallbacks = 0
         self._model, self._chart = own_views(self.model, self.chart)
         self._mp, self._cp = sample_params(self._fast)
 
@@ -776,6 +791,8 @@ class GraspController:
                   else kern(q, v, mp, cp, pos, vel, acc, *args))
         hand_residual = float(info[5])
         if st != 0:  # per call (no kernel form, or a problem the per-call path names)
+            if st > 0:  # a compiled sample that reported a problem
+                self.fallbacks += 1
             tm = self._model.terms(q, v)
             A = np.ascontiguousarray(tm.A)
             if self.chart is None:  # the object's own coordinates; the hands' motion from the contacts
