@@ -654,9 +654,8 @@ def test_hand_accelerations_are_the_minimal_norm_least_squares_solution():
     from conmech.control.grasp import hand_accelerations
 
     rng = np.random.default_rng(11)
-    pas = np.array([4, 5], dtype=np.int64)
     for k, na, dependent in ((4, 4, False), (3, 4, False), (4, 4, True), (5, 3, True), (3, 5, True), (4, 4, "col")):
-        act = np.arange(na, dtype=np.int64)
+        act, pas = np.arange(na, dtype=np.int64), np.array([na, na + 1], dtype=np.int64)
         A = rng.normal(size=(k, na + 2))
         if dependent is True and k <= na:
             A[k - 1, :na] = A[0, :na] + A[1, :na]  # the hands' rows are dependent: A_a a_h = rhs has no solution
