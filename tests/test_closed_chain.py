@@ -154,6 +154,7 @@ def test_minimal_norm_solution_properties(rng):
     assert s.residual > 1e-3
 
 
+@pytest.mark.slow
 def test_closed_loop_error_dynamics_and_zero_passive_torque():
     out = run_example("parallel-planar", duration=3.0)
     res, met = out.results["main"], out.metrics
@@ -178,11 +179,13 @@ def test_controller_warns_before_an_actuator_singularity(mech, chart, built):
     assert 0 < ctrl.min_sigma_ratio < 0.95
 
 
+@pytest.mark.slow
 def test_five_bar_tracks():
     out = run_example("five-bar", duration=2.0)
     assert out.metrics["position_error_final"] < 1e-3 and out.metrics["passive_torque_max_abs"] == 0.0
 
 
+@pytest.mark.slow
 def test_one_kernel_min_norm_step_equals_the_per_call_step():
     """MinimalNormTorqueController's compiled sample (min_norm_step: model terms, chart, the P_w part
     of eq. 20, eq. 38 in one kernel) gives the per-call torques and signals along a run."""

@@ -30,6 +30,7 @@ def test_sphere_forms_match_spec(rng):
     assert np.allclose(p.metric([0.1, 0.2]), np.eye(2)) and np.allclose(p.curvature([0.1, 0.2]), 0)
 
 
+@pytest.mark.slow
 def test_principal_curvatures(rng):
     for _ in range(3):
         u, v = rng.uniform(-1.2, 1.2), rng.uniform(-3, 3)
@@ -97,6 +98,7 @@ def _integrate(pair, eta0, rates_fn, twist_fn, T=2.0):
     return sol.y.T
 
 
+@pytest.mark.slow
 def test_sliding_conventions_by_geometric_recomputation(rng):
     pair = ContactPair(sphere(RHO), plane())
     eta0 = np.array([0.3, 0.4, 0.01, -0.02, 0.7])
@@ -118,6 +120,7 @@ def test_sliding_conventions_by_geometric_recomputation(rng):
     assert np.ptp(X[:, 7:], axis=0).min() > 1e-3  # every coordinate moved
 
 
+@pytest.mark.slow
 def test_rolling_conventions_by_geometric_recomputation(rng):
     pair = ContactPair(sphere(RHO), plane())
     eta0 = np.array([-0.2, 0.5, 0.0, 0.0, 0.3])

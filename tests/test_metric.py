@@ -93,6 +93,7 @@ def test_projection_is_unchanged_by_a_plus_At_K_A():
     assert np.abs(P1 - P3).max() > 1e-3
 
 
+@pytest.mark.slow
 def test_frozen_metric_is_m_at_the_first_sample_until_reset():
     b = build(builtin("ur5-sphere"))
     model, chart, c0 = b.model, b.chart, b.controller

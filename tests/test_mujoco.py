@@ -225,6 +225,7 @@ def test_plant_mass_scale_scales_the_plant_and_not_the_controller():
         type(nominal.plant)("ur5", mass_scale=0.0)
 
 
+@pytest.mark.slow
 def test_metric_sweep_on_mujoco_position_blind_to_the_metric_and_the_oracle_equals_m():
     """`ur5-metric-sweep`'s claims on a 1 s stretch (stiff gains, the model 10 % light): the
     surface position error is the same for every metric (eq. 22 does not see W), and the plant's

@@ -335,6 +335,7 @@ def test_arm_surface_pairs_in_the_compiled_tree():
     assert PinocchioSystem(model, [cons[0], other]).tree_parameters() is None
 
 
+@pytest.mark.slow
 def test_a_scenario_file_puts_any_surface_pair_on_an_arm(tmp_path):
     """docs/tutorials/ur5_torus.toml: a UR5 with a spheroid fingertip sliding on a torus, eq. 20 in
     the library's eta-chart, from a scenario file alone. The system runs compiled, H stays at
