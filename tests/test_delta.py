@@ -409,3 +409,29 @@ def test_compiled_min_norm_step_on_the_delta_equals_the_per_call_step(delta):
         v = _tangent(delta, q, rng)
         a, b = fast(0.0, q, v), slow(0.0, q, v)
         assert np.abs(a - b).max() <= 1e-10 * max(1.0, np.abs(b).max()) and np.abs(b).max() > 0.1
+
+
+def test_compiled_psi_is_the_per_call_newton(delta):
+    """FrameTaskChart.psi on the Delta: the Newton iteration (one kernel, frame_task_psi) on the
+    compiled tree and its Python form on Pinocchio's terms reach the same configuration along the
+    platform's workspace (1e-10), on the loop closures (|H| <= 1e-11) with s(q) = phi, and at the
+    closed-form configuration (delta_configuration) where it is unique; both refuse a
+    platform position out of reach with a ChartDomainError."""
+    from conmech.backends.delta import DELTA_TASK
+    from conmech.backends.frame_chart import FrameTaskChart
+    from conmech.errors import ChartDomainError
+
+    q0 = delta_configuration(GEOM, P0)
+    fast = FrameTaskChart(delta, DELTA_TASK, seed=q0)
+    slow = FrameTaskChart(delta, DELTA_TASK, seed=q0, compiled=False)
+    phi0 = fast.inverse(q0)
+    for d in ([0.0, 0.0, 0.0], [0.03, -0.02, 0.01], [-0.05, 0.04, -0.03], [0.0, 0.06, 0.02]):
+        phi = phi0 + np.array(d)
+        qf, qs = fast.psi(phi), slow.psi(phi)
+        assert np.abs(qf - qs).max() <= 1e-10
+        assert np.abs(delta.constraint_residual(qf)).max() <= 1e-11
+        assert np.abs(fast.inverse(qf) - phi).max() <= 1e-11
+        assert np.abs(qf - delta_configuration(GEOM, P0 + np.array(d))).max() <= 1e-9
+    for chart in (fast, slow):
+        with pytest.raises(ChartDomainError):
+            chart.psi(phi0 + np.array([0.0, 0.0, -5.0]))  # 5 m below: no configuration reaches it

@@ -33,16 +33,16 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .._jit.tree import CYLINDER, classical_accel, cylinder_tool_rows, frame_terms, terms_and_workspace
+from .._jit.tree import CYLINDER, classical_accel, cylinder_tool_rows, frame_terms, terms_and_workspace, tree_residual
 from ..compile import kernel
 from ..dynamics.chart import Chart, ChartState
 from ..dynamics.system import DataViews
 from ..errors import ChartDomainError, ShapeError
-from ..linalg import lu_solve, svd_jacobi
+from ..linalg import NO_CONVERGENCE, lu_solve, svd_jacobi
 from .pinocchio import pin
 
 __all__ = ["FrameTaskChart", "FrameTaskChartData", "FrameVelocityBasis", "frame_task_solve",
-           "frame_task_model_and_chart", "FRAME_TASK_SINGULAR"]
+           "frame_task_model_and_chart", "frame_task_psi", "frame_task_newton_tree", "FRAME_TASK_SINGULAR"]
 
 _AXIS = {"x": 0, "y": 1, "z": 2}
 #: Status of :func:`frame_task_solve`: ``cond([J_s; A])`` above ``cond_max`` (or exactly singular).
@@ -110,12 +110,27 @@ def frame_task_model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
     n = q.shape[0]
     m = phi.shape[0]
     WR, WV, WT, Ja, W6 = terms_and_workspace(q, v, mp, M, C, N, A, b)
+    Js = np.zeros((m, n))
+    top = np.zeros(m)
+    _task_rows(q, v, mp, cp, WR, WV, WT, Ja, W6, phi, phidot, Js, top)
+    bottom = np.empty(A.shape[0])
+    for r in range(A.shape[0]):
+        bottom[r] = -b[r]
+    info = np.empty(1)
+    return frame_task_solve(Js, A, top, bottom, cp[0], J, jd, info)
+
+
+@kernel(inline="always")
+def _task_rows(q, v, mp, cp, WR, WV, WT, Ja, W6, phi, phidot, Js, top):
+    """The task coordinates ``phi = s(q)`` (m,), their rates ``phidot = J_s v``, rows ``J_s``
+    (m, n, zero on entry) and ``top = -Jdot_s v`` (m,) from a forward pass of the packed tree in
+    the workspace ``(WR, WV, WT, Ja, W6)``; ``cp`` as in :func:`frame_task_model_and_chart`."""
+    n = q.shape[0]
+    m = phi.shape[0]
     R = WT[8:11]
     t = WT[11]
     vf = W6[0]
     af = W6[1]
-    Js = np.zeros((m, n))
-    top = np.zeros(m)
     c = np.empty(3)
     vals = np.empty(6)
     for i in range(m):
@@ -149,11 +164,75 @@ def frame_task_model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
         phidot[i] = acc
         if cp[1] != 0.0:
             phi[i] = acc
-    bottom = np.empty(A.shape[0])
-    for r in range(A.shape[0]):
-        bottom[r] = -b[r]
-    info = np.empty(1)
-    return frame_task_solve(Js, A, top, bottom, cp[0], J, jd, info)
+
+
+@kernel
+def task_newton_terms(q, mp, cp, s, Js, A, H):
+    """Placeholder: the task coordinates ``s(q)`` (m,), their rows ``J_s`` (m, n), the constraint
+    rows ``A`` (k, n) and residual ``H(q)`` (k,) at ``q`` (``specialize`` / ``bind``
+    ``task_newton_terms=...``: :func:`frame_task_newton_tree`, or Pinocchio's per call)."""
+    raise NotImplementedError("bind with specialize(task_newton_terms=...)")
+
+
+@kernel(error_model="numpy")
+def frame_task_newton_tree(q, mp, cp, s, Js, A, H):
+    """``task_newton_terms`` from conmech's compiled tree: one forward pass at zero velocity
+    (:func:`_task_rows`) and :func:`conmech._jit.tree.tree_residual`; ``cp`` as in
+    :func:`frame_task_model_and_chart`."""
+    n = q.shape[0]
+    k = A.shape[0]
+    m = s.shape[0]
+    v = np.zeros(n)
+    M, C, N, b = np.empty((n, n)), np.empty(n), np.empty(n), np.empty(k)
+    WR, WV, WT, Ja, W6 = terms_and_workspace(q, v, mp, M, C, N, A, b)
+    for i in range(m):
+        for j in range(n):
+            Js[i, j] = 0.0
+    phidot, top = np.empty(m), np.empty(m)
+    _task_rows(q, v, mp, cp, WR, WV, WT, Ja, W6, s, phidot, Js, top)
+    tree_residual(q, mp, H)
+
+
+@kernel(error_model="numpy")
+def frame_task_psi(q, phi, mp, cp, wrap, tol, max_iter, info):
+    """``psi(phi)`` of a :class:`FrameTaskChart`: Newton on ``[s(q) - phi; H(q)] = 0`` from ``q``
+    (n,), in place, with the steps ``G dq = -[s(q) - phi; H(q)]``, ``G = [J_s; A]``
+    (:func:`frame_task_solve`); the differences of the coordinates with ``wrap[i] != 0`` (angles)
+    wrapped into ``[-pi, pi)``. The terms come from the placeholder ``task_newton_terms``
+    (``mp``, ``cp`` its parameters; ``cp[0]`` is ``cond_max``). ``info`` (2,) receives the last
+    ``cond(G)`` and the last residual ``max(|s - phi|, |H|)``. Returns 0 (converged to ``tol`` within
+    ``max_iter`` evaluations), :data:`FRAME_TASK_SINGULAR` or
+    :data:`conmech.linalg.NO_CONVERGENCE`."""
+    n = q.shape[0]
+    m = phi.shape[0]
+    k = n - m
+    s, Js, A, H = np.empty(m), np.empty((m, n)), np.empty((k, n)), np.empty(k)
+    top, bottom, J, x, cond = np.empty(m), np.empty(k), np.empty((n, m)), np.empty(n), np.empty(1)
+    info[0] = np.nan
+    for _ in range(max_iter):
+        task_newton_terms(q, mp, cp, s, Js, A, H)
+        err = 0.0
+        for i in range(m):
+            d = phi[i] - s[i]
+            if wrap[i] != 0.0:
+                d = (d + np.pi) % (2.0 * np.pi) - np.pi
+            top[i] = d
+            if not abs(d) <= err:  # (NaN propagates)
+                err = abs(d)
+        for r in range(k):
+            bottom[r] = -H[r]
+            if not abs(H[r]) <= err:
+                err = abs(H[r])
+        info[1] = err
+        if err <= tol:
+            return 0
+        st = frame_task_solve(Js, A, top, bottom, cp[0], J, x, cond)
+        info[0] = cond[0]
+        if st != 0:
+            return st
+        for j in range(n):
+            q[j] += x[j]
+    return NO_CONVERGENCE
 
 
 class _TaskRows:
@@ -328,6 +407,9 @@ class FrameTaskChart(DataViews, Chart):
         Newton stops when ``max |[s(q) - phi; H(q) - c]| <= tol``.
     max_iter : int
         Newton iterations before :meth:`psi` gives up.
+    compiled : bool
+        Run :meth:`psi`'s Newton iteration (:func:`frame_task_psi`) on the system's compiled tree
+        when it has one (default); False: the same kernel's Python form on Pinocchio's terms.
 
     Raises
     ------
@@ -339,7 +421,7 @@ class FrameTaskChart(DataViews, Chart):
     """
 
     def __init__(self, system, coordinates: Sequence[str], *, seed=None, cond_max: float = 1e6, tol: float = 1e-12,
-                 max_iter: int = 50):
+                 max_iter: int = 50, compiled: bool = True):
         if not system.is_holonomic:
             raise ValueError("FrameTaskChart needs holonomic constraints only (a chart of H(q) = c)")
         coordinates = tuple(coordinates)
@@ -350,12 +432,14 @@ class FrameTaskChart(DataViews, Chart):
         angles = {i for i, con, idx in self._rows.contact_rows if con.coordinate_names[idx - 2] in ("theta", "yaw")}
         self.period = tuple(2.0 * np.pi if i in angles else None for i in range(self.m)) if angles else None
         self._wrap = np.array([i in angles for i in range(self.m)])
+        self._wrap_flags = self._wrap.astype(float)
         self.seed = pin.neutral(self.model) if seed is None else np.array(seed, dtype=float)
         if self.seed.shape != (self.n,):
             raise ShapeError(f"seed must have shape ({self.n},), got {self.seed.shape}")
         self.cond_max, self.tol, self.max_iter = float(cond_max), float(tol), int(max_iter)
         self._zero = np.zeros(self.n)
         self._select = np.vstack([np.eye(self.m), np.zeros((system.k, self.m))])
+        self._compiled_psi = bool(compiled) and system.tree_parameters() is not None
 
     # -- data ---------------------------------------------------------------------------------
     def create_data(self, model=None) -> FrameTaskChartData:
@@ -389,29 +473,52 @@ class FrameTaskChart(DataViews, Chart):
         return self._task(q, self._zero)[1] @ v
 
     def psi(self, phi) -> np.ndarray:
-        """Newton on ``[s(q) - phi; H(q) - c] = 0`` from the last solution.
+        """Newton on ``[s(q) - phi; H(q)] = 0`` from the last solution (:func:`frame_task_psi`: on
+        the compiled tree when the system has one, else on Pinocchio's terms).
 
         Raises
         ------
         ChartDomainError
             If it does not converge in ``max_iter`` steps or passes a singular ``G``.
         """
-        phi = np.asarray(phi, float)
+        phi = np.ascontiguousarray(phi, dtype=float)
         if phi.shape != (self.m,):
             raise ShapeError(f"phi must have shape ({self.m},), got {phi.shape}")
         data = self._data_in_use()
         q = data.seed.copy()
-        for _ in range(self.max_iter):
-            s, Js, _ = self._task(q, self._zero)
-            top, bottom = phi - s, -data.system.constraint_residual(q)
-            top[self._wrap] = (top[self._wrap] + np.pi) % (2.0 * np.pi) - np.pi
-            if max(np.max(np.abs(top)), np.max(np.abs(bottom), initial=0.0)) <= self.tol:
-                data.seed = q.copy()
-                return q
-            q = q + self._solve(q, Js, data.system.constraint_jacobian(q), top, bottom)[1]  # G dq = -[s - phi; H - c]
+        kern, mp, cp = self._psi_kernel(data)
+        info = np.empty(2)
+        st = kern(q, phi, mp, cp, self._wrap_flags, self.tol, self.max_iter, info)
+        if not np.isnan(info[0]):
+            data.condition = float(info[0])
+        if st == 0:
+            data.seed = q.copy()
+            return q
+        if st == FRAME_TASK_SINGULAR:
+            raise ChartDomainError(f"the task coordinates {list(self.coordinate_names)} are singular at q = "
+                                   f"{np.array2string(q, precision=4)}: cond([J_s; A]) = {info[0]:.3g} > cond_max = "
+                                   f"{self.cond_max:g}; move the task away or choose other coordinates")
         raise ChartDomainError(f"psi({np.array2string(phi, precision=4)}) did not converge in {self.max_iter} Newton "
-                               f"steps (residual {max(np.max(np.abs(top)), np.max(np.abs(bottom), initial=0.0)):.3g}); "
-                               f"give a seed near the wanted configuration")
+                               f"steps (residual {info[1]:.3g}); give a seed near the wanted configuration")
+
+    def _psi_kernel(self, data):
+        """``(frame_task_psi bound to its terms, mp, cp)``: compiled on the system's tree, or the
+        same kernel's Python form on Pinocchio's terms (this data's view of the system)."""
+        fast = self.__dict__.get("_psi_fast")
+        if fast is None and self._compiled_psi:
+            packed = self.system.tree_parameters()
+            fast = self.__dict__["_psi_fast"] = (
+                self.system.tree_kernel(frame_task_psi.specialize(task_newton_terms=frame_task_newton_tree)),
+                np.array(packed, dtype=float), np.concatenate(([self.cond_max, 0.0], self._rows.kernel_rows())))
+        if fast is not None:
+            return fast
+
+        def terms(q, mp, cp, s, Js, A, H):  # Pinocchio's, per call
+            s[:], Js[:], _ = self._task(q, self._zero)
+            A[:] = data.system.constraint_jacobian(q)
+            H[:] = data.system.constraint_residual(q)
+
+        return frame_task_psi.bind(task_newton_terms=terms), None, np.array([self.cond_max])
 
     def _maps(self, q, v):
         s, Js, acc = self._task(q, v)
