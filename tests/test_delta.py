@@ -419,7 +419,7 @@ def test_compiled_psi_is_the_per_call_newton(delta):
     platform position out of reach with a ChartDomainError."""
     from conmech.backends.delta import DELTA_TASK
     from conmech.backends.frame_chart import FrameTaskChart
-    from conmech.errors import ChartDomainError
+    from conmech.errors import ChartDomainError, NonFiniteError
 
     q0 = delta_configuration(GEOM, P0)
     fast = FrameTaskChart(delta, DELTA_TASK, seed=q0)
@@ -435,3 +435,16 @@ def test_compiled_psi_is_the_per_call_newton(delta):
     for chart in (fast, slow):
         with pytest.raises(ChartDomainError):
             chart.psi(phi0 + np.array([0.0, 0.0, -5.0]))  # 5 m below: no configuration reaches it
+        with pytest.raises(NonFiniteError, match="phi"):
+            chart.psi(phi0 + np.array([0.0, 0.0, np.nan]))
+    from conmech.backends.frame_chart import frame_task_newton_tree, frame_task_psi
+
+    # a NaN anywhere in the residual sticks (the kernel alone, past the boundary's check)
+    kern = delta.tree_kernel(frame_task_psi.specialize(task_newton_terms=frame_task_newton_tree))
+    cp = fast.model_and_chart_kernel(delta)[1]  # (cond_max, 0, the task rows)
+    for bad in range(3):
+        phi = phi0.copy()
+        phi[bad] = np.nan
+        q, info = q0.copy(), np.empty(2)
+        st = kern(q, phi, delta.tree_parameters(), cp, np.zeros(3), 1e-12, 50, info)
+        assert st != 0 and np.isnan(info[1])

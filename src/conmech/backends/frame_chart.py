@@ -37,7 +37,7 @@ from .._jit.tree import CYLINDER, classical_accel, cylinder_tool_rows, frame_ter
 from ..compile import kernel
 from ..dynamics.chart import Chart, ChartState
 from ..dynamics.system import DataViews
-from ..errors import ChartDomainError, ShapeError
+from ..errors import ChartDomainError, NonFiniteError, ShapeError
 from ..linalg import NO_CONVERGENCE, lu_solve, svd_jacobi
 from .pinocchio import pin
 
@@ -217,12 +217,14 @@ def frame_task_psi(q, phi, mp, cp, wrap, tol, max_iter, info):
             if wrap[i] != 0.0:
                 d = (d + np.pi) % (2.0 * np.pi) - np.pi
             top[i] = d
-            if not abs(d) <= err:  # (NaN propagates)
-                err = abs(d)
+            a = abs(d)
+            if a > err or a != a:  # a NaN sticks: once err is NaN no comparison replaces it
+                err = a
         for r in range(k):
             bottom[r] = -H[r]
-            if not abs(H[r]) <= err:
-                err = abs(H[r])
+            a = abs(H[r])
+            if a > err or a != a:
+                err = a
         info[1] = err
         if err <= tol:
             return 0
@@ -474,21 +476,30 @@ class FrameTaskChart(DataViews, Chart):
 
     def psi(self, phi) -> np.ndarray:
         """Newton on ``[s(q) - phi; H(q)] = 0`` from the last solution (:func:`frame_task_psi`: on
-        the compiled tree when the system has one, else on Pinocchio's terms).
+        the compiled tree when the system has one, else on Pinocchio's terms; a compiled run that
+        fails is repeated per call from the same seed, so a constraint's own failure is named).
 
         Raises
         ------
         ChartDomainError
             If it does not converge in ``max_iter`` steps or passes a singular ``G``.
+        NonFiniteError
+            If ``phi`` is not finite.
         """
         phi = np.ascontiguousarray(phi, dtype=float)
         if phi.shape != (self.m,):
             raise ShapeError(f"phi must have shape ({self.m},), got {phi.shape}")
+        if not np.all(np.isfinite(phi)):
+            raise NonFiniteError(f"phi must be finite, got {phi.tolist()}")
         data = self._data_in_use()
         q = data.seed.copy()
         kern, mp, cp = self._psi_kernel(data)
         info = np.empty(2)
         st = kern(q, phi, mp, cp, self._wrap_flags, self.tol, self.max_iter, info)
+        if st != 0 and mp is not None:  # the per-call form from the same seed names a constraint's own failure
+            kern, mp, cp = self._psi_kernel(data, per_call=True)
+            q = data.seed.copy()
+            st = kern(q, phi, mp, cp, self._wrap_flags, self.tol, self.max_iter, info)
         if not np.isnan(info[0]):
             data.condition = float(info[0])
         if st == 0:
@@ -501,11 +512,12 @@ class FrameTaskChart(DataViews, Chart):
         raise ChartDomainError(f"psi({np.array2string(phi, precision=4)}) did not converge in {self.max_iter} Newton "
                                f"steps (residual {info[1]:.3g}); give a seed near the wanted configuration")
 
-    def _psi_kernel(self, data):
-        """``(frame_task_psi bound to its terms, mp, cp)``: compiled on the system's tree, or the
-        same kernel's Python form on Pinocchio's terms (this data's view of the system)."""
-        fast = self.__dict__.get("_psi_fast")
-        if fast is None and self._compiled_psi:
+    def _psi_kernel(self, data, per_call: bool = False):
+        """``(frame_task_psi bound to its terms, mp, cp)``: compiled on the system's tree, or (without
+        one, or ``per_call``) the same kernel's Python form on Pinocchio's terms (this data's view of
+        the system; ``mp`` None)."""
+        fast = None if per_call else self.__dict__.get("_psi_fast")
+        if fast is None and self._compiled_psi and not per_call:
             packed = self.system.tree_parameters()
             fast = self.__dict__["_psi_fast"] = (
                 self.system.tree_kernel(frame_task_psi.specialize(task_newton_terms=frame_task_newton_tree)),
