@@ -33,7 +33,17 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .._jit.tree import CYLINDER, classical_accel, cylinder_tool_rows, frame_terms, terms_and_workspace, tree_residual
+from .._jit.tree import (
+    CYLINDER,
+    classical_accel,
+    constraint_rows,
+    cylinder_tool_rows,
+    forward,
+    frame_terms,
+    terms_and_workspace,
+    tree_residual,
+)
+from .._jit.tree import workspace as tree_workspace
 from ..compile import kernel
 from ..dynamics.chart import Chart, ChartState
 from ..dynamics.system import DataViews
@@ -176,15 +186,19 @@ def task_newton_terms(q, mp, cp, s, Js, A, H):
 
 @kernel(error_model="numpy")
 def frame_task_newton_tree(q, mp, cp, s, Js, A, H):
-    """``task_newton_terms`` from conmech's compiled tree: one forward pass at zero velocity
-    (:func:`_task_rows`) and :func:`conmech._jit.tree.tree_residual`; ``cp`` as in
+    """``task_newton_terms`` from conmech's compiled tree: one forward pass of the kinematics at
+    zero velocity (no mass matrix or bias forces), the constraint rows and the task rows on it
+    (:func:`_task_rows`), and :func:`conmech._jit.tree.tree_residual`; ``cp`` as in
     :func:`frame_task_model_and_chart`."""
     n = q.shape[0]
     k = A.shape[0]
     m = s.shape[0]
     v = np.zeros(n)
-    M, C, N, b = np.empty((n, n)), np.empty(n), np.empty(n), np.empty(k)
-    WR, WV, WT, Ja, W6 = terms_and_workspace(q, v, mp, M, C, N, A, b)
+    b = np.empty(k)
+    W = tree_workspace(int(mp[0]))
+    WR, WV, WT, Ja, W6 = W
+    forward(q, v, mp, WR[0], WV[0], WR[1], WV[1], WV[2], WV[3], WV[4], WV[5])
+    constraint_rows(v, mp, W, A, b)
     for i in range(m):
         for j in range(n):
             Js[i, j] = 0.0

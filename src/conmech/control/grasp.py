@@ -803,8 +803,8 @@ class GraspController:
                                                          self._pas, np.ascontiguousarray(acc, dtype=float),
                                                          self.law.rcond, a))
                 if hand_residual < 0.0:
-                    raise NonFiniteError(f"at t = {t:.4g} s the hands' contact rows A_a are not finite or "
-                                         f"overflow; check the state and the contact model")
+                    raise NonFiniteError(f"at t = {t:.4g} s the hands' contact rows A_a or their right-hand side "
+                                         f"-A_p a_obj - b are not finite; check the state and the contact model")
             else:
                 cs = self._chart.evaluate(q, v)
                 phi = cs.phi
