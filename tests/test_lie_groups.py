@@ -29,10 +29,11 @@ def test_continuous_joints_equal_the_revolute_model():
     assert np.allclose(qdot, [-q0[1] * v[0], q0[0] * v[0], -q0[3] * v[1], q0[2] * v[1]], atol=1e-15)
 
 
-def test_free_flyer_hung_at_a_point_keeps_the_point_energy_and_the_quaternion():
+@pytest.mark.parametrize("compiled", [True, False])
+def test_free_flyer_hung_at_a_point_keeps_the_point_energy_and_the_quaternion(compiled):
     """A rigid body on a free flyer (nq 7, nv 6) with one of its points fixed in the world (a 3-D
     compound pendulum): the point stays put, the energy is conserved and the quaternion stays
-    unit over 1 s of RK4 with projection."""
+    unit over 1 s of RK4 with projection — on the compiled tree and on Pinocchio's terms."""
     model = pin.Model()
     j = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "body")
     model.appendBodyToJoint(j, pin.Inertia(2.0, np.array([0.0, 0.0, -0.2]), np.diag([0.02, 0.03, 0.01])),
@@ -42,8 +43,9 @@ def test_free_flyer_hung_at_a_point_keeps_the_point_energy_and_the_quaternion():
     q0[3:7] = pin.Quaternion(pin.exp3(np.array([0.6, -0.3, 0.2]))).coeffs()
     d = model.createData()
     pin.framesForwardKinematics(model, d, q0)
-    system = PinocchioSystem(model, [PointFixed("pivot", d.oMf[model.getFrameId("pivot")].translation.copy())])
-    assert (system.nq, system.n, system.k) == (7, 6, 3) and system.tree_parameters() is None
+    system = PinocchioSystem(model, [PointFixed("pivot", d.oMf[model.getFrameId("pivot")].translation.copy())],
+                             compiled=compiled)
+    assert (system.nq, system.n, system.k) == (7, 6, 3) and (system.plant_model() is not None) == compiled
     A = system.constraint_jacobian(q0)
     _, s, Vt = np.linalg.svd(A)
     v0 = Vt[3:].T @ np.array([1.0, -2.0, 0.5])  # a velocity that keeps the pivot
@@ -65,3 +67,158 @@ def test_free_flyer_hung_at_a_point_keeps_the_point_energy_and_the_quaternion():
     fd = system.forward_dynamics(q0, v0, np.zeros(6))
     inv = cm.inverse_dynamics(system, q0, v0, fd.qdd)
     assert np.abs(inv.tau).max() < 1e-9 and np.abs(inv.lam - fd.lam).max() < 1e-9 * np.abs(fd.lam).max()
+
+
+def _floating_arm():
+    """A free-flying base carrying a continuous joint and a revolute joint, random inertias, two
+    frames (one on the base, one at the tip)."""
+    model = pin.Model()
+    base = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3(pin.rpy.rpyToMatrix(0.1, 0.2, 0.3),
+                                                                np.array([0.1, 0.0, 0.2])), "base")
+    pin.seed(3)
+    model.appendBodyToJoint(base, pin.Inertia.Random(), pin.SE3.Identity())
+    c = model.addJoint(base, pin.JointModelRUBZ(), pin.SE3(np.eye(3), np.array([0.3, 0.0, 0.0])), "c")
+    model.appendBodyToJoint(c, pin.Inertia.Random(), pin.SE3.Identity())
+    r = model.addJoint(c, pin.JointModelRY(), pin.SE3(pin.rpy.rpyToMatrix(0.3, 0.0, 0.0), np.array([0, 0.2, 0])), "r")
+    model.appendBodyToJoint(r, pin.Inertia.Random(), pin.SE3.Identity())
+    model.addFrame(pin.Frame("tip", r, 0, pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.25])), pin.FrameType.OP_FRAME))
+    model.addFrame(pin.Frame("handle", base, 0, pin.SE3(pin.rpy.rpyToMatrix(0.2, 0.0, 0.1), np.array([0.05, 0.1, 0.0])),
+                             pin.FrameType.OP_FRAME))
+    model.gravity.linear[:] = (0.0, 0.0, -9.81)
+    return model
+
+
+def test_the_compiled_tree_on_a_free_flyer_and_a_continuous_joint_equals_pinocchio():
+    """nq 10, nv 8: the compiled tree's M, h, constraint rows and biases, its tangent map,
+    exponential and normalization against Pinocchio's crba, nonLinearEffects, frame terms,
+    tangentMap, integrate and normalize at random states, to 1e-12."""
+    from conmech._jit import tree
+    from conmech.backends.pinocchio import FrameWelded, LoopConnect, pack_tree
+
+    model = _floating_arm()
+    p = pack_tree(model)
+    assert p is not None and p[0] == model.nv == 8 and model.nq == 10
+    rng = np.random.default_rng(1)
+    d = model.createData()
+    for _ in range(5):
+        q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+        v = rng.standard_normal(model.nv)
+        M, h = np.empty((8, 8)), np.empty(8)
+        tree.tree_dynamics(q, v, p, M, h, tree.workspace(8))
+        pin.crba(model, d, q)
+        assert np.abs(M - (np.triu(d.M) + np.triu(d.M, 1).T)).max() < 1e-12
+        assert np.abs(h - pin.nonLinearEffects(model, d, q, v)).max() < 1e-12
+        out = np.empty(10)
+        tree.tree_rate(q, v, p, out)
+        assert np.abs(out - pin.tangentMap(model, q) @ v).max() < 1e-14
+        for turn in (7.0, 1.0, 1.01e-2, 0.99e-2, 1e-7):  # over pi, the closed form, the series and its edge
+            dv = rng.standard_normal(8)
+            dv *= turn / np.linalg.norm(dv[3:6])
+            tree.tree_retract(q, dv, p, out)
+            assert np.abs(out - pin.integrate(model, q, dv)).max() < 1e-14
+        qn = q * np.r_[1, 1, 1, 1.1, 1.1, 1.1, 1.1, 0.9, 0.9, 1]
+        tree.tree_normalize(qn, p)
+        assert np.abs(qn - pin.normalize(model, q * np.r_[1, 1, 1, 1.1, 1.1, 1.1, 1.1, 0.9, 0.9, 1])).max() < 1e-15
+        pin.framesForwardKinematics(model, d, q)
+        handle = d.oMf[model.getFrameId("handle")]
+        for cons in ([FrameWelded("handle", handle)], [PointFixed("tip", np.zeros(3))], [LoopConnect("tip", "handle")]):
+            system = PinocchioSystem(model, cons)
+            tc, tp = system.dynamics_terms(q, v), system.pinocchio_dynamics_terms(q, v)
+            assert np.abs(tc.A - tp.A).max() < 1e-12 and np.abs(tc.b - tp.b).max() < 1e-12, cons
+
+
+def test_a_free_flying_body_welded_to_the_world_simulates_compiled_as_on_pinocchio():
+    """The floating arm with its tip held at a point (3 rows): 0.3 s of RK4 with projection under a
+    constant torque on the two joints, on the compiled tree (its own tangent map and exponential)
+    and on Pinocchio's terms per call — the same q and v to 1e-9, the tip held to 1e-10."""
+    model = _floating_arm()
+    q0 = pin.neutral(model)
+    q0[3:7] = pin.Quaternion(pin.exp3(np.array([0.2, -0.4, 0.1]))).coeffs()
+    d = model.createData()
+    pin.framesForwardKinematics(model, d, q0)
+    tip = d.oMf[model.getFrameId("tip")].translation.copy()
+    runs = []
+    tau = np.r_[np.zeros(6), 0.3, -0.2]
+    for compiled in (True, False):
+        system = PinocchioSystem(model, [PointFixed("tip", tip)], compiled=compiled)
+        assert (system.plant_model() is not None) == compiled
+        runs.append(cm.simulate(system, lambda t, q, v, m: tau, q0, np.zeros(8), 0.3, control_period=1e-3))
+    a, b = runs
+    assert np.abs(a.constraint_violation).max() < 1e-10 and np.abs(b.constraint_violation).max() < 1e-10
+    assert np.abs(a.q - b.q).max() < 1e-9 and np.abs(a.v - b.v).max() < 1e-9
+    assert np.abs(a.q[-1] - q0).max() > 1e-2  # it moved
+
+
+def test_a_quadruped_on_its_four_feet_matches_constraint_dynamics():
+    """example-robot-data's go1 loaded by name on a free flyer (nq 19, nv 18) with its four feet
+    held (12 rows): the compiled tree's constrained accelerations equal
+    ``pinocchio.constraintDynamics`` (four 3-D contacts) to 1e-10 relative at random states, and
+    both give the same generalized contact force ``A^T lam`` (the multipliers' axes differ)."""
+    system = PinocchioSystem("go1", floating=True)
+    model = system.model
+    assert (system.nq, system.n) == (19, 18) and model.joints[1].shortname() == "JointModelFreeFlyer"
+    with pytest.raises(ValueError, match="own root joint"):
+        PinocchioSystem(model, floating=True)
+    feet = ["FL_foot", "FR_foot", "RL_foot", "RR_foot"]
+    rng = np.random.default_rng(4)
+    d = model.createData()
+    for _ in range(3):
+        q = pin.neutral(model)
+        q[:3] = rng.uniform(-0.2, 0.2, 3)
+        q[3:7] = pin.Quaternion(pin.exp3(rng.uniform(-0.5, 0.5, 3))).coeffs()
+        q[7:] = np.tile([0.0, 0.8, -1.6], 4) + rng.uniform(-0.3, 0.3, 12)
+        pin.framesForwardKinematics(model, d, q)
+        fids = [model.getFrameId(f) for f in feet]
+        system = PinocchioSystem(model, [PointFixed(f, d.oMf[i].translation.copy()) for f, i in zip(feet, fids)])
+        assert system.plant_model() is not None and system.k == 12
+        v, tau = rng.standard_normal(18), np.r_[np.zeros(6), rng.standard_normal(12)]
+        fd = system.forward_dynamics(q, v, tau)
+        cms = [pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, model, model.frames[i].parentJoint,
+                                        model.frames[i].placement, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+               for i in fids]
+        cds = [c.createData() for c in cms]
+        pin.initConstraintDynamics(model, d, cms, cds)
+        a = pin.constraintDynamics(model, d, q, v, tau, cms, cds, pin.ProximalSettings(1e-12, 0.0, 1))
+        assert np.abs(fd.qdd - a).max() < 1e-10 * np.abs(a).max()
+        J = np.vstack([pin.getFrameJacobian(model, d, i, pin.LOCAL_WORLD_ALIGNED)[:3] for i in fids])
+        f_pin = J.T @ np.concatenate([c.contact_force.linear for c in cds])
+        A = system.constraint_jacobian(q)
+        assert np.abs(A.T @ fd.lam - f_pin).max() < 1e-10 * np.abs(f_pin).max()
+
+
+URDF = """<robot name="unaligned">
+ <link name="base"/>
+ <link name="l1"><inertial><mass value="1.2"/><origin xyz="0.1 0 0"/>
+  <inertia ixx="0.01" iyy="0.02" izz="0.015" ixy="0.001" ixz="0" iyz="0"/></inertial></link>
+ <link name="l2"><inertial><mass value="0.8"/><origin xyz="0 0.1 0"/>
+  <inertia ixx="0.01" iyy="0.02" izz="0.015" ixy="0" ixz="0" iyz="0"/></inertial></link>
+ <link name="l3"><inertial><mass value="0.5"/><origin xyz="0 0 0.1"/>
+  <inertia ixx="0.01" iyy="0.02" izz="0.015" ixy="0" ixz="0" iyz="0"/></inertial></link>
+ <link name="tip"/>
+ <joint name="a" type="continuous"><parent link="base"/><child link="l1"/><axis xyz="0.6 0 0.8"/></joint>
+ <joint name="b" type="prismatic"><parent link="l1"/><child link="l2"/><origin xyz="0.3 0 0"/>
+  <axis xyz="0 0.6 0.8"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+ <joint name="c" type="revolute"><parent link="l2"/><child link="l3"/><origin xyz="0 0.2 0"/>
+  <axis xyz="0 -1 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+ <joint name="t" type="fixed"><parent link="l3"/><child link="tip"/><origin xyz="0 0 0.3"/></joint>
+</robot>"""
+
+
+def test_unaligned_axes_from_a_urdf_on_a_free_flyer_run_compiled(tmp_path):
+    """A URDF whose continuous, prismatic and revolute joints have axes off the coordinate axes
+    (Pinocchio's ``*Unaligned`` joints; the continuous one's binding has no ``axis``), loaded on a
+    free flyer: compiled, and its terms with a held tip equal Pinocchio's to 1e-12."""
+    path = tmp_path / "unaligned.urdf"
+    path.write_text(URDF)
+    system = PinocchioSystem(path, [PointFixed("tip", np.zeros(3))], floating=True)
+    names = [j.shortname() for j in system.model.joints[1:]]
+    assert names == ["JointModelFreeFlyer", "JointModelRevoluteUnboundedUnaligned", "JointModelPrismaticUnaligned",
+                     "JointModelRevoluteUnaligned"]
+    assert system.plant_model() is not None and (system.nq, system.n) == (11, 9)
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        q = pin.randomConfiguration(system.model, -np.ones(11), np.ones(11))
+        v = rng.standard_normal(9)
+        a, b = system.dynamics_terms(q, v), system.pinocchio_dynamics_terms(q, v)
+        for x, y in ((a.M, b.M), (a.h, b.h), (a.A, b.A), (a.b, b.b)):
+            assert np.abs(x - y).max() < 1e-12

@@ -1,5 +1,5 @@
-"""numba rigid-body algorithms for kinematic trees of 1-DOF joints (the simulator's hot path
-for :class:`conmech.backends.pinocchio.PinocchioSystem`).
+"""numba rigid-body algorithms for kinematic trees of revolute, prismatic, continuous and
+free-flyer joints (the simulator's hot path for :class:`conmech.backends.pinocchio.PinocchioSystem`).
 
 Pinocchio stays the reference (the tests compare every output with it to round-off); these
 kernels exist because a Python call into Pinocchio costs microseconds each, and one RK4
@@ -10,9 +10,12 @@ The model is packed into one float vector ``p`` (:func:`conmech.backends.pinocch
 
 - ``p[0]`` body count ``nb``; ``p[1:4]`` gravity (linear, world);
   ``p[4]`` constraint count ``nc``; ``p[5]`` the time (:data:`TIME`; moving constraints);
-- body ``i`` at ``8 + 32 i``: parent (-1 = universe), type (0 revolute, 1 prismatic),
-  axis (3), placement rotation (9, row-major) and translation (3), mass, com (3),
-  rotational inertia about the com (9);
+- body ``i`` at ``8 + 32 i`` — one body per velocity coordinate, so ``v[i]``, ``h[i]`` and
+  column ``i`` of ``M`` and of a Jacobian are body ``i``'s: parent (-1 = universe), type
+  (0 revolute, 1 prismatic), axis (3), placement rotation (9, row-major) and translation (3),
+  mass, com (3), rotational inertia about the com (9), the index of its joint's first coordinate
+  in ``q`` and the joint's form (:data:`IDX_Q`, :data:`FORM`: a free flyer is six bodies on one
+  pose, ``q`` holding its position and quaternion);
 - constraint ``c`` at ``8 + 32 nb + 64 c``: kind (1 point fixed, 2 flat tool on a sphere,
   3 planar contact, 4 loop closure, 5 axis alignment, 6 weld loop closure, 7 flat tool on a
   cylinder, 8 point on a surface, 9 a finger surface sliding on a surface, 10 its rolling rows,
@@ -66,6 +69,15 @@ PAIR, PAIR_KEY = 19, 15
 #: Floats of a cylinder in :func:`cylinder_tool_terms`: a point on the axis (3), the unit axis (3),
 #: the unit direction theta = 0 is measured from (3, normal to the axis) and the radius.
 CYLINDER = 10
+#: Slots of a body block: the index of its joint's first coordinate in ``q``, and the joint's form
+#: (:data:`ONE_DOF`, :data:`CONTINUOUS`, :data:`FREE_FLYER`, ...).
+IDX_Q, FORM = 30, 31
+#: Joint forms. A body is one velocity coordinate: a free flyer is six bodies on one pose — the
+#: first (``FREE_FLYER``) reads the position and quaternion, the next four (``FREE_FLYER_INNER``)
+#: and the last (``FREE_FLYER_LAST``, which holds the inertia) add nothing to it; their axes are the
+#: body's linear then angular unit axes, so the Jacobian's six columns are the LOCAL twist, as in
+#: Pinocchio. A continuous joint reads ``(cos, sin)``.
+ONE_DOF, CONTINUOUS, FREE_FLYER, FREE_FLYER_INNER, FREE_FLYER_LAST = 0, 1, 2, 3, 4
 
 
 @kernel(inline="always")
@@ -96,24 +108,36 @@ def forward(q, v, p, oR, ot, lR, lt, vl, va, al, aa):
         o = HEAD + BODY * i
         par = int(p[o])
         kind = int(p[o + 1])
+        iq = int(p[o + IDX_Q])
+        form = int(p[o + FORM])
         u0, u1, u2 = p[o + 2], p[o + 3], p[o + 4]
-        # joint rotation (Rodrigues about u; identity for a prismatic joint)
-        if kind == 0:
-            c, s = math.cos(q[i]), math.sin(q[i])
+        # the joint's motion (rotation r, translation d in the placement's axes)
+        d0, d1, d2 = 0.0, 0.0, 0.0
+        if form == FREE_FLYER:  # q[iq:iq + 7] = (position, quaternion (x, y, z, w)), Pinocchio's order
+            d0, d1, d2 = q[iq], q[iq + 1], q[iq + 2]
+            x, y, z, w = q[iq + 3], q[iq + 4], q[iq + 5], q[iq + 6]
+            r00, r01, r02 = 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)
+            r10, r11, r12 = 2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)
+            r20, r21, r22 = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
+        elif kind == 0 and form <= CONTINUOUS:  # Rodrigues about u (a continuous joint: q = (cos, sin))
+            if form == CONTINUOUS:
+                c, s = q[iq], q[iq + 1]
+            else:
+                c, s = math.cos(q[iq]), math.sin(q[iq])
             C1 = 1.0 - c
             r00, r01, r02 = c + C1 * u0 * u0, C1 * u0 * u1 - s * u2, C1 * u0 * u2 + s * u1
             r10, r11, r12 = C1 * u1 * u0 + s * u2, c + C1 * u1 * u1, C1 * u1 * u2 - s * u0
             r20, r21, r22 = C1 * u2 * u0 - s * u1, C1 * u2 * u1 + s * u0, c + C1 * u2 * u2
-        else:
+        else:  # a prismatic joint, or a free flyer's inner degrees of freedom (its motion is the first's)
             r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+            if kind == 1 and form == ONE_DOF:
+                d0, d1, d2 = u0 * q[iq], u1 * q[iq], u2 * q[iq]
         for r in range(3):
             P0, P1, P2 = p[o + 5 + 3 * r], p[o + 6 + 3 * r], p[o + 7 + 3 * r]
             lR[i, r, 0] = P0 * r00 + P1 * r10 + P2 * r20
             lR[i, r, 1] = P0 * r01 + P1 * r11 + P2 * r21
             lR[i, r, 2] = P0 * r02 + P1 * r12 + P2 * r22
-            lt[i, r] = p[o + 14 + r]
-            if kind == 1:
-                lt[i, r] += (P0 * u0 + P1 * u1 + P2 * u2) * q[i]
+            lt[i, r] = p[o + 14 + r] + P0 * d0 + P1 * d1 + P2 * d2
         if par < 0:
             for r in range(3):
                 ot[i, r] = lt[i, r]
@@ -143,6 +167,10 @@ def forward(q, v, p, oR, ot, lR, lt, vl, va, al, aa):
         va[i, 0] += ma0
         va[i, 1] += ma1
         va[i, 2] += ma2
+        if form > CONTINUOUS:  # a free flyer's bias v x v_J (v_J its six coordinates) at its last body only
+            if form != FREE_FLYER_LAST:
+                continue
+            ml0, ml1, ml2, ma0, ma1, ma2 = v[i - 5], v[i - 4], v[i - 3], v[i - 2], v[i - 1], v[i]
         # (v x m)_lin = w x m_lin + v x m_ang, (v x m)_ang = w x m_ang
         al[i, 0] += va[i, 1] * ml2 - va[i, 2] * ml1 + vl[i, 1] * ma2 - vl[i, 2] * ma1
         al[i, 1] += va[i, 2] * ml0 - va[i, 0] * ml2 + vl[i, 2] * ma0 - vl[i, 0] * ma2
@@ -150,6 +178,103 @@ def forward(q, v, p, oR, ot, lR, lt, vl, va, al, aa):
         aa[i, 0] += va[i, 1] * ma2 - va[i, 2] * ma1
         aa[i, 1] += va[i, 2] * ma0 - va[i, 0] * ma2
         aa[i, 2] += va[i, 0] * ma1 - va[i, 1] * ma0
+
+
+@kernel
+def tree_rate(q, v, p, out):
+    """``qdot = T(q) v`` (nq,), Pinocchio's tangent map: ``v`` for a 1-DOF joint, ``(-s, c) v`` for a
+    continuous one's ``(c, s)``, and for a free flyer ``(R v_lin, 1/2 quat * (0, omega))`` with the
+    LOCAL twist ``(v_lin, omega)`` and the quaternion in Pinocchio's order ``(x, y, z, w)``."""
+    nb = int(p[0])
+    for i in range(nb):
+        o = HEAD + BODY * i
+        form = int(p[o + FORM])
+        iq = int(p[o + IDX_Q])
+        if form == ONE_DOF:
+            out[iq] = v[i]
+        elif form == CONTINUOUS:
+            out[iq] = -q[iq + 1] * v[i]
+            out[iq + 1] = q[iq] * v[i]
+        elif form == FREE_FLYER:
+            x, y, z, w = q[iq + 3], q[iq + 4], q[iq + 5], q[iq + 6]
+            a0, a1, a2, b0, b1, b2 = v[i], v[i + 1], v[i + 2], v[i + 3], v[i + 4], v[i + 5]
+            out[iq] = (1.0 - 2.0 * (y * y + z * z)) * a0 + 2.0 * (x * y - w * z) * a1 + 2.0 * (x * z + w * y) * a2
+            out[iq + 1] = 2.0 * (x * y + w * z) * a0 + (1.0 - 2.0 * (x * x + z * z)) * a1 + 2.0 * (y * z - w * x) * a2
+            out[iq + 2] = 2.0 * (x * z - w * y) * a0 + 2.0 * (y * z + w * x) * a1 + (1.0 - 2.0 * (x * x + y * y)) * a2
+            out[iq + 3] = 0.5 * (w * b0 + y * b2 - z * b1)
+            out[iq + 4] = 0.5 * (w * b1 + z * b0 - x * b2)
+            out[iq + 5] = 0.5 * (w * b2 + x * b1 - y * b0)
+            out[iq + 6] = -0.5 * (x * b0 + y * b1 + z * b2)
+
+
+@kernel
+def tree_retract(q, dv, p, out):
+    """``q (+) dv`` (nq,), Pinocchio's ``integrate``: ``q + dv`` for a 1-DOF joint, a continuous
+    joint's ``(c, s)`` turned by ``dv``, and a free flyer's pose times ``exp(dv)`` on SE(3) — the
+    position ``p + R V(omega) v_lin`` (``V`` the left Jacobian of SO(3)) and the quaternion
+    ``quat * exp(omega / 2)``, renormalized, of the sign nearer ``quat``'s."""
+    nb = int(p[0])
+    for i in range(nb):
+        o = HEAD + BODY * i
+        form = int(p[o + FORM])
+        iq = int(p[o + IDX_Q])
+        if form == ONE_DOF:
+            out[iq] = q[iq] + dv[i]
+        elif form == CONTINUOUS:
+            c, s = math.cos(dv[i]), math.sin(dv[i])
+            out[iq] = q[iq] * c - q[iq + 1] * s
+            out[iq + 1] = q[iq + 1] * c + q[iq] * s
+        elif form == FREE_FLYER:
+            x, y, z, w = q[iq + 3], q[iq + 4], q[iq + 5], q[iq + 6]
+            a0, a1, a2, b0, b1, b2 = dv[i], dv[i + 1], dv[i + 2], dv[i + 3], dv[i + 4], dv[i + 5]
+            t2 = b0 * b0 + b1 * b1 + b2 * b2
+            th = math.sqrt(t2)
+            if th < 1e-2:  # the series of (1 - cos)/th^2, (th - sin)/th^3, sin(th/2)/th (to ~1e-17 here)
+                ca = 0.5 - t2 / 24.0 + t2 * t2 / 720.0
+                cb = 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0
+                sh = 0.5 - t2 / 48.0 + t2 * t2 / 3840.0
+            else:
+                ca = (1.0 - math.cos(th)) / t2
+                cb = (th - math.sin(th)) / (t2 * th)
+                sh = math.sin(0.5 * th) / th
+            # V v = v + ca (w x v) + cb w x (w x v)
+            c0, c1, c2 = b1 * a2 - b2 * a1, b2 * a0 - b0 * a2, b0 * a1 - b1 * a0
+            e0, e1, e2 = b1 * c2 - b2 * c1, b2 * c0 - b0 * c2, b0 * c1 - b1 * c0
+            l0, l1, l2 = a0 + ca * c0 + cb * e0, a1 + ca * c1 + cb * e1, a2 + ca * c2 + cb * e2
+            out[iq] = (q[iq] + (1.0 - 2.0 * (y * y + z * z)) * l0 + 2.0 * (x * y - w * z) * l1
+                       + 2.0 * (x * z + w * y) * l2)
+            out[iq + 1] = (q[iq + 1] + 2.0 * (x * y + w * z) * l0 + (1.0 - 2.0 * (x * x + z * z)) * l1
+                           + 2.0 * (y * z - w * x) * l2)
+            out[iq + 2] = (q[iq + 2] + 2.0 * (x * z - w * y) * l0 + 2.0 * (y * z + w * x) * l1
+                           + (1.0 - 2.0 * (x * x + y * y)) * l2)
+            dw, dx, dy, dz = math.cos(0.5 * th), sh * b0, sh * b1, sh * b2
+            nw = w * dw - x * dx - y * dy - z * dz
+            nx = w * dx + x * dw + y * dz - z * dy
+            ny = w * dy - x * dz + y * dw + z * dx
+            nz = w * dz + x * dy - y * dx + z * dw
+            nn = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+            if nw * w + nx * x + ny * y + nz * z < 0.0:  # the sign nearer q's, as Pinocchio (a turn over pi)
+                nn = -nn
+            out[iq + 3], out[iq + 4], out[iq + 5], out[iq + 6] = nx / nn, ny / nn, nz / nn, nw / nn
+
+
+@kernel
+def tree_normalize(q, p):
+    """``q`` back on the configuration manifold in place: a continuous joint's ``(c, s)`` and a free
+    flyer's quaternion scaled to unit length (Pinocchio's ``normalize``)."""
+    nb = int(p[0])
+    for i in range(nb):
+        o = HEAD + BODY * i
+        form = int(p[o + FORM])
+        iq = int(p[o + IDX_Q])
+        if form == CONTINUOUS:
+            s = math.sqrt(q[iq] * q[iq] + q[iq + 1] * q[iq + 1])
+            q[iq] /= s
+            q[iq + 1] /= s
+        elif form == FREE_FLYER:
+            s = math.sqrt(q[iq + 3] * q[iq + 3] + q[iq + 4] * q[iq + 4] + q[iq + 5] * q[iq + 5] + q[iq + 6] * q[iq + 6])
+            for r in range(3, 7):
+                q[iq + r] /= s
 
 
 @kernel(inline="always")
@@ -873,7 +998,7 @@ def sphere_at_time(p, off, R, c, ub):
 def tree_constrained_dynamics(q, v, tau, p, rcond, qdd, lam):
     """(qdd, lam) of ``M qdd + h = tau + A^T lam``, ``A qdd + b = 0`` (eq. 4) in one call; status
     code as :func:`conmech.dynamics.constrained.constrained_accel` (dependent rows an error)."""
-    n = q.shape[0]
+    n = v.shape[0]
     k = lam.shape[0]
     M = np.empty((n, n))
     h = np.empty(n)

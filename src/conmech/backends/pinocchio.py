@@ -39,9 +39,10 @@ hold to Pinocchio's results at ~1e-15; :meth:`PinocchioSystem.terms` and
 - :class:`FlatToolOnSphere` (1-D): Example 3's flat tool tangent to a sphere;
   :class:`PlanarContact` (3-D), :class:`ToolAxisAlongNormal` (2-D).
 
-On models of 1-DOF revolute and prismatic joints, every constraint listed above also runs in
-conmech's compiled tree (:func:`pack_tree`; the tests hold the two paths together to round-off).
-What runs per call: models with other joints (continuous, free-flyer), loop closures to the world,
+On models of revolute, prismatic, continuous and free-flyer joints, every constraint listed above
+also runs in conmech's compiled tree (:func:`pack_tree`; the tests hold the two paths together to
+round-off), the configuration of a free flyer moving on SE(3) by the tree's own tangent map and
+exponential. What runs per call: models with other joints (spherical, planar, ...), loop closures to the world,
 an axis alignment or rolling spheres whose first frame is on the world, a second surface (or surface
 pair) on one model, and subclasses.
 
@@ -126,11 +127,13 @@ def example_robots() -> dict[str, str]:
     return dict(sorted(out.items()))
 
 
-def load_example_robot(name: str):
-    """A Pinocchio model (fixed base) of an example-robot-data robot, by name
-    (:func:`example_robots`): e.g. "ur5" (frame ``tool0``), "ur10", "z1", "xarm7", "so100", or
-    "panda" (7-DOF: the two finger joints locked with ``buildReducedModel``; frame
-    ``panda_hand_tcp``).
+def load_example_robot(name: str, *, floating: bool = False):
+    """A Pinocchio model of an example-robot-data robot, by name (:func:`example_robots`): e.g.
+    "ur5" (frame ``tool0``), "ur10", "z1", "xarm7", "so100", or "panda" (7-DOF: the two finger
+    joints locked with ``buildReducedModel``; frame ``panda_hand_tcp``); with ``floating`` on a
+    free-flyer root joint (a legged robot or humanoid: "go1", "anymal", "g1_29dof_rev_1_0", ...;
+    ``nq = nv + 1``, the base's pose first in ``q`` as position and quaternion ``(x, y, z, w)``),
+    else with a fixed base.
 
     Raises
     ------
@@ -143,7 +146,8 @@ def load_example_robot(name: str):
         raise KeyError(f"unknown robot {name!r}; example-robot-data has: {', '.join(sorted(robots))} (or pass a URDF "
                        f"path: system.urdf in a scenario, pinocchio.buildModelFromUrdf in Python)")
     try:
-        model = pin.buildModelFromUrdf(str(example_robot_data_dir() / robots[name]))
+        path = str(example_robot_data_dir() / robots[name])
+        model = pin.buildModelFromUrdf(path, pin.JointModelFreeFlyer()) if floating else pin.buildModelFromUrdf(path)
     except ValueError as exc:
         raise ValueError(f"robot {name!r}: its URDF ({robots[name]}) does not load in Pinocchio: {exc}") from None
     if name == "panda":
@@ -974,18 +978,32 @@ _AXES = {"RX": (0, (1.0, 0.0, 0.0)), "RY": (0, (0.0, 1.0, 0.0)), "RZ": (0, (0.0,
           "PX": (1, (1.0, 0.0, 0.0)), "PY": (1, (0.0, 1.0, 0.0)), "PZ": (1, (0.0, 0.0, 1.0))}
 
 
+def _joint_body(model, joint: int) -> int:
+    """The body of :mod:`conmech._jit.tree` that a joint's frames move with: its last velocity
+    coordinate (-1: the universe)."""
+    return -1 if joint == 0 else model.joints[joint].idx_v + model.joints[joint].nv - 1
+
+
+def _pack_inertia(p: np.ndarray, o: int, Y) -> None:
+    """A body's mass, centre of mass and rotational inertia about it into the block at ``p[o:]``."""
+    p[o + 17] = Y.mass
+    p[o + 18:o + 21] = Y.lever
+    p[o + 21:o + 30] = np.asarray(Y.inertia).ravel()
+
+
 def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray | None:
     """The model and its constraints as the float vector of :mod:`conmech._jit.tree`, or None
-    when something is not supported there (joints other than 1-DOF revolute/prismatic, or
-    constraints other than :class:`PointFixed`, :class:`FlatToolOnSphere`, :class:`PlanarContact`,
-    :class:`FrameWelded`, :class:`PointOnSphere`, :class:`ToolAxisAlongNormal`,
+    when something is not supported there (joints other than revolute, prismatic, continuous
+    (``RevoluteUnbounded``) and free-flyer ones, or constraints other than :class:`PointFixed`,
+    :class:`FlatToolOnSphere`, :class:`PlanarContact`, :class:`FrameWelded`,
+    :class:`PointOnSphere`, :class:`ToolAxisAlongNormal`,
     :class:`FlatToolOnCylinder`, :class:`PointOnSurface` (one surface per model: its kernel is bound
     into the tree's, :meth:`PinocchioSystem.tree_kernel`), :class:`SurfaceOnSurface` and
     :class:`RollingOnSurface` (one surface pair per model, bound likewise),
     :class:`LoopConnect` and :class:`LoopWeld` between two moving bodies, :class:`AxisAlignment` and
     :class:`RollingSpheres` of a moving frame)."""
 
-    nb = model.njoints - 1
+    nb = model.nv  # one body per velocity coordinate
     cons = []
     for c in constraints:
         kind = {PointFixed: tree.POINT_FIXED, FlatToolOnSphere: tree.FLAT_TOOL_ON_SPHERE,
@@ -1013,49 +1031,68 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
     for i in range(1, model.njoints):
         j = model.joints[i]
         name = j.shortname().replace("JointModel", "")
-        if j.nq != 1 or j.nv != 1 or j.idx_q != i - 1 or j.idx_v != i - 1:
+        parent = _joint_body(model, model.parents[i])
+        P, Y = model.jointPlacements[i], model.inertias[i]
+        if name == "FreeFlyer":  # six bodies on one pose: the linear, then the angular unit axes
+            blocks = [(1, ax, tree.FREE_FLYER if ax == 0 else tree.FREE_FLYER_INNER) for ax in range(3)] \
+                + [(0, ax, tree.FREE_FLYER_LAST if ax == 2 else tree.FREE_FLYER_INNER) for ax in range(3)]
+            for b, (kind, ax, form) in enumerate(blocks):
+                axis = np.eye(3)[ax]
+                o = tree.HEAD + tree.BODY * (j.idx_v + b)
+                p[o:o + 5] = (parent if b == 0 else j.idx_v + b - 1, kind, *axis)
+                p[o + 5:o + 14] = (np.asarray(P.rotation) if b == 0 else np.eye(3)).ravel()
+                p[o + 14:o + 17] = P.translation if b == 0 else 0.0
+                p[o + tree.IDX_Q], p[o + tree.FORM] = j.idx_q, form
+            _pack_inertia(p, tree.HEAD + tree.BODY * (j.idx_v + 5), Y)
+            continue
+        form = tree.ONE_DOF
+        if name.startswith("RUB") or name == "RevoluteUnboundedUnaligned":  # continuous: q = (cos, sin)
+            form = tree.CONTINUOUS
+            name = "R" + name[3:] if name.startswith("RUB") else "RevoluteUnaligned"
+        if j.nv != 1 or j.nq != (2 if form == tree.CONTINUOUS else 1):
             return None
         if name in _AXES:
             kind, axis = _AXES[name]
-        elif name in ("RevoluteUnaligned", "PrismaticUnaligned"):
-            kind, axis = (0 if name.startswith("Revolute") else 1), tuple(np.asarray(j.extract().axis, float))
+        elif name in ("RevoluteUnaligned", "PrismaticUnaligned"):  # the axis from the motion subspace
+            kind = 0 if name.startswith("Revolute") else 1  # (an unbounded joint's binding has no .axis)
+            jd = j.createData()
+            j.calc(jd, pin.neutral(model))
+            axis = tuple(np.asarray(jd.S, float).reshape(6)[3 * (1 - kind):3 * (1 - kind) + 3])
         else:
             return None
-        o = tree.HEAD + tree.BODY * (i - 1)
-        P, Y = model.jointPlacements[i], model.inertias[i]
-        p[o:o + 5] = (model.parents[i] - 1, kind, *axis)
+        o = tree.HEAD + tree.BODY * j.idx_v
+        p[o:o + 5] = (parent, kind, *axis)
         p[o + 5:o + 14] = np.asarray(P.rotation).ravel()
         p[o + 14:o + 17] = P.translation
-        p[o + 17] = Y.mass
-        p[o + 18:o + 21] = Y.lever
-        p[o + 21:o + 30] = np.asarray(Y.inertia).ravel()
+        p[o + tree.IDX_Q], p[o + tree.FORM] = j.idx_q, form
+        _pack_inertia(p, o, Y)
     for ci, (kind, c) in enumerate(cons):
         o = tree.HEAD + tree.BODY * nb + tree.CONS * ci
         f = model.frames[model.getFrameId(c.frame)]
-        p[o:o + 2] = (kind, f.parentJoint - 1)
+        p[o:o + 2] = (kind, _joint_body(model, f.parentJoint))
         p[o + 2:o + 11] = np.asarray(f.placement.rotation).ravel()
         p[o + 11:o + 14] = f.placement.translation
         if kind == tree.LOOP_CONNECT:  # both points as frame origins: the anchors folded into the placements
             fb = model.frames[c.fid_b]
             p[o + 11:o + 14] = f.placement * c.anchor
-            p[o + 14] = fb.parentJoint - 1
+            p[o + 14] = _joint_body(model, fb.parentJoint)
             p[o + 15:o + 18] = fb.placement * c._anchor_b
         elif kind == tree.LOOP_WELD:  # the target folded into the first frame; the second frame's placement
             X = f.placement * c._X
             p[o + 2:o + 11] = np.asarray(X.rotation).ravel()
             p[o + 11:o + 14] = X.translation
             fb = model.frames[c.fid_b]
-            p[o + 14] = fb.parentJoint - 1
+            p[o + 14] = _joint_body(model, fb.parentJoint)
             p[o + 15:o + 24] = np.asarray(fb.placement.rotation).ravel()
             p[o + 24:o + 27] = fb.placement.translation
         elif kind == tree.AXIS_ALIGNMENT:  # the second body (-1: world), its axis there, the normals in the frame
             fb = model.frames[c.fid_b]
-            p[o + 14] = fb.parentJoint - 1
+            p[o + 14] = _joint_body(model, fb.parentJoint)
             p[o + 15:o + 18] = fb.placement.rotation @ c.other_axis
             p[o + 18:o + 24] = c._normals.ravel()
         elif kind == tree.ROLLING_SPHERES:  # the radii, spin, the second sphere's frame (-1: the world)
             fb = model.frames[c.fid_b]
-            p[o + 14:o + 18] = (c.radius, c.other_radius, 1.0 if c.spin else 0.0, fb.parentJoint - 1)
+            p[o + 14:o + 18] = (c.radius, c.other_radius, 1.0 if c.spin else 0.0, _joint_body(model, fb.parentJoint))
             p[o + 18:o + 27] = np.asarray(fb.placement.rotation).ravel()
             p[o + 27:o + 30] = fb.placement.translation
         elif kind == tree.POINT_FIXED:
@@ -1125,8 +1162,9 @@ class PinocchioData:
 class PinocchioSystem(DataViews, ConstrainedSystem):
     """A Pinocchio model with frame constraints — any joints Pinocchio has; with continuous joints or
     a free flyer (``nq > nv``) the configuration moves on Pinocchio's Lie groups
-    (:meth:`configuration_rate`, :meth:`retract`, :meth:`normalize`) and the plant runs Pinocchio's
-    terms per call (the compiled tree takes 1-DOF revolute and prismatic joints).
+    (:meth:`configuration_rate`, :meth:`retract`, :meth:`normalize`; the compiled plant uses the
+    tree's :func:`~conmech._jit.tree.tree_rate`, :func:`~conmech._jit.tree.tree_retract` and
+    :func:`~conmech._jit.tree.tree_normalize`, checked against these).
 
     Parameters
     ----------
@@ -1136,12 +1174,15 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
     constraints : sequence of PointFixed, FrameWelded, PointOnSphere, FlatToolOnSphere, ...
         Evaluated in order: the holonomic ones, then the nonholonomic ones
         (:class:`RollingSpheres`).
+    floating : bool
+        For a URDF path or a robot name: put the robot on a free-flyer root joint
+        (:func:`load_example_robot`); a given ``pinocchio.Model`` keeps its own root.
     compiled : bool
         Let :meth:`dynamics_terms`, :meth:`forward_dynamics` and the simulator's plant
         kernels run conmech's compiled tree algorithms (:mod:`conmech._jit.tree`, checked
         against Pinocchio to round-off) when numba is installed and the joints and
-        constraints are supported (1-DOF joints; :class:`PointFixed`,
-        :class:`FlatToolOnSphere`). :meth:`terms` and :meth:`pinocchio_dynamics_terms`
+        constraints are supported (revolute, prismatic, continuous and free-flyer joints;
+        the constraints :func:`pack_tree` lists). :meth:`terms` and :meth:`pinocchio_dynamics_terms`
         always call Pinocchio.
     """
 
@@ -1149,12 +1190,19 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
     #: a force [N] (or a moment [N m]) at the frame (``lambda_from_newtons`` is the identity).
     constraint_rows_in_newtons = True
 
-    def __init__(self, model, constraints: Sequence[_FrameConstraint] = (), *, compiled: bool = True):
+    def __init__(self, model, constraints: Sequence[_FrameConstraint] = (), *, compiled: bool = True,
+                 floating: bool = False):
         _require()
         if isinstance(model, (str, Path)):
             path = Path(model)
-            model = (pin.buildModelFromUrdf(str(path)) if path.suffix.lower() == ".urdf" or path.is_file()
-                     else load_example_robot(str(model)))
+            if path.suffix.lower() == ".urdf" or path.is_file():
+                model = (pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer()) if floating
+                         else pin.buildModelFromUrdf(str(path)))
+            else:
+                model = load_example_robot(str(model), floating=floating)
+        elif floating:
+            raise ValueError("floating=True puts a URDF or a robot name on a free-flyer root; a given pinocchio.Model "
+                             "keeps its own root joint (add JointModelFreeFlyer when you build it)")
         self.model = model
         self.constraints = tuple(constraints)
         for c in self.constraints:
@@ -1321,8 +1369,8 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
             return self.pinocchio_dynamics_terms(q, v)
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
-        if q.shape != (self.n,) or v.shape != (self.n,):
-            raise ShapeError(f"q and v must have shape ({self.n},), got {q.shape} and {v.shape}")
+        if q.shape != (self._nq,) or v.shape != (self.n,):
+            raise ShapeError(f"q and v must have shapes ({self._nq},) and ({self.n},), got {q.shape} and {v.shape}")
         n, k = self.n, self.k
         M, h, A, b = np.empty((n, n)), np.empty(n), np.empty((k, n)), np.empty(k)
         self.tree_kernel(tree_terms, warm=True)(q, v, self._warm_packed(packed), M, h, A, b)
@@ -1354,7 +1402,7 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         """A frame as the 14-float block of :func:`conmech._jit.tree.tree_frame`."""
         check_frame(self.model, frame)
         f = self.model.frames[self.model.getFrameId(frame)]
-        return np.concatenate(([0.0, f.parentJoint - 1], np.asarray(f.placement.rotation).ravel(),
+        return np.concatenate(([0.0, _joint_body(self.model, f.parentJoint)], np.asarray(f.placement.rotation).ravel(),
                                f.placement.translation))
 
     def forward_dynamics(self, q, v, tau) -> ConstrainedDynamics:
@@ -1403,6 +1451,8 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         if packed is None:
             return None
         timed = dict(velocity_bias=tree.tree_velocity_bias, time_slot=tree.TIME) if self.is_rheonomic else {}
+        if self._nq != self.n:  # continuous joints, a free flyer: the tree's tangent map and exponential
+            timed.update(rate=tree.tree_rate, retract=tree.tree_retract, normalize=tree.tree_normalize)
         if not self._tree_bindings(False):
             return PlantModel(tree_plant_terms, tree_residual, packed, **timed)
         return PlantModel(self.tree_kernel(tree_plant_terms), self.tree_kernel(tree_residual), packed,
@@ -1464,7 +1514,7 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         """Gravitational potential (compiled when available, else Pinocchio's)."""
         q = np.asarray(q, float)
         packed = self.tree_parameters()
-        if packed is not None and q.shape == (self.n,):
+        if packed is not None and q.shape == (self._nq,):
             return float(tree_potential(q, packed))
         ws = self._ws()
         ws.key = None  # computePotentialEnergy overwrites the kinematics
