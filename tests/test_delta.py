@@ -437,14 +437,16 @@ def test_compiled_psi_is_the_per_call_newton(delta):
             chart.psi(phi0 + np.array([0.0, 0.0, -5.0]))  # 5 m below: no configuration reaches it
         with pytest.raises(NonFiniteError, match="phi"):
             chart.psi(phi0 + np.array([0.0, 0.0, np.nan]))
+    from conmech._jit.tree import tree_retract
     from conmech.backends.frame_chart import frame_task_newton_tree, frame_task_psi
 
     # a NaN anywhere in the residual sticks (the kernel alone, past the boundary's check)
-    kern = delta.tree_kernel(frame_task_psi.specialize(task_newton_terms=frame_task_newton_tree))
+    kern = delta.tree_kernel(frame_task_psi.specialize(task_newton_terms=frame_task_newton_tree,
+                                                       task_retract=tree_retract))
     cp = fast.model_and_chart_kernel(delta)[1]  # (cond_max, 0, the task rows)
     for bad in range(3):
         phi = phi0.copy()
         phi[bad] = np.nan
         q, info = q0.copy(), np.empty(2)
-        st = kern(q, phi, delta.tree_parameters(), cp, np.zeros(3), 1e-12, 50, info)
+        st = kern(q, phi, delta.n, delta.tree_parameters(), cp, np.zeros(3), 1e-12, 50, info)
         assert st != 0 and np.isnan(info[1])

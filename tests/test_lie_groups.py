@@ -222,3 +222,66 @@ def test_unaligned_axes_from_a_urdf_on_a_free_flyer_run_compiled(tmp_path):
         a, b = system.dynamics_terms(q, v), system.pinocchio_dynamics_terms(q, v)
         for x, y in ((a.M, b.M), (a.h, b.h), (a.A, b.A), (a.b, b.b)):
             assert np.abs(x - y).max() < 1e-12
+
+
+def test_a_quadruped_moves_its_trunk_on_its_held_feet_by_the_grasp_law():
+    """go1 on a free flyer with its four feet held (n 18, k 12): a FrameTaskChart on its trunk (five
+    frame coordinates and a hip joint) is a chart of the constraint manifold (psi's Newton steps
+    move the base by the SE(3) exponential), and GraspController — the base's six coordinates
+    passive, the legs' twelve actuated, the feet's multipliers split into the part that carries the
+    trunk and the internal part — tracks the trunk's reference with eq. 22 while the internal
+    force follows its command. 1 s at 1 ms from 1 cm off: compiled samples (no fallback) and per
+    call give the same run to 1e-9; the error follows the critically damped closed form to 3 % of
+    its start (the zero-order hold); the internal-force error ends below 0.02 N of 20 N."""
+    from conmech.backends.frame_chart import FrameTaskChart
+    from conmech.control.grasp import GraspController
+    from conmech.control.reference import HarmonicReference
+
+    model = PinocchioSystem("go1", floating=True).model
+    q0 = pin.neutral(model)
+    q0[2], q0[7:] = 0.28, np.tile([0.0, 0.8, -1.6], 4)
+    d = model.createData()
+    pin.framesForwardKinematics(model, d, q0)
+    feet = ["FL_foot", "FR_foot", "RL_foot", "RR_foot"]
+    system = PinocchioSystem(model, [PointFixed(f, d.oMf[model.getFrameId(f)].translation.copy()) for f in feet])
+    chart = FrameTaskChart(system, ["trunk.x", "trunk.y", "trunk.z", "FL_hip.z", "FR_hip.z", "FL_hip_joint"], seed=q0)
+    assert (chart.nq, chart.n, chart.m) == (19, 18, 6)
+    phi0 = chart.inverse(q0)
+    assert np.abs(chart.psi(phi0) - q0).max() < 1e-12
+    shifted = phi0 + np.array([0.01, -0.02, 0.03, 0.02, 0.04, 0.05])
+    q1 = chart.psi(shifted)
+    assert np.abs(chart.inverse(q1) - shifted).max() < 1e-11 and np.abs(system.constraint_residual(q1)).max() < 1e-11
+    assert abs(np.linalg.norm(q1[3:7]) - 1.0) < 1e-14 and abs(q1[8] - q0[8]) > 1e-3  # the base turned, a leg moved
+    from conmech.backends.frame_chart import FrameVelocityBasis
+    from conmech.control.velocity_force import HybridVelocityForceController
+
+    basis = FrameVelocityBasis(system, chart.coordinate_names)  # the velocity controllers check nq too
+    assert basis.nq == 19 and np.abs(system.constraint_jacobian(q1) @ basis.jacobian(q1)).max() < 1e-12
+    HybridVelocityForceController(system, basis, 10.0, 1.0, np.zeros(6), lam_d=np.zeros(12))
+    with pytest.raises(ValueError, match="JointModelFreeFlyer"):
+        FrameTaskChart(system, ["trunk.x", "trunk.y", "trunk.z", "FL_hip.z", "FR_hip.z", "q3"])
+    hip = model.joints[model.getJointId("FL_hip_joint")]
+    v = np.random.default_rng(6).standard_normal(18)
+    assert chart.inverse(q1)[5] == q1[hip.idx_q] and chart.inverse_velocity(q1, v)[5] == v[hip.idx_v]
+
+    omega = np.array([0.0, 2.0, 3.0, 3.0, 3.0, 2.0])
+    ref = HarmonicReference(phi0, amplitude=[0.0, 0.02, 0.03, 0.02, 0.02, 0.05], omega=omega)
+    squeeze = np.array([20.0, 0, 0, 20, 0, 0, -20, 0, 0, -20, 0, 0])  # front and rear feet pushed apart
+    actuated = np.r_[np.zeros(6, bool), np.ones(12, bool)]
+    start = chart.psi(ref(0.0).pos + np.array([0.0, 0.0, 0.01, 0.0, 0.0, 0.0]))
+    runs = []
+    for compiled in (True, False):
+        ctrl = GraspController(system, chart, 100.0, 20.0, ref, internal_force=squeeze, KI=5.0, actuated=actuated,
+                               compiled=compiled)
+        assert ctrl.compiled_sample == compiled
+        runs.append(cm.simulate(system, ctrl, start, np.zeros(18), 1.0, control_period=1e-3))
+        assert ctrl.fallbacks == 0
+    a, b = runs
+    assert np.abs(a.q - b.q).max() < 1e-9 and np.abs(a.tau - b.tau).max() < 1e-7
+    assert np.abs(a.constraint_violation).max() < 1e-10
+    e = a.signals["e"]
+    t = a.t[: len(e)]
+    e0, ed0 = e[0], -ref(0.0).vel  # from rest: the error's rate is minus the reference's
+    closed = (e0 + (ed0 + 10.0 * e0) * t[:, None]) * np.exp(-10.0 * t[:, None])  # Kp 100, Kv 20
+    assert np.abs(e - closed).max() < 3e-2 * np.abs(e0).max()
+    assert np.abs(a.signals["lam_int_error"][-200:]).max() < 0.02

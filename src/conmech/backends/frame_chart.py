@@ -42,6 +42,7 @@ from .._jit.tree import (
     frame_terms,
     terms_and_workspace,
     tree_residual,
+    tree_retract,
 )
 from .._jit.tree import workspace as tree_workspace
 from ..compile import kernel
@@ -58,9 +59,10 @@ _AXIS = {"x": 0, "y": 1, "z": 2}
 #: Status of :func:`frame_task_solve`: ``cond([J_s; A])`` above ``cond_max`` (or exactly singular).
 FRAME_TASK_SINGULAR = 7
 #: Floats per task coordinate in the chart's kernel parameters: kind (0 frame, 1 joint, 2 contact
-#: coordinate of a flat tool on a cylinder, 3 a frame's angular velocity component), axis, joint or
-#: quantity index, the frame's 14-float block (:meth:`PinocchioSystem.frame_block`), the cylinder
-#: (:data:`conmech._jit.tree.CYLINDER`).
+#: coordinate of a flat tool on a cylinder, 3 a frame's angular velocity component), axis or
+#: quantity index (a joint's index in ``q``), the frame's 14-float block
+#: (:meth:`PinocchioSystem.frame_block`; a joint's index in ``v`` in its first float), the
+#: cylinder (:data:`conmech._jit.tree.CYLINDER`).
 _ROW = 16 + CYLINDER
 #: Floats before the rows: ``cond_max`` and whether the kernel is a velocity basis's (``phi = phidot``).
 _HEAD = 2
@@ -111,13 +113,14 @@ def frame_task_solve(Js, A, top, bottom, cond_max, J, x, info):
 def frame_task_model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
     """The model terms (``C`` holds ``h = C + N``, ``N`` zero) and the frame-task chart from one
     forward pass of the packed tree ``mp`` (:func:`conmech.control.laws.model_and_chart`):
-    ``cp = (cond_max, velocity, then per task coordinate: kind, axis, joint or quantity, frame block
-    (14), cylinder)``. A frame coordinate's row of ``J_s`` is the world-aligned linear Jacobian's,
-    and its ``Jdot_s qdot`` the world classical acceleration ``R (a_l + w x v_l)`` at zero joint
-    acceleration; an angular velocity component's the world angular rows and acceleration; a contact
-    coordinate's are :func:`conmech._jit.tree.cylinder_tool_rows`'. With ``velocity`` (a
-    :class:`FrameVelocityBasis`), ``phi = phidot = u = J_s v``."""
-    n = q.shape[0]
+    ``cp = (cond_max, velocity, then per task coordinate: kind, axis or quantity (a joint's index in
+    ``q``), frame block (14; a joint's index in ``v``), cylinder)``. A frame coordinate's row of
+    ``J_s`` is the world-aligned linear Jacobian's, and its ``Jdot_s qdot`` the world classical
+    acceleration ``R (a_l + w x v_l)`` at zero joint acceleration; an angular velocity component's
+    the world angular rows and acceleration; a contact coordinate's are
+    :func:`conmech._jit.tree.cylinder_tool_rows`'. With ``velocity`` (a :class:`FrameVelocityBasis`),
+    ``phi = phidot = u = J_s v``."""
+    n = v.shape[0]
     m = phi.shape[0]
     WR, WV, WT, Ja, W6 = terms_and_workspace(q, v, mp, M, C, N, A, b)
     Js = np.zeros((m, n))
@@ -134,8 +137,9 @@ def frame_task_model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
 def _task_rows(q, v, mp, cp, WR, WV, WT, Ja, W6, phi, phidot, Js, top):
     """The task coordinates ``phi = s(q)`` (m,), their rates ``phidot = J_s v``, rows ``J_s``
     (m, n, zero on entry) and ``top = -Jdot_s v`` (m,) from a forward pass of the packed tree in
-    the workspace ``(WR, WV, WT, Ja, W6)``; ``cp`` as in :func:`frame_task_model_and_chart`."""
-    n = q.shape[0]
+    the workspace ``(WR, WV, WT, Ja, W6)``; ``cp`` as in :func:`frame_task_model_and_chart` (a joint
+    coordinate's row holds its index in ``q`` and in ``v``)."""
+    n = v.shape[0]
     m = phi.shape[0]
     R = WT[8:11]
     t = WT[11]
@@ -148,7 +152,7 @@ def _task_rows(q, v, mp, cp, WR, WV, WT, Ja, W6, phi, phidot, Js, top):
         idx = int(cp[o + 1])
         if cp[o] == 1.0:
             phi[i] = q[idx]
-            Js[i, idx] = 1.0
+            Js[i, int(cp[o + 2])] = 1.0
         elif cp[o] == 2.0:
             frame_terms(mp, cp, o + 2, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], R, t, Ja, vf, af, WT)
             cylinder_tool_rows(R, t, Ja, vf, af, cp[o + 16:o + 16 + CYLINDER], idx, 1, Js[i:i + 1], top[i:i + 1],
@@ -190,7 +194,7 @@ def frame_task_newton_tree(q, mp, cp, s, Js, A, H):
     zero velocity (no mass matrix or bias forces), the constraint rows and the task rows on it
     (:func:`_task_rows`), and :func:`conmech._jit.tree.tree_residual`; ``cp`` as in
     :func:`frame_task_model_and_chart`."""
-    n = q.shape[0]
+    n = Js.shape[1]
     k = A.shape[0]
     m = s.shape[0]
     v = np.zeros(n)
@@ -207,19 +211,27 @@ def frame_task_newton_tree(q, mp, cp, s, Js, A, H):
     tree_residual(q, mp, H)
 
 
+@kernel
+def task_retract(q, dv, mp, out):
+    """Placeholder: ``out = q (+) dv`` (nq,) for the step ``dv`` (n,) (``specialize`` / ``bind``
+    ``task_retract=...``: :func:`conmech._jit.tree.tree_retract`, or the system's per call)."""
+    raise NotImplementedError("bind with specialize(task_retract=...)")
+
+
 @kernel(error_model="numpy")
-def frame_task_psi(q, phi, mp, cp, wrap, tol, max_iter, info):
+def frame_task_psi(q, phi, n, mp, cp, wrap, tol, max_iter, info):
     """``psi(phi)`` of a :class:`FrameTaskChart`: Newton on ``[s(q) - phi; H(q)] = 0`` from ``q``
-    (n,), in place, with the steps ``G dq = -[s(q) - phi; H(q)]``, ``G = [J_s; A]``
-    (:func:`frame_task_solve`); the differences of the coordinates with ``wrap[i] != 0`` (angles)
-    wrapped into ``[-pi, pi)``. The terms come from the placeholder ``task_newton_terms``
+    (nq,), in place, with the steps ``G dq = -[s(q) - phi; H(q)]``, ``G = [J_s; A]``
+    (:func:`frame_task_solve`; ``dq`` (n,) applied by the placeholder ``task_retract``: ``q + dq``,
+    or the exponential of a free flyer's configuration); the differences of the coordinates with
+    ``wrap[i] != 0`` (angles) wrapped into ``[-pi, pi)``. The terms come from the placeholder ``task_newton_terms``
     (``mp``, ``cp`` its parameters; ``cp[0]`` is ``cond_max``). ``info`` (2,) receives the last
     ``cond(G)`` and the last residual ``max(|s - phi|, |H|)``. Returns 0 (converged to ``tol`` within
     ``max_iter`` evaluations), :data:`FRAME_TASK_SINGULAR` or
     :data:`conmech.linalg.NO_CONVERGENCE`."""
-    n = q.shape[0]
     m = phi.shape[0]
     k = n - m
+    qn = np.empty(q.shape[0])
     s, Js, A, H = np.empty(m), np.empty((m, n)), np.empty((k, n)), np.empty(k)
     top, bottom, J, x, cond = np.empty(m), np.empty(k), np.empty((n, m)), np.empty(n), np.empty(1)
     info[0] = np.nan
@@ -246,8 +258,9 @@ def frame_task_psi(q, phi, mp, cp, wrap, tol, max_iter, info):
         info[0] = cond[0]
         if st != 0:
             return st
-        for j in range(n):
-            q[j] += x[j]
+        task_retract(q, x, mp, qn)
+        for j in range(q.shape[0]):
+            q[j] = qn[j]
     return NO_CONVERGENCE
 
 
@@ -264,9 +277,6 @@ class _TaskRows:
     def __init__(self, system, coordinates: Sequence[str], owner: str):
         model = system.model
         angular = owner == "FrameVelocityBasis"  # (a velocity basis's rows need not be coordinates' rates)
-        if model.nq != model.nv:
-            raise ValueError(f"{owner} needs nq == nv (revolute/prismatic joints), got nq = {model.nq}, "
-                             f"nv = {model.nv}")
         if system.is_rheonomic:
             raise ValueError(f"{owner} does not handle moving (rheonomic) constraints: its rows would be those of "
                              f"one time; use the moving sphere's contact chart (ArmContactChart(velocity=...))")
@@ -279,7 +289,7 @@ class _TaskRows:
         joints = list(model.names)[1:]
         self.frame_rows: list[tuple[int, int, int]] = []  # (row of s, frame id, axis)
         self.angular_rows: list[tuple[int, int, int]] = []  # (row of s, frame id, axis)
-        self.joint_rows: list[tuple[int, int]] = []  # (row of s, index in q)
+        self.joint_rows: list[tuple[int, int, int]] = []  # (row of s, index in q, index in v)
         self.contact_rows: list[tuple[int, object, int]] = []  # (row of s, constraint, quantity index)
         extra = ", FRAME.wx|wy|wz" if angular else ""
         for i, c in enumerate(coordinates):
@@ -293,12 +303,15 @@ class _TaskRows:
                 if name not in frames:
                     raise ValueError(f"task coordinate {c!r}: no frame {name!r}; frames: {', '.join(frames)}")
                 (self.frame_rows if m else self.angular_rows).append((i, model.getFrameId(name), _AXIS[ax]))
-            elif re.fullmatch(r"q\d+", c) and int(c[1:]) < self.n:
-                self.joint_rows.append((i, int(c[1:])))
-            elif c in joints:
-                self.joint_rows.append((i, model.joints[model.getJointId(c)].idx_q))
+            elif (re.fullmatch(r"q\d+", c) and int(c[1:]) < model.nq) or c in joints:
+                jm = (model.joints[model.getJointId(c)] if c in joints else
+                      next(j for j in model.joints[1:] if j.idx_q <= int(c[1:]) < j.idx_q + j.nq))
+                if jm.nq != 1 or jm.nv != 1:
+                    raise ValueError(f"task coordinate {c!r}: a coordinate of a {jm.shortname()} (nq = {jm.nq}, "
+                                     f"nv = {jm.nv}) is not a task coordinate; use a frame's position")
+                self.joint_rows.append((i, jm.idx_q if c in joints else int(c[1:]), jm.idx_v))
             else:
-                raise ValueError(f"task coordinate {c!r} is neither FRAME.x|y|z{extra} nor q0..q{self.n - 1} nor a "
+                raise ValueError(f"task coordinate {c!r} is neither FRAME.x|y|z{extra} nor q0..q{model.nq - 1} nor a "
                                  f"joint name ({', '.join(joints)}) nor contact.NAME")
 
     @staticmethod
@@ -349,9 +362,9 @@ class _TaskRows:
                 cylinder_tool_rows(np.ascontiguousarray(X.rotation), np.ascontiguousarray(X.translation), J, J @ v, af,
                                    con.cylinder, idx, 1, Js[i:i + 1], acc[i:i + 1], vals)
                 s[i] = vals[idx]
-        for i, j in self.joint_rows:
+        for i, j, jv in self.joint_rows:
             s[i] = q[j]
-            Js[i, j] = 1.0
+            Js[i, jv] = 1.0
         return s, Js, acc
 
     def kernel_rows(self) -> np.ndarray:
@@ -361,8 +374,8 @@ class _TaskRows:
             for i, fid, ax in group:
                 rows[_ROW * i:_ROW * i + 2] = (kind, ax)
                 rows[_ROW * i + 2:_ROW * i + 16] = self.system.frame_block(self.model.frames[fid].name)
-        for i, j in self.joint_rows:
-            rows[_ROW * i:_ROW * i + 2] = (1.0, j)
+        for i, j, jv in self.joint_rows:
+            rows[_ROW * i:_ROW * i + 3] = (1.0, j, jv)
         for i, con, idx in self.contact_rows:
             rows[_ROW * i:_ROW * i + 2] = (2.0, idx)
             rows[_ROW * i + 2:_ROW * i + 16] = self.system.frame_block(con.frame)
@@ -406,15 +419,17 @@ class FrameTaskChart(DataViews, Chart):
     Parameters
     ----------
     system : PinocchioSystem
-        The arm with its holonomic frame constraints (``k`` rows; nq = nv).
+        The robot with its holonomic frame constraints (``k`` rows); a free flyer's pose (nq > nv)
+        moves by the tree's exponential in :meth:`psi`.
     coordinates : sequence of str
         ``m = n - k`` task coordinates: ``"FRAME.x"`` / ``".y"`` / ``".z"`` (a component of the
-        frame origin's world position [m]), ``"q3"`` / a joint name (a joint coordinate [rad or
-        m]), or ``"contact.NAME"`` — a contact coordinate of the system's first constraint that has
-        them (``"contactI.NAME"``: of its constraint ``I``), e.g. ``"contact.theta"``,
-        ``".axial"``, ``".lateral"``, ``".yaw"`` of a
-        :class:`~conmech.backends.pinocchio.FlatToolOnCylinder` [rad, m, m, rad].
-    seed : array_like (n,), optional
+        frame origin's world position [m]), ``"q3"`` / a joint name (a 1-DOF joint's coordinate [rad
+        or m]; ``"qI"`` indexes ``q``, which a free flyer makes longer than ``v``), or
+        ``"contact.NAME"`` — a contact coordinate of the system's first constraint that has them
+        (``"contactI.NAME"``: of its constraint ``I``), e.g. ``"contact.theta"``, ``".axial"``,
+        ``".lateral"``, ``".yaw"`` of a :class:`~conmech.backends.pinocchio.FlatToolOnCylinder`
+        [rad, m, m, rad].
+    seed : array_like (nq,), optional
         Initial guess of the first :meth:`psi` (then the last solution); default the neutral
         configuration.
     cond_max : float
@@ -431,9 +446,9 @@ class FrameTaskChart(DataViews, Chart):
     ------
     ValueError
         If the count of coordinates is not ``n - k``, a frame or joint does not exist (the message
-        lists those that do), a ``contact.NAME`` names no constraint with contact coordinates or a
-        coordinate it does not have (the message lists those it has), or the system has
-        nonholonomic rows.
+        lists those that do), a joint coordinate belongs to a continuous joint or a free flyer, a
+        ``contact.NAME`` names no constraint with contact coordinates or a coordinate it does not
+        have (the message lists those it has), or the system has nonholonomic rows.
     """
 
     def __init__(self, system, coordinates: Sequence[str], *, seed=None, cond_max: float = 1e6, tol: float = 1e-12,
@@ -449,13 +464,19 @@ class FrameTaskChart(DataViews, Chart):
         self.period = tuple(2.0 * np.pi if i in angles else None for i in range(self.m)) if angles else None
         self._wrap = np.array([i in angles for i in range(self.m)])
         self._wrap_flags = self._wrap.astype(float)
+        nq = self.model.nq
         self.seed = pin.neutral(self.model) if seed is None else np.array(seed, dtype=float)
-        if self.seed.shape != (self.n,):
-            raise ShapeError(f"seed must have shape ({self.n},), got {self.seed.shape}")
+        if self.seed.shape != (nq,):
+            raise ShapeError(f"seed must have shape ({nq},), got {self.seed.shape}")
         self.cond_max, self.tol, self.max_iter = float(cond_max), float(tol), int(max_iter)
         self._zero = np.zeros(self.n)
         self._select = np.vstack([np.eye(self.m), np.zeros((system.k, self.m))])
         self._compiled_psi = bool(compiled) and system.tree_parameters() is not None
+
+    @property
+    def nq(self) -> int:
+        """The model's ``nq`` (> ``n`` on a free flyer: a floating base's pose in ``q``)."""
+        return self.model.nq
 
     # -- data ---------------------------------------------------------------------------------
     def create_data(self, model=None) -> FrameTaskChartData:
@@ -509,11 +530,11 @@ class FrameTaskChart(DataViews, Chart):
         q = data.seed.copy()
         kern, mp, cp = self._psi_kernel(data)
         info = np.empty(2)
-        st = kern(q, phi, mp, cp, self._wrap_flags, self.tol, self.max_iter, info)
+        st = kern(q, phi, self.n, mp, cp, self._wrap_flags, self.tol, self.max_iter, info)
         if st != 0 and mp is not None:  # the per-call form from the same seed names a constraint's own failure
             kern, mp, cp = self._psi_kernel(data, per_call=True)
             q = data.seed.copy()
-            st = kern(q, phi, mp, cp, self._wrap_flags, self.tol, self.max_iter, info)
+            st = kern(q, phi, self.n, mp, cp, self._wrap_flags, self.tol, self.max_iter, info)
         if not np.isnan(info[0]):
             data.condition = float(info[0])
         if st == 0:
@@ -534,7 +555,8 @@ class FrameTaskChart(DataViews, Chart):
         if fast is None and self._compiled_psi and not per_call:
             packed = self.system.tree_parameters()
             fast = self.__dict__["_psi_fast"] = (
-                self.system.tree_kernel(frame_task_psi.specialize(task_newton_terms=frame_task_newton_tree)),
+                self.system.tree_kernel(frame_task_psi.specialize(task_newton_terms=frame_task_newton_tree,
+                                                                  task_retract=tree_retract)),
                 np.array(packed, dtype=float), np.concatenate(([self.cond_max, 0.0], self._rows.kernel_rows())))
         if fast is not None:
             return fast
@@ -544,7 +566,10 @@ class FrameTaskChart(DataViews, Chart):
             A[:] = data.system.constraint_jacobian(q)
             H[:] = data.system.constraint_residual(q)
 
-        return frame_task_psi.bind(task_newton_terms=terms), None, np.array([self.cond_max])
+        def retract(q, dv, mp, out):
+            out[:] = q + dv if self.model.nq == self.n else data.system.retract(q, dv)
+
+        return frame_task_psi.bind(task_newton_terms=terms, task_retract=retract), None, np.array([self.cond_max])
 
     def _maps(self, q, v):
         s, Js, acc = self._task(q, v)
@@ -596,7 +621,7 @@ class FrameVelocityBasis(DataViews):
     Parameters
     ----------
     system : PinocchioSystem
-        The arm with its constraints (nq = nv).
+        The robot with its constraints.
     coordinates : sequence of str
         ``m = n - k`` quasi-velocities: ``"FRAME.wx"`` / ``".wy"`` / ``".wz"`` (the frame's angular
         velocity in world axes [rad/s]), ``"FRAME.x"`` / ``".y"`` / ``".z"`` (its origin's world
@@ -625,14 +650,20 @@ class FrameVelocityBasis(DataViews):
     seed = np.zeros(0)  # (the data's Newton seed: a basis has none)
 
     @property
+    def nq(self) -> int:
+        """The model's ``nq`` (> ``n`` on a free flyer): the length of the ``q`` it reads."""
+        return self.model.nq
+
+    @property
     def last_condition(self) -> float:
         """``cond(G)`` at the last evaluation with this basis's data (NaN before the first)."""
         return self._data_in_use().condition
 
     def _check(self, q, name="q"):
         q = np.asarray(q, dtype=float)
-        if q.shape != (self.n,):
-            raise ShapeError(f"{name} must have shape ({self.n},), got {q.shape}")
+        size = self.model.nq if name == "q" else self.n
+        if q.shape != (size,):
+            raise ShapeError(f"{name} must have shape ({size},), got {q.shape}")
         return q
 
     def jacobian(self, q) -> np.ndarray:
