@@ -148,3 +148,27 @@ def test_an_unknown_frame_lists_the_frames_that_exist():
     with pytest.raises(KeyError, match=r"frame 'tool9' is not in the model 'ur5'; did you mean 'tool0'\? its frames: "
                                        r"world, .*wrist_3_link, .*tool0"):
         PinocchioSystem(model, [PointFixed("tool9", [0.3, 0.1, 0.4])])
+
+
+def test_a_task_chart_on_an_unconstrained_arm_is_its_inverse_kinematics():
+    """With no constraint (k = 0) a FrameTaskChart is the arm's inverse kinematics (m = n): psi
+    inverts s(q), and eq. 20 is task-space computed torque — the error from 1 cm off follows eq. 22's
+    critically damped closed form within 1 % of its start (the 1 ms zero-order hold)."""
+    from conmech.control.hybrid import HybridPositionForceController
+    from conmech.control.reference import HarmonicReference
+
+    arm = PinocchioSystem("ur5")
+    q0 = np.array([0.3, -1.2, 1.5, -1.8, -1.5, 0.2])
+    chart = FrameTaskChart(arm, ["tool0.x", "tool0.y", "tool0.z", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"],
+                           seed=q0)
+    assert arm.constraint_residual(q0).shape == (0,)
+    phi0 = chart.inverse(q0)
+    assert np.abs(chart.inverse(chart.psi(phi0 + 0.01)) - phi0 - 0.01).max() < 1e-12
+    ref = HarmonicReference(phi0, amplitude=0.05, omega=2.0)
+    ctrl = HybridPositionForceController(arm, chart, 100.0, 20.0, 0.0, ref, lam_d=np.zeros(0))
+    res = cm.simulate(arm, ctrl, chart.psi(ref(0.0).pos + 0.01), np.zeros(6), 0.6, control_period=1e-3)
+    e = res.signals["e"]
+    t = res.t[: len(e), None]
+    e0, ed0 = e[0], -ref(0.0).vel
+    closed = (e0 + (ed0 + 10.0 * e0) * t) * np.exp(-10.0 * t)
+    assert np.abs(e0).max() > 9e-3 and np.abs(e - closed).max() < 1e-2 * np.abs(e0).max()

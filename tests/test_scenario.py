@@ -310,3 +310,38 @@ def test_position_task_velocity_offset_starts_moving_with_the_reference():
     phi0 = moving.chart.inverse(moving.q0)
     want = moving.chart.jacobian(phi0) @ (moving.reference(0.0).vel + 0.01)
     assert np.abs(moving.v0 - want).max() < 1e-14 and np.abs(moving.v0).max() > 0.01
+
+
+def test_a_floating_robot_in_a_scenario_file():
+    """``system.floating = true`` puts go1 on a free flyer (q of 19 entries); with its four feet held
+    (``point-fixed``), the library's ``frame`` chart on its trunk and the ``grasp`` controller (the
+    base passive by the system's ``actuated``), 0.3 s from 1 cm off: the feet held to round-off and
+    the trunk's error decaying (eq. 22 at 10 rad/s: below a fifth of its start). On a model that is
+    not a robot the key is refused by name."""
+    pin = pytest.importorskip("pinocchio")
+    from conmech.backends.pinocchio import PinocchioSystem
+
+    robot = PinocchioSystem("go1", floating=True)
+    assert robot.actuated.tolist() == [False] * 6 + [True] * 12
+    model = robot.model
+    q0 = pin.neutral(model)
+    q0[2], q0[7:] = 0.28, np.tile([0.0, 0.8, -1.6], 4)
+    d = model.createData()
+    pin.framesForwardKinematics(model, d, q0)
+    feet = "".join(f'[[constraints]]\nkind = "point-fixed"\nframe = "{f}"\n'
+                   f'target = {d.oMf[model.getFrameId(f)].translation.tolist()}\n\n'
+                   for f in ("FL_foot", "FR_foot", "RL_foot", "RR_foot"))
+    text = (f'name = "go1-trunk"\nduration = 0.3\n\n[system]\nrobot = "go1"\nfloating = true\n\n{feet}'
+            f'[task]\nchart = "frame"\ncoordinates = ["trunk.x", "trunk.y", "trunk.z", "FL_hip.z", "FR_hip.z", '
+            f'"FL_hip_joint"]\nseed = {q0.tolist()}\noffset = [0.0, 0.0, 0.01, 0.0, 0.0, 0.0]\n\n'
+            '[reference]\nkind = "harmonic"\noffset = [0.0, 0.0, 0.28, 0.28, 0.28, 0.0]\n'
+            'amplitude = [0.0, 0.02, 0.03, 0.02, 0.02, 0.05]\nomega = [0.0, 2.0, 3.0, 3.0, 3.0, 2.0]\n\n'
+            '[force]\nlambda = [20.0, 0, 0, 20, 0, 0, -20, 0, 0, -20, 0, 0]\n\n'
+            '[controller]\nkind = "grasp"\nkp = 100.0\nkv = 20.0\nki = 5.0\n\n[control]\nperiod = 0.001\n')
+    res = run_example(S.loads(text)).results["main"]
+    e = np.abs(res.signals["e"]).max(axis=1)
+    assert res.q.shape == (301, 19) and np.abs(res.constraint_violation).max() < 1e-10
+    assert e[0] > 9e-3 and e[-1] < 0.2 * e[0]
+    with pytest.raises(S.ScenarioError) as info:
+        build(S.loads(GOOD.replace('model = "ellipse-robot"', 'model = "ellipse-robot"\nfloating = true')))
+    assert info.value.key == "system.floating" and "applies to a robot" in str(info.value)

@@ -1184,6 +1184,13 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         constraints are supported (revolute, prismatic, continuous and free-flyer joints;
         the constraints :func:`pack_tree` lists). :meth:`terms` and :meth:`pinocchio_dynamics_terms`
         always call Pinocchio.
+
+    Attributes
+    ----------
+    actuated : ndarray of bool (n,)
+        The coordinates a motor drives: all but a free flyer's six (a floating base moves only by
+        the constraint forces, e.g. its feet's) — the default of the controllers that split
+        actuated from passive coordinates (:class:`~conmech.control.grasp.GraspController`).
     """
 
     #: Each constraint row is a signed distance, a unit normal or a frame axis, so its multiplier is
@@ -1218,6 +1225,10 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         self.coordinate_names = tuple(nm if model.joints[j].nv == 1 else f"{nm}[{i}]"
                                       for j, nm in enumerate(model.names) if j > 0 for i in range(model.joints[j].nv))
         self._nq = model.nq
+        self.actuated = np.ones(self.n, dtype=bool)
+        for j in model.joints[1:]:
+            if j.shortname() == "JointModelFreeFlyer":
+                self.actuated[j.idx_v:j.idx_v + 6] = False
         self._zero = np.zeros(self.n)
         self._rcond = default_rcond(self.n, self.k)
         self.compiled = bool(compiled)
@@ -1501,8 +1512,8 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         return self.terms(q, v).b
 
     def constraint_residual(self, q):
-        if not self.constraints:
-            return super().constraint_residual(q)
+        if not self.constraints:  # an unconstrained robot: no rows (a task chart is then its inverse kinematics)
+            return np.zeros(0)
         q = np.asarray(q, float)
         ws = self._ws()
         if ws.key is None or ws.key[: q.nbytes] != q.tobytes():

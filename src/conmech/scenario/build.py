@@ -350,9 +350,10 @@ MODELS: dict[str, tuple[Callable, Callable]] = {
 def _robot_model(sc: Scenario):
     from ..backends.pinocchio import load_example_robot
 
+    floating = bool(sc.get("system.floating", False))
     if "system.robot" in sc:
         try:
-            return load_example_robot(sc["system.robot"])
+            return load_example_robot(sc["system.robot"], floating=floating)
         except KeyError as exc:
             raise sc.fail("system.robot", f"= {sc['system.robot']!r}: {exc.args[0]}") from None
     import pinocchio as pin
@@ -360,7 +361,8 @@ def _robot_model(sc: Scenario):
     path = (sc.base_dir / sc["system.urdf"]).resolve()
     if not path.is_file():
         raise sc.fail("system.urdf", f"= {sc['system.urdf']!r}: no file {str(path)!r}")
-    return pin.buildModelFromUrdf(str(path))
+    return (pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer()) if floating
+            else pin.buildModelFromUrdf(str(path)))
 
 
 def _robot_constraints(sc: Scenario, model):
@@ -520,6 +522,8 @@ def _system(sc: Scenario, params: dict):
     if "system.robot" in sc or "system.urdf" in sc:
         system = _robot(sc, params)
         return system, _robot_charts(sc, system, params), None
+    if "system.floating" in sc:
+        raise sc.fail("system.floating", "applies to a robot (system.robot or system.urdf); a model has its own joints")
     spec = sc["system.model"]
     if spec in MODELS:
         make, charts = MODELS[spec]

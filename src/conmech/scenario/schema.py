@@ -100,6 +100,9 @@ SCHEMA: tuple[Key, ...] = (
        "scenario file)."),
     _k("system.robot", "str", "An example-robot-data robot loaded into Pinocchio (`ur5`, `panda`, ...)."),
     _k("system.urdf", "str", "A URDF file loaded into Pinocchio (relative to the scenario file)."),
+    _k("system.floating", "bool", "`system.robot` or `system.urdf` on a free-flyer root joint (a legged robot, a "
+       "humanoid: q starts with the base's position and quaternion (x, y, z, w), v with its local twist); "
+       "default false (a fixed base)."),
     _k("system.parameters", "table", "Keyword arguments of the model function: `ellipse-robot` (m1, m2, x0, y0, "
        "g, omega: the ellipse turning at omega rad/s, a rheonomic constraint), `spherical-pendulum` (m, r, g), "
        "`rigid-body` (mass, inertia, gravity), `closed-chain` (gravity), `delta-robot` (the fields of "
