@@ -3,6 +3,7 @@
 import threading
 import warnings
 from fractions import Fraction
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -348,6 +349,23 @@ def test_jacobi_svd_matches_lapack(backend, rng):
         U, s, V = np.empty((6, 6)), np.empty(6), np.empty((6, 6))
         svd_jacobi(graded, U, s, V)
         assert abs(s[-1] / np.linalg.svd(graded, compute_uv=False)[-1] - 1) < 1e-9  # small ones keep accuracy
+
+
+@pytest.mark.parametrize("backend", ["numba", "python"])
+def test_jacobi_svd_converges_where_a_bound_of_eps_stalled(backend):
+    """G = [J_s; A] (18 x 18) of go1's trunk chart at a state of a closed loop, on which the compiled
+    Jacobi SVD (FMA contraction) never met the orthogonality bound eps (the computed dot product
+    hovers at it) and reported no convergence after 60 sweeps, so the chart's monitor called a
+    regular G (cond 173) singular; with the bound n eps it converges, to LAPACK's values."""
+    from conmech.linalg import svd_jacobi
+
+    G = np.load(Path(__file__).parent / "data" / "jacobi_stall_go1.npy")
+    U, s, V = np.empty((18, 18)), np.empty(18), np.empty((18, 18))
+    with cm.backend(backend):
+        assert 0 <= svd_jacobi(G, U, s, V) < 20
+    ref = np.linalg.svd(G, compute_uv=False)
+    assert np.abs(s - ref).max() <= 1e-14 * ref[0] and abs(s[0] / s[-1] / (ref[0] / ref[-1]) - 1) < 1e-12
+    assert np.abs(V.T @ V - np.eye(18)).max() < 1e-14 and np.abs((U * s) @ V.T - G).max() < 1e-14 * ref[0]
 
 
 def test_minimal_norm_torque_kernel_equals_the_pseudo_inverse_in_both_backends(rng):

@@ -665,7 +665,9 @@ def svd_jacobi(A, U, s, V):
     for i in range(c):
         for j in range(c):
             V[i, j] = 1.0 if i == j else 0.0
-    eps = 2.220446049250313e-16
+    # columns p, q count as orthogonal when |u_p . u_q| <= n eps |u_p| |u_q|: the rounding of the
+    # n-term dot product itself (a bound of eps alone can stall, the computed gamma hovering at it)
+    tol = n * 2.220446049250313e-16
     sweeps = -1
     for sweep in range(60):
         rotated = False
@@ -678,7 +680,7 @@ def svd_jacobi(A, U, s, V):
                     alpha += U[i, p] * U[i, p]
                     beta += U[i, q] * U[i, q]
                     gamma += U[i, p] * U[i, q]
-                if gamma == 0.0 or abs(gamma) <= eps * math.sqrt(alpha * beta):
+                if gamma == 0.0 or abs(gamma) <= tol * math.sqrt(alpha * beta):
                     continue
                 rotated = True
                 zeta = (beta - alpha) / (2.0 * gamma)

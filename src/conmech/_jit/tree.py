@@ -180,6 +180,14 @@ def forward(q, v, p, oR, ot, lR, lt, vl, va, al, aa):
         aa[i, 2] += va[i, 0] * ma1 - va[i, 1] * ma0
 
 
+@kernel(inline="always")
+def _quat_rotate(x, y, z, w, a0, a1, a2):
+    """``R(quat) a`` (3 floats) for the unit quaternion ``(x, y, z, w)`` (Pinocchio's order)."""
+    return ((1.0 - 2.0 * (y * y + z * z)) * a0 + 2.0 * (x * y - w * z) * a1 + 2.0 * (x * z + w * y) * a2,
+            2.0 * (x * y + w * z) * a0 + (1.0 - 2.0 * (x * x + z * z)) * a1 + 2.0 * (y * z - w * x) * a2,
+            2.0 * (x * z - w * y) * a0 + 2.0 * (y * z + w * x) * a1 + (1.0 - 2.0 * (x * x + y * y)) * a2)
+
+
 @kernel
 def tree_rate(q, v, p, out):
     """``qdot = T(q) v`` (nq,), Pinocchio's tangent map: ``v`` for a 1-DOF joint, ``(-s, c) v`` for a
@@ -198,9 +206,7 @@ def tree_rate(q, v, p, out):
         elif form == FREE_FLYER:
             x, y, z, w = q[iq + 3], q[iq + 4], q[iq + 5], q[iq + 6]
             a0, a1, a2, b0, b1, b2 = v[i], v[i + 1], v[i + 2], v[i + 3], v[i + 4], v[i + 5]
-            out[iq] = (1.0 - 2.0 * (y * y + z * z)) * a0 + 2.0 * (x * y - w * z) * a1 + 2.0 * (x * z + w * y) * a2
-            out[iq + 1] = 2.0 * (x * y + w * z) * a0 + (1.0 - 2.0 * (x * x + z * z)) * a1 + 2.0 * (y * z - w * x) * a2
-            out[iq + 2] = 2.0 * (x * z - w * y) * a0 + 2.0 * (y * z + w * x) * a1 + (1.0 - 2.0 * (x * x + y * y)) * a2
+            out[iq], out[iq + 1], out[iq + 2] = _quat_rotate(x, y, z, w, a0, a1, a2)
             out[iq + 3] = 0.5 * (w * b0 + y * b2 - z * b1)
             out[iq + 4] = 0.5 * (w * b1 + z * b0 - x * b2)
             out[iq + 5] = 0.5 * (w * b2 + x * b1 - y * b0)
@@ -241,12 +247,8 @@ def tree_retract(q, dv, p, out):
             c0, c1, c2 = b1 * a2 - b2 * a1, b2 * a0 - b0 * a2, b0 * a1 - b1 * a0
             e0, e1, e2 = b1 * c2 - b2 * c1, b2 * c0 - b0 * c2, b0 * c1 - b1 * c0
             l0, l1, l2 = a0 + ca * c0 + cb * e0, a1 + ca * c1 + cb * e1, a2 + ca * c2 + cb * e2
-            out[iq] = (q[iq] + (1.0 - 2.0 * (y * y + z * z)) * l0 + 2.0 * (x * y - w * z) * l1
-                       + 2.0 * (x * z + w * y) * l2)
-            out[iq + 1] = (q[iq + 1] + 2.0 * (x * y + w * z) * l0 + (1.0 - 2.0 * (x * x + z * z)) * l1
-                           + 2.0 * (y * z - w * x) * l2)
-            out[iq + 2] = (q[iq + 2] + 2.0 * (x * z - w * y) * l0 + 2.0 * (y * z + w * x) * l1
-                           + (1.0 - 2.0 * (x * x + y * y)) * l2)
+            r0, r1, r2 = _quat_rotate(x, y, z, w, l0, l1, l2)
+            out[iq], out[iq + 1], out[iq + 2] = q[iq] + r0, q[iq + 1] + r1, q[iq + 2] + r2
             dw, dx, dy, dz = math.cos(0.5 * th), sh * b0, sh * b1, sh * b2
             nw = w * dw - x * dx - y * dy - z * dz
             nx = w * dx + x * dw + y * dz - z * dy
