@@ -123,11 +123,12 @@ def test_the_compiled_tree_on_a_free_flyer_and_a_continuous_joint_equals_pinocch
         handle = d.oMf[model.getFrameId("handle")]
         for cons in ([FrameWelded("handle", handle)], [PointFixed("tip", np.zeros(3))], [LoopConnect("tip", "handle")]):
             system = PinocchioSystem(model, cons)
+            assert system.tree_parameters() is not None  # (else dynamics_terms would be Pinocchio's too)
             tc, tp = system.dynamics_terms(q, v), system.pinocchio_dynamics_terms(q, v)
             assert np.abs(tc.A - tp.A).max() < 1e-12 and np.abs(tc.b - tp.b).max() < 1e-12, cons
 
 
-def test_a_free_flying_body_welded_to_the_world_simulates_compiled_as_on_pinocchio():
+def test_a_free_flying_body_held_at_its_tip_simulates_compiled_as_on_pinocchio():
     """The floating arm with its tip held at a point (3 rows): 0.3 s of RK4 with projection under a
     constant torque on the two joints, on the compiled tree (its own tangent map and exponential)
     and on Pinocchio's terms per call — the same q and v to 1e-9, the tip held to 1e-10."""

@@ -414,7 +414,8 @@ class FrameTaskChartData:
 
 
 class FrameTaskChart(DataViews, Chart):
-    """Task coordinates of an arm as a chart of its constraint manifold.
+    """Task coordinates of a robot (an arm, or a floating base on held feet) as a chart of its
+    constraint manifold.
 
     Parameters
     ----------
@@ -604,7 +605,7 @@ class FrameTaskChart(DataViews, Chart):
 
 
 class FrameVelocityBasis(DataViews):
-    """A velocity basis of any arm's constraints — holonomic and nonholonomic rows (a rolling
+    """A velocity basis of any robot's constraints — holonomic and nonholonomic rows (a rolling
     contact) alike — from quasi-velocities chosen as frame or joint rates: the basis of eq. 21
     without a hand-written one.
 

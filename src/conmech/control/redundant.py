@@ -243,7 +243,8 @@ def inverse_dynamics(system: ConstrainedSystem, q, v, a, *, actuated=None, metho
         The state and the wanted acceleration; ``a`` must satisfy the constraints,
         ``A a + b = 0`` (e.g. from a chart: ``a = J phidd + Jdot phidot``).
     actuated : array_like of bool (n,) or sequence of int, optional
-        The actuated coordinates: a boolean mask or their indices (default: all).
+        The actuated coordinates: a boolean mask or their indices (default: all; pass
+        ``system.actuated`` for a floating base, whose six coordinates no motor drives).
     method, singular_tol, on_singular
         As in :func:`minimal_norm_torque`.
     tol : float

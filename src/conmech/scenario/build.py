@@ -522,7 +522,7 @@ def _system(sc: Scenario, params: dict):
     if "system.robot" in sc or "system.urdf" in sc:
         system = _robot(sc, params)
         return system, _robot_charts(sc, system, params), None
-    if "system.floating" in sc:
+    if sc.get("system.floating", False):
         raise sc.fail("system.floating", "applies to a robot (system.robot or system.urdf); a model has its own joints")
     spec = sc["system.model"]
     if spec in MODELS:

@@ -183,7 +183,8 @@ SCHEMA: tuple[Key, ...] = (
        "+-spread per component (or one for all), drawn from `seed`; added to `task.offset` or `task.start`.", "",
        ">=0"),
     _k("task.branches", "vector", "`endpoint` chart: the elbow branch (+1 or -1) of each chain."),
-    _k("task.seed", "vector", "`contact` chart on an arm: joint configuration near the wanted IK branch.",
+    _k("task.seed", "vector", "`contact` or `frame` chart on a robot: the configuration near the wanted IK branch "
+       "(nq entries: a floating base's position and quaternion first).",
        "rad"),
     _k("task.gap_tolerance", "float", "`contact` chart: accept configurations this far off the surface "
        "(soft-contact plants).", "m", ">=0"),
