@@ -51,7 +51,7 @@ import numpy as np
 
 from ..compile import kernel
 from ..dynamics.constrained import constrained_accel
-from ..geometry.se3 import to_object
+from ..geometry.se3 import quat_exp_into, quat_mul_into, quat_rot_into, to_object
 from ..linalg import workspace as constraint_workspace
 
 BODY, CONS, HEAD = 32, 64, 8
@@ -115,10 +115,11 @@ def forward(q, v, p, oR, ot, lR, lt, vl, va, al, aa):
         d0, d1, d2 = 0.0, 0.0, 0.0
         if form == FREE_FLYER:  # q[iq:iq + 7] = (position, quaternion (x, y, z, w)), Pinocchio's order
             d0, d1, d2 = q[iq], q[iq + 1], q[iq + 2]
-            x, y, z, w = q[iq + 3], q[iq + 4], q[iq + 5], q[iq + 6]
-            r00, r01, r02 = 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)
-            r10, r11, r12 = 2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)
-            r20, r21, r22 = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
+            Rj = np.empty((3, 3))
+            quat_rot_into(_free_flyer_quat(q, iq), Rj)
+            r00, r01, r02 = Rj[0, 0], Rj[0, 1], Rj[0, 2]
+            r10, r11, r12 = Rj[1, 0], Rj[1, 1], Rj[1, 2]
+            r20, r21, r22 = Rj[2, 0], Rj[2, 1], Rj[2, 2]
         elif kind == 0 and form <= CONTINUOUS:  # Rodrigues about u (a continuous joint: q = (cos, sin))
             if form == CONTINUOUS:
                 c, s = q[iq], q[iq + 1]
@@ -181,11 +182,18 @@ def forward(q, v, p, oR, ot, lR, lt, vl, va, al, aa):
 
 
 @kernel(inline="always")
-def _quat_rotate(x, y, z, w, a0, a1, a2):
-    """``R(quat) a`` (3 floats) for the unit quaternion ``(x, y, z, w)`` (Pinocchio's order)."""
-    return ((1.0 - 2.0 * (y * y + z * z)) * a0 + 2.0 * (x * y - w * z) * a1 + 2.0 * (x * z + w * y) * a2,
-            2.0 * (x * y + w * z) * a0 + (1.0 - 2.0 * (x * x + z * z)) * a1 + 2.0 * (y * z - w * x) * a2,
-            2.0 * (x * z - w * y) * a0 + 2.0 * (y * z + w * x) * a1 + (1.0 - 2.0 * (x * x + y * y)) * a2)
+def _free_flyer_quat(q, iq):
+    """A free flyer's quaternion, stored ``(x, y, z, w)`` at ``q[iq + 3:iq + 7]`` (Pinocchio's order),
+    as ``(w, x, y, z)`` (4,), the order of :mod:`conmech.geometry.se3`'s quaternion kernels."""
+    qt = np.empty(4)
+    qt[0], qt[1], qt[2], qt[3] = q[iq + 6], q[iq + 3], q[iq + 4], q[iq + 5]
+    return qt
+
+
+@kernel(inline="always")
+def _set_free_flyer_quat(qt, out, iq):
+    """``qt`` (w, x, y, z) into ``out[iq + 3:iq + 7]`` in Pinocchio's order ``(x, y, z, w)``."""
+    out[iq + 3], out[iq + 4], out[iq + 5], out[iq + 6] = qt[1], qt[2], qt[3], qt[0]
 
 
 @kernel
@@ -204,13 +212,15 @@ def tree_rate(q, v, p, out):
             out[iq] = -q[iq + 1] * v[i]
             out[iq + 1] = q[iq] * v[i]
         elif form == FREE_FLYER:
-            x, y, z, w = q[iq + 3], q[iq + 4], q[iq + 5], q[iq + 6]
-            a0, a1, a2, b0, b1, b2 = v[i], v[i + 1], v[i + 2], v[i + 3], v[i + 4], v[i + 5]
-            out[iq], out[iq + 1], out[iq + 2] = _quat_rotate(x, y, z, w, a0, a1, a2)
-            out[iq + 3] = 0.5 * (w * b0 + y * b2 - z * b1)
-            out[iq + 4] = 0.5 * (w * b1 + z * b0 - x * b2)
-            out[iq + 5] = 0.5 * (w * b2 + x * b1 - y * b0)
-            out[iq + 6] = -0.5 * (x * b0 + y * b1 + z * b2)
+            qt = _free_flyer_quat(q, iq)
+            R = np.empty((3, 3))
+            quat_rot_into(qt, R)
+            for r in range(3):
+                out[iq + r] = R[r, 0] * v[i] + R[r, 1] * v[i + 1] + R[r, 2] * v[i + 2]
+            wq, rate = np.empty(4), np.empty(4)
+            wq[0], wq[1], wq[2], wq[3] = 0.0, 0.5 * v[i + 3], 0.5 * v[i + 4], 0.5 * v[i + 5]
+            quat_mul_into(qt, wq, rate)
+            _set_free_flyer_quat(rate, out, iq)
 
 
 @kernel
@@ -231,33 +241,30 @@ def tree_retract(q, dv, p, out):
             out[iq] = q[iq] * c - q[iq + 1] * s
             out[iq + 1] = q[iq + 1] * c + q[iq] * s
         elif form == FREE_FLYER:
-            x, y, z, w = q[iq + 3], q[iq + 4], q[iq + 5], q[iq + 6]
             a0, a1, a2, b0, b1, b2 = dv[i], dv[i + 1], dv[i + 2], dv[i + 3], dv[i + 4], dv[i + 5]
             t2 = b0 * b0 + b1 * b1 + b2 * b2
             th = math.sqrt(t2)
-            if th < 1e-2:  # the series of (1 - cos)/th^2, (th - sin)/th^3, sin(th/2)/th (to ~1e-17 here)
+            if th < 1e-2:  # the series of (1 - cos)/th^2 and (th - sin)/th^3 (to ~1e-17 here)
                 ca = 0.5 - t2 / 24.0 + t2 * t2 / 720.0
                 cb = 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0
-                sh = 0.5 - t2 / 48.0 + t2 * t2 / 3840.0
             else:
                 ca = (1.0 - math.cos(th)) / t2
                 cb = (th - math.sin(th)) / (t2 * th)
-                sh = math.sin(0.5 * th) / th
             # V v = v + ca (w x v) + cb w x (w x v)
             c0, c1, c2 = b1 * a2 - b2 * a1, b2 * a0 - b0 * a2, b0 * a1 - b1 * a0
             e0, e1, e2 = b1 * c2 - b2 * c1, b2 * c0 - b0 * c2, b0 * c1 - b1 * c0
             l0, l1, l2 = a0 + ca * c0 + cb * e0, a1 + ca * c1 + cb * e1, a2 + ca * c2 + cb * e2
-            r0, r1, r2 = _quat_rotate(x, y, z, w, l0, l1, l2)
-            out[iq], out[iq + 1], out[iq + 2] = q[iq] + r0, q[iq + 1] + r1, q[iq + 2] + r2
-            dw, dx, dy, dz = math.cos(0.5 * th), sh * b0, sh * b1, sh * b2
-            nw = w * dw - x * dx - y * dy - z * dz
-            nx = w * dx + x * dw + y * dz - z * dy
-            ny = w * dy - x * dz + y * dw + z * dx
-            nz = w * dz + x * dy - y * dx + z * dw
-            nn = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
-            if nw * w + nx * x + ny * y + nz * z < 0.0:  # the sign nearer q's, as Pinocchio (a turn over pi)
-                nn = -nn
-            out[iq + 3], out[iq + 4], out[iq + 5], out[iq + 6] = nx / nn, ny / nn, nz / nn, nw / nn
+            qt = _free_flyer_quat(q, iq)
+            R = np.empty((3, 3))
+            quat_rot_into(qt, R)
+            for r in range(3):
+                out[iq + r] = q[iq + r] + R[r, 0] * l0 + R[r, 1] * l1 + R[r, 2] * l2
+            turned = np.empty(4)
+            quat_exp_into(qt, dv[i + 3:i + 6], 1.0, turned)  # quat * exp(omega / 2), renormalized
+            if turned[0] * qt[0] + turned[1] * qt[1] + turned[2] * qt[2] + turned[3] * qt[3] < 0.0:
+                for r in range(4):  # the sign nearer q's, as Pinocchio (a turn over pi)
+                    turned[r] = -turned[r]
+            _set_free_flyer_quat(turned, out, iq)
 
 
 @kernel

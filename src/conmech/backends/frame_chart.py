@@ -568,7 +568,7 @@ class FrameTaskChart(DataViews, Chart):
             H[:] = data.system.constraint_residual(q)
 
         def retract(q, dv, mp, out):
-            out[:] = q + dv if self.model.nq == self.n else data.system.retract(q, dv)
+            out[:] = data.system.retract(q, dv)
 
         return frame_task_psi.bind(task_newton_terms=terms, task_retract=retract), None, np.array([self.cond_max])
 
