@@ -172,3 +172,57 @@ def test_a_task_chart_on_an_unconstrained_arm_is_its_inverse_kinematics():
     e0, ed0 = e[0], -ref(0.0).vel
     closed = (e0 + (ed0 + 10.0 * e0) * t) * np.exp(-10.0 * t)
     assert np.abs(e0).max() > 9e-3 and np.abs(e - closed).max() < 1e-2 * np.abs(e0).max()
+
+
+def test_yaw_pitch_roll_task_coordinates_are_the_frames_orientation():
+    """``FRAME.yaw|pitch|roll`` (R = R_z R_y R_x): on the unconstrained UR5 the full pose of tool0 is a
+    chart (its inverse kinematics); the angles equal Pinocchio's ``matrixToRpy``, psi inverts them
+    (yaw wrapping past pi), J and Jdot phidot match finite differences of psi, and the compiled
+    controller sample (the chart's kernel rows) gives the per-call path's trajectory."""
+    from conmech.control.hybrid import HybridPositionForceController
+    from conmech.control.reference import HarmonicReference
+
+    arm = PinocchioSystem("ur5")
+    names = ["tool0.x", "tool0.y", "tool0.z", "tool0.yaw", "tool0.pitch", "tool0.roll"]
+    q0 = np.array([0.3, -1.2, 1.5, -1.8, -1.5, 0.2])
+    chart = FrameTaskChart(arm, names, seed=q0)
+    assert chart.period == (None, None, None, 2 * np.pi, None, 2 * np.pi)
+    rng = np.random.default_rng(3)
+    data = pin.Data(arm.model)
+    fid = arm.model.getFrameId("tool0")
+    for q in [q0] + [rng.uniform(-2.5, 2.5, 6) for _ in range(4)]:
+        pin.framesForwardKinematics(arm.model, data, q)
+        rpy = pin.rpy.matrixToRpy(data.oMf[fid].rotation)
+        s = chart.inverse(q)
+        assert np.abs(s[3:] - rpy[::-1]).max() < 1e-13 and np.abs(s[:3] - data.oMf[fid].translation).max() < 1e-15
+    phi0 = chart.inverse(q0)
+    for dphi in (np.array([0.01, -0.02, 0.01, 0.2, -0.1, 0.3]), np.array([0.0, 0.0, 0.0, 0.0, 0.0, 2.0])):
+        back = chart.inverse(chart.psi(phi0 + dphi))
+        wrapped = (back - phi0 - dphi + np.pi) % (2 * np.pi) - np.pi  # roll past pi comes back as roll - 2 pi
+        assert np.abs(wrapped).max() < 1e-12
+    phi = phi0 + np.array([0.02, 0.01, -0.01, 0.3, 0.2, -0.1])
+    J = chart.jacobian(phi)
+    h = 1e-5
+    Jfd = np.column_stack([(chart.psi(phi + h * e) - chart.psi(phi - h * e)) / (2 * h) for e in np.eye(6)])
+    assert np.abs(J - Jfd).max() < 1e-6 * np.abs(J).max()
+    pd = np.array([0.1, -0.05, 0.08, 0.6, -0.4, 0.9])
+    jd = chart.jdot_phidot(phi, pd)
+    jd_fd = (chart.jacobian(phi + h * pd) - chart.jacobian(phi - h * pd)) @ pd / (2 * h)
+    assert np.abs(jd).max() > 0.1 and np.abs(jd - jd_fd).max() < 1e-6 * np.abs(jd).max()
+    # on the table (3 rows): the tool's yaw about the normal as the third coordinate, compiled
+    table = PinocchioSystem(load_example_robot("ur5"), [PlanarContact("tool0", [0.0, 0.0, 1.0], 0.25)])
+    on_table = FrameTaskChart(table, ["tool0.x", "tool0.y", "tool0.yaw"], seed=SEED)
+    yaw0 = on_table.inverse(on_table.psi(np.array([0.55, 0.11, 0.0])))[2]
+    ref = HarmonicReference([0.55, 0.11, yaw0], [0.05, 0.025, 0.4], [np.pi / 3, 2 * np.pi / 3, 2.0])
+    ctrls = [HybridPositionForceController(table, on_table, 100.0, 20.0, 5.0, ref, lam_d=[10.0, 0, 0], compiled=c)
+             for c in (True, False)]
+    assert [c.compiled_sample for c in ctrls] == [True, False]
+    q_start = on_table.psi(ref(0.0).pos + np.array([0.005, -0.005, 0.05]))
+    runs = [cm.simulate(table, c, q_start, np.zeros(6), 0.3, control_period=1e-3) for c in ctrls]
+    assert np.abs(runs[0].q - runs[1].q).max() < 1e-11 and ctrls[0].fallbacks == 0
+    e = runs[0].signals["e"]
+    t = runs[0].t[: len(e), None]
+    closed = (e[0] + (-ref(0.0).vel + 10.0 * e[0]) * t) * np.exp(-10.0 * t)  # eq. 22, critically damped
+    assert np.abs(e[0]).max() > 0.04 and np.abs(e - closed).max() < 1e-2 * np.abs(e[0]).max()
+    with pytest.raises(ValueError, match="no frame 'tool9'"):
+        FrameTaskChart(arm, names[:5] + ["tool9.roll"])

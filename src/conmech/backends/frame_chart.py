@@ -52,14 +52,15 @@ from ..errors import ChartDomainError, NonFiniteError, ShapeError
 from ..linalg import NO_CONVERGENCE, lu_solve, svd_jacobi
 from .pinocchio import pin
 
-__all__ = ["FrameTaskChart", "FrameTaskChartData", "FrameVelocityBasis", "frame_task_solve",
+__all__ = ["FrameTaskChart", "FrameTaskChartData", "FrameVelocityBasis", "frame_task_solve", "euler_zyx_row",
            "frame_task_model_and_chart", "frame_task_psi", "frame_task_newton_tree", "FRAME_TASK_SINGULAR"]
 
 _AXIS = {"x": 0, "y": 1, "z": 2}
 #: Status of :func:`frame_task_solve`: ``cond([J_s; A])`` above ``cond_max`` (or exactly singular).
 FRAME_TASK_SINGULAR = 7
 #: Floats per task coordinate in the chart's kernel parameters: kind (0 frame, 1 joint, 2 contact
-#: coordinate of a flat tool on a cylinder, 3 a frame's angular velocity component), axis or
+#: coordinate of a flat tool on a cylinder, 3 a frame's angular velocity component, 4 a frame's
+#: yaw, pitch or roll angle: :func:`euler_zyx_row`), axis or
 #: quantity index (a joint's index in ``q``), the frame's 14-float block
 #: (:meth:`PinocchioSystem.frame_block`; a joint's index in ``v`` in its first float), the
 #: cylinder (:data:`conmech._jit.tree.CYLINDER`).
@@ -67,6 +68,63 @@ _ROW = 16 + CYLINDER
 #: Floats before the rows: ``cond_max`` and whether the kernel is a velocity basis's (``phi = phidot``).
 _HEAD = 2
 _CONTACT = re.compile(r"contact(\d*)\.(\w+)")
+#: The angles of :func:`euler_zyx_row`, by their index.
+_EULER = {"yaw": 0, "pitch": 1, "roll": 2}
+
+
+@kernel(inline="always")
+def euler_zyx_row(R, Ja, vf, af, idx, row):
+    """One Z-Y-X Euler angle of a frame and its derivatives: with the frame's world rotation
+    ``R = R_z(yaw) R_y(pitch) R_x(roll)`` (3, 3), its LOCAL Jacobian ``Ja`` (6, n), velocity ``vf``
+    and spatial acceleration at zero joint acceleration ``af`` (6,: linear, angular), fills ``row``
+    (n,) with the angle's gradient ``d angle / d v`` and returns ``(angle, Jdot_s v)`` for
+    ``idx`` 0 (yaw, in ``(-pi, pi]``), 1 (pitch, in ``[-pi/2, pi/2]``) or 2 (roll, in ``(-pi, pi]``).
+
+    With the world angular velocity ``w = R w_l = E(yaw, pitch) (yawdot, pitchdot, rolldot)`` and
+    ``u = c_y w_x + s_y w_y`` (``c_y = cos yaw``, ``c_p = cos pitch``, ...)::
+
+        rolldot = u / c_p,    pitchdot = -s_y w_x + c_y w_y,    yawdot = w_z + s_p rolldot
+
+    and, differentiated (``alpha = R a_l`` the world angular acceleration)::
+
+        rollddot  = (c_y alpha_x + s_y alpha_y + yawdot pitchdot + s_p pitchdot rolldot) / c_p
+        pitchddot = -s_y alpha_x + c_y alpha_y - yawdot u
+        yawddot   = alpha_z + c_p pitchdot rolldot + s_p rollddot
+
+    The rows are singular at ``pitch = +-pi/2`` (gimbal lock: ``1 / c_p``), where the chart's
+    ``cond(G)`` monitor reports it.
+    """
+    n = row.shape[0]
+    yaw = np.arctan2(R[1, 0], R[0, 0])
+    pitch = np.arctan2(-R[2, 0], np.sqrt(R[0, 0] * R[0, 0] + R[1, 0] * R[1, 0]))
+    cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
+    w = np.zeros(3)
+    al = np.zeros(3)
+    for r in range(3):
+        for c in range(3):
+            w[r] += R[r, c] * vf[3 + c]
+            al[r] += R[r, c] * af[3 + c]
+    u = cy * w[0] + sy * w[1]
+    rolld = u / cp
+    pitchd = -sy * w[0] + cy * w[1]
+    yawd = w[2] + sp * rolld
+    rolldd = (cy * al[0] + sy * al[1] + yawd * pitchd + sp * pitchd * rolld) / cp
+    for j in range(n):
+        jx = R[0, 0] * Ja[3, j] + R[0, 1] * Ja[4, j] + R[0, 2] * Ja[5, j]
+        jy = R[1, 0] * Ja[3, j] + R[1, 1] * Ja[4, j] + R[1, 2] * Ja[5, j]
+        if idx == 1:
+            row[j] = -sy * jx + cy * jy
+        else:
+            ju = (cy * jx + sy * jy) / cp
+            if idx == 2:
+                row[j] = ju
+            else:
+                row[j] = R[2, 0] * Ja[3, j] + R[2, 1] * Ja[4, j] + R[2, 2] * Ja[5, j] + sp * ju
+    if idx == 1:
+        return pitch, -sy * al[0] + cy * al[1] - yawd * u
+    if idx == 2:
+        return np.arctan2(R[2, 1], R[2, 2]), rolldd
+    return yaw, al[2] + cp * pitchd * rolld + sp * rolldd
 
 
 @kernel
@@ -159,6 +217,11 @@ def _task_rows(q, v, mp, cp, WR, WV, WT, Ja, W6, phi, phidot, Js, top):
                                vals)
             phi[i] = vals[idx]
             top[i] = -top[i]
+        elif cp[o] == 4.0:
+            frame_terms(mp, cp, o + 2, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], R, t, Ja, vf, af, WT)
+            ang, jd = euler_zyx_row(R, Ja, vf, af, idx, Js[i])
+            phi[i] = ang
+            top[i] = -jd
         else:
             frame_terms(mp, cp, o + 2, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], R, t, Ja, vf, af, WT)
             k0 = 3 if cp[o] == 3.0 else 0  # the angular rows, or the origin's linear ones
@@ -268,7 +331,8 @@ class _TaskRows:
     """Task coordinates of a Pinocchio system, parsed once: their values ``s(q)``, rows ``J_s`` and
     ``Jdot_s v`` (:meth:`rows`), and their kernel parameters (:meth:`kernel_rows`).
 
-    ``"FRAME.x"`` / ``".y"`` / ``".z"`` (a frame origin's world position), ``"q3"`` / a joint name,
+    ``"FRAME.x"`` / ``".y"`` / ``".z"`` (a frame origin's world position), ``"FRAME.yaw"`` /
+    ``".pitch"`` / ``".roll"`` (its orientation: :func:`euler_zyx_row`), ``"q3"`` / a joint name,
     ``"contact.NAME"`` (``"contactI.NAME"``) of a constraint that offers contact coordinates, and —
     for a velocity basis (``owner`` ``"FrameVelocityBasis"``) — ``"FRAME.wx"`` / ``".wy"`` / ``".wz"``
     (the frame's angular velocity in world axes [rad/s], the rate of no coordinate). ``owner`` names
@@ -289,6 +353,7 @@ class _TaskRows:
         joints = list(model.names)[1:]
         self.frame_rows: list[tuple[int, int, int]] = []  # (row of s, frame id, axis)
         self.angular_rows: list[tuple[int, int, int]] = []  # (row of s, frame id, axis)
+        self.euler_rows: list[tuple[int, int, int]] = []  # (row of s, frame id, angle: _EULER)
         self.joint_rows: list[tuple[int, int, int]] = []  # (row of s, index in q, index in v)
         self.contact_rows: list[tuple[int, object, int]] = []  # (row of s, constraint, quantity index)
         extra = ", FRAME.wx|wy|wz" if angular else ""
@@ -296,8 +361,13 @@ class _TaskRows:
             m = re.fullmatch(r"(.+)\.([xyz])", c)
             mw = re.fullmatch(r"(.+)\.w([xyz])", c) if angular else None
             mc = _CONTACT.fullmatch(c)
-            if mc and not (m and m.group(1) in frames):  # (a frame called "contact" keeps its position)
+            me = re.fullmatch(r"(.+)\.(yaw|pitch|roll)", c)
+            if mc and not ((m or me) and (m or me).group(1) in frames):  # (a frame called "contact" is a frame)
                 self.contact_rows.append((i, *self._contact_coordinate(system, c, mc)))
+            elif me:
+                if me.group(1) not in frames:
+                    raise ValueError(f"task coordinate {c!r}: no frame {me.group(1)!r}; frames: {', '.join(frames)}")
+                self.euler_rows.append((i, model.getFrameId(me.group(1)), _EULER[me.group(2)]))
             elif m or mw:
                 name, ax = (m or mw).group(1), (m or mw).group(2)
                 if name not in frames:
@@ -311,7 +381,8 @@ class _TaskRows:
                                      f"nv = {jm.nv}) is not a task coordinate; use a frame's position")
                 self.joint_rows.append((i, jm.idx_q if c in joints else int(c[1:]), jm.idx_v))
             else:
-                raise ValueError(f"task coordinate {c!r} is neither FRAME.x|y|z{extra} nor q0..q{model.nq - 1} nor a "
+                raise ValueError(f"task coordinate {c!r} is neither FRAME.x|y|z|yaw|pitch|roll{extra} nor "
+                                 f"q0..q{model.nq - 1} nor a "
                                  f"joint name ({', '.join(joints)}) nor contact.NAME")
 
     @staticmethod
@@ -340,7 +411,7 @@ class _TaskRows:
         """``s(q)`` (NaN for an angular velocity component), ``J_s`` (m, n) and ``Jdot_s v`` at
         ``(q, v)``, with the kinematics computed in the ``pinocchio.Data`` ``d``."""
         s, Js, acc = np.empty(self.m), np.zeros((self.m, self.n)), np.zeros(self.m)
-        if self.frame_rows or self.angular_rows or self.contact_rows:
+        if self.frame_rows or self.angular_rows or self.contact_rows or self.euler_rows:
             pin.forwardKinematics(self.model, d, q, v, np.zeros(self.n))
             pin.computeJointJacobians(self.model, d, q)
             pin.updateFramePlacements(self.model, d)
@@ -353,6 +424,11 @@ class _TaskRows:
                 s[i] = np.nan
                 Js[i] = pin.getFrameJacobian(self.model, d, fid, lwa)[3 + ax]
                 acc[i] = pin.getFrameAcceleration(self.model, d, fid, lwa).angular[ax]
+            local = pin.ReferenceFrame.LOCAL
+            for i, fid, idx in self.euler_rows:
+                J = np.ascontiguousarray(pin.getFrameJacobian(self.model, d, fid, local))
+                af = np.ascontiguousarray(pin.getFrameAcceleration(self.model, d, fid, local).vector)
+                s[i], acc[i] = euler_zyx_row(np.ascontiguousarray(d.oMf[fid].rotation), J, J @ v, af, idx, Js[i])
             vals = np.empty(6)
             for i, con, idx in self.contact_rows:
                 fid = con.fid
@@ -370,7 +446,7 @@ class _TaskRows:
     def kernel_rows(self) -> np.ndarray:
         """The rows' part of :func:`frame_task_model_and_chart`'s parameters (``_ROW`` floats each)."""
         rows = np.zeros(_ROW * self.m)
-        for kind, group in ((0.0, self.frame_rows), (3.0, self.angular_rows)):
+        for kind, group in ((0.0, self.frame_rows), (3.0, self.angular_rows), (4.0, self.euler_rows)):
             for i, fid, ax in group:
                 rows[_ROW * i:_ROW * i + 2] = (kind, ax)
                 rows[_ROW * i + 2:_ROW * i + 16] = self.system.frame_block(self.model.frames[fid].name)
@@ -424,7 +500,9 @@ class FrameTaskChart(DataViews, Chart):
         moves by the tree's exponential in :meth:`psi`.
     coordinates : sequence of str
         ``m = n - k`` task coordinates: ``"FRAME.x"`` / ``".y"`` / ``".z"`` (a component of the
-        frame origin's world position [m]), ``"q3"`` / a joint name (a 1-DOF joint's coordinate [rad
+        frame origin's world position [m]), ``"FRAME.yaw"`` / ``".pitch"`` / ``".roll"`` (the
+        frame's orientation in world axes, ``R = R_z(yaw) R_y(pitch) R_x(roll)`` [rad]; yaw and
+        roll wrap, pitch = +-pi/2 is singular), ``"q3"`` / a joint name (a 1-DOF joint's coordinate [rad
         or m]; ``"qI"`` indexes ``q``, which a free flyer makes longer than ``v``), or
         ``"contact.NAME"`` — a contact coordinate of the system's first constraint that has them
         (``"contactI.NAME"``: of its constraint ``I``), e.g. ``"contact.theta"``, ``".axial"``,
@@ -460,8 +538,10 @@ class FrameTaskChart(DataViews, Chart):
         self._rows = _TaskRows(system, coordinates, "FrameTaskChart")
         self.system, self.model, self.n, self.m = system, system.model, self._rows.n, self._rows.m
         self.coordinate_names = coordinates
-        # the contact angles (theta, yaw: atan2 values in (-pi, pi]) are periodic: errors wrap
+        # the contact angles (theta, yaw) and a frame's yaw and roll (atan2 values in (-pi, pi]) are
+        # periodic: errors wrap
         angles = {i for i, con, idx in self._rows.contact_rows if con.coordinate_names[idx - 2] in ("theta", "yaw")}
+        angles |= {i for i, _, idx in self._rows.euler_rows if idx != _EULER["pitch"]}
         self.period = tuple(2.0 * np.pi if i in angles else None for i in range(self.m)) if angles else None
         self._wrap = np.array([i in angles for i in range(self.m)])
         self._wrap_flags = self._wrap.astype(float)
@@ -626,7 +706,8 @@ class FrameVelocityBasis(DataViews):
     coordinates : sequence of str
         ``m = n - k`` quasi-velocities: ``"FRAME.wx"`` / ``".wy"`` / ``".wz"`` (the frame's angular
         velocity in world axes [rad/s]), ``"FRAME.x"`` / ``".y"`` / ``".z"`` (its origin's world
-        velocity [m/s]), ``"q3"`` / a joint name, ``"contact.NAME"`` (the rate of a contact
+        velocity [m/s]), ``"FRAME.yaw"`` / ``".pitch"`` / ``".roll"`` (the rates of its Z-Y-X Euler
+        angles [rad/s]), ``"q3"`` / a joint name, ``"contact.NAME"`` (the rate of a contact
         coordinate, as :class:`FrameTaskChart`).
     cond_max : float
         Largest accepted ``cond(G)`` (a :class:`~conmech.errors.ChartDomainError` above it).
