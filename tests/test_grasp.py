@@ -384,15 +384,17 @@ SQUEEZE = np.array([-30.0, 0, 0, 0, 0, 0, 30.0, 0, 0, 0, 0, 0])
 
 
 def test_grasp_matrix_and_hand_jacobian_against_finite_differences(scene):
-    """G = -dH/dq_box^T and J_h = dH/dq_arms by central differences of the welds' residual at a
-    grasped configuration; J_h qdot_h = G^T nu along the chart's velocities; 6 internal forces,
+    """G = -dH/dv_box^T and J_h = dH/dq_arms by central differences of the welds' residual at a
+    grasped configuration (along each velocity coordinate: the box's free flyer moves by the SE(3)
+    exponential of its twist); J_h qdot_h = G^T nu along the chart's velocities; 6 internal forces,
     orthonormal, doing no work on the box (G E = 0), the squeeze among them."""
     s, ch = scene
     q = ch.psi(PHI)
+    assert q.shape == (19,) and s.n == 18
     g = grasp_matrices(s.constraint_jacobian(q), s.object_coordinates)
     eps = 1e-6
-    D = np.column_stack([(s.constraint_residual(q + eps * e) - s.constraint_residual(q - eps * e)) / (2 * eps)
-                         for e in np.eye(s.n)])
+    D = np.column_stack([(s.constraint_residual(s.retract(q, eps * e)) - s.constraint_residual(s.retract(q, -eps * e)))
+                         / (2 * eps) for e in np.eye(s.n)])
     assert np.abs(g.G + D[:, s.object_coordinates].T).max() < 1e-8
     assert np.abs(g.J_h - D[:, g.hand_coordinates]).max() < 1e-8
     v = ch.jacobian(PHI) @ np.random.default_rng(0).normal(size=6)
@@ -450,11 +452,14 @@ def test_mjcf_plant_reads_the_welds(scene):
     tau[s.actuated] = np.random.default_rng(2).normal(size=12)
     fd = s.forward_dynamics(q, v, tau)
     conmech_force = s.constraint_jacobian(q).T @ fd.lam
-    errors, lam_errors = [], []
+    errors, lam_errors, qdd_errors = [], [], []
     for d in (0.999, 0.9999):
         plant = MjcfPlant(dual_arm_box_mjcf(solimp=(d, d, 0.001, 0.5, 2.0)))
-        assert plant.k == 12
-        plant.acceleration(q, v, tau)
+        assert plant.k == 12 and (plant.nq, plant.n) == (19, 18)
+        # the box's free joint in Pinocchio's conventions (quaternion x y z w, twist in its axes)
+        qdd_errors.append(np.abs(plant.acceleration(q, v, tau) - fd.qdd).max() / np.abs(fd.qdd).max())
+        q_back, v_back = plant.state()
+        assert np.abs(q_back - q).max() < 1e-15 and np.abs(v_back - v).max() < 1e-14
         c = plant.contact()
         assert c.n_contacts == 12 and np.abs(c.residual).max() < 1e-12
         errors.append(np.abs(c.force - conmech_force).max() / np.abs(conmech_force).max())
@@ -463,6 +468,7 @@ def test_mjcf_plant_reads_the_welds(scene):
         lam_errors.append(np.abs(c.lam - fd.lam).max() / np.abs(fd.lam).max())
     assert errors[1] < 3e-2 and 5.0 < errors[0] / errors[1] < 15.0
     assert lam_errors[1] < 3e-2 and 5.0 < lam_errors[0] / lam_errors[1] < 15.0
+    assert qdd_errors[1] < 3e-2 and 5.0 < qdd_errors[0] / qdd_errors[1] < 15.0
 
 
 def test_box_error_follows_eq22_as_the_period_shrinks():

@@ -4,19 +4,19 @@ third class, Section II).
 The model is one MJCF description, written here with MuJoCo's model editor and read by both
 Pinocchio (``buildModelFromMJCF``: the tree) and MuJoCo (the same tree with two
 ``<equality><weld/>`` constraints), so the two simulators see the same bodies, inertias and
-joints. The arms come from example-robot-data's UR5 URDF (MuJoCo's importer); the left arm's
-base is at ``(-d, 0, 0)`` and the right arm's at ``(d, 0, 0)`` turned by pi about z, both
-reaching toward the box between them. The box is a rigid body on six joints — three slides
-along the world axes and three hinges (yaw about z, pitch about y, roll about x, in that order:
-``R = R_z R_y R_x``), measured from its nominal pose (centre ``(0, 0, height)``, world-aligned),
-so its configuration space is SE(3) in these coordinates away from pitch = ±pi/2. Each tool
-flange (``left_tool0``, ``right_tool0``) is welded to the centre of one of the box's faces
-normal to x, the tool's z axis pointing into the box: a
-:class:`~conmech.backends.pinocchio.LoopWeld` of 6 rows. So ``n = 18`` coordinates (the
-arms' 12 joints, then the box's 6), ``k = 12`` weld rows, ``m = 6`` degrees of freedom (the box's
-pose) and 12 actuators: the internal forces (``ker G``) have dimension 6 — a squeeze along x,
-a twist about x, and shears and bending between the hands — regulated by
-:class:`~conmech.control.grasp.GraspController`.
+joints. The arms come from example-robot-data's UR5 URDF (MuJoCo's importer); the box's nominal
+centre is the world's origin, the left arm's base at ``(-d, 0, -height)`` and the right arm's at
+``(d, 0, -height)`` turned by pi about z, both reaching toward the box between them. The box is a
+floating rigid body (a free joint in MuJoCo, a free flyer in Pinocchio: SE(3), ``nq = 7``,
+``nv = 6``), its pose read by the chart's task coordinates ``box.x``, ``.y``, ``.z`` (its centre
+[m]) and ``box.yaw``, ``.pitch``, ``.roll`` (``R = R_z R_y R_x`` [rad], singular only at pitch =
+±pi/2) — offsets from its nominal pose, which is world-aligned at the origin. Each tool flange
+(``left_tool0``, ``right_tool0``) is welded to the centre of one of the box's faces normal to x,
+the tool's z axis pointing into the box: a :class:`~conmech.backends.pinocchio.LoopWeld` of 6
+rows. So ``n = 18`` velocity coordinates (the arms' 12 joints, then the box's twist; ``q`` has 19
+entries), ``k = 12`` weld rows, ``m = 6`` degrees of freedom (the box's pose) and 12 actuators: the
+internal forces (``ker G``) have dimension 6 — a squeeze along x, a twist about x, and shears and
+bending between the hands — regulated by :class:`~conmech.control.grasp.GraspController`.
 """
 
 from __future__ import annotations
@@ -27,15 +27,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .mjcf import SIX_JOINTS, add_body_on_six_joints, flatten_frames, nums
+from .mjcf import add_free_body, flatten_frames, nums, pinocchio_mjcf
 from .pinocchio import PinocchioSystem, loop_closures_from_mjcf, model_from_mjcf
 
 __all__ = ["DualArmGeometry", "DualArmBox", "dual_arm_box_mjcf", "DUAL_ARM_TASK", "DUAL_ARM_OBJECT",
            "DUAL_ARM_POSTURE"]
 
-#: The box's joints, the chart coordinates of its pose (offsets from the nominal pose [m], [rad]).
-DUAL_ARM_TASK = tuple(f"box_{s}" for s in SIX_JOINTS)
-#: Indices in ``q`` (and ``v``) of the box's joints (the passive coordinates).
+#: The chart coordinates of the box's pose: its centre [m] and yaw, pitch, roll [rad] (offsets from
+#: the nominal pose, world-aligned at the origin).
+DUAL_ARM_TASK = ("box.x", "box.y", "box.z", "box.yaw", "box.pitch", "box.roll")
+#: Indices in ``v`` of the box's free flyer (the passive coordinates: its twist in its own axes).
 DUAL_ARM_OBJECT = tuple(range(12, 18))
 #: An elbow-up posture of each arm near the grasp (the seed of the first inverse kinematics) [rad].
 DUAL_ARM_POSTURE = (-0.42, -1.93, 1.91, 0.02, 1.15, 1.57)
@@ -50,24 +51,20 @@ class DualArmGeometry:
     half_span : float
         Distance ``d`` of each arm's base from the box's nominal centre along x.
     height : float
-        Height of the box's nominal centre above the bases.
+        Height of the box's nominal centre (the world's origin) above the bases.
     box_size : tuple of 3 floats
         The box's edge lengths along x (between the hands), y and z.
     box_mass : float
-    link_mass : float
-        Mass of each of the five small bodies between the box's joints (MuJoCo needs moving
-        bodies to have mass; Pinocchio and MuJoCo both carry them).
     """
 
     half_span: float = 0.5
     height: float = 0.4
     box_size: tuple = (0.3, 0.2, 0.2)
     box_mass: float = 2.0
-    link_mass: float = 1e-3
 
     def __post_init__(self):
         object.__setattr__(self, "box_size", tuple(float(x) for x in self.box_size))
-        for name in ("half_span", "height", "box_mass", "link_mass"):
+        for name in ("half_span", "height", "box_mass"):
             x = getattr(self, name)
             if not (math.isfinite(x) and x > 0.0):
                 raise ValueError(f"DualArmGeometry.{name} must be positive and finite, got {x}")
@@ -82,15 +79,16 @@ class DualArmGeometry:
         "right"): its z axis along +x (left) or -x (right) into the box, its x axis up."""
         a = self.box_size[0] / 2
         if side == "left":
-            return np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]]), np.array([-a, 0.0, self.height])
+            return np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]]), np.array([-a, 0.0, 0.0])
         if side == "right":
-            return np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]), np.array([a, 0.0, self.height])
+            return np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]), np.array([a, 0.0, 0.0])
         raise ValueError(f"side must be 'left' or 'right', got {side!r}")
 
 
 def dual_arm_box_mjcf(geometry: DualArmGeometry | None = None, *, solref=(0.002, 1.0),
                       solimp=(0.9999, 0.9999, 0.001, 0.5, 2.0), timestep: float = 0.0005) -> str:
-    """The dual-arm scene as MJCF text: two UR5s, the box on its six joints and the two welds.
+    """The dual-arm scene as MJCF text (MuJoCo's form; Pinocchio reads :func:`pinocchio_mjcf` of it):
+    two UR5s, the floating box and the two welds.
 
     Parameters
     ----------
@@ -116,24 +114,23 @@ def dual_arm_box_mjcf(geometry: DualArmGeometry | None = None, *, solref=(0.002,
     spec.option.timestep = float(timestep)
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
     spec.option.gravity = [0.0, 0.0, -9.81]
-    root = spec.worldbody.add_body(name="base")  # one root body: Pinocchio reads the first only
+    root = spec.worldbody.add_body(name="base")  # the arms' root body, at the origin (pinocchio_mjcf)
     for side, x, yaw in (("left", -g.half_span, 0.0), ("right", g.half_span, math.pi)):
         arm = load_example_robot_spec("ur5")
-        mount = root.add_body(name=f"{side}_mount", pos=[x, 0.0, 0.0],
+        mount = root.add_body(name=f"{side}_mount", pos=[x, 0.0, -g.height],
                               quat=[math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
         mount.add_frame().attach_body(arm.worldbody.first_body(), f"{side}_", "")
     xml = ET.fromstring(spec.to_xml())
     flatten_frames(xml)
     a, b, c = g.box_size
     m = g.box_mass
-    # the box on its six joints (written as text: the editor's writer keeps 6 digits and drops
-    # explicit inertials of bodies without geoms)
-    add_body_on_six_joints(xml.find("worldbody/body"), "box", (0.0, 0.0, g.height), m,
-                           (m / 12 * (b * b + c * c), m / 12 * (a * a + c * c), m / 12 * (a * a + b * b)),
-                           link_mass=g.link_mass,
-                           geom={"name": "box_geom", "type": "box", "size": nums((a / 2, b / 2, c / 2)), "contype": "0",
-                                 "conaffinity": "0", "rgba": "0.8 0.5 0.2 1"})
-    centre = np.array([0.0, 0.0, g.height])
+    # the floating box (written as text: the editor's writer keeps 6 digits and drops explicit
+    # inertials of bodies without geoms)
+    add_free_body(xml.find("worldbody"), "box", (0.0, 0.0, 0.0), m,
+                  (m / 12 * (b * b + c * c), m / 12 * (a * a + c * c), m / 12 * (a * a + b * b)),
+                  geom={"name": "box_geom", "type": "box", "size": nums((a / 2, b / 2, c / 2)), "contype": "0",
+                        "conaffinity": "0", "rgba": "0.8 0.5 0.2 1"})
+    centre = np.zeros(3)
     eqs = ET.SubElement(xml, "equality")
     for side in ("left", "right"):
         R, p = g.grasp(side)
@@ -163,24 +160,25 @@ class DualArmBox(PinocchioSystem):
     ----------
     geometry : DualArmGeometry
     mjcf : str
-        The model's MJCF text (e.g. for :class:`~conmech.backends.mujoco.MjcfPlant`).
+        The model's MJCF text, MuJoCo's form (e.g. for :class:`~conmech.backends.mujoco.MjcfPlant`).
     actuated : ndarray of bool (18,)
         The arms' joints.
     object_coordinates : ndarray of int (6,)
-        The box's joints (:data:`DUAL_ARM_OBJECT`).
-    posture : ndarray (18,)
-        :data:`DUAL_ARM_POSTURE` on both arms, the box at its nominal pose: a seed of the chart's
-        inverse kinematics.
+        The box's free flyer in ``v`` (:data:`DUAL_ARM_OBJECT`).
+    posture : ndarray (19,)
+        :data:`DUAL_ARM_POSTURE` on both arms, the box at its nominal pose (position 0, quaternion
+        ``x y z w = 0 0 0 1``): a seed of the chart's inverse kinematics.
     """
 
     def __init__(self, geometry: DualArmGeometry | None = None, *, mjcf_options: dict | None = None,
                  compiled: bool = True):
         self.geometry = geometry or DualArmGeometry()
         self.mjcf = dual_arm_box_mjcf(self.geometry, **(mjcf_options or {}))
-        model = model_from_mjcf(self.mjcf)
+        model = model_from_mjcf(pinocchio_mjcf(self.mjcf))
         super().__init__(model, loop_closures_from_mjcf(self.mjcf), compiled=compiled)
-        self.object_coordinates = np.array([model.joints[model.getJointId(j)].idx_v for j in DUAL_ARM_TASK])
-        assert tuple(self.object_coordinates) == DUAL_ARM_OBJECT, "the object's joints moved in the tree"
+        free = model.joints[model.getJointId("box_free")]
+        self.object_coordinates = np.arange(free.idx_v, free.idx_v + 6)
+        assert tuple(self.object_coordinates) == DUAL_ARM_OBJECT and free.idx_q == 12, "the box moved in the tree"
         self.actuated = np.ones(self.n, dtype=bool)
         self.actuated[self.object_coordinates] = False
-        self.posture = np.concatenate((DUAL_ARM_POSTURE, DUAL_ARM_POSTURE, np.zeros(6)))
+        self.posture = np.concatenate((DUAL_ARM_POSTURE, DUAL_ARM_POSTURE, np.zeros(6), [1.0]))

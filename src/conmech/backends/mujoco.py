@@ -428,19 +428,57 @@ class _MujocoEngine:
             raise ValueError(f"unknown integrator {name!r}; choose one of {sorted(integrators)}")
         return integrators[name]
 
-    def _attach(self, m, joint_damping, *, add: bool) -> None:
-        """Take the compiled model ``m``: hinge and slide joints only, the joint damping (validated)
-        added to the file's (``add``) or in its place, ``n``, ``nq`` and the joint names."""
-        kinds = (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
-        if m.nq != m.nv or not np.all(np.isin(m.jnt_type, kinds)):
-            raise ValueError(f"{type(self).__name__} supports hinge and slide joints only (nq == nv)")
+    def _attach(self, m, joint_damping, *, add: bool, free: bool = False) -> None:
+        """Take the compiled model ``m``: hinge and slide joints (and, with ``free``, free joints),
+        the joint damping (validated) added to the file's (``add``) or in its place, ``n``, ``nq``
+        and the coordinate names (a free joint's ``NAME[0]`` ... ``NAME[5]``)."""
+        jt = mujoco.mjtJoint
+        kinds = (jt.mjJNT_HINGE, jt.mjJNT_SLIDE) + ((jt.mjJNT_FREE,) if free else ())
+        if not np.all(np.isin(m.jnt_type, kinds)):
+            raise ValueError(f"{type(self).__name__} supports hinge, slide{' and free' if free else ''} joints only")
         self.model = m
-        self.n = self.nq = m.nv - self._driven.size
+        self.n = m.nv - self._driven.size
+        self.nq = m.nq - self._driven.size
+        #: per free joint: its first index in qpos and in qvel (the same in Pinocchio's q and v)
+        self._free = tuple((int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])) for j in range(m.njnt)
+                           if m.jnt_type[j] == jt.mjJNT_FREE)
+        self._R = np.empty(9)
         damping = np.broadcast_to(np.asarray(joint_damping, float), (self.n,))
         if np.any(damping < 0) or not np.all(np.isfinite(damping)):
             raise ValueError(f"joint_damping must be finite and >= 0, got {joint_damping}")
         m.dof_damping[:self.n] = m.dof_damping[:self.n] + damping if add else damping
-        self.coordinate_names = tuple(m.joint(i).name for i in range(self.n))
+        names = []
+        for i in range(self.n):
+            j = int(m.dof_jntid[i])
+            names.append(m.joint(j).name if m.jnt_type[j] != jt.mjJNT_FREE
+                         else f"{m.joint(j).name}[{i - int(m.jnt_dofadr[j])}]")
+        self.coordinate_names = tuple(names)
+
+    # -- a free joint in Pinocchio's conventions ----------------------------------------------
+    # MuJoCo's free joint: qpos (position, quaternion w x y z), qvel (the origin's world velocity,
+    # the angular velocity in the body's axes). Pinocchio's free flyer: q (position, quaternion
+    # x y z w), v (the origin's velocity and the angular velocity, both in the body's axes).
+    def _rotation(self, qadr: int) -> np.ndarray:
+        """The body's rotation (3, 3) from MuJoCo's quaternion at ``qpos[qadr + 3:]``."""
+        mujoco.mju_quat2Mat(self._R, self.data.qpos[qadr + 3:qadr + 7])
+        return self._R.reshape(3, 3)
+
+    def _set_state(self, q, v) -> None:
+        """Write Pinocchio's ``(q, v)`` into MuJoCo's qpos and qvel."""
+        d, n = self.data, self.n
+        d.qpos[:self.nq] = q
+        d.qvel[:n] = v
+        for a, b in self._free:
+            d.qpos[a + 3], d.qpos[a + 4:a + 7] = q[a + 6], q[a + 3:a + 6]
+            d.qvel[b:b + 3] = self._rotation(a) @ v[b:b + 3]
+
+    def _world_to_body(self, x) -> np.ndarray:
+        """A copy of the first ``n`` entries of ``x`` (a MuJoCo qvel-shaped velocity, acceleration
+        or generalized force) with each free joint's linear part turned from world to body axes."""
+        out = np.array(x[:self.n], dtype=float)
+        for a, b in self._free:
+            out[b:b + 3] = self._rotation(a).T @ out[b:b + 3]
+        return out
 
     def _contact_force_on(self, i: int, geom: int) -> np.ndarray:
         """The world force (3,) [N] that MuJoCo's contact ``i`` exerts on ``geom`` (one of its two
@@ -454,20 +492,22 @@ class _MujocoEngine:
     # -- state -------------------------------------------------------------------------
     def reset(self, q, v) -> None:
         """Set the state (and clear warm starts, applied forces and time)."""
-        q = as_vector(q, "q", self.n)  # shape and finiteness (ShapeError, NonFiniteError)
+        q = as_vector(q, "q", self.nq)  # shape and finiteness (ShapeError, NonFiniteError)
         v = as_vector(v, "v", self.n)
         if q.ndim != 1 or v.ndim != 1:
-            raise ShapeError(f"q and v must have shape ({self.n},), got {q.shape} and {v.shape}")
+            raise ShapeError(f"q and v must have shapes ({self.nq},) and ({self.n},), got {q.shape} and {v.shape}")
         mujoco.mj_resetData(self.model, self.data)
-        n = self.n
-        self.data.qpos[:n] = q
-        self.data.qvel[:n] = v
-        self.data.qvel[n:] = self._driven  # a moving sphere at its t = 0 place and velocity
+        self._set_state(q, v)
+        self.data.qvel[self.n:] = self._driven  # a moving sphere at its t = 0 place and velocity
         mujoco.mj_forward(self.model, self.data)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
-        """Copies of (q, v)."""
-        return self.data.qpos[:self.n].copy(), self.data.qvel[:self.n].copy()
+        """Copies of (q, v) (nq,), (n,) in Pinocchio's conventions (a free joint's quaternion
+        ``x y z w`` and its linear velocity in the body's axes)."""
+        q = self.data.qpos[:self.nq].copy()
+        for a, _ in self._free:
+            q[a + 3:a + 6], q[a + 6] = self.data.qpos[a + 4:a + 7], self.data.qpos[a + 3]
+        return q, self._world_to_body(self.data.qvel)
 
     def steps_per_period(self, period: float) -> int:
         """MuJoCo steps in one control period; raises unless the period is a whole multiple."""
@@ -482,6 +522,8 @@ class _MujocoEngine:
         """Hold the joint torques ``tau`` over ``steps`` MuJoCo steps."""
         d = self.data
         d.qfrc_applied[:self.n] = tau
+        for a, b in self._free:  # a force on a free joint in body axes: held in the world axes of now
+            d.qfrc_applied[b:b + 3] = self._rotation(a) @ np.asarray(tau[b:b + 3], dtype=float)
         for _ in range(steps):
             mujoco.mj_step(self.model, d)
         mujoco.mj_forward(self.model, d)  # contact and forces at the new state, under the held torque
@@ -634,7 +676,8 @@ class ConstraintReading(NamedTuple):
     Attributes
     ----------
     force : ndarray (n,)
-        Their generalized force ``J^T f`` (conmech's ``A^T lam``).
+        Their generalized force ``J^T f`` (conmech's ``A^T lam``; a free joint's in Pinocchio's
+        coordinates, its force in the body's axes).
     lam : ndarray (k,)
         Their forces in conmech's conventions, up to MuJoCo's constraint softness: for a connect
         MuJoCo's ``efc_force`` [N] (the multipliers of
@@ -664,7 +707,7 @@ class ConstraintReading(NamedTuple):
 
 
 class MjcfPlant(_MujocoEngine):
-    """MuJoCo stepping an MJCF model of hinge and slide joints under joint torques, with its
+    """MuJoCo stepping an MJCF model of hinge, slide and free joints under joint torques, with its
     active ``<connect>`` (3 rows each: the loop closures of a closed chain) and ``<weld>``
     equalities (6 rows: a rigid grasp) as the plant's constraints, in the order of the file (that
     of :func:`~conmech.backends.pinocchio.loop_closures_from_mjcf`). A connect's rows are
@@ -672,6 +715,14 @@ class MjcfPlant(_MujocoEngine):
     (from the relative quaternion), not :class:`~conmech.backends.pinocchio.LoopWeld`'s, so compare
     welds through the generalized force :attr:`ConstraintReading.force` (the same covector in
     both conventions).
+
+    A free joint (a floating object) is read and written in Pinocchio's conventions, those of
+    :class:`~conmech.backends.pinocchio.PinocchioSystem`'s free flyer: ``q`` holds its position and
+    quaternion ``x y z w`` (MuJoCo's qpos ``w x y z``), ``v`` its origin's velocity and its angular
+    velocity in the body's axes (MuJoCo's qvel has the linear part in world axes); accelerations and
+    generalized forces are turned alike. Its joint must come in the same place of ``q`` as in
+    Pinocchio's model of the same file (MuJoCo needs free joints on top-level bodies, which
+    Pinocchio's parser skips: :func:`~conmech.backends.mjcf.pinocchio_mjcf`).
 
     Frictional contacts between pairs of geoms (``contact_pairs``, e.g. fingertips on an object)
     are reported after the equalities, 3 rows each, as the point contacts of
@@ -701,7 +752,7 @@ class MjcfPlant(_MujocoEngine):
     Raises
     ------
     ValueError
-        For joints other than hinge/slide, active equalities other than connect and weld, or a geom
+        For joints other than hinge/slide/free, active equalities other than connect and weld, or a geom
         name the model does not have.
     """
 
@@ -715,7 +766,7 @@ class MjcfPlant(_MujocoEngine):
             m.opt.timestep = self._check_timestep(timestep)
         if integrator is not None:
             m.opt.integrator = self._integrator(integrator)
-        self._attach(m, joint_damping, add=True)
+        self._attach(m, joint_damping, add=True, free=True)
         active = [i for i in range(m.neq) if m.eq_active0[i]]
         rows = {int(mujoco.mjtEq.mjEQ_CONNECT): 3, int(mujoco.mjtEq.mjEQ_WELD): 6}
         bad = [i for i in active if int(m.eq_type[i]) not in rows]
@@ -759,11 +810,17 @@ class MjcfPlant(_MujocoEngine):
 
     def acceleration(self, q, v, tau) -> np.ndarray:
         """MuJoCo's constrained joint acceleration ``qacc`` (n,) at ``(q, v)`` under the joint
-        torques ``tau`` (one ``mj_forward``; the plant's state is set to ``(q, v)``)."""
+        torques ``tau`` (one ``mj_forward``; the plant's state is set to ``(q, v)``), in Pinocchio's
+        conventions: a free joint's ``dv/dt`` with ``v = (R^T pdot, w)``, i.e. ``R^T pddot - w x
+        v_lin`` and MuJoCo's angular part."""
         self.reset(q, v)
-        self.data.qfrc_applied[:] = as_vector(tau, "tau", self.n)
-        mujoco.mj_forward(self.model, self.data)
-        return self.data.qacc.copy()
+        tau = as_vector(tau, "tau", self.n)
+        self.advance(tau, 0)
+        a = self._world_to_body(self.data.qacc)
+        v = np.asarray(v, dtype=float)
+        for _, b in self._free:
+            a[b:b + 3] -= np.cross(v[b + 3:b + 6], v[b:b + 3])
+        return a
 
     def contact(self) -> ConstraintReading:
         """The equality rows and the contact pairs at the current state (after :meth:`reset` or
@@ -797,7 +854,7 @@ class MjcfPlant(_MujocoEngine):
                 rate[first + 3] = n @ (self._angular_velocity(m.geom_bodyid[g1])
                                        - self._angular_velocity(m.geom_bodyid[g2]))
             first += rows
-        return ConstraintReading(force, lam, res, rate, active)
+        return ConstraintReading(self._world_to_body(force), lam, res, rate, active)
 
     def _normal(self, g1: int, g2: int) -> np.ndarray:
         """The unit vector from ``g2``'s centre toward ``g1``'s (a sphere pair's contact normal)."""

@@ -5,9 +5,11 @@ squeezing it with 30 N: object motion and internal force through the constraint-
 The model is one MJCF description (:func:`conmech.backends.dual_arm.dual_arm_box_mjcf`): Pinocchio
 reads its tree and conmech its two ``<weld>`` equalities as grasps
 (:class:`~conmech.backends.pinocchio.LoopWeld`, 6 rows each), MuJoCo reads the whole file (its
-welds nearly hard: impedance 0.9999). n = 18 coordinates, k = 12 weld rows, m = 6 degrees of
-freedom (the box's pose, the chart of :class:`~conmech.backends.frame_chart.FrameTaskChart` on the
-box's joints), 12 actuators; the internal forces ``ker G`` have dimension 6. The controller is
+welds nearly hard: impedance 0.9999). The box floats: a free joint in MuJoCo, a free flyer in
+Pinocchio and in conmech's compiled tree (``q`` 19 entries, its quaternion, ``v`` 18). n = 18
+velocity coordinates, k = 12 weld rows, m = 6 degrees of freedom (the box's pose: the chart of
+:class:`~conmech.backends.frame_chart.FrameTaskChart` on its centre and its yaw, pitch and roll
+from the nominal pose), 12 actuators; the internal forces ``ker G`` have dimension 6. The controller is
 :class:`~conmech.control.grasp.GraspController`: the box's pose error obeys eq. 22 on the exact
 model and the internal part of the contact forces is regulated to the 30 N squeeze (integral
 action on the measured internal force). Runs:

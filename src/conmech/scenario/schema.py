@@ -108,8 +108,8 @@ SCHEMA: tuple[Key, ...] = (
        "`rigid-body` (mass, inertia, gravity), `closed-chain` (gravity), `delta-robot` (the fields of "
        "`conmech.backends.delta.DeltaGeometry`: base_radius, platform_radius, upper, fore [m], upper_mass, "
        "fore_mass, platform_mass, cross_mass [kg], theta0 [rad]), `dual-arm-box` (the fields of "
-       "`conmech.backends.dual_arm.DualArmGeometry`: half_span, height [m], box_size [m, 3 values], box_mass, "
-       "link_mass [kg]), `three-finger-grasp` (the fields of `conmech.backends.three_finger.HandGeometry`: "
+       "`conmech.backends.dual_arm.DualArmGeometry`: half_span, height [m], box_size [m, 3 values], box_mass "
+       "[kg]), `three-finger-grasp` (the fields of `conmech.backends.three_finger.HandGeometry`: "
        "ball_radius, height, tip_radius [m], ball_mass, link_mass [kg], contact_polar [rad], mu [-]), or your "
        "function's."),
     _k("system.chains[].base", "vector", "Closed chain: the base joint's position in the plane.", "m"),
