@@ -545,7 +545,7 @@ def test_rolling_spheres_rows_against_finite_differences():
     data = s.kinematics(q, np.zeros(s.n))
     assert max(abs(c.gap(data)) for c in s.constraints) < 1e-8
     # away from the grasp (gaps of millimetres), any v and a: A a + b = d/dt (A v), every term of b at work
-    q1 = q + 0.05 * rng.normal(size=s.n)
+    q1 = s.retract(q, 0.05 * rng.normal(size=s.n))  # (the ball's quaternion stays a unit one)
     v1, a1 = rng.normal(size=s.n), rng.normal(size=s.n)
     t1 = s.terms(q1, v1)
 
@@ -581,7 +581,7 @@ def test_rolling_spheres_in_the_compiled_tree(contact):
         assert p is not None
         n, k = sys_.n, sys_.k
         for _ in range(3):
-            q, v = s.posture + 0.05 * rng.normal(size=n), rng.normal(size=n)
+            q, v = s.retract(s.posture, 0.05 * rng.normal(size=n)), rng.normal(size=n)
             ref = sys_.pinocchio_dynamics_terms(q, v)
             M, h, A, b = np.empty((n, n)), np.empty(n), np.empty((k, n)), np.empty(k)
             tree_terms(q, v, p, M, h, A, b)
@@ -597,8 +597,8 @@ def test_rolling_spheres_in_the_compiled_tree(contact):
 
 def test_soft_fingers_agree_with_mujoco_and_refuse_a_turn_they_cannot_make():
     """Soft fingers (RollingSpheres(spin=False), MuJoCo's condim 4): the 4 rows against finite
-    differences away from the grasp; holding the ball with a squeeze against a torque on its yaw
-    and pitch joints, MuJoCo's multipliers — the torques about the normals included — are
+    differences away from the grasp; holding the ball with a squeeze against a torque about its z
+    and y axes, MuJoCo's multipliers — the torques about the normals included — are
     conmech's to 2e-4 at impedance 0.999 (1e-2 at 0.99). Three 3-DOF fingers that may not spin on
     the ball cannot follow an arbitrary turn of it: the chart-free controller refuses."""
     pytest.importorskip("pinocchio")
@@ -615,7 +615,7 @@ def test_soft_fingers_agree_with_mujoco_and_refuse_a_turn_they_cannot_make():
     s = ThreeFingerGrasp(contact="soft-finger")
     assert s.k == 12 and s.contact_rows == (0, 4, 8)
     rng = np.random.default_rng(7)
-    q1 = s.posture + 0.05 * rng.normal(size=s.n)
+    q1 = s.retract(s.posture, 0.05 * rng.normal(size=s.n))
     v1, a1 = rng.normal(size=s.n), rng.normal(size=s.n)
     t1 = s.terms(q1, v1)
 
@@ -632,7 +632,7 @@ def test_soft_fingers_agree_with_mujoco_and_refuse_a_turn_they_cannot_make():
                                internal_force=lambda t, q, sd=sd: sd.squeeze(q, 3.0),
                                cones=FrictionCones(sd.contact_normals, 0.8, rows=sd.contact_rows))
         tau = hold(0.0, q, v, Measurement(0.0, np.zeros(s.n)))
-        tau[12] += 0.003  # N m on the ball's yaw and pitch joints: the fingers resist by torsion too
+        tau[14] += 0.003  # N m on the ball about its z and y axes: the fingers resist by torsion too
         tau[13] += 0.002
         fd = sd.forward_dynamics(q, v, tau)
         plant = MjcfPlant(sd.mjcf, contact_pairs=sd.contact_pairs)

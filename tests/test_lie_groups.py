@@ -286,3 +286,41 @@ def test_a_quadruped_moves_its_trunk_on_its_held_feet_by_the_grasp_law():
     closed = (e0 + (ed0 + 10.0 * e0) * t[:, None]) * np.exp(-10.0 * t[:, None])  # Kp 100, Kv 20
     assert np.abs(e - closed).max() < 3e-2 * np.abs(e0).max()
     assert np.abs(a.signals["lam_int_error"][-200:]).max() < 0.02
+
+
+def test_a_free_bodys_pose_coordinates_and_their_derivatives():
+    """free_body_pose (the chart-free grasp's object pose): phi = (p, yaw, pitch, roll) equals the
+    free flyer's translation and Pinocchio's matrixToRpy; phidot = J_s v and phiddot = J_s a + top
+    equal central differences along q(t) = q (+) (v t + a t^2 / 2) (Pinocchio's integrate);
+    a gimbal lock (pitch = pi/2) is reported."""
+    from conmech.geometry.se3 import free_body_pose
+
+    model = pin.Model()
+    model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "ff")
+    rng = np.random.default_rng(5)
+
+    def pose(q):
+        phi, phidot, Js, top = np.empty(6), np.empty(6), np.empty((6, 6)), np.empty(6)
+        assert free_body_pose(q, np.zeros(6), phi, phidot, Js, top) == 0
+        return phi
+
+    for _ in range(5):
+        q = pin.randomConfiguration(model, -np.ones(7), np.ones(7))
+        v, a = rng.normal(size=6), rng.normal(size=6)
+        phi, phidot, Js, top = np.empty(6), np.empty(6), np.empty((6, 6)), np.empty(6)
+        assert free_body_pose(q, v, phi, phidot, Js, top) == 0
+        R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+        assert np.abs(phi[:3] - q[:3]).max() == 0.0 and np.abs(phi[3:] - pin.rpy.matrixToRpy(R)[::-1]).max() < 1e-13
+        assert np.abs(phidot - Js @ v).max() < 1e-14
+        h = 1e-4
+
+        def at(t, q=q, v=v, a=a):
+            return pose(pin.integrate(model, q, v * t + 0.5 * a * t * t))
+
+        d = np.array([at(h), at(-h)]) - phi
+        d[:, 3:] = (d[:, 3:] + np.pi) % (2 * np.pi) - np.pi  # yaw and roll may wrap
+        assert np.abs((d[0] - d[1]) / (2 * h) - phidot).max() < 1e-6 * max(1.0, np.abs(phidot).max())
+        acc = Js @ a + top
+        assert np.abs((d[0] + d[1]) / (h * h) - acc).max() < 1e-4 * max(1.0, np.abs(acc).max())
+    lock = np.array([0.0, 0.0, 0.0, 0.0, np.sin(np.pi / 4), 0.0, np.cos(np.pi / 4)])  # pitch = pi/2
+    assert free_body_pose(lock, np.zeros(6), np.empty(6), np.empty(6), np.empty((6, 6)), np.empty(6)) == 1

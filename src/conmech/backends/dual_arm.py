@@ -126,7 +126,7 @@ def dual_arm_box_mjcf(geometry: DualArmGeometry | None = None, *, solref=(0.002,
     m = g.box_mass
     # the floating box (written as text: the editor's writer keeps 6 digits and drops explicit
     # inertials of bodies without geoms)
-    add_free_body(xml.find("worldbody"), "box", (0.0, 0.0, 0.0), m,
+    add_free_body(xml.find("worldbody"), "box", m,
                   (m / 12 * (b * b + c * c), m / 12 * (a * a + c * c), m / 12 * (a * a + b * b)),
                   geom={"name": "box_geom", "type": "box", "size": nums((a / 2, b / 2, c / 2)), "contype": "0",
                         "conaffinity": "0", "rgba": "0.8 0.5 0.2 1"})

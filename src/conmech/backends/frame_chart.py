@@ -49,10 +49,11 @@ from ..compile import kernel
 from ..dynamics.chart import Chart, ChartState
 from ..dynamics.system import DataViews
 from ..errors import ChartDomainError, NonFiniteError, ShapeError
+from ..geometry.se3 import euler_zyx_row
 from ..linalg import NO_CONVERGENCE, lu_solve, svd_jacobi
 from .pinocchio import pin
 
-__all__ = ["FrameTaskChart", "FrameTaskChartData", "FrameVelocityBasis", "frame_task_solve", "euler_zyx_row",
+__all__ = ["FrameTaskChart", "FrameTaskChartData", "FrameVelocityBasis", "frame_task_solve",
            "frame_task_model_and_chart", "frame_task_psi", "frame_task_newton_tree", "FRAME_TASK_SINGULAR"]
 
 _AXIS = {"x": 0, "y": 1, "z": 2}
@@ -60,7 +61,7 @@ _AXIS = {"x": 0, "y": 1, "z": 2}
 FRAME_TASK_SINGULAR = 7
 #: Floats per task coordinate in the chart's kernel parameters: kind (0 frame, 1 joint, 2 contact
 #: coordinate of a flat tool on a cylinder, 3 a frame's angular velocity component, 4 a frame's
-#: yaw, pitch or roll angle: :func:`euler_zyx_row`), axis or
+#: yaw, pitch or roll angle: :func:`conmech.geometry.se3.euler_zyx_row`), axis or
 #: quantity index (a joint's index in ``q``), the frame's 14-float block
 #: (:meth:`PinocchioSystem.frame_block`; a joint's index in ``v`` in its first float), the
 #: cylinder (:data:`conmech._jit.tree.CYLINDER`).
@@ -68,63 +69,8 @@ _ROW = 16 + CYLINDER
 #: Floats before the rows: ``cond_max`` and whether the kernel is a velocity basis's (``phi = phidot``).
 _HEAD = 2
 _CONTACT = re.compile(r"contact(\d*)\.(\w+)")
-#: The angles of :func:`euler_zyx_row`, by their index.
+#: The angles of :func:`conmech.geometry.se3.euler_zyx_row`, by their index.
 _EULER = {"yaw": 0, "pitch": 1, "roll": 2}
-
-
-@kernel(inline="always")
-def euler_zyx_row(R, Ja, vf, af, idx, row):
-    """One Z-Y-X Euler angle of a frame and its derivatives: with the frame's world rotation
-    ``R = R_z(yaw) R_y(pitch) R_x(roll)`` (3, 3), its LOCAL Jacobian ``Ja`` (6, n), velocity ``vf``
-    and spatial acceleration at zero joint acceleration ``af`` (6,: linear, angular), fills ``row``
-    (n,) with the angle's gradient ``d angle / d v`` and returns ``(angle, Jdot_s v)`` for
-    ``idx`` 0 (yaw, in ``(-pi, pi]``), 1 (pitch, in ``[-pi/2, pi/2]``) or 2 (roll, in ``(-pi, pi]``).
-
-    With the world angular velocity ``w = R w_l = E(yaw, pitch) (yawdot, pitchdot, rolldot)`` and
-    ``u = c_y w_x + s_y w_y`` (``c_y = cos yaw``, ``c_p = cos pitch``, ...)::
-
-        rolldot = u / c_p,    pitchdot = -s_y w_x + c_y w_y,    yawdot = w_z + s_p rolldot
-
-    and, differentiated (``alpha = R a_l`` the world angular acceleration)::
-
-        rollddot  = (c_y alpha_x + s_y alpha_y + yawdot pitchdot + s_p pitchdot rolldot) / c_p
-        pitchddot = -s_y alpha_x + c_y alpha_y - yawdot u
-        yawddot   = alpha_z + c_p pitchdot rolldot + s_p rollddot
-
-    The rows are singular at ``pitch = +-pi/2`` (gimbal lock: ``1 / c_p``), where the chart's
-    ``cond(G)`` monitor reports it.
-    """
-    n = row.shape[0]
-    yaw = np.arctan2(R[1, 0], R[0, 0])
-    pitch = np.arctan2(-R[2, 0], np.sqrt(R[0, 0] * R[0, 0] + R[1, 0] * R[1, 0]))
-    cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
-    w = np.zeros(3)
-    al = np.zeros(3)
-    for r in range(3):
-        for c in range(3):
-            w[r] += R[r, c] * vf[3 + c]
-            al[r] += R[r, c] * af[3 + c]
-    u = cy * w[0] + sy * w[1]
-    rolld = u / cp
-    pitchd = -sy * w[0] + cy * w[1]
-    yawd = w[2] + sp * rolld
-    rolldd = (cy * al[0] + sy * al[1] + yawd * pitchd + sp * pitchd * rolld) / cp
-    for j in range(n):
-        jx = R[0, 0] * Ja[3, j] + R[0, 1] * Ja[4, j] + R[0, 2] * Ja[5, j]
-        jy = R[1, 0] * Ja[3, j] + R[1, 1] * Ja[4, j] + R[1, 2] * Ja[5, j]
-        if idx == 1:
-            row[j] = -sy * jx + cy * jy
-        else:
-            ju = (cy * jx + sy * jy) / cp
-            if idx == 2:
-                row[j] = ju
-            else:
-                row[j] = R[2, 0] * Ja[3, j] + R[2, 1] * Ja[4, j] + R[2, 2] * Ja[5, j] + sp * ju
-    if idx == 1:
-        return pitch, -sy * al[0] + cy * al[1] - yawd * u
-    if idx == 2:
-        return np.arctan2(R[2, 1], R[2, 2]), rolldd
-    return yaw, al[2] + cp * pitchd * rolld + sp * rolldd
 
 
 @kernel
@@ -332,7 +278,7 @@ class _TaskRows:
     ``Jdot_s v`` (:meth:`rows`), and their kernel parameters (:meth:`kernel_rows`).
 
     ``"FRAME.x"`` / ``".y"`` / ``".z"`` (a frame origin's world position), ``"FRAME.yaw"`` /
-    ``".pitch"`` / ``".roll"`` (its orientation: :func:`euler_zyx_row`), ``"q3"`` / a joint name,
+    ``".pitch"`` / ``".roll"`` (its orientation: :func:`conmech.geometry.se3.euler_zyx_row`), ``"q3"`` / a joint name,
     ``"contact.NAME"`` (``"contactI.NAME"``) of a constraint that offers contact coordinates, and —
     for a velocity basis (``owner`` ``"FrameVelocityBasis"``) — ``"FRAME.wx"`` / ``".wy"`` / ``".wz"``
     (the frame's angular velocity in world axes [rad/s], the rate of no coordinate). ``owner`` names

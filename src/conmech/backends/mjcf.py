@@ -7,24 +7,19 @@ it attaches a robot are flattened away (:func:`flatten_frames`). A floating obje
 body on a free joint (:func:`add_free_body`: MuJoCo allows free joints on top-level bodies only);
 Pinocchio reads the same file with those bodies moved into the root body
 (:func:`pinocchio_mjcf`), where its parser makes the free joint a free flyer in the same place of
-``q``. An object may also hang on six joints — three slides along the world axes, then hinges
-about z, y and x (``R = R_z R_y R_x``, singular at pitch = ±pi/2) — so that ``nq = nv`` and its
-joints are chart coordinates of its pose (:func:`add_body_on_six_joints`).
+``q``. Both then read the free joint's position as the body's world position; Pinocchio's parser
+ignores a free body's ``pos`` (MuJoCo takes it as ``qpos0``) and misreads its ``quat``, so a free
+body is written at the origin, world-aligned, and a scene is placed around it.
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 
-__all__ = ["num", "nums", "flatten_frames", "add_body_on_six_joints", "add_free_body", "pinocchio_mjcf",
-           "SIX_JOINTS"]
+__all__ = ["num", "nums", "flatten_frames", "add_free_body", "pinocchio_mjcf"]
 
 #: Attributes that place a body (none may be on the root body of :func:`pinocchio_mjcf`).
 _PLACEMENT = ("pos", "quat", "euler", "axisangle", "xyaxes", "zaxis")
-
-#: The suffixes of an object's joints: ``NAME_x`` ... ``NAME_roll`` (slides, then yaw/pitch/roll).
-SIX_JOINTS = ("x", "y", "z", "yaw", "pitch", "roll")
-
 
 def num(x) -> str:
     """A float as MJCF text, in full precision."""
@@ -55,52 +50,11 @@ def flatten_frames(e: ET.Element) -> None:
                 e.insert(i + j, g)
 
 
-def add_body_on_six_joints(parent: ET.Element, name: str, pos, mass: float, diaginertia, *, link_mass: float = 1e-3,
-                           geom: dict | None = None) -> ET.Element:
-    """Append a rigid body on six joints to ``parent`` and return its element.
-
-    Parameters
-    ----------
-    parent : xml.etree.ElementTree.Element
-        The MJCF body it hangs from.
-    name : str
-        The body's name; its joints are ``NAME_x``, ``NAME_y``, ``NAME_z`` (slides along the world
-        axes) and ``NAME_yaw``, ``NAME_pitch``, ``NAME_roll`` (hinges about z, y, x), measured from
-        the body's placement at ``pos`` (world-aligned).
-    pos : sequence of 3 floats
-        The body's origin at zero joint values [m].
-    mass : float
-        [kg]
-    diaginertia : sequence of 3 floats
-        Its principal inertia about its origin, in its axes [kg m^2].
-    link_mass : float
-        Mass of each of the five small bodies between the joints [kg] (MuJoCo needs moving bodies
-        to have mass; their inertia is 1e-7 kg m^2).
-    geom : dict, optional
-        Attributes of a ``<geom>`` of the body (its shape, contact settings).
-    """
-    chain = (("slide", "1 0 0"), ("slide", "0 1 0"), ("slide", "0 0 1"), ("hinge", "0 0 1"), ("hinge", "0 1 0"),
-             ("hinge", "1 0 0"))
-    body = parent
-    for i, ((kind, axis), suffix) in enumerate(zip(chain, SIX_JOINTS)):
-        attrs = {"name": name if i == 5 else f"{name}_{suffix}_link"}
-        if i == 0:
-            attrs["pos"] = nums(pos)
-        body = ET.SubElement(body, "body", attrs)
-        ET.SubElement(body, "joint", {"name": f"{name}_{suffix}", "type": kind, "axis": axis})
-        if i < 5:
-            ET.SubElement(body, "inertial", {"pos": "0 0 0", "mass": num(link_mass),
-                                             "diaginertia": "1e-07 1e-07 1e-07"})
-    ET.SubElement(body, "inertial", {"pos": "0 0 0", "mass": num(mass), "diaginertia": nums(diaginertia)})
-    if geom:
-        ET.SubElement(body, "geom", dict(geom))
-    return body
-
-
-def add_free_body(worldbody: ET.Element, name: str, pos, mass: float, diaginertia, *,
+def add_free_body(worldbody: ET.Element, name: str, mass: float, diaginertia, *,
                   geom: dict | None = None) -> ET.Element:
     """Append a floating rigid body to ``worldbody`` — a top-level ``<body>`` on a free joint
-    ``NAME_free`` — and return its element.
+    ``NAME_free``, at the origin and world-aligned at ``qpos0`` (Pinocchio's neutral
+    configuration) — and return its element.
 
     Parameters
     ----------
@@ -108,8 +62,6 @@ def add_free_body(worldbody: ET.Element, name: str, pos, mass: float, diaginerti
         The model's ``<worldbody>``.
     name : str
         The body's name (and Pinocchio's frame of it).
-    pos : sequence of 3 floats
-        Its origin at ``qpos0`` (world axes) [m]; its axes are the world's there.
     mass : float
         [kg]
     diaginertia : sequence of 3 floats
@@ -117,7 +69,7 @@ def add_free_body(worldbody: ET.Element, name: str, pos, mass: float, diaginerti
     geom : dict, optional
         Attributes of a ``<geom>`` of the body (its shape, contact settings).
     """
-    body = ET.SubElement(worldbody, "body", {"name": name, "pos": nums(pos)})
+    body = ET.SubElement(worldbody, "body", {"name": name})
     ET.SubElement(body, "freejoint", {"name": f"{name}_free"})
     ET.SubElement(body, "inertial", {"pos": "0 0 0", "mass": num(mass), "diaginertia": nums(diaginertia)})
     if geom:
@@ -134,7 +86,8 @@ def pinocchio_mjcf(text: str) -> str:
     ------
     ValueError
         If there are several top-level bodies and the first is placed (``pos``, ``quat``, ...) or
-        has joints: moving the others into it would move them.
+        has joints (moving the others into it would move them), or a free body is placed (Pinocchio
+        ignores its ``pos``, where MuJoCo starts, and misreads its ``quat``).
     """
     root = ET.fromstring(text)
     world = root.find("worldbody")
@@ -148,6 +101,10 @@ def pinocchio_mjcf(text: str) -> str:
                          f"joints to hold the other top-level bodies for Pinocchio (it has "
                          f"{placed or 'joints'}); wrap the scene in a root body at the origin")
     for b in bodies[1:]:
+        placed = [a for a in _PLACEMENT if a in b.attrib]
+        if placed and (b.findall("freejoint") or any(j.get("type") == "free" for j in b.findall("joint"))):
+            raise ValueError(f"the free body {b.get('name')!r} has {placed}: write it at the origin, world-aligned "
+                             f"(its pose is its free joint's), and place the scene around it")
         world.remove(b)
         first.append(b)
     return ET.tostring(root, encoding="unicode")

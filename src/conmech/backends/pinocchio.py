@@ -1191,6 +1191,9 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         The coordinates a motor drives: all but a free flyer's six (a floating base moves only by
         the constraint forces, e.g. its feet's) — the default of the controllers that split
         actuated from passive coordinates (:class:`~conmech.control.grasp.GraspController`).
+    free_bodies : tuple of (int, int)
+        ``(idx_q, idx_v)`` of each free flyer on the world at the origin: its ``q[idx_q:idx_q + 7]``
+        is the body's world pose (position, quaternion ``x y z w``), e.g. a grasped object's.
     """
 
     #: Each constraint row is a signed distance, a unit normal or a frame axis, so its multiplier is
@@ -1226,9 +1229,13 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
                                       for j, nm in enumerate(model.names) if j > 0 for i in range(model.joints[j].nv))
         self._nq = model.nq
         self.actuated = np.ones(self.n, dtype=bool)
-        for j in model.joints[1:]:
+        free = []
+        for i, j in enumerate(model.joints[1:], start=1):
             if j.shortname() == "JointModelFreeFlyer":
                 self.actuated[j.idx_v:j.idx_v + 6] = False
+                if model.parents[i] == 0 and model.jointPlacements[i].isIdentity():
+                    free.append((j.idx_q, j.idx_v))
+        self.free_bodies = tuple(free)
         self._zero = np.zeros(self.n)
         self._rcond = default_rcond(self.n, self.k)
         self.compiled = bool(compiled)

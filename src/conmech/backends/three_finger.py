@@ -3,9 +3,11 @@ Section II).
 
 The hand is the URDF shipped with conmech (``backends/data/three_finger_hand.urdf``: a fixed palm,
 three fingers at 120 degrees, each a yaw joint at its base and two flexion joints, round
-fingertips); the ball is a rigid body on six joints (:func:`conmech.backends.mjcf.add_body_on_six_joints`)
-above the palm. One MJCF description (MuJoCo's importer of the URDF, then the ball) is read by
-Pinocchio (the tree) and MuJoCo; MuJoCo's fingertip and ball geoms touch with Coulomb friction
+fingertips); the ball is a free body (:func:`conmech.backends.mjcf.add_free_body`: a free joint in
+MuJoCo, a free flyer in Pinocchio, ``q`` its position and quaternion, ``v`` its twist in its axes)
+whose nominal centre is the world's origin, ``height`` above the palm. One MJCF description
+(MuJoCo's importer of the URDF, then the ball) is read by Pinocchio (the tree, through
+:func:`conmech.backends.mjcf.pinocchio_mjcf`) and MuJoCo; MuJoCo's fingertip and ball geoms touch with Coulomb friction
 (``condim = 3``, elliptic cones, friction coefficient ``mu``).
 
 conmech models each fingertip contact as a point contact with friction, 3 rows (fingertip minus
@@ -22,9 +24,10 @@ ways (``contact``):
 
 The contacts are at polar angle ``contact_polar`` below the ball's equator, under each finger,
 at the grasp. So ``n = 15``
-coordinates (the fingers' 9 joints, then the ball's 6), ``k = 9`` contact rows, ``m = 6`` degrees of
-freedom of the ball's pose (its own coordinates: with rolling contacts the fingers' configuration
-is not a function of it) and 9 actuators: the internal forces ``ker G`` have dimension 3 — the
+velocity coordinates (the fingers' 9 joints, then the ball's twist; ``q`` has 16 entries), ``k = 9``
+contact rows, ``m = 6`` degrees of freedom of the ball's pose (its position and yaw, pitch, roll,
+from the ball's own coordinates: with rolling contacts the fingers' configuration is not a function
+of it) and 9 actuators: the internal forces ``ker G`` have dimension 3 — the
 squeezes between the fingers. A squeeze of ``f_n`` newtons along each inward normal is
 ``lam_i = f_n d_i`` (``d_i`` the outward normal at contact ``i``); the friction cones ask
 ``mu f_n >= |f_t|`` of the force ``f = -lam_i`` on the ball (:func:`conmech.control.grasp.friction_cone_margins`).
@@ -45,7 +48,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .mjcf import SIX_JOINTS, add_body_on_six_joints, num, nums
+from ..geometry.se3 import quat_to_rot
+from .mjcf import add_free_body, num, nums, pinocchio_mjcf
 from .pinocchio import LoopConnect, PinocchioSystem, RollingSpheres, model_from_mjcf, pin
 
 __all__ = ["HAND_URDF", "HandGeometry", "ThreeFingerGrasp", "three_finger_mjcf", "BALL_TASK", "BALL_OBJECT",
@@ -53,9 +57,10 @@ __all__ = ["HAND_URDF", "HandGeometry", "ThreeFingerGrasp", "three_finger_mjcf",
 
 #: The hand's URDF file (shipped with conmech).
 HAND_URDF = Path(__file__).parent / "data" / "three_finger_hand.urdf"
-#: The ball's joints, the chart coordinates of its pose (offsets from its nominal pose [m], [rad]).
-BALL_TASK = tuple(f"ball_{s}" for s in SIX_JOINTS)
-#: Indices in ``q`` (and ``v``) of the ball's joints (the passive coordinates).
+#: The ball's pose as task coordinates of a chart: its centre [m] and yaw, pitch, roll [rad] (offsets
+#: from its nominal pose, world-aligned at the origin).
+BALL_TASK = ("ball.x", "ball.y", "ball.z", "ball.yaw", "ball.pitch", "ball.roll")
+#: Indices in ``v`` of the ball's free flyer (the passive coordinates: its twist in its own axes).
 BALL_OBJECT = tuple(range(9, 15))
 #: The URDF's finger dimensions [m]: base radius on the palm, knuckle height, proximal and distal
 #: link lengths.
@@ -77,8 +82,6 @@ class HandGeometry:
         Angle of the contacts below the ball's equator.
     mu : float
         Coulomb friction coefficient of MuJoCo's fingertip–ball contacts.
-    link_mass : float
-        Mass of the small bodies between the ball's joints.
     """
 
     ball_radius: float = 0.035
@@ -87,10 +90,9 @@ class HandGeometry:
     tip_radius: float = 0.012
     contact_polar: float = math.radians(15.0)
     mu: float = 0.8
-    link_mass: float = 1e-3
 
     def __post_init__(self):
-        for name in ("ball_radius", "ball_mass", "height", "tip_radius", "link_mass"):
+        for name in ("ball_radius", "ball_mass", "height", "tip_radius"):
             x = getattr(self, name)
             if not (math.isfinite(x) and x > 0.0):
                 raise ValueError(f"HandGeometry.{name} must be positive and finite, got {x}")
@@ -161,9 +163,10 @@ def three_finger_mjcf(geometry: HandGeometry | None = None, *, solref=(0.004, 1.
     xml.set("model", "three_finger_grasp")
     world = xml.find("worldbody")
     palm = world.find("body")
-    root = ET.Element("body", {"name": "base"})  # one root body: Pinocchio reads the first only
+    root = ET.Element("body", {"name": "base"})  # the hand's root body, at the origin (pinocchio_mjcf)
+    mount = ET.SubElement(root, "body", {"name": "hand_mount", "pos": nums((0.0, 0.0, -g.height))})
     world.remove(palm)
-    root.append(palm)
+    mount.append(palm)
     world.append(root)
     # noslip: MuJoCo's soft friction otherwise lets the fingertips creep (2-5 mm/s under 3 N here) and
     # the contacts slide down the ball; its no-slip pass keeps them sticking (below 0.1 mm/s)
@@ -176,10 +179,9 @@ def three_finger_mjcf(geometry: HandGeometry | None = None, *, solref=(0.004, 1.
         ET.SubElement(tip, "geom", {"name": f"f{i + 1}_tip_geom", "type": "sphere", "size": num(g.tip_radius),
                                     "contype": "1", "conaffinity": "2", **contact, "rgba": "0.3 0.3 0.8 1"})
     I = 0.4 * g.ball_mass * g.ball_radius ** 2
-    add_body_on_six_joints(root, "ball", (0.0, 0.0, g.height), g.ball_mass, (I, I, I),
-                           link_mass=g.link_mass,
-                           geom={"name": "ball_geom", "type": "sphere", "size": num(g.ball_radius), "contype": "2",
-                                 "conaffinity": "1", **contact, "rgba": "0.8 0.4 0.2 1"})
+    add_free_body(world, "ball", g.ball_mass, (I, I, I),
+                  geom={"name": "ball_geom", "type": "sphere", "size": num(g.ball_radius), "contype": "2",
+                        "conaffinity": "1", **contact, "rgba": "0.8 0.4 0.2 1"})
     return ET.tostring(xml, encoding="unicode")
 
 
@@ -214,9 +216,10 @@ class ThreeFingerGrasp(PinocchioSystem):
     actuated : ndarray of bool (15,)
         The fingers' joints.
     object_coordinates : ndarray of int (6,)
-        The ball's joints (:data:`BALL_OBJECT`).
-    posture : ndarray (15,)
-        The grasp (:meth:`HandGeometry.finger_angles`), the ball at its nominal pose.
+        The ball's free flyer in ``v`` (:data:`BALL_OBJECT`).
+    posture : ndarray (16,)
+        The grasp (:meth:`HandGeometry.finger_angles`), the ball at its nominal pose (position 0,
+        quaternion ``x y z w = 0 0 0 1``).
     """
 
     def __init__(self, geometry: HandGeometry | None = None, *, mjcf_options: dict | None = None,
@@ -227,8 +230,8 @@ class ThreeFingerGrasp(PinocchioSystem):
         self.geometry = g = geometry or HandGeometry()
         options = {"condim": 4 if contact == "soft-finger" else 3, **(mjcf_options or {})}
         self.mjcf = three_finger_mjcf(g, **options)
-        model = model_from_mjcf(self.mjcf)
-        self.posture = np.concatenate((g.finger_angles(), np.zeros(6)))
+        model = model_from_mjcf(pinocchio_mjcf(self.mjcf))
+        self.posture = np.concatenate((g.finger_angles(), np.zeros(6), [1.0]))
         d = model.createData()
         pin.framesForwardKinematics(model, d, self.posture)
         ball = d.oMf[model.getFrameId("ball")]
@@ -241,16 +244,18 @@ class ThreeFingerGrasp(PinocchioSystem):
                                                 spin=contact == "rolling"))
         super().__init__(model, contacts, compiled=compiled)
         self.contact_pairs = tuple((f"f{i + 1}_tip_geom", "ball_geom") for i in range(3))
-        self.object_coordinates = np.array([model.joints[model.getJointId(j)].idx_v for j in BALL_TASK])
-        assert tuple(self.object_coordinates) == BALL_OBJECT, "the object's joints moved in the tree"
+        free = model.joints[model.getJointId("ball_free")]
+        self.object_coordinates = np.arange(free.idx_v, free.idx_v + 6)
+        self._ball_q = free.idx_q
+        assert tuple(self.object_coordinates) == BALL_OBJECT and self.free_bodies == ((9, 9),), "the ball moved"
         self.actuated = np.ones(self.n, dtype=bool)
         self.actuated[self.object_coordinates] = False
         self._contact_rows = tuple(np.cumsum([0] + [c.size for c in self.constraints[:-1]]).tolist())
 
     def ball_rotation(self, q) -> np.ndarray:
-        """The ball's rotation ``R_z(yaw) R_y(pitch) R_x(roll)`` (3, 3) at ``q``."""
-        yaw, pitch, roll = np.asarray(q, float)[list(BALL_OBJECT[3:])]
-        return pin.rpy.rpyToMatrix(roll, pitch, yaw)
+        """The ball's rotation (3, 3) at ``q`` (from its quaternion ``x y z w``)."""
+        x, y, z, w = np.asarray(q, float)[self._ball_q + 3:self._ball_q + 7]
+        return quat_to_rot(np.array([w, x, y, z]))
 
     def contact_normals(self, q) -> np.ndarray:
         """The ball's inward unit normals at the contacts (3, 3), world axes, at ``q``: along the

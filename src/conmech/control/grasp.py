@@ -65,11 +65,13 @@ from ..dynamics.system import ConstrainedSystem
 from ..errors import (
     ActuatorSingularityError,
     ActuatorSingularityWarning,
+    ChartDomainError,
     FrictionConeError,
     FrictionConeWarning,
     NonFiniteError,
     ShapeError,
 )
+from ..geometry.se3 import free_body_pose
 from ..linalg import (
     NON_FINITE,
     RANK_DEFICIENT,
@@ -79,6 +81,7 @@ from ..linalg import (
     check_rcond,
     factor_rows,
     least_change,
+    lu_solve,
     qr_factor,
     reflect,
     workspace,
@@ -96,6 +99,7 @@ from .laws import LawData, evaluate_sample, model_terms, sample_kernel, tracking
 from .reference import as_reference
 
 __all__ = ["GraspMatrices", "grasp_matrices", "internal_force_basis", "grasp_law", "grasp_step", "grasp_object_step",
+           "object_pose_servo",
            "hand_accelerations", "split_forces", "friction_cone_margins", "cone_margins", "FrictionCones",
            "GraspController"]
 
@@ -294,12 +298,49 @@ def hand_accelerations(A, b, act, pas, acc, rcond, a):
 
 
 @kernel
-def grasp_object_step(q, v, mp, pos_d, vel_d, acc_d, per, Kp, Kv, act, pas, k, f_meas, lam_d, lam_target, integral,
-                      KI, dt, rcond, tau_a, lam, lam_int, newint, E, e, ed, phi, lam_meas, info):
+def object_pose_servo(q, v, pas, iq, pos_d, vel_d, acc_d, per, Kp, Kv, e, ed, phi, acc):
+    """The pose servo of a grasp without a chart: the object's pose ``phi`` (6,) and its commanded
+    acceleration ``acc`` (n_p,) in its velocity coordinates ``v[pas]``. With ``iq < 0`` the object's
+    own coordinates are the pose (``phi = q[pas]``, ``acc = phidd_d - K_v edot - K_p e``,
+    :func:`conmech.control.laws.tracking_accel`); with ``iq >= 0`` the object is a free body whose
+    configuration is ``q[iq:iq + 7]`` and ``phi = (p, yaw, pitch, roll)``
+    (:func:`conmech.geometry.se3.free_body_pose`: ``phidot = J_s v_o``), and ``acc`` solves
+    ``J_s acc = phidd_cmd - Jdot_s v_o``. Returns 0, or 1 at the free body's gimbal lock
+    (pitch = +-pi/2) or a singular ``J_s``."""
+    m = pas.shape[0]
+    phidot = np.empty(m)
+    vo = np.empty(m)
+    for j in range(m):
+        vo[j] = v[pas[j]]
+    if iq < 0:
+        for j in range(m):
+            phi[j] = q[pas[j]]
+            phidot[j] = vo[j]
+        tracking_accel(phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, e, ed, acc)
+        return 0
+    Js, top = np.empty((6, 6)), np.empty(6)
+    if free_body_pose(q[iq:iq + 7], vo, phi, phidot, Js, top) != 0:
+        return 1
+    cmd = np.empty(6)
+    tracking_accel(phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, e, ed, cmd)
+    X = np.empty((6, 1))
+    for r in range(6):
+        X[r, 0] = cmd[r] - top[r]
+    if not lu_solve(Js, X):
+        return 1
+    for r in range(6):
+        acc[r] = X[r, 0]
+    return 0
+
+
+@kernel
+def grasp_object_step(q, v, mp, pos_d, vel_d, acc_d, per, Kp, Kv, act, pas, iq, k, f_meas, lam_d, lam_target,
+                      integral, KI, dt, rcond, tau_a, lam, lam_int, newint, E, e, ed, phi, lam_meas, info):
     """One sample of :class:`GraspController` without a chart (the object's own coordinates are
     the pose, e.g. rolling contacts) from the placeholder ``model_terms`` of
-    :mod:`conmech.control.laws`: the model's terms, the pose servo on ``phi = q[pas]``
-    (:func:`conmech.control.laws.tracking_accel`), the hands' accelerations
+    :mod:`conmech.control.laws`: the model's terms, the pose servo on ``phi = q[pas]`` or, with
+    ``iq >= 0``, on a free body's position and yaw, pitch, roll (:func:`object_pose_servo`), the
+    hands' accelerations
     (:func:`hand_accelerations`, its residual into ``info[5]``), the measured multipliers
     ``lam_meas = (A A^T)^{-1} A f_meas`` and :func:`grasp_law`; ``info`` (6,) receives
     :func:`grasp_law`'s five entries and the hands' residual. Returns 0,
@@ -315,12 +356,9 @@ def grasp_object_step(q, v, mp, pos_d, vel_d, acc_d, per, Kp, Kv, act, pas, k, f
         h[i] += N[i]  # h = C + N
     if not (all_finite(A) and all_finite(b) and all_finite(M) and all_finite(h)):
         return NON_FINITE
-    phidot = np.empty(m)
-    for j in range(m):
-        phi[j] = q[pas[j]]
-        phidot[j] = v[pas[j]]
     acc = np.empty(m)
-    tracking_accel(phi, phidot, pos_d, vel_d, acc_d, per, Kp, Kv, e, ed, acc)
+    if object_pose_servo(q, v, pas, iq, pos_d, vel_d, acc_d, per, Kp, Kv, e, ed, phi, acc) != 0:
+        return NON_FINITE
     a = np.empty(n)
     res = hand_accelerations(A, b, act, pas, acc, rcond, a)
     if res < 0.0:
@@ -585,8 +623,10 @@ class GraspController:
         :class:`~conmech.backends.dual_arm.DualArmBox`).
     chart : Chart or None
         ``q = psi(phi)``: the object's pose coordinates as a chart of the constraint manifold
-        (e.g. :class:`~conmech.backends.frame_chart.FrameTaskChart` on the object's joints); or
-        None: the object's own coordinates ``q[passive]`` are the pose (``nq == n``) and the hands'
+        (e.g. :class:`~conmech.backends.frame_chart.FrameTaskChart` on the object's pose); or
+        None: the object's own coordinates ``q[passive]`` are the pose (``nq == n``) — or, when the
+        passive coordinates are one free flyer at the world's origin (``model.free_bodies``), its
+        position and yaw, pitch, roll (:func:`object_pose_servo`) — and the hands'
         accelerations follow from the contact rows — what nonholonomic (rolling) contacts need, whose
         constraint set no chart parametrizes. (With more hand coordinates than contact rows the
         hands take the minimal-norm solution and nothing servoes their null-space motion.)
@@ -656,10 +696,17 @@ class GraspController:
         self._pas = np.setdiff1d(np.arange(n), self._act).astype(np.int64)
         if self._pas.size == 0:
             raise ValueError("GraspController needs passive (object) coordinates: every coordinate is actuated")
+        self._iq = -1  # without a chart: the object's own coordinates, or a free body at q[iq:iq + 7]
         if chart is None:
             if model.nq != n:
-                raise ValueError(f"chart=None takes the object's coordinates q[passive] as its pose: the model needs "
-                                 f"nq == n (it has nq = {model.nq}, n = {n}); give a chart")
+                free = [iq for iq, iv in getattr(model, "free_bodies", ())
+                        if np.array_equal(self._pas, iv + np.arange(6))]
+                if model.nq != n + 1 or not free:
+                    raise ValueError(f"chart=None takes the object's coordinates q[passive] as its pose, or a free "
+                                     f"body's position and yaw, pitch, roll when the passive coordinates are one "
+                                     f"free flyer at the world's origin (model.free_bodies); this model has nq = "
+                                     f"{model.nq}, n = {n} and passive coordinates {self._pas.tolist()}: give a chart")
+                self._iq = int(free[0])
             m = self._pas.size
         else:
             check_dimensions(model, chart, "chart")
@@ -707,7 +754,8 @@ class GraspController:
             raise ValueError(f"on_singular must be 'raise' or 'warn', got {on_singular!r}")
         self.ideal_force_sensor = bool(ideal_force_sensor)
         self.singular_tol, self.on_singular = singular_tol, on_singular
-        self.period = getattr(chart, "period", None)
+        self.period = (getattr(chart, "period", None) if self._iq < 0
+                       else (None, None, None, 2.0 * math.pi, None, 2.0 * math.pi))  # yaw and roll wrap
         self._per = period_array(self.period, self.m)
         self.law = LawData(n, k)
         self.signal_roles = {"position_error": "e", "internal_force_error": "lam_int_error"}
@@ -785,19 +833,25 @@ class GraspController:
             kern, mp, cp = self._fast[0], self._mp, self._cp
             e, edot, phi, lam_meas = np.empty(m), np.empty(m), np.empty(m), np.empty(k)
             pos, vel, acc = (np.ascontiguousarray(x, dtype=float) for x in (ref.pos, ref.vel, ref.acc))
-            args = (self._per, self.Kp, self.Kv, self._act, self._pas, k, f_meas, lam_d, lam_target, self.integral,
-                    self.KI, dt, self.law.rcond, tau_a, lam, lam_int, newint, E, e, edot, phi, lam_meas, info)
-            st = (kern(q, v, mp, pos, vel, acc, *args) if self.chart is None
-                  else kern(q, v, mp, cp, pos, vel, acc, *args))
+            args = (self.Kp, self.Kv, self._act, self._pas)
+            rest = (k, f_meas, lam_d, lam_target, self.integral, self.KI, dt, self.law.rcond, tau_a, lam, lam_int,
+                    newint, E, e, edot, phi, lam_meas, info)
+            st = (kern(q, v, mp, pos, vel, acc, self._per, *args, self._iq, *rest) if self.chart is None
+                  else kern(q, v, mp, cp, pos, vel, acc, self._per, *args, *rest))
         hand_residual = float(info[5])
         if st != 0:  # per call (no kernel form, or a problem the per-call path names)
             if st > 0:  # a compiled sample that reported a problem
                 self.fallbacks += 1
             tm = self._model.terms(q, v)
             A = np.ascontiguousarray(tm.A)
-            if self.chart is None:  # the object's own coordinates; the hands' motion from the contacts
-                phi = q[self._pas]
-                e, edot, acc = tracking_errors(phi, v[self._pas], ref, self._per, self.Kp, self.Kv)
+            if self.chart is None:  # the object's own coordinates (or a free body's pose); the hands' from the contacts
+                e, edot, phi, acc = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+                c = np.ascontiguousarray
+                if object_pose_servo(q, v, self._pas, self._iq, c(ref.pos, dtype=float), c(ref.vel, dtype=float),
+                                     c(ref.acc, dtype=float), self._per, self.Kp, self.Kv, e, edot, phi, acc) != 0:
+                    raise ChartDomainError(f"at t = {t:.4g} s the object's pose coordinates are singular (pitch = "
+                                         f"{phi[4]:.6g} rad: yaw and roll are not coordinates at pitch = +-pi/2); "
+                                         f"turn the object's reference away from it")
                 a = np.empty(n)
                 hand_residual = float(hand_accelerations(A, np.ascontiguousarray(tm.b, dtype=float), self._act,
                                                          self._pas, np.ascontiguousarray(acc, dtype=float),

@@ -3,17 +3,18 @@ that roll: object motion and internal force through the constraint-force subspac
 third class), on conmech's plant and on MuJoCo with Coulomb friction.
 
 The model (:class:`~conmech.backends.three_finger.ThreeFingerGrasp`) is the hand of the URDF
-shipped with conmech and a ball of radius 35 mm on six joints, one MJCF description read by
-Pinocchio and MuJoCo. Each fingertip rolls on the ball without slipping
-(:class:`~conmech.backends.pinocchio.RollingSpheres`: 3 rows at the current contact point, the
-tangential ones nonholonomic), as MuJoCo's ``condim 3`` contacts do while they stick. n = 15
-coordinates, k = 9 contact rows, 9 actuators; the internal forces ``ker G`` have dimension 3 (the
-squeezes between the fingers). With nonholonomic contacts no chart parametrizes the constraint
-set: the ball's own joints are the task and the fingers' accelerations follow from the contact
-rows (:class:`~conmech.control.grasp.GraspController` without a chart). The controller tracks the
-ball's pose (eq. 22 on the exact model, sample by sample; K_p = 400, K_v = 40), regulates the internal part of a 3 N
-squeeze along each normal with integral action, and keeps the commanded forces inside the
-friction cones (mu = 0.8, margin 0.05 N). Runs:
+shipped with conmech and a free ball of radius 35 mm (a free joint in MuJoCo, a free flyer in
+Pinocchio and conmech's compiled tree), one MJCF description read by Pinocchio and MuJoCo. Each
+fingertip rolls on the ball without slipping (:class:`~conmech.backends.pinocchio.RollingSpheres`:
+3 rows at the current contact point, the tangential ones nonholonomic), as MuJoCo's ``condim 3``
+contacts do while they stick. n = 15 velocity coordinates (``q`` 16), k = 9 contact rows, 9
+actuators; the internal forces ``ker G`` have dimension 3 (the squeezes between the fingers).
+With nonholonomic contacts no chart parametrizes the constraint set: the ball's own pose — its
+centre and yaw, pitch, roll, from its configuration — is the task and the fingers' accelerations
+follow from the contact rows (:class:`~conmech.control.grasp.GraspController` without a chart).
+The controller tracks the ball's pose (eq. 22 on the exact model, sample by sample; K_p = 400,
+K_v = 40), regulates the internal part of a 3 N squeeze along each normal with integral action,
+and keeps the commanded forces inside the friction cones (mu = 0.8, margin 0.05 N). Runs:
 
 - ``main``: the closed loop on conmech's plant (eq. 4 with the rolling rows, RK4);
 - ``mujoco``: the same controller on MuJoCo (:class:`~conmech.backends.mujoco.MjcfPlant` with the

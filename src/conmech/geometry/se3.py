@@ -28,6 +28,8 @@ __all__ = [
     "quat_mul_into",
     "quat_exp_into",
     "quat_exp_update",
+    "euler_zyx_row",
+    "free_body_pose",
 ]
 
 
@@ -220,3 +222,107 @@ def to_object(cp, R, p, Rr, pr):
             for k in range(3):
                 s += cp[3 * k + i] * R[k, j]
             Rr[i, j] = s
+
+
+@kernel(inline="always")
+def euler_zyx_row(R, Ja, vf, af, idx, row):
+    """One Z-Y-X Euler angle of a frame and its derivatives: with the frame's world rotation
+    ``R = R_z(yaw) R_y(pitch) R_x(roll)`` (3, 3), its LOCAL Jacobian ``Ja`` (6, n), velocity ``vf``
+    and spatial acceleration at zero joint acceleration ``af`` (6,: linear, angular), fills ``row``
+    (n,) with the angle's gradient ``d angle / d v`` and returns ``(angle, Jdot_s v)`` for
+    ``idx`` 0 (yaw, in ``(-pi, pi]``), 1 (pitch, in ``[-pi/2, pi/2]``) or 2 (roll, in ``(-pi, pi]``).
+
+    With the world angular velocity ``w = R w_l = E(yaw, pitch) (yawdot, pitchdot, rolldot)`` and
+    ``u = c_y w_x + s_y w_y`` (``c_y = cos yaw``, ``c_p = cos pitch``, ...)::
+
+        rolldot = u / c_p,    pitchdot = -s_y w_x + c_y w_y,    yawdot = w_z + s_p rolldot
+
+    and, differentiated (``alpha = R a_l`` the world angular acceleration)::
+
+        rollddot  = (c_y alpha_x + s_y alpha_y + yawdot pitchdot + s_p pitchdot rolldot) / c_p
+        pitchddot = -s_y alpha_x + c_y alpha_y - yawdot u
+        yawddot   = alpha_z + c_p pitchdot rolldot + s_p rollddot
+
+    The rows are singular at ``pitch = +-pi/2`` (gimbal lock: ``1 / c_p``).
+    """
+    n = row.shape[0]
+    yaw = np.arctan2(R[1, 0], R[0, 0])
+    pitch = np.arctan2(-R[2, 0], np.sqrt(R[0, 0] * R[0, 0] + R[1, 0] * R[1, 0]))
+    cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
+    w = np.zeros(3)
+    al = np.zeros(3)
+    for r in range(3):
+        for c in range(3):
+            w[r] += R[r, c] * vf[3 + c]
+            al[r] += R[r, c] * af[3 + c]
+    u = cy * w[0] + sy * w[1]
+    rolld = u / cp
+    pitchd = -sy * w[0] + cy * w[1]
+    yawd = w[2] + sp * rolld
+    rolldd = (cy * al[0] + sy * al[1] + yawd * pitchd + sp * pitchd * rolld) / cp
+    for j in range(n):
+        jx = R[0, 0] * Ja[3, j] + R[0, 1] * Ja[4, j] + R[0, 2] * Ja[5, j]
+        jy = R[1, 0] * Ja[3, j] + R[1, 1] * Ja[4, j] + R[1, 2] * Ja[5, j]
+        if idx == 1:
+            row[j] = -sy * jx + cy * jy
+        else:
+            ju = (cy * jx + sy * jy) / cp
+            if idx == 2:
+                row[j] = ju
+            else:
+                row[j] = R[2, 0] * Ja[3, j] + R[2, 1] * Ja[4, j] + R[2, 2] * Ja[5, j] + sp * ju
+    if idx == 1:
+        return pitch, -sy * al[0] + cy * al[1] - yawd * u
+    if idx == 2:
+        return np.arctan2(R[2, 1], R[2, 2]), rolldd
+    return yaw, al[2] + cp * pitchd * rolld + sp * rolldd
+
+
+@kernel
+def free_body_pose(q7, v6, phi, phidot, Js, top):
+    """The pose coordinates of a free body (a free flyer at the world's origin) and their
+    derivatives: from its configuration ``q7`` (position, quaternion ``x y z w``: Pinocchio's) and
+    its velocity ``v6 = (R^T pdot, w_b)`` (its origin's velocity and angular velocity in its axes),
+    ``phi = (p, yaw, pitch, roll)`` (6,) with ``R = R_z(yaw) R_y(pitch) R_x(roll)``,
+    ``phidot = Js v6``, the rows ``Js`` (6, 6) and ``top = Jdot_s v6`` (6,), so that
+    ``phiddot = Js a + top`` for the body's acceleration ``a = dv6/dt``.
+
+    The position rows are ``R`` (``pdot = R v_l``) with ``top = R (w_b x v_l)``; the angle rows
+    are :func:`euler_zyx_row`'s with the body's own LOCAL Jacobian (the identity) and zero
+    spatial acceleration at ``a = 0``. Returns 0, or 1 where ``Js`` is singular (pitch = +-pi/2).
+    """
+    qt = np.empty(4)
+    qt[0] = q7[6]
+    qt[1] = q7[3]
+    qt[2] = q7[4]
+    qt[3] = q7[5]
+    R = np.empty((3, 3))
+    quat_rot_into(qt, R)
+    eye = np.zeros((6, 6))
+    for i in range(6):
+        eye[i, i] = 1.0
+    zero = np.zeros(6)
+    c = np.empty(3)
+    c[0] = v6[4] * v6[2] - v6[5] * v6[1]
+    c[1] = v6[5] * v6[0] - v6[3] * v6[2]
+    c[2] = v6[3] * v6[1] - v6[4] * v6[0]
+    for r in range(3):
+        phi[r] = q7[r]
+        t = 0.0
+        for j in range(6):
+            Js[r, j] = 0.0
+        for j in range(3):
+            Js[r, j] = R[r, j]
+            t += R[r, j] * c[j]
+        top[r] = t
+    for i in range(3):
+        ang, jd = euler_zyx_row(R, eye, v6, zero, i, Js[3 + i])
+        phi[3 + i] = ang
+        top[3 + i] = jd
+    for r in range(6):
+        s = 0.0
+        for j in range(6):
+            s += Js[r, j] * v6[j]
+        phidot[r] = s
+    cp = math.sqrt(R[0, 0] * R[0, 0] + R[1, 0] * R[1, 0])
+    return 0 if cp > 1e-9 else 1

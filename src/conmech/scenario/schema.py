@@ -110,7 +110,7 @@ SCHEMA: tuple[Key, ...] = (
        "fore_mass, platform_mass, cross_mass [kg], theta0 [rad]), `dual-arm-box` (the fields of "
        "`conmech.backends.dual_arm.DualArmGeometry`: half_span, height [m], box_size [m, 3 values], box_mass "
        "[kg]), `three-finger-grasp` (the fields of `conmech.backends.three_finger.HandGeometry`: "
-       "ball_radius, height, tip_radius [m], ball_mass, link_mass [kg], contact_polar [rad], mu [-]), or your "
+       "ball_radius, height, tip_radius [m], ball_mass [kg], contact_polar [rad], mu [-]), or your "
        "function's."),
     _k("system.chains[].base", "vector", "Closed chain: the base joint's position in the plane.", "m"),
     _k("system.chains[].links", "vector", "Closed chain: link lengths.", "m", ">0"),
