@@ -471,6 +471,24 @@ def test_mjcf_plant_reads_the_welds(scene):
     assert qdd_errors[1] < 3e-2 and 5.0 < qdd_errors[0] / qdd_errors[1] < 15.0
 
 
+def test_the_replay_draws_the_free_box_where_pinocchio_puts_it(scene):
+    """The replay's MuJoCo geoms at a turned box: the configuration (Pinocchio's quaternion order)
+    goes to MuJoCo's qpos through qpos_from_pinocchio, and the box geom's pose is Pinocchio's
+    placement of the box frame (it differed by up to 1.9 per rotation entry read unconverted)."""
+    import mujoco
+
+    from conmech.backends.mujoco import qpos_from_pinocchio
+    from conmech.viewer import mujoco_bodies
+
+    s, ch = scene
+    q = ch.psi(PHI)
+    mj = mujoco.MjModel.from_xml_string(s.mjcf)
+    box = next(b for b in mujoco_bodies(mj, qpos_from_pinocchio(mj, q)[None, :]) if b.name == "box_geom")
+    X = s.frame_placements(q).oMf[s.model.getFrameId("box")]
+    assert np.abs(box.poses[0][:3, :3] - X.rotation).max() < 1e-12
+    assert np.abs(box.poses[0][:3, 3] - X.translation).max() < 1e-12
+
+
 def test_box_error_follows_eq22_as_the_period_shrinks():
     """On conmech's plant, the box's pose error from a 1 cm offset at rest follows eq. 22 up to the
     zero-order hold: the deviation is proportional to the control period."""

@@ -243,3 +243,57 @@ def test_metric_sweep_on_mujoco_position_blind_to_the_metric_and_the_oracle_equa
     assert abs(pos["identity"] - pos["model"]) <= 1e-3 * pos["model"], pos
     assert abs(force["plant"] - force["model"]) <= 1e-6 * force["model"], force
     assert abs(force["identity"] - force["model"]) > 0.1 * force["model"], force  # W does change the force
+
+
+FREE_SCENE = """<mujoco><option timestep="0.0005" integrator="RK4" gravity="0 0 -9.81"/><worldbody>
+<body name="base"><body name="arm" pos="0 0 0.5"><joint name="j" type="hinge" axis="0 1 0"/>
+<inertial pos="0.1 0 0" mass="1" diaginertia="0.01 0.02 0.03"/></body></body>
+<body name="obj"><freejoint name="obj_free"/><inertial pos="0.05 -0.02 0.03" mass="2" diaginertia="0.1 0.2 0.3"/>
+</body></worldbody></mujoco>"""
+
+
+def test_a_free_joint_on_mujoco_in_pinocchios_conventions():
+    """MjcfPlant with a free joint (a hinge arm and a free body with an offset centre of mass):
+    MuJoCo's accelerations under torques that include a force and a torque on the free body (in its
+    axes) equal Pinocchio's ABA of the same file (read through pinocchio_mjcf) at fast spins (the
+    ``w x v_lin`` term of the conversion is 0.1-1 of |qdd| here); 0.1 s under a held body-frame
+    force stays on conmech's own plant (RK4 on both); the scene builders refuse a placed free body
+    and list the free bodies; GraspController without a chart refuses passive coordinates that
+    are not one free flyer."""
+    from conmech.backends.mjcf import pinocchio_mjcf
+    from conmech.backends.mujoco import MjcfPlant, qpos_from_pinocchio
+    from conmech.backends.pinocchio import PinocchioSystem, model_from_mjcf
+
+    plant = MjcfPlant(FREE_SCENE)
+    model = model_from_mjcf(pinocchio_mjcf(FREE_SCENE))
+    system = PinocchioSystem(model)
+    assert (plant.nq, plant.n) == (model.nq, model.nv) == (8, 7) and system.free_bodies == ((1, 1),)
+    assert plant.coordinate_names == ("j",) + tuple(f"obj_free[{i}]" for i in range(6))
+    rng = np.random.default_rng(4)
+    data = model.createData()
+    for _ in range(4):
+        q = pin.randomConfiguration(model, -np.ones(8), np.ones(8))
+        v, tau = 3.0 * rng.normal(size=7), rng.normal(size=7)
+        ref = pin.aba(model, data, q, v, tau)
+        spin = np.linalg.norm(np.cross(v[4:7], v[1:4]))
+        assert spin > 0.1 * np.abs(ref).max()
+        assert np.abs(plant.acceleration(q, v, tau) - ref).max() < 1e-10 * np.abs(ref).max()
+        qpos = qpos_from_pinocchio(plant.model, q)
+        assert np.abs(qpos[[4, 5, 6, 7]] - q[[7, 4, 5, 6]]).max() < 1e-15
+    q0 = pin.randomConfiguration(model, -np.ones(8), np.ones(8))
+    v0 = np.array([0.5, 0.2, -0.1, 0.3, 1.0, -2.0, 1.5])
+    for held, tol in ((np.array([0.5, 0.0, 0.0, 0.0, 0.1, 0.0, -0.2]), 1e-10),  # a torque on the body
+                      (np.array([0.0, 3.0, -1.0, 2.0, 0.1, 0.0, -0.2]), 1e-5)):  # and a force, in its axes
+        # (MuJoCo holds a free joint's force in world axes over each of its steps: the force is turned
+        # at every 0.5 ms step, 3.1e-6 m measured; conmech's plant turns it with the body continuously)
+        runs = [cm.simulate(p, lambda t, q, v, meas, f=held: f, q0, v0, 0.1, control_period=1e-3)
+                for p in (plant, system)]
+        assert np.abs(runs[0].q - runs[1].q).max() < tol and np.abs(runs[0].v - runs[1].v).max() < 20 * tol
+    with pytest.raises(ValueError, match="free body 'obj' has \\['pos'\\]"):
+        pinocchio_mjcf(FREE_SCENE.replace('<body name="obj">', '<body name="obj" pos="0 0 1">'))
+    from conmech.control.grasp import GraspController
+    from conmech.control.reference import ConstantReference
+
+    with pytest.raises(ValueError, match="free flyer at the world's origin"):
+        GraspController(system, None, 1.0, 2.0, ConstantReference(np.zeros(3)), internal_force=np.zeros(0),
+                        actuated=[0, 4, 5, 6])

@@ -92,6 +92,11 @@ def pinocchio_mjcf(text: str) -> str:
     root = ET.fromstring(text)
     world = root.find("worldbody")
     bodies = world.findall("body") if world is not None else []
+    for b in bodies:
+        placed = [a for a in _PLACEMENT if a in b.attrib]
+        if placed and (b.findall("freejoint") or any(j.get("type") == "free" for j in b.findall("joint"))):
+            raise ValueError(f"the free body {b.get('name')!r} has {placed}: write it at the origin, world-aligned "
+                             f"(its pose is its free joint's), and place the scene around it")
     if len(bodies) < 2:
         return text
     first = bodies[0]
@@ -101,10 +106,6 @@ def pinocchio_mjcf(text: str) -> str:
                          f"joints to hold the other top-level bodies for Pinocchio (it has "
                          f"{placed or 'joints'}); wrap the scene in a root body at the origin")
     for b in bodies[1:]:
-        placed = [a for a in _PLACEMENT if a in b.attrib]
-        if placed and (b.findall("freejoint") or any(j.get("type") == "free" for j in b.findall("joint"))):
-            raise ValueError(f"the free body {b.get('name')!r} has {placed}: write it at the origin, world-aligned "
-                             f"(its pose is its free joint's), and place the scene around it")
         world.remove(b)
         first.append(b)
     return ET.tostring(root, encoding="unicode")

@@ -20,10 +20,11 @@ controllers meet physics conmech did not write.
   ``A^T lam`` measures), the normal force, the contact count and the signed gap of the
   tool plane to the sphere.
 
-- :class:`MjcfPlant` steps any MJCF model of hinge and slide joints whose constraints are
-  ``<connect>`` equalities (closed kinematic chains such as a Delta robot) and reports those rows'
-  forces, residuals and rates, in the order conmech's
-  :func:`~conmech.backends.pinocchio.loop_closures_from_mjcf` reads them.
+- :class:`MjcfPlant` steps any MJCF model of hinge, slide and free joints whose constraints are
+  ``<connect>`` and ``<weld>`` equalities (closed kinematic chains such as a Delta robot, rigid
+  grasps) and frictional contact pairs, and reports those rows' forces, residuals and rates, in
+  the order conmech's :func:`~conmech.backends.pinocchio.loop_closures_from_mjcf` reads them; a
+  free joint's state is read and written in Pinocchio's conventions (:func:`qpos_from_pinocchio`).
 
 The same controller object runs unchanged on :class:`MujocoPlant` or on a conmech
 ``ConstrainedSystem``: :func:`conmech.simulate` dispatches on the plant.
@@ -48,10 +49,31 @@ except ImportError:  # pragma: no cover
     mujoco = None
 
 __all__ = ["mjspec_from_urdf", "load_example_robot_spec", "SphereObject", "CylinderObject", "FlatTool", "MujocoPlant",
-           "ContactReading", "mass_matrix", "MjcfPlant", "ConstraintReading"]
+           "ContactReading", "mass_matrix", "MjcfPlant", "ConstraintReading", "free_joints", "qpos_from_pinocchio"]
 
 _ROBOTS = {"ur5": ("ur_description/urdf/ur5_robot.urdf", ()),
            "panda": ("panda_description/urdf/panda.urdf", ("panda_finger_joint1", "panda_finger_joint2"))}
+
+
+def free_joints(m) -> tuple[tuple[int, int], ...]:
+    """``(qpos address, dof address)`` of each free joint of the MuJoCo model ``m``."""
+    free = int(mujoco.mjtJoint.mjJNT_FREE)
+    return tuple((int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])) for j in range(m.njnt) if int(m.jnt_type[j]) == free)
+
+
+def qpos_from_pinocchio(m, q, out=None) -> np.ndarray:
+    """MuJoCo's ``qpos`` (first ``len(q)`` entries) of a configuration ``q`` in Pinocchio's
+    conventions: each free joint's quaternion ``x y z w`` becomes MuJoCo's ``w x y z``, normalized
+    (Pinocchio's MJCF parser puts the free joints in the same places of ``q``). ``out`` (optional)
+    receives it."""
+    q = np.asarray(q, dtype=float)
+    out = q.copy() if out is None else out
+    out[:q.shape[0]] = q
+    for a, _ in free_joints(m):
+        x = q[a + 3:a + 7]
+        s = 1.0 / np.sqrt(x @ x)
+        out[a + 3], out[a + 4:a + 7] = x[3] * s, x[:3] * s
+    return out
 
 
 def _require():
@@ -440,12 +462,15 @@ class _MujocoEngine:
         self.n = m.nv - self._driven.size
         self.nq = m.nq - self._driven.size
         #: per free joint: its first index in qpos and in qvel (the same in Pinocchio's q and v)
-        self._free = tuple((int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])) for j in range(m.njnt)
-                           if m.jnt_type[j] == jt.mjJNT_FREE)
+        self._free = free_joints(m)
         self._R = np.empty(9)
-        damping = np.broadcast_to(np.asarray(joint_damping, float), (self.n,))
+        given = np.asarray(joint_damping, float)
+        damping = np.array(np.broadcast_to(given, (self.n,)))
         if np.any(damping < 0) or not np.all(np.isfinite(damping)):
             raise ValueError(f"joint_damping must be finite and >= 0, got {joint_damping}")
+        if given.ndim == 0:  # a scalar damps the joints, not a free body's motion in the world
+            for _, b in self._free:
+                damping[b:b + 6] = 0.0
         m.dof_damping[:self.n] = m.dof_damping[:self.n] + damping if add else damping
         names = []
         for i in range(self.n):
@@ -466,10 +491,9 @@ class _MujocoEngine:
     def _set_state(self, q, v) -> None:
         """Write Pinocchio's ``(q, v)`` into MuJoCo's qpos and qvel."""
         d, n = self.data, self.n
-        d.qpos[:self.nq] = q
+        qpos_from_pinocchio(self.model, q, d.qpos)
         d.qvel[:n] = v
         for a, b in self._free:
-            d.qpos[a + 3], d.qpos[a + 4:a + 7] = q[a + 6], q[a + 3:a + 6]
             d.qvel[b:b + 3] = self._rotation(a) @ v[b:b + 3]
 
     def _world_to_body(self, x) -> np.ndarray:
@@ -519,13 +543,18 @@ class _MujocoEngine:
         return n
 
     def advance(self, tau, steps: int) -> None:
-        """Hold the joint torques ``tau`` over ``steps`` MuJoCo steps."""
+        """Hold the joint torques ``tau`` (n,) over ``steps`` MuJoCo steps (a free joint's force in its
+        body's axes, Pinocchio's convention; 0 steps: only ``mj_forward`` under them)."""
         d = self.data
         d.qfrc_applied[:self.n] = tau
-        for a, b in self._free:  # a force on a free joint in body axes: held in the world axes of now
-            d.qfrc_applied[b:b + 3] = self._rotation(a) @ np.asarray(tau[b:b + 3], dtype=float)
+        held = [(a, b, np.array(tau[b:b + 3], dtype=float)) for a, b in self._free]
+        for a, b, f in held:  # a free joint's force is held in its body's axes (as on conmech's plant);
+            d.qfrc_applied[b:b + 3] = self._rotation(a) @ f  # MuJoCo's is in world axes: turned each step
+        held = [h for h in held if np.any(h[2] != 0.0)]
         for _ in range(steps):
             mujoco.mj_step(self.model, d)
+            for a, b, f in held:
+                d.qfrc_applied[b:b + 3] = self._rotation(a) @ f
         mujoco.mj_forward(self.model, d)  # contact and forces at the new state, under the held torque
         if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
             from ..errors import SimulationError
@@ -742,7 +771,7 @@ class MjcfPlant(_MujocoEngine):
         Default: the file's.
     joint_damping : float or array_like (n,)
         Viscous damping added to every joint's (the file's) [N m s/rad or N s/m] (unknown to the
-        controller).
+        controller); a scalar leaves free joints undamped (an array gives every velocity coordinate's).
     contact_pairs : sequence of (str, str), optional
         Geom names whose contacts are constraints of the plant: 3 rows each, 4 for geoms of
         ``condim 4`` (a soft finger: the 4th row the torque about the normal from the second geom
@@ -810,12 +839,12 @@ class MjcfPlant(_MujocoEngine):
 
     def acceleration(self, q, v, tau) -> np.ndarray:
         """MuJoCo's constrained joint acceleration ``qacc`` (n,) at ``(q, v)`` under the joint
-        torques ``tau`` (one ``mj_forward``; the plant's state is set to ``(q, v)``), in Pinocchio's
-        conventions: a free joint's ``dv/dt`` with ``v = (R^T pdot, w)``, i.e. ``R^T pddot - w x
-        v_lin`` and MuJoCo's angular part."""
+        torques ``tau`` (the plant's state is set to ``(q, v)``), in Pinocchio's conventions: a
+        free joint's ``dv/dt`` with ``v = (R^T pdot, w)``, i.e. ``R^T pddot - w x v_lin``, and
+        MuJoCo's angular part."""
         self.reset(q, v)
         tau = as_vector(tau, "tau", self.n)
-        self.advance(tau, 0)
+        self.advance(tau, 0)  # (no step: the torques in MuJoCo's axes, then mj_forward)
         a = self._world_to_body(self.data.qacc)
         v = np.asarray(v, dtype=float)
         for _, b in self._free:

@@ -689,7 +689,9 @@ def loop_closures_from_mjcf(path) -> list[_FrameConstraint]:
     conmech's constraints are exact. ``qpos0`` is Pinocchio's neutral configuration, so joints with a
     ``ref`` are refused. (Pinocchio's MJCF parser reads only the first top-level body of
     ``<worldbody>``: wrap a model of several in one root body, as
-    :func:`conmech.backends.delta.delta_mjcf` does.)
+    :func:`conmech.backends.delta.delta_mjcf` does, and give a scene with free bodies — which
+    MuJoCo wants at the top level — to Pinocchio through
+    :func:`conmech.backends.mjcf.pinocchio_mjcf`.)
 
     Raises
     ------

@@ -29,9 +29,11 @@ the internal part is set to the command ``lam_int = E E^T lam_c`` (``E`` an orth
 
 Without a chart — rolling contacts (:class:`~conmech.backends.pinocchio.RollingSpheres`) are
 nonholonomic, so no ``psi`` parametrizes them — the object's own coordinates are the pose: its
-commanded acceleration is ``a_o = phidd_d - K_v edot - K_p e`` and the hands' follows from the
-contact rows, ``A_a a_h = -A_p a_o - b`` (least squares; the grasp is refused or warned about
-when the hands cannot follow).
+commanded acceleration is ``a_o = phidd_d - K_v edot - K_p e`` (for a free body, whose pose
+``phi = (p, yaw, pitch, roll)`` has ``phidot = J_s v_o``, the solution of
+``J_s a_o = phidd_d - K_v edot - K_p e - Jdot_s v_o``: :func:`object_pose_servo`) and the hands'
+follows from the contact rows, ``A_a a_h = -A_p a_o - b`` (least squares; the grasp is refused or
+warned about when the hands cannot follow).
 
 On an exact model the pair ``(a_d, lam)`` is then the solution of eq. 4 under ``tau_a``: the pose
 error obeys ``edd + K_v edot + K_p e = 0`` (eq. 22) and the internal force equals the command.
@@ -297,6 +299,10 @@ def hand_accelerations(A, b, act, pas, acc, rcond, a):
     return math.sqrt(res) / max(1.0, math.sqrt(nr))
 
 
+#: Status of :func:`grasp_object_step`: a free object's yaw, pitch, roll are singular (pitch = +-pi/2).
+POSE_SINGULAR = 101
+
+
 @kernel
 def object_pose_servo(q, v, pas, iq, pos_d, vel_d, acc_d, per, Kp, Kv, e, ed, phi, acc):
     """The pose servo of a grasp without a chart: the object's pose ``phi`` (6,) and its commanded
@@ -345,8 +351,9 @@ def grasp_object_step(q, v, mp, pos_d, vel_d, acc_d, per, Kp, Kv, act, pas, iq, 
     ``lam_meas = (A A^T)^{-1} A f_meas`` and :func:`grasp_law`; ``info`` (6,) receives
     :func:`grasp_law`'s five entries and the hands' residual. Returns 0,
     :data:`conmech.linalg.NON_FINITE` (terms a failed evaluation left non-finite, or a non-finite
-    right-hand side of the hands' rows) or :data:`conmech.linalg.RANK_DEFICIENT` (dependent
-    contact rows): the caller then takes the per-call path, which raises the conmech error."""
+    right-hand side of the hands' rows), :data:`conmech.linalg.RANK_DEFICIENT` (dependent
+    contact rows) or :data:`POSE_SINGULAR` (a free object at pitch = +-pi/2): the caller then takes
+    the per-call path, which raises the conmech error."""
     n = v.shape[0]
     m = pas.shape[0]
     M, h, N = np.empty((n, n)), np.empty(n), np.empty(n)
@@ -358,7 +365,7 @@ def grasp_object_step(q, v, mp, pos_d, vel_d, acc_d, per, Kp, Kv, act, pas, iq, 
         return NON_FINITE
     acc = np.empty(m)
     if object_pose_servo(q, v, pas, iq, pos_d, vel_d, acc_d, per, Kp, Kv, e, ed, phi, acc) != 0:
-        return NON_FINITE
+        return POSE_SINGULAR
     a = np.empty(n)
     res = hand_accelerations(A, b, act, pas, acc, rcond, a)
     if res < 0.0:
@@ -959,7 +966,8 @@ class GraspController:
         return {"type": "grasp: object pose tracking (eq. 22) with internal-force regulation in ker G",
                 "Kp": self.Kp.tolist(), "Kv": self.Kv.tolist(), "KI": self.KI.tolist(),
                 "actuated": self.actuated.tolist(), "ideal_force_sensor": self.ideal_force_sensor,
-                "task": ("the object's own coordinates (no chart)" if self.chart is None
+                "task": (("the object's own coordinates (no chart)" if self._iq < 0 else
+                          "the free object's position and yaw, pitch, roll (no chart)") if self.chart is None
                          else f"chart {type(self.chart).__name__}"),
                 "singular_tol": self.singular_tol, "conditioning_tol": self.conditioning_tol,
                 "on_singular": self.on_singular,

@@ -161,11 +161,14 @@ def grasp_scene(res, model, title: str, *, contacts, object_frame: str, opacity:
     """
     import mujoco
 
+    from ..backends.mujoco import qpos_from_pinocchio
     from ..viewer import Arrow, Scene, Trace, frame_indices, mujoco_bodies
 
     idx = frame_indices(res.t)
     qs = res.q[idx]
-    bodies = mujoco_bodies(mujoco.MjModel.from_xml_string(model.mjcf), qs, opacity=opacity)
+    mj = mujoco.MjModel.from_xml_string(model.mjcf)
+    qpos = np.array([qpos_from_pinocchio(mj, q) for q in qs])  # a free object's quaternion in MuJoCo's order
+    bodies = mujoco_bodies(mj, qpos, opacity=opacity)
     if extra_bodies is not None:
         bodies += extra_bodies(qs)
     fid = model.model.getFrameId(object_frame)
