@@ -161,8 +161,9 @@ def test_paths_that_do_not_handle_time_refuse_a_moving_constraint():
 
 
 def test_ur5_flat_tool_on_a_moving_sphere():
-    """The UR5's flat tool on a sphere translating at 10 cm/s (``MovingFlatToolOnSphere``, the eta
-    chart of the moving sphere): ``a``, ``b``, the chart's ``phidot``, ``qdot`` and ``qdd``
+    """The UR5's flat tool on a sphere translating at 10 cm/s and turning at 0.5 rad/s
+    (``MovingFlatToolOnSphere``, the eta chart of the moving sphere on its material points): ``a``,
+    ``b``, a constant eta carried with the surface, the chart's ``phidot``, ``qdot`` and ``qdd``
     against finite differences, then eq. 22 in closed loop on conmech's plant."""
     pytest.importorskip("pinocchio")
     from conmech.examples.base import eq22_deviation
@@ -195,6 +196,16 @@ def test_ur5_flat_tool_on_a_moving_sphere():
     def qc(t):
         return chart.at_time(t).psi(phi0 + pd * (t - t0) + 0.5 * pdd * (t - t0) ** 2)
 
+    # the sphere turns at chart.spin about the vertical through its centre: a constant eta is a material
+    # point of the surface, carried along (the tool's contact point turned by spin t about c(t))
+    assert chart.spin == 0.5
+    c_at = [np.asarray(chart.at_time(t).contact.center) for t in (0.0, t0)]
+    tool = [model.frame_placements(chart.at_time(t).psi(phi0)).oMf[model.model.getFrameId("tool0")].translation.copy()
+            for t in (0.0, t0)]
+    a = chart.spin * t0
+    Rz = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
+    assert np.abs(tool[1] - c_at[1] - Rz @ (tool[0] - c_at[0])).max() < 1e-9
+    assert np.abs(tool[1] - c_at[1] - (tool[0] - c_at[0])).max() > 5e-3  # (it did turn: 0.15 rad, 9 mm)
     hc = 3e-3
     qdot = (qc(t0 + hc) - qc(t0 - hc)) / (2 * hc)
     qdd = (qc(t0 + hc) - 2 * qc(t0) + qc(t0 - hc)) / hc**2

@@ -90,10 +90,16 @@ class ArmContactChart(DataViews, Chart):
         A sphere translating at this velocity [m/s] (world; Remark 2): ``contact``'s centre is
         then the centre at ``t = 0`` and the chart is ``psi(eta, t)`` (:meth:`at_time`); its
         compiled forms read the time at :attr:`kernel_time_slot` of their parameters.
+    spin : float
+        The sphere's rate of turn [rad/s] about the world z axis through its centre (Remark 2): eta
+        are then the coordinates on the turning sphere, its longitude that of the material point
+        (the world's plus ``spin t``; :mod:`conmech.backends.arm_kernels`), so a constant eta rides
+        along with the surface. The constraint of a frictionless flat tool does not change.
     """
 
     def __init__(self, model, frame: str, contact: FingerOnSphereChart | SurfaceContactChart, *,
-                 cond_max: float = 1e4, system=None, compiled: bool = True, seed=None, velocity=None):
+                 cond_max: float = 1e4, system=None, compiled: bool = True, seed=None, velocity=None,
+                 spin: float = 0.0):
         if model.nv != 6 or model.nq != 6:
             raise ValueError(f"the eta-chart of an arm needs a non-redundant 6-DOF arm of revolute/prismatic joints "
                              f"(nq = nv = 6), got nq = {model.nq}, nv = {model.nv}")
@@ -115,8 +121,12 @@ class ArmContactChart(DataViews, Chart):
         self.sphere_velocity = np.zeros(3) if velocity is None else np.asarray(velocity, dtype=float).copy()
         if self.sphere_velocity.shape != (3,) or not np.all(np.isfinite(self.sphere_velocity)):
             raise ShapeError(f"velocity must be a finite 3-vector, got {velocity!r}")
+        self.spin = float(spin)
+        if not np.isfinite(self.spin):
+            raise ValueError(f"spin must be a finite rate [rad/s], got {spin!r}")
         if self.is_rheonomic and not isinstance(contact, FingerOnSphereChart):
-            raise ValueError("velocity= (a moving object) is supported for a FingerOnSphereChart contact only")
+            raise ValueError("velocity= and spin= (a moving object) are supported for a FingerOnSphereChart contact "
+                             "only")
         self.contact0, self._time = contact, 0.0
         if compiled and system is not None and system.tree_parameters() is not None:
             self._tree = (system.tree_parameters(), system.frame_block(frame))  # no Pinocchio call
@@ -124,8 +134,8 @@ class ArmContactChart(DataViews, Chart):
     # -- a moving sphere (Remark 2) ---------------------------------------------------------
     @property
     def is_rheonomic(self) -> bool:
-        """True for a sphere that moves."""
-        return bool(np.any(self.sphere_velocity != 0.0))
+        """True for a sphere that moves (translates or turns)."""
+        return bool(np.any(self.sphere_velocity != 0.0) or self.spin != 0.0)
 
     @property
     def time(self) -> float:
@@ -140,9 +150,9 @@ class ArmContactChart(DataViews, Chart):
         return 2 + self.contact0.kernel_params().size + MOTION - 1 if self.is_rheonomic else -1
 
     def _motion(self) -> np.ndarray:
-        """The kernels' ``(u, c0, t)`` (7,) after the frame block (see :mod:`conmech.backends.arm_kernels`)."""
+        """The kernels' ``(u, c0, spin, t)`` (8,) after the frame block (see :mod:`conmech.backends.arm_kernels`)."""
         c0 = self.contact0.center if self.is_rheonomic else np.zeros(3)
-        return np.concatenate((self.sphere_velocity, c0, [self._time]))
+        return np.concatenate((self.sphere_velocity, c0, [self.spin, self._time]))
 
     def at_time(self, t: float) -> ArmContactChart:
         """This chart with the sphere where it is at ``t`` (a view sharing the data)."""
@@ -159,11 +169,16 @@ class ArmContactChart(DataViews, Chart):
         return view
 
     def velocity_of(self, q) -> np.ndarray:
-        """``psi_t`` (n,) at ``q``: the joint rates that carry the tool along with the sphere,
-        ``J_a^-1 (R^T u, 0)``."""
-        R, _, J, _ = self._frame_terms(np.ascontiguousarray(q, dtype=float), np.zeros(self.n))
+        """``psi_t`` (n,) at ``q``: the joint rates that carry the tool along with the sphere at fixed
+        eta, ``J_a^-1 (R^T u, 0)`` and, for a turning sphere, ``spin`` times the column of the
+        longitude (the material point moves by ``-spin`` in the world's longitude)."""
+        q = np.ascontiguousarray(q, dtype=float)
+        R, _, J, _ = self._frame_terms(q, np.zeros(self.n))
         rhs = np.concatenate((R.T @ self.sphere_velocity, np.zeros(3)))
-        return np.linalg.solve(J, rhs)
+        out = np.linalg.solve(J, rhs)
+        if self.spin != 0.0:
+            out -= self.spin * self.evaluate(q, np.zeros(self.n)).J[:, 1]
+        return out
 
     def velocity(self, phi, phidot) -> np.ndarray:
         """``qdot = J phidot + psi_t`` (n,)."""
@@ -302,10 +317,12 @@ class ArmContactChart(DataViews, Chart):
         ccp = c.kernel_params(state.contact)  # with data: the array holding its warm start
         if self._tree is not None:
             ptree, frame = self._tree
-            st = arm_tree_eval(q, v, ptree, frame, self.sphere_velocity, ccp, self.cond_max, eta, etad, Jq, jd, info)
+            st = arm_tree_eval(q, v, ptree, frame, self.sphere_velocity, self.spin, self._time, ccp, self.cond_max, eta,
+                               etad, Jq, jd, info)
         else:
             R, p, J, a = self._frame_terms(q, v)
-            st = arm_eval(R, p, J, a, v, self.sphere_velocity, ccp, self.cond_max, eta, etad, Jq, jd, info)
+            st = arm_eval(R, p, J, a, v, self.sphere_velocity, self.spin, self._time, ccp, self.cond_max, eta, etad, Jq,
+                          jd, info)
         state.condition = float(info[0])
         if st == ARM_SINGULAR:
             raise ChartDomainError(f"arm singularity: cond(J) = {state.condition:.3e} >= {self.cond_max:g} at "
@@ -333,6 +350,9 @@ class ArmContactChart(DataViews, Chart):
         state = self._state()
         if state.psi_cache is not None and state.psi_cache[0] == key:
             return state.psi_cache[1].copy()
+        if self.spin != 0.0:  # the world's longitude of the material point
+            eta = eta.copy()
+            eta[1] -= self.spin * self._time
         q7 = self.contact.psi(eta)
         from ..geometry.se3 import quat_to_rot
 

@@ -13,10 +13,16 @@ reaches ``cond_max`` (an arm singularity), else the contact chart's status.
 
 A sphere translating at ``u`` (world; Remark 2) enters through ``ub = R^T u``: the contact chart
 reads the tool's twist relative to the sphere, ``V - (ub, 0)``, and the body velocity's rate
-``(-w x ub, 0)`` joins ``Jdot_eta eta'``, since ``V = J_eta eta' + (ub, 0)``.
+``(-w x ub, 0)`` joins ``Jdot_eta eta'``, since ``V = J_eta eta' + (ub, 0)``. A sphere that also
+spins at ``Omega`` about the world z axis through its centre carries its material coordinates
+along: the contact chart's longitude ``v_o`` (``c = (rho cos u cos v, -rho cos u sin v, rho sin u)``,
+decreasing with the azimuth) of a material point grows by ``Omega t`` in the world's, so the chart
+reports ``eta_1 + Omega t`` and ``eta_1' + Omega``; latitude, the tool's coordinates and the angle
+``psi`` (between frames that turn together) are unchanged, and so are ``J`` and ``Jdot eta'``
+(``eta'' `` is the same in both). The spin does not change the constraint (the sphere's shape).
 
 The compiled charts' parameters are ``cp = (cond_max, nc, the contact chart's parameters (nc),
-frame block (14), u (3), c0 (3), t[, packed tree])``: for a moving sphere (``u != 0``) the kernels
+frame block (14), u (3), c0 (3), Omega, t[, packed tree])``: for a moving sphere (``u != 0``) the kernels
 write its centre at the sample's time, ``c0 + u t``, into the contact chart's parameters (their
 first three entries, :class:`~conmech.contact.charts.FingerOnSphereChart`'s centre) before the
 evaluation; the controller writes ``t`` (:attr:`ArmContactChart.kernel_time_slot
@@ -36,8 +42,8 @@ __all__ = ["arm_chart_eval", "arm_tree_chart_eval", "arm_tree_chart", "arm_tree_
 
 ARM_SINGULAR = 5
 #: Floats between the contact chart's parameters and the packed tree in ``cp``: the frame block
-#: (14), the sphere's velocity (3), its centre at ``t = 0`` (3) and the time (1).
-MOTION = 21
+#: (14), the sphere's velocity (3), its centre at ``t = 0`` (3), its spin (1) and the time (1).
+MOTION = 22
 
 
 @kernel
@@ -48,9 +54,11 @@ def chart_eval(R, p, V, ccp, eta, etad, J, jd):
 
 
 @kernel(error_model="numpy")
-def arm_chart_eval(R, p, Ja, a, qd, u, ccp, cond_max, eta, etad, Jq, jdq, info):
+def arm_chart_eval(R, p, Ja, a, qd, u, spin, t, ccp, cond_max, eta, etad, Jq, jdq, info):
     """The eta-chart at a state from the frame's kinematics (see the module notes); ``u`` (3,) the
-    object's velocity in the world (zeros: a fixed object), ``ccp`` the contact chart's parameters."""
+    object's velocity in the world (zeros: a fixed object), ``spin`` its rate about the world z axis
+    through its centre [rad/s] at time ``t`` (the material longitude), ``ccp`` the contact chart's
+    parameters."""
     n = Ja.shape[1]
     U, sv, Vs = np.empty((6, n)), np.empty(n), np.empty((n, n))
     if svd_jacobi(Ja, U, sv, Vs) < 0:  # cond(J_a) = s_max / s_min, without forming J_a^T J_a
@@ -69,6 +77,8 @@ def arm_chart_eval(R, p, Ja, a, qd, u, ccp, cond_max, eta, etad, Jq, jdq, info):
     st = chart_eval(R, p, Vrel, ccp, eta, etad, J, jd)
     if st != 0:
         return st
+    eta[1] += spin * t  # the longitude of the material point: the sphere turned by spin t
+    etad[1] += spin
     wxub = np.array([V[4] * ub[2] - V[5] * ub[1], V[5] * ub[0] - V[3] * ub[2], V[3] * ub[1] - V[4] * ub[0]])
     rhs = np.empty((6, 6))
     for i in range(6):
@@ -89,16 +99,16 @@ def arm_chart_eval(R, p, Ja, a, qd, u, ccp, cond_max, eta, etad, Jq, jdq, info):
 
 
 @kernel(error_model="numpy")
-def arm_tree_chart_eval(q, qd, ptree, fr, u, ccp, cond_max, eta, etad, Jq, jdq, info):
+def arm_tree_chart_eval(q, qd, ptree, fr, u, spin, t, ccp, cond_max, eta, etad, Jq, jdq, info):
     """arm_chart_eval with the frame kinematics from conmech's tree kernels (one call); ``u`` (3,)
-    the object's velocity (zeros: a fixed object)."""
+    the object's velocity (zeros: a fixed object), ``spin`` its rate about the world z axis at ``t``."""
     R = np.empty((3, 3))
-    t = np.empty(3)
+    p = np.empty(3)
     Ja = np.empty((6, q.shape[0]))
     vf = np.empty(6)
     af = np.empty(6)
-    tree_frame(q, qd, ptree, fr, R, t, Ja, vf, af)
-    return arm_chart_eval(R, t, Ja, af, qd, u, ccp, cond_max, eta, etad, Jq, jdq, info)
+    tree_frame(q, qd, ptree, fr, R, p, Ja, vf, af)
+    return arm_chart_eval(R, p, Ja, af, qd, u, spin, t, ccp, cond_max, eta, etad, Jq, jdq, info)
 
 
 @kernel(inline="always")
@@ -107,7 +117,7 @@ def _sphere_at_time(cp, nc):
     into the contact chart's parameters ``cp[2:5]``; returns ``u`` (a view of ``cp``)."""
     u = cp[nc + 16:nc + 19]
     if u[0] != 0.0 or u[1] != 0.0 or u[2] != 0.0:
-        t = cp[nc + 22]
+        t = cp[nc + 23]
         for i in range(3):
             cp[2 + i] = cp[nc + 19 + i] + u[i] * t
     return u
@@ -121,8 +131,8 @@ def arm_tree_chart(q, v, cp, phi, phidot, J, jd):
     info = np.empty(1)
     nc = int(cp[1])
     u = _sphere_at_time(cp, nc)
-    return arm_tree_chart_eval(q, v, cp[nc + 2 + MOTION:], cp[nc + 2:nc + 16], u, cp[2:nc + 2], cp[0], phi, phidot,
-                               J, jd, info)
+    return arm_tree_chart_eval(q, v, cp[nc + 2 + MOTION:], cp[nc + 2:nc + 16], u, cp[nc + 22], cp[nc + 23],
+                               cp[2:nc + 2], cp[0], phi, phidot, J, jd, info)
 
 
 @kernel(error_model="numpy")
@@ -139,4 +149,5 @@ def arm_tree_model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
     u = _sphere_at_time(cp, nc)
     frame_terms(mp, cp[nc + 2:nc + 16], 0, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], R, t, Ja, vf, af, WT)
     info = np.empty(1)
-    return arm_chart_eval(R, t, Ja, af, v, u, cp[2:nc + 2], cp[0], phi, phidot, J, jd, info)
+    return arm_chart_eval(R, t, Ja, af, v, u, cp[nc + 22], cp[nc + 23], cp[2:nc + 2], cp[0], phi, phidot, J, jd,
+                          info)

@@ -268,10 +268,9 @@ def run_ur5(sc: Scenario, progress: bool = False) -> ExampleOutput:
 
 
 #: The MuJoCo run of ``ur5-moving-sphere`` (the plant of ``ur5-sphere-mujoco``, the sphere a driven
-#: body of :class:`conmech.backends.mujoco.SphereObject`): its step [s], contact ``solref`` [s, -], the
-#: sphere's spin about the world z axis [rad/s] and the chart's gap tolerance on the soft contact [m].
-MOVING_MUJOCO = {"plant.timestep": 5e-4, "plant.solref": [0.01, 1.0], "plant.sphere_spin": 0.5,
-                 "task.gap_tolerance": 2e-3}
+#: body of :class:`conmech.backends.mujoco.SphereObject`, turning at the constraint's ``spin``): its step
+#: [s], contact ``solref`` [s, -] and the chart's gap tolerance on the soft contact [m].
+MOVING_MUJOCO = {"plant.timestep": 5e-4, "plant.solref": [0.01, 1.0], "task.gap_tolerance": 2e-3}
 
 
 def moving_mujoco_scenario(sc: Scenario, settings: dict | None = None) -> Scenario:
@@ -338,9 +337,12 @@ def _plot_moving(runs, metrics, out):
 def run_moving(sc: Scenario, progress: bool = False) -> ExampleOutput:
     """Remark 2 on the UR5 (``ur5-moving-sphere``): the flat tool (frame ``tool0``) slides on a
     sphere of radius 125 mm whose centre moves at a constant velocity (ours: 10 cm/s along the
-    base y axis from (0.6125, -0.05, 0.192) m), a rheonomic constraint
-    (:class:`conmech.backends.pinocchio.MovingFlatToolOnSphere`). The chart is the eta-chart of the
-    moving sphere (``ArmContactChart(velocity=)``); the controller is eq. 20 with the paper's
+    base y axis from (0.6125, -0.05, 0.192) m) and which turns at 0.5 rad/s about the vertical
+    through its centre, a rheonomic constraint
+    (:class:`conmech.backends.pinocchio.MovingFlatToolOnSphere`; the turn leaves a frictionless
+    flat tool's constraint as it is). The chart is the eta-chart of the moving, turning sphere
+    (``ArmContactChart(velocity=, spin=)``: eta on the material sphere, so the tool's path rides
+    with the surface); the controller is eq. 20 with the paper's
     gains, taking model and chart at each sample's time, pressing 2 N; conmech's plant on
     Pinocchio's kinematics. Reported: the constraint residuals ``|H|`` and ``|A v + a|``, the
     deviation from eq. 22, the force error. The settings are in ``ur5-moving-sphere.toml``
@@ -348,7 +350,7 @@ def run_moving(sc: Scenario, progress: bool = False) -> ExampleOutput:
 
     The same controller then runs on MuJoCo (run ``mujoco``, :data:`MOVING_MUJOCO`): the plant of
     ``ur5-sphere-mujoco`` (frictionless soft contact), the sphere a driven body travelling at the
-    same velocity and spinning at 0.5 rad/s about the vertical. Reported beside: its normal-force
+    same velocity and turning at the same 0.5 rad/s about the vertical. Reported beside: its normal-force
     error after the transient (``t >= duration / 2``; target 5 % of lambda_d), contact losses,
     penetration, and how far its contact coordinates stay from those on conmech's plant. Needs the
     'pinocchio' and 'mujoco' extras.

@@ -471,7 +471,8 @@ def _robot_charts(sc, system, params):
         seed = sc.array("task.seed", None)
         return ArmContactChart(system.model, sc[f"constraints[{i}].frame"],
                                _sphere_chart(radius, tuple(center), gap), system=system, seed=seed,
-                               velocity=sc.array(f"constraints[{i}].velocity", (0.0, 0.0, 0.0)))
+                               velocity=sc.array(f"constraints[{i}].velocity", (0.0, 0.0, 0.0)),
+                               spin=float(sc.get(f"constraints[{i}].spin", 0.0)))
 
     def frame():
         from ..backends.frame_chart import FrameTaskChart
@@ -775,7 +776,7 @@ def _plant(sc: Scenario, model, params: dict, system_maker):
             i, center, radius = s
             obj = SphereObject(center, radius, solref=solref,
                                velocity=tuple(sc.array(f"constraints[{i}].velocity", (0.0, 0.0, 0.0))),
-                               spin=float(sc.get("plant.sphere_spin", 0.0)))
+                               spin=float(sc.get("plant.sphere_spin", sc.get(f"constraints[{i}].spin", 0.0))))
         else:
             i, at = cyl, f"constraints[{cyl}]"
             obj = CylinderObject(tuple(sc.array(f"{at}.position")), tuple(sc.array(f"{at}.axis")),
@@ -831,10 +832,11 @@ def build(sc: Scenario) -> Built:
     """
     params = sc.table("system.parameters")
     for i, c in enumerate(sc.get("constraints", ())):  # a moving sphere exists for the arm's flat tool only
-        if "velocity" in c and (c.get("kind") != "flat-tool-on-sphere" or
-                                not ("system.robot" in sc or "system.urdf" in sc)):
-            raise sc.fail(f"constraints[{i}].velocity", "(a moving sphere) applies to a flat-tool-on-sphere "
-                                                        "constraint of a robot (system.robot or system.urdf) only")
+        for key in ("velocity", "spin"):
+            if key in c and (c.get("kind") != "flat-tool-on-sphere" or
+                             not ("system.robot" in sc or "system.urdf" in sc)):
+                raise sc.fail(f"constraints[{i}].{key}", "(a moving sphere) applies to a flat-tool-on-sphere "
+                                                         "constraint of a robot (system.robot or system.urdf) only")
     system, charts, user_chart = _system(sc, params)
     model = system
     scale = sc.get("mismatch.model_mass_scale")

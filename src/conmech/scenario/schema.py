@@ -129,6 +129,10 @@ SCHEMA: tuple[Key, ...] = (
     _k("constraints[].radius", "float", "Radius of the sphere (or the cylinder).", "m", ">0"),
     _k("constraints[].velocity", "vector", "`flat-tool-on-sphere`: the sphere's centre moves at this constant "
        "velocity (world frame; a rheonomic constraint, Remark 2), `center` being where it is at t = 0.", "m/s"),
+    _k("constraints[].spin", "float", "`flat-tool-on-sphere` of a robot: the sphere turns at this rate about the world "
+       "z axis through its centre. The frictionless constraint does not change; the contact chart's coordinates are "
+       "the turning sphere's (a constant eta rides with the surface: Remark 2), and a MuJoCo plant turns its sphere "
+       "at this rate (unless `plant.sphere_spin` says otherwise).", "rad/s"),
     _k("constraints[].target", "vector", "`point-fixed`: the point (3); `frame-welded`, `frame-motion`: xyz and a "
        "rotation as roll-pitch-yaw (6; for `frame-motion` the placement the frame keeps up to its free motions, "
        "needed when it is holonomic).", "m, rad"),
@@ -267,7 +271,8 @@ SCHEMA: tuple[Key, ...] = (
     _k("plant.half_length", "float", "MuJoCo: half the length of the cylinder of a `flat-tool-on-cylinder` "
        "(conmech's cylinder is infinite; default 0.3).", "m", ">0"),
     _k("plant.sphere_spin", "float", "MuJoCo: the sphere spins about the world z axis through its centre at this "
-       "rate (no load on a frictionless contact: the surface does not change).", "rad/s"),
+       "rate (no load on a frictionless contact: the surface does not change); default the constraint's `spin`.",
+       "rad/s"),
     _k("plant.mass_scale", "float", "Robots: the plant's link masses and inertias times this (conmech's plant or "
        "MuJoCo's), the controller keeping the URDF's: a heavier or lighter real robot.", "", ">0"),
     # mismatch
