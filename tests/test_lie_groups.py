@@ -63,10 +63,15 @@ def test_free_flyer_hung_at_a_point_keeps_the_point_energy_and_the_quaternion(co
     res = cm.simulate(system, None, off, v0, 0.01, control_period=1e-3, project_initial=True)
     change = res.info["initial_projection"]["q_change_max"]
     assert 1e-4 < change < 1e-2 and np.abs(res.constraint_violation).max() < 1e-10
-    # inverse dynamics takes q of nq entries: the passive swing needs no torque, and lam is the pivot force
+    # inverse dynamics takes q of nq entries: with the body's six coordinates actuated (thrusters) the
+    # passive swing needs no torque, and lam is the pivot force; by default no motor drives a free
+    # flyer (system.actuated), and no torque can then produce an arbitrary acceleration
     fd = system.forward_dynamics(q0, v0, np.zeros(6))
-    inv = cm.inverse_dynamics(system, q0, v0, fd.qdd)
+    inv = cm.inverse_dynamics(system, q0, v0, fd.qdd, actuated=np.ones(6, bool))
     assert np.abs(inv.tau).max() < 1e-9 and np.abs(inv.lam - fd.lam).max() < 1e-9 * np.abs(fd.lam).max()
+    assert not system.actuated.any()
+    with pytest.raises(cm.ActuatorSingularityError, match="0 actuators cannot span"):
+        cm.inverse_dynamics(system, q0, v0, fd.qdd)
 
 
 def _floating_arm():

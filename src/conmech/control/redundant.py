@@ -243,8 +243,9 @@ def inverse_dynamics(system: ConstrainedSystem, q, v, a, *, actuated=None, metho
         The state and the wanted acceleration; ``a`` must satisfy the constraints,
         ``A a + b = 0`` (e.g. from a chart: ``a = J phidd + Jdot phidot``).
     actuated : array_like of bool (n,) or sequence of int, optional
-        The actuated coordinates: a boolean mask or their indices (default: all; pass
-        ``system.actuated`` for a floating base, whose six coordinates no motor drives).
+        The actuated coordinates: a boolean mask or their indices (default: ``system.actuated``
+        where the system has one — e.g. every coordinate of a :class:`PinocchioSystem` but a free
+        flyer's six, which no motor drives — else all).
     method, singular_tol, on_singular
         As in :func:`minimal_norm_torque`.
     tol : float
@@ -267,7 +268,7 @@ def inverse_dynamics(system: ConstrainedSystem, q, v, a, *, actuated=None, metho
     if q.ndim != 1 or v.ndim != 1 or a.ndim != 1:
         raise ShapeError(f"q must have shape ({system.nq},), v and a ({n},); got {q.shape}, {v.shape} and "
                          f"{a.shape}")
-    act = actuated_indices(actuated, n)
+    act = actuated_indices(actuated if actuated is not None else getattr(system, "actuated", None), n)
     if not (np.isfinite(tol) and tol > 0.0):
         raise ValueError(f"tol must be a positive number, got {tol}")
     terms = system.dynamics_terms(q, v)
