@@ -289,6 +289,10 @@ def test_a_free_joint_on_mujoco_in_pinocchios_conventions():
         runs = [cm.simulate(p, lambda t, q, v, meas, f=held: f, q0, v0, 0.1, control_period=1e-3)
                 for p in (plant, system)]
         assert np.abs(runs[0].q - runs[1].q).max() < tol and np.abs(runs[0].v - runs[1].v).max() < 20 * tol
+    with pytest.raises(cm.ShapeError, match="every free joint's 7 entries"):
+        qpos_from_pinocchio(plant.model, q0[:5])
+    with pytest.raises(cm.NonFiniteError, match="not a rotation"):
+        qpos_from_pinocchio(plant.model, np.zeros(8))
     with pytest.raises(ValueError, match="free body 'obj' has \\['pos'\\]"):
         pinocchio_mjcf(FREE_SCENE.replace('<body name="obj">', '<body name="obj" pos="0 0 1">'))
     from conmech.control.grasp import GraspController

@@ -200,11 +200,13 @@ def test_ur5_flat_tool_on_a_moving_sphere():
     # point of the surface, carried along (the tool's contact point turned by spin t about c(t))
     assert chart.spin == 0.5
     c_at = [np.asarray(chart.at_time(t).contact.center) for t in (0.0, t0)]
-    tool = [model.frame_placements(chart.at_time(t).psi(phi0)).oMf[model.model.getFrameId("tool0")].translation.copy()
-            for t in (0.0, t0)]
+    poses = [model.frame_placements(chart.at_time(t).psi(phi0)).oMf[model.model.getFrameId("tool0")].copy()
+             for t in (0.0, t0)]
+    tool = [X.translation for X in poses]
     a = chart.spin * t0
     Rz = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
     assert np.abs(tool[1] - c_at[1] - Rz @ (tool[0] - c_at[0])).max() < 1e-9
+    assert np.abs(poses[1].rotation - Rz @ poses[0].rotation).max() < 1e-9  # (psi turns with the surface)
     assert np.abs(tool[1] - c_at[1] - (tool[0] - c_at[0])).max() > 5e-3  # (it did turn: 0.15 rad, 9 mm)
     hc = 3e-3
     qdot = (qc(t0 + hc) - qc(t0 - hc)) / (2 * hc)

@@ -171,7 +171,8 @@ class ArmContactChart(DataViews, Chart):
     def velocity_of(self, q) -> np.ndarray:
         """``psi_t`` (n,) at ``q``: the joint rates that carry the tool along with the sphere at fixed
         eta, ``J_a^-1 (R^T u, 0)`` and, for a turning sphere, ``spin`` times the column of the
-        longitude (the material point moves by ``-spin`` in the world's longitude)."""
+        longitude (the material point moves by ``-spin`` in the world's longitude; ``q`` must then
+        be in the chart's domain: a :class:`ChartDomainError` otherwise)."""
         q = np.ascontiguousarray(q, dtype=float)
         R, _, J, _ = self._frame_terms(q, np.zeros(self.n))
         rhs = np.concatenate((R.T @ self.sphere_velocity, np.zeros(3)))

@@ -8,7 +8,7 @@ bound by :meth:`conmech.compile.Kernel.specialize` to the contact chart's ``eval
 
     dq/deta = J_a^{-1} J_eta,     (dq/deta)' eta' = J_a^{-1} (Jdot_eta eta' - a)
 
-``cond(J_a)`` (from the eigenvalues of ``J_a^T J_a``) goes to ``info[0]``; status 5 when it
+``cond(J_a)`` (from a one-sided Jacobi SVD of ``J_a``, no Gram matrix) goes to ``info[0]``; status 5 when it
 reaches ``cond_max`` (an arm singularity), else the contact chart's status.
 
 A sphere translating at ``u`` (world; Remark 2) enters through ``ub = R^T u``: the contact chart

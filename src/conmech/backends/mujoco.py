@@ -40,7 +40,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import ShapeError
+from ..errors import NonFiniteError, ShapeError
 from ..linalg import as_vector
 
 try:  # pragma: no cover - exercised when the extra is installed
@@ -67,12 +67,18 @@ def qpos_from_pinocchio(m, q, out=None) -> np.ndarray:
     (Pinocchio's MJCF parser puts the free joints in the same places of ``q``). ``out`` (optional)
     receives it."""
     q = np.asarray(q, dtype=float)
+    free = free_joints(m)
+    if q.ndim != 1 or (free and q.shape[0] < free[-1][0] + 7):
+        raise ShapeError(f"q must be a vector holding every free joint's 7 entries (at least "
+                         f"{free[-1][0] + 7 if free else 0}), got shape {q.shape}")
     out = q.copy() if out is None else out
     out[:q.shape[0]] = q
-    for a, _ in free_joints(m):
+    for a, _ in free:
         x = q[a + 3:a + 7]
-        s = 1.0 / np.sqrt(x @ x)
-        out[a + 3], out[a + 4:a + 7] = x[3] * s, x[:3] * s
+        nrm = float(np.sqrt(x @ x))
+        if not (np.isfinite(nrm) and nrm > 0.0):
+            raise NonFiniteError(f"the free joint's quaternion q[{a + 3}:{a + 7}] = {x.tolist()} is not a rotation")
+        out[a + 3], out[a + 4:a + 7] = x[3] / nrm, x[:3] / nrm
     return out
 
 

@@ -343,8 +343,8 @@ def run_moving(sc: Scenario, progress: bool = False) -> ExampleOutput:
     flat tool's constraint as it is). The chart is the eta-chart of the moving, turning sphere
     (``ArmContactChart(velocity=, spin=)``: eta on the material sphere, so the tool's path rides
     with the surface); the controller is eq. 20 with the paper's
-    gains, taking model and chart at each sample's time, pressing 2 N; conmech's plant on
-    Pinocchio's kinematics. Reported: the constraint residuals ``|H|`` and ``|A v + a|``, the
+    gains, taking model and chart at each sample's time, pressing 2 N; conmech's compiled plant
+    (the moving sphere in the tree). Reported: the constraint residuals ``|H|`` and ``|A v + a|``, the
     deviation from eq. 22, the force error. The settings are in ``ur5-moving-sphere.toml``
     (``conmech show ur5-moving-sphere``).
 
