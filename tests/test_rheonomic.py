@@ -160,16 +160,29 @@ def test_paths_that_do_not_handle_time_refuse_a_moving_constraint():
         cm.simulate(sys_, None, q0, np.zeros(2), 0.01)  # at rest in the world: off the moving ellipse
 
 
-def test_ur5_flat_tool_on_a_moving_sphere():
+#: A sway of the moving sphere's centre [m], [rad/s], [rad] (per world axis).
+SWAY = {"sway_amplitude": [0.01, 0.0, 0.02], "sway_omega": [2.0, 0.0, 3.0], "sway_phase": [0.3, 0.0, 0.5]}
+
+
+@pytest.mark.parametrize("sway", [False, True])
+def test_ur5_flat_tool_on_a_moving_sphere(sway):
     """The UR5's flat tool on a sphere translating at 10 cm/s and turning at 0.5 rad/s
-    (``MovingFlatToolOnSphere``, the eta chart of the moving sphere on its material points): ``a``,
-    ``b``, a constant eta carried with the surface, the chart's ``phidot``, ``qdot`` and ``qdd``
-    against finite differences, then eq. 22 in closed loop on conmech's plant."""
+    (``MovingFlatToolOnSphere``, the eta chart of the moving sphere on its material points), and
+    with its centre swaying too (1-2 cm at 2-3 rad/s: an accelerating centre): ``a``, ``b``, a
+    constant eta carried with the surface, the chart's ``phidot``, ``qdot`` and ``qdd`` against
+    finite differences, then eq. 22 in closed loop on conmech's plant."""
     pytest.importorskip("pinocchio")
     from conmech.examples.base import eq22_deviation
     from conmech.scenario.build import build
 
     sc = builtin("ur5-moving-sphere", ["duration=1.0"])
+    if sway:  # (keys the shipped example does not use: a scenario of its own)
+        from conmech.scenario import from_settings
+
+        d = sc.to_dict()
+        d.pop("example")
+        d["constraints"][0].update(SWAY)
+        sc = from_settings(d)
     b = build(sc)
     model, chart = b.model, b.chart
     assert model.is_rheonomic and chart.is_rheonomic and b.controller.compiled_sample
@@ -266,7 +279,11 @@ def test_ur5_flat_tool_on_a_moving_sphere():
     from conmech.scenario import ScenarioError, from_settings
 
     d = sc.to_dict()
-    d.pop("example")
+    d.pop("example", None)
+    if sway:  # MuJoCo's driven sphere moves at a constant velocity: a sway is refused there, by name
+        mj = dict(d, plant={"kind": "mujoco"})
+        with pytest.raises(ScenarioError, match="sway_amplitude.*conmech's plant only"):
+            build(from_settings(mj))
     d["constraints"][0]["kind"] = "point-on-sphere"
     with pytest.raises(ScenarioError, match="flat-tool-on-sphere constraint of a robot"):
         build(from_settings(d))

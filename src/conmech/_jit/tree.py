@@ -850,8 +850,9 @@ def constraint_rows(v, p, W, A, b):
             _body_rows_into(A4, b4, first, size, J, af, A[row:row + size], b[row:row + size])
             row += size
         else:  # a flat tool on a sphere, fixed or moving (scratch: the centre, its velocity in the tool frame)
-            sphere_at_time(p, off, Rf, wa, wb)
-            flat_tool_rows(Rf, tf, J, af, v, wb, wa, p[off + 17], A[row:row + 1], b[row:row + 1])
+            ab = np.empty(3)
+            sphere_at_time(p, off, Rf, wa, wb, ab)
+            flat_tool_rows(Rf, tf, J, af, v, wb, ab, wa, p[off + 17], A[row:row + 1], b[row:row + 1])
             row += 1
 
 
@@ -938,8 +939,8 @@ def tree_residual(q, p, H):
             H[row + 1] = vals[1]
             row += 2
         else:
-            c3, ub = np.empty(3), np.empty(3)
-            sphere_at_time(p, off, Rf, c3, ub)
+            c3, ub, ab = np.empty(3), np.empty(3), np.empty(3)
+            sphere_at_time(p, off, Rf, c3, ub, ab)
             dz = 0.0
             for r in range(3):
                 dz += Rf[r, 2] * (c3[r] - tf[r])
@@ -950,14 +951,15 @@ def tree_residual(q, p, H):
 @kernel
 def tree_velocity_bias(q, p, a):
     """The velocity terms ``a(q, t)`` (k,) of the packed constraints, ``A v + a = 0`` (Remark 2):
-    ``dH/dt = (R^T u)_z`` for a flat tool on a moving sphere, zero for the others."""
+    ``dH/dt = (R^T cd)_z`` for a flat tool on a moving sphere (``cd`` its centre's velocity at the
+    packed time), zero for the others."""
     nb = int(p[0])
     WR, WV, WT, _, _ = workspace(nb)
     oR, ot = WR[0], WV[0]
     forward(q, np.zeros(nb), p, oR, ot, WR[1], WV[1], WV[2], WV[3], WV[4], WV[5])
     Rf = WT[8:11]
     tf = WT[11]
-    c3, ub = np.empty(3), np.empty(3)
+    c3, ub, ab = np.empty(3), np.empty(3), np.empty(3)
     row = 0
     for c in range(int(p[4])):
         off = HEAD + BODY * nb + CONS * c
@@ -966,7 +968,7 @@ def tree_velocity_bias(q, p, a):
             a[row + r] = 0.0
         if int(p[off]) == MOVING_FLAT_TOOL_ON_SPHERE:
             frame_pose(p, off, oR, ot, Rf, tf)
-            sphere_at_time(p, off, Rf, c3, ub)
+            sphere_at_time(p, off, Rf, c3, ub, ab)
             a[row] = ub[2]
         row += size
 
@@ -990,17 +992,37 @@ def constraint_size(p, off):
 
 
 @kernel(inline="always")
-def sphere_at_time(p, off, R, c, ub):
-    """A flat tool's sphere at the packed time :data:`TIME`: its centre ``c = c_0 + u t`` (3,) and
-    its velocity in the tool frame ``ub = R^T u`` (zero for a fixed sphere)."""
-    moving = int(p[off]) == MOVING_FLAT_TOOL_ON_SPHERE
-    t = p[TIME]
+def sphere_trajectory(c0, u, amplitude, omega, phase, t, c, cd, cdd):
+    """A moving sphere's centre at time ``t`` and its two derivatives (3,) each, per axis::
+
+        c(t) = c0 + u t + amplitude (sin(omega t + phase) - sin(phase))
+        cd   = u + amplitude omega cos(omega t + phase),     cdd = -amplitude omega^2 sin(omega t + phase)
+
+    (a constant velocity ``u`` with a harmonic sway, ``c(0) = c0``; every argument (3,) but ``t``)."""
+    for r in range(3):
+        s = np.sin(omega[r] * t + phase[r])
+        c[r] = c0[r] + u[r] * t + amplitude[r] * (s - np.sin(phase[r]))
+        cd[r] = u[r] + amplitude[r] * omega[r] * np.cos(omega[r] * t + phase[r])
+        cdd[r] = -amplitude[r] * omega[r] * omega[r] * s
+
+
+@kernel(inline="always")
+def sphere_at_time(p, off, R, c, ub, ab):
+    """A flat tool's sphere at the packed time :data:`TIME`: its centre ``c`` (3,) and its velocity
+    and acceleration in the tool frame ``ub = R^T cd``, ``ab = R^T cdd``
+    (:func:`sphere_trajectory` of the packed ``c0, u, amplitude, omega, phase`` at
+    ``off + 14, 18, 21, 24, 27``; zero for a fixed sphere)."""
     for r in range(3):
         c[r] = p[off + 14 + r]
         ub[r] = 0.0
-        if moving:
-            c[r] += t * p[off + 18 + r]
-            ub[r] = R[0, r] * p[off + 18] + R[1, r] * p[off + 19] + R[2, r] * p[off + 20]
+        ab[r] = 0.0
+    if int(p[off]) == MOVING_FLAT_TOOL_ON_SPHERE:
+        cd, cdd = np.empty(3), np.empty(3)
+        sphere_trajectory(p[off + 14:off + 17], p[off + 18:off + 21], p[off + 21:off + 24], p[off + 24:off + 27],
+                          p[off + 27:off + 30], p[TIME], c, cd, cdd)
+        for r in range(3):
+            ub[r] = R[0, r] * cd[0] + R[1, r] * cd[1] + R[2, r] * cd[2]
+            ab[r] = R[0, r] * cdd[0] + R[1, r] * cdd[1] + R[2, r] * cdd[2]
 
 
 @kernel
@@ -1040,14 +1062,15 @@ def tree_plant_terms(q, v, p, M, C, N, A, b):
 
 
 @kernel
-def flat_tool_rows(R, p, J, a, v, ub, center, rho, A, b):
+def flat_tool_rows(R, p, J, a, v, ub, ab, center, rho, A, b):
     """Row and bias of the flat tool tangent to a sphere on an arm (FlatToolOnSphere):
     ``A = A_b J``, ``b = A_b a + Adot_b V`` with ``A_b = [0, 0, -1, -d_y, d_x, 0]``,
     ``d = R^T (c - p)``, ``V = J v``; returns the residual ``H = d_z - rho``.
 
-    A sphere translating at ``u`` (world; Remark 2) enters through ``ub = R^T u`` (zeros for a
-    fixed sphere): ``ddot = -w x d - (v_l - ub)`` uses the tool's velocity relative to the sphere,
-    and ``b`` gains ``(-w x ub)_z``, the rate of ``ub`` in the body frame; the velocity term
+    A moving sphere (Remark 2), its centre's velocity ``cd`` and acceleration ``cdd`` in the world,
+    enters through ``ub = R^T cd`` and ``ab = R^T cdd`` (zeros for a fixed sphere):
+    ``ddot = -w x d - (v_l - ub)`` uses the tool's velocity relative to the sphere, and ``b`` gains
+    the rate of ``ub`` in the body frame, ``(-w x ub + ab)_z``; the velocity term
     ``a = dH/dt = ub_z`` is the caller's."""
     n = J.shape[1]
     e0, e1, e2 = center[0] - p[0], center[1] - p[1], center[2] - p[2]
@@ -1064,7 +1087,7 @@ def flat_tool_rows(R, p, J, a, v, ub, center, rho, A, b):
         A[0, j] = -J[2, j] - d1 * J[3, j] + d0 * J[4, j]
     ddx = -(V4 * d2 - V5 * d1) - (V0 - ub[0])
     ddy = -(V5 * d0 - V3 * d2) - (V1 - ub[1])
-    b[0] = -a[2] - d1 * a[3] + d0 * a[4] - ddy * V3 + ddx * V4 - (V3 * ub[1] - V4 * ub[0])
+    b[0] = -a[2] - d1 * a[3] + d0 * a[4] - ddy * V3 + ddx * V4 - (V3 * ub[1] - V4 * ub[0]) + ab[2]
     return d2 - rho
 
 

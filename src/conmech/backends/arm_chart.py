@@ -90,6 +90,9 @@ class ArmContactChart(DataViews, Chart):
         A sphere translating at this velocity [m/s] (world; Remark 2): ``contact``'s centre is
         then the centre at ``t = 0`` and the chart is ``psi(eta, t)`` (:meth:`at_time`); its
         compiled forms read the time at :attr:`kernel_time_slot` of their parameters.
+    amplitude, omega, phase : array_like (3,), optional
+        A harmonic sway of the centre on top, ``amplitude (sin(omega t + phase) - sin(phase))`` per
+        world axis [m], [rad/s], [rad] (:func:`conmech._jit.tree.sphere_trajectory`).
     spin : float
         The sphere's rate of turn [rad/s] about the world z axis through its centre (Remark 2): eta
         are then the coordinates on the turning sphere, its longitude that of the material point
@@ -99,7 +102,7 @@ class ArmContactChart(DataViews, Chart):
 
     def __init__(self, model, frame: str, contact: FingerOnSphereChart | SurfaceContactChart, *,
                  cond_max: float = 1e4, system=None, compiled: bool = True, seed=None, velocity=None,
-                 spin: float = 0.0):
+                 spin: float = 0.0, amplitude=(0.0, 0.0, 0.0), omega=(0.0, 0.0, 0.0), phase=(0.0, 0.0, 0.0)):
         if model.nv != 6 or model.nq != 6:
             raise ValueError(f"the eta-chart of an arm needs a non-redundant 6-DOF arm of revolute/prismatic joints "
                              f"(nq = nv = 6), got nq = {model.nq}, nv = {model.nv}")
@@ -124,6 +127,10 @@ class ArmContactChart(DataViews, Chart):
         self.spin = float(spin)
         if not np.isfinite(self.spin):
             raise ValueError(f"spin must be a finite rate [rad/s], got {spin!r}")
+        self.sway = tuple(np.asarray(x, dtype=float).copy() for x in (amplitude, omega, phase))
+        for name, x in zip(("amplitude", "omega", "phase"), self.sway):
+            if x.shape != (3,) or not np.all(np.isfinite(x)):
+                raise ShapeError(f"{name} must be a finite 3-vector, got {x}")
         if self.is_rheonomic and not isinstance(contact, FingerOnSphereChart):
             raise ValueError("velocity= and spin= (a moving object) are supported for a FingerOnSphereChart contact "
                              "only")
@@ -134,8 +141,21 @@ class ArmContactChart(DataViews, Chart):
     # -- a moving sphere (Remark 2) ---------------------------------------------------------
     @property
     def is_rheonomic(self) -> bool:
-        """True for a sphere that moves (translates or turns)."""
-        return bool(np.any(self.sphere_velocity != 0.0) or self.spin != 0.0)
+        """True for a sphere that moves (translates, sways or turns)."""
+        return bool(self._translating or self.spin != 0.0)
+
+    @property
+    def _translating(self) -> bool:
+        return bool(np.any(self.sphere_velocity != 0.0) or np.any(self.sway[0] != 0.0))
+
+    def _sphere_motion(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The sphere's centre, its velocity and acceleration (3,) at ``t``."""
+        from .._jit.tree import sphere_trajectory
+
+        c, cd, cdd = np.empty(3), np.empty(3), np.empty(3)
+        sphere_trajectory(np.asarray(self.contact0.center, dtype=float), self.sphere_velocity, *self.sway, float(t),
+                          c, cd, cdd)
+        return c, cd, cdd
 
     @property
     def time(self) -> float:
@@ -150,9 +170,10 @@ class ArmContactChart(DataViews, Chart):
         return 2 + self.contact0.kernel_params().size + MOTION - 1 if self.is_rheonomic else -1
 
     def _motion(self) -> np.ndarray:
-        """The kernels' ``(u, c0, spin, t)`` (8,) after the frame block (see :mod:`conmech.backends.arm_kernels`)."""
+        """The kernels' ``(u, c0, amplitude, omega, phase, spin, t)`` (17,) after the frame block (see
+        :mod:`conmech.backends.arm_kernels`)."""
         c0 = self.contact0.center if self.is_rheonomic else np.zeros(3)
-        return np.concatenate((self.sphere_velocity, c0, [self.spin, self._time]))
+        return np.concatenate((self.sphere_velocity, c0, *self.sway, [self.spin, self._time]))
 
     def at_time(self, t: float) -> ArmContactChart:
         """This chart with the sphere where it is at ``t`` (a view sharing the data)."""
@@ -165,17 +186,18 @@ class ArmContactChart(DataViews, Chart):
         view = copy.copy(self)
         view._time = float(t)
         view.contact = copy.copy(self.contact0)
-        view.contact.center = self.contact0.center + self.sphere_velocity * float(t)
+        view.contact.center = self._sphere_motion(t)[0]
         return view
 
     def velocity_of(self, q) -> np.ndarray:
         """``psi_t`` (n,) at ``q``: the joint rates that carry the tool along with the sphere at fixed
-        eta, ``J_a^-1 (R^T u, 0)`` and, for a turning sphere, ``spin`` times the column of the
-        longitude (the material point moves by ``-spin`` in the world's longitude; ``q`` must then
-        be in the chart's domain: a :class:`ChartDomainError` otherwise)."""
+        eta, ``J_a^-1 (R^T cdot, 0)`` (``cdot`` the centre's velocity at the chart's time) and, for
+        a turning sphere, ``spin`` times the column of the longitude (the material point moves by
+        ``-spin`` in the world's longitude; ``q`` must then be in the chart's domain: a
+        :class:`ChartDomainError` otherwise)."""
         q = np.ascontiguousarray(q, dtype=float)
         R, _, J, _ = self._frame_terms(q, np.zeros(self.n))
-        rhs = np.concatenate((R.T @ self.sphere_velocity, np.zeros(3)))
+        rhs = np.concatenate((R.T @ self._sphere_motion(self._time)[1], np.zeros(3)))
         out = np.linalg.solve(J, rhs)
         if self.spin != 0.0:
             out -= self.spin * self.evaluate(q, np.zeros(self.n)).J[:, 1]
@@ -316,14 +338,14 @@ class ArmContactChart(DataViews, Chart):
         arm_eval, arm_tree_eval = self.kernels()
         state = self._state()
         ccp = c.kernel_params(state.contact)  # with data: the array holding its warm start
+        _, u, ua = self._sphere_motion(self._time) if self._translating else (None, np.zeros(3), np.zeros(3))
         if self._tree is not None:
             ptree, frame = self._tree
-            st = arm_tree_eval(q, v, ptree, frame, self.sphere_velocity, self.spin, self._time, ccp, self.cond_max, eta,
-                               etad, Jq, jd, info)
+            st = arm_tree_eval(q, v, ptree, frame, u, ua, self.spin, self._time, ccp, self.cond_max, eta, etad, Jq, jd,
+                               info)
         else:
             R, p, J, a = self._frame_terms(q, v)
-            st = arm_eval(R, p, J, a, v, self.sphere_velocity, self.spin, self._time, ccp, self.cond_max, eta, etad, Jq,
-                          jd, info)
+            st = arm_eval(R, p, J, a, v, u, ua, self.spin, self._time, ccp, self.cond_max, eta, etad, Jq, jd, info)
         state.condition = float(info[0])
         if st == ARM_SINGULAR:
             raise ChartDomainError(f"arm singularity: cond(J) = {state.condition:.3e} >= {self.cond_max:g} at "

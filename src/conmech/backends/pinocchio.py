@@ -1118,10 +1118,11 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
             p[o + 14:o + 16] = (c._world + 2 * int(c.holonomic), c.size)
             p[o + 16:o + 28] = c.target_vector()
             p[o + 28:o + 28 + 6 * c.size] = c.basis.ravel()
-        elif kind == tree.MOVING_FLAT_TOOL_ON_SPHERE:  # the centre at t = 0 and its velocity (the time: p[TIME])
+        elif kind == tree.MOVING_FLAT_TOOL_ON_SPHERE:  # the centre's trajectory (the time: p[TIME])
             p[o + 14:o + 17] = c.center0
             p[o + 17] = c.radius
             p[o + 18:o + 21] = c.velocity
+            p[o + 21:o + 24], p[o + 24:o + 27], p[o + 27:o + 30] = c.amplitude, c.omega, c.phase
         else:
             p[o + 14:o + 17] = c.center
             p[o + 17] = c.radius
@@ -1579,14 +1580,15 @@ class FlatToolOnSphere(_BodyRowsConstraint):
         a = pin.getFrameAcceleration(model, data, self.fid, pin.ReferenceFrame.LOCAL).vector
         M = data.oMf[self.fid]
         A, b = np.empty((1, J.shape[1])), np.empty(1)
+        ub, ab = self._ub_ab(M.rotation)
         flat_tool_rows(np.ascontiguousarray(M.rotation), np.ascontiguousarray(M.translation), np.ascontiguousarray(J),
-                       np.ascontiguousarray(a), np.ascontiguousarray(v, dtype=float), self._ub(M.rotation),
-                       self.center, float(self.radius), A, b)
+                       np.ascontiguousarray(a), np.ascontiguousarray(v, dtype=float), ub, ab, self.center,
+                       float(self.radius), A, b)
         return A, b
 
-    def _ub(self, R):
-        """The sphere's velocity in the tool frame (zero: a fixed sphere)."""
-        return np.zeros(3)
+    def _ub_ab(self, R):
+        """The sphere's velocity and acceleration in the tool frame (zero: a fixed sphere)."""
+        return np.zeros(3), np.zeros(3)
 
     def body_rows(self, R, p):
         return self.body.rows_at(R, p)
@@ -1599,11 +1601,15 @@ class FlatToolOnSphere(_BodyRowsConstraint):
 
 
 class MovingFlatToolOnSphere(FlatToolOnSphere):
-    """:class:`FlatToolOnSphere` on a sphere whose centre moves at a constant velocity,
-    ``c(t) = center + velocity t`` (Remark 2: a rheonomic constraint). The row is the fixed
-    sphere's at ``c(t)``; the velocity term is ``a = dH/dt = (R^T u)_z`` and the bias uses the
-    tool's twist relative to the sphere (:func:`conmech._jit.tree.flat_tool_rows`). A system with
-    one is rheonomic (:meth:`PinocchioSystem.at_time`); in the compiled tree (kind 15) the time is
+    """:class:`FlatToolOnSphere` on a sphere whose centre follows a given trajectory, a constant
+    velocity with a harmonic sway per axis (Remark 2: a rheonomic constraint)::
+
+        c(t) = center + velocity t + amplitude (sin(omega t + phase) - sin(phase))
+
+    (:func:`conmech._jit.tree.sphere_trajectory`). The row is the fixed sphere's at ``c(t)``; the
+    velocity term is ``a = dH/dt = (R^T cdot)_z`` and the bias uses the tool's twist relative to
+    the sphere and ``R^T cddot`` (:func:`conmech._jit.tree.flat_tool_rows`). A system with one is
+    rheonomic (:meth:`PinocchioSystem.at_time`); in the compiled tree (kind 15) the time is
     ``p[TIME]`` of the packed parameters (:data:`conmech._jit.tree.TIME`), which the simulator and
     the controllers write into their own copies.
 
@@ -1614,34 +1620,45 @@ class MovingFlatToolOnSphere(FlatToolOnSphere):
         The centre at ``t = 0`` [m].
     radius : float
     velocity : array_like (3,)
-        The centre's velocity [m/s], in the world.
+        The centre's constant velocity [m/s], in the world.
     t : float
         The time the constraint is evaluated at.
+    amplitude, omega, phase : array_like (3,), optional
+        The sway per world axis [m], [rad/s], [rad] (default none).
     """
 
     moving = True
 
-    def __init__(self, frame: str, center, radius: float, velocity, t: float = 0.0):
+    def __init__(self, frame: str, center, radius: float, velocity, t: float = 0.0, *, amplitude=(0.0, 0.0, 0.0),
+                 omega=(0.0, 0.0, 0.0), phase=(0.0, 0.0, 0.0)):
         self.center0 = np.asarray(center, dtype=float).copy()
         self.velocity = np.asarray(velocity, dtype=float).copy()
-        if self.center0.shape != (3,) or self.velocity.shape != (3,) or not np.all(np.isfinite(self.velocity)):
-            raise ShapeError(f"center and velocity must be finite 3-vectors, got {self.center0} and {self.velocity}")
+        self.amplitude, self.omega, self.phase = (np.asarray(x, dtype=float).copy() for x in (amplitude, omega, phase))
+        for name in ("center0", "velocity", "amplitude", "omega", "phase"):
+            x = getattr(self, name)
+            if x.shape != (3,) or not np.all(np.isfinite(x)):
+                raise ShapeError(f"{'center' if name == 'center0' else name} must be a finite 3-vector, got {x}")
         self.t = float(t)
-        super().__init__(frame, self.center0 + self.velocity * self.t, radius)
+        c, self._cd, self._cdd = np.empty(3), np.empty(3), np.empty(3)
+        tree.sphere_trajectory(self.center0, self.velocity, self.amplitude, self.omega, self.phase, self.t, c,
+                               self._cd, self._cdd)
+        super().__init__(frame, c, radius)
 
     def at_time(self, t: float) -> MovingFlatToolOnSphere:
         """The constraint with the sphere where it is at ``t``."""
-        new = MovingFlatToolOnSphere(self.frame, self.center0, self.radius, self.velocity, t)
+        new = MovingFlatToolOnSphere(self.frame, self.center0, self.radius, self.velocity, t, amplitude=self.amplitude,
+                                     omega=self.omega, phase=self.phase)
         if hasattr(self, "fid"):
             new.fid = self.fid
         return new
 
-    def _ub(self, R):
-        return np.asarray(R).T @ self.velocity
+    def _ub_ab(self, R):
+        R = np.asarray(R)
+        return R.T @ self._cd, R.T @ self._cdd
 
     def velocity_term(self, model, data) -> np.ndarray:
-        """``a = (R^T u)_z`` (1,) after ``computeAllTerms`` (the frame's rotation in ``data``)."""
-        return self._ub(data.oMf[self.fid].rotation)[2:3]
+        """``a = (R^T cdot)_z`` (1,) after ``computeAllTerms`` (the frame's rotation in ``data``)."""
+        return self._ub_ab(data.oMf[self.fid].rotation)[0][2:3]
 
 
 class PlanarContact(_FrameConstraint):

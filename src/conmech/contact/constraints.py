@@ -57,7 +57,7 @@ class FlatFingerOnSphere(BodyConstraint):
     def _rows(self, R, p, V):
         A, b = np.empty((1, 6)), np.empty(1)
         H = flat_tool_rows(np.ascontiguousarray(R, dtype=float), np.ascontiguousarray(p, dtype=float), _I6, _Z6,
-                           np.ascontiguousarray(V, dtype=float), _Z6[:3], self.center, self.radius, A, b)
+                           np.ascontiguousarray(V, dtype=float), _Z6[:3], _Z6[3:], self.center, self.radius, A, b)
         return A, b, H
 
     def residual_at(self, R, p) -> np.ndarray:

@@ -122,7 +122,7 @@ def body_plant_terms(q, v, p, M, C, N, A, b):
         kind, npar = int(p[o]), int(p[o + 1])
         par = p[o + 2:o + 2 + npar]
         if kind == FLAT_ON_SPHERE:
-            flat_tool_rows(R, q[0:3], I6, z6, v, z6[:3], par[0:3], par[3], A[row:row + 1], b[row:row + 1])
+            flat_tool_rows(R, q[0:3], I6, z6, v, z6[:3], z6[3:], par[0:3], par[3], A[row:row + 1], b[row:row + 1])
             row += 1
         elif kind == ROLLING_ON_SPHERE:
             rolling_rows(R, q[0:3], v, par[0:3], A[row:row + 3], b[row:row + 3])
@@ -163,7 +163,7 @@ def body_residual(q, p, H):
         kind, npar = int(p[o]), int(p[o + 1])
         par = p[o + 2:o + 2 + npar]
         if kind == FLAT_ON_SPHERE:
-            H[row] = flat_tool_rows(R, q[0:3], I6, z6, z6, z6[:3], par[0:3], par[3], A, b)
+            H[row] = flat_tool_rows(R, q[0:3], I6, z6, z6, z6[:3], z6[3:], par[0:3], par[3], A, b)
             row += 1
         elif kind == SURFACE_CONTACT:
             H[row] = surface_gap(R, q[0:3], par)

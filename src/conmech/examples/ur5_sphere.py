@@ -295,7 +295,6 @@ def _plot_moving(runs, metrics, out):
     res = runs["main"]
     sc = scenario_of(metrics)
     b = build(sc)
-    c0, u = sc.array("constraints[0].center"), sc.array("constraints[0].velocity")
     files = [_response_figure(res, b.chart, "eta on the moving sphere (dotted: eta_d)",
                               out / "ur5_moving_sphere_response.png")]
     if "mujoco" in runs:
@@ -319,7 +318,7 @@ def _plot_moving(runs, metrics, out):
         files.append(save(fig, out / "ur5_moving_sphere_mujoco.png"))
     fig, ax = figure(1, 1, figsize=(6, 4))
     tool = tool_points(b.model.model, res.q)
-    centre = c0[None, :] + res.t[:, None] * u[None, :]
+    centre = np.array([b.chart.at_time(t).contact.center for t in res.t])  # (its trajectory, sway included)
     ax[0, 0].plot(tool[:, 1], tool[:, 0], label="tool point")
     ax[0, 0].plot(centre[:, 1], centre[:, 0], "--", label="sphere centre")
     ax[0, 0].set_xlabel("y [m]")

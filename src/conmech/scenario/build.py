@@ -149,6 +149,12 @@ def _pendulum_charts(sc, system, params):
     return {"spherical": lambda: spherical_chart(params.get("r", 1.0))}
 
 
+def _sway(sc: Scenario, at: str) -> dict:
+    """The sway of a moving sphere's centre (``amplitude``, ``omega``, ``phase``, (3,) each) of the
+    constraint at ``at`` (``constraints[i]``)."""
+    return {name: sc.array(f"{at}.sway_{name}", (0.0, 0.0, 0.0)) for name in ("amplitude", "omega", "phase")}
+
+
 def sphere_constraint(sc: Scenario, kinds: tuple[str, ...] = ("flat-tool-on-sphere", "flat-finger-on-sphere",
                                                                "point-on-sphere")):
     """``(index, center, radius)`` of the scenario's first sphere constraint of one of ``kinds``
@@ -376,9 +382,10 @@ def _robot_constraints(sc: Scenario, model):
         if frame not in frames:
             raise sc.fail(f"{at}.frame", f"= {frame!r} is not a frame of the model; frames: "
                                          f"{', '.join(sorted(frames))}")
-        if kind == "flat-tool-on-sphere" and np.any(sc.array(f"{at}.velocity", (0.0, 0.0, 0.0)) != 0.0):
+        if kind == "flat-tool-on-sphere" and (np.any(sc.array(f"{at}.velocity", (0.0, 0.0, 0.0)) != 0.0)
+                                              or np.any(sc.array(f"{at}.sway_amplitude", (0.0, 0.0, 0.0)) != 0.0)):
             out.append(bp.MovingFlatToolOnSphere(frame, sc.array(f"{at}.center"), float(sc[f"{at}.radius"]),
-                                                 sc.array(f"{at}.velocity")))
+                                                 sc.array(f"{at}.velocity", (0.0, 0.0, 0.0)), **_sway(sc, at)))
         elif kind == "flat-tool-on-sphere":
             out.append(bp.FlatToolOnSphere(frame, sc.array(f"{at}.center"), float(sc[f"{at}.radius"])))
         elif kind == "point-on-sphere":
@@ -472,7 +479,7 @@ def _robot_charts(sc, system, params):
         return ArmContactChart(system.model, sc[f"constraints[{i}].frame"],
                                _sphere_chart(radius, tuple(center), gap), system=system, seed=seed,
                                velocity=sc.array(f"constraints[{i}].velocity", (0.0, 0.0, 0.0)),
-                               spin=float(sc.get(f"constraints[{i}].spin", 0.0)))
+                               spin=float(sc.get(f"constraints[{i}].spin", 0.0)), **_sway(sc, f"constraints[{i}]"))
 
     def frame():
         from ..backends.frame_chart import FrameTaskChart
@@ -774,6 +781,9 @@ def _plant(sc: Scenario, model, params: dict, system_maker):
         solref = tuple(sc.get("plant.solref", (0.01, 1.0)))
         if s is not None:
             i, center, radius = s
+            if np.any(sc.array(f"constraints[{i}].sway_amplitude", (0.0, 0.0, 0.0)) != 0.0):
+                raise sc.fail(f"constraints[{i}].sway_amplitude", "(a swaying sphere) runs on conmech's plant only: "
+                                                                  "MuJoCo's driven sphere moves at a constant velocity")
             obj = SphereObject(center, radius, solref=solref,
                                velocity=tuple(sc.array(f"constraints[{i}].velocity", (0.0, 0.0, 0.0))),
                                spin=float(sc.get("plant.sphere_spin", sc.get(f"constraints[{i}].spin", 0.0))))
@@ -832,7 +842,7 @@ def build(sc: Scenario) -> Built:
     """
     params = sc.table("system.parameters")
     for i, c in enumerate(sc.get("constraints", ())):  # a moving sphere exists for the arm's flat tool only
-        for key in ("velocity", "spin"):
+        for key in ("velocity", "spin", "sway_amplitude", "sway_omega", "sway_phase"):
             if key in c and (c.get("kind") != "flat-tool-on-sphere" or
                              not ("system.robot" in sc or "system.urdf" in sc)):
                 raise sc.fail(f"constraints[{i}].{key}", "(a moving sphere) applies to a flat-tool-on-sphere "

@@ -129,6 +129,12 @@ SCHEMA: tuple[Key, ...] = (
     _k("constraints[].radius", "float", "Radius of the sphere (or the cylinder).", "m", ">0"),
     _k("constraints[].velocity", "vector", "`flat-tool-on-sphere`: the sphere's centre moves at this constant "
        "velocity (world frame; a rheonomic constraint, Remark 2), `center` being where it is at t = 0.", "m/s"),
+    _k("constraints[].sway_amplitude", "vector", "`flat-tool-on-sphere` of a robot: the sphere's centre also sways, "
+       "`center(t) = center + velocity t + sway_amplitude (sin(sway_omega t + sway_phase) - sin(sway_phase))` per "
+       "world axis (Remark 2; conmech's plant only: MuJoCo's driven sphere moves at a constant velocity).", "m"),
+    _k("constraints[].sway_omega", "vector", "`flat-tool-on-sphere`: the sway's angular frequency per world axis.",
+       "rad/s"),
+    _k("constraints[].sway_phase", "vector", "`flat-tool-on-sphere`: the sway's phase per world axis.", "rad"),
     _k("constraints[].spin", "float", "`flat-tool-on-sphere` of a robot: the sphere turns at this rate about the world "
        "z axis through its centre. The frictionless constraint does not change; the contact chart's coordinates are "
        "the turning sphere's (a constant eta rides with the surface: Remark 2), and a MuJoCo plant turns its sphere "
