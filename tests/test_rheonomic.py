@@ -233,7 +233,7 @@ def test_ur5_flat_tool_on_a_moving_sphere(sway):
     assert b.controller.fallbacks == 0  # every sample in one compiled call, the sphere at the sample's time
     m = res.metrics()
     assert m["constraint_violation_max"] <= 1e-10 and m["velocity_violation_max"] <= 1e-9
-    # the compiled sample (the sphere's centre c0 + u t in the kernel) is the per-call controller's
+    # the compiled sample (the sphere's centre at the sample's time in the kernel) is the per-call controller's
     import dataclasses
 
     from conmech.control.hybrid import HybridPositionForceController
@@ -284,6 +284,9 @@ def test_ur5_flat_tool_on_a_moving_sphere(sway):
         mj = dict(d, plant={"kind": "mujoco"})
         with pytest.raises(ScenarioError, match="sway_amplitude.*conmech's plant only"):
             build(from_settings(mj))
+        still = dict(d, constraints=[{k: v for k, v in d["constraints"][0].items() if k != "sway_amplitude"}])
+        with pytest.raises(ScenarioError, match="sway_omega acts only with a sway_amplitude"):
+            build(from_settings(still))
     d["constraints"][0]["kind"] = "point-on-sphere"
     with pytest.raises(ScenarioError, match="flat-tool-on-sphere constraint of a robot"):
         build(from_settings(d))

@@ -92,7 +92,9 @@ class ArmContactChart(DataViews, Chart):
         compiled forms read the time at :attr:`kernel_time_slot` of their parameters.
     amplitude, omega, phase : array_like (3,), optional
         A harmonic sway of the centre on top, ``amplitude (sin(omega t + phase) - sin(phase))`` per
-        world axis [m], [rad/s], [rad] (:func:`conmech._jit.tree.sphere_trajectory`).
+        world axis [m], [rad/s], [rad] (:func:`conmech._jit.tree.sphere_trajectory`; ``contact``'s
+        centre is the centre at ``t = 0`` here too). ``omega`` and ``phase`` act only where
+        ``amplitude`` is not zero.
     spin : float
         The sphere's rate of turn [rad/s] about the world z axis through its centre (Remark 2): eta
         are then the coordinates on the turning sphere, its longitude that of the material point
@@ -132,8 +134,8 @@ class ArmContactChart(DataViews, Chart):
             if x.shape != (3,) or not np.all(np.isfinite(x)):
                 raise ShapeError(f"{name} must be a finite 3-vector, got {x}")
         if self.is_rheonomic and not isinstance(contact, FingerOnSphereChart):
-            raise ValueError("velocity= and spin= (a moving object) are supported for a FingerOnSphereChart contact "
-                             "only")
+            raise ValueError("velocity=, amplitude= and spin= (a moving object) are supported for a "
+                             "FingerOnSphereChart contact only")
         self.contact0, self._time = contact, 0.0
         if compiled and system is not None and system.tree_parameters() is not None:
             self._tree = (system.tree_parameters(), system.frame_block(frame))  # no Pinocchio call

@@ -847,6 +847,9 @@ def build(sc: Scenario) -> Built:
                              not ("system.robot" in sc or "system.urdf" in sc)):
                 raise sc.fail(f"constraints[{i}].{key}", "(a moving sphere) applies to a flat-tool-on-sphere "
                                                          "constraint of a robot (system.robot or system.urdf) only")
+        if ("sway_omega" in c or "sway_phase" in c) and not np.any(np.asarray(c.get("sway_amplitude", 0.0)) != 0.0):
+            raise sc.fail(f"constraints[{i}].{'sway_omega' if 'sway_omega' in c else 'sway_phase'}",
+                          "acts only with a sway_amplitude that is not zero; give one, or leave the sway out")
     system, charts, user_chart = _system(sc, params)
     model = system
     scale = sc.get("mismatch.model_mass_scale")
