@@ -726,6 +726,16 @@ def test_grasp_without_a_chart_runs_compiled():
     assert np.abs(runs[0].signals["e"][-1]).max() < 0.5 * np.abs(runs[0].signals["e"]).max()  # it tracks
     again = conmech.simulate(s, fast, s.posture, np.zeros(s.n), 0.2, control_period=1e-3)
     assert np.array_equal(again.q, runs[0].q) and np.array_equal(again.tau, runs[0].tau)
+    # the free ball's yaw, pitch, roll are singular at pitch = pi/2: the compiled sample reports it
+    # (POSE_SINGULAR), the per-call path then raises, naming it; nothing of the sample is kept
+    from conmech.control.interface import Measurement
+
+    locked = s.posture.copy()
+    locked[12:16] = [0.0, np.sin(np.pi / 4), 0.0, np.cos(np.pi / 4)]  # a quarter turn about y
+    fast.reset()
+    with pytest.raises(conmech.ChartDomainError, match="pitch = 1.5708 rad"):
+        fast(0.0, locked, np.zeros(s.n), Measurement(0.0, np.zeros(s.n)))
+    assert fast.fallbacks == 1 and np.array_equal(fast.integral, np.zeros(s.k))
 
 
 def test_rolling_spheres_refusals():
