@@ -489,6 +489,26 @@ def test_the_replay_draws_the_free_box_where_pinocchio_puts_it(scene):
     assert np.abs(box.poses[0][:3, 3] - X.translation).max() < 1e-12
 
 
+def test_the_dual_arm_replay_draws_the_ur5_meshes_on_their_bases(tmp_path):
+    """The example's replay: the box from MuJoCo's geoms and the two UR5s from example-robot-data's
+    visual meshes, each on its base — a wrist mesh at its link's placement in the scene's model, at
+    every frame, to 1e-9."""
+    pytest.importorskip("meshcat")
+    from conmech.backends.dual_arm import DualArmBox
+    from conmech.examples import run_example
+    from conmech.viewer import frame_indices
+
+    out = run_example("dual-arm-box", out=tmp_path, duration=0.05, plot=False)
+    scene, res, s = out.scene(), out.results["main"], DualArmBox()
+    names = {b.name for b in scene.bodies}
+    assert "box_geom" in names and {"left_wrist_3_link_0", "right_wrist_3_link_0"} <= names
+    for side in ("left", "right"):
+        body = next(b for b in scene.bodies if b.name == f"{side}_wrist_3_link_0")
+        for f, i in enumerate(frame_indices(res.t)):
+            X = s.frame_placements(res.q[i]).oMf[s.model.getFrameId(f"{side}_wrist_3_link")].homogeneous
+            assert np.abs(body.poses[f] - X).max() < 1e-9
+
+
 def test_box_error_follows_eq22_as_the_period_shrinks():
     """On conmech's plant, the box's pose error from a 1 cm offset at rest follows eq. 22 up to the
     zero-order hold: the deviation is proportional to the control period."""

@@ -215,7 +215,22 @@ def run(sc: Scenario, progress: bool = False) -> ExampleOutput:
 
 
 def _arm_links(model, qs) -> list:
-    """The arms as joints and links (the MJCF scene carries no meshes) at ``qs``."""
+    """The two UR5s with the visual meshes of example-robot-data's URDF (the MJCF scene carries
+    none) at the logged joint angles ``qs[:, :12]``, each placed at its base (the frames
+    ``left_base_link`` and ``right_base_link``)."""
+    import dataclasses
+
+    import pinocchio as pin
+
+    from ..backends.pinocchio import load_example_robot, load_example_robot_visual
     from ..viewer import pinocchio_bodies
 
-    return [body for body in pinocchio_bodies(model.model, qs) if "_box_" not in body.name]
+    ur5, visual = load_example_robot("ur5"), load_example_robot_visual("ur5")
+    data = model.model.createData()
+    pin.framesForwardKinematics(model.model, data, model.posture)
+    bodies = []
+    for i, side in enumerate(("left", "right")):
+        base = data.oMf[model.model.getFrameId(f"{side}_base_link")].homogeneous  # fixed: the arm's mount
+        for body in pinocchio_bodies(ur5, np.asarray(qs)[:, 6 * i:6 * i + 6], visual):
+            bodies.append(dataclasses.replace(body, name=f"{side}_{body.name}", poses=base @ body.poses))
+    return bodies
