@@ -676,6 +676,29 @@ def test_point_on_surface_in_the_compiled_tree():
             return per_call.terms(qs + s * v + 0.5 * s * s * a, v + s * a).A @ (v + s * a)
 
         assert abs((rate(eps) - rate(-eps))[0] / (2 * eps) - (t.A @ a + t.b)[0]) < 1e-6 * max(1.0, abs(t.b[0]))
+    # a second surface on the same model (its kernel in the tree's second slot): the wrist's origin on
+    # a spheroid, compiled equal to per call; a third surface runs per call
+    from conmech.contact.surfaces import plane, spheroid
+
+    d = model.createData()
+    pin.framesForwardKinematics(model, d, q)
+    pw = d.oMf[model.getFrameId("wrist_2_link")].translation.copy()
+    oval = spheroid(0.12, 0.08)
+    wrist = PointOnSurface("wrist_2_link", oval, (0.3, 0.5), position=pw - oval.point(np.array([0.3, 0.5])))
+    two = [PinocchioSystem(model, [con, wrist]), PinocchioSystem(model, [con, wrist], compiled=False)]
+    assert two[0].tree_parameters() is not None and two[1].plant_model() is None
+    for _ in range(3):
+        qs, v = q + 0.02 * rng.standard_normal(6), rng.standard_normal(6)
+        t = two[1].terms(qs, v)
+        M, h, A, b, H = np.empty((6, 6)), np.empty(6), np.empty((2, 6)), np.empty(2), np.empty(2)
+        two[0].tree_kernel(tree.tree_terms)(qs, v, two[0].tree_parameters().copy(), M, h, A, b)
+        two[0].tree_kernel(tree.tree_residual)(qs, two[0].tree_parameters().copy(), H)
+        assert np.abs(A - t.A).max() < 1e-12 and np.abs(b - t.b).max() < 1e-10
+        assert np.abs(H - two[1].constraint_residual(qs)).max() < 1e-14 and abs(H[1]) > 1e-4  # (off it)
+    runs = [cm.simulate(s_, None, q, np.zeros(6), 0.1, control_period=1e-3) for s_ in two]
+    assert runs[0].info["compiled"] and np.abs(runs[0].q - runs[1].q).max() <= 1e-9
+    flat = PointOnSurface("wrist_3_link", plane(), (0.0, 0.0))
+    assert PinocchioSystem(model, [con, wrist, flat]).tree_parameters() is None
     # far from alpha0: the tool point held on a sphere while joint 1 turns (no gravity) goes 2.6 rad
     # round a circle of latitude, where a solve started at alpha0 fails (beyond ~1.6 rad); the
     # compiled plant (its own copy of the parameters), the per-stage path on the compiled system (the

@@ -297,7 +297,8 @@ def test_arm_surface_pairs_in_the_compiled_tree():
     into it): its rows, biases and eq. 4 equal the per-call Pinocchio path's to round-off, on and
     off the contact; a rolling motion of 0.5 s on the compiled plant equals the per-call run to
     1e-9 and repeats bitwise, with |H| <= 1e-9 m and no slip; the system's parameters stay
-    unwritten; two different pairs on one model run per call."""
+    unwritten. Two different pairs on one model run compiled too (each pair's kernels in its own
+    slot of the tree), equal to the per-call path; a third pair runs per call."""
     from conmech._jit.tree import tree_terms
     from conmech.backends.pinocchio import PinocchioSystem, RollingOnSurface, SurfaceOnSurface
 
@@ -331,8 +332,32 @@ def test_arm_surface_pairs_in_the_compiled_tree():
     slip = max(np.abs(slow.constraint_jacobian(x)[1:] @ w).max() for x, w in zip(runs[0].q[::25], runs[0].v[::25]))
     assert slip <= 1e-8
     assert np.array_equal(fast.tree_parameters(), packed)
-    other = SurfaceOnSurface("tool0", obj, SURFACES["sphere"], seed, rotation=Ro, position=po)
-    assert PinocchioSystem(model, [cons[0], other]).tree_parameters() is None
+    # a second pair: the wrist's sphere on the same torus moved to touch it (and a third: per call)
+    pin = pytest.importorskip("pinocchio")
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    Xw = data.oMf[model.getFrameId("wrist_2_link")]
+    R2, p2 = ContactPair(obj, SURFACES["sphere"]).finger_pose(seed)
+    Ro2 = Xw.rotation @ R2.T
+    other = SurfaceOnSurface("wrist_2_link", obj, SURFACES["sphere"], seed, rotation=Ro2,
+                             position=Xw.translation - Ro2 @ p2)
+    two = [cons[0], other]
+    fast2, slow2 = PinocchioSystem(model, two), PinocchioSystem(model, two, compiled=False)
+    assert fast2.tree_parameters() is not None
+    for off in (0.0, 3e-3):
+        x, v = q + off * rng.normal(size=6), rng.normal(size=6)
+        b = slow2.dynamics_terms(x, v)
+        M, h, A, bb = np.empty((6, 6)), np.empty(6), np.empty((2, 6)), np.empty(2)
+        fast2.tree_kernel(tree_terms)(x, v, fast2.tree_parameters().copy(), M, h, A, bb)
+        assert np.abs(A - b.A).max() <= 1e-12 * np.abs(b.A).max()
+        assert np.abs(bb - b.b).max() <= 1e-12 * max(1.0, np.abs(b.b).max())
+        assert np.abs(fast2.constraint_residual(x) - slow2.constraint_residual(x)).max() <= 1e-14
+    assert abs(slow2.constraint_residual(q)).max() <= 1e-12 and np.abs(A[0] - A[1]).max() > 0.1  # two rows
+    runs = [cm.simulate(s_, None, q, np.zeros(6), 0.2, control_period=1e-3) for s_ in (fast2, slow2)]
+    assert runs[0].info["compiled"] and not runs[1].info["compiled"]
+    assert np.abs(runs[0].q - runs[1].q).max() <= 1e-9 and runs[0].constraint_violation.max() <= 1e-9
+    third = SurfaceOnSurface("tool0", obj, SURFACES["plane"], seed, rotation=Ro, position=po)
+    assert PinocchioSystem(model, [cons[0], other, third]).tree_parameters() is None
 
 
 @pytest.mark.slow

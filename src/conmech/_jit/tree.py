@@ -20,15 +20,17 @@ The model is packed into one float vector ``p`` (:func:`conmech.backends.pinocch
   3 planar contact, 4 loop closure, 5 axis alignment, 6 weld loop closure, 7 flat tool on a
   cylinder, 8 point on a surface, 9 a finger surface sliding on a surface, 10 its rolling rows,
   11 a frame welded to the world, 12 a point on a sphere, 13 the tool axis along a sphere's
-  normal, 14 two spheres rolling on each other, 15 a flat tool on a sphere moving at a constant
-  velocity, 16 a frame's motion restricted by a basis), frame's parent body, frame placement (9 + 3), parameters
+  normal, 14 two spheres rolling on each other, 15 a flat tool on a moving sphere, 16 a frame's
+  motion restricted by a basis), frame's parent body, frame placement (9 + 3), parameters
   (target (3) | the frame motion's mode (1: world axes, + 2: holonomic), row count r, target placement
   (9 + 3) and basis (r x 6, row-major) |
-  centre (3), radius | the same and the centre's velocity (3): a moving sphere's
-  centre is ``c + u t`` | normal (3), offset | the cylinder (:data:`CYLINDER`) | the
+  centre (3), radius | the same, then the centre's velocity (3) and sway (amplitude, omega, phase:
+  3 each; :func:`sphere_trajectory`) | normal (3), offset | the cylinder (:data:`CYLINDER`) | the
   surface's placement and its solve's settings (:data:`conmech.contact.solve.POINT_PARAMS`; the
-  surface's kernel is bound to the placeholder :func:`point_surface`) | the surface pair's
-  (:data:`PAIR`; the pair's kernels bound to :func:`surface_rows` and :func:`surface_gap`) | the
+  surface's kernel is bound to the placeholder :func:`point_surface`, or ``point_surface_1`` for a
+  model's second surface: :data:`SLOT`) | the surface pair's (:data:`PAIR`; the pair's kernels
+  bound to :func:`surface_rows` and :func:`surface_gap`, or ``surface_rows_1`` and
+  ``surface_gap_1`` for a model's second pair) | the
   weld's target placement (9 + 3) | the sphere's centre (3) and radius (a point on a sphere; the
   centre alone for the tool axis) | the two radii, whether the spheres may spin (1) or not (0)
   and the second sphere's frame block (body (-1: the world), rotation (9), translation (3)) | the
@@ -66,6 +68,10 @@ TIME = 5
 #: (:data:`conmech.contact.solve.ROWS_PARAMS`: the object's placement, the solve's settings, its
 #: start); the first ``PAIR_KEY`` of them (all but the start) say which pair and solve a block is.
 PAIR, PAIR_KEY = 19, 15
+#: Index in a constraint block of the surface kinds' kernel slot: 0 (``point_surface``,
+#: ``surface_rows``, ``surface_gap``) or 1 (``point_surface_1``, ``surface_rows_1``,
+#: ``surface_gap_1``): a model binds up to two surfaces and two surface pairs.
+SLOT = 63
 #: Floats of a cylinder in :func:`cylinder_tool_terms`: a point on the axis (3), the unit axis (3),
 #: the unit direction theta = 0 is measured from (3, normal to the axis) and the radius.
 CYLINDER = 10
@@ -689,9 +695,25 @@ def surface_rows(R, p, V, rp, A, b):
 
 
 @kernel
+def surface_rows_1(R, p, V, rp, A, b):
+    """Placeholder: :func:`surface_rows` of a model's second surface pair (:data:`SLOT` 1)."""
+    for i in range(4):
+        b[i] = np.nan
+        for j in range(6):
+            A[i, j] = np.nan
+    return np.nan
+
+
+@kernel
 def surface_gap(R, p, rp):
     """Placeholder: a surface pair's gap at the finger frame's world pose ``(R, p)``
     (``specialize(surface_gap=...)``); unbound, NaN."""
+    return np.nan
+
+
+@kernel
+def surface_gap_1(R, p, rp):
+    """Placeholder: :func:`surface_gap` of a model's second surface pair (:data:`SLOT` 1)."""
     return np.nan
 
 
@@ -801,7 +823,7 @@ def constraint_rows(v, p, W, A, b):
             row += 2
         elif kind == POINT_ON_SURFACE:  # NaN when the closest point fails
             res = np.empty(5)
-            if _point_on_surface(Rf, tf, vf, af, p[off + 14:off + CONS], res) != 0:
+            if _point_on_surface(Rf, tf, vf, af, p[off + 14:off + SLOT], res, p[off + SLOT]) != 0:
                 for r in range(1, 5):
                     res[r] = np.nan
             _normal_row(Rf, J, res, A[row], b[row:row + 1])
@@ -844,7 +866,10 @@ def constraint_rows(v, p, W, A, b):
             row += size
         elif kind == SURFACE_ON_SURFACE or kind == ROLLING_ON_SURFACE:
             if last < 0 or not _same_pair(p, last, off):
-                surface_rows(Rf, tf, vf, p[off + 14:off + 14 + PAIR], A4, b4)
+                if p[off + SLOT] == 0.0:
+                    surface_rows(Rf, tf, vf, p[off + 14:off + 14 + PAIR], A4, b4)
+                else:
+                    surface_rows_1(Rf, tf, vf, p[off + 14:off + 14 + PAIR], A4, b4)
                 last = off
             first, size = (0, 1) if kind == SURFACE_ON_SURFACE else (1, 3)
             _body_rows_into(A4, b4, first, size, J, af, A[row:row + size], b[row:row + size])
@@ -907,10 +932,14 @@ def tree_residual(q, p, H):
             row += 3
         elif kind == POINT_ON_SURFACE:
             res, z = np.empty(5), np.zeros(6)
-            H[row] = res[0] if _point_on_surface(Rf, tf, z, z, p[off + 14:off + CONS], res) == 0 else np.nan
+            st = _point_on_surface(Rf, tf, z, z, p[off + 14:off + SLOT], res, p[off + SLOT])
+            H[row] = res[0] if st == 0 else np.nan
             row += 1
         elif kind == SURFACE_ON_SURFACE:
-            H[row] = surface_gap(Rf, tf, p[off + 14:off + 14 + PAIR])
+            if p[off + SLOT] == 0.0:
+                H[row] = surface_gap(Rf, tf, p[off + 14:off + 14 + PAIR])
+            else:
+                H[row] = surface_gap_1(Rf, tf, p[off + 14:off + 14 + PAIR])
             row += 1
         elif kind == FRAME_WELDED:
             weld_residual(Rf, tf, p[off + 14:off + 26], H[row:row + 6])
@@ -1128,6 +1157,12 @@ def point_surface(p, pd, pa, sp, out):
     raise NotImplementedError("bind with specialize(point_surface=...)")
 
 
+@kernel
+def point_surface_1(p, pd, pa, sp, out):
+    """Placeholder: :func:`point_surface` of a model's second surface (:data:`SLOT` 1)."""
+    raise NotImplementedError("bind with specialize(point_surface_1=...)")
+
+
 @kernel(inline="always")
 def _world_rates(Rf, vf, af, vw, cw):
     """A frame origin's world velocity ``R v_l`` and classical acceleration ``R (a_l + w x v_l)``
@@ -1140,12 +1175,14 @@ def _world_rates(Rf, vf, af, vw, cw):
 
 
 @kernel(inline="always")
-def _point_on_surface(Rf, tf, vf, af, sp, out):
-    """:func:`point_surface` at a frame origin from its world pose and LOCAL velocity and spatial
-    acceleration."""
+def _point_on_surface(Rf, tf, vf, af, sp, out, slot):
+    """:func:`point_surface` (``slot`` 0) or ``point_surface_1`` (1) at a frame origin from its
+    world pose and LOCAL velocity and spatial acceleration."""
     vw, cw = np.empty(3), np.empty(3)
     _world_rates(Rf, vf, af, vw, cw)
-    return point_surface(tf, vw, cw, sp, out)
+    if slot == 0.0:
+        return point_surface(tf, vw, cw, sp, out)
+    return point_surface_1(tf, vw, cw, sp, out)
 
 
 @kernel

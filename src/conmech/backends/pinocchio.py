@@ -999,9 +999,10 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
     (``RevoluteUnbounded``) and free-flyer ones, or constraints other than :class:`PointFixed`,
     :class:`FlatToolOnSphere`, :class:`PlanarContact`, :class:`FrameWelded`,
     :class:`PointOnSphere`, :class:`ToolAxisAlongNormal`,
-    :class:`FlatToolOnCylinder`, :class:`PointOnSurface` (one surface per model: its kernel is bound
-    into the tree's, :meth:`PinocchioSystem.tree_kernel`), :class:`SurfaceOnSurface` and
-    :class:`RollingOnSurface` (one surface pair per model, bound likewise),
+    :class:`FlatToolOnCylinder`, :class:`PointOnSurface` (up to two surfaces per model: their kernels
+    are bound into the tree's, :meth:`PinocchioSystem.tree_kernel`, :func:`_surface_slots`),
+    :class:`SurfaceOnSurface` and :class:`RollingOnSurface` (up to two surface pairs per model, bound
+    likewise),
     :class:`LoopConnect` and :class:`LoopWeld` between two moving bodies, :class:`AxisAlignment` and
     :class:`RollingSpheres` of a moving frame)."""
 
@@ -1021,11 +1022,9 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
                 or (kind in (tree.AXIS_ALIGNMENT, tree.ROLLING_SPHERES) and model.frames[c.fid].parentJoint == 0):
             return None  # (a point held to the world is a PointFixed)
         cons.append((kind, c))
-    if len({id(c.surface) for kind, c in cons if kind == tree.POINT_ON_SURFACE}) > 1:
-        return None  # one surface's kernel per model (two surfaces run per call)
-    if len({(id(c.contact.pair.obj), id(c.contact.pair.finger)) for kind, c in cons
-            if kind in (tree.SURFACE_ON_SURFACE, tree.ROLLING_ON_SURFACE)}) > 1:
-        return None  # one surface pair's kernels per model (two pairs run per call)
+    slots = _surface_slots([c for _, c in cons])
+    if slots is None:
+        return None  # two surfaces' and two surface pairs' kernels per model (more run per call)
     p = np.zeros(tree.HEAD + tree.BODY * nb + tree.CONS * len(cons))
     p[0] = nb
     p[1:4] = model.gravity.linear
@@ -1107,8 +1106,10 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
         elif kind == tree.POINT_ON_SURFACE:
             sp = c.point_params()
             p[o + 14:o + 14 + sp.size] = sp
+            p[o + tree.SLOT] = slots[id(c)]
         elif kind in (tree.SURFACE_ON_SURFACE, tree.ROLLING_ON_SURFACE):
             p[o + 14:o + 14 + tree.PAIR] = c.contact.rows_params()
+            p[o + tree.SLOT] = slots[id(c)]
         elif kind == tree.FRAME_WELDED:
             p[o + 14:o + 23] = np.asarray(c.target.rotation).ravel()
             p[o + 23:o + 26] = c.target.translation
@@ -1127,6 +1128,23 @@ def pack_tree(model, constraints: Sequence[_FrameConstraint] = ()) -> np.ndarray
             p[o + 14:o + 17] = c.center
             p[o + 17] = c.radius
     return p
+
+
+def _surface_slots(constraints) -> dict | None:
+    """The compiled tree's kernel slot (0 or 1: :data:`conmech._jit.tree.SLOT`) of each
+    :class:`PointOnSurface` (by its surface) and :class:`SurfaceOnSurface` / :class:`RollingOnSurface`
+    (by its surface pair) among ``constraints``, by ``id``, in the order they come; None when there
+    are more than two surfaces or more than two pairs (their kernels do not fit the tree's two
+    placeholders each: such a model runs per call)."""
+    out: dict = {}
+    surfaces: dict = {}
+    pairs: dict = {}
+    for c in constraints:
+        if isinstance(c, PointOnSurface):
+            out[id(c)] = surfaces.setdefault(id(c.surface), len(surfaces))
+        elif isinstance(c, SurfaceOnSurface):
+            out[id(c)] = pairs.setdefault((id(c.contact.pair.obj), id(c.contact.pair.finger)), len(pairs))
+    return None if len(surfaces) > 2 or len(pairs) > 2 else out
 
 
 class PinocchioData:
@@ -1484,9 +1502,11 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
         key = "_bindings_warm" if warm else "_bindings"
         if key not in self.__dict__:
             out: dict = {}
+            slots = _surface_slots(self.constraints) or {}
             for c in self.constraints:
-                if isinstance(c, (PointOnSurface, SurfaceOnSurface)):
-                    out.update(c.kernel_bindings(warm=warm))
+                if isinstance(c, (PointOnSurface, SurfaceOnSurface)) and id(c) in slots:
+                    suffix = "_1" if slots[id(c)] else ""  # the model's second surface (pair): its own placeholders
+                    out.update({f"{name}{suffix}": k for name, k in c.kernel_bindings(warm=warm).items()})
             self.__dict__[key] = out
         return self.__dict__[key]
 
