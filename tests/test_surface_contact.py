@@ -358,6 +358,16 @@ def test_arm_surface_pairs_in_the_compiled_tree():
     assert np.abs(runs[0].q - runs[1].q).max() <= 1e-9 and runs[0].constraint_violation.max() <= 1e-9
     third = SurfaceOnSurface("tool0", obj, SURFACES["plane"], seed, rotation=Ro, position=po)
     assert PinocchioSystem(model, [cons[0], other, third]).tree_parameters() is None
+    # two pairs on one frame that differ only in the finger's shape: two solves, not one (the slot)
+    thinner = SurfaceOnSurface("tool0", obj, spheroid(0.10, 0.07), seed, rotation=Ro, position=po)
+    fast3, slow3 = PinocchioSystem(model, [cons[0], thinner]), PinocchioSystem(model, [cons[0], thinner],
+                                                                                 compiled=False)
+    x, v = q + 2e-3 * rng.normal(size=6), rng.normal(size=6)
+    ref = slow3.dynamics_terms(x, v)
+    M, h, A, bb = np.empty((6, 6)), np.empty(6), np.empty((2, 6)), np.empty(2)
+    fast3.tree_kernel(tree_terms)(x, v, fast3.tree_parameters().copy(), M, h, A, bb)
+    assert np.abs(ref.A[0] - ref.A[1]).max() > 1e-3  # (the two fingers' rows differ)
+    assert np.abs(A - ref.A).max() <= 1e-12 * np.abs(ref.A).max() and np.abs(bb - ref.b).max() <= 1e-10
 
 
 @pytest.mark.slow

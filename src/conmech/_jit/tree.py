@@ -749,7 +749,10 @@ def _body_rows_into(Ab, bb, first, size, J, af, A, b):
 @kernel(inline="always")
 def _same_pair(p, a, b):
     """Whether the constraint blocks at offsets ``a`` and ``b`` hold the same frame and surface pair
-    (their rows come from one solve)."""
+    (their rows come from one solve): the same frame, object placement and solve settings, and the
+    same kernel slot (two pairs that differ only in their surfaces' shapes sit in two slots)."""
+    if p[a + SLOT] != p[b + SLOT]:
+        return False
     for i in range(1, 14 + PAIR_KEY):
         if p[a + i] != p[b + i]:
             return False

@@ -43,7 +43,7 @@ On models of revolute, prismatic, continuous and free-flyer joints, every constr
 also runs in conmech's compiled tree (:func:`pack_tree`; the tests hold the two paths together to
 round-off), the configuration of a free flyer moving on SE(3) by the tree's own tangent map and
 exponential. What runs per call: models with other joints (spherical, planar, ...), loop closures to the world,
-an axis alignment or rolling spheres whose first frame is on the world, a second surface (or surface
+an axis alignment or rolling spheres whose first frame is on the world, a third surface (or surface
 pair) on one model, and subclasses.
 
 Mixing the spatial acceleration into a point constraint gives O(1) errors (the term

@@ -170,7 +170,7 @@ _SURFACES = ("plane", "sphere", "cylinder", "spheroid", "torus")
 
 #: The surfaces built by scenario files, by name and parameters: surfaces are immutable, and one
 #: object per geometry lets the constraints of one pair (its sliding and rolling rows) share their
-#: compiled kernels — in the compiled tree, one pair's.
+#: compiled kernels — in the compiled tree, one slot's (a model binds two pairs and two surfaces).
 _SURFACE_OBJECTS: dict = {}
 
 
