@@ -780,7 +780,7 @@ def constraint_rows(v, p, W, A, b):
     vf = W[4][0]
     af = W[4][1]
     blk = np.empty(14)
-    wa, wb = np.empty(3), np.empty(3)
+    wa, wb, ab = np.empty(3), np.empty(3), np.empty(3)
     A4, b4 = np.empty((4, 6)), np.empty(4)
     last = -1  # the block of the last surface pair solved: a pair's normal and rolling rows share it
     row = 0
@@ -878,7 +878,6 @@ def constraint_rows(v, p, W, A, b):
             _body_rows_into(A4, b4, first, size, J, af, A[row:row + size], b[row:row + size])
             row += size
         else:  # a flat tool on a sphere, fixed or moving (scratch: the centre, its velocity in the tool frame)
-            ab = np.empty(3)
             sphere_at_time(p, off, Rf, wa, wb, ab)
             flat_tool_rows(Rf, tf, J, af, v, wb, ab, wa, p[off + 17], A[row:row + 1], b[row:row + 1])
             row += 1

@@ -138,6 +138,15 @@ def frame_task_model_and_chart(q, v, mp, cp, M, C, N, A, b, phi, phidot, J, jd):
 
 
 @kernel(inline="always")
+def _same_frame(cp, a, b):
+    """Whether the 14-float frame blocks of ``cp`` at ``a`` and ``b`` are the same frame's."""
+    for i in range(14):
+        if cp[a + i] != cp[b + i]:
+            return False
+    return True
+
+
+@kernel(inline="always")
 def _task_rows(q, v, mp, cp, WR, WV, WT, Ja, W6, phi, phidot, Js, top):
     """The task coordinates ``phi = s(q)`` (m,), their rates ``phidot = J_s v``, rows ``J_s``
     (m, n, zero on entry) and ``top = -Jdot_s v`` (m,) from a forward pass of the packed tree in
@@ -151,25 +160,26 @@ def _task_rows(q, v, mp, cp, WR, WV, WT, Ja, W6, phi, phidot, Js, top):
     af = W6[1]
     c = np.empty(3)
     vals = np.empty(6)
+    last = -1  # the offset of the frame block whose kinematics are in (R, t, Ja, vf, af)
     for i in range(m):
         o = _HEAD + _ROW * i
         idx = int(cp[o + 1])
+        if cp[o] != 1.0 and not (last >= 0 and _same_frame(cp, last, o + 2)):
+            frame_terms(mp, cp, o + 2, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], R, t, Ja, vf, af, WT)
+            last = o + 2  # (rows on one frame, e.g. a pose's six, share one evaluation)
         if cp[o] == 1.0:
             phi[i] = q[idx]
             Js[i, int(cp[o + 2])] = 1.0
         elif cp[o] == 2.0:
-            frame_terms(mp, cp, o + 2, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], R, t, Ja, vf, af, WT)
             cylinder_tool_rows(R, t, Ja, vf, af, cp[o + 16:o + 16 + CYLINDER], idx, 1, Js[i:i + 1], top[i:i + 1],
                                vals)
             phi[i] = vals[idx]
             top[i] = -top[i]
         elif cp[o] == 4.0:
-            frame_terms(mp, cp, o + 2, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], R, t, Ja, vf, af, WT)
             ang, jd = euler_zyx_row(R, Ja, vf, af, idx, Js[i])
             phi[i] = ang
             top[i] = -jd
         else:
-            frame_terms(mp, cp, o + 2, WR[0], WV[0], WV[2], WV[3], WV[4], WV[5], R, t, Ja, vf, af, WT)
             k0 = 3 if cp[o] == 3.0 else 0  # the angular rows, or the origin's linear ones
             if k0 == 0:
                 phi[i] = t[idx]
