@@ -8,10 +8,13 @@ and just after the example, so that the machine's speed cancels. Printed per exa
 - ``per period`` [µs] and ``/cD``: the loop's wall time per control period, and that over one
   ``constraintDynamics`` call (the mean of the two timings around the example);
 - ``RT``: the real-time factor, simulated time over the loops' wall time;
-- the breakdown of the loop (``info["timing"]`` of :func:`conmech.simulate`): the plant
-  (samples, RK4 with stabilization, the sensor), the controller, the logging, and the rest
+- the breakdown of the loop (``info["timing"]`` of :func:`conmech.simulate`): ``loop``, the
+  periods run inside the compiled closed loop (plant, sensor, controller and logging in one call
+  per chunk, :mod:`conmech.simulation.closed_loop`); for the periods run one by one, the plant
+  (samples, RK4 with stabilization, the sensor), the controller, the logging; and the rest
   (Python between them, set-up);
-- ``compiled``: whether the plant ran its compiled kernels (or why not).
+- ``compiled``: whether the plant ran its compiled kernels (or why not), and ``loop`` where the
+  whole closed loop did.
 
 Examples with several runs (comparisons) count all their runs (the robustness sweep is a sweep
 file, timed by ``bench_sweep.py``). Run: ``python benchmarks/run_all.py [--duration 10]
@@ -39,7 +42,7 @@ def run_one(name: str, duration: float):
     out = ex.run(builtin(name, [f"duration={float(duration)!r}"]), progress=False)
     sim = wall = 0.0
     periods = 0
-    timing = {"plant_s": 0.0, "controller_s": 0.0, "logging_s": 0.0, "other_s": 0.0}
+    timing = {"compiled_loop_s": 0.0, "plant_s": 0.0, "controller_s": 0.0, "logging_s": 0.0, "other_s": 0.0}
     compiled = set()
     for res in out.results.values():
         info = res.info
@@ -48,7 +51,8 @@ def run_one(name: str, duration: float):
         periods += int(info["steps"])
         for key in timing:
             timing[key] += info.get("timing", {}).get(key, 0.0)
-        compiled.add("yes" if info.get("compiled") else info.get("compiled_path", "engine") or "no")
+        compiled.add(("yes" + ("; loop" if info.get("compiled_loop") else "")) if info.get("compiled")
+                     else info.get("compiled_path", "engine") or "no")
     return sim, wall, periods, timing, "; ".join(sorted(compiled))
 
 
@@ -63,7 +67,8 @@ def main(argv=None) -> int:
     timer = (lambda: pinocchio_yardstick(0.3)) if pinocchio_yardstick(0.01) is not None else None
     print(f"# machine: {platform.machine()} cpus={os.cpu_count()} python {platform.python_version()}; "
           f"{args.duration:g} s simulated per example, warm cache")
-    print(f"{'example':24s} {'per period':>11s} {'/cD':>6s} {'RT':>6s}   {'plant':>6s} {'ctrl':>6s} {'log':>6s} "
+    print(f"{'example':24s} {'per period':>11s} {'/cD':>6s} {'RT':>6s}   {'loop':>6s} {'plant':>6s} {'ctrl':>6s} "
+          f"{'log':>6s} "
           f"{'other':>6s}  {'cD':>7s}  compiled")
     for name in todo:
         before = timer() if timer else float("nan")
@@ -71,8 +76,8 @@ def main(argv=None) -> int:
         after = timer() if timer else float("nan")
         cd = 0.5 * (before + after)
         per = wall / max(periods, 1)
-        split = "  ".join(f"{100 * timing[k] / wall:5.1f}%" for k in ("plant_s", "controller_s", "logging_s",
-                                                                        "other_s"))
+        split = "  ".join(f"{100 * timing[k] / wall:5.1f}%" for k in ("compiled_loop_s", "plant_s", "controller_s",
+                                                                        "logging_s", "other_s"))
         print(f"{name:24s} {per * 1e6:9.1f}us {per / cd:6.1f} {sim / wall:6.1f}   {split}  {cd * 1e6:5.2f}us  "
               f"{compiled}", flush=True)
     return 0

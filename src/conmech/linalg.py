@@ -1128,3 +1128,16 @@ def report_batch(status, ranks, Ms, As, batch, allow: bool, rcond: float, *, nam
         i = int(np.argmin(ranks))
         warn_dependent(As[i], Ms[i], stacklevel=stacklevel, rcond=rcond)
     return r
+
+
+@kernel
+def matvec_t_into(A, x, out):
+    """``out = A^T x`` for ``A`` (k, n), ``x`` (k,), ``out`` (n,) (e.g. the constraint force
+    ``A^T lam``), summed in row order."""
+    k, n = A.shape
+    for j in range(n):
+        out[j] = 0.0
+    for i in range(k):
+        xi = x[i]
+        for j in range(n):
+            out[j] += A[i, j] * xi

@@ -21,11 +21,13 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..compile import overridden_hook
 from ..dynamics.chart import Chart
 from ..dynamics.system import ConstrainedSystem
 from ..errors import ShapeError
 from .interface import Measurement, check_chart_on_manifold, own_views, sample_params
 from .laws import LawData, hybrid_step, integral_step, sample_kernel, tracking_accel, wrap_periodic
+from .loop_kernels import hybrid_loop
 from .reference import Reference, as_reference
 
 __all__ = ["ControlStep", "HybridPositionForceController", "ForceIntegrator", "ForceReference", "as_gain",
@@ -322,6 +324,17 @@ class ForceReference:
         if val.shape != (dim,):
             raise ShapeError(f"{'lam_d' if self.kind == 'lam' else 'f_d'}(t) must have shape ({dim},), got {val.shape}")
 
+    def samples(self, times) -> np.ndarray:
+        """``lam_d`` at several times (L,): (L, k), equal to the calls at each time (``lam_d`` given
+        directly only)."""
+        times = np.asarray(times, float)
+        if self._const is not None:
+            return np.tile(self._const, (times.shape[0], 1))
+        if hasattr(self._call, "samples"):
+            return np.asarray(self._call.samples(times), dtype=float).reshape(times.shape[0], self.k)
+        return np.array([np.atleast_1d(np.asarray(self._call(float(t)), float)) for t in times]).reshape(
+            times.shape[0], self.k)
+
     def __call__(self, t: float, A: np.ndarray, law: LawData) -> np.ndarray:
         if self._const is not None and self.kind == "lam":
             return self._const.copy()
@@ -409,6 +422,34 @@ class CompiledSampleMixin:
             self.fallbacks += 1
         return step
 
+    #: Methods whose override in a subclass keeps the controller off the compiled closed loop.
+    _loop_hooks = ("step", "__call__", "signals", "reset", "_step_compiled", "_try_compiled")
+
+    def loop_control(self, N: int, *, expose_plant_lambda: bool = False):
+        """This controller's sample in the compiled closed loop
+        (:class:`~conmech.control.interface.LoopControl`), or None where it is not available (no
+        compiled sample, multipliers from an ideal sensor, a subclass overriding the sample); the
+        reason is then in ``why_no_loop_control``.
+
+        Parameters
+        ----------
+        N : int
+            Samples of the run (the signals' rows).
+        expose_plant_lambda : bool
+            Whether the sensor hands over the plant's multipliers.
+        """
+        why = None
+        if self._fast is None:
+            why = "its sample has no compiled form (see compiled_sample)"
+        elif self.ideal_force_sensor and expose_plant_lambda:
+            why = "it reads the plant's multipliers (ideal_force_sensor with an ideal sensor)"
+        else:
+            hook = overridden_hook(self, "_loop_owner", self._loop_hooks)
+            if hook is not None:
+                why = f"{type(self).__name__} overrides {hook}"
+        self.why_no_loop_control = why
+        return None if why is not None else _HybridLoop(self, N)
+
     def _kernel_metric(self, q, v) -> tuple[np.ndarray, bool]:
         """``(W, model_metric)`` for the compiled sample (``model_metric``: use the model's ``M``)."""
         mt = self.metric
@@ -494,6 +535,8 @@ class HybridPositionForceController(CompiledSampleMixin):
 
     #: Signals with a meaning for the metrics (:data:`conmech.control.interface.SIGNAL_ROLES`).
     signal_roles = {"position_error": "e", "force_reference": "lam_d"}
+    #: The class whose sample :meth:`loop_control` compiles (a subclass overriding it runs per sample).
+    _loop_owner = True
 
     def __init__(
         self,
@@ -625,3 +668,35 @@ class HybridPositionForceController(CompiledSampleMixin):
                 "Kp": self.Kp.tolist(), "Kv": self.Kv.tolist(), "KI": self.KI.tolist(),
                 "force_reference": self.force_reference.kind, "metric": self.metric.describe()}
 
+
+class _HybridLoop:
+    """:class:`~conmech.control.interface.LoopControl` of a hybrid position/force controller: its
+    compiled sample (:func:`conmech.control.laws.hybrid_step`) in :func:`conmech.control.loop_kernels.hybrid_loop`."""
+
+    def __init__(self, ctrl: HybridPositionForceController, N: int):
+        self.ctrl = ctrl
+        self.kernel = hybrid_loop.specialize(hybrid_law_sample=ctrl._fast[0])
+        n, k, m = ctrl.model.n, ctrl.model.k, ctrl.chart.m
+        shapes = {"phi": m, "phi_d": m, "e": m, "edot": m, "lam_meas": k, "lam_d": k, "lam_int": k,
+                  "tau_pos": n, "tau_force": n}
+        self.signals = {name: np.empty((N, d)) for name, d in shapes.items()}
+        self._sig = tuple(self.signals.values())
+        self._scratch = (np.empty(n), np.empty(n), np.empty((n, n)), np.empty(m), np.empty(m), np.empty(k),
+                         np.empty(m), np.empty(k))
+        self.integral = np.zeros(k)
+
+    def prepare(self, i0, times, q, v):
+        c = self.ctrl
+        L, m = times.shape[0], c.chart.m
+        RP, RV, RA = (np.ascontiguousarray(x, dtype=float).reshape(L, m) for x in c.reference.samples(times))
+        LD = np.ascontiguousarray(c.force_reference.samples(times))
+        W, model_metric = c._kernel_metric(q, v)
+        slots = c._time_slots if c.rheonomic else (-1, -1)
+        self.integral = np.array(c.force_loop.integral, dtype=float)
+        cargs = (c._mp, c._cp, slots[0], slots[1], RP, RV, RA, LD, c._per, c.Kp, c.Kv, c.KI, self.integral,
+                 c.law.rcond, W, model_metric, *self._scratch, self._sig)
+        return cargs, c.force_loop.interval(float(times[0]))
+
+    def finish(self, done, t_last):
+        if done:
+            self.ctrl.force_loop.commit(t_last, self.integral.copy())

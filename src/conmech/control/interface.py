@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import ShapeError
 
-__all__ = ["Measurement", "Controller", "SIGNAL_ROLES", "actuated_indices", "own_views", "sample_params",
+__all__ = ["Measurement", "Controller", "LoopControl", "SIGNAL_ROLES", "actuated_indices", "own_views", "sample_params",
            "check_chart_on_manifold",
            "require_scleronomic"]
 
@@ -45,6 +45,39 @@ class Controller(Protocol):
     """The controller interface of :func:`conmech.simulate` (structural typing)."""
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray, measurement: Measurement) -> np.ndarray: ...
+
+
+class LoopControl(Protocol):
+    """A controller's sample inside the compiled closed loop (:mod:`conmech.simulation.closed_loop`),
+    returned by ``controller.loop_control(N, expose_plant_lambda=...)`` (None where its sample is not
+    compiled). It runs the same kernels as the controller's own ``__call__``, on the controller's
+    state.
+
+    Attributes
+    ----------
+    kernel : conmech.compile.Kernel
+        ``status = kernel(i, r, t, dt, q, v, y, cargs, tau)``: ``tau`` (n,) written from the state,
+        the measured force ``y`` (n,) and the rectangle width ``dt`` of the force integral at sample
+        ``i`` (row ``r`` of the chunk's inputs), the signals written in row ``i``; 0, or a status
+        after which the simulator calls the controller itself for that sample.
+    signals : dict of str -> ndarray (N, ...)
+        The arrays the kernel logs into, one row per sample, with the names and shapes of
+        ``controller.signals()`` (the simulator logs its per-sample path into the same arrays).
+    """
+
+    kernel: Any
+    signals: dict[str, np.ndarray]
+
+    def prepare(self, i0: int, times: np.ndarray, q: np.ndarray, v: np.ndarray) -> tuple[tuple, float]:
+        """``(cargs, dt0)`` for the samples at ``times`` from sample ``i0`` on, from the state at the
+        first: what the kernel reads (time-only inputs such as the reference evaluated at every
+        sample time) and the force integral's first rectangle width."""
+        ...
+
+    def finish(self, done: int, t_last: float) -> None:
+        """Take back the controller's state after ``done`` samples of the chunk, the last at
+        ``t_last``."""
+        ...
 
 
 #: The roles a controller may declare for its signals (``signal_roles = {role: signal name}``);

@@ -6,12 +6,14 @@ Every reference is a callable ``ref(t) -> ReferenceSample`` with ``pos``, ``vel`
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from ..compile import kernel
 from ..errors import ShapeError
 
 __all__ = [
@@ -22,6 +24,8 @@ __all__ = [
     "MinimumJerkReference",
     "SplineReference",
     "HarmonicReference",
+    "HarmonicSignal",
+    "harmonic_into",
     "as_reference",
     "joint_reference",
 ]
@@ -43,6 +47,21 @@ class Reference:
     def __call__(self, t: float) -> ReferenceSample:  # pragma: no cover - abstract
         raise NotImplementedError
 
+    def samples(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The reference at several times: ``(pos, vel, acc)``, each (L, m), equal to the calls at
+        each time (what the compiled closed loop reads for a chunk of samples).
+
+        Parameters
+        ----------
+        times : array_like (L,)
+        """
+        times = np.asarray(times, float)
+        out = tuple(np.empty((times.shape[0], self.dim)) for _ in range(3))
+        for r, t in enumerate(times):
+            smp = self(float(t))
+            out[0][r], out[1][r], out[2][r] = smp.pos, smp.vel, smp.acc
+        return out
+
 
 class ConstantReference(Reference):
     """A constant set-point (zero velocity and acceleration).
@@ -60,6 +79,10 @@ class ConstantReference(Reference):
 
     def __call__(self, t):
         return ReferenceSample(self.value, self._zero, self._zero)
+
+    def samples(self, times):
+        L = np.shape(times)[0]
+        return np.tile(self.value, (L, 1)), np.zeros((L, self.dim)), np.zeros((L, self.dim))
 
 
 class FunctionReference(Reference):
@@ -204,11 +227,15 @@ class HarmonicReference(Reference):
                 raise ValueError(f"HarmonicReference {name} must be finite, got {x}")
 
     def __call__(self, t):
-        w = self.omega
-        arg = w * t + self.phase
-        s, c = np.sin(arg), np.cos(arg)
-        return ReferenceSample(self.offset + self.rate * t + self.amplitude * s,
-                               self.rate + self.amplitude * w * c, -self.amplitude * w * w * s)
+        P, V, A = self.samples(np.array([float(t)]))
+        return ReferenceSample(P[0], V[0], A[0])
+
+    def samples(self, times):
+        times = np.ascontiguousarray(times, dtype=float)
+        L = times.shape[0]
+        P, V, A = np.empty((L, self.dim)), np.empty((L, self.dim)), np.empty((L, self.dim))
+        harmonic_into(self.offset, self.amplitude, self.omega, self.phase, self.rate, times, P, V, A)
+        return P, V, A
 
     def integral(self, t) -> np.ndarray:
         """``int_0^t r(s) ds`` in closed form, at the times ``t`` (N,): shape (N, m)."""
@@ -218,6 +245,46 @@ class HarmonicReference(Reference):
         wave = np.where(w == 0.0, self.amplitude * np.sin(self.phase) * t,
                         self.amplitude * (np.cos(self.phase) - np.cos(w * t + self.phase)) / safe)
         return self.offset * t + self.rate * t**2 / 2 + wave
+
+
+@kernel
+def harmonic_into(offset, amplitude, omega, phase, rate, times, P, V, A):
+    """``r(t) = offset + rate t + amplitude sin(omega t + phase)`` and its first two derivatives,
+    component-wise, at the times (L,) into ``P, V, A`` (L, m)."""
+    for r in range(times.shape[0]):
+        t = times[r]
+        for j in range(offset.shape[0]):
+            w = omega[j]
+            arg = w * t + phase[j]
+            s = math.sin(arg)
+            c = math.cos(arg)
+            P[r, j] = offset[j] + rate[j] * t + amplitude[j] * s
+            V[r, j] = rate[j] + amplitude[j] * w * c
+            A[r, j] = -amplitude[j] * w * w * s
+
+
+class HarmonicSignal:
+    """A signal ``x(t) = offset + amplitude sin(omega t + phase)`` (component-wise) as a callable
+    ``t -> (m,)``, e.g. a force reference ``lam_d(t)``; :meth:`samples` gives it at several times.
+
+    Parameters
+    ----------
+    offset : array_like (m,)
+    amplitude, phase : float or array_like (m,)
+    omega : float
+        Angular frequency [rad/s].
+    """
+
+    def __init__(self, offset, amplitude=0.0, omega=0.0, phase=0.0):
+        self._ref = HarmonicReference(offset, amplitude, omega, phase)
+        self.dim = self._ref.dim
+
+    def __call__(self, t):
+        return self._ref(t).pos
+
+    def samples(self, times) -> np.ndarray:
+        """The signal at the times (L,): (L, m)."""
+        return self._ref.samples(times)[0]
 
 
 def joint_reference(chart, sample: ReferenceSample) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

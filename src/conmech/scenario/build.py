@@ -22,6 +22,7 @@ import numpy as np
 from ..control.reference import (
     ConstantReference,
     HarmonicReference,
+    HarmonicSignal,
     MinimumJerkReference,
     Reference,
     SplineReference,
@@ -629,7 +630,7 @@ def _lam_d(sc: Scenario, system, q0) -> tuple[Any, dict]:
     if sc.get("force.kind", "constant") == "constant":
         return base, note
     w, ph = float(sc.get("force.omega", 0.0)), _vector(sc, "force.phase", k, 0.0)
-    return (lambda t: base + amp * np.sin(w * t + ph)), note
+    return HarmonicSignal(base, amp, w, ph), note
 
 
 def _newton_scale(sc: Scenario, system, q0) -> np.ndarray:

@@ -43,8 +43,8 @@ def controller_torque(controller, t: float, q, v, meas, n: int) -> np.ndarray:
 
 
 def record_signals(controller, arrays: dict, i: int, samples: int) -> None:
-    """Store ``controller.signals()`` as row i of per-signal arrays (created at i = 0)."""
+    """Store ``controller.signals()`` as row i of per-signal arrays (created when first met)."""
     for name, val in controller.signals().items():
-        if i == 0:
+        if name not in arrays:
             arrays[name] = np.empty((samples,) + np.shape(val))
         arrays[name][i] = val

@@ -33,7 +33,9 @@ from ..linalg import (
     NON_FINITE,
     OK,
     check_on_dependent,
+    copy_into,
     default_rcond,
+    matvec_t_into,
     raise_status,
     warn_dependent,
 )
@@ -320,6 +322,8 @@ class SystemPlant:
         self.has_energy = False
         self._qdd, self._lam, self._info = np.empty(self.n), np.empty(self.k), np.empty(4)
         self._fc = np.empty(self.n)
+        self._force = np.empty(self.n)
+        self._lam_adv = np.empty(self.k)
         self._qn, self._vn = np.empty(self.nq), np.empty(self.n)
         self._failed = (np.empty((self.n, self.n)), np.empty((self.k, self.n)))  # a failed stage's M, A
 
@@ -411,7 +415,7 @@ class SystemPlant:
         return out
 
     def sample(self, t, tau_prev):
-        q, v, sys_ = self.q, self.v, self._sys
+        q, v = self.q, self.v
         sample, _, p = self._run
         mode, alpha, beta, _, _ = self.mode
         M, h, A, b = self._sampled
@@ -420,10 +424,46 @@ class SystemPlant:
                         M, h, A, b, self._qdd, self._lam, self._info)
         self._check(st, t)
         self._note_rank(int(self._info[3]))
-        lam = self._lam.copy()
+        matvec_t_into(A, self._lam, self._force)
+        return self.last_sample()
+
+    def last_sample(self) -> PlantSample:
+        """The sample last evaluated (by :meth:`sample` or the compiled closed loop), from the plant's
+        arrays: the state, ``A^T lam``, the multipliers and the logged figures."""
+        q, v = self.q, self.v
         residual, rate, kin = float(self._info[0]), float(self._info[1]), float(self._info[2])
-        energy = kin + sys_.potential_energy(q) if self.has_energy else np.nan
-        return PlantSample(q.copy(), v.copy(), A.T @ lam, lam, residual, rate, kin, energy)
+        energy = kin + self._sys.potential_energy(q) if self.has_energy else np.nan
+        return PlantSample(q.copy(), v.copy(), self._force.copy(), self._lam.copy(), residual, rate, kin, energy)
+
+    # -- the compiled closed loop (conmech.simulation.closed_loop) ---------------------------
+    def loop_kernels(self):
+        """``(sample, advance)``: the compiled plant kernels the closed loop runs, or None (no compiled
+        plant path, or the ``"python"`` backend)."""
+        if self.kern is None or backend() != "numba":
+            return None
+        return self._run[0], self._run[1]
+
+    def loop_arguments(self) -> tuple:
+        """The plant's part of :func:`conmech.simulation.closed_loop.closed_loop`'s arguments: its
+        state, parameters, settings and scratch arrays (the loop advances ``q, v`` in place)."""
+        mode, alpha, beta, tol, maxit = self.mode
+        M, h, A, b = self._sampled
+        return (self.nh, self.q, self.v, self._run[2], self.tslot, mode, alpha, beta, tol, maxit, self.rcond,
+                self.allow, self.period / self.substeps, self.substeps, M, h, A, b, self._qdd, self._lam, self._info,
+                self._qn, self._vn, self._lam_adv, *self._failed, self._warned, self._force)
+
+    def loop_ranks(self, ranks: np.ndarray) -> None:
+        """Take the ranks of ``A`` the closed loop logged (it returns to the per-sample path for the
+        first rank-deficient sample, which warns)."""
+        if ranks.size:
+            self.min_rank = min(self.min_rank, int(ranks.min()))
+
+    def energies(self, Q: np.ndarray, kinetic: np.ndarray) -> np.ndarray:
+        """The total energy of logged rows ``Q`` (N, nq) with their kinetic energies (N,); NaN
+        without a potential."""
+        if not self.has_energy:
+            return np.full(kinetic.shape[0], np.nan)
+        return np.array([kin + self._sys.potential_energy(qi) for qi, kin in zip(Q, kinetic)])
 
     def apply(self, t, tau, advance):
         if not advance:  # the last sample: the multipliers under the new torque, from the sampled terms
@@ -439,9 +479,9 @@ class SystemPlant:
                          self.substeps, mode, alpha, beta, tol, maxit, self.rcond, self.allow, self._qn, self._vn,
                          self._lam, *self._failed)
                 self._check(st, t, self._qn, self._vn, stage=True)
-                lam = self._lam.copy()
-                self.q, self.v = self._qn.copy(), self._vn.copy()
-                return lam
+                copy_into(self._qn, self.q)  # in place: the closed loop holds these arrays
+                copy_into(self._vn, self.v)
+                return self._lam.copy()
             lam = np.empty(self.k)
             pws = plant_workspace(self.n, self.k, self.nh)
 

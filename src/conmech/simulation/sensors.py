@@ -9,14 +9,55 @@ its own model, ``lam = (A A^T)^{-1} A f``.
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
+from ..compile import kernel
 from ..control.interface import Measurement
 
-__all__ = ["ForceSensor", "Measurement"]
+__all__ = ["ForceSensor", "Measurement", "sense_into"]
+
+
+@kernel
+def sense_into(f, noise, bias, alpha, state, ring, count, y):
+    """One sample of the sensor model: ``y = delay(lowpass(f + bias + noise))``.
+
+    Parameters
+    ----------
+    f, noise, bias : (n,)
+        The plant's constraint force ``A^T lam``, this sample's noise draw (already scaled by the
+        standard deviations) and the constant bias.
+    alpha : float
+        The low-pass filter's gain ``1 - exp(-2 pi f_c T)`` (the first-order filter discretized
+        exactly at the period ``T``), or a negative number for no filter.
+    state : (n,)
+        The filter's state (read from the second sample on; ``count[0] == 0`` marks the first).
+    ring : (d + 1, n)
+        The last ``d + 1`` filtered values (a pure delay of ``d`` periods; the first value is
+        repeated until ``d`` samples have passed).
+    count : (1,) int64
+        Samples sensed so far; incremented.
+    y : (n,)
+        The measurement (written).
+    """
+    n = f.shape[0]
+    first = count[0] == 0
+    for j in range(n):
+        y[j] = f[j] + bias[j] + noise[j]
+    if alpha >= 0.0:
+        for j in range(n):
+            state[j] = y[j] if first else state[j] + alpha * (y[j] - state[j])
+            y[j] = state[j]
+    d1 = ring.shape[0]
+    c = count[0]
+    for j in range(n):
+        ring[c % d1, j] = y[j]
+    c += 1
+    count[0] = c
+    oldest = (c - min(c, d1)) % d1
+    for j in range(n):
+        y[j] = ring[oldest, j]
 
 
 @dataclass(frozen=True)
@@ -67,25 +108,48 @@ class ForceSensor:
 
 
 class _SensorRun:
+    """One run's sensor state: the noise generator (its draws queued, so that the compiled loop
+    can take them ahead, :meth:`noise_rows`), the filter's state and the delay line."""
+
     def __init__(self, cfg: ForceSensor, n: int, period: float):
         self.cfg = cfg
+        self.n = n
         self.rng = np.random.default_rng(cfg.seed)
         self.noise = np.broadcast_to(np.asarray(cfg.noise_std, float), (n,))
-        self.bias = np.broadcast_to(np.asarray(cfg.bias, float), (n,))
-        self.alpha = None if cfg.cutoff_hz is None else 1.0 - np.exp(-2 * np.pi * cfg.cutoff_hz * period)
-        self.state = None
-        self.buffer: deque = deque(maxlen=cfg.delay_steps + 1)
+        self.bias = np.ascontiguousarray(np.broadcast_to(np.asarray(cfg.bias, float), (n,)))
+        self.alpha = -1.0 if cfg.cutoff_hz is None else float(1.0 - np.exp(-2 * np.pi * cfg.cutoff_hz * period))
         self.noisy = bool(np.any(self.noise))
-        self.biased = bool(np.any(self.bias))
+        self.state = np.zeros(n)
+        self.ring = np.zeros((cfg.delay_steps + 1, n))
+        self.count = np.zeros(1, dtype=np.int64)
+        self._queued = np.zeros((0, n))  # noise drawn ahead and not used yet
+        self._zero = np.zeros(n)
+
+    @property
+    def expose_plant_lambda(self) -> bool:
+        """Whether measurements carry the plant's own multipliers."""
+        return bool(self.cfg.expose_plant_lambda)
+
+    def noise_rows(self, rows: int) -> np.ndarray:
+        """The noise of the next ``rows`` samples (rows, n), without using it up: the generator's
+        stream in the order the per-sample path draws it (:meth:`used` marks rows as used)."""
+        if not self.noisy:
+            return np.zeros((rows, self.n))
+        short = rows - self._queued.shape[0]
+        if short > 0:
+            more = self.noise * self.rng.standard_normal((short, self.n))
+            self._queued = np.concatenate([self._queued, more]) if self._queued.size else more
+        return self._queued[:rows]
+
+    def used(self, rows: int) -> None:
+        """Mark the first ``rows`` rows of :meth:`noise_rows` as used by sensed samples."""
+        if self.noisy:
+            self._queued = self._queued[rows:]
 
     def __call__(self, t: float, f: np.ndarray, lam: np.ndarray) -> Measurement:
-        y = f + self.bias if self.biased else f
-        if self.noisy:
-            y = y + self.noise * self.rng.standard_normal(f.shape[0])
-        if self.alpha is not None:
-            self.state = y if self.state is None else self.state + self.alpha * (y - self.state)
-            y = self.state
-        if self.cfg.delay_steps:
-            self.buffer.append(y)
-            y = self.buffer[0]
+        noise = self.noise_rows(1)[0] if self.noisy else self._zero
+        y = np.empty(self.n)
+        sense_into(np.ascontiguousarray(f, dtype=float), np.ascontiguousarray(noise), self.bias, self.alpha,
+                   self.state, self.ring, self.count, y)
+        self.used(1)
         return Measurement(t, y, lam.copy() if self.cfg.expose_plant_lambda else None)

@@ -23,6 +23,7 @@ from ..dynamics.system import ConstrainedSystem
 from ..errors import SimulationTimeout
 from ..linalg import OnDependent
 from ._loop import check_timing, controller_torque, record_signals
+from .closed_loop import CHUNK, compiled_loop
 from .plants import INTEGRATORS, EngineAdapter, EnginePlant, Plant, SystemPlant
 from .result import SimulationResult
 from .sensors import ForceSensor
@@ -205,18 +206,44 @@ def simulate(
         controller.reset()
     p.start(q0, v0, t0)
     log = _Log(steps + 1, p.nq, p.n, p.k, progress=progress, description=description)
+    loop, why_not_loop = (None, "no controller") if controller is None else compiled_loop(p, controller, sense, log)
     tau = np.zeros(p.n)
     clock = time.perf_counter
     t_plant = t_ctrl = t_log = 0.0
     deadline = _DEADLINE.get()
-    for i in range(steps + 1):
+    i = 0
+    while i <= steps:
+        if loop is not None and i < steps:  # a chunk of periods in one compiled call
+            j, stage = loop.run(i, min(steps, i + CHUNK), t0, control_period, tau)
+            log.advance(j - i)
+            i = j
+            if deadline is not None and clock() > deadline[0]:
+                _timeout(log, t0 + i * control_period, duration, deadline)
+            if stage in (2, 3):  # the sample and the sensor ran; the per-sample path takes the rest
+                t = t0 + i * control_period
+                c0 = clock()
+                s = p.last_sample()
+                meas = loop.measured(t, s.lam)
+                c1 = clock()
+                if stage == 2:
+                    tau = controller_torque(controller, t, s.q, s.v, meas, p.n)
+                c2 = clock()
+                lam = p.apply(t, tau, True)  # stage 3: names the integration's problem
+                c3 = clock()
+                log.record(i, t, s, tau, lam, meas.force, controller if stage == 2 else None)
+                t_plant += (c1 - c0) + (c3 - c2)
+                t_ctrl += c2 - c1
+                t_log += clock() - c3
+                i += 1
+            if stage != 1:
+                continue
         t = t0 + i * control_period
         c0 = clock()
         s = p.sample(t, tau)
         meas = sense(t, s.force, s.lam)
         c1 = clock()
         if controller is not None:
-            tau = controller_torque(controller, t, s.q, s.v, meas, p.n)
+            tau = np.ascontiguousarray(controller_torque(controller, t, s.q, s.v, meas, p.n))
         c2 = clock()
         lam = p.apply(t, tau, i < steps)
         c3 = clock()
@@ -225,17 +252,26 @@ def simulate(
         t_ctrl += c2 - c1
         t_log += clock() - c3
         if deadline is not None and c3 > deadline[0]:
-            log.close()
-            raise SimulationTimeout(f"the run passed its wall-time limit of {deadline[1]:g} s at t = {t:.4g} s of "
-                                    f"{duration:g} s simulated; raise the limit (--timeout) or shorten the run",
-                                    time=t, limit=deadline[1])
+            _timeout(log, t, duration, deadline)
+        i += 1
+    timing = {"plant_s": t_plant, "controller_s": t_ctrl, "logging_s": t_log}
+    if loop is not None:
+        timing["compiled_loop_s"] = loop.wall
     info = {"control_period": control_period, **p.info(), "steps": steps, "passive": controller is None,
             "sensor": sensor.describe(),
-            "timing": {"plant_s": t_plant, "controller_s": t_ctrl, "logging_s": t_log}}
+            "timing": timing, "compiled_loop": loop is not None,
+            "compiled_loop_path": "one compiled call per chunk" if loop is not None else why_not_loop}
     if hasattr(controller, "describe"):
         info["controller"] = controller.describe()
     info["signal_roles"] = dict(getattr(controller, "signal_roles", {}))
     return log.result(info, getattr(p, "extra_signals", dict)())
+
+
+def _timeout(log, t, duration, deadline):
+    log.close()
+    raise SimulationTimeout(f"the run passed its wall-time limit of {deadline[1]:g} s at t = {t:.4g} s of "
+                            f"{duration:g} s simulated; raise the limit (--timeout) or shorten the run",
+                            time=t, limit=deadline[1])
 
 
 class _Log:
@@ -259,8 +295,13 @@ class _Log:
             self.kin_max = max(self.kin_max, s.kinetic)
         if hasattr(controller, "signals"):
             record_signals(controller, self.sig, i, self.N)
-        if self.bar is not None and i:
-            self.bar.update(1)
+        if i:
+            self.advance(1)
+
+    def advance(self, rows: int) -> None:
+        """Move the progress bar by ``rows`` periods."""
+        if self.bar is not None and rows:
+            self.bar.update(rows)
 
     def close(self) -> None:
         """Close the progress bar."""
@@ -271,7 +312,8 @@ class _Log:
         self.close()
         info = {**info, "wall_time": time.perf_counter() - self.wall0, "kinetic_energy_max": self.kin_max}
         timing = info["timing"]
-        timing["other_s"] = info["wall_time"] - timing["plant_s"] - timing["controller_s"] - timing["logging_s"]
+        timing["other_s"] = (info["wall_time"] - timing["plant_s"] - timing["controller_s"] - timing["logging_s"]
+                             - timing.get("compiled_loop_s", 0.0))
         energy = None if np.isnan(self.EN).all() else self.EN
         return SimulationResult(t=self.T, q=self.Q, v=self.V, tau=self.TAU, lam=self.LAM, force_measured=self.FM,
                                 constraint_violation=self.HV, velocity_violation=self.VV, energy=energy,
