@@ -88,6 +88,40 @@ def test_a_sample_the_loop_cannot_run_goes_to_the_per_sample_path():
     assert errors[0][2] and errors[0][2][0].startswith("at t = ")
 
 
+def test_compiled_loop_equals_per_sample_loop_from_a_later_start_time():
+    """``t0 = 0.37 s``: the loop runs at the sample times the references were evaluated at."""
+    runs = []
+    for cls in (cm.HybridPositionForceController, PerSample):
+        robot, chart, ctrl = _ellipse(cls)
+        runs.append(cm.simulate(robot, ctrl, chart.psi(np.array([0.5])), np.zeros(2), 0.6, t0=0.37))
+    assert runs[0].info["compiled_loop"]
+    _same(*runs)
+
+
+@pytest.mark.parametrize("bad", ["raises", "nan"])
+def test_a_failing_force_reference_gives_the_per_sample_error(bad):
+    """``lam_d(t)`` raising (or turning NaN, a non-finite torque) from t = 0.2 s: the loop runs up to
+    that sample and the per-sample path raises the same error, with the same time; the controller's
+    force integral is where the per-sample run left it."""
+
+    def lam_d(t):
+        if t > 0.2:
+            if bad == "raises":
+                raise ValueError("lam_d undefined here")
+            return np.array([np.nan])
+        return np.array([1.0 + 0.5 * np.sin(2 * t)])
+
+    out = []
+    for cls in (cm.HybridPositionForceController, PerSample):
+        robot, chart, ctrl = _ellipse(cls, lam_d=lam_d)
+        with pytest.raises(Exception) as info:
+            cm.simulate(robot, ctrl, chart.psi(np.array([0.5])), np.zeros(2), 1.0)
+        out.append((type(info.value), str(info.value), getattr(info.value, "__notes__", None),
+                    repr(ctrl.integral.tolist())))
+    assert out[0] == out[1]
+    assert "0.201" in (out[0][2][0] if bad == "raises" else out[0][1])
+
+
 def test_the_loop_keeps_the_controller_state_for_a_later_per_sample_call():
     """After a run on the compiled loop the controller's force integral and last sample time are its
     own (the simulator's last sample runs the per-call path, which reads them)."""
@@ -133,3 +167,26 @@ def test_harmonic_reference_and_signal_batch_equal_their_calls():
     np.testing.assert_allclose(A[:, 0], -0.3 * 0.64 * np.sin(0.8 * times), atol=1e-15)
     sig = HarmonicSignal([1.0], [0.5], 2.0)
     np.testing.assert_array_equal(sig.samples(times)[:, 0], [sig(t)[0] for t in times])
+
+
+class PerSampleVelocity(cm.HybridVelocityForceController):
+    """The velocity/force controller on the per-sample loop."""
+
+    def step(self, t, q, v, measurement):
+        return super().step(t, q, v, measurement)
+
+
+def test_velocity_force_loop_equals_per_sample_loop_on_the_rolling_sphere():
+    """Example 4 (eq. 21): the finger rolling on the sphere, nonholonomic; identical runs, and the
+    quasi-velocity error decays as ``e_u' = -K_p e_u`` says."""
+    b = build(builtin("sphere-rolling", ["duration=0.8"]))
+    c = b.controller
+    slow_ctrl = PerSampleVelocity(b.model, b.basis, c.Kp, c.KI, b.reference, lam_d=b.lam_d)
+    fast = cm.simulate(b.plant, c, b.q0, b.v0, 0.8, **b.simulate_kwargs)
+    slow = cm.simulate(b.plant, slow_ctrl, b.q0, b.v0, 0.8, **b.simulate_kwargs)
+    assert fast.info["compiled_loop"] and not slow.info["compiled_loop"]
+    _same(fast, slow)
+    # e_u' = -K_p e_u (K_p = 5 I): within the zero-order hold's lag on the moving u_d(t), 4 % of e_u(0)
+    e = fast.signals["e_u"]
+    assert np.abs(e[0]).max() > 4e-3
+    np.testing.assert_allclose(e, e[0] * np.exp(-5.0 * fast.t)[:, None], atol=3e-4)

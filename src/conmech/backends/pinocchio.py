@@ -72,6 +72,7 @@ from .._jit.tree import (
 from ..contact.constraints import SurfaceContact
 from ..control.operational_space import TaskState
 from ..dynamics.constrained import ConstrainedDynamics
+from ..dynamics.energy import potential_rows
 from ..dynamics.system import ConstrainedSystem, DataViews, DynamicsTerms, PlantModel, SystemTerms
 from ..errors import ShapeError
 from ..geometry.se3 import cross3
@@ -1550,6 +1551,17 @@ class PinocchioSystem(DataViews, ConstrainedSystem):
             self._update(q, self._zero)  # the placements are then those of q (and stay cached)
         return np.concatenate([c.residual(self.model, ws.pin, cd)
                                for c, cd in zip(self._timed(), ws.constraints, strict=True)])
+
+    def potential_energies(self, Q) -> np.ndarray:
+        """The gravitational potential of each row of ``Q`` (N, nq): one compiled call on the tree
+        when it has one, else :meth:`potential_energy` per row (equal to it either way)."""
+        Q = np.ascontiguousarray(Q, dtype=float)
+        packed = self.tree_parameters()
+        if packed is None or Q.ndim != 2 or Q.shape[1] != self._nq:
+            return np.array([self.potential_energy(q) for q in Q])
+        out = np.empty(Q.shape[0])
+        potential_rows.specialize(potential=tree_potential)(Q, packed, out)
+        return out
 
     def potential_energy(self, q):
         """Gravitational potential (compiled when available, else Pinocchio's)."""

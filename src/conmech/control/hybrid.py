@@ -443,12 +443,14 @@ class CompiledSampleMixin:
             why = "its sample has no compiled form (see compiled_sample)"
         elif self.ideal_force_sensor and expose_plant_lambda:
             why = "it reads the plant's multipliers (ideal_force_sensor with an ideal sensor)"
+        elif type(self.force_loop) is not ForceIntegrator:
+            why = f"its force integrator is a {type(self.force_loop).__name__}, not the compiled rectangle rule"
         else:
             hook = overridden_hook(self, "_loop_owner", self._loop_hooks)
             if hook is not None:
                 why = f"{type(self).__name__} overrides {hook}"
         self.why_no_loop_control = why
-        return None if why is not None else _HybridLoop(self, N)
+        return None if why is not None else _SampleLoop(self, N, *self._loop_layout)
 
     def _kernel_metric(self, q, v) -> tuple[np.ndarray, bool]:
         """``(W, model_metric)`` for the compiled sample (``model_metric``: use the model's ``M``)."""
@@ -537,6 +539,8 @@ class HybridPositionForceController(CompiledSampleMixin):
     signal_roles = {"position_error": "e", "force_reference": "lam_d"}
     #: The class whose sample :meth:`loop_control` compiles (a subclass overriding it runs per sample).
     _loop_owner = True
+    #: The signals of the compiled loop's sample (see :class:`_SampleLoop`).
+    _loop_layout = (("phi", "phi_d", "e", "edot", "lam_meas", "lam_d", "lam_int", "tau_pos", "tau_force"), False)
 
     def __init__(
         self,
@@ -669,31 +673,49 @@ class HybridPositionForceController(CompiledSampleMixin):
                 "force_reference": self.force_reference.kind, "metric": self.metric.describe()}
 
 
-class _HybridLoop:
-    """:class:`~conmech.control.interface.LoopControl` of a hybrid position/force controller: its
-    compiled sample (:func:`conmech.control.laws.hybrid_step`) in :func:`conmech.control.loop_kernels.hybrid_loop`."""
+class _SampleLoop:
+    """:class:`~conmech.control.interface.LoopControl` of the hybrid controllers: their compiled
+    sample (:func:`conmech.control.laws.hybrid_step`) in :func:`conmech.control.loop_kernels.hybrid_loop`.
 
-    def __init__(self, ctrl: HybridPositionForceController, N: int):
-        self.ctrl = ctrl
+    Parameters
+    ----------
+    ctrl : HybridPositionForceController or HybridVelocityForceController
+    N : int
+        Samples of the run.
+    names : tuple of 9 str or None
+        The signal names of ``phi, phi_d, e, edot, lam_meas, lam_d, lam_int, tau_P, tau_F`` in the
+        controller's ``signals()`` (None: not a signal of this controller).
+    velocity : bool
+        Eq. 21: the reference's position is ``u_d`` (``phi_d = phidot_d = u_d``, ``phidd_d = udot_d``),
+        no velocity gain and no periodic coordinates (the velocity controller's own call of the kernel).
+    """
+
+    def __init__(self, ctrl, N: int, names, velocity: bool):
+        self.ctrl, self.velocity = ctrl, velocity
         self.kernel = hybrid_loop.specialize(hybrid_law_sample=ctrl._fast[0])
-        n, k, m = ctrl.model.n, ctrl.model.k, ctrl.chart.m
-        shapes = {"phi": m, "phi_d": m, "e": m, "edot": m, "lam_meas": k, "lam_d": k, "lam_int": k,
-                  "tau_pos": n, "tau_force": n}
-        self.signals = {name: np.empty((N, d)) for name, d in shapes.items()}
-        self._sig = tuple(self.signals.values())
+        n, k, m = ctrl.model.n, ctrl.model.k, ctrl.Kp.shape[0]
+        dims = (m, m, m, m, k, k, k, n, n)
+        arrays = tuple(np.empty((N, d)) for d in dims)
+        self.signals = {name: a for name, a in zip(names, arrays) if name is not None}
+        self._sig = arrays
         self._scratch = (np.empty(n), np.empty(n), np.empty((n, n)), np.empty(m), np.empty(m), np.empty(k),
                          np.empty(m), np.empty(k))
         self.integral = np.zeros(k)
+        self._m = m
 
     def prepare(self, i0, times, q, v):
-        c = self.ctrl
-        L, m = times.shape[0], c.chart.m
+        c, L, m = self.ctrl, times.shape[0], self._m
         RP, RV, RA = (np.ascontiguousarray(x, dtype=float).reshape(L, m) for x in c.reference.samples(times))
         LD = np.ascontiguousarray(c.force_reference.samples(times))
         W, model_metric = c._kernel_metric(q, v)
-        slots = c._time_slots if c.rheonomic else (-1, -1)
+        if self.velocity:
+            _, _, _, per, Kv = c._fast
+            RP, RV, RA, slots = RP, RP, RV, (-1, -1)
+        else:
+            per, Kv = c._per, c.Kv
+            slots = c._time_slots if c.rheonomic else (-1, -1)
         self.integral = np.array(c.force_loop.integral, dtype=float)
-        cargs = (c._mp, c._cp, slots[0], slots[1], RP, RV, RA, LD, c._per, c.Kp, c.Kv, c.KI, self.integral,
+        cargs = (c._mp, c._cp, slots[0], slots[1], RP, RV, RA, LD, per, c.Kp, Kv, c.KI, self.integral,
                  c.law.rcond, W, model_metric, *self._scratch, self._sig)
         return cargs, c.force_loop.interval(float(times[0]))
 

@@ -6,9 +6,14 @@ into the run's log rows.
 
 from __future__ import annotations
 
+import math
+
 from ..compile import kernel
 
-__all__ = ["hybrid_loop"]
+__all__ = ["hybrid_loop", "NON_FINITE_TAU"]
+
+#: The status of a sample whose torque is not finite.
+NON_FINITE_TAU = 90
 
 
 @kernel
@@ -31,8 +36,9 @@ def hybrid_loop(i, r, t, dt, q, v, y, cargs, tau):
     the model's and the chart's parameters (slots ``>= 0``, Remark 2), the reference and ``lam_d``
     from row ``r`` of the chunk's arrays, the force integral advanced in place, ``tau = tau_P +
     tau_F`` and the signals (``phi, phi_d, e, edot, lam_meas, lam_d, lam_int, tau_pos,
-    tau_force``) in row ``i``. Returns the sample's status (0, or the caller runs the controller's
-    per-call path)."""
+    tau_force``) in row ``i``. Returns the sample's status (0, :data:`NON_FINITE_TAU`, or the
+    controller's; the caller then runs the controller's per-call path, and nothing of the sample is
+    committed)."""
     (mp, cp, mslot, cslot, RP, RV, RA, LD, per, Kp, Kv, KI, integral, rcond, W, model_metric,
      tp, tf, Pw, e, ed, lam, phi, newint, sig) = cargs
     if mslot >= 0:
@@ -43,6 +49,9 @@ def hybrid_loop(i, r, t, dt, q, v, y, cargs, tau):
                            model_metric, tp, tf, Pw, e, ed, lam, phi, newint)
     if st != 0:
         return st
+    for j in range(tau.shape[0]):
+        if not math.isfinite(tp[j] + tf[j]):
+            return NON_FINITE_TAU  # nothing committed: the per-sample path names it
     for j in range(integral.shape[0]):
         integral[j] = newint[j]
     for j in range(tau.shape[0]):

@@ -61,6 +61,10 @@ class HybridVelocityForceController(CompiledSampleMixin):
     """
 
     signal_roles = {"velocity_error": "e_u", "force_reference": "lam_d"}
+    #: The class whose sample ``loop_control`` compiles (a subclass overriding it runs per sample).
+    _loop_owner = True
+    #: The signals of the compiled loop's sample (``edot`` is not one).
+    _loop_layout = (("u", "u_d", "e_u", None, "lam_meas", "lam_d", "lam_int", "tau_vel", "tau_force"), True)
 
     def __init__(self, model: ConstrainedSystem, basis, Kp, KI, reference, *, lam_d=None, f_d=None,
                  ideal_force_sensor: bool = False, compiled: bool = True, metric="model"):

@@ -34,6 +34,7 @@ import sympy as sp
 
 from ..errors import ShapeError
 from ._codegen import TimeParameter, as_column, as_symbol_list, lambdify
+from .energy import potential_rows
 from .system import ConstrainedSystem, PlantModel, SystemTerms
 
 __all__ = ["SymbolicSystem"]
@@ -253,6 +254,13 @@ class SymbolicSystem(TimeParameter, ConstrainedSystem):
 
     def potential_energy(self, q):
         return float(self._kernels.vfun(np.ascontiguousarray(q, dtype=float), self._p))
+
+    def potential_energies(self, Q) -> np.ndarray:
+        """``V(q)`` of each row of ``Q`` (N, nq) in one compiled call (equal to :meth:`potential_energy`)."""
+        Q = np.ascontiguousarray(Q, dtype=float)
+        out = np.empty(Q.shape[0])
+        potential_rows.specialize(potential=self._kernels.vfun)(Q, self._p, out)
+        return out
 
     def terms(self, q, v):
         n, k = self.n, self.k

@@ -43,8 +43,12 @@ def controller_torque(controller, t: float, q, v, meas, n: int) -> np.ndarray:
 
 
 def record_signals(controller, arrays: dict, i: int, samples: int) -> None:
-    """Store ``controller.signals()`` as row i of per-signal arrays (created when first met)."""
+    """Store ``controller.signals()`` as row i of per-signal arrays (created at i = 0 unless the
+    compiled loop made them)."""
     for name, val in controller.signals().items():
         if name not in arrays:
+            if i:
+                raise KeyError(f"controller signal {name!r} first appeared at sample {i}: signals() must give the "
+                               f"same names at every sample")
             arrays[name] = np.empty((samples,) + np.shape(val))
         arrays[name][i] = val

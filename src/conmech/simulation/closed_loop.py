@@ -21,7 +21,7 @@ import numpy as np
 
 from ..compile import kernel
 from ..linalg import copy_into, matvec_t_into
-from .sensors import sense_into
+from .sensors import Measurement, sense_into
 
 __all__ = ["closed_loop", "CompiledLoop", "compiled_loop", "CHUNK"]
 
@@ -51,18 +51,20 @@ def loop_control(i, r, t, dt, q, v, y, cargs, tau):
 
 
 @kernel
-def closed_loop(i0, i1, t0, period, nh, q, v, p, tslot, mode, alpha, beta, tol, maxit, rcond, allow, hstep, substeps,
+def closed_loop(i0, i1, times, nh, q, v, p, tslot, mode, alpha, beta, tol, maxit, rcond, allow, hstep, substeps,
                 M, h, A, b, qdd, lam, info, qn, vn, lam_adv, Mf, Af, warned, force,
                 noise, bias, salpha, sstate, ring, count, y, cargs, dt0, tau,
                 T, Q, V, TAU, LAM, FM, HV, VV, KIN, RANK, stop):
     """Samples ``i0 .. i1 - 1`` of the closed loop, each followed by its control period.
 
-    Per sample ``i`` at ``t = t0 + i T``: the plant's sample under the held torque ``tau`` (the
-    multipliers ``lam`` and ``force = A^T lam``), the sensor (:func:`~conmech.simulation.sensors.sense_into`
-    on row ``i - i0`` of ``noise``), the controller (``tau`` replaced), the period's integration
-    into ``qn, vn`` (then copied into ``q, v``) and row ``i`` of the log (``T, Q, V, TAU, LAM`` with
-    the multipliers at the sample under the new torque, ``FM`` the measurement, ``HV, VV, KIN``
-    the residual, rate and kinetic energy, ``RANK`` the rank of ``A``).
+    Per sample ``i`` at ``t = times[i - i0]`` (the times the caller evaluated the references at;
+    the force integral's first rectangle is ``dt0``, the others ``t - t_prev``): the plant's sample
+    under the held torque ``tau`` (the multipliers ``lam`` and ``force = A^T lam``), the sensor
+    (:func:`~conmech.simulation.sensors.sense_into` on row ``i - i0`` of ``noise``), the
+    controller (``tau`` replaced), the period's integration into ``qn, vn`` (then copied into
+    ``q, v``) and row ``i`` of the log: ``T, Q, V, TAU``, ``LAM`` (the multipliers at the sample
+    under the new torque), ``FM`` (the measurement), ``HV, VV, KIN`` (the residual, the rate and
+    the kinetic energy) and ``RANK`` (the rank of ``A``).
 
     ``stop`` (3,) receives ``(i, stage, status)``: the sample at which the loop returned and what
     it had done there — stage 0: all samples run (``i = i1``); 1: nothing (the plant's sample
@@ -73,9 +75,9 @@ def closed_loop(i0, i1, t0, period, nh, q, v, p, tslot, mode, alpha, beta, tol, 
     k = A.shape[0]
     nq = q.shape[0]
     n = v.shape[0]
-    tprev = t0 + (i0 - 1) * period
+    tprev = times[0]
     for i in range(i0, i1):
-        t = t0 + i * period
+        t = times[i - i0]
         st = loop_sample(nh, q, v, p, t, tslot, tau, mode, alpha, beta, rcond, allow, M, h, A, b, qdd, lam, info)
         rank = int(info[3])
         if st != 0 or (rank < k and not warned):
@@ -142,12 +144,20 @@ class CompiledLoop:
         c0 = time.perf_counter()
         L = i1 - i0
         ts = t0 + np.arange(i0, i1) * period
-        cargs, dt0 = self.control.prepare(i0, ts, self.plant.q, self.plant.v)
+        try:
+            cargs, dt0 = self.control.prepare(i0, ts, self.plant.q, self.plant.v)
+        except Exception:  # a time-only input (the reference, lam_d) fails in the chunk: run up to it
+            L = _longest_prefix(lambda r: self.control.prepare(i0, ts[:r], self.plant.q, self.plant.v), L)
+            if L == 0:
+                self.wall += time.perf_counter() - c0
+                return i0, 1  # the per-sample path raises it, with the sample's time
+            i1, ts = i0 + L, ts[:L]
+            cargs, dt0 = self.control.prepare(i0, ts, self.plant.q, self.plant.v)
         noise = np.ascontiguousarray(self.sense.noise_rows(L))
         s, lg = self.sense, self.log
-        self.kernel(i0, i1, t0, period, *self.plant.loop_arguments(), noise, s.bias, s.alpha, s.state, s.ring,
-                    s.count, self.y, cargs, dt0, tau, lg.T, lg.Q, lg.V, lg.TAU, lg.LAM, lg.FM, lg.HV, lg.VV,
-                    self.kin, self.rank, self.stop)
+        self.kernel(i0, i1, ts, *self.plant.loop_arguments(), noise, s.bias, s.alpha, s.state, s.ring, s.count,
+                    self.y, cargs, dt0, tau, lg.T, lg.Q, lg.V, lg.TAU, lg.LAM, lg.FM, lg.HV, lg.VV, self.kin,
+                    self.rank, self.stop)
         i, stage = int(self.stop[0]), int(self.stop[1])
         self.sense.used(i - i0 + (1 if stage in (2, 3) else 0))
         done = i - i0 + (1 if stage == 3 else 0)  # samples the controller completed
@@ -164,9 +174,20 @@ class CompiledLoop:
 
     def measured(self, t: float, lam: np.ndarray):
         """The measurement the loop sensed at a sample where it returned after the sensor."""
-        from .sensors import Measurement
-
         return Measurement(t, self.y.copy(), lam.copy() if self.sense.expose_plant_lambda else None)
+
+
+def _longest_prefix(ok, L: int) -> int:
+    """The largest ``r < L`` for which ``ok(r)`` does not raise (``ok(L)`` raised; ``ok(0)`` is not tried)."""
+    lo, hi = 0, L
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        try:
+            ok(mid)
+            lo = mid
+        except Exception:
+            hi = mid
+    return lo
 
 
 def compiled_loop(plant, controller, sense, log) -> tuple[CompiledLoop | None, str]:

@@ -463,7 +463,12 @@ class SystemPlant:
         without a potential."""
         if not self.has_energy:
             return np.full(kinetic.shape[0], np.nan)
-        return np.array([kin + self._sys.potential_energy(qi) for qi, kin in zip(Q, kinetic)])
+        batch = getattr(self._sys, "potential_energies", None)
+        if batch is None or overridden_hook(self._sys, "potential_energies", ("potential_energy",)):
+            V = np.array([self._sys.potential_energy(qi) for qi in Q])  # a subclass's own potential
+        else:
+            V = batch(Q)
+        return kinetic + V
 
     def apply(self, t, tau, advance):
         if not advance:  # the last sample: the multipliers under the new torque, from the sampled terms

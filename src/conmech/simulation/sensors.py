@@ -15,6 +15,7 @@ import numpy as np
 
 from ..compile import kernel
 from ..control.interface import Measurement
+from ..errors import ShapeError
 
 __all__ = ["ForceSensor", "Measurement", "sense_into"]
 
@@ -147,9 +148,13 @@ class _SensorRun:
             self._queued = self._queued[rows:]
 
     def __call__(self, t: float, f: np.ndarray, lam: np.ndarray) -> Measurement:
+        f = np.ascontiguousarray(f, dtype=float)
+        if f.shape != (self.n,):
+            raise ShapeError(f"the plant reported a constraint force of shape {f.shape} at t = {t:.6g} s; the "
+                             f"sensor measures the generalized force A^T lam, shape ({self.n},)")
         noise = self.noise_rows(1)[0] if self.noisy else self._zero
         y = np.empty(self.n)
-        sense_into(np.ascontiguousarray(f, dtype=float), np.ascontiguousarray(noise), self.bias, self.alpha,
+        sense_into(f, np.ascontiguousarray(noise), self.bias, self.alpha,
                    self.state, self.ring, self.count, y)
         self.used(1)
         return Measurement(t, y, lam.copy() if self.cfg.expose_plant_lambda else None)

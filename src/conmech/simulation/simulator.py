@@ -40,8 +40,9 @@ _DEADLINE: ContextVar[tuple[float, float] | None] = ContextVar("conmech_deadline
 def wall_time_limit(seconds: float | None) -> Iterator[None]:
     """Within the block, :func:`simulate` raises :class:`~conmech.errors.SimulationTimeout` once
     ``seconds`` of wall-clock time have passed since the block began — over all the simulations
-    in it (an example's several runs share one budget). Checked once per control period, so a
-    single period that never ends is not caught. ``conmech sweep --timeout`` sets it per run.
+    in it (an example's several runs share one budget). Checked once per control period (once per
+    chunk of periods in the compiled closed loop), so a single period that never ends is not caught.
+    ``conmech sweep --timeout`` sets it per run.
 
     Parameters
     ----------
@@ -169,8 +170,11 @@ def simulate(
     -------
     SimulationResult
         ``info["wall_time"]`` is the loop's wall-clock time [s] and ``info["timing"]`` its split
-        [s]: ``plant_s`` (the plant's samples and integration, the sensor), ``controller_s``,
-        ``logging_s`` and ``other_s`` (the rest of the loop, set-up and result).
+        [s]: ``compiled_loop_s`` (the periods run in the compiled closed loop, see the notes), and
+        for the periods run one by one ``plant_s`` (the plant's samples and integration, the sensor),
+        ``controller_s``, ``logging_s``; ``other_s`` is the rest (set-up and result).
+        ``info["compiled_loop"]`` says whether the compiled loop ran, ``info["compiled_loop_path"]``
+        why not.
 
     Raises
     ------
@@ -180,6 +184,19 @@ def simulate(
         If the state becomes non-finite (names the time and the coordinate).
     StabilizationError
         If the stabilization cannot work with this step.
+
+    Notes
+    -----
+    With a compiled plant (``info["compiled"]``) and a controller whose sample is one kernel
+    (``controller.loop_control(...)``: :class:`~conmech.HybridPositionForceController`,
+    :class:`~conmech.HybridVelocityForceController`), every period — the plant's sample, the
+    sensor, the control law, the RK4 period and the log — runs inside one compiled call for each
+    chunk of :data:`~conmech.simulation.closed_loop.CHUNK` periods
+    (:mod:`conmech.simulation.closed_loop`). It calls the same kernels as the per-sample loop, so the
+    result is the same bit for bit; a sample any kernel reports a problem at (a failed solve, a chart
+    leaving its domain) runs on the per-sample path, which names it. The progress bar and the
+    wall-time limit act between chunks. Another controller (a Python callable, a baseline) runs per
+    sample.
 
     Examples
     --------
@@ -206,7 +223,8 @@ def simulate(
         controller.reset()
     p.start(q0, v0, t0)
     log = _Log(steps + 1, p.nq, p.n, p.k, progress=progress, description=description)
-    loop, why_not_loop = (None, "no controller") if controller is None else compiled_loop(p, controller, sense, log)
+    loop, why_not_loop = ((None, "no controller") if controller is None else (None, "no period to run") if not steps
+                          else compiled_loop(p, controller, sense, log))
     tau = np.zeros(p.n)
     clock = time.perf_counter
     t_plant = t_ctrl = t_log = 0.0
@@ -215,18 +233,18 @@ def simulate(
     while i <= steps:
         if loop is not None and i < steps:  # a chunk of periods in one compiled call
             j, stage = loop.run(i, min(steps, i + CHUNK), t0, control_period, tau)
-            log.advance(j - i)
+            log.advance(j - i - (1 if i == 0 < j else 0))  # (row 0 is the start, not a period)
             i = j
-            if deadline is not None and clock() > deadline[0]:
-                _timeout(log, t0 + i * control_period, duration, deadline)
+            if deadline is not None and i and clock() > deadline[0]:
+                _timeout(log, t0 + (i - 1) * control_period, duration, deadline)
             if stage in (2, 3):  # the sample and the sensor ran; the per-sample path takes the rest
                 t = t0 + i * control_period
                 c0 = clock()
                 s = p.last_sample()
                 meas = loop.measured(t, s.lam)
                 c1 = clock()
-                if stage == 2:
-                    tau = controller_torque(controller, t, s.q, s.v, meas, p.n)
+                if stage == 2:  # a copy: the next chunk writes the held torque in place
+                    tau = np.array(controller_torque(controller, t, s.q, s.v, meas, p.n), dtype=float)
                 c2 = clock()
                 lam = p.apply(t, tau, True)  # stage 3: names the integration's problem
                 c3 = clock()
@@ -243,7 +261,7 @@ def simulate(
         meas = sense(t, s.force, s.lam)
         c1 = clock()
         if controller is not None:
-            tau = np.ascontiguousarray(controller_torque(controller, t, s.q, s.v, meas, p.n))
+            tau = np.array(controller_torque(controller, t, s.q, s.v, meas, p.n), dtype=float)
         c2 = clock()
         lam = p.apply(t, tau, i < steps)
         c3 = clock()
