@@ -190,3 +190,25 @@ def test_velocity_force_loop_equals_per_sample_loop_on_the_rolling_sphere():
     e = fast.signals["e_u"]
     assert np.abs(e[0]).max() > 4e-3
     np.testing.assert_allclose(e, e[0] * np.exp(-5.0 * fast.t)[:, None], atol=3e-4)
+
+
+class PerSampleMinNorm(cm.MinimalNormTorqueController):
+    """The minimal-norm controller on the per-sample loop."""
+
+    def __call__(self, t, q, v, measurement=None):
+        return super().__call__(t, q, v, measurement)
+
+
+def test_minimal_norm_loop_equals_per_sample_loop_on_the_five_bar():
+    """Eqs. 36-38 on the redundantly actuated five-bar: identical runs (the actuator-singularity
+    ratio's minimum too), and the end point follows eq. 22 (its error decays)."""
+    b = build(builtin("five-bar", ["duration=0.6"]))
+    c = b.controller
+    slow_ctrl = PerSampleMinNorm(b.model, b.chart, c.Kp, c.Kv, b.reference, actuated=c.actuated, method=c.method)
+    fast = cm.simulate(b.plant, c, b.q0, b.v0, 0.6, **b.simulate_kwargs)
+    slow = cm.simulate(b.plant, slow_ctrl, b.q0, b.v0, 0.6, **b.simulate_kwargs)
+    assert fast.info["compiled_loop"] and not slow.info["compiled_loop"]
+    _same(fast, slow)
+    assert c.min_sigma_ratio == slow_ctrl.min_sigma_ratio < 1.0
+    e = np.linalg.norm(fast.signals["e"], axis=1)
+    assert e[-1] < 0.5 * e[0]

@@ -1141,3 +1141,12 @@ def matvec_t_into(A, x, out):
         xi = x[i]
         for j in range(n):
             out[j] += A[i, j] * xi
+
+
+@kernel
+def norm2(x):
+    """The Euclidean norm ``sqrt(sum x_i^2)`` of a vector, summed in order."""
+    s = 0.0
+    for i in range(x.shape[0]):
+        s += x[i] * x[i]
+    return np.sqrt(s)

@@ -22,16 +22,17 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ..compile import kernel
+from ..compile import kernel, overridden_hook
 from ..dynamics.chart import Chart
 from ..dynamics.constrained import constraint_force_coordinates, force_coordinates_kernel
 from ..dynamics.system import ConstrainedSystem
 from ..errors import ActuatorSingularityError, ActuatorSingularityWarning, ConmechError, ConstraintError, ShapeError
 from ..geometry.projections import projections
-from ..linalg import as_matrix, as_vector, default_rcond, qr_pivoted, svd_jacobi, workspace
+from ..linalg import as_matrix, as_vector, default_rcond, norm2, qr_pivoted, svd_jacobi, workspace
 from .hybrid import as_gain, check_dimensions, period_array, tracking_errors
 from .interface import actuated_indices, check_chart_on_manifold, own_views, require_scleronomic, sample_params
 from .laws import LawData, evaluate_sample, hybrid_law, sample_kernel, tracking_accel
+from .loop_kernels import min_norm_loop
 from .reference import as_reference, joint_reference
 
 __all__ = ["MinimalNormSolution", "minimal_norm_torque", "minimal_norm_kernel", "min_norm_step",
@@ -425,12 +426,31 @@ class MinimalNormTorqueController:
         tau = np.zeros(self.model.n)
         tau[self.actuated] = tau_a
         self.last = {"phi": phi, "phi_d": ref.pos, "e": e, "edot": edot, "tau_a": tau_a,
-                     "tau_tilde": tau_tilde, "tau_norm": np.linalg.norm(tau_a),
+                     "tau_tilde": tau_tilde, "tau_norm": float(norm2(tau_a)),
                      "sigma_ratio": ratio, "residual": residual, "q_d": self._chart.psi(ref.pos)}
         return tau
 
     def signals(self):
         return self.last
+
+    def loop_control(self, N: int, *, expose_plant_lambda: bool = False):
+        """This controller's sample in the compiled closed loop
+        (:class:`~conmech.control.interface.LoopControl`: :func:`conmech.control.loop_kernels.min_norm_loop`),
+        or None without a compiled sample or in a subclass that overrides the sample (the reason is
+        then in ``why_no_loop_control``). The logged ``q_d = psi(phi_d)`` is evaluated for each chunk
+        ahead, in sample order."""
+        why = None
+        if self._fast is None:
+            why = "its sample has no compiled form"
+        else:
+            hook = overridden_hook(self, "_loop_owner", ("__call__", "signals", "reset", "_step_compiled"))
+            if hook is not None:
+                why = f"{type(self).__name__} overrides {hook}"
+        self.why_no_loop_control = why
+        return None if why is not None else _MinNormLoop(self, N)
+
+    #: The class whose sample :meth:`loop_control` compiles.
+    _loop_owner = True
 
     def describe(self):
         return {"type": "minimal-norm torque position control (Liu & Li eqs. 36-38)", "Kp": self.Kp.tolist(),
@@ -503,3 +523,38 @@ class InverseDynamicsFeedforward:
     def describe(self):
         return {"type": "inverse-dynamics feedforward along the reference (Liu & Li eqs. 36-38, no feedback)",
                 "actuated": self.actuated.tolist(), "method": self.method}
+
+
+class _MinNormLoop:
+    """:class:`~conmech.control.interface.LoopControl` of :class:`MinimalNormTorqueController`."""
+
+    def __init__(self, ctrl: MinimalNormTorqueController, N: int):
+        self.ctrl = ctrl
+        self.kernel = min_norm_loop.specialize(min_norm_sample=ctrl._fast[0])
+        n, m, na, nq = ctrl.model.n, ctrl.m, ctrl._act.shape[0], ctrl.model.nq
+        names = ("phi", "phi_d", "e", "edot", "tau_a", "tau_tilde", "q_d")
+        self._sig = tuple(np.empty((N, d)) for d in (m, m, m, m, na, n, nq))
+        self._sig1 = tuple(np.empty(N) for _ in range(3))
+        self.signals = {**dict(zip(names, self._sig)), **dict(zip(("tau_norm", "sigma_ratio", "residual"),
+                                                                  self._sig1))}
+        self._scratch = (np.empty(na), np.empty(n), np.empty(m), np.empty(m), np.empty(m), np.empty(3))
+        self._warned = np.zeros(1, dtype=np.int64)
+        self._rows = (0, 0)
+
+    def prepare(self, i0, times, q, v):
+        c, L, m = self.ctrl, times.shape[0], self.ctrl.m
+        RP, RV, RA = (np.ascontiguousarray(x, dtype=float).reshape(L, m) for x in c.reference.samples(times))
+        QD = np.array([c._chart.psi(RP[r]) for r in range(L)], dtype=float).reshape(L, c.model.nq)
+        self._warned[0] = int(c._warned)
+        self._rows = (i0, i0)
+        cargs = (c._mp, c._cp, RP, RV, RA, QD, c._per, c.Kp, c.Kv, c._act, c.m, c.model.k, float(c.singular_tol),
+                 c.method == "paper", c.law.rcond, float(c.warn_ratio), self._warned, *self._scratch, self._sig,
+                 self._sig1)
+        return cargs, 0.0
+
+    def finish(self, done, t_last):
+        c = self.ctrl
+        c._warned = bool(self._warned[0])
+        i0 = self._rows[0]
+        if done:
+            c.min_sigma_ratio = min(c.min_sigma_ratio, float(self._sig1[1][i0:i0 + done].min()))

@@ -23,7 +23,7 @@ from ..compile import kernel
 from ..linalg import copy_into, matvec_t_into
 from .sensors import Measurement, sense_into
 
-__all__ = ["closed_loop", "CompiledLoop", "compiled_loop", "CHUNK"]
+__all__ = ["closed_loop", "CompiledLoop", "compiled_loop", "passive_control", "PassiveLoop", "CHUNK"]
 
 #: Control periods per compiled call.
 CHUNK = 256
@@ -114,6 +114,29 @@ def closed_loop(i0, i1, times, nh, q, v, p, tslot, mode, alpha, beta, tol, maxit
     stop[0], stop[1], stop[2] = i1, 0, 0
 
 
+@kernel
+def passive_control(i, r, t, dt, q, v, y, cargs, tau):
+    """No controller: zero torque (a passive run)."""
+    for j in range(tau.shape[0]):
+        tau[j] = 0.0
+    return 0
+
+
+class PassiveLoop:
+    """The :class:`~conmech.control.interface.LoopControl` of a run without a controller."""
+
+    kernel = passive_control
+
+    def __init__(self):
+        self.signals: dict[str, np.ndarray] = {}
+
+    def prepare(self, i0, times, q, v):
+        return (0,), 0.0
+
+    def finish(self, done, t_last):
+        return None
+
+
 class CompiledLoop:
     """The closed loop of one run on :func:`closed_loop`, specialized to a plant and a controller.
 
@@ -191,10 +214,13 @@ def _longest_prefix(ok, L: int) -> int:
 
 
 def compiled_loop(plant, controller, sense, log) -> tuple[CompiledLoop | None, str]:
-    """The compiled closed loop for this plant, controller and sensor, or ``(None, why not)``."""
+    """The compiled closed loop for this plant, controller (None: a passive run) and sensor, or
+    ``(None, why not)``."""
     kernels = getattr(plant, "loop_kernels", None)
     if kernels is None or kernels() is None:
         return None, "the plant has no compiled kernels"
+    if controller is None:
+        return CompiledLoop(plant, PassiveLoop(), sense, log), ""
     make = getattr(controller, "loop_control", None)
     if make is None:
         return None, f"{type(controller).__name__} offers no compiled loop sample (loop_control)"

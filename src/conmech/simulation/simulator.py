@@ -223,8 +223,7 @@ def simulate(
         controller.reset()
     p.start(q0, v0, t0)
     log = _Log(steps + 1, p.nq, p.n, p.k, progress=progress, description=description)
-    loop, why_not_loop = ((None, "no controller") if controller is None else (None, "no period to run") if not steps
-                          else compiled_loop(p, controller, sense, log))
+    loop, why_not_loop = (None, "no period to run") if not steps else compiled_loop(p, controller, sense, log)
     tau = np.zeros(p.n)
     clock = time.perf_counter
     t_plant = t_ctrl = t_log = 0.0
