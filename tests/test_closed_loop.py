@@ -212,3 +212,19 @@ def test_minimal_norm_loop_equals_per_sample_loop_on_the_five_bar():
     assert c.min_sigma_ratio == slow_ctrl.min_sigma_ratio < 1.0
     e = np.linalg.norm(fast.signals["e"], axis=1)
     assert e[-1] < 0.5 * e[0]
+
+
+def test_a_passive_run_on_the_loop_equals_a_zero_torque_controller_per_sample():
+    """No controller: the loop's passive sample; against a Python zero-torque controller (per
+    sample), with a noisy sensor and a later start — the state, the multipliers, the measurements and
+    the energy log (the model's potential in one compiled call) agree bit for bit."""
+    from conmech.models import spherical_pendulum
+
+    pend = spherical_pendulum()
+    q0, v0 = [0.5, 0.0, -np.sqrt(0.75)], [0.0, 0.8, 0.0]
+    sensor = ForceSensor(noise_std=0.1, cutoff_hz=50.0, delay_steps=1, seed=3)
+    a = cm.simulate(pend, None, q0, v0, 0.7, sensor=sensor, t0=0.2)
+    b = cm.simulate(pend, lambda t, q, v, m: np.zeros(3), q0, v0, 0.7, sensor=sensor, t0=0.2)
+    assert a.info["compiled_loop"] and not b.info["compiled_loop"]
+    _same(a, b)
+    assert abs(a.energy[-1] - a.energy[0]) < 1e-9

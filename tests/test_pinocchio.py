@@ -347,6 +347,8 @@ def test_compiled_tree_matches_pinocchio(robot):
             H = np.empty(sys_.k)
             tree.tree_residual(q, sys_.tree_parameters(), H)
             np.testing.assert_allclose(H, sys_.constraint_residual(q), atol=1e-13)
+        Q = np.array([pin.randomConfiguration(model) for _ in range(7)])  # a run's energy log: one call
+        np.testing.assert_array_equal(sys_.potential_energies(Q), [sys_.potential_energy(q) for q in Q])
     sys_ = PinocchioSystem(model, [PointFixed(frame, np.zeros(3))])
     for _ in range(5):
         q = pin.randomConfiguration(model)

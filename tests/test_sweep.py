@@ -254,15 +254,16 @@ def test_a_run_past_its_wall_time_budget_is_a_failed_row():
     import conmech as cm
     from conmech.simulation import wall_time_limit
 
-    res = sweep("ellipse", cases=[("long", ["duration=60.0"]), ("short", [f"duration={D}"])], timeout=0.5,
+    # 300 s simulated: the compiled closed loop runs the ellipse at about 100x real time on a 2-core VM
+    res = sweep("ellipse", cases=[("long", ["duration=300.0"]), ("short", [f"duration={D}"])], timeout=0.5,
                 scheduler="serial", plot=False)
     long, short = res.rows
     assert long["status"] == "failed" and long["error"].startswith("SimulationTimeout: the run passed its wall-time "
                                                                    "limit of 0.5 s at t = ")
     assert 0.5 <= long["wall_time"] < 5.0 and short["status"] == "ok"
     with pytest.raises(cm.SimulationTimeout) as info, wall_time_limit(0.2):
-        run_example("ellipse", duration=60.0)
-    assert 0.0 < info.value.time < 60.0 and info.value.limit == 0.2
+        run_example("ellipse", duration=300.0)
+    assert 0.0 < info.value.time < 300.0 and info.value.limit == 0.2
     with pytest.raises(SweepError, match="--timeout must be a positive number"):
         plan("ellipse", timeout=0.0)
 

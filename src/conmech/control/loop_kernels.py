@@ -86,12 +86,12 @@ SINGULARITY_WARNING = 91
 def min_norm_loop(i, r, t, dt, q, v, y, cargs, tau):
     """The minimal-norm torque controller's sample (eqs. 36–38) in the closed loop: the reference
     from row ``r``, ``tau`` with ``tau_a`` on the actuated coordinates, the signals (``phi, phi_d,
-    e, edot, tau_a, tau_tilde, q_d`` and the scalars ``tau_norm, sigma_ratio, residual``) in row
-    ``i``. The warning state ``warned`` (1,) clears when ``sigma_m / sigma_1`` is back above
+    e, edot, tau_a, tau_tilde`` and the scalars ``tau_norm, sigma_ratio, residual``) in row ``i``
+    (the caller logs ``q_d``). The warning state ``warned`` (1,) clears when ``sigma_m / sigma_1`` is back above
     ``warn_ratio``; a sample that crosses below it while clear, one at the singularity (``<
     singular_tol``) or with a problem returns a status (the controller's own call then warns or
     raises), committing nothing."""
-    (mp, cp, RP, RV, RA, QD, per, Kp, Kv, act, m, k, singular_tol, paper, rcond, warn_ratio, warned,
+    (mp, cp, RP, RV, RA, per, Kp, Kv, act, m, k, singular_tol, paper, rcond, warn_ratio, warned,
      tau_a, tt, e, ed, phi, info, sig, sig1) = cargs
     st = min_norm_sample(q, v, mp, cp, RP[r], RV[r], RA[r], per, Kp, Kv, act, m, k, singular_tol, paper, rcond,
                          tau_a, tt, e, ed, phi, info)
@@ -115,7 +115,6 @@ def min_norm_loop(i, r, t, dt, q, v, y, cargs, tau):
     _row_into(RP[r], sig[1], i)
     _row_into(e, sig[2], i)
     _row_into(ed, sig[3], i)
-    _row_into(QD[r], sig[6], i)
     _row_into(tau_a, sig[4], i)
     _row_into(tt, sig[5], i)
     sig1[0][i] = norm2(tau_a)

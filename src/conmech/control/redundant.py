@@ -437,8 +437,9 @@ class MinimalNormTorqueController:
         """This controller's sample in the compiled closed loop
         (:class:`~conmech.control.interface.LoopControl`: :func:`conmech.control.loop_kernels.min_norm_loop`),
         or None without a compiled sample or in a subclass that overrides the sample (the reason is
-        then in ``why_no_loop_control``). The logged ``q_d = psi(phi_d)`` is evaluated for each chunk
-        ahead, in sample order."""
+        then in ``why_no_loop_control``). The logged ``q_d = psi(phi_d)`` is evaluated after each
+        chunk for the samples it ran, in their order (a chart's ``psi`` may start from its last
+        solution)."""
         why = None
         if self._fast is None:
             why = "its sample has no compiled form"
@@ -539,15 +540,14 @@ class _MinNormLoop:
                                                                   self._sig1))}
         self._scratch = (np.empty(na), np.empty(n), np.empty(m), np.empty(m), np.empty(m), np.empty(3))
         self._warned = np.zeros(1, dtype=np.int64)
-        self._rows = (0, 0)
+        self._i0, self._phi_d = 0, np.zeros((0, m))
 
     def prepare(self, i0, times, q, v):
         c, L, m = self.ctrl, times.shape[0], self.ctrl.m
         RP, RV, RA = (np.ascontiguousarray(x, dtype=float).reshape(L, m) for x in c.reference.samples(times))
-        QD = np.array([c._chart.psi(RP[r]) for r in range(L)], dtype=float).reshape(L, c.model.nq)
         self._warned[0] = int(c._warned)
-        self._rows = (i0, i0)
-        cargs = (c._mp, c._cp, RP, RV, RA, QD, c._per, c.Kp, c.Kv, c._act, c.m, c.model.k, float(c.singular_tol),
+        self._i0, self._phi_d = i0, RP
+        cargs = (c._mp, c._cp, RP, RV, RA, c._per, c.Kp, c.Kv, c._act, c.m, c.model.k, float(c.singular_tol),
                  c.method == "paper", c.law.rcond, float(c.warn_ratio), self._warned, *self._scratch, self._sig,
                  self._sig1)
         return cargs, 0.0
@@ -555,6 +555,9 @@ class _MinNormLoop:
     def finish(self, done, t_last):
         c = self.ctrl
         c._warned = bool(self._warned[0])
-        i0 = self._rows[0]
+        i0 = self._i0
         if done:
             c.min_sigma_ratio = min(c.min_sigma_ratio, float(self._sig1[1][i0:i0 + done].min()))
+            qd = self._sig[6]
+            for r in range(done):  # psi of the committed samples, in their order (it may warm-start)
+                qd[i0 + r] = c._chart.psi(self._phi_d[r])

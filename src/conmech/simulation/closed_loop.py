@@ -159,6 +159,8 @@ class CompiledLoop:
         self.stop = np.zeros(3, dtype=np.int64)
         self.y = np.empty(plant.n)
         self.wall = 0.0
+        #: The sample at which the controller's chunk inputs (``prepare``) last failed from its first row.
+        self.inputs_failed_at = -1
 
     def run(self, i0: int, i1: int, t0: float, period: float, tau: np.ndarray) -> tuple[int, int]:
         """Run samples ``i0 .. i1 - 1`` (``tau``: the held torque, updated in place); returns
@@ -173,6 +175,7 @@ class CompiledLoop:
             L = _longest_prefix(lambda r: self.control.prepare(i0, ts[:r], self.plant.q, self.plant.v), L)
             if L == 0:
                 self.wall += time.perf_counter() - c0
+                self.inputs_failed_at = i0
                 return i0, 1  # the per-sample path raises it, with the sample's time
             i1, ts = i0 + L, ts[:L]
             cargs, dt0 = self.control.prepare(i0, ts, self.plant.q, self.plant.v)

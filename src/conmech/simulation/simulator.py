@@ -187,9 +187,10 @@ def simulate(
 
     Notes
     -----
-    With a compiled plant (``info["compiled"]``) and a controller whose sample is one kernel
+    With a compiled plant (``info["compiled"]``) and no controller or one whose sample is one kernel
     (``controller.loop_control(...)``: :class:`~conmech.HybridPositionForceController`,
-    :class:`~conmech.HybridVelocityForceController`), every period — the plant's sample, the
+    :class:`~conmech.HybridVelocityForceController`, :class:`~conmech.MinimalNormTorqueController`),
+    every period — the plant's sample, the
     sensor, the control law, the RK4 period and the log — runs inside one compiled call for each
     chunk of :data:`~conmech.simulation.closed_loop.CHUNK` periods
     (:mod:`conmech.simulation.closed_loop`). It calls the same kernels as the per-sample loop, so the
@@ -224,6 +225,7 @@ def simulate(
     p.start(q0, v0, t0)
     log = _Log(steps + 1, p.nq, p.n, p.k, progress=progress, description=description)
     loop, why_not_loop = (None, "no period to run") if not steps else compiled_loop(p, controller, sense, log)
+    stopped = None
     tau = np.zeros(p.n)
     clock = time.perf_counter
     t_plant = t_ctrl = t_log = 0.0
@@ -270,10 +272,15 @@ def simulate(
         t_log += clock() - c3
         if deadline is not None and c3 > deadline[0]:
             _timeout(log, t, duration, deadline)
+        if loop is not None and loop.inputs_failed_at == i:  # inputs that fail only in a chunk (not per sample)
+            loop, stopped = None, loop
         i += 1
     timing = {"plant_s": t_plant, "controller_s": t_ctrl, "logging_s": t_log}
-    if loop is not None:
-        timing["compiled_loop_s"] = loop.wall
+    if loop is None and stopped is not None:
+        why_not_loop = (f"stopped at t = {t0 + stopped.inputs_failed_at * control_period:.6g} s: the controller's "
+                        f"inputs for a chunk of samples failed where its per-sample call did not")
+    if (loop or stopped) is not None:
+        timing["compiled_loop_s"] = (loop or stopped).wall
     info = {"control_period": control_period, **p.info(), "steps": steps, "passive": controller is None,
             "sensor": sensor.describe(),
             "timing": timing, "compiled_loop": loop is not None,
