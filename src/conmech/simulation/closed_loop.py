@@ -37,7 +37,7 @@ def loop_sample(nh, q, v, p, t, tslot, tau_prev, mode, alpha, beta, rcond, allow
 
 @kernel
 def loop_advance(nh, q, v, p, t0, tslot, tau, hstep, substeps, mode, alpha, beta, tol, maxit, rcond, allow, qout,
-                 vout, lam0, Mf, Af):
+                 vout, lam0, Mf, Af, M0, h0, A0, b0, reuse):
     """Placeholder: the plant's period kernel (:func:`conmech.simulation.kernels.rk4_period`, specialized)."""
     raise NotImplementedError("bind the plant's period kernel with specialize(loop_advance=...)")
 
@@ -91,7 +91,7 @@ def closed_loop(i0, i1, times, nh, q, v, p, tslot, mode, alpha, beta, tol, maxit
             stop[0], stop[1], stop[2] = i, 2, st
             return
         st = loop_advance(nh, q, v, p, t, tslot, tau, hstep, substeps, mode, alpha, beta, tol, maxit, rcond, allow,
-                          qn, vn, lam_adv, Mf, Af)
+                          qn, vn, lam_adv, Mf, Af, M, h, A, b, True)  # the first stage: the sample's terms
         if st != 0:
             stop[0], stop[1], stop[2] = i, 3, st
             return

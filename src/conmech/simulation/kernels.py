@@ -262,12 +262,14 @@ def rk4_combine(x, h, K):
 
 @kernel
 def rk4_period(nh, q, v, p, t0, tslot, tau, hstep, substeps, mode, alpha, beta, tol, maxit, rcond, allow, qout, vout,
-               lam0, Mf, Af):
+               lam0, Mf, Af, M0, h0, A0, b0, reuse):
     """Integrate one control period from time ``t0`` (``substeps`` RK4 steps of ``hstep``) under the
     held torque into ``qout, vout``; ``lam0`` receives the multipliers at the start state. Each
     stage writes its time into ``p[tslot]`` (:func:`set_time`). Returns a status;
     on a failure ``Mf`` (n, n) and ``Af`` (k, n) receive the terms of the stage that failed (for
-    the error message).
+    the error message). With ``reuse``, the first stage takes the terms the sample has just
+    evaluated at ``(q, v, t0)`` — ``M0``, ``h0 = C + N``, ``A0`` and the stabilized bias ``b0`` of
+    :func:`plant_sample` — instead of evaluating them again (eq. 4 under the new torque only).
 
     Stage j (1..3) evaluates at ``(q, v) + c_j h (Kq[j-1], Kv[j-1])`` with ``c = (1/2, 1/2, 1)``;
     ``Kq[j]`` is the stage's configuration rate (``qrate``, (nq,)) and ``Kv[j]`` its acceleration;
@@ -287,7 +289,16 @@ def rk4_period(nh, q, v, p, t0, tslot, tau, hstep, substeps, mode, alpha, beta, 
     for s in range(substeps):
         ts = t0 + s * hstep
         set_time(p, tslot, ts)
-        st = stage_accel(nh, qc, vc, p, tau, mode, alpha, beta, rcond, allow, pws, Kv[0], lam)
+        if s == 0 and reuse:
+            st = constrained_accel(M0, h0, A0, b0, tau, rcond, allow, pws[8], Kv[0], lam)
+            if st == NON_FINITE:
+                st = OK  # as in stage_accel: an overflowing acceleration shows as a non-finite state
+            if st != OK:
+                copy_into2(M0, Mf)
+                copy_into2(A0, Af)
+                return st
+        else:
+            st = stage_accel(nh, qc, vc, p, tau, mode, alpha, beta, rcond, allow, pws, Kv[0], lam)
         if st != OK:
             copy_into2(pws[0], Mf)
             copy_into2(pws[3], Af)

@@ -173,7 +173,8 @@ class RK4(Integrator):
         n, k = v.shape[0], system.k
         st = rk4_period.bind(**hooks)(system.n_holonomic, q, v, NO_PARAMS, float(t), -1, np.zeros(n), h, self.substeps,
                                       -1, 0.0, 0.0,
-                                      0.0, 0, 0.0, False, qn, vn, np.empty(k), np.empty((n, n)), np.empty((k, n)))
+                                      0.0, 0, 0.0, False, qn, vn, np.empty(k), np.empty((n, n)), np.empty((k, n)),
+                                      np.empty((n, n)), np.empty(n), np.empty((k, n)), np.empty(k), False)
         if st == NON_FINITE:
             _check_finite_state(t + period, qn, vn)
         return qn, vn
@@ -482,7 +483,7 @@ class SystemPlant:
             if self.rk4:
                 st = adv(self.nh, self.q, self.v, p, float(t), self.tslot, tau, self.period / self.substeps,
                          self.substeps, mode, alpha, beta, tol, maxit, self.rcond, self.allow, self._qn, self._vn,
-                         self._lam, *self._failed)
+                         self._lam, *self._failed, *self._sampled, self.kern is not None)
                 self._check(st, t, self._qn, self._vn, stage=True)
                 copy_into(self._qn, self.q)  # in place: the closed loop holds these arrays
                 copy_into(self._vn, self.v)
