@@ -185,6 +185,8 @@ class CompiledLoop:
                     self.y, cargs, dt0, tau, lg.T, lg.Q, lg.V, lg.TAU, lg.LAM, lg.FM, lg.HV, lg.VV, self.kin,
                     self.rank, self.stop)
         i, stage = int(self.stop[0]), int(self.stop[1])
+        if stage in (2, 3):
+            self.plant.mark_sampled()  # the per-sample path's period starts from this sample's terms
         self.sense.used(i - i0 + (1 if stage in (2, 3) else 0))
         done = i - i0 + (1 if stage == 3 else 0)  # samples the controller completed
         self.control.finish(done, t0 + (i0 + done - 1) * period)

@@ -325,6 +325,7 @@ class SystemPlant:
         self._fc = np.empty(self.n)
         self._force = np.empty(self.n)
         self._lam_adv = np.empty(self.k)
+        self._fresh = False  # whether _sampled holds the terms at the current (q, v, t)
         self._qn, self._vn = np.empty(self.nq), np.empty(self.n)
         self._failed = (np.empty((self.n, self.n)), np.empty((self.k, self.n)))  # a failed stage's M, A
 
@@ -371,6 +372,7 @@ class SystemPlant:
             self._stage = stage_accel.bind(**hooks)
         q, v = self._check_initial(q, v)
         self.q, self.v = q.copy(), v.copy()
+        self._fresh = False
         try:
             self.system.potential_energy(self.q)
             self.has_energy = True
@@ -426,7 +428,13 @@ class SystemPlant:
         self._check(st, t)
         self._note_rank(int(self._info[3]))
         matvec_t_into(A, self._lam, self._force)
+        self._fresh = True
         return self.last_sample()
+
+    def mark_sampled(self) -> None:
+        """The sample arrays hold the current state's terms (the compiled loop sampled it): the next
+        period's first RK4 stage may reuse them."""
+        self._fresh = True
 
     def last_sample(self) -> PlantSample:
         """The sample last evaluated (by :meth:`sample` or the compiled closed loop), from the plant's
@@ -483,7 +491,8 @@ class SystemPlant:
             if self.rk4:
                 st = adv(self.nh, self.q, self.v, p, float(t), self.tslot, tau, self.period / self.substeps,
                          self.substeps, mode, alpha, beta, tol, maxit, self.rcond, self.allow, self._qn, self._vn,
-                         self._lam, *self._failed, *self._sampled, self.kern is not None)
+                         self._lam, *self._failed, *self._sampled, self._fresh and self.kern is not None)
+                self._fresh = False  # (the terms were the sample's state's: the next period needs its own)
                 self._check(st, t, self._qn, self._vn, stage=True)
                 copy_into(self._qn, self.q)  # in place: the closed loop holds these arrays
                 copy_into(self._vn, self.v)
