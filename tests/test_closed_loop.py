@@ -228,3 +228,23 @@ def test_a_passive_run_on_the_loop_equals_a_zero_torque_controller_per_sample():
     assert a.info["compiled_loop"] and not b.info["compiled_loop"]
     _same(a, b)
     assert abs(a.energy[-1] - a.energy[0]) < 1e-9
+
+
+def test_chunk_inputs_that_fail_only_in_a_chunk_stop_the_loop_not_the_run():
+    """A reference whose batch ``samples`` fails while its per-time call works: the run is the
+    per-sample one from that sample on, says why in ``info``, and equals the per-sample loop."""
+
+    class OnlyPerCall(HarmonicReference):
+        def samples(self, times):
+            if np.shape(times)[0] > 1 and times[0] > 0.3:
+                raise RuntimeError("no batch here")
+            return super().samples(times)
+
+    ref = OnlyPerCall([0.3], [0.3], 0.8)
+    runs = []
+    for cls in (cm.HybridPositionForceController, PerSample):
+        robot, chart, ctrl = _ellipse(cls, reference=ref)
+        runs.append(cm.simulate(robot, ctrl, chart.psi(np.array([0.5])), np.zeros(2), 1.0))
+    _same(*runs)
+    assert not runs[0].info["compiled_loop"] and runs[0].info["compiled_loop_path"].startswith("stopped at t = ")
+    assert runs[0].info["timing"]["compiled_loop_s"] > 0

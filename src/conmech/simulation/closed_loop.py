@@ -169,6 +169,7 @@ class CompiledLoop:
         c0 = time.perf_counter()
         L = i1 - i0
         ts = t0 + np.arange(i0, i1) * period
+        short = False
         try:
             cargs, dt0 = self.control.prepare(i0, ts, self.plant.q, self.plant.v)
         except Exception:  # a time-only input (the reference, lam_d) fails in the chunk: run up to it
@@ -177,7 +178,7 @@ class CompiledLoop:
                 self.wall += time.perf_counter() - c0
                 self.inputs_failed_at = i0
                 return i0, 1  # the per-sample path raises it, with the sample's time
-            i1, ts = i0 + L, ts[:L]
+            i1, ts, short = i0 + L, ts[:L], True
             cargs, dt0 = self.control.prepare(i0, ts, self.plant.q, self.plant.v)
         noise = np.ascontiguousarray(self.sense.noise_rows(L))
         s, lg = self.sense, self.log
@@ -185,6 +186,8 @@ class CompiledLoop:
                     self.y, cargs, dt0, tau, lg.T, lg.Q, lg.V, lg.TAU, lg.LAM, lg.FM, lg.HV, lg.VV, self.kin,
                     self.rank, self.stop)
         i, stage = int(self.stop[0]), int(self.stop[1])
+        if short and stage == 0:  # the per-sample path runs the sample the chunk's inputs failed at
+            stage, self.inputs_failed_at = 1, i
         if stage in (2, 3):
             self.plant.mark_sampled()  # the per-sample path's period starts from this sample's terms
         self.sense.used(i - i0 + (1 if stage in (2, 3) else 0))
