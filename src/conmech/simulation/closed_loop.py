@@ -30,14 +30,14 @@ CHUNK = 256
 
 
 @kernel
-def loop_sample(nh, q, v, p, t, tslot, tau_prev, mode, alpha, beta, rcond, allow, M, h, A, b, qdd, lam, info):
+def loop_sample(nh, q, v, p, t, tslot, tau_prev, mode, alpha, beta, rcond, allow, M, h, A, b, qdd, lam, info, pws):
     """Placeholder: the plant's sample kernel (:func:`conmech.simulation.kernels.plant_sample`, specialized)."""
     raise NotImplementedError("bind the plant's sample kernel with specialize(loop_sample=...)")
 
 
 @kernel
 def loop_advance(nh, q, v, p, t0, tslot, tau, hstep, substeps, mode, alpha, beta, tol, maxit, rcond, allow, qout,
-                 vout, lam0, Mf, Af, M0, h0, A0, b0, reuse):
+                 vout, lam0, Mf, Af, M0, h0, A0, b0, reuse, pws):
     """Placeholder: the plant's period kernel (:func:`conmech.simulation.kernels.rk4_period`, specialized)."""
     raise NotImplementedError("bind the plant's period kernel with specialize(loop_advance=...)")
 
@@ -52,7 +52,7 @@ def loop_control(i, r, t, dt, q, v, y, cargs, tau):
 
 @kernel
 def closed_loop(i0, i1, times, nh, q, v, p, tslot, mode, alpha, beta, tol, maxit, rcond, allow, hstep, substeps,
-                M, h, A, b, qdd, lam, info, qn, vn, lam_adv, Mf, Af, warned, force,
+                M, h, A, b, qdd, lam, info, qn, vn, lam_adv, Mf, Af, warned, force, pws,
                 noise, bias, salpha, sstate, ring, count, y, cargs, dt0, tau,
                 T, Q, V, TAU, LAM, FM, HV, VV, KIN, RANK, stop):
     """Samples ``i0 .. i1 - 1`` of the closed loop, each followed by its control period.
@@ -78,7 +78,7 @@ def closed_loop(i0, i1, times, nh, q, v, p, tslot, mode, alpha, beta, tol, maxit
     tprev = times[0]
     for i in range(i0, i1):
         t = times[i - i0]
-        st = loop_sample(nh, q, v, p, t, tslot, tau, mode, alpha, beta, rcond, allow, M, h, A, b, qdd, lam, info)
+        st = loop_sample(nh, q, v, p, t, tslot, tau, mode, alpha, beta, rcond, allow, M, h, A, b, qdd, lam, info, pws)
         rank = int(info[3])
         if st != 0 or (rank < k and not warned):
             stop[0], stop[1], stop[2] = i, 1, st
@@ -91,7 +91,7 @@ def closed_loop(i0, i1, times, nh, q, v, p, tslot, mode, alpha, beta, tol, maxit
             stop[0], stop[1], stop[2] = i, 2, st
             return
         st = loop_advance(nh, q, v, p, t, tslot, tau, hstep, substeps, mode, alpha, beta, tol, maxit, rcond, allow,
-                          qn, vn, lam_adv, Mf, Af, M, h, A, b, True)  # the first stage: the sample's terms
+                          qn, vn, lam_adv, Mf, Af, M, h, A, b, True, pws)  # the first stage: the sample's terms
         if st != 0:
             stop[0], stop[1], stop[2] = i, 3, st
             return

@@ -173,14 +173,13 @@ def stage_accel(nh, q, v, p, tau, mode, alpha, beta, rcond, allow, pws, qdd, lam
 
 
 @kernel
-def plant_sample(nh, q, v, p, t, tslot, tau_prev, mode, alpha, beta, rcond, allow, M, h, A, b, qdd, lam, info):
+def plant_sample(nh, q, v, p, t, tslot, tau_prev, mode, alpha, beta, rcond, allow, M, h, A, b, qdd, lam, info, pws):
     """:func:`stage_accel` at a sample (time ``t``) under the held torque — ``M``, ``h = C + N``,
     ``A`` and the stabilized bias ``b`` are returned for the log and the last sample — and the
-    logged figures ``info = (max |H|, max |A v + a|, 1/2 v^T M v, rank)``; returns a status code."""
-    n = v.shape[0]
+    logged figures ``info = (max |H|, max |A v + a|, 1/2 v^T M v, rank)``; returns a status code.
+    ``pws`` is the plant's scratch (:func:`plant_workspace`), allocated once per run."""
     k = A.shape[0]
     set_time(p, tslot, t)
-    pws = plant_workspace(n, k, nh)
     st = stage_accel(nh, q, v, p, tau_prev, mode, alpha, beta, rcond, allow, pws, qdd, lam)
     Mw, C, N, Aw, bw, H, hw, sv, ws, ws_h = pws
     copy_into2(Mw, M)
@@ -262,7 +261,7 @@ def rk4_combine(x, h, K):
 
 @kernel
 def rk4_period(nh, q, v, p, t0, tslot, tau, hstep, substeps, mode, alpha, beta, tol, maxit, rcond, allow, qout, vout,
-               lam0, Mf, Af, M0, h0, A0, b0, reuse):
+               lam0, Mf, Af, M0, h0, A0, b0, reuse, pws):
     """Integrate one control period from time ``t0`` (``substeps`` RK4 steps of ``hstep``) under the
     held torque into ``qout, vout``; ``lam0`` receives the multipliers at the start state. Each
     stage writes its time into ``p[tslot]`` (:func:`set_time`). Returns a status;
@@ -270,6 +269,7 @@ def rk4_period(nh, q, v, p, t0, tslot, tau, hstep, substeps, mode, alpha, beta, 
     the error message). With ``reuse``, the first stage takes the terms the sample has just
     evaluated at ``(q, v, t0)`` — ``M0``, ``h0 = C + N``, ``A0`` and the stabilized bias ``b0`` of
     :func:`plant_sample` — instead of evaluating them again (eq. 4 under the new torque only).
+    ``pws`` is the plant's scratch (:func:`plant_workspace`).
 
     Stage j (1..3) evaluates at ``(q, v) + c_j h (Kq[j-1], Kv[j-1])`` with ``c = (1/2, 1/2, 1)``;
     ``Kq[j]`` is the stage's configuration rate (``qrate``, (nq,)) and ``Kv[j]`` its acceleration;
@@ -278,7 +278,6 @@ def rk4_period(nh, q, v, p, t0, tslot, tau, hstep, substeps, mode, alpha, beta, 
     n = v.shape[0]
     nq = q.shape[0]
     k = lam0.shape[0]
-    pws = plant_workspace(n, k, nh)
     lam = np.empty(k)
     Kq = np.empty((4, nq))
     Kv = np.empty((4, n))

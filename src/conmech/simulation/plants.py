@@ -174,7 +174,8 @@ class RK4(Integrator):
         st = rk4_period.bind(**hooks)(system.n_holonomic, q, v, NO_PARAMS, float(t), -1, np.zeros(n), h, self.substeps,
                                       -1, 0.0, 0.0,
                                       0.0, 0, 0.0, False, qn, vn, np.empty(k), np.empty((n, n)), np.empty((k, n)),
-                                      np.empty((n, n)), np.empty(n), np.empty((k, n)), np.empty(k), False)
+                                      np.empty((n, n)), np.empty(n), np.empty((k, n)), np.empty(k), False,
+                                      plant_workspace(n, k, system.n_holonomic))
         if st == NON_FINITE:
             _check_finite_state(t + period, qn, vn)
         return qn, vn
@@ -326,6 +327,7 @@ class SystemPlant:
         self._force = np.empty(self.n)
         self._lam_adv = np.empty(self.k)
         self._fresh = False  # whether _sampled holds the terms at the current (q, v, t)
+        self._pws = plant_workspace(self.n, self.k, self.nh)  # the kernels' scratch, allocated once
         self._qn, self._vn = np.empty(self.nq), np.empty(self.n)
         self._failed = (np.empty((self.n, self.n)), np.empty((self.k, self.n)))  # a failed stage's M, A
 
@@ -424,7 +426,7 @@ class SystemPlant:
         M, h, A, b = self._sampled
         with self._guard(t) if self.kern is None else _NO_GUARD:
             st = sample(self.nh, q, v, p, float(t), self.tslot, tau_prev, mode, alpha, beta, self.rcond, self.allow,
-                        M, h, A, b, self._qdd, self._lam, self._info)
+                        M, h, A, b, self._qdd, self._lam, self._info, self._pws)
         self._check(st, t)
         self._note_rank(int(self._info[3]))
         matvec_t_into(A, self._lam, self._force)
@@ -459,7 +461,7 @@ class SystemPlant:
         M, h, A, b = self._sampled
         return (self.nh, self.q, self.v, self._run[2], self.tslot, mode, alpha, beta, tol, maxit, self.rcond,
                 self.allow, self.period / self.substeps, self.substeps, M, h, A, b, self._qdd, self._lam, self._info,
-                self._qn, self._vn, self._lam_adv, *self._failed, self._warned, self._force)
+                self._qn, self._vn, self._lam_adv, *self._failed, self._warned, self._force, self._pws)
 
     def loop_ranks(self, ranks: np.ndarray) -> None:
         """Take the ranks of ``A`` the closed loop logged (it returns to the per-sample path for the
@@ -491,7 +493,7 @@ class SystemPlant:
             if self.rk4:
                 st = adv(self.nh, self.q, self.v, p, float(t), self.tslot, tau, self.period / self.substeps,
                          self.substeps, mode, alpha, beta, tol, maxit, self.rcond, self.allow, self._qn, self._vn,
-                         self._lam, *self._failed, *self._sampled, self._fresh and self.kern is not None)
+                         self._lam, *self._failed, *self._sampled, self._fresh and self.kern is not None, self._pws)
                 self._fresh = False  # (the terms were the sample's state's: the next period needs its own)
                 self._check(st, t, self._qn, self._vn, stage=True)
                 copy_into(self._qn, self.q)  # in place: the closed loop holds these arrays
