@@ -46,6 +46,7 @@ from ..linalg import (
     gt_into,
     lower_solve,
     lower_t_solve,
+    matvec_t_into,
     qt_times,
     raise_status,
     reflect,
@@ -150,11 +151,7 @@ def constrained_accel_one(M, h, A, b, tau, rcond, allow_dependent, qdd, lam, fc)
         return -1, 0
     ws = workspace(n, k)
     st = constrained_accel(M, h, A, b, tau, rcond, allow_dependent, ws, qdd, lam)
-    for i in range(n):
-        s = 0.0
-        for j in range(k):
-            s += A[j, i] * lam[j]
-        fc[i] = s
+    matvec_t_into(A, lam, fc)
     return st, ws[14][0]
 
 
